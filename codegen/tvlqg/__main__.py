@@ -1,0 +1,3 @@
+from tvlqg.cli import main
+
+raise SystemExit(main())

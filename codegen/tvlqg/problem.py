@@ -1,0 +1,97 @@
+"""The delay-LQG problem of seed 000, eq. (20) with cost (2), as a validated frozen dataclass.
+
+    x_{k+1} = (C(k) + nu_k Cbar(k)) x_k + sum_{i=0..d} (D_i(k) + nu_k Dbar_i(k)) u_{k-i} + w_k
+    J = E[ sum_{k=0..N} x_k'Q_k x_k + u_k'R_k u_k + x_{N+1}'P_{N+1} x_{N+1} ]
+
+Noise convention: E[nu_k] = 0, E[nu_k^2] = phi2[k], E[w_k] = w_mean[k], Cov(w_k) = w_cov[k],
+E[nu_k w_k] = rho[k] (so Cov(nu_k, w_k) = rho[k]), independent across k. The seed's Q_w is the
+second moment E[w_k w_k'] = w_cov[k] + w_mean[k] w_mean[k]' (see :attr:`Problem.w_second_moment`).
+
+All time-varying data are stored stacked along the first axis (index k = 0..N), constants are
+broadcast; the input matrices are stored densely for every delay 0..d (zeros for delays absent
+from the spec). An infinite-horizon problem (``horizon = None``) stores time-invariant data with
+a time axis of length 1.
+
+Build instances with :func:`make_problem` (Python API) or :func:`tvlqg.spec.load_spec` (files);
+both validate through :mod:`tvlqg.spec`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A validated problem. Shapes: T = N+1 steps (1 if infinite horizon), n states, m inputs."""
+
+    name: str
+    horizon: int | None  # N (controls u_0..u_N); None means "infinite" (stationary gains)
+    delays: tuple[int, ...]  # delays that appear in the spec (sorted); d = max(delays)
+    C: np.ndarray  # (T, n, n)
+    Cbar: np.ndarray  # (T, n, n)
+    D: np.ndarray  # (d+1, T, n, m): D[i, k] = D_i(k), zero for absent delays
+    Dbar: np.ndarray  # (d+1, T, n, m)
+    phi2: np.ndarray  # (T,)
+    w_mean: np.ndarray  # (T, n)
+    w_cov: np.ndarray  # (T, n, n)
+    rho: np.ndarray  # (T, n)
+    Q: np.ndarray  # (T, n, n)
+    R: np.ndarray  # (T, m, m)
+    P_terminal: np.ndarray  # (n, n)
+    x0: np.ndarray  # (n,)
+    u_past: np.ndarray  # (d, m): rows u_{-d}, ..., u_{-1}
+
+    @property
+    def n(self) -> int:
+        return int(self.C.shape[1])
+
+    @property
+    def m(self) -> int:
+        return int(self.D.shape[3])
+
+    @property
+    def d(self) -> int:
+        return int(self.D.shape[0]) - 1
+
+    @property
+    def steps(self) -> int:
+        """Number of control steps stored (N+1; 1 for an infinite horizon)."""
+        return int(self.C.shape[0])
+
+    @property
+    def infinite(self) -> bool:
+        return self.horizon is None
+
+    @property
+    def w_second_moment(self) -> np.ndarray:
+        """The seed's Q_w: E[w_k w_k'] = w_cov + w_mean w_mean', shape (T, n, n)."""
+        return self.w_cov + np.einsum("ki,kj->kij", self.w_mean, self.w_mean)
+
+    def with_horizon(self, N: int) -> "Problem":
+        """A finite-horizon copy of a time-invariant problem (used for stationary gains)."""
+        if self.steps != 1:
+            raise ValueError("with_horizon needs time-invariant data (one stored step)")
+        rep = lambda a: np.repeat(a, N + 1, axis=0)  # noqa: E731
+        return Problem(
+            name=self.name, horizon=N, delays=self.delays,
+            C=rep(self.C), Cbar=rep(self.Cbar),
+            D=np.repeat(self.D, N + 1, axis=1), Dbar=np.repeat(self.Dbar, N + 1, axis=1),
+            phi2=rep(self.phi2), w_mean=rep(self.w_mean), w_cov=rep(self.w_cov), rho=rep(self.rho),
+            Q=rep(self.Q), R=rep(self.R), P_terminal=self.P_terminal, x0=self.x0, u_past=self.u_past,
+        )
+
+
+def make_problem(**fields) -> Problem:
+    """Python API: build a :class:`Problem` from numpy arrays, validated like a spec file.
+
+    Keyword arguments follow the spec layout flattened: ``name``, ``horizon``, ``C``, ``Cbar``,
+    ``D`` and ``Dbar`` (dicts delay -> matrix or list of matrices), ``phi2``, ``w_mean``,
+    ``w_cov``, ``rho``, ``Q``, ``R``, ``P_terminal``, ``x0``, ``u_past``; optional ones as in the
+    spec (see README). Raises :class:`tvlqg.spec.SpecError` naming the field on bad input.
+    """
+    from tvlqg.spec import problem_from_flat_fields
+
+    return problem_from_flat_fields(fields)
