@@ -1,0 +1,47 @@
+"""Random delay-LQG problems for tests and benchmarks (built directly, bypassing spec parsing)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tvlqg.problem import Problem
+
+
+def random_problem(rng, n=3, m=2, d=3, N=12, delays=None, phi2=0.3, affine=True, scale=0.5,
+                   name="rnd") -> Problem:
+    """Time-varying plant with every D_i (or the given delays) nonzero, phi2 > 0, w_mean and rho
+    nonzero (if affine), (nu, w) jointly feasible: rho = sqrt(phi2) * L e with Cov(w) = L L' + ...
+    """
+    T = N + 1
+    delays = tuple(range(d + 1)) if delays is None else tuple(sorted(delays))
+    d = max(delays)
+    C = scale * rng.standard_normal((T, n, n))
+    Cbar = 0.5 * scale * rng.standard_normal((T, n, n))
+    D = np.zeros((d + 1, T, n, m))
+    Dbar = np.zeros((d + 1, T, n, m))
+    for i in delays:
+        D[i] = rng.standard_normal((T, n, m))
+        Dbar[i] = 0.5 * rng.standard_normal((T, n, m))
+    F = rng.standard_normal((T, n, n)) * 0.3
+    w_cov = F @ F.transpose(0, 2, 1) + 0.05 * np.eye(n)
+    if affine:
+        w_mean = 0.3 * rng.standard_normal((T, n))
+        # rho = Cov(nu, w): rho = sqrt(phi2) * c with c'w_cov^{-1}c <= 1 keeps [[phi2, rho'],[rho, w_cov]] PSD
+        c = rng.standard_normal((T, n))
+        c = np.einsum("kij,kj->ki", F, c)
+        c *= 0.7 / np.maximum(1.0, np.linalg.norm(c, axis=1, keepdims=True) / np.linalg.norm(F, axis=(1, 2))[:, None])
+        rho = np.sqrt(phi2) * 0.5 * c
+    else:
+        w_mean = np.zeros((T, n))
+        rho = np.zeros((T, n))
+    A = rng.standard_normal((T, n, n))
+    Q = A @ A.transpose(0, 2, 1) / n
+    B = rng.standard_normal((T, m, m))
+    R = B @ B.transpose(0, 2, 1) / m + 0.5 * np.eye(m)
+    E = rng.standard_normal((n, n))
+    Pt = E @ E.T / n
+    return Problem(
+        name=name, horizon=N, delays=delays, C=C, Cbar=Cbar, D=D, Dbar=Dbar,
+        phi2=np.full(T, phi2), w_mean=w_mean, w_cov=w_cov, rho=rho, Q=Q, R=R, P_terminal=Pt,
+        x0=rng.standard_normal(n), u_past=rng.standard_normal((d, m)),
+    )
