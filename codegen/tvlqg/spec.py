@@ -1,0 +1,405 @@
+"""Problem specs: TOML or JSON files (and the flat Python API) -> validated :class:`Problem`.
+
+The layout (public contract, see docs/spec_format.md) mirrors seed 000, eq. (20) with cost (2):
+top-level ``name``, ``horizon``, optional ``description``; tables ``[plant]`` (C, Cbar, D.<i>,
+Dbar.<i>), ``[noise]`` (phi2, w_mean, w_cov, rho), ``[cost]`` (Q, R, P_terminal,
+allow_indefinite), ``[initial]`` (x0, u_past) and the optional ``[codegen]`` options. Files and
+:func:`tvlqg.problem.make_problem` both go through :func:`problem_from_document`, so they accept
+exactly the same data and report errors with the same field paths.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from tvlqg import spec_fields as sf
+from tvlqg.errors import SpecError
+from tvlqg.problem import Problem
+
+TOP_KEYS = ("name", "horizon", "description", "plant", "noise", "cost", "initial", "codegen")
+PLANT_KEYS = ("C", "Cbar", "D", "Dbar")
+NOISE_KEYS = ("phi2", "w_mean", "w_cov", "rho")
+COST_KEYS = ("Q", "R", "P_terminal", "allow_indefinite")
+INITIAL_KEYS = ("x0", "u_past")
+CODEGEN_CHOICES = {"scalar": ("double", "float"), "past_horizon": ("error", "hold", "stationary")}
+CODEGEN_DEFAULTS = {key: options[0] for key, options in CODEGEN_CHOICES.items()}
+
+# make_problem keyword -> (table, key) in the file layout
+FLAT_FIELDS = {
+    "name": (None, "name"), "horizon": (None, "horizon"),
+    "C": ("plant", "C"), "Cbar": ("plant", "Cbar"), "D": ("plant", "D"), "Dbar": ("plant", "Dbar"),
+    "phi2": ("noise", "phi2"), "w_mean": ("noise", "w_mean"), "w_cov": ("noise", "w_cov"),
+    "rho": ("noise", "rho"),
+    "Q": ("cost", "Q"), "R": ("cost", "R"), "P_terminal": ("cost", "P_terminal"),
+    "allow_indefinite": ("cost", "allow_indefinite"),
+    "x0": ("initial", "x0"), "u_past": ("initial", "u_past"),
+}
+
+SPEC_HASH_FORMAT = "tvlqg-problem-v1"
+
+
+@dataclass(frozen=True)
+class SpecDocument:
+    """A loaded spec file: the problem, the ``[codegen]`` options (defaults filled in), the
+    sha256 of the resolved content (see :func:`spec_hash`), the file path and description."""
+
+    problem: Problem
+    codegen: dict
+    spec_hash: str
+    path: Path
+    description: str | None = None
+
+
+# --------------------------------------------------------------------------------------------
+# entry points
+
+
+def load_spec(path: str | Path) -> Problem:
+    """Read a ``.toml`` or ``.json`` problem spec and return the validated :class:`Problem`."""
+    return load_spec_document(path).problem
+
+
+def load_spec_document(path: str | Path) -> SpecDocument:
+    """Read and validate a problem spec, including its ``[codegen]`` options and hash."""
+    path = Path(path)
+    doc = read_document(path)
+    problem = problem_from_document(doc, base_dir=path.parent)
+    codegen = codegen_options(doc.get("codegen"))
+    description = doc.get("description")  # a string: checked by problem_from_document
+    return SpecDocument(problem=problem, codegen=codegen, spec_hash=spec_hash(problem, codegen),
+                        path=path, description=description)
+
+
+def problem_from_flat_fields(fields: Mapping[str, Any]) -> Problem:
+    """The Python API (:func:`tvlqg.problem.make_problem`): flat keywords -> :class:`Problem`.
+
+    Keywords are mapped onto the file layout (``C`` -> ``plant.C``, ``rho`` -> ``noise.rho``,
+    ...) and validated by the same code as files; ``None`` means "not given". Relative npz
+    references are resolved against the working directory.
+    """
+    doc: dict[str, Any] = {}
+    for key, value in fields.items():
+        if key not in FLAT_FIELDS:
+            raise SpecError(key, f"unknown field; allowed: {', '.join(FLAT_FIELDS)}")
+        if value is None:
+            continue
+        tbl, name = FLAT_FIELDS[key]
+        (doc if tbl is None else doc.setdefault(tbl, {}))[name] = value
+    return problem_from_document(doc, base_dir=None)
+
+
+# --------------------------------------------------------------------------------------------
+# files
+
+
+def read_document(path: Path) -> dict:
+    """Parse a spec file into plain dicts/lists; syntax and I/O errors become SpecError."""
+    suffix = path.suffix.lower()
+    if suffix not in (".toml", ".json"):
+        raise SpecError(str(path), f"unknown spec file type {path.suffix!r}; "
+                                   "expected a .toml or .json file")
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise SpecError(str(path), f"cannot read spec file: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise SpecError(str(path), f"not UTF-8 text (byte {exc.start})") from None
+    if suffix == ".toml":
+        try:
+            return tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise SpecError(str(path), f"TOML syntax error: {exc}") from None
+    try:
+        doc = json.loads(text, object_pairs_hook=_json_object)
+    except json.JSONDecodeError as exc:
+        raise SpecError(str(path), f"JSON syntax error: {exc.msg} "
+                                   f"(at line {exc.lineno}, column {exc.colno})") from None
+    except _DuplicateKey as exc:
+        raise SpecError(str(path), f"JSON syntax error: duplicate key {exc.args[0]!r}") from None
+    if not isinstance(doc, dict):
+        raise SpecError(str(path), f"expected a JSON object at the top level, got "
+                                   f"{sf.describe(doc)}")
+    return doc
+
+
+class _DuplicateKey(Exception):
+    pass
+
+
+def _json_object(pairs: list[tuple[str, Any]]) -> dict:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise _DuplicateKey(key)
+        out[key] = value
+    return out
+
+
+def reject_other_spec_kinds(doc: Mapping[str, Any]) -> None:
+    """Route specs that are not delay-LQG problems: schedule specs belong to ``tvlqg schedule``;
+    ``[sensor]`` (output feedback) specs are not supported yet."""
+    if "schedule" in doc:
+        raise SpecError("schedule", "this is a schedule spec; use `tvlqg schedule`")
+    if "sensor" in doc:
+        raise SpecError("sensor", "output-feedback specs are not supported yet")
+
+
+def codegen_options(value: Any) -> dict:
+    """The ``[codegen]`` table with defaults: scalar ("double"|"float"), past_horizon
+    ("error"|"hold"|"stationary": what the C runtime does for k > N)."""
+    options = dict(CODEGEN_DEFAULTS)
+    if value is None:
+        return options
+    tbl = sf.table(value, "codegen")
+    sf.check_keys(tbl, "codegen", CODEGEN_CHOICES)
+    for key, choices in CODEGEN_CHOICES.items():
+        if key in tbl:
+            options[key] = sf.choice(tbl[key], f"codegen.{key}", choices)
+    return options
+
+
+# --------------------------------------------------------------------------------------------
+# the shared validator
+
+
+def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Problem:
+    """Validate a spec document (nested dicts as in the file layout) and build the Problem.
+
+    Everything is checked before any array is stacked for computation; the first problem found
+    is raised as SpecError(field path, reason).
+    """
+    reject_other_spec_kinds(doc)
+    sf.check_keys(doc, "", TOP_KEYS, required=("name", "horizon"))
+    name = sf.c_identifier(doc["name"], "name")
+    if "description" in doc:
+        sf.string(doc["description"], "description")
+    horizon = _horizon(doc["horizon"])
+    steps = None if horizon is None else horizon + 1  # entries of a time-varying list
+    T = 1 if steps is None else steps  # stored time axis
+    plant = _optional_table(doc, "plant", PLANT_KEYS, required=("C", "D"))
+    noise = _optional_table(doc, "noise", NOISE_KEYS)
+    cost = _optional_table(doc, "cost", COST_KEYS,
+                           required=("Q", "R") + (("P_terminal",) if steps is not None else ()))
+    initial = _optional_table(doc, "initial", INITIAL_KEYS, required=("x0",))
+
+    def tv(tbl: Mapping[str, Any], path: str, key: str, ndim: int) -> sf.TimeField:
+        return sf.time_varying(tbl[key], f"{path}.{key}", ndim, steps, base_dir)
+
+    # plant: n from C, m from the input matrices
+    C = tv(plant, "plant", "C", 2)
+    c0 = C.items[0]
+    if c0.shape[0] != c0.shape[1]:
+        raise SpecError(C.at(0), f"expected a square matrix (n x n), got {sf.shape_text(c0.shape)}")
+    n = c0.shape[0]
+    C.check_shape((n, n))
+    Cbar = tv(plant, "plant", "Cbar", 2) if "Cbar" in plant else None
+    if Cbar is not None:
+        Cbar.check_shape((n, n))
+    D = _delay_table(plant["D"], "plant.D", steps, base_dir)
+    if not D:
+        raise SpecError("plant.D", "needs at least one input matrix, e.g. 0 = [[1.0]]")
+    Dbar = _delay_table(plant["Dbar"], "plant.Dbar", steps, base_dir) if "Dbar" in plant else {}
+    first = D[min(D)]
+    m = first.items[0].shape[1]
+    for field in list(D.values()) + list(Dbar.values()):
+        field.check_shape((n, m))
+    delays = tuple(sorted(set(D) | set(Dbar)))
+    d = delays[-1]
+
+    # noise
+    phi2 = tv(noise, "noise", "phi2", 0) if "phi2" in noise else None
+    w_mean = tv(noise, "noise", "w_mean", 1) if "w_mean" in noise else None
+    w_cov = tv(noise, "noise", "w_cov", 2) if "w_cov" in noise else None
+    rho = tv(noise, "noise", "rho", 1) if "rho" in noise else None
+    for field in (w_mean, rho):
+        if field is not None:
+            field.check_shape((n,))
+    if w_cov is not None:
+        w_cov.check_shape((n, n))
+    phi2_a = np.zeros(T) if phi2 is None else phi2.stacked(T)
+    if phi2 is not None:
+        negative = np.flatnonzero(phi2_a < 0)
+        if len(negative):
+            k = int(negative[0])
+            raise SpecError(phi2.at(k), f"must be >= 0 (it is E[nu_k^2]), got {phi2_a[k]!r}")
+    w_mean_a = np.zeros((T, n)) if w_mean is None else w_mean.stacked(T)
+    rho_a = np.zeros((T, n)) if rho is None else rho.stacked(T)
+    w_cov_a = np.zeros((T, n, n))
+    if w_cov is not None:
+        w_cov_a = sf.symmetrized(w_cov, w_cov.stacked(T))
+        sf.check_semidefinite(w_cov, w_cov_a)
+    _check_joint_moments(phi2_a, rho_a, w_cov_a, (phi2, rho, w_cov))
+
+    # cost
+    allow_indefinite = (sf.boolean(cost["allow_indefinite"], "cost.allow_indefinite")
+                        if "allow_indefinite" in cost else False)
+    Q = tv(cost, "cost", "Q", 2)
+    Q.check_shape((n, n))
+    Q_a = sf.symmetrized(Q, Q.stacked(T))
+    R = tv(cost, "cost", "R", 2)
+    R.check_shape((m, m))
+    R_a = sf.symmetrized(R, R.stacked(T))
+    if not allow_indefinite:
+        sf.check_semidefinite(Q, Q_a)
+        sf.check_definite(R, R_a)
+    if "P_terminal" in cost:
+        P = sf.TimeField("cost.P_terminal",
+                         (sf.constant(cost["P_terminal"], "cost.P_terminal", 2, base_dir),), False)
+        P.check_shape((n, n))
+        P_a = sf.symmetrized(P, P.items[0][np.newaxis])
+        sf.check_semidefinite(P, P_a)
+        P_terminal = P_a[0]
+    else:
+        P_terminal = np.zeros((n, n))
+
+    # initial values
+    x0 = sf.constant(initial["x0"], "initial.x0", 1, base_dir)
+    if x0.shape != (n,):
+        raise SpecError("initial.x0", f"expected a vector of length {n}, got "
+                                      f"{sf.shape_text(x0.shape)}")
+    u_past = _u_past(initial.get("u_past"), d, m, base_dir)
+
+    # dense storage
+    D_a = np.zeros((d + 1, T, n, m))
+    Dbar_a = np.zeros((d + 1, T, n, m))
+    for i, field in D.items():
+        D_a[i] = field.stacked(T)
+    for i, field in Dbar.items():
+        Dbar_a[i] = field.stacked(T)
+    arrays = dict(
+        C=C.stacked(T), Cbar=np.zeros((T, n, n)) if Cbar is None else Cbar.stacked(T),
+        D=D_a, Dbar=Dbar_a, phi2=phi2_a, w_mean=w_mean_a, w_cov=w_cov_a, rho=rho_a,
+        Q=Q_a, R=R_a, P_terminal=P_terminal, x0=x0, u_past=u_past,
+    )
+    for arr in arrays.values():
+        arr.setflags(write=False)
+    return Problem(name=name, horizon=horizon, delays=delays, **arrays)
+
+
+def _horizon(value: Any) -> int | None:
+    if value == "infinite" and isinstance(value, str):
+        return None
+    if isinstance(value, str):
+        raise SpecError("horizon", f'expected an integer N >= 0 or "infinite", got {value!r}')
+    try:
+        return sf.integer(value, "horizon", minimum=0)
+    except SpecError as exc:
+        raise SpecError("horizon", f'{exc.reason} (use an integer N >= 0 or "infinite")') from None
+
+
+def _optional_table(doc: Mapping[str, Any], key: str, allowed: tuple[str, ...],
+                    required: tuple[str, ...] = ()) -> Mapping[str, Any]:
+    tbl = sf.table(doc[key], key) if key in doc else {}
+    sf.check_keys(tbl, key, allowed, required)
+    return tbl
+
+
+_DELAY_KEY = re.compile(r"(0|[1-9][0-9]*)\Z")
+
+
+def _delay_key(key: Any, path: str) -> int:
+    if isinstance(key, (int, np.integer)) and not isinstance(key, (bool, np.bool_)):
+        if key >= 0:
+            return int(key)
+    elif isinstance(key, str) and _DELAY_KEY.match(key):
+        return int(key)
+    raise SpecError(f"{path}.{key}", "keys of this table are input delays: non-negative "
+                                     "integers without leading zeros, e.g. 0 or 5")
+
+
+def _delay_table(value: Any, path: str, steps: int | None,
+                 base_dir: Path | None) -> dict[int, sf.TimeField]:
+    tbl = sf.table(value, path)
+    out: dict[int, sf.TimeField] = {}
+    for key in sorted(tbl, key=lambda k: (str(type(k)), str(k))):
+        i = _delay_key(key, path)
+        if i in out:
+            raise SpecError(f"{path}.{i}", "delay given twice")
+        out[i] = sf.time_varying(tbl[key], f"{path}.{i}", 2, steps, base_dir)
+    return dict(sorted(out.items()))
+
+
+def _check_joint_moments(phi2: np.ndarray, rho: np.ndarray, w_cov: np.ndarray,
+                         fields: tuple[sf.TimeField | None, ...]) -> None:
+    """(nu_k, w_k) must have a joint distribution: Cov = [[phi2, rho'], [rho, w_cov]] >= 0."""
+    T, n = rho.shape
+    joint = np.zeros((T, n + 1, n + 1))
+    joint[:, 0, 0] = phi2
+    joint[:, 0, 1:] = rho
+    joint[:, 1:, 0] = rho
+    joint[:, 1:, 1:] = w_cov
+    lo, scale = sf.min_eigenvalues(joint)
+    bad = np.flatnonzero(lo < -sf.DEFINITENESS_RTOL * scale)
+    if not len(bad):
+        return
+    k = int(bad[0])
+    varying = any(f is not None and f.time_varying for f in fields)
+    where = f"noise.rho[{k}]" if varying else "noise.rho"
+    why = ("no joint distribution of (nu_k, w_k) has these moments: "
+           "[[phi2, rho'], [rho, w_cov]] must be positive semidefinite")
+    if phi2[k] == 0:
+        raise SpecError(where, f"must be 0 when phi2 = 0 (nu_k = 0 then, so E[nu_k w_k] = 0); {why}")
+    if n == 1:
+        raise SpecError(where, f"|rho|^2 = {rho[k, 0] ** 2:.6g} > phi2 * w_cov = "
+                               f"{phi2[k] * w_cov[k, 0, 0]:.6g}; {why}")
+    schur = w_cov[k] - np.outer(rho[k], rho[k]) / phi2[k]
+    raise SpecError(where, f"rho rho'/phi2 exceeds w_cov (w_cov - rho rho'/phi2 has eigenvalue "
+                           f"{np.linalg.eigvalsh(schur)[0]:.6g}); {why}")
+
+
+def _is_empty(value: Any) -> bool:
+    """[] or [[]] or an ndarray without entries."""
+    if isinstance(value, np.ndarray):
+        return value.size == 0
+    return isinstance(value, (list, tuple)) and all(_is_empty(v) for v in value)
+
+
+def _u_past(value: Any, d: int, m: int, base_dir: Path | None) -> np.ndarray:
+    path = "initial.u_past"
+    if d == 0:
+        if value is None or _is_empty(value):
+            return np.zeros((0, m))
+        raise SpecError(path, "must be empty or omitted: the largest delay d is 0, "
+                              "so there are no past inputs")
+    if value is None:
+        raise SpecError(path, f"missing (required: d = {d} rows u_{{-{d}}}..u_{{-1}} "
+                              f"of {m} entries)")
+    arr = sf.constant(value, path, 2, base_dir)
+    if arr.shape != (d, m):
+        raise SpecError(path, f"expected {d}x{m} (rows u_{{-{d}}}..u_{{-1}}), "
+                              f"got {sf.shape_text(arr.shape)}")
+    return arr
+
+
+# --------------------------------------------------------------------------------------------
+# hash
+
+
+def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None) -> str:
+    """sha256 (hex) of a canonical JSON of the resolved problem and codegen options.
+
+    Arrays are the stored (broadcast, symmetrized) ones as nested lists of floats, which JSON
+    prints with ``repr`` (shortest round-trip form); keys are sorted. Equal problems and options
+    give equal hashes whatever file format, npz references or constant/list form produced them.
+    The description and the file path are not part of the hash.
+    """
+    content = {
+        "format": SPEC_HASH_FORMAT,
+        "name": problem.name,
+        "horizon": "infinite" if problem.horizon is None else int(problem.horizon),
+        "delays": [int(i) for i in problem.delays],
+        "codegen": dict(CODEGEN_DEFAULTS if codegen is None else codegen),
+    }
+    for key in ("C", "Cbar", "D", "Dbar", "phi2", "w_mean", "w_cov", "rho", "Q", "R",
+                "P_terminal", "x0", "u_past"):
+        content[key] = np.asarray(getattr(problem, key), dtype=np.float64).tolist()
+    text = json.dumps(content, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("ascii")).hexdigest()

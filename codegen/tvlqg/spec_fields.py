@@ -1,0 +1,356 @@
+"""Field parsers shared by every spec kind: tables, numbers, matrices, vectors, time-varying data.
+
+Each parser takes the raw value (from TOML, JSON, or the Python API as numpy arrays) and the
+field's dotted path, e.g. ``plant.D.5``, and raises :class:`tvlqg.errors.SpecError` naming that
+path (with the time index in brackets, ``plant.D.5[1]``) on bad input. A time-varying field is
+either one item (a constant) or a list of exactly ``steps`` items (index k = 0..steps-1); an item
+is a number, a vector (list of numbers) or a matrix (list of rows). Either form may instead be a
+reference ``{file = "data.npz", key = "C"}`` to an array in a NumPy ``.npz`` archive, resolved
+relative to the spec's folder.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from tvlqg.errors import SpecError
+
+# C99 keywords plus those C11/C23 made plain identifiers; a spec name becomes a C prefix.
+C_KEYWORDS = frozenset(
+    "auto break case char const continue default do double else enum extern float for goto if "
+    "inline int long register restrict return short signed sizeof static struct switch typedef "
+    "union unsigned void volatile while bool true false nullptr alignas alignof constexpr "
+    "static_assert thread_local typeof typeof_unqual".split()
+)
+NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*\Z")
+NAME_MAX_LEN = 32
+
+_ITEM_WORDS = {0: ("a number", "numbers"), 1: ("a vector", "vectors"), 2: ("a matrix", "matrices")}
+
+
+def describe(value: Any) -> str:
+    """The kind of a raw spec value, for messages: 'a string', 'a boolean', 'a table', ..."""
+    if isinstance(value, (bool, np.bool_)):
+        return "a boolean"
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        return "a number"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, Mapping):
+        return "a table"
+    if isinstance(value, np.ndarray):
+        return f"an array of shape {value.shape}"
+    if isinstance(value, (list, tuple)):
+        return "an empty list" if not value else "a list"
+    return f"a {type(value).__name__}"
+
+
+def shape_text(shape: Sequence[int]) -> str:
+    """'2x3' for a matrix, 'length 3' for a vector, 'a number' for a scalar."""
+    if len(shape) == 2:
+        return f"{shape[0]}x{shape[1]}"
+    if len(shape) == 1:
+        return f"length {shape[0]}"
+    if len(shape) == 0:
+        return "a number"
+    return "x".join(str(s) for s in shape)
+
+
+# --------------------------------------------------------------------------------------------
+# tables and plain values
+
+
+def table(value: Any, path: str) -> Mapping[str, Any]:
+    if not isinstance(value, Mapping):
+        raise SpecError(path, f"expected a table, got {describe(value)}")
+    return value
+
+
+def check_keys(tbl: Mapping[str, Any], path: str, allowed: Iterable[str],
+               required: Iterable[str] = ()) -> None:
+    """Reject keys not in ``allowed`` (naming the allowed ones) and missing ``required`` keys."""
+    allowed = list(allowed)
+    for key in tbl:
+        if key not in allowed:
+            raise SpecError(join(path, str(key)),
+                            f"unknown key; allowed keys here: {', '.join(allowed)}")
+    for key in required:
+        if key not in tbl:
+            raise SpecError(join(path, key), "missing (required)")
+
+
+def join(path: str, key: str) -> str:
+    return f"{path}.{key}" if path else key
+
+
+def string(value: Any, path: str) -> str:
+    if not isinstance(value, str):
+        raise SpecError(path, f"expected a string, got {describe(value)}")
+    return value
+
+
+def boolean(value: Any, path: str) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise SpecError(path, f"expected true or false, got {describe(value)}")
+    return bool(value)
+
+
+def choice(value: Any, path: str, options: Sequence[str]) -> str:
+    if not isinstance(value, str) or value not in options:
+        shown = repr(value) if isinstance(value, str) else describe(value)
+        raise SpecError(path, f"expected one of {', '.join(map(repr, options))}, got {shown}")
+    return value
+
+
+def integer(value: Any, path: str, minimum: int | None = None) -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise SpecError(path, f"expected an integer, got {describe(value)}")
+    value = int(value)
+    if minimum is not None and value < minimum:
+        raise SpecError(path, f"expected an integer >= {minimum}, got {value}")
+    return value
+
+
+def c_identifier(value: Any, path: str) -> str:
+    """A name used as the C symbol prefix: [a-z][a-z0-9_]*, at most 32 chars, not a keyword."""
+    value = string(value, path)
+    if not NAME_PATTERN.match(value):
+        raise SpecError(path, f"{value!r} is not a valid name: use [a-z][a-z0-9_]* "
+                              "(lower-case letter first, then lower-case letters, digits, _)")
+    if len(value) > NAME_MAX_LEN:
+        raise SpecError(path, f"{value!r} is too long ({len(value)} chars, at most {NAME_MAX_LEN})")
+    if value in C_KEYWORDS:
+        raise SpecError(path, f"{value!r} is a C keyword; choose another name")
+    return value
+
+
+def number(value: Any, path: str, entry: str = "") -> float:
+    """A finite real number (TOML/JSON int or float, numpy scalar); booleans are rejected."""
+    where = f"entry {entry}: " if entry else ""
+    if isinstance(value, (bool, np.bool_)):
+        raise SpecError(path, f"{where}expected a number, got a boolean")
+    if not isinstance(value, (int, float, np.integer, np.floating)):
+        raise SpecError(path, f"{where}expected a number, got {describe(value)}")
+    try:
+        out = float(value)
+    except OverflowError:
+        raise SpecError(path, f"{where}number too large for a double: {value}") from None
+    if not math.isfinite(out):
+        raise SpecError(path, f"{where}not finite ({out})")
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# numeric arrays
+
+
+def _entry_text(index: Sequence[int]) -> str:
+    return str(index[0]) if len(index) == 1 else "(" + ", ".join(map(str, index)) + ")"
+
+
+def _depth(value: Any) -> int:
+    """Nesting depth following first elements: 0 for a number, ndim for an ndarray."""
+    if isinstance(value, np.ndarray):
+        return value.ndim
+    if isinstance(value, (list, tuple)):
+        return 1 + (_depth(value[0]) if len(value) else 0)
+    return 0
+
+
+def _from_ndarray(arr: np.ndarray, path: str, ndim: int, time_axis: bool) -> np.ndarray:
+    """A finite float64 copy of a numeric ndarray of exactly ``ndim`` dimensions.
+
+    With ``time_axis`` the first axis is time and the path of a bad entry gets ``[k]``.
+    """
+    if arr.dtype.kind not in "iuf":
+        kind = {"b": "booleans", "c": "complex numbers", "U": "strings", "S": "strings"}.get(
+            arr.dtype.kind, f"dtype {arr.dtype}")
+        raise SpecError(path, f"expected real numbers, got an array of {kind}")
+    if arr.ndim != ndim:
+        raise SpecError(path, f"expected an array with {ndim} dimensions, got shape {arr.shape}")
+    if arr.size == 0:
+        raise SpecError(path, f"empty array (shape {arr.shape})")
+    with np.errstate(over="ignore"):
+        out = np.array(arr, dtype=np.float64)
+    bad = np.argwhere(~np.isfinite(out))
+    if len(bad):
+        index = tuple(int(i) for i in bad[0])
+        where = path
+        if time_axis:
+            where, index = f"{path}[{index[0]}]", index[1:]
+        text = f"entry {_entry_text(index)} " if index else ""
+        raise SpecError(where, f"{text}not finite ({out[tuple(bad[0])]})")
+    return out
+
+
+def numeric(value: Any, path: str, ndim: int) -> np.ndarray:
+    """An item of exactly ``ndim`` levels (0 number, 1 vector, 2 matrix), rectangular, finite."""
+    if isinstance(value, np.ndarray) and value.dtype.kind in "iufbcUS":
+        return _from_ndarray(value, path, ndim, time_axis=False)
+    if ndim == 0:
+        return np.array(number(value, path))
+    word = _ITEM_WORDS[ndim][0]
+    if not isinstance(value, (list, tuple, np.ndarray)):
+        raise SpecError(path, f"expected {word}, got {describe(value)}")
+    if len(value) == 0:
+        raise SpecError(path, f"expected {word}, got an empty list")
+    if ndim == 1:
+        if _depth(value) != 1:
+            raise SpecError(path, "expected a vector (a list of numbers), got a list of lists")
+        return np.array([number(v, path, str(i)) for i, v in enumerate(value)])
+    # matrix: a list of rows of equal length
+    rows = []
+    for i, row in enumerate(value):
+        if isinstance(row, np.ndarray):
+            row = row.tolist() if row.ndim == 1 else row
+        if not isinstance(row, (list, tuple)):
+            raise SpecError(path, f"expected a matrix (a list of rows), but row {i} is "
+                                  f"{describe(row)}")
+        if i and len(row) != len(rows[0]):
+            raise SpecError(path, f"ragged matrix: row {i} has {len(row)} entries, "
+                                  f"row 0 has {len(rows[0])}")
+        rows.append([number(v, path, f"({i}, {j})") for j, v in enumerate(row)])
+    if not rows[0]:
+        raise SpecError(path, "empty matrix (rows have no entries)")
+    return np.array(rows, dtype=np.float64)
+
+
+def load_npz_reference(ref: Mapping[str, Any], path: str, base_dir: Path | None) -> np.ndarray:
+    """Resolve ``{file = "data.npz", key = "C"}`` (file relative to ``base_dir``)."""
+    check_keys(ref, path, ("file", "key"), required=("file", "key"))
+    fname = string(ref["file"], join(path, "file"))
+    key = string(ref["key"], join(path, "key"))
+    fpath = Path(fname)
+    if not fpath.is_absolute():
+        fpath = (base_dir or Path.cwd()) / fpath
+    try:
+        with np.load(fpath, allow_pickle=False) as archive:
+            if not hasattr(archive, "files"):
+                raise SpecError(join(path, "file"), f"{fname!r} is not an .npz archive")
+            if key not in archive.files:
+                raise SpecError(join(path, "key"), f"no array {key!r} in {fname!r} "
+                                                   f"(it has: {', '.join(archive.files) or 'none'})")
+            return archive[key]
+    except OSError as exc:
+        raise SpecError(join(path, "file"), f"cannot read {fname!r}: "
+                                            f"{exc.strerror or exc}") from None
+    except ValueError as exc:  # not an npz, or object arrays refused by allow_pickle=False
+        raise SpecError(join(path, "file"), f"cannot read {fname!r}: {exc}") from None
+
+
+@dataclass(frozen=True)
+class TimeField:
+    """A parsed time-varying field: one item per step, or one item if given as a constant."""
+
+    path: str
+    items: tuple[np.ndarray, ...]
+    time_varying: bool
+
+    def at(self, k: int) -> str:
+        """The field path of item k: ``path[k]`` if the spec gave a list, else ``path``."""
+        return f"{self.path}[{k}]" if self.time_varying else self.path
+
+    def check_shape(self, shape: tuple[int, ...]) -> None:
+        for k, item in enumerate(self.items):
+            if item.shape != shape:
+                if len(shape) == 1:
+                    raise SpecError(self.at(k), f"expected a vector of length {shape[0]}, "
+                                                f"got {shape_text(item.shape)}")
+                raise SpecError(self.at(k), f"expected {shape_text(shape)}, "
+                                            f"got {shape_text(item.shape)}")
+
+    def stacked(self, steps: int) -> np.ndarray:
+        """(steps, *item_shape), broadcasting a constant; shapes must already agree."""
+        if self.time_varying:
+            return np.stack(self.items)
+        return np.repeat(self.items[0][np.newaxis], steps, axis=0)
+
+
+def time_varying(value: Any, path: str, item_ndim: int, steps: int | None,
+                 base_dir: Path | None = None) -> TimeField:
+    """Parse an item or a list of ``steps`` items; ``steps=None`` (infinite horizon) allows
+    only a constant. ``value`` may be an npz reference holding either form."""
+    word, words = _ITEM_WORDS[item_ndim]
+    if isinstance(value, Mapping):
+        value = load_npz_reference(value, path, base_dir)
+    depth = _depth(value)
+    if depth == item_ndim:
+        return TimeField(path, (numeric(value, path, item_ndim),), False)
+    if depth != item_ndim + 1:
+        if item_ndim and isinstance(value, (list, tuple)) and not value:
+            raise SpecError(path, f"expected {word}, got an empty list")
+        count = f"a list of {steps} {words}" if steps is not None else "a constant"
+        got = describe(value) if depth == 0 else f"{depth}-level nested data"
+        raise SpecError(path, f"expected {word} or {count}, got {got}")
+    if steps is None:
+        raise SpecError(path, f'horizon = "infinite" needs constant data, got a list of '
+                              f"{len(value)} {words}")
+    if len(value) != steps:
+        raise SpecError(path, f"expected {word} or a list of {steps} {words} "
+                              f"(k = 0..{steps - 1}), got a list of {len(value)}")
+    if isinstance(value, np.ndarray) and value.dtype.kind in "iuf":
+        arr = _from_ndarray(value, path, item_ndim + 1, time_axis=True)
+        return TimeField(path, tuple(arr), True)
+    items = tuple(numeric(v, f"{path}[{k}]", item_ndim) for k, v in enumerate(value))
+    return TimeField(path, items, True)
+
+
+def constant(value: Any, path: str, item_ndim: int, base_dir: Path | None = None) -> np.ndarray:
+    """A single number, vector or matrix (never time-varying); may be an npz reference."""
+    if isinstance(value, Mapping):
+        value = load_npz_reference(value, path, base_dir)
+    if _depth(value) > item_ndim:
+        raise SpecError(path, f"expected {_ITEM_WORDS[item_ndim][0]} (this field is not "
+                              f"time-varying), got {_depth(value)}-level nested data")
+    return numeric(value, path, item_ndim)
+
+
+# --------------------------------------------------------------------------------------------
+# matrix properties (on stacked arrays (T, n, n); messages name the first bad step)
+
+SYMMETRY_RTOL = 1e-12
+DEFINITENESS_RTOL = 1e-12
+
+
+def symmetrized(field: TimeField, stacked: np.ndarray, rtol: float = SYMMETRY_RTOL) -> np.ndarray:
+    """Check symmetry within ``rtol`` relative to the largest entry, return (A + A')/2."""
+    asym = np.abs(stacked - np.swapaxes(stacked, -1, -2)).max(axis=(-2, -1))
+    scale = np.abs(stacked).max(axis=(-2, -1))
+    bad = np.flatnonzero(asym > rtol * scale)
+    if len(bad):
+        k = int(bad[0])
+        a = stacked[k]
+        i, j = np.unravel_index(np.argmax(np.abs(a - a.T)), a.shape)
+        raise SpecError(field.at(k), f"not symmetric: entry ({i}, {j}) = {a[i, j]!r} but "
+                                     f"({j}, {i}) = {a[j, i]!r}")
+    return 0.5 * (stacked + np.swapaxes(stacked, -1, -2))
+
+
+def min_eigenvalues(stacked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Smallest eigenvalue and largest |eigenvalue| of each symmetric matrix in the stack."""
+    eig = np.linalg.eigvalsh(stacked)
+    return eig[..., 0], np.abs(eig).max(axis=-1)
+
+
+def check_semidefinite(field: TimeField, stacked: np.ndarray,
+                       rtol: float = DEFINITENESS_RTOL) -> None:
+    lo, scale = min_eigenvalues(stacked)
+    bad = np.flatnonzero(lo < -rtol * scale)
+    if len(bad):
+        k = int(bad[0])
+        raise SpecError(field.at(k), f"not positive semidefinite (smallest eigenvalue "
+                                     f"{lo[k]:.6g})")
+
+
+def check_definite(field: TimeField, stacked: np.ndarray, rtol: float = DEFINITENESS_RTOL) -> None:
+    lo, scale = min_eigenvalues(stacked)
+    bad = np.flatnonzero(~(lo > rtol * scale))
+    if len(bad):
+        k = int(bad[0])
+        raise SpecError(field.at(k), f"not positive definite (smallest eigenvalue {lo[k]:.6g})")
