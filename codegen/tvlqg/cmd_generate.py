@@ -1,0 +1,35 @@
+"""`tvlqg generate SPEC -o DIR`: write the C99 controller (tables, API, runtime, build files)."""
+
+from __future__ import annotations
+
+import sys
+
+from tvlqg.ctables import PAST_HORIZON_POLICIES
+from tvlqg.cliterals import SCALARS
+
+
+def add_parser(subparsers):
+    p = subparsers.add_parser("generate", help="emit the C99 controller for a spec",
+                              description=__doc__.splitlines()[0])
+    p.add_argument("spec", help="problem spec (.toml or .json)")
+    p.add_argument("-o", "--output", required=True, help="output directory (created)")
+    p.add_argument("--scalar", choices=SCALARS, help="C scalar type (default: spec [codegen])")
+    p.add_argument("--prefix", help="C identifier prefix (default: the spec name)")
+    p.add_argument("--past-horizon", choices=PAST_HORIZON_POLICIES,
+                   help="behaviour for k > N (default: spec [codegen])")
+    p.add_argument("--force", action="store_true", help="replace a non-empty output directory")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    from tvlqg.generate import generate_from_spec
+
+    gen = generate_from_spec(args.spec, args.output, scalar=args.scalar,
+                             past_horizon=args.past_horizon, prefix=args.prefix, force=args.force)
+    t, p = gen.tables, gen.source.prefix
+    print(f"wrote {len(gen.files)} files to {args.output}: controller {p} "
+          f"(n={t.n}, m={t.m}, d={t.d}, steps={t.steps}, {t.scalar}, past horizon {t.past_horizon})")
+    for line in gen.memory.lines(p):
+        print(line)
+    sys.stdout.flush()
+    return 0

@@ -1,0 +1,131 @@
+"""The gain tables as the C runtime stores them: Gains (float64) rounded once to the build scalar.
+
+One :class:`CTables` feeds both the C renderer and the golden model, so the two cannot disagree
+about which numbers the firmware holds. Law: seed 000, Theorem 2, eq. (27).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tvlqg.cliterals import DTYPES, SCALARS
+from tvlqg.errors import SpecError, TvlqgError
+from tvlqg.gains import Gains
+from tvlqg.problem import Problem
+
+PAST_HORIZON_POLICIES = ("error", "hold", "stationary")
+POLICY_C_NAMES = {"error": "TVLQG_PAST_ERROR", "hold": "TVLQG_PAST_HOLD",
+                  "stationary": "TVLQG_PAST_STATIONARY"}
+POLICY_CODES = {"error": 0, "hold": 1, "stationary": 2}
+
+
+@dataclass(frozen=True)
+class CTables:
+    """Tables in the build scalar. Shapes: Kx (steps, m, n), Ku (steps, d, m, m), k_off (steps, m);
+    stationary Kx_inf (m, n), Ku_inf (d, m, m), k_off_inf (m,) or None; u_past (d, m)."""
+
+    scalar: str
+    n: int
+    m: int
+    d: int
+    steps: int
+    past_horizon: str
+    Kx: np.ndarray
+    Ku: np.ndarray
+    k_off: np.ndarray
+    Kx_inf: np.ndarray | None
+    Ku_inf: np.ndarray | None
+    k_off_inf: np.ndarray | None
+    u_past: np.ndarray
+
+    @property
+    def dtype(self):
+        return DTYPES[self.scalar]
+
+    @property
+    def suffix(self) -> str:
+        return "f32" if self.scalar == "float" else "f64"
+
+    @property
+    def itemsize(self) -> int:
+        return np.dtype(self.dtype).itemsize
+
+    def table_arrays(self) -> dict[str, np.ndarray]:
+        """Non-empty tables that go to flash, by C name suffix, in emission order."""
+        out = {}
+        if self.steps:
+            out["Kx"] = self.Kx
+            if self.d:
+                out["Ku"] = self.Ku
+            out["k_off"] = self.k_off
+        if self.past_horizon == "stationary":
+            out["Kx_inf"] = self.Kx_inf
+            if self.d:
+                out["Ku_inf"] = self.Ku_inf
+            out["k_off_inf"] = self.k_off_inf
+        if self.d:
+            out["u_past"] = self.u_past
+        return out
+
+    def table_bytes(self) -> int:
+        return sum(a.size for a in self.table_arrays().values()) * self.itemsize
+
+
+def stationary_law(problem: Problem, gains: Gains) -> Gains | None:
+    """The stationary gains for the ``stationary`` policy, or None if there are none."""
+    if gains.stationary is not None:
+        return gains.stationary
+    if problem.infinite:
+        return gains
+    return None
+
+
+def _cast(name: str, array: np.ndarray, scalar: str) -> np.ndarray:
+    array = np.asarray(array, dtype=np.float64)
+    if not np.all(np.isfinite(array)):
+        raise TvlqgError(f"gain table {name} has non-finite entries; the synthesis failed")
+    with np.errstate(over="ignore"):
+        out = array.astype(DTYPES[scalar])
+    if not np.all(np.isfinite(out)):
+        raise TvlqgError(f"gain table {name} overflows {scalar}; use --scalar double")
+    return out
+
+
+def build_tables(problem: Problem, gains: Gains, scalar: str, past_horizon: str) -> CTables:
+    """Round the float64 synthesis to ``scalar`` and resolve the past-horizon policy.
+
+    An infinite-horizon problem stores no time-varying steps and always uses the stationary law.
+    """
+    if scalar not in SCALARS:
+        raise SpecError("codegen.scalar", f"must be one of {', '.join(SCALARS)}, not {scalar!r}")
+    if past_horizon not in PAST_HORIZON_POLICIES:
+        raise SpecError("codegen.past_horizon",
+                        f"must be one of {', '.join(PAST_HORIZON_POLICIES)}, not {past_horizon!r}")
+    n, m, d = problem.n, problem.m, problem.d
+    stat = stationary_law(problem, gains)
+    if problem.infinite:
+        steps, past_horizon = 0, "stationary"
+        Kx, Ku, k_off = np.zeros((0, m, n)), np.zeros((0, d, m, m)), np.zeros((0, m))
+    else:
+        steps = gains.steps
+        Kx, Ku, k_off = gains.Kx, gains.Ku, gains.k_off
+    if past_horizon == "stationary":
+        if stat is None:
+            raise SpecError("codegen.past_horizon",
+                            "'stationary' needs stationary gains, which this finite-horizon "
+                            "synthesis did not produce; use 'error' or 'hold'")
+        Kx_inf = _cast("Kx_inf", stat.Kx[0], scalar)
+        Ku_inf = _cast("Ku_inf", stat.Ku[0], scalar)
+        k_off_inf = _cast("k_off_inf", stat.k_off[0], scalar)
+    else:
+        Kx_inf = Ku_inf = k_off_inf = None
+    return CTables(
+        scalar=scalar, n=n, m=m, d=d, steps=steps, past_horizon=past_horizon,
+        Kx=_cast("Kx", Kx, scalar).reshape(steps, m, n),
+        Ku=_cast("Ku", Ku, scalar).reshape(steps, d, m, m),
+        k_off=_cast("k_off", k_off, scalar).reshape(steps, m),
+        Kx_inf=Kx_inf, Ku_inf=Ku_inf, k_off_inf=k_off_inf,
+        u_past=_cast("u_past", problem.u_past, scalar).reshape(d, m),
+    )

@@ -1,0 +1,43 @@
+"""Where the templates and the C runtime live: package data ``tvlqg/data/{templates,runtime_c}``.
+
+In the checkout these are symlinks to the repository's top-level ``templates/`` and
+``runtime_c/``; ``pip install .`` copies their files into the installed package.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from tvlqg.errors import TvlqgError
+
+_DATA = Path(__file__).resolve().parent / "data"
+
+RUNTIME_FILES = ("tvlqg_ctrl.h", "tvlqg_ctrl_impl.inc", "tvlqg_ctrl_f32.c", "tvlqg_ctrl_f64.c",
+                 "tvlqg_status.c")
+
+
+def data_dir(name: str) -> Path:
+    path = _DATA / name
+    if not path.is_dir():
+        raise TvlqgError(f"tvlqg installation is incomplete: package data folder {path} is missing")
+    return path
+
+
+def templates_dir() -> Path:
+    return data_dir("templates")
+
+
+def runtime_dir() -> Path:
+    return data_dir("runtime_c")
+
+
+def runtime_sources() -> dict[str, bytes]:
+    """The runtime's files by name (the same bytes for every controller)."""
+    root = runtime_dir()
+    out = {}
+    for name in RUNTIME_FILES:
+        path = root / name
+        if not path.is_file():
+            raise TvlqgError(f"tvlqg installation is incomplete: runtime file {path} is missing")
+        out[name] = path.read_bytes()
+    return out

@@ -1,0 +1,160 @@
+"""Render a controller's C files from :class:`tvlqg.ctables.CTables` with the Jinja2 templates.
+
+One environment (StrictUndefined, trim_blocks, lstrip_blocks, keep_trailing_newline, as in
+CVXPYgen); one small method per output file, called in order. Output depends only on the
+tables, the prefix, the spec hash and the generator version (no date), so the same spec gives
+the same bytes.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import jinja2
+import numpy as np
+
+from tvlqg import __version__
+from tvlqg.cliterals import c_literal
+from tvlqg.ctables import POLICY_C_NAMES, CTables
+from tvlqg.datafiles import runtime_sources, templates_dir
+from tvlqg.errors import SpecError
+
+RUNTIME_API_VERSION = 1
+PREFIX_RE = re.compile(r"^[a-z][a-z0-9_]{0,30}$")
+C_KEYWORDS = {
+    "auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else",
+    "enum", "extern", "float", "for", "goto", "if", "inline", "int", "long", "register",
+    "restrict", "return", "short", "signed", "sizeof", "static", "struct", "switch", "typedef",
+    "union", "unsigned", "void", "volatile", "while", "main",
+}
+POLICY_DOC = {
+    "error": "step returns TVLQG_ERR_PAST_HORIZON and a zero input.",
+    "hold": "the gains of step STEPS-1 are held.",
+    "stationary": "the stationary gains Kx_inf, Ku_inf, k_off_inf are used.",
+}
+DESCRIPTOR_FIELDS = ("Kx", "Ku", "k_off", "Kx_inf", "Ku_inf", "k_off_inf", "u_past")
+TABLE_SHAPES = {
+    "Kx": "[STEPS][M][N]", "Ku": "[STEPS][D][M][M]", "k_off": "[STEPS][M]",
+    "Kx_inf": "[M][N]", "Ku_inf": "[D][M][M]", "k_off_inf": "[M]", "u_past": "[D][M]",
+}
+
+
+def check_prefix(prefix: str) -> str:
+    """A prefix is a short lower-case C identifier, not a keyword and not the runtime's own."""
+    if not PREFIX_RE.match(prefix or ""):
+        raise SpecError("prefix", f"{prefix!r} is not a lower-case C identifier of at most 31 "
+                        "characters ([a-z][a-z0-9_]*)")
+    if prefix in C_KEYWORDS or prefix.startswith("tvlqg"):
+        raise SpecError("prefix", f"{prefix!r} is reserved (C keyword or the runtime's tvlqg_ prefix)")
+    return prefix
+
+
+def default_prefix(name: str) -> str:
+    """The spec name as a prefix: lower case, non-identifier characters replaced by '_'."""
+    p = re.sub(r"[^a-z0-9_]", "_", name.lower())
+    if not p or not p[0].isalpha():
+        p = "ctrl_" + p
+    return p[:31]
+
+
+def make_environment() -> jinja2.Environment:
+    return jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(templates_dir())),
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+        keep_trailing_newline=True,
+        autoescape=False,
+    )
+
+
+def _blocks(name: str, array: np.ndarray, scalar: str) -> list[dict]:
+    """Lines of a table: one matrix row per line, a comment before each step (and delay)."""
+    lit = lambda row: " ".join(c_literal(v, scalar) + "," for v in row)  # noqa: E731
+    if name in ("Kx", "k_off"):  # (T, m, n) / (T, m)
+        rows = array.reshape(array.shape[0], -1, array.shape[-1])
+        return [{"comment": f"k = {k}", "lines": [lit(r) for r in rows[k]]} for k in range(rows.shape[0])]
+    if name == "Ku":  # (T, d, m, m)
+        return [{"comment": f"k = {k}, j = {j} (u_{{k-{array.shape[1] - j}}})",
+                 "lines": [lit(r) for r in array[k, j]]}
+                for k in range(array.shape[0]) for j in range(array.shape[1])]
+    if name == "Ku_inf":  # (d, m, m)
+        return [{"comment": f"j = {j} (u_{{k-{array.shape[0] - j}}})", "lines": [lit(r) for r in array[j]]}
+                for j in range(array.shape[0])]
+    if name == "u_past":  # (d, m)
+        return [{"comment": f"u_{{-{array.shape[0] - j}}}", "lines": [lit(array[j])]} for j in range(array.shape[0])]
+    rows = np.atleast_2d(array)
+    return [{"comment": "", "lines": [lit(r) for r in rows]}]
+
+
+@dataclass(frozen=True)
+class ControllerSource:
+    """What to render: the tables and the identity of the controller."""
+
+    tables: CTables
+    prefix: str
+    spec_name: str
+    spec_hash: str
+    x0: np.ndarray
+
+
+class ControllerWriter:
+    """Renders the files of one controller into a dict name -> bytes (nothing touches disk)."""
+
+    def __init__(self, src: ControllerSource, env: jinja2.Environment | None = None):
+        self.src = src
+        self.env = env or make_environment()
+        t = src.tables
+        self.context = {
+            "prefix": src.prefix, "PREFIX": src.prefix.upper(), "t": t, "sfx": t.suffix,
+            "scalar": t.scalar, "version": __version__, "api_version": RUNTIME_API_VERSION,
+            "spec_name": src.spec_name.replace("*/", "* /"), "spec_hash": src.spec_hash,
+            "policy_c": POLICY_C_NAMES[t.past_horizon], "policy_doc": POLICY_DOC[t.past_horizon],
+            "table_bytes": t.table_bytes(),
+        }
+
+    def _render(self, template: str, **extra) -> bytes:
+        return self.env.get_template(template).render(**self.context, **extra).encode("ascii")
+
+    def header(self) -> bytes:
+        return self._render("controller.h.j2")
+
+    def source(self) -> bytes:
+        return self._render("controller.c.j2")
+
+    def data(self) -> bytes:
+        t, p = self.src.tables, self.src.prefix
+        arrays = t.table_arrays()
+        tables = [{"name": name, "count": int(a.size), "shape_doc": TABLE_SHAPES[name],
+                   "blocks": _blocks(name, a, t.scalar)} for name, a in arrays.items()]
+        fields = [f"{p}_{f}" if f in arrays else "NULL" for f in DESCRIPTOR_FIELDS]
+        return self._render("controller_data.c.j2", tables=tables, descriptor_fields=fields)
+
+    def cmake(self) -> bytes:
+        return self._render("CMakeLists.txt.j2")
+
+    def makefile_fragment(self) -> bytes:
+        return self._render("controller.mk.j2")
+
+    def example_main(self) -> bytes:
+        x0 = ", ".join(c_literal(v, self.src.tables.scalar) for v in self.src.x0)
+        return self._render("main.c.j2", x0_literals=x0, demo_steps=self._demo_steps())
+
+    def _demo_steps(self) -> int:
+        t = self.src.tables
+        return min(5, t.steps) if t.past_horizon == "error" else 5
+
+    def files(self) -> dict[str, bytes]:
+        p = self.src.prefix
+        out = {
+            f"{p}.h": self.header(),
+            f"{p}.c": self.source(),
+            f"{p}_data.c": self.data(),
+            "CMakeLists.txt": self.cmake(),
+            f"{p}.mk": self.makefile_fragment(),
+            "main.c": self.example_main(),
+        }
+        for name, content in runtime_sources().items():
+            out[f"runtime/{name}"] = content
+        return out
