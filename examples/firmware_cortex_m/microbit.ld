@@ -1,0 +1,8 @@
+/* QEMU microbit (nRF51822, Cortex-M0): 256 KiB flash at 0x00000000, 16 KiB RAM at 0x20000000. */
+MEMORY
+{
+    FLASH (rx) : ORIGIN = 0x00000000, LENGTH = 256K
+    RAM (rwx)  : ORIGIN = 0x20000000, LENGTH = 16K
+}
+FW_STACK_SIZE = 4K;
+INCLUDE sections.ld
