@@ -229,7 +229,7 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
         negative = np.flatnonzero(phi2_a < 0)
         if len(negative):
             k = int(negative[0])
-            raise SpecError(phi2.at(k), f"must be >= 0 (it is E[nu_k^2]), got {phi2_a[k]!r}")
+            raise SpecError(phi2.at(k), f"must be >= 0 (it is E[nu_k^2]), got {float(phi2_a[k])!r}")
     w_mean_a = np.zeros((T, n)) if w_mean is None else w_mean.stacked(T)
     rho_a = np.zeros((T, n)) if rho is None else rho.stacked(T)
     w_cov_a = np.zeros((T, n, n))

@@ -163,6 +163,13 @@ def _depth(value: Any) -> int:
     return 0
 
 
+def _nesting(value: Any, depth: int) -> str:
+    if isinstance(value, np.ndarray):
+        return f"an array of shape {value.shape}"
+    return {0: describe(value), 1: "a list of numbers", 2: "a list of lists (a matrix)",
+            3: "a list of matrices"}.get(depth, f"{depth}-level nested lists")
+
+
 def _from_ndarray(arr: np.ndarray, path: str, ndim: int, time_axis: bool) -> np.ndarray:
     """A finite float64 copy of a numeric ndarray of exactly ``ndim`` dimensions.
 
@@ -185,7 +192,7 @@ def _from_ndarray(arr: np.ndarray, path: str, ndim: int, time_axis: bool) -> np.
         if time_axis:
             where, index = f"{path}[{index[0]}]", index[1:]
         text = f"entry {_entry_text(index)} " if index else ""
-        raise SpecError(where, f"{text}not finite ({out[tuple(bad[0])]})")
+        raise SpecError(where, f"{text}not finite ({float(out[tuple(bad[0])])})")
     return out
 
 
@@ -230,18 +237,22 @@ def load_npz_reference(ref: Mapping[str, Any], path: str, base_dir: Path | None)
     if not fpath.is_absolute():
         fpath = (base_dir or Path.cwd()) / fpath
     try:
-        with np.load(fpath, allow_pickle=False) as archive:
-            if not hasattr(archive, "files"):
-                raise SpecError(join(path, "file"), f"{fname!r} is not an .npz archive")
+        archive = np.load(fpath, allow_pickle=False)
+        if not isinstance(archive, np.lib.npyio.NpzFile):
+            raise SpecError(join(path, "file"), f"{fname!r} is not an .npz archive")
+        with archive:
             if key not in archive.files:
                 raise SpecError(join(path, "key"), f"no array {key!r} in {fname!r} "
                                                    f"(it has: {', '.join(archive.files) or 'none'})")
             return archive[key]
+    except SpecError:
+        raise
     except OSError as exc:
         raise SpecError(join(path, "file"), f"cannot read {fname!r}: "
                                             f"{exc.strerror or exc}") from None
-    except ValueError as exc:  # not an npz, or object arrays refused by allow_pickle=False
-        raise SpecError(join(path, "file"), f"cannot read {fname!r}: {exc}") from None
+    except ValueError:  # not an npy/npz file, or object arrays (refused: allow_pickle=False)
+        raise SpecError(join(path, "file"), f"cannot read {fname!r}: not a NumPy .npz archive "
+                                            "of numeric arrays") from None
 
 
 @dataclass(frozen=True)
@@ -286,14 +297,16 @@ def time_varying(value: Any, path: str, item_ndim: int, steps: int | None,
         if item_ndim and isinstance(value, (list, tuple)) and not value:
             raise SpecError(path, f"expected {word}, got an empty list")
         count = f"a list of {steps} {words}" if steps is not None else "a constant"
-        got = describe(value) if depth == 0 else f"{depth}-level nested data"
+        got = _nesting(value, depth)
         raise SpecError(path, f"expected {word} or {count}, got {got}")
     if steps is None:
         raise SpecError(path, f'horizon = "infinite" needs constant data, got a list of '
                               f"{len(value)} {words}")
     if len(value) != steps:
+        got = (f"an array of shape {value.shape}" if isinstance(value, np.ndarray)
+               else f"a list of {len(value)}")
         raise SpecError(path, f"expected {word} or a list of {steps} {words} "
-                              f"(k = 0..{steps - 1}), got a list of {len(value)}")
+                              f"(k = 0..{steps - 1}), got {got}")
     if isinstance(value, np.ndarray) and value.dtype.kind in "iuf":
         arr = _from_ndarray(value, path, item_ndim + 1, time_axis=True)
         return TimeField(path, tuple(arr), True)
@@ -307,7 +320,7 @@ def constant(value: Any, path: str, item_ndim: int, base_dir: Path | None = None
         value = load_npz_reference(value, path, base_dir)
     if _depth(value) > item_ndim:
         raise SpecError(path, f"expected {_ITEM_WORDS[item_ndim][0]} (this field is not "
-                              f"time-varying), got {_depth(value)}-level nested data")
+                              f"time-varying), got {_nesting(value, _depth(value))}")
     return numeric(value, path, item_ndim)
 
 
@@ -327,8 +340,8 @@ def symmetrized(field: TimeField, stacked: np.ndarray, rtol: float = SYMMETRY_RT
         k = int(bad[0])
         a = stacked[k]
         i, j = np.unravel_index(np.argmax(np.abs(a - a.T)), a.shape)
-        raise SpecError(field.at(k), f"not symmetric: entry ({i}, {j}) = {a[i, j]!r} but "
-                                     f"({j}, {i}) = {a[j, i]!r}")
+        raise SpecError(field.at(k), f"not symmetric: entry ({i}, {j}) = {float(a[i, j])!r} "
+                                     f"but ({j}, {i}) = {float(a[j, i])!r}")
     return 0.5 * (stacked + np.swapaxes(stacked, -1, -2))
 
 
