@@ -529,3 +529,19 @@ def test_python_m_tvlqg_synth_bad_toml_exits_2(tmp_path):
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "cost.Q: not positive semidefinite" in lines[0], proc.stderr
     assert "Traceback" not in proc.stderr and proc.stdout == ""
+
+
+def test_docs_list_every_spec_field():
+    from tvlqg import spec
+
+    text = (ROOT / "docs" / "spec_format.md").read_text()
+    tables = {"plant": spec.PLANT_KEYS, "noise": spec.NOISE_KEYS, "cost": spec.COST_KEYS,
+              "initial": spec.INITIAL_KEYS, "codegen": tuple(spec.CODEGEN_CHOICES)}
+    for key in spec.TOP_KEYS:
+        assert f"`{key}" in text or f"[{key}]" in text, key
+    for table_name, keys in tables.items():
+        for key in keys:
+            assert f"`{table_name}.{key}" in text, f"{table_name}.{key}"
+    for options in spec.CODEGEN_CHOICES.values():
+        for option in options:
+            assert f'`"{option}"`' in text, option
