@@ -1,0 +1,39 @@
+"""`tvlqg verify SPEC`: compile the generated C and prove it matches the golden model bit for bit."""
+
+from __future__ import annotations
+
+from tvlqg.cliterals import SCALARS
+from tvlqg.ctables import PAST_HORIZON_POLICIES
+from tvlqg.errors import SpecError
+
+
+def add_parser(subparsers):
+    p = subparsers.add_parser("verify", help="cross-check the generated C against the golden model",
+                              description=__doc__.splitlines()[0])
+    p.add_argument("spec", help="problem spec (.toml or .json)")
+    p.add_argument("--scalar", choices=SCALARS, help="C scalar type (default: spec [codegen])")
+    p.add_argument("--cc", default="gcc", choices=("gcc", "clang"), help="host compiler")
+    p.add_argument("--steps", type=int, help="steps per path (default: horizon + 3, past N)")
+    p.add_argument("--paths", type=int, default=4, help="Monte Carlo paths (default 4)")
+    p.add_argument("--seed", type=int, default=0, help="Monte Carlo seed")
+    p.add_argument("--past-horizon", choices=PAST_HORIZON_POLICIES,
+                   help="behaviour for k > N (default: spec [codegen])")
+    p.add_argument("--prefix", help="C identifier prefix (default: the spec name)")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    from tvlqg.verify import verify_spec
+
+    if args.steps is not None and args.steps < 1:
+        raise SpecError("--steps", f"must be at least 1, not {args.steps}")
+    if args.paths < 1:
+        raise SpecError("--paths", f"must be at least 1, not {args.paths}")
+    report = verify_spec(args.spec, scalar=args.scalar, cc=args.cc, steps=args.steps,
+                         paths=args.paths, seed=args.seed, past_horizon=args.past_horizon,
+                         prefix=args.prefix)
+    for line in report.generated.memory.lines(report.prefix):
+        print(line)
+    for line in report.lines():
+        print(line)
+    return 0 if report.ok else 1

@@ -1,0 +1,161 @@
+"""`tvlqg verify`: generate a controller, compile it with the replay driver, drive it with the
+states of a Monte Carlo run of the plant and compare every u_k with the golden model bit for bit.
+
+Also reports how far the build's inputs are from the float64 synthesis (the float64 golden
+model applied to the unrounded states), i.e. the price of the float build.
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from tvlqg.ctables import build_tables
+from tvlqg.gains import Gains
+from tvlqg.generate import GeneratedController, render_controller
+from tvlqg.golden import OK, golden_init, golden_run, golden_step
+from tvlqg.harness import HostRunner, Runner, bit_mismatches, parse_replay_output, replay_input, ulp_distance
+from tvlqg.plant_states import monte_carlo_states
+from tvlqg.problem import Problem
+from tvlqg.render import make_environment
+from tvlqg import __version__
+
+
+@dataclass
+class VerifyReport:
+    prefix: str
+    scalar: str
+    past_horizon: str
+    runner: str
+    paths: int
+    steps: int
+    compared: int  # u entries compared
+    bit_mismatches: int
+    status_mismatches: int
+    init_failures: int
+    max_ulp: int
+    max_abs_dev_f64: float  # largest |u_build - u_float64| over steps where both are OK
+    max_rel_dev_f64: float  # the same divided by the largest |u_float64|
+    statuses: dict = field(default_factory=dict)  # status code -> count in the C run
+    generated: GeneratedController | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.bit_mismatches == 0 and self.status_mismatches == 0 and self.init_failures == 0
+
+    def lines(self) -> list[str]:
+        st = ", ".join(f"{k}: {v}" for k, v in sorted(self.statuses.items()))
+        return [
+            f"verify {self.prefix} ({self.scalar}, past horizon {self.past_horizon}) on {self.runner}: "
+            f"{self.paths} paths x {self.steps} steps, {self.compared} inputs compared (statuses {st})",
+            f"largest ULP distance C vs golden model: {self.max_ulp}; bit mismatches: "
+            f"{self.bit_mismatches}; status mismatches: {self.status_mismatches}",
+            f"largest deviation from the float64 synthesis: {self.max_abs_dev_f64:.3e} "
+            f"(relative {self.max_rel_dev_f64:.3e})",
+            "RESULT: PASS (bit-exact)" if self.ok else "RESULT: FAIL",
+        ]
+
+
+def render_driver(gen: GeneratedController) -> bytes:
+    t, p = gen.tables, gen.source.prefix
+    return make_environment().get_template("replay_driver.c.j2").render(
+        prefix=p, PREFIX=p.upper(), sfx=t.suffix, scalar=t.scalar, version=__version__,
+    ).encode("ascii")
+
+
+def write_build_tree(gen: GeneratedController, root: Path) -> tuple[list[Path], list[Path]]:
+    """Write controller + driver under root; return (sources, include dirs) for a runner."""
+    ctrl = root / gen.source.prefix
+    for rel, content in gen.files.items():
+        path = ctrl / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(content)
+    (root / "replay_driver.c").write_bytes(render_driver(gen))
+    p, sfx = gen.source.prefix, gen.tables.suffix
+    sources = [root / "replay_driver.c", ctrl / f"{p}.c", ctrl / f"{p}_data.c",
+               ctrl / "runtime" / f"tvlqg_ctrl_{sfx}.c", ctrl / "runtime" / "tvlqg_status.c"]
+    return sources, [ctrl, ctrl / "runtime"]
+
+
+def replay_states(problem: Problem, gains: Gains, past_horizon: str, steps: int, paths: int,
+                  seed: int, inject_nonfinite: bool) -> np.ndarray:
+    """float64 states (paths (+1), steps, n): closed loop with the float64 law; one extra path
+    repeats path 0 with NaN and +-Inf samples to exercise the bad-input policy."""
+    t64 = build_tables(problem, gains, "double", past_horizon)
+    state = golden_init(t64, paths)
+    xs, _ = monte_carlo_states(problem, lambda x: golden_step(t64, state, x)[1], steps, paths, seed)
+    if inject_nonfinite and steps >= 2:
+        bad = xs[:1].copy()
+        for k, v in zip((1, 2, 3), (np.nan, np.inf, -np.inf)):
+            if k < steps - 1:
+                bad[0, k, 0] = v
+        xs = np.concatenate([xs, bad], axis=0)
+    return xs
+
+
+def verify_problem(problem: Problem, gains: Gains, *, scalar: str, past_horizon: str,
+                   runner: Runner | None = None, steps: int | None = None, paths: int = 4,
+                   seed: int = 0, prefix: str | None = None, spec_hash: str | None = None,
+                   inject_nonfinite: bool = True, workdir: Path | None = None) -> VerifyReport:
+    runner = runner or HostRunner("gcc")
+    gen = render_controller(problem, gains, scalar=scalar, past_horizon=past_horizon,
+                            prefix=prefix, spec_hash=spec_hash)
+    t = gen.tables
+    if steps is None:
+        steps = t.steps + 3 if t.steps else 40
+    xs64 = replay_states(problem, gains, t.past_horizon, steps, paths, seed, inject_nonfinite)
+    with np.errstate(over="ignore"):
+        xs = xs64.astype(t.dtype)
+    B = xs.shape[0]
+
+    with tempfile.TemporaryDirectory(prefix="tvlqg-verify-") as tmp:
+        root = Path(workdir) if workdir is not None else Path(tmp)
+        root.mkdir(parents=True, exist_ok=True)
+        sources, includes = write_build_tree(gen, root)
+        print(f"compiling {gen.source.prefix} ({t.scalar}) with {runner.name}", file=sys.stderr)
+        runner.build(sources, includes, root)
+        print(f"replaying {B} x {steps} steps", file=sys.stderr)
+        out = runner.run(replay_input(xs, t.m))
+    init, status_c, u_c = parse_replay_output(out, t.dtype, B, steps, t.m)
+    status_g, u_g = golden_run(t, xs)
+
+    t64 = build_tables(problem, gains, "double", t.past_horizon)
+    status_64, u_64 = golden_run(t64, xs64)
+    both = (status_c == OK) & (status_64 == OK)
+    dev = np.abs(u_c.astype(np.float64) - u_64)[both]
+    scale = np.abs(u_64[both]).max() if both.any() else 0.0
+    max_dev = float(dev.max()) if dev.size else 0.0
+
+    codes, counts = np.unique(status_c, return_counts=True)
+    return VerifyReport(
+        prefix=gen.source.prefix, scalar=t.scalar, past_horizon=t.past_horizon,
+        runner=runner.name, paths=B, steps=steps, compared=int(u_c.size),
+        bit_mismatches=bit_mismatches(u_c, u_g),
+        status_mismatches=int(np.count_nonzero(status_c != status_g)),
+        init_failures=int(np.count_nonzero(init != OK)),
+        max_ulp=int(ulp_distance(u_c, u_g).max()) if u_c.size else 0,
+        max_abs_dev_f64=max_dev, max_rel_dev_f64=max_dev / scale if scale else 0.0,
+        statuses={int(c): int(n) for c, n in zip(codes, counts)}, generated=gen,
+    )
+
+
+def verify_spec(spec_path, *, scalar=None, cc="gcc", steps=None, paths=4, seed=0,
+                past_horizon=None, prefix=None, runner=None) -> VerifyReport:
+    from tvlqg.riccati import synthesize
+    from tvlqg.spec import load_spec_document, spec_hash
+
+    doc = load_spec_document(spec_path)
+    options = dict(doc.codegen)
+    if scalar is not None:
+        options["scalar"] = scalar
+    if past_horizon is not None:
+        options["past_horizon"] = past_horizon
+    gains = synthesize(doc.problem)
+    return verify_problem(doc.problem, gains, scalar=options["scalar"],
+                          past_horizon=options["past_horizon"], runner=runner or HostRunner(cc),
+                          steps=steps, paths=paths, seed=seed, prefix=prefix,
+                          spec_hash=spec_hash(doc.problem, options))
