@@ -65,115 +65,141 @@ class RiccatiSolution:
     J_opt: float
 
 
-def _block_pairs(d: int):
-    """Blocks (i, s) of G_t with 1 <= i and i + s <= d: row i feeds step t-i, slot j = i+s."""
-    i, s = np.nonzero(np.add.outer(np.arange(d + 1), np.arange(d + 1)) <= d)
-    keep = i >= 1
-    return i[keep], s[keep]
+class _DiagonalAccumulator:
+    """Sums that the recursion forms at step t for the d earlier steps t-1..t-d.
+
+    ``add(t, items)`` adds items[i-1] (shape (rows, width)) to the accumulator of step t-i,
+    shifted right by i*skew columns; ``get(k)`` returns step k's sum (first ``width`` columns).
+    Rows are kept for absolute steps base..base+L-1 in one buffer and one strided view does all
+    d additions at once; the buffer slides down (copying the d live rows) every L-d steps.
+    """
+
+    def __init__(self, d, rows, width, skew, top):
+        self.d, self.width, self.skew = d, width, skew
+        self.L = 4 * (d + 1)
+        self.buf = np.zeros((self.L, rows, width + d * skew))
+        self._rebase(top)
+
+    def _rebase(self, t):
+        self.base = t - self.L + 1
+        b = self.buf
+        s0, s1, s2 = b.strides
+        self.view = np.lib.stride_tricks.as_strided(  # view[q][i-1] = row q+d-i, skewed by i
+            b[self.d - 1, :, self.skew:],
+            shape=(self.L - self.d, self.d, b.shape[1], self.width),
+            strides=(s0, -s0 + self.skew * s2, s1, s2),
+            writeable=True,
+        )
+
+    def get(self, k):
+        return self.buf[k - self.base, :, : self.width]
+
+    def add(self, t, items):
+        if t - self.d < self.base:  # slide: keep rows t-d+1..t, zero the rest
+            live = self.buf[t - self.d + 1 - self.base : t + 1 - self.base].copy()
+            self.buf[:] = 0.0
+            self._rebase(t)
+            self.buf[self.L - self.d :] = live
+        self.view[t - self.base - self.d] += items
 
 
 def coupled_riccati(p: Problem) -> RiccatiSolution:
-    """Run the coupled recursion (24)-(26) with the corrected affine terms; see module docstring."""
+    """Run the coupled recursion (24)-(26) with the corrected affine terms; see module docstring.
+
+    Layout: an (rows, (d+1)m) array is a row of d+1 blocks; block s of ``Drev[k]`` is D_{d-s}(k),
+    block i of ``Dcat[k]`` is D_i(k), block s of ``Pjs[k]`` is P^{s-1}_k (block 0 is zero).
+    ``G_t = Lst_t' Rst_t`` with stacked factors (rows of 3n + m):
+    Lst block i = [D_i; Dbar_i; P^{d-i-1}_{t+1}; M^{d-i}_t],  Rst block s = [X^s; Xb^s; D_{d-s}; -Omega^{-1}M^s].
+    """
     if p.infinite:
         raise ValueError("coupled_riccati needs a finite horizon; use tvlqg.stationary")
     n, m, d, T = p.n, p.m, p.d, p.steps
     N = T - 1
-    ring = d + 1
+    W, Wd = (d + 1) * m, d * m
+    rev = np.arange(W).reshape(d + 1, m)[::-1].reshape(-1)  # reverses the block order of a row
+    rev_d = rev[m:]  # blocks d-1 .. 0 of a row
+
+    CC = np.concatenate([p.C, p.Cbar], axis=1)  # (T, 2n, n)
+    Cphi = np.stack([p.C, np.sqrt(p.phi2)[:, None, None] * p.Cbar], axis=1)  # (T, 2, n, n)
+    WR = np.stack([p.w_mean, p.rho], axis=2)  # (T, n, 2)
+    r3 = 3 * n
+    L = np.zeros((r3 + m, W))
+    R = np.zeros((r3 + m, W))
+    Dbrev = np.zeros((n, W))
+    blocks = lambda a: a.reshape(a.shape[0], d + 1, m)  # noqa: E731  (rows, W) as (rows, d+1, m)
 
     P = np.zeros((T + 1, n, n))
     P[T] = p.P_terminal
-    Pj = np.zeros((T + 1, d, n, m))
+    Pjs = np.zeros((T + 1, n, W))
     Phi = np.zeros((T + 1, n))
-    Omega = np.zeros((T, m, m))
     M = np.zeros((T, m, n))
-    Mj = np.zeros((T, d, m, m))
+    Mall = np.zeros((T, m, W))  # [M^0 .. M^{d-1}, Omega - R]
+    Sol = np.zeros((T, m, Wd + n + 1))  # Omega^{-1} [M^0 .. M^{d-1}, M, Sigma]
     Sigma = np.zeros((T, m))
-    Kx = np.zeros((T, m, n))
-    Ku = np.zeros((T, d, m, m))
-    k_off = np.zeros((T, m))
-
-    acc = np.zeros((ring, d + 1, m, m))  # acc[k % ring, j] = sum_{i>=1} G_{k+i}[i, j-i]
-    acc_sig = np.zeros((ring, m))  # same for Sigma
-    pi, ps = _block_pairs(d)
-    rev_i = np.arange(d, 0, -1) - 1  # for i = 1..d: index d-i into M^. / g^.
-    G_early = {}  # G_t and gamma_t for t < d, needed by the cost (U0, su0)
-    gam_early = {}
+    U0 = np.zeros((d, d, m, m))
+    su0 = np.zeros((d, m))
+    accM = _DiagonalAccumulator(d, m, W, m, N)
+    accS = _DiagonalAccumulator(d, 1, m, 0, N)
 
     for k in range(N, -1, -1):
-        Ck, Cbk, phi2 = p.C[k], p.Cbar[k], p.phi2[k]
-        Pn, Pjn = P[k + 1], Pj[k + 1]
-        Dk, Dbk = p.D[:, k], p.Dbar[:, k]  # (d+1, n, m): D_i(k)
-        Drev, Dbrev = Dk[::-1], Dbk[::-1]  # D_{d-s}(k), s = 0..d
-        Pshift = np.concatenate([np.zeros((1, n, m)), Pjn])  # P^{s-1}_{k+1}, s = 0..d
-        X = Pn @ Drev + Pshift
-        Xb = phi2 * (Pn @ Dbrev)
+        Pn, Pjn = P[k + 1], Pjs[k + 1]
+        blocks(L[:n])[:] = p.D[:, k].transpose(1, 0, 2)  # D_i(k), block i
+        blocks(L[n : 2 * n])[:] = p.Dbar[:, k].transpose(1, 0, 2)
+        Drev = R[2 * n : r3]
+        blocks(Drev)[:] = p.D[::-1, k].transpose(1, 0, 2)  # D_{d-s}(k), block s
+        blocks(Dbrev)[:] = p.Dbar[::-1, k].transpose(1, 0, 2)
+        np.matmul(Pn, Drev, out=R[:n])
+        R[:n] += Pjn  # X^s = P D_{d-s} + P^{s-1}
+        np.matmul(p.phi2[k] * Pn, Dbrev, out=R[n : 2 * n])  # Xb^s
+        np.take(Pjn, rev, axis=1, out=L[2 * n : r3])  # P^{d-i-1}_{k+1}
+        Mk_all = L[:r3, :m].T @ R[:r3] + accM.get(k)  # row 0 of G_k plus rows i of G_{k+i}
+        Om = p.R[k] + Mk_all[:, Wd:]
+        Mk = R[: 2 * n, Wd:].T @ CC[k]  # (X^d)'C + (Xb^d)'Cbar
+        vr = Pn @ WR[k]
+        vr[:, 0] += Phi[k + 1]  # [P wm + Phi_{k+1}, P rho]
+        vv = vr.T.reshape(-1)
+        g = Drev.T @ vr[:, 0] + Dbrev.T @ vr[:, 1] + Pjn.T @ p.w_mean[k]  # g^s_k, s = 0..d
+        Sig = g[Wd:] + accS.get(k)[0]
 
-        # G_k = L' R with L_i = [D_i; Dbar_i; P^{d-i-1}_{k+1}], R_s = [X^s; Xb^s; D_{d-s}]
-        Lst = np.concatenate([Dk, Dbk, Pshift[::-1]], axis=1)  # (d+1, 3n, m)
-        Rst = np.concatenate([X, Xb, Drev], axis=1)
-        G = Lst.transpose(0, 2, 1).reshape((d + 1) * m, 3 * n) @ Rst.transpose(1, 0, 2).reshape(
-            3 * n, (d + 1) * m
-        )
-        Gb = G.reshape(d + 1, m, d + 1, m).transpose(0, 2, 1, 3)  # Gb[i, s] is an m x m block
-
-        slot = k % ring
-        Mall = acc[slot] + Gb[0]  # M^j_k for j < d, Omega_k - R_k at j = d
-        acc[slot] = 0.0
-        Om = p.R[k] + Mall[d]
-        Om = 0.5 * (Om + Om.T)
-        Mk = X[d].T @ Ck + Xb[d].T @ Cbk
-
-        v = np.concatenate([Pn @ p.w_mean[k] + Phi[k + 1], Pn @ p.rho[k], p.w_mean[k]])
-        g = np.concatenate([Drev, Dbrev, Pshift], axis=1).transpose(0, 2, 1) @ v  # (d+1, m): g^s_k
-        Sig = g[d] + acc_sig[slot]
-        acc_sig[slot] = 0.0
-
-        chol, info = lapack.dpotrf(Om, lower=1, clean=1)
+        chol, info = lapack.dpotrf(Om, lower=1)
         if info != 0:
-            lam = np.linalg.eigvalsh(Om)[0]
+            lam = np.linalg.eigvalsh(0.5 * (Om + Om.T))[0]
             raise SynthesisError(
                 f"Omega_{k} is not positive definite (smallest eigenvalue {lam:.6g}); by Theorem 2 "
                 f"there is no unique optimal control at k = {k}"
             )
-        rhs = np.concatenate([Mall[:d].transpose(1, 0, 2).reshape(m, d * m), Mk, Sig[:, None]], axis=1)
-        sol, info = lapack.dpotrs(chol, rhs, lower=1)
-        W = sol[:, : d * m].reshape(m, d, m).transpose(1, 0, 2)  # Omega^{-1} M^j_k
-        K = sol[:, d * m : d * m + n]
+        sol, _ = lapack.dpotrs(chol, np.concatenate([Mk_all[:, :Wd], Mk, Sig[:, None]], axis=1), lower=1)
         h = sol[:, -1]
-
-        Omega[k], M[k], Mj[k], Sigma[k] = Om, Mk, Mall[:d], Sig
-        Kx[k], Ku[k], k_off[k] = K, W, h
+        Mall[k], Sol[k], M[k], Sigma[k] = Mk_all, sol, Mk, Sig
 
         if d:
-            # finish rows i >= 1 of G_k: subtract (M^{d-i}_k)' Omega^{-1} M^s_k, s = 0..d-1
-            Mrev = Mall[:d][rev_i]  # M^{d-i}_k for i = 1..d
-            Gb[1:, :d] -= np.einsum("iab,sac->isbc", Mrev, W)
-            acc[(k - pi) % ring, pi + ps] += Gb[pi, ps]
-            gam = g[rev_i] - Mrev.transpose(0, 2, 1) @ h  # gamma_k[i], i = 1..d
-            acc_sig[(k - np.arange(1, d + 1)) % ring] += gam
-            if k < d:
-                G_early[k] = Gb.copy()
-                gam_early[k] = gam
+            L[r3:, m:] = Mk_all[:, rev_d]  # M^{d-i}_k for block i >= 1
+            R[r3:, :Wd] = -sol[:, :Wd]
+            Gi = L[:, m:].T @ R  # rows i >= 1 of G_k, final
+            accM.add(k, Gi.reshape(d, m, W))
+            gam = g[rev_d] - L[r3:, m:].T @ h  # g^{d-i}_k - (M^{d-i}_k)'Omega^{-1}Sigma_k
+            accS.add(k, gam.reshape(d, 1, m))
+            if k < d:  # terms of V_0's dependence on u_{-d..-1}
+                a = np.arange(k, d)
+                Gb = Gi.reshape(d, m, d + 1, m)
+                U0[k:, k:] += Gb[d - a + k - 1][:, :, a - k].transpose(0, 2, 1, 3)
+                su0[k:] += gam.reshape(d, m)[d - a + k - 1]
 
-        Pk = Ck.T @ Pn @ Ck + phi2 * (Cbk.T @ Pn @ Cbk) - Mk.T @ K + p.Q[k]
+        Cp = Cphi[k]
+        Pk = (Cp.transpose(0, 2, 1) @ Pn @ Cp).sum(axis=0) - Mk.T @ sol[:, Wd : Wd + n] + p.Q[k]
         P[k] = 0.5 * (Pk + Pk.T)
-        Pj[k] = Ck.T @ X[:d] + Cbk.T @ Xb[:d] - Mk.T @ W
-        Phi[k] = Ck.T @ (Pn @ p.w_mean[k] + Phi[k + 1]) + Cbk.T @ (Pn @ p.rho[k]) - Mk.T @ h
+        Pjs[k, :, m:] = CC[k].T @ R[: 2 * n, :Wd] - Mk.T @ sol[:, :Wd]
+        Phi[k] = CC[k].T @ vv - Mk.T @ h
 
-    U0, su0 = _initial_input_terms(d, m, G_early, gam_early)
+    Omega = p.R + Mall[:, :, Wd:]
+    Omega = 0.5 * (Omega + Omega.transpose(0, 2, 1))
+    Mj = Mall[:, :, :Wd].reshape(T, m, d, m).transpose(0, 2, 1, 3)
+    Ku = Sol[:, :, :Wd].reshape(T, m, d, m).transpose(0, 2, 1, 3)
+    Kx = Sol[:, :, Wd : Wd + n]
+    k_off = Sol[:, :, -1]
+    Pj = Pjs[:, :, m:].reshape(T + 1, n, d, m).transpose(0, 2, 1, 3)
     J = _optimal_cost(p, P, Pj, Phi, Sigma, k_off, U0, su0)
     return RiccatiSolution(P, Pj, Omega, M, Mj, Sigma, Phi, Kx, Ku, k_off, U0, su0, J)
-
-
-def _initial_input_terms(d, m, G_early, gam_early):
-    """U^{ab} = sum_t G_t[d-a+t, b-t] and s^a = sum_t gamma_t[d-a+t] (t <= min(a, b), t <= N)."""
-    U0 = np.zeros((d, d, m, m))
-    su0 = np.zeros((d, m))
-    for t, Gb in G_early.items():  # at most d small steps, once per synthesis
-        a = np.arange(t, d)
-        U0[t:, t:] += Gb[d - a + t][:, a - t]
-        su0[t:] += gam_early[t][d - a + t - 1]  # gamma index i = d-a+t stored from i = 1
-    return U0, su0
 
 
 def _optimal_cost(p, P, Pj, Phi, Sigma, k_off, U0, su0) -> float:
