@@ -285,9 +285,9 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
 
 
 def _horizon(value: Any) -> int | None:
-    if value == "infinite" and isinstance(value, str):
-        return None
     if isinstance(value, str):
+        if value == "infinite":
+            return None
         raise SpecError("horizon", f'expected an integer N >= 0 or "infinite", got {value!r}')
     try:
         return sf.integer(value, "horizon", minimum=0)
@@ -346,7 +346,8 @@ def _check_joint_moments(phi2: np.ndarray, rho: np.ndarray, w_cov: np.ndarray,
     why = ("no joint distribution of (nu_k, w_k) has these moments: "
            "[[phi2, rho'], [rho, w_cov]] must be positive semidefinite")
     if phi2[k] == 0:
-        raise SpecError(where, f"must be 0 when phi2 = 0 (nu_k = 0 then, so E[nu_k w_k] = 0); {why}")
+        raise SpecError(where, "must be 0 when phi2 = 0 (nu_k = 0 then, so E[nu_k w_k] = 0); "
+                               + why)
     if n == 1:
         raise SpecError(where, f"|rho|^2 = {rho[k, 0] ** 2:.6g} > phi2 * w_cov = "
                                f"{phi2[k] * w_cov[k, 0, 0]:.6g}; {why}")

@@ -242,8 +242,8 @@ def load_npz_reference(ref: Mapping[str, Any], path: str, base_dir: Path | None)
             raise SpecError(join(path, "file"), f"{fname!r} is not an .npz archive")
         with archive:
             if key not in archive.files:
-                raise SpecError(join(path, "key"), f"no array {key!r} in {fname!r} "
-                                                   f"(it has: {', '.join(archive.files) or 'none'})")
+                have = ", ".join(archive.files) or "none"
+                raise SpecError(join(path, "key"), f"no array {key!r} in {fname!r} (it has: {have})")
             return archive[key]
     except SpecError:
         raise
