@@ -49,7 +49,8 @@ def test_arithmetic_matches_host_bit_for_bit(tmp_path, target_name, scalar):
     src = [firmware_dir() / "selftest_fparith.c"]
     host = run_replay_host(src, x, scalar, 8, tmp_path / "host")
     fw = run_replay_target(get_target(target_name), src, x, scalar, 8, tmp_path / "fw")
-    assert fw.outputs.dtype == ft and fw.outputs.shape == (len(x), 8)
+    assert fw.outputs.dtype == ft and fw.outputs.shape == (1, len(x), 8)
+    assert fw.exit_status == 0 and not fw.status.any() and not fw.init_status.any()
     ok = same_bits_or_both_nan(fw.outputs, host.outputs, ut)
     assert ok.all(), f"first mismatch at {np.argwhere(~ok)[0]}"
     finite = np.isfinite(host.outputs)
@@ -65,8 +66,8 @@ def test_default_nan_sign_differs_from_host(tmp_path):
     src = [firmware_dir() / "selftest_fparith.c"]
     fw = run_replay_target(get_target("cortex-m4"), src, x, "float", 8, tmp_path / "fw")
     host = run_replay_host(src, x, "float", 8, tmp_path / "host")
-    assert int(fw.outputs.view(np.uint32)[0, 3]) == 0x7FC00000
-    assert int(host.outputs.view(np.uint32)[0, 3]) == 0xFFC00000
+    assert int(fw.outputs.view(np.uint32)[0, 0, 3]) == 0x7FC00000
+    assert int(host.outputs.view(np.uint32)[0, 0, 3]) == 0xFFC00000
 
 
 INIT_FAILS = """
@@ -105,17 +106,21 @@ def _build_adapter(tmp_path, target, code):
 
 
 def test_exit_status_reaches_host(tmp_path):
+    """A failed init is printed, the steps still run (and report), the exit status is 1."""
     target = get_target("cortex-m0")
     run = run_firmware(target, _build_adapter(tmp_path, target, INIT_FAILS).executable)
-    assert run.status == 2
-    assert run.stdout == "init 7\n"
+    assert run.status == 1
+    lines = run.stdout.splitlines()
+    assert lines[0] == "init 7"
+    assert lines[1:3] == ["0 0 3f800000", "1 0 3f800000"]
+    assert lines[3].startswith("stack ") and lines[4] == "end 1 2"
 
 
 def test_fault_handler_reports_and_exits(tmp_path):
     target = get_target("cortex-m4")
     run = run_firmware(target, _build_adapter(tmp_path, target, FAULTS).executable)
     assert run.status == 3
-    assert run.stdout.strip() == "fault"
+    assert run.stdout.splitlines() == ["init 0", "fault"]
 
 
 def test_link_fails_when_ram_is_exceeded(tmp_path):
@@ -141,13 +146,19 @@ def test_object_sizes_agree_with_nm(tmp_path):
 
 
 def test_parse_rejects_incomplete_or_malformed_output():
-    good = "0 0 3f800000\n1 0 40000000\nstack 100\nend 2\n"
-    res = parse_replay_output(good, "float", 1, 2)
-    assert res.outputs[:, 0].tolist() == [1.0, 2.0] and res.stack_bytes == 100
-    for bad in ("0 0 3f800000\nend 2\n",              # a step missing
-                "0 0 3f800000\n1 0 40000000\n",        # no end line
-                "0 0 3f80000\n1 0 40000000\nend 2\n",  # short hex
-                "0 0 3f800000\n2 0 40000000\nend 2\n"):  # step index skipped
+    good = "init 0\n0 0 3f800000\n1 6 40000000\ninit 2\n0 2 00000000\n1 2 00000000\n" \
+        "stack 100\nend 2 2\n"
+    res = parse_replay_output(good, "float", 1, 2, paths=2)
+    assert res.outputs[0, :, 0].tolist() == [1.0, 2.0] and res.stack_bytes == 100
+    assert res.init_status.tolist() == [0, 2] and res.status.tolist() == [[0, 6], [2, 2]]
+    one = "init 0\n0 0 3f800000\n1 0 40000000\n"
+    for bad in ("init 0\n0 0 3f800000\nend 1 2\n",      # a step missing
+                one,                                       # no end line
+                one + "end 1 2\n0 0 3f800000\n",          # output after the end
+                one.replace("3f800000", "3f80000") + "end 1 2\n",  # short hex
+                one.replace("\n1 0", "\n2 0") + "end 1 2\n",      # step index skipped
+                "0 0 3f800000\n1 0 40000000\nend 1 2\n",  # no init line
+                one + "end 2 2\n"):                        # wrong counts
         with pytest.raises(ToolchainError):
             parse_replay_output(bad, "float", 1, 2)
 
