@@ -75,9 +75,8 @@ def write_replay_adapter(ctrl: ControllerFiles, out_dir: Path) -> Path:
 
 def replay_on_target(ctrl: ControllerFiles, target: Target, states: np.ndarray,
                      build_dir: Path | str, timeout: float = 30.0) -> ReplayResult:
-    """Run the controller on the target under QEMU, fed x_k = states[k] (shape (K, n)).
-
-    Returns, per step, the status code and the raw u_k (float32 or float64)."""
+    """Run the controller on the target under QEMU, fed the states (K, n) or (B, K, n) (one
+    init per path). Returns, per path and step, the status code and the raw u_k."""
     build_dir = Path(build_dir)
     adapter = write_replay_adapter(ctrl, build_dir)
     return run_replay_target(target, [adapter, *ctrl.sources], _states(ctrl, states), ctrl.scalar,
@@ -95,8 +94,9 @@ def replay_on_host(ctrl: ControllerFiles, states: np.ndarray, build_dir: Path | 
 
 def _states(ctrl: ControllerFiles, states: np.ndarray) -> np.ndarray:
     arr = np.asarray(states)
-    if arr.ndim != 2 or arr.shape[1] != ctrl.n:
-        raise ValueError(f"states must have shape (K, {ctrl.n}), got {arr.shape}")
+    if arr.ndim not in (2, 3) or arr.shape[-1] != ctrl.n:
+        raise ValueError(f"states must have shape (K, {ctrl.n}) or (B, K, {ctrl.n}), "
+                         f"got {arr.shape}")
     return arr
 
 
