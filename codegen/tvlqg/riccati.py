@@ -92,6 +92,8 @@ class _DiagonalAccumulator:
         )
 
     def get(self, k):
+        if self.d == 0:  # nothing is ever accumulated without delays
+            return self.buf[0, :, : self.width]
         return self.buf[k - self.base, :, : self.width]
 
     def add(self, t, items):
@@ -214,14 +216,20 @@ def _optimal_cost(p, P, Pj, Phi, Sigma, k_off, U0, su0) -> float:
     return float(J)
 
 
-def synthesize(p: Problem) -> Gains:
-    """Optimal gains of Theorem 2 and the exact optimal cost; stationary gains if infinite."""
-    if p.infinite:
-        from tvlqg.stationary import stationary_gains
+def synthesize(p: Problem, with_stationary: bool = False) -> Gains:
+    """Optimal gains of Theorem 2 and the exact optimal cost J*.
 
+    An infinite-horizon problem gives its stationary law (T = 1, J_opt None). With
+    ``with_stationary`` a finite problem also carries the stationary law of its last step's data
+    in ``Gains.stationary`` (for running past the horizon).
+    """
+    from tvlqg.stationary import appended_stationary, stationary_gains
+
+    if p.infinite:
         return stationary_gains(p)
     sol = coupled_riccati(p)
     return Gains(
         Kx=sol.Kx, Ku=sol.Ku, k_off=sol.k_off,
         omega_min_eig=np.linalg.eigvalsh(sol.Omega)[:, 0], J_opt=sol.J_opt,
+        stationary=appended_stationary(p) if with_stationary else None,
     )

@@ -1,0 +1,68 @@
+"""Exact expected cost of any affine law on seed 000's plant, by propagating the first and second
+moments of the augmented state z_k = [x_k; u_{k-d}; ...; u_{k-1}] (independent of the Riccati
+recursion: it checks J* of Theorem 2 and prices the baselines).
+
+With u_k = -(K_k z_k + kappa_k), z_{k+1} = F z + f + nu (Fb z + fb) + [w; 0], where
+F = A - B K, Fb = Abar - Bbar K, f = -B kappa, fb = -Bbar kappa; (nu, w) independent of z_k:
+
+    mu'  = F mu + f + [wm; 0]
+    S'   = E[(F z + f)(F z + f)'] + phi2 E[(Fb z + fb)(Fb z + fb)'] + c c' + c ... (see code)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tvlqg.gains import Gains
+from tvlqg.problem import Problem
+
+
+def _augmented(p: Problem, k: int):
+    n, m, d = p.n, p.m, p.d
+    nz = n + d * m
+    A = np.zeros((nz, nz))
+    Ab = np.zeros((nz, nz))
+    A[:n, :n], Ab[:n, :n] = p.C[k], p.Cbar[k]
+    if d:
+        A[:n, n:] = p.D[:0:-1, k].transpose(1, 0, 2).reshape(n, d * m)  # slot j <- D_{d-j}
+        Ab[:n, n:] = p.Dbar[:0:-1, k].transpose(1, 0, 2).reshape(n, d * m)
+        A[n : nz - m, n + m :] = np.eye((d - 1) * m)  # shift the input history
+    B = np.zeros((nz, m))
+    Bb = np.zeros((nz, m))
+    B[:n], Bb[:n] = p.D[0, k], p.Dbar[0, k]
+    if d:
+        B[nz - m :] = np.eye(m)
+    return A, Ab, B, Bb
+
+
+def expected_cost(p: Problem, g: Gains) -> float:
+    """E[J] of the law u_k = -(Kx x + sum_j Ku[j] u_{k-d+j} + k_off) (row k of ``g``, the last row
+    held if ``g`` is shorter) from the problem's known x_0, u_{-d..-1}."""
+    n, m, d, T = p.n, p.m, p.d, p.steps
+    nz = n + d * m
+    mu = np.concatenate([p.x0, p.u_past.reshape(-1)])
+    S = np.outer(mu, mu)
+    J = 0.0
+    for k in range(T):
+        r = min(k, g.steps - 1)
+        K = np.concatenate([g.Kx[r], g.Ku[r].transpose(1, 0, 2).reshape(m, d * m)], axis=1)
+        kap = g.k_off[r]
+        A, Ab, B, Bb = _augmented(p, k)
+        Euu = K @ S @ K.T + np.outer(K @ mu, kap) + np.outer(kap, K @ mu) + np.outer(kap, kap)
+        J += np.trace(p.Q[k] @ S[:n, :n]) + np.trace(p.R[k] @ Euu)
+        F, Fb = A - B @ K, Ab - Bb @ K
+        f, fb = -B @ kap, -Bb @ kap
+        wm = np.zeros(nz)
+        wm[:n] = p.w_mean[k]
+        rh = np.zeros(nz)
+        rh[:n] = p.rho[k]
+        Eww = np.zeros((nz, nz))
+        Eww[:n, :n] = p.w_cov[k] + np.outer(p.w_mean[k], p.w_mean[k])
+        a = F @ mu + f  # mean of the deterministic part
+        ab = Fb @ mu + fb
+        Saa = F @ S @ F.T + np.outer(F @ mu, f) + np.outer(f, F @ mu) + np.outer(f, f)
+        Sbb = Fb @ S @ Fb.T + np.outer(Fb @ mu, fb) + np.outer(fb, Fb @ mu) + np.outer(fb, fb)
+        S = Saa + p.phi2[k] * Sbb + np.outer(a, wm) + np.outer(wm, a) + np.outer(ab, rh) + np.outer(rh, ab) + Eww
+        S = 0.5 * (S + S.T)
+        mu = a + wm
+    return float(J + np.trace(p.P_terminal @ S[:n, :n]))

@@ -1,0 +1,94 @@
+"""Vectorized Monte Carlo of the closed loop of seed 000's plant (eq. 20) under an affine law.
+
+All runs advance together: states (R, n), input history (R, d, m) ordered u_{k-d}..u_{k-1}.
+(nu_k, w_k) are drawn jointly Gaussian with mean (0, w_mean[k]) and covariance
+[[phi2, rho'], [rho, w_cov]] (the moments of the problem statement), independent across k, from a
+seeded numpy Generator, so a seed fixes every number.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from tvlqg.gains import Gains
+from tvlqg.problem import Problem
+
+
+@dataclass(frozen=True)
+class MonteCarloResult:
+    costs: np.ndarray  # (R,) realized cost of each run
+    x: np.ndarray | None  # (R, N+2, n) state trajectories (if kept)
+    u: np.ndarray | None  # (R, N+1, m) inputs (if kept)
+
+    @property
+    def mean(self) -> float:
+        return float(self.costs.mean())
+
+    @property
+    def stderr(self) -> float:
+        return float(self.costs.std(ddof=1) / np.sqrt(self.costs.size))
+
+
+def noise_factor(p: Problem, k: int) -> np.ndarray:
+    """F with F F' = Cov([nu; w]) at step k (symmetric square root; the covariance may be singular)."""
+    n = p.n
+    cov = np.zeros((n + 1, n + 1))
+    cov[0, 0] = p.phi2[k]
+    cov[0, 1:] = cov[1:, 0] = p.rho[k]
+    cov[1:, 1:] = p.w_cov[k]
+    lam, V = np.linalg.eigh(cov)
+    return V * np.sqrt(np.clip(lam, 0.0, None))
+
+
+def simulate(p: Problem, law, runs: int, seed: int, keep_paths: bool = False,
+             progress: bool = False) -> MonteCarloResult:
+    """Simulate ``runs`` closed-loop trajectories; ``law(k, x, u_hist) -> u`` is batched over runs.
+
+    ``law`` is usually ``gains.control`` of a :class:`Gains` (see :func:`gains_law`).
+    """
+    rng = np.random.default_rng(seed)
+    n, m, d, T = p.n, p.m, p.d, p.steps
+    x = np.broadcast_to(p.x0, (runs, n)).copy()
+    hist = np.broadcast_to(p.u_past, (runs, d, m)).copy()
+    cost = np.zeros(runs)
+    xs = np.zeros((runs, T + 1, n)) if keep_paths else None
+    us = np.zeros((runs, T, m)) if keep_paths else None
+    Drev = p.D[:0:-1] if d else p.D[:0]  # D_d .. D_1, matching hist order u_{k-d} .. u_{k-1}
+    Dbrev = p.Dbar[:0:-1] if d else p.Dbar[:0]
+    report = progress and runs * T > 2_000_000
+    for k in range(T):
+        u = law(k, x, hist)
+        cost += np.einsum("ri,ij,rj->r", x, p.Q[k], x) + np.einsum("ri,ij,rj->r", u, p.R[k], u)
+        z = rng.standard_normal((runs, n + 1)) @ noise_factor(p, k).T
+        nu = z[:, 0]
+        w = z[:, 1:] + p.w_mean[k]
+        drift = x @ p.C[k].T + u @ p.D[0, k].T
+        mult = x @ p.Cbar[k].T + u @ p.Dbar[0, k].T
+        if d:
+            drift += np.einsum("jab,rjb->ra", Drev[:, k], hist)
+            mult += np.einsum("jab,rjb->ra", Dbrev[:, k], hist)
+        if keep_paths:
+            xs[:, k], us[:, k] = x, u
+        x = drift + nu[:, None] * mult + w
+        if d:
+            hist[:, :-1] = hist[:, 1:]
+            hist[:, -1] = u
+        if report and (k % max(1, T // 10) == 0):
+            print(f"simulate: step {k + 1}/{T}", file=sys.stderr)
+    cost += np.einsum("ri,ij,rj->r", x, p.P_terminal, x)
+    if keep_paths:
+        xs[:, T] = x
+    return MonteCarloResult(cost, xs, us)
+
+
+def gains_law(g: Gains):
+    """The law u_k = -(Kx x + sum_j Ku[j] u_{k-d+j} + k_off) of ``g`` (the last row held past its end)."""
+    last = g.steps - 1
+    return lambda k, x, hist: g.control(min(k, last), x, hist)
+
+
+def zero_law(p: Problem):
+    return lambda k, x, hist: np.zeros((x.shape[0], p.m))
