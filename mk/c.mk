@@ -1,0 +1,79 @@
+# C runtime and code generation: cmocka unit tests (gcc, clang, ASan+UBSan), two generated
+# controllers in one binary, the install-from-wheel check, and the demo on paper Example 1.
+
+C_BUILD := $(BUILD)/c
+C_STRICT := -std=c99 -O2 -ffp-contract=off -Wall -Wextra -Wpedantic -Wconversion \
+            -Wdouble-promotion -Wshadow -Werror
+C_TESTFLAGS := -std=c99 -O2 -ffp-contract=off -Wall -Wextra -Werror
+C_SANITIZE := -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=all
+RUNTIME_DIR := runtime_c
+RUNTIME_SRCS := $(RUNTIME_DIR)/tvlqg_ctrl_f32.c $(RUNTIME_DIR)/tvlqg_ctrl_f64.c $(RUNTIME_DIR)/tvlqg_status.c
+RUNTIME_DEPS := $(RUNTIME_SRCS) $(RUNTIME_DIR)/tvlqg_ctrl.h $(RUNTIME_DIR)/tvlqg_ctrl_impl.inc
+TVLQG := $(PYTHON) -m tvlqg
+
+.PHONY: c-test c-test-runtime c-test-sanitize c-test-two-controllers c-test-install demo-c
+
+.PRECIOUS: $(C_BUILD)/%/runtime.stamp
+
+c-test: c-test-runtime c-test-sanitize c-test-two-controllers
+C_TEST_TARGETS += c-test-runtime c-test-sanitize c-test-two-controllers c-test-install
+DEMO_TARGETS += demo-c
+
+# runtime objects compiled with the strict warning set, tests linked against them
+$(C_BUILD)/%/runtime.stamp: $(RUNTIME_DEPS)
+	@mkdir -p $(@D)
+	for f in $(RUNTIME_SRCS); do $* $(C_STRICT) -I$(RUNTIME_DIR) -c $$f -o $(@D)/$$(basename $$f .c).o || exit 1; done
+	touch $@
+
+$(C_BUILD)/%/test_runtime: tests/c/test_runtime.c $(C_BUILD)/%/runtime.stamp
+	$* $(C_TESTFLAGS) -I$(RUNTIME_DIR) $< $(C_BUILD)/$*/tvlqg_*.o -lcmocka -o $@
+
+c-test-runtime: $(C_BUILD)/gcc/test_runtime $(C_BUILD)/clang/test_runtime
+	$(C_BUILD)/gcc/test_runtime
+	$(C_BUILD)/clang/test_runtime
+
+$(C_BUILD)/sanitize/test_runtime: tests/c/test_runtime.c $(RUNTIME_DEPS)
+	@mkdir -p $(@D)
+	gcc -std=c99 -ffp-contract=off -Wall -Wextra -Werror $(C_SANITIZE) -I$(RUNTIME_DIR) $< $(RUNTIME_SRCS) -lcmocka -o $@
+
+$(C_BUILD)/sanitize-clang/test_runtime: tests/c/test_runtime.c $(RUNTIME_DEPS)
+	@mkdir -p $(@D)
+	clang -std=c99 -ffp-contract=off -Wall -Wextra -Werror $(C_SANITIZE) -I$(RUNTIME_DIR) $< $(RUNTIME_SRCS) -lcmocka -o $@
+
+c-test-sanitize: $(C_BUILD)/sanitize/test_runtime $(C_BUILD)/sanitize-clang/test_runtime
+	ASAN_OPTIONS=detect_leaks=1 $(C_BUILD)/sanitize/test_runtime
+	ASAN_OPTIONS=detect_leaks=0 $(C_BUILD)/sanitize-clang/test_runtime
+
+# two generated controllers (float and double, different sizes) in one binary
+TWO_DIR := $(C_BUILD)/two
+$(TWO_DIR)/gen.stamp: examples/paper_example1.toml examples/paper_example2.toml $(RUNTIME_DEPS) $(wildcard templates/*.j2) $(wildcard codegen/tvlqg/*.py)
+	@mkdir -p $(TWO_DIR)
+	$(TVLQG) generate examples/paper_example1.toml -o $(TWO_DIR)/ex1f --prefix ex1f --scalar float --force >/dev/null
+	$(TVLQG) generate examples/paper_example2.toml -o $(TWO_DIR)/ex2d --prefix ex2d --scalar double --force >/dev/null
+	touch $@
+
+c-test-two-controllers: $(TWO_DIR)/gen.stamp tests/c/test_two_controllers.c
+	for cc in gcc clang; do \
+	  $$cc $(C_STRICT) -c -I$(TWO_DIR)/ex1f -I$(RUNTIME_DIR) $(TWO_DIR)/ex1f/ex1f.c -o $(TWO_DIR)/ex1f_api.o && \
+	  $$cc $(C_STRICT) -c -I$(TWO_DIR)/ex1f -I$(RUNTIME_DIR) $(TWO_DIR)/ex1f/ex1f_data.c -o $(TWO_DIR)/ex1f_data.o && \
+	  $$cc $(C_STRICT) -c -I$(TWO_DIR)/ex2d -I$(RUNTIME_DIR) $(TWO_DIR)/ex2d/ex2d.c -o $(TWO_DIR)/ex2d_api.o && \
+	  $$cc $(C_STRICT) -c -I$(TWO_DIR)/ex2d -I$(RUNTIME_DIR) $(TWO_DIR)/ex2d/ex2d_data.c -o $(TWO_DIR)/ex2d_data.o && \
+	  $$cc $(C_TESTFLAGS) $(C_SANITIZE) -I$(TWO_DIR)/ex1f -I$(TWO_DIR)/ex2d -I$(RUNTIME_DIR) tests/c/test_two_controllers.c \
+	    $(TWO_DIR)/ex1f/ex1f.c $(TWO_DIR)/ex1f/ex1f_data.c $(TWO_DIR)/ex2d/ex2d.c $(TWO_DIR)/ex2d/ex2d_data.c \
+	    $(RUNTIME_SRCS) -lcmocka -o $(TWO_DIR)/test_two_$$cc && \
+	  ASAN_OPTIONS=detect_leaks=0 $(TWO_DIR)/test_two_$$cc || exit 1; \
+	done
+
+# `tvlqg generate` from a wheel installed into a fresh venv (templates + runtime as package data)
+c-test-install:
+	$(PYTHON) tests/install_check.py $(C_BUILD)/install
+
+# demo: generate, compile and verify paper Example 1 (float and double)
+demo-c:
+	@mkdir -p $(C_BUILD)/demo
+	$(TVLQG) generate examples/paper_example1.toml -o $(C_BUILD)/demo/example1_f32 --prefix example1 --scalar float --force
+	$(TVLQG) generate examples/paper_example1.toml -o $(C_BUILD)/demo/example1_f64 --prefix example1 --scalar double --force
+	cd $(C_BUILD)/demo/example1_f32 && gcc $(C_STRICT) -I. -Iruntime main.c example1.c example1_data.c runtime/tvlqg_ctrl_f32.c runtime/tvlqg_status.c -o example1_demo && ./example1_demo
+	size $(C_BUILD)/demo/example1_f32/example1_demo
+	$(TVLQG) verify examples/paper_example1.toml --scalar float --cc gcc
+	$(TVLQG) verify examples/paper_example1.toml --scalar double --cc clang
