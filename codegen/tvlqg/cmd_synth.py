@@ -1,0 +1,59 @@
+"""`tvlqg synth SPEC [--json OUT]`: optimal gains (Theorem 2), existence check, exact J*."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from tvlqg.atomic import write_text_atomic
+
+
+def add_parser(subparsers):
+    p = subparsers.add_parser("synth", help="synthesize the optimal delay-LQG law of a spec",
+                              description=__doc__.splitlines()[0])
+    p.add_argument("spec", help="problem spec (.toml or .json)")
+    p.add_argument("--json", metavar="OUT", help="write J_opt, Kx, Ku, k_off, omega_min_eig as JSON")
+    p.set_defaults(run=run)
+
+
+def result_document(problem, gains) -> dict:
+    """The JSON contract: J_opt, Kx (T x m x n), Ku (T x d x m x m, j multiplies u_{k-d+j}),
+    k_off (T x m), omega_min_eig (T), plus sizes."""
+    doc = {
+        "name": problem.name,
+        "horizon": "infinite" if problem.infinite else problem.horizon,
+        "n": problem.n, "m": problem.m, "d": problem.d, "delays": list(problem.delays),
+        "J_opt": gains.J_opt,
+        "Kx": gains.Kx.tolist(), "Ku": gains.Ku.tolist(), "k_off": gains.k_off.tolist(),
+        "omega_min_eig": gains.omega_min_eig.tolist(),
+        "law": "u_k = -(Kx[k] x_k + sum_j Ku[k][j] u_{k-d+j} + k_off[k])",
+    }
+    return doc
+
+
+def summary_lines(problem, gains) -> list[str]:
+    horizon = "infinite (stationary gains)" if problem.infinite else f"N = {problem.horizon}"
+    k_min = int(np.argmin(gains.omega_min_eig))
+    lines = [
+        f"{problem.name}: n = {problem.n} states, m = {problem.m} inputs, delays "
+        f"{', '.join(map(str, problem.delays))} (d = {problem.d}), {horizon}",
+        f"Omega_k > 0 at every k: smallest eigenvalue {gains.omega_min_eig[k_min]:.6g} at k = {k_min}",
+    ]
+    if gains.J_opt is not None:
+        lines.append(f"J* = {gains.J_opt:.10g}  (exact optimal cost for the given x_0, u_-d..u_-1)")
+    return lines
+
+
+def run(args) -> int:
+    from tvlqg.riccati import synthesize
+    from tvlqg.spec import load_spec
+
+    problem = load_spec(args.spec)
+    gains = synthesize(problem)
+    for line in summary_lines(problem, gains):
+        print(line)
+    if args.json:
+        write_text_atomic(args.json, json.dumps(result_document(problem, gains), indent=1) + "\n")
+        print(f"wrote {args.json}")
+    return 0

@@ -1,0 +1,72 @@
+"""`tvlqg synth` and `tvlqg simulate` from the command line (python -m tvlqg)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from tvlqg.riccati import synthesize
+from tvlqg.spec import load_spec
+
+ROOT = Path(__file__).resolve().parents[1]
+EX1 = ROOT / "examples" / "paper_example1.toml"
+
+
+def run_cli(*args, cwd=None):
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "codegen"))
+    return subprocess.run([sys.executable, "-m", "tvlqg", *map(str, args)], capture_output=True,
+                          text=True, env=env, cwd=cwd, timeout=600)
+
+
+def test_synth_json_contract(tmp_path):
+    out = tmp_path / "out.json"
+    r = run_cli("synth", EX1, "--json", out)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(out.read_text())
+    g = synthesize(load_spec(EX1))
+    assert doc["J_opt"] == g.J_opt  # JSON floats round-trip exactly
+    assert np.array(doc["Kx"]).shape == (31, 1, 1)
+    assert np.array(doc["Ku"]).shape == (31, 5, 1, 1)
+    assert np.array(doc["k_off"]).shape == (31, 1)
+    assert np.array(doc["omega_min_eig"]).shape == (31,)
+    assert np.array_equal(np.array(doc["Ku"]), g.Ku)
+    assert "J* = 85.93633054" in r.stdout and "smallest eigenvalue" in r.stdout
+
+
+def test_synth_error_is_one_line_and_writes_nothing(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(EX1.read_text().replace("R = [[1.0]]", "R = [[1.0, 2.0]]"))
+    out = tmp_path / "out.json"
+    r = run_cli("synth", bad, "--json", out)
+    assert r.returncode == 2
+    assert "Traceback" not in r.stderr and "cost.R" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not out.exists() and list(tmp_path.iterdir()) == [bad]
+
+
+def test_synth_reports_missing_unique_optimum(tmp_path):
+    spec = tmp_path / "neg.toml"
+    spec.write_text(
+        'name = "neg"\nhorizon = 3\n[plant]\nC = [[1.0]]\n[plant.D]\n0 = [[1.0]]\n'
+        '[cost]\nQ = [[1.0]]\nR = [[[1.0]], [[1.0]], [[-5.0]], [[1.0]]]\nP_terminal = [[1.0]]\n'
+        'allow_indefinite = true\n[initial]\nx0 = [1.0]\n'
+    )
+    r = run_cli("synth", spec)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "Omega_2 is not positive definite" in r.stderr
+
+
+def test_simulate_prints_mean_stderr_and_plots(tmp_path):
+    png = tmp_path / "traj.png"
+    r = run_cli("simulate", EX1, "--runs", "4000", "--seed", "3", "--plot", png)
+    assert r.returncode == 0, r.stderr
+    row = next(line for line in r.stdout.splitlines() if line.startswith("optimal"))
+    mean, se, exact, z = map(float, row.split()[-4:])
+    assert exact == np.float64(f"{synthesize(load_spec(EX1)).J_opt:.8g}")
+    assert abs(z) < 4
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
