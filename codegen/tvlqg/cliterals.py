@@ -23,7 +23,8 @@ def c_literal(value: float, scalar: str) -> str:
         v = float(np.float64(value))
         text, suffix = "%.17g" % v, ""
     elif scalar == "float":
-        v = float(np.float32(value))
+        with np.errstate(over="ignore"):
+            v = float(np.float32(value))
         text, suffix = "%.9g" % v, "f"
     else:
         raise ValueError(f"scalar must be 'float' or 'double', not {scalar!r}")

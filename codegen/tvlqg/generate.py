@@ -94,7 +94,7 @@ def generate_from_spec(spec_path, out_dir, *, scalar=None, past_horizon=None, pr
         options["scalar"] = scalar
     if past_horizon is not None:
         options["past_horizon"] = past_horizon
-    gains = synthesize(doc.problem)
+    gains = synthesize(doc.problem, with_stationary=options["past_horizon"] == "stationary")
     gen = render_controller(doc.problem, gains, scalar=options["scalar"],
                             past_horizon=options["past_horizon"], prefix=prefix,
                             spec_hash=spec_hash(doc.problem, options))

@@ -1,50 +1,38 @@
-"""State sequences for the cross-check harness: a Monte Carlo run of the plant, seed 000 eq. (20),
+"""State sequences for the cross-check harness: a Monte Carlo run of the plant (seed 000,
+eq. 20) with the lead's vectorised simulator :func:`tvlqg.simulate.simulate`.
 
-    x_{k+1} = (C(k) + nu_k Cbar(k)) x_k + sum_{i=0..d} (D_i(k) + nu_k Dbar_i(k)) u_{k-i} + w_k,
-
-closed with the float64 law of eq. (27). (nu_k, w_k) are jointly Gaussian with E[nu] = 0,
-E[nu^2] = phi2, E[w] = w_mean, Cov(w) = w_cov, Cov(nu, w) = rho. Beyond the horizon the plant
-data of the last step are held (the harness also drives steps past N to test the policy).
-
-This small stepper stands in until the lead's vectorised simulator (tvlqg.simulate) covers the
-harness's needs; only the recorded states matter here (the C code replays them open loop).
+The harness also drives steps past the horizon N (to test the past-horizon policy); there the
+plant data of the last step are held. Only the recorded states matter: the C code replays them
+open loop, and the golden model sees the same states.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from tvlqg.problem import Problem
+from tvlqg.simulate import simulate
 
 
-def _noise_factor(phi2: float, rho: np.ndarray, w_cov: np.ndarray) -> np.ndarray:
-    """A square root L of the joint covariance [[phi2, rho'], [rho, w_cov]] (PSD, maybe singular)."""
-    S = np.block([[np.array([[phi2]]), rho[None, :]], [rho[:, None], w_cov]])
-    vals, vecs = np.linalg.eigh(S)
-    return vecs * np.sqrt(np.clip(vals, 0.0, None))
+def hold_last_step(problem: Problem, steps: int) -> Problem:
+    """The problem with exactly ``steps`` control steps: data truncated, or the last step's data
+    repeated (a time-invariant problem is simply repeated)."""
+    T = problem.steps
+    idx = np.minimum(np.arange(steps), T - 1)
+    return replace(
+        problem, horizon=steps - 1,
+        C=problem.C[idx], Cbar=problem.Cbar[idx], D=problem.D[:, idx], Dbar=problem.Dbar[:, idx],
+        phi2=problem.phi2[idx], w_mean=problem.w_mean[idx], w_cov=problem.w_cov[idx],
+        rho=problem.rho[idx], Q=problem.Q[idx], R=problem.R[idx],
+    )
 
 
 def monte_carlo_states(problem: Problem, controller, steps: int, paths: int, seed: int = 0):
     """States (paths, steps, n) and inputs (paths, steps, m) of closed-loop runs from x0 and
-    u_past. ``controller(x (B, n)) -> u (B, m)`` is called once per step, in order."""
-    p = problem
-    n, m, d, T = p.n, p.m, p.d, p.steps
-    rng = np.random.default_rng(seed)
-    x = np.repeat(p.x0[None].astype(np.float64), paths, axis=0)
-    u_hist = np.repeat(p.u_past[None].astype(np.float64), paths, axis=0)  # u_{k-d}..u_{k-1}
-    xs = np.zeros((paths, steps, n))
-    us = np.zeros((paths, steps, m))
-    for k in range(steps):
-        t = min(k, T - 1)
-        u = controller(x)
-        xs[:, k], us[:, k] = x, u
-        z = rng.standard_normal((paths, n + 1)) @ _noise_factor(p.phi2[t], p.rho[t], p.w_cov[t]).T
-        nu, w = z[:, 0], z[:, 1:] + p.w_mean[t]
-        inputs = np.concatenate([u[:, None], u_hist[:, ::-1]], axis=1)  # u_{k-i}, i = 0..d
-        x_next = np.einsum("ij,bj->bi", p.C[t], x) + nu[:, None] * np.einsum("ij,bj->bi", p.Cbar[t], x)
-        x_next += np.einsum("ijl,bil->bj", p.D[:, t], inputs) \
-            + nu[:, None] * np.einsum("ijl,bil->bj", p.Dbar[:, t], inputs)
-        x = x_next + w
-        if d:
-            u_hist = np.concatenate([u_hist[:, 1:], u[:, None]], axis=1)
-    return xs, us
+    u_past. ``controller(x (B, n)) -> u (B, m)`` is called once per step, in order (it keeps its
+    own input history, like the C instance)."""
+    res = simulate(hold_last_step(problem, steps), lambda k, x, hist: controller(x), runs=paths,
+                   seed=seed, keep_paths=True)
+    return res.x[:, :steps], res.u

@@ -154,7 +154,7 @@ def verify_spec(spec_path, *, scalar=None, cc="gcc", steps=None, paths=4, seed=0
         options["scalar"] = scalar
     if past_horizon is not None:
         options["past_horizon"] = past_horizon
-    gains = synthesize(doc.problem)
+    gains = synthesize(doc.problem, with_stationary=options["past_horizon"] == "stationary")
     return verify_problem(doc.problem, gains, scalar=options["scalar"],
                           past_horizon=options["past_horizon"], runner=runner or HostRunner(cc),
                           steps=steps, paths=paths, seed=seed, prefix=prefix,

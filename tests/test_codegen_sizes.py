@@ -1,0 +1,62 @@
+"""The flash and RAM figures `tvlqg generate` prints agree with `nm -S` / `size` of compiled
+objects: on the host (LP64, x86-64) and for a Cortex-M4F (ILP32, arm-none-eabi-gcc)."""
+
+import subprocess
+
+import pytest
+
+from codegen_helpers import compile_objects, nm_sizes, problem_and_gains, section_sizes, tool, write_files
+from tvlqg.generate import render_controller
+
+ARM = "arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16"
+TARGETS = {  # data model -> (compiler, nm, size)
+    "LP64": ("gcc", "nm", "size"),
+    "ILP32": (ARM, "arm-none-eabi-nm", "arm-none-eabi-size"),
+}
+CASES = [(0, 1, 1, 5, "float", "error"), (1, 3, 2, 0, "double", "hold"),
+         (2, 2, 2, 3, "float", "stationary"), (3, 4, 1, 2, "double", "stationary")]
+
+
+@pytest.mark.parametrize("model", ["LP64", "ILP32"])
+@pytest.mark.parametrize("seed,n,m,d,scalar,policy", CASES)
+def test_printed_sizes_match_the_objects(tmp_path, model, seed, n, m, d, scalar, policy):
+    cc, nm, size = TARGETS[model]
+    tool(cc.split()[0]), tool(nm), tool(size)
+    p, g = problem_and_gains(seed, n=n, m=m, d=d, N=5, with_stationary=policy == "stationary")
+    gen = render_controller(p, g, scalar=scalar, past_horizon=policy, prefix="sz")
+    write_files(gen.files, tmp_path)
+    (tmp_path / "inst.c").write_text('#include "sz.h"\nsz_ctrl sz_instance;\n')
+    data_o, inst_o = compile_objects(cc, tmp_path, ["sz_data.c", "inst.c"])
+    mem = gen.memory
+
+    syms = nm_sizes(nm, data_o)
+    tables = {k: v for k, v in syms.items() if k != "sz_gains"}
+    assert sorted(tables) == sorted(f"sz_{name}" for name in gen.tables.table_arrays())
+    assert sum(tables.values()) == mem.table_bytes
+    assert syms["sz_gains"] == mem.descriptor_bytes[model]
+    assert nm_sizes(nm, inst_o)["sz_instance"] == mem.instance_bytes[model]
+
+    sections = section_sizes(size, data_o)
+    if model == "ILP32":  # no over-alignment on Arm: .rodata is exactly tables + descriptor
+        assert sections[".rodata"] == mem.table_bytes + mem.descriptor_bytes[model]
+    else:  # x86-64 aligns large arrays to 32 bytes, and the PIE descriptor sits in .data.rel.ro
+        ro = sections[".rodata"] + sections.get(".data.rel.ro.local", 0) + sections.get(".data.rel.ro", 0)
+        assert mem.table_bytes + mem.descriptor_bytes[model] <= ro < mem.table_bytes + mem.descriptor_bytes[model] + 32 * 8
+    berkeley = subprocess.run([size, str(inst_o)], capture_output=True, text=True, check=True).stdout
+    assert int(berkeley.splitlines()[1].split()[2]) == mem.instance_bytes[model]  # bss column
+
+
+def test_example1_figures():
+    """Example 1 (n = m = 1, d = 5, N = 30), counted by hand: 31 + 155 + 31 + 5 = 222 values."""
+    from tvlqg.riccati import synthesize
+    from tvlqg.spec import load_spec
+    from codegen_helpers import EXAMPLES
+
+    p = load_spec(EXAMPLES / "paper_example1.toml")
+    g = synthesize(p)
+    f = render_controller(p, g, scalar="float", past_horizon="error", prefix="e").memory
+    d = render_controller(p, g, scalar="double", past_horizon="error", prefix="e").memory
+    assert (f.table_bytes, d.table_bytes) == (222 * 4, 222 * 8)
+    # core instance: 2 pointers + 2 uint32 (LP64 24, ILP32 16), then the ring of 5 scalars
+    assert f.instance_bytes == {"LP64": 24 + 20 + 4, "ILP32": 16 + 20}
+    assert d.instance_bytes == {"LP64": 24 + 40, "ILP32": 16 + 40}
