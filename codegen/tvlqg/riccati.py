@@ -125,10 +125,12 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
     Cphi = np.stack([p.C, np.sqrt(p.phi2)[:, None, None] * p.Cbar], axis=1)  # (T, 2, n, n)
     WR = np.stack([p.w_mean, p.rho], axis=2)  # (T, n, 2)
     r3 = 3 * n
-    L = np.zeros((r3 + m, W))
-    R = np.zeros((r3 + m, W))
-    Dbrev = np.zeros((n, W))
-    blocks = lambda a: a.reshape(a.shape[0], d + 1, m)  # noqa: E731  (rows, W) as (rows, d+1, m)
+    as_row = lambda D: D.transpose(1, 2, 0, 3).reshape(T, n, W)  # noqa: E731  (d+1, T, n, m) -> (T, n, W)
+    Lall = np.zeros((T, r3 + m, W))  # data rows filled here, P^. and M^. rows per step
+    Lall[:, :n], Lall[:, n : 2 * n] = as_row(p.D), as_row(p.Dbar)
+    Rall = np.zeros((T, r3 + m, W))
+    Rall[:, 2 * n : r3] = as_row(p.D[::-1])
+    XF = np.stack([as_row(p.D[::-1]), p.phi2[:, None, None] * as_row(p.Dbar[::-1])], axis=1)
 
     P = np.zeros((T + 1, n, n))
     P[T] = p.P_terminal
@@ -144,24 +146,17 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
     accS = _DiagonalAccumulator(d, 1, m, 0, N)
 
     for k in range(N, -1, -1):
-        Pn, Pjn = P[k + 1], Pjs[k + 1]
-        blocks(L[:n])[:] = p.D[:, k].transpose(1, 0, 2)  # D_i(k), block i
-        blocks(L[n : 2 * n])[:] = p.Dbar[:, k].transpose(1, 0, 2)
-        Drev = R[2 * n : r3]
-        blocks(Drev)[:] = p.D[::-1, k].transpose(1, 0, 2)  # D_{d-s}(k), block s
-        blocks(Dbrev)[:] = p.Dbar[::-1, k].transpose(1, 0, 2)
-        np.matmul(Pn, Drev, out=R[:n])
+        Pn, Pjn, L, R = P[k + 1], Pjs[k + 1], Lall[k], Rall[k]
+        np.matmul(Pn, XF[k], out=R[: 2 * n].reshape(2, n, W))  # [P D_{d-s}; phi2 P Dbar_{d-s}]
         R[:n] += Pjn  # X^s = P D_{d-s} + P^{s-1}
-        np.matmul(p.phi2[k] * Pn, Dbrev, out=R[n : 2 * n])  # Xb^s
         np.take(Pjn, rev, axis=1, out=L[2 * n : r3])  # P^{d-i-1}_{k+1}
         Mk_all = L[:r3, :m].T @ R[:r3] + accM.get(k)  # row 0 of G_k plus rows i of G_{k+i}
         Om = p.R[k] + Mk_all[:, Wd:]
         Mk = R[: 2 * n, Wd:].T @ CC[k]  # (X^d)'C + (Xb^d)'Cbar
-        vr = Pn @ WR[k]
-        vr[:, 0] += Phi[k + 1]  # [P wm + Phi_{k+1}, P rho]
-        vv = vr.T.reshape(-1)
-        g = Drev.T @ vr[:, 0] + Dbrev.T @ vr[:, 1] + Pjn.T @ p.w_mean[k]  # g^s_k, s = 0..d
-        Sig = g[Wd:] + accS.get(k)[0]
+        vr = Pn @ WR[k]  # [P wm, P rho]
+        vec = np.concatenate([vr[:, 0] + Phi[k + 1], vr[:, 1], p.w_mean[k]])
+        g = L[:r3].T @ vec  # block i: g^{d-i}_k (L's rows D_i, Dbar_i, P^{d-i-1} pair with vec)
+        Sig = g[:m] + accS.get(k)[0]
 
         chol, info = lapack.dpotrf(Om, lower=1)
         if info != 0:
@@ -179,7 +174,7 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
             R[r3:, :Wd] = -sol[:, :Wd]
             Gi = L[:, m:].T @ R  # rows i >= 1 of G_k, final
             accM.add(k, Gi.reshape(d, m, W))
-            gam = g[rev_d] - L[r3:, m:].T @ h  # g^{d-i}_k - (M^{d-i}_k)'Omega^{-1}Sigma_k
+            gam = g[m:] - L[r3:, m:].T @ h  # g^{d-i}_k - (M^{d-i}_k)'Omega^{-1}Sigma_k
             accS.add(k, gam.reshape(d, 1, m))
             if k < d:  # terms of V_0's dependence on u_{-d..-1}
                 a = np.arange(k, d)
@@ -191,7 +186,7 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
         Pk = (Cp.transpose(0, 2, 1) @ Pn @ Cp).sum(axis=0) - Mk.T @ sol[:, Wd : Wd + n] + p.Q[k]
         P[k] = 0.5 * (Pk + Pk.T)
         Pjs[k, :, m:] = CC[k].T @ R[: 2 * n, :Wd] - Mk.T @ sol[:, :Wd]
-        Phi[k] = CC[k].T @ vv - Mk.T @ h
+        Phi[k] = CC[k].T @ vec[: 2 * n] - Mk.T @ h
 
     Omega = p.R + Mall[:, :, Wd:]
     Omega = 0.5 * (Omega + Omega.transpose(0, 2, 1))
