@@ -25,6 +25,7 @@ class Target:
     board_ram: int  # bytes of RAM used by the linker script (including the stack)
     stack_size: int  # bytes reserved for the stack in the linker script
     float_hw: bool  # single precision in hardware (double is always software on these cores)
+    cpu_hz: int  # the emulated board's CPU clock, which also drives SysTick
 
 
 TARGETS: dict[str, Target] = {
@@ -33,12 +34,14 @@ TARGETS: dict[str, Target] = {
         cpu_flags=("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"),
         machine="mps2-an386", linker_script="mps2_an386.ld",
         board_flash=4 * 1024 * 1024, board_ram=64 * 1024, stack_size=8 * 1024, float_hw=True,
+        cpu_hz=25_000_000,
     ),
     "cortex-m0": Target(
         name="cortex-m0",
         cpu_flags=("-mcpu=cortex-m0", "-mthumb", "-mfloat-abi=soft"),
         machine="microbit", linker_script="microbit.ld",
         board_flash=256 * 1024, board_ram=16 * 1024, stack_size=4 * 1024, float_hw=False,
+        cpu_hz=16_000_000,
     ),
 }
 

@@ -52,7 +52,7 @@ def run_tool(cmd: Sequence[str], what: str, cwd: Path | None = None) -> str:
     if proc.returncode != 0:
         lines = [ln for ln in (proc.stderr + proc.stdout).splitlines()
                  if ln.strip() and not ln.startswith("collect2")]
-        first = next((ln for ln in lines if "error:" in ln), lines[0] if lines else "")
+        first = next((ln for ln in lines if "error:" in ln.lower()), lines[0] if lines else "")
         raise ToolchainError(f"{what} failed (exit {proc.returncode}): {first.strip()}")
     return proc.stdout
 
