@@ -46,7 +46,8 @@ def assert_matches_reference(p):
 
 
 @pytest.mark.parametrize("n,m,d,N", [(1, 1, 0, 6), (2, 1, 1, 8), (3, 2, 3, 15), (2, 3, 4, 10),
-                                     (4, 2, 6, 25), (1, 1, 5, 30), (3, 1, 2, 60)])
+                                     (4, 2, 6, 25), (1, 1, 5, 30), (3, 1, 2, 60),
+                                     (2, 1, 3, 600)])  # crosses the 256-step factor chunks
 def test_random_time_varying_all_delays(n, m, d, N):
     rng = np.random.default_rng(100 * n + 10 * m + d)
     assert_matches_reference(random_problem(rng, n, m, d, N))

@@ -105,13 +105,42 @@ class _DiagonalAccumulator:
         self.view[t - self.base - self.d] += items
 
 
+class _FactorChunks:
+    """The data rows of the stacked factors L_k, R_k (and [D_{d-s}; phi2 Dbar_{d-s}]) for a chunk
+    of steps, laid out once per chunk instead of once per step or once for the whole horizon."""
+
+    def __init__(self, p, W, size=256):
+        self.p, self.W, self.size = p, W, min(size, p.steps)
+        n, m = p.n, p.m
+        self.L = np.zeros((self.size, 3 * n + m, W))
+        self.R = np.zeros((self.size, 3 * n + m, W))
+        self.XF = np.zeros((self.size, 2, n, W))
+        self.lo = None
+
+    def _rows(self, D, sl):
+        c = D[:, sl]  # (d+1, c, n, m) -> (c, n, (d+1)m), block i = D_i
+        return c.transpose(1, 2, 0, 3).reshape(c.shape[1], c.shape[2], self.W)
+
+    def at(self, k):
+        if self.lo is None or not self.lo <= k < self.lo + self.size:
+            p, n = self.p, self.p.n
+            self.lo = max(0, k - self.size + 1)
+            sl = slice(self.lo, self.lo + self.size)
+            c = sl.stop - sl.start
+            self.L[:c, :n], self.L[:c, n : 2 * n] = self._rows(p.D, sl), self._rows(p.Dbar, sl)
+            self.R[:c, 2 * n : 3 * n] = self.XF[:c, 0] = self._rows(p.D[::-1], sl)
+            self.XF[:c, 1] = p.phi2[sl, None, None] * self._rows(p.Dbar[::-1], sl)
+        i = k - self.lo
+        return self.L[i], self.R[i], self.XF[i]
+
+
 def coupled_riccati(p: Problem) -> RiccatiSolution:
     """Run the coupled recursion (24)-(26) with the corrected affine terms; see module docstring.
 
-    Layout: an (rows, (d+1)m) array is a row of d+1 blocks; block s of ``Drev[k]`` is D_{d-s}(k),
-    block i of ``Dcat[k]`` is D_i(k), block s of ``Pjs[k]`` is P^{s-1}_k (block 0 is zero).
-    ``G_t = Lst_t' Rst_t`` with stacked factors (rows of 3n + m):
-    Lst block i = [D_i; Dbar_i; P^{d-i-1}_{t+1}; M^{d-i}_t],  Rst block s = [X^s; Xb^s; D_{d-s}; -Omega^{-1}M^s].
+    Layout: an (rows, (d+1)m) array is a row of d+1 blocks; block s of ``Pjs[k]`` is P^{s-1}_k
+    (block 0 is zero). ``G_t = L_t' R_t`` with stacked factors (3n + m rows):
+    L block i = [D_i; Dbar_i; P^{d-i-1}_{t+1}; M^{d-i}_t],  R block s = [X^s; Xb^s; D_{d-s}; -Omega^{-1}M^s].
+    Their data rows are laid out for a chunk of steps at a time (bounded memory for long horizons).
     """
     if p.infinite:
         raise ValueError("coupled_riccati needs a finite horizon; use tvlqg.stationary")
@@ -125,12 +154,7 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
     Cphi = np.stack([p.C, np.sqrt(p.phi2)[:, None, None] * p.Cbar], axis=1)  # (T, 2, n, n)
     WR = np.stack([p.w_mean, p.rho], axis=2)  # (T, n, 2)
     r3 = 3 * n
-    as_row = lambda D: D.transpose(1, 2, 0, 3).reshape(T, n, W)  # noqa: E731  (d+1, T, n, m) -> (T, n, W)
-    Lall = np.zeros((T, r3 + m, W))  # data rows filled here, P^. and M^. rows per step
-    Lall[:, :n], Lall[:, n : 2 * n] = as_row(p.D), as_row(p.Dbar)
-    Rall = np.zeros((T, r3 + m, W))
-    Rall[:, 2 * n : r3] = as_row(p.D[::-1])
-    XF = np.stack([as_row(p.D[::-1]), p.phi2[:, None, None] * as_row(p.Dbar[::-1])], axis=1)
+    chunk = _FactorChunks(p, W)
 
     P = np.zeros((T + 1, n, n))
     P[T] = p.P_terminal
@@ -146,8 +170,9 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
     accS = _DiagonalAccumulator(d, 1, m, 0, N)
 
     for k in range(N, -1, -1):
-        Pn, Pjn, L, R = P[k + 1], Pjs[k + 1], Lall[k], Rall[k]
-        np.matmul(Pn, XF[k], out=R[: 2 * n].reshape(2, n, W))  # [P D_{d-s}; phi2 P Dbar_{d-s}]
+        Pn, Pjn = P[k + 1], Pjs[k + 1]
+        L, R, XF = chunk.at(k)
+        np.matmul(Pn, XF, out=R[: 2 * n].reshape(2, n, W))  # [P D_{d-s}; phi2 P Dbar_{d-s}]
         R[:n] += Pjn  # X^s = P D_{d-s} + P^{s-1}
         np.take(Pjn, rev, axis=1, out=L[2 * n : r3])  # P^{d-i-1}_{k+1}
         Mk_all = L[:r3, :m].T @ R[:r3] + accM.get(k)  # row 0 of G_k plus rows i of G_{k+i}
