@@ -75,5 +75,12 @@ demo-c:
 	$(TVLQG) generate examples/paper_example1.toml -o $(C_BUILD)/demo/example1_f64 --prefix example1 --scalar double --force
 	cd $(C_BUILD)/demo/example1_f32 && gcc $(C_STRICT) -I. -Iruntime main.c example1.c example1_data.c runtime/tvlqg_ctrl_f32.c runtime/tvlqg_status.c -o example1_demo && ./example1_demo
 	size $(C_BUILD)/demo/example1_f32/example1_demo
+	@echo "Cortex-M4F objects of example1 (float): .rodata = gain tables + descriptor, .bss = none (caller-owned instance)"
+	cd $(C_BUILD)/demo/example1_f32 && arm-none-eabi-gcc $(C_STRICT) -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 -I. -Iruntime -c example1_data.c example1.c runtime/tvlqg_ctrl_f32.c && arm-none-eabi-size -A example1_data.o | grep -E "^(section|\.rodata|\.data|\.bss)" && arm-none-eabi-size example1_data.o example1.o tvlqg_ctrl_f32.o
 	$(TVLQG) verify examples/paper_example1.toml --scalar float --cc gcc
 	$(TVLQG) verify examples/paper_example1.toml --scalar double --cc clang
+
+# benchmark of the generated step (host ns/step and callgrind instructions vs a same-size dot product)
+.PHONY: bench-runtime
+bench-runtime:
+	$(PYTHON) benchmarks/runtime_step.py

@@ -206,3 +206,25 @@ def test_make_fragment_builds(tmp_path):
         "\t$(CC) $(TVLQG_CFLAGS) $(FRAG_CPPFLAGS) $^ -o $@\n")
     subprocess.run([tool("make"), "-s", "-C", str(tmp_path), "demo"], check=True, capture_output=True)
     subprocess.run([str(tmp_path / "demo")], check=True, capture_output=True)
+
+
+@pytest.mark.parametrize("cc,nm", [("gcc", "nm"), ("clang", "nm"),
+                                   ("arm-none-eabi-gcc -mcpu=cortex-m0 -mthumb", "arm-none-eabi-nm"),
+                                   ("arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16",
+                                    "arm-none-eabi-nm")])
+def test_runtime_needs_no_libm_and_no_globals(tmp_path, cc, nm):
+    """The runtime's only external reference may be memset (a zeroing loop); no libm, no stdio,
+    no malloc; and it defines no data (no globals): .data and .bss symbols are absent.
+    Soft-float helpers (__aeabi_*) of libgcc appear on the Cortex-M0 (no FPU)."""
+    from tvlqg.datafiles import runtime_sources
+
+    write_files({f"runtime/{k}": v for k, v in runtime_sources().items()}, tmp_path)
+    tool(cc.split()[0])
+    objs = compile_objects(cc, tmp_path, ["runtime/tvlqg_ctrl_f32.c", "runtime/tvlqg_ctrl_f64.c",
+                                          "runtime/tvlqg_status.c"])
+    for obj in objs:
+        out = subprocess.run([tool(nm), str(obj)], capture_output=True, text=True, check=True).stdout
+        undefined = {line.split()[-1] for line in out.splitlines() if line.split()[0] == "U"}
+        assert all(s == "memset" or s.startswith("__aeabi_") for s in undefined), undefined
+        kinds = {line.split()[-2] for line in out.splitlines() if len(line.split()) == 3}
+        assert not kinds & {"D", "d", "B", "b", "C"}, out

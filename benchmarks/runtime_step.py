@@ -1,0 +1,175 @@
+"""Benchmark of the generated C step: host nanoseconds per step and instructions per step
+(valgrind --tool=callgrind) for a few sizes, against the arithmetic it must do,
+m*n + d*m*m + m multiply-adds (seed 000, eq. 27).
+
+Baseline, measured in the same run and the same binary: a plain dot product of exactly that
+many multiply-adds over contiguous arrays (no ring, no table selection). The ratio step/baseline
+is the overhead of the runtime's bookkeeping (status checks, finiteness tests, ring indexing).
+
+    python3 benchmarks/runtime_step.py [--quick]
+
+Progress goes to stderr; the table to stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "codegen"))
+
+from tvlqg.gains import Gains  # noqa: E402
+from tvlqg.generate import render_controller  # noqa: E402
+from tvlqg.harness import STRICT_CFLAGS  # noqa: E402
+from tvlqg.problem import Problem  # noqa: E402
+
+SIZES = [(1, 1, 5), (4, 2, 3), (8, 4, 10), (16, 8, 20)]  # (n, m, d)
+STEPS = 64  # stored gain steps (policy hold: benchmark steps run past them)
+
+BENCH_C = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+#include "bench.h"
+
+#define MACS (BENCH_M * BENCH_N + BENCH_D * BENCH_M * BENCH_M + BENCH_M)
+#define NX 64
+
+static bench_scalar xs[NX][BENCH_N];
+static bench_scalar va[MACS], vb[MACS];
+static volatile bench_scalar sink;
+
+/* baseline: the same number of multiply-adds as one step, as one plain dot product */
+__attribute__((noinline)) bench_scalar baseline_dot(const bench_scalar *a, const bench_scalar *b)
+{
+    bench_scalar acc = (bench_scalar)0;
+    unsigned i;
+    for (i = 0U; i < MACS; ++i) {
+        acc += a[i] * b[i];
+    }
+    return -acc;
+}
+
+static double now_ns(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec * 1e9 + (double)t.tv_nsec;
+}
+
+int main(int argc, char **argv)
+{
+    static bench_ctrl ctrl;
+    bench_scalar u[BENCH_M];
+    unsigned long reps = argc > 1 ? strtoul(argv[1], NULL, 10) : 100000UL, r;
+    unsigned i, j;
+    double t0, t1, t2;
+    srand(1);
+    for (i = 0U; i < NX; ++i)
+        for (j = 0U; j < BENCH_N; ++j)
+            xs[i][j] = (bench_scalar)((double)rand() / RAND_MAX - 0.5) * (bench_scalar)0.01;
+    for (i = 0U; i < MACS; ++i) {
+        va[i] = (bench_scalar)((double)rand() / RAND_MAX - 0.5);
+        vb[i] = (bench_scalar)((double)rand() / RAND_MAX - 0.5);
+    }
+    if (bench_init(&ctrl) != TVLQG_OK) return 1;
+    t0 = now_ns();
+    for (r = 0UL; r < reps; ++r) {
+        if (bench_step(&ctrl, xs[r % NX], u) != TVLQG_OK) return 2;
+        sink = u[0];
+    }
+    t1 = now_ns();
+    for (r = 0UL; r < reps; ++r) {
+        vb[r % MACS] = baseline_dot(va, vb) * (bench_scalar)1e-3;
+    }
+    t2 = now_ns();
+    sink = vb[0];
+    printf("%.3f %.3f\n", (t1 - t0) / (double)reps, (t2 - t1) / (double)reps);
+    return 0;
+}
+"""
+
+
+def random_controller(n, m, d, scalar, seed=0):
+    rng = np.random.default_rng(seed)
+    T = STEPS
+    z = lambda *s: np.zeros(s)  # noqa: E731
+    p = Problem(name="bench", horizon=T - 1, delays=(0, d) if d else (0,), C=z(T, n, n),
+                Cbar=z(T, n, n), D=z(d + 1, T, n, m), Dbar=z(d + 1, T, n, m), phi2=z(T),
+                w_mean=z(T, n), w_cov=z(T, n, n), rho=z(T, n), Q=z(T, n, n), R=z(T, m, m),
+                P_terminal=z(n, n), x0=z(n), u_past=0.01 * rng.standard_normal((d, m)))
+    # small gains keep the inputs bounded (no denormals, no overflow) over long runs
+    g = Gains(Kx=0.1 * rng.standard_normal((T, m, n)), Ku=(0.3 / max(1, d * m)) * rng.standard_normal((T, d, m, m)),
+              k_off=0.01 * rng.standard_normal((T, m)), omega_min_eig=np.ones(T), J_opt=None)
+    return render_controller(p, g, scalar=scalar, past_horizon="hold", prefix="bench", spec_hash="0" * 64)
+
+
+def build(gen, root: Path, cc: str) -> Path:
+    for rel, content in gen.files.items():
+        (root / rel).parent.mkdir(parents=True, exist_ok=True)
+        (root / rel).write_bytes(content)
+    (root / "bench_main.c").write_text(BENCH_C)
+    sfx = gen.tables.suffix
+    exe = root / "bench"
+    flags = [f for f in STRICT_CFLAGS if f not in ("-Wpedantic", "-Wconversion", "-Werror")]
+    subprocess.run([cc, *flags, "-D_POSIX_C_SOURCE=199309L", "-g", f"-I{root}", f"-I{root / 'runtime'}",
+                    str(root / "bench_main.c"), str(root / "bench.c"), str(root / "bench_data.c"),
+                    str(root / "runtime" / f"tvlqg_ctrl_{sfx}.c"), "-o", str(exe)], check=True)
+    return exe
+
+
+def callgrind_ir(exe: Path, fn: str, reps: int, workdir: Path) -> float:
+    """Instructions executed inside ``fn`` (and its callees) per call, by callgrind."""
+    out = workdir / f"cg.{fn}.out"
+    subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
+                    f"--toggle-collect={fn}", str(exe), str(reps)],
+                   check=True, capture_output=True)
+    text = subprocess.run(["callgrind_annotate", str(out)], check=True, capture_output=True,
+                          text=True).stdout
+    m = re.search(r"^\s*([\d,]+)\s+(?:\(\s*[\d.]+%\)\s+)?PROGRAM TOTALS", text, re.M)
+    return int(m.group(1).replace(",", "")) / reps
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer repetitions")
+    ap.add_argument("--cc", default="gcc")
+    args = ap.parse_args()
+    reps = 20000 if args.quick else 200000
+    have_valgrind = shutil.which("valgrind") is not None and shutil.which("callgrind_annotate") is not None
+    print(f"tvlqg runtime step benchmark ({args.cc} -O2 -ffp-contract=off; baseline = dot product "
+          f"of the same multiply-add count, same binary, same run)")
+    print(f"{'scalar':6} {'n':>3} {'m':>3} {'d':>3} {'MACs':>5} {'ns/step':>8} {'ns/base':>8} "
+          f"{'ratio':>6} {'ns/MAC':>7} {'Ir/step':>8} {'Ir/base':>8} {'Ir ratio':>8} {'Ir/MAC':>7}")
+    with tempfile.TemporaryDirectory(prefix="tvlqg-bench-") as tmp:
+        for scalar in ("float", "double"):
+            for n, m, d in SIZES:
+                print(f"bench {scalar} n={n} m={m} d={d}", file=sys.stderr)
+                root = Path(tmp) / f"{scalar}_{n}_{m}_{d}"
+                exe = build(random_controller(n, m, d, scalar), root, args.cc)
+                macs = m * n + d * m * m + m
+                runs = [subprocess.run([str(exe), str(reps)], check=True, capture_output=True,
+                                       text=True).stdout.split() for _ in range(5)]
+                step_ns = min(float(r[0]) for r in runs)  # best of 5: least disturbed by the shared machine
+                base_ns = min(float(r[1]) for r in runs)
+                if have_valgrind:
+                    cg_reps = 2000
+                    ir_step = callgrind_ir(exe, "tvlqg_ctrl_step_" + ("f32" if scalar == "float" else "f64"), cg_reps, root)
+                    ir_base = callgrind_ir(exe, "baseline_dot", cg_reps, root)
+                    ir = f"{ir_step:8.1f} {ir_base:8.1f} {ir_step / ir_base:8.2f} {ir_step / macs:7.2f}"
+                else:
+                    ir = "valgrind not found"
+                print(f"{scalar:6} {n:3d} {m:3d} {d:3d} {macs:5d} {step_ns:8.1f} {base_ns:8.1f} "
+                      f"{step_ns / base_ns:6.2f} {step_ns / macs:7.2f} {ir}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
