@@ -105,33 +105,30 @@ class _DiagonalAccumulator:
         self.view[t - self.base - self.d] += items
 
 
-class _FactorChunks:
-    """The data rows of the stacked factors L_k, R_k (and [D_{d-s}; phi2 Dbar_{d-s}]) for a chunk
-    of steps, laid out once per chunk instead of once per step or once for the whole horizon."""
+class _StackedFactors:
+    """Buffers for the stacked factors L_k, R_k (and [D_{d-s}; phi2 Dbar_{d-s}]); ``at(k)`` lays
+    out step k's data rows (D_i, Dbar_i in block i; D_{d-s} in block s) and returns them."""
 
-    def __init__(self, p, W, size=256):
-        self.p, self.W, self.size = p, W, min(size, p.steps)
-        n, m = p.n, p.m
-        self.L = np.zeros((self.size, 3 * n + m, W))
-        self.R = np.zeros((self.size, 3 * n + m, W))
-        self.XF = np.zeros((self.size, 2, n, W))
-        self.lo = None
-
-    def _rows(self, D, sl):
-        c = D[:, sl]  # (d+1, c, n, m) -> (c, n, (d+1)m), block i = D_i
-        return c.transpose(1, 2, 0, 3).reshape(c.shape[1], c.shape[2], self.W)
+    def __init__(self, p, W):
+        n, m, d = p.n, p.m, p.d
+        self.p = p
+        self.L = np.zeros((3 * n + m, W))
+        self.R = np.zeros((3 * n + m, W))
+        self.XF = np.zeros((2, n, W))
+        as_blocks = lambda a: a.reshape(n, d + 1, m)  # noqa: E731  (n, W) seen as (n, d+1, m)
+        self._views = (as_blocks(self.L[:n]), as_blocks(self.L[n : 2 * n]),
+                       as_blocks(self.XF[0]), as_blocks(self.XF[1]))
 
     def at(self, k):
-        if self.lo is None or not self.lo <= k < self.lo + self.size:
-            p, n = self.p, self.p.n
-            self.lo = max(0, k - self.size + 1)
-            sl = slice(self.lo, self.lo + self.size)
-            c = sl.stop - sl.start
-            self.L[:c, :n], self.L[:c, n : 2 * n] = self._rows(p.D, sl), self._rows(p.Dbar, sl)
-            self.R[:c, 2 * n : 3 * n] = self.XF[:c, 0] = self._rows(p.D[::-1], sl)
-            self.XF[:c, 1] = p.phi2[sl, None, None] * self._rows(p.Dbar[::-1], sl)
-        i = k - self.lo
-        return self.L[i], self.R[i], self.XF[i]
+        p = self.p
+        D, Db, Drev, Dbrev = self._views
+        D[:] = p.D[:, k].transpose(1, 0, 2)
+        Db[:] = p.Dbar[:, k].transpose(1, 0, 2)
+        Drev[:] = p.D[::-1, k].transpose(1, 0, 2)
+        np.multiply(p.Dbar[::-1, k].transpose(1, 0, 2), p.phi2[k], out=Dbrev)
+        n = p.n
+        self.R[2 * n : 3 * n] = self.XF[0]
+        return self.L, self.R, self.XF
 
 
 def coupled_riccati(p: Problem) -> RiccatiSolution:
@@ -140,7 +137,6 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
     Layout: an (rows, (d+1)m) array is a row of d+1 blocks; block s of ``Pjs[k]`` is P^{s-1}_k
     (block 0 is zero). ``G_t = L_t' R_t`` with stacked factors (3n + m rows):
     L block i = [D_i; Dbar_i; P^{d-i-1}_{t+1}; M^{d-i}_t],  R block s = [X^s; Xb^s; D_{d-s}; -Omega^{-1}M^s].
-    Their data rows are laid out for a chunk of steps at a time (bounded memory for long horizons).
     """
     if p.infinite:
         raise ValueError("coupled_riccati needs a finite horizon; use tvlqg.stationary")
@@ -154,7 +150,7 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
     Cphi = np.stack([p.C, np.sqrt(p.phi2)[:, None, None] * p.Cbar], axis=1)  # (T, 2, n, n)
     WR = np.stack([p.w_mean, p.rho], axis=2)  # (T, n, 2)
     r3 = 3 * n
-    chunk = _FactorChunks(p, W)
+    factors = _StackedFactors(p, W)
 
     P = np.zeros((T + 1, n, n))
     P[T] = p.P_terminal
@@ -171,7 +167,7 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
 
     for k in range(N, -1, -1):
         Pn, Pjn = P[k + 1], Pjs[k + 1]
-        L, R, XF = chunk.at(k)
+        L, R, XF = factors.at(k)
         np.matmul(Pn, XF, out=R[: 2 * n].reshape(2, n, W))  # [P D_{d-s}; phi2 P Dbar_{d-s}]
         R[:n] += Pjn  # X^s = P D_{d-s} + P^{s-1}
         np.take(Pjn, rev, axis=1, out=L[2 * n : r3])  # P^{d-i-1}_{k+1}
