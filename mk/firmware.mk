@@ -1,0 +1,49 @@
+# Firmware targets (issue 6): static analysis of the runtime and of generated controllers, and
+# the libFuzzer target of the runtime API. The Cortex-M builds and QEMU runs are pytest tests
+# (tests/test_targets*.py), run by `make pytest`. See docs/firmware.md.
+
+STATIC_SPECS := examples/paper_example1.toml examples/paper_example2.toml \
+                $(sort $(wildcard tests/fuzz/specs/*.toml))
+FUZZ_DIR := $(BUILD)/fuzz
+FUZZ_CC ?= clang
+FUZZ_CFLAGS := -std=c99 -g -O1 -ffp-contract=off -Wall -Wextra -Wpedantic -Wconversion \
+               -Wdouble-promotion -Wshadow -Werror \
+               -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
+FUZZ_CTRLS := fuzz_stationary fuzz_nodelay
+FUZZ_SMOKE_RUNS ?= 20000
+FUZZ_LONG_SECONDS ?= 600
+
+.PHONY: static-check fuzz-build fuzz-smoke fuzz-long
+
+static-check:
+	$(PYTHON) -m tvlqg.targets.static_check --out $(BUILD)/static $(STATIC_SPECS)
+
+# Regenerated on every call (a second): the binary always matches the current generator.
+fuzz-build:
+	@mkdir -p $(FUZZ_DIR)/gen
+	@for c in $(FUZZ_CTRLS); do \
+	  $(PYTHON) -m tvlqg generate tests/fuzz/specs/$$c.toml -o $(FUZZ_DIR)/gen/$$c --force \
+	    > /dev/null || exit 1; done
+	$(FUZZ_CC) $(FUZZ_CFLAGS) -Itests/fuzz $(foreach c,$(FUZZ_CTRLS),-I$(FUZZ_DIR)/gen/$(c)) \
+	  -I$(FUZZ_DIR)/gen/fuzz_stationary/runtime tests/fuzz/fuzz_runtime.c \
+	  $(foreach c,$(FUZZ_CTRLS),$(FUZZ_DIR)/gen/$(c)/$(c).c $(FUZZ_DIR)/gen/$(c)/$(c)_data.c) \
+	  $(addprefix $(FUZZ_DIR)/gen/fuzz_stationary/runtime/,tvlqg_ctrl_f32.c tvlqg_ctrl_f64.c \
+	  tvlqg_status.c) -lm -o $(FUZZ_DIR)/fuzz_runtime
+
+# Bounded and reproducible (fixed seed, fresh corpus): part of `make test`.
+fuzz-smoke: fuzz-build
+	@rm -rf $(FUZZ_DIR)/corpus_smoke && mkdir -p $(FUZZ_DIR)/corpus_smoke
+	@$(FUZZ_DIR)/fuzz_runtime -runs=$(FUZZ_SMOKE_RUNS) -seed=1 -max_len=1024 \
+	  -print_final_stats=1 $(FUZZ_DIR)/corpus_smoke > $(FUZZ_DIR)/smoke.log 2>&1; \
+	  st=$$?; if [ $$st -ne 0 ]; then tail -n 40 $(FUZZ_DIR)/smoke.log; \
+	  else grep -E "^(Done|stat::number_of_executed_units|stat::peak_rss_mb)" $(FUZZ_DIR)/smoke.log; fi; \
+	  echo "fuzz-smoke: $$( [ $$st -eq 0 ] && echo 'no crash, no sanitizer report' || echo FAILED)"; \
+	  exit $$st
+
+# Longer run, keeping its corpus between runs (not in `make test`).
+fuzz-long: fuzz-build
+	@mkdir -p $(FUZZ_DIR)/corpus
+	$(FUZZ_DIR)/fuzz_runtime -max_total_time=$(FUZZ_LONG_SECONDS) -max_len=4096 \
+	  -print_final_stats=1 $(FUZZ_DIR)/corpus
+
+C_TEST_TARGETS += static-check fuzz-smoke
