@@ -11,12 +11,12 @@ RUNTIME_SRCS := $(RUNTIME_DIR)/tvlqg_ctrl_f32.c $(RUNTIME_DIR)/tvlqg_ctrl_f64.c 
 RUNTIME_DEPS := $(RUNTIME_SRCS) $(RUNTIME_DIR)/tvlqg_ctrl.h $(RUNTIME_DIR)/tvlqg_ctrl_impl.inc
 TVLQG := $(PYTHON) -m tvlqg
 
-.PHONY: c-test c-test-runtime c-test-sanitize c-test-two-controllers c-test-install demo-c
+.PHONY: c-test-verify c-test c-test-runtime c-test-sanitize c-test-two-controllers c-test-install demo-c
 
 .PRECIOUS: $(C_BUILD)/%/runtime.stamp
 
 c-test: c-test-runtime c-test-sanitize c-test-two-controllers
-C_TEST_TARGETS += c-test-runtime c-test-sanitize c-test-two-controllers c-test-install
+C_TEST_TARGETS += c-test-runtime c-test-sanitize c-test-two-controllers c-test-verify c-test-install
 DEMO_TARGETS += demo-c
 
 # runtime objects compiled with the strict warning set, tests linked against them
@@ -63,6 +63,16 @@ c-test-two-controllers: $(TWO_DIR)/gen.stamp tests/c/test_two_controllers.c
 	    $(RUNTIME_SRCS) -lcmocka -o $(TWO_DIR)/test_two_$$cc && \
 	  ASAN_OPTIONS=detect_leaks=0 $(TWO_DIR)/test_two_$$cc || exit 1; \
 	done
+
+# harness: 0 ULP on both paper examples, float and double, gcc and clang (random specs: pytest)
+c-test-verify:
+	@mkdir -p $(C_BUILD)
+	@for spec in examples/paper_example1.toml examples/paper_example2.toml; do \
+	  for scalar in float double; do for cc in gcc clang; do \
+	    $(TVLQG) verify $$spec --scalar $$scalar --cc $$cc > $(C_BUILD)/verify.log 2>&1; rc=$$?; \
+	    grep -E "^(verify|largest|RESULT)" $(C_BUILD)/verify.log; \
+	    if [ $$rc -ne 0 ]; then cat $(C_BUILD)/verify.log; exit 1; fi; \
+	  done; done; done
 
 # `tvlqg generate` from a wheel installed into a fresh venv (templates + runtime as package data)
 c-test-install:
