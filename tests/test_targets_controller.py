@@ -137,3 +137,25 @@ def test_verify_with_qemu_runner_reports_zero_ulp(target_name):
         assert rep.ok and rep.max_ulp == 0 and rep.compared > 0, rep.lines()
         assert rep.runner.startswith(f"qemu {target_name}")
         assert {0, 4, 6} <= set(rep.statuses)
+
+
+def test_cli_hooks_give_target_runner_and_size_lines(tmp_path):
+    """The --target hooks of tvlqg verify / generate (tvlqg.targets.cli_hooks)."""
+    import argparse
+
+    from tvlqg.generate import generate_from_spec
+    from tvlqg.targets.cli_hooks import add_target_argument, target_size_lines, verify_runner
+
+    p = argparse.ArgumentParser()
+    add_target_argument(p)
+    assert verify_runner(p.parse_args([])) is None
+    runner = verify_runner(p.parse_args(["--target", "cortex-m0"]))
+    assert isinstance(runner, QemuRunner) and runner.target.machine == "microbit"
+    with pytest.raises(SystemExit):
+        p.parse_args(["--target", "cortex-m7"])
+    gen = generate_from_spec(f"{EXAMPLES}/paper_example2.toml", tmp_path / "out", scalar="float")
+    lines = target_size_lines("cortex-m4", gen, tmp_path / "out")
+    assert lines[0].startswith("cortex-m4: flash ")
+    assert f"tables {gen.memory.table_bytes} " in lines[0]
+    assert lines[1] == f"cortex-m4: RAM {gen.memory.instance_bytes['ILP32']} bytes per " \
+                       "example2_ctrl instance"
