@@ -23,12 +23,14 @@ import numpy as np
 from tvlqg import spec_fields as sf
 from tvlqg.errors import SpecError
 from tvlqg.problem import Problem
+from tvlqg.sensor import Sensor
 
-TOP_KEYS = ("name", "horizon", "description", "plant", "noise", "cost", "initial", "codegen")
+TOP_KEYS = ("name", "horizon", "description", "plant", "noise", "cost", "initial", "codegen",
+            "sensor")
 PLANT_KEYS = ("C", "Cbar", "D", "Dbar")
 NOISE_KEYS = ("phi2", "w_mean", "w_cov", "rho")
 COST_KEYS = ("Q", "R", "P_terminal", "allow_indefinite")
-INITIAL_KEYS = ("x0", "u_past")
+INITIAL_KEYS = ("x0", "u_past", "x0_cov")  # x0_cov: with [sensor] only
 CODEGEN_CHOICES = {"scalar": ("double", "float"), "past_horizon": ("error", "hold", "stationary")}
 CODEGEN_DEFAULTS = {key: options[0] for key, options in CODEGEN_CHOICES.items()}
 
@@ -49,13 +51,15 @@ SPEC_HASH_FORMAT = "tvlqg-problem-v1"
 @dataclass(frozen=True)
 class SpecDocument:
     """A loaded spec file: the problem, the ``[codegen]`` options (defaults filled in), the
-    sha256 of the resolved content (see :func:`spec_hash`), the file path and description."""
+    sha256 of the resolved content (see :func:`spec_hash`), the file path and description, and
+    the ``[sensor]`` of an output-feedback spec (None for state feedback)."""
 
     problem: Problem
     codegen: dict
     spec_hash: str
     path: Path
     description: str | None = None
+    sensor: Sensor | None = None
 
 
 # --------------------------------------------------------------------------------------------
@@ -67,15 +71,26 @@ def load_spec(path: str | Path) -> Problem:
     return load_spec_document(path).problem
 
 
-def load_spec_document(path: str | Path) -> SpecDocument:
-    """Read and validate a problem spec, including its ``[codegen]`` options and hash."""
+def load_spec_document(path: str | Path, allow_sensor: bool = False) -> SpecDocument:
+    """Read and validate a problem spec, including its ``[codegen]`` options and hash.
+
+    A ``[sensor]`` table (output feedback, :mod:`tvlqg.spec_sensor`) is refused unless the
+    caller handles it (``allow_sensor``), so a state-feedback tool never silently drops it.
+    """
+    from tvlqg.spec_sensor import sensor_from_document
+
     path = Path(path)
     doc = read_document(path)
+    if "sensor" in doc and not allow_sensor:
+        raise SpecError("sensor", "output-feedback specs are not supported yet by this command "
+                                  "(`tvlqg synth` and `tvlqg simulate` take them)")
     problem = problem_from_document(doc, base_dir=path.parent)
+    sensor = sensor_from_document(doc, problem, base_dir=path.parent)
     codegen = codegen_options(doc.get("codegen"))
     description = doc.get("description")  # a string: checked by problem_from_document
-    return SpecDocument(problem=problem, codegen=codegen, spec_hash=spec_hash(problem, codegen),
-                        path=path, description=description)
+    return SpecDocument(problem=problem, codegen=codegen,
+                        spec_hash=spec_hash(problem, codegen, sensor), path=path,
+                        description=description, sensor=sensor)
 
 
 def problem_from_flat_fields(fields: Mapping[str, Any]) -> Problem:
@@ -144,12 +159,10 @@ def _json_object(pairs: list[tuple[str, Any]]) -> dict:
 
 
 def reject_other_spec_kinds(doc: Mapping[str, Any]) -> None:
-    """Route specs that are not delay-LQG problems: schedule specs belong to ``tvlqg schedule``;
-    ``[sensor]`` (output feedback) specs are not supported yet."""
+    """Route specs that are not delay-LQG problems: schedule specs belong to ``tvlqg schedule``.
+    (A ``[sensor]`` table is parsed by :mod:`tvlqg.spec_sensor`, see :func:`load_spec_document`.)"""
     if "schedule" in doc:
         raise SpecError("schedule", "this is a schedule spec; use `tvlqg schedule`")
-    if "sensor" in doc:
-        raise SpecError("sensor", "output-feedback specs are not supported yet")
 
 
 def codegen_options(value: Any) -> dict:
@@ -384,13 +397,15 @@ def _u_past(value: Any, d: int, m: int, base_dir: Path | None) -> np.ndarray:
 # hash
 
 
-def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None) -> str:
-    """sha256 (hex) of a canonical JSON of the resolved problem and codegen options.
+def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None,
+              sensor: Sensor | None = None) -> str:
+    """sha256 (hex) of a canonical JSON of the resolved problem, codegen options and sensor.
 
     Arrays are the stored (broadcast, symmetrized) ones as nested lists of floats, which JSON
     prints with ``repr`` (shortest round-trip form); keys are sorted. Equal problems and options
     give equal hashes whatever file format, npz references or constant/list form produced them.
-    The description and the file path are not part of the hash.
+    The description and the file path are not part of the hash. Without a sensor the content
+    (and so the hash) is exactly that of a state-feedback spec.
     """
     content = {
         "format": SPEC_HASH_FORMAT,
@@ -402,5 +417,9 @@ def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None) -> str
     for key in ("C", "Cbar", "D", "Dbar", "phi2", "w_mean", "w_cov", "rho", "Q", "R",
                 "P_terminal", "x0", "u_past"):
         content[key] = np.asarray(getattr(problem, key), dtype=np.float64).tolist()
+    if sensor is not None:
+        from tvlqg.spec_sensor import sensor_hash_content
+
+        content.update(sensor_hash_content(sensor))
     text = json.dumps(content, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode("ascii")).hexdigest()

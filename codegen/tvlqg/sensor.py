@@ -1,0 +1,37 @@
+"""The noisy sensor of seed 000, section 3, eq. (29), as a validated frozen dataclass.
+
+    z_k = (H(k) + g_k Hbar(k)) x_k + e_k,        k = 0..N
+
+g_k scalar with E[g_k] = 0, E[g_k^2] = g_var[k]; e_k ~ N(0, e_cov[k]); x_0 ~ N(x0_mean, x0_cov)
+with x0_mean = ``Problem.x0``. g, e, x_0 are independent of each other, of (nu, w) and across k.
+(The plant's E[nu_k w_k] = rho is kept: the estimator handles it, see docs/output_feedback.md.)
+
+Time-varying data are stacked along the first axis like :class:`tvlqg.problem.Problem`
+(T = N+1 steps). Build instances with :func:`tvlqg.spec_sensor.make_sensor` (Python API) or from
+a spec file's ``[sensor]`` table (:func:`tvlqg.spec.load_spec_document` with ``allow_sensor``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """A validated sensor. Shapes: T steps, q measurements, n states."""
+
+    H: np.ndarray  # (T, q, n)
+    Hbar: np.ndarray  # (T, q, n)
+    g_var: np.ndarray  # (T,)
+    e_cov: np.ndarray  # (T, q, q), symmetric positive definite
+    x0_cov: np.ndarray  # (n, n), symmetric positive semidefinite
+
+    @property
+    def q(self) -> int:
+        return int(self.H.shape[1])
+
+    @property
+    def steps(self) -> int:
+        return int(self.H.shape[0])

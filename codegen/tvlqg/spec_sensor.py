@@ -1,0 +1,106 @@
+"""The ``[sensor]`` table and ``initial.x0_cov`` of a spec -> validated :class:`tvlqg.sensor.Sensor`.
+
+    [sensor]
+    H = [[1.0]]          # q x n, constant or a list of N+1 matrices (required)
+    Hbar = [[0.5]]       # q x n, multiplies g_k x_k (optional, default 0)
+    g_var = 0.1          # E[g_k^2] >= 0, number or list of N+1 (optional, default 0)
+    e_cov = [[0.2]]      # Cov(e_k): q x q symmetric positive definite (required)
+    [initial]
+    x0_cov = [[0.25]]    # Cov(x_0): n x n symmetric PSD, constant (optional, default 0)
+
+Parsed with the shared field parsers of :mod:`tvlqg.spec_fields`, so errors name the field path
+(``sensor.H[3]``) exactly like the rest of the spec (docs/spec_format.md).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from tvlqg import spec_fields as sf
+from tvlqg.errors import SpecError
+from tvlqg.problem import Problem
+from tvlqg.sensor import Sensor
+
+SENSOR_KEYS = ("H", "Hbar", "g_var", "e_cov")
+
+
+def sensor_from_document(doc: Mapping[str, Any], problem: Problem,
+                         base_dir: Path | None) -> Sensor | None:
+    """The sensor of a spec document whose problem part is already validated (None if the
+    document has no ``[sensor]`` table)."""
+    initial = doc.get("initial", {})
+    if "sensor" not in doc:
+        if isinstance(initial, Mapping) and "x0_cov" in initial:
+            raise SpecError("initial.x0_cov", "only used with a [sensor] table (without one the "
+                                              "controller measures x_0 exactly)")
+        return None
+    if problem.infinite:
+        raise SpecError("horizon", 'output feedback ([sensor]) needs a finite horizon N, not '
+                                   '"infinite" (the estimator gain varies with the estimate)')
+    tbl = sf.table(doc["sensor"], "sensor")
+    sf.check_keys(tbl, "sensor", SENSOR_KEYS, required=("H", "e_cov"))
+    n, T = problem.n, problem.steps
+
+    def tv(key: str, ndim: int) -> sf.TimeField:
+        return sf.time_varying(tbl[key], f"sensor.{key}", ndim, T, base_dir)
+
+    H = tv("H", 2)
+    h0 = H.items[0]
+    if h0.shape[1] != n:
+        raise SpecError(H.at(0), f"expected q x {n} (n = {n} states), got {sf.shape_text(h0.shape)}")
+    q = h0.shape[0]
+    H.check_shape((q, n))
+    Hbar_a = np.zeros((T, q, n))
+    if "Hbar" in tbl:
+        Hbar = tv("Hbar", 2)
+        Hbar.check_shape((q, n))
+        Hbar_a = Hbar.stacked(T)
+    g_var_a = np.zeros(T)
+    if "g_var" in tbl:
+        g_var = tv("g_var", 0)
+        g_var_a = g_var.stacked(T)
+        negative = np.flatnonzero(g_var_a < 0)
+        if len(negative):
+            k = int(negative[0])
+            raise SpecError(g_var.at(k), f"must be >= 0 (it is E[g_k^2]), got {float(g_var_a[k])!r}")
+    e_cov = tv("e_cov", 2)
+    e_cov.check_shape((q, q))
+    e_cov_a = sf.symmetrized(e_cov, e_cov.stacked(T))
+    try:
+        sf.check_definite(e_cov, e_cov_a)
+    except SpecError as exc:  # say why definiteness is needed
+        raise SpecError(exc.field, f"{exc.reason}; the estimator needs every measurement noisy "
+                                   "(e_cov > 0 keeps the innovation covariance invertible)") from None
+
+    x0_cov_a = np.zeros((n, n))
+    if isinstance(initial, Mapping) and "x0_cov" in initial:
+        x0 = sf.TimeField("initial.x0_cov",
+                          (sf.constant(initial["x0_cov"], "initial.x0_cov", 2, base_dir),), False)
+        x0.check_shape((n, n))
+        x0_cov_a = sf.symmetrized(x0, x0.items[0][np.newaxis])
+        sf.check_semidefinite(x0, x0_cov_a)
+        x0_cov_a = x0_cov_a[0]
+    arrays = dict(H=H.stacked(T), Hbar=Hbar_a, g_var=g_var_a, e_cov=e_cov_a, x0_cov=x0_cov_a)
+    for arr in arrays.values():
+        arr.setflags(write=False)
+    return Sensor(**arrays)
+
+
+def make_sensor(problem: Problem, H, e_cov, Hbar=None, g_var=None, x0_cov=None) -> Sensor:
+    """Python API: a :class:`Sensor` for ``problem`` from numpy arrays, validated like a spec's
+    ``[sensor]`` table (errors name ``sensor.H``, ``initial.x0_cov``, ...)."""
+    tbl = {key: value for key, value in
+           (("H", H), ("Hbar", Hbar), ("g_var", g_var), ("e_cov", e_cov)) if value is not None}
+    doc: dict[str, Any] = {"sensor": tbl}
+    if x0_cov is not None:
+        doc["initial"] = {"x0_cov": x0_cov}
+    return sensor_from_document(doc, problem, base_dir=None)
+
+
+def sensor_hash_content(sensor: Sensor) -> dict:
+    """The sensor's stored arrays as nested lists, for :func:`tvlqg.spec.spec_hash`."""
+    return {f"sensor.{key}": np.asarray(getattr(sensor, key), dtype=np.float64).tolist()
+            for key in ("H", "Hbar", "g_var", "e_cov", "x0_cov")}

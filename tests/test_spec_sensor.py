@@ -1,0 +1,139 @@
+"""The [sensor] table and initial.x0_cov (tvlqg.spec_sensor): shapes, defaults, bad input, hash."""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tvlqg.errors import SpecError
+from tvlqg.spec import load_spec, load_spec_document, spec_hash
+from tvlqg.spec_sensor import make_sensor
+
+ROOT = Path(__file__).resolve().parents[1]
+
+BASE = {  # n = 2, m = 1, q = 2, delays 0 and 2, N = 3
+    "name": "ofb", "horizon": 3,
+    "plant": {"C": [[1.0, 0.1], [0.0, 1.0]], "D": {"0": [[0.0], [1.0]], "2": [[0.5], [0.0]]}},
+    "noise": {"w_cov": [[0.1, 0.0], [0.0, 0.1]]},
+    "cost": {"Q": [[1.0, 0.0], [0.0, 1.0]], "R": [[1.0]], "P_terminal": [[1.0, 0.0], [0.0, 1.0]]},
+    "initial": {"x0": [1.0, 0.0], "u_past": [[0.0], [0.0]], "x0_cov": [[0.2, 0.0], [0.0, 0.1]]},
+    "sensor": {"H": [[1.0, 0.0], [0.0, 1.0]], "Hbar": [[0.5, 0.0], [0.0, 0.0]], "g_var": 0.1,
+               "e_cov": [[0.2, 0.05], [0.05, 0.3]]},
+}
+
+
+def write(tmp_path, doc, name="spec.json"):
+    path = tmp_path / name
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def edited(doc, dotted, value=None, delete=False):
+    out = copy.deepcopy(doc)
+    *parents, last = dotted.split(".")
+    node = out
+    for key in parents:
+        node = node.setdefault(key, {})
+    if delete:
+        del node[last]
+    else:
+        node[last] = value
+    return out
+
+
+def test_sensor_spec_loads_with_shapes_and_defaults(tmp_path):
+    doc = load_spec_document(write(tmp_path, BASE), allow_sensor=True)
+    s = doc.sensor
+    assert (s.H.shape, s.Hbar.shape, s.g_var.shape, s.e_cov.shape, s.x0_cov.shape) == \
+        ((4, 2, 2), (4, 2, 2), (4,), (4, 2, 2), (2, 2))
+    assert s.q == 2 and np.array_equal(s.e_cov[3], [[0.2, 0.05], [0.05, 0.3]])
+    minimal = edited(edited(edited(BASE, "sensor.Hbar", delete=True), "sensor.g_var", delete=True),
+                     "initial.x0_cov", delete=True)
+    s = load_spec_document(write(tmp_path, minimal), allow_sensor=True).sensor
+    assert not s.Hbar.any() and not s.g_var.any() and not s.x0_cov.any()
+    tv = edited(BASE, "sensor.H", [[[1.0, 0.0]], [[0.0, 1.0]], [[1.0, 1.0]], [[2.0, 0.0]]])
+    tv = edited(edited(tv, "sensor.Hbar", delete=True), "sensor.e_cov", [0.1, 0.2, 0.3, 0.4])
+    with pytest.raises(SpecError) as info:  # a list of 4 numbers is not a list of 1x1 matrices
+        load_spec_document(write(tmp_path, tv), allow_sensor=True)
+    assert info.value.field == "sensor.e_cov"
+    tv = edited(tv, "sensor.e_cov", [[[0.1]], [[0.2]], [[0.3]], [[0.4]]])
+    s = load_spec_document(write(tmp_path, tv), allow_sensor=True).sensor
+    assert s.q == 1 and s.H[2].tolist() == [[1.0, 1.0]] and s.e_cov[:, 0, 0].tolist() == [0.1, 0.2, 0.3, 0.4]
+
+
+def test_state_feedback_entry_points_refuse_a_sensor(tmp_path):
+    path = write(tmp_path, BASE)
+    for load in (load_spec, load_spec_document):
+        with pytest.raises(SpecError) as info:
+            load(path)
+        assert info.value.field == "sensor" and "not supported yet by this command" in info.value.reason
+
+
+def test_hash_covers_the_sensor_and_keeps_state_feedback_hashes(tmp_path):
+    base = load_spec_document(write(tmp_path, BASE), allow_sensor=True)
+    assert base.spec_hash != spec_hash(base.problem, base.codegen)  # the sensor is hashed
+    assert base.spec_hash == spec_hash(base.problem, base.codegen, base.sensor)
+    other = edited(BASE, "sensor.e_cov", [[0.2, 0.05], [0.05, 0.31]])
+    assert load_spec_document(write(tmp_path, other), allow_sensor=True).spec_hash != base.spec_hash
+    same = edited(BASE, "sensor.g_var", [0.1, 0.1, 0.1, 0.1])  # constant = list of equal entries
+    assert load_spec_document(write(tmp_path, same), allow_sensor=True).spec_hash == base.spec_hash
+    sf = load_spec_document(ROOT / "examples" / "paper_example1.toml")
+    assert sf.sensor is None and sf.spec_hash == spec_hash(sf.problem, sf.codegen)
+
+
+BAD = [
+    ({"sensor": 3}, "sensor", "expected a table, got a number"),
+    ({"sensor.H": None}, "sensor.H", "missing (required)"),
+    ({"sensor.e_cov": None}, "sensor.e_cov", "missing (required)"),
+    ({"sensor.G": 1.0}, "sensor.G", "unknown key; allowed keys here: H, Hbar, g_var, e_cov"),
+    ({"sensor.H": [[1.0, 0.0, 0.0]]}, "sensor.H", "expected q x 2 (n = 2 states), got 1x3"),
+    ({"sensor.H": [[[1.0, 0.0]], [[1.0, 0.0]], [[1.0, 0.0], [0.0, 1.0]], [[1.0, 0.0]]]},
+     "sensor.H[2]", "expected 1x2, got 2x2"),
+    ({"sensor.H": [[[1.0, 0.0]]] * 3}, "sensor.H", "list of 4 matrices (k = 0..3), got a list of 3"),
+    ({"sensor.Hbar": [[0.5, 0.0]]}, "sensor.Hbar", "expected 2x2, got 1x2"),
+    ({"sensor.g_var": -0.1}, "sensor.g_var", "must be >= 0 (it is E[g_k^2])"),
+    ({"sensor.g_var": [0.1, 0.1, -1.0, 0.1]}, "sensor.g_var[2]", "must be >= 0"),
+    ({"sensor.g_var": "x"}, "sensor.g_var", "expected a number, got a string"),
+    ({"sensor.e_cov": [[0.2, 0.0], [0.0, 0.0]]}, "sensor.e_cov",
+     "not positive definite (smallest eigenvalue 0); the estimator needs every measurement noisy"),
+    ({"sensor.e_cov": [[0.2, 0.1], [0.0, 0.3]]}, "sensor.e_cov", "not symmetric"),
+    ({"sensor.e_cov": [[0.2]]}, "sensor.e_cov", "expected 2x2, got 1x1"),
+    ({"sensor.e_cov": [[[0.2, 0.0], [0.0, 0.2]]] * 3 + [[[0.2, 0.0], [0.0, -0.2]]]},
+     "sensor.e_cov[3]", "not positive definite"),
+    ({"sensor.H": [[1.0, float("nan")], [0.0, 1.0]]}, "sensor.H", "entry (0, 1): not finite (nan)"),
+    ({"initial.x0_cov": [[0.2, 0.0], [0.0, -0.1]]}, "initial.x0_cov", "not positive semidefinite"),
+    ({"initial.x0_cov": [[0.2]]}, "initial.x0_cov", "expected 2x2, got 1x1"),
+    ({"initial.x0_cov": [[[0.2, 0.0], [0.0, 0.1]]] * 4}, "initial.x0_cov", "not time-varying"),
+    ({"initial.x0_cov": [[0.2, 0.1], [0.0, 0.1]]}, "initial.x0_cov", "not symmetric"),
+    ({"horizon": "infinite", "cost.P_terminal": None}, "horizon",
+     'output feedback ([sensor]) needs a finite horizon N, not "infinite"'),
+    ({"sensor": None}, "initial.x0_cov", "only used with a [sensor] table"),
+]
+
+
+@pytest.mark.parametrize("edits, field, phrase", BAD, ids=[f"{c[1]}:{c[2][:24]}" for c in BAD])
+def test_bad_sensor_input_names_field_and_reason(tmp_path, edits, field, phrase):
+    doc = BASE
+    for key, value in edits.items():
+        doc = edited(doc, key, value, delete=value is None)
+    with pytest.raises(SpecError) as info:
+        load_spec_document(write(tmp_path, doc), allow_sensor=True)
+    err = info.value
+    assert (err.field, phrase in err.reason) == (field, True), str(err)
+    assert "\n" not in str(err)
+
+
+def test_python_api_validates_the_same_way(tmp_path):
+    p = load_spec_document(write(tmp_path, BASE), allow_sensor=True).problem
+    s = make_sensor(p, H=np.eye(2), e_cov=0.2 * np.eye(2), g_var=[0.1, 0.2, 0.3, 0.4])
+    assert s.g_var.tolist() == [0.1, 0.2, 0.3, 0.4] and not s.x0_cov.any()
+    with pytest.raises(SpecError) as info:
+        make_sensor(p, H=np.eye(2), e_cov=np.zeros((2, 2)))
+    assert info.value.field == "sensor.e_cov"
+    with pytest.raises(SpecError) as info:
+        make_sensor(p, H=np.eye(2), e_cov=np.eye(2), x0_cov=-np.eye(2))
+    assert info.value.field == "initial.x0_cov"
