@@ -128,7 +128,7 @@ class ControllerWriter:
         arrays = t.table_arrays()
         tables = [{"name": name, "count": int(a.size), "shape_doc": TABLE_SHAPES[name],
                    "blocks": _blocks(name, a, t.scalar)} for name, a in arrays.items()]
-        fields = [f"{p}_{f}" if f in arrays else "NULL" for f in DESCRIPTOR_FIELDS]
+        fields = [{"name": f, "value": f"{p}_{f}" if f in arrays else "NULL"} for f in DESCRIPTOR_FIELDS]
         return self._render("controller_data.c.j2", tables=tables, descriptor_fields=fields)
 
     def cmake(self) -> bytes:
