@@ -66,48 +66,47 @@ class RiccatiSolution:
 
 
 class _DiagonalAccumulator:
-    """Sums that the recursion forms at step t for the d earlier steps t-1..t-d.
+    """Sums that step t forms for the d earlier steps t-d..t-1 (seed eqs. 24-25 unrolled).
 
-    ``add(t, items)`` adds items[i-1] (shape (rows, width)) to the accumulator of step t-i,
-    shifted right by i*skew columns; ``get(k)`` returns step k's sum (first ``width`` columns).
-    Rows are kept for absolute steps base..base+L-1 in one buffer and one strided view does all
-    d additions at once; the buffer slides down (copying the d live rows) every L-d steps.
+    ``add(t, items)`` adds items[q] (shape (rows, width)) to the sum of step t-d+q, shifted right
+    by (d-q)*skew columns; ``get(k)`` returns step k's sum. Row tau of the buffer is stored
+    shifted right by (tau - base)*skew columns, so that every add touches one rectangle
+    [t-d, t) x [(t-base)*skew, +width) with contiguous rows: one fast numpy add per step. The
+    buffer covers steps base..base+S-1 and slides (copying the live rows) every S-d steps.
     """
 
     def __init__(self, d, rows, width, skew, top):
         self.d, self.width, self.skew = d, width, skew
-        self.L = 4 * (d + 1)
-        self.buf = np.zeros((self.L, rows, width + d * skew))
-        self._rebase(top)
+        self.S = 4 * (d + 1)
+        self.buf = np.zeros((self.S, rows, (self.S - 1) * skew + width))
+        self.base = top - self.S + 1
 
-    def _rebase(self, t):
-        self.base = t - self.L + 1
-        b = self.buf
-        s0, s1, s2 = b.strides
-        self.view = np.lib.stride_tricks.as_strided(  # view[q][i-1] = row q+d-i, skewed by i
-            b[self.d - 1, :, self.skew:],
-            shape=(self.L - self.d, self.d, b.shape[1], self.width),
-            strides=(s0, -s0 + self.skew * s2, s1, s2),
-            writeable=True,
-        )
+    def _col(self, t):
+        return (t - self.base) * self.skew
 
     def get(self, k):
-        if self.d == 0:  # nothing is ever accumulated without delays
-            return self.buf[0, :, : self.width]
-        return self.buf[k - self.base, :, : self.width]
+        c = self._col(k)
+        return self.buf[k - self.base, :, c : c + self.width]
 
     def add(self, t, items):
-        if t - self.d < self.base:  # slide: keep rows t-d+1..t, zero the rest
+        if t - self.d < self.base:  # slide down: keep steps t-d+1..t, shifted to the top rows
+            new_base = t - self.S + 1
+            shift = (self.base - new_base) * self.skew
             live = self.buf[t - self.d + 1 - self.base : t + 1 - self.base].copy()
             self.buf[:] = 0.0
-            self._rebase(t)
-            self.buf[self.L - self.d :] = live
-        self.view[t - self.base - self.d] += items
+            self.buf[self.S - self.d :, :, shift:] = live[:, :, : live.shape[2] - shift]
+            self.base = new_base
+        r, c = t - self.base, self._col(t)
+        self.buf[r - self.d : r, :, c : c + self.width] += items
 
 
 class _StackedFactors:
-    """Buffers for the stacked factors L_k, R_k (and [D_{d-s}; phi2 Dbar_{d-s}]); ``at(k)`` lays
-    out step k's data rows (D_i, Dbar_i in block i; D_{d-s} in block s) and returns them."""
+    """Buffers for the stacked factors of G_t = Lr_t' R_t and ``XF = [D_{d-s}; phi2 Dbar_{d-s}]``.
+
+    Lr block c = [D_{d-c}; Dbar_{d-c}; P^{c-1}_{t+1}; M^c_t] (block c is row i = d-c of G_t, so
+    G_t's rows come out in the order of the steps t-d..t that use them), R block s =
+    [X^s; Xb^s; D_{d-s}; -Omega^{-1}M^s]. ``at(k)`` lays out step k's data rows.
+    """
 
     def __init__(self, p, W):
         n, m, d = p.n, p.m, p.d
@@ -115,19 +114,15 @@ class _StackedFactors:
         self.L = np.zeros((3 * n + m, W))
         self.R = np.zeros((3 * n + m, W))
         self.XF = np.zeros((2, n, W))
-        as_blocks = lambda a: a.reshape(n, d + 1, m)  # noqa: E731  (n, W) seen as (n, d+1, m)
-        self._views = (as_blocks(self.L[:n]), as_blocks(self.L[n : 2 * n]),
-                       as_blocks(self.XF[0]), as_blocks(self.XF[1]))
+        self._Drev = self.L[:n].reshape(n, d + 1, m)  # (n, W) seen as (n, d+1, m)
+        self._Dbrev = self.L[n : 2 * n].reshape(n, d + 1, m)
 
     def at(self, k):
-        p = self.p
-        D, Db, Drev, Dbrev = self._views
-        D[:] = p.D[:, k].transpose(1, 0, 2)
-        Db[:] = p.Dbar[:, k].transpose(1, 0, 2)
-        Drev[:] = p.D[::-1, k].transpose(1, 0, 2)
-        np.multiply(p.Dbar[::-1, k].transpose(1, 0, 2), p.phi2[k], out=Dbrev)
-        n = p.n
-        self.R[2 * n : 3 * n] = self.XF[0]
+        p, n = self.p, self.p.n
+        self._Drev[:] = p.D[::-1, k].transpose(1, 0, 2)
+        self._Dbrev[:] = p.Dbar[::-1, k].transpose(1, 0, 2)
+        self.R[2 * n : 3 * n] = self.XF[0] = self.L[:n]
+        np.multiply(self.L[n : 2 * n], p.phi2[k], out=self.XF[1])
         return self.L, self.R, self.XF
 
 
@@ -135,21 +130,17 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
     """Run the coupled recursion (24)-(26) with the corrected affine terms; see module docstring.
 
     Layout: an (rows, (d+1)m) array is a row of d+1 blocks; block s of ``Pjs[k]`` is P^{s-1}_k
-    (block 0 is zero). ``G_t = L_t' R_t`` with stacked factors (3n + m rows):
-    L block i = [D_i; Dbar_i; P^{d-i-1}_{t+1}; M^{d-i}_t],  R block s = [X^s; Xb^s; D_{d-s}; -Omega^{-1}M^s].
+    (block 0 is zero); the stacked factors are described in :class:`_StackedFactors`.
     """
     if p.infinite:
         raise ValueError("coupled_riccati needs a finite horizon; use tvlqg.stationary")
     n, m, d, T = p.n, p.m, p.d, p.steps
     N = T - 1
     W, Wd = (d + 1) * m, d * m
-    rev = np.arange(W).reshape(d + 1, m)[::-1].reshape(-1)  # reverses the block order of a row
-    rev_d = rev[m:]  # blocks d-1 .. 0 of a row
-
+    r3 = 3 * n
     CC = np.concatenate([p.C, p.Cbar], axis=1)  # (T, 2n, n)
     Cphi = np.stack([p.C, np.sqrt(p.phi2)[:, None, None] * p.Cbar], axis=1)  # (T, 2, n, n)
     WR = np.stack([p.w_mean, p.rho], axis=2)  # (T, n, 2)
-    r3 = 3 * n
     factors = _StackedFactors(p, W)
 
     P = np.zeros((T + 1, n, n))
@@ -170,14 +161,16 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
         L, R, XF = factors.at(k)
         np.matmul(Pn, XF, out=R[: 2 * n].reshape(2, n, W))  # [P D_{d-s}; phi2 P Dbar_{d-s}]
         R[:n] += Pjn  # X^s = P D_{d-s} + P^{s-1}
-        np.take(Pjn, rev, axis=1, out=L[2 * n : r3])  # P^{d-i-1}_{k+1}
-        Mk_all = L[:r3, :m].T @ R[:r3] + accM.get(k)  # row 0 of G_k plus rows i of G_{k+i}
+        L[2 * n : r3] = Pjn  # P^{c-1}_{k+1}
+        Mk_all = L[:r3, Wd:].T @ R[:r3]  # row i = 0 of G_k ...
+        if d:
+            Mk_all += accM.get(k)  # ... plus row i of G_{k+i}, i = 1..d
         Om = p.R[k] + Mk_all[:, Wd:]
         Mk = R[: 2 * n, Wd:].T @ CC[k]  # (X^d)'C + (Xb^d)'Cbar
         vr = Pn @ WR[k]  # [P wm, P rho]
         vec = np.concatenate([vr[:, 0] + Phi[k + 1], vr[:, 1], p.w_mean[k]])
-        g = L[:r3].T @ vec  # block i: g^{d-i}_k (L's rows D_i, Dbar_i, P^{d-i-1} pair with vec)
-        Sig = g[:m] + accS.get(k)[0]
+        g = L[:r3].T @ vec  # block s: g^s_k
+        Sig = g[Wd:] + accS.get(k)[0] if d else g[Wd:]
 
         chol, info = lapack.dpotrf(Om, lower=1)
         if info != 0:
@@ -191,17 +184,17 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
         Mall[k], Sol[k], M[k], Sigma[k] = Mk_all, sol, Mk, Sig
 
         if d:
-            L[r3:, m:] = Mk_all[:, rev_d]  # M^{d-i}_k for block i >= 1
+            L[r3:, :Wd] = Mk_all[:, :Wd]  # M^c_k
             R[r3:, :Wd] = -sol[:, :Wd]
-            Gi = L[:, m:].T @ R  # rows i >= 1 of G_k, final
-            accM.add(k, Gi.reshape(d, m, W))
-            gam = g[m:] - L[r3:, m:].T @ h  # g^{d-i}_k - (M^{d-i}_k)'Omega^{-1}Sigma_k
+            Gq = L[:, :Wd].T @ R  # rows i = d..1 of G_k (final), for steps k-d..k-1
+            accM.add(k, Gq.reshape(d, m, W))
+            gam = g[:Wd] - L[r3:, :Wd].T @ h  # g^c_k - (M^c_k)'Omega^{-1}Sigma_k, for step k-d+c
             accS.add(k, gam.reshape(d, 1, m))
-            if k < d:  # terms of V_0's dependence on u_{-d..-1}
+            if k < d:  # V_0's dependence on u_{-d..-1}: U^{ab} += G_k[d-a+k, b-k], s^a += gamma
                 a = np.arange(k, d)
-                Gb = Gi.reshape(d, m, d + 1, m)
-                U0[k:, k:] += Gb[d - a + k - 1][:, :, a - k].transpose(0, 2, 1, 3)
-                su0[k:] += gam.reshape(d, m)[d - a + k - 1]
+                Gb = Gq.reshape(d, m, d + 1, m)
+                U0[k:, k:] += Gb[a - k][:, :, a - k].transpose(0, 2, 1, 3)
+                su0[k:] += gam.reshape(d, m)[a - k]
 
         Cp = Cphi[k]
         Pk = (Cp.transpose(0, 2, 1) @ Pn @ Cp).sum(axis=0) - Mk.T @ sol[:, Wd : Wd + n] + p.Q[k]
