@@ -87,7 +87,9 @@ tvlqg_status TVLQG_FN(tvlqg_ctrl_step)(TVLQG_CTRL *ctrl, const TVLQG_T *x, TVLQG
     const TVLQG_T *Kx;
     const TVLQG_T *Ku;
     const TVLQG_T *k_off;
-    uint32_t n, m, d, t, i, j, b, row;
+    const TVLQG_T *hist;
+    size_t ring_len, head_at;
+    uint32_t n, m, d, t, i, j, b;
 
     if (ctrl == NULL) {
         return TVLQG_ERR_NULL;
@@ -128,20 +130,28 @@ tvlqg_status TVLQG_FN(tvlqg_ctrl_step)(TVLQG_CTRL *ctrl, const TVLQG_T *x, TVLQG
         return TVLQG_ERR_PAST_HORIZON;
     }
 
+    /* Offsets, not pointers: Ku and u_hist are NULL when d == 0, and stepping a pointer past
+       the end of a table would be undefined behaviour even if it is never dereferenced. */
+    ring_len = (size_t)d * m;
+    hist = ctrl->u_hist;
+    head_at = (size_t)ctrl->head * m;
     for (i = 0U; i < m; ++i) {
         const TVLQG_T *kx_row = Kx + (size_t)i * n;
+        size_t ku_at = (size_t)i * m;               /* Ku[j][i][0], j = 0 */
+        size_t u_at = head_at;                      /* u_{k-d+j}[0], j = 0 */
         TVLQG_T acc = (TVLQG_T)0;
         for (j = 0U; j < n; ++j) {
             acc += kx_row[j] * x[j];
         }
-        row = ctrl->head; /* physical row of u_{k-d} */
         for (j = 0U; j < d; ++j) {
-            const TVLQG_T *ku_row = Ku + ((size_t)j * m + i) * m;
-            const TVLQG_T *u_row = ctrl->u_hist + (size_t)row * m;
             for (b = 0U; b < m; ++b) {
-                acc += ku_row[b] * u_row[b];
+                acc += Ku[ku_at + b] * hist[u_at + b];
             }
-            row = (row + 1U == d) ? 0U : row + 1U;
+            ku_at += (size_t)m * m;
+            u_at += m;
+            if (u_at == ring_len) {
+                u_at = 0U; /* wrap around */
+            }
         }
         acc += k_off[i];
         u_out[i] = -acc;
