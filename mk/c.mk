@@ -29,6 +29,7 @@ $(C_BUILD)/%/test_runtime: tests/c/test_runtime.c $(C_BUILD)/%/runtime.stamp
 	$* $(C_TESTFLAGS) -I$(RUNTIME_DIR) $< $(C_BUILD)/$*/tvlqg_*.o -lcmocka -o $@
 
 c-test-runtime: $(C_BUILD)/gcc/test_runtime $(C_BUILD)/clang/test_runtime
+	cppcheck --quiet --enable=warning,style,portability --std=c99 --error-exitcode=1 -I$(RUNTIME_DIR) $(RUNTIME_SRCS)
 	$(C_BUILD)/gcc/test_runtime
 	$(C_BUILD)/clang/test_runtime
 

@@ -52,7 +52,6 @@ tvlqg_status TVLQG_FN(tvlqg_ctrl_init)(TVLQG_CTRL *ctrl, const TVLQG_GAINS *gain
                                        TVLQG_T *u_hist, const TVLQG_T *u_past)
 {
     tvlqg_status status;
-    uint32_t i;
 
     if (ctrl == NULL) {
         return TVLQG_ERR_NULL;
@@ -72,6 +71,7 @@ tvlqg_status TVLQG_FN(tvlqg_ctrl_init)(TVLQG_CTRL *ctrl, const TVLQG_GAINS *gain
         return status;
     }
     if (gains->d > 0U) {
+        uint32_t i;
         for (i = 0U; i < gains->d * gains->m; ++i) {
             u_hist[i] = u_past[i];
         }
@@ -89,7 +89,7 @@ tvlqg_status TVLQG_FN(tvlqg_ctrl_step)(TVLQG_CTRL *ctrl, const TVLQG_T *x, TVLQG
     const TVLQG_T *k_off;
     const TVLQG_T *hist;
     size_t ring_len, head_at;
-    uint32_t n, m, d, t, i, j, b;
+    uint32_t n, m, d, i, j, b;
 
     if (ctrl == NULL) {
         return TVLQG_ERR_NULL;
@@ -117,7 +117,7 @@ tvlqg_status TVLQG_FN(tvlqg_ctrl_step)(TVLQG_CTRL *ctrl, const TVLQG_T *x, TVLQG
 
     /* Pick the gains of this step (eq. 27 at time k, or the past-horizon policy). */
     if (ctrl->k < g->steps || g->past_horizon == TVLQG_PAST_HOLD) {
-        t = (ctrl->k < g->steps) ? ctrl->k : g->steps - 1U;
+        const uint32_t t = (ctrl->k < g->steps) ? ctrl->k : g->steps - 1U;
         Kx = g->Kx + (size_t)t * m * n;
         Ku = (d > 0U) ? g->Ku + (size_t)t * d * m * m : NULL;
         k_off = g->k_off + (size_t)t * m;
