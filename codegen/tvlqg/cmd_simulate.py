@@ -1,4 +1,8 @@
-"""`tvlqg simulate SPEC --runs R --seed S [--plot FILE.png]`: Monte Carlo of the closed loop."""
+"""`tvlqg simulate SPEC --runs R --seed S [--plot FILE.png]`: Monte Carlo of the closed loop.
+
+A spec with a `[sensor]` table goes to :mod:`tvlqg.output_feedback_cli` (output-feedback laws on
+common noise; the plot shows true state, estimate and its predicted band).
+"""
 
 from __future__ import annotations
 
@@ -21,11 +25,16 @@ def run(args) -> int:
     from tvlqg.evaluate import expected_cost
     from tvlqg.riccati import synthesize
     from tvlqg.simulate import gains_law, simulate
-    from tvlqg.spec import load_spec
+    from tvlqg.spec import load_spec_document
 
     if args.runs < 2:
         raise TvlqgError(f"--runs: need at least 2 runs for a standard error, got {args.runs}")
-    problem = load_spec(args.spec)
+    spec = load_spec_document(args.spec, allow_sensor=True)
+    if spec.sensor is not None:  # output feedback (seed 000, section 3)
+        from tvlqg.output_feedback_cli import simulate as simulate_output_feedback
+
+        return simulate_output_feedback(args, spec)
+    problem = spec.problem
     if problem.infinite:
         raise TvlqgError("simulate: the spec has an infinite horizon; give a finite `horizon`")
     gains = synthesize(problem)

@@ -1,4 +1,7 @@
-"""`tvlqg synth SPEC [--json OUT]`: optimal gains (Theorem 2), existence check, exact J*."""
+"""`tvlqg synth SPEC [--json OUT]`: optimal gains (Theorem 2), existence check, exact J*.
+
+A spec with a `[sensor]` table goes to :mod:`tvlqg.output_feedback_cli` (estimator, Theorem 3).
+"""
 
 from __future__ import annotations
 
@@ -47,9 +50,14 @@ def summary_lines(problem, gains) -> list[str]:
 
 def run(args) -> int:
     from tvlqg.riccati import synthesize
-    from tvlqg.spec import load_spec
+    from tvlqg.spec import load_spec_document
 
-    problem = load_spec(args.spec)
+    spec = load_spec_document(args.spec, allow_sensor=True)
+    if spec.sensor is not None:  # output feedback (seed 000, section 3)
+        from tvlqg.output_feedback_cli import synth
+
+        return synth(args, spec)
+    problem = spec.problem
     gains = synthesize(problem)
     for line in summary_lines(problem, gains):
         print(line)

@@ -1,0 +1,106 @@
+"""`tvlqg synth` and `tvlqg simulate` for output-feedback specs (a ``[sensor]`` table).
+
+cmd_synth / cmd_simulate hand a spec with a sensor to :func:`synth` / :func:`simulate`; their
+state-feedback paths are unchanged.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+
+from tvlqg.atomic import write_text_atomic
+from tvlqg.output_feedback import comparison_rows, design_output_feedback, paired_difference
+
+PLOT_RUNS = 2000
+
+
+def synth_lines(des) -> list[str]:
+    from tvlqg.cmd_synth import summary_lines
+
+    p, s, t3 = des.problem, des.sensor, des.theorem3
+    k3 = int(np.argmin(t3.gains.omega_min_eig))
+    return summary_lines(p, des.state_feedback) + [
+        f"sensor: q = {s.q} measurements; x_0 ~ N(x0, x0_cov), trace(x0_cov) = "
+        f"{np.trace(s.x0_cov):.6g}",
+        f"E[J] of optimal state feedback with random x_0 = {des.state_feedback_exact:.10g}  (lower bound)",
+        f"Theorem 3: Omega^e_k > 0 at every k: smallest eigenvalue {t3.gains.omega_min_eig[k3]:.6g} "
+        f"at k = {k3}; design cost (33) = {t3.design_cost:.10g}",
+        f"precomputed-gain estimator, exact E[J]: certainty equivalence {des.precomputed_ce.cost:.10g}, "
+        f"Theorem 3 {des.precomputed_t3.cost:.10g}",
+    ]
+
+
+def synth_document(des) -> dict:
+    from tvlqg.cmd_synth import result_document
+
+    doc = result_document(des.problem, des.state_feedback)
+    t3 = des.theorem3
+    doc["output_feedback"] = {
+        "q": des.sensor.q,
+        "state_feedback_expected_cost": des.state_feedback_exact,
+        "theorem3": {"Kx": t3.gains.Kx.tolist(), "Ku": t3.gains.Ku.tolist(),
+                     "k_off": t3.gains.k_off.tolist(),
+                     "omega_min_eig": t3.gains.omega_min_eig.tolist(),
+                     "design_cost": t3.design_cost, "K0": t3.K0.tolist(), "K1": t3.K1.tolist(),
+                     "eta": t3.eta.tolist()},
+        "precomputed": {"K_ce": des.precomputed_ce.K.tolist(), "cost_ce": des.precomputed_ce.cost,
+                        "K_t3": des.precomputed_t3.K.tolist(), "cost_t3": des.precomputed_t3.cost},
+        "estimator": "xhat_{k+1} = C xhat + sum_i D_i u_{k-i} + w_mean + K_k (z_k - H xhat_k)",
+        "law": "u_k = -(Kx[k] xhat_k + sum_j Ku[k][j] u_{k-d+j} + k_off[k]); "
+               "Kx/Ku/k_off at the top level are the certainty-equivalence law",
+    }
+    return doc
+
+
+def synth(args, spec) -> int:
+    des = design_output_feedback(spec.problem, spec.sensor)
+    for line in synth_lines(des):
+        print(line)
+    if args.json:
+        write_text_atomic(args.json, json.dumps(synth_document(des), indent=1) + "\n")
+        print(f"wrote {args.json}")
+    return 0
+
+
+def table_lines(des, results, runs: int, seed: int) -> list[str]:
+    rows = comparison_rows(des)
+    ref = results[1].costs  # certainty equivalence with the Lemma 2 estimator
+    lines = [f"{des.problem.name}: {runs} runs, seed {seed}, the same noise for every law",
+             "| law | estimator | MC mean | std err | exact E[J] | (MC-exact)/se | minus CE (paired) |",
+             "|---|---|---:|---:|---:|---:|---:|"]
+    for row, r in zip(rows, results):
+        exact = "" if row.exact is None else f"{row.exact:.6g}"
+        z = "" if row.exact is None else f"{(r.mean - row.exact) / r.stderr:.2f}"
+        if r is results[1]:
+            paired = "0"
+        else:
+            dm, dse = paired_difference(r.costs, ref)
+            paired = f"{dm:.5g} +- {dse:.3g}"
+        lines.append(f"| {row.law} | {row.estimator} | {r.mean:.6g} | {r.stderr:.4g} | {exact} | "
+                     f"{z} | {paired} |")
+    lines.append(f"Theorem 3 design cost (33): {des.theorem3.design_cost:.6g}")
+    return lines
+
+
+def simulate(args, spec) -> int:
+    from tvlqg.simulate_output_feedback import simulate_output_feedback
+
+    des = design_output_feedback(spec.problem, spec.sensor)
+    rows = comparison_rows(des)
+    print(f"simulate: {len(rows)} laws on common noise ...", file=sys.stderr, flush=True)
+    results = simulate_output_feedback(des.problem, des.sensor, [r.controller for r in rows],
+                                       args.runs, args.seed, progress=True)
+    for line in table_lines(des, results, args.runs, args.seed):
+        print(line)
+    if args.plot:
+        from tvlqg.plots_output_feedback import plot_estimate
+
+        runs = min(args.runs, PLOT_RUNS)  # paths of a smaller run with the same seed
+        ce = simulate_output_feedback(des.problem, des.sensor, [rows[1].controller], runs,
+                                      args.seed, keep_paths=True)[0]
+        plot_estimate(des.problem, ce, args.plot)
+        print(f"wrote {args.plot}")
+    return 0

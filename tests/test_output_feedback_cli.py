@@ -1,0 +1,80 @@
+"""`tvlqg synth` / `tvlqg simulate` on output-feedback specs, and the comparison on the example."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tvlqg.output_feedback import comparison_rows, design_output_feedback, paired_difference
+from tvlqg.simulate_output_feedback import simulate_output_feedback
+from tvlqg.spec import load_spec_document
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "output_feedback.toml"
+
+
+def run_cli(*args, cwd=None):
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "codegen"))
+    return subprocess.run([sys.executable, "-m", "tvlqg", *map(str, args)], capture_output=True,
+                          text=True, env=env, cwd=cwd, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def design():
+    doc = load_spec_document(EXAMPLE, allow_sensor=True)
+    return design_output_feedback(doc.problem, doc.sensor)
+
+
+def test_synth_json_contract(tmp_path, design):
+    out = tmp_path / "of.json"
+    r = run_cli("synth", EXAMPLE, "--json", out)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(out.read_text())
+    of = doc["output_feedback"]
+    assert doc["J_opt"] == design.state_feedback.J_opt  # the CE law is Theorem 2's
+    assert np.array_equal(np.array(of["theorem3"]["Kx"]), design.theorem3.gains.Kx)
+    assert np.array(of["theorem3"]["Ku"]).shape == (31, 5, 1, 1)
+    assert np.array(of["precomputed"]["K_ce"]).shape == (31, 1, 1)
+    assert of["precomputed"]["cost_t3"] == design.precomputed_t3.cost
+    assert "design cost (33)" in r.stdout and "lower bound" in r.stdout
+
+
+def test_simulate_prints_the_table_and_plots(tmp_path):
+    png = tmp_path / "of.png"
+    r = run_cli("simulate", EXAMPLE, "--runs", 400, "--seed", 3, "--plot", png)
+    assert r.returncode == 0, r.stderr
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    rows = [line for line in r.stdout.splitlines() if line.startswith("| ") and "---" not in line]
+    assert len(rows) == 7 and "Theorem 3 | precomputed" in r.stdout
+
+
+def test_state_feedback_specs_keep_their_path(tmp_path):
+    r = run_cli("synth", ROOT / "examples" / "paper_example1.toml")
+    assert r.returncode == 0 and "J* = 85.93633054" in r.stdout and "sensor" not in r.stdout
+
+
+def test_other_commands_refuse_a_sensor_spec(tmp_path):
+    r = run_cli("generate", EXAMPLE, "-o", tmp_path / "out")
+    assert r.returncode == 2 and not (tmp_path / "out").exists()
+    assert "sensor: output-feedback specs are not supported yet by this command" in r.stderr
+
+
+def test_example_comparison(design):
+    """The docs' table at 20000 runs: exact rows within 4 standard errors; orderings by paired
+    differences of more than 4 standard errors."""
+    rows = comparison_rows(design)
+    res = simulate_output_feedback(design.problem, design.sensor, [r.controller for r in rows],
+                                   20_000, 1)
+    for row, r in zip(rows, res):
+        if row.exact is not None:
+            assert abs(r.mean - row.exact) < 4 * r.stderr, (row.law, r.mean, row.exact)
+    sf, ce, t3, ce_pre, t3_pre, di = res
+    for worse, better in ((ce, sf), (t3, ce), (di, ce), (t3_pre, ce_pre)):
+        dm, dse = paired_difference(worse.costs, better.costs)
+        assert dm > 4 * dse, (worse.label, better.label, dm, dse)
