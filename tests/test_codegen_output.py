@@ -228,3 +228,14 @@ def test_runtime_needs_no_libm_and_no_globals(tmp_path, cc, nm):
         assert all(s == "memset" or s.startswith("__aeabi_") for s in undefined), undefined
         kinds = {line.split()[-2] for line in out.splitlines() if len(line.split()) == 3}
         assert not kinds & {"D", "d", "B", "b", "C"}, out
+
+
+def test_bad_spec_is_a_one_line_error_and_writes_nothing(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(SPEC1.read_text().replace("horizon = 30", "horizon = -3"))
+    out = tmp_path / "o"
+    rc, _, err = run_cli(["generate", str(bad), "-o", str(out)], capsys)
+    assert rc == 2 and err.startswith("tvlqg generate: error: horizon") and err.count("\n") == 1
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]
+    rc, _, err = run_cli(["verify", str(bad)], capsys)
+    assert rc == 2 and err.startswith("tvlqg verify: error: horizon") and err.count("\n") == 1
