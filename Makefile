@@ -20,6 +20,7 @@ pytest:
 	$(PYTHON) -m pytest -q -p no:cacheprovider tests
 
 synth-demo:
+	@mkdir -p $(BUILD)
 	$(PYTHON) -m tvlqg synth examples/paper_example1.toml --json $(BUILD)/paper_example1.json
 
 demo: synth-demo $(DEMO_TARGETS)
