@@ -29,8 +29,8 @@ EXAMPLES = "examples"
 
 
 def _problem(case: str):
-    if case == "paper_example2":
-        return load_spec(f"{EXAMPLES}/paper_example2.toml")
+    if case.startswith("paper_example"):
+        return load_spec(f"{EXAMPLES}/{case}.toml")
     seed, n, m, d, N = {"rnd_a": (11, 3, 2, 3, 9), "rnd_b": (12, 2, 1, 0, 6),
                         "rnd_c": (13, 4, 3, 1, 5)}[case]
     return random_problem(np.random.default_rng(seed), n=n, m=m, d=d, N=N, name=case)
@@ -57,7 +57,8 @@ def replay_states(problem, gains, dtype, past_horizon, paths=2, extra=3):
     return xs
 
 
-CASES = [("paper_example2", "float", "error"), ("paper_example2", "double", "hold"),
+CASES = [("paper_example1", "float", "error"), ("paper_example1", "double", "hold"),
+         ("paper_example2", "float", "error"), ("paper_example2", "double", "hold"),
          ("rnd_a", "float", "hold"), ("rnd_b", "double", "error"), ("rnd_c", "float", "error")]
 
 

@@ -71,11 +71,13 @@ def _object_name(src: Path, index: int) -> str:
 
 def cross_build(target: Target, sources: Iterable[Path | str], build_dir: Path | str,
                 include_dirs: Iterable[Path | str] = (), defines: Iterable[str] = (),
-                opt: str = "-O2", name: str = "firmware") -> Build:
+                opt: str = "-O2", name: str = "firmware",
+                linker_script: Path | str | None = None) -> Build:
     """Compile ``sources`` for ``target`` with our startup, link ``build_dir/name.elf``.
 
     ``startup.c`` and ``semihost.c`` of the firmware folder are added; pass the replay main.c
-    (or another main) and everything it calls in ``sources``.
+    (or another main) and everything it calls in ``sources``. ``linker_script`` replaces the
+    board's (it may INCLUDE sections.ld, which is on the library path).
     """
     fw = firmware_dir()
     cc = find_tool(CROSS_CC)
@@ -93,7 +95,8 @@ def cross_build(target: Target, sources: Iterable[Path | str], build_dir: Path |
                  f"{CROSS_CC} ({target.name}) {src.name}")
         objects.append(obj)
     elf = build_dir / f"{name}.elf"
-    run_tool([cc, *target.cpu_flags, *CROSS_LINK_FLAGS, f"-L{fw}", f"-T{target.linker_script}",
+    script = str(linker_script) if linker_script is not None else target.linker_script
+    run_tool([cc, *target.cpu_flags, *CROSS_LINK_FLAGS, f"-L{fw}", f"-T{script}",
               f"-Wl,-Map,{build_dir / (name + '.map')}", *map(str, objects), "-lm",
               "-o", str(elf)], f"link ({target.name}) {elf.name}")
     return Build(executable=elf, objects=tuple(objects))
