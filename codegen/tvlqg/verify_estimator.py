@@ -1,0 +1,223 @@
+"""`tvlqg verify` for output-feedback specs: generate the controller and estimator, compile them
+with the estimator replay driver, feed measurements of a Monte Carlo run of the closed loop and
+compare every status, u_k, xhat_k and (full mode) Sigma_k entry with the golden model bit for bit.
+
+Measurements come from the plant and sensor (eq. 29) closed with the float64 golden chain of
+the same law and estimator; past the horizon the last step's data are held. One extra path
+repeats path 0 with NaN, +Inf and -Inf measurements at k = 1, 2, 3 and missing ones at k = 4, 5
+(bad-input and missing-sample policies); path 1 also misses the sample of k = 6.
+"""
+
+from __future__ import annotations
+
+import sys
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from tvlqg.ctables import build_tables
+from tvlqg.estimator import input_terms
+from tvlqg.generate_estimator import (OFGenerated, estimator_tables, output_feedback_law,
+                                      render_driver, render_output_feedback)
+from tvlqg.golden import OK
+from tvlqg.golden_estimator import golden_est_init, golden_est_run, golden_est_step
+from tvlqg.harness import HarnessError, HostRunner, Runner, _words, bit_mismatches, ulp_distance
+from tvlqg.problem import Problem
+from tvlqg.sensor import Sensor
+from tvlqg.simulate import noise_factor
+
+
+def measurement_paths(p: Problem, s: Sensor, gains, mode: str, past_horizon: str, steps: int,
+                      paths: int, seed: int):
+    """float64 measurements (B, K, q) and the measured mask (B, K) of closed-loop runs."""
+    et = estimator_tables(p, s, gains, "double", mode)
+    ct = build_tables(p, gains, "double", past_horizon)
+    rng = np.random.default_rng(seed)
+    n, q, T = p.n, s.q, p.steps
+    lam, V = np.linalg.eigh(s.x0_cov)
+    x = p.x0 + rng.standard_normal((paths, n)) @ (V * np.sqrt(np.clip(lam, 0, None))).T
+    hist = np.broadcast_to(p.u_past, (paths, p.d, p.m)).copy()
+    st = golden_est_init(et, ct, paths)
+    zs = np.zeros((paths, steps, q))
+    measured = np.ones((paths, steps), bool)
+    if paths > 1 and steps > 6:
+        measured[1, 6] = False
+    for k in range(steps):
+        t = min(k, T - 1)
+        lam_e, V_e = np.linalg.eigh(s.e_cov[t])
+        g = np.sqrt(s.g_var[t]) * rng.standard_normal(paths)
+        e = rng.standard_normal((paths, q)) @ (V_e * np.sqrt(np.clip(lam_e, 0, None))).T
+        zs[:, k] = x @ s.H[t].T + g[:, None] * (x @ s.Hbar[t].T) + e
+        status, u = golden_est_step(et, ct, st, zs[:, k], measured[:, k])
+        nw = rng.standard_normal((paths, n + 1)) @ noise_factor(p, t).T
+        drift = x @ p.C[t].T + input_terms(p.D, t, hist, u)
+        mult = x @ p.Cbar[t].T + input_terms(p.Dbar, t, hist, u)
+        x = drift + nw[:, :1] * mult + nw[:, 1:] + p.w_mean[t]
+        if p.d:
+            hist[:, :-1] = hist[:, 1:]
+            hist[:, -1] = u
+    bad_z = zs[:1].copy()
+    bad_m = np.ones((1, steps), bool)
+    for k, v in zip((1, 2, 3), (np.nan, np.inf, -np.inf)):
+        if k < steps:
+            bad_z[0, k, 0] = v
+    bad_m[0, 4:6] = False
+    return np.concatenate([zs, bad_z]), np.concatenate([measured, bad_m])
+
+
+def replay_input(zs: np.ndarray, measured: np.ndarray, n: int, m: int, mode: str) -> str:
+    tag = "f32" if zs.dtype == np.float32 else "f64"
+    B, K, q = zs.shape
+    lines = [f"tvlqg-est-replay 1 {tag} {n} {q} {m} {0 if mode == 'full' else 1}"]
+    for b in range(B):
+        lines.append("R")
+        for k in range(K):
+            lines.append("Z " + " ".join(_words(zs[b, k])) if measured[b, k] else "M")
+    lines.append("E")
+    return "\n".join(lines) + "\n"
+
+
+def parse_output(text: str, dtype, paths: int, steps: int, n: int, m: int, full: bool):
+    dtype = np.dtype(dtype)
+    per = 1 if dtype == np.float32 else 2
+    width = m + n + (n * n if full else 0)
+    lines = text.splitlines()
+    want = paths * (steps + 1) + 1
+    if len(lines) != want or lines[-1] != "E":
+        raise HarnessError(f"driver printed {len(lines)} lines, expected {want}; last: "
+                           f"{lines[-1] if lines else '(no output)'}")
+    init = np.zeros(paths, np.int64)
+    status = np.zeros((paths, steps), np.int64)
+    words = np.zeros((paths, steps, width * per), np.uint64)
+    i = 0
+    for b in range(paths):
+        tok = lines[i].split()
+        i += 1
+        if tok[0] != "I":
+            raise HarnessError(f"line {i}: expected init answer, got {lines[i - 1]!r}")
+        init[b] = int(tok[1])
+        for k in range(steps):
+            tok = lines[i].split()
+            i += 1
+            if tok[0] != "S" or len(tok) != 2 + width * per:
+                raise HarnessError(f"line {i}: expected step answer, got {lines[i - 1]!r}")
+            status[b, k] = int(tok[1])
+            words[b, k] = [int(w, 16) for w in tok[2:]]
+    if per == 1:
+        vals = words.astype(np.uint32).view(np.float32)
+    else:
+        vals = ((words[..., 0::2] << np.uint64(32)) | words[..., 1::2]).view(np.float64)
+    u, xh = vals[..., :m], vals[..., m:m + n]
+    Sg = vals[..., m + n:].reshape(paths, steps, n, n) if full else None
+    return init, status, u, xh, Sg
+
+
+@dataclass
+class OFVerifyReport:
+    prefix: str
+    scalar: str
+    mode: str
+    law: str
+    runner: str
+    paths: int
+    steps: int
+    compared: int
+    bit_mismatches: dict  # "u", "xhat", "Sigma" -> count
+    status_mismatches: int
+    init_failures: int
+    max_ulp: int
+    statuses: dict = field(default_factory=dict)
+    generated: OFGenerated | None = None
+
+    @property
+    def ok(self) -> bool:
+        return (sum(self.bit_mismatches.values()) == 0 and self.status_mismatches == 0
+                and self.init_failures == 0)
+
+    def lines(self) -> list[str]:
+        st = ", ".join(f"{k}: {v}" for k, v in sorted(self.statuses.items()))
+        bm = ", ".join(f"{k} {v}" for k, v in self.bit_mismatches.items())
+        return [
+            f"verify {self.prefix} output feedback ({self.law} law, {self.mode} estimator, "
+            f"{self.scalar}) on {self.runner}: {self.paths} paths x {self.steps} steps, "
+            f"{self.compared} values compared (statuses {st})",
+            f"largest ULP distance C vs golden model: {self.max_ulp}; bit mismatches: {bm}; "
+            f"status mismatches: {self.status_mismatches}",
+            "RESULT: PASS (bit-exact)" if self.ok else "RESULT: FAIL",
+        ]
+
+
+def verify_output_feedback(p: Problem, s: Sensor, *, scalar: str, past_horizon: str,
+                           estimator: str = "full", law: str = "ce", runner: Runner | None = None,
+                           steps: int | None = None, paths: int = 4, seed: int = 0,
+                           prefix: str | None = None, spec_hash: str | None = None,
+                           workdir: Path | None = None) -> OFVerifyReport:
+    runner = runner or HostRunner("gcc")
+    gen = render_output_feedback(p, s, scalar=scalar, past_horizon=past_horizon,
+                                 estimator=estimator, law=law, prefix=prefix, spec_hash=spec_hash)
+    et, ct = gen.est, gen.tables
+    if steps is None:
+        steps = et.steps + 3
+    gains = output_feedback_law(p, s, law)
+    zs64, measured = measurement_paths(p, s, gains, estimator, ct.past_horizon, steps, paths, seed)
+    with np.errstate(over="ignore"):
+        zs = zs64.astype(et.dtype)
+    B = zs.shape[0]
+    full = estimator == "full"
+    pre = gen.source.prefix
+    with tempfile.TemporaryDirectory(prefix="tvlqg-verify-of-") as tmp:
+        root = Path(workdir) if workdir is not None else Path(tmp)
+        root.mkdir(parents=True, exist_ok=True)
+        ctrl = root / pre
+        for rel, content in gen.files.items():
+            path = ctrl / rel
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(content)
+        (root / "replay_driver.c").write_bytes(render_driver(gen))
+        sfx = et.suffix
+        sources = [root / "replay_driver.c", ctrl / f"{pre}.c", ctrl / f"{pre}_data.c",
+                   ctrl / f"{pre}_of.c", ctrl / f"{pre}_of_data.c",
+                   ctrl / "runtime" / f"tvlqg_ctrl_{sfx}.c", ctrl / "runtime" / "tvlqg_status.c",
+                   ctrl / "runtime" / f"tvlqg_est_{sfx}.c", ctrl / "runtime" / "tvlqg_est_status.c"]
+        print(f"compiling {pre} output feedback ({et.scalar}, {estimator}) with {runner.name}",
+              file=sys.stderr)
+        runner.build(sources, [ctrl, ctrl / "runtime"], root)
+        print(f"replaying {B} x {steps} steps", file=sys.stderr)
+        out = runner.run(replay_input(zs, measured, et.n, et.m, estimator))
+    init, st_c, u_c, xh_c, Sg_c = parse_output(out, et.dtype, B, steps, et.n, et.m, full)
+    st_g, u_g, xh_g, Sg_g = golden_est_run(et, ct, zs, measured)
+    mism = {"u": bit_mismatches(u_c, u_g), "xhat": bit_mismatches(xh_c, xh_g)}
+    ulps = [ulp_distance(u_c, u_g).max(), ulp_distance(xh_c, xh_g).max()]
+    compared = u_c.size + xh_c.size
+    if full:
+        mism["Sigma"] = bit_mismatches(Sg_c, Sg_g)
+        ulps.append(ulp_distance(Sg_c, Sg_g).max())
+        compared += Sg_c.size
+    codes, counts = np.unique(st_c, return_counts=True)
+    return OFVerifyReport(
+        prefix=pre, scalar=et.scalar, mode=estimator, law=law, runner=runner.name, paths=B,
+        steps=steps, compared=int(compared), bit_mismatches=mism,
+        status_mismatches=int(np.count_nonzero(st_c != st_g)),
+        init_failures=int(np.count_nonzero(init != OK)), max_ulp=int(max(ulps)),
+        statuses={int(c): int(k) for c, k in zip(codes, counts)}, generated=gen,
+    )
+
+
+def verify_output_feedback_spec(doc, *, scalar=None, cc="gcc", steps=None, paths=4, seed=0,
+                                past_horizon=None, prefix=None, runner=None, estimator="full",
+                                law="ce", workdir=None) -> OFVerifyReport:
+    from tvlqg.spec import spec_hash
+
+    options = dict(doc.codegen)
+    if scalar is not None:
+        options["scalar"] = scalar
+    if past_horizon is not None:
+        options["past_horizon"] = past_horizon
+    return verify_output_feedback(doc.problem, doc.sensor, scalar=options["scalar"],
+                                  past_horizon=options["past_horizon"], estimator=estimator,
+                                  law=law, runner=runner or HostRunner(cc), steps=steps,
+                                  paths=paths, seed=seed, prefix=prefix,
+                                  spec_hash=spec_hash(doc.problem, options, doc.sensor),
+                                  workdir=workdir)
