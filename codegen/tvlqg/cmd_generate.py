@@ -6,6 +6,7 @@ import sys
 
 from tvlqg.ctables import PAST_HORIZON_POLICIES
 from tvlqg.cliterals import SCALARS
+from tvlqg.targets.cli_hooks import add_target_argument, print_target_sizes
 
 
 def add_parser(subparsers):
@@ -18,6 +19,7 @@ def add_parser(subparsers):
     p.add_argument("--past-horizon", choices=PAST_HORIZON_POLICIES,
                    help="behaviour for k > N (default: spec [codegen])")
     p.add_argument("--force", action="store_true", help="replace a non-empty output directory")
+    add_target_argument(p)  # --target cortex-m4|cortex-m0: also print its sizes (docs/firmware.md)
     p.set_defaults(run=run)
 
 
@@ -31,5 +33,6 @@ def run(args) -> int:
           f"(n={t.n}, m={t.m}, d={t.d}, steps={t.steps}, {t.scalar}, past horizon {t.past_horizon})")
     for line in gen.memory.lines(p):
         print(line)
+    print_target_sizes(args, gen)
     sys.stdout.flush()
     return 0

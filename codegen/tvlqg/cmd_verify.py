@@ -5,6 +5,7 @@ from __future__ import annotations
 from tvlqg.cliterals import SCALARS
 from tvlqg.ctables import PAST_HORIZON_POLICIES
 from tvlqg.errors import SpecError
+from tvlqg.targets.cli_hooks import add_target_argument, verify_runner
 
 
 def add_parser(subparsers):
@@ -19,6 +20,7 @@ def add_parser(subparsers):
     p.add_argument("--past-horizon", choices=PAST_HORIZON_POLICIES,
                    help="behaviour for k > N (default: spec [codegen])")
     p.add_argument("--prefix", help="C identifier prefix (default: the spec name)")
+    add_target_argument(p)  # --target cortex-m4|cortex-m0: run under QEMU (docs/firmware.md)
     p.set_defaults(run=run)
 
 
@@ -31,7 +33,7 @@ def run(args) -> int:
         raise SpecError("--paths", f"must be at least 1, not {args.paths}")
     report = verify_spec(args.spec, scalar=args.scalar, cc=args.cc, steps=args.steps,
                          paths=args.paths, seed=args.seed, past_horizon=args.past_horizon,
-                         prefix=args.prefix)
+                         prefix=args.prefix, runner=verify_runner(args))
     for line in report.generated.memory.lines(report.prefix):
         print(line)
     for line in report.lines():
