@@ -6,6 +6,7 @@ import sys
 
 from tvlqg.ctables import PAST_HORIZON_POLICIES
 from tvlqg.cliterals import SCALARS
+from tvlqg.generate_estimator import add_output_feedback_arguments, output_feedback_options
 from tvlqg.targets.cli_hooks import add_target_argument, print_target_sizes
 
 
@@ -20,6 +21,7 @@ def add_parser(subparsers):
                    help="behaviour for k > N (default: spec [codegen])")
     p.add_argument("--force", action="store_true", help="replace a non-empty output directory")
     add_target_argument(p)  # --target cortex-m4|cortex-m0: also print its sizes (docs/firmware.md)
+    add_output_feedback_arguments(p)  # --estimator, --law: [sensor] specs only
     p.set_defaults(run=run)
 
 
@@ -27,12 +29,18 @@ def run(args) -> int:
     from tvlqg.generate import generate_from_spec
 
     gen = generate_from_spec(args.spec, args.output, scalar=args.scalar,
-                             past_horizon=args.past_horizon, prefix=args.prefix, force=args.force)
+                             past_horizon=args.past_horizon, prefix=args.prefix, force=args.force,
+                             output_feedback=output_feedback_options(args))
     t, p = gen.tables, gen.source.prefix
     print(f"wrote {len(gen.files)} files to {args.output}: controller {p} "
           f"(n={t.n}, m={t.m}, d={t.d}, steps={t.steps}, {t.scalar}, past horizon {t.past_horizon})")
     for line in gen.memory.lines(p):
         print(line)
-    print_target_sizes(args, gen)
+    if hasattr(gen, "est"):  # output feedback: estimator and controller sizes
+        from tvlqg.of_target_sizes import print_target_sizes as print_of_target_sizes
+
+        print_of_target_sizes(args, gen)
+    else:
+        print_target_sizes(args, gen)
     sys.stdout.flush()
     return 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 from tvlqg.cliterals import SCALARS
 from tvlqg.ctables import PAST_HORIZON_POLICIES
 from tvlqg.errors import SpecError
+from tvlqg.generate_estimator import add_output_feedback_arguments, output_feedback_options
 from tvlqg.targets.cli_hooks import add_target_argument, verify_runner
 
 
@@ -21,6 +22,7 @@ def add_parser(subparsers):
                    help="behaviour for k > N (default: spec [codegen])")
     p.add_argument("--prefix", help="C identifier prefix (default: the spec name)")
     add_target_argument(p)  # --target cortex-m4|cortex-m0: run under QEMU (docs/firmware.md)
+    add_output_feedback_arguments(p)  # --estimator, --law: [sensor] specs only
     p.set_defaults(run=run)
 
 
@@ -33,7 +35,8 @@ def run(args) -> int:
         raise SpecError("--paths", f"must be at least 1, not {args.paths}")
     report = verify_spec(args.spec, scalar=args.scalar, cc=args.cc, steps=args.steps,
                          paths=args.paths, seed=args.seed, past_horizon=args.past_horizon,
-                         prefix=args.prefix, runner=verify_runner(args))
+                         prefix=args.prefix, runner=verify_runner(args),
+                         output_feedback=output_feedback_options(args))
     for line in report.generated.memory.lines(report.prefix):
         print(line)
     for line in report.lines():

@@ -83,12 +83,19 @@ def write_tree_atomically(files: dict, out_dir: Path, force: bool = False) -> No
 
 
 def generate_from_spec(spec_path, out_dir, *, scalar=None, past_horizon=None, prefix=None,
-                       force=False) -> GeneratedController:
-    """Load, synthesize, render and write one controller; options default to the spec's [codegen]."""
+                       force=False, output_feedback=None) -> GeneratedController:
+    """Load, synthesize, render and write one controller; options default to the spec's [codegen].
+    A spec with a [sensor] table goes to tvlqg.generate_estimator (``output_feedback``: its
+    estimator/law options)."""
     from tvlqg.riccati import synthesize
     from tvlqg.spec import load_spec_document, spec_hash
 
-    doc = load_spec_document(spec_path)
+    doc = load_spec_document(spec_path, allow_sensor=True)
+    if doc.sensor is not None:
+        from tvlqg.generate_estimator import generate_output_feedback
+
+        return generate_output_feedback(doc, out_dir, scalar=scalar, past_horizon=past_horizon,
+                                        prefix=prefix, force=force, **(output_feedback or {}))
     options = dict(doc.codegen)
     if scalar is not None:
         options["scalar"] = scalar

@@ -144,11 +144,17 @@ def verify_problem(problem: Problem, gains: Gains, *, scalar: str, past_horizon:
 
 
 def verify_spec(spec_path, *, scalar=None, cc="gcc", steps=None, paths=4, seed=0,
-                past_horizon=None, prefix=None, runner=None) -> VerifyReport:
+                past_horizon=None, prefix=None, runner=None, output_feedback=None) -> VerifyReport:
     from tvlqg.riccati import synthesize
     from tvlqg.spec import load_spec_document, spec_hash
 
-    doc = load_spec_document(spec_path)
+    doc = load_spec_document(spec_path, allow_sensor=True)
+    if doc.sensor is not None:  # [sensor]: tvlqg.verify_estimator (estimator/law options)
+        from tvlqg.verify_estimator import verify_output_feedback_spec
+
+        return verify_output_feedback_spec(doc, scalar=scalar, cc=cc, steps=steps, paths=paths,
+                                           seed=seed, past_horizon=past_horizon, prefix=prefix,
+                                           runner=runner, **(output_feedback or {}))
     options = dict(doc.codegen)
     if scalar is not None:
         options["scalar"] = scalar
