@@ -59,10 +59,13 @@ def test_state_feedback_specs_keep_their_path(tmp_path):
     assert r.returncode == 0 and "J* = 85.93633054" in r.stdout and "sensor" not in r.stdout
 
 
-def test_other_commands_refuse_a_sensor_spec(tmp_path):
-    r = run_cli("generate", EXAMPLE, "-o", tmp_path / "out")
-    assert r.returncode == 2 and not (tmp_path / "out").exists()
-    assert "sensor: output-feedback specs are not supported yet by this command" in r.stderr
+def test_python_state_feedback_loader_refuses_a_sensor_spec():
+    from tvlqg.errors import SpecError
+    from tvlqg.spec import load_spec
+
+    with pytest.raises(SpecError) as info:
+        load_spec(EXAMPLE)
+    assert info.value.field == "sensor"
 
 
 def test_example_comparison(design):

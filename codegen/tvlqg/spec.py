@@ -83,7 +83,7 @@ def load_spec_document(path: str | Path, allow_sensor: bool = False) -> SpecDocu
     doc = read_document(path)
     if "sensor" in doc and not allow_sensor:
         raise SpecError("sensor", "output-feedback specs are not supported yet by this command "
-                                  "(`tvlqg synth` and `tvlqg simulate` take them)")
+                                  "(`tvlqg synth`, `simulate`, `generate` and `verify` take them)")
     problem = problem_from_document(doc, base_dir=path.parent)
     sensor = sensor_from_document(doc, problem, base_dir=path.parent)
     codegen = codegen_options(doc.get("codegen"))

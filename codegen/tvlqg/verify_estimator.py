@@ -155,9 +155,6 @@ def verify_output_feedback(p: Problem, s: Sensor, *, scalar: str, past_horizon: 
                            prefix: str | None = None, spec_hash: str | None = None,
                            workdir: Path | None = None) -> OFVerifyReport:
     runner = runner or HostRunner("gcc")
-    if not isinstance(runner, HostRunner):
-        raise HarnessError("--target: output-feedback controllers are verified on the host "
-                           "(gcc, clang) only; the firmware replay does not drive the estimator yet")
     gen = render_output_feedback(p, s, scalar=scalar, past_horizon=past_horizon,
                                  estimator=estimator, law=law, prefix=prefix, spec_hash=spec_hash)
     et, ct = gen.est, gen.tables
