@@ -1,0 +1,298 @@
+"""Lower bound on the cost-to-go for branch and bound: a relaxation on recent mode suffixes.
+
+Facts about the filter Riccati map f(Q, u) of eq. (25) that make it valid:
+
+* monotone: Q <= Q' implies f(Q, u) <= f(Q', u) (Loewner order);
+* more readings give a smaller covariance: f_lo(Q) <= f(Q, u) for every mode u, where f_lo
+  reads the union of all modes' rows (every mode's data is a sub-vector of it), or -- if that
+  union's noise covariance is singular -- the parallel sum (sum_u f(Q, u)^{-1})^{-1}.
+
+So L_0 = Q0, L_{j+1} = f_lo(L_j) gives L_j <= Qf(j) for every schedule, and a matrix Lmin below
+every L_j with j >= J (built by X <- X - (X - L_j)_+) serves as one time-invariant base. For any
+schedule whose modes before time s end with the string v (oldest first),
+
+    Qf(s) >= B_s(v) := f(., v_last) o ... o f(., v_first)(base_{s-|v|}),
+
+base_j = L_j for j < J, Lmin for j >= J. The relaxation keeps only such a suffix v of the history
+as its state: the states are a set S of strings closed under taking substrings (the empty
+string is the root), and after mode u the state moves to the longest string in S that is a
+suffix of v+u; closure makes that the longest suffix in S of the whole history.
+Replacing Qf(s) by B_s(v) in the cost (weights >= 0) gives a finite problem whose exact value
+D_s(v) (backward DP) is a lower bound on the true cost-to-go of every search node in state v.
+
+S starts as all strings of length <= k0 and grows where the bound is loose, by refinement on
+the relaxation's own optimal schedule (see :func:`suffix_bound`); the bound is tight when the
+filter forgets its initial covariance within the suffix, so long runs of uninformative modes
+get long suffixes.
+"""
+
+from __future__ import annotations
+
+import heapq
+from dataclasses import dataclass
+
+import numpy as np
+
+from tvlqg.schedule.costs import ScheduleCost, trace_weight
+from tvlqg.schedule.riccati import ModeMaps, riccati_step, step_all_modes, step_modes
+
+UNION_MIN_RCOND = 1e-10
+DEFAULT_STATES = 6000
+EARLY_BASES = 4  # J: exact L_j bases for j < J
+JUMP = 4  # modes added to a suffix per refinement
+ERROR_FRACTION = 1e-3  # refine steps whose error is at least this share of the largest
+
+
+def lower_map(maps: ModeMaps):
+    """A map f_lo with f_lo(Q) <= f(Q, u) for every mode u (see module doc)."""
+    C, S, R = maps.union
+    if C.shape[0] == 0:  # no mode reads anything: every mode is the prediction step
+        return lambda Q: riccati_step(maps.A, maps.MQM, C, S, R, Q)
+    eig = np.linalg.eigvalsh(R)
+    if eig[0] > UNION_MIN_RCOND * eig[-1]:
+        return lambda Q: riccati_step(maps.A, maps.MQM, C, S, R, Q)
+
+    def parallel_sum(Q):
+        F = step_all_modes(maps, Q)
+        return np.linalg.inv(np.linalg.inv(F).sum(axis=-3))
+
+    return parallel_sum
+
+
+def common_lower(mats) -> np.ndarray:
+    """A matrix X <= every matrix in ``mats``: X <- X - (X - M)_+ in turn."""
+    X = np.array(mats[0], dtype=float)
+    for M in mats[1:]:
+        w, V = np.linalg.eigh(X - M)
+        if w[-1] > 0:
+            X = X - (V * np.maximum(w, 0.0)) @ V.T
+            X = 0.5 * (X + X.T)
+    return X
+
+
+@dataclass
+class SuffixBound:
+    """The relaxation's tables. ``strings[i]`` is state i (modes oldest first), ``nxt[i, u]``
+    the state after mode u, ``to_go[s][i]`` = min_u [bc(u) + D_{s+1}(nxt[i, u])]: a lower bound
+    on the cost-to-go of a node at time s in state i, *excluding* tr(W_s Qf(s)), which the
+    search adds with the node's exact Qf(s). ``D[0][0]`` bounds the optimum from below."""
+
+    strings: list[tuple[int, ...]]
+    nxt: np.ndarray
+    to_go: list[np.ndarray]
+    D: list[np.ndarray]
+
+    @property
+    def states(self) -> int:
+        return len(self.strings)
+
+    @property
+    def depth(self) -> int:
+        return max(len(s) for s in self.strings)
+
+    def child(self, s: int, w, u) -> np.ndarray:
+        return self.nxt[w, u]
+
+
+def _phi(maps: ModeMaps, base: np.ndarray, strings: list[tuple[int, ...]]) -> np.ndarray:
+    """Phi_v(base) for every string v, sharing common prefixes (oldest modes first)."""
+    n = base.shape[0]
+    out = np.empty((len(strings), n, n))
+    where = {v: i for i, v in enumerate(strings)}
+    memo = {(): base}
+    if () in where:
+        out[where[()]] = base
+    by_len: dict[int, set] = {}
+    for v in strings:
+        for ell in range(1, len(v) + 1):
+            by_len.setdefault(ell, set()).add(v[:ell])
+    for ell in sorted(by_len):
+        prefixes = sorted(by_len[ell])
+        parents = np.stack([memo[p[:-1]] for p in prefixes])
+        values = step_modes(maps, parents, np.array([p[-1] for p in prefixes]))
+        for p in by_len.get(ell - 1, ()):
+            memo.pop(p, None)  # its children are done
+        memo.update(zip(prefixes, values))
+        for p, value in zip(prefixes, values):
+            if p in where:
+                out[where[p]] = value
+    return out
+
+
+class _Relaxation:
+    """The factor-closed suffix set with cached Phi values, stage costs and transitions."""
+
+    def __init__(self, maps: ModeMaps, cost: ScheduleCost, L: list[np.ndarray], J: int,
+                 Lmin: np.ndarray):
+        self.maps, self.cost, self.J = maps, cost, J
+        T, n = cost.T, Lmin.shape[0]
+        self.W = np.stack([cost.weight(s) for s in range(T + 1)])
+        self.bases = np.stack(list(L[:J]) + [Lmin])  # (J+1, n, n): L_0..L_{J-1}, Lmin
+        self.strings: list[tuple[int, ...]] = []
+        self.index: dict[tuple[int, ...], int] = {}
+        self.children: dict[tuple[int, ...], list[tuple[int, ...]]] = {}
+        self.lengths = np.zeros(0, dtype=np.int64)
+        self.phi = np.zeros((0, J + 1, n, n))  # Phi_v(base) for every base
+        self.g_late = np.zeros((T + 1, 0))  # tr(W_s Phi_v(Lmin)), every s
+        self.g_early = np.zeros((J, 0))  # tr(W_{j+|v|} Phi_v(L_j)), base j < J
+        self.nxt = np.zeros((0, maps.K), dtype=np.int64)
+
+    def B(self, s: int, v: tuple[int, ...]) -> np.ndarray:
+        """B_s(v) of the module doc."""
+        return self.phi[self.index[v], min(s - len(v), self.J)]
+
+    def _match(self, w: tuple[int, ...]) -> int:
+        while w not in self.index:
+            w = w[1:]
+        return self.index[w]
+
+    def add(self, new: list[tuple[int, ...]]) -> None:
+        """Add strings (each one's prefix without its last mode must be present or added)."""
+        new = sorted({v for v in new if v not in self.index}, key=len)
+        if not new:
+            return
+        K, T, J = self.maps.K, self.cost.T, self.J
+        start = len(self.strings)
+        phi = np.empty((len(new), J + 1) + self.bases.shape[1:])
+        pos = 0
+        while pos < len(new):  # one batched Riccati step per length
+            end = pos
+            while end < len(new) and len(new[end]) == len(new[pos]):
+                end += 1
+            level = new[pos:end]
+            if not level[0]:
+                phi[pos] = self.bases
+            else:
+                parents = np.stack([self.phi[self.index[v[:-1]]] if v[:-1] in self.index
+                                    else phi[new.index(v[:-1])] for v in level])
+                modes = np.repeat([v[-1] for v in level], J + 1)
+                shape = parents.shape
+                phi[pos:end] = step_modes(self.maps, parents.reshape((-1,) + shape[2:]),
+                                          modes).reshape(shape)
+            for v in level:
+                self.index[v] = len(self.strings)
+                self.strings.append(v)
+                if v:
+                    self.children.setdefault(v[1:], []).append(v)
+            self.phi = np.concatenate([self.phi, phi[pos:end]])
+            pos = end
+        lengths = np.array([len(v) for v in new])
+        self.lengths = np.concatenate([self.lengths, lengths])
+        self.g_late = np.concatenate(
+            [self.g_late, np.einsum("snm,inm->si", self.W, phi[:, J])], axis=1)
+        early = np.full((J, len(new)), np.inf)
+        for jj in range(J):
+            ok = np.flatnonzero(jj + lengths <= T)
+            early[jj, ok] = np.einsum("inm,inm->i", self.W[jj + lengths[ok]], phi[ok, jj])
+        self.g_early = np.concatenate([self.g_early, early], axis=1)
+        # transitions: rows of the new strings, and rows whose match got longer
+        self.nxt = np.concatenate([self.nxt, np.zeros((len(new), K), dtype=np.int64)])
+        for i in range(start, len(self.strings)):
+            v = self.strings[i]
+            for u in range(K):
+                self.nxt[i, u] = self._match(v + (u,))
+        for x in new:
+            if not x or x[:-1] not in self.index:
+                continue
+            stack = [x[:-1]]  # every y ending with x[:-1] may now match x after mode x[-1]
+            while stack:
+                y = stack.pop()
+                i = self.index[y]
+                if len(self.strings[self.nxt[i, x[-1]]]) < len(x):
+                    self.nxt[i, x[-1]] = self._match(y + (x[-1],))
+                stack.extend(self.children.get(y, ()))
+
+    def tables(self):
+        """The DP tables D_s and to_go_s for the current suffix set."""
+        T, S, J = self.cost.T, len(self.strings), self.J
+        G = self.g_late.copy()  # G[s, i] = tr(W_s B_s(v_i)); inf where |v_i| > s
+        rows = np.arange(T + 1)[:, np.newaxis]
+        G[rows < self.lengths[np.newaxis]] = np.inf
+        cols = np.arange(S)
+        for jj in range(J):
+            s = jj + self.lengths
+            ok = s <= T
+            G[s[ok], cols[ok]] = self.g_early[jj, ok]
+        D: list[np.ndarray] = [None] * (T + 1)
+        to_go: list[np.ndarray] = [None] * (T + 1)
+        to_go[T] = np.zeros(S)
+        D[T] = G[T]
+        bc = self.cost.mode_costs
+        for s in range(T - 1, -1, -1):
+            to_go[s] = np.min(D[s + 1][self.nxt] + bc, axis=1)
+            D[s] = G[s] + to_go[s]
+        return to_go, D
+
+
+def _relaxed_path(nxt, D, cost, T):
+    """The relaxation's optimal schedule from the root and the states it visits."""
+    state, sched, states = 0, [], [0]
+    for s in range(T):
+        cand = nxt[state]
+        u = int(np.argmin(cost.mode_costs + D[s + 1][cand]))
+        sched.append(u)
+        state = int(cand[u])
+        states.append(state)
+    return np.array(sched, dtype=int), states
+
+
+def suffix_bound(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *,
+                 max_states: int = DEFAULT_STATES, k0: int | None = None,
+                 tol: float = 1e-9, max_rounds: int = 200, per_round: float = 0.1,
+                 upper=None) -> SuffixBound:
+    """Build the relaxation (module doc), refining it where its optimal schedule's bound is
+    loosest: each round adds, for the steps with the largest error tr(W_s (Qf(s) - B_s(v_s)))
+    along the relaxation's optimal schedule, the suffix one mode longer taken from that
+    schedule. Stops when the relaxed optimum's true cost is within ``tol`` (relative) of the
+    bound, after ``max_rounds``, or at ``max_states`` states. ``upper(schedule, cost)`` is
+    called with every relaxed schedule and its true cost (incumbents for the search)."""
+    from tvlqg.schedule.riccati import covariance_trajectory
+
+    K, T = maps.K, cost.T
+    Q0 = np.asarray(Q0, dtype=float)
+    f_lo = lower_map(maps)
+    L = [Q0]
+    for _ in range(T):
+        L.append(f_lo(L[-1]))
+    J = min(EARLY_BASES, T + 1)
+    Lmin = common_lower(L[J:]) if J <= T else L[-1]
+    relax = _Relaxation(maps, cost, L, J, Lmin)
+    if k0 is None:
+        k0 = 1
+        while K ** (k0 + 1) <= min(256, max_states // 4) and k0 + 1 <= T:
+            k0 += 1
+    level = [()]
+    relax.add(level)
+    for _ in range(k0):
+        level = [(u,) + v for v in level for u in range(K)]
+        relax.add(level)
+    for _ in range(max_rounds):
+        to_go, D = relax.tables()
+        sched, states = _relaxed_path(relax.nxt, D, cost, T)
+        Qf = covariance_trajectory(maps, Q0, sched)
+        stage = np.einsum("sij,sij->s", relax.W, Qf)
+        true = float(cost.offset + cost.mode_costs[sched].sum() + stage.sum())
+        if upper is not None:
+            upper(sched, true)
+        lower = float(D[0][0]) + cost.offset
+        room = max_states - len(relax.strings)
+        if true - lower <= tol * abs(true) or room <= 0:
+            break
+        err = stage - np.array([trace_weight(relax.W[s_], relax.B(s_, relax.strings[i]))
+                                for s_, i in enumerate(states)])
+        new = []
+        count = max(16, int(per_round * len(relax.strings)))
+        for s_ in np.argsort(-err):
+            if len(new) >= min(count, room) or err[s_] <= ERROR_FRACTION * err.max():
+                break
+            v = relax.strings[states[s_]]
+            first = max(s_ - len(v) - JUMP, 0)
+            if first < s_ - len(v):
+                x = tuple(int(u) for u in sched[first:s_ - len(v)]) + v
+                new.extend(x[k:i] for k in range(len(x) - len(v))  # keep S factor-closed
+                           for i in range(k + 1, len(x) + 1))
+        if not new:
+            break
+        relax.add(new)
+    to_go, D = relax.tables()
+    return SuffixBound(strings=list(relax.strings), nxt=relax.nxt, to_go=to_go, D=D)

@@ -1,0 +1,68 @@
+"""Schedules that give upper bounds: greedy, periodic, and the rollout of the suffix relaxation.
+
+* greedy: at each t the mode minimising bc(u) + tr(W_{t+1} f(Qf(t), u)) (one-step look-ahead);
+* periodic: the best schedule that repeats a pattern of length <= ``max_period`` (all patterns
+  with K^period <= ``max_patterns`` are tried, all phases included as rotated patterns);
+* rollout: at each t the mode minimising bc(u) + tr(W_{t+1} f(Qf(t), u)) + D_{t+1}(w'), i.e. the
+  exact next covariance plus the suffix relaxation's cost-to-go (:mod:`tvlqg.schedule.bounds`).
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from tvlqg.schedule.bounds import SuffixBound
+from tvlqg.schedule.costs import ScheduleCost, evaluate_schedules, trace_weight
+from tvlqg.schedule.riccati import ModeMaps, step_all_modes
+
+
+def greedy_schedule(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray) -> np.ndarray:
+    Q = np.asarray(Q0, dtype=float)
+    out = np.empty(cost.T, dtype=int)
+    for t in range(cost.T):
+        nxt = step_all_modes(maps, Q)
+        u = int(np.argmin(cost.mode_costs + trace_weight(cost.weight(t + 1), nxt)))
+        out[t], Q = u, nxt[u]
+    return out
+
+
+def periodic_schedules(K: int, T: int, max_period: int = 8, max_patterns: int = 4096):
+    """All distinct periodic schedules (T,) with period <= max_period (K^period capped)."""
+    seen, out = set(), []
+    for period in range(1, max_period + 1):
+        if K ** period > max_patterns:
+            break
+        for pattern in itertools.product(range(K), repeat=period):
+            sched = tuple(np.resize(pattern, T))
+            if sched not in seen:
+                seen.add(sched)
+                out.append(sched)
+    return np.array(out, dtype=int).reshape(-1, T)
+
+
+def best_periodic(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray,
+                  max_period: int = 8) -> tuple[np.ndarray, float]:
+    cands = periodic_schedules(maps.K, cost.T, max_period)
+    costs = np.concatenate([evaluate_schedules(maps, cost, Q0, cands[i:i + 2048])
+                            for i in range(0, len(cands), 2048)])
+    best = int(np.argmin(costs))
+    return cands[best], float(costs[best])
+
+
+def rollout_schedule(maps: ModeMaps, cost: ScheduleCost, bound: SuffixBound, Q0: np.ndarray,
+                     t0: int = 0, w0: int = 0, prefix=()) -> np.ndarray:
+    """Complete a prefix (modes for t < t0, whose end state is Q0 in relaxation state w0) greedily
+    against the relaxation's cost-to-go."""
+    Q, w = np.asarray(Q0, dtype=float), int(w0)
+    out = list(prefix)
+    modes = np.arange(maps.K)
+    for t in range(t0, cost.T):
+        nxt = step_all_modes(maps, Q)
+        ws = bound.child(t, np.full(maps.K, w), modes)
+        score = cost.mode_costs + trace_weight(cost.weight(t + 1), nxt) + bound.to_go[t + 1][ws]
+        u = int(np.argmin(score))
+        out.append(u)
+        Q, w = nxt[u], int(ws[u])
+    return np.array(out, dtype=int)

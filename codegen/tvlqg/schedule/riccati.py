@@ -1,0 +1,136 @@
+"""Filter Riccati recursion of seed 001, eq. (25), with the noise correlation M Qv N', the
+Kalman predictor gain (eq. 27, with the inverse that the printed formula drops), and the
+control Riccati recursion of section IV (eq. 73, with Qc(t+1) where the print has Qc(t1)).
+
+All functions work on stacks of matrices (leading batch axes) so a search layer is one call.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tvlqg.schedule.problem import ScheduleProblem, SensorMode
+
+
+@dataclass(frozen=True)
+class ModeMaps:
+    """Per-mode data of the filter Riccati map f_FR(Q, u) = A Q A' + M Qv M'
+    - (A Q C' + S)(C Q C' + R)^{-1}(A Q C' + S)', S = M Qv N', R = N Qv N' (eq. 25)."""
+
+    A: np.ndarray
+    MQM: np.ndarray  # M Qv M'
+    C: tuple[np.ndarray, ...]  # (p_u, n)
+    S: tuple[np.ndarray, ...]  # (n, p_u)
+    R: tuple[np.ndarray, ...]  # (p_u, p_u)
+    union: tuple[np.ndarray, np.ndarray, np.ndarray]  # (C, S, R) of all distinct rows
+
+    @property
+    def K(self) -> int:
+        return len(self.C)
+
+
+def mode_maps(problem: ScheduleProblem) -> ModeMaps:
+    return maps_for_modes(problem.A, problem.M, problem.Qv, problem.modes)
+
+
+def maps_for_modes(A: np.ndarray, M: np.ndarray, Qv: np.ndarray,
+                   modes: tuple[SensorMode, ...]) -> ModeMaps:
+    MQM = M @ Qv @ M.T
+    rows: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+    for mode in modes:
+        for c_row, n_row in zip(mode.C, mode.N):
+            rows.setdefault(c_row.tobytes() + n_row.tobytes(), (c_row, n_row))
+    n, mv = A.shape[0], M.shape[1]
+    Cu = np.array([r[0] for r in rows.values()]).reshape(-1, n)
+    Nu = np.array([r[1] for r in rows.values()]).reshape(-1, mv)
+    return ModeMaps(
+        A=A, MQM=0.5 * (MQM + MQM.T),
+        C=tuple(mode.C for mode in modes),
+        S=tuple(M @ Qv @ mode.N.T for mode in modes),
+        R=tuple(_sym(mode.N @ Qv @ mode.N.T) for mode in modes),
+        union=(Cu, M @ Qv @ Nu.T, _sym(Nu @ Qv @ Nu.T)),
+    )
+
+
+def _sym(X: np.ndarray) -> np.ndarray:
+    return 0.5 * (X + np.swapaxes(X, -1, -2))
+
+
+def riccati_step(A: np.ndarray, MQM: np.ndarray, C: np.ndarray, S: np.ndarray, R: np.ndarray,
+                 Q: np.ndarray) -> np.ndarray:
+    """f_FR(Q) of eq. (25) for a stack Q (..., n, n) and one mode (C, S, R)."""
+    AQA = A @ Q @ A.T
+    if C.shape[0] == 0:
+        return _sym(AQA + MQM)
+    G = A @ Q @ C.T + S  # (..., n, p)
+    V = C @ Q @ C.T + R  # innovation covariance Qv_g (eq. 26)
+    X = np.linalg.solve(V, np.swapaxes(G, -1, -2))  # V^{-1} G'
+    return _sym(AQA + MQM - G @ X)
+
+
+def kalman_gain(A: np.ndarray, C: np.ndarray, S: np.ndarray, R: np.ndarray,
+                Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Predictor gain K = (A Q C' + M Qv N') (C Q C' + N Qv N')^{-1} (eq. 27, corrected) and
+    the innovation covariance C Q C' + N Qv N' (eq. 26)."""
+    n = A.shape[0]
+    if C.shape[0] == 0:
+        return np.zeros(Q.shape[:-2] + (n, 0)), np.zeros(Q.shape[:-2] + (0, 0))
+    G = A @ Q @ C.T + S
+    V = _sym(C @ Q @ C.T + R)
+    K = np.swapaxes(np.linalg.solve(V, np.swapaxes(G, -1, -2)), -1, -2)
+    return K, V
+
+
+def step_all_modes(maps: ModeMaps, Q: np.ndarray) -> np.ndarray:
+    """f_FR(Q, u) for every mode: (..., n, n) -> (..., K, n, n)."""
+    return np.stack([riccati_step(maps.A, maps.MQM, maps.C[u], maps.S[u], maps.R[u], Q)
+                     for u in range(maps.K)], axis=-3)
+
+
+def step_modes(maps: ModeMaps, Q: np.ndarray, modes: np.ndarray) -> np.ndarray:
+    """f_FR(Q[i], modes[i]) for a stack Q (B, n, n) and mode indices (B,)."""
+    out = np.empty_like(Q)
+    for u in range(maps.K):
+        sel = np.flatnonzero(modes == u)
+        if len(sel):
+            out[sel] = riccati_step(maps.A, maps.MQM, maps.C[u], maps.S[u], maps.R[u], Q[sel])
+    return out
+
+
+def covariance_trajectory(maps: ModeMaps, Q0: np.ndarray, schedule) -> np.ndarray:
+    """Qf(0..T) for one schedule (T,) -> (T+1, n, n)."""
+    schedule = np.asarray(schedule, dtype=int)
+    out = np.empty((len(schedule) + 1,) + Q0.shape)
+    out[0] = Q0
+    for t, u in enumerate(schedule):
+        out[t + 1] = riccati_step(maps.A, maps.MQM, maps.C[u], maps.S[u], maps.R[u], out[t])
+    return out
+
+
+def control_riccati(A: np.ndarray, B: np.ndarray, L: np.ndarray, L1: np.ndarray,
+                    T: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Section IV, eq. (73) with Qc(t+1) throughout: Qc(T) = L1 and for t = T-1..0
+
+        H11 = A'Qc(t+1)A + L11, H12 = A'Qc(t+1)B + L12, H22 = B'Qc(t+1)B + L22,
+        Qc(t) = H11 - H12 H22^{-1} H12',   u1*(t) = -Kc(t) x_hat(t), Kc(t) = H22^{-1} H12'.
+
+    Returns Qc (T+1, n, n), Kc (T, m, n) and Gamma (T, n, n) = H12 H22^{-1} H12' = Kc' H22 Kc,
+    the weight with which the estimation error enters the separated scheduling cost.
+    """
+    n, m = B.shape
+    L11, L12, L22 = L[:n, :n], L[:n, n:], L[n:, n:]
+    Qc = np.empty((T + 1, n, n))
+    Kc = np.empty((T, m, n))
+    Gamma = np.empty((T, n, n))
+    Qc[T] = L1
+    for t in range(T - 1, -1, -1):
+        P = Qc[t + 1]
+        H11 = A.T @ P @ A + L11
+        H12 = A.T @ P @ B + L12
+        H22 = _sym(B.T @ P @ B + L22)
+        Kc[t] = np.linalg.solve(H22, H12.T)
+        Gamma[t] = _sym(H12 @ Kc[t])
+        Qc[t] = _sym(H11 - Gamma[t])
+    return Qc, Kc, Gamma
