@@ -15,9 +15,17 @@ $(EST_BUILD)/%/test_estimator: tests/c/test_estimator.c $(EST_DEPS)
 	for f in $(EST_SRCS) $(RUNTIME_SRCS); do $* $(C_STRICT) -I$(RUNTIME_DIR) -c $$f -o $(@D)/$$(basename $$f .c).o || exit 1; done
 	$* $(C_TESTFLAGS) -I$(RUNTIME_DIR) $< $(@D)/tvlqg_*.o -lcmocka -lm -o $@
 
-c-test-estimator: $(EST_BUILD)/gcc/test_estimator $(EST_BUILD)/clang/test_estimator
+# the light build (-DTVLQG_EST_ONLY_PRECOMPUTED: precomputed gains only, no covariance code)
+$(EST_BUILD)/light-%/test_estimator: tests/c/test_estimator.c $(EST_DEPS)
+	@mkdir -p $(@D)
+	for f in $(EST_SRCS) $(RUNTIME_SRCS); do $* $(C_STRICT) -DTVLQG_EST_ONLY_PRECOMPUTED -I$(RUNTIME_DIR) -c $$f -o $(@D)/$$(basename $$f .c).o || exit 1; done
+	$* $(C_TESTFLAGS) -Wno-unused-function -DTVLQG_EST_ONLY_PRECOMPUTED -I$(RUNTIME_DIR) $< $(@D)/tvlqg_*.o -lcmocka -lm -o $@
+
+c-test-estimator: $(EST_BUILD)/gcc/test_estimator $(EST_BUILD)/clang/test_estimator $(EST_BUILD)/light-gcc/test_estimator $(EST_BUILD)/light-clang/test_estimator
 	$(EST_BUILD)/gcc/test_estimator
 	$(EST_BUILD)/clang/test_estimator
+	$(EST_BUILD)/light-gcc/test_estimator
+	$(EST_BUILD)/light-clang/test_estimator
 
 $(EST_BUILD)/sanitize-%/test_estimator: tests/c/test_estimator.c $(EST_DEPS)
 	@mkdir -p $(@D)

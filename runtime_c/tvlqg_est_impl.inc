@@ -7,6 +7,9 @@
  *   TVLQG_EST_TABLES the tables struct, TVLQG_EST the instance, TVLQG_CTRL the controller,
  *   TVLQG_PIVOT_RTOL the LDL' pivot threshold.
  * Seed 000, Lemma 2 (corrected, docs/output_feedback.md).
+ *
+ * Define TVLQG_EST_ONLY_PRECOMPUTED to build the light mode alone (no covariance, no LDL'):
+ * tables of the full mode are then refused at init with TVLQG_EST_ERR_CONFIG.
  */
 
 #define TVLQG_IS_FINITE(v) (((v) - (v)) == (TVLQG_T)0)
@@ -42,6 +45,9 @@ static tvlqg_est_status TVLQG_FN(tvlqg_est_check)(const TVLQG_EST_TABLES *tb)
         }
     }
     if (tb->mode == TVLQG_EST_FULL) {
+#ifdef TVLQG_EST_ONLY_PRECOMPUTED
+        return TVLQG_EST_ERR_CONFIG;
+#endif
         if (tb->Cbar == NULL || tb->phi2 == NULL || tb->w_cov == NULL || tb->rho == NULL
             || tb->Hbar == NULL || tb->g_var == NULL || tb->e_cov == NULL || tb->x0_cov == NULL
             || (tb->n_delays > 0U && tb->Dbar == NULL)) {
@@ -141,6 +147,7 @@ static void TVLQG_FN(tvlqg_est_current)(const TVLQG_EST_TABLES *tb, const TVLQG_
     }
 }
 
+#ifndef TVLQG_EST_ONLY_PRECOMPUTED
 /* S_ab (a >= b, lower triangle), L, LDL' of S in place (unit L below the diagonal, D on it) and
    K (n x q, K' = S^{-1} L' row by row). Returns TVLQG_EST_ERR_SINGULAR if a pivot is not
    above rtol * S_jj (or not finite). */
@@ -312,6 +319,8 @@ static void TVLQG_FN(tvlqg_est_covariance)(const TVLQG_EST_TABLES *tb, uint32_t 
     }
 }
 
+#endif /* TVLQG_EST_ONLY_PRECOMPUTED */
+
 tvlqg_est_status TVLQG_FN(tvlqg_est_step)(TVLQG_EST *est, TVLQG_CTRL *ctrl, const TVLQG_T *z,
                                           TVLQG_T *u_out)
 {
@@ -351,7 +360,11 @@ tvlqg_est_status TVLQG_FN(tvlqg_est_step)(TVLQG_EST *est, TVLQG_CTRL *ctrl, cons
             return TVLQG_EST_ERR_NONFINITE_Z;
         }
     }
+#ifdef TVLQG_EST_ONLY_PRECOMPUTED
+    full = 0;
+#else
     full = (tb->mode == TVLQG_EST_FULL);
+#endif
     t = (est->k < tb->steps) ? est->k : tb->steps - 1U;
     vary = tb->varying;
 
@@ -395,6 +408,7 @@ tvlqg_est_status TVLQG_FN(tvlqg_est_step)(TVLQG_EST *est, TVLQG_CTRL *ctrl, cons
             TVLQG_FN(tvlqg_est_zero)(bDb, n);
         }
         /* 2. gain */
+#ifndef TVLQG_EST_ONLY_PRECOMPUTED
         if (measured) {
             tvlqg_est_status gs = TVLQG_FN(tvlqg_est_gain)(tb, t, est->xhat, est->Sigma, P, S, L,
                                                            K, Pb, G);
@@ -403,6 +417,7 @@ tvlqg_est_status TVLQG_FN(tvlqg_est_step)(TVLQG_EST *est, TVLQG_CTRL *ctrl, cons
                 return gs;
             }
         }
+#endif
         Kt = K;
     } else {
         Kt = tb->K + (size_t)t * n * q;
@@ -469,7 +484,9 @@ tvlqg_est_status TVLQG_FN(tvlqg_est_step)(TVLQG_EST *est, TVLQG_CTRL *ctrl, cons
             }
             av[i] = acc + bDb[i];
         }
+#ifndef TVLQG_EST_ONLY_PRECOMPUTED
         TVLQG_FN(tvlqg_est_covariance)(tb, t, est->Sigma, K, L, measured, av, T1, Snew);
+#endif
     }
 
     /* 7. commit, or undo the control step if the estimate overflowed */

@@ -28,6 +28,7 @@ class OFTargetSizes:
     ctrl_runtime_code: int
     api_code: int
     instance: int
+    est_runtime_code_light: int  # the estimator built with -DTVLQG_EST_ONLY_PRECOMPUTED
 
     def lines(self, prefix: str) -> list[str]:
         flash = (self.ctrl_tables + self.est_tables + self.descriptors + self.est_runtime_code
@@ -38,6 +39,9 @@ class OFTargetSizes:
             f"{self.est_runtime_code} + controller runtime {self.ctrl_runtime_code} + API "
             f"{self.api_code} (arm-none-eabi-size of the objects)",
             f"{self.target}: RAM {self.instance} bytes per {prefix}_of instance",
+            f"{self.target}: a firmware with precomputed-gain estimators only can build the "
+            f"estimator runtime with -DTVLQG_EST_ONLY_PRECOMPUTED: {self.est_runtime_code_light} "
+            f"bytes instead of {self.est_runtime_code}",
         ]
 
 
@@ -53,13 +57,15 @@ def of_target_sizes(folder: Path | str, prefix: str, scalar: str, target_name: s
         srcs = {"data": folder / f"{prefix}_data.c", "of_data": folder / f"{prefix}_of_data.c",
                 "api": folder / f"{prefix}.c", "of_api": folder / f"{prefix}_of.c",
                 "est": folder / "runtime" / f"tvlqg_est_{sfx}.c",
-                "ctrl": folder / "runtime" / f"tvlqg_ctrl_{sfx}.c", "probe": probe}
+                "ctrl": folder / "runtime" / f"tvlqg_ctrl_{sfx}.c", "probe": probe,
+                "est_light": folder / "runtime" / f"tvlqg_est_{sfx}.c"}
         objs = {}
         for key, src in srcs.items():
             obj = tmp / f"{key}.o"
+            light = ["-DTVLQG_EST_ONLY_PRECOMPUTED"] if key == "est_light" else []
             subprocess.run([cc, *target.cpu_flags, "-std=c99", "-O2", "-ffp-contract=off",
-                            "-fno-common", f"-I{folder}", f"-I{folder / 'runtime'}", "-c", str(src),
-                            "-o", str(obj)], check=True, capture_output=True)
+                            "-fno-common", *light, f"-I{folder}", f"-I{folder / 'runtime'}", "-c",
+                            str(src), "-o", str(obj)], check=True, capture_output=True)
             objs[key] = obj
         desc = sum(s.size for key in ("data", "of_data") for s in symbols(objs[key])
                    if s.name in (f"{prefix}_gains", f"{prefix}_est_tables"))
@@ -72,6 +78,7 @@ def of_target_sizes(folder: Path | str, prefix: str, scalar: str, target_name: s
             est_tables=fp["of_data"].rodata + fp["of_data"].data - (desc - ctrl_desc),
             descriptors=desc, est_runtime_code=code("est"), ctrl_runtime_code=code("ctrl"),
             api_code=code("api") + code("of_api"), instance=fp["probe"].bss,
+            est_runtime_code_light=code("est_light"),
         )
 
 

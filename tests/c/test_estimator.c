@@ -322,6 +322,30 @@ static void test_float_build_step(void **state)
     assert_true(u == -0.5f && xhat[0] == 1.5f + K * 2.0f && Sigma[0] == 2.0f);
 }
 
+#ifdef TVLQG_EST_ONLY_PRECOMPUTED
+/* the light build refuses full-mode tables and runs the precomputed mode unchanged */
+static void test_light_build_refuses_full_tables(void **state)
+{
+    scalar_case c;
+    (void)state;
+    make_scalar(&c, TVLQG_EST_PRECOMPUTED, TVLQG_PAST_ERROR);
+    c.t.mode = TVLQG_EST_FULL;
+    c.t.Cbar = c.Cbar; c.t.Dbar = c.Dbar; c.t.phi2 = c.phi2; c.t.w_cov = c.w_cov;
+    c.t.rho = c.rho; c.t.Hbar = c.Hbar; c.t.g_var = c.g_var; c.t.e_cov = c.e_cov;
+    c.t.x0_cov = c.x0_cov;
+    assert_int_equal(tvlqg_est_init_f64(&c.est, &c.t, c.xhat, c.Sigma, c.work), TVLQG_EST_ERR_CONFIG);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_precomputed_step_by_hand),
+        cmocka_unit_test(test_overflow_undoes_the_control_step),
+        cmocka_unit_test(test_light_build_refuses_full_tables),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
+#else
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -337,3 +361,4 @@ int main(void)
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
+#endif
