@@ -9,7 +9,7 @@ FUZZ_CC ?= clang
 FUZZ_CFLAGS := -std=c99 -g -O1 -ffp-contract=off -Wall -Wextra -Wpedantic -Wconversion \
                -Wdouble-promotion -Wshadow -Werror \
                -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
-FUZZ_CTRLS := fuzz_stationary fuzz_nodelay
+FUZZ_CTRLS := fuzz_stationary fuzz_nodelay fuzz_of
 FUZZ_SMOKE_RUNS ?= 20000
 FUZZ_LONG_SECONDS ?= 600
 
@@ -25,10 +25,12 @@ fuzz-build:
 	  $(PYTHON) -m tvlqg generate tests/fuzz/specs/$$c.toml -o $(FUZZ_DIR)/gen/$$c --force \
 	    > /dev/null || exit 1; done
 	$(FUZZ_CC) $(FUZZ_CFLAGS) -Itests/fuzz $(foreach c,$(FUZZ_CTRLS),-I$(FUZZ_DIR)/gen/$(c)) \
-	  -I$(FUZZ_DIR)/gen/fuzz_stationary/runtime tests/fuzz/fuzz_runtime.c \
+	  -I$(FUZZ_DIR)/gen/fuzz_of/runtime tests/fuzz/fuzz_runtime.c \
 	  $(foreach c,$(FUZZ_CTRLS),$(FUZZ_DIR)/gen/$(c)/$(c).c $(FUZZ_DIR)/gen/$(c)/$(c)_data.c) \
-	  $(addprefix $(FUZZ_DIR)/gen/fuzz_stationary/runtime/,tvlqg_ctrl_f32.c tvlqg_ctrl_f64.c \
-	  tvlqg_status.c) -lm -o $(FUZZ_DIR)/fuzz_runtime
+	  $(FUZZ_DIR)/gen/fuzz_of/fuzz_of_of.c $(FUZZ_DIR)/gen/fuzz_of/fuzz_of_of_data.c \
+	  $(addprefix $(FUZZ_DIR)/gen/fuzz_of/runtime/,tvlqg_ctrl_f32.c tvlqg_ctrl_f64.c \
+	  tvlqg_status.c tvlqg_est_f32.c tvlqg_est_f64.c tvlqg_est_status.c) \
+	  -lm -o $(FUZZ_DIR)/fuzz_runtime
 
 # Bounded and reproducible (fixed seed, fresh corpus): part of `make test`.
 fuzz-smoke: fuzz-build

@@ -1,15 +1,18 @@
 /*
- * libFuzzer target for the tvlqg runtime API through two generated controllers linked into one
- * binary (a float one with delays and stationary gains past the horizon, a double one without
- * delay that errors past the horizon; specs in tests/fuzz/specs/).
+ * libFuzzer target for the tvlqg runtime API through three generated controllers linked into
+ * one binary (specs in tests/fuzz/specs/): a float state-feedback one with delays and
+ * stationary gains past the horizon, a double one without delay that errors past the horizon,
+ * and a float output-feedback one (full estimator, two sensors) that holds its last gains.
  *
- * The input is a program: each byte picks a controller (bit 0) and an action (the rest, mod
- * 8): init, init with arbitrary u_past, a step with raw bit patterns, a step with special
- * values (NaN, +-Inf, huge, subnormal, signed zero), NULL arguments, a burst of up to 1020
- * steps (past the horizon), moving k near UINT32_MAX, or forgetting the instance. Operands
- * follow the action byte. Every call is checked against the reference in fuzz_controller.inc:
- * status, output bits (0 ULP), zero output and untouched instance on error. No crash, no
- * sanitizer report, outputs finite or a status error.
+ * The input is a program: each byte picks a controller (bits 0-1: 0 and 1 the state-feedback
+ * ones, 2 and 3 the output-feedback one) and an action (the rest, mod 8): init, init with
+ * arbitrary u_past, a step with raw bit patterns, a step with special values (NaN, +-Inf,
+ * huge, subnormal, signed zero), NULL arguments, a burst of steps (past the horizon), moving k
+ * near UINT32_MAX, forgetting the instance; for output feedback also measurements and missing
+ * samples. Operands follow the action byte. State feedback is checked against the reference in
+ * fuzz_controller.inc (status, output bits, zero output and untouched instance on error),
+ * output feedback against its contract (fuzz_output_feedback.inc). No crash, no sanitizer
+ * report, outputs finite or a status error.
  *
  * Build and run: `make fuzz-smoke` (bounded, in `make test`) or `make fuzz-long`; see
  * docs/firmware.md.
@@ -22,6 +25,7 @@
 #include <string.h>
 
 #include "fuzz_nodelay.h"
+#include "fuzz_of_of.h"
 #include "fuzz_stationary.h"
 
 typedef struct {
@@ -88,6 +92,14 @@ static void fz_fail(const char *what, int line)
 #define FZ_GAINS tvlqg_gains_f64
 #include "fuzz_controller.inc"
 
+#define FO_P(x) fuzz_of_##x
+#define FO_N FUZZ_OF_N
+#define FO_M FUZZ_OF_M
+#define FO_Q FUZZ_OF_Q
+#define FO_FULL 1
+#define FO_T float
+#include "fuzz_output_feedback.inc"
+
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
@@ -97,6 +109,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     fuzz_nodelay_ctrl b;
     fuzz_stationary_fz_model ma;
     fuzz_nodelay_fz_model mb;
+    fuzz_of_of c;
+    int c_initialised = 0;
 
     r.p = data;
     r.n = size;
@@ -104,13 +118,20 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     (void)memset(&b, 0, sizeof b);
     (void)memset(&ma, 0, sizeof ma);
     (void)memset(&mb, 0, sizeof mb);
+    (void)memset(&c, 0, sizeof c);
     while (r.n > 0U) {
         uint8_t op = fz_byte(&r);
-        unsigned action = ((unsigned)op >> 1) % 8U;
-        if ((op & 1U) == 0U) {
+        unsigned action = ((unsigned)op >> 2) % 8U;
+        switch (op & 3U) {
+        case 0U:
             fuzz_stationary_fz_op(&a, &ma, action, &r);
-        } else {
+            break;
+        case 1U:
             fuzz_nodelay_fz_op(&b, &mb, action, &r);
+            break;
+        default:
+            fuzz_of_fo_op(&c, &c_initialised, action, &r);
+            break;
         }
     }
     return 0;

@@ -6,8 +6,10 @@ the clang static analyzer (clang --analyze), each required to report nothing.
 generates every spec in float and in double (with the spec's past-horizon policy) under DIR,
 then analyses runtime_c/ and each generated folder (its .c files and its runtime/ copy).
 cppcheck runs with warning, style, performance and portability checks; only ``variableScope``
-is suppressed, because the runtime declares its variables at the top of each block on purpose
-(C89-compatible style), which that style check reports.
+is suppressed (the runtime declares its variables at the top of each block on purpose,
+C89-compatible style). cppcheck checks the default build: in the light estimator build
+(``-DTVLQG_EST_ONLY_PRECOMPUTED``) the full-mode code is dead by design, which its style checks
+would report as constant conditions and unread variables.
 """
 
 from __future__ import annotations
@@ -19,7 +21,10 @@ from pathlib import Path
 from tvlqg.targets.toolchain import C_STD_FLAGS, WARNING_FLAGS, ToolchainError, find_tool, run_tool
 
 CPPCHECK_FLAGS = ("--enable=warning,style,performance,portability", "--std=c99",
-                  "--error-exitcode=1", "--inline-suppr", "--quiet", "--suppress=variableScope")
+                  "--error-exitcode=1", "--inline-suppr", "--quiet", "--suppress=variableScope",
+                  # the default build; the light estimator build (-DTVLQG_EST_ONLY_PRECOMPUTED)
+                  # makes the full-mode code dead by design, which the style checks report
+                  "-UTVLQG_EST_ONLY_PRECOMPUTED")
 
 
 def c_files(folder: Path) -> list[Path]:
