@@ -80,25 +80,35 @@ def ticks_per_instruction(target: Target, shift: int) -> float:
     return target.cpu_hz * (2 ** shift) * 1e-9
 
 
-def measure_step_cost(ctrl: ControllerFiles, target: Target, states: np.ndarray, d: int,
-                      build_dir: Path | str, shift: int = ICOUNT_SHIFT) -> StepCost:
-    """Instructions of each ``<prefix>_step`` call for states (K, n), on ``target``."""
+def measure_replay_cost(target: Target, adapter: Path, sources: list[Path],
+                        include_dirs: list[Path], inputs: np.ndarray, scalar: str,
+                        out_per_step: int, build_dir: Path | str, shift: int = ICOUNT_SHIFT):
+    """(calibration, instructions (K,), status (K,)) of each ``replay_step`` of ``adapter``
+    (any replay adapter: state feedback, output feedback) for one path of inputs (K, IN)."""
     build_dir = Path(build_dir)
-    write_replay_sources(build_dir, ctrl.scalar, states, ctrl.m)
-    adapter = write_replay_adapter(ctrl, build_dir)
+    write_replay_sources(build_dir, scalar, inputs, out_per_step)
     build = cross_build(target, [firmware_dir() / "cost_main.c", build_dir / "replay_inputs.c",
-                                 adapter, *ctrl.sources], build_dir,
-                        include_dirs=[build_dir, *ctrl.include_dirs], name="cost")
+                                 adapter, *sources], build_dir,
+                        include_dirs=[build_dir, *include_dirs], name="cost")
     run = run_firmware(target, build.executable, icount_shift=shift)
     if run.status != 0:
         raise ToolchainError(f"cost firmware on {target.name} exited with {run.status}")
-    calib, ticks, status = parse_cost_output(run.stdout, len(states))
+    calib, ticks, status = parse_cost_output(run.stdout, len(inputs))
     rate = ticks_per_instruction(target, shift)
     apart = tuple(int(round(c / rate)) for c in calib)
     if apart != (65, 129, 1):
         raise ToolchainError(f"cost: SysTick calibration on {target.machine} gave {apart} "
                              "instructions, expected (65, 129, 1): is -icount in effect?")
-    insns = np.rint(ticks / rate).astype(np.int64) - 1
+    return apart, np.rint(ticks / rate).astype(np.int64) - 1, status
+
+
+def measure_step_cost(ctrl: ControllerFiles, target: Target, states: np.ndarray, d: int,
+                      build_dir: Path | str, shift: int = ICOUNT_SHIFT) -> StepCost:
+    """Instructions of each ``<prefix>_step`` call for states (K, n), on ``target``."""
+    build_dir = Path(build_dir)
+    adapter = write_replay_adapter(ctrl, build_dir)
+    apart, insns, status = measure_replay_cost(target, adapter, ctrl.sources, ctrl.include_dirs,
+                                               states, ctrl.scalar, ctrl.m, build_dir, shift)
     return StepCost(target=target.name, scalar=ctrl.scalar, n=ctrl.n, m=ctrl.m, d=d,
-                    ticks_per_instruction=rate, calibration=apart, instructions=insns,
-                    status=status)
+                    ticks_per_instruction=ticks_per_instruction(target, shift),
+                    calibration=apart, instructions=insns, status=status)

@@ -97,6 +97,53 @@ def cost_table(out: Path) -> list[str]:
     return rows
 
 
+OF_SPECS = ["examples/output_feedback.toml", "tests/fuzz/specs/fuzz_of.toml"]
+
+
+def output_feedback_cost_table(out: Path) -> list[str]:
+    """Instructions per <prefix>_of_step (estimator + law) with every sample measured."""
+    from tvlqg.generate_estimator import render_output_feedback
+    from tvlqg.generate import write_tree_atomically
+    from tvlqg.spec import load_spec_document
+    from tvlqg.targets.cost import measure_replay_cost
+    from tvlqg.targets.runner import write_estimator_adapter
+
+    rows = ["| spec | n | q | m | d | estimator | M4F float | M4F double | M0 float | M0 double |",
+            "| --- | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: |"]
+    for spec in OF_SPECS:
+        doc = load_spec_document(spec, allow_sensor=True)
+        for mode in ("full", "precomputed"):
+            cells = []
+            for name in ("cortex-m4", "cortex-m0"):
+                for scalar in ("float", "double"):
+                    _log(f"cost: output feedback {Path(spec).stem} {mode} {scalar} {name}")
+                    gen = render_output_feedback(doc.problem, doc.sensor, scalar=scalar,
+                                                 past_horizon="hold", estimator=mode, law="ce",
+                                                 spec_hash="cost")
+                    et, pre = gen.est, gen.source.prefix
+                    folder = out / f"ofcost_{pre}_{mode}_{scalar}"
+                    folder.mkdir(parents=True, exist_ok=True)
+                    write_tree_atomically(gen.files, folder / "ctrl", force=True)
+                    c, rt, sfx = folder / "ctrl", folder / "ctrl" / "runtime", et.suffix
+                    sources = [c / f"{pre}.c", c / f"{pre}_data.c", c / f"{pre}_of.c",
+                               c / f"{pre}_of_data.c", rt / f"tvlqg_ctrl_{sfx}.c",
+                               rt / "tvlqg_status.c", rt / f"tvlqg_est_{sfx}.c",
+                               rt / "tvlqg_est_status.c"]
+                    adapter = write_estimator_adapter(pre, mode == "full", folder / name)
+                    rng = np.random.default_rng(2)
+                    z = np.concatenate([0.1 * rng.standard_normal((8, et.q)),
+                                        np.ones((8, 1))], axis=1).astype(et.dtype)
+                    width = et.m + et.n + (et.n * et.n if mode == "full" else 0)
+                    _, insns, status = measure_replay_cost(get_target(name), adapter, sources,
+                                                           [c, rt], z, scalar, width,
+                                                           folder / name)
+                    ok = insns[status == 0]
+                    cells.append(f"{ok.mean():.0f}" if ok.size else "n/a")
+            rows.append(f"| {Path(spec).stem} | {et.n} | {et.q} | {et.m} | {gen.tables.d} | "
+                        f"{mode} | " + " | ".join(cells) + " |")
+    return rows
+
+
 FIT_TV = [(1, 1, 0), (1, 1, 5), (2, 1, 3), (2, 2, 3), (4, 2, 3), (6, 3, 2), (8, 4, 5),
           (12, 6, 4)]
 FIT_ST = [(1, 0), (1, 5), (2, 3), (4, 5), (8, 10)]
@@ -147,11 +194,12 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m tvlqg.targets.figures",
                                  description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="build/figures")
-    ap.add_argument("--only", choices=("sizes", "cost", "fit"))
+    ap.add_argument("--only", choices=("sizes", "cost", "ofcost", "fit"))
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    for key, fn in (("sizes", sizes_table), ("cost", cost_table), ("fit", fit_tables)):
+    for key, fn in (("sizes", sizes_table), ("cost", cost_table),
+                    ("ofcost", output_feedback_cost_table), ("fit", fit_tables)):
         if args.only in (None, key):
             print(f"## {key}\n")
             print("\n".join(fn(out)))
