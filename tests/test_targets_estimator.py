@@ -1,9 +1,9 @@
 """Output feedback (issue 4) on the firmware targets: the estimator chain replayed under QEMU
 gives every status, u_k, x_hat_k and (full mode) Sigma_k entry bit-identical to the golden model.
 
-tvlqg.verify_estimator still refuses non-host runners, so this test drives the same pieces
-(its measurement paths with NaN/Inf and missing samples, its replay text, its parser, the golden
-chain) with QemuRunner itself.
+The test drives the pieces of tvlqg.verify_estimator (its measurement paths with NaN/Inf and
+missing samples, its replay text, its parser, the golden chain) with QemuRunner directly, so a
+failure points at the runner rather than at the verify pipeline.
 """
 
 from __future__ import annotations
