@@ -35,7 +35,7 @@ fuzz-build:
 # Bounded and reproducible (fixed seed, fresh corpus): part of `make test`.
 fuzz-smoke: fuzz-build
 	@rm -rf $(FUZZ_DIR)/corpus_smoke && mkdir -p $(FUZZ_DIR)/corpus_smoke
-	@$(FUZZ_DIR)/fuzz_runtime -runs=$(FUZZ_SMOKE_RUNS) -seed=1 -max_len=1024 \
+	@$(FUZZ_DIR)/fuzz_runtime -runs=$(FUZZ_SMOKE_RUNS) -seed=1 -max_len=1024 -artifact_prefix=$(FUZZ_DIR)/ \
 	  -print_final_stats=1 $(FUZZ_DIR)/corpus_smoke > $(FUZZ_DIR)/smoke.log 2>&1; \
 	  st=$$?; if [ $$st -ne 0 ]; then tail -n 40 $(FUZZ_DIR)/smoke.log; \
 	  else grep -E "^(Done|stat::number_of_executed_units|stat::peak_rss_mb)" $(FUZZ_DIR)/smoke.log; fi; \
@@ -45,7 +45,7 @@ fuzz-smoke: fuzz-build
 # Longer run, keeping its corpus between runs (not in `make test`).
 fuzz-long: fuzz-build
 	@mkdir -p $(FUZZ_DIR)/corpus
-	$(FUZZ_DIR)/fuzz_runtime -max_total_time=$(FUZZ_LONG_SECONDS) -max_len=4096 \
+	$(FUZZ_DIR)/fuzz_runtime -max_total_time=$(FUZZ_LONG_SECONDS) -max_len=4096 -artifact_prefix=$(FUZZ_DIR)/ \
 	  -print_final_stats=1 $(FUZZ_DIR)/corpus
 
 C_TEST_TARGETS += static-check fuzz-smoke
