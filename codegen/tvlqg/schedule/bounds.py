@@ -7,8 +7,9 @@ Facts about the filter Riccati map f(Q, u) of eq. (25) that make it valid:
   reads the union of all modes' rows (every mode's data is a sub-vector of it), or -- if that
   union's noise covariance is singular -- the parallel sum (sum_u f(Q, u)^{-1})^{-1}.
 
-So L_0 = Q0, L_{j+1} = f_lo(L_j) gives L_j <= Qf(j) for every schedule, and a matrix Lmin below
-every L_j with j >= J (built by X <- X - (X - L_j)_+) serves as one time-invariant base. For any
+So L_0 = Q0, L_{j+1} = f_lo(L_j) gives L_j <= Qf(j) for every schedule, and Lmin = gamma L_T
+below every L_j with j >= J (gamma from a generalized eigenvalue; positive semidefinite, which
+the monotonicity of f needs) serves as one time-invariant base. For any
 schedule whose modes before time s end with the string v (oldest first),
 
     Qf(s) >= B_s(v) := f(., v_last) o ... o f(., v_first)(base_{s-|v|}),
@@ -38,7 +39,9 @@ from tvlqg.schedule.riccati import ModeMaps, riccati_step, step_all_modes, step_
 
 UNION_MIN_RCOND = 1e-10
 DEFAULT_STATES = 6000
-EARLY_BASES = 4  # J: exact L_j bases for j < J
+EARLY_BASES = 4  # J: exact L_j bases for j < J, at least this many ...
+MAX_EARLY_BASES = 16  # ... at most this many
+LATE_GAMMA = 0.999  # ... until Lmin = gamma L_T has gamma at least this
 JUMP = 4  # modes added to a suffix per refinement
 ERROR_FRACTION = 1e-3  # refine steps whose error is at least this share of the largest
 
@@ -59,15 +62,21 @@ def lower_map(maps: ModeMaps):
     return parallel_sum
 
 
-def common_lower(mats) -> np.ndarray:
-    """A matrix X <= every matrix in ``mats``: X <- X - (X - M)_+ in turn."""
-    X = np.array(mats[0], dtype=float)
-    for M in mats[1:]:
-        w, V = np.linalg.eigh(X - M)
-        if w[-1] > 0:
-            X = X - (V * np.maximum(w, 0.0)) @ V.T
-            X = 0.5 * (X + X.T)
-    return X
+def scaled_lower(target: np.ndarray, mats) -> np.ndarray:
+    """gamma * target with the largest gamma in [0, 1] such that gamma * target <= M for every M
+    in ``mats`` (a generalized eigenvalue bound; positive semidefinite by construction)."""
+    w, V = np.linalg.eigh(target)
+    keep = w > 1e-300
+    if not keep.any():
+        return np.zeros_like(target)
+    P = V[:, keep] / np.sqrt(w[keep])  # target^{-1/2} on its range
+    gamma = 1.0
+    for M in mats:
+        # gamma * target <= M  <=>  gamma <= lambda_min(P' M P) (on the range of target) and
+        # M >= 0 off it; M is positive semidefinite here
+        gamma = min(gamma, float(np.linalg.eigvalsh(P.T @ M @ P)[0]))
+    gamma = max(gamma, 0.0) * (1.0 - 1e-12)  # rounding margin
+    return gamma * target
 
 
 @dataclass
@@ -224,6 +233,20 @@ class _Relaxation:
         return to_go, D
 
 
+def _late_base(L: list[np.ndarray], T: int) -> tuple[int, np.ndarray]:
+    """J and the time-invariant base Lmin <= L_j (j >= J): gamma L_T, with J the first of
+    EARLY_BASES..MAX_EARLY_BASES at which gamma >= LATE_GAMMA (the sequence has settled)."""
+    J = min(EARLY_BASES, T + 1)
+    if J > T:
+        return J, L[-1]
+    while True:
+        Lmin = scaled_lower(L[-1], L[J:])
+        gamma = float(np.trace(Lmin)) / max(float(np.trace(L[-1])), 1e-300)
+        if gamma >= LATE_GAMMA or J >= min(MAX_EARLY_BASES, T):
+            return J, Lmin
+        J += 1
+
+
 def _relaxed_path(nxt, D, cost, T):
     """The relaxation's optimal schedule from the root and the states it visits."""
     state, sched, states = 0, [], [0]
@@ -254,8 +277,7 @@ def suffix_bound(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *,
     L = [Q0]
     for _ in range(T):
         L.append(f_lo(L[-1]))
-    J = min(EARLY_BASES, T + 1)
-    Lmin = common_lower(L[J:]) if J <= T else L[-1]
+    J, Lmin = _late_base(L, T)
     relax = _Relaxation(maps, cost, L, J, Lmin)
     if k0 is None:
         k0 = 1

@@ -66,3 +66,30 @@ def rollout_schedule(maps: ModeMaps, cost: ScheduleCost, bound: SuffixBound, Q0:
         out.append(u)
         Q, w = nxt[u], int(ws[u])
     return np.array(out, dtype=int)
+
+
+def evenly_spaced(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, reference,
+                  base_mode: int | None = None) -> tuple[np.ndarray, float]:
+    """The reference schedule's activations (steps not in ``base_mode``, default the cheapest
+    mode), in the same order, moved to evenly spaced times; the best of all phases. For two
+    modes this is the periodic schedule with the same number of readings."""
+    reference = np.asarray(reference, dtype=int)
+    T = len(reference)
+    base = int(np.argmin(cost.mode_costs)) if base_mode is None else base_mode
+    active = reference[reference != base]
+    k = len(active)
+    if k == 0:
+        return reference.copy(), float(evaluate_schedules(maps, cost, Q0, reference)[0])
+    spacing = T / k
+    cands = []
+    for phase in range(max(1, int(np.ceil(spacing)))):
+        sched = np.full(T, base)
+        times = np.floor(phase + spacing * np.arange(k)).astype(int)
+        if times[-1] >= T:
+            continue
+        sched[times] = active
+        cands.append(sched)
+    cands = np.array(cands)
+    costs = evaluate_schedules(maps, cost, Q0, cands)
+    best = int(np.argmin(costs))
+    return cands[best], float(costs[best])

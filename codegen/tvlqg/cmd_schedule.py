@@ -1,0 +1,122 @@
+"""``tvlqg schedule SPEC [--json OUT] [--plot FILE.png]``: the optimal sensor schedule of a
+``[schedule]`` spec (seed 001), its cost, the baselines' costs and the search statistics."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from tvlqg.errors import TvlqgError
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("schedule", help="optimal sensor-activation schedule (seed 001)",
+                              description=__doc__.splitlines()[0])
+    p.add_argument("spec", help="schedule spec (.toml or .json with a [schedule] table)")
+    p.add_argument("--json", metavar="OUT", help="write the result as JSON")
+    p.add_argument("--plot", metavar="FILE.png", help="plot tr(Qf) and the activation times")
+    p.add_argument("--gap", type=float, default=None,
+                   help="certified relative gap (0: proven optimal; default from the spec)")
+    p.add_argument("--dominance", choices=("convex", "pairwise", "none"), default=None)
+    p.add_argument("--max-states", type=int, default=None,
+                   help="states of the lower-bound relaxation (default from the spec, 6000)")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(run=run)
+
+
+def _options(args, search: dict) -> dict:
+    from tvlqg.errors import SpecError
+
+    out = dict(search)
+    if args.gap is not None:
+        if not 0 <= args.gap < 1:
+            raise SpecError("--gap", f"expected a relative gap in [0, 1), got {args.gap!r}")
+        out["gap"] = args.gap
+    if args.dominance is not None:
+        out["dominance"] = args.dominance
+    if args.max_states is not None:
+        if args.max_states < 1:
+            raise SpecError("--max-states", f"expected an integer >= 1, got {args.max_states}")
+        out["max_states"] = args.max_states
+    return out
+
+
+def _schedule_text(problem, schedule) -> str:
+    base = int(np.argmin(problem.mode_costs))
+    parts = []
+    for t, u in enumerate(schedule):
+        if u != base:
+            parts.append(f"{t}:{problem.modes[u].name}")
+    default = problem.modes[base].name
+    return (f"{default} except " + ", ".join(parts)) if parts else f"{default} at every step"
+
+
+def run(args) -> int:
+    from tvlqg.schedule.solve import solve
+    from tvlqg.schedule.spec import load_schedule_spec
+
+    doc = load_schedule_spec(args.spec)
+    problem = doc.problem
+    opts = _options(args, doc.search)
+    for target in (args.json, args.plot):
+        if target and not Path(target).resolve().parent.is_dir():
+            raise TvlqgError(f"output folder of {target} does not exist")
+    sol = solve(problem, gap=opts["gap"], dominance=opts["dominance"],
+                max_states=opts["max_states"], progress=None if args.quiet else sys.stderr)
+    res, st = sol.result, sol.result.stats
+    section = "IV (separated LQG)" if problem.has_control else "III (filtering)"
+    print(f"schedule {problem.name}: T = {problem.horizon}, n = {problem.n}, "
+          f"{problem.K} modes ({', '.join(m.name for m in problem.modes)}), section {section}")
+    print(f"optimal schedule: {_schedule_text(problem, res.schedule)}")
+    print(f"  modes by step: {' '.join(str(int(u)) for u in res.schedule)}")
+    print(f"cost: {res.cost:.10g} (certified lower bound {res.lower_bound:.10g}, "
+          f"gap {res.gap:.2e})")
+    t = sol.terms
+    print(f"  usage {t['usage']:.6g}, estimation {t['estimation']:.6g}, terminal "
+          f"{t['terminal']:.6g}" + (f", control {t['offset']:.6g}" if problem.has_control
+                                    else ""))
+    for b in sol.baselines:
+        print(f"baseline {b.name}: {b.cost:.10g} (+{100 * (b.cost - res.cost) / res.cost:.3g}%)")
+    print(f"search: {st.nodes_expanded} nodes expanded, {st.pruned} pruned (bound "
+          f"{st.pruned_bound}, pairwise {st.pruned_pairwise}, convex {st.pruned_convex}), "
+          f"{st.seconds:.3g} s (lower bound {st.bound_seconds:.3g} s, {st.relaxation_states} "
+          f"relaxation states)")
+    if args.json:
+        _write_json(args.json, _json_result(doc, sol, opts))
+    if args.plot:
+        from tvlqg.schedule.plot import plot_schedules
+
+        even = next(b for b in sol.baselines if b.name == "evenly_spaced")
+        plot_schedules(problem, [("optimal", res.schedule, res.cost),
+                                 ("evenly spaced", even.schedule, even.cost)], args.plot)
+    return 0
+
+
+def _json_result(doc, sol, opts) -> dict:
+    p, res = sol.problem, sol.result
+    return {
+        "name": p.name, "spec_hash": doc.spec_hash, "horizon": p.horizon,
+        "modes": [{"name": m.name, "cost": m.cost, "sensors": list(m.sensors)} for m in p.modes],
+        "schedule": [int(u) for u in res.schedule],
+        "schedule_names": [p.modes[int(u)].name for u in res.schedule],
+        "cost": res.cost, "lower_bound": res.lower_bound, "gap": res.gap,
+        "terms": sol.terms,
+        "trace_Qf": [float(np.trace(Q)) for Q in sol.covariance],
+        "baselines": {b.name: {"cost": b.cost, "schedule": [int(u) for u in b.schedule]}
+                      for b in sol.baselines},
+        "search": {"options": opts, **res.stats.as_dict()},
+    }
+
+
+def _write_json(path: str, data: dict) -> None:
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.resolve().parent)
+    with os.fdopen(fd, "w") as f:
+        json.dump(data, f, indent=1)
+        f.write("\n")
+    os.replace(tmp, path)
