@@ -128,6 +128,28 @@ def _phi(maps: ModeMaps, base: np.ndarray, strings: list[tuple[int, ...]]) -> np
     return out
 
 
+class _Rows:
+    """An array that grows along its first axis with amortised O(1) appends."""
+
+    def __init__(self, shape, dtype=float):
+        self._buf = np.zeros((16,) + tuple(shape), dtype=dtype)
+        self._len = 0
+
+    def append(self, rows: np.ndarray) -> None:
+        need = self._len + len(rows)
+        if need > len(self._buf):
+            grown = np.zeros((max(need, 2 * len(self._buf)),) + self._buf.shape[1:],
+                             dtype=self._buf.dtype)
+            grown[:self._len] = self._buf[:self._len]
+            self._buf = grown
+        self._buf[self._len:need] = rows
+        self._len = need
+
+    @property
+    def view(self) -> np.ndarray:
+        return self._buf[:self._len]
+
+
 class _Relaxation:
     """The factor-closed suffix set with cached Phi values, stage costs and transitions."""
 
@@ -140,11 +162,23 @@ class _Relaxation:
         self.strings: list[tuple[int, ...]] = []
         self.index: dict[tuple[int, ...], int] = {}
         self.children: dict[tuple[int, ...], list[tuple[int, ...]]] = {}
-        self.lengths = np.zeros(0, dtype=np.int64)
-        self.phi = np.zeros((0, J + 1, n, n))  # Phi_v(base) for every base
-        self.g_late = np.zeros((T + 1, 0))  # tr(W_s Phi_v(Lmin)), every s
-        self.g_early = np.zeros((J, 0))  # tr(W_{j+|v|} Phi_v(L_j)), base j < J
-        self.nxt = np.zeros((0, maps.K), dtype=np.int64)
+        self._lengths = _Rows((), np.int64)
+        self._phi = _Rows((J + 1, n, n))  # Phi_v(base) for every base
+        self._g_late = _Rows((T + 1,))  # tr(W_s Phi_v(Lmin)), every s
+        self._g_early = _Rows((J,))  # tr(W_{j+|v|} Phi_v(L_j)), base j < J
+        self._nxt = _Rows((maps.K,), np.int64)
+
+    @property
+    def phi(self) -> np.ndarray:
+        return self._phi.view
+
+    @property
+    def nxt(self) -> np.ndarray:
+        return self._nxt.view
+
+    @property
+    def lengths(self) -> np.ndarray:
+        return self._lengths.view
 
     def B(self, s: int, v: tuple[int, ...]) -> np.ndarray:
         """B_s(v) of the module doc."""
@@ -161,7 +195,6 @@ class _Relaxation:
         if not new:
             return
         K, T, J = self.maps.K, self.cost.T, self.J
-        start = len(self.strings)
         phi = np.empty((len(new), J + 1) + self.bases.shape[1:])
         pos = 0
         while pos < len(new):  # one batched Riccati step per length
@@ -183,23 +216,19 @@ class _Relaxation:
                 self.strings.append(v)
                 if v:
                     self.children.setdefault(v[1:], []).append(v)
-            self.phi = np.concatenate([self.phi, phi[pos:end]])
+            self._phi.append(phi[pos:end])
             pos = end
         lengths = np.array([len(v) for v in new])
-        self.lengths = np.concatenate([self.lengths, lengths])
-        self.g_late = np.concatenate(
-            [self.g_late, np.einsum("snm,inm->si", self.W, phi[:, J])], axis=1)
-        early = np.full((J, len(new)), np.inf)
+        self._lengths.append(lengths)
+        self._g_late.append(np.einsum("snm,inm->is", self.W, phi[:, J]))
+        early = np.full((len(new), J), np.inf)
         for jj in range(J):
             ok = np.flatnonzero(jj + lengths <= T)
-            early[jj, ok] = np.einsum("inm,inm->i", self.W[jj + lengths[ok]], phi[ok, jj])
-        self.g_early = np.concatenate([self.g_early, early], axis=1)
+            early[ok, jj] = np.einsum("inm,inm->i", self.W[jj + lengths[ok]], phi[ok, jj])
+        self._g_early.append(early)
         # transitions: rows of the new strings, and rows whose match got longer
-        self.nxt = np.concatenate([self.nxt, np.zeros((len(new), K), dtype=np.int64)])
-        for i in range(start, len(self.strings)):
-            v = self.strings[i]
-            for u in range(K):
-                self.nxt[i, u] = self._match(v + (u,))
+        self._nxt.append(np.array([[self._match(v + (u,)) for u in range(K)] for v in new],
+                                  dtype=np.int64))
         for x in new:
             if not x or x[:-1] not in self.index:
                 continue
@@ -214,22 +243,27 @@ class _Relaxation:
     def tables(self):
         """The DP tables D_s and to_go_s for the current suffix set."""
         T, S, J = self.cost.T, len(self.strings), self.J
-        G = self.g_late.copy()  # G[s, i] = tr(W_s B_s(v_i)); inf where |v_i| > s
+        G = self._g_late.view.T.copy()  # G[s, i] = tr(W_s B_s(v_i)); inf where |v_i| > s
         rows = np.arange(T + 1)[:, np.newaxis]
         G[rows < self.lengths[np.newaxis]] = np.inf
         cols = np.arange(S)
         for jj in range(J):
             s = jj + self.lengths
             ok = s <= T
-            G[s[ok], cols[ok]] = self.g_early[jj, ok]
+            G[s[ok], cols[ok]] = self._g_early.view[ok, jj]
         D: list[np.ndarray] = [None] * (T + 1)
         to_go: list[np.ndarray] = [None] * (T + 1)
         to_go[T] = np.zeros(S)
         D[T] = G[T]
         bc = self.cost.mode_costs
+        cols = [np.ascontiguousarray(self.nxt[:, u]) for u in range(self.maps.K)]
         for s in range(T - 1, -1, -1):
-            to_go[s] = np.min(D[s + 1][self.nxt] + bc, axis=1)
-            D[s] = G[s] + to_go[s]
+            nxt_D = D[s + 1]
+            best = nxt_D[cols[0]] + bc[0]
+            for u in range(1, self.maps.K):
+                np.minimum(best, nxt_D[cols[u]] + bc[u], out=best)
+            to_go[s] = best
+            D[s] = G[s] + best
         return to_go, D
 
 
