@@ -12,9 +12,8 @@ from tvlqg.schedule.costs import evaluate_schedules
 from tvlqg.schedule.instances import random_problem
 from tvlqg.schedule.riccati import mode_maps
 from tvlqg.schedule.search import optimal_schedule
-from tvlqg.schedule.separation import (ControlGains, closing_remark_cost, control_gains,
-                                       monte_carlo, printed_eq76_cost, separated_cost,
-                                       value_recursion_cost)
+from tvlqg.schedule.separation import (ControlGains, control_gains, monte_carlo,
+                                       separated_cost, value_recursion_cost)
 
 RUNS = 40000
 
@@ -48,9 +47,6 @@ def test_predicted_total_cost_matches_monte_carlo(seed):
         J = monte_carlo(P, sched, RUNS, seed=100 + seed, gains=gains)
         se = J.std(ddof=1) / np.sqrt(RUNS)
         assert abs(J.mean() - predicted) <= 4 * se, (J.mean(), predicted, se)
-        # the printed eq. (76) predicts a cost the closed loop does not have
-        printed = evaluate_schedules(maps, printed_eq76_cost(P, gains), P.Q0, sched)[0]
-        assert abs(J.mean() - printed) >= 20 * se
 
 
 def test_lq_gains_are_optimal_for_the_closed_loop():
@@ -64,26 +60,6 @@ def test_lq_gains_are_optimal_for_the_closed_loop():
         J1 = monte_carlo(P, sched, RUNS, seed=7, gains=scaled)
         diff = J1 - J0
         assert diff.mean() > 4 * diff.std(ddof=1) / np.sqrt(RUNS)
-
-
-def test_printed_rules_choose_worse_schedules():
-    """Scheduling by eq. (76) as printed, or by 'section III plus tr(L11 Qf)', costs more."""
-    worse76 = worse_remark = 0
-    for seed in range(4):
-        P = _problem(seed, T=12)
-        maps, gains = mode_maps(P), control_gains(P)
-        cost = separated_cost(P, gains)
-        best = optimal_schedule(maps, cost, P.Q0).cost
-        for rule, key in ((printed_eq76_cost(P, gains), "76"), (closing_remark_cost(P), "cr")):
-            chosen = optimal_schedule(maps, rule, P.Q0).schedule
-            true = evaluate_schedules(maps, cost, P.Q0, chosen)[0]
-            assert true >= best * (1 - 1e-12)
-            if true > best * (1 + 1e-6):
-                if key == "76":
-                    worse76 += 1
-                else:
-                    worse_remark += 1
-    assert worse76 >= 3 and worse_remark >= 1
 
 
 def test_no_control_is_section_three():

@@ -38,7 +38,8 @@ from tvlqg.schedule.costs import ScheduleCost, trace_weight
 from tvlqg.schedule.riccati import ModeMaps, riccati_step, step_all_modes, step_modes
 
 UNION_MIN_RCOND = 1e-10
-DEFAULT_STATES = 6000
+DEFAULT_STATES = 20000
+MEMORY_BYTES = 2e8  # cap on the cached Phi values (states x bases x n^2 doubles)
 EARLY_BASES = 4  # J: exact L_j bases for j < J, at least this many ...
 MAX_EARLY_BASES = 16  # ... at most this many
 LATE_GAMMA = 0.999  # ... until Lmin = gamma L_T has gamma at least this
@@ -267,16 +268,16 @@ class _Relaxation:
         return to_go, D
 
 
-def _late_base(L: list[np.ndarray], T: int) -> tuple[int, np.ndarray]:
+def _late_base(L: list[np.ndarray], T: int, max_J: int) -> tuple[int, np.ndarray]:
     """J and the time-invariant base Lmin <= L_j (j >= J): gamma L_T, with J the first of
-    EARLY_BASES..MAX_EARLY_BASES at which gamma >= LATE_GAMMA (the sequence has settled)."""
+    EARLY_BASES..max_J at which gamma >= LATE_GAMMA (the sequence has settled)."""
     J = min(EARLY_BASES, T + 1)
     if J > T:
         return J, L[-1]
     while True:
         Lmin = scaled_lower(L[-1], L[J:])
         gamma = float(np.trace(Lmin)) / max(float(np.trace(L[-1])), 1e-300)
-        if gamma >= LATE_GAMMA or J >= min(MAX_EARLY_BASES, T):
+        if gamma >= LATE_GAMMA or J >= min(max_J, T):
             return J, Lmin
         J += 1
 
@@ -311,7 +312,9 @@ def suffix_bound(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *,
     L = [Q0]
     for _ in range(T):
         L.append(f_lo(L[-1]))
-    J, Lmin = _late_base(L, T)
+    n = Q0.shape[0]
+    max_J = int(min(MAX_EARLY_BASES, max(EARLY_BASES, MEMORY_BYTES / (8 * n * n * max_states) - 1)))
+    J, Lmin = _late_base(L, T, max_J)
     relax = _Relaxation(maps, cost, L, J, Lmin)
     if k0 is None:
         k0 = 1

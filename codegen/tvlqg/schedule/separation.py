@@ -10,7 +10,8 @@ the scheduling part is (our derivation; docs/scheduling.md, docs/errata.md "Seed
 
 K Vg K' = (A Q C' + M Qv N')(C Q C' + N Qv N')^{-1}(...)' the gain term of eq. (25). Eq. (76)
 as printed also adds tr(Qc(t+1) f_FR(Q, u2)); since f_FR = A Q A' + M Qv M' - K Vg K', the two
-terms sum to tr(Qc(t+1)(A Q A' + M Qv M')), which no longer depends on u2 except through bc.
+terms sum to tr(Qc(t+1)(A Q A' + M Qv M')), which no longer depends on u2 except through bc
+(the printed variants are evaluated in tests/paper_printed_seed001.py).
 
 Using K Vg K' = A Q A' + M Qv M' - f_FR(Q, u2) and telescoping, the total cost of a schedule is
 
@@ -62,33 +63,6 @@ def separated_cost(problem: ScheduleProblem, gains: ControlGains | None = None) 
               + sum(trace_weight(Qc[t + 1], maps.MQM) for t in range(problem.horizon)))
     return ScheduleCost(stage=Wf[np.newaxis] + gains.Gamma, terminal=W1,
                         mode_costs=problem.mode_costs, offset=float(offset))
-
-
-def printed_eq76_cost(problem: ScheduleProblem, gains: ControlGains | None = None
-                      ) -> ScheduleCost:
-    """The scheduling cost exactly as eq. (76) prints it, with the x_hat' Qc(t0) x_hat part:
-    the tr(Qc(t+1) f_FR) and tr(Qc(t+1) K Vg K') terms sum to tr(Qc(t+1)(A Q A' + M Qv M'))."""
-    gains = gains or control_gains(problem)
-    Wf, W1 = _weights(problem)
-    n = problem.n
-    maps = mode_maps(problem)
-    Qc, A = gains.Qc, problem.A
-    L11 = problem.L[:n, :n]
-    stage = np.stack([Wf + L11 + A.T @ Qc[t + 1] @ A for t in range(problem.horizon)])
-    offset = problem.m0 @ Qc[0] @ problem.m0 + sum(trace_weight(Qc[t + 1], maps.MQM)
-                                                   for t in range(problem.horizon))
-    return ScheduleCost(stage=stage, terminal=W1 + problem.L1, mode_costs=problem.mode_costs,
-                        offset=float(offset))
-
-
-def closing_remark_cost(problem: ScheduleProblem) -> ScheduleCost:
-    """Section IV's closing remark: 'the results of Section III adding to the cost function the
-    term tr(L11 Qf(t))' (stage weight Wf'Wf + L11, terminal W1'W1 + L1). A scheduling rule
-    only: its value is not the total cost."""
-    Wf, W1 = _weights(problem)
-    n = problem.n
-    stage = np.repeat((Wf + problem.L[:n, :n])[np.newaxis], problem.horizon, axis=0)
-    return ScheduleCost(stage=stage, terminal=W1 + problem.L1, mode_costs=problem.mode_costs)
 
 
 def value_recursion_cost(problem: ScheduleProblem, schedule, gains: ControlGains | None = None

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tvlqg.schedule.bounds import DEFAULT_STATES
 from tvlqg.schedule.costs import ScheduleCost, cost_terms, evaluate_schedules, filtering_cost
 from tvlqg.schedule.heuristics import best_periodic, evenly_spaced, greedy_schedule
 from tvlqg.schedule.problem import ScheduleProblem
@@ -47,7 +48,7 @@ def problem_cost(problem: ScheduleProblem) -> tuple[ScheduleCost, ControlGains |
 
 
 def solve(problem: ScheduleProblem, *, gap: float = 0.0, dominance: str = "convex",
-          max_states: int = 6000, progress=None, periodic_max: int = 8) -> ScheduleSolution:
+          max_states: int = DEFAULT_STATES, progress=None, periodic_max: int = 8) -> ScheduleSolution:
     maps = mode_maps(problem)
     cost, gains = problem_cost(problem)
     result = optimal_schedule(maps, cost, problem.Q0, gap=gap, dominance=dominance,

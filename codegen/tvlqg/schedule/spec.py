@@ -32,6 +32,7 @@ import numpy as np
 
 from tvlqg import spec_fields as sf
 from tvlqg.errors import SpecError
+from tvlqg.schedule.bounds import DEFAULT_STATES
 from tvlqg.schedule.problem import ScheduleProblem, SensorMode
 
 TOP_KEYS = ("name", "horizon", "description", "schedule")
@@ -43,7 +44,7 @@ SEARCH_KEYS = ("gap", "dominance", "max_states")
 DOMINANCE = ("convex", "pairwise", "none")
 MAX_SWITCHABLE = 6  # sensors given as a list span 2^p modes
 MAX_MODES = 64
-SEARCH_DEFAULTS = {"gap": 0.0, "dominance": "convex", "max_states": 6000}
+SEARCH_DEFAULTS = {"gap": 0.0, "dominance": "convex", "max_states": DEFAULT_STATES}
 RTOL = 1e-12
 SPEC_HASH_FORMAT = "tvlqg-schedule-v1"
 

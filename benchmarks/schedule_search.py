@@ -1,0 +1,151 @@
+"""Benchmark of the optimal sensor-schedule search (seed 001; issue 5, item 8).
+
+    PYTHONPATH=codegen python3 benchmarks/schedule_search.py [--quick]
+
+Part 1, a grid of random problems (horizons 10-100, 2-4 modes, n = 2-8): seconds and nodes of
+the proven-optimal search (gap 0), against brute-force enumeration where K^T <= 2^16 (the time
+ratio brute / search is printed), and the optimality gap of the baselines (greedy, best
+periodic, evenly spaced with the same activations).
+Part 2, the goals: proven optimal (certified gap <= 1e-9) for T = 100, 4 modes, n = 6 in under
+60 s; epsilon-optimal with a certified 1e-3 gap for T = 500, 4 modes, n = 10 in under 10 s.
+Part 3, the AUV example (examples/auv_surfacing.toml) exact and with a 1e-3 gap.
+Random problems: tvlqg.schedule.instances.random_problem(seed, n, K, T, cost_scale=...),
+spectral radius 1.02, correlated noise, mode 0 reads nothing, modes 1.. read 1-2 rows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "codegen"))
+
+import numpy as np  # noqa: E402
+
+from tvlqg.schedule.brute_force import brute_force  # noqa: E402
+from tvlqg.schedule.costs import evaluate_schedules, filtering_cost  # noqa: E402
+from tvlqg.schedule.heuristics import best_periodic, evenly_spaced, greedy_schedule  # noqa: E402
+from tvlqg.schedule.instances import random_problem  # noqa: E402
+from tvlqg.schedule.riccati import mode_maps  # noqa: E402
+from tvlqg.schedule.search import optimal_schedule  # noqa: E402
+
+BRUTE_MAX = 2 ** 16
+
+
+def cost_scale(n: int) -> float:
+    """Sensor costs grow with n (the covariance trace does) so that schedules mix modes."""
+    return 3.0 * n
+
+
+def run_case(seed, n, K, T, gap=0.0, baselines=True, brute=True):
+    P = random_problem(seed, n, K, T, cost_scale=cost_scale(n))
+    maps, cost = mode_maps(P), filtering_cost(P)
+    t0 = time.perf_counter()
+    r = optimal_schedule(maps, cost, P.Q0, gap=gap)
+    secs = time.perf_counter() - t0
+    row = {"seed": seed, "n": n, "K": K, "T": T, "seconds": secs, "cost": r.cost,
+           "gap": r.gap, "expanded": r.stats.nodes_expanded, "pruned": r.stats.pruned,
+           "dominated": r.stats.pruned_pairwise + r.stats.pruned_convex,
+           "states": r.stats.relaxation_states,
+           "active": float(np.mean(r.schedule != 0))}
+    if brute and K ** T <= BRUTE_MAX:
+        t0 = time.perf_counter()
+        _, bcost, _ = brute_force(maps, cost, P.Q0)
+        row["brute_seconds"] = time.perf_counter() - t0
+        row["brute_ok"] = abs(bcost - r.cost) <= 1e-12 * bcost
+    if baselines:
+        g = evaluate_schedules(maps, cost, P.Q0, greedy_schedule(maps, cost, P.Q0))[0]
+        _, p = best_periodic(maps, cost, P.Q0, max_period=8 if K == 2 else 5)
+        _, e = evenly_spaced(maps, cost, P.Q0, r.schedule)
+        row.update(greedy=(g - r.cost) / r.cost, periodic=(p - r.cost) / r.cost,
+                   even=(e - r.cost) / r.cost)
+    return row
+
+
+def grid(quick: bool):
+    horizons = (10, 25, 50, 100) if not quick else (10, 50)
+    sizes = (2, 4, 6, 8) if not quick else (2, 6)
+    print("Part 1: proven-optimal search (gap 0) on random problems, one seed per cell")
+    print(f"{'T':>4} {'K':>2} {'n':>2} {'seconds':>8} {'expanded':>9} {'pruned':>8} "
+          f"{'dominated':>9} {'states':>6} {'active':>6} {'gap':>8} {'brute s':>8} "
+          f"{'brute/search':>12} {'greedy%':>8} {'periodic%':>9} {'even%':>7}")
+    rows = []
+    for T in horizons:
+        for K in (2, 3, 4):
+            for n in sizes:
+                row = run_case(T * 100 + K * 10 + n, n, K, T)
+                rows.append(row)
+                brute = (f"{row['brute_seconds']:8.3f} {row['brute_seconds'] / row['seconds']:12.2f}"
+                         if "brute_seconds" in row else f"{'-':>8} {'-':>12}")
+                assert row.get("brute_ok", True), row
+                print(f"{T:4d} {K:2d} {n:2d} {row['seconds']:8.3f} {row['expanded']:9d} "
+                      f"{row['pruned']:8d} {row['dominated']:9d} {row['states']:6d} "
+                      f"{row['active']:6.2f} {row['gap']:8.1e} {brute} "
+                      f"{100 * row['greedy']:8.3f} {100 * row['periodic']:9.3f} "
+                      f"{100 * row['even']:7.3f}", flush=True)
+    g = np.array([r["greedy"] for r in rows])
+    print(f"greedy gap over the grid: median {100 * np.median(g):.3g}%, max {100 * g.max():.3g}%,"
+          f" optimal in {int((g <= 1e-12).sum())} of {len(g)} cells")
+    return rows
+
+
+def goals(seeds):
+    print("\nPart 2: goals (random problems, seeds " + ", ".join(map(str, seeds)) + ")")
+    out = {}
+    for label, (n, K, T, gap, limit) in {
+            "proven optimal, T=100 K=4 n=6": (6, 4, 100, 0.0, 60.0),
+            "epsilon 1e-3,   T=500 K=4 n=10": (10, 4, 500, 1e-3, 10.0)}.items():
+        secs, gaps, nodes, greedy = [], [], [], []
+        for seed in seeds:
+            row = run_case(seed, n, K, T, gap=gap, brute=False)
+            secs.append(row["seconds"])
+            gaps.append(row["gap"])
+            nodes.append(row["expanded"])
+            greedy.append(row["greedy"])
+            print(f"  {label} seed {seed}: {row['seconds']:.2f} s, certified gap "
+                  f"{row['gap']:.2e}, {row['expanded']} nodes expanded, {row['states']} "
+                  f"relaxation states, greedy +{100 * row['greedy']:.2f}%, "
+                  f"periodic +{100 * row['periodic']:.2f}%", flush=True)
+        ok = max(secs) < limit and max(gaps) <= max(gap, 1e-9)
+        print(f"{label}: max {max(secs):.2f} s (goal < {limit:g} s), max certified gap "
+              f"{max(gaps):.2e} -> {'MET' if ok else 'NOT MET'}; greedy gap median "
+              f"{100 * np.median(greedy):.2f}%")
+        out[label] = ok
+    return out
+
+
+def example():
+    """Part 3: the AUV example of section II (long filter memory: the hardest case here)."""
+    from tvlqg.schedule.solve import solve
+    from tvlqg.schedule.spec import load_schedule_spec
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "auv_surfacing.toml"
+    P = load_schedule_spec(path).problem
+    print(f"\nPart 3: {path.name} (T = {P.horizon}, n = {P.n}, {P.K} modes, section IV)")
+    for gap in (0.0, 1e-3):
+        t0 = time.perf_counter()
+        sol = solve(P, gap=gap)
+        secs = time.perf_counter() - t0
+        st = sol.result.stats
+        base = ", ".join(f"{b.name} +{100 * (b.cost - sol.result.cost) / sol.result.cost:.3g}%"
+                         for b in sol.baselines)
+        print(f"  gap {gap:g}: search {st.seconds:.2f} s (with baselines {secs:.2f} s), "
+              f"certified gap {sol.result.gap:.2e}, {st.nodes_expanded} nodes expanded, "
+              f"{st.pruned} pruned ({st.pruned_pairwise} pairwise, {st.pruned_convex} convex), "
+              f"{st.relaxation_states} relaxation states; {base}", flush=True)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="a smaller grid and 2 seeds per goal")
+    args = ap.parse_args()
+    grid(args.quick)
+    res = goals(range(2) if args.quick else range(5))
+    example()
+    return 0 if all(res.values()) else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
