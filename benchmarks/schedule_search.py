@@ -9,6 +9,7 @@ periodic, evenly spaced with the same activations).
 Part 2, the goals: proven optimal (certified gap <= 1e-9) for T = 100, 4 modes, n = 6 in under
 60 s; epsilon-optimal with a certified 1e-3 gap for T = 500, 4 modes, n = 10 in under 10 s.
 Part 3, the AUV example (examples/auv_surfacing.toml) exact and with a 1e-3 gap.
+Part 4, dominance pruning (none / pairwise / convex) when the lower bound is weak.
 Random problems: tvlqg.schedule.instances.random_problem(seed, n, K, T, cost_scale=...),
 spectral radius 1.02, correlated noise, mode 0 reads nothing, modes 1.. read 1-2 rows.
 """
@@ -137,6 +138,29 @@ def example():
               f"{st.relaxation_states} relaxation states; {base}", flush=True)
 
 
+def ablation():
+    """Part 4: what dominance adds when the lower bound is weak (the relaxation reduced to the
+    last mode, K + 1 states): nodes expanded and seconds with dominance none / pairwise /
+    convex."""
+    print("\nPart 4: dominance with a weak bound (relaxation = last mode only), gap 0")
+    print(f"{'T':>4} {'K':>2} {'n':>2} {'dominance':>9} {'seconds':>8} {'expanded':>9} "
+          f"{'max layer':>9} {'pairwise':>8} {'convex':>7} {'vs none':>8}")
+    for seed, (T, K, n) in enumerate([(12, 3, 4), (16, 2, 4), (9, 4, 6), (12, 3, 6), (10, 4, 8)]):
+        P = random_problem(700 + seed, n, K, T, cost_scale=cost_scale(n))
+        maps, cost = mode_maps(P), filtering_cost(P)
+        base = None
+        for dom in ("none", "pairwise", "convex"):
+            t0 = time.perf_counter()
+            r = optimal_schedule(maps, cost, P.Q0, dominance=dom, max_states=K + 1)
+            secs = time.perf_counter() - t0
+            base = base or r
+            assert abs(r.cost - base.cost) <= 1e-12 * base.cost
+            print(f"{T:4d} {K:2d} {n:2d} {dom:>9} {secs:8.3f} {r.stats.nodes_expanded:9d} "
+                  f"{r.stats.max_layer:9d} {r.stats.pruned_pairwise:8d} "
+                  f"{r.stats.pruned_convex:7d} "
+                  f"{r.stats.nodes_expanded / base.stats.nodes_expanded:8.3f}", flush=True)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="a smaller grid and 2 seeds per goal")
@@ -144,6 +168,7 @@ def main() -> int:
     grid(args.quick)
     res = goals(range(2) if args.quick else range(5))
     example()
+    ablation()
     return 0 if all(res.values()) else 1
 
 

@@ -76,3 +76,18 @@ def test_no_control_is_section_three():
     a = evaluate_schedules(maps, separated_cost(P0), P0.Q0, sched)[0]
     b = evaluate_schedules(maps, filtering_cost(P0), P0.Q0, sched)[0]
     assert a == pytest.approx(b, rel=1e-13, abs=1e-13)
+
+
+def test_auv_example_total_cost_matches_monte_carlo():
+    """examples/auv_surfacing.toml (section II with the LQ cost (2)): predicted = closed loop."""
+    from pathlib import Path
+
+    from tvlqg.schedule.solve import solve
+    from tvlqg.schedule.spec import load_schedule_spec
+
+    P = load_schedule_spec(Path(__file__).resolve().parents[1] / "examples"
+                           / "auv_surfacing.toml").problem
+    sol = solve(P, gap=1e-6)
+    J = monte_carlo(P, sol.schedule, 20000, seed=1, gains=sol.gains)
+    se = J.std(ddof=1) / np.sqrt(len(J))
+    assert abs(J.mean() - sol.result.cost) <= 4 * se
