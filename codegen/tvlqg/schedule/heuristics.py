@@ -2,7 +2,8 @@
 
 * greedy: at each t the mode minimising bc(u) + tr(W_{t+1} f(Qf(t), u)) (one-step look-ahead);
 * periodic: the best schedule that repeats a pattern of length <= ``max_period`` (all patterns
-  with K^period <= ``max_patterns`` are tried, all phases included as rotated patterns);
+  with K^period <= ``max_patterns`` are tried, all phases included as rotated patterns; the
+  CLI caps the work at about 4e5 Riccati steps);
 * rollout: at each t the mode minimising bc(u) + tr(W_{t+1} f(Qf(t), u)) + D_{t+1}(w'), i.e. the
   exact next covariance plus the suffix relaxation's cost-to-go (:mod:`tvlqg.schedule.bounds`).
 """
@@ -43,8 +44,11 @@ def periodic_schedules(K: int, T: int, max_period: int = 8, max_patterns: int = 
 
 
 def best_periodic(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray,
-                  max_period: int = 8) -> tuple[np.ndarray, float]:
-    cands = periodic_schedules(maps.K, cost.T, max_period)
+                  max_period: int = 8, budget: int = 400_000) -> tuple[np.ndarray, float]:
+    """The best periodic schedule; periods grow while (patterns x T) stays within ``budget``
+    Riccati steps."""
+    max_patterns = max(maps.K, budget // max(cost.T, 1))
+    cands = periodic_schedules(maps.K, cost.T, max_period, max_patterns=max_patterns)
     costs = np.concatenate([evaluate_schedules(maps, cost, Q0, cands[i:i + 2048])
                             for i in range(0, len(cands), 2048)])
     best = int(np.argmin(costs))
