@@ -13,3 +13,25 @@ schedule-bench:
 	$(PYTHON) benchmarks/schedule_search.py
 
 DEMO_TARGETS += schedule-demo
+
+# C runtime of the schedule (issue 5 item 6): cmocka tests with gcc, clang and ASan+UBSan
+SCHED_C_DIR := codegen/tvlqg/schedule/c
+SCHED_C_STRICT := -std=c99 -O2 -ffp-contract=off -Wall -Wextra -Wpedantic -Wconversion \
+                  -Wdouble-promotion -Wshadow -Werror
+SCHED_C_BUILD := $(BUILD)/schedule_c
+.PHONY: c-test-schedule
+
+c-test-schedule:
+	@mkdir -p $(SCHED_C_BUILD)
+	for cc in gcc clang; do \
+	  $$cc $(SCHED_C_STRICT) -I$(SCHED_C_DIR) -c $(SCHED_C_DIR)/tvlqg_sched.c -o $(SCHED_C_BUILD)/sched_$$cc.o && \
+	  $$cc -std=c99 -O2 -ffp-contract=off -Wall -Wextra -Werror -I$(SCHED_C_DIR) tests/c/test_schedule_runtime.c \
+	    $(SCHED_C_BUILD)/sched_$$cc.o -lcmocka -o $(SCHED_C_BUILD)/test_$$cc && \
+	  $(SCHED_C_BUILD)/test_$$cc || exit 1; done
+	gcc -std=c99 -ffp-contract=off -Wall -Wextra -Werror -O1 -g -fno-omit-frame-pointer \
+	  -fsanitize=address,undefined -fno-sanitize-recover=all -I$(SCHED_C_DIR) \
+	  tests/c/test_schedule_runtime.c $(SCHED_C_DIR)/tvlqg_sched.c -lcmocka -o $(SCHED_C_BUILD)/test_sanitize
+	$(SCHED_C_BUILD)/test_sanitize
+	cppcheck --quiet --enable=warning,style,portability --std=c99 --error-exitcode=1 -I$(SCHED_C_DIR) $(SCHED_C_DIR)/tvlqg_sched.c
+
+C_TEST_TARGETS += c-test-schedule

@@ -24,8 +24,18 @@ def add_parser(subparsers) -> None:
                    help="certified relative gap (0: proven optimal; default from the spec)")
     p.add_argument("--dominance", choices=("convex", "pairwise", "none"), default=None)
     p.add_argument("--max-states", type=int, default=None,
-                   help="states of the lower-bound relaxation (default from the spec, 6000)")
+                   help="states of the lower-bound relaxation (default from the spec, 20000)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--emit-c", metavar="DIR",
+                   help="write the C99 estimator-controller for the schedule (const schedule "
+                        "bits and gain tables, runtime tvlqg_sched) into DIR")
+    p.add_argument("--c-mode", choices=("lean", "exact"), default="lean",
+                   help="lean: precomputed Kalman gains; exact: covariance at run time, so a "
+                        "missed reading is handled exactly (default lean)")
+    p.add_argument("--verify-c", action="store_true",
+                   help="compile the C with --cc and replay readings (missing and non-finite "
+                        "ones included) against the golden model, bit for bit")
+    p.add_argument("--cc", default="gcc", help="C compiler for --verify-c (default gcc)")
     p.set_defaults(run=run)
 
 
@@ -63,7 +73,7 @@ def run(args) -> int:
     doc = load_schedule_spec(args.spec)
     problem = doc.problem
     opts = _options(args, doc.search)
-    for target in (args.json, args.plot):
+    for target in (args.json, args.plot, args.emit_c):
         if target and not Path(target).resolve().parent.is_dir():
             raise TvlqgError(f"output folder of {target} does not exist")
     sol = solve(problem, gap=opts["gap"], dominance=opts["dominance"],
@@ -88,12 +98,36 @@ def run(args) -> int:
           f"relaxation states)")
     if args.json:
         _write_json(args.json, _json_result(doc, sol, opts))
+    status = 0
+    if args.emit_c or args.verify_c:
+        status = _c_output(args, doc, res.schedule)
     if args.plot:
         from tvlqg.schedule.plot import plot_schedules
 
         even = next(b for b in sol.baselines if b.name == "evenly_spaced")
         plot_schedules(problem, [("optimal", res.schedule, res.cost),
                                  ("evenly spaced", even.schedule, even.cost)], args.plot)
+    return status
+
+
+def _c_output(args, doc, schedule) -> int:
+    from tvlqg.schedule.codegen_c import render, write_files
+    from tvlqg.schedule.ctables import sched_tables
+    from tvlqg.schedule.verify_c import replay
+
+    tab = sched_tables(doc.problem, schedule, args.c_mode)
+    if args.emit_c:
+        out = write_files(render(tab, doc.problem.name, doc.spec_hash, replay=False),
+                          args.emit_c)
+        print(f"C ({args.c_mode} mode): {out}/{doc.problem.name}.h, {doc.problem.name}.c, "
+              f"{doc.problem.name}_data.c, tvlqg_sched.h, tvlqg_sched.c")
+    if args.verify_c:
+        rep = replay(tab, doc.problem.name, args.cc)
+        print(f"C replay ({args.cc}, {args.c_mode} mode): {rep.steps} steps, "
+              f"{rep.mismatches} mismatching against the golden model; statuses "
+              + ", ".join(f"{k}: {v}" for k, v in sorted(rep.statuses.items())))
+        if not rep.ok:
+            return 1
     return 0
 
 

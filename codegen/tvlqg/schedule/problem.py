@@ -61,6 +61,20 @@ class ScheduleProblem:
     L: np.ndarray | None = None
     L1: np.ndarray | None = None
     sensor_names: tuple[str, ...] = ()  # for specs given as p sensors (bit order of item 6)
+    sensors: tuple[SensorMode, ...] = ()  # the sensors (or, for a list of modes, the modes)
+    always_on: tuple[bool, ...] = ()  # per sensor
+
+    @property
+    def sensor_list(self) -> tuple[SensorMode, ...]:
+        """The C runtime's sensors: the spec's sensors, or one per mode for a list of modes."""
+        return self.sensors or self.modes
+
+    def mode_sensors(self, u: int) -> list[int]:
+        """Indices into :attr:`sensor_list` of the sensors that mode u switches on."""
+        if not self.sensors:
+            return [u]
+        names = [s.name for s in self.sensors]
+        return [names.index(name) for name in self.modes[u].sensors]
 
     @property
     def n(self) -> int:

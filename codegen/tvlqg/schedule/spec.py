@@ -211,6 +211,8 @@ def parse(doc: Mapping[str, Any], base_dir: Path | None) -> tuple[ScheduleProble
                                           "modes) or schedule.sensors (p sensors)")
     seen: set = set()
     sensor_names: tuple[str, ...] = ()
+    sensor_modes: tuple[SensorMode, ...] = ()
+    always: tuple[bool, ...] = ()
     if "modes" in tbl:
         modes = []
         entries = _list_of_tables(tbl["modes"], "schedule.modes")
@@ -245,6 +247,8 @@ def parse(doc: Mapping[str, Any], base_dir: Path | None) -> tuple[ScheduleProble
         if not switchable:
             raise SpecError("schedule.sensors", "every sensor is always_on: nothing to schedule")
         sensor_names = tuple(s[0] for s in sensors)
+        sensor_modes = tuple(SensorMode(s[0], s[1], s[2], s[3], (s[0],)) for s in sensors)
+        always = tuple(bool(s[4]) for s in sensors)
         modes = []
         fixed = [s for s in sensors if s[4]]
         for size in range(len(switchable) + 1):
@@ -263,7 +267,8 @@ def parse(doc: Mapping[str, Any], base_dir: Path | None) -> tuple[ScheduleProble
     search = search_options(tbl.get("search"))
     problem = ScheduleProblem(name=name, horizon=horizon, A=A, B=B, M=M, Qv=Qv, Q0=Q0, m0=m0,
                               modes=tuple(modes), Wf=Wf, W1=W1, L=L, L1=L1,
-                              sensor_names=sensor_names)
+                              sensor_names=sensor_names, sensors=sensor_modes,
+                              always_on=always)
     return problem, search
 
 

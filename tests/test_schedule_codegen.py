@@ -1,0 +1,109 @@
+"""The C runtime of a schedule (issue 5 item 6): generated tables, the golden model against the
+numpy filter, and the compiled C against the golden model bit for bit (gcc and clang)."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tvlqg.schedule.codegen_c import render
+from tvlqg.schedule.ctables import sched_tables
+from tvlqg.schedule.golden import DEGRADED, OK, ERR_PAST_HORIZON, GoldenSched
+from tvlqg.schedule.instances import random_problem
+from tvlqg.schedule.riccati import covariance_trajectory, mode_maps, riccati_step
+from tvlqg.schedule.search import optimal_schedule
+from tvlqg.schedule.solve import problem_cost, solve
+from tvlqg.schedule.spec import load_schedule_spec
+from tvlqg.schedule.verify_c import replay
+
+ROOT = Path(__file__).resolve().parents[1]
+COMPILERS = [cc for cc in ("gcc", "clang")]
+
+
+@pytest.fixture(scope="module")
+def auv():
+    P = load_schedule_spec(ROOT / "examples" / "auv_surfacing.toml").problem
+    return P, solve(P, gap=1e-6).schedule
+
+
+@pytest.fixture(scope="module")
+def rnd():
+    P = random_problem(4, 3, 3, 12, cost_scale=3.0, control=True)
+    cost, _ = problem_cost(P)
+    return P, optimal_schedule(mode_maps(P), cost, P.Q0).schedule
+
+
+def test_compilers_present():
+    for cc in COMPILERS:
+        assert shutil.which(cc), f"{cc} is needed (CI installs build-essential and clang)"
+
+
+@pytest.mark.parametrize("mode", ["lean", "exact"])
+@pytest.mark.parametrize("cc", COMPILERS)
+@pytest.mark.parametrize("which", ["auv", "rnd"])
+def test_c_equals_golden_bit_for_bit(which, cc, mode, request, tmp_path):
+    P, sched = request.getfixturevalue(which)
+    rep = replay(sched_tables(P, sched, mode), P.name if which == "auv" else "rnd", cc,
+                 seed=1, workdir=tmp_path)
+    assert rep.mismatches == 0
+    assert rep.statuses.get(OK, 0) > P.horizon and rep.statuses.get(ERR_PAST_HORIZON, 0) > 0
+    if mode == "lean":
+        assert rep.statuses.get(DEGRADED, 0) > 0
+
+
+def test_golden_matches_the_offline_filter(rnd):
+    """All readings present: exact mode's Q is the offline Qf, lean and exact estimates agree,
+    and both equal the numpy predictor."""
+    P, sched = rnd
+    maps = mode_maps(P)
+    Qf = covariance_trajectory(maps, P.Q0, sched)
+    lean, exact = (GoldenSched(sched_tables(P, sched, m)) for m in ("lean", "exact"))
+    lean.init()
+    exact.init()
+    rng = np.random.default_rng(0)
+    full = (1 << lean.tab.sensors) - 1
+    for t in range(P.horizon):
+        y = rng.standard_normal(lean.tab.p)
+        s1, x1, u1 = lean.update(y, full)
+        s2, x2, u2 = exact.update(y, full)
+        assert s1 == s2 == OK
+        assert np.allclose(x1, x2, rtol=1e-10, atol=1e-12)
+        assert np.allclose(exact.Q, Qf[t + 1], rtol=1e-10, atol=1e-13)
+
+
+def test_exact_mode_handles_a_missed_reading(rnd):
+    """Exact mode with sensor j missing at t: Q(t+1) = eq. (25) on the rows that arrived."""
+    P, sched = rnd
+    tab = sched_tables(P, sched, "exact")
+    g = GoldenSched(tab)
+    g.init()
+    maps = mode_maps(P)
+    rng = np.random.default_rng(2)
+    Q = P.Q0.copy()
+    for t in range(P.horizon):
+        mask = int(rng.integers(0, 1 << tab.sensors))
+        st, _, _ = g.update(rng.standard_normal(tab.p), mask)
+        assert st == OK
+        used = [j for j in range(tab.sensors) if tab.on[t, j] and (mask >> j) & 1]
+        rows = np.flatnonzero(np.isin(tab.row_sensor, used))
+        Q = riccati_step(maps.A, maps.MQM, tab.C[rows], tab.S[:, rows], tab.R[np.ix_(rows, rows)],
+                         Q)
+        assert np.allclose(g.Q, Q, rtol=1e-10, atol=1e-13)
+
+
+def test_generated_files_are_deterministic_and_use_null_for_empty_tables(tmp_path):
+    P = random_problem(1, 2, 2, 6)  # no control: m = 0
+    cost, _ = problem_cost(P)
+    sched = optimal_schedule(mode_maps(P), cost, P.Q0).schedule
+    tab = sched_tables(P, sched, "lean")
+    a = render(tab, "nocontrol", "h" * 64)
+    b = render(tab, "nocontrol", "h" * 64)
+    assert a == b
+    data = a["nocontrol_data.c"]
+    assert "nocontrol_tab_B" not in data and "nocontrol_tab_Kc" not in data
+    assert "h" * 64 in a["nocontrol.h"]
+    rep = replay(tab, "nocontrol", "gcc", seed=3, workdir=tmp_path)
+    assert rep.mismatches == 0
