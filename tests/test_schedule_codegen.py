@@ -107,3 +107,26 @@ def test_generated_files_are_deterministic_and_use_null_for_empty_tables(tmp_pat
     assert "h" * 64 in a["nocontrol.h"]
     rep = replay(tab, "nocontrol", "gcc", seed=3, workdir=tmp_path)
     assert rep.mismatches == 0
+
+
+def test_cli_emits_and_verifies_c(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    spec = tmp_path / "spec.json"
+    import json
+
+    from test_schedule_spec import TINY
+
+    spec.write_text(json.dumps(TINY))
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "codegen"))
+    out = tmp_path / "c"
+    r = subprocess.run([sys.executable, "-m", "tvlqg", "schedule", str(spec), "--quiet",
+                        "--emit-c", str(out), "--c-mode", "exact", "--verify-c"],
+                       capture_output=True, text=True, env=env, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "0 mismatching" in r.stdout
+    assert sorted(p.name for p in out.iterdir()) == ["tiny.c", "tiny.h", "tiny_data.c",
+                                                     "tvlqg_sched.c", "tvlqg_sched.h"]
+    assert "TVLQG_SCHED_EXACT" in (out / "tiny.h").read_text()
