@@ -9,7 +9,7 @@ periodic, evenly spaced with the same activations).
 Part 2, the goals: proven optimal (certified gap <= 1e-9) for T = 100, 4 modes, n = 6 in under
 60 s; epsilon-optimal with a certified 1e-3 gap for T = 500, 4 modes, n = 10 in under 10 s.
 Part 3, the AUV example (examples/auv_surfacing.toml) exact and with a 1e-3 gap.
-Part 4, dominance pruning (none / pairwise / convex) when the lower bound is weak.
+Part 4, dominance pruning (none / exact Loewner / pairwise / convex) when the bound is weak.
 Random problems: tvlqg.schedule.instances.random_problem(seed, n, K, T, cost_scale=...),
 spectral radius 1.02, correlated noise, mode 0 reads nothing, modes 1.. read 1-2 rows.
 """
@@ -140,8 +140,8 @@ def example():
 
 def ablation():
     """Part 4: what dominance adds when the lower bound is weak (the relaxation reduced to the
-    last mode, K + 1 states): nodes expanded and seconds with dominance none / pairwise /
-    convex."""
+    last mode, K + 1 states): nodes expanded and seconds with dominance none / loewner (exact
+    pairwise comparison, no tolerance) / pairwise (multiplicative tolerance) / convex."""
     print("\nPart 4: dominance with a weak bound (relaxation = last mode only), gap 0")
     print(f"{'T':>4} {'K':>2} {'n':>2} {'dominance':>9} {'seconds':>8} {'expanded':>9} "
           f"{'max layer':>9} {'pairwise':>8} {'convex':>7} {'vs none':>8}")
@@ -149,7 +149,7 @@ def ablation():
         P = random_problem(700 + seed, n, K, T, cost_scale=cost_scale(n))
         maps, cost = mode_maps(P), filtering_cost(P)
         base = None
-        for dom in ("none", "pairwise", "convex"):
+        for dom in ("none", "loewner", "pairwise", "convex"):
             t0 = time.perf_counter()
             r = optimal_schedule(maps, cost, P.Q0, dominance=dom, max_states=K + 1)
             secs = time.perf_counter() - t0

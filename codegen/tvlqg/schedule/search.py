@@ -70,10 +70,12 @@ class SearchResult:
 def optimal_schedule(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *, gap: float = 0.0,
                      max_states: int = DEFAULT_STATES, dominance: str = "convex",
                      progress=None, progress_every: float = 2.0) -> SearchResult:
-    """Branch and bound (module doc). ``dominance`` is "convex", "pairwise" or "none";
+    """Branch and bound (module doc). ``dominance`` is "convex", "pairwise", "none", or
+    "loewner" (pairwise with exact Loewner comparison and no tolerance: for comparison only);
     ``progress`` is a stream (e.g. sys.stderr) for a line every ``progress_every`` seconds."""
-    if dominance not in ("convex", "pairwise", "none"):
-        raise ValueError(f"dominance must be convex, pairwise or none, got {dominance!r}")
+    if dominance not in ("convex", "pairwise", "none", "loewner"):
+        raise ValueError(f"dominance must be convex, pairwise, loewner or none, got "
+                         f"{dominance!r}")
     start = time.perf_counter()
     K, T, n = maps.K, cost.T, Q0.shape[0]
     stats = SearchStats()
@@ -125,8 +127,8 @@ def optimal_schedule(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *, gap:
             stats.pruned_bound += int((~keep).sum())
         idx = np.flatnonzero(keep)
         if dominance != "none" and len(idx) > 1 and t + 1 < T:
-            sub = prune_dominated(Qn[idx], cn[idx], upper, cost.weight(t + 1), eta,
-                                  dominance == "convex", counts)
+            sub = prune_dominated(Qn[idx], cn[idx], math.inf if dominance == "loewner" else upper,
+                                  cost.weight(t + 1), eta, dominance == "convex", counts)
             idx = idx[np.sort(sub)]
         Q, c, w = Qn[idx], cn[idx], wn[idx]
         history.append((parent[idx], mode[idx]))
