@@ -5,8 +5,11 @@ recursion: it checks J* of Theorem 2 and prices the baselines).
 With u_k = -(K_k z_k + kappa_k), z_{k+1} = F z + f + nu (Fb z + fb) + [w; 0], where
 F = A - B K, Fb = Abar - Bbar K, f = -B kappa, fb = -Bbar kappa; (nu, w) independent of z_k:
 
-    mu'  = F mu + f + [wm; 0]
-    S'   = E[(F z + f)(F z + f)'] + phi2 E[(Fb z + fb)(Fb z + fb)'] + c c' + c ... (see code)
+    mu' = a + Wm,                         a = F mu + f,  ab = Fb mu + fb,
+    S'  = E[(F z + f)(F z + f)'] + phi2 E[(Fb z + fb)(Fb z + fb)']
+          + a Wm' + Wm a' + ab Rho' + Rho ab' + E[W W'],
+
+with W = [w; 0], Wm = E[W], Rho = E[nu W]; the stage cost is tr(Q S_xx) + tr(R E[u u']).
 """
 
 from __future__ import annotations
