@@ -15,7 +15,7 @@ schedule-bench:
 DEMO_TARGETS += schedule-demo
 
 # C runtime of the schedule (issue 5 item 6): cmocka tests with gcc, clang and ASan+UBSan
-SCHED_C_DIR := codegen/tvlqg/schedule/c
+SCHED_C_DIR := runtime_c
 SCHED_C_STRICT := -std=c99 -O2 -ffp-contract=off -Wall -Wextra -Wpedantic -Wconversion \
                   -Wdouble-promotion -Wshadow -Werror
 SCHED_C_BUILD := $(BUILD)/schedule_c

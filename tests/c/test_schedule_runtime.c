@@ -1,4 +1,4 @@
-/* cmocka tests of the schedule runtime (codegen/tvlqg/schedule/c/tvlqg_sched.{h,c}): every
+/* cmocka tests of the schedule runtime (runtime_c/tvlqg_sched.{h,c}): every
  * status, the no-change-on-error policy, the lean and exact handling of a missed reading.
  * Hand-built tables: n = 2, m = 1, two sensors of one row each, three steps. */
 #include <math.h>

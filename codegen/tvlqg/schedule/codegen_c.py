@@ -1,5 +1,6 @@
 """C99 output for a schedule spec: the schedule as a const bit array, the gains as const tables,
-and a thin prefixed API over the runtime c/tvlqg_sched.{h,c} (copied next to them).
+and a thin prefixed API over the runtime runtime_c/tvlqg_sched.{h,c} (package data, copied
+next to them).
 
 Files for prefix ``p``: ``p.h`` (sizes, spec hash, instance type, API), ``p.c`` (wrappers),
 ``p_data.c`` (``static const`` tables, the ``const tvlqg_sched_tables p_tables`` descriptor),
@@ -18,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
+from tvlqg.datafiles import runtime_dir
 from tvlqg.errors import TvlqgError
 from tvlqg.schedule.ctables import SchedTables
 
-RUNTIME_DIR = Path(__file__).resolve().parent / "c"
 RUNTIME_FILES = ("tvlqg_sched.h", "tvlqg_sched.c")
 PER_LINE = 4
 
@@ -142,8 +143,12 @@ const tvlqg_sched_tables {p}_tables = {{
 }};
 """)
     files = {f"{p}.h": header, f"{p}.c": source, f"{p}_data.c": data}
+    root = runtime_dir()
     for name in RUNTIME_FILES:
-        files[name] = (RUNTIME_DIR / name).read_text()
+        path = root / name
+        if not path.is_file():
+            raise TvlqgError(f"tvlqg installation is incomplete: runtime file {path} is missing")
+        files[name] = path.read_text()
     if replay:
         files[f"{p}_replay.c"] = _replay_driver(p, P, tab.m > 0, tab.p > 0)
     return files

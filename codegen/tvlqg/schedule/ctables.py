@@ -1,4 +1,4 @@
-"""The tables of the C schedule runtime (c/tvlqg_sched.h) for a problem and its schedule.
+"""The tables of the C schedule runtime (runtime_c/tvlqg_sched.h) for a problem and its schedule.
 
 Layouts are those of the header: row-major, float64 (the runtime is double only). The sensors
 are the spec's sensors (or one per mode for a list of modes); y stacks their rows in order.

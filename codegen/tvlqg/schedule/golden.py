@@ -1,5 +1,5 @@
-"""Golden model of c/tvlqg_sched.c in Python floats: the same operation order as the C code built
-with -ffp-contract=off (listed in c/tvlqg_sched.h), one IEEE binary64 rounding per operation, so
+"""Golden model of runtime_c/tvlqg_sched.c in Python floats: the same operation order as the C code built
+with -ffp-contract=off (listed in runtime_c/tvlqg_sched.h), one IEEE binary64 rounding per operation, so
 its results are the C results bit for bit. Statuses and the no-change-on-error policy too."""
 
 from __future__ import annotations
