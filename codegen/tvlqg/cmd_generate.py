@@ -7,6 +7,7 @@ import sys
 from tvlqg.ctables import PAST_HORIZON_POLICIES
 from tvlqg.cliterals import SCALARS
 from tvlqg.generate_estimator import add_output_feedback_arguments, output_feedback_options
+from tvlqg.schedule.cli_args import add_c_mode_argument
 from tvlqg.targets.cli_hooks import add_target_argument, print_target_sizes
 
 
@@ -22,6 +23,7 @@ def add_parser(subparsers):
     p.add_argument("--force", action="store_true", help="replace a non-empty output directory")
     add_target_argument(p)  # --target cortex-m4|cortex-m0: also print its sizes (docs/firmware.md)
     add_output_feedback_arguments(p)  # --estimator, --law: [sensor] specs only
+    add_c_mode_argument(p)  # --c-mode: [schedule] specs only
     p.set_defaults(run=run)
 
 
@@ -30,7 +32,10 @@ def run(args) -> int:
 
     gen = generate_from_spec(args.spec, args.output, scalar=args.scalar,
                              past_horizon=args.past_horizon, prefix=args.prefix, force=args.force,
-                             output_feedback=output_feedback_options(args))
+                             output_feedback=output_feedback_options(args), c_mode=args.c_mode)
+    if hasattr(gen, "schedule"):  # [schedule] spec: tvlqg.schedule.generate_verify
+        print("\n".join(gen.lines()))
+        return 0
     t, p = gen.tables, gen.source.prefix
     print(f"wrote {len(gen.files)} files to {args.output}: controller {p} "
           f"(n={t.n}, m={t.m}, d={t.d}, steps={t.steps}, {t.scalar}, past horizon {t.past_horizon})")

@@ -6,6 +6,7 @@ from tvlqg.cliterals import SCALARS
 from tvlqg.ctables import PAST_HORIZON_POLICIES
 from tvlqg.errors import SpecError
 from tvlqg.generate_estimator import add_output_feedback_arguments, output_feedback_options
+from tvlqg.schedule.cli_args import add_c_mode_argument
 from tvlqg.targets.cli_hooks import add_target_argument, verify_runner
 
 
@@ -23,6 +24,7 @@ def add_parser(subparsers):
     p.add_argument("--prefix", help="C identifier prefix (default: the spec name)")
     add_target_argument(p)  # --target cortex-m4|cortex-m0: run under QEMU (docs/firmware.md)
     add_output_feedback_arguments(p)  # --estimator, --law: [sensor] specs only
+    add_c_mode_argument(p)  # --c-mode: [schedule] specs only
     p.set_defaults(run=run)
 
 
@@ -36,9 +38,10 @@ def run(args) -> int:
     report = verify_spec(args.spec, scalar=args.scalar, cc=args.cc, steps=args.steps,
                          paths=args.paths, seed=args.seed, past_horizon=args.past_horizon,
                          prefix=args.prefix, runner=verify_runner(args),
-                         output_feedback=output_feedback_options(args))
-    for line in report.generated.memory.lines(report.prefix):
-        print(line)
+                         output_feedback=output_feedback_options(args), c_mode=args.c_mode)
+    if not hasattr(report, "schedule"):  # a [schedule] spec has no controller memory report
+        for line in report.generated.memory.lines(report.prefix):
+            print(line)
     for line in report.lines():
         print(line)
     return 0 if report.ok else 1

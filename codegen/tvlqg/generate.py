@@ -83,13 +83,19 @@ def write_tree_atomically(files: dict, out_dir: Path, force: bool = False) -> No
 
 
 def generate_from_spec(spec_path, out_dir, *, scalar=None, past_horizon=None, prefix=None,
-                       force=False, output_feedback=None) -> GeneratedController:
+                       force=False, output_feedback=None, c_mode=None) -> GeneratedController:
     """Load, synthesize, render and write one controller; options default to the spec's [codegen].
     A spec with a [sensor] table goes to tvlqg.generate_estimator (``output_feedback``: its
-    estimator/law options)."""
+    estimator/law options), one with a [schedule] table to tvlqg.schedule.generate_verify
+    (``c_mode``: lean or exact, lean by default)."""
     from tvlqg.riccati import synthesize
+    from tvlqg.schedule.generate_verify import generate_schedule, load_if_schedule
     from tvlqg.spec import load_spec_document, spec_hash
 
+    sched = load_if_schedule(spec_path, c_mode)
+    if sched is not None:
+        return generate_schedule(sched, out_dir, c_mode=c_mode, prefix=prefix, force=force,
+                                 scalar=scalar, past_horizon=past_horizon)
     doc = load_spec_document(spec_path, allow_sensor=True)
     if doc.sensor is not None:
         from tvlqg.generate_estimator import generate_output_feedback

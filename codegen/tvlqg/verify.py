@@ -144,10 +144,17 @@ def verify_problem(problem: Problem, gains: Gains, *, scalar: str, past_horizon:
 
 
 def verify_spec(spec_path, *, scalar=None, cc="gcc", steps=None, paths=4, seed=0,
-                past_horizon=None, prefix=None, runner=None, output_feedback=None) -> VerifyReport:
+                past_horizon=None, prefix=None, runner=None, output_feedback=None,
+                c_mode=None) -> VerifyReport:
     from tvlqg.riccati import synthesize
+    from tvlqg.schedule.generate_verify import load_if_schedule, verify_schedule
     from tvlqg.spec import load_spec_document, spec_hash
 
+    sched = load_if_schedule(spec_path, c_mode)
+    if sched is not None:  # [schedule]: bit-exact replay of tvlqg.schedule.verify_c
+        return verify_schedule(sched, c_mode=c_mode, cc=cc, seed=seed, prefix=prefix,
+                               scalar=scalar, past_horizon=past_horizon, runner=runner,
+                               steps=steps)
     doc = load_spec_document(spec_path, allow_sensor=True)
     if doc.sensor is not None:  # [sensor]: tvlqg.verify_estimator (estimator/law options)
         from tvlqg.verify_estimator import verify_output_feedback_spec

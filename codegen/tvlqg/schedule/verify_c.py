@@ -60,8 +60,12 @@ def replay_script(tab: SchedTables, seed: int, runs: int = 2) -> list[tuple]:
 @dataclass(frozen=True)
 class ReplayReport:
     steps: int
-    mismatches: int
+    mismatches: int  # output lines that differ (or are missing / extra)
     statuses: dict
+    words: int = 0  # xhat and u1 words compared
+    word_mismatches: int = 0
+    status_mismatches: int = 0
+    max_ulp: int = 0  # over the words of lines of equal length
 
     @property
     def ok(self) -> bool:
@@ -116,4 +120,24 @@ def replay(tab: SchedTables, prefix: str, cc: str = "gcc", seed: int = 0,
     for line in want:
         s = int(line.split()[1])
         statuses[s] = statuses.get(s, 0) + 1
-    return ReplayReport(steps=len(want), mismatches=mismatches, statuses=statuses)
+    words = word_bad = status_bad = max_ulp = 0
+    for a, b in zip(got, want):
+        ta, tb = a.split(), b.split()
+        status_bad += ta[:2] != tb[:2]
+        if len(ta) != len(tb):
+            word_bad += max(len(ta), len(tb)) - 2
+            continue
+        for wa, wb in zip(ta[2:], tb[2:]):
+            words += 1
+            word_bad += wa != wb
+            max_ulp = max(max_ulp, ulp_words(wa, wb))
+    return ReplayReport(steps=len(want), mismatches=mismatches, statuses=statuses, words=words,
+                        word_mismatches=word_bad, status_mismatches=status_bad, max_ulp=max_ulp)
+
+
+def ulp_words(a: str, b: str) -> int:
+    """Representable doubles between two IEEE-754 words (hex); 0 iff equal or +-0."""
+    def ordered(w: str) -> int:
+        v = int(w, 16)
+        return -(v - (1 << 63)) if v >> 63 else v
+    return abs(ordered(a) - ordered(b))

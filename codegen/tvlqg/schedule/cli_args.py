@@ -1,0 +1,11 @@
+"""``--c-mode lean|exact`` for ``tvlqg generate`` / ``tvlqg verify`` (schedule specs only)."""
+
+from __future__ import annotations
+
+from tvlqg.schedule.ctables import MODES
+
+
+def add_c_mode_argument(parser) -> None:
+    parser.add_argument("--c-mode", choices=MODES, default=None,
+                        help="schedule specs only: lean (precomputed Kalman gains, default) or "
+                             "exact (covariance at run time)")

@@ -1,0 +1,158 @@
+"""``tvlqg generate`` / ``tvlqg verify`` on a schedule spec (a top-level ``[schedule]`` table,
+seed 001): solve the schedule with the spec's ``[schedule.search]`` options, then write the C of
+:mod:`tvlqg.schedule.codegen_c` (the same files as ``tvlqg schedule --emit-c``) or run its
+bit-exact replay (:mod:`tvlqg.schedule.verify_c`). The hooks in :mod:`tvlqg.generate` and
+:mod:`tvlqg.verify` call :func:`load_if_schedule` first and hand a schedule document here.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from tvlqg.errors import SpecError, TvlqgError
+from tvlqg.schedule.ctables import MODES, SchedTables
+from tvlqg.schedule.spec import ScheduleDocument, document_from_dict, is_schedule_document
+
+DEFAULT_C_MODE = "lean"
+
+
+def load_if_schedule(spec_path, c_mode: str | None = None) -> ScheduleDocument | None:
+    """The validated schedule document if the spec has a ``[schedule]`` table, else None (and
+    ``--c-mode``, which only applies to schedule specs, must not be given)."""
+    from tvlqg.spec import read_document
+
+    path = Path(spec_path)
+    doc = read_document(path)
+    if not is_schedule_document(doc):
+        if c_mode is not None:
+            raise SpecError("--c-mode", "applies to schedule specs (a [schedule] table) only")
+        return None
+    return document_from_dict(doc, path)
+
+
+def _check_options(c_mode, scalar, past_horizon, runner=None, steps=None) -> str:
+    if scalar not in (None, "double"):
+        raise SpecError("--scalar", f"the schedule runtime is double only, not {scalar!r}")
+    if past_horizon is not None:
+        raise SpecError("--past-horizon", "does not apply to schedule specs (past the horizon "
+                                          "the runtime returns TVLQG_SCHED_ERR_PAST_HORIZON)")
+    if runner is not None:
+        raise SpecError("--target", "is not supported for schedule specs yet (host only)")
+    if steps is not None:
+        raise SpecError("--steps", "does not apply to schedule specs (the replay runs T + 14 "
+                                   "steps per run)")
+    mode = DEFAULT_C_MODE if c_mode is None else c_mode
+    if mode not in MODES:
+        raise SpecError("--c-mode", f"expected one of {', '.join(MODES)}, got {mode!r}")
+    return mode
+
+
+def _prefix(doc: ScheduleDocument, prefix: str | None) -> str:
+    from tvlqg.render import check_prefix
+
+    return doc.problem.name if prefix is None else check_prefix(prefix)
+
+
+def _tables(doc: ScheduleDocument, mode: str) -> tuple[SchedTables, object]:
+    from tvlqg.schedule.ctables import sched_tables
+    from tvlqg.schedule.solve import solve
+
+    s = doc.search
+    sol = solve(doc.problem, gap=s["gap"], dominance=s["dominance"],
+                max_states=s["max_states"], progress=sys.stderr)
+    return sched_tables(doc.problem, sol.schedule, mode), sol
+
+
+def _solution_line(doc: ScheduleDocument, sol) -> str:
+    res = sol.result
+    return (f"schedule {doc.problem.name}: T = {doc.problem.horizon}, cost {res.cost:.10g} "
+            f"(certified lower bound {res.lower_bound:.10g}, gap {res.gap:.2e})")
+
+
+@dataclass(frozen=True)
+class GeneratedSchedule:
+    prefix: str
+    mode: str
+    tables: SchedTables
+    files: dict  # name -> bytes
+    output: Path | None
+    solution_line: str
+    schedule = True  # marks a schedule result for the command modules
+
+    def lines(self) -> list[str]:
+        t = self.tables
+        where = f" to {self.output}" if self.output is not None else ""
+        return [self.solution_line,
+                f"wrote {len(self.files)} files{where}: schedule {self.prefix} (n={t.n}, m={t.m}, "
+                f"p={t.p}, sensors={t.sensors}, steps={t.steps}, double, {self.mode} mode)"]
+
+
+def generate_schedule(doc: ScheduleDocument, out_dir, *, c_mode=None, prefix=None, force=False,
+                      scalar=None, past_horizon=None) -> GeneratedSchedule:
+    """Solve, render (lean by default) and write atomically; nothing is written on an error."""
+    from tvlqg.generate import write_tree_atomically
+    from tvlqg.schedule.codegen_c import render
+
+    mode = _check_options(c_mode, scalar, past_horizon)
+    p = _prefix(doc, prefix)
+    out = None if out_dir is None else Path(out_dir)
+    if out is not None:  # the checks of write_tree_atomically, before the (longer) search
+        if out.exists() and not out.is_dir():
+            raise TvlqgError(f"output {out} exists and is not a directory")
+        if out.is_dir() and any(out.iterdir()) and not force:
+            raise TvlqgError(f"output directory {out} is not empty; pass --force to replace it")
+        if not out.resolve().parent.is_dir():
+            raise TvlqgError(f"parent directory {out.resolve().parent} of the output does not "
+                             "exist")
+    tab, sol = _tables(doc, mode)
+    files = {name: text.encode("ascii")
+             for name, text in render(tab, p, doc.spec_hash, replay=False).items()}
+    if out is not None:
+        write_tree_atomically(files, out, force=force)
+    return GeneratedSchedule(prefix=p, mode=mode, tables=tab, files=files, output=out,
+                             solution_line=_solution_line(doc, sol))
+
+
+@dataclass(frozen=True)
+class ScheduleVerifyReport:
+    prefix: str
+    mode: str
+    cc: str
+    replay: object  # tvlqg.schedule.verify_c.ReplayReport
+    solution_line: str
+    schedule = True
+
+    @property
+    def ok(self) -> bool:
+        r = self.replay
+        return r.ok and r.word_mismatches == 0 and r.status_mismatches == 0
+
+    def lines(self) -> list[str]:
+        r = self.replay
+        st = ", ".join(f"{k}: {v}" for k, v in sorted(r.statuses.items()))
+        return [
+            self.solution_line,
+            f"verify {self.prefix} (schedule, double, {self.mode} mode) on {self.cc}: "
+            f"{r.steps} commands, {r.words} words of xhat and u1 compared (statuses {st})",
+            f"largest ULP distance C vs golden model: {r.max_ulp}; bit mismatches: "
+            f"{r.word_mismatches}; status mismatches: {r.status_mismatches}; mismatching "
+            f"lines: {r.mismatches}",
+            "RESULT: PASS (bit-exact)" if self.ok else "RESULT: FAIL",
+        ]
+
+
+def verify_schedule(doc: ScheduleDocument, *, c_mode=None, cc="gcc", seed=0, prefix=None,
+                    scalar=None, past_horizon=None, runner=None, steps=None) -> ScheduleVerifyReport:
+    """Compile the C with ``cc`` and replay readings (missing, non-finite, bad masks, past the
+    horizon) against the golden model, word for word."""
+    from tvlqg.schedule.verify_c import replay
+
+    mode = _check_options(c_mode, scalar, past_horizon, runner, steps)
+    p = _prefix(doc, prefix)
+    tab, sol = _tables(doc, mode)
+    print(f"compiling {p} ({mode} mode) with {cc} and replaying", file=sys.stderr)
+    rep = replay(tab, p, cc, seed=seed)
+    return ScheduleVerifyReport(prefix=p, mode=mode, cc=cc, replay=rep,
+                                solution_line=_solution_line(doc, sol))
