@@ -65,7 +65,8 @@ def test_generate_writes_the_schedule_c(tiny, tmp_path, mode):
     want = render(sched_tables(doc.problem, solve(doc.problem).schedule, mode), "tiny",
                   doc.spec_hash, replay=False)
     assert {p.name: p.read_text() for p in out.iterdir()} == want
-    assert (out / "tvlqg_sched.c").read_bytes() == (ROOT / "runtime_c" / "tvlqg_sched.c").read_bytes()
+    runtime = ROOT / "runtime_c" / "tvlqg_sched.c"
+    assert (out / "tvlqg_sched.c").read_bytes() == runtime.read_bytes()
     macro = "TVLQG_SCHED_EXACT" if mode == "exact" else "TVLQG_SCHED_LEAN"
     assert f"#define TINY_MODE {macro}\n" in (out / "tiny.h").read_text()
     for src in ("tiny.c", "tiny_data.c", "tvlqg_sched.c"):

@@ -144,7 +144,8 @@ class ScheduleVerifyReport:
 
 
 def verify_schedule(doc: ScheduleDocument, *, c_mode=None, cc="gcc", seed=0, prefix=None,
-                    scalar=None, past_horizon=None, runner=None, steps=None) -> ScheduleVerifyReport:
+                    scalar=None, past_horizon=None, runner=None,
+                    steps=None) -> ScheduleVerifyReport:
     """Compile the C with ``cc`` and replay readings (missing, non-finite, bad masks, past the
     horizon) against the golden model, word for word."""
     from tvlqg.schedule.verify_c import replay
