@@ -39,8 +39,9 @@ def main(build: str) -> int:
         print(f"install check: tvlqg imported from {where}, not from the venv", file=sys.stderr)
         return 1
     pkg = Path(where).parent
-    for sub, name in (("templates", "controller.h.j2"), ("runtime_c", "tvlqg_ctrl.h")):
-        f = pkg / "data" / sub / name
+    for sub, name in (("data/templates", "controller.h.j2"), ("data/runtime_c", "tvlqg_ctrl.h"),
+                      ("data/runtime_c", "tvlqg_sched.c"), ("targets/firmware", "main.c")):
+        f = pkg / sub / name
         if not f.is_file() or f.is_symlink():
             print(f"install check: package data {f} missing or a symlink", file=sys.stderr)
             return 1
@@ -53,6 +54,9 @@ def main(build: str) -> int:
                     "runtime/tvlqg_ctrl_f32.c", "runtime/tvlqg_status.c", "-o", "demo"],
                    check=True, cwd=out)
     subprocess.run(["./demo"], check=True, cwd=out, capture_output=True)
+    # a schedule spec (seed 001) through the same commands: solve, generate, bit-exact replay
+    subprocess.run([str(tvlqg), "verify", str(REPO / "examples" / "auv_surfacing.toml"), "--cc", "gcc"],
+                   check=True, env=env, cwd=root, capture_output=True)
     print(f"install check: ok (tvlqg from {pkg}, generated and compiled {out})")
     return 0
 
