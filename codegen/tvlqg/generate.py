@@ -82,13 +82,26 @@ def write_tree_atomically(files: dict, out_dir: Path, force: bool = False) -> No
             shutil.rmtree(old, ignore_errors=True)
 
 
+def options_and_gains(doc, scalar=None, past_horizon=None):
+    """The spec's [codegen] options overridden by the command line, and the gains they need
+    (with the appended stationary law for the ``stationary`` past-horizon policy)."""
+    from tvlqg.riccati import synthesize
+
+    options = dict(doc.codegen)
+    if scalar is not None:
+        options["scalar"] = scalar
+    if past_horizon is not None:
+        options["past_horizon"] = past_horizon
+    gains = synthesize(doc.problem, with_stationary=options["past_horizon"] == "stationary")
+    return options, gains
+
+
 def generate_from_spec(spec_path, out_dir, *, scalar=None, past_horizon=None, prefix=None,
                        force=False, output_feedback=None, c_mode=None) -> GeneratedController:
     """Load, synthesize, render and write one controller; options default to the spec's [codegen].
     A spec with a [sensor] table goes to tvlqg.generate_estimator (``output_feedback``: its
     estimator/law options), one with a [schedule] table to tvlqg.schedule.generate_verify
     (``c_mode``: lean or exact, lean by default)."""
-    from tvlqg.riccati import synthesize
     from tvlqg.schedule.generate_verify import generate_schedule, load_if_schedule
     from tvlqg.spec import load_spec_document, spec_hash
 
@@ -102,12 +115,7 @@ def generate_from_spec(spec_path, out_dir, *, scalar=None, past_horizon=None, pr
 
         return generate_output_feedback(doc, out_dir, scalar=scalar, past_horizon=past_horizon,
                                         prefix=prefix, force=force, **(output_feedback or {}))
-    options = dict(doc.codegen)
-    if scalar is not None:
-        options["scalar"] = scalar
-    if past_horizon is not None:
-        options["past_horizon"] = past_horizon
-    gains = synthesize(doc.problem, with_stationary=options["past_horizon"] == "stationary")
+    options, gains = options_and_gains(doc, scalar, past_horizon)
     gen = render_controller(doc.problem, gains, scalar=options["scalar"],
                             past_horizon=options["past_horizon"], prefix=prefix,
                             spec_hash=spec_hash(doc.problem, options))

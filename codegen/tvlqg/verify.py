@@ -146,7 +146,7 @@ def verify_problem(problem: Problem, gains: Gains, *, scalar: str, past_horizon:
 def verify_spec(spec_path, *, scalar=None, cc="gcc", steps=None, paths=4, seed=0,
                 past_horizon=None, prefix=None, runner=None, output_feedback=None,
                 c_mode=None) -> VerifyReport:
-    from tvlqg.riccati import synthesize
+    from tvlqg.generate import options_and_gains
     from tvlqg.schedule.generate_verify import load_if_schedule, verify_schedule
     from tvlqg.spec import load_spec_document, spec_hash
 
@@ -162,12 +162,7 @@ def verify_spec(spec_path, *, scalar=None, cc="gcc", steps=None, paths=4, seed=0
         return verify_output_feedback_spec(doc, scalar=scalar, cc=cc, steps=steps, paths=paths,
                                            seed=seed, past_horizon=past_horizon, prefix=prefix,
                                            runner=runner, **(output_feedback or {}))
-    options = dict(doc.codegen)
-    if scalar is not None:
-        options["scalar"] = scalar
-    if past_horizon is not None:
-        options["past_horizon"] = past_horizon
-    gains = synthesize(doc.problem, with_stationary=options["past_horizon"] == "stationary")
+    options, gains = options_and_gains(doc, scalar, past_horizon)
     return verify_problem(doc.problem, gains, scalar=options["scalar"],
                           past_horizon=options["past_horizon"], runner=runner or HostRunner(cc),
                           steps=steps, paths=paths, seed=seed, prefix=prefix,
