@@ -32,14 +32,12 @@ def load_if_schedule(spec_path, c_mode: str | None = None) -> ScheduleDocument |
     return document_from_dict(doc, path)
 
 
-def _check_options(c_mode, scalar, past_horizon, runner=None, steps=None) -> str:
+def _check_options(c_mode, scalar, past_horizon, steps=None) -> str:
     if scalar not in (None, "double"):
         raise SpecError("--scalar", f"the schedule runtime is double only, not {scalar!r}")
     if past_horizon is not None:
         raise SpecError("--past-horizon", "does not apply to schedule specs (past the horizon "
                                           "the runtime returns TVLQG_SCHED_ERR_PAST_HORIZON)")
-    if runner is not None:
-        raise SpecError("--target", "is not supported for schedule specs yet (host only)")
     if steps is not None:
         raise SpecError("--steps", "does not apply to schedule specs (the replay runs T + 14 "
                                    "steps per run)")
@@ -146,14 +144,23 @@ class ScheduleVerifyReport:
 def verify_schedule(doc: ScheduleDocument, *, c_mode=None, cc="gcc", seed=0, prefix=None,
                     scalar=None, past_horizon=None, runner=None,
                     steps=None) -> ScheduleVerifyReport:
-    """Compile the C with ``cc`` and replay readings (missing, non-finite, bad masks, past the
+    """Compile the C with ``cc`` (or, with a :class:`tvlqg.targets.runner.QemuRunner`, for its
+    Cortex-M core, run under QEMU) and replay readings (missing, non-finite, bad masks, past the
     horizon) against the golden model, word for word."""
     from tvlqg.schedule.verify_c import replay
 
-    mode = _check_options(c_mode, scalar, past_horizon, runner, steps)
+    mode = _check_options(c_mode, scalar, past_horizon, steps)
     p = _prefix(doc, prefix)
     tab, sol = _tables(doc, mode)
-    print(f"compiling {p} ({mode} mode) with {cc} and replaying", file=sys.stderr)
-    rep = replay(tab, p, cc, seed=seed)
+    if runner is None:
+        print(f"compiling {p} ({mode} mode) with {cc} and replaying", file=sys.stderr)
+        rep = replay(tab, p, cc, seed=seed)
+    else:  # --target: tvlqg.targets.schedule_replay
+        from tvlqg.targets.schedule_replay import replay_on_target
+
+        cc = runner.name
+        print(f"building {p} ({mode} mode) for {runner.target.name} and replaying under QEMU",
+              file=sys.stderr)
+        rep = replay_on_target(tab, p, runner.target, seed=seed)
     return ScheduleVerifyReport(prefix=p, mode=mode, cc=cc, replay=rep,
                                 solution_line=_solution_line(doc, sol))

@@ -113,8 +113,13 @@ def replay(tab: SchedTables, prefix: str, cc: str = "gcc", seed: int = 0,
                              text=True, timeout=600)
         if run.returncode:
             raise TvlqgError(f"replay driver failed ({run.returncode}): {run.stderr}")
-    got = run.stdout.strip().splitlines()
-    want = golden_lines(tab, cmds)
+    return compare_lines(run.stdout.strip().splitlines(), golden_lines(tab, cmds))
+
+
+def compare_lines(got: list[str], want: list[str]) -> ReplayReport:
+    """The driver's lines against the golden model's: lines, statuses and words (bit for bit,
+    with the largest ULP distance); also used by the firmware replay
+    (:mod:`tvlqg.targets.schedule_replay`)."""
     mismatches = sum(a != b for a, b in zip(got, want)) + abs(len(got) - len(want))
     statuses: dict = {}
     for line in want:

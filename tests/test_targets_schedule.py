@@ -1,0 +1,111 @@
+"""The schedule C (seed 001) on the firmware targets: the host replay's commands (missing and
+non-finite readings, bad masks, past the horizon) compiled into the replay firmware, run under
+QEMU on the Cortex-M4F and the Cortex-M0; every status, xhat and u1 word must equal the golden
+model's, and the report must equal the host replay's (same commands, same counts). One firmware
+run per (spec, core), plus one with a corrupted golden model and one through the CLI.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tvlqg.schedule.ctables import sched_tables
+from tvlqg.schedule.solve import solve
+from tvlqg.schedule.spec import load_schedule_spec
+from tvlqg.schedule.verify_c import replay
+from tvlqg.targets import get_target
+from tvlqg.targets import schedule_replay
+from tvlqg.targets.schedule_replay import replay_on_target
+
+ROOT = Path(__file__).resolve().parents[1]
+# a 2-state plant, two switchable sensors (one row each), T = 24
+SMALL = {
+    "name": "small", "horizon": 24,
+    "schedule": {
+        "A": [[1.0, 1.0], [0.0, 0.9]],
+        "M": [[0.5, 0.0, 0.0], [1.0, 0.0, 0.0]],
+        "Qv": [[1.0, 0.0, 0.1], [0.0, 1.0, 0.0], [0.1, 0.0, 1.0]],
+        "Q0": [[2.0, 0.0], [0.0, 1.0]], "m0": [1.0, -0.5],
+        "Wf": [[1.0, 0.0], [0.0, 1.0]], "W1": [[1.0, 0.0], [0.0, 1.0]],
+        "B": [[0.5], [1.0]], "L": [[1.0, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.0, 2.0]],
+        "L1": [[1.0, 0.0], [0.0, 1.0]],
+        "sensors": [
+            {"name": "vel", "C": [[0.0, 1.0]], "N": [[0.0, 1.0, 0.0]], "cost": 0.5},
+            {"name": "pos", "C": [[1.0, 0.0]], "N": [[0.0, 0.0, 0.3]], "cost": 2.0},
+        ],
+    },
+}
+
+
+def _tables(spec: Path, mode: str):
+    doc = load_schedule_spec(spec)
+    return sched_tables(doc.problem, solve(doc.problem).schedule, mode), doc.problem.name
+
+
+@pytest.fixture(scope="module")
+def small_spec(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("spec") / "small.json"
+    path.write_text(json.dumps(SMALL))
+    return path
+
+
+@pytest.fixture(scope="module")
+def auv_lean():
+    return _tables(ROOT / "examples" / "auv_surfacing.toml", "lean")
+
+
+@pytest.fixture(scope="module")
+def small_exact(small_spec):
+    return _tables(small_spec, "exact")
+
+
+@pytest.mark.parametrize("core", ["cortex-m4", "cortex-m0"])
+@pytest.mark.parametrize("case", ["auv_lean", "small_exact"])
+def test_schedule_replay_is_bit_exact_on_the_core(request, tmp_path, case, core):
+    tab, prefix = request.getfixturevalue(case)
+    got = replay_on_target(tab, prefix, get_target(core), seed=3, workdir=tmp_path)
+    assert got.ok and got.word_mismatches == 0 and got.status_mismatches == 0
+    assert got.max_ulp == 0
+    host = replay(tab, prefix, "gcc", seed=3, workdir=tmp_path)
+    assert got == host  # same commands, same statuses, same number of words compared
+    # two runs of an init, T + 2 updates and 12 clean ones; n + m words per line (zeros on an
+    # error status)
+    assert got.steps == 2 * (tab.steps + 15) and got.words == got.steps * (tab.n + tab.m)
+    # steps past the horizon and a bad mask or a non-finite reading are compared too
+    assert {0, 35} <= set(got.statuses) and set(got.statuses) & {36, 37}
+
+
+def test_a_corrupted_golden_model_is_caught(small_exact, tmp_path, monkeypatch):
+    tab, prefix = small_exact
+    real = schedule_replay.golden_lines
+
+    def corrupted(t, cmds):
+        lines = real(t, cmds)
+        head, *words = lines[3].split()[:2], *lines[3].split()[2:]
+        w = words[0]
+        words[0] = w[:-1] + "%x" % (int(w[-1], 16) ^ 1)  # one ULP off in the last bit
+        lines[3] = " ".join([*head, *words])
+        return lines
+
+    monkeypatch.setattr(schedule_replay, "golden_lines", corrupted)
+    got = replay_on_target(tab, prefix, get_target("cortex-m0"), seed=3, workdir=tmp_path)
+    assert not got.ok and got.mismatches == 1 and got.word_mismatches == 1
+    assert got.max_ulp == 1 and got.status_mismatches == 0
+
+
+def test_cli_verify_target_on_a_schedule_spec(small_spec, tmp_path):
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "codegen"))
+    r = subprocess.run([sys.executable, "-m", "tvlqg", "verify", str(small_spec), "--target",
+                        "cortex-m4", "--c-mode", "exact"], capture_output=True, text=True,
+                       env=env, timeout=600, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert ("verify small (schedule, double, exact mode) on qemu cortex-m4 (mps2-an386): "
+            in r.stdout)
+    assert "bit mismatches: 0; status mismatches: 0; mismatching lines: 0" in r.stdout
+    assert r.stdout.strip().splitlines()[-1] == "RESULT: PASS (bit-exact)"
