@@ -101,29 +101,56 @@ class _DiagonalAccumulator:
 
 
 class _StackedFactors:
-    """Buffers for the stacked factors of G_t = Lr_t' R_t and ``XF = [D_{d-s}; phi2 Dbar_{d-s}]``.
+    """Buffers of the stacked factors, laid out for a chunk of steps at a time.
 
-    Lr block c = [D_{d-c}; Dbar_{d-c}; P^{c-1}_{t+1}; M^c_t] (block c is row i = d-c of G_t, so
-    G_t's rows come out in the order of the steps t-d..t that use them), R block s =
-    [X^s; Xb^s; D_{d-s}; -Omega^{-1}M^s]. ``at(k)`` lays out step k's data rows.
+    Per step k (width W = (d+1)m, E = W + n + 1 extra columns):
+
+    - ``L`` (3n+m, W), block c = [D_{d-c}; Dbar_{d-c}; P^{c-1}_{k+1}; M^c_k]: block c is row
+      i = d-c of G_k, so G_k's rows come out in the order of the steps k-d..k that use them;
+    - ``R`` (3n+m, E): block s of the first W columns = [X^s; Xb^s; D_{d-s}; -Omega^{-1}M^s], then
+      n columns [P C; phi2 P Cbar; 0; -Omega^{-1}M] and one [P wm + Phi; P rho; wm; -Omega^{-1}Sigma];
+    - ``XF`` (2, n, E) = [[D_{d-s} | C | wm], [phi2 Dbar_{d-s} | phi2 Cbar | rho]], so that
+      P_{k+1} XF gives R's first 2n rows in one product;
+    - ``F`` (n, 3n+m) = [C' | Cbar' | 0 | M_k'], so that F R gives P^j_k, P_k - Q_k and Phi_k.
+
+    The data rows of a chunk are written in one pass; the recursion fills the others.
     """
 
-    def __init__(self, p, W):
-        n, m, d = p.n, p.m, p.d
-        self.p = p
-        self.L = np.zeros((3 * n + m, W))
-        self.R = np.zeros((3 * n + m, W))
-        self.XF = np.zeros((2, n, W))
-        self._Drev = self.L[:n].reshape(n, d + 1, m)  # (n, W) seen as (n, d+1, m)
-        self._Dbrev = self.L[n : 2 * n].reshape(n, d + 1, m)
+    def __init__(self, p, W, size=32):
+        n, m, d, T = p.n, p.m, p.d, p.steps
+        self.p, self.W, self.size = p, W, min(size, T)
+        r, E = 3 * n + m, W + n + 1
+        self.L = np.zeros((self.size, r, W))
+        self.R = np.zeros((self.size, r, E))
+        self.XF = np.zeros((self.size, 2, n, E))
+        self.F = np.zeros((self.size, n, r))
+        self.lo = None
+
+    def _rows(self, D, sl):
+        c = D[:, sl]  # (d+1, c, n, m) -> (c, n, (d+1)m), block i = D_i
+        return c.transpose(1, 2, 0, 3).reshape(c.shape[1], c.shape[2], self.W)
+
+    def _fill(self, k):
+        p, n, W = self.p, self.p.n, self.W
+        self.lo = max(0, k - self.size + 1)
+        sl = slice(self.lo, k + 1)
+        c = k + 1 - self.lo
+        phi2 = p.phi2[sl, None, None]
+        Drev, Dbrev = self._rows(p.D[::-1], sl), self._rows(p.Dbar[::-1], sl)
+        self.L[:c, :n], self.L[:c, n : 2 * n] = Drev, Dbrev
+        self.R[:c, 2 * n : 3 * n, :W] = Drev
+        self.R[:c, 2 * n : 3 * n, W + n] = p.w_mean[sl]
+        self.XF[:c, 0, :, :W], self.XF[:c, 1, :, :W] = Drev, phi2 * Dbrev
+        self.XF[:c, 0, :, W : W + n], self.XF[:c, 1, :, W : W + n] = p.C[sl], phi2 * p.Cbar[sl]
+        self.XF[:c, 0, :, -1], self.XF[:c, 1, :, -1] = p.w_mean[sl], p.rho[sl]
+        self.F[:c, :, :n] = p.C[sl].transpose(0, 2, 1)
+        self.F[:c, :, n : 2 * n] = p.Cbar[sl].transpose(0, 2, 1)
 
     def at(self, k):
-        p, n = self.p, self.p.n
-        self._Drev[:] = p.D[::-1, k].transpose(1, 0, 2)
-        self._Dbrev[:] = p.Dbar[::-1, k].transpose(1, 0, 2)
-        self.R[2 * n : 3 * n] = self.XF[0] = self.L[:n]
-        np.multiply(self.L[n : 2 * n], p.phi2[k], out=self.XF[1])
-        return self.L, self.R, self.XF
+        if self.lo is None or k < self.lo:
+            self._fill(k)
+        i = k - self.lo
+        return self.L[i], self.R[i], self.XF[i], self.F[i]
 
 
 def coupled_riccati(p: Problem) -> RiccatiSolution:
@@ -137,10 +164,8 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
     n, m, d, T = p.n, p.m, p.d, p.steps
     N = T - 1
     W, Wd = (d + 1) * m, d * m
-    r3 = 3 * n
+    r3, E = 3 * n, W + n + 1
     CC = np.concatenate([p.C, p.Cbar], axis=1)  # (T, 2n, n)
-    Cphi = np.stack([p.C, np.sqrt(p.phi2)[:, None, None] * p.Cbar], axis=1)  # (T, 2, n, n)
-    WR = np.stack([p.w_mean, p.rho], axis=2)  # (T, n, 2)
     factors = _StackedFactors(p, W)
 
     P = np.zeros((T + 1, n, n))
@@ -158,18 +183,17 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
 
     for k in range(N, -1, -1):
         Pn, Pjn = P[k + 1], Pjs[k + 1]
-        L, R, XF = factors.at(k)
-        np.matmul(Pn, XF, out=R[: 2 * n].reshape(2, n, W))  # [P D_{d-s}; phi2 P Dbar_{d-s}]
-        R[:n] += Pjn  # X^s = P D_{d-s} + P^{s-1}
+        L, R, XF, F = factors.at(k)
+        np.matmul(Pn, XF, out=R[: 2 * n].reshape(2, n, E))  # [P D_{d-s} | P C | P wm], phi2 / rho row
+        R[:n, :W] += Pjn  # X^s = P D_{d-s} + P^{s-1}
+        R[:n, -1] += Phi[k + 1]
         L[2 * n : r3] = Pjn  # P^{c-1}_{k+1}
-        Mk_all = L[:r3, Wd:].T @ R[:r3]  # row i = 0 of G_k ...
+        Mk_all = L[:r3, Wd:].T @ R[:r3, :W]  # row i = 0 of G_k ...
         if d:
             Mk_all += accM.get(k)  # ... plus row i of G_{k+i}, i = 1..d
         Om = p.R[k] + Mk_all[:, Wd:]
-        Mk = R[: 2 * n, Wd:].T @ CC[k]  # (X^d)'C + (Xb^d)'Cbar
-        vr = Pn @ WR[k]  # [P wm, P rho]
-        vec = np.concatenate([vr[:, 0] + Phi[k + 1], vr[:, 1], p.w_mean[k]])
-        g = L[:r3].T @ vec  # block s: g^s_k
+        Mk = R[: 2 * n, Wd:W].T @ CC[k]  # (X^d)'C + (Xb^d)'Cbar
+        g = L[:r3].T @ R[:r3, -1]  # block s: g^s_k
         Sig = g[Wd:] + accS.get(k)[0] if d else g[Wd:]
 
         chol, info = lapack.dpotrf(Om, lower=1)
@@ -180,13 +204,14 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
                 f"there is no unique optimal control at k = {k}"
             )
         sol, _ = lapack.dpotrs(chol, np.concatenate([Mk_all[:, :Wd], Mk, Sig[:, None]], axis=1), lower=1)
-        h = sol[:, -1]
         Mall[k], Sol[k], M[k], Sigma[k] = Mk_all, sol, Mk, Sig
+        np.negative(sol[:, :Wd], out=R[r3:, :Wd])
+        np.negative(sol[:, Wd:], out=R[r3:, W:])
 
         if d:
+            h = sol[:, -1]
             L[r3:, :Wd] = Mk_all[:, :Wd]  # M^c_k
-            R[r3:, :Wd] = -sol[:, :Wd]
-            Gq = L[:, :Wd].T @ R  # rows i = d..1 of G_k (final), for steps k-d..k-1
+            Gq = L[:, :Wd].T @ R[:, :W]  # rows i = d..1 of G_k (final), for steps k-d..k-1
             accM.add(k, Gq.reshape(d, m, W))
             gam = g[:Wd] - L[r3:, :Wd].T @ h  # g^c_k - (M^c_k)'Omega^{-1}Sigma_k, for step k-d+c
             accS.add(k, gam.reshape(d, 1, m))
@@ -196,11 +221,12 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
                 U0[k:, k:] += Gb[a - k][:, :, a - k].transpose(0, 2, 1, 3)
                 su0[k:] += gam.reshape(d, m)[a - k]
 
-        Cp = Cphi[k]
-        Pk = (Cp.transpose(0, 2, 1) @ Pn @ Cp).sum(axis=0) - Mk.T @ sol[:, Wd : Wd + n] + p.Q[k]
-        P[k] = 0.5 * (Pk + Pk.T)
-        Pjs[k, :, m:] = CC[k].T @ R[: 2 * n, :Wd] - Mk.T @ sol[:, :Wd]
-        Phi[k] = CC[k].T @ vec[: 2 * n] - Mk.T @ h
+        F[:, r3:] = Mk.T
+        out = F @ R  # [P^j_k (blocks 0..d-1) | unused | P_k - Q_k | Phi_k]
+        Pjs[k, :, m:] = out[:, :Wd]
+        Pk = out[:, W : W + n]
+        P[k] = 0.5 * (Pk + Pk.T) + p.Q[k]
+        Phi[k] = out[:, -1]
 
     Omega = p.R + Mall[:, :, Wd:]
     Omega = 0.5 * (Omega + Omega.transpose(0, 2, 1))
