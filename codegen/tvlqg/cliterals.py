@@ -17,6 +17,22 @@ SCALARS = ("float", "double")
 DTYPES = {"float": np.float32, "double": np.float64}
 
 
+class ScalarBuild:
+    """Properties of a table set built for one C scalar type (needs a ``scalar`` attribute)."""
+
+    @property
+    def dtype(self):
+        return DTYPES[self.scalar]
+
+    @property
+    def suffix(self) -> str:
+        return "f32" if self.scalar == "float" else "f64"
+
+    @property
+    def itemsize(self) -> int:
+        return np.dtype(self.dtype).itemsize
+
+
 def c_literal(value: float, scalar: str) -> str:
     """The C literal of ``value`` rounded once to ``scalar`` ("float" or "double")."""
     if scalar == "double":

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tvlqg.cliterals import DTYPES, SCALARS
+from tvlqg.cliterals import DTYPES, SCALARS, ScalarBuild
 from tvlqg.errors import SpecError, TvlqgError
 from tvlqg.gains import Gains
 from tvlqg.problem import Problem
@@ -22,7 +22,7 @@ POLICY_CODES = {"error": 0, "hold": 1, "stationary": 2}
 
 
 @dataclass(frozen=True)
-class CTables:
+class CTables(ScalarBuild):
     """Tables in the build scalar. Shapes: Kx (steps, m, n), Ku (steps, d, m, m), k_off (steps, m);
     stationary Kx_inf (m, n), Ku_inf (d, m, m), k_off_inf (m,) or None; u_past (d, m)."""
 
@@ -39,18 +39,6 @@ class CTables:
     Ku_inf: np.ndarray | None
     k_off_inf: np.ndarray | None
     u_past: np.ndarray
-
-    @property
-    def dtype(self):
-        return DTYPES[self.scalar]
-
-    @property
-    def suffix(self) -> str:
-        return "f32" if self.scalar == "float" else "f64"
-
-    @property
-    def itemsize(self) -> int:
-        return np.dtype(self.dtype).itemsize
 
     def table_arrays(self) -> dict[str, np.ndarray]:
         """Non-empty tables that go to flash, by C name suffix, in emission order."""

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tvlqg.cliterals import DTYPES
+from tvlqg.cliterals import DTYPES, ScalarBuild
 from tvlqg.errors import TvlqgError
 from tvlqg.problem import Problem
 from tvlqg.sensor import Sensor
@@ -39,7 +39,7 @@ def _cast(name: str, array, scalar: str) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class EstTables:
+class EstTables(ScalarBuild):
     scalar: str
     mode: str
     n: int
@@ -52,18 +52,6 @@ class EstTables:
     K: np.ndarray | None  # (T, n, q) precomputed gains
     x0: np.ndarray  # (n,)
     x0_cov: np.ndarray | None  # (n, n), full mode
-
-    @property
-    def dtype(self):
-        return DTYPES[self.scalar]
-
-    @property
-    def suffix(self) -> str:
-        return "f32" if self.scalar == "float" else "f64"
-
-    @property
-    def itemsize(self) -> int:
-        return np.dtype(self.dtype).itemsize
 
     @property
     def varying(self) -> int:
