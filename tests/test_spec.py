@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from spec_docs import edited, write_json
 from tvlqg.errors import SpecError
 from tvlqg.problem import make_problem
 from tvlqg.spec import load_spec, load_spec_document, spec_hash
@@ -46,26 +47,6 @@ def assert_problems_equal(a, b):
         x, y = getattr(a, key), getattr(b, key)
         assert x.shape == y.shape, key
         assert np.array_equal(x, y), key
-
-
-def write_json(tmp_path, doc, name="spec.json"):
-    path = tmp_path / name
-    path.write_text(json.dumps(doc))
-    return path
-
-
-def edited(doc, dotted, value=None, delete=False):
-    """A deep copy of doc with the entry at a dotted key path replaced (or deleted)."""
-    out = copy.deepcopy(doc)
-    *parents, last = dotted.split(".")
-    node = out
-    for key in parents:
-        node = node.setdefault(key, {})
-    if delete:
-        del node[last]
-    else:
-        node[last] = value
-    return out
 
 
 def tv(item, steps=4, k=None, bad=None):

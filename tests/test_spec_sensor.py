@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import copy
-import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from spec_docs import edited, write_json
 from tvlqg.errors import SpecError
 from tvlqg.spec import load_spec, load_spec_document, spec_hash
 from tvlqg.spec_sensor import make_sensor
@@ -26,47 +25,28 @@ BASE = {  # n = 2, m = 1, q = 2, delays 0 and 2, N = 3
 }
 
 
-def write(tmp_path, doc, name="spec.json"):
-    path = tmp_path / name
-    path.write_text(json.dumps(doc))
-    return path
-
-
-def edited(doc, dotted, value=None, delete=False):
-    out = copy.deepcopy(doc)
-    *parents, last = dotted.split(".")
-    node = out
-    for key in parents:
-        node = node.setdefault(key, {})
-    if delete:
-        del node[last]
-    else:
-        node[last] = value
-    return out
-
-
 def test_sensor_spec_loads_with_shapes_and_defaults(tmp_path):
-    doc = load_spec_document(write(tmp_path, BASE), allow_sensor=True)
+    doc = load_spec_document(write_json(tmp_path, BASE), allow_sensor=True)
     s = doc.sensor
     assert (s.H.shape, s.Hbar.shape, s.g_var.shape, s.e_cov.shape, s.x0_cov.shape) == \
         ((4, 2, 2), (4, 2, 2), (4,), (4, 2, 2), (2, 2))
     assert s.q == 2 and np.array_equal(s.e_cov[3], [[0.2, 0.05], [0.05, 0.3]])
     minimal = edited(edited(edited(BASE, "sensor.Hbar", delete=True), "sensor.g_var", delete=True),
                      "initial.x0_cov", delete=True)
-    s = load_spec_document(write(tmp_path, minimal), allow_sensor=True).sensor
+    s = load_spec_document(write_json(tmp_path, minimal), allow_sensor=True).sensor
     assert not s.Hbar.any() and not s.g_var.any() and not s.x0_cov.any()
     tv = edited(BASE, "sensor.H", [[[1.0, 0.0]], [[0.0, 1.0]], [[1.0, 1.0]], [[2.0, 0.0]]])
     tv = edited(edited(tv, "sensor.Hbar", delete=True), "sensor.e_cov", [0.1, 0.2, 0.3, 0.4])
     with pytest.raises(SpecError) as info:  # a list of 4 numbers is not a list of 1x1 matrices
-        load_spec_document(write(tmp_path, tv), allow_sensor=True)
+        load_spec_document(write_json(tmp_path, tv), allow_sensor=True)
     assert info.value.field == "sensor.e_cov"
     tv = edited(tv, "sensor.e_cov", [[[0.1]], [[0.2]], [[0.3]], [[0.4]]])
-    s = load_spec_document(write(tmp_path, tv), allow_sensor=True).sensor
+    s = load_spec_document(write_json(tmp_path, tv), allow_sensor=True).sensor
     assert s.q == 1 and s.H[2].tolist() == [[1.0, 1.0]] and s.e_cov[:, 0, 0].tolist() == [0.1, 0.2, 0.3, 0.4]
 
 
 def test_state_feedback_entry_points_refuse_a_sensor(tmp_path):
-    path = write(tmp_path, BASE)
+    path = write_json(tmp_path, BASE)
     for load in (load_spec, load_spec_document):
         with pytest.raises(SpecError) as info:
             load(path)
@@ -74,13 +54,13 @@ def test_state_feedback_entry_points_refuse_a_sensor(tmp_path):
 
 
 def test_hash_covers_the_sensor_and_keeps_state_feedback_hashes(tmp_path):
-    base = load_spec_document(write(tmp_path, BASE), allow_sensor=True)
+    base = load_spec_document(write_json(tmp_path, BASE), allow_sensor=True)
     assert base.spec_hash != spec_hash(base.problem, base.codegen)  # the sensor is hashed
     assert base.spec_hash == spec_hash(base.problem, base.codegen, base.sensor)
     other = edited(BASE, "sensor.e_cov", [[0.2, 0.05], [0.05, 0.31]])
-    assert load_spec_document(write(tmp_path, other), allow_sensor=True).spec_hash != base.spec_hash
+    assert load_spec_document(write_json(tmp_path, other), allow_sensor=True).spec_hash != base.spec_hash
     same = edited(BASE, "sensor.g_var", [0.1, 0.1, 0.1, 0.1])  # constant = list of equal entries
-    assert load_spec_document(write(tmp_path, same), allow_sensor=True).spec_hash == base.spec_hash
+    assert load_spec_document(write_json(tmp_path, same), allow_sensor=True).spec_hash == base.spec_hash
     sf = load_spec_document(ROOT / "examples" / "paper_example1.toml")
     assert sf.sensor is None and sf.spec_hash == spec_hash(sf.problem, sf.codegen)
 
@@ -121,14 +101,14 @@ def test_bad_sensor_input_names_field_and_reason(tmp_path, edits, field, phrase)
     for key, value in edits.items():
         doc = edited(doc, key, value, delete=value is None)
     with pytest.raises(SpecError) as info:
-        load_spec_document(write(tmp_path, doc), allow_sensor=True)
+        load_spec_document(write_json(tmp_path, doc), allow_sensor=True)
     err = info.value
     assert (err.field, phrase in err.reason) == (field, True), str(err)
     assert "\n" not in str(err)
 
 
 def test_python_api_validates_the_same_way(tmp_path):
-    p = load_spec_document(write(tmp_path, BASE), allow_sensor=True).problem
+    p = load_spec_document(write_json(tmp_path, BASE), allow_sensor=True).problem
     s = make_sensor(p, H=np.eye(2), e_cov=0.2 * np.eye(2), g_var=[0.1, 0.2, 0.3, 0.4])
     assert s.g_var.tolist() == [0.1, 0.2, 0.3, 0.4] and not s.x0_cov.any()
     with pytest.raises(SpecError) as info:
