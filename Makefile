@@ -1,8 +1,15 @@
 # tvlqg: top-level tasks. `make demo` (main job on the paper's Example 1), `make test` (all tests).
+# Both set themselves up first: the Debian packages of mk/system-packages.txt (installed when run
+# as root, else the exact apt-get line and exit 2), then the checkout's own venv `.venv` with
+# tvlqg installed editable (made by $(PYTHON), reused while pyproject.toml is unchanged).
 # Each area adds its own targets in mk/*.mk and appends them to C_TEST_TARGETS / DEMO_TARGETS.
 
 PYTHON ?= python3
-export PYTHONPATH := $(CURDIR)/codegen$(if $(PYTHONPATH),:$(PYTHONPATH))
+VENV ?= .venv
+# the venv's interpreter runs everything; the caller's PYTHONPATH or activated venv cannot leak in
+PY := $(VENV)/bin/python
+TVLQG := $(PY) -m tvlqg
+unexport PYTHONPATH PYTHONHOME VIRTUAL_ENV
 BUILD ?= build
 
 C_TEST_TARGETS :=
@@ -10,23 +17,40 @@ DEMO_TARGETS :=
 
 -include $(sort $(wildcard mk/*.mk))
 
-.PHONY: all test pytest demo synth-demo bench clean
+.PHONY: all test pytest demo synth-demo bench clean setup-demo setup-test
 
 all: test
+
+# set-up first, then the goals (also under make -j)
+setup-demo:
+	@$(PYTHON) mk/system_packages.py demo
+	@$(PYTHON) mk/setup_venv.py $(VENV)
+
+setup-test:
+	@$(PYTHON) mk/system_packages.py test
+	@$(PYTHON) mk/setup_venv.py $(VENV) test
+
+pytest $(C_TEST_TARGETS): | setup-test
+synth-demo $(DEMO_TARGETS): | setup-demo
 
 test: pytest $(C_TEST_TARGETS)
 
 pytest:
-	$(PYTHON) -m pytest -q -p no:cacheprovider tests
+	$(PY) -m pytest -q -p no:cacheprovider tests
 
 synth-demo:
 	@mkdir -p $(BUILD)
-	$(PYTHON) -m tvlqg synth examples/paper_example1.toml --json $(BUILD)/paper_example1.json
+	$(TVLQG) synth examples/paper_example1.toml --json $(BUILD)/paper_example1.json
 
 demo: synth-demo $(DEMO_TARGETS)
 
-bench:
-	$(PYTHON) benchmarks/synthesis.py
+bench: setup-test
+	$(PY) benchmarks/synthesis.py
 
 clean:
 	rm -rf $(BUILD)
+
+distclean: clean
+	rm -rf $(VENV)
+
+bench-runtime schedule-bench schedule-doc-plot fuzz-build fuzz-long: | setup-test

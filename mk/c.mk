@@ -9,7 +9,7 @@ C_SANITIZE := -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-s
 RUNTIME_DIR := runtime_c
 RUNTIME_SRCS := $(RUNTIME_DIR)/tvlqg_ctrl_f32.c $(RUNTIME_DIR)/tvlqg_ctrl_f64.c $(RUNTIME_DIR)/tvlqg_status.c
 RUNTIME_DEPS := $(RUNTIME_SRCS) $(RUNTIME_DIR)/tvlqg_ctrl.h $(RUNTIME_DIR)/tvlqg_ctrl_impl.inc
-TVLQG := $(PYTHON) -m tvlqg
+
 
 .PHONY: c-test-verify c-test c-test-runtime c-test-sanitize c-test-two-controllers c-test-install demo-c
 
@@ -77,7 +77,7 @@ c-test-verify:
 
 # `tvlqg generate` from a wheel installed into a fresh venv (templates + runtime as package data)
 c-test-install:
-	$(PYTHON) tests/install_check.py $(C_BUILD)/install
+	$(PY) tests/install_check.py $(C_BUILD)/install
 
 # demo: generate, compile and verify paper Example 1 (float and double)
 demo-c:
@@ -94,4 +94,4 @@ demo-c:
 # benchmark of the generated step (host ns/step and callgrind instructions vs a same-size dot product)
 .PHONY: bench-runtime
 bench-runtime:
-	$(PYTHON) benchmarks/runtime_step.py
+	$(PY) benchmarks/runtime_step.py

@@ -16,13 +16,13 @@ FUZZ_LONG_SECONDS ?= 600
 .PHONY: static-check fuzz-build fuzz-smoke fuzz-long
 
 static-check:
-	$(PYTHON) -m tvlqg.targets.static_check --out $(BUILD)/static $(STATIC_SPECS)
+	$(PY) -m tvlqg.targets.static_check --out $(BUILD)/static $(STATIC_SPECS)
 
 # Regenerated on every call (a second): the binary always matches the current generator.
 fuzz-build:
 	@mkdir -p $(FUZZ_DIR)/gen
 	@for c in $(FUZZ_CTRLS); do \
-	  $(PYTHON) -m tvlqg generate tests/fuzz/specs/$$c.toml -o $(FUZZ_DIR)/gen/$$c --force \
+	  $(PY) -m tvlqg generate tests/fuzz/specs/$$c.toml -o $(FUZZ_DIR)/gen/$$c --force \
 	    > /dev/null || exit 1; done
 	$(FUZZ_CC) $(FUZZ_CFLAGS) -Itests/fuzz $(foreach c,$(FUZZ_CTRLS),-I$(FUZZ_DIR)/gen/$(c)) \
 	  -I$(FUZZ_DIR)/gen/fuzz_of/runtime tests/fuzz/fuzz_runtime.c \

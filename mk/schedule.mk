@@ -4,13 +4,13 @@
 
 schedule-demo:
 	@mkdir -p $(BUILD)
-	$(PYTHON) -m tvlqg schedule examples/auv_surfacing.toml --json $(BUILD)/auv_surfacing.json --plot $(BUILD)/auv_surfacing.png
+	$(PY) -m tvlqg schedule examples/auv_surfacing.toml --json $(BUILD)/auv_surfacing.json --plot $(BUILD)/auv_surfacing.png
 
 schedule-doc-plot:
-	$(PYTHON) -m tvlqg schedule examples/auv_surfacing.toml --quiet --plot docs/img/auv_surfacing.png
+	$(PY) -m tvlqg schedule examples/auv_surfacing.toml --quiet --plot docs/img/auv_surfacing.png
 
 schedule-bench:
-	$(PYTHON) benchmarks/schedule_search.py
+	$(PY) benchmarks/schedule_search.py
 
 DEMO_TARGETS += schedule-demo
 

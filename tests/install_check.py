@@ -1,10 +1,11 @@
 """Install check: `pip install .` into a fresh venv, then `tvlqg generate` from outside the
 checkout must find its templates and runtime (package data) and write C that compiles.
 
-Run by `make c-test-install` (mk/c.mk): python3 tests/install_check.py BUILD_DIR. The venv sees
-the system site-packages (numpy, jinja2, ...), so only pip's isolated build environment
-(setuptools, from PyPI) is fetched, exactly as for a user's plain `pip install .`. Exit status 0
-on success.
+Run by `make c-test-install` (mk/c.mk): .venv/bin/python tests/install_check.py BUILD_DIR. The
+fresh venv is isolated; a `.pth` file lends it the site-packages of the interpreter running this
+script (numpy, jinja2, ...; only directories, so that interpreter's editable tvlqg does not come
+along), so only pip's isolated build environment (setuptools, from PyPI) is fetched, as for a
+user's plain `pip install .`. Exit status 0 on success.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import os
 import shutil
 import subprocess
 import sys
+import sysconfig
 import venv
 from pathlib import Path
 
@@ -24,8 +26,12 @@ def main(build: str) -> int:
     shutil.rmtree(root, ignore_errors=True)
     root.mkdir(parents=True)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    venv.EnvBuilder(system_site_packages=True, with_pip=False).create(root / "venv")
+    venv.EnvBuilder(system_site_packages=False, with_pip=False).create(root / "venv")
     py = root / "venv" / "bin" / "python"
+    own_site = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                              check=True, env=env, capture_output=True, text=True).stdout.strip()
+    lent = sorted({sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"]})
+    (Path(own_site) / "_tvlqg_install_check_deps.pth").write_text("\n".join(lent) + "\n")
     # a copy of the checkout, so a stale build/ or egg-info in the work tree cannot leak in
     src = root / "src"
     shutil.copytree(REPO, src, symlinks=True,
