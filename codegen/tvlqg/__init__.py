@@ -9,3 +9,15 @@ multiplicative noises" (shared/seeds/000). The public API:
 """
 
 __version__ = "0.1.0"
+
+# the Python API at the top level, imported on first use (PEP 562) so `tvlqg --version` stays light
+_API = {"from_statespace": "tvlqg.statespace", "make_problem": "tvlqg.problem",
+        "synthesize": "tvlqg.riccati", "load_spec": "tvlqg.spec"}
+
+
+def __getattr__(name: str):
+    if name in _API:
+        import importlib  # noqa: PLC0415 (lazy by design, see above)
+
+        return getattr(importlib.import_module(_API[name]), name)
+    raise AttributeError(f"module 'tvlqg' has no attribute {name!r}")

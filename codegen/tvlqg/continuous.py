@@ -1,0 +1,207 @@
+"""Continuous-time plants with dead time, discretized exactly (zero-order hold) into delay slots.
+
+    dx/dt = A x(t) + B u(t - theta) + w(t),   u(t) = u_k on [k dt, (k+1) dt)   (zero-order hold)
+
+Per input j, the dead time theta_j = l_j dt + f_j (0 <= f_j < dt) sends the input into two delay
+slots of the discrete model of seed 000, eq. (1) (the split MATLAB's ``c2d`` documents):
+
+    x_{k+1} = Ad x_k + sum_i B_i u_{k-i} + w_k,      Ad = e^{A dt},
+    slot l_j     gets column j of  Gamma(dt - f_j) B,
+    slot l_j + 1 gets column j of  e^{A (dt - f_j)} Gamma(f_j) B,    Gamma(t) = int_0^t e^{A s} ds,
+
+both from one matrix exponential of the block matrix [[A, B], [0, 0]] t. The process noise of
+intensity W (E[w(t) w(s)'] = W delta(t - s)) gives Cov(w_k) = int_0^dt e^{A s} W e^{A' s} ds, by
+Van Loan's method (one exponential of [[-A, W], [0, A']] dt). An input-gain uncertainty
+``Bbar`` held over each sample (B + nu_k Bbar during sample k) is linear in B, so it is discretized
+with the same split and is exact; a multiplicative part of A is not (e^{(A + nu Abar) dt} is not
+affine in nu) and is given on the discrete model instead.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from tvlqg.errors import SpecError
+
+# a dead time within this fraction of a sample of a whole number of samples is that number
+SNAP = 1e-9
+
+
+@dataclass(frozen=True)
+class Discretized:
+    """The exact discrete model of a continuous plant with dead time (see the module docstring)."""
+
+    A: np.ndarray  # (n, n) e^{A dt}
+    B: dict[int, np.ndarray]  # delay slot -> (n, m) input matrix (slots that are not all zero)
+    Bbar: dict[int, np.ndarray]  # delay slot -> (n, m), empty when no Bbar was given
+    w_cov: np.ndarray | None  # (n, n) Cov(w_k), None when no w_intensity was given
+    dt: float
+    split: tuple[tuple[int, float], ...]  # per input j: (l_j, f_j) with theta_j = l_j dt + f_j
+
+    def __repr__(self) -> str:
+        n, m = self.A.shape[0], len(self.split)
+        return (f"Discretized(n={n}, m={m}, dt={self.dt:g}, slots={sorted(self.B)}, "
+                f"noise={'yes' if self.w_cov is not None else 'no'})")
+
+
+def _matrix(value, field: str, shape: tuple[int | None, int | None]) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise SpecError(field, "expected a matrix of numbers") from None
+    if arr.ndim == 0:
+        arr = arr.reshape(1, 1)
+    elif arr.ndim == 1:
+        arr = arr.reshape(-1, 1) if shape[1] == 1 or shape[0] not in (None, 1) else arr.reshape(1, -1)
+    if arr.ndim != 2 or any(want is not None and got != want for got, want in zip(arr.shape, shape)):
+        want = "x".join("?" if s is None else str(s) for s in shape)
+        raise SpecError(field, f"expected {want}, got {'x'.join(map(str, arr.shape))}")
+    if not np.all(np.isfinite(arr)):
+        raise SpecError(field, "must be finite")
+    return arr
+
+
+def split_delay(theta: float, dt: float) -> tuple[int, float]:
+    """theta = l dt + f with l an integer >= 0 and 0 <= f < dt (snapped to whole samples)."""
+    q = theta / dt
+    whole = round(q)
+    if abs(q - whole) <= SNAP:
+        return int(whole), 0.0
+    l = int(np.floor(q))
+    return l, float(theta - l * dt)
+
+
+def _hold_integrals(A: np.ndarray, B: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """(e^{A t}, Gamma(t) B) from one exponential of [[A, B], [0, 0]] t."""
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A
+    M[:n, n:] = B
+    E = scipy.linalg.expm(M * t)
+    return E[:n, :n], E[:n, n:]
+
+
+def van_loan(A: np.ndarray, W: np.ndarray, dt: float) -> np.ndarray:
+    """int_0^dt e^{A s} W e^{A' s} ds (Van Loan 1978), symmetrized."""
+    n = A.shape[0]
+    M = np.zeros((2 * n, 2 * n))
+    M[:n, :n] = -A
+    M[:n, n:] = W
+    M[n:, n:] = A.T
+    E = scipy.linalg.expm(M * dt)
+    Ad_T = E[n:, n:]
+    Q = Ad_T.T @ E[:n, n:]
+    return (Q + Q.T) / 2
+
+
+def _discretize_input(A, B, dt, split) -> dict[int, np.ndarray]:
+    n, m = B.shape
+    slots: dict[int, np.ndarray] = {}
+    for j, (l, f) in enumerate(split):
+        # u_{k-l} acts on [k dt + f, (k+1) dt): Gamma(dt - f) b_j
+        E_late, late = _hold_integrals(A, B[:, [j]], dt - f)
+        slots.setdefault(l, np.zeros((n, m)))[:, j] = late[:, 0]
+        if f > 0.0:  # u_{k-l-1} acts on [k dt, k dt + f): e^{A (dt - f)} Gamma(f) b_j
+            _, early = _hold_integrals(A, B[:, [j]], f)
+            slots.setdefault(l + 1, np.zeros((n, m)))[:, j] = (E_late @ early)[:, 0]
+    return {i: slots[i] for i in sorted(slots)}
+
+
+def c2d(A, B, dt: float, input_delay=0.0, *, w_intensity=None, Bbar=None,
+        field: str = "plant.continuous") -> Discretized:
+    """Exact zero-order-hold discretization of a continuous plant with input dead time.
+
+    Parameters
+    ----------
+    A : (n, n) array_like
+        Continuous state matrix.
+    B : (n, m) array_like
+        Continuous input matrix (a 1-D array is one input column).
+    dt : float
+        Sample period in seconds, > 0.
+    input_delay : float or (m,) array_like, optional
+        Dead time in seconds, one for all inputs or one per input, >= 0.
+    w_intensity : (n, n) array_like, optional
+        Intensity W of continuous white process noise (symmetric PSD).
+    Bbar : (n, m) array_like, optional
+        Input-gain uncertainty held over each sample (B + nu_k Bbar during sample k).
+    field : str
+        Spec path used in error messages.
+
+    Returns
+    -------
+    Discretized
+        ``A`` = e^{A dt}, ``B`` and ``Bbar`` keyed by delay slot, ``w_cov`` (Van Loan).
+
+    Raises
+    ------
+    tvlqg.errors.SpecError
+        Naming the field and the reason, for bad shapes, non-finite values, dt <= 0,
+        negative delays, or a noise intensity that is not symmetric PSD.
+    """
+    A = _matrix(A, f"{field}.A", (None, None))
+    n = A.shape[0]
+    if A.shape != (n, n):
+        raise SpecError(f"{field}.A", f"expected a square matrix, got {A.shape[0]}x{A.shape[1]}")
+    B = _matrix(B, f"{field}.B", (n, None))
+    m = B.shape[1]
+    try:
+        dt = float(dt)
+    except (TypeError, ValueError):
+        raise SpecError(f"{field}.dt", "expected a number of seconds") from None
+    if not np.isfinite(dt) or dt <= 0:
+        raise SpecError(f"{field}.dt", f"must be a positive number of seconds, got {dt!r}")
+    try:
+        delays = np.broadcast_to(np.asarray(input_delay, dtype=float), (m,)).copy()
+    except (TypeError, ValueError):
+        raise SpecError(f"{field}.input_delay",
+                        f"expected one dead time or {m} (one per input), in seconds") from None
+    if not np.all(np.isfinite(delays)) or np.any(delays < 0):
+        raise SpecError(f"{field}.input_delay", "dead times must be finite and >= 0 seconds")
+    split = tuple(split_delay(float(t), dt) for t in delays)
+    Ad = scipy.linalg.expm(A * dt)
+    Bd = _discretize_input(A, B, dt, split)
+    Bbard: dict[int, np.ndarray] = {}
+    if Bbar is not None:
+        Bbar = _matrix(Bbar, f"{field}.Bbar", (n, m))
+        Bbard = _discretize_input(A, Bbar, dt, split)
+    W = None
+    if w_intensity is not None:
+        Wc = _matrix(w_intensity, f"{field}.w_intensity", (n, n))
+        if not np.allclose(Wc, Wc.T, rtol=1e-12, atol=1e-14 * max(1.0, np.abs(Wc).max())):
+            raise SpecError(f"{field}.w_intensity", "must be symmetric")
+        if np.linalg.eigvalsh((Wc + Wc.T) / 2).min() < -1e-12 * max(1.0, np.abs(Wc).max()):
+            raise SpecError(f"{field}.w_intensity", "must be positive semidefinite")
+        W = van_loan(A, (Wc + Wc.T) / 2, dt)
+    for name, arr in [("A", Ad), *((f"B (slot {i})", b) for i, b in Bd.items())]:
+        if not np.all(np.isfinite(arr)):
+            raise SpecError(f"{field}", f"the discrete {name} overflows: e^(A dt) is too large "
+                                        "for this dt (shorten dt)")
+    return Discretized(A=Ad, B=Bd, Bbar=Bbard, w_cov=W, dt=dt, split=split)
+
+
+def state_space_matrices(sys) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of a python-control StateSpace/TransferFunction, a scipy.signal lti, or (A, B).
+
+    The C and D matrices of a system object are not used: tvlqg's states are the model's states
+    (an output matrix belongs to the sensors of an output-feedback spec).
+    """
+    if isinstance(sys, (tuple, list)):
+        if len(sys) != 2:
+            raise SpecError("sys", f"expected (A, B), got a sequence of {len(sys)} items")
+        return np.asarray(sys[0], dtype=float), np.asarray(sys[1], dtype=float)
+    dt = getattr(sys, "dt", None)
+    if dt is True or dt not in (None, 0):  # python-control: 0 (or None) continuous; dlti: dt > 0
+        raise SpecError("sys", f"expected a continuous-time system, got one with dt = {dt}")
+    if not hasattr(sys, "A"):
+        if hasattr(sys, "to_ss"):  # scipy.signal TransferFunction / ZerosPolesGain
+            sys = sys.to_ss()
+        elif type(sys).__module__.startswith("control"):  # python-control TransferFunction
+            sys = importlib.import_module("control").tf2ss(sys)  # optional extra tvlqg[control]
+    if not (hasattr(sys, "A") and hasattr(sys, "B")):
+        raise SpecError("sys", f"expected a state-space model or (A, B), got {type(sys).__name__}")
+    return np.asarray(sys.A, dtype=float), np.asarray(sys.B, dtype=float)
