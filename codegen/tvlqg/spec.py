@@ -21,6 +21,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from tvlqg import spec_fields as sf
+from tvlqg.spec_continuous import expand_continuous
 from tvlqg.errors import SpecError
 from tvlqg.problem import Problem
 from tvlqg.sensor import Sensor
@@ -190,6 +191,7 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     is raised as SpecError(field path, reason).
     """
     reject_other_spec_kinds(doc)
+    doc = expand_continuous(doc)
     sf.check_keys(doc, "", TOP_KEYS, required=("name", "horizon"))
     name = sf.c_identifier(doc["name"], "name")
     if "description" in doc:

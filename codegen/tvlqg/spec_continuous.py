@@ -1,0 +1,64 @@
+"""The ``[plant.continuous]`` table: a continuous plant with dead time, replaced by its exact
+discrete model (:func:`tvlqg.continuous.c2d`) before the rest of the spec is validated.
+
+    [plant.continuous]
+    A = [[-0.2]]          # dx/dt = A x + B u(t - input_delay) + w
+    B = [[0.4]]
+    dt = 1.0              # sample period, seconds (zero-order hold)
+    input_delay = 2.3     # seconds: one for all inputs, or a list with one per input
+    w_intensity = [[0.01]]  # optional: continuous process-noise intensity -> noise.w_cov
+    Bbar = [[0.04]]       # optional: input-gain uncertainty held over a sample -> plant.Dbar
+
+The table replaces ``plant.C``, ``plant.D`` and ``plant.Dbar`` (and ``noise.w_cov`` when
+``w_intensity`` is given); a discrete ``plant.Cbar`` may still be given.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+from tvlqg import spec_fields as sf
+from tvlqg.continuous import c2d
+from tvlqg.errors import SpecError
+
+CONTINUOUS_KEYS = ("A", "B", "dt", "input_delay", "w_intensity", "Bbar")
+PATH = "plant.continuous"
+
+
+def sample_period(doc: Mapping[str, Any]) -> float | None:
+    """dt of a spec with ``[plant.continuous]`` (validated by :func:`expand_continuous`)."""
+    plant = doc.get("plant")
+    if isinstance(plant, Mapping) and isinstance(plant.get("continuous"), Mapping):
+        return float(plant["continuous"]["dt"])
+    return None
+
+
+def expand_continuous(doc: Mapping[str, Any]) -> Mapping[str, Any]:
+    """The document with ``[plant.continuous]`` replaced by the discrete plant (unchanged if absent)."""
+    plant = doc.get("plant")
+    if not isinstance(plant, Mapping) or "continuous" not in plant:
+        return doc
+    cont = sf.table(plant["continuous"], PATH)
+    sf.check_keys(cont, PATH, CONTINUOUS_KEYS, required=("A", "B", "dt"))
+    for key in ("C", "D", "Dbar"):
+        if key in plant:
+            raise SpecError(f"plant.{key}", f"not allowed with [{PATH}]: the discrete model is "
+                                            "computed from the continuous one")
+    noise = doc.get("noise", {})
+    if "w_intensity" in cont and isinstance(noise, Mapping) and "w_cov" in noise:
+        raise SpecError("noise.w_cov", f"not allowed with {PATH}.w_intensity (it is computed "
+                                       "from the intensity by Van Loan's method)")
+    if isinstance(cont["dt"], bool) or not isinstance(cont["dt"], (int, float)):
+        raise SpecError(f"{PATH}.dt", f"expected a number of seconds, got {sf.describe(cont['dt'])}")
+    disc = c2d(cont["A"], cont["B"], cont["dt"], cont.get("input_delay", 0.0),
+               w_intensity=cont.get("w_intensity"), Bbar=cont.get("Bbar"), field=PATH)
+    new_plant = {k: v for k, v in plant.items() if k != "continuous"}
+    new_plant["C"] = disc.A
+    new_plant["D"] = {str(i): b for i, b in disc.B.items()}
+    if disc.Bbar:
+        new_plant["Dbar"] = {str(i): b for i, b in disc.Bbar.items()}
+    out = dict(doc)
+    out["plant"] = new_plant
+    if disc.w_cov is not None:
+        out["noise"] = {**(noise if isinstance(noise, Mapping) else {}), "w_cov": disc.w_cov}
+    return out
