@@ -22,6 +22,7 @@ from tvlqg.harness import HostRunner, Runner, bit_mismatches, parse_replay_outpu
 from tvlqg.plant_states import monte_carlo_states
 from tvlqg.problem import Problem
 from tvlqg.render import make_environment
+from tvlqg.status_names import status_counts
 from tvlqg import __version__
 
 
@@ -48,7 +49,7 @@ class VerifyReport:
         return self.bit_mismatches == 0 and self.status_mismatches == 0 and self.init_failures == 0
 
     def lines(self) -> list[str]:
-        st = ", ".join(f"{k}: {v}" for k, v in sorted(self.statuses.items()))
+        st = status_counts(self.statuses, "ctrl")
         return [
             f"verify {self.prefix} ({self.scalar}, past horizon {self.past_horizon}) on {self.runner}: "
             f"{self.paths} paths x {self.steps} steps, {self.compared} inputs compared (statuses {st})",

@@ -27,6 +27,7 @@ from tvlqg.harness import HarnessError, HostRunner, Runner, _words, bit_mismatch
 from tvlqg.problem import Problem
 from tvlqg.sensor import Sensor
 from tvlqg.simulate import noise_factor
+from tvlqg.status_names import status_counts
 
 
 def measurement_paths(p: Problem, s: Sensor, gains, mode: str, past_horizon: str, steps: int,
@@ -137,7 +138,7 @@ class OFVerifyReport:
                 and self.init_failures == 0)
 
     def lines(self) -> list[str]:
-        st = ", ".join(f"{k}: {v}" for k, v in sorted(self.statuses.items()))
+        st = status_counts(self.statuses, "est")
         bm = ", ".join(f"{k} {v}" for k, v in self.bit_mismatches.items())
         return [
             f"verify {self.prefix} output feedback ({self.law} law, {self.mode} estimator, "

@@ -14,6 +14,7 @@ from pathlib import Path
 from tvlqg.errors import SpecError, TvlqgError
 from tvlqg.schedule.ctables import MODES, SchedTables
 from tvlqg.schedule.spec import ScheduleDocument, document_from_dict, is_schedule_document
+from tvlqg.status_names import status_counts
 
 DEFAULT_C_MODE = "lean"
 
@@ -129,7 +130,7 @@ class ScheduleVerifyReport:
 
     def lines(self) -> list[str]:
         r = self.replay
-        st = ", ".join(f"{k}: {v}" for k, v in sorted(r.statuses.items()))
+        st = status_counts(r.statuses, "sched")
         return [
             self.solution_line,
             f"verify {self.prefix} (schedule, double, {self.mode} mode) on {self.cc}: "
