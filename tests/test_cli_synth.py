@@ -65,8 +65,10 @@ def test_simulate_prints_mean_stderr_and_plots(tmp_path):
     png = tmp_path / "traj.png"
     r = run_cli("simulate", EX1, "--runs", "4000", "--seed", "3", "--plot", png)
     assert r.returncode == 0, r.stderr
-    row = next(line for line in r.stdout.splitlines() if line.startswith("optimal"))
-    mean, se, exact, z = map(float, row.split()[-4:])
-    assert exact == np.float64(f"{synthesize(load_spec(EX1)).J_opt:.8g}")
+    row = next(line for line in r.stdout.splitlines() if line.startswith("| optimal"))
+    law, estimator, mean, se, exact, z = (c.strip() for c in row.strip("|").split("|"))
+    assert estimator == "true state"
+    assert float(exact) == np.float64(f"{synthesize(load_spec(EX1)).J_opt:.8g}")
+    z = float(z)
     assert abs(z) < 4
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

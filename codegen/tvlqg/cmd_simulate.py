@@ -1,34 +1,46 @@
 """`tvlqg simulate SPEC --runs R --seed S [--plot FILE.png]`: Monte Carlo of the closed loop.
 
-A spec with a `[sensor]` table goes to :mod:`tvlqg.output_feedback_cli` (output-feedback laws on
-common noise; the plot shows true state, estimate and its predicted band).
+A spec with a `[sensor]` table goes to tvlqg.output_feedback_cli (output-feedback laws on common
+noise; the plot shows true state, estimate and its predicted band). Both print the table of
+tvlqg.mc_table after every run has finished, so progress on stderr never cuts into it.
 """
 
 from __future__ import annotations
 
 import sys
 
+from tvlqg.cli_types import int_at_least, non_negative_int
+from tvlqg.mc_table import TableRow, table_lines
+
+DESCRIPTION = """\
+Run the closed loop of a finite-horizon spec many times with random noise and compare the Monte
+Carlo mean cost of each law with its exact expected cost. State feedback: the optimal law and
+the delay-ignoring baseline (law i uses seed S + i). A spec with a [sensor] table: the
+output-feedback laws, all on the same noise, with paired differences.
+"""
+
 
 def add_parser(subparsers):
     p = subparsers.add_parser("simulate", help="Monte Carlo of the optimal law and baselines",
-                              description=__doc__.splitlines()[0])
-    p.add_argument("spec", help="problem spec (.toml or .json)")
-    p.add_argument("--runs", type=int, default=10_000, help="number of runs (default 10000)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--plot", metavar="FILE.png", help="plot state and input, mean and 10-90%% band")
+                              description=DESCRIPTION)
+    p.add_argument("spec", help="problem spec (.toml or .json) with a finite horizon")
+    p.add_argument("--runs", type=int_at_least(2), default=10_000,
+                   help="number of runs, at least 2 (default: %(default)s)")
+    p.add_argument("--seed", type=non_negative_int, default=0,
+                   help="random seed, an integer >= 0 (default: %(default)s)")
+    p.add_argument("--plot", metavar="FILE.png",
+                   help="also plot state and input (mean and 10-90%% band) to a PNG file")
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
     from tvlqg.baselines import delay_ignoring
-    from tvlqg.errors import TvlqgError
+    from tvlqg.errors import SpecError
     from tvlqg.evaluate import expected_cost
     from tvlqg.riccati import synthesize
     from tvlqg.simulate import gains_law, simulate
     from tvlqg.spec import load_spec_document
 
-    if args.runs < 2:
-        raise TvlqgError(f"--runs: need at least 2 runs for a standard error, got {args.runs}")
     spec = load_spec_document(args.spec, allow_sensor=True)
     if spec.sensor is not None:  # output feedback (seed 000, section 3)
         from tvlqg.output_feedback_cli import simulate as simulate_output_feedback
@@ -36,21 +48,22 @@ def run(args) -> int:
         return simulate_output_feedback(args, spec)
     problem = spec.problem
     if problem.infinite:
-        raise TvlqgError("simulate: the spec has an infinite horizon; give a finite `horizon`")
+        raise SpecError("horizon", "is infinite; a simulation needs a finite horizon (a number "
+                                   "of steps)")
     gains = synthesize(problem)
     laws = [("optimal (Theorem 2)", gains, gains.J_opt),
             ("delay-ignoring (Remark 2)", delay_ignoring(problem), None)]
-    print(f"{problem.name}: {args.runs} runs, seed {args.seed}")
-    print(f"{'law':28s} {'MC mean':>14s} {'std err':>11s} {'exact E[J]':>14s} {'(MC-exact)/se':>14s}")
-    results = []
+    rows, results = [], []
     for i, (label, g, exact) in enumerate(laws):
         exact = expected_cost(problem, g) if exact is None else exact
         print(f"simulate: {label} ...", file=sys.stderr, flush=True)
         r = simulate(problem, gains_law(g), args.runs, args.seed + i, keep_paths=bool(args.plot),
                      progress=True)
-        z = (r.mean - exact) / r.stderr if r.stderr > 0 else float("nan")
-        print(f"{label:28s} {r.mean:14.8g} {r.stderr:11.4g} {exact:14.8g} {z:14.2f}")
+        rows.append(TableRow(label, "true state", r.mean, r.stderr, exact))
         results.append((label, r))
+    print(f"{problem.name}: {args.runs} runs, seed {args.seed} (law i uses seed {args.seed} + i)")
+    for line in table_lines(rows):
+        print(line)
     if args.plot:
         from tvlqg.plots import plot_trajectories
 

@@ -12,6 +12,7 @@ import sys
 import numpy as np
 
 from tvlqg.atomic import write_text_atomic
+from tvlqg.mc_table import TableRow, table_lines as mc_table_lines
 from tvlqg.output_feedback import comparison_rows, design_output_feedback, paired_difference
 
 PLOT_RUNS = 2000
@@ -66,23 +67,19 @@ def synth(args, spec) -> int:
 
 
 def table_lines(des, results, runs: int, seed: int) -> list[str]:
-    rows = comparison_rows(des)
+    """The table of tvlqg.mc_table, with the paired difference to certainty equivalence."""
     ref = results[1].costs  # certainty equivalence with the Lemma 2 estimator
-    lines = [f"{des.problem.name}: {runs} runs, seed {seed}, the same noise for every law",
-             "| law | estimator | MC mean | std err | exact E[J] | (MC-exact)/se | minus CE (paired) |",
-             "|---|---|---:|---:|---:|---:|---:|"]
-    for row, r in zip(rows, results):
-        exact = "" if row.exact is None else f"{row.exact:.6g}"
-        z = "" if row.exact is None else f"{(r.mean - row.exact) / r.stderr:.2f}"
+    rows = []
+    for row, r in zip(comparison_rows(des), results):
         if r is results[1]:
             paired = "0"
         else:
             dm, dse = paired_difference(r.costs, ref)
             paired = f"{dm:.5g} +- {dse:.3g}"
-        lines.append(f"| {row.law} | {row.estimator} | {r.mean:.6g} | {r.stderr:.4g} | {exact} | "
-                     f"{z} | {paired} |")
-    lines.append(f"Theorem 3 design cost (33): {des.theorem3.design_cost:.6g}")
-    return lines
+        rows.append(TableRow(row.law, row.estimator, r.mean, r.stderr, row.exact, (paired,)))
+    return ([f"{des.problem.name}: {runs} runs, seed {seed}, the same noise for every law"]
+            + mc_table_lines(rows, ("minus CE (paired)",))
+            + [f"Theorem 3 design cost (33): {des.theorem3.design_cost:.8g}"])
 
 
 def simulate(args, spec) -> int:
