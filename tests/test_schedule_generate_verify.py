@@ -146,5 +146,6 @@ def test_c_mode_on_a_controller_spec_is_refused(tmp_path):
     r = run_cli("generate", ROOT / "examples" / "paper_example1.toml", "-o", out, "--c-mode",
                 "exact")
     assert r.returncode == 2 and not out.exists()
-    assert r.stderr.strip() == ("tvlqg generate: error: --c-mode: applies to schedule specs "
-                                "(a [schedule] table) only")
+    assert r.stderr.strip() == ("tvlqg generate: error: --c-mode: does not apply to a "
+                                "state-feedback spec (it applies to schedule specs: those with "
+                                "a [schedule] table)")

@@ -135,4 +135,5 @@ def test_cli_verify_exits_non_zero_on_mismatch(capsys, monkeypatch):
 def test_cli_verify_bad_steps(capsys):
     rc = main(["verify", str(EXAMPLES / "paper_example1.toml"), "--steps", "0"])
     err = capsys.readouterr().err
-    assert rc == 2 and err.strip() == "tvlqg verify: error: --steps: must be at least 1, not 0"
+    assert rc == 2
+    assert err.strip() == "tvlqg verify: error: --steps: expected an integer >= 1, got '0'"

@@ -11,16 +11,30 @@ from tvlqg.schedule.cli_args import add_c_mode_argument
 from tvlqg.targets.cli_hooks import add_target_argument, print_target_sizes
 
 
+DESCRIPTION = """\
+Write the C99 controller of a spec into a new folder: the gain tables, the controller API, the
+fixed runtime and build files (CMake and make), then print its flash and RAM sizes. A spec with a
+[sensor] table gets the estimator as well; a spec with a [schedule] table gets the sensor
+schedule, its Kalman gains and the schedule runtime.
+"""
+
+
 def add_parser(subparsers):
-    p = subparsers.add_parser("generate", help="emit the C99 controller for a spec",
-                              description=__doc__.splitlines()[0])
+    p = subparsers.add_parser("generate", help="write the C99 controller of a spec",
+                              description=DESCRIPTION)
     p.add_argument("spec", help="problem spec (.toml or .json)")
-    p.add_argument("-o", "--output", required=True, help="output directory (created)")
-    p.add_argument("--scalar", choices=SCALARS, help="C scalar type (default: spec [codegen])")
-    p.add_argument("--prefix", help="C identifier prefix (default: the spec name)")
+    p.add_argument("-o", "--output", required=True, metavar="DIR",
+                   help="output folder (created; it must not exist or be empty, unless --force)")
+    p.add_argument("--scalar", choices=SCALARS,
+                   help="C scalar type (default: the spec's [codegen] scalar, else double)")
+    p.add_argument("--prefix",
+                   help="prefix of every C identifier and file name (default: the spec's name)")
     p.add_argument("--past-horizon", choices=PAST_HORIZON_POLICIES,
-                   help="behaviour for k > N (default: spec [codegen])")
-    p.add_argument("--force", action="store_true", help="replace a non-empty output directory")
+                   help="what the controller does after the last step: error (status "
+                        "PAST_HORIZON), hold (the last gains) or stationary (infinite-horizon "
+                        "gains) (default: the spec's [codegen] past_horizon, else error)")
+    p.add_argument("--force", action="store_true",
+                   help="replace the contents of a non-empty output folder")
     add_target_argument(p)  # --target cortex-m4|cortex-m0: also print its sizes (docs/firmware.md)
     add_output_feedback_arguments(p)  # --estimator, --law: [sensor] specs only
     add_c_mode_argument(p)  # --c-mode: [schedule] specs only

@@ -1,5 +1,5 @@
-"""``tvlqg schedule SPEC [--json OUT] [--plot FILE.png]``: the optimal sensor schedule of a
-``[schedule]`` spec (seed 001), its cost, the baselines' costs and the search statistics."""
+"""`tvlqg schedule SPEC [--json OUT] [--plot FILE.png]`: the optimal sensor schedule of a
+[schedule] spec (seed 001), its cost, the baselines' costs and the search statistics."""
 
 from __future__ import annotations
 
@@ -11,48 +11,60 @@ from pathlib import Path
 
 import numpy as np
 
+from tvlqg.cli_types import float_in, positive_int
 from tvlqg.errors import TvlqgError
+from tvlqg.schedule.spec import DOMINANCE
+from tvlqg.status_names import status_counts
+
+DESCRIPTION = """\
+Find the optimal sensor-activation schedule of a spec with a [schedule] table (seed 001): which
+sensors to read at each step, trading usage cost against estimation (and control) cost. An exact
+branch and bound with a certified lower bound; prints the schedule, its cost, the costs of the
+greedy, periodic and evenly spaced baselines and the search statistics. Optionally writes the C
+estimator-controller for the schedule and replays it against the golden model.
+"""
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser("schedule", help="optimal sensor-activation schedule (seed 001)",
-                              description=__doc__.splitlines()[0])
+    p = subparsers.add_parser("schedule", help="optimal sensor-activation schedule",
+                              description=DESCRIPTION)
     p.add_argument("spec", help="schedule spec (.toml or .json with a [schedule] table)")
-    p.add_argument("--json", metavar="OUT", help="write the result as JSON")
-    p.add_argument("--plot", metavar="FILE.png", help="plot tr(Qf) and the activation times")
-    p.add_argument("--gap", type=float, default=None,
-                   help="certified relative gap (0: proven optimal; default from the spec)")
-    p.add_argument("--dominance", choices=("convex", "pairwise", "none"), default=None)
-    p.add_argument("--max-states", type=int, default=None,
-                   help="states of the lower-bound relaxation (default from the spec, 20000)")
-    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--json", metavar="OUT", help="also write the result as JSON")
+    p.add_argument("--plot", metavar="FILE.png",
+                   help="also plot tr(Qf) over time and the activation times to a PNG file")
+    p.add_argument("--gap", type=float_in(0.0, 1.0, high_open=True),
+                   help="stop at a schedule certified within this relative gap of the optimum, "
+                        "in [0, 1); 0 proves optimality (default: the spec's "
+                        "[schedule.search] gap, else 0)")
+    p.add_argument("--dominance", choices=DOMINANCE,
+                   help="how the search drops nodes that cannot beat others: convex "
+                        "(against convex combinations of nodes), pairwise (against single "
+                        "nodes) or none; a weaker test prunes less, never wrongly (default: the "
+                        "spec's [schedule.search] dominance, else convex)")
+    p.add_argument("--max-states", type=positive_int,
+                   help="states of the lower-bound relaxation, an integer >= 1 (default: the "
+                        "spec's [schedule.search] max_states, else 20000)")
     p.add_argument("--emit-c", metavar="DIR",
-                   help="write the C99 estimator-controller for the schedule (const schedule "
-                        "bits and gain tables, runtime tvlqg_sched) into DIR")
+                   help="also write the C99 estimator-controller of the schedule (schedule "
+                        "bits and gain tables as const data, the tvlqg_sched runtime) into DIR")
     p.add_argument("--c-mode", choices=("lean", "exact"), default="lean",
-                   help="lean: precomputed Kalman gains; exact: covariance at run time, so a "
-                        "missed reading is handled exactly (default lean)")
+                   help="C for --emit-c and --verify-c: lean (Kalman gains computed offline) "
+                        "or exact (covariance at run time, so a missed reading is handled "
+                        "exactly) (default: %(default)s)")
     p.add_argument("--verify-c", action="store_true",
                    help="compile the C with --cc and replay readings (missing and non-finite "
                         "ones included) against the golden model, bit for bit")
-    p.add_argument("--cc", default="gcc", help="C compiler for --verify-c (default gcc)")
+    p.add_argument("--cc", default="gcc",
+                   help="C compiler for --verify-c (default: %(default)s)")
     p.set_defaults(run=run)
 
 
 def _options(args, search: dict) -> dict:
-    from tvlqg.errors import SpecError
-
+    """The spec's [schedule.search] options, overridden by the command line."""
     out = dict(search)
-    if args.gap is not None:
-        if not 0 <= args.gap < 1:
-            raise SpecError("--gap", f"expected a relative gap in [0, 1), got {args.gap!r}")
-        out["gap"] = args.gap
-    if args.dominance is not None:
-        out["dominance"] = args.dominance
-    if args.max_states is not None:
-        if args.max_states < 1:
-            raise SpecError("--max-states", f"expected an integer >= 1, got {args.max_states}")
-        out["max_states"] = args.max_states
+    for key in ("gap", "dominance", "max_states"):
+        if getattr(args, key) is not None:
+            out[key] = getattr(args, key)
     return out
 
 
@@ -77,7 +89,7 @@ def run(args) -> int:
         if target and not Path(target).resolve().parent.is_dir():
             raise TvlqgError(f"output folder of {target} does not exist")
     sol = solve(problem, gap=opts["gap"], dominance=opts["dominance"],
-                max_states=opts["max_states"], progress=None if args.quiet else sys.stderr)
+                max_states=opts["max_states"], progress=sys.stderr)
     res, st = sol.result, sol.result.stats
     section = "IV (separated LQG)" if problem.has_control else "III (filtering)"
     print(f"schedule {problem.name}: T = {problem.horizon}, n = {problem.n}, "
@@ -125,7 +137,7 @@ def _c_output(args, doc, schedule) -> int:
         rep = replay(tab, doc.problem.name, args.cc)
         print(f"C replay ({args.cc}, {args.c_mode} mode): {rep.steps} steps, "
               f"{rep.mismatches} mismatching against the golden model; statuses "
-              + ", ".join(f"{k}: {v}" for k, v in sorted(rep.statuses.items())))
+              + status_counts(rep.statuses, "sched"))
         if not rep.ok:
             return 1
     return 0

@@ -11,12 +11,20 @@ import numpy as np
 
 from tvlqg.atomic import write_text_atomic
 
+DESCRIPTION = """\
+Compute the optimal time-varying gains of a delay-LQG spec (Theorem 2 of the paper), check that a
+unique optimum exists (Omega_k positive definite at every step) and print the exact optimal cost
+J*. A spec with a [sensor] table also gets the estimator and the output-feedback laws (certainty
+equivalence and Theorem 3) with their exact expected costs.
+"""
+
 
 def add_parser(subparsers):
-    p = subparsers.add_parser("synth", help="synthesize the optimal delay-LQG law of a spec",
-                              description=__doc__.splitlines()[0])
+    p = subparsers.add_parser("synth", help="optimal gains, existence check and exact cost",
+                              description=DESCRIPTION)
     p.add_argument("spec", help="problem spec (.toml or .json)")
-    p.add_argument("--json", metavar="OUT", help="write J_opt, Kx, Ku, k_off, omega_min_eig as JSON")
+    p.add_argument("--json", metavar="OUT",
+                   help="also write the gains as JSON: J_opt, Kx, Ku, k_off, omega_min_eig")
     p.set_defaults(run=run)
 
 

@@ -4,24 +4,41 @@ from __future__ import annotations
 
 from tvlqg.cliterals import SCALARS
 from tvlqg.ctables import PAST_HORIZON_POLICIES
-from tvlqg.errors import SpecError
+from tvlqg.cli_types import non_negative_int, positive_int
 from tvlqg.generate_estimator import add_output_feedback_arguments, output_feedback_options
 from tvlqg.schedule.cli_args import add_c_mode_argument
 from tvlqg.targets.cli_hooks import add_target_argument, verify_runner
 
 
+DESCRIPTION = """\
+Generate the C of a spec, compile it with strict warnings, run it on Monte Carlo inputs (plus
+NaN, infinite and past-the-horizon steps) and compare every output and status with the Python
+golden model, bit for bit. Prints the statuses seen, the mismatches and PASS or FAIL (exit
+status 1 on FAIL). With --target the firmware build runs under QEMU.
+"""
+
+
 def add_parser(subparsers):
-    p = subparsers.add_parser("verify", help="cross-check the generated C against the golden model",
-                              description=__doc__.splitlines()[0])
+    p = subparsers.add_parser("verify", help="check the generated C against the golden model",
+                              description=DESCRIPTION)
     p.add_argument("spec", help="problem spec (.toml or .json)")
-    p.add_argument("--scalar", choices=SCALARS, help="C scalar type (default: spec [codegen])")
-    p.add_argument("--cc", default="gcc", choices=("gcc", "clang"), help="host compiler")
-    p.add_argument("--steps", type=int, help="steps per path (default: horizon + 3, past N)")
-    p.add_argument("--paths", type=int, default=4, help="Monte Carlo paths (default 4)")
-    p.add_argument("--seed", type=int, default=0, help="Monte Carlo seed")
+    p.add_argument("--scalar", choices=SCALARS,
+                   help="C scalar type (default: the spec's [codegen] scalar, else double)")
+    p.add_argument("--cc", default="gcc", choices=("gcc", "clang"),
+                   help="host C compiler, not with --target (default: %(default)s)")
+    p.add_argument("--steps", type=positive_int,
+                   help="steps per path (default: the controlled steps, horizon + 1, and 3 "
+                        "more past the horizon; 40 for an infinite horizon)")
+    p.add_argument("--paths", type=positive_int, default=4,
+                   help="Monte Carlo paths (default: %(default)s); one more path, a copy of the "
+                        "first with NaN and infinite inputs, is always added")
+    p.add_argument("--seed", type=non_negative_int, default=0,
+                   help="random seed of the inputs, an integer >= 0 (default: %(default)s)")
     p.add_argument("--past-horizon", choices=PAST_HORIZON_POLICIES,
-                   help="behaviour for k > N (default: spec [codegen])")
-    p.add_argument("--prefix", help="C identifier prefix (default: the spec name)")
+                   help="what the controller does after the last step: error, hold or "
+                        "stationary (default: the spec's [codegen] past_horizon, else error)")
+    p.add_argument("--prefix",
+                   help="prefix of every C identifier and file name (default: the spec's name)")
     add_target_argument(p)  # --target cortex-m4|cortex-m0: run under QEMU (docs/firmware.md)
     add_output_feedback_arguments(p)  # --estimator, --law: [sensor] specs only
     add_c_mode_argument(p)  # --c-mode: [schedule] specs only
@@ -31,10 +48,6 @@ def add_parser(subparsers):
 def run(args) -> int:
     from tvlqg.verify import verify_spec
 
-    if args.steps is not None and args.steps < 1:
-        raise SpecError("--steps", f"must be at least 1, not {args.steps}")
-    if args.paths < 1:
-        raise SpecError("--paths", f"must be at least 1, not {args.paths}")
     report = verify_spec(args.spec, scalar=args.scalar, cc=args.cc, steps=args.steps,
                          paths=args.paths, seed=args.seed, past_horizon=args.past_horizon,
                          prefix=args.prefix, runner=verify_runner(args),

@@ -210,9 +210,12 @@ def generate_output_feedback(doc, out_dir, *, scalar=None, past_horizon=None, pr
 def add_output_feedback_arguments(parser) -> None:
     """The options of `tvlqg generate` / `tvlqg verify` that only apply to [sensor] specs."""
     parser.add_argument("--estimator", choices=MODES, default="full",
-                        help="output feedback: estimator at run time (default full)")
+                        help="output-feedback specs: the estimator in C, full (covariance "
+                             "updated at run time) or precomputed (Kalman gains computed "
+                             "offline) (default: %(default)s)")
     parser.add_argument("--law", choices=LAWS, default="ce",
-                        help="output feedback: law on the estimate (default ce)")
+                        help="output-feedback specs: the law applied to the estimate, ce "
+                             "(certainty equivalence) or theorem3 (default: %(default)s)")
 
 
 def output_feedback_options(args) -> dict:

@@ -7,5 +7,6 @@ from tvlqg.schedule.ctables import MODES
 
 def add_c_mode_argument(parser) -> None:
     parser.add_argument("--c-mode", choices=MODES, default=None,
-                        help="schedule specs only: lean (precomputed Kalman gains, default) or "
-                             "exact (covariance at run time)")
+                        help="schedule specs: lean (Kalman gains computed offline) or exact "
+                             "(covariance at run time, so a missed reading is handled exactly) "
+                             "(default: lean)")

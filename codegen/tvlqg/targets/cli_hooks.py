@@ -21,8 +21,9 @@ from tvlqg.targets.boards import TARGETS, get_target
 
 def add_target_argument(parser) -> None:
     parser.add_argument("--target", choices=sorted(TARGETS),
-                        help="firmware target: build with arm-none-eabi-gcc (and for verify, run "
-                             "under qemu-system-arm) instead of the host compiler")
+                        help="firmware target: build with arm-none-eabi-gcc instead of the "
+                             "host compiler (generate: also print the flash and RAM sizes; "
+                             "verify: run the replay under qemu-system-arm)")
 
 
 def verify_runner(args):
