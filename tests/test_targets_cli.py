@@ -51,7 +51,6 @@ def test_generate_target_sizes_match_arm_size(tmp_path, capsys):
 
 
 def test_unknown_target_is_rejected(capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(["verify", "examples/paper_example2.toml", "--target", "cortex-m7"])
-    assert exc.value.code == 2
-    assert "invalid choice: 'cortex-m7'" in capsys.readouterr().err
+    assert main(["verify", "examples/paper_example2.toml", "--target", "cortex-m7"]) == 2
+    err = capsys.readouterr().err
+    assert "invalid choice: 'cortex-m7'" in err and len(err.strip().splitlines()) == 1
