@@ -9,10 +9,10 @@ import pytest
 
 from codegen_helpers import (EXAMPLES, compile_objects, infinite_problem, problem_and_gains, tool,
                              write_files)
-from tvlqg import __version__, generate as generate_mod
+from tvlqg import __version__, outputs
 from tvlqg.cli import main
 from tvlqg.errors import SpecError, TvlqgError
-from tvlqg.generate import render_controller, write_tree_atomically
+from tvlqg.generate import render_controller
 from tvlqg.riccati import synthesize
 
 SPEC1 = EXAMPLES / "paper_example1.toml"
@@ -85,18 +85,18 @@ def test_different_options_give_different_hash(tmp_path, capsys):
 
 def test_failure_leaves_nothing(tmp_path, monkeypatch):
     out = tmp_path / "out"
-    real = generate_mod.Path.write_bytes
+    real = outputs._write_new
     calls = []
 
-    def flaky(self, data):
-        calls.append(self)
+    def flaky(path, data):
+        calls.append(path)
         if len(calls) == 3:
-            raise OSError("disk full")
-        return real(self, data)
+            raise OSError(28, "No space left on device")
+        return real(path, data)
 
-    monkeypatch.setattr(generate_mod.Path, "write_bytes", flaky)
-    with pytest.raises(OSError):
-        write_tree_atomically({f"f{i}.c": b"x" for i in range(5)}, out)
+    monkeypatch.setattr(outputs, "_write_new", flaky)
+    with pytest.raises(TvlqgError, match="No space left on device"):
+        outputs.write_tree_atomic({f"f{i}.c": b"x" for i in range(5)}, out)
     assert not out.exists()
     assert list(tmp_path.iterdir()) == []  # no temporary folder left behind
 
@@ -114,11 +114,11 @@ def test_refuses_non_empty_output_unless_forced(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("prefix,reason", [("Bad", "lower-case"), ("1x", "lower-case"),
-                                           ("int", "reserved"), ("tvlqg_x", "reserved"),
+                                           ("int", "C keyword"), ("tvlqg_x", "reserved"),
                                            ("a" * 40, "at most 31")])
 def test_bad_prefix_is_a_one_line_error(tmp_path, capsys, prefix, reason):
     rc, out, err = run_cli(["generate", str(SPEC1), "-o", str(tmp_path / "o"), "--prefix", prefix], capsys)
-    assert rc == 2 and err.startswith("tvlqg generate: error: prefix:") and reason in err
+    assert rc == 2 and err.startswith("tvlqg generate: error: --prefix:") and reason in err
     assert err.count("\n") == 1 and "Traceback" not in err
     assert not (tmp_path / "o").exists()
 

@@ -262,7 +262,7 @@ BAD = [
     ({"name": "Demo"}, "name", "not a valid name"),
     ({"name": "2fast"}, "name", "not a valid name"),
     ({"name": "int"}, "name", "C keyword"),
-    ({"name": "a" * 33}, "name", "too long (33 chars, at most 32)"),
+    ({"name": "a" * 32}, "name", "too long (32 chars, at most 31)"),
     ({"name": 3}, "name", "expected a string, got a number"),
     ({"name": None}, "name", "missing (required)"),
     ({"horizon": None}, "horizon", "missing (required)"),

@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 
 from problem_factory import random_problem
-from tvlqg.generate import render_controller, write_tree_atomically
+from tvlqg.generate import render_controller
 from tvlqg.golden import golden_run
 from tvlqg.harness import parse_replay_output, replay_input, ulp_distance
+from tvlqg.outputs import write_tree_atomic
 from tvlqg.riccati import synthesize
 from tvlqg.spec import load_spec
 from tvlqg.targets import TARGETS, get_target
@@ -41,7 +42,7 @@ def generated(tmp_path, case: str, scalar: str, past_horizon: str):
     gains = synthesize(problem)
     gen = render_controller(problem, gains, scalar=scalar, past_horizon=past_horizon)
     folder = tmp_path / "ctrl"
-    write_tree_atomically(gen.files, folder)
+    write_tree_atomic(gen.files, folder)
     return problem, gains, gen, ControllerFiles.from_generated(gen, folder)
 
 

@@ -12,7 +12,8 @@ import subprocess
 import numpy as np
 
 from problem_factory import random_problem
-from tvlqg.generate import render_controller, write_tree_atomically
+from tvlqg.generate import render_controller
+from tvlqg.outputs import write_tree_atomic
 from tvlqg.riccati import synthesize
 from tvlqg.targets import get_target
 from tvlqg.targets.controller import ControllerFiles
@@ -25,7 +26,7 @@ from tvlqg.targets.toolchain import find_tool, run_tool
 def test_systick_count_matches_exec_trace(tmp_path):
     problem = random_problem(np.random.default_rng(3), n=2, m=1, d=2, N=6, name="cst")
     gen = render_controller(problem, synthesize(problem), scalar="float", past_horizon="hold")
-    write_tree_atomically(gen.files, tmp_path / "c")
+    write_tree_atomic(gen.files, tmp_path / "c")
     ctrl = ControllerFiles.from_generated(gen, tmp_path / "c")
     xs = np.random.default_rng(0).standard_normal((6, 2)).astype(np.float32)
     target = get_target("cortex-m0")

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import sys
 
-from tvlqg.ctables import PAST_HORIZON_POLICIES
 from tvlqg.cliterals import SCALARS
+from tvlqg.cnames import check_prefix
+from tvlqg.ctables import PAST_HORIZON_POLICIES
 from tvlqg.generate_estimator import add_output_feedback_arguments, output_feedback_options
+from tvlqg.outputs import check_outputs
 from tvlqg.schedule.cli_args import add_c_mode_argument
 from tvlqg.targets.cli_hooks import add_target_argument, print_target_sizes
 
@@ -30,6 +32,9 @@ def add_parser(subparsers):
 def run(args) -> int:
     from tvlqg.generate import generate_from_spec
 
+    check_outputs(folders={"-o": args.output}, force=args.force, inputs=[args.spec])
+    if args.prefix is not None:
+        check_prefix(args.prefix, "--prefix")
     gen = generate_from_spec(args.spec, args.output, scalar=args.scalar,
                              past_horizon=args.past_horizon, prefix=args.prefix, force=args.force,
                              output_feedback=output_feedback_options(args), c_mode=args.c_mode)

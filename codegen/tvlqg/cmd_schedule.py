@@ -4,14 +4,11 @@
 from __future__ import annotations
 
 import json
-import os
 import sys
-import tempfile
-from pathlib import Path
 
 import numpy as np
 
-from tvlqg.errors import TvlqgError
+from tvlqg.outputs import check_outputs, write_text_atomic, write_tree_atomic
 
 
 def add_parser(subparsers) -> None:
@@ -29,6 +26,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--emit-c", metavar="DIR",
                    help="write the C99 estimator-controller for the schedule (const schedule "
                         "bits and gain tables, runtime tvlqg_sched) into DIR")
+    p.add_argument("--force", action="store_true",
+                   help="let --emit-c replace a non-empty folder")
     p.add_argument("--c-mode", choices=("lean", "exact"), default="lean",
                    help="lean: precomputed Kalman gains; exact: covariance at run time, so a "
                         "missed reading is handled exactly (default lean)")
@@ -70,12 +69,11 @@ def run(args) -> int:
     from tvlqg.schedule.solve import solve
     from tvlqg.schedule.spec import load_schedule_spec
 
+    check_outputs({"--json": args.json, "--plot": args.plot}, {"--emit-c": args.emit_c},
+                  force=args.force, inputs=[args.spec])
     doc = load_schedule_spec(args.spec)
     problem = doc.problem
     opts = _options(args, doc.search)
-    for target in (args.json, args.plot, args.emit_c):
-        if target and not Path(target).resolve().parent.is_dir():
-            raise TvlqgError(f"output folder of {target} does not exist")
     sol = solve(problem, gap=opts["gap"], dominance=opts["dominance"],
                 max_states=opts["max_states"], progress=None if args.quiet else sys.stderr)
     res, st = sol.result, sol.result.stats
@@ -97,7 +95,8 @@ def run(args) -> int:
           f"{st.seconds:.3g} s (lower bound {st.bound_seconds:.3g} s, {st.relaxation_states} "
           f"relaxation states)")
     if args.json:
-        _write_json(args.json, _json_result(doc, sol, opts))
+        write_text_atomic(args.json, json.dumps(_json_result(doc, sol, opts), indent=1) + "\n",
+                          "--json")
     status = 0
     if args.emit_c or args.verify_c:
         status = _c_output(args, doc, res.schedule)
@@ -111,14 +110,14 @@ def run(args) -> int:
 
 
 def _c_output(args, doc, schedule) -> int:
-    from tvlqg.schedule.codegen_c import render, write_files
+    from tvlqg.schedule.codegen_c import render
     from tvlqg.schedule.ctables import sched_tables
     from tvlqg.schedule.verify_c import replay
 
     tab = sched_tables(doc.problem, schedule, args.c_mode)
     if args.emit_c:
-        out = write_files(render(tab, doc.problem.name, doc.spec_hash, replay=False),
-                          args.emit_c)
+        out = write_tree_atomic(render(tab, doc.problem.name, doc.spec_hash, replay=False),
+                                args.emit_c, force=args.force, option="--emit-c")
         print(f"C ({args.c_mode} mode): {out}/{doc.problem.name}.h, {doc.problem.name}.c, "
               f"{doc.problem.name}_data.c, tvlqg_sched.h, tvlqg_sched.c")
     if args.verify_c:
@@ -146,11 +145,3 @@ def _json_result(doc, sol, opts) -> dict:
         "search": {"options": opts, **res.stats.as_dict()},
     }
 
-
-def _write_json(path: str, data: dict) -> None:
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.resolve().parent)
-    with os.fdopen(fd, "w") as f:
-        json.dump(data, f, indent=1)
-        f.write("\n")
-    os.replace(tmp, path)

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import sys
 
+from tvlqg.outputs import check_outputs
+
 
 def add_parser(subparsers):
     p = subparsers.add_parser("simulate", help="Monte Carlo of the optimal law and baselines",
@@ -29,6 +31,7 @@ def run(args) -> int:
 
     if args.runs < 2:
         raise TvlqgError(f"--runs: need at least 2 runs for a standard error, got {args.runs}")
+    check_outputs({"--plot": args.plot}, inputs=[args.spec])
     spec = load_spec_document(args.spec, allow_sensor=True)
     if spec.sensor is not None:  # output feedback (seed 000, section 3)
         from tvlqg.output_feedback_cli import simulate as simulate_output_feedback

@@ -9,7 +9,7 @@ import json
 
 import numpy as np
 
-from tvlqg.atomic import write_text_atomic
+from tvlqg.outputs import check_outputs, write_text_atomic
 
 
 def add_parser(subparsers):
@@ -52,6 +52,7 @@ def run(args) -> int:
     from tvlqg.riccati import synthesize
     from tvlqg.spec import load_spec_document
 
+    check_outputs({"--json": args.json}, inputs=[args.spec])
     spec = load_spec_document(args.spec, allow_sensor=True)
     if spec.sensor is not None:  # output feedback (seed 000, section 3)
         from tvlqg.output_feedback_cli import synth
@@ -62,6 +63,7 @@ def run(args) -> int:
     for line in summary_lines(problem, gains):
         print(line)
     if args.json:
-        write_text_atomic(args.json, json.dumps(result_document(problem, gains), indent=1) + "\n")
+        write_text_atomic(args.json, json.dumps(result_document(problem, gains), indent=1) + "\n",
+                          "--json")
         print(f"wrote {args.json}")
     return 0

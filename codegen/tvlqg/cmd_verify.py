@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from tvlqg.cliterals import SCALARS
+from tvlqg.cnames import check_prefix
 from tvlqg.ctables import PAST_HORIZON_POLICIES
 from tvlqg.errors import SpecError
 from tvlqg.generate_estimator import add_output_feedback_arguments, output_feedback_options
@@ -35,6 +36,8 @@ def run(args) -> int:
         raise SpecError("--steps", f"must be at least 1, not {args.steps}")
     if args.paths < 1:
         raise SpecError("--paths", f"must be at least 1, not {args.paths}")
+    if args.prefix is not None:
+        check_prefix(args.prefix, "--prefix")
     report = verify_spec(args.spec, scalar=args.scalar, cc=args.cc, steps=args.steps,
                          paths=args.paths, seed=args.seed, past_horizon=args.past_horizon,
                          prefix=args.prefix, runner=verify_runner(args),

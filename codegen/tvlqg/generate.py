@@ -1,23 +1,18 @@
-"""`tvlqg generate`: synthesize, round the gains to the build scalar, render and write atomically.
-
-The files are written into a temporary folder beside the target and renamed into place, so a
-failure leaves nothing half-written.
+"""`tvlqg generate`: synthesize, round the gains to the build scalar, render and write the
+folder atomically (:func:`tvlqg.outputs.write_tree_atomic`: a failure leaves nothing behind).
 """
 
 from __future__ import annotations
 
-import os
-import shutil
-import tempfile
 from dataclasses import dataclass
-from pathlib import Path
 
+from tvlqg.cnames import check_prefix, default_prefix
 from tvlqg.ctables import CTables, build_tables
-from tvlqg.errors import TvlqgError
 from tvlqg.gains import Gains
 from tvlqg.memory_layout import MemoryReport, memory_report
 from tvlqg.problem import Problem
-from tvlqg.render import ControllerSource, ControllerWriter, check_prefix, default_prefix
+from tvlqg.outputs import write_tree_atomic
+from tvlqg.render import ControllerSource, ControllerWriter
 
 
 @dataclass(frozen=True)
@@ -40,7 +35,8 @@ def problem_hash(problem: Problem, codegen: dict) -> str:
 def render_controller(problem: Problem, gains: Gains, *, scalar: str, past_horizon: str,
                       prefix: str | None = None, spec_hash: str | None = None) -> GeneratedController:
     """All files of one controller in memory (no disk access except reading templates)."""
-    prefix = check_prefix(prefix if prefix is not None else default_prefix(problem.name))
+    prefix = (check_prefix(default_prefix(problem.name), "name") if prefix is None
+              else check_prefix(prefix, "prefix"))
     tables = build_tables(problem, gains, scalar, past_horizon)
     if spec_hash is None:
         spec_hash = problem_hash(problem, {"scalar": scalar, "past_horizon": past_horizon})
@@ -48,38 +44,6 @@ def render_controller(problem: Problem, gains: Gains, *, scalar: str, past_horiz
                            spec_hash=spec_hash, x0=problem.x0)
     return GeneratedController(source=src, files=ControllerWriter(src).files(),
                                memory=memory_report(tables))
-
-
-def write_tree_atomically(files: dict, out_dir: Path, force: bool = False) -> None:
-    """Write files (relative path -> bytes) to out_dir via a temporary sibling folder + rename."""
-    out_dir = Path(out_dir)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise TvlqgError(f"output {out_dir} exists and is not a directory")
-    if out_dir.is_dir() and any(out_dir.iterdir()) and not force:
-        raise TvlqgError(f"output directory {out_dir} is not empty; pass --force to replace it")
-    parent = out_dir.resolve().parent
-    if not parent.is_dir():
-        raise TvlqgError(f"parent directory {parent} of the output does not exist")
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=parent))
-    old = None
-    try:
-        for rel, content in sorted(files.items()):
-            path = tmp / rel
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_bytes(content)
-        os.chmod(tmp, 0o755)
-        if out_dir.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old-", dir=parent))
-            os.rename(out_dir, old / "previous")
-        os.rename(tmp, out_dir)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        if old is not None and (old / "previous").exists() and not out_dir.exists():
-            os.rename(old / "previous", out_dir)
-        raise
-    finally:
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
 
 
 def options_and_gains(doc, scalar=None, past_horizon=None):
@@ -120,5 +84,5 @@ def generate_from_spec(spec_path, out_dir, *, scalar=None, past_horizon=None, pr
                             past_horizon=options["past_horizon"], prefix=prefix,
                             spec_hash=spec_hash(doc.problem, options))
     if out_dir is not None:
-        write_tree_atomically(gen.files, Path(out_dir), force=force)
+        write_tree_atomic(gen.files, out_dir, force=force)
     return gen

@@ -21,6 +21,7 @@ from tvlqg.errors import SpecError, TvlqgError
 from tvlqg.est_tables import MODES, POINTER_FIELDS, TV_BITS, EstTables, build_est_tables
 from tvlqg.gains import Gains
 from tvlqg.memory_layout import DATA_MODELS, DataModel, descriptor_bytes, instance_bytes, struct_size
+from tvlqg.outputs import write_tree_atomic
 from tvlqg.problem import Problem
 from tvlqg.render import ControllerSource, make_environment
 from tvlqg.sensor import Sensor
@@ -188,9 +189,6 @@ def render_driver(gen: OFGenerated) -> bytes:
 def generate_output_feedback(doc, out_dir, *, scalar=None, past_horizon=None, prefix=None,
                              force=False, estimator="full", law="ce") -> OFGenerated:
     """`tvlqg generate` of a loaded output-feedback :class:`tvlqg.spec.SpecDocument`."""
-    from pathlib import Path
-
-    from tvlqg.generate import write_tree_atomically
     from tvlqg.spec import spec_hash
 
     options = dict(doc.codegen)
@@ -203,7 +201,7 @@ def generate_output_feedback(doc, out_dir, *, scalar=None, past_horizon=None, pr
                                  law=law, prefix=prefix,
                                  spec_hash=spec_hash(doc.problem, options, doc.sensor))
     if out_dir is not None:
-        write_tree_atomically(gen.files, Path(out_dir), force=force)
+        write_tree_atomic(gen.files, out_dir, force=force)
     return gen
 
 

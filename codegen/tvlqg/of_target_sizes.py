@@ -9,10 +9,10 @@ arm-none-eabi-gcc and arm-none-eabi-size on the compiled objects (no linking):
 from __future__ import annotations
 
 import subprocess
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from tvlqg.outputs import work_folder
 from tvlqg.targets.boards import get_target
 from tvlqg.targets.sizes import object_footprint, symbols
 from tvlqg.targets.toolchain import find_tool
@@ -50,8 +50,7 @@ def of_target_sizes(folder: Path | str, prefix: str, scalar: str, target_name: s
     folder = Path(folder)
     sfx = "f64" if scalar == "double" else "f32"
     cc = find_tool("arm-none-eabi-gcc")
-    with tempfile.TemporaryDirectory(prefix="tvlqg-of-size-") as tmp:
-        tmp = Path(tmp)
+    with work_folder("tvlqg-of-size-") as tmp:
         probe = tmp / "probe_of.c"
         probe.write_text(f'#include "{prefix}_of.h"\n{prefix}_of probe_of_instance;\n')
         srcs = {"data": folder / f"{prefix}_data.c", "of_data": folder / f"{prefix}_of_data.c",

@@ -11,7 +11,7 @@ import sys
 
 import numpy as np
 
-from tvlqg.atomic import write_text_atomic
+from tvlqg.outputs import write_text_atomic
 from tvlqg.output_feedback import comparison_rows, design_output_feedback, paired_difference
 
 PLOT_RUNS = 2000
@@ -60,7 +60,7 @@ def synth(args, spec) -> int:
     for line in synth_lines(des):
         print(line)
     if args.json:
-        write_text_atomic(args.json, json.dumps(synth_document(des), indent=1) + "\n")
+        write_text_atomic(args.json, json.dumps(synth_document(des), indent=1) + "\n", "--json")
         print(f"wrote {args.json}")
     return 0
 

@@ -8,7 +8,6 @@ the same bytes.
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 
 import jinja2
@@ -18,16 +17,8 @@ from tvlqg import __version__
 from tvlqg.cliterals import c_literal
 from tvlqg.ctables import POLICY_C_NAMES, CTables
 from tvlqg.datafiles import runtime_sources, templates_dir
-from tvlqg.errors import SpecError
 
 RUNTIME_API_VERSION = 1
-PREFIX_RE = re.compile(r"^[a-z][a-z0-9_]{0,30}$")
-C_KEYWORDS = {
-    "auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else",
-    "enum", "extern", "float", "for", "goto", "if", "inline", "int", "long", "register",
-    "restrict", "return", "short", "signed", "sizeof", "static", "struct", "switch", "typedef",
-    "union", "unsigned", "void", "volatile", "while", "main",
-}
 POLICY_DOC = {
     "error": "step returns TVLQG_ERR_PAST_HORIZON and a zero input.",
     "hold": "the gains of step STEPS-1 are held.",
@@ -38,24 +29,6 @@ TABLE_SHAPES = {
     "Kx": "[STEPS][M][N]", "Ku": "[STEPS][D][M][M]", "k_off": "[STEPS][M]",
     "Kx_inf": "[M][N]", "Ku_inf": "[D][M][M]", "k_off_inf": "[M]", "u_past": "[D][M]",
 }
-
-
-def check_prefix(prefix: str) -> str:
-    """A prefix is a short lower-case C identifier, not a keyword and not the runtime's own."""
-    if not PREFIX_RE.match(prefix or ""):
-        raise SpecError("prefix", f"{prefix!r} is not a lower-case C identifier of at most 31 "
-                        "characters ([a-z][a-z0-9_]*)")
-    if prefix in C_KEYWORDS or prefix.startswith("tvlqg"):
-        raise SpecError("prefix", f"{prefix!r} is reserved (C keyword or the runtime's tvlqg_ prefix)")
-    return prefix
-
-
-def default_prefix(name: str) -> str:
-    """The spec name as a prefix: lower case, non-identifier characters replaced by '_'."""
-    p = re.sub(r"[^a-z0-9_]", "_", name.lower())
-    if not p or not p[0].isalpha():
-        p = "ctrl_" + p
-    return p[:31]
 
 
 def make_environment() -> jinja2.Environment:

@@ -191,7 +191,7 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     """
     reject_other_spec_kinds(doc)
     sf.check_keys(doc, "", TOP_KEYS, required=("name", "horizon"))
-    name = sf.c_identifier(doc["name"], "name")
+    name = sf.c_prefix(doc["name"], "name")
     if "description" in doc:
         sf.string(doc["description"], "description")
     horizon = _horizon(doc["horizon"])

@@ -12,24 +12,14 @@ relative to the spec's folder.
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from tvlqg.cnames import check_identifier, check_prefix
 from tvlqg.errors import SpecError
-
-# C99 keywords plus those C11/C23 made plain identifiers; a spec name becomes a C prefix.
-C_KEYWORDS = frozenset(
-    "auto break case char const continue default do double else enum extern float for goto if "
-    "inline int long register restrict return short signed sizeof static struct switch typedef "
-    "union unsigned void volatile while bool true false nullptr alignas alignof constexpr "
-    "static_assert thread_local typeof typeof_unqual".split()
-)
-NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*\Z")
-NAME_MAX_LEN = 32
 
 _ITEM_WORDS = {0: ("a number", "numbers"), 1: ("a vector", "vectors"), 2: ("a matrix", "matrices")}
 
@@ -118,16 +108,13 @@ def integer(value: Any, path: str, minimum: int | None = None) -> int:
 
 
 def c_identifier(value: Any, path: str) -> str:
-    """A name used as the C symbol prefix: [a-z][a-z0-9_]*, at most 32 chars, not a keyword."""
-    value = string(value, path)
-    if not NAME_PATTERN.match(value):
-        raise SpecError(path, f"{value!r} is not a valid name: use [a-z][a-z0-9_]* "
-                              "(lower-case letter first, then lower-case letters, digits, _)")
-    if len(value) > NAME_MAX_LEN:
-        raise SpecError(path, f"{value!r} is too long ({len(value)} chars, at most {NAME_MAX_LEN})")
-    if value in C_KEYWORDS:
-        raise SpecError(path, f"{value!r} is a C keyword; choose another name")
-    return value
+    """A lower-case C identifier (mode and sensor names): :func:`tvlqg.cnames.check_identifier`."""
+    return check_identifier(string(value, path), path)
+
+
+def c_prefix(value: Any, path: str) -> str:
+    """A spec's ``name``, the prefix of its C names: :func:`tvlqg.cnames.check_prefix`."""
+    return check_prefix(string(value, path), path)
 
 
 def number(value: Any, path: str, entry: str = "") -> float:

@@ -8,7 +8,6 @@ model applied to the unrounded states), i.e. the price of the float build.
 from __future__ import annotations
 
 import sys
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -19,6 +18,7 @@ from tvlqg.gains import Gains
 from tvlqg.generate import GeneratedController, render_controller
 from tvlqg.golden import OK, golden_init, golden_run, golden_step
 from tvlqg.harness import HostRunner, Runner, bit_mismatches, parse_replay_output, replay_input, ulp_distance
+from tvlqg.outputs import work_folder
 from tvlqg.plant_states import monte_carlo_states
 from tvlqg.problem import Problem
 from tvlqg.render import make_environment
@@ -112,8 +112,8 @@ def verify_problem(problem: Problem, gains: Gains, *, scalar: str, past_horizon:
         xs = xs64.astype(t.dtype)
     B = xs.shape[0]
 
-    with tempfile.TemporaryDirectory(prefix="tvlqg-verify-") as tmp:
-        root = Path(workdir) if workdir is not None else Path(tmp)
+    with work_folder("tvlqg-verify-") as tmp:
+        root = Path(workdir) if workdir is not None else tmp
         root.mkdir(parents=True, exist_ok=True)
         sources, includes = write_build_tree(gen, root)
         print(f"compiling {gen.source.prefix} ({t.scalar}) with {runner.name}", file=sys.stderr)

@@ -11,7 +11,6 @@ repeats path 0 with NaN, +Inf and -Inf measurements at k = 1, 2, 3 and missing o
 from __future__ import annotations
 
 import sys
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,6 +23,7 @@ from tvlqg.generate_estimator import (OFGenerated, estimator_tables, output_feed
 from tvlqg.golden import OK
 from tvlqg.golden_estimator import golden_est_init, golden_est_run, golden_est_step
 from tvlqg.harness import HarnessError, HostRunner, Runner, _words, bit_mismatches, ulp_distance
+from tvlqg.outputs import work_folder
 from tvlqg.problem import Problem
 from tvlqg.sensor import Sensor
 from tvlqg.simulate import noise_factor
@@ -167,8 +167,8 @@ def verify_output_feedback(p: Problem, s: Sensor, *, scalar: str, past_horizon: 
     B = zs.shape[0]
     full = estimator == "full"
     pre = gen.source.prefix
-    with tempfile.TemporaryDirectory(prefix="tvlqg-verify-of-") as tmp:
-        root = Path(workdir) if workdir is not None else Path(tmp)
+    with work_folder("tvlqg-verify-of-") as tmp:
+        root = Path(workdir) if workdir is not None else tmp
         root.mkdir(parents=True, exist_ok=True)
         ctrl = root / pre
         for rel, content in gen.files.items():

@@ -8,15 +8,10 @@ Files for prefix ``p``: ``p.h`` (sizes, spec hash, instance type, API), ``p.c`` 
 ``tvlqg schedule --verify-c`` runs), rendered from ``templates/schedule_*.j2`` with the shared
 environment of :func:`tvlqg.render.make_environment`. Numbers are formatted here, in Python, with
 %.17g (they read back exactly), empty tables become NULL, there is no timestamp: the same spec
-gives the same bytes. Everything is written to a temporary folder first and renamed into place.
+gives the same bytes. :func:`tvlqg.outputs.write_tree_atomic` writes them.
 """
 
 from __future__ import annotations
-
-import os
-import shutil
-import tempfile
-from pathlib import Path
 
 import jinja2
 import numpy as np
@@ -91,29 +86,3 @@ def render(tab: SchedTables, prefix: str, spec_hash: str, replay: bool = True,
     if replay:
         files[f"{p}_replay.c"] = _render("schedule_replay.c.j2")
     return files
-
-
-def write_files(files: dict[str, str], out_dir: str | Path) -> Path:
-    """Write into a temporary sibling folder, then rename it to ``out_dir`` (which must not
-    exist or be an earlier output: its files are replaced as a whole)."""
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise TvlqgError(f"{out} exists and is not a folder")
-    parent = out.resolve().parent
-    if not parent.is_dir():
-        raise TvlqgError(f"output folder {parent} does not exist")
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
-    try:
-        for name, text in files.items():
-            (tmp / name).write_text(text)
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=parent))
-            os.replace(out, old / out.name)
-            os.replace(tmp, out)
-            shutil.rmtree(old)
-        else:
-            os.replace(tmp, out)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp)
-    return out

@@ -11,7 +11,9 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from tvlqg.errors import SpecError, TvlqgError
+from tvlqg.cnames import check_prefix
+from tvlqg.errors import SpecError
+from tvlqg.outputs import check_folder, write_tree_atomic
 from tvlqg.schedule.ctables import MODES, SchedTables
 from tvlqg.schedule.spec import ScheduleDocument, document_from_dict, is_schedule_document
 
@@ -48,9 +50,8 @@ def _check_options(c_mode, scalar, past_horizon, steps=None) -> str:
 
 
 def _prefix(doc: ScheduleDocument, prefix: str | None) -> str:
-    from tvlqg.render import check_prefix
-
-    return doc.problem.name if prefix is None else check_prefix(prefix)
+    """The spec name (checked when the spec was read) or ``prefix``, by the one C-name rule."""
+    return doc.problem.name if prefix is None else check_prefix(prefix, "prefix")
 
 
 def _tables(doc: ScheduleDocument, mode: str) -> tuple[SchedTables, object]:
@@ -90,25 +91,16 @@ class GeneratedSchedule:
 def generate_schedule(doc: ScheduleDocument, out_dir, *, c_mode=None, prefix=None, force=False,
                       scalar=None, past_horizon=None) -> GeneratedSchedule:
     """Solve, render (lean by default) and write atomically; nothing is written on an error."""
-    from tvlqg.generate import write_tree_atomically
     from tvlqg.schedule.codegen_c import render
 
     mode = _check_options(c_mode, scalar, past_horizon)
     p = _prefix(doc, prefix)
-    out = None if out_dir is None else Path(out_dir)
-    if out is not None:  # the checks of write_tree_atomically, before the (longer) search
-        if out.exists() and not out.is_dir():
-            raise TvlqgError(f"output {out} exists and is not a directory")
-        if out.is_dir() and any(out.iterdir()) and not force:
-            raise TvlqgError(f"output directory {out} is not empty; pass --force to replace it")
-        if not out.resolve().parent.is_dir():
-            raise TvlqgError(f"parent directory {out.resolve().parent} of the output does not "
-                             "exist")
+    out = None if out_dir is None else check_folder(out_dir, force=force)  # before the search
     tab, sol = _tables(doc, mode)
     files = {name: text.encode("ascii")
              for name, text in render(tab, p, doc.spec_hash, replay=False).items()}
     if out is not None:
-        write_tree_atomically(files, out, force=force)
+        write_tree_atomic(files, out, force=force)
     return GeneratedSchedule(prefix=p, mode=mode, tables=tab, files=files, output=out,
                              solution_line=_solution_line(doc, sol))
 

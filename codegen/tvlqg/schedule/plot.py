@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
 
+from tvlqg.outputs import write_bytes_atomic
 from tvlqg.schedule.riccati import covariance_trajectory, mode_maps
 
 
@@ -49,8 +51,7 @@ def plot_schedules(problem, entries, path: str | Path, title: str | None = None,
     bx.grid(alpha=0.3, axis="x")
     ax.set_title(title or f"{problem.name}: sensor schedule")
     fig.tight_layout()
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=110, metadata={"Software": None})
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
     plt.close(fig)
-    tmp.replace(path)
+    write_bytes_atomic(path, buf.getvalue())

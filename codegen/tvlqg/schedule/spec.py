@@ -163,7 +163,7 @@ def _list_of_tables(value: Any, field: str) -> list:
 def parse(doc: Mapping[str, Any], base_dir: Path | None) -> tuple[ScheduleProblem, dict]:
     """Validate a schedule document; the first problem found is raised as SpecError."""
     sf.check_keys(doc, "", TOP_KEYS, required=("name", "horizon", "schedule"))
-    name = sf.c_identifier(doc["name"], "name")
+    name = sf.c_prefix(doc["name"], "name")
     if "description" in doc:
         sf.string(doc["description"], "description")
     horizon = sf.integer(doc["horizon"], "horizon", minimum=1)

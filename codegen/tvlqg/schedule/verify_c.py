@@ -7,14 +7,14 @@ from __future__ import annotations
 import shutil
 import struct
 import subprocess
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from tvlqg.errors import TvlqgError
-from tvlqg.schedule.codegen_c import render, write_files
+from tvlqg.outputs import work_folder, write_tree_atomic
+from tvlqg.schedule.codegen_c import render
 from tvlqg.schedule.ctables import SchedTables
 from tvlqg.schedule.golden import GoldenSched
 
@@ -93,9 +93,9 @@ def replay(tab: SchedTables, prefix: str, cc: str = "gcc", seed: int = 0,
     if shutil.which(cc) is None:
         raise TvlqgError(f"C compiler {cc!r} not found")
     cmds = replay_script(tab, seed)
-    with tempfile.TemporaryDirectory(dir=workdir) as tmp:
-        out = write_files(render(tab, prefix, "replay"), Path(tmp) / "gen")
-        exe = Path(tmp) / "replay"
+    with work_folder("tvlqg-sched-", workdir) as tmp:
+        out = write_tree_atomic(render(tab, prefix, "replay"), tmp / "gen")
+        exe = tmp / "replay"
         srcs = [out / f"{prefix}_replay.c", out / f"{prefix}.c", out / f"{prefix}_data.c",
                 out / "tvlqg_sched.c"]
         r = subprocess.run([cc, *CFLAGS, "-I", str(out), *map(str, srcs), "-o", str(exe)],

@@ -13,9 +13,9 @@ flash/RAM report of :func:`tvlqg.targets.controller.size_report`.
 
 from __future__ import annotations
 
-import tempfile
 from pathlib import Path
 
+from tvlqg.outputs import work_folder
 from tvlqg.targets.boards import TARGETS, get_target
 
 
@@ -40,8 +40,8 @@ def target_size_lines(target_name: str, gen, folder: Path | str) -> list[str]:
     from tvlqg.targets.controller import ControllerFiles, size_report
 
     ctrl = ControllerFiles.from_generated(gen, folder)
-    with tempfile.TemporaryDirectory(prefix="tvlqg-size-") as tmp:
-        return size_report(ctrl, get_target(target_name), Path(tmp)).lines()
+    with work_folder("tvlqg-size-") as tmp:
+        return size_report(ctrl, get_target(target_name), tmp).lines()
 
 
 def print_target_sizes(args, gen) -> None:

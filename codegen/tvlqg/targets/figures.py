@@ -60,7 +60,8 @@ COST_SIZES = [(1, 1, 0), (1, 1, 5), (2, 2, 3), (4, 2, 3), (8, 4, 5), (12, 6, 4)]
 
 
 def cost_table(out: Path) -> list[str]:
-    from tvlqg.generate import render_controller, write_tree_atomically
+    from tvlqg.generate import render_controller
+    from tvlqg.outputs import write_tree_atomic
     from tvlqg.targets.controller import ControllerFiles
     from tvlqg.targets.cost import measure_step_cost
     from tvlqg.targets.fit import synthetic_controller
@@ -78,7 +79,7 @@ def cost_table(out: Path) -> list[str]:
                                         spec_hash="cost")
                 folder = out / f"cost_{n}_{m}_{d}_{scalar}"
                 folder.mkdir(parents=True, exist_ok=True)
-                write_tree_atomically(gen.files, folder / "ctrl", force=True)
+                write_tree_atomic(gen.files, folder / "ctrl", force=True)
                 ctrl = ControllerFiles.from_generated(gen, folder / "ctrl")
                 xs = np.random.default_rng(1).standard_normal((8, n)).astype(gen.tables.dtype)
                 c = measure_step_cost(ctrl, get_target(name), xs, d, folder / name)
@@ -103,7 +104,7 @@ OF_SPECS = ["examples/output_feedback.toml", "tests/fuzz/specs/fuzz_of.toml"]
 def output_feedback_cost_table(out: Path) -> list[str]:
     """Instructions per <prefix>_of_step (estimator + law) with every sample measured."""
     from tvlqg.generate_estimator import render_output_feedback
-    from tvlqg.generate import write_tree_atomically
+    from tvlqg.outputs import write_tree_atomic
     from tvlqg.spec import load_spec_document
     from tvlqg.targets.cost import measure_replay_cost
     from tvlqg.targets.runner import write_estimator_adapter
@@ -123,7 +124,7 @@ def output_feedback_cost_table(out: Path) -> list[str]:
                     et, pre = gen.est, gen.source.prefix
                     folder = out / f"ofcost_{pre}_{mode}_{scalar}"
                     folder.mkdir(parents=True, exist_ok=True)
-                    write_tree_atomically(gen.files, folder / "ctrl", force=True)
+                    write_tree_atomic(gen.files, folder / "ctrl", force=True)
                     c, rt, sfx = folder / "ctrl", folder / "ctrl" / "runtime", et.suffix
                     sources = [c / f"{pre}.c", c / f"{pre}_data.c", c / f"{pre}_of.c",
                                c / f"{pre}_of_data.c", rt / f"tvlqg_ctrl_{sfx}.c",

@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from tvlqg.gains import Gains
-from tvlqg.generate import render_controller, write_tree_atomically
+from tvlqg.generate import render_controller
+from tvlqg.outputs import write_tree_atomic
 from tvlqg.problem import Problem
 from tvlqg.targets.boards import Target
 from tvlqg.targets.controller import PROBE_WITH, ControllerFiles
@@ -74,7 +75,7 @@ def link_probe(target: Target, part: Part, n: int, m: int, d: int, steps: int,
     gen = render_controller(problem, gains, scalar=scalar, past_horizon=policy,
                             spec_hash=f"fit-{n}-{m}-{d}-{steps}-{int(stationary)}")
     build_dir.mkdir(parents=True, exist_ok=True)
-    write_tree_atomically(gen.files, build_dir / "ctrl", force=True)
+    write_tree_atomic(gen.files, build_dir / "ctrl", force=True)
     ctrl = ControllerFiles.from_generated(gen, build_dir / "ctrl")
     probe = build_dir / "probe_with.c"
     probe.write_text(PROBE_WITH.format(p=ctrl.prefix, P=ctrl.prefix.upper()))

@@ -13,12 +13,12 @@ as the host driver does. The printed words are turned back into the host driver'
 
 from __future__ import annotations
 
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from tvlqg.schedule.codegen_c import render, write_files
+from tvlqg.outputs import work_folder, write_tree_atomic
+from tvlqg.schedule.codegen_c import render
 from tvlqg.schedule.ctables import SchedTables
 from tvlqg.schedule.verify_c import ReplayReport, compare_lines, golden_lines, replay_script
 from tvlqg.targets.boards import Target
@@ -80,9 +80,9 @@ def replay_on_target(tab: SchedTables, prefix: str, target: Target, seed: int = 
     """Build the schedule replay firmware for ``target``, run it under QEMU and compare every
     status, xhat and u1 word with the golden model (the commands of the host replay)."""
     cmds = replay_script(tab, seed)
-    with tempfile.TemporaryDirectory(dir=workdir) as tmp:
-        gen = write_files(render(tab, prefix, "replay", replay=False), Path(tmp) / "gen")
-        build = Path(tmp) / f"qemu_{target.name}"
+    with work_folder("tvlqg-sched-", workdir) as tmp:
+        gen = write_tree_atomic(render(tab, prefix, "replay", replay=False), tmp / "gen")
+        build = tmp / f"qemu_{target.name}"
         adapter = write_adapter(tab, prefix, build)
         sources = [adapter, gen / f"{prefix}.c", gen / f"{prefix}_data.c", gen / "tvlqg_sched.c"]
         res = run_replay_target(target, sources, input_table(tab, cmds), "double",

@@ -1,0 +1,153 @@
+"""The one rule for the C names the generator emits.
+
+Every identifier and file name of generated code is the *prefix* (a spec's ``name``, or
+``--prefix``) followed by a fixed suffix: ``p.h``, ``p_data.c``, ``p_init``, ``p_est_K``,
+``P_N``, ... (:data:`GENERATED_SUFFIXES`, :data:`GENERATED_MACRO_SUFFIXES`,
+:data:`GENERATED_FILE_SUFFIXES`; the bare prefix is a CMake target and a build folder). So a
+prefix is safe when it is a short lower-case C identifier, not a keyword, not reserved by the C
+standard, outside the runtime's ``tvlqg`` namespace, and none of its generated names is a name
+that the code next to it already uses: the runtime (``runtime_c/``), the replay drivers and
+example mains (``templates/``), the firmware (``examples/firmware_cortex_m/``), the adapters and
+probes that ``tvlqg.targets`` writes, CMake. Those names are listed here
+(:data:`RESERVED_NAMES`, :data:`RESERVED_FILES`, :data:`RESERVED_TARGETS`); tests/test_outputs.py
+scans the sources and fails when one is missing, so the lists cannot go stale.
+
+The limit is 31 characters: the significant initial characters C99 guarantees for an external
+identifier (5.2.4.1; MISRA C:2012 rule 5.1), so the prefix that starts every generated external
+name is significant in full with any conforming compiler.
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Any
+
+from tvlqg.errors import SpecError
+
+NAME_MAX_LEN = 31
+NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*\Z")
+
+# C99 keywords, the lower-case ones C23 added, and the common extensions of C99 J.5 (asm,
+# fortran); "main" is refused below through main.c.
+C_KEYWORDS = frozenset(
+    "auto break case char const continue default do double else enum extern float for goto if "
+    "inline int long register restrict return short signed sizeof static struct switch typedef "
+    "union unsigned void volatile while bool true false nullptr alignas alignof constexpr "
+    "static_assert thread_local typeof typeof_unqual asm fortran".split()
+)
+# C99 7.26 (future library directions): external names beginning with these and a lower-case
+# letter are reserved for <ctype.h>, <string.h>, <stdlib.h>, <wchar.h>, <wctype.h>; every
+# generated function and table is external.
+LIBRARY_RESERVED = re.compile(r"(is|to|str|mem|wcs)[a-z]")
+RUNTIME_NAMESPACE = "tvlqg"
+
+# What the generator appends to the prefix p (identifiers), to P = p.upper() (macros), and to p
+# for file names; tests/test_outputs.py renders every spec kind and checks this list is complete.
+GENERATED_SUFFIXES = (
+    "_ctrl", "_scalar", "_gains", "_init", "_init_with", "_step", "_data",
+    "_Kx", "_Ku", "_k_off", "_Kx_inf", "_Ku_inf", "_k_off_inf", "_u_past",
+    "_of", "_of_init", "_of_step", "_of_data", "_est_tables", "_est_delays",
+    "_est_C", "_est_Cbar", "_est_D", "_est_Dbar", "_est_H", "_est_Hbar", "_est_K", "_est_e_cov",
+    "_est_g_var", "_est_phi2", "_est_rho", "_est_w_cov", "_est_w_mean", "_est_x0", "_est_x0_cov",
+    "_sched", "_tables", "_update", "_tab_A", "_tab_B", "_tab_C", "_tab_Kc", "_tab_Kf",
+    "_tab_MQM", "_tab_Q0", "_tab_R", "_tab_S", "_tab_m0", "_tab_row_sensor", "_tab_sched",
+)
+GENERATED_MACRO_SUFFIXES = (
+    "_H", "_N", "_M", "_D", "_P", "_Q", "_STEPS", "_SENSORS", "_MODE", "_PAST_HORIZON",
+    "_SCALAR_IS_DOUBLE", "_SPEC_HASH", "_GENERATOR_VERSION", "_OF_H", "_OF_LAW", "_OF_WORK",
+    "_EST_MODE", "_DIR", "_SRCS", "_CPPFLAGS",
+)
+GENERATED_FILE_SUFFIXES = (".h", ".c", ".mk", "_data.c", "_of.h", "_of.c", "_of_data.c",
+                           "_replay.c")
+
+# Names outside the tvlqg namespace used next to generated code, by who uses them.
+_RESERVED_BY = {
+    "the replay drivers (templates/*replay_driver.c.j2)": ("read_scalar", "write_scalar"),
+    "the firmware (examples/firmware_cortex_m/)": (
+        "FW_IO_H", "FW_IO_PORT_H", "FW_STARTUP_H", "REPLAY_H", "replay_init", "replay_step"),
+    "the firmware replay adapters (tvlqg.targets)": (
+        "REPLAY_CONFIG_H", "probe_ctrl", "replay_ctrl", "replay_of", "replay_sched"),
+    "the C runtime (runtime_c/tvlqg_sched.c)": ("exact_update",),
+    "CMake": ("CMAKE_CURRENT_SOURCE_DIR",),
+}
+RESERVED_NAMES = {name: who for who, names in _RESERVED_BY.items() for name in names}
+
+_FILES_BY = {
+    "the firmware (examples/firmware_cortex_m/)": (
+        "README.md", "cost_main.c", "fw_io.h", "fw_io_common.c", "fw_io_port.h", "host_io.c",
+        "main.c", "microbit.ld", "mps2_an386.ld", "replay.h", "sections.ld", "selftest_fparith.c",
+        "semihost.c", "startup.c", "startup.h"),
+    "the firmware build (tvlqg.targets)": (
+        "replay_config.h", "replay_inputs.c", "replay_adapter.c", "sched_replay_adapter.c",
+        "probe_with.c", "probe_without.c", "probe_instance.c", "probe_of.c"),
+    "the generated folder": ("CMakeLists.txt", "main.c", "replay_driver.c"),
+}
+RESERVED_FILES = {name: who for who, names in _FILES_BY.items() for name in names}
+
+# The bare prefix names a CMake library target and (in `tvlqg verify`) a folder next to the
+# driver's executable.
+RESERVED_TARGETS = {
+    **{t: "CMake (a reserved target name)" for t in (
+        "all", "clean", "help", "install", "test", "package", "package_source", "edit_cache",
+        "rebuild_cache", "preinstall", "depend", "list_install_components", "install_local",
+        "install_strip")},
+    "replay_driver": "tvlqg verify (the replay driver's executable)",
+}
+
+
+def check_identifier(value: str, field: str) -> str:
+    """A lower-case C identifier of at most :data:`NAME_MAX_LEN` characters, not a keyword."""
+    if not isinstance(value, str) or not NAME_PATTERN.match(value):
+        raise SpecError(field, f"{value!r} is not a valid name: use [a-z][a-z0-9_]* (lower-case "
+                               "letter first, then lower-case letters, digits, _)")
+    if len(value) > NAME_MAX_LEN:
+        raise SpecError(field, f"{value!r} is too long ({len(value)} chars, at most "
+                               f"{NAME_MAX_LEN})")
+    if value in C_KEYWORDS:
+        raise SpecError(field, f"{value!r} is a C keyword; choose another name")
+    return value
+
+
+def generated_names(prefix: str) -> list[str]:
+    """Every identifier, macro and file name the generator may emit for ``prefix``."""
+    upper = prefix.upper()
+    return ([prefix + s for s in GENERATED_SUFFIXES]
+            + [upper + s for s in GENERATED_MACRO_SUFFIXES]
+            + [prefix + s for s in GENERATED_FILE_SUFFIXES])
+
+
+def clash(prefix: str) -> str | None:
+    """Why ``prefix`` would clash with the runtime, a driver, the firmware, CMake or the C
+    library (None when it does not)."""
+    if prefix.startswith(RUNTIME_NAMESPACE):
+        return "is reserved: tvlqg_ and TVLQG_ names belong to the runtime"
+    m = LIBRARY_RESERVED.match(prefix)
+    if m:
+        return (f"is reserved: external names beginning with {m.group(1)!r} and a lower-case "
+                "letter belong to the C library (C99 7.26)")
+    if prefix in RESERVED_TARGETS:
+        return f"is reserved: the name is used by {RESERVED_TARGETS[prefix]}"
+    for name in generated_names(prefix):
+        who = RESERVED_NAMES.get(name) or RESERVED_FILES.get(name)
+        if who:
+            return f"is reserved: it would generate {name}, already used by {who}"
+    return None
+
+
+def check_prefix(value: Any, field: str) -> str:
+    """The one rule for a C prefix (a spec's ``name``, ``--prefix``); ``field`` names it in the
+    error (:class:`tvlqg.errors.SpecError`)."""
+    check_identifier(value, field)
+    why = clash(value)
+    if why:
+        raise SpecError(field, f"{value!r} {why}; choose another name")
+    return value
+
+
+def default_prefix(name: str) -> str:
+    """A prefix made from any name (Python API problems): lower case, other characters replaced
+    by '_', at most :data:`NAME_MAX_LEN` characters. Spec names are prefixes already."""
+    p = re.sub(r"[^a-z0-9_]", "_", name.lower())
+    if not p or not p[0].isalpha():
+        p = "ctrl_" + p
+    return p[:NAME_MAX_LEN]
