@@ -81,6 +81,12 @@ _FILES_BY = {
         "replay_config.h", "replay_inputs.c", "replay_adapter.c", "sched_replay_adapter.c",
         "probe_with.c", "probe_without.c", "probe_instance.c", "probe_of.c"),
     "the generated folder": ("CMakeLists.txt", "main.c", "replay_driver.c"),
+    # -I folders are searched for <...> too: p.h must not hide a standard header (C99..C23)
+    "the C standard library": tuple(f"{h}.h" for h in (
+        "assert complex ctype errno fenv float inttypes iso646 limits locale math setjmp signal "
+        "stdalign stdarg stdatomic stdbit stdbool stdckdint stddef stdint stdio stdlib "
+        "stdnoreturn string tgmath threads time uchar wchar wctype").split()),
+    "the C library's own headers (glibc, newlib)": ("features.h", "newlib.h"),
 }
 RESERVED_FILES = {name: who for who, names in _FILES_BY.items() for name in names}
 

@@ -31,6 +31,11 @@ def _label(option: str | None, path) -> str:
     return option if option else str(path)
 
 
+def _real(path) -> Path:
+    """The absolute path with symlinks resolved (a symlink loop stays as it is)."""
+    return Path(os.path.realpath(os.fspath(path)))
+
+
 def _reason(exc: OSError) -> str:
     return exc.strerror or str(exc)
 
@@ -97,7 +102,7 @@ def check_folder(path, option: str | None = None, force: bool = False) -> Path:
         raise TvlqgError(f"{label}: empty folder name")
     out = Path(text)
     try:
-        here, full = Path.cwd().resolve(), out.resolve()
+        here, full = _real(Path.cwd()), _real(out)
         if full == here or full in here.parents:
             raise TvlqgError(f"{label}: {text} is the current folder or holds it; name a new "
                              "folder (it is replaced as a whole)")
@@ -116,31 +121,31 @@ def check_folder(path, option: str | None = None, force: bool = False) -> Path:
     return out
 
 
-def check_outputs(files: Mapping[str, object] = {}, folders: Mapping[str, object] = {}, *,
-                  force: bool = False, inputs: Iterable[object] = ()) -> None:
+def check_outputs(files: Mapping[str, object] | None = None,
+                  folders: Mapping[str, object] | None = None, *, force: bool = False,
+                  inputs: Iterable[object] = ()) -> None:
     """The one validator of a command's output options (option -> path, None when not given):
     each path as :func:`check_file` / :func:`check_folder`, then no two outputs the same or one
     inside a folder output, and no output replacing an input (``inputs``: the spec)."""
     given: list[tuple[str, Path, bool]] = []
-    for option, path in files.items():
+    for option, path in (files or {}).items():
         if path is not None:
-            given.append((option, check_file(path, option).resolve(), False))
-    for option, path in folders.items():
+            given.append((option, _real(check_file(path, option)), False))
+    for option, path in (folders or {}).items():
         if path is not None:
-            given.append((option, check_folder(path, option, force).resolve(), True))
-    for i, (option, path, is_folder) in enumerate(given):
-        for other, opath, other_folder in given[:i]:
-            if path == opath:
-                raise TvlqgError(f"{option}: the same path as {other}")
-            for a, apath, b, bpath, b_folder in ((option, path, other, opath, other_folder),
-                                                 (other, opath, option, path, is_folder)):
-                if b_folder and bpath in apath.parents:
-                    raise TvlqgError(f"{a}: inside the folder of {b}, which is replaced as a "
-                                     "whole")
-        for spec in inputs:
-            spec = Path(os.fspath(spec)).resolve()
-            if spec == path or (is_folder and path in spec.parents):
-                raise TvlqgError(f"{option}: would replace the input {spec.name}")
+            given.append((option, _real(check_folder(path, option, force)), True))
+    for i, (a, apath, a_folder) in enumerate(given):
+        for b, bpath, b_folder in given[:i]:
+            if apath == bpath:
+                raise TvlqgError(f"{a}: the same path as {b}")
+            for inner, ipath, outer, opath, outer_is_folder in ((a, apath, b, bpath, b_folder),
+                                                                (b, bpath, a, apath, a_folder)):
+                if outer_is_folder and opath in ipath.parents:
+                    raise TvlqgError(f"{inner}: inside the folder of {outer}, which is replaced "
+                                     "as a whole")
+        for spec in map(_real, inputs):
+            if spec == apath or (a_folder and apath in spec.parents):
+                raise TvlqgError(f"{a}: would replace the input {spec.name}")
 
 
 def _write_new(path: Path, data: bytes) -> None:
@@ -176,7 +181,8 @@ def write_bytes_atomic(path, data: bytes, option: str | None = None) -> None:
         os.replace(tmp, out)
     except OSError as exc:
         _remove(tmp)
-        raise TvlqgError(f"{_label(option, out)}: cannot write {out}: {_reason(exc)}") from None
+        where = f"{option}: " if option else ""
+        raise TvlqgError(f"{where}cannot write {out}: {_reason(exc)}") from None
     except BaseException:
         _remove(tmp)
         raise
@@ -192,14 +198,14 @@ def write_tree_atomic(files: Mapping[str, bytes | str], folder, *, force: bool =
     hidden sibling, then renamed into place; an existing folder is replaced as a whole (a
     non-empty one only with ``force``), and restored if the rename fails."""
     out = check_folder(folder, option, force)
-    label = _label(option, out)
+    where = f"{option}: " if option else ""
     tmp, old = _sibling(out), None
     try:
         os.mkdir(tmp, 0o777)
         for rel, content in sorted(files.items()):
             rel_path = Path(rel)
             if rel_path.is_absolute() or ".." in rel_path.parts or not rel_path.parts:
-                raise TvlqgError(f"{label}: bad file name {rel!r} in the output")
+                raise TvlqgError(f"{where}bad file name {rel!r} in the output")
             target = tmp / rel_path
             target.parent.mkdir(mode=0o777, parents=True, exist_ok=True)
             _write_new(target, content.encode("utf-8") if isinstance(content, str) else content)
@@ -211,17 +217,15 @@ def write_tree_atomic(files: Mapping[str, bytes | str], folder, *, force: bool =
         except BaseException:
             if old is not None:
                 os.rename(old, out)
-                old = None
             raise
     except OSError as exc:
         _remove(tmp)
-        raise TvlqgError(f"{label}: cannot write folder {out}: {_reason(exc)}") from None
+        raise TvlqgError(f"{where}cannot write folder {out}: {_reason(exc)}") from None
     except BaseException:
         _remove(tmp)
         raise
-    finally:
-        if old is not None:
-            _remove(old)
+    if old is not None:  # only once the new folder is in place
+        _remove(old)
     return out
 
 
