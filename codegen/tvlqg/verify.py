@@ -18,7 +18,7 @@ from tvlqg.gains import Gains
 from tvlqg.generate import GeneratedController, render_controller
 from tvlqg.golden import OK, golden_init, golden_run, golden_step
 from tvlqg.harness import HostRunner, Runner, bit_mismatches, parse_replay_output, replay_input, ulp_distance
-from tvlqg.outputs import work_folder
+from tvlqg.outputs import work_folder, write_bytes_atomic, write_tree_atomic
 from tvlqg.plant_states import monte_carlo_states
 from tvlqg.problem import Problem
 from tvlqg.render import make_environment
@@ -69,12 +69,10 @@ def render_driver(gen: GeneratedController) -> bytes:
 
 def write_build_tree(gen: GeneratedController, root: Path) -> tuple[list[Path], list[Path]]:
     """Write controller + driver under root; return (sources, include dirs) for a runner."""
-    ctrl = root / gen.source.prefix
-    for rel, content in gen.files.items():
-        path = ctrl / rel
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(content)
-    (root / "replay_driver.c").write_bytes(render_driver(gen))
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    ctrl = write_tree_atomic(gen.files, root / gen.source.prefix, force=True)
+    write_bytes_atomic(root / "replay_driver.c", render_driver(gen))
     p, sfx = gen.source.prefix, gen.tables.suffix
     sources = [root / "replay_driver.c", ctrl / f"{p}.c", ctrl / f"{p}_data.c",
                ctrl / "runtime" / f"tvlqg_ctrl_{sfx}.c", ctrl / "runtime" / "tvlqg_status.c"]

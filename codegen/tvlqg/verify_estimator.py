@@ -23,7 +23,7 @@ from tvlqg.generate_estimator import (OFGenerated, estimator_tables, output_feed
 from tvlqg.golden import OK
 from tvlqg.golden_estimator import golden_est_init, golden_est_run, golden_est_step
 from tvlqg.harness import HarnessError, HostRunner, Runner, _words, bit_mismatches, ulp_distance
-from tvlqg.outputs import work_folder
+from tvlqg.outputs import work_folder, write_bytes_atomic, write_tree_atomic
 from tvlqg.problem import Problem
 from tvlqg.sensor import Sensor
 from tvlqg.simulate import noise_factor
@@ -170,12 +170,8 @@ def verify_output_feedback(p: Problem, s: Sensor, *, scalar: str, past_horizon: 
     with work_folder("tvlqg-verify-of-") as tmp:
         root = Path(workdir) if workdir is not None else tmp
         root.mkdir(parents=True, exist_ok=True)
-        ctrl = root / pre
-        for rel, content in gen.files.items():
-            path = ctrl / rel
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_bytes(content)
-        (root / "replay_driver.c").write_bytes(render_driver(gen))
+        ctrl = write_tree_atomic(gen.files, root / pre, force=True)
+        write_bytes_atomic(root / "replay_driver.c", render_driver(gen))
         sfx = et.suffix
         sources = [root / "replay_driver.c", ctrl / f"{pre}.c", ctrl / f"{pre}_data.c",
                    ctrl / f"{pre}_of.c", ctrl / f"{pre}_of_data.c",
