@@ -78,7 +78,7 @@ def check_file(path, option: str | None = None) -> Path:
     if not text:
         raise TvlqgError(f"{label}: empty file name")
     out = Path(text)
-    if text.endswith(("/", os.sep)) or out.name in ("", ".", ".."):
+    if os.path.basename(text) in ("", ".", ".."):  # "x/", ".", "x/..": a folder
         raise TvlqgError(f"{label}: {text} names a folder; give a file name")
     try:
         if out.is_dir():
