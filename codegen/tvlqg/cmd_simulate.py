@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import sys
 
+from tvlqg.outputs import check_outputs
 from tvlqg.cli_types import int_at_least, non_negative_int
 from tvlqg.mc_table import TableRow, table_lines
 
@@ -41,6 +42,7 @@ def run(args) -> int:
     from tvlqg.simulate import gains_law, simulate
     from tvlqg.spec import load_spec_document
 
+    check_outputs({"--plot": args.plot}, inputs=[args.spec])
     spec = load_spec_document(args.spec, allow_sensor=True)
     if spec.sensor is not None:  # output feedback (seed 000, section 3)
         from tvlqg.output_feedback_cli import simulate as simulate_output_feedback

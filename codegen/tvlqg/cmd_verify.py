@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from tvlqg.cliterals import SCALARS
+from tvlqg.cnames import check_prefix
 from tvlqg.ctables import PAST_HORIZON_POLICIES
 from tvlqg.cli_types import non_negative_int, positive_int
 from tvlqg.generate_estimator import add_output_feedback_arguments, output_feedback_options
@@ -48,6 +49,8 @@ def add_parser(subparsers):
 def run(args) -> int:
     from tvlqg.verify import verify_spec
 
+    if args.prefix is not None:
+        check_prefix(args.prefix, "--prefix")
     report = verify_spec(args.spec, scalar=args.scalar, cc=args.cc, steps=args.steps,
                          paths=args.paths, seed=args.seed, past_horizon=args.past_horizon,
                          prefix=args.prefix, runner=verify_runner(args),
