@@ -7,6 +7,7 @@ import sys
 from tvlqg.ctables import PAST_HORIZON_POLICIES
 from tvlqg.cliterals import SCALARS
 from tvlqg.generate_estimator import add_output_feedback_arguments, output_feedback_options
+from tvlqg.limits import add_max_memory_argument, apply_max_memory_option
 from tvlqg.schedule.cli_args import add_c_mode_argument
 from tvlqg.targets.cli_hooks import add_target_argument, print_target_sizes
 
@@ -24,12 +25,14 @@ def add_parser(subparsers):
     add_target_argument(p)  # --target cortex-m4|cortex-m0: also print its sizes (docs/firmware.md)
     add_output_feedback_arguments(p)  # --estimator, --law: [sensor] specs only
     add_c_mode_argument(p)  # --c-mode: [schedule] specs only
+    add_max_memory_argument(p)
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
     from tvlqg.generate import generate_from_spec
 
+    apply_max_memory_option(args)
     gen = generate_from_spec(args.spec, args.output, scalar=args.scalar,
                              past_horizon=args.past_horizon, prefix=args.prefix, force=args.force,
                              output_feedback=output_feedback_options(args), c_mode=args.c_mode)

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from tvlqg.errors import TvlqgError
+from tvlqg.limits import add_max_memory_argument, apply_max_memory_option
 
 
 def add_parser(subparsers) -> None:
@@ -36,6 +37,7 @@ def add_parser(subparsers) -> None:
                    help="compile the C with --cc and replay readings (missing and non-finite "
                         "ones included) against the golden model, bit for bit")
     p.add_argument("--cc", default="gcc", help="C compiler for --verify-c (default gcc)")
+    add_max_memory_argument(p)
     p.set_defaults(run=run)
 
 
@@ -68,11 +70,14 @@ def _schedule_text(problem, schedule) -> str:
 
 def run(args) -> int:
     from tvlqg.schedule.solve import solve
-    from tvlqg.schedule.spec import load_schedule_spec
+    from tvlqg.schedule.spec import check_max_states, load_schedule_spec
 
+    apply_max_memory_option(args)
     doc = load_schedule_spec(args.spec)
     problem = doc.problem
     opts = _options(args, doc.search)
+    if args.max_states is not None:
+        check_max_states(problem, opts["max_states"], "--max-states")
     for target in (args.json, args.plot, args.emit_c):
         if target and not Path(target).resolve().parent.is_dir():
             raise TvlqgError(f"output folder of {target} does not exist")

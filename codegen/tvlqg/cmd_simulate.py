@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import sys
 
+from tvlqg import limits
+
 
 def add_parser(subparsers):
     p = subparsers.add_parser("simulate", help="Monte Carlo of the optimal law and baselines",
@@ -16,7 +18,15 @@ def add_parser(subparsers):
     p.add_argument("--runs", type=int, default=10_000, help="number of runs (default 10000)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--plot", metavar="FILE.png", help="plot state and input, mean and 10-90%% band")
+    limits.add_max_memory_argument(p)
     p.set_defaults(run=run)
+
+
+def check_runs(problem, runs: int, keep_paths: bool) -> None:
+    """Refuse a Monte Carlo run that needs more memory than the limit, naming --runs."""
+    n, m, d, T = problem.n, problem.m, problem.d, problem.steps
+    limits.check("--runs", f"{runs} runs of {T} steps (n = {n}, m = {m}, d = {d}) need",
+                 limits.simulation_work(n, m, d, T, runs, keep_paths))
 
 
 def run(args) -> int:
@@ -27,6 +37,7 @@ def run(args) -> int:
     from tvlqg.simulate import gains_law, simulate
     from tvlqg.spec import load_spec_document
 
+    limits.apply_max_memory_option(args)
     if args.runs < 2:
         raise TvlqgError(f"--runs: need at least 2 runs for a standard error, got {args.runs}")
     spec = load_spec_document(args.spec, allow_sensor=True)
@@ -37,6 +48,7 @@ def run(args) -> int:
     problem = spec.problem
     if problem.infinite:
         raise TvlqgError("simulate: the spec has an infinite horizon; give a finite `horizon`")
+    check_runs(problem, args.runs, keep_paths=bool(args.plot))
     gains = synthesize(problem)
     laws = [("optimal (Theorem 2)", gains, gains.J_opt),
             ("delay-ignoring (Remark 2)", delay_ignoring(problem), None)]

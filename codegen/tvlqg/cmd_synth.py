@@ -10,6 +10,7 @@ import json
 import numpy as np
 
 from tvlqg.atomic import write_text_atomic
+from tvlqg.limits import add_max_memory_argument, apply_max_memory_option
 
 
 def add_parser(subparsers):
@@ -17,6 +18,7 @@ def add_parser(subparsers):
                               description=__doc__.splitlines()[0])
     p.add_argument("spec", help="problem spec (.toml or .json)")
     p.add_argument("--json", metavar="OUT", help="write J_opt, Kx, Ku, k_off, omega_min_eig as JSON")
+    add_max_memory_argument(p)
     p.set_defaults(run=run)
 
 
@@ -52,6 +54,7 @@ def run(args) -> int:
     from tvlqg.riccati import synthesize
     from tvlqg.spec import load_spec_document
 
+    apply_max_memory_option(args)
     spec = load_spec_document(args.spec, allow_sensor=True)
     if spec.sensor is not None:  # output feedback (seed 000, section 3)
         from tvlqg.output_feedback_cli import synth

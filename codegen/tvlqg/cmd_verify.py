@@ -6,6 +6,7 @@ from tvlqg.cliterals import SCALARS
 from tvlqg.ctables import PAST_HORIZON_POLICIES
 from tvlqg.errors import SpecError
 from tvlqg.generate_estimator import add_output_feedback_arguments, output_feedback_options
+from tvlqg.limits import add_max_memory_argument, apply_max_memory_option
 from tvlqg.schedule.cli_args import add_c_mode_argument
 from tvlqg.targets.cli_hooks import add_target_argument, verify_runner
 
@@ -25,12 +26,14 @@ def add_parser(subparsers):
     add_target_argument(p)  # --target cortex-m4|cortex-m0: run under QEMU (docs/firmware.md)
     add_output_feedback_arguments(p)  # --estimator, --law: [sensor] specs only
     add_c_mode_argument(p)  # --c-mode: [schedule] specs only
+    add_max_memory_argument(p)
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
     from tvlqg.verify import verify_spec
 
+    apply_max_memory_option(args)
     if args.steps is not None and args.steps < 1:
         raise SpecError("--steps", f"must be at least 1, not {args.steps}")
     if args.paths < 1:

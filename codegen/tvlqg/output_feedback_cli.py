@@ -11,10 +11,13 @@ import sys
 
 import numpy as np
 
+from tvlqg import limits
 from tvlqg.atomic import write_text_atomic
 from tvlqg.output_feedback import comparison_rows, design_output_feedback, paired_difference
+from tvlqg.simulate_output_feedback import CHUNK
 
 PLOT_RUNS = 2000
+LAWS = 4  # rows of the comparison table (tvlqg.output_feedback.comparison_rows)
 
 
 def synth_lines(des) -> list[str]:
@@ -85,9 +88,20 @@ def table_lines(des, results, runs: int, seed: int) -> list[str]:
     return lines
 
 
+def check_runs(problem, sensor, runs: int, plot: bool) -> None:
+    """Refuse a Monte Carlo run of the output-feedback laws that needs more memory than the
+    limit, naming --runs."""
+    n, m, d, T, q = problem.n, problem.m, problem.d, problem.steps, sensor.q
+    limits.check("--runs", f"{runs} runs of {T} steps with {LAWS} laws (n = {n}, m = {m}, "
+                           f"d = {d}, q = {q}) need",
+                 limits.output_feedback_simulation_work(n, m, d, q, T, runs, CHUNK, LAWS,
+                                                        PLOT_RUNS if plot else 0))
+
+
 def simulate(args, spec) -> int:
     from tvlqg.simulate_output_feedback import simulate_output_feedback
 
+    check_runs(spec.problem, spec.sensor, args.runs, bool(args.plot))
     des = design_output_feedback(spec.problem, spec.sensor)
     rows = comparison_rows(des)
     print(f"simulate: {len(rows)} laws on common noise ...", file=sys.stderr, flush=True)

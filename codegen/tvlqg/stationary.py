@@ -14,6 +14,7 @@ import sys
 
 import numpy as np
 
+from tvlqg import limits
 from tvlqg.errors import SynthesisError
 from tvlqg.gains import Gains
 from tvlqg.problem import Problem
@@ -31,6 +32,9 @@ def stationary_gains(p: Problem, tol: float = 1e-11, max_steps: int = 1 << 16,
     base = p if p.steps == 1 else _freeze(p, 0)
     H = max(start, 4 * (base.d + 1))
     while True:
+        limits.check("horizon", f"the stationary iteration's round of {H} steps (n = {base.n}, "
+                                f"m = {base.m}, d = {base.d}) needs",
+                     limits.stationary_work(base.n, base.m, base.d, H))
         sol = coupled_riccati(base.with_horizon(H))
         P0 = sol.P[0]
         if not np.all(np.isfinite(P0)) or np.max(np.abs(P0)) > 1e14:

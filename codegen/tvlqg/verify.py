@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tvlqg import limits
 from tvlqg.ctables import build_tables
 from tvlqg.gains import Gains
 from tvlqg.generate import GeneratedController, render_controller
@@ -143,6 +144,25 @@ def verify_problem(problem: Problem, gains: Gains, *, scalar: str, past_horizon:
     )
 
 
+def check_replay(problem: Problem, steps: int | None, paths: int, q: int = 0) -> None:
+    """Refuse a replay of ``paths`` (+1 with non-finite inputs) x ``steps`` steps that needs
+    more memory than the limit, naming --paths or --steps. With a sensor (q measurements) the
+    driver reads q numbers and answers u, xhat and Sigma per step."""
+    n, m, d = problem.n, problem.m, problem.d
+    if steps is None:  # the defaults of verify_problem / verify_output_feedback_spec
+        steps = 40 if problem.infinite else problem.steps + 3
+    words_in, words_out = (q, m + n + n * n) if q else (n, m)
+    per_step = limits.problem_cells(n, m, d, 1)
+
+    def work(paths: int, steps: int) -> limits.Work:
+        return limits.replay_work(per_step, steps, paths + 1, words_in, words_out)
+
+    what = (f"{paths} paths x {steps} steps (n = {n}, m = {m}, d = {d}"
+            f"{f', q = {q}' if q else ''}) need")
+    limits.check_largest(work(paths, steps), [("--paths", what, work(1, steps)),
+                                              ("--steps", what, work(paths, 1))])
+
+
 def verify_spec(spec_path, *, scalar=None, cc="gcc", steps=None, paths=4, seed=0,
                 past_horizon=None, prefix=None, runner=None, output_feedback=None,
                 c_mode=None) -> VerifyReport:
@@ -156,6 +176,7 @@ def verify_spec(spec_path, *, scalar=None, cc="gcc", steps=None, paths=4, seed=0
                                scalar=scalar, past_horizon=past_horizon, runner=runner,
                                steps=steps)
     doc = load_spec_document(spec_path, allow_sensor=True)
+    check_replay(doc.problem, steps, paths, 0 if doc.sensor is None else doc.sensor.q)
     if doc.sensor is not None:  # [sensor]: tvlqg.verify_estimator (estimator/law options)
         from tvlqg.verify_estimator import verify_output_feedback_spec
 
