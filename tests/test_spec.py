@@ -292,18 +292,18 @@ BAD = [
     ({"plant.C": [1.0, 2.0]}, "plant.C", "expected a matrix or a list of 4 matrices, got a list of numbers"),
     ({"plant.C": [[[[1.0]]]]}, "plant.C", "got 4-level nested lists"),
     ({"plant.C": tv(C_OK, 3)}, "plant.C", "list of 4 matrices (k = 0..3), got a list of 3"),
-    ({"plant.C": tv(C_OK, 4, 2, [[1, 0, 0], [0, 1, 0], [0, 0, 1]])}, "plant.C[2]", "expected 2x2, got 3x3"),
+    ({"plant.C": tv(C_OK, 4, 2, [[1, 0, 0], [0, 1, 0], [0, 0, 1]])}, "plant.C[2]", "expected 2x2 (n = 2 from plant.C[0]), got 3x3"),
     ({"plant.C": tv(C_OK, 4, 1, [[1, 0], [0, "x"]])}, "plant.C[1]", "entry (1, 1): expected a number"),
-    ({"plant.Cbar": [[1.0]]}, "plant.Cbar", "expected 2x2, got 1x1"),
+    ({"plant.Cbar": [[1.0]]}, "plant.Cbar", "expected 2x2 (n = 2 from plant.C), got 1x1"),
     ({"plant.D": {}}, "plant.D", "needs at least one input matrix"),
-    ({"plant.D.2": [[0.5, 1.0], [0.0, 1.0]]}, "plant.D.2", "expected 2x1, got 2x2"),
+    ({"plant.D.2": [[0.5, 1.0], [0.0, 1.0]]}, "plant.D.2", "expected 2x1 (n = 2 from plant.C, m = 1 from plant.D.0), got 2x2"),
     ({"plant.D.2": tv([[0.5], [0.0]], 4, 1, [[0.5, 1.0], [0.0, 1.0]])}, "plant.D.2[1]",
-     "expected 2x1, got 2x2"),
-    ({"plant.D.0": [[0.0], [1.0], [2.0]]}, "plant.D.0", "expected 2x1, got 3x1"),
+     "expected 2x1 (n = 2 from plant.C, m = 1 from plant.D.0), got 2x2"),
+    ({"plant.D.0": [[0.0], [1.0], [2.0]]}, "plant.D.0", "expected 2 x m (n = 2 from plant.C), got 3x1"),
     ({"plant.D.-1": [[0.0], [1.0]]}, "plant.D.-1", "non-negative integers"),
     ({"plant.D.01": [[0.0], [1.0]]}, "plant.D.01", "without leading zeros"),
     ({"plant.D.x": [[0.0], [1.0]]}, "plant.D.x", "input delays"),
-    ({"plant.Dbar.1": [[0.1], [0.1], [0.1]]}, "plant.Dbar.1", "expected 2x1, got 3x1"),
+    ({"plant.Dbar.1": [[0.1], [0.1], [0.1]]}, "plant.Dbar.1", "expected 2x1 (n = 2 from plant.C, m = 1 from plant.D.0), got 3x1"),
     ({"plant.Dbar": [[0.1], [0.1]]}, "plant.Dbar", "expected a table, got a list"),
     # noise
     ({"noise.phi": 1.0}, "noise.phi", "allowed keys here: phi2, w_mean, w_cov, rho"),
@@ -311,7 +311,7 @@ BAD = [
     ({"noise.phi2": [0.5, 0.5, -1.0, 0.5]}, "noise.phi2[2]", "must be >= 0"),
     ({"noise.phi2": "1"}, "noise.phi2", "expected a number, got a string"),
     ({"noise.phi2": [0.5, 0.5, float("nan"), 0.5]}, "noise.phi2[2]", "not finite (nan)"),
-    ({"noise.w_mean": [0.1, 0.0, 0.0]}, "noise.w_mean", "expected a vector of length 2, got length 3"),
+    ({"noise.w_mean": [0.1, 0.0, 0.0]}, "noise.w_mean", "expected a vector of length 2 (n = 2 from plant.C), got length 3"),
     ({"noise.w_mean": [0.1, float("nan")]}, "noise.w_mean", "entry 1: not finite (nan)"),
     ({"noise.w_mean": [[0.1, 0.0]]}, "noise.w_mean", "got a list of 1"),
     ({"noise.rho": [[0.1], [0.0]]}, "noise.rho", "got a list of 2"),
@@ -328,20 +328,20 @@ BAD = [
     ({"cost.Q": tv([[1.0, 0.0], [0.0, 1.0]], 4, 3, [[1.0, 0.0], [0.0, -0.5]])}, "cost.Q[3]",
      "not positive semidefinite (smallest eigenvalue -0.5)"),
     ({"cost.Q": [[1.0, 0.5], [0.0, 1.0]]}, "cost.Q", "not symmetric"),
-    ({"cost.Q": [[1.0]]}, "cost.Q", "expected 2x2, got 1x1"),
+    ({"cost.Q": [[1.0]]}, "cost.Q", "expected 2x2 (n = 2 from plant.C), got 1x1"),
     ({"cost.R": [[0.0]]}, "cost.R", "not positive definite (smallest eigenvalue 0)"),
     ({"cost.R": tv([[1.0]], 4, 1, [[-2.0]])}, "cost.R[1]", "not positive definite (smallest eigenvalue -2)"),
-    ({"cost.R": [[1.0, 0.0], [0.0, 1.0]]}, "cost.R", "expected 1x1, got 2x2"),
+    ({"cost.R": [[1.0, 0.0], [0.0, 1.0]]}, "cost.R", "expected 1x1 (m = 1 from plant.D.0), got 2x2"),
     ({"cost.P_terminal": tv([[1.0, 0.0], [0.0, 1.0]])}, "cost.P_terminal", "(this field is not time-varying), got a list of matrices"),
     ({"cost.P_terminal": [[1.0, 0.0], [0.0, -1.0]]}, "cost.P_terminal", "not positive semidefinite"),
     ({"cost.allow_indefinite": "yes"}, "cost.allow_indefinite", "expected true or false, got a string"),
     # initial
     ({"initial.x0": None}, "initial.x0", "missing (required)"),
-    ({"initial.x0": [1.0, 2.0, 3.0]}, "initial.x0", "expected a vector of length 2, got length 3"),
+    ({"initial.x0": [1.0, 2.0, 3.0]}, "initial.x0", "expected a vector of length 2 (n = 2 from plant.C), got length 3"),
     ({"initial.x0": [[1.0, 2.0]]}, "initial.x0", "(this field is not time-varying), got a list of lists"),
     ({"initial.x0": 1.0}, "initial.x0", "expected a vector, got a number"),
     ({"initial.u_past": None}, "initial.u_past", "missing (required: d = 2 rows"),
-    ({"initial.u_past": [[0.3], [-0.2], [0.0]]}, "initial.u_past", "expected 2x1 (rows u_{-2}..u_{-1}), got 3x1"),
+    ({"initial.u_past": [[0.3], [-0.2], [0.0]]}, "initial.u_past", "expected 2x1 (rows u_{-2}..u_{-1}; d = 2 from plant.D.2, m = 1 from plant.D.0), got 3x1"),
     ({"initial.u_past": [0.3, -0.2]}, "initial.u_past", "expected a matrix"),
     ({"initial.x": [1.0]}, "initial.x", "allowed keys here: x0, u_past"),
     # codegen
@@ -463,7 +463,7 @@ def test_make_problem_reports_spec_field_names():
     cases = [
         ({"Qx": np.eye(2)}, "Qx", "unknown field; allowed: name, horizon, C"),
         ({"C": np.ones((2, 3))}, "plant.C", "square"),
-        ({"D": {0: np.ones((2, 1)), 2: np.ones((2, 2))}}, "plant.D.2", "expected 2x1, got 2x2"),
+        ({"D": {0: np.ones((2, 1)), 2: np.ones((2, 2))}}, "plant.D.2", "expected 2x1 (n = 2 from plant.C, m = 1 from plant.D.0), got 2x2"),
         ({"D": {True: np.ones((2, 1))}}, "plant.D.True", "input delays"),
         ({"rho": np.array([1.0, 0.0])}, "noise.rho", "exceeds w_cov"),
         ({"R": np.array([[0.0]])}, "cost.R", "not positive definite"),
@@ -496,7 +496,7 @@ def test_cli_synth_reports_spec_error_in_one_line(tmp_path, capsys):
     bad = write_json(tmp_path, edited(BASE, "plant.D.2", [[0.5, 1.0], [0.0, 1.0]]), "bad.json")
     assert main(["synth", str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == ["tvlqg synth: error: plant.D.2: expected 2x1, got 2x2"]
+    assert err == ["tvlqg synth: error: plant.D.2: expected 2x1 (n = 2 from plant.C, m = 1 from plant.D.0), got 2x2"]
 
 
 def test_python_m_tvlqg_synth_bad_toml_exits_2(tmp_path):

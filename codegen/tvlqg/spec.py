@@ -11,6 +11,7 @@ exactly the same data and report errors with the same field paths.
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import re
 import tomllib
@@ -20,6 +21,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from tvlqg import limits
 from tvlqg import spec_fields as sf
 from tvlqg.errors import SpecError
 from tvlqg.problem import Problem
@@ -115,34 +117,81 @@ def problem_from_flat_fields(fields: Mapping[str, Any]) -> Problem:
 # files
 
 
+MAX_NESTING = 24  # levels of tables and lists; the deepest field of any spec kind has 6
+
+
 def read_document(path: Path) -> dict:
-    """Parse a spec file into plain dicts/lists; syntax and I/O errors become SpecError."""
+    """Parse a spec file into plain dicts/lists; I/O, size, encoding, syntax and nesting errors
+    become SpecError naming the file."""
     suffix = path.suffix.lower()
+    where = str(path)
     if suffix not in (".toml", ".json"):
-        raise SpecError(str(path), f"unknown spec file type {path.suffix!r}; "
-                                   "expected a .toml or .json file")
+        raise SpecError(where, f"unknown spec file type {path.suffix!r}; "
+                               "expected a .toml or .json file")
     try:
+        if not path.is_file():
+            raise SpecError(where, "cannot read spec file: "
+                                   f"{'not a file' if path.exists() else 'no such file'}")
+        size = path.stat().st_size
+        limits.check(where, f"reading a spec file of {limits.format_bytes(size)} needs",
+                     limits.document_work(size, 0, 0))
         text = path.read_bytes().decode("utf-8")
+        limits.check(where, f"parsing a spec file of {limits.format_bytes(size)} needs",
+                     limits.document_work(size, text.count("[") + text.count("{"),
+                                          text.count(",")))
     except OSError as exc:
-        raise SpecError(str(path), f"cannot read spec file: {exc.strerror or exc}") from None
+        raise SpecError(where, f"cannot read spec file: {exc.strerror or exc}") from None
     except UnicodeDecodeError as exc:
-        raise SpecError(str(path), f"not UTF-8 text (byte {exc.start})") from None
-    if suffix == ".toml":
-        try:
-            return tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise SpecError(str(path), f"TOML syntax error: {exc}") from None
+        raise SpecError(where, f"not UTF-8 text (byte {exc.start})") from None
     try:
-        doc = json.loads(text, object_pairs_hook=_json_object)
+        if suffix == ".toml":
+            doc = tomllib.loads(text)
+        else:
+            doc = json.loads(text, object_pairs_hook=_json_object)
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError(where, f"TOML syntax error: {exc}") from None
     except json.JSONDecodeError as exc:
-        raise SpecError(str(path), f"JSON syntax error: {exc.msg} "
-                                   f"(at line {exc.lineno}, column {exc.colno})") from None
+        raise SpecError(where, f"JSON syntax error: {exc.msg} "
+                               f"(at line {exc.lineno}, column {exc.colno})") from None
     except _DuplicateKey as exc:
-        raise SpecError(str(path), f"JSON syntax error: duplicate key {exc.args[0]!r}") from None
+        raise SpecError(where, f"JSON syntax error: duplicate key {exc.args[0]!r}") from None
+    except RecursionError:
+        raise SpecError(where, f"nested too deeply to parse (a spec needs at most "
+                               f"{MAX_NESTING} levels of tables and lists)") from None
+    except (ValueError, TypeError, OverflowError) as exc:  # e.g. an integer of 5000 digits
+        raise SpecError(where, f"{suffix[1:].upper()} error: {exc}") from None
     if not isinstance(doc, dict):
-        raise SpecError(str(path), f"expected a JSON object at the top level, got "
-                                   f"{sf.describe(doc)}")
+        raise SpecError(where, f"expected a JSON object at the top level, got "
+                               f"{sf.describe(doc)}")
+    _check_nesting(doc)
     return doc
+
+
+def _check_nesting(doc: dict) -> None:
+    """Refuse documents nested deeper than MAX_NESTING (later checks recurse into values),
+    level by level over the containers only, so long lists of numbers cost little. Keys name
+    the place down to the third level (``plant.D.0``)."""
+    groups: list[tuple[str, list]] = [("", [doc])]
+    for depth in range(MAX_NESTING):
+        below: list[tuple[str, list]] = []
+        for where, values in groups:
+            if depth < 3:  # shallow tables: one group per key, to name the place
+                below.extend((sf.join(where, str(k)), [v]) for tbl in values
+                             if isinstance(tbl, dict) for k, v in tbl.items()
+                             if isinstance(v, (dict, list)))
+                inner = [v for v in values if not isinstance(v, dict)]
+            else:
+                inner = [v.values() if isinstance(v, dict) else v for v in values]
+            flat = [v for v in itertools.chain.from_iterable(inner)
+                    if isinstance(v, (dict, list))]
+            if flat:
+                below.append((where, flat))
+        if not below:
+            return
+        groups = below
+    raise SpecError(groups[0][0] or "(top level)", f"nested more than {MAX_NESTING} levels "
+                                                   "deep (no spec field needs more than 6 "
+                                                   "levels of tables and lists)")
 
 
 class _DuplicateKey(Exception):
@@ -206,26 +255,38 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     def tv(tbl: Mapping[str, Any], path: str, key: str, ndim: int) -> sf.TimeField:
         return sf.time_varying(tbl[key], f"{path}.{key}", ndim, steps, base_dir)
 
-    # plant: n from C, m from the input matrices
+    # plant: n from C, m from the input matrices (each Dim names its source in shape errors)
     C = tv(plant, "plant", "C", 2)
     c0 = C.items[0]
     if c0.shape[0] != c0.shape[1]:
         raise SpecError(C.at(0), f"expected a square matrix (n x n), got {sf.shape_text(c0.shape)}")
-    n = c0.shape[0]
-    C.check_shape((n, n))
+    n_dim = sf.Dim("n", c0.shape[0], C.at(0))
+    n = n_dim.size
+    C.check_shape((n_dim, n_dim))
+    D_keys = _delay_keys(plant["D"], "plant.D")
+    Dbar_keys = _delay_keys(plant["Dbar"], "plant.Dbar") if "Dbar" in plant else {}
+    if not D_keys:
+        raise SpecError("plant.D", "needs at least one input matrix, e.g. 0 = [[1.0]]")
+    d_max = max(set(D_keys) | set(Dbar_keys))
+    d_field = f"plant.D.{d_max}" if d_max in D_keys else f"plant.Dbar.{d_max}"
     Cbar = tv(plant, "plant", "Cbar", 2) if "Cbar" in plant else None
     if Cbar is not None:
-        Cbar.check_shape((n, n))
-    D = _delay_table(plant["D"], "plant.D", steps, base_dir)
-    if not D:
-        raise SpecError("plant.D", "needs at least one input matrix, e.g. 0 = [[1.0]]")
-    Dbar = _delay_table(plant["Dbar"], "plant.Dbar", steps, base_dir) if "Dbar" in plant else {}
-    first = D[min(D)]
-    m = first.items[0].shape[1]
+        Cbar.check_shape((n_dim, n_dim))
+    D = _delay_table(plant["D"], D_keys, "plant.D", steps, base_dir)
+    Dbar = _delay_table(plant["Dbar"], Dbar_keys, "plant.Dbar", steps, base_dir) if Dbar_keys else {}
+    first = D[min(D)]  # m is read from its columns, once its rows agree with n
+    if first.items[0].shape[0] != n:
+        raise SpecError(first.at(0), f"expected {n} x m ({n_dim}), got "
+                                     f"{sf.shape_text(first.items[0].shape)}")
+    m_dim = sf.Dim("m", first.items[0].shape[1], first.at(0))
+    m = m_dim.size
     for field in list(D.values()) + list(Dbar.values()):
-        field.check_shape((n, m))
+        field.check_shape((n_dim, m_dim))
     delays = tuple(sorted(set(D) | set(Dbar)))
     d = delays[-1]
+    # sizes before any array of length N+1 or d+1 is built (so far only the items the
+    # document holds are parsed; npz arrays are checked on their headers)
+    _check_sizes(n, m, d, horizon, d_field, m_dim.source)
 
     # noise
     phi2 = tv(noise, "noise", "phi2", 0) if "phi2" in noise else None
@@ -234,9 +295,9 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     rho = tv(noise, "noise", "rho", 1) if "rho" in noise else None
     for field in (w_mean, rho):
         if field is not None:
-            field.check_shape((n,))
+            field.check_shape((n_dim,))
     if w_cov is not None:
-        w_cov.check_shape((n, n))
+        w_cov.check_shape((n_dim, n_dim))
     phi2_a = np.zeros(T) if phi2 is None else phi2.stacked(T)
     if phi2 is not None:
         negative = np.flatnonzero(phi2_a < 0)
@@ -255,10 +316,10 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     allow_indefinite = (sf.boolean(cost["allow_indefinite"], "cost.allow_indefinite")
                         if "allow_indefinite" in cost else False)
     Q = tv(cost, "cost", "Q", 2)
-    Q.check_shape((n, n))
+    Q.check_shape((n_dim, n_dim))
     Q_a = sf.symmetrized(Q, Q.stacked(T))
     R = tv(cost, "cost", "R", 2)
-    R.check_shape((m, m))
+    R.check_shape((m_dim, m_dim))
     R_a = sf.symmetrized(R, R.stacked(T))
     if not allow_indefinite:
         sf.check_semidefinite(Q, Q_a)
@@ -266,7 +327,7 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     if "P_terminal" in cost:
         P = sf.TimeField("cost.P_terminal",
                          (sf.constant(cost["P_terminal"], "cost.P_terminal", 2, base_dir),), False)
-        P.check_shape((n, n))
+        P.check_shape((n_dim, n_dim))
         P_a = sf.symmetrized(P, P.items[0][np.newaxis])
         sf.check_semidefinite(P, P_a)
         P_terminal = P_a[0]
@@ -275,10 +336,9 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
 
     # initial values
     x0 = sf.constant(initial["x0"], "initial.x0", 1, base_dir)
-    if x0.shape != (n,):
-        raise SpecError("initial.x0", f"expected a vector of length {n}, got "
-                                      f"{sf.shape_text(x0.shape)}")
-    u_past = _u_past(initial.get("u_past"), d, m, base_dir)
+    if not sf.same_shape((n_dim,), x0.shape):
+        raise SpecError("initial.x0", sf.expected_shape((n_dim,), x0.shape))
+    u_past = _u_past(initial.get("u_past"), sf.Dim("d", d, d_field), m_dim, base_dir)
 
     # dense storage
     D_a = np.zeros((d + 1, T, n, m))
@@ -295,6 +355,29 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     for arr in arrays.values():
         arr.setflags(write=False)
     return Problem(name=name, horizon=horizon, delays=delays, **arrays)
+
+
+def _check_sizes(n: int, m: int, d: int, horizon: int | None, d_field: str,
+                 m_field: str) -> None:
+    """Refuse a problem whose load, synthesis and C tables need more memory than the limit,
+    naming the size that makes it too big: the horizon, the largest delay, n or m."""
+    T = 1 if horizon is None else horizon + 1
+
+    def work(n: int, m: int, d: int, T: int) -> limits.Work:
+        return limits.delay_lqg_work(n, m, d, T, infinite=horizon is None)
+
+    total = work(n, m, d, T)
+    if limits.fits(total):
+        return
+    dims = f"n = {n}, m = {m}, d = {d}"
+    N = "infinite" if horizon is None else horizon
+    culprits = [
+        (d_field, f"a delay of {d} steps ({dims}, N = {N}) needs", work(n, m, 0, T)),
+        ("plant.C", f"{n} states ({dims}, N = {N}) need", work(1, m, d, T)),
+        (m_field, f"{m} inputs ({dims}, N = {N}) need", work(n, 1, d, T))]
+    if horizon is not None:
+        culprits.insert(0, ("horizon", f"{horizon} steps ({dims}) need", work(n, m, d, 1)))
+    limits.check_largest(total, culprits)
 
 
 def _horizon(value: Any) -> int | None:
@@ -328,16 +411,22 @@ def _delay_key(key: Any, path: str) -> int:
                                      "integers without leading zeros, e.g. 0 or 5")
 
 
-def _delay_table(value: Any, path: str, steps: int | None,
-                 base_dir: Path | None) -> dict[int, sf.TimeField]:
+def _delay_keys(value: Any, path: str) -> dict[int, Any]:
+    """The delays of a ``[plant.D]``-like table (plain ints, read before any matrix) -> keys."""
     tbl = sf.table(value, path)
-    out: dict[int, sf.TimeField] = {}
+    out: dict[int, Any] = {}
     for key in sorted(tbl, key=lambda k: (str(type(k)), str(k))):
         i = _delay_key(key, path)
         if i in out:
             raise SpecError(f"{path}.{i}", "delay given twice")
-        out[i] = sf.time_varying(tbl[key], f"{path}.{i}", 2, steps, base_dir)
+        out[i] = key
     return dict(sorted(out.items()))
+
+
+def _delay_table(value: Any, keys: Mapping[int, Any], path: str, steps: int | None,
+                 base_dir: Path | None) -> dict[int, sf.TimeField]:
+    return {i: sf.time_varying(value[key], f"{path}.{i}", 2, steps, base_dir)
+            for i, key in keys.items()}
 
 
 def _check_joint_moments(phi2: np.ndarray, rho: np.ndarray, w_cov: np.ndarray,
@@ -376,20 +465,20 @@ def _is_empty(value: Any) -> bool:
     return isinstance(value, (list, tuple)) and all(_is_empty(v) for v in value)
 
 
-def _u_past(value: Any, d: int, m: int, base_dir: Path | None) -> np.ndarray:
+def _u_past(value: Any, d: sf.Dim, m: sf.Dim, base_dir: Path | None) -> np.ndarray:
     path = "initial.u_past"
-    if d == 0:
+    if d.size == 0:
         if value is None or _is_empty(value):
-            return np.zeros((0, m))
+            return np.zeros((0, m.size))
         raise SpecError(path, "must be empty or omitted: the largest delay d is 0, "
                               "so there are no past inputs")
     if value is None:
-        raise SpecError(path, f"missing (required: d = {d} rows u_{{-{d}}}..u_{{-1}} "
-                              f"of {m} entries)")
+        raise SpecError(path, f"missing (required: d = {d.size} rows u_{{-{d.size}}}..u_{{-1}} "
+                              f"of {m.size} entries)")
     arr = sf.constant(value, path, 2, base_dir)
-    if arr.shape != (d, m):
-        raise SpecError(path, f"expected {d}x{m} (rows u_{{-{d}}}..u_{{-1}}), "
-                              f"got {sf.shape_text(arr.shape)}")
+    if not sf.same_shape((d, m), arr.shape):
+        raise SpecError(path, f"expected {d.size}x{m.size} (rows u_{{-{d.size}}}..u_{{-1}}; "
+                              f"{d}, {m}), got {sf.shape_text(arr.shape)}")
     return arr
 
 

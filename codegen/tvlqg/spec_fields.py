@@ -13,12 +13,16 @@ from __future__ import annotations
 
 import math
 import re
+import struct
+import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from tvlqg import limits
 from tvlqg.errors import SpecError
 
 # C99 keywords plus those C11/C23 made plain identifiers; a spec name becomes a C prefix.
@@ -53,6 +57,7 @@ def describe(value: Any) -> str:
 
 def shape_text(shape: Sequence[int]) -> str:
     """'2x3' for a matrix, 'length 3' for a vector, 'a number' for a scalar."""
+    shape = tuple(int(s) for s in shape)
     if len(shape) == 2:
         return f"{shape[0]}x{shape[1]}"
     if len(shape) == 1:
@@ -60,6 +65,47 @@ def shape_text(shape: Sequence[int]) -> str:
     if len(shape) == 0:
         return "a number"
     return "x".join(str(s) for s in shape)
+
+
+@dataclass(frozen=True)
+class Dim:
+    """A dimension taken from another field, so a shape error can say where it came from:
+    ``Dim("n", 2, "plant.C")`` reads "n = 2 from plant.C". Behaves as its size in shapes."""
+
+    name: str
+    size: int
+    source: str
+
+    def __int__(self) -> int:
+        return self.size
+
+    def __index__(self) -> int:
+        return self.size
+
+    def __str__(self) -> str:
+        return f"{self.name} = {self.size} from {self.source}"
+
+
+def dims_note(shape: Sequence[int | Dim]) -> str:
+    """' (n = 2 from plant.C, m = 1 from plant.D.0)' for the Dims of a shape, '' if none."""
+    seen = []
+    for s in shape:
+        if isinstance(s, Dim) and str(s) not in seen:
+            seen.append(str(s))
+    return f" ({', '.join(seen)})" if seen else ""
+
+
+def expected_shape(shape: Sequence[int | Dim], got: Sequence[int]) -> str:
+    """'expected 2x1 (n = 2 from plant.C, m = 1 from plant.D.0), got 1x2'; vectors say
+    'expected a vector of length 2 (...), got length 3'."""
+    want = shape_text([int(s) for s in shape])
+    if len(shape) == 1:
+        want = f"a vector of {want}"
+    return f"expected {want}{dims_note(shape)}, got {shape_text(got)}"
+
+
+def same_shape(shape: Sequence[int | Dim], got: Sequence[int]) -> bool:
+    return tuple(int(s) for s in shape) == tuple(got)
 
 
 # --------------------------------------------------------------------------------------------
@@ -229,30 +275,78 @@ def numeric(value: Any, path: str, ndim: int) -> np.ndarray:
 
 
 def load_npz_reference(ref: Mapping[str, Any], path: str, base_dir: Path | None) -> np.ndarray:
-    """Resolve ``{file = "data.npz", key = "C"}`` (file relative to ``base_dir``)."""
+    """Resolve ``{file = "data.npz", key = "C"}`` (file relative to ``base_dir``).
+
+    The archive is read member by member: the ``.npy`` header is checked (format 1.0 or 2.0,
+    no object arrays, shape x itemsize within the memory limit) before the data are read, and
+    any corruption (bad zip, bad CRC, truncated data, bad header) names the field's ``file``."""
     check_keys(ref, path, ("file", "key"), required=("file", "key"))
     fname = string(ref["file"], join(path, "file"))
     key = string(ref["key"], join(path, "key"))
     fpath = Path(fname)
     if not fpath.is_absolute():
         fpath = (base_dir or Path.cwd()) / fpath
+    where = join(path, "file")
     try:
-        archive = np.load(fpath, allow_pickle=False)
-        if not isinstance(archive, np.lib.npyio.NpzFile):
-            raise SpecError(join(path, "file"), f"{fname!r} is not an .npz archive")
-        with archive:
-            if key not in archive.files:
-                have = ", ".join(archive.files) or "none"
+        if not fpath.is_file():
+            raise SpecError(where, f"cannot read {fname!r}: "
+                                   f"{'not a file' if fpath.exists() else 'no such file'}")
+        if not zipfile.is_zipfile(fpath):
+            with open(fpath, "rb") as fh:
+                if fh.read(6) == b"\x93NUMPY":
+                    raise SpecError(where, f"{fname!r} is not an .npz archive (it is one .npy "
+                                           "array; save arrays with numpy.savez)")
+            raise SpecError(where, f"cannot read {fname!r}: not a NumPy .npz archive (not a "
+                                   "zip file)")
+        with zipfile.ZipFile(fpath) as archive:
+            names = [n[:-4] for n in archive.namelist() if n.endswith(".npy")]
+            if key not in names:
+                have = ", ".join(names) or "none"
                 raise SpecError(join(path, "key"), f"no array {key!r} in {fname!r} (it has: {have})")
-            return archive[key]
+            with archive.open(f"{key}.npy") as member:
+                return _read_npy(member, path, f"array {key!r} in {fname!r}", where)
     except SpecError:
         raise
     except OSError as exc:
-        raise SpecError(join(path, "file"), f"cannot read {fname!r}: "
-                                            f"{exc.strerror or exc}") from None
-    except ValueError:  # not an npy/npz file, or object arrays (refused: allow_pickle=False)
-        raise SpecError(join(path, "file"), f"cannot read {fname!r}: not a NumPy .npz archive "
-                                            "of numeric arrays") from None
+        raise SpecError(where, f"cannot read {fname!r}: {exc.strerror or exc}") from None
+    except (zipfile.BadZipFile, zlib.error, EOFError, ValueError, struct.error,
+            NotImplementedError, RuntimeError, RecursionError, SyntaxError) as exc:
+        raise SpecError(where, f"cannot read {fname!r}: corrupt .npz archive "
+                               f"({type(exc).__name__}: {_first_line(exc)})") from None
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return text[0][:120] if text else "no details"
+
+
+def _read_npy(member, path: str, what: str, where: str) -> np.ndarray:
+    """One ``.npy`` member: header checked before any data are read. Errors about the array
+    name ``path``, corruption of the archive ``where`` (the reference's ``file``)."""
+    version = np.lib.format.read_magic(member)
+    if version == (1, 0):
+        shape, fortran, dtype = np.lib.format.read_array_header_1_0(member)
+    elif version == (2, 0):
+        shape, fortran, dtype = np.lib.format.read_array_header_2_0(member)
+    else:
+        raise SpecError(where, f"{what}: .npy format version {version[0]}.{version[1]} is not "
+                               "supported (numeric arrays are written as 1.0 or 2.0)")
+    if dtype.hasobject:
+        raise SpecError(path, f"{what} holds Python objects (it would need pickle, which is "
+                              "refused); save numeric arrays")
+    if any(s < 0 for s in shape):
+        raise SpecError(where, f"{what}: corrupt .npy header (shape {shape})")
+    limits.check(path, f"{what} ({'x'.join(map(str, shape)) or 'a scalar'}, {dtype}) needs",
+                 limits.npz_member_work(shape, dtype.itemsize))
+    count = math.prod(shape)
+    if count == 0 or dtype.itemsize == 0:
+        return np.zeros(shape, dtype=dtype)
+    data = member.read(count * dtype.itemsize)
+    if len(data) != count * dtype.itemsize:
+        raise SpecError(where, f"{what}: truncated ({len(data)} of {count * dtype.itemsize} "
+                               "bytes of data)")
+    return np.frombuffer(data, dtype=dtype, count=count).reshape(shape,
+                                                                  order="F" if fortran else "C")
 
 
 @dataclass(frozen=True)
@@ -267,14 +361,11 @@ class TimeField:
         """The field path of item k: ``path[k]`` if the spec gave a list, else ``path``."""
         return f"{self.path}[{k}]" if self.time_varying else self.path
 
-    def check_shape(self, shape: tuple[int, ...]) -> None:
+    def check_shape(self, shape: tuple[int | Dim, ...]) -> None:
+        """Every item has ``shape``; a :class:`Dim` entry names the field it came from."""
         for k, item in enumerate(self.items):
-            if item.shape != shape:
-                if len(shape) == 1:
-                    raise SpecError(self.at(k), f"expected a vector of length {shape[0]}, "
-                                                f"got {shape_text(item.shape)}")
-                raise SpecError(self.at(k), f"expected {shape_text(shape)}, "
-                                            f"got {shape_text(item.shape)}")
+            if not same_shape(shape, item.shape):
+                raise SpecError(self.at(k), expected_shape(shape, item.shape))
 
     def stacked(self, steps: int) -> np.ndarray:
         """(steps, *item_shape), broadcasting a constant; shapes must already agree."""

@@ -19,6 +19,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from tvlqg import limits
 from tvlqg import spec_fields as sf
 from tvlqg.errors import SpecError
 from tvlqg.problem import Problem
@@ -47,16 +48,19 @@ def sensor_from_document(doc: Mapping[str, Any], problem: Problem,
     def tv(key: str, ndim: int) -> sf.TimeField:
         return sf.time_varying(tbl[key], f"sensor.{key}", ndim, T, base_dir)
 
+    n_dim = sf.Dim("n", n, "plant.C")
     H = tv("H", 2)
     h0 = H.items[0]
     if h0.shape[1] != n:
-        raise SpecError(H.at(0), f"expected q x {n} (n = {n} states), got {sf.shape_text(h0.shape)}")
-    q = h0.shape[0]
-    H.check_shape((q, n))
+        raise SpecError(H.at(0), f"expected q x {n} ({n_dim}), got {sf.shape_text(h0.shape)}")
+    q_dim = sf.Dim("q", h0.shape[0], H.at(0))
+    q = q_dim.size
+    H.check_shape((q_dim, n_dim))
+    _check_sizes(problem, q, H.at(0))
     Hbar_a = np.zeros((T, q, n))
     if "Hbar" in tbl:
         Hbar = tv("Hbar", 2)
-        Hbar.check_shape((q, n))
+        Hbar.check_shape((q_dim, n_dim))
         Hbar_a = Hbar.stacked(T)
     g_var_a = np.zeros(T)
     if "g_var" in tbl:
@@ -67,7 +71,7 @@ def sensor_from_document(doc: Mapping[str, Any], problem: Problem,
             k = int(negative[0])
             raise SpecError(g_var.at(k), f"must be >= 0 (it is E[g_k^2]), got {float(g_var_a[k])!r}")
     e_cov = tv("e_cov", 2)
-    e_cov.check_shape((q, q))
+    e_cov.check_shape((q_dim, q_dim))
     e_cov_a = sf.symmetrized(e_cov, e_cov.stacked(T))
     try:
         sf.check_definite(e_cov, e_cov_a)
@@ -79,7 +83,7 @@ def sensor_from_document(doc: Mapping[str, Any], problem: Problem,
     if isinstance(initial, Mapping) and "x0_cov" in initial:
         x0 = sf.TimeField("initial.x0_cov",
                           (sf.constant(initial["x0_cov"], "initial.x0_cov", 2, base_dir),), False)
-        x0.check_shape((n, n))
+        x0.check_shape((n_dim, n_dim))
         x0_cov_a = sf.symmetrized(x0, x0.items[0][np.newaxis])
         sf.check_semidefinite(x0, x0_cov_a)
         x0_cov_a = x0_cov_a[0]
@@ -87,6 +91,23 @@ def sensor_from_document(doc: Mapping[str, Any], problem: Problem,
     for arr in arrays.values():
         arr.setflags(write=False)
     return Sensor(**arrays)
+
+
+def _check_sizes(problem: Problem, q: int, q_field: str) -> None:
+    """Refuse an output-feedback spec whose design (and the state-feedback work under it) needs
+    more memory than the limit, naming the horizon or the number of measurements."""
+    n, m, d, T = problem.n, problem.m, problem.d, problem.steps
+
+    def work(T: int, q: int) -> limits.Work:
+        return limits.delay_lqg_work(n, m, d, T, False) + limits.sensor_work(n, m, d, q, T)
+
+    total = work(T, q)
+    if limits.fits(total):
+        return
+    dims = f"n = {n}, m = {m}, d = {d}, q = {q}"
+    limits.check_largest(total, [
+        ("horizon", f"{problem.horizon} steps with a [sensor] ({dims}) need", work(1, q)),
+        (q_field, f"{q} measurements ({dims}, N = {problem.horizon}) need", work(T, 1))])
 
 
 def make_sensor(problem: Problem, H, e_cov, Hbar=None, g_var=None, x0_cov=None) -> Sensor:

@@ -30,6 +30,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from tvlqg import limits
 from tvlqg import spec_fields as sf
 from tvlqg.errors import SpecError
 from tvlqg.schedule.bounds import DEFAULT_STATES
@@ -89,13 +90,14 @@ def document_from_dict(doc: Mapping[str, Any], path: Path | None = None) -> Sche
 
 
 def _matrix(tbl: Mapping[str, Any], path: str, key: str, base_dir, shape=None) -> np.ndarray:
+    """A constant matrix; ``shape`` entries are sizes, :class:`sf.Dim` (named in the error) or
+    None (any)."""
     field = sf.join(path, key)
     value = sf.constant(tbl[key], field, 2, base_dir)
     if shape is not None:
         want = tuple(value.shape[i] if s is None else s for i, s in enumerate(shape))
-        if value.shape != want:
-            raise SpecError(field, f"expected {sf.shape_text(want)}, got "
-                                   f"{sf.shape_text(value.shape)}")
+        if not sf.same_shape(want, value.shape):
+            raise SpecError(field, sf.expected_shape(want, value.shape))
     return value
 
 
@@ -138,7 +140,7 @@ def _name(value: Any, field: str, seen: set) -> str:
     return name
 
 
-def _rows(entry: Mapping[str, Any], path: str, n: int, mv: int, base_dir):
+def _rows(entry: Mapping[str, Any], path: str, n: sf.Dim, mv: sf.Dim, base_dir):
     """C (p, n) and N (p, mv) of a mode or sensor; both omitted means p = 0."""
     has_c, has_n = "C" in entry, "N" in entry
     if has_c != has_n:
@@ -146,9 +148,9 @@ def _rows(entry: Mapping[str, Any], path: str, n: int, mv: int, base_dir):
         raise SpecError(sf.join(path, missing), "missing: give C and N together (omit both "
                                                 "for a mode that reads nothing)")
     if not has_c:
-        return np.zeros((0, n)), np.zeros((0, mv))
+        return np.zeros((0, n.size)), np.zeros((0, mv.size))
     C = _matrix(entry, path, "C", base_dir, (None, n))
-    N = _matrix(entry, path, "N", base_dir, (C.shape[0], mv))
+    N = _matrix(entry, path, "N", base_dir, (sf.Dim("p", C.shape[0], f"{path}.C"), mv))
     return C, N
 
 
@@ -172,20 +174,21 @@ def parse(doc: Mapping[str, Any], base_dir: Path | None) -> tuple[ScheduleProble
     sf.check_keys(tbl, P, SCHEDULE_KEYS, required=("A", "M", "Qv", "Q0", "m0", "Wf", "W1"))
 
     A = _matrix(tbl, P, "A", base_dir)
-    n = A.shape[0]
-    if A.shape != (n, n):
+    if A.shape[0] != A.shape[1]:
         raise SpecError("schedule.A", f"expected a square matrix (n x n), got "
                                       f"{sf.shape_text(A.shape)}")
+    n = sf.Dim("n", A.shape[0], "schedule.A")
+    search = search_options(tbl.get("search"))
+    _check_sizes(n.size, None, 0, horizon, search["max_states"], "schedule.search.max_states")
     M = _matrix(tbl, P, "M", base_dir, (n, None))
-    mv = M.shape[1]
+    mv = sf.Dim("mv", M.shape[1], "schedule.M")
     Qv = _symmetric(_matrix(tbl, P, "Qv", base_dir, (mv, mv)), "schedule.Qv")
     _semidefinite(Qv, "schedule.Qv")
     Q0 = _symmetric(_matrix(tbl, P, "Q0", base_dir, (n, n)), "schedule.Q0")
     _semidefinite(Q0, "schedule.Q0")
     m0 = sf.constant(tbl["m0"], "schedule.m0", 1, base_dir)
-    if m0.shape != (n,):
-        raise SpecError("schedule.m0", f"expected a vector of length {n}, got "
-                                       f"{sf.shape_text(m0.shape)}")
+    if not sf.same_shape((n,), m0.shape):
+        raise SpecError("schedule.m0", sf.expected_shape((n,), m0.shape))
     Wf = _matrix(tbl, P, "Wf", base_dir, (None, n))
     W1 = _matrix(tbl, P, "W1", base_dir, (None, n))
 
@@ -195,13 +198,13 @@ def parse(doc: Mapping[str, Any], base_dir: Path | None) -> tuple[ScheduleProble
         missing = [key for key in ("B", "L", "L1") if key not in tbl][0]
         raise SpecError(f"schedule.{missing}", "missing: the control part (section IV) needs "
                                                "B, L and L1 together")
-    B, L, L1 = np.zeros((n, 0)), None, None
+    B, L, L1 = np.zeros((n.size, 0)), None, None
     if control:
         B = _matrix(tbl, P, "B", base_dir, (n, None))
-        m = B.shape[1]
-        L = _symmetric(_matrix(tbl, P, "L", base_dir, (n + m, n + m)), "schedule.L")
+        nm = sf.Dim("n + m", n.size + B.shape[1], "schedule.A and schedule.B")
+        L = _symmetric(_matrix(tbl, P, "L", base_dir, (nm, nm)), "schedule.L")
         _semidefinite(L, "schedule.L")
-        _definite(L[n:, n:], "schedule.L", "the input block L22 is ")
+        _definite(L[n.size:, n.size:], "schedule.L", "the input block L22 is ")
         L1 = _symmetric(_matrix(tbl, P, "L1", base_dir, (n, n)), "schedule.L1")
         _semidefinite(L1, "schedule.L1")
 
@@ -257,19 +260,48 @@ def parse(doc: Mapping[str, Any], base_dir: Path | None) -> tuple[ScheduleProble
                 on.sort(key=lambda s: sensor_names.index(s[0]))
                 mname = "+".join(s[0] for s in subset) or "none"
                 mode = SensorMode(
-                    mname, np.vstack([np.zeros((0, n))] + [s[1] for s in on]),
-                    np.vstack([np.zeros((0, mv))] + [s[2] for s in on]),
+                    mname, np.vstack([np.zeros((0, n.size))] + [s[1] for s in on]),
+                    np.vstack([np.zeros((0, mv.size))] + [s[2] for s in on]),
                     float(sum(s[3] for s in on)), tuple(s[0] for s in on))
                 if mode.p:  # correlated sensor noises can make the stacked rows singular
                     _definite(mode.N @ Qv @ mode.N.T, "schedule.sensors",
                               f"mode {mname!r}: N Qv N' of its stacked rows is ")
                 modes.append(mode)
-    search = search_options(tbl.get("search"))
+    _check_sizes(n.size, len(modes), B.shape[1], horizon, search["max_states"],
+                 "schedule.search.max_states", rows=sum(mode.p for mode in modes))
+    n = n.size
     problem = ScheduleProblem(name=name, horizon=horizon, A=A, B=B, M=M, Qv=Qv, Q0=Q0, m0=m0,
                               modes=tuple(modes), Wf=Wf, W1=W1, L=L, L1=L1,
                               sensor_names=sensor_names, sensors=sensor_modes,
                               always_on=always)
     return problem, search
+
+
+def _check_sizes(n: int, modes: int | None, m: int, horizon: int, max_states: int,
+                 states_field: str, rows: int = 0) -> None:
+    """Refuse a schedule problem whose solution needs more memory than the limit, naming the
+    horizon, the relaxation's state limit, or the plant size (``modes`` None: not read yet,
+    checked with one mode)."""
+    def work(n: int, T: int, states: int) -> limits.Work:
+        return limits.schedule_work(n, modes or 1, rows, m, T, states)
+
+    total = work(n, horizon, max_states)
+    if limits.fits(total):
+        return
+    plant = f"n = {n}" + (f", {modes} modes" if modes else "")
+    limits.check_largest(total, [
+        ("horizon", f"{horizon} steps ({plant}, up to {max_states} relaxation states) need",
+         work(n, 1, max_states)),
+        (states_field, f"up to {max_states} relaxation states over {horizon} steps ({plant}) "
+                       "need", work(n, horizon, 1)),
+        ("schedule.A", f"{n} states ({plant}, T = {horizon}, up to {max_states} relaxation "
+                       "states) need", work(1, horizon, max_states))])
+
+
+def check_max_states(problem: ScheduleProblem, max_states: int, field: str) -> None:
+    """The size check again for a state limit given elsewhere (``--max-states``)."""
+    _check_sizes(problem.n, problem.K, problem.B.shape[1], problem.horizon, max_states, field,
+                 rows=sum(mode.p for mode in problem.modes))
 
 
 def search_options(value: Any) -> dict:
