@@ -1,0 +1,227 @@
+"""Malformed containers (issue 9): corrupt .npz archives, documents nested too deeply, anything a
+parser can throw -- one SpecError naming the field (or the file), one line from the CLI."""
+
+from __future__ import annotations
+
+import copy
+import io
+import json
+import os
+import subprocess
+import sys
+import tomllib
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tvlqg.errors import SpecError
+from tvlqg.schedule.spec import load_schedule_spec
+from tvlqg.spec import load_spec, load_spec_document
+
+ROOT = Path(__file__).resolve().parents[1]
+EX1 = ROOT / "examples" / "paper_example1.toml"
+BASE = tomllib.loads(EX1.read_text())
+
+
+def run_cli(*args, cwd=None):
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "codegen"))
+    return subprocess.run([sys.executable, "-m", "tvlqg", *map(str, args)], capture_output=True,
+                          text=True, env=env, cwd=cwd, timeout=600)
+
+
+def with_C(tmp_path: Path, ref) -> Path:
+    doc = copy.deepcopy(BASE)
+    doc["plant"]["C"] = ref
+    path = tmp_path / "spec.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def npy_bytes(arr, **kw) -> bytes:
+    buf = io.BytesIO()
+    np.save(buf, arr, **kw)
+    return buf.getvalue()
+
+
+def zip_with(path: Path, members: dict, compression=zipfile.ZIP_STORED) -> None:
+    with zipfile.ZipFile(path, "w", compression=compression) as z:
+        for name, data in members.items():
+            z.writestr(name, data)
+
+
+def header(version: tuple[int, int], shape=(1, 1), descr="<f8") -> bytes:
+    buf = io.BytesIO()
+    np.lib.format.write_array_header_2_0(buf, {"descr": descr, "fortran_order": False,
+                                               "shape": shape})
+    data = bytearray(buf.getvalue())
+    data[6:8] = bytes(version)
+    return bytes(data)
+
+
+def _garbage(p):
+    p.write_bytes(b"PK\x03\x04" + b"\x00garbage" * 20)
+
+
+def _text(p):
+    p.write_text("not an archive")
+
+
+def _npy(p):
+    p.write_bytes(npy_bytes(np.eye(1)))
+
+
+def _bad_crc(p):
+    zip_with(p, {"C.npy": npy_bytes(np.eye(1))}, zipfile.ZIP_DEFLATED)
+    data = bytearray(p.read_bytes())
+    data[60] ^= 0xFF
+    p.write_bytes(bytes(data))
+
+
+def _truncated_zip(p):
+    zip_with(p, {"C.npy": npy_bytes(np.eye(1))})
+    p.write_bytes(p.read_bytes()[:-30])
+
+
+def _truncated_member(p):
+    zip_with(p, {"C.npy": npy_bytes(np.eye(3))[:-5]})
+
+
+def _not_npy(p):
+    zip_with(p, {"C.npy": b"hello world, no magic here"})
+
+
+def _bad_header(p):
+    zip_with(p, {"C.npy": b"\x93NUMPY\x01\x00\x10\x00{'descr': <f8}   \n"})
+
+
+def _version3(p):
+    zip_with(p, {"C.npy": header((3, 0)) + b"\0" * 8})
+
+
+def _objects(p):
+    zip_with(p, {"C.npy": npy_bytes(np.array([[1.0]], dtype=object), allow_pickle=True)})
+
+
+def _other_key(p):
+    np.savez(p, A=np.eye(1))
+
+
+def _empty(p):
+    zip_with(p, {})
+
+
+def _directory(p):
+    p.mkdir()
+
+
+NPZ = [
+    (_garbage, "plant.C.file", "not a NumPy .npz archive"),
+    (_text, "plant.C.file", "not a NumPy .npz archive"),
+    (_npy, "plant.C.file", "is not an .npz archive (it is one .npy array"),
+    (_bad_crc, "plant.C.file", "corrupt .npz archive (BadZipFile: Bad CRC-32"),
+    (_truncated_zip, "plant.C.file", "not a NumPy .npz archive"),
+    (_truncated_member, "plant.C.file", "truncated"),
+    (_not_npy, "plant.C.file", "corrupt .npz archive (ValueError"),
+    (_bad_header, "plant.C.file", "corrupt .npz archive (ValueError"),
+    (_version3, "plant.C.file", ".npy format version 3.0 is not supported"),
+    (_objects, "plant.C", "holds Python objects (it would need pickle"),
+    (_other_key, "plant.C.key", "no array 'C' in 'data.npz' (it has: A)"),
+    (_empty, "plant.C.key", "(it has: none)"),
+    (_directory, "plant.C.file", "not a file"),
+]
+
+
+@pytest.mark.parametrize("make, field, phrase", NPZ, ids=[c[0].__name__ for c in NPZ])
+def test_corrupt_npz_names_the_field(tmp_path, make, field, phrase):
+    make(tmp_path / "data.npz")
+    spec = with_C(tmp_path, {"file": "data.npz", "key": "C"})
+    with pytest.raises(SpecError) as info:
+        load_spec(spec)
+    assert (info.value.field, phrase in info.value.reason) == (field, True), str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_npz_reader_keeps_what_numpy_load_accepted(tmp_path):
+    """Fortran order, big-endian and compressed archives still load, to the same problem."""
+    C = np.array([[2.0]])
+    for name, save in [("f.npz", lambda p: np.savez(p, C=np.asfortranarray(C))),
+                       ("be.npz", lambda p: np.savez(p, C=C.astype(">f8"))),
+                       ("z.npz", lambda p: np.savez_compressed(p, C=C))]:
+        save(tmp_path / name)
+        p = load_spec(with_C(tmp_path, {"file": name, "key": "C"}))
+        assert np.array_equal(p.C[0], C)
+    big = np.arange(6.0).reshape(2, 3, order="F")
+    np.savez(tmp_path / "g.npz", C=np.asfortranarray(big))
+    with pytest.raises(SpecError) as info:  # read in the right order: shape (2, 3) reported
+        load_spec(with_C(tmp_path, {"file": "g.npz", "key": "C"}))
+    assert "got 2x3" in info.value.reason
+
+
+def _deep_json(levels: int) -> str:
+    return '{"name": "x", "horizon": ' + "[" * levels + "]" * levels + "}"
+
+
+DOCUMENTS = [
+    ("deep.json", _deep_json(100_000), "FILE", "nested too deeply to parse"),
+    ("deep.toml", 'name = "x"\nhorizon = ' + "[" * 100_000 + "]" * 100_000 + "\n", "FILE",
+     "nested too deeply to parse"),
+    ("inline.toml", 'name = "x"\nhorizon = ' + "{a = " * 3000 + "1" + "}" * 3000 + "\n", "FILE",
+     "nested too deeply to parse"),
+    ("medium.json", _deep_json(500), "horizon", "nested more than 24 levels deep"),
+    ("later.json", json.dumps({"name": "x", "horizon": 3, "initial": {"u_past": [
+        [], json.loads("[" * 60 + "]" * 60)]}}), "initial.u_past",
+     "nested more than 24 levels deep"),
+    ("bigint.json", '{"name": "x", "horizon": ' + "9" * 5000 + "}", "FILE",
+     "Exceeds the limit (4300 digits)"),
+    ("bigint.toml", 'name = "x"\nhorizon = ' + "9" * 5000 + "\n", "FILE", "digits"),
+    ("latin1.toml", 'name = "caf\xe9"\n', "FILE", "not UTF-8 text (byte 11)"),
+    ("bom.json", "\ufeff{}", "FILE", "JSON syntax error"),
+    ("date.toml", 'name = "x"\nhorizon = 1979-02-30\n', "FILE", "TOML syntax error"),
+    ("nul.toml", 'name = "x\0"\n', "FILE", "TOML syntax error"),
+    ("array.json", "[1, 2]", "FILE", "expected a JSON object at the top level"),
+    ("empty.json", "", "FILE", "JSON syntax error"),
+]
+
+
+@pytest.mark.parametrize("name, text, field, phrase", DOCUMENTS, ids=[d[0] for d in DOCUMENTS])
+def test_malformed_documents_name_the_file_or_field(tmp_path, name, text, field, phrase):
+    path = tmp_path / name
+    path.write_bytes(text.encode("latin-1") if name.startswith("latin1") else text.encode())
+    for load in (load_spec, load_schedule_spec):
+        with pytest.raises(SpecError) as info:
+            load(path)
+        want = str(path) if field == "FILE" else field
+        assert (info.value.field, phrase in info.value.reason) == (want, True), str(info.value)
+        assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("name", ["deep.json", "later.json", "latin1.toml"])
+def test_cli_reports_malformed_documents_in_one_line(tmp_path, name):
+    text = dict((d[0], d[1]) for d in DOCUMENTS)[name]
+    path = tmp_path / name
+    path.write_bytes(text.encode("latin-1") if name.startswith("latin1") else text.encode())
+    for command in ("synth", "schedule"):
+        r = run_cli(command, path, cwd=tmp_path)
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+        assert lines[0].startswith(f"tvlqg {command}: error: ")
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]
+
+
+def test_cli_reports_corrupt_npz_in_one_line(tmp_path):
+    _bad_crc(tmp_path / "data.npz")
+    spec = with_C(tmp_path, {"file": "data.npz", "key": "C"})
+    r = run_cli("synth", spec, "--json", tmp_path / "out.json")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "plant.C.file: cannot read 'data.npz': corrupt .npz archive" in r.stderr
+    assert not (tmp_path / "out.json").exists()
+
+
+def test_legitimate_specs_are_not_too_deep():
+    for path in (ROOT / "examples").glob("*.toml"):
+        if "[schedule]" in path.read_text():
+            load_schedule_spec(path)
+        else:
+            load_spec_document(path, allow_sensor=True)

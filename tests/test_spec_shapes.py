@@ -1,0 +1,106 @@
+"""A shape error names the shape it expected and the field each inferred size came from
+(issue 9, section 3), in every spec kind: delay-LQG, output feedback ``[sensor]``, ``[schedule]``."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+
+from spec_docs import edited, write_json
+from tvlqg.errors import SpecError
+from tvlqg.schedule.spec import document_from_dict
+from tvlqg.spec import load_spec_document
+
+TWO_STATES = {
+    "name": "two", "horizon": 3,
+    "plant": {"C": [[1.0, 0.1], [0.0, 1.0]], "D": {"0": [[0.0], [1.0]], "1": [[0.5], [0.0]]}},
+    "cost": {"Q": [[1.0, 0.0], [0.0, 1.0]], "R": [[1.0]], "P_terminal": [[1.0, 0.0], [0.0, 1.0]]},
+    "initial": {"x0": [1.0, 0.0], "u_past": [[0.0]]},
+}
+SENSOR = {"H": [[1.0, 0.0]], "e_cov": [[0.1]]}
+
+DELAY = [
+    # the issue's case: a transposed D.1 in a 2-state, 1-input spec
+    ({"plant.D.1": [[0.5, 0.0]]}, "plant.D.1",
+     "expected 2x1 (n = 2 from plant.C, m = 1 from plant.D.0), got 1x2"),
+    # ... and when D.1 is the smallest delay, so m cannot be read from it
+    ({"plant.D": {"1": [[0.5, 0.0]], "2": [[1.0], [0.0]]}}, "plant.D.1",
+     "expected 2 x m (n = 2 from plant.C), got 1x2"),
+    ({"plant.D.1": [[0.5, 0.0], [0.0, 1.0]]}, "plant.D.1",
+     "expected 2x1 (n = 2 from plant.C, m = 1 from plant.D.0), got 2x2"),
+    ({"plant.Dbar": {"1": [[0.5, 0.0], [0.0, 1.0]]}}, "plant.Dbar.1",
+     "expected 2x1 (n = 2 from plant.C, m = 1 from plant.D.0), got 2x2"),
+    ({"plant.D": {"1": [[0.5, 0.0], [0.0, 1.0]], "3": [[1.0], [0.0]]}}, "plant.D.3",
+     "expected 2x2 (n = 2 from plant.C, m = 2 from plant.D.1), got 2x1"),
+    ({"plant.C": [TWO_STATES["plant"]["C"]] * 4, "cost.Q": [[1.0]]}, "cost.Q",
+     "expected 2x2 (n = 2 from plant.C[0]), got 1x1"),
+    ({"cost.R": [[1.0, 0.0], [0.0, 1.0]]}, "cost.R", "expected 1x1 (m = 1 from plant.D.0), got 2x2"),
+    ({"noise.rho": [0.1]}, "noise.rho",
+     "expected a vector of length 2 (n = 2 from plant.C), got length 1"),
+    ({"initial.u_past": [[0.0, 0.0]]}, "initial.u_past",
+     "expected 1x1 (rows u_{-1}..u_{-1}; d = 1 from plant.D.1, m = 1 from plant.D.0), got 1x2"),
+    ({"plant.Dbar": {"4": [[0.0], [1.0]]}}, "initial.u_past", "d = 4 from plant.Dbar.4"),
+    # output feedback: q from sensor.H
+    ({"sensor": dict(SENSOR, Hbar=[[0.5, 0.0], [0.0, 0.5]])}, "sensor.Hbar",
+     "expected 1x2 (q = 1 from sensor.H, n = 2 from plant.C), got 2x2"),
+    ({"sensor": dict(SENSOR, e_cov=[[0.1, 0.0], [0.0, 0.1]])}, "sensor.e_cov",
+     "expected 1x1 (q = 1 from sensor.H), got 2x2"),
+    ({"sensor": dict(SENSOR, H=[[1.0]])}, "sensor.H", "expected q x 2 (n = 2 from plant.C), got 1x1"),
+]
+
+
+@pytest.mark.parametrize("edits, field, phrase", DELAY, ids=[f"{c[1]}-{i}" for i, c in enumerate(DELAY)])
+def test_delay_spec_shapes_name_their_source(tmp_path, edits, field, phrase):
+    doc = TWO_STATES
+    for key, value in edits.items():
+        doc = edited(doc, key, value)
+    with pytest.raises(SpecError) as info:
+        load_spec_document(write_json(tmp_path, doc), allow_sensor=True)
+    assert (info.value.field, phrase in info.value.reason) == (field, True), str(info.value)
+
+
+TINY = {
+    "name": "tiny", "horizon": 4,
+    "schedule": {
+        "A": [[1.0, 0.1], [0.0, 1.0]], "M": [[0.1, 0.0, 0.0], [0.0, 0.1, 0.0]],
+        "Qv": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        "Q0": [[1.0, 0.0], [0.0, 1.0]], "m0": [0.0, 0.0],
+        "Wf": [[1.0, 0.0]], "W1": [[1.0, 0.0]],
+        "modes": [{"name": "off", "cost": 0.0},
+                  {"name": "pos", "C": [[1.0, 0.0]], "N": [[0.0, 0.0, 1.0]], "cost": 1.0}],
+    },
+}
+
+SCHEDULE = [
+    (("M",), [[0.1, 0.0, 0.0]], "schedule.M", "expected 2x3 (n = 2 from schedule.A), got 1x3"),
+    (("Qv",), [[1.0]], "schedule.Qv", "expected 3x3 (mv = 3 from schedule.M), got 1x1"),
+    (("m0",), [0.0], "schedule.m0", "expected a vector of length 2 (n = 2 from schedule.A)"),
+    (("modes", 1, "N"), [[0.0, 1.0]], "schedule.modes[1].N",
+     "expected 1x3 (p = 1 from schedule.modes[1].C, mv = 3 from schedule.M), got 1x2"),
+    (("modes", 1, "C"), [[1.0, 0.0, 0.0]], "schedule.modes[1].C",
+     "expected 1x2 (n = 2 from schedule.A), got 1x3"),
+]
+
+
+@pytest.mark.parametrize("path, value, field, phrase", SCHEDULE, ids=[c[2] for c in SCHEDULE])
+def test_schedule_spec_shapes_name_their_source(path, value, field, phrase):
+    doc = copy.deepcopy(TINY)
+    node = doc["schedule"]
+    for key in path[:-1]:
+        node = node[key]
+    node[path[-1]] = value
+    with pytest.raises(SpecError) as info:
+        document_from_dict(doc)
+    assert (info.value.field, phrase in info.value.reason) == (field, True), str(info.value)
+
+
+def test_schedule_control_block_names_n_plus_m():
+    doc = copy.deepcopy(TINY)
+    doc["schedule"].update(B=[[0.0], [1.0]], L1=[[1.0, 0.0], [0.0, 1.0]],
+                           L=[[1.0, 0.0], [0.0, 1.0]])
+    with pytest.raises(SpecError) as info:
+        document_from_dict(doc)
+    assert info.value.field == "schedule.L"
+    assert info.value.reason == ("expected 3x3 (n + m = 3 from schedule.A and schedule.B), "
+                                 "got 2x2")
