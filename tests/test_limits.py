@@ -38,6 +38,7 @@ OF = EXAMPLES / "output_feedback.toml"
 AUV = EXAMPLES / "auv_surfacing.toml"
 ADDRESS_SPACE = 1 << 30  # the child's RLIMIT_AS: far below every refused estimate
 BIG = 10**9
+HUGE = int("9" * 400)  # beyond float range: the estimates use Python ints
 
 
 def _cap_memory():
@@ -155,6 +156,14 @@ CASES = [
     ("verify", lambda tmp: EX1, ("--steps", 10**8), "--steps"),
     ("verify", lambda tmp: OF, ("--steps", 10**8), "--steps"),
     ("schedule", lambda tmp: AUV, ("--max-states", 10**8), "--max-states"),
+    # sizes too large even for a float
+    ("synth", lambda tmp: write(tmp, edited(EX1, horizon=HUGE)), (), "horizon"),
+    ("schedule", lambda tmp: write(tmp, edited(AUV, horizon=HUGE)), (), "horizon"),
+    ("simulate", lambda tmp: EX1, ("--runs", HUGE), "--runs"),
+    ("simulate", lambda tmp: OF, ("--runs", HUGE), "--runs"),
+    ("verify", lambda tmp: OF, ("--paths", HUGE), "--paths"),
+    ("verify", lambda tmp: EX1, ("--steps", HUGE), "--steps"),
+    ("schedule", lambda tmp: AUV, ("--max-states", HUGE), "--max-states"),
 ]
 
 

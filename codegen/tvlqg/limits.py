@@ -158,7 +158,7 @@ def check_largest(total: Work, culprits: Sequence[tuple[str, str, Work]]) -> Non
     reduction shrinks the estimate most is reported (see :func:`check`)."""
     if fits(total):
         return
-    field, what, _ = max(culprits, key=lambda c: total.nbytes / max(c[2].nbytes, 1))
+    field, what, _ = max(culprits, key=lambda c: total.nbytes // max(c[2].nbytes, 1))
     check(field, what, total)
 
 
@@ -189,12 +189,15 @@ def format_seconds(seconds: float) -> str:
     return f"{_num(seconds)} s"
 
 
-def _seconds(x) -> float:
-    """A float for a possibly astronomically large Python int."""
-    try:
-        return float(x)
-    except OverflowError:
-        return math.inf
+def _prod(*factors) -> float:
+    """The product as a float (for times), inf where a Python int is too large for a float."""
+    out = 1.0
+    for f in factors:
+        try:
+            out *= float(f)
+        except OverflowError:
+            out *= math.inf
+    return out
 
 
 def nested_list_bytes(shape: Sequence[int]) -> int:
@@ -214,7 +217,7 @@ def document_work(file_bytes: int, containers: int, separators: int) -> Work:
     """Reading a TOML/JSON file (its bytes and text) and parsing it into Python lists and
     dicts: ``containers`` opening brackets and ``separators`` commas (one value each)."""
     parsed = LIST * containers + 40 * (separators + containers)
-    return Work(2 * file_bytes + parsed, _seconds(parsed) / PY_RATE)
+    return Work(2 * file_bytes + parsed, _prod(parsed) / PY_RATE)
 
 
 # --------------------------------------------------------------------------------------------
@@ -236,7 +239,7 @@ def spec_load_work(n: int, m: int, d: int, T: int) -> Work:
     joint noise covariance, and the nested lists and JSON text of the spec hash."""
     hashed = sum(nested_list_bytes(s) for s in _problem_shapes(n, m, d, T))
     arrays = FLOAT * (2 * problem_cells(n, m, d, T) + 3 * T * (n + 1) ** 2 + T * n)
-    return Work(hashed + arrays, _seconds(hashed) / PY_RATE + _seconds(arrays) / NP_RATE)
+    return Work(hashed + arrays, _prod(hashed) / PY_RATE + _prod(arrays) / NP_RATE)
 
 
 def riccati_work(n: int, m: int, d: int, T: int) -> Work:
@@ -250,8 +253,8 @@ def riccati_work(n: int, m: int, d: int, T: int) -> Work:
              + S * m * ((S - 1) * m + W) + S * m  # accumulators
              + 32 * (r * W + r * E + 2 * n * E + n * r)  # stacked factors
              + 3 * T * m * m + 2 * T * d * m * m + (T + 1) * d * n * m + T * (m * n + m))
-    per_step = PY_STEP + 4 * _seconds(r + 1) * W * (W + n + 1) / FLOPS
-    return Work(FLOAT * cells, _seconds(T) * per_step + _seconds(FLOAT * cells) / NP_RATE)
+    per_step = PY_STEP + _prod(4, r + 1, W, W + n + 1) / FLOPS
+    return Work(FLOAT * cells, _prod(T, per_step) + _prod(FLOAT, cells) / NP_RATE)
 
 
 def stationary_start(d: int) -> int:
@@ -262,19 +265,19 @@ def stationary_start(d: int) -> int:
 def stationary_work(n: int, m: int, d: int, H: int) -> Work:
     """One round of the stationary iteration: the problem repeated to H+1 steps, then Riccati."""
     stored = FLOAT * problem_cells(n, m, d, H + 1)
-    return Work(stored, _seconds(stored) / NP_RATE) + riccati_work(n, m, d, H + 1)
+    return Work(stored, _prod(stored) / NP_RATE) + riccati_work(n, m, d, H + 1)
 
 
 def moments_work(n: int, m: int, d: int, T: int, extra: int = 0) -> Work:
     """Exact moments of a closed loop on the augmented state (n + extra + d m) per step
     (:mod:`tvlqg.evaluate`, :mod:`tvlqg.closed_loop_moments`): dense products, not stored."""
     nz = n + extra + d * m
-    return Work(FLOAT * 16 * nz * nz, _seconds(T) * (PY_STEP + 12 * _seconds(nz) ** 3 / FLOPS))
+    return Work(FLOAT * 16 * nz * nz, _prod(T, PY_STEP + _prod(12, nz, nz, nz) / FLOPS))
 
 
 def tables_work(numbers: int) -> Work:
     """Generated C tables of that many numbers (text, its strings, the hash of the spec)."""
-    return Work(TEXT_NUMBER * numbers, 6e-6 * _seconds(numbers))
+    return Work(TEXT_NUMBER * numbers, _prod(6e-6, numbers))
 
 
 def gain_numbers(n: int, m: int, d: int, T: int) -> int:
@@ -303,7 +306,7 @@ def sensor_work(n: int, m: int, d: int, q: int, T: int) -> Work:
     design = (T * (n * q + q * n * n + q * q) + 3 * (T * n * q + 2 * (T + 1) * (n * n + n))
               + 2 * T * (m * n + d * m * m + m + 1) + 2 * problem_cells(n, m, d, T))
     work = Work(FLOAT * (2 * stored + design) + hashed,
-                _seconds(hashed) / PY_RATE + _seconds(FLOAT * design) / NP_RATE)
+                _prod(hashed) / PY_RATE + _prod(FLOAT, design) / NP_RATE)
     work = work + riccati_work(n, m, d, T) + moments_work(n, m, d, T, extra=n)
     return work + moments_work(n, m, d, 2 * T, extra=n) + tables_work(T * (2 * n * q + n * n))
 
@@ -319,7 +322,7 @@ def simulation_work(n: int, m: int, d: int, T: int, runs: int, keep_paths: bool)
     cells = runs * (per_run + 2)
     if keep_paths:
         cells += 3 * runs * ((T + 1) * n + T * m)
-    seconds = 2 * _seconds(T) * (PY_STEP * 10 + _seconds(runs) * per_run * CELL_STEP)
+    seconds = _prod(2, T, PY_STEP * 10 + _prod(runs, per_run, CELL_STEP))
     return Work(FLOAT * cells, seconds) + moments_work(n, m, d, T) + riccati_work(n, m, d, T)
 
 
@@ -331,8 +334,8 @@ def output_feedback_simulation_work(n: int, m: int, d: int, q: int, T: int, runs
     cells = min(runs, chunk) * per_run + 3 * laws * runs
     if plot_runs:
         cells += 2 * min(runs, plot_runs) * (T + 1) * (3 * n + m + n * n)
-    seconds = _seconds(T) * (laws * PY_STEP * 10 * max(1, runs // chunk)
-                             + _seconds(runs) * per_run * CELL_STEP)
+    seconds = _prod(T, _prod(laws, PY_STEP * 10, max(1, runs // chunk))
+                    + _prod(runs, per_run, CELL_STEP))
     return Work(FLOAT * cells, seconds)
 
 
@@ -344,8 +347,8 @@ def replay_work(problem_steps_cells: int, steps: int, paths: int, words_in: int,
     and the ULP comparison (Python integers per output number)."""
     per = 130 + 80 * words_in + 380 * words_out
     nbytes = FLOAT * problem_steps_cells * steps + paths * steps * per
-    seconds = (_seconds(steps) * 8 * PY_STEP
-               + _seconds(paths) * steps * (6e-6 + 2e-6 * words_in + 5e-6 * words_out))
+    seconds = (_prod(steps, 8 * PY_STEP)
+               + _prod(paths, steps, 6e-6 + _prod(2e-6, words_in) + _prod(5e-6, words_out)))
     return Work(nbytes, seconds)
 
 
@@ -361,4 +364,4 @@ def schedule_work(n: int, modes: int, rows: int, m: int, T: int, max_states: int
     branch and bound search itself can take far longer, which no size predicts."""
     per_step = (FLOAT * (12 * n * n + m * n + n * rows) + 112 + 41 * max_states
                 + 16 * modes * 8 + TEXT_NUMBER * (n * rows + m * n + modes))
-    return Work((T + 1) * per_step, _seconds(T) * modes * PY_STEP)
+    return Work((T + 1) * per_step, _prod(T, modes, PY_STEP))
