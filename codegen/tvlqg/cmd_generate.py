@@ -9,6 +9,7 @@ from tvlqg.cnames import check_prefix
 from tvlqg.ctables import PAST_HORIZON_POLICIES
 from tvlqg.generate_estimator import add_output_feedback_arguments, output_feedback_options
 from tvlqg.outputs import check_outputs
+from tvlqg.limits import add_max_memory_argument, apply_max_memory_option
 from tvlqg.schedule.cli_args import add_c_mode_argument
 from tvlqg.targets.cli_hooks import add_target_argument, print_target_sizes
 
@@ -40,12 +41,14 @@ def add_parser(subparsers):
     add_target_argument(p)  # --target cortex-m4|cortex-m0: also print its sizes (docs/firmware.md)
     add_output_feedback_arguments(p)  # --estimator, --law: [sensor] specs only
     add_c_mode_argument(p)  # --c-mode: [schedule] specs only
+    add_max_memory_argument(p)
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
     from tvlqg.generate import generate_from_spec
 
+    apply_max_memory_option(args)
     check_outputs(folders={"-o": args.output}, force=args.force, inputs=[args.spec])
     if args.prefix is not None:
         check_prefix(args.prefix, "--prefix")

@@ -10,9 +10,9 @@ import numpy as np
 
 from tvlqg.outputs import check_outputs, write_text_atomic, write_tree_atomic
 from tvlqg.cli_types import float_in, positive_int
-from tvlqg.errors import TvlqgError
 from tvlqg.schedule.spec import DOMINANCE
 from tvlqg.status_names import status_counts
+from tvlqg.limits import add_max_memory_argument, apply_max_memory_option
 
 DESCRIPTION = """\
 Find the optimal sensor-activation schedule of a spec with a [schedule] table (seed 001): which
@@ -56,6 +56,7 @@ def add_parser(subparsers) -> None:
                         "ones included) against the golden model, bit for bit")
     p.add_argument("--cc", default="gcc",
                    help="C compiler for --verify-c (default: %(default)s)")
+    add_max_memory_argument(p)
     p.set_defaults(run=run)
 
 
@@ -80,13 +81,16 @@ def _schedule_text(problem, schedule) -> str:
 
 def run(args) -> int:
     from tvlqg.schedule.solve import solve
-    from tvlqg.schedule.spec import load_schedule_spec
+    from tvlqg.schedule.spec import check_max_states, load_schedule_spec
 
+    apply_max_memory_option(args)
     check_outputs({"--json": args.json, "--plot": args.plot}, {"--emit-c": args.emit_c},
                   force=args.force, inputs=[args.spec])
     doc = load_schedule_spec(args.spec)
     problem = doc.problem
     opts = _options(args, doc.search)
+    if args.max_states is not None:
+        check_max_states(problem, opts["max_states"], "--max-states")
     sol = solve(problem, gap=opts["gap"], dominance=opts["dominance"],
                 max_states=opts["max_states"], progress=sys.stderr)
     res, st = sol.result, sol.result.stats

@@ -12,6 +12,7 @@ import sys
 from tvlqg.outputs import check_outputs
 from tvlqg.cli_types import int_at_least, non_negative_int
 from tvlqg.mc_table import TableRow, table_lines
+from tvlqg import limits
 
 DESCRIPTION = """\
 Run the closed loop of a finite-horizon spec many times with random noise and compare the Monte
@@ -31,7 +32,15 @@ def add_parser(subparsers):
                    help="random seed, an integer >= 0 (default: %(default)s)")
     p.add_argument("--plot", metavar="FILE.png",
                    help="also plot state and input (mean and 10-90%% band) to a PNG file")
+    limits.add_max_memory_argument(p)
     p.set_defaults(run=run)
+
+
+def check_runs(problem, runs: int, keep_paths: bool) -> None:
+    """Refuse a Monte Carlo run that needs more memory than the limit, naming --runs."""
+    n, m, d, T = problem.n, problem.m, problem.d, problem.steps
+    limits.check("--runs", f"{runs} runs of {T} steps (n = {n}, m = {m}, d = {d}) need",
+                 limits.simulation_work(n, m, d, T, runs, keep_paths))
 
 
 def run(args) -> int:
@@ -42,6 +51,7 @@ def run(args) -> int:
     from tvlqg.simulate import gains_law, simulate
     from tvlqg.spec import load_spec_document
 
+    limits.apply_max_memory_option(args)
     check_outputs({"--plot": args.plot}, inputs=[args.spec])
     spec = load_spec_document(args.spec, allow_sensor=True)
     if spec.sensor is not None:  # output feedback (seed 000, section 3)
@@ -52,6 +62,7 @@ def run(args) -> int:
     if problem.infinite:
         raise SpecError("horizon", "is infinite; a simulation needs a finite horizon (a number "
                                    "of steps)")
+    check_runs(problem, args.runs, keep_paths=bool(args.plot))
     gains = synthesize(problem)
     laws = [("optimal (Theorem 2)", gains, gains.J_opt),
             ("delay-ignoring (Remark 2)", delay_ignoring(problem), None)]

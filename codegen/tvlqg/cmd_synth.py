@@ -10,6 +10,7 @@ import json
 import numpy as np
 
 from tvlqg.outputs import check_outputs, write_text_atomic
+from tvlqg.limits import add_max_memory_argument, apply_max_memory_option
 
 DESCRIPTION = """\
 Compute the optimal time-varying gains of a delay-LQG spec (Theorem 2 of the paper), check that a
@@ -25,6 +26,7 @@ def add_parser(subparsers):
     p.add_argument("spec", help="problem spec (.toml or .json)")
     p.add_argument("--json", metavar="OUT",
                    help="also write the gains as JSON: J_opt, Kx, Ku, k_off, omega_min_eig")
+    add_max_memory_argument(p)
     p.set_defaults(run=run)
 
 
@@ -60,6 +62,7 @@ def run(args) -> int:
     from tvlqg.riccati import synthesize
     from tvlqg.spec import load_spec_document
 
+    apply_max_memory_option(args)
     check_outputs({"--json": args.json}, inputs=[args.spec])
     spec = load_spec_document(args.spec, allow_sensor=True)
     if spec.sensor is not None:  # output feedback (seed 000, section 3)
