@@ -28,7 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tvlqg.evaluate import moment_hint
 from tvlqg.gains import Gains
+from tvlqg.numerics import check_finite, quiet
 from tvlqg.problem import Problem
 from tvlqg.sensor import Sensor
 
@@ -84,6 +86,7 @@ def _sym(a):
     return a + a.T
 
 
+@quiet
 def closed_loop_moments(p: Problem, s: Sensor, law: Gains, K: np.ndarray | None = None,
                         on_state: bool = False) -> ClosedLoopMoments:
     """Moments of the loop ``law`` on xhat (on x if ``on_state``) with the estimator gains ``K``
@@ -91,6 +94,7 @@ def closed_loop_moments(p: Problem, s: Sensor, law: Gains, K: np.ndarray | None 
     n, m, d, T, q = p.n, p.m, p.d, p.steps, s.q
     nx = 2 * n + d * m
     X, Xh = slice(0, n), slice(n, 2 * n)
+    hint = moment_hint(T - 1)
     mu = np.concatenate([p.x0, p.x0, p.u_past.reshape(-1)])
     S = np.outer(mu, mu)
     S[X, X] += s.x0_cov
@@ -106,7 +110,9 @@ def closed_loop_moments(p: Problem, s: Sensor, law: Gains, K: np.ndarray | None 
         if K is None:
             H, Hb = s.H[k], s.Hbar[k]
             Sinn = H @ E @ H.T + s.g_var[k] * (Hb @ S[X, X] @ Hb.T) + s.e_cov[k]
+            check_finite("output feedback", "the innovation covariance", Sinn, k, hint)
             Ks[k] = np.linalg.solve(Sinn, (p.C[k] @ E @ H.T).T).T
+            check_finite("output feedback", "the estimator gain K_k", Ks[k], k, hint)
         else:
             Ks[k] = K[k]
         A, Ab, Ag, B, Bb = _blocks(p, s, k, Ks[k])
@@ -129,8 +135,10 @@ def closed_loop_moments(p: Problem, s: Sensor, law: Gains, K: np.ndarray | None 
              + s.g_var[k] * (Ag @ S @ Ag.T) + noise + _sym(np.outer(Fbm + fb, rho)))
         S = 0.5 * (S + S.T)
         mu = Fm + f
+        check_finite("output feedback", "E[xi_k xi_k']", S, k + 1, hint)
     err[T] = S[X, X] - S[X, Xh] - S[Xh, X] + S[Xh, Xh]
     xs[T], xm[T], xhm[T] = S[X, X], mu[X], mu[Xh]
     J += np.trace(p.P_terminal @ S[X, X])
+    check_finite("output feedback", "E[J]", J, hint=hint)
     return ClosedLoopMoments(K=Ks, err_second=err, x_second=xs, x_mean=xm, xhat_mean=xhm,
                              cost=float(J))

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 import tempfile
@@ -12,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from tvlqg.errors import TvlqgError
+from tvlqg.strict_json import json_text
 
 
 def add_parser(subparsers) -> None:
@@ -148,9 +148,9 @@ def _json_result(doc, sol, opts) -> dict:
 
 
 def _write_json(path: str, data: dict) -> None:
+    text = json_text(data)  # strict JSON, checked before any file exists
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.resolve().parent)
     with os.fdopen(fd, "w") as f:
-        json.dump(data, f, indent=1)
-        f.write("\n")
+        f.write(text)
     os.replace(tmp, path)

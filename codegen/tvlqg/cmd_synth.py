@@ -5,11 +5,11 @@ A spec with a `[sensor]` table goes to :mod:`tvlqg.output_feedback_cli` (estimat
 
 from __future__ import annotations
 
-import json
 
 import numpy as np
 
 from tvlqg.atomic import write_text_atomic
+from tvlqg.strict_json import json_text
 
 
 def add_parser(subparsers):
@@ -43,6 +43,9 @@ def summary_lines(problem, gains) -> list[str]:
         f"{', '.join(map(str, problem.delays))} (d = {problem.d}), {horizon}",
         f"Omega_k > 0 at every k: smallest eigenvalue {gains.omega_min_eig[k_min]:.6g} at k = {k_min}",
     ]
+    if gains.ms_radius is not None:
+        lines.append(f"closed loop mean-square stable: spectral radius of its second-moment map "
+                     f"{gains.ms_radius:.6g} < 1")
     if gains.J_opt is not None:
         lines.append(f"J* = {gains.J_opt:.10g}  (exact optimal cost for the given x_0, u_-d..u_-1)")
     return lines
@@ -62,6 +65,6 @@ def run(args) -> int:
     for line in summary_lines(problem, gains):
         print(line)
     if args.json:
-        write_text_atomic(args.json, json.dumps(result_document(problem, gains), indent=1) + "\n")
+        write_text_atomic(args.json, json_text(result_document(problem, gains)))
         print(f"wrote {args.json}")
     return 0

@@ -10,9 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tvlqg.cliterals import DTYPES, SCALARS, ScalarBuild
-from tvlqg.errors import SpecError, TvlqgError
+from tvlqg.cliterals import SCALARS, ScalarBuild
+from tvlqg.errors import SpecError
 from tvlqg.gains import Gains
+from tvlqg.numerics import check_scalar_range
 from tvlqg.problem import Problem
 
 PAST_HORIZON_POLICIES = ("error", "hold", "stationary")
@@ -71,14 +72,7 @@ def stationary_law(problem: Problem, gains: Gains) -> Gains | None:
 
 
 def _cast(name: str, array: np.ndarray, scalar: str) -> np.ndarray:
-    array = np.asarray(array, dtype=np.float64)
-    if not np.all(np.isfinite(array)):
-        raise TvlqgError(f"gain table {name} has non-finite entries; the synthesis failed")
-    with np.errstate(over="ignore"):
-        out = array.astype(DTYPES[scalar])
-    if not np.all(np.isfinite(out)):
-        raise TvlqgError(f"gain table {name} overflows {scalar}; use --scalar double")
-    return out
+    return check_scalar_range(name, array, scalar, what="C table")
 
 
 def build_tables(problem: Problem, gains: Gains, scalar: str, past_horizon: str) -> CTables:

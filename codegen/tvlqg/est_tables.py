@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tvlqg.cliterals import DTYPES, ScalarBuild
-from tvlqg.errors import TvlqgError
+from tvlqg.cliterals import ScalarBuild
+from tvlqg.numerics import check_scalar_range
 from tvlqg.problem import Problem
 from tvlqg.sensor import Sensor
 
@@ -30,12 +30,7 @@ POINTER_FIELDS = ("C", "D", "w_mean", "H", "Cbar", "Dbar", "phi2", "w_cov", "rho
 
 
 def _cast(name: str, array, scalar: str) -> np.ndarray:
-    array = np.asarray(array, dtype=np.float64)
-    with np.errstate(over="ignore"):
-        out = array.astype(DTYPES[scalar])
-    if not np.all(np.isfinite(out)):
-        raise TvlqgError(f"estimator table {name} is not finite in {scalar}; use --scalar double")
-    return out
+    return check_scalar_range(name, array, scalar, what="estimator table")
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tvlqg.numerics import check_finite
 from tvlqg.problem import Problem
 from tvlqg.sensor import Sensor
 
@@ -52,6 +53,7 @@ def estimator_gain(p: Problem, s: Sensor, k: int, xhat: np.ndarray,
                    Sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(K_k, L_k): K = L S^{-1} with L = C Sigma H' (R, n, q)."""
     S = innovation_covariance(s, k, xhat, Sigma)
+    check_finite("estimator", "the innovation covariance S_k", S, k)
     L = p.C[k] @ Sigma @ s.H[k].T
     K = np.linalg.solve(S, L.transpose(0, 2, 1)).transpose(0, 2, 1)  # S symmetric
     return K, L

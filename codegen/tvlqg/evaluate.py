@@ -17,10 +17,18 @@ from __future__ import annotations
 import numpy as np
 
 from tvlqg.gains import Gains
+from tvlqg.numerics import check_finite, quiet
 from tvlqg.problem import Problem
 
 
-def _augmented(p: Problem, k: int):
+def moment_hint(N: int) -> str:
+    """What to do when a closed loop's moments overflow within a horizon of N steps."""
+    return (f"the closed loop grows past double precision within the horizon of N = {N} steps: "
+            f"scale the model or shorten the horizon")
+
+
+def augmented_system(p: Problem, k: int):
+    """(A, Abar, B, Bbar) of step k on z = [x; u_{k-d}; ...; u_{k-1}] (docs/derivation.md, step 1)."""
     n, m, d = p.n, p.m, p.d
     nz = n + d * m
     A = np.zeros((nz, nz))
@@ -38,6 +46,7 @@ def _augmented(p: Problem, k: int):
     return A, Ab, B, Bb
 
 
+@quiet
 def expected_cost(p: Problem, g: Gains) -> float:
     """E[J] of the law u_k = -(Kx x + sum_j Ku[j] u_{k-d+j} + k_off) (row k of ``g``, the last row
     held if ``g`` is shorter) from the problem's known x_0, u_{-d..-1}."""
@@ -48,9 +57,9 @@ def expected_cost(p: Problem, g: Gains) -> float:
     J = 0.0
     for k in range(T):
         r = min(k, g.steps - 1)
-        K = np.concatenate([g.Kx[r], g.Ku[r].transpose(1, 0, 2).reshape(m, d * m)], axis=1)
+        K = g.augmented(r)
         kap = g.k_off[r]
-        A, Ab, B, Bb = _augmented(p, k)
+        A, Ab, B, Bb = augmented_system(p, k)
         Euu = K @ S @ K.T + np.outer(K @ mu, kap) + np.outer(kap, K @ mu) + np.outer(kap, kap)
         J += np.trace(p.Q[k] @ S[:n, :n]) + np.trace(p.R[k] @ Euu)
         F, Fb = A - B @ K, Ab - Bb @ K
@@ -68,4 +77,7 @@ def expected_cost(p: Problem, g: Gains) -> float:
         S = Saa + p.phi2[k] * Sbb + np.outer(a, wm) + np.outer(wm, a) + np.outer(ab, rh) + np.outer(rh, ab) + Eww
         S = 0.5 * (S + S.T)
         mu = a + wm
-    return float(J + np.trace(p.P_terminal @ S[:n, :n]))
+        check_finite("expected cost", "E[z_k z_k']", S, k + 1, moment_hint(T - 1))
+    J += np.trace(p.P_terminal @ S[:n, :n])
+    check_finite("expected cost", "E[J]", J, hint=moment_hint(T - 1))
+    return float(J)

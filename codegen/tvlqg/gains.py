@@ -28,10 +28,16 @@ class Gains:
     omega_min_eig: np.ndarray
     J_opt: float | None
     stationary: "Gains | None" = None
+    ms_radius: float | None = None  # stationary law: spectral radius of its closed loop's E[zz'] map
 
     @property
     def steps(self) -> int:
         return int(self.Kx.shape[0])
+
+    def augmented(self, k: int) -> np.ndarray:
+        """K_k (m, n + d m) acting on the augmented state z_k = [x_k; u_{k-d}; ...; u_{k-1}]."""
+        m, d = self.Kx.shape[1], self.Ku.shape[1]
+        return np.concatenate([self.Kx[k], self.Ku[k].transpose(1, 0, 2).reshape(m, d * m)], axis=1)
 
     def control(self, k: int, x: np.ndarray, u_hist: np.ndarray) -> np.ndarray:
         """u_k for state x (..., n) and past inputs u_hist (..., d, m) ordered u_{k-d}..u_{k-1}."""

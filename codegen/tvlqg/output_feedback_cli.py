@@ -6,12 +6,12 @@ state-feedback paths are unchanged.
 
 from __future__ import annotations
 
-import json
 import sys
 
 import numpy as np
 
 from tvlqg.atomic import write_text_atomic
+from tvlqg.strict_json import json_text
 from tvlqg.output_feedback import comparison_rows, design_output_feedback, paired_difference
 
 PLOT_RUNS = 2000
@@ -60,7 +60,7 @@ def synth(args, spec) -> int:
     for line in synth_lines(des):
         print(line)
     if args.json:
-        write_text_atomic(args.json, json.dumps(synth_document(des), indent=1) + "\n")
+        write_text_atomic(args.json, json_text(synth_document(des)))
         print(f"wrote {args.json}")
     return 0
 

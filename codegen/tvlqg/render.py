@@ -19,6 +19,7 @@ from tvlqg.cliterals import c_literal
 from tvlqg.ctables import POLICY_C_NAMES, CTables
 from tvlqg.datafiles import runtime_sources, templates_dir
 from tvlqg.errors import SpecError
+from tvlqg.numerics import check_scalar_range
 
 RUNTIME_API_VERSION = 1
 PREFIX_RE = re.compile(r"^[a-z][a-z0-9_]{0,30}$")
@@ -138,7 +139,9 @@ class ControllerWriter:
         return self._render("controller.mk.j2")
 
     def example_main(self) -> bytes:
-        x0 = ", ".join(c_literal(v, self.src.tables.scalar) for v in self.src.x0)
+        scalar = self.src.tables.scalar
+        x0 = ", ".join(c_literal(v, scalar)
+                       for v in check_scalar_range("x0", self.src.x0, scalar, what="initial state"))
         return self._render("main.c.j2", x0_literals=x0, demo_steps=self._demo_steps())
 
     def _demo_steps(self) -> int:

@@ -43,6 +43,7 @@ from scipy.linalg import lapack
 
 from tvlqg.errors import SynthesisError
 from tvlqg.gains import Gains
+from tvlqg.numerics import check_finite, quiet, raise_first_non_finite
 from tvlqg.problem import Problem
 
 
@@ -153,11 +154,27 @@ class _StackedFactors:
         return self.L[i], self.R[i], self.XF[i], self.F[i]
 
 
+def _overflow_hint(N: int) -> str:
+    return (f"the numbers grow past double precision within the horizon of N = {N} steps: scale "
+            f"the model or shorten the horizon")
+
+
+def _check_steps(N, k_last, Mall, M, Sigma, Sol, Pjs, P, Phi, Wd) -> None:
+    """Report the first non-finite quantity of steps N..k_last, in the order each step makes
+    them (Omega_k and M^j_k, M_k, Sigma_k, the gains, P^j_k, P_k, Phi_k)."""
+    stacks = [("Omega_k", Mall[:, :, Wd:]), ("M^j_k", Mall[:, :, :Wd]), ("M_k", M),
+              ("Sigma_k", Sigma), ("the gains Omega_k^-1 [M^j_k, M_k, Sigma_k]", Sol),
+              ("P^j_k", Pjs), ("P_k", P), ("Phi_k", Phi)]
+    raise_first_non_finite("synthesis", stacks, range(N, k_last - 1, -1), _overflow_hint(N))
+
+
+@quiet
 def coupled_riccati(p: Problem) -> RiccatiSolution:
     """Run the coupled recursion (24)-(26) with the corrected affine terms; see module docstring.
 
     Layout: an (rows, (d+1)m) array is a row of d+1 blocks; block s of ``Pjs[k]`` is P^{s-1}_k
-    (block 0 is zero); the stacked factors are described in :class:`_StackedFactors`.
+    (block 0 is zero); the stacked factors are described in :class:`_StackedFactors`. A quantity
+    that overflows raises :class:`tvlqg.numerics.NonFiniteError` naming it and its step.
     """
     if p.infinite:
         raise ValueError("coupled_riccati needs a finite horizon; use tvlqg.stationary")
@@ -196,15 +213,17 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
         g = L[:r3].T @ R[:r3, -1]  # block s: g^s_k
         Sig = g[Wd:] + accS.get(k)[0] if d else g[Wd:]
 
+        Mall[k] = Mk_all
         chol, info = lapack.dpotrf(Om, lower=1)
         if info != 0:
+            _check_steps(N, k, Mall, M, Sigma, Sol, Pjs, P, Phi, Wd)
             lam = np.linalg.eigvalsh(0.5 * (Om + Om.T))[0]
             raise SynthesisError(
                 f"Omega_{k} is not positive definite (smallest eigenvalue {lam:.6g}); by Theorem 2 "
                 f"there is no unique optimal control at k = {k}"
             )
         sol, _ = lapack.dpotrs(chol, np.concatenate([Mk_all[:, :Wd], Mk, Sig[:, None]], axis=1), lower=1)
-        Mall[k], Sol[k], M[k], Sigma[k] = Mk_all, sol, Mk, Sig
+        Sol[k], M[k], Sigma[k] = sol, Mk, Sig
         np.negative(sol[:, :Wd], out=R[r3:, :Wd])
         np.negative(sol[:, Wd:], out=R[r3:, W:])
 
@@ -228,6 +247,7 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
         P[k] = 0.5 * (Pk + Pk.T) + p.Q[k]
         Phi[k] = out[:, -1]
 
+    _check_steps(N, 0, Mall, M, Sigma, Sol, Pjs, P, Phi, Wd)
     Omega = p.R + Mall[:, :, Wd:]
     Omega = 0.5 * (Omega + Omega.transpose(0, 2, 1))
     Mj = Mall[:, :, :Wd].reshape(T, m, d, m).transpose(0, 2, 1, 3)
@@ -236,6 +256,7 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
     k_off = Sol[:, :, -1]
     Pj = Pjs[:, :, m:].reshape(T + 1, n, d, m).transpose(0, 2, 1, 3)
     J = _optimal_cost(p, P, Pj, Phi, Sigma, k_off, U0, su0)
+    check_finite("synthesis", "J*", J, hint=_overflow_hint(N))
     return RiccatiSolution(P, Pj, Omega, M, Mj, Sigma, Phi, Kx, Ku, k_off, U0, su0, J)
 
 

@@ -13,7 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tvlqg.evaluate import moment_hint
 from tvlqg.gains import Gains
+from tvlqg.numerics import check_finite, quiet
 from tvlqg.problem import Problem
 
 
@@ -43,6 +45,7 @@ def noise_factor(p: Problem, k: int) -> np.ndarray:
     return V * np.sqrt(np.clip(lam, 0.0, None))
 
 
+@quiet
 def simulate(p: Problem, law, runs: int, seed: int, keep_paths: bool = False,
              progress: bool = False) -> MonteCarloResult:
     """Simulate ``runs`` closed-loop trajectories; ``law(k, x, u_hist) -> u`` is batched over runs.
@@ -59,6 +62,7 @@ def simulate(p: Problem, law, runs: int, seed: int, keep_paths: bool = False,
     Drev = p.D[:0:-1] if d else p.D[:0]  # D_d .. D_1, matching hist order u_{k-d} .. u_{k-1}
     Dbrev = p.Dbar[:0:-1] if d else p.Dbar[:0]
     report = progress and runs * T > 2_000_000
+    hint = moment_hint(T - 1)
     for k in range(T):
         u = law(k, x, hist)
         cost += np.einsum("ri,ij,rj->r", x, p.Q[k], x) + np.einsum("ri,ij,rj->r", u, p.R[k], u)
@@ -73,12 +77,14 @@ def simulate(p: Problem, law, runs: int, seed: int, keep_paths: bool = False,
         if keep_paths:
             xs[:, k], us[:, k] = x, u
         x = drift + nu[:, None] * mult + w
+        check_finite("simulate", "x_k", x, k + 1, hint)
         if d:
             hist[:, :-1] = hist[:, 1:]
             hist[:, -1] = u
         if report and (k % max(1, T // 10) == 0):
             print(f"simulate: step {k + 1}/{T}", file=sys.stderr)
     cost += np.einsum("ri,ij,rj->r", x, p.P_terminal, x)
+    check_finite("simulate", "the cost of a run", cost, hint=hint)
     if keep_paths:
         xs[:, T] = x
     return MonteCarloResult(cost, xs, us)

@@ -20,7 +20,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tvlqg.estimator import input_terms
+from tvlqg.evaluate import moment_hint
 from tvlqg.gains import Gains
+from tvlqg.numerics import check_finite, quiet
 from tvlqg.problem import Problem
 from tvlqg.sensor import Sensor
 from tvlqg.simulate import noise_factor
@@ -93,6 +95,7 @@ def _factor(cov: np.ndarray) -> np.ndarray:
     return V * np.sqrt(np.clip(lam, 0.0, None))
 
 
+@quiet
 def simulate_output_feedback(p: Problem, s: Sensor, controllers: list[Controller], runs: int,
                              seed: int, keep_paths: bool = False,
                              progress: bool = False) -> list[OutputFeedbackResult]:
@@ -135,6 +138,7 @@ def simulate_output_feedback(p: Problem, s: Sensor, controllers: list[Controller
 def _chunk(p, s, controllers, R, rng, F0, keep_paths):
     n, m, d, T, q = p.n, p.m, p.d, p.steps, s.q
     x0 = p.x0 + rng.standard_normal((R, n)) @ F0.T
+    hint = moment_hint(T - 1)
     st = []
     for c in controllers:
         e = {"x": x0.copy(), "hist": np.broadcast_to(p.u_past, (R, d, m)).copy(),
@@ -192,6 +196,7 @@ def _chunk(p, s, controllers, R, rng, F0, keep_paths):
             drift = x @ p.C[k].T + input_terms(p.D, k, hist, u)
             mult = x @ p.Cbar[k].T + input_terms(p.Dbar, k, hist, u)
             e["x"] = drift + nu[:, None] * mult + w
+            check_finite("simulate", f"x_k of the '{c.label}' loop", e["x"], k + 1, hint)
             if d:
                 hist[:, :-1] = hist[:, 1:]
                 hist[:, -1] = u
@@ -199,6 +204,8 @@ def _chunk(p, s, controllers, R, rng, F0, keep_paths):
     for c, e in zip(controllers, st):
         record(c, e, T)
         e["cost"] += np.einsum("ri,ij,rj->r", e["x"], p.P_terminal, e["x"])
+        check_finite("simulate", f"the cost of a run of the '{c.label}' loop", e["cost"],
+                     hint=hint)
         part = {"cost": e["cost"]}
         for key in ("sD", "sD2", "sE", "sP"):
             if key in e:

@@ -1,64 +1,251 @@
 """Stationary gains: the coupled recursion (24)-(26) of a time-invariant problem iterated backward
-until the law of its first step stops changing (the seed's Remark 3 with N -> infinity).
+until the law of its first step stops changing (the seed's Remark 3 with N -> infinity), accepted
+only if it makes the closed loop mean-square stable (docs/derivation.md, "Infinite horizon").
 
 The recursion at step k depends only on the number of steps to go, so a horizon of H steps gives
 the gains after H iterations at k = 0 and after H/2 iterations at k = H/2; doubling H until the
 two agree (relative max-norm ``tol``) gives a converged law at no more than twice the minimal
-cost. If P_k grows without bound, or ``max_steps`` is reached, the problem is reported as not
-mean-square stabilizable by this law.
+cost.
+
+A converged law is not enough: for a mode with eigenvalue exactly 1 that no input reaches, the
+law converges while P_k grows linearly in the horizon (the cost is unbounded). The test is the
+one that is right for marginal modes: with u = -K z on the augmented state z = [x; u_{k-d..k-1}]
+(A, Abar, B, Bbar of docs/derivation.md step 1, eq. 20), the second moment evolves as
+
+    E[z z']_{k+1} = L(E[z z']_k) + (noise terms),   L(S) = F S F' + phi2 Fbar S Fbar',
+    F = A - B K,  Fbar = Abar - Bbar K,
+
+and the law is accepted iff the spectral radius of L is below 1 - MS_MARGIN (mean-square
+stability of the augmented closed loop; then the average cost is finite and P_k converges). A
+refusal says why: an input-free mode on or outside the unit circle (PBH test), a cost that does
+not see an unstable mode (the same plant with Q = I, R = I is stabilized), or multiplicative
+noise that no law overcomes (not mean-square stabilizable).
 """
 
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass, replace
 
 import numpy as np
+from scipy.linalg import solve_discrete_lyapunov
 
 from tvlqg.errors import SynthesisError
+from tvlqg.evaluate import augmented_system
 from tvlqg.gains import Gains
+from tvlqg.numerics import NonFiniteError, quiet
 from tvlqg.problem import Problem
+from tvlqg.riccati import coupled_riccati
+
+MS_MARGIN = 1e-8  # the closed loop's second-moment map must contract by at least this much
+DENSE_MAX = 20  # augmented sizes up to this also get rho(L) from the dense (nz^2 x nz^2) map
 
 
 def _law(sol, k):
     return np.concatenate([sol.Kx[k].ravel(), sol.Ku[k].ravel(), sol.k_off[k].ravel()])
 
 
-def stationary_gains(p: Problem, tol: float = 1e-11, max_steps: int = 1 << 16,
-                     start: int = 64, progress: bool = False) -> Gains:
-    """Stationary law of the time-invariant problem ``p`` (its data at step 0), as Gains with T = 1."""
-    from tvlqg.riccati import coupled_riccati
+class _NotConverged(Exception):
+    """The doubling stopped: ``kind`` is "overflow" or "slow", ``reason`` says how."""
 
-    base = p if p.steps == 1 else _freeze(p, 0)
+    def __init__(self, kind: str, reason: str):
+        self.kind, self.reason = kind, reason
+
+
+def _converged_law(base: Problem, tol: float, max_steps: int, start: int, progress: bool):
+    """(solution of horizon H, H) once the law at k = 0 and k = H/2 agree; _NotConverged else."""
     H = max(start, 4 * (base.d + 1))
     while True:
-        sol = coupled_riccati(base.with_horizon(H))
-        P0 = sol.P[0]
-        if not np.all(np.isfinite(P0)) or np.max(np.abs(P0)) > 1e14:
-            raise SynthesisError(
-                f"stationary gains: P_k grows without bound after {H} steps (largest entry "
-                f"{np.max(np.abs(P0)):.3g}); the plant is not mean-square stabilizable by this law"
-            )
+        try:
+            sol = coupled_riccati(base.with_horizon(H))
+        except NonFiniteError as exc:
+            steps = H - exc.k + 1 if exc.k is not None else H
+            raise _NotConverged("overflow", f"{exc.quantity} overflows after {steps} iterations of the "
+                                f"Riccati recursion (> 1.8e308)") from None
         a, b = _law(sol, 0), _law(sol, H // 2)
         change = np.max(np.abs(a - b)) / max(1.0, np.max(np.abs(a)))
         if progress:
             print(f"stationary: {H} steps, relative change {change:.3g}", file=sys.stderr)
         if change <= tol:
-            return Gains(
-                Kx=sol.Kx[:1], Ku=sol.Ku[:1], k_off=sol.k_off[:1],
-                omega_min_eig=np.linalg.eigvalsh(sol.Omega[:1])[:, 0], J_opt=None,
-            )
+            return sol, H
         if H >= max_steps:
-            raise SynthesisError(
-                f"stationary gains did not converge in {H} steps (relative change {change:.3g} > "
-                f"{tol:g}); the plant may not be mean-square stabilizable"
-            )
+            raise _NotConverged("slow", f"the law did not converge in {H} steps (relative change "
+                                f"{change:.3g} > {tol:g})")
         H *= 2
+
+
+def closed_loop(p: Problem, g: Gains) -> tuple[np.ndarray, np.ndarray]:
+    """(F, Fbar) = (A - B K, Abar - Bbar K) of the stationary law ``g`` on the augmented state."""
+    A, Ab, B, Bb = augmented_system(p, 0)
+    K = g.augmented(0)
+    return A - B @ K, Ab - Bb @ K
+
+
+@dataclass(frozen=True)
+class MeanSquareTest:
+    """Outcome of :func:`mean_square_test`: ``stable`` iff rho(L) < 1 - MS_MARGIN. ``radius`` is
+    rho(L) when the augmented state is small enough for the dense map (else None),
+    ``deterministic`` = rho(F)^2, ``noise_gain`` the splitting's gain (None if not needed)."""
+
+    stable: bool
+    radius: float | None
+    deterministic: float
+    noise_gain: float | None
+
+    def describe(self) -> str:
+        """The closed loop's verdict in words, for messages."""
+        if self.radius is not None:
+            rel = "<" if self.stable else ">="
+            return (f"the spectral radius of its closed loop's second-moment map is "
+                    f"{self.radius:.10g} {rel} 1 - {MS_MARGIN:g}")
+        if self.deterministic >= 1.0 - MS_MARGIN:
+            return (f"the spectral radius of its closed loop's second-moment map is at least "
+                    f"rho(F)^2 = {self.deterministic:.10g} >= 1 - {MS_MARGIN:g}")
+        rel = "<" if self.stable else ">="
+        return (f"rho(F)^2 = {self.deterministic:.10g} and the multiplicative noise's loop gain "
+                f"{self.noise_gain:.10g} {rel} 1")
+
+
+def _dense_radius(F: np.ndarray, Fb: np.ndarray, phi2: float) -> float:
+    L = np.kron(F, F) + phi2 * np.kron(Fb, Fb)  # row-major vec(F S F') = (F (x) F) vec(S)
+    return float(np.max(np.abs(np.linalg.eigvals(L))))
+
+
+def _noise_gain(F: np.ndarray, G: np.ndarray, phi2: float, n: int) -> float:
+    """Spectral radius of T(Y) = G X G', X = F X F' + phi2 [Y 0; 0 0] (Y n x n): the noise's
+    loop gain through the deterministic closed loop (needs rho(F) < 1)."""
+    nz = F.shape[0]
+    T = np.zeros((n * n, n * n))
+    for j in range(n * n):
+        Y = np.zeros((nz, nz))
+        Y[j // n, j % n] = phi2
+        T[:, j] = (G @ solve_discrete_lyapunov(F, Y) @ G.T).ravel()
+    return float(np.max(np.abs(np.linalg.eigvals(T))))
+
+
+@quiet
+def mean_square_test(F: np.ndarray, Fb: np.ndarray, phi2: float, n: int) -> MeanSquareTest:
+    """Is L(S) = F S F' + phi2 Fb S Fb' a contraction, rho(L) < r = 1 - MS_MARGIN?
+
+    Only the first ``n`` rows of Fb (the plant's) are nonzero, so by the splitting of L into the
+    deterministic part and the noise part (Damm, Rational Matrix Equations in Stochastic Control,
+    sec. 3.2): rho(L) < r iff rho(F)^2 < r and the noise loop gain of F/sqrt(r), phi2/r (an
+    n^2 x n^2 map, :func:`_noise_gain`) is < 1. This stays exact and cheap for long delay rings,
+    whose closed-loop eigenvalues cluster (where Arnoldi on L stalls)."""
+    r = 1.0 - MS_MARGIN
+    nz = F.shape[0]
+    if nz == 0:
+        return MeanSquareTest(True, 0.0, 0.0, None)
+    radius = _dense_radius(F, Fb, phi2) if nz <= DENSE_MAX else None
+    det = float(np.max(np.abs(np.linalg.eigvals(F)))) ** 2
+    if det >= r:
+        return MeanSquareTest(False, radius, det, None)
+    if phi2 == 0.0 or not np.any(Fb):
+        return MeanSquareTest(True, det, det, None)
+    gain = _noise_gain(F / np.sqrt(r), Fb[:n], phi2 / r, n)
+    return MeanSquareTest(gain < 1.0, radius, det, gain)
+
+
+def _uncontrollable_mode(p: Problem) -> complex | None:
+    """An eigenvalue of the augmented A with |lambda| >= 1 - MS_MARGIN that no input reaches
+    (PBH: some w with w'A = lambda w' has w'B = 0), or None."""
+    A, _, B, _ = augmented_system(p, 0)
+    nz = A.shape[0]
+    bnorm = max(float(np.linalg.norm(B, 2)), np.finfo(float).tiny)
+    for lam in sorted(set(np.linalg.eigvals(A).tolist()), key=lambda z: -abs(z)):
+        if abs(lam) < 1.0 - MS_MARGIN:
+            break
+        u, sv, _ = np.linalg.svd(A - lam * np.eye(nz))
+        W = u[:, sv <= 1e-9 * max(1.0, abs(lam), float(sv[0]))]  # left eigenvectors of lambda
+        reach = np.linalg.svd(W.conj().T @ B, compute_uv=False)  # min(k, m) values
+        if W.shape[1] and (reach.size < W.shape[1] or reach[-1] <= 1e-9 * bnorm):
+            return complex(lam)
+    return None
+
+
+def _stabilized_with_full_weights(p: Problem, tol, max_steps, start) -> bool:
+    """Does the same plant with Q = I, R = I (every mode seen by the cost) get a mean-square
+    stable law? Then the plant is mean-square stabilizable."""
+    full = replace(p, Q=np.eye(p.n)[None], R=np.eye(p.m)[None], P_terminal=np.zeros((p.n, p.n)))
+    try:
+        sol, _ = _converged_law(full, tol, max_steps, start, False)
+    except (_NotConverged, SynthesisError):
+        return False
+    F, Fb = closed_loop(full, _gains(sol))
+    return mean_square_test(F, Fb, float(full.phi2[0]), full.n).stable
+
+
+def _fmt(lam: complex) -> str:
+    if abs(lam.imag) <= 1e-12 * max(1.0, abs(lam)):
+        return f"{lam.real:.6g}"
+    return f"{lam.real:.6g}{lam.imag:+.6g}j"
+
+
+def _refusal(p: Problem, kind: str, detail: str, tol, max_steps, start) -> SynthesisError:
+    """Why no stationary law is accepted (module doc), as one message. ``kind``: "unstable" (the
+    law converged, its closed loop is not mean-square stable), "overflow" or "slow"."""
+    lam = _uncontrollable_mode(p)
+    if lam is not None:
+        return SynthesisError(
+            f"stationary gains: the plant is not stabilizable: its mode with eigenvalue "
+            f"{_fmt(lam)} (|lambda| = {abs(lam):.6g} >= 1) cannot be moved by any input (PBH "
+            f"test), so no law makes the closed loop mean-square stable ({detail}); with a cost "
+            f"weight on that mode the cost grows without bound in the horizon, without one its "
+            f"state never settles; use a finite horizon, or remove the mode from the model if "
+            f"the cost does not depend on it")
+    stabilizable = _stabilized_with_full_weights(p, tol, max_steps, start)
+    if kind == "overflow" and not stabilizable:
+        return SynthesisError(
+            f"stationary gains: {detail}: the plant is not mean-square stabilizable, or its "
+            f"numbers do not fit in double precision; scale the model or use a finite horizon")
+    if not stabilizable:
+        return SynthesisError(
+            f"stationary gains: the plant is not mean-square stabilizable ({detail}): no "
+            f"stationary law keeps E[x x'] bounded; with multiplicative noise (phi2 = "
+            f"{float(p.phi2[0]):g}, Cbar, Dbar) the noise can defeat every law even when the "
+            f"plant without noise is stabilizable; reduce the noise or use a finite horizon")
+    if kind == "unstable":
+        return SynthesisError(
+            f"stationary gains: the optimal law does not stabilize the closed loop ({detail}): "
+            f"the cost does not see a mode that is unstable or on the unit circle (not "
+            f"detectable), so the law leaves it alone, although Q = I would stabilize it; put a "
+            f"cost weight on that mode, or use a finite horizon")
+    if kind == "overflow":
+        return SynthesisError(
+            f"stationary gains: {detail}, although the plant is mean-square stabilizable: its "
+            f"numbers do not fit in double precision; scale the model")
+    return SynthesisError(
+        f"stationary gains: {detail}, although the plant is mean-square stabilizable: the "
+        f"recursion converges too slowly (a mode close to the stability limit); use a finite "
+        f"horizon")
+
+
+def _gains(sol, radius: float | None = None) -> Gains:
+    return Gains(Kx=sol.Kx[:1], Ku=sol.Ku[:1], k_off=sol.k_off[:1],
+                 omega_min_eig=np.linalg.eigvalsh(sol.Omega[:1])[:, 0], J_opt=None,
+                 ms_radius=radius)
+
+
+def stationary_gains(p: Problem, tol: float = 1e-11, max_steps: int = 1 << 16,
+                     start: int = 64, progress: bool = False) -> Gains:
+    """Stationary law of the time-invariant problem ``p`` (its data at step 0), as Gains with T = 1
+    and ``ms_radius`` set; SynthesisError with the reason if the plant has none (module doc)."""
+    base = p if p.steps == 1 else _freeze(p, 0)
+    try:
+        sol, H = _converged_law(base, tol, max_steps, start, progress)
+    except _NotConverged as exc:
+        raise _refusal(base, exc.kind, exc.reason, tol, max_steps, start) from None
+    g = _gains(sol)
+    F, Fb = closed_loop(base, g)
+    verdict = mean_square_test(F, Fb, float(base.phi2[0]), base.n)
+    if not verdict.stable:
+        detail = f"the law converged after {H} steps, but {verdict.describe()}"
+        raise _refusal(base, "unstable", detail, tol, max_steps, start)
+    return replace(g, ms_radius=verdict.radius)
 
 
 def _freeze(p: Problem, k: int) -> Problem:
     """The time-invariant problem with the data of step k (k = -1: the last step)."""
-    from dataclasses import replace
-
     sl = slice(k, k + 1) if k >= 0 else slice(k, None if k == -1 else k + 1)
     return replace(
         p, horizon=None, C=p.C[sl], Cbar=p.Cbar[sl], D=p.D[:, sl], Dbar=p.Dbar[:, sl],

@@ -47,7 +47,9 @@ from scipy.linalg import lapack
 
 from tvlqg.closed_loop_moments import ClosedLoopMoments, closed_loop_moments
 from tvlqg.errors import SynthesisError
+from tvlqg.evaluate import moment_hint
 from tvlqg.gains import Gains
+from tvlqg.numerics import check_finite, quiet
 from tvlqg.problem import Problem
 from tvlqg.sensor import Sensor
 
@@ -63,6 +65,7 @@ class Theorem3Design:
     value_e: float  # V^e_0(zeta_0): the estimate-system part of design_cost
 
 
+@quiet
 def gain_linearisation(p: Problem, s: Sensor, Sigma: np.ndarray, xbar: np.ndarray):
     """(K0, K1) of step 2 for every k; Sigma (T, n, n) the nominal covariances."""
     T, n, q = p.steps, p.n, s.q
@@ -71,12 +74,15 @@ def gain_linearisation(p: Problem, s: Sensor, Sigma: np.ndarray, xbar: np.ndarra
     for k in range(T):
         H, Hb, Sg = s.H[k], s.Hbar[k], Sigma[k]
         S0 = H @ Sg @ H.T + s.g_var[k] * (Hb @ (Sg + np.outer(xbar, xbar)) @ Hb.T) + s.e_cov[k]
+        check_finite("Theorem 3", "the innovation covariance S0_k", S0, k, moment_hint(T - 1))
         S0inv = np.linalg.inv(S0)
         K0[k] = p.C[k] @ Sg @ H.T @ S0inv
         hx = Hb @ xbar
         for b in range(n):
             dS = s.g_var[k] * (np.outer(Hb[:, b], hx) + np.outer(hx, Hb[:, b]))
             K1[k, :, :, b] = (-K0[k] @ dS @ S0inv).T  # column a of dK/dxhat_b -> K1[a][:, b]
+        check_finite("Theorem 3", "the gain linearisation K0_k, K1_k",
+                     np.concatenate([K0[k].ravel(), K1[k].ravel()]), k, moment_hint(T - 1))
     return K0, K1
 
 
@@ -101,12 +107,14 @@ def _estimate_blocks(p: Problem, k: int):
     return A, B
 
 
+@quiet
 def estimate_system_law(p: Problem, K0: np.ndarray, K1: np.ndarray, eta: np.ndarray,
                         xbar: np.ndarray) -> tuple[Gains, float]:
     """Optimal law of the estimate system (step 3, cost step 4 without the traces) and its
     optimal value V^e_0(zeta_0), zeta_0 = [x0; u_{-d..-1}]."""
     n, m, d, T = p.n, p.m, p.d, p.steps
     nz = n + d * m
+    hint = moment_hint(T - 1)
     S = np.zeros((nz, nz))
     S[:n, :n] = p.P_terminal
     sv = np.zeros(nz)
@@ -122,6 +130,7 @@ def estimate_system_law(p: Problem, K0: np.ndarray, K1: np.ndarray, eta: np.ndar
         fa = K0[k].T - np.einsum("aij,j->ai", K1[k], xbar)  # (q, n): c_a
         Om = p.R[k] + B.T @ S @ B
         Om = 0.5 * (Om + Om.T)
+        check_finite("Theorem 3", "Omega^e_k", Om, k, hint)
         L = B.T @ S @ A
         sig = B.T @ (S @ mv + sv)
         chol, info = lapack.dpotrf(Om, lower=1)
@@ -139,6 +148,8 @@ def estimate_system_law(p: Problem, K0: np.ndarray, K1: np.ndarray, eta: np.ndar
         snew[:n] += np.einsum("ab,aji,bj->i", eta[k], K1[k], Sf)
         c += mv @ S @ mv + 2.0 * sv @ mv + np.einsum("ab,ai,bi->", eta[k], fa, Sf) - sig @ sol[:, nz]
         S, sv = 0.5 * (Snew + Snew.T), snew
+        check_finite("Theorem 3", "P^e_k", S, k, hint)
+        check_finite("Theorem 3", "the affine terms of V^e_k", [*sv, c], k, hint)
         Kx[k] = sol[:, :n]
         if d:
             Ku[k] = sol[:, n:nz].reshape(m, d, m).transpose(1, 0, 2)
@@ -146,6 +157,7 @@ def estimate_system_law(p: Problem, K0: np.ndarray, K1: np.ndarray, eta: np.ndar
         omin[k] = np.linalg.eigvalsh(Om)[0]
     zeta0 = np.concatenate([p.x0, p.u_past.reshape(-1)])
     value = float(zeta0 @ S @ zeta0 + 2.0 * sv @ zeta0 + c)
+    check_finite("Theorem 3", "V^e_0", value, hint=hint)
     return Gains(Kx=Kx, Ku=Ku, k_off=k_off, omega_min_eig=omin, J_opt=None), value
 
 
@@ -164,6 +176,7 @@ def estimate_system_problem(p: Problem, K0: np.ndarray, K1: np.ndarray, eta: np.
                    w_cov=e[:, None, None] * np.einsum("ki,kj->kij", c, c), rho=e[:, None] * c)
 
 
+@quiet
 def theorem3(p: Problem, s: Sensor, nominal_law: Gains | None = None) -> Theorem3Design:
     """The Theorem 3 controller (steps 1-4 of the module docstring)."""
     from tvlqg.riccati import synthesize
@@ -175,7 +188,9 @@ def theorem3(p: Problem, s: Sensor, nominal_law: Gains | None = None) -> Theorem
     xbar = p.x0
     K0, K1 = gain_linearisation(p, s, Sigma, xbar)
     eta = innovation_moment(s, Sigma, X)
+    check_finite("Theorem 3", "eta_k", eta, hint=moment_hint(p.steps - 1))
     gains, value = estimate_system_law(p, K0, K1, eta, xbar)
     traces = float(np.einsum("kij,kji->", p.Q, Sigma) + np.trace(p.P_terminal @ nom.err_second[-1]))
+    check_finite("Theorem 3", "the design cost (33)", value + traces, hint=moment_hint(p.steps - 1))
     return Theorem3Design(gains=gains, K0=K0, K1=K1, eta=eta, nominal=nom,
                           design_cost=value + traces, value_e=value)

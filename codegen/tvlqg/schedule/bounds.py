@@ -51,13 +51,13 @@ def lower_map(maps: ModeMaps):
     """A map f_lo with f_lo(Q) <= f(Q, u) for every mode u (see module doc)."""
     C, S, R = maps.union
     if C.shape[0] == 0:  # no mode reads anything: every mode is the prediction step
-        return lambda Q: riccati_step(maps.A, maps.MQM, C, S, R, Q)
+        return lambda Q, t=None: riccati_step(maps.A, maps.MQM, C, S, R, Q, t)
     eig = np.linalg.eigvalsh(R)
     if eig[0] > UNION_MIN_RCOND * eig[-1]:
-        return lambda Q: riccati_step(maps.A, maps.MQM, C, S, R, Q)
+        return lambda Q, t=None: riccati_step(maps.A, maps.MQM, C, S, R, Q, t)
 
-    def parallel_sum(Q):
-        F = step_all_modes(maps, Q)
+    def parallel_sum(Q, t=None):
+        F = step_all_modes(maps, Q, t)
         return np.linalg.inv(np.linalg.inv(F).sum(axis=-3))
 
     return parallel_sum
@@ -310,8 +310,8 @@ def suffix_bound(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *,
     Q0 = np.asarray(Q0, dtype=float)
     f_lo = lower_map(maps)
     L = [Q0]
-    for _ in range(T):
-        L.append(f_lo(L[-1]))
+    for t in range(T):
+        L.append(f_lo(L[-1], t))
     n = Q0.shape[0]
     max_J = int(min(MAX_EARLY_BASES, max(EARLY_BASES, MEMORY_BYTES / (8 * n * n * max_states) - 1)))
     J, Lmin = _late_base(L, T, max_J)

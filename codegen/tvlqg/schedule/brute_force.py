@@ -27,7 +27,7 @@ def brute_force(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray,
     c = np.full(1, float(cost.offset))
     for t in range(T):
         c = (c + trace_weight(cost.stage[t], Q))[:, np.newaxis] + cost.mode_costs[np.newaxis]
-        Q = step_all_modes(maps, Q).reshape(-1, n, n)
+        Q = step_all_modes(maps, Q, t).reshape(-1, n, n)
         c = c.reshape(-1)
     total = c + trace_weight(cost.terminal, Q)
     best = int(np.argmin(total))

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from tvlqg.schedule.problem import ScheduleProblem
-from tvlqg.schedule.riccati import ModeMaps, mode_maps, step_modes
+from tvlqg.numerics import check_finite
+from tvlqg.schedule.riccati import FILTER_HINT, ModeMaps, mode_maps, step_modes
 
 
 @dataclass(frozen=True)
@@ -64,8 +65,10 @@ def evaluate_schedules(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray,
     total = np.full(B, float(cost.offset))
     for t in range(T):
         total += cost.mode_costs[schedules[:, t]] + trace_weight(cost.stage[t], Q)
-        Q = step_modes(maps, Q, schedules[:, t])
-    return total + trace_weight(cost.terminal, Q)
+        Q = step_modes(maps, Q, schedules[:, t], t)
+    total += trace_weight(cost.terminal, Q)
+    check_finite("schedule", "the cost of a schedule", total, hint=FILTER_HINT)
+    return total
 
 
 def schedule_cost(problem: ScheduleProblem, cost: ScheduleCost, schedule) -> float:

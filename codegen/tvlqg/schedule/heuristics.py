@@ -23,7 +23,7 @@ def greedy_schedule(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray) -> np.nd
     Q = np.asarray(Q0, dtype=float)
     out = np.empty(cost.T, dtype=int)
     for t in range(cost.T):
-        nxt = step_all_modes(maps, Q)
+        nxt = step_all_modes(maps, Q, t)
         u = int(np.argmin(cost.mode_costs + trace_weight(cost.weight(t + 1), nxt)))
         out[t], Q = u, nxt[u]
     return out
@@ -63,7 +63,7 @@ def rollout_schedule(maps: ModeMaps, cost: ScheduleCost, bound: SuffixBound, Q0:
     out = list(prefix)
     modes = np.arange(maps.K)
     for t in range(t0, cost.T):
-        nxt = step_all_modes(maps, Q)
+        nxt = step_all_modes(maps, Q, t)
         ws = bound.child(t, np.full(maps.K, w), modes)
         score = cost.mode_costs + trace_weight(cost.weight(t + 1), nxt) + bound.to_go[t + 1][ws]
         u = int(np.argmin(score))

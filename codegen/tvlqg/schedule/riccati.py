@@ -11,7 +11,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tvlqg.numerics import check_finite, quiet
 from tvlqg.schedule.problem import ScheduleProblem, SensorMode
+
+FILTER_HINT = ("the filter covariance grows past double precision: scale the model (A, M Qv M', "
+               "Q0) or shorten the horizon")
 
 
 @dataclass(frozen=True)
@@ -58,18 +62,26 @@ def _sym(X: np.ndarray) -> np.ndarray:
     return 0.5 * (X + np.swapaxes(X, -1, -2))
 
 
+@quiet
 def riccati_step(A: np.ndarray, MQM: np.ndarray, C: np.ndarray, S: np.ndarray, R: np.ndarray,
-                 Q: np.ndarray) -> np.ndarray:
-    """f_FR(Q) of eq. (25) for a stack Q (..., n, n) and one mode (C, S, R)."""
+                 Q: np.ndarray, t: int | None = None) -> np.ndarray:
+    """f_FR(Q) of eq. (25) for a stack Q (..., n, n) and one mode (C, S, R): Qf(t+1) from Qf(t).
+    A non-finite result raises NonFiniteError naming Qf(t+1) (``t`` None: no step known)."""
     AQA = A @ Q @ A.T
     if C.shape[0] == 0:
-        return _sym(AQA + MQM)
-    G = A @ Q @ C.T + S  # (..., n, p)
-    V = C @ Q @ C.T + R  # innovation covariance Qv_g (eq. 26)
-    X = np.linalg.solve(V, np.swapaxes(G, -1, -2))  # V^{-1} G'
-    return _sym(AQA + MQM - G @ X)
+        out = _sym(AQA + MQM)
+    else:
+        G = A @ Q @ C.T + S  # (..., n, p)
+        V = C @ Q @ C.T + R  # innovation covariance Qv_g (eq. 26)
+        check_finite("schedule", "the innovation covariance C Qf C' + N Qv N'", V, t,
+                     FILTER_HINT, "t")
+        X = np.linalg.solve(V, np.swapaxes(G, -1, -2))  # V^{-1} G'
+        out = _sym(AQA + MQM - G @ X)
+    check_finite("schedule", "Qf(t)", out, None if t is None else t + 1, FILTER_HINT, "t")
+    return out
 
 
+@quiet
 def kalman_gain(A: np.ndarray, C: np.ndarray, S: np.ndarray, R: np.ndarray,
                 Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Predictor gain K = (A Q C' + M Qv N') (C Q C' + N Qv N')^{-1} (eq. 27, corrected) and
@@ -79,23 +91,26 @@ def kalman_gain(A: np.ndarray, C: np.ndarray, S: np.ndarray, R: np.ndarray,
         return np.zeros(Q.shape[:-2] + (n, 0)), np.zeros(Q.shape[:-2] + (0, 0))
     G = A @ Q @ C.T + S
     V = _sym(C @ Q @ C.T + R)
+    check_finite("schedule", "the innovation covariance C Qf C' + N Qv N'", V, hint=FILTER_HINT)
     K = np.swapaxes(np.linalg.solve(V, np.swapaxes(G, -1, -2)), -1, -2)
+    check_finite("schedule", "the Kalman gain K", K, hint=FILTER_HINT)
     return K, V
 
 
-def step_all_modes(maps: ModeMaps, Q: np.ndarray) -> np.ndarray:
-    """f_FR(Q, u) for every mode: (..., n, n) -> (..., K, n, n)."""
-    return np.stack([riccati_step(maps.A, maps.MQM, maps.C[u], maps.S[u], maps.R[u], Q)
+def step_all_modes(maps: ModeMaps, Q: np.ndarray, t: int | None = None) -> np.ndarray:
+    """f_FR(Q, u) for every mode: (..., n, n) -> (..., K, n, n); ``t`` as in riccati_step."""
+    return np.stack([riccati_step(maps.A, maps.MQM, maps.C[u], maps.S[u], maps.R[u], Q, t)
                      for u in range(maps.K)], axis=-3)
 
 
-def step_modes(maps: ModeMaps, Q: np.ndarray, modes: np.ndarray) -> np.ndarray:
+def step_modes(maps: ModeMaps, Q: np.ndarray, modes: np.ndarray,
+               t: int | None = None) -> np.ndarray:
     """f_FR(Q[i], modes[i]) for a stack Q (B, n, n) and mode indices (B,)."""
     out = np.empty_like(Q)
     for u in range(maps.K):
         sel = np.flatnonzero(modes == u)
         if len(sel):
-            out[sel] = riccati_step(maps.A, maps.MQM, maps.C[u], maps.S[u], maps.R[u], Q[sel])
+            out[sel] = riccati_step(maps.A, maps.MQM, maps.C[u], maps.S[u], maps.R[u], Q[sel], t)
     return out
 
 
@@ -105,10 +120,11 @@ def covariance_trajectory(maps: ModeMaps, Q0: np.ndarray, schedule) -> np.ndarra
     out = np.empty((len(schedule) + 1,) + Q0.shape)
     out[0] = Q0
     for t, u in enumerate(schedule):
-        out[t + 1] = riccati_step(maps.A, maps.MQM, maps.C[u], maps.S[u], maps.R[u], out[t])
+        out[t + 1] = riccati_step(maps.A, maps.MQM, maps.C[u], maps.S[u], maps.R[u], out[t], t)
     return out
 
 
+@quiet
 def control_riccati(A: np.ndarray, B: np.ndarray, L: np.ndarray, L1: np.ndarray,
                     T: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Section IV, eq. (73) with Qc(t+1) throughout: Qc(T) = L1 and for t = T-1..0
@@ -125,12 +141,17 @@ def control_riccati(A: np.ndarray, B: np.ndarray, L: np.ndarray, L1: np.ndarray,
     Kc = np.empty((T, m, n))
     Gamma = np.empty((T, n, n))
     Qc[T] = L1
+    hint = (f"the control Riccati recursion grows past double precision within the horizon of "
+            f"T = {T} steps: scale the model (A, B, L) or shorten the horizon")
     for t in range(T - 1, -1, -1):
         P = Qc[t + 1]
         H11 = A.T @ P @ A + L11
         H12 = A.T @ P @ B + L12
         H22 = _sym(B.T @ P @ B + L22)
+        check_finite("schedule", "H22(t) = B'Qc(t+1)B + L22", H22, t, hint, "t")
         Kc[t] = np.linalg.solve(H22, H12.T)
         Gamma[t] = _sym(H12 @ Kc[t])
         Qc[t] = _sym(H11 - Gamma[t])
+        check_finite("schedule", "the control gain Kc(t)", Kc[t], t, hint, "t")
+        check_finite("schedule", "Qc(t)", Qc[t], t, hint, "t")
     return Qc, Kc, Gamma

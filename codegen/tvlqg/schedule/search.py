@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tvlqg.numerics import quiet
 from tvlqg.schedule.bounds import DEFAULT_STATES, suffix_bound
 from tvlqg.schedule.costs import ScheduleCost, evaluate_schedules, trace_weight
 from tvlqg.schedule.dominance import DominanceCounts, prune_dominated
@@ -67,6 +68,7 @@ class SearchResult:
         return max(self.cost - self.lower_bound, 0.0) / self.cost if self.cost > 0 else 0.0
 
 
+@quiet
 def optimal_schedule(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *, gap: float = 0.0,
                      max_states: int = DEFAULT_STATES, dominance: str = "convex",
                      progress=None, progress_every: float = 2.0) -> SearchResult:
@@ -112,7 +114,7 @@ def optimal_schedule(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *, gap:
         N = len(c)
         stats.nodes_expanded += N
         g = trace_weight(cost.stage[t], Q)
-        Qn = step_all_modes(maps, Q).reshape(-1, n, n)
+        Qn = step_all_modes(maps, Q, t).reshape(-1, n, n)
         cn = ((c + g)[:, np.newaxis] + cost.mode_costs[np.newaxis]).reshape(-1)
         wn = bound.child(t, w[:, np.newaxis], modes[np.newaxis]).reshape(-1)
         parent = np.repeat(np.arange(N), K)

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tvlqg.numerics import check_finite, quiet
 from tvlqg.schedule.costs import ScheduleCost, trace_weight
 from tvlqg.schedule.problem import ScheduleProblem
 from tvlqg.schedule.riccati import control_riccati, covariance_trajectory, kalman_gain, mode_maps
@@ -61,6 +62,8 @@ def separated_cost(problem: ScheduleProblem, gains: ControlGains | None = None) 
     Qc = gains.Qc
     offset = (problem.m0 @ Qc[0] @ problem.m0 + trace_weight(Qc[0], problem.Q0)
               + sum(trace_weight(Qc[t + 1], maps.MQM) for t in range(problem.horizon)))
+    check_finite("schedule", "the schedule-free part of the cost (m0'Qc(0)m0 + ...)", offset,
+                 hint="scale the model (A, B, L, m0) or shorten the horizon")
     return ScheduleCost(stage=Wf[np.newaxis] + gains.Gamma, terminal=W1,
                         mode_costs=problem.mode_costs, offset=float(offset))
 
@@ -84,6 +87,7 @@ def value_recursion_cost(problem: ScheduleProblem, schedule, gains: ControlGains
     return total + float(trace_weight(W1 + problem.L1, Qf[-1]))
 
 
+@quiet
 def monte_carlo(problem: ScheduleProblem, schedule, runs: int, seed: int,
                 gains: ControlGains | None = None, chunk: int = 20000) -> np.ndarray:
     """Realised cost of each run of the closed loop: x(0) ~ G(m0, Q0), the same v(t) in the
@@ -120,6 +124,9 @@ def monte_carlo(problem: ScheduleProblem, schedule, runs: int, seed: int,
             xh = xh @ problem.A.T + u1 @ problem.B.T + (y - xh @ mode.C.T) @ gainsK[t].T
             x = x @ problem.A.T + u1 @ problem.B.T + v @ problem.M.T
         J += np.einsum("ri,ij,rj->r", x, problem.L1, x)
+        check_finite("schedule", "the Monte Carlo cost of a run", J,
+                     hint="the closed loop grows past double precision: scale the model or "
+                          "shorten the horizon")
         out.append(J)
     del m
     return np.concatenate(out)

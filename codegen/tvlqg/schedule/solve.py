@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tvlqg.numerics import quiet
 from tvlqg.schedule.bounds import DEFAULT_STATES
 from tvlqg.schedule.costs import ScheduleCost, cost_terms, evaluate_schedules, filtering_cost
 from tvlqg.schedule.heuristics import best_periodic, evenly_spaced, greedy_schedule
@@ -47,6 +48,7 @@ def problem_cost(problem: ScheduleProblem) -> tuple[ScheduleCost, ControlGains |
     return filtering_cost(problem), None
 
 
+@quiet
 def solve(problem: ScheduleProblem, *, gap: float = 0.0, dominance: str = "convex",
           max_states: int = DEFAULT_STATES, progress=None, periodic_max: int = 8) -> ScheduleSolution:
     maps = mode_maps(problem)

@@ -72,7 +72,7 @@ def check_threshold(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, grid,
         rule.append(u)
         total += cost.mode_costs[u] + cost.stage[t, 0, 0] * q
         q = riccati_step(maps.A, maps.MQM, maps.C[u], maps.S[u], maps.R[u],
-                         np.array([[q]]))[0, 0]
+                         np.array([[q]]), t)[0, 0]
     total += cost.terminal[0, 0] * q
     exact = optimal_schedule(maps, cost, Q0)
     return ThresholdCheck(grid=grid, delta=D, monotone=monotone, thresholds=thresholds,
