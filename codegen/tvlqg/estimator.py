@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tvlqg.numerics import check_finite
+from tvlqg.numerics import check_finite, quiet
 from tvlqg.problem import Problem
 from tvlqg.sensor import Sensor
 
@@ -49,6 +49,7 @@ def innovation_covariance(s: Sensor, k: int, xhat: np.ndarray, Sigma: np.ndarray
     return H @ Sigma @ H.T + s.g_var[k] * (Hb @ second @ Hb.T) + s.e_cov[k]
 
 
+@quiet
 def estimator_gain(p: Problem, s: Sensor, k: int, xhat: np.ndarray,
                    Sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(K_k, L_k): K = L S^{-1} with L = C Sigma H' (R, n, q)."""
@@ -59,6 +60,7 @@ def estimator_gain(p: Problem, s: Sensor, k: int, xhat: np.ndarray,
     return K, L
 
 
+@quiet
 def estimator_step(p: Problem, s: Sensor, k: int, xhat: np.ndarray, Sigma: np.ndarray,
                    hist: np.ndarray, u: np.ndarray, z: np.ndarray | None
                    ) -> tuple[np.ndarray, np.ndarray]:

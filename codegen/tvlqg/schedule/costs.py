@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tvlqg.schedule.problem import ScheduleProblem
-from tvlqg.numerics import check_finite
+from tvlqg.numerics import check_finite, quiet
 from tvlqg.schedule.riccati import FILTER_HINT, ModeMaps, mode_maps, step_modes
 
 
@@ -54,6 +54,7 @@ def trace_weight(W: np.ndarray, Q: np.ndarray) -> np.ndarray:
     return np.einsum("ij,...ij->...", W, Q)
 
 
+@quiet
 def evaluate_schedules(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray,
                        schedules: np.ndarray) -> np.ndarray:
     """Exact cost of each schedule in a stack (B, T) -> (B,)."""
