@@ -39,7 +39,7 @@ from tvlqg.riccati import coupled_riccati, synthesize
 from tvlqg.schedule.costs import ScheduleCost, evaluate_schedules
 from tvlqg.schedule.riccati import control_riccati, covariance_trajectory, maps_for_modes
 from tvlqg.schedule.spec import load_schedule_spec
-from tvlqg.simulate import simulate, zero_law
+from tvlqg.simulate import sample_mean, simulate, standard_error, zero_law
 from tvlqg.spec_sensor import make_sensor
 from tvlqg.stationary import MS_MARGIN, mean_square_test
 from tvlqg.strict_json import json_text
@@ -505,3 +505,44 @@ def test_splitting_test_matches_the_dense_spectral_radius(monkeypatch):
         phi2 = float(rng.uniform(0.0, 1.5))
         assert mean_square_test(F, Fb, phi2, n).stable == (dense_radius(F, Fb, phi2)
                                                             < 1.0 - MS_MARGIN)
+
+
+def test_omega_lost_to_rounding_is_named_as_such():
+    # x+ = 1e10 x + u: P_k ~ 1e20 k-fold products; P_{k+1} = C'P C - M'Omega^-1 M subtracts
+    # numbers of 1e40 whose difference is 1e20, so rounding makes it negative. With R > 0 and
+    # Q, P_{N+1} >= 0, Omega_k >= R_k > 0 holds exactly: the message must not blame Theorem 2.
+    p = scalar_problem(1e10, 30)
+    with pytest.raises(SynthesisError, match=r"Omega_k lost positive definiteness to rounding at "
+                                             r"k = \d+ .*scale the model"):
+        synthesize(p)
+    # an indefinite R that really makes Omega_N <= 0 keeps the Theorem 2 message
+    bad = scalar_problem(1.0, 3, R=[[[1.0]]] * 3 + [[[-3.0]]], allow_indefinite=True)
+    with pytest.raises(SynthesisError, match=r"Omega_3 is not positive definite .*Theorem 2"):
+        synthesize(bad)
+
+
+def test_schedule_covariance_lost_to_rounding_is_refused(tmp_path):
+    # Q0 = 1e100 I, two predictions, then velocity readings: the update Q - G V^-1 G' subtracts
+    # numbers near 1e170 that agree in their leading digits, so double precision returns a
+    # negative variance (a covariance cannot have one)
+    big = load_schedule_spec(write(tmp_path, with_entry(SCHED, "schedule.Q0",
+                                                          [[1e100, 0.0], [0.0, 1e100]]))).problem
+    maps = maps_for_modes(big.A, big.M, big.Qv, big.modes)
+    with pytest.raises(SynthesisError, match=r"schedule: Qf\(t\) lost positive semidefiniteness "
+                                             r"at t = \d+ .*too large for double precision"):
+        covariance_trajectory(maps, big.Q0, [0, 0, 1, 1])
+    fine = covariance_trajectory(maps, np.eye(2), [0, 0, 1, 1])
+    assert np.all(np.linalg.eigvalsh(fine) > 0)
+
+
+def test_monte_carlo_statistics_of_costs_near_the_limit(tmp_path):
+    costs = np.full(1000, 1.7e308)  # a plain sum or square overflows
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert sample_mean(costs) == pytest.approx(1.7e308) and np.isfinite(standard_error(costs))
+    x = np.random.default_rng(1).standard_normal(1001) * 3.0 + 7.0
+    assert sample_mean(x) == float(x.mean())  # the power-of-two scaling is exact
+    assert standard_error(x) == pytest.approx(float(x.std(ddof=1) / np.sqrt(x.size)), rel=1e-15)
+    spec = write(tmp_path, with_entry(EX1, "cost.Q", [[1e200]]))
+    r = run_cli("simulate", spec, "--runs", "50", cwd=tmp_path)
+    assert r.returncode == 0 and "Warning" not in r.stderr and "inf" not in r.stdout, r.stderr

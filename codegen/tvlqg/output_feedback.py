@@ -18,6 +18,7 @@ from tvlqg.estimator import Lemma2Estimator
 from tvlqg.gains import Gains
 from tvlqg.problem import Problem
 from tvlqg.sensor import Sensor
+from tvlqg.simulate import sample_mean, standard_error
 from tvlqg.simulate_output_feedback import Controller, FixedGainEstimator
 from tvlqg.theorem3 import Theorem3Design, theorem3
 
@@ -74,4 +75,4 @@ def comparison_rows(des: OutputFeedbackDesign) -> list[Row]:
 def paired_difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
     """Mean and standard error of a - b over the same runs."""
     diff = a - b
-    return float(diff.mean()), float(diff.std(ddof=1) / np.sqrt(diff.size))
+    return sample_mean(diff), standard_error(diff)

@@ -168,6 +168,16 @@ def _check_steps(N, k_last, Mall, M, Sigma, Sol, Pjs, P, Phi, Wd) -> None:
     raise_first_non_finite("synthesis", stacks, range(N, k_last - 1, -1), _overflow_hint(N))
 
 
+def _costs_nonnegative(p: Problem, k: int) -> bool:
+    """R_k > 0 and Q_t (t > k), P_{N+1} >= 0: then every P_t >= 0 and Omega_k >= R_k > 0 in
+    exact arithmetic, so an Omega_k that is not positive definite is rounding."""
+    def psd(a):
+        return a.size == 0 or bool(np.all(np.linalg.eigvalsh(a)[..., 0]
+                                          >= -1e-12 * (1.0 + np.max(np.abs(a)))))
+
+    return np.linalg.eigvalsh(p.R[k])[0] > 0.0 and psd(p.Q[k + 1:]) and psd(p.P_terminal)
+
+
 @quiet
 def coupled_riccati(p: Problem) -> RiccatiSolution:
     """Run the coupled recursion (24)-(26) with the corrected affine terms; see module docstring.
@@ -218,6 +228,13 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
         if info != 0:
             _check_steps(N, k, Mall, M, Sigma, Sol, Pjs, P, Phi, Wd)
             lam = np.linalg.eigvalsh(0.5 * (Om + Om.T))[0]
+            if _costs_nonnegative(p, k):
+                raise SynthesisError(
+                    f"synthesis: Omega_k lost positive definiteness to rounding at k = {k} "
+                    f"(smallest eigenvalue {lam:.6g}, but R_k > 0, Q >= 0 and P_{{N+1}} >= 0 "
+                    f"give Omega_k >= R_k): the recursion subtracts numbers too large for double "
+                    f"precision (|P_{{k+1}}| up to {np.max(np.abs(P[k + 1])):.3g}); scale the model"
+                )
             raise SynthesisError(
                 f"Omega_{k} is not positive definite (smallest eigenvalue {lam:.6g}); by Theorem 2 "
                 f"there is no unique optimal control at k = {k}"

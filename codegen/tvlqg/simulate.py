@@ -19,6 +19,25 @@ from tvlqg.numerics import check_finite, quiet
 from tvlqg.problem import Problem
 
 
+def _scale(samples: np.ndarray) -> float:
+    """A power of two near the largest magnitude: dividing by it is exact, so normal-sized
+    samples give the same bits as an unscaled mean."""
+    return float(np.ldexp(1.0, int(np.frexp(np.max(np.abs(samples)))[1]) - 1)) if samples.size else 1.0
+
+
+def sample_mean(samples: np.ndarray) -> float:
+    """Mean of finite ``samples``, on samples scaled by a power of two near their largest
+    magnitude (a plain sum of many costs near the float64 limit would overflow)."""
+    scale = _scale(samples)
+    return float((samples / scale).mean() * scale)
+
+
+def standard_error(samples: np.ndarray) -> float:
+    """Standard error of the mean of finite ``samples``, scaled like :func:`sample_mean`."""
+    scale = _scale(samples)
+    return float((samples / scale).std(ddof=1) * scale / np.sqrt(samples.size))
+
+
 @dataclass(frozen=True)
 class MonteCarloResult:
     costs: np.ndarray  # (R,) realized cost of each run
@@ -27,11 +46,11 @@ class MonteCarloResult:
 
     @property
     def mean(self) -> float:
-        return float(self.costs.mean())
+        return sample_mean(self.costs)
 
     @property
     def stderr(self) -> float:
-        return float(self.costs.std(ddof=1) / np.sqrt(self.costs.size))
+        return standard_error(self.costs)
 
 
 def noise_factor(p: Problem, k: int) -> np.ndarray:

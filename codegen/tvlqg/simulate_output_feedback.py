@@ -25,7 +25,7 @@ from tvlqg.gains import Gains
 from tvlqg.numerics import check_finite, quiet
 from tvlqg.problem import Problem
 from tvlqg.sensor import Sensor
-from tvlqg.simulate import noise_factor
+from tvlqg.simulate import noise_factor, sample_mean, standard_error
 
 CHUNK = 20_000
 
@@ -83,11 +83,11 @@ class OutputFeedbackResult:
 
     @property
     def mean(self) -> float:
-        return float(self.costs.mean())
+        return sample_mean(self.costs)
 
     @property
     def stderr(self) -> float:
-        return float(self.costs.std(ddof=1) / np.sqrt(self.costs.size))
+        return standard_error(self.costs)
 
 
 def _factor(cov: np.ndarray) -> np.ndarray:

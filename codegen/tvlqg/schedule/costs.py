@@ -16,7 +16,7 @@ import numpy as np
 
 from tvlqg.schedule.problem import ScheduleProblem
 from tvlqg.numerics import check_finite, quiet
-from tvlqg.schedule.riccati import FILTER_HINT, ModeMaps, mode_maps, step_modes
+from tvlqg.schedule.riccati import ModeMaps, mode_maps, step_modes
 
 
 @dataclass(frozen=True)
@@ -68,7 +68,8 @@ def evaluate_schedules(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray,
         total += cost.mode_costs[schedules[:, t]] + trace_weight(cost.stage[t], Q)
         Q = step_modes(maps, Q, schedules[:, t], t)
     total += trace_weight(cost.terminal, Q)
-    check_finite("schedule", "the cost of a schedule", total, hint=FILTER_HINT)
+    check_finite("schedule", "the cost of a schedule", total,
+                 hint="scale the weights (Wf, W1, L, L1) or the model, or shorten the horizon")
     return total
 
 

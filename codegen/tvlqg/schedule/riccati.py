@@ -11,11 +11,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tvlqg.errors import SynthesisError
 from tvlqg.numerics import check_finite, quiet
 from tvlqg.schedule.problem import ScheduleProblem, SensorMode
 
 FILTER_HINT = ("the filter covariance grows past double precision: scale the model (A, M Qv M', "
                "Q0) or shorten the horizon")
+ROUNDING = ("the measurement update subtracts numbers too large for double precision to resolve; "
+            "scale the model (A, M Qv M', Q0)")
 
 
 @dataclass(frozen=True)
@@ -75,10 +78,31 @@ def riccati_step(A: np.ndarray, MQM: np.ndarray, C: np.ndarray, S: np.ndarray, R
         V = C @ Q @ C.T + R  # innovation covariance Qv_g (eq. 26)
         check_finite("schedule", "the innovation covariance C Qf C' + N Qv N'", V, t,
                      FILTER_HINT, "t")
-        X = np.linalg.solve(V, np.swapaxes(G, -1, -2))  # V^{-1} G'
+        try:
+            X = np.linalg.solve(V, np.swapaxes(G, -1, -2))  # V^{-1} G'
+        except np.linalg.LinAlgError:
+            raise SynthesisError(f"schedule: the innovation covariance C Qf C' + N Qv N' is "
+                                 f"singular{_at(t)} although N Qv N' > 0: {ROUNDING}") from None
         out = _sym(AQA + MQM - G @ X)
     check_finite("schedule", "Qf(t)", out, None if t is None else t + 1, FILTER_HINT, "t")
+    _check_semidefinite(out, None if t is None else t + 1)
     return out
+
+
+def _at(t: int | None) -> str:
+    return "" if t is None else f" at t = {t}"
+
+
+def _check_semidefinite(Q: np.ndarray, t: int | None) -> None:
+    """A covariance has a nonnegative diagonal; a clearly negative variance is rounding."""
+    diag = np.diagonal(Q, axis1=-2, axis2=-1)
+    scale = np.max(np.abs(Q), axis=(-2, -1))
+    bad = diag.min(axis=-1) < -1e-9 * scale
+    if np.any(bad):
+        i = np.flatnonzero(np.ravel(bad))[0]
+        low, top = np.ravel(diag.min(axis=-1))[i], np.ravel(scale)[i]
+        raise SynthesisError(f"schedule: Qf(t) lost positive semidefiniteness{_at(t)} (a variance "
+                             f"of {low:.3g} among entries up to {top:.3g}): {ROUNDING}")
 
 
 @quiet
