@@ -398,7 +398,7 @@ def test_uncontrolled_weighted_unit_mode_cli(tmp_path):
     spec = write(tmp_path, UNIT_WEIGHTED_DOC)
     r = run_cli("synth", spec, "--json", "out.json", cwd=tmp_path)
     assert_refused(r, r"stationary gains: the plant is not stabilizable: its mode with "
-                      r"eigenvalue 1 \(\|lambda\| = 1 >= 1\) cannot be moved by any input",
+                      r"eigenvalue 1 \(\|lambda\| = 1\) cannot be moved by any input",
                    tmp_path, {spec.name})
 
 

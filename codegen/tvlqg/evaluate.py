@@ -28,7 +28,7 @@ def moment_hint(N: int) -> str:
 
 
 def augmented_system(p: Problem, k: int):
-    """(A, Abar, B, Bbar) of step k on z = [x; u_{k-d}; ...; u_{k-1}] (docs/derivation.md, step 1)."""
+    """(A, Abar, B, Bbar) of step k on z = [x; u_{k-d}; ...; u_{k-1}] (docs/derivation.md step 1)."""
     n, m, d = p.n, p.m, p.d
     nz = n + d * m
     A = np.zeros((nz, nz))

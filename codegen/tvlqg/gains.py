@@ -19,7 +19,9 @@ class Gains:
     Kx: (T, m, n); Ku: (T, d, m, m), Ku[k, j] multiplies u_{k-d+j}; k_off: (T, m);
     omega_min_eig: (T,) smallest eigenvalue of Omega_k; J_opt: exact optimal cost for the
     problem's x_0 and u_{-d..-1} (None for stationary gains); stationary: the stationary law of
-    the time-invariant problem when it was computed (a Gains with T = 1), else None.
+    the time-invariant problem when it was computed (a Gains with T = 1), else None; ms_radius:
+    for a stationary law, the spectral radius of its closed loop's second-moment map (< 1, see
+    tvlqg.stationary; None if not computed).
     """
 
     Kx: np.ndarray
@@ -28,7 +30,7 @@ class Gains:
     omega_min_eig: np.ndarray
     J_opt: float | None
     stationary: "Gains | None" = None
-    ms_radius: float | None = None  # stationary law: spectral radius of its closed loop's E[zz'] map
+    ms_radius: float | None = None  # stationary law: rho of its closed loop's E[zz'] map
 
     @property
     def steps(self) -> int:

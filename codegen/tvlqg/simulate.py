@@ -22,7 +22,9 @@ from tvlqg.problem import Problem
 def _scale(samples: np.ndarray) -> float:
     """A power of two near the largest magnitude: dividing by it is exact, so normal-sized
     samples give the same bits as an unscaled mean."""
-    return float(np.ldexp(1.0, int(np.frexp(np.max(np.abs(samples)))[1]) - 1)) if samples.size else 1.0
+    if not samples.size:
+        return 1.0
+    return float(np.ldexp(1.0, int(np.frexp(np.max(np.abs(samples)))[1]) - 1))
 
 
 def sample_mean(samples: np.ndarray) -> float:

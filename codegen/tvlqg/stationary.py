@@ -60,8 +60,11 @@ def _converged_law(base: Problem, tol: float, max_steps: int, start: int, progre
             sol = coupled_riccati(base.with_horizon(H))
         except NonFiniteError as exc:
             steps = H - exc.k + 1 if exc.k is not None else H
-            raise _NotConverged("overflow", f"{exc.quantity} overflows after {steps} iterations of the "
-                                f"Riccati recursion (> 1.8e308)") from None
+            raise _NotConverged("overflow", f"{exc.quantity} overflows after {steps} iterations "
+                                            f"of the Riccati recursion (> 1.8e308)") from None
+        except SynthesisError as exc:  # Omega_k: k counts in the horizon-H problem
+            raise SynthesisError(f"stationary gains, iterating a horizon of {H} steps: "
+                                 f"{exc}") from None
         a, b = _law(sol, 0), _law(sol, H // 2)
         change = np.max(np.abs(a - b)) / max(1.0, np.max(np.abs(a)))
         if progress:
@@ -177,8 +180,8 @@ def _stabilized_with_full_weights(p: Problem, tol, max_steps, start) -> bool:
 
 def _fmt(lam: complex) -> str:
     if abs(lam.imag) <= 1e-12 * max(1.0, abs(lam)):
-        return f"{lam.real:.6g}"
-    return f"{lam.real:.6g}{lam.imag:+.6g}j"
+        return f"{lam.real:.10g}"
+    return f"{lam.real:.10g}{lam.imag:+.10g}j"
 
 
 def _refusal(p: Problem, kind: str, detail: str, tol, max_steps, start) -> SynthesisError:
@@ -188,11 +191,11 @@ def _refusal(p: Problem, kind: str, detail: str, tol, max_steps, start) -> Synth
     if lam is not None:
         return SynthesisError(
             f"stationary gains: the plant is not stabilizable: its mode with eigenvalue "
-            f"{_fmt(lam)} (|lambda| = {abs(lam):.6g} >= 1) cannot be moved by any input (PBH "
-            f"test), so no law makes the closed loop mean-square stable ({detail}); with a cost "
-            f"weight on that mode the cost grows without bound in the horizon, without one its "
-            f"state never settles; use a finite horizon, or remove the mode from the model if "
-            f"the cost does not depend on it")
+            f"{_fmt(lam)} (|lambda| = {abs(lam):.10g}) cannot be moved by any input (PBH test), "
+            f"so no law makes the closed loop mean-square stable ({detail}); weighted, that "
+            f"mode's cost grows without bound with the horizon, unweighted, its state never "
+            f"settles: use a finite horizon, or remove the mode from the model if the cost does "
+            f"not depend on it")
     stabilizable = _stabilized_with_full_weights(p, tol, max_steps, start)
     if kind == "overflow" and not stabilizable:
         return SynthesisError(
