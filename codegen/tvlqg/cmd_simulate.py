@@ -44,10 +44,10 @@ def run(args) -> int:
     print(f"{'law':28s} {'MC mean':>14s} {'std err':>11s} {'exact E[J]':>14s} {'(MC-exact)/se':>14s}")
     results = []
     for i, (label, g, exact) in enumerate(laws):
-        exact = expected_cost(problem, g) if exact is None else exact
+        exact = expected_cost(problem, g, f"{label}: exact E[J]") if exact is None else exact
         print(f"simulate: {label} ...", file=sys.stderr, flush=True)
         r = simulate(problem, gains_law(g), args.runs, args.seed + i, keep_paths=bool(args.plot),
-                     progress=True)
+                     progress=True, stage=f"simulate {label}")
         z = (r.mean - exact) / r.stderr if r.stderr > 0 else float("nan")
         print(f"{label:28s} {r.mean:14.8g} {r.stderr:11.4g} {exact:14.8g} {z:14.2f}")
         results.append((label, r))

@@ -47,9 +47,10 @@ def augmented_system(p: Problem, k: int):
 
 
 @quiet
-def expected_cost(p: Problem, g: Gains) -> float:
+def expected_cost(p: Problem, g: Gains, stage: str = "expected cost") -> float:
     """E[J] of the law u_k = -(Kx x + sum_j Ku[j] u_{k-d+j} + k_off) (row k of ``g``, the last row
-    held if ``g`` is shorter) from the problem's known x_0, u_{-d..-1}."""
+    held if ``g`` is shorter) from the problem's known x_0, u_{-d..-1}. ``stage`` starts the
+    message if a moment overflows (e.g. the law's name)."""
     n, m, d, T = p.n, p.m, p.d, p.steps
     nz = n + d * m
     mu = np.concatenate([p.x0, p.u_past.reshape(-1)])
@@ -77,7 +78,7 @@ def expected_cost(p: Problem, g: Gains) -> float:
         S = Saa + p.phi2[k] * Sbb + np.outer(a, wm) + np.outer(wm, a) + np.outer(ab, rh) + np.outer(rh, ab) + Eww
         S = 0.5 * (S + S.T)
         mu = a + wm
-        check_finite("expected cost", "E[z_k z_k']", S, k + 1, moment_hint(T - 1))
+        check_finite(stage, "E[z_k z_k']", S, k + 1, moment_hint(T - 1))
     J += np.trace(p.P_terminal @ S[:n, :n])
-    check_finite("expected cost", "E[J]", J, hint=moment_hint(T - 1))
+    check_finite(stage, "E[J]", J, hint=moment_hint(T - 1))
     return float(J)

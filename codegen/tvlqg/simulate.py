@@ -68,8 +68,9 @@ def noise_factor(p: Problem, k: int) -> np.ndarray:
 
 @quiet
 def simulate(p: Problem, law, runs: int, seed: int, keep_paths: bool = False,
-             progress: bool = False) -> MonteCarloResult:
+             progress: bool = False, stage: str = "simulate") -> MonteCarloResult:
     """Simulate ``runs`` closed-loop trajectories; ``law(k, x, u_hist) -> u`` is batched over runs.
+    ``stage`` starts the message if a state overflows (e.g. the law's name).
 
     ``law`` is usually ``gains.control`` of a :class:`Gains` (see :func:`gains_law`).
     """
@@ -98,14 +99,14 @@ def simulate(p: Problem, law, runs: int, seed: int, keep_paths: bool = False,
         if keep_paths:
             xs[:, k], us[:, k] = x, u
         x = drift + nu[:, None] * mult + w
-        check_finite("simulate", "x_k", x, k + 1, hint)
+        check_finite(stage, "x_k", x, k + 1, hint)
         if d:
             hist[:, :-1] = hist[:, 1:]
             hist[:, -1] = u
         if report and (k % max(1, T // 10) == 0):
             print(f"simulate: step {k + 1}/{T}", file=sys.stderr)
     cost += np.einsum("ri,ij,rj->r", x, p.P_terminal, x)
-    check_finite("simulate", "the cost of a run", cost, hint=hint)
+    check_finite(stage, "the cost of a run", cost, hint=hint)
     if keep_paths:
         xs[:, T] = x
     return MonteCarloResult(cost, xs, us)
