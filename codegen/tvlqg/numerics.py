@@ -2,10 +2,11 @@
 
 Every recursion (coupled Riccati, stationary iteration, moments, Theorem 3, estimator, Monte
 Carlo, schedule Riccati) runs under :func:`quiet` (no numpy RuntimeWarning reaches a user) and
-checks what it computes with :func:`check_finite`, or with :func:`first_non_finite` for stacks a
-loop fills, so that an overflow is reported where it first appears:
+checks what it computes with :func:`check_finite`, or with :func:`raise_first_non_finite` for
+stacks a loop fills, so that an overflow is reported where it first appears:
 
-    synthesis: P_k overflows at k = 12 (|P_k| > 1.8e+308); the plant grows too fast for ...
+    synthesis: P_k overflows at k = 12 (an entry passed 1.8e+308); the numbers grow past double
+    precision within the horizon of N = 30 steps: scale the model or shorten the horizon
 
 :func:`check_scalar_range` does the same for tables rounded to the C scalar type (float32 tables
 overflow past 3.4e38 although float64 holds the value).
