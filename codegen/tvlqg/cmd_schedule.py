@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import json
 import sys
 
 import numpy as np
@@ -12,6 +11,7 @@ from tvlqg.outputs import check_outputs, write_text_atomic, write_tree_atomic
 from tvlqg.cli_types import float_in, positive_int
 from tvlqg.schedule.spec import DOMINANCE
 from tvlqg.status_names import status_counts
+from tvlqg.strict_json import json_text
 from tvlqg.limits import add_max_memory_argument, apply_max_memory_option
 
 DESCRIPTION = """\
@@ -112,8 +112,7 @@ def run(args) -> int:
           f"{st.seconds:.3g} s (lower bound {st.bound_seconds:.3g} s, {st.relaxation_states} "
           f"relaxation states)")
     if args.json:
-        write_text_atomic(args.json, json.dumps(_json_result(doc, sol, opts), indent=1) + "\n",
-                          "--json")
+        write_text_atomic(args.json, json_text(_json_result(doc, sol, opts)), "--json")
     status = 0
     if args.emit_c or args.verify_c:
         status = _c_output(args, doc, res.schedule)

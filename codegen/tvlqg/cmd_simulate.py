@@ -68,10 +68,10 @@ def run(args) -> int:
             ("delay-ignoring (Remark 2)", delay_ignoring(problem), None)]
     rows, results = [], []
     for i, (label, g, exact) in enumerate(laws):
-        exact = expected_cost(problem, g) if exact is None else exact
+        exact = expected_cost(problem, g, f"{label}: exact E[J]") if exact is None else exact
         print(f"simulate: {label} ...", file=sys.stderr, flush=True)
         r = simulate(problem, gains_law(g), args.runs, args.seed + i, keep_paths=bool(args.plot),
-                     progress=True)
+                     progress=True, stage=f"simulate {label}")
         rows.append(TableRow(label, "true state", r.mean, r.stderr, exact))
         results.append((label, r))
     print(f"{problem.name}: {args.runs} runs, seed {args.seed} (law i uses seed {args.seed} + i)")

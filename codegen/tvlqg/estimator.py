@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tvlqg.numerics import check_finite, quiet
 from tvlqg.problem import Problem
 from tvlqg.sensor import Sensor
 
@@ -48,15 +49,18 @@ def innovation_covariance(s: Sensor, k: int, xhat: np.ndarray, Sigma: np.ndarray
     return H @ Sigma @ H.T + s.g_var[k] * (Hb @ second @ Hb.T) + s.e_cov[k]
 
 
+@quiet
 def estimator_gain(p: Problem, s: Sensor, k: int, xhat: np.ndarray,
                    Sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(K_k, L_k): K = L S^{-1} with L = C Sigma H' (R, n, q)."""
     S = innovation_covariance(s, k, xhat, Sigma)
+    check_finite("estimator", "the innovation covariance S_k", S, k)
     L = p.C[k] @ Sigma @ s.H[k].T
     K = np.linalg.solve(S, L.transpose(0, 2, 1)).transpose(0, 2, 1)  # S symmetric
     return K, L
 
 
+@quiet
 def estimator_step(p: Problem, s: Sensor, k: int, xhat: np.ndarray, Sigma: np.ndarray,
                    hist: np.ndarray, u: np.ndarray, z: np.ndarray | None
                    ) -> tuple[np.ndarray, np.ndarray]:

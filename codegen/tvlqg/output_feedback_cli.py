@@ -6,7 +6,6 @@ state-feedback paths are unchanged.
 
 from __future__ import annotations
 
-import json
 import sys
 
 import numpy as np
@@ -14,6 +13,7 @@ import numpy as np
 from tvlqg import limits
 from tvlqg.outputs import write_text_atomic
 from tvlqg.mc_table import TableRow, table_lines as mc_table_lines
+from tvlqg.strict_json import json_text
 from tvlqg.output_feedback import comparison_rows, design_output_feedback, paired_difference
 from tvlqg.simulate_output_feedback import CHUNK
 
@@ -64,7 +64,7 @@ def synth(args, spec) -> int:
     for line in synth_lines(des):
         print(line)
     if args.json:
-        write_text_atomic(args.json, json.dumps(synth_document(des), indent=1) + "\n", "--json")
+        write_text_atomic(args.json, json_text(synth_document(des)), "--json")
         print(f"wrote {args.json}")
     return 0
 

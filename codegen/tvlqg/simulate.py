@@ -13,8 +13,31 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tvlqg.evaluate import moment_hint
 from tvlqg.gains import Gains
+from tvlqg.numerics import check_finite, quiet
 from tvlqg.problem import Problem
+
+
+def _scale(samples: np.ndarray) -> float:
+    """A power of two near the largest magnitude: dividing by it is exact, so normal-sized
+    samples give the same bits as an unscaled mean."""
+    if not samples.size:
+        return 1.0
+    return float(np.ldexp(1.0, int(np.frexp(np.max(np.abs(samples)))[1]) - 1))
+
+
+def sample_mean(samples: np.ndarray) -> float:
+    """Mean of finite ``samples``, on samples scaled by a power of two near their largest
+    magnitude (a plain sum of many costs near the float64 limit would overflow)."""
+    scale = _scale(samples)
+    return float((samples / scale).mean() * scale)
+
+
+def standard_error(samples: np.ndarray) -> float:
+    """Standard error of the mean of finite ``samples``, scaled like :func:`sample_mean`."""
+    scale = _scale(samples)
+    return float((samples / scale).std(ddof=1) * scale / np.sqrt(samples.size))
 
 
 @dataclass(frozen=True)
@@ -25,11 +48,11 @@ class MonteCarloResult:
 
     @property
     def mean(self) -> float:
-        return float(self.costs.mean())
+        return sample_mean(self.costs)
 
     @property
     def stderr(self) -> float:
-        return float(self.costs.std(ddof=1) / np.sqrt(self.costs.size))
+        return standard_error(self.costs)
 
 
 def noise_factor(p: Problem, k: int) -> np.ndarray:
@@ -43,9 +66,11 @@ def noise_factor(p: Problem, k: int) -> np.ndarray:
     return V * np.sqrt(np.clip(lam, 0.0, None))
 
 
+@quiet
 def simulate(p: Problem, law, runs: int, seed: int, keep_paths: bool = False,
-             progress: bool = False) -> MonteCarloResult:
+             progress: bool = False, stage: str = "simulate") -> MonteCarloResult:
     """Simulate ``runs`` closed-loop trajectories; ``law(k, x, u_hist) -> u`` is batched over runs.
+    ``stage`` starts the message if a state overflows (e.g. the law's name).
 
     ``law`` is usually ``gains.control`` of a :class:`Gains` (see :func:`gains_law`).
     """
@@ -59,6 +84,7 @@ def simulate(p: Problem, law, runs: int, seed: int, keep_paths: bool = False,
     Drev = p.D[:0:-1] if d else p.D[:0]  # D_d .. D_1, matching hist order u_{k-d} .. u_{k-1}
     Dbrev = p.Dbar[:0:-1] if d else p.Dbar[:0]
     report = progress and runs * T > 2_000_000
+    hint = moment_hint(T - 1)
     for k in range(T):
         u = law(k, x, hist)
         cost += np.einsum("ri,ij,rj->r", x, p.Q[k], x) + np.einsum("ri,ij,rj->r", u, p.R[k], u)
@@ -73,12 +99,14 @@ def simulate(p: Problem, law, runs: int, seed: int, keep_paths: bool = False,
         if keep_paths:
             xs[:, k], us[:, k] = x, u
         x = drift + nu[:, None] * mult + w
+        check_finite(stage, "x_k", x, k + 1, hint)
         if d:
             hist[:, :-1] = hist[:, 1:]
             hist[:, -1] = u
         if report and (k % max(1, T // 10) == 0):
             print(f"simulate: step {k + 1}/{T}", file=sys.stderr)
     cost += np.einsum("ri,ij,rj->r", x, p.P_terminal, x)
+    check_finite(stage, "the cost of a run", cost, hint=hint)
     if keep_paths:
         xs[:, T] = x
     return MonteCarloResult(cost, xs, us)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tvlqg.schedule.problem import ScheduleProblem
+from tvlqg.numerics import check_finite, quiet
 from tvlqg.schedule.riccati import ModeMaps, mode_maps, step_modes
 
 
@@ -53,6 +54,7 @@ def trace_weight(W: np.ndarray, Q: np.ndarray) -> np.ndarray:
     return np.einsum("ij,...ij->...", W, Q)
 
 
+@quiet
 def evaluate_schedules(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray,
                        schedules: np.ndarray) -> np.ndarray:
     """Exact cost of each schedule in a stack (B, T) -> (B,)."""
@@ -64,8 +66,11 @@ def evaluate_schedules(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray,
     total = np.full(B, float(cost.offset))
     for t in range(T):
         total += cost.mode_costs[schedules[:, t]] + trace_weight(cost.stage[t], Q)
-        Q = step_modes(maps, Q, schedules[:, t])
-    return total + trace_weight(cost.terminal, Q)
+        Q = step_modes(maps, Q, schedules[:, t], t)
+    total += trace_weight(cost.terminal, Q)
+    check_finite("schedule", "the cost of a schedule", total,
+                 hint="scale the weights (Wf, W1, L, L1) or the model, or shorten the horizon")
+    return total
 
 
 def schedule_cost(problem: ScheduleProblem, cost: ScheduleCost, schedule) -> float:
