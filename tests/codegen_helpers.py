@@ -7,11 +7,11 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
-
 from problem_factory import random_problem
+
 from tvlqg.harness import STRICT_CFLAGS
 from tvlqg.problem import Problem
-from tvlqg.riccati import synthesize
+from tvlqg.state_feedback import synthesize
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = REPO / "examples"

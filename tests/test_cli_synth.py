@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg.riccati import synthesize
+from tvlqg.state_feedback import synthesize
 from tvlqg.spec import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]

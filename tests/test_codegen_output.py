@@ -6,14 +6,14 @@ import subprocess
 
 import numpy as np
 import pytest
-
 from codegen_helpers import (EXAMPLES, compile_objects, infinite_problem, problem_and_gains, tool,
                              write_files)
+
 from tvlqg import __version__, outputs
 from tvlqg.cli import main
 from tvlqg.errors import SpecError, TvlqgError
 from tvlqg.generate import render_controller
-from tvlqg.riccati import synthesize
+from tvlqg.state_feedback import synthesize
 
 SPEC1 = EXAMPLES / "paper_example1.toml"
 

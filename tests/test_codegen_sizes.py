@@ -4,8 +4,9 @@ objects: on the host (LP64, x86-64) and for a Cortex-M4F (ILP32, arm-none-eabi-g
 import subprocess
 
 import pytest
+from codegen_helpers import (compile_objects, nm_sizes, problem_and_gains, section_sizes, tool,
+                             write_files)
 
-from codegen_helpers import compile_objects, nm_sizes, problem_and_gains, section_sizes, tool, write_files
 from tvlqg.generate import render_controller
 
 ARM = "arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16"
@@ -48,9 +49,10 @@ def test_printed_sizes_match_the_objects(tmp_path, model, seed, n, m, d, scalar,
 
 def test_example1_figures():
     """Example 1 (n = m = 1, d = 5, N = 30), counted by hand: 31 + 155 + 31 + 5 = 222 values."""
-    from tvlqg.riccati import synthesize
-    from tvlqg.spec import load_spec
     from codegen_helpers import EXAMPLES
+
+    from tvlqg.spec import load_spec
+    from tvlqg.state_feedback import synthesize
 
     p = load_spec(EXAMPLES / "paper_example1.toml")
     g = synthesize(p)

@@ -14,7 +14,7 @@ import scipy.linalg
 
 from tvlqg.continuous import c2d, split_delay, van_loan
 from tvlqg.errors import SpecError
-from tvlqg.riccati import synthesize
+from tvlqg.state_feedback import synthesize
 from tvlqg.statespace import from_statespace
 
 

@@ -15,7 +15,8 @@ from tvlqg.closed_loop_moments import closed_loop_moments
 from tvlqg.estimator import Lemma2Estimator
 from tvlqg.gains import Gains
 from tvlqg.output_feedback import design_output_feedback, paired_difference
-from tvlqg.riccati import coupled_riccati, synthesize
+from tvlqg.riccati import coupled_riccati
+from tvlqg.state_feedback import synthesize
 from tvlqg.simulate_output_feedback import (Controller, FixedGainEstimator,
                                             simulate_output_feedback)
 from tvlqg.spec import load_spec_document, problem_from_document

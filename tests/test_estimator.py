@@ -30,7 +30,8 @@ from of_factory import random_case
 from paper_printed_sec3 import PrintedLemma2Estimator, printed_step
 from tvlqg.closed_loop_moments import closed_loop_moments
 from tvlqg.estimator import Lemma2Estimator, estimator_gain, estimator_step, input_terms
-from tvlqg.riccati import coupled_riccati, synthesize
+from tvlqg.riccati import coupled_riccati
+from tvlqg.state_feedback import synthesize
 from tvlqg.simulate import noise_factor
 from tvlqg.simulate_output_feedback import (Controller, FixedGainEstimator,
                                             simulate_output_feedback)

@@ -25,8 +25,8 @@ import pytest
 from tvlqg import limits
 from tvlqg.cli import build_parser, main
 from tvlqg.errors import SpecError
-from tvlqg.problem import make_problem
-from tvlqg.riccati import synthesize
+from tvlqg.spec import make_problem
+from tvlqg.state_feedback import synthesize
 from tvlqg.simulate import gains_law, simulate
 from tvlqg.spec import load_spec, load_spec_document
 from tvlqg.stationary import stationary_gains

@@ -34,8 +34,9 @@ from tvlqg.est_tables import build_est_tables
 from tvlqg.estimator import estimator_step
 from tvlqg.evaluate import augmented_system, expected_cost
 from tvlqg.numerics import NonFiniteError
-from tvlqg.problem import make_problem
-from tvlqg.riccati import coupled_riccati, synthesize
+from tvlqg.spec import make_problem
+from tvlqg.riccati import coupled_riccati
+from tvlqg.state_feedback import synthesize
 from tvlqg.schedule.costs import ScheduleCost, evaluate_schedules
 from tvlqg.schedule.riccati import control_riccati, covariance_trajectory, maps_for_modes
 from tvlqg.schedule.spec import load_schedule_spec

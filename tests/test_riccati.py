@@ -12,8 +12,9 @@ from problem_factory import random_problem
 from reference_dp import solve_reference
 from tvlqg.errors import SynthesisError
 from tvlqg.evaluate import expected_cost
-from tvlqg.problem import make_problem
-from tvlqg.riccati import coupled_riccati, synthesize
+from tvlqg.spec import make_problem
+from tvlqg.riccati import coupled_riccati
+from tvlqg.state_feedback import synthesize
 from tvlqg.spec import load_spec
 from tvlqg.stationary import stationary_gains
 

@@ -10,7 +10,7 @@ import pytest
 from problem_factory import random_problem
 from tvlqg.baselines import delay_ignoring
 from tvlqg.evaluate import expected_cost
-from tvlqg.riccati import synthesize
+from tvlqg.state_feedback import synthesize
 from tvlqg.simulate import gains_law, noise_factor, simulate
 from tvlqg.spec import load_spec
 

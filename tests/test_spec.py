@@ -15,7 +15,7 @@ import pytest
 
 from spec_docs import edited, write_json
 from tvlqg.errors import SpecError
-from tvlqg.problem import make_problem
+from tvlqg.spec import make_problem
 from tvlqg.spec import load_spec, load_spec_document, spec_hash
 
 ROOT = Path(__file__).resolve().parents[1]

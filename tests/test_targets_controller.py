@@ -17,7 +17,7 @@ from tvlqg.generate import render_controller
 from tvlqg.golden import golden_run
 from tvlqg.harness import parse_replay_output, replay_input, ulp_distance
 from tvlqg.outputs import write_tree_atomic
-from tvlqg.riccati import synthesize
+from tvlqg.state_feedback import synthesize
 from tvlqg.spec import load_spec
 from tvlqg.targets import TARGETS, get_target
 from tvlqg.targets.controller import ControllerFiles, replay_on_target, size_report
@@ -145,7 +145,7 @@ def test_cli_hooks_give_target_runner_and_size_lines(tmp_path):
     """The --target hooks of tvlqg verify / generate (tvlqg.targets.cli_hooks)."""
     import argparse
 
-    from tvlqg.generate import generate_from_spec
+    from tvlqg.cases import generate_from_spec
     from tvlqg.targets.cli_hooks import add_target_argument, target_size_lines, verify_runner
 
     p = argparse.ArgumentParser()

@@ -14,7 +14,7 @@ import numpy as np
 from problem_factory import random_problem
 from tvlqg.generate import render_controller
 from tvlqg.outputs import write_tree_atomic
-from tvlqg.riccati import synthesize
+from tvlqg.state_feedback import synthesize
 from tvlqg.targets import get_target
 from tvlqg.targets.controller import ControllerFiles
 from tvlqg.targets.cost import measure_step_cost

@@ -10,7 +10,8 @@ from of_factory import random_case
 from tvlqg.closed_loop_moments import closed_loop_moments
 from tvlqg.estimator import estimator_gain
 from tvlqg.gains import Gains
-from tvlqg.riccati import coupled_riccati, synthesize
+from tvlqg.riccati import coupled_riccati
+from tvlqg.state_feedback import synthesize
 from tvlqg.theorem3 import (estimate_system_law, estimate_system_problem, gain_linearisation,
                             innovation_moment, theorem3)
 

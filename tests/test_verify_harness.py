@@ -10,8 +10,9 @@ from codegen_helpers import EXAMPLES, infinite_problem, problem_and_gains
 from tvlqg import verify as verify_mod
 from tvlqg.cli import main
 from tvlqg.harness import HostRunner, parse_replay_output, replay_input, ulp_distance
-from tvlqg.riccati import synthesize
-from tvlqg.verify import verify_problem, verify_spec
+from tvlqg.state_feedback import synthesize
+from tvlqg.cases import verify_spec
+from tvlqg.verify import verify_problem
 
 
 @pytest.mark.parametrize("cc", ["gcc", "clang"])

@@ -18,11 +18,10 @@ import numpy as np
 
 from tvlqg.gains import Gains
 from tvlqg.problem import Problem
+from tvlqg.state_feedback import synthesize
 
 
 def delay_ignoring(p: Problem) -> Gains:
-    from tvlqg.riccati import synthesize
-
     D0, Dbar0 = p.D[:1], p.Dbar[:1]
     if not np.any(D0) and not np.any(Dbar0):  # every input delayed: remove the dead time
         D0, Dbar0 = p.D.sum(axis=0, keepdims=True), p.Dbar.sum(axis=0, keepdims=True)

@@ -16,15 +16,14 @@ import numpy as np
 
 from tvlqg.generate import GeneratedController
 from tvlqg.harness import STRICT_CFLAGS, HarnessError
-from tvlqg.memory_layout import LP64, ILP32
+from tvlqg.memory_layout import ILP32, LP64
+from tvlqg.verify import write_build_tree
 
 _CTYPE = {"float": ctypes.c_float, "double": ctypes.c_double}
 
 
 def build_shared_library(gen: GeneratedController, workdir: Path, cc: str = "gcc") -> Path:
     """Write the controller under workdir and compile it with the runtime into a .so."""
-    from tvlqg.verify import write_build_tree
-
     sources, includes = write_build_tree(gen, Path(workdir))
     sources = [s for s in sources if s.name != "replay_driver.c"]
     lib = Path(workdir) / f"lib{gen.source.prefix}.so"

@@ -1,6 +1,7 @@
 """Which command-line options apply to which kind of spec: one table, one check.
 
-A spec is of one of three kinds: state feedback (a delay-LQG problem), output feedback (with a
+A spec is of one of three cases (:mod:`tvlqg.casenames`, the names the registry
+:mod:`tvlqg.cases` keys on): state feedback (a delay-LQG problem), output feedback (with a
 ``[sensor]`` table) or a sensor schedule (a ``[schedule]`` table). An option the user gives that
 has no effect on the spec at hand is refused, never silently ignored:
 
@@ -17,14 +18,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from tvlqg.casenames import OUTPUT_FEEDBACK as SENSOR
+from tvlqg.casenames import SCHEDULE
+from tvlqg.casenames import STATE_FEEDBACK as STATE
+from tvlqg.casenames import TABLE, case_name
 from tvlqg.errors import SpecError
-from tvlqg.schedule.spec import is_schedule_document
 from tvlqg.spec import read_document
 
-STATE, SENSOR, SCHEDULE = "state feedback", "output feedback", "schedule"
-
 NOUN = {STATE: "state-feedback", SENSOR: "output-feedback", SCHEDULE: "schedule"}
-TABLE = {SENSOR: "[sensor]", SCHEDULE: "[schedule]"}  # the table that makes a spec of the kind
 
 # command -> (the spec kinds it takes, {option: the kinds it applies to}). An option not listed
 # applies to every kind its command takes.
@@ -73,10 +74,7 @@ def kinds_text(kinds: tuple[str, ...]) -> str:
 
 def spec_kind(path: str | Path) -> str:
     """STATE, SENSOR or SCHEDULE, from the tables of the spec document."""
-    doc = read_document(Path(path))
-    if is_schedule_document(doc):
-        return SCHEDULE
-    return SENSOR if "sensor" in doc else STATE
+    return case_name(read_document(Path(path)))
 
 
 def option_name(action: argparse.Action) -> str:

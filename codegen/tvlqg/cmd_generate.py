@@ -4,15 +4,16 @@ from __future__ import annotations
 
 import sys
 
+from tvlqg.cases import case_for
+from tvlqg.cases.base import Options
 from tvlqg.cliterals import SCALARS
 from tvlqg.cnames import check_prefix
 from tvlqg.ctables import PAST_HORIZON_POLICIES
-from tvlqg.generate_estimator import add_output_feedback_arguments, output_feedback_options
-from tvlqg.outputs import check_outputs
+from tvlqg.generate_estimator import add_output_feedback_arguments
 from tvlqg.limits import add_max_memory_argument, apply_max_memory_option
+from tvlqg.outputs import check_outputs
 from tvlqg.schedule.cli_args import add_c_mode_argument
-from tvlqg.targets.cli_hooks import add_target_argument, print_target_sizes
-
+from tvlqg.targets.cli_hooks import add_target_argument
 
 DESCRIPTION = """\
 Write the C99 controller of a spec into a new folder: the gain tables, the controller API, the
@@ -46,28 +47,15 @@ def add_parser(subparsers):
 
 
 def run(args) -> int:
-    from tvlqg.generate import generate_from_spec
-
     apply_max_memory_option(args)
     check_outputs(folders={"-o": args.output}, force=args.force, inputs=[args.spec])
     if args.prefix is not None:
         check_prefix(args.prefix, "--prefix")
-    gen = generate_from_spec(args.spec, args.output, scalar=args.scalar,
-                             past_horizon=args.past_horizon, prefix=args.prefix, force=args.force,
-                             output_feedback=output_feedback_options(args), c_mode=args.c_mode)
-    if hasattr(gen, "schedule"):  # [schedule] spec: tvlqg.schedule.generate_verify
-        print("\n".join(gen.lines()))
-        return 0
-    t, p = gen.tables, gen.source.prefix
-    print(f"wrote {len(gen.files)} files to {args.output}: controller {p} "
-          f"(n={t.n}, m={t.m}, d={t.d}, steps={t.steps}, {t.scalar}, past horizon {t.past_horizon})")
-    for line in gen.memory.lines(p):
+    case, doc = case_for(args.spec, "generate", args.c_mode)
+    gen = case.generate(doc, args.output, Options(
+        scalar=args.scalar, past_horizon=args.past_horizon, prefix=args.prefix, force=args.force,
+        estimator=args.estimator, law=args.law, c_mode=args.c_mode))
+    for line in case.generated_lines(gen, args):
         print(line)
-    if hasattr(gen, "est"):  # output feedback: estimator and controller sizes
-        from tvlqg.of_target_sizes import print_target_sizes as print_of_target_sizes
-
-        print_of_target_sizes(args, gen)
-    else:
-        print_target_sizes(args, gen)
     sys.stdout.flush()
     return 0

@@ -7,12 +7,17 @@ import sys
 
 import numpy as np
 
-from tvlqg.outputs import check_outputs, write_text_atomic, write_tree_atomic
 from tvlqg.cli_types import float_in, positive_int
-from tvlqg.schedule.spec import DOMINANCE
+from tvlqg.limits import add_max_memory_argument, apply_max_memory_option
+from tvlqg.outputs import check_outputs, write_text_atomic, write_tree_atomic
+from tvlqg.schedule.codegen_c import render
+from tvlqg.schedule.ctables import sched_tables
+from tvlqg.schedule.plot import plot_schedules
+from tvlqg.schedule.solve import solve
+from tvlqg.schedule.spec import DOMINANCE, check_max_states, load_schedule_spec
+from tvlqg.schedule.verify_c import replay
 from tvlqg.status_names import status_counts
 from tvlqg.strict_json import json_text
-from tvlqg.limits import add_max_memory_argument, apply_max_memory_option
 
 DESCRIPTION = """\
 Find the optimal sensor-activation schedule of a spec with a [schedule] table (seed 001): which
@@ -80,9 +85,6 @@ def _schedule_text(problem, schedule) -> str:
 
 
 def run(args) -> int:
-    from tvlqg.schedule.solve import solve
-    from tvlqg.schedule.spec import check_max_states, load_schedule_spec
-
     apply_max_memory_option(args)
     check_outputs({"--json": args.json, "--plot": args.plot}, {"--emit-c": args.emit_c},
                   force=args.force, inputs=[args.spec])
@@ -117,8 +119,6 @@ def run(args) -> int:
     if args.emit_c or args.verify_c:
         status = _c_output(args, doc, res.schedule)
     if args.plot:
-        from tvlqg.schedule.plot import plot_schedules
-
         even = next(b for b in sol.baselines if b.name == "evenly_spaced")
         plot_schedules(problem, [("optimal", res.schedule, res.cost),
                                  ("evenly spaced", even.schedule, even.cost)], args.plot)
@@ -126,10 +126,6 @@ def run(args) -> int:
 
 
 def _c_output(args, doc, schedule) -> int:
-    from tvlqg.schedule.codegen_c import render
-    from tvlqg.schedule.ctables import sched_tables
-    from tvlqg.schedule.verify_c import replay
-
     tab = sched_tables(doc.problem, schedule, args.c_mode)
     if args.emit_c:
         out = write_tree_atomic(render(tab, doc.problem.name, doc.spec_hash, replay=False),

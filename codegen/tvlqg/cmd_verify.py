@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
+from tvlqg.cases import case_for
+from tvlqg.cases.base import Options
+from tvlqg.cli_types import non_negative_int, positive_int
 from tvlqg.cliterals import SCALARS
 from tvlqg.cnames import check_prefix
 from tvlqg.ctables import PAST_HORIZON_POLICIES
-from tvlqg.cli_types import non_negative_int, positive_int
-from tvlqg.generate_estimator import add_output_feedback_arguments, output_feedback_options
+from tvlqg.generate_estimator import add_output_feedback_arguments
 from tvlqg.limits import add_max_memory_argument, apply_max_memory_option
 from tvlqg.schedule.cli_args import add_c_mode_argument
 from tvlqg.targets.cli_hooks import add_target_argument, verify_runner
-
 
 DESCRIPTION = """\
 Generate the C of a spec, compile it with strict warnings, run it on Monte Carlo inputs (plus
@@ -49,18 +50,14 @@ def add_parser(subparsers):
 
 
 def run(args) -> int:
-    from tvlqg.verify import verify_spec
-
     apply_max_memory_option(args)
     if args.prefix is not None:
         check_prefix(args.prefix, "--prefix")
-    report = verify_spec(args.spec, scalar=args.scalar, cc=args.cc, steps=args.steps,
-                         paths=args.paths, seed=args.seed, past_horizon=args.past_horizon,
-                         prefix=args.prefix, runner=verify_runner(args),
-                         output_feedback=output_feedback_options(args), c_mode=args.c_mode)
-    if not hasattr(report, "schedule"):  # a [schedule] spec has no controller memory report
-        for line in report.generated.memory.lines(report.prefix):
-            print(line)
-    for line in report.lines():
+    case, doc = case_for(args.spec, "verify", args.c_mode)
+    report = case.verify(doc, Options(
+        scalar=args.scalar, past_horizon=args.past_horizon, prefix=args.prefix, cc=args.cc,
+        steps=args.steps, paths=args.paths, seed=args.seed, runner=verify_runner(args),
+        estimator=args.estimator, law=args.law, c_mode=args.c_mode))
+    for line in case.verified_lines(report):
         print(line)
     return 0 if report.ok else 1

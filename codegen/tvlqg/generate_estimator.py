@@ -15,16 +15,22 @@ import numpy as np
 
 from tvlqg import __version__
 from tvlqg.cliterals import c_literal
+from tvlqg.closed_loop_moments import closed_loop_moments
 from tvlqg.ctables import CTables
 from tvlqg.datafiles import runtime_dir
 from tvlqg.errors import SpecError, TvlqgError
 from tvlqg.est_tables import MODES, POINTER_FIELDS, TV_BITS, EstTables, build_est_tables
 from tvlqg.gains import Gains
-from tvlqg.memory_layout import DATA_MODELS, DataModel, descriptor_bytes, instance_bytes, struct_size
+from tvlqg.generate import render_controller
+from tvlqg.memory_layout import (DATA_MODELS, DataModel, descriptor_bytes, instance_bytes,
+                                 struct_size)
 from tvlqg.outputs import write_tree_atomic
 from tvlqg.problem import Problem
 from tvlqg.render import ControllerSource, make_environment
 from tvlqg.sensor import Sensor
+from tvlqg.spec import spec_hash
+from tvlqg.state_feedback import synthesize
+from tvlqg.theorem3 import theorem3
 
 LAWS = ("ce", "theorem3")
 LAW_DOC = {"ce": "certainty-equivalence (Theorem 2)", "theorem3": "Theorem 3 (suboptimal)"}
@@ -40,9 +46,6 @@ SHAPES = {"C": "[n][n]", "D": "[n_delays][n][m]", "w_mean": "[n]", "H": "[q][n]"
 
 
 def output_feedback_law(p: Problem, s: Sensor, law: str) -> Gains:
-    from tvlqg.riccati import synthesize
-    from tvlqg.theorem3 import theorem3
-
     if law not in LAWS:
         raise SpecError("--law", f"expected one of {', '.join(LAWS)}, got {law!r}")
     return synthesize(p) if law == "ce" else theorem3(p, s).gains
@@ -53,8 +56,6 @@ def estimator_tables(p: Problem, s: Sensor, gains: Gains, scalar: str, mode: str
         raise SpecError("--estimator", f"expected one of {', '.join(MODES)}, got {mode!r}")
     K = None
     if mode == "precomputed":
-        from tvlqg.closed_loop_moments import closed_loop_moments
-
         K = closed_loop_moments(p, s, gains).K
     return build_est_tables(p, s, scalar, mode, K)
 
@@ -122,8 +123,6 @@ def render_output_feedback(p: Problem, s: Sensor, *, scalar: str, past_horizon: 
                            estimator: str = "full", law: str = "ce", prefix: str | None = None,
                            spec_hash: str | None = None) -> OFGenerated:
     """All files of one output-feedback controller, in memory."""
-    from tvlqg.generate import render_controller
-
     if past_horizon == "stationary":
         raise SpecError("codegen.past_horizon", "output feedback supports 'error' and 'hold' "
                                                 "(the estimator has no stationary form)")
@@ -189,8 +188,6 @@ def render_driver(gen: OFGenerated) -> bytes:
 def generate_output_feedback(doc, out_dir, *, scalar=None, past_horizon=None, prefix=None,
                              force=False, estimator="full", law="ce") -> OFGenerated:
     """`tvlqg generate` of a loaded output-feedback :class:`tvlqg.spec.SpecDocument`."""
-    from tvlqg.spec import spec_hash
-
     options = dict(doc.codegen)
     if scalar is not None:
         options["scalar"] = scalar
@@ -214,7 +211,3 @@ def add_output_feedback_arguments(parser) -> None:
     parser.add_argument("--law", choices=LAWS, default="ce",
                         help="output-feedback specs: the law applied to the estimate, ce "
                              "(certainty equivalence) or theorem3 (default: %(default)s)")
-
-
-def output_feedback_options(args) -> dict:
-    return {"estimator": args.estimator, "law": args.law}

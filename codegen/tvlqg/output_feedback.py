@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tvlqg.baselines import delay_ignoring
 from tvlqg.closed_loop_moments import ClosedLoopMoments, closed_loop_moments
 from tvlqg.estimator import Lemma2Estimator
 from tvlqg.gains import Gains
@@ -20,6 +21,7 @@ from tvlqg.problem import Problem
 from tvlqg.sensor import Sensor
 from tvlqg.simulate import sample_mean, standard_error
 from tvlqg.simulate_output_feedback import Controller, FixedGainEstimator
+from tvlqg.state_feedback import synthesize
 from tvlqg.theorem3 import Theorem3Design, theorem3
 
 
@@ -36,9 +38,6 @@ class OutputFeedbackDesign:
 
 
 def design_output_feedback(p: Problem, s: Sensor) -> OutputFeedbackDesign:
-    from tvlqg.baselines import delay_ignoring
-    from tvlqg.riccati import synthesize
-
     sf = synthesize(p)
     t3 = theorem3(p, s, nominal_law=sf)
     pre_ce = t3.nominal  # the nominal moments of Theorem 3 are those of CE with precomputed gains

@@ -12,7 +12,7 @@ broadcast; the input matrices are stored densely for every delay 0..d (zeros for
 from the spec). An infinite-horizon problem (``horizon = None``) stores time-invariant data with
 a time axis of length 1.
 
-Build instances with :func:`make_problem` (Python API) or :func:`tvlqg.spec.load_spec` (files);
+Build instances with :func:`tvlqg.spec.make_problem` (Python API) or :func:`tvlqg.spec.load_spec` (files);
 both validate through :mod:`tvlqg.spec`.
 """
 
@@ -82,16 +82,3 @@ class Problem:
             phi2=rep(self.phi2), w_mean=rep(self.w_mean), w_cov=rep(self.w_cov), rho=rep(self.rho),
             Q=rep(self.Q), R=rep(self.R), P_terminal=self.P_terminal, x0=self.x0, u_past=self.u_past,
         )
-
-
-def make_problem(**fields) -> Problem:
-    """Python API: build a :class:`Problem` from numpy arrays, validated like a spec file.
-
-    Keyword arguments follow the spec layout flattened: ``name``, ``horizon``, ``C``, ``Cbar``,
-    ``D`` and ``Dbar`` (dicts delay -> matrix or list of matrices), ``phi2``, ``w_mean``,
-    ``w_cov``, ``rho``, ``Q``, ``R``, ``P_terminal``, ``x0``, ``u_past``; optional ones as in the
-    spec (see README). Raises :class:`tvlqg.spec.SpecError` naming the field on bad input.
-    """
-    from tvlqg.spec import problem_from_flat_fields
-
-    return problem_from_flat_fields(fields)

@@ -42,7 +42,6 @@ import numpy as np
 from scipy.linalg import lapack
 
 from tvlqg.errors import SynthesisError
-from tvlqg.gains import Gains
 from tvlqg.numerics import check_finite, quiet, raise_first_non_finite
 from tvlqg.problem import Problem
 
@@ -287,22 +286,3 @@ def _optimal_cost(p, P, Pj, Phi, Sigma, k_off, U0, su0) -> float:
         J += 2.0 * np.einsum("i,jia,ja->", x0, Pj[0], up)
         J += np.einsum("aj,abjk,bk->", up, U0, up) + 2.0 * np.einsum("aj,aj->", su0, up)
     return float(J)
-
-
-def synthesize(p: Problem, with_stationary: bool = False) -> Gains:
-    """Optimal gains of Theorem 2 and the exact optimal cost J*.
-
-    An infinite-horizon problem gives its stationary law (T = 1, J_opt None). With
-    ``with_stationary`` a finite problem also carries the stationary law of its last step's data
-    in ``Gains.stationary`` (for running past the horizon).
-    """
-    from tvlqg.stationary import appended_stationary, stationary_gains
-
-    if p.infinite:
-        return stationary_gains(p)
-    sol = coupled_riccati(p)
-    return Gains(
-        Kx=sol.Kx, Ku=sol.Ku, k_off=sol.k_off,
-        omega_min_eig=np.linalg.eigvalsh(sol.Omega)[:, 0], J_opt=sol.J_opt,
-        stationary=appended_stationary(p) if with_stationary else None,
-    )

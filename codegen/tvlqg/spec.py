@@ -4,7 +4,7 @@ The layout (public contract, see docs/spec_format.md) mirrors seed 000, eq. (20)
 top-level ``name``, ``horizon``, optional ``description``; tables ``[plant]`` (C, Cbar, D.<i>,
 Dbar.<i>), ``[noise]`` (phi2, w_mean, w_cov, rho), ``[cost]`` (Q, R, P_terminal,
 allow_indefinite), ``[initial]`` (x0, u_past) and the optional ``[codegen]`` options. Files and
-:func:`tvlqg.problem.make_problem` both go through :func:`problem_from_document`, so they accept
+:func:`tvlqg.spec.make_problem` both go through :func:`problem_from_document`, so they accept
 exactly the same data and report errors with the same field paths.
 """
 
@@ -23,10 +23,11 @@ import numpy as np
 
 from tvlqg import limits
 from tvlqg import spec_fields as sf
-from tvlqg.spec_continuous import expand_continuous
 from tvlqg.errors import SpecError
 from tvlqg.problem import Problem
 from tvlqg.sensor import Sensor
+from tvlqg.spec_continuous import expand_continuous
+from tvlqg.spec_sensor import sensor_from_document, sensor_hash_content
 
 TOP_KEYS = ("name", "horizon", "description", "plant", "noise", "cost", "initial", "codegen",
             "sensor")
@@ -80,8 +81,6 @@ def load_spec_document(path: str | Path, allow_sensor: bool = False) -> SpecDocu
     A ``[sensor]`` table (output feedback, :mod:`tvlqg.spec_sensor`) is refused unless the
     caller handles it (``allow_sensor``), so a state-feedback tool never silently drops it.
     """
-    from tvlqg.spec_sensor import sensor_from_document
-
     path = Path(path)
     doc = read_document(path)
     if "sensor" in doc and not allow_sensor:
@@ -96,8 +95,19 @@ def load_spec_document(path: str | Path, allow_sensor: bool = False) -> SpecDocu
                         description=description, sensor=sensor)
 
 
+def make_problem(**fields) -> Problem:
+    """Python API: build a :class:`Problem` from numpy arrays, validated like a spec file.
+
+    Keyword arguments follow the spec layout flattened: ``name``, ``horizon``, ``C``, ``Cbar``,
+    ``D`` and ``Dbar`` (dicts delay -> matrix or list of matrices), ``phi2``, ``w_mean``,
+    ``w_cov``, ``rho``, ``Q``, ``R``, ``P_terminal``, ``x0``, ``u_past``; optional ones as in the
+    spec (see README). Raises :class:`tvlqg.spec.SpecError` naming the field on bad input.
+    """
+    return problem_from_flat_fields(fields)
+
+
 def problem_from_flat_fields(fields: Mapping[str, Any]) -> Problem:
-    """The Python API (:func:`tvlqg.problem.make_problem`): flat keywords -> :class:`Problem`.
+    """The Python API (:func:`tvlqg.spec.make_problem`): flat keywords -> :class:`Problem`.
 
     Keywords are mapped onto the file layout (``C`` -> ``plant.C``, ``rho`` -> ``noise.rho``,
     ...) and validated by the same code as files; ``None`` means "not given". Relative npz
@@ -509,8 +519,6 @@ def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None,
                 "P_terminal", "x0", "u_past"):
         content[key] = np.asarray(getattr(problem, key), dtype=np.float64).tolist()
     if sensor is not None:
-        from tvlqg.spec_sensor import sensor_hash_content
-
         content.update(sensor_hash_content(sensor))
     text = json.dumps(content, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode("ascii")).hexdigest()

@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from tvlqg.continuous import c2d, state_space_matrices
-from tvlqg.problem import Problem, make_problem
+from tvlqg.problem import Problem
+from tvlqg.spec import make_problem
 
 
 def from_statespace(sys, *, dt: float, input_delay=0.0, Q, R, horizon="infinite",
@@ -36,7 +37,7 @@ def from_statespace(sys, *, dt: float, input_delay=0.0, Q, R, horizon="infinite"
     Bbar : array_like, optional
         Input-gain uncertainty B + nu_k Bbar (held over the sample); needs ``phi2`` = E[nu_k^2].
     phi2, P_terminal, x0, u_past, name, **extra
-        As in :func:`tvlqg.problem.make_problem`; ``x0`` defaults to zeros, ``u_past`` to zeros,
+        As in :func:`tvlqg.spec.make_problem`; ``x0`` defaults to zeros, ``u_past`` to zeros,
         ``P_terminal`` to ``Q``.
 
     Returns

@@ -40,7 +40,7 @@ the tests run the coupled recursion :func:`tvlqg.riccati.coupled_riccati` on
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.linalg import lapack
@@ -52,6 +52,7 @@ from tvlqg.gains import Gains
 from tvlqg.numerics import check_finite, quiet
 from tvlqg.problem import Problem
 from tvlqg.sensor import Sensor
+from tvlqg.state_feedback import synthesize
 
 
 @dataclass(frozen=True)
@@ -170,8 +171,6 @@ def estimate_system_problem(p: Problem, K0: np.ndarray, K1: np.ndarray, eta: np.
         raise ValueError("estimate_system_problem: one scalar noise channel needs q = 1")
     e = eta[:, 0, 0]
     c = K0[:, :, 0] - np.einsum("kij,j->ki", K1[:, 0], xbar)
-    from dataclasses import replace
-
     return replace(p, name=f"{p.name}_e", Cbar=K1[:, 0], Dbar=np.zeros_like(p.Dbar), phi2=e,
                    w_cov=e[:, None, None] * np.einsum("ki,kj->kij", c, c), rho=e[:, None] * c)
 
@@ -179,8 +178,6 @@ def estimate_system_problem(p: Problem, K0: np.ndarray, K1: np.ndarray, eta: np.
 @quiet
 def theorem3(p: Problem, s: Sensor, nominal_law: Gains | None = None) -> Theorem3Design:
     """The Theorem 3 controller (steps 1-4 of the module docstring)."""
-    from tvlqg.riccati import synthesize
-
     if nominal_law is None:
         nominal_law = synthesize(p)
     nom = closed_loop_moments(p, s, nominal_law)

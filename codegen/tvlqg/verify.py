@@ -13,18 +13,18 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg import limits
+from tvlqg import __version__, limits
 from tvlqg.ctables import build_tables
 from tvlqg.gains import Gains
 from tvlqg.generate import GeneratedController, render_controller
 from tvlqg.golden import OK, golden_init, golden_run, golden_step
-from tvlqg.harness import HostRunner, Runner, bit_mismatches, parse_replay_output, replay_input, ulp_distance
+from tvlqg.harness import (HostRunner, Runner, bit_mismatches, parse_replay_output, replay_input,
+                           ulp_distance)
 from tvlqg.outputs import work_folder, write_bytes_atomic, write_tree_atomic
 from tvlqg.plant_states import monte_carlo_states
 from tvlqg.problem import Problem
 from tvlqg.render import make_environment
 from tvlqg.status_names import status_counts
-from tvlqg import __version__
 
 
 @dataclass
@@ -160,30 +160,3 @@ def check_replay(problem: Problem, steps: int | None, paths: int, q: int = 0) ->
             f"{f', q = {q}' if q else ''}) need")
     limits.check_largest(work(paths, steps), [("--paths", what, work(1, steps)),
                                               ("--steps", what, work(paths, 1))])
-
-
-def verify_spec(spec_path, *, scalar=None, cc="gcc", steps=None, paths=4, seed=0,
-                past_horizon=None, prefix=None, runner=None, output_feedback=None,
-                c_mode=None) -> VerifyReport:
-    from tvlqg.generate import options_and_gains
-    from tvlqg.schedule.generate_verify import load_if_schedule, verify_schedule
-    from tvlqg.spec import load_spec_document, spec_hash
-
-    sched = load_if_schedule(spec_path, c_mode)
-    if sched is not None:  # [schedule]: bit-exact replay of tvlqg.schedule.verify_c
-        return verify_schedule(sched, c_mode=c_mode, cc=cc, seed=seed, prefix=prefix,
-                               scalar=scalar, past_horizon=past_horizon, runner=runner,
-                               steps=steps)
-    doc = load_spec_document(spec_path, allow_sensor=True)
-    check_replay(doc.problem, steps, paths, 0 if doc.sensor is None else doc.sensor.q)
-    if doc.sensor is not None:  # [sensor]: tvlqg.verify_estimator (estimator/law options)
-        from tvlqg.verify_estimator import verify_output_feedback_spec
-
-        return verify_output_feedback_spec(doc, scalar=scalar, cc=cc, steps=steps, paths=paths,
-                                           seed=seed, past_horizon=past_horizon, prefix=prefix,
-                                           runner=runner, **(output_feedback or {}))
-    options, gains = options_and_gains(doc, scalar, past_horizon)
-    return verify_problem(doc.problem, gains, scalar=options["scalar"],
-                          past_horizon=options["past_horizon"], runner=runner or HostRunner(cc),
-                          steps=steps, paths=paths, seed=seed, prefix=prefix,
-                          spec_hash=spec_hash(doc.problem, options))

@@ -27,6 +27,7 @@ from tvlqg.outputs import work_folder, write_bytes_atomic, write_tree_atomic
 from tvlqg.problem import Problem
 from tvlqg.sensor import Sensor
 from tvlqg.simulate import noise_factor
+from tvlqg.spec import spec_hash
 from tvlqg.status_names import status_counts
 
 
@@ -205,8 +206,6 @@ def verify_output_feedback(p: Problem, s: Sensor, *, scalar: str, past_horizon: 
 def verify_output_feedback_spec(doc, *, scalar=None, cc="gcc", steps=None, paths=4, seed=0,
                                 past_horizon=None, prefix=None, runner=None, estimator="full",
                                 law="ce", workdir=None) -> OFVerifyReport:
-    from tvlqg.spec import spec_hash
-
     options = dict(doc.codegen)
     if scalar is not None:
         options["scalar"] = scalar

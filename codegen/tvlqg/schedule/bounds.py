@@ -35,7 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from tvlqg.schedule.costs import ScheduleCost, trace_weight
-from tvlqg.schedule.riccati import ModeMaps, riccati_step, step_all_modes, step_modes
+from tvlqg.schedule.riccati import (ModeMaps, covariance_trajectory, riccati_step, step_all_modes,
+                                    step_modes)
 
 UNION_MIN_RCOND = 1e-10
 DEFAULT_STATES = 20000
@@ -304,8 +305,6 @@ def suffix_bound(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *,
     schedule. Stops when the relaxed optimum's true cost is within ``tol`` (relative) of the
     bound, after ``max_rounds``, or at ``max_states`` states. ``upper(schedule, cost)`` is
     called with every relaxed schedule and its true cost (incumbents for the search)."""
-    from tvlqg.schedule.riccati import covariance_trajectory
-
     K, T = maps.K, cost.T
     Q0 = np.asarray(Q0, dtype=float)
     f_lo = lower_map(maps)

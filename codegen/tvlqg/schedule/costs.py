@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tvlqg.schedule.problem import ScheduleProblem
 from tvlqg.numerics import check_finite, quiet
-from tvlqg.schedule.riccati import ModeMaps, mode_maps, step_modes
+from tvlqg.schedule.problem import ScheduleProblem
+from tvlqg.schedule.riccati import ModeMaps, covariance_trajectory, mode_maps, step_modes
 
 
 @dataclass(frozen=True)
@@ -79,8 +79,6 @@ def schedule_cost(problem: ScheduleProblem, cost: ScheduleCost, schedule) -> flo
 
 def cost_terms(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, schedule) -> dict:
     """The parts of one schedule's cost: sensor usage, estimation terms, terminal, offset."""
-    from tvlqg.schedule.riccati import covariance_trajectory
-
     schedule = np.asarray(schedule, dtype=int)
     Qf = covariance_trajectory(maps, Q0, schedule)
     usage = float(cost.mode_costs[schedule].sum())

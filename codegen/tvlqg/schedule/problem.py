@@ -14,7 +14,7 @@ section IV (eq. 52) adds E[ sum_t [x;u1]' L [x;u1] + x(T)' L1 x(T) ] when ``L`` 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -106,6 +106,4 @@ class ScheduleProblem:
 
 
 def _replace(problem: ScheduleProblem, **changes) -> ScheduleProblem:
-    from dataclasses import replace
-
     return replace(problem, **changes)

@@ -35,6 +35,7 @@ from tvlqg import spec_fields as sf
 from tvlqg.errors import SpecError
 from tvlqg.schedule.bounds import DEFAULT_STATES
 from tvlqg.schedule.problem import ScheduleProblem, SensorMode
+from tvlqg.spec import read_document
 
 TOP_KEYS = ("name", "horizon", "description", "schedule")
 SCHEDULE_KEYS = ("A", "B", "M", "Qv", "Q0", "m0", "Wf", "W1", "L", "L1", "modes", "sensors",
@@ -68,8 +69,6 @@ def is_schedule_document(doc: Mapping[str, Any]) -> bool:
 
 
 def load_schedule_spec(path: str | Path) -> ScheduleDocument:
-    from tvlqg.spec import read_document
-
     path = Path(path)
     doc = read_document(path)
     if not is_schedule_document(doc):

@@ -17,6 +17,8 @@ from pathlib import Path
 
 from tvlqg.outputs import work_folder
 from tvlqg.targets.boards import TARGETS, get_target
+from tvlqg.targets.controller import ControllerFiles, size_report
+from tvlqg.targets.runner import QemuRunner
 
 
 def add_target_argument(parser) -> None:
@@ -31,15 +33,11 @@ def verify_runner(args):
     name = getattr(args, "target", None)
     if not name:
         return None
-    from tvlqg.targets.runner import QemuRunner
-
     return QemuRunner(get_target(name))
 
 
 def target_size_lines(target_name: str, gen, folder: Path | str) -> list[str]:
     """The size report lines of the controller ``gen`` written to ``folder``."""
-    from tvlqg.targets.controller import ControllerFiles, size_report
-
     ctrl = ControllerFiles.from_generated(gen, folder)
     with work_folder("tvlqg-size-") as tmp:
         return size_report(ctrl, get_target(target_name), tmp).lines()

@@ -17,7 +17,19 @@ from pathlib import Path
 
 import numpy as np
 
+from tvlqg.cases import generate_from_spec
+from tvlqg.generate import render_controller
+from tvlqg.generate_estimator import render_output_feedback
+from tvlqg.outputs import write_tree_atomic
+from tvlqg.spec import load_spec, load_spec_document
+from tvlqg.state_feedback import synthesize
 from tvlqg.targets.boards import TARGETS, get_target
+from tvlqg.targets.controller import ControllerFiles, replay_on_target, size_report
+from tvlqg.targets.cost import measure_replay_cost, measure_step_cost
+from tvlqg.targets.fit import (Part, largest_states, largest_steps, link_probe, measure_overhead,
+                               synthetic_controller)
+from tvlqg.targets.runner import write_estimator_adapter
+from tvlqg.verify import replay_states
 
 
 def _log(msg: str) -> None:
@@ -25,12 +37,6 @@ def _log(msg: str) -> None:
 
 
 def sizes_table(out: Path) -> list[str]:
-    from tvlqg.generate import generate_from_spec
-    from tvlqg.targets.controller import ControllerFiles, replay_on_target, size_report
-    from tvlqg.verify import replay_states
-    from tvlqg.riccati import synthesize
-    from tvlqg.spec import load_spec
-
     rows = ["| controller | scalar | core | tables | descriptor | API code | runtime code | "
             "flash (objects) | linked flash | instance RAM | replay firmware stack |",
             "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
@@ -60,12 +66,6 @@ COST_SIZES = [(1, 1, 0), (1, 1, 5), (2, 2, 3), (4, 2, 3), (8, 4, 5), (12, 6, 4)]
 
 
 def cost_table(out: Path) -> list[str]:
-    from tvlqg.generate import render_controller
-    from tvlqg.outputs import write_tree_atomic
-    from tvlqg.targets.controller import ControllerFiles
-    from tvlqg.targets.cost import measure_step_cost
-    from tvlqg.targets.fit import synthetic_controller
-
     rows = ["| n | m | d | multiply-adds | M4F float | M4F double | M0 float | M0 double |",
             "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     slopes: dict[tuple[str, str], list[tuple[int, float]]] = {}
@@ -103,12 +103,6 @@ OF_SPECS = ["examples/output_feedback.toml", "tests/fuzz/specs/fuzz_of.toml"]
 
 def output_feedback_cost_table(out: Path) -> list[str]:
     """Instructions per <prefix>_of_step (estimator + law) with every sample measured."""
-    from tvlqg.generate_estimator import render_output_feedback
-    from tvlqg.outputs import write_tree_atomic
-    from tvlqg.spec import load_spec_document
-    from tvlqg.targets.cost import measure_replay_cost
-    from tvlqg.targets.runner import write_estimator_adapter
-
     rows = ["| spec | n | q | m | d | estimator | M4F float | M4F double | M0 float | M0 double |",
             "| --- | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: |"]
     for spec in OF_SPECS:
@@ -151,8 +145,6 @@ FIT_ST = [(1, 0), (1, 5), (2, 3), (4, 5), (8, 10)]
 
 
 def fit_tables(out: Path) -> list[str]:
-    from tvlqg.targets.fit import Part, largest_states, largest_steps, link_probe, measure_overhead
-
     part = Part()
     rows = [f"Part: {part.flash // 1024} KiB flash, {part.ram // 1024} KiB RAM, "
             f"{part.stack // 1024} KiB stack; float.", ""]

@@ -9,6 +9,7 @@ only) and ``end <paths> <steps>``.
 
 from __future__ import annotations
 
+import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable
@@ -152,8 +153,6 @@ def run_replay_host(adapter_sources: Iterable[Path | str], inputs: np.ndarray, s
                     include_dirs: Iterable[Path | str] = (), defines: Iterable[str] = (),
                     cc: str = "gcc") -> ReplayResult:
     """The same replay program built for and run on the development machine."""
-    import subprocess
-
     build_dir = Path(build_dir)
     write_replay_sources(build_dir, scalar, inputs, out_per_step)
     build = host_build(_replay_sources(build_dir, adapter_sources), build_dir,

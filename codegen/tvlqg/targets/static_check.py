@@ -18,6 +18,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from tvlqg.cases import generate_from_spec
+from tvlqg.datafiles import runtime_dir
 from tvlqg.targets.toolchain import C_STD_FLAGS, WARNING_FLAGS, ToolchainError, find_tool, run_tool
 
 CPPCHECK_FLAGS = ("--enable=warning,style,performance,portability", "--std=c99",
@@ -60,9 +62,6 @@ def analyse_folder(folder: Path, include_dirs: list[Path]) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from tvlqg.datafiles import runtime_dir
-    from tvlqg.generate import generate_from_spec
-
     ap = argparse.ArgumentParser(prog="python -m tvlqg.targets.static_check",
                                  description=__doc__.splitlines()[0])
     ap.add_argument("specs", nargs="+", help="spec files to generate and analyse")

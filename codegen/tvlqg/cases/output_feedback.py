@@ -1,29 +1,35 @@
-"""`tvlqg synth` and `tvlqg simulate` for output-feedback specs (a ``[sensor]`` table).
-
-cmd_synth / cmd_simulate hand a spec with a sensor to :func:`synth` / :func:`simulate`; their
-state-feedback paths are unchanged.
-"""
+"""Output feedback (seed 000, section 3): the law sees noisy measurements through an estimator.
+The :class:`tvlqg.cases.base.Case` of a spec with a ``[sensor]`` table."""
 
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from tvlqg import limits
-from tvlqg.outputs import write_text_atomic
-from tvlqg.mc_table import TableRow, table_lines as mc_table_lines
-from tvlqg.strict_json import json_text
+from tvlqg.casenames import OUTPUT_FEEDBACK
+from tvlqg.cases.base import Options
+from tvlqg.cases.state_feedback import result_document, summary_lines
+from tvlqg.generate_estimator import OFGenerated, generate_output_feedback
+from tvlqg.mc_table import TableRow
+from tvlqg.mc_table import table_lines as mc_table_lines
+from tvlqg.of_target_sizes import print_target_sizes
 from tvlqg.output_feedback import comparison_rows, design_output_feedback, paired_difference
-from tvlqg.simulate_output_feedback import CHUNK
+from tvlqg.outputs import write_text_atomic
+from tvlqg.plots_output_feedback import plot_estimate
+from tvlqg.simulate_output_feedback import CHUNK, simulate_output_feedback
+from tvlqg.spec import SpecDocument, load_spec_document
+from tvlqg.strict_json import json_text
+from tvlqg.verify import check_replay
+from tvlqg.verify_estimator import OFVerifyReport, verify_output_feedback_spec
 
 PLOT_RUNS = 2000
 LAWS = 4  # rows of the comparison table (tvlqg.output_feedback.comparison_rows)
 
 
 def synth_lines(des) -> list[str]:
-    from tvlqg.cmd_synth import summary_lines
-
     p, s, t3 = des.problem, des.sensor, des.theorem3
     k3 = int(np.argmin(t3.gains.omega_min_eig))
     return summary_lines(p, des.state_feedback) + [
@@ -38,8 +44,6 @@ def synth_lines(des) -> list[str]:
 
 
 def synth_document(des) -> dict:
-    from tvlqg.cmd_synth import result_document
-
     doc = result_document(des.problem, des.state_feedback)
     t3 = des.theorem3
     doc["output_feedback"] = {
@@ -59,7 +63,7 @@ def synth_document(des) -> dict:
     return doc
 
 
-def synth(args, spec) -> int:
+def _synth(args, spec) -> int:
     des = design_output_feedback(spec.problem, spec.sensor)
     for line in synth_lines(des):
         print(line)
@@ -95,9 +99,7 @@ def check_runs(problem, sensor, runs: int, plot: bool) -> None:
                                                         PLOT_RUNS if plot else 0))
 
 
-def simulate(args, spec) -> int:
-    from tvlqg.simulate_output_feedback import simulate_output_feedback
-
+def _simulate(args, spec) -> int:
     check_runs(spec.problem, spec.sensor, args.runs, bool(args.plot))
     des = design_output_feedback(spec.problem, spec.sensor)
     rows = comparison_rows(des)
@@ -107,11 +109,48 @@ def simulate(args, spec) -> int:
     for line in table_lines(des, results, args.runs, args.seed):
         print(line)
     if args.plot:
-        from tvlqg.plots_output_feedback import plot_estimate
-
         runs = min(args.runs, PLOT_RUNS)  # paths of a smaller run with the same seed
         ce = simulate_output_feedback(des.problem, des.sensor, [rows[1].controller], runs,
                                       args.seed, keep_paths=True)[0]
         plot_estimate(des.problem, ce, args.plot)
         print(f"wrote {args.plot}")
     return 0
+
+
+class OutputFeedback:
+    name = OUTPUT_FEEDBACK
+    commands = ("synth", "simulate", "generate", "verify")
+
+    def load(self, path: Path) -> SpecDocument:
+        return load_spec_document(path, allow_sensor=True)
+
+    def synth(self, doc: SpecDocument, args) -> int:
+        return _synth(args, doc)
+
+    def simulate(self, doc: SpecDocument, args) -> int:
+        return _simulate(args, doc)
+
+    def generate(self, doc: SpecDocument, out_dir, opts: Options) -> OFGenerated:
+        return generate_output_feedback(doc, out_dir, scalar=opts.scalar,
+                                        past_horizon=opts.past_horizon, prefix=opts.prefix,
+                                        force=opts.force, estimator=opts.estimator, law=opts.law)
+
+    def generated_lines(self, gen: OFGenerated, args):
+        t, p = gen.tables, gen.source.prefix
+        yield (f"wrote {len(gen.files)} files to {args.output}: controller {p} "
+               f"(n={t.n}, m={t.m}, d={t.d}, steps={t.steps}, {t.scalar}, past horizon "
+               f"{t.past_horizon})")
+        yield from gen.memory.lines(p)
+        print_target_sizes(args, gen)  # estimator and controller on --target
+
+    def verify(self, doc: SpecDocument, opts: Options) -> OFVerifyReport:
+        check_replay(doc.problem, opts.steps, opts.paths, doc.sensor.q)
+        return verify_output_feedback_spec(doc, scalar=opts.scalar, cc=opts.cc, steps=opts.steps,
+                                           paths=opts.paths, seed=opts.seed,
+                                           past_horizon=opts.past_horizon, prefix=opts.prefix,
+                                           runner=opts.runner, estimator=opts.estimator,
+                                           law=opts.law)
+
+    def verified_lines(self, report: OFVerifyReport):
+        yield from report.generated.memory.lines(report.prefix)
+        yield from report.lines()

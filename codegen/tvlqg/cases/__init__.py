@@ -1,0 +1,62 @@
+"""The registry of the cases: the spec's tables pick one :class:`tvlqg.cases.base.Case`
+(:mod:`tvlqg.casenames`), and every command goes through it.
+
+    case, doc = case_for("examples/output_feedback.toml", "generate")
+    gen = case.generate(doc, "out", Options(scalar="float"))
+
+:func:`generate_from_spec` and :func:`verify_spec` are the same two steps for the Python API.
+A new case (e.g. delays with scheduled sensors) is one more module implementing the protocol
+and one more entry in :data:`CASES`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from tvlqg.casenames import OUTPUT_FEEDBACK, SCHEDULE, STATE_FEEDBACK, case_name
+from tvlqg.cases.base import Case, Options
+from tvlqg.cases.output_feedback import OutputFeedback
+from tvlqg.cases.schedule import Schedule
+from tvlqg.cases.state_feedback import StateFeedback
+from tvlqg.errors import SpecError
+from tvlqg.spec import read_document, reject_other_spec_kinds
+
+CASES: dict[str, Case] = {STATE_FEEDBACK: StateFeedback(), OUTPUT_FEEDBACK: OutputFeedback(),
+                          SCHEDULE: Schedule()}
+
+
+def case_for(spec_path, command: str, c_mode: str | None = None) -> tuple[Case, object]:
+    """The case of the spec at ``spec_path`` and its loaded document, for ``command``.
+
+    A spec of a case the command does not take is refused by naming the command that does;
+    ``c_mode`` (``--c-mode``) applies to schedule specs only."""
+    path = Path(spec_path)
+    document = read_document(path)
+    case = CASES[case_name(document)]
+    if command not in case.commands:
+        reject_other_spec_kinds(document)
+    if c_mode is not None and case.name != SCHEDULE:
+        raise SpecError("--c-mode", "applies to schedule specs (a [schedule] table) only")
+    return case, case.load(path)
+
+
+def generate_from_spec(spec_path, out_dir, *, scalar=None, past_horizon=None, prefix=None,
+                       force=False, output_feedback=None, c_mode=None):
+    """Load, design, render and write one spec's C (``out_dir`` None: in memory only); options
+    default to the spec's [codegen]. ``output_feedback``: {"estimator", "law"} of a [sensor]
+    spec; ``c_mode``: lean or exact for a [schedule] spec (lean by default)."""
+    case, doc = case_for(spec_path, "generate", c_mode)
+    opts = Options(scalar=scalar, past_horizon=past_horizon, prefix=prefix, force=force,
+                   c_mode=c_mode, **(output_feedback or {}))
+    return case.generate(doc, out_dir, opts)
+
+
+def verify_spec(spec_path, *, scalar=None, cc="gcc", steps=None, paths=4, seed=0,
+                past_horizon=None, prefix=None, runner=None, output_feedback=None, c_mode=None):
+    """Generate, compile and replay one spec's C against the golden model: a report with
+    ``ok`` and ``lines()``."""
+    case, doc = case_for(spec_path, "verify", c_mode)
+    opts = Options(scalar=scalar, past_horizon=past_horizon, prefix=prefix, cc=cc, steps=steps,
+                   paths=paths, seed=seed, runner=runner, c_mode=c_mode,
+                   **(output_feedback or {}))
+    return case.verify(doc, opts)

@@ -1,0 +1,69 @@
+"""The seam between the cases: one protocol every case implements, and the options they share.
+
+Spec -> design -> tables -> C -> verify is one flow; where state feedback, output feedback and
+a sensor schedule differ, the command modules call a :class:`Case` (picked by
+:func:`tvlqg.cases.case_for`), never a branch on the kind of spec.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterator, Protocol
+
+
+@dataclass(frozen=True)
+class Options:
+    """The command line's choices for generate and verify; None leaves the choice to the spec's
+    ``[codegen]`` table (or to the case's default). Each case reads the fields it has."""
+
+    scalar: str | None = None
+    past_horizon: str | None = None
+    prefix: str | None = None
+    force: bool = False
+    estimator: str = "full"  # output feedback: full or precomputed
+    law: str = "ce"  # output feedback: ce or theorem3
+    c_mode: str | None = None  # schedule: lean or exact
+    cc: str = "gcc"
+    steps: int | None = None
+    paths: int = 4
+    seed: int = 0
+    runner: Any = None  # a tvlqg.targets.runner.QemuRunner, or None for the host
+
+
+class Case(Protocol):
+    """One case of the problem. ``doc`` is what :meth:`load` returned."""
+
+    name: str  # tvlqg.casenames: STATE_FEEDBACK, OUTPUT_FEEDBACK or SCHEDULE
+    commands: tuple[str, ...]  # the commands that take a spec of this case
+
+    def load(self, path: Path) -> Any:
+        """The validated spec document of this case (SpecError naming the field)."""
+
+    def synth(self, doc: Any, args) -> int:
+        """``tvlqg synth``: design, print the summary, write ``--json``."""
+
+    def simulate(self, doc: Any, args) -> int:
+        """``tvlqg simulate``: Monte Carlo of the case's laws, print the table, ``--plot``."""
+
+    def generate(self, doc: Any, out_dir: Path | None, opts: Options) -> Any:
+        """The C files in memory (``.files``), written atomically to ``out_dir`` if given."""
+
+    def generated_lines(self, gen: Any, args) -> Iterator[str]:
+        """What ``tvlqg generate`` prints about ``gen`` (sizes; target sizes with --target)."""
+
+    def verify(self, doc: Any, opts: Options) -> Any:
+        """Compile the C, replay it against the golden model: a report with ``ok``."""
+
+    def verified_lines(self, report: Any) -> Iterator[str]:
+        """What ``tvlqg verify`` prints about ``report``."""
+
+
+def codegen_options(doc, opts: Options) -> dict:
+    """The spec's ``[codegen]`` options overridden by the command line's scalar/past horizon."""
+    options = dict(doc.codegen)
+    if opts.scalar is not None:
+        options["scalar"] = opts.scalar
+    if opts.past_horizon is not None:
+        options["past_horizon"] = opts.past_horizon
+    return options

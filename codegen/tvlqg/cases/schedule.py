@@ -1,0 +1,45 @@
+"""Sensor scheduling (seed 001): which sensors to read at each step, traded against their usage
+costs. The :class:`tvlqg.cases.base.Case` of a spec with a ``[schedule]`` table; the search
+itself is ``tvlqg schedule`` (:mod:`tvlqg.cmd_schedule`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from tvlqg.casenames import SCHEDULE
+from tvlqg.cases.base import Options
+from tvlqg.errors import SpecError
+from tvlqg.schedule.generate_verify import (GeneratedSchedule, ScheduleVerifyReport,
+                                            generate_schedule, verify_schedule)
+from tvlqg.schedule.spec import ScheduleDocument, document_from_dict
+from tvlqg.spec import read_document
+
+
+class Schedule:
+    name = SCHEDULE
+    commands = ("generate", "verify", "schedule")
+
+    def load(self, path: Path) -> ScheduleDocument:
+        return document_from_dict(read_document(path), path)
+
+    def synth(self, doc: ScheduleDocument, args) -> int:
+        raise SpecError("schedule", "this is a schedule spec; use `tvlqg schedule`")
+
+    simulate = synth
+
+    def generate(self, doc: ScheduleDocument, out_dir, opts: Options) -> GeneratedSchedule:
+        return generate_schedule(doc, out_dir, c_mode=opts.c_mode, prefix=opts.prefix,
+                                 force=opts.force, scalar=opts.scalar,
+                                 past_horizon=opts.past_horizon)
+
+    def generated_lines(self, gen: GeneratedSchedule, args):
+        yield from gen.lines()
+
+    def verify(self, doc: ScheduleDocument, opts: Options) -> ScheduleVerifyReport:
+        return verify_schedule(doc, c_mode=opts.c_mode, cc=opts.cc, seed=opts.seed,
+                               prefix=opts.prefix, scalar=opts.scalar,
+                               past_horizon=opts.past_horizon, runner=opts.runner,
+                               steps=opts.steps)
+
+    def verified_lines(self, report: ScheduleVerifyReport):
+        yield from report.lines()

@@ -1,0 +1,149 @@
+"""State feedback (seed 000, Theorem 2): the law sees x_k. The :class:`tvlqg.cases.base.Case`
+of a spec without ``[sensor]`` or ``[schedule]`` table."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from tvlqg import limits
+from tvlqg.baselines import delay_ignoring
+from tvlqg.casenames import STATE_FEEDBACK
+from tvlqg.cases.base import Options, codegen_options
+from tvlqg.errors import SpecError
+from tvlqg.evaluate import expected_cost
+from tvlqg.generate import GeneratedController, render_controller
+from tvlqg.harness import HostRunner
+from tvlqg.mc_table import TableRow, table_lines
+from tvlqg.outputs import write_text_atomic, write_tree_atomic
+from tvlqg.plots import plot_trajectories
+from tvlqg.simulate import gains_law, simulate
+from tvlqg.spec import SpecDocument, load_spec_document, spec_hash
+from tvlqg.state_feedback import synthesize
+from tvlqg.strict_json import json_text
+from tvlqg.targets.cli_hooks import print_target_sizes
+from tvlqg.verify import VerifyReport, check_replay, verify_problem
+
+
+def result_document(problem, gains) -> dict:
+    """The JSON contract: J_opt, Kx (T x m x n), Ku (T x d x m x m, j multiplies u_{k-d+j}),
+    k_off (T x m), omega_min_eig (T), plus sizes."""
+    doc = {
+        "name": problem.name,
+        "horizon": "infinite" if problem.infinite else problem.horizon,
+        "n": problem.n, "m": problem.m, "d": problem.d, "delays": list(problem.delays),
+        "J_opt": gains.J_opt,
+        "Kx": gains.Kx.tolist(), "Ku": gains.Ku.tolist(), "k_off": gains.k_off.tolist(),
+        "omega_min_eig": gains.omega_min_eig.tolist(),
+        "law": "u_k = -(Kx[k] x_k + sum_j Ku[k][j] u_{k-d+j} + k_off[k])",
+    }
+    return doc
+
+
+def summary_lines(problem, gains) -> list[str]:
+    horizon = "infinite (stationary gains)" if problem.infinite else f"N = {problem.horizon}"
+    k_min = int(np.argmin(gains.omega_min_eig))
+    lines = [
+        f"{problem.name}: n = {problem.n} states, m = {problem.m} inputs, delays "
+        f"{', '.join(map(str, problem.delays))} (d = {problem.d}), {horizon}",
+        f"Omega_k > 0 at every k: smallest eigenvalue {gains.omega_min_eig[k_min]:.6g} at k = {k_min}",
+    ]
+    if gains.ms_radius is not None:
+        lines.append(f"closed loop mean-square stable: spectral radius of its second-moment map "
+                     f"{gains.ms_radius:.6g} < 1")
+    if gains.J_opt is not None:
+        lines.append(f"J* = {gains.J_opt:.10g}  (exact optimal cost for the given x_0, u_-d..u_-1)")
+    return lines
+
+
+def check_runs(problem, runs: int, keep_paths: bool) -> None:
+    """Refuse a Monte Carlo run that needs more memory than the limit, naming --runs."""
+    n, m, d, T = problem.n, problem.m, problem.d, problem.steps
+    limits.check("--runs", f"{runs} runs of {T} steps (n = {n}, m = {m}, d = {d}) need",
+                 limits.simulation_work(n, m, d, T, runs, keep_paths))
+
+
+def options_and_gains(doc: SpecDocument, opts: Options) -> tuple[dict, object]:
+    """The spec's [codegen] options overridden by the command line, and the gains they need
+    (with the appended stationary law for the ``stationary`` past-horizon policy)."""
+    options = codegen_options(doc, opts)
+    gains = synthesize(doc.problem, with_stationary=options["past_horizon"] == "stationary")
+    return options, gains
+
+
+class StateFeedback:
+    name = STATE_FEEDBACK
+    commands = ("synth", "simulate", "generate", "verify")
+
+    def load(self, path: Path) -> SpecDocument:
+        # allow_sensor: a [sensor] spec never gets here; the flag keeps the loader's own message
+        # for the commands that refuse a [schedule] spec (reject_other_spec_kinds)
+        return load_spec_document(path, allow_sensor=True)
+
+    def synth(self, doc: SpecDocument, args) -> int:
+        problem = doc.problem
+        gains = synthesize(problem)
+        for line in summary_lines(problem, gains):
+            print(line)
+        if args.json:
+            write_text_atomic(args.json, json_text(result_document(problem, gains)), "--json")
+            print(f"wrote {args.json}")
+        return 0
+
+    def simulate(self, doc: SpecDocument, args) -> int:
+        problem = doc.problem
+        if problem.infinite:
+            raise SpecError("horizon", "is infinite; a simulation needs a finite horizon (a "
+                                       "number of steps)")
+        check_runs(problem, args.runs, keep_paths=bool(args.plot))
+        gains = synthesize(problem)
+        laws = [("optimal (Theorem 2)", gains, gains.J_opt),
+                ("delay-ignoring (Remark 2)", delay_ignoring(problem), None)]
+        rows, results = [], []
+        for i, (label, g, exact) in enumerate(laws):
+            exact = expected_cost(problem, g, f"{label}: exact E[J]") if exact is None else exact
+            print(f"simulate: {label} ...", file=sys.stderr, flush=True)
+            r = simulate(problem, gains_law(g), args.runs, args.seed + i,
+                         keep_paths=bool(args.plot), progress=True, stage=f"simulate {label}")
+            rows.append(TableRow(label, "true state", r.mean, r.stderr, exact))
+            results.append((label, r))
+        print(f"{problem.name}: {args.runs} runs, seed {args.seed} (law i uses seed "
+              f"{args.seed} + i)")
+        for line in table_lines(rows):
+            print(line)
+        if args.plot:
+            plot_trajectories(problem, results, args.plot)
+            print(f"wrote {args.plot}")
+        return 0
+
+    def generate(self, doc: SpecDocument, out_dir, opts: Options) -> GeneratedController:
+        options, gains = options_and_gains(doc, opts)
+        gen = render_controller(doc.problem, gains, scalar=options["scalar"],
+                                past_horizon=options["past_horizon"], prefix=opts.prefix,
+                                spec_hash=spec_hash(doc.problem, options))
+        if out_dir is not None:
+            write_tree_atomic(gen.files, out_dir, force=opts.force)
+        return gen
+
+    def generated_lines(self, gen: GeneratedController, args):
+        t, p = gen.tables, gen.source.prefix
+        yield (f"wrote {len(gen.files)} files to {args.output}: controller {p} "
+               f"(n={t.n}, m={t.m}, d={t.d}, steps={t.steps}, {t.scalar}, past horizon "
+               f"{t.past_horizon})")
+        yield from gen.memory.lines(p)
+        print_target_sizes(args, gen)
+
+    def verify(self, doc: SpecDocument, opts: Options) -> VerifyReport:
+        check_replay(doc.problem, opts.steps, opts.paths)
+        options, gains = options_and_gains(doc, opts)
+        return verify_problem(doc.problem, gains, scalar=options["scalar"],
+                              past_horizon=options["past_horizon"],
+                              runner=opts.runner or HostRunner(opts.cc), steps=opts.steps,
+                              paths=opts.paths, seed=opts.seed, prefix=opts.prefix,
+                              spec_hash=spec_hash(doc.problem, options))
+
+    def verified_lines(self, report: VerifyReport):
+        yield from report.generated.memory.lines(report.prefix)
+        yield from report.lines()

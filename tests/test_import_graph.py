@@ -1,0 +1,145 @@
+"""The package's import graph, read from the source with ``ast``: no cycles, and no imports
+inside functions except the few listed here, each with its reason (issue 10).
+
+An import inside a function hides a cycle from the reader and from this test; the only ones
+allowed are for optional or heavy dependencies a command may never need.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parents[1] / "codegen" / "tvlqg"
+
+# (module, imported module) -> why it is imported inside a function
+ALLOWED_INNER = {
+    ("tvlqg", "importlib"): "the lazy top-level API (PEP 562) keeps `tvlqg --version` light",
+    ("tvlqg.plots", "matplotlib"): "matplotlib is heavy and only --plot needs it",
+    ("tvlqg.plots", "matplotlib.pyplot"): "matplotlib is heavy and only --plot needs it",
+    ("tvlqg.plots_output_feedback", "matplotlib"): "matplotlib: only --plot needs it",
+    ("tvlqg.plots_output_feedback", "matplotlib.pyplot"): "matplotlib: only --plot needs it",
+    ("tvlqg.schedule.plot", "matplotlib"): "matplotlib: only --plot needs it",
+    ("tvlqg.schedule.plot", "matplotlib.pyplot"): "matplotlib: only --plot needs it",
+}
+# modules of the C runtime family under rework on another branch (issue 10, runtime part):
+# their in-function imports go when they move; none of them hides a cycle (checked below)
+PENDING = {"tvlqg.schedule.generate_verify"}
+
+
+def module_name(path: Path) -> str:
+    parts = list(path.relative_to(PACKAGE.parent).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def modules() -> dict[str, Path]:
+    return {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
+
+
+def imported(node: ast.AST, name: str, is_package: bool) -> list[str]:
+    """The absolute module names an Import/ImportFrom node of module ``name`` refers to."""
+    if isinstance(node, ast.Import):
+        return [a.name for a in node.names]
+    base = name.split(".") if is_package else name.split(".")[:-1]
+    if node.level:
+        base = base[:len(base) - node.level + 1]
+        target = ".".join(base + ([node.module] if node.module else []))
+    else:
+        target = node.module
+    return [target] + [f"{target}.{a.name}" for a in node.names]
+
+
+def scan() -> tuple[dict[str, set[str]], list[tuple[str, int, str]]]:
+    """(module -> the package modules it imports, [(module, line, imported) inside functions])."""
+    mods = modules()
+    graph, inner = {}, []
+    for name, path in mods.items():
+        tree = ast.parse(path.read_text(), str(path))
+        deps: set[str] = set()
+
+        def visit(node: ast.AST, in_function: bool) -> None:
+            for child in ast.iter_child_nodes(node):
+                if isinstance(child, (ast.Import, ast.ImportFrom)):
+                    targets = imported(child, name, path.name == "__init__.py")
+                    deps.update(t for t in targets if t in mods and t != name)
+                    if in_function:
+                        inner.append((name, child.lineno, targets[0]))
+                visit(child, in_function or isinstance(
+                    child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)))
+
+        visit(tree, False)
+        graph[name] = deps
+    return graph, inner
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components with more than one module (Tarjan)."""
+    index, low, stack, on_stack, out = {}, {}, [], set(), []
+
+    def connect(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph[v]):
+            if w not in index:
+                connect(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1 or v in graph[v]:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            connect(v)
+    return out
+
+
+def test_the_scan_sees_the_package():
+    graph, _ = scan()
+    assert "tvlqg.cli" in graph and "tvlqg.cases" in graph
+    assert "tvlqg.cases.state_feedback" in graph["tvlqg.cases"]
+
+
+def test_no_import_cycles():
+    graph, _ = scan()
+    assert cycles(graph) == []
+
+
+def test_no_cycle_hidden_by_an_import_inside_a_function():
+    graph, inner = scan()
+    mods = modules()
+    for name, _, target in inner:  # count the allowed and pending ones as module-level too
+        if target in mods:
+            graph[name].add(target)
+    assert cycles(graph) == []
+
+
+def test_imports_inside_functions_only_for_optional_heavy_dependencies():
+    _, inner = scan()
+    unexpected = [f"{name}:{line} imports {target}" for name, line, target in inner
+                  if (name, target) not in ALLOWED_INNER and name not in PENDING]
+    assert unexpected == []
+
+
+def test_the_allow_list_has_no_stale_entries():
+    _, inner = scan()
+    seen = {(name, target) for name, _, target in inner}
+    assert sorted(set(ALLOWED_INNER) - seen) == []
+    assert all(reason for reason in ALLOWED_INNER.values())
+
+
+def test_the_checker_finds_a_cycle_and_an_inner_import():
+    """The test would fail on the issue's cycles: a two-module loop is found."""
+    assert cycles({"a": {"b"}, "b": {"a"}, "c": set()}) == [["a", "b"]]
+    tree = ast.parse("def f():\n    from tvlqg.spec import read_document\n")
+    node = tree.body[0].body[0]
+    assert imported(node, "tvlqg.x", False)[0] == "tvlqg.spec"
