@@ -1,0 +1,1 @@
+"""The C writer: every file of a generated controller, rendered in memory."""

@@ -1,0 +1,1 @@
+"""Synthesis: the coupled Riccati recursion, stationary law, estimator, Theorem 3, baselines."""

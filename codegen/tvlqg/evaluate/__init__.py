@@ -1,0 +1,1 @@
+"""Exact expected costs, closed-loop moments and Monte Carlo simulation of the laws."""
