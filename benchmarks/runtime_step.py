@@ -25,10 +25,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "codegen"))
 
-from tvlqg.gains import Gains  # noqa: E402
-from tvlqg.generate import render_controller  # noqa: E402
-from tvlqg.harness import STRICT_CFLAGS  # noqa: E402
-from tvlqg.problem import Problem  # noqa: E402
+from tvlqg.design.gains import Gains  # noqa: E402
+from tvlqg.c.controller import render_controller  # noqa: E402
+from tvlqg.verify.harness import STRICT_CFLAGS  # noqa: E402
+from tvlqg.spec.problem import Problem  # noqa: E402
 
 SIZES = [(1, 1, 5), (4, 2, 3), (8, 4, 10), (16, 8, 20)]  # (n, m, d)
 STEPS = 64  # stored gain steps (policy hold: benchmark steps run past them)

@@ -1,4 +1,4 @@
-"""Synthesis speed: the coupled Riccati recursion (tvlqg.riccati, eqs. 24-26) against the exact
+"""Synthesis speed: the coupled Riccati recursion (tvlqg.design.riccati, eqs. 24-26) against the exact
 dense DP on the augmented state (tests/reference_dp.py) on the same problems.
 
 n = 6, m = 2, N = 500, every D_i nonzero, d in 5, 20, 50, 100 (issue 2, item 10). Both run single
@@ -23,7 +23,7 @@ import numpy as np  # noqa: E402
 
 from problem_factory import random_problem  # noqa: E402
 from reference_dp import solve_reference  # noqa: E402
-from tvlqg.riccati import coupled_riccati  # noqa: E402
+from tvlqg.design.riccati import coupled_riccati  # noqa: E402
 
 
 def best_time(fn, repeat):

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 from problem_factory import random_problem
 
-from tvlqg.harness import STRICT_CFLAGS
-from tvlqg.problem import Problem
-from tvlqg.state_feedback import synthesize
+from tvlqg.verify.harness import STRICT_CFLAGS
+from tvlqg.spec.problem import Problem
+from tvlqg.design.state_feedback import synthesize
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = REPO / "examples"

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from problem_factory import random_problem
-from tvlqg.sensor import Sensor
+from tvlqg.spec.sensor import Sensor
 
 
 def random_sensor(rng, p, q=2, g_var=0.3, hbar=0.5, x0_cov=True) -> Sensor:

@@ -1,6 +1,6 @@
 """Seed 000's affine recursions and cost formulas exactly as printed, for docs/errata.md.
 
-They reuse the feedback quantities (P, P^j, M, M^j, Omega) of tvlqg.riccati, which agree with the
+They reuse the feedback quantities (P, P^j, M, M^j, Omega) of tvlqg.design.riccati, which agree with the
 exact DP; only the printed affine terms and cost expressions are evaluated here. Conventions of
 the seed: every quantity beyond N is zero, P^j = M^j = 0 for j < 0, D_i = 0 for i > d.
 """

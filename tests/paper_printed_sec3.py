@@ -10,14 +10,14 @@ Printed (one delay d; Q_w is the seed's second moment E[w w']):
                   + Dbar_0 u_k u_k' Dbar_0' + Dbar_d u_{k-d} u_{k-d}' Dbar_d'] + Q_w
 
 ``innovation`` and ``cross_terms`` switch single corrections on, to measure each one alone.
-Batched like tvlqg.estimator: xhat (R, n), Sigma (R, n, n), hist (R, d, m), u (R, m), z (R, q).
+Batched like tvlqg.design.estimator: xhat (R, n), Sigma (R, n, n), hist (R, d, m), u (R, m), z (R, q).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from tvlqg.estimator import estimator_gain
+from tvlqg.design.estimator import estimator_gain
 
 
 def printed_step(p, s, k, xhat, Sigma, hist, u, z, innovation="C"):
@@ -39,7 +39,7 @@ def printed_step(p, s, k, xhat, Sigma, hist, u, z, innovation="C"):
 
 
 class PrintedLemma2Estimator:
-    """The printed Lemma 2 as a batched estimator for tvlqg.simulate_output_feedback."""
+    """The printed Lemma 2 as a batched estimator for tvlqg.evaluate.simulate_output_feedback."""
 
     def __init__(self, p, s, innovation="C"):
         self.p, self.s, self.innovation = p, s, innovation

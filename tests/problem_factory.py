@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tvlqg.problem import Problem
+from tvlqg.spec.problem import Problem
 
 
 def random_problem(rng, n=3, m=2, d=3, N=12, delays=None, phi2=0.3, affine=True, scale=0.5,

@@ -11,7 +11,7 @@ With V_{k+1}(z) = z'S z + 2 s'z + c, the generalized Riccati step for multiplica
     c_k = c + tr(S E[WW']) + 2 s'Wm - sigma'Omega^{-1} sigma,
 
 where W = [w; 0], Wm = E[W], Rho = E[nu W]. J* = z_0'S_0 z_0 + 2 s_0'z_0 + c_0. This shares no code
-with tvlqg.riccati: dense matrices, one plain loop, explicit inverses.
+with tvlqg.design.riccati: dense matrices, one plain loop, explicit inverses.
 """
 
 from __future__ import annotations

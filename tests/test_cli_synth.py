@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg.state_feedback import synthesize
-from tvlqg.spec import load_spec
+from tvlqg.design.state_feedback import synthesize
+from tvlqg.spec.document import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 EX1 = ROOT / "examples" / "paper_example1.toml"

@@ -17,9 +17,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tvlqg import cli, cli_options, cmd_synth
-from tvlqg.cli_options import APPLIES, EXCLUDES, NEEDS, SCHEDULE, SENSOR, STATE
-from tvlqg.errors import SpecError
+from tvlqg import cli
+from tvlqg.cli import options as cli_options
+from tvlqg.cli import synth as cmd_synth
+from tvlqg.cli.options import APPLIES, EXCLUDES, NEEDS, SCHEDULE, SENSOR, STATE
+from tvlqg.common.errors import SpecError
 from tvlqg.status_names import STATUS_ENUMS, parse_status_enum, status_counts, status_names
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -195,7 +197,7 @@ def bad_values(kind):
 def numeric_cases():
     for command, parser in subparsers().items():
         for action in options(parser):
-            if getattr(action.type, "__module__", None) == "tvlqg.cli_types":
+            if getattr(action.type, "__module__", None) == "tvlqg.cli.types":
                 for value in bad_values(action.type):
                     yield command, cli_options.option_name(action), value
 
@@ -205,7 +207,7 @@ def test_every_numeric_option_has_a_validator():
     for command, names in NUMERIC.items():
         for action in options(parsers[command]):
             if cli_options.option_name(action) in names:
-                assert action.type.__module__ == "tvlqg.cli_types", (command, action.dest)
+                assert action.type.__module__ == "tvlqg.cli.types", (command, action.dest)
 
 
 @pytest.mark.parametrize("command,option,value", list(numeric_cases()))
@@ -335,7 +337,7 @@ def filled_later() -> dict[tuple[str, str], str]:
     from tvlqg.schedule.bounds import DEFAULT_STATES
     from tvlqg.schedule.generate_verify import DEFAULT_C_MODE
     from tvlqg.schedule.spec import SEARCH_DEFAULTS
-    from tvlqg.spec import CODEGEN_DEFAULTS
+    from tvlqg.spec.document import CODEGEN_DEFAULTS
 
     assert SEARCH_DEFAULTS["max_states"] == DEFAULT_STATES
     out = {}

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from codegen_helpers import problem_and_gains, tool, write_files
-from tvlqg.cliterals import c_literal, parse_c_literal
-from tvlqg.errors import TvlqgError
-from tvlqg.generate import render_controller
+from tvlqg.common.literals import c_literal, parse_c_literal
+from tvlqg.common.errors import TvlqgError
+from tvlqg.c.controller import render_controller
 
 SPECIAL = [0.0, -0.0, 1.0, -1.0, 0.1, 1e-25, -1e-300, 5e-324, 2.2250738585072014e-308,
            1.7976931348623157e308, 3.4028234663852886e38, 1.401298464324817e-45,

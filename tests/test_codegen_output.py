@@ -9,11 +9,12 @@ import pytest
 from codegen_helpers import (EXAMPLES, compile_objects, infinite_problem, problem_and_gains, tool,
                              write_files)
 
-from tvlqg import __version__, outputs
+from tvlqg import __version__
+from tvlqg.common import outputs
 from tvlqg.cli import main
-from tvlqg.errors import SpecError, TvlqgError
-from tvlqg.generate import render_controller
-from tvlqg.state_feedback import synthesize
+from tvlqg.common.errors import SpecError, TvlqgError
+from tvlqg.c.controller import render_controller
+from tvlqg.design.state_feedback import synthesize
 
 SPEC1 = EXAMPLES / "paper_example1.toml"
 
@@ -216,7 +217,7 @@ def test_runtime_needs_no_libm_and_no_globals(tmp_path, cc, nm):
     """The runtime's only external reference may be memset (a zeroing loop); no libm, no stdio,
     no malloc; and it defines no data (no globals): .data and .bss symbols are absent.
     Soft-float helpers (__aeabi_*) of libgcc appear on the Cortex-M0 (no FPU)."""
-    from tvlqg.datafiles import runtime_sources
+    from tvlqg.common.datafiles import runtime_sources
 
     write_files({f"runtime/{k}": v for k, v in runtime_sources().items()}, tmp_path)
     tool(cc.split()[0])

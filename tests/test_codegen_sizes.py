@@ -7,7 +7,7 @@ import pytest
 from codegen_helpers import (compile_objects, nm_sizes, problem_and_gains, section_sizes, tool,
                              write_files)
 
-from tvlqg.generate import render_controller
+from tvlqg.c.controller import render_controller
 
 ARM = "arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16"
 TARGETS = {  # data model -> (compiler, nm, size)
@@ -51,8 +51,8 @@ def test_example1_figures():
     """Example 1 (n = m = 1, d = 5, N = 30), counted by hand: 31 + 155 + 31 + 5 = 222 values."""
     from codegen_helpers import EXAMPLES
 
-    from tvlqg.spec import load_spec
-    from tvlqg.state_feedback import synthesize
+    from tvlqg.spec.document import load_spec
+    from tvlqg.design.state_feedback import synthesize
 
     p = load_spec(EXAMPLES / "paper_example1.toml")
     g = synthesize(p)

@@ -12,10 +12,10 @@ import pytest
 import scipy.integrate
 import scipy.linalg
 
-from tvlqg.continuous import c2d, split_delay, van_loan
-from tvlqg.errors import SpecError
-from tvlqg.state_feedback import synthesize
-from tvlqg.statespace import from_statespace
+from tvlqg.spec.continuous import c2d, split_delay, van_loan
+from tvlqg.common.errors import SpecError
+from tvlqg.design.state_feedback import synthesize
+from tvlqg.spec.statespace import from_statespace
 
 
 

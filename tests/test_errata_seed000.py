@@ -10,8 +10,8 @@ import pytest
 from paper_printed import affine_terms, cost_eq19, cost_eq28
 from problem_factory import random_problem
 from reference_dp import solve_reference
-from tvlqg.riccati import coupled_riccati
-from tvlqg.spec import load_spec
+from tvlqg.design.riccati import coupled_riccati
+from tvlqg.spec.document import load_spec
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

@@ -11,17 +11,17 @@ import numpy as np
 import pytest
 
 from paper_printed_sec3 import PrintedLemma2Estimator
-from tvlqg.closed_loop_moments import closed_loop_moments
-from tvlqg.estimator import Lemma2Estimator
-from tvlqg.gains import Gains
-from tvlqg.output_feedback import design_output_feedback, paired_difference
-from tvlqg.riccati import coupled_riccati
-from tvlqg.state_feedback import synthesize
-from tvlqg.simulate_output_feedback import (Controller, FixedGainEstimator,
+from tvlqg.evaluate.moments import closed_loop_moments
+from tvlqg.design.estimator import Lemma2Estimator
+from tvlqg.design.gains import Gains
+from tvlqg.design.output_feedback import design_output_feedback, paired_difference
+from tvlqg.design.riccati import coupled_riccati
+from tvlqg.design.state_feedback import synthesize
+from tvlqg.evaluate.simulate_output_feedback import (Controller, FixedGainEstimator,
                                             simulate_output_feedback)
-from tvlqg.spec import load_spec_document, problem_from_document
-from tvlqg.spec_sensor import make_sensor
-from tvlqg.theorem3 import estimate_system_problem
+from tvlqg.spec.document import load_spec_document, problem_from_document
+from tvlqg.spec.sensor_table import make_sensor
+from tvlqg.design.theorem3 import estimate_system_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "output_feedback.toml"

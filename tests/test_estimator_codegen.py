@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 
 from of_factory import random_case
-from tvlqg.ctables import build_tables
-from tvlqg.estimator import estimator_step
+from tvlqg.tables.controller import build_tables
+from tvlqg.design.estimator import estimator_step
 from tvlqg.generate_estimator import estimator_tables, output_feedback_law, render_output_feedback
 from tvlqg.golden_estimator import golden_est_run
-from tvlqg.harness import HostRunner
-from tvlqg.memory_layout import ILP32
+from tvlqg.verify.harness import HostRunner
+from tvlqg.tables.memory import ILP32
 from tvlqg.verify_estimator import measurement_paths, verify_output_feedback
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -38,7 +38,7 @@ def case():
 
 @pytest.mark.parametrize("mode", ["full", "precomputed"])
 def test_golden_float64_is_the_python_estimator(case, mode):
-    """The golden chain (C order) and tvlqg.estimator (numpy order) agree to rounding."""
+    """The golden chain (C order) and tvlqg.design.estimator (numpy order) agree to rounding."""
     p, s = case
     g = output_feedback_law(p, s, "ce")
     et = estimator_tables(p, s, g, "double", mode)
@@ -141,8 +141,8 @@ def test_same_spec_same_bytes(case):
 @pytest.mark.parametrize("mode", ["full", "precomputed"])
 def test_sizes_match_the_cortex_m_objects(tmp_path, scalar, mode):
     from tvlqg.generate_estimator import generate_output_feedback
-    from tvlqg.of_target_sizes import of_target_sizes
-    from tvlqg.spec import load_spec_document
+    from tvlqg.targets.output_feedback_sizes import of_target_sizes
+    from tvlqg.spec.document import load_spec_document
 
     doc = load_spec_document(EXAMPLE, allow_sensor=True)
     gen = generate_output_feedback(doc, tmp_path / "of", scalar=scalar, estimator=mode)

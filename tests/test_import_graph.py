@@ -15,10 +15,10 @@ PACKAGE = Path(__file__).resolve().parents[1] / "codegen" / "tvlqg"
 # (module, imported module) -> why it is imported inside a function
 ALLOWED_INNER = {
     ("tvlqg", "importlib"): "the lazy top-level API (PEP 562) keeps `tvlqg --version` light",
-    ("tvlqg.plots", "matplotlib"): "matplotlib is heavy and only --plot needs it",
-    ("tvlqg.plots", "matplotlib.pyplot"): "matplotlib is heavy and only --plot needs it",
-    ("tvlqg.plots_output_feedback", "matplotlib"): "matplotlib: only --plot needs it",
-    ("tvlqg.plots_output_feedback", "matplotlib.pyplot"): "matplotlib: only --plot needs it",
+    ("tvlqg.evaluate.plots", "matplotlib"): "matplotlib is heavy and only --plot needs it",
+    ("tvlqg.evaluate.plots", "matplotlib.pyplot"): "matplotlib is heavy and only --plot needs it",
+    ("tvlqg.evaluate.plots_output_feedback", "matplotlib"): "matplotlib: only --plot needs it",
+    ("tvlqg.evaluate.plots_output_feedback", "matplotlib.pyplot"): "matplotlib: only --plot needs it",
     ("tvlqg.schedule.plot", "matplotlib"): "matplotlib: only --plot needs it",
     ("tvlqg.schedule.plot", "matplotlib.pyplot"): "matplotlib: only --plot needs it",
 }
@@ -140,6 +140,6 @@ def test_the_allow_list_has_no_stale_entries():
 def test_the_checker_finds_a_cycle_and_an_inner_import():
     """The test would fail on the issue's cycles: a two-module loop is found."""
     assert cycles({"a": {"b"}, "b": {"a"}, "c": set()}) == [["a", "b"]]
-    tree = ast.parse("def f():\n    from tvlqg.spec import read_document\n")
+    tree = ast.parse("def f():\n    from tvlqg.spec.document import read_document\n")
     node = tree.body[0].body[0]
-    assert imported(node, "tvlqg.x", False)[0] == "tvlqg.spec"
+    assert imported(node, "tvlqg.x", False)[0] == "tvlqg.spec.document"

@@ -22,14 +22,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tvlqg import limits
+from tvlqg.common import limits
 from tvlqg.cli import build_parser, main
-from tvlqg.errors import SpecError
-from tvlqg.spec import make_problem
-from tvlqg.state_feedback import synthesize
-from tvlqg.simulate import gains_law, simulate
-from tvlqg.spec import load_spec, load_spec_document
-from tvlqg.stationary import stationary_gains
+from tvlqg.common.errors import SpecError
+from tvlqg.spec.document import make_problem
+from tvlqg.design.state_feedback import synthesize
+from tvlqg.evaluate.simulate import gains_law, simulate
+from tvlqg.spec.document import load_spec, load_spec_document
+from tvlqg.design.stationary import stationary_gains
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"

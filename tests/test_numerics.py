@@ -26,25 +26,25 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_discrete_are
 
-from tvlqg import stationary
-from tvlqg.baselines import zero_input
-from tvlqg.closed_loop_moments import closed_loop_moments
-from tvlqg.errors import SynthesisError, TvlqgError
+from tvlqg.design import stationary
+from tvlqg.design.baselines import zero_input
+from tvlqg.evaluate.moments import closed_loop_moments
+from tvlqg.common.errors import SynthesisError, TvlqgError
 from tvlqg.est_tables import build_est_tables
-from tvlqg.estimator import estimator_step
-from tvlqg.evaluate import augmented_system, expected_cost
-from tvlqg.numerics import NonFiniteError
-from tvlqg.spec import make_problem
-from tvlqg.riccati import coupled_riccati
-from tvlqg.state_feedback import synthesize
+from tvlqg.design.estimator import estimator_step
+from tvlqg.evaluate.exact import augmented_system, expected_cost
+from tvlqg.common.numerics import NonFiniteError
+from tvlqg.spec.document import make_problem
+from tvlqg.design.riccati import coupled_riccati
+from tvlqg.design.state_feedback import synthesize
 from tvlqg.schedule.costs import ScheduleCost, evaluate_schedules
 from tvlqg.schedule.riccati import control_riccati, covariance_trajectory, maps_for_modes
 from tvlqg.schedule.spec import load_schedule_spec
-from tvlqg.simulate import sample_mean, simulate, standard_error, zero_law
-from tvlqg.spec_sensor import make_sensor
-from tvlqg.stationary import MS_MARGIN, mean_square_test
-from tvlqg.strict_json import json_text
-from tvlqg.theorem3 import estimate_system_law
+from tvlqg.evaluate.simulate import sample_mean, simulate, standard_error, zero_law
+from tvlqg.spec.sensor_table import make_sensor
+from tvlqg.design.stationary import MS_MARGIN, mean_square_test
+from tvlqg.common.strict_json import json_text
+from tvlqg.design.theorem3 import estimate_system_law
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"

@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tvlqg.output_feedback import comparison_rows, design_output_feedback, paired_difference
-from tvlqg.simulate_output_feedback import simulate_output_feedback
-from tvlqg.spec import load_spec_document
+from tvlqg.design.output_feedback import comparison_rows, design_output_feedback, paired_difference
+from tvlqg.evaluate.simulate_output_feedback import simulate_output_feedback
+from tvlqg.spec.document import load_spec_document
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "output_feedback.toml"
@@ -60,8 +60,8 @@ def test_state_feedback_specs_keep_their_path(tmp_path):
 
 
 def test_python_state_feedback_loader_refuses_a_sensor_spec():
-    from tvlqg.errors import SpecError
-    from tvlqg.spec import load_spec
+    from tvlqg.common.errors import SpecError
+    from tvlqg.spec.document import load_spec
 
     with pytest.raises(SpecError) as info:
         load_spec(EXAMPLE)

@@ -4,7 +4,7 @@ Outputs: every output option of every command, given a bad path (a folder where 
 file where a folder goes, `.`, `..`, a missing or unwritable parent, a non-empty folder without
 --force, ...), is one stderr line naming the option, exit 2, before any work, nothing written and
 no temporary left; written files are 0666 & ~umask and folders 0777 & ~umask; a failed write
-leaves the old output. Names: the lists of tvlqg.cnames are checked against the sources (every
+leaves the old output. Names: the lists of tvlqg.common.names are checked against the sources (every
 name the generator emits, every name next to it: runtime, drivers, firmware, adapters, the C
 library), every reserved name is refused for every spec kind (field `name` or `--prefix`), and
 names the rule lets through compile with the strict flags.
@@ -29,22 +29,23 @@ import pytest
 from codegen_helpers import problem_and_gains, tool
 from of_factory import random_case
 from test_schedule_spec import TINY
-from tvlqg import cnames, outputs
+from tvlqg.common import names as cnames
+from tvlqg.common import outputs
 from tvlqg.cli import main
-from tvlqg.errors import SpecError, TvlqgError
-from tvlqg.generate import render_controller
+from tvlqg.common.errors import SpecError, TvlqgError
+from tvlqg.c.controller import render_controller
 from tvlqg.generate_estimator import render_driver as render_of_driver
 from tvlqg.generate_estimator import render_output_feedback
-from tvlqg.harness import STRICT_CFLAGS
+from tvlqg.verify.harness import STRICT_CFLAGS
 from tvlqg.schedule.codegen_c import render as render_schedule
 from tvlqg.schedule.ctables import sched_tables
 from tvlqg.schedule.solve import solve
 from tvlqg.schedule.spec import document_from_dict, load_schedule_spec
-from tvlqg.spec import load_spec_document
+from tvlqg.spec.document import load_spec_document
 from tvlqg.targets import controller as target_controller
 from tvlqg.targets import schedule_replay
 from tvlqg.targets.runner import write_estimator_adapter
-from tvlqg.verify import render_driver
+from tvlqg.verify.controller import render_driver
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -282,7 +283,7 @@ def test_failed_folder_replacement_restores_the_old_folder(tmp_path, monkeypatch
 
 
 # --------------------------------------------------------------------------------------------
-# generated names: the lists of tvlqg.cnames against the sources
+# generated names: the lists of tvlqg.common.names against the sources
 
 TOKEN = re.compile(r"(?<![@\w])[A-Za-z_]\w*(?![@\w])")
 FILE_NAME = re.compile(r"(?<![@\w.-])[\w.-]+\.(?:c|h|mk|inc)\b")
@@ -314,7 +315,8 @@ def _python_c_text(path: Path) -> tuple[str, list[str]]:
 
 C_WRITERS = [ROOT / "codegen" / "tvlqg" / rel for rel in (
     "targets/controller.py", "targets/runner.py", "targets/replay.py", "targets/cost.py",
-    "targets/fit.py", "targets/schedule_replay.py", "of_target_sizes.py", "cbinding.py")]
+    "targets/fit.py", "targets/schedule_replay.py", "targets/output_feedback_sizes.py",
+    "verify/binding.py")]
 SYSTEM_HEADERS = "".join(f"#include <{h}>\n" for h in (
     "stdio.h", "stdlib.h", "string.h", "math.h", "stdint.h", "stddef.h"))
 
@@ -447,7 +449,7 @@ def test_generated_name_lists_are_complete(tmp_path):
              if tok.lower().startswith(prefix)}
     found |= {f for text in texts for f in FILE_NAME.findall(text) if f.startswith(prefix)}
     found |= {Path(k.split("@")[0]).name for k in files if k.startswith(prefix)}
-    assert found - known == set(), "add these suffixes to tvlqg.cnames"
+    assert found - known == set(), "add these suffixes to tvlqg.common.names"
 
 
 # --------------------------------------------------------------------------------------------

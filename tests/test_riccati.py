@@ -10,13 +10,13 @@ import pytest
 
 from problem_factory import random_problem
 from reference_dp import solve_reference
-from tvlqg.errors import SynthesisError
-from tvlqg.evaluate import expected_cost
-from tvlqg.spec import make_problem
-from tvlqg.riccati import coupled_riccati
-from tvlqg.state_feedback import synthesize
-from tvlqg.spec import load_spec
-from tvlqg.stationary import stationary_gains
+from tvlqg.common.errors import SynthesisError
+from tvlqg.evaluate.exact import expected_cost
+from tvlqg.spec.document import make_problem
+from tvlqg.design.riccati import coupled_riccati
+from tvlqg.design.state_feedback import synthesize
+from tvlqg.spec.document import load_spec
+from tvlqg.design.stationary import stationary_gains
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 REL = 1e-9

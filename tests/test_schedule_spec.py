@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tvlqg.errors import SpecError
+from tvlqg.common.errors import SpecError
 from tvlqg.schedule.spec import document_from_dict, load_schedule_spec
 
 ROOT = Path(__file__).resolve().parents[1]

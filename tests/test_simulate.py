@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from problem_factory import random_problem
-from tvlqg.baselines import delay_ignoring
-from tvlqg.evaluate import expected_cost
-from tvlqg.state_feedback import synthesize
-from tvlqg.simulate import gains_law, noise_factor, simulate
-from tvlqg.spec import load_spec
+from tvlqg.design.baselines import delay_ignoring
+from tvlqg.evaluate.exact import expected_cost
+from tvlqg.design.state_feedback import synthesize
+from tvlqg.evaluate.simulate import gains_law, noise_factor, simulate
+from tvlqg.spec.document import load_spec
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

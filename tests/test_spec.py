@@ -1,4 +1,4 @@
-"""Spec files (TOML/JSON) and the flat Python API -> validated Problem (tvlqg.spec)."""
+"""Spec files (TOML/JSON) and the flat Python API -> validated Problem (tvlqg.spec.document)."""
 
 from __future__ import annotations
 
@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from spec_docs import edited, write_json
-from tvlqg.errors import SpecError
-from tvlqg.spec import make_problem
-from tvlqg.spec import load_spec, load_spec_document, spec_hash
+from tvlqg.common.errors import SpecError
+from tvlqg.spec.document import make_problem
+from tvlqg.spec.document import load_spec, load_spec_document, spec_hash
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -513,8 +513,7 @@ def test_python_m_tvlqg_synth_bad_toml_exits_2(tmp_path):
 
 
 def test_docs_list_every_spec_field():
-    from tvlqg import spec
-
+    from tvlqg.spec import document as spec
     text = (ROOT / "docs" / "spec_format.md").read_text()
     tables = {"plant": spec.PLANT_KEYS, "noise": spec.NOISE_KEYS, "cost": spec.COST_KEYS,
               "initial": spec.INITIAL_KEYS, "codegen": tuple(spec.CODEGEN_CHOICES)}

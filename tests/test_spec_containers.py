@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tvlqg.errors import SpecError
+from tvlqg.common.errors import SpecError
 from tvlqg.schedule.spec import load_schedule_spec
-from tvlqg.spec import load_spec, load_spec_document
+from tvlqg.spec.document import load_spec, load_spec_document
 
 ROOT = Path(__file__).resolve().parents[1]
 EX1 = ROOT / "examples" / "paper_example1.toml"

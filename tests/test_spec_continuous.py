@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from spec_docs import write_json
-from tvlqg.baselines import delay_ignoring
-from tvlqg.errors import SpecError
-from tvlqg.spec import load_spec
-from tvlqg.statespace import from_statespace
+from tvlqg.design.baselines import delay_ignoring
+from tvlqg.common.errors import SpecError
+from tvlqg.spec.document import load_spec
+from tvlqg.spec.statespace import from_statespace
 
 ROOT = Path(__file__).resolve().parents[1]
 FOPDT = ROOT / "examples" / "fopdt_process.toml"

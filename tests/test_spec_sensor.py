@@ -1,4 +1,4 @@
-"""The [sensor] table and initial.x0_cov (tvlqg.spec_sensor): shapes, defaults, bad input, hash."""
+"""The [sensor] table and initial.x0_cov (tvlqg.spec.sensor_table): shapes, defaults, bad input, hash."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from spec_docs import edited, write_json
-from tvlqg.errors import SpecError
-from tvlqg.spec import load_spec, load_spec_document, spec_hash
-from tvlqg.spec_sensor import make_sensor
+from tvlqg.common.errors import SpecError
+from tvlqg.spec.document import load_spec, load_spec_document, spec_hash
+from tvlqg.spec.sensor_table import make_sensor
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -8,9 +8,9 @@ import copy
 import pytest
 
 from spec_docs import edited, write_json
-from tvlqg.errors import SpecError
+from tvlqg.common.errors import SpecError
 from tvlqg.schedule.spec import document_from_dict
-from tvlqg.spec import load_spec_document
+from tvlqg.spec.document import load_spec_document
 
 TWO_STATES = {
     "name": "two", "horizon": 3,

@@ -16,7 +16,7 @@ from tvlqg.targets import (TARGETS, ToolchainError, cross_build, firmware_dir, g
                            run_firmware, run_replay_host, run_replay_target)
 from tvlqg.targets.replay import parse_replay_output, write_replay_sources
 from tvlqg.targets.sizes import object_footprint, section_sizes, symbols
-from tvlqg.errors import TvlqgError
+from tvlqg.common.errors import TvlqgError
 
 FT = {"float": (np.float32, np.uint32), "double": (np.float64, np.uint64)}
 

@@ -2,7 +2,7 @@
 Cortex-M0, every status and every u_k must equal the golden model bit for bit (0 ULP), float and
 double; and the size report must agree with the toolchain and with the layout arithmetic.
 
-States come from a Monte Carlo run of the plant (tvlqg.plant_states), continued past the horizon
+States come from a Monte Carlo run of the plant (tvlqg.evaluate.plant_states), continued past the horizon
 and with non-finite samples spliced in, so the past-horizon and bad-input policies are compared
 too. One firmware run per (controller, target): about 50 ms of emulation each.
 """
@@ -13,18 +13,18 @@ import numpy as np
 import pytest
 
 from problem_factory import random_problem
-from tvlqg.generate import render_controller
-from tvlqg.golden import golden_run
-from tvlqg.harness import parse_replay_output, replay_input, ulp_distance
-from tvlqg.outputs import write_tree_atomic
-from tvlqg.state_feedback import synthesize
-from tvlqg.spec import load_spec
+from tvlqg.c.controller import render_controller
+from tvlqg.verify.golden import golden_run
+from tvlqg.verify.harness import parse_replay_output, replay_input, ulp_distance
+from tvlqg.common.outputs import write_tree_atomic
+from tvlqg.design.state_feedback import synthesize
+from tvlqg.spec.document import load_spec
 from tvlqg.targets import TARGETS, get_target
 from tvlqg.targets.controller import ControllerFiles, replay_on_target, size_report
 from tvlqg.targets.runner import QemuRunner
 from tvlqg.targets.sizes import symbols
-from tvlqg.verify import replay_states as harness_states
-from tvlqg.verify import verify_problem
+from tvlqg.verify.controller import replay_states as harness_states
+from tvlqg.verify.controller import verify_problem
 
 EXAMPLES = "examples"
 
@@ -82,7 +82,7 @@ def test_target_matches_golden_bit_for_bit(tmp_path, case, scalar, past_horizon)
 
 
 def test_qemu_runner_speaks_the_harness_format(tmp_path):
-    """QemuRunner plugs into tvlqg.harness like HostRunner: replay text in, driver text out."""
+    """QemuRunner plugs into tvlqg.verify.harness like HostRunner: replay text in, driver text out."""
     problem, gains, gen, ctrl = generated(tmp_path, "rnd_a", "double", "hold")
     xs = replay_states(problem, gains, np.float64, "hold", paths=2, extra=1)
     runner = QemuRunner("cortex-m0")
@@ -99,7 +99,7 @@ def test_qemu_runner_speaks_the_harness_format(tmp_path):
 @pytest.mark.parametrize("scalar", ["float", "double"])
 def test_size_report_agrees_with_toolchain_and_layout(tmp_path, scalar):
     """The report (from arm-none-eabi-size) against two independent readings: the generator's
-    layout arithmetic (tvlqg.memory_layout, ILP32) and nm -S symbol sizes."""
+    layout arithmetic (tvlqg.tables.memory, ILP32) and nm -S symbol sizes."""
     problem, gains, gen, ctrl = generated(tmp_path, "rnd_a", scalar, "hold")
     t = gen.tables
     for name in sorted(TARGETS):
@@ -129,7 +129,7 @@ def test_size_report_agrees_with_toolchain_and_layout(tmp_path, scalar):
 
 @pytest.mark.parametrize("target_name", sorted(TARGETS))
 def test_verify_with_qemu_runner_reports_zero_ulp(target_name):
-    """tvlqg.verify's own pipeline (its states, golden model and comparison) with QemuRunner in
+    """tvlqg.verify.controller's own pipeline (its states, golden model and comparison) with QemuRunner in
     place of the host runner: what `tvlqg verify --target` runs."""
     problem = _problem("rnd_c")
     gains = synthesize(problem)

@@ -12,9 +12,9 @@ import subprocess
 import numpy as np
 
 from problem_factory import random_problem
-from tvlqg.generate import render_controller
-from tvlqg.outputs import write_tree_atomic
-from tvlqg.state_feedback import synthesize
+from tvlqg.c.controller import render_controller
+from tvlqg.common.outputs import write_tree_atomic
+from tvlqg.design.state_feedback import synthesize
 from tvlqg.targets import get_target
 from tvlqg.targets.controller import ControllerFiles
 from tvlqg.targets.cost import measure_step_cost

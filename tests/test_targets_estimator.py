@@ -13,8 +13,8 @@ import pytest
 
 from tvlqg.generate_estimator import output_feedback_law, render_output_feedback
 from tvlqg.golden_estimator import golden_est_run
-from tvlqg.harness import bit_mismatches
-from tvlqg.spec import load_spec_document
+from tvlqg.verify.harness import bit_mismatches
+from tvlqg.spec.document import load_spec_document
 from tvlqg.targets.runner import QemuRunner
 from tvlqg.verify_estimator import measurement_paths, parse_output, replay_input
 

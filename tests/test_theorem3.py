@@ -1,4 +1,4 @@
-"""Theorem 3 (consistent reading, tvlqg.theorem3): gain linearisation, the estimate-system law, and
+"""Theorem 3 (consistent reading, tvlqg.design.theorem3): gain linearisation, the estimate-system law, and
 its optimality, each against an independent computation."""
 
 from __future__ import annotations
@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 from of_factory import random_case
-from tvlqg.closed_loop_moments import closed_loop_moments
-from tvlqg.estimator import estimator_gain
-from tvlqg.gains import Gains
-from tvlqg.riccati import coupled_riccati
-from tvlqg.state_feedback import synthesize
-from tvlqg.theorem3 import (estimate_system_law, estimate_system_problem, gain_linearisation,
+from tvlqg.evaluate.moments import closed_loop_moments
+from tvlqg.design.estimator import estimator_gain
+from tvlqg.design.gains import Gains
+from tvlqg.design.riccati import coupled_riccati
+from tvlqg.design.state_feedback import synthesize
+from tvlqg.design.theorem3 import (estimate_system_law, estimate_system_problem, gain_linearisation,
                             innovation_moment, theorem3)
 
 
@@ -37,7 +37,7 @@ def test_linearised_gain_matches_finite_differences():
 
 def _e_system_cost(p, K0, K1, eta, xbar, g: Gains) -> float:
     """Exact E[sum xhat'Q xhat + u'R u + terminal] of the estimate system (step 3 of
-    tvlqg.theorem3) under the affine law g, by moment propagation (no Riccati recursion)."""
+    tvlqg.design.theorem3) under the affine law g, by moment propagation (no Riccati recursion)."""
     n, m, d, T = p.n, p.m, p.d, p.steps
     nz = n + d * m
     mu = np.concatenate([p.x0, p.u_past.reshape(-1)])

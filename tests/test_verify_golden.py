@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from codegen_helpers import problem_and_gains
-from tvlqg.cbinding import CController, build_shared_library, c_law
-from tvlqg.ctables import build_tables
-from tvlqg.generate import render_controller
-from tvlqg.golden import (ERR_NONFINITE_U, ERR_NONFINITE_X, ERR_PAST_HORIZON, OK, golden_init,
+from tvlqg.verify.binding import CController, build_shared_library, c_law
+from tvlqg.tables.controller import build_tables
+from tvlqg.c.controller import render_controller
+from tvlqg.verify.golden import (ERR_NONFINITE_U, ERR_NONFINITE_X, ERR_PAST_HORIZON, OK, golden_init,
                           golden_run, golden_step)
-from tvlqg.simulate import simulate
+from tvlqg.evaluate.simulate import simulate
 
 
 def reference_inputs(gains, xs, u_past):

@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 from codegen_helpers import EXAMPLES, infinite_problem, problem_and_gains
-from tvlqg import verify as verify_mod
+from tvlqg.verify import controller as verify_mod
 from tvlqg.cli import main
-from tvlqg.harness import HostRunner, parse_replay_output, replay_input, ulp_distance
-from tvlqg.state_feedback import synthesize
+from tvlqg.verify.harness import HostRunner, parse_replay_output, replay_input, ulp_distance
+from tvlqg.design.state_feedback import synthesize
 from tvlqg.cases import verify_spec
-from tvlqg.verify import verify_problem
+from tvlqg.verify.controller import verify_problem
 
 
 @pytest.mark.parametrize("cc", ["gcc", "clang"])

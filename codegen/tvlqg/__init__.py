@@ -3,16 +3,21 @@
 Seed: "Optimal LQG control for discrete time-varying systems with multiple input delays and
 multiplicative noises" (shared/seeds/000). The public API:
 
-- :func:`tvlqg.spec.load_spec` / :func:`tvlqg.spec.make_problem` build a validated :class:`Problem`;
-- :func:`tvlqg.state_feedback.synthesize` runs the coupled Riccati recursion (eqs. 24-26) and returns
-  :class:`tvlqg.gains.Gains`.
+- :func:`tvlqg.spec.document.load_spec` / :func:`tvlqg.spec.document.make_problem` build a
+  validated :class:`tvlqg.spec.problem.Problem`;
+- :func:`tvlqg.design.state_feedback.synthesize` runs the coupled Riccati recursion (eqs. 24-26)
+  and returns :class:`tvlqg.design.gains.Gains`;
+- :func:`tvlqg.cases.generate_from_spec` / :func:`tvlqg.cases.verify_spec` write and check the C.
+
+The package is cut by layer (docs/architecture.md): common, spec, design, evaluate, tables, c,
+verify, targets, cases (the seam between state feedback, output feedback and schedule), cli.
 """
 
 __version__ = "0.1.0"
 
 # the Python API at the top level, imported on first use (PEP 562) so `tvlqg --version` stays light
-_API = {"from_statespace": "tvlqg.statespace", "make_problem": "tvlqg.spec",
-        "synthesize": "tvlqg.state_feedback", "load_spec": "tvlqg.spec"}
+_API = {"from_statespace": "tvlqg.spec.statespace", "make_problem": "tvlqg.spec.document",
+        "synthesize": "tvlqg.design.state_feedback", "load_spec": "tvlqg.spec.document"}
 
 
 def __getattr__(name: str):

@@ -2,7 +2,7 @@
 
 One :class:`EstTables` feeds both the C renderer and the golden model
 (:mod:`tvlqg.golden_estimator`). Modes: ``full`` (Lemma 2 corrected, covariance at run time) and
-``precomputed`` (gains K_k from :func:`tvlqg.closed_loop_moments.closed_loop_moments` for the
+``precomputed`` (gains K_k from :func:`tvlqg.evaluate.moments.closed_loop_moments` for the
 chosen law). Every per-step table is kept with its time axis here (T, ...); ``varying`` says
 which of them the C code stores per step (a table equal at every step is stored once).
 """
@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tvlqg.cliterals import ScalarBuild
-from tvlqg.numerics import check_scalar_range
-from tvlqg.problem import Problem
-from tvlqg.sensor import Sensor
+from tvlqg.common.literals import ScalarBuild
+from tvlqg.common.numerics import check_scalar_range
+from tvlqg.spec.problem import Problem
+from tvlqg.spec.sensor import Sensor
 
 MODES = ("full", "precomputed")
 MODE_CODES = {"full": 0, "precomputed": 1}

@@ -1,9 +1,9 @@
-"""`tvlqg generate` for output-feedback specs: the controller of :mod:`tvlqg.generate` for the
+"""`tvlqg generate` for output-feedback specs: the controller of :mod:`tvlqg.c.controller` for the
 chosen law plus the estimator tables and API (runtime_c/tvlqg_est.h, templates/estimator_*.j2).
 
 Laws: ``ce`` (certainty equivalence: Theorem 2's law on the estimate) or ``theorem3``
-(:mod:`tvlqg.theorem3`). Estimators: ``full`` (Lemma 2 corrected, covariance at run time) or
-``precomputed`` (gains K_k of :func:`tvlqg.closed_loop_moments.closed_loop_moments` for that
+(:mod:`tvlqg.design.theorem3`). Estimators: ``full`` (Lemma 2 corrected, covariance at run time) or
+``precomputed`` (gains K_k of :func:`tvlqg.evaluate.moments.closed_loop_moments` for that
 law; no covariance, no solve at run time).
 """
 
@@ -14,23 +14,23 @@ from dataclasses import dataclass
 import numpy as np
 
 from tvlqg import __version__
-from tvlqg.cliterals import c_literal
-from tvlqg.closed_loop_moments import closed_loop_moments
-from tvlqg.ctables import CTables
-from tvlqg.datafiles import runtime_dir
-from tvlqg.errors import SpecError, TvlqgError
+from tvlqg.common.literals import c_literal
+from tvlqg.evaluate.moments import closed_loop_moments
+from tvlqg.tables.controller import CTables
+from tvlqg.common.datafiles import runtime_dir
+from tvlqg.common.errors import SpecError, TvlqgError
 from tvlqg.est_tables import MODES, POINTER_FIELDS, TV_BITS, EstTables, build_est_tables
-from tvlqg.gains import Gains
-from tvlqg.generate import render_controller
-from tvlqg.memory_layout import (DATA_MODELS, DataModel, descriptor_bytes, instance_bytes,
+from tvlqg.design.gains import Gains
+from tvlqg.c.controller import render_controller
+from tvlqg.tables.memory import (DATA_MODELS, DataModel, descriptor_bytes, instance_bytes,
                                  struct_size)
-from tvlqg.outputs import write_tree_atomic
-from tvlqg.problem import Problem
+from tvlqg.common.outputs import write_tree_atomic
+from tvlqg.spec.problem import Problem
 from tvlqg.render import ControllerSource, make_environment
-from tvlqg.sensor import Sensor
-from tvlqg.spec import spec_hash
-from tvlqg.state_feedback import synthesize
-from tvlqg.theorem3 import theorem3
+from tvlqg.spec.sensor import Sensor
+from tvlqg.spec.document import spec_hash
+from tvlqg.design.state_feedback import synthesize
+from tvlqg.design.theorem3 import theorem3
 
 LAWS = ("ce", "theorem3")
 LAW_DOC = {"ce": "certainty-equivalence (Theorem 2)", "theorem3": "Theorem 3 (suboptimal)"}
@@ -187,7 +187,7 @@ def render_driver(gen: OFGenerated) -> bytes:
 
 def generate_output_feedback(doc, out_dir, *, scalar=None, past_horizon=None, prefix=None,
                              force=False, estimator="full", law="ce") -> OFGenerated:
-    """`tvlqg generate` of a loaded output-feedback :class:`tvlqg.spec.SpecDocument`."""
+    """`tvlqg generate` of a loaded output-feedback :class:`tvlqg.spec.document.SpecDocument`."""
     options = dict(doc.codegen)
     if scalar is not None:
         options["scalar"] = scalar

@@ -3,7 +3,7 @@
 Same precision as the tables and the same operation order as the C code built with
 -ffp-contract=off (listed in runtime_c/tvlqg_est.h), vectorised over Monte Carlo paths only:
 every sum is accumulated term by term in C's order with one rounding per operation. The control
-step is the controller's golden model (:func:`tvlqg.golden.golden_step`). Statuses and the
+step is the controller's golden model (:func:`tvlqg.verify.golden.golden_step`). Statuses and the
 no-change-on-error policy mirror the C code.
 """
 
@@ -13,9 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tvlqg.ctables import CTables
+from tvlqg.tables.controller import CTables
 from tvlqg.est_tables import EstTables
-from tvlqg.golden import OK, GoldenState, golden_init, golden_step
+from tvlqg.verify.golden import OK, GoldenState, golden_init, golden_step
 
 EST_ERR_NONFINITE_Z, EST_ERR_SINGULAR, EST_ERR_NONFINITE_EST = 17, 18, 19
 PIVOT_RTOL = {np.dtype(np.float32): np.float32(2.0 ** -17), np.dtype(np.float64): np.float64(2.0 ** -46)}

@@ -1,4 +1,4 @@
-"""Render a controller's C files from :class:`tvlqg.ctables.CTables` with the Jinja2 templates.
+"""Render a controller's C files from :class:`tvlqg.tables.controller.CTables` with the Jinja2 templates.
 
 One environment (StrictUndefined, trim_blocks, lstrip_blocks, keep_trailing_newline, as in
 CVXPYgen); one small method per output file, called in order. Output depends only on the
@@ -14,10 +14,10 @@ import jinja2
 import numpy as np
 
 from tvlqg import __version__
-from tvlqg.cliterals import c_literal
-from tvlqg.ctables import POLICY_C_NAMES, CTables
-from tvlqg.datafiles import runtime_sources, templates_dir
-from tvlqg.numerics import check_scalar_range
+from tvlqg.common.literals import c_literal
+from tvlqg.tables.controller import POLICY_C_NAMES, CTables
+from tvlqg.common.datafiles import runtime_sources, templates_dir
+from tvlqg.common.numerics import check_scalar_range
 
 RUNTIME_API_VERSION = 1
 POLICY_DOC = {

@@ -9,7 +9,7 @@ from __future__ import annotations
 import re
 from functools import lru_cache
 
-from tvlqg.datafiles import runtime_dir
+from tvlqg.common.datafiles import runtime_dir
 
 # runtime -> (header, name of its status enum)
 STATUS_ENUMS = {

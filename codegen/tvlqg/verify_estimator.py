@@ -16,18 +16,18 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg.ctables import build_tables
-from tvlqg.estimator import input_terms
+from tvlqg.tables.controller import build_tables
+from tvlqg.design.estimator import input_terms
 from tvlqg.generate_estimator import (OFGenerated, estimator_tables, output_feedback_law,
                                       render_driver, render_output_feedback)
-from tvlqg.golden import OK
+from tvlqg.verify.golden import OK
 from tvlqg.golden_estimator import golden_est_init, golden_est_run, golden_est_step
-from tvlqg.harness import HarnessError, HostRunner, Runner, _words, bit_mismatches, ulp_distance
-from tvlqg.outputs import work_folder, write_bytes_atomic, write_tree_atomic
-from tvlqg.problem import Problem
-from tvlqg.sensor import Sensor
-from tvlqg.simulate import noise_factor
-from tvlqg.spec import spec_hash
+from tvlqg.verify.harness import HarnessError, HostRunner, Runner, _words, bit_mismatches, ulp_distance
+from tvlqg.common.outputs import work_folder, write_bytes_atomic, write_tree_atomic
+from tvlqg.spec.problem import Problem
+from tvlqg.spec.sensor import Sensor
+from tvlqg.evaluate.simulate import noise_factor
+from tvlqg.spec.document import spec_hash
 from tvlqg.status_names import status_counts
 
 

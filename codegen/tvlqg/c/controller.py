@@ -1,5 +1,5 @@
 """The C of a state-feedback controller in memory: round the gains to the build scalar once
-(:mod:`tvlqg.ctables`), render every file (:mod:`tvlqg.render`) and size it. Writing the folder
+(:mod:`tvlqg.tables.controller`), render every file (:mod:`tvlqg.render`) and size it. Writing the folder
 (atomically) is the case's job, :mod:`tvlqg.cases.state_feedback`.
 """
 
@@ -7,13 +7,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from tvlqg.cnames import check_prefix, default_prefix
-from tvlqg.ctables import CTables, build_tables
-from tvlqg.gains import Gains
-from tvlqg.memory_layout import MemoryReport, memory_report
-from tvlqg.problem import Problem
+from tvlqg.common.names import check_prefix, default_prefix
+from tvlqg.tables.controller import CTables, build_tables
+from tvlqg.design.gains import Gains
+from tvlqg.tables.memory import MemoryReport, memory_report
+from tvlqg.spec.problem import Problem
 from tvlqg.render import ControllerSource, ControllerWriter
-from tvlqg.spec import spec_hash as problem_spec_hash
+from tvlqg.spec.document import spec_hash as problem_spec_hash
 
 
 @dataclass(frozen=True)

@@ -1,5 +1,5 @@
 """The registry of the cases: the spec's tables pick one :class:`tvlqg.cases.base.Case`
-(:mod:`tvlqg.casenames`), and every command goes through it.
+(:mod:`tvlqg.spec.case`), and every command goes through it.
 
     case, doc = case_for("examples/output_feedback.toml", "generate")
     gen = case.generate(doc, "out", Options(scalar="float"))
@@ -13,13 +13,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from tvlqg.casenames import OUTPUT_FEEDBACK, SCHEDULE, STATE_FEEDBACK, case_name
+from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, STATE_FEEDBACK, case_name
 from tvlqg.cases.base import Case, Options
 from tvlqg.cases.output_feedback import OutputFeedback
 from tvlqg.cases.schedule import Schedule
 from tvlqg.cases.state_feedback import StateFeedback
-from tvlqg.errors import SpecError
-from tvlqg.spec import read_document, reject_other_spec_kinds
+from tvlqg.common.errors import SpecError
+from tvlqg.spec.document import read_document, reject_other_spec_kinds
 
 CASES: dict[str, Case] = {STATE_FEEDBACK: StateFeedback(), OUTPUT_FEEDBACK: OutputFeedback(),
                           SCHEDULE: Schedule()}

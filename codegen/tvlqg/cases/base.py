@@ -34,7 +34,7 @@ class Options:
 class Case(Protocol):
     """One case of the problem. ``doc`` is what :meth:`load` returned."""
 
-    name: str  # tvlqg.casenames: STATE_FEEDBACK, OUTPUT_FEEDBACK or SCHEDULE
+    name: str  # tvlqg.spec.case: STATE_FEEDBACK, OUTPUT_FEEDBACK or SCHEDULE
     commands: tuple[str, ...]  # the commands that take a spec of this case
 
     def load(self, path: Path) -> Any:

@@ -8,25 +8,25 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg import limits
-from tvlqg.casenames import OUTPUT_FEEDBACK
+from tvlqg.common import limits
+from tvlqg.spec.case import OUTPUT_FEEDBACK
 from tvlqg.cases.base import Options
 from tvlqg.cases.state_feedback import result_document, summary_lines
 from tvlqg.generate_estimator import OFGenerated, generate_output_feedback
-from tvlqg.mc_table import TableRow
-from tvlqg.mc_table import table_lines as mc_table_lines
-from tvlqg.of_target_sizes import print_target_sizes
-from tvlqg.output_feedback import comparison_rows, design_output_feedback, paired_difference
-from tvlqg.outputs import write_text_atomic
-from tvlqg.plots_output_feedback import plot_estimate
-from tvlqg.simulate_output_feedback import CHUNK, simulate_output_feedback
-from tvlqg.spec import SpecDocument, load_spec_document
-from tvlqg.strict_json import json_text
-from tvlqg.verify import check_replay
+from tvlqg.evaluate.mc_table import TableRow
+from tvlqg.evaluate.mc_table import table_lines as mc_table_lines
+from tvlqg.targets.output_feedback_sizes import print_target_sizes
+from tvlqg.design.output_feedback import comparison_rows, design_output_feedback, paired_difference
+from tvlqg.common.outputs import write_text_atomic
+from tvlqg.evaluate.plots_output_feedback import plot_estimate
+from tvlqg.evaluate.simulate_output_feedback import CHUNK, simulate_output_feedback
+from tvlqg.spec.document import SpecDocument, load_spec_document
+from tvlqg.common.strict_json import json_text
+from tvlqg.verify.controller import check_replay
 from tvlqg.verify_estimator import OFVerifyReport, verify_output_feedback_spec
 
 PLOT_RUNS = 2000
-LAWS = 4  # rows of the comparison table (tvlqg.output_feedback.comparison_rows)
+LAWS = 4  # rows of the comparison table (tvlqg.design.output_feedback.comparison_rows)
 
 
 def synth_lines(des) -> list[str]:
@@ -74,7 +74,7 @@ def _synth(args, spec) -> int:
 
 
 def table_lines(des, results, runs: int, seed: int) -> list[str]:
-    """The table of tvlqg.mc_table, with the paired difference to certainty equivalence."""
+    """The table of tvlqg.evaluate.mc_table, with the paired difference to certainty equivalence."""
     ref = results[1].costs  # certainty equivalence with the Lemma 2 estimator
     rows = []
     for row, r in zip(comparison_rows(des), results):

@@ -1,18 +1,18 @@
 """Sensor scheduling (seed 001): which sensors to read at each step, traded against their usage
 costs. The :class:`tvlqg.cases.base.Case` of a spec with a ``[schedule]`` table; the search
-itself is ``tvlqg schedule`` (:mod:`tvlqg.cmd_schedule`)."""
+itself is ``tvlqg schedule`` (:mod:`tvlqg.cli.schedule`)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from tvlqg.casenames import SCHEDULE
+from tvlqg.spec.case import SCHEDULE
 from tvlqg.cases.base import Options
-from tvlqg.errors import SpecError
+from tvlqg.common.errors import SpecError
 from tvlqg.schedule.generate_verify import (GeneratedSchedule, ScheduleVerifyReport,
                                             generate_schedule, verify_schedule)
 from tvlqg.schedule.spec import ScheduleDocument, document_from_dict
-from tvlqg.spec import read_document
+from tvlqg.spec.document import read_document
 
 
 class Schedule:

@@ -8,23 +8,23 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg import limits
-from tvlqg.baselines import delay_ignoring
-from tvlqg.casenames import STATE_FEEDBACK
+from tvlqg.common import limits
+from tvlqg.design.baselines import delay_ignoring
+from tvlqg.spec.case import STATE_FEEDBACK
 from tvlqg.cases.base import Options, codegen_options
-from tvlqg.errors import SpecError
-from tvlqg.evaluate import expected_cost
-from tvlqg.generate import GeneratedController, render_controller
-from tvlqg.harness import HostRunner
-from tvlqg.mc_table import TableRow, table_lines
-from tvlqg.outputs import write_text_atomic, write_tree_atomic
-from tvlqg.plots import plot_trajectories
-from tvlqg.simulate import gains_law, simulate
-from tvlqg.spec import SpecDocument, load_spec_document, spec_hash
-from tvlqg.state_feedback import synthesize
-from tvlqg.strict_json import json_text
+from tvlqg.common.errors import SpecError
+from tvlqg.evaluate.exact import expected_cost
+from tvlqg.c.controller import GeneratedController, render_controller
+from tvlqg.verify.harness import HostRunner
+from tvlqg.evaluate.mc_table import TableRow, table_lines
+from tvlqg.common.outputs import write_text_atomic, write_tree_atomic
+from tvlqg.evaluate.plots import plot_trajectories
+from tvlqg.evaluate.simulate import gains_law, simulate
+from tvlqg.spec.document import SpecDocument, load_spec_document, spec_hash
+from tvlqg.design.state_feedback import synthesize
+from tvlqg.common.strict_json import json_text
 from tvlqg.targets.cli_hooks import print_target_sizes
-from tvlqg.verify import VerifyReport, check_replay, verify_problem
+from tvlqg.verify.controller import VerifyReport, check_replay, verify_problem
 
 
 def result_document(problem, gains) -> dict:

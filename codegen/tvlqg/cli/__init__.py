@@ -1,9 +1,9 @@
-"""Command line: ``tvlqg <command> ...``. Each command lives in its own module ``tvlqg.cmd_<name>``
+"""Command line: ``tvlqg <command> ...``. Each command lives in its own module ``tvlqg.cli.<name>``
 with ``DESCRIPTION``, ``add_parser(subparsers)`` and ``run(args) -> int``.
 
-What every command shares is here: errors derived from :class:`tvlqg.errors.TvlqgError` and bad
+What every command shares is here: errors derived from :class:`tvlqg.common.errors.TvlqgError` and bad
 options become one line on stderr and exit status 2; options that do not apply to the spec are
-refused (:mod:`tvlqg.cli_options`); ``--quiet`` drops progress (stderr) for the run; numpy's
+refused (:mod:`tvlqg.cli.options`); ``--quiet`` drops progress (stderr) for the run; numpy's
 RuntimeWarnings never reach the user; a reader that closes the pipe early (``| head -1``) ends
 the command quietly with exit status 141 (128 + SIGPIPE, as a C tool killed by SIGPIPE); Ctrl-C
 ends it with one line and exit status 130.
@@ -20,8 +20,8 @@ import sys
 import warnings
 
 from tvlqg import __version__
-from tvlqg.cli_options import check_options, given_options
-from tvlqg.errors import TvlqgError
+from tvlqg.cli.options import check_options, given_options
+from tvlqg.common.errors import TvlqgError
 
 DESCRIPTION = """\
 Synthesize the optimal time-varying LQG controller of a plant with input delays and
@@ -34,11 +34,11 @@ A bad spec or option gets one line on stderr naming the field and the reason, an
 
 # command name -> module implementing it
 COMMANDS = {
-    "synth": "tvlqg.cmd_synth",
-    "simulate": "tvlqg.cmd_simulate",
-    "generate": "tvlqg.cmd_generate",
-    "verify": "tvlqg.cmd_verify",
-    "schedule": "tvlqg.cmd_schedule",
+    "synth": "tvlqg.cli.synth",
+    "simulate": "tvlqg.cli.simulate",
+    "generate": "tvlqg.cli.generate",
+    "verify": "tvlqg.cli.verify",
+    "schedule": "tvlqg.cli.schedule",
 }
 
 EXIT_USAGE = 2

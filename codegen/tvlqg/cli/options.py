@@ -1,6 +1,6 @@
 """Which command-line options apply to which kind of spec: one table, one check.
 
-A spec is of one of three cases (:mod:`tvlqg.casenames`, the names the registry
+A spec is of one of three cases (:mod:`tvlqg.spec.case`, the names the registry
 :mod:`tvlqg.cases` keys on): state feedback (a delay-LQG problem), output feedback (with a
 ``[sensor]`` table) or a sensor schedule (a ``[schedule]`` table). An option the user gives that
 has no effect on the spec at hand is refused, never silently ignored:
@@ -18,12 +18,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from tvlqg.casenames import OUTPUT_FEEDBACK as SENSOR
-from tvlqg.casenames import SCHEDULE
-from tvlqg.casenames import STATE_FEEDBACK as STATE
-from tvlqg.casenames import TABLE, case_name
-from tvlqg.errors import SpecError
-from tvlqg.spec import read_document
+from tvlqg.spec.case import OUTPUT_FEEDBACK as SENSOR
+from tvlqg.spec.case import SCHEDULE
+from tvlqg.spec.case import STATE_FEEDBACK as STATE
+from tvlqg.spec.case import TABLE, case_name
+from tvlqg.common.errors import SpecError
+from tvlqg.spec.document import read_document
 
 NOUN = {STATE: "state-feedback", SENSOR: "output-feedback", SCHEDULE: "schedule"}
 

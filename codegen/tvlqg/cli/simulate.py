@@ -3,15 +3,15 @@
 The spec's case (:mod:`tvlqg.cases`) runs it: state feedback (the optimal law and the
 delay-ignoring baseline) or output feedback (a `[sensor]` table: the output-feedback laws on
 common noise; the plot shows true state, estimate and its predicted band). Both print the table of
-tvlqg.mc_table after every run has finished, so progress on stderr never cuts into it.
+tvlqg.evaluate.mc_table after every run has finished, so progress on stderr never cuts into it.
 """
 
 from __future__ import annotations
 
-from tvlqg import limits
+from tvlqg.common import limits
 from tvlqg.cases import case_for
-from tvlqg.cli_types import int_at_least, non_negative_int
-from tvlqg.outputs import check_outputs
+from tvlqg.cli.types import int_at_least, non_negative_int
+from tvlqg.common.outputs import check_outputs
 
 DESCRIPTION = """\
 Run the closed loop of a finite-horizon spec many times with random noise and compare the Monte

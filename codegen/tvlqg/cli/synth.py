@@ -7,8 +7,8 @@ The spec's case (:mod:`tvlqg.cases`) designs and prints: state feedback, or outp
 from __future__ import annotations
 
 from tvlqg.cases import case_for
-from tvlqg.limits import add_max_memory_argument, apply_max_memory_option
-from tvlqg.outputs import check_outputs
+from tvlqg.common.limits import add_max_memory_argument, apply_max_memory_option
+from tvlqg.common.outputs import check_outputs
 
 DESCRIPTION = """\
 Compute the optimal time-varying gains of a delay-LQG spec (Theorem 2 of the paper), check that a

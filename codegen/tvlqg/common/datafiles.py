@@ -8,9 +8,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from tvlqg.errors import TvlqgError
+from tvlqg.common.errors import TvlqgError
 
-_DATA = Path(__file__).resolve().parent / "data"
+_DATA = Path(__file__).resolve().parents[1] / "data"
 
 RUNTIME_FILES = ("tvlqg_ctrl.h", "tvlqg_ctrl_impl.inc", "tvlqg_ctrl_f32.c", "tvlqg_ctrl_f64.c",
                  "tvlqg_status.c")

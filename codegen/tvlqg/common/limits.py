@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
-from tvlqg.errors import SpecError
+from tvlqg.common.errors import SpecError
 
 ENV_VAR = "TVLQG_MAX_MEMORY"
 OPTION = "--max-memory"
@@ -225,7 +225,7 @@ def document_work(file_bytes: int, containers: int, separators: int) -> Work:
 
 
 def _problem_shapes(n: int, m: int, d: int, T: int) -> list[tuple[int, ...]]:
-    """Shapes of the arrays of a :class:`tvlqg.problem.Problem`."""
+    """Shapes of the arrays of a :class:`tvlqg.spec.problem.Problem`."""
     return ([(T, n, n)] * 4 + [(d + 1, T, n, m)] * 2 + [(T, m, m), (T, n), (T, n), (T,),
                                                         (n, n), (n,), (d, m)])
 
@@ -243,7 +243,7 @@ def spec_load_work(n: int, m: int, d: int, T: int) -> Work:
 
 
 def riccati_work(n: int, m: int, d: int, T: int) -> Work:
-    """Theorem 2's coupled recursion (:func:`tvlqg.riccati.coupled_riccati`) over T steps and the
+    """Theorem 2's coupled recursion (:func:`tvlqg.design.riccati.coupled_riccati`) over T steps and the
     gains it returns. The accumulators of the d earlier steps hold O(d^2 m^2) numbers."""
     W, Wd, S = (d + 1) * m, d * m, 4 * (d + 1)
     r, E = 3 * n + m, W + n + 1
@@ -258,7 +258,7 @@ def riccati_work(n: int, m: int, d: int, T: int) -> Work:
 
 
 def stationary_start(d: int) -> int:
-    """First horizon of the stationary iteration (:func:`tvlqg.stationary.stationary_gains`)."""
+    """First horizon of the stationary iteration (:func:`tvlqg.design.stationary.stationary_gains`)."""
     return max(64, 4 * (d + 1))
 
 
@@ -270,7 +270,7 @@ def stationary_work(n: int, m: int, d: int, H: int) -> Work:
 
 def moments_work(n: int, m: int, d: int, T: int, extra: int = 0) -> Work:
     """Exact moments of a closed loop on the augmented state (n + extra + d m) per step
-    (:mod:`tvlqg.evaluate`, :mod:`tvlqg.closed_loop_moments`): dense products, not stored."""
+    (:mod:`tvlqg.evaluate.exact`, :mod:`tvlqg.evaluate.moments`): dense products, not stored."""
     nz = n + extra + d * m
     return Work(FLOAT * 16 * nz * nz, _prod(T, PY_STEP + _prod(12, nz, nz, nz) / FLOPS))
 

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from tvlqg.errors import TvlqgError
+from tvlqg.common.errors import TvlqgError
 
 SCALARS = ("float", "double")
 DTYPES = {"float": np.float32, "double": np.float64}

@@ -22,7 +22,7 @@ from __future__ import annotations
 import re
 from typing import Any
 
-from tvlqg.errors import SpecError
+from tvlqg.common.errors import SpecError
 
 NAME_MAX_LEN = 31
 NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*\Z")
@@ -138,7 +138,7 @@ def clash(prefix: str) -> str | None:
 
 def check_prefix(value: Any, field: str) -> str:
     """The one rule for a C prefix (a spec's ``name``, ``--prefix``); ``field`` names it in the
-    error (:class:`tvlqg.errors.SpecError`)."""
+    error (:class:`tvlqg.common.errors.SpecError`)."""
     check_identifier(value, field)
     why = clash(value)
     if why:

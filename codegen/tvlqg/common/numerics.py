@@ -19,7 +19,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from tvlqg.errors import SynthesisError, TvlqgError
+from tvlqg.common.errors import SynthesisError, TvlqgError
 
 FLOAT64_MAX = float(np.finfo(np.float64).max)
 SCALAR_MAX = {"float": float(np.finfo(np.float32).max), "double": FLOAT64_MAX}

@@ -21,7 +21,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterable, Iterator, Mapping
 
-from tvlqg.errors import TvlqgError
+from tvlqg.common.errors import TvlqgError
 
 PART = ".part"  # suffix of the temporaries (never left behind)
 NAME_MAX = 255  # bytes of one path component, when the file system does not say

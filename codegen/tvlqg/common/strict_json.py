@@ -1,7 +1,7 @@
 """JSON text that every strict parser reads: NaN and Infinity are refused, never written as tokens.
 
 Every JSON output of the CLI (synth --json, schedule --json) goes through :func:`json_text`. The
-synthesis checks its numbers where they appear (:mod:`tvlqg.numerics`); this is the last guard.
+synthesis checks its numbers where they appear (:mod:`tvlqg.common.numerics`); this is the last guard.
 """
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 import math
 
-from tvlqg.errors import TvlqgError
+from tvlqg.common.errors import TvlqgError
 
 
 def _first_non_finite(obj, path: str) -> str | None:

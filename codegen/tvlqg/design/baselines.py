@@ -16,9 +16,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from tvlqg.gains import Gains
-from tvlqg.problem import Problem
-from tvlqg.state_feedback import synthesize
+from tvlqg.design.gains import Gains
+from tvlqg.spec.problem import Problem
+from tvlqg.design.state_feedback import synthesize
 
 
 def delay_ignoring(p: Problem) -> Gains:

@@ -19,7 +19,7 @@ E[a a'] (and rho, w_mean); see the errata. A missing measurement (``z=None``) is
 alone (K_k = 0).
 
 Arrays are batched over runs: xhat (R, n), Sigma (R, n, n), hist (R, d, m) ordered
-u_{k-d}..u_{k-1} (as in :mod:`tvlqg.simulate`), u (R, m) = u_k, z (R, q).
+u_{k-d}..u_{k-1} (as in :mod:`tvlqg.evaluate.simulate`), u (R, m) = u_k, z (R, q).
 """
 
 from __future__ import annotations
@@ -28,9 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tvlqg.numerics import check_finite, quiet
-from tvlqg.problem import Problem
-from tvlqg.sensor import Sensor
+from tvlqg.common.numerics import check_finite, quiet
+from tvlqg.spec.problem import Problem
+from tvlqg.spec.sensor import Sensor
 
 
 def input_terms(M: np.ndarray, k: int, hist: np.ndarray, u: np.ndarray) -> np.ndarray:

@@ -21,7 +21,7 @@ class Gains:
     problem's x_0 and u_{-d..-1} (None for stationary gains); stationary: the stationary law of
     the time-invariant problem when it was computed (a Gains with T = 1), else None; ms_radius:
     for a stationary law, the spectral radius of its closed loop's second-moment map (< 1, see
-    tvlqg.stationary; None if not computed).
+    tvlqg.design.stationary; None if not computed).
     """
 
     Kx: np.ndarray

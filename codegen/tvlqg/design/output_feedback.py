@@ -2,7 +2,7 @@
 
 - optimal state feedback (Theorem 2 on the true x_k): the lower bound of any output feedback;
 - certainty equivalence: Theorem 2's law on the Lemma 2 estimate (corrected, xhat-dependent gain);
-- Theorem 3: the suboptimal law of :mod:`tvlqg.theorem3` on the same estimate;
+- Theorem 3: the suboptimal law of :mod:`tvlqg.design.theorem3` on the same estimate;
 - both laws with the precomputed-gain estimator (the C runtime's light mode, exact cost);
 - the delay-ignoring law of Remark 2 on the Lemma 2 estimate (baseline).
 """
@@ -13,16 +13,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tvlqg.baselines import delay_ignoring
-from tvlqg.closed_loop_moments import ClosedLoopMoments, closed_loop_moments
-from tvlqg.estimator import Lemma2Estimator
-from tvlqg.gains import Gains
-from tvlqg.problem import Problem
-from tvlqg.sensor import Sensor
-from tvlqg.simulate import sample_mean, standard_error
-from tvlqg.simulate_output_feedback import Controller, FixedGainEstimator
-from tvlqg.state_feedback import synthesize
-from tvlqg.theorem3 import Theorem3Design, theorem3
+from tvlqg.design.baselines import delay_ignoring
+from tvlqg.evaluate.moments import ClosedLoopMoments, closed_loop_moments
+from tvlqg.design.estimator import Lemma2Estimator
+from tvlqg.design.gains import Gains
+from tvlqg.spec.problem import Problem
+from tvlqg.spec.sensor import Sensor
+from tvlqg.evaluate.simulate import sample_mean, standard_error
+from tvlqg.evaluate.simulate_output_feedback import Controller, FixedGainEstimator
+from tvlqg.design.state_feedback import synthesize
+from tvlqg.design.theorem3 import Theorem3Design, theorem3
 
 
 @dataclass(frozen=True)

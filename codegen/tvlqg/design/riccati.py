@@ -41,9 +41,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import lapack
 
-from tvlqg.errors import SynthesisError
-from tvlqg.numerics import check_finite, quiet, raise_first_non_finite
-from tvlqg.problem import Problem
+from tvlqg.common.errors import SynthesisError
+from tvlqg.common.numerics import check_finite, quiet, raise_first_non_finite
+from tvlqg.spec.problem import Problem
 
 
 @dataclass(frozen=True)
@@ -183,10 +183,10 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
 
     Layout: an (rows, (d+1)m) array is a row of d+1 blocks; block s of ``Pjs[k]`` is P^{s-1}_k
     (block 0 is zero); the stacked factors are described in :class:`_StackedFactors`. A quantity
-    that overflows raises :class:`tvlqg.numerics.NonFiniteError` naming it and its step.
+    that overflows raises :class:`tvlqg.common.numerics.NonFiniteError` naming it and its step.
     """
     if p.infinite:
-        raise ValueError("coupled_riccati needs a finite horizon; use tvlqg.stationary")
+        raise ValueError("coupled_riccati needs a finite horizon; use tvlqg.design.stationary")
     n, m, d, T = p.n, p.m, p.d, p.steps
     N = T - 1
     W, Wd = (d + 1) * m, d * m

@@ -1,15 +1,15 @@
 """State feedback (seed 000, Theorem 2): the optimal law of a problem, finite horizon
-(:func:`tvlqg.riccati.coupled_riccati`) or infinite (:func:`tvlqg.stationary.stationary_gains`).
+(:func:`tvlqg.design.riccati.coupled_riccati`) or infinite (:func:`tvlqg.design.stationary.stationary_gains`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from tvlqg.gains import Gains
-from tvlqg.problem import Problem
-from tvlqg.riccati import coupled_riccati
-from tvlqg.stationary import appended_stationary, stationary_gains
+from tvlqg.design.gains import Gains
+from tvlqg.spec.problem import Problem
+from tvlqg.design.riccati import coupled_riccati
+from tvlqg.design.stationary import appended_stationary, stationary_gains
 
 
 def synthesize(p: Problem, with_stationary: bool = False) -> Gains:

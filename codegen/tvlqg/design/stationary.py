@@ -30,13 +30,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.linalg import solve_discrete_lyapunov
 
-from tvlqg import limits
-from tvlqg.errors import SynthesisError
-from tvlqg.evaluate import augmented_system
-from tvlqg.gains import Gains
-from tvlqg.numerics import NonFiniteError, quiet
-from tvlqg.problem import Problem
-from tvlqg.riccati import coupled_riccati
+from tvlqg.common import limits
+from tvlqg.common.errors import SynthesisError
+from tvlqg.evaluate.exact import augmented_system
+from tvlqg.design.gains import Gains
+from tvlqg.common.numerics import NonFiniteError, quiet
+from tvlqg.spec.problem import Problem
+from tvlqg.design.riccati import coupled_riccati
 
 MS_MARGIN = 1e-8  # the closed loop's second-moment map must contract by at least this much
 DENSE_MAX = 20  # augmented sizes up to this also get rho(L) from the dense (nz^2 x nz^2) map

@@ -4,7 +4,7 @@ consistent reading (docs/output_feedback.md; what differs from the print: docs/e
 1. Nominal moments. The gain linearisation and eta_k need Sigma_k and E[x_k x_k'], which depend
    on the (random) estimate; we take the nominal ones: the exact moments of the closed loop under
    the certainty-equivalence law with the precomputed-gain estimator
-   (:func:`tvlqg.closed_loop_moments.closed_loop_moments`): Sigma_k = E[eps eps'], X_k = E[x x'].
+   (:func:`tvlqg.evaluate.moments.closed_loop_moments`): Sigma_k = E[eps eps'], X_k = E[x x'].
 2. Gain linearisation (31) at xhat = xbar = x0 (the mean of x_0), Sigma = Sigma_k:
        S0 = H Sigma H' + g_var Hbar (Sigma + xbar xbar') Hbar' + e_cov,   K0 = C Sigma H' S0^{-1}
        dK/dxhat_b = -K0 g_var (Hbar e_b (Hbar xbar)' + (Hbar xbar) (Hbar e_b)') S0^{-1}
@@ -27,7 +27,7 @@ consistent reading (docs/output_feedback.md; what differs from the print: docs/e
 
 The law is computed by dynamic programming on the estimate system's augmented state
 zeta = [xhat; u_{k-d}; ...; u_{k-1}] (the same law Theorem 2's coupled recursion gives; for q = 1
-the tests run the coupled recursion :func:`tvlqg.riccati.coupled_riccati` on
+the tests run the coupled recursion :func:`tvlqg.design.riccati.coupled_riccati` on
 :func:`estimate_system_problem` and compare P^e, Omega^e, M^e and the gains):
 
     Omega = R + B'S B,  L = B'S A,  sig = B'(S m + s),   u = -Omega^{-1}(L zeta + sig)
@@ -45,14 +45,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.linalg import lapack
 
-from tvlqg.closed_loop_moments import ClosedLoopMoments, closed_loop_moments
-from tvlqg.errors import SynthesisError
-from tvlqg.evaluate import moment_hint
-from tvlqg.gains import Gains
-from tvlqg.numerics import check_finite, quiet
-from tvlqg.problem import Problem
-from tvlqg.sensor import Sensor
-from tvlqg.state_feedback import synthesize
+from tvlqg.evaluate.moments import ClosedLoopMoments, closed_loop_moments
+from tvlqg.common.errors import SynthesisError
+from tvlqg.evaluate.exact import moment_hint
+from tvlqg.design.gains import Gains
+from tvlqg.common.numerics import check_finite, quiet
+from tvlqg.spec.problem import Problem
+from tvlqg.spec.sensor import Sensor
+from tvlqg.design.state_feedback import synthesize
 
 
 @dataclass(frozen=True)

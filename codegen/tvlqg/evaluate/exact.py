@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from tvlqg.gains import Gains
-from tvlqg.numerics import check_finite, quiet
-from tvlqg.problem import Problem
+from tvlqg.design.gains import Gains
+from tvlqg.common.numerics import check_finite, quiet
+from tvlqg.spec.problem import Problem
 
 
 def moment_hint(N: int) -> str:

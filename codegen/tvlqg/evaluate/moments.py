@@ -28,11 +28,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tvlqg.evaluate import moment_hint
-from tvlqg.gains import Gains
-from tvlqg.numerics import check_finite, quiet
-from tvlqg.problem import Problem
-from tvlqg.sensor import Sensor
+from tvlqg.evaluate.exact import moment_hint
+from tvlqg.design.gains import Gains
+from tvlqg.common.numerics import check_finite, quiet
+from tvlqg.spec.problem import Problem
+from tvlqg.spec.sensor import Sensor
 
 
 @dataclass(frozen=True)

@@ -1,5 +1,5 @@
 """State sequences for the cross-check harness: a Monte Carlo run of the plant (seed 000,
-eq. 20) with the lead's vectorised simulator :func:`tvlqg.simulate.simulate`.
+eq. 20) with the lead's vectorised simulator :func:`tvlqg.evaluate.simulate.simulate`.
 
 The harness also drives steps past the horizon N (to test the past-horizon policy); there the
 plant data of the last step are held. Only the recorded states matter: the C code replays them
@@ -12,8 +12,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from tvlqg.problem import Problem
-from tvlqg.simulate import simulate
+from tvlqg.spec.problem import Problem
+from tvlqg.evaluate.simulate import simulate
 
 
 def hold_last_step(problem: Problem, steps: int) -> Problem:

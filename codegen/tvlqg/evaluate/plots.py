@@ -6,7 +6,7 @@ import io
 
 import numpy as np
 
-from tvlqg.outputs import write_bytes_atomic
+from tvlqg.common.outputs import write_bytes_atomic
 
 
 def plot_trajectories(problem, results, path) -> None:

@@ -7,7 +7,7 @@ import io
 
 import numpy as np
 
-from tvlqg.outputs import write_bytes_atomic
+from tvlqg.common.outputs import write_bytes_atomic
 
 
 def plot_estimate(problem, result, path) -> None:

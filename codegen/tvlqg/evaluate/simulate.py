@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tvlqg.evaluate import moment_hint
-from tvlqg.gains import Gains
-from tvlqg.numerics import check_finite, quiet
-from tvlqg.problem import Problem
+from tvlqg.evaluate.exact import moment_hint
+from tvlqg.design.gains import Gains
+from tvlqg.common.numerics import check_finite, quiet
+from tvlqg.spec.problem import Problem
 
 
 def _scale(samples: np.ndarray) -> float:

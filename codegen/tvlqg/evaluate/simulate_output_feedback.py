@@ -2,10 +2,10 @@
 
 Every controller in one call sees the same x_0, (nu_k, w_k), g_k and e_k (drawn once per step
 from one seeded numpy Generator, in chunks of runs), so differences between controllers are
-paired and their standard errors small. (nu, w) are drawn as in :mod:`tvlqg.simulate`
-(:func:`tvlqg.simulate.noise_factor`), x_0 ~ N(x0, x0_cov), g_k ~ N(0, g_var), e_k ~ N(0, e_cov).
+paired and their standard errors small. (nu, w) are drawn as in :mod:`tvlqg.evaluate.simulate`
+(:func:`tvlqg.evaluate.simulate.noise_factor`), x_0 ~ N(x0, x0_cov), g_k ~ N(0, g_var), e_k ~ N(0, e_cov).
 
-A controller is an affine law (:class:`tvlqg.gains.Gains`) applied to an estimate: the corrected
+A controller is an affine law (:class:`tvlqg.design.gains.Gains`) applied to an estimate: the corrected
 Lemma 2 estimator, a precomputed-gain estimator, or the true state (``estimator=None``, the
 state-feedback lower bound). Besides the costs, each result accumulates the covariance check
 D_k = eps_k eps_k' - Sigma_k (eps = x - xhat, Sigma the estimator's predicted covariance): its
@@ -19,13 +19,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tvlqg.estimator import input_terms
-from tvlqg.evaluate import moment_hint
-from tvlqg.gains import Gains
-from tvlqg.numerics import check_finite, quiet
-from tvlqg.problem import Problem
-from tvlqg.sensor import Sensor
-from tvlqg.simulate import noise_factor, sample_mean, standard_error
+from tvlqg.design.estimator import input_terms
+from tvlqg.evaluate.exact import moment_hint
+from tvlqg.design.gains import Gains
+from tvlqg.common.numerics import check_finite, quiet
+from tvlqg.spec.problem import Problem
+from tvlqg.spec.sensor import Sensor
+from tvlqg.evaluate.simulate import noise_factor, sample_mean, standard_error
 
 CHUNK = 20_000
 

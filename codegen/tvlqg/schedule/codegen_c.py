@@ -8,7 +8,7 @@ Files for prefix ``p``: ``p.h`` (sizes, spec hash, instance type, API), ``p.c`` 
 ``tvlqg schedule --verify-c`` runs), rendered from ``templates/schedule_*.j2`` with the shared
 environment of :func:`tvlqg.render.make_environment`. Numbers are formatted here, in Python, with
 %.17g (they read back exactly), empty tables become NULL, there is no timestamp: the same spec
-gives the same bytes. :func:`tvlqg.outputs.write_tree_atomic` writes them.
+gives the same bytes. :func:`tvlqg.common.outputs.write_tree_atomic` writes them.
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ from __future__ import annotations
 import jinja2
 import numpy as np
 
-from tvlqg.datafiles import runtime_dir
-from tvlqg.errors import TvlqgError
+from tvlqg.common.datafiles import runtime_dir
+from tvlqg.common.errors import TvlqgError
 from tvlqg.render import make_environment
 from tvlqg.schedule.ctables import SchedTables
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tvlqg.numerics import check_finite, quiet
+from tvlqg.common.numerics import check_finite, quiet
 from tvlqg.schedule.problem import ScheduleProblem
 from tvlqg.schedule.riccati import ModeMaps, covariance_trajectory, mode_maps, step_modes
 

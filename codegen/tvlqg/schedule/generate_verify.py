@@ -1,8 +1,8 @@
 """``tvlqg generate`` / ``tvlqg verify`` on a schedule spec (a top-level ``[schedule]`` table,
 seed 001): solve the schedule with the spec's ``[schedule.search]`` options, then write the C of
 :mod:`tvlqg.schedule.codegen_c` (the same files as ``tvlqg schedule --emit-c``) or run its
-bit-exact replay (:mod:`tvlqg.schedule.verify_c`). The hooks in :mod:`tvlqg.generate` and
-:mod:`tvlqg.verify` call :func:`load_if_schedule` first and hand a schedule document here.
+bit-exact replay (:mod:`tvlqg.schedule.verify_c`). The hooks in :mod:`tvlqg.c.controller` and
+:mod:`tvlqg.verify.controller` call :func:`load_if_schedule` first and hand a schedule document here.
 """
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from tvlqg.cnames import check_prefix
-from tvlqg.errors import SpecError
-from tvlqg.outputs import check_folder, write_tree_atomic
+from tvlqg.common.names import check_prefix
+from tvlqg.common.errors import SpecError
+from tvlqg.common.outputs import check_folder, write_tree_atomic
 from tvlqg.schedule.ctables import MODES, SchedTables
 from tvlqg.schedule.spec import ScheduleDocument, document_from_dict, is_schedule_document
 from tvlqg.status_names import status_counts
@@ -24,7 +24,7 @@ DEFAULT_C_MODE = "lean"
 def load_if_schedule(spec_path, c_mode: str | None = None) -> ScheduleDocument | None:
     """The validated schedule document if the spec has a ``[schedule]`` table, else None (and
     ``--c-mode``, which only applies to schedule specs, must not be given)."""
-    from tvlqg.spec import read_document
+    from tvlqg.spec.document import read_document
 
     path = Path(spec_path)
     doc = read_document(path)

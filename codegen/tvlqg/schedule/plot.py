@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg.outputs import write_bytes_atomic
+from tvlqg.common.outputs import write_bytes_atomic
 from tvlqg.schedule.riccati import covariance_trajectory, mode_maps
 
 

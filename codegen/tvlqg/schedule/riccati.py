@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tvlqg.errors import SynthesisError
-from tvlqg.numerics import check_finite, quiet
+from tvlqg.common.errors import SynthesisError
+from tvlqg.common.numerics import check_finite, quiet
 from tvlqg.schedule.problem import ScheduleProblem, SensorMode
 
 FILTER_HINT = ("the filter covariance grows past double precision: scale the model (A, M Qv M', "

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tvlqg.numerics import quiet
+from tvlqg.common.numerics import quiet
 from tvlqg.schedule.bounds import DEFAULT_STATES, suffix_bound
 from tvlqg.schedule.costs import ScheduleCost, evaluate_schedules, trace_weight
 from tvlqg.schedule.dominance import DominanceCounts, prune_dominated

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tvlqg.numerics import check_finite, quiet
+from tvlqg.common.numerics import check_finite, quiet
 from tvlqg.schedule.costs import ScheduleCost, trace_weight
 from tvlqg.schedule.problem import ScheduleProblem
 from tvlqg.schedule.riccati import control_riccati, covariance_trajectory, kalman_gain, mode_maps

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tvlqg.numerics import quiet
+from tvlqg.common.numerics import quiet
 from tvlqg.schedule.bounds import DEFAULT_STATES
 from tvlqg.schedule.costs import ScheduleCost, cost_terms, evaluate_schedules, filtering_cost
 from tvlqg.schedule.heuristics import best_periodic, evenly_spaced, greedy_schedule

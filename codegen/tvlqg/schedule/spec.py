@@ -30,12 +30,12 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from tvlqg import limits
-from tvlqg import spec_fields as sf
-from tvlqg.errors import SpecError
+from tvlqg.common import limits
+from tvlqg.spec import fields as sf
+from tvlqg.common.errors import SpecError
 from tvlqg.schedule.bounds import DEFAULT_STATES
 from tvlqg.schedule.problem import ScheduleProblem, SensorMode
-from tvlqg.spec import read_document
+from tvlqg.spec.document import read_document
 
 TOP_KEYS = ("name", "horizon", "description", "schedule")
 SCHEDULE_KEYS = ("A", "B", "M", "Qv", "Q0", "m0", "Wf", "W1", "L", "L1", "modes", "sensors",

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg.errors import TvlqgError
-from tvlqg.outputs import work_folder, write_tree_atomic
+from tvlqg.common.errors import TvlqgError
+from tvlqg.common.outputs import work_folder, write_tree_atomic
 from tvlqg.schedule.codegen_c import render
 from tvlqg.schedule.ctables import SchedTables
 from tvlqg.schedule.golden import GoldenSched

@@ -2,7 +2,7 @@
 
 A spec is one problem (a plant with input delays and multiplicative noise, a cost, optionally
 sensors, fixed or scheduled). Its case names the pipeline behind the seam of
-:mod:`tvlqg.cases`; the command-line option table (:mod:`tvlqg.cli_options`) keys on the same
+:mod:`tvlqg.cases`; the command-line option table (:mod:`tvlqg.cli.options`) keys on the same
 names.
 """
 
@@ -19,7 +19,7 @@ TABLE = {OUTPUT_FEEDBACK: "[sensor]", SCHEDULE: "[schedule]"}  # the table that 
 
 
 def case_name(doc: Mapping[str, Any]) -> str:
-    """The case of a parsed spec document (plain dicts, :func:`tvlqg.spec.read_document`)."""
+    """The case of a parsed spec document (plain dicts, :func:`tvlqg.spec.document.read_document`)."""
     if "schedule" in doc:
         return SCHEDULE
     return OUTPUT_FEEDBACK if "sensor" in doc else STATE_FEEDBACK

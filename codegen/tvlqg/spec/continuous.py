@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from tvlqg.errors import SpecError
+from tvlqg.common.errors import SpecError
 
 # a dead time within this fraction of a sample of a whole number of samples is that number
 SNAP = 1e-9
@@ -139,7 +139,7 @@ def c2d(A, B, dt: float, input_delay=0.0, *, w_intensity=None, Bbar=None,
 
     Raises
     ------
-    tvlqg.errors.SpecError
+    tvlqg.common.errors.SpecError
         Naming the field and the reason, for bad shapes, non-finite values, dt <= 0,
         negative delays, or a noise intensity that is not symmetric PSD.
     """

@@ -1,5 +1,5 @@
 """The ``[plant.continuous]`` table: a continuous plant with dead time, replaced by its exact
-discrete model (:func:`tvlqg.continuous.c2d`) before the rest of the spec is validated.
+discrete model (:func:`tvlqg.spec.continuous.c2d`) before the rest of the spec is validated.
 
     [plant.continuous]
     A = [[-0.2]]          # dx/dt = A x + B u(t - input_delay) + w
@@ -17,9 +17,9 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from tvlqg import spec_fields as sf
-from tvlqg.continuous import c2d
-from tvlqg.errors import SpecError
+from tvlqg.spec import fields as sf
+from tvlqg.spec.continuous import c2d
+from tvlqg.common.errors import SpecError
 
 CONTINUOUS_KEYS = ("A", "B", "dt", "input_delay", "w_intensity", "Bbar")
 PATH = "plant.continuous"

@@ -4,7 +4,7 @@ The layout (public contract, see docs/spec_format.md) mirrors seed 000, eq. (20)
 top-level ``name``, ``horizon``, optional ``description``; tables ``[plant]`` (C, Cbar, D.<i>,
 Dbar.<i>), ``[noise]`` (phi2, w_mean, w_cov, rho), ``[cost]`` (Q, R, P_terminal,
 allow_indefinite), ``[initial]`` (x0, u_past) and the optional ``[codegen]`` options. Files and
-:func:`tvlqg.spec.make_problem` both go through :func:`problem_from_document`, so they accept
+:func:`tvlqg.spec.document.make_problem` both go through :func:`problem_from_document`, so they accept
 exactly the same data and report errors with the same field paths.
 """
 
@@ -21,13 +21,13 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from tvlqg import limits
-from tvlqg import spec_fields as sf
-from tvlqg.errors import SpecError
-from tvlqg.problem import Problem
-from tvlqg.sensor import Sensor
-from tvlqg.spec_continuous import expand_continuous
-from tvlqg.spec_sensor import sensor_from_document, sensor_hash_content
+from tvlqg.common import limits
+from tvlqg.spec import fields as sf
+from tvlqg.common.errors import SpecError
+from tvlqg.spec.problem import Problem
+from tvlqg.spec.sensor import Sensor
+from tvlqg.spec.continuous_table import expand_continuous
+from tvlqg.spec.sensor_table import sensor_from_document, sensor_hash_content
 
 TOP_KEYS = ("name", "horizon", "description", "plant", "noise", "cost", "initial", "codegen",
             "sensor")
@@ -78,7 +78,7 @@ def load_spec(path: str | Path) -> Problem:
 def load_spec_document(path: str | Path, allow_sensor: bool = False) -> SpecDocument:
     """Read and validate a problem spec, including its ``[codegen]`` options and hash.
 
-    A ``[sensor]`` table (output feedback, :mod:`tvlqg.spec_sensor`) is refused unless the
+    A ``[sensor]`` table (output feedback, :mod:`tvlqg.spec.sensor_table`) is refused unless the
     caller handles it (``allow_sensor``), so a state-feedback tool never silently drops it.
     """
     path = Path(path)
@@ -101,13 +101,13 @@ def make_problem(**fields) -> Problem:
     Keyword arguments follow the spec layout flattened: ``name``, ``horizon``, ``C``, ``Cbar``,
     ``D`` and ``Dbar`` (dicts delay -> matrix or list of matrices), ``phi2``, ``w_mean``,
     ``w_cov``, ``rho``, ``Q``, ``R``, ``P_terminal``, ``x0``, ``u_past``; optional ones as in the
-    spec (see README). Raises :class:`tvlqg.spec.SpecError` naming the field on bad input.
+    spec (see README). Raises :class:`tvlqg.spec.document.SpecError` naming the field on bad input.
     """
     return problem_from_flat_fields(fields)
 
 
 def problem_from_flat_fields(fields: Mapping[str, Any]) -> Problem:
-    """The Python API (:func:`tvlqg.spec.make_problem`): flat keywords -> :class:`Problem`.
+    """The Python API (:func:`tvlqg.spec.document.make_problem`): flat keywords -> :class:`Problem`.
 
     Keywords are mapped onto the file layout (``C`` -> ``plant.C``, ``rho`` -> ``noise.rho``,
     ...) and validated by the same code as files; ``None`` means "not given". Relative npz
@@ -220,7 +220,7 @@ def _json_object(pairs: list[tuple[str, Any]]) -> dict:
 
 def reject_other_spec_kinds(doc: Mapping[str, Any]) -> None:
     """Route specs that are not delay-LQG problems: schedule specs belong to ``tvlqg schedule``.
-    (A ``[sensor]`` table is parsed by :mod:`tvlqg.spec_sensor`, see :func:`load_spec_document`.)"""
+    (A ``[sensor]`` table is parsed by :mod:`tvlqg.spec.sensor_table`, see :func:`load_spec_document`.)"""
     if "schedule" in doc:
         raise SpecError("schedule", "this is a schedule spec; use `tvlqg schedule`")
 

@@ -1,7 +1,7 @@
 """Field parsers shared by every spec kind: tables, numbers, matrices, vectors, time-varying data.
 
 Each parser takes the raw value (from TOML, JSON, or the Python API as numpy arrays) and the
-field's dotted path, e.g. ``plant.D.5``, and raises :class:`tvlqg.errors.SpecError` naming that
+field's dotted path, e.g. ``plant.D.5``, and raises :class:`tvlqg.common.errors.SpecError` naming that
 path (with the time index in brackets, ``plant.D.5[1]``) on bad input. A time-varying field is
 either one item (a constant) or a list of exactly ``steps`` items (index k = 0..steps-1); an item
 is a number, a vector (list of numbers) or a matrix (list of rows). Either form may instead be a
@@ -21,9 +21,9 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from tvlqg.cnames import check_identifier, check_prefix
-from tvlqg import limits
-from tvlqg.errors import SpecError
+from tvlqg.common.names import check_identifier, check_prefix
+from tvlqg.common import limits
+from tvlqg.common.errors import SpecError
 
 _ITEM_WORDS = {0: ("a number", "numbers"), 1: ("a vector", "vectors"), 2: ("a matrix", "matrices")}
 
@@ -154,12 +154,12 @@ def integer(value: Any, path: str, minimum: int | None = None) -> int:
 
 
 def c_identifier(value: Any, path: str) -> str:
-    """A lower-case C identifier (mode and sensor names): :func:`tvlqg.cnames.check_identifier`."""
+    """A lower-case C identifier (mode and sensor names): :func:`tvlqg.common.names.check_identifier`."""
     return check_identifier(string(value, path), path)
 
 
 def c_prefix(value: Any, path: str) -> str:
-    """A spec's ``name``, the prefix of its C names: :func:`tvlqg.cnames.check_prefix`."""
+    """A spec's ``name``, the prefix of its C names: :func:`tvlqg.common.names.check_prefix`."""
     return check_prefix(string(value, path), path)
 
 

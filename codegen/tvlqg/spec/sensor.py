@@ -6,9 +6,9 @@ g_k scalar with E[g_k] = 0, E[g_k^2] = g_var[k]; e_k ~ N(0, e_cov[k]); x_0 ~ N(x
 with x0_mean = ``Problem.x0``. g, e, x_0 are independent of each other, of (nu, w) and across k.
 (The plant's E[nu_k w_k] = rho is kept: the estimator handles it, see docs/output_feedback.md.)
 
-Time-varying data are stacked along the first axis like :class:`tvlqg.problem.Problem`
-(T = N+1 steps). Build instances with :func:`tvlqg.spec_sensor.make_sensor` (Python API) or from
-a spec file's ``[sensor]`` table (:func:`tvlqg.spec.load_spec_document` with ``allow_sensor``).
+Time-varying data are stacked along the first axis like :class:`tvlqg.spec.problem.Problem`
+(T = N+1 steps). Build instances with :func:`tvlqg.spec.sensor_table.make_sensor` (Python API) or from
+a spec file's ``[sensor]`` table (:func:`tvlqg.spec.document.load_spec_document` with ``allow_sensor``).
 """
 
 from __future__ import annotations

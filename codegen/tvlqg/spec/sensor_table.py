@@ -1,4 +1,4 @@
-"""The ``[sensor]`` table and ``initial.x0_cov`` of a spec -> validated :class:`tvlqg.sensor.Sensor`.
+"""The ``[sensor]`` table and ``initial.x0_cov`` of a spec -> validated :class:`tvlqg.spec.sensor.Sensor`.
 
     [sensor]
     H = [[1.0]]          # q x n, constant or a list of N+1 matrices (required)
@@ -8,7 +8,7 @@
     [initial]
     x0_cov = [[0.25]]    # Cov(x_0): n x n symmetric PSD, constant (optional, default 0)
 
-Parsed with the shared field parsers of :mod:`tvlqg.spec_fields`, so errors name the field path
+Parsed with the shared field parsers of :mod:`tvlqg.spec.fields`, so errors name the field path
 (``sensor.H[3]``) exactly like the rest of the spec (docs/spec_format.md).
 """
 
@@ -19,11 +19,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from tvlqg import limits
-from tvlqg import spec_fields as sf
-from tvlqg.errors import SpecError
-from tvlqg.problem import Problem
-from tvlqg.sensor import Sensor
+from tvlqg.common import limits
+from tvlqg.spec import fields as sf
+from tvlqg.common.errors import SpecError
+from tvlqg.spec.problem import Problem
+from tvlqg.spec.sensor import Sensor
 
 SENSOR_KEYS = ("H", "Hbar", "g_var", "e_cov")
 
@@ -122,6 +122,6 @@ def make_sensor(problem: Problem, H, e_cov, Hbar=None, g_var=None, x0_cov=None) 
 
 
 def sensor_hash_content(sensor: Sensor) -> dict:
-    """The sensor's stored arrays as nested lists, for :func:`tvlqg.spec.spec_hash`."""
+    """The sensor's stored arrays as nested lists, for :func:`tvlqg.spec.document.spec_hash`."""
     return {f"sensor.{key}": np.asarray(getattr(sensor, key), dtype=np.float64).tolist()
             for key in ("H", "Hbar", "g_var", "e_cov", "x0_cov")}

@@ -1,16 +1,16 @@
 """Python API for plants as users have them: a continuous model with dead time -> :class:`Problem`.
 
 ``from_statespace(sys, dt=..., input_delay=..., Q=..., R=...)`` discretizes exactly
-(:mod:`tvlqg.continuous`) and builds the same validated Problem a spec file makes.
+(:mod:`tvlqg.spec.continuous`) and builds the same validated Problem a spec file makes.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from tvlqg.continuous import c2d, state_space_matrices
-from tvlqg.problem import Problem
-from tvlqg.spec import make_problem
+from tvlqg.spec.continuous import c2d, state_space_matrices
+from tvlqg.spec.problem import Problem
+from tvlqg.spec.document import make_problem
 
 
 def from_statespace(sys, *, dt: float, input_delay=0.0, Q, R, horizon="infinite",
@@ -37,7 +37,7 @@ def from_statespace(sys, *, dt: float, input_delay=0.0, Q, R, horizon="infinite"
     Bbar : array_like, optional
         Input-gain uncertainty B + nu_k Bbar (held over the sample); needs ``phi2`` = E[nu_k^2].
     phi2, P_terminal, x0, u_past, name, **extra
-        As in :func:`tvlqg.spec.make_problem`; ``x0`` defaults to zeros, ``u_past`` to zeros,
+        As in :func:`tvlqg.spec.document.make_problem`; ``x0`` defaults to zeros, ``u_past`` to zeros,
         ``P_terminal`` to ``Q``.
 
     Returns
@@ -46,7 +46,7 @@ def from_statespace(sys, *, dt: float, input_delay=0.0, Q, R, horizon="infinite"
 
     Raises
     ------
-    tvlqg.errors.SpecError
+    tvlqg.common.errors.SpecError
         Naming the argument and the reason.
     """
     A, B = state_space_matrices(sys)

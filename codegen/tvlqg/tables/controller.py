@@ -10,11 +10,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tvlqg.cliterals import SCALARS, ScalarBuild
-from tvlqg.errors import SpecError
-from tvlqg.gains import Gains
-from tvlqg.numerics import check_scalar_range
-from tvlqg.problem import Problem
+from tvlqg.common.literals import SCALARS, ScalarBuild
+from tvlqg.common.errors import SpecError
+from tvlqg.design.gains import Gains
+from tvlqg.common.numerics import check_scalar_range
+from tvlqg.spec.problem import Problem
 
 PAST_HORIZON_POLICIES = ("error", "hold", "stationary")
 POLICY_C_NAMES = {"error": "TVLQG_PAST_ERROR", "hold": "TVLQG_PAST_HOLD",

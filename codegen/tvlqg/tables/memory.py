@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from tvlqg.ctables import CTables
+from tvlqg.tables.controller import CTables
 
 
 @dataclass(frozen=True)

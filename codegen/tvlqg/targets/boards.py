@@ -10,7 +10,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from tvlqg.errors import TvlqgError
+from tvlqg.common.errors import TvlqgError
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from tvlqg.outputs import work_folder
+from tvlqg.common.outputs import work_folder
 from tvlqg.targets.boards import TARGETS, get_target
 from tvlqg.targets.controller import ControllerFiles, size_report
 from tvlqg.targets.runner import QemuRunner

@@ -48,7 +48,7 @@ class ControllerFiles:
 
     @classmethod
     def from_generated(cls, gen, folder: Path | str) -> "ControllerFiles":
-        """From a :class:`tvlqg.generate.GeneratedController` written to ``folder``."""
+        """From a :class:`tvlqg.c.controller.GeneratedController` written to ``folder``."""
         t = gen.tables
         return cls(folder=Path(folder), prefix=gen.source.prefix, scalar=t.scalar, n=t.n, m=t.m)
 

@@ -18,18 +18,18 @@ from pathlib import Path
 import numpy as np
 
 from tvlqg.cases import generate_from_spec
-from tvlqg.generate import render_controller
+from tvlqg.c.controller import render_controller
 from tvlqg.generate_estimator import render_output_feedback
-from tvlqg.outputs import write_tree_atomic
-from tvlqg.spec import load_spec, load_spec_document
-from tvlqg.state_feedback import synthesize
+from tvlqg.common.outputs import write_tree_atomic
+from tvlqg.spec.document import load_spec, load_spec_document
+from tvlqg.design.state_feedback import synthesize
 from tvlqg.targets.boards import TARGETS, get_target
 from tvlqg.targets.controller import ControllerFiles, replay_on_target, size_report
 from tvlqg.targets.cost import measure_replay_cost, measure_step_cost
 from tvlqg.targets.fit import (Part, largest_states, largest_steps, link_probe, measure_overhead,
                                synthetic_controller)
 from tvlqg.targets.runner import write_estimator_adapter
-from tvlqg.verify import replay_states
+from tvlqg.verify.controller import replay_states
 
 
 def _log(msg: str) -> None:

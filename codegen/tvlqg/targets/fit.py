@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg.gains import Gains
-from tvlqg.generate import render_controller
-from tvlqg.outputs import write_tree_atomic
-from tvlqg.problem import Problem
+from tvlqg.design.gains import Gains
+from tvlqg.c.controller import render_controller
+from tvlqg.common.outputs import write_tree_atomic
+from tvlqg.spec.problem import Problem
 from tvlqg.targets.boards import Target
 from tvlqg.targets.controller import PROBE_WITH, ControllerFiles
 from tvlqg.targets.sizes import image_footprint

@@ -12,7 +12,7 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
-from tvlqg.outputs import work_folder
+from tvlqg.common.outputs import work_folder
 from tvlqg.targets.boards import get_target
 from tvlqg.targets.sizes import object_footprint, symbols
 from tvlqg.targets.toolchain import find_tool

@@ -1,4 +1,4 @@
-"""A :class:`tvlqg.harness.Runner` that executes the replay on a Cortex-M core under QEMU, next to
+"""A :class:`tvlqg.verify.harness.Runner` that executes the replay on a Cortex-M core under QEMU, next to
 the harness's host runner: same replay input text in, same driver output text out.
 
 The host driver reads its input from stdin; bare-metal firmware has none, so this runner turns

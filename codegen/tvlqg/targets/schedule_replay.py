@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg.outputs import work_folder, write_tree_atomic
+from tvlqg.common.outputs import work_folder, write_tree_atomic
 from tvlqg.schedule.codegen_c import render
 from tvlqg.schedule.ctables import SchedTables
 from tvlqg.schedule.verify_c import ReplayReport, compare_lines, golden_lines, replay_script

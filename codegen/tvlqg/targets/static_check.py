@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 
 from tvlqg.cases import generate_from_spec
-from tvlqg.datafiles import runtime_dir
+from tvlqg.common.datafiles import runtime_dir
 from tvlqg.targets.toolchain import C_STD_FLAGS, WARNING_FLAGS, ToolchainError, find_tool, run_tool
 
 CPPCHECK_FLAGS = ("--enable=warning,style,performance,portability", "--std=c99",

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Sequence
 
-from tvlqg.errors import TvlqgError
+from tvlqg.common.errors import TvlqgError
 from tvlqg.targets.boards import Target, firmware_dir
 
 C_STD_FLAGS = ("-std=c99", "-ffp-contract=off")

@@ -1,8 +1,8 @@
 """ctypes binding of a generated controller: build it as a shared library and step it from
-Python (closed-loop simulation with the real C code, e.g. ``tvlqg.simulate.simulate``).
+Python (closed-loop simulation with the real C code, e.g. ``tvlqg.evaluate.simulate.simulate``).
 
 The instance is a caller-owned byte buffer of sizeof(<prefix>_ctrl) for the host's data model
-(:mod:`tvlqg.memory_layout`, checked against `nm -S` in the tests).
+(:mod:`tvlqg.tables.memory`, checked against `nm -S` in the tests).
 """
 
 from __future__ import annotations
@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg.generate import GeneratedController
-from tvlqg.harness import STRICT_CFLAGS, HarnessError
-from tvlqg.memory_layout import ILP32, LP64
-from tvlqg.verify import write_build_tree
+from tvlqg.c.controller import GeneratedController
+from tvlqg.verify.harness import STRICT_CFLAGS, HarnessError
+from tvlqg.tables.memory import ILP32, LP64
+from tvlqg.verify.controller import write_build_tree
 
 _CTYPE = {"float": ctypes.c_float, "double": ctypes.c_double}
 
@@ -68,7 +68,7 @@ class CController:
 
 
 def c_law(gen: GeneratedController, library: Path, runs: int):
-    """A batched law ``law(k, x (R, n), hist) -> u (R, m)`` for :func:`tvlqg.simulate.simulate`,
+    """A batched law ``law(k, x (R, n), hist) -> u (R, m)`` for :func:`tvlqg.evaluate.simulate.simulate`,
     backed by one C instance per run (the C code keeps its own input history)."""
     ctrls = [CController(gen, library) for _ in range(runs)]
     for c in ctrls:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tvlqg.ctables import CTables
+from tvlqg.tables.controller import CTables
 
 OK, ERR_NULL, ERR_NOT_INITIALIZED, ERR_CONFIG, ERR_NONFINITE_X, ERR_NONFINITE_U, ERR_PAST_HORIZON = range(7)
 STATUS_NAMES = ("ok", "null pointer", "not initialized", "inconsistent gain tables",

@@ -22,7 +22,7 @@ from typing import Protocol
 
 import numpy as np
 
-from tvlqg.errors import TvlqgError
+from tvlqg.common.errors import TvlqgError
 
 STRICT_CFLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic",
                  "-Wconversion", "-Wdouble-promotion", "-Wshadow", "-Werror")
