@@ -137,6 +137,17 @@ def test_the_allow_list_has_no_stale_entries():
     assert all(reason for reason in ALLOWED_INNER.values())
 
 
+def test_the_commands_do_not_branch_on_the_case():
+    """The cases differ behind tvlqg.cases (one Case per case, one registry): the command
+    modules and the layers below never test which case a spec is."""
+    markers = ("hasattr(", ".sensor is None", ".sensor is not None", "load_if_schedule",
+               "is_schedule_document", '"sensor" in', '"schedule" in')
+    found = [f"{name}: {marker}" for name, path in modules().items()
+             if name.startswith(("tvlqg.cli", "tvlqg.cases.", "tvlqg.c.", "tvlqg.verify."))
+             for marker in markers if marker in path.read_text()]
+    assert found == []
+
+
 def test_the_checker_finds_a_cycle_and_an_inner_import():
     """The test would fail on the issue's cycles: a two-module loop is found."""
     assert cycles({"a": {"b"}, "b": {"a"}, "c": set()}) == [["a", "b"]]

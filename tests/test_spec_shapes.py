@@ -104,3 +104,24 @@ def test_schedule_control_block_names_n_plus_m():
     assert info.value.field == "schedule.L"
     assert info.value.reason == ("expected 3x3 (n + m = 3 from schedule.A and schedule.B), "
                                  "got 2x2")
+
+
+# one symmetric/PSD validator (tvlqg.spec.fields) for every spec kind
+MATRICES = [
+    ([[1.0, 0.5], [0.25, 1.0]], "not symmetric: entry (0, 1) = 0.5 but (1, 0) = 0.25"),
+    ([[1.0, 0.0], [0.0, -2.0]], "not positive semidefinite (smallest eigenvalue -2)"),
+]
+
+
+@pytest.mark.parametrize("matrix, reason", MATRICES, ids=["asymmetric", "indefinite"])
+def test_a_bad_matrix_gets_one_reason_in_every_spec_kind(tmp_path, matrix, reason):
+    """The same bad weight gives the same reason in a delay-LQG spec (cost.Q) and in a schedule
+    spec (schedule.Q0), with plain numbers (no numpy repr such as np.float64(0.5))."""
+    with pytest.raises(SpecError) as delay:
+        load_spec_document(write_json(tmp_path, edited(TWO_STATES, "cost.Q", matrix)))
+    doc = copy.deepcopy(TINY)
+    doc["schedule"]["Q0"] = matrix
+    with pytest.raises(SpecError) as schedule:
+        document_from_dict(doc)
+    assert (delay.value.field, schedule.value.field) == ("cost.Q", "schedule.Q0")
+    assert delay.value.reason == schedule.value.reason == reason

@@ -9,7 +9,9 @@ import pytest
 from codegen_helpers import EXAMPLES, infinite_problem, problem_and_gains
 from tvlqg.verify import controller as verify_mod
 from tvlqg.cli import main
-from tvlqg.verify.harness import HostRunner, parse_replay_output, replay_input, ulp_distance
+from tvlqg import verify_estimator
+from tvlqg.verify.harness import (HostRunner, _words, parse_replay_output, replay_input,
+                                  ulp_distance)
 from tvlqg.design.state_feedback import synthesize
 from tvlqg.cases import verify_spec
 from tvlqg.verify.controller import verify_problem
@@ -138,3 +140,18 @@ def test_cli_verify_bad_steps(capsys):
     err = capsys.readouterr().err
     assert rc == 2
     assert err.strip() == "tvlqg verify: error: --steps: expected an integer >= 1, got '0'"
+
+
+def test_one_parser_reads_every_host_replay_driver(monkeypatch):
+    """The controller and output-feedback drivers answer in one format (I, S, E lines): one
+    parser, tvlqg.verify.harness.parse_replay_output, reads both, by the number of values."""
+    text = "I 0\nS 3 " + " ".join(_words(np.array([1.5, -2.0, 0.25]))) + "\nE\n"
+    init, status, values = parse_replay_output(text, np.float64, 1, 1, 3)
+    assert (init.tolist(), status.tolist(), values.tolist()) == ([0], [[3]], [[[1.5, -2.0, 0.25]]])
+    _, _, u, xhat, Sigma = verify_estimator.parse_output(text, np.float64, 1, 1, 1, 1, True)
+    assert (u.item(), xhat.item(), Sigma.item()) == (1.5, -2.0, 0.25)
+    calls = []
+    monkeypatch.setattr(verify_estimator, "parse_replay_output",
+                        lambda *a: calls.append(a) or parse_replay_output(*a))
+    verify_estimator.parse_output(text, np.float64, 1, 1, 1, 1, True)
+    assert len(calls) == 1

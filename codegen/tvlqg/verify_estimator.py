@@ -22,7 +22,8 @@ from tvlqg.generate_estimator import (OFGenerated, estimator_tables, output_feed
                                       render_driver, render_output_feedback)
 from tvlqg.verify.golden import OK
 from tvlqg.golden_estimator import golden_est_init, golden_est_run, golden_est_step
-from tvlqg.verify.harness import HarnessError, HostRunner, Runner, _words, bit_mismatches, ulp_distance
+from tvlqg.verify.harness import (HostRunner, Runner, _words, bit_mismatches,
+                                  parse_replay_output, ulp_distance)
 from tvlqg.common.outputs import work_folder, write_bytes_atomic, write_tree_atomic
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensor import Sensor
@@ -82,35 +83,9 @@ def replay_input(zs: np.ndarray, measured: np.ndarray, n: int, m: int, mode: str
 
 
 def parse_output(text: str, dtype, paths: int, steps: int, n: int, m: int, full: bool):
-    dtype = np.dtype(dtype)
-    per = 1 if dtype == np.float32 else 2
+    """The driver's answers: init and step statuses, u, xhat and (full mode) Sigma per step."""
     width = m + n + (n * n if full else 0)
-    lines = text.splitlines()
-    want = paths * (steps + 1) + 1
-    if len(lines) != want or lines[-1] != "E":
-        raise HarnessError(f"driver printed {len(lines)} lines, expected {want}; last: "
-                           f"{lines[-1] if lines else '(no output)'}")
-    init = np.zeros(paths, np.int64)
-    status = np.zeros((paths, steps), np.int64)
-    words = np.zeros((paths, steps, width * per), np.uint64)
-    i = 0
-    for b in range(paths):
-        tok = lines[i].split()
-        i += 1
-        if tok[0] != "I":
-            raise HarnessError(f"line {i}: expected init answer, got {lines[i - 1]!r}")
-        init[b] = int(tok[1])
-        for k in range(steps):
-            tok = lines[i].split()
-            i += 1
-            if tok[0] != "S" or len(tok) != 2 + width * per:
-                raise HarnessError(f"line {i}: expected step answer, got {lines[i - 1]!r}")
-            status[b, k] = int(tok[1])
-            words[b, k] = [int(w, 16) for w in tok[2:]]
-    if per == 1:
-        vals = words.astype(np.uint32).view(np.float32)
-    else:
-        vals = ((words[..., 0::2] << np.uint64(32)) | words[..., 1::2]).view(np.float64)
+    init, status, vals = parse_replay_output(text, dtype, paths, steps, width)
     u, xh = vals[..., :m], vals[..., m:m + n]
     Sg = vals[..., m + n:].reshape(paths, steps, n, n) if full else None
     return init, status, u, xh, Sg

@@ -8,12 +8,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from tvlqg.common.names import check_prefix, default_prefix
-from tvlqg.tables.controller import CTables, build_tables
 from tvlqg.design.gains import Gains
-from tvlqg.tables.memory import MemoryReport, memory_report
-from tvlqg.spec.problem import Problem
 from tvlqg.render import ControllerSource, ControllerWriter
 from tvlqg.spec.document import spec_hash as problem_spec_hash
+from tvlqg.spec.problem import Problem
+from tvlqg.tables.controller import CTables, build_tables
+from tvlqg.tables.memory import MemoryReport, memory_report
 
 
 @dataclass(frozen=True)

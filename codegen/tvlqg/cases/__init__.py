@@ -13,12 +13,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, STATE_FEEDBACK, case_name
 from tvlqg.cases.base import Case, Options
 from tvlqg.cases.output_feedback import OutputFeedback
 from tvlqg.cases.schedule import Schedule
 from tvlqg.cases.state_feedback import StateFeedback
 from tvlqg.common.errors import SpecError
+from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, STATE_FEEDBACK, case_name
 from tvlqg.spec.document import read_document, reject_other_spec_kinds
 
 CASES: dict[str, Case] = {STATE_FEEDBACK: StateFeedback(), OUTPUT_FEEDBACK: OutputFeedback(),

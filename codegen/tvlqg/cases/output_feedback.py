@@ -8,20 +8,20 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg.common import limits
-from tvlqg.spec.case import OUTPUT_FEEDBACK
 from tvlqg.cases.base import Options
 from tvlqg.cases.state_feedback import result_document, summary_lines
-from tvlqg.generate_estimator import OFGenerated, generate_output_feedback
+from tvlqg.common import limits
+from tvlqg.common.outputs import write_text_atomic
+from tvlqg.common.strict_json import json_text
+from tvlqg.design.output_feedback import comparison_rows, design_output_feedback, paired_difference
 from tvlqg.evaluate.mc_table import TableRow
 from tvlqg.evaluate.mc_table import table_lines as mc_table_lines
-from tvlqg.targets.output_feedback_sizes import print_target_sizes
-from tvlqg.design.output_feedback import comparison_rows, design_output_feedback, paired_difference
-from tvlqg.common.outputs import write_text_atomic
 from tvlqg.evaluate.plots_output_feedback import plot_estimate
 from tvlqg.evaluate.simulate_output_feedback import CHUNK, simulate_output_feedback
+from tvlqg.generate_estimator import OFGenerated, generate_output_feedback
+from tvlqg.spec.case import OUTPUT_FEEDBACK
 from tvlqg.spec.document import SpecDocument, load_spec_document
-from tvlqg.common.strict_json import json_text
+from tvlqg.targets.output_feedback_sizes import print_target_sizes
 from tvlqg.verify.controller import check_replay
 from tvlqg.verify_estimator import OFVerifyReport, verify_output_feedback_spec
 

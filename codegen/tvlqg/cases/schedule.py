@@ -6,12 +6,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from tvlqg.spec.case import SCHEDULE
 from tvlqg.cases.base import Options
 from tvlqg.common.errors import SpecError
 from tvlqg.schedule.generate_verify import (GeneratedSchedule, ScheduleVerifyReport,
                                             generate_schedule, verify_schedule)
 from tvlqg.schedule.spec import ScheduleDocument, document_from_dict
+from tvlqg.spec.case import SCHEDULE
 from tvlqg.spec.document import read_document
 
 

@@ -8,23 +8,23 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg.common import limits
-from tvlqg.design.baselines import delay_ignoring
-from tvlqg.spec.case import STATE_FEEDBACK
-from tvlqg.cases.base import Options, codegen_options
-from tvlqg.common.errors import SpecError
-from tvlqg.evaluate.exact import expected_cost
 from tvlqg.c.controller import GeneratedController, render_controller
-from tvlqg.verify.harness import HostRunner
-from tvlqg.evaluate.mc_table import TableRow, table_lines
+from tvlqg.cases.base import Options, codegen_options
+from tvlqg.common import limits
+from tvlqg.common.errors import SpecError
 from tvlqg.common.outputs import write_text_atomic, write_tree_atomic
+from tvlqg.common.strict_json import json_text
+from tvlqg.design.baselines import delay_ignoring
+from tvlqg.design.state_feedback import synthesize
+from tvlqg.evaluate.exact import expected_cost
+from tvlqg.evaluate.mc_table import TableRow, table_lines
 from tvlqg.evaluate.plots import plot_trajectories
 from tvlqg.evaluate.simulate import gains_law, simulate
+from tvlqg.spec.case import STATE_FEEDBACK
 from tvlqg.spec.document import SpecDocument, load_spec_document, spec_hash
-from tvlqg.design.state_feedback import synthesize
-from tvlqg.common.strict_json import json_text
 from tvlqg.targets.cli_hooks import print_target_sizes
 from tvlqg.verify.controller import VerifyReport, check_replay, verify_problem
+from tvlqg.verify.harness import HostRunner
 
 
 def result_document(problem, gains) -> dict:

@@ -18,11 +18,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from tvlqg.common.errors import SpecError
 from tvlqg.spec.case import OUTPUT_FEEDBACK as SENSOR
 from tvlqg.spec.case import SCHEDULE
 from tvlqg.spec.case import STATE_FEEDBACK as STATE
 from tvlqg.spec.case import TABLE, case_name
-from tvlqg.common.errors import SpecError
 from tvlqg.spec.document import read_document
 
 NOUN = {STATE: "state-feedback", SENSOR: "output-feedback", SCHEDULE: "schedule"}

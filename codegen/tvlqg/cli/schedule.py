@@ -10,6 +10,7 @@ import numpy as np
 from tvlqg.cli.types import float_in, positive_int
 from tvlqg.common.limits import add_max_memory_argument, apply_max_memory_option
 from tvlqg.common.outputs import check_outputs, write_text_atomic, write_tree_atomic
+from tvlqg.common.strict_json import json_text
 from tvlqg.schedule.codegen_c import render
 from tvlqg.schedule.ctables import sched_tables
 from tvlqg.schedule.plot import plot_schedules
@@ -17,7 +18,6 @@ from tvlqg.schedule.solve import solve
 from tvlqg.schedule.spec import DOMINANCE, check_max_states, load_schedule_spec
 from tvlqg.schedule.verify_c import replay
 from tvlqg.status_names import status_counts
-from tvlqg.common.strict_json import json_text
 
 DESCRIPTION = """\
 Find the optimal sensor-activation schedule of a spec with a [schedule] table (seed 001): which

@@ -8,9 +8,9 @@ tvlqg.evaluate.mc_table after every run has finished, so progress on stderr neve
 
 from __future__ import annotations
 
-from tvlqg.common import limits
 from tvlqg.cases import case_for
 from tvlqg.cli.types import int_at_least, non_negative_int
+from tvlqg.common import limits
 from tvlqg.common.outputs import check_outputs
 
 DESCRIPTION = """\

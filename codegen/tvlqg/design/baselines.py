@@ -17,8 +17,8 @@ from dataclasses import replace
 import numpy as np
 
 from tvlqg.design.gains import Gains
-from tvlqg.spec.problem import Problem
 from tvlqg.design.state_feedback import synthesize
+from tvlqg.spec.problem import Problem
 
 
 def delay_ignoring(p: Problem) -> Gains:

@@ -7,9 +7,9 @@ from __future__ import annotations
 import numpy as np
 
 from tvlqg.design.gains import Gains
-from tvlqg.spec.problem import Problem
 from tvlqg.design.riccati import coupled_riccati
 from tvlqg.design.stationary import appended_stationary, stationary_gains
+from tvlqg.spec.problem import Problem
 
 
 def synthesize(p: Problem, with_stationary: bool = False) -> Gains:

@@ -32,11 +32,11 @@ from scipy.linalg import solve_discrete_lyapunov
 
 from tvlqg.common import limits
 from tvlqg.common.errors import SynthesisError
-from tvlqg.evaluate.exact import augmented_system
-from tvlqg.design.gains import Gains
 from tvlqg.common.numerics import NonFiniteError, quiet
-from tvlqg.spec.problem import Problem
+from tvlqg.design.gains import Gains
 from tvlqg.design.riccati import coupled_riccati
+from tvlqg.evaluate.exact import augmented_system
+from tvlqg.spec.problem import Problem
 
 MS_MARGIN = 1e-8  # the closed loop's second-moment map must contract by at least this much
 DENSE_MAX = 20  # augmented sizes up to this also get rho(L) from the dense (nz^2 x nz^2) map

@@ -45,14 +45,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.linalg import lapack
 
-from tvlqg.evaluate.moments import ClosedLoopMoments, closed_loop_moments
 from tvlqg.common.errors import SynthesisError
-from tvlqg.evaluate.exact import moment_hint
-from tvlqg.design.gains import Gains
 from tvlqg.common.numerics import check_finite, quiet
+from tvlqg.design.gains import Gains
+from tvlqg.design.state_feedback import synthesize
+from tvlqg.evaluate.exact import moment_hint
+from tvlqg.evaluate.moments import ClosedLoopMoments, closed_loop_moments
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensor import Sensor
-from tvlqg.design.state_feedback import synthesize
 
 
 @dataclass(frozen=True)

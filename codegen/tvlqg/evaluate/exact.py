@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from tvlqg.design.gains import Gains
 from tvlqg.common.numerics import check_finite, quiet
+from tvlqg.design.gains import Gains
 from tvlqg.spec.problem import Problem
 
 

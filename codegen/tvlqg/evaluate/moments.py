@@ -28,9 +28,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tvlqg.evaluate.exact import moment_hint
-from tvlqg.design.gains import Gains
 from tvlqg.common.numerics import check_finite, quiet
+from tvlqg.design.gains import Gains
+from tvlqg.evaluate.exact import moment_hint
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensor import Sensor
 

@@ -12,8 +12,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from tvlqg.spec.problem import Problem
 from tvlqg.evaluate.simulate import simulate
+from tvlqg.spec.problem import Problem
 
 
 def hold_last_step(problem: Problem, steps: int) -> Problem:

@@ -31,6 +31,7 @@ from tvlqg.schedule.dominance import DominanceCounts, prune_dominated
 from tvlqg.schedule.heuristics import greedy_schedule, rollout_schedule
 from tvlqg.schedule.riccati import ModeMaps, step_all_modes
 
+
 @dataclass
 class SearchStats:
     nodes_expanded: int = 0

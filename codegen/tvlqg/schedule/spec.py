@@ -31,10 +31,11 @@ from typing import Any, Mapping
 import numpy as np
 
 from tvlqg.common import limits
-from tvlqg.spec import fields as sf
 from tvlqg.common.errors import SpecError
 from tvlqg.schedule.bounds import DEFAULT_STATES
 from tvlqg.schedule.problem import ScheduleProblem, SensorMode
+from tvlqg.spec import fields as sf
+from tvlqg.spec.case import SCHEDULE, case_name
 from tvlqg.spec.document import read_document
 
 TOP_KEYS = ("name", "horizon", "description", "schedule")
@@ -47,7 +48,6 @@ DOMINANCE = ("convex", "pairwise", "none")
 MAX_SWITCHABLE = 6  # sensors given as a list span 2^p modes
 MAX_MODES = 64
 SEARCH_DEFAULTS = {"gap": 0.0, "dominance": "convex", "max_states": DEFAULT_STATES}
-RTOL = 1e-12
 SPEC_HASH_FORMAT = "tvlqg-schedule-v1"
 
 
@@ -65,7 +65,7 @@ class ScheduleDocument:
 
 def is_schedule_document(doc: Mapping[str, Any]) -> bool:
     """A spec is a schedule spec when it has a top-level ``[schedule]`` table."""
-    return "schedule" in doc
+    return case_name(doc) == SCHEDULE
 
 
 def load_schedule_spec(path: str | Path) -> ScheduleDocument:
@@ -98,30 +98,6 @@ def _matrix(tbl: Mapping[str, Any], path: str, key: str, base_dir, shape=None) -
         if not sf.same_shape(want, value.shape):
             raise SpecError(field, sf.expected_shape(want, value.shape))
     return value
-
-
-def _symmetric(X: np.ndarray, field: str) -> np.ndarray:
-    scale = np.abs(X).max() if X.size else 0.0
-    asym = np.abs(X - X.T)
-    if asym.max(initial=0.0) > RTOL * scale:
-        i, j = np.unravel_index(np.argmax(asym), X.shape)
-        raise SpecError(field, f"not symmetric: entry ({i}, {j}) = {X[i, j]!r} but "
-                               f"({j}, {i}) = {X[j, i]!r}")
-    return 0.5 * (X + X.T)
-
-
-def _semidefinite(X: np.ndarray, field: str, what: str = "") -> None:
-    eig = np.linalg.eigvalsh(X)
-    if eig[0] < -RTOL * max(abs(eig).max(), 1e-300):
-        raise SpecError(field, f"{what}not positive semidefinite (smallest eigenvalue "
-                               f"{eig[0]:.6g})")
-
-
-def _definite(X: np.ndarray, field: str, what: str = "") -> None:
-    eig = np.linalg.eigvalsh(X)
-    if not eig[0] > RTOL * max(abs(eig).max(), 1e-300):
-        raise SpecError(field, f"{what}not positive definite (smallest eigenvalue "
-                               f"{eig[0]:.6g})")
 
 
 def _cost(value: Any, field: str) -> float:
@@ -181,10 +157,10 @@ def parse(doc: Mapping[str, Any], base_dir: Path | None) -> tuple[ScheduleProble
     _check_sizes(n.size, None, 0, horizon, search["max_states"], "schedule.search.max_states")
     M = _matrix(tbl, P, "M", base_dir, (n, None))
     mv = sf.Dim("mv", M.shape[1], "schedule.M")
-    Qv = _symmetric(_matrix(tbl, P, "Qv", base_dir, (mv, mv)), "schedule.Qv")
-    _semidefinite(Qv, "schedule.Qv")
-    Q0 = _symmetric(_matrix(tbl, P, "Q0", base_dir, (n, n)), "schedule.Q0")
-    _semidefinite(Q0, "schedule.Q0")
+    Qv = sf.symmetrized("schedule.Qv", _matrix(tbl, P, "Qv", base_dir, (mv, mv)))
+    sf.check_semidefinite("schedule.Qv", Qv)
+    Q0 = sf.symmetrized("schedule.Q0", _matrix(tbl, P, "Q0", base_dir, (n, n)))
+    sf.check_semidefinite("schedule.Q0", Q0)
     m0 = sf.constant(tbl["m0"], "schedule.m0", 1, base_dir)
     if not sf.same_shape((n,), m0.shape):
         raise SpecError("schedule.m0", sf.expected_shape((n,), m0.shape))
@@ -201,11 +177,11 @@ def parse(doc: Mapping[str, Any], base_dir: Path | None) -> tuple[ScheduleProble
     if control:
         B = _matrix(tbl, P, "B", base_dir, (n, None))
         nm = sf.Dim("n + m", n.size + B.shape[1], "schedule.A and schedule.B")
-        L = _symmetric(_matrix(tbl, P, "L", base_dir, (nm, nm)), "schedule.L")
-        _semidefinite(L, "schedule.L")
-        _definite(L[n.size:, n.size:], "schedule.L", "the input block L22 is ")
-        L1 = _symmetric(_matrix(tbl, P, "L1", base_dir, (n, n)), "schedule.L1")
-        _semidefinite(L1, "schedule.L1")
+        L = sf.symmetrized("schedule.L", _matrix(tbl, P, "L", base_dir, (nm, nm)))
+        sf.check_semidefinite("schedule.L", L)
+        sf.check_definite("schedule.L", L[n.size:, n.size:], what="the input block L22 is ")
+        L1 = sf.symmetrized("schedule.L1", _matrix(tbl, P, "L1", base_dir, (n, n)))
+        sf.check_semidefinite("schedule.L1", L1)
 
     # sensor modes
     if ("modes" in tbl) == ("sensors" in tbl):
@@ -228,7 +204,7 @@ def parse(doc: Mapping[str, Any], base_dir: Path | None) -> tuple[ScheduleProble
             modes.append(SensorMode(mname, C, N, _cost(entry["cost"], f"{path}.cost"),
                                     (mname,)))
             if C.shape[0]:  # Definition III.1: N Qv N' > 0
-                _definite(N @ Qv @ N.T, f"{path}.N", "N Qv N' is ")
+                sf.check_definite(f"{path}.N", N @ Qv @ N.T, what="N Qv N' is ")
     else:
         entries = _list_of_tables(tbl["sensors"], "schedule.sensors")
         sensors = []
@@ -240,7 +216,7 @@ def parse(doc: Mapping[str, Any], base_dir: Path | None) -> tuple[ScheduleProble
             on = sf.boolean(entry["always_on"], f"{path}.always_on") \
                 if "always_on" in entry else False
             if C.shape[0]:
-                _definite(N @ Qv @ N.T, f"{path}.N", "N Qv N' is ")
+                sf.check_definite(f"{path}.N", N @ Qv @ N.T, what="N Qv N' is ")
             sensors.append((sname, C, N, _cost(entry["cost"], f"{path}.cost"), on, path))
         switchable = [s for s in sensors if not s[4]]
         if len(switchable) > MAX_SWITCHABLE:
@@ -263,8 +239,8 @@ def parse(doc: Mapping[str, Any], base_dir: Path | None) -> tuple[ScheduleProble
                     np.vstack([np.zeros((0, mv.size))] + [s[2] for s in on]),
                     float(sum(s[3] for s in on)), tuple(s[0] for s in on))
                 if mode.p:  # correlated sensor noises can make the stacked rows singular
-                    _definite(mode.N @ Qv @ mode.N.T, "schedule.sensors",
-                              f"mode {mname!r}: N Qv N' of its stacked rows is ")
+                    sf.check_definite("schedule.sensors", mode.N @ Qv @ mode.N.T,
+                                      what=f"mode {mname!r}: N Qv N' of its stacked rows is ")
                 modes.append(mode)
     _check_sizes(n.size, len(modes), B.shape[1], horizon, search["max_states"],
                  "schedule.search.max_states", rows=sum(mode.p for mode in modes))

@@ -17,9 +17,9 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
+from tvlqg.common.errors import SpecError
 from tvlqg.spec import fields as sf
 from tvlqg.spec.continuous import c2d
-from tvlqg.common.errors import SpecError
 
 CONTINUOUS_KEYS = ("A", "B", "dt", "input_delay", "w_intensity", "Bbar")
 PATH = "plant.continuous"

@@ -22,11 +22,11 @@ from typing import Any, Mapping
 import numpy as np
 
 from tvlqg.common import limits
-from tvlqg.spec import fields as sf
 from tvlqg.common.errors import SpecError
+from tvlqg.spec import fields as sf
+from tvlqg.spec.continuous_table import expand_continuous
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensor import Sensor
-from tvlqg.spec.continuous_table import expand_continuous
 from tvlqg.spec.sensor_table import sensor_from_document, sensor_hash_content
 
 TOP_KEYS = ("name", "horizon", "description", "plant", "noise", "cost", "initial", "codegen",

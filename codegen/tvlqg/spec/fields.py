@@ -21,9 +21,9 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from tvlqg.common.names import check_identifier, check_prefix
 from tvlqg.common import limits
 from tvlqg.common.errors import SpecError
+from tvlqg.common.names import check_identifier, check_prefix
 
 _ITEM_WORDS = {0: ("a number", "numbers"), 1: ("a vector", "vectors"), 2: ("a matrix", "matrices")}
 
@@ -409,17 +409,31 @@ SYMMETRY_RTOL = 1e-12
 DEFINITENESS_RTOL = 1e-12
 
 
-def symmetrized(field: TimeField, stacked: np.ndarray, rtol: float = SYMMETRY_RTOL) -> np.ndarray:
-    """Check symmetry within ``rtol`` relative to the largest entry, return (A + A')/2."""
-    asym = np.abs(stacked - np.swapaxes(stacked, -1, -2)).max(axis=(-2, -1))
-    scale = np.abs(stacked).max(axis=(-2, -1))
+def _at(field: TimeField | str, k: int) -> str:
+    """The path of item k of a parsed field, or the path of a constant matrix."""
+    return field if isinstance(field, str) else field.at(k)
+
+
+def _stack(matrices: np.ndarray) -> np.ndarray:
+    return matrices[np.newaxis] if matrices.ndim == 2 else matrices
+
+
+def symmetrized(field: TimeField | str, stacked: np.ndarray,
+                rtol: float = SYMMETRY_RTOL) -> np.ndarray:
+    """Check symmetry within ``rtol`` relative to the largest entry, return (A + A')/2.
+
+    ``stacked`` is (T, n, n) or one (n, n) matrix; ``field`` the parsed field or, for a constant
+    matrix, its path."""
+    a3 = _stack(stacked)
+    asym = np.abs(a3 - np.swapaxes(a3, -1, -2)).max(axis=(-2, -1), initial=0.0)
+    scale = np.abs(a3).max(axis=(-2, -1), initial=0.0)
     bad = np.flatnonzero(asym > rtol * scale)
     if len(bad):
         k = int(bad[0])
-        a = stacked[k]
+        a = a3[k]
         i, j = np.unravel_index(np.argmax(np.abs(a - a.T)), a.shape)
-        raise SpecError(field.at(k), f"not symmetric: entry ({i}, {j}) = {float(a[i, j])!r} "
-                                     f"but ({j}, {i}) = {float(a[j, i])!r}")
+        raise SpecError(_at(field, k), f"not symmetric: entry ({i}, {j}) = {float(a[i, j])!r} "
+                                       f"but ({j}, {i}) = {float(a[j, i])!r}")
     return 0.5 * (stacked + np.swapaxes(stacked, -1, -2))
 
 
@@ -429,19 +443,24 @@ def min_eigenvalues(stacked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return eig[..., 0], np.abs(eig).max(axis=-1)
 
 
-def check_semidefinite(field: TimeField, stacked: np.ndarray,
-                       rtol: float = DEFINITENESS_RTOL) -> None:
-    lo, scale = min_eigenvalues(stacked)
+def check_semidefinite(field: TimeField | str, stacked: np.ndarray,
+                       rtol: float = DEFINITENESS_RTOL, what: str = "") -> None:
+    """Every matrix of ``stacked`` ((T, n, n) or (n, n)) positive semidefinite within ``rtol``;
+    ``what`` starts the message (``"the input block L22 is "``)."""
+    lo, scale = min_eigenvalues(_stack(stacked))
     bad = np.flatnonzero(lo < -rtol * scale)
     if len(bad):
         k = int(bad[0])
-        raise SpecError(field.at(k), f"not positive semidefinite (smallest eigenvalue "
-                                     f"{lo[k]:.6g})")
+        raise SpecError(_at(field, k), f"{what}not positive semidefinite (smallest eigenvalue "
+                                       f"{lo[k]:.6g})")
 
 
-def check_definite(field: TimeField, stacked: np.ndarray, rtol: float = DEFINITENESS_RTOL) -> None:
-    lo, scale = min_eigenvalues(stacked)
+def check_definite(field: TimeField | str, stacked: np.ndarray, rtol: float = DEFINITENESS_RTOL,
+                   what: str = "") -> None:
+    """As :func:`check_semidefinite`, for positive definite."""
+    lo, scale = min_eigenvalues(_stack(stacked))
     bad = np.flatnonzero(~(lo > rtol * scale))
     if len(bad):
         k = int(bad[0])
-        raise SpecError(field.at(k), f"not positive definite (smallest eigenvalue {lo[k]:.6g})")
+        raise SpecError(_at(field, k), f"{what}not positive definite (smallest eigenvalue "
+                                       f"{lo[k]:.6g})")

@@ -20,8 +20,8 @@ from typing import Any, Mapping
 import numpy as np
 
 from tvlqg.common import limits
-from tvlqg.spec import fields as sf
 from tvlqg.common.errors import SpecError
+from tvlqg.spec import fields as sf
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensor import Sensor
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from tvlqg.spec.continuous import c2d, state_space_matrices
-from tvlqg.spec.problem import Problem
 from tvlqg.spec.document import make_problem
+from tvlqg.spec.problem import Problem
 
 
 def from_statespace(sys, *, dt: float, input_delay=0.0, Q, R, horizon="infinite",

@@ -10,10 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tvlqg.common.literals import SCALARS, ScalarBuild
 from tvlqg.common.errors import SpecError
-from tvlqg.design.gains import Gains
+from tvlqg.common.literals import SCALARS, ScalarBuild
 from tvlqg.common.numerics import check_scalar_range
+from tvlqg.design.gains import Gains
 from tvlqg.spec.problem import Problem
 
 PAST_HORIZON_POLICIES = ("error", "hold", "stationary")

@@ -17,12 +17,12 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg.cases import generate_from_spec
 from tvlqg.c.controller import render_controller
-from tvlqg.generate_estimator import render_output_feedback
+from tvlqg.cases import generate_from_spec
 from tvlqg.common.outputs import write_tree_atomic
-from tvlqg.spec.document import load_spec, load_spec_document
 from tvlqg.design.state_feedback import synthesize
+from tvlqg.generate_estimator import render_output_feedback
+from tvlqg.spec.document import load_spec, load_spec_document
 from tvlqg.targets.boards import TARGETS, get_target
 from tvlqg.targets.controller import ControllerFiles, replay_on_target, size_report
 from tvlqg.targets.cost import measure_replay_cost, measure_step_cost

@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg.design.gains import Gains
 from tvlqg.c.controller import render_controller
 from tvlqg.common.outputs import write_tree_atomic
+from tvlqg.design.gains import Gains
 from tvlqg.spec.problem import Problem
 from tvlqg.targets.boards import Target
 from tvlqg.targets.controller import PROBE_WITH, ControllerFiles

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from tvlqg.targets.boards import Target, get_target
-from tvlqg.targets.controller import write_replay_adapter, ControllerFiles
+from tvlqg.targets.controller import ControllerFiles, write_replay_adapter
 from tvlqg.targets.replay import run_replay_target
 from tvlqg.targets.toolchain import ToolchainError
 

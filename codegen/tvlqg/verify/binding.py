@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from tvlqg.c.controller import GeneratedController
-from tvlqg.verify.harness import STRICT_CFLAGS, HarnessError
 from tvlqg.tables.memory import ILP32, LP64
 from tvlqg.verify.controller import write_build_tree
+from tvlqg.verify.harness import STRICT_CFLAGS, HarnessError
 
 _CTYPE = {"float": ctypes.c_float, "double": ctypes.c_double}
 

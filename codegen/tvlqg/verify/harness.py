@@ -59,8 +59,11 @@ def replay_input(xs: np.ndarray, m: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-def parse_replay_output(text: str, dtype, paths: int, steps: int, m: int):
-    """Parse the driver's output into init statuses (B,), step statuses (B, K), u (B, K, m)."""
+def parse_replay_output(text: str, dtype, paths: int, steps: int, width: int):
+    """Parse a replay driver's output (one ``I <status>`` line per path, then one
+    ``S <status> <words>`` line per step, then ``E``) into init statuses (B,), step statuses
+    (B, K) and the ``width`` values of every step (B, K, width): u for the controller; u, xhat
+    (and Sigma) for output feedback (:mod:`tvlqg.verify_estimator`)."""
     dtype = np.dtype(dtype)
     per = 1 if dtype == np.float32 else 2
     lines = text.splitlines()
@@ -70,7 +73,7 @@ def parse_replay_output(text: str, dtype, paths: int, steps: int, m: int):
         raise HarnessError(f"driver printed {len(lines)} lines, expected {want}; last: {tail}")
     init = np.zeros(paths, np.int64)
     status = np.zeros((paths, steps), np.int64)
-    words = np.zeros((paths, steps, m * per), np.uint64)
+    words = np.zeros((paths, steps, width * per), np.uint64)
     i = 0
     for p in range(paths):
         tok = lines[i].split()
@@ -81,15 +84,15 @@ def parse_replay_output(text: str, dtype, paths: int, steps: int, m: int):
         for k in range(steps):
             tok = lines[i].split()
             i += 1
-            if tok[0] != "S" or len(tok) != 2 + m * per:
+            if tok[0] != "S" or len(tok) != 2 + width * per:
                 raise HarnessError(f"line {i}: expected step answer, got {lines[i - 1]!r}")
             status[p, k] = int(tok[1])
             words[p, k] = [int(w, 16) for w in tok[2:]]
     if per == 1:
-        u = words.astype(np.uint32).view(np.float32)
+        values = words.astype(np.uint32).view(np.float32)
     else:
-        u = ((words[..., 0::2] << np.uint64(32)) | words[..., 1::2]).view(np.float64)
-    return init, status, u
+        values = ((words[..., 0::2] << np.uint64(32)) | words[..., 1::2]).view(np.float64)
+    return init, status, values
 
 
 # ---------------------------------------------------------------------------------------------
