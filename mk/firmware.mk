@@ -16,7 +16,7 @@ FUZZ_LONG_SECONDS ?= 600
 .PHONY: static-check fuzz-build fuzz-smoke fuzz-long
 
 static-check:
-	$(PY) -m tvlqg.targets.static_check --out $(BUILD)/static $(STATIC_SPECS)
+	$(PY) -m tvlqg.tools.static_check --out $(BUILD)/static $(STATIC_SPECS)
 
 # Regenerated on every call (a second): the binary always matches the current generator.
 fuzz-build:

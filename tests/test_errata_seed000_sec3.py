@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from paper_printed_sec3 import PrintedLemma2Estimator
-from tvlqg.evaluate.moments import closed_loop_moments
+from tvlqg.design.moments import closed_loop_moments
 from tvlqg.design.estimator import Lemma2Estimator
 from tvlqg.design.gains import Gains
-from tvlqg.design.output_feedback import design_output_feedback, paired_difference
+from tvlqg.evaluate.output_feedback import design_output_feedback, paired_difference
 from tvlqg.design.riccati import coupled_riccati
 from tvlqg.design.state_feedback import synthesize
 from tvlqg.evaluate.simulate_output_feedback import (Controller, FixedGainEstimator,

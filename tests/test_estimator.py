@@ -11,7 +11,7 @@ Why these cases, and why 4 standard errors is the right tolerance for each:
   conditional mean and Sigma_k the exact conditional covariance, so E[eps eps' - Sigma_k] = 0 at
   every k.
 - Precomputed (deterministic) gains: the closed loop is linear, its moments are exact
-  (tvlqg.evaluate.moments), for the full model with every multiplicative noise.
+  (tvlqg.design.moments), for the full model with every multiplicative noise.
 - With the xhat-dependent gain on the full model the recursion is exact only over its first two
   steps (Sigma_0, Sigma_1 are deterministic); later Sigma_k is not the conditional covariance and
   the identity is not expected (docs/output_feedback.md reports the measured gap), so only
@@ -28,7 +28,7 @@ import pytest
 
 from of_factory import random_case
 from paper_printed_sec3 import PrintedLemma2Estimator, printed_step
-from tvlqg.evaluate.moments import closed_loop_moments
+from tvlqg.design.moments import closed_loop_moments
 from tvlqg.design.estimator import Lemma2Estimator, estimator_gain, estimator_step, input_terms
 from tvlqg.design.riccati import coupled_riccati
 from tvlqg.design.state_feedback import synthesize

@@ -25,6 +25,9 @@ ALLOWED_INNER = {
 # modules of the C runtime family under rework on another branch (issue 10, runtime part):
 # their in-function imports go when they move; none of them hides a cycle (checked below)
 PENDING = {"tvlqg.schedule.generate_verify"}
+# folder pairs that still import each other, with the reason; the same rework removes this one
+# (schedule/generate_verify -> targets/schedule_replay -> schedule/codegen_c, ctables, verify_c)
+PENDING_FOLDER_CYCLES = [["schedule", "targets"]]
 
 
 def module_name(path: Path) -> str:
@@ -112,6 +115,25 @@ def test_the_scan_sees_the_package():
 def test_no_import_cycles():
     graph, _ = scan()
     assert cycles(graph) == []
+
+
+def folder_graph(graph: dict[str, set[str]]) -> dict[str, set[str]]:
+    """The import graph between the package's folders (a top-level module is its own node)."""
+    def folder(name: str) -> str:
+        parts = name.split(".")
+        return parts[1] if len(parts) > 2 or (PACKAGE / parts[-1]).is_dir() else name
+    out: dict[str, set[str]] = {}
+    for name, deps in graph.items():
+        out.setdefault(folder(name), set()).update(folder(d) for d in deps)
+    for name, deps in out.items():
+        deps.discard(name)
+    return out
+
+
+def test_folders_depend_one_way():
+    """Layers import downward only: no two folders import each other, even through others."""
+    graph, _ = scan()
+    assert [c for c in cycles(folder_graph(graph)) if c not in PENDING_FOLDER_CYCLES] == []
 
 
 def test_no_cycle_hidden_by_an_import_inside_a_function():

@@ -28,11 +28,11 @@ from scipy.linalg import solve_discrete_are
 
 from tvlqg.design import stationary
 from tvlqg.design.baselines import zero_input
-from tvlqg.evaluate.moments import closed_loop_moments
+from tvlqg.design.moments import closed_loop_moments
 from tvlqg.common.errors import SynthesisError, TvlqgError
 from tvlqg.est_tables import build_est_tables
 from tvlqg.design.estimator import estimator_step
-from tvlqg.evaluate.exact import augmented_system, expected_cost
+from tvlqg.design.expected_cost import augmented_system, expected_cost
 from tvlqg.common.numerics import NonFiniteError
 from tvlqg.spec.document import make_problem
 from tvlqg.design.riccati import coupled_riccati

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tvlqg.design.output_feedback import comparison_rows, design_output_feedback, paired_difference
+from tvlqg.evaluate.output_feedback import comparison_rows, design_output_feedback, paired_difference
 from tvlqg.evaluate.simulate_output_feedback import simulate_output_feedback
 from tvlqg.spec.document import load_spec_document
 

@@ -11,7 +11,7 @@ import pytest
 from problem_factory import random_problem
 from reference_dp import solve_reference
 from tvlqg.common.errors import SynthesisError
-from tvlqg.evaluate.exact import expected_cost
+from tvlqg.design.expected_cost import expected_cost
 from tvlqg.spec.document import make_problem
 from tvlqg.design.riccati import coupled_riccati
 from tvlqg.design.state_feedback import synthesize

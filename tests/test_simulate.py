@@ -9,7 +9,7 @@ import pytest
 
 from problem_factory import random_problem
 from tvlqg.design.baselines import delay_ignoring
-from tvlqg.evaluate.exact import expected_cost
+from tvlqg.design.expected_cost import expected_cost
 from tvlqg.design.state_feedback import synthesize
 from tvlqg.evaluate.simulate import gains_law, noise_factor, simulate
 from tvlqg.spec.document import load_spec

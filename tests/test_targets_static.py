@@ -1,9 +1,9 @@
-"""The static analysis gate (tvlqg.targets.static_check) finds planted defects with each of its
+"""The static analysis gate (tvlqg.tools.static_check) finds planted defects with each of its
 three analysers, and passes clean code: so a clean run of `make static-check` means something."""
 
 from __future__ import annotations
 
-from tvlqg.targets.static_check import analyse_folder
+from tvlqg.tools.static_check import analyse_folder
 
 CLEAN = """#include <stddef.h>
 int clean_sum(const int *v, size_t n)

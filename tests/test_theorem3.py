@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from of_factory import random_case
-from tvlqg.evaluate.moments import closed_loop_moments
+from tvlqg.design.moments import closed_loop_moments
 from tvlqg.design.estimator import estimator_gain
 from tvlqg.design.gains import Gains
 from tvlqg.design.riccati import coupled_riccati

@@ -3,7 +3,7 @@ chosen law plus the estimator tables and API (runtime_c/tvlqg_est.h, templates/e
 
 Laws: ``ce`` (certainty equivalence: Theorem 2's law on the estimate) or ``theorem3``
 (:mod:`tvlqg.design.theorem3`). Estimators: ``full`` (Lemma 2 corrected, covariance at run time) or
-``precomputed`` (gains K_k of :func:`tvlqg.evaluate.moments.closed_loop_moments` for that
+``precomputed`` (gains K_k of :func:`tvlqg.design.moments.closed_loop_moments` for that
 law; no covariance, no solve at run time).
 """
 
@@ -15,7 +15,7 @@ import numpy as np
 
 from tvlqg import __version__
 from tvlqg.common.literals import c_literal
-from tvlqg.evaluate.moments import closed_loop_moments
+from tvlqg.design.moments import closed_loop_moments
 from tvlqg.tables.controller import CTables
 from tvlqg.common.datafiles import runtime_dir
 from tvlqg.common.errors import SpecError, TvlqgError

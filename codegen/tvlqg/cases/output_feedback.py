@@ -13,7 +13,7 @@ from tvlqg.cases.state_feedback import result_document, summary_lines
 from tvlqg.common import limits
 from tvlqg.common.outputs import write_text_atomic
 from tvlqg.common.strict_json import json_text
-from tvlqg.design.output_feedback import comparison_rows, design_output_feedback, paired_difference
+from tvlqg.evaluate.output_feedback import comparison_rows, design_output_feedback, paired_difference
 from tvlqg.evaluate.mc_table import TableRow
 from tvlqg.evaluate.mc_table import table_lines as mc_table_lines
 from tvlqg.evaluate.plots_output_feedback import plot_estimate
@@ -26,7 +26,7 @@ from tvlqg.verify.controller import check_replay
 from tvlqg.verify_estimator import OFVerifyReport, verify_output_feedback_spec
 
 PLOT_RUNS = 2000
-LAWS = 4  # rows of the comparison table (tvlqg.design.output_feedback.comparison_rows)
+LAWS = 4  # rows of the comparison table (tvlqg.evaluate.output_feedback.comparison_rows)
 
 
 def synth_lines(des) -> list[str]:

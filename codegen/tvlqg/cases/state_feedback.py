@@ -16,7 +16,7 @@ from tvlqg.common.outputs import write_text_atomic, write_tree_atomic
 from tvlqg.common.strict_json import json_text
 from tvlqg.design.baselines import delay_ignoring
 from tvlqg.design.state_feedback import synthesize
-from tvlqg.evaluate.exact import expected_cost
+from tvlqg.design.expected_cost import expected_cost
 from tvlqg.evaluate.mc_table import TableRow, table_lines
 from tvlqg.evaluate.plots import plot_trajectories
 from tvlqg.evaluate.simulate import gains_law, simulate

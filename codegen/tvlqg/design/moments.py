@@ -30,7 +30,7 @@ import numpy as np
 
 from tvlqg.common.numerics import check_finite, quiet
 from tvlqg.design.gains import Gains
-from tvlqg.evaluate.exact import moment_hint
+from tvlqg.design.expected_cost import moment_hint
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensor import Sensor
 

@@ -4,7 +4,7 @@ consistent reading (docs/output_feedback.md; what differs from the print: docs/e
 1. Nominal moments. The gain linearisation and eta_k need Sigma_k and E[x_k x_k'], which depend
    on the (random) estimate; we take the nominal ones: the exact moments of the closed loop under
    the certainty-equivalence law with the precomputed-gain estimator
-   (:func:`tvlqg.evaluate.moments.closed_loop_moments`): Sigma_k = E[eps eps'], X_k = E[x x'].
+   (:func:`tvlqg.design.moments.closed_loop_moments`): Sigma_k = E[eps eps'], X_k = E[x x'].
 2. Gain linearisation (31) at xhat = xbar = x0 (the mean of x_0), Sigma = Sigma_k:
        S0 = H Sigma H' + g_var Hbar (Sigma + xbar xbar') Hbar' + e_cov,   K0 = C Sigma H' S0^{-1}
        dK/dxhat_b = -K0 g_var (Hbar e_b (Hbar xbar)' + (Hbar xbar) (Hbar e_b)') S0^{-1}
@@ -49,8 +49,8 @@ from tvlqg.common.errors import SynthesisError
 from tvlqg.common.numerics import check_finite, quiet
 from tvlqg.design.gains import Gains
 from tvlqg.design.state_feedback import synthesize
-from tvlqg.evaluate.exact import moment_hint
-from tvlqg.evaluate.moments import ClosedLoopMoments, closed_loop_moments
+from tvlqg.design.expected_cost import moment_hint
+from tvlqg.design.moments import ClosedLoopMoments, closed_loop_moments
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensor import Sensor
 

@@ -22,7 +22,7 @@ import numpy as np
 from tvlqg.common.numerics import check_finite, quiet
 from tvlqg.design.estimator import input_terms
 from tvlqg.design.gains import Gains
-from tvlqg.evaluate.exact import moment_hint
+from tvlqg.design.expected_cost import moment_hint
 from tvlqg.evaluate.simulate import noise_factor, sample_mean, standard_error
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensor import Sensor

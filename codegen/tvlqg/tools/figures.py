@@ -1,6 +1,6 @@
 """The figures of docs/firmware.md, measured on this machine's toolchain and QEMU:
 
-    python -m tvlqg.targets.figures [--out build/figures]
+    python -m tvlqg.tools.figures [--out build/figures]
 
 1. sizes of the paper's controllers on both cores (arm-none-eabi-size), and stack use;
 2. instructions per step (QEMU -icount + SysTick) against the multiply-adds m n + d m^2;
@@ -184,7 +184,7 @@ def fit_tables(out: Path) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m tvlqg.targets.figures",
+    ap = argparse.ArgumentParser(prog="python -m tvlqg.tools.figures",
                                  description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="build/figures")
     ap.add_argument("--only", choices=("sizes", "cost", "ofcost", "fit"))

@@ -1,7 +1,7 @@
 """Static analysis of the C runtime and of generated controllers: cppcheck, gcc -fanalyzer and
 the clang static analyzer (clang --analyze), each required to report nothing.
 
-    python -m tvlqg.targets.static_check [--out DIR] SPEC...
+    python -m tvlqg.tools.static_check [--out DIR] SPEC...
 
 generates every spec in float and in double (with the spec's past-horizon policy) under DIR,
 then analyses runtime_c/ and each generated folder (its .c files and its runtime/ copy).
@@ -62,7 +62,7 @@ def analyse_folder(folder: Path, include_dirs: list[Path]) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m tvlqg.targets.static_check",
+    ap = argparse.ArgumentParser(prog="python -m tvlqg.tools.static_check",
                                  description=__doc__.splitlines()[0])
     ap.add_argument("specs", nargs="+", help="spec files to generate and analyse")
     ap.add_argument("--out", default="build/static", help="folder for the generated code")
