@@ -265,6 +265,29 @@ def test_ctrl_c_is_one_line(monkeypatch, capsys):
     assert code == 130 and err == "tvlqg synth: interrupted\n"
 
 
+def test_a_bug_is_one_line_with_exit_70_and_a_traceback_on_request(monkeypatch, capsys):
+    def buggy(args):
+        raise ValueError("something\nthe code did not expect")
+
+    monkeypatch.setattr(cmd_synth, "run", buggy)
+    monkeypatch.delenv("TVLQG_TRACEBACK", raising=False)
+    code, out, err = run_main(["synth", SPECS[STATE]], capsys)
+    assert code == 70 and err.count("\n") == 1
+    assert err.startswith("tvlqg synth: internal error: ValueError: something the code did not")
+    monkeypatch.setenv("TVLQG_TRACEBACK", "1")
+    with pytest.raises(ValueError):
+        cli.main(["synth", str(SPECS[STATE])])
+
+
+def test_memory_error_is_one_line_with_exit_2(monkeypatch, capsys):
+    def hungry(args):
+        raise MemoryError
+
+    monkeypatch.setattr(cmd_synth, "run", hungry)
+    code, out, err = run_main(["synth", SPECS[STATE]], capsys)
+    assert code == 2 and err.count("\n") == 1 and "out of memory" in err
+
+
 def test_numpy_runtime_warnings_do_not_reach_the_user(monkeypatch, capsys):
     def overflowing(args):
         print(np.float64(1e308) * np.float64(10.0) - np.inf)

@@ -40,6 +40,7 @@ from tvlqg.schedule.costs import ScheduleCost, evaluate_schedules
 from tvlqg.schedule.riccati import control_riccati, covariance_trajectory, maps_for_modes
 from tvlqg.schedule.spec import load_schedule_spec
 from tvlqg.simulate import sample_mean, simulate, standard_error, zero_law
+from tvlqg.spec import load_spec
 from tvlqg.spec_sensor import make_sensor
 from tvlqg.stationary import MS_MARGIN, mean_square_test
 from tvlqg.strict_json import json_text
@@ -546,3 +547,18 @@ def test_monte_carlo_statistics_of_costs_near_the_limit(tmp_path):
     spec = write(tmp_path, with_entry(EX1, "cost.Q", [[1e200]]))
     r = run_cli("simulate", spec, "--runs", "50", cwd=tmp_path)
     assert r.returncode == 0 and "Warning" not in r.stderr and "inf" not in r.stdout, r.stderr
+
+
+def test_huge_finite_weights_are_symmetrized_without_overflow(tmp_path):
+    """Q = [[1e308]] is finite: the spec keeps it (no (Q + Q')/2 overflow in validation or the
+    hash) and the synthesis reports the overflow it causes with quantity and step."""
+    doc = tomllib.loads((ROOT / "examples" / "paper_example1.toml").read_text())
+    doc["cost"]["Q"] = [[1e308]]
+    path = tmp_path / "q.json"
+    path.write_text(json.dumps(doc))
+    problem = load_spec(path)
+    assert problem.Q[0, 0, 0] == 1e308
+    r = subprocess.run([sys.executable, "-m", "tvlqg", "synth", str(path)], capture_output=True,
+                       text=True, env=dict(os.environ, PYTHONPATH=str(ROOT / "codegen")))
+    assert r.returncode == 2 and r.stderr.count("\n") == 1
+    assert "overflows at k = " in r.stderr

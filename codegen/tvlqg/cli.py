@@ -6,7 +6,8 @@ options become one line on stderr and exit status 2; options that do not apply t
 refused (:mod:`tvlqg.cli_options`); ``--quiet`` drops progress (stderr) for the run; numpy's
 RuntimeWarnings never reach the user; a reader that closes the pipe early (``| head -1``) ends
 the command quietly with exit status 141 (128 + SIGPIPE, as a C tool killed by SIGPIPE); Ctrl-C
-ends it with one line and exit status 130.
+ends it with one line and exit status 130. A bug of tvlqg (any other exception) is one line too,
+with exit status 70 (EX_SOFTWARE); ``TVLQG_TRACEBACK=1`` shows its traceback.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ COMMANDS = {
 }
 
 EXIT_USAGE = 2
+EXIT_INTERNAL = 70  # EX_SOFTWARE: a bug of tvlqg, not of the input
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE
 EXIT_INTERRUPTED = 130  # 128 + SIGINT
 
@@ -110,6 +112,16 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except MemoryError:
+        print(f"{command}: error: out of memory; the size estimates of --max-memory were too low "
+              "for this machine: lower the limit or use smaller sizes", file=sys.stderr)
+        return EXIT_USAGE
+    except Exception as exc:  # noqa: BLE001 (last resort: one line, traceback on request)
+        if os.environ.get("TVLQG_TRACEBACK"):
+            raise
+        print(f"{command}: internal error: {type(exc).__name__}: {exc} (a bug of tvlqg; "
+              "TVLQG_TRACEBACK=1 shows where)".replace("\n", " "), file=sys.stderr)
+        return EXIT_INTERNAL
 
 
 @contextlib.contextmanager

@@ -420,7 +420,10 @@ def symmetrized(field: TimeField, stacked: np.ndarray, rtol: float = SYMMETRY_RT
         i, j = np.unravel_index(np.argmax(np.abs(a - a.T)), a.shape)
         raise SpecError(field.at(k), f"not symmetric: entry ({i}, {j}) = {float(a[i, j])!r} "
                                      f"but ({j}, {i}) = {float(a[j, i])!r}")
-    return 0.5 * (stacked + np.swapaxes(stacked, -1, -2))
+    # exactly symmetric entries are kept as they are; the others are averaged without forming
+    # A + A', which overflows for entries near the largest double
+    mirror = np.swapaxes(stacked, -1, -2)
+    return np.where(stacked == mirror, stacked, 0.5 * stacked + 0.5 * mirror)
 
 
 def min_eigenvalues(stacked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
