@@ -30,7 +30,7 @@ TABLE = {SENSOR: "[sensor]", SCHEDULE: "[schedule]"}  # the table that makes a s
 # applies to every kind its command takes.
 APPLIES = {
     "synth": ((STATE, SENSOR), {}),
-    "simulate": ((STATE, SENSOR), {}),
+    "simulate": ((STATE, SENSOR, SCHEDULE), {"--plot": (STATE, SENSOR)}),
     "generate": ((STATE, SENSOR, SCHEDULE), {
         "--past-horizon": (STATE, SENSOR),
         "--target": (STATE, SENSOR),

@@ -13,12 +13,15 @@ from tvlqg.outputs import check_outputs
 from tvlqg.cli_types import int_at_least, non_negative_int
 from tvlqg.mc_table import TableRow, table_lines
 from tvlqg import limits
+from tvlqg.schedule.generate_verify import load_if_schedule
+from tvlqg.schedule.simulate import simulate_rows
 
 DESCRIPTION = """\
 Run the closed loop of a finite-horizon spec many times with random noise and compare the Monte
 Carlo mean cost of each law with its exact expected cost. State feedback: the optimal law and
 the delay-ignoring baseline (law i uses seed S + i). A spec with a [sensor] table: the
-output-feedback laws, all on the same noise, with paired differences.
+output-feedback laws, all on the same noise, with paired differences. A spec with a [schedule]
+table: the closed loop under the optimal sensor schedule and under the baselines' schedules.
 """
 
 
@@ -53,6 +56,14 @@ def run(args) -> int:
 
     limits.apply_max_memory_option(args)
     check_outputs({"--plot": args.plot}, inputs=[args.spec])
+    schedule_doc = load_if_schedule(args.spec)
+    if schedule_doc is not None:  # sensor schedule (seed 001, section IV)
+        rows = simulate_rows(schedule_doc, args.runs, args.seed, progress=sys.stderr)
+        print(f"{schedule_doc.problem.name}: {args.runs} runs, seed {args.seed} (schedule i uses "
+              f"seed {args.seed} + i)")
+        for line in table_lines(rows):
+            print(line)
+        return 0
     spec = load_spec_document(args.spec, allow_sensor=True)
     if spec.sensor is not None:  # output feedback (seed 000, section 3)
         from tvlqg.output_feedback_cli import simulate as simulate_output_feedback

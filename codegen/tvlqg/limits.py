@@ -365,3 +365,13 @@ def schedule_work(n: int, modes: int, rows: int, m: int, T: int, max_states: int
     per_step = (FLOAT * (12 * n * n + m * n + n * rows) + 112 + 41 * max_states
                 + 16 * modes * 8 + TEXT_NUMBER * (n * rows + m * n + modes))
     return Work((T + 1) * per_step, _prod(T, modes, PY_STEP))
+
+
+def schedule_simulation_work(n: int, rows: int, m: int, T: int, runs: int, laws: int,
+                             chunk: int) -> Work:
+    """``tvlqg simulate`` of a schedule spec: ``laws`` schedules one after the other, runs in
+    chunks of ``chunk`` (state, estimate, noise, readings, input per run), every run's cost kept
+    (and concatenated once)."""
+    per_run = 6 * (2 * n + rows + 2 * m + 4)
+    cells = min(runs, chunk) * per_run + 3 * runs
+    return Work(FLOAT * cells, _prod(laws, T, _prod(runs, per_run, CELL_STEP) + PY_STEP * 10))

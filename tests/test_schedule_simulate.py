@@ -1,0 +1,64 @@
+"""`tvlqg simulate` on a schedule spec (issue 9, section 3: one table for every spec kind): the
+closed loop under the optimal and the baselines' schedules agrees with the exact separated cost
+within 4 standard errors, in the same table format as the other kinds."""
+
+from __future__ import annotations
+
+import copy
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from spec_docs import write_json
+from test_schedule_generate_verify import TINY
+from tvlqg.errors import SpecError
+from tvlqg.mc_table import COLUMNS
+from tvlqg.schedule.simulate import simulate_rows
+from tvlqg.schedule.spec import load_schedule_spec
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _cli(*args):
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "codegen"))
+    return subprocess.run([sys.executable, "-m", "tvlqg", *map(str, args)], capture_output=True,
+                          text=True, env=env, timeout=600)
+
+
+def test_monte_carlo_agrees_with_the_exact_cost_of_each_schedule(tmp_path):
+    doc = load_schedule_spec(write_json(tmp_path, TINY))
+    rows = simulate_rows(doc, runs=40000, seed=11)
+    assert [r.law for r in rows] == ["schedule: optimal", "schedule: greedy",
+                                     "schedule: periodic", "schedule: evenly_spaced"]
+    for r in rows:
+        assert abs(r.mean - r.exact) < 4 * r.stderr, r
+    assert rows[0].exact <= min(r.exact for r in rows[1:]) + 1e-9  # the optimum is optimal
+
+
+def test_cli_prints_the_common_table(tmp_path):
+    r = _cli("simulate", write_json(tmp_path, TINY), "--runs", 500, "--seed", 2, "-q")
+    assert r.returncode == 0 and r.stderr == "", r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[1] == "| " + " | ".join(COLUMNS) + " |"
+    assert len(lines) == 2 + 4 + 1 and all(line.startswith("| schedule: ") for line in lines[3:])
+
+
+@pytest.mark.parametrize("args,field", [(("--plot", "x.png"), "--plot"),
+                                        (("--runs", "1000000000"), "--runs")])
+def test_refusals_are_one_line(tmp_path, args, field):
+    r = _cli("simulate", write_json(tmp_path, TINY), *args)
+    assert r.returncode == 2 and r.stdout == "" and r.stderr.count("\n") == 1
+    assert r.stderr.startswith(f"tvlqg simulate: error: {field}: ")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["spec.json"]
+
+
+def test_a_filtering_spec_has_no_loop_to_simulate(tmp_path):
+    doc = copy.deepcopy(TINY)
+    for key in ("B", "L", "L1"):
+        del doc["schedule"][key]
+    with pytest.raises(SpecError) as err:
+        simulate_rows(load_schedule_spec(write_json(tmp_path, doc)), runs=10, seed=0)
+    assert err.value.field == "schedule.L"
