@@ -53,4 +53,4 @@ clean:
 distclean: clean
 	rm -rf $(VENV)
 
-bench-runtime schedule-bench schedule-doc-plot fuzz-build fuzz-long: | setup-test
+bench-runtime bench-mc schedule-bench schedule-doc-plot fuzz-build fuzz-long: | setup-test

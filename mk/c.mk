@@ -95,3 +95,8 @@ demo-c:
 .PHONY: bench-runtime
 bench-runtime:
 	$(PY) benchmarks/runtime_step.py
+
+# Monte Carlo speed: one BLAS thread (tvlqg.blas) against the default pool, same run
+.PHONY: bench-mc
+bench-mc:
+	$(PY) benchmarks/monte_carlo.py

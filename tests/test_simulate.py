@@ -2,16 +2,20 @@
 
 from __future__ import annotations
 
+import inspect
 from pathlib import Path
 
 import numpy as np
 import pytest
+from threadpoolctl import threadpool_info
 
 from problem_factory import random_problem
+from tvlqg import simulate as sim
 from tvlqg.baselines import delay_ignoring
 from tvlqg.evaluate import expected_cost
 from tvlqg.riccati import synthesize
 from tvlqg.simulate import gains_law, noise_factor, simulate
+from tvlqg.spec import load_spec
 from tvlqg.spec import load_spec
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -61,3 +65,16 @@ def test_seed_fixes_every_number():
     b = simulate(p, law, runs=100, seed=7, keep_paths=True)
     assert np.array_equal(a.costs, b.costs) and np.array_equal(a.x, b.x)
     assert a.x.shape == (100, 32, 1) and a.u.shape == (100, 31, 1)
+
+
+def test_one_blas_thread_changes_no_bits_and_is_restored():
+    """tvlqg.blas pins the Monte Carlo loop to one BLAS thread (speed: benchmarks/monte_carlo.py);
+    the costs are the same bits as under the default pool, which is restored afterwards."""
+    before = [i["num_threads"] for i in threadpool_info()]
+    p = load_spec(Path(__file__).resolve().parents[1] / "examples" / "paper_example1.toml")
+    law = sim.gains_law(synthesize(p))
+    pinned = sim.simulate(p, law, 3000, 5, keep_paths=True)
+    with np.errstate(all="ignore"):
+        free = inspect.unwrap(sim.simulate)(p, law, 3000, 5, keep_paths=True)
+    assert np.array_equal(pinned.costs, free.costs)
+    assert [i["num_threads"] for i in threadpool_info()] == before

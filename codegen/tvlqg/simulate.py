@@ -17,6 +17,7 @@ from tvlqg.evaluate import moment_hint
 from tvlqg.gains import Gains
 from tvlqg.numerics import check_finite, quiet
 from tvlqg.problem import Problem
+from tvlqg.blas import single_threaded
 
 
 def _scale(samples: np.ndarray) -> float:
@@ -67,6 +68,7 @@ def noise_factor(p: Problem, k: int) -> np.ndarray:
 
 
 @quiet
+@single_threaded
 def simulate(p: Problem, law, runs: int, seed: int, keep_paths: bool = False,
              progress: bool = False, stage: str = "simulate") -> MonteCarloResult:
     """Simulate ``runs`` closed-loop trajectories; ``law(k, x, u_hist) -> u`` is batched over runs.

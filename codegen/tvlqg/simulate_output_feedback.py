@@ -26,6 +26,7 @@ from tvlqg.numerics import check_finite, quiet
 from tvlqg.problem import Problem
 from tvlqg.sensor import Sensor
 from tvlqg.simulate import noise_factor, sample_mean, standard_error
+from tvlqg.blas import single_threaded
 
 CHUNK = 20_000
 
@@ -96,6 +97,7 @@ def _factor(cov: np.ndarray) -> np.ndarray:
 
 
 @quiet
+@single_threaded
 def simulate_output_feedback(p: Problem, s: Sensor, controllers: list[Controller], runs: int,
                              seed: int, keep_paths: bool = False,
                              progress: bool = False) -> list[OutputFeedbackResult]:

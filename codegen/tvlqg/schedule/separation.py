@@ -32,6 +32,7 @@ from tvlqg.numerics import check_finite, quiet
 from tvlqg.schedule.costs import ScheduleCost, trace_weight
 from tvlqg.schedule.problem import ScheduleProblem
 from tvlqg.schedule.riccati import control_riccati, covariance_trajectory, kalman_gain, mode_maps
+from tvlqg.blas import single_threaded
 
 
 @dataclass(frozen=True)
@@ -88,6 +89,7 @@ def value_recursion_cost(problem: ScheduleProblem, schedule, gains: ControlGains
 
 
 @quiet
+@single_threaded
 def monte_carlo(problem: ScheduleProblem, schedule, runs: int, seed: int,
                 gains: ControlGains | None = None, chunk: int = 20000) -> np.ndarray:
     """Realised cost of each run of the closed loop: x(0) ~ G(m0, Q0), the same v(t) in the
