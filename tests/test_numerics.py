@@ -26,6 +26,7 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_discrete_are
 
+from spec_docs import TINY_SCHEDULE, TINY_SCHEDULE_CONTROL
 from tvlqg import stationary
 from tvlqg.baselines import zero_input
 from tvlqg.closed_loop_moments import closed_loop_moments
@@ -107,24 +108,7 @@ OF = example("output_feedback.toml")
 SF_BIG = with_entry(EX1, "plant.C", [[1e200]])
 OF_BIG = with_entry(OF, "plant.C", [[1e200]])
 INF_BIG = with_entry(with_entry(SF_BIG, "horizon", "infinite"), "cost.P_terminal", None)
-SCHED = {
-    "name": "tiny", "horizon": 8,
-    "schedule": {
-        "A": [[1.0, 1.0], [0.0, 1.0]],
-        "M": [[0.5, 0.0, 0.0], [1.0, 0.0, 0.0]],
-        "Qv": [[1.0, 0.0, 0.2], [0.0, 1.0, 0.0], [0.2, 0.0, 1.0]],
-        "Q0": [[1.0, 0.0], [0.0, 1.0]], "m0": [0.0, 0.0],
-        "Wf": [[1.0, 0.0], [0.0, 1.0]], "W1": [[1.0, 0.0], [0.0, 1.0]],
-        "modes": [
-            {"name": "none", "cost": 0.0},
-            {"name": "vel", "C": [[0.0, 1.0]], "N": [[0.0, 1.0, 0.0]], "cost": 0.5},
-            {"name": "pos", "C": [[1.0, 0.0]], "N": [[0.0, 0.0, 0.3]], "cost": 2.0},
-        ],
-    },
-}
-SCHED_CONTROL = {**SCHED, "schedule": {**SCHED["schedule"], "B": [[0.5], [1.0]],
-                                       "L": [[1.0, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.0, 2.0]],
-                                       "L1": [[1.0, 0.0], [0.0, 1.0]]}}
+SCHED, SCHED_CONTROL = TINY_SCHEDULE, TINY_SCHEDULE_CONTROL
 # A_00 = 1e60: without a reading Qf(t)_00 ~ 1e120 t, which passes 1.8e308 first at t = 3; the
 # search meets that schedule ("none" three times) in its third layer
 SCHED_BIG = with_entry(SCHED, "schedule.A", [[1e60, 1.0], [0.0, 1.0]])

@@ -12,29 +12,14 @@ from pathlib import Path
 
 import pytest
 
+from spec_docs import TINY_SCHEDULE_CONTROL
 from tvlqg.schedule.codegen_c import render
 from tvlqg.schedule.ctables import sched_tables
 from tvlqg.schedule.solve import solve
 from tvlqg.schedule.spec import load_schedule_spec
 
 ROOT = Path(__file__).resolve().parents[1]
-TINY = {
-    "name": "tiny", "horizon": 8,
-    "schedule": {
-        "A": [[1.0, 1.0], [0.0, 1.0]],
-        "M": [[0.5, 0.0, 0.0], [1.0, 0.0, 0.0]],
-        "Qv": [[1.0, 0.0, 0.2], [0.0, 1.0, 0.0], [0.2, 0.0, 1.0]],
-        "Q0": [[1.0, 0.0], [0.0, 1.0]], "m0": [0.0, 0.0],
-        "Wf": [[1.0, 0.0], [0.0, 1.0]], "W1": [[1.0, 0.0], [0.0, 1.0]],
-        "B": [[0.5], [1.0]], "L": [[1.0, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.0, 2.0]],
-        "L1": [[1.0, 0.0], [0.0, 1.0]],
-        "modes": [
-            {"name": "none", "cost": 0.0},
-            {"name": "vel", "C": [[0.0, 1.0]], "N": [[0.0, 1.0, 0.0]], "cost": 0.5},
-            {"name": "pos", "C": [[1.0, 0.0]], "N": [[0.0, 0.0, 0.3]], "cost": 2.0},
-        ],
-    },
-}
+TINY = TINY_SCHEDULE_CONTROL
 FILES = ["tiny.c", "tiny.h", "tiny_data.c", "tvlqg_sched.c", "tvlqg_sched.h"]
 STRICT = ["-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic",
           "-Wconversion", "-Wdouble-promotion", "-Wshadow", "-Werror"]

@@ -12,8 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from spec_docs import write_json
-from test_schedule_generate_verify import TINY
+from spec_docs import TINY_SCHEDULE_CONTROL as TINY, write_json
 from tvlqg.errors import SpecError
 from tvlqg.mc_table import COLUMNS
 from tvlqg.schedule.simulate import simulate_rows

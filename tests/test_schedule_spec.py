@@ -11,30 +11,16 @@ import sys
 import tomllib
 from pathlib import Path
 
-import numpy as np
 import pytest
 
+from spec_docs import TINY_SCHEDULE
 from tvlqg.errors import SpecError
 from tvlqg.schedule.spec import document_from_dict, load_schedule_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 AUV = ROOT / "examples" / "auv_surfacing.toml"
 
-TINY = {
-    "name": "tiny", "horizon": 8,
-    "schedule": {
-        "A": [[1.0, 1.0], [0.0, 1.0]],
-        "M": [[0.5, 0.0, 0.0], [1.0, 0.0, 0.0]],
-        "Qv": [[1.0, 0.0, 0.2], [0.0, 1.0, 0.0], [0.2, 0.0, 1.0]],
-        "Q0": [[1.0, 0.0], [0.0, 1.0]], "m0": [0.0, 0.0],
-        "Wf": [[1.0, 0.0], [0.0, 1.0]], "W1": [[1.0, 0.0], [0.0, 1.0]],
-        "modes": [
-            {"name": "none", "cost": 0.0},
-            {"name": "vel", "C": [[0.0, 1.0]], "N": [[0.0, 1.0, 0.0]], "cost": 0.5},
-            {"name": "pos", "C": [[1.0, 0.0]], "N": [[0.0, 0.0, 0.3]], "cost": 2.0},
-        ],
-    },
-}
+TINY = TINY_SCHEDULE
 
 
 def run_cli(*args):
