@@ -8,7 +8,11 @@ C_TESTFLAGS := -std=c99 -O2 -ffp-contract=off -Wall -Wextra -Werror
 C_SANITIZE := -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=all
 RUNTIME_DIR := runtime_c
 RUNTIME_SRCS := $(RUNTIME_DIR)/tvlqg_ctrl_f32.c $(RUNTIME_DIR)/tvlqg_ctrl_f64.c $(RUNTIME_DIR)/tvlqg_status.c
-RUNTIME_DEPS := $(RUNTIME_SRCS) $(RUNTIME_DIR)/tvlqg_ctrl.h $(RUNTIME_DIR)/tvlqg_ctrl_impl.inc
+RUNTIME_DEPS := $(RUNTIME_SRCS) $(RUNTIME_DIR)/tvlqg_ctrl.h $(RUNTIME_DIR)/tvlqg_ctrl_impl.inc \
+                $(RUNTIME_DIR)/tvlqg_status.h
+# every runtime of the family (controller, estimator, LDL' kernel, schedule, status names)
+RUNTIME_ALL_SRCS := $(sort $(wildcard $(RUNTIME_DIR)/*.c))
+RUNTIME_ALL_DEPS := $(RUNTIME_ALL_SRCS) $(wildcard $(RUNTIME_DIR)/*.h $(RUNTIME_DIR)/*.inc)
 
 
 .PHONY: c-test-verify c-test c-test-runtime c-test-sanitize c-test-two-controllers c-test-install demo-c
@@ -28,10 +32,26 @@ $(C_BUILD)/%/runtime.stamp: $(RUNTIME_DEPS)
 $(C_BUILD)/%/test_runtime: tests/c/test_runtime.c $(C_BUILD)/%/runtime.stamp
 	$* $(C_TESTFLAGS) -I$(RUNTIME_DIR) $< $(C_BUILD)/$*/tvlqg_*.o -lcmocka -o $@
 
-c-test-runtime: $(C_BUILD)/gcc/test_runtime $(C_BUILD)/clang/test_runtime
+# one tvlqg_status for the whole family: the same failure gives the same code in every runtime,
+# all runtime objects linked into one binary (strict flags; gcc, clang and ASan+UBSan)
+$(C_BUILD)/%/test_status_family: tests/c/test_status_family.c tests/c/test_status_family.inc $(RUNTIME_ALL_DEPS)
+	@mkdir -p $(@D)/family
+	for f in $(RUNTIME_ALL_SRCS); do $* $(C_STRICT) -I$(RUNTIME_DIR) -c $$f -o $(@D)/family/$$(basename $$f .c).o || exit 1; done
+	$* $(C_TESTFLAGS) -I$(RUNTIME_DIR) $< $(@D)/family/*.o -lcmocka -o $@
+
+$(C_BUILD)/sanitize/test_status_family: tests/c/test_status_family.c tests/c/test_status_family.inc $(RUNTIME_ALL_DEPS)
+	@mkdir -p $(@D)
+	gcc -std=c99 -ffp-contract=off -Wall -Wextra -Werror $(C_SANITIZE) -I$(RUNTIME_DIR) $< $(RUNTIME_ALL_SRCS) -lcmocka -o $@
+
+c-test-runtime: $(C_BUILD)/gcc/test_runtime $(C_BUILD)/clang/test_runtime \
+                $(C_BUILD)/gcc/test_status_family $(C_BUILD)/clang/test_status_family \
+                $(C_BUILD)/sanitize/test_status_family
 	cppcheck --quiet --enable=warning,style,portability --std=c99 --error-exitcode=1 -I$(RUNTIME_DIR) $(RUNTIME_SRCS)
 	$(C_BUILD)/gcc/test_runtime
 	$(C_BUILD)/clang/test_runtime
+	$(C_BUILD)/gcc/test_status_family
+	$(C_BUILD)/clang/test_status_family
+	ASAN_OPTIONS=detect_leaks=1 $(C_BUILD)/sanitize/test_status_family
 
 $(C_BUILD)/sanitize/test_runtime: tests/c/test_runtime.c $(RUNTIME_DEPS)
 	@mkdir -p $(@D)

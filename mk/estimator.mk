@@ -2,8 +2,10 @@
 # the bit-exact harness on examples/output_feedback.toml, and the demo. See docs/output_feedback.md.
 
 EST_BUILD := $(BUILD)/est
-EST_SRCS := $(RUNTIME_DIR)/tvlqg_est_f32.c $(RUNTIME_DIR)/tvlqg_est_f64.c $(RUNTIME_DIR)/tvlqg_est_status.c
-EST_DEPS := $(EST_SRCS) $(RUNTIME_DIR)/tvlqg_est.h $(RUNTIME_DIR)/tvlqg_est_impl.inc $(RUNTIME_DEPS)
+LDL_SRCS := $(RUNTIME_DIR)/tvlqg_ldl_f32.c $(RUNTIME_DIR)/tvlqg_ldl_f64.c
+LDL_DEPS := $(LDL_SRCS) $(RUNTIME_DIR)/tvlqg_ldl.h $(RUNTIME_DIR)/tvlqg_ldl_impl.inc
+EST_SRCS := $(RUNTIME_DIR)/tvlqg_est_f32.c $(RUNTIME_DIR)/tvlqg_est_f64.c $(LDL_SRCS)
+EST_DEPS := $(EST_SRCS) $(RUNTIME_DIR)/tvlqg_est.h $(RUNTIME_DIR)/tvlqg_est_impl.inc $(LDL_DEPS) $(RUNTIME_DEPS)
 
 .PHONY: c-test-estimator c-test-estimator-sanitize c-test-verify-of demo-of
 C_TEST_TARGETS += c-test-estimator c-test-estimator-sanitize c-test-verify-of
@@ -48,5 +50,5 @@ c-test-verify-of:
 demo-of:
 	@mkdir -p $(EST_BUILD)/demo
 	$(TVLQG) generate examples/output_feedback.toml -o $(EST_BUILD)/demo/of_f32 --scalar float --force
-	cd $(EST_BUILD)/demo/of_f32 && gcc $(C_STRICT) -I. -Iruntime main.c output_feedback.c output_feedback_data.c output_feedback_of.c output_feedback_of_data.c runtime/tvlqg_ctrl_f32.c runtime/tvlqg_est_f32.c runtime/tvlqg_status.c runtime/tvlqg_est_status.c -o of_demo && ./of_demo
+	cd $(EST_BUILD)/demo/of_f32 && gcc $(C_STRICT) -I. -Iruntime main.c output_feedback.c output_feedback_data.c output_feedback_of.c output_feedback_of_data.c runtime/tvlqg_ctrl_f32.c runtime/tvlqg_est_f32.c runtime/tvlqg_ldl_f32.c runtime/tvlqg_status.c -o of_demo && ./of_demo
 	$(TVLQG) verify examples/output_feedback.toml --scalar float --cc gcc

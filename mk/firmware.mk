@@ -2,7 +2,7 @@
 # the libFuzzer target of the runtime API. The Cortex-M builds and QEMU runs are pytest tests
 # (tests/test_targets*.py), run by `make pytest`. See docs/firmware.md.
 
-STATIC_SPECS := examples/paper_example1.toml examples/paper_example2.toml \
+STATIC_SPECS := examples/paper_example1.toml examples/paper_example2.toml examples/auv_surfacing.toml \
                 $(sort $(wildcard tests/fuzz/specs/*.toml))
 FUZZ_DIR := $(BUILD)/fuzz
 FUZZ_CC ?= clang
@@ -29,7 +29,7 @@ fuzz-build:
 	  $(foreach c,$(FUZZ_CTRLS),$(FUZZ_DIR)/gen/$(c)/$(c).c $(FUZZ_DIR)/gen/$(c)/$(c)_data.c) \
 	  $(FUZZ_DIR)/gen/fuzz_of/fuzz_of_of.c $(FUZZ_DIR)/gen/fuzz_of/fuzz_of_of_data.c \
 	  $(addprefix $(FUZZ_DIR)/gen/fuzz_of/runtime/,tvlqg_ctrl_f32.c tvlqg_ctrl_f64.c \
-	  tvlqg_status.c tvlqg_est_f32.c tvlqg_est_f64.c tvlqg_est_status.c) \
+	  tvlqg_status.c tvlqg_est_f32.c tvlqg_est_f64.c tvlqg_ldl_f32.c tvlqg_ldl_f64.c) \
 	  -lm -o $(FUZZ_DIR)/fuzz_runtime
 
 # Bounded and reproducible (fixed seed, fresh corpus): part of `make test`.

@@ -26,8 +26,10 @@
  * Policies (see docs/c_runtime.md):
  *   - On every error status the instance is left untouched (k and the ring do not change) and,
  *     when u_out and the sizes are known, u_out is set to all zeros (the "no actuation" input).
- *   - A NULL pointer gives TVLQG_ERR_NULL; a non-finite entry of x gives TVLQG_ERR_NONFINITE_X;
- *     a non-finite computed input (overflow) gives TVLQG_ERR_NONFINITE_U.
+ *   - Statuses are the tvlqg_status codes of tvlqg_status.h, shared with the other runtimes:
+ *     a NULL pointer gives TVLQG_ERR_NULL; a non-finite entry of x gives
+ *     TVLQG_ERR_NONFINITE_ARG; a non-finite computed input (overflow) gives
+ *     TVLQG_ERR_NONFINITE_RESULT.
  *   - Past the horizon (k >= steps): TVLQG_PAST_ERROR returns TVLQG_ERR_PAST_HORIZON,
  *     TVLQG_PAST_HOLD reuses the gains of step steps-1, TVLQG_PAST_STATIONARY uses the
  *     stationary tables. The step counter saturates at UINT32_MAX.
@@ -37,23 +39,14 @@
 
 #include <stdint.h>
 
+#include "tvlqg_status.h"
+
 #ifdef __cplusplus
 extern "C" {
 #endif
 
 /** Runtime interface version; generated code checks it at compile time. */
-#define TVLQG_RUNTIME_API_VERSION 1
-
-/** Status of init and step. 0 is success; every other value is an error. */
-typedef enum {
-    TVLQG_OK = 0,                 /**< u_out holds u_k, the instance advanced to k+1 */
-    TVLQG_ERR_NULL = 1,           /**< a required pointer argument was NULL */
-    TVLQG_ERR_NOT_INITIALIZED = 2,/**< the instance has no gains (never initialised, or init failed) */
-    TVLQG_ERR_CONFIG = 3,         /**< init: inconsistent sizes, missing table or unknown policy */
-    TVLQG_ERR_NONFINITE_X = 4,    /**< step: x_k has a NaN or infinite entry */
-    TVLQG_ERR_NONFINITE_U = 5,    /**< step: the computed u_k overflowed (NaN or infinite) */
-    TVLQG_ERR_PAST_HORIZON = 6    /**< step: k >= steps under TVLQG_PAST_ERROR */
-} tvlqg_status;
+#define TVLQG_RUNTIME_API_VERSION 2
 
 /** What the step does once k reaches the number of stored steps (chosen at generation). */
 typedef enum {
@@ -142,9 +135,6 @@ tvlqg_status tvlqg_ctrl_init_f64(tvlqg_ctrl_f64 *ctrl, const tvlqg_gains_f64 *ga
 
 /** @brief Double build of tvlqg_ctrl_step_f32. */
 tvlqg_status tvlqg_ctrl_step_f64(tvlqg_ctrl_f64 *ctrl, const double *x, double *u_out);
-
-/** @brief A short constant English name of a status value ("ok", "null pointer", ...). */
-const char *tvlqg_status_name(tvlqg_status status);
 
 #ifdef __cplusplus
 }

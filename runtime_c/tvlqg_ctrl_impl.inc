@@ -111,7 +111,7 @@ tvlqg_status TVLQG_FN(tvlqg_ctrl_step)(TVLQG_CTRL *ctrl, const TVLQG_T *x, TVLQG
     for (j = 0U; j < n; ++j) {
         if (!TVLQG_IS_FINITE(x[j])) {
             TVLQG_FN(tvlqg_zero)(u_out, m);
-            return TVLQG_ERR_NONFINITE_X;
+            return TVLQG_ERR_NONFINITE_ARG;
         }
     }
 
@@ -159,7 +159,7 @@ tvlqg_status TVLQG_FN(tvlqg_ctrl_step)(TVLQG_CTRL *ctrl, const TVLQG_T *x, TVLQG
     for (i = 0U; i < m; ++i) {
         if (!TVLQG_IS_FINITE(u_out[i])) {
             TVLQG_FN(tvlqg_zero)(u_out, m);
-            return TVLQG_ERR_NONFINITE_U;
+            return TVLQG_ERR_NONFINITE_RESULT;
         }
     }
 

@@ -3,13 +3,14 @@
  * @brief tvlqg runtime: output feedback, the estimator of seed 000, Lemma 2 (corrected), chained
  *        with the controller step of tvlqg_ctrl.h.
  *
- * One call per sample: tvlqg_est_step_f32(&est, &ctrl, z_k, u_k) applies the law to the
+ * The estimator is bound to its controller once, at init (tvlqg_est_init_f32(&est, &tab, &ctrl,
+ * ...)); then one call per sample, tvlqg_est_step_f32(&est, z_k, u_k), applies the law to the
  * estimate xhat_k = xhat_{k|k-1} (u_k does not depend on z_k, as in Lemma 2 / Theorem 3), then
  * folds z_k into xhat_{k+1}. Two modes (chosen at generation):
  *
  *   TVLQG_EST_FULL         the xhat-dependent gain, covariance carried at run time:
  *       S = H Sigma H' + g_var Hbar (Sigma + xhat xhat') Hbar' + e_cov,  L = C Sigma H',
- *       K = L S^{-1} (LDL' of S, no pivoting: S >= e_cov > 0),  r = z - H xhat,
+ *       K = L S^{-1} (LDL' of S, tvlqg_ldl.h, no pivoting: S >= e_cov > 0),  r = z - H xhat,
  *       xhat' = C xhat + sum_i D_i u_{k-i} + w_mean + K r,
  *       a = Cbar xhat + sum_i Dbar_i u_{k-i},
  *       Sigma' = C Sigma C' - K L' + phi2 (Cbar Sigma Cbar' + a a') + a rho' + rho a' + w_cov
@@ -31,7 +32,8 @@
  *      (full mode), from the controller's ring before it advances.
  *   2. full mode with z: P = Sigma H' ([n][q]); S_ab = sum_i H_ai P_ib (lower triangle a >= b);
  *      G = Sigma + xhat xhat' (G_ij = Sigma_ij + xhat_i xhat_j); Pb = G Hbar'; Sb = Hbar Pb;
- *      S_ab = (S_ab + g_var Sb_ab) + e_cov_ab; L = C P; LDL' of S; K' = S^{-1} L' row by row.
+ *      S_ab = (S_ab + g_var Sb_ab) + e_cov_ab; L = C P; tvlqg_ldl_factor of S; per state i,
+ *      K_i. = L_i. then tvlqg_ldl_solve (K' = S^{-1} L' row by row).
  *   3. u_k from tvlqg_ctrl_step on xhat_k.
  *   4. delay 0: bD += D_0 u_k (and bDb += Dbar_0 u_k); r = z - H xhat (r_a = z_a - sum H_aj xhat_j).
  *   5. xhat'_i = (((sum_j C_ij xhat_j) + bD_i) + w_mean_i) + sum_a K_ia r_a.
@@ -39,7 +41,8 @@
  *      Sigma'_ij = ((((CSC'_ij - KL'_ij) + phi2 (CbSCb'_ij + a_i a_j)) + a_i rho_j) + rho_i a_j) + w_cov_ij,
  *      CSC' = C (Sigma C') with (Sigma C')_lj = sum_m Sigma_lm C_jm; KL'_ij = sum_a K_ia L_ja;
  *      mirrored to j > i.
- * On any error status nothing changes (estimator and controller) and u_out is all zeros.
+ * Statuses are those of tvlqg_status.h. On any error status nothing changes (estimator and
+ * controller) and u_out is all zeros (when the sizes are known).
  */
 #ifndef TVLQG_EST_H
 #define TVLQG_EST_H
@@ -47,29 +50,14 @@
 #include <stdint.h>
 
 #include "tvlqg_ctrl.h"
+#include "tvlqg_status.h"
 
 #ifdef __cplusplus
 extern "C" {
 #endif
 
 /** Estimator interface version; generated code checks it at compile time. */
-#define TVLQG_EST_API_VERSION 1
-
-/** Status of the chained step. 1..6 are the controller's tvlqg_status values passed through. */
-typedef enum {
-    TVLQG_EST_OK = 0,                /**< u_out = u_k, estimator and controller advanced */
-    TVLQG_EST_ERR_NULL = 1,          /**< a required pointer was NULL (as TVLQG_ERR_NULL) */
-    TVLQG_EST_ERR_NOT_INITIALIZED = 2, /**< estimator or controller not initialised */
-    TVLQG_EST_ERR_CTRL_CONFIG = 3,   /**< controller: TVLQG_ERR_CONFIG */
-    TVLQG_EST_ERR_NONFINITE_XHAT = 4,/**< controller refused the estimate (non-finite) */
-    TVLQG_EST_ERR_NONFINITE_U = 5,   /**< controller: computed u_k not finite */
-    TVLQG_EST_ERR_PAST_HORIZON = 6,  /**< controller: k >= steps under the error policy */
-    TVLQG_EST_ERR_CONFIG = 16,       /**< init: inconsistent estimator tables or sizes */
-    TVLQG_EST_ERR_NONFINITE_Z = 17,  /**< z_k has a NaN or infinite entry (use z = NULL for a missing sample) */
-    TVLQG_EST_ERR_SINGULAR = 18,     /**< innovation covariance S not positive definite: pivot <= rtol * S_jj */
-    TVLQG_EST_ERR_NONFINITE_EST = 19,/**< the new estimate or covariance overflowed */
-    TVLQG_EST_ERR_MISMATCH = 20      /**< controller and estimator sizes or step counters differ */
-} tvlqg_est_status;
+#define TVLQG_EST_API_VERSION 2
 
 /** Estimator modes. */
 #define TVLQG_EST_FULL 0U
@@ -88,10 +76,6 @@ typedef enum {
 #define TVLQG_EST_TV_HBAR   (1U << 9)
 #define TVLQG_EST_TV_G_VAR  (1U << 10)
 #define TVLQG_EST_TV_E_COV  (1U << 11)
-
-/** Pivot threshold of the LDL' factorisation, relative to the diagonal entry (2^-17, 2^-46). */
-#define TVLQG_EST_PIVOT_RTOL_F32 7.62939453125e-06f
-#define TVLQG_EST_PIVOT_RTOL_F64 1.4210854715202004e-14
 
 /** Scalars of work space the step needs (caller-owned buffer). */
 #define TVLQG_EST_WORK_FULL(n, q, m) (4U * (n) * (q) + (q) * (q) + (q) + 3U * (n) * (n) + 4U * (n) + (m))
@@ -147,9 +131,11 @@ typedef struct {
     const double *x0_cov;
 } tvlqg_est_tables_f64;
 
-/** Estimator instance (float build), caller-owned; buffers are caller-owned too. */
+/** Estimator instance (float build), caller-owned; buffers are caller-owned too. Do not copy an
+ *  initialised instance (it points to its controller); initialise each copy instead. */
 typedef struct {
     const tvlqg_est_tables_f32 *tab; /**< NULL until a successful init */
+    tvlqg_ctrl_f32 *ctrl;            /**< the controller bound at init */
     float *xhat;                     /**< [n] xhat_k */
     float *Sigma;                    /**< [n][n] Sigma_k (full mode; NULL in precomputed) */
     float *work;                     /**< TVLQG_EST_WORK_* scalars */
@@ -159,6 +145,7 @@ typedef struct {
 /** Estimator instance (double build). */
 typedef struct {
     const tvlqg_est_tables_f64 *tab;
+    tvlqg_ctrl_f64 *ctrl;
     double *xhat;
     double *Sigma;
     double *work;
@@ -166,38 +153,39 @@ typedef struct {
 } tvlqg_est_f64;
 
 /**
- * @brief Initialise: xhat = x0, Sigma = x0_cov (full mode), k = 0; validates the tables.
- * @param[out] est   instance (tab set to NULL on failure)
- * @param[in]  tab   estimator tables
- * @param[in]  xhat  caller buffer of n scalars
- * @param[in]  Sigma caller buffer of n*n scalars (full mode; may be NULL in precomputed mode)
- * @param[in]  work  caller buffer of TVLQG_EST_WORK_FULL/PRECOMPUTED(n, q, m) scalars
- * @return TVLQG_EST_OK, TVLQG_EST_ERR_NULL or TVLQG_EST_ERR_CONFIG
+ * @brief Initialise: xhat = x0, Sigma = x0_cov (full mode), k = 0; validates the tables and binds
+ *        the controller whose law the steps apply.
+ * @param[out]    est   instance (tab set to NULL on failure)
+ * @param[in]     tab   estimator tables
+ * @param[in,out] ctrl  initialised controller of the same n, m, d, at step 0; the estimator
+ *                      steps it (do not step it yourself in between)
+ * @param[in]     xhat  caller buffer of n scalars
+ * @param[in]     Sigma caller buffer of n*n scalars (full mode; may be NULL in precomputed mode)
+ * @param[in]     work  caller buffer of TVLQG_EST_WORK_FULL/PRECOMPUTED(n, q, m) scalars
+ * @return TVLQG_OK; TVLQG_ERR_NULL; TVLQG_ERR_CONFIG (tables); TVLQG_ERR_NOT_INITIALIZED (ctrl
+ *         not initialised); TVLQG_ERR_MISMATCH (ctrl of other sizes or not at step 0)
  */
-tvlqg_est_status tvlqg_est_init_f32(tvlqg_est_f32 *est, const tvlqg_est_tables_f32 *tab,
-                                    float *xhat, float *Sigma, float *work);
+tvlqg_status tvlqg_est_init_f32(tvlqg_est_f32 *est, const tvlqg_est_tables_f32 *tab,
+                                tvlqg_ctrl_f32 *ctrl, float *xhat, float *Sigma, float *work);
 
 /**
- * @brief One sample: u_out = u_k (the controller's law on xhat_k), then xhat_{k+1} from z_k.
- * @param[in,out] est    initialised estimator
- * @param[in,out] ctrl   initialised controller of the same n, m, d, at the same step k
+ * @brief One sample: u_out = u_k (the bound controller's law on xhat_k), then xhat_{k+1} from z_k.
+ * @param[in,out] est    initialised estimator (its controller advances with it)
  * @param[in]     z      [q] measurement z_k, or NULL if the sample is missing
- * @param[out]    u_out  [m] input u_k; all zeros on any error
- * @return TVLQG_EST_OK or an error status; on error neither instance changes
+ * @param[out]    u_out  [m] input u_k; all zeros on any error (once est is initialised)
+ * @return TVLQG_OK or an error status (TVLQG_ERR_NONFINITE_ARG: z has a NaN or infinite entry;
+ *         TVLQG_ERR_SINGULAR; TVLQG_ERR_NONFINITE_RESULT: the new estimate or covariance
+ *         overflowed; TVLQG_ERR_MISMATCH: the controller was stepped or re-initialised apart;
+ *         the controller's own statuses); on error neither instance changes
  */
-tvlqg_est_status tvlqg_est_step_f32(tvlqg_est_f32 *est, tvlqg_ctrl_f32 *ctrl, const float *z,
-                                    float *u_out);
+tvlqg_status tvlqg_est_step_f32(tvlqg_est_f32 *est, const float *z, float *u_out);
 
 /** @brief Double build of tvlqg_est_init_f32. */
-tvlqg_est_status tvlqg_est_init_f64(tvlqg_est_f64 *est, const tvlqg_est_tables_f64 *tab,
-                                    double *xhat, double *Sigma, double *work);
+tvlqg_status tvlqg_est_init_f64(tvlqg_est_f64 *est, const tvlqg_est_tables_f64 *tab,
+                                tvlqg_ctrl_f64 *ctrl, double *xhat, double *Sigma, double *work);
 
 /** @brief Double build of tvlqg_est_step_f32. */
-tvlqg_est_status tvlqg_est_step_f64(tvlqg_est_f64 *est, tvlqg_ctrl_f64 *ctrl, const double *z,
-                                    double *u_out);
-
-/** @brief A short constant English name of an estimator status. */
-const char *tvlqg_est_status_name(tvlqg_est_status status);
+tvlqg_status tvlqg_est_step_f64(tvlqg_est_f64 *est, const double *z, double *u_out);
 
 #ifdef __cplusplus
 }

@@ -3,12 +3,12 @@
 #include <stdint.h>
 
 #include "tvlqg_est.h"
+#include "tvlqg_ldl.h"
 
 #define TVLQG_T float
 #define TVLQG_FN(x) x##_f32
 #define TVLQG_EST_TABLES tvlqg_est_tables_f32
 #define TVLQG_EST tvlqg_est_f32
 #define TVLQG_CTRL tvlqg_ctrl_f32
-#define TVLQG_PIVOT_RTOL TVLQG_EST_PIVOT_RTOL_F32
 
 #include "tvlqg_est_impl.inc"

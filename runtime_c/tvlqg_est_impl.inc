@@ -4,12 +4,12 @@
  * Included by tvlqg_est_f32.c and tvlqg_est_f64.c after they define
  *   TVLQG_T          the scalar type
  *   TVLQG_FN(x)      the name suffix (x##_f32 or x##_f64)
- *   TVLQG_EST_TABLES the tables struct, TVLQG_EST the instance, TVLQG_CTRL the controller,
- *   TVLQG_PIVOT_RTOL the LDL' pivot threshold.
+ *   TVLQG_EST_TABLES the tables struct, TVLQG_EST the instance, TVLQG_CTRL the controller.
+ * The LDL' factorisation and solve are the shared kernel of tvlqg_ldl.h.
  * Seed 000, Lemma 2 (corrected, docs/output_feedback.md).
  *
  * Define TVLQG_EST_ONLY_PRECOMPUTED to build the light mode alone (no covariance, no LDL'):
- * tables of the full mode are then refused at init with TVLQG_EST_ERR_CONFIG.
+ * tables of the full mode are then refused at init with TVLQG_ERR_CONFIG.
  */
 
 #define TVLQG_IS_FINITE(v) (((v) - (v)) == (TVLQG_T)0)
@@ -29,63 +29,72 @@ static const TVLQG_T *TVLQG_FN(tvlqg_est_at)(const TVLQG_T *table, uint32_t vary
     return ((varying & bit) != 0U) ? table + (size_t)t * size : table;
 }
 
-static tvlqg_est_status TVLQG_FN(tvlqg_est_check)(const TVLQG_EST_TABLES *tb)
+static tvlqg_status TVLQG_FN(tvlqg_est_check)(const TVLQG_EST_TABLES *tb)
 {
     uint32_t i;
     if (tb->n == 0U || tb->q == 0U || tb->m == 0U || tb->steps == 0U) {
-        return TVLQG_EST_ERR_CONFIG;
+        return TVLQG_ERR_CONFIG;
     }
     if (tb->C == NULL || tb->w_mean == NULL || tb->H == NULL || tb->x0 == NULL
         || (tb->n_delays > 0U && (tb->delays == NULL || tb->D == NULL))) {
-        return TVLQG_EST_ERR_CONFIG;
+        return TVLQG_ERR_CONFIG;
     }
     for (i = 0U; i < tb->n_delays; ++i) {
         if (tb->delays[i] > tb->d || (i > 0U && tb->delays[i] <= tb->delays[i - 1U])) {
-            return TVLQG_EST_ERR_CONFIG;
+            return TVLQG_ERR_CONFIG;
         }
     }
     if (tb->mode == TVLQG_EST_FULL) {
 #ifdef TVLQG_EST_ONLY_PRECOMPUTED
-        return TVLQG_EST_ERR_CONFIG;
+        return TVLQG_ERR_CONFIG;
 #endif
         if (tb->Cbar == NULL || tb->phi2 == NULL || tb->w_cov == NULL || tb->rho == NULL
             || tb->Hbar == NULL || tb->g_var == NULL || tb->e_cov == NULL || tb->x0_cov == NULL
             || (tb->n_delays > 0U && tb->Dbar == NULL)) {
-            return TVLQG_EST_ERR_CONFIG;
+            return TVLQG_ERR_CONFIG;
         }
     } else if (tb->mode == TVLQG_EST_PRECOMPUTED) {
         if (tb->K == NULL) {
-            return TVLQG_EST_ERR_CONFIG;
+            return TVLQG_ERR_CONFIG;
         }
     } else {
-        return TVLQG_EST_ERR_CONFIG;
+        return TVLQG_ERR_CONFIG;
     }
-    return TVLQG_EST_OK;
+    return TVLQG_OK;
 }
 
-tvlqg_est_status TVLQG_FN(tvlqg_est_init)(TVLQG_EST *est, const TVLQG_EST_TABLES *tab,
-                                          TVLQG_T *xhat, TVLQG_T *Sigma, TVLQG_T *work)
+tvlqg_status TVLQG_FN(tvlqg_est_init)(TVLQG_EST *est, const TVLQG_EST_TABLES *tab,
+                                      TVLQG_CTRL *ctrl, TVLQG_T *xhat, TVLQG_T *Sigma,
+                                      TVLQG_T *work)
 {
-    tvlqg_est_status status;
+    tvlqg_status status;
     uint32_t i, n;
 
     if (est == NULL) {
-        return TVLQG_EST_ERR_NULL;
+        return TVLQG_ERR_NULL;
     }
     est->tab = NULL;
+    est->ctrl = NULL;
     est->xhat = NULL;
     est->Sigma = NULL;
     est->work = NULL;
     est->k = 0U;
-    if (tab == NULL || xhat == NULL || work == NULL) {
-        return TVLQG_EST_ERR_NULL;
+    if (tab == NULL || ctrl == NULL || xhat == NULL || work == NULL) {
+        return TVLQG_ERR_NULL;
     }
     status = TVLQG_FN(tvlqg_est_check)(tab);
-    if (status != TVLQG_EST_OK) {
+    if (status != TVLQG_OK) {
         return status;
     }
     if (tab->mode == TVLQG_EST_FULL && Sigma == NULL) {
-        return TVLQG_EST_ERR_NULL;
+        return TVLQG_ERR_NULL;
+    }
+    if (ctrl->gains == NULL) {
+        return TVLQG_ERR_NOT_INITIALIZED;
+    }
+    if (ctrl->gains->n != tab->n || ctrl->gains->m != tab->m || ctrl->gains->d != tab->d
+        || ctrl->k != 0U) {
+        return TVLQG_ERR_MISMATCH;
     }
     n = tab->n;
     for (i = 0U; i < n; ++i) {
@@ -99,8 +108,9 @@ tvlqg_est_status TVLQG_FN(tvlqg_est_init)(TVLQG_EST *est, const TVLQG_EST_TABLES
     }
     est->xhat = xhat;
     est->work = work;
+    est->ctrl = ctrl;
     est->tab = tab;
-    return TVLQG_EST_OK;
+    return TVLQG_OK;
 }
 
 /* y[0..rows) = sum_c M[r][c] v[c] for the delayed inputs of one table (delays >= 1 only), from
@@ -148,10 +158,10 @@ static void TVLQG_FN(tvlqg_est_current)(const TVLQG_EST_TABLES *tb, const TVLQG_
 }
 
 #ifndef TVLQG_EST_ONLY_PRECOMPUTED
-/* S_ab (a >= b, lower triangle), L, LDL' of S in place (unit L below the diagonal, D on it) and
-   K (n x q, K' = S^{-1} L' row by row). Returns TVLQG_EST_ERR_SINGULAR if a pivot is not
-   above rtol * S_jj (or not finite). */
-static tvlqg_est_status TVLQG_FN(tvlqg_est_gain)(const TVLQG_EST_TABLES *tb, uint32_t t,
+/* S_ab (a >= b, lower triangle), L, LDL' of S in place (tvlqg_ldl.h) and K (n x q,
+   K' = S^{-1} L' row by row). Returns TVLQG_ERR_SINGULAR if a pivot is not above rtol * S_jj
+   (or not finite). */
+static tvlqg_status TVLQG_FN(tvlqg_est_gain)(const TVLQG_EST_TABLES *tb, uint32_t t,
                                                  const TVLQG_T *xhat, const TVLQG_T *Sig,
                                                  TVLQG_T *P, TVLQG_T *S, TVLQG_T *L, TVLQG_T *K,
                                                  TVLQG_T *Pb, TVLQG_T *G)
@@ -207,48 +217,17 @@ static tvlqg_est_status TVLQG_FN(tvlqg_est_gain)(const TVLQG_EST_TABLES *tb, uin
             L[(size_t)i * q + a] = acc;
         }
     }
-    /* LDL' (column by column): for j: d_j = S_jj - sum_{b<j} l_jb^2 d_b (as l_jb * (l_jb d_b));
-       l_aj = (S_aj - sum_{b<j} l_ab (l_jb d_b)) / d_j for a > j. */
-    for (j = 0U; j < q; ++j) {
-        TVLQG_T dj = S[(size_t)j * q + j];
-        const TVLQG_T sjj = dj;
-        for (b = 0U; b < j; ++b) {
-            const TVLQG_T ljb = S[(size_t)j * q + b];
-            dj -= ljb * (ljb * S[(size_t)b * q + b]);
-        }
-        if (!TVLQG_IS_FINITE(dj) || !(dj > (TVLQG_T)0 && dj > sjj * TVLQG_PIVOT_RTOL)) {
-            return TVLQG_EST_ERR_SINGULAR;
-        }
-        S[(size_t)j * q + j] = dj;
-        for (a = j + 1U; a < q; ++a) {
-            TVLQG_T acc = S[(size_t)a * q + j];
-            for (b = 0U; b < j; ++b) {
-                acc -= S[(size_t)a * q + b] * (S[(size_t)j * q + b] * S[(size_t)b * q + b]);
-            }
-            S[(size_t)a * q + j] = acc / dj;
-        }
+    if (TVLQG_FN(tvlqg_ldl_factor)(S, q) != TVLQG_OK) {
+        return TVLQG_ERR_SINGULAR;
     }
-    for (i = 0U; i < n; ++i) { /* solve S y = L[i, :]' : forward, diagonal, backward */
+    for (i = 0U; i < n; ++i) { /* K_i. = S^{-1} L_i.' */
         TVLQG_T *y = K + (size_t)i * q;
         for (a = 0U; a < q; ++a) {
-            TVLQG_T acc = L[(size_t)i * q + a];
-            for (b = 0U; b < a; ++b) {
-                acc -= S[(size_t)a * q + b] * y[b];
-            }
-            y[a] = acc;
+            y[a] = L[(size_t)i * q + a];
         }
-        for (a = 0U; a < q; ++a) {
-            y[a] = y[a] / S[(size_t)a * q + a];
-        }
-        for (a = q; a-- > 0U;) {
-            TVLQG_T acc = y[a];
-            for (b = a + 1U; b < q; ++b) {
-                acc -= S[(size_t)b * q + a] * y[b];
-            }
-            y[a] = acc;
-        }
+        TVLQG_FN(tvlqg_ldl_solve)(S, q, y);
     }
-    return TVLQG_EST_OK;
+    return TVLQG_OK;
 }
 
 /* Snew (lower triangle, then mirrored) of the full mode; K and L unused if no measurement. */
@@ -321,8 +300,7 @@ static void TVLQG_FN(tvlqg_est_covariance)(const TVLQG_EST_TABLES *tb, uint32_t 
 
 #endif /* TVLQG_EST_ONLY_PRECOMPUTED */
 
-tvlqg_est_status TVLQG_FN(tvlqg_est_step)(TVLQG_EST *est, TVLQG_CTRL *ctrl, const TVLQG_T *z,
-                                          TVLQG_T *u_out)
+tvlqg_status TVLQG_FN(tvlqg_est_step)(TVLQG_EST *est, const TVLQG_T *z, TVLQG_T *u_out)
 {
     const TVLQG_EST_TABLES *tb;
     uint32_t n, q, m, d, t, i, j, a, vary, saved_head, saved_k;
@@ -330,34 +308,36 @@ tvlqg_est_status TVLQG_FN(tvlqg_est_step)(TVLQG_EST *est, TVLQG_CTRL *ctrl, cons
     TVLQG_T *w, *P, *S, *L, *K, *Pb, *r, *G, *T1, *Snew, *xnew, *bD, *bDb, *av, *row;
     const TVLQG_T *C, *Dt, *wm, *H, *Kt;
     tvlqg_status cs;
+    TVLQG_CTRL *ctrl;
 
-    if (est == NULL || ctrl == NULL) {
-        return TVLQG_EST_ERR_NULL;
+    if (est == NULL) {
+        return TVLQG_ERR_NULL;
     }
     tb = est->tab;
-    if (tb == NULL) {
-        return TVLQG_EST_ERR_NOT_INITIALIZED; /* sizes unknown: u_out cannot be cleared */
+    ctrl = est->ctrl;
+    if (tb == NULL || ctrl == NULL) {
+        return TVLQG_ERR_NOT_INITIALIZED; /* sizes unknown: u_out cannot be cleared */
     }
     n = tb->n;
     q = tb->q;
     m = tb->m;
     d = tb->d;
     if (u_out == NULL) {
-        return TVLQG_EST_ERR_NULL;
+        return TVLQG_ERR_NULL;
     }
     if (ctrl->gains == NULL) {
         TVLQG_FN(tvlqg_est_zero)(u_out, m);
-        return TVLQG_EST_ERR_NOT_INITIALIZED;
+        return TVLQG_ERR_NOT_INITIALIZED;
     }
     if (ctrl->gains->n != n || ctrl->gains->m != m || ctrl->gains->d != d || ctrl->k != est->k) {
         TVLQG_FN(tvlqg_est_zero)(u_out, m);
-        return TVLQG_EST_ERR_MISMATCH;
+        return TVLQG_ERR_MISMATCH;
     }
     measured = (z != NULL);
     for (a = 0U; measured && a < q; ++a) {
         if (!TVLQG_IS_FINITE(z[a])) {
             TVLQG_FN(tvlqg_est_zero)(u_out, m);
-            return TVLQG_EST_ERR_NONFINITE_Z;
+            return TVLQG_ERR_NONFINITE_ARG;
         }
     }
 #ifdef TVLQG_EST_ONLY_PRECOMPUTED
@@ -410,9 +390,9 @@ tvlqg_est_status TVLQG_FN(tvlqg_est_step)(TVLQG_EST *est, TVLQG_CTRL *ctrl, cons
         /* 2. gain */
 #ifndef TVLQG_EST_ONLY_PRECOMPUTED
         if (measured) {
-            tvlqg_est_status gs = TVLQG_FN(tvlqg_est_gain)(tb, t, est->xhat, est->Sigma, P, S, L,
+            tvlqg_status gs = TVLQG_FN(tvlqg_est_gain)(tb, t, est->xhat, est->Sigma, P, S, L,
                                                            K, Pb, G);
-            if (gs != TVLQG_EST_OK) {
+            if (gs != TVLQG_OK) {
                 TVLQG_FN(tvlqg_est_zero)(u_out, m);
                 return gs;
             }
@@ -433,7 +413,7 @@ tvlqg_est_status TVLQG_FN(tvlqg_est_step)(TVLQG_EST *est, TVLQG_CTRL *ctrl, cons
     }
     cs = TVLQG_FN(tvlqg_ctrl_step)(ctrl, est->xhat, u_out);
     if (cs != TVLQG_OK) {
-        return (tvlqg_est_status)cs; /* the controller zeroed u_out and did not change */
+        return cs; /* the controller zeroed u_out and did not change */
     }
 
     /* 4.-5. delay 0, innovation, new estimate */
@@ -504,7 +484,7 @@ tvlqg_est_status TVLQG_FN(tvlqg_est_step)(TVLQG_EST *est, TVLQG_CTRL *ctrl, cons
             ctrl->head = saved_head;
             ctrl->k = saved_k;
             TVLQG_FN(tvlqg_est_zero)(u_out, m);
-            return TVLQG_EST_ERR_NONFINITE_EST;
+            return TVLQG_ERR_NONFINITE_RESULT;
         }
     }
     for (i = 0U; i < n; ++i) {
@@ -518,7 +498,7 @@ tvlqg_est_status TVLQG_FN(tvlqg_est_step)(TVLQG_EST *est, TVLQG_CTRL *ctrl, cons
     if (est->k != UINT32_MAX) {
         est->k += 1U;
     }
-    return TVLQG_EST_OK;
+    return TVLQG_OK;
 }
 
 #undef TVLQG_IS_FINITE

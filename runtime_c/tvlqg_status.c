@@ -1,5 +1,5 @@
-/* tvlqg_status.c: names of the runtime status codes (shared by both scalar builds). */
-#include "tvlqg_ctrl.h"
+/* tvlqg_status.c: names of the status codes of every tvlqg runtime (see tvlqg_status.h). */
+#include "tvlqg_status.h"
 
 const char *tvlqg_status_name(tvlqg_status status)
 {
@@ -11,13 +11,19 @@ const char *tvlqg_status_name(tvlqg_status status)
     case TVLQG_ERR_NOT_INITIALIZED:
         return "not initialized";
     case TVLQG_ERR_CONFIG:
-        return "inconsistent gain tables";
-    case TVLQG_ERR_NONFINITE_X:
-        return "non-finite state";
-    case TVLQG_ERR_NONFINITE_U:
-        return "non-finite input";
+        return "inconsistent tables";
+    case TVLQG_ERR_NONFINITE_ARG:
+        return "non-finite argument";
+    case TVLQG_ERR_NONFINITE_RESULT:
+        return "non-finite result";
     case TVLQG_ERR_PAST_HORIZON:
         return "past the horizon";
+    case TVLQG_ERR_SINGULAR:
+        return "singular innovation covariance";
+    case TVLQG_ERR_MISMATCH:
+        return "controller and estimator do not match";
+    case TVLQG_ERR_MASK:
+        return "mask names a sensor that does not exist";
     default:
         return "unknown status";
     }

@@ -67,9 +67,9 @@ static void make_scalar(scalar_case *c, uint32_t mode, uint32_t policy)
         c->t.K = c->K;
     }
     assert_int_equal(tvlqg_ctrl_init_f64(&c->ctrl, &c->g, c->ring, c->u_past), TVLQG_OK);
-    assert_int_equal(tvlqg_est_init_f64(&c->est, &c->t, c->xhat,
+    assert_int_equal(tvlqg_est_init_f64(&c->est, &c->t, &c->ctrl, c->xhat,
                                         mode == TVLQG_EST_FULL ? c->Sigma : NULL, c->work),
-                     TVLQG_EST_OK);
+                     TVLQG_OK);
 }
 
 static void test_full_step_by_hand(void **state)
@@ -87,7 +87,7 @@ static void test_full_step_by_hand(void **state)
        Sigma' = ((((C Sigma C' - K L) + phi2 (Cbar Sigma Cbar' + a^2)) + a rho) + rho a) + w_cov
               = (((4 - 2K) + 0.5 (0.25 + 0.09765625)) + 0.078125 + 0.078125) + 0.5 */
     const double K = 2.0 / 2.25;
-    assert_int_equal(tvlqg_est_step_f64(&c.est, &c.ctrl, &z, &u), TVLQG_EST_OK);
+    assert_int_equal(tvlqg_est_step_f64(&c.est, &z, &u), TVLQG_OK);
     assert_true(u == -0.75);
     assert_true(c.xhat[0] == 1.875 + K * 2.0);
     assert_true(c.Sigma[0] == ((((4.0 - K * 2.0) + 0.5 * (0.25 + 0.3125 * 0.3125)) + 0.078125)
@@ -103,7 +103,7 @@ static void test_precomputed_step_by_hand(void **state)
     (void)state;
     make_scalar(&c, TVLQG_EST_PRECOMPUTED, TVLQG_PAST_ERROR);
     /* xhat' = 1.875 + 0.75 * 2 = 3.375 */
-    assert_int_equal(tvlqg_est_step_f64(&c.est, &c.ctrl, &z, &u), TVLQG_EST_OK);
+    assert_int_equal(tvlqg_est_step_f64(&c.est, &z, &u), TVLQG_OK);
     assert_true(u == -0.75);
     assert_true(c.xhat[0] == 3.375);
     assert_null(c.est.Sigma);
@@ -116,7 +116,7 @@ static void test_missing_measurement_is_the_time_update(void **state)
     (void)state;
     make_scalar(&c, TVLQG_EST_FULL, TVLQG_PAST_ERROR);
     /* K = 0: xhat' = 1.875, Sigma' = (4 + 0.5 (0.25 + 0.09765625)) + 0.15625 + 0.5 */
-    assert_int_equal(tvlqg_est_step_f64(&c.est, &c.ctrl, NULL, &u), TVLQG_EST_OK);
+    assert_int_equal(tvlqg_est_step_f64(&c.est, NULL, &u), TVLQG_OK);
     assert_true(u == -0.75);
     assert_true(c.xhat[0] == 1.875);
     assert_true(c.Sigma[0] == (((4.0 + 0.5 * (0.25 + 0.09765625)) + 0.078125) + 0.078125) + 0.5);
@@ -142,17 +142,17 @@ static void test_nonfinite_measurement_changes_nothing(void **state)
     (void)state;
     make_scalar(&c, TVLQG_EST_FULL, TVLQG_PAST_ERROR);
     z = 1.0;
-    assert_int_equal(tvlqg_est_step_f64(&c.est, &c.ctrl, &z, &u), TVLQG_EST_OK);
+    assert_int_equal(tvlqg_est_step_f64(&c.est, &z, &u), TVLQG_OK);
     for (i = 0; i < 3; ++i) {
         memcpy(&before, &c, sizeof c);
         z = bad[i];
         u = 5.0;
-        assert_int_equal(tvlqg_est_step_f64(&c.est, &c.ctrl, &z, &u), TVLQG_EST_ERR_NONFINITE_Z);
+        assert_int_equal(tvlqg_est_step_f64(&c.est, &z, &u), TVLQG_ERR_NONFINITE_ARG);
         assert_true(u == 0.0);
         assert_unchanged(&c, &before);
     }
     z = 1.0; /* a good sample afterwards works */
-    assert_int_equal(tvlqg_est_step_f64(&c.est, &c.ctrl, &z, &u), TVLQG_EST_OK);
+    assert_int_equal(tvlqg_est_step_f64(&c.est, &z, &u), TVLQG_OK);
     assert_int_equal(c.est.k, 2);
 }
 
@@ -188,7 +188,7 @@ static void make_pair(pair_case *c, double e11)
     c->t.Hbar = c->Hbar; c->t.g_var = c->g_var; c->t.e_cov = c->e_cov; c->t.x0 = c->x0;
     c->t.x0_cov = c->x0_cov;
     assert_int_equal(tvlqg_ctrl_init_f64(&c->ctrl, &c->g, NULL, NULL), TVLQG_OK);
-    assert_int_equal(tvlqg_est_init_f64(&c->est, &c->t, c->xhat, c->Sigma, c->work), TVLQG_EST_OK);
+    assert_int_equal(tvlqg_est_init_f64(&c->est, &c->t, &c->ctrl, c->xhat, c->Sigma, c->work), TVLQG_OK);
 }
 
 static void test_singular_innovation_covariance(void **state)
@@ -200,7 +200,7 @@ static void test_singular_innovation_covariance(void **state)
     /* S = 1.25 [[1, 1], [1, 1]]: the second LDL' pivot is exactly 0 */
     memcpy(xhat, c.xhat, sizeof xhat);
     memcpy(Sigma, c.Sigma, sizeof Sigma);
-    assert_int_equal(tvlqg_est_step_f64(&c.est, &c.ctrl, z, &u), TVLQG_EST_ERR_SINGULAR);
+    assert_int_equal(tvlqg_est_step_f64(&c.est, z, &u), TVLQG_ERR_SINGULAR);
     assert_true(u == 0.0);
     assert_memory_equal(xhat, c.xhat, sizeof xhat);
     assert_memory_equal(Sigma, c.Sigma, sizeof Sigma);
@@ -208,12 +208,12 @@ static void test_singular_innovation_covariance(void **state)
     assert_int_equal(c.est.k, 0);
     /* a pivot below 2^-46 S_jj is singular too; one of 2^-40 S_jj is not */
     make_pair(&c, 1.25 * 0x1p-47);
-    assert_int_equal(tvlqg_est_step_f64(&c.est, &c.ctrl, z, &u), TVLQG_EST_ERR_SINGULAR);
+    assert_int_equal(tvlqg_est_step_f64(&c.est, z, &u), TVLQG_ERR_SINGULAR);
     make_pair(&c, 1.25 * 0x1p-40);
-    assert_int_equal(tvlqg_est_step_f64(&c.est, &c.ctrl, z, &u), TVLQG_EST_OK);
+    assert_int_equal(tvlqg_est_step_f64(&c.est, z, &u), TVLQG_OK);
     /* a missing sample needs no solve */
     make_pair(&c, 0.0);
-    assert_int_equal(tvlqg_est_step_f64(&c.est, &c.ctrl, NULL, &u), TVLQG_EST_OK);
+    assert_int_equal(tvlqg_est_step_f64(&c.est, NULL, &u), TVLQG_OK);
     assert_true(u == -0.5);
 }
 
@@ -225,7 +225,7 @@ static void test_overflow_undoes_the_control_step(void **state)
     make_scalar(&c, TVLQG_EST_PRECOMPUTED, TVLQG_PAST_ERROR);
     c.K[0] = DBL_MAX; /* K r overflows */
     memcpy(&before, &c, sizeof c);
-    assert_int_equal(tvlqg_est_step_f64(&c.est, &c.ctrl, &z, &u), TVLQG_EST_ERR_NONFINITE_EST);
+    assert_int_equal(tvlqg_est_step_f64(&c.est, &z, &u), TVLQG_ERR_NONFINITE_RESULT);
     assert_true(u == 0.0);
     assert_memory_equal(c.xhat, before.xhat, sizeof c.xhat);
     assert_memory_equal(c.ring, before.ring, sizeof c.ring);
@@ -233,7 +233,7 @@ static void test_overflow_undoes_the_control_step(void **state)
     assert_int_equal(c.ctrl.head, before.ctrl.head);
     z = 1.0;
     c.K[0] = 0.75;
-    assert_int_equal(tvlqg_est_step_f64(&c.est, &c.ctrl, &z, &u), TVLQG_EST_OK);
+    assert_int_equal(tvlqg_est_step_f64(&c.est, &z, &u), TVLQG_OK);
     assert_true(u == -0.75); /* the same u_0 as if the failed call had not happened */
 }
 
@@ -245,15 +245,15 @@ static void test_past_horizon_passes_through(void **state)
     (void)state;
     make_scalar(&c, TVLQG_EST_FULL, TVLQG_PAST_ERROR);
     for (k = 0; k < 3; ++k) {
-        assert_int_equal(tvlqg_est_step_f64(&c.est, &c.ctrl, &z, &u), TVLQG_EST_OK);
+        assert_int_equal(tvlqg_est_step_f64(&c.est, &z, &u), TVLQG_OK);
     }
     xhat = c.xhat[0];
     u = 3.0;
-    assert_int_equal(tvlqg_est_step_f64(&c.est, &c.ctrl, &z, &u), TVLQG_EST_ERR_PAST_HORIZON);
+    assert_int_equal(tvlqg_est_step_f64(&c.est, &z, &u), TVLQG_ERR_PAST_HORIZON);
     assert_true(u == 0.0 && c.xhat[0] == xhat && c.est.k == 3);
     make_scalar(&c, TVLQG_EST_FULL, TVLQG_PAST_HOLD); /* hold: the last step's data */
     for (k = 0; k < 5; ++k) {
-        assert_int_equal(tvlqg_est_step_f64(&c.est, &c.ctrl, &z, &u), TVLQG_EST_OK);
+        assert_int_equal(tvlqg_est_step_f64(&c.est, &z, &u), TVLQG_OK);
     }
     assert_int_equal(c.est.k, 5);
 }
@@ -266,32 +266,59 @@ static void test_bad_calls_and_tables(void **state)
     uint32_t unsorted[2] = {2, 0};
     (void)state;
     make_scalar(&c, TVLQG_EST_FULL, TVLQG_PAST_ERROR);
-    assert_int_equal(tvlqg_est_step_f64(NULL, &c.ctrl, &z, &u), TVLQG_EST_ERR_NULL);
-    assert_int_equal(tvlqg_est_step_f64(&c.est, NULL, &z, &u), TVLQG_EST_ERR_NULL);
-    assert_int_equal(tvlqg_est_step_f64(&c.est, &c.ctrl, &z, NULL), TVLQG_EST_ERR_NULL);
+    assert_int_equal(tvlqg_est_step_f64(NULL, &z, &u), TVLQG_ERR_NULL);
+    assert_int_equal(tvlqg_est_step_f64(&c.est, &z, NULL), TVLQG_ERR_NULL);
     memset(&fresh, 0, sizeof fresh);
-    assert_int_equal(tvlqg_est_step_f64(&fresh, &c.ctrl, &z, &u), TVLQG_EST_ERR_NOT_INITIALIZED);
+    assert_int_equal(tvlqg_est_step_f64(&fresh, &z, &u), TVLQG_ERR_NOT_INITIALIZED);
     /* controller one step ahead of the estimator */
     assert_int_equal(tvlqg_ctrl_step_f64(&c.ctrl, c.xhat, &u), TVLQG_OK);
     u = 2.0;
-    assert_int_equal(tvlqg_est_step_f64(&c.est, &c.ctrl, &z, &u), TVLQG_EST_ERR_MISMATCH);
+    assert_int_equal(tvlqg_est_step_f64(&c.est, &z, &u), TVLQG_ERR_MISMATCH);
     assert_true(u == 0.0);
     /* init validates the tables */
     make_scalar(&c, TVLQG_EST_FULL, TVLQG_PAST_ERROR);
     c.t.mode = 7;
-    assert_int_equal(tvlqg_est_init_f64(&c.est, &c.t, c.xhat, c.Sigma, c.work), TVLQG_EST_ERR_CONFIG);
+    assert_int_equal(tvlqg_est_init_f64(&c.est, &c.t, &c.ctrl, c.xhat, c.Sigma, c.work), TVLQG_ERR_CONFIG);
     assert_null(c.est.tab);
-    assert_int_equal(tvlqg_est_step_f64(&c.est, &c.ctrl, &z, &u), TVLQG_EST_ERR_NOT_INITIALIZED);
+    assert_int_equal(tvlqg_est_step_f64(&c.est, &z, &u), TVLQG_ERR_NOT_INITIALIZED);
     make_scalar(&c, TVLQG_EST_FULL, TVLQG_PAST_ERROR);
     c.t.delays = unsorted;
-    assert_int_equal(tvlqg_est_init_f64(&c.est, &c.t, c.xhat, c.Sigma, c.work), TVLQG_EST_ERR_CONFIG);
+    assert_int_equal(tvlqg_est_init_f64(&c.est, &c.t, &c.ctrl, c.xhat, c.Sigma, c.work), TVLQG_ERR_CONFIG);
     make_scalar(&c, TVLQG_EST_FULL, TVLQG_PAST_ERROR);
     c.t.e_cov = NULL;
-    assert_int_equal(tvlqg_est_init_f64(&c.est, &c.t, c.xhat, c.Sigma, c.work), TVLQG_EST_ERR_CONFIG);
+    assert_int_equal(tvlqg_est_init_f64(&c.est, &c.t, &c.ctrl, c.xhat, c.Sigma, c.work), TVLQG_ERR_CONFIG);
     make_scalar(&c, TVLQG_EST_FULL, TVLQG_PAST_ERROR);
-    assert_int_equal(tvlqg_est_init_f64(&c.est, &c.t, c.xhat, NULL, c.work), TVLQG_EST_ERR_NULL);
-    assert_string_equal(tvlqg_est_status_name(TVLQG_EST_ERR_SINGULAR), "singular innovation covariance");
-    assert_string_equal(tvlqg_est_status_name((tvlqg_est_status)99), "unknown status");
+    assert_int_equal(tvlqg_est_init_f64(&c.est, &c.t, &c.ctrl, c.xhat, NULL, c.work), TVLQG_ERR_NULL);
+    assert_string_equal(tvlqg_status_name(TVLQG_ERR_SINGULAR), "singular innovation covariance");
+    assert_string_equal(tvlqg_status_name((tvlqg_status)99), "unknown status");
+}
+
+/* The controller is bound at init: it must exist, be initialised, match, and be at step 0. */
+static void test_init_binds_a_matching_controller(void **state)
+{
+    scalar_case c;
+    tvlqg_ctrl_f64 other;
+    double z = 1.0, u = 2.0;
+    (void)state;
+    make_scalar(&c, TVLQG_EST_FULL, TVLQG_PAST_ERROR);
+    assert_ptr_equal(c.est.ctrl, &c.ctrl);
+    assert_int_equal(tvlqg_est_init_f64(&c.est, &c.t, NULL, c.xhat, c.Sigma, c.work), TVLQG_ERR_NULL);
+    assert_null(c.est.tab);
+    memset(&other, 0, sizeof other); /* never initialised */
+    assert_int_equal(tvlqg_est_init_f64(&c.est, &c.t, &other, c.xhat, c.Sigma, c.work),
+                     TVLQG_ERR_NOT_INITIALIZED);
+    assert_int_equal(tvlqg_est_step_f64(&c.est, &z, &u), TVLQG_ERR_NOT_INITIALIZED);
+    c.t.n = 2; /* sizes differ from the controller's (n = 1) */
+    assert_int_equal(tvlqg_est_init_f64(&c.est, &c.t, &c.ctrl, c.xhat, c.Sigma, c.work),
+                     TVLQG_ERR_MISMATCH);
+    c.t.n = 1;
+    assert_int_equal(tvlqg_ctrl_step_f64(&c.ctrl, c.xhat, &u), TVLQG_OK); /* k = 1 */
+    assert_int_equal(tvlqg_est_init_f64(&c.est, &c.t, &c.ctrl, c.xhat, c.Sigma, c.work),
+                     TVLQG_ERR_MISMATCH);
+    assert_int_equal(tvlqg_ctrl_init_f64(&c.ctrl, &c.g, c.ring, c.u_past), TVLQG_OK);
+    assert_int_equal(tvlqg_est_init_f64(&c.est, &c.t, &c.ctrl, c.xhat, c.Sigma, c.work), TVLQG_OK);
+    assert_int_equal(tvlqg_est_step_f64(&c.est, &z, &u), TVLQG_OK);
+    assert_int_equal(c.ctrl.k, 1); /* the bound controller advanced with the estimator */
 }
 
 static void test_float_build_step(void **state)
@@ -316,9 +343,9 @@ static void test_float_build_step(void **state)
     t.x0 = one; t.x0_cov = one;
     (void)state;
     assert_int_equal(tvlqg_ctrl_init_f32(&ctrl, &g, NULL, NULL), TVLQG_OK);
-    assert_int_equal(tvlqg_est_init_f32(&est, &t, xhat, Sigma, work), TVLQG_EST_OK);
+    assert_int_equal(tvlqg_est_init_f32(&est, &t, &ctrl, xhat, Sigma, work), TVLQG_OK);
     /* S = 2, K = 1, u = -0.5, xhat' = (2 - 0.5) + 1 * 2 = 3.5, Sigma' = 4 - 2 = 2 */
-    assert_int_equal(tvlqg_est_step_f32(&est, &ctrl, &z, &u), TVLQG_EST_OK);
+    assert_int_equal(tvlqg_est_step_f32(&est, &z, &u), TVLQG_OK);
     assert_true(u == -0.5f && xhat[0] == 1.5f + K * 2.0f && Sigma[0] == 2.0f);
 }
 
@@ -333,7 +360,7 @@ static void test_light_build_refuses_full_tables(void **state)
     c.t.Cbar = c.Cbar; c.t.Dbar = c.Dbar; c.t.phi2 = c.phi2; c.t.w_cov = c.w_cov;
     c.t.rho = c.rho; c.t.Hbar = c.Hbar; c.t.g_var = c.g_var; c.t.e_cov = c.e_cov;
     c.t.x0_cov = c.x0_cov;
-    assert_int_equal(tvlqg_est_init_f64(&c.est, &c.t, c.xhat, c.Sigma, c.work), TVLQG_EST_ERR_CONFIG);
+    assert_int_equal(tvlqg_est_init_f64(&c.est, &c.t, &c.ctrl, c.xhat, c.Sigma, c.work), TVLQG_ERR_CONFIG);
 }
 
 int main(void)
@@ -357,6 +384,7 @@ int main(void)
         cmocka_unit_test(test_overflow_undoes_the_control_step),
         cmocka_unit_test(test_past_horizon_passes_through),
         cmocka_unit_test(test_bad_calls_and_tables),
+        cmocka_unit_test(test_init_binds_a_matching_controller),
         cmocka_unit_test(test_float_build_step),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

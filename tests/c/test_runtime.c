@@ -286,7 +286,7 @@ static void check_nonfinite_x(double bad)
     memcpy(ring_before, ring, sizeof ring);
     x[1] = bad;
     u[0] = u[1] = 9.0;
-    assert_int_equal(tvlqg_ctrl_step_f64(&c, x, u), TVLQG_ERR_NONFINITE_X);
+    assert_int_equal(tvlqg_ctrl_step_f64(&c, x, u), TVLQG_ERR_NONFINITE_ARG);
     assert_true(u[0] == 0.0 && u[1] == 0.0);
     assert_memory_equal(&c, &before, sizeof c);
     assert_memory_equal(ring, ring_before, sizeof ring);
@@ -315,7 +315,7 @@ static void test_nonfinite_x_float(void **state)
     (void)state;
     assert_int_equal(tvlqg_ctrl_init_f32(&c, &g, NULL, NULL), TVLQG_OK);
     x = zero / zero;
-    assert_int_equal(tvlqg_ctrl_step_f32(&c, &x, &u), TVLQG_ERR_NONFINITE_X);
+    assert_int_equal(tvlqg_ctrl_step_f32(&c, &x, &u), TVLQG_ERR_NONFINITE_ARG);
     assert_true(u == 0.0f);
     x = FLT_MAX;
     assert_int_equal(tvlqg_ctrl_step_f32(&c, &x, &u), TVLQG_OK); /* finite extreme is fine */
@@ -331,7 +331,7 @@ static void test_nonfinite_u_overflow(void **state)
     double x[2] = {1.0, 1.0}, u = 4.0;
     (void)state;
     assert_int_equal(tvlqg_ctrl_init_f64(&c, &g, NULL, NULL), TVLQG_OK);
-    assert_int_equal(tvlqg_ctrl_step_f64(&c, x, &u), TVLQG_ERR_NONFINITE_U);
+    assert_int_equal(tvlqg_ctrl_step_f64(&c, x, &u), TVLQG_ERR_NONFINITE_RESULT);
     assert_true(u == 0.0);
     assert_int_equal(c.k, 0);
 }
@@ -367,10 +367,13 @@ static void test_status_names(void **state)
     assert_string_equal(tvlqg_status_name(TVLQG_OK), "ok");
     assert_string_equal(tvlqg_status_name(TVLQG_ERR_NULL), "null pointer");
     assert_string_equal(tvlqg_status_name(TVLQG_ERR_NOT_INITIALIZED), "not initialized");
-    assert_string_equal(tvlqg_status_name(TVLQG_ERR_CONFIG), "inconsistent gain tables");
-    assert_string_equal(tvlqg_status_name(TVLQG_ERR_NONFINITE_X), "non-finite state");
-    assert_string_equal(tvlqg_status_name(TVLQG_ERR_NONFINITE_U), "non-finite input");
+    assert_string_equal(tvlqg_status_name(TVLQG_ERR_CONFIG), "inconsistent tables");
+    assert_string_equal(tvlqg_status_name(TVLQG_ERR_NONFINITE_ARG), "non-finite argument");
+    assert_string_equal(tvlqg_status_name(TVLQG_ERR_NONFINITE_RESULT), "non-finite result");
     assert_string_equal(tvlqg_status_name(TVLQG_ERR_PAST_HORIZON), "past the horizon");
+    assert_string_equal(tvlqg_status_name(TVLQG_ERR_SINGULAR), "singular innovation covariance");
+    assert_string_equal(tvlqg_status_name(TVLQG_ERR_MISMATCH), "controller and estimator do not match");
+    assert_string_equal(tvlqg_status_name(TVLQG_ERR_MASK), "mask names a sensor that does not exist");
     assert_string_equal(tvlqg_status_name((tvlqg_status)99), "unknown status");
 }
 

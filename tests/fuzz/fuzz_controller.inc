@@ -57,7 +57,7 @@ static tvlqg_status FZ_P(fz_expect)(const FZ_P(fz_model) *md, const FZ_T *x, FZ_
         return TVLQG_ERR_NULL;
     }
     if (!FZ_P(fz_all_finite)(x, FZ_N)) {
-        return TVLQG_ERR_NONFINITE_X;
+        return TVLQG_ERR_NONFINITE_ARG;
     }
     if (md->k < FZ_STEPS) {
         Kx = g->Kx + (size_t)md->k * FZ_M * FZ_N;
@@ -88,7 +88,7 @@ static tvlqg_status FZ_P(fz_expect)(const FZ_P(fz_model) *md, const FZ_T *x, FZ_
         u[i] = -acc;
     }
     if (!FZ_P(fz_all_finite)(u, FZ_M)) {
-        return TVLQG_ERR_NONFINITE_U;
+        return TVLQG_ERR_NONFINITE_RESULT;
     }
     return TVLQG_OK;
 }

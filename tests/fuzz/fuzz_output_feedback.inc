@@ -7,8 +7,9 @@
  *   FO_T      the scalar type
  *
  * No reference model here (the estimator's golden model is the Python one, compared bit for bit
- * by tvlqg verify); the checks are the documented contract of tvlqg_est.h: a known status;
- * TVLQG_EST_ERR_NONFINITE_Z exactly when a given measurement has a NaN or infinite entry; on
+ * by tvlqg verify); the checks are the documented contract of tvlqg_est.h: a known status of the
+ * one tvlqg_status enum (tvlqg_status.h); TVLQG_ERR_NONFINITE_ARG exactly when a given
+ * measurement has a NaN or infinite entry; on
  * success u, x_hat (and Sigma, exactly symmetric) finite; on any error u all zeros and nothing
  * changed in the controller, the estimator, x_hat or Sigma (the scratch `work` may change).
  */
@@ -24,17 +25,17 @@ static int FO_P(fo_finite)(const FO_T *v, uint32_t count)
     return 1;
 }
 
-static int FO_P(fo_known_status)(tvlqg_est_status s)
+static int FO_P(fo_known_status)(tvlqg_status s)
 {
-    return (s >= TVLQG_EST_OK && s <= TVLQG_EST_ERR_PAST_HORIZON)
-        || (s >= TVLQG_EST_ERR_CONFIG && s <= TVLQG_EST_ERR_MISMATCH);
+    return s >= TVLQG_OK && s <= TVLQG_ERR_MASK
+        && strcmp(tvlqg_status_name(s), "unknown status") != 0;
 }
 
 static void FO_P(fo_step)(FO_P(of) *of, int *initialised, const FO_T *z)
 {
     unsigned char before[offsetof(FO_P(of), work)];
     FO_T u[FO_M];
-    tvlqg_est_status got;
+    tvlqg_status got;
     uint32_t i;
 
     for (i = 0U; i < FO_M; ++i) {
@@ -44,12 +45,12 @@ static void FO_P(fo_step)(FO_P(of) *of, int *initialised, const FO_T *z)
     got = FO_P(of_step)(of, z, u);
     FZ_CHECK(FO_P(fo_known_status)(got));
     if (!*initialised) {
-        FZ_CHECK(got == TVLQG_EST_ERR_NOT_INITIALIZED);
+        FZ_CHECK(got == TVLQG_ERR_NOT_INITIALIZED);
     } else {
         /* a NaN or infinite measurement is refused as such, before any arithmetic */
-        FZ_CHECK((got == TVLQG_EST_ERR_NONFINITE_Z) == (z != NULL && !FO_P(fo_finite)(z, FO_Q)));
+        FZ_CHECK((got == TVLQG_ERR_NONFINITE_ARG) == (z != NULL && !FO_P(fo_finite)(z, FO_Q)));
     }
-    if (got == TVLQG_EST_OK) {
+    if (got == TVLQG_OK) {
         FZ_CHECK(FO_P(fo_finite)(u, FO_M));
         FZ_CHECK(FO_P(fo_finite)(of->xhat, FO_N));
 #if FO_FULL
@@ -62,7 +63,7 @@ static void FO_P(fo_step)(FO_P(of) *of, int *initialised, const FO_T *z)
         return;
     }
     FZ_CHECK(memcmp(before, of, sizeof before) == 0);
-    if (got != TVLQG_EST_ERR_NOT_INITIALIZED) {
+    if (got != TVLQG_ERR_NOT_INITIALIZED) {
         for (i = 0U; i < FO_M; ++i) {
             FZ_CHECK(u[i] == (FO_T)0);
         }
@@ -100,7 +101,7 @@ static void FO_P(fo_op)(FO_P(of) *of, int *initialised, unsigned action, fz_read
 
     switch (action) {
     case 0U:
-        FZ_CHECK(FO_P(of_init)(of) == TVLQG_EST_OK);
+        FZ_CHECK(FO_P(of_init)(of) == TVLQG_OK);
         *initialised = 1;
         break;
     case 1U:
@@ -117,12 +118,12 @@ static void FO_P(fo_op)(FO_P(of) *of, int *initialised, unsigned action, fz_read
         for (i = 0U; i < FO_Q; ++i) {
             z[i] = FO_P(fo_scalar)(r, 1);
         }
-        FZ_CHECK(FO_P(of_step)(NULL, z, z) == TVLQG_EST_ERR_NULL);
-        FZ_CHECK(FO_P(of_init)(NULL) != TVLQG_EST_OK);
+        FZ_CHECK(FO_P(of_step)(NULL, z, z) == TVLQG_ERR_NULL);
+        FZ_CHECK(FO_P(of_init)(NULL) != TVLQG_OK);
         if (*initialised) {
             unsigned char before[offsetof(FO_P(of), work)];
             (void)memcpy(before, of, sizeof before);
-            FZ_CHECK(FO_P(of_step)(of, z, NULL) == TVLQG_EST_ERR_NULL);
+            FZ_CHECK(FO_P(of_step)(of, z, NULL) == TVLQG_ERR_NULL);
             FZ_CHECK(memcmp(before, of, sizeof before) == 0);
         }
         break;

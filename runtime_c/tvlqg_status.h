@@ -1,0 +1,47 @@
+/**
+ * @file tvlqg_status.h
+ * @brief The status codes shared by every tvlqg runtime (controller tvlqg_ctrl.h, estimator
+ *        tvlqg_est.h, sensor schedule tvlqg_sched.h), like CMSIS-DSP's arm_status.
+ *
+ * 0 is success; every other value is an error, and on an error the instance does not change
+ * and the outputs (when their sizes are known) are all zeros. A failure of one class has the
+ * same code in every runtime: a NaN measurement of the estimator and a NaN reading of the
+ * schedule are both TVLQG_ERR_NONFINITE_ARG, as a NaN state of the controller is. Conditions
+ * that are not errors (a scheduled reading that did not arrive) are reported apart, in the
+ * runtime's own info word (tvlqg_sched.h), never as a status.
+ */
+#ifndef TVLQG_STATUS_H
+#define TVLQG_STATUS_H
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/** Status of every init and step of the tvlqg runtimes. */
+typedef enum {
+    TVLQG_OK = 0,                  /**< success: the outputs hold the step's results */
+    TVLQG_ERR_NULL = 1,            /**< a required pointer argument was NULL */
+    TVLQG_ERR_NOT_INITIALIZED = 2, /**< the instance (or the controller it is bound to) was never
+                                        initialised, or its init failed */
+    TVLQG_ERR_CONFIG = 3,          /**< init: inconsistent tables or sizes, unknown mode or policy */
+    TVLQG_ERR_NONFINITE_ARG = 4,   /**< step: an argument has a NaN or infinite entry (the state x
+                                        of the controller, the measurement z of the estimator, a
+                                        used reading y of the schedule) */
+    TVLQG_ERR_NONFINITE_RESULT = 5,/**< step: a computed result overflowed to NaN or infinity (the
+                                        input u, the estimate or its covariance) */
+    TVLQG_ERR_PAST_HORIZON = 6,    /**< step: past the stored steps, where the policy is an error */
+    TVLQG_ERR_SINGULAR = 7,        /**< step: an innovation covariance is not positive definite
+                                        (an LDL' pivot <= rtol times its diagonal entry) */
+    TVLQG_ERR_MISMATCH = 8,        /**< estimator: the bound controller's sizes or step counter
+                                        differ from the estimator's */
+    TVLQG_ERR_MASK = 9             /**< schedule step: the mask has bits of sensors that do not exist */
+} tvlqg_status;
+
+/** @brief A short constant English name of a status ("ok", "null pointer", ...). */
+const char *tvlqg_status_name(tvlqg_status status);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* TVLQG_STATUS_H */
