@@ -20,7 +20,7 @@ import pytest
 from tvlqg import cli, cli_options, cmd_synth
 from tvlqg.cli_options import APPLIES, EXCLUDES, NEEDS, SCHEDULE, SENSOR, STATE
 from tvlqg.errors import SpecError
-from tvlqg.status_names import STATUS_ENUMS, parse_status_enum, status_counts, status_names
+from tvlqg.status_names import STATUS_HEADER, parse_status_enum, status_counts, status_names
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNTIME = ROOT / "runtime_c"
@@ -385,28 +385,31 @@ def test_verify_paths_help_matches_the_report(capsys):
 
 # --- status names ---------------------------------------------------------------------------------
 
-def test_status_names_come_from_the_headers():
-    assert status_names("ctrl")[0] == "OK" and status_names("ctrl")[6] == "PAST_HORIZON"
-    assert status_names("est")[17] == "NONFINITE_Z"
-    assert status_names("sched")[1] == "DEGRADED" and status_names("sched")[35] == "PAST_HORIZON"
-    for runtime, (header, enum) in STATUS_ENUMS.items():
-        text = (RUNTIME / header).read_text()
-        end = text.index(f"}} {enum};")
-        block = text[text.rindex("typedef enum {", 0, end):end]
-        assert len(status_names(runtime)) == len(re.findall(r"TVLQG_\w+ = \d+", block)) > 1
-        assert parse_status_enum(text, enum)[0].endswith("_OK")
+def test_status_names_come_from_the_header():
+    """One enum for every runtime: the names are those of tvlqg_status.h, and no runtime header
+    declares a status enum of its own."""
+    names = status_names()
+    assert names[0] == "OK" and names[6] == "PAST_HORIZON" and names[4] == "NONFINITE_ARG"
+    text = (RUNTIME / STATUS_HEADER).read_text()
+    end = text.index("} tvlqg_status;")
+    block = text[text.rindex("typedef enum {", 0, end):end]
+    assert len(names) == len(re.findall(r"TVLQG_\w+ = \d+", block)) > 1
+    assert parse_status_enum(text)[0] == "TVLQG_OK"
+    for header in RUNTIME.glob("*.h"):
+        if header.name != STATUS_HEADER:
+            assert "_status;" not in header.read_text(), header.name
 
 
 def test_status_counts_name_codes():
-    assert status_counts({6: 12, 0: 40}, "ctrl") == "OK: 40, PAST_HORIZON: 12"
-    assert status_counts({99: 1}, "ctrl") == "code 99: 1"
+    assert status_counts({6: 12, 0: 40}) == "OK: 40, PAST_HORIZON: 12"
+    assert status_counts({99: 1}) == "code 99: 1"
 
 
 def test_verify_report_names_status_codes(capsys):
     code, out, _ = run_main(["verify", SPECS[STATE], "--paths", "2", "-q"], capsys)
     assert code == 0
     line = next(line for line in out.splitlines() if "(statuses " in line)
-    assert "OK: " in line and "NONFINITE_X: 3" in line and "PAST_HORIZON: " in line
+    assert "OK: " in line and "NONFINITE_ARG: 3" in line and "PAST_HORIZON: " in line
     assert not re.search(r"statuses [0-9]", line)
 
 

@@ -16,6 +16,7 @@ from of_factory import random_case
 from tvlqg.ctables import build_tables
 from tvlqg.estimator import estimator_step
 from tvlqg.generate_estimator import estimator_tables, output_feedback_law, render_output_feedback
+from tvlqg.golden import ERR_NONFINITE_ARG, ERR_PAST_HORIZON, OK
 from tvlqg.golden_estimator import golden_est_run
 from tvlqg.harness import HostRunner
 from tvlqg.memory_layout import ILP32
@@ -81,7 +82,8 @@ def test_c_is_bit_exact_on_a_random_multi_delay_case(case, cc, scalar):
                                    law="theorem3" if mode == "full" else "ce",
                                    runner=HostRunner(cc), paths=3)
         assert r.ok and r.max_ulp == 0, r.lines()
-        assert {0, 6, 17} <= set(r.statuses)  # past the horizon and bad measurements were hit
+        # past the horizon and bad measurements were hit (one status enum: tvlqg_status.h)
+    assert {OK, ERR_PAST_HORIZON, ERR_NONFINITE_ARG} <= set(r.statuses)
 
 
 def test_harness_sees_one_ulp(case, monkeypatch):
@@ -113,7 +115,7 @@ def test_generate_and_verify_from_the_cli(tmp_path):
     exe = tmp_path / "demo"
     srcs = ["main.c", "output_feedback.c", "output_feedback_data.c", "output_feedback_of.c",
             "output_feedback_of_data.c", "runtime/tvlqg_ctrl_f64.c", "runtime/tvlqg_est_f64.c",
-            "runtime/tvlqg_status.c", "runtime/tvlqg_est_status.c"]
+            "runtime/tvlqg_ldl_f64.c", "runtime/tvlqg_status.c"]
     subprocess.run(["gcc", "-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra",
                     "-Wpedantic", "-Wconversion", "-Wdouble-promotion", "-Wshadow", "-Werror",
                     f"-I{out}", f"-I{out / 'runtime'}", *[str(out / f) for f in srcs], "-o",

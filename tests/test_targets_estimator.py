@@ -43,7 +43,7 @@ def test_output_feedback_on_target_matches_golden(tmp_path, target, scalar, mode
     sources = [folder / f"{pre}.c", folder / f"{pre}_data.c", folder / f"{pre}_of.c",
                folder / f"{pre}_of_data.c", folder / "runtime" / f"tvlqg_ctrl_{sfx}.c",
                folder / "runtime" / "tvlqg_status.c", folder / "runtime" / f"tvlqg_est_{sfx}.c",
-               folder / "runtime" / "tvlqg_est_status.c"]
+               folder / "runtime" / f"tvlqg_ldl_{sfx}.c"]
     runner = QemuRunner(target)
     runner.build(sources, [folder, folder / "runtime"], tmp_path)
     out = runner.run(replay_input(zs, measured, et.n, et.m, mode))

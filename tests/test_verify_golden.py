@@ -9,7 +9,7 @@ from codegen_helpers import problem_and_gains
 from tvlqg.cbinding import CController, build_shared_library, c_law
 from tvlqg.ctables import build_tables
 from tvlqg.generate import render_controller
-from tvlqg.golden import (ERR_NONFINITE_U, ERR_NONFINITE_X, ERR_PAST_HORIZON, OK, golden_init,
+from tvlqg.golden import (ERR_NONFINITE_ARG, ERR_NONFINITE_RESULT, ERR_PAST_HORIZON, OK, golden_init,
                           golden_run, golden_step)
 from tvlqg.simulate import simulate
 
@@ -74,13 +74,13 @@ def test_golden_bad_input_leaves_state_untouched():
     st = golden_init(t, 2)
     x = np.array([[0.5, 0.5], [np.nan, 0.5]])
     status, u = golden_step(t, st, x)
-    assert list(status) == [OK, ERR_NONFINITE_X] and u[1, 0] == 0.0
+    assert list(status) == [OK, ERR_NONFINITE_ARG] and u[1, 0] == 0.0
     assert list(st.k) == [1, 0] and list(st.head) == [1, 0]
     np.testing.assert_array_equal(st.ring[1], p.u_past)
     big = build_tables(p, g.__class__(Kx=g.Kx * 1e300, Ku=g.Ku, k_off=g.k_off,
                                       omega_min_eig=g.omega_min_eig, J_opt=None), "double", "error")
     status, u = golden_step(big, golden_init(big, 1), np.array([[1e10, 1e10]]))
-    assert status[0] == ERR_NONFINITE_U and u[0, 0] == 0.0
+    assert status[0] == ERR_NONFINITE_RESULT and u[0, 0] == 0.0
 
 
 @pytest.mark.parametrize("scalar", ["float", "double"])
@@ -97,4 +97,4 @@ def test_ctypes_binding_closed_loop_is_bit_exact(tmp_path, scalar):
     assert u.astype(np.float64).tobytes() == res.u.tobytes()
     c = CController(gen, lib)
     assert c.init() == OK
-    assert c.step([np.nan, 0.0, 0.0])[0] == ERR_NONFINITE_X
+    assert c.step([np.nan, 0.0, 0.0])[0] == ERR_NONFINITE_ARG

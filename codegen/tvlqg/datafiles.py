@@ -12,8 +12,15 @@ from tvlqg.errors import TvlqgError
 
 _DATA = Path(__file__).resolve().parent / "data"
 
-RUNTIME_FILES = ("tvlqg_ctrl.h", "tvlqg_ctrl_impl.inc", "tvlqg_ctrl_f32.c", "tvlqg_ctrl_f64.c",
-                 "tvlqg_status.c")
+# the files of the controller's runtime/ folder (the estimator and the schedule add theirs)
+RUNTIME_FILES = ("tvlqg_status.h", "tvlqg_status.c", "tvlqg_ctrl.h", "tvlqg_ctrl_impl.inc",
+                 "tvlqg_ctrl_f32.c", "tvlqg_ctrl_f64.c")
+# the runtime .c files one build compiles, by kind of output; {s} is the scalar suffix f32/f64
+BUILD_SOURCES = {
+    "controller": ("tvlqg_ctrl_{s}.c", "tvlqg_status.c"),
+    "estimator": ("tvlqg_ctrl_{s}.c", "tvlqg_est_{s}.c", "tvlqg_ldl_{s}.c", "tvlqg_status.c"),
+    "schedule": ("tvlqg_sched_{s}.c", "tvlqg_ldl_{s}.c", "tvlqg_status.c"),
+}
 
 
 def data_dir(name: str) -> Path:
@@ -41,3 +48,9 @@ def runtime_sources() -> dict[str, bytes]:
             raise TvlqgError(f"tvlqg installation is incomplete: runtime file {path} is missing")
         out[name] = path.read_bytes()
     return out
+
+
+def build_sources(kind: str, suffix: str) -> list[str]:
+    """Names (in the output's ``runtime/``) of the runtime .c files that a ``kind`` build
+    (controller, estimator, schedule) of scalar suffix ``f32`` or ``f64`` compiles."""
+    return [name.format(s=suffix) for name in BUILD_SOURCES[kind]]

@@ -29,9 +29,9 @@ LAWS = ("ce", "theorem3")
 LAW_DOC = {"ce": "certainty-equivalence (Theorem 2)", "theorem3": "Theorem 3 (suboptimal)"}
 MODE_DOC = {"full": "Lemma 2 with the xhat-dependent gain; covariance Sigma carried at run time.",
             "precomputed": "gains K_k precomputed offline along the closed loop; no covariance."}
-EST_API_VERSION = 1
+EST_API_VERSION = 2
 EST_RUNTIME_FILES = ("tvlqg_est.h", "tvlqg_est_impl.inc", "tvlqg_est_f32.c", "tvlqg_est_f64.c",
-                     "tvlqg_est_status.c")
+                     "tvlqg_ldl.h", "tvlqg_ldl_impl.inc", "tvlqg_ldl_f32.c", "tvlqg_ldl_f64.c")
 SHAPES = {"C": "[n][n]", "D": "[n_delays][n][m]", "w_mean": "[n]", "H": "[q][n]", "Cbar": "[n][n]",
           "Dbar": "[n_delays][n][m]", "phi2": "[1]", "w_cov": "[n][n]", "rho": "[n]",
           "Hbar": "[q][n]", "g_var": "[1]", "e_cov": "[q][q]", "K": "[steps][n][q]", "x0": "[n]",
@@ -64,11 +64,12 @@ def est_descriptor_bytes(dm: DataModel) -> int:
 
 
 def of_instance_bytes(ct: CTables, et: EstTables, dm: DataModel) -> int:
-    """sizeof(<prefix>_of): controller instance, estimator instance, xhat, Sigma, work."""
+    """sizeof(<prefix>_of): controller instance, estimator instance (tables, controller and three
+    buffer pointers, k), xhat, Sigma, work."""
     n, q, m = et.n, et.q, et.m
     sc = (et.itemsize, dm.double_align if et.itemsize == 8 else et.itemsize)
     ctrl_align = max(dm.pointer, sc[1] if ct.d else 1)
-    est = struct_size([(dm.pointer, dm.pointer)] * 4 + [(4, 4)])
+    est = struct_size([(dm.pointer, dm.pointer)] * 5 + [(4, 4)])
     work = (4 * n * q + q * q + q + 3 * n * n + 4 * n + m) if et.mode == "full" else (q + 2 * n + m)
     fields = [(instance_bytes(ct, dm), ctrl_align), (est, dm.pointer), (sc[0] * n, sc[1])]
     if et.mode == "full":

@@ -21,9 +21,9 @@ import numpy as np
 
 from tvlqg.ctables import CTables
 
-OK, ERR_NULL, ERR_NOT_INITIALIZED, ERR_CONFIG, ERR_NONFINITE_X, ERR_NONFINITE_U, ERR_PAST_HORIZON = range(7)
-STATUS_NAMES = ("ok", "null pointer", "not initialized", "inconsistent gain tables",
-                "non-finite state", "non-finite input", "past the horizon")
+# tvlqg_status (runtime_c/tvlqg_status.h), one set of codes for every runtime and golden model
+(OK, ERR_NULL, ERR_NOT_INITIALIZED, ERR_CONFIG, ERR_NONFINITE_ARG, ERR_NONFINITE_RESULT,
+ ERR_PAST_HORIZON, ERR_SINGULAR, ERR_MISMATCH, ERR_MASK) = range(10)
 UINT32_MAX = 2**32 - 1
 
 
@@ -84,9 +84,9 @@ def golden_step(tables: CTables, state: GoldenState, x: np.ndarray):
         u = -acc
         finite_x = np.isfinite(x).all(axis=1)
         finite_u = np.isfinite(u).all(axis=1)
-    status = np.where(~finite_x, ERR_NONFINITE_X,
+    status = np.where(~finite_x, ERR_NONFINITE_ARG,
                       np.where(past_err, ERR_PAST_HORIZON,
-                               np.where(~finite_u, ERR_NONFINITE_U, OK)))
+                               np.where(~finite_u, ERR_NONFINITE_RESULT, OK)))
     ok = status == OK
     u = np.where(ok[:, None], u, t.dtype(0))
     if t.d and ok.any():

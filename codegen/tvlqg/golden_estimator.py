@@ -3,7 +3,8 @@
 Same precision as the tables and the same operation order as the C code built with
 -ffp-contract=off (listed in runtime_c/tvlqg_est.h), vectorised over Monte Carlo paths only:
 every sum is accumulated term by term in C's order with one rounding per operation. The control
-step is the controller's golden model (:func:`tvlqg.golden.golden_step`). Statuses and the
+step is the controller's golden model (:func:`tvlqg.golden.golden_step`), the LDL' solve
+the kernel's (:mod:`tvlqg.golden_ldl`). Statuses and the
 no-change-on-error policy mirror the C code.
 """
 
@@ -15,10 +16,9 @@ import numpy as np
 
 from tvlqg.ctables import CTables
 from tvlqg.est_tables import EstTables
-from tvlqg.golden import OK, GoldenState, golden_init, golden_step
-
-EST_ERR_NONFINITE_Z, EST_ERR_SINGULAR, EST_ERR_NONFINITE_EST = 17, 18, 19
-PIVOT_RTOL = {np.dtype(np.float32): np.float32(2.0 ** -17), np.dtype(np.float64): np.float64(2.0 ** -46)}
+from tvlqg.golden import (ERR_NONFINITE_ARG, ERR_NONFINITE_RESULT, ERR_SINGULAR, OK, GoldenState,
+                          golden_init, golden_step)
+from tvlqg.golden_ldl import ldl_factor, ldl_solve
 UINT32_MAX = 2**32 - 1
 
 
@@ -80,36 +80,11 @@ def _gain(et, t, xhat, Sig, rows):
             for j in range(n):
                 acc = acc + C[:, i, j] * P[:, j, a]
             L[:, i, a] = acc
-    singular = np.zeros(B, bool)
-    rtol = PIVOT_RTOL[np.dtype(dt)]
-    for j in range(q):
-        dj = S[:, j, j].copy()
-        sjj = dj.copy()
-        for b in range(j):
-            ljb = S[:, j, b]
-            dj = dj - ljb * (ljb * S[:, b, b])
-        singular |= ~(np.isfinite(dj) & (dj > 0) & (dj > sjj * rtol))
-        S[:, j, j] = dj
-        for a in range(j + 1, q):
-            acc = S[:, a, j].copy()
-            for b in range(j):
-                acc = acc - S[:, a, b] * (S[:, j, b] * S[:, b, b])
-            S[:, a, j] = acc / dj
-    K = np.zeros((B, n, q), dt)
+    singular = ldl_factor(S)
+    K = L.copy()  # K_i. = S^{-1} L_i.', solved in place row by row
     for i in range(n):
-        y = np.zeros((B, q), dt)
-        for a in range(q):
-            acc = L[:, i, a].copy()
-            for b in range(a):
-                acc = acc - S[:, a, b] * y[:, b]
-            y[:, a] = acc
-        for a in range(q):
-            y[:, a] = y[:, a] / S[:, a, a]
-        for a in range(q - 1, -1, -1):
-            acc = y[:, a].copy()
-            for b in range(a + 1, q):
-                acc = acc - S[:, b, a] * y[:, b]
-            y[:, a] = acc
+        y = K[:, i].copy()
+        ldl_solve(S, y)
         K[:, i] = y
     return K, L, singular
 
@@ -156,13 +131,13 @@ def golden_est_step(et: EstTables, ct: CTables, st: GoldenEstState, z: np.ndarra
     status = np.full(B, OK, np.int64)
     with np.errstate(all="ignore"):
         bad_z = measured & ~np.isfinite(z).all(axis=1)
-        status[bad_z] = EST_ERR_NONFINITE_Z
+        status[bad_z] = ERR_NONFINITE_ARG
         ring, head = st.ctrl.ring, st.ctrl.head
         bD = (_input_terms(et, ps["D"][t], ring, head) if d else np.zeros((B, n), dt))
         if full:
             bDb = (_input_terms(et, ps["Dbar"][t], ring, head) if d else np.zeros((B, n), dt))
             K, L, singular = _gain(et, t, st.xhat, st.Sigma, rows)
-            status[(status == OK) & measured & singular] = EST_ERR_SINGULAR
+            status[(status == OK) & measured & singular] = ERR_SINGULAR
         else:
             K = et.K[t]
         alive = status == OK
@@ -202,7 +177,7 @@ def golden_est_step(et: EstTables, ct: CTables, st: GoldenEstState, z: np.ndarra
     bad = alive & ~finite
     if bad.any():  # undo the control step
         st.ctrl.k[bad], st.ctrl.head[bad], st.ctrl.ring[bad] = saved.k[bad], saved.head[bad], saved.ring[bad]
-        status[bad] = EST_ERR_NONFINITE_EST
+        status[bad] = ERR_NONFINITE_RESULT
     ok = status == OK
     u = np.where(ok[:, None], u, dt(0))
     st.xhat[ok] = xnew[ok]

@@ -2,7 +2,8 @@
 arm-none-eabi-gcc and arm-none-eabi-size on the compiled objects (no linking):
 
 - tables: .rodata + .data of <prefix>_data.o and <prefix>_of_data.o minus the two descriptors;
-- code: the estimator and controller runtimes of the build's scalar and the two API wrappers;
+- code: the estimator (with the LDL' kernel it calls) and controller runtimes of the build's
+  scalar and the two API wrappers;
 - RAM: sizeof(<prefix>_of), the .bss of a probe object holding one instance.
 """
 
@@ -57,6 +58,7 @@ def of_target_sizes(folder: Path | str, prefix: str, scalar: str, target_name: s
         srcs = {"data": folder / f"{prefix}_data.c", "of_data": folder / f"{prefix}_of_data.c",
                 "api": folder / f"{prefix}.c", "of_api": folder / f"{prefix}_of.c",
                 "est": folder / "runtime" / f"tvlqg_est_{sfx}.c",
+                "ldl": folder / "runtime" / f"tvlqg_ldl_{sfx}.c",
                 "ctrl": folder / "runtime" / f"tvlqg_ctrl_{sfx}.c", "probe": probe,
                 "est_light": folder / "runtime" / f"tvlqg_est_{sfx}.c"}
         objs = {}
@@ -76,7 +78,7 @@ def of_target_sizes(folder: Path | str, prefix: str, scalar: str, target_name: s
             target=target.name,
             ctrl_tables=fp["data"].rodata + fp["data"].data - ctrl_desc,
             est_tables=fp["of_data"].rodata + fp["of_data"].data - (desc - ctrl_desc),
-            descriptors=desc, est_runtime_code=code("est"), ctrl_runtime_code=code("ctrl"),
+            descriptors=desc, est_runtime_code=code("est") + code("ldl"), ctrl_runtime_code=code("ctrl"),
             api_code=code("api") + code("of_api"), instance=fp["probe"].bss,
             est_runtime_code_light=code("est_light"),
         )

@@ -20,7 +20,7 @@ from tvlqg.ctables import POLICY_C_NAMES, CTables
 from tvlqg.datafiles import runtime_sources, templates_dir
 from tvlqg.errors import SpecError
 
-RUNTIME_API_VERSION = 1
+RUNTIME_API_VERSION = 2
 PREFIX_RE = re.compile(r"^[a-z][a-z0-9_]{0,30}$")
 C_KEYWORDS = {
     "auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else",

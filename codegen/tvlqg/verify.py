@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from tvlqg.ctables import build_tables
+from tvlqg.datafiles import build_sources
 from tvlqg.gains import Gains
 from tvlqg.generate import GeneratedController, render_controller
 from tvlqg.golden import OK, golden_init, golden_run, golden_step
@@ -49,7 +50,7 @@ class VerifyReport:
         return self.bit_mismatches == 0 and self.status_mismatches == 0 and self.init_failures == 0
 
     def lines(self) -> list[str]:
-        st = status_counts(self.statuses, "ctrl")
+        st = status_counts(self.statuses)
         return [
             f"verify {self.prefix} ({self.scalar}, past horizon {self.past_horizon}) on {self.runner}: "
             f"{self.paths} paths x {self.steps} steps, {self.compared} inputs compared (statuses {st})",
@@ -78,7 +79,7 @@ def write_build_tree(gen: GeneratedController, root: Path) -> tuple[list[Path], 
     (root / "replay_driver.c").write_bytes(render_driver(gen))
     p, sfx = gen.source.prefix, gen.tables.suffix
     sources = [root / "replay_driver.c", ctrl / f"{p}.c", ctrl / f"{p}_data.c",
-               ctrl / "runtime" / f"tvlqg_ctrl_{sfx}.c", ctrl / "runtime" / "tvlqg_status.c"]
+               *(ctrl / "runtime" / name for name in build_sources("controller", sfx))]
     return sources, [ctrl, ctrl / "runtime"]
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from tvlqg.ctables import build_tables
+from tvlqg.datafiles import build_sources
 from tvlqg.estimator import input_terms
 from tvlqg.generate_estimator import (OFGenerated, estimator_tables, output_feedback_law,
                                       render_driver, render_output_feedback)
@@ -138,7 +139,7 @@ class OFVerifyReport:
                 and self.init_failures == 0)
 
     def lines(self) -> list[str]:
-        st = status_counts(self.statuses, "est")
+        st = status_counts(self.statuses)
         bm = ", ".join(f"{k} {v}" for k, v in self.bit_mismatches.items())
         return [
             f"verify {self.prefix} output feedback ({self.law} law, {self.mode} estimator, "
@@ -180,8 +181,7 @@ def verify_output_feedback(p: Problem, s: Sensor, *, scalar: str, past_horizon: 
         sfx = et.suffix
         sources = [root / "replay_driver.c", ctrl / f"{pre}.c", ctrl / f"{pre}_data.c",
                    ctrl / f"{pre}_of.c", ctrl / f"{pre}_of_data.c",
-                   ctrl / "runtime" / f"tvlqg_ctrl_{sfx}.c", ctrl / "runtime" / "tvlqg_status.c",
-                   ctrl / "runtime" / f"tvlqg_est_{sfx}.c", ctrl / "runtime" / "tvlqg_est_status.c"]
+                   *(ctrl / "runtime" / name for name in build_sources("estimator", sfx))]
         print(f"compiling {pre} output feedback ({et.scalar}, {estimator}) with {runner.name}",
               file=sys.stderr)
         runner.build(sources, [ctrl, ctrl / "runtime"], root)

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tvlqg.datafiles import build_sources
 from tvlqg.targets.boards import Target
 from tvlqg.targets.replay import ReplayResult, run_replay_host, run_replay_target
 from tvlqg.targets.sizes import Footprint, image_footprint, object_footprint, symbols
@@ -40,7 +41,7 @@ class ControllerFiles:
         rt = self.folder / "runtime"
         suffix = "f64" if self.scalar == "double" else "f32"
         return [self.folder / f"{self.prefix}.c", self.folder / f"{self.prefix}_data.c",
-                rt / f"tvlqg_ctrl_{suffix}.c", rt / "tvlqg_status.c"]
+                *(rt / name for name in build_sources("controller", suffix))]
 
     @property
     def include_dirs(self) -> list[Path]:

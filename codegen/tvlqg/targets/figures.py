@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tvlqg.datafiles import build_sources
 from tvlqg.targets.boards import TARGETS, get_target
 
 
@@ -126,9 +127,8 @@ def output_feedback_cost_table(out: Path) -> list[str]:
                     write_tree_atomically(gen.files, folder / "ctrl", force=True)
                     c, rt, sfx = folder / "ctrl", folder / "ctrl" / "runtime", et.suffix
                     sources = [c / f"{pre}.c", c / f"{pre}_data.c", c / f"{pre}_of.c",
-                               c / f"{pre}_of_data.c", rt / f"tvlqg_ctrl_{sfx}.c",
-                               rt / "tvlqg_status.c", rt / f"tvlqg_est_{sfx}.c",
-                               rt / "tvlqg_est_status.c"]
+                               c / f"{pre}_of_data.c",
+                               *(rt / name for name in build_sources("estimator", sfx))]
                     adapter = write_estimator_adapter(pre, mode == "full", folder / name)
                     rng = np.random.default_rng(2)
                     z = np.concatenate([0.1 * rng.standard_normal((8, et.q)),
