@@ -1,5 +1,6 @@
 """The C runtime of a schedule (issue 5 item 6): generated tables, the golden model against the
-numpy filter, and the compiled C against the golden model bit for bit (gcc and clang)."""
+numpy filter, and the compiled C against the golden model bit for bit (gcc and clang, float and
+double builds)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,8 @@ import pytest
 
 from tvlqg.schedule.codegen_c import render
 from tvlqg.schedule.ctables import sched_tables
-from tvlqg.schedule.golden import DEGRADED, OK, ERR_PAST_HORIZON, GoldenSched
+from tvlqg.golden import ERR_PAST_HORIZON, OK
+from tvlqg.schedule.golden import INFO_DEGRADED, INFO_MISSED, GoldenSched
 from tvlqg.schedule.instances import random_problem
 from tvlqg.schedule.riccati import covariance_trajectory, mode_maps, riccati_step
 from tvlqg.schedule.search import optimal_schedule
@@ -41,17 +43,36 @@ def test_compilers_present():
         assert shutil.which(cc), f"{cc} is needed (CI installs build-essential and clang)"
 
 
+@pytest.mark.parametrize("scalar", ["double", "float"])
 @pytest.mark.parametrize("mode", ["lean", "exact"])
 @pytest.mark.parametrize("cc", COMPILERS)
 @pytest.mark.parametrize("which", ["auv", "rnd"])
-def test_c_equals_golden_bit_for_bit(which, cc, mode, request, tmp_path):
+def test_c_equals_golden_bit_for_bit(which, cc, mode, scalar, request, tmp_path):
     P, sched = request.getfixturevalue(which)
-    rep = replay(sched_tables(P, sched, mode), P.name if which == "auv" else "rnd", cc,
-                 seed=1, workdir=tmp_path)
-    assert rep.mismatches == 0
+    tab = sched_tables(P, sched, mode, scalar)
+    rep = replay(tab, P.name if which == "auv" else "rnd", cc, seed=1, workdir=tmp_path)
+    assert rep.mismatches == 0 and rep.max_ulp == 0 and rep.words > 0
     assert rep.statuses.get(OK, 0) > P.horizon and rep.statuses.get(ERR_PAST_HORIZON, 0) > 0
-    if mode == "lean":
-        assert rep.statuses.get(DEGRADED, 0) > 0
+    # a missed reading is not an error: reported in the info word of a successful step
+    assert (rep.degraded > 0) == (mode == "lean")
+
+
+def test_float_tables_are_rounded_once_and_the_golden_model_computes_in_float32(rnd):
+    """The float build's tables are the double ones rounded once; the golden model's results are
+    float32 (so it mirrors a single-precision FPU) and differ from the double build's."""
+    P, sched = rnd
+    f, d = (sched_tables(P, sched, "exact", s) for s in ("float", "double"))
+    assert f.A.dtype == np.float32 and np.array_equal(f.A, d.A.astype(np.float32))
+    assert np.array_equal(f.R, d.R.astype(np.float32)) and f.suffix == "f32"
+    gf, gd = GoldenSched(f), GoldenSched(d)
+    gf.init()
+    gd.init()
+    y = np.random.default_rng(4).standard_normal(f.p)
+    (sf, _, xf, _), (sd, _, xd, _) = gf.update(y, 7), gd.update(y, 7)
+    assert sf == sd == OK and all(isinstance(v, np.float32) for v in xf)
+    assert np.allclose(np.array(xf, float), np.array(xd, float), rtol=1e-4, atol=1e-5)
+    assert any(float(a) != float(b) for a, b in zip(xf, xd))
+    assert all(isinstance(v, np.float32) for row in gf.Q for v in row)
 
 
 def test_golden_matches_the_offline_filter(rnd):
@@ -67,9 +88,9 @@ def test_golden_matches_the_offline_filter(rnd):
     full = (1 << lean.tab.sensors) - 1
     for t in range(P.horizon):
         y = rng.standard_normal(lean.tab.p)
-        s1, x1, u1 = lean.update(y, full)
-        s2, x2, u2 = exact.update(y, full)
-        assert s1 == s2 == OK
+        s1, i1, x1, u1 = lean.update(y, full)
+        s2, i2, x2, u2 = exact.update(y, full)
+        assert s1 == s2 == OK and i1 == i2 == 0
         assert np.allclose(x1, x2, rtol=1e-10, atol=1e-12)
         assert np.allclose(exact.Q, Qf[t + 1], rtol=1e-10, atol=1e-13)
 
@@ -85,8 +106,10 @@ def test_exact_mode_handles_a_missed_reading(rnd):
     Q = P.Q0.copy()
     for t in range(P.horizon):
         mask = int(rng.integers(0, 1 << tab.sensors))
-        st, _, _ = g.update(rng.standard_normal(tab.p), mask)
+        st, info, _, _ = g.update(rng.standard_normal(tab.p), mask)
         assert st == OK
+        missed = any(tab.on[t, j] and not (mask >> j) & 1 for j in range(tab.sensors))
+        assert info == (INFO_MISSED if missed else 0)  # exact mode: never DEGRADED
         used = [j for j in range(tab.sensors) if tab.on[t, j] and (mask >> j) & 1]
         rows = np.flatnonzero(np.isin(tab.row_sensor, used))
         Q = riccati_step(maps.A, maps.MQM, tab.C[rows], tab.S[:, rows], tab.R[np.ix_(rows, rows)],
@@ -127,6 +150,7 @@ def test_cli_emits_and_verifies_c(tmp_path):
                        capture_output=True, text=True, env=env, timeout=600)
     assert r.returncode == 0, r.stderr
     assert "0 mismatching" in r.stdout
-    assert sorted(p.name for p in out.iterdir()) == ["tiny.c", "tiny.h", "tiny_data.c",
-                                                     "tvlqg_sched.c", "tvlqg_sched.h"]
+    assert sorted(p.name for p in out.iterdir()) == ["CMakeLists.txt", "main.c", "runtime",
+                                                     "tiny.c", "tiny.h", "tiny.mk", "tiny_data.c"]
+    assert (out / "runtime" / "tvlqg_sched_impl.inc").is_file()
     assert "TVLQG_SCHED_EXACT" in (out / "tiny.h").read_text()

@@ -1,6 +1,8 @@
 """`tvlqg generate` and `tvlqg verify` on a schedule spec (issue 5): the files are those of
-`tvlqg schedule --emit-c`, they compile with the strict flags, the replay is bit-exact with gcc
-and clang (and a corrupted golden model is caught), bad input is one line, exit 2, no output."""
+`tvlqg schedule --emit-c` (with CMakeLists.txt, a .mk fragment, main.c and runtime/ like a
+controller's), they compile and build with the strict flags, the replay is bit-exact with gcc
+and clang in float and double (and a corrupted golden model is caught), bad input is one line,
+exit 2, no output."""
 
 from __future__ import annotations
 
@@ -35,7 +37,11 @@ TINY = {
         ],
     },
 }
-FILES = ["tiny.c", "tiny.h", "tiny_data.c", "tvlqg_sched.c", "tvlqg_sched.h"]
+RUNTIME_FILES = ["tvlqg_ldl.h", "tvlqg_ldl_f32.c", "tvlqg_ldl_f64.c", "tvlqg_ldl_impl.inc",
+                 "tvlqg_sched.h", "tvlqg_sched_f32.c", "tvlqg_sched_f64.c",
+                 "tvlqg_sched_impl.inc", "tvlqg_status.c", "tvlqg_status.h"]
+FILES = sorted(["CMakeLists.txt", "main.c", "tiny.c", "tiny.h", "tiny.mk", "tiny_data.c",
+                *(f"runtime/{f}" for f in RUNTIME_FILES)])
 STRICT = ["-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic",
           "-Wconversion", "-Wdouble-promotion", "-Wshadow", "-Werror"]
 
@@ -53,43 +59,98 @@ def tiny(tmp_path):
     return spec
 
 
-@pytest.mark.parametrize("mode", ["lean", "exact"])
-def test_generate_writes_the_schedule_c(tiny, tmp_path, mode):
+def _tree(folder: Path) -> dict:
+    return {str(p.relative_to(folder)): p.read_text() for p in folder.rglob("*") if p.is_file()}
+
+
+@pytest.mark.parametrize("mode,scalar", [("lean", None), ("exact", None), ("lean", "float"),
+                                         ("exact", "float")])
+def test_generate_writes_the_schedule_c(tiny, tmp_path, mode, scalar):
     out = tmp_path / "out"
-    args = ["generate", tiny, "-o", out] + (["--c-mode", mode] if mode != "lean" else [])
+    args = (["generate", tiny, "-o", out] + (["--c-mode", mode] if mode != "lean" else [])
+            + (["--scalar", scalar] if scalar else []))
     r = run_cli(*args)
     assert r.returncode == 0, r.stderr
-    assert "wrote 5 files" in r.stdout and f"{mode} mode" in r.stdout
-    assert sorted(p.name for p in out.iterdir()) == FILES
+    scalar = scalar or "double"
+    assert f"wrote {len(FILES)} files" in r.stdout and f"{scalar}, {mode} mode" in r.stdout
+    assert sorted(_tree(out)) == FILES
     doc = load_schedule_spec(tiny)
-    want = render(sched_tables(doc.problem, solve(doc.problem).schedule, mode), "tiny",
+    want = render(sched_tables(doc.problem, solve(doc.problem).schedule, mode, scalar), "tiny",
                   doc.spec_hash, replay=False)
-    assert {p.name: p.read_text() for p in out.iterdir()} == want
-    runtime = ROOT / "runtime_c" / "tvlqg_sched.c"
-    assert (out / "tvlqg_sched.c").read_bytes() == runtime.read_bytes()
+    assert _tree(out) == want
+    for name in RUNTIME_FILES:
+        assert (out / "runtime" / name).read_bytes() == (ROOT / "runtime_c" / name).read_bytes()
+    h = (out / "tiny.h").read_text()
     macro = "TVLQG_SCHED_EXACT" if mode == "exact" else "TVLQG_SCHED_LEAN"
-    assert f"#define TINY_MODE {macro}\n" in (out / "tiny.h").read_text()
-    for src in ("tiny.c", "tiny_data.c", "tvlqg_sched.c"):
-        c = subprocess.run(["gcc", *STRICT, "-I", str(out), "-c", str(out / src), "-o",
-                            str(tmp_path / (src + ".o"))], capture_output=True, text=True)
-        assert c.returncode == 0, c.stderr
+    assert f"#define TINY_MODE {macro}\n" in h
+    sfx = "f32" if scalar == "float" else "f64"
+    assert f"tvlqg_sched_{sfx} core;" in h and f"typedef {scalar} tiny_scalar;" in h
+    if scalar == "float":
+        assert "f," in (out / "tiny_data.c").read_text()  # float literals
+    # the example main.c builds with the strict flags and the sources its comment names, and runs
+    srcs = ["main.c", "tiny.c", "tiny_data.c", f"runtime/tvlqg_sched_{sfx}.c",
+            f"runtime/tvlqg_ldl_{sfx}.c", "runtime/tvlqg_status.c"]
+    assert " ".join(srcs) in (out / "main.c").read_text()
+    c = subprocess.run(["gcc", *STRICT, "-I", str(out), "-I", str(out / "runtime"),
+                        *(str(out / s) for s in srcs), "-o", str(tmp_path / "demo")],
+                       capture_output=True, text=True)
+    assert c.returncode == 0, c.stderr
+    demo = subprocess.run([str(tmp_path / "demo")], capture_output=True, text=True)
+    assert demo.returncode == 0 and demo.stdout.count("\n") == 5, demo.stdout
+    tab = sched_tables(doc.problem, solve(doc.problem).schedule, mode, scalar)
+    missed = (1 | (2 if mode == "lean" else 0)) if tab.on[2].any() else 0  # step 2: mask 0
+    assert f"t=2 info={missed} " in demo.stdout and "t=1 info=0 " in demo.stdout
     # the same spec gives the same bytes; an existing folder needs --force
-    again = run_cli("generate", tiny, "-o", out, "--c-mode", mode)
+    again = run_cli(*args)
     assert again.returncode == 2 and "--force" in again.stderr
-    assert run_cli("generate", tiny, "-o", out, "--c-mode", mode, "--force").returncode == 0
-    assert {p.name: p.read_text() for p in out.iterdir()} == want
+    assert run_cli(*args, "--force").returncode == 0
+    assert _tree(out) == want
 
 
+def test_schedule_make_fragment_and_cmake_build(tiny, tmp_path):
+    """The generated .mk fragment and CMakeLists.txt build the example, with a controller and an
+    output-feedback controller in the same firmware (each runtime piece listed once)."""
+    for args in (["generate", tiny, "-o", tmp_path / "sch", "--scalar", "float"],
+                 ["generate", ROOT / "examples" / "paper_example1.toml", "-o", tmp_path / "ctl",
+                  "--prefix", "ctl"],
+                 ["generate", ROOT / "examples" / "output_feedback.toml", "-o", tmp_path / "ofb",
+                  "--prefix", "ofb"]):
+        r = run_cli(*args)
+        assert r.returncode == 0, r.stderr
+    (tmp_path / "app.c").write_text(
+        '#include "tiny.h"\n#include "ctl.h"\n#include "ofb_of.h"\n'
+        "int main(void) { static tiny_sched s; static ctl_ctrl c; static ofb_of o;\n"
+        "  float u[1]; return (tiny_init(&s, u) || ctl_init(&c) || ofb_of_init(&o)) ? 1 : 0; }\n")
+    (tmp_path / "Makefile").write_text(
+        "include sch/tiny.mk\ninclude ctl/ctl.mk\ninclude ofb/ofb.mk\n"
+        "app: app.c $(TINY_SRCS) $(CTL_SRCS) $(OFB_SRCS) $(TVLQG_RUNTIME_SRCS)\n"
+        "\t$(CC) $(TVLQG_CFLAGS) $(TINY_CPPFLAGS) $(CTL_CPPFLAGS) $(OFB_CPPFLAGS) $^ -o $@\n")
+    r = subprocess.run(["make", "-s", "-C", str(tmp_path), "app"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert subprocess.run([str(tmp_path / "app")]).returncode == 0
+    (tmp_path / "CMakeLists.txt").write_text(
+        "cmake_minimum_required(VERSION 3.13)\nproject(app C)\n"
+        "add_subdirectory(sch)\nadd_subdirectory(ctl)\nadd_subdirectory(ofb)\n"
+        "add_executable(app app.c)\ntarget_link_libraries(app PRIVATE tiny ctl ofb)\n")
+    build = tmp_path / "build"
+    for cmd in (["cmake", "-S", str(tmp_path), "-B", str(build), "-DCMAKE_C_COMPILER=gcc"],
+                ["cmake", "--build", str(build)]):
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        assert r.returncode == 0, r.stdout + r.stderr
+    assert subprocess.run([str(build / "app")]).returncode == 0
+
+
+@pytest.mark.parametrize("scalar", ["double", "float"])
 @pytest.mark.parametrize("cc,mode", [("gcc", "lean"), ("clang", "lean"), ("gcc", "exact"),
                                      ("clang", "exact")])
-def test_verify_is_bit_exact(tiny, tmp_path, cc, mode):
-    r = run_cli("verify", tiny, "--cc", cc, "--c-mode", mode, cwd=tmp_path)
+def test_verify_is_bit_exact(tiny, tmp_path, cc, mode, scalar):
+    r = run_cli("verify", tiny, "--cc", cc, "--c-mode", mode, "--scalar", scalar, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     lines = r.stdout.splitlines()
     assert lines[-1] == "RESULT: PASS (bit-exact)"
     assert lines[-2].startswith("largest ULP distance C vs golden model: 0; bit mismatches: 0; "
                                 "status mismatches: 0")
-    assert f"verify tiny (schedule, double, {mode} mode) on {cc}:" in r.stdout
+    assert f"verify tiny (schedule, {scalar}, {mode} mode) on {cc}:" in r.stdout
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny.json"]  # nothing left behind
 
 
@@ -103,8 +164,8 @@ def test_verify_reports_a_mismatch(tiny, monkeypatch, capsys):
     def corrupted(tab, cmds):
         out = real(tab, cmds)
         k = next(i for i, line in enumerate(out) if cmds[i][0] == "U" and line.split()[1] == "0")
-        words = out[k].split()  # "S 0 <xhat words> <u1 words>": flip the last bit of xhat[0]
-        words[2] = "%016x" % (int(words[2], 16) ^ 1)
+        words = out[k].split()  # "S 0 <info> <xhat words> <u1 words>": flip the last bit of xhat[0]
+        words[3] = "%016x" % (int(words[3], 16) ^ 1)
         out[k] = " ".join(words)
         return out
 
@@ -130,7 +191,6 @@ def test_bad_schedule_spec_is_one_line_exit_2_nothing_written(tmp_path):
 
 
 @pytest.mark.parametrize("args,field", [
-    (["--scalar", "float"], "--scalar"),
     (["--past-horizon", "hold"], "--past-horizon"),
 ])
 def test_options_of_controllers_are_refused(tiny, tmp_path, args, field):

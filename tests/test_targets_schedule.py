@@ -1,8 +1,9 @@
 """The schedule C (seed 001) on the firmware targets: the host replay's commands (missing and
 non-finite readings, bad masks, past the horizon) compiled into the replay firmware, run under
-QEMU on the Cortex-M4F and the Cortex-M0; every status, xhat and u1 word must equal the golden
+QEMU on the Cortex-M4F and the Cortex-M0, for the double and the float build (the M4F runs the
+float one on its single-precision FPU); every status, info, xhat and u1 word must equal the golden
 model's, and the report must equal the host replay's (same commands, same counts). One firmware
-run per (spec, core), plus one with a corrupted golden model and one through the CLI.
+run per (spec, scalar, core), plus one with a corrupted golden model and two through the CLI.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from tvlqg.golden import ERR_MASK, ERR_NONFINITE_ARG, ERR_PAST_HORIZON, OK
 from tvlqg.schedule.ctables import sched_tables
 from tvlqg.schedule.solve import solve
 from tvlqg.schedule.spec import load_schedule_spec
@@ -43,9 +45,9 @@ SMALL = {
 }
 
 
-def _tables(spec: Path, mode: str):
+def _tables(spec: Path, mode: str, scalar: str = "double"):
     doc = load_schedule_spec(spec)
-    return sched_tables(doc.problem, solve(doc.problem).schedule, mode), doc.problem.name
+    return sched_tables(doc.problem, solve(doc.problem).schedule, mode, scalar), doc.problem.name
 
 
 @pytest.fixture(scope="module")
@@ -65,8 +67,19 @@ def small_exact(small_spec):
     return _tables(small_spec, "exact")
 
 
+@pytest.fixture(scope="module")
+def auv_lean_float():
+    return _tables(ROOT / "examples" / "auv_surfacing.toml", "lean", "float")
+
+
+@pytest.fixture(scope="module")
+def small_exact_float(small_spec):
+    return _tables(small_spec, "exact", "float")
+
+
 @pytest.mark.parametrize("core", ["cortex-m4", "cortex-m0"])
-@pytest.mark.parametrize("case", ["auv_lean", "small_exact"])
+@pytest.mark.parametrize("case", ["auv_lean", "small_exact", "auv_lean_float",
+                                  "small_exact_float"])
 def test_schedule_replay_is_bit_exact_on_the_core(request, tmp_path, case, core):
     tab, prefix = request.getfixturevalue(case)
     got = replay_on_target(tab, prefix, get_target(core), seed=3, workdir=tmp_path)
@@ -78,7 +91,9 @@ def test_schedule_replay_is_bit_exact_on_the_core(request, tmp_path, case, core)
     # error status)
     assert got.steps == 2 * (tab.steps + 15) and got.words == got.steps * (tab.n + tab.m)
     # steps past the horizon and a bad mask or a non-finite reading are compared too
-    assert {0, 35} <= set(got.statuses) and set(got.statuses) & {36, 37}
+    assert {OK, ERR_PAST_HORIZON} <= set(got.statuses)
+    assert set(got.statuses) & {ERR_MASK, ERR_NONFINITE_ARG}
+    assert (got.degraded > 0) == (tab.mode == "lean")
 
 
 def test_a_corrupted_golden_model_is_caught(small_exact, tmp_path, monkeypatch):
@@ -87,7 +102,7 @@ def test_a_corrupted_golden_model_is_caught(small_exact, tmp_path, monkeypatch):
 
     def corrupted(t, cmds):
         lines = real(t, cmds)
-        head, *words = lines[3].split()[:2], *lines[3].split()[2:]
+        head, *words = lines[3].split()[:3], *lines[3].split()[3:]
         w = words[0]
         words[0] = w[:-1] + "%x" % (int(w[-1], 16) ^ 1)  # one ULP off in the last bit
         lines[3] = " ".join([*head, *words])
@@ -99,13 +114,14 @@ def test_a_corrupted_golden_model_is_caught(small_exact, tmp_path, monkeypatch):
     assert got.max_ulp == 1 and got.status_mismatches == 0
 
 
-def test_cli_verify_target_on_a_schedule_spec(small_spec, tmp_path):
+@pytest.mark.parametrize("scalar", ["double", "float"])
+def test_cli_verify_target_on_a_schedule_spec(small_spec, tmp_path, scalar):
     env = dict(os.environ, PYTHONPATH=str(ROOT / "codegen"))
     r = subprocess.run([sys.executable, "-m", "tvlqg", "verify", str(small_spec), "--target",
-                        "cortex-m4", "--c-mode", "exact"], capture_output=True, text=True,
-                       env=env, timeout=600, cwd=tmp_path)
+                        "cortex-m4", "--c-mode", "exact", "--scalar", scalar],
+                       capture_output=True, text=True, env=env, timeout=600, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    assert ("verify small (schedule, double, exact mode) on qemu cortex-m4 (mps2-an386): "
+    assert (f"verify small (schedule, {scalar}, exact mode) on qemu cortex-m4 (mps2-an386): "
             in r.stdout)
     assert "bit mismatches: 0; status mismatches: 0; mismatching lines: 0" in r.stdout
     assert r.stdout.strip().splitlines()[-1] == "RESULT: PASS (bit-exact)"

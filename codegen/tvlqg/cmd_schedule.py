@@ -129,15 +129,16 @@ def _c_output(args, doc, schedule) -> int:
 
     tab = sched_tables(doc.problem, schedule, args.c_mode)
     if args.emit_c:
-        out = write_files(render(tab, doc.problem.name, doc.spec_hash, replay=False),
-                          args.emit_c)
-        print(f"C ({args.c_mode} mode): {out}/{doc.problem.name}.h, {doc.problem.name}.c, "
-              f"{doc.problem.name}_data.c, tvlqg_sched.h, tvlqg_sched.c")
+        files = render(tab, doc.problem.name, doc.spec_hash, replay=False)
+        out = write_files(files, args.emit_c)
+        print(f"C ({args.c_mode} mode, double): {len(files)} files in {out}: "
+              f"{doc.problem.name}.h, {doc.problem.name}.c, {doc.problem.name}_data.c, "
+              "CMakeLists.txt, a Makefile fragment, main.c and runtime/")
     if args.verify_c:
         rep = replay(tab, doc.problem.name, args.cc)
         print(f"C replay ({args.cc}, {args.c_mode} mode): {rep.steps} steps, "
               f"{rep.mismatches} mismatching against the golden model; statuses "
-              + status_counts(rep.statuses, "sched"))
+              + status_counts(rep.statuses) + f"; degraded steps {rep.degraded}")
         if not rep.ok:
             return 1
     return 0

@@ -1,7 +1,9 @@
 """The tables of the C schedule runtime (runtime_c/tvlqg_sched.h) for a problem and its schedule.
 
-Layouts are those of the header: row-major, float64 (the runtime is double only). The sensors
-are the spec's sensors (or one per mode for a list of modes); y stacks their rows in order.
+Layouts are those of the header: row-major, in the build's scalar (computed in float64 and
+rounded once to float32 for a float build; the C literals and the golden model both read these
+rounded arrays). The sensors are the spec's sensors (or one per mode for a list of modes); y
+stacks their rows in order.
 """
 
 from __future__ import annotations
@@ -10,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tvlqg.cliterals import DTYPES, SCALARS, ScalarBuild
 from tvlqg.schedule.problem import ScheduleProblem
 from tvlqg.schedule.riccati import covariance_trajectory, kalman_gain, mode_maps
 from tvlqg.schedule.separation import control_gains
@@ -18,7 +21,9 @@ MODES = ("lean", "exact")
 
 
 @dataclass(frozen=True)
-class SchedTables:
+class SchedTables(ScalarBuild):
+    """The tables of one schedule build; the float arrays are of :attr:`dtype`."""
+
     n: int
     m: int
     p: int
@@ -38,11 +43,17 @@ class SchedTables:
     Q0: np.ndarray | None  # (n, n) exact
     m0: np.ndarray  # (n,)
     on: np.ndarray  # (steps, sensors) bool, the schedule per sensor
+    scalar: str = "double"  # the C scalar: float or double
 
 
-def sched_tables(problem: ScheduleProblem, schedule, mode: str = "lean") -> SchedTables:
+def sched_tables(problem: ScheduleProblem, schedule, mode: str = "lean",
+                 scalar: str = "double") -> SchedTables:
+    """The tables of ``schedule`` for ``problem`` in ``mode`` (lean or exact), rounded once to
+    ``scalar`` (float or double)."""
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    if scalar not in SCALARS:
+        raise ValueError(f"scalar must be one of {SCALARS}, got {scalar!r}")
     schedule = np.asarray(schedule, dtype=int)
     T, n = problem.horizon, problem.n
     sensors = problem.sensor_list
@@ -80,6 +91,16 @@ def sched_tables(problem: ScheduleProblem, schedule, mode: str = "lean") -> Sche
         S = problem.M @ problem.Qv @ N.T
         R = 0.5 * (N @ problem.Qv @ N.T + (N @ problem.Qv @ N.T).T)
         Q0 = problem.Q0
-    return SchedTables(n=n, m=m, p=p, sensors=len(sensors), steps=T, mode=mode, A=problem.A,
-                       B=problem.B, C=C, row_sensor=row_sensor, sched=sched, Kc=Kc, Kf=Kf,
-                       MQM=MQM, S=S, R=R, Q0=Q0, m0=problem.m0, on=on)
+    dt = DTYPES[scalar]
+
+    def rounded(a):
+        if a is None:
+            return None
+        with np.errstate(over="ignore"):
+            return np.ascontiguousarray(np.asarray(a, dtype=np.float64).astype(dt))
+
+    return SchedTables(n=n, m=m, p=p, sensors=len(sensors), steps=T, mode=mode,
+                       A=rounded(problem.A), B=rounded(problem.B), C=rounded(C),
+                       row_sensor=row_sensor, sched=sched, Kc=rounded(Kc), Kf=rounded(Kf),
+                       MQM=rounded(MQM), S=rounded(S), R=rounded(R), Q0=rounded(Q0),
+                       m0=rounded(problem.m0), on=on, scalar=scalar)

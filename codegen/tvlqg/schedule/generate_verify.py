@@ -1,7 +1,7 @@
 """``tvlqg generate`` / ``tvlqg verify`` on a schedule spec (a top-level ``[schedule]`` table,
 seed 001): solve the schedule with the spec's ``[schedule.search]`` options, then write the C of
-:mod:`tvlqg.schedule.codegen_c` (the same files as ``tvlqg schedule --emit-c``) or run its
-bit-exact replay (:mod:`tvlqg.schedule.verify_c`). The hooks in :mod:`tvlqg.generate` and
+:mod:`tvlqg.schedule.codegen_c` in the chosen scalar (``--scalar float|double``, double by
+default) or run its bit-exact replay (:mod:`tvlqg.schedule.verify_c`). The hooks in :mod:`tvlqg.generate` and
 :mod:`tvlqg.verify` call :func:`load_if_schedule` first and hand a schedule document here.
 """
 
@@ -11,12 +11,14 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from tvlqg.cliterals import SCALARS
 from tvlqg.errors import SpecError, TvlqgError
 from tvlqg.schedule.ctables import MODES, SchedTables
 from tvlqg.schedule.spec import ScheduleDocument, document_from_dict, is_schedule_document
 from tvlqg.status_names import status_counts
 
 DEFAULT_C_MODE = "lean"
+DEFAULT_SCALAR = "double"
 
 
 def load_if_schedule(spec_path, c_mode: str | None = None) -> ScheduleDocument | None:
@@ -33,19 +35,21 @@ def load_if_schedule(spec_path, c_mode: str | None = None) -> ScheduleDocument |
     return document_from_dict(doc, path)
 
 
-def _check_options(c_mode, scalar, past_horizon, steps=None) -> str:
-    if scalar not in (None, "double"):
-        raise SpecError("--scalar", f"the schedule runtime is double only, not {scalar!r}")
+def _check_options(c_mode, scalar, past_horizon, steps=None) -> tuple[str, str]:
+    """(mode, scalar) of the C, or a SpecError naming the option that does not apply."""
+    scalar = DEFAULT_SCALAR if scalar is None else scalar
+    if scalar not in SCALARS:
+        raise SpecError("--scalar", f"expected one of {', '.join(SCALARS)}, got {scalar!r}")
     if past_horizon is not None:
         raise SpecError("--past-horizon", "does not apply to schedule specs (past the horizon "
-                                          "the runtime returns TVLQG_SCHED_ERR_PAST_HORIZON)")
+                                          "the runtime returns TVLQG_ERR_PAST_HORIZON)")
     if steps is not None:
         raise SpecError("--steps", "does not apply to schedule specs (the replay runs T + 14 "
                                    "steps per run)")
     mode = DEFAULT_C_MODE if c_mode is None else c_mode
     if mode not in MODES:
         raise SpecError("--c-mode", f"expected one of {', '.join(MODES)}, got {mode!r}")
-    return mode
+    return mode, scalar
 
 
 def _prefix(doc: ScheduleDocument, prefix: str | None) -> str:
@@ -54,14 +58,14 @@ def _prefix(doc: ScheduleDocument, prefix: str | None) -> str:
     return doc.problem.name if prefix is None else check_prefix(prefix)
 
 
-def _tables(doc: ScheduleDocument, mode: str) -> tuple[SchedTables, object]:
+def _tables(doc: ScheduleDocument, mode: str, scalar: str) -> tuple[SchedTables, object]:
     from tvlqg.schedule.ctables import sched_tables
     from tvlqg.schedule.solve import solve
 
     s = doc.search
     sol = solve(doc.problem, gap=s["gap"], dominance=s["dominance"],
                 max_states=s["max_states"], progress=sys.stderr)
-    return sched_tables(doc.problem, sol.schedule, mode), sol
+    return sched_tables(doc.problem, sol.schedule, mode, scalar), sol
 
 
 def _solution_line(doc: ScheduleDocument, sol) -> str:
@@ -85,7 +89,7 @@ class GeneratedSchedule:
         where = f" to {self.output}" if self.output is not None else ""
         return [self.solution_line,
                 f"wrote {len(self.files)} files{where}: schedule {self.prefix} (n={t.n}, m={t.m}, "
-                f"p={t.p}, sensors={t.sensors}, steps={t.steps}, double, {self.mode} mode)"]
+                f"p={t.p}, sensors={t.sensors}, steps={t.steps}, {t.scalar}, {self.mode} mode)"]
 
 
 def generate_schedule(doc: ScheduleDocument, out_dir, *, c_mode=None, prefix=None, force=False,
@@ -94,7 +98,7 @@ def generate_schedule(doc: ScheduleDocument, out_dir, *, c_mode=None, prefix=Non
     from tvlqg.generate import write_tree_atomically
     from tvlqg.schedule.codegen_c import render
 
-    mode = _check_options(c_mode, scalar, past_horizon)
+    mode, scalar = _check_options(c_mode, scalar, past_horizon)
     p = _prefix(doc, prefix)
     out = None if out_dir is None else Path(out_dir)
     if out is not None:  # the checks of write_tree_atomically, before the (longer) search
@@ -105,7 +109,7 @@ def generate_schedule(doc: ScheduleDocument, out_dir, *, c_mode=None, prefix=Non
         if not out.resolve().parent.is_dir():
             raise TvlqgError(f"parent directory {out.resolve().parent} of the output does not "
                              "exist")
-    tab, sol = _tables(doc, mode)
+    tab, sol = _tables(doc, mode, scalar)
     files = {name: text.encode("ascii")
              for name, text in render(tab, p, doc.spec_hash, replay=False).items()}
     if out is not None:
@@ -120,6 +124,7 @@ class ScheduleVerifyReport:
     mode: str
     cc: str
     replay: object  # tvlqg.schedule.verify_c.ReplayReport
+    scalar: str
     solution_line: str
     schedule = True
 
@@ -130,11 +135,12 @@ class ScheduleVerifyReport:
 
     def lines(self) -> list[str]:
         r = self.replay
-        st = status_counts(r.statuses, "sched")
+        st = status_counts(r.statuses)
         return [
             self.solution_line,
-            f"verify {self.prefix} (schedule, double, {self.mode} mode) on {self.cc}: "
-            f"{r.steps} commands, {r.words} words of xhat and u1 compared (statuses {st})",
+            f"verify {self.prefix} (schedule, {self.scalar}, {self.mode} mode) on {self.cc}: "
+            f"{r.steps} commands, {r.words} words of xhat and u1 compared (statuses {st}; "
+            f"degraded steps {r.degraded})",
             f"largest ULP distance C vs golden model: {r.max_ulp}; bit mismatches: "
             f"{r.word_mismatches}; status mismatches: {r.status_mismatches}; mismatching "
             f"lines: {r.mismatches}",
@@ -150,18 +156,18 @@ def verify_schedule(doc: ScheduleDocument, *, c_mode=None, cc="gcc", seed=0, pre
     horizon) against the golden model, word for word."""
     from tvlqg.schedule.verify_c import replay
 
-    mode = _check_options(c_mode, scalar, past_horizon, steps)
+    mode, scalar = _check_options(c_mode, scalar, past_horizon, steps)
     p = _prefix(doc, prefix)
-    tab, sol = _tables(doc, mode)
+    tab, sol = _tables(doc, mode, scalar)
     if runner is None:
-        print(f"compiling {p} ({mode} mode) with {cc} and replaying", file=sys.stderr)
+        print(f"compiling {p} ({scalar}, {mode} mode) with {cc} and replaying", file=sys.stderr)
         rep = replay(tab, p, cc, seed=seed)
     else:  # --target: tvlqg.targets.schedule_replay
         from tvlqg.targets.schedule_replay import replay_on_target
 
         cc = runner.name
-        print(f"building {p} ({mode} mode) for {runner.target.name} and replaying under QEMU",
+        print(f"building {p} ({scalar}, {mode} mode) for {runner.target.name} and replaying under QEMU",
               file=sys.stderr)
         rep = replay_on_target(tab, p, runner.target, seed=seed)
-    return ScheduleVerifyReport(prefix=p, mode=mode, cc=cc, replay=rep,
+    return ScheduleVerifyReport(prefix=p, mode=mode, cc=cc, replay=rep, scalar=scalar,
                                 solution_line=_solution_line(doc, sol))

@@ -1,26 +1,36 @@
-"""Golden model of runtime_c/tvlqg_sched.c in Python floats: the same operation order as the C code built
-with -ffp-contract=off (listed in runtime_c/tvlqg_sched.h), one IEEE binary64 rounding per operation, so
-its results are the C results bit for bit. Statuses and the no-change-on-error policy too."""
+"""Golden model of the C schedule runtime (runtime_c/tvlqg_sched_impl.inc) in the build's scalar.
+
+The same operation order as the C code built with -ffp-contract=off (listed in
+runtime_c/tvlqg_sched.h), with one IEEE rounding per operation in the tables' dtype: every
+product and sum is a numpy float32 or float64 scalar operation, so a float build is mirrored in
+float32 exactly (as a Cortex-M4F computes it) and a double build in float64. The LDL' solve is
+the shared kernel's golden model (:mod:`tvlqg.golden_ldl`). Statuses (the one tvlqg_status
+enum), the info word and the no-change-on-error policy mirror the C code too.
+"""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
+from tvlqg.golden import (ERR_MASK, ERR_NONFINITE_ARG, ERR_NONFINITE_RESULT, ERR_NULL,
+                          ERR_PAST_HORIZON, ERR_SINGULAR, OK)
+from tvlqg.golden_ldl import ldl_factor, ldl_solve
 from tvlqg.schedule.ctables import SchedTables
 
-OK, DEGRADED = 0, 1
-ERR_NULL, ERR_NOT_INITIALIZED, ERR_CONFIG, ERR_PAST_HORIZON = 32, 33, 34, 35
-ERR_MASK, ERR_NONFINITE_Y, ERR_SINGULAR, ERR_NONFINITE_EST = 36, 37, 38, 39
-PIVOT_RTOL = 2.0 ** -46
+# bits of the info word (TVLQG_SCHED_INFO_* of tvlqg_sched.h)
+INFO_MISSED, INFO_DEGRADED = 1, 2
 
 
-def _l(a):
-    return [_l(x) for x in a] if hasattr(a, "__len__") and not isinstance(a, float) \
-        else float(a)
+def _rows(a):
+    """A table as nested lists of numpy scalars of its dtype (fast to index, exact to add)."""
+    a = np.asarray(a)
+    return list(a) if a.ndim == 1 else [_rows(x) for x in a]
 
 
-def _finite(v: float) -> bool:
+def _finite(v) -> bool:
     return math.isfinite(v)
 
 
@@ -34,12 +44,14 @@ class GoldenSched:
 
     def __post_init__(self):
         tb = self.tab
-        self.A, self.B, self.C = _l(tb.A), _l(tb.B), _l(tb.C)
-        self.Kc = _l(tb.Kc)
-        self.Kf = None if tb.Kf is None else _l(tb.Kf)
-        self.MQM = None if tb.MQM is None else _l(tb.MQM)
-        self.S = None if tb.S is None else _l(tb.S)
-        self.R = None if tb.R is None else _l(tb.R)
+        self.dt = tb.dtype
+        self.zero = self.dt(0)
+        self.A, self.B, self.C = _rows(tb.A), _rows(tb.B), _rows(tb.C)
+        self.Kc = _rows(tb.Kc)
+        self.Kf = None if tb.Kf is None else _rows(tb.Kf)
+        self.MQM = None if tb.MQM is None else _rows(tb.MQM)
+        self.S = None if tb.S is None else _rows(tb.S)
+        self.R = None if tb.R is None else _rows(tb.R)
         self.rs = [int(j) for j in tb.row_sensor]
 
     def _control(self, t, x):
@@ -47,157 +59,143 @@ class GoldenSched:
         out = []
         for i in range(tb.m):
             if t < tb.steps:
-                acc = 0.0
+                acc = self.zero
                 for j in range(tb.n):
                     acc = acc + self.Kc[t][i][j] * x[j]
                 out.append(-acc)
             else:
-                out.append(0.0)
+                out.append(self.zero)
         return out
 
     def init(self) -> tuple[int, list]:
         tb = self.tab
         self.t = 0
-        self.xhat = [float(v) for v in tb.m0]
+        self.xhat = _rows(tb.m0)
         if tb.mode == "exact":
-            self.Q = _l(tb.Q0)
-        self.u1 = self._control(0, self.xhat)
+            self.Q = _rows(tb.Q0)
+        with np.errstate(all="ignore"):
+            self.u1 = self._control(0, self.xhat)
         return OK, list(self.u1)
 
     def update(self, y, mask: int):
-        """(status, xhat(t+1), u1(t+1)); on an error the state is unchanged."""
+        """(status, info, xhat(t+1), u1(t+1)) of one step; y in the build's dtype (or None).
+        On an error the state is unchanged and info, xhat, u1 are 0, None, None."""
+        with np.errstate(all="ignore"):
+            return self._update(y, mask)
+
+    def _update(self, y, mask):
         tb = self.tab
         n, p = tb.n, tb.p
         if self.t >= tb.steps:
-            return ERR_PAST_HORIZON, None, None
+            return ERR_PAST_HORIZON, 0, None, None
         if tb.sensors < 32 and (mask >> tb.sensors) != 0:
-            return ERR_MASK, None, None
+            return ERR_MASK, 0, None, None
         on = 0
         for j in range(tb.sensors):
             if tb.on[self.t, j]:
                 on |= 1 << j
         missing = (on & ~mask) != 0
         if y is None and (on & mask):
-            return ERR_NULL, None, None
+            return ERR_NULL, 0, None, None
+        exact = tb.mode == "exact"
         rows = []
-        if not (tb.mode == "lean" and missing):
+        if exact or not missing:
             rows = [i for i in range(p) if ((on & mask) >> self.rs[i]) & 1]
         q = len(rows)
         e = []
         for a in range(q):
-            v = float(y[rows[a]])
+            v = self.dt(y[rows[a]])
             if not _finite(v):
-                return ERR_NONFINITE_Y, None, None
-            acc = 0.0
+                return ERR_NONFINITE_ARG, 0, None, None
+            acc = self.zero
             for j in range(n):
                 acc = acc + self.C[rows[a]][j] * self.xhat[j]
             e.append(v - acc)
         Qn = None
-        if tb.mode == "exact":
+        if exact:
             st, k, Qn = self._exact(rows, e)
             if st != OK:
-                return st, None, None
+                return st, 0, None, None
         else:
             Kf = self.Kf[self.t]
             k = []
             for i in range(n):
-                acc = 0.0
+                acc = self.zero
                 for a in range(q):
                     acc = acc + Kf[i][rows[a]] * e[a]
                 k.append(acc)
         xn = []
         for i in range(n):
-            ax = 0.0
-            bu = 0.0
+            ax = self.zero
+            bu = self.zero
             for j in range(n):
                 ax = ax + self.A[i][j] * self.xhat[j]
             for j in range(tb.m):
                 bu = bu + self.B[i][j] * self.u1[j]
             xn.append((ax + bu) + k[i])
             if not _finite(xn[i]):
-                return ERR_NONFINITE_EST, None, None
+                return ERR_NONFINITE_RESULT, 0, None, None
         if Qn is not None and not all(_finite(v) for row in Qn for v in row):
-            return ERR_NONFINITE_EST, None, None
+            return ERR_NONFINITE_RESULT, 0, None, None
         unew = self._control(self.t + 1, xn)
         if not all(_finite(v) for v in unew):
-            return ERR_NONFINITE_EST, None, None
+            return ERR_NONFINITE_RESULT, 0, None, None
         self.xhat, self.u1, self.t = xn, unew, self.t + 1
         if Qn is not None:
             self.Q = Qn
-        return (DEGRADED if tb.mode == "lean" and missing else OK), list(xn), list(unew)
+        info = (INFO_MISSED | (0 if exact else INFO_DEGRADED)) if missing else 0
+        return OK, info, list(xn), list(unew)
 
     def _exact(self, r, e):
         tb = self.tab
-        n, q = tb.n, len(r)
+        n, q, z = tb.n, len(r), self.zero
         Q, A, C = self.Q, self.A, self.C
-        P = [[0.0] * q for _ in range(n)]
+        P = [[z] * q for _ in range(n)]
         for i in range(n):
             for a in range(q):
-                acc = 0.0
+                acc = z
                 for j in range(n):
                     acc = acc + Q[i][j] * C[r[a]][j]
                 P[i][a] = acc
-        V = [[0.0] * q for _ in range(q)]
+        V = np.zeros((1, q, q), self.dt)
         for a in range(q):
             for b in range(a + 1):
-                acc = 0.0
+                acc = z
                 for i in range(n):
                     acc = acc + C[r[a]][i] * P[i][b]
-                V[a][b] = acc + self.R[r[a]][r[b]]
-        W = [[0.0] * n for _ in range(n)]
+                V[0, a, b] = acc + self.R[r[a]][r[b]]
+        W = [[z] * n for _ in range(n)]
         for i in range(n):
             for j in range(n):
-                acc = 0.0
+                acc = z
                 for c in range(n):
                     acc = acc + Q[i][c] * A[j][c]
                 W[i][j] = acc
-        G = [[0.0] * q for _ in range(n)]
+        G = [[z] * q for _ in range(n)]
         for i in range(n):
             for a in range(q):
-                acc = 0.0
+                acc = z
                 for j in range(n):
                     acc = acc + A[i][j] * P[j][a]
                 G[i][a] = acc + self.S[i][r[a]]
-        L = [[0.0] * q for _ in range(q)]
-        d = [0.0] * q
-        for j in range(q):
-            acc = V[j][j]
-            for c in range(j):
-                acc = acc - (L[j][c] * L[j][c]) * d[c]
-            if not _finite(acc) or not (acc > PIVOT_RTOL * V[j][j]):
-                return ERR_SINGULAR, None, None
-            d[j] = acc
-            for i in range(j + 1, q):
-                v = V[i][j]
-                for c in range(j):
-                    v = v - (L[i][c] * L[j][c]) * d[c]
-                L[i][j] = v / acc
-        K = [[0.0] * q for _ in range(n)]
+        if ldl_factor(V)[0]:
+            return ERR_SINGULAR, None, None
+        K = []
         for i in range(n):
-            z = [0.0] * q
-            for a in range(q):
-                acc = G[i][a]
-                for c in range(a):
-                    acc = acc - L[a][c] * z[c]
-                z[a] = acc
-            for a in range(q):
-                z[a] = z[a] / d[a]
-            for a in range(q - 1, -1, -1):
-                acc = z[a]
-                for c in range(a + 1, q):
-                    acc = acc - L[c][a] * K[i][c]
-                K[i][a] = acc
+            row = np.array([G[i]], dtype=self.dt).reshape(1, q)
+            ldl_solve(V, row)
+            K.append(list(row[0]))
         k = []
         for i in range(n):
-            acc = 0.0
+            acc = z
             for a in range(q):
                 acc = acc + K[i][a] * e[a]
             k.append(acc)
-        Qn = [[0.0] * n for _ in range(n)]
+        Qn = [[z] * n for _ in range(n)]
         for i in range(n):
             for j in range(i + 1):
-                aqa = 0.0
-                kg = 0.0
+                aqa = z
+                kg = z
                 for c in range(n):
                     aqa = aqa + A[i][c] * W[c][j]
                 for a in range(q):
