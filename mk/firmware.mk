@@ -24,12 +24,15 @@ fuzz-build:
 	@for c in $(FUZZ_CTRLS); do \
 	  $(PY) -m tvlqg generate tests/fuzz/specs/$$c.toml -o $(FUZZ_DIR)/gen/$$c --force \
 	    > /dev/null || exit 1; done
-	$(FUZZ_CC) $(FUZZ_CFLAGS) -Itests/fuzz $(foreach c,$(FUZZ_CTRLS),-I$(FUZZ_DIR)/gen/$(c)) \
-	  -I$(FUZZ_DIR)/gen/fuzz_of/runtime tests/fuzz/fuzz_runtime.c \
-	  $(foreach c,$(FUZZ_CTRLS),$(FUZZ_DIR)/gen/$(c)/$(c).c $(FUZZ_DIR)/gen/$(c)/$(c)_data.c) \
+	@$(PY) -m tvlqg generate tests/fuzz/specs/fuzz_schedule.toml -o $(FUZZ_DIR)/gen/fuzz_schedule \
+	  --scalar float --c-mode exact --force --quiet > /dev/null
+	$(FUZZ_CC) $(FUZZ_CFLAGS) -Itests/fuzz $(foreach c,$(FUZZ_CTRLS) fuzz_schedule,-I$(FUZZ_DIR)/gen/$(c)) \
+	  -I$(FUZZ_DIR)/gen/fuzz_of/runtime -I$(FUZZ_DIR)/gen/fuzz_schedule/runtime tests/fuzz/fuzz_runtime.c \
+	  $(foreach c,$(FUZZ_CTRLS) fuzz_schedule,$(FUZZ_DIR)/gen/$(c)/$(c).c $(FUZZ_DIR)/gen/$(c)/$(c)_data.c) \
 	  $(FUZZ_DIR)/gen/fuzz_of/fuzz_of_of.c $(FUZZ_DIR)/gen/fuzz_of/fuzz_of_of_data.c \
 	  $(addprefix $(FUZZ_DIR)/gen/fuzz_of/runtime/,tvlqg_ctrl_f32.c tvlqg_ctrl_f64.c \
 	  tvlqg_status.c tvlqg_est_f32.c tvlqg_est_f64.c tvlqg_ldl_f32.c tvlqg_ldl_f64.c) \
+	  $(addprefix $(FUZZ_DIR)/gen/fuzz_schedule/runtime/,tvlqg_sched_f32.c tvlqg_sched_f64.c) \
 	  -lm -o $(FUZZ_DIR)/fuzz_runtime
 
 # Bounded and reproducible (fixed seed, fresh corpus): part of `make test`.
