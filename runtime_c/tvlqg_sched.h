@@ -94,16 +94,34 @@ typedef struct {
     uint32_t sensors;           /**< sensors, at most TVLQG_SCHED_MAX_SENSORS */
     uint32_t steps;             /**< schedule length T */
     uint32_t mode;              /**< TVLQG_SCHED_LEAN or TVLQG_SCHED_EXACT */
-    const float *A, *B, *C, *Kc, *Kf, *MQM, *S, *R, *Q0, *m0;
-    const uint8_t *sched;
-    const uint8_t *row_sensor;
+    const float *A;             /**< [n][n] transition */
+    const float *B;             /**< [n][m] input (NULL if m == 0) */
+    const float *C;             /**< [p][n] all sensor rows (NULL if p == 0) */
+    const float *Kc;            /**< [steps][m][n] control gains (NULL if m == 0) */
+    const float *Kf;            /**< [steps][n][p] Kalman gains (lean; NULL in exact) */
+    const float *MQM;           /**< [n][n] M Qv M' (exact; NULL in lean) */
+    const float *S;             /**< [n][p] M Qv N' (exact; NULL in lean or if p == 0) */
+    const float *R;             /**< [p][p] N Qv N' (exact; NULL in lean or if p == 0) */
+    const float *Q0;            /**< [n][n] covariance of x(0) (exact; NULL in lean) */
+    const float *m0;            /**< [n] mean of x(0) */
+    const uint8_t *sched;       /**< [steps][(sensors+7)/8] bit j%8 of byte j/8: sensor j on */
+    const uint8_t *row_sensor;  /**< [p] sensor of each row (NULL if p == 0) */
 } tvlqg_sched_tables_f32;
 
 /** Constant tables (double build); fields as in tvlqg_sched_tables_f32. */
 typedef struct {
     uint32_t n, m, p, sensors, steps;
     uint32_t mode;
-    const double *A, *B, *C, *Kc, *Kf, *MQM, *S, *R, *Q0, *m0;
+    const double *A;
+    const double *B;
+    const double *C;
+    const double *Kc;
+    const double *Kf;
+    const double *MQM;
+    const double *S;
+    const double *R;
+    const double *Q0;
+    const double *m0;
     const uint8_t *sched;
     const uint8_t *row_sensor;
 } tvlqg_sched_tables_f64;
