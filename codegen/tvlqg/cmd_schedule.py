@@ -46,7 +46,8 @@ def add_parser(subparsers) -> None:
                         "spec's [schedule.search] max_states, else 20000)")
     p.add_argument("--emit-c", metavar="DIR",
                    help="also write the C99 estimator-controller of the schedule (schedule "
-                        "bits and gain tables as const data, the tvlqg_sched runtime) into DIR")
+                        "bits and gain tables as const data, the tvlqg_sched runtime) into DIR, "
+                        "in double (tvlqg generate SPEC --scalar float writes the float build)")
     p.add_argument("--c-mode", choices=("lean", "exact"), default="lean",
                    help="C for --emit-c and --verify-c: lean (Kalman gains computed offline) "
                         "or exact (covariance at run time, so a missed reading is handled "
