@@ -16,7 +16,6 @@ from tvlqg.evaluate import expected_cost
 from tvlqg.riccati import synthesize
 from tvlqg.simulate import gains_law, noise_factor, simulate
 from tvlqg.spec import load_spec
-from tvlqg.spec import load_spec
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

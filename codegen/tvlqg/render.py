@@ -19,7 +19,7 @@ from tvlqg.ctables import POLICY_C_NAMES, CTables
 from tvlqg.datafiles import runtime_sources, templates_dir
 from tvlqg.numerics import check_scalar_range
 
-RUNTIME_API_VERSION = 1
+RUNTIME_API_VERSION = 2
 POLICY_DOC = {
     "error": "step returns TVLQG_ERR_PAST_HORIZON and a zero input.",
     "hold": "the gains of step STEPS-1 are held.",
