@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tvlqg import __version__
 from tvlqg.riccati import synthesize
 from tvlqg.spec import load_spec
 
@@ -36,6 +37,21 @@ def test_synth_json_contract(tmp_path):
     assert np.array(doc["omega_min_eig"]).shape == (31,)
     assert np.array_equal(np.array(doc["Ku"]), g.Ku)
     assert "J* = 85.93633054" in r.stdout and "smallest eigenvalue" in r.stdout
+
+
+def test_json_outputs_carry_the_version_and_the_spec_hash_of_the_generated_header(tmp_path):
+    """synth (state and output feedback) and schedule JSON name the tvlqg version and the spec
+    hash; the hash is the one `tvlqg generate` writes into the header's SPEC_HASH macro."""
+    for spec, cmd in ((EX1, "synth"), (ROOT / "examples" / "output_feedback.toml", "synth"),
+                      (ROOT / "examples" / "auv_surfacing.toml", "schedule")):
+        out = tmp_path / f"{spec.stem}.json"
+        assert run_cli(cmd, spec, "--json", out, "-q").returncode == 0
+        doc = json.loads(out.read_text())
+        assert doc["tvlqg_version"] == __version__
+        gen = tmp_path / f"gen_{spec.stem}"
+        assert run_cli("generate", spec, "-o", gen, "-q").returncode == 0
+        header = (gen / f"{doc['name']}.h").read_text()
+        assert f'_SPEC_HASH "{doc["spec_hash"]}"' in header, spec
 
 
 def test_synth_error_is_one_line_and_writes_nothing(tmp_path):

@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 
+from tvlqg import __version__
 from tvlqg.outputs import check_outputs, write_text_atomic, write_tree_atomic
 from tvlqg.cli_types import float_in, positive_int
 from tvlqg.schedule.spec import DOMINANCE
@@ -151,7 +152,8 @@ def _c_output(args, doc, schedule) -> int:
 def _json_result(doc, sol, opts) -> dict:
     p, res = sol.problem, sol.result
     return {
-        "name": p.name, "spec_hash": doc.spec_hash, "horizon": p.horizon,
+        "tvlqg_version": __version__, "name": p.name, "spec_hash": doc.spec_hash,
+        "horizon": p.horizon,
         "modes": [{"name": m.name, "cost": m.cost, "sensors": list(m.sensors)} for m in p.modes],
         "schedule": [int(u) for u in res.schedule],
         "schedule_names": [p.modes[int(u)].name for u in res.schedule],

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from tvlqg import __version__
 from tvlqg.outputs import check_outputs, write_text_atomic
 from tvlqg.strict_json import json_text
 from tvlqg.limits import add_max_memory_argument, apply_max_memory_option
@@ -30,10 +31,12 @@ def add_parser(subparsers):
     p.set_defaults(run=run)
 
 
-def result_document(problem, gains) -> dict:
+def result_document(problem, gains, spec_hash: str | None = None) -> dict:
     """The JSON contract: J_opt, Kx (T x m x n), Ku (T x d x m x m, j multiplies u_{k-d+j}),
-    k_off (T x m), omega_min_eig (T), plus sizes."""
+    k_off (T x m), omega_min_eig (T), plus sizes and provenance (the tvlqg version and the spec
+    hash that generated headers carry too)."""
     doc = {
+        "tvlqg_version": __version__, "spec_hash": spec_hash,
         "name": problem.name,
         "horizon": "infinite" if problem.infinite else problem.horizon,
         "n": problem.n, "m": problem.m, "d": problem.d, "delays": list(problem.delays),
@@ -77,6 +80,7 @@ def run(args) -> int:
     for line in summary_lines(problem, gains):
         print(line)
     if args.json:
-        write_text_atomic(args.json, json_text(result_document(problem, gains)), "--json")
+        write_text_atomic(args.json, json_text(result_document(problem, gains, spec.spec_hash)),
+                          "--json")
         print(f"wrote {args.json}")
     return 0

@@ -37,10 +37,10 @@ def synth_lines(des) -> list[str]:
     ]
 
 
-def synth_document(des) -> dict:
+def synth_document(des, spec_hash: str | None = None) -> dict:
     from tvlqg.cmd_synth import result_document
 
-    doc = result_document(des.problem, des.state_feedback)
+    doc = result_document(des.problem, des.state_feedback, spec_hash)
     t3 = des.theorem3
     doc["output_feedback"] = {
         "q": des.sensor.q,
@@ -64,7 +64,7 @@ def synth(args, spec) -> int:
     for line in synth_lines(des):
         print(line)
     if args.json:
-        write_text_atomic(args.json, json_text(synth_document(des)), "--json")
+        write_text_atomic(args.json, json_text(synth_document(des, spec.spec_hash)), "--json")
         print(f"wrote {args.json}")
     return 0
 
