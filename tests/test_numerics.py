@@ -26,6 +26,7 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_discrete_are
 
+from spec_docs import TINY_SCHEDULE, TINY_SCHEDULE_CONTROL
 from tvlqg.design import stationary
 from tvlqg.design.baselines import zero_input
 from tvlqg.design.moments import closed_loop_moments
@@ -41,6 +42,7 @@ from tvlqg.schedule.costs import ScheduleCost, evaluate_schedules
 from tvlqg.schedule.riccati import control_riccati, covariance_trajectory, maps_for_modes
 from tvlqg.schedule.spec import load_schedule_spec
 from tvlqg.evaluate.simulate import sample_mean, simulate, standard_error, zero_law
+from tvlqg.spec.document import load_spec
 from tvlqg.spec.sensor_table import make_sensor
 from tvlqg.design.stationary import MS_MARGIN, mean_square_test
 from tvlqg.common.strict_json import json_text
@@ -107,24 +109,7 @@ OF = example("output_feedback.toml")
 SF_BIG = with_entry(EX1, "plant.C", [[1e200]])
 OF_BIG = with_entry(OF, "plant.C", [[1e200]])
 INF_BIG = with_entry(with_entry(SF_BIG, "horizon", "infinite"), "cost.P_terminal", None)
-SCHED = {
-    "name": "tiny", "horizon": 8,
-    "schedule": {
-        "A": [[1.0, 1.0], [0.0, 1.0]],
-        "M": [[0.5, 0.0, 0.0], [1.0, 0.0, 0.0]],
-        "Qv": [[1.0, 0.0, 0.2], [0.0, 1.0, 0.0], [0.2, 0.0, 1.0]],
-        "Q0": [[1.0, 0.0], [0.0, 1.0]], "m0": [0.0, 0.0],
-        "Wf": [[1.0, 0.0], [0.0, 1.0]], "W1": [[1.0, 0.0], [0.0, 1.0]],
-        "modes": [
-            {"name": "none", "cost": 0.0},
-            {"name": "vel", "C": [[0.0, 1.0]], "N": [[0.0, 1.0, 0.0]], "cost": 0.5},
-            {"name": "pos", "C": [[1.0, 0.0]], "N": [[0.0, 0.0, 0.3]], "cost": 2.0},
-        ],
-    },
-}
-SCHED_CONTROL = {**SCHED, "schedule": {**SCHED["schedule"], "B": [[0.5], [1.0]],
-                                       "L": [[1.0, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.0, 2.0]],
-                                       "L1": [[1.0, 0.0], [0.0, 1.0]]}}
+SCHED, SCHED_CONTROL = TINY_SCHEDULE, TINY_SCHEDULE_CONTROL
 # A_00 = 1e60: without a reading Qf(t)_00 ~ 1e120 t, which passes 1.8e308 first at t = 3; the
 # search meets that schedule ("none" three times) in its third layer
 SCHED_BIG = with_entry(SCHED, "schedule.A", [[1e60, 1.0], [0.0, 1.0]])
@@ -547,3 +532,18 @@ def test_monte_carlo_statistics_of_costs_near_the_limit(tmp_path):
     spec = write(tmp_path, with_entry(EX1, "cost.Q", [[1e200]]))
     r = run_cli("simulate", spec, "--runs", "50", cwd=tmp_path)
     assert r.returncode == 0 and "Warning" not in r.stderr and "inf" not in r.stdout, r.stderr
+
+
+def test_huge_finite_weights_are_symmetrized_without_overflow(tmp_path):
+    """Q = [[1e308]] is finite: the spec keeps it (no (Q + Q')/2 overflow in validation or the
+    hash) and the synthesis reports the overflow it causes with quantity and step."""
+    doc = tomllib.loads((ROOT / "examples" / "paper_example1.toml").read_text())
+    doc["cost"]["Q"] = [[1e308]]
+    path = tmp_path / "q.json"
+    path.write_text(json.dumps(doc))
+    problem = load_spec(path)
+    assert problem.Q[0, 0, 0] == 1e308
+    r = subprocess.run([sys.executable, "-m", "tvlqg", "synth", str(path)], capture_output=True,
+                       text=True, env=dict(os.environ, PYTHONPATH=str(ROOT / "codegen")))
+    assert r.returncode == 2 and r.stderr.count("\n") == 1
+    assert "overflows at k = " in r.stderr

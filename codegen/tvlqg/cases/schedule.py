@@ -4,12 +4,15 @@ itself is ``tvlqg schedule`` (:mod:`tvlqg.cli.schedule`)."""
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from tvlqg.cases.base import Options
 from tvlqg.common.errors import SpecError
+from tvlqg.evaluate.mc_table import table_lines
 from tvlqg.schedule.generate_verify import (GeneratedSchedule, ScheduleVerifyReport,
                                             generate_schedule, verify_schedule)
+from tvlqg.schedule.simulate import simulate_rows
 from tvlqg.schedule.spec import ScheduleDocument, document_from_dict
 from tvlqg.spec.case import SCHEDULE
 from tvlqg.spec.document import read_document
@@ -17,7 +20,7 @@ from tvlqg.spec.document import read_document
 
 class Schedule:
     name = SCHEDULE
-    commands = ("generate", "verify", "schedule")
+    commands = ("simulate", "generate", "verify", "schedule")
 
     def load(self, path: Path) -> ScheduleDocument:
         return document_from_dict(read_document(path), path)
@@ -25,7 +28,15 @@ class Schedule:
     def synth(self, doc: ScheduleDocument, args) -> int:
         raise SpecError("schedule", "this is a schedule spec; use `tvlqg schedule`")
 
-    simulate = synth
+    def simulate(self, doc: ScheduleDocument, args) -> int:
+        """The closed loop under the optimal schedule and the baselines' schedules (seed 001,
+        section IV), in the table of tvlqg.evaluate.mc_table."""
+        rows = simulate_rows(doc, args.runs, args.seed, progress=sys.stderr)
+        print(f"{doc.problem.name}: {args.runs} runs, seed {args.seed} (schedule i uses seed "
+              f"{args.seed} + i)")
+        for line in table_lines(rows):
+            print(line)
+        return 0
 
     def generate(self, doc: ScheduleDocument, out_dir, opts: Options) -> GeneratedSchedule:
         return generate_schedule(doc, out_dir, c_mode=opts.c_mode, prefix=opts.prefix,

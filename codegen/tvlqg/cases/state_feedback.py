@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from tvlqg.c.controller import GeneratedController, render_controller
+from tvlqg import __version__
 from tvlqg.cases.base import Options, codegen_options
 from tvlqg.common import limits
 from tvlqg.common.errors import SpecError
@@ -27,10 +28,12 @@ from tvlqg.verify.controller import VerifyReport, check_replay, verify_problem
 from tvlqg.verify.harness import HostRunner
 
 
-def result_document(problem, gains) -> dict:
+def result_document(problem, gains, spec_hash: str | None = None) -> dict:
     """The JSON contract: J_opt, Kx (T x m x n), Ku (T x d x m x m, j multiplies u_{k-d+j}),
-    k_off (T x m), omega_min_eig (T), plus sizes."""
+    k_off (T x m), omega_min_eig (T), plus sizes and provenance (the tvlqg version and the spec
+    hash that generated headers carry too)."""
     doc = {
+        "tvlqg_version": __version__, "spec_hash": spec_hash,
         "name": problem.name,
         "horizon": "infinite" if problem.infinite else problem.horizon,
         "n": problem.n, "m": problem.m, "d": problem.d, "delays": list(problem.delays),
@@ -88,7 +91,8 @@ class StateFeedback:
         for line in summary_lines(problem, gains):
             print(line)
         if args.json:
-            write_text_atomic(args.json, json_text(result_document(problem, gains)), "--json")
+            write_text_atomic(args.json, json_text(result_document(problem, gains, doc.spec_hash)),
+                              "--json")
             print(f"wrote {args.json}")
         return 0
 

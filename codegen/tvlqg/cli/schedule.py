@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 
+from tvlqg import __version__
 from tvlqg.cli.types import float_in, positive_int
 from tvlqg.common.limits import add_max_memory_argument, apply_max_memory_option
 from tvlqg.common.outputs import check_outputs, write_text_atomic, write_tree_atomic
@@ -49,7 +50,8 @@ def add_parser(subparsers) -> None:
                         "spec's [schedule.search] max_states, else 20000)")
     p.add_argument("--emit-c", metavar="DIR",
                    help="also write the C99 estimator-controller of the schedule (schedule "
-                        "bits and gain tables as const data, the tvlqg_sched runtime) into DIR")
+                        "bits and gain tables as const data, the tvlqg_sched runtime) into DIR, "
+                        "in double (tvlqg generate SPEC --scalar float writes the float build)")
     p.add_argument("--force", action="store_true",
                    help="let --emit-c replace a non-empty folder")
     p.add_argument("--c-mode", choices=("lean", "exact"), default="lean",
@@ -128,15 +130,16 @@ def run(args) -> int:
 def _c_output(args, doc, schedule) -> int:
     tab = sched_tables(doc.problem, schedule, args.c_mode)
     if args.emit_c:
-        out = write_tree_atomic(render(tab, doc.problem.name, doc.spec_hash, replay=False),
-                                args.emit_c, force=args.force, option="--emit-c")
-        print(f"C ({args.c_mode} mode): {out}/{doc.problem.name}.h, {doc.problem.name}.c, "
-              f"{doc.problem.name}_data.c, tvlqg_sched.h, tvlqg_sched.c")
+        files = render(tab, doc.problem.name, doc.spec_hash, replay=False)
+        out = write_tree_atomic(files, args.emit_c, force=args.force, option="--emit-c")
+        print(f"C ({args.c_mode} mode, double): {len(files)} files in {out}: "
+              f"{doc.problem.name}.h, {doc.problem.name}.c, {doc.problem.name}_data.c, "
+              "CMakeLists.txt, a Makefile fragment, main.c and runtime/")
     if args.verify_c:
         rep = replay(tab, doc.problem.name, args.cc)
         print(f"C replay ({args.cc}, {args.c_mode} mode): {rep.steps} steps, "
               f"{rep.mismatches} mismatching against the golden model; statuses "
-              + status_counts(rep.statuses, "sched"))
+              + status_counts(rep.statuses) + f"; degraded steps {rep.degraded}")
         if not rep.ok:
             return 1
     return 0
@@ -145,7 +148,8 @@ def _c_output(args, doc, schedule) -> int:
 def _json_result(doc, sol, opts) -> dict:
     p, res = sol.problem, sol.result
     return {
-        "name": p.name, "spec_hash": doc.spec_hash, "horizon": p.horizon,
+        "tvlqg_version": __version__, "name": p.name, "spec_hash": doc.spec_hash,
+        "horizon": p.horizon,
         "modes": [{"name": m.name, "cost": m.cost, "sensors": list(m.sensors)} for m in p.modes],
         "schedule": [int(u) for u in res.schedule],
         "schedule_names": [p.modes[int(u)].name for u in res.schedule],

@@ -1,8 +1,9 @@
 """`tvlqg simulate SPEC --runs R --seed S [--plot FILE.png]`: Monte Carlo of the closed loop.
 
 The spec's case (:mod:`tvlqg.cases`) runs it: state feedback (the optimal law and the
-delay-ignoring baseline) or output feedback (a `[sensor]` table: the output-feedback laws on
-common noise; the plot shows true state, estimate and its predicted band). Both print the table of
+delay-ignoring baseline), output feedback (a `[sensor]` table: the output-feedback laws on
+common noise; the plot shows true state, estimate and its predicted band) or a schedule (a
+`[schedule]` table: the optimal and the baselines' schedules). Both print the table of
 tvlqg.evaluate.mc_table after every run has finished, so progress on stderr never cuts into it.
 """
 
@@ -17,7 +18,8 @@ DESCRIPTION = """\
 Run the closed loop of a finite-horizon spec many times with random noise and compare the Monte
 Carlo mean cost of each law with its exact expected cost. State feedback: the optimal law and
 the delay-ignoring baseline (law i uses seed S + i). A spec with a [sensor] table: the
-output-feedback laws, all on the same noise, with paired differences.
+output-feedback laws, all on the same noise, with paired differences. A spec with a [schedule]
+table: the closed loop under the optimal sensor schedule and under the baselines' schedules.
 """
 
 

@@ -19,13 +19,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tvlqg.common.numerics import check_finite, quiet
 from tvlqg.design.estimator import input_terms
-from tvlqg.design.gains import Gains
 from tvlqg.design.expected_cost import moment_hint
-from tvlqg.evaluate.simulate import noise_factor, sample_mean, standard_error
+from tvlqg.design.gains import Gains
+from tvlqg.common.numerics import check_finite, quiet
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensor import Sensor
+from tvlqg.evaluate.simulate import noise_factor, sample_mean, standard_error
+from tvlqg.blas import single_threaded
 
 CHUNK = 20_000
 
@@ -96,6 +97,7 @@ def _factor(cov: np.ndarray) -> np.ndarray:
 
 
 @quiet
+@single_threaded
 def simulate_output_feedback(p: Problem, s: Sensor, controllers: list[Controller], runs: int,
                              seed: int, keep_paths: bool = False,
                              progress: bool = False) -> list[OutputFeedbackResult]:

@@ -19,6 +19,7 @@ import numpy as np
 
 from tvlqg.c.controller import render_controller
 from tvlqg.cases import generate_from_spec
+from tvlqg.common.datafiles import build_sources
 from tvlqg.common.outputs import write_tree_atomic
 from tvlqg.design.state_feedback import synthesize
 from tvlqg.generate_estimator import render_output_feedback
@@ -121,9 +122,8 @@ def output_feedback_cost_table(out: Path) -> list[str]:
                     write_tree_atomic(gen.files, folder / "ctrl", force=True)
                     c, rt, sfx = folder / "ctrl", folder / "ctrl" / "runtime", et.suffix
                     sources = [c / f"{pre}.c", c / f"{pre}_data.c", c / f"{pre}_of.c",
-                               c / f"{pre}_of_data.c", rt / f"tvlqg_ctrl_{sfx}.c",
-                               rt / "tvlqg_status.c", rt / f"tvlqg_est_{sfx}.c",
-                               rt / "tvlqg_est_status.c"]
+                               c / f"{pre}_of_data.c",
+                               *(rt / name for name in build_sources("estimator", sfx))]
                     adapter = write_estimator_adapter(pre, mode == "full", folder / name)
                     rng = np.random.default_rng(2)
                     z = np.concatenate([0.1 * rng.standard_normal((8, et.q)),
