@@ -1,4 +1,4 @@
-"""Monte Carlo speed: `tvlqg.evaluate.simulate.simulate` with one BLAS thread (as it runs, tvlqg.blas)
+"""Monte Carlo speed: `tvlqg.evaluate.simulate.simulate` with one BLAS thread (as it runs, tvlqg.common.blas)
 against the same loop with the machine's default BLAS threads, in the same run, on the paper's
 Example 1 (n = 1, m = 1, d = 5, N = 30). Prints seconds (best of --repeat) and the ratio, and
 checks both give the same mean bit for bit. Usage: python benchmarks/monte_carlo.py [--runs R]
@@ -39,7 +39,7 @@ def main() -> int:
     law = sim.gains_law(synthesize(p))
     threads = max((i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"),
                   default=1)
-    pinned = sim.simulate  # decorated with tvlqg.blas.single_threaded
+    pinned = sim.simulate  # decorated with tvlqg.common.blas.single_threaded
     bare = inspect.unwrap(sim.simulate)  # the same loop under the default thread pool
 
     def unpinned(*a):
@@ -51,7 +51,7 @@ def main() -> int:
     print(f"Example 1, {args.runs} runs, best of {args.repeat}")
     print(f"| BLAS threads | seconds | runs/s |\n|---:|---:|---:|")
     print(f"| {threads} (default) | {t0:.3f} | {args.runs / t0:,.0f} |")
-    print(f"| 1 (tvlqg.blas) | {t1:.3f} | {args.runs / t1:,.0f} |")
+    print(f"| 1 (tvlqg.common.blas) | {t1:.3f} | {args.runs / t1:,.0f} |")
     print(f"speed-up {t0 / t1:.2f}x; same mean bit for bit: {r0.mean == r1.mean}")
     return 0 if r0.mean == r1.mean else 1
 

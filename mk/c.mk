@@ -116,7 +116,7 @@ demo-c:
 bench-runtime:
 	$(PY) benchmarks/runtime_step.py
 
-# Monte Carlo speed: one BLAS thread (tvlqg.blas) against the default pool, same run
+# Monte Carlo speed: one BLAS thread (tvlqg.common.blas) against the default pool, same run
 .PHONY: bench-mc
 bench-mc:
 	$(PY) benchmarks/monte_carlo.py

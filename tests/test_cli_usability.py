@@ -22,7 +22,7 @@ from tvlqg.cli import options as cli_options
 from tvlqg.cli import synth as cmd_synth
 from tvlqg.cli.options import APPLIES, EXCLUDES, NEEDS, SCHEDULE, SENSOR, STATE
 from tvlqg.common.errors import SpecError
-from tvlqg.status_names import STATUS_HEADER, parse_status_enum, status_counts, status_names
+from tvlqg.common.status_names import STATUS_HEADER, parse_status_enum, status_counts, status_names
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNTIME = ROOT / "runtime_c"
@@ -358,7 +358,7 @@ def filled_later() -> dict[tuple[str, str], str]:
     """Options whose argparse default is None because the code (or the spec) fills the value in
     later: the value the code uses when neither gives one, which the help must state."""
     from tvlqg.schedule.bounds import DEFAULT_STATES
-    from tvlqg.schedule.generate_verify import DEFAULT_C_MODE
+    from tvlqg.cases.schedule_code import DEFAULT_C_MODE
     from tvlqg.schedule.spec import SEARCH_DEFAULTS
     from tvlqg.spec.document import CODEGEN_DEFAULTS
 

@@ -1,4 +1,4 @@
-"""Generated output-feedback C (tvlqg.generate_estimator): the golden model against the Python
+"""Generated output-feedback C (tvlqg.c.output_feedback): the golden model against the Python
 estimator, the harness at 0 ULP (and that it sees 1 ULP), the CLI, sizes against the compiled
 objects, determinism."""
 
@@ -15,12 +15,12 @@ import pytest
 from of_factory import random_case
 from tvlqg.tables.controller import build_tables
 from tvlqg.design.estimator import estimator_step
-from tvlqg.generate_estimator import estimator_tables, output_feedback_law, render_output_feedback
-from tvlqg.verify.golden import ERR_NONFINITE_ARG, ERR_PAST_HORIZON, OK
-from tvlqg.golden_estimator import golden_est_run
+from tvlqg.c.output_feedback import estimator_tables, output_feedback_law, render_output_feedback
+from tvlqg.verify.golden.controller import ERR_NONFINITE_ARG, ERR_PAST_HORIZON, OK
+from tvlqg.verify.golden.estimator import golden_est_run
 from tvlqg.verify.harness import HostRunner
 from tvlqg.tables.memory import ILP32
-from tvlqg.verify_estimator import measurement_paths, verify_output_feedback
+from tvlqg.verify.output_feedback import measurement_paths, verify_output_feedback
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "output_feedback.toml"
@@ -87,7 +87,7 @@ def test_c_is_bit_exact_on_a_random_multi_delay_case(case, cc, scalar):
 
 
 def test_harness_sees_one_ulp(case, monkeypatch):
-    import tvlqg.verify_estimator as ve
+    import tvlqg.verify.output_feedback as ve
 
     p, s = case
     real = ve.golden_est_run
@@ -142,7 +142,7 @@ def test_same_spec_same_bytes(case):
 @pytest.mark.parametrize("scalar", ["float", "double"])
 @pytest.mark.parametrize("mode", ["full", "precomputed"])
 def test_sizes_match_the_cortex_m_objects(tmp_path, scalar, mode):
-    from tvlqg.generate_estimator import generate_output_feedback
+    from tvlqg.c.output_feedback import generate_output_feedback
     from tvlqg.targets.output_feedback_sizes import of_target_sizes
     from tvlqg.spec.document import load_spec_document
 

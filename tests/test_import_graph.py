@@ -19,15 +19,9 @@ ALLOWED_INNER = {
     ("tvlqg.evaluate.plots", "matplotlib.pyplot"): "matplotlib is heavy and only --plot needs it",
     ("tvlqg.evaluate.plots_output_feedback", "matplotlib"): "matplotlib: only --plot needs it",
     ("tvlqg.evaluate.plots_output_feedback", "matplotlib.pyplot"): "matplotlib: only --plot needs it",
-    ("tvlqg.schedule.plot", "matplotlib"): "matplotlib: only --plot needs it",
-    ("tvlqg.schedule.plot", "matplotlib.pyplot"): "matplotlib: only --plot needs it",
+    ("tvlqg.evaluate.plots_schedule", "matplotlib"): "matplotlib: only --plot needs it",
+    ("tvlqg.evaluate.plots_schedule", "matplotlib.pyplot"): "matplotlib: only --plot needs it",
 }
-# modules of the C runtime family under rework on another branch (issue 10, runtime part):
-# their in-function imports go when they move; none of them hides a cycle (checked below)
-PENDING = {"tvlqg.schedule.generate_verify"}
-# folder pairs that still import each other, with the reason; the same rework removes this one
-# (schedule/generate_verify -> targets/schedule_replay -> schedule/codegen_c, ctables, verify_c)
-PENDING_FOLDER_CYCLES = [["schedule", "targets"]]
 
 
 def module_name(path: Path) -> str:
@@ -133,13 +127,26 @@ def folder_graph(graph: dict[str, set[str]]) -> dict[str, set[str]]:
 def test_folders_depend_one_way():
     """Layers import downward only: no two folders import each other, even through others."""
     graph, _ = scan()
-    assert [c for c in cycles(folder_graph(graph)) if c not in PENDING_FOLDER_CYCLES] == []
+    assert cycles(folder_graph(graph)) == []
+
+
+LAYERS = ["cli", "tools", "cases", "targets", "verify", "c", "tables", "evaluate", "schedule",
+          "design", "spec", "common"]  # top to bottom, as in docs/architecture.md
+
+
+def test_every_folder_imports_only_the_layers_below_it():
+    graph, _ = scan()
+    folders = folder_graph(graph)
+    assert sorted(f for f in folders if "." not in f and f != "tvlqg") == sorted(LAYERS)
+    upward = [f"{a} -> {b}" for a in LAYERS for b in sorted(folders[a])
+              if b in LAYERS and LAYERS.index(b) < LAYERS.index(a)]
+    assert upward == []
 
 
 def test_no_cycle_hidden_by_an_import_inside_a_function():
     graph, inner = scan()
     mods = modules()
-    for name, _, target in inner:  # count the allowed and pending ones as module-level too
+    for name, _, target in inner:  # count the allowed ones as module-level too
         if target in mods:
             graph[name].add(target)
     assert cycles(graph) == []
@@ -148,7 +155,7 @@ def test_no_cycle_hidden_by_an_import_inside_a_function():
 def test_imports_inside_functions_only_for_optional_heavy_dependencies():
     _, inner = scan()
     unexpected = [f"{name}:{line} imports {target}" for name, line, target in inner
-                  if (name, target) not in ALLOWED_INNER and name not in PENDING]
+                  if (name, target) not in ALLOWED_INNER]
     assert unexpected == []
 
 

@@ -31,7 +31,7 @@ from tvlqg.design import stationary
 from tvlqg.design.baselines import zero_input
 from tvlqg.design.moments import closed_loop_moments
 from tvlqg.common.errors import SynthesisError, TvlqgError
-from tvlqg.est_tables import build_est_tables
+from tvlqg.tables.estimator import build_est_tables
 from tvlqg.design.estimator import estimator_step
 from tvlqg.design.expected_cost import augmented_system, expected_cost
 from tvlqg.common.numerics import NonFiniteError

@@ -34,11 +34,11 @@ from tvlqg.common import outputs
 from tvlqg.cli import main
 from tvlqg.common.errors import SpecError, TvlqgError
 from tvlqg.c.controller import render_controller
-from tvlqg.generate_estimator import render_driver as render_of_driver
-from tvlqg.generate_estimator import render_output_feedback
+from tvlqg.c.output_feedback import render_driver as render_of_driver
+from tvlqg.c.output_feedback import render_output_feedback
 from tvlqg.verify.harness import STRICT_CFLAGS
-from tvlqg.schedule.codegen_c import render as render_schedule
-from tvlqg.schedule.ctables import sched_tables
+from tvlqg.c.schedule import render as render_schedule
+from tvlqg.tables.schedule import sched_tables
 from tvlqg.schedule.solve import solve
 from tvlqg.schedule.spec import document_from_dict, load_schedule_spec
 from tvlqg.spec.document import load_spec_document

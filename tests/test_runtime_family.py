@@ -14,11 +14,11 @@ import pytest
 
 from codegen_helpers import REPO, tool
 from test_schedule_generate_verify import TINY
-from tvlqg.verify import golden
+from tvlqg.verify.golden import controller as golden
 from tvlqg.cli import main
 from tvlqg.common.datafiles import build_sources
-from tvlqg.schedule import golden as sched_golden
-from tvlqg.status_names import parse_status_enum
+from tvlqg.verify.golden import schedule as sched_golden
+from tvlqg.common.status_names import parse_status_enum
 
 RUNTIME = REPO / "runtime_c"
 SCALARS = ("float", "double")

@@ -10,16 +10,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tvlqg.schedule.codegen_c import render
-from tvlqg.schedule.ctables import sched_tables
-from tvlqg.verify.golden import ERR_PAST_HORIZON, OK
-from tvlqg.schedule.golden import INFO_DEGRADED, INFO_MISSED, GoldenSched
+from tvlqg.c.schedule import render
+from tvlqg.tables.schedule import sched_tables
+from tvlqg.verify.golden.controller import ERR_PAST_HORIZON, OK
+from tvlqg.verify.golden.schedule import INFO_DEGRADED, INFO_MISSED, GoldenSched
 from tvlqg.schedule.instances import random_problem
 from tvlqg.schedule.riccati import covariance_trajectory, mode_maps, riccati_step
 from tvlqg.schedule.search import optimal_schedule
 from tvlqg.schedule.solve import problem_cost, solve
 from tvlqg.schedule.spec import load_schedule_spec
-from tvlqg.schedule.verify_c import replay
+from tvlqg.verify.schedule import replay
 
 ROOT = Path(__file__).resolve().parents[1]
 COMPILERS = [cc for cc in ("gcc", "clang")]

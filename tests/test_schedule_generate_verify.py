@@ -15,8 +15,8 @@ from pathlib import Path
 import pytest
 
 from spec_docs import TINY_SCHEDULE_CONTROL
-from tvlqg.schedule.codegen_c import render
-from tvlqg.schedule.ctables import sched_tables
+from tvlqg.c.schedule import render
+from tvlqg.tables.schedule import sched_tables
 from tvlqg.schedule.solve import solve
 from tvlqg.schedule.spec import load_schedule_spec
 
@@ -142,7 +142,7 @@ def test_verify_is_bit_exact(tiny, tmp_path, cc, mode, scalar):
 def test_verify_reports_a_mismatch(tiny, monkeypatch, capsys):
     """One word of the golden model's output changed by one ULP: exit 1, RESULT: FAIL."""
     from tvlqg import cli
-    from tvlqg.schedule import verify_c
+    from tvlqg.verify import schedule as verify_c
 
     real = verify_c.golden_lines
 

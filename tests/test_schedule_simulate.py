@@ -15,7 +15,7 @@ import pytest
 from spec_docs import TINY_SCHEDULE_CONTROL as TINY, write_json
 from tvlqg.common.errors import SpecError
 from tvlqg.evaluate.mc_table import COLUMNS
-from tvlqg.schedule.simulate import simulate_rows
+from tvlqg.evaluate.schedule import simulate_rows
 from tvlqg.schedule.spec import load_schedule_spec
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -67,7 +67,7 @@ def test_seed_fixes_every_number():
 
 
 def test_one_blas_thread_changes_no_bits_and_is_restored():
-    """tvlqg.blas pins the Monte Carlo loop to one BLAS thread (speed: benchmarks/monte_carlo.py);
+    """tvlqg.common.blas pins the Monte Carlo loop to one BLAS thread (speed: benchmarks/monte_carlo.py);
     the costs are the same bits as under the default pool, which is restored afterwards."""
     before = [i["num_threads"] for i in threadpool_info()]
     p = load_spec(Path(__file__).resolve().parents[1] / "examples" / "paper_example1.toml")

@@ -14,7 +14,7 @@ import pytest
 
 from problem_factory import random_problem
 from tvlqg.c.controller import render_controller
-from tvlqg.verify.golden import golden_run
+from tvlqg.verify.golden.controller import golden_run
 from tvlqg.verify.harness import parse_replay_output, replay_input, ulp_distance
 from tvlqg.common.outputs import write_tree_atomic
 from tvlqg.design.state_feedback import synthesize

@@ -1,7 +1,7 @@
 """Output feedback (issue 4) on the firmware targets: the estimator chain replayed under QEMU
 gives every status, u_k, x_hat_k and (full mode) Sigma_k entry bit-identical to the golden model.
 
-The test drives the pieces of tvlqg.verify_estimator (its measurement paths with NaN/Inf and
+The test drives the pieces of tvlqg.verify.output_feedback (its measurement paths with NaN/Inf and
 missing samples, its replay text, its parser, the golden chain) with QemuRunner directly, so a
 failure points at the runner rather than at the verify pipeline.
 """
@@ -11,12 +11,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tvlqg.generate_estimator import output_feedback_law, render_output_feedback
-from tvlqg.golden_estimator import golden_est_run
+from tvlqg.c.output_feedback import output_feedback_law, render_output_feedback
+from tvlqg.verify.golden.estimator import golden_est_run
 from tvlqg.verify.harness import bit_mismatches
 from tvlqg.spec.document import load_spec_document
 from tvlqg.targets.runner import QemuRunner
-from tvlqg.verify_estimator import measurement_paths, parse_output, replay_input
+from tvlqg.verify.output_feedback import measurement_paths, parse_output, replay_input
 
 
 @pytest.mark.parametrize("target,scalar,mode", [("cortex-m4", "float", "full"),

@@ -16,11 +16,11 @@ from pathlib import Path
 
 import pytest
 
-from tvlqg.verify.golden import ERR_MASK, ERR_NONFINITE_ARG, ERR_PAST_HORIZON, OK
-from tvlqg.schedule.ctables import sched_tables
+from tvlqg.verify.golden.controller import ERR_MASK, ERR_NONFINITE_ARG, ERR_PAST_HORIZON, OK
+from tvlqg.tables.schedule import sched_tables
 from tvlqg.schedule.solve import solve
 from tvlqg.schedule.spec import load_schedule_spec
-from tvlqg.schedule.verify_c import replay
+from tvlqg.verify.schedule import replay
 from tvlqg.targets import get_target
 from tvlqg.targets import schedule_replay
 from tvlqg.targets.schedule_replay import replay_on_target

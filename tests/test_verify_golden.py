@@ -9,7 +9,7 @@ from codegen_helpers import problem_and_gains
 from tvlqg.verify.binding import CController, build_shared_library, c_law
 from tvlqg.tables.controller import build_tables
 from tvlqg.c.controller import render_controller
-from tvlqg.verify.golden import (ERR_NONFINITE_ARG, ERR_NONFINITE_RESULT, ERR_PAST_HORIZON, OK, golden_init,
+from tvlqg.verify.golden.controller import (ERR_NONFINITE_ARG, ERR_NONFINITE_RESULT, ERR_PAST_HORIZON, OK, golden_init,
                           golden_run, golden_step)
 from tvlqg.evaluate.simulate import simulate
 

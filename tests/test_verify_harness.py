@@ -9,7 +9,7 @@ import pytest
 from codegen_helpers import EXAMPLES, infinite_problem, problem_and_gains
 from tvlqg.verify import controller as verify_mod
 from tvlqg.cli import main
-from tvlqg import verify_estimator
+from tvlqg.verify import output_feedback as verify_estimator
 from tvlqg.verify.harness import (HostRunner, _words, parse_replay_output, replay_input,
                                   ulp_distance)
 from tvlqg.design.state_feedback import synthesize

@@ -1,5 +1,5 @@
 """The C of a state-feedback controller in memory: round the gains to the build scalar once
-(:mod:`tvlqg.tables.controller`), render every file (:mod:`tvlqg.render`) and size it. Writing the folder
+(:mod:`tvlqg.tables.controller`), render every file (:mod:`tvlqg.c.render`) and size it. Writing the folder
 (atomically) is the case's job, :mod:`tvlqg.cases.state_feedback`.
 """
 
@@ -7,9 +7,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from tvlqg.c.render import ControllerSource, ControllerWriter
 from tvlqg.common.names import check_prefix, default_prefix
 from tvlqg.design.gains import Gains
-from tvlqg.render import ControllerSource, ControllerWriter
 from tvlqg.spec.document import spec_hash as problem_spec_hash
 from tvlqg.spec.problem import Problem
 from tvlqg.tables.controller import CTables, build_tables

@@ -14,23 +14,23 @@ from dataclasses import dataclass
 import numpy as np
 
 from tvlqg import __version__
-from tvlqg.common.literals import c_literal
-from tvlqg.design.moments import closed_loop_moments
-from tvlqg.tables.controller import CTables
+from tvlqg.c.controller import render_controller
+from tvlqg.c.render import ControllerSource, make_environment
 from tvlqg.common.datafiles import runtime_dir
 from tvlqg.common.errors import SpecError, TvlqgError
-from tvlqg.est_tables import MODES, POINTER_FIELDS, TV_BITS, EstTables, build_est_tables
-from tvlqg.design.gains import Gains
-from tvlqg.c.controller import render_controller
-from tvlqg.tables.memory import (DATA_MODELS, DataModel, descriptor_bytes, instance_bytes,
-                                 struct_size)
+from tvlqg.common.literals import c_literal
 from tvlqg.common.outputs import write_tree_atomic
-from tvlqg.spec.problem import Problem
-from tvlqg.render import ControllerSource, make_environment
-from tvlqg.spec.sensor import Sensor
-from tvlqg.spec.document import spec_hash
+from tvlqg.design.gains import Gains
+from tvlqg.design.moments import closed_loop_moments
 from tvlqg.design.state_feedback import synthesize
 from tvlqg.design.theorem3 import theorem3
+from tvlqg.spec.document import spec_hash
+from tvlqg.spec.problem import Problem
+from tvlqg.spec.sensor import Sensor
+from tvlqg.tables.controller import CTables
+from tvlqg.tables.estimator import MODES, POINTER_FIELDS, TV_BITS, EstTables, build_est_tables
+from tvlqg.tables.memory import (DATA_MODELS, DataModel, descriptor_bytes, instance_bytes,
+                                 struct_size)
 
 LAWS = ("ce", "theorem3")
 LAW_DOC = {"ce": "certainty-equivalence (Theorem 2)", "theorem3": "Theorem 3 (suboptimal)"}

@@ -14,10 +14,10 @@ import jinja2
 import numpy as np
 
 from tvlqg import __version__
-from tvlqg.common.literals import c_literal
-from tvlqg.tables.controller import POLICY_C_NAMES, CTables
 from tvlqg.common.datafiles import runtime_sources, templates_dir
+from tvlqg.common.literals import c_literal
 from tvlqg.common.numerics import check_scalar_range
+from tvlqg.tables.controller import POLICY_C_NAMES, CTables
 
 RUNTIME_API_VERSION = 2
 POLICY_DOC = {

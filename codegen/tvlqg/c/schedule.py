@@ -7,7 +7,7 @@ Files for prefix ``p``: ``p.h`` (sizes, spec hash, instance type, API), ``p.c`` 
 descriptor), ``CMakeLists.txt``, ``p.mk`` (a Makefile fragment), ``main.c`` (an example),
 ``runtime/`` (the schedule runtime, the LDL' kernel and the status names, both scalar builds)
 and, with ``replay``, ``p_replay.c`` (the driver that ``tvlqg verify`` runs), rendered from
-``templates/schedule_*.j2`` with the shared environment of :func:`tvlqg.render.make_environment`.
+``templates/schedule_*.j2`` with the shared environment of :func:`tvlqg.c.render.make_environment`.
 Numbers are the tables' (already rounded to the build's scalar) printed by
 :func:`tvlqg.common.literals.c_literal`, so they read back exactly; empty tables become NULL; there is
 no timestamp: the same spec gives the same bytes.
@@ -20,11 +20,11 @@ import jinja2
 import numpy as np
 
 from tvlqg import __version__
-from tvlqg.common.literals import c_literal
+from tvlqg.c.render import make_environment
 from tvlqg.common.datafiles import runtime_dir
 from tvlqg.common.errors import TvlqgError
-from tvlqg.render import make_environment
-from tvlqg.schedule.ctables import SchedTables
+from tvlqg.common.literals import c_literal
+from tvlqg.tables.schedule import SchedTables
 
 SCHED_API_VERSION = 2
 # runtime/ of a schedule output

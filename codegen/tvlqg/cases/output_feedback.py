@@ -8,22 +8,23 @@ from pathlib import Path
 
 import numpy as np
 
+from tvlqg.c.output_feedback import OFGenerated, generate_output_feedback
 from tvlqg.cases.base import Options
 from tvlqg.cases.state_feedback import result_document, summary_lines
 from tvlqg.common import limits
 from tvlqg.common.outputs import write_text_atomic
 from tvlqg.common.strict_json import json_text
-from tvlqg.evaluate.output_feedback import comparison_rows, design_output_feedback, paired_difference
 from tvlqg.evaluate.mc_table import TableRow
 from tvlqg.evaluate.mc_table import table_lines as mc_table_lines
+from tvlqg.evaluate.output_feedback import (comparison_rows, design_output_feedback,
+                                            paired_difference)
 from tvlqg.evaluate.plots_output_feedback import plot_estimate
 from tvlqg.evaluate.simulate_output_feedback import CHUNK, simulate_output_feedback
-from tvlqg.generate_estimator import OFGenerated, generate_output_feedback
 from tvlqg.spec.case import OUTPUT_FEEDBACK
 from tvlqg.spec.document import SpecDocument, load_spec_document
 from tvlqg.targets.output_feedback_sizes import print_target_sizes
 from tvlqg.verify.controller import check_replay
-from tvlqg.verify_estimator import OFVerifyReport, verify_output_feedback_spec
+from tvlqg.verify.output_feedback import OFVerifyReport, verify_output_feedback_spec
 
 PLOT_RUNS = 2000
 LAWS = 4  # rows of the comparison table (tvlqg.evaluate.output_feedback.comparison_rows)

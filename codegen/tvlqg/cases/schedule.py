@@ -8,11 +8,11 @@ import sys
 from pathlib import Path
 
 from tvlqg.cases.base import Options
+from tvlqg.cases.schedule_code import (GeneratedSchedule, ScheduleVerifyReport, generate_schedule,
+                                       verify_schedule)
 from tvlqg.common.errors import SpecError
 from tvlqg.evaluate.mc_table import table_lines
-from tvlqg.schedule.generate_verify import (GeneratedSchedule, ScheduleVerifyReport,
-                                            generate_schedule, verify_schedule)
-from tvlqg.schedule.simulate import simulate_rows
+from tvlqg.evaluate.schedule import simulate_rows
 from tvlqg.schedule.spec import ScheduleDocument, document_from_dict
 from tvlqg.spec.case import SCHEDULE
 from tvlqg.spec.document import read_document

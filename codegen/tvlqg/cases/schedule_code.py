@@ -1,8 +1,8 @@
-"""``tvlqg generate`` / ``tvlqg verify`` on a schedule spec (a top-level ``[schedule]`` table,
-seed 001): solve the schedule with the spec's ``[schedule.search]`` options, then write the C of
-:mod:`tvlqg.schedule.codegen_c` in the chosen scalar (``--scalar float|double``, double by
-default) or run its bit-exact replay (:mod:`tvlqg.schedule.verify_c`). The hooks in :mod:`tvlqg.c.controller` and
-:mod:`tvlqg.verify.controller` call :func:`load_if_schedule` first and hand a schedule document here.
+"""Generate and verify of the schedule case (a ``[schedule]`` table, seed 001), called by
+:class:`tvlqg.cases.schedule.Schedule`: solve the schedule with the spec's
+``[schedule.search]`` options, then write the C of :mod:`tvlqg.c.schedule` in the chosen scalar
+(``--scalar float|double``, double by default) or run its bit-exact replay
+(:mod:`tvlqg.verify.schedule`, or :mod:`tvlqg.targets.schedule_replay` under QEMU).
 """
 
 from __future__ import annotations
@@ -11,30 +11,20 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from tvlqg.c.schedule import render
+from tvlqg.common.errors import SpecError
 from tvlqg.common.literals import SCALARS
 from tvlqg.common.names import check_prefix
-from tvlqg.common.errors import SpecError
 from tvlqg.common.outputs import check_folder, write_tree_atomic
-from tvlqg.schedule.ctables import MODES, SchedTables
-from tvlqg.schedule.spec import ScheduleDocument, document_from_dict, is_schedule_document
-from tvlqg.status_names import status_counts
+from tvlqg.common.status_names import status_counts
+from tvlqg.schedule.solve import solve
+from tvlqg.schedule.spec import ScheduleDocument
+from tvlqg.tables.schedule import MODES, SchedTables, sched_tables
+from tvlqg.targets.schedule_replay import replay_on_target
+from tvlqg.verify.schedule import replay
 
 DEFAULT_C_MODE = "lean"
 DEFAULT_SCALAR = "double"
-
-
-def load_if_schedule(spec_path, c_mode: str | None = None) -> ScheduleDocument | None:
-    """The validated schedule document if the spec has a ``[schedule]`` table, else None (and
-    ``--c-mode``, which only applies to schedule specs, must not be given)."""
-    from tvlqg.spec.document import read_document
-
-    path = Path(spec_path)
-    doc = read_document(path)
-    if not is_schedule_document(doc):
-        if c_mode is not None:
-            raise SpecError("--c-mode", "applies to schedule specs (a [schedule] table) only")
-        return None
-    return document_from_dict(doc, path)
 
 
 def _check_options(c_mode, scalar, past_horizon, steps=None) -> tuple[str, str]:
@@ -60,9 +50,6 @@ def _prefix(doc: ScheduleDocument, prefix: str | None) -> str:
 
 
 def _tables(doc: ScheduleDocument, mode: str, scalar: str) -> tuple[SchedTables, object]:
-    from tvlqg.schedule.ctables import sched_tables
-    from tvlqg.schedule.solve import solve
-
     s = doc.search
     sol = solve(doc.problem, gap=s["gap"], dominance=s["dominance"],
                 max_states=s["max_states"], progress=sys.stderr)
@@ -96,8 +83,6 @@ class GeneratedSchedule:
 def generate_schedule(doc: ScheduleDocument, out_dir, *, c_mode=None, prefix=None, force=False,
                       scalar=None, past_horizon=None) -> GeneratedSchedule:
     """Solve, render (lean by default) and write atomically; nothing is written on an error."""
-    from tvlqg.schedule.codegen_c import render
-
     mode, scalar = _check_options(c_mode, scalar, past_horizon)
     p = _prefix(doc, prefix)
     out = None if out_dir is None else check_folder(out_dir, force=force)  # before the search
@@ -115,7 +100,7 @@ class ScheduleVerifyReport:
     prefix: str
     mode: str
     cc: str
-    replay: object  # tvlqg.schedule.verify_c.ReplayReport
+    replay: object  # tvlqg.verify.schedule.ReplayReport
     scalar: str
     solution_line: str
     schedule = True
@@ -146,8 +131,6 @@ def verify_schedule(doc: ScheduleDocument, *, c_mode=None, cc="gcc", seed=0, pre
     """Compile the C with ``cc`` (or, with a :class:`tvlqg.targets.runner.QemuRunner`, for its
     Cortex-M core, run under QEMU) and replay readings (missing, non-finite, bad masks, past the
     horizon) against the golden model, word for word."""
-    from tvlqg.schedule.verify_c import replay
-
     mode, scalar = _check_options(c_mode, scalar, past_horizon, steps)
     p = _prefix(doc, prefix)
     tab, sol = _tables(doc, mode, scalar)
@@ -155,8 +138,6 @@ def verify_schedule(doc: ScheduleDocument, *, c_mode=None, cc="gcc", seed=0, pre
         print(f"compiling {p} ({scalar}, {mode} mode) with {cc} and replaying", file=sys.stderr)
         rep = replay(tab, p, cc, seed=seed)
     else:  # --target: tvlqg.targets.schedule_replay
-        from tvlqg.targets.schedule_replay import replay_on_target
-
         cc = runner.name
         print(f"building {p} ({scalar}, {mode} mode) for {runner.target.name} and replaying under QEMU",
               file=sys.stderr)

@@ -8,16 +8,16 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg.c.controller import GeneratedController, render_controller
 from tvlqg import __version__
+from tvlqg.c.controller import GeneratedController, render_controller
 from tvlqg.cases.base import Options, codegen_options
 from tvlqg.common import limits
 from tvlqg.common.errors import SpecError
 from tvlqg.common.outputs import write_text_atomic, write_tree_atomic
 from tvlqg.common.strict_json import json_text
 from tvlqg.design.baselines import delay_ignoring
-from tvlqg.design.state_feedback import synthesize
 from tvlqg.design.expected_cost import expected_cost
+from tvlqg.design.state_feedback import synthesize
 from tvlqg.evaluate.mc_table import TableRow, table_lines
 from tvlqg.evaluate.plots import plot_trajectories
 from tvlqg.evaluate.simulate import gains_law, simulate

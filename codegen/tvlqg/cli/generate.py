@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import sys
 
+from tvlqg.c.output_feedback import add_output_feedback_arguments
 from tvlqg.cases import case_for
 from tvlqg.cases.base import Options
+from tvlqg.cli.c_mode import add_c_mode_argument
 from tvlqg.common.limits import add_max_memory_argument, apply_max_memory_option
 from tvlqg.common.literals import SCALARS
 from tvlqg.common.names import check_prefix
 from tvlqg.common.outputs import check_outputs
-from tvlqg.generate_estimator import add_output_feedback_arguments
-from tvlqg.schedule.cli_args import add_c_mode_argument
 from tvlqg.tables.controller import PAST_HORIZON_POLICIES
 from tvlqg.targets.cli_hooks import add_target_argument
 

@@ -8,17 +8,17 @@ import sys
 import numpy as np
 
 from tvlqg import __version__
+from tvlqg.c.schedule import render
 from tvlqg.cli.types import float_in, positive_int
 from tvlqg.common.limits import add_max_memory_argument, apply_max_memory_option
 from tvlqg.common.outputs import check_outputs, write_text_atomic, write_tree_atomic
+from tvlqg.common.status_names import status_counts
 from tvlqg.common.strict_json import json_text
-from tvlqg.schedule.codegen_c import render
-from tvlqg.schedule.ctables import sched_tables
-from tvlqg.schedule.plot import plot_schedules
+from tvlqg.evaluate.plots_schedule import plot_schedules
 from tvlqg.schedule.solve import solve
 from tvlqg.schedule.spec import DOMINANCE, check_max_states, load_schedule_spec
-from tvlqg.schedule.verify_c import replay
-from tvlqg.status_names import status_counts
+from tvlqg.tables.schedule import sched_tables
+from tvlqg.verify.schedule import replay
 
 DESCRIPTION = """\
 Find the optimal sensor-activation schedule of a spec with a [schedule] table (seed 001): which

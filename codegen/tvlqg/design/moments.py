@@ -29,8 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from tvlqg.common.numerics import check_finite, quiet
-from tvlqg.design.gains import Gains
 from tvlqg.design.expected_cost import moment_hint
+from tvlqg.design.gains import Gains
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensor import Sensor
 

@@ -33,9 +33,9 @@ from scipy.linalg import solve_discrete_lyapunov
 from tvlqg.common import limits
 from tvlqg.common.errors import SynthesisError
 from tvlqg.common.numerics import NonFiniteError, quiet
+from tvlqg.design.expected_cost import augmented_system
 from tvlqg.design.gains import Gains
 from tvlqg.design.riccati import coupled_riccati
-from tvlqg.design.expected_cost import augmented_system
 from tvlqg.spec.problem import Problem
 
 MS_MARGIN = 1e-8  # the closed loop's second-moment map must contract by at least this much

@@ -47,10 +47,10 @@ from scipy.linalg import lapack
 
 from tvlqg.common.errors import SynthesisError
 from tvlqg.common.numerics import check_finite, quiet
-from tvlqg.design.gains import Gains
-from tvlqg.design.state_feedback import synthesize
 from tvlqg.design.expected_cost import moment_hint
+from tvlqg.design.gains import Gains
 from tvlqg.design.moments import ClosedLoopMoments, closed_loop_moments
+from tvlqg.design.state_feedback import synthesize
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensor import Sensor
 

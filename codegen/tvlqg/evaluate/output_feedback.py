@@ -16,9 +16,9 @@ import numpy as np
 from tvlqg.design.baselines import delay_ignoring
 from tvlqg.design.estimator import Lemma2Estimator
 from tvlqg.design.gains import Gains
+from tvlqg.design.moments import ClosedLoopMoments, closed_loop_moments
 from tvlqg.design.state_feedback import synthesize
 from tvlqg.design.theorem3 import Theorem3Design, theorem3
-from tvlqg.design.moments import ClosedLoopMoments, closed_loop_moments
 from tvlqg.evaluate.simulate import sample_mean, standard_error
 from tvlqg.evaluate.simulate_output_feedback import Controller, FixedGainEstimator
 from tvlqg.spec.problem import Problem

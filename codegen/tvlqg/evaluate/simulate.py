@@ -13,11 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tvlqg.common.blas import single_threaded
+from tvlqg.common.numerics import check_finite, quiet
 from tvlqg.design.expected_cost import moment_hint
 from tvlqg.design.gains import Gains
-from tvlqg.common.numerics import check_finite, quiet
 from tvlqg.spec.problem import Problem
-from tvlqg.blas import single_threaded
 
 
 def _scale(samples: np.ndarray) -> float:

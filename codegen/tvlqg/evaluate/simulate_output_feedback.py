@@ -19,14 +19,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tvlqg.common.blas import single_threaded
+from tvlqg.common.numerics import check_finite, quiet
 from tvlqg.design.estimator import input_terms
 from tvlqg.design.expected_cost import moment_hint
 from tvlqg.design.gains import Gains
-from tvlqg.common.numerics import check_finite, quiet
+from tvlqg.evaluate.simulate import noise_factor, sample_mean, standard_error
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensor import Sensor
-from tvlqg.evaluate.simulate import noise_factor, sample_mean, standard_error
-from tvlqg.blas import single_threaded
 
 CHUNK = 20_000
 

@@ -28,11 +28,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tvlqg.common.blas import single_threaded
 from tvlqg.common.numerics import check_finite, quiet
 from tvlqg.schedule.costs import ScheduleCost, trace_weight
 from tvlqg.schedule.problem import ScheduleProblem
 from tvlqg.schedule.riccati import control_riccati, covariance_trajectory, kalman_gain, mode_maps
-from tvlqg.blas import single_threaded
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,7 @@
-"""The schedule replay (seed 001, :mod:`tvlqg.schedule.verify_c`) on a Cortex-M core under QEMU.
+"""The schedule replay (seed 001, :mod:`tvlqg.verify.schedule`) on a Cortex-M core under QEMU.
 
 The host driver reads its commands from stdin; bare-metal firmware has none, so the commands of
-:func:`tvlqg.schedule.verify_c.replay_script` become the compiled-in input table of the replay
+:func:`tvlqg.verify.schedule.replay_script` become the compiled-in input table of the replay
 firmware (``examples/firmware_cortex_m/main.c``, one path): per command one row of raw IEEE-754
 words of the build's scalar, ``kind`` (0 init, 1 step), ``mask`` (the integer as the word) and
 ``y`` (p words). A generated adapter (``sched_replay_adapter.c``) calls ``<prefix>_init`` /
@@ -9,7 +9,7 @@ words of the build's scalar, ``kind`` (0 init, 1 step), ``mask`` (the integer as
 the raw bits of one more word) into the output row, zeroed before each command as the host
 driver does. The printed words are turned back into the host driver's lines
 (``S <status> <info> <words>``) and compared with the golden model by
-:func:`tvlqg.schedule.verify_c.compare_lines`, the comparison of the host replay.
+:func:`tvlqg.verify.schedule.compare_lines`, the comparison of the host replay.
 """
 
 from __future__ import annotations
@@ -18,13 +18,13 @@ from pathlib import Path
 
 import numpy as np
 
+from tvlqg.c.schedule import render
 from tvlqg.common.datafiles import build_sources
 from tvlqg.common.outputs import work_folder, write_tree_atomic
-from tvlqg.schedule.codegen_c import render
-from tvlqg.schedule.ctables import SchedTables
-from tvlqg.schedule.verify_c import ReplayReport, compare_lines, golden_lines, replay_script
+from tvlqg.tables.schedule import SchedTables
 from tvlqg.targets.boards import Target
 from tvlqg.targets.replay import run_replay_target
+from tvlqg.verify.schedule import ReplayReport, compare_lines, golden_lines, replay_script
 
 ADAPTER_NAME = "sched_replay_adapter.c"
 KIND_INIT, KIND_STEP = 0, 1

@@ -18,11 +18,11 @@ from pathlib import Path
 import numpy as np
 
 from tvlqg.c.controller import render_controller
+from tvlqg.c.output_feedback import render_output_feedback
 from tvlqg.cases import generate_from_spec
 from tvlqg.common.datafiles import build_sources
 from tvlqg.common.outputs import write_tree_atomic
 from tvlqg.design.state_feedback import synthesize
-from tvlqg.generate_estimator import render_output_feedback
 from tvlqg.spec.document import load_spec, load_spec_document
 from tvlqg.targets.boards import TARGETS, get_target
 from tvlqg.targets.controller import ControllerFiles, replay_on_target, size_report

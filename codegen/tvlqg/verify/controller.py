@@ -15,16 +15,16 @@ import numpy as np
 
 from tvlqg import __version__
 from tvlqg.c.controller import GeneratedController, render_controller
+from tvlqg.c.render import make_environment
 from tvlqg.common import limits
 from tvlqg.common.datafiles import build_sources
 from tvlqg.common.outputs import work_folder, write_bytes_atomic, write_tree_atomic
+from tvlqg.common.status_names import status_counts
 from tvlqg.design.gains import Gains
 from tvlqg.evaluate.plant_states import monte_carlo_states
-from tvlqg.render import make_environment
 from tvlqg.spec.problem import Problem
-from tvlqg.status_names import status_counts
 from tvlqg.tables.controller import build_tables
-from tvlqg.verify.golden import OK, golden_init, golden_run, golden_step
+from tvlqg.verify.golden.controller import OK, golden_init, golden_run, golden_step
 from tvlqg.verify.harness import (HostRunner, Runner, bit_mismatches, parse_replay_output,
                                   replay_input, ulp_distance)
 

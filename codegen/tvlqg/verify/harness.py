@@ -63,7 +63,7 @@ def parse_replay_output(text: str, dtype, paths: int, steps: int, width: int):
     """Parse a replay driver's output (one ``I <status>`` line per path, then one
     ``S <status> <words>`` line per step, then ``E``) into init statuses (B,), step statuses
     (B, K) and the ``width`` values of every step (B, K, width): u for the controller; u, xhat
-    (and Sigma) for output feedback (:mod:`tvlqg.verify_estimator`)."""
+    (and Sigma) for output feedback (:mod:`tvlqg.verify.output_feedback`)."""
     dtype = np.dtype(dtype)
     per = 1 if dtype == np.float32 else 2
     lines = text.splitlines()

@@ -16,21 +16,21 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg.tables.controller import build_tables
-from tvlqg.design.estimator import input_terms
+from tvlqg.c.output_feedback import (OFGenerated, estimator_tables, output_feedback_law,
+                                     render_driver, render_output_feedback)
 from tvlqg.common.datafiles import build_sources
-from tvlqg.generate_estimator import (OFGenerated, estimator_tables, output_feedback_law,
-                                      render_driver, render_output_feedback)
-from tvlqg.verify.golden import OK
-from tvlqg.golden_estimator import golden_est_init, golden_est_run, golden_est_step
-from tvlqg.verify.harness import (HostRunner, Runner, _words, bit_mismatches,
-                                  parse_replay_output, ulp_distance)
 from tvlqg.common.outputs import work_folder, write_bytes_atomic, write_tree_atomic
-from tvlqg.spec.problem import Problem
-from tvlqg.spec.sensor import Sensor
+from tvlqg.common.status_names import status_counts
+from tvlqg.design.estimator import input_terms
 from tvlqg.evaluate.simulate import noise_factor
 from tvlqg.spec.document import spec_hash
-from tvlqg.status_names import status_counts
+from tvlqg.spec.problem import Problem
+from tvlqg.spec.sensor import Sensor
+from tvlqg.tables.controller import build_tables
+from tvlqg.verify.golden.controller import OK
+from tvlqg.verify.golden.estimator import golden_est_init, golden_est_run, golden_est_step
+from tvlqg.verify.harness import (HostRunner, Runner, _words, bit_mismatches, parse_replay_output,
+                                  ulp_distance)
 
 
 def measurement_paths(p: Problem, s: Sensor, gains, mode: str, past_horizon: str, steps: int,

@@ -1,4 +1,4 @@
-"""Bit-exactness of the generated C against the golden model (:mod:`tvlqg.schedule.golden`):
+"""Bit-exactness of the generated C against the golden model (:mod:`tvlqg.verify.golden.schedule`):
 compile the replay driver with the strict flags, replay readings (with missing and non-finite
 ones) and compare every status, info word, xhat and u1 word, in the build's scalar (float words
 are 8 hex digits, double words 16)."""
@@ -12,12 +12,12 @@ from pathlib import Path
 
 import numpy as np
 
+from tvlqg.c.schedule import render
+from tvlqg.common.datafiles import build_sources
 from tvlqg.common.errors import TvlqgError
 from tvlqg.common.outputs import work_folder, write_tree_atomic
-from tvlqg.schedule.codegen_c import render
-from tvlqg.schedule.ctables import SchedTables
-from tvlqg.common.datafiles import build_sources
-from tvlqg.schedule.golden import INFO_DEGRADED, GoldenSched
+from tvlqg.tables.schedule import SchedTables
+from tvlqg.verify.golden.schedule import INFO_DEGRADED, GoldenSched
 
 CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic",
           "-Wconversion", "-Wdouble-promotion", "-Wshadow", "-Werror"]

@@ -3,8 +3,8 @@
 Same precision as the tables and the same operation order as the C code built with
 -ffp-contract=off (listed in runtime_c/tvlqg_est.h), vectorised over Monte Carlo paths only:
 every sum is accumulated term by term in C's order with one rounding per operation. The control
-step is the controller's golden model (:func:`tvlqg.verify.golden.golden_step`), the LDL' solve
-the kernel's (:mod:`tvlqg.golden_ldl`). Statuses and the
+step is the controller's golden model (:func:`tvlqg.verify.golden.controller.golden_step`), the LDL' solve
+the kernel's (:mod:`tvlqg.verify.golden.ldl`). Statuses and the
 no-change-on-error policy mirror the C code.
 """
 
@@ -15,10 +15,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from tvlqg.tables.controller import CTables
-from tvlqg.est_tables import EstTables
-from tvlqg.verify.golden import (ERR_NONFINITE_ARG, ERR_NONFINITE_RESULT, ERR_SINGULAR, OK, GoldenState,
-                          golden_init, golden_step)
-from tvlqg.golden_ldl import ldl_factor, ldl_solve
+from tvlqg.tables.estimator import EstTables
+from tvlqg.verify.golden.controller import (ERR_NONFINITE_ARG, ERR_NONFINITE_RESULT, ERR_SINGULAR,
+                                            OK, GoldenState, golden_init, golden_step)
+from tvlqg.verify.golden.ldl import ldl_factor, ldl_solve
+
 UINT32_MAX = 2**32 - 1
 
 

@@ -4,7 +4,7 @@ The same operation order as the C code built with -ffp-contract=off (listed in
 runtime_c/tvlqg_sched.h), with one IEEE rounding per operation in the tables' dtype: every
 product and sum is a numpy float32 or float64 scalar operation, so a float build is mirrored in
 float32 exactly (as a Cortex-M4F computes it) and a double build in float64. The LDL' solve is
-the shared kernel's golden model (:mod:`tvlqg.golden_ldl`). Statuses (the one tvlqg_status
+the shared kernel's golden model (:mod:`tvlqg.verify.golden.ldl`). Statuses (the one tvlqg_status
 enum), the info word and the no-change-on-error policy mirror the C code too.
 """
 
@@ -15,10 +15,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tvlqg.verify.golden import (ERR_MASK, ERR_NONFINITE_ARG, ERR_NONFINITE_RESULT, ERR_NULL,
-                          ERR_PAST_HORIZON, ERR_SINGULAR, OK)
-from tvlqg.golden_ldl import ldl_factor, ldl_solve
-from tvlqg.schedule.ctables import SchedTables
+from tvlqg.tables.schedule import SchedTables
+from tvlqg.verify.golden.controller import (ERR_MASK, ERR_NONFINITE_ARG, ERR_NONFINITE_RESULT,
+                                            ERR_NULL, ERR_PAST_HORIZON, ERR_SINGULAR, OK)
+from tvlqg.verify.golden.ldl import ldl_factor, ldl_solve
 
 # bits of the info word (TVLQG_SCHED_INFO_* of tvlqg_sched.h)
 INFO_MISSED, INFO_DEGRADED = 1, 2

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from tvlqg.schedule.ctables import MODES
+from tvlqg.tables.schedule import MODES
 
 
 def add_c_mode_argument(parser) -> None:
