@@ -29,6 +29,7 @@ import pytest
 from codegen_helpers import problem_and_gains, tool
 from of_factory import random_case
 from test_schedule_spec import TINY
+from tvlqg.datafiles import build_sources
 from tvlqg import cnames, outputs
 from tvlqg.cli import main
 from tvlqg.errors import SpecError, TvlqgError
@@ -191,7 +192,7 @@ def test_schedule_emit_c_replaces_a_non_empty_folder_only_with_force(work):
     r = run_cli(["schedule", "sched.json", "--quiet", "--emit-c", "full", "--force"], cwd=work)
     assert r.returncode == 0, r.stderr
     assert sorted(p.name for p in (work / "full").iterdir()) == [
-        "tiny.c", "tiny.h", "tiny_data.c", "tvlqg_sched.c", "tvlqg_sched.h"]
+        "CMakeLists.txt", "main.c", "runtime", "tiny.c", "tiny.h", "tiny.mk", "tiny_data.c"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -393,7 +394,7 @@ def test_reserved_lists_cover_every_name_next_to_generated_code(source_hits):
     prefix could generate must make that prefix refused (else the list went stale)."""
     missed = {q: hit for q, hit in source_hits.items() if cnames.clash(q) is None}
     assert not missed, f"cnames lets these prefixes through although they hit: {missed}"
-    assert {"read", "write", "replay", "tvlqg", "tvlqg_sched", "exact"} <= set(source_hits)
+    assert {"read", "write", "replay", "tvlqg", "tvlqg_sched"} <= set(source_hits)
 
 
 @functools.lru_cache(maxsize=1)
@@ -556,8 +557,8 @@ def test_names_the_rule_lets_through_compile(tmp_path, kind):
             gen = render_controller(p, g, scalar="double", past_horizon="stationary",
                                     prefix=name)
             _write({**gen.files, "replay_driver.c": render_driver(gen)}, root)
-            lib = [f"{name}.c", f"{name}_data.c", "runtime/tvlqg_ctrl_f64.c",
-                   "runtime/tvlqg_status.c"]
+            lib = [f"{name}.c", f"{name}_data.c",
+                   *(f"runtime/{f}" for f in build_sources("controller", "f64"))]
             _build("gcc", root, ["main.c", *lib], "demo")
             _build("gcc", root, ["replay_driver.c", *lib], "replay")
         elif kind == "of":
@@ -565,13 +566,14 @@ def test_names_the_rule_lets_through_compile(tmp_path, kind):
                                         estimator="full", law="ce", prefix=name)
             _write({**og.files, "replay_driver.c": render_of_driver(og)}, root)
             lib = [f"{name}.c", f"{name}_data.c", f"{name}_of.c", f"{name}_of_data.c",
-                   "runtime/tvlqg_ctrl_f32.c", "runtime/tvlqg_status.c",
-                   "runtime/tvlqg_est_f32.c", "runtime/tvlqg_est_status.c"]
+                   *(f"runtime/{f}" for f in build_sources("estimator", "f32"))]
             _build("gcc", root, ["main.c", *lib], "demo")
             _build("gcc", root, ["replay_driver.c", *lib], "replay")
         else:
             files = render_schedule(sched_tables(doc.problem, sol.schedule, "exact"), name,
                                     "h" * 64, replay=True)
             _write(files, root)
-            _build("gcc", root, [f"{name}_replay.c", f"{name}.c", f"{name}_data.c",
-                                 "tvlqg_sched.c"], "replay")
+            lib = [f"{name}.c", f"{name}_data.c",
+                   *(f"runtime/{f}" for f in build_sources("schedule", "f64"))]
+            _build("gcc", root, ["main.c", *lib], "demo")
+            _build("gcc", root, [f"{name}_replay.c", *lib], "replay")
