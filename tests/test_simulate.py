@@ -10,7 +10,7 @@ import pytest
 from threadpoolctl import threadpool_info
 
 from problem_factory import random_problem
-from tvlqg.design.expected_cost import simulate as sim
+from tvlqg.evaluate import simulate as sim
 from tvlqg.design.baselines import delay_ignoring
 from tvlqg.design.expected_cost import expected_cost
 from tvlqg.design.state_feedback import synthesize
