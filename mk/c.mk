@@ -67,7 +67,7 @@ c-test-sanitize: $(C_BUILD)/sanitize/test_runtime $(C_BUILD)/sanitize-clang/test
 
 # two generated controllers (float and double, different sizes) in one binary
 TWO_DIR := $(C_BUILD)/two
-$(TWO_DIR)/gen.stamp: examples/paper_example1.toml examples/paper_example2.toml $(RUNTIME_DEPS) $(wildcard templates/*.j2) $(wildcard codegen/tvlqg/*.py codegen/tvlqg/*/*.py)
+$(TWO_DIR)/gen.stamp: examples/paper_example1.toml examples/paper_example2.toml $(RUNTIME_DEPS) $(wildcard templates/*.j2) $(wildcard codegen/tvlqg/*.py codegen/tvlqg/*/*.py codegen/tvlqg/*/*/*.py)
 	@mkdir -p $(TWO_DIR)
 	$(TVLQG) generate examples/paper_example1.toml -o $(TWO_DIR)/ex1f --prefix ex1f --scalar float --force >/dev/null
 	$(TVLQG) generate examples/paper_example2.toml -o $(TWO_DIR)/ex2d --prefix ex2d --scalar double --force >/dev/null

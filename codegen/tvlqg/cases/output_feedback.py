@@ -75,7 +75,8 @@ def _synth(args, spec) -> int:
 
 
 def table_lines(des, results, runs: int, seed: int) -> list[str]:
-    """The table of tvlqg.evaluate.mc_table, with the paired difference to certainty equivalence."""
+    """The table of tvlqg.evaluate.mc_table, with the paired difference to certainty
+    equivalence."""
     ref = results[1].costs  # certainty equivalence with the Lemma 2 estimator
     rows = []
     for row, r in zip(comparison_rows(des), results):

@@ -1,4 +1,5 @@
-"""`tvlqg verify SPEC`: compile the generated C and prove it matches the golden model bit for bit."""
+"""`tvlqg verify SPEC`: compile the generated C and prove it matches the golden model bit for
+bit."""
 
 from __future__ import annotations
 

@@ -258,7 +258,8 @@ def riccati_work(n: int, m: int, d: int, T: int) -> Work:
 
 
 def stationary_start(d: int) -> int:
-    """First horizon of the stationary iteration (:func:`tvlqg.design.stationary.stationary_gains`)."""
+    """First horizon of the stationary iteration
+    (:func:`tvlqg.design.stationary.stationary_gains`)."""
     return max(64, 4 * (d + 1))
 
 
@@ -270,7 +271,8 @@ def stationary_work(n: int, m: int, d: int, H: int) -> Work:
 
 def moments_work(n: int, m: int, d: int, T: int, extra: int = 0) -> Work:
     """Exact moments of a closed loop on the augmented state (n + extra + d m) per step
-    (:mod:`tvlqg.design.expected_cost`, :mod:`tvlqg.design.moments`): dense products, not stored."""
+    (:mod:`tvlqg.design.expected_cost`, :mod:`tvlqg.design.moments`): dense products, not
+    stored."""
     nz = n + extra + d * m
     return Work(FLOAT * 16 * nz * nz, _prod(T, PY_STEP + _prod(12, nz, nz, nz) / FLOPS))
 

@@ -1,7 +1,8 @@
 """JSON text that every strict parser reads: NaN and Infinity are refused, never written as tokens.
 
 Every JSON output of the CLI (synth --json, schedule --json) goes through :func:`json_text`. The
-synthesis checks its numbers where they appear (:mod:`tvlqg.common.numerics`); this is the last guard.
+synthesis checks its numbers where they appear (:mod:`tvlqg.common.numerics`); this is the last
+guard.
 """
 
 from __future__ import annotations

@@ -1,5 +1,6 @@
 """State feedback (seed 000, Theorem 2): the optimal law of a problem, finite horizon
-(:func:`tvlqg.design.riccati.coupled_riccati`) or infinite (:func:`tvlqg.design.stationary.stationary_gains`).
+(:func:`tvlqg.design.riccati.coupled_riccati`) or infinite
+(:func:`tvlqg.design.stationary.stationary_gains`).
 """
 
 from __future__ import annotations

@@ -1,9 +1,10 @@
 """Vectorized Monte Carlo of output-feedback loops (seed 000, section 3, eq. 29) on common noise.
 
-Every controller in one call sees the same x_0, (nu_k, w_k), g_k and e_k (drawn once per step
-from one seeded numpy Generator, in chunks of runs), so differences between controllers are
-paired and their standard errors small. (nu, w) are drawn as in :mod:`tvlqg.evaluate.simulate`
-(:func:`tvlqg.evaluate.simulate.noise_factor`), x_0 ~ N(x0, x0_cov), g_k ~ N(0, g_var), e_k ~ N(0, e_cov).
+Every controller in one call sees the same x_0, (nu_k, w_k), g_k and e_k (drawn once per step from
+one seeded numpy Generator, in chunks of runs), so differences between controllers are paired and
+their standard errors small. (nu, w) are drawn as in :mod:`tvlqg.evaluate.simulate`
+(:func:`tvlqg.evaluate.simulate.noise_factor`), x_0 ~ N(x0, x0_cov), g_k ~ N(0, g_var), e_k ~ N(0,
+e_cov).
 
 A controller is an affine law (:class:`tvlqg.design.gains.Gains`) applied to an estimate: the corrected
 Lemma 2 estimator, a precomputed-gain estimator, or the true state (``estimator=None``, the

@@ -19,7 +19,8 @@ TABLE = {OUTPUT_FEEDBACK: "[sensor]", SCHEDULE: "[schedule]"}  # the table that 
 
 
 def case_name(doc: Mapping[str, Any]) -> str:
-    """The case of a parsed spec document (plain dicts, :func:`tvlqg.spec.document.read_document`)."""
+    """The case of a parsed spec document (plain dicts,
+    :func:`tvlqg.spec.document.read_document`)."""
     if "schedule" in doc:
         return SCHEDULE
     return OUTPUT_FEEDBACK if "sensor" in doc else STATE_FEEDBACK

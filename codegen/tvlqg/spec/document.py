@@ -2,10 +2,10 @@
 
 The layout (public contract, see docs/spec_format.md) mirrors seed 000, eq. (20) with cost (2):
 top-level ``name``, ``horizon``, optional ``description``; tables ``[plant]`` (C, Cbar, D.<i>,
-Dbar.<i>), ``[noise]`` (phi2, w_mean, w_cov, rho), ``[cost]`` (Q, R, P_terminal,
-allow_indefinite), ``[initial]`` (x0, u_past) and the optional ``[codegen]`` options. Files and
-:func:`tvlqg.spec.document.make_problem` both go through :func:`problem_from_document`, so they accept
-exactly the same data and report errors with the same field paths.
+Dbar.<i>), ``[noise]`` (phi2, w_mean, w_cov, rho), ``[cost]`` (Q, R, P_terminal, allow_indefinite),
+``[initial]`` (x0, u_past) and the optional ``[codegen]`` options. Files and
+:func:`tvlqg.spec.document.make_problem` both go through :func:`problem_from_document`, so they
+accept exactly the same data and report errors with the same field paths.
 """
 
 from __future__ import annotations
@@ -107,7 +107,8 @@ def make_problem(**fields) -> Problem:
 
 
 def problem_from_flat_fields(fields: Mapping[str, Any]) -> Problem:
-    """The Python API (:func:`tvlqg.spec.document.make_problem`): flat keywords -> :class:`Problem`.
+    """The Python API (:func:`tvlqg.spec.document.make_problem`): flat keywords ->
+    :class:`Problem`.
 
     Keywords are mapped onto the file layout (``C`` -> ``plant.C``, ``rho`` -> ``noise.rho``,
     ...) and validated by the same code as files; ``None`` means "not given". Relative npz
@@ -220,7 +221,8 @@ def _json_object(pairs: list[tuple[str, Any]]) -> dict:
 
 def reject_other_spec_kinds(doc: Mapping[str, Any]) -> None:
     """Route specs that are not delay-LQG problems: schedule specs belong to ``tvlqg schedule``.
-    (A ``[sensor]`` table is parsed by :mod:`tvlqg.spec.sensor_table`, see :func:`load_spec_document`.)"""
+    (A ``[sensor]`` table is parsed by :mod:`tvlqg.spec.sensor_table`, see
+    :func:`load_spec_document`.)"""
     if "schedule" in doc:
         raise SpecError("schedule", "this is a schedule spec; use `tvlqg schedule`")
 

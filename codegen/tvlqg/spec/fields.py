@@ -154,7 +154,8 @@ def integer(value: Any, path: str, minimum: int | None = None) -> int:
 
 
 def c_identifier(value: Any, path: str) -> str:
-    """A lower-case C identifier (mode and sensor names): :func:`tvlqg.common.names.check_identifier`."""
+    """A lower-case C identifier (mode and sensor names):
+    :func:`tvlqg.common.names.check_identifier`."""
     return check_identifier(string(value, path), path)
 
 

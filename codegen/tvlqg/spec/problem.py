@@ -12,8 +12,8 @@ broadcast; the input matrices are stored densely for every delay 0..d (zeros for
 from the spec). An infinite-horizon problem (``horizon = None``) stores time-invariant data with
 a time axis of length 1.
 
-Build instances with :func:`tvlqg.spec.document.make_problem` (Python API) or :func:`tvlqg.spec.document.load_spec` (files);
-both validate through :mod:`tvlqg.spec.document`.
+Build instances with :func:`tvlqg.spec.document.make_problem` (Python API) or
+:func:`tvlqg.spec.document.load_spec` (files); both validate through :mod:`tvlqg.spec.document`.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""The ``[sensor]`` table and ``initial.x0_cov`` of a spec -> validated :class:`tvlqg.spec.sensor.Sensor`.
+"""The ``[sensor]`` table and ``initial.x0_cov`` of a spec -> validated
+:class:`tvlqg.spec.sensor.Sensor`.
 
     [sensor]
     H = [[1.0]]          # q x n, constant or a list of N+1 matrices (required)

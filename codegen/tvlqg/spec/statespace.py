@@ -37,8 +37,8 @@ def from_statespace(sys, *, dt: float, input_delay=0.0, Q, R, horizon="infinite"
     Bbar : array_like, optional
         Input-gain uncertainty B + nu_k Bbar (held over the sample); needs ``phi2`` = E[nu_k^2].
     phi2, P_terminal, x0, u_past, name, **extra
-        As in :func:`tvlqg.spec.document.make_problem`; ``x0`` defaults to zeros, ``u_past`` to zeros,
-        ``P_terminal`` to ``Q``.
+        As in :func:`tvlqg.spec.document.make_problem`; ``x0`` defaults to zeros, ``u_past`` to
+        zeros, ``P_terminal`` to ``Q``.
 
     Returns
     -------

@@ -1,10 +1,10 @@
 """The estimator tables of the C runtime (runtime_c/tvlqg_est.h), rounded once to the build scalar.
 
 One :class:`EstTables` feeds both the C renderer and the golden model
-(:mod:`tvlqg.verify.golden.estimator`). Modes: ``full`` (Lemma 2 corrected, covariance at run time) and
-``precomputed`` (gains K_k from :func:`tvlqg.design.moments.closed_loop_moments` for the
-chosen law). Every per-step table is kept with its time axis here (T, ...); ``varying`` says
-which of them the C code stores per step (a table equal at every step is stored once).
+(:mod:`tvlqg.verify.golden.estimator`). Modes: ``full`` (Lemma 2 corrected, covariance at run time)
+and ``precomputed`` (gains K_k from :func:`tvlqg.design.moments.closed_loop_moments` for the chosen
+law). Every per-step table is kept with its time axis here (T, ...); ``varying`` says which of them
+the C code stores per step (a table equal at every step is stored once).
 """
 
 from __future__ import annotations

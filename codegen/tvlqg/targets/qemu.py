@@ -3,8 +3,8 @@
 The firmware writes its lines with SYS_WRITE0 and stops with SYS_EXIT_EXTENDED, whose status QEMU
 returns as its own exit status. The semihosting console is bound to a stdio chardev (without one,
 QEMU 7.2 writes it to stderr, mixed with its own messages); no serial port, monitor or display is
-attached, so stdout holds exactly what the firmware wrote. ``icount_shift`` runs with ``-icount shift=N`` (virtual time
-advances 2**N ns per guest instruction; used to count instructions, see
+attached, so stdout holds exactly what the firmware wrote. ``icount_shift`` runs with ``-icount
+shift=N`` (virtual time advances 2**N ns per guest instruction; used to count instructions, see
 :mod:`tvlqg.targets.cost`).
 """
 

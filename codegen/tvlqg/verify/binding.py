@@ -68,7 +68,8 @@ class CController:
 
 
 def c_law(gen: GeneratedController, library: Path, runs: int):
-    """A batched law ``law(k, x (R, n), hist) -> u (R, m)`` for :func:`tvlqg.evaluate.simulate.simulate`,
+    """A batched law ``law(k, x (R, n), hist) -> u (R, m)`` for
+    :func:`tvlqg.evaluate.simulate.simulate`,
     backed by one C instance per run (the C code keeps its own input history)."""
     ctrls = [CController(gen, library) for _ in range(runs)]
     for c in ctrls:
