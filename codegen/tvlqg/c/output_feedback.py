@@ -201,14 +201,3 @@ def generate_output_feedback(doc, out_dir, *, scalar=None, past_horizon=None, pr
     if out_dir is not None:
         write_tree_atomic(gen.files, out_dir, force=force)
     return gen
-
-
-def add_output_feedback_arguments(parser) -> None:
-    """The options of `tvlqg generate` / `tvlqg verify` that only apply to [sensor] specs."""
-    parser.add_argument("--estimator", choices=MODES, default="full",
-                        help="output-feedback specs: the estimator in C, full (covariance "
-                             "updated at run time) or precomputed (Kalman gains computed "
-                             "offline) (default: %(default)s)")
-    parser.add_argument("--law", choices=LAWS, default="ce",
-                        help="output-feedback specs: the law applied to the estimate, ce "
-                             "(certainty equivalence) or theorem3 (default: %(default)s)")

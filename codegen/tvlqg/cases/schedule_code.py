@@ -70,7 +70,6 @@ class GeneratedSchedule:
     files: dict  # name -> bytes
     output: Path | None
     solution_line: str
-    schedule = True  # marks a schedule result for the command modules
 
     def lines(self) -> list[str]:
         t = self.tables
@@ -103,7 +102,6 @@ class ScheduleVerifyReport:
     replay: object  # tvlqg.verify.schedule.ReplayReport
     scalar: str
     solution_line: str
-    schedule = True
 
     @property
     def ok(self) -> bool:

@@ -3,10 +3,9 @@ bit."""
 
 from __future__ import annotations
 
-from tvlqg.c.output_feedback import add_output_feedback_arguments
 from tvlqg.cases import case_for
 from tvlqg.cases.base import Options
-from tvlqg.cli.c_mode import add_c_mode_argument
+from tvlqg.cli.case_options import add_c_mode_argument, add_output_feedback_arguments
 from tvlqg.cli.types import non_negative_int, positive_int
 from tvlqg.common.limits import add_max_memory_argument, apply_max_memory_option
 from tvlqg.common.literals import SCALARS
