@@ -10,8 +10,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from tvlqg.common.reprs import compact_repr
 
 
+@compact_repr
 @dataclass(frozen=True)
 class Gains:
     """Gains for k = 0..N (T = N+1 rows; T = 1 for stationary gains).

@@ -17,8 +17,10 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+from tvlqg.common.reprs import compact_repr
 
 
+@compact_repr
 @dataclass(frozen=True)
 class SensorMode:
     """One value of u2: its output rows C (p, n), noise rows N (p, mv), usage cost bc >= 0.
@@ -38,6 +40,7 @@ class SensorMode:
         return int(self.C.shape[0])
 
 
+@compact_repr
 @dataclass(frozen=True)
 class ScheduleProblem:
     """A validated scheduling problem (build it with :func:`tvlqg.schedule.spec.load_schedule_spec`

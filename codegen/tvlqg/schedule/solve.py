@@ -15,8 +15,10 @@ from tvlqg.schedule.problem import ScheduleProblem
 from tvlqg.schedule.riccati import covariance_trajectory, mode_maps
 from tvlqg.schedule.search import SearchResult, optimal_schedule
 from tvlqg.schedule.separation import ControlGains, control_gains, separated_cost
+from tvlqg.common.reprs import compact_repr
 
 
+@compact_repr
 @dataclass(frozen=True)
 class Baseline:
     name: str
@@ -24,6 +26,7 @@ class Baseline:
     cost: float
 
 
+@compact_repr
 @dataclass(frozen=True)
 class ScheduleSolution:
     problem: ScheduleProblem

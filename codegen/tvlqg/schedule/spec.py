@@ -37,6 +37,7 @@ from tvlqg.schedule.problem import ScheduleProblem, SensorMode
 from tvlqg.spec import fields as sf
 from tvlqg.spec.case import SCHEDULE, case_name
 from tvlqg.spec.document import read_document
+from tvlqg.common.reprs import compact_repr
 
 TOP_KEYS = ("name", "horizon", "description", "schedule")
 SCHEDULE_KEYS = ("A", "B", "M", "Qv", "Q0", "m0", "Wf", "W1", "L", "L1", "modes", "sensors",
@@ -51,6 +52,7 @@ SEARCH_DEFAULTS = {"gap": 0.0, "dominance": "convex", "max_states": DEFAULT_STAT
 SPEC_HASH_FORMAT = "tvlqg-schedule-v1"
 
 
+@compact_repr
 @dataclass(frozen=True)
 class ScheduleDocument:
     """A loaded schedule spec: the problem, the search options (defaults filled in), the

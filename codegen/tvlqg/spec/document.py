@@ -28,6 +28,7 @@ from tvlqg.spec.continuous_table import expand_continuous
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensor import Sensor
 from tvlqg.spec.sensor_table import sensor_from_document, sensor_hash_content
+from tvlqg.common.reprs import compact_repr
 
 TOP_KEYS = ("name", "horizon", "description", "plant", "noise", "cost", "initial", "codegen",
             "sensor")
@@ -52,6 +53,7 @@ FLAT_FIELDS = {
 SPEC_HASH_FORMAT = "tvlqg-problem-v1"
 
 
+@compact_repr
 @dataclass(frozen=True)
 class SpecDocument:
     """A loaded spec file: the problem, the ``[codegen]`` options (defaults filled in), the

@@ -21,8 +21,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from tvlqg.common.reprs import compact_repr
 
 
+@compact_repr
 @dataclass(frozen=True)
 class Problem:
     """A validated problem. Shapes: T = N+1 steps (1 if infinite horizon), n states, m inputs."""

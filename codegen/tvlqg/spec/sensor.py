@@ -16,8 +16,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from tvlqg.common.reprs import compact_repr
 
 
+@compact_repr
 @dataclass(frozen=True)
 class Sensor:
     """A validated sensor. Shapes: T steps, q measurements, n states."""
