@@ -14,13 +14,8 @@ PACKAGE = Path(__file__).resolve().parents[1] / "codegen" / "tvlqg"
 
 # (module, imported module) -> why it is imported inside a function
 ALLOWED_INNER = {
+    ("tvlqg.evaluate.figure_io", "matplotlib.figure"): "matplotlib is heavy and only the plots need it",
     ("tvlqg", "importlib"): "the lazy top-level API (PEP 562) keeps `tvlqg --version` light",
-    ("tvlqg.evaluate.plots", "matplotlib"): "matplotlib is heavy and only --plot needs it",
-    ("tvlqg.evaluate.plots", "matplotlib.pyplot"): "matplotlib is heavy and only --plot needs it",
-    ("tvlqg.evaluate.plots_output_feedback", "matplotlib"): "matplotlib: only --plot needs it",
-    ("tvlqg.evaluate.plots_output_feedback", "matplotlib.pyplot"): "matplotlib: only --plot needs it",
-    ("tvlqg.evaluate.plots_schedule", "matplotlib"): "matplotlib: only --plot needs it",
-    ("tvlqg.evaluate.plots_schedule", "matplotlib.pyplot"): "matplotlib: only --plot needs it",
 }
 
 

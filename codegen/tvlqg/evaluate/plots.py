@@ -2,22 +2,17 @@
 
 from __future__ import annotations
 
-import io
 
 import numpy as np
 
-from tvlqg.common.outputs import write_bytes_atomic
+from tvlqg.evaluate.figure_io import new_figure, save_png
 
 
-def plot_trajectories(problem, results, path) -> None:
+def plot_trajectories(problem, results, path=None):
     """State and input of each law over k: mean line and 10-90% band, one panel per component."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     n, m = problem.n, problem.m
-    fig, axes = plt.subplots(n + m, 1, figsize=(8, 2.2 * (n + m)), sharex=True, squeeze=False)
+    fig = new_figure((8, 2.2 * (n + m)))
+    axes = fig.subplots(n + m, 1, sharex=True, squeeze=False)
     colors = ["tab:blue", "tab:orange", "tab:green"]
     for (label, r), c in zip(results, colors):
         for row, (data, name) in enumerate([(r.x[:, :, i], f"x[{i}]") for i in range(n)]
@@ -33,7 +28,6 @@ def plot_trajectories(problem, results, path) -> None:
     axes[-1, 0].set_xlabel("k")
     fig.suptitle(f"{problem.name}: mean and 10-90% band over {results[0][1].costs.size} runs")
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
-    plt.close(fig)
-    write_bytes_atomic(path, buf.getvalue())
+    if path is not None:
+        save_png(fig, path)
+    return fig

@@ -3,24 +3,18 @@ the estimator's predicted band on one path, and predicted against empirical erro
 
 from __future__ import annotations
 
-import io
 
 import numpy as np
 
-from tvlqg.common.outputs import write_bytes_atomic
+from tvlqg.evaluate.figure_io import new_figure, save_png
 
 
-def plot_estimate(problem, result, path) -> None:
+def plot_estimate(problem, result, path=None):
     """``result``: an OutputFeedbackResult with kept paths (x, xhat, Sigma, u)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     n, m = problem.n, problem.m
     runs = result.x.shape[0]
-    fig, axes = plt.subplots(2 * n + m, 1, figsize=(8, 2.3 * (2 * n + m)), sharex=True,
-                             squeeze=False)
+    fig = new_figure((8, 2.3 * (2 * n + m)))
+    axes = fig.subplots(2 * n + m, 1, sharex=True, squeeze=False)
     k = np.arange(result.x.shape[1])
     for i in range(n):
         ax = axes[2 * i, 0]
@@ -49,7 +43,6 @@ def plot_estimate(problem, result, path) -> None:
     fig.suptitle(f"{problem.name}: certainty equivalence on the Lemma 2 estimate "
                  f"(error statistics over {runs} runs)", fontsize=10)
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
-    plt.close(fig)
-    write_bytes_atomic(path, buf.getvalue())
+    if path is not None:
+        save_png(fig, path)
+    return fig

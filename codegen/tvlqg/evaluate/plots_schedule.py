@@ -2,30 +2,25 @@
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 
 import numpy as np
 
-from tvlqg.common.outputs import write_bytes_atomic
+from tvlqg.evaluate.figure_io import new_figure, save_png
 from tvlqg.schedule.riccati import covariance_trajectory, mode_maps
 
 
-def plot_schedules(problem, entries, path: str | Path, title: str | None = None,
-                   trace_weight: np.ndarray | None = None) -> None:
+def plot_schedules(problem, entries, path: str | Path | None = None, title: str | None = None,
+                   trace_weight: np.ndarray | None = None):
     """``entries``: list of (label, schedule, cost). Top: tr(Wf Qf(t) Wf') (or tr(Qf) when
     ``trace_weight`` is None and Wf = I); bottom: which mode each schedule uses at each t
     (cheapest mode drawn as nothing)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     maps = mode_maps(problem)
     W = np.eye(problem.n) if trace_weight is None else trace_weight
     base = int(np.argmin(problem.mode_costs))
-    fig, (ax, bx) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True,
-                                 gridspec_kw={"height_ratios": [3, 1.2]})
+    fig = new_figure((9, 5.5))
+    ax, bx = fig.subplots(2, 1, sharex=True,
+                        gridspec_kw={"height_ratios": [3, 1.2]})
     colors = ["tab:blue", "tab:orange", "tab:green", "tab:red"]
     for row, (label, sched, value) in enumerate(entries):
         sched = np.asarray(sched, dtype=int)
@@ -51,7 +46,6 @@ def plot_schedules(problem, entries, path: str | Path, title: str | None = None,
     bx.grid(alpha=0.3, axis="x")
     ax.set_title(title or f"{problem.name}: sensor schedule")
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
-    plt.close(fig)
-    write_bytes_atomic(path, buf.getvalue())
+    if path is not None:
+        save_png(fig, path)
+    return fig
