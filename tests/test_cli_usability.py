@@ -358,6 +358,7 @@ def filled_later() -> dict[tuple[str, str], str]:
     """Options whose argparse default is None because the code (or the spec) fills the value in
     later: the value the code uses when neither gives one, which the help must state."""
     from tvlqg.schedule.bounds import DEFAULT_STATES
+    from tvlqg.cases.state_feedback import WINDOW
     from tvlqg.cases.schedule_code import DEFAULT_C_MODE
     from tvlqg.schedule.spec import SEARCH_DEFAULTS
     from tvlqg.spec.document import CODEGEN_DEFAULTS
@@ -371,6 +372,7 @@ def filled_later() -> dict[tuple[str, str], str]:
     out["schedule", "--gap"] = f"{SEARCH_DEFAULTS['gap']:g}"
     out["schedule", "--dominance"] = SEARCH_DEFAULTS["dominance"]
     out["schedule", "--max-states"] = str(DEFAULT_STATES)
+    out["simulate", "--steps"] = str(WINDOW)
     return out
 
 

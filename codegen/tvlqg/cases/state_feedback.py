@@ -4,6 +4,7 @@ of a spec without ``[sensor]`` or ``[schedule]`` table."""
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +17,8 @@ from tvlqg.common.errors import SpecError
 from tvlqg.common.outputs import write_text_atomic, write_tree_atomic
 from tvlqg.common.strict_json import json_text
 from tvlqg.design.baselines import delay_ignoring
-from tvlqg.design.expected_cost import expected_cost
+from tvlqg.design.expected_cost import average_cost, expected_cost
+from tvlqg.design.gains import Gains
 from tvlqg.design.state_feedback import synthesize
 from tvlqg.evaluate.mc_table import TableRow, table_lines
 from tvlqg.evaluate.plots import plot_trajectories
@@ -38,6 +40,7 @@ def result_document(problem, gains, spec_hash: str | None = None) -> dict:
         "horizon": "infinite" if problem.infinite else problem.horizon,
         "n": problem.n, "m": problem.m, "d": problem.d, "delays": list(problem.delays),
         "J_opt": gains.J_opt,
+        "J_avg": average_cost(problem, gains) if problem.infinite else None,
         "Kx": gains.Kx.tolist(), "Ku": gains.Ku.tolist(), "k_off": gains.k_off.tolist(),
         "omega_min_eig": gains.omega_min_eig.tolist(),
         "law": "u_k = -(Kx[k] x_k + sum_j Ku[k][j] u_{k-d+j} + k_off[k])",
@@ -58,7 +61,27 @@ def summary_lines(problem, gains) -> list[str]:
                      f"{gains.ms_radius:.6g} < 1")
     if gains.J_opt is not None:
         lines.append(f"J* = {gains.J_opt:.10g}  (exact optimal cost for the given x_0, u_-d..u_-1)")
+    if problem.infinite:
+        lines.append(f"average cost per step: {average_cost(problem, gains):.10g}  (exact, of the "
+                     "stationary law in steady state)")
     return lines
+
+
+WINDOW = 400  # default --steps: the window an infinite-horizon spec is simulated over
+
+
+def held(g: Gains, steps: int) -> Gains:
+    """The stationary law ``g`` (one row) as a time-varying one of ``steps`` rows."""
+    rep = lambda a: np.repeat(a, steps, axis=0)  # noqa: E731
+    return Gains(Kx=rep(g.Kx), Ku=rep(g.Ku), k_off=rep(g.k_off),
+                 omega_min_eig=rep(g.omega_min_eig), J_opt=None)
+
+
+def window_problem(problem, steps: int):
+    """The time-invariant problem over steps k = 0..steps-1 from its x_0, without terminal cost:
+    its E[J] / steps is the exact expected average cost per step over that window."""
+    w = problem.with_horizon(steps - 1)
+    return replace(w, P_terminal=np.zeros_like(w.P_terminal))
 
 
 def check_runs(problem, runs: int, keep_paths: bool) -> None:
@@ -97,24 +120,38 @@ class StateFeedback:
         return 0
 
     def simulate(self, doc: SpecDocument, args) -> int:
-        problem = doc.problem
-        if problem.infinite:
-            raise SpecError("horizon", "is infinite; a simulation needs a finite horizon (a "
-                                       "number of steps)")
-        check_runs(problem, args.runs, keep_paths=bool(args.plot))
-        gains = synthesize(problem)
+        spec_problem = doc.problem
+        steps = getattr(args, "steps", None)
+        if not spec_problem.infinite and steps is not None:
+            raise SpecError("--steps", "applies to infinite-horizon specs (a finite spec runs "
+                                       "over its own horizon)")
+        gains = synthesize(spec_problem)
         laws = [("optimal (Theorem 2)", gains, gains.J_opt),
-                ("delay-ignoring (Remark 2)", delay_ignoring(problem), None)]
+                ("delay-ignoring (Remark 2)", delay_ignoring(spec_problem), None)]
+        scale = 1.0
+        problem = spec_problem
+        if spec_problem.infinite:  # the stationary laws over a window, cost per step
+            steps = WINDOW if steps is None else steps
+            problem = window_problem(spec_problem, steps)
+            laws = [(label, held(g, steps), None) for label, g, _ in laws]
+            scale = 1.0 / steps
+        check_runs(problem, args.runs, keep_paths=bool(args.plot))
         rows, results = [], []
         for i, (label, g, exact) in enumerate(laws):
             exact = expected_cost(problem, g, f"{label}: exact E[J]") if exact is None else exact
             print(f"simulate: {label} ...", file=sys.stderr, flush=True)
             r = simulate(problem, gains_law(g), args.runs, args.seed + i,
                          keep_paths=bool(args.plot), progress=True, stage=f"simulate {label}")
-            rows.append(TableRow(label, "true state", r.mean, r.stderr, exact))
+            rows.append(TableRow(label, "true state", r.mean * scale, r.stderr * scale,
+                                 exact * scale))
             results.append((label, r))
         print(f"{problem.name}: {args.runs} runs, seed {args.seed} (law i uses seed "
               f"{args.seed} + i)")
+        if spec_problem.infinite:
+            print(f"infinite horizon: the stationary laws over steps 0..{steps - 1} from x_0; "
+                  "costs are per step (the table's exact value is the window's, which tends "
+                  f"to the steady state's {average_cost(spec_problem, gains):.8g} for the "
+                  "optimal law as the window grows)")
         for line in table_lines(rows):
             print(line)
         if args.plot:

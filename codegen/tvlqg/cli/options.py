@@ -31,7 +31,7 @@ NOUN = {STATE: "state-feedback", SENSOR: "output-feedback", SCHEDULE: "schedule"
 # applies to every kind its command takes.
 APPLIES = {
     "synth": ((STATE, SENSOR), {}),
-    "simulate": ((STATE, SENSOR, SCHEDULE), {"--plot": (STATE, SENSOR)}),
+    "simulate": ((STATE, SENSOR, SCHEDULE), {"--plot": (STATE, SENSOR), "--steps": (STATE,)}),
     "generate": ((STATE, SENSOR, SCHEDULE), {
         "--past-horizon": (STATE, SENSOR),
         "--target": (STATE, SENSOR),

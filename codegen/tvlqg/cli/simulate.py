@@ -10,27 +10,32 @@ tvlqg.evaluate.mc_table after every run has finished, so progress on stderr neve
 from __future__ import annotations
 
 from tvlqg.cases import case_for
-from tvlqg.cli.types import int_at_least, non_negative_int
+from tvlqg.cases.state_feedback import WINDOW
+from tvlqg.cli.types import int_at_least, non_negative_int, positive_int
 from tvlqg.common import limits
 from tvlqg.common.outputs import check_outputs
 
 DESCRIPTION = """\
-Run the closed loop of a finite-horizon spec many times with random noise and compare the Monte
+Run the closed loop of a spec many times with random noise and compare the Monte
 Carlo mean cost of each law with its exact expected cost. State feedback: the optimal law and
 the delay-ignoring baseline (law i uses seed S + i). A spec with a [sensor] table: the
 output-feedback laws, all on the same noise, with paired differences. A spec with a [schedule]
-table: the closed loop under the optimal sensor schedule and under the baselines' schedules.
+table: the closed loop under the optimal sensor schedule and under the baselines' schedules. An
+infinite-horizon spec runs its stationary laws over a window (--steps) and reports costs per step.
 """
 
 
 def add_parser(subparsers):
     p = subparsers.add_parser("simulate", help="Monte Carlo of the optimal law and baselines",
                               description=DESCRIPTION)
-    p.add_argument("spec", help="problem spec (.toml or .json) with a finite horizon")
+    p.add_argument("spec", help="problem spec (.toml or .json)")
     p.add_argument("--runs", type=int_at_least(2), default=10_000,
                    help="number of runs, at least 2 (default: %(default)s)")
     p.add_argument("--seed", type=non_negative_int, default=0,
                    help="random seed, an integer >= 0 (default: %(default)s)")
+    p.add_argument("--steps", type=positive_int, default=None,
+                   help="infinite-horizon specs: simulate the stationary laws over this many "
+                        f"steps and report costs per step (default: {WINDOW})")
     p.add_argument("--plot", metavar="FILE.png",
                    help="also plot state and input (mean and 10-90%% band) to a PNG file")
     limits.add_max_memory_argument(p)
