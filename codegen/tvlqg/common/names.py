@@ -55,7 +55,7 @@ GENERATED_SUFFIXES = (
 GENERATED_MACRO_SUFFIXES = (
     "_H", "_N", "_M", "_D", "_P", "_Q", "_STEPS", "_SENSORS", "_MODE", "_PAST_HORIZON",
     "_SCALAR_IS_DOUBLE", "_SPEC_HASH", "_GENERATOR_VERSION", "_OF_H", "_OF_LAW", "_OF_WORK",
-    "_EST_MODE", "_DIR", "_SRCS", "_CPPFLAGS",
+    "_EST_MODE", "_DIR", "_SRCS", "_CPPFLAGS", "_TABLE_ATTR",
 )
 GENERATED_FILE_SUFFIXES = (".h", ".c", ".mk", "_data.c", "_of.h", "_of.c", "_of_data.c",
                            "_replay.c")
