@@ -125,7 +125,7 @@ def test_folders_depend_one_way():
     assert cycles(folder_graph(graph)) == []
 
 
-LAYERS = ["cli", "tools", "cases", "targets", "verify", "c", "tables", "evaluate", "schedule",
+LAYERS = ["cli", "api", "tools", "cases", "targets", "verify", "c", "tables", "evaluate", "schedule",
           "design", "spec", "common"]  # top to bottom, as in docs/architecture.md
 
 

@@ -5,8 +5,9 @@ multiplicative noises" (shared/seeds/000). The public API:
 
 - :func:`tvlqg.spec.document.load_spec` / :func:`tvlqg.spec.document.make_problem` build a
   validated :class:`tvlqg.spec.problem.Problem`;
-- :func:`tvlqg.design.state_feedback.synthesize` runs the coupled Riccati recursion (eqs. 24-26)
-  and returns :class:`tvlqg.design.gains.Gains`;
+- :func:`tvlqg.synthesize` (:mod:`tvlqg.api`) runs the coupled Riccati recursion (eqs. 24-26)
+  and returns a :class:`tvlqg.api.Design`: the gains, the exact costs, ``simulate``, ``plot``,
+  ``generate`` and ``verify`` (docs/python_api.md);
 - :func:`tvlqg.cases.generate_from_spec` / :func:`tvlqg.cases.verify_spec` write and check the C.
 
 The package is cut by layer (docs/architecture.md): common, spec, design, evaluate, tables, c,
@@ -17,7 +18,7 @@ __version__ = "0.1.0"
 
 # the Python API at the top level, imported on first use (PEP 562) so `tvlqg --version` stays light
 _API = {"from_statespace": "tvlqg.spec.statespace", "make_problem": "tvlqg.spec.document",
-        "synthesize": "tvlqg.design.state_feedback", "load_spec": "tvlqg.spec.document"}
+        "synthesize": "tvlqg.api", "Design": "tvlqg.api", "load_spec": "tvlqg.spec.document"}
 
 
 def __getattr__(name: str):

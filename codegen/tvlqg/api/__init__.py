@@ -1,0 +1,177 @@
+"""The notebook API: one result object per synthesis (issue 12, section 2).
+
+    import tvlqg
+    problem = tvlqg.from_statespace(sys, dt=1.0, input_delay=2.3, Q=1.0, R=0.5, horizon=60)
+    design = tvlqg.synthesize(problem)       # -> Design
+    design.J_opt, design.Kx                  # the gains (tvlqg.design.gains.Gains) are design.gains
+    design.simulate(runs=10_000, seed=1)     # Monte Carlo result, .mean / .stderr
+    design.plot()                            # a matplotlib Figure
+    design.generate("out/", scalar="float")  # the C files, written atomically
+    design.verify(scalar="float")            # bit-exact replay report, .ok
+
+The layer sits above :mod:`tvlqg.cases` like the command line does, and calls the same
+functions the commands call.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from tvlqg.c.controller import GeneratedController, render_controller
+from tvlqg.cases.state_feedback import WINDOW, held, window_problem
+from tvlqg.common.outputs import check_folder, write_tree_atomic
+from tvlqg.common.reprs import compact_repr
+from tvlqg.design.expected_cost import average_cost, expected_cost
+from tvlqg.design.gains import Gains
+from tvlqg.design.state_feedback import synthesize as synthesize_gains
+from tvlqg.evaluate.plots import plot_trajectories
+from tvlqg.evaluate.simulate import MonteCarloResult, gains_law, simulate as run_monte_carlo
+from tvlqg.spec.document import CODEGEN_DEFAULTS
+from tvlqg.spec.problem import Problem
+from tvlqg.verify.controller import VerifyReport, verify_problem
+from tvlqg.verify.harness import HostRunner
+
+
+@compact_repr
+@dataclass(frozen=True)
+class Design:
+    """The optimal law of one problem (seed 000, Theorem 2) and what can be done with it.
+
+    Attributes
+    ----------
+    problem : Problem
+        The validated problem it was designed for.
+    gains : Gains
+        Kx (T x m x n), Ku (T x d x m x m), k_off (T x m), omega_min_eig, J_opt.
+    """
+
+    problem: Problem
+    gains: Gains
+
+    @property
+    def Kx(self) -> np.ndarray:
+        return self.gains.Kx
+
+    @property
+    def Ku(self) -> np.ndarray:
+        return self.gains.Ku
+
+    @property
+    def k_off(self) -> np.ndarray:
+        return self.gains.k_off
+
+    @property
+    def J_opt(self) -> float | None:
+        """Exact optimal cost for the problem's x_0 and u_{-d..-1} (None for an infinite horizon)."""
+        return self.gains.J_opt
+
+    @property
+    def average_cost(self) -> float | None:
+        """Exact average cost per step of the stationary law (infinite horizon), else None."""
+        return average_cost(self.problem, self.gains) if self.problem.infinite else None
+
+    def expected_cost(self) -> float:
+        """Exact E[J] of the law by moment propagation (an independent check of J_opt); for an
+        infinite horizon the average cost per step."""
+        if self.problem.infinite:
+            return average_cost(self.problem, self.gains)
+        return expected_cost(self.problem, self.gains)
+
+    def simulate(self, runs: int = 10_000, seed: int = 0, steps: int = WINDOW,
+                 keep_paths: bool = False) -> MonteCarloResult:
+        """Monte Carlo of the closed loop.
+
+        Parameters
+        ----------
+        runs : int
+            Number of runs (>= 2).
+        seed : int
+            Seed of numpy's default generator.
+        steps : int
+            Infinite horizon only: the window the stationary law runs over (costs per run are
+            then totals over the window; divide by ``steps`` for the cost per step).
+        keep_paths : bool
+            Keep x and u of every run (needed by :meth:`plot`).
+
+        Returns
+        -------
+        MonteCarloResult
+            ``costs`` per run, ``mean``, ``stderr``; ``x``, ``u`` with ``keep_paths``.
+        """
+        problem, gains = self.problem, self.gains
+        if problem.infinite:
+            problem, gains = window_problem(problem, steps), held(gains, steps)
+        return run_monte_carlo(problem, gains_law(gains), runs, seed, keep_paths=keep_paths)
+
+    def plot(self, path: str | Path | None = None, runs: int = 2000, seed: int = 0):
+        """Mean and 10-90% band of state and input over ``runs`` runs: a matplotlib Figure
+        (also written as PNG to ``path`` if given)."""
+        r = self.simulate(runs=runs, seed=seed, keep_paths=True)
+        problem = window_problem(self.problem, WINDOW) if self.problem.infinite else self.problem
+        return plot_trajectories(problem, [("optimal (Theorem 2)", r)], path)
+
+    def _gains_for(self, past_horizon: str) -> Gains:
+        """The gains with the appended stationary law when the C runs past the horizon on it."""
+        if past_horizon == "stationary" and not self.problem.infinite:
+            return synthesize_gains(self.problem, with_stationary=True)
+        return self.gains
+
+    def generate(self, out_dir: str | Path | None = None, *, scalar: str = "double",
+                 past_horizon: str | None = None, prefix: str | None = None,
+                 force: bool = False) -> GeneratedController:
+        """The C99 controller (header, const tables, runtime, CMake and make fragments).
+
+        Parameters
+        ----------
+        out_dir : path, optional
+            Write the files there (atomically; a non-empty folder needs ``force``); None keeps
+            them in memory (``.files``).
+        scalar : {"double", "float"}
+        past_horizon : {"error", "hold", "stationary"}, optional
+            What the C step does past the horizon (default: the spec default, "error").
+        prefix : str, optional
+            C identifier prefix (default: the problem's name).
+        """
+        past = past_horizon or CODEGEN_DEFAULTS["past_horizon"]
+        out = None if out_dir is None else check_folder(out_dir, force=force)
+        gen = render_controller(self.problem, self._gains_for(past), scalar=scalar,
+                                past_horizon=past, prefix=prefix)
+        if out is not None:
+            write_tree_atomic(gen.files, out, force=force)
+        return gen
+
+    def verify(self, *, scalar: str = "double", past_horizon: str | None = None,
+               cc: str = "gcc", paths: int = 4, steps: int | None = None,
+               seed: int = 0) -> VerifyReport:
+        """Compile the generated C with the strict flags and replay it against the golden
+        model: every u_k and status compared bit for bit (``.ok``, ``.max_ulp``, ``.lines()``)."""
+        past = past_horizon or CODEGEN_DEFAULTS["past_horizon"]
+        return verify_problem(self.problem, self._gains_for(past), scalar=scalar,
+                              past_horizon=past, runner=HostRunner(cc), steps=steps,
+                              paths=paths, seed=seed)
+
+
+def synthesize(problem: Problem) -> Design:
+    """The optimal law of ``problem`` (seed 000, Theorem 2; stationary for an infinite horizon).
+
+    Parameters
+    ----------
+    problem : Problem
+        From :func:`tvlqg.make_problem`, :func:`tvlqg.load_spec` or
+        :func:`tvlqg.from_statespace`.
+
+    Returns
+    -------
+    Design
+
+    Raises
+    ------
+    tvlqg.common.errors.SynthesisError
+        No unique optimum (Omega_k not positive definite at some k), an overflow (named with
+        its quantity and step), or, for an infinite horizon, a closed loop that no law makes
+        mean-square stable (with the reason).
+    """
+    return Design(problem=problem, gains=synthesize_gains(problem))
