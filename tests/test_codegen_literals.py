@@ -49,7 +49,7 @@ def test_generated_table_literals_parse_back_to_the_table_bits(scalar):
     gen = render_controller(p, g, scalar=scalar, past_horizon="error", prefix="lit")
     text = gen.files["lit_data.c"].decode()
     for name, array in gen.tables.table_arrays().items():
-        body = re.search(rf"lit_{name}\[\d+\] = \{{(.*?)\}};", text, re.S).group(1)
+        body = re.search(rf"lit_{name}\[\d+\] LIT_TABLE_ATTR = \{{(.*?)\}};", text, re.S).group(1)
         body = re.sub(r"/\*.*?\*/", "", body, flags=re.S)
         lits = [t for t in re.split(r"[\s,]+", body) if t]
         parsed = np.array([parse_c_literal(t, scalar) for t in lits], dtype=array.dtype)
