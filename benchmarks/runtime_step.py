@@ -101,8 +101,8 @@ def random_controller(n, m, d, scalar, seed=0):
     rng = np.random.default_rng(seed)
     T = STEPS
     z = lambda *s: np.zeros(s)  # noqa: E731
-    p = Problem(name="bench", horizon=T - 1, delays=(0, d) if d else (0,), C=z(T, n, n),
-                Cbar=z(T, n, n), D=z(d + 1, T, n, m), Dbar=z(d + 1, T, n, m), phi2=z(T),
+    p = Problem(name="bench", horizon=T - 1, delays=(0, d) if d else (0,), A=z(T, n, n),
+                Abar=z(T, n, n), B=z(d + 1, T, n, m), Bbar=z(d + 1, T, n, m), phi2=z(T),
                 w_mean=z(T, n), w_cov=z(T, n, n), rho=z(T, n), Q=z(T, n, n), R=z(T, m, m),
                 P_terminal=z(n, n), x0=z(n), u_past=0.01 * rng.standard_normal((d, m)))
     # small gains keep the inputs bounded (no denormals, no overflow) over long runs

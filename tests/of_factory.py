@@ -13,10 +13,10 @@ def random_sensor(rng, p, q=2, g_var=0.3, hbar=0.5, x0_cov=True) -> Sensor:
     E = rng.standard_normal((T, q, q)) * 0.3
     X = rng.standard_normal((n, n)) * 0.4
     return Sensor(
-        H=rng.standard_normal((T, q, n)),
-        Hbar=hbar * rng.standard_normal((T, q, n)),
+        C=rng.standard_normal((T, q, n)),
+        Cbar=hbar * rng.standard_normal((T, q, n)),
         g_var=np.full(T, g_var),
-        e_cov=E @ E.transpose(0, 2, 1) + 0.2 * np.eye(q),
+        v_cov=E @ E.transpose(0, 2, 1) + 0.2 * np.eye(q),
         x0_cov=X @ X.T + 0.1 * np.eye(n) if x0_cov else np.zeros((n, n)),
     )
 

@@ -26,9 +26,9 @@ def affine_terms(p, sol, printed_phi: bool):
     Oinv = np.linalg.inv(sol.Omega)
     Oinv = _zeros_beyond(Oinv, T, ext)
     D = np.zeros((d + 1, T + ext, n, m))
-    D[:, :T] = p.D
+    D[:, :T] = p.B
     Db = np.zeros_like(D)
-    Db[:, :T] = p.Dbar
+    Db[:, :T] = p.Bbar
     wm = _zeros_beyond(p.w_mean, T, ext)
     rho = _zeros_beyond(p.rho, T, ext)
     Phi = np.zeros((T + ext, n))
@@ -44,7 +44,7 @@ def affine_terms(p, sol, printed_phi: bool):
             s -= Mj[k + i, d - i].T @ Oinv[k + i] @ Sig[k + i]
         Sig[k] = s
         kk = np.linalg.solve(sol.Omega[k], s)
-        C, Cb, Pn = p.C[k], p.Cbar[k], P[k + 1]
+        C, Cb, Pn = p.A[k], p.Abar[k], P[k + 1]
         if printed_phi:  # (16): C'(P wm - M'Omega^{-1}Sigma + Phi_{k+1}) + Cbar'P rho
             Phi[k] = C.T @ (Pn @ wm[k] - sol.M[k].T @ kk + Phi[k + 1]) + Cb.T @ Pn @ rho[k]
         else:
@@ -61,7 +61,7 @@ def cost_eq19(p, sol, Sig, Phi, su0=None):
     Mj = lambda k, j: sol.Mj[k, j] if 0 <= j < d and k < T else 0.0 * sol.Mj[0, 0]  # noqa: E731
     J = x0 @ sol.P[0] @ x0 + 2 * sum(x0 @ Pj(0, j) @ up[j] for j in range(d))
     for j in range(min(d, T)):
-        Dd, Dbd = p.D[d, j], p.Dbar[d, j]
+        Dd, Dbd = p.B[d, j], p.Bbar[d, j]
         J += up[j] @ (Dd.T @ sol.P[j + 1] @ Dd + p.phi2[j] * Dbd.T @ sol.P[j + 1] @ Dbd) @ up[j]
         for i in range(d):
             J += 2 * up[j] @ Dd.T @ Pj(j + 1, i - j - 1) @ up[i]
@@ -86,8 +86,8 @@ def cost_eq28(p, sol, Sig, Phi, trace_upper="d", fixed_index=False, su0=None):
     d, T = p.d, p.steps
     up, x0 = p.u_past, p.x0
     n, m = p.n, p.m
-    Dm = lambda idx, t: p.D[idx, t] if idx <= d and t < T else np.zeros((n, m))  # noqa: E731
-    Dbm = lambda idx, t: p.Dbar[idx, t] if idx <= d and t < T else np.zeros((n, m))  # noqa: E731
+    Dm = lambda idx, t: p.B[idx, t] if idx <= d and t < T else np.zeros((n, m))  # noqa: E731
+    Dbm = lambda idx, t: p.Bbar[idx, t] if idx <= d and t < T else np.zeros((n, m))  # noqa: E731
     Pj = lambda k, j: sol.Pj[k, j] if 0 <= j < d and k <= T else np.zeros((n, m))  # noqa: E731
     Mj = lambda k, j: sol.Mj[k, j] if 0 <= j < d and k < T else np.zeros((m, m))  # noqa: E731
     J = x0 @ sol.P[0] @ x0 + 2 * sum(x0 @ Pj(0, j) @ up[j] for j in range(d))

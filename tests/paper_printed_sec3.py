@@ -9,7 +9,8 @@ Printed (one delay d; Q_w is the seed's second moment E[w w']):
     Sigma_{k+1} = C Sigma C' - K_k (H Sigma' C') + phi2 [Cbar (Sigma + xhat xhat') Cbar'
                   + Dbar_0 u_k u_k' Dbar_0' + Dbar_d u_{k-d} u_{k-d}' Dbar_d'] + Q_w
 
-``innovation`` and ``cross_terms`` switch single corrections on, to measure each one alone.
+``innovation`` and ``cross_terms`` switch single corrections on, to measure each one alone
+(``innovation="H"``: the innovation z - H xhat with the sensor matrix, the seed's H = ``Sensor.C``).
 Batched like tvlqg.design.estimator: xhat (R, n), Sigma (R, n, n), hist (R, d, m), u (R, m), z (R, q).
 """
 
@@ -23,12 +24,12 @@ from tvlqg.design.estimator import estimator_gain
 def printed_step(p, s, k, xhat, Sigma, hist, u, z, innovation="C"):
     d = p.d
     assert set(p.delays) <= {0, d}, "the printed Lemma 2 has the delays 0 and d only"
-    C, Cb = p.C[k], p.Cbar[k]
+    C, Cb = p.A[k], p.Abar[k]
     K, L = estimator_gain(p, s, k, xhat, Sigma)  # the printed gain is the right one
-    Mz = C if innovation == "C" else s.H[k]
+    Mz = C if innovation == "C" else s.C[k]
     ud = hist[:, 0] if d else np.zeros_like(u)
-    xn = xhat @ C.T + u @ p.D[0, k].T + ud @ p.D[d, k].T + np.einsum("riq,rq->ri", K, z - xhat @ Mz.T)
-    Db0, Dbd = p.Dbar[0, k], p.Dbar[d, k]
+    xn = xhat @ C.T + u @ p.B[0, k].T + ud @ p.B[d, k].T + np.einsum("riq,rq->ri", K, z - xhat @ Mz.T)
+    Db0, Dbd = p.Bbar[0, k], p.Bbar[d, k]
     second = Sigma + np.einsum("ri,rj->rij", xhat, xhat)
     bracket = (Cb @ second @ Cb.T + np.einsum("ri,rj->rij", u @ Db0.T, u @ Db0.T)
                + np.einsum("ri,rj->rij", ud @ Dbd.T, ud @ Dbd.T))

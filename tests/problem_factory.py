@@ -41,7 +41,7 @@ def random_problem(rng, n=3, m=2, d=3, N=12, delays=None, phi2=0.3, affine=True,
     E = rng.standard_normal((n, n))
     Pt = E @ E.T / n
     return Problem(
-        name=name, horizon=N, delays=delays, C=C, Cbar=Cbar, D=D, Dbar=Dbar,
+        name=name, horizon=N, delays=delays, A=C, Abar=Cbar, B=D, Bbar=Dbar,
         phi2=np.full(T, phi2), w_mean=w_mean, w_cov=w_cov, rho=rho, Q=Q, R=R, P_terminal=Pt,
         x0=rng.standard_normal(n), u_past=rng.standard_normal((d, m)),
     )

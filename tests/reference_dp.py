@@ -39,18 +39,18 @@ def augmented_matrices(p, k):
     nz = n + d * m
     A = np.zeros((nz, nz))
     Ab = np.zeros((nz, nz))
-    A[:n, :n] = p.C[k]
-    Ab[:n, :n] = p.Cbar[k]
+    A[:n, :n] = p.A[k]
+    Ab[:n, :n] = p.Abar[k]
     for j in range(d):  # slot j holds u_{k-d+j}, which enters x_{k+1} through D_{d-j}(k)
         cols = slice(n + j * m, n + (j + 1) * m)
-        A[:n, cols] = p.D[d - j, k]
-        Ab[:n, cols] = p.Dbar[d - j, k]
+        A[:n, cols] = p.B[d - j, k]
+        Ab[:n, cols] = p.Bbar[d - j, k]
         if j >= 1:  # shift: slot j of z_k becomes slot j-1 of z_{k+1}
             A[n + (j - 1) * m:n + j * m, cols] = np.eye(m)
     B = np.zeros((nz, m))
     Bb = np.zeros((nz, m))
-    B[:n] = p.D[0, k]
-    Bb[:n] = p.Dbar[0, k]
+    B[:n] = p.B[0, k]
+    Bb[:n] = p.Bbar[0, k]
     if d:
         B[n + (d - 1) * m:] = np.eye(m)
     return A, Ab, B, Bb

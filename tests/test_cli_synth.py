@@ -68,7 +68,7 @@ def test_synth_error_is_one_line_and_writes_nothing(tmp_path):
 def test_synth_reports_missing_unique_optimum(tmp_path):
     spec = tmp_path / "neg.toml"
     spec.write_text(
-        'name = "neg"\nhorizon = 3\n[plant]\nC = [[1.0]]\n[plant.D]\n0 = [[1.0]]\n'
+        'name = "neg"\nhorizon = 3\n[plant]\nA = [[1.0]]\n[plant.B]\n0 = [[1.0]]\n'
         '[cost]\nQ = [[1.0]]\nR = [[[1.0]], [[1.0]], [[-5.0]], [[1.0]]]\nP_terminal = [[1.0]]\n'
         'allow_indefinite = true\n[initial]\nx0 = [1.0]\n'
     )

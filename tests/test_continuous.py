@@ -138,10 +138,10 @@ def test_from_statespace_fopdt_transfer_function_gets_two_slots():
     a = np.exp(-0.2)
     b = float(control.tf2ss(tf).B[0, 0])
     # one state x with dx/dt = -0.2 x + b u: the two slots' gains sum to the delay-free gain
-    total = problem.D[2, 0, 0, 0] + problem.D[3, 0, 0, 0]
+    total = problem.B[2, 0, 0, 0] + problem.B[3, 0, 0, 0]
     assert abs(total - b * (1 - a) / 0.2) < 1e-12
-    assert abs(problem.D[2, 0, 0, 0] - b * (1 - np.exp(-0.2 * 0.7)) / 0.2) < 1e-12
-    assert abs(problem.C[0, 0, 0] - a) < 1e-15
+    assert abs(problem.B[2, 0, 0, 0] - b * (1 - np.exp(-0.2 * 0.7)) / 0.2) < 1e-12
+    assert abs(problem.A[0, 0, 0] - a) < 1e-15
     # Van Loan for one state: int_0^1 e^{-0.4 s} 0.01 ds
     assert abs(problem.w_cov[0, 0, 0] - 0.01 * (1 - np.exp(-0.4)) / 0.4) < 1e-15
 

@@ -94,7 +94,7 @@ def test_theorem3_offset_design_cost_and_noise_term(des):
 def test_example1_noise_cannot_be_output_feedback_controlled_by_these_laws():
     doc = tomllib.loads((ROOT / "examples" / "paper_example1.toml").read_text())
     p = problem_from_document(doc, None)  # phi2 = 1, rho = 0.6
-    s = make_sensor(p, H=[[1.0]], e_cov=[[1e-6]], x0_cov=[[0.1]])  # a nearly perfect sensor
+    s = make_sensor(p, C=[[1.0]], v_cov=[[1e-6]], x0_cov=[[0.1]])  # a nearly perfect sensor
     g = synthesize(p)
     assert g.J_opt == pytest.approx(85.93633, abs=1e-4)
     assert closed_loop_moments(p, s, g).cost > 1e7  # 1.14e7

@@ -55,12 +55,12 @@ def one_step_samples(p, s, k, R, seed):
     nw = rng.standard_normal((R, n + 1)) @ noise_factor(p, k).T
     nu, w = nw[:, 0], nw[:, 1:] + p.w_mean[k]
     g = np.sqrt(s.g_var[k]) * rng.standard_normal(R)
-    e = rng.standard_normal((R, q)) @ np.linalg.cholesky(s.e_cov[k]).T
+    e = rng.standard_normal((R, q)) @ np.linalg.cholesky(s.v_cov[k]).T
     H_ = np.broadcast_to(hist, (R, d, m))
     U = np.broadcast_to(u, (R, m))
-    z = x @ s.H[k].T + g[:, None] * (x @ s.Hbar[k].T) + e
-    xn = (x @ p.C[k].T + input_terms(p.D, k, H_, U)
-          + nu[:, None] * (x @ p.Cbar[k].T + input_terms(p.Dbar, k, H_, U)) + w)
+    z = x @ s.C[k].T + g[:, None] * (x @ s.Cbar[k].T) + e
+    xn = (x @ p.A[k].T + input_terms(p.B, k, H_, U)
+          + nu[:, None] * (x @ p.Abar[k].T + input_terms(p.Bbar, k, H_, U)) + w)
     prior = (np.broadcast_to(xhat, (R, n)), np.broadcast_to(Sigma, (R, n, n)))
     return prior, H_, U, z, xn
 
@@ -82,7 +82,7 @@ def test_one_step_mean_and_covariance_are_exact(seed):
     assert zm.max() < 4 and zc.max() < 4, (zm, zc)
     # orthogonality of the error to the innovation: the gain minimizes E[eps eps']
     eps = xn - x1
-    inn = z - xh @ s.H[k].T
+    inn = z - xh @ s.C[k].T
     C = np.einsum("ri,rj->rij", eps, inn)
     assert _z(C.mean(axis=0), C.std(axis=0, ddof=1) / np.sqrt(len(eps))).max() < 4
 
@@ -108,7 +108,7 @@ def test_missing_measurement_is_the_time_update():
     rng = np.random.default_rng(0)
     xh, hist, u = rng.standard_normal((4, 2)), rng.standard_normal((4, 3, 1)), rng.standard_normal((4, 1))
     Sg = np.broadcast_to(np.eye(2) * 0.7, (4, 2, 2))
-    blind = replace(s, H=np.zeros_like(s.H), Hbar=np.zeros_like(s.Hbar))  # then K = 0
+    blind = replace(s, C=np.zeros_like(s.C), Cbar=np.zeros_like(s.Cbar))  # then K = 0
     a = estimator_step(p, s, 2, xh, Sg, hist, u, None)
     b = estimator_step(p, blind, 2, xh, Sg, hist, u, rng.standard_normal((4, 2)))
     np.testing.assert_allclose(a[0], b[0], rtol=1e-14, atol=1e-14)
@@ -118,8 +118,8 @@ def test_missing_measurement_is_the_time_update():
 
 def test_conditionally_gaussian_case_is_exact_at_every_step():
     p, s = random_case(6, n=2, m=2, q=2, N=8, delays=(0, 1, 3))
-    p = replace(p, Cbar=np.zeros_like(p.Cbar))
-    s = replace(s, Hbar=np.zeros_like(s.Hbar))
+    p = replace(p, Abar=np.zeros_like(p.Abar))
+    s = replace(s, Cbar=np.zeros_like(s.Cbar))
     law = synthesize(p)
     r = simulate_output_feedback(p, s, [Controller("ce", law, Lemma2Estimator(p, s))], 100_000, 7)[0]
     assert _z(r.cov_check_mean, r.cov_check_se).max() < 4
@@ -128,8 +128,8 @@ def test_conditionally_gaussian_case_is_exact_at_every_step():
 
 def test_printed_recursion_fails_the_multistep_check():
     p, s = random_case(6, n=2, m=2, q=2, N=8, delays=(0, 3))
-    p = replace(p, Cbar=np.zeros_like(p.Cbar))
-    s = replace(s, Hbar=np.zeros_like(s.Hbar))
+    p = replace(p, Abar=np.zeros_like(p.Abar))
+    s = replace(s, Cbar=np.zeros_like(s.Cbar))
     law = synthesize(p)
     ok, bad = simulate_output_feedback(p, s, [
         Controller("ce", law, Lemma2Estimator(p, s)),

@@ -62,10 +62,10 @@ def test_golden_float64_is_the_python_estimator(case, mode):
                 Sigma[b] = Sn[0]
             else:
                 K = et.K[k]
-                xn = xhat[b:b + 1] @ p.C[k].T + p.w_mean[k] + uk[b:b + 1] @ p.D[0, k].T
-                xn = xn + np.einsum("jab,rjb->ra", p.D[:0:-1, k], hist[b:b + 1])
+                xn = xhat[b:b + 1] @ p.A[k].T + p.w_mean[k] + uk[b:b + 1] @ p.B[0, k].T
+                xn = xn + np.einsum("jab,rjb->ra", p.B[:0:-1, k], hist[b:b + 1])
                 if z is not None:
-                    xn = xn + (z - xhat[b:b + 1] @ s.H[k].T) @ K.T
+                    xn = xn + (z - xhat[b:b + 1] @ s.C[k].T) @ K.T
             xhat[b] = xn[0]
         hist[:, :-1], hist[:, -1] = hist[:, 1:].copy(), uk
         np.testing.assert_allclose(xh[:, k], xhat, rtol=1e-10, atol=1e-12)

@@ -105,7 +105,7 @@ def _delay(tmp, horizon=30):
     doc = edited(EX1, horizon=horizon)
     if horizon == "infinite":
         del doc["cost"]["P_terminal"]
-    doc["plant"]["D"]["1000000"] = [[0.1]]
+    doc["plant"]["B"]["1000000"] = [[0.1]]
     doc["initial"]["u_past"] = [[0.0]] * 10**6
     return write(tmp, doc)
 
@@ -120,7 +120,7 @@ def _sched(tmp):
 
 def _npz(tmp):
     big_npz(tmp / "big.npz", (100_000, 100_000))
-    return write(tmp, edited(EX1, plant__C={"file": "big.npz", "key": "C"}))
+    return write(tmp, edited(EX1, plant__A={"file": "big.npz", "key": "C"}))
 
 
 def _states(tmp):
@@ -131,7 +131,7 @@ def _states(tmp):
 
 def _q(tmp):  # 10000 measurements: H is read, e_cov (10000 x 10000 per step) is never built
     doc = edited(OF)
-    doc["sensor"]["H"] = [[1.0]] * 10_000
+    doc["sensor"]["C"] = [[1.0]] * 10_000
     return write(tmp, doc)
 
 
@@ -144,11 +144,11 @@ CASES = [
     ("schedule", _sched, ("--json", "out.json"), "horizon"),
     ("generate", _sched, ("-o", "out"), "horizon"),
     ("verify", _sched, (), "horizon"),
-    ("synth", _delay, (), "plant.D.1000000"),
-    ("synth", lambda tmp: _delay(tmp, "infinite"), (), "plant.D.1000000"),
-    ("synth", _npz, ("--json", "out.json"), "plant.C"),
+    ("synth", _delay, (), "plant.B.1000000"),
+    ("synth", lambda tmp: _delay(tmp, "infinite"), (), "plant.B.1000000"),
+    ("synth", _npz, ("--json", "out.json"), "plant.A"),
     ("schedule", _states, (), "schedule.search.max_states"),
-    ("synth", _q, (), "sensor.H"),
+    ("synth", _q, (), "sensor.C"),
     ("simulate", lambda tmp: EX1, ("--runs", 10**8), "--runs"),
     ("simulate", lambda tmp: EX1, ("--runs", 10**8, "--plot", "out.png"), "--runs"),
     ("simulate", lambda tmp: OF, ("--runs", 10**8), "--runs"),
@@ -329,28 +329,28 @@ def test_estimates_bound_the_measured_peak(tmp_path):
 
 def test_npz_header_is_checked_before_the_data_are_read(tmp_path, limit):
     big_npz(tmp_path / "big.npz", (1000, 1000))  # 8 MB declared, 64 bytes stored
-    spec = write(tmp_path, edited(EX1, plant__C={"file": "big.npz", "key": "C"}))
+    spec = write(tmp_path, edited(EX1, plant__A={"file": "big.npz", "key": "C"}))
     limit(10**6)
     with pytest.raises(SpecError) as info:
         load_spec(spec)
-    assert info.value.field == "plant.C"
+    assert info.value.field == "plant.A"
     assert "array 'C' in 'big.npz' (1000x1000, float64) needs about 16 MB" in info.value.reason
     limit(None)
     with pytest.raises(SpecError) as info:  # within the limit the data are read: truncated
         load_spec(spec)
-    assert info.value.field == "plant.C.file" and "truncated" in info.value.reason
+    assert info.value.field == "plant.A.file" and "truncated" in info.value.reason
 
 
 def test_python_api_uses_the_same_limit(limit):
     limit(10**5)
     with pytest.raises(SpecError) as info:
-        make_problem(name="big", horizon=10_000, C=[[1.0]], D={0: [[1.0]]}, Q=[[1.0]],
+        make_problem(name="big", horizon=10_000, A=[[1.0]], B={0: [[1.0]]}, Q=[[1.0]],
                      R=[[1.0]], P_terminal=[[1.0]], x0=[1.0])
     assert info.value.field == "horizon" and "10000 steps" in info.value.reason
 
 
 def test_stationary_rounds_check_themselves(limit):
-    p = make_problem(name="inf", horizon="infinite", C=[[0.5]], D={0: [[1.0]]}, Q=[[1.0]],
+    p = make_problem(name="inf", horizon="infinite", A=[[0.5]], B={0: [[1.0]]}, Q=[[1.0]],
                      R=[[1.0]], x0=[1.0])
     limit(limits.stationary_work(1, 1, 0, 64).nbytes - 1)
     with pytest.raises(SpecError) as info:

@@ -106,8 +106,8 @@ def assert_refused(r, pattern: str, folder: Path, before: set):
 EX1 = example("paper_example1.toml")
 OF = example("output_feedback.toml")
 # C = 1e200: P_30 = C'P_31 C + ... = 1e400 at the first step of the recursion (k = N = 30)
-SF_BIG = with_entry(EX1, "plant.C", [[1e200]])
-OF_BIG = with_entry(OF, "plant.C", [[1e200]])
+SF_BIG = with_entry(EX1, "plant.A", [[1e200]])
+OF_BIG = with_entry(OF, "plant.A", [[1e200]])
 INF_BIG = with_entry(with_entry(SF_BIG, "horizon", "infinite"), "cost.P_terminal", None)
 SCHED, SCHED_CONTROL = TINY_SCHEDULE, TINY_SCHEDULE_CONTROL
 # A_00 = 1e60: without a reading Qf(t)_00 ~ 1e120 t, which passes 1.8e308 first at t = 3; the
@@ -116,9 +116,9 @@ SCHED_BIG = with_entry(SCHED, "schedule.A", [[1e60, 1.0], [0.0, 1.0]])
 SCHED_CONTROL_BIG = with_entry(SCHED_CONTROL, "schedule.A", [[1e200, 1.0], [0.0, 1.0]])
 
 # x1 has eigenvalue 1 and no input; the cost weighs it (refused for an infinite horizon)
-UNIT = dict(C=[[1.0, 0.0], [0.0, 0.5]], D={0: [[0.0], [1.0]]}, Q=np.eye(2))
+UNIT = dict(A=[[1.0, 0.0], [0.0, 0.5]], B={0: [[0.0], [1.0]]}, Q=np.eye(2))
 UNIT_WEIGHTED_DOC = {"name": "unit", "horizon": "infinite",
-                     "plant": {"C": [[1.0, 0.0], [0.0, 0.5]], "D": {"0": [[0.0], [1.0]]}},
+                     "plant": {"A": [[1.0, 0.0], [0.0, 0.5]], "B": {"0": [[0.0], [1.0]]}},
                      "noise": {"w_cov": [[1.0, 0.0], [0.0, 1.0]]},
                      "cost": {"Q": [[1.0, 0.0], [0.0, 1.0]], "R": [[1.0]],
                               "P_terminal": [[0.0, 0.0], [0.0, 0.0]]},
@@ -166,7 +166,7 @@ def test_finite_horizon_with_appended_stationary_law_refuses_unstabilizable_tail
 # each path in Python: the first quantity and its step
 
 def scalar_problem(C, N, **kw):
-    fields = dict(name="s", horizon=N, C=[[C]], D={0: [[1.0]]}, Q=[[1.0]], R=[[1.0]],
+    fields = dict(name="s", horizon=N, A=[[C]], B={0: [[1.0]]}, Q=[[1.0]], R=[[1.0]],
                   P_terminal=[[1.0]], x0=[1.0])
     fields.update(kw)
     return make_problem(**fields)
@@ -196,7 +196,7 @@ def test_monte_carlo_names_state_and_step():
 
 def test_output_feedback_moments_name_quantity_and_step():
     p = scalar_problem(1e10, 40)
-    s = make_sensor(p, H=[[1.0]], e_cov=[[1.0]])
+    s = make_sensor(p, C=[[1.0]], v_cov=[[1.0]])
     with pytest.raises(NonFiniteError, match=r"output feedback: .* at k = \d+ ") as info:
         closed_loop_moments(p, s, zero_input(p))
     assert info.value.k <= first_overflow_step(20.0)  # E[x_k^2] of the open loop bounds them
@@ -204,7 +204,7 @@ def test_output_feedback_moments_name_quantity_and_step():
 
 def test_estimator_names_innovation_covariance():
     p = scalar_problem(2.0, 3)
-    s = make_sensor(p, H=[[1e10]], e_cov=[[1.0]])
+    s = make_sensor(p, C=[[1e10]], v_cov=[[1.0]])
     Sigma = np.full((1, 1, 1), 1e300)  # H Sigma H' = 1e320
     with pytest.raises(NonFiniteError, match=r"estimator: the innovation covariance S_k "
                                              r"overflows at k = 2 "):
@@ -231,7 +231,7 @@ def test_only_the_cost_overflows_when_only_the_noise_is_huge():
 
 
 def test_affine_terms_overflow_while_the_quadratic_part_is_finite():
-    p = scalar_problem(2.0, 30, D={0: [[1e-3]]}, w_mean=[1e303])
+    p = scalar_problem(2.0, 30, B={0: [[1e-3]]}, w_mean=[1e303])
     with pytest.raises(NonFiniteError, match=r"synthesis: (Sigma_k|Phi_k) overflows at k = "
                                              r"\d+ ") as info:
         coupled_riccati(p)
@@ -302,12 +302,12 @@ def test_float_gain_table_overflow_names_table_and_index(tmp_path):
     # column 1, finite in float64, beyond float32; no step forms differences of huge numbers
     small, big = [[0.5, 0.0], [0.0, 0.5]], [[0.5, 0.0], [0.0, 1e39]]
     C, D = [small, small, big], [[[0.0], [0.0]], [[0.0], [0.0]], [[0.0], [1.0]]]
-    doc = {"name": "big", "horizon": 2, "plant": {"C": C, "D": {"0": D}},
+    doc = {"name": "big", "horizon": 2, "plant": {"A": C, "B": {"0": D}},
            "cost": {"Q": [[1.0, 0.0], [0.0, 1.0]], "R": [[1.0]],
                     "P_terminal": [[1.0, 0.0], [0.0, 1.0]]},
            "initial": {"x0": [1.0, 1.0]}}
     spec = write(tmp_path, doc)
-    g = synthesize(make_problem(name="big", horizon=2, C=C, D={0: D}, Q=np.eye(2), R=[[1.0]],
+    g = synthesize(make_problem(name="big", horizon=2, A=C, B={0: D}, Q=np.eye(2), R=[[1.0]],
                                 P_terminal=np.eye(2), x0=[1.0, 1.0]))
     assert np.all(np.isfinite(g.Kx)) and g.Kx[2, 0, 1] == pytest.approx(5e38)  # float64 holds it
     first = tuple(int(i) for i in np.argwhere(np.abs(g.Kx) > F32_MAX)[0])  # float32 does not
@@ -329,9 +329,9 @@ def test_float_initial_state_overflow_names_x0(tmp_path):
 
 def test_float_estimator_table_overflow_names_table_and_index():
     p = scalar_problem(2.0, 3)
-    p = replace(p, C=p.C.copy())
-    p.C[2, 0, 0] = 1e39
-    s = make_sensor(p, H=[[1.0]], e_cov=[[1.0]])
+    p = replace(p, A=p.A.copy())
+    p.A[2, 0, 0] = 1e39
+    s = make_sensor(p, C=[[1.0]], v_cov=[[1.0]])
     with pytest.raises(TvlqgError, match=r"estimator table C\[2\]\[0\]\[0\] = 1e\+39 overflows "
                                          r"float"):
         build_est_tables(p, s, "float", "full")
@@ -341,9 +341,9 @@ def test_float_estimator_table_overflow_names_table_and_index():
 # ---------------------------------------------------------------------------------------------
 # infinite horizon: mean-square stabilizability with marginal modes
 
-def problem(C, D, Q, R=((1.0,),), **kw):
-    n = len(C)
-    fields = dict(name="t", horizon="infinite", C=C, D=D, Q=Q, R=R, x0=[1.0] * n)
+def problem(A, B, Q, R=((1.0,),), **kw):
+    n = len(A)
+    fields = dict(name="t", horizon="infinite", A=A, B=B, Q=Q, R=R, x0=[1.0] * n)
     fields.update(kw)
     return make_problem(**fields)
 
@@ -389,7 +389,7 @@ def test_uncontrolled_weighted_unit_mode_cli(tmp_path):
 
 
 def test_uncontrolled_unit_mode_in_a_delay_system_is_refused():
-    p = problem(C=[[1.0, 0.0], [0.0, 0.5]], D={3: [[0.0], [1.0]]}, Q=np.eye(2),
+    p = problem(A=[[1.0, 0.0], [0.0, 0.5]], B={3: [[0.0], [1.0]]}, Q=np.eye(2),
                 u_past=[[0.0]] * 3)
     with pytest.raises(SynthesisError, match=r"eigenvalue 1 .*cannot be moved"):
         synthesize(p)
@@ -398,7 +398,7 @@ def test_uncontrolled_unit_mode_in_a_delay_system_is_refused():
 def test_unweighted_noise_free_unit_mode_is_refused_with_advice():
     """Decision (docs/derivation.md): the average cost is finite, but the closed loop is not
     mean-square stable; the mode cannot change the law, so the user is told to remove it."""
-    p = problem(C=[[1.0, 0.0], [0.0, 0.5]], D={0: [[0.0], [1.0]]}, Q=np.diag([0.0, 1.0]))
+    p = problem(A=[[1.0, 0.0], [0.0, 0.5]], B={0: [[0.0], [1.0]]}, Q=np.diag([0.0, 1.0]))
     with pytest.raises(SynthesisError, match=r"eigenvalue 1 .*remove the mode from the model"):
         synthesize(p)
     # independent: w = e_1 is a left eigenvector of A for 1 with w'B = 0 (PBH)
@@ -416,7 +416,7 @@ def test_controllable_unit_mode_gives_the_dare_law(C, D):
     C, D = np.array(C), np.array(D)
     n, m = D.shape
     Q, R = np.eye(n), 2.0 * np.eye(m)
-    g = synthesize(problem(C=C, D={0: D}, Q=Q, R=R))
+    g = synthesize(problem(A=C, B={0: D}, Q=Q, R=R))
     P = solve_discrete_are(C, D, Q, R)
     K = np.linalg.solve(R + D.T @ P @ D, D.T @ P @ C)
     assert np.max(np.abs(g.Kx[0] - K)) <= 1e-9 * np.max(np.abs(K))
@@ -426,7 +426,7 @@ def test_controllable_unit_mode_gives_the_dare_law(C, D):
 
 def test_stable_uncontrolled_mode_at_0999_is_accepted():
     C, D = np.diag([0.999, 1.2]), np.array([[0.0], [1.0]])
-    g = synthesize(problem(C=C, D={0: D}, Q=np.eye(2), w_cov=np.eye(2)))
+    g = synthesize(problem(A=C, B={0: D}, Q=np.eye(2), w_cov=np.eye(2)))
     P = solve_discrete_are(C, D, np.eye(2), np.eye(1))  # (C, D) is stabilizable
     K = np.linalg.solve(1.0 + D.T @ P @ D, D.T @ P @ C)
     assert np.max(np.abs(g.Kx[0] - K)) <= 1e-9 * np.max(np.abs(K))
@@ -436,7 +436,7 @@ def test_stable_uncontrolled_mode_at_0999_is_accepted():
 
 def test_deterministically_stabilizable_but_not_mean_square_stabilizable_is_refused():
     a, ab, b, bb, phi2 = 2.0, 1.0, 1.0, 3.0, 1.0
-    p = problem(C=[[a]], Cbar=[[ab]], D={0: [[b]]}, Dbar={0: [[bb]]}, phi2=phi2, Q=[[1.0]])
+    p = problem(A=[[a]], Abar=[[ab]], B={0: [[b]]}, Bbar={0: [[bb]]}, phi2=phi2, Q=[[1.0]])
     with pytest.raises(SynthesisError, match=r"not mean-square stabilizable"):
         synthesize(p)
     # independent: u = -k x gives E[x+^2] = ((a - b k)^2 + phi2 (ab - bb k)^2) E[x^2]; its minimum
@@ -447,8 +447,8 @@ def test_deterministically_stabilizable_but_not_mean_square_stabilizable_is_refu
 
 
 def test_mean_square_stabilizable_noisy_delay_plant_is_accepted():
-    p = problem(C=[[2.0]], Cbar=[[1.0]], D={0: [[3.0]], 5: [[2.0]]},
-                Dbar={0: [[1.0]], 5: [[2.0]]}, phi2=1.0, Q=[[1.0]], u_past=[[0.0]] * 5)
+    p = problem(A=[[2.0]], Abar=[[1.0]], B={0: [[3.0]], 5: [[2.0]]},
+                Bbar={0: [[1.0]], 5: [[2.0]]}, phi2=1.0, Q=[[1.0]], u_past=[[0.0]] * 5)
     g = synthesize(p)  # Example 1 of the seed with an infinite horizon
     F, Fb = law_closed_loop(p, g)
     assert dense_radius(F, Fb, 1.0) == pytest.approx(g.ms_radius, rel=1e-9)
@@ -456,7 +456,7 @@ def test_mean_square_stabilizable_noisy_delay_plant_is_accepted():
 
 
 def test_undetectable_unstable_mode_is_refused():
-    p = problem(C=[[2.0]], D={0: [[1.0]]}, Q=[[0.0]])
+    p = problem(A=[[2.0]], B={0: [[1.0]]}, Q=[[0.0]])
     with pytest.raises(SynthesisError, match=r"not detectable"):
         synthesize(p)
     # independent: with Q = 0 the cost-to-go is 0, so the optimal law is u = 0 and x+ = 2 x
@@ -465,8 +465,8 @@ def test_undetectable_unstable_mode_is_refused():
 
 def test_long_noisy_delay_ring_uses_the_splitting_and_agrees_with_the_dense_map():
     for Cbar, stable in ((0.3, True), (1.5, False)):
-        p = problem(C=[[1.05]], Cbar=[[Cbar]], D={0: [[1.0]], 25: [[0.2]]},
-                    Dbar={0: [[0.2]]}, phi2=1.0, Q=[[1.0]], u_past=[[0.0]] * 25)
+        p = problem(A=[[1.05]], Abar=[[Cbar]], B={0: [[1.0]], 25: [[0.2]]},
+                    Bbar={0: [[0.2]]}, phi2=1.0, Q=[[1.0]], u_past=[[0.0]] * 25)
         assert p.n + p.d * p.m > stationary.DENSE_MAX
         g = synthesize(p.with_horizon(400))  # the law after many iterations, dense check below
         F, Fb = law_closed_loop(p, g)

@@ -98,7 +98,7 @@ def test_gains_law_and_json_shapes():
 
 
 def scalar_problem(R, N=4, **kw):
-    fields = dict(name="s", horizon=N, C=[[1.0]], D={0: [[1.0]]}, Q=[[1.0]], R=R,
+    fields = dict(name="s", horizon=N, A=[[1.0]], B={0: [[1.0]]}, Q=[[1.0]], R=R,
                   P_terminal=[[1.0]], x0=[1.0], allow_indefinite=True)
     fields.update(kw)
     return make_problem(**fields)
@@ -128,7 +128,7 @@ def test_stationary_gains_are_the_long_horizon_limit():
 
 def test_stationary_gains_report_non_stabilizable_plant():
     # x+ = (2 + nu) x + (1 + 3 nu) u: the input noise defeats any law (P grows like 2.5^k)
-    p = make_problem(name="bad", horizon="infinite", C=[[2.0]], Cbar=[[1.0]], D={0: [[1.0]]},
-                     Dbar={0: [[3.0]]}, phi2=1.0, Q=[[1.0]], R=[[1.0]], P_terminal=[[1.0]], x0=[1.0])
+    p = make_problem(name="bad", horizon="infinite", A=[[2.0]], Abar=[[1.0]], B={0: [[1.0]]},
+                     Bbar={0: [[3.0]]}, phi2=1.0, Q=[[1.0]], R=[[1.0]], P_terminal=[[1.0]], x0=[1.0])
     with pytest.raises(SynthesisError, match="not mean-square stabilizable"):
         synthesize(p)

@@ -33,7 +33,7 @@ def run_cli(*args, cwd=None):
 
 def with_C(tmp_path: Path, ref) -> Path:
     doc = copy.deepcopy(BASE)
-    doc["plant"]["C"] = ref
+    doc["plant"]["A"] = ref
     path = tmp_path / "spec.json"
     path.write_text(json.dumps(doc))
     return path
@@ -117,19 +117,19 @@ def _directory(p):
 
 
 NPZ = [
-    (_garbage, "plant.C.file", "not a NumPy .npz archive"),
-    (_text, "plant.C.file", "not a NumPy .npz archive"),
-    (_npy, "plant.C.file", "is not an .npz archive (it is one .npy array"),
-    (_bad_crc, "plant.C.file", "corrupt .npz archive (BadZipFile: Bad CRC-32"),
-    (_truncated_zip, "plant.C.file", "not a NumPy .npz archive"),
-    (_truncated_member, "plant.C.file", "truncated"),
-    (_not_npy, "plant.C.file", "corrupt .npz archive (ValueError"),
-    (_bad_header, "plant.C.file", "corrupt .npz archive (ValueError"),
-    (_version3, "plant.C.file", ".npy format version 3.0 is not supported"),
-    (_objects, "plant.C", "holds Python objects (it would need pickle"),
-    (_other_key, "plant.C.key", "no array 'C' in 'data.npz' (it has: A)"),
-    (_empty, "plant.C.key", "(it has: none)"),
-    (_directory, "plant.C.file", "not a file"),
+    (_garbage, "plant.A.file", "not a NumPy .npz archive"),
+    (_text, "plant.A.file", "not a NumPy .npz archive"),
+    (_npy, "plant.A.file", "is not an .npz archive (it is one .npy array"),
+    (_bad_crc, "plant.A.file", "corrupt .npz archive (BadZipFile: Bad CRC-32"),
+    (_truncated_zip, "plant.A.file", "not a NumPy .npz archive"),
+    (_truncated_member, "plant.A.file", "truncated"),
+    (_not_npy, "plant.A.file", "corrupt .npz archive (ValueError"),
+    (_bad_header, "plant.A.file", "corrupt .npz archive (ValueError"),
+    (_version3, "plant.A.file", ".npy format version 3.0 is not supported"),
+    (_objects, "plant.A", "holds Python objects (it would need pickle"),
+    (_other_key, "plant.A.key", "no array 'C' in 'data.npz' (it has: A)"),
+    (_empty, "plant.A.key", "(it has: none)"),
+    (_directory, "plant.A.file", "not a file"),
 ]
 
 
@@ -151,7 +151,7 @@ def test_npz_reader_keeps_what_numpy_load_accepted(tmp_path):
                        ("z.npz", lambda p: np.savez_compressed(p, C=C))]:
         save(tmp_path / name)
         p = load_spec(with_C(tmp_path, {"file": name, "key": "C"}))
-        assert np.array_equal(p.C[0], C)
+        assert np.array_equal(p.A[0], C)
     big = np.arange(6.0).reshape(2, 3, order="F")
     np.savez(tmp_path / "g.npz", C=np.asfortranarray(big))
     with pytest.raises(SpecError) as info:  # read in the right order: shape (2, 3) reported
@@ -215,7 +215,7 @@ def test_cli_reports_corrupt_npz_in_one_line(tmp_path):
     spec = with_C(tmp_path, {"file": "data.npz", "key": "C"})
     r = run_cli("synth", spec, "--json", tmp_path / "out.json")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
-    assert "plant.C.file: cannot read 'data.npz': corrupt .npz archive" in r.stderr
+    assert "plant.A.file: cannot read 'data.npz': corrupt .npz archive" in r.stderr
     assert not (tmp_path / "out.json").exists()
 
 

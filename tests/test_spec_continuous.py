@@ -27,7 +27,7 @@ def test_fopdt_spec_equals_from_statespace():
                         P_terminal=5.0, horizon=60, w_intensity=[[0.02]], Bbar=[[0.04]],
                         phi2=1.0, x0=[2.0], name="fopdt")
     assert p.delays == q.delays == (2, 3)
-    for key in ("C", "D", "Dbar", "w_cov", "Q", "R", "P_terminal", "phi2"):
+    for key in ("A", "B", "Bbar", "w_cov", "Q", "R", "P_terminal", "phi2"):
         np.testing.assert_allclose(getattr(p, key), getattr(q, key), rtol=1e-14, atol=0,
                                    err_msg=key)
 
@@ -35,8 +35,8 @@ def test_fopdt_spec_equals_from_statespace():
 def test_dead_time_ignoring_baseline_is_lqr_of_the_plant_without_dead_time():
     p = load_spec(FOPDT)
     g = delay_ignoring(p)
-    a, b = float(p.C[0, 0, 0]), float(p.D[2, 0, 0, 0] + p.D[3, 0, 0, 0])
-    bb = float(p.Dbar[2, 0, 0, 0] + p.Dbar[3, 0, 0, 0])
+    a, b = float(p.A[0, 0, 0]), float(p.B[2, 0, 0, 0] + p.B[3, 0, 0, 0])
+    bb = float(p.Bbar[2, 0, 0, 0] + p.Bbar[3, 0, 0, 0])
     # scalar Riccati recursion of x+ = a x + (b + nu bb) u, phi2 = 1, backwards from P_61 = 5
     P, K = 5.0, []
     for _ in range(61):
@@ -48,7 +48,7 @@ def test_dead_time_ignoring_baseline_is_lqr_of_the_plant_without_dead_time():
 
 
 BAD = [
-    (lambda d: d["plant"].update(C=[[1.0]]), "plant.C"),
+    (lambda d: d["plant"].update(A=[[1.0]]), "plant.A"),
     (lambda d: d.setdefault("noise", {}).update(w_cov=[[1.0]]), "noise.w_cov"),
     (lambda d: d["plant"]["continuous"].update(tau=5.0), "plant.continuous.tau"),
     (lambda d: d["plant"]["continuous"].pop("dt"), "plant.continuous.dt"),

@@ -14,39 +14,39 @@ from tvlqg.spec.document import load_spec_document
 
 TWO_STATES = {
     "name": "two", "horizon": 3,
-    "plant": {"C": [[1.0, 0.1], [0.0, 1.0]], "D": {"0": [[0.0], [1.0]], "1": [[0.5], [0.0]]}},
+    "plant": {"A": [[1.0, 0.1], [0.0, 1.0]], "B": {"0": [[0.0], [1.0]], "1": [[0.5], [0.0]]}},
     "cost": {"Q": [[1.0, 0.0], [0.0, 1.0]], "R": [[1.0]], "P_terminal": [[1.0, 0.0], [0.0, 1.0]]},
     "initial": {"x0": [1.0, 0.0], "u_past": [[0.0]]},
 }
-SENSOR = {"H": [[1.0, 0.0]], "e_cov": [[0.1]]}
+SENSOR = {"C": [[1.0, 0.0]], "v_cov": [[0.1]]}
 
 DELAY = [
     # the case: a transposed D.1 in a 2-state, 1-input spec
-    ({"plant.D.1": [[0.5, 0.0]]}, "plant.D.1",
-     "expected 2x1 (n = 2 from plant.C, m = 1 from plant.D.0), got 1x2"),
+    ({"plant.B.1": [[0.5, 0.0]]}, "plant.B.1",
+     "expected 2x1 (n = 2 from plant.A, m = 1 from plant.B.0), got 1x2"),
     # ... and when D.1 is the smallest delay, so m cannot be read from it
-    ({"plant.D": {"1": [[0.5, 0.0]], "2": [[1.0], [0.0]]}}, "plant.D.1",
-     "expected 2 x m (n = 2 from plant.C), got 1x2"),
-    ({"plant.D.1": [[0.5, 0.0], [0.0, 1.0]]}, "plant.D.1",
-     "expected 2x1 (n = 2 from plant.C, m = 1 from plant.D.0), got 2x2"),
-    ({"plant.Dbar": {"1": [[0.5, 0.0], [0.0, 1.0]]}}, "plant.Dbar.1",
-     "expected 2x1 (n = 2 from plant.C, m = 1 from plant.D.0), got 2x2"),
-    ({"plant.D": {"1": [[0.5, 0.0], [0.0, 1.0]], "3": [[1.0], [0.0]]}}, "plant.D.3",
-     "expected 2x2 (n = 2 from plant.C, m = 2 from plant.D.1), got 2x1"),
-    ({"plant.C": [TWO_STATES["plant"]["C"]] * 4, "cost.Q": [[1.0]]}, "cost.Q",
-     "expected 2x2 (n = 2 from plant.C[0]), got 1x1"),
-    ({"cost.R": [[1.0, 0.0], [0.0, 1.0]]}, "cost.R", "expected 1x1 (m = 1 from plant.D.0), got 2x2"),
+    ({"plant.B": {"1": [[0.5, 0.0]], "2": [[1.0], [0.0]]}}, "plant.B.1",
+     "expected 2 x m (n = 2 from plant.A), got 1x2"),
+    ({"plant.B.1": [[0.5, 0.0], [0.0, 1.0]]}, "plant.B.1",
+     "expected 2x1 (n = 2 from plant.A, m = 1 from plant.B.0), got 2x2"),
+    ({"plant.Bbar": {"1": [[0.5, 0.0], [0.0, 1.0]]}}, "plant.Bbar.1",
+     "expected 2x1 (n = 2 from plant.A, m = 1 from plant.B.0), got 2x2"),
+    ({"plant.B": {"1": [[0.5, 0.0], [0.0, 1.0]], "3": [[1.0], [0.0]]}}, "plant.B.3",
+     "expected 2x2 (n = 2 from plant.A, m = 2 from plant.B.1), got 2x1"),
+    ({"plant.A": [TWO_STATES["plant"]["A"]] * 4, "cost.Q": [[1.0]]}, "cost.Q",
+     "expected 2x2 (n = 2 from plant.A[0]), got 1x1"),
+    ({"cost.R": [[1.0, 0.0], [0.0, 1.0]]}, "cost.R", "expected 1x1 (m = 1 from plant.B.0), got 2x2"),
     ({"noise.rho": [0.1]}, "noise.rho",
-     "expected a vector of length 2 (n = 2 from plant.C), got length 1"),
+     "expected a vector of length 2 (n = 2 from plant.A), got length 1"),
     ({"initial.u_past": [[0.0, 0.0]]}, "initial.u_past",
-     "expected 1x1 (rows u_{-1}..u_{-1}; d = 1 from plant.D.1, m = 1 from plant.D.0), got 1x2"),
-    ({"plant.Dbar": {"4": [[0.0], [1.0]]}}, "initial.u_past", "d = 4 from plant.Dbar.4"),
-    # output feedback: q from sensor.H
-    ({"sensor": dict(SENSOR, Hbar=[[0.5, 0.0], [0.0, 0.5]])}, "sensor.Hbar",
-     "expected 1x2 (q = 1 from sensor.H, n = 2 from plant.C), got 2x2"),
-    ({"sensor": dict(SENSOR, e_cov=[[0.1, 0.0], [0.0, 0.1]])}, "sensor.e_cov",
-     "expected 1x1 (q = 1 from sensor.H), got 2x2"),
-    ({"sensor": dict(SENSOR, H=[[1.0]])}, "sensor.H", "expected q x 2 (n = 2 from plant.C), got 1x1"),
+     "expected 1x1 (rows u_{-1}..u_{-1}; d = 1 from plant.B.1, m = 1 from plant.B.0), got 1x2"),
+    ({"plant.Bbar": {"4": [[0.0], [1.0]]}}, "initial.u_past", "d = 4 from plant.Bbar.4"),
+    # output feedback: q from sensor.C
+    ({"sensor": dict(SENSOR, Cbar=[[0.5, 0.0], [0.0, 0.5]])}, "sensor.Cbar",
+     "expected 1x2 (q = 1 from sensor.C, n = 2 from plant.A), got 2x2"),
+    ({"sensor": dict(SENSOR, v_cov=[[0.1, 0.0], [0.0, 0.1]])}, "sensor.v_cov",
+     "expected 1x1 (q = 1 from sensor.C), got 2x2"),
+    ({"sensor": dict(SENSOR, C=[[1.0]])}, "sensor.C", "expected q x 2 (n = 2 from plant.A), got 1x1"),
 ]
 
 

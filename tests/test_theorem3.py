@@ -46,9 +46,9 @@ def _e_system_cost(p, K0, K1, eta, xbar, g: Gains) -> float:
     for k in range(T):
         A = np.zeros((nz, nz))
         B = np.zeros((nz, m))
-        A[:n, :n], B[:n] = p.C[k], p.D[0, k]
+        A[:n, :n], B[:n] = p.A[k], p.B[0, k]
         for j in range(d):
-            A[:n, n + j * m:n + (j + 1) * m] = p.D[d - j, k]
+            A[:n, n + j * m:n + (j + 1) * m] = p.B[d - j, k]
             if j:
                 A[n + (j - 1) * m:n + j * m, n + j * m:n + (j + 1) * m] = np.eye(m)
         if d:

@@ -6,7 +6,7 @@ class TvlqgError(Exception):
 
 
 class SpecError(TvlqgError, ValueError):
-    """A spec field is invalid. ``field`` is its dotted path, e.g. ``plant.D.5[1]``."""
+    """A spec field is invalid. ``field`` is its dotted path, e.g. ``plant.B.5[1]``."""
 
     def __init__(self, field: str, reason: str):
         self.field = field

@@ -22,11 +22,11 @@ from tvlqg.spec.problem import Problem
 
 
 def delay_ignoring(p: Problem) -> Gains:
-    D0, Dbar0 = p.D[:1], p.Dbar[:1]
+    D0, Dbar0 = p.B[:1], p.Bbar[:1]
     if not np.any(D0) and not np.any(Dbar0):  # every input delayed: remove the dead time
-        D0, Dbar0 = p.D.sum(axis=0, keepdims=True), p.Dbar.sum(axis=0, keepdims=True)
+        D0, Dbar0 = p.B.sum(axis=0, keepdims=True), p.Bbar.sum(axis=0, keepdims=True)
     nodelay = replace(
-        p, delays=(0,), D=D0, Dbar=Dbar0, u_past=p.u_past[:0],
+        p, delays=(0,), B=D0, Bbar=Dbar0, u_past=p.u_past[:0],
         w_mean=np.zeros_like(p.w_mean), rho=np.zeros_like(p.rho),
     )
     g = synthesize(nodelay)

@@ -34,7 +34,7 @@ from tvlqg.spec.sensor import Sensor
 
 
 def input_terms(M: np.ndarray, k: int, hist: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """sum_{i=0..d} M[i, k] u_{k-i} for M = Problem.D or Problem.Dbar, batched: (R, n)."""
+    """sum_{i=0..d} M[i, k] u_{k-i} for M = Problem.B or Problem.Bbar, batched: (R, n)."""
     d = M.shape[0] - 1
     out = u @ M[0, k].T
     if d:
@@ -44,9 +44,9 @@ def input_terms(M: np.ndarray, k: int, hist: np.ndarray, u: np.ndarray) -> np.nd
 
 def innovation_covariance(s: Sensor, k: int, xhat: np.ndarray, Sigma: np.ndarray) -> np.ndarray:
     """S_k = H Sigma H' + g_var Hbar (Sigma + xhat xhat') Hbar' + e_cov, batched (R, q, q)."""
-    H, Hb = s.H[k], s.Hbar[k]
+    H, Hb = s.C[k], s.Cbar[k]
     second = Sigma + np.einsum("ri,rj->rij", xhat, xhat)
-    return H @ Sigma @ H.T + s.g_var[k] * (Hb @ second @ Hb.T) + s.e_cov[k]
+    return H @ Sigma @ H.T + s.g_var[k] * (Hb @ second @ Hb.T) + s.v_cov[k]
 
 
 @quiet
@@ -55,7 +55,7 @@ def estimator_gain(p: Problem, s: Sensor, k: int, xhat: np.ndarray,
     """(K_k, L_k): K = L S^{-1} with L = C Sigma H' (R, n, q)."""
     S = innovation_covariance(s, k, xhat, Sigma)
     check_finite("estimator", "the innovation covariance S_k", S, k)
-    L = p.C[k] @ Sigma @ s.H[k].T
+    L = p.A[k] @ Sigma @ s.C[k].T
     K = np.linalg.solve(S, L.transpose(0, 2, 1)).transpose(0, 2, 1)  # S symmetric
     return K, L
 
@@ -65,16 +65,16 @@ def estimator_step(p: Problem, s: Sensor, k: int, xhat: np.ndarray, Sigma: np.nd
                    hist: np.ndarray, u: np.ndarray, z: np.ndarray | None
                    ) -> tuple[np.ndarray, np.ndarray]:
     """(xhat_{k+1}, Sigma_{k+1}) from (xhat_k, Sigma_k), inputs u_{k-d}..u_k and z_k."""
-    C = p.C[k]
-    xn = xhat @ C.T + input_terms(p.D, k, hist, u) + p.w_mean[k]
+    C = p.A[k]
+    xn = xhat @ C.T + input_terms(p.B, k, hist, u) + p.w_mean[k]
     Sn = C @ Sigma @ C.T
     if z is not None:
         K, L = estimator_gain(p, s, k, xhat, Sigma)
-        xn = xn + np.einsum("riq,rq->ri", K, z - xhat @ s.H[k].T)
+        xn = xn + np.einsum("riq,rq->ri", K, z - xhat @ s.C[k].T)
         Sn = Sn - K @ L.transpose(0, 2, 1)
-    a = xhat @ p.Cbar[k].T + input_terms(p.Dbar, k, hist, u)
+    a = xhat @ p.Abar[k].T + input_terms(p.Bbar, k, hist, u)
     rho = p.rho[k]
-    Sn = (Sn + p.phi2[k] * (p.Cbar[k] @ Sigma @ p.Cbar[k].T + np.einsum("ri,rj->rij", a, a))
+    Sn = (Sn + p.phi2[k] * (p.Abar[k] @ Sigma @ p.Abar[k].T + np.einsum("ri,rj->rij", a, a))
           + np.einsum("ri,j->rij", a, rho) + np.einsum("i,rj->rij", rho, a) + p.w_cov[k])
     return xn, 0.5 * (Sn + Sn.transpose(0, 2, 1))
 

@@ -33,14 +33,14 @@ def augmented_system(p: Problem, k: int):
     nz = n + d * m
     A = np.zeros((nz, nz))
     Ab = np.zeros((nz, nz))
-    A[:n, :n], Ab[:n, :n] = p.C[k], p.Cbar[k]
+    A[:n, :n], Ab[:n, :n] = p.A[k], p.Abar[k]
     if d:
-        A[:n, n:] = p.D[:0:-1, k].transpose(1, 0, 2).reshape(n, d * m)  # slot j <- D_{d-j}
-        Ab[:n, n:] = p.Dbar[:0:-1, k].transpose(1, 0, 2).reshape(n, d * m)
+        A[:n, n:] = p.B[:0:-1, k].transpose(1, 0, 2).reshape(n, d * m)  # slot j <- D_{d-j}
+        Ab[:n, n:] = p.Bbar[:0:-1, k].transpose(1, 0, 2).reshape(n, d * m)
         A[n : nz - m, n + m :] = np.eye((d - 1) * m)  # shift the input history
     B = np.zeros((nz, m))
     Bb = np.zeros((nz, m))
-    B[:n], Bb[:n] = p.D[0, k], p.Dbar[0, k]
+    B[:n], Bb[:n] = p.B[0, k], p.Bbar[0, k]
     if d:
         B[nz - m :] = np.eye(m)
     return A, Ab, B, Bb

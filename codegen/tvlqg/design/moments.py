@@ -57,17 +57,17 @@ def _blocks(p: Problem, s: Sensor, k: int, K: np.ndarray):
     Bb = np.zeros((nx, m))
     X, Xh, Hh = slice(0, n), slice(n, 2 * n), slice(2 * n, nx)
     if d:
-        Dh = p.D[:0:-1, k].transpose(1, 0, 2).reshape(n, d * m)  # slot j <- D_{d-j}
-        Dbh = p.Dbar[:0:-1, k].transpose(1, 0, 2).reshape(n, d * m)
+        Dh = p.B[:0:-1, k].transpose(1, 0, 2).reshape(n, d * m)  # slot j <- D_{d-j}
+        Dbh = p.Bbar[:0:-1, k].transpose(1, 0, 2).reshape(n, d * m)
         A[X, Hh], A[Xh, Hh], Ab[X, Hh] = Dh, Dh, Dbh
         A[2 * n:nx - m, 2 * n + m:] = np.eye((d - 1) * m)
         B[nx - m:] = np.eye(m)
-    KH = K @ s.H[k]
-    A[X, X] = p.C[k]
-    A[Xh, X], A[Xh, Xh] = KH, p.C[k] - KH
-    Ab[X, X] = p.Cbar[k]
-    Ag[Xh, X] = K @ s.Hbar[k]
-    B[X], B[Xh], Bb[X] = p.D[0, k], p.D[0, k], p.Dbar[0, k]
+    KH = K @ s.C[k]
+    A[X, X] = p.A[k]
+    A[Xh, X], A[Xh, Xh] = KH, p.A[k] - KH
+    Ab[X, X] = p.Abar[k]
+    Ag[Xh, X] = K @ s.Cbar[k]
+    B[X], B[Xh], Bb[X] = p.B[0, k], p.B[0, k], p.Bbar[0, k]
     return A, Ab, Ag, B, Bb
 
 
@@ -108,10 +108,10 @@ def closed_loop_moments(p: Problem, s: Sensor, law: Gains, K: np.ndarray | None 
         E = S[X, X] - S[X, Xh] - S[Xh, X] + S[Xh, Xh]
         err[k], xs[k], xm[k], xhm[k] = E, S[X, X], mu[X], mu[Xh]
         if K is None:
-            H, Hb = s.H[k], s.Hbar[k]
-            Sinn = H @ E @ H.T + s.g_var[k] * (Hb @ S[X, X] @ Hb.T) + s.e_cov[k]
+            H, Hb = s.C[k], s.Cbar[k]
+            Sinn = H @ E @ H.T + s.g_var[k] * (Hb @ S[X, X] @ Hb.T) + s.v_cov[k]
             check_finite("output feedback", "the innovation covariance", Sinn, k, hint)
-            Ks[k] = np.linalg.solve(Sinn, (p.C[k] @ E @ H.T).T).T
+            Ks[k] = np.linalg.solve(Sinn, (p.A[k] @ E @ H.T).T).T
             check_finite("output feedback", "the estimator gain K_k", Ks[k], k, hint)
         else:
             Ks[k] = K[k]
@@ -129,7 +129,7 @@ def closed_loop_moments(p: Problem, s: Sensor, law: Gains, K: np.ndarray | None 
         rho[X] = p.rho[k]
         noise = np.zeros((nx, nx))
         noise[X, X] = p.w_cov[k]
-        noise[Xh, Xh] = Ks[k] @ s.e_cov[k] @ Ks[k].T
+        noise[Xh, Xh] = Ks[k] @ s.v_cov[k] @ Ks[k].T
         S = (F @ S @ F.T + _sym(np.outer(Fm, f)) + np.outer(f, f)
              + p.phi2[k] * (Fb @ S @ Fb.T + _sym(np.outer(Fbm, fb)) + np.outer(fb, fb))
              + s.g_var[k] * (Ag @ S @ Ag.T) + noise + _sym(np.outer(Fbm + fb, rho)))

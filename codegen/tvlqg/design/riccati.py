@@ -136,15 +136,15 @@ class _StackedFactors:
         sl = slice(self.lo, k + 1)
         c = k + 1 - self.lo
         phi2 = p.phi2[sl, None, None]
-        Drev, Dbrev = self._rows(p.D[::-1], sl), self._rows(p.Dbar[::-1], sl)
+        Drev, Dbrev = self._rows(p.B[::-1], sl), self._rows(p.Bbar[::-1], sl)
         self.L[:c, :n], self.L[:c, n : 2 * n] = Drev, Dbrev
         self.R[:c, 2 * n : 3 * n, :W] = Drev
         self.R[:c, 2 * n : 3 * n, W + n] = p.w_mean[sl]
         self.XF[:c, 0, :, :W], self.XF[:c, 1, :, :W] = Drev, phi2 * Dbrev
-        self.XF[:c, 0, :, W : W + n], self.XF[:c, 1, :, W : W + n] = p.C[sl], phi2 * p.Cbar[sl]
+        self.XF[:c, 0, :, W : W + n], self.XF[:c, 1, :, W : W + n] = p.A[sl], phi2 * p.Abar[sl]
         self.XF[:c, 0, :, -1], self.XF[:c, 1, :, -1] = p.w_mean[sl], p.rho[sl]
-        self.F[:c, :, :n] = p.C[sl].transpose(0, 2, 1)
-        self.F[:c, :, n : 2 * n] = p.Cbar[sl].transpose(0, 2, 1)
+        self.F[:c, :, :n] = p.A[sl].transpose(0, 2, 1)
+        self.F[:c, :, n : 2 * n] = p.Abar[sl].transpose(0, 2, 1)
 
     def at(self, k):
         if self.lo is None or k < self.lo:
@@ -191,7 +191,7 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
     N = T - 1
     W, Wd = (d + 1) * m, d * m
     r3, E = 3 * n, W + n + 1
-    CC = np.concatenate([p.C, p.Cbar], axis=1)  # (T, 2n, n)
+    CC = np.concatenate([p.A, p.Abar], axis=1)  # (T, 2n, n)
     factors = _StackedFactors(p, W)
 
     P = np.zeros((T + 1, n, n))

@@ -255,7 +255,7 @@ def _freeze(p: Problem, k: int) -> Problem:
     """The time-invariant problem with the data of step k (k = -1: the last step)."""
     sl = slice(k, k + 1) if k >= 0 else slice(k, None if k == -1 else k + 1)
     return replace(
-        p, horizon=None, C=p.C[sl], Cbar=p.Cbar[sl], D=p.D[:, sl], Dbar=p.Dbar[:, sl],
+        p, horizon=None, A=p.A[sl], Abar=p.Abar[sl], B=p.B[:, sl], Bbar=p.Bbar[:, sl],
         phi2=p.phi2[sl], w_mean=p.w_mean[sl], w_cov=p.w_cov[sl], rho=p.rho[sl], Q=p.Q[sl], R=p.R[sl],
     )
 

@@ -73,11 +73,11 @@ def gain_linearisation(p: Problem, s: Sensor, Sigma: np.ndarray, xbar: np.ndarra
     K0 = np.zeros((T, n, q))
     K1 = np.zeros((T, q, n, n))
     for k in range(T):
-        H, Hb, Sg = s.H[k], s.Hbar[k], Sigma[k]
-        S0 = H @ Sg @ H.T + s.g_var[k] * (Hb @ (Sg + np.outer(xbar, xbar)) @ Hb.T) + s.e_cov[k]
+        H, Hb, Sg = s.C[k], s.Cbar[k], Sigma[k]
+        S0 = H @ Sg @ H.T + s.g_var[k] * (Hb @ (Sg + np.outer(xbar, xbar)) @ Hb.T) + s.v_cov[k]
         check_finite("Theorem 3", "the innovation covariance S0_k", S0, k, moment_hint(T - 1))
         S0inv = np.linalg.inv(S0)
-        K0[k] = p.C[k] @ Sg @ H.T @ S0inv
+        K0[k] = p.A[k] @ Sg @ H.T @ S0inv
         hx = Hb @ xbar
         for b in range(n):
             dS = s.g_var[k] * (np.outer(Hb[:, b], hx) + np.outer(hx, Hb[:, b]))
@@ -89,9 +89,9 @@ def gain_linearisation(p: Problem, s: Sensor, Sigma: np.ndarray, xbar: np.ndarra
 
 def innovation_moment(s: Sensor, Sigma: np.ndarray, X: np.ndarray) -> np.ndarray:
     """eta_k = E[ztilde ztilde'] = H Sigma H' + g_var Hbar X Hbar' + e_cov, (T, q, q)."""
-    H, Hb = s.H, s.Hbar
+    H, Hb = s.C, s.Cbar
     return (H @ Sigma @ H.transpose(0, 2, 1)
-            + s.g_var[:, None, None] * (Hb @ X @ Hb.transpose(0, 2, 1)) + s.e_cov)
+            + s.g_var[:, None, None] * (Hb @ X @ Hb.transpose(0, 2, 1)) + s.v_cov)
 
 
 def _estimate_blocks(p: Problem, k: int):
@@ -99,10 +99,10 @@ def _estimate_blocks(p: Problem, k: int):
     nz = n + d * m
     A = np.zeros((nz, nz))
     B = np.zeros((nz, m))
-    A[:n, :n] = p.C[k]
-    B[:n] = p.D[0, k]
+    A[:n, :n] = p.A[k]
+    B[:n] = p.B[0, k]
     if d:
-        A[:n, n:] = p.D[:0:-1, k].transpose(1, 0, 2).reshape(n, d * m)
+        A[:n, n:] = p.B[:0:-1, k].transpose(1, 0, 2).reshape(n, d * m)
         A[n:nz - m, n + m:] = np.eye((d - 1) * m)
         B[nz - m:] = np.eye(m)
     return A, B
@@ -171,7 +171,7 @@ def estimate_system_problem(p: Problem, K0: np.ndarray, K1: np.ndarray, eta: np.
         raise ValueError("estimate_system_problem: one scalar noise channel needs q = 1")
     e = eta[:, 0, 0]
     c = K0[:, :, 0] - np.einsum("kij,j->ki", K1[:, 0], xbar)
-    return replace(p, name=f"{p.name}_e", Cbar=K1[:, 0], Dbar=np.zeros_like(p.Dbar), phi2=e,
+    return replace(p, name=f"{p.name}_e", Abar=K1[:, 0], Bbar=np.zeros_like(p.Bbar), phi2=e,
                    w_cov=e[:, None, None] * np.einsum("ki,kj->kij", c, c), rho=e[:, None] * c)
 
 

@@ -23,7 +23,7 @@ def hold_last_step(problem: Problem, steps: int) -> Problem:
     idx = np.minimum(np.arange(steps), T - 1)
     return replace(
         problem, horizon=steps - 1,
-        C=problem.C[idx], Cbar=problem.Cbar[idx], D=problem.D[:, idx], Dbar=problem.Dbar[:, idx],
+        A=problem.A[idx], Abar=problem.Abar[idx], B=problem.B[:, idx], Bbar=problem.Bbar[:, idx],
         phi2=problem.phi2[idx], w_mean=problem.w_mean[idx], w_cov=problem.w_cov[idx],
         rho=problem.rho[idx], Q=problem.Q[idx], R=problem.R[idx],
     )

@@ -83,8 +83,8 @@ def simulate(p: Problem, law, runs: int, seed: int, keep_paths: bool = False,
     cost = np.zeros(runs)
     xs = np.zeros((runs, T + 1, n)) if keep_paths else None
     us = np.zeros((runs, T, m)) if keep_paths else None
-    Drev = p.D[:0:-1] if d else p.D[:0]  # D_d .. D_1, matching hist order u_{k-d} .. u_{k-1}
-    Dbrev = p.Dbar[:0:-1] if d else p.Dbar[:0]
+    Drev = p.B[:0:-1] if d else p.B[:0]  # D_d .. D_1, matching hist order u_{k-d} .. u_{k-1}
+    Dbrev = p.Bbar[:0:-1] if d else p.Bbar[:0]
     report = progress and runs * T > 2_000_000
     hint = moment_hint(T - 1)
     for k in range(T):
@@ -93,8 +93,8 @@ def simulate(p: Problem, law, runs: int, seed: int, keep_paths: bool = False,
         z = rng.standard_normal((runs, n + 1)) @ noise_factor(p, k).T
         nu = z[:, 0]
         w = z[:, 1:] + p.w_mean[k]
-        drift = x @ p.C[k].T + u @ p.D[0, k].T
-        mult = x @ p.Cbar[k].T + u @ p.Dbar[0, k].T
+        drift = x @ p.A[k].T + u @ p.B[0, k].T
+        mult = x @ p.Abar[k].T + u @ p.Bbar[0, k].T
         if d:
             drift += np.einsum("jab,rjb->ra", Drev[:, k], hist)
             mult += np.einsum("jab,rjb->ra", Dbrev[:, k], hist)

@@ -56,9 +56,9 @@ class FixedGainEstimator:
 
     def step(self, k, state, hist, u, z):
         p, s = self.p, self.s
-        xn = state[0] @ p.C[k].T + input_terms(p.D, k, hist, u) + p.w_mean[k]
+        xn = state[0] @ p.A[k].T + input_terms(p.B, k, hist, u) + p.w_mean[k]
         if z is not None:
-            xn = xn + (z - state[0] @ s.H[k].T) @ self.K[k].T
+            xn = xn + (z - state[0] @ s.C[k].T) @ self.K[k].T
         return (xn, k + 1)
 
 
@@ -183,7 +183,7 @@ def _chunk(p, s, controllers, R, rng, F0, keep_paths):
         nw = xi[:, :n + 1] @ Fk.T
         nu, w = nw[:, 0], nw[:, 1:] + p.w_mean[k]
         g = np.sqrt(s.g_var[k]) * xi[:, n + 1]
-        ee = xi[:, n + 2:] @ _factor(s.e_cov[k]).T
+        ee = xi[:, n + 2:] @ _factor(s.v_cov[k]).T
         for c, e in zip(controllers, st):
             record(c, e, k)
             x, hist = e["x"], e["hist"]
@@ -192,12 +192,12 @@ def _chunk(p, s, controllers, R, rng, F0, keep_paths):
             e["cost"] += (np.einsum("ri,ij,rj->r", x, p.Q[k], x)
                           + np.einsum("ri,ij,rj->r", u, p.R[k], u))
             if c.estimator is not None:
-                z = x @ s.H[k].T + g[:, None] * (x @ s.Hbar[k].T) + ee
+                z = x @ s.C[k].T + g[:, None] * (x @ s.Cbar[k].T) + ee
                 e["est"] = c.estimator.step(k, e["est"], hist, u, z)
             if keep_paths:
                 e["us"][:, k] = u
-            drift = x @ p.C[k].T + input_terms(p.D, k, hist, u)
-            mult = x @ p.Cbar[k].T + input_terms(p.Dbar, k, hist, u)
+            drift = x @ p.A[k].T + input_terms(p.B, k, hist, u)
+            mult = x @ p.Abar[k].T + input_terms(p.Bbar, k, hist, u)
             e["x"] = drift + nu[:, None] * mult + w
             check_finite("simulate", f"x_k of the '{c.label}' loop", e["x"], k + 1, hint)
             if d:

@@ -7,10 +7,10 @@ discrete model (:func:`tvlqg.spec.continuous.c2d`) before the rest of the spec i
     dt = 1.0              # sample period, seconds (zero-order hold)
     input_delay = 2.3     # seconds: one for all inputs, or a list with one per input
     w_intensity = [[0.01]]  # optional: continuous process-noise intensity -> noise.w_cov
-    Bbar = [[0.04]]       # optional: input-gain uncertainty held over a sample -> plant.Dbar
+    Bbar = [[0.04]]       # optional: input-gain uncertainty held over a sample -> plant.Bbar
 
-The table replaces ``plant.C``, ``plant.D`` and ``plant.Dbar`` (and ``noise.w_cov`` when
-``w_intensity`` is given); a discrete ``plant.Cbar`` may still be given.
+The table replaces ``plant.A``, ``plant.B`` and ``plant.Bbar`` (and ``noise.w_cov`` when
+``w_intensity`` is given); a discrete ``plant.Abar`` may still be given.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ def expand_continuous(doc: Mapping[str, Any]) -> Mapping[str, Any]:
         return doc
     cont = sf.table(plant["continuous"], PATH)
     sf.check_keys(cont, PATH, CONTINUOUS_KEYS, required=("A", "B", "dt"))
-    for key in ("C", "D", "Dbar"):
+    for key in ("A", "B", "Bbar"):
         if key in plant:
             raise SpecError(f"plant.{key}", f"not allowed with [{PATH}]: the discrete model is "
                                             "computed from the continuous one")
@@ -53,10 +53,10 @@ def expand_continuous(doc: Mapping[str, Any]) -> Mapping[str, Any]:
     disc = c2d(cont["A"], cont["B"], cont["dt"], cont.get("input_delay", 0.0),
                w_intensity=cont.get("w_intensity"), Bbar=cont.get("Bbar"), field=PATH)
     new_plant = {k: v for k, v in plant.items() if k != "continuous"}
-    new_plant["C"] = disc.A
-    new_plant["D"] = {str(i): b for i, b in disc.B.items()}
+    new_plant["A"] = disc.A
+    new_plant["B"] = {str(i): b for i, b in disc.B.items()}
     if disc.Bbar:
-        new_plant["Dbar"] = {str(i): b for i, b in disc.Bbar.items()}
+        new_plant["Bbar"] = {str(i): b for i, b in disc.Bbar.items()}
     out = dict(doc)
     out["plant"] = new_plant
     if disc.w_cov is not None:

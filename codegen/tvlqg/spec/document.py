@@ -1,8 +1,8 @@
 """Problem specs: TOML or JSON files (and the flat Python API) -> validated :class:`Problem`.
 
 The layout (public contract, see docs/spec_format.md) mirrors seed 000, eq. (20) with cost (2):
-top-level ``name``, ``horizon``, optional ``description``; tables ``[plant]`` (C, Cbar, D.<i>,
-Dbar.<i>), ``[noise]`` (phi2, w_mean, w_cov, rho), ``[cost]`` (Q, R, P_terminal, allow_indefinite),
+top-level ``name``, ``horizon``, optional ``description``; tables ``[plant]`` (A, Abar, B.<i>,
+Bbar.<i>: python-control's names; the seed's C, Cbar, D_i, Dbar_i), ``[noise]`` (phi2, w_mean, w_cov, rho), ``[cost]`` (Q, R, P_terminal, allow_indefinite),
 ``[initial]`` (x0, u_past) and the optional ``[codegen]`` options. Files and
 :func:`tvlqg.spec.document.make_problem` both go through :func:`problem_from_document`, so they
 accept exactly the same data and report errors with the same field paths.
@@ -26,12 +26,13 @@ from tvlqg.common.errors import SpecError
 from tvlqg.spec import fields as sf
 from tvlqg.spec.continuous_table import expand_continuous
 from tvlqg.spec.problem import Problem
+from tvlqg.spec.renamed import refuse_old_keys, refuse_old_keywords
 from tvlqg.spec.sensor import Sensor
 from tvlqg.spec.sensor_table import sensor_from_document, sensor_hash_content
 
 TOP_KEYS = ("name", "horizon", "description", "plant", "noise", "cost", "initial", "codegen",
             "sensor")
-PLANT_KEYS = ("C", "Cbar", "D", "Dbar")
+PLANT_KEYS = ("A", "Abar", "B", "Bbar")
 NOISE_KEYS = ("phi2", "w_mean", "w_cov", "rho")
 COST_KEYS = ("Q", "R", "P_terminal", "allow_indefinite")
 INITIAL_KEYS = ("x0", "u_past", "x0_cov")  # x0_cov: with [sensor] only
@@ -41,7 +42,7 @@ CODEGEN_DEFAULTS = {key: options[0] for key, options in CODEGEN_CHOICES.items()}
 # make_problem keyword -> (table, key) in the file layout
 FLAT_FIELDS = {
     "name": (None, "name"), "horizon": (None, "horizon"),
-    "C": ("plant", "C"), "Cbar": ("plant", "Cbar"), "D": ("plant", "D"), "Dbar": ("plant", "Dbar"),
+    "A": ("plant", "A"), "Abar": ("plant", "Abar"), "B": ("plant", "B"), "Bbar": ("plant", "Bbar"),
     "phi2": ("noise", "phi2"), "w_mean": ("noise", "w_mean"), "w_cov": ("noise", "w_cov"),
     "rho": ("noise", "rho"),
     "Q": ("cost", "Q"), "R": ("cost", "R"), "P_terminal": ("cost", "P_terminal"),
@@ -50,6 +51,10 @@ FLAT_FIELDS = {
 }
 
 SPEC_HASH_FORMAT = "tvlqg-problem-v1"
+# key in the hashed content -> Problem attribute (the content keeps the seed's symbols)
+HASH_KEYS = {"C": "A", "Cbar": "Abar", "D": "B", "Dbar": "Bbar", "phi2": "phi2",
+             "w_mean": "w_mean", "w_cov": "w_cov", "rho": "rho", "Q": "Q", "R": "R",
+             "P_terminal": "P_terminal", "x0": "x0", "u_past": "u_past"}
 
 
 @dataclass(frozen=True)
@@ -98,10 +103,11 @@ def load_spec_document(path: str | Path, allow_sensor: bool = False) -> SpecDocu
 def make_problem(**fields) -> Problem:
     """Python API: build a :class:`Problem` from numpy arrays, validated like a spec file.
 
-    Keyword arguments follow the spec layout flattened: ``name``, ``horizon``, ``C``, ``Cbar``,
-    ``D`` and ``Dbar`` (dicts delay -> matrix or list of matrices), ``phi2``, ``w_mean``,
+    Keyword arguments follow the spec layout flattened: ``name``, ``horizon``, ``A``, ``Abar``,
+    ``B`` and ``Bbar`` (dicts delay -> matrix or list of matrices), ``phi2``, ``w_mean``,
     ``w_cov``, ``rho``, ``Q``, ``R``, ``P_terminal``, ``x0``, ``u_past``; optional ones as in the
-    spec (see README). Raises :class:`tvlqg.spec.document.SpecError` naming the field on bad input.
+    spec (see README). Raises :class:`tvlqg.spec.document.SpecError` naming the field on bad input
+    (an old keyword, ``C``, ``Cbar``, ``D``, ``Dbar``, names its new one).
     """
     return problem_from_flat_fields(fields)
 
@@ -110,10 +116,11 @@ def problem_from_flat_fields(fields: Mapping[str, Any]) -> Problem:
     """The Python API (:func:`tvlqg.spec.document.make_problem`): flat keywords ->
     :class:`Problem`.
 
-    Keywords are mapped onto the file layout (``C`` -> ``plant.C``, ``rho`` -> ``noise.rho``,
+    Keywords are mapped onto the file layout (``A`` -> ``plant.A``, ``rho`` -> ``noise.rho``,
     ...) and validated by the same code as files; ``None`` means "not given". Relative npz
     references are resolved against the working directory.
     """
+    refuse_old_keywords(fields, "make_problem")
     doc: dict[str, Any] = {}
     for key, value in fields.items():
         if key not in FLAT_FIELDS:
@@ -182,7 +189,7 @@ def read_document(path: Path) -> dict:
 def _check_nesting(doc: dict) -> None:
     """Refuse documents nested deeper than MAX_NESTING (later checks recurse into values),
     level by level over the containers only, so long lists of numbers cost little. Keys name
-    the place down to the third level (``plant.D.0``)."""
+    the place down to the third level (``plant.B.0``)."""
     groups: list[tuple[str, list]] = [("", [doc])]
     for depth in range(MAX_NESTING):
         below: list[tuple[str, list]] = []
@@ -260,7 +267,9 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     horizon = _horizon(doc["horizon"])
     steps = None if horizon is None else horizon + 1  # entries of a time-varying list
     T = 1 if steps is None else steps  # stored time axis
-    plant = _optional_table(doc, "plant", PLANT_KEYS, required=("C", "D"))
+    if isinstance(doc.get("plant"), Mapping):
+        refuse_old_keys(doc["plant"], "plant")
+    plant = _optional_table(doc, "plant", PLANT_KEYS, required=("A", "B"))
     noise = _optional_table(doc, "noise", NOISE_KEYS)
     cost = _optional_table(doc, "cost", COST_KEYS,
                            required=("Q", "R") + (("P_terminal",) if steps is not None else ()))
@@ -270,24 +279,24 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
         return sf.time_varying(tbl[key], f"{path}.{key}", ndim, steps, base_dir)
 
     # plant: n from C, m from the input matrices (each Dim names its source in shape errors)
-    C = tv(plant, "plant", "C", 2)
+    C = tv(plant, "plant", "A", 2)
     c0 = C.items[0]
     if c0.shape[0] != c0.shape[1]:
         raise SpecError(C.at(0), f"expected a square matrix (n x n), got {sf.shape_text(c0.shape)}")
     n_dim = sf.Dim("n", c0.shape[0], C.at(0))
     n = n_dim.size
     C.check_shape((n_dim, n_dim))
-    D_keys = _delay_keys(plant["D"], "plant.D")
-    Dbar_keys = _delay_keys(plant["Dbar"], "plant.Dbar") if "Dbar" in plant else {}
+    D_keys = _delay_keys(plant["B"], "plant.B")
+    Dbar_keys = _delay_keys(plant["Bbar"], "plant.Bbar") if "Bbar" in plant else {}
     if not D_keys:
-        raise SpecError("plant.D", "needs at least one input matrix, e.g. 0 = [[1.0]]")
+        raise SpecError("plant.B", "needs at least one input matrix, e.g. 0 = [[1.0]]")
     d_max = max(set(D_keys) | set(Dbar_keys))
-    d_field = f"plant.D.{d_max}" if d_max in D_keys else f"plant.Dbar.{d_max}"
-    Cbar = tv(plant, "plant", "Cbar", 2) if "Cbar" in plant else None
+    d_field = f"plant.B.{d_max}" if d_max in D_keys else f"plant.Bbar.{d_max}"
+    Cbar = tv(plant, "plant", "Abar", 2) if "Abar" in plant else None
     if Cbar is not None:
         Cbar.check_shape((n_dim, n_dim))
-    D = _delay_table(plant["D"], D_keys, "plant.D", steps, base_dir)
-    Dbar = _delay_table(plant["Dbar"], Dbar_keys, "plant.Dbar", steps, base_dir) if Dbar_keys else {}
+    D = _delay_table(plant["B"], D_keys, "plant.B", steps, base_dir)
+    Dbar = _delay_table(plant["Bbar"], Dbar_keys, "plant.Bbar", steps, base_dir) if Dbar_keys else {}
     first = D[min(D)]  # m is read from its columns, once its rows agree with n
     if first.items[0].shape[0] != n:
         raise SpecError(first.at(0), f"expected {n} x m ({n_dim}), got "
@@ -362,8 +371,8 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     for i, field in Dbar.items():
         Dbar_a[i] = field.stacked(T)
     arrays = dict(
-        C=C.stacked(T), Cbar=np.zeros((T, n, n)) if Cbar is None else Cbar.stacked(T),
-        D=D_a, Dbar=Dbar_a, phi2=phi2_a, w_mean=w_mean_a, w_cov=w_cov_a, rho=rho_a,
+        A=C.stacked(T), Abar=np.zeros((T, n, n)) if Cbar is None else Cbar.stacked(T),
+        B=D_a, Bbar=Dbar_a, phi2=phi2_a, w_mean=w_mean_a, w_cov=w_cov_a, rho=rho_a,
         Q=Q_a, R=R_a, P_terminal=P_terminal, x0=x0, u_past=u_past,
     )
     for arr in arrays.values():
@@ -387,7 +396,7 @@ def _check_sizes(n: int, m: int, d: int, horizon: int | None, d_field: str,
     N = "infinite" if horizon is None else horizon
     culprits = [
         (d_field, f"a delay of {d} steps ({dims}, N = {N}) needs", work(n, m, 0, T)),
-        ("plant.C", f"{n} states ({dims}, N = {N}) need", work(1, m, d, T)),
+        ("plant.A", f"{n} states ({dims}, N = {N}) need", work(1, m, d, T)),
         (m_field, f"{m} inputs ({dims}, N = {N}) need", work(n, 1, d, T))]
     if horizon is not None:
         culprits.insert(0, ("horizon", f"{horizon} steps ({dims}) need", work(n, m, d, 1)))
@@ -426,7 +435,7 @@ def _delay_key(key: Any, path: str) -> int:
 
 
 def _delay_keys(value: Any, path: str) -> dict[int, Any]:
-    """The delays of a ``[plant.D]``-like table (plain ints, read before any matrix) -> keys."""
+    """The delays of a ``[plant.B]``-like table (plain ints, read before any matrix) -> keys."""
     tbl = sf.table(value, path)
     out: dict[int, Any] = {}
     for key in sorted(tbl, key=lambda k: (str(type(k)), str(k))):
@@ -508,7 +517,9 @@ def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None,
     prints with ``repr`` (shortest round-trip form); keys are sorted. Equal problems and options
     give equal hashes whatever file format, npz references or constant/list form produced them.
     The description and the file path are not part of the hash. Without a sensor the content
-    (and so the hash) is exactly that of a state-feedback spec.
+    (and so the hash) is exactly that of a state-feedback spec. The content keeps the seed's
+    key strings (``C`` for :attr:`Problem.A`, ... :data:`HASH_KEYS`), so renaming the spec keys
+    changed no hash.
     """
     content = {
         "format": SPEC_HASH_FORMAT,
@@ -517,9 +528,8 @@ def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None,
         "delays": [int(i) for i in problem.delays],
         "codegen": dict(CODEGEN_DEFAULTS if codegen is None else codegen),
     }
-    for key in ("C", "Cbar", "D", "Dbar", "phi2", "w_mean", "w_cov", "rho", "Q", "R",
-                "P_terminal", "x0", "u_past"):
-        content[key] = np.asarray(getattr(problem, key), dtype=np.float64).tolist()
+    for key, attr in HASH_KEYS.items():
+        content[key] = np.asarray(getattr(problem, attr), dtype=np.float64).tolist()
     if sensor is not None:
         content.update(sensor_hash_content(sensor))
     text = json.dumps(content, sort_keys=True, separators=(",", ":"), allow_nan=False)

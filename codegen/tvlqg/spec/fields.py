@@ -1,11 +1,11 @@
 """Field parsers shared by every spec kind: tables, numbers, matrices, vectors, time-varying data.
 
 Each parser takes the raw value (from TOML, JSON, or the Python API as numpy arrays) and the
-field's dotted path, e.g. ``plant.D.5``, and raises :class:`tvlqg.common.errors.SpecError` naming that
-path (with the time index in brackets, ``plant.D.5[1]``) on bad input. A time-varying field is
+field's dotted path, e.g. ``plant.B.5``, and raises :class:`tvlqg.common.errors.SpecError` naming that
+path (with the time index in brackets, ``plant.B.5[1]``) on bad input. A time-varying field is
 either one item (a constant) or a list of exactly ``steps`` items (index k = 0..steps-1); an item
 is a number, a vector (list of numbers) or a matrix (list of rows). Either form may instead be a
-reference ``{file = "data.npz", key = "C"}`` to an array in a NumPy ``.npz`` archive, resolved
+reference ``{file = "data.npz", key = "A"}`` to an array in a NumPy ``.npz`` archive, resolved
 relative to the spec's folder.
 """
 
@@ -60,7 +60,7 @@ def shape_text(shape: Sequence[int]) -> str:
 @dataclass(frozen=True)
 class Dim:
     """A dimension taken from another field, so a shape error can say where it came from:
-    ``Dim("n", 2, "plant.C")`` reads "n = 2 from plant.C". Behaves as its size in shapes."""
+    ``Dim("n", 2, "plant.A")`` reads "n = 2 from plant.A". Behaves as its size in shapes."""
 
     name: str
     size: int
@@ -77,7 +77,7 @@ class Dim:
 
 
 def dims_note(shape: Sequence[int | Dim]) -> str:
-    """' (n = 2 from plant.C, m = 1 from plant.D.0)' for the Dims of a shape, '' if none."""
+    """' (n = 2 from plant.A, m = 1 from plant.B.0)' for the Dims of a shape, '' if none."""
     seen = []
     for s in shape:
         if isinstance(s, Dim) and str(s) not in seen:
@@ -86,7 +86,7 @@ def dims_note(shape: Sequence[int | Dim]) -> str:
 
 
 def expected_shape(shape: Sequence[int | Dim], got: Sequence[int]) -> str:
-    """'expected 2x1 (n = 2 from plant.C, m = 1 from plant.D.0), got 1x2'; vectors say
+    """'expected 2x1 (n = 2 from plant.A, m = 1 from plant.B.0), got 1x2'; vectors say
     'expected a vector of length 2 (...), got length 3'."""
     want = shape_text([int(s) for s in shape])
     if len(shape) == 1:
@@ -263,7 +263,7 @@ def numeric(value: Any, path: str, ndim: int) -> np.ndarray:
 
 
 def load_npz_reference(ref: Mapping[str, Any], path: str, base_dir: Path | None) -> np.ndarray:
-    """Resolve ``{file = "data.npz", key = "C"}`` (file relative to ``base_dir``).
+    """Resolve ``{file = "data.npz", key = "A"}`` (file relative to ``base_dir``).
 
     The archive is read member by member: the ``.npy`` header is checked (format 1.0 or 2.0,
     no object arrays, shape x itemsize within the memory limit) before the data are read, and

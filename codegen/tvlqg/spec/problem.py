@@ -1,6 +1,9 @@
 """The delay-LQG problem of seed 000, eq. (20) with cost (2), as a validated frozen dataclass.
 
     x_{k+1} = (C(k) + nu_k Cbar(k)) x_k + sum_{i=0..d} (D_i(k) + nu_k Dbar_i(k)) u_{k-i} + w_k
+
+in the seed's symbols; the attributes use python-control's: ``A`` = C, ``Abar`` = Cbar,
+``B[i]`` = D_i, ``Bbar[i]`` = Dbar_i (docs/spec_format.md, "Symbols").
     J = E[ sum_{k=0..N} x_k'Q_k x_k + u_k'R_k u_k + x_{N+1}'P_{N+1} x_{N+1} ]
 
 Noise convention: E[nu_k] = 0, E[nu_k^2] = phi2[k], E[w_k] = w_mean[k], Cov(w_k) = w_cov[k],
@@ -30,10 +33,10 @@ class Problem:
     name: str
     horizon: int | None  # N (controls u_0..u_N); None means "infinite" (stationary gains)
     delays: tuple[int, ...]  # delays that appear in the spec (sorted); d = max(delays)
-    C: np.ndarray  # (T, n, n)
-    Cbar: np.ndarray  # (T, n, n)
-    D: np.ndarray  # (d+1, T, n, m): D[i, k] = D_i(k), zero for absent delays
-    Dbar: np.ndarray  # (d+1, T, n, m)
+    A: np.ndarray  # (T, n, n): the seed's C(k)
+    Abar: np.ndarray  # (T, n, n): the seed's Cbar(k)
+    B: np.ndarray  # (d+1, T, n, m): B[i, k] = the seed's D_i(k), zero for absent delays
+    Bbar: np.ndarray  # (d+1, T, n, m): the seed's Dbar_i(k)
     phi2: np.ndarray  # (T,)
     w_mean: np.ndarray  # (T, n)
     w_cov: np.ndarray  # (T, n, n)
@@ -46,20 +49,20 @@ class Problem:
 
     @property
     def n(self) -> int:
-        return int(self.C.shape[1])
+        return int(self.A.shape[1])
 
     @property
     def m(self) -> int:
-        return int(self.D.shape[3])
+        return int(self.B.shape[3])
 
     @property
     def d(self) -> int:
-        return int(self.D.shape[0]) - 1
+        return int(self.B.shape[0]) - 1
 
     @property
     def steps(self) -> int:
         """Number of control steps stored (N+1; 1 for an infinite horizon)."""
-        return int(self.C.shape[0])
+        return int(self.A.shape[0])
 
     @property
     def infinite(self) -> bool:
@@ -77,8 +80,8 @@ class Problem:
         rep = lambda a: np.repeat(a, N + 1, axis=0)  # noqa: E731
         return Problem(
             name=self.name, horizon=N, delays=self.delays,
-            C=rep(self.C), Cbar=rep(self.Cbar),
-            D=np.repeat(self.D, N + 1, axis=1), Dbar=np.repeat(self.Dbar, N + 1, axis=1),
+            A=rep(self.A), Abar=rep(self.Abar),
+            B=np.repeat(self.B, N + 1, axis=1), Bbar=np.repeat(self.Bbar, N + 1, axis=1),
             phi2=rep(self.phi2), w_mean=rep(self.w_mean), w_cov=rep(self.w_cov), rho=rep(self.rho),
             Q=rep(self.Q), R=rep(self.R), P_terminal=self.P_terminal, x0=self.x0, u_past=self.u_past,
         )

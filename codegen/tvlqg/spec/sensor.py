@@ -2,7 +2,10 @@
 
     z_k = (H(k) + g_k Hbar(k)) x_k + e_k,        k = 0..N
 
-g_k scalar with E[g_k] = 0, E[g_k^2] = g_var[k]; e_k ~ N(0, e_cov[k]); x_0 ~ N(x0_mean, x0_cov)
+in the seed's symbols; the attributes use python-control's: ``C`` = H, ``Cbar`` = Hbar,
+``v_cov`` = Cov(e_k) (docs/spec_format.md, "Symbols").
+
+g_k scalar with E[g_k] = 0, E[g_k^2] = g_var[k]; e_k ~ N(0, v_cov[k]); x_0 ~ N(x0_mean, x0_cov)
 with x0_mean = ``Problem.x0``. g, e, x_0 are independent of each other, of (nu, w) and across k.
 (The plant's E[nu_k w_k] = rho is kept: the estimator handles it, see docs/output_feedback.md.)
 
@@ -22,16 +25,16 @@ import numpy as np
 class Sensor:
     """A validated sensor. Shapes: T steps, q measurements, n states."""
 
-    H: np.ndarray  # (T, q, n)
-    Hbar: np.ndarray  # (T, q, n)
+    C: np.ndarray  # (T, q, n): the seed's H(k)
+    Cbar: np.ndarray  # (T, q, n): the seed's Hbar(k)
     g_var: np.ndarray  # (T,)
-    e_cov: np.ndarray  # (T, q, q), symmetric positive definite
+    v_cov: np.ndarray  # (T, q, q), symmetric positive definite: Cov of the seed's e_k
     x0_cov: np.ndarray  # (n, n), symmetric positive semidefinite
 
     @property
     def q(self) -> int:
-        return int(self.H.shape[1])
+        return int(self.C.shape[1])
 
     @property
     def steps(self) -> int:
-        return int(self.H.shape[0])
+        return int(self.C.shape[0])

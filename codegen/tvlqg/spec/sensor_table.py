@@ -2,15 +2,15 @@
 :class:`tvlqg.spec.sensor.Sensor`.
 
     [sensor]
-    H = [[1.0]]          # q x n, constant or a list of N+1 matrices (required)
-    Hbar = [[0.5]]       # q x n, multiplies g_k x_k (optional, default 0)
+    C = [[1.0]]          # q x n, constant or a list of N+1 matrices (required; seed: H)
+    Cbar = [[0.5]]       # q x n, multiplies g_k x_k (optional, default 0; seed: Hbar)
     g_var = 0.1          # E[g_k^2] >= 0, number or list of N+1 (optional, default 0)
-    e_cov = [[0.2]]      # Cov(e_k): q x q symmetric positive definite (required)
+    v_cov = [[0.2]]      # Cov(v_k): q x q symmetric positive definite (required; seed: e_k)
     [initial]
     x0_cov = [[0.25]]    # Cov(x_0): n x n symmetric PSD, constant (optional, default 0)
 
 Parsed with the shared field parsers of :mod:`tvlqg.spec.fields`, so errors name the field path
-(``sensor.H[3]``) exactly like the rest of the spec (docs/spec_format.md).
+(``sensor.C[3]``) exactly like the rest of the spec (docs/spec_format.md).
 """
 
 from __future__ import annotations
@@ -24,9 +24,13 @@ from tvlqg.common import limits
 from tvlqg.common.errors import SpecError
 from tvlqg.spec import fields as sf
 from tvlqg.spec.problem import Problem
+from tvlqg.spec.renamed import refuse_old_keys, refuse_old_keywords
 from tvlqg.spec.sensor import Sensor
 
-SENSOR_KEYS = ("H", "Hbar", "g_var", "e_cov")
+SENSOR_KEYS = ("C", "Cbar", "g_var", "v_cov")
+# key in the hashed content -> Sensor attribute (the hash keeps the seed's symbols)
+SENSOR_HASH_KEYS = {"H": "C", "Hbar": "Cbar", "g_var": "g_var", "e_cov": "v_cov",
+                    "x0_cov": "x0_cov"}
 
 
 def sensor_from_document(doc: Mapping[str, Any], problem: Problem,
@@ -43,14 +47,15 @@ def sensor_from_document(doc: Mapping[str, Any], problem: Problem,
         raise SpecError("horizon", 'output feedback ([sensor]) needs a finite horizon N, not '
                                    '"infinite" (the estimator gain varies with the estimate)')
     tbl = sf.table(doc["sensor"], "sensor")
-    sf.check_keys(tbl, "sensor", SENSOR_KEYS, required=("H", "e_cov"))
+    refuse_old_keys(tbl, "sensor")
+    sf.check_keys(tbl, "sensor", SENSOR_KEYS, required=("C", "v_cov"))
     n, T = problem.n, problem.steps
 
     def tv(key: str, ndim: int) -> sf.TimeField:
         return sf.time_varying(tbl[key], f"sensor.{key}", ndim, T, base_dir)
 
-    n_dim = sf.Dim("n", n, "plant.C")
-    H = tv("H", 2)
+    n_dim = sf.Dim("n", n, "plant.A")
+    H = tv("C", 2)
     h0 = H.items[0]
     if h0.shape[1] != n:
         raise SpecError(H.at(0), f"expected q x {n} ({n_dim}), got {sf.shape_text(h0.shape)}")
@@ -59,8 +64,8 @@ def sensor_from_document(doc: Mapping[str, Any], problem: Problem,
     H.check_shape((q_dim, n_dim))
     _check_sizes(problem, q, H.at(0))
     Hbar_a = np.zeros((T, q, n))
-    if "Hbar" in tbl:
-        Hbar = tv("Hbar", 2)
+    if "Cbar" in tbl:
+        Hbar = tv("Cbar", 2)
         Hbar.check_shape((q_dim, n_dim))
         Hbar_a = Hbar.stacked(T)
     g_var_a = np.zeros(T)
@@ -71,7 +76,7 @@ def sensor_from_document(doc: Mapping[str, Any], problem: Problem,
         if len(negative):
             k = int(negative[0])
             raise SpecError(g_var.at(k), f"must be >= 0 (it is E[g_k^2]), got {float(g_var_a[k])!r}")
-    e_cov = tv("e_cov", 2)
+    e_cov = tv("v_cov", 2)
     e_cov.check_shape((q_dim, q_dim))
     e_cov_a = sf.symmetrized(e_cov, e_cov.stacked(T))
     try:
@@ -88,7 +93,7 @@ def sensor_from_document(doc: Mapping[str, Any], problem: Problem,
         x0_cov_a = sf.symmetrized(x0, x0.items[0][np.newaxis])
         sf.check_semidefinite(x0, x0_cov_a)
         x0_cov_a = x0_cov_a[0]
-    arrays = dict(H=H.stacked(T), Hbar=Hbar_a, g_var=g_var_a, e_cov=e_cov_a, x0_cov=x0_cov_a)
+    arrays = dict(C=H.stacked(T), Cbar=Hbar_a, g_var=g_var_a, v_cov=e_cov_a, x0_cov=x0_cov_a)
     for arr in arrays.values():
         arr.setflags(write=False)
     return Sensor(**arrays)
@@ -111,11 +116,16 @@ def _check_sizes(problem: Problem, q: int, q_field: str) -> None:
         (q_field, f"{q} measurements ({dims}, N = {problem.horizon}) need", work(T, 1))])
 
 
-def make_sensor(problem: Problem, H, e_cov, Hbar=None, g_var=None, x0_cov=None) -> Sensor:
+def make_sensor(problem: Problem, C=None, v_cov=None, Cbar=None, g_var=None, x0_cov=None,
+                **old) -> Sensor:
     """Python API: a :class:`Sensor` for ``problem`` from numpy arrays, validated like a spec's
-    ``[sensor]`` table (errors name ``sensor.H``, ``initial.x0_cov``, ...)."""
+    ``[sensor]`` table (errors name ``sensor.C``, ``initial.x0_cov``, ...). The old keywords
+    ``H``, ``Hbar``, ``e_cov`` are refused naming the new ones."""
+    refuse_old_keywords(old, "make_sensor")
+    if old:
+        raise TypeError(f"make_sensor() got an unexpected keyword argument {next(iter(old))!r}")
     tbl = {key: value for key, value in
-           (("H", H), ("Hbar", Hbar), ("g_var", g_var), ("e_cov", e_cov)) if value is not None}
+           (("C", C), ("Cbar", Cbar), ("g_var", g_var), ("v_cov", v_cov)) if value is not None}
     doc: dict[str, Any] = {"sensor": tbl}
     if x0_cov is not None:
         doc["initial"] = {"x0_cov": x0_cov}
@@ -124,5 +134,5 @@ def make_sensor(problem: Problem, H, e_cov, Hbar=None, g_var=None, x0_cov=None) 
 
 def sensor_hash_content(sensor: Sensor) -> dict:
     """The sensor's stored arrays as nested lists, for :func:`tvlqg.spec.document.spec_hash`."""
-    return {f"sensor.{key}": np.asarray(getattr(sensor, key), dtype=np.float64).tolist()
-            for key in ("H", "Hbar", "g_var", "e_cov", "x0_cov")}
+    return {f"sensor.{key}": np.asarray(getattr(sensor, attr), dtype=np.float64).tolist()
+            for key, attr in SENSOR_HASH_KEYS.items()}

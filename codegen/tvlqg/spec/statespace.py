@@ -55,14 +55,14 @@ def from_statespace(sys, *, dt: float, input_delay=0.0, Q, R, horizon="infinite"
     m = B.shape[1] if B.ndim == 2 else 1
     d = max(disc.B)
     D = dict(disc.B)
-    fields = dict(name=name, horizon=horizon, C=disc.A, D={str(i): b for i, b in D.items()},
+    fields = dict(name=name, horizon=horizon, A=disc.A, B={str(i): b for i, b in D.items()},
                   Q=np.atleast_2d(np.asarray(Q, dtype=float)),
                   R=np.atleast_2d(np.asarray(R, dtype=float)),
                   P_terminal=np.atleast_2d(np.asarray(Q if P_terminal is None else P_terminal,
                                                       dtype=float)),
                   x0=np.zeros(n) if x0 is None else x0, **extra)
     if disc.Bbar:
-        fields["Dbar"] = {str(i): b for i, b in disc.Bbar.items()}
+        fields["Bbar"] = {str(i): b for i, b in disc.Bbar.items()}
     if phi2:
         fields["phi2"] = phi2
     if disc.w_cov is not None:

@@ -21,6 +21,8 @@ from tvlqg.spec.sensor import Sensor
 MODES = ("full", "precomputed")
 MODE_CODES = {"full": 0, "precomputed": 1}
 # C name -> bit of tvlqg_est_tables.varying (TVLQG_EST_TV_*)
+# Keys are the C runtime's struct fields (tvlqg_est.h), which keep the seed's symbols:
+# C, D, Cbar, Dbar = Problem.A, B, Abar, Bbar; H, Hbar, e_cov = Sensor.C, Cbar, v_cov.
 TV_BITS = {"C": 0, "D": 1, "w_mean": 2, "H": 3, "Cbar": 4, "Dbar": 5, "phi2": 6, "w_cov": 7,
            "rho": 8, "Hbar": 9, "g_var": 10, "e_cov": 11}
 FULL_ONLY = ("Cbar", "Dbar", "phi2", "w_cov", "rho", "Hbar", "g_var", "e_cov")
@@ -87,17 +89,17 @@ def build_est_tables(p: Problem, s: Sensor, scalar: str, mode: str,
     T = p.steps
     c = lambda name, a: _cast(name, a, scalar)  # noqa: E731
     per = {
-        "C": c("C", p.C),
-        "D": c("D", p.D[sel].transpose(1, 0, 2, 3)),  # (T, n_delays, n, m)
+        "C": c("C", p.A),
+        "D": c("D", p.B[sel].transpose(1, 0, 2, 3)),  # (T, n_delays, n, m)
         "w_mean": c("w_mean", p.w_mean),
-        "H": c("H", s.H),
+        "H": c("H", s.C),
     }
     if mode == "full":
         per.update({
-            "Cbar": c("Cbar", p.Cbar), "Dbar": c("Dbar", p.Dbar[sel].transpose(1, 0, 2, 3)),
+            "Cbar": c("Cbar", p.Abar), "Dbar": c("Dbar", p.Bbar[sel].transpose(1, 0, 2, 3)),
             "phi2": c("phi2", p.phi2[:, None]), "w_cov": c("w_cov", p.w_cov), "rho": c("rho", p.rho),
-            "Hbar": c("Hbar", s.Hbar), "g_var": c("g_var", s.g_var[:, None]),
-            "e_cov": c("e_cov", s.e_cov),
+            "Hbar": c("Hbar", s.Cbar), "g_var": c("g_var", s.g_var[:, None]),
+            "e_cov": c("e_cov", s.v_cov),
         })
         Kc = None
     else:

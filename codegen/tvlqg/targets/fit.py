@@ -54,7 +54,7 @@ def synthetic_controller(n: int, m: int, d: int, steps: int, stationary: bool,
     z = lambda *s: np.broadcast_to(np.zeros(1), s)  # noqa: E731  (no memory for n x n)
     problem = Problem(
         name=name, horizon=None if steps == 0 else steps - 1, delays=tuple(range(d + 1)),
-        C=z(T, n, n), Cbar=z(T, n, n), D=z(d + 1, T, n, m), Dbar=z(d + 1, T, n, m),
+        A=z(T, n, n), Abar=z(T, n, n), B=z(d + 1, T, n, m), Bbar=z(d + 1, T, n, m),
         phi2=z(T), w_mean=z(T, n), w_cov=z(T, n, n), rho=z(T, n), Q=z(T, n, n), R=z(T, m, m),
         P_terminal=z(n, n), x0=z(n), u_past=z(d, m))
     g = lambda t: Gains(Kx=rng.standard_normal((t, m, n)), Ku=rng.standard_normal((t, d, m, m)),  # noqa: E731

@@ -50,14 +50,14 @@ def measurement_paths(p: Problem, s: Sensor, gains, mode: str, past_horizon: str
         measured[1, 6] = False
     for k in range(steps):
         t = min(k, T - 1)
-        lam_e, V_e = np.linalg.eigh(s.e_cov[t])
+        lam_e, V_e = np.linalg.eigh(s.v_cov[t])
         g = np.sqrt(s.g_var[t]) * rng.standard_normal(paths)
         e = rng.standard_normal((paths, q)) @ (V_e * np.sqrt(np.clip(lam_e, 0, None))).T
-        zs[:, k] = x @ s.H[t].T + g[:, None] * (x @ s.Hbar[t].T) + e
+        zs[:, k] = x @ s.C[t].T + g[:, None] * (x @ s.Cbar[t].T) + e
         status, u = golden_est_step(et, ct, st, zs[:, k], measured[:, k])
         nw = rng.standard_normal((paths, n + 1)) @ noise_factor(p, t).T
-        drift = x @ p.C[t].T + input_terms(p.D, t, hist, u)
-        mult = x @ p.Cbar[t].T + input_terms(p.Dbar, t, hist, u)
+        drift = x @ p.A[t].T + input_terms(p.B, t, hist, u)
+        mult = x @ p.Abar[t].T + input_terms(p.Bbar, t, hist, u)
         x = drift + nw[:, :1] * mult + nw[:, 1:] + p.w_mean[t]
         if p.d:
             hist[:, :-1] = hist[:, 1:]

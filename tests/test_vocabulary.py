@@ -1,0 +1,130 @@
+"""One vocabulary (issue 10): python-control's A, B, C in the spec and the Python API; every old key
+or keyword is refused in one line naming its new one; the spec hash did not move."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from spec_docs import write_json
+from tvlqg.common.errors import SpecError
+from tvlqg.spec.document import CODEGEN_DEFAULTS, load_spec_document, make_problem, spec_hash
+from tvlqg.spec.renamed import RENAMED
+from tvlqg.spec.sensor_table import make_sensor
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = ROOT / "examples"
+OF = EXAMPLES / "output_feedback.toml"
+
+# (table, old key, new key): every renamed key of the spec
+OLD_KEYS = [(table, old, new) for table, keys in RENAMED.items() for old, (new, _) in keys.items()]
+
+
+def run_cli(*args):
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "codegen"))
+    return subprocess.run([sys.executable, "-m", "tvlqg", *map(str, args)], capture_output=True,
+                          text=True, env=env, timeout=600)
+
+
+def of_doc() -> dict:
+    return tomllib.loads(OF.read_text())
+
+
+@pytest.mark.parametrize("table, old, new", OLD_KEYS, ids=[f"{t}.{o}" for t, o, _ in OLD_KEYS])
+def test_cli_refuses_an_old_key_naming_the_new_one(tmp_path, table, old, new):
+    doc = of_doc()
+    doc[table][old] = doc[table].pop(new)  # the same spec in the old vocabulary
+    spec = write_json(tmp_path, doc)
+    r = run_cli("synth", spec)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    assert lines[0].startswith(f"tvlqg synth: error: {table}.{old}: renamed to {table}.{new} ("), lines[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["spec.json"]  # nothing left behind
+
+
+def test_the_transition_matrix_message_says_why(tmp_path):
+    doc = of_doc()
+    doc["plant"]["C"] = doc["plant"].pop("A")
+    with pytest.raises(SpecError) as info:
+        load_spec_document(write_json(tmp_path, doc), allow_sensor=True)
+    assert str(info.value) == ("plant.C: renamed to plant.A (the transition matrix; C is the "
+                               "measurement matrix, as in python-control)")
+
+
+def api_fields(path: Path) -> dict:
+    """make_problem keywords for a state-feedback spec file, in the new vocabulary."""
+    doc = tomllib.loads(path.read_text())
+    plant = doc["plant"]
+    fields = dict(name=doc["name"], horizon=doc["horizon"], A=plant["A"], Abar=plant.get("Abar"),
+                  B={int(i): v for i, v in plant["B"].items()},
+                  Bbar={int(i): v for i, v in plant.get("Bbar", {}).items()} or None)
+    fields.update(doc.get("noise", {}))
+    fields.update({k: v for k, v in doc["cost"].items()})
+    fields.update({k: v for k, v in doc["initial"].items() if k != "x0_cov"})
+    return fields
+
+
+@pytest.mark.parametrize("old, new", list(zip(("C", "Cbar", "D", "Dbar"), ("A", "Abar", "B", "Bbar"))))
+def test_make_problem_refuses_old_keywords(old, new):
+    fields = api_fields(EXAMPLES / "paper_example1.toml")
+    fields[old] = fields.pop(new)
+    with pytest.raises(SpecError) as info:
+        make_problem(**fields)
+    assert info.value.field == old
+    assert info.value.reason.startswith(f"make_problem: renamed to {new} ("), info.value.reason
+
+
+def test_make_sensor_takes_the_new_keywords_and_refuses_the_old():
+    doc = load_spec_document(OF, allow_sensor=True)
+    s = of_doc()["sensor"]
+    sensor = make_sensor(doc.problem, C=s["C"], v_cov=s["v_cov"], Cbar=s["Cbar"],
+                         g_var=s["g_var"], x0_cov=of_doc()["initial"]["x0_cov"])
+    for key in ("C", "Cbar", "g_var", "v_cov", "x0_cov"):
+        assert np.array_equal(getattr(sensor, key), getattr(doc.sensor, key)), key
+    for old, new in (("H", "C"), ("Hbar", "Cbar"), ("e_cov", "v_cov")):
+        kwargs = dict(C=s["C"], v_cov=s["v_cov"])
+        kwargs[old] = kwargs.pop(new, s.get(new))
+        with pytest.raises(SpecError) as info:
+            make_sensor(doc.problem, **kwargs)
+        assert info.value.field == old
+        assert info.value.reason.startswith(f"make_sensor: renamed to {new} ("), info.value.reason
+
+
+def seed_vocabulary_hash(doc) -> str:
+    """The tvlqg-problem-v1 hash written out independently with the seed's key strings (the
+    content every hash was computed from before the renaming)."""
+    p, s = doc.problem, doc.sensor
+    arrays = {"C": p.A, "Cbar": p.Abar, "D": p.B, "Dbar": p.Bbar, "phi2": p.phi2,
+              "w_mean": p.w_mean, "w_cov": p.w_cov, "rho": p.rho, "Q": p.Q, "R": p.R,
+              "P_terminal": p.P_terminal, "x0": p.x0, "u_past": p.u_past}
+    if s is not None:
+        arrays.update({"sensor.H": s.C, "sensor.Hbar": s.Cbar, "sensor.g_var": s.g_var,
+                       "sensor.e_cov": s.v_cov, "sensor.x0_cov": s.x0_cov})
+    content = {"format": "tvlqg-problem-v1", "name": p.name,
+               "horizon": "infinite" if p.horizon is None else p.horizon,
+               "delays": list(p.delays), "codegen": dict(doc.codegen)}
+    content.update({k: np.asarray(v, dtype=np.float64).tolist() for k, v in arrays.items()})
+    text = json.dumps(content, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("ascii")).hexdigest()
+
+
+@pytest.mark.parametrize("name", ["paper_example1", "paper_example2", "output_feedback",
+                                  "fopdt_process"])
+def test_the_spec_hash_keeps_the_seed_key_strings(name):
+    doc = load_spec_document(EXAMPLES / f"{name}.toml", allow_sensor=True)
+    assert doc.spec_hash == seed_vocabulary_hash(doc)
+
+
+def test_the_api_in_the_new_vocabulary_hashes_like_the_file():
+    path = EXAMPLES / "paper_example1.toml"
+    doc = load_spec_document(path)
+    assert spec_hash(make_problem(**api_fields(path)), CODEGEN_DEFAULTS) == doc.spec_hash
