@@ -57,7 +57,7 @@ def synth_document(des, spec_hash: str | None = None) -> dict:
                      "eta": t3.eta.tolist()},
         "precomputed": {"K_ce": des.precomputed_ce.K.tolist(), "cost_ce": des.precomputed_ce.cost,
                         "K_t3": des.precomputed_t3.K.tolist(), "cost_t3": des.precomputed_t3.cost},
-        "estimator": "xhat_{k+1} = C xhat + sum_i D_i u_{k-i} + w_mean + K_k (z_k - H xhat_k)",
+        "estimator": "xhat_{k+1} = A xhat + sum_i B_i u_{k-i} + w_mean + K_k (z_k - C xhat_k)",
         "law": "u_k = -(Kx[k] xhat_k + sum_j Ku[k][j] u_{k-d+j} + k_off[k]); "
                "Kx/Ku/k_off at the top level are the certainty-equivalence law",
     }
