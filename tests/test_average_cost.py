@@ -41,7 +41,7 @@ def test_delay_free_average_cost_is_trace_of_P_W(tmp_path):
     G = rng.standard_normal((3, 3))
     W, Q, R = G @ G.T, np.diag([1.0, 2.0, 0.5]), np.array([[1.0, 0.3], [0.3, 2.0]])
     doc = {"name": "lqr", "horizon": "infinite",
-           "plant": {"C": A.tolist(), "D": {"0": B.tolist()}},
+           "plant": {"A": A.tolist(), "B": {"0": B.tolist()}},
            "noise": {"w_cov": W.tolist()}, "cost": {"Q": Q.tolist(), "R": R.tolist()},
            "initial": {"x0": [1.0, 0.0, -1.0]}}
     path = tmp_path / "lqr.json"
