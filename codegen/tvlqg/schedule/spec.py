@@ -39,7 +39,7 @@ from tvlqg.spec.case import SCHEDULE, case_name
 from tvlqg.spec.document import read_document
 from tvlqg.common.reprs import compact_repr
 
-TOP_KEYS = ("name", "horizon", "description", "schedule")
+TOP_KEYS = ("name", "horizon", "description", "schedule", "version")
 SCHEDULE_KEYS = ("A", "B", "M", "Qv", "Q0", "m0", "Wf", "W1", "L", "L1", "modes", "sensors",
                  "search")
 MODE_KEYS = ("name", "C", "N", "cost")
@@ -142,6 +142,7 @@ def _list_of_tables(value: Any, field: str) -> list:
 def parse(doc: Mapping[str, Any], base_dir: Path | None) -> tuple[ScheduleProblem, dict]:
     """Validate a schedule document; the first problem found is raised as SpecError."""
     sf.check_keys(doc, "", TOP_KEYS, required=("name", "horizon", "schedule"))
+    sf.spec_version(doc)
     name = sf.c_prefix(doc["name"], "name")
     if "description" in doc:
         sf.string(doc["description"], "description")

@@ -32,7 +32,7 @@ from tvlqg.spec.sensor_table import sensor_from_document, sensor_hash_content
 from tvlqg.common.reprs import compact_repr
 
 TOP_KEYS = ("name", "horizon", "description", "plant", "noise", "cost", "initial", "codegen",
-            "sensor")
+            "sensor", "version")
 PLANT_KEYS = ("A", "Abar", "B", "Bbar")
 NOISE_KEYS = ("phi2", "w_mean", "w_cov", "rho")
 COST_KEYS = ("Q", "R", "P_terminal", "allow_indefinite")
@@ -263,6 +263,7 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     reject_other_spec_kinds(doc)
     doc = expand_continuous(doc)
     sf.check_keys(doc, "", TOP_KEYS, required=("name", "horizon"))
+    sf.spec_version(doc)
     name = sf.c_prefix(doc["name"], "name")
     if "description" in doc:
         sf.string(doc["description"], "description")

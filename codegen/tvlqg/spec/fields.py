@@ -131,6 +131,20 @@ def string(value: Any, path: str) -> str:
     return value
 
 
+SPEC_VERSION = 1  # the spec format this tvlqg reads (the optional top-level ``version``)
+
+
+def spec_version(doc: Mapping[str, Any]) -> int:
+    """The optional ``version = 1`` of a spec: any other value is refused (a newer format)."""
+    value = doc.get("version", SPEC_VERSION)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise SpecError("version", f"expected the integer {SPEC_VERSION}, got {describe(value)}")
+    if value != SPEC_VERSION:
+        raise SpecError("version", f"this tvlqg reads spec version {SPEC_VERSION}, not {value} "
+                                   "(a spec for another tvlqg version)")
+    return value
+
+
 def boolean(value: Any, path: str) -> bool:
     if not isinstance(value, (bool, np.bool_)):
         raise SpecError(path, f"expected true or false, got {describe(value)}")
