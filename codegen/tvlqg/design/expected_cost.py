@@ -46,13 +46,26 @@ def augmented_system(p: Problem, k: int):
     return A, Ab, B, Bb
 
 
+def _closed_loop_step(p: Problem, k: int, K: np.ndarray, kap: np.ndarray):
+    """(F, Fb, f, fb, Wm, Rho, E[W W']) of step k under u = -(K z + kap): the coefficients of the
+    moment map in the module docstring, shared by the finite-horizon and the stationary cost."""
+    n, nz = p.n, p.n + p.d * p.m
+    A, Ab, B, Bb = augmented_system(p, k)
+    wm = np.zeros(nz)
+    wm[:n] = p.w_mean[k]
+    rh = np.zeros(nz)
+    rh[:n] = p.rho[k]
+    Eww = np.zeros((nz, nz))
+    Eww[:n, :n] = p.w_cov[k] + np.outer(p.w_mean[k], p.w_mean[k])
+    return A - B @ K, Ab - Bb @ K, -B @ kap, -Bb @ kap, wm, rh, Eww
+
+
 @quiet
 def expected_cost(p: Problem, g: Gains, stage: str = "expected cost") -> float:
     """E[J] of the law u_k = -(Kx x + sum_j Ku[j] u_{k-d+j} + k_off) (row k of ``g``, the last row
     held if ``g`` is shorter) from the problem's known x_0, u_{-d..-1}. ``stage`` starts the
     message if a moment overflows (e.g. the law's name)."""
-    n, m, d, T = p.n, p.m, p.d, p.steps
-    nz = n + d * m
+    n, T = p.n, p.steps
     mu = np.concatenate([p.x0, p.u_past.reshape(-1)])
     S = np.outer(mu, mu)
     J = 0.0
@@ -60,17 +73,9 @@ def expected_cost(p: Problem, g: Gains, stage: str = "expected cost") -> float:
         r = min(k, g.steps - 1)
         K = g.augmented(r)
         kap = g.k_off[r]
-        A, Ab, B, Bb = augmented_system(p, k)
         Euu = K @ S @ K.T + np.outer(K @ mu, kap) + np.outer(kap, K @ mu) + np.outer(kap, kap)
         J += np.trace(p.Q[k] @ S[:n, :n]) + np.trace(p.R[k] @ Euu)
-        F, Fb = A - B @ K, Ab - Bb @ K
-        f, fb = -B @ kap, -Bb @ kap
-        wm = np.zeros(nz)
-        wm[:n] = p.w_mean[k]
-        rh = np.zeros(nz)
-        rh[:n] = p.rho[k]
-        Eww = np.zeros((nz, nz))
-        Eww[:n, :n] = p.w_cov[k] + np.outer(p.w_mean[k], p.w_mean[k])
+        F, Fb, f, fb, wm, rh, Eww = _closed_loop_step(p, k, K, kap)
         a = F @ mu + f  # mean of the deterministic part
         ab = Fb @ mu + fb
         Saa = F @ S @ F.T + np.outer(F @ mu, f) + np.outer(f, F @ mu) + np.outer(f, f)
@@ -102,19 +107,13 @@ def average_cost(p: Problem, g: Gains, stage: str = "average cost") -> float:
     states, else by iterating the map to a relative change below 1e-15."""
     n, nz = p.n, p.n + p.d * p.m
     K, kap = g.augmented(0), g.k_off[0]
-    A, Ab, B, Bb = augmented_system(p, 0)
-    F, Fb, f, fb = A - B @ K, Ab - Bb @ K, -B @ kap, -Bb @ kap
-    wm = np.zeros(nz)
-    wm[:n] = p.w_mean[0]
-    rh = np.zeros(nz)
-    rh[:n] = p.rho[0]
+    F, Fb, f, fb, wm, rh, Eww = _closed_loop_step(p, 0, K, kap)
     phi2 = float(p.phi2[0])
     mu = np.linalg.solve(np.eye(nz) - F, f + wm)
     a, ab = F @ mu + f, Fb @ mu + fb
     C0 = (np.outer(F @ mu, f) + np.outer(f, F @ mu) + np.outer(f, f)
           + phi2 * (np.outer(Fb @ mu, fb) + np.outer(fb, Fb @ mu) + np.outer(fb, fb))
-          + np.outer(a, wm) + np.outer(wm, a) + np.outer(ab, rh) + np.outer(rh, ab))
-    C0[:n, :n] += p.w_cov[0] + np.outer(p.w_mean[0], p.w_mean[0])
+          + np.outer(a, wm) + np.outer(wm, a) + np.outer(ab, rh) + np.outer(rh, ab) + Eww)
     if nz <= DIRECT_SOLVE_MAX:
         L = np.kron(F, F) + phi2 * np.kron(Fb, Fb)
         S = np.linalg.solve(np.eye(nz * nz) - L, C0.reshape(-1)).reshape(nz, nz)
