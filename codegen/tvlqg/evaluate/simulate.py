@@ -1,9 +1,13 @@
 """Vectorized Monte Carlo of the closed loop of seed 000's plant (eq. 20) under an affine law.
 
-All runs advance together: states (R, n), input history (R, d, m) ordered u_{k-d}..u_{k-1}.
-(nu_k, w_k) are drawn jointly Gaussian with mean (0, w_mean[k]) and covariance
-[[phi2, rho'], [rho, w_cov]] (the moments of the problem statement), independent across k, from a
-seeded numpy Generator, so a seed fixes every number.
+All runs advance together, step by step, in blocks of runs whose buffers stay in cache. A run's
+state is one column [1; x_k; d slots of a ring of past inputs]; one matrix product per step and
+block maps it to the step's drift, multiplicative part, input and cost terms, the affine law of a
+:class:`Gains` substituted into it (:func:`_step_rows`). The ring is never shifted: the step's
+stacked gain is permuted to its slots instead. (nu_k, w_k) are drawn jointly Gaussian with mean
+(0, w_mean[k]) and covariance [[phi2, rho'], [rho, w_cov]] (the moments of the problem
+statement), independent across k, from a seeded numpy Generator (step by step, each run's n + 1
+standard normals in run order), so a seed fixes every number.
 """
 
 from __future__ import annotations
@@ -19,8 +23,7 @@ from tvlqg.design.expected_cost import moment_hint
 from tvlqg.design.gains import Gains
 from tvlqg.spec.problem import Problem
 
-
-CHUNK = 1 << 13  # runs per block of the step arithmetic
+BLOCK_FLOATS = 1 << 17  # floats of a block's buffers (about 1 MB: they stay in cache)
 
 
 def _scale(samples: np.ndarray) -> float:
@@ -70,6 +73,39 @@ def noise_factor(p: Problem, k: int) -> np.ndarray:
     return V * np.sqrt(np.clip(lam, 0.0, None))
 
 
+def _step_rows(p: Problem, k: int, g: Gains | None, pos: int):
+    """The step-k product of :func:`simulate`'s kernel, P = W s (+ Wu u_k), one column per run,
+    on the run's state column s = [1; x_k; slot 0; ...; slot d-1] (slot (pos + j) mod d holds
+    u_{k-d+j}), with the rows of P
+
+        [drift (n); mult (n); x_k (n); u_k (m); Q x_k (n); R u_k (m)]
+
+    so that x_{k+1} = drift + nu_k mult + (w_k - w_mean) (eq. 20) and the stage cost is the dot
+    product of the rows [x_k; u_k] and [Q x_k; R u_k]. Without gains, u_k enters through Wu;
+    with gains ``g`` the law u_k = -(Kx x + sum_j Ku[j] u_{k-d+j} + k_off) (eq. 27) is
+    substituted (Wu is None), so the whole step is one product. Returns (W, Wu)."""
+    n, m, d = p.n, p.m, p.d
+    rows = 4 * n + 2 * m
+    cx, cu, cq, cr = 2 * n, 3 * n, 3 * n + m, 4 * n + m  # first rows of x_k, u_k, Q x_k, R u_k
+    W1, Wx, Wh = np.zeros(rows), np.zeros((rows, n)), np.zeros((rows, d, m))
+    Wu = np.zeros((rows, m))
+    W1[:n] = p.w_mean[k]
+    Wx[:n], Wx[n:cx], Wx[cx:cu], Wx[cq:cr] = p.A[k], p.Abar[k], np.eye(n), p.Q[k]
+    Wu[:n], Wu[n:cx], Wu[cu:cq], Wu[cr:] = p.B[0, k], p.Bbar[0, k], np.eye(m), p.R[k]
+    if d:  # u_{k-d+j} is multiplied by D_{d-j}
+        Wh[:n] = p.B[:0:-1, k].transpose(1, 0, 2)
+        Wh[n:cx] = p.Bbar[:0:-1, k].transpose(1, 0, 2)
+    if g is not None:
+        kk = min(k, g.steps - 1)  # the last row of the gains is held past its end
+        W1 -= Wu @ g.k_off[kk]
+        Wx -= Wu @ g.Kx[kk]
+        Wh -= np.einsum("ra,jab->rjb", Wu, g.Ku[kk])
+        Wu = None
+    # slot s holds u_{k-d+j} with j = (s - pos) mod d
+    W = np.concatenate([W1[:, None], Wx, np.roll(Wh, pos, axis=1).reshape(rows, d * m)], axis=1)
+    return W, Wu
+
+
 @quiet
 @single_threaded
 def simulate(p: Problem, law, runs: int, seed: int, keep_paths: bool = False,
@@ -77,56 +113,60 @@ def simulate(p: Problem, law, runs: int, seed: int, keep_paths: bool = False,
     """Simulate ``runs`` closed-loop trajectories; ``law(k, x, u_hist) -> u`` is batched over runs.
     ``stage`` starts the message if a state overflows (e.g. the law's name).
 
-    ``law`` is usually ``gains.control`` of a :class:`Gains` (see :func:`gains_law`).
+    ``law`` is usually ``gains.control`` of a :class:`Gains` (see :func:`gains_law`); such a law
+    is applied inside the step's one product (:func:`_step_rows`).
     """
     rng = np.random.default_rng(seed)
     n, m, d, T = p.n, p.m, p.d, p.steps
-    x = np.broadcast_to(p.x0, (runs, n)).copy()
-    x_next = np.empty_like(x)
-    # mirrored history: ring[:, j] == ring[:, j + d], so ring[:, pos:pos + d] is u_{k-d}..u_{k-1}
-    # in order without shifting the history each step (the same numbers as a shifted array)
-    ring = np.zeros((runs, 2 * d, m))
-    ring[:, :d] = ring[:, d:] = p.u_past
-    normals = np.empty((runs, n + 1))
+    g = getattr(law, "gains", None)
+    # the runs' states as columns: [1; x_k; the d slots of a ring of past inputs]; the ring is
+    # not shifted, the step's gains are permuted to its slots instead
+    S = np.empty((1 + n + d * m, runs))
+    S[0], S[1 : 1 + n] = 1.0, p.x0[:, None]
+    S[1 + n :] = p.u_past.reshape(-1, 1)
+    x, slots = S[1 : 1 + n], S[1 + n :].reshape(d, m, runs)
     cost = np.zeros(runs)
     xs = np.zeros((runs, T + 1, n)) if keep_paths else None
     us = np.zeros((runs, T, m)) if keep_paths else None
-    Drev = p.B[:0:-1] if d else p.B[:0]  # D_d .. D_1, matching hist order u_{k-d} .. u_{k-1}
-    Dbrev = p.Bbar[:0:-1] if d else p.Bbar[:0]
+    rows, ru, rq = 4 * n + 2 * m, 3 * n, 3 * n + m  # rows of P; first rows of u_k and Q x_k
+    block = min(runs, max(64, BLOCK_FLOATS // (rows + 3 * n + m + 2)))  # P, nb, z, c
+    P, nb = np.empty((rows, block)), np.empty((block, n + 1))
+    z, c = np.empty((n + 1, block)), np.empty((n + m, block))
     report = progress and runs * T > 2_000_000
     hint = moment_hint(T - 1)
-    rowwise = getattr(law, "rowwise", False)
     for k in range(T):
         pos = k % d if d else 0
-        hist = ring[:, pos : pos + d]
-        u_all = None if rowwise else law(k, x, hist)  # a law with state sees every run at once
-        rng.standard_normal(out=normals)  # the draws of step k for every run, in run order
-        F = noise_factor(p, k).T
-        for lo in range(0, runs, CHUNK):  # small blocks of runs: the temporaries stay in cache
-            sl = slice(lo, min(lo + CHUNK, runs))
-            xc, hc = x[sl], hist[sl]
-            u = law(k, xc, hc) if rowwise else u_all[sl]
-            cost[sl] += (np.einsum("ri,ij,rj->r", xc, p.Q[k], xc)
-                         + np.einsum("ri,ij,rj->r", u, p.R[k], u))
-            z = normals[sl] @ F
-            drift = xc @ p.A[k].T + u @ p.B[0, k].T
-            mult = xc @ p.Abar[k].T + u @ p.Bbar[0, k].T
-            if d:
-                drift += np.einsum("jab,rjb->ra", Drev[:, k], hc)
-                mult += np.einsum("jab,rjb->ra", Dbrev[:, k], hc)
+        W, Wu = _step_rows(p, k, g, pos)
+        u_all = None
+        if g is None:  # a law with state of its own sees every run at once, in time order
+            u_all = law(k, x.T, slots[(pos + np.arange(d)) % d].transpose(2, 0, 1))
+        F = noise_factor(p, k)
+        for lo in range(0, runs, block):
+            hi = min(lo + block, runs)
+            b = hi - lo
+            Pb, zb, cb = P[:, :b], z[:, :b], c[:, :b]
+            np.matmul(W, S[:, lo:hi], out=Pb)
+            if Wu is not None:
+                Pb += Wu @ u_all[lo:hi].T
+            np.multiply(Pb[2 * n : rq], Pb[rq:], out=cb)
+            cost[lo:hi] += cb.sum(axis=0)
+            rng.standard_normal(out=nb[:b])  # the draws of step k, in run order
+            np.matmul(F, nb[:b].T, out=zb)  # [nu_k; w_k - w_mean] of each run
             if keep_paths:
-                xs[sl, k], us[sl, k] = xc, u
-            x_next[sl] = drift + z[:, :1] * mult + (z[:, 1:] + p.w_mean[k])
+                xs[lo:hi, k], us[lo:hi, k] = x[:, lo:hi].T, Pb[ru:rq].T
+            xb = x[:, lo:hi]  # x_{k+1} replaces x_k, which P already holds
+            np.multiply(zb[:1], Pb[n : 2 * n], out=xb)
+            xb += Pb[:n]
+            xb += zb[1:]
             if d:
-                ring[sl, pos] = ring[sl, pos + d] = u
-        x, x_next = x_next, x
+                slots[pos, :, lo:hi] = Pb[ru:rq]
         check_finite(stage, "x_k", x, k + 1, hint)
         if report and (k % max(1, T // 10) == 0):
             print(f"simulate: step {k + 1}/{T}", file=sys.stderr)
-    cost += np.einsum("ri,ij,rj->r", x, p.P_terminal, x)
+    cost += np.einsum("ir,ij,jr->r", x, p.P_terminal, x)
     check_finite(stage, "the cost of a run", cost, hint=hint)
     if keep_paths:
-        xs[:, T] = x
+        xs[:, T] = x.T
     return MonteCarloResult(cost, xs, us)
 
 
@@ -137,7 +177,7 @@ def gains_law(g: Gains):
     def law(k, x, hist):
         return g.control(min(k, last), x, hist)
 
-    law.rowwise = True  # each run's input depends on its own row only: simulate may call it per block
+    law.gains = g  # simulate substitutes the law into the step's product instead of calling it
     return law
 
 
