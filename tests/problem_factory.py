@@ -26,10 +26,11 @@ def random_problem(rng, n=3, m=2, d=3, N=12, delays=None, phi2=0.3, affine=True,
     w_cov = F @ F.transpose(0, 2, 1) + 0.05 * np.eye(n)
     if affine:
         w_mean = 0.3 * rng.standard_normal((T, n))
-        # rho = Cov(nu, w): rho = sqrt(phi2) * c with c'w_cov^{-1}c <= 1 keeps [[phi2, rho'],[rho, w_cov]] PSD
-        c = rng.standard_normal((T, n))
-        c = np.einsum("kij,kj->ki", F, c)
-        c *= 0.7 / np.maximum(1.0, np.linalg.norm(c, axis=1, keepdims=True) / np.linalg.norm(F, axis=(1, 2))[:, None])
+        # rho = Cov(nu, w) = sqrt(phi2) * c / 2 with c = F e, |e| = 1: then
+        # c' w_cov^{-1} c <= e' F' (F F')^+ F e / 4 <= 1/4, so [[phi2, rho'], [rho, w_cov]] is PSD
+        e = rng.standard_normal((T, n))
+        e /= np.linalg.norm(e, axis=1, keepdims=True)
+        c = np.einsum("kij,kj->ki", F, e)
         rho = np.sqrt(phi2) * 0.5 * c
     else:
         w_mean = np.zeros((T, n))
