@@ -47,3 +47,50 @@ def random_problem(seed: int, n: int, K: int, horizon: int, *, rho: float = 1.02
     return ScheduleProblem(name=f"random_{seed}", horizon=horizon, A=A, B=B, M=M, Qv=Qv, Q0=Q0,
                            m0=np.ones(n), modes=tuple(modes), Wf=np.eye(n), W1=np.eye(n),
                            L=L, L1=L1)
+
+
+def hard_problem(seed: int, n: int = 6, K: int = 5, horizon: int = 100, *,
+                 cost_scale: float = 3.0, drift: float = 0.02, weak: float = 0.02,
+                 process: float = 1e-3) -> ScheduleProblem:
+    """The hard family of issue 13: an error covariance that remembers many past readings.
+
+    A = U blkdiag(...) U' (U a random rotation) is near the identity: slowly rotating 2x2 blocks
+    (angles up to ``drift`` rad, radii 1 + [0, drift/4]) and, for odd n, a slow real drift
+    1 + drift/4; its last modal coordinate is the weakly observable mode (every sensor but one
+    sees it with weight ``weak``). Process noise ``process`` * I is small. Mode 0 reads nothing
+    (free); modes 1..K-1 read one row each, with noise standard deviations log-uniform over
+    [0.01, 3] and prices log-uniform over [0.05, 50] * cost_scale; the most expensive sensor sees
+    the weak mode fully. The noise is uncorrelated (M Qv N' = 0). Q0 = I. Deterministic in seed.
+    """
+    rng = np.random.default_rng(seed)
+    U, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    blk = np.zeros((n, n))
+    for i in range(0, n - 1, 2):
+        angle = rng.uniform(0.1, 1.0) * drift
+        radius = 1.0 + rng.uniform(0.0, 0.25) * drift
+        blk[i:i + 2, i:i + 2] = radius * np.array([[np.cos(angle), -np.sin(angle)],
+                                                    [np.sin(angle), np.cos(angle)]])
+    if n % 2:
+        blk[n - 1, n - 1] = 1.0 + 0.25 * drift
+    A = U @ blk @ U.T
+    ns = K - 1
+    mv = n + ns
+    M = np.zeros((n, mv))
+    M[:, :n] = np.sqrt(process) * np.eye(n)
+    Qv = np.eye(mv)
+    sigma = np.exp(rng.uniform(np.log(0.01), np.log(3.0), ns))
+    price = np.exp(rng.uniform(np.log(0.05), np.log(50.0), ns)) * cost_scale
+    modes = [SensorMode("none", np.zeros((0, n)), np.zeros((0, mv)), 0.0, ())]
+    sharp = int(np.argmax(price))
+    for j in range(ns):
+        r = rng.standard_normal(n)
+        r /= np.linalg.norm(r)
+        if j != sharp:
+            r[n - 1] *= weak
+        N = np.zeros((1, mv))
+        N[0, n + j] = sigma[j]
+        modes.append(SensorMode(f"mode{j + 1}", (r @ U.T)[np.newaxis], N, float(price[j]),
+                                (f"mode{j + 1}",)))
+    return ScheduleProblem(name=f"hard_{seed}", horizon=horizon, A=A, B=np.zeros((n, 0)), M=M,
+                           Qv=Qv, Q0=np.eye(n), m0=np.zeros(n), modes=tuple(modes),
+                           Wf=np.eye(n), W1=np.eye(n))
