@@ -25,11 +25,36 @@ S starts as all strings of length <= k0 and grows where the bound is loose, by r
 the relaxation's own optimal schedule (see :func:`suffix_bound`); the bound is tight when the
 filter forgets its initial covariance within the suffix, so long runs of uninformative modes
 get long suffixes.
+
+A second, root-only bound (:func:`convex_bound`): the information relaxation. When no mode's
+noise is correlated with the process noise (S_u = M Qv N_u' = 0) and every reading mode has
+R_u = N_u Qv N_u' > 0, eq. (25) is, with h_r the whitened rows R_u^{-1/2} C_u of all modes,
+
+    Qhat(t) = (Qf(t)^{-1} + sum_u z_tu H_u'H_u)^{-1},   Qf(t+1) = A Qhat(t) A' + M Qv M',
+
+at z_t = e_{u(t)}. Let z range over the product of simplices (z_t >= 0, sum_u z_tu = 1) and
+F(z) = offset + sum_t [bc'z_t + tr(W_t Qf(t))] + tr(W_T Qf(T)). F is convex: in information
+form Y = Qf^{-1}, X(t) = Y(t) + sum_u z_tu H_u'H_u is affine in z_t, and the prediction
+h(X) = (A X^{-1} A' + V)^{-1} = V^{-1} - V^{-1} A (X + A'V^{-1}A)^{-1} A'V^{-1} (V = M Qv M' > 0)
+is monotone and operator concave (X -> (X + c)^{-1} is operator convex); a monotone concave map
+of a concave one is concave, so Y(t) is operator concave in z by induction, and Qf(t) = Y(t)^{-1}
+is operator convex (inverse: operator convex and decreasing), so each tr(W Qf(t)), W >= 0, is
+convex. (Singular V or Q0: F is the limit of the convex F_eps with V + eps I, Q0 + eps I, and a
+limit of convex functions is convex.) Every schedule is a vertex, where F is its exact cost, so
+min F <= the optimum, and for any z convexity gives the certified bound
+
+    min F >= F(z) + sum_t min_u g_tu - <g, z>,   g = grad F(z) (the Frank-Wolfe gap),
+
+which holds however far z is from the minimiser. The gradient is exact (adjoint recursion:
+G(T) = W_T, G(t) = W_t + L(t)' A'G(t+1)A L(t), L = Qhat Qf^{-1} = I - Qf H'K H,
+dF/dz_tu = bc_u - sum_{r in u} h_r' Qhat A'G(t+1)A Qhat h_r, K = (I + D Psi)^{-1} D,
+D = diag(z per row), Psi = H Qf H'), and z is improved by accelerated projected gradient.
 """
 
 from __future__ import annotations
 
-import heapq
+import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -354,3 +379,157 @@ def suffix_bound(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *,
         relax.add(new)
     to_go, D = relax.tables()
     return SuffixBound(strings=list(relax.strings), nxt=relax.nxt, to_go=to_go, D=D)
+
+
+CONVEX_ITERATIONS = 400
+CORRELATION_TOL = 1e-12  # |S_u| below this share of the noise scale counts as uncorrelated
+
+
+@dataclass(frozen=True)
+class ConvexBound:
+    """The information relaxation's certified bound ``value`` (offset included), the relaxed
+    cost F(z) of its best iterate (``relaxed`` >= min F >= ``value``), that iterate z (T, K),
+    and the work done."""
+
+    value: float
+    relaxed: float
+    z: np.ndarray
+    iterations: int
+    seconds: float
+
+    def rounded(self) -> np.ndarray:
+        """The schedule of each step's largest weight (a start for the heuristics)."""
+        return np.argmax(self.z, axis=1)
+
+
+def information_rows(maps: ModeMaps):
+    """(H, row_mode): the whitened rows R_u^{-1/2} C_u of every mode stacked, each row's mode;
+    None when the relaxation does not apply (correlated noise or a singular R_u)."""
+    rows, owner = [], []
+    scale = max(float(np.abs(maps.MQM).max()), 1e-300)
+    for u in range(maps.K):
+        C, S, R = maps.C[u], maps.S[u], maps.R[u]
+        if C.shape[0] == 0:
+            continue
+        if np.abs(S).max() > CORRELATION_TOL * math.sqrt(scale * max(np.abs(R).max(), 1e-300)):
+            return None
+        try:
+            chol = np.linalg.cholesky(R)
+        except np.linalg.LinAlgError:
+            return None
+        rows.append(np.linalg.solve(chol, C))
+        owner.extend([u] * C.shape[0])
+    n = maps.A.shape[0]
+    if not rows:
+        return np.zeros((0, n)), np.zeros(0, dtype=int)
+    return np.concatenate(rows), np.array(owner, dtype=int)
+
+
+def _relaxed_cost(maps, cost, Q0, H, owner, z, grad: bool):
+    """F(z) and, with ``grad``, dF/dz (T, K) by the adjoint recursion (module doc)."""
+    T, K = z.shape
+    A, V = maps.A, maps.MQM
+    P = H.shape[0]
+    eye = np.eye(P)
+    Q = np.asarray(Q0, dtype=float)
+    total = float(cost.offset) + float(np.sum(z * cost.mode_costs))
+    keep = []
+    for t in range(T):
+        total += float(trace_weight(cost.stage[t], Q))
+        if P:
+            d = z[t, owner]
+            HQ = H @ Q
+            Kt = np.linalg.solve(eye + d[:, None] * (HQ @ H.T), np.diag(d))
+            Qh = Q - HQ.T @ Kt @ HQ
+            Qh = 0.5 * (Qh + Qh.T)
+        else:
+            HQ = Kt = None
+            Qh = Q
+        if grad:
+            keep.append((HQ, Kt, Qh))
+        Q = A @ Qh @ A.T + V
+        Q = 0.5 * (Q + Q.T)
+    total += float(trace_weight(cost.terminal, Q))
+    if not grad:
+        return total, None
+    g = np.repeat(cost.mode_costs[np.newaxis].astype(float), T, axis=0)
+    G = cost.terminal
+    for t in range(T - 1, -1, -1):
+        HQ, Kt, Qh = keep[t]
+        Gh = A.T @ G @ A
+        if P:
+            HQh = H @ Qh
+            dd = -np.einsum("ri,ij,rj->r", HQh, Gh, HQh)
+            np.add.at(g[t], owner, dd)
+            L = np.eye(Q.shape[0]) - HQ.T @ Kt @ H
+            G = cost.stage[t] + L.T @ Gh @ L
+        else:
+            G = cost.stage[t] + Gh
+        G = 0.5 * (G + G.T)
+    return total, g
+
+
+def _project_simplex(y: np.ndarray) -> np.ndarray:
+    """Euclidean projection of each row of y onto the probability simplex."""
+    K = y.shape[1]
+    s = -np.sort(-y, axis=1)
+    css = np.cumsum(s, axis=1) - 1.0
+    k = np.arange(1, K + 1)
+    cond = s - css / k > 0
+    r = K - 1 - np.argmax(cond[:, ::-1], axis=1)
+    theta = css[np.arange(len(y)), r] / (r + 1)
+    return np.maximum(y - theta[:, None], 0.0)
+
+
+def _certificate(F: float, g: np.ndarray, z: np.ndarray) -> float:
+    return F + float(g.min(axis=1).sum() - np.sum(g * z))
+
+
+def convex_bound(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *, start=None,
+                 iterations: int = CONVEX_ITERATIONS, time_limit: float | None = None,
+                 tol: float = 1e-6) -> ConvexBound | None:
+    """The information relaxation's certified lower bound on the optimum (module doc), or None
+    where it does not apply (correlated noise, a singular R_u). ``start`` (a schedule (T,) or
+    weights (T, K)) seeds z, default uniform; stops after ``iterations`` gradient steps,
+    ``time_limit`` seconds, or when the Frank-Wolfe gap is below ``tol`` relative."""
+    began = time.perf_counter()
+    deadline = math.inf if time_limit is None else began + time_limit
+    rows = information_rows(maps)
+    if rows is None:
+        return None
+    H, owner = rows
+    T, K = cost.T, maps.K
+    if start is None:
+        z = np.full((T, K), 1.0 / K)
+    else:
+        start = np.asarray(start)
+        z = start.astype(float) if start.ndim == 2 else np.eye(K)[start.astype(int)]
+    F, g = _relaxed_cost(maps, cost, Q0, H, owner, z, True)
+    best_lb, best_F, best_z = _certificate(F, g, z), F, z
+    step = 1.0 / max(float(np.abs(g).max()), 1e-300)
+    y, Fy, gy, z_prev, theta = z, F, g, z, 1.0
+    done = 0
+    for done in range(1, iterations + 1):
+        if time.perf_counter() >= deadline or best_F - best_lb <= tol * abs(best_F):
+            break
+        while True:  # backtracking on the smoothness constant at y
+            cand = _project_simplex(y - step * gy)
+            Fc, gc = _relaxed_cost(maps, cost, Q0, H, owner, cand, True)
+            diff = cand - y
+            if Fc <= Fy + float(np.sum(gy * diff)) + float(np.sum(diff * diff)) / (2 * step) + \
+                    1e-12 * abs(Fy) or step < 1e-300:
+                break
+            step *= 0.5
+        best_lb = max(best_lb, _certificate(Fc, gc, cand))
+        if Fc < best_F:
+            best_F, best_z = Fc, cand
+        if Fc > F:  # restart the momentum when it overshoots
+            theta = 1.0
+        theta_next = 0.5 * (1.0 + math.sqrt(1.0 + 4.0 * theta * theta))
+        y = _project_simplex(cand + ((theta - 1.0) / theta_next) * (cand - z_prev))
+        z_prev, F, theta = cand, Fc, theta_next
+        Fy, gy = _relaxed_cost(maps, cost, Q0, H, owner, y, True)
+        best_lb = max(best_lb, _certificate(Fy, gy, y))
+        step *= 1.5
+    return ConvexBound(value=min(best_lb, best_F), relaxed=best_F, z=best_z, iterations=done,
+                       seconds=time.perf_counter() - began)
