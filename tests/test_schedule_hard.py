@@ -8,8 +8,8 @@ import pytest
 
 from schedule_brute_force import brute_force
 from schedule_instances import hard_problem, random_problem
-from tvlqg.schedule.bounds import (_relaxed_cost, convex_bound, information_rows,
-                                   suffix_bound)
+from tvlqg.schedule.bounds import (_relaxed_cost, convex_bound, count_split_bound,
+                                   information_rows, suffix_bound)
 from tvlqg.schedule.costs import evaluate_schedules, filtering_cost
 from tvlqg.schedule.heuristics import best_periodic, greedy_schedule, local_search
 from tvlqg.schedule.riccati import mode_maps
@@ -95,6 +95,18 @@ def test_convex_bound_below_brute_force(case):
         cb = convex_bound(maps, cost, P.Q0, iterations=iterations)
         assert cb.value <= opt * (1 + 1e-12)
         assert cb.value <= cb.relaxed
+    split = count_split_bound(maps, cost, P.Q0, root=cb, max_boxes=8, iterations=40)
+    assert cb.value <= split.value <= opt * (1 + 1e-12)
+
+
+def test_count_split_tightens_where_a_precise_sensor_is_used_fractionally():
+    """hard s4 (n 3, K 3, T 9): the optimum reads once; the root relaxation buys a fraction of
+    that reading and stays 34% below, the count boxes bring the bound within 10%."""
+    P, maps, cost = _small("hard", 4, 3, 3, 9)
+    _, opt, _ = brute_force(maps, cost, P.Q0)
+    root = convex_bound(maps, cost, P.Q0, iterations=200)
+    split = count_split_bound(maps, cost, P.Q0, root=root)
+    assert root.value < 0.7 * opt and 0.9 * opt < split.value <= opt * (1 + 1e-12)
 
 
 def test_convex_bound_needs_uncorrelated_noise():

@@ -49,10 +49,20 @@ which holds however far z is from the minimiser. The gradient is exact (adjoint 
 G(T) = W_T, G(t) = W_t + L(t)' A'G(t+1)A L(t), L = Qhat Qf^{-1} = I - Qf H'K H,
 dF/dz_tu = bc_u - sum_{r in u} h_r' Qhat A'G(t+1)A Qhat h_r, K = (I + D Psi)^{-1} D,
 D = diag(z per row), Psi = H Qf H'), and z is improved by accelerated projected gradient.
+
+Its weakness is fractional use of a precise, expensive sensor (z_tu = 0.01 buys a reading with
+noise 100 R_u for 1% of its price). Every schedule uses mode u an integer number of times, so
+:func:`count_split_bound` splits the set of schedules into boxes lo_u <= #{t: u(t) = u} <= hi_u
+(branch on the mode whose relaxed count is most fractional, weighted by its price), bounds each
+box by the same convex relaxation with the box in the certificate's linear step (convexity of F
+holds on the whole product of simplices, so F(z) + min_{z' in box} <g, z' - z> bounds the box's
+minimum for any z; the min is taken by its Lagrangian dual, any price shift being a valid lower
+bound), and returns the smallest bound over the boxes: every schedule lies in one box.
 """
 
 from __future__ import annotations
 
+import heapq
 import math
 import time
 from dataclasses import dataclass
@@ -481,17 +491,46 @@ def _project_simplex(y: np.ndarray) -> np.ndarray:
     return np.maximum(y - theta[:, None], 0.0)
 
 
-def _certificate(F: float, g: np.ndarray, z: np.ndarray) -> float:
-    return F + float(g.min(axis=1).sum() - np.sum(g * z))
+def _count_dual(g: np.ndarray, lo, hi, delta: np.ndarray, rounds: int = 3):
+    """A lower bound on min <g, z'> over the product of simplices with lo_u <= sum_t z'_tu <= hi_u
+    (every schedule in the box is such a z'): the Lagrangian dual value at price shifts delta,
+    phi(delta) = sum_t min_u (g_tu + delta_u) - sum_u delta_u (lo_u if delta_u < 0 else hi_u),
+    improved by exact coordinate ascent (phi is concave; every delta gives a valid bound)."""
+    if lo is None:
+        return float(g.min(axis=1).sum()), delta
+    T, K = g.shape
+    delta = delta.copy()
+    for _ in range(rounds):
+        for u in range(K):
+            others = np.delete(g + delta, u, axis=1).min(axis=1) if K > 1 else np.full(T, np.inf)
+            r = np.sort(others - g[:, u])[::-1]  # step t takes u while delta_u < r_t
+            if hi[u] < T and r[hi[u]] > 0:
+                delta[u] = r[hi[u]]  # the (hi+1)-th largest: then at most hi steps take u
+            elif lo[u] > 0 and r[lo[u] - 1] < 0:
+                delta[u] = r[lo[u] - 1]
+            else:
+                delta[u] = 0.0
+    phi = float((g + delta).min(axis=1).sum()
+                - np.sum(np.where(delta < 0, delta * lo, delta * hi)))
+    return phi, delta
+
+
+def _certificate(F: float, g: np.ndarray, z: np.ndarray, lo=None, hi=None, delta=None):
+    delta = np.zeros(g.shape[1]) if delta is None else delta
+    phi, delta = _count_dual(g, lo, hi, delta)
+    return F - float(np.sum(g * z)) + phi, delta
 
 
 def convex_bound(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *, start=None,
                  iterations: int = CONVEX_ITERATIONS, time_limit: float | None = None,
-                 tol: float = 1e-6) -> ConvexBound | None:
+                 tol: float = 1e-6, counts=None) -> ConvexBound | None:
     """The information relaxation's certified lower bound on the optimum (module doc), or None
     where it does not apply (correlated noise, a singular R_u). ``start`` (a schedule (T,) or
     weights (T, K)) seeds z, default uniform; stops after ``iterations`` gradient steps,
-    ``time_limit`` seconds, or when the Frank-Wolfe gap is below ``tol`` relative."""
+    ``time_limit`` seconds, or when the Frank-Wolfe gap is below ``tol`` relative.
+    ``counts`` = (lo, hi), (K,) ints: bound only the schedules that use mode u between lo_u and
+    hi_u times (the certificate's linear step runs over that box, by its Lagrangian dual, and
+    the iterates are projected onto the box); an empty box gives value inf."""
     began = time.perf_counter()
     deadline = math.inf if time_limit is None else began + time_limit
     rows = information_rows(maps)
@@ -499,13 +538,25 @@ def convex_bound(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *, start=No
         return None
     H, owner = rows
     T, K = cost.T, maps.K
+    lo = hi = None
+    if counts is not None:
+        lo, hi = (np.minimum(np.asarray(c, dtype=int), T) for c in counts)
+        if lo.sum() > T or hi.sum() < T or np.any(lo > hi):
+            return ConvexBound(math.inf, math.inf, np.full((T, K), 1.0 / K), 0, 0.0)
     if start is None:
         z = np.full((T, K), 1.0 / K)
     else:
         start = np.asarray(start)
         z = start.astype(float) if start.ndim == 2 else np.eye(K)[start.astype(int)]
+    delta = np.zeros(K)
+
+    def project(x):
+        return _project_simplex(x) if lo is None else _project_box(x, lo, hi)
+
+    z = project(z)
     F, g = _relaxed_cost(maps, cost, Q0, H, owner, z, True)
-    best_lb, best_F, best_z = _certificate(F, g, z), F, z
+    best_lb, delta = _certificate(F, g, z, lo, hi, delta)
+    best_F, best_z = F, z
     step = 1.0 / max(float(np.abs(g).max()), 1e-300)
     y, Fy, gy, z_prev, theta = z, F, g, z, 1.0
     done = 0
@@ -513,23 +564,103 @@ def convex_bound(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *, start=No
         if time.perf_counter() >= deadline or best_F - best_lb <= tol * abs(best_F):
             break
         while True:  # backtracking on the smoothness constant at y
-            cand = _project_simplex(y - step * gy)
+            cand = project(y - step * gy)
             Fc, gc = _relaxed_cost(maps, cost, Q0, H, owner, cand, True)
             diff = cand - y
             if Fc <= Fy + float(np.sum(gy * diff)) + float(np.sum(diff * diff)) / (2 * step) + \
                     1e-12 * abs(Fy) or step < 1e-300:
                 break
             step *= 0.5
-        best_lb = max(best_lb, _certificate(Fc, gc, cand))
+        lb, delta = _certificate(Fc, gc, cand, lo, hi, delta)
+        best_lb = max(best_lb, lb)
         if Fc < best_F:
             best_F, best_z = Fc, cand
         if Fc > F:  # restart the momentum when it overshoots
             theta = 1.0
         theta_next = 0.5 * (1.0 + math.sqrt(1.0 + 4.0 * theta * theta))
-        y = _project_simplex(cand + ((theta - 1.0) / theta_next) * (cand - z_prev))
+        y = project(cand + ((theta - 1.0) / theta_next) * (cand - z_prev))
         z_prev, F, theta = cand, Fc, theta_next
         Fy, gy = _relaxed_cost(maps, cost, Q0, H, owner, y, True)
-        best_lb = max(best_lb, _certificate(Fy, gy, y))
+        lb, delta = _certificate(Fy, gy, y, lo, hi, delta)
+        best_lb = max(best_lb, lb)
         step *= 1.5
     return ConvexBound(value=min(best_lb, best_F), relaxed=best_F, z=best_z, iterations=done,
+                       seconds=time.perf_counter() - began)
+
+
+def _project_box(y: np.ndarray, lo, hi, sweeps: int = 3, halvings: int = 30) -> np.ndarray:
+    """Approximately the projection of y onto the product of simplices with column sums in
+    [lo, hi]: rows projected after column shifts nu found by coordinate bisection (the
+    certificate does not need z inside the box, so approximate is enough)."""
+    T, K = y.shape
+    nu = np.zeros(K)
+    z = _project_simplex(y)
+    for _ in range(sweeps):
+        N = z.sum(axis=0)
+        if np.all(N >= lo - 1e-9) and np.all(N <= hi + 1e-9):
+            break
+        for u in range(K):
+            N_u = z[:, u].sum()
+            if lo[u] - 1e-9 <= N_u <= hi[u] + 1e-9:
+                continue
+            target = lo[u] if N_u < lo[u] else hi[u]
+            a, b = (nu[u] - 2.0 - np.ptp(y), nu[u]) if N_u < lo[u] else (nu[u],
+                                                                         nu[u] + 2.0 + np.ptp(y))
+            for _ in range(halvings):  # N_u decreases in nu_u
+                nu[u] = 0.5 * (a + b)
+                if _project_simplex(y - nu)[:, u].sum() > target:
+                    a = nu[u]
+                else:
+                    b = nu[u]
+            nu[u] = b if N_u > hi[u] else a
+            z = _project_simplex(y - nu)
+    return z
+
+
+def count_split_bound(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *,
+                      upper: float = math.inf, time_limit: float | None = None,
+                      max_boxes: int = 64, iterations: int = 60,
+                      root: ConvexBound | None = None) -> ConvexBound | None:
+    """A certified lower bound on the optimum by branching the information relaxation on mode
+    counts (module doc), best box first, until ``time_limit``, ``max_boxes`` boxes bounded, or
+    every box reaches ``upper`` (an incumbent's cost; the result is then min(upper, bound)).
+    ``root`` reuses a finished :func:`convex_bound`. None where the relaxation does not apply."""
+    began = time.perf_counter()
+    deadline = math.inf if time_limit is None else began + time_limit
+    T, K = cost.T, maps.K
+    if root is None:
+        root = convex_bound(maps, cost, Q0, iterations=4 * iterations,
+                            time_limit=None if time_limit is None else 0.5 * time_limit)
+        if root is None:
+            return None
+    prices = np.maximum(cost.mode_costs, 1e-12 * max(float(cost.mode_costs.max()), 1.0))
+    box0 = (np.zeros(K, dtype=int), np.full(K, T, dtype=int))
+    heap = [(root.value, 0, box0, root)]
+    counter, bounded = 1, 1
+    while heap and time.perf_counter() < deadline and bounded < max_boxes:
+        value, _, (lo, hi), leaf = heap[0]
+        if value >= upper:
+            break
+        N = leaf.z.sum(axis=0)
+        frac = np.minimum(N - np.floor(N), np.ceil(N) - N) * prices
+        frac[(np.floor(N) < lo) | (np.floor(N) >= hi)] = 0.0  # no split inside the box
+        u = int(np.argmax(frac))
+        if frac[u] <= 1e-9 * max(abs(value), 1.0):
+            break  # integral counts: splitting cannot help this box
+        heapq.heappop(heap)
+        cut = int(np.floor(N[u]))
+        for side in (0, 1):
+            clo, chi = lo.copy(), hi.copy()
+            if side == 0:
+                chi[u] = cut
+            else:
+                clo[u] = cut + 1
+            child = convex_bound(maps, cost, Q0, start=leaf.z, iterations=iterations,
+                                 counts=(clo, chi))
+            bounded += 1
+            heapq.heappush(heap, (max(child.value, value), counter, (clo, chi), child))
+            counter += 1
+    best = min([upper] + [entry[0] for entry in heap])
+    top = heap[0][3] if heap else root
+    return ConvexBound(value=best, relaxed=root.relaxed, z=top.z, iterations=bounded,
                        seconds=time.perf_counter() - began)
