@@ -9,13 +9,22 @@ import numpy as np
 import pytest
 from codegen_helpers import EXAMPLES, problem_and_gains
 
+from tvlqg.c.controller import render_controller
+from tvlqg.c.render import FULL_UNROLL_MACS
 from tvlqg.cli import main
-from tvlqg.tables.controller import BLOCK_ROWS, specialised_gains
+from tvlqg.common.outputs import write_tree_atomic
+from tvlqg.design.gains import Gains
+from tvlqg.tables.controller import BLOCK_ROWS, STEPS, build_tables, specialised_gains
+from tvlqg.targets.controller import ControllerFiles, replay_on_host
+from tvlqg.verify.golden.controller import golden_run
 from tvlqg.targets.runner import QemuRunner
 from tvlqg.verify.controller import verify_problem
-from tvlqg.verify.harness import HostRunner
+from tvlqg.verify.harness import UINT, HostRunner
 
-SIZES = [(2, 1, 2), (3, 2, 0), (1, 1, 5), (4, 3, 3), (5, 9, 2), (2, 10, 1)]  # (n, m, d)
+# (n, m, d): one block and several, fully unrolled blocks and column loops (more than
+# FULL_UNROLL_MACS multiply-adds in a block: (3, 9, 4) loops over its first block, (4, 3, 30) over
+# its only block, with a remainder column)
+SIZES = [(2, 1, 2), (3, 2, 0), (1, 1, 5), (4, 3, 3), (5, 9, 2), (2, 10, 1), (3, 9, 4), (4, 3, 30)]
 
 
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
@@ -37,6 +46,38 @@ def test_specialised_step_is_bit_exact_under_qemu(target, scalar):
     r = verify_problem(p, g, scalar=scalar, past_horizon="stationary", step="specialised",
                        runner=QemuRunner(target))
     assert r.ok, list(r.lines())
+
+
+def test_sizes_cover_the_column_loops():
+    loops = [(n, m, d) for n, m, d in SIZES if min(m, BLOCK_ROWS) * (n + d * m) > FULL_UNROLL_MACS]
+    assert loops == [(3, 9, 4), (4, 3, 30)]
+
+
+@pytest.mark.parametrize("step", STEPS)
+@pytest.mark.parametrize("scalar", ["float", "double"])
+def test_bad_inputs_the_verify_paths_lack(tmp_path, step, scalar):
+    """Statuses and bits against the golden model where the verify harness injects nothing: a NaN
+    or Inf in the last state entry (the specialised step finds it through the rows' sums, after
+    the products), a sum that overflows (NONFINITE_RESULT: unit gains times the largest scalar),
+    and a NaN past the horizon under the error policy (NONFINITE_ARG comes before PAST_HORIZON)."""
+    n, m, d = 3, 2, 2
+    p, g = problem_and_gains(seed=5, n=n, m=m, d=d, N=4)
+    T = g.steps
+    g = Gains(Kx=np.ones((T, m, n)), Ku=0.25 * np.ones((T, d, m, m)), k_off=np.full((T, m), 0.5),
+              omega_min_eig=np.ones(T), J_opt=None)
+    dtype = build_tables(p, g, scalar, "error").dtype
+    big, ok = np.finfo(dtype).max, np.full(n, 0.125)
+    xs = [ok, [0.1, 0.2, np.nan], [0.1, 0.2, -np.inf], [big] * n] + [ok] * (T - 1) \
+        + [[0.1, 0.2, np.nan], ok, [np.inf, 0.0, 0.0]]
+    xs = np.array(xs, dtype=dtype)[None]
+    gen = render_controller(p, g, scalar=scalar, past_horizon="error", step=step)
+    write_tree_atomic(gen.files, tmp_path / "c", force=True)
+    res = replay_on_host(ControllerFiles.from_generated(gen, tmp_path / "c"), xs, tmp_path / "b")
+    want_status, want_u = golden_run(gen.tables, xs)
+    assert want_status[0].tolist() == [0, 4, 4, 5] + [0] * (T - 1) + [4, 6, 4]
+    assert np.array_equal(res.status, want_status)
+    word = UINT[np.dtype(dtype)]
+    assert np.array_equal(res.outputs.view(word), want_u.view(word))
 
 
 def test_specialised_layout_index_by_index():

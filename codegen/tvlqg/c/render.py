@@ -32,9 +32,13 @@ TABLE_SHAPES = {
     "Kx_inf": "[M][N]", "Ku_inf": "[D][M][M]", "k_off_inf": "[M]", "u_past": "[D][M]",
     "G": "[STEPS][M*(N+D*M+1)]", "G_inf": "[M*(N+D*M+1)]",
 }
-# columns of z per loop iteration of the specialised step, by rows in the block: at least ~4
-# multiply-adds per iteration so the loop's compare and branch are shared
-UNROLL = {1: 4, 2: 2, 3: 2}
+# multiply-adds per loop iteration of the specialised step (at least): the loop's compare, branch
+# and pointer update are shared by that many
+UNROLL_MACS = 16
+# a block of at most this many multiply-adds is unrolled completely: every gain is read at a constant
+# offset from the step's table row, with no loop counter or pointer update (about 12 bytes of
+# Thumb-2 code per multiply-add on an FPU core)
+FULL_UNROLL_MACS = 256
 
 
 def make_environment() -> jinja2.Environment:
@@ -107,14 +111,18 @@ class ControllerWriter:
 
     def source(self) -> bytes:
         if self.src.step == "specialised":
-            return self._render("controller_specialised.c.j2", blocks=self._blocks())
+            blocks = self._blocks()
+            return self._render("controller_specialised.c.j2", blocks=blocks, single=len(blocks) == 1,
+                                full_unroll_macs=FULL_UNROLL_MACS,
+                                needs_j=len(blocks) > 1 or not all(b["full"] for b in blocks))
         return self._render("controller.c.j2")
 
     def _blocks(self) -> list[dict]:
         """Row blocks of the specialised step: first row, rows, offset in a step's G, unroll."""
         t, out, offset = self.src.tables, [], 0
         for r0, rows in row_blocks(t.m):
-            out.append({"r0": r0, "rows": rows, "offset": offset, "unroll": UNROLL.get(rows, 1)})
+            out.append({"r0": r0, "rows": rows, "offset": offset, "unroll": max(1, UNROLL_MACS // rows),
+                        "full": rows * (t.n + t.d * t.m) <= FULL_UNROLL_MACS})
             offset += rows * (t.n + t.d * t.m + 1)
         return out
 
