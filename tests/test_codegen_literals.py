@@ -10,6 +10,7 @@ from codegen_helpers import problem_and_gains, tool, write_files
 from tvlqg.common.literals import c_literal, parse_c_literal
 from tvlqg.common.errors import TvlqgError
 from tvlqg.c.controller import render_controller
+from tvlqg.tables.controller import STEPS, specialised_tables
 
 SPECIAL = [0.0, -0.0, 1.0, -1.0, 0.1, 1e-25, -1e-300, 5e-324, 2.2250738585072014e-308,
            1.7976931348623157e308, 3.4028234663852886e38, 1.401298464324817e-45,
@@ -43,12 +44,18 @@ def test_literal_forms():
         c_literal(1e39, "float")  # overflows float
 
 
+def _tables(gen, step):
+    """The flash tables the data file of ``step`` holds, by C name suffix."""
+    return gen.tables.table_arrays() if step == "generic" else specialised_tables(gen.tables)
+
+
+@pytest.mark.parametrize("step", STEPS)
 @pytest.mark.parametrize("scalar", ["float", "double"])
-def test_generated_table_literals_parse_back_to_the_table_bits(scalar):
+def test_generated_table_literals_parse_back_to_the_table_bits(scalar, step):
     p, g = problem_and_gains(3, n=3, m=2, d=2, N=4)
-    gen = render_controller(p, g, scalar=scalar, past_horizon="error", prefix="lit")
+    gen = render_controller(p, g, scalar=scalar, past_horizon="error", prefix="lit", step=step)
     text = gen.files["lit_data.c"].decode()
-    for name, array in gen.tables.table_arrays().items():
+    for name, array in _tables(gen, step).items():
         body = re.search(rf"lit_{name}\[\d+\] LIT_TABLE_ATTR = \{{(.*?)\}};", text, re.S).group(1)
         body = re.sub(r"/\*.*?\*/", "", body, flags=re.S)
         lits = [t for t in re.split(r"[\s,]+", body) if t]
@@ -56,23 +63,25 @@ def test_generated_table_literals_parse_back_to_the_table_bits(scalar):
         assert parsed.tobytes() == np.ascontiguousarray(array).ravel().tobytes(), name
 
 
+@pytest.mark.parametrize("step", STEPS)
 @pytest.mark.parametrize("scalar", ["float", "double"])
-def test_c_compiler_reads_the_same_bits(tmp_path, scalar):
+def test_c_compiler_reads_the_same_bits(tmp_path, scalar, step):
     """The compiled tables, dumped as raw bytes by a small C program, equal the CTables bytes."""
     p, g = problem_and_gains(4, n=2, m=2, d=3, N=5)
-    gen = render_controller(p, g, scalar=scalar, past_horizon="hold", prefix="lit")
+    gen = render_controller(p, g, scalar=scalar, past_horizon="hold", prefix="lit", step=step)
     write_files(gen.files, tmp_path)
     t = gen.tables
     dump = ["#include <stdio.h>", '#include "lit.h"',
             "static void dump(const void *p, unsigned long n) { const unsigned char *b = p;",
             "  while (n--) printf(\"%02x\", *b++); printf(\"\\n\"); }", "int main(void) {"]
-    for name, a in t.table_arrays().items():
-        dump.append(f"  dump(lit_gains.{name}, {a.size}UL * sizeof(lit_scalar));")
+    for name, a in _tables(gen, step).items():
+        where = f"lit_gains.{name}" if step == "generic" else f"lit_{name}"
+        dump.append(f"  dump({where}, {a.size}UL * sizeof(lit_scalar));")
     dump.append("  return 0; }")
     (tmp_path / "dump.c").write_text("\n".join(dump) + "\n")
     exe = tmp_path / "dump"
     subprocess.run([tool("gcc"), "-std=c99", "-O2", f"-I{tmp_path}", f"-I{tmp_path / 'runtime'}",
                     str(tmp_path / "dump.c"), str(tmp_path / "lit_data.c"), "-o", str(exe)], check=True)
     lines = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.split()
-    for line, a in zip(lines, t.table_arrays().values(), strict=True):
+    for line, a in zip(lines, _tables(gen, step).values(), strict=True):
         assert bytes.fromhex(line) == np.ascontiguousarray(a).tobytes()

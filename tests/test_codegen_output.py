@@ -35,14 +35,21 @@ def test_generate_writes_the_file_set(tmp_path, capsys):
                             "runtime/tvlqg_ctrl_f64.c", "runtime/tvlqg_status.c",
                             "runtime/tvlqg_status.h", "library.json", "zephyr/module.yml",
                             "zephyr/CMakeLists.txt", "zephyr/Kconfig"])
-    assert "flash: 888 bytes of gain tables" in out  # (31 Kx + 155 Ku + 31 k_off + 5 u_past) * 4
-    assert "RAM: example1_ctrl instance LP64 48, ILP32 36 bytes" in out
+    # the specialised step (default): (31 steps x (1 + 5 + 1) gains + 5 u_past) * 4 bytes; the instance
+    # is k, head, ready and the mirrored history of 2 x 5 floats
+    assert "flash: 888 bytes of gain tables (specialised step, no descriptor)" in out
+    assert "RAM: example1_ctrl instance LP64 52, ILP32 52 bytes" in out
 
 
 def test_header_contents():
     p, g = problem_and_gains(0, n=3, m=2, d=4, N=7)
-    gen = render_controller(p, g, scalar="double", past_horizon="hold", prefix="pump", spec_hash="ab" * 32)
+    gen = render_controller(p, g, scalar="double", past_horizon="hold", prefix="pump", spec_hash="ab" * 32,
+                            step="generic")
     h = gen.files["pump.h"].decode()
+    spec = render_controller(p, g, scalar="double", past_horizon="hold", prefix="pump",
+                             spec_hash="ab" * 32).files["pump.h"].decode()
+    assert "double u_hist[2U * PUMP_D * PUMP_M];" in spec and "pump_gains" not in spec
+    assert re.search(r"^#define PUMP_G_STEP 24U ", spec, re.M)  # M (N + D M + 1) = 2 (3 + 8 + 1)
     for macro, value in (("PUMP_N", "3U"), ("PUMP_M", "2U"), ("PUMP_D", "4U"), ("PUMP_STEPS", "8U"),
                          ("PUMP_PAST_HORIZON", "TVLQG_PAST_HOLD"), ("PUMP_SCALAR_IS_DOUBLE", "1")):
         assert re.search(rf"^#define {macro} {value}$", h, re.M), macro
@@ -131,8 +138,10 @@ def test_stationary_policy_needs_stationary_gains():
     with pytest.raises(SpecError, match="codegen.past_horizon"):
         render_controller(p, g, scalar="double", past_horizon="stationary", prefix="x")
     g2 = synthesize(p, with_stationary=True)
-    gen = render_controller(p, g2, scalar="double", past_horizon="stationary", prefix="x")
+    gen = render_controller(p, g2, scalar="double", past_horizon="stationary", prefix="x", step="generic")
     assert "static const double x_Kx_inf[" in gen.files["x_data.c"].decode()
+    gen = render_controller(p, g2, scalar="double", past_horizon="stationary", prefix="x")
+    assert "const double x_G_inf[" in gen.files["x_data.c"].decode()
 
 
 def test_overflowing_float_table_is_an_error():
@@ -170,7 +179,7 @@ def test_infinite_horizon_generates_stationary_only(tmp_path):
     t = gen.tables
     assert t.steps == 0 and t.past_horizon == "stationary"
     data = gen.files["inf_data.c"].decode()
-    assert "inf_Kx[" not in data and "inf_Kx_inf[" in data
+    assert "inf_G[" not in data and "inf_G_inf[" in data  # the specialised step's tables
     assert np.array_equal(t.Kx_inf, g.Kx[0].astype(np.float32))
     write_files(gen.files, tmp_path)
     compile_objects(tool("clang"), tmp_path, ["main.c", "inf.c", "inf_data.c"])

@@ -1,5 +1,6 @@
 """The flash and RAM figures `tvlqg generate` prints agree with `nm -S` / `size` of compiled
-objects: on the host (LP64, x86-64) and for a Cortex-M4F (ILP32, arm-none-eabi-gcc)."""
+objects: on the host (LP64, x86-64) and for a Cortex-M4F (ILP32, arm-none-eabi-gcc), for the
+specialised step (the default: tables G, G_inf, u_past, no descriptor) and the generic one."""
 
 import subprocess
 
@@ -8,6 +9,7 @@ from codegen_helpers import (compile_objects, nm_sizes, problem_and_gains, secti
                              write_files)
 
 from tvlqg.c.controller import render_controller
+from tvlqg.tables.controller import STEPS, specialised_tables
 
 ARM = "arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16"
 TARGETS = {  # data model -> (compiler, nm, size)
@@ -18,13 +20,14 @@ CASES = [(0, 1, 1, 5, "float", "error"), (1, 3, 2, 0, "double", "hold"),
          (2, 2, 2, 3, "float", "stationary"), (3, 4, 1, 2, "double", "stationary")]
 
 
+@pytest.mark.parametrize("step", STEPS)
 @pytest.mark.parametrize("model", ["LP64", "ILP32"])
 @pytest.mark.parametrize("seed,n,m,d,scalar,policy", CASES)
-def test_printed_sizes_match_the_objects(tmp_path, model, seed, n, m, d, scalar, policy):
+def test_printed_sizes_match_the_objects(tmp_path, model, seed, n, m, d, scalar, policy, step):
     cc, nm, size = TARGETS[model]
     tool(cc.split()[0]), tool(nm), tool(size)
     p, g = problem_and_gains(seed, n=n, m=m, d=d, N=5, with_stationary=policy == "stationary")
-    gen = render_controller(p, g, scalar=scalar, past_horizon=policy, prefix="sz")
+    gen = render_controller(p, g, scalar=scalar, past_horizon=policy, prefix="sz", step=step)
     write_files(gen.files, tmp_path)
     (tmp_path / "inst.c").write_text('#include "sz.h"\nsz_ctrl sz_instance;\n')
     data_o, inst_o = compile_objects(cc, tmp_path, ["sz_data.c", "inst.c"])
@@ -32,9 +35,11 @@ def test_printed_sizes_match_the_objects(tmp_path, model, seed, n, m, d, scalar,
 
     syms = nm_sizes(nm, data_o)
     tables = {k: v for k, v in syms.items() if k != "sz_gains"}
-    assert sorted(tables) == sorted(f"sz_{name}" for name in gen.tables.table_arrays())
+    names = gen.tables.table_arrays() if step == "generic" else specialised_tables(gen.tables)
+    assert sorted(tables) == sorted(f"sz_{name}" for name in names)
     assert sum(tables.values()) == mem.table_bytes
-    assert syms["sz_gains"] == mem.descriptor_bytes[model]
+    assert syms.get("sz_gains", 0) == mem.descriptor_bytes[model]
+    assert ("sz_gains" in syms) == (step == "generic")
     assert nm_sizes(nm, inst_o)["sz_instance"] == mem.instance_bytes[model]
 
     sections = section_sizes(size, data_o)
@@ -56,9 +61,17 @@ def test_example1_figures():
 
     p = load_spec(EXAMPLES / "paper_example1.toml")
     g = synthesize(p)
-    f = render_controller(p, g, scalar="float", past_horizon="error", prefix="e").memory
-    d = render_controller(p, g, scalar="double", past_horizon="error", prefix="e").memory
+    f, d = (render_controller(p, g, scalar=sc, past_horizon="error", prefix="e", step="generic").memory
+            for sc in ("float", "double"))
     assert (f.table_bytes, d.table_bytes) == (222 * 4, 222 * 8)
     # core instance: 2 pointers + 2 uint32 (LP64 24, ILP32 16), then the ring of 5 scalars
     assert f.instance_bytes == {"LP64": 24 + 20 + 4, "ILP32": 16 + 20}
     assert d.instance_bytes == {"LP64": 24 + 40, "ILP32": 16 + 40}
+    # specialised (the default): G is 31 steps x (1 + 5 + 1) = 217 values, then u_past's 5;
+    # the instance is k, head, ready (3 uint32) and the mirrored history of 2 x 5 scalars
+    f, d = (render_controller(p, g, scalar=sc, past_horizon="error", prefix="e").memory
+            for sc in ("float", "double"))
+    assert (f.table_bytes, d.table_bytes) == (222 * 4, 222 * 8)
+    assert f.descriptor_bytes == {"LP64": 0, "ILP32": 0}
+    assert f.instance_bytes == {"LP64": 12 + 40, "ILP32": 12 + 40}
+    assert d.instance_bytes == {"LP64": 16 + 80, "ILP32": 16 + 80}  # doubles 8-aligned (AAPCS too)

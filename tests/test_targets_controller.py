@@ -14,6 +14,7 @@ import pytest
 
 from problem_factory import random_problem
 from tvlqg.c.controller import render_controller
+from tvlqg.tables.controller import DEFAULT_STEP, STEPS
 from tvlqg.verify.golden.controller import golden_run
 from tvlqg.verify.harness import parse_replay_output, replay_input, ulp_distance
 from tvlqg.common.outputs import write_tree_atomic
@@ -37,10 +38,10 @@ def _problem(case: str):
     return random_problem(np.random.default_rng(seed), n=n, m=m, d=d, N=N, name=case)
 
 
-def generated(tmp_path, case: str, scalar: str, past_horizon: str):
+def generated(tmp_path, case: str, scalar: str, past_horizon: str, step: str = DEFAULT_STEP):
     problem = _problem(case)
     gains = synthesize(problem)
-    gen = render_controller(problem, gains, scalar=scalar, past_horizon=past_horizon)
+    gen = render_controller(problem, gains, scalar=scalar, past_horizon=past_horizon, step=step)
     folder = tmp_path / "ctrl"
     write_tree_atomic(gen.files, folder)
     return problem, gains, gen, ControllerFiles.from_generated(gen, folder)
@@ -98,11 +99,13 @@ def test_qemu_runner_speaks_the_harness_format(tmp_path):
     assert runner.name == "qemu cortex-m0 (microbit)" and runner.stack_bytes > 0
 
 
+@pytest.mark.parametrize("step", STEPS)
 @pytest.mark.parametrize("scalar", ["float", "double"])
-def test_size_report_agrees_with_toolchain_and_layout(tmp_path, scalar):
+def test_size_report_agrees_with_toolchain_and_layout(tmp_path, scalar, step):
     """The report (from arm-none-eabi-size) against two independent readings: the generator's
-    layout arithmetic (tvlqg.tables.memory, ILP32) and nm -S symbol sizes."""
-    problem, gains, gen, ctrl = generated(tmp_path, "rnd_a", scalar, "hold")
+    layout arithmetic (tvlqg.tables.memory, ILP32) and nm -S symbol sizes. A specialised step
+    has no descriptor and no runtime code: its step is one of the API object's functions."""
+    problem, gains, gen, ctrl = generated(tmp_path, "rnd_a", scalar, "hold", step)
     t = gen.tables
     for name in sorted(TARGETS):
         rep = size_report(ctrl, get_target(name), tmp_path / f"size_{name}")
@@ -116,14 +119,22 @@ def test_size_report_agrees_with_toolchain_and_layout(tmp_path, scalar):
                 (tmp_path / f"size_{name}" / "with").glob("*.o")}
         api = symbols(objs[f"{ctrl.prefix}.o"])
         funcs = [s.size for s in api if s.kind in "tT"]
+        exported = sorted(s.name for s in api if s.kind == "T")
+        assert exported == sorted(f"{ctrl.prefix}_{f}" for f in ("init", "init_with", "step"))
         # section sizes include up to 3 bytes of padding per function (literal pool alignment)
-        assert sum(funcs) <= rep.api_code <= sum(funcs) + 3 * len(funcs) and len(funcs) == 3
-        step_fn = f"tvlqg_ctrl_step_{'f64' if scalar == 'double' else 'f32'}"
-        runtime = {s.name: s.size for s in symbols(objs[f"tvlqg_ctrl_{step_fn[-3:]}.o"])}
-        assert 0 < runtime[step_fn] <= rep.runtime_code
+        assert sum(funcs) <= rep.api_code <= sum(funcs) + 3 * len(funcs)
+        if step == "generic":
+            assert len(funcs) == 3
+            step_fn = f"tvlqg_ctrl_step_{'f64' if scalar == 'double' else 'f32'}"
+            runtime = {s.name: s.size for s in symbols(objs[f"tvlqg_ctrl_{step_fn[-3:]}.o"])}
+            assert 0 < runtime[step_fn] <= rep.runtime_code
+            step_code = runtime[step_fn]
+        else:
+            assert rep.descriptor == 0 and rep.runtime_code == 0
+            step_code = next(s.size for s in api if s.name == f"{ctrl.prefix}_step")
         # linking adds at least the objects' code and tables; on the M0 (soft float) also
         # libgcc's float routines, so the linked cost exceeds the objects' sum there
-        assert rep.linked_flash >= rep.tables + rep.descriptor + runtime[step_fn]
+        assert rep.linked_flash >= rep.tables + rep.descriptor + step_code
         if name == "cortex-m0":
             assert rep.linked_flash > rep.flash
         assert any(str(rep.flash) in line for line in rep.lines())

@@ -16,6 +16,7 @@ from tvlqg.design.state_feedback import synthesize
 from tvlqg.cases import verify_spec
 from tvlqg.c.controller import render_controller
 from tvlqg.verify.controller import replay_states, verify_problem, write_build_tree
+from tvlqg.tables.controller import STEPS
 
 
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
@@ -61,12 +62,13 @@ def test_infinite_horizon_bit_exact(scalar):
 
 
 class NudgingRunner(HostRunner):
-    """Builds the driver after moving every Kx entry up by one ULP in the generated data file."""
+    """Builds the driver after moving every entry of the first gain table (Kx of the generic
+    step, G of the specialised one) up by one ULP in the generated data file."""
 
     def build(self, sources, include_dirs, workdir):
         data = next(s for s in sources if s.name.endswith("_data.c"))
         text = data.read_text()
-        start = text.index("_Kx[")
+        start = text.index("_Kx[") if "_Kx[" in text else text.index("_G[")
         end = text.index("};", start)
 
         def nudge(m):
@@ -80,10 +82,11 @@ class NudgingRunner(HostRunner):
         super().build(sources, include_dirs, workdir)
 
 
+@pytest.mark.parametrize("step", STEPS)
 @pytest.mark.parametrize("scalar", ["float", "double"])
-def test_harness_detects_one_ulp_table_change(scalar):
+def test_harness_detects_one_ulp_table_change(scalar, step):
     p, g = problem_and_gains(20, n=2, m=1, d=2, N=6)
-    r = verify_problem(p, g, scalar=scalar, past_horizon="hold", runner=NudgingRunner("gcc"))
+    r = verify_problem(p, g, scalar=scalar, past_horizon="hold", runner=NudgingRunner("gcc"), step=step)
     assert not r.ok and r.bit_mismatches > 0 and r.max_ulp >= 1
 
 

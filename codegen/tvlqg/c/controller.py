@@ -14,7 +14,7 @@ from tvlqg.design.gains import Gains
 from tvlqg.spec.document import spec_hash as problem_spec_hash
 from tvlqg.spec.problem import Problem
 from tvlqg.common.errors import SpecError
-from tvlqg.tables.controller import STEPS, CTables, build_tables
+from tvlqg.tables.controller import DEFAULT_STEP, STEPS, CTables, build_tables
 from tvlqg.tables.memory import DATA_MODELS, MemoryReport, memory_report, struct_size
 
 
@@ -55,13 +55,14 @@ class GeneratedController:
 def render_controller(problem: Problem, gains: Gains, *, scalar: str, past_horizon: str,
                       prefix: str | None = None, spec_hash: str | None = None,
                       sample_period: float | None = None,
-                      step: str = "generic") -> GeneratedController:
+                      step: str = DEFAULT_STEP) -> GeneratedController:
     """All files of one controller in memory (no disk access except reading templates).
 
     ``sample_period``: the spec's ``[plant.continuous] dt`` in seconds, emitted as
     ``<PREFIX>_SAMPLE_PERIOD_S`` (an exact double literal); None (a discrete-time spec): no macro.
     ``step``: ``"specialised"`` (a step emitted for these sizes, tables in its reading order) or
     ``"generic"`` (the shared runtime ``runtime_c/tvlqg_ctrl``); both give the same bits.
+    Default: :data:`tvlqg.tables.controller.DEFAULT_STEP` (specialised).
     """
     if step not in STEPS:
         raise SpecError("--step", f"expected one of {', '.join(STEPS)}, got {step!r}")

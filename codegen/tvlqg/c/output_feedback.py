@@ -130,7 +130,7 @@ def render_output_feedback(p: Problem, s: Sensor, *, scalar: str, past_horizon: 
                                                 "(the estimator has no stationary form)")
     gains = output_feedback_law(p, s, law)
     inner = render_controller(p, gains, scalar=scalar, past_horizon=past_horizon, prefix=prefix,
-                              spec_hash=spec_hash)
+                              spec_hash=spec_hash, step="generic")  # the estimator binds the generic runtime
     ct = inner.tables
     et = estimator_tables(p, s, gains, scalar, estimator)
     pre = inner.source.prefix

@@ -17,7 +17,7 @@ from tvlqg import __version__
 from tvlqg.common.datafiles import runtime_sources, templates_dir
 from tvlqg.common.literals import c_literal
 from tvlqg.common.numerics import check_scalar_range
-from tvlqg.tables.controller import (BLOCK_ROWS, POLICY_C_NAMES, CTables, row_blocks,
+from tvlqg.tables.controller import (BLOCK_ROWS, DEFAULT_STEP, POLICY_C_NAMES, CTables, row_blocks,
                                      specialised_tables)
 
 RUNTIME_API_VERSION = 2
@@ -81,7 +81,7 @@ class ControllerSource:
     spec_hash: str
     x0: np.ndarray
     sample_period: float | None = None  # seconds ([plant.continuous] dt), None for discrete specs
-    step: str = "generic"  # "specialised": the step emitted for these sizes (templates/controller_specialised*)
+    step: str = DEFAULT_STEP  # "specialised": the step emitted for these sizes (templates/controller_specialised*)
 
 
 class ControllerWriter:

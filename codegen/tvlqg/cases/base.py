@@ -13,6 +13,7 @@ from typing import Any, Callable, Iterator, Protocol
 
 from tvlqg.common.outputs import write_text_atomic
 from tvlqg.common.strict_json import json_text
+from tvlqg.tables.controller import DEFAULT_STEP
 
 
 @dataclass(frozen=True)
@@ -28,7 +29,7 @@ class Options:
     force: bool = False
     estimator: str | None = None  # precomputed | runtime (None: the case's default)
     law: str = "ce"  # output feedback: ce or theorem3
-    step: str = "generic"  # state feedback: specialised or generic C step
+    step: str = DEFAULT_STEP  # state feedback: specialised or generic C step
     cc: str = "gcc"
     steps: int | None = None
     paths: int = 4

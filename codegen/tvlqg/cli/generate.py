@@ -11,7 +11,7 @@ from tvlqg.common.limits import add_max_memory_argument, apply_max_memory_option
 from tvlqg.common.literals import SCALARS
 from tvlqg.common.names import check_prefix
 from tvlqg.common.outputs import check_outputs
-from tvlqg.tables.controller import PAST_HORIZON_POLICIES, STEPS
+from tvlqg.tables.controller import DEFAULT_STEP, PAST_HORIZON_POLICIES, STEPS
 from tvlqg.targets.cli_hooks import add_target_argument
 
 DESCRIPTION = """\
@@ -38,9 +38,9 @@ def add_parser(subparsers):
                         "gains) (default: the spec's [codegen] past_horizon, else error)")
     p.add_argument("--force", action="store_true",
                    help="replace the contents of a non-empty output folder")
-    p.add_argument("--step", choices=STEPS, default="generic",
+    p.add_argument("--step", choices=STEPS, default=DEFAULT_STEP,
                    help="the C step: specialised (emitted for this spec's sizes, tables in its "
-                        "reading order) or generic (the shared runtime, one copy for many "
+                        "reading order) or generic (the shared runtime: one copy of the step for many "
                         "controllers); both bit-exact (default: %(default)s)")
     add_target_argument(p)  # --target cortex-m4|cortex-m0: also print its sizes (docs/firmware.md)
     add_estimator_argument(p)  # --estimator precomputed|runtime: specs with sensors

@@ -10,7 +10,7 @@ from tvlqg.cli.types import non_negative_int, positive_int
 from tvlqg.common.limits import add_max_memory_argument, apply_max_memory_option
 from tvlqg.common.literals import SCALARS
 from tvlqg.common.names import check_prefix
-from tvlqg.tables.controller import PAST_HORIZON_POLICIES, STEPS
+from tvlqg.tables.controller import DEFAULT_STEP, PAST_HORIZON_POLICIES, STEPS
 from tvlqg.targets.cli_hooks import add_target_argument, verify_runner
 
 DESCRIPTION = """\
@@ -42,9 +42,9 @@ def add_parser(subparsers):
                         "stationary (default: the spec's [codegen] past_horizon, else error)")
     p.add_argument("--prefix",
                    help="prefix of every C identifier and file name (default: the spec's name)")
-    p.add_argument("--step", choices=STEPS, default="generic",
+    p.add_argument("--step", choices=STEPS, default=DEFAULT_STEP,
                    help="the C step: specialised (emitted for this spec's sizes, tables in its "
-                        "reading order) or generic (the shared runtime, one copy for many "
+                        "reading order) or generic (the shared runtime: one copy of the step for many "
                         "controllers); both bit-exact (default: %(default)s)")
     add_target_argument(p)  # --target cortex-m4|cortex-m0: run under QEMU (docs/firmware.md)
     add_estimator_argument(p)  # --estimator precomputed|runtime: specs with sensors

@@ -114,6 +114,9 @@ def build_tables(problem: Problem, gains: Gains, scalar: str, past_horizon: str)
 
 
 STEPS = ("specialised", "generic")
+# the C step `tvlqg generate` emits unless told otherwise: the specialised one (fewer instructions,
+# no descriptor); "generic" shares one runtime step between the controllers of a firmware
+DEFAULT_STEP = "specialised"
 BLOCK_ROWS = 8  # rows per block of the specialised step: accumulators held in registers
 
 

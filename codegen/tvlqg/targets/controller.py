@@ -6,7 +6,10 @@ The controller folder is what ``tvlqg generate`` writes: ``<prefix>.h``, ``<pref
 
 * per object: the gain tables and descriptor (``<prefix>_data.o``), the API wrapper
   (``<prefix>.o``) and the runtime step/init of the build's scalar type (``tvlqg_ctrl_f32.o`` or
-  ``_f64.o``), and the instance (``sizeof(<prefix>_ctrl)``, the .bss of a probe object);
+  ``_f64.o``), and the instance (``sizeof(<prefix>_ctrl)``, the .bss of a probe object). A
+  specialised step (the default, ``--step specialised``) has no descriptor and its step is in
+  ``<prefix>.o``: the report's descriptor and runtime code are 0 (nothing calls the runtime's
+  step, so the linker drops it);
 * in a linked image: a probe firmware that calls init and step once against the same firmware
   without the controller, so the difference includes what the controller pulls in from libgcc
   (software floating point on the M0, double on both) and libc.
@@ -35,6 +38,7 @@ class ControllerFiles:
     scalar: str  # "float" or "double"
     n: int
     m: int
+    step: str = "generic"  # "specialised": the step is in <prefix>.c, no descriptor
 
     @property
     def sources(self) -> list[Path]:
@@ -51,7 +55,8 @@ class ControllerFiles:
     def from_generated(cls, gen, folder: Path | str) -> "ControllerFiles":
         """From a :class:`tvlqg.c.controller.GeneratedController` written to ``folder``."""
         t = gen.tables
-        return cls(folder=Path(folder), prefix=gen.source.prefix, scalar=t.scalar, n=t.n, m=t.m)
+        return cls(folder=Path(folder), prefix=gen.source.prefix, scalar=t.scalar, n=t.n, m=t.m,
+                   step=gen.source.step)
 
 
 def write_replay_adapter(ctrl: ControllerFiles, out_dir: Path) -> Path:
@@ -184,17 +189,21 @@ def size_report(ctrl: ControllerFiles, target: Target, build_dir: Path | str) ->
     objs = {o.name.split("_", 1)[1]: o for o in with_ctrl.objects}
     data_obj = objs[f"{ctrl.prefix}_data.o"]
     data = object_footprint([data_obj])
-    desc = next(s.size for s in symbols(data_obj) if s.name == f"{ctrl.prefix}_gains")
-    runtime_obj = objs["tvlqg_ctrl_f64.o" if ctrl.scalar == "double" else "tvlqg_ctrl_f32.o"]
     api: Footprint = object_footprint([objs[f"{ctrl.prefix}.o"]])
-    runtime: Footprint = object_footprint([runtime_obj])
+    if ctrl.step == "generic":
+        desc = next(s.size for s in symbols(data_obj) if s.name == f"{ctrl.prefix}_gains")
+        runtime_obj = objs["tvlqg_ctrl_f64.o" if ctrl.scalar == "double" else "tvlqg_ctrl_f32.o"]
+        runtime = object_footprint([runtime_obj])
+        runtime_code = runtime.text + runtime.rodata
+    else:  # the step is the API object's own
+        desc, runtime_code = 0, 0
     instance = object_footprint([objs["probe_instance.o"]]).bss
     flash_with, ram_with = image_footprint(with_ctrl.executable)
     flash_without, ram_without = image_footprint(without.executable)
     return SizeReport(
         target=target.name, prefix=ctrl.prefix,
         tables=data.rodata + data.data - desc, descriptor=desc,
-        api_code=api.text + api.rodata, runtime_code=runtime.text + runtime.rodata,
+        api_code=api.text + api.rodata, runtime_code=runtime_code,
         instance=instance,
         # probe_instance is dropped by --gc-sections; the RAM difference is probe_ctrl
         linked_flash=flash_with - flash_without, linked_ram=ram_with - ram_without,

@@ -10,7 +10,8 @@ instance, a call of init and of step, the libgcc/libc routines they pull in). It
 ``overhead_ram + 16 + itemsize * d * m`` (the ILP32 instance) plus the stack. The overheads are
 measured by linking one small controller; every limit this module predicts is then confirmed by
 the linker itself: the predicted largest controller links into the part, one step (or one
-state) more does not.
+state) more does not. The model is the generic step's (``--step generic``: code independent of
+the sizes); a specialised step's code grows with its unrolled blocks.
 """
 
 from __future__ import annotations
@@ -73,7 +74,7 @@ def link_probe(target: Target, part: Part, n: int, m: int, d: int, steps: int,
     problem, gains = synthetic_controller(n, m, d, steps, stationary)
     policy = "stationary" if stationary else "hold"
     gen = render_controller(problem, gains, scalar=scalar, past_horizon=policy,
-                            spec_hash=f"fit-{n}-{m}-{d}-{steps}-{int(stationary)}")
+                            spec_hash=f"fit-{n}-{m}-{d}-{steps}-{int(stationary)}", step="generic")
     build_dir.mkdir(parents=True, exist_ok=True)
     write_tree_atomic(gen.files, build_dir / "ctrl", force=True)
     ctrl = ControllerFiles.from_generated(gen, build_dir / "ctrl")

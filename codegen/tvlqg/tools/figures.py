@@ -77,7 +77,7 @@ def cost_table(out: Path) -> list[str]:
             for scalar in ("float", "double"):
                 _log(f"cost: n={n} m={m} d={d} {scalar} {name}")
                 gen = render_controller(problem, gains, scalar=scalar, past_horizon="hold",
-                                        spec_hash="cost")
+                                        spec_hash="cost", step="generic")
                 folder = out / f"cost_{n}_{m}_{d}_{scalar}"
                 folder.mkdir(parents=True, exist_ok=True)
                 write_tree_atomic(gen.files, folder / "ctrl", force=True)

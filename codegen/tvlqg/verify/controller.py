@@ -23,7 +23,7 @@ from tvlqg.common.status_names import status_counts
 from tvlqg.design.gains import Gains
 from tvlqg.evaluate.plant_states import monte_carlo_states
 from tvlqg.spec.problem import Problem
-from tvlqg.tables.controller import build_tables
+from tvlqg.tables.controller import DEFAULT_STEP, build_tables
 from tvlqg.verify.golden.controller import OK, golden_init, golden_run, golden_step
 from tvlqg.verify.harness import (HostRunner, Runner, bit_mismatches, parse_replay_output,
                                   replay_input, ulp_distance)
@@ -103,7 +103,7 @@ def verify_problem(problem: Problem, gains: Gains, *, scalar: str, past_horizon:
                    runner: Runner | None = None, steps: int | None = None, paths: int = 4,
                    seed: int = 0, prefix: str | None = None, spec_hash: str | None = None,
                    inject_nonfinite: bool = True, workdir: Path | None = None,
-                   step: str = "generic") -> VerifyReport:
+                   step: str = DEFAULT_STEP) -> VerifyReport:
     runner = runner or HostRunner("gcc")
     gen = render_controller(problem, gains, scalar=scalar, past_horizon=past_horizon,
                             prefix=prefix, spec_hash=spec_hash, step=step)
