@@ -23,8 +23,8 @@ from tvlqg.common.status_names import parse_status_enum
 RUNTIME = REPO / "runtime_c"
 SCALARS = ("float", "double")
 SFX = {"float": "f32", "double": "f64"}
-KINDS = ("controller", "estimator", "schedule")
-PREFIX = {"controller": "ctl", "estimator": "ofb", "schedule": "sch"}
+KINDS = ("controller", "specialised", "estimator", "schedule")  # controller: --step generic
+PREFIX = {"controller": "ctl", "specialised": "spc", "estimator": "ofb", "schedule": "sch"}
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +33,8 @@ def generated(tmp_path_factory) -> dict[tuple[str, str], Path]:
     root = tmp_path_factory.mktemp("family")
     tiny = root / "tiny.json"
     tiny.write_text(json.dumps(TINY))
-    specs = {"controller": (REPO / "examples" / "paper_example1.toml", []),
+    specs = {"controller": (REPO / "examples" / "paper_example1.toml", ["--step", "generic"]),
+             "specialised": (REPO / "examples" / "paper_example1.toml", []),
              "estimator": (REPO / "examples" / "output_feedback.toml", []),
              "schedule": (tiny, ["--estimator", "runtime"])}
     out = {}
@@ -122,6 +123,16 @@ int main() {
     return tvlqg_status_name(TVLQG_OK)[0] == 'o' ? 0 : 4;
 }
 """,
+    "specialised": """#include "spc.h"
+int main() {
+    static spc_ctrl c;
+    spc_scalar x[SPC_N] = {}, u[SPC_M];
+    const spc_scalar *g = spc_G;
+    if (spc_init(&c) != TVLQG_OK || g == 0) return 1;
+    if (spc_step(&c, x, u) != TVLQG_OK || c.k != 1U) return 2;
+    return tvlqg_status_name(TVLQG_OK)[0] == 'o' ? 0 : 4;
+}
+""",
     "estimator": """#include "ofb_of.h"
 #include "tvlqg_ldl.h"
 int main() {
@@ -158,7 +169,8 @@ def test_cxx_program_links_against_the_c_objects(generated, tmp_path, kind, scal
     sources = [folder / f"{p}.c", folder / f"{p}_data.c"]
     if kind == "estimator":
         sources += [folder / f"{p}_of.c", folder / f"{p}_of_data.c"]
-    sources += [folder / "runtime" / name for name in build_sources(kind, sfx)]
+    sources += [folder / "runtime" / name
+                for name in build_sources("controller" if kind == "specialised" else kind, sfx)]
     objs = [_compile("gcc", s, tmp_path / (s.stem + ".o"), incs, "-std=c99", "-O2",
                      "-ffp-contract=off") for s in sources]
     main_cpp = tmp_path / "main.cpp"
