@@ -35,7 +35,9 @@ def test_generate_target_sizes_match_arm_size(tmp_path, capsys):
     flash, tables, desc, api, runtime = map(int, m.groups())
     assert flash == tables + desc + api + runtime
     ram = re.search(r"cortex-m4: RAM (\d+) bytes per example1_ctrl instance", out)
-    assert ram and int(ram.group(1)) == 16 + 4 * 5  # ILP32 core + ring of d*m = 5 floats
+    # the specialised step (default): k, head, ready + the mirrored history of 2 d m = 10 floats
+    assert ram and int(ram.group(1)) == 12 + 4 * 10
+    assert desc == 0 and runtime == 0  # no descriptor; the step is in the API object
 
     # independent reading: compile the data file here and ask arm-none-eabi-size
     obj = tmp_path / "data.o"
