@@ -18,11 +18,13 @@ FUZZ_LONG_SECONDS ?= 600
 static-check:
 	$(PY) -m tvlqg.tools.static_check --out $(BUILD)/static $(STATIC_SPECS)
 
-# Regenerated on every call (a second): the binary always matches the current generator.
+# Regenerated on every call (a second): the binary always matches the current generator. The
+# state-feedback controllers use the generic step (the harness drives tvlqg_ctrl_step directly).
 fuzz-build:
 	@mkdir -p $(FUZZ_DIR)/gen
 	@for c in $(FUZZ_CTRLS); do \
-	  $(PY) -m tvlqg generate tests/fuzz/specs/$$c.toml -o $(FUZZ_DIR)/gen/$$c --force \
+	  case $$c in fuzz_of) step= ;; *) step="--step generic" ;; esac; \
+	  $(PY) -m tvlqg generate tests/fuzz/specs/$$c.toml -o $(FUZZ_DIR)/gen/$$c --force $$step \
 	    > /dev/null || exit 1; done
 	@$(PY) -m tvlqg generate tests/fuzz/specs/fuzz_schedule.toml -o $(FUZZ_DIR)/gen/fuzz_schedule \
 	  --scalar float --estimator runtime --force --quiet > /dev/null
