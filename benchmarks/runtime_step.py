@@ -182,15 +182,30 @@ def main() -> int:
           "and return included) and flash bytes (64 stored steps of tables + descriptor + step code)")
     print(f"{'n':>3} {'m':>3} {'d':>3} {'MACs':>5} {'spec. Ir':>9} {'generic Ir':>10} {'ratio':>6} "
           f"{'(Ir-60)/MAC':>11} {'spec. flash':>11} {'generic flash':>13}")
+    points = {"specialised": [], "generic": []}
     with tempfile.TemporaryDirectory(prefix="tvlqg-bench-m4-") as tmp:
         for n, m, d in SIZES:
             print(f"m4 n={n} m={m} d={d}", file=sys.stderr)
             s_ir, s_fl = m4_cost_and_flash(n, m, d, "specialised", Path(tmp) / f"s_{n}_{m}_{d}")
             g_ir, g_fl = m4_cost_and_flash(n, m, d, "generic", Path(tmp) / f"g_{n}_{m}_{d}")
             macs = m * n + d * m * m
+            points["specialised"].append((macs, s_ir))
+            points["generic"].append((macs, g_ir))
             print(f"{n:3d} {m:3d} {d:3d} {macs:5d} {s_ir:9.1f} {g_ir:10.1f} {g_ir / s_ir:6.2f} "
                   f"{(s_ir - 60) / macs:11.2f} {s_fl:11d} {g_fl:13d}")
+    print("least squares over these sizes, instructions = a + b * multiply-adds "
+          "(goal for the specialised step: a <= 60, b <= 4.5):")
+    for step, pts in points.items():
+        a, b = fit_line(pts)
+        print(f"  {step}: a = {a:.1f}, b = {b:.3f}")
     return 0
+
+
+def fit_line(points) -> tuple[float, float]:
+    """(a, b) minimising sum (y - a - b x)^2 over the (x, y) points."""
+    x, y = np.array(points, dtype=float).T
+    b, a = np.polyfit(x, y, 1)
+    return float(a), float(b)
 
 
 def host_table(args) -> None:
