@@ -97,13 +97,18 @@ def test_specialised_layout_index_by_index():
 
 
 def test_generate_step_option(tmp_path, capsys):
-    out = tmp_path / "s"
-    assert main(["generate", str(EXAMPLES / "paper_example1.toml"), "-o", str(out), "--step",
-                 "specialised", "--scalar", "float"]) == 0
+    """The specialised step is the default; --step generic gives the runtime's wrapper and
+    descriptor; both spellings of the default write the same bytes."""
+    spec = str(EXAMPLES / "paper_example1.toml")
+    for name, extra in (("s", []), ("s2", ["--step", "specialised"]), ("g", ["--step", "generic"])):
+        assert main(["generate", spec, "-o", str(tmp_path / name), "--scalar", "float", *extra]) == 0
     text = capsys.readouterr().out
-    assert "specialised step, no descriptor" in text and "ILP32 52 bytes" in text  # 3 words + 2*5 floats
-    c = (out / "example1.c").read_text()
-    assert "tvlqg_ctrl_step" not in c and "example1_gains" not in (out / "example1.h").read_text()
+    assert text.count("specialised step, no descriptor") == 2 and "ILP32 52 bytes" in text  # 3 words + 2*5 floats
+    for name in ("s", "g"):
+        c, h = (tmp_path / name / "example1.c").read_text(), (tmp_path / name / "example1.h").read_text()
+        assert ("tvlqg_ctrl_step" in c) == ("example1_gains" in h) == (name == "g")
+    assert all((tmp_path / "s" / f).read_bytes() == (tmp_path / "s2" / f).read_bytes()
+               for f in ("example1.c", "example1.h", "example1_data.c"))
     assert main(["generate", str(EXAMPLES / "output_feedback.toml"), "-o", str(tmp_path / "o"),
                  "--step", "specialised"]) == 2
     assert "--step: does not apply to an output-feedback spec" in capsys.readouterr().err
