@@ -65,12 +65,13 @@ c-test-sanitize: $(C_BUILD)/sanitize/test_runtime $(C_BUILD)/sanitize-clang/test
 	ASAN_OPTIONS=detect_leaks=1 $(C_BUILD)/sanitize/test_runtime
 	ASAN_OPTIONS=detect_leaks=0 $(C_BUILD)/sanitize-clang/test_runtime
 
-# two generated controllers (float and double, different sizes) in one binary
+# two generated controllers (float and double, different sizes) in one binary, sharing the
+# generic step (--step generic)
 TWO_DIR := $(C_BUILD)/two
 $(TWO_DIR)/gen.stamp: examples/paper_example1.toml examples/paper_example2.toml $(RUNTIME_DEPS) $(wildcard templates/*.j2) $(wildcard codegen/tvlqg/*.py codegen/tvlqg/*/*.py codegen/tvlqg/*/*/*.py)
 	@mkdir -p $(TWO_DIR)
-	$(TVLQG) generate examples/paper_example1.toml -o $(TWO_DIR)/ex1f --prefix ex1f --scalar float --force >/dev/null
-	$(TVLQG) generate examples/paper_example2.toml -o $(TWO_DIR)/ex2d --prefix ex2d --scalar double --force >/dev/null
+	$(TVLQG) generate examples/paper_example1.toml -o $(TWO_DIR)/ex1f --prefix ex1f --scalar float --step generic --force >/dev/null
+	$(TVLQG) generate examples/paper_example2.toml -o $(TWO_DIR)/ex2d --prefix ex2d --scalar double --step generic --force >/dev/null
 	touch $@
 
 c-test-two-controllers: $(TWO_DIR)/gen.stamp tests/c/test_two_controllers.c
