@@ -40,6 +40,7 @@ PY_RATE = 2e8  # bytes/s of Python objects built (lists, strings)
 NP_RATE = 2e9  # bytes/s of numpy arrays written
 FLOPS = 1e9  # floating-point operations per second of small dense linear algebra
 CELL_STEP = 15e-9  # seconds per float64 of per-run state per simulated step
+SEARCH_CHUNK_BYTES = 5 * 10**7  # Riccati temporaries of one chunk of a search layer
 
 _override: int | None = None  # set by apply_max_memory_option (the command line)
 
@@ -387,6 +388,16 @@ def schedule_work(n: int, modes: int, rows: int, m: int, T: int, max_states: int
     per_step = (FLOAT * (12 * n * n + m * n + n * rows) + 112 + 41 * max_states
                 + 16 * modes * 8 + TEXT_NUMBER * (n * rows + m * n + modes))
     return Work((T + 1) * per_step, _prod(T, modes, PY_STEP))
+
+
+def schedule_search_work(n: int, modes: int, T: int, nodes: int) -> Work:
+    """The branch and bound's node layers (:mod:`tvlqg.schedule.search`) with at most ``nodes``
+    nodes kept per layer: the ``modes`` children of each (covariance, cost, bound, relaxation
+    state, parent) and the dominance test's factors of each child (sorted copy, eigenvectors,
+    inverse square root, inverse), a fixed chunk of Riccati temporaries, and the history of
+    kept nodes (a 4-byte parent and a 1-byte mode per node and layer, every layer full)."""
+    per_node = modes * FLOAT * (7 * n * n + 12) + FLOAT * (n * n + 4) + 5 * T
+    return Work(int(SEARCH_CHUNK_BYTES + nodes * per_node), _prod(T, nodes, modes, 2e-6))
 
 
 def schedule_simulation_work(n: int, rows: int, m: int, T: int, runs: int, laws: int,

@@ -29,6 +29,7 @@ best completion of the remaining set unchanged (ties included).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,6 +37,7 @@ import numpy as np
 FW_ITERATIONS = 8
 LINE_SEARCH_EVALUATIONS = 24
 CONVEX_CANDIDATES = 8
+DEADLINE_EVERY = 64  # nodes tested between looks at the clock
 
 
 @dataclass
@@ -45,9 +47,12 @@ class DominanceCounts:
 
 
 def prune_dominated(Q: np.ndarray, c: np.ndarray, upper: float, W: np.ndarray, eta: float,
-                    convex: bool, counts: DominanceCounts) -> np.ndarray:
+                    convex: bool, counts: DominanceCounts,
+                    deadline: float | None = None) -> np.ndarray:
     """Indices of the nodes to keep after sequential dominance pruning (module doc). ``W`` is
-    unused by the multiplicative tolerance and kept for the interface."""
+    unused by the multiplicative tolerance and kept for the interface. Past ``deadline`` (on
+    :func:`time.perf_counter`) the nodes not yet tested are kept untested (pruning less is
+    never wrong)."""
     N, n = len(c), Q.shape[-1]
     order = np.argsort(c, kind="stable")
     Qs, cs = Q[order], c[order]
@@ -62,6 +67,9 @@ def prune_dominated(Q: np.ndarray, c: np.ndarray, upper: float, W: np.ndarray, e
     kappa = np.maximum(upper - cs, 0.0)
     kept: list[int] = []
     for j in range(N):
+        if deadline is not None and j % DEADLINE_EVERY == 0 and time.perf_counter() >= deadline:
+            kept.extend(range(j, N))
+            break
         if kept:
             I = np.asarray(kept)
             room = cs[j] + eta - cs[I]

@@ -8,28 +8,60 @@ layer (breadth first), and drops a node when
 * bound: its cost so far plus a lower bound on its cost-to-go (:mod:`tvlqg.schedule.bounds`)
   reaches the incumbent's cost times (1 - gap); the incumbent comes from the rollout heuristic
   and improves when a layer's best node is rolled out;
-* dominance: a convex combination of other nodes dominates it (:mod:`tvlqg.schedule.dominance`).
+* dominance: a convex combination of other nodes dominates it (:mod:`tvlqg.schedule.dominance`);
+* budget: a layer holds more than ``max_nodes`` nodes (the ones with the largest lower bounds
+  go), or the time limit has passed (every node of the frontier goes).
 
-The result carries a certified lower bound on the optimum: the smallest bound of any node
-dropped by bound, minus the dominance slack allowed in epsilon mode (eta per layer). With
-gap = 0 the schedule is optimal up to rounding; ``gap`` > 0 is the epsilon-optimal mode.
+The result carries a certified lower bound on the optimum: the optimum's path leaves the tree
+at some node, which was dropped by bound or by the budget (its cost is at least that node's
+bound) or by dominance (some node kept in its layer completes at most eta_t worse), or reaches
+the last layer. So
+
+    lower = min(incumbent, smallest bound of a node dropped by bound or budget) - sum_t eta_t,
+
+the sum over the layers where dominance dropped a node. In epsilon mode (``gap`` > 0) nine
+tenths of the gap go to bound pruning and the rest, times a *certified* lower bound LB on the
+optimum (the root's relaxation bound, raised as the search proves more), is the dominance
+slack, spread over the remaining layers: eta_t = (0.1 gap LB - slack spent) / (T - t). Since
+LB <= optimum <= cost, the slack spent never exceeds 0.1 gap cost, and a search that no budget
+stopped certifies (cost - lower) / cost <= gap. With gap = 0 the schedule is optimal up to
+rounding. ``stopped_by`` says when a budget cut the search ("time limit", "node limit"), and
+``gap_reached`` whether the certified gap still meets the requested one.
 """
 
 from __future__ import annotations
 
 import math
-import sys
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from tvlqg.common import limits
 from tvlqg.common.numerics import quiet
 from tvlqg.schedule.bounds import DEFAULT_STATES, suffix_bound
 from tvlqg.schedule.costs import ScheduleCost, evaluate_schedules, trace_weight
 from tvlqg.schedule.dominance import DominanceCounts, prune_dominated
 from tvlqg.schedule.heuristics import greedy_schedule, rollout_schedule
 from tvlqg.schedule.riccati import ModeMaps, step_all_modes
+
+TIME_LIMIT = "time limit"
+NODE_LIMIT = "node limit"
+BOUND_SHARE = 0.9  # of the gap for bound pruning; the rest is the dominance slack
+SLACK_MARGIN = 1e-9  # relative: the slack budget stays this far inside the gap (rounding)
+GAP_ROUNDING = 1e-12  # a certified gap this far above the requested one still meets it
+MIN_NODES = 16  # the default node cap never goes below this
+SEARCH_MEMORY_SHARE = 0.5  # of the memory limit left for the node layers by default
+
+
+def default_max_nodes(n: int, K: int, T: int, reserved: int = 0) -> int:
+    """Nodes per layer that fit in :data:`SEARCH_MEMORY_SHARE` of the memory limit
+    (:func:`tvlqg.common.limits.memory_limit`) less ``reserved`` bytes, by
+    :func:`tvlqg.common.limits.schedule_search_work`; at least :data:`MIN_NODES`."""
+    room = SEARCH_MEMORY_SHARE * limits.memory_limit() - reserved
+    one = limits.schedule_search_work(n, K, T, 1).nbytes
+    base = limits.schedule_search_work(n, K, T, 0).nbytes
+    return int(max(MIN_NODES, (room - base) // max(one - base, 1)))
 
 
 @dataclass
@@ -39,16 +71,21 @@ class SearchStats:
     pruned_bound: int = 0
     pruned_pairwise: int = 0
     pruned_convex: int = 0
+    pruned_budget: int = 0  # dropped by the node cap or left in the frontier at the time limit
     max_layer: int = 0
+    max_nodes: int = 0  # the node cap in force
+    layers_capped: int = 0
+    layers_searched: int = 0
     relaxation_states: int = 0
     relaxation_depth: int = 0
     root_bound: float = 0.0
+    dominance_slack: float = 0.0  # sum of eta_t over the layers where dominance dropped a node
     seconds: float = 0.0
     bound_seconds: float = 0.0
 
     @property
     def pruned(self) -> int:
-        return self.pruned_bound + self.pruned_pairwise + self.pruned_convex
+        return self.pruned_bound + self.pruned_pairwise + self.pruned_convex + self.pruned_budget
 
     def as_dict(self) -> dict:
         out = {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -62,26 +99,61 @@ class SearchResult:
     cost: float
     lower_bound: float  # certified: no schedule costs less
     stats: SearchStats = field(default_factory=SearchStats)
+    requested_gap: float = 0.0
+    stopped_by: str | None = None  # TIME_LIMIT, NODE_LIMIT, or None: no budget cut the search
 
     @property
     def gap(self) -> float:
         """Certified relative gap (cost - lower_bound) / cost, >= 0."""
-        return max(self.cost - self.lower_bound, 0.0) / self.cost if self.cost > 0 else 0.0
+        return certified_gap(self.cost, self.lower_bound)
+
+    @property
+    def gap_reached(self) -> bool:
+        """The certified gap meets the requested one (up to :data:`GAP_ROUNDING`)."""
+        return self.gap <= self.requested_gap + GAP_ROUNDING
+
+    def shortfall(self) -> str | None:
+        """One line when the requested gap was not reached (None when it was)."""
+        return shortfall_text(self.requested_gap, self.gap, self.stopped_by)
+
+
+def certified_gap(cost: float, lower: float) -> float:
+    return max(cost - lower, 0.0) / cost if cost > 0 else 0.0
+
+
+def shortfall_text(requested: float, gap: float, stopped_by: str | None) -> str | None:
+    """'requested gap 0.02 not reached: certified gap 0.0203 (time limit)', or None."""
+    if gap <= requested + GAP_ROUNDING:
+        return None
+    what = "optimality (gap 0)" if requested == 0 else f"gap {requested:.3g}"
+    return (f"requested {what} not reached: certified gap {gap:.3g}"
+            + (f" ({stopped_by})" if stopped_by else ""))
 
 
 @quiet
 def optimal_schedule(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *, gap: float = 0.0,
                      max_states: int = DEFAULT_STATES, dominance: str = "convex",
-                     progress=None, progress_every: float = 2.0) -> SearchResult:
+                     time_limit: float | None = None, max_nodes: int | None = None,
+                     deadline: float | None = None, progress=None,
+                     progress_every: float = 2.0) -> SearchResult:
     """Branch and bound (module doc). ``dominance`` is "convex", "pairwise", "none", or
     "loewner" (pairwise with exact Loewner comparison and no tolerance: for comparison only);
+    ``time_limit`` seconds from the call (or an absolute ``deadline`` on
+    :func:`time.perf_counter`, the earlier wins) stops the search between layers, or inside a
+    layer's dominance test; ``max_nodes`` caps a layer (default :func:`default_max_nodes`);
     ``progress`` is a stream (e.g. sys.stderr) for a line every ``progress_every`` seconds."""
     if dominance not in ("convex", "pairwise", "none", "loewner"):
         raise ValueError(f"dominance must be convex, pairwise, loewner or none, got "
                          f"{dominance!r}")
     start = time.perf_counter()
     K, T, n = maps.K, cost.T, Q0.shape[0]
-    stats = SearchStats()
+    if max_nodes is None:
+        max_nodes = default_max_nodes(n, K, T)
+    if max_nodes < 1:
+        raise ValueError(f"max_nodes must be at least 1, got {max_nodes}")
+    if time_limit is not None:
+        deadline = min(math.inf if deadline is None else deadline, start + time_limit)
+    stats = SearchStats(max_nodes=int(max_nodes))
     found: list = [None, math.inf]
 
     def offer(schedule, value):
@@ -90,78 +162,145 @@ def optimal_schedule(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *, gap:
 
     greedy = greedy_schedule(maps, cost, Q0)
     offer(greedy, evaluate_schedules(maps, cost, Q0, greedy)[0])
-    bound = suffix_bound(maps, cost, Q0, max_states=max_states, tol=max(0.8 * gap, 1e-12), upper=offer)
+    bound = suffix_bound(maps, cost, Q0, max_states=max_states, tol=max(0.8 * gap, 1e-12),
+                         upper=offer)
     stats.bound_seconds = time.perf_counter() - start
     stats.relaxation_states, stats.relaxation_depth = bound.states, bound.depth
     stats.root_bound = float(bound.D[0][0] + cost.offset)
     roll = rollout_schedule(maps, cost, bound, Q0)
     offer(roll, evaluate_schedules(maps, cost, Q0, roll)[0])
     best_schedule, upper = found
-    # epsilon mode: most of the gap for bound pruning, the rest spread over the layers as the
-    # dominance slack eta
-    bound_frac = gap * (0.9 if dominance != "none" else 1.0)
-    eta = (gap - bound_frac) * upper / T
+    # epsilon mode: most of the gap for bound pruning, the rest times a certified lower bound
+    # as the dominance slack (module doc)
+    bound_frac = gap * (BOUND_SHARE if dominance != "none" else 1.0)
+    slack_share = max(gap - bound_frac, 0.0) * (1.0 - SLACK_MARGIN)
+    certified = max(stats.root_bound, 0.0)  # LB: a certified lower bound on the optimum
+    spent = 0.0
     dropped_min = math.inf
     counts = DominanceCounts()
+    stopped_by = None
 
     Q = np.asarray(Q0, dtype=float)[np.newaxis]
     c = np.full(1, float(cost.offset))
     w = np.zeros(1, dtype=np.int64)
+    lb_alive = np.full(1, stats.root_bound)
     history: list[tuple[np.ndarray, np.ndarray]] = []
+    mode_type = np.min_scalar_type(max(K - 1, 0))
     last_report = start
     modes = np.arange(K)
     rollout_stride = max(1, T // 20)
+    chunk = max(1, int(limits.SEARCH_CHUNK_BYTES // (8 * K * (10 * n * n + 8))))
+    t = 0
     for t in range(T):
+        if deadline is not None and time.perf_counter() >= deadline:
+            stopped_by = TIME_LIMIT
+            break
         N = len(c)
         stats.nodes_expanded += N
-        g = trace_weight(cost.stage[t], Q)
-        Qn = step_all_modes(maps, Q, t).reshape(-1, n, n)
-        cn = ((c + g)[:, np.newaxis] + cost.mode_costs[np.newaxis]).reshape(-1)
-        wn = bound.child(t, w[:, np.newaxis], modes[np.newaxis]).reshape(-1)
-        parent = np.repeat(np.arange(N), K)
-        mode = np.tile(modes, N)
-        stats.nodes_generated += len(cn)
-        lb = cn + trace_weight(cost.weight(t + 1), Qn) + bound.to_go[t + 1][wn]
-
+        stats.layers_searched += 1
         threshold = upper * (1.0 - bound_frac)
-        keep = lb < threshold
-        if not keep.all():
-            dropped_min = min(dropped_min, float(lb[~keep].min()))
-            stats.pruned_bound += int((~keep).sum())
-        idx = np.flatnonzero(keep)
+        parts = [_children(maps, cost, bound, t, Q[lo:lo + chunk], c[lo:lo + chunk],
+                           w[lo:lo + chunk], lo, threshold, stats)
+                 for lo in range(0, N, chunk)]
+        Qn, cn, wn, lb, parent, mode, low = (parts[0] if len(parts) == 1 else (
+            np.concatenate([part[i] for part in parts]) for i in range(7)))
+        dropped_min = min(dropped_min, float(low.min()))
+        stats.nodes_generated += N * K
+        idx = np.arange(len(cn))
         if dominance != "none" and len(idx) > 1 and t + 1 < T:
-            sub = prune_dominated(Qn[idx], cn[idx], math.inf if dominance == "loewner" else upper,
-                                  cost.weight(t + 1), eta, dominance == "convex", counts)
-            idx = idx[np.sort(sub)]
-        Q, c, w = Qn[idx], cn[idx], wn[idx]
-        history.append((parent[idx], mode[idx]))
+            eta = max(slack_share * certified - spent, 0.0) / (T - t)
+            before = counts.pairwise + counts.convex
+            sub = prune_dominated(Qn, cn, math.inf if dominance == "loewner" else upper,
+                                  cost.weight(t + 1), eta, dominance == "convex", counts,
+                                  deadline=deadline)
+            idx = np.sort(sub)
+            if counts.pairwise + counts.convex > before:
+                spent += eta
+        if len(idx) > max_nodes:  # the memory budget: keep the smallest bounds
+            order = np.argsort(lb[idx], kind="stable")
+            dropped_min = min(dropped_min, float(lb[idx[order[max_nodes]]]))
+            stats.pruned_budget += len(idx) - max_nodes
+            stats.layers_capped += 1
+            idx = np.sort(idx[order[:max_nodes]])
+        Q, c, w, lb_alive = Qn[idx], cn[idx], wn[idx], lb[idx]
+        history.append((parent[idx].astype(np.int32), mode[idx].astype(mode_type)))
         stats.max_layer = max(stats.max_layer, len(idx))
         if not len(idx):
             break
+        # the certified lower bound so far raises the slack budget of the layers to come
+        certified = max(certified, _lower(upper, dropped_min, lb_alive, spent))
         # improve the incumbent from the most promising node of the layer now and then
         if t + 1 < T and len(idx) > 1 and (t + 1) % rollout_stride == 0:
-            j = int(np.argmin(lb[idx]))
-            prefix = _backtrack(history, j)
-            sched = rollout_schedule(maps, cost, bound, Q[j], t + 1, int(w[j]), prefix)
-            value = float(evaluate_schedules(maps, cost, Q0, sched)[0])
-            if value < upper:
-                upper, best_schedule = value, sched
+            j = int(np.argmin(lb_alive))
+            upper, best_schedule = _rollout(maps, cost, bound, Q0, history, Q, w, j, t + 1,
+                                            upper, best_schedule)
         now = time.perf_counter()
         if progress is not None and now - last_report >= progress_every:
+            cert = certified_gap(upper, _lower(upper, dropped_min, lb_alive, spent))
             print(f"  t = {t + 1}/{T}: {len(idx)} nodes, {stats.nodes_expanded} expanded, "
-                  f"{stats.pruned_bound + counts.pairwise + counts.convex} pruned, "
-                  f"best {upper:.10g}, {now - start:.1f} s", file=progress, flush=True)
+                  f"{stats.pruned_bound + counts.pairwise + counts.convex + stats.pruned_budget}"
+                  f" pruned, best {upper:.10g}, certified gap {cert:.3g}, {now - start:.1f} s",
+                  file=progress, flush=True)
             last_report = now
-    if len(c):
+    else:
+        t = T
+    if stopped_by == TIME_LIMIT and len(c):
+        # the frontier's bounds enter the certificate; its best node is rolled out once more
+        if t > 0 and len(c) > 1:
+            j = int(np.argmin(lb_alive))
+            upper, best_schedule = _rollout(maps, cost, bound, Q0, history, Q, w, j, t, upper,
+                                            best_schedule)
+        dropped_min = min(dropped_min, float(lb_alive.min()))
+        stats.pruned_budget += len(c)
+    elif len(c) and t == T:
         total = c + trace_weight(cost.terminal, Q)
         j = int(np.argmin(total))
         if total[j] < upper:
             upper, best_schedule = float(total[j]), _backtrack(history, j)
+    if stopped_by is None and stats.layers_capped:
+        stopped_by = NODE_LIMIT
     stats.pruned_pairwise, stats.pruned_convex = counts.pairwise, counts.convex
-    lower = min(upper, dropped_min) - (T * eta if counts.pairwise + counts.convex else 0.0)
+    stats.dominance_slack = spent
+    lower = min(upper, dropped_min) - spent
     stats.seconds = time.perf_counter() - start
     return SearchResult(schedule=np.asarray(best_schedule, dtype=int), cost=upper,
-                        lower_bound=lower, stats=stats)
+                        lower_bound=lower, stats=stats, requested_gap=float(gap),
+                        stopped_by=stopped_by)
+
+
+def _children(maps, cost, bound, t, Q, c, w, offset, threshold, stats):
+    """The children of one chunk of a layer that survive bound pruning: (Qn, cn, wn, lb,
+    parent, mode) and the smallest bound of those dropped (inf if none) as a 1-array."""
+    K, n = maps.K, Q.shape[-1]
+    N = len(c)
+    g = trace_weight(cost.stage[t], Q)
+    Qn = step_all_modes(maps, Q, t).reshape(-1, n, n)
+    cn = ((c + g)[:, np.newaxis] + cost.mode_costs[np.newaxis]).reshape(-1)
+    wn = bound.child(t, w[:, np.newaxis], np.arange(K)[np.newaxis]).reshape(-1)
+    lb = cn + trace_weight(cost.weight(t + 1), Qn) + bound.to_go[t + 1][wn]
+    keep = lb < threshold
+    low = math.inf
+    if not keep.all():
+        low = float(lb[~keep].min())
+        stats.pruned_bound += int((~keep).sum())
+    sel = np.flatnonzero(keep)
+    parent = offset + sel // K
+    return Qn[sel], cn[sel], wn[sel], lb[sel], parent, sel % K, np.array([low])
+
+
+def _lower(upper: float, dropped_min: float, lb_alive: np.ndarray, spent: float) -> float:
+    """The certificate if the search stopped now (module doc)."""
+    alive = float(lb_alive.min()) if len(lb_alive) else math.inf
+    return min(upper, dropped_min, alive) - spent
+
+
+def _rollout(maps, cost, bound, Q0, history, Q, w, j, t, upper, best_schedule):
+    prefix = _backtrack(history, j)
+    sched = rollout_schedule(maps, cost, bound, Q[j], t, int(w[j]), prefix)
+    value = float(evaluate_schedules(maps, cost, Q0, sched)[0])
+    if value < upper:
+        return value, sched
+    return upper, best_schedule
 
 
 def _backtrack(history, j: int) -> np.ndarray:
