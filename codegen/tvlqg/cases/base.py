@@ -40,6 +40,8 @@ class Options:
     gap: float | None = None  # schedule: --gap (None: the spec's)
     dominance: str | None = None  # schedule (seed 001's search): --dominance
     max_states: int | None = None  # schedule: --max-states
+    time_limit: float | None = None  # schedule (seed 001's search): --time-limit SECONDS
+    max_nodes: int | None = None  # schedule (seed 001's search): --max-nodes per layer
     emit_c: str | None = None  # schedule (seed 001's case): --emit-c DIR
     verify_c: bool = False  # schedule (seed 001's case): --verify-c
 

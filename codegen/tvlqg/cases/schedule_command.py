@@ -18,7 +18,7 @@ from tvlqg.common.status_names import status_counts
 from tvlqg.common.strict_json import json_text
 from tvlqg.evaluate.plots_schedule import plot_schedules
 from tvlqg.schedule.solve import solve
-from tvlqg.schedule.spec import ScheduleDocument, check_max_states
+from tvlqg.schedule.spec import ScheduleDocument, check_max_nodes, check_max_states
 from tvlqg.tables.schedule import sched_tables
 from tvlqg.verify.schedule import replay
 
@@ -29,7 +29,7 @@ C_MODE = {None: "precomputed", "precomputed": "precomputed", "runtime": "runtime
 def _search_options(opts, search: dict) -> dict:
     """The spec's [schedule.search] options, overridden by the command line."""
     out = dict(search)
-    for key in ("gap", "dominance", "max_states"):
+    for key in ("gap", "dominance", "max_states", "time_limit", "max_nodes"):
         if getattr(opts, key) is not None:
             out[key] = getattr(opts, key)
     return out
@@ -76,6 +76,8 @@ def _json_result(doc, sol, opts) -> dict:
         "modes_by_step": [int(u) for u in res.schedule],
         "schedule_names": [p.modes[int(u)].name for u in res.schedule],
         "cost": res.cost, "lower_bound": res.lower_bound, "gap": res.gap,
+        "requested_gap": res.requested_gap, "gap_reached": res.gap_reached,
+        "stopped_by": res.stopped_by,
         "terms": sol.terms,
         "trace_Qf": [float(np.trace(Q)) for Q in sol.covariance],
         "baselines": {b.name: {"cost": b.cost, "schedule": [int(u) for u in b.schedule]}
@@ -90,8 +92,11 @@ def schedule_command(doc: ScheduleDocument, opts: Options) -> int:
     search = _search_options(opts, doc.search)
     if opts.max_states is not None:
         check_max_states(problem, search["max_states"], "--max-states")
+    if opts.max_nodes is not None:
+        check_max_nodes(problem, opts.max_nodes, search["max_states"], "--max-nodes")
     sol = solve(problem, gap=search["gap"], dominance=search["dominance"],
-                max_states=search["max_states"], progress=sys.stderr)
+                max_states=search["max_states"], time_limit=search["time_limit"],
+                max_nodes=search["max_nodes"], progress=sys.stderr)
     res, st = sol.result, sol.result.stats
     section = "IV (separated LQG)" if problem.has_control else "III (filtering)"
     print(f"schedule {problem.name}: T = {problem.horizon}, n = {problem.n}, "
@@ -100,6 +105,8 @@ def schedule_command(doc: ScheduleDocument, opts: Options) -> int:
     print(f"  modes by step: {' '.join(str(int(u)) for u in res.schedule)}")
     print(f"cost: {res.cost:.10g} (certified lower bound {res.lower_bound:.10g}, "
           f"gap {res.gap:.2e})")
+    if res.shortfall():
+        print(res.shortfall())
     t = sol.terms
     print(f"  usage {t['usage']:.6g}, estimation {t['estimation']:.6g}, terminal "
           f"{t['terminal']:.6g}" + (f", control {t['offset']:.6g}" if problem.has_control
@@ -109,7 +116,9 @@ def schedule_command(doc: ScheduleDocument, opts: Options) -> int:
     print(f"search: {st.nodes_expanded} nodes expanded, {st.pruned} pruned (bound "
           f"{st.pruned_bound}, pairwise {st.pruned_pairwise}, convex {st.pruned_convex}), "
           f"{st.seconds:.3g} s (lower bound {st.bound_seconds:.3g} s, {st.relaxation_states} "
-          f"relaxation states)")
+          f"relaxation states)" + (f"; stopped by the {res.stopped_by}: {st.pruned_budget} "
+                                   f"nodes dropped, at most {st.max_nodes} per layer"
+                                   if res.stopped_by else ""))
     if opts.json:
         write_text_atomic(opts.json, json_text(_json_result(doc, sol, search)), "--json")
     status = 0

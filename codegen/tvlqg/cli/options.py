@@ -50,7 +50,8 @@ APPLIES = {
         "--law": (SENSOR,),
     }),
     "schedule": ((SCHEDULE, SENSORS), {
-        "--dominance": (SCHEDULE,), "--emit-c": (SCHEDULE,), "--verify-c": (SCHEDULE,),
+        "--dominance": (SCHEDULE,), "--time-limit": (SCHEDULE,), "--max-nodes": (SCHEDULE,),
+        "--emit-c": (SCHEDULE,), "--verify-c": (SCHEDULE,),
         "--estimator": (SCHEDULE,), "--cc": (SCHEDULE,), "--force": (SCHEDULE,),
     }),
     "report": (ALL, {}),

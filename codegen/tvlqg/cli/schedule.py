@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import math
+
 from tvlqg.cases import case_for
 from tvlqg.cases.base import Options
 from tvlqg.cli.case_options import add_estimator_argument
@@ -39,6 +41,15 @@ def add_parser(subparsers) -> None:
     p.add_argument("--max-states", type=positive_int,
                    help="states of the lower-bound relaxation, an integer >= 1 (default: "
                         "20000)")
+    p.add_argument("--time-limit", metavar="SECONDS", type=float_in(0.0, math.inf),
+                   help="stop the search after this many seconds (checked between layers) and "
+                        "report the best schedule found, its certified lower bound and the gap "
+                        "reached (default: no limit)")
+    p.add_argument("--max-nodes", type=positive_int,
+                   help="search nodes kept per layer, an integer >= 1: a larger layer keeps "
+                        "the nodes with the smallest lower bounds, and the dropped ones' "
+                        "smallest bound enters the certificate (default: what half the "
+                        "memory limit holds)")
     p.add_argument("--emit-c", metavar="DIR",
                    help="also write the C99 estimator-controller of the schedule (schedule "
                         "bits and gain tables as const data, the tvlqg_sched runtime) into DIR, "
@@ -62,5 +73,6 @@ def run(args) -> int:
     case, doc = case_for(args.spec, "schedule")
     return case.schedule(doc, Options(
         json=args.json, plot=args.plot, gap=args.gap, dominance=args.dominance,
-        max_states=args.max_states, emit_c=args.emit_c, verify_c=args.verify_c,
+        max_states=args.max_states, time_limit=args.time_limit, max_nodes=args.max_nodes,
+        emit_c=args.emit_c, verify_c=args.verify_c,
         force=args.force, estimator=args.estimator, cc=args.cc))

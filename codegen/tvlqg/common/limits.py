@@ -40,7 +40,7 @@ PY_RATE = 2e8  # bytes/s of Python objects built (lists, strings)
 NP_RATE = 2e9  # bytes/s of numpy arrays written
 FLOPS = 1e9  # floating-point operations per second of small dense linear algebra
 CELL_STEP = 15e-9  # seconds per float64 of per-run state per simulated step
-SEARCH_CHUNK_BYTES = 5 * 10**7  # Riccati temporaries of one chunk of a search layer
+SEARCH_CHUNK_BYTES = 10**7  # Riccati temporaries of one chunk of a search layer
 
 _override: int | None = None  # set by apply_max_memory_option (the command line)
 

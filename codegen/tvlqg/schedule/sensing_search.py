@@ -80,7 +80,8 @@ from tvlqg.schedule.costs import ScheduleCost, evaluate_schedules, trace_weight
 from tvlqg.schedule.heuristics import evenly_spaced_candidates, greedy_schedule, periodic_schedules
 from tvlqg.schedule.problem import SensorMode
 from tvlqg.schedule.riccati import ModeMaps, maps_for_modes, riccati_step
-from tvlqg.schedule.search import SearchStats, optimal_schedule
+from tvlqg.schedule.search import (NODE_LIMIT, TIME_LIMIT, GAP_ROUNDING, SearchStats,
+                                   optimal_schedule, shortfall_text)
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensing import CONTROL_FIRST, GAP, SensingProblem
 
@@ -271,6 +272,16 @@ class SensingSearchResult:
     baselines: dict[str, Baseline]
     stats: dict
     branches: tuple[SearchStats, ...] = field(default=())
+    requested_gap: float = 0.0
+    stopped_by: str | None = None  # a budget that cut some branch's search (search.py)
+
+    @property
+    def gap_reached(self) -> bool:
+        return self.gap <= self.requested_gap + GAP_ROUNDING
+
+    def shortfall(self) -> str | None:
+        """One line when the requested gap was not reached (None when it was)."""
+        return shortfall_text(self.requested_gap, self.gap, self.stopped_by)
 
     @property
     def gap(self) -> float:
@@ -290,21 +301,26 @@ def schedule_cost(sp: SensingProblem, schedule, setup: SearchSetup | None = None
     return float(setup.evaluate(setup.modes_of(schedule))[0])
 
 
-def _search_branches(setup: SearchSetup, gap: float, max_states: int, progress):
-    """Best (modes, J), J_lower, the stats of each search run, branches skipped (module doc)."""
+def _search_branches(setup: SearchSetup, gap: float, max_states: int, progress,
+                     deadline: float | None = None, max_nodes: int | None = None):
+    """Best (modes, J), J_lower, the stats of each search run, branches skipped, the budget
+    that stopped a branch (module doc; ``deadline`` on time.perf_counter is shared by every
+    branch, a branch cut by it still certifies its lower bound)."""
     branches = []
+    budget = dict(max_states=max_states, deadline=deadline, max_nodes=max_nodes,
+                  progress=progress)
     if setup.control_first:
         r = optimal_schedule(setup.maps, setup.branch_cost(0), setup.starts[0], gap=gap,
-                             max_states=max_states, progress=progress)
+                             **budget)
         branches.append(r.stats)
-        return r.schedule, r.cost, r.lower_bound, branches, 0
+        return r.schedule, r.cost, r.lower_bound, branches, 0, r.stopped_by
     union = int(np.bitwise_or.reduce(setup.masks))
     u_union = int(np.flatnonzero(setup.masks == union)[0]) if union in setup.masks else None
     order = list(range(setup.K))
     if u_union is not None:
         order.remove(u_union)
         order.insert(0, u_union)
-    best, best_J, lower, skipped = None, math.inf, math.inf, 0
+    best, best_J, lower, skipped, stopped = None, math.inf, math.inf, 0, set()
     W0 = setup.cost.weight(0)
     floor = None  # L_u - offset_u - tr(W_0 P_{0|0}(u)) <= V_0(P) - tr(W_0 P) at P = P_{0|0}(b)
     for b in order:
@@ -318,15 +334,17 @@ def _search_branches(setup: SearchSetup, gap: float, max_states: int, progress):
             tail, L_b = np.zeros(0, dtype=int), J_b
         else:
             r = optimal_schedule(setup.maps, setup.branch_cost(b), setup.starts[b], gap=gap,
-                                 max_states=max_states, progress=progress)
+                                 **budget)
             branches.append(r.stats)
             tail, J_b, L_b = r.schedule, r.cost, r.lower_bound
+            stopped.add(r.stopped_by)
         lower = min(lower, L_b)
         if J_b < best_J:
             best, best_J = np.concatenate([[b], tail]).astype(int), J_b
         if b == u_union:
             floor = L_b - float(setup.offsets[b] + trace_weight(W0, setup.starts[b]))
-    return best, best_J, min(lower, best_J), branches, skipped
+    by = TIME_LIMIT if TIME_LIMIT in stopped else NODE_LIMIT if NODE_LIMIT in stopped else None
+    return best, best_J, min(lower, best_J), branches, skipped, by
 
 
 def _baselines(setup: SearchSetup, optimal: np.ndarray) -> dict[str, tuple[np.ndarray, float]]:
@@ -354,15 +372,20 @@ def _baselines(setup: SearchSetup, optimal: np.ndarray) -> dict[str, tuple[np.nd
 
 
 def optimal_schedule_for(sp: SensingProblem, *, stage_weight=None, baselines: bool = True,
-                         max_states: int = DEFAULT_STATES, progress=None) -> SensingSearchResult:
+                         max_states: int = DEFAULT_STATES, time_limit: float | None = None,
+                         max_nodes: int | None = None, progress=None) -> SensingSearchResult:
     """The optimal sensor schedule of ``sp`` (exact, or to the certified relative gap of
     ``sp.schedule``), with the baselines. ``stage_weight`` replaces Gamma_k (see
-    :func:`search_setup`; J is then that surrogate's value)."""
+    :func:`search_setup`; J is then that surrogate's value). ``time_limit`` (seconds, for all
+    branches together) and ``max_nodes`` (per layer) are the search's budget
+    (:func:`tvlqg.schedule.search.optimal_schedule`)."""
     start = time.perf_counter()
     setup = search_setup(sp, stage_weight)
     policy = sp.schedule
     gap = float(policy.gap) if policy is not None and policy.search == GAP else 0.0
-    modes, J, J_lower, branches, skipped = _search_branches(setup, gap, max_states, progress)
+    deadline = None if time_limit is None else start + time_limit
+    modes, J, J_lower, branches, skipped, stopped_by = _search_branches(
+        setup, gap, max_states, progress, deadline, max_nodes)
     search_seconds = time.perf_counter() - start
     base = {}
     if baselines:
@@ -378,7 +401,9 @@ def optimal_schedule_for(sp: SensingProblem, *, stage_weight=None, baselines: bo
         "pruned_bound": sum(s.pruned_bound for s in branches),
         "pruned_dominated": sum(s.pruned_pairwise + s.pruned_convex for s in branches),
         "max_layer": max((s.max_layer for s in branches), default=0),
+        "pruned_budget": sum(s.pruned_budget for s in branches),
         "relaxation_states": sum(s.relaxation_states for s in branches),
     }
     return SensingSearchResult(sp.information, setup.masks[modes], float(J), float(J_lower),
-                               setup.J_full, base, stats, tuple(branches))
+                               setup.J_full, base, stats, tuple(branches), requested_gap=gap,
+                               stopped_by=stopped_by)

@@ -53,11 +53,15 @@ def problem_cost(problem: ScheduleProblem) -> tuple[ScheduleCost, ControlGains |
 
 @quiet
 def solve(problem: ScheduleProblem, *, gap: float = 0.0, dominance: str = "convex",
-          max_states: int = DEFAULT_STATES, progress=None, periodic_max: int = 8) -> ScheduleSolution:
+          max_states: int = DEFAULT_STATES, time_limit: float | None = None,
+          max_nodes: int | None = None, progress=None, periodic_max: int = 8) -> ScheduleSolution:
+    """The search (:func:`tvlqg.schedule.search.optimal_schedule`; ``time_limit`` in seconds
+    and ``max_nodes`` per layer are its budget) and the baselines."""
     maps = mode_maps(problem)
     cost, gains = problem_cost(problem)
     result = optimal_schedule(maps, cost, problem.Q0, gap=gap, dominance=dominance,
-                              max_states=max_states, progress=progress)
+                              max_states=max_states, time_limit=time_limit,
+                              max_nodes=max_nodes, progress=progress)
     greedy = greedy_schedule(maps, cost, problem.Q0)
     periodic, periodic_cost = best_periodic(maps, cost, problem.Q0, max_period=periodic_max)
     even, even_cost = evenly_spaced(maps, cost, problem.Q0, result.schedule)

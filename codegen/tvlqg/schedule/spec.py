@@ -36,7 +36,10 @@ from tvlqg.spec.sensors_table import joint_noise_cov, refuse_old_forms, sensing_
 DOMINANCE = ("convex", "pairwise", "none")
 MAX_SWITCHABLE = 6  # without schedule.allowed the switchable sensors span 2^p modes
 MAX_MODES = 64
-SEARCH_DEFAULTS = {"gap": 0.0, "dominance": "convex", "max_states": DEFAULT_STATES}
+# the search's options; time_limit None: none, max_nodes None: the memory limit decides
+# (tvlqg.schedule.search.default_max_nodes)
+SEARCH_DEFAULTS = {"gap": 0.0, "dominance": "convex", "max_states": DEFAULT_STATES,
+                   "time_limit": None, "max_nodes": None}
 
 
 @compact_repr
@@ -190,3 +193,15 @@ def check_max_states(problem: ScheduleProblem, max_states: int, field: str) -> N
     """The size check again for a state limit given elsewhere (``--max-states``)."""
     _check_sizes(problem.n, problem.K, problem.B.shape[1], problem.horizon, max_states, field,
                  rows=sum(mode.p for mode in problem.modes))
+
+
+def check_max_nodes(problem: ScheduleProblem, max_nodes: int, max_states: int,
+                    field: str) -> None:
+    """Refuse a node cap per layer (``--max-nodes``) whose layers, with the rest of the work,
+    need more memory than the limit (:func:`tvlqg.common.limits.schedule_search_work`)."""
+    rows = sum(mode.p for mode in problem.modes)
+    n, K, T = problem.n, problem.K, problem.horizon
+    work = (limits.schedule_work(n, K, rows, problem.B.shape[1], T, max_states)
+            + limits.schedule_search_work(n, K, T, max_nodes))
+    limits.check(field, f"up to {max_nodes} search nodes per layer over {T} steps (n = {n}, "
+                        f"{K} modes) need", work)

@@ -1,0 +1,208 @@
+"""The anytime schedule search (schedule/search.py): under a time or node budget it stops with the
+best schedule, its exact cost and a certified lower bound, says whether the requested gap was
+reached, and its dominance slack never pushes a finished search past the requested gap.
+
+Every certificate is checked against brute-force enumeration (tests/schedule_brute_force.py):
+lower_bound <= optimum <= cost, and the reported schedule really costs ``cost``.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import subprocess
+import sys
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from schedule_brute_force import brute_force
+from schedule_instances import random_problem
+from spec_docs import TINY_SCHEDULE
+from tvlqg.common import limits
+from tvlqg.schedule.costs import evaluate_schedules, filtering_cost
+from tvlqg.schedule.riccati import mode_maps
+from tvlqg.schedule.search import (NODE_LIMIT, SEARCH_MEMORY_SHARE, TIME_LIMIT,
+                                   default_max_nodes, optimal_schedule, shortfall_text)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# (seed, n, K, T) with K^T <= 4096: brute force in milliseconds
+INSTANCES = ([(s, 3, 2, 12) for s in range(100, 112)] + [(s, 4, 3, 7) for s in range(200, 210)]
+             + [(s, 3, 4, 6) for s in range(300, 308)])
+
+
+def _instance(seed, n, K, T, scale=4.0):
+    P = random_problem(seed, n, K, T, cost_scale=scale)
+    maps, cost = mode_maps(P), filtering_cost(P)
+    return P, maps, cost, brute_force(maps, cost, P.Q0)[1]
+
+
+def _check_certificate(r, maps, cost, P, best):
+    tol = 1e-12 * best
+    assert r.lower_bound <= best + tol
+    assert r.cost >= best - tol
+    assert evaluate_schedules(maps, cost, P.Q0, r.schedule)[0] == pytest.approx(r.cost, rel=1e-12)
+
+
+def test_finished_searches_never_exceed_the_requested_gap():
+    """30 random instances x 3 gaps x 3 ways of searching (a weak relaxation, K + 1 states,
+    leaves the work to bound pruning and to dominance with its slack): a search that no budget
+    stopped certifies at most the requested gap, and the slack it spent stays within the tenth
+    of the gap times the cost."""
+    slack_used = 0
+    for case in INSTANCES:
+        P, maps, cost, best = _instance(*case)
+        K = case[2]
+        for gap in (0.0, 0.02, 0.05):
+            for cfg in (dict(), dict(max_states=K + 1), dict(max_states=K + 1,
+                                                             dominance="pairwise")):
+                r = optimal_schedule(maps, cost, P.Q0, gap=gap, **cfg)
+                _check_certificate(r, maps, cost, P, best)
+                assert r.stopped_by is None and r.requested_gap == gap
+                assert r.gap <= gap + 1e-12 and r.gap_reached and r.shortfall() is None
+                assert r.cost <= best * (1 + gap) + 1e-12 * best
+                assert r.stats.dominance_slack <= 0.1 * gap * r.cost * (1 + 1e-12)
+                slack_used += r.stats.dominance_slack > 0
+    assert slack_used >= 10  # the slack was really spent, so the bound on it was exercised
+
+
+@pytest.mark.parametrize("max_nodes", [1, 2, 5])
+def test_node_cap_keeps_the_certificate(max_nodes):
+    """Layers cut to max_nodes (smallest bounds kept): the certificate still holds, every layer
+    is within the cap, and the result says the node limit cut the search."""
+    capped = 0
+    for case in INSTANCES[::3]:
+        P, maps, cost, best = _instance(*case)
+        for dominance in ("none", "convex"):
+            r = optimal_schedule(maps, cost, P.Q0, max_states=case[2] + 1, dominance=dominance,
+                                 max_nodes=max_nodes)
+            _check_certificate(r, maps, cost, P, best)
+            assert r.stats.max_layer <= max_nodes and r.stats.max_nodes == max_nodes
+            assert (r.stopped_by == NODE_LIMIT) == (r.stats.layers_capped > 0)
+            assert r.gap_reached == (r.gap <= 1e-12)
+            capped += r.stats.layers_capped > 0
+    assert capped >= 4
+
+
+def test_time_limit_zero_certifies_the_root():
+    """A time limit already passed after the lower bound: no layer is searched, the certificate
+    is the root's bound, and the shortfall is one plain line."""
+    for case in INSTANCES[::4]:
+        P, maps, cost, best = _instance(*case)
+        r = optimal_schedule(maps, cost, P.Q0, max_states=case[2] + 1, time_limit=0.0,
+                             gap=0.02)
+        _check_certificate(r, maps, cost, P, best)
+        assert r.stopped_by == TIME_LIMIT and r.stats.layers_searched == 0
+        assert r.lower_bound == pytest.approx(min(r.cost, r.stats.root_bound), rel=1e-15)
+        if r.gap > 0.02:
+            assert not r.gap_reached
+            assert r.shortfall() == (f"requested gap 0.02 not reached: certified gap "
+                                     f"{r.gap:.3g} (time limit)")
+
+
+class _Clock:
+    """A perf_counter that advances by one second per reading (the search reads it at the
+    start, after the bound, and twice per layer): a time limit of 2 + 2 L stops after L
+    layers, the same on any machine."""
+
+    def __init__(self):
+        self.now = -1.0
+
+    def perf_counter(self):
+        self.now += 1.0
+        return self.now
+
+
+@pytest.mark.parametrize("layers", [1, 3, 6])
+def test_time_limit_mid_search_uses_the_frontier(monkeypatch, layers):
+    """Stopped between layers: the frontier's bounds and the dropped ones' are the certificate."""
+    import tvlqg.schedule.search as search
+
+    P, maps, cost, best = _instance(205, 4, 3, 7)
+    monkeypatch.setattr(search, "time", _Clock())
+    r = optimal_schedule(maps, cost, P.Q0, max_states=4, dominance="none",
+                         time_limit=2.0 + 2 * layers)
+    _check_certificate(r, maps, cost, P, best)
+    assert r.stopped_by == TIME_LIMIT and r.stats.layers_searched == layers
+    assert r.stats.pruned_budget > 0
+    full = optimal_schedule(maps, cost, P.Q0, max_states=4, dominance="none")
+    assert full.stopped_by is None and full.cost == pytest.approx(best, rel=1e-12)
+
+
+def test_shortfall_text():
+    assert shortfall_text(0.02, 0.0203, TIME_LIMIT) == ("requested gap 0.02 not reached: "
+                                                        "certified gap 0.0203 (time limit)")
+    assert shortfall_text(0.0, 0.1, NODE_LIMIT) == ("requested optimality (gap 0) not reached: "
+                                                    "certified gap 0.1 (node limit)")
+    assert shortfall_text(0.02, 0.02, None) is None
+
+
+def test_progress_line_shows_the_certified_gap():
+    P, maps, cost, _ = _instance(101, 3, 2, 12)
+    out = io.StringIO()
+    optimal_schedule(maps, cost, P.Q0, max_states=3, progress=out, progress_every=0.0)
+    lines = out.getvalue().splitlines()
+    assert lines and all("certified gap " in line for line in lines)
+
+
+def test_default_cap_bounds_memory_of_a_search_that_grew_to_24_GB():
+    """Issue 13: --max-states 10 --dominance none at n = 4, 3 modes, T = 40 grew without bound.
+    With a 100 MB limit the default cap holds every layer, the traced peak stays within the
+    share of the limit given to the layers, and the certificate is still a lower bound."""
+    P = random_problem(3, 4, 3, 40, cost_scale=12.0)
+    maps, cost = mode_maps(P), filtering_cost(P)
+    limits.set_memory_limit(10**8)
+    try:
+        cap = default_max_nodes(4, 3, 40)
+        tracemalloc.start()
+        r = optimal_schedule(maps, cost, P.Q0, max_states=10, dominance="none")
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+    finally:
+        limits.set_memory_limit(None)
+    assert 1000 < cap < 20000
+    assert r.stats.max_layer <= cap and r.stopped_by == NODE_LIMIT
+    assert peak <= SEARCH_MEMORY_SHARE * 10**8
+    assert r.lower_bound <= r.cost and not r.gap_reached
+    assert evaluate_schedules(maps, cost, P.Q0, r.schedule)[0] == pytest.approx(r.cost, rel=1e-12)
+
+
+# --- the command line -------------------------------------------------------------------------
+
+def run_cli(*args):
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "codegen"))
+    return subprocess.run([sys.executable, "-m", "tvlqg", *map(str, args)], capture_output=True,
+                          text=True, env=env, timeout=600)
+
+
+def test_cli_budget_options(tmp_path):
+    spec = tmp_path / "tiny.json"
+    spec.write_text(json.dumps(TINY_SCHEDULE))
+    out = tmp_path / "out.json"
+    # a node cap the memory cannot hold: one line naming the option, exit 2, nothing written
+    r = run_cli("schedule", spec, "--max-nodes", 10**12, "--json", out)
+    assert r.returncode == 2 and "Traceback" not in r.stderr and not out.exists()
+    assert r.stderr.strip().splitlines() == [r.stderr.strip()]
+    assert r.stderr.startswith("tvlqg schedule: error: --max-nodes: up to 1000000000000 search "
+                               "nodes per layer over 8 steps")
+    r = run_cli("schedule", spec, "--time-limit", "-1")
+    assert r.returncode == 2 and "--time-limit" in r.stderr and "Traceback" not in r.stderr
+    # a time limit of 0 s: the root's certificate, reported honestly
+    r = run_cli("schedule", spec, "--time-limit", 0, "--max-states", 2, "--json", out)
+    assert r.returncode == 0, r.stderr
+    res = json.loads(out.read_text())
+    assert res["stopped_by"] == "time limit" and res["requested_gap"] == 0
+    assert res["gap_reached"] == (res["gap"] <= 1e-12)
+    assert res["lower_bound"] <= res["cost"] and res["search"]["options"]["time_limit"] == 0
+    if not res["gap_reached"]:
+        assert (f"requested optimality (gap 0) not reached: certified gap {res['gap']:.3g} "
+                "(time limit)") in r.stdout.splitlines()
+    # without a budget: the gap is reached, and no shortfall line
+    r = run_cli("schedule", spec, "--max-nodes", 1000, "--json", out)
+    assert r.returncode == 0, r.stderr
+    res = json.loads(out.read_text())
+    assert res["stopped_by"] is None and res["gap_reached"] and "not reached" not in r.stdout
