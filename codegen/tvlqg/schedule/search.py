@@ -134,14 +134,16 @@ def shortfall_text(requested: float, gap: float, stopped_by: str | None) -> str 
 def optimal_schedule(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *, gap: float = 0.0,
                      max_states: int = DEFAULT_STATES, dominance: str = "convex",
                      time_limit: float | None = None, max_nodes: int | None = None,
-                     deadline: float | None = None, progress=None,
-                     progress_every: float = 2.0) -> SearchResult:
+                     deadline: float | None = None, greedy: np.ndarray | None = None,
+                     progress=None, progress_every: float = 2.0) -> SearchResult:
     """Branch and bound (module doc). ``dominance`` is "convex", "pairwise", "none", or
     "loewner" (pairwise with exact Loewner comparison and no tolerance: for comparison only);
     ``time_limit`` seconds from the call (or an absolute ``deadline`` on
     :func:`time.perf_counter`, the earlier wins) stops the search between layers, or inside a
     layer's dominance test; ``max_nodes`` caps a layer (default :func:`default_max_nodes`);
-    ``progress`` is a stream (e.g. sys.stderr) for a line every ``progress_every`` seconds."""
+    ``greedy``: the greedy schedule when the caller has it (else computed here), a first
+    incumbent; ``progress`` is a stream (e.g. sys.stderr) for a line every ``progress_every``
+    seconds."""
     if dominance not in ("convex", "pairwise", "none", "loewner"):
         raise ValueError(f"dominance must be convex, pairwise, loewner or none, got "
                          f"{dominance!r}")
@@ -160,15 +162,17 @@ def optimal_schedule(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *, gap:
         if value < found[1]:
             found[0], found[1] = np.array(schedule, dtype=int), float(value)
 
-    greedy = greedy_schedule(maps, cost, Q0)
-    offer(greedy, evaluate_schedules(maps, cost, Q0, greedy)[0])
     bound = suffix_bound(maps, cost, Q0, max_states=max_states, tol=max(0.8 * gap, 1e-12),
                          upper=offer)
     stats.bound_seconds = time.perf_counter() - start
     stats.relaxation_states, stats.relaxation_depth = bound.states, bound.depth
     stats.root_bound = float(bound.D[0][0] + cost.offset)
-    roll = rollout_schedule(maps, cost, bound, Q0)
-    offer(roll, evaluate_schedules(maps, cost, Q0, roll)[0])
+    # the greedy and rollout incumbents, evaluated in one pass over the steps
+    if greedy is None:
+        greedy = greedy_schedule(maps, cost, Q0)
+    first = np.stack([np.asarray(greedy, dtype=int), rollout_schedule(maps, cost, bound, Q0)])
+    for sched, value in zip(first, evaluate_schedules(maps, cost, Q0, first)):
+        offer(sched, value)
     best_schedule, upper = found
     # epsilon mode: most of the gap for bound pruning, the rest times a certified lower bound
     # as the dominance slack (module doc)

@@ -59,10 +59,10 @@ def solve(problem: ScheduleProblem, *, gap: float = 0.0, dominance: str = "conve
     and ``max_nodes`` per layer are its budget) and the baselines."""
     maps = mode_maps(problem)
     cost, gains = problem_cost(problem)
+    greedy = greedy_schedule(maps, cost, problem.Q0)
     result = optimal_schedule(maps, cost, problem.Q0, gap=gap, dominance=dominance,
                               max_states=max_states, time_limit=time_limit,
-                              max_nodes=max_nodes, progress=progress)
-    greedy = greedy_schedule(maps, cost, problem.Q0)
+                              max_nodes=max_nodes, greedy=greedy, progress=progress)
     periodic, periodic_cost = best_periodic(maps, cost, problem.Q0, max_period=periodic_max)
     even, even_cost = evenly_spaced(maps, cost, problem.Q0, result.schedule)
     baselines = (
