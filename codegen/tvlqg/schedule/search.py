@@ -167,16 +167,21 @@ def optimal_schedule(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *, gap:
     stats.bound_seconds = time.perf_counter() - start
     stats.relaxation_states, stats.relaxation_depth = bound.states, bound.depth
     stats.root_bound = float(bound.D[0][0] + cost.offset)
-    # the greedy and rollout incumbents, evaluated in one pass over the steps
-    if greedy is None:
-        greedy = greedy_schedule(maps, cost, Q0)
-    first = np.stack([np.asarray(greedy, dtype=int), rollout_schedule(maps, cost, bound, Q0)])
-    for sched, value in zip(first, evaluate_schedules(maps, cost, Q0, first)):
-        offer(sched, value)
-    best_schedule, upper = found
     # epsilon mode: most of the gap for bound pruning, the rest times a certified lower bound
     # as the dominance slack (module doc)
     bound_frac = gap * (BOUND_SHARE if dominance != "none" else 1.0)
+    # the greedy and rollout incumbents, evaluated in one pass over the steps; not needed when
+    # a relaxed schedule already meets the gap against the root's bound (the root is pruned)
+    settled = stats.root_bound >= found[1] * (1.0 - bound_frac)
+    first = [] if greedy is None else [np.asarray(greedy, dtype=int)]
+    if not settled:
+        first = (first or [greedy_schedule(maps, cost, Q0)]) + [
+            rollout_schedule(maps, cost, bound, Q0)]
+    if first:
+        first = np.stack(first)
+        for sched, value in zip(first, evaluate_schedules(maps, cost, Q0, first)):
+            offer(sched, value)
+    best_schedule, upper = found
     slack_share = max(gap - bound_frac, 0.0) * (1.0 - SLACK_MARGIN)
     certified = max(stats.root_bound, 0.0)  # LB: a certified lower bound on the optimum
     spent = 0.0
