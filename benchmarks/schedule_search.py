@@ -1,13 +1,19 @@
 """Benchmark of the optimal sensor-schedule search (seed 001; issue 5, item 8).
 
-    PYTHONPATH=codegen python3 benchmarks/schedule_search.py [--quick]
+    PYTHONPATH=codegen python3 benchmarks/schedule_search.py [--quick] [--issue13]
 
 Part 1, a grid of random problems (horizons 10-100, 2-4 modes, n = 2-8): seconds and nodes of
 the proven-optimal search (gap 0), against brute-force enumeration where K^T <= 2^16 (the time
 ratio brute / search is printed), and the optimality gap of the baselines (greedy, best
 periodic, evenly spaced with the same activations).
 Part 2, the goals: proven optimal (certified gap <= 1e-9) for T = 100, 4 modes, n = 6 in under
-60 s; epsilon-optimal with a certified 1e-3 gap for T = 500, 4 modes, n = 10 in under 10 s.
+60 s; epsilon-optimal with a certified 1e-3 gap for T = 500, 4 modes, n = 10 in under 10 s;
+issue 13: proven optimal for T = 1000, 4 modes, n = 6 and a certified 1e-3 gap for T = 10^4,
+4 modes, n = 6, each in under 10 s (seconds of the search, the lower bound's included).
+Part 2b, the budget (issue 13): the run that grew to 24 GB (--max-states 10 --dominance none,
+n = 4, 3 modes, T = 40) under the default node cap of a 1 GB limit and a 5 s time limit: peak
+memory, nodes per layer, the certified gap reached and what stopped it; and a proven-optimal
+search (n = 6, 4 modes, T = 60, --max-states 40) cut by --time-limit at 0.5 / 2 / 8 s.
 Part 3, the AUV example (examples/auv_surfacing.toml) exact and with a 1e-3 gap.
 Part 4, dominance pruning (none / exact Loewner / pairwise / convex) when the bound is weak.
 Random problems: tests/schedule_instances.py random_problem(seed, n, K, T, cost_scale=...),
@@ -19,6 +25,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+import tracemalloc
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "codegen"))
@@ -31,7 +38,8 @@ from tvlqg.schedule.costs import evaluate_schedules, filtering_cost  # noqa: E40
 from tvlqg.schedule.heuristics import best_periodic, evenly_spaced, greedy_schedule  # noqa: E402
 from schedule_instances import random_problem  # noqa: E402
 from tvlqg.schedule.riccati import mode_maps  # noqa: E402
-from tvlqg.schedule.search import optimal_schedule  # noqa: E402
+from tvlqg.common import limits  # noqa: E402
+from tvlqg.schedule.search import default_max_nodes, optimal_schedule  # noqa: E402
 
 BRUTE_MAX = 2 ** 16
 
@@ -48,7 +56,9 @@ def run_case(seed, n, K, T, gap=0.0, baselines=True, brute=True):
     r = optimal_schedule(maps, cost, P.Q0, gap=gap)
     secs = time.perf_counter() - t0
     row = {"seed": seed, "n": n, "K": K, "T": T, "seconds": secs, "cost": r.cost,
-           "gap": r.gap, "expanded": r.stats.nodes_expanded, "pruned": r.stats.pruned,
+           "gap": r.gap, "gap_reached": r.gap_reached, "stopped_by": r.stopped_by,
+           "bound_seconds": r.stats.bound_seconds,
+           "expanded": r.stats.nodes_expanded, "pruned": r.stats.pruned,
            "dominated": r.stats.pruned_pairwise + r.stats.pruned_convex,
            "states": r.stats.relaxation_states,
            "active": float(np.mean(r.schedule != 0))}
@@ -93,29 +103,71 @@ def grid(quick: bool):
     return rows
 
 
-def goals(seeds):
+GOALS = {
+    "proven optimal, T=100 K=4 n=6": (6, 4, 100, 0.0, 60.0),
+    "epsilon 1e-3,   T=500 K=4 n=10": (10, 4, 500, 1e-3, 10.0),
+    "proven optimal, T=1000 K=4 n=6": (6, 4, 1000, 0.0, 10.0),
+    "epsilon 1e-3,   T=10^4 K=4 n=6": (6, 4, 10000, 1e-3, 10.0),
+}
+
+
+def goals(seeds, only=None):
     print("\nPart 2: goals (random problems, seeds " + ", ".join(map(str, seeds)) + ")")
     out = {}
-    for label, (n, K, T, gap, limit) in {
-            "proven optimal, T=100 K=4 n=6": (6, 4, 100, 0.0, 60.0),
-            "epsilon 1e-3,   T=500 K=4 n=10": (10, 4, 500, 1e-3, 10.0)}.items():
+    for label, (n, K, T, gap, limit) in GOALS.items():
+        if only is not None and label not in only:
+            continue
         secs, gaps, nodes, greedy = [], [], [], []
         for seed in seeds:
-            row = run_case(seed, n, K, T, gap=gap, brute=False)
+            row = run_case(seed, n, K, T, gap=gap, brute=False, baselines=T <= 1000)
             secs.append(row["seconds"])
             gaps.append(row["gap"])
             nodes.append(row["expanded"])
-            greedy.append(row["greedy"])
-            print(f"  {label} seed {seed}: {row['seconds']:.2f} s, certified gap "
-                  f"{row['gap']:.2e}, {row['expanded']} nodes expanded, {row['states']} "
-                  f"relaxation states, greedy +{100 * row['greedy']:.2f}%, "
-                  f"periodic +{100 * row['periodic']:.2f}%", flush=True)
+            greedy.append(row.get("greedy", np.nan))
+            base = (f", greedy +{100 * row['greedy']:.2f}%, periodic +{100 * row['periodic']:.2f}%"
+                    if "greedy" in row else "")
+            print(f"  {label} seed {seed}: {row['seconds']:.2f} s (lower bound "
+                  f"{row['bound_seconds']:.2f} s), certified gap {row['gap']:.2e} (reached: "
+                  f"{row['gap_reached']}), {row['expanded']} nodes expanded, {row['states']} "
+                  f"relaxation states{base}", flush=True)
         ok = max(secs) < limit and max(gaps) <= max(gap, 1e-9)
         print(f"{label}: max {max(secs):.2f} s (goal < {limit:g} s), max certified gap "
               f"{max(gaps):.2e} -> {'MET' if ok else 'NOT MET'}; greedy gap median "
-              f"{100 * np.median(greedy):.2f}%")
+              f"{100 * np.nanmedian(greedy) if not np.all(np.isnan(greedy)) else np.nan:.2f}%")
         out[label] = ok
     return out
+
+
+def budget():
+    """Part 2b: the budget (module doc)."""
+    print("\nPart 2b: the budget (time limit, node cap from the memory limit)")
+    P = random_problem(3, 4, 3, 40, cost_scale=12.0)
+    maps, cost = mode_maps(P), filtering_cost(P)
+    limits.set_memory_limit(10**9)
+    try:
+        cap = default_max_nodes(P.n, P.K, P.horizon)
+        tracemalloc.start()
+        r = optimal_schedule(maps, cost, P.Q0, max_states=10, dominance="none", time_limit=5.0)
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+    finally:
+        limits.set_memory_limit(None)
+    st = r.stats
+    print(f"  n=4 K=3 T=40 --max-states 10 --dominance none, 1 GB limit (cap {cap} nodes per "
+          f"layer), 5 s: {st.seconds:.2f} s, {st.layers_searched}/40 layers, max layer "
+          f"{st.max_layer}, {st.layers_capped} layers capped, {st.pruned_budget} nodes dropped by "
+          f"the budget; certified gap {r.gap:.3g}, stopped by {r.stopped_by}; peak traced "
+          f"memory {peak / 1e6:.0f} MB (plan: half the limit)", flush=True)
+    # a proven-optimal search with a weak bound, cut by the time limit (finished, it took 545 s
+    # on the loaded build machine and found cost 1036.709795, certified optimal)
+    P = random_problem(700, 6, 4, 60, cost_scale=cost_scale(6))
+    maps, cost = mode_maps(P), filtering_cost(P)
+    for limit in (0.5, 2.0, 8.0):
+        r = optimal_schedule(maps, cost, P.Q0, max_states=40, time_limit=limit)
+        st = r.stats
+        print(f"  n=6 K=4 T=60 --max-states 40, time limit {limit}: {st.seconds:.2f} s, "
+              f"{st.layers_searched}/60 layers, cost {r.cost:.10g}, certified gap {r.gap:.3g} "
+              f"(reached: {r.gap_reached}), stopped by {r.stopped_by}", flush=True)
 
 
 def example():
@@ -165,9 +217,16 @@ def ablation():
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="a smaller grid and 2 seeds per goal")
+    ap.add_argument("--issue13", action="store_true",
+                    help="only issue 13's rows: the T = 1000 and T = 10^4 goals and the budget")
     args = ap.parse_args()
+    if args.issue13:
+        res = goals(range(3), only=[k for k in GOALS if "T=1000" in k or "T=10^4" in k])
+        budget()
+        return 0 if all(res.values()) else 1
     grid(args.quick)
     res = goals(range(2) if args.quick else range(5))
+    budget()
     example()
     ablation()
     return 0 if all(res.values()) else 1

@@ -50,6 +50,8 @@ NODE_LIMIT = "node limit"
 BOUND_SHARE = 0.9  # of the gap for bound pruning; the rest is the dominance slack
 SLACK_MARGIN = 1e-9  # relative: the slack budget stays this far inside the gap (rounding)
 GAP_ROUNDING = 1e-12  # a certified gap this far above the requested one still meets it
+STOP_ROLLOUTS = 16  # frontier nodes rolled out when the time limit stops the search ...
+STOP_SHARE = 0.05  # ... while this share of the time spent so far is not used up
 MIN_NODES = 16  # the default node cap never goes below this
 SEARCH_MEMORY_SHARE = 0.5  # of the memory limit left for the node layers by default
 
@@ -254,11 +256,16 @@ def optimal_schedule(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *, gap:
     else:
         t = T
     if stopped_by == TIME_LIMIT and len(c):
-        # the frontier's bounds enter the certificate; its best node is rolled out once more
+        # the frontier's bounds enter the certificate; its best nodes are rolled out once more
+        # (at most STOP_ROLLOUTS, within STOP_SHARE of the time limit after the first)
         if t > 0 and len(c) > 1:
-            j = int(np.argmin(lb_alive))
-            upper, best_schedule = _rollout(maps, cost, bound, Q0, history, Q, w, j, t, upper,
-                                            best_schedule)
+            stop = time.perf_counter()
+            allowed = STOP_SHARE * (stop - start)
+            for j in np.argsort(lb_alive, kind="stable")[:STOP_ROLLOUTS]:
+                upper, best_schedule = _rollout(maps, cost, bound, Q0, history, Q, w, int(j), t,
+                                                upper, best_schedule)
+                if time.perf_counter() - stop >= allowed:
+                    break
         dropped_min = min(dropped_min, float(lb_alive.min()))
         stats.pruned_budget += len(c)
     elif len(c) and t == T:
