@@ -206,3 +206,30 @@ def test_cli_budget_options(tmp_path):
     assert r.returncode == 0, r.stderr
     res = json.loads(out.read_text())
     assert res["stopped_by"] is None and res["gap_reached"] and "not reached" not in r.stdout
+
+
+@pytest.mark.parametrize("information", ["measure_first", "control_first"])
+def test_sensing_search_under_a_budget(information):
+    """The issue-11 search (every branch of measure first shares one deadline): cut by a time
+    limit of 0 or a node cap of 1, J_lower <= the brute-force optimum <= J, and the result says
+    which budget cut it."""
+    from test_sensing_search import brute_force as sensing_brute_force, random_spec
+    from tvlqg.schedule.sensing_search import optimal_schedule_for, schedule_cost
+    from tvlqg.spec.sensing import SchedulePolicy
+
+    sp = random_spec(21, information, n=2, p=2, N=5, delays=(0, 2), errors=True,
+                     policy=SchedulePolicy(search="gap", gap=0.02))
+    best = min(sensing_brute_force(sp).values())
+    tol = 1e-10 * best
+    for budget, by in ((dict(time_limit=0.0), TIME_LIMIT), (dict(max_nodes=1), NODE_LIMIT)):
+        r = optimal_schedule_for(sp, max_states=3, baselines=False, **budget)
+        assert r.J_lower <= best + tol and r.J >= best - tol
+        assert schedule_cost(sp, r.schedule) == pytest.approx(r.J, abs=tol)
+        # a time limit of 0 always cuts; a cap of 1 node only where a layer would hold two
+        assert r.requested_gap == 0.02
+        assert r.stopped_by == by if by == TIME_LIMIT else r.stopped_by in (by, None)
+        assert r.stats["pruned_budget"] > 0 or r.stopped_by is None
+        assert r.gap_reached == (r.gap <= 0.02 + 1e-12)
+        assert (r.shortfall() is None) == r.gap_reached
+    full = optimal_schedule_for(sp, max_states=3, baselines=False)
+    assert full.stopped_by is None and full.gap_reached and full.J <= best * 1.02 + tol
