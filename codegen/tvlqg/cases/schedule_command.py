@@ -101,7 +101,9 @@ def schedule_command(doc: ScheduleDocument, opts: Options) -> int:
     section = "IV (separated LQG)" if problem.has_control else "III (filtering)"
     print(f"schedule {problem.name}: T = {problem.horizon}, n = {problem.n}, "
           f"{problem.K} modes ({', '.join(m.name for m in problem.modes)}), section {section}")
-    print(f"optimal schedule: {_schedule_text(problem, res.schedule)}")
+    # "optimal" only where the certificate proves it
+    label = "optimal schedule" if res.gap == 0 else "best schedule found"
+    print(f"{label}: {_schedule_text(problem, res.schedule)}")
     print(f"  modes by step: {' '.join(str(int(u)) for u in res.schedule)}")
     print(f"cost: {res.cost:.10g} (certified lower bound {res.lower_bound:.10g}, "
           f"gap {res.gap:.2e})")
