@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import os
 import subprocess
 import sys
@@ -20,10 +21,11 @@ import numpy as np
 import pytest
 
 from schedule_brute_force import brute_force
-from schedule_instances import random_problem
+from schedule_instances import hard_problem, random_problem
 from spec_docs import TINY_SCHEDULE
 from tvlqg.common import limits
 from tvlqg.schedule.costs import evaluate_schedules, filtering_cost
+from tvlqg.schedule.heuristics import greedy_schedule
 from tvlqg.schedule.riccati import mode_maps
 from tvlqg.schedule.search import (NODE_LIMIT, SEARCH_MEMORY_SHARE, TIME_LIMIT,
                                    default_max_nodes, optimal_schedule, shortfall_text)
@@ -124,6 +126,8 @@ def test_time_limit_mid_search_uses_the_frontier(monkeypatch, layers):
 
     P, maps, cost, best = _instance(205, 4, 3, 7)
     monkeypatch.setattr(search, "time", _Clock())
+    # the clock ticks once per read: keep the hard-instance tools (tested below) out of the count
+    monkeypatch.setattr(search, "_hard_instance_tools", lambda *args: -math.inf)
     r = optimal_schedule(maps, cost, P.Q0, max_states=4, dominance="none",
                          time_limit=2.0 + 2 * layers)
     _check_certificate(r, maps, cost, P, best)
@@ -233,3 +237,48 @@ def test_sensing_search_under_a_budget(information):
         assert (r.shortfall() is None) == r.gap_reached
     full = optimal_schedule_for(sp, max_states=3, baselines=False)
     assert full.stopped_by is None and full.gap_reached and full.J <= best * 1.02 + tol
+
+
+HARD_SMALL = [(s, 3, 3, 9) for s in (1, 2, 3, 4, 5)] + [(s, 4, 4, 6) for s in (6, 7, 8)]
+
+
+def _hard(seed, n, K, T):
+    P = hard_problem(seed, n, K, T, cost_scale=0.3)
+    maps, cost = mode_maps(P), filtering_cost(P)
+    return P, maps, cost, brute_force(maps, cost, P.Q0)[1]
+
+
+@pytest.mark.parametrize("case", HARD_SMALL, ids=lambda c: "s%d_n%d_K%d_T%d" % c)
+def test_hard_instance_tools_keep_the_certificate(case):
+    """A weak relaxation (K + 1 states) makes the root gap large, so the local search and the
+    information bound run: the certificate stays below the brute-force optimum, the information
+    bound is itself below it, and the untimed result does not depend on the machine (the same
+    twice)."""
+    P, maps, cost, best = _hard(*case)
+    runs = [optimal_schedule(maps, cost, P.Q0, gap=gap, max_states=maps.K + 1)
+            for gap in (0.0, 0.05, 0.05)]
+    for r in runs:
+        _check_certificate(r, maps, cost, P, best)
+        assert r.stopped_by is None and r.gap_reached
+    assert runs[0].cost == pytest.approx(best, rel=1e-12)
+    ran = [r.stats.info_bound for r in runs if r.stats.info_bound is not None]
+    assert all(b <= best * (1 + 1e-12) for b in ran)
+    assert np.array_equal(runs[1].schedule, runs[2].schedule)
+    assert runs[1].lower_bound == runs[2].lower_bound
+
+
+def test_hard_instance_tools_run_and_help_on_the_hard_family():
+    """Issue 13's hard family (n = 6, 5 modes, T = 100) under a 6 s time limit: the tools ran,
+    the local search improved the incumbent, the information bound is the certificate, and the
+    certified gap beats the tree search's own root bound by far. (Clock-free checks: how much
+    the search does in 6 s depends on the machine, what it certifies must hold anyway.)"""
+    P = hard_problem(2, 6, 4, 110)
+    maps, cost = mode_maps(P), filtering_cost(P)
+    r = optimal_schedule(maps, cost, P.Q0, gap=0.05, time_limit=6.0)
+    assert r.stats.info_bound is not None and r.stats.local_search_evals > 0
+    assert r.lower_bound >= r.stats.info_bound - 1e-9 * r.cost
+    assert r.lower_bound > r.stats.root_bound
+    assert evaluate_schedules(maps, cost, P.Q0, r.schedule)[0] == pytest.approx(r.cost, rel=1e-12)
+    # the greedy schedule is far from the incumbent on this family: the tools did work
+    greedy = greedy_schedule(maps, cost, P.Q0)
+    assert r.cost < 0.8 * evaluate_schedules(maps, cost, P.Q0, greedy)[0]

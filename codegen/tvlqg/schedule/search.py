@@ -27,6 +27,15 @@ LB <= optimum <= cost, the slack spent never exceeds 0.1 gap cost, and a search 
 stopped certifies (cost - lower) / cost <= gap. With gap = 0 the schedule is optimal up to
 rounding. ``stopped_by`` says when a budget cut the search ("time limit", "node limit"), and
 ``gap_reached`` whether the certified gap still meets the requested one.
+
+Hard instances (the root's relaxation bound more than :data:`HARD_GAP` below the incumbent, or
+a time limit with the gap not yet met at the root) get two more tools before the tree search:
+a local search over schedules from the best incumbent (:func:`tvlqg.schedule.heuristics.
+local_search`: a better incumbent prunes more), and the information relaxation's certified
+bound (:func:`tvlqg.schedule.bounds.convex_bound`), a second lower bound on the optimum:
+``lower`` is the larger of the two, and when the relaxation alone meets the gap the tree
+search is skipped. Without a time limit both run on fixed work budgets (evaluations,
+iterations), so the result does not depend on the machine.
 """
 
 from __future__ import annotations
@@ -39,10 +48,10 @@ import numpy as np
 
 from tvlqg.common import limits
 from tvlqg.common.numerics import quiet
-from tvlqg.schedule.bounds import DEFAULT_STATES, suffix_bound
+from tvlqg.schedule.bounds import DEFAULT_STATES, convex_bound, suffix_bound
 from tvlqg.schedule.costs import ScheduleCost, evaluate_schedules, trace_weight
 from tvlqg.schedule.dominance import DominanceCounts, prune_dominated
-from tvlqg.schedule.heuristics import greedy_schedule, rollout_schedule
+from tvlqg.schedule.heuristics import greedy_schedule, local_search, rollout_schedule
 from tvlqg.schedule.riccati import ModeMaps, step_all_modes
 
 TIME_LIMIT = "time limit"
@@ -54,6 +63,12 @@ STOP_ROLLOUTS = 16  # frontier nodes rolled out when the time limit stops the se
 STOP_SHARE = 0.05  # ... while this share of the time spent so far is not used up
 MIN_NODES = 16  # the default node cap never goes below this
 SEARCH_MEMORY_SHARE = 0.5  # of the memory limit left for the node layers by default
+HARD_GAP = 0.05  # root gap above which the local search and the information bound run
+LOCAL_EVALS_PER_STEP = 20  # local search budget without a time limit: evaluations per (step, mode)
+INFO_WORK = 15000  # information bound budget without a time limit: iterations x steps ...
+INFO_ITERATIONS = (10, 150)  # ... clipped to this range (skipped below the lower end)
+LOCAL_SHARE = 0.25  # with a time limit: shares of the time left for the local search ...
+INFO_SHARE = 0.35  # ... and for the information bound
 
 
 def default_max_nodes(n: int, K: int, T: int, reserved: int = 0) -> int:
@@ -81,6 +96,9 @@ class SearchStats:
     relaxation_states: int = 0
     relaxation_depth: int = 0
     root_bound: float = 0.0
+    info_bound: float | None = None  # the information relaxation's bound, when it ran
+    local_search_evals: int = 0
+    local_search_gain: float = 0.0  # incumbent cost before the local search minus after
     dominance_slack: float = 0.0  # sum of eta_t over the layers where dominance dropped a node
     seconds: float = 0.0
     bound_seconds: float = 0.0
@@ -183,9 +201,11 @@ def optimal_schedule(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *, gap:
         first = np.stack(first)
         for sched, value in zip(first, evaluate_schedules(maps, cost, Q0, first)):
             offer(sched, value)
+    info_lower = _hard_instance_tools(maps, cost, Q0, gap, deadline, stats, found, offer)
     best_schedule, upper = found
+    skip = info_lower >= upper * (1.0 - gap)  # the information bound alone meets the gap
     slack_share = max(gap - bound_frac, 0.0) * (1.0 - SLACK_MARGIN)
-    certified = max(stats.root_bound, 0.0)  # LB: a certified lower bound on the optimum
+    certified = max(stats.root_bound, info_lower, 0.0)  # LB: a certified lower bound
     spent = 0.0
     dropped_min = math.inf
     counts = DominanceCounts()
@@ -203,6 +223,9 @@ def optimal_schedule(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *, gap:
     chunk = max(1, int(limits.SEARCH_CHUNK_BYTES // (8 * K * (10 * n * n + 8))))
     t = 0
     for t in range(T):
+        if skip:
+            dropped_min = min(dropped_min, float(lb_alive.min()))
+            break
         if deadline is not None and time.perf_counter() >= deadline:
             stopped_by = TIME_LIMIT
             break
@@ -277,11 +300,51 @@ def optimal_schedule(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *, gap:
         stopped_by = NODE_LIMIT
     stats.pruned_pairwise, stats.pruned_convex = counts.pairwise, counts.convex
     stats.dominance_slack = spent
-    lower = min(upper, dropped_min) - spent
+    lower = max(min(upper, dropped_min) - spent, min(info_lower, upper))
     stats.seconds = time.perf_counter() - start
     return SearchResult(schedule=np.asarray(best_schedule, dtype=int), cost=upper,
                         lower_bound=lower, stats=stats, requested_gap=float(gap),
                         stopped_by=stopped_by)
+
+
+def _hard_instance_tools(maps, cost, Q0, gap, deadline, stats, found, offer) -> float:
+    """On a hard instance (module doc): the local search from the incumbent (offered) and the
+    information relaxation's certified bound, returned (-inf when it did not run or does not
+    apply)."""
+    K, T = maps.K, cost.T
+    root_gap = certified_gap(found[1], stats.root_bound)
+    if not (root_gap > HARD_GAP or (deadline is not None and root_gap > gap)):
+        return -math.inf
+    timed = deadline is not None
+    before = found[1]
+    if timed:
+        left = deadline - time.perf_counter()
+        if left <= 0:
+            return -math.inf
+        info = {}
+        sched, value = local_search(maps, cost, Q0, found[0], time_limit=LOCAL_SHARE * left,
+                                    stats=info)
+    else:
+        info = {}
+        sched, value = local_search(maps, cost, Q0, found[0],
+                                    max_evals=LOCAL_EVALS_PER_STEP * K * T, stats=info)
+    offer(sched, value)
+    stats.local_search_evals = int(info.get("evals", 0))
+    stats.local_search_gain = float(before - found[1])
+    if timed:
+        left = deadline - time.perf_counter()
+        if left <= 0:
+            return -math.inf
+        cb = convex_bound(maps, cost, Q0, time_limit=INFO_SHARE * left)
+    else:
+        iterations = min(INFO_ITERATIONS[1], INFO_WORK // max(T, 1))
+        if iterations < INFO_ITERATIONS[0]:
+            return -math.inf
+        cb = convex_bound(maps, cost, Q0, iterations=iterations)
+    if cb is None or not math.isfinite(cb.value):
+        return -math.inf
+    stats.info_bound = float(cb.value)
+    return float(cb.value)
 
 
 def _children(maps, cost, bound, t, Q, c, w, offset, threshold, stats):
