@@ -48,7 +48,7 @@ def write_spec(path, n, m, N, d, kind, seed=0):
                   "B": {str(i): rng.standard_normal((n, m)).tolist() for i in delays},
                   "Bbar": {str(i): (0.1 * rng.standard_normal((n, m))).tolist() for i in delays}},
         "noise": {"phi2": 0.5, "w_mean": (0.1 * rng.standard_normal(n)).tolist(),
-                  "w_cov": np.eye(n).tolist(), "rho": [0.1] * n},
+                  "w_cov": np.eye(n).tolist(), "rho": [min(0.1, 0.5 / n ** 0.5)] * n},
         "cost": {"Q": np.eye(n).tolist(), "R": np.eye(m).tolist(), "P_terminal": np.eye(n).tolist()},
         "initial": {"x0": [1.0] * n, "u_past": rng.standard_normal((d, m)).tolist()},
     }

@@ -48,6 +48,20 @@ def test_random_time_varying_single_delay(n, m, d, N):
     assert_lifting_matches_reference(p)
 
 
+@pytest.mark.parametrize("n,m,d,N", [(3, 2, 8, 30), (2, 1, 15, 40), (4, 2, 30, 45), (2, 2, 12, 12)])
+def test_time_invariant_plant(n, m, d, N):
+    """A, B and w_mean constant (the gains from powers of A), the rest time-varying; and with
+    only B time-varying (the batched product per delay step)."""
+    rng = np.random.default_rng(2000 + 100 * n + d)
+    p = random_problem(rng, n, m, d, N, delays=(d,))
+    B = p.B.copy()
+    B[d] = B[d, :1]
+    const = replace(p, A=np.broadcast_to(p.A[:1], p.A.shape).copy(), B=B,
+                    w_mean=np.broadcast_to(p.w_mean[:1], p.w_mean.shape).copy())
+    assert_lifting_matches_reference(const)
+    assert_lifting_matches_reference(replace(const, B=p.B))
+
+
 @pytest.mark.parametrize("phi2", [0.0, 0.8])
 def test_without_affine_terms_and_without_multiplicative_noise(phi2):
     rng = np.random.default_rng(77)

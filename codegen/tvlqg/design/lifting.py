@@ -34,8 +34,10 @@ with the open-loop moments of x_0..x_d (u_{-d..-1} known).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
-from scipy.linalg import lapack
+from scipy.linalg import blas, lapack
 
 from tvlqg.common.numerics import quiet
 from tvlqg.design.gains import Gains
@@ -63,74 +65,121 @@ def lifted_gains(p: Problem) -> Gains:
     n, m, d, T = p.n, p.m, p.d, p.steps
     N = T - 1
     H = N - d + 1  # lifted steps tau = 0..N-d (u_k for k > N-d moves no cost: zero gain)
-    Ad, Abar, phi2, wm, rho, wcov = p.A, p.Abar, p.phi2, p.w_mean, p.rho, p.w_cov
-    Bd, Bbd = p.B[d], p.Bbar[d]
+    slots = max(0, min(d, H))
+    Zearly = np.zeros((min(d, T), n, n))  # Z_t, t < d, for J* (lower triangles)
+    Sb = np.zeros((n + 1, n + 1), order="F")  # [[S, s], [s', c]], lower triangle
+    Sb[:n, :n] = p.P_terminal
+    HU = np.zeros((max(H, 0), m + n + 1, m))  # columns u of H_tau: Omega_tau, [L sigma]'
+    if H > 0:
+        FaT, PbT, FbT, QR, Wtr = _stage_data(p, H)
+    Ad = p.A
+    G = np.zeros((slots * m, n))  # chol(Omega_tau')' K_tau' Psi_{tau', t}, slot tau' mod slots
+    G2 = np.empty_like(G)
+    St = np.empty((n, n), order="F")
+    Hm = np.empty((m + n + 1, m + n + 1))
+    for t in range(N, -1, -1):
+        tau = t - d
+        if slots:
+            Z = blas.dsyrk(1.0, G.T, lower=1)  # Z_t = G'G (lower)
+        if tau < 0:
+            if slots:
+                Zearly[t] = Z
+        else:
+            S = Sb[:n, :n]
+            if slots:
+                np.add(S, Z, out=St)
+            else:
+                St[...] = S
+            # H_tau = Fa' Sb Fa + (phi2 Fb + rho e')' St Fb + blockdiag(R, Q, tr(St w_cov)) on
+            # z = [u_tau; x_t; 1] (symmetric matrices by their lower triangles)
+            np.matmul(FaT[tau], blas.dsymm(1.0, Sb, FaT[tau].T, lower=1), out=Hm)
+            Hm += PbT[tau] @ blas.dsymm(1.0, St, FbT[tau].T, lower=1)
+            Hm += QR[tau]
+            Hm[-1, -1] += np.vdot(St, Wtr[tau])
+            chol, info = lapack.dpotrf(Hm[:m, :m], lower=1)
+            if info != 0:
+                raise LiftingFailed(f"Omega at k = {tau}")
+            HU[tau] = Hm[:, :m]
+            # W' = [L sigma]' chol^-T; the Schur complement [[S, s], [s', c]]_tau = H_rest - W'W
+            Wt = blas.dtrsm(1.0, chol, Hm[m:, :m], side=1, lower=1, trans_a=1)
+            Sb = blas.dsyrk(-1.0, Wt, beta=1.0, c=Hm[m:, m:], lower=1)
+            if not math.isfinite(Sb.sum()):
+                raise LiftingFailed(f"step {t}")
+        if slots:
+            np.matmul(G, Ad[t], out=G2)
+            G, G2 = G2, G
+            if t <= N - d:  # block tau' = t leaves the window of Z_{t-1}
+                G[(t % slots) * m:(t % slots + 1) * m] = 0.0
+            if tau >= 0:  # chol' K_tau = W_x
+                G[(tau % slots) * m:(tau % slots + 1) * m] = Wt[:n].T
     Kx = np.zeros((T, m, n))
     Ku = np.zeros((T, d, m, m))
     k_off = np.zeros((T, m))
     Omega = p.R.copy()
-    slots = max(0, min(d, H))
-    buf = np.zeros((slots, m, n))  # chol(Omega_tau')' K_tau' Psi_{tau', t}, slot tau' mod slots
-    Zearly = np.zeros((min(d, T), n, n))  # Z_t, t < d, for J*
-    K = np.zeros((max(H, 0), m, n))
-    kk = np.zeros((max(H, 0), m))
-    S, s, c = p.P_terminal, np.zeros(n), 0.0
-    for t in range(N, -1, -1):
-        tau = t - d
-        if slots:
-            G = buf.reshape(slots * m, n)
-            Z = G.T @ G
-        else:
-            Z = None
-        if tau < 0:
-            if Z is not None:
-                Zearly[t] = Z
-        else:
-            A, Ab, B, Bb = Ad[t], Abar[t], Bd[t], Bbd[t]
-            St = S if Z is None else S + Z
-            SB, StBb = S @ B, St @ Bb
-            Om = p.R[tau] + B.T @ SB + phi2[t] * (Bb.T @ StBb)
-            Om = 0.5 * (Om + Om.T)
-            Swm_s = S @ wm[t] + s
-            rhs = np.concatenate([SB.T @ A + phi2[t] * (StBb.T @ Ab),
-                                  (B.T @ Swm_s + StBb.T @ rho[t])[:, None]], axis=1)
-            chol, info = lapack.dpotrf(Om, lower=1)
-            if info != 0:
-                raise LiftingFailed(f"Omega at k = {tau}")
-            sol, _ = lapack.dpotrs(chol, rhs, lower=1)
-            L, sig = rhs[:, :n], rhs[:, n]
-            Kt, kt = sol[:, :n], sol[:, n]
-            Omega[tau], K[tau], kk[tau] = Om, Kt, kt
-            StAb = St @ Ab
-            c += (np.einsum("ij,ji->", S, wcov[t]) + wm[t] @ S @ wm[t] + 2.0 * s @ wm[t]
-                  - sig @ kt)
-            if Z is not None:
-                c += np.einsum("ij,ji->", Z, wcov[t])
-            s = A.T @ Swm_s + StAb.T @ rho[t] - L.T @ kt
-            Snew = p.Q[t] + A.T @ S @ A + phi2[t] * (Ab.T @ StAb) - L.T @ Kt
-            S = 0.5 * (Snew + Snew.T)
-        if slots:
-            buf = (buf.reshape(slots * m, n) @ Ad[t]).reshape(slots, m, n)
-            if t <= N - d:  # block tau' = t leaves the window of Z_{t-1}
-                buf[t % slots] = 0.0
-            if tau >= 0:
-                buf[tau % slots] = np.triu(chol.T) @ K[tau]
-        if not (np.isfinite(S).all() and np.isfinite(s).all() and np.isfinite(c)):
-            raise LiftingFailed(f"step {t}")
     if H > 0:
-        _original_gains(p, K, kk, Kx, Ku, k_off)
-    J = _optimal_cost(p, S, s, c, Zearly)
+        Om = _from_lower(HU[:, :m])
+        Omega[:H] = Om
+        sol = np.linalg.solve(Om, np.swapaxes(HU[:, m:], 1, 2))  # Omega^-1 [L sigma]
+        _original_gains(p, sol[:, :, :n], sol[:, :, n], Kx, Ku, k_off)
+    J = _optimal_cost(p, _from_lower(Sb), _from_lower(Zearly))
     if not (np.isfinite(J) and np.isfinite(Kx).all() and np.isfinite(Ku).all()
-            and np.isfinite(k_off).all()):
+            and np.isfinite(k_off).all() and np.isfinite(Omega).all()):
         raise LiftingFailed("J*")
     return Gains(Kx=Kx, Ku=Ku, k_off=k_off, omega_min_eig=np.linalg.eigvalsh(Omega)[:, 0],
                  J_opt=J)
 
 
+def _from_lower(a: np.ndarray) -> np.ndarray:
+    """Symmetric matrices (a stack or one) from their lower triangles."""
+    low = np.tril(a)
+    return low + np.swapaxes(np.tril(a, -1), -1, -2)
+
+
+def _stage_data(p: Problem, H: int):
+    """Per lifted step tau = 0..H-1 (time t = tau + d), batched before the loop, on
+    z = [u_tau; x_t; 1]: Fa = [[B A wm], [0 0 1]] (the mean of [x_{t+1}; 1]), Fb = [Bbar Abar 0]
+    (a_t), Pb = phi2 Fb + rho e' (e picks the 1), their transposes, blockdiag(R_tau, Q_t, 0) and
+    the weight of tr(St w_cov_t) on St's lower triangle."""
+    n, m, d = p.n, p.m, p.d
+    nz = m + n + 1
+    ts = slice(d, d + H)
+    Fa = np.zeros((H, n + 1, nz))
+    Fa[:, :n, :m], Fa[:, :n, m:m + n], Fa[:, :n, -1] = p.B[d, ts], p.A[ts], p.w_mean[ts]
+    Fa[:, n, -1] = 1.0
+    Fb = np.zeros((H, n, nz))
+    Fb[:, :, :m], Fb[:, :, m:m + n] = p.Bbar[d, ts], p.Abar[ts]
+    Pb = p.phi2[ts, None, None] * Fb
+    Pb[:, :, -1] = p.rho[ts]
+    QR = np.zeros((H, nz, nz))
+    QR[:, :m, :m], QR[:, m:m + n, m:m + n] = p.R[:H], p.Q[ts]
+    W = p.w_cov[ts]
+    Wtr = np.tril(2.0 * W) - W * np.eye(n)  # vdot(St, Wtr) = tr(St w_cov) from St's lower part
+    T = lambda a: np.ascontiguousarray(np.swapaxes(a, 1, 2))  # noqa: E731 (X[tau].T: Fortran)
+    return T(Fa), T(Pb), T(Fb), QR, Wtr
+
+
 def _original_gains(p, K, kk, Kx, Ku, k_off) -> None:
-    """u_k = -(K_k xi_k + kk_k) written on x_k and u_{k-d..k-1}, for k = 0..H-1, batched over k:
-    G = K_k Phi(k+d, k+j+1) is carried from j = d-1 down to j = 0 (one batched product per j)."""
-    H, d = K.shape[0], p.d
+    """u_k = -(K_k xi_k + kk_k) written on x_k and u_{k-d..k-1}, for k = 0..H-1:
+    Kx = K_k Phi(k+d, k), Ku[j] = K_k Phi(k+d, k+j+1) B_{k+j}, k_off = kk_k + sum_j K_k
+    Phi(k+d, k+j+1) wm_{k+j}. Where A, B, wm are constant over the steps used, Phi(k+d, s) =
+    A^(k+d-s) and every block is one product with the stacked powers; else G = K_k Phi(k+d, k+j+1)
+    is carried from j = d-1 down to j = 0 (one batched product per j)."""
+    H, d, n, m = K.shape[0], p.d, p.n, p.m
+    used = slice(0, H + d - 1)  # the times k + j, k < H, j < d
+    A, B, wm = p.A[used], p.B[d, used], p.w_mean[used]
+    if d >= 8 and _constant(A) and _constant(B) and _constant(wm):
+        powers = np.empty((d + 1, n, n))  # A^i
+        powers[0] = np.eye(n)
+        for i in range(d):
+            np.matmul(A[0], powers[i], out=powers[i + 1])
+        PB = powers[d - 1::-1] @ B[0]  # [j] = A^(d-1-j) B
+        Kf = K.reshape(H * m, n)
+        Ku_f = (Kf @ PB.transpose(1, 0, 2).reshape(n, d * m)).reshape(H, m, d, m)
+        Kx_f = K @ powers[d]
+        off_f = kk + K @ (powers[:d] @ wm[0]).sum(axis=0)
+        if np.isfinite(Ku_f).all() and np.isfinite(Kx_f).all() and np.isfinite(off_f).all():
+            Ku[:H], Kx[:H], k_off[:H] = Ku_f.transpose(0, 2, 1, 3), Kx_f, off_f
+            return
     G = K.copy()
     off = kk.copy()
     for j in range(d - 1, -1, -1):
@@ -141,31 +190,38 @@ def _original_gains(p, K, kk, Kx, Ku, k_off) -> None:
     k_off[:H] = off
 
 
-def _optimal_cost(p, S0, s0, c0, Zearly) -> float:
-    """Open-loop moments of x_0..x_min(d, N+1) under the known u_{-d..-1}, then V_0 of the lifting."""
-    d, T = p.d, p.steps
-    x = p.x0.copy()
-    X = np.outer(x, x)
-    J = 0.0
-    for t in range(min(d, T)):
-        A, Ab, B, Bb, u = p.A[t], p.Abar[t], p.B[d, t], p.Bbar[d, t], p.u_past[t]
-        J += np.einsum("ij,ji->", p.Q[t], X)
-        Bu, Bbu = B @ u, Bb @ u
-        Ea = Ab @ x + Bbu  # a_t = Abar x_t + Bbar u_{t-d}: E[a], E[a a']
-        cross = np.outer(Ab @ x, Bbu)
-        Eaa = Ab @ X @ Ab.T + cross + cross.T + np.outer(Bbu, Bbu)
-        Z = Zearly[t]
-        J += (p.phi2[t] * np.einsum("ij,ji->", Z, Eaa) + 2.0 * p.rho[t] @ Z @ Ea
-              + np.einsum("ij,ji->", Z, p.w_cov[t]))
-        # x_{t+1} = A x + B u + nu a + w: E[.] and E[..']
-        m1 = A @ x + Bu
-        cross = np.outer(A @ x, Bu)
-        Emm = A @ X @ A.T + cross + cross.T + np.outer(Bu, Bu)
-        cross = np.outer(Ea, p.rho[t]) + np.outer(m1, p.w_mean[t])
-        X = (Emm + p.phi2[t] * Eaa + cross + cross.T + p.w_cov[t]
-             + np.outer(p.w_mean[t], p.w_mean[t]))
-        X = 0.5 * (X + X.T)
-        x = m1 + p.w_mean[t]
-    if d > T - 1:  # no lifted step: x = x_{N+1}
-        return float(J + np.einsum("ij,ji->", p.P_terminal, X))
-    return float(J + np.einsum("ij,ji->", S0, X) + 2.0 * s0 @ x + c0)
+def _constant(a: np.ndarray) -> bool:
+    """Every item of the stack ``a`` equals the first."""
+    return a.shape[0] <= 1 or bool((a[1:] == a[0]).all())
+
+
+def _optimal_cost(p, Sb0, Zearly) -> float:
+    """Open-loop moments of x_0..x_L, L = min(d, N+1), under the known u_{-d..-1}, then V_0 of
+    the lifting (``Sb0`` = [[S_0, s_0], [s_0', c_0]]; P_{N+1} if there is no lifted step).
+
+    On y = [x; 1]: Y_t = E[y_t y_t'], G_t = [[A, B u + wm], [0, 1], [Abar, Bbar u]] (u = u_{t-d}),
+    M = G Y G' holds E[y_{t+1}] moments of the mean part and of a_t = [Abar, Bbar u] y_t; the
+    noise nu a + (w - wm) adds N_t = phi2 E[a a'] + E[a] rho' + rho E[a]' + w_cov, and the stage
+    cost is tr(Q_t X_t) + tr(Z_t N_t)."""
+    n, d, T = p.n, p.d, p.steps
+    L = min(d, T)
+    u = p.u_past[:L]
+    G = np.zeros((L, 2 * n + 1, n + 1))
+    G[:, :n, :n], G[:, n + 1:, :n] = p.A[:L], p.Abar[:L]
+    G[:, :n, n] = np.einsum("tij,tj->ti", p.B[d, :L], u) + p.w_mean[:L]
+    G[:, n + 1:, n] = np.einsum("tij,tj->ti", p.Bbar[d, :L], u)
+    G[:, n, n] = 1.0
+    GT = np.ascontiguousarray(np.swapaxes(G, 1, 2))
+    Y = np.empty((L + 1, n + 1, n + 1))
+    Y[0, :n, :n], Y[0, :n, n], Y[0, n, :n], Y[0, n, n] = np.outer(p.x0, p.x0), p.x0, p.x0, 1.0
+    Nn = np.empty((L, n, n))
+    phi2, rho, w_cov = p.phi2, p.rho, p.w_cov
+    for t in range(L):
+        M = G[t] @ Y[t] @ GT[t]
+        Ea = M[n + 1:, n]
+        E = np.outer(Ea, rho[t])
+        np.add(phi2[t] * M[n + 1:, n + 1:], E + E.T + w_cov[t], out=Nn[t])
+        Y[t + 1] = M[:n + 1, :n + 1]
+        Y[t + 1, :n, :n] += Nn[t]
+    J = np.einsum("tij,tij->", p.Q[:L], Y[:L, :n, :n]) + np.einsum("tij,tij->", Zearly[:L], Nn)
+    return float(J + np.vdot(Sb0, Y[L]))
