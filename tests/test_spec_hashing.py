@@ -9,7 +9,7 @@ import struct
 import numpy as np
 import pytest
 
-from tvlqg.spec.hashing import content_hash
+from tvlqg.spec.hashing import content_hash, zero_blocks
 
 
 def by_hand(content):
@@ -53,3 +53,12 @@ def test_layout_and_byte_order_do_not_matter_but_shape_dtype_and_values_do():
 def test_the_array_table_key_is_reserved():
     with pytest.raises(ValueError):
         content_hash({"arrays": [1]})
+
+
+def test_zero_blocks_are_the_items_of_zero_bytes_only():
+    a = np.zeros((4, 2, 3))
+    a[1, 0, 2] = 1e-300
+    a[3, 1, 1] = -0.0  # a byte that is not zero
+    assert zero_blocks(a) == [0, 2]
+    assert zero_blocks(np.zeros((0, 3))) == [] and zero_blocks(np.ones(3)) == []
+    assert zero_blocks(np.zeros((2, 2), dtype=np.complex128)) == [0, 1]

@@ -103,16 +103,17 @@ def test_make_sensor_takes_the_new_keywords_and_refuses_the_old():
 
 
 def seed_vocabulary_hash(doc) -> str:
-    """The tvlqg-problem-v1 content hashed independently with the seed's key strings (the
+    """The tvlqg-problem-v2 content hashed independently with the seed's key strings (the
     content every hash was computed from before the renaming), in the byte stream of
-    docs/spec_format.md "Spec hash": tag, header length, JSON header, float64 bytes by key; a
+    docs/spec_format.md "Spec hash": tag, header length, JSON header, float64 bytes by key (the
+    delay blocks of D, Dbar that are all +0.0 left out and listed in the header); a
     spec with [[sensors]] adds the sensing keys of issue 11 to the header, with defaults filled
     in, read here from the file itself."""
     p = doc.problem
     arrays = {"C": p.A, "Cbar": p.Abar, "D": p.B, "Dbar": p.Bbar, "phi2": p.phi2,
               "w_mean": p.w_mean, "w_cov": p.w_cov, "rho": p.rho, "Q": p.Q, "R": p.R,
               "P_terminal": p.P_terminal, "x0": p.x0, "u_past": p.u_past}
-    content = {"format": "tvlqg-problem-v1", "name": p.name,
+    content = {"format": "tvlqg-problem-v2", "name": p.name,
                "horizon": "infinite" if p.horizon is None else p.horizon,
                "delays": list(p.delays), "codegen": dict(doc.codegen)}
     raw = tomllib.loads(doc.path.read_text())
@@ -125,6 +126,12 @@ def seed_vocabulary_hash(doc) -> str:
                         for s in raw["sensors"]],
             "x0_cov": raw["initial"]["x0_cov"], "Q_error": None, "Q_error_terminal": None,
             "schedule": None})
+    for key in ("D", "Dbar"):
+        zero = [i for i in range(arrays[key].shape[0])
+                if not np.asarray(arrays[key][i]).tobytes().strip(b"\0")]
+        if zero:
+            content[f"{key}_zero_delays"] = zero
+            arrays[key] = arrays[key][[i for i in range(arrays[key].shape[0]) if i not in zero]]
     keys = sorted(arrays)
     content["arrays"] = [[k, "<f8", list(np.shape(arrays[k]))] for k in keys]
     head = json.dumps(content, sort_keys=True, separators=(",", ":")).encode("ascii")

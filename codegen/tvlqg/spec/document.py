@@ -27,7 +27,7 @@ from tvlqg.common.errors import SpecError
 from tvlqg.spec import fields as sf
 from tvlqg.spec.api_fields import python_api_fields
 from tvlqg.spec.continuous_table import expand_continuous
-from tvlqg.spec.hashing import content_hash
+from tvlqg.spec.hashing import content_hash, zero_blocks
 from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, case_name
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.renamed import refuse_old_keys, refuse_old_keywords
@@ -61,11 +61,12 @@ FLAT_FIELDS = {
     "x0": ("initial", "x0"), "u_past": ("initial", "u_past"),
 }
 
-SPEC_HASH_FORMAT = "tvlqg-problem-v1"
+SPEC_HASH_FORMAT = "tvlqg-problem-v2"
 # key in the hashed content -> Problem attribute (the content keeps the seed's symbols)
 HASH_KEYS = {"C": "A", "Cbar": "Abar", "D": "B", "Dbar": "Bbar", "phi2": "phi2",
              "w_mean": "w_mean", "w_cov": "w_cov", "rho": "rho", "Q": "Q", "R": "R",
              "P_terminal": "P_terminal", "x0": "x0", "u_past": "u_past"}
+SPARSE_HASH_KEYS = ("D", "Dbar")  # (d+1, T, n, m): zero for the delays absent from the spec
 
 
 @compact_repr
@@ -565,7 +566,10 @@ def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None,
     (:func:`tvlqg.spec.hashing.content_hash`).
 
     Arrays are the stored (broadcast, symmetrized) ones, hashed as float64 bytes (dtype, shape,
-    C-order little-endian); the other values as canonical JSON, keys sorted. Equal problems and options
+    C-order little-endian); the other values as canonical JSON, keys sorted. The delay blocks
+    D[i], Dbar[i] that are all zero bytes (the delays absent from the spec) are not hashed but
+    listed in the header (``D_zero_delays``, ``Dbar_zero_delays``; format v2), which keeps every
+    byte of the arrays at the cost of the blocks present. Equal problems and options
     give equal hashes whatever file format, npz references or constant/list form produced them.
     The description and the file path are not part of the hash. Without a sensor the content
     (and so the hash) is exactly that of a state-feedback spec. The content keeps the seed's
@@ -584,6 +588,11 @@ def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None,
     }
     for key, attr in HASH_KEYS.items():
         content[key] = np.asarray(getattr(problem, attr), dtype=np.float64)
+    for key in SPARSE_HASH_KEYS:  # delay blocks that are all zero bytes are listed, not hashed
+        zero = zero_blocks(content[key])
+        if zero:
+            content[f"{key}_zero_delays"] = zero
+            content[key] = np.delete(content[key], zero, axis=0)
     if isinstance(sensor, Sensor) and sensor.source is not None:
         sensor = sensor.source
     if isinstance(sensor, SensingProblem):
