@@ -34,8 +34,6 @@ with the open-loop moments of x_0..x_d (u_{-d..-1} known).
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from scipy.linalg import blas, lapack
 
@@ -71,31 +69,27 @@ def lifted_gains(p: Problem) -> Gains:
     Sb[:n, :n] = p.P_terminal
     HU = np.zeros((max(H, 0), m + n + 1, m))  # columns u of H_tau: Omega_tau, [L sigma]'
     if H > 0:
-        FaT, PbT, FbT, QR, Wtr = _stage_data(p, H)
+        Fa, Pb, FF, QR = _stage_data(p, H)
     Ad = p.A
     G = np.zeros((slots * m, n))  # chol(Omega_tau')' K_tau' Psi_{tau', t}, slot tau' mod slots
     G2 = np.empty_like(G)
-    St = np.empty((n, n), order="F")
+    Xt = np.empty((m + n + 1, 2 * n + 1), order="F")  # [Fa' Sb, Pb' St]
     Hm = np.empty((m + n + 1, m + n + 1))
+    Sts = np.zeros((max(H, 0), n, n))  # St_tau (lower), for c_0's sum tr(St w_cov), and checked
     for t in range(N, -1, -1):
         tau = t - d
-        if slots:
-            Z = blas.dsyrk(1.0, G.T, lower=1)  # Z_t = G'G (lower)
         if tau < 0:
             if slots:
-                Zearly[t] = Z
+                Zearly[t] = blas.dsyrk(1.0, G.T, lower=1)  # Z_t = G'G (lower)
         else:
-            S = Sb[:n, :n]
-            if slots:
-                np.add(S, Z, out=St)
-            else:
-                St[...] = S
-            # H_tau = Fa' Sb Fa + (phi2 Fb + rho e')' St Fb + blockdiag(R, Q, tr(St w_cov)) on
-            # z = [u_tau; x_t; 1] (symmetric matrices by their lower triangles)
-            np.matmul(FaT[tau], blas.dsymm(1.0, Sb, FaT[tau].T, lower=1), out=Hm)
-            Hm += PbT[tau] @ blas.dsymm(1.0, St, FbT[tau].T, lower=1)
+            # St = S + Z_t; H_tau = Fa' Sb Fa + (phi2 Fb + rho e')' St Fb + blockdiag(R, Q, 0)
+            # on z = [u_tau; x_t; 1] (symmetric matrices by their lower triangles)
+            St = blas.dsyrk(1.0, G.T, beta=1.0, c=Sb[:n, :n], lower=1) if slots else Sb[:n, :n]
+            Sts[tau] = St
+            blas.dsymm(1.0, Sb, Fa[tau].T, side=1, lower=1, c=Xt[:, :n + 1], overwrite_c=1)
+            blas.dsymm(1.0, St, Pb[tau].T, side=1, lower=1, c=Xt[:, n + 1:], overwrite_c=1)
+            np.matmul(Xt, FF[tau], out=Hm)
             Hm += QR[tau]
-            Hm[-1, -1] += np.vdot(St, Wtr[tau])
             chol, info = lapack.dpotrf(Hm[:m, :m], lower=1)
             if info != 0:
                 raise LiftingFailed(f"Omega at k = {tau}")
@@ -103,15 +97,19 @@ def lifted_gains(p: Problem) -> Gains:
             # W' = [L sigma]' chol^-T; the Schur complement [[S, s], [s', c]]_tau = H_rest - W'W
             Wt = blas.dtrsm(1.0, chol, Hm[m:, :m], side=1, lower=1, trans_a=1)
             Sb = blas.dsyrk(-1.0, Wt, beta=1.0, c=Hm[m:, m:], lower=1)
-            if not math.isfinite(Sb.sum()):
-                raise LiftingFailed(f"step {t}")
         if slots:
             np.matmul(G, Ad[t], out=G2)
             G, G2 = G2, G
-            if t <= N - d:  # block tau' = t leaves the window of Z_{t-1}
+            # block tau' = t leaves the window of Z_{t-1}; block tau enters as chol' K_tau = W_x
+            # (into the same slot when slots = d)
+            if t <= N - d and (tau < 0 or t % slots != tau % slots):
                 G[(t % slots) * m:(t % slots + 1) * m] = 0.0
-            if tau >= 0:  # chol' K_tau = W_x
+            if tau >= 0:
                 G[(tau % slots) * m:(tau % slots + 1) * m] = Wt[:n].T
+    if H > 0:  # every S_tau (+ Z_t) and [[S, s], [s', c]]_0: none may have overflowed
+        if not (np.isfinite(Sts).all() and np.isfinite(Sb).all() and np.isfinite(HU).all()):
+            raise LiftingFailed("a step")
+        Sb[n, n] += np.einsum("tij,tij->", Sts, _lower_weight(p.w_cov[d:]))  # c_0
     Kx = np.zeros((T, m, n))
     Ku = np.zeros((T, d, m, m))
     k_off = np.zeros((T, m))
@@ -138,24 +136,25 @@ def _from_lower(a: np.ndarray) -> np.ndarray:
 def _stage_data(p: Problem, H: int):
     """Per lifted step tau = 0..H-1 (time t = tau + d), batched before the loop, on
     z = [u_tau; x_t; 1]: Fa = [[B A wm], [0 0 1]] (the mean of [x_{t+1}; 1]), Fb = [Bbar Abar 0]
-    (a_t), Pb = phi2 Fb + rho e' (e picks the 1), their transposes, blockdiag(R_tau, Q_t, 0) and
-    the weight of tr(St w_cov_t) on St's lower triangle."""
+    (a_t), Pb = phi2 Fb + rho e' (e picks the 1), FF = [Fa; Fb] and blockdiag(R_tau, Q_t, 0)."""
     n, m, d = p.n, p.m, p.d
     nz = m + n + 1
     ts = slice(d, d + H)
-    Fa = np.zeros((H, n + 1, nz))
+    FF = np.zeros((H, 2 * n + 1, nz))
+    Fa, Fb = FF[:, :n + 1], FF[:, n + 1:]
     Fa[:, :n, :m], Fa[:, :n, m:m + n], Fa[:, :n, -1] = p.B[d, ts], p.A[ts], p.w_mean[ts]
     Fa[:, n, -1] = 1.0
-    Fb = np.zeros((H, n, nz))
     Fb[:, :, :m], Fb[:, :, m:m + n] = p.Bbar[d, ts], p.Abar[ts]
     Pb = p.phi2[ts, None, None] * Fb
     Pb[:, :, -1] = p.rho[ts]
     QR = np.zeros((H, nz, nz))
     QR[:, :m, :m], QR[:, m:m + n, m:m + n] = p.R[:H], p.Q[ts]
-    W = p.w_cov[ts]
-    Wtr = np.tril(2.0 * W) - W * np.eye(n)  # vdot(St, Wtr) = tr(St w_cov) from St's lower part
-    T = lambda a: np.ascontiguousarray(np.swapaxes(a, 1, 2))  # noqa: E731 (X[tau].T: Fortran)
-    return T(Fa), T(Pb), T(Fb), QR, Wtr
+    return np.ascontiguousarray(Fa), Pb, FF, QR
+
+
+def _lower_weight(W: np.ndarray) -> np.ndarray:
+    """V with sum(S * V) = tr(S W) for symmetric S, W given by S's lower triangle."""
+    return np.tril(2.0 * W) - W * np.eye(W.shape[-1])
 
 
 def _original_gains(p, K, kk, Kx, Ku, k_off) -> None:
@@ -219,7 +218,7 @@ def _optimal_cost(p, Sb0, Zearly) -> float:
     for t in range(L):
         M = G[t] @ Y[t] @ GT[t]
         Ea = M[n + 1:, n]
-        E = np.outer(Ea, rho[t])
+        E = Ea[:, None] * rho[t]
         np.add(phi2[t] * M[n + 1:, n + 1:], E + E.T + w_cov[t], out=Nn[t])
         Y[t + 1] = M[:n + 1, :n + 1]
         Y[t + 1, :n, :n] += Nn[t]

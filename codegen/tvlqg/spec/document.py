@@ -381,8 +381,8 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     rho_a = np.zeros((T, n)) if rho is None else rho.stacked(T)
     w_cov_a = np.zeros((T, n, n))
     if w_cov is not None:
-        w_cov_a = sf.symmetrized(w_cov, w_cov.stacked(T))
-        sf.check_semidefinite(w_cov, w_cov_a)
+        w_cov_a, w_cov_items = sf.symmetric_field(w_cov, T)
+        sf.check_semidefinite(w_cov, w_cov_items)
     _check_joint_moments(phi2_a, rho_a, w_cov_a, (phi2, rho, w_cov))
 
     # cost
@@ -390,13 +390,13 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
                         if "allow_indefinite" in cost else False)
     Q = tv(cost, "cost", "Q", 2)
     Q.check_shape((n_dim, n_dim))
-    Q_a = sf.symmetrized(Q, Q.stacked(T))
+    Q_a, Q_items = sf.symmetric_field(Q, T)
     R = tv(cost, "cost", "R", 2)
     R.check_shape((m_dim, m_dim))
-    R_a = sf.symmetrized(R, R.stacked(T))
+    R_a, R_items = sf.symmetric_field(R, T)
     if not allow_indefinite:
-        sf.check_semidefinite(Q, Q_a)
-        sf.check_definite(R, R_a)
+        sf.check_semidefinite(Q, Q_items)
+        sf.check_definite(R, R_items)
     if "P_terminal" in cost:
         P = sf.TimeField("cost.P_terminal",
                          (sf.constant(cost["P_terminal"], "cost.P_terminal", 2, base_dir),), False)
@@ -506,6 +506,8 @@ def _delay_table(value: Any, keys: Mapping[int, Any], path: str, steps: int | No
 def _check_joint_moments(phi2: np.ndarray, rho: np.ndarray, w_cov: np.ndarray,
                          fields: tuple[sf.TimeField | None, ...]) -> None:
     """(nu_k, w_k) must have a joint distribution: Cov = [[phi2, rho'], [rho, w_cov]] >= 0."""
+    if not any(f is not None and f.time_varying for f in fields):
+        phi2, rho, w_cov = phi2[:1], rho[:1], w_cov[:1]  # constants: one step is every step
     T, n = rho.shape
     joint = np.zeros((T, n + 1, n + 1))
     joint[:, 0, 0] = phi2

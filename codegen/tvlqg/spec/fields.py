@@ -250,6 +250,9 @@ def numeric(value: Any, path: str, ndim: int) -> np.ndarray:
         return _from_ndarray(value, path, ndim, time_axis=False)
     if ndim == 0:
         return np.array(number(value, path))
+    fast = _plain_numbers(value, ndim)
+    if fast is not None:
+        return fast
     word = _ITEM_WORDS[ndim][0]
     if not isinstance(value, (list, tuple, np.ndarray)):
         raise SpecError(path, f"expected {word}, got {describe(value)}")
@@ -274,6 +277,31 @@ def numeric(value: Any, path: str, ndim: int) -> np.ndarray:
     if not rows[0]:
         raise SpecError(path, "empty matrix (rows have no entries)")
     return np.array(rows, dtype=np.float64)
+
+
+_PLAIN = {float, int}
+
+
+def _plain_numbers(value: Any, ndim: int) -> np.ndarray | None:
+    """The float64 array of a non-empty list of Python floats and ints (ndim 1) or of such rows of
+    one length (ndim 2), all finite, as :func:`numeric` would return it; None for anything else
+    (booleans, other types, ragged or empty rows, overflow, inf), which :func:`numeric` then
+    reads entry by entry to name the entry at fault."""
+    if ndim == 1:
+        rows = (value,) if type(value) is list else None
+    elif ndim == 2 and type(value) is list and all(type(row) is list for row in value):
+        rows = value
+    else:
+        return None
+    if not rows or len({len(row) for row in rows}) != 1 or not rows[0]:
+        return None
+    if not {type(v) for row in rows for v in row} <= _PLAIN:
+        return None
+    try:
+        out = np.array(value, dtype=np.float64)
+    except (OverflowError, ValueError, TypeError):
+        return None
+    return out if np.isfinite(out).all() else None
 
 
 def load_npz_reference(ref: Mapping[str, Any], path: str, base_dir: Path | None) -> np.ndarray:
@@ -453,6 +481,14 @@ def symmetrized(field: TimeField | str, stacked: np.ndarray,
     # A + A', which overflows for entries near the largest double
     mirror = np.swapaxes(stacked, -1, -2)
     return np.where(stacked == mirror, stacked, 0.5 * stacked + 0.5 * mirror)
+
+
+def symmetric_field(field: TimeField, steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """(the stack (steps, n, n), its distinct items (K, n, n)) of a field of symmetric matrices:
+    the items symmetrized (:func:`symmetrized`), the stack broadcast from them, so a constant is
+    symmetrized and checked (:func:`check_semidefinite` on the items) once, not per step."""
+    items = symmetrized(field, np.stack(field.items))
+    return (items if field.time_varying else np.repeat(items, steps, axis=0)), items
 
 
 def min_eigenvalues(stacked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
