@@ -9,7 +9,7 @@ import struct
 import numpy as np
 import pytest
 
-from tvlqg.spec.hashing import content_hash, zero_blocks
+from tvlqg.spec.hashing import content_hash, repeated_along, zero_blocks
 
 
 def by_hand(content):
@@ -62,3 +62,12 @@ def test_zero_blocks_are_the_items_of_zero_bytes_only():
     assert zero_blocks(a) == [0, 2]
     assert zero_blocks(np.zeros((0, 3))) == [] and zero_blocks(np.ones(3)) == []
     assert zero_blocks(np.zeros((2, 2), dtype=np.complex128)) == [0, 1]
+
+
+def test_repeated_along_compares_bytes():
+    a = np.repeat(np.arange(6.0).reshape(1, 2, 3), 4, axis=0)
+    assert repeated_along(a, 0) and not repeated_along(a, 1) and not repeated_along(a[:1], 0)
+    b = a.copy()
+    b[3, 0, 0] = -0.0  # equal to 0.0, other bytes
+    assert not repeated_along(b, 0)
+    assert repeated_along(np.zeros((2, 5, 3)), 1)

@@ -106,7 +106,8 @@ def seed_vocabulary_hash(doc) -> str:
     """The tvlqg-problem-v2 content hashed independently with the seed's key strings (the
     content every hash was computed from before the renaming), in the byte stream of
     docs/spec_format.md "Spec hash": tag, header length, JSON header, float64 bytes by key (the
-    delay blocks of D, Dbar that are all +0.0 left out and listed in the header); a
+    delay blocks of D, Dbar that are all +0.0 left out and listed in the header, an array with
+    N+1 equal steps as its first step and a flag); a
     spec with [[sensors]] adds the sensing keys of issue 11 to the header, with defaults filled
     in, read here from the file itself."""
     p = doc.problem
@@ -132,6 +133,12 @@ def seed_vocabulary_hash(doc) -> str:
         if zero:
             content[f"{key}_zero_delays"] = zero
             arrays[key] = arrays[key][[i for i in range(arrays[key].shape[0]) if i not in zero]]
+    for key, axis in {"C": 0, "Cbar": 0, "D": 1, "Dbar": 1, "phi2": 0, "w_mean": 0, "w_cov": 0,
+                      "rho": 0, "Q": 0, "R": 0}.items():
+        steps = np.moveaxis(np.asarray(arrays[key]), axis, 0)
+        if len(steps) > 1 and all(s.tobytes() == steps[0].tobytes() for s in steps):
+            content[f"{key}_constant"] = True
+            arrays[key] = np.moveaxis(steps[:1], 0, axis)
     keys = sorted(arrays)
     content["arrays"] = [[k, "<f8", list(np.shape(arrays[k]))] for k in keys]
     head = json.dumps(content, sort_keys=True, separators=(",", ":")).encode("ascii")

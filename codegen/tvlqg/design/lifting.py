@@ -67,14 +67,13 @@ def lifted_gains(p: Problem) -> Gains:
     Zearly = np.zeros((min(d, T), n, n))  # Z_t, t < d, for J* (lower triangles)
     Sb = np.zeros((n + 1, n + 1), order="F")  # [[S, s], [s', c]], lower triangle
     Sb[:n, :n] = p.P_terminal
-    HU = np.zeros((max(H, 0), m + n + 1, m))  # columns u of H_tau: Omega_tau, [L sigma]'
-    if H > 0:
-        Fa, Pb, FF, QR = _stage_data(p, H)
+    if H > 0:  # HQ[tau] = blockdiag(R, Q, 0)_tau, overwritten by H_tau' in the loop
+        Fa, Pb, FFT, HQ = _stage_data(p, H)
     Ad = p.A
     G = np.zeros((slots * m, n))  # chol(Omega_tau')' K_tau' Psi_{tau', t}, slot tau' mod slots
     G2 = np.empty_like(G)
     Xt = np.empty((m + n + 1, 2 * n + 1), order="F")  # [Fa' Sb, Pb' St]
-    Hm = np.empty((m + n + 1, m + n + 1))
+    Xa, Xb = Xt[:, :n + 1], Xt[:, n + 1:]
     Sts = np.zeros((max(H, 0), n, n))  # St_tau (lower), for c_0's sum tr(St w_cov), and checked
     for t in range(N, -1, -1):
         tau = t - d
@@ -84,16 +83,15 @@ def lifted_gains(p: Problem) -> Gains:
         else:
             # St = S + Z_t; H_tau = Fa' Sb Fa + (phi2 Fb + rho e')' St Fb + blockdiag(R, Q, 0)
             # on z = [u_tau; x_t; 1] (symmetric matrices by their lower triangles)
-            St = blas.dsyrk(1.0, G.T, beta=1.0, c=Sb[:n, :n], lower=1) if slots else Sb[:n, :n]
+            St = (blas.dgemm(1.0, G.T, G.T, beta=1.0, c=Sb[:n, :n], trans_b=1) if slots
+                  else Sb[:n, :n])
             Sts[tau] = St
-            blas.dsymm(1.0, Sb, Fa[tau].T, side=1, lower=1, c=Xt[:, :n + 1], overwrite_c=1)
-            blas.dsymm(1.0, St, Pb[tau].T, side=1, lower=1, c=Xt[:, n + 1:], overwrite_c=1)
-            np.matmul(Xt, FF[tau], out=Hm)
-            Hm += QR[tau]
+            blas.dsymm(1.0, Sb, Fa[tau].T, side=1, lower=1, c=Xa, overwrite_c=1)
+            blas.dsymm(1.0, St, Pb[tau].T, side=1, lower=1, c=Xb, overwrite_c=1)
+            Hm = blas.dgemm(1.0, Xt, FFT[tau].T, beta=1.0, c=HQ[tau].T, overwrite_c=1)
             chol, info = lapack.dpotrf(Hm[:m, :m], lower=1)
             if info != 0:
                 raise LiftingFailed(f"Omega at k = {tau}")
-            HU[tau] = Hm[:, :m]
             # W' = [L sigma]' chol^-T; the Schur complement [[S, s], [s', c]]_tau = H_rest - W'W
             Wt = blas.dtrsm(1.0, chol, Hm[m:, :m], side=1, lower=1, trans_a=1)
             Sb = blas.dsyrk(-1.0, Wt, beta=1.0, c=Hm[m:, m:], lower=1)
@@ -107,6 +105,7 @@ def lifted_gains(p: Problem) -> Gains:
             if tau >= 0:
                 G[(tau % slots) * m:(tau % slots + 1) * m] = Wt[:n].T
     if H > 0:  # every S_tau (+ Z_t) and [[S, s], [s', c]]_0: none may have overflowed
+        HU = np.swapaxes(HQ, 1, 2)[:, :, :m]  # columns u of H_tau: Omega_tau, [L sigma]'
         if not (np.isfinite(Sts).all() and np.isfinite(Sb).all() and np.isfinite(HU).all()):
             raise LiftingFailed("a step")
         Sb[n, n] += np.einsum("tij,tij->", Sts, _lower_weight(p.w_cov[d:]))  # c_0
@@ -136,7 +135,7 @@ def _from_lower(a: np.ndarray) -> np.ndarray:
 def _stage_data(p: Problem, H: int):
     """Per lifted step tau = 0..H-1 (time t = tau + d), batched before the loop, on
     z = [u_tau; x_t; 1]: Fa = [[B A wm], [0 0 1]] (the mean of [x_{t+1}; 1]), Fb = [Bbar Abar 0]
-    (a_t), Pb = phi2 Fb + rho e' (e picks the 1), FF = [Fa; Fb] and blockdiag(R_tau, Q_t, 0)."""
+    (a_t), Pb = phi2 Fb + rho e' (e picks the 1), [Fa; Fb]' and blockdiag(R_tau, Q_t, 0)."""
     n, m, d = p.n, p.m, p.d
     nz = m + n + 1
     ts = slice(d, d + H)
@@ -149,7 +148,7 @@ def _stage_data(p: Problem, H: int):
     Pb[:, :, -1] = p.rho[ts]
     QR = np.zeros((H, nz, nz))
     QR[:, :m, :m], QR[:, m:m + n, m:m + n] = p.R[:H], p.Q[ts]
-    return np.ascontiguousarray(Fa), Pb, FF, QR
+    return np.ascontiguousarray(Fa), Pb, np.ascontiguousarray(np.swapaxes(FF, 1, 2)), QR
 
 
 def _lower_weight(W: np.ndarray) -> np.ndarray:
@@ -174,8 +173,8 @@ def _original_gains(p, K, kk, Kx, Ku, k_off) -> None:
         PB = powers[d - 1::-1] @ B[0]  # [j] = A^(d-1-j) B
         Kf = K.reshape(H * m, n)
         Ku_f = (Kf @ PB.transpose(1, 0, 2).reshape(n, d * m)).reshape(H, m, d, m)
-        Kx_f = K @ powers[d]
-        off_f = kk + K @ (powers[:d] @ wm[0]).sum(axis=0)
+        Kx_f = (Kf @ powers[d]).reshape(H, m, n)
+        off_f = kk + (Kf @ (powers[:d] @ wm[0]).sum(axis=0)).reshape(H, m)
         if np.isfinite(Ku_f).all() and np.isfinite(Kx_f).all() and np.isfinite(off_f).all():
             Ku[:H], Kx[:H], k_off[:H] = Ku_f.transpose(0, 2, 1, 3), Kx_f, off_f
             return

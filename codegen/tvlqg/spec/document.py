@@ -27,7 +27,7 @@ from tvlqg.common.errors import SpecError
 from tvlqg.spec import fields as sf
 from tvlqg.spec.api_fields import python_api_fields
 from tvlqg.spec.continuous_table import expand_continuous
-from tvlqg.spec.hashing import content_hash, zero_blocks
+from tvlqg.spec.hashing import content_hash, repeated_along, zero_blocks
 from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, case_name
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.renamed import refuse_old_keys, refuse_old_keywords
@@ -67,6 +67,8 @@ HASH_KEYS = {"C": "A", "Cbar": "Abar", "D": "B", "Dbar": "Bbar", "phi2": "phi2",
              "w_mean": "w_mean", "w_cov": "w_cov", "rho": "rho", "Q": "Q", "R": "R",
              "P_terminal": "P_terminal", "x0": "x0", "u_past": "u_past"}
 SPARSE_HASH_KEYS = ("D", "Dbar")  # (d+1, T, n, m): zero for the delays absent from the spec
+HASH_TIME_AXES = {"C": 0, "Cbar": 0, "D": 1, "Dbar": 1, "phi2": 0, "w_mean": 0, "w_cov": 0,
+                  "rho": 0, "Q": 0, "R": 0}  # key -> its axis k = 0..N
 
 
 @compact_repr
@@ -570,8 +572,9 @@ def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None,
     Arrays are the stored (broadcast, symmetrized) ones, hashed as float64 bytes (dtype, shape,
     C-order little-endian); the other values as canonical JSON, keys sorted. The delay blocks
     D[i], Dbar[i] that are all zero bytes (the delays absent from the spec) are not hashed but
-    listed in the header (``D_zero_delays``, ``Dbar_zero_delays``; format v2), which keeps every
-    byte of the arrays at the cost of the blocks present. Equal problems and options
+    listed in the header (``D_zero_delays``, ``Dbar_zero_delays``), and an array whose N+1 steps
+    have the same bytes is hashed as its first step with ``<key>_constant`` in the header
+    (format v2): every byte of the arrays is kept, at the cost of the distinct blocks. Equal problems and options
     give equal hashes whatever file format, npz references or constant/list form produced them.
     The description and the file path are not part of the hash. Without a sensor the content
     (and so the hash) is exactly that of a state-feedback spec. The content keeps the seed's
@@ -595,6 +598,10 @@ def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None,
         if zero:
             content[f"{key}_zero_delays"] = zero
             content[key] = np.delete(content[key], zero, axis=0)
+    for key, axis in HASH_TIME_AXES.items():  # a constant stored per step is hashed once
+        if repeated_along(content[key], axis):
+            content[f"{key}_constant"] = True
+            content[key] = np.take(content[key], [0], axis=axis)
     if isinstance(sensor, Sensor) and sensor.source is not None:
         sensor = sensor.source
     if isinstance(sensor, SensingProblem):
