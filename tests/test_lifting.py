@@ -13,6 +13,7 @@ import pytest
 from problem_factory import random_problem
 from reference_dp import solve_reference
 from tvlqg.cli import main
+from tvlqg.design import lifting
 from tvlqg.design.lifting import lifted_gains, lifting_applies
 from tvlqg.design.state_feedback import synthesis_method, synthesize
 from tvlqg.spec.document import load_spec
@@ -60,6 +61,16 @@ def test_time_invariant_plant(n, m, d, N):
                     w_mean=np.broadcast_to(p.w_mean[:1], p.w_mean.shape).copy())
     assert_lifting_matches_reference(const)
     assert_lifting_matches_reference(replace(const, B=p.B))
+
+
+@pytest.mark.parametrize("steps", [1, 3])
+def test_stage_data_in_chunks(monkeypatch, steps):
+    """Large n: the per-step stage data are built a few steps at a time (here 1 or 3), the
+    open-loop moments likewise; same gains and J*."""
+    rng = np.random.default_rng(31 + steps)
+    p = random_problem(rng, 3, 2, 8, 17, delays=(8,))
+    monkeypatch.setattr(lifting, "STAGE_CELLS", steps * lifting.stage_cells(3, 2))
+    assert_lifting_matches_reference(p)
 
 
 @pytest.mark.parametrize("phi2", [0.0, 0.8])

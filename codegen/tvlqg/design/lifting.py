@@ -67,28 +67,38 @@ def lifted_gains(p: Problem) -> Gains:
     Zearly = np.zeros((min(d, T), n, n))  # Z_t, t < d, for J* (lower triangles)
     Sb = np.zeros((n + 1, n + 1), order="F")  # [[S, s], [s', c]], lower triangle
     Sb[:n, :n] = p.P_terminal
-    if H > 0:  # HQ[tau] = blockdiag(R, Q, 0)_tau, overwritten by H_tau' in the loop
-        Fa, Pb, FFT, HQ = _stage_data(p, H)
+    nz = m + n + 1
+    HU = np.zeros((max(H, 0), nz, m))  # columns u of H_tau: Omega_tau, [L sigma]'
+    chunk = max(1, STAGE_CELLS // stage_cells(n, m))  # lifted steps whose stage data are held
+    lo = hi = H  # the steps [lo, hi) of the stage data held
+    trace = 0.0  # sum tr(St w_cov): the part of c_0 summed per chunk
     Ad = p.A
     G = np.zeros((slots * m, n))  # chol(Omega_tau')' K_tau' Psi_{tau', t}, slot tau' mod slots
     G2 = np.empty_like(G)
-    Xt = np.empty((m + n + 1, 2 * n + 1), order="F")  # [Fa' Sb, Pb' St]
+    Xt = np.empty((nz, 2 * n + 1), order="F")  # [Fa' Sb, Pb' St]
     Xa, Xb = Xt[:, :n + 1], Xt[:, n + 1:]
-    Sts = np.zeros((max(H, 0), n, n))  # St_tau (lower), for c_0's sum tr(St w_cov), and checked
     for t in range(N, -1, -1):
         tau = t - d
         if tau < 0:
             if slots:
                 Zearly[t] = blas.dsyrk(1.0, G.T, lower=1)  # Z_t = G'G (lower)
         else:
+            if tau < lo:  # the next chunk of stage data (HQ[i] = blockdiag(R, Q, 0)_tau,
+                # overwritten by H_tau' in the loop)
+                if lo < hi:
+                    trace += _chunk_done(HU[lo:hi], HQ, Sts, Wlow)
+                lo, hi = max(0, lo - chunk), lo
+                Fa, Pb, FFT, HQ, Wlow = _stage_data(p, lo, hi)
+                Sts = np.empty((hi - lo, n, n))  # St_tau (lower), checked and traced per chunk
+            i = tau - lo
             # St = S + Z_t; H_tau = Fa' Sb Fa + (phi2 Fb + rho e')' St Fb + blockdiag(R, Q, 0)
             # on z = [u_tau; x_t; 1] (symmetric matrices by their lower triangles)
             St = (blas.dgemm(1.0, G.T, G.T, beta=1.0, c=Sb[:n, :n], trans_b=1) if slots
                   else Sb[:n, :n])
-            Sts[tau] = St
-            blas.dsymm(1.0, Sb, Fa[tau].T, side=1, lower=1, c=Xa, overwrite_c=1)
-            blas.dsymm(1.0, St, Pb[tau].T, side=1, lower=1, c=Xb, overwrite_c=1)
-            Hm = blas.dgemm(1.0, Xt, FFT[tau].T, beta=1.0, c=HQ[tau].T, overwrite_c=1)
+            Sts[i] = St
+            blas.dsymm(1.0, Sb, Fa[i].T, side=1, lower=1, c=Xa, overwrite_c=1)
+            blas.dsymm(1.0, St, Pb[i].T, side=1, lower=1, c=Xb, overwrite_c=1)
+            Hm = blas.dgemm(1.0, Xt, FFT[i].T, beta=1.0, c=HQ[i].T, overwrite_c=1)
             chol, info = lapack.dpotrf(Hm[:m, :m], lower=1)
             if info != 0:
                 raise LiftingFailed(f"Omega at k = {tau}")
@@ -104,11 +114,10 @@ def lifted_gains(p: Problem) -> Gains:
                 G[(t % slots) * m:(t % slots + 1) * m] = 0.0
             if tau >= 0:
                 G[(tau % slots) * m:(tau % slots + 1) * m] = Wt[:n].T
-    if H > 0:  # every S_tau (+ Z_t) and [[S, s], [s', c]]_0: none may have overflowed
-        HU = np.swapaxes(HQ, 1, 2)[:, :, :m]  # columns u of H_tau: Omega_tau, [L sigma]'
-        if not (np.isfinite(Sts).all() and np.isfinite(Sb).all() and np.isfinite(HU).all()):
+    if H > 0:  # every S_tau (+ Z_t), H_tau and [[S, s], [s', c]]_0: none may have overflowed
+        Sb[n, n] += trace + _chunk_done(HU[lo:hi], HQ, Sts, Wlow)  # c_0
+        if not (np.isfinite(Sb).all() and np.isfinite(Sb[n, n])):
             raise LiftingFailed("a step")
-        Sb[n, n] += np.einsum("tij,tij->", Sts, _lower_weight(p.w_cov[d:]))  # c_0
     Kx = np.zeros((T, m, n))
     Ku = np.zeros((T, d, m, m))
     k_off = np.zeros((T, m))
@@ -126,19 +135,39 @@ def lifted_gains(p: Problem) -> Gains:
                  J_opt=J)
 
 
+def _chunk_done(HU: np.ndarray, HQ: np.ndarray, Sts: np.ndarray, Wlow: np.ndarray) -> float:
+    """Keep the u columns of a chunk's H_tau, check its St and H, and return its sum of
+    tr(St w_cov)."""
+    HU[...] = np.swapaxes(HQ, 1, 2)[:, :, :HU.shape[2]]
+    if not (np.isfinite(Sts).all() and np.isfinite(HU).all()):
+        raise LiftingFailed("a step")
+    return float(np.einsum("tij,tij->", Sts, Wlow))
+
+
 def _from_lower(a: np.ndarray) -> np.ndarray:
     """Symmetric matrices (a stack or one) from their lower triangles."""
     low = np.tril(a)
     return low + np.swapaxes(np.tril(a, -1), -1, -2)
 
 
-def _stage_data(p: Problem, H: int):
-    """Per lifted step tau = 0..H-1 (time t = tau + d), batched before the loop, on
-    z = [u_tau; x_t; 1]: Fa = [[B A wm], [0 0 1]] (the mean of [x_{t+1}; 1]), Fb = [Bbar Abar 0]
-    (a_t), Pb = phi2 Fb + rho e' (e picks the 1), [Fa; Fb]' and blockdiag(R_tau, Q_t, 0)."""
+STAGE_CELLS = 1 << 21  # float64 cells of per-step stage data held at once (16 MB)
+
+
+def stage_cells(n: int, m: int) -> int:
+    """Cells of the stage data of one lifted step (:func:`_stage_data`)."""
+    nz = m + n + 1
+    return (n + 1) * nz + n * nz + (2 * n + 1) * nz + nz * nz + 3 * n * n
+
+
+def _stage_data(p: Problem, lo: int, hi: int):
+    """For the lifted steps tau = lo..hi-1 (time t = tau + d), batched, on z = [u_tau; x_t; 1]:
+    Fa = [[B A wm], [0 0 1]] (the mean of [x_{t+1}; 1]), Fb = [Bbar Abar 0] (a_t),
+    Pb = phi2 Fb + rho e' (e picks the 1), [Fa; Fb]', blockdiag(R_tau, Q_t, 0) and the weight
+    of tr(St w_cov_t) on St's lower triangle."""
     n, m, d = p.n, p.m, p.d
     nz = m + n + 1
-    ts = slice(d, d + H)
+    H = hi - lo
+    ts = slice(d + lo, d + hi)
     FF = np.zeros((H, 2 * n + 1, nz))
     Fa, Fb = FF[:, :n + 1], FF[:, n + 1:]
     Fa[:, :n, :m], Fa[:, :n, m:m + n], Fa[:, :n, -1] = p.B[d, ts], p.A[ts], p.w_mean[ts]
@@ -147,8 +176,9 @@ def _stage_data(p: Problem, H: int):
     Pb = p.phi2[ts, None, None] * Fb
     Pb[:, :, -1] = p.rho[ts]
     QR = np.zeros((H, nz, nz))
-    QR[:, :m, :m], QR[:, m:m + n, m:m + n] = p.R[:H], p.Q[ts]
-    return np.ascontiguousarray(Fa), Pb, np.ascontiguousarray(np.swapaxes(FF, 1, 2)), QR
+    QR[:, :m, :m], QR[:, m:m + n, m:m + n] = p.R[lo:hi], p.Q[ts]
+    return (np.ascontiguousarray(Fa), Pb, np.ascontiguousarray(np.swapaxes(FF, 1, 2)), QR,
+            _lower_weight(p.w_cov[ts]))
 
 
 def _lower_weight(W: np.ndarray) -> np.ndarray:
@@ -203,23 +233,26 @@ def _optimal_cost(p, Sb0, Zearly) -> float:
     cost is tr(Q_t X_t) + tr(Z_t N_t)."""
     n, d, T = p.n, p.d, p.steps
     L = min(d, T)
-    u = p.u_past[:L]
-    G = np.zeros((L, 2 * n + 1, n + 1))
-    G[:, :n, :n], G[:, n + 1:, :n] = p.A[:L], p.Abar[:L]
-    G[:, :n, n] = np.einsum("tij,tj->ti", p.B[d, :L], u) + p.w_mean[:L]
-    G[:, n + 1:, n] = np.einsum("tij,tj->ti", p.Bbar[d, :L], u)
-    G[:, n, n] = 1.0
-    GT = np.ascontiguousarray(np.swapaxes(G, 1, 2))
-    Y = np.empty((L + 1, n + 1, n + 1))
-    Y[0, :n, :n], Y[0, :n, n], Y[0, n, :n], Y[0, n, n] = np.outer(p.x0, p.x0), p.x0, p.x0, 1.0
-    Nn = np.empty((L, n, n))
-    phi2, rho, w_cov = p.phi2, p.rho, p.w_cov
-    for t in range(L):
-        M = G[t] @ Y[t] @ GT[t]
-        Ea = M[n + 1:, n]
-        E = Ea[:, None] * rho[t]
-        np.add(phi2[t] * M[n + 1:, n + 1:], E + E.T + w_cov[t], out=Nn[t])
-        Y[t + 1] = M[:n + 1, :n + 1]
-        Y[t + 1, :n, :n] += Nn[t]
-    J = np.einsum("tij,tij->", p.Q[:L], Y[:L, :n, :n]) + np.einsum("tij,tij->", Zearly[:L], Nn)
-    return float(J + np.vdot(Sb0, Y[L]))
+    chunk = max(1, STAGE_CELLS // ((2 * n + 1) * (n + 1)))
+    Y = np.empty((n + 1, n + 1))
+    Y[:n, :n], Y[:n, n], Y[n, :n], Y[n, n] = np.outer(p.x0, p.x0), p.x0, p.x0, 1.0
+    phi2, rho, w_cov, Q = p.phi2, p.rho, p.w_cov, p.Q
+    J = 0.0
+    for lo in range(0, L, chunk):
+        hi = min(L, lo + chunk)
+        u = p.u_past[lo:hi]
+        G = np.zeros((hi - lo, 2 * n + 1, n + 1))
+        G[:, :n, :n], G[:, n + 1:, :n] = p.A[lo:hi], p.Abar[lo:hi]
+        G[:, :n, n] = np.einsum("tij,tj->ti", p.B[d, lo:hi], u) + p.w_mean[lo:hi]
+        G[:, n + 1:, n] = np.einsum("tij,tj->ti", p.Bbar[d, lo:hi], u)
+        G[:, n, n] = 1.0
+        GT = np.ascontiguousarray(np.swapaxes(G, 1, 2))
+        for t in range(lo, hi):
+            M = G[t - lo] @ Y @ GT[t - lo]
+            Ea = M[n + 1:, n]
+            E = Ea[:, None] * rho[t]
+            Nt = phi2[t] * M[n + 1:, n + 1:] + (E + E.T + w_cov[t])
+            J += np.vdot(Q[t], Y[:n, :n]) + np.vdot(Zearly[t], Nt)
+            Y = M[:n + 1, :n + 1]
+            Y[:n, :n] += Nt
+    return float(J + np.vdot(Sb0, Y))
