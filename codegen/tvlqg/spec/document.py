@@ -12,7 +12,6 @@ accept exactly the same data and report errors with the same field paths.
 
 from __future__ import annotations
 
-import itertools
 import json
 import re
 import tomllib
@@ -252,8 +251,8 @@ def _check_nesting(doc: dict) -> None:
                 inner = [v for v in values if not isinstance(v, dict)]
             else:
                 inner = [v.values() if isinstance(v, dict) else v for v in values]
-            flat = [v for v in itertools.chain.from_iterable(inner)
-                    if isinstance(v, (dict, list))]
+            flat = [v for values in inner if not _SCALARS.issuperset(map(type, values))
+                    for v in values if isinstance(v, (dict, list))]
             if flat:
                 below.append((where, flat))
         if not below:
@@ -262,6 +261,9 @@ def _check_nesting(doc: dict) -> None:
     raise SpecError(groups[0][0] or "(top level)", f"nested more than {MAX_NESTING} levels "
                                                    "deep (no spec field needs more than 6 "
                                                    "levels of tables and lists)")
+
+
+_SCALARS = frozenset({int, float, str, bool, type(None)})  # what a row of numbers holds
 
 
 class _DuplicateKey(Exception):
@@ -373,15 +375,15 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
             field.check_shape((n_dim,))
     if w_cov is not None:
         w_cov.check_shape((n_dim, n_dim))
-    phi2_a = np.zeros(T) if phi2 is None else phi2.stacked(T)
+    phi2_a = _zeros((T,)) if phi2 is None else phi2.broadcast(T)
     if phi2 is not None:
         negative = np.flatnonzero(phi2_a < 0)
         if len(negative):
             k = int(negative[0])
             raise SpecError(phi2.at(k), f"must be >= 0 (it is E[nu_k^2]), got {float(phi2_a[k])!r}")
-    w_mean_a = np.zeros((T, n)) if w_mean is None else w_mean.stacked(T)
-    rho_a = np.zeros((T, n)) if rho is None else rho.stacked(T)
-    w_cov_a = np.zeros((T, n, n))
+    w_mean_a = _zeros((T, n)) if w_mean is None else w_mean.broadcast(T)
+    rho_a = _zeros((T, n)) if rho is None else rho.broadcast(T)
+    w_cov_a = _zeros((T, n, n))
     if w_cov is not None:
         w_cov_a, w_cov_items = sf.symmetric_field(w_cov, T)
         sf.check_semidefinite(w_cov, w_cov_items)
@@ -423,13 +425,18 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     for i, field in Dbar.items():
         Dbar_a[i] = field.stacked(T)
     arrays = dict(
-        A=C.stacked(T), Abar=np.zeros((T, n, n)) if Cbar is None else Cbar.stacked(T),
+        A=C.broadcast(T), Abar=_zeros((T, n, n)) if Cbar is None else Cbar.broadcast(T),
         B=D_a, Bbar=Dbar_a, phi2=phi2_a, w_mean=w_mean_a, w_cov=w_cov_a, rho=rho_a,
         Q=Q_a, R=R_a, P_terminal=P_terminal, x0=x0, u_past=u_past,
     )
     for arr in arrays.values():
         arr.setflags(write=False)
     return Problem(name=name, horizon=horizon, delays=delays, **arrays)
+
+
+def _zeros(shape: tuple[int, ...]) -> np.ndarray:
+    """A read-only array of zeros that holds one number (a field the spec leaves out)."""
+    return np.broadcast_to(np.zeros(()), shape)
 
 
 def _check_sizes(n: int, m: int, d: int, horizon: int | None, d_field: str,

@@ -403,6 +403,12 @@ class TimeField:
             return np.stack(self.items)
         return np.repeat(self.items[0][np.newaxis], steps, axis=0)
 
+    def broadcast(self, steps: int) -> np.ndarray:
+        """As :meth:`stacked`, a constant as a read-only view of its one item (no copies)."""
+        if self.time_varying:
+            return np.stack(self.items)
+        return np.broadcast_to(self.items[0][np.newaxis], (steps, *self.items[0].shape))
+
 
 def time_varying(value: Any, path: str, item_ndim: int, steps: int | None,
                  base_dir: Path | None = None) -> TimeField:
@@ -485,10 +491,13 @@ def symmetrized(field: TimeField | str, stacked: np.ndarray,
 
 def symmetric_field(field: TimeField, steps: int) -> tuple[np.ndarray, np.ndarray]:
     """(the stack (steps, n, n), its distinct items (K, n, n)) of a field of symmetric matrices:
-    the items symmetrized (:func:`symmetrized`), the stack broadcast from them, so a constant is
-    symmetrized and checked (:func:`check_semidefinite` on the items) once, not per step."""
+    the items symmetrized (:func:`symmetrized`), a constant's stack a read-only view of its one
+    item, so a constant is symmetrized, checked (:func:`check_semidefinite` on the items) and
+    stored once, not per step."""
     items = symmetrized(field, np.stack(field.items))
-    return (items if field.time_varying else np.repeat(items, steps, axis=0)), items
+    if field.time_varying:
+        return items, items
+    return np.broadcast_to(items, (steps, *items.shape[1:])), items
 
 
 def min_eigenvalues(stacked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

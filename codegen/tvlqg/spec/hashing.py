@@ -62,8 +62,12 @@ def zero_blocks(a: np.ndarray) -> list[int]:
 def repeated_along(a: np.ndarray, axis: int) -> bool:
     """Every item of ``a`` along ``axis`` has the bytes of the first (a constant stored per step);
     a -0.0 differs from a 0.0 here, so keeping the first item and the flag keeps every byte."""
+    if a.ndim <= axis or a.shape[axis] <= 1:
+        return False
+    if a.strides[axis] == 0:  # a view of one item (a constant, broadcast)
+        return True
     a = np.ascontiguousarray(a)
-    if a.ndim <= axis or a.shape[axis] <= 1 or a.itemsize not in (1, 2, 4, 8):
+    if a.itemsize not in (1, 2, 4, 8):
         return False
     words = a.view(f"u{a.itemsize}")
     return bool((words == np.take(words, [0], axis=axis)).all())
