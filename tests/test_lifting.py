@@ -51,8 +51,8 @@ def test_random_time_varying_single_delay(n, m, d, N):
 
 @pytest.mark.parametrize("n,m,d,N", [(3, 2, 8, 30), (2, 1, 15, 40), (4, 2, 30, 45), (2, 2, 12, 12)])
 def test_time_invariant_plant(n, m, d, N):
-    """A, B and w_mean constant (the gains from powers of A), the rest time-varying; and with
-    only B time-varying (the batched product per delay step)."""
+    """A, B and w_mean constant (the gains from powers of A), the rest time-varying; with
+    only B time-varying (the batched product per delay step); and with every array constant."""
     rng = np.random.default_rng(2000 + 100 * n + d)
     p = random_problem(rng, n, m, d, N, delays=(d,))
     B = p.B.copy()
@@ -61,6 +61,14 @@ def test_time_invariant_plant(n, m, d, N):
                     w_mean=np.broadcast_to(p.w_mean[:1], p.w_mean.shape).copy())
     assert_lifting_matches_reference(const)
     assert_lifting_matches_reference(replace(const, B=p.B))
+    # every array the same at every step (the stage data built once): as a spec stores it
+    steady = {k: np.broadcast_to(getattr(p, k)[:1], getattr(p, k).shape)
+              for k in ("A", "Abar", "phi2", "w_mean", "w_cov", "rho", "Q", "R")}
+    Bbar = p.Bbar.copy()
+    Bbar[d] = Bbar[d, :1]
+    steady_p = replace(const, Bbar=Bbar, **steady)
+    assert lifting._constant(steady_p.Bbar[d]) and lifting._constant(steady_p.Q)
+    assert_lifting_matches_reference(steady_p)
 
 
 @pytest.mark.parametrize("steps", [1, 3])

@@ -608,7 +608,7 @@ def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None,
     for key, axis in HASH_TIME_AXES.items():  # a constant stored per step is hashed once
         if repeated_along(content[key], axis):
             content[f"{key}_constant"] = True
-            content[key] = np.take(content[key], [0], axis=axis)
+            content[key] = content[key][(slice(None),) * axis + (slice(0, 1),)]
     if isinstance(sensor, Sensor) and sensor.source is not None:
         sensor = sensor.source
     if isinstance(sensor, SensingProblem):

@@ -70,5 +70,5 @@ def repeated_along(a: np.ndarray, axis: int) -> bool:
     if a.itemsize not in (1, 2, 4, 8):
         return False
     words = a.view(f"u{a.itemsize}")
-    return bool((words == np.take(words, [0], axis=axis)).all())
+    return bool((words == words[(slice(None),) * axis + (slice(0, 1),)]).all())
 
