@@ -282,12 +282,12 @@ def test_examples_are_far_below_the_default():
     for path in (EX1, OF, EXAMPLES / "paper_example2.toml"):
         load_spec_document(path, allow_sensor=True)
     p = load_spec(EX1)
-    w = limits.delay_lqg_work(p.n, p.m, p.d, p.steps, False)
+    w = limits.delay_lqg_work(p.n, p.m, p.d, p.steps, "coupled")
     assert w.nbytes < 10**7 and w.seconds < 1
 
 
 def test_estimates_scale_with_the_sizes():
-    w = lambda n, m, d, T: limits.delay_lqg_work(n, m, d, T, False).nbytes  # noqa: E731
+    w = lambda n, m, d, T: limits.delay_lqg_work(n, m, d, T, "coupled").nbytes  # noqa: E731
     assert 1.9 < w(1, 1, 5, 2 * 10**6) / w(1, 1, 5, 10**6) < 2.1  # linear in N
     r = lambda d: limits.riccati_work(1, 1, d, 31).nbytes  # noqa: E731
     assert 3.5 < r(20_000) / r(10_000) < 4.5  # the delay accumulators: quadratic in d
@@ -313,7 +313,7 @@ def test_estimates_bound_the_measured_peak(tmp_path):
         synthesize(load_spec(spec))
 
     peak = _traced_peak(load_and_synthesize)
-    est = limits.delay_lqg_work(n, m, d, T, False).nbytes
+    est = limits.delay_lqg_work(n, m, d, T, "coupled").nbytes
     assert peak <= est <= 4 * peak, (peak, est)
 
     p = load_spec(EX1)

@@ -297,20 +297,21 @@ def gain_numbers(n: int, m: int, d: int, T: int) -> int:
     return T * (m * n + d * m * m + m)
 
 
-def delay_lqg_work(n: int, m: int, d: int, T: int, infinite: bool,
-                   single_delay: bool = False) -> Work:
-    """What every command does with a delay-LQG spec: load it and synthesize the law (Theorem 2
-    over T steps, by the predictor lifting when the input has a single delay; for an infinite
-    horizon the first round of the stationary iteration, whose later rounds check themselves).
-    Rendering the C tables is checked by the commands that render them
-    (:func:`controller_tables_work`)."""
-    if infinite:
-        synth = stationary_work(n, m, d, stationary_start(d))
-    elif single_delay:
-        synth = lifting_work(n, m, d, T)
+def delay_lqg_work(n: int, m: int, d: int, T: int, method: str) -> Work:
+    """What every command does with a delay-LQG spec: load it and synthesize the law by
+    ``method``, the one the synthesis will pick (:func:`tvlqg.spec.problem.synthesis_method_for`):
+    ``"lifting"`` (a single input delay, T steps), ``"coupled"`` (Theorem 2's recursion over T
+    steps) or ``"stationary"`` (an infinite horizon: the first round of the stationary
+    iteration, whose later rounds check themselves). Rendering the C tables is checked by the
+    commands that render them (:func:`controller_tables_work`)."""
+    synth = {"lifting": lifting_work, "coupled": riccati_work}.get(method)
+    if method == "stationary":
+        work = stationary_work(n, m, d, stationary_start(d))
+    elif synth is not None:
+        work = synth(n, m, d, T)
     else:
-        synth = riccati_work(n, m, d, T)
-    return spec_load_work(n, m, d, T) + synth
+        raise ValueError(f"delay_lqg_work: unknown method {method!r}")
+    return spec_load_work(n, m, d, T) + work
 
 
 def controller_tables_work(n: int, m: int, d: int, T: int) -> Work:

@@ -39,14 +39,12 @@ from scipy.linalg import blas, lapack
 
 from tvlqg.common.numerics import quiet
 from tvlqg.design.gains import Gains
-from tvlqg.spec.problem import Problem
+from tvlqg.spec.problem import Problem, single_input_delay
 
 
 def lifting_applies(p: Problem) -> bool:
     """True when the lifting is exact: a finite horizon and no input through a delay below d."""
-    if p.infinite:
-        return False
-    return not (np.any(p.B[: p.d]) or np.any(p.Bbar[: p.d]))
+    return not p.infinite and single_input_delay((p.B[: p.d], p.Bbar[: p.d]))
 
 
 class LiftingFailed(Exception):

@@ -20,16 +20,12 @@ from tvlqg.design.gains import Gains
 from tvlqg.design.lifting import LiftingFailed, lifted_gains, lifting_applies
 from tvlqg.design.riccati import coupled_riccati
 from tvlqg.design.stationary import appended_stationary, stationary_gains
-from tvlqg.spec.problem import Problem
-
-METHODS = ("lifting", "coupled", "stationary")
-
+from tvlqg.spec.problem import METHODS, Problem, synthesis_method_for  # noqa: F401
 
 def synthesis_method(p: Problem) -> str:
-    """The method :func:`synthesize` uses for ``p`` (one of :data:`METHODS`)."""
-    if p.infinite:
-        return "stationary"
-    return "lifting" if lifting_applies(p) else "coupled"
+    """The method :func:`synthesize` uses for ``p`` (one of :data:`METHODS`;
+    :func:`tvlqg.spec.problem.synthesis_method_for`, which the spec's size check uses too)."""
+    return synthesis_method_for(p.infinite, lifting_applies(p))
 
 
 def synthesize(p: Problem, with_stationary: bool = False) -> Gains:

@@ -28,7 +28,7 @@ from tvlqg.spec.api_fields import python_api_fields
 from tvlqg.spec.continuous_table import expand_continuous
 from tvlqg.spec.hashing import content_hash, repeated_along, zero_blocks
 from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, case_name
-from tvlqg.spec.problem import Problem
+from tvlqg.spec.problem import Problem, single_input_delay, synthesis_method_for
 from tvlqg.spec.renamed import refuse_old_keys, refuse_old_keywords
 from tvlqg.spec.sensing import SensingProblem
 from tvlqg.spec.sensor import Sensor
@@ -363,7 +363,10 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     d = delays[-1]
     # sizes before any array of length N+1 or d+1 is built (so far only the items the
     # document holds are parsed; npz arrays are checked on their headers)
-    _check_sizes(n, m, d, horizon, d_field, m_dim.source, single_delay=len(delays) == 1)
+    single = single_input_delay(item for fields in (D, Dbar) for i, field in fields.items()
+                                if i < d for item in field.items)
+    _check_sizes(n, m, d, horizon, d_field, m_dim.source,
+                 synthesis_method_for(horizon is None, single))
 
     # noise
     phi2 = tv(noise, "noise", "phi2", 0) if "phi2" in noise else None
@@ -440,14 +443,13 @@ def _zeros(shape: tuple[int, ...]) -> np.ndarray:
 
 
 def _check_sizes(n: int, m: int, d: int, horizon: int | None, d_field: str,
-                 m_field: str, single_delay: bool = False) -> None:
+                 m_field: str, method: str) -> None:
     """Refuse a problem whose load, synthesis and C tables need more memory than the limit,
     naming the size that makes it too big: the horizon, the largest delay, n or m."""
     T = 1 if horizon is None else horizon + 1
 
     def work(n: int, m: int, d: int, T: int) -> limits.Work:
-        return limits.delay_lqg_work(n, m, d, T, infinite=horizon is None,
-                                     single_delay=single_delay)
+        return limits.delay_lqg_work(n, m, d, T, method)
 
     total = work(n, m, d, T)
     if limits.fits(total):

@@ -22,9 +22,29 @@ Build instances with :func:`tvlqg.spec.document.make_problem` (Python API) or
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Iterable
 
 import numpy as np
 from tvlqg.common.reprs import compact_repr
+
+
+METHODS = ("lifting", "coupled", "stationary")  # the synthesis methods, by the structure they need
+
+
+def single_input_delay(shorter: Iterable[np.ndarray]) -> bool:
+    """True when every input block of a delay below the largest (B_i, Bbar_i for i < d, as
+    arrays or their per-step items) is zero: the input enters through the largest delay alone."""
+    return not any(np.any(block) for block in shorter)
+
+
+def synthesis_method_for(infinite: bool, single_delay: bool) -> str:
+    """The method of :func:`tvlqg.design.state_feedback.synthesize` (one of :data:`METHODS`):
+    ``"stationary"`` for an infinite horizon, ``"lifting"`` for a single input delay (the
+    predictor lifting is exact there), ``"coupled"`` else. The size check of a spec
+    (:mod:`tvlqg.spec.document`) estimates the same method before the arrays exist."""
+    if infinite:
+        return "stationary"
+    return "lifting" if single_delay else "coupled"
 
 
 @compact_repr

@@ -189,7 +189,7 @@ def _check_sizes(problem: Problem, q_before: int, q: int, field: str) -> None:
     n, m, d, T = problem.n, problem.m, problem.d, problem.steps
 
     def work(T: int, q: int) -> limits.Work:
-        return limits.delay_lqg_work(n, m, d, T, False) + limits.sensor_work(n, m, d, q, T)
+        return limits.delay_lqg_work(n, m, d, T, "coupled") + limits.sensor_work(n, m, d, q, T)
 
     total = work(T, q_before + q)
     if limits.fits(total):
