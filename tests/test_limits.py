@@ -24,11 +24,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from problem_factory import random_problem
 from tvlqg.common import limits
 from tvlqg.cli import build_parser, main
 from tvlqg.common.errors import SpecError
 from tvlqg.spec.document import make_problem
-from tvlqg.design.state_feedback import synthesize
+from tvlqg.design.state_feedback import synthesis_method, synthesize
 from tvlqg.evaluate.simulate import gains_law, simulate
 from tvlqg.spec.document import load_spec, load_spec_document
 from tvlqg.design.stationary import stationary_gains
@@ -322,6 +323,58 @@ def test_estimates_bound_the_measured_peak(tmp_path):
     peak = _traced_peak(lambda: simulate(p, gains_law(g), runs, 0))
     est = limits.simulation_work(p.n, p.m, p.d, p.steps, runs, False).nbytes
     assert peak <= est <= 4 * peak, (peak, est)
+
+
+@pytest.mark.parametrize("n, m, d, N", [(1, 1, 5, 3999), (6, 2, 50, 500), (10, 3, 200, 400),
+                                     (40, 5, 3, 60), (3, 1, 0, 2000), (2, 1, 300, 200)])
+def test_lifting_estimate_bounds_the_measured_peak(n, m, d, N):
+    """The predictor lifting's model (time-varying data, a single delay) against its peak."""
+    p = random_problem(np.random.default_rng(n + d), n, m, d, N, delays=(d,))
+    assert synthesis_method(p) == "lifting"
+    peak = _traced_peak(lambda: synthesize(p))
+    est = limits.lifting_work(n, m, d, N + 1).nbytes
+    assert peak <= est <= 4 * peak, (peak, est)
+
+
+def _one_delay_spec(tmp_path, d, B0, name="one.json"):
+    doc = {"name": "one", "horizon": d, "plant": {"A": [[0.9]], "B": {"0": [[B0]],
+                                                                      str(d): [[1.0]]}},
+           "cost": {"Q": [[1.0]], "R": [[1.0]], "P_terminal": [[1.0]]},
+           "initial": {"x0": [1.0], "u_past": [[0.5]] * d}}
+    return write(tmp_path, doc, name)
+
+
+def test_the_size_check_estimates_the_method_that_will_run(tmp_path, limit, monkeypatch):
+    """A zero input matrix listed at delay 0 leaves a single delay: the lifting runs, and the
+    size check estimates it, so it fits a limit the coupled recursion's estimate exceeds; a
+    nonzero one makes it the coupled recursion, refused before its arrays exist."""
+    d = 2000
+    lift = limits.delay_lqg_work(1, 1, d, d + 1, "lifting").nbytes
+    coupled = limits.delay_lqg_work(1, 1, d, d + 1, "coupled").nbytes
+    assert 2 * lift < coupled
+    limit((lift + coupled) // 2)
+    p = load_spec(_one_delay_spec(tmp_path, d, 0.0))
+    assert p.delays == (0, d) and synthesis_method(p) == "lifting"
+    assert np.isfinite(synthesize(p).J_opt)
+    with pytest.raises(SpecError) as info:
+        load_spec(_one_delay_spec(tmp_path, d, 0.1, "two.json"))
+    assert " need" in info.value.reason and "(limit " in info.value.reason
+    # the method estimated is the method picked, spec by spec
+    limit(None)
+    seen = []
+    estimate = limits.delay_lqg_work
+    monkeypatch.setattr(limits, "delay_lqg_work",
+                        lambda *a: seen.append(a[4]) or estimate(*a))
+    inf = edited(EX1, horizon="infinite")
+    del inf["cost"]["P_terminal"]
+    specs = [EX1, _one_delay_spec(tmp_path, 7, 0.0, "a.json"),
+             _one_delay_spec(tmp_path, 7, 0.3, "b.json"), write(tmp_path, inf, "inf.json")]
+    for spec in specs:
+        seen.clear()
+        p = load_spec(spec)
+        assert seen[0] == synthesis_method(p), spec
+    assert [synthesis_method(load_spec(s)) for s in specs] == [
+        "coupled", "lifting", "coupled", "stationary"]
 
 
 def test_npz_header_is_checked_before_the_data_are_read(tmp_path, limit):

@@ -258,12 +258,25 @@ def riccati_work(n: int, m: int, d: int, T: int) -> Work:
     return Work(FLOAT * cells, _prod(T, per_step) + _prod(FLOAT, cells) / NP_RATE)
 
 
+LIFTING_STAGE_CELLS = 1 << 21  # float64 cells of per-step stage data the lifting holds at once
+
+
 def lifting_work(n: int, m: int, d: int, T: int) -> Work:
     """The predictor lifting of a single input delay (:mod:`tvlqg.design.lifting`) over T steps:
-    O(n^3 + d m n (n + m)) per step, the Riccati and noise-weight recursions held per step and
-    the gains it returns (Kx, the ring blocks Ku, k_off)."""
-    cells = T * (6 * n * n + 4 * n + 3 * d * m * n + d * m * m + 4 * m * n + 4 * m + m * m)
-    per_step = 4 * PY_STEP + _prod(8, n ** 3 + d * m * n * (n + m)) / FLOPS
+    the gains it returns (Kx, Ku, k_off, Omega), per lifted step the u columns of H_tau and
+    Omega^-1 [L sigma], Z_t of the first d steps, the window of d factors, the powers of A, and
+    the stage data held at once (chunks of :data:`LIFTING_STAGE_CELLS`, or one step's); per
+    step the products with the (n+1)- and n-square weights and the window, O(n^3 + d m n^2)."""
+    H, L, nz = max(T - d, 0), min(d, T), n + m + 1
+    stage = (n + 1) * nz + n * nz + 2 * (2 * n + 1) * nz + nz * nz + 6 * n * n
+    cells = (T * (m * n + d * m * m + 3 * m + 2 * m * m)
+             + H * (nz * m + 4 * m * (n + 1) + 3 * m * m + d * m * m + 2 * m * n)
+             + 4 * L * n * n + (d + 1) * n * n + 3 * d * m * n
+             + min(max(LIFTING_STAGE_CELLS, stage), H * stage)  # stage data held
+             + 2 * min(max(LIFTING_STAGE_CELLS, (2 * n + 1) * (n + 1)), L * (2 * n + 1) * (n + 1))
+             + 8 * n * nz) * 5 // 4  # a quarter more than the peaks measured
+    flops = _prod(2, (n + 1) ** 2 * nz + n * n * nz + (2 * n + 1) * nz * nz + 2 * d * m * n * n)
+    per_step = 12 * PY_STEP + flops / FLOPS
     return Work(FLOAT * cells, _prod(T, per_step) + _prod(FLOAT, cells) / NP_RATE)
 
 

@@ -37,6 +37,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import blas, lapack
 
+from tvlqg.common.limits import LIFTING_STAGE_CELLS
 from tvlqg.common.numerics import quiet
 from tvlqg.design.gains import Gains
 from tvlqg.spec.problem import Problem, single_input_delay
@@ -151,7 +152,7 @@ def _from_lower(a: np.ndarray) -> np.ndarray:
     return low + np.swapaxes(np.tril(a, -1), -1, -2)
 
 
-STAGE_CELLS = 1 << 21  # float64 cells of per-step stage data held at once (16 MB)
+STAGE_CELLS = LIFTING_STAGE_CELLS  # float64 cells of per-step stage data held at once (16 MB)
 
 
 def stage_cells(n: int, m: int) -> int:
