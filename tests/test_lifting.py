@@ -79,6 +79,11 @@ def test_stage_data_in_chunks(monkeypatch, steps):
     p = random_problem(rng, 3, 2, 8, 17, delays=(8,))
     monkeypatch.setattr(lifting, "STAGE_CELLS", steps * lifting.stage_cells(3, 2))
     assert_lifting_matches_reference(p)
+    steady = {k: np.broadcast_to(getattr(p, k)[:1], getattr(p, k).shape)
+              for k in ("A", "Abar", "phi2", "w_mean", "w_cov", "rho", "Q", "R")}
+    B, Bbar = p.B.copy(), p.Bbar.copy()
+    B[8], Bbar[8] = B[8, :1], Bbar[8, :1]
+    assert_lifting_matches_reference(replace(p, B=B, Bbar=Bbar, **steady))  # views of one step
 
 
 @pytest.mark.parametrize("phi2", [0.0, 0.8])

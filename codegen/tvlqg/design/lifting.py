@@ -70,8 +70,9 @@ def lifted_gains(p: Problem) -> Gains:
     HU = np.zeros((max(H, 0), nz, m))  # columns u of H_tau: Omega_tau, [L sigma]'
     chunk = max(1, STAGE_CELLS // stage_cells(n, m))  # lifted steps whose stage data are held
     window = slice(d, T)
-    constant = H > 0 and all(_constant(a[window]) for a in (
+    constant = H > 1 and all(_constant(a[window]) for a in (
         p.A, p.Abar, p.B[d], p.Bbar[d], p.phi2, p.w_mean, p.rho, p.w_cov, p.Q)) and _constant(p.R)
+    one = _stage_data(p, 0, 1) if constant else None  # a plant constant over the lifted steps
     lo = hi = H  # the steps [lo, hi) of the stage data held
     trace = 0.0  # sum tr(St w_cov): the part of c_0 summed per chunk
     Ad = p.A
@@ -90,7 +91,7 @@ def lifted_gains(p: Problem) -> Gains:
                 if lo < hi:
                     trace += _chunk_done(HU[lo:hi], HQ, Sts, Wlow)
                 lo, hi = max(0, lo - chunk), lo
-                Fa, Pb, FFT, HQ, Wlow = _stage_data(p, lo, hi, constant)
+                Fa, Pb, FFT, HQ, Wlow = _stage_data(p, lo, hi, one)
                 Sts = np.empty((hi - lo, n, n))  # St_tau (lower), checked and traced per chunk
             i = tau - lo
             # St = S + Z_t; H_tau = Fa' Sb Fa + (phi2 Fb + rho e')' St Fb + blockdiag(R, Q, 0)
@@ -161,14 +162,14 @@ def stage_cells(n: int, m: int) -> int:
     return (n + 1) * nz + n * nz + (2 * n + 1) * nz + nz * nz + 3 * n * n
 
 
-def _stage_data(p: Problem, lo: int, hi: int, constant: bool = False):
+def _stage_data(p: Problem, lo: int, hi: int, one: tuple | None = None):
     """For the lifted steps tau = lo..hi-1 (time t = tau + d), batched, on z = [u_tau; x_t; 1]:
     Fa = [[B A wm], [0 0 1]] (the mean of [x_{t+1}; 1]), Fb = [Bbar Abar 0] (a_t),
     Pb = phi2 Fb + rho e' (e picks the 1), [Fa; Fb]', blockdiag(R_tau, Q_t, 0) (writable: the
     loop accumulates H_tau onto it) and the weight of tr(St w_cov_t) on St's lower triangle.
-    With ``constant`` data (the same at every step) one step is built and the rest are views."""
-    if constant and hi - lo > 1:
-        one = _stage_data(p, lo, lo + 1)
+    Given ``one``, the stage data of one step of a plant constant over the lifted steps, the
+    chunk is made of views of it (and copies of its blockdiag(R, Q, 0))."""
+    if one is not None:
         steps = lambda a: np.broadcast_to(a, (hi - lo, *a.shape[1:]))  # noqa: E731
         return (steps(one[0]), steps(one[1]), steps(one[2]), np.repeat(one[3], hi - lo, axis=0),
                 steps(one[4]))
