@@ -5,8 +5,9 @@ S[A B], [A B]'(S[A B]) and the same for the multiplicative part), in the same ru
 
 Specs are written as JSON: a time-invariant plant, phi2 > 0, w_mean and rho nonzero, either a
 single delay d (`tvlqg synth` uses the predictor lifting) or every delay 0..d (the coupled
-recursion). Times are the best of --repeat, one BLAS thread (set before numpy loads); process
-start-up and imports are excluded (about 0.4 s here). A dense DP too slow to finish is timed
+recursion). Times are the best of --repeat (1 at n >= 100), one BLAS thread (set before numpy loads); process
+start-up and imports are excluded (about 0.4 s here); CPU seconds (time.process_time), which a
+loaded machine inflates less than wall time. A dense DP too slow to finish is timed
 over --dp-steps steps and scaled to N+1 steps (marked ~). Usage: python benchmarks/synthesis.py
 """
 
@@ -35,6 +36,7 @@ from tvlqg.spec.document import load_spec  # noqa: E402
 
 CASES = [(6, 2, 500, 5, "single"), (6, 2, 500, 50, "single"), (6, 2, 500, 200, "single"),
          (10, 3, 1000, 500, "single"), (10, 3, 1000, 1000, "single"),
+         (500, 50, 100, 1, "single"), (500, 50, 100, 5, "single"),
          (6, 2, 500, 5, "all"), (6, 2, 500, 50, "all")]
 
 
@@ -90,9 +92,9 @@ def dense_dp(p, steps=None):
 def best(fn, repeat):
     t_best = float("inf")
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = time.process_time()
         fn()
-        t_best = min(t_best, time.perf_counter() - t)
+        t_best = min(t_best, time.process_time() - t)
     return t_best
 
 
@@ -110,13 +112,13 @@ def main():
         for n, m, N, d, kind in CASES:
             path = Path(tmp) / f"{kind}_{n}_{d}.json"
             write_spec(path, n, m, N, d, kind)
-            argv = ["synth", "-q", "--max-memory", "64G", str(path)]
+            argv = ["synth", "-q", str(path)]  # at the default memory limit
 
             def synth():
                 with contextlib.redirect_stdout(io.StringIO()):
                     assert tvlqg_main(argv) == 0
 
-            t_s = best(synth, args.repeat)
+            t_s = best(synth, args.repeat if n < 100 else 1)
             p = load_spec(path) if d < 300 else None
             method = synthesis_method(load_spec(path)) if p is None else synthesis_method(p)
             nz = n + d * m
@@ -125,7 +127,7 @@ def main():
                 t_d, mark = t_step * (N + 1), "~"
             else:
                 q = load_spec(path)
-                t_d, mark = best(lambda: dense_dp(q), args.repeat), ""
+                t_d, mark = best(lambda: dense_dp(q), args.repeat if n < 100 else 1), ""
             print(f"| {n} | {m} | {N} | {d} | {'0..d' if kind == 'all' else 'd'} | {method} | "
                   f"{t_s:.4f} | {mark}{t_d:.3f} | {mark}{t_d / t_s:.0f}x |", flush=True)
 

@@ -49,7 +49,8 @@ def test_random_time_varying_single_delay(n, m, d, N):
     assert_lifting_matches_reference(p)
 
 
-@pytest.mark.parametrize("n,m,d,N", [(3, 2, 8, 30), (2, 1, 15, 40), (4, 2, 30, 45), (2, 2, 12, 12)])
+@pytest.mark.parametrize("n,m,d,N", [(3, 2, 8, 30), (2, 1, 15, 40), (4, 2, 30, 45), (2, 2, 12, 12),
+                                     (3, 2, 2, 20)])
 def test_time_invariant_plant(n, m, d, N):
     """A, B and w_mean constant (the gains from powers of A), the rest time-varying; with
     only B time-varying (the batched product per delay step); and with every array constant."""

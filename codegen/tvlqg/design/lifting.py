@@ -204,7 +204,7 @@ def _original_gains(p, K, kk, Kx, Ku, k_off) -> None:
     H, d, n, m = K.shape[0], p.d, p.n, p.m
     used = slice(0, H + d - 1)  # the times k + j, k < H, j < d
     A, B, wm = p.A[used], p.B[d, used], p.w_mean[used]
-    if d >= 8 and _constant(A) and _constant(B) and _constant(wm):
+    if d >= 2 and _constant(A) and _constant(B) and _constant(wm):
         powers = np.empty((d + 1, n, n))  # A^i
         powers[0] = np.eye(n)
         for i in range(d):
