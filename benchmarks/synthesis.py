@@ -5,10 +5,11 @@ S[A B], [A B]'(S[A B]) and the same for the multiplicative part), in the same ru
 
 Specs are written as JSON: a time-invariant plant, phi2 > 0, w_mean and rho nonzero, either a
 single delay d (`tvlqg synth` uses the predictor lifting) or every delay 0..d (the coupled
-recursion). Times are the best of --repeat (1 at n >= 100), one BLAS thread (set before numpy loads); process
-start-up and imports are excluded (about 0.4 s here); CPU seconds (time.process_time), which a
-loaded machine inflates less than wall time. A dense DP too slow to finish is timed
-over --dp-steps steps and scaled to N+1 steps (marked ~). Usage: python benchmarks/synthesis.py
+recursion). Times are the best of --repeat (1 at n >= 100), one BLAS thread (set before numpy
+loads); process start-up and imports are excluded (about 0.4 s here); CPU seconds
+(time.process_time), which a loaded machine inflates less than wall time. A dense DP too slow to
+finish is timed over --dp-steps steps and scaled to N+1 steps (marked ~). Usage: python
+benchmarks/synthesis.py
 """
 
 import os

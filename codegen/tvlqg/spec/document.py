@@ -579,19 +579,19 @@ def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None,
     (:func:`tvlqg.spec.hashing.content_hash`).
 
     Arrays are the stored (broadcast, symmetrized) ones, hashed as float64 bytes (dtype, shape,
-    C-order little-endian); the other values as canonical JSON, keys sorted. The delay blocks
-    D[i], Dbar[i] that are all zero bytes (the delays absent from the spec) are not hashed but
-    listed in the header (``D_zero_delays``, ``Dbar_zero_delays``), and an array whose N+1 steps
-    have the same bytes is hashed as its first step with ``<key>_constant`` in the header
-    (format v2): every byte of the arrays is kept, at the cost of the distinct blocks. Equal problems and options
-    give equal hashes whatever file format, npz references or constant/list form produced them.
-    The description and the file path are not part of the hash. Without a sensor the content
-    (and so the hash) is exactly that of a state-feedback spec. The content keeps the seed's
-    key strings (``C`` for :attr:`Problem.A`, ... :data:`HASH_KEYS`), so renaming the spec keys
-    changed no hash. The sensing part of a spec (a :class:`SensingProblem`, or the
-    :class:`Sensor` read from one: its ``source``) adds every key of
-    :mod:`tvlqg.spec.sensors_table` (:func:`sensing_hash_content`); a :class:`Sensor` built in
-    Python (``make_sensor``) adds its arrays under the seed's key strings.
+    C-order little-endian); the other values as canonical JSON, keys sorted. The delay blocks D[i],
+    Dbar[i] that are all zero bytes (the delays absent from the spec) are not hashed but listed in
+    the header (``D_zero_delays``, ``Dbar_zero_delays``), and an array whose N+1 steps have the
+    same bytes is hashed as its first step with ``<key>_constant`` in the header (format v2): every
+    byte of the arrays is kept, at the cost of the distinct blocks. Equal problems and options give
+    equal hashes whatever file format, npz references or constant/list form produced them. The
+    description and the file path are not part of the hash. Without a sensor the content (and so
+    the hash) is exactly that of a state-feedback spec. The content keeps the seed's key strings
+    (``C`` for :attr:`Problem.A`, ... :data:`HASH_KEYS`), so renaming the spec keys changed no
+    hash. The sensing part of a spec (a :class:`SensingProblem`, or the :class:`Sensor` read from
+    one: its ``source``) adds every key of :mod:`tvlqg.spec.sensors_table`
+    (:func:`sensing_hash_content`); a :class:`Sensor` built in Python (``make_sensor``) adds its
+    arrays under the seed's key strings.
     """
     content = {
         "format": SPEC_HASH_FORMAT,

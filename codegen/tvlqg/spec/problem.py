@@ -11,9 +11,9 @@ E[nu_k w_k] = rho[k] (so Cov(nu_k, w_k) = rho[k]), independent across k. The see
 second moment E[w_k w_k'] = w_cov[k] + w_mean[k] w_mean[k]' (see :attr:`Problem.w_second_moment`).
 
 All time-varying data are stored stacked along the first axis (index k = 0..N), constants are
-broadcast (a spec's constant is a read-only view of its one item); the input matrices are stored densely for every delay 0..d (zeros for delays absent
-from the spec). An infinite-horizon problem (``horizon = None``) stores time-invariant data with
-a time axis of length 1.
+broadcast (a spec's constant is a read-only view of its one item); the input matrices are stored
+densely for every delay 0..d (zeros for delays absent from the spec). An infinite-horizon problem
+(``horizon = None``) stores time-invariant data with a time axis of length 1.
 
 Build instances with :func:`tvlqg.spec.document.make_problem` (Python API) or
 :func:`tvlqg.spec.document.load_spec` (files); both validate through :mod:`tvlqg.spec.document`.
