@@ -13,6 +13,7 @@ import pytest
 from problem_factory import random_problem
 from reference_dp import solve_reference
 from tvlqg.cli import main
+from tvlqg.design import lifting
 from tvlqg.design.lifting import lifted_gains, lifting_applies
 from tvlqg.design.state_feedback import synthesis_method, synthesize
 from tvlqg.spec.document import load_spec
@@ -46,6 +47,44 @@ def test_random_time_varying_single_delay(n, m, d, N):
     p = random_problem(rng, n, m, d, N, delays=(d,))
     assert lifting_applies(p) and np.all(p.phi2 > 0) and np.any(p.rho) and np.any(p.w_mean)
     assert_lifting_matches_reference(p)
+
+
+@pytest.mark.parametrize("n,m,d,N", [(3, 2, 8, 30), (2, 1, 15, 40), (4, 2, 30, 45), (2, 2, 12, 12),
+                                     (3, 2, 2, 20)])
+def test_time_invariant_plant(n, m, d, N):
+    """A, B and w_mean constant (the gains from powers of A), the rest time-varying; with
+    only B time-varying (the batched product per delay step); and with every array constant."""
+    rng = np.random.default_rng(2000 + 100 * n + d)
+    p = random_problem(rng, n, m, d, N, delays=(d,))
+    B = p.B.copy()
+    B[d] = B[d, :1]
+    const = replace(p, A=np.broadcast_to(p.A[:1], p.A.shape).copy(), B=B,
+                    w_mean=np.broadcast_to(p.w_mean[:1], p.w_mean.shape).copy())
+    assert_lifting_matches_reference(const)
+    assert_lifting_matches_reference(replace(const, B=p.B))
+    # every array the same at every step (the stage data built once): as a spec stores it
+    steady = {k: np.broadcast_to(getattr(p, k)[:1], getattr(p, k).shape)
+              for k in ("A", "Abar", "phi2", "w_mean", "w_cov", "rho", "Q", "R")}
+    Bbar = p.Bbar.copy()
+    Bbar[d] = Bbar[d, :1]
+    steady_p = replace(const, Bbar=Bbar, **steady)
+    assert lifting._constant(steady_p.Bbar[d]) and lifting._constant(steady_p.Q)
+    assert_lifting_matches_reference(steady_p)
+
+
+@pytest.mark.parametrize("steps", [1, 3])
+def test_stage_data_in_chunks(monkeypatch, steps):
+    """Large n: the per-step stage data are built a few steps at a time (here 1 or 3), the
+    open-loop moments likewise; same gains and J*."""
+    rng = np.random.default_rng(31 + steps)
+    p = random_problem(rng, 3, 2, 8, 17, delays=(8,))
+    monkeypatch.setattr(lifting, "STAGE_CELLS", steps * lifting.stage_cells(3, 2))
+    assert_lifting_matches_reference(p)
+    steady = {k: np.broadcast_to(getattr(p, k)[:1], getattr(p, k).shape)
+              for k in ("A", "Abar", "phi2", "w_mean", "w_cov", "rho", "Q", "R")}
+    B, Bbar = p.B.copy(), p.Bbar.copy()
+    B[8], Bbar[8] = B[8, :1], Bbar[8, :1]
+    assert_lifting_matches_reference(replace(p, B=B, Bbar=Bbar, **steady))  # views of one step
 
 
 @pytest.mark.parametrize("phi2", [0.0, 0.8])

@@ -9,7 +9,7 @@ import struct
 import numpy as np
 import pytest
 
-from tvlqg.spec.hashing import content_hash
+from tvlqg.spec.hashing import content_hash, repeated_along, zero_blocks
 
 
 def by_hand(content):
@@ -53,3 +53,21 @@ def test_layout_and_byte_order_do_not_matter_but_shape_dtype_and_values_do():
 def test_the_array_table_key_is_reserved():
     with pytest.raises(ValueError):
         content_hash({"arrays": [1]})
+
+
+def test_zero_blocks_are_the_items_of_zero_bytes_only():
+    a = np.zeros((4, 2, 3))
+    a[1, 0, 2] = 1e-300
+    a[3, 1, 1] = -0.0  # a byte that is not zero
+    assert zero_blocks(a) == [0, 2]
+    assert zero_blocks(np.zeros((0, 3))) == [] and zero_blocks(np.ones(3)) == []
+    assert zero_blocks(np.zeros((2, 2), dtype=np.complex128)) == [0, 1]
+
+
+def test_repeated_along_compares_bytes():
+    a = np.repeat(np.arange(6.0).reshape(1, 2, 3), 4, axis=0)
+    assert repeated_along(a, 0) and not repeated_along(a, 1) and not repeated_along(a[:1], 0)
+    b = a.copy()
+    b[3, 0, 0] = -0.0  # equal to 0.0, other bytes
+    assert not repeated_along(b, 0)
+    assert repeated_along(np.zeros((2, 5, 3)), 1)

@@ -35,18 +35,17 @@ with the open-loop moments of x_0..x_d (u_{-d..-1} known).
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import lapack
+from scipy.linalg import blas, lapack
 
+from tvlqg.common.limits import LIFTING_STAGE_CELLS
 from tvlqg.common.numerics import quiet
 from tvlqg.design.gains import Gains
-from tvlqg.spec.problem import Problem
+from tvlqg.spec.problem import Problem, single_input_delay
 
 
 def lifting_applies(p: Problem) -> bool:
     """True when the lifting is exact: a finite horizon and no input through a delay below d."""
-    if p.infinite:
-        return False
-    return not (np.any(p.B[: p.d]) or np.any(p.Bbar[: p.d]))
+    return not p.infinite and single_input_delay((p.B[: p.d], p.Bbar[: p.d]))
 
 
 class LiftingFailed(Exception):
@@ -63,74 +62,161 @@ def lifted_gains(p: Problem) -> Gains:
     n, m, d, T = p.n, p.m, p.d, p.steps
     N = T - 1
     H = N - d + 1  # lifted steps tau = 0..N-d (u_k for k > N-d moves no cost: zero gain)
-    Ad, Abar, phi2, wm, rho, wcov = p.A, p.Abar, p.phi2, p.w_mean, p.rho, p.w_cov
-    Bd, Bbd = p.B[d], p.Bbar[d]
+    slots = max(0, min(d, H))
+    Zearly = np.zeros((min(d, T), n, n))  # Z_t, t < d, for J* (lower triangles)
+    Sb = np.zeros((n + 1, n + 1), order="F")  # [[S, s], [s', c]], lower triangle
+    Sb[:n, :n] = p.P_terminal
+    nz = m + n + 1
+    HU = np.zeros((max(H, 0), nz, m))  # columns u of H_tau: Omega_tau, [L sigma]'
+    chunk = max(1, STAGE_CELLS // stage_cells(n, m))  # lifted steps whose stage data are held
+    window = slice(d, T)
+    constant = H > 1 and all(_constant(a[window]) for a in (
+        p.A, p.Abar, p.B[d], p.Bbar[d], p.phi2, p.w_mean, p.rho, p.w_cov, p.Q)) and _constant(p.R)
+    one = _stage_data(p, 0, 1) if constant else None  # a plant constant over the lifted steps
+    lo = hi = H  # the steps [lo, hi) of the stage data held
+    trace = 0.0  # sum tr(St w_cov): the part of c_0 summed per chunk
+    Ad = p.A
+    G = np.zeros((slots * m, n))  # chol(Omega_tau')' K_tau' Psi_{tau', t}, slot tau' mod slots
+    G2 = np.empty_like(G)
+    Xt = np.empty((nz, 2 * n + 1), order="F")  # [Fa' Sb, Pb' St]
+    Xa, Xb = Xt[:, :n + 1], Xt[:, n + 1:]
+    for t in range(N, -1, -1):
+        tau = t - d
+        if tau < 0:
+            if slots:
+                Zearly[t] = blas.dsyrk(1.0, G.T, lower=1)  # Z_t = G'G (lower)
+        else:
+            if tau < lo:  # the next chunk of stage data (HQ[i] = blockdiag(R, Q, 0)_tau,
+                # overwritten by H_tau' in the loop)
+                if lo < hi:
+                    trace += _chunk_done(HU[lo:hi], HQ, Sts, Wlow)
+                lo, hi = max(0, lo - chunk), lo
+                Fa, Pb, FFT, HQ, Wlow = _stage_data(p, lo, hi, one)
+                Sts = np.empty((hi - lo, n, n))  # St_tau (lower), checked and traced per chunk
+            i = tau - lo
+            # St = S + Z_t; H_tau = Fa' Sb Fa + (phi2 Fb + rho e')' St Fb + blockdiag(R, Q, 0)
+            # on z = [u_tau; x_t; 1] (symmetric matrices by their lower triangles)
+            St = (blas.dgemm(1.0, G.T, G.T, beta=1.0, c=Sb[:n, :n], trans_b=1) if slots
+                  else Sb[:n, :n])
+            Sts[i] = St
+            blas.dsymm(1.0, Sb, Fa[i].T, side=1, lower=1, c=Xa, overwrite_c=1)
+            blas.dsymm(1.0, St, Pb[i].T, side=1, lower=1, c=Xb, overwrite_c=1)
+            Hm = blas.dgemm(1.0, Xt, FFT[i].T, beta=1.0, c=HQ[i].T, overwrite_c=1)
+            chol, info = lapack.dpotrf(Hm[:m, :m], lower=1)
+            if info != 0:
+                raise LiftingFailed(f"Omega at k = {tau}")
+            # W' = [L sigma]' chol^-T; the Schur complement [[S, s], [s', c]]_tau = H_rest - W'W
+            Wt = blas.dtrsm(1.0, chol, Hm[m:, :m], side=1, lower=1, trans_a=1)
+            Sb = blas.dsyrk(-1.0, Wt, beta=1.0, c=Hm[m:, m:], lower=1)
+        if slots:
+            np.matmul(G, Ad[t], out=G2)
+            G, G2 = G2, G
+            # block tau' = t leaves the window of Z_{t-1}; block tau enters as chol' K_tau = W_x
+            # (into the same slot when slots = d)
+            if t <= N - d and (tau < 0 or t % slots != tau % slots):
+                G[(t % slots) * m:(t % slots + 1) * m] = 0.0
+            if tau >= 0:
+                G[(tau % slots) * m:(tau % slots + 1) * m] = Wt[:n].T
+    if H > 0:  # every S_tau (+ Z_t), H_tau and [[S, s], [s', c]]_0: none may have overflowed
+        Sb[n, n] += trace + _chunk_done(HU[lo:hi], HQ, Sts, Wlow)  # c_0
+        if not (np.isfinite(Sb).all() and np.isfinite(Sb[n, n])):
+            raise LiftingFailed("a step")
     Kx = np.zeros((T, m, n))
     Ku = np.zeros((T, d, m, m))
     k_off = np.zeros((T, m))
     Omega = p.R.copy()
-    slots = max(0, min(d, H))
-    buf = np.zeros((slots, m, n))  # chol(Omega_tau')' K_tau' Psi_{tau', t}, slot tau' mod slots
-    Zearly = np.zeros((min(d, T), n, n))  # Z_t, t < d, for J*
-    K = np.zeros((max(H, 0), m, n))
-    kk = np.zeros((max(H, 0), m))
-    S, s, c = p.P_terminal, np.zeros(n), 0.0
-    for t in range(N, -1, -1):
-        tau = t - d
-        if slots:
-            G = buf.reshape(slots * m, n)
-            Z = G.T @ G
-        else:
-            Z = None
-        if tau < 0:
-            if Z is not None:
-                Zearly[t] = Z
-        else:
-            A, Ab, B, Bb = Ad[t], Abar[t], Bd[t], Bbd[t]
-            St = S if Z is None else S + Z
-            SB, StBb = S @ B, St @ Bb
-            Om = p.R[tau] + B.T @ SB + phi2[t] * (Bb.T @ StBb)
-            Om = 0.5 * (Om + Om.T)
-            Swm_s = S @ wm[t] + s
-            rhs = np.concatenate([SB.T @ A + phi2[t] * (StBb.T @ Ab),
-                                  (B.T @ Swm_s + StBb.T @ rho[t])[:, None]], axis=1)
-            chol, info = lapack.dpotrf(Om, lower=1)
-            if info != 0:
-                raise LiftingFailed(f"Omega at k = {tau}")
-            sol, _ = lapack.dpotrs(chol, rhs, lower=1)
-            L, sig = rhs[:, :n], rhs[:, n]
-            Kt, kt = sol[:, :n], sol[:, n]
-            Omega[tau], K[tau], kk[tau] = Om, Kt, kt
-            StAb = St @ Ab
-            c += (np.einsum("ij,ji->", S, wcov[t]) + wm[t] @ S @ wm[t] + 2.0 * s @ wm[t]
-                  - sig @ kt)
-            if Z is not None:
-                c += np.einsum("ij,ji->", Z, wcov[t])
-            s = A.T @ Swm_s + StAb.T @ rho[t] - L.T @ kt
-            Snew = p.Q[t] + A.T @ S @ A + phi2[t] * (Ab.T @ StAb) - L.T @ Kt
-            S = 0.5 * (Snew + Snew.T)
-        if slots:
-            buf = (buf.reshape(slots * m, n) @ Ad[t]).reshape(slots, m, n)
-            if t <= N - d:  # block tau' = t leaves the window of Z_{t-1}
-                buf[t % slots] = 0.0
-            if tau >= 0:
-                buf[tau % slots] = np.triu(chol.T) @ K[tau]
-        if not (np.isfinite(S).all() and np.isfinite(s).all() and np.isfinite(c)):
-            raise LiftingFailed(f"step {t}")
     if H > 0:
-        _original_gains(p, K, kk, Kx, Ku, k_off)
-    J = _optimal_cost(p, S, s, c, Zearly)
+        Om = _from_lower(HU[:, :m])
+        Omega[:H] = Om
+        sol = np.linalg.solve(Om, np.swapaxes(HU[:, m:], 1, 2))  # Omega^-1 [L sigma]
+        _original_gains(p, sol[:, :, :n], sol[:, :, n], Kx, Ku, k_off)
+    J = _optimal_cost(p, _from_lower(Sb), _from_lower(Zearly))
     if not (np.isfinite(J) and np.isfinite(Kx).all() and np.isfinite(Ku).all()
-            and np.isfinite(k_off).all()):
+            and np.isfinite(k_off).all() and np.isfinite(Omega).all()):
         raise LiftingFailed("J*")
     return Gains(Kx=Kx, Ku=Ku, k_off=k_off, omega_min_eig=np.linalg.eigvalsh(Omega)[:, 0],
                  J_opt=J)
 
 
+def _chunk_done(HU: np.ndarray, HQ: np.ndarray, Sts: np.ndarray, Wlow: np.ndarray) -> float:
+    """Keep the u columns of a chunk's H_tau, check its St and H, and return its sum of
+    tr(St w_cov)."""
+    HU[...] = np.swapaxes(HQ, 1, 2)[:, :, :HU.shape[2]]
+    if not (np.isfinite(Sts).all() and np.isfinite(HU).all()):
+        raise LiftingFailed("a step")
+    return float(np.einsum("tij,tij->", Sts, Wlow))
+
+
+def _from_lower(a: np.ndarray) -> np.ndarray:
+    """Symmetric matrices (a stack or one) from their lower triangles."""
+    low = np.tril(a)
+    return low + np.swapaxes(np.tril(a, -1), -1, -2)
+
+
+STAGE_CELLS = LIFTING_STAGE_CELLS  # float64 cells of per-step stage data held at once (16 MB)
+
+
+def stage_cells(n: int, m: int) -> int:
+    """Cells of the stage data of one lifted step (:func:`_stage_data`)."""
+    nz = m + n + 1
+    return (n + 1) * nz + n * nz + (2 * n + 1) * nz + nz * nz + 3 * n * n
+
+
+def _stage_data(p: Problem, lo: int, hi: int, one: tuple | None = None):
+    """For the lifted steps tau = lo..hi-1 (time t = tau + d), batched, on z = [u_tau; x_t; 1]:
+    Fa = [[B A wm], [0 0 1]] (the mean of [x_{t+1}; 1]), Fb = [Bbar Abar 0] (a_t),
+    Pb = phi2 Fb + rho e' (e picks the 1), [Fa; Fb]', blockdiag(R_tau, Q_t, 0) (writable: the
+    loop accumulates H_tau onto it) and the weight of tr(St w_cov_t) on St's lower triangle.
+    Given ``one``, the stage data of one step of a plant constant over the lifted steps, the
+    chunk is made of views of it (and copies of its blockdiag(R, Q, 0))."""
+    if one is not None:
+        steps = lambda a: np.broadcast_to(a, (hi - lo, *a.shape[1:]))  # noqa: E731
+        return (steps(one[0]), steps(one[1]), steps(one[2]), np.repeat(one[3], hi - lo, axis=0),
+                steps(one[4]))
+    n, m, d = p.n, p.m, p.d
+    nz = m + n + 1
+    H = hi - lo
+    ts = slice(d + lo, d + hi)
+    FF = np.zeros((H, 2 * n + 1, nz))
+    Fa, Fb = FF[:, :n + 1], FF[:, n + 1:]
+    Fa[:, :n, :m], Fa[:, :n, m:m + n], Fa[:, :n, -1] = p.B[d, ts], p.A[ts], p.w_mean[ts]
+    Fa[:, n, -1] = 1.0
+    Fb[:, :, :m], Fb[:, :, m:m + n] = p.Bbar[d, ts], p.Abar[ts]
+    Pb = p.phi2[ts, None, None] * Fb
+    Pb[:, :, -1] = p.rho[ts]
+    QR = np.zeros((H, nz, nz))
+    QR[:, :m, :m], QR[:, m:m + n, m:m + n] = p.R[lo:hi], p.Q[ts]
+    return (np.ascontiguousarray(Fa), Pb, np.ascontiguousarray(np.swapaxes(FF, 1, 2)), QR,
+            _lower_weight(p.w_cov[ts]))
+
+
+def _lower_weight(W: np.ndarray) -> np.ndarray:
+    """V with sum(S * V) = tr(S W) for symmetric S, W given by S's lower triangle."""
+    return np.tril(2.0 * W) - W * np.eye(W.shape[-1])
+
+
 def _original_gains(p, K, kk, Kx, Ku, k_off) -> None:
-    """u_k = -(K_k xi_k + kk_k) written on x_k and u_{k-d..k-1}, for k = 0..H-1, batched over k:
-    G = K_k Phi(k+d, k+j+1) is carried from j = d-1 down to j = 0 (one batched product per j)."""
-    H, d = K.shape[0], p.d
+    """u_k = -(K_k xi_k + kk_k) written on x_k and u_{k-d..k-1}, for k = 0..H-1:
+    Kx = K_k Phi(k+d, k), Ku[j] = K_k Phi(k+d, k+j+1) B_{k+j}, k_off = kk_k + sum_j K_k
+    Phi(k+d, k+j+1) wm_{k+j}. Where A, B, wm are constant over the steps used, Phi(k+d, s) =
+    A^(k+d-s) and every block is one product with the stacked powers; else G = K_k Phi(k+d, k+j+1)
+    is carried from j = d-1 down to j = 0 (one batched product per j)."""
+    H, d, n, m = K.shape[0], p.d, p.n, p.m
+    used = slice(0, H + d - 1)  # the times k + j, k < H, j < d
+    A, B, wm = p.A[used], p.B[d, used], p.w_mean[used]
+    if d >= 2 and _constant(A) and _constant(B) and _constant(wm):
+        powers = np.empty((d + 1, n, n))  # A^i
+        powers[0] = np.eye(n)
+        for i in range(d):
+            np.matmul(A[0], powers[i], out=powers[i + 1])
+        PB = powers[d - 1::-1] @ B[0]  # [j] = A^(d-1-j) B
+        Kf = K.reshape(H * m, n)
+        Ku_f = (Kf @ PB.transpose(1, 0, 2).reshape(n, d * m)).reshape(H, m, d, m)
+        Kx_f = (Kf @ powers[d]).reshape(H, m, n)
+        off_f = kk + (Kf @ (powers[:d] @ wm[0]).sum(axis=0)).reshape(H, m)
+        if np.isfinite(Ku_f).all() and np.isfinite(Kx_f).all() and np.isfinite(off_f).all():
+            Ku[:H], Kx[:H], k_off[:H] = Ku_f.transpose(0, 2, 1, 3), Kx_f, off_f
+            return
     G = K.copy()
     off = kk.copy()
     for j in range(d - 1, -1, -1):
@@ -141,31 +227,41 @@ def _original_gains(p, K, kk, Kx, Ku, k_off) -> None:
     k_off[:H] = off
 
 
-def _optimal_cost(p, S0, s0, c0, Zearly) -> float:
-    """Open-loop moments of x_0..x_min(d, N+1) under the known u_{-d..-1}, then V_0 of the lifting."""
-    d, T = p.d, p.steps
-    x = p.x0.copy()
-    X = np.outer(x, x)
+def _constant(a: np.ndarray) -> bool:
+    """Every item of the stack ``a`` equals the first."""
+    return a.shape[0] <= 1 or bool((a[1:] == a[0]).all())
+
+
+def _optimal_cost(p, Sb0, Zearly) -> float:
+    """Open-loop moments of x_0..x_L, L = min(d, N+1), under the known u_{-d..-1}, then V_0 of
+    the lifting (``Sb0`` = [[S_0, s_0], [s_0', c_0]]; P_{N+1} if there is no lifted step).
+
+    On y = [x; 1]: Y_t = E[y_t y_t'], G_t = [[A, B u + wm], [0, 1], [Abar, Bbar u]] (u = u_{t-d}),
+    M = G Y G' holds E[y_{t+1}] moments of the mean part and of a_t = [Abar, Bbar u] y_t; the
+    noise nu a + (w - wm) adds N_t = phi2 E[a a'] + E[a] rho' + rho E[a]' + w_cov, and the stage
+    cost is tr(Q_t X_t) + tr(Z_t N_t)."""
+    n, d, T = p.n, p.d, p.steps
+    L = min(d, T)
+    chunk = max(1, STAGE_CELLS // ((2 * n + 1) * (n + 1)))
+    Y = np.empty((n + 1, n + 1))
+    Y[:n, :n], Y[:n, n], Y[n, :n], Y[n, n] = np.outer(p.x0, p.x0), p.x0, p.x0, 1.0
+    phi2, rho, w_cov, Q = p.phi2, p.rho, p.w_cov, p.Q
     J = 0.0
-    for t in range(min(d, T)):
-        A, Ab, B, Bb, u = p.A[t], p.Abar[t], p.B[d, t], p.Bbar[d, t], p.u_past[t]
-        J += np.einsum("ij,ji->", p.Q[t], X)
-        Bu, Bbu = B @ u, Bb @ u
-        Ea = Ab @ x + Bbu  # a_t = Abar x_t + Bbar u_{t-d}: E[a], E[a a']
-        cross = np.outer(Ab @ x, Bbu)
-        Eaa = Ab @ X @ Ab.T + cross + cross.T + np.outer(Bbu, Bbu)
-        Z = Zearly[t]
-        J += (p.phi2[t] * np.einsum("ij,ji->", Z, Eaa) + 2.0 * p.rho[t] @ Z @ Ea
-              + np.einsum("ij,ji->", Z, p.w_cov[t]))
-        # x_{t+1} = A x + B u + nu a + w: E[.] and E[..']
-        m1 = A @ x + Bu
-        cross = np.outer(A @ x, Bu)
-        Emm = A @ X @ A.T + cross + cross.T + np.outer(Bu, Bu)
-        cross = np.outer(Ea, p.rho[t]) + np.outer(m1, p.w_mean[t])
-        X = (Emm + p.phi2[t] * Eaa + cross + cross.T + p.w_cov[t]
-             + np.outer(p.w_mean[t], p.w_mean[t]))
-        X = 0.5 * (X + X.T)
-        x = m1 + p.w_mean[t]
-    if d > T - 1:  # no lifted step: x = x_{N+1}
-        return float(J + np.einsum("ij,ji->", p.P_terminal, X))
-    return float(J + np.einsum("ij,ji->", S0, X) + 2.0 * s0 @ x + c0)
+    for lo in range(0, L, chunk):
+        hi = min(L, lo + chunk)
+        u = p.u_past[lo:hi]
+        G = np.zeros((hi - lo, 2 * n + 1, n + 1))
+        G[:, :n, :n], G[:, n + 1:, :n] = p.A[lo:hi], p.Abar[lo:hi]
+        G[:, :n, n] = np.einsum("tij,tj->ti", p.B[d, lo:hi], u) + p.w_mean[lo:hi]
+        G[:, n + 1:, n] = np.einsum("tij,tj->ti", p.Bbar[d, lo:hi], u)
+        G[:, n, n] = 1.0
+        GT = np.ascontiguousarray(np.swapaxes(G, 1, 2))
+        for t in range(lo, hi):
+            M = G[t - lo] @ Y @ GT[t - lo]
+            Ea = M[n + 1:, n]
+            E = Ea[:, None] * rho[t]
+            Nt = phi2[t] * M[n + 1:, n + 1:] + (E + E.T + w_cov[t])
+            J += np.vdot(Q[t], Y[:n, :n]) + np.vdot(Zearly[t], Nt)
+            Y = M[:n + 1, :n + 1]
+            Y[:n, :n] += Nt
+    return float(J + np.vdot(Sb0, Y))

@@ -12,7 +12,6 @@ accept exactly the same data and report errors with the same field paths.
 
 from __future__ import annotations
 
-import itertools
 import json
 import re
 import tomllib
@@ -27,9 +26,9 @@ from tvlqg.common.errors import SpecError
 from tvlqg.spec import fields as sf
 from tvlqg.spec.api_fields import python_api_fields
 from tvlqg.spec.continuous_table import expand_continuous
-from tvlqg.spec.hashing import content_hash
+from tvlqg.spec.hashing import content_hash, repeated_along, zero_blocks
 from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, case_name
-from tvlqg.spec.problem import Problem
+from tvlqg.spec.problem import Problem, single_input_delay, synthesis_method_for
 from tvlqg.spec.renamed import refuse_old_keys, refuse_old_keywords
 from tvlqg.spec.sensing import SensingProblem
 from tvlqg.spec.sensor import Sensor
@@ -61,11 +60,14 @@ FLAT_FIELDS = {
     "x0": ("initial", "x0"), "u_past": ("initial", "u_past"),
 }
 
-SPEC_HASH_FORMAT = "tvlqg-problem-v1"
+SPEC_HASH_FORMAT = "tvlqg-problem-v2"
 # key in the hashed content -> Problem attribute (the content keeps the seed's symbols)
 HASH_KEYS = {"C": "A", "Cbar": "Abar", "D": "B", "Dbar": "Bbar", "phi2": "phi2",
              "w_mean": "w_mean", "w_cov": "w_cov", "rho": "rho", "Q": "Q", "R": "R",
              "P_terminal": "P_terminal", "x0": "x0", "u_past": "u_past"}
+SPARSE_HASH_KEYS = ("D", "Dbar")  # (d+1, T, n, m): zero for the delays absent from the spec
+HASH_TIME_AXES = {"C": 0, "Cbar": 0, "D": 1, "Dbar": 1, "phi2": 0, "w_mean": 0, "w_cov": 0,
+                  "rho": 0, "Q": 0, "R": 0}  # key -> its axis k = 0..N
 
 
 @compact_repr
@@ -249,8 +251,8 @@ def _check_nesting(doc: dict) -> None:
                 inner = [v for v in values if not isinstance(v, dict)]
             else:
                 inner = [v.values() if isinstance(v, dict) else v for v in values]
-            flat = [v for v in itertools.chain.from_iterable(inner)
-                    if isinstance(v, (dict, list))]
+            flat = [v for values in inner if not _SCALARS.issuperset(map(type, values))
+                    for v in values if isinstance(v, (dict, list))]
             if flat:
                 below.append((where, flat))
         if not below:
@@ -259,6 +261,9 @@ def _check_nesting(doc: dict) -> None:
     raise SpecError(groups[0][0] or "(top level)", f"nested more than {MAX_NESTING} levels "
                                                    "deep (no spec field needs more than 6 "
                                                    "levels of tables and lists)")
+
+
+_SCALARS = frozenset({int, float, str, bool, type(None)})  # what a row of numbers holds
 
 
 class _DuplicateKey(Exception):
@@ -358,7 +363,10 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     d = delays[-1]
     # sizes before any array of length N+1 or d+1 is built (so far only the items the
     # document holds are parsed; npz arrays are checked on their headers)
-    _check_sizes(n, m, d, horizon, d_field, m_dim.source, single_delay=len(delays) == 1)
+    single = single_input_delay(item for fields in (D, Dbar) for i, field in fields.items()
+                                if i < d for item in field.items)
+    _check_sizes(n, m, d, horizon, d_field, m_dim.source,
+                 synthesis_method_for(horizon is None, single))
 
     # noise
     phi2 = tv(noise, "noise", "phi2", 0) if "phi2" in noise else None
@@ -370,18 +378,18 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
             field.check_shape((n_dim,))
     if w_cov is not None:
         w_cov.check_shape((n_dim, n_dim))
-    phi2_a = np.zeros(T) if phi2 is None else phi2.stacked(T)
+    phi2_a = _zeros((T,)) if phi2 is None else phi2.broadcast(T)
     if phi2 is not None:
         negative = np.flatnonzero(phi2_a < 0)
         if len(negative):
             k = int(negative[0])
             raise SpecError(phi2.at(k), f"must be >= 0 (it is E[nu_k^2]), got {float(phi2_a[k])!r}")
-    w_mean_a = np.zeros((T, n)) if w_mean is None else w_mean.stacked(T)
-    rho_a = np.zeros((T, n)) if rho is None else rho.stacked(T)
-    w_cov_a = np.zeros((T, n, n))
+    w_mean_a = _zeros((T, n)) if w_mean is None else w_mean.broadcast(T)
+    rho_a = _zeros((T, n)) if rho is None else rho.broadcast(T)
+    w_cov_a = _zeros((T, n, n))
     if w_cov is not None:
-        w_cov_a = sf.symmetrized(w_cov, w_cov.stacked(T))
-        sf.check_semidefinite(w_cov, w_cov_a)
+        w_cov_a, w_cov_items = sf.symmetric_field(w_cov, T)
+        sf.check_semidefinite(w_cov, w_cov_items)
     _check_joint_moments(phi2_a, rho_a, w_cov_a, (phi2, rho, w_cov))
 
     # cost
@@ -389,13 +397,13 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
                         if "allow_indefinite" in cost else False)
     Q = tv(cost, "cost", "Q", 2)
     Q.check_shape((n_dim, n_dim))
-    Q_a = sf.symmetrized(Q, Q.stacked(T))
+    Q_a, Q_items = sf.symmetric_field(Q, T)
     R = tv(cost, "cost", "R", 2)
     R.check_shape((m_dim, m_dim))
-    R_a = sf.symmetrized(R, R.stacked(T))
+    R_a, R_items = sf.symmetric_field(R, T)
     if not allow_indefinite:
-        sf.check_semidefinite(Q, Q_a)
-        sf.check_definite(R, R_a)
+        sf.check_semidefinite(Q, Q_items)
+        sf.check_definite(R, R_items)
     if "P_terminal" in cost:
         P = sf.TimeField("cost.P_terminal",
                          (sf.constant(cost["P_terminal"], "cost.P_terminal", 2, base_dir),), False)
@@ -420,7 +428,7 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     for i, field in Dbar.items():
         Dbar_a[i] = field.stacked(T)
     arrays = dict(
-        A=C.stacked(T), Abar=np.zeros((T, n, n)) if Cbar is None else Cbar.stacked(T),
+        A=C.broadcast(T), Abar=_zeros((T, n, n)) if Cbar is None else Cbar.broadcast(T),
         B=D_a, Bbar=Dbar_a, phi2=phi2_a, w_mean=w_mean_a, w_cov=w_cov_a, rho=rho_a,
         Q=Q_a, R=R_a, P_terminal=P_terminal, x0=x0, u_past=u_past,
     )
@@ -429,15 +437,19 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     return Problem(name=name, horizon=horizon, delays=delays, **arrays)
 
 
+def _zeros(shape: tuple[int, ...]) -> np.ndarray:
+    """A read-only array of zeros that holds one number (a field the spec leaves out)."""
+    return np.broadcast_to(np.zeros(()), shape)
+
+
 def _check_sizes(n: int, m: int, d: int, horizon: int | None, d_field: str,
-                 m_field: str, single_delay: bool = False) -> None:
+                 m_field: str, method: str) -> None:
     """Refuse a problem whose load, synthesis and C tables need more memory than the limit,
     naming the size that makes it too big: the horizon, the largest delay, n or m."""
     T = 1 if horizon is None else horizon + 1
 
     def work(n: int, m: int, d: int, T: int) -> limits.Work:
-        return limits.delay_lqg_work(n, m, d, T, infinite=horizon is None,
-                                     single_delay=single_delay)
+        return limits.delay_lqg_work(n, m, d, T, method)
 
     total = work(n, m, d, T)
     if limits.fits(total):
@@ -505,6 +517,8 @@ def _delay_table(value: Any, keys: Mapping[int, Any], path: str, steps: int | No
 def _check_joint_moments(phi2: np.ndarray, rho: np.ndarray, w_cov: np.ndarray,
                          fields: tuple[sf.TimeField | None, ...]) -> None:
     """(nu_k, w_k) must have a joint distribution: Cov = [[phi2, rho'], [rho, w_cov]] >= 0."""
+    if not any(f is not None and f.time_varying for f in fields):
+        phi2, rho, w_cov = phi2[:1], rho[:1], w_cov[:1]  # constants: one step is every step
     T, n = rho.shape
     joint = np.zeros((T, n + 1, n + 1))
     joint[:, 0, 0] = phi2
@@ -565,15 +579,19 @@ def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None,
     (:func:`tvlqg.spec.hashing.content_hash`).
 
     Arrays are the stored (broadcast, symmetrized) ones, hashed as float64 bytes (dtype, shape,
-    C-order little-endian); the other values as canonical JSON, keys sorted. Equal problems and options
-    give equal hashes whatever file format, npz references or constant/list form produced them.
-    The description and the file path are not part of the hash. Without a sensor the content
-    (and so the hash) is exactly that of a state-feedback spec. The content keeps the seed's
-    key strings (``C`` for :attr:`Problem.A`, ... :data:`HASH_KEYS`), so renaming the spec keys
-    changed no hash. The sensing part of a spec (a :class:`SensingProblem`, or the
-    :class:`Sensor` read from one: its ``source``) adds every key of
-    :mod:`tvlqg.spec.sensors_table` (:func:`sensing_hash_content`); a :class:`Sensor` built in
-    Python (``make_sensor``) adds its arrays under the seed's key strings.
+    C-order little-endian); the other values as canonical JSON, keys sorted. The delay blocks D[i],
+    Dbar[i] that are all zero bytes (the delays absent from the spec) are not hashed but listed in
+    the header (``D_zero_delays``, ``Dbar_zero_delays``), and an array whose N+1 steps have the
+    same bytes is hashed as its first step with ``<key>_constant`` in the header (format v2): every
+    byte of the arrays is kept, at the cost of the distinct blocks. Equal problems and options give
+    equal hashes whatever file format, npz references or constant/list form produced them. The
+    description and the file path are not part of the hash. Without a sensor the content (and so
+    the hash) is exactly that of a state-feedback spec. The content keeps the seed's key strings
+    (``C`` for :attr:`Problem.A`, ... :data:`HASH_KEYS`), so renaming the spec keys changed no
+    hash. The sensing part of a spec (a :class:`SensingProblem`, or the :class:`Sensor` read from
+    one: its ``source``) adds every key of :mod:`tvlqg.spec.sensors_table`
+    (:func:`sensing_hash_content`); a :class:`Sensor` built in Python (``make_sensor``) adds its
+    arrays under the seed's key strings.
     """
     content = {
         "format": SPEC_HASH_FORMAT,
@@ -584,6 +602,15 @@ def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None,
     }
     for key, attr in HASH_KEYS.items():
         content[key] = np.asarray(getattr(problem, attr), dtype=np.float64)
+    for key in SPARSE_HASH_KEYS:  # delay blocks that are all zero bytes are listed, not hashed
+        zero = zero_blocks(content[key])
+        if zero:
+            content[f"{key}_zero_delays"] = zero
+            content[key] = np.delete(content[key], zero, axis=0)
+    for key, axis in HASH_TIME_AXES.items():  # a constant stored per step is hashed once
+        if repeated_along(content[key], axis):
+            content[f"{key}_constant"] = True
+            content[key] = content[key][(slice(None),) * axis + (slice(0, 1),)]
     if isinstance(sensor, Sensor) and sensor.source is not None:
         sensor = sensor.source
     if isinstance(sensor, SensingProblem):
