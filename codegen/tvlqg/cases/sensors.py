@@ -14,6 +14,13 @@ every sensor at every step without a ``[schedule]`` table, else searched:
   of certainty equivalence with precomputed estimator gains
   (:func:`tvlqg.design.sensing.search_by_evaluation`), J_lower is full information.
 
+A budget (``time_limit`` seconds, ``max_nodes`` per layer, ``max_states`` of the relaxation;
+``tvlqg schedule --time-limit/--max-nodes/--max-states``) stops either search with the best
+schedule found and the certified J_lower; the design says which budget stopped it
+(``stopped_by``) and whether the requested gap was reached (``gap_reached``, the schedule
+case's words: :func:`tvlqg.schedule.search.shortfall_text`). The multiplicative search takes
+the time limit only (it has no relaxation and no node layers).
+
 Every reported E[J] is also evaluated by the independent moment propagation of [x; xhat; ring]
 (:func:`tvlqg.design.sensing_moments.closed_loop_cost`); the C is :mod:`tvlqg.c.lqg`.
 """
@@ -21,7 +28,7 @@ Every reported E[J] is also evaluated by the independent moment propagation of [
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -41,10 +48,13 @@ from tvlqg.design.state_feedback import synthesize
 from tvlqg.evaluate.mc_table import table_lines, table_row
 from tvlqg.evaluate.plots_schedule import plot_sensing_schedule
 from tvlqg.evaluate.sensing_simulate import simulate_sensing
-from tvlqg.schedule.sensing_search import optimal_schedule_for
+from tvlqg.schedule.bounds import DEFAULT_STATES
+from tvlqg.schedule.search import GAP_ROUNDING, TIME_LIMIT, certified_gap, shortfall_text
+from tvlqg.schedule.sensing_search import check_budget_memory, optimal_schedule_for
+from tvlqg.spec import fields as sf
 from tvlqg.spec.case import SENSORS
 from tvlqg.spec.document import SpecDocument, load_spec_document
-from tvlqg.spec.sensing import CONTROL_FIRST, MEASURE_FIRST, SensingProblem
+from tvlqg.spec.sensing import CONTROL_FIRST, GAP, MEASURE_FIRST, SensingProblem
 from tvlqg.tables.lqg import lqg_tables
 from tvlqg.targets.lqg_replay import replay_on_target
 from tvlqg.verify.lqg import LqgReport, verify_lqg
@@ -62,7 +72,8 @@ class SensingDesign:
     """One spec's controller: the law (Gains, eq. 27), the schedule (N+1 masks), the estimator
     (``filter.gains``: K_k measure first, L_k control first), the exact E[J] (usage included),
     a certified lower bound, the full-information cost, how the schedule was chosen and the
-    baselines' (schedule, exact J)."""
+    baselines' (schedule, exact J); the gap the search was asked for, the budget that stopped
+    it (None: none did) and its statistics."""
 
     sp: SensingProblem
     gains: Gains
@@ -73,10 +84,27 @@ class SensingDesign:
     J_full: float
     search: str
     baselines: dict
+    requested_gap: float = 0.0
+    stopped_by: str | None = None  # tvlqg.schedule.search.TIME_LIMIT or NODE_LIMIT
+    stats: dict = field(default_factory=dict)
 
     @property
     def additive(self) -> bool:
         return additive(self.sp)
+
+    @property
+    def gap(self) -> float:
+        """Certified relative gap (J - J_lower) / J."""
+        return certified_gap(self.J, self.J_lower)
+
+    @property
+    def gap_reached(self) -> bool:
+        """The certified gap meets the requested one (up to rounding)."""
+        return self.gap <= self.requested_gap + GAP_ROUNDING
+
+    def shortfall(self) -> str | None:
+        """One line when the requested gap was not reached (None when it was)."""
+        return shortfall_text(self.requested_gap, self.gap, self.stopped_by)
 
 
 def additive(sp: SensingProblem) -> bool:
@@ -100,12 +128,60 @@ def exact_cost(sp: SensingProblem, schedule, gains: Gains, filt: ScheduledFilter
     return float(closed_loop_cost(sp, schedule, filt.gains, gains).J)
 
 
-def design_sensing(sp: SensingProblem, progress=None) -> SensingDesign:
-    """The controller of ``sp`` (module docstring)."""
+NO_SEARCH = ("does not apply to a spec without a [schedule] table (every sensor is read at "
+             "every step: nothing is searched)")
+
+
+def budget_field(name: str, cli: bool) -> str:
+    """The name a budget argument goes by: ``--max-nodes`` on the command line, else
+    ``max_nodes``."""
+    return "--" + name.replace("_", "-") if cli else name
+
+
+def check_budget(sp: SensingProblem, *, time_limit=None, max_nodes=None, max_states=None,
+                 cli: bool = False) -> None:
+    """Refuse a budget that does not apply to ``sp`` or is out of range, or whose search needs
+    more memory than the limit (SpecError naming the option; ``cli``: by its command-line
+    name): every one needs a ``[schedule]`` table, ``max_nodes`` and ``max_states`` additive
+    noise (the multiplicative search has no node layers and no relaxation)."""
+    given = {k: v for k, v in (("time_limit", time_limit), ("max_nodes", max_nodes),
+                               ("max_states", max_states)) if v is not None}
+    for name in given:
+        if sp.schedule is None:
+            raise SpecError(budget_field(name, cli), NO_SEARCH)
+        if name != "time_limit" and not additive(sp):
+            raise SpecError(budget_field(name, cli), "does not apply with multiplicative noise "
+                            "(phi2 > 0 or a sensor's g_var > 0): schedules are searched by "
+                            "exact evaluation, without node layers or a relaxation; "
+                            "--time-limit does apply")
+    if time_limit is not None and sf.number(time_limit, budget_field("time_limit", cli)) < 0:
+        raise SpecError(budget_field("time_limit", cli), f"expected a number >= 0, got "
+                                                         f"{time_limit!r}")
+    for name in ("max_nodes", "max_states"):
+        if name in given:
+            sf.integer(given[name], budget_field(name, cli), minimum=1)
+    check_budget_memory(sp, max_states=max_states, max_nodes=max_nodes,
+                        states_field=budget_field("max_states", cli),
+                        nodes_field=budget_field("max_nodes", cli))
+
+
+def _requested_gap(sp: SensingProblem) -> float:
+    pol = sp.schedule
+    return float(pol.gap) if pol is not None and pol.search == GAP else 0.0
+
+
+def design_sensing(sp: SensingProblem, progress=None, *, time_limit: float | None = None,
+                   max_nodes: int | None = None, max_states: int | None = None,
+                   cli: bool = False) -> SensingDesign:
+    """The controller of ``sp`` (module docstring); the search under the budget ``time_limit``
+    (seconds), ``max_nodes`` (per layer), ``max_states`` (relaxation), checked by
+    :func:`check_budget` (``cli``: errors name the command-line options)."""
     p = sp.plant
     if p.infinite:
         raise SpecError("horizon", "a spec with [[sensors]] needs a finite horizon (the "
                                    "schedule and the estimator gains are time-varying)")
+    check_budget(sp, time_limit=time_limit, max_nodes=max_nodes, max_states=max_states, cli=cli)
+    requested, stopped_by, stats = _requested_gap(sp), None, {}
     gains = synthesize(p)
     T = p.steps
     baselines: dict = {}
@@ -120,15 +196,28 @@ def design_sensing(sp: SensingProblem, progress=None) -> SensingDesign:
             J_full = None
         J_lower = J
     elif additive(sp):
-        res = optimal_schedule_for(sp, progress=progress)
+        res = optimal_schedule_for(sp, progress=progress, time_limit=time_limit,
+                                   max_nodes=max_nodes,
+                                   max_states=DEFAULT_STATES if max_states is None else max_states)
         schedule, J, J_lower, J_full = res.schedule, res.J, res.J_lower, res.J_full
+        requested, stopped_by, stats = res.requested_gap, res.stopped_by, dict(res.stats)
         search = "exact" if res.J_lower >= res.J else f"certified gap {res.gap:.2e}"
+        if stopped_by:
+            search = (f"exact (proved though the {stopped_by} stopped the search)"
+                      if res.J_lower >= res.J else
+                      f"best found, certified gap {res.gap:.2e} (the {stopped_by} stopped the "
+                      "search)")
         baselines = {name: (b.schedule, b.J) for name, b in res.baselines.items()}
     else:
-        ev = search_by_evaluation(sp, gains)
+        ev = search_by_evaluation(sp, gains, time_limit=time_limit)
         schedule, J, J_lower, J_full = ev.schedule, ev.J, ev.J_lower, None
+        stopped_by = TIME_LIMIT if ev.timed_out else None
+        stats = {"evaluations": ev.evaluations, "exhaustive": ev.exhaustive}
         search = ("exhaustive (exact E[J] of every allowed schedule)" if ev.exhaustive else
                   f"local search by exact E[J] ({ev.evaluations} evaluations)")
+        if stopped_by:
+            search = (f"best of {ev.evaluations} schedules by exact E[J] (the {stopped_by} "
+                      "stopped the search)")
         baselines = dict(ev.baselines)
     filt = estimator_for(sp, schedule, gains)
     if J_full is None:  # full information from x_0 ~ N(x0, x0_cov): J* + tr(P_0 x0_cov)
@@ -138,7 +227,8 @@ def design_sensing(sp: SensingProblem, progress=None) -> SensingDesign:
         raise SynthesisError("sensors", f"the design's E[J] {J:.12g} and its moment evaluation "
                                         f"{check:.12g} disagree (a bug of tvlqg)")
     return SensingDesign(sp, gains, np.asarray(schedule, dtype=np.int64), filt, float(J),
-                         float(J_lower), float(J_full), search, baselines)
+                         float(J_lower), float(J_full), search, baselines, requested, stopped_by,
+                         stats)
 
 
 def schedule_names(sp: SensingProblem, schedule) -> list[list[str]]:
@@ -169,9 +259,18 @@ def synth_lines(des: SensingDesign) -> list[str]:
         f"E[J] = {des.J:.10g} (exact, usage {float(usage(sp, des.schedule).sum()):.6g} "
         f"included; certified lower bound {des.J_lower:.10g})",
     ]
+    if des.shortfall():
+        lines.append(des.shortfall())
     for name, (_, J) in des.baselines.items():
         lines.append(f"baseline {name}: {J:.10g} (+{100 * (J - des.J) / des.J:.3g}%)")
     return lines
+
+
+def certificate(des: SensingDesign) -> dict:
+    """The search's certificate in the JSON documents: J_lower, the certified gap, the gap
+    requested, whether it was reached and the budget that stopped the search (None: none)."""
+    return {"J_lower": des.J_lower, "gap": des.gap, "requested_gap": des.requested_gap,
+            "gap_reached": des.gap_reached, "stopped_by": des.stopped_by}
 
 
 def synth_document(des: SensingDesign, spec_hash: str | None) -> dict:
@@ -183,7 +282,7 @@ def synth_document(des: SensingDesign, spec_hash: str | None) -> dict:
         "schedule": schedule_names(sp, des.schedule),
         "J": des.J, "J_lower": des.J_lower, "J_full": des.J_full,
         "usage": float(usage(sp, des.schedule).sum()),
-        "search": des.search,
+        "search": des.search, **certificate(des),
         "baselines": {name: {"J": J, "schedule": schedule_names(sp, s)}
                       for name, (s, J) in des.baselines.items()},
         "estimator_gains": [np.asarray(G).tolist() for G in des.filter.gains],
@@ -195,16 +294,24 @@ def synth_document(des: SensingDesign, spec_hash: str | None) -> dict:
     return doc
 
 
-def schedule_document(des: SensingDesign, spec_hash: str | None) -> dict:
+def schedule_document(des: SensingDesign, spec_hash: str | None, budget: dict | None = None) -> dict:
     """``tvlqg schedule --json``: the contract of issue 11 (``schedule``: N+1 lists of the
     sensor names read at step k; ``J`` exact, usage included; ``J_lower`` certified; the
-    baselines' costs and schedules)."""
+    baselines' costs and schedules), the certificate (:func:`certificate`), the budget given
+    (``budget``: time_limit, max_nodes, max_states; None where not given) and the search's
+    statistics."""
     sp = des.sp
     return {"tvlqg_version": __version__, "spec_hash": spec_hash, "name": sp.plant.name,
             "information": sp.information, "schedule": schedule_names(sp, des.schedule),
-            "J": des.J, "J_lower": des.J_lower, "J_full": des.J_full, "search": des.search,
+            "J": des.J, "J_full": des.J_full, **certificate(des), "search": des.search,
+            "budget": dict(budget or {}), "search_stats": des.stats,
             "baselines": {name: {"J": J, "schedule": schedule_names(sp, s)}
                           for name, (s, J) in des.baselines.items()}}
+
+
+def _label(des: SensingDesign) -> str:
+    """'optimal' only where the certificate proves it (as the schedule case), else 'best found'."""
+    return "optimal" if des.gap <= GAP_ROUNDING else "best found"
 
 
 def _other_pattern(sp: SensingProblem) -> SensingProblem | None:
@@ -247,17 +354,21 @@ class Sensors:
         """``tvlqg schedule``: the schedule, J, J_lower and the baselines (the contract of
         issue 11: ``--json`` has ``schedule`` as N+1 lists of names)."""
         sp = doc.sensing
-        if opts.gap is not None and sp.schedule is not None:
+        if opts.gap is not None:
+            if sp.schedule is None:
+                raise SpecError("--gap", NO_SEARCH)
             sp = replace(sp, schedule=replace(sp.schedule, search="gap" if opts.gap else "exact",
                                               gap=opts.gap or sp.schedule.gap))
-        des = design_sensing(sp, progress=sys.stderr)
+        budget = {"time_limit": opts.time_limit, "max_nodes": opts.max_nodes,
+                  "max_states": opts.max_states}
+        des = design_sensing(sp, progress=sys.stderr, cli=True, **budget)
         for line in synth_lines(des)[2:]:
             print(line)
         print("schedule by step: " + " ".join("+".join(n) or "-"
                                               for n in schedule_names(sp, des.schedule)))
-        write_json(opts, lambda: schedule_document(des, doc.spec_hash))
+        write_json(opts, lambda: schedule_document(des, doc.spec_hash, budget))
         if opts.plot:
-            entries = [("optimal", des.schedule, des.J)] + [
+            entries = [(_label(des), des.schedule, des.J)] + [
                 (name, s, J) for name, (s, J) in des.baselines.items()]
             plot_sensing_schedule(sp, des.filter, entries, opts.plot)
             print(f"wrote {opts.plot}")
@@ -268,7 +379,8 @@ class Sensors:
         same schedule in the other information pattern, each against its exact E[J]."""
         des = design_sensing(doc.sensing, progress=sys.stderr)
         sp = des.sp
-        label = "every sensor" if sp.schedule is None else "optimal schedule"
+        label = ("every sensor" if sp.schedule is None else "optimal schedule"
+                 if _label(des) == "optimal" else "best schedule found")
         cases = [(label, sp, des.schedule)]
         cases += [(f"{name} schedule", sp, s) for name, (s, _) in des.baselines.items()]
         other = _other_pattern(sp)

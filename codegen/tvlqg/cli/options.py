@@ -50,7 +50,8 @@ APPLIES = {
         "--law": (SENSOR,),
     }),
     "schedule": ((SCHEDULE, SENSORS), {
-        "--dominance": (SCHEDULE,), "--time-limit": (SCHEDULE,), "--max-nodes": (SCHEDULE,),
+        "--dominance": (SCHEDULE,), "--time-limit": (SCHEDULE, SENSORS),
+        "--max-nodes": (SCHEDULE, SENSORS),
         "--emit-c": (SCHEDULE,), "--verify-c": (SCHEDULE,),
         "--estimator": (SCHEDULE,), "--cc": (SCHEDULE,), "--force": (SCHEDULE,),
     }),

@@ -27,6 +27,7 @@ Sigma_k = P_{k|k} (measure first) or P_{k|k-1} (control first), Sigma_{N+1} = P_
 from __future__ import annotations
 
 import itertools
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -279,7 +280,8 @@ def allowed_masks(sp: SensingProblem) -> list[int]:
 
 @quiet
 def search_by_evaluation(sp: SensingProblem, gains: Gains | None = None,
-                         exhaustive_limit: int = 4096, max_sweeps: int = 50) -> EvaluatedSearch:
+                         exhaustive_limit: int = 4096, max_sweeps: int = 50,
+                         time_limit: float | None = None) -> EvaluatedSearch:
     """Search the schedule by the exact E[J] of :func:`evaluate_schedule` (any noise: with
     phi2 > 0 separation fails, so no stage cost is additive and more readings may cost more).
 
@@ -287,7 +289,10 @@ def search_by_evaluation(sp: SensingProblem, gains: Gains | None = None,
     search (coordinate descent over the steps, every allowed mask tried at each step, until a
     sweep improves nothing) from the best of all-on and the periodic schedules (a mask c at
     steps k = 0 mod P, P = 1..4, the cheapest allowed mask elsewhere). ``gains``: the law
-    (default: the coupled recursion's, synthesize(sp.plant))."""
+    (default: the coupled recursion's, synthesize(sp.plant)). ``time_limit`` (seconds, from the
+    call): no evaluation starts after it, save the first (so there is always a schedule), and
+    the result says ``timed_out``; ``J_lower`` does not depend on the search."""
+    deadline = None if time_limit is None else time.perf_counter() + time_limit
     p = sp.plant
     T = p.steps
     sol = coupled_riccati(p)
@@ -302,9 +307,14 @@ def search_by_evaluation(sp: SensingProblem, gains: Gains | None = None,
         count[0] += 1
         return evaluate_schedule(sp, s, gains).J
 
+    def out_of_time() -> bool:
+        return deadline is not None and count[0] > 0 and time.perf_counter() >= deadline
+
     if len(masks) ** T <= exhaustive_limit:
         best_s, best_J = None, np.inf
         for combo in itertools.product(masks, repeat=T):
+            if out_of_time():
+                return EvaluatedSearch(best_s, best_J, J_lower, count[0], False, {}, True)
             s = np.array(combo, dtype=np.int64)
             J = J_of(s)
             if J < best_J:
@@ -317,7 +327,11 @@ def search_by_evaluation(sp: SensingProblem, gains: Gains | None = None,
             s = np.full(T, cheapest, dtype=np.int64)
             s[::P] = c
             starts.setdefault(f"periodic P={P} mask={c}", s)
-    baselines = {name: (s, J_of(s)) for name, s in starts.items()}
+    baselines = {}
+    for name, s in starts.items():  # all_on first
+        if out_of_time():
+            break
+        baselines[name] = (s, J_of(s))
     name = min(baselines, key=lambda k: baselines[k][1])
     best_s, best_J = baselines[name][0].copy(), baselines[name][1]
     for _ in range(max_sweeps):
@@ -326,6 +340,9 @@ def search_by_evaluation(sp: SensingProblem, gains: Gains | None = None,
             for c in masks:
                 if c == best_s[k]:
                     continue
+                if out_of_time():
+                    return EvaluatedSearch(best_s, best_J, J_lower, count[0], False, baselines,
+                                           True)
                 s = best_s.copy()
                 s[k] = c
                 J = J_of(s)

@@ -82,6 +82,7 @@ from tvlqg.schedule.problem import SensorMode
 from tvlqg.schedule.riccati import ModeMaps, maps_for_modes, riccati_step
 from tvlqg.schedule.search import (NODE_LIMIT, TIME_LIMIT, GAP_ROUNDING, SearchStats,
                                    optimal_schedule, shortfall_text)
+from tvlqg.schedule.spec import check_node_sizes, check_state_sizes
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensing import CONTROL_FIRST, GAP, SensingProblem
 
@@ -243,6 +244,27 @@ def search_setup(sp: SensingProblem, stage_weight=None) -> SearchSetup:
                        for m in masks])
     offsets = J_full + usage + float(trace_weight(Qet, W))
     return SearchSetup(sp.information, masks, maps, cost, starts, offsets, J_full)
+
+
+def check_budget_memory(sp: SensingProblem, *, max_states: int | None = None,
+                        max_nodes: int | None = None, states_field: str = "max_states",
+                        nodes_field: str = "max_nodes") -> None:
+    """Refuse a relaxation state limit or a node cap per layer given for ``sp``'s search whose
+    work needs more memory than the limit (SpecError naming ``states_field`` or
+    ``nodes_field``), by the size checks of the schedule case (:mod:`tvlqg.schedule.spec`)
+    with this search's sizes: K allowed masks, T = N+1 (control first) or N steps."""
+    if max_states is None and max_nodes is None:
+        return
+    masks = allowed_masks(sp)
+    p = sp.plant
+    n, m, K = p.n, p.m, len(masks)
+    T = p.steps - (0 if sp.information == CONTROL_FIRST else 1)
+    rows = sum(len(_rows(sp, int(mask))) for mask in masks)
+    states = DEFAULT_STATES if max_states is None else max_states
+    if max_states is not None:
+        check_state_sizes(n, K, rows, m, T, states, states_field)
+    if max_nodes is not None:
+        check_node_sizes(n, K, rows, m, T, max_nodes, states, nodes_field)
 
 
 def _filtered_start(X: np.ndarray, C: np.ndarray, V: np.ndarray) -> np.ndarray:

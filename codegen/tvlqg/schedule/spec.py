@@ -191,17 +191,29 @@ def _check_sizes(n: int, modes: int | None, m: int, horizon: int, max_states: in
 
 def check_max_states(problem: ScheduleProblem, max_states: int, field: str) -> None:
     """The size check again for a state limit given elsewhere (``--max-states``)."""
-    _check_sizes(problem.n, problem.K, problem.B.shape[1], problem.horizon, max_states, field,
-                 rows=sum(mode.p for mode in problem.modes))
+    check_state_sizes(problem.n, problem.K, sum(mode.p for mode in problem.modes),
+                      problem.B.shape[1], problem.horizon, max_states, field)
 
 
 def check_max_nodes(problem: ScheduleProblem, max_nodes: int, max_states: int,
                     field: str) -> None:
     """Refuse a node cap per layer (``--max-nodes``) whose layers, with the rest of the work,
     need more memory than the limit (:func:`tvlqg.common.limits.schedule_search_work`)."""
-    rows = sum(mode.p for mode in problem.modes)
-    n, K, T = problem.n, problem.K, problem.horizon
-    work = (limits.schedule_work(n, K, rows, problem.B.shape[1], T, max_states)
+    check_node_sizes(problem.n, problem.K, sum(mode.p for mode in problem.modes),
+                     problem.B.shape[1], problem.horizon, max_nodes, max_states, field)
+
+
+def check_state_sizes(n: int, K: int, rows: int, m: int, T: int, max_states: int,
+                      field: str) -> None:
+    """:func:`check_max_states` by the sizes: n states, K modes with ``rows`` sensor rows in
+    all, m inputs, T steps searched (also the sensing search's, tvlqg.schedule.sensing_search)."""
+    _check_sizes(n, K, m, T, max_states, field, rows=rows)
+
+
+def check_node_sizes(n: int, K: int, rows: int, m: int, T: int, max_nodes: int,
+                     max_states: int, field: str) -> None:
+    """:func:`check_max_nodes` by the sizes (as :func:`check_state_sizes`)."""
+    work = (limits.schedule_work(n, K, rows, m, T, max_states)
             + limits.schedule_search_work(n, K, T, max_nodes))
     limits.check(field, f"up to {max_nodes} search nodes per layer over {T} steps (n = {n}, "
                         f"{K} modes) need", work)
