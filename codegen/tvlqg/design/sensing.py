@@ -250,7 +250,9 @@ class EvaluatedSearch:
     ``J_lower`` a certified lower bound on the cost of any policy with any allowed schedule:
     J* + tr(P_0 x0_cov) (full information) + (N+1) x the cheapest allowed mask's usage.
     ``exhaustive``: every allowed schedule was evaluated (then ``schedule`` is the best within
-    the class); ``baselines``: name -> (schedule, J) of the starting points."""
+    the class); ``baselines``: name -> (schedule, J) of the starting points evaluated;
+    ``timed_out``: the time limit stopped the search (``schedule`` is the best of the schedules
+    evaluated by then; ``J_lower`` holds all the same)."""
 
     schedule: np.ndarray
     J: float
@@ -258,6 +260,7 @@ class EvaluatedSearch:
     evaluations: int
     exhaustive: bool
     baselines: dict
+    timed_out: bool = False
 
 
 def allowed_masks(sp: SensingProblem) -> list[int]:
@@ -290,8 +293,9 @@ def search_by_evaluation(sp: SensingProblem, gains: Gains | None = None,
     sweep improves nothing) from the best of all-on and the periodic schedules (a mask c at
     steps k = 0 mod P, P = 1..4, the cheapest allowed mask elsewhere). ``gains``: the law
     (default: the coupled recursion's, synthesize(sp.plant)). ``time_limit`` (seconds, from the
-    call): no evaluation starts after it, save the first (so there is always a schedule), and
-    the result says ``timed_out``; ``J_lower`` does not depend on the search."""
+    call): no evaluation starts after it, save the first (the richest allowed mask at every
+    step, so there is always a schedule), and the result says ``timed_out``; ``J_lower`` does
+    not depend on the search."""
     deadline = None if time_limit is None else time.perf_counter() + time_limit
     p = sp.plant
     T = p.steps
@@ -312,7 +316,7 @@ def search_by_evaluation(sp: SensingProblem, gains: Gains | None = None,
 
     if len(masks) ** T <= exhaustive_limit:
         best_s, best_J = None, np.inf
-        for combo in itertools.product(masks, repeat=T):
+        for combo in itertools.product(masks[::-1], repeat=T):  # all-on first
             if out_of_time():
                 return EvaluatedSearch(best_s, best_J, J_lower, count[0], False, {}, True)
             s = np.array(combo, dtype=np.int64)
