@@ -25,6 +25,7 @@ import numpy as np
 
 from tvlqg.c.controller import GeneratedController, render_controller
 from tvlqg.cases.state_feedback import WINDOW, held, window_problem
+from tvlqg.common.errors import SpecError
 from tvlqg.common.outputs import check_folder, write_tree_atomic
 from tvlqg.common.reprs import compact_repr
 from tvlqg.design.expected_cost import average_cost, expected_cost
@@ -233,7 +234,9 @@ class Design:
                               paths=paths, seed=seed)
 
 
-def synthesize(problem: Problem | SensingProblem) -> Design | SensingResult:
+def synthesize(problem: Problem | SensingProblem, *, time_limit: float | None = None,
+               max_nodes: int | None = None,
+               max_states: int | None = None) -> Design | SensingResult:
     """The optimal law of ``problem`` (seed 000, Theorem 2; stationary for an infinite horizon);
     with sensors, the law on the estimate, the schedule and the estimator of issue 11
     (:func:`tvlqg.cases.sensors.design_sensing`, what ``tvlqg synth`` and ``tvlqg schedule``
@@ -245,6 +248,13 @@ def synthesize(problem: Problem | SensingProblem) -> Design | SensingResult:
         From :func:`tvlqg.make_problem`, :func:`tvlqg.load_spec` or
         :func:`tvlqg.from_statespace`; with sensors from :func:`tvlqg.make_sensing` or
         :func:`tvlqg.load_problem`.
+    time_limit : float, optional
+        A SensingProblem with a schedule to search: stop the search after this many seconds
+        with the best schedule found and its certified ``J_lower`` (``stopped_by``,
+        ``gap_reached`` on the result), as ``tvlqg schedule --time-limit``.
+    max_nodes, max_states : int, optional
+        The same, additive noise only: search nodes kept per layer and states of the
+        lower-bound relaxation (``--max-nodes``, ``--max-states``).
 
     Returns
     -------
@@ -258,8 +268,14 @@ def synthesize(problem: Problem | SensingProblem) -> Design | SensingResult:
         its quantity and step), or, for an infinite horizon, a closed loop that no law makes
         mean-square stable (with the reason).
     tvlqg.common.errors.SpecError
-        A problem with sensors and an infinite horizon.
+        A problem with sensors and an infinite horizon; a budget for a problem with nothing
+        to search, out of range, or larger than the memory limit (named: ``max_nodes``).
     """
+    budget = {"time_limit": time_limit, "max_nodes": max_nodes, "max_states": max_states}
     if isinstance(problem, SensingProblem):
-        return SensingResult(problem=problem, design=design_sensing(problem))
+        return SensingResult(problem=problem, design=design_sensing(problem, **budget))
+    for name, value in budget.items():
+        if value is not None:
+            raise SpecError(name, "applies to a problem with sensors and a schedule to search "
+                                  "(a SensingProblem), not to state feedback")
     return Design(problem=problem, gains=synthesize_gains(problem))

@@ -145,6 +145,26 @@ class SensingResult:
             object.__setattr__(self, key, value)
 
     @property
+    def requested_gap(self) -> float:
+        """The relative gap the search was asked for (0: optimality)."""
+        return self.design.requested_gap
+
+    @property
+    def gap(self) -> float:
+        """The certified relative gap (J - J_lower) / J."""
+        return self.design.gap
+
+    @property
+    def gap_reached(self) -> bool:
+        """The certified gap meets the requested one."""
+        return self.design.gap_reached
+
+    @property
+    def stopped_by(self) -> str | None:
+        """The budget that stopped the search ("time limit", "node limit"), None if none did."""
+        return self.design.stopped_by
+
+    @property
     def schedule_names(self) -> list[list[str]]:
         """N+1 lists of the names of the sensors read at step k."""
         return schedule_names(self.problem, self.design.schedule)

@@ -336,6 +336,15 @@ class GeneratedSensing:
                 f"flash: {self.table_bytes} bytes of tables"]
 
 
+def _design_noting_shortfall(sp: SensingProblem) -> SensingDesign:
+    """The design, and the shortfall line on stdout when a budget (the default node cap) cut
+    the search short of the spec's gap: simulate, generate and verify say so too."""
+    des = design_sensing(sp, progress=sys.stderr)
+    if des.stopped_by and des.shortfall():
+        print(des.shortfall())
+    return des
+
+
 class Sensors:
     name = SENSORS
     commands = ("synth", "simulate", "generate", "verify", "schedule")
@@ -377,7 +386,7 @@ class Sensors:
     def simulate(self, doc: SpecDocument, opts: Options) -> int:
         """Monte Carlo of the design's closed loop and of the baselines' schedules, and the
         same schedule in the other information pattern, each against its exact E[J]."""
-        des = design_sensing(doc.sensing, progress=sys.stderr)
+        des = _design_noting_shortfall(doc.sensing)
         sp = des.sp
         label = ("every sensor" if sp.schedule is None else "optimal schedule"
                  if _label(des) == "optimal" else "best schedule found")
@@ -411,7 +420,7 @@ class Sensors:
                                               f"{' or '.join(PAST_HORIZON)}, got {past!r}")
         mode = opts.estimator or DEFAULT_ESTIMATOR
         prefix = opts.prefix or doc.sensing.plant.name
-        des = design_sensing(doc.sensing, progress=sys.stderr)
+        des = _design_noting_shortfall(doc.sensing)
         return des, scalar, past, mode, prefix
 
     def generate(self, doc: SpecDocument, out_dir, opts: Options) -> GeneratedSensing:
