@@ -201,10 +201,10 @@ def design_sensing(sp: SensingProblem, progress=None, *, time_limit: float | Non
                                    max_states=DEFAULT_STATES if max_states is None else max_states)
         schedule, J, J_lower, J_full = res.schedule, res.J, res.J_lower, res.J_full
         requested, stopped_by, stats = res.requested_gap, res.stopped_by, dict(res.stats)
-        search = "exact" if res.J_lower >= res.J else f"certified gap {res.gap:.2e}"
+        proved = res.gap <= GAP_ROUNDING  # as gap_reached for a requested gap of 0
+        search = "exact" if proved else f"certified gap {res.gap:.2e}"
         if stopped_by:
-            search = (f"exact (proved though the {stopped_by} stopped the search)"
-                      if res.J_lower >= res.J else
+            search = (f"exact (proved though the {stopped_by} stopped the search)" if proved else
                       f"best found, certified gap {res.gap:.2e} (the {stopped_by} stopped the "
                       "search)")
         baselines = {name: (b.schedule, b.J) for name, b in res.baselines.items()}
