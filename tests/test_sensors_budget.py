@@ -193,10 +193,18 @@ def test_schedule_cli_time_limit_with_multiplicative_noise(tmp_path, capsys):
     res = json.loads(out.read_text())
     assert status == 0 and res["stopped_by"] is None
     assert res["J"] == pytest.approx(min(every.values()), rel=1e-12)
-    # the full-information bound is all it has: the gap 0 asked for is not certified, and it says
-    assert not res["gap_reached"] and res["J_lower"] < res["J"]
-    assert (f"requested optimality (gap 0) not reached: certified gap {res['gap']:.3g}"
-            in stdout.splitlines())
+    # every schedule evaluated: optimal among the law's schedules (proof by enumeration), though
+    # the full-information bound, the only J_lower it has, stays below J
+    assert res["gap_reached"] and res["proof"] == "enumeration" and res["J_lower"] < res["J"]
+    assert res["search_stats"]["exhaustive"] and "not reached" not in stdout
+    # more schedules than the exhaustive limit: local search, not proved, and it says why
+    path = _spec(tmp_path, horizon=7, **MULTIPLICATIVE)
+    status, stdout, err = _run(["schedule", path, "--json", out, "-q"], capsys)
+    res = json.loads(out.read_text())
+    assert status == 0 and not res["search_stats"]["exhaustive"] and res["proof"] is None
+    assert not res["gap_reached"] and res["stopped_by"] is None
+    assert (f"requested optimality (gap 0) not reached: certified gap {res['gap']:.3g} (local "
+            "search, certified only against full information)") in stdout.splitlines()
 
 
 NO_SCHEDULE = "does not apply to a spec without a [schedule] table"

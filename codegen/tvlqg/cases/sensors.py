@@ -98,13 +98,32 @@ class SensingDesign:
         return certified_gap(self.J, self.J_lower)
 
     @property
+    def enumerated(self) -> bool:
+        """Multiplicative noise: every allowed schedule was evaluated with the law (no budget
+        cut it), so the schedule is optimal among the law's schedules, whatever J_lower (full
+        information, all laws) says."""
+        return bool(self.stats.get("exhaustive")) and self.stopped_by is None
+
+    @property
     def gap_reached(self) -> bool:
-        """The certified gap meets the requested one (up to rounding)."""
-        return self.gap <= self.requested_gap + GAP_ROUNDING
+        """The certified gap meets the requested one (up to rounding), or the search
+        enumerated every schedule (:attr:`enumerated`)."""
+        return self.enumerated or self.gap <= self.requested_gap + GAP_ROUNDING
+
+    @property
+    def proof(self) -> str | None:
+        """How the requested gap was met: "bound" (J_lower), "enumeration", or None."""
+        if self.gap <= self.requested_gap + GAP_ROUNDING:
+            return "bound"
+        return "enumeration" if self.enumerated else None
 
     def shortfall(self) -> str | None:
         """One line when the requested gap was not reached (None when it was)."""
-        return shortfall_text(self.requested_gap, self.gap, self.stopped_by)
+        if self.gap_reached:
+            return None
+        reason = self.stopped_by or ("local search, certified only against full information"
+                                     if not self.additive else None)
+        return shortfall_text(self.requested_gap, self.gap, reason)
 
 
 def additive(sp: SensingProblem) -> bool:
@@ -268,9 +287,11 @@ def synth_lines(des: SensingDesign) -> list[str]:
 
 def certificate(des: SensingDesign) -> dict:
     """The search's certificate in the JSON documents: J_lower, the certified gap, the gap
-    requested, whether it was reached and the budget that stopped the search (None: none)."""
+    requested, whether it was reached and how ("bound": the gap to J_lower; "enumeration":
+    multiplicative noise, every allowed schedule evaluated with the law; None: not reached),
+    and the budget that stopped the search (None: none)."""
     return {"J_lower": des.J_lower, "gap": des.gap, "requested_gap": des.requested_gap,
-            "gap_reached": des.gap_reached, "stopped_by": des.stopped_by}
+            "gap_reached": des.gap_reached, "proof": des.proof, "stopped_by": des.stopped_by}
 
 
 def synth_document(des: SensingDesign, spec_hash: str | None) -> dict:
