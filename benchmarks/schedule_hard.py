@@ -1,6 +1,6 @@
 """Benchmark: the hard family of schedule searches (issue 13), gap reached vs time.
 
-    nice .venv/bin/python benchmarks/schedule_hard.py [--quick] [--search-limit 60]
+    nice .venv/bin/python benchmarks/schedule_hard.py [--quick] [--limits 5,10,30]
 
 Instances: tests/schedule_instances.py hard_problem(seed, n = 6, K, T) (A near the identity with
 a slow drift and a weakly observable mode, sensors whose noise and price span orders of
@@ -12,14 +12,15 @@ magnitude, uncorrelated noise). Per instance, CPU-time checkpoints of one anytim
   local search from the best of greedy / periodic / rollout / rounded relaxation (5 s, kicks)
   count-split information bound (count_split_bound, 20 s)
 
-and, for comparison, the search on this branch's main (search.optimal_schedule, gap 0.05) in a
-child process stopped after --search-limit seconds. Gaps are (incumbent - bound) / incumbent.
+and the search as `tvlqg schedule --gap 0.05 --time-limit L` runs it (search.optimal_schedule,
+which runs the local search and the information bound itself on such instances) for each L of
+--limits, against the tree search alone (those tools switched off) in the same run. Gaps are
+(incumbent - bound) / incumbent.
 """
 
 from __future__ import annotations
 
 import argparse
-import multiprocessing as mp
 import sys
 import time
 from pathlib import Path
@@ -36,27 +37,24 @@ from tvlqg.schedule.costs import evaluate_schedules, filtering_cost  # noqa: E40
 from tvlqg.schedule.heuristics import (best_periodic, greedy_schedule, local_search,  # noqa: E402
                                        rollout_schedule)
 from tvlqg.schedule.riccati import mode_maps  # noqa: E402
+import tvlqg.schedule.search as search_module  # noqa: E402
 from tvlqg.schedule.search import optimal_schedule  # noqa: E402
 
 
-def _search(args, out):
-    seed, n, K, T = args
+@single_threaded
+def anytime(case, limit: float, tools: bool):
+    """The search as `tvlqg schedule --gap 0.05 --time-limit LIMIT` runs it, with the hard-instance
+    tools (local search, information bound; schedule/search.py) or without them (baseline)."""
+    seed, n, K, T = case
     P = hard_problem(seed, n, K, T)
-    r = single_threaded(optimal_schedule)(mode_maps(P), filtering_cost(P), P.Q0, gap=0.05)
-    out.put((r.cost, r.lower_bound, r.stats.seconds))
-
-
-def run_search(case, limit):
-    q = mp.get_context("fork").Queue()
-    proc = mp.get_context("fork").Process(target=_search, args=(case, q))
-    t0 = time.perf_counter()
-    proc.start()
-    proc.join(limit)
-    if proc.is_alive():
-        proc.terminate()
-        proc.join()
-        return None, time.perf_counter() - t0
-    return q.get(), time.perf_counter() - t0
+    saved = search_module._hard_instance_tools
+    if not tools:
+        search_module._hard_instance_tools = lambda *args: -np.inf
+    try:
+        r = optimal_schedule(mode_maps(P), filtering_cost(P), P.Q0, gap=0.05, time_limit=limit)
+    finally:
+        search_module._hard_instance_tools = saved
+    return r.cost, r.lower_bound, r.gap, r.stats.seconds
 
 
 @single_threaded
@@ -105,8 +103,10 @@ def pipeline(case):
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--search-limit", type=float, default=60.0)
+    ap.add_argument("--limits", default="5,10,30",
+                    help="time limits of the search runs, seconds (comma separated)")
     a = ap.parse_args(argv)
+    limits = [float(x) for x in a.limits.split(",")]
     cases = [(0, 6, 4, 60)] if a.quick else [(0, 6, 5, 100), (1, 6, 5, 100), (2, 6, 4, 110),
                                              (3, 6, 6, 120)]
     summary = []
@@ -117,20 +117,21 @@ def main(argv=None):
         for stage, secs, up, lo in rows:
             gap = (up - lo) / up if np.isfinite(lo) else float("nan")
             print(f"  {stage:<34} {secs:7.2f} {up:11.5g} {lo:12.5g} {gap:7.3f}")
-        res, wall = run_search(case, a.search_limit)
         final = rows[-1]
-        if res is None:
-            print(f"  optimal_schedule(gap=0.05): not done after {wall:.0f} s (stopped)")
-            search = "> %.0f s" % a.search_limit
-        else:
-            sc, sl, ss = res
-            print(f"  optimal_schedule(gap=0.05): {ss:.1f} s, cost {sc:.5g}, bound {sl:.5g}, "
-                  f"gap {(sc - sl) / sc:.3f}")
-            search = f"{ss:.0f} s, gap {(sc - sl) / sc:.3f}"
+        search = []
+        for limit in limits:
+            with_tools = anytime(case, limit, True)
+            without = anytime(case, limit, False)
+            print(f"  search gap 0.05, --time-limit {limit:g}: with the tools cost "
+                  f"{with_tools[0]:.5g}, bound {with_tools[1]:.5g}, gap {with_tools[2]:.3f}; "
+                  f"tree search alone cost {without[0]:.5g}, bound {without[1]:.5g}, "
+                  f"gap {without[2]:.3f}", flush=True)
+            search.append(f"{limit:g} s: {100 * with_tools[2]:.1f}% ({100 * without[2]:.1f}%)")
+        search = "; ".join(search)
         summary.append((case, g_cost / final[2] - 1, p_cost / final[2] - 1, suffix_gap,
                         (final[2] - final[3]) / final[2], final[1], search))
     print("\n| seed | K | T | greedy vs best | periodic vs best | suffix-bound gap | final gap "
-          "| cpu s | search gap 0.05 |")
+          "| cpu s | search, gap 0.05, certified gap at the time limit (tree search alone) |")
     print("|---:|---:|---:|---:|---:|---:|---:|---:|---|")
     for case, gr, pe, sg, fg, secs, search in summary:
         print(f"| {case[0]} | {case[2]} | {case[3]} | +{100 * gr:.1f}% | +{100 * pe:.1f}% | "
