@@ -9,6 +9,7 @@ import pytest
 from matplotlib.figure import Figure
 
 import tvlqg
+from tvlqg.common.errors import SpecError
 from tvlqg.cases.state_feedback import held, window_problem
 from tvlqg.design.expected_cost import expected_cost
 
@@ -53,3 +54,18 @@ def test_infinite_horizon_design():
     assert abs(r.mean - exact) < 4 * r.stderr
     assert exact / steps == pytest.approx(d.average_cost, rel=0.05)  # x_0 = 0: a short transient
     np.testing.assert_array_equal(d.Kx, d.gains.Kx)
+
+
+def test_generate_and_verify_take_the_step(design):
+    """The specialised step is the default (no descriptor in flash), the generic one is asked
+    for by name (it has one), both verify bit for bit, and a wrong word is refused naming
+    ``step``."""
+    special, generic = design.generate(), design.generate(step="generic")
+    assert special.memory.descriptor_bytes["ILP32"] == 0
+    assert generic.memory.descriptor_bytes["ILP32"] > 0
+    assert special.files["fopdt.c"] != generic.files["fopdt.c"]
+    report = design.verify(scalar="float", step="generic", paths=2)
+    assert report.ok and report.max_ulp == 0
+    for call in (design.generate, design.verify):
+        with pytest.raises(SpecError, match="^step: expected one of"):
+            call(step="fast")

@@ -36,8 +36,10 @@ from tvlqg.evaluate.simulate import MonteCarloResult, gains_law, simulate as run
 from tvlqg.api.sensing import SensingResult, load_problem, make_sensing
 from tvlqg.cases.sensors import design_sensing
 from tvlqg.spec.document import CODEGEN_DEFAULTS
+from tvlqg.spec import fields as sf
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensing import SensingProblem
+from tvlqg.tables.controller import DEFAULT_STEP, STEPS
 from tvlqg.verify.controller import VerifyReport, verify_problem
 from tvlqg.verify.harness import HostRunner
 
@@ -162,7 +164,7 @@ class Design:
 
     def generate(self, out_dir: str | Path | None = None, *, scalar: str = "double",
                  past_horizon: str | None = None, prefix: str | None = None,
-                 force: bool = False) -> GeneratedController:
+                 step: str = DEFAULT_STEP, force: bool = False) -> GeneratedController:
         """The C99 controller (header, const tables, runtime, CMake and make fragments).
 
         Parameters
@@ -175,6 +177,9 @@ class Design:
             What the C step does past the horizon (default: the spec default, "error").
         prefix : str, optional
             C identifier prefix (default: the problem's name).
+        step : {"specialised", "generic"}
+            The step specialised to the problem's sizes (default), or the shared runtime's
+            generic step (for builds with many controllers).
         force : bool
             Replace a non-empty ``out_dir``.
 
@@ -189,16 +194,17 @@ class Design:
             A bad option or output folder, or a prefix that is not a valid C name.
         """
         past = past_horizon or CODEGEN_DEFAULTS["past_horizon"]
+        sf.choice(step, "step", STEPS)
         out = None if out_dir is None else check_folder(out_dir, force=force)
         gen = render_controller(self.problem, self._gains_for(past), scalar=scalar,
-                                past_horizon=past, prefix=prefix)
+                                past_horizon=past, prefix=prefix, step=step)
         if out is not None:
             write_tree_atomic(gen.files, out, force=force)
         return gen
 
     def verify(self, *, scalar: str = "double", past_horizon: str | None = None,
                cc: str = "gcc", paths: int = 4, steps: int | None = None,
-               seed: int = 0) -> VerifyReport:
+               seed: int = 0, step: str = DEFAULT_STEP) -> VerifyReport:
         """Compile the generated C with the strict flags and replay it against the golden
         model: every u_k and status compared bit for bit.
 
@@ -215,6 +221,8 @@ class Design:
             Steps per path (default: the horizon and a few past it).
         seed : int
             Seed of the random paths.
+        step : {"specialised", "generic"}
+            As in :meth:`generate`.
 
         Returns
         -------
@@ -229,9 +237,10 @@ class Design:
             The compiler is missing or the build fails.
         """
         past = past_horizon or CODEGEN_DEFAULTS["past_horizon"]
+        sf.choice(step, "step", STEPS)
         return verify_problem(self.problem, self._gains_for(past), scalar=scalar,
                               past_horizon=past, runner=HostRunner(cc), steps=steps,
-                              paths=paths, seed=seed)
+                              paths=paths, seed=seed, step=step)
 
 
 def synthesize(problem: Problem | SensingProblem, *, time_limit: float | None = None,
