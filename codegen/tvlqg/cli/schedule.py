@@ -1,5 +1,6 @@
-"""`tvlqg schedule SPEC [--json OUT] [--plot FILE.png]`: the optimal sensor schedule of a
-[schedule] spec (seed 001), its cost, the baselines' costs and the search statistics."""
+"""`tvlqg schedule SPEC [--json OUT] [--plot FILE.png]`: the optimal sensor schedule of a spec
+with [[sensors]] and [schedule] (seed 001; with delays, issue 11), its cost, the certified gap,
+the baselines' costs and the search statistics."""
 
 from __future__ import annotations
 
@@ -14,18 +15,22 @@ from tvlqg.common.outputs import check_outputs
 from tvlqg.schedule.spec import DOMINANCE
 
 DESCRIPTION = """\
-Find the optimal sensor-activation schedule of a spec with a [schedule] table (seed 001): which
-sensors to read at each step, trading usage cost against estimation (and control) cost. An exact
-branch and bound with a certified lower bound; prints the schedule, its cost, the costs of the
-greedy, periodic and evenly spaced baselines and the search statistics. Optionally writes the C
-estimator-controller for the schedule and replays it against the golden model.
+Find the optimal sensor-activation schedule of a spec with [[sensors]] and a [schedule] table:
+which sensors to read at each step, trading usage cost against estimation and control cost, for
+plants with input delays too (issue 11; seed 001's case without delays included). With additive
+noise an exact branch and bound with a certified lower bound (or a certified --gap); with
+multiplicative noise a search by exact evaluation of E[J]. --time-limit and --max-nodes make it
+anytime: it stops with the best schedule found, its exact cost and the certified gap, and says
+when the requested gap was not reached. Prints the schedule, its cost, the greedy, periodic and
+evenly spaced baselines and the search statistics; optionally writes the C controller for the
+schedule and replays it against the golden model.
 """
 
 
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser("schedule", help="optimal sensor-activation schedule",
                               description=DESCRIPTION)
-    p.add_argument("spec", help="schedule spec (.toml or .json with a [schedule] table)")
+    p.add_argument("spec", help="spec (.toml or .json) with [[sensors]] and a [schedule] table")
     p.add_argument("--json", metavar="OUT", help="also write the result as JSON")
     p.add_argument("--plot", metavar="FILE.png",
                    help="also plot tr(Qf) over time and the activation times to a PNG file")
