@@ -3,10 +3,16 @@ conditioning, and the Kalman gain of eq. (27) against the conditional mean."""
 
 from __future__ import annotations
 
-import numpy as np
+import dataclasses
 
-from schedule_instances import random_problem
-from tvlqg.schedule.riccati import covariance_trajectory, kalman_gain, mode_maps
+import numpy as np
+import pytest
+
+from schedule_instances import hard_problem, random_problem
+from tvlqg.common.errors import SynthesisError
+from tvlqg.common.numerics import NonFiniteError
+from tvlqg.schedule.riccati import (covariance_trajectory, kalman_gain, maps_for_modes, mode_maps,
+                                    riccati_step, step_all_modes, step_modes)
 
 
 def _batch_prediction_covariance(P, schedule):
@@ -64,3 +70,68 @@ def test_kalman_gain_is_the_conditional_mean_map():
         assert np.allclose(K @ cov_yy, cov_xy, rtol=1e-12)
         # the printed eq. (27) (no inverse) is a different matrix
         assert not np.allclose(cov_xy @ cov_yy, K, rtol=1e-3)
+
+
+def _step(maps, u, Q, t=None):
+    """The step written out (eq. 25), mode by mode: the reference for the fast paths."""
+    return riccati_step(maps.A, maps.MQM, maps.C[u], maps.S[u], maps.R[u], Q, t)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_fast_paths_equal_the_step_written_out(seed):
+    """covariance_trajectory, step_all_modes and step_modes (one product Z = E Q E' + N per mode,
+    modes padded to one batched solve) against riccati_step, to rounding."""
+    n, K = [(2, 2), (3, 3), (6, 4), (8, 5)][seed % 4]
+    P = (hard_problem(seed, n=n, K=K, horizon=40) if seed >= 8
+         else random_problem(seed, n, K, 40, correlated=seed % 2 == 0))
+    maps = mode_maps(P)
+    rng = np.random.default_rng(seed)
+    sched = rng.integers(0, K, 40)
+    ref = [P.Q0]
+    for t, u in enumerate(sched):
+        ref.append(_step(maps, u, ref[-1], t))
+    ref = np.array(ref)
+    scale = np.abs(ref).max()
+    assert np.abs(covariance_trajectory(maps, P.Q0, sched) - ref).max() <= 1e-12 * scale
+    Qs = ref[1:13]
+    every = np.stack([_step(maps, u, Qs) for u in range(K)], axis=-3)
+    assert np.abs(step_all_modes(maps, Qs, 3) - every).max() <= 1e-12 * scale
+    assert np.abs(step_all_modes(maps, Qs[0]) - every[0]).max() <= 1e-12 * scale
+    modes = rng.integers(0, K, len(Qs))
+    mixed = np.stack([every[i, u] for i, u in enumerate(modes)])
+    assert np.abs(step_modes(maps, Qs, modes, 3) - mixed).max() <= 1e-12 * scale
+    assert np.abs(step_modes(maps, Qs, np.full(len(Qs), K - 1)) - every[:, K - 1]).max() <= \
+        1e-12 * scale
+
+
+def test_fast_paths_raise_the_errors_of_the_step_written_out():
+    """A failed check in a fast path redoes the step by riccati_step: the same error, same t."""
+    P = random_problem(1, 3, 3, 8)
+    big = maps_for_modes(1e60 * P.A, P.M, P.Qv, P.modes)
+    Q, ref = P.Q0, None
+    for t in range(8):
+        try:
+            Q_next = _step(big, 1, Q, t)
+        except NonFiniteError as err:
+            ref = err
+            break
+        Q = Q_next
+    assert ref is not None and 0 < ref.k < 8  # overflows at Qf(t) or V, not at the start
+    with pytest.raises(NonFiniteError) as got:
+        covariance_trajectory(big, P.Q0, [1] * 8)
+    assert str(got.value) == str(ref)
+    with pytest.raises(NonFiniteError) as got:
+        step_modes(big, Q[None], [1], t)
+    assert str(got.value) == str(ref)
+    with pytest.raises(NonFiniteError) as every:  # mode by mode, mode 0 first
+        [_step(big, u, Q, t) for u in range(big.K)]
+    with pytest.raises(NonFiniteError) as got:
+        step_all_modes(big, Q, t)
+    assert str(got.value) == str(every.value)
+    # a singular innovation covariance: C Q C' + N Qv N' = 0 with Q = 0, N = 0
+    silent = tuple(dataclasses.replace(m, N=0 * m.N) for m in P.modes)
+    zero = maps_for_modes(P.A, 0 * P.M, P.Qv, silent)
+    with pytest.raises(SynthesisError, match="singular at t = 0"):
+        covariance_trajectory(zero, np.zeros((3, 3)), [1, 2])
+    with pytest.raises(SynthesisError, match="singular at t = 2"):
+        step_all_modes(zero, np.zeros((3, 3)), 2)

@@ -3,13 +3,26 @@ Kalman predictor gain (eq. 27, with the inverse that the printed formula drops),
 control Riccati recursion of section IV (eq. 73, with Qc(t+1) where the print has Qc(t1)).
 
 All functions work on stacks of matrices (leading batch axes) so a search layer is one call.
+
+Fast path: per mode u, E_u = [A; C_u] and the joint noise covariance N_u = [[M Qv M', S_u],
+[S_u', R_u]] are formed once; then Z = E_u Q E_u' + N_u holds A Q A' + M Qv M' (upper left),
+G = A Q C' + S (upper right) and V = C Q C' + R (lower right), and f_FR(Q, u) is the Schur
+complement Z11 - Z12 Z22^{-1} Z12' (eq. 25): three products per mode instead of seven, with
+the same sums, so the result agrees with the step written out to rounding. For every mode at
+once (:func:`step_all_modes`) the modes are padded to the most rows p_max: the extra rows of
+E are zero and the extra block of N is the identity, which leaves the Schur complement
+unchanged (its block of Z22 is I, of Z12 zero) and makes all modes one batched solve. The
+checks (finite V and Qf, nonnegative variances) run once per call; if one fails, or the solve
+does, the step is redone by :func:`riccati_step`, so the error raised is the same.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
+from scipy.linalg import lapack
 
 from tvlqg.common.errors import SynthesisError
 from tvlqg.common.numerics import check_finite, quiet
@@ -36,6 +49,45 @@ class ModeMaps:
     @property
     def K(self) -> int:
         return len(self.C)
+
+    @cached_property
+    def joint(self) -> "_Joint":
+        """The time-invariant constants of the fast path (module doc), built once."""
+        return _Joint.build(self)
+
+
+@dataclass(frozen=True)
+class _Joint:
+    """E_u = [A; C_u], E_u', N_u per mode, and the same padded to p_max rows: E (K, n+p, n),
+    E' (K, n, n+p), N (K, n+p, n+p) (module doc)."""
+
+    n: int
+    p_max: int
+    E: tuple[np.ndarray, ...]
+    ET: tuple[np.ndarray, ...]
+    N: tuple[np.ndarray, ...]
+    E_pad: np.ndarray
+    ET_pad: np.ndarray
+    N_pad: np.ndarray
+
+    @staticmethod
+    def build(maps: "ModeMaps") -> "_Joint":
+        n, K = maps.A.shape[0], maps.K
+        p_max = max(C.shape[0] for C in maps.C)
+        E, N = [], []
+        E_pad = np.zeros((K, n + p_max, n))
+        N_pad = np.zeros((K, n + p_max, n + p_max))
+        for u in range(K):
+            C, S, R = maps.C[u], maps.S[u], maps.R[u]
+            p = C.shape[0]
+            E.append(np.ascontiguousarray(np.vstack([maps.A, C])))
+            N.append(np.block([[maps.MQM, S], [S.T, R]]) if p else maps.MQM.copy())
+            E_pad[u, :n + p] = E[u]
+            N_pad[u, :n + p, :n + p] = N[u]
+            N_pad[u, n + p:, n + p:] = np.eye(p_max - p)
+        return _Joint(n=n, p_max=p_max, E=tuple(E), ET=tuple(np.ascontiguousarray(e.T) for e in E),
+                      N=tuple(N), E_pad=E_pad, ET_pad=np.ascontiguousarray(np.swapaxes(E_pad, 1, 2)),
+                      N_pad=N_pad)
 
 
 def mode_maps(problem: ScheduleProblem) -> ModeMaps:
@@ -121,29 +173,105 @@ def kalman_gain(A: np.ndarray, C: np.ndarray, S: np.ndarray, R: np.ndarray,
     return K, V
 
 
+def _schur(Z: np.ndarray, n: int) -> np.ndarray | None:
+    """Z11 - Z12 Z22^{-1} Z12', symmetrised, for a stack Z (..., n+p, n+p); None if a check of
+    :func:`riccati_step` would fail (then the caller redoes the step there)."""
+    if Z.shape[-1] == n:
+        out = Z
+    else:
+        V = Z[..., n:, n:]
+        G = Z[..., :n, n:]
+        if not np.isfinite(V).all():
+            return None
+        try:
+            X = np.linalg.solve(V, np.swapaxes(G, -1, -2))
+        except np.linalg.LinAlgError:
+            return None
+        out = Z[..., :n, :n] - G @ X
+    out = _sym(out)
+    if not np.isfinite(out).all():
+        return None
+    if np.diagonal(out, axis1=-2, axis2=-1).min(initial=0.0) < 0.0:
+        diag = np.diagonal(out, axis1=-2, axis2=-1)
+        if np.any(diag.min(axis=-1) < -1e-9 * np.max(np.abs(out), axis=(-2, -1))):
+            return None
+    return out
+
+
+@quiet
 def step_all_modes(maps: ModeMaps, Q: np.ndarray, t: int | None = None) -> np.ndarray:
     """f_FR(Q, u) for every mode: (..., n, n) -> (..., K, n, n); ``t`` as in riccati_step."""
-    return np.stack([riccati_step(maps.A, maps.MQM, maps.C[u], maps.S[u], maps.R[u], Q, t)
-                     for u in range(maps.K)], axis=-3)
+    J = maps.joint
+    Q = np.asarray(Q, dtype=float)
+    Z = J.E_pad @ Q[..., np.newaxis, :, :] @ J.ET_pad + J.N_pad
+    out = _schur(Z, J.n)
+    if out is None:  # redo it checked, for the error message (or the value if it passes)
+        out = np.stack([riccati_step(maps.A, maps.MQM, maps.C[u], maps.S[u], maps.R[u], Q, t)
+                        for u in range(maps.K)], axis=-3)
+    return out
 
 
+def _step_one_mode(maps: ModeMaps, u: int, Q: np.ndarray, t: int | None) -> np.ndarray:
+    J = maps.joint
+    out = _schur(J.E[u] @ Q @ J.ET[u] + J.N[u], J.n)
+    if out is None:
+        out = riccati_step(maps.A, maps.MQM, maps.C[u], maps.S[u], maps.R[u], Q, t)
+    return out
+
+
+@quiet
 def step_modes(maps: ModeMaps, Q: np.ndarray, modes: np.ndarray,
                t: int | None = None) -> np.ndarray:
     """f_FR(Q[i], modes[i]) for a stack Q (B, n, n) and mode indices (B,)."""
+    Q = np.asarray(Q, dtype=float)
+    modes = np.asarray(modes)
+    if maps.K == 1 or (len(modes) and np.all(modes == modes[0])):
+        return _step_one_mode(maps, int(modes[0]) if len(modes) else 0, Q, t)
     out = np.empty_like(Q)
     for u in range(maps.K):
         sel = np.flatnonzero(modes == u)
         if len(sel):
-            out[sel] = riccati_step(maps.A, maps.MQM, maps.C[u], maps.S[u], maps.R[u], Q[sel], t)
+            out[sel] = _step_one_mode(maps, u, Q[sel], t)
     return out
 
 
+@quiet
 def covariance_trajectory(maps: ModeMaps, Q0: np.ndarray, schedule) -> np.ndarray:
-    """Qf(0..T) for one schedule (T,) -> (T+1, n, n)."""
+    """Qf(0..T) for one schedule (T,) -> (T+1, n, n). The steps run unchecked (module doc), with
+    LAPACK's dgesv (as numpy's solve) on V; the checks run once over the whole trajectory, and
+    if one fails the trajectory is recomputed step by step by :func:`riccati_step`."""
     schedule = np.asarray(schedule, dtype=int)
-    out = np.empty((len(schedule) + 1,) + Q0.shape)
+    Q0 = np.asarray(Q0, dtype=float)
+    J = maps.joint
+    n, T = J.n, len(schedule)
+    out = np.empty((T + 1,) + Q0.shape)
     out[0] = Q0
-    for t, u in enumerate(schedule):
+    V_seen = np.zeros((T, J.p_max, J.p_max))
+    E, ET, N = J.E, J.ET, J.N
+    ok = True
+    Q = Q0
+    for t, u in enumerate(schedule.tolist()):
+        Z = E[u] @ Q @ ET[u]
+        Z += N[u]
+        if Z.shape[0] == n:
+            Q = Z
+        else:
+            V, G = Z[n:, n:], Z[:n, n:]
+            V_seen[t, :V.shape[0], :V.shape[0]] = V
+            _, _, X, info = lapack.dgesv(V, G.T)
+            if info != 0:
+                ok = False
+                break
+            Q = Z[:n, :n] - G @ X
+        Q = Q + Q.T
+        Q *= 0.5
+        out[t + 1] = Q
+    if ok and np.isfinite(V_seen).all() and np.isfinite(out).all():
+        diag = np.diagonal(out, axis1=-2, axis2=-1)
+        if diag.min(initial=0.0) >= 0.0 or not np.any(
+                diag.min(axis=-1) < -1e-9 * np.max(np.abs(out), axis=(-2, -1))):
+            return out
+    for t, u in enumerate(schedule):  # a check fails: redo it checked, for the error message
         out[t + 1] = riccati_step(maps.A, maps.MQM, maps.C[u], maps.S[u], maps.R[u], out[t], t)
     return out
 
