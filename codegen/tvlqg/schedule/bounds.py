@@ -83,6 +83,21 @@ JUMP = 4  # modes added to a suffix per refinement
 ERROR_FRACTION = 1e-3  # refine steps whose error is at least this share of the largest
 
 
+def lower_sequence(maps: ModeMaps, Q0: np.ndarray, T: int) -> np.ndarray:
+    """L_0 = Q0, L_{j+1} = f_lo(L_j) for j < T (module doc), (T+1, n, n): for the union of all
+    rows one :func:`covariance_trajectory` of a one-mode map (the fast path), else step by step."""
+    C, S, R = maps.union
+    eig = np.linalg.eigvalsh(R) if C.shape[0] else None
+    if eig is None or eig[0] > UNION_MIN_RCOND * eig[-1]:
+        union = ModeMaps(A=maps.A, MQM=maps.MQM, C=(C,), S=(S,), R=(R,), union=maps.union)
+        return covariance_trajectory(union, Q0, np.zeros(T, dtype=int))
+    f_lo = lower_map(maps)
+    L = [Q0]
+    for t in range(T):
+        L.append(f_lo(L[-1], t))
+    return np.array(L)
+
+
 def lower_map(maps: ModeMaps):
     """A map f_lo with f_lo(Q) <= f(Q, u) for every mode u (see module doc)."""
     C, S, R = maps.union
@@ -102,18 +117,25 @@ def lower_map(maps: ModeMaps):
 def scaled_lower(target: np.ndarray, mats) -> np.ndarray:
     """gamma * target with the largest gamma in [0, 1] such that gamma * target <= M for every M
     in ``mats`` (a generalized eigenvalue bound; positive semidefinite by construction)."""
+    lam = _lowest_ratios(target, mats)
+    return _gamma(lam.min(initial=1.0)) * target if lam is not None else np.zeros_like(target)
+
+
+def _lowest_ratios(target: np.ndarray, mats) -> np.ndarray | None:
+    """lambda_min(P' M P) for each M of ``mats`` (P = target^{-1/2} on the range of target):
+    gamma * target <= M iff gamma <= that (on the range of target; M >= 0 off it, as every M is
+    positive semidefinite here). None if target is zero."""
     w, V = np.linalg.eigh(target)
     keep = w > 1e-300
     if not keep.any():
-        return np.zeros_like(target)
+        return None
     P = V[:, keep] / np.sqrt(w[keep])  # target^{-1/2} on its range
-    gamma = 1.0
-    for M in mats:
-        # gamma * target <= M  <=>  gamma <= lambda_min(P' M P) (on the range of target) and
-        # M >= 0 off it; M is positive semidefinite here
-        gamma = min(gamma, float(np.linalg.eigvalsh(P.T @ M @ P)[0]))
-    gamma = max(gamma, 0.0) * (1.0 - 1e-12)  # rounding margin
-    return gamma * target
+    mats = np.asarray(mats, dtype=float).reshape((-1,) + target.shape)
+    return np.linalg.eigvalsh(P.T @ mats @ P)[:, 0]
+
+
+def _gamma(lowest: float) -> float:
+    return min(max(float(lowest), 0.0), 1.0) * (1.0 - 1e-12)  # rounding margin
 
 
 @dataclass
@@ -187,6 +209,28 @@ class _Rows:
         return self._buf[:self._len]
 
 
+class _Columns:
+    """A (rows, k) array that grows along its second axis with amortised O(1) appends (row-major,
+    so a copy of its first k columns is a plain copy of rows)."""
+
+    def __init__(self, rows: int):
+        self._buf = np.zeros((rows, 16))
+        self._len = 0
+
+    def append(self, cols: np.ndarray) -> None:
+        need = self._len + cols.shape[1]
+        if need > self._buf.shape[1]:
+            grown = np.empty((self._buf.shape[0], max(need, 2 * self._buf.shape[1])))
+            grown[:, :self._len] = self._buf[:, :self._len]
+            self._buf = grown
+        self._buf[:, self._len:need] = cols
+        self._len = need
+
+    @property
+    def view(self) -> np.ndarray:
+        return self._buf[:, :self._len]
+
+
 class _Relaxation:
     """The factor-closed suffix set with cached Phi values, stage costs and transitions."""
 
@@ -201,7 +245,8 @@ class _Relaxation:
         self.children: dict[tuple[int, ...], list[tuple[int, ...]]] = {}
         self._lengths = _Rows((), np.int64)
         self._phi = _Rows((J + 1, n, n))  # Phi_v(base) for every base
-        self._g_late = _Rows((T + 1,))  # tr(W_s Phi_v(Lmin)), every s
+        self._W_rows = self.W.reshape(T + 1, n * n)
+        self._g_late = _Columns(T + 1)  # [s, i] = tr(W_s Phi_{v_i}(Lmin)), every s
         self._g_early = _Rows((J,))  # tr(W_{j+|v|} Phi_v(L_j)), base j < J
         self._nxt = _Rows((maps.K,), np.int64)
 
@@ -257,7 +302,7 @@ class _Relaxation:
             pos = end
         lengths = np.array([len(v) for v in new])
         self._lengths.append(lengths)
-        self._g_late.append(np.einsum("snm,inm->is", self.W, phi[:, J]))
+        self._g_late.append(self._W_rows @ phi[:, J].reshape(len(new), -1).T)  # one product
         early = np.full((len(new), J), np.inf)
         for jj in range(J):
             ok = np.flatnonzero(jj + lengths <= T)
@@ -278,74 +323,85 @@ class _Relaxation:
                 stack.extend(self.children.get(y, ()))
 
     def tables(self):
-        """The DP tables D_s and to_go_s for the current suffix set."""
+        """The DP tables D_s and to_go_s (rows of (T+1, S) arrays) for the current suffix set."""
         T, S, J = self.cost.T, len(self.strings), self.J
-        G = self._g_late.view.T.copy()  # G[s, i] = tr(W_s B_s(v_i)); inf where |v_i| > s
+        D = self._g_late.view.copy()  # G[s, i] = tr(W_s B_s(v_i)); inf where |v_i| > s
         rows = np.arange(T + 1)[:, np.newaxis]
-        G[rows < self.lengths[np.newaxis]] = np.inf
+        D[rows < self.lengths[np.newaxis]] = np.inf
         cols = np.arange(S)
         for jj in range(J):
             s = jj + self.lengths
             ok = s <= T
-            G[s[ok], cols[ok]] = self._g_early.view[ok, jj]
-        D: list[np.ndarray] = [None] * (T + 1)
-        to_go: list[np.ndarray] = [None] * (T + 1)
-        to_go[T] = np.zeros(S)
-        D[T] = G[T]
-        bc = self.cost.mode_costs
-        cols = [np.ascontiguousarray(self.nxt[:, u]) for u in range(self.maps.K)]
+            D[s[ok], cols[ok]] = self._g_early.view[ok, jj]
+        # D_s = G_s + to_go_s in place, backward from D_T = G_T
+        to_go = np.empty((T + 1, S))
+        to_go[T] = 0.0
+        K = self.maps.K
+        flat = np.ascontiguousarray(self.nxt.T).reshape(-1)  # [u * S + i] = nxt[i, u]
+        price = np.repeat(self.cost.mode_costs.astype(float), S)
+        term = np.empty(K * S)
+        by_mode = term.reshape(K, S)
+        take, add, smallest = np.take, np.add, np.minimum.reduce
         for s in range(T - 1, -1, -1):
-            nxt_D = D[s + 1]
-            best = nxt_D[cols[0]] + bc[0]
-            for u in range(1, self.maps.K):
-                np.minimum(best, nxt_D[cols[u]] + bc[u], out=best)
-            to_go[s] = best
-            D[s] = G[s] + best
+            take(D[s + 1], flat, out=term)  # D_{s+1} after each mode, every state
+            add(term, price, out=term)
+            smallest(by_mode, axis=0, out=to_go[s])
+            D[s] += to_go[s]
         return to_go, D
 
 
-def _late_base(L: list[np.ndarray], T: int, max_J: int) -> tuple[int, np.ndarray]:
+def _late_base(L: np.ndarray, T: int, max_J: int) -> tuple[int, np.ndarray]:
     """J and the time-invariant base Lmin <= L_j (j >= J): gamma L_T, with J the first of
     EARLY_BASES..max_J at which gamma >= LATE_GAMMA (the sequence has settled)."""
     J = min(EARLY_BASES, T + 1)
     if J > T:
         return J, L[-1]
+    lam = _lowest_ratios(L[-1], L[J:])
+    if lam is None:  # L_T = 0: gamma never settles
+        return max(J, min(max_J, T)), np.zeros_like(L[-1])
+    later = np.minimum.accumulate(lam[::-1])[::-1]  # later[i] = min over j >= J + i
     while True:
-        Lmin = scaled_lower(L[-1], L[J:])
-        gamma = float(np.trace(Lmin)) / max(float(np.trace(L[-1])), 1e-300)
+        gamma = _gamma(later[J - EARLY_BASES])  # trace(gamma L_T) / trace(L_T)
         if gamma >= LATE_GAMMA or J >= min(max_J, T):
-            return J, Lmin
+            return J, gamma * L[-1]
         J += 1
 
 
-def _relaxed_path(nxt, D, cost, T):
-    """The relaxation's optimal schedule from the root and the states it visits."""
+def _relaxed_path(nxt: np.ndarray, D: np.ndarray, cost: ScheduleCost, T: int):
+    """The relaxation's optimal schedule from the root and the states it visits (the first
+    mode of least cost-to-go at each step, as np.argmin)."""
+    nxt = nxt.tolist()
+    bc = [float(b) for b in cost.mode_costs]
+    modes = range(len(bc))
     state, sched, states = 0, [], [0]
     for s in range(T):
-        cand = nxt[state]
-        u = int(np.argmin(cost.mode_costs + D[s + 1][cand]))
+        row, cand = D[s + 1], nxt[state]
+        vals = [row.item(c) + b for c, b in zip(cand, bc)]
+        u = min(modes, key=vals.__getitem__)
         sched.append(u)
-        state = int(cand[u])
+        state = cand[u]
         states.append(state)
-    return np.array(sched, dtype=int), states
+    return np.array(sched, dtype=int), np.array(states, dtype=np.int64)
 
 
 def suffix_bound(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *,
                  max_states: int = DEFAULT_STATES, k0: int | None = None,
                  tol: float = 1e-9, max_rounds: int = 200, per_round: float = 0.1,
-                 upper=None) -> SuffixBound:
+                 upper=None, deadline: float | None = None) -> SuffixBound:
     """Build the relaxation (module doc), refining it where its optimal schedule's bound is
     loosest: each round adds, for the steps with the largest error tr(W_s (Qf(s) - B_s(v_s)))
     along the relaxation's optimal schedule, the suffix one mode longer taken from that
-    schedule. Stops when the relaxed optimum's true cost is within ``tol`` (relative) of the
-    bound, after ``max_rounds``, or at ``max_states`` states. ``upper(schedule, cost)`` is
-    called with every relaxed schedule and its true cost (incumbents for the search)."""
+    schedule. Stops when the true cost of the best relaxed optimum so far is within ``tol``
+    (relative) of the bound, after ``max_rounds``, at ``max_states`` states, or once :func:`time.perf_counter`
+    passes ``deadline`` (checked before each refinement, so a round may overrun it). The tables
+    returned are always those of the current suffix set, so the bound is valid wherever the
+    refinement stopped: the module doc's argument holds for every factor-closed set S, and
+    refinement only makes S larger (the bound tighter), never valid where it was not.
+    ``upper(schedule, cost)`` is called with every relaxed schedule and its true cost
+    (incumbents for the search)."""
     K, T = maps.K, cost.T
     Q0 = np.asarray(Q0, dtype=float)
-    f_lo = lower_map(maps)
-    L = [Q0]
-    for t in range(T):
-        L.append(f_lo(L[-1], t))
+    L = lower_sequence(maps, Q0, T)
     n = Q0.shape[0]
     max_J = int(min(MAX_EARLY_BASES, max(EARLY_BASES, MEMORY_BYTES / (8 * n * n * max_states) - 1)))
     J, Lmin = _late_base(L, T, max_J)
@@ -359,36 +415,43 @@ def suffix_bound(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *,
     for _ in range(k0):
         level = [(u,) + v for v in level for u in range(K)]
         relax.add(level)
+    to_go, D = relax.tables()
+    steps = np.arange(T + 1)
+    best = math.inf
     for _ in range(max_rounds):
-        to_go, D = relax.tables()
         sched, states = _relaxed_path(relax.nxt, D, cost, T)
         Qf = covariance_trajectory(maps, Q0, sched)
         stage = np.einsum("sij,sij->s", relax.W, Qf)
         true = float(cost.offset + cost.mode_costs[sched].sum() + stage.sum())
         if upper is not None:
             upper(sched, true)
+        best = min(best, true)  # the best relaxed schedule so far: the gap the search sees
         lower = float(D[0][0]) + cost.offset
         room = max_states - len(relax.strings)
-        if true - lower <= tol * abs(true) or room <= 0:
+        if best - lower <= tol * abs(best) or room <= 0:
             break
-        err = stage - np.array([trace_weight(relax.W[s_], relax.B(s_, relax.strings[i]))
-                                for s_, i in enumerate(states)])
-        new = []
+        if deadline is not None and time.perf_counter() >= deadline:
+            break
+        lengths = relax.lengths[states]  # B_s(v_s) along the path, one gather
+        err = stage - np.einsum("sij,sij->s", relax.W,
+                                relax.phi[states, np.minimum(steps - lengths, J)])
+        new: dict[tuple[int, ...], None] = {}  # the strings not in S yet, in order
         count = max(16, int(per_round * len(relax.strings)))
+        floor = ERROR_FRACTION * err.max()
         for s_ in np.argsort(-err):
-            if len(new) >= min(count, room) or err[s_] <= ERROR_FRACTION * err.max():
+            if len(new) >= min(count, room) or err[s_] <= floor:
                 break
             v = relax.strings[states[s_]]
             first = max(s_ - len(v) - JUMP, 0)
             if first < s_ - len(v):
                 x = tuple(int(u) for u in sched[first:s_ - len(v)]) + v
-                new.extend(x[k:i] for k in range(len(x) - len(v))  # keep S factor-closed
-                           for i in range(k + 1, len(x) + 1))
+                new.update((y, None) for k in range(len(x) - len(v))  # keep S factor-closed
+                           for i in range(k + 1, len(x) + 1) if (y := x[k:i]) not in relax.index)
         if not new:
             break
-        relax.add(new)
-    to_go, D = relax.tables()
-    return SuffixBound(strings=list(relax.strings), nxt=relax.nxt, to_go=to_go, D=D)
+        relax.add(list(new))
+        to_go, D = relax.tables()
+    return SuffixBound(strings=list(relax.strings), nxt=relax.nxt, to_go=list(to_go), D=list(D))
 
 
 CONVEX_ITERATIONS = 400
