@@ -209,28 +209,6 @@ class _Rows:
         return self._buf[:self._len]
 
 
-class _Columns:
-    """A (rows, k) array that grows along its second axis with amortised O(1) appends (row-major,
-    so a copy of its first k columns is a plain copy of rows)."""
-
-    def __init__(self, rows: int):
-        self._buf = np.zeros((rows, 16))
-        self._len = 0
-
-    def append(self, cols: np.ndarray) -> None:
-        need = self._len + cols.shape[1]
-        if need > self._buf.shape[1]:
-            grown = np.empty((self._buf.shape[0], max(need, 2 * self._buf.shape[1])))
-            grown[:, :self._len] = self._buf[:, :self._len]
-            self._buf = grown
-        self._buf[:, self._len:need] = cols
-        self._len = need
-
-    @property
-    def view(self) -> np.ndarray:
-        return self._buf[:, :self._len]
-
-
 class _Relaxation:
     """The factor-closed suffix set with cached Phi values, stage costs and transitions."""
 
@@ -245,8 +223,7 @@ class _Relaxation:
         self.children: dict[tuple[int, ...], list[tuple[int, ...]]] = {}
         self._lengths = _Rows((), np.int64)
         self._phi = _Rows((J + 1, n, n))  # Phi_v(base) for every base
-        self._W_rows = self.W.reshape(T + 1, n * n)
-        self._g_late = _Columns(T + 1)  # [s, i] = tr(W_s Phi_{v_i}(Lmin)), every s
+        self._W_rows = self.W.reshape(T + 1, n * n)  # tr(W_s X) = W_rows[s] . X.ravel()
         self._g_early = _Rows((J,))  # tr(W_{j+|v|} Phi_v(L_j)), base j < J
         self._nxt = _Rows((maps.K,), np.int64)
 
@@ -302,7 +279,6 @@ class _Relaxation:
             pos = end
         lengths = np.array([len(v) for v in new])
         self._lengths.append(lengths)
-        self._g_late.append(self._W_rows @ phi[:, J].reshape(len(new), -1).T)  # one product
         early = np.full((len(new), J), np.inf)
         for jj in range(J):
             ok = np.flatnonzero(jj + lengths <= T)
@@ -325,7 +301,8 @@ class _Relaxation:
     def tables(self):
         """The DP tables D_s and to_go_s (rows of (T+1, S) arrays) for the current suffix set."""
         T, S, J = self.cost.T, len(self.strings), self.J
-        D = self._g_late.view.copy()  # G[s, i] = tr(W_s B_s(v_i)); inf where |v_i| > s
+        # G[s, i] = tr(W_s B_s(v_i)), one product for the late base; inf where |v_i| > s
+        D = self._W_rows @ self.phi[:, J].reshape(S, -1).T
         rows = np.arange(T + 1)[:, np.newaxis]
         D[rows < self.lengths[np.newaxis]] = np.inf
         cols = np.arange(S)
@@ -340,13 +317,19 @@ class _Relaxation:
         flat = np.ascontiguousarray(self.nxt.T).reshape(-1)  # [u * S + i] = nxt[i, u]
         price = np.repeat(self.cost.mode_costs.astype(float), S)
         term = np.empty(K * S)
-        by_mode = term.reshape(K, S)
-        take, add, smallest = np.take, np.add, np.minimum.reduce
+        first, rest = term[:S], [term[u * S:(u + 1) * S] for u in range(1, K)]
+        add, minimum = np.add, np.minimum
         for s in range(T - 1, -1, -1):
-            take(D[s + 1], flat, out=term)  # D_{s+1} after each mode, every state
+            D[s + 1].take(flat, out=term)  # D_{s+1} after each mode, every state
             add(term, price, out=term)
-            smallest(by_mode, axis=0, out=to_go[s])
-            D[s] += to_go[s]
+            best = to_go[s]
+            if rest:
+                minimum(first, rest[0], out=best)
+                for other in rest[1:]:
+                    minimum(best, other, out=best)
+            else:
+                best[:] = first
+            D[s] += best
         return to_go, D
 
 
@@ -438,13 +421,17 @@ def suffix_bound(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *,
         new: dict[tuple[int, ...], None] = {}  # the strings not in S yet, in order
         count = max(16, int(per_round * len(relax.strings)))
         floor = ERROR_FRACTION * err.max()
+        seen = set()  # extended suffixes met at an earlier step (periodic schedules repeat them)
         for s_ in np.argsort(-err):
             if len(new) >= min(count, room) or err[s_] <= floor:
                 break
             v = relax.strings[states[s_]]
             first = max(s_ - len(v) - JUMP, 0)
             if first < s_ - len(v):
-                x = tuple(int(u) for u in sched[first:s_ - len(v)]) + v
+                x = tuple(sched[first:s_ - len(v)].tolist()) + v
+                if x in seen:
+                    continue
+                seen.add(x)
                 new.update((y, None) for k in range(len(x) - len(v))  # keep S factor-closed
                            for i in range(k + 1, len(x) + 1) if (y := x[k:i]) not in relax.index)
         if not new:
