@@ -10,6 +10,9 @@ Part 2, the goals: proven optimal (certified gap <= 1e-9) for T = 100, 4 modes, 
 60 s; epsilon-optimal with a certified 1e-3 gap for T = 500, 4 modes, n = 10 in under 10 s;
 issue 13: proven optimal for T = 1000, 4 modes, n = 6 and a certified 1e-3 gap for T = 10^4,
 4 modes, n = 6, each in under 10 s (seconds of the search, the lower bound's included).
+Part 2c (issue 13): at T = 10^4 (4 modes, n = 6) the heuristics' seconds (greedy and rollout:
+10^4 sequential steps of every mode; one covariance trajectory) and the lower bound cut by
+``deadline`` 0.5 / 1 / 2 s after its start (seconds taken, certified gap against its incumbents).
 Part 2b, the budget (issue 13): the run that grew to 24 GB (--max-states 10 --dominance none,
 n = 4, 3 modes, T = 40) under the default node cap of a 1 GB limit and a 5 s time limit: peak
 memory, nodes per layer, the certified gap reached and what stopped it; and a proven-optimal
@@ -35,9 +38,11 @@ import numpy as np  # noqa: E402
 
 from schedule_brute_force import brute_force  # noqa: E402
 from tvlqg.schedule.costs import evaluate_schedules, filtering_cost  # noqa: E402
-from tvlqg.schedule.heuristics import best_periodic, evenly_spaced, greedy_schedule  # noqa: E402
+from tvlqg.schedule.bounds import suffix_bound  # noqa: E402
+from tvlqg.schedule.heuristics import (best_periodic, evenly_spaced, greedy_schedule,  # noqa: E402
+                                       rollout_schedule)
 from schedule_instances import random_problem  # noqa: E402
-from tvlqg.schedule.riccati import mode_maps  # noqa: E402
+from tvlqg.schedule.riccati import covariance_trajectory, mode_maps  # noqa: E402
 from tvlqg.common import limits  # noqa: E402
 from tvlqg.schedule.search import default_max_nodes, optimal_schedule  # noqa: E402
 
@@ -138,6 +143,34 @@ def goals(seeds, only=None):
     return out
 
 
+def large_horizon(T: int = 10000):
+    """Part 2c (module doc)."""
+    print(f"\nPart 2c: T = {T}, 4 modes, n = 6, seed 0: heuristics and the bound's deadline")
+    P = random_problem(0, 6, 4, T, cost_scale=cost_scale(6))
+    maps, cost = mode_maps(P), filtering_cost(P)
+    t0 = time.perf_counter()
+    sched = greedy_schedule(maps, cost, P.Q0)
+    t1 = time.perf_counter()
+    covariance_trajectory(maps, P.Q0, sched)
+    t2 = time.perf_counter()
+    bound = suffix_bound(maps, cost, P.Q0, tol=0.8e-3)
+    t3 = time.perf_counter()
+    rollout_schedule(maps, cost, bound, P.Q0)
+    t4 = time.perf_counter()
+    print(f"  greedy {t1 - t0:.2f} s, rollout {t4 - t3:.2f} s, one covariance trajectory "
+          f"{t2 - t1:.3f} s; the lower bound to its 8e-4 tolerance {t3 - t2:.2f} s, "
+          f"{bound.states} states", flush=True)
+    for budget in (0.5, 1.0, 2.0):
+        found = [np.inf]
+        start = time.perf_counter()
+        b = suffix_bound(maps, cost, P.Q0, tol=0.8e-3, deadline=start + budget,
+                         upper=lambda s, v: found.__setitem__(0, min(found[0], v)))
+        secs = time.perf_counter() - start
+        lower = float(b.D[0][0] + cost.offset)
+        print(f"  lower bound with deadline {budget} s: {secs:.2f} s, {b.states} states, "
+              f"certified gap {(found[0] - lower) / found[0]:.2e}", flush=True)
+
+
 def budget():
     """Part 2b: the budget (module doc)."""
     print("\nPart 2b: the budget (time limit, node cap from the memory limit)")
@@ -222,6 +255,7 @@ def main() -> int:
     args = ap.parse_args()
     if args.issue13:
         res = goals(range(3), only=[k for k in GOALS if "T=1000" in k or "T=10^4" in k])
+        large_horizon()
         budget()
         return 0 if all(res.values()) else 1
     grid(args.quick)
