@@ -372,14 +372,16 @@ def suffix_bound(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *,
                  tol: float = 1e-9, max_rounds: int = 200, per_round: float = 0.1,
                  upper=None, deadline: float | None = None) -> SuffixBound:
     """Build the relaxation (module doc), refining it where its optimal schedule's bound is
-    loosest: each round adds, for the steps with the largest error tr(W_s (Qf(s) - B_s(v_s)))
-    along the relaxation's optimal schedule, the suffix one mode longer taken from that
-    schedule. Stops when the true cost of the best relaxed optimum so far is within ``tol``
-    (relative) of the bound, after ``max_rounds``, at ``max_states`` states, or once :func:`time.perf_counter`
-    passes ``deadline`` (checked before each refinement, so a round may overrun it). The tables
-    returned are always those of the current suffix set, so the bound is valid wherever the
-    refinement stopped: the module doc's argument holds for every factor-closed set S, and
-    refinement only makes S larger (the bound tighter), never valid where it was not.
+    loosest: each round takes the steps with the largest error tr(W_s (Qf(s) - B_s(v_s))) along
+    the relaxation's optimal schedule, extends their suffix v_s by up to JUMP older modes of that
+    schedule (each extension once) and adds the strings not yet in S, up to
+    max(16, per_round |S|) of them. Stops when the true cost of the best relaxed schedule so
+    far is within ``tol`` (relative) of the bound, after ``max_rounds``, at ``max_states``
+    states, or once :func:`time.perf_counter` passes ``deadline`` (checked before each round's
+    refinement, so a round may overrun it). Stopped anywhere, the tables returned are those of
+    the set S built so far, which is a valid lower bound: the module doc's argument holds for
+    every set of strings closed under taking substrings, and S is one after every round (the
+    first k0 levels are, and a round adds every substring of each extension that is not in S).
     ``upper(schedule, cost)`` is called with every relaxed schedule and its true cost
     (incumbents for the search)."""
     K, T = maps.K, cost.T

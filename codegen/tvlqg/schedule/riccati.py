@@ -85,9 +85,9 @@ class _Joint:
             E_pad[u, :n + p] = E[u]
             N_pad[u, :n + p, :n + p] = N[u]
             N_pad[u, n + p:, n + p:] = np.eye(p_max - p)
-        return _Joint(n=n, p_max=p_max, E=tuple(E), ET=tuple(np.ascontiguousarray(e.T) for e in E),
-                      N=tuple(N), E_pad=E_pad, ET_pad=np.ascontiguousarray(np.swapaxes(E_pad, 1, 2)),
-                      N_pad=N_pad)
+        return _Joint(n=n, p_max=p_max, E=tuple(E),
+                      ET=tuple(np.ascontiguousarray(e.T) for e in E), N=tuple(N), E_pad=E_pad,
+                      ET_pad=np.ascontiguousarray(np.swapaxes(E_pad, 1, 2)), N_pad=N_pad)
 
 
 def mode_maps(problem: ScheduleProblem) -> ModeMaps:
