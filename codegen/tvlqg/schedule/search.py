@@ -67,7 +67,8 @@ HARD_GAP = 0.05  # root gap above which the local search and the information bou
 LOCAL_EVALS_PER_STEP = 20  # local search budget without a time limit: evaluations per (step, mode)
 INFO_WORK = 15000  # information bound budget without a time limit: iterations x steps ...
 INFO_ITERATIONS = (10, 150)  # ... clipped to this range (skipped below the lower end)
-LOCAL_SHARE = 0.25  # with a time limit: shares of the time left for the local search ...
+BOUND_TIME_SHARE = 0.4  # with a time limit: share of it for the lower-bound relaxation, then
+LOCAL_SHARE = 0.25  # shares of the time left for the local search ...
 INFO_SHARE = 0.35  # ... and for the information bound
 
 
@@ -182,8 +183,11 @@ def optimal_schedule(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *, gap:
         if value < found[1]:
             found[0], found[1] = np.array(schedule, dtype=int), float(value)
 
+    # with a time limit the relaxation gets at most BOUND_TIME_SHARE of it (a cut relaxation
+    # is still a lower bound: tvlqg.schedule.bounds.suffix_bound)
     bound = suffix_bound(maps, cost, Q0, max_states=max_states, tol=max(0.8 * gap, 1e-12),
-                         upper=offer)
+                         upper=offer, deadline=None if deadline is None else
+                         start + BOUND_TIME_SHARE * (deadline - start))
     stats.bound_seconds = time.perf_counter() - start
     stats.relaxation_states, stats.relaxation_depth = bound.states, bound.depth
     stats.root_bound = float(bound.D[0][0] + cost.offset)
