@@ -40,3 +40,22 @@ def decode(index: int, K: int, T: int) -> np.ndarray:
     for t in range(T - 1, -1, -1):
         index, out[t] = divmod(index, K)
     return out
+
+
+def assert_bound_below_completions(bound, maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray,
+                                   every: np.ndarray, times=(3, 6, 9)) -> None:
+    """A search's node bound c + tr(W_t Qf(t)) + to_go_t(state) is at most the best completion
+    of the node's prefix (the min over that prefix's block of ``every``, brute_force's third
+    result), for every prefix of each length in ``times``."""
+    K, T, n = maps.K, cost.T, Q0.shape[0]
+    for t in times:
+        block = every.reshape(K ** t, K ** (T - t)).min(axis=1)
+        Q = np.asarray(Q0, dtype=float)[np.newaxis]
+        c = np.zeros(1)
+        w = np.zeros(1, dtype=np.int64)
+        for s in range(t):
+            c = ((c + trace_weight(cost.stage[s], Q))[:, None] + cost.mode_costs[None]).reshape(-1)
+            w = bound.nxt[w[:, None], np.arange(K)[None]].reshape(-1)
+            Q = step_all_modes(maps, Q, s).reshape(-1, n, n)
+        lb = c + trace_weight(cost.stage[t], Q) + bound.to_go[t][w]
+        assert np.all(lb <= block * (1 + 1e-12) + 1e-12)

@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 
-from schedule_brute_force import brute_force
+from schedule_brute_force import assert_bound_below_completions, brute_force
 from schedule_instances import random_problem
 from tvlqg.schedule import bounds
 from tvlqg.schedule.bounds import lower_map, lower_sequence, scaled_lower, suffix_bound
@@ -106,7 +106,7 @@ def test_deadline_returns_a_valid_bound_at_every_node():
     """Past the deadline no refinement runs: the k0-level tables, still a lower bound on the
     best completion of every prefix (by enumeration), and no larger than the refined bound."""
     P, maps, cost = _instance(3, 3, 2, 10, scale=2.0)
-    K, T = 2, 10
+    K = 2
     full = suffix_bound(maps, cost, P.Q0, max_states=6000)
     early = suffix_bound(maps, cost, P.Q0, max_states=6000, deadline=time.perf_counter())
     k0 = max(len(v) for v in early.strings)
@@ -114,17 +114,6 @@ def test_deadline_returns_a_valid_bound_at_every_node():
     _, best_cost, every = brute_force(maps, cost, P.Q0)
     assert early.D[0][0] <= full.D[0][0] <= best_cost * (1 + 1e-12)
     assert early.D[0][0] < best_cost * (1 - 1e-6)  # the unrefined bound is not already tight
-    for t in (3, 6, 9):
-        block = every.reshape(K ** t, K ** (T - t)).min(axis=1)
-        Q = P.Q0[np.newaxis]
-        c = np.zeros(1)
-        w = np.zeros(1, dtype=np.int64)
-        for s in range(t):
-            c = ((c + np.einsum("ij,bij->b", cost.stage[s], Q))[:, None]
-                 + cost.mode_costs[None]).reshape(-1)
-            w = early.nxt[w[:, None], np.arange(K)[None]].reshape(-1)
-            Q = step_all_modes(maps, Q).reshape(-1, 3, 3)
-        lb = c + np.einsum("ij,bij->b", cost.stage[t], Q) + early.to_go[t][w]
-        assert np.all(lb <= block * (1 + 1e-12) + 1e-12)
+    assert_bound_below_completions(early, maps, cost, P.Q0, every)
     later = suffix_bound(maps, cost, P.Q0, max_states=6000, deadline=time.perf_counter() + 600)
     assert later.strings == full.strings and later.D[0][0] == full.D[0][0]

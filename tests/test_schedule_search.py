@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from tvlqg.schedule.bounds import lower_map, suffix_bound
-from schedule_brute_force import brute_force
+from schedule_brute_force import assert_bound_below_completions, brute_force
 from tvlqg.schedule.costs import evaluate_schedules, filtering_cost
 from tvlqg.schedule.dominance import DominanceCounts, prune_dominated
 from schedule_instances import random_problem
@@ -116,20 +116,7 @@ def test_relaxation_is_a_lower_bound_at_every_node():
         bound = suffix_bound(maps, cost, P.Q0, max_states=states)
         _, best_cost, every = brute_force(maps, cost, P.Q0)
         assert bound.D[0][0] <= best_cost * (1 + 1e-12)
-        K, T = 2, 10
-        for t in (3, 6, 9):
-            # all prefixes of length t: their best completion is the min over a block of leaves
-            block = every.reshape(K ** t, K ** (T - t)).min(axis=1)
-            Q = P.Q0[np.newaxis]
-            c = np.zeros(1)
-            w = np.zeros(1, dtype=np.int64)
-            for s in range(t):
-                c = ((c + np.einsum("ij,bij->b", cost.stage[s], Q))[:, None]
-                     + cost.mode_costs[None]).reshape(-1)
-                w = bound.nxt[w[:, None], np.arange(K)[None]].reshape(-1)
-                Q = step_all_modes(maps, Q).reshape(-1, 3, 3)
-            lb = c + np.einsum("ij,bij->b", cost.stage[t], Q) + bound.to_go[t][w]
-            assert np.all(lb <= block * (1 + 1e-12) + 1e-12)
+        assert_bound_below_completions(bound, maps, cost, P.Q0, every)
 
 
 def test_lower_map_is_below_every_mode():
