@@ -265,6 +265,13 @@ def test_hard_instance_tools_keep_the_certificate(case):
     assert all(b <= best * (1 + 1e-12) for b in ran)
     assert np.array_equal(runs[1].schedule, runs[2].schedule)
     assert runs[1].lower_bound == runs[2].lower_bound
+    # with a time limit the count split of the relaxation may run too: still below the optimum
+    timed = optimal_schedule(maps, cost, P.Q0, gap=0.01, max_states=maps.K + 1, time_limit=1.0)
+    _check_certificate(timed, maps, cost, P, best)
+    for b in (timed.stats.info_bound, timed.stats.split_bound):
+        assert b is None or b <= best * (1 + 1e-12)
+    if timed.stats.split_bound is not None:
+        assert timed.stats.split_bound > timed.stats.info_bound
 
 
 def test_hard_instance_tools_run_and_help_on_the_hard_family():
@@ -276,7 +283,7 @@ def test_hard_instance_tools_run_and_help_on_the_hard_family():
     maps, cost = mode_maps(P), filtering_cost(P)
     r = optimal_schedule(maps, cost, P.Q0, gap=0.05, time_limit=6.0)
     assert r.stats.info_bound is not None and r.stats.local_search_evals > 0
-    assert r.lower_bound >= r.stats.info_bound - 1e-9 * r.cost
+    assert r.lower_bound >= max(r.stats.info_bound, r.stats.split_bound or -np.inf) - 1e-9 * r.cost
     assert r.lower_bound > r.stats.root_bound
     assert evaluate_schedules(maps, cost, P.Q0, r.schedule)[0] == pytest.approx(r.cost, rel=1e-12)
     # the greedy schedule is far from the incumbent on this family: the tools did work

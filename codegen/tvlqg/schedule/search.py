@@ -48,7 +48,8 @@ import numpy as np
 
 from tvlqg.common import limits
 from tvlqg.common.numerics import quiet
-from tvlqg.schedule.bounds import DEFAULT_STATES, convex_bound, suffix_bound
+from tvlqg.schedule.bounds import (DEFAULT_STATES, convex_bound, count_split_bound,
+                                   suffix_bound)
 from tvlqg.schedule.costs import ScheduleCost, evaluate_schedules, trace_weight
 from tvlqg.schedule.dominance import DominanceCounts, prune_dominated
 from tvlqg.schedule.heuristics import greedy_schedule, local_search, rollout_schedule
@@ -70,6 +71,9 @@ INFO_ITERATIONS = (10, 150)  # ... clipped to this range (skipped below the lowe
 BOUND_TIME_SHARE = 0.4  # with a time limit: share of it for the lower-bound relaxation, then
 LOCAL_SHARE = 0.25  # shares of the time left for the local search ...
 INFO_SHARE = 0.35  # ... and for the information bound
+SPLIT_GAP = 0.1  # with a time limit, a gap above this after the information bound ...
+SPLIT_SHARE = 0.5  # ... gets this share of the time left for its count split
+SPLIT_BOXES = 100_000  # (the time is its limit; the boxes' cap only bounds memory)
 
 
 def default_max_nodes(n: int, K: int, T: int, reserved: int = 0) -> int:
@@ -98,6 +102,7 @@ class SearchStats:
     relaxation_depth: int = 0
     root_bound: float = 0.0
     info_bound: float | None = None  # the information relaxation's bound, when it ran
+    split_bound: float | None = None  # its count split's bound, when that ran and was higher
     local_search_evals: int = 0
     local_search_gain: float = 0.0  # incumbent cost before the local search minus after
     dominance_slack: float = 0.0  # sum of eta_t over the layers where dominance dropped a node
@@ -222,7 +227,6 @@ def optimal_schedule(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *, gap:
     history: list[tuple[np.ndarray, np.ndarray]] = []
     mode_type = np.min_scalar_type(max(K - 1, 0))
     last_report = start
-    modes = np.arange(K)
     rollout_stride = max(1, T // 20)
     chunk = max(1, int(limits.SEARCH_CHUNK_BYTES // (8 * K * (10 * n * n + 8))))
     t = 0
@@ -312,34 +316,35 @@ def optimal_schedule(maps: ModeMaps, cost: ScheduleCost, Q0: np.ndarray, *, gap:
 
 
 def _hard_instance_tools(maps, cost, Q0, gap, deadline, stats, found, offer) -> float:
-    """On a hard instance (module doc): the local search from the incumbent (offered) and the
-    information relaxation's certified bound, returned (-inf when it did not run or does not
-    apply)."""
+    """On a hard instance (module doc): the local search from the incumbent (offered), the
+    information relaxation's certified bound and, with a time limit and a gap still above
+    :data:`SPLIT_GAP`, its count split; the best bound is returned (-inf when none ran or the
+    relaxation does not apply)."""
     K, T = maps.K, cost.T
     root_gap = certified_gap(found[1], stats.root_bound)
-    if not (root_gap > HARD_GAP or (deadline is not None and root_gap > gap)):
-        return -math.inf
     timed = deadline is not None
-    before = found[1]
+    if not (root_gap > HARD_GAP or (timed and root_gap > gap)):
+        return -math.inf
+
+    def left() -> float:
+        return deadline - time.perf_counter()
+
+    before, info = found[1], {}
     if timed:
-        left = deadline - time.perf_counter()
-        if left <= 0:
+        if left() <= 0:
             return -math.inf
-        info = {}
-        sched, value = local_search(maps, cost, Q0, found[0], time_limit=LOCAL_SHARE * left,
+        sched, value = local_search(maps, cost, Q0, found[0], time_limit=LOCAL_SHARE * left(),
                                     stats=info)
     else:
-        info = {}
         sched, value = local_search(maps, cost, Q0, found[0],
                                     max_evals=LOCAL_EVALS_PER_STEP * K * T, stats=info)
     offer(sched, value)
     stats.local_search_evals = int(info.get("evals", 0))
     stats.local_search_gain = float(before - found[1])
     if timed:
-        left = deadline - time.perf_counter()
-        if left <= 0:
+        if left() <= 0:
             return -math.inf
-        cb = convex_bound(maps, cost, Q0, time_limit=INFO_SHARE * left)
+        cb = convex_bound(maps, cost, Q0, time_limit=INFO_SHARE * left())
     else:
         iterations = min(INFO_ITERATIONS[1], INFO_WORK // max(T, 1))
         if iterations < INFO_ITERATIONS[0]:
@@ -347,15 +352,21 @@ def _hard_instance_tools(maps, cost, Q0, gap, deadline, stats, found, offer) -> 
         cb = convex_bound(maps, cost, Q0, iterations=iterations)
     if cb is None or not math.isfinite(cb.value):
         return -math.inf
-    stats.info_bound = float(cb.value)
-    return float(cb.value)
+    stats.info_bound = best = float(cb.value)
+    if timed and left() > 0 and certified_gap(found[1], best) > max(SPLIT_GAP, 2 * gap):
+        # the tree search will not close such a gap in time: branch the relaxation on mode
+        # counts instead (bounds.count_split_bound), with part of the time left
+        split = count_split_bound(maps, cost, Q0, root=cb, upper=found[1],
+                                  time_limit=SPLIT_SHARE * left(), max_boxes=SPLIT_BOXES)
+        if split is not None and split.value > best:
+            stats.split_bound = best = float(split.value)
+    return best
 
 
 def _children(maps, cost, bound, t, Q, c, w, offset, threshold, stats):
     """The children of one chunk of a layer that survive bound pruning: (Qn, cn, wn, lb,
     parent, mode) and the smallest bound of those dropped (inf if none) as a 1-array."""
     K, n = maps.K, Q.shape[-1]
-    N = len(c)
     g = trace_weight(cost.stage[t], Q)
     Qn = step_all_modes(maps, Q, t).reshape(-1, n, n)
     cn = ((c + g)[:, np.newaxis] + cost.mode_costs[np.newaxis]).reshape(-1)
