@@ -119,8 +119,22 @@ class SearchStats:
         return out
 
 
+class Certified:
+    """``gap_reached`` and ``shortfall`` of a result with ``gap``, ``requested_gap`` and
+    ``stopped_by`` (the search's, the sensing search's)."""
+
+    @property
+    def gap_reached(self) -> bool:
+        """The certified gap meets the requested one (up to :data:`GAP_ROUNDING`)."""
+        return self.gap <= self.requested_gap + GAP_ROUNDING
+
+    def shortfall(self) -> str | None:
+        """One line when the requested gap was not reached (None when it was)."""
+        return shortfall_text(self.requested_gap, self.gap, self.stopped_by)
+
+
 @dataclass(frozen=True)
-class SearchResult:
+class SearchResult(Certified):
     schedule: np.ndarray
     cost: float
     lower_bound: float  # certified: no schedule costs less
@@ -132,15 +146,6 @@ class SearchResult:
     def gap(self) -> float:
         """Certified relative gap (cost - lower_bound) / cost, >= 0."""
         return certified_gap(self.cost, self.lower_bound)
-
-    @property
-    def gap_reached(self) -> bool:
-        """The certified gap meets the requested one (up to :data:`GAP_ROUNDING`)."""
-        return self.gap <= self.requested_gap + GAP_ROUNDING
-
-    def shortfall(self) -> str | None:
-        """One line when the requested gap was not reached (None when it was)."""
-        return shortfall_text(self.requested_gap, self.gap, self.stopped_by)
 
 
 def certified_gap(cost: float, lower: float) -> float:

@@ -80,8 +80,8 @@ from tvlqg.schedule.costs import ScheduleCost, evaluate_schedules, trace_weight
 from tvlqg.schedule.heuristics import evenly_spaced_candidates, greedy_schedule, periodic_schedules
 from tvlqg.schedule.problem import SensorMode
 from tvlqg.schedule.riccati import ModeMaps, maps_for_modes, riccati_step
-from tvlqg.schedule.search import (NODE_LIMIT, TIME_LIMIT, GAP_ROUNDING, SearchStats,
-                                   optimal_schedule, shortfall_text)
+from tvlqg.schedule.search import (NODE_LIMIT, TIME_LIMIT, Certified, SearchStats,
+                                   certified_gap, optimal_schedule)
 from tvlqg.schedule.spec import check_node_sizes, check_state_sizes
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensing import CONTROL_FIRST, GAP, SensingProblem
@@ -281,7 +281,7 @@ class Baseline:
 
 
 @dataclass(frozen=True)
-class SensingSearchResult:
+class SensingSearchResult(Certified):
     """The optimal schedule (N+1 masks), its exact cost J (usage included), a certified lower
     bound J_lower (== J when exact), the baselines' schedules and costs, the search's stats
     (``stats`` totals, ``branches`` one SearchStats per search run)."""
@@ -298,17 +298,9 @@ class SensingSearchResult:
     stopped_by: str | None = None  # a budget that cut some branch's search (search.py)
 
     @property
-    def gap_reached(self) -> bool:
-        return self.gap <= self.requested_gap + GAP_ROUNDING
-
-    def shortfall(self) -> str | None:
-        """One line when the requested gap was not reached (None when it was)."""
-        return shortfall_text(self.requested_gap, self.gap, self.stopped_by)
-
-    @property
     def gap(self) -> float:
         """Certified relative gap (J - J_lower) / J."""
-        return max(self.J - self.J_lower, 0.0) / self.J if self.J > 0 else 0.0
+        return certified_gap(self.J, self.J_lower)
 
     @property
     def gap_of_schedule_part(self) -> float:
