@@ -50,11 +50,12 @@ from tvlqg.evaluate.plots_schedule import plot_sensing_schedule
 from tvlqg.evaluate.sensing_simulate import simulate_sensing
 from tvlqg.schedule.bounds import DEFAULT_STATES
 from tvlqg.schedule.search import GAP_ROUNDING, TIME_LIMIT, certified_gap, shortfall_text
-from tvlqg.schedule.sensing_search import check_budget_memory, optimal_schedule_for
+from tvlqg.schedule.sensing_search import (check_budget_memory, optimal_schedule_for,
+                                           requested_gap)
 from tvlqg.spec import fields as sf
 from tvlqg.spec.case import SENSORS
 from tvlqg.spec.document import SpecDocument, load_spec_document
-from tvlqg.spec.sensing import CONTROL_FIRST, GAP, MEASURE_FIRST, SensingProblem
+from tvlqg.spec.sensing import CONTROL_FIRST, MEASURE_FIRST, SensingProblem
 from tvlqg.tables.lqg import lqg_tables
 from tvlqg.targets.lqg_replay import replay_on_target
 from tvlqg.verify.lqg import LqgReport, verify_lqg
@@ -184,11 +185,6 @@ def check_budget(sp: SensingProblem, *, time_limit=None, max_nodes=None, max_sta
                         nodes_field=budget_field("max_nodes", cli))
 
 
-def _requested_gap(sp: SensingProblem) -> float:
-    pol = sp.schedule
-    return float(pol.gap) if pol is not None and pol.search == GAP else 0.0
-
-
 def design_sensing(sp: SensingProblem, progress=None, *, time_limit: float | None = None,
                    max_nodes: int | None = None, max_states: int | None = None,
                    cli: bool = False) -> SensingDesign:
@@ -200,7 +196,7 @@ def design_sensing(sp: SensingProblem, progress=None, *, time_limit: float | Non
         raise SpecError("horizon", "a spec with [[sensors]] needs a finite horizon (the "
                                    "schedule and the estimator gains are time-varying)")
     check_budget(sp, time_limit=time_limit, max_nodes=max_nodes, max_states=max_states, cli=cli)
-    requested, stopped_by, stats = _requested_gap(sp), None, {}
+    requested, stopped_by, stats = requested_gap(sp), None, {}
     gains = synthesize(p)
     T = p.steps
     baselines: dict = {}

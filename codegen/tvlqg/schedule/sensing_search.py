@@ -385,6 +385,12 @@ def _baselines(setup: SearchSetup, optimal: np.ndarray) -> dict[str, tuple[np.nd
     return {name: (s, float(setup.evaluate(s)[0])) for name, s in out.items()}
 
 
+def requested_gap(sp: SensingProblem) -> float:
+    """The certified relative gap ``sp``'s ``[schedule]`` asks for (0: exact)."""
+    policy = sp.schedule
+    return float(policy.gap) if policy is not None and policy.search == GAP else 0.0
+
+
 def optimal_schedule_for(sp: SensingProblem, *, stage_weight=None, baselines: bool = True,
                          max_states: int = DEFAULT_STATES, time_limit: float | None = None,
                          max_nodes: int | None = None, progress=None) -> SensingSearchResult:
@@ -395,8 +401,7 @@ def optimal_schedule_for(sp: SensingProblem, *, stage_weight=None, baselines: bo
     (:func:`tvlqg.schedule.search.optimal_schedule`)."""
     start = time.perf_counter()
     setup = search_setup(sp, stage_weight)
-    policy = sp.schedule
-    gap = float(policy.gap) if policy is not None and policy.search == GAP else 0.0
+    gap = requested_gap(sp)
     deadline = None if time_limit is None else start + time_limit
     modes, J, J_lower, branches, skipped, stopped_by = _search_branches(
         setup, gap, max_states, progress, deadline, max_nodes)
