@@ -17,7 +17,7 @@ DEMO_TARGETS :=
 
 -include $(sort $(wildcard mk/*.mk))
 
-.PHONY: all test pytest demo synth-demo bench clean setup-demo setup-test
+.PHONY: all test test-latest lock pytest demo synth-demo bench clean setup-demo setup-test
 
 all: test
 
@@ -28,7 +28,16 @@ setup-demo:
 
 setup-test:
 	@$(PYTHON) mk/system_packages.py test
-	@$(PYTHON) mk/setup_venv.py $(VENV) test
+	@$(PYTHON) mk/setup_venv.py $(VENV) test $(if $(LATEST),--latest)
+
+# the whole suite against the newest versions of every Python package (not in .ci/run): drift
+# shows here before a user meets it; `make lock` then pins what passed into mk/constraints.txt
+test-latest:
+	$(MAKE) test VENV=.venv-latest LATEST=1
+
+lock:
+	rm -rf .venv-lock
+	$(PYTHON) mk/setup_venv.py .venv-lock test --lock
 
 pytest $(C_TEST_TARGETS): | setup-test
 synth-demo $(DEMO_TARGETS): | setup-demo
@@ -51,6 +60,6 @@ clean:
 	rm -rf $(BUILD)
 
 distclean: clean
-	rm -rf $(VENV)
+	rm -rf $(VENV) .venv-latest .venv-lock
 
 bench-runtime bench-mc schedule-bench schedule-doc-plot fuzz-build fuzz-long: | setup-test

@@ -2,7 +2,15 @@
 
 Run by the Makefile before every target that needs Python packages:
 
-    python3 mk/setup_venv.py VENV_DIR [EXTRA]        # EXTRA: "" (the package) or "test"
+    python3 mk/setup_venv.py VENV_DIR [EXTRA]            # EXTRA: "" (the package) or "test"
+    python3 mk/setup_venv.py VENV_DIR [EXTRA] --latest   # the newest versions (make test-latest)
+    python3 mk/setup_venv.py VENV_DIR [EXTRA] --lock     # newest, then rewrite mk/constraints.txt
+
+Every version is pinned by ``mk/constraints.txt`` (the build backend setuptools included: it is
+installed first and the package is built without build isolation), so a fresh machine gets the
+versions the suite last passed with. ``--latest`` ignores the pins and upgrades every package on
+each run, so drift is seen before users see it; ``--lock`` (``make lock``) does the same and then
+writes what it resolved into the constraints file.
 
 Standard library only: the interpreter running it (``PYTHON``, default ``python3``) needs nothing
 installed. The venv is isolated from the base interpreter's site-packages and from any activated
@@ -26,6 +34,12 @@ import venv
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+CONSTRAINTS = REPO / "mk" / "constraints.txt"
+LOCK_HEADER = """\
+# Exact versions `make demo` and `make test` install (mk/setup_venv.py, pip -c): the set the suite
+# last passed with. Refresh with `make lock` (the newest versions of everything pyproject.toml
+# needs), then run `make test` and commit this file with what the new versions needed.
+"""
 
 
 def fail(msg: str) -> None:
@@ -33,10 +47,33 @@ def fail(msg: str) -> None:
     raise SystemExit(2)
 
 
-def want(extras: list[str]) -> dict:
+def want(extras: list[str], latest: bool) -> dict:
     digest = hashlib.sha256((REPO / "pyproject.toml").read_bytes()).hexdigest()
+    pins = "latest" if latest else hashlib.sha256(CONSTRAINTS.read_bytes()).hexdigest()
     return {"python": os.path.realpath(sys.executable), "version": sys.version.split()[0],
-            "extras": sorted(extras), "pyproject_sha256": digest, "repo": str(REPO)}
+            "extras": sorted(extras), "pyproject_sha256": digest, "pins": pins,
+            "repo": str(REPO)}
+
+
+def pinned(name: str) -> str:
+    """``name==version`` as mk/constraints.txt pins it (the file must pin it)."""
+    for line in CONSTRAINTS.read_text().splitlines():
+        if line.split("==")[0].strip().lower() == name:
+            return line.strip()
+    fail(f"{CONSTRAINTS.relative_to(REPO)} pins no {name}: run `make lock`")
+    raise AssertionError
+
+
+def write_lock(py: Path, env: dict) -> None:
+    """mk/constraints.txt from what pip resolved in this venv (the package itself left out)."""
+    out = subprocess.run([str(py), "-m", "pip", "list", "--format=freeze", "--exclude-editable"],
+                         env=env, capture_output=True, text=True, check=True).stdout
+    keep = sorted((line for line in out.splitlines()
+                   if "==" in line and line.split("==")[0].lower() not in ("pip", "tvlqg")),
+                  key=str.lower)
+    CONSTRAINTS.write_text(LOCK_HEADER + f"# Python {sys.version.split()[0]}\n"
+                           + "\n".join(keep) + "\n")
+    print(f"make: wrote {CONSTRAINTS.relative_to(REPO)} ({len(keep)} pins)", file=sys.stderr)
 
 
 def have(stamp: Path) -> dict:
@@ -72,15 +109,21 @@ def bootstrap_pip(py: Path, env: dict) -> None:
 
 
 def main(argv: list[str]) -> int:
-    if len(argv) not in (2, 3):
-        fail("usage: python3 mk/setup_venv.py VENV_DIR [EXTRA]")
-    root = Path(argv[1])
-    extras = [e for e in (argv[2] if len(argv) == 3 else "").split(",") if e]
+    flags = [a for a in argv[1:] if a.startswith("--")]
+    args = [a for a in argv[1:] if not a.startswith("--")]
+    if len(args) not in (1, 2) or not set(flags) <= {"--latest", "--lock"}:
+        fail("usage: python3 mk/setup_venv.py VENV_DIR [EXTRA] [--latest | --lock]")
+    lock = "--lock" in flags
+    latest = lock or "--latest" in flags
+    root = Path(args[0])
+    extras = [e for e in (args[1] if len(args) == 2 else "").split(",") if e]
     stamp = root / ".tvlqg-stamp"
-    target = want(extras)
+    target = want(extras, latest)
     current = have(stamp)
-    # a venv with the test extra serves a plain demo as well
-    if current and all(current.get(k) == v for k, v in target.items() if k != "extras") \
+    # a venv with the test extra serves a plain demo as well; the newest versions are asked for
+    # again on every --latest run
+    if not latest and current \
+            and all(current.get(k) == v for k, v in target.items() if k != "extras") \
             and set(target["extras"]) <= set(current.get("extras", [])):
         return 0
     env = clean_env()
@@ -100,13 +143,21 @@ def main(argv: list[str]) -> int:
         bootstrap_pip(py, env)
     spec = "." + (f"[{','.join(sorted(set(extras) | set(current.get('extras', []))))}]"
                   if extras or current.get("extras") else "")
-    print(f"make: installing tvlqg{spec[1:]} into {root} (editable; first time takes a minute)",
-          file=sys.stderr)
-    done = subprocess.run([str(py), "-m", "pip", "install", "--quiet", "-e", spec],
-                          cwd=REPO, env=env)
-    if done.returncode != 0:
-        stamp.unlink(missing_ok=True)
-        fail(f"pip install -e '{spec}' failed (exit {done.returncode}); see pip's message above")
+    which = "the newest versions" if latest else f"the versions of {CONSTRAINTS.name}"
+    print(f"make: installing tvlqg{spec[1:]} into {root} (editable, {which}; first time takes a "
+          f"minute)", file=sys.stderr)
+    pip = [str(py), "-m", "pip", "install", "--quiet"]
+    pip += ["--upgrade", "--upgrade-strategy", "eager"] if latest else ["-c", str(CONSTRAINTS)]
+    backend = "setuptools" if latest else pinned("setuptools")
+    for step in ([backend], ["--no-build-isolation", "-e", spec]):
+        done = subprocess.run(pip + step, cwd=REPO, env=env)
+        if done.returncode != 0:
+            stamp.unlink(missing_ok=True)
+            fail(f"pip install {' '.join(step)} failed (exit {done.returncode}); see pip's "
+                 f"message above")
+    if lock:
+        write_lock(py, env)
+        target["pins"] = hashlib.sha256(CONSTRAINTS.read_bytes()).hexdigest()
     target["extras"] = sorted(set(extras) | set(current.get("extras", [])))
     stamp.write_text(json.dumps(target, indent=1) + "\n")
     return 0

@@ -34,7 +34,7 @@ from tvlqg.common.errors import SynthesisError, TvlqgError
 from tvlqg.tables.estimator import build_est_tables
 from tvlqg.design.estimator import estimator_step
 from tvlqg.design.expected_cost import augmented_system, expected_cost
-from tvlqg.common.numerics import NonFiniteError
+from tvlqg.common.numerics import NonFiniteError, check_finite
 from tvlqg.spec.document import make_problem
 from tvlqg.design.riccati import coupled_riccati
 from tvlqg.design.state_feedback import synthesize
@@ -139,7 +139,7 @@ CLI_CASES = [
     ("schedule", SCHED_BIG, ["--json", "out.json", "--quiet"],
      r"schedule: Qf\(t\) overflows at t = 3 "),
     ("schedule", SCHED_CONTROL_BIG, ["--json", "out.json", "--quiet"],
-     r"schedule: Qc\(t\) (overflows|is NaN) at t = 7 "),
+     r"schedule: Qc\(t\) overflows at t = 7 "),
     ("generate", SCHED_BIG, ["-o", "out"], r"schedule: Qf\(t\) overflows at t = 3 "),
 ]
 
@@ -547,3 +547,12 @@ def test_huge_finite_weights_are_symmetrized_without_overflow(tmp_path):
                        text=True, env=dict(os.environ, PYTHONPATH=str(ROOT / "codegen")))
     assert r.returncode == 2 and r.stderr.count("\n") == 1
     assert "overflows at k = " in r.stderr
+
+
+@pytest.mark.parametrize("bad", [np.inf, -np.inf, np.nan])
+def test_an_overflow_is_named_an_overflow_whether_numpy_gave_inf_or_nan(bad):
+    # numpy versions differ in whether inf or inf - inf = NaN reaches the checked array first
+    with pytest.raises(NonFiniteError, match=r"^synthesis: P_k overflows at k = 7 \(an ") as e:
+        check_finite("synthesis", "P_k", np.array([[1.0, bad]]), k=7)
+    assert (e.value.quantity, e.value.k) == ("P_k", 7)
+    check_finite("synthesis", "P_k", np.array([[1.0, F64_MAX]]), k=7)  # finite: no error

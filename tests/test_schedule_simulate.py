@@ -42,7 +42,13 @@ def test_cli_prints_the_common_table(tmp_path):
     assert r.returncode == 0 and r.stderr == "", r.stderr
     lines = r.stdout.splitlines()
     assert lines[1] == "| " + " | ".join(COLUMNS) + " |"
-    assert len(lines) == 2 + 4 + 1 and all(line.startswith("| schedule: ") for line in lines[3:])
+    rows, notes = lines[3:7], lines[7:]
+    assert all(line.startswith("| schedule: ") for line in rows), rows
+    # a row whose cost sample looks heavy-tailed shows no standard error and gets one note line
+    # below the table (whether a 500-run sample crosses that threshold is up to rounding)
+    untrusted = [row.split(" | ")[0][2:] for row in rows if "not trusted (tail index" in row]
+    assert [note.split(",")[0] for note in notes] == untrusted, notes
+    assert all("Hill tail index" in note for note in notes)
 
 
 @pytest.mark.parametrize("args,field", [(("--plot", "x.png"), "--plot"),

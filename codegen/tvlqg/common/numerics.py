@@ -33,10 +33,12 @@ class NonFiniteError(SynthesisError):
                  k: int | None = None, index: str = "k"):
         self.stage, self.quantity, self.k = stage, quantity, k
         at = f" at {index} = {k}" if k is not None else ""
+        # the inputs are finite, so a NaN here is an overflow seen after inf - inf or 0 * inf
+        # (which one numpy meets first differs between versions): both are reported as overflow
         if np.isinf(array).any():
             what = f"overflows{at} (an entry passed {FLOAT64_MAX:.2g})"
         else:
-            what = f"is NaN{at} (an intermediate result passed {FLOAT64_MAX:.2g})"
+            what = f"overflows{at} (an intermediate result passed {FLOAT64_MAX:.2g} and gave NaN)"
         super().__init__(f"{stage}: {quantity} {what}; {hint}")
 
 
