@@ -64,6 +64,15 @@ def pinned(name: str) -> str:
     raise AssertionError
 
 
+def install_commands(py: Path, spec: str, latest: bool) -> list[list[str]]:
+    """The pip commands installing the pinned (or, ``latest``, the newest) build backend, then
+    the package ``spec`` (".", ".[test]") editable without build isolation."""
+    pip = [str(py), "-m", "pip", "install", "--quiet"]
+    pip += ["--upgrade", "--upgrade-strategy", "eager"] if latest else ["-c", str(CONSTRAINTS)]
+    backend = "setuptools" if latest else pinned("setuptools")
+    return [pip + [backend], pip + ["--no-build-isolation", "-e", spec]]
+
+
 def write_lock(py: Path, env: dict) -> None:
     """mk/constraints.txt from what pip resolved in this venv (the package itself left out)."""
     out = subprocess.run([str(py), "-m", "pip", "list", "--format=freeze", "--exclude-editable"],
@@ -146,15 +155,11 @@ def main(argv: list[str]) -> int:
     which = "the newest versions" if latest else f"the versions of {CONSTRAINTS.name}"
     print(f"make: installing tvlqg{spec[1:]} into {root} (editable, {which}; first time takes a "
           f"minute)", file=sys.stderr)
-    pip = [str(py), "-m", "pip", "install", "--quiet"]
-    pip += ["--upgrade", "--upgrade-strategy", "eager"] if latest else ["-c", str(CONSTRAINTS)]
-    backend = "setuptools" if latest else pinned("setuptools")
-    for step in ([backend], ["--no-build-isolation", "-e", spec]):
-        done = subprocess.run(pip + step, cwd=REPO, env=env)
+    for cmd in install_commands(py, spec, latest):
+        done = subprocess.run(cmd, cwd=REPO, env=env)
         if done.returncode != 0:
             stamp.unlink(missing_ok=True)
-            fail(f"pip install {' '.join(step)} failed (exit {done.returncode}); see pip's "
-                 f"message above")
+            fail(f"{' '.join(cmd[1:])} failed (exit {done.returncode}); see pip's message above")
     if lock:
         write_lock(py, env)
         target["pins"] = hashlib.sha256(CONSTRAINTS.read_bytes()).hexdigest()

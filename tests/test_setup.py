@@ -22,6 +22,16 @@ sys.path.insert(0, str(ROOT / "mk"))
 import system_packages  # noqa: E402  (mk/system_packages.py, standard library only)
 
 
+def constraints() -> dict[str, str]:
+    """mk/constraints.txt as {lower-case name: version}."""
+    out = {}
+    for line in (ROOT / "mk" / "constraints.txt").read_text().splitlines():
+        if line.strip() and not line.startswith("#"):
+            name, version = line.split("==")
+            out[name.strip().lower()] = version.strip()
+    return out
+
+
 def _copy_checkout(dest: Path) -> None:
     """The files a fresh clone has: tracked ones plus new, not-ignored ones of this work tree."""
     files = subprocess.run(["git", "ls-files", "-z", "-co", "--exclude-standard"], cwd=ROOT,
@@ -65,6 +75,13 @@ def test_make_demo_from_fresh_checkout_inside_a_bare_venv(tmp_path):
     # made from the python3 on the user's PATH (a venv's python stands for its base interpreter)
     assert stamp["python"] == os.path.realpath(vpy)
     assert (clone / "build" / "paper_example1.json").is_file()
+    # the venv holds exactly the pinned versions of mk/constraints.txt
+    pins = constraints()
+    listed = subprocess.run([str(clone / ".venv" / "bin" / "python"), "-m", "pip", "list",
+                             "--format=json"], capture_output=True, text=True, check=True).stdout
+    got = {d["name"].lower(): d["version"] for d in json.loads(listed)}
+    for name in ("numpy", "scipy", "jinja2", "matplotlib", "threadpoolctl", "setuptools"):
+        assert got[name] == pins[name], (name, got[name], pins[name])
     # a second run reuses the venv: nothing created or installed
     again = subprocess.run(["make", "setup-demo"], cwd=clone, env=env, capture_output=True,
                            text=True)
@@ -102,3 +119,43 @@ def test_system_packages_list_is_the_one_the_readme_and_ci_use():
     if shutil.which("dpkg-query"):
         missing = [p for p in test if not system_packages.installed(p)]
         assert missing == [], missing
+
+
+def _requirements() -> list[tuple[str, str]]:
+    """(lower-case name, lower bound) of every requirement of pyproject.toml (all extras)."""
+    import re
+    import tomllib
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    reqs = list(project["dependencies"])
+    for extra in project["optional-dependencies"].values():
+        reqs += extra
+    build = tomllib.loads((ROOT / "pyproject.toml").read_text())["build-system"]["requires"]
+    out = []
+    for req in reqs + build:
+        m = re.fullmatch(r"([A-Za-z0-9_.\-]+)\s*(?:>=\s*([0-9.]+))?", req.strip())
+        assert m, f"requirement {req!r}: only 'name' or 'name>=version' is expected here"
+        out.append((m.group(1).lower(), m.group(2) or "0"))
+    return out
+
+
+def test_constraints_pin_every_requirement_within_its_bounds():
+    pins = constraints()
+    for name, lower in _requirements():
+        assert name in pins, f"mk/constraints.txt pins no {name}: run `make lock`"
+        version = tuple(int(x) for x in pins[name].split(".")[:3] if x.isdigit())
+        assert version >= tuple(int(x) for x in lower.split(".")), (name, pins[name], lower)
+
+
+def test_setup_installs_with_the_constraints_and_test_latest_ignores_them():
+    import setup_venv
+    for latest in (False, True):
+        installs = setup_venv.install_commands(Path("py"), ".[test]", latest)
+        assert [a[:4] for a in installs] == [["py", "-m", "pip", "install"]] * 2
+        assert installs[1][-3:] == ["--no-build-isolation", "-e", ".[test]"], installs
+        if latest:
+            assert all("-c" not in a and "--upgrade" in a for a in installs), installs
+            assert installs[0][-1] == "setuptools"
+        else:
+            assert all(a[a.index("-c") + 1] == str(ROOT / "mk" / "constraints.txt")
+                       for a in installs)
+            assert installs[0][-1] == "setuptools==" + constraints()["setuptools"]
