@@ -18,22 +18,34 @@ from tvlqg.cases.output_feedback import OutputFeedback
 from tvlqg.cases.schedule import Schedule
 from tvlqg.cases.sensors import Sensors
 from tvlqg.cases.state_feedback import StateFeedback
+from tvlqg.common.errors import SpecError
 from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, SENSORS, STATE_FEEDBACK, case_name
 from tvlqg.spec.document import read_document, reject_other_spec_kinds
 
 CASES: dict[str, Case] = {STATE_FEEDBACK: StateFeedback(), OUTPUT_FEEDBACK: OutputFeedback(),
                           SCHEDULE: Schedule(), SENSORS: Sensors()}
 
+# a command some cases refuse -> the specs it takes (the cases whose ``commands`` list it)
+TAKES = {"schedule": 'specs with [[sensors]] and a [schedule] table, with several [[sensors]], '
+                     'or with information = "measure_first"'}
+# a case that refuses a command -> (the field at fault, what the spec lacks)
+LACKS = {STATE_FEEDBACK: ("sensors", "this state-feedback spec has no [[sensors]]"),
+         OUTPUT_FEEDBACK: ("schedule", "this output-feedback spec (one sensor, control first, "
+                                       "no [schedule] table) has nothing to schedule")}
+
 
 def case_for(spec_path, command: str) -> tuple[Case, object]:
     """The case of the spec at ``spec_path`` and its loaded document, for ``command``.
 
-    A spec of a case the command does not take is refused by naming the command that does."""
+    A spec of a case the command does not take is refused by naming the command that does, or
+    the specs the command takes."""
     path = Path(spec_path)
     document = read_document(path)
     case = CASES[case_name(document)]
     if command not in case.commands:
         reject_other_spec_kinds(document)
+        field, lacks = LACKS[case.name]
+        raise SpecError(field, f"{lacks}; `tvlqg {command}` takes {TAKES[command]}")
     return case, case.load(path)
 
 
