@@ -8,7 +8,10 @@ from pathlib import Path
 
 import pytest
 
+from spec_docs import write_json
 from test_cli_usability import run_main
+from tvlqg.common.errors import SpecError
+from tvlqg.spec.document import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -32,3 +35,57 @@ def test_schedule_names_the_specs_it_takes(capsys, example, field):
     code, out, err = run_main(["schedule", EXAMPLES / f"{example}.toml"], capsys)
     assert_refused(code, out, err, field)
     assert "`tvlqg schedule` takes specs with [[sensors]]" in err
+
+
+# --------------------------------------------------------------------------------------------
+# [plant.continuous]: values a spec file cannot mean, and the keys the user wrote
+
+BIG = 10**400  # a JSON integer past double precision
+
+
+def continuous_doc(**cont):
+    """A first-order plant with a dead time of 2.3 samples (slots 2 and 3), edited by ``cont``."""
+    table = {"A": [[-0.2]], "B": [[0.4]], "dt": 1.0, "input_delay": 2.3,
+             "w_intensity": [[0.02]], **cont}
+    return {"name": "fo", "horizon": 10, "plant": {"continuous": table},
+            "cost": {"Q": [[1.0]], "R": [[0.5]], "P_terminal": [[1.0]]},
+            "initial": {"x0": [1.0], "u_past": [[0.0], [0.0], [0.0]]}}
+
+
+@pytest.mark.parametrize("edit,field,reason", [
+    (dict(dt=BIG), "plant.continuous.dt", "too large for a double"),
+    (dict(dt=True), "plant.continuous.dt", "got a boolean"),
+    (dict(input_delay=BIG), "plant.continuous.input_delay", "too large for a double"),
+    (dict(dt=1e-10, input_delay=1e300), "plant.continuous.input_delay", "more than 2^53"),
+    (dict(input_delay="2.3"), "plant.continuous.input_delay", "expected a number, got a string"),
+    (dict(input_delay="five"), "plant.continuous.input_delay", "expected a number, got a string"),
+    (dict(input_delay=True), "plant.continuous.input_delay", "got a boolean"),
+    (dict(input_delay=[[1.0]]), "plant.continuous.input_delay", "nested lists"),
+    (dict(input_delay=[1.0, 2.0]), "plant.continuous.input_delay", "a list of m = 1 (one per input)"),
+    (dict(B=[["0.4"]]), "plant.continuous.B", "entry (0, 0): expected a number, got a string"),
+    (dict(B=[[True]]), "plant.continuous.B", "got a boolean"),
+    (dict(B=[[BIG]]), "plant.continuous.B", "too large for a double"),
+    (dict(A=[[-0.2, 1.0], [0.0]]), "plant.continuous.A", "ragged"),
+    (dict(A="fast"), "plant.continuous.A", "expected a matrix, got a string"),
+    (dict(w_intensity=[["0.02"]]), "plant.continuous.w_intensity", "got a string"),
+    (dict(Bbar=[[False]]), "plant.continuous.Bbar", "got a boolean"),
+    (dict(input_delay=1e9), "plant.continuous.input_delay", "a delay of 1000000000 steps"),
+])
+def test_bad_continuous_value_is_one_line_naming_the_key(tmp_path, capsys, edit, field, reason):
+    path = write_json(tmp_path, continuous_doc(**edit))
+    code, out, err = run_main(["synth", path], capsys)
+    assert_refused(code, out, err, field)
+    assert reason in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["spec.json"]
+
+
+def test_continuous_sizes_name_the_continuous_keys(tmp_path, capsys):
+    doc = continuous_doc(input_delay=5.0)  # d = 5 rows of u_past, the spec gives 3
+    code, out, err = run_main(["synth", write_json(tmp_path, doc)], capsys)
+    assert_refused(code, out, err, "initial.u_past")
+    assert "d = 5 from plant.continuous.input_delay, m = 1 from plant.continuous.B" in err
+    doc = continuous_doc()
+    doc["cost"]["Q"] = [[1.0, 0.0], [0.0, 1.0]]
+    with pytest.raises(SpecError, match=r"n = 1 from plant.continuous.A\)") as exc:
+        load_spec(write_json(tmp_path, doc))
+    assert exc.value.field == "cost.Q"

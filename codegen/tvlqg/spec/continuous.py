@@ -26,9 +26,11 @@ import numpy as np
 import scipy.linalg
 
 from tvlqg.common.errors import SpecError
+from tvlqg.spec import fields as sf
 
 # a dead time within this fraction of a sample of a whole number of samples is that number
 SNAP = 1e-9
+MAX_SAMPLES = 2.0**53  # dead time / dt beyond which a count of samples is not exact
 
 
 @dataclass(frozen=True)
@@ -49,20 +51,42 @@ class Discretized:
 
 
 def _matrix(value, field: str, shape: tuple[int | None, int | None]) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise SpecError(field, "expected a matrix of numbers") from None
+    """A number, vector or matrix read by :func:`tvlqg.spec.fields.numeric` (strings, booleans,
+    ragged rows and numbers past double precision refused), as a matrix of ``shape``: a number
+    is 1 x 1, a vector one column (or one row where one row is wanted)."""
+    levels = sf.depth(value)
+    if levels > 2:
+        raise SpecError(field, f"expected a matrix, got {levels}-level nested lists")
+    scalar = isinstance(value, (int, float, np.integer, np.floating, np.ndarray))
+    arr = sf.numeric(value, field, levels if levels or scalar else 2)
     if arr.ndim == 0:
         arr = arr.reshape(1, 1)
     elif arr.ndim == 1:
         arr = arr.reshape(-1, 1) if shape[1] == 1 or shape[0] not in (None, 1) else arr.reshape(1, -1)
-    if arr.ndim != 2 or any(want is not None and got != want for got, want in zip(arr.shape, shape)):
+    if any(want is not None and got != want for got, want in zip(arr.shape, shape)):
         want = "x".join("?" if s is None else str(s) for s in shape)
         raise SpecError(field, f"expected {want}, got {'x'.join(map(str, arr.shape))}")
-    if not np.all(np.isfinite(arr)):
-        raise SpecError(field, "must be finite")
     return arr
+
+
+def _seconds(value, field: str) -> float:
+    """A finite number of seconds (:func:`tvlqg.spec.fields.numeric`)."""
+    return float(sf.numeric(value, field, 0))
+
+
+def _dead_times(value, field: str, m: int) -> np.ndarray:
+    """One dead time for all m inputs, or a list of m (one per input), each finite and >= 0."""
+    levels = sf.depth(value)
+    if levels > 1:
+        raise SpecError(field, f"expected a number of seconds, or a list of m = {m} (one per "
+                               f"input), got {levels}-level nested lists")
+    delays = sf.numeric(value, field, levels)
+    if delays.ndim and delays.shape != (m,):
+        raise SpecError(field, f"expected a number of seconds, or a list of m = {m} (one per "
+                               f"input), got a list of {delays.shape[0]}")
+    if np.any(delays < 0):
+        raise SpecError(field, "dead times must be >= 0 seconds")
+    return np.broadcast_to(delays, (m,)).copy()
 
 
 def split_delay(theta: float, dt: float) -> tuple[int, float]:
@@ -73,6 +97,18 @@ def split_delay(theta: float, dt: float) -> tuple[int, float]:
         return int(whole), 0.0
     l = int(np.floor(q))
     return l, float(theta - l * dt)
+
+
+def _check_slots(delays: np.ndarray, dt: float, field: str) -> None:
+    """Dead times of at most MAX_SAMPLES samples (larger ones are refused by the memory limit
+    naming the same field; past 2^53 samples the count itself is not exact in double)."""
+    with np.errstate(over="ignore"):
+        q = delays / dt
+    bad = np.flatnonzero(~(q <= MAX_SAMPLES))
+    if len(bad):
+        j = int(bad[0])
+        raise SpecError(field, f"a dead time of {delays[j]:g} s is more than 2^53 samples of "
+                               f"dt = {dt:g} s (a delay line no controller can hold)")
 
 
 def _hold_integrals(A: np.ndarray, B: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -149,19 +185,11 @@ def c2d(A, B, dt: float, input_delay=0.0, *, w_intensity=None, Bbar=None,
         raise SpecError(f"{field}.A", f"expected a square matrix, got {A.shape[0]}x{A.shape[1]}")
     B = _matrix(B, f"{field}.B", (n, None))
     m = B.shape[1]
-    try:
-        dt = float(dt)
-    except (TypeError, ValueError):
-        raise SpecError(f"{field}.dt", "expected a number of seconds") from None
-    if not np.isfinite(dt) or dt <= 0:
+    dt = _seconds(dt, f"{field}.dt")
+    if dt <= 0:
         raise SpecError(f"{field}.dt", f"must be a positive number of seconds, got {dt!r}")
-    try:
-        delays = np.broadcast_to(np.asarray(input_delay, dtype=float), (m,)).copy()
-    except (TypeError, ValueError):
-        raise SpecError(f"{field}.input_delay",
-                        f"expected one dead time or {m} (one per input), in seconds") from None
-    if not np.all(np.isfinite(delays)) or np.any(delays < 0):
-        raise SpecError(f"{field}.input_delay", "dead times must be finite and >= 0 seconds")
+    delays = _dead_times(input_delay, f"{field}.input_delay", m)
+    _check_slots(delays, dt, f"{field}.input_delay")
     split = tuple(split_delay(float(t), dt) for t in delays)
     Ad = scipy.linalg.expm(A * dt)
     Bd = _discretize_input(A, B, dt, split)

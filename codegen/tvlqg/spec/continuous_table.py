@@ -33,6 +33,15 @@ def sample_period(doc: Mapping[str, Any]) -> float | None:
     return None
 
 
+def dimension_sources(doc: Mapping[str, Any]) -> dict[str, str]:
+    """Where n, m and the largest delay d come from in a spec with ``[plant.continuous]`` (its
+    A, B and input_delay), for messages about the discrete plant; {} for a discrete plant."""
+    plant = doc.get("plant")
+    if not isinstance(plant, Mapping) or "continuous" not in plant:
+        return {}
+    return {"n": f"{PATH}.A", "m": f"{PATH}.B", "d": f"{PATH}.input_delay"}
+
+
 def expand_continuous(doc: Mapping[str, Any]) -> Mapping[str, Any]:
     """The document with ``[plant.continuous]`` replaced by the discrete plant (unchanged if absent)."""
     plant = doc.get("plant")
@@ -48,8 +57,6 @@ def expand_continuous(doc: Mapping[str, Any]) -> Mapping[str, Any]:
     if "w_intensity" in cont and isinstance(noise, Mapping) and "w_cov" in noise:
         raise SpecError("noise.w_cov", f"not allowed with {PATH}.w_intensity (it is computed "
                                        "from the intensity by Van Loan's method)")
-    if isinstance(cont["dt"], bool) or not isinstance(cont["dt"], (int, float)):
-        raise SpecError(f"{PATH}.dt", f"expected a number of seconds, got {sf.describe(cont['dt'])}")
     disc = c2d(cont["A"], cont["B"], cont["dt"], cont.get("input_delay", 0.0),
                w_intensity=cont.get("w_intensity"), Bbar=cont.get("Bbar"), field=PATH)
     new_plant = {k: v for k, v in plant.items() if k != "continuous"}

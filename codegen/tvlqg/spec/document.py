@@ -25,7 +25,7 @@ from tvlqg.common import limits
 from tvlqg.common.errors import SpecError
 from tvlqg.spec import fields as sf
 from tvlqg.spec.api_fields import python_api_fields
-from tvlqg.spec.continuous_table import expand_continuous
+from tvlqg.spec.continuous_table import dimension_sources, expand_continuous
 from tvlqg.spec.hashing import content_hash, repeated_along, zero_blocks
 from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, case_name
 from tvlqg.spec.problem import Problem, single_input_delay, synthesis_method_for
@@ -312,6 +312,7 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     is raised as SpecError(field path, reason).
     """
     refuse_old_forms(doc)
+    sources = dimension_sources(doc)  # n, m, d of a continuous plant: from its own keys
     doc = expand_continuous(doc)
     sf.check_keys(doc, "", TOP_KEYS, required=("name", "horizon"))
     sf.spec_version(doc)
@@ -337,7 +338,7 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     c0 = C.items[0]
     if c0.shape[0] != c0.shape[1]:
         raise SpecError(C.at(0), f"expected a square matrix (n x n), got {sf.shape_text(c0.shape)}")
-    n_dim = sf.Dim("n", c0.shape[0], C.at(0))
+    n_dim = sf.Dim("n", c0.shape[0], sources.get("n", C.at(0)))
     n = n_dim.size
     C.check_shape((n_dim, n_dim))
     D_keys = _delay_keys(plant["B"], "plant.B")
@@ -345,7 +346,7 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     if not D_keys:
         raise SpecError("plant.B", "needs at least one input matrix, e.g. 0 = [[1.0]]")
     d_max = max(set(D_keys) | set(Dbar_keys))
-    d_field = f"plant.B.{d_max}" if d_max in D_keys else f"plant.Bbar.{d_max}"
+    d_field = sources.get("d", f"plant.B.{d_max}" if d_max in D_keys else f"plant.Bbar.{d_max}")
     Cbar = tv(plant, "plant", "Abar", 2) if "Abar" in plant else None
     if Cbar is not None:
         Cbar.check_shape((n_dim, n_dim))
@@ -355,7 +356,7 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     if first.items[0].shape[0] != n:
         raise SpecError(first.at(0), f"expected {n} x m ({n_dim}), got "
                                      f"{sf.shape_text(first.items[0].shape)}")
-    m_dim = sf.Dim("m", first.items[0].shape[1], first.at(0))
+    m_dim = sf.Dim("m", first.items[0].shape[1], sources.get("m", first.at(0)))
     m = m_dim.size
     for field in list(D.values()) + list(Dbar.values()):
         field.check_shape((n_dim, m_dim))
@@ -366,7 +367,7 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     single = single_input_delay(item for fields in (D, Dbar) for i, field in fields.items()
                                 if i < d for item in field.items)
     _check_sizes(n, m, d, horizon, d_field, m_dim.source,
-                 synthesis_method_for(horizon is None, single))
+                 synthesis_method_for(horizon is None, single), sources.get("n", "plant.A"))
 
     # noise
     phi2 = tv(noise, "noise", "phi2", 0) if "phi2" in noise else None
@@ -443,7 +444,7 @@ def _zeros(shape: tuple[int, ...]) -> np.ndarray:
 
 
 def _check_sizes(n: int, m: int, d: int, horizon: int | None, d_field: str,
-                 m_field: str, method: str) -> None:
+                 m_field: str, method: str, n_field: str) -> None:
     """Refuse a problem whose load, synthesis and C tables need more memory than the limit,
     naming the size that makes it too big: the horizon, the largest delay, n or m."""
     T = 1 if horizon is None else horizon + 1
@@ -458,7 +459,7 @@ def _check_sizes(n: int, m: int, d: int, horizon: int | None, d_field: str,
     N = "infinite" if horizon is None else horizon
     culprits = [
         (d_field, f"a delay of {d} steps ({dims}, N = {N}) needs", work(n, m, 0, T)),
-        ("plant.A", f"{n} states ({dims}, N = {N}) need", work(1, m, d, T)),
+        (n_field, f"{n} states ({dims}, N = {N}) need", work(1, m, d, T)),
         (m_field, f"{m} inputs ({dims}, N = {N}) need", work(n, 1, d, T))]
     if horizon is not None:
         culprits.insert(0, ("horizon", f"{horizon} steps ({dims}) need", work(n, m, d, 1)))

@@ -202,12 +202,12 @@ def _entry_text(index: Sequence[int]) -> str:
     return str(index[0]) if len(index) == 1 else "(" + ", ".join(map(str, index)) + ")"
 
 
-def _depth(value: Any) -> int:
+def depth(value: Any) -> int:
     """Nesting depth following first elements: 0 for a number, ndim for an ndarray."""
     if isinstance(value, np.ndarray):
         return value.ndim
     if isinstance(value, (list, tuple)):
-        return 1 + (_depth(value[0]) if len(value) else 0)
+        return 1 + (depth(value[0]) if len(value) else 0)
     return 0
 
 
@@ -259,7 +259,7 @@ def numeric(value: Any, path: str, ndim: int) -> np.ndarray:
     if len(value) == 0:
         raise SpecError(path, f"expected {word}, got an empty list")
     if ndim == 1:
-        if _depth(value) != 1:
+        if depth(value) != 1:
             raise SpecError(path, "expected a vector (a list of numbers), got a list of lists")
         return np.array([number(v, path, str(i)) for i, v in enumerate(value)])
     # matrix: a list of rows of equal length
@@ -417,14 +417,14 @@ def time_varying(value: Any, path: str, item_ndim: int, steps: int | None,
     word, words = _ITEM_WORDS[item_ndim]
     if isinstance(value, Mapping):
         value = load_npz_reference(value, path, base_dir)
-    depth = _depth(value)
-    if depth == item_ndim:
+    levels = depth(value)
+    if levels == item_ndim:
         return TimeField(path, (numeric(value, path, item_ndim),), False)
-    if depth != item_ndim + 1:
+    if levels != item_ndim + 1:
         if item_ndim and isinstance(value, (list, tuple)) and not value:
             raise SpecError(path, f"expected {word}, got an empty list")
         count = f"a list of {steps} {words}" if steps is not None else "a constant"
-        got = _nesting(value, depth)
+        got = _nesting(value, levels)
         raise SpecError(path, f"expected {word} or {count}, got {got}")
     if steps is None:
         raise SpecError(path, f'horizon = "infinite" needs constant data, got a list of '
@@ -445,9 +445,9 @@ def constant(value: Any, path: str, item_ndim: int, base_dir: Path | None = None
     """A single number, vector or matrix (never time-varying); may be an npz reference."""
     if isinstance(value, Mapping):
         value = load_npz_reference(value, path, base_dir)
-    if _depth(value) > item_ndim:
+    if depth(value) > item_ndim:
         raise SpecError(path, f"expected {_ITEM_WORDS[item_ndim][0]} (this field is not "
-                              f"time-varying), got {_nesting(value, _depth(value))}")
+                              f"time-varying), got {_nesting(value, depth(value))}")
     return numeric(value, path, item_ndim)
 
 
