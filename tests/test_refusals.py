@@ -6,11 +6,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
+import scipy.integrate
+import scipy.linalg
 
 from spec_docs import write_json
 from test_cli_usability import run_main
 from tvlqg.common.errors import SpecError
+from tvlqg.spec.continuous import c2d, van_loan
 from tvlqg.spec.document import load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -89,3 +93,74 @@ def test_continuous_sizes_name_the_continuous_keys(tmp_path, capsys):
     with pytest.raises(SpecError, match=r"n = 1 from plant.continuous.A\)") as exc:
         load_spec(write_json(tmp_path, doc))
     assert exc.value.field == "cost.Q"
+
+
+# --------------------------------------------------------------------------------------------
+# the noise covariance of a long sample period (Van Loan's exponential of the whole dt overflows)
+
+
+def _van_loan_once(A, W, dt):
+    """Van Loan's method with one exponential of the whole dt (fine for a moderate ||A dt||)."""
+    n = A.shape[0]
+    M = np.block([[-A, W], [np.zeros((n, n)), A.T]])
+    E = scipy.linalg.expm(M * dt)
+    return E[n:, n:].T @ E[:n, n:]
+
+
+def _stable_plant(seed, n):
+    """A Hurwitz, non-normal A (eigenvalues -0.3..-2.5) and a PSD intensity W."""
+    rng = np.random.default_rng(seed)
+    V = rng.standard_normal((n, n))
+    A = V @ np.diag(-np.linspace(0.3, 2.5, n)) @ np.linalg.inv(V)
+    G = rng.standard_normal((n, n))
+    return A, G @ G.T
+
+
+def test_long_sample_period_gives_the_stationary_covariance(tmp_path, capsys):
+    # the user's plant: dx/dt = -0.2 x + ..., W = 0.02, dt = 1e6 s: Cov(w_k) = W / (2 * 0.2)
+    assert van_loan(np.array([[-0.2]]), np.array([[0.02]]), 1e6)[0, 0] == pytest.approx(
+        0.05, rel=1e-15)
+    doc = continuous_doc(dt=1e6, input_delay=0.0)
+    doc["initial"].pop("u_past")
+    code, out, err = run_main(["synth", write_json(tmp_path, doc)], capsys)
+    assert code == 0, err
+    p = load_spec(write_json(tmp_path, doc))
+    assert p.w_cov[0, 0, 0] == pytest.approx(0.05, rel=1e-15)
+
+
+@pytest.mark.parametrize("dt", [1e2, 1e4, 1e6, 1e12])
+def test_long_dt_covariance_equals_the_lyapunov_solution(dt):
+    # for a Hurwitz A: int_0^dt e^{As} W e^{A's} ds = W_inf - e^{A dt} W_inf e^{A' dt}, with
+    # A W_inf + W_inf A' + W = 0 (an independent computation that does not overflow)
+    A, W = _stable_plant(4, 3)
+    W_inf = scipy.linalg.solve_continuous_lyapunov(A, -W)
+    Ad = scipy.linalg.expm(A * dt)
+    want = W_inf - Ad @ W_inf @ Ad.T
+    got = van_loan(A, W, dt)
+    np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-12 * np.abs(want).max())
+    assert np.array_equal(got, got.T)
+
+
+@pytest.mark.parametrize("dt", [0.3, 2.0, 6.0])
+def test_halved_van_loan_equals_quadrature(dt):
+    # ||A dt||_1 = 1.8, 12 and 37: the exponential over dt / 2^j and j doublings, against fine
+    # quadrature; Van Loan's single exponential agrees up to ||A dt|| = 12, and at 37 is already
+    # off by 4e-4 (e^{-A dt} ~ e^{15} cancels against e^{A dt} for this non-normal A)
+    A, W = _stable_plant(9, 3)
+    quad, _ = scipy.integrate.quad_vec(
+        lambda s: scipy.linalg.expm(A * s) @ W @ scipy.linalg.expm(A * s).T, 0.0, dt,
+        epsabs=1e-14, epsrel=1e-13)
+    got = van_loan(A, W, dt)
+    np.testing.assert_allclose(got, quad, rtol=1e-10, atol=1e-12)
+    once = _van_loan_once(A, W, dt)
+    if dt < 6.0:
+        np.testing.assert_allclose(got, once, rtol=1e-10, atol=1e-12)
+    else:
+        assert np.abs(once - quad).max() > 1e4 * np.abs(got - quad).max()
+
+
+def test_unstable_long_dt_covariance_is_refused_as_an_overflow():
+    # e^{400} fits in a double, the covariance ~ e^{800} / 2 does not
+    with pytest.raises(SpecError, match="the discrete w_cov overflows") as exc:
+        c2d([[1.0]], [[1.0]], 400.0, w_intensity=[[1.0]])
+    assert exc.value.field == "plant.continuous"

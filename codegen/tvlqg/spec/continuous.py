@@ -11,7 +11,8 @@ slots of the discrete model of seed 000, eq. (1) (the split MATLAB's ``c2d`` doc
 
 both from one matrix exponential of the block matrix [[A, B], [0, 0]] t. The process noise of
 intensity W (E[w(t) w(s)'] = W delta(t - s)) gives Cov(w_k) = int_0^dt e^{A s} W e^{A' s} ds, by
-Van Loan's method (one exponential of [[-A, W], [0, A']] dt). An input-gain uncertainty
+Van Loan's method (one exponential of [[-A, W], [0, A']] over dt / 2^j, then j doublings of the
+interval, so that a long dt does not overflow e^{-A dt}). An input-gain uncertainty
 ``Bbar`` held over each sample (B + nu_k Bbar during sample k) is linear in B, so it is discretized
 with the same split and is exact; a multiplicative part of A is not (e^{(A + nu Abar) dt} is not
 affine in nu) and is given on the discrete model instead.
@@ -26,6 +27,7 @@ import numpy as np
 import scipy.linalg
 
 from tvlqg.common.errors import SpecError
+from tvlqg.common.numerics import quiet
 from tvlqg.spec import fields as sf
 
 # a dead time within this fraction of a sample of a whole number of samples is that number
@@ -122,15 +124,29 @@ def _hold_integrals(A: np.ndarray, B: np.ndarray, t: float) -> tuple[np.ndarray,
 
 
 def van_loan(A: np.ndarray, W: np.ndarray, dt: float) -> np.ndarray:
-    """int_0^dt e^{A s} W e^{A' s} ds (Van Loan 1978), symmetrized."""
+    """int_0^dt e^{A s} W e^{A' s} ds, symmetrized: Van Loan's exponential (1978) of
+    [[-A, W], [0, A']] over t = dt / 2^j, with 2^j the smallest power of two that brings
+    ||A t||_1 to at most 1, then j doublings of the interval,
+
+        W(2t) = W(t) + e^{A t} W(t) e^{A' t}      (the integral over [t, 2t] is W(t) moved by e^{A t}).
+
+    The exponential over a long dt holds e^{-A dt}, which overflows for a stable A (and cancels
+    to NaN); each doubling adds a PSD term, and a stable A's W(t) tends to the stationary
+    covariance (A W + W A' + W_c = 0) as e^{A t} vanishes."""
     n = A.shape[0]
+    norm = float(np.abs(A).sum(axis=0).max())
+    j = 0 if norm * dt <= 1.0 else int(np.ceil(np.log2(norm) + np.log2(dt)))
+    t = dt / 2.0**j
     M = np.zeros((2 * n, 2 * n))
     M[:n, :n] = -A
     M[:n, n:] = W
     M[n:, n:] = A.T
-    E = scipy.linalg.expm(M * dt)
-    Ad_T = E[n:, n:]
-    Q = Ad_T.T @ E[:n, n:]
+    E = scipy.linalg.expm(M * t)
+    Ad = E[n:, n:].T
+    Q = Ad @ E[:n, n:]
+    for _ in range(j):
+        Q = Q + Ad @ Q @ Ad.T
+        Ad = Ad @ Ad
     return (Q + Q.T) / 2
 
 
@@ -147,6 +163,7 @@ def _discretize_input(A, B, dt, split) -> dict[int, np.ndarray]:
     return {i: slots[i] for i in sorted(slots)}
 
 
+@quiet
 def c2d(A, B, dt: float, input_delay=0.0, *, w_intensity=None, Bbar=None,
         field: str = "plant.continuous") -> Discretized:
     """Exact zero-order-hold discretization of a continuous plant with input dead time.
@@ -171,7 +188,7 @@ def c2d(A, B, dt: float, input_delay=0.0, *, w_intensity=None, Bbar=None,
     Returns
     -------
     Discretized
-        ``A`` = e^{A dt}, ``B`` and ``Bbar`` keyed by delay slot, ``w_cov`` (Van Loan).
+        ``A`` = e^{A dt}, ``B`` and ``Bbar`` keyed by delay slot, ``w_cov`` (:func:`van_loan`).
 
     Raises
     ------
@@ -199,13 +216,14 @@ def c2d(A, B, dt: float, input_delay=0.0, *, w_intensity=None, Bbar=None,
         Bbard = _discretize_input(A, Bbar, dt, split)
     W = None
     if w_intensity is not None:
-        Wc = _matrix(w_intensity, f"{field}.w_intensity", (n, n))
-        if not np.allclose(Wc, Wc.T, rtol=1e-12, atol=1e-14 * max(1.0, np.abs(Wc).max())):
-            raise SpecError(f"{field}.w_intensity", "must be symmetric")
-        if np.linalg.eigvalsh((Wc + Wc.T) / 2).min() < -1e-12 * max(1.0, np.abs(Wc).max()):
-            raise SpecError(f"{field}.w_intensity", "must be positive semidefinite")
-        W = van_loan(A, (Wc + Wc.T) / 2, dt)
-    for name, arr in [("A", Ad), *((f"B (slot {i})", b) for i, b in Bd.items())]:
+        path = f"{field}.w_intensity"
+        Wc = sf.symmetrized(path, _matrix(w_intensity, path, (n, n)))
+        sf.check_semidefinite(path, Wc)
+        W = van_loan(A, Wc, dt)
+    computed = [("A", Ad), *((f"B (slot {i})", b) for i, b in Bd.items()),
+                *((f"Bbar (slot {i})", b) for i, b in Bbard.items()),
+                *([("w_cov", W)] if W is not None else [])]
+    for name, arr in computed:
         if not np.all(np.isfinite(arr)):
             raise SpecError(f"{field}", f"the discrete {name} overflows: e^(A dt) is too large "
                                         "for this dt (shorten dt)")
