@@ -4,13 +4,16 @@ and nothing is written."""
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
+import control
 import numpy as np
 import pytest
 import scipy.integrate
 import scipy.linalg
 
+import tvlqg
 from spec_docs import write_json
 from test_cli_usability import run_main
 from tvlqg.common.errors import SpecError
@@ -164,3 +167,70 @@ def test_unstable_long_dt_covariance_is_refused_as_an_overflow():
     with pytest.raises(SpecError, match="the discrete w_cov overflows") as exc:
         c2d([[1.0]], [[1.0]], 400.0, w_intensity=[[1.0]])
     assert exc.value.field == "plant.continuous"
+
+
+# --------------------------------------------------------------------------------------------
+# the Python API: every bad argument is the package's own error, with the CLI's text
+
+RAGGED = [[1.0, 0.0], [0.0]]
+
+
+@pytest.mark.parametrize("kwargs,field", [
+    (dict(A=RAGGED), "plant.A"),
+    (dict(B=[[1.0], [1.0, 2.0]]), "plant.B.0"),
+    (dict(Q=RAGGED), "cost.Q"),
+    (dict(x0=[[1.0], []]), "initial.x0"),
+    (dict(A=10**400), "plant.A"),
+    (dict(A=10**5000), "plant.A"),  # str() of this integer raises
+])
+def test_make_problem_names_ragged_and_huge_arguments(kwargs, field):
+    fields = {**dict(A=np.eye(2), B=[[1.0], [1.0]], Q=np.eye(2), R=1.0, horizon=3,
+                     P_terminal=np.eye(2)), **kwargs}
+    with pytest.raises(SpecError) as exc:
+        tvlqg.make_problem(**fields)
+    assert exc.value.field == field
+
+
+@pytest.mark.parametrize("sys,kwargs,field", [
+    (("fast", [[1.0]]), {}, "sys.A"),
+    (([[-1.0, 0.0], [0.0]], [[1.0]]), {}, "sys.A"),
+    (([[-1.0]], [["1"]]), {}, "sys.B"),
+    (([[-1.0]], [[1.0]]), dict(dt=10**400), "sys.dt"),
+    (([[-1.0]], [[1.0]]), dict(dt=None), "sys.dt"),
+    (([[-1.0]], [[1.0]]), dict(input_delay=10**400), "sys.input_delay"),
+    (([[-1.0]], [[1.0]]), dict(input_delay="2"), "sys.input_delay"),
+    (([[-1.0]], [[1.0]]), dict(Q="x"), "cost.Q"),
+    (([[-1.0]], [[1.0]]), dict(Q=10**400), "cost.Q"),
+    (([[-1.0]], [[1.0]]), dict(R=[[1.0], []]), "cost.R"),
+    (([[-1.0]], [[1.0]]), dict(phi2=np.array([1.0, 2.0])), "noise.phi2"),
+    (([[-1.0]], [[1.0]]), dict(u_past=[[1.0]]), "initial.u_past"),  # d = 0: no past inputs
+    (([[-1.0]], [[1.0]]), dict(A=[[0.5]]), "A"),  # computed from sys
+])
+def test_from_statespace_names_the_bad_argument(sys, kwargs, field):
+    args = {**dict(dt=1.0, Q=1.0, R=1.0), **kwargs}
+    with pytest.raises(SpecError) as exc:
+        tvlqg.from_statespace(sys, **args)
+    assert exc.value.field == field
+
+
+def test_from_statespace_hides_scipys_runtime_warnings():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a RuntimeWarning would be raised here
+        with pytest.raises(SpecError, match="overflows"):
+            tvlqg.from_statespace(([[2.0]], [[0.4]]), dt=1e3, Q=1.0, R=1.0)
+        p = tvlqg.from_statespace(([[-0.2]], [[0.4]]), dt=1e6, Q=1.0, R=1.0,
+                                  w_intensity=[[0.02]])
+    assert p.w_cov[0, 0, 0] == pytest.approx(0.05, rel=1e-15)
+
+
+@pytest.mark.parametrize("value,says", [
+    (None, "got NoneType"),
+    ("spec.toml", "tvlqg.load_problem(path)"),
+    (Path("spec.toml"), "tvlqg.load_problem(path)"),
+    (control.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], 0.1), "tvlqg.make_problem(A=sys.A, B=sys.B"),
+    (control.ss([[-0.5]], [[1.0]], [[1.0]], [[0.0]]), "tvlqg.from_statespace(sys, dt="),
+], ids=["None", "str", "Path", "discrete-ss", "continuous-ss"])
+def test_synthesize_says_what_it_takes(value, says):
+    with pytest.raises(SpecError) as exc:
+        tvlqg.synthesize(value)
+    assert exc.value.field == "problem" and says in exc.value.reason

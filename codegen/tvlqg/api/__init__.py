@@ -18,6 +18,7 @@ functions the commands call.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -37,6 +38,7 @@ from tvlqg.api.sensing import SensingResult, load_problem, make_sensing
 from tvlqg.cases.sensors import design_sensing
 from tvlqg.spec.document import CODEGEN_DEFAULTS
 from tvlqg.spec import fields as sf
+from tvlqg.spec.continuous import DISCRETE_MODEL, discrete_time
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensing import SensingProblem
 from tvlqg.tables.controller import DEFAULT_STEP, STEPS
@@ -277,9 +279,13 @@ def synthesize(problem: Problem | SensingProblem, *, time_limit: float | None = 
         its quantity and step), or, for an infinite horizon, a closed loop that no law makes
         mean-square stable (with the reason).
     tvlqg.common.errors.SpecError
-        A problem with sensors and an infinite horizon; a budget for a problem with nothing
-        to search, out of range, or larger than the memory limit (named: ``max_nodes``).
+        ``problem`` is not a Problem or SensingProblem (a spec's path: read it with
+        :func:`tvlqg.load_problem`; a system object: :func:`tvlqg.from_statespace`); a problem
+        with sensors and an infinite horizon; a budget for a problem with nothing to search,
+        out of range, or larger than the memory limit (named: ``max_nodes``).
     """
+    if not isinstance(problem, (Problem, SensingProblem)):
+        raise SpecError("problem", _not_a_problem(problem))
     budget = {"time_limit": time_limit, "max_nodes": max_nodes, "max_states": max_states}
     if isinstance(problem, SensingProblem):
         return SensingResult(problem=problem, design=design_sensing(problem, **budget))
@@ -288,3 +294,19 @@ def synthesize(problem: Problem | SensingProblem, *, time_limit: float | None = 
             raise SpecError(name, "applies to a problem with sensors and a schedule to search "
                                   "(a SensingProblem), not to state feedback")
     return Design(problem=problem, gains=synthesize_gains(problem))
+
+
+def _not_a_problem(value) -> str:
+    """Why ``value`` is not something :func:`synthesize` takes, and what makes one of it."""
+    got = f"got {type(value).__name__}"
+    if isinstance(value, (str, os.PathLike)):
+        return (f"expected a Problem or SensingProblem, got the path {os.fspath(value)!r}: read "
+                "the spec with tvlqg.load_problem(path) first")
+    if hasattr(value, "A") and hasattr(value, "B") or hasattr(value, "to_ss") \
+            or type(value).__module__.startswith("control"):
+        if discrete_time(value):
+            return f"expected a Problem, {got} with dt = {value.dt} ({DISCRETE_MODEL})"
+        return (f"expected a Problem, {got} (a continuous-time system): make one with "
+                "tvlqg.from_statespace(sys, dt=..., Q=..., R=...)")
+    return ("expected a Problem (tvlqg.make_problem, tvlqg.from_statespace, tvlqg.load_problem) "
+            f"or a SensingProblem (tvlqg.make_sensing), {got}")

@@ -18,6 +18,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from tvlqg.spec import fields as sf
+
 MATRICES = ("A", "Abar", "Q", "R", "P_terminal", "w_cov")
 VECTORS = ("x0", "w_mean", "rho")
 INPUTS = ("B", "Bbar")
@@ -25,14 +27,13 @@ DEFAULT_NAME = "plant"
 
 
 def _is_scalar(value: Any) -> bool:
-    return np.ndim(value) == 0 and isinstance(value, (int, float, np.number)) \
-        and not isinstance(value, bool)
+    return isinstance(value, (int, float, np.number)) and not isinstance(value, (bool, np.bool_))
 
 
 def _input_matrix(value: Any, n: int | None) -> Any:
     if _is_scalar(value):
         return [[value]]
-    if isinstance(value, (list, tuple, np.ndarray)) and np.ndim(value) == 1 and n is not None \
+    if isinstance(value, (list, tuple, np.ndarray)) and sf.depth(value) == 1 and n is not None \
             and len(value) == n and all(_is_scalar(v) for v in value):
         return np.asarray(value, dtype=float).reshape(n, 1)
     return value
@@ -42,8 +43,8 @@ def _states(A: Any) -> int | None:
     """n from A (a matrix or a list of matrices), None when A is not array-like yet."""
     try:
         shape = np.shape(A)
-    except (ValueError, TypeError):
-        return None
+    except (ValueError, TypeError):  # ragged rows: n from the row count, the validator names A
+        return len(A) if isinstance(A, (list, tuple)) and sf.depth(A) == 2 else None
     return int(shape[-1]) if len(shape) >= 2 else (1 if _is_scalar(A) else None)
 
 

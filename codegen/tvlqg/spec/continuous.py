@@ -230,8 +230,19 @@ def c2d(A, B, dt: float, input_delay=0.0, *, w_intensity=None, Bbar=None,
     return Discretized(A=Ad, B=Bd, Bbar=Bbard, w_cov=W, dt=dt, split=split)
 
 
-def state_space_matrices(sys) -> tuple[np.ndarray, np.ndarray]:
-    """(A, B) of a python-control StateSpace/TransferFunction, a scipy.signal lti, or (A, B).
+DISCRETE_MODEL = "a discrete model is tvlqg.make_problem(A=sys.A, B=sys.B, Q=..., R=..., horizon=...)"
+
+
+def discrete_time(sys) -> bool:
+    """A system object with a sample time: python-control's dt > 0 or True (0 or None is
+    continuous), scipy.signal's dlti."""
+    dt = getattr(sys, "dt", None)
+    return dt is True or dt not in (None, 0)
+
+
+def state_space_matrices(sys) -> tuple:
+    """(A, B) of a python-control StateSpace/TransferFunction, a scipy.signal lti, or (A, B), as
+    given (:func:`c2d` checks them).
 
     The C and D matrices of a system object are not used: tvlqg's states are the model's states
     (an output matrix belongs to the sensors of an output-feedback spec).
@@ -239,10 +250,10 @@ def state_space_matrices(sys) -> tuple[np.ndarray, np.ndarray]:
     if isinstance(sys, (tuple, list)):
         if len(sys) != 2:
             raise SpecError("sys", f"expected (A, B), got a sequence of {len(sys)} items")
-        return np.asarray(sys[0], dtype=float), np.asarray(sys[1], dtype=float)
-    dt = getattr(sys, "dt", None)
-    if dt is True or dt not in (None, 0):  # python-control: 0 (or None) continuous; dlti: dt > 0
-        raise SpecError("sys", f"expected a continuous-time system, got one with dt = {dt}")
+        return sys[0], sys[1]
+    if discrete_time(sys):
+        raise SpecError("sys", f"expected a continuous-time system, got one with dt = {sys.dt} "
+                               f"({DISCRETE_MODEL})")
     if not hasattr(sys, "A"):
         if hasattr(sys, "to_ss"):  # scipy.signal TransferFunction / ZerosPolesGain
             sys = sys.to_ss()
@@ -250,4 +261,4 @@ def state_space_matrices(sys) -> tuple[np.ndarray, np.ndarray]:
             sys = importlib.import_module("control").tf2ss(sys)  # optional extra tvlqg[control]
     if not (hasattr(sys, "A") and hasattr(sys, "B")):
         raise SpecError("sys", f"expected a state-space model or (A, B), got {type(sys).__name__}")
-    return np.asarray(sys.A, dtype=float), np.asarray(sys.B, dtype=float)
+    return sys.A, sys.B

@@ -188,7 +188,10 @@ def number(value: Any, path: str, entry: str = "") -> float:
     try:
         out = float(value)
     except OverflowError:
-        raise SpecError(path, f"{where}number too large for a double: {value}") from None
+        # an integer (only those overflow here), shown by its size: str() of one with more
+        # than 4300 digits raises
+        size = int(abs(int(value)).bit_length() * math.log10(2))
+        raise SpecError(path, f"{where}number too large for a double (about 10^{size})") from None
     if not math.isfinite(out):
         raise SpecError(path, f"{where}not finite ({out})")
     return out

@@ -6,8 +6,12 @@
 
 from __future__ import annotations
 
+from typing import Mapping
+
 import numpy as np
 
+from tvlqg.common.errors import SpecError
+from tvlqg.spec import fields as sf
 from tvlqg.spec.continuous import c2d, state_space_matrices
 from tvlqg.spec.document import make_problem
 from tvlqg.spec.problem import Problem
@@ -37,8 +41,9 @@ def from_statespace(sys, *, dt: float, input_delay=0.0, Q, R, horizon="infinite"
     Bbar : array_like, optional
         Input-gain uncertainty B + nu_k Bbar (held over the sample); needs ``phi2`` = E[nu_k^2].
     phi2, P_terminal, x0, u_past, name, **extra
-        As in :func:`tvlqg.spec.document.make_problem`; ``x0`` defaults to zeros, ``u_past`` to
-        zeros, ``P_terminal`` to ``Q``.
+        As in :func:`tvlqg.spec.document.make_problem` (not ``A``, ``B``, nor ``w_cov`` with
+        ``w_intensity``: those are computed); ``x0`` defaults to zeros, ``u_past`` to zeros,
+        ``P_terminal`` to ``Q``.
 
     Returns
     -------
@@ -49,24 +54,31 @@ def from_statespace(sys, *, dt: float, input_delay=0.0, Q, R, horizon="infinite"
     tvlqg.common.errors.SpecError
         Naming the argument and the reason.
     """
+    computed = ("A", "B") + (("w_cov",) if w_intensity is not None else ())
+    for key in computed:
+        if key in extra:
+            raise SpecError(key, "not an argument of from_statespace: it is computed from "
+                                 f"{'w_intensity' if key == 'w_cov' else 'sys'}")
     A, B = state_space_matrices(sys)
     disc = c2d(A, B, dt, input_delay, w_intensity=w_intensity, Bbar=Bbar, field="sys")
-    n = disc.A.shape[0]
-    m = B.shape[1] if B.ndim == 2 else 1
+    n, m = disc.A.shape[0], len(disc.split)
     d = max(disc.B)
-    D = dict(disc.B)
-    fields = dict(name=name, horizon=horizon, A=disc.A, B={str(i): b for i, b in D.items()},
-                  Q=np.atleast_2d(np.asarray(Q, dtype=float)),
-                  R=np.atleast_2d(np.asarray(R, dtype=float)),
-                  P_terminal=np.atleast_2d(np.asarray(Q if P_terminal is None else P_terminal,
-                                                      dtype=float)),
-                  x0=np.zeros(n) if x0 is None else x0, **extra)
+    fields = dict(name=name, horizon=horizon, A=disc.A, B={str(i): b for i, b in disc.B.items()},
+                  Q=_matrix(Q, "cost.Q"), R=_matrix(R, "cost.R"),
+                  P_terminal=_matrix(Q if P_terminal is None else P_terminal, "cost.P_terminal"),
+                  phi2=phi2, x0=np.zeros(n) if x0 is None else x0,
+                  u_past=np.zeros((d, m)) if u_past is None and d > 0 else u_past, **extra)
     if disc.Bbar:
         fields["Bbar"] = {str(i): b for i, b in disc.Bbar.items()}
-    if phi2:
-        fields["phi2"] = phi2
     if disc.w_cov is not None:
         fields["w_cov"] = disc.w_cov
-    if d > 0:
-        fields["u_past"] = np.zeros((d, m)) if u_past is None else u_past
     return make_problem(**fields)
+
+
+def _matrix(value, field: str):
+    """A number or a vector as the 1 x k matrix (np.atleast_2d), checked as a spec field; a
+    matrix, a list of them or an npz reference as given (make_problem checks it)."""
+    levels = sf.depth(value)
+    if levels >= 2 or isinstance(value, Mapping):
+        return value
+    return np.atleast_2d(sf.numeric(value, field, levels))
