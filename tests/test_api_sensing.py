@@ -150,7 +150,7 @@ def test_generate_writes_the_command_lines_folder(small_spec, tmp_path, capsys):
     out = tmp_path / "api"
     gen = res.generate(out, scalar="float", estimator="runtime")
     assert sorted(p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()) == \
-        sorted(gen.files)
+        sorted([*gen.files, "tvlqg-output.txt"])
     assert gen.mode == "runtime" and gen.scalar == "float" and gen.table_bytes > 0
     cli = tmp_path / "cli"
     assert main(["generate", str(small_spec), "-o", str(cli), "--scalar", "float",
@@ -158,7 +158,7 @@ def test_generate_writes_the_command_lines_folder(small_spec, tmp_path, capsys):
     capsys.readouterr()
     for name, text in gen.files.items():
         assert (cli / name).read_text() == text, name
-    with pytest.raises(TvlqgError, match="not empty"):  # non-empty without force
+    with pytest.raises(TvlqgError, match="out_dir: .* pass force=True"):  # without force
         res.generate(out)
     res.generate(out, force=True)
     assert res.generate(None).files.keys() == gen.files.keys()

@@ -34,7 +34,7 @@ def test_generate_writes_the_file_set(tmp_path, capsys):
                             "runtime/tvlqg_ctrl_impl.inc", "runtime/tvlqg_ctrl_f32.c",
                             "runtime/tvlqg_ctrl_f64.c", "runtime/tvlqg_status.c",
                             "runtime/tvlqg_status.h", "library.json", "zephyr/module.yml",
-                            "zephyr/CMakeLists.txt", "zephyr/Kconfig"])
+                            "zephyr/CMakeLists.txt", "zephyr/Kconfig", outputs.MARKER])
     # the specialised step (default): (31 steps x (1 + 5 + 1) gains + 5 u_past) * 4 bytes; the instance
     # is k, head, ready and the mirrored history of 2 x 5 floats
     assert "flash: 888 bytes of gain tables (specialised step, no descriptor)" in out
@@ -83,7 +83,8 @@ def test_same_spec_gives_identical_bytes(tmp_path, capsys):
         assert run_cli(["generate", str(SPEC1), "-o", str(tmp_path / d), "--scalar", "float"], capsys)[0] == 0
     files_a = {p.relative_to(tmp_path / "a"): p.read_bytes() for p in (tmp_path / "a").rglob("*") if p.is_file()}
     files_b = {p.relative_to(tmp_path / "b"): p.read_bytes() for p in (tmp_path / "b").rglob("*") if p.is_file()}
-    assert files_a == files_b and len(files_a) == 16  # 12 C and build files + library.json, zephyr/ (3)
+    # 12 C and build files + library.json, zephyr/ (3), the marker
+    assert files_a == files_b and len(files_a) == 17
 
 
 def test_different_options_give_different_hash(tmp_path, capsys):
@@ -113,13 +114,13 @@ def test_failure_leaves_nothing(tmp_path, monkeypatch):
 
 def test_refuses_non_empty_output_unless_forced(tmp_path, capsys):
     out = tmp_path / "o"
-    out.mkdir()
-    (out / "keep.txt").write_text("user file")
+    assert run_cli(["generate", str(SPEC1), "-o", str(out)], capsys)[0] == 0
+    (out / "example1.h").write_text("edited")
     rc, _, err = run_cli(["generate", str(SPEC1), "-o", str(out)], capsys)
-    assert rc == 2 and "not empty" in err and err.count("\n") == 1
-    assert (out / "keep.txt").exists()
+    assert rc == 2 and "earlier output of tvlqg; pass --force" in err and err.count("\n") == 1
+    assert (out / "example1.h").read_text() == "edited"
     rc, _, err = run_cli(["generate", str(SPEC1), "-o", str(out), "--force"], capsys)
-    assert rc == 0 and not (out / "keep.txt").exists() and (out / "example1.h").exists()
+    assert rc == 0 and (out / "example1.h").read_text() != "edited"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]
 
 

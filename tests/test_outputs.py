@@ -81,7 +81,8 @@ def tree(root: Path) -> list[tuple[str, int]]:
 
 @pytest.fixture()
 def work(tmp_path):
-    """tmp/w: the three spec kinds, a file, an empty folder and a non-empty one; tmp/T: TMPDIR."""
+    """tmp/w: the three spec kinds, a file, an empty folder and a non-empty one tvlqg wrote;
+    tmp/T: TMPDIR."""
     w = tmp_path / "w"
     w.mkdir()
     (tmp_path / "T").mkdir()
@@ -90,7 +91,8 @@ def work(tmp_path):
     (w / "sched.json").write_text(json.dumps(TINY))
     (w / "file.txt").write_text("a file\n")
     (w / "folder").mkdir()
-    (w / "full").mkdir()
+    (w / "full").mkdir()  # an earlier output of tvlqg (its marker), with a file added
+    (w / "full" / outputs.MARKER).write_text(outputs.marker_text("0" * 64))
     (w / "full" / "keep.txt").write_text("keep\n")
     return w
 
@@ -200,7 +202,7 @@ def test_schedule_emit_c_replaces_a_non_empty_folder_only_with_force(work):
     assert r.returncode == 0, r.stderr
     assert sorted(p.name for p in (work / "full").iterdir()) == [
         "CMakeLists.txt", "library.json", "main.c", "runtime", "tiny.c", "tiny.h", "tiny.mk",
-        "tiny_data.c", "zephyr"]
+        "tiny_data.c", outputs.MARKER, "zephyr"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -226,7 +228,7 @@ def test_written_outputs_have_the_usual_permissions(work, umask):
         r = run_cli(args, cwd=work, umask=umask, tmpdir=work.parent / "T")
         assert r.returncode == 0, (args, r.stderr)
     before = {"sf.toml", "of.toml", "sched.json", "file.txt", "folder", "full",
-              "full/keep.txt"}
+              "full/keep.txt", f"full/{outputs.MARKER}"}
     for rel, mode in tree(work):
         if rel in before:
             continue
@@ -272,9 +274,7 @@ def test_failed_file_write_keeps_the_old_file(tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("error", [OSError(5, "Input/output error"), KeyboardInterrupt()])
 def test_failed_folder_replacement_restores_the_old_folder(tmp_path, monkeypatch, error):
-    out = tmp_path / "c"
-    out.mkdir()
-    (out / "old.c").write_text("old\n")
+    out = outputs.write_tree_atomic({"old.c": "old\n"}, tmp_path / "c")
     real = os.rename
 
     def rename(src, dst):
@@ -287,7 +287,7 @@ def test_failed_folder_replacement_restores_the_old_folder(tmp_path, monkeypatch
         outputs.write_tree_atomic({"new.c": b"new\n", "sub/x.h": "x\n"}, out, force=True)
     monkeypatch.undo()
     assert [p.name for p in tmp_path.iterdir()] == ["c"]
-    assert [p.name for p in out.iterdir()] == ["old.c"]
+    assert sorted(p.name for p in out.iterdir()) == ["old.c", outputs.MARKER]
 
 
 # --------------------------------------------------------------------------------------------

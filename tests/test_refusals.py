@@ -4,6 +4,7 @@ and nothing is written."""
 
 from __future__ import annotations
 
+import re
 import warnings
 from pathlib import Path
 
@@ -14,9 +15,11 @@ import scipy.integrate
 import scipy.linalg
 
 import tvlqg
-from spec_docs import write_json
+import tvlqg.cases
+from spec_docs import TINY_SCHEDULE, write_json
 from test_cli_usability import run_main
-from tvlqg.common.errors import SpecError
+from tvlqg.common import outputs
+from tvlqg.common.errors import SpecError, TvlqgError
 from tvlqg.spec.continuous import c2d, van_loan
 from tvlqg.spec.document import load_spec
 
@@ -234,3 +237,100 @@ def test_synthesize_says_what_it_takes(value, says):
     with pytest.raises(SpecError) as exc:
         tvlqg.synthesize(value)
     assert exc.value.field == "problem" and says in exc.value.reason
+
+
+# --------------------------------------------------------------------------------------------
+# --force replaces only a folder tvlqg wrote (its marker file), never a user's folder
+
+
+def _user_folder(tmp_path):
+    notes = tmp_path / "notes"
+    (notes / "deep").mkdir(parents=True)
+    (notes / "notes.txt").write_text("my notes\n")
+    (notes / "deep" / "thesis.tex").write_text("\\chapter{One}\n")
+    return notes
+
+
+def _tree(folder):
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in folder.rglob("*")
+            if p.is_file()}
+
+
+@pytest.mark.parametrize("args,option", [
+    (["generate", EXAMPLES / "paper_example1.toml", "-o"], "-o"),
+    (["schedule", "TINY", "--quiet", "--emit-c"], "--emit-c"),
+], ids=["generate", "schedule-emit-c"])
+def test_force_refuses_a_folder_tvlqg_did_not_write(tmp_path, capsys, args, option):
+    notes = _user_folder(tmp_path)
+    args = [write_json(tmp_path, TINY_SCHEDULE, "tiny.json") if a == "TINY" else a
+            for a in args]
+    before = _tree(tmp_path)
+    code, out, err = run_main([*args, notes, "--force"], capsys)
+    assert_refused(code, out, err, option)
+    assert f"folder {notes} is not empty and was not written by tvlqg" in err
+    assert _tree(tmp_path) == before
+
+
+@pytest.mark.parametrize("spec", [EXAMPLES / "paper_example1.toml",
+                                  EXAMPLES / "output_feedback.toml", "TINY"],
+                         ids=["state-feedback", "output-feedback", "schedule"])
+def test_every_output_folder_has_the_marker_and_force_replaces_it(tmp_path, capsys, spec):
+    spec = write_json(tmp_path, TINY_SCHEDULE, "tiny.json") if spec == "TINY" else spec
+    out = tmp_path / "c"
+    code, _, err = run_main(["generate", spec, "-o", out, "-q"], capsys)
+    assert code == 0, err
+    marker = (out / outputs.MARKER).read_text()
+    digest = re.search(r"sha256 ([0-9a-f]{64})\.", marker).group(1)
+    assert digest[:16] in (out / "library.json").read_text()  # the spec hash of the output
+    code, out_text, err = run_main(["generate", spec, "-o", out, "-q"], capsys)
+    assert_refused(code, out_text, err, "-o")
+    assert "holds an earlier output of tvlqg; pass --force" in err
+    code, _, err = run_main(["generate", spec, "-o", out, "-q", "--force"], capsys)
+    assert code == 0, err
+
+
+def test_schedule_emit_c_writes_the_marker(tmp_path, capsys):
+    spec = write_json(tmp_path, TINY_SCHEDULE, "tiny.json")
+    code, _, err = run_main(["schedule", spec, "--quiet", "--emit-c", tmp_path / "c"], capsys)
+    assert code == 0, err
+    assert outputs.written_by_tvlqg(tmp_path / "c")
+
+
+def test_api_generate_names_its_keyword_not_the_flag(tmp_path):
+    design = tvlqg.synthesize(load_spec(EXAMPLES / "paper_example1.toml"))
+    out = tmp_path / "c"
+    design.generate(out)
+    assert outputs.written_by_tvlqg(out)
+    with pytest.raises(TvlqgError) as exc:
+        design.generate(out)
+    assert str(exc.value).startswith("out_dir: ") and "pass force=True" in str(exc.value)
+    assert "--force" not in str(exc.value)
+    design.generate(out, force=True)
+    with pytest.raises(TvlqgError, match="out_dir: folder .* not written by tvlqg"):
+        design.generate(_user_folder(tmp_path), force=True)
+    with pytest.raises(TvlqgError, match="out_dir: expected a file or folder name, got int"):
+        design.generate(3)
+
+
+@pytest.mark.parametrize("call,field", [
+    (lambda: tvlqg.load_spec(None), "path"),
+    (lambda: tvlqg.load_problem(3), "path"),
+    (lambda: tvlqg.cases.generate_from_spec(None, None), "path"),
+    (lambda: _design().simulate(runs="10"), "runs"),
+    (lambda: _design().simulate(runs=-1), "runs"),
+    (lambda: _design().simulate(runs=10, seed=-1), "seed"),
+    (lambda: _design().simulate(runs=10, keep_paths="yes"), "keep_paths"),
+    (lambda: _design().verify(paths="4"), "paths"),
+    (lambda: _design().verify(steps=0), "steps"),
+    (lambda: _design().verify(cc=None), "cc"),
+], ids=["load_spec", "load_problem", "generate_from_spec", "runs-str", "runs-neg", "seed",
+        "keep_paths", "paths", "steps", "cc"])
+def test_api_arguments_are_checked_before_any_work(call, field):
+    with pytest.raises(SpecError) as exc:
+        call()
+    assert exc.value.field == field
+
+
+def _design():
+    return tvlqg.synthesize(tvlqg.make_problem(A=0.9, B=1.0, Q=1.0, R=1.0, horizon=5,
+                                               P_terminal=1.0))

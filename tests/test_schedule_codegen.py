@@ -152,6 +152,6 @@ def test_cli_emits_and_verifies_c(tmp_path):
     assert "0 mismatching" in r.stdout
     assert sorted(p.name for p in out.iterdir()) == ["CMakeLists.txt", "library.json", "main.c",
                                                      "runtime", "tiny.c", "tiny.h", "tiny.mk",
-                                                     "tiny_data.c", "zephyr"]
+                                                     "tiny_data.c", "tvlqg-output.txt", "zephyr"]
     assert (out / "runtime" / "tvlqg_sched_impl.inc").is_file()
     assert "TVLQG_SCHED_RUNTIME" in (out / "tiny.h").read_text()

@@ -17,6 +17,7 @@ import pytest
 from spec_docs import TINY_SCHEDULE_CONTROL
 from tvlqg.c.schedule import render
 from tvlqg.tables.schedule import sched_tables
+from tvlqg.common.outputs import MARKER
 from tvlqg.schedule.solve import solve
 from tvlqg.schedule.spec import load_schedule_spec
 
@@ -47,7 +48,10 @@ def tiny(tmp_path):
 
 
 def _tree(folder: Path) -> dict:
-    return {str(p.relative_to(folder)): p.read_text() for p in folder.rglob("*") if p.is_file()}
+    """The rendered files of an output folder (not the marker common/outputs.py adds)."""
+    assert (folder / MARKER).is_file()
+    return {str(p.relative_to(folder)): p.read_text() for p in folder.rglob("*")
+            if p.is_file() and p.name != MARKER}
 
 
 @pytest.mark.parametrize("mode,scalar", [("precomputed", None), ("runtime", None), ("precomputed", "float"),

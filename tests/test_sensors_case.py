@@ -152,9 +152,9 @@ def test_generate_writes_the_firmware_folder(tmp_path, capsys):
                              "--scalar", "float"], capsys)
     assert status == 0, err
     names = sorted(p.name for p in out_dir.iterdir())
-    assert names == ["CMakeLists.txt", "library.json", "main.c", "runtime", "wireless_process.c",
-                     "wireless_process.h", "wireless_process.mk", "wireless_process_data.c",
-                     "zephyr"]
+    assert names == ["CMakeLists.txt", "library.json", "main.c", "runtime", "tvlqg-output.txt",
+                     "wireless_process.c", "wireless_process.h", "wireless_process.mk",
+                     "wireless_process_data.c", "zephyr"]
     m = re.search(r"flash: (\d+) bytes of tables", out)
     assert m and int(m.group(1)) > 0
 

@@ -125,8 +125,11 @@ class Design:
         Raises
         ------
         tvlqg.common.errors.SpecError
+            ``runs``, ``seed`` or ``steps`` is not an integer in range (``runs`` >= 2), or
             ``runs`` needs more memory than the limit (``TVLQG_MAX_MEMORY``).
         """
+        _counts(runs=(runs, 2), seed=(seed, 0), steps=(steps, 1))
+        sf.boolean(keep_paths, "keep_paths")
         problem, gains = self.problem, self.gains
         if problem.infinite:
             problem, gains = window_problem(problem, steps), held(gains, steps)
@@ -197,11 +200,12 @@ class Design:
         """
         past = past_horizon or CODEGEN_DEFAULTS["past_horizon"]
         sf.choice(step, "step", STEPS)
-        out = None if out_dir is None else check_folder(out_dir, force=force)
+        out = None if out_dir is None else check_folder(out_dir, "out_dir", force)
         gen = render_controller(self.problem, self._gains_for(past), scalar=scalar,
                                 past_horizon=past, prefix=prefix, step=step)
         if out is not None:
-            write_tree_atomic(gen.files, out, force=force)
+            write_tree_atomic(gen.files, out, force=force, option="out_dir",
+                              spec_hash=gen.source.spec_hash)
         return gen
 
     def verify(self, *, scalar: str = "double", past_horizon: str | None = None,
@@ -240,6 +244,8 @@ class Design:
         """
         past = past_horizon or CODEGEN_DEFAULTS["past_horizon"]
         sf.choice(step, "step", STEPS)
+        sf.string(cc, "cc")
+        _counts(paths=(paths, 1), seed=(seed, 0), steps=(1 if steps is None else steps, 1))
         return verify_problem(self.problem, self._gains_for(past), scalar=scalar,
                               past_horizon=past, runner=HostRunner(cc), steps=steps,
                               paths=paths, seed=seed, step=step)
@@ -294,6 +300,12 @@ def synthesize(problem: Problem | SensingProblem, *, time_limit: float | None = 
             raise SpecError(name, "applies to a problem with sensors and a schedule to search "
                                   "(a SensingProblem), not to state feedback")
     return Design(problem=problem, gains=synthesize_gains(problem))
+
+
+def _counts(**values: tuple) -> None:
+    """Each keyword's (value, minimum): an integer >= minimum, else a SpecError naming it."""
+    for name, (value, minimum) in values.items():
+        sf.integer(value, name, minimum)
 
 
 def _not_a_problem(value) -> str:

@@ -29,8 +29,8 @@ from tvlqg.evaluate.plots_schedule import plot_sensing_schedule
 from tvlqg.evaluate.sensing_simulate import simulate_sensing
 from tvlqg.evaluate.simulate import MonteCarloResult
 from tvlqg.spec import fields as sf
-from tvlqg.spec.document import (CODEGEN_DEFAULTS, codegen_options, problem_from_document,
-                                 read_document, spec_hash)
+from tvlqg.spec.document import (CODEGEN_DEFAULTS, as_spec_path, codegen_options,
+                                 problem_from_document, read_document, spec_hash)
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensing import SensingProblem
 from tvlqg.spec.sensors_table import sensing_from_document, sensing_from_fields
@@ -98,7 +98,7 @@ def load_problem(path: str | Path) -> Problem | SensingProblem:
     tvlqg.common.errors.SpecError
         Naming the field and the reason; an old form names the new one.
     """
-    path = Path(path)
+    path = as_spec_path(path)
     doc = read_document(path)
     problem = problem_from_document(doc, base_dir=path.parent)
     sensing = sensing_from_document(doc, problem, base_dir=path.parent)
@@ -298,7 +298,7 @@ class SensingResult:
             nothing is written.
         """
         past = self._options(scalar, estimator, past_horizon)
-        out = None if out_dir is None else check_folder(out_dir, force=force)
+        out = None if out_dir is None else check_folder(out_dir, "out_dir", force)
         d = self.design
         prefix = prefix or self.problem.plant.name
         files = generate_lqg(self.problem, d.gains, d.schedule, d.filter, scalar=scalar,
@@ -307,7 +307,8 @@ class SensingResult:
         tab = lqg_tables(self.problem, d.gains, d.schedule, d.filter, scalar=scalar,
                          mode=estimator, past_horizon=past)
         if out is not None:
-            write_tree_atomic(files, out, force=force)
+            write_tree_atomic(files, out, force=force, option="out_dir",
+                              spec_hash=self.spec_hash)
         return GeneratedSensing(files, prefix, tab.table_bytes(), estimator, scalar)
 
     def verify(self, *, scalar: str = DEFAULT_SCALAR, estimator: str = DEFAULT_ESTIMATOR,

@@ -191,10 +191,10 @@ def generate_output_feedback(doc, out_dir, *, scalar=None, past_horizon=None, pr
         options["scalar"] = scalar
     if past_horizon is not None:
         options["past_horizon"] = past_horizon
+    digest = spec_hash(doc.problem, options, doc.sensor)
     gen = render_output_feedback(doc.problem, doc.sensor, scalar=options["scalar"],
                                  past_horizon=options["past_horizon"], estimator=estimator,
-                                 law=law, prefix=prefix,
-                                 spec_hash=spec_hash(doc.problem, options, doc.sensor))
+                                 law=law, prefix=prefix, spec_hash=digest)
     if out_dir is not None:
-        write_tree_atomic(gen.files, out_dir, force=force)
+        write_tree_atomic(gen.files, out_dir, force=force, spec_hash=digest)
     return gen

@@ -11,8 +11,6 @@ and one more entry in :data:`CASES`.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from tvlqg.cases.base import Case, Options
 from tvlqg.cases.output_feedback import OutputFeedback
 from tvlqg.cases.schedule import Schedule
@@ -20,7 +18,7 @@ from tvlqg.cases.sensors import Sensors
 from tvlqg.cases.state_feedback import StateFeedback
 from tvlqg.common.errors import SpecError
 from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, SENSORS, STATE_FEEDBACK, case_name
-from tvlqg.spec.document import read_document, reject_other_spec_kinds
+from tvlqg.spec.document import as_spec_path, read_document, reject_other_spec_kinds
 
 CASES: dict[str, Case] = {STATE_FEEDBACK: StateFeedback(), OUTPUT_FEEDBACK: OutputFeedback(),
                           SCHEDULE: Schedule(), SENSORS: Sensors()}
@@ -39,7 +37,7 @@ def case_for(spec_path, command: str) -> tuple[Case, object]:
 
     A spec of a case the command does not take is refused by naming the command that does, or
     the specs the command takes."""
-    path = Path(spec_path)
+    path = as_spec_path(spec_path)
     document = read_document(path)
     case = CASES[case_name(document)]
     if command not in case.commands:

@@ -90,7 +90,7 @@ def generate_schedule(doc: ScheduleDocument, out_dir, *, c_mode=None, prefix=Non
     files = {name: text.encode("ascii")
              for name, text in render(tab, p, doc.spec_hash, replay=False).items()}
     if out is not None:
-        write_tree_atomic(files, out, force=force)
+        write_tree_atomic(files, out, force=force, spec_hash=doc.spec_hash)
     return GeneratedSchedule(prefix=p, mode=mode, tables=tab, files=files, output=out,
                              solution_line=_solution_line(doc, sol))
 

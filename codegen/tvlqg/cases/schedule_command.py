@@ -51,7 +51,8 @@ def _c_output(opts, doc, schedule) -> int:
     tab = sched_tables(doc.problem, schedule, c_mode)
     if opts.emit_c:
         files = render(tab, doc.problem.name, doc.spec_hash, replay=False)
-        out = write_tree_atomic(files, opts.emit_c, force=opts.force, option="--emit-c")
+        out = write_tree_atomic(files, opts.emit_c, force=opts.force, option="--emit-c",
+                                spec_hash=doc.spec_hash)
         print(f"C ({word} estimator, double): {len(files)} files in {out}: "
               f"{doc.problem.name}.h, {doc.problem.name}.c, {doc.problem.name}_data.c, "
               "CMakeLists.txt, a Makefile fragment, main.c and runtime/")

@@ -448,7 +448,7 @@ class Sensors:
         tab = lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar=scalar, mode=mode,
                          past_horizon=past)
         if out_dir is not None:
-            write_tree_atomic(files, out_dir, force=opts.force)
+            write_tree_atomic(files, out_dir, force=opts.force, spec_hash=doc.spec_hash)
         return GeneratedSensing(files, prefix, tab.table_bytes(), mode, scalar)
 
     def generated_lines(self, gen: GeneratedSensing, args):

@@ -167,7 +167,8 @@ class StateFeedback:
                                 sample_period=sample_period(read_document(doc.path)),
                                 step=opts.step)
         if out_dir is not None:
-            write_tree_atomic(gen.files, out_dir, force=opts.force)
+            write_tree_atomic(gen.files, out_dir, force=opts.force,
+                              spec_hash=gen.source.spec_hash)
         return gen
 
     def generated_lines(self, gen: GeneratedController, args):

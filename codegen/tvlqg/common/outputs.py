@@ -6,8 +6,10 @@ not at all.
 computation. The writers (:func:`write_bytes_atomic`, :func:`write_text_atomic`,
 :func:`write_tree_atomic`) repeat the checks, write a hidden sibling ``.<name>.<random>.part`` and
 rename it into place, so a failure leaves neither a half-written output nor a temporary behind.
-Files come out ``0666 & ~umask`` and folders ``0777 & ~umask``, as with any other tool. A
-non-empty folder is replaced (as a whole) only with ``force``. :func:`work_folder` is the
+Files come out ``0666 & ~umask`` and folders ``0777 & ~umask``, as with any other tool. Every
+folder :func:`write_tree_atomic` writes holds the marker file :data:`MARKER` (with the spec's
+hash); a non-empty folder is replaced (as a whole) only with ``force`` and only if it holds the
+marker, so ``--force`` never deletes a folder tvlqg did not write. :func:`work_folder` is the
 temporary build folder of ``verify`` and ``--verify-c``.
 """
 
@@ -25,6 +27,32 @@ from tvlqg.common.errors import TvlqgError
 
 PART = ".part"  # suffix of the temporaries (never left behind)
 NAME_MAX = 255  # bytes of one path component, when the file system does not say
+MARKER = "tvlqg-output.txt"  # in every folder tvlqg writes: what lets force replace it
+MARKER_HEAD = "Written by tvlqg"
+
+
+def marker_text(spec_hash: str | None = None) -> str:
+    """The marker file of an output folder: who wrote it, from which spec (sha256)."""
+    source = f" from the spec with sha256 {spec_hash}" if spec_hash else ""
+    return (f"{MARKER_HEAD}{source}.\ntvlqg replaces this folder as a whole when asked to "
+            "(--force, force=True), and refuses to replace a folder without this file.\n")
+
+
+def written_by_tvlqg(folder: Path) -> bool:
+    """The folder holds the marker file (a regular file starting with :data:`MARKER_HEAD`)."""
+    marker = folder / MARKER
+    try:
+        if marker.is_symlink() or not marker.is_file():
+            return False
+        with open(marker, "rb") as fh:
+            return fh.read(len(MARKER_HEAD)) == MARKER_HEAD.encode("ascii")
+    except OSError:
+        return False
+
+
+def _force_hint(option: str | None) -> str:
+    """How the caller asks for a replacement: the command line's flag, or the API's keyword."""
+    return "pass --force" if option and option.startswith("-") else "pass force=True"
 
 
 def _label(option: str | None, path) -> str:
@@ -70,10 +98,19 @@ def _check_parent(path: Path, label: str) -> None:
         raise TvlqgError(f"{label}: cannot write into folder {parent}: {_reason(exc)}") from None
 
 
+def _path_text(path, label: str) -> str:
+    """``os.fspath(path)``, or a TvlqgError naming ``label`` for what is not a path."""
+    try:
+        return os.fspath(path)
+    except TypeError:
+        raise TvlqgError(f"{label}: expected a file or folder name, got "
+                         f"{type(path).__name__}") from None
+
+
 def check_file(path, option: str | None = None) -> Path:
     """An output file: not a folder (nor ``.``, ``..`` or a name ending in ``/``), in a folder that
     exists and is writable. An existing device or pipe (``/dev/null``) is written in place."""
-    text = os.fspath(path)
+    text = _path_text(path, option or "path")
     label = _label(option, text)
     if not text:
         raise TvlqgError(f"{label}: empty file name")
@@ -94,9 +131,11 @@ def check_file(path, option: str | None = None) -> Path:
 
 
 def check_folder(path, option: str | None = None, force: bool = False) -> Path:
-    """An output folder: missing or empty, or non-empty and ``force`` (then replaced as a whole);
-    not a file, not the current folder or one holding it; its parent exists and is writable."""
-    text = os.fspath(path)
+    """An output folder: missing or empty, or one tvlqg wrote (:func:`written_by_tvlqg`) and
+    ``force`` (then replaced as a whole); not a file, not the current folder or one holding it;
+    its parent exists and is writable. ``option`` names it in messages: a command-line option
+    (``-o``) or an API argument (``out_dir``)."""
+    text = _path_text(path, option or "out_dir")
     label = _label(option, text)
     if not text:
         raise TvlqgError(f"{label}: empty folder name")
@@ -110,9 +149,13 @@ def check_folder(path, option: str | None = None, force: bool = False) -> Path:
             if not out.is_dir():
                 raise TvlqgError(f"{label}: {text} exists and is not a folder")
             if any(out.iterdir()):
+                if not written_by_tvlqg(out):
+                    raise TvlqgError(f"{label}: folder {text} is not empty and was not written "
+                                     f"by tvlqg (it has no {MARKER}), so it is never replaced; "
+                                     "name a new or empty folder")
                 if not force:
-                    raise TvlqgError(f"{label}: folder {text} is not empty; pass --force to "
-                                     "replace it")
+                    raise TvlqgError(f"{label}: folder {text} holds an earlier output of tvlqg; "
+                                     f"{_force_hint(option)} to replace it")
                 if not os.access(out, os.W_OK | os.X_OK):
                     raise TvlqgError(f"{label}: cannot replace folder {text}: permission denied")
     except OSError as exc:
@@ -193,11 +236,15 @@ def write_text_atomic(path, text: str, option: str | None = None) -> None:
 
 
 def write_tree_atomic(files: Mapping[str, bytes | str], folder, *, force: bool = False,
-                      option: str | None = None) -> Path:
-    """Write ``files`` (relative path -> bytes or text) as the folder ``folder``: built in a
-    hidden sibling, then renamed into place; an existing folder is replaced as a whole (a
-    non-empty one only with ``force``), and restored if the rename fails."""
+                      option: str | None = None, spec_hash: str | None = None) -> Path:
+    """Write ``files`` (relative path -> bytes or text) and the marker :data:`MARKER` (naming
+    ``spec_hash``) as the folder ``folder``: built in a hidden sibling, then renamed into place;
+    an existing folder is replaced as a whole (a non-empty one only with ``force`` and only if
+    tvlqg wrote it: :func:`check_folder`), and restored if the rename fails."""
     out = check_folder(folder, option, force)
+    if MARKER in files:
+        raise TvlqgError(f"{MARKER}: a generated file may not take the marker's name")
+    files = {**files, MARKER: marker_text(spec_hash)}
     where = f"{option}: " if option else ""
     tmp, old = _sibling(out), None
     try:

@@ -13,6 +13,7 @@ accept exactly the same data and report errors with the same field paths.
 from __future__ import annotations
 
 import json
+import os
 import re
 import tomllib
 from dataclasses import dataclass
@@ -119,7 +120,7 @@ def load_spec_document(path: str | Path, allow_sensor: bool = False) -> SpecDocu
     (``allow_sensor``), so a state-feedback tool never silently drops them; a schedule spec is
     refused naming `tvlqg schedule`. ``sensor`` is set for the output-feedback case only.
     """
-    path = Path(path)
+    path = as_spec_path(path)
     doc = read_document(path)
     refuse_old_forms(doc)
     if "sensors" in doc and not allow_sensor:
@@ -184,6 +185,14 @@ def problem_from_flat_fields(fields: Mapping[str, Any]) -> Problem:
 
 # --------------------------------------------------------------------------------------------
 # files
+
+
+def as_spec_path(value: Any) -> Path:
+    """The path of a spec file; a SpecError (``path``) for what is not one (``load_spec(None)``)."""
+    if not isinstance(value, (str, os.PathLike)):
+        raise SpecError("path", f"expected the path of a .toml or .json spec, got "
+                                f"{sf.describe(value)}")
+    return Path(value)
 
 
 MAX_NESTING = 24  # levels of tables and lists; the deepest field of any spec kind has 6
