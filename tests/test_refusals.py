@@ -334,3 +334,14 @@ def test_api_arguments_are_checked_before_any_work(call, field):
 def _design():
     return tvlqg.synthesize(tvlqg.make_problem(A=0.9, B=1.0, Q=1.0, R=1.0, horizon=5,
                                                P_terminal=1.0))
+
+
+def test_continuous_plant_size_is_checked_before_the_exponentials(monkeypatch):
+    def no_expm(*_):
+        raise AssertionError("an exponential was computed before the size check")
+
+    monkeypatch.setenv("TVLQG_MAX_MEMORY", "1M")
+    monkeypatch.setattr(scipy.linalg, "expm", no_expm)
+    with pytest.raises(SpecError, match=r"discretizing the plant \(n = 200, m = 1\) needs about 15 MB") as exc:
+        c2d(-np.eye(200), np.ones((200, 1)), 1.0, w_intensity=np.eye(200))
+    assert exc.value.field == "plant.continuous.A"

@@ -235,6 +235,15 @@ def problem_cells(n: int, m: int, d: int, T: int) -> int:
     return sum(math.prod(s) for s in _problem_shapes(n, m, d, T))
 
 
+def c2d_work(n: int, m: int, noise: bool) -> Work:
+    """The exact discretization of a continuous plant (:func:`tvlqg.spec.continuous.c2d`): matrix
+    exponentials of size n + 1 (two per input), n and, with noise, 2n; scipy's expm keeps about
+    10 matrices of its size (measured) and costs about 30 size^3 flops."""
+    size = 2 * n if noise else n + 1
+    flops = 30 * (2 * m * _prod(n + 1, n + 1, n + 1) + _prod(n, n, n) * (9 if noise else 1))
+    return Work(12 * FLOAT * size * size, flops / FLOPS)
+
+
 def spec_load_work(n: int, m: int, d: int, T: int) -> Work:
     """Validating a spec into a Problem: items, stacks, symmetrized copies, eigenvalues of the
     joint noise covariance, and the spec hash (raw array bytes, one little-endian copy at most:

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from tvlqg.common import limits
 from tvlqg.common.errors import SpecError
 from tvlqg.common.numerics import quiet
 from tvlqg.spec import fields as sf
@@ -202,6 +203,8 @@ def c2d(A, B, dt: float, input_delay=0.0, *, w_intensity=None, Bbar=None,
         raise SpecError(f"{field}.A", f"expected a square matrix, got {A.shape[0]}x{A.shape[1]}")
     B = _matrix(B, f"{field}.B", (n, None))
     m = B.shape[1]
+    limits.check(f"{field}.A", f"discretizing the plant (n = {n}, m = {m}) needs",
+                 limits.c2d_work(n, m, w_intensity is not None))
     dt = _seconds(dt, f"{field}.dt")
     if dt <= 0:
         raise SpecError(f"{field}.dt", f"must be a positive number of seconds, got {dt!r}")
