@@ -345,3 +345,9 @@ def test_continuous_plant_size_is_checked_before_the_exponentials(monkeypatch):
     with pytest.raises(SpecError, match=r"discretizing the plant \(n = 200, m = 1\) needs about 15 MB") as exc:
         c2d(-np.eye(200), np.ones((200, 1)), 1.0, w_intensity=np.eye(200))
     assert exc.value.field == "plant.continuous.A"
+
+
+def test_absurd_sample_period_needs_more_than_1023_halvings():
+    # ||A dt|| = 1e310 > the largest double: 2^1030 halvings (past 2.0 ** 1024's overflow)
+    got = van_loan(np.array([[-1e10]]), np.array([[2e10]]), 1e300)
+    assert got[0, 0] == pytest.approx(1.0, rel=1e-15)  # W / (2 |a|)

@@ -21,6 +21,7 @@ affine in nu) and is given on the discrete model instead.
 from __future__ import annotations
 
 import importlib
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -137,7 +138,7 @@ def van_loan(A: np.ndarray, W: np.ndarray, dt: float) -> np.ndarray:
     n = A.shape[0]
     norm = float(np.abs(A).sum(axis=0).max())
     j = 0 if norm * dt <= 1.0 else int(np.ceil(np.log2(norm) + np.log2(dt)))
-    t = dt / 2.0**j
+    t = math.ldexp(dt, -j)
     M = np.zeros((2 * n, 2 * n))
     M[:n, :n] = -A
     M[:n, n:] = W
@@ -146,6 +147,8 @@ def van_loan(A: np.ndarray, W: np.ndarray, dt: float) -> np.ndarray:
     Ad = E[n:, n:].T
     Q = Ad @ E[:n, n:]
     for _ in range(j):
+        if not Ad.any() or not np.isfinite(Q).all():
+            break  # e^{A t} underflowed to 0 (W(t) is final) or W overflowed (refused by c2d)
         Q = Q + Ad @ Q @ Ad.T
         Ad = Ad @ Ad
     return (Q + Q.T) / 2
