@@ -18,6 +18,7 @@ functions the commands call.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -37,6 +38,7 @@ from tvlqg.api.sensing import SensingResult, load_problem, make_sensing
 from tvlqg.cases.sensors import design_sensing
 from tvlqg.spec.document import CODEGEN_DEFAULTS
 from tvlqg.spec import fields as sf
+from tvlqg.spec.continuous import DISCRETE_MODEL, discrete_time
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensing import SensingProblem
 from tvlqg.tables.controller import DEFAULT_STEP, STEPS
@@ -123,8 +125,11 @@ class Design:
         Raises
         ------
         tvlqg.common.errors.SpecError
+            ``runs``, ``seed`` or ``steps`` is not an integer in range (``runs`` >= 2), or
             ``runs`` needs more memory than the limit (``TVLQG_MAX_MEMORY``).
         """
+        _counts(runs=(runs, 2), seed=(seed, 0), steps=(steps, 1))
+        sf.boolean(keep_paths, "keep_paths")
         problem, gains = self.problem, self.gains
         if problem.infinite:
             problem, gains = window_problem(problem, steps), held(gains, steps)
@@ -195,11 +200,12 @@ class Design:
         """
         past = past_horizon or CODEGEN_DEFAULTS["past_horizon"]
         sf.choice(step, "step", STEPS)
-        out = None if out_dir is None else check_folder(out_dir, force=force)
+        out = None if out_dir is None else check_folder(out_dir, "out_dir", force)
         gen = render_controller(self.problem, self._gains_for(past), scalar=scalar,
                                 past_horizon=past, prefix=prefix, step=step)
         if out is not None:
-            write_tree_atomic(gen.files, out, force=force)
+            write_tree_atomic(gen.files, out, force=force, option="out_dir",
+                              spec_hash=gen.source.spec_hash)
         return gen
 
     def verify(self, *, scalar: str = "double", past_horizon: str | None = None,
@@ -238,6 +244,8 @@ class Design:
         """
         past = past_horizon or CODEGEN_DEFAULTS["past_horizon"]
         sf.choice(step, "step", STEPS)
+        sf.string(cc, "cc")
+        _counts(paths=(paths, 1), seed=(seed, 0), steps=(1 if steps is None else steps, 1))
         return verify_problem(self.problem, self._gains_for(past), scalar=scalar,
                               past_horizon=past, runner=HostRunner(cc), steps=steps,
                               paths=paths, seed=seed, step=step)
@@ -277,9 +285,13 @@ def synthesize(problem: Problem | SensingProblem, *, time_limit: float | None = 
         its quantity and step), or, for an infinite horizon, a closed loop that no law makes
         mean-square stable (with the reason).
     tvlqg.common.errors.SpecError
-        A problem with sensors and an infinite horizon; a budget for a problem with nothing
-        to search, out of range, or larger than the memory limit (named: ``max_nodes``).
+        ``problem`` is not a Problem or SensingProblem (a spec's path: read it with
+        :func:`tvlqg.load_problem`; a system object: :func:`tvlqg.from_statespace`); a problem
+        with sensors and an infinite horizon; a budget for a problem with nothing to search,
+        out of range, or larger than the memory limit (named: ``max_nodes``).
     """
+    if not isinstance(problem, (Problem, SensingProblem)):
+        raise SpecError("problem", _not_a_problem(problem))
     budget = {"time_limit": time_limit, "max_nodes": max_nodes, "max_states": max_states}
     if isinstance(problem, SensingProblem):
         return SensingResult(problem=problem, design=design_sensing(problem, **budget))
@@ -288,3 +300,25 @@ def synthesize(problem: Problem | SensingProblem, *, time_limit: float | None = 
             raise SpecError(name, "applies to a problem with sensors and a schedule to search "
                                   "(a SensingProblem), not to state feedback")
     return Design(problem=problem, gains=synthesize_gains(problem))
+
+
+def _counts(**values: tuple) -> None:
+    """Each keyword's (value, minimum): an integer >= minimum, else a SpecError naming it."""
+    for name, (value, minimum) in values.items():
+        sf.integer(value, name, minimum)
+
+
+def _not_a_problem(value) -> str:
+    """Why ``value`` is not something :func:`synthesize` takes, and what makes one of it."""
+    got = f"got {type(value).__name__}"
+    if isinstance(value, (str, os.PathLike)):
+        return (f"expected a Problem or SensingProblem, got the path {os.fspath(value)!r}: read "
+                "the spec with tvlqg.load_problem(path) first")
+    if hasattr(value, "A") and hasattr(value, "B") or hasattr(value, "to_ss") \
+            or type(value).__module__.startswith("control"):
+        if discrete_time(value):
+            return f"expected a Problem, {got} with dt = {value.dt} ({DISCRETE_MODEL})"
+        return (f"expected a Problem, {got} (a continuous-time system): make one with "
+                "tvlqg.from_statespace(sys, dt=..., Q=..., R=...)")
+    return ("expected a Problem (tvlqg.make_problem, tvlqg.from_statespace, tvlqg.load_problem) "
+            f"or a SensingProblem (tvlqg.make_sensing), {got}")

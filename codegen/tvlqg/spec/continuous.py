@@ -11,7 +11,8 @@ slots of the discrete model of seed 000, eq. (1) (the split MATLAB's ``c2d`` doc
 
 both from one matrix exponential of the block matrix [[A, B], [0, 0]] t. The process noise of
 intensity W (E[w(t) w(s)'] = W delta(t - s)) gives Cov(w_k) = int_0^dt e^{A s} W e^{A' s} ds, by
-Van Loan's method (one exponential of [[-A, W], [0, A']] dt). An input-gain uncertainty
+Van Loan's method (one exponential of [[-A, W], [0, A']] over dt / 2^j, then j doublings of the
+interval, so that a long dt does not overflow e^{-A dt}). An input-gain uncertainty
 ``Bbar`` held over each sample (B + nu_k Bbar during sample k) is linear in B, so it is discretized
 with the same split and is exact; a multiplicative part of A is not (e^{(A + nu Abar) dt} is not
 affine in nu) and is given on the discrete model instead.
@@ -20,15 +21,20 @@ affine in nu) and is given on the discrete model instead.
 from __future__ import annotations
 
 import importlib
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 
+from tvlqg.common import limits
 from tvlqg.common.errors import SpecError
+from tvlqg.common.numerics import quiet
+from tvlqg.spec import fields as sf
 
 # a dead time within this fraction of a sample of a whole number of samples is that number
 SNAP = 1e-9
+MAX_SAMPLES = 2.0**53  # dead time / dt beyond which a count of samples is not exact
 
 
 @dataclass(frozen=True)
@@ -49,20 +55,42 @@ class Discretized:
 
 
 def _matrix(value, field: str, shape: tuple[int | None, int | None]) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise SpecError(field, "expected a matrix of numbers") from None
+    """A number, vector or matrix read by :func:`tvlqg.spec.fields.numeric` (strings, booleans,
+    ragged rows and numbers past double precision refused), as a matrix of ``shape``: a number
+    is 1 x 1, a vector one column (or one row where one row is wanted)."""
+    levels = sf.depth(value)
+    if levels > 2:
+        raise SpecError(field, f"expected a matrix, got {levels}-level nested lists")
+    scalar = isinstance(value, (int, float, np.integer, np.floating, np.ndarray))
+    arr = sf.numeric(value, field, levels if levels or scalar else 2)
     if arr.ndim == 0:
         arr = arr.reshape(1, 1)
     elif arr.ndim == 1:
         arr = arr.reshape(-1, 1) if shape[1] == 1 or shape[0] not in (None, 1) else arr.reshape(1, -1)
-    if arr.ndim != 2 or any(want is not None and got != want for got, want in zip(arr.shape, shape)):
+    if any(want is not None and got != want for got, want in zip(arr.shape, shape)):
         want = "x".join("?" if s is None else str(s) for s in shape)
         raise SpecError(field, f"expected {want}, got {'x'.join(map(str, arr.shape))}")
-    if not np.all(np.isfinite(arr)):
-        raise SpecError(field, "must be finite")
     return arr
+
+
+def _seconds(value, field: str) -> float:
+    """A finite number of seconds (:func:`tvlqg.spec.fields.numeric`)."""
+    return float(sf.numeric(value, field, 0))
+
+
+def _dead_times(value, field: str, m: int) -> np.ndarray:
+    """One dead time for all m inputs, or a list of m (one per input), each finite and >= 0."""
+    levels = sf.depth(value)
+    if levels > 1:
+        raise SpecError(field, f"expected a number of seconds, or a list of m = {m} (one per "
+                               f"input), got {levels}-level nested lists")
+    delays = sf.numeric(value, field, levels)
+    if delays.ndim and delays.shape != (m,):
+        raise SpecError(field, f"expected a number of seconds, or a list of m = {m} (one per "
+                               f"input), got a list of {delays.shape[0]}")
+    if np.any(delays < 0):
+        raise SpecError(field, "dead times must be >= 0 seconds")
+    return np.broadcast_to(delays, (m,)).copy()
 
 
 def split_delay(theta: float, dt: float) -> tuple[int, float]:
@@ -73,6 +101,18 @@ def split_delay(theta: float, dt: float) -> tuple[int, float]:
         return int(whole), 0.0
     l = int(np.floor(q))
     return l, float(theta - l * dt)
+
+
+def _check_slots(delays: np.ndarray, dt: float, field: str) -> None:
+    """Dead times of at most MAX_SAMPLES samples (larger ones are refused by the memory limit
+    naming the same field; past 2^53 samples the count itself is not exact in double)."""
+    with np.errstate(over="ignore"):
+        q = delays / dt
+    bad = np.flatnonzero(~(q <= MAX_SAMPLES))
+    if len(bad):
+        j = int(bad[0])
+        raise SpecError(field, f"a dead time of {delays[j]:g} s is more than 2^53 samples of "
+                               f"dt = {dt:g} s (a delay line no controller can hold)")
 
 
 def _hold_integrals(A: np.ndarray, B: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -86,15 +126,31 @@ def _hold_integrals(A: np.ndarray, B: np.ndarray, t: float) -> tuple[np.ndarray,
 
 
 def van_loan(A: np.ndarray, W: np.ndarray, dt: float) -> np.ndarray:
-    """int_0^dt e^{A s} W e^{A' s} ds (Van Loan 1978), symmetrized."""
+    """int_0^dt e^{A s} W e^{A' s} ds, symmetrized: Van Loan's exponential (1978) of
+    [[-A, W], [0, A']] over t = dt / 2^j, with 2^j the smallest power of two that brings
+    ||A t||_1 to at most 1, then j doublings of the interval,
+
+        W(2t) = W(t) + e^{A t} W(t) e^{A' t}      (the integral over [t, 2t] is W(t) moved by e^{A t}).
+
+    The exponential over a long dt holds e^{-A dt}, which overflows for a stable A (and cancels
+    to NaN); each doubling adds a PSD term, and a stable A's W(t) tends to the stationary
+    covariance (A W + W A' + W_c = 0) as e^{A t} vanishes."""
     n = A.shape[0]
+    norm = float(np.abs(A).sum(axis=0).max())
+    j = 0 if norm * dt <= 1.0 else int(np.ceil(np.log2(norm) + np.log2(dt)))
+    t = math.ldexp(dt, -j)
     M = np.zeros((2 * n, 2 * n))
     M[:n, :n] = -A
     M[:n, n:] = W
     M[n:, n:] = A.T
-    E = scipy.linalg.expm(M * dt)
-    Ad_T = E[n:, n:]
-    Q = Ad_T.T @ E[:n, n:]
+    E = scipy.linalg.expm(M * t)
+    Ad = E[n:, n:].T
+    Q = Ad @ E[:n, n:]
+    for _ in range(j):
+        if not Ad.any() or not np.isfinite(Q).all():
+            break  # e^{A t} underflowed to 0 (W(t) is final) or W overflowed (refused by c2d)
+        Q = Q + Ad @ Q @ Ad.T
+        Ad = Ad @ Ad
     return (Q + Q.T) / 2
 
 
@@ -111,6 +167,7 @@ def _discretize_input(A, B, dt, split) -> dict[int, np.ndarray]:
     return {i: slots[i] for i in sorted(slots)}
 
 
+@quiet
 def c2d(A, B, dt: float, input_delay=0.0, *, w_intensity=None, Bbar=None,
         field: str = "plant.continuous") -> Discretized:
     """Exact zero-order-hold discretization of a continuous plant with input dead time.
@@ -135,7 +192,7 @@ def c2d(A, B, dt: float, input_delay=0.0, *, w_intensity=None, Bbar=None,
     Returns
     -------
     Discretized
-        ``A`` = e^{A dt}, ``B`` and ``Bbar`` keyed by delay slot, ``w_cov`` (Van Loan).
+        ``A`` = e^{A dt}, ``B`` and ``Bbar`` keyed by delay slot, ``w_cov`` (:func:`van_loan`).
 
     Raises
     ------
@@ -149,19 +206,13 @@ def c2d(A, B, dt: float, input_delay=0.0, *, w_intensity=None, Bbar=None,
         raise SpecError(f"{field}.A", f"expected a square matrix, got {A.shape[0]}x{A.shape[1]}")
     B = _matrix(B, f"{field}.B", (n, None))
     m = B.shape[1]
-    try:
-        dt = float(dt)
-    except (TypeError, ValueError):
-        raise SpecError(f"{field}.dt", "expected a number of seconds") from None
-    if not np.isfinite(dt) or dt <= 0:
+    limits.check(f"{field}.A", f"discretizing the plant (n = {n}, m = {m}) needs",
+                 limits.c2d_work(n, m, w_intensity is not None))
+    dt = _seconds(dt, f"{field}.dt")
+    if dt <= 0:
         raise SpecError(f"{field}.dt", f"must be a positive number of seconds, got {dt!r}")
-    try:
-        delays = np.broadcast_to(np.asarray(input_delay, dtype=float), (m,)).copy()
-    except (TypeError, ValueError):
-        raise SpecError(f"{field}.input_delay",
-                        f"expected one dead time or {m} (one per input), in seconds") from None
-    if not np.all(np.isfinite(delays)) or np.any(delays < 0):
-        raise SpecError(f"{field}.input_delay", "dead times must be finite and >= 0 seconds")
+    delays = _dead_times(input_delay, f"{field}.input_delay", m)
+    _check_slots(delays, dt, f"{field}.input_delay")
     split = tuple(split_delay(float(t), dt) for t in delays)
     Ad = scipy.linalg.expm(A * dt)
     Bd = _discretize_input(A, B, dt, split)
@@ -171,21 +222,33 @@ def c2d(A, B, dt: float, input_delay=0.0, *, w_intensity=None, Bbar=None,
         Bbard = _discretize_input(A, Bbar, dt, split)
     W = None
     if w_intensity is not None:
-        Wc = _matrix(w_intensity, f"{field}.w_intensity", (n, n))
-        if not np.allclose(Wc, Wc.T, rtol=1e-12, atol=1e-14 * max(1.0, np.abs(Wc).max())):
-            raise SpecError(f"{field}.w_intensity", "must be symmetric")
-        if np.linalg.eigvalsh((Wc + Wc.T) / 2).min() < -1e-12 * max(1.0, np.abs(Wc).max()):
-            raise SpecError(f"{field}.w_intensity", "must be positive semidefinite")
-        W = van_loan(A, (Wc + Wc.T) / 2, dt)
-    for name, arr in [("A", Ad), *((f"B (slot {i})", b) for i, b in Bd.items())]:
+        path = f"{field}.w_intensity"
+        Wc = sf.symmetrized(path, _matrix(w_intensity, path, (n, n)))
+        sf.check_semidefinite(path, Wc)
+        W = van_loan(A, Wc, dt)
+    computed = [("A", Ad), *((f"B (slot {i})", b) for i, b in Bd.items()),
+                *((f"Bbar (slot {i})", b) for i, b in Bbard.items()),
+                *([("w_cov", W)] if W is not None else [])]
+    for name, arr in computed:
         if not np.all(np.isfinite(arr)):
             raise SpecError(f"{field}", f"the discrete {name} overflows: e^(A dt) is too large "
                                         "for this dt (shorten dt)")
     return Discretized(A=Ad, B=Bd, Bbar=Bbard, w_cov=W, dt=dt, split=split)
 
 
-def state_space_matrices(sys) -> tuple[np.ndarray, np.ndarray]:
-    """(A, B) of a python-control StateSpace/TransferFunction, a scipy.signal lti, or (A, B).
+DISCRETE_MODEL = "a discrete model is tvlqg.make_problem(A=sys.A, B=sys.B, Q=..., R=..., horizon=...)"
+
+
+def discrete_time(sys) -> bool:
+    """A system object with a sample time: python-control's dt > 0 or True (0 or None is
+    continuous), scipy.signal's dlti."""
+    dt = getattr(sys, "dt", None)
+    return dt is True or dt not in (None, 0)
+
+
+def state_space_matrices(sys) -> tuple:
+    """(A, B) of a python-control StateSpace/TransferFunction, a scipy.signal lti, or (A, B), as
+    given (:func:`c2d` checks them).
 
     The C and D matrices of a system object are not used: tvlqg's states are the model's states
     (an output matrix belongs to the sensors of an output-feedback spec).
@@ -193,10 +256,10 @@ def state_space_matrices(sys) -> tuple[np.ndarray, np.ndarray]:
     if isinstance(sys, (tuple, list)):
         if len(sys) != 2:
             raise SpecError("sys", f"expected (A, B), got a sequence of {len(sys)} items")
-        return np.asarray(sys[0], dtype=float), np.asarray(sys[1], dtype=float)
-    dt = getattr(sys, "dt", None)
-    if dt is True or dt not in (None, 0):  # python-control: 0 (or None) continuous; dlti: dt > 0
-        raise SpecError("sys", f"expected a continuous-time system, got one with dt = {dt}")
+        return sys[0], sys[1]
+    if discrete_time(sys):
+        raise SpecError("sys", f"expected a continuous-time system, got one with dt = {sys.dt} "
+                               f"({DISCRETE_MODEL})")
     if not hasattr(sys, "A"):
         if hasattr(sys, "to_ss"):  # scipy.signal TransferFunction / ZerosPolesGain
             sys = sys.to_ss()
@@ -204,4 +267,4 @@ def state_space_matrices(sys) -> tuple[np.ndarray, np.ndarray]:
             sys = importlib.import_module("control").tf2ss(sys)  # optional extra tvlqg[control]
     if not (hasattr(sys, "A") and hasattr(sys, "B")):
         raise SpecError("sys", f"expected a state-space model or (A, B), got {type(sys).__name__}")
-    return np.asarray(sys.A, dtype=float), np.asarray(sys.B, dtype=float)
+    return sys.A, sys.B
