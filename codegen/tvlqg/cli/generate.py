@@ -16,9 +16,9 @@ from tvlqg.targets.cli_hooks import add_target_argument
 
 DESCRIPTION = """\
 Write the C99 controller of a spec into a new folder: the gain tables, the controller API, the
-fixed runtime and build files (CMake and make), then print its flash and RAM sizes. A spec with a
-[sensor] table gets the estimator as well; a spec with a [schedule] table gets the sensor
-schedule, its Kalman gains and the schedule runtime.
+fixed runtime and build files (CMake and make), then print its flash and RAM sizes. A spec with
+one control-first sensor in [[sensors]] gets the estimator as well; any other spec with
+[[sensors]] gets the optimal sensor schedule, its Kalman gains and the runtime that runs both.
 """
 
 

@@ -1,12 +1,12 @@
 """Which command-line options apply to which kind of spec: one table, one check.
 
 A spec is of one of three cases (:mod:`tvlqg.spec.case`, the names the registry
-:mod:`tvlqg.cases` keys on): state feedback (a delay-LQG problem), output feedback (with a
-``[sensor]`` table) or a sensor schedule (a ``[schedule]`` table). An option the user gives that
-has no effect on the spec at hand is refused, never silently ignored:
+:mod:`tvlqg.cases` keys on): state feedback (a delay-LQG problem), output feedback (one
+control-first ``[[sensors]]`` entry) or a sensor schedule (a ``[schedule]`` table). An option the
+user gives that has no effect on the spec at hand is refused, never silently ignored:
 
     tvlqg generate: error: --law: does not apply to a state-feedback spec (it applies to
-    output-feedback specs: those with a [sensor] table)
+    output-feedback specs: those with a [[sensors]] table)
 
 Some options also need or exclude another one (``schedule --cc`` needs ``--verify-c``). Only
 options on the command line count: one left at its default is not "given". The check runs in
@@ -87,7 +87,7 @@ EXCLUDES = {
 
 
 def kinds_text(kinds: tuple[str, ...]) -> str:
-    """("output feedback",) -> 'output-feedback specs: those with a [sensor] table'."""
+    """("output feedback",) -> 'output-feedback specs: those with a [[sensors]] table'."""
     nouns = [NOUN[k] for k in kinds]
     text = (", ".join(nouns[:-1]) + " and " + nouns[-1] if len(nouns) > 1 else nouns[0]) + " specs"
     if len(kinds) == 1 and kinds[0] in TABLE:

@@ -1,5 +1,5 @@
 """`tvlqg schedule SPEC [--json OUT] [--plot FILE.png]`: the optimal sensor schedule of a spec
-with [[sensors]] and [schedule] (seed 001; with delays, issue 11), its cost, the certified gap,
+with [[sensors]] and [schedule] (seed 001, and plants with input delays), its cost, the certified gap,
 the baselines' costs and the search statistics."""
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from tvlqg.schedule.spec import DOMINANCE
 DESCRIPTION = """\
 Find the optimal sensor-activation schedule of a spec with [[sensors]] and a [schedule] table:
 which sensors to read at each step, trading usage cost against estimation and control cost, for
-plants with input delays too (issue 11; seed 001's case without delays included). With additive
+plants with input delays too (and the delay-free case of seed 001). With additive
 noise an exact branch and bound with a certified lower bound (or a certified --gap); with
 multiplicative noise a search by exact evaluation of E[J]. --time-limit and --max-nodes make it
 anytime: it stops with the best schedule found, its exact cost and the certified gap, and says
@@ -33,7 +33,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("spec", help="spec (.toml or .json) with [[sensors]] and a [schedule] table")
     p.add_argument("--json", metavar="OUT", help="also write the result as JSON")
     p.add_argument("--plot", metavar="FILE.png",
-                   help="also plot tr(Qf) over time and the activation times to a PNG file")
+                   help="also plot the estimation error covariance's trace over time and the "
+                        "sensor readings to a PNG file")
     p.add_argument("--gap", type=float_in(0.0, 1.0, high_open=True),
                    help="stop at a schedule certified within this relative gap of the optimum, "
                         "in [0, 1); 0 proves optimality (default: the spec's [schedule] "
@@ -57,8 +58,8 @@ def add_parser(subparsers) -> None:
                         "memory limit holds)")
     p.add_argument("--emit-c", metavar="DIR",
                    help="also write the C99 estimator-controller of the schedule (schedule "
-                        "bits and gain tables as const data, the tvlqg_sched runtime) into DIR, "
-                        "in double (tvlqg generate SPEC --scalar float writes the float build)")
+                        "bits and gain tables as const data, the tvlqg_sched runtime, or "
+                        "tvlqg_lqg for a plant with input delays) into DIR, in double (tvlqg generate SPEC --scalar float writes the float build)")
     p.add_argument("--force", action="store_true",
                    help="let --emit-c replace a non-empty folder")
     add_estimator_argument(p)  # the C of --emit-c and --verify-c

@@ -1,9 +1,9 @@
 """`tvlqg simulate SPEC --runs R --seed S [--plot FILE.png]`: Monte Carlo of the closed loop.
 
 The spec's case (:mod:`tvlqg.cases`) runs it: state feedback (the optimal law and the
-delay-ignoring baseline), output feedback (a `[sensor]` table: the output-feedback laws on
+delay-ignoring baseline), output feedback (one control-first `[[sensors]]` entry: the output-feedback laws on
 common noise; the plot shows true state, estimate and its predicted band) or a schedule (a
-`[schedule]` table: the optimal and the baselines' schedules). Both print the table of
+schedule searched for its `[[sensors]]`: the optimal and the baselines' schedules). Both print the table of
 tvlqg.evaluate.mc_table after every run has finished, so progress on stderr never cuts into it.
 """
 
@@ -19,9 +19,10 @@ from tvlqg.common.outputs import check_outputs
 DESCRIPTION = """\
 Run the closed loop of a spec many times with random noise and compare the Monte
 Carlo mean cost of each law with its exact expected cost. State feedback: the optimal law and
-the delay-ignoring baseline (law i uses seed S + i). A spec with a [sensor] table: the
-output-feedback laws, all on the same noise, with paired differences. A spec with a [schedule]
-table: the closed loop under the optimal sensor schedule and under the baselines' schedules. An
+the delay-ignoring baseline (law i uses seed S + i). A spec with one control-first sensor in
+[[sensors]]: the output-feedback laws, all on the same noise, with paired differences. Any other
+spec with [[sensors]]: the closed loop under the optimal sensor schedule and under the baselines'
+schedules. An
 infinite-horizon spec runs its stationary laws over a window (--steps) and reports costs per step.
 """
 

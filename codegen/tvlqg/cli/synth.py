@@ -1,7 +1,7 @@
 """`tvlqg synth SPEC [--json OUT]`: optimal gains (Theorem 2), existence check, exact J*.
 
 The spec's case (:mod:`tvlqg.cases`) designs and prints: state feedback, or output feedback
-(a `[sensor]` table: estimator, Theorem 3).
+(one control-first `[[sensors]]` entry: estimator, Theorem 3) or sensors with a schedule.
 """
 
 from __future__ import annotations
@@ -14,8 +14,9 @@ from tvlqg.common.outputs import check_outputs
 DESCRIPTION = """\
 Compute the optimal time-varying gains of a delay-LQG spec (Theorem 2 of the paper), check that a
 unique optimum exists (Omega_k positive definite at every step) and print the exact optimal cost
-J*. A spec with a [sensor] table also gets the estimator and the output-feedback laws (certainty
-equivalence and Theorem 3) with their exact expected costs.
+J*. A spec with [[sensors]] also gets its estimator and the law on the estimate with their exact
+expected costs: one control-first sensor, the output-feedback laws (certainty equivalence and
+Theorem 3); any other, the sensor schedule as `tvlqg schedule` finds it.
 """
 
 
