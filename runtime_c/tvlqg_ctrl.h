@@ -17,8 +17,8 @@
  *   u_hist ring of d rows of m entries, physical row (head + j) mod d holds u_{k-d+j}
  * Stationary tables (*_inf) have the same layouts with T = 1.
  *
- * Operation order of the step (the Python golden model `tvlqg.golden` mirrors it exactly; build
- * with -ffp-contract=off so no multiply-add is fused): for every row i,
+ * Operation order of the step (the Python golden model `tvlqg.verify.golden.controller` mirrors
+ * it exactly; build with -ffp-contract=off so no multiply-add is fused): for every row i,
  *     acc = 0; acc += Kx[i][j] * x[j] for j = 0..n-1;
  *     acc += Ku[j][i][b] * u_{k-d+j}[b] for j = 0..d-1 (oldest input first), b = 0..m-1;
  *     acc += k_off[i]; u[i] = -acc.

@@ -26,7 +26,7 @@
  *   w_mean, rho [n]; w_cov [n][n]; phi2, g_var [1]; H, Hbar [q][n]; e_cov [q][q];
  *   K [steps][n][q] (precomputed mode; always per step); x0 [n], x0_cov [n][n] (once).
  *
- * Operation order (mirrored by the golden model tvlqg.golden_estimator; every sum starts at 0
+ * Operation order (mirrored by the golden model tvlqg.verify.golden.estimator; every sum starts at 0
  * and adds terms in increasing index order, one rounding per multiply and per add):
  *   1. bD = sum over delays i >= 1 (increasing) of D_i u_{k-i}; bDb likewise with Dbar
  *      (runtime mode), from the controller's ring before it advances.

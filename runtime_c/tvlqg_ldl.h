@@ -5,7 +5,7 @@
  *
  * No pivoting and no square root (so no libm): the innovation covariances it factors are
  * positive definite by construction (a noise covariance is added). Two scalar builds, `_f32` and
- * `_f64`. Build with -ffp-contract=off: the golden models (tvlqg.golden_ldl) mirror the
+ * `_f64`. Build with -ffp-contract=off: the golden models (tvlqg.verify.golden.ldl) mirror the
  * operation order below bit for bit.
  *
  * Layout: S is q x q, row-major, row stride q; only the lower triangle (a >= b) is read. After a

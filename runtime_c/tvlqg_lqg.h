@@ -1,6 +1,6 @@
 /**
  * @file tvlqg_lqg.h
- * @brief tvlqg runtime: scheduled output-feedback LQG with input delays (issue 11). One instance
+ * @brief tvlqg runtime: scheduled output-feedback LQG with input delays. One instance
  *        holds the ring of the last d inputs, the estimate, the step counter (and, in the
  *        runtime mode, the covariance); it reads const tables: the sensor schedule (one bit per
  *        sensor and step), the estimator gains or noise model, the control gains of seed 000's

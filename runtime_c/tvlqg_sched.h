@@ -38,8 +38,8 @@
  *   runtime: MQM [n][n]  M Qv M';  S [n][p]  M Qv N';  R [p][p]  N Qv N';  Q0 [n][n]
  *   m0         [n]                 the mean of x(0)
  *
- * Operation order of tvlqg_sched_step (mirrored by tvlqg.schedule.golden; every sum starts at
- * 0 and adds its terms in increasing index order, one rounding per multiply and per add):
+ * Operation order of tvlqg_sched_step (mirrored by tvlqg.verify.golden.schedule; every sum
+ * starts at 0 and adds its terms in increasing index order, one rounding per multiply and per add):
  *   1. used rows r_0 < r_1 < ... (sensor on at t and arrived; precomputed: none if one is missing);
  *      e_a = y[r_a] - (sum_j C[r_a][j] xhat_j).
  *   2. precomputed: k_i = sum_a Kf[t][i][r_a] e_a.
@@ -133,7 +133,7 @@ typedef struct {
     float *xhat;                       /**< [n] xhat(t) */
     float *u1;                         /**< [m] u1(t) */
     float *Q;                          /**< [n][n] Qf(t) (runtime mode; NULL in precomputed) */
-    float *work;                       /**< TVLQG_SCHED_WORK_RUNTIME/LEAN(n, p) scalars */
+    float *work;                       /**< TVLQG_SCHED_WORK_<mode>(n, p) scalars */
     uint32_t *rows;                    /**< [p] used rows of the step */
     uint32_t t;                        /**< index of the next step */
 } tvlqg_sched_f32;
@@ -156,7 +156,8 @@ typedef struct {
  * @param[in]  xhat   caller buffer of n scalars
  * @param[in]  u1     caller buffer of m scalars (may be NULL iff m == 0)
  * @param[in]  Q      caller buffer of n*n scalars (runtime mode; may be NULL in precomputed mode)
- * @param[in]  work   caller buffer of TVLQG_SCHED_WORK_RUNTIME/LEAN(n, p) scalars
+ * @param[in]  work   caller buffer of TVLQG_SCHED_WORK_RUNTIME(n, p) (runtime mode) or
+ *                    TVLQG_SCHED_WORK_PRECOMPUTED(n, p) (precomputed mode) scalars
  * @param[in]  rows   caller buffer of p row indices (may be NULL iff p == 0)
  * @param[out] u1_out [m] u1(0) = -Kc(0) m0, the input to apply at t = 0 (may be NULL); all
  *                    zeros on an error when tab is given and m <= TVLQG_SCHED_MAX_INPUTS
