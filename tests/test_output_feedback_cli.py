@@ -42,7 +42,7 @@ def test_synth_json_contract(tmp_path, design):
     assert np.array(of["theorem3"]["Ku"]).shape == (31, 5, 1, 1)
     assert np.array(of["precomputed"]["K_ce"]).shape == (31, 1, 1)
     assert of["precomputed"]["cost_t3"] == design.precomputed_t3.cost
-    assert "design cost (33)" in r.stdout and "lower bound" in r.stdout
+    assert "; design cost = " in r.stdout and "(33)" not in r.stdout and "lower bound" in r.stdout
 
 
 def test_simulate_prints_the_table_and_plots(tmp_path):

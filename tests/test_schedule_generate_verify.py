@@ -137,7 +137,7 @@ def test_verify_is_bit_exact(tiny, tmp_path, cc, mode, scalar):
     assert lines[-1] == "RESULT: PASS (bit-exact)"
     assert lines[-2].startswith("largest ULP distance C vs golden model: 0; bit mismatches: 0; "
                                 "status mismatches: 0")
-    assert f"verify tiny (schedule, {scalar}, {mode} mode) on {cc}:" in r.stdout
+    assert f"verify tiny (schedule, {scalar}, {mode} estimator) on {cc}:" in r.stdout
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny.json"]  # nothing left behind
 
 

@@ -143,7 +143,7 @@ def test_verify_is_bit_exact(tmp_path, capsys, estimator, scalar, information):
                             capsys)
     assert status == 0, err
     assert out.strip().splitlines()[-1] == "RESULT: PASS (bit-exact)"
-    assert f"{estimator} mode, {information}" in out
+    assert f"{estimator} estimator, {information.replace('_', ' ')}" in out
 
 
 def test_generate_writes_the_firmware_folder(tmp_path, capsys):

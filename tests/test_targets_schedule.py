@@ -123,7 +123,7 @@ def test_cli_verify_target_on_a_schedule_spec(small_spec, tmp_path, scalar):
                         "cortex-m4", "--estimator", "runtime", "--scalar", scalar],
                        capture_output=True, text=True, env=env, timeout=600, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    assert (f"verify small (schedule, {scalar}, runtime mode) on qemu cortex-m4 (mps2-an386): "
+    assert (f"verify small (schedule, {scalar}, runtime estimator) on qemu cortex-m4 (mps2-an386): "
             in r.stdout)
     assert "bit mismatches: 0; status mismatches: 0; mismatching lines: 0" in r.stdout
     assert r.stdout.strip().splitlines()[-1] == "RESULT: PASS (bit-exact)"

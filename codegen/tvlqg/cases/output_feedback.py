@@ -38,7 +38,7 @@ def synth_lines(des) -> list[str]:
         f"{np.trace(s.x0_cov):.6g}",
         f"E[J] of optimal state feedback with random x_0 = {des.state_feedback_exact:.10g}  (lower bound)",
         f"Theorem 3: Omega^e_k > 0 at every k: smallest eigenvalue {t3.gains.omega_min_eig[k3]:.6g} "
-        f"at k = {k3}; design cost (33) = {t3.design_cost:.10g}",
+        f"at k = {k3}; design cost = {t3.design_cost:.10g}",
         f"precomputed-gain estimator, exact E[J]: certainty equivalence {des.precomputed_ce.cost:.10g}, "
         f"Theorem 3 {des.precomputed_t3.cost:.10g}",
     ]
@@ -82,7 +82,7 @@ def table_lines(des, results, runs: int, seed: int) -> list[str]:
         rows.append(table_row(row.law, row.estimator, r.costs, row.exact, (paired,)))
     return ([f"{des.problem.name}: {runs} runs, seed {seed}, the same noise for every law"]
             + mc_table_lines(rows, ("minus CE (paired)",))
-            + [f"Theorem 3 design cost (33): {des.theorem3.design_cost:.8g}"])
+            + [f"Theorem 3 design cost: {des.theorem3.design_cost:.8g}"])
 
 
 def check_runs(problem, sensor, runs: int, plot: bool) -> None:

@@ -114,9 +114,9 @@ class ScheduleVerifyReport:
         st = status_counts(r.statuses)
         return [
             self.solution_line,
-            f"verify {self.prefix} (schedule, {self.scalar}, {self.mode} mode) on {self.cc}: "
-            f"{r.steps} commands, {r.words} words of xhat and u1 compared (statuses {st}; "
-            f"degraded steps {r.degraded})",
+            f"verify {self.prefix} (schedule, {self.scalar}, {self.mode} estimator) on {self.cc}: "
+            f"{r.steps} commands, {r.words} values of xhat and u1 compared (statuses {st}; "
+            f"steps with a scheduled reading missing, its gain columns skipped: {r.degraded})",
             f"largest ULP distance C vs golden model: {r.max_ulp}; bit mismatches: "
             f"{r.word_mismatches}; status mismatches: {r.status_mismatches}; mismatching "
             f"lines: {r.mismatches}",

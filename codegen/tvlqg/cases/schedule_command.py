@@ -59,7 +59,8 @@ def _c_output(opts, doc, schedule) -> int:
         rep = replay(tab, doc.problem.name, opts.cc)
         print(f"C replay ({opts.cc}, {word} estimator): {rep.steps} steps, "
               f"{rep.mismatches} mismatching against the golden model; statuses "
-              + status_counts(rep.statuses) + f"; degraded steps {rep.degraded}")
+              + status_counts(rep.statuses) + "; steps with a scheduled reading missing (its gain "
+              f"columns skipped): {rep.degraded}")
         if not rep.ok:
             return 1
     return 0
@@ -98,9 +99,10 @@ def schedule_command(doc: ScheduleDocument, opts: Options) -> int:
                 max_states=search["max_states"], time_limit=search["time_limit"],
                 max_nodes=search["max_nodes"], progress=sys.stderr)
     res, st = sol.result, sol.result.stats
-    section = "IV (separated LQG)" if problem.has_control else "III (filtering)"
+    cost = ("separated LQG cost: usage, estimation and control" if problem.has_control
+            else "estimation cost: usage and estimation error")
     print(f"schedule {problem.name}: T = {problem.horizon}, n = {problem.n}, "
-          f"{problem.K} modes ({', '.join(m.name for m in problem.modes)}), section {section}")
+          f"{problem.K} modes ({', '.join(m.name for m in problem.modes)}), {cost}")
     # "optimal" only where the certificate proves it
     label = "optimal schedule" if res.gap == 0 else "best schedule found"
     print(f"{label}: {_schedule_text(problem, res.schedule)}")

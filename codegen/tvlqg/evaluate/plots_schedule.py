@@ -39,7 +39,8 @@ def plot_schedules(problem, entries, path: str | Path | None = None, title: str 
             for t in at[:1]:
                 bx.annotate(problem.modes[u].name, (t, -row), textcoords="offset points",
                             xytext=(2, 6), fontsize=7, color=color)
-    ax.set_ylabel("tr(Qf(t))" if trace_weight is None else "tr(W Qf(t) W')")
+    ax.set_ylabel("estimation error, tr(Qf(t))" if trace_weight is None
+                  else "estimation cost, tr(W Qf(t) W')")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper right", framealpha=0.95)
     bx.set_yticks([-r for r in range(len(entries))], [e[0] for e in entries], fontsize=8)
@@ -83,7 +84,7 @@ def plot_sensing_schedule(sp, filt, entries, path: str | Path | None = None):
             bx.scatter(at, np.full(len(at), y), marker="|", s=120, color=color)
             labels.append((y, f"{label}: {s.name}"))
     if ax is not None:
-        ax.set_ylabel("tr(Sigma_k)")
+        ax.set_ylabel("estimation error, tr(Sigma_k)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="upper right", framealpha=0.95)
         ax.set_title(f"{sp.plant.name}: sensor schedule "

@@ -17,7 +17,7 @@ from tvlqg.schedule.separation import monte_carlo
 from tvlqg.schedule.solve import solve
 from tvlqg.schedule.spec import ScheduleDocument
 
-ESTIMATOR = "Kalman predictor (eq. 54)"
+ESTIMATOR = "Kalman predictor"
 CHUNK = 20000  # runs in step together (separation.monte_carlo's chunk)
 
 

@@ -126,11 +126,14 @@ class LqgReport:
 
     def lines(self) -> list[str]:
         st = status_counts(self.statuses)
-        inf = ", ".join(f"{k} {v}" for k, v in self.info_counts.items())
+        inf = "; ".join(f"{INFO_WORDS[k]}: {v}" for k, v in self.info_counts.items())
         return [
-            f"verify scheduled LQG ({self.scalar}, {self.mode} mode, {self.information}) on "
-            f"{self.runner}: {self.lines_compared} lines, {self.words} words",
-            f"statuses {st}; steps with {inf}",
+            f"verify scheduled LQG ({self.scalar}, {self.mode} estimator, "
+            f"{self.information.replace('_', ' ')}) on "
+            f"{self.runner}: {self.lines_compared} replayed calls, {self.words} output values "
+            "compared",
+            f"statuses {st}",
+            f"steps {inf}",
             f"bit mismatches: {self.word_mismatches}; status mismatches: "
             f"{self.status_mismatches}; mismatching lines: {self.mismatches}; largest ULP "
             f"distance: {self.max_ulp}",
@@ -140,6 +143,10 @@ class LqgReport:
 
 INFO_NAMES = {"missed": INFO_MISSED, "degraded": INFO_DEGRADED, "nonfinite": INFO_NONFINITE,
               "hold": INFO_HOLD}
+INFO_WORDS = {"missed": "with a scheduled reading not used",
+              "degraded": "with gain columns skipped for it (precomputed estimator)",
+              "nonfinite": "with a NaN or infinite reading",
+              "hold": "past the horizon on the last step's data"}
 
 
 def compare_lines(got: list[str], want: list[str], tab: LqgTables, runner: str) -> LqgReport:
