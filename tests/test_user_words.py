@@ -44,6 +44,12 @@ def test_templates_and_runtime_name_no_issue_number(folder):
     assert not any(found.values()), {k: v for k, v in found.items() if v}
 
 
+def test_readme_and_docs_name_no_issue_number():
+    found = {p.name: ISSUE.findall(p.read_text())
+             for p in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]}
+    assert not any(found.values()), {k: v for k, v in found.items() if v}
+
+
 @pytest.mark.parametrize("spec", EXAMPLES, ids=[p.stem for p in EXAMPLES])
 def test_generated_c_of_the_examples_names_no_issue_number(spec):
     gen = generate_from_spec(spec, None)
@@ -64,7 +70,7 @@ def test_every_module_the_c_sources_name_exists():
     assert named  # the headers do name their golden models
     missing = []
     for dotted in sorted(named):
-        head, _, attr = dotted.rpartition(".")  # or a function of a module: tvlqg.c.lqg.generate_lqg
+        head, _, attr = dotted.rpartition(".")  # or a module's function: tvlqg.c.lqg.generate_lqg
         if not (_is_module(dotted) or (_is_module(head)
                                        and hasattr(importlib.import_module(head), attr))):
             missing.append(dotted)
