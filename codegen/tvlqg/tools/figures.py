@@ -1,10 +1,17 @@
-"""The figures of docs/firmware.md, measured on this machine's toolchain and QEMU:
+"""The figures README.md and docs/ quote, measured on this machine's toolchain and QEMU:
 
-    python -m tvlqg.tools.figures [--out build/figures]
+    python -m tvlqg.tools.figures [--out build/figures] [--only sizes|cost|ofcost|fit]
+    python -m tvlqg.tools.figures --only docs [--check | --update] [--slow] [--timings]
 
 1. sizes of the paper's controllers on both cores (arm-none-eabi-size), and stack use;
 2. instructions per step (QEMU -icount + SysTick) against the multiply-adds m n + d m^2;
-3. the largest controllers that fit a 64 KiB-flash / 20 KiB-RAM part, each confirmed by linking.
+3. the largest controllers that fit a 64 KiB-flash / 20 KiB-RAM part, each confirmed by linking;
+4. ``docs``: every number the README and docs quote from a command (costs, sizes, counts,
+   schedules), each computed here and found in its file by a template (:data:`DOC_FIGURES`):
+   ``--check`` lists the ones that differ (exit status 1), ``--update`` rewrites them in place.
+   The radio-price sweep takes minutes (``--slow``); timings and the test count are measured
+   only with ``--timings`` and are written with the machine and the date.
+   ``tests/test_doc_figures.py`` checks the deterministic ones.
 
 Progress goes to stderr, the Markdown tables to stdout.
 """
@@ -12,7 +19,15 @@ Progress goes to stderr, the Markdown tables to stdout.
 from __future__ import annotations
 
 import argparse
+import datetime
+import functools
+import os
+import platform
+import re
+import subprocess
 import sys
+import tempfile
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -20,16 +35,24 @@ import numpy as np
 from tvlqg.c.controller import render_controller
 from tvlqg.c.output_feedback import render_output_feedback
 from tvlqg.cases import generate_from_spec
+from tvlqg.cases.sensors import design_sensing, exact_cost, readings, schedule_names
 from tvlqg.common.datafiles import build_sources
-from tvlqg.common.outputs import write_tree_atomic
+from tvlqg.common.outputs import write_text_atomic, write_tree_atomic
+from tvlqg.design.baselines import delay_ignoring
+from tvlqg.design.expected_cost import expected_cost
 from tvlqg.design.state_feedback import synthesize
+from tvlqg.evaluate.output_feedback import design_output_feedback
+from tvlqg.schedule.solve import solve
+from tvlqg.schedule.spec import load_schedule_spec
 from tvlqg.spec.document import load_spec, load_spec_document
+from tvlqg.spec.sensing import CONTROL_FIRST, MEASURE_FIRST
 from tvlqg.targets.boards import TARGETS, get_target
 from tvlqg.targets.controller import ControllerFiles, replay_on_target, size_report
 from tvlqg.targets.cost import measure_replay_cost, measure_step_cost
 from tvlqg.targets.fit import (Part, largest_states, largest_steps, link_probe, measure_overhead,
                                synthetic_controller)
 from tvlqg.targets.runner import write_estimator_adapter
+from tvlqg.tools.sensing_evidence import PRICES as SWEEP_PRICES
 from tvlqg.verify.controller import replay_states
 
 
@@ -183,12 +206,337 @@ def fit_tables(out: Path) -> list[str]:
     return rows
 
 
+
+# ---- 4. the numbers README.md and docs/ quote ---------------------------------------------------
+
+ROOT = Path(__file__).resolve().parents[3]
+EXAMPLES = ROOT / "examples"
+
+
+NUMBER = r"[-+]?\d[\d,]*(?:\.\d+)?(?:e[-+]?\d+)?%?"  # 1,610  85.93633  +0.49%  1.2e-07
+VALUE_PATTERNS = {"machine": r"[^()]+?", "auv_times": rf"{NUMBER}(?:, {NUMBER})*"}
+
+
+@dataclass(frozen=True)
+class DocFigure:
+    """Where a quoted number lives: ``template`` is the text around it in ``path``, with
+    ``{name}`` for a value this tool computes and ``{_}`` for text it leaves alone (a Monte Carlo
+    column, say); any run of whitespace matches any other, so a paragraph may be re-wrapped."""
+
+    path: str
+    template: str
+
+    def pattern(self) -> re.Pattern:
+        out = []
+        for i, part in enumerate(re.split(r"\{(\w+)\}", self.template)):
+            if i % 2 == 0:
+                out.append(r"\s+".join(re.escape(w) for w in re.split(r"\s+", part)))
+            elif part == "_":
+                out.append(r"[^|\n]*?")
+            else:
+                out.append(rf"(?P<{part}>{VALUE_PATTERNS.get(part, NUMBER)})")
+        return re.compile("".join(out))
+
+    def names(self) -> list[str]:
+        return [n for n in re.findall(r"\{(\w+)\}", self.template) if n != "_"]
+
+
+def _machine() -> str:
+    return f"{os.cpu_count()}-core {platform.machine()}, {datetime.date.today().isoformat()}"
+
+
+def _pct(cost: float, best: float, digits: int) -> str:
+    return f"+{100 * (cost - best) / best:.{digits}f}%"
+
+
+@functools.cache
+def paper_figures() -> dict[str, str]:
+    """The exact costs of the paper's examples (tvlqg synth; the Remark 2 law's by moments)."""
+    p1 = load_spec(EXAMPLES / "paper_example1.toml")
+    J1 = synthesize(p1).J_opt
+    J2 = synthesize(load_spec(EXAMPLES / "paper_example2.toml")).J_opt
+    return {"ex1_J": f"{J1:.5f}", "ex2_J": f"{J2:.5f}", "ex2_J3": f"{J2:.3f}",
+            "ex1_remark2": f"{expected_cost(p1, delay_ignoring(p1)):.2f}"}
+
+
+@functools.cache
+def output_feedback_figures() -> dict[str, str]:
+    """examples/output_feedback.toml: the exact E[J] of tvlqg synth, both information patterns."""
+    doc = load_spec_document(EXAMPLES / "output_feedback.toml", allow_sensor=True)
+    des = design_output_feedback(doc.problem, doc.sensor)
+    ce, t3 = des.precomputed_ce.cost, des.precomputed_t3.cost
+    mf = design_sensing(replace(doc.sensing, information=MEASURE_FIRST)).J
+    cf = design_sensing(replace(doc.sensing, information=CONTROL_FIRST)).J
+    return {"of_sf": f"{des.state_feedback_exact:.3f}", "of_ce": f"{ce:.2f}",
+            "of_t3": f"{t3:.2f}", "of_ce3": f"{ce:.3f}", "of_t33": f"{t3:.3f}",
+            "mf": f"{mf:.4f}", "mf2": f"{mf:.2f}", "cf": f"{cf:.4f}"}
+
+
+WIRELESS_ROWS = {"opt": "optimal", "all": "all_sensors", "greedy": "greedy",
+                 "periodic": "periodic", "even": "evenly_spaced"}
+
+
+@functools.cache
+def _wireless():
+    sp = load_spec_document(EXAMPLES / "wireless_process.toml", allow_sensor=True).sensing
+    _log("docs: wireless_process schedule ...")
+    return sp, design_sensing(sp)
+
+
+def _without_radio(sp, J, schedule) -> float:
+    price = next(s.cost for s in sp.sensors if s.name == "radio")
+    return J - price * readings(sp, schedule)["radio"]
+
+
+@functools.cache
+def wireless_figures() -> dict[str, str]:
+    """examples/wireless_process.toml (tvlqg schedule): each schedule's exact E[J], without the
+    radio's usage, the readings per sensor, and where the optimal schedule stops reading."""
+    sp, des = _wireless()
+    rows = {"opt": (des.schedule, des.J), **{k: des.baselines[v] for k, v in WIRELESS_ROWS.items()
+                                             if k != "opt"}}
+    out = {}
+    for key, (s, J) in rows.items():
+        r = readings(sp, s)
+        out.update({f"w_{key}_J": f"{J:.4f}", f"w_{key}_other": f"{_without_radio(sp, J, s):.4f}",
+                    f"w_{key}_wired": str(r["wired"]), f"w_{key}_radio": str(r["radio"])})
+    last = max(k for k, names in enumerate(schedule_names(sp, des.schedule)) if names)
+    N = sp.plant.horizon
+    out.update({"w_last": str(last), "w_N": str(N), "w_before": str(N - last),
+                "w_d": str(sp.plant.d)})
+    return out
+
+
+@functools.cache
+def wireless_sweep_figures() -> dict[str, str]:
+    """The radio's price swept (tools.sensing_evidence, minutes): the fewest radio readings of
+    an optimal schedule that costs, without the radio's usage, no more than a baseline."""
+    sp, des = _wireless()
+    front = []
+    for price in SWEEP_PRICES:
+        _log(f"docs: wireless_process at radio price {price:.4g} ...")
+        sensors = tuple(replace(s, cost=price) if s.name == "radio" else s for s in sp.sensors)
+        d = design_sensing(replace(sp, sensors=sensors))
+        front.append((_without_radio(sp, exact_cost(sp, d.schedule, d.gains, d.filter),
+                                     d.schedule), readings(sp, d.schedule)["radio"]))
+    out = {}
+    for key in ("all", "periodic"):
+        s, J = des.baselines[WIRELESS_ROWS[key]]
+        control, radio = _without_radio(sp, J, s), readings(sp, s)["radio"]
+        n, c = min((n, c) for c, n in front if c <= control + 1e-12)
+        out.update({f"sw_{key}_n": str(n), f"sw_{key}_c": f"{c:.4f}",
+                    f"sw_{key}_pct": f"{100 * (radio - n) / radio:.0f}"})
+    return out
+
+
+@functools.cache
+def _auv():
+    doc = load_schedule_spec(EXAMPLES / "auv_surfacing.toml")
+    _log("docs: auv_surfacing schedule ...")
+    opts = {k: doc.search[k] for k in ("gap", "dominance", "max_states", "time_limit",
+                                       "max_nodes")}
+    return doc.problem, solve(doc.problem, **opts)
+
+
+@functools.cache
+def auv_figures() -> dict[str, str]:
+    """examples/auv_surfacing.toml (tvlqg schedule): the optimal schedule and the baselines."""
+    problem, sol = _auv()
+    res, b = sol.result, {x.name: x.cost for x in sol.baselines}
+    times = [t for t, u in enumerate(res.schedule) if u != int(np.argmin(problem.mode_costs))]
+    J = res.cost
+    return {"auv_count": str(len(times)), "auv_times": ", ".join(map(str, times)),
+            "auv_J": f"{J:.2f}", "auv_gap": f"{res.gap:g}",
+            "auv_even": f"{b['evenly_spaced']:.2f}", "auv_periodic": f"{b['periodic']:.2f}",
+            "auv_greedy": f"{b['greedy']:.2f}", "auv_even_pct": _pct(b["evenly_spaced"], J, 2),
+            "auv_periodic_pct": _pct(b["periodic"], J, 1),
+            "auv_greedy_pct": _pct(b["greedy"], J, 0),
+            "auv_nodes": str(res.stats.nodes_expanded),
+            "auv_states": str(res.stats.relaxation_states)}
+
+
+@functools.cache
+def firmware_figures() -> dict[str, str]:
+    """Example 1 on the Cortex-M4F, default (specialised) step: tables, step code and instance
+    as arm-none-eabi-size reads them (tools.figures --only sizes prints the whole table)."""
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for scalar in ("float", "double"):
+            _log(f"docs: example1 {scalar} sizes on cortex-m4 ...")
+            folder = Path(tmp) / scalar
+            gen = generate_from_spec(EXAMPLES / "paper_example1.toml", folder, scalar=scalar)
+            rep = size_report(ControllerFiles.from_generated(gen, folder), get_target("cortex-m4"),
+                              Path(tmp) / f"size_{scalar}")
+            out.update({f"fw_tables_{scalar}": str(rep.tables),
+                        f"fw_code_{scalar}": str(rep.api_code + rep.runtime_code),
+                        f"fw_ram_{scalar}": str(rep.instance)})
+    return out
+
+
+@functools.cache
+def timing_figures() -> dict[str, str]:
+    """Timings and counts that change with the machine or the branch: measured, then dated."""
+    _, sol = _auv()
+    _log("docs: counting the pytest tests ...")
+    r = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q",
+                        "-p", "no:cacheprovider", str(ROOT / "tests")],
+                       capture_output=True, text=True, cwd=ROOT)
+    count = re.search(r"(\d+) tests? collected", r.stdout)
+    return {"machine": _machine(), "auv_seconds": f"{sol.result.stats.seconds:.1f}",
+            "pytest_count": f"{int(count.group(1)):,}" if count else "?"}
+
+
+SOURCES = {"exact": (paper_figures, output_feedback_figures, wireless_figures, auv_figures,
+                     firmware_figures),
+           "slow": (wireless_sweep_figures,), "timings": (timing_figures,)}
+
+DOC_FIGURES = [
+    # README: the paper's examples
+    DocFigure("README.md", "| Example 1, J* (d = 5, N = 30) | 107.5150 | **{ex1_J}** |"),
+    DocFigure("README.md", "| Example 1, Remark 2 law (delay ignored) | 255.0603 | "
+                           "{ex1_remark2} (moment propagation) |"),
+    DocFigure("README.md", "| Example 2, J* (d = 3, N = 4) | 51.1915 | **{ex2_J}** |"),
+    DocFigure("docs/errata.md", "| 107.5150 | **{ex1_J}** (DP and Theorem 2 agree"),
+    DocFigure("docs/errata.md", "costs **{ex1_remark2}** on the delayed"),
+    DocFigure("docs/errata.md", "printed (28) gives 130.043, DP {ex2_J3} |"),
+    # README: the firmware table
+    DocFigure("README.md", "| gain tables (flash) | {fw_tables_float} B | {fw_tables_double} B |"),
+    DocFigure("README.md", "| step code (in the API object) | {fw_code_float} B | "
+                           "{fw_code_double} B and the soft-double routines |"),
+    DocFigure("README.md", "| one instance (RAM) | {fw_ram_float} B | {fw_ram_double} B |"),
+    # README and docs: output feedback
+    DocFigure("README.md", "| optimal state feedback (lower bound) | true state | {_} | {_} | "
+                           "{of_sf} |"),
+    DocFigure("README.md", "| certainty equivalence | precomputed | {_} | {_} | {of_ce} |"),
+    DocFigure("README.md", "| Theorem 3 | precomputed | {_} | {_} | {of_t3} |"),
+    DocFigure("README.md", "the same loop costs {mf2}."),
+    DocFigure("README.md", "precomputed gains): measure first {mf} exact,"),
+    DocFigure("README.md", "control first {cf} exact,"),
+    DocFigure("docs/sensing.md", "measure first costs {mf2} against control first's {of_ce}"),
+    DocFigure("docs/output_feedback.md", "exactly {of_t33} against {of_ce3} with precomputed"),
+    # README: the wireless schedule
+    *[DocFigure("README.md", f"| {label} | {{w_{k}_J}} | {{w_{k}_other}} | {{w_{k}_wired}} | "
+                             f"{{w_{k}_radio}} |")
+      for k, label in (("opt", "optimal (exact search)"), ("all", "all sensors"),
+                       ("greedy", "greedy"), ("periodic", "best periodic"),
+                       ("even", "evenly spaced"))],
+    DocFigure("README.md", "reading everything costs {w_all_other} with {w_all_radio} radio "
+                           "readings; the optimal schedule for a lower radio price reaches "
+                           "{sw_all_c} with {sw_all_n} ({sw_all_pct}% fewer transmissions); the "
+                           "best periodic schedule's {w_periodic_other} with {w_periodic_radio} "
+                           "is beaten by {sw_periodic_n} ({sw_periodic_pct}% fewer)."),
+    DocFigure("README.md", "The optimal schedule's last reading is at k = {w_last} of N = {w_N}, "
+                           "{w_before} steps before the horizon: with {w_d} steps of delay"),
+    # README and docs/scheduling.md: the AUV schedule
+    DocFigure("README.md", "is proven optimal (certified gap {auv_gap}) in {auv_seconds} s "
+                           "({machine}): {auv_count} surfacings cost {auv_J}, against {auv_even} "
+                           "({auv_even_pct}) for the same number evenly spaced, "
+                           "{auv_periodic_pct} for the best periodic schedule and "
+                           "{auv_greedy_pct} for greedy;"),
+    DocFigure("docs/scheduling.md", "{auv_count} surfacings at t = {auv_times}: the first"),
+    DocFigure("docs/scheduling.md", "Proven optimal (certified gap {auv_gap}), {auv_nodes} nodes "
+                           "expanded, {auv_states} relaxation states, in {auv_seconds} s "
+                           "({machine}). Costs: optimal {auv_J}; evenly spaced with the same "
+                           "{auv_count} surfacings {auv_even} ({auv_even_pct}); best periodic "
+                           "with period <= 8 {auv_periodic} ({auv_periodic_pct}); greedy "
+                           "{auv_greedy} ({auv_greedy_pct}:"),
+    # README: the test suite
+    DocFigure("README.md", "about {pytest_count} pytest tests ({machine})"),
+]
+
+
+def doc_values(kinds: tuple[str, ...] = ("exact",)) -> dict[str, str]:
+    """Every value of the sources of ``kinds``, computed once per process."""
+    out: dict[str, str] = {}
+    for kind in kinds:
+        for source in SOURCES[kind]:
+            out.update(source())
+    return out
+
+
+@dataclass(frozen=True)
+class DocDifference:
+    figure: DocFigure
+    name: str | None  # None: the template is not in the file
+    found: str | None
+    computed: str | None
+
+    def line(self) -> str:
+        if self.name is None:
+            return f"{self.figure.path}: not found: {self.figure.template!r}"
+        return (f"{self.figure.path}: {self.name} is {self.found!r}, the tool computes "
+                f"{self.computed!r} (in {self.figure.template!r})")
+
+
+def check_docs(values: dict[str, str], root: Path = ROOT) -> list[DocDifference]:
+    """The figures of DOC_FIGURES whose values in their files differ from ``values`` (names
+    missing from ``values`` are not compared), and the templates a file does not hold once."""
+    out = []
+    for fig in DOC_FIGURES:
+        matches = list(fig.pattern().finditer((root / fig.path).read_text()))
+        if len(matches) != 1:
+            out.append(DocDifference(fig, None, None, None))
+            continue
+        for name in fig.names():
+            found = " ".join(matches[0].group(name).split())
+            if name in values and found != values[name]:
+                out.append(DocDifference(fig, name, found, values[name]))
+    return out
+
+
+def update_docs(values: dict[str, str], root: Path = ROOT) -> list[str]:
+    """Write ``values`` into the files of DOC_FIGURES; returns the files changed."""
+    changed = []
+    for path in sorted({f.path for f in DOC_FIGURES}):
+        text = old = (root / path).read_text()
+        for fig in (f for f in DOC_FIGURES if f.path == path):
+            m = fig.pattern().search(text)
+            if m is None:
+                raise SystemExit(f"{path}: not found: {fig.template!r}")
+            spans = sorted(((m.start(n), m.end(n), values[n]) for n in fig.names()
+                            if n in values), reverse=True)
+            for start, end, value in spans:
+                text = text[:start] + value + text[end:]
+        if text != old:
+            write_text_atomic(root / path, text, path)
+            changed.append(path)
+    return changed
+
+
+def docs_figures(kinds: tuple[str, ...], mode: str) -> int:
+    values = doc_values(kinds)
+    if mode == "update":
+        for path in update_docs(values):
+            print(f"updated {path}")
+        return 0
+    diffs = check_docs(values)
+    for d in diffs:
+        print(d.line())
+    if mode == "check":
+        return 1 if diffs else 0
+    for name, value in sorted(values.items()):
+        print(f"{name} = {value}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m tvlqg.tools.figures",
                                  description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="build/figures")
-    ap.add_argument("--only", choices=("sizes", "cost", "ofcost", "fit"))
+    ap.add_argument("--only", choices=("sizes", "cost", "ofcost", "fit", "docs"))
+    how = ap.add_mutually_exclusive_group()
+    how.add_argument("--check", action="store_true",
+                     help="docs: list the quoted figures that differ; exit status 1 if any")
+    how.add_argument("--update", action="store_true",
+                     help="docs: write the computed figures into README.md and docs/")
+    ap.add_argument("--slow", action="store_true", help="docs: also the radio-price sweep")
+    ap.add_argument("--timings", action="store_true",
+                    help="docs: also the timings and the test count, with machine and date")
     args = ap.parse_args(argv)
+    if args.only == "docs":
+        kinds = ("exact",) + (("slow",) if args.slow else ()) + (
+            ("timings",) if args.timings else ())
+        return docs_figures(kinds, "check" if args.check else "update" if args.update else "")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     for key, fn in (("sizes", sizes_table), ("cost", cost_table),
