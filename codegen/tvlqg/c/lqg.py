@@ -1,6 +1,7 @@
-"""C99 output of a scheduled LQG controller (issue 11): the tables of :mod:`tvlqg.tables.lqg` as
-``static const`` arrays and a thin prefixed API over runtime_c/tvlqg_lqg.h (package data, copied
-into ``runtime/`` with the LDL' kernel and the status names).
+"""C99 output of a scheduled LQG controller (docs/c_runtime_lqg.md): the tables of
+:mod:`tvlqg.tables.lqg` as ``static const`` arrays and a thin prefixed API over
+runtime_c/tvlqg_lqg.h (package data, copied into ``runtime/`` with the LDL' kernel and the
+status names).
 
 Files for prefix ``p``: ``p.h`` (sizes, spec hash, the instance type ``p_lqg``, the API
 ``p_init``, ``p_step``, ``p_sensors_next``), ``p.c`` (wrappers), ``p_data.c`` (tables and the

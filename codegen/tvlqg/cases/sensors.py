@@ -1,4 +1,4 @@
-"""Delays and costly sensors in one controller (issue 11): the :class:`tvlqg.cases.base.Case`
+"""Delays and costly sensors in one controller (docs/sensing.md): the :class:`tvlqg.cases.base.Case`
 of every spec with ``[[sensors]]`` that is neither seed 000 section 3's single control-first
 sensor nor seed 001's delay-free control-first schedule (:data:`tvlqg.spec.case.SENSORS`).
 
@@ -312,7 +312,7 @@ def synth_document(des: SensingDesign, spec_hash: str | None) -> dict:
 
 
 def schedule_document(des: SensingDesign, spec_hash: str | None, budget: dict | None = None) -> dict:
-    """``tvlqg schedule --json``: the contract of issue 11 (``schedule``: N+1 lists of the
+    """``tvlqg schedule --json``: its contract (``schedule``: N+1 lists of the
     sensor names read at step k; ``J`` exact, usage included; ``J_lower`` certified; the
     baselines' costs and schedules), the certificate (:func:`certificate`), the budget given
     (``budget``: time_limit, max_nodes, max_states; None where not given) and the search's
@@ -378,7 +378,7 @@ class Sensors:
 
     def schedule(self, doc: SpecDocument, opts: Options) -> int:
         """``tvlqg schedule``: the schedule, J, J_lower and the baselines (the contract of
-        issue 11: ``--json`` has ``schedule`` as N+1 lists of names)."""
+        ``--json`` has ``schedule`` as N+1 lists of names)."""
         sp = doc.sensing
         if opts.gap is not None:
             if sp.schedule is None:

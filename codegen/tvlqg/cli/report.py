@@ -1,4 +1,4 @@
-"""`tvlqg report SPEC -o report.html`: one self-contained HTML page of a spec (issue 12).
+"""`tvlqg report SPEC -o report.html`: one self-contained HTML page of a spec.
 
 The page is the commands a user would run, run in-process on the same spec, their printed
 results kept verbatim and their plots embedded as PNG data: ``synth`` (the problem, the

@@ -1,4 +1,4 @@
-"""Estimation with scheduled sensors on seed 000's plant (issue 11), additive noise (phi2 = 0).
+"""Estimation with scheduled sensors on seed 000's plant (docs/sensing.md), additive noise (phi2 = 0).
 
 The inputs u_{k-d..k} are known to the estimator, so the Kalman filter runs on x alone (the ring
 buffer's inputs enter its mean only). For the sensors read at step k (mask s_k) stack

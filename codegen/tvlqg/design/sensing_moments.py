@@ -1,4 +1,4 @@
-"""Exact E[J] of a scheduled output-feedback closed loop (issue 11), by moment propagation.
+"""Exact E[J] of a scheduled output-feedback closed loop (docs/sensing.md), by moment propagation.
 
 The oracle of docs/sensing.md: for a schedule, any estimator gains and any affine law it
 propagates the mean and second moment of

@@ -1,4 +1,4 @@
-"""Monte Carlo of a scheduled output-feedback closed loop (issue 11), batched over runs.
+"""Monte Carlo of a scheduled output-feedback closed loop (docs/sensing.md), batched over runs.
 
 The loop of tvlqg.design.sensing_moments (same estimator and law, both information patterns),
 simulated: x_0 ~ N(x0, x0_cov); per step (nu_k, w_k, v_k) jointly Gaussian with mean

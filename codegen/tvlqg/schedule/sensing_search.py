@@ -1,4 +1,4 @@
-"""The schedule search for seed 000's plant with input delays and scheduled sensors (issue 11),
+"""The schedule search for seed 000's plant with input delays and scheduled sensors (docs/sensing.md),
 additive noise (phi2 = 0), both information patterns, on seed 001's search (:mod:`.search`).
 
 With phi2 = 0 separation holds with delays (tvlqg.design.sensing): for a schedule s (N+1 masks)
@@ -185,7 +185,7 @@ def _rows(sp: SensingProblem, mask: int) -> np.ndarray:
 def lumped_delays(p: Problem) -> Problem:
     """The plant with every input moved to delay 0 (B_0 = sum_i B_i, Bbar_0 likewise): the
     design that ignores the delays (design/baselines.py: the dead time removed); its Gamma_k is
-    the delay-ignoring weight of issue 11's comparison."""
+    the delay-ignoring weight of the comparison in docs/sensing.md."""
     return replace(p, delays=(0,), B=p.B.sum(axis=0, keepdims=True),
                    Bbar=p.Bbar.sum(axis=0, keepdims=True), u_past=p.u_past[:0])
 

@@ -1,5 +1,5 @@
 """The Python API's conveniences, applied to :func:`tvlqg.make_problem`'s keywords before they
-are validated like a spec file (issue 12, section 2; python-control's habits):
+are validated like a spec file (docs/python_api.md; python-control's habits):
 
 - a scalar where a matrix goes (``A``, ``Abar``, ``Q``, ``R``, ``P_terminal``, ``w_cov``) is the
   1 x 1 matrix, a scalar where a vector goes (``x0``, ``w_mean``, ``rho``) the vector of length 1;

@@ -16,7 +16,7 @@ from tvlqg.spec.sensing import CONTROL_FIRST, MEASURE_FIRST
 STATE_FEEDBACK = "state feedback"  # no [[sensors]]: the law sees the state (seed 000, Theorem 2)
 OUTPUT_FEEDBACK = "output feedback"  # one sensor, control first, no [schedule] (seed 000, sec. 3)
 SCHEDULE = "schedule"  # sensors switched by a schedule, control first, no delay (seed 001)
-SENSORS = "sensors"  # every other spec with [[sensors]] (issue 11: delays, measure first, ...)
+SENSORS = "sensors"  # every other spec with [[sensors]] (delays, measure first, ...)
 
 CASES = (STATE_FEEDBACK, OUTPUT_FEEDBACK, SCHEDULE, SENSORS)
 TABLE = {OUTPUT_FEEDBACK: "[[sensors]]", SCHEDULE: "[schedule]"}  # the table that makes the case

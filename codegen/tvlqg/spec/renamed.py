@@ -1,5 +1,5 @@
 """Keys renamed to python-control's vocabulary (A, B for the plant, C for measurements), tables
-moved to the one spec format of issue 11 (``[sensor]`` -> ``[[sensors]]``, seed 001's
+moved to the one spec format (``[sensor]`` -> ``[[sensors]]``, seed 001's
 ``[schedule]`` holding the plant -> ``[plant]``, ``[noise]``, ``[[sensors]]``, ``[schedule]``), and
 the one-line refusal of an old key naming its new one (docs/spec_format.md, "Symbols").
 

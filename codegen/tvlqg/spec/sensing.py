@@ -1,5 +1,5 @@
 """The one problem with sensors: seed 000's plant and cost, p sensors with usage costs, an
-information pattern and, optionally, a schedule to search (issue 11; docs/spec_format.md).
+information pattern and, optionally, a schedule to search (docs/spec_format.md).
 
     x_{k+1} = (A_k + nu_k Abar_k) x_k + sum_i (B_{i,k} + nu_k Bbar_{i,k}) u_{k-i} + w_k
     y_{j,k} = (C_j + g_{j,k} Cbar_j) x_k + v_{j,k}     sensor j, read at step k or not

@@ -1,4 +1,4 @@
-"""The sensing part of a spec -> validated :class:`tvlqg.spec.sensing.SensingProblem` (issue 11).
+"""The sensing part of a spec -> validated :class:`tvlqg.spec.sensing.SensingProblem`.
 
     information = "control_first"    # or "measure_first" (default)
     [[sensors]]                      # one table per sensor; time-invariant (one matrix each)

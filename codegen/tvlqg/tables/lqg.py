@@ -1,5 +1,5 @@
 """The tables of the scheduled LQG runtime (runtime_c/tvlqg_lqg.h): a design rounded once to the
-build scalar, the one source of the C tables and of the golden model (issue 11).
+build scalar, the one source of the C tables and of the golden model (docs/c_runtime_lqg.md).
 
 Input: a :class:`~tvlqg.spec.sensing.SensingProblem`, its state-feedback
 :class:`~tvlqg.design.gains.Gains` (seed 000, eq. 27), a schedule (N+1 masks) and the

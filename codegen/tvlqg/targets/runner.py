@@ -9,7 +9,7 @@ out), runs it, and prints its results in the driver's format (``I <status>``, ``
 
 * state feedback, ``tvlqg-replay 1 f32|f64 N M`` then ``R`` / ``X <x words>`` / ``E``: one input
   row is x_k, one output row is u_k;
-* output feedback (issue 4), ``tvlqg-est-replay 1 f32|f64 N Q M MODE`` then ``R`` / ``Z <z
+* output feedback, ``tvlqg-est-replay 1 f32|f64 N Q M MODE`` then ``R`` / ``Z <z
   words>`` / ``M`` (missing measurement) / ``E``: one input row is z_k and a flag (1 measured, 0
   missing: ``<prefix>_of_step`` gets NULL), one output row is u_k, x_hat_k and, in the full mode
   (MODE 0), Sigma_k; MODE 1 is the precomputed-gain estimator.

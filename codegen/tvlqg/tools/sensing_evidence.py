@@ -1,4 +1,4 @@
-"""The evidence tables of issue 11 (README, docs/sensing.md), measured here:
+"""The evidence tables of scheduled sensors with delays (README, docs/sensing.md), measured here:
 
     python -m tvlqg.tools.sensing_evidence [--runs 100000] [--img docs/img]
 

@@ -1,7 +1,7 @@
 """Cross-check harness pieces: the replay text format, runners that execute a compiled driver,
 and bit-level comparison (ULP distance).
 
-The split driver / runner lets another runner (e.g. QEMU for Cortex-M, issue 6) replay the same
+The split driver / runner lets another runner (e.g. QEMU for Cortex-M, tvlqg.targets) replay the same
 input: a runner only has to turn the replay input text into the replay output text.
 
 Replay input (tokens separated by whitespace; see templates/replay_driver.c.j2):
