@@ -188,6 +188,6 @@ def theorem3(p: Problem, s: Sensor, nominal_law: Gains | None = None) -> Theorem
     check_finite("Theorem 3", "eta_k", eta, hint=moment_hint(p.steps - 1))
     gains, value = estimate_system_law(p, K0, K1, eta, xbar)
     traces = float(np.einsum("kij,kji->", p.Q, Sigma) + np.trace(p.P_terminal @ nom.err_second[-1]))
-    check_finite("Theorem 3", "the design cost (33)", value + traces, hint=moment_hint(p.steps - 1))
+    check_finite("Theorem 3", "the design cost", value + traces, hint=moment_hint(p.steps - 1))
     return Theorem3Design(gains=gains, K0=K0, K1=K1, eta=eta, nominal=nom,
                           design_cost=value + traces, value_e=value)
