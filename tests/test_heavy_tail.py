@@ -236,7 +236,7 @@ def test_output_feedback_example_runtime_covariance_is_heavy_tailed():
     forced; at 10^6 runs they read 2.20 +- 0.07 and show one); state feedback 10.6."""
     t = _simulate_table(100_000, 1)
     for law in ("certainty equivalence", "Theorem 3"):
-        assert t[law, "Lemma 2"][3].startswith("no finite error bar (tail index 1.6")
+        assert t[law, "runtime covariance"][3].startswith("no finite error bar (tail index 1.6")
         assert t[law, "precomputed"][3].startswith("not trusted (tail index 2.0")
         assert t[law, "precomputed"][5] == ""  # no distance from exact without an error bar
     sf = t["optimal state feedback (bound)", "true state"]

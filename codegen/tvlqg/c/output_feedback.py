@@ -34,8 +34,10 @@ from tvlqg.tables.memory import (DATA_MODELS, DataModel, descriptor_bytes, insta
                                  struct_size)
 
 LAWS = ("ce", "theorem3")
-LAW_DOC = {"ce": "certainty-equivalence (Theorem 2)", "theorem3": "Theorem 3 (suboptimal)"}
-MODE_DOC = {"runtime": "Lemma 2 with the xhat-dependent gain; covariance Sigma carried at run time.",
+LAW_DOC = {"ce": "certainty-equivalence (optimal state-feedback gains)",
+           "theorem3": "Theorem 3 (suboptimal)"}
+MODE_DOC = {"runtime": "gain computed from the estimate and the covariance Sigma, carried at run "
+                       "time.",
             "precomputed": "gains K_k precomputed offline along the closed loop; no covariance."}
 EST_API_VERSION = 2
 EST_RUNTIME_FILES = ("tvlqg_est.h", "tvlqg_est_impl.inc", "tvlqg_est_f32.c", "tvlqg_est_f64.c",

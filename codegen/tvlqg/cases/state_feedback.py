@@ -127,8 +127,8 @@ class StateFeedback:
             raise SpecError("--steps", "applies to infinite-horizon specs (a finite spec runs "
                                        "over its own horizon)")
         gains = synthesize(spec_problem)
-        laws = [("optimal (Theorem 2)", gains, gains.J_opt),
-                ("delay-ignoring (Remark 2)", delay_ignoring(spec_problem), None)]
+        laws = [("optimal", gains, gains.J_opt),
+                ("delay-ignoring", delay_ignoring(spec_problem), None)]
         scale = 1.0
         problem = spec_problem
         if spec_problem.infinite:  # the stationary laws over a window, cost per step

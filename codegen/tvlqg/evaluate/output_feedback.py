@@ -56,6 +56,11 @@ class Row:
     exact: float | None
 
 
+# the estimator of seed 000's Lemma 2 (corrected), its covariance propagated along the run: the
+# C runtime's --estimator runtime
+RUNTIME = "runtime covariance"
+
+
 def comparison_rows(des: OutputFeedbackDesign) -> list[Row]:
     p, s = des.problem, des.sensor
     l2 = Lemma2Estimator(p, s)
@@ -63,13 +68,13 @@ def comparison_rows(des: OutputFeedbackDesign) -> list[Row]:
     return [
         Row(Controller("sf", des.state_feedback, None), "optimal state feedback (bound)",
             "true state", des.state_feedback_exact),
-        Row(Controller("ce", des.state_feedback, l2), "certainty equivalence", "Lemma 2", None),
-        Row(Controller("t3", des.theorem3.gains, l2), "Theorem 3", "Lemma 2", None),
+        Row(Controller("ce", des.state_feedback, l2), "certainty equivalence", RUNTIME, None),
+        Row(Controller("t3", des.theorem3.gains, l2), "Theorem 3", RUNTIME, None),
         Row(Controller("ce_pre", des.state_feedback, pre(des.precomputed_ce)),
             "certainty equivalence", "precomputed", des.precomputed_ce.cost),
         Row(Controller("t3_pre", des.theorem3.gains, pre(des.precomputed_t3)), "Theorem 3",
             "precomputed", des.precomputed_t3.cost),
-        Row(Controller("di", des.delay_ignoring, l2), "delay-ignoring (Remark 2)", "Lemma 2", None),
+        Row(Controller("di", des.delay_ignoring, l2), "delay-ignoring", RUNTIME, None),
     ]
 
 
