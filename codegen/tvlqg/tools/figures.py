@@ -53,7 +53,7 @@ from tvlqg.targets.fit import (Part, largest_states, largest_steps, link_probe, 
                                synthetic_controller)
 from tvlqg.targets.runner import write_estimator_adapter
 from tvlqg.tools.sensing_evidence import PRICES as SWEEP_PRICES
-from tvlqg.verify.controller import replay_states
+from tvlqg.verify.controller import replay_states, verify_problem
 
 
 def _log(msg: str) -> None:
@@ -358,7 +358,8 @@ def auv_figures() -> dict[str, str]:
 @functools.cache
 def firmware_figures() -> dict[str, str]:
     """Example 1 on the Cortex-M4F, default (specialised) step: tables, step code and instance
-    as arm-none-eabi-size reads them (tools.figures --only sizes prints the whole table)."""
+    as arm-none-eabi-size reads them (tools.figures --only sizes prints the whole table); the
+    float build's largest relative deviation from the float64 synthesis (tvlqg verify)."""
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         for scalar in ("float", "double"):
@@ -370,6 +371,10 @@ def firmware_figures() -> dict[str, str]:
             out.update({f"fw_tables_{scalar}": str(rep.tables),
                         f"fw_code_{scalar}": str(rep.api_code + rep.runtime_code),
                         f"fw_ram_{scalar}": str(rep.instance)})
+    _log("docs: example1 float verify on the host ...")
+    p1 = load_spec(EXAMPLES / "paper_example1.toml")
+    rep = verify_problem(p1, synthesize(p1), scalar="float", past_horizon="error")
+    out["ex1_float_dev"] = f"{rep.max_rel_dev_f64:.1e}".replace("e-0", "e-")
     return out
 
 
@@ -404,6 +409,8 @@ DOC_FIGURES = [
     DocFigure("README.md", "| step code (in the API object) | {fw_code_float} B | "
                            "{fw_code_double} B and the soft-double routines |"),
     DocFigure("README.md", "| one instance (RAM) | {fw_ram_float} B | {fw_ram_double} B |"),
+    DocFigure("README.md", "the float build deviates from the float64 synthesis by {ex1_float_dev} "
+                           "relative (Example 1)"),
     # README and docs: output feedback
     DocFigure("README.md", "| optimal state feedback (lower bound) | true state | {_} | {_} | "
                            "{of_sf} |"),
