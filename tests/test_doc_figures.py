@@ -1,6 +1,7 @@
 """The numbers README.md and docs/ quote from a command are the ones the tool computes
 (``python -m tvlqg.tools.figures --only docs``): costs, sizes, counts and schedules. The values
-are computed once for the whole file (about 20-40 s, most of it the two schedule searches)."""
+are computed once for the whole file (about 20-40 s: two schedule searches, three fixed-seed
+Monte Carlo runs of `tvlqg simulate`, one cross build and one host verify)."""
 
 from __future__ import annotations
 

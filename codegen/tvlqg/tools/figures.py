@@ -378,6 +378,47 @@ def firmware_figures() -> dict[str, str]:
     return out
 
 
+def _simulate_table(spec: str, runs: int, seed: int) -> dict[tuple[str, str], list[str]]:
+    """The rows of ``tvlqg simulate SPEC --runs RUNS --seed SEED``, run as the README says."""
+    _log(f"docs: tvlqg simulate {spec} --runs {runs} --seed {seed} ...")
+    r = subprocess.run([sys.executable, "-m", "tvlqg", "simulate", str(EXAMPLES / spec), "--runs",
+                        str(runs), "--seed", str(seed), "-q"], capture_output=True, text=True,
+                       check=True, cwd=ROOT)
+    rows = [[c.strip() for c in line.strip().strip("|").split("|")]
+            for line in r.stdout.splitlines() if line.startswith("| ")]
+    return {(c[0], c[1]): c for c in rows[1:]}
+
+
+def _tail(cell: str) -> str:
+    """'not trusted (tail index 1.85)' -> '1.85'."""
+    return re.search(r"tail index ([\d.]+)", cell).group(1)
+
+
+@functools.cache
+def monte_carlo_figures() -> dict[str, str]:
+    """The Monte Carlo columns of the README's tables (fixed seeds, 100000 runs each); standard
+    errors as simulate prints them."""
+    ex1 = _simulate_table("paper_example1.toml", 100_000, 1)
+    ex2 = _simulate_table("paper_example2.toml", 100_000, 2)
+    of = _simulate_table("output_feedback.toml", 100_000, 1)
+    opt1, di1, opt2 = ex1["optimal", "true state"], ex1["delay-ignoring", "true state"], \
+        ex2["optimal", "true state"]
+    out = {"ex1_mc": f"{float(opt1[2]):.3f}", "ex1_mc_se": opt1[3],
+           "ex1_mc_z": opt1[5], "ex1_di_mc": f"{float(di1[2]):.0f}", "ex1_di_tail": _tail(di1[3]),
+           "ex2_mc": f"{float(opt2[2]):.3f}", "ex2_mc_se": opt2[3]}
+    sf = of["optimal state feedback (bound)", "true state"]
+    out.update({"of_mc_sf": f"{float(sf[2]):.3f}", "of_mc_sf_se": sf[3]})
+    for key, law, est, digits in (("ce", "certainty equivalence", "runtime covariance", 2),
+                                  ("t3", "Theorem 3", "runtime covariance", 2),
+                                  ("cep", "certainty equivalence", "precomputed", 2),
+                                  ("t3p", "Theorem 3", "precomputed", 2),
+                                  ("di", "delay-ignoring", "runtime covariance", 1)):
+        row = of[law, est]
+        out.update({f"of_mc_{key}": f"{float(row[2]):.{digits}f}",
+                    f"of_mc_{key}_tail": _tail(row[3])})
+    return out
+
+
 @functools.cache
 def timing_figures() -> dict[str, str]:
     """Timings and counts that change with the machine or the branch: measured, then dated."""
@@ -392,17 +433,23 @@ def timing_figures() -> dict[str, str]:
 
 
 SOURCES = {"exact": (paper_figures, output_feedback_figures, wireless_figures, auv_figures,
-                     firmware_figures),
+                     firmware_figures, monte_carlo_figures),
            "slow": (wireless_sweep_figures,), "timings": (timing_figures,)}
 
 DOC_FIGURES = [
     # README: the paper's examples
-    DocFigure("README.md", "| Example 1, J* (d = 5, N = 30) | 107.5150 | **{ex1_J}** |"),
+    DocFigure("README.md", "| Example 1, J* (d = 5, N = 30) | 107.5150 | **{ex1_J}** | "
+                           "{ex1_mc} +- {ex1_mc_se} (seed 1) |"),
     DocFigure("README.md", "| Example 1, Remark 2 law (delay ignored) | 255.0603 | "
-                           "{ex1_remark2} (moment propagation) |"),
-    DocFigure("README.md", "| Example 2, J* (d = 3, N = 4) | 51.1915 | **{ex2_J}** |"),
+                           "{ex1_remark2} (moment propagation) | {ex1_di_mc}, no error bar "
+                           "(tail index {ex1_di_tail}; seed 2) |"),
+    DocFigure("README.md", "| Example 2, J* (d = 3, N = 4) | 51.1915 | **{ex2_J}** | "
+                           "{ex2_mc} +- {ex2_mc_se} (seed 2) |"),
     DocFigure("docs/errata.md", "| 107.5150 | **{ex1_J}** (DP and Theorem 2 agree"),
+    DocFigure("docs/errata.md", "100000 runs, seed 1: {ex1_mc} +- {ex1_mc_se} ({ex1_mc_z} se)"),
     DocFigure("docs/errata.md", "costs **{ex1_remark2}** on the delayed"),
+    DocFigure("docs/errata.md", "seed 2: {ex1_di_mc}, no error bar (tail index {ex1_di_tail}:"),
+    DocFigure("docs/errata.md", "Monte Carlo {ex2_mc} +- {ex2_mc_se} (100000 runs, seed 2)"),
     DocFigure("docs/errata.md", "printed (28) gives 130.043, DP {ex2_J3} |"),
     # README: the firmware table
     DocFigure("README.md", "| gain tables (flash) | {fw_tables_float} B | {fw_tables_double} B |"),
@@ -412,10 +459,17 @@ DOC_FIGURES = [
     DocFigure("README.md", "the float build deviates from the float64 synthesis by {ex1_float_dev} "
                            "relative (Example 1)"),
     # README and docs: output feedback
-    DocFigure("README.md", "| optimal state feedback (lower bound) | true state | {_} | {_} | "
-                           "{of_sf} |"),
-    DocFigure("README.md", "| certainty equivalence | precomputed | {_} | {_} | {of_ce} |"),
-    DocFigure("README.md", "| Theorem 3 | precomputed | {_} | {_} | {of_t3} |"),
+    DocFigure("README.md", "| optimal state feedback (lower bound) | true state | {of_mc_sf} | "
+                           "{of_mc_sf_se} | {of_sf} |"),
+    *[DocFigure("README.md", f"| {law} | Lemma 2 (corrected) | {{of_mc_{k}}} | no finite error "
+                             f"bar (tail index {{of_mc_{k}_tail}}) | |")
+      for k, law in (("ce", "certainty equivalence"), ("t3", "Theorem 3"))],
+    DocFigure("README.md", "| certainty equivalence | precomputed | {of_mc_cep} | not trusted "
+                           "(tail index {of_mc_cep_tail}) | {of_ce} |"),
+    DocFigure("README.md", "| Theorem 3 | precomputed | {of_mc_t3p} | not trusted (tail index "
+                           "{of_mc_t3p_tail}) | {of_t3} |"),
+    DocFigure("README.md", "| delay-ignoring (Remark 2) | Lemma 2 (corrected) | {of_mc_di} | not "
+                           "trusted (tail index {of_mc_di_tail}) | |"),
     DocFigure("README.md", "the same loop costs {mf2}."),
     DocFigure("README.md", "precomputed gains): measure first {mf} exact,"),
     DocFigure("README.md", "control first {cf} exact,"),
