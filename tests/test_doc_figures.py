@@ -5,6 +5,7 @@ Monte Carlo runs of `tvlqg simulate`, one cross build and one host verify)."""
 
 from __future__ import annotations
 
+import re
 import shutil
 from pathlib import Path
 
@@ -18,9 +19,9 @@ ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None,
                                 reason="the firmware sizes need arm-none-eabi-gcc")
 
-# computed only by --slow (the radio-price sweep) or --timings (machine, seconds, test count)
-NOT_CHECKED_HERE = {"sw_all_c", "sw_all_n", "sw_all_pct", "sw_periodic_n", "sw_periodic_pct",
-                    "machine", "auv_seconds", "pytest_count"}
+# computed only by --slow (the radio-price sweep, the sensing Monte Carlo columns) or --timings
+# (machine, seconds, test count)
+NOT_CHECKED_HERE = re.compile(r"sw_\w+|w_\w+_mc\w*|[mc]f_mc\w*|machine|auv_seconds|pytest_count")
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +43,9 @@ def test_the_docs_quote_the_computed_figures(values):
 
 def test_every_quoted_name_is_computed(values):
     names = {n for f in DOC_FIGURES for n in f.names()}
-    assert names - set(values) == NOT_CHECKED_HERE
+    unchecked = names - set(values)
+    assert all(NOT_CHECKED_HERE.fullmatch(n) for n in unchecked), unchecked
+    assert {"sw_all_n", "w_opt_mc", "cf_mc_median", "machine", "pytest_count"} <= unchecked
     assert {"ex1_J", "fw_ram_float", "w_last", "auv_count", "of_ce"} <= names
 
 

@@ -35,13 +35,16 @@ import numpy as np
 from tvlqg.c.controller import render_controller
 from tvlqg.c.output_feedback import render_output_feedback
 from tvlqg.cases import generate_from_spec
-from tvlqg.cases.sensors import design_sensing, exact_cost, readings, schedule_names
+from tvlqg.cases.sensors import (design_sensing, estimator_for, exact_cost, readings,
+                                 schedule_names)
 from tvlqg.common.datafiles import build_sources
 from tvlqg.common.outputs import write_text_atomic, write_tree_atomic
 from tvlqg.design.baselines import delay_ignoring
 from tvlqg.design.expected_cost import expected_cost
 from tvlqg.design.state_feedback import synthesize
+from tvlqg.evaluate.heavy_tail import tail_summary
 from tvlqg.evaluate.output_feedback import design_output_feedback
+from tvlqg.evaluate.sensing_simulate import simulate_sensing
 from tvlqg.schedule.solve import solve
 from tvlqg.schedule.spec import load_schedule_spec
 from tvlqg.spec.document import load_spec, load_spec_document
@@ -309,7 +312,7 @@ def wireless_figures() -> dict[str, str]:
 
 @functools.cache
 def wireless_sweep_figures() -> dict[str, str]:
-    """The radio's price swept (tools.sensing_evidence, minutes): the fewest radio readings of
+    """The radio's price swept (as tools.sensing_evidence, minutes): the fewest radio readings of
     an optimal schedule that costs, without the radio's usage, no more than a baseline."""
     sp, des = _wireless()
     front = []
@@ -326,6 +329,40 @@ def wireless_sweep_figures() -> dict[str, str]:
         n, c = min((n, c) for c, n in front if c <= control + 1e-12)
         out.update({f"sw_{key}_n": str(n), f"sw_{key}_c": f"{c:.4f}",
                     f"sw_{key}_pct": f"{100 * (radio - n) / radio:.0f}"})
+    return out
+
+
+def _sensing_mc(sp, schedule, gains, seed: int) -> dict[str, float | None]:
+    """Monte Carlo of a schedule as tools.sensing_evidence runs it (100000 runs): mean, its
+    standard error where the tail shows a finite variance, else the median and its interval."""
+    r = simulate_sensing(sp, schedule, estimator_for(sp, schedule, gains).gains, gains, 100_000,
+                         seed)
+    t = tail_summary(r.costs)
+    if t.error_bar:
+        return {"mean": r.mean, "se": r.stderr}
+    return {"mean": r.mean, "median": t.median.value, "low": t.median.low, "high": t.median.high}
+
+
+@functools.cache
+def sensing_mc_figures() -> dict[str, str]:
+    """The Monte Carlo columns of the wireless table (seed i for row i) and of the information
+    patterns on examples/output_feedback.toml (seed 1): minutes."""
+    sp, des = _wireless()
+    rows = {"opt": des.schedule, **{k: des.baselines[v][0] for k, v in WIRELESS_ROWS.items()
+                                    if k != "opt"}}
+    out = {}
+    for i, (key, s) in enumerate(rows.items()):
+        _log(f"docs: wireless_process Monte Carlo, {key} schedule ...")
+        mc = _sensing_mc(sp, s, des.gains, i)
+        out.update({f"w_{key}_mc": f"{mc['mean']:.4f}", f"w_{key}_mc_se": f"{mc.get('se', 0):.4f}"})
+    base = load_spec_document(EXAMPLES / "output_feedback.toml", allow_sensor=True).sensing
+    for key, info in (("mf", MEASURE_FIRST), ("cf", CONTROL_FIRST)):
+        _log(f"docs: output_feedback Monte Carlo, {info} ...")
+        d = design_sensing(replace(base, information=info))
+        mc = _sensing_mc(d.sp, d.schedule, d.gains, 1)
+        out.update({f"{key}_mc": f"{mc['mean']:.{4 if key == 'mf' else 2}f}"})
+        out.update({f"{key}_mc_{k}": f"{mc[k]:.{4 if k == 'se' else 2}f}"
+                    for k in ("se", "median", "low", "high") if k in mc})
     return out
 
 
@@ -434,7 +471,7 @@ def timing_figures() -> dict[str, str]:
 
 SOURCES = {"exact": (paper_figures, output_feedback_figures, wireless_figures, auv_figures,
                      firmware_figures, monte_carlo_figures),
-           "slow": (wireless_sweep_figures,), "timings": (timing_figures,)}
+           "slow": (wireless_sweep_figures, sensing_mc_figures), "timings": (timing_figures,)}
 
 DOC_FIGURES = [
     # README: the paper's examples
@@ -471,13 +508,14 @@ DOC_FIGURES = [
     DocFigure("README.md", "| delay-ignoring (Remark 2) | Lemma 2 (corrected) | {of_mc_di} | not "
                            "trusted (tail index {of_mc_di_tail}) | |"),
     DocFigure("README.md", "the same loop costs {mf2}."),
-    DocFigure("README.md", "precomputed gains): measure first {mf} exact,"),
-    DocFigure("README.md", "control first {cf} exact,"),
+    DocFigure("README.md", "precomputed gains): measure first {mf} exact, {mf_mc} +- {mf_mc_se} "
+                           "Monte Carlo; control first {cf} exact, mean {cf_mc} with no finite "
+                           "error bar (median {cf_mc_median} [{cf_mc_low}, {cf_mc_high}])."),
     DocFigure("docs/sensing.md", "measure first costs {mf2} against control first's {of_ce}"),
     DocFigure("docs/output_feedback.md", "exactly {of_t33} against {of_ce3} with precomputed"),
     # README: the wireless schedule
     *[DocFigure("README.md", f"| {label} | {{w_{k}_J}} | {{w_{k}_other}} | {{w_{k}_wired}} | "
-                             f"{{w_{k}_radio}} |")
+                             f"{{w_{k}_radio}} | {{w_{k}_mc}} +- {{w_{k}_mc_se}} |")
       for k, label in (("opt", "optimal (exact search)"), ("all", "all sensors"),
                        ("greedy", "greedy"), ("periodic", "best periodic"),
                        ("even", "evenly spaced"))],
