@@ -332,7 +332,7 @@ def wireless_sweep_figures() -> dict[str, str]:
     return out
 
 
-def _sensing_mc(sp, schedule, gains, seed: int) -> dict[str, float | None]:
+def _sensing_mc(sp, schedule, gains, seed: int) -> dict[str, float]:
     """Monte Carlo of a schedule as tools.sensing_evidence runs it (100000 runs): mean, its
     standard error where the tail shows a finite variance, else the median and its interval."""
     r = simulate_sensing(sp, schedule, estimator_for(sp, schedule, gains).gains, gains, 100_000,
@@ -354,7 +354,8 @@ def sensing_mc_figures() -> dict[str, str]:
     for i, (key, s) in enumerate(rows.items()):
         _log(f"docs: wireless_process Monte Carlo, {key} schedule ...")
         mc = _sensing_mc(sp, s, des.gains, i)
-        out.update({f"w_{key}_mc": f"{mc['mean']:.4f}", f"w_{key}_mc_se": f"{mc.get('se', 0):.4f}"})
+        se = f"{mc['se']:.4f}" if "se" in mc else "none (no finite variance shown)"
+        out.update({f"w_{key}_mc": f"{mc['mean']:.4f}", f"w_{key}_mc_se": se})
     base = load_spec_document(EXAMPLES / "output_feedback.toml", allow_sensor=True).sensing
     for key, info in (("mf", MEASURE_FIRST), ("cf", CONTROL_FIRST)):
         _log(f"docs: output_feedback Monte Carlo, {info} ...")
