@@ -17,7 +17,7 @@ from tvlqg.schedule.spec import DOMINANCE
 DESCRIPTION = """\
 Find the optimal sensor-activation schedule of a spec with [[sensors]] and a [schedule] table:
 which sensors to read at each step, trading usage cost against estimation and control cost, for
-plants with input delays too (and the delay-free case of seed 001). With additive
+plants with input delays too (and the delay-free case of docs/scheduling.md). With additive
 noise an exact branch and bound with a certified lower bound (or a certified --gap); with
 multiplicative noise a search by exact evaluation of E[J]. --time-limit and --max-nodes make it
 anytime: it stops with the best schedule found, its exact cost and the certified gap, and says

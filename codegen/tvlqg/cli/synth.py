@@ -12,11 +12,12 @@ from tvlqg.common.limits import add_max_memory_argument, apply_max_memory_option
 from tvlqg.common.outputs import check_outputs
 
 DESCRIPTION = """\
-Compute the optimal time-varying gains of a delay-LQG spec (Theorem 2 of the paper), check that a
-unique optimum exists (Omega_k positive definite at every step) and print the exact optimal cost
-J*. A spec with [[sensors]] also gets its estimator and the law on the estimate with their exact
-expected costs: one control-first sensor, the output-feedback laws (certainty equivalence and
-Theorem 3); any other, the sensor schedule as `tvlqg schedule` finds it.
+Compute the optimal time-varying gains of a delay-LQG spec (the coupled Riccati recursion,
+docs/derivation.md), check that a unique optimum exists (Omega_k positive definite at every
+step) and print the exact optimal cost J*. A spec with [[sensors]] also gets its estimator and
+the law on the estimate with their exact expected costs: one control-first sensor, the
+output-feedback laws (certainty equivalence and Theorem 3); any other, the sensor schedule as
+`tvlqg schedule` finds it.
 """
 
 
