@@ -2,7 +2,8 @@
  * @file tvlqg_ctrl.h
  * @brief tvlqg runtime: the fixed-memory step of the optimal delay-compensating LQG law.
  *
- * Seed 000, Theorem 2, eq. (27), with the gains precomputed offline by `tvlqg generate`:
+ * The law, with the gains precomputed offline by `tvlqg generate` (docs/derivation.md; seed 000,
+ * Theorem 2, eq. (27)):
  *
  *     u_k = -( Kx[k] x_k + sum_{j=0..d-1} Ku[k][j] u_{k-d+j} + k_off[k] )
  *

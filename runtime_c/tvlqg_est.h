@@ -1,11 +1,11 @@
 /**
  * @file tvlqg_est.h
- * @brief tvlqg runtime: output feedback, the estimator of seed 000, Lemma 2 (corrected), chained
- *        with the controller step of tvlqg_ctrl.h.
+ * @brief tvlqg runtime: output feedback, a one-step predictor of the state (seed 000's Lemma 2,
+ *        corrected: docs/output_feedback.md) chained with the controller step of tvlqg_ctrl.h.
  *
  * The estimator is bound to its controller once, at init (tvlqg_est_init_f32(&est, &tab, &ctrl,
  * ...)); then one call per sample, tvlqg_est_step_f32(&est, z_k, u_k), applies the law to the
- * estimate xhat_k = xhat_{k|k-1} (u_k does not depend on z_k, as in Lemma 2 / Theorem 3), then
+ * estimate xhat_k = xhat_{k|k-1} (u_k does not depend on z_k: control first), then
  * folds z_k into xhat_{k+1}. Two modes (chosen at generation):
  *
  *   TVLQG_EST_RUNTIME         the xhat-dependent gain, covariance carried at run time:

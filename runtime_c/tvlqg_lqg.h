@@ -3,11 +3,11 @@
  * @brief tvlqg runtime: scheduled output-feedback LQG with input delays. One instance
  *        holds the ring of the last d inputs, the estimate, the step counter (and, in the
  *        runtime mode, the covariance); it reads const tables: the sensor schedule (one bit per
- *        sensor and step), the estimator gains or noise model, the control gains of seed 000's
- *        eq. (27) and the plant (A, the B_i of the delays used, w_mean).
+ *        sensor and step), the estimator gains or noise model, the gains of the optimal
+ *        delay-compensating law and the plant (A, the B_i of the delays used, w_mean).
  *
  * Plant x_{k+1} = A_k x_k + sum_i B_{i,k} u_{k-i} + w_k, sensor j: y_j = C_j x + v_j. One call
- * per step k: tvlqg_lqg_step_f32(&s, y, valid, u_out, &info). The law (eq. 27 on the estimate)
+ * per step k: tvlqg_lqg_step_f32(&s, y, valid, u_out, &info). The law on the estimate
  *     u_k = -(Kx_k xhat + sum_{j=0..d-1} Ku_k[j] u_{k-d+j} + k_off_k)
  * uses the estimate of the information pattern chosen by the tables (`information`):
  *   TVLQG_LQG_MEASURE_FIRST  y_k is read before u_k: correct xhat_{k|k-1} with the used readings

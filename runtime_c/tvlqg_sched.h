@@ -1,8 +1,8 @@
 /**
  * @file tvlqg_sched.h
- * @brief tvlqg runtime for a sensor schedule (seed 001, Boel & van Schuppen, sections III-IV):
- *        the predictor of eq. (54) on the readings the offline schedule switches on, and the
- *        separated LQ input u1 = -Kc(t) xhat(t) (eq. 73).
+ * @brief tvlqg runtime for a sensor schedule: a Kalman predictor on the readings the offline
+ *        schedule switches on, and the separated LQ input u1 = -Kc(t) xhat(t)
+ *        (docs/scheduling.md; seed 001, Boel & van Schuppen, eqs. (54) and (73)).
  *
  * One call per step t = 0..steps-1: tvlqg_sched_step_f32(&s, y, mask, xhat_out, u1_out, &info)
  * folds the readings y(t) of the sensors that the schedule switches on at t *and* that arrived
