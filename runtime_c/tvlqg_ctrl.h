@@ -2,7 +2,8 @@
  * @file tvlqg_ctrl.h
  * @brief tvlqg runtime: the fixed-memory step of the optimal delay-compensating LQG law.
  *
- * Seed 000, Theorem 2, eq. (27), with the gains precomputed offline by `tvlqg generate`:
+ * The law, with the gains precomputed offline by `tvlqg generate` (docs/derivation.md; seed 000,
+ * Theorem 2, eq. (27)):
  *
  *     u_k = -( Kx[k] x_k + sum_{j=0..d-1} Ku[k][j] u_{k-d+j} + k_off[k] )
  *
@@ -17,8 +18,8 @@
  *   u_hist ring of d rows of m entries, physical row (head + j) mod d holds u_{k-d+j}
  * Stationary tables (*_inf) have the same layouts with T = 1.
  *
- * Operation order of the step (the Python golden model `tvlqg.golden` mirrors it exactly; build
- * with -ffp-contract=off so no multiply-add is fused): for every row i,
+ * Operation order of the step (the Python golden model `tvlqg.verify.golden.controller` mirrors
+ * it exactly; build with -ffp-contract=off so no multiply-add is fused): for every row i,
  *     acc = 0; acc += Kx[i][j] * x[j] for j = 0..n-1;
  *     acc += Ku[j][i][b] * u_{k-d+j}[b] for j = 0..d-1 (oldest input first), b = 0..m-1;
  *     acc += k_off[i]; u[i] = -acc.
