@@ -13,7 +13,8 @@ are NULL; no timestamp: the same input gives the same bytes.
 
 from __future__ import annotations
 
-import jinja2
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from tvlqg import __version__
@@ -26,6 +27,9 @@ from tvlqg.design.gains import Gains
 from tvlqg.design.sensing import ScheduledFilter
 from tvlqg.spec.sensing import SensingProblem
 from tvlqg.tables.lqg import LqgTables, lqg_tables
+
+if TYPE_CHECKING:
+    import jinja2
 
 LQG_API_VERSION = 1
 RUNTIME_FILES = ("tvlqg_status.h", "tvlqg_status.c", "tvlqg_ldl.h", "tvlqg_ldl_impl.inc",

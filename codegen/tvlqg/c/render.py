@@ -9,8 +9,8 @@ the same bytes.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import jinja2
 import numpy as np
 
 from tvlqg import __version__
@@ -19,6 +19,9 @@ from tvlqg.common.literals import c_literal
 from tvlqg.common.numerics import check_scalar_range
 from tvlqg.tables.controller import (BLOCK_ROWS, DEFAULT_STEP, POLICY_C_NAMES, CTables, row_blocks,
                                      specialised_tables)
+
+if TYPE_CHECKING:
+    import jinja2
 
 RUNTIME_API_VERSION = 2
 POLICY_DOC = {
@@ -42,6 +45,8 @@ FULL_UNROLL_MACS = 256
 
 
 def make_environment() -> jinja2.Environment:
+    import jinja2  # 25 ms of start-up that only rendering needs
+
     return jinja2.Environment(
         loader=jinja2.FileSystemLoader(str(templates_dir())),
         undefined=jinja2.StrictUndefined,

@@ -16,7 +16,8 @@ no timestamp: the same spec gives the same bytes.
 
 from __future__ import annotations
 
-import jinja2
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from tvlqg import __version__
@@ -25,6 +26,9 @@ from tvlqg.c.render import make_environment
 from tvlqg.common.datafiles import runtime_sources
 from tvlqg.common.literals import c_literal
 from tvlqg.tables.schedule import SchedTables
+
+if TYPE_CHECKING:
+    import jinja2
 
 SCHED_API_VERSION = 2
 # runtime/ of a schedule output

@@ -35,7 +35,6 @@ with the open-loop moments of x_0..x_d (u_{-d..-1} known).
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import blas, lapack
 
 from tvlqg.common.limits import LIFTING_STAGE_CELLS
 from tvlqg.common.numerics import quiet
@@ -59,6 +58,8 @@ def lifted_gains(p: Problem) -> Gains:
 
     Raises :class:`LiftingFailed` where the coupled recursion must report an error.
     """
+    from scipy.linalg import blas, lapack  # scipy.linalg: 0.3 s of start-up that only the design needs
+
     n, m, d, T = p.n, p.m, p.d, p.steps
     N = T - 1
     H = N - d + 1  # lifted steps tau = 0..N-d (u_k for k > N-d moves no cost: zero gain)

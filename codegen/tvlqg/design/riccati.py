@@ -39,7 +39,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import lapack
 
 from tvlqg.common.errors import SynthesisError
 from tvlqg.common.numerics import check_finite, quiet, raise_first_non_finite
@@ -185,6 +184,8 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
     (block 0 is zero); the stacked factors are described in :class:`_StackedFactors`. A quantity
     that overflows raises :class:`tvlqg.common.numerics.NonFiniteError` naming it and its step.
     """
+    from scipy.linalg import lapack  # scipy.linalg: 0.3 s of start-up that only the design needs
+
     if p.infinite:
         raise ValueError("coupled_riccati needs a finite horizon; use tvlqg.design.stationary")
     n, m, d, T = p.n, p.m, p.d, p.steps

@@ -28,7 +28,6 @@ import sys
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.linalg import solve_discrete_lyapunov
 
 from tvlqg.common import limits
 from tvlqg.common.errors import SynthesisError
@@ -121,6 +120,8 @@ def _dense_radius(F: np.ndarray, Fb: np.ndarray, phi2: float) -> float:
 def _noise_gain(F: np.ndarray, G: np.ndarray, phi2: float, n: int) -> float:
     """Spectral radius of T(Y) = G X G', X = F X F' + phi2 [Y 0; 0 0] (Y n x n): the noise's
     loop gain through the deterministic closed loop (needs rho(F) < 1)."""
+    from scipy.linalg import solve_discrete_lyapunov  # scipy.linalg: 0.3 s of start-up that only the design needs
+
     nz = F.shape[0]
     T = np.zeros((n * n, n * n))
     for j in range(n * n):

@@ -43,7 +43,6 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.linalg import lapack
 
 from tvlqg.common.errors import SynthesisError
 from tvlqg.common.numerics import check_finite, quiet
@@ -113,6 +112,8 @@ def estimate_system_law(p: Problem, K0: np.ndarray, K1: np.ndarray, eta: np.ndar
                         xbar: np.ndarray) -> tuple[Gains, float]:
     """Optimal law of the estimate system (step 3, cost step 4 without the traces) and its
     optimal value V^e_0(zeta_0), zeta_0 = [x0; u_{-d..-1}]."""
+    from scipy.linalg import lapack  # scipy.linalg: 0.3 s of start-up that only the design needs
+
     n, m, d, T = p.n, p.m, p.d, p.steps
     nz = n + d * m
     hint = moment_hint(T - 1)

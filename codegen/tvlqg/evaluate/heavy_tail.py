@@ -38,7 +38,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.stats import binom
 
 Z = 2.0  # standard errors of alpha_hat in the verdict
 LEVEL = 0.95  # of the median's interval
@@ -114,6 +113,8 @@ def quantile_interval(samples, p: float = 0.5, level: float = LEVEL) -> Quantile
     """The sample p-quantile X_(m), m = ceil(p n), and its exact percentile bootstrap interval
     [X_(j_lo), X_(j_hi)] at ``level``: j_lo (j_hi) is the smallest j with
     P(Binomial(n, j/n) >= m) >= (1 - level)/2 (>= (1 + level)/2)."""
+    from scipy.stats import binom  # 0.8 s of start-up that only this interval needs
+
     x = np.asarray(samples, dtype=float).ravel()
     n = x.size
     if n < 1:

@@ -22,7 +22,6 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from scipy.linalg import lapack
 
 from tvlqg.common.errors import SynthesisError
 from tvlqg.common.numerics import check_finite, quiet
@@ -240,6 +239,8 @@ def covariance_trajectory(maps: ModeMaps, Q0: np.ndarray, schedule) -> np.ndarra
     """Qf(0..T) for one schedule (T,) -> (T+1, n, n). The steps run unchecked (module doc), with
     LAPACK's dgesv (as numpy's solve) on V; the checks run once over the whole trajectory, and
     if one fails the trajectory is recomputed step by step by :func:`riccati_step`."""
+    from scipy.linalg import lapack  # scipy.linalg: 0.3 s of start-up that only the design needs
+
     schedule = np.asarray(schedule, dtype=int)
     Q0 = np.asarray(Q0, dtype=float)
     J = maps.joint

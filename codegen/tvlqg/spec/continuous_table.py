@@ -19,7 +19,6 @@ from typing import Any, Mapping
 
 from tvlqg.common.errors import SpecError
 from tvlqg.spec import fields as sf
-from tvlqg.spec.continuous import c2d
 
 CONTINUOUS_KEYS = ("A", "B", "dt", "input_delay", "w_intensity", "Bbar")
 PATH = "plant.continuous"
@@ -50,6 +49,8 @@ def expand_continuous(doc: Mapping[str, Any]) -> Mapping[str, Any]:
                                        "from the intensity by Van Loan's method)")
     if isinstance(cont["dt"], bool) or not isinstance(cont["dt"], (int, float)):
         raise SpecError(f"{PATH}.dt", f"expected a number of seconds, got {sf.describe(cont['dt'])}")
+    from tvlqg.spec.continuous import c2d  # scipy.linalg: 0.3 s only a continuous plant needs
+
     disc = c2d(cont["A"], cont["B"], cont["dt"], cont.get("input_delay", 0.0),
                w_intensity=cont.get("w_intensity"), Bbar=cont.get("Bbar"), field=PATH)
     new_plant = {k: v for k, v in plant.items() if k != "continuous"}
