@@ -1,5 +1,7 @@
 """The package's import graph, read from the source with ``ast``: no cycles, and no imports
-inside functions except the few listed here, each with its reason (issue 10).
+inside functions except the few listed here, each with its reason (issue 10); and what the
+light commands import (``tvlqg --help``, ``--version``, a refused spec), read from ``sys.modules``
+of a fresh interpreter.
 
 An import inside a function hides a cycle from the reader and from this test; the only ones
 allowed are for optional or heavy dependencies a command may never need.
@@ -8,14 +10,36 @@ allowed are for optional or heavy dependencies a command may never need.
 from __future__ import annotations
 
 import ast
+import json
+import subprocess
+import sys
 from pathlib import Path
+
+import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "codegen" / "tvlqg"
 
 # (module, imported module) -> why it is imported inside a function
+SCIPY_LINALG = "scipy.linalg costs 0.3 s of start-up; only a design needs it, not --help or a refused spec"
+CASE_MODULE = ("a case's module brings the design, C, verify and target layers: imported when a "
+               "command first needs a case, not for --help")
 ALLOWED_INNER = {
     ("tvlqg.evaluate.figure_io", "matplotlib.figure"): "matplotlib is heavy and only the plots need it",
     ("tvlqg", "importlib"): "the lazy top-level API (PEP 562) keeps `tvlqg --version` light",
+    ("tvlqg.evaluate.heavy_tail", "scipy.stats"): "scipy.stats costs 0.8 s of start-up; only the "
+                                                  "median's interval of a Monte Carlo table needs it",
+    ("tvlqg.c.render", "jinja2"): "only rendering C needs Jinja2, not --help or a refused spec",
+    ("tvlqg.design.riccati", "scipy.linalg"): SCIPY_LINALG,
+    ("tvlqg.design.lifting", "scipy.linalg"): SCIPY_LINALG,
+    ("tvlqg.design.stationary", "scipy.linalg"): SCIPY_LINALG,
+    ("tvlqg.design.theorem3", "scipy.linalg"): SCIPY_LINALG,
+    ("tvlqg.schedule.riccati", "scipy.linalg"): SCIPY_LINALG,
+    ("tvlqg.spec.continuous_table", "tvlqg.spec.continuous"): "c2d needs scipy.linalg (0.3 s); "
+                                                              "only a continuous plant needs it",
+    ("tvlqg.cases", "tvlqg.cases.output_feedback"): CASE_MODULE,
+    ("tvlqg.cases", "tvlqg.cases.schedule"): CASE_MODULE,
+    ("tvlqg.cases", "tvlqg.cases.sensors"): CASE_MODULE,
+    ("tvlqg.cases", "tvlqg.cases.state_feedback"): CASE_MODULE,
 }
 
 
@@ -178,3 +202,68 @@ def test_the_checker_finds_a_cycle_and_an_inner_import():
     tree = ast.parse("def f():\n    from tvlqg.spec.document import read_document\n")
     node = tree.body[0].body[0]
     assert imported(node, "tvlqg.x", False)[0] == "tvlqg.spec.document"
+
+
+# third-party modules that cost start-up (scipy.stats 0.8 s, scipy.linalg 0.3 s) and that no
+# light command needs
+HEAVY = ("scipy", "matplotlib", "jinja2", "control", "jsonschema")
+CASE_MODULES = ("tvlqg.cases.state_feedback", "tvlqg.cases.output_feedback", "tvlqg.cases.schedule",
+                "tvlqg.cases.sensors")
+
+MODULES_AFTER = """
+import contextlib, io, json, sys
+import tvlqg.cli
+argv = json.loads(sys.argv[1])
+with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()) as err:
+    status = tvlqg.cli.main(argv) if argv is not None else None
+print(json.dumps({"status": status, "stderr": err.getvalue(), "modules": sorted(sys.modules)}))
+"""
+
+
+def modules_after(argv: list[str] | None) -> dict:
+    """``sys.modules`` of a fresh interpreter after ``import tvlqg.cli`` and ``main(argv)``
+    (structure, not time: which modules a command pulls in)."""
+    out = subprocess.run([sys.executable, "-c", MODULES_AFTER, json.dumps(argv)], check=True,
+                         capture_output=True, text=True).stdout
+    return json.loads(out)
+
+
+def heavy(modules: list[str]) -> list[str]:
+    return [m for m in modules if m.split(".")[0] in HEAVY]
+
+
+@pytest.fixture(scope="module")
+def refused_spec(tmp_path_factory):
+    path = tmp_path_factory.mktemp("refused") / "bad.toml"
+    path.write_text((Path(__file__).resolve().parents[1] / "examples" / "paper_example1.toml")
+                    .read_text().replace("[plant]", "[plant]\nbogus_key = 1", 1))
+    return path
+
+
+@pytest.mark.parametrize("argv", [None, ["--help"], ["--version"], ["synth", "--help"],
+                                  ["generate", "--help"], ["schedule", "--help"]],
+                         ids=["import", "help", "version", "synth-help", "generate-help",
+                              "schedule-help"])
+def test_the_light_commands_import_no_heavy_module_and_no_case(argv):
+    run = modules_after(argv)
+    assert run["status"] in (None, 0)
+    assert heavy(run["modules"]) == []
+    assert [m for m in CASE_MODULES if m in run["modules"]] == []
+
+
+@pytest.mark.parametrize("command", ["synth", "simulate", "generate", "verify", "report"])
+def test_a_refused_spec_imports_no_heavy_module(command, refused_spec, tmp_path):
+    out = {"generate": ["-o", str(tmp_path / "out")], "report": ["-o", str(tmp_path / "r.html")]}
+    argv = [command, str(refused_spec)] + out.get(command, [])
+    run = modules_after(argv)
+    assert run["status"] == 2 and "bogus_key" in run["stderr"], run["stderr"]
+    assert heavy(run["modules"]) == []
+
+
+def test_the_heavy_list_is_what_a_design_imports():
+    """The check above would see the heavy modules: a design and its C pull in scipy and Jinja2."""
+    code = ("import sys, tvlqg; d = tvlqg.synthesize(tvlqg.load_spec('examples/paper_example1.toml')); "
+            "d.generate(None); print(' '.join(sorted(sys.modules)))")
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True,
+                         cwd=Path(__file__).resolve().parents[1]).stdout.split()
+    assert {"scipy.linalg", "jinja2"} <= set(heavy(out))

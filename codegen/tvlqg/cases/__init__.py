@@ -6,23 +6,41 @@
 
 :func:`generate_from_spec` and :func:`verify_spec` are the same two steps for the Python API.
 A new case (e.g. delays with scheduled sensors) is one more module implementing the protocol
-and one more entry in :data:`CASES`.
+and one more entry in :func:`_cases`.
+
+The case modules bring the design, C, verify and target layers; they are imported when a
+command first needs a case (:data:`CASES`, :func:`case_for`), so ``tvlqg --help`` and the
+command modules' option tables stay light.
 """
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 from tvlqg.cases.base import Case, Options
-from tvlqg.cases.output_feedback import OutputFeedback
-from tvlqg.cases.schedule import Schedule
-from tvlqg.cases.sensors import Sensors
-from tvlqg.cases.state_feedback import StateFeedback
 from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, SENSORS, STATE_FEEDBACK, case_name
 from tvlqg.spec.document import read_document, reject_other_spec_kinds
 
-CASES: dict[str, Case] = {STATE_FEEDBACK: StateFeedback(), OUTPUT_FEEDBACK: OutputFeedback(),
-                          SCHEDULE: Schedule(), SENSORS: Sensors()}
+__all__ = ["CASES", "Case", "Options", "case_for", "generate_from_spec", "verify_spec"]
+
+
+@functools.cache
+def _cases() -> dict[str, Case]:
+    """The registry: case name -> its Case (built once, on first use)."""
+    from tvlqg.cases.output_feedback import OutputFeedback
+    from tvlqg.cases.schedule import Schedule
+    from tvlqg.cases.sensors import Sensors
+    from tvlqg.cases.state_feedback import StateFeedback
+
+    return {STATE_FEEDBACK: StateFeedback(), OUTPUT_FEEDBACK: OutputFeedback(),
+            SCHEDULE: Schedule(), SENSORS: Sensors()}
+
+
+def __getattr__(name: str):
+    if name == "CASES":  # PEP 562: ``from tvlqg.cases import CASES`` builds the registry
+        return _cases()
+    raise AttributeError(f"module 'tvlqg.cases' has no attribute {name!r}")
 
 
 def case_for(spec_path, command: str) -> tuple[Case, object]:
@@ -31,7 +49,7 @@ def case_for(spec_path, command: str) -> tuple[Case, object]:
     A spec of a case the command does not take is refused by naming the command that does."""
     path = Path(spec_path)
     document = read_document(path)
-    case = CASES[case_name(document)]
+    case = _cases()[case_name(document)]
     if command not in case.commands:
         reject_other_spec_kinds(document)
     return case, case.load(path)

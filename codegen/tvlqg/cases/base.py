@@ -15,6 +15,8 @@ from tvlqg.common.outputs import write_text_atomic
 from tvlqg.common.strict_json import json_text
 from tvlqg.tables.controller import DEFAULT_STEP
 
+WINDOW = 400  # default --steps: the window an infinite-horizon spec is simulated over
+
 
 @dataclass(frozen=True)
 class Options:

@@ -11,7 +11,7 @@ import numpy as np
 
 from tvlqg import __version__
 from tvlqg.c.controller import GeneratedController, render_controller
-from tvlqg.cases.base import Options, codegen_options, write_json
+from tvlqg.cases.base import WINDOW, Options, codegen_options, write_json
 from tvlqg.common import limits
 from tvlqg.common.errors import SpecError
 from tvlqg.common.outputs import write_tree_atomic
@@ -66,9 +66,6 @@ def summary_lines(problem, gains) -> list[str]:
         lines.append(f"average cost per step: {average_cost(problem, gains):.10g}  (exact, of the "
                      "stationary law in steady state)")
     return lines
-
-
-WINDOW = 400  # default --steps: the window an infinite-horizon spec is simulated over
 
 
 def held(g: Gains, steps: int) -> Gains:

@@ -10,8 +10,7 @@ tvlqg.evaluate.mc_table after every run has finished, so progress on stderr neve
 from __future__ import annotations
 
 from tvlqg.cases import case_for
-from tvlqg.cases.base import Options
-from tvlqg.cases.state_feedback import WINDOW
+from tvlqg.cases.base import WINDOW, Options
 from tvlqg.cli.types import int_at_least, non_negative_int, positive_int
 from tvlqg.common import limits
 from tvlqg.common.outputs import check_outputs
