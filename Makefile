@@ -17,7 +17,7 @@ DEMO_TARGETS :=
 
 -include $(sort $(wildcard mk/*.mk))
 
-.PHONY: all test pytest demo synth-demo bench clean setup-demo setup-test
+.PHONY: all test pytest check demo synth-demo bench clean setup-demo setup-test
 
 all: test
 
@@ -30,13 +30,19 @@ setup-test:
 	@$(PYTHON) mk/system_packages.py test
 	@$(PYTHON) mk/setup_venv.py $(VENV) test
 
-pytest $(C_TEST_TARGETS): | setup-test
+pytest check $(C_TEST_TARGETS): | setup-test
 synth-demo $(DEMO_TARGETS): | setup-demo
 
 test: pytest $(C_TEST_TARGETS)
 
+# the tests on PYTEST_WORKERS processes (pytest-xdist); `make check`: all but the ones marked slow,
+# a couple of minutes, for before each commit
+PYTEST_WORKERS ?= 2
 pytest:
-	$(PY) -m pytest -q -p no:cacheprovider tests
+	$(PY) -m pytest -q -p no:cacheprovider -n $(PYTEST_WORKERS) tests
+
+check:
+	$(PY) -m pytest -q -p no:cacheprovider -n $(PYTEST_WORKERS) -m "not slow" tests
 
 synth-demo:
 	@mkdir -p $(BUILD)

@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,15 +10,10 @@ import numpy as np
 from tvlqg import __version__
 from tvlqg.design.state_feedback import synthesize
 from tvlqg.spec.document import load_spec
+from cli_runner import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 EX1 = ROOT / "examples" / "paper_example1.toml"
-
-
-def run_cli(*args, cwd=None):
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "codegen"))
-    return subprocess.run([sys.executable, "-m", "tvlqg", *map(str, args)], capture_output=True,
-                          text=True, env=env, cwd=cwd, timeout=600)
 
 
 def test_synth_json_contract(tmp_path):
@@ -39,18 +31,18 @@ def test_synth_json_contract(tmp_path):
     assert "J* = 85.93633054" in r.stdout and "smallest eigenvalue" in r.stdout
 
 
-def test_json_outputs_carry_the_version_and_the_spec_hash_of_the_generated_header(tmp_path):
+def test_json_outputs_carry_the_version_and_the_spec_hash_of_the_generated_header(tmp_path,
+                                                                                   generated):
     """synth (state and output feedback) and schedule JSON name the tvlqg version and the spec
-    hash; the hash is the one `tvlqg generate` writes into the header's SPEC_HASH macro."""
+    hash; the hash is the one `tvlqg generate` writes into the header's SPEC_HASH macro (the
+    session's generated folders, shared with the other tests of generated files)."""
     for spec, cmd in ((EX1, "synth"), (ROOT / "examples" / "output_feedback.toml", "synth"),
                       (ROOT / "examples" / "auv_surfacing.toml", "schedule")):
         out = tmp_path / f"{spec.stem}.json"
         assert run_cli(cmd, spec, "--json", out, "-q").returncode == 0
         doc = json.loads(out.read_text())
         assert doc["tvlqg_version"] == __version__
-        gen = tmp_path / f"gen_{spec.stem}"
-        assert run_cli("generate", spec, "-o", gen, "-q").returncode == 0
-        header = (gen / f"{doc['name']}.h").read_text()
+        header = (generated(spec.name) / f"{doc['name']}.h").read_text()
         assert f'_SPEC_HASH "{doc["spec_hash"]}"' in header, spec
 
 

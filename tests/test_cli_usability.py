@@ -23,6 +23,7 @@ from tvlqg.cli import synth as cmd_synth
 from tvlqg.cli.options import APPLIES, EXCLUDES, NEEDS, SCHEDULE, SENSOR, SENSORS, STATE
 from tvlqg.common.errors import SpecError
 from tvlqg.common.status_names import STATUS_HEADER, parse_status_enum, status_counts, status_names
+from cli_runner import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNTIME = ROOT / "runtime_c"
@@ -46,12 +47,6 @@ def specs(tmp_path):
     sched = tmp_path / "tiny.json"
     sched.write_text(json.dumps(TINY_SCHEDULE))
     return {**SPECS, SCHEDULE: sched}
-
-
-def run_cli(*args, env=None, **kw):
-    env = dict(os.environ if env is None else env, PYTHONPATH=str(ROOT / "codegen"))
-    return subprocess.run([sys.executable, "-m", "tvlqg", *map(str, args)], capture_output=True,
-                          text=True, env=env, timeout=600, **kw)
 
 
 def run_main(argv, capsys):
@@ -329,10 +324,10 @@ def test_numpy_runtime_warnings_do_not_reach_the_user(monkeypatch, capsys):
 ])
 def test_quiet_leaves_stderr_empty(args, progress, specs):
     args = [specs[SCHEDULE] if a == "TINY" else a for a in args]
-    if progress:
-        loud = run_cli(*args)
+    if progress:  # processes: all that reaches file descriptor 2 counts, a compiler's too
+        loud = run_cli(*args, subprocess=True)
         assert loud.returncode == 0 and loud.stderr != ""  # there is progress to silence
-    quiet = run_cli(*args, "--quiet")
+    quiet = run_cli(*args, "--quiet", subprocess=True)
     assert quiet.returncode == 0 and quiet.stderr == ""
     if progress:
         assert quiet.stdout == loud.stdout

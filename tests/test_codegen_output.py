@@ -11,22 +11,16 @@ from codegen_helpers import (EXAMPLES, compile_objects, infinite_problem, proble
 
 from tvlqg import __version__
 from tvlqg.common import outputs
-from tvlqg.cli import main
 from tvlqg.common.errors import SpecError, TvlqgError
 from tvlqg.c.controller import render_controller
 from tvlqg.design.state_feedback import synthesize
+from cli_runner import run_cli
 
 SPEC1 = EXAMPLES / "paper_example1.toml"
 
 
-def run_cli(argv, capsys):
-    rc = main(argv)
-    out = capsys.readouterr()
-    return rc, out.out, out.err
-
-
-def test_generate_writes_the_file_set(tmp_path, capsys):
-    rc, out, err = run_cli(["generate", str(SPEC1), "-o", str(tmp_path / "o"), "--scalar", "float"], capsys)
+def test_generate_writes_the_file_set(tmp_path):
+    rc, out, err = run_cli("generate", str(SPEC1), "-o", str(tmp_path / "o"), "--scalar", "float")
     assert rc == 0, err
     names = sorted(str(p.relative_to(tmp_path / "o")) for p in (tmp_path / "o").rglob("*") if p.is_file())
     assert names == sorted(["CMakeLists.txt", "example1.c", "example1.h", "example1.mk",
@@ -78,17 +72,17 @@ def test_every_exported_symbol_is_prefixed(tmp_path):
         assert syms and all(s.startswith("abc_") for s in syms), syms
 
 
-def test_same_spec_gives_identical_bytes(tmp_path, capsys):
+def test_same_spec_gives_identical_bytes(tmp_path):
     for d in ("a", "b"):
-        assert run_cli(["generate", str(SPEC1), "-o", str(tmp_path / d), "--scalar", "float"], capsys)[0] == 0
+        assert run_cli("generate", str(SPEC1), "-o", str(tmp_path / d), "--scalar", "float").returncode == 0
     files_a = {p.relative_to(tmp_path / "a"): p.read_bytes() for p in (tmp_path / "a").rglob("*") if p.is_file()}
     files_b = {p.relative_to(tmp_path / "b"): p.read_bytes() for p in (tmp_path / "b").rglob("*") if p.is_file()}
     assert files_a == files_b and len(files_a) == 16  # 12 C and build files + library.json, zephyr/ (3)
 
 
-def test_different_options_give_different_hash(tmp_path, capsys):
-    run_cli(["generate", str(SPEC1), "-o", str(tmp_path / "f"), "--scalar", "float"], capsys)
-    run_cli(["generate", str(SPEC1), "-o", str(tmp_path / "d"), "--scalar", "double"], capsys)
+def test_different_options_give_different_hash(tmp_path):
+    run_cli("generate", str(SPEC1), "-o", str(tmp_path / "f"), "--scalar", "float")
+    run_cli("generate", str(SPEC1), "-o", str(tmp_path / "d"), "--scalar", "double")
     grab = lambda d: re.search(r'SPEC_HASH "(\w+)"', (tmp_path / d / "example1.h").read_text()).group(1)  # noqa: E731
     assert grab("f") != grab("d")
 
@@ -111,14 +105,14 @@ def test_failure_leaves_nothing(tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []  # no temporary folder left behind
 
 
-def test_refuses_non_empty_output_unless_forced(tmp_path, capsys):
+def test_refuses_non_empty_output_unless_forced(tmp_path):
     out = tmp_path / "o"
     out.mkdir()
     (out / "keep.txt").write_text("user file")
-    rc, _, err = run_cli(["generate", str(SPEC1), "-o", str(out)], capsys)
+    rc, _, err = run_cli("generate", str(SPEC1), "-o", str(out))
     assert rc == 2 and "not empty" in err and err.count("\n") == 1
     assert (out / "keep.txt").exists()
-    rc, _, err = run_cli(["generate", str(SPEC1), "-o", str(out), "--force"], capsys)
+    rc, _, err = run_cli("generate", str(SPEC1), "-o", str(out), "--force")
     assert rc == 0 and not (out / "keep.txt").exists() and (out / "example1.h").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["o"]
 
@@ -126,8 +120,8 @@ def test_refuses_non_empty_output_unless_forced(tmp_path, capsys):
 @pytest.mark.parametrize("prefix,reason", [("Bad", "lower-case"), ("1x", "lower-case"),
                                            ("int", "C keyword"), ("tvlqg_x", "reserved"),
                                            ("a" * 40, "at most 31")])
-def test_bad_prefix_is_a_one_line_error(tmp_path, capsys, prefix, reason):
-    rc, out, err = run_cli(["generate", str(SPEC1), "-o", str(tmp_path / "o"), "--prefix", prefix], capsys)
+def test_bad_prefix_is_a_one_line_error(tmp_path, prefix, reason):
+    rc, out, err = run_cli("generate", str(SPEC1), "-o", str(tmp_path / "o"), "--prefix", prefix)
     assert rc == 2 and err.startswith("tvlqg generate: error: --prefix:") and reason in err
     assert err.count("\n") == 1 and "Traceback" not in err
     assert not (tmp_path / "o").exists()
@@ -242,12 +236,12 @@ def test_runtime_needs_no_libm_and_no_globals(tmp_path, cc, nm):
         assert not kinds & {"D", "d", "B", "b", "C"}, out
 
 
-def test_bad_spec_is_a_one_line_error_and_writes_nothing(tmp_path, capsys):
+def test_bad_spec_is_a_one_line_error_and_writes_nothing(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(SPEC1.read_text().replace("horizon = 30", "horizon = -3"))
     out = tmp_path / "o"
-    rc, _, err = run_cli(["generate", str(bad), "-o", str(out)], capsys)
+    rc, _, err = run_cli("generate", str(bad), "-o", str(out))
     assert rc == 2 and err.startswith("tvlqg generate: error: horizon") and err.count("\n") == 1
     assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]
-    rc, _, err = run_cli(["verify", str(bad)], capsys)
+    rc, _, err = run_cli("verify", str(bad))
     assert rc == 2 and err.startswith("tvlqg verify: error: horizon") and err.count("\n") == 1

@@ -4,9 +4,7 @@ objects, determinism."""
 
 from __future__ import annotations
 
-import os
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -21,15 +19,10 @@ from tvlqg.verify.golden.estimator import golden_est_run
 from tvlqg.verify.harness import HostRunner
 from tvlqg.tables.memory import ILP32
 from tvlqg.verify.output_feedback import measurement_paths, verify_output_feedback
+from cli_runner import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "output_feedback.toml"
-
-
-def run_cli(*args):
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "codegen"))
-    return subprocess.run([sys.executable, "-m", "tvlqg", *map(str, args)], capture_output=True,
-                          text=True, env=env, timeout=600)
 
 
 @pytest.fixture(scope="module")

@@ -159,14 +159,10 @@ CASES = [("paper_example1.toml", "example1", ["--scalar", "float"]),
 
 
 @pytest.fixture(scope="module")
-def generated(tmp_path_factory):
-    """Every existing case generated once (the schedule search takes about a second)."""
-    root = tmp_path_factory.mktemp("layouts")
-    out = {}
-    for spec, prefix, extra in CASES:
-        assert main(["generate", str(EXAMPLES / spec), "-o", str(root / prefix), "-q", *extra]) == 0
-        out[prefix] = root / prefix
-    return out
+def generated_cases(generated):
+    """Every existing case generated once (the session's folders: the schedule search takes
+    seconds)."""
+    return {prefix: generated(spec, *extra) for spec, prefix, extra in CASES}
 
 
 def plain_build_output(folder, tmp_path, cc="gcc"):
@@ -180,8 +176,8 @@ def plain_build_output(folder, tmp_path, cc="gcc"):
 
 
 @pytest.mark.parametrize("prefix", [c[1] for c in CASES])
-def test_library_json_follows_the_documented_schema(generated, prefix):
-    folder = generated[prefix]
+def test_library_json_follows_the_documented_schema(generated_cases, prefix):
+    folder = generated_cases[prefix]
     man = check_library_json(folder)
     built = pio_matched_sources(folder, man)
     assert "main.c" not in built and not any(b.endswith("_replay.c") for b in built)
@@ -193,7 +189,7 @@ def test_library_json_follows_the_documented_schema(generated, prefix):
 
 
 @pytest.mark.parametrize("prefix", [c[1] for c in CASES])
-def test_platformio_project_layout_builds_and_runs(generated, prefix, tmp_path):
+def test_platformio_project_layout_builds_and_runs(generated_cases, prefix, tmp_path):
     """A PlatformIO project: src/main.c (the example) and lib/<library>/ (the generated folder);
     compiled as PlatformIO would: the library's srcFilter sources with its flags, the project's
     main with the library's include path. Same output as the plain build."""
@@ -201,7 +197,7 @@ def test_platformio_project_layout_builds_and_runs(generated, prefix, tmp_path):
 
     project = tmp_path / "pio"
     lib = project / "lib" / prefix
-    shutil.copytree(generated[prefix], lib)
+    shutil.copytree(generated_cases[prefix], lib)
     (project / "src").mkdir()
     shutil.move(str(lib / "main.c"), project / "src" / "main.c")
     man = check_library_json(lib)
@@ -217,7 +213,7 @@ def test_platformio_project_layout_builds_and_runs(generated, prefix, tmp_path):
     subprocess.run([tool("gcc"), *STRICT_CFLAGS, *incs, str(project / "src" / "main.c"), *objs,
                     "-o", str(exe)], check=True)
     out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
-    assert out and out == plain_build_output(generated[prefix], tmp_path)
+    assert out and out == plain_build_output(generated_cases[prefix], tmp_path)
 
 
 # --- Zephyr module -------------------------------------------------------------------------
@@ -332,22 +328,22 @@ def zephyr_app(tmp_path, modules, main_c, conf):
     return cfg, build / "app"
 
 
-def test_zephyr_module_builds_every_case_into_one_image(generated, tmp_path):
+def test_zephyr_module_builds_every_case_into_one_image(generated_cases, tmp_path):
     """The three cases as three modules of one application: each enabled by its Kconfig symbol,
     the runtime pieces built once (a second copy would be a multiple definition under
     --whole-archive), and the controller's example main gives the plain build's output."""
-    folders = [generated[c[1]] for c in CASES]
+    folders = [generated_cases[c[1]] for c in CASES]
     conf = [f"CONFIG_TVLQG_{c[1].upper()}=y" for c in CASES]
-    cfg, exe = zephyr_app(tmp_path, folders, (generated["example1"] / "main.c").read_text(), conf)
+    cfg, exe = zephyr_app(tmp_path, folders, (generated_cases["example1"] / "main.c").read_text(), conf)
     libs = re.search(r"ZEPHYR_LIBS=(\S*)", cfg).group(1).split(";")
     assert sorted(libs) == sorted(["tvlqg_zephyr_status", "tvlqg_zephyr_ctrl", "tvlqg_example1",
                                    "tvlqg_zephyr_est", "tvlqg_zephyr_ldl", "tvlqg_output_feedback",
                                    "tvlqg_zephyr_sched", "tvlqg_auv_surfacing"])
     out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
-    assert out == plain_build_output(generated["example1"], tmp_path)
+    assert out == plain_build_output(generated_cases["example1"], tmp_path)
 
 
-def test_zephyr_module_without_its_symbol_adds_nothing(generated, tmp_path):
-    cfg, exe = zephyr_app(tmp_path, [generated["example1"]], "int main(void) { return 0; }\n", [])
+def test_zephyr_module_without_its_symbol_adds_nothing(generated_cases, tmp_path):
+    cfg, exe = zephyr_app(tmp_path, [generated_cases["example1"]], "int main(void) { return 0; }\n", [])
     assert re.search(r"ZEPHYR_LIBS=(\S*)", cfg).group(1) == ""
     assert subprocess.run([str(exe)]).returncode == 0

@@ -12,10 +12,7 @@ import re
 import copy
 import io
 import json
-import os
 import resource
-import subprocess
-import sys
 import tomllib
 import tracemalloc
 import zipfile
@@ -33,6 +30,7 @@ from tvlqg.design.state_feedback import synthesis_method, synthesize
 from tvlqg.evaluate.simulate import gains_law, simulate
 from tvlqg.spec.document import load_spec, load_spec_document
 from tvlqg.design.stationary import stationary_gains
+import cli_runner
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -49,11 +47,11 @@ def _cap_memory():
 
 
 def run_cli(*args, cwd=None, env=None, cap=True):
-    full_env = {k: v for k, v in os.environ.items() if k != limits.ENV_VAR}
-    full_env.update(PYTHONPATH=str(ROOT / "codegen"), OPENBLAS_NUM_THREADS="1", **(env or {}))
-    return subprocess.run([sys.executable, "-m", "tvlqg", *map(str, args)], capture_output=True,
-                          text=True, env=full_env, cwd=cwd, timeout=600,
-                          preexec_fn=_cap_memory if cap else None)
+    """A real process, under an address-space rlimit (``cap``): a refused size must be refused
+    before it is allocated."""
+    return cli_runner.run_cli(*args, cwd=cwd, env={"OPENBLAS_NUM_THREADS": "1", **(env or {})},
+                              drop=(limits.ENV_VAR,), subprocess=True,
+                              preexec_fn=_cap_memory if cap else None)
 
 
 def assert_refused(r, command: str, field: str):

@@ -47,6 +47,7 @@ from tvlqg.spec.sensor_table import make_sensor
 from tvlqg.design.stationary import MS_MARGIN, mean_square_test
 from tvlqg.common.strict_json import json_text
 from tvlqg.design.theorem3 import estimate_system_law
+import cli_runner
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -78,10 +79,8 @@ def write(tmp_path: Path, doc: dict, name: str = "spec.json") -> Path:
 
 
 def run_cli(*args, cwd):
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "codegen"))
-    env.pop("PYTHONWARNINGS", None)
-    return subprocess.run([sys.executable, "-m", "tvlqg", *map(str, args)], capture_output=True,
-                          text=True, env=env, cwd=cwd, timeout=600)
+    """A real process: warnings that reach stderr are the point (PYTHONWARNINGS unset)."""
+    return cli_runner.run_cli(*args, cwd=cwd, drop=("PYTHONWARNINGS",), subprocess=True)
 
 
 def strict_loads(text: str):

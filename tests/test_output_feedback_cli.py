@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,15 +11,10 @@ import pytest
 from tvlqg.evaluate.output_feedback import comparison_rows, design_output_feedback, paired_difference
 from tvlqg.evaluate.simulate_output_feedback import simulate_output_feedback
 from tvlqg.spec.document import load_spec_document
+from cli_runner import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "output_feedback.toml"
-
-
-def run_cli(*args, cwd=None):
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "codegen"))
-    return subprocess.run([sys.executable, "-m", "tvlqg", *map(str, args)], capture_output=True,
-                          text=True, env=env, cwd=cwd, timeout=600)
 
 
 @pytest.fixture(scope="module")

@@ -20,7 +20,6 @@ import os
 import re
 import shutil
 import subprocess
-import sys
 import tomllib
 from dataclasses import replace
 from pathlib import Path
@@ -52,6 +51,7 @@ from tvlqg.spec.sensing import CONTROL_FIRST
 from tvlqg.tables.lqg import lqg_tables
 from tvlqg.targets.runner import write_estimator_adapter
 from tvlqg.verify.controller import render_driver
+import cli_runner
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -61,12 +61,10 @@ AS_ROOT = os.geteuid() == 0
 
 
 def run_cli(args, cwd, umask=None, tmpdir=None):
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "codegen"))
-    if tmpdir is not None:
-        env["TMPDIR"] = str(tmpdir)
-    return subprocess.run([sys.executable, "-m", "tvlqg", *map(str, args)], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=600,
-                          preexec_fn=None if umask is None else (lambda: os.umask(umask)))
+    """A real process: its umask and TMPDIR (which tempfile reads once per process)."""
+    return cli_runner.run_cli(*args, cwd=cwd, env={} if tmpdir is None else {"TMPDIR": tmpdir},
+                              subprocess=True,
+                              preexec_fn=None if umask is None else (lambda: os.umask(umask)))
 
 
 def tree(root: Path) -> list[tuple[str, int]]:

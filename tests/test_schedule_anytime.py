@@ -11,9 +11,6 @@ from __future__ import annotations
 import io
 import json
 import math
-import os
-import subprocess
-import sys
 import tracemalloc
 from pathlib import Path
 
@@ -29,6 +26,7 @@ from tvlqg.schedule.heuristics import greedy_schedule
 from tvlqg.schedule.riccati import mode_maps
 from tvlqg.schedule.search import (NODE_LIMIT, SEARCH_MEMORY_SHARE, TIME_LIMIT,
                                    default_max_nodes, optimal_schedule, shortfall_text)
+from cli_runner import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -176,12 +174,6 @@ def test_default_cap_bounds_memory_of_a_search_that_grew_to_24_GB():
 
 
 # --- the command line -------------------------------------------------------------------------
-
-def run_cli(*args):
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "codegen"))
-    return subprocess.run([sys.executable, "-m", "tvlqg", *map(str, args)], capture_output=True,
-                          text=True, env=env, timeout=600)
-
 
 def test_cli_budget_options(tmp_path):
     spec = tmp_path / "tiny.json"

@@ -7,9 +7,7 @@ exit 2, no output."""
 from __future__ import annotations
 
 import json
-import os
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -19,6 +17,7 @@ from tvlqg.c.schedule import render
 from tvlqg.tables.schedule import sched_tables
 from tvlqg.schedule.solve import solve
 from tvlqg.schedule.spec import load_schedule_spec
+from cli_runner import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = TINY_SCHEDULE_CONTROL
@@ -31,12 +30,6 @@ FILES = sorted(["CMakeLists.txt", "main.c", "tiny.c", "tiny.h", "tiny.mk", "tiny
 STRICT = ["-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic",
           "-Wconversion", "-Wdouble-promotion", "-Wshadow", "-Werror"]
 
-
-
-def run_cli(*args, cwd=None):
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "codegen"))
-    return subprocess.run([sys.executable, "-m", "tvlqg", *map(str, args)], capture_output=True,
-                          text=True, env=env, timeout=600, cwd=cwd)
 
 
 @pytest.fixture()

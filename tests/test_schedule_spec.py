@@ -7,9 +7,6 @@ from __future__ import annotations
 
 import copy
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -20,17 +17,12 @@ from tvlqg.common.errors import SpecError
 from tvlqg.schedule.problem import ScheduleProblem, SensorMode
 from tvlqg.schedule.solve import solve
 from tvlqg.schedule.spec import document_from_dict, load_schedule_spec
+from cli_runner import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 AUV = ROOT / "examples" / "auv_surfacing.toml"
 
 TINY = TINY_SCHEDULE
-
-
-def run_cli(*args):
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "codegen"))
-    return subprocess.run([sys.executable, "-m", "tvlqg", *map(str, args)], capture_output=True,
-                          text=True, env=env, timeout=600)
 
 
 def auv_seed001() -> ScheduleProblem:

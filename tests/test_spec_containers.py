@@ -6,9 +6,6 @@ from __future__ import annotations
 import copy
 import io
 import json
-import os
-import subprocess
-import sys
 import tomllib
 import zipfile
 from pathlib import Path
@@ -22,16 +19,11 @@ from tvlqg.spec.case import case_name
 from tvlqg.common.errors import SpecError
 from tvlqg.schedule.spec import load_schedule_spec
 from tvlqg.spec.document import load_spec, read_document
+from cli_runner import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 EX1 = ROOT / "examples" / "paper_example1.toml"
 BASE = tomllib.loads(EX1.read_text())
-
-
-def run_cli(*args, cwd=None):
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "codegen"))
-    return subprocess.run([sys.executable, "-m", "tvlqg", *map(str, args)], capture_output=True,
-                          text=True, env=env, cwd=cwd, timeout=600)
 
 
 def with_C(tmp_path: Path, ref) -> Path:

@@ -3,10 +3,8 @@ to the section named by <PREFIX>_TABLE_ATTR, and nowhere special without it (emp
 
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -35,12 +33,8 @@ def _object_sections(cc: str, obj: Path) -> dict[str, str]:
 
 @pytest.mark.parametrize("spec,prefix,data", KINDS, ids=[k[1] for k in KINDS])
 @pytest.mark.parametrize("cc", CC)
-def test_tables_go_to_the_named_section(tmp_path, spec, prefix, data, cc):
-    out = tmp_path / "gen"
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "codegen"))
-    r = subprocess.run([sys.executable, "-m", "tvlqg", "generate", str(EX / spec), "-o", str(out),
-                        "-q"], capture_output=True, text=True, env=env)
-    assert r.returncode == 0, r.stderr
+def test_tables_go_to_the_named_section(tmp_path, spec, prefix, data, cc, generated):
+    out = generated(spec)
     flags = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Werror", f"-I{out}",
              f"-I{out / 'runtime'}"]
     if cc.startswith("arm"):

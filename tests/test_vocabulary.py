@@ -5,10 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import struct
-import subprocess
-import sys
 import tomllib
 from pathlib import Path
 
@@ -20,6 +17,7 @@ from tvlqg.common.errors import SpecError
 from tvlqg.spec.document import CODEGEN_DEFAULTS, load_spec_document, make_problem, spec_hash
 from tvlqg.spec.renamed import RENAMED
 from tvlqg.spec.sensor_table import make_sensor
+from cli_runner import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -27,12 +25,6 @@ OF = EXAMPLES / "output_feedback.toml"
 
 # (table, old key, new key): every renamed key of the spec
 OLD_KEYS = [(table, old, new) for table, keys in RENAMED.items() for old, (new, _) in keys.items()]
-
-
-def run_cli(*args):
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "codegen"))
-    return subprocess.run([sys.executable, "-m", "tvlqg", *map(str, args)], capture_output=True,
-                          text=True, env=env, timeout=600)
 
 
 def of_doc() -> dict:
