@@ -15,6 +15,7 @@ from __future__ import annotations
 import ast
 import copy
 import functools
+import hashlib
 import json
 import os
 import re
@@ -552,11 +553,38 @@ ALLOWED = ["x", "e", "fp", "reader", "replay2", "exact2", "tvlq", "fw", "ctrl", 
            "of", "runtime", "uint32", "a" * 31, *LIBRARY_NAMES]
 
 
-def _build(cc, root: Path, sources, exe: str) -> None:
-    r = subprocess.run([tool(cc), *STRICT_CFLAGS, f"-I{root}", f"-I{root / 'runtime'}",
-                        *[str(root / s) for s in sources], "-lm", "-o", str(root / exe)],
-                       capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
+class _Builds:
+    """Programs built with the strict flags, each source compiled once and linked into every
+    program that lists it: a generated source once per folder, a runtime source once for all
+    the folders where it and the runtime's headers are the same bytes (they do not depend on
+    the prefix)."""
+
+    def __init__(self, cc: str, objects: Path):
+        self.cc, self.objects, self.compiled = cc, objects, {}
+        objects.mkdir()
+
+    def build(self, root: Path, sources, exe: str) -> None:
+        objs = [self._object(root, s) for s in sources]
+        r = subprocess.run([tool(self.cc), *objs, "-lm", "-o", str(root / exe)],
+                           capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+
+    def _object(self, root: Path, rel: str) -> str:
+        if rel.startswith("runtime/"):
+            headers = sorted(p for p in (root / "runtime").iterdir() if p.suffix in (".h", ".inc"))
+            key = hashlib.sha256(b"".join([(root / rel).read_bytes()]
+                                          + [p.name.encode() + p.read_bytes() for p in headers]))
+            key = key.hexdigest()
+        else:
+            key = f"{root}/{rel}"
+        if key not in self.compiled:
+            obj = self.objects / f"{len(self.compiled)}.o"
+            r = subprocess.run([tool(self.cc), *STRICT_CFLAGS, f"-I{root}", f"-I{root / 'runtime'}",
+                                "-c", str(root / rel), "-o", str(obj)], capture_output=True,
+                               text=True)
+            assert r.returncode == 0, r.stderr
+            self.compiled[key] = str(obj)
+        return self.compiled[key]
 
 
 def _write(files: dict, root: Path) -> Path:
@@ -574,6 +602,7 @@ def test_names_the_rule_lets_through_compile(tmp_path, kind):
     p, g = problem_and_gains(0, with_stationary=True)
     pof, s = random_case(3)
     doc, sol = _schedule_solution() if kind == "sched" else (None, None)
+    builds = _Builds("gcc", tmp_path / "objects")
     for name in ALLOWED:
         assert cnames.check_prefix(name, "name") == name
         root = tmp_path / name
@@ -583,29 +612,29 @@ def test_names_the_rule_lets_through_compile(tmp_path, kind):
             _write({**gen.files, "replay_driver.c": render_driver(gen)}, root)
             lib = [f"{name}.c", f"{name}_data.c",
                    *(f"runtime/{f}" for f in build_sources("controller", "f64"))]
-            _build("gcc", root, ["main.c", *lib], "demo")
-            _build("gcc", root, ["replay_driver.c", *lib], "replay")
+            builds.build(root, ["main.c", *lib], "demo")
+            builds.build(root, ["replay_driver.c", *lib], "replay")
         elif kind == "of":
             og = render_output_feedback(pof, s, scalar="float", past_horizon="hold",
                                         estimator="runtime", law="ce", prefix=name)
             _write({**og.files, "replay_driver.c": render_of_driver(og)}, root)
             lib = [f"{name}.c", f"{name}_data.c", f"{name}_of.c", f"{name}_of_data.c",
                    *(f"runtime/{f}" for f in build_sources("estimator", "f32"))]
-            _build("gcc", root, ["main.c", *lib], "demo")
-            _build("gcc", root, ["replay_driver.c", *lib], "replay")
+            builds.build(root, ["main.c", *lib], "demo")
+            builds.build(root, ["replay_driver.c", *lib], "replay")
         elif kind == "sensing":
             tab = _lqg_tables()[1]  # measure first, runtime mode
             files = render_lqg(tab, name, "h" * 64, replay=True)
             _write(files, root)
             lib = [f"{name}.c", f"{name}_data.c",
                    *(f"runtime/{f}" for f in runtime_build_sources(tab.suffix))]
-            _build("gcc", root, ["main.c", *lib], "demo")
-            _build("gcc", root, [f"{name}_replay.c", *lib], "replay")
+            builds.build(root, ["main.c", *lib], "demo")
+            builds.build(root, [f"{name}_replay.c", *lib], "replay")
         else:
             files = render_schedule(sched_tables(doc.problem, sol.schedule, "runtime"), name,
                                     "h" * 64, replay=True)
             _write(files, root)
             lib = [f"{name}.c", f"{name}_data.c",
                    *(f"runtime/{f}" for f in build_sources("schedule", "f64"))]
-            _build("gcc", root, ["main.c", *lib], "demo")
-            _build("gcc", root, [f"{name}_replay.c", *lib], "replay")
+            builds.build(root, ["main.c", *lib], "demo")
+            builds.build(root, [f"{name}_replay.c", *lib], "replay")
