@@ -40,3 +40,21 @@ def generated(tmp_path_factory):
         return folders[key]
 
     return get
+
+
+@pytest.fixture(scope="session")
+def solved():
+    """``solved(path)``: the schedule spec at ``path`` loaded and its schedule searched with
+    the default options, once per session: (document, solution). Shared: never change them."""
+    from tvlqg.schedule.solve import solve
+    from tvlqg.schedule.spec import load_schedule_spec
+
+    found: dict[str, tuple] = {}
+
+    def get(path):
+        if str(path) not in found:
+            doc = load_schedule_spec(path)
+            found[str(path)] = (doc, solve(doc.problem))
+        return found[str(path)]
+
+    return get

@@ -9,17 +9,14 @@ run per (spec, scalar, core), plus one with a corrupted golden model and two thr
 from __future__ import annotations
 
 import json
-import os
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
+from cli_runner import run_cli
 from tvlqg.verify.golden.controller import ERR_MASK, ERR_NONFINITE_ARG, ERR_PAST_HORIZON, OK
 from tvlqg.tables.schedule import sched_tables
-from tvlqg.schedule.solve import solve
-from tvlqg.schedule.spec import load_schedule_spec
 from tvlqg.verify.schedule import replay
 from tvlqg.targets import get_target
 from tvlqg.targets import schedule_replay
@@ -47,9 +44,9 @@ SMALL = {  # seed 001: M = [[0.5, 0, 0], [1, 0, 0]], Qv = [[1, 0, .1], [0, 1, 0]
 }
 
 
-def _tables(spec: Path, mode: str, scalar: str = "double"):
-    doc = load_schedule_spec(spec)
-    return sched_tables(doc.problem, solve(doc.problem).schedule, mode, scalar), doc.problem.name
+def _tables(solved, spec: Path, mode: str, scalar: str = "double"):
+    doc, solution = solved(spec)  # one search per spec for the session
+    return sched_tables(doc.problem, solution.schedule, mode, scalar), doc.problem.name
 
 
 @pytest.fixture(scope="module")
@@ -60,23 +57,23 @@ def small_spec(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def auv_lean():
-    return _tables(ROOT / "examples" / "auv_surfacing.toml", "precomputed")
+def auv_lean(solved):
+    return _tables(solved, ROOT / "examples" / "auv_surfacing.toml", "precomputed")
 
 
 @pytest.fixture(scope="module")
-def small_exact(small_spec):
-    return _tables(small_spec, "runtime")
+def small_exact(solved, small_spec):
+    return _tables(solved, small_spec, "runtime")
 
 
 @pytest.fixture(scope="module")
-def auv_lean_float():
-    return _tables(ROOT / "examples" / "auv_surfacing.toml", "precomputed", "float")
+def auv_lean_float(solved):
+    return _tables(solved, ROOT / "examples" / "auv_surfacing.toml", "precomputed", "float")
 
 
 @pytest.fixture(scope="module")
-def small_exact_float(small_spec):
-    return _tables(small_spec, "runtime", "float")
+def small_exact_float(solved, small_spec):
+    return _tables(solved, small_spec, "runtime", "float")
 
 
 @pytest.mark.parametrize("core", ["cortex-m4", "cortex-m0"])
@@ -118,10 +115,8 @@ def test_a_corrupted_golden_model_is_caught(small_exact, tmp_path, monkeypatch):
 
 @pytest.mark.parametrize("scalar", ["double", "float"])
 def test_cli_verify_target_on_a_schedule_spec(small_spec, tmp_path, scalar):
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "codegen"))
-    r = subprocess.run([sys.executable, "-m", "tvlqg", "verify", str(small_spec), "--target",
-                        "cortex-m4", "--estimator", "runtime", "--scalar", scalar],
-                       capture_output=True, text=True, env=env, timeout=600, cwd=tmp_path)
+    r = run_cli("verify", small_spec, "--target", "cortex-m4", "--estimator", "runtime",
+                "--scalar", scalar, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert (f"verify small (schedule, {scalar}, runtime mode) on qemu cortex-m4 (mps2-an386): "
             in r.stdout)
@@ -130,10 +125,10 @@ def test_cli_verify_target_on_a_schedule_spec(small_spec, tmp_path, scalar):
 
 
 @pytest.mark.parametrize("mode,scalar", [("precomputed", "float"), ("runtime", "double")])
-def test_printed_flash_of_the_tables_is_what_the_compiler_stores(tmp_path, mode, scalar):
+def test_printed_flash_of_the_tables_is_what_the_compiler_stores(tmp_path, mode, scalar, solved):
     """`generate` prints the tables' bytes (SchedTables.table_bytes); the cross compiler's
     symbol sizes of the data object's const tables say the same."""
-    tab, _ = _tables(ROOT / "examples" / "auv_surfacing.toml", mode, scalar)
+    tab, _ = _tables(solved, ROOT / "examples" / "auv_surfacing.toml", mode, scalar)
     gen = write_tree_atomic(render(tab, "auv", "h" * 64), tmp_path / "gen")
     obj = tmp_path / "data.o"
     subprocess.run([find_tool("arm-none-eabi-gcc"), *get_target("cortex-m4").cpu_flags, "-O2", "-std=c99",
