@@ -17,7 +17,7 @@ DEMO_TARGETS :=
 
 -include $(sort $(wildcard mk/*.mk))
 
-.PHONY: all test test-latest lock pytest demo synth-demo bench clean setup-demo setup-test
+.PHONY: all test test-latest lock pytest check demo synth-demo bench clean setup-demo setup-test
 
 all: test
 
@@ -39,13 +39,19 @@ lock:
 	rm -rf .venv-lock
 	$(PYTHON) mk/setup_venv.py .venv-lock test --lock
 
-pytest $(C_TEST_TARGETS): | setup-test
+pytest check $(C_TEST_TARGETS): | setup-test
 synth-demo $(DEMO_TARGETS): | setup-demo
 
 test: pytest $(C_TEST_TARGETS)
 
+# the tests on PYTEST_WORKERS processes (pytest-xdist); `make check`: all but the ones marked slow,
+# a couple of minutes, for before each commit
+PYTEST_WORKERS ?= 2
 pytest:
-	$(PY) -m pytest -q -p no:cacheprovider tests
+	$(PY) -m pytest -q -p no:cacheprovider -n $(PYTEST_WORKERS) tests
+
+check:
+	$(PY) -m pytest -q -p no:cacheprovider -n $(PYTEST_WORKERS) -m "not slow" tests
 
 synth-demo:
 	@mkdir -p $(BUILD)

@@ -19,7 +19,6 @@ from typing import Any, Mapping
 
 from tvlqg.common.errors import SpecError
 from tvlqg.spec import fields as sf
-from tvlqg.spec.continuous import c2d
 
 CONTINUOUS_KEYS = ("A", "B", "dt", "input_delay", "w_intensity", "Bbar")
 PATH = "plant.continuous"
@@ -57,6 +56,8 @@ def expand_continuous(doc: Mapping[str, Any]) -> Mapping[str, Any]:
     if "w_intensity" in cont and isinstance(noise, Mapping) and "w_cov" in noise:
         raise SpecError("noise.w_cov", f"not allowed with {PATH}.w_intensity (it is computed "
                                        "from the intensity by Van Loan's method)")
+    from tvlqg.spec.continuous import c2d  # scipy.linalg: 0.3 s only a continuous plant needs
+
     disc = c2d(cont["A"], cont["B"], cont["dt"], cont.get("input_delay", 0.0),
                w_intensity=cont.get("w_intensity"), Bbar=cont.get("Bbar"), field=PATH)
     new_plant = {k: v for k, v in plant.items() if k != "continuous"}
