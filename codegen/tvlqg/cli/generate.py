@@ -27,7 +27,8 @@ def add_parser(subparsers):
                               description=DESCRIPTION)
     p.add_argument("spec", help="problem spec (.toml or .json)")
     p.add_argument("-o", "--output", required=True, metavar="DIR",
-                   help="output folder (created; it must not exist or be empty, unless --force)")
+                   help="output folder (created; it must not exist or be empty, or be an earlier output of tvlqg "
+                        "and --force given)")
     p.add_argument("--scalar", choices=SCALARS,
                    help="C scalar type (default: the spec's [codegen] scalar, else double)")
     p.add_argument("--prefix",
@@ -37,7 +38,8 @@ def add_parser(subparsers):
                         "PAST_HORIZON), hold (the last gains) or stationary (infinite-horizon "
                         "gains) (default: the spec's [codegen] past_horizon, else error)")
     p.add_argument("--force", action="store_true",
-                   help="replace the contents of a non-empty output folder")
+                   help="replace an earlier output of tvlqg (a folder with its tvlqg-output.txt); any "
+                        "other non-empty folder is refused")
     p.add_argument("--step", choices=STEPS, default=DEFAULT_STEP,
                    help="the C step: specialised (emitted for this spec's sizes, tables in its "
                         "reading order) or generic (the shared runtime: one copy of the step for many "

@@ -61,7 +61,8 @@ def add_parser(subparsers) -> None:
                         "bits and gain tables as const data, the tvlqg_sched runtime, or "
                         "tvlqg_lqg for a plant with input delays) into DIR, in double (tvlqg generate SPEC --scalar float writes the float build)")
     p.add_argument("--force", action="store_true",
-                   help="let --emit-c replace a non-empty folder")
+                   help="let --emit-c replace an earlier output of tvlqg (a folder with its "
+                        "tvlqg-output.txt)")
     add_estimator_argument(p)  # the C of --emit-c and --verify-c
     p.add_argument("--verify-c", action="store_true",
                    help="compile the C with --cc and replay readings (missing and non-finite "
