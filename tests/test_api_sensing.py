@@ -57,6 +57,7 @@ def _cli_json(capsys, tmp_path, command, spec):
     return json.loads(out.read_text())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("spec", ["small", "wireless"])
 def test_result_equals_the_command_line(spec, small_spec, tmp_path, capsys):
     path = small_spec if spec == "small" else EXAMPLES / "wireless_process.toml"
@@ -174,6 +175,7 @@ def test_bad_codegen_option_is_named(option, value, small_spec, tmp_path):
     assert not (tmp_path / "x").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scalar, estimator", [("double", "precomputed"), ("float", "runtime")])
 def test_verify_bit_exact(scalar, estimator, small_spec):
     report = tvlqg.synthesize(tvlqg.load_problem(small_spec)).verify(scalar=scalar,

@@ -76,6 +76,7 @@ def _cli(*args):
                           text=True, env=env, timeout=600)
 
 
+@pytest.mark.slow
 def test_simulate_and_synth_on_an_infinite_horizon(tmp_path):
     spec = _infinite_example1(tmp_path, phi2=0.05, rho=[0.1])
     r = _cli("simulate", spec, "--runs", 4000, "--seed", 3, "--steps", 200, "-q")

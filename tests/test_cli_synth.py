@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from tvlqg import __version__
 from tvlqg.design.state_feedback import synthesize
@@ -31,6 +32,7 @@ def test_synth_json_contract(tmp_path):
     assert "J* = 85.93633054" in r.stdout and "smallest eigenvalue" in r.stdout
 
 
+@pytest.mark.slow
 def test_json_outputs_carry_the_version_and_the_spec_hash_of_the_generated_header(tmp_path,
                                                                                    generated):
     """synth (state and output feedback) and schedule JSON name the tvlqg version and the spec

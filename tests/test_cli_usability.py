@@ -249,6 +249,7 @@ def test_argparse_errors_are_one_line():
 
 # --- pipes, Ctrl-C, warnings, --quiet ------------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("unbuffered", ["1", ""])
 @pytest.mark.parametrize("args", [["synth"], ["simulate", "--runs", "50"]])
 def test_a_closed_pipe_ends_quietly(args, unbuffered):
@@ -322,6 +323,7 @@ def test_numpy_runtime_warnings_do_not_reach_the_user(monkeypatch, capsys):
     (["verify", "TINY"], True),
     (["schedule", "TINY", "--verify-c"], False),
 ])
+@pytest.mark.slow
 def test_quiet_leaves_stderr_empty(args, progress, specs):
     args = [specs[SCHEDULE] if a == "TINY" else a for a in args]
     if progress:  # processes: all that reaches file descriptor 2 counts, a compiler's too

@@ -152,6 +152,7 @@ CASES = [  # (seed, n, m, d, scalar, policy)
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
 @pytest.mark.parametrize("seed,n,m,d,scalar,policy", CASES)
 def test_generated_code_compiles_strictly_and_runs(tmp_path, cc, seed, n, m, d, scalar, policy):
@@ -180,6 +181,7 @@ def test_infinite_horizon_generates_stationary_only(tmp_path):
     compile_objects(tool("clang"), tmp_path, ["main.c", "inf.c", "inf_data.c"])
 
 
+@pytest.mark.slow
 def test_cmake_add_subdirectory_two_controllers(tmp_path):
     """One CMake project adds two controllers (float and double); tvlqg_runtime is created once."""
     for prefix, scalar, seed in (("alpha", "float", 1), ("beta", "double", 2)):

@@ -20,6 +20,7 @@ CASES = [(0, 1, 1, 5, "float", "error"), (1, 3, 2, 0, "double", "hold"),
          (2, 2, 2, 3, "float", "stationary"), (3, 4, 1, 2, "double", "stationary")]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("step", STEPS)
 @pytest.mark.parametrize("model", ["LP64", "ILP32"])
 @pytest.mark.parametrize("seed,n,m,d,scalar,policy", CASES)

@@ -27,6 +27,7 @@ from tvlqg.verify.harness import UINT, HostRunner
 SIZES = [(2, 1, 2), (3, 2, 0), (1, 1, 5), (4, 3, 3), (5, 9, 2), (2, 10, 1), (3, 9, 4), (4, 3, 30)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
 @pytest.mark.parametrize("n,m,d", SIZES)
 @pytest.mark.parametrize("policy", ["error", "hold", "stationary"])
@@ -39,6 +40,7 @@ def test_specialised_step_is_bit_exact_on_the_host(cc, n, m, d, policy):
         assert r.bit_mismatches == 0 and r.status_mismatches == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("target", ["cortex-m4", "cortex-m0"])
 @pytest.mark.parametrize("scalar", ["float", "double"])
 def test_specialised_step_is_bit_exact_under_qemu(target, scalar):
@@ -53,6 +55,7 @@ def test_sizes_cover_the_column_loops():
     assert loops == [(3, 9, 4), (4, 3, 30)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("step", STEPS)
 @pytest.mark.parametrize("scalar", ["float", "double"])
 def test_bad_inputs_the_verify_paths_lack(tmp_path, step, scalar):

@@ -36,6 +36,7 @@ def copy_docs(tmp_path: Path) -> Path:
     return tmp_path
 
 
+@pytest.mark.slow
 def test_the_docs_quote_the_computed_figures(values):
     diffs = check_docs(values)
     assert not diffs, "\n".join(d.line() for d in diffs)

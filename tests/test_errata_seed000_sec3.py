@@ -48,6 +48,7 @@ def _z(r):
     return np.abs(r.cov_check_mean[:, 0, 0]) / r.cov_check_se[:, 0, 0]
 
 
+@pytest.mark.slow
 def test_printed_innovation_z_minus_C_xhat_diverges(runs):
     corrected, printed = runs[0], runs[1]
     assert printed.err_second[-1, 0, 0] > 1e15 and printed.mean > 1e15  # 2.5e17, 3.7e17

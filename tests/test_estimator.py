@@ -72,6 +72,7 @@ def moment_check(eps, Sigma_next):
             _z(D.mean(axis=0), D.std(axis=0, ddof=1) / np.sqrt(R)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_one_step_mean_and_covariance_are_exact(seed):
     p, s = random_case(seed, n=3, m=2, q=2, delays=(0, 1, 3))
@@ -116,6 +117,7 @@ def test_missing_measurement_is_the_time_update():
     assert np.abs(estimator_gain(p, s, 2, xh, Sg)[0]).max() > 0.01
 
 
+@pytest.mark.slow
 def test_conditionally_gaussian_case_is_exact_at_every_step():
     p, s = random_case(6, n=2, m=2, q=2, N=8, delays=(0, 1, 3))
     p = replace(p, Abar=np.zeros_like(p.Abar))

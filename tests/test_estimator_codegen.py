@@ -66,6 +66,7 @@ def test_golden_float64_is_the_python_estimator(case, mode):
             np.testing.assert_allclose(Sg[:, k], Sigma, rtol=1e-10, atol=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
 @pytest.mark.parametrize("scalar", ["float", "double"])
 def test_c_is_bit_exact_on_a_random_multi_delay_case(case, cc, scalar):
@@ -96,6 +97,7 @@ def test_harness_sees_one_ulp(case, monkeypatch):
     assert not r.ok and r.bit_mismatches["Sigma"] == 1 and r.max_ulp == 1
 
 
+@pytest.mark.slow
 def test_generate_and_verify_from_the_cli(tmp_path):
     out = tmp_path / "of"
     r = run_cli("generate", EXAMPLE, "-o", out, "--estimator", "precomputed", "--law", "theorem3")
@@ -132,6 +134,7 @@ def test_same_spec_same_bytes(case):
     assert c.files["rnd_of_data.c"] != a.files["rnd_of_data.c"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scalar", ["float", "double"])
 @pytest.mark.parametrize("mode", ["runtime", "precomputed"])
 def test_sizes_match_the_cortex_m_objects(tmp_path, scalar, mode):

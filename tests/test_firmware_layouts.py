@@ -175,6 +175,7 @@ def plain_build_output(folder, tmp_path, cc="gcc"):
     return subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("prefix", [c[1] for c in CASES])
 def test_library_json_follows_the_documented_schema(generated_cases, prefix):
     folder = generated_cases[prefix]
@@ -188,6 +189,7 @@ def test_library_json_follows_the_documented_schema(generated_cases, prefix):
     assert man["build"]["flags"] == ["-I runtime", "-ffp-contract=off"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("prefix", [c[1] for c in CASES])
 def test_platformio_project_layout_builds_and_runs(generated_cases, prefix, tmp_path):
     """A PlatformIO project: src/main.c (the example) and lib/<library>/ (the generated folder);
@@ -328,6 +330,7 @@ def zephyr_app(tmp_path, modules, main_c, conf):
     return cfg, build / "app"
 
 
+@pytest.mark.slow
 def test_zephyr_module_builds_every_case_into_one_image(generated_cases, tmp_path):
     """The three cases as three modules of one application: each enabled by its Kconfig symbol,
     the runtime pieces built once (a second copy would be a multiple definition under

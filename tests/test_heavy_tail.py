@@ -229,6 +229,7 @@ def _simulate_table(runs: int, seed: int) -> dict[tuple[str, str], list[str]]:
     return {(c[0], c[1]): c for c in rows}
 
 
+@pytest.mark.slow
 def test_output_feedback_example_runtime_covariance_is_heavy_tailed():
     """docs/output_feedback.md, "Monte Carlo error bars": at the docs' 100000 runs, seed 1, the
     runtime-covariance (Lemma 2) rows read tail index 1.67 and 1.69 +- 0.095 (infinite variance);

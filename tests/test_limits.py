@@ -161,6 +161,7 @@ CASES = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command, make, extra, field", CASES,
                          ids=[f"{c[0]}-{c[3]}-{i}" for i, c in enumerate(CASES)])
 def test_cli_refuses_sizes_before_allocating(tmp_path, command, make, extra, field):
@@ -303,6 +304,7 @@ def _traced_peak(fn) -> int:
         tracemalloc.stop()
 
 
+@pytest.mark.slow
 def test_estimates_bound_the_measured_peak(tmp_path):
     """The models err on the high side, within a small factor (numpy reports to tracemalloc)."""
     n, m, d, T = 1, 1, 5, 4000

@@ -178,6 +178,7 @@ def test_a_nan_reading_is_the_same_step_as_an_invalid_one(design):
         assert [float(v) for v in a.xhat] == [float(v) for v in b.xhat]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
 @pytest.mark.parametrize("scalar", ["float", "double"])
 @pytest.mark.parametrize("mode", ["precomputed", "runtime"])
@@ -197,6 +198,7 @@ def test_c_is_bit_exact_against_the_golden_model(design, tmp_path, cc, scalar, m
     assert r.lines()[-1] == "RESULT: PASS (bit-exact)"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", ["precomputed", "runtime"])
 def test_hold_past_the_horizon_is_bit_exact(design, tmp_path, mode):
     sp, gains, sched, filt = design
@@ -205,6 +207,7 @@ def test_hold_past_the_horizon_is_bit_exact(design, tmp_path, mode):
     assert r.ok and 0 < r.info_counts["hold"] <= 3 * 3 and ERR_PAST_HORIZON not in r.statuses
 
 
+@pytest.mark.slow
 def test_a_one_ulp_error_of_the_golden_model_is_caught(design, tmp_path, monkeypatch):
     sp, gains, sched, filt = design
     real = verify_lqg_module.golden_lines

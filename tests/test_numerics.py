@@ -143,6 +143,7 @@ CLI_CASES = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command,doc,extra,pattern", CLI_CASES,
                          ids=[f"{c[0]}-{i}" for i, c in enumerate(CLI_CASES)])
 def test_cli_overflow_is_one_line_naming_quantity_and_step(tmp_path, command, doc, extra,
@@ -276,6 +277,7 @@ def test_json_text_refuses_non_finite_with_its_path():
     assert strict_loads(json_text({"a": [1.0, 2.5e-300]})) == {"a": [1.0, 2.5e-300]}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("doc", [EX1, OF, with_entry(with_entry(EX1, "horizon", "infinite"),
                                                      "cost.P_terminal", None)],
                          ids=["state-feedback", "output-feedback", "infinite"])
@@ -462,6 +464,7 @@ def test_undetectable_unstable_mode_is_refused():
     assert np.all(coupled_riccati(p.with_horizon(50)).Kx == 0.0)
 
 
+@pytest.mark.slow
 def test_long_noisy_delay_ring_uses_the_splitting_and_agrees_with_the_dense_map():
     for Cbar, stable in ((0.3, True), (1.5, False)):
         p = problem(A=[[1.05]], Abar=[[Cbar]], B={0: [[1.0]], 25: [[0.2]]},
@@ -477,6 +480,7 @@ def test_long_noisy_delay_ring_uses_the_splitting_and_agrees_with_the_dense_map(
                 synthesize(p)
 
 
+@pytest.mark.slow
 def test_splitting_test_matches_the_dense_spectral_radius(monkeypatch):
     monkeypatch.setattr(stationary, "DENSE_MAX", 0)  # always the splitting
     rng = np.random.default_rng(9)

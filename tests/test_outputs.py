@@ -160,6 +160,7 @@ def _assert_refused(r, cmd, option):
     assert r.stdout == ""  # refused before any work
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cmd,spec,option,extra,path",
                          _cases(FILE_OPTIONS, BAD_FILES) + _cases(FOLDER_OPTIONS, BAD_FOLDERS))
 def test_bad_output_path_is_one_line_exit_2_nothing_written(work, cmd, spec, option, extra, path):
@@ -207,6 +208,7 @@ def test_schedule_emit_c_replaces_a_non_empty_folder_only_with_force(work):
 # --------------------------------------------------------------------------------------------
 # written outputs: permissions, nothing else left, verify's work folders removed
 
+@pytest.mark.slow
 @pytest.mark.parametrize("umask", [0o027, 0o002], ids=["umask027", "umask002"])
 def test_written_outputs_have_the_usual_permissions(work, umask):
     runs = [
@@ -241,6 +243,7 @@ def test_written_outputs_have_the_usual_permissions(work, umask):
     assert list((work.parent / "T").iterdir()) == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args", [
     ["verify", "sf.toml", "--paths", "1", "--steps", "4"],
     ["verify", "of.toml", "--paths", "1", "--steps", "4"],
@@ -455,6 +458,7 @@ def _rendered(prefix: str) -> dict[str, str]:
     return files
 
 
+@pytest.mark.slow
 def test_generated_name_lists_are_complete(tmp_path):
     """Every name starting with the prefix in any emitted file is in cnames.generated_names."""
     prefix = "zqx"
@@ -595,6 +599,7 @@ def _write(files: dict, root: Path) -> Path:
     return root
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["sf", "of", "sched", "sensing"])
 def test_names_the_rule_lets_through_compile(tmp_path, kind):
     """For each spec kind, prefixes near the reserved ones build every program the generator

@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 SCRIPT = r"""
@@ -35,6 +37,7 @@ print("ok")
 """
 
 
+@pytest.mark.slow
 def test_plots_return_figures_and_leave_pyplot_alone(tmp_path):
     r = subprocess.run([sys.executable, "-c", SCRIPT, str(ROOT), str(tmp_path)],
                        capture_output=True, text=True, timeout=300)

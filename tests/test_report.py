@@ -9,6 +9,7 @@ import re
 import subprocess
 
 import numpy as np
+import pytest
 from codegen_helpers import EXAMPLES, tool
 
 from tvlqg.api import synthesize
@@ -47,6 +48,7 @@ def test_state_feedback_page_has_every_section_and_is_self_contained(tmp_path, c
     assert list(tmp_path.iterdir()) == [out]  # the work files stay out of the user's folder
 
 
+@pytest.mark.slow
 def test_schedule_page_has_the_timeline(tmp_path, capsys):
     status, out, _ = _report(tmp_path, EXAMPLES / "auv_surfacing.toml", capsys)
     assert status == 0
@@ -67,6 +69,7 @@ def test_bad_spec_one_line_exit_2_nothing_written(tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_page_renders_in_headless_chromium(tmp_path, capsys):
     """The page as a browser draws it: the screenshot has the text and the plots' colours."""
     from matplotlib.image import imread

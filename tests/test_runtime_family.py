@@ -161,6 +161,7 @@ int main() {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scalar", SCALARS)
 @pytest.mark.parametrize("kind", KINDS)
 def test_cxx_program_links_against_the_c_objects(generated, tmp_path, kind, scalar):
@@ -229,6 +230,7 @@ def test_no_generated_symbol_shadows_libc(generated, tmp_path, libc_names, kind,
 
 # --- no libm, no globals ---------------------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cc,nm", [
     ("gcc", "nm"), ("clang", "nm"),
     ("arm-none-eabi-gcc -mcpu=cortex-m0 -mthumb", "arm-none-eabi-nm"),

@@ -48,6 +48,7 @@ def _check_certificate(r, maps, cost, P, best):
     assert evaluate_schedules(maps, cost, P.Q0, r.schedule)[0] == pytest.approx(r.cost, rel=1e-12)
 
 
+@pytest.mark.slow
 def test_finished_searches_never_exceed_the_requested_gap():
     """30 random instances x 3 gaps x 3 ways of searching (a weak relaxation, K + 1 states,
     leaves the work to bound pruning and to dominance with its slack): a search that no budget
@@ -204,6 +205,7 @@ def test_cli_budget_options(tmp_path):
     assert res["stopped_by"] is None and res["gap_reached"] and "not reached" not in r.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("information", ["measure_first", "control_first"])
 def test_sensing_search_under_a_budget(information):
     """The issue-11 search (every branch of measure first shares one deadline): cut by a time
@@ -240,6 +242,7 @@ def _hard(seed, n, K, T):
     return P, maps, cost, brute_force(maps, cost, P.Q0)[1]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", HARD_SMALL, ids=lambda c: "s%d_n%d_K%d_T%d" % c)
 def test_hard_instance_tools_keep_the_certificate(case):
     """A weak relaxation (K + 1 states) makes the root gap large, so the local search and the
@@ -266,6 +269,7 @@ def test_hard_instance_tools_keep_the_certificate(case):
         assert timed.stats.split_bound > timed.stats.info_bound
 
 
+@pytest.mark.slow
 def test_hard_instance_tools_run_and_help_on_the_hard_family():
     """Issue 13's hard family (n = 6, 5 modes, T = 100) under a 6 s time limit: the tools ran,
     the local search improved the incumbent, the information bound is the certificate, and the

@@ -43,6 +43,7 @@ def test_compilers_present():
         assert shutil.which(cc), f"{cc} is needed (CI installs build-essential and clang)"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scalar", ["double", "float"])
 @pytest.mark.parametrize("mode", ["precomputed", "runtime"])
 @pytest.mark.parametrize("cc", COMPILERS)

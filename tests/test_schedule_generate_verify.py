@@ -47,6 +47,7 @@ def _tree(folder: Path) -> dict:
             if p.is_file() and p.name != MARKER}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode,scalar", [("precomputed", None), ("runtime", None), ("precomputed", "float"),
                                          ("runtime", "float")])
 def test_generate_writes_the_schedule_c(tiny, tmp_path, mode, scalar):
@@ -91,6 +92,7 @@ def test_generate_writes_the_schedule_c(tiny, tmp_path, mode, scalar):
     assert _tree(out) == want
 
 
+@pytest.mark.slow
 def test_schedule_make_fragment_and_cmake_build(tiny, tmp_path):
     """The generated .mk fragment and CMakeLists.txt build the example, with a controller and an
     output-feedback controller in the same firmware (each runtime piece listed once)."""
@@ -124,6 +126,7 @@ def test_schedule_make_fragment_and_cmake_build(tiny, tmp_path):
     assert subprocess.run([str(build / "app")]).returncode == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scalar", ["double", "float"])
 @pytest.mark.parametrize("cc,mode", [("gcc", "precomputed"), ("clang", "precomputed"), ("gcc", "runtime"),
                                      ("clang", "runtime")])

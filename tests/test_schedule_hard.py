@@ -51,6 +51,7 @@ def test_small_instances_mix_modes():
     assert mixed == len(SMALL)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", SMALL, ids=lambda c: "%s_s%d_n%d_K%d_T%d" % c)
 def test_local_search_against_brute_force(case):
     P, maps, cost = _small(*case)
@@ -87,6 +88,7 @@ def test_local_search_budget():
     assert stats["evals"] == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", SMALL, ids=lambda c: "%s_s%d_n%d_K%d_T%d" % c)
 def test_convex_bound_below_brute_force(case):
     P, maps, cost = _small(*case)

@@ -28,6 +28,7 @@ def _instance(seed, n, K, T):
     return P, mode_maps(P), filtering_cost(P)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", CASES, ids=lambda c: "s%d_n%d_K%d_T%d" % c)
 def test_exact_search_equals_brute_force(case):
     P, maps, cost = _instance(*case)
@@ -61,6 +62,7 @@ def test_weak_bound_makes_dominance_prune():
     assert conv.stats.nodes_expanded < none.stats.nodes_expanded
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("gap", [1e-3, 2e-2])
 def test_epsilon_mode_certificate(gap):
     for case in CASES[:6]:

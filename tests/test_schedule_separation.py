@@ -78,6 +78,7 @@ def test_no_control_is_section_three():
     assert a == pytest.approx(b, rel=1e-13, abs=1e-13)
 
 
+@pytest.mark.slow
 def test_auv_example_total_cost_matches_monte_carlo():
     """examples/auv_surfacing.toml (section II with the LQ cost (2)): predicted = closed loop."""
     from pathlib import Path

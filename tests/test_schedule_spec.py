@@ -70,6 +70,7 @@ def auv_seed001() -> ScheduleProblem:
                            always_on=(True, False))
 
 
+@pytest.mark.slow
 def test_auv_example_is_seed001s_problem():
     """The migrated spec gives the same separated cost and optimal schedule as seed 001's
     matrices (M, Qv, N, Wf, W1, L, L1) to 1e-12 relative."""

@@ -33,6 +33,7 @@ def test_cost_to_go_from_search_equals_brute_force():
             assert cost_to_go(maps, cost, t, q) == pytest.approx(ref, rel=1e-12)
 
 
+@pytest.mark.slow
 def test_threshold_structure_uncorrelated():
     """Random scalar systems with M Qv N' = 0: Delta(t, .) is nondecreasing for every t (the
     seed proves it for t1 - 1 only) and the Bellman rule from Q0 is the exact optimum."""

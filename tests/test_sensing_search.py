@@ -92,6 +92,7 @@ CASES = [
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("information", PATTERNS)
 @pytest.mark.parametrize("case", CASES, ids=[f"seed{c[0]}" for c in CASES])
 def test_exact_search_equals_brute_force(case, information):
@@ -116,6 +117,7 @@ def test_exact_search_equals_brute_force(case, information):
     assert r.baselines["periodic"].J == pytest.approx(best, abs=tol)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("information", PATTERNS)
 @pytest.mark.parametrize("seed", [11, 12, 13])
 def test_gap_search_within_its_certified_gap(seed, information):
@@ -251,6 +253,7 @@ def test_weighting_by_Q_or_delay_ignoring_gamma_picks_worse_schedules(informatio
     assert excess["Q"] > 1e-3 and excess["delay_ignoring"] > 1e-4
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("information", PATTERNS)
 @pytest.mark.parametrize("seed", [31, 32, 33, 34])
 def test_surrogate_weights_never_beat_gamma(seed, information):

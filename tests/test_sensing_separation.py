@@ -38,6 +38,7 @@ def test_separated_cost_is_the_exact_closed_loop_cost(seed):
     assert rel(sep.error.sum() + 1.0, exact.error + 1.0) < REL
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed,information", [(21, MEASURE_FIRST), (22, CONTROL_FIRST),
                                               (23, MEASURE_FIRST), (24, CONTROL_FIRST)])
 def test_every_schedule_brute_force(seed, information):

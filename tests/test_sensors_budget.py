@@ -52,6 +52,7 @@ def _certified(J_lower, J, best, rel=1e-10):
 
 # --- the design (what the CLI and the API call) ------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("information", ["measure_first", "control_first"])
 @pytest.mark.parametrize("budget,by", [(dict(time_limit=0.0, max_states=2), TIME_LIMIT),
                                        (dict(max_nodes=1, max_states=2), NODE_LIMIT)])
@@ -134,6 +135,7 @@ def test_time_limit_stops_the_local_search(monkeypatch):
 
 # --- the command line ---------------------------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("information", ["measure_first", "control_first"])
 def test_schedule_cli_budget_reports_the_certificate(tmp_path, capsys, information):
     path, sp, costs = _small(tmp_path, information)

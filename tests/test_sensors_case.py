@@ -65,6 +65,7 @@ def _brute_force(path):
     return sp, costs
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("information", ["measure_first", "control_first"])
 def test_synth_and_schedule_find_the_brute_force_optimum(tmp_path, capsys, information):
     path = _spec(tmp_path, information=information)
@@ -124,6 +125,7 @@ def test_multiplicative_noise_searches_by_exact_evaluation(tmp_path, capsys):
     assert syn["J_lower"] <= syn["J"]
 
 
+@pytest.mark.slow
 def test_simulate_agrees_with_the_exact_costs(capsys):
     status, out, err = _run(["simulate", EXAMPLES / "wireless_process.toml", "--runs", "20000",
                              "--seed", "3", "-q"], capsys)
@@ -134,6 +136,7 @@ def test_simulate_agrees_with_the_exact_costs(capsys):
     assert all(abs(v) < 4 for v in z), out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("estimator,scalar,information", [
     ("precomputed", "float", "measure_first"), ("runtime", "double", "measure_first"),
     ("precomputed", "double", "control_first"), ("runtime", "float", "control_first")])
@@ -146,6 +149,7 @@ def test_verify_is_bit_exact(tmp_path, capsys, estimator, scalar, information):
     assert f"{estimator} estimator, {information.replace('_', ' ')}" in out
 
 
+@pytest.mark.slow
 def test_generate_writes_the_firmware_folder(tmp_path, capsys):
     out_dir = tmp_path / "c"
     status, out, err = _run(["generate", EXAMPLES / "wireless_process.toml", "-o", out_dir,

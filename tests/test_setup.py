@@ -48,6 +48,7 @@ def _copy_checkout(dest: Path) -> None:
             shutil.copy2(src, dst)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("make") is None or shutil.which("git") is None,
                     reason="needs make and git")
 def test_make_demo_from_fresh_checkout_inside_a_bare_venv(tmp_path):

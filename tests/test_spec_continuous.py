@@ -69,6 +69,7 @@ def _doc():
             "initial": {"x0": [1.0], "u_past": [[0.0], [0.0], [0.0]]}}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("edit,field", BAD)
 def test_bad_continuous_table_names_the_field(tmp_path, edit, field):
     doc = _doc()
@@ -84,6 +85,7 @@ def test_bad_continuous_table_names_the_field(tmp_path, edit, field):
     assert r.stderr.count("\n") == 1 and field in r.stderr and "Traceback" not in r.stderr
 
 
+@pytest.mark.slow
 def test_fopdt_generated_c_is_bit_exact():
     env = dict(os.environ, PYTHONPATH=str(ROOT / "codegen"))
     for scalar in ("float", "double"):

@@ -42,6 +42,7 @@ def same_bits_or_both_nan(a: np.ndarray, b: np.ndarray, utype) -> np.ndarray:
     return (a.view(utype) == b.view(utype)) | (np.isnan(a) & np.isnan(b))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scalar", ["float", "double"])
 @pytest.mark.parametrize("target_name", sorted(TARGETS))
 def test_arithmetic_matches_host_bit_for_bit(tmp_path, target_name, scalar):

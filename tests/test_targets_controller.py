@@ -64,6 +64,7 @@ CASES = [("paper_example1", "float", "error"), ("paper_example1", "double", "hol
          ("rnd_a", "float", "hold"), ("rnd_b", "double", "error"), ("rnd_c", "float", "error")]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case,scalar,past_horizon", CASES)
 def test_target_matches_golden_bit_for_bit(tmp_path, case, scalar, past_horizon):
     problem, gains, gen, ctrl = generated(tmp_path, case, scalar, past_horizon)
@@ -99,6 +100,7 @@ def test_qemu_runner_speaks_the_harness_format(tmp_path):
     assert runner.name == "qemu cortex-m0 (microbit)" and runner.stack_bytes > 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("step", STEPS)
 @pytest.mark.parametrize("scalar", ["float", "double"])
 def test_size_report_agrees_with_toolchain_and_layout(tmp_path, scalar, step):
@@ -140,6 +142,7 @@ def test_size_report_agrees_with_toolchain_and_layout(tmp_path, scalar, step):
         assert any(str(rep.flash) in line for line in rep.lines())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("target_name", sorted(TARGETS))
 def test_verify_with_qemu_runner_reports_zero_ulp(target_name):
     """tvlqg.verify.controller's own pipeline (its states, golden model and comparison) with QemuRunner in

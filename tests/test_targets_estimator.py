@@ -19,6 +19,7 @@ from tvlqg.targets.runner import QemuRunner
 from tvlqg.verify.output_feedback import measurement_paths, parse_output, replay_input
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("target,scalar,mode", [("cortex-m4", "float", "runtime"),
                                                 ("cortex-m0", "double", "runtime"),
                                                 ("cortex-m0", "float", "precomputed")])

@@ -11,6 +11,7 @@ from tvlqg.targets.fit import Part, largest_states, largest_steps, link_probe, m
 SMALL = Part(flash=12 * 1024, ram=3 * 1024, stack=1024)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("target_name", ["cortex-m4", "cortex-m0"])
 def test_predicted_limits_are_exact(tmp_path, target_name):
     target = get_target(target_name)

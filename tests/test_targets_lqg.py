@@ -38,6 +38,7 @@ pytestmark = pytest.mark.skipif(shutil.which("qemu-system-arm") is None
                                 reason="needs qemu-system-arm and arm-none-eabi-gcc")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("core", ["cortex-m4", "cortex-m0"])
 @pytest.mark.parametrize("scalar", ["float", "double"])
 @pytest.mark.parametrize("mode,information", [("precomputed", "measure_first"),
@@ -86,6 +87,7 @@ def auv():
     return auv_design()
 
 
+@pytest.mark.slow
 def test_the_auv_float_precomputed_build_fits_a_64_kib_part(auv, tmp_path):
     sp, gains, sched, filt = auv
     assert (sp.plant.n, [s.q for s in sp.sensors], sched.size) == (8, [2, 6], 121)

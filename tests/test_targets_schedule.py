@@ -76,6 +76,7 @@ def small_exact_float(solved, small_spec):
     return _tables(solved, small_spec, "runtime", "float")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("core", ["cortex-m4", "cortex-m0"])
 @pytest.mark.parametrize("case", ["auv_lean", "small_exact", "auv_lean_float",
                                   "small_exact_float"])
@@ -113,6 +114,7 @@ def test_a_corrupted_golden_model_is_caught(small_exact, tmp_path, monkeypatch):
     assert got.max_ulp == 1 and got.status_mismatches == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scalar", ["double", "float"])
 def test_cli_verify_target_on_a_schedule_spec(small_spec, tmp_path, scalar):
     r = run_cli("verify", small_spec, "--target", "cortex-m4", "--estimator", "runtime",

@@ -50,6 +50,7 @@ def test_readme_and_docs_name_no_issue_number():
     assert not any(found.values()), {k: v for k, v in found.items() if v}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("spec", EXAMPLES, ids=[p.stem for p in EXAMPLES])
 def test_generated_c_of_the_examples_names_no_issue_number(spec):
     gen = generate_from_spec(spec, None)

@@ -19,6 +19,7 @@ from tvlqg.verify.controller import replay_states, verify_problem, write_build_t
 from tvlqg.tables.controller import STEPS
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
 @pytest.mark.parametrize("scalar", ["float", "double"])
 @pytest.mark.parametrize("spec", ["paper_example1.toml", "paper_example2.toml"])
@@ -43,6 +44,7 @@ RANDOM = [  # seed, n, m, d, N, scalar, cc, policy
 ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed,n,m,d,N,scalar,cc,policy", RANDOM)
 def test_random_specs_bit_exact(seed, n, m, d, N, scalar, cc, policy):
     p, g = problem_and_gains(seed, n=n, m=m, d=d, N=N, with_stationary=policy == "stationary")
