@@ -43,7 +43,7 @@ def test_numpydoc_sections(name):
         section = _section(doc, "Parameters")
         assert section is not None, f"{name}: no Parameters section"
         for p in params:
-            assert re.search(rf"(^|[\s,]){p.name}(\s*[:,]|\s*$)", section, re.M), \
+            assert re.search(rf"(^|[\s,])\*{{0,2}}{p.name}(\s*[:,]|\s*$)", section, re.M), \
                 f"{name}: parameter {p.name} not documented"
     assert _section(doc, "Returns") is not None, f"{name}: no Returns section"
     assert _section(doc, "Raises") is not None, f"{name}: no Raises section"

@@ -228,15 +228,13 @@ def test_from_statespace_hides_scipys_runtime_warnings():
 
 @pytest.mark.parametrize("value,says", [
     (None, "got NoneType"),
-    ("spec.toml", "tvlqg.load_problem(path)"),
-    (Path("spec.toml"), "tvlqg.load_problem(path)"),
-    (control.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], 0.1), "tvlqg.make_problem(A=sys.A, B=sys.B"),
-    (control.ss([[-0.5]], [[1.0]], [[1.0]], [[0.0]]), "tvlqg.from_statespace(sys, dt="),
-], ids=["None", "str", "Path", "discrete-ss", "continuous-ss"])
+    (object(), "got object"),
+    (control.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], 0.1), "needs the stage weights"),
+], ids=["None", "object", "discrete-ss-without-Q"])
 def test_synthesize_says_what_it_takes(value, says):
     with pytest.raises(SpecError) as exc:
         tvlqg.synthesize(value)
-    assert exc.value.field == "problem" and says in exc.value.reason
+    assert says in exc.value.reason
 
 
 # --------------------------------------------------------------------------------------------

@@ -470,7 +470,7 @@ def test_make_problem_reports_spec_field_names():
         ({"B": {True: np.ones((2, 1))}}, "plant.B.True", "input delays"),
         ({"rho": np.array([1.0, 0.0])}, "noise.rho", "exceeds w_cov"),
         ({"R": np.array([[0.0]])}, "cost.R", "not positive definite"),
-        ({"u_past": None}, "initial.u_past", "missing"),
+        ({"u_past": [[1.0]]}, "initial.u_past", "expected 2x1"),
         ({"x0": np.array([True, False])}, "initial.x0", "array of booleans"),
         ({"w_cov": np.array([[1, 0], [0, 1]], dtype=complex)}, "noise.w_cov", "complex"),
     ]

@@ -23,6 +23,13 @@ _API = {"from_statespace": "tvlqg.spec.statespace", "make_problem": "tvlqg.spec.
         "SensingResult": "tvlqg.api.sensing"}
 
 
+__all__ = ["__version__", *_API]
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)
+
+
 def __getattr__(name: str):
     if name in _API:
         import importlib  # noqa: PLC0415 (lazy by design, see above)

@@ -31,6 +31,7 @@ from tvlqg.common.outputs import check_folder, write_tree_atomic
 from tvlqg.common.reprs import compact_repr
 from tvlqg.design.expected_cost import average_cost, expected_cost
 from tvlqg.design.gains import Gains
+from tvlqg.design.stationary import closed_loop, value_matrix
 from tvlqg.design.state_feedback import synthesize as synthesize_gains
 from tvlqg.evaluate.plots import plot_trajectories
 from tvlqg.evaluate.simulate import MonteCarloResult, gains_law, simulate as run_monte_carlo
@@ -38,9 +39,9 @@ from tvlqg.api.sensing import SensingResult, load_problem, make_sensing
 from tvlqg.cases.sensors import design_sensing
 from tvlqg.spec.document import CODEGEN_DEFAULTS
 from tvlqg.spec import fields as sf
-from tvlqg.spec.continuous import DISCRETE_MODEL, discrete_time
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensing import SensingProblem
+from tvlqg.spec.statespace import from_statespace
 from tvlqg.tables.controller import DEFAULT_STEP, STEPS
 from tvlqg.verify.controller import VerifyReport, verify_problem
 from tvlqg.verify.harness import HostRunner
@@ -73,6 +74,30 @@ class Design:
     @property
     def k_off(self) -> np.ndarray:
         return self.gains.k_off
+
+    @property
+    def K(self) -> np.ndarray:
+        """The law on the augmented state z_k = [x_k; u_{k-d}; ...; u_{k-1}], u_k = -(K z_k +
+        k_off), as ``control.dlqr`` returns it: (m, n + d m) for a stationary design, (T, m,
+        n + d m) for a finite horizon (one row block per step)."""
+        stack = np.stack([self.gains.augmented(k) for k in range(self.gains.steps)])
+        return stack[0] if self.problem.infinite else stack
+
+    @property
+    def S(self) -> np.ndarray | None:
+        """Stationary design: the value matrix on z (z' S z is the cost to go's quadratic part),
+        the solution of the stationary Riccati equation as ``control.dlqr``'s S; else None."""
+        return value_matrix(self.problem, self.gains) if self.problem.infinite else None
+
+    @property
+    def E(self) -> np.ndarray | None:
+        """Stationary design: the eigenvalues of the closed loop A_z - B_z K of the plant and its
+        ring of delayed inputs (``control.dlqr``'s E; with multiplicative noise the loop is
+        judged by its second moments, ``gains.ms_radius``); else None."""
+        if not self.problem.infinite:
+            return None
+        F, _ = closed_loop(self.problem, self.gains)
+        return np.linalg.eigvals(F)
 
     @property
     def J_opt(self) -> float | None:
@@ -251,20 +276,25 @@ class Design:
                               paths=paths, seed=seed, step=step)
 
 
-def synthesize(problem: Problem | SensingProblem, *, time_limit: float | None = None,
-               max_nodes: int | None = None,
-               max_states: int | None = None) -> Design | SensingResult:
+def synthesize(problem, *, time_limit: float | None = None, max_nodes: int | None = None,
+               max_states: int | None = None, **plant) -> Design | SensingResult:
     """The optimal law of ``problem`` (seed 000, Theorem 2; stationary for an infinite horizon);
-    with sensors, the law on the estimate, the schedule and the estimator of issue 11
+    with sensors, the law on the estimate, the schedule and the estimator
     (:func:`tvlqg.cases.sensors.design_sensing`, what ``tvlqg synth`` and ``tvlqg schedule``
     compute for a spec with ``[[sensors]]``).
 
+        tvlqg.synthesize("examples/paper_example1.toml")
+        tvlqg.synthesize(control.ss(A, B, C, D, dt=0.1), Q=Q, R=R)   # as control.dlqr
+        tvlqg.synthesize(control.tf([2], [5, 1]), dt=1.0, input_delay=2.3, Q=1, R=0.5)
+
     Parameters
     ----------
-    problem : Problem or SensingProblem
-        From :func:`tvlqg.make_problem`, :func:`tvlqg.load_spec` or
-        :func:`tvlqg.from_statespace`; with sensors from :func:`tvlqg.make_sensing` or
-        :func:`tvlqg.load_problem`.
+    problem : Problem, SensingProblem, path, or system
+        A Problem (:func:`tvlqg.make_problem`, :func:`tvlqg.load_spec`,
+        :func:`tvlqg.from_statespace`) or SensingProblem (:func:`tvlqg.make_sensing`); a spec
+        file's path (read by :func:`tvlqg.load_problem`); or a python-control / scipy.signal
+        system, continuous or discrete, or (A, B), made a Problem by
+        :func:`tvlqg.from_statespace` with the keywords ``plant``.
     time_limit : float, optional
         A SensingProblem with a schedule to search: stop the search after this many seconds
         with the best schedule found and its certified ``J_lower`` (``stopped_by``,
@@ -272,6 +302,9 @@ def synthesize(problem: Problem | SensingProblem, *, time_limit: float | None = 
     max_nodes, max_states : int, optional
         The same, additive noise only: search nodes kept per layer and states of the
         lower-bound relaxation (``--max-nodes``, ``--max-states``).
+    **plant
+        With a system: :func:`tvlqg.from_statespace`'s keywords (``Q``, ``R``, ``dt``,
+        ``input_delay``, ``horizon``, ...).
 
     Returns
     -------
@@ -285,13 +318,12 @@ def synthesize(problem: Problem | SensingProblem, *, time_limit: float | None = 
         its quantity and step), or, for an infinite horizon, a closed loop that no law makes
         mean-square stable (with the reason).
     tvlqg.common.errors.SpecError
-        ``problem`` is not a Problem or SensingProblem (a spec's path: read it with
-        :func:`tvlqg.load_problem`; a system object: :func:`tvlqg.from_statespace`); a problem
-        with sensors and an infinite horizon; a budget for a problem with nothing to search,
-        out of range, or larger than the memory limit (named: ``max_nodes``).
+        ``problem`` is none of the above, a bad spec or keyword (named), keywords given with a
+        Problem or a path (they belong to the problem); a problem with sensors and an infinite
+        horizon; a budget for a problem with nothing to search, out of range, or larger than
+        the memory limit (named: ``max_nodes``).
     """
-    if not isinstance(problem, (Problem, SensingProblem)):
-        raise SpecError("problem", _not_a_problem(problem))
+    problem = _as_problem(problem, plant)
     budget = {"time_limit": time_limit, "max_nodes": max_nodes, "max_states": max_states}
     if isinstance(problem, SensingProblem):
         return SensingResult(problem=problem, design=design_sensing(problem, **budget))
@@ -302,23 +334,29 @@ def synthesize(problem: Problem | SensingProblem, *, time_limit: float | None = 
     return Design(problem=problem, gains=synthesize_gains(problem))
 
 
+def _as_problem(value, plant: dict) -> Problem | SensingProblem:
+    """What :func:`synthesize` was given, as a Problem or SensingProblem."""
+    if isinstance(value, (Problem, SensingProblem, str, os.PathLike)):
+        if plant:
+            key = next(iter(plant))
+            raise SpecError(key, f"not an argument of synthesize for a "
+                                 f"{'path' if isinstance(value, (str, os.PathLike)) else 'problem'}"
+                                 " (the spec says it); keywords go with a system object")
+        return value if isinstance(value, (Problem, SensingProblem)) else load_problem(value)
+    if isinstance(value, (tuple, list)) or hasattr(value, "A") and hasattr(value, "B") \
+            or hasattr(value, "to_ss") or type(value).__module__.startswith("control"):
+        for key in ("Q", "R"):
+            if key not in plant:
+                raise SpecError(key, f"missing: synthesize(sys, Q=..., R=...) needs the stage "
+                                     f"weights of the cost (as control.dlqr(A, B, Q, R))")
+        return from_statespace(value, **plant)
+    raise SpecError("problem", "expected a Problem (tvlqg.make_problem, tvlqg.from_statespace, "
+                               "tvlqg.load_problem), a SensingProblem (tvlqg.make_sensing), a "
+                               "spec's path or a python-control / scipy.signal system, got "
+                               f"{type(value).__name__}")
+
+
 def _counts(**values: tuple) -> None:
     """Each keyword's (value, minimum): an integer >= minimum, else a SpecError naming it."""
     for name, (value, minimum) in values.items():
         sf.integer(value, name, minimum)
-
-
-def _not_a_problem(value) -> str:
-    """Why ``value`` is not something :func:`synthesize` takes, and what makes one of it."""
-    got = f"got {type(value).__name__}"
-    if isinstance(value, (str, os.PathLike)):
-        return (f"expected a Problem or SensingProblem, got the path {os.fspath(value)!r}: read "
-                "the spec with tvlqg.load_problem(path) first")
-    if hasattr(value, "A") and hasattr(value, "B") or hasattr(value, "to_ss") \
-            or type(value).__module__.startswith("control"):
-        if discrete_time(value):
-            return f"expected a Problem, {got} with dt = {value.dt} ({DISCRETE_MODEL})"
-        return (f"expected a Problem, {got} (a continuous-time system): make one with "
-                "tvlqg.from_statespace(sys, dt=..., Q=..., R=...)")
-    return ("expected a Problem (tvlqg.make_problem, tvlqg.from_statespace, tvlqg.load_problem) "
-            f"or a SensingProblem (tvlqg.make_sensing), {got}")

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from tvlqg.c.firmware_layouts import with_layouts
 from tvlqg.c.render import ControllerSource, ControllerWriter
 from tvlqg.common.names import check_prefix, default_prefix
+from tvlqg.common.reprs import compact_repr
 from tvlqg.design.gains import Gains
 from tvlqg.spec.document import spec_hash as problem_spec_hash
 from tvlqg.spec.problem import Problem
@@ -41,6 +42,7 @@ def specialised_memory(tables: CTables) -> SpecialisedMemoryReport:
                                    instance_bytes={dm.name: instance(dm) for dm in DATA_MODELS})
 
 
+@compact_repr
 @dataclass(frozen=True)
 class GeneratedController:
     source: ControllerSource

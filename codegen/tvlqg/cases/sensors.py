@@ -39,6 +39,7 @@ from tvlqg.cases.base import Options, codegen_options, write_json
 from tvlqg.cases.state_feedback import result_document, summary_lines
 from tvlqg.common.errors import SpecError, SynthesisError
 from tvlqg.common.outputs import write_tree_atomic
+from tvlqg.common.reprs import compact_repr
 from tvlqg.design.gains import Gains
 from tvlqg.design.riccati import coupled_riccati
 from tvlqg.design.sensing import (ScheduledFilter, evaluate_schedule, precomputed_gains,
@@ -339,6 +340,7 @@ def _other_pattern(sp: SensingProblem) -> SensingProblem | None:
     return replace(sp, information=other)
 
 
+@compact_repr
 @dataclass(frozen=True)
 class GeneratedSensing:
     files: dict

@@ -3,7 +3,7 @@
 The dataclass default prints every array in full (a Problem of Example 1: 58 783 characters).
 :func:`compact_repr` prints each field on one line's worth: arrays by dtype and shape (their
 values when they have at most four entries), mappings by their keys, long sequences by length,
-nested results by their own short repr.
+nested results by their own short repr (a nested dataclass without one by its class name).
 """
 
 from __future__ import annotations
@@ -24,11 +24,16 @@ def summary(value) -> str:
             return np.array2string(value, precision=6, separator=", ").replace("\n", "")
         return f"<{value.dtype}[{'x'.join(map(str, value.shape))}]>"
     if isinstance(value, Mapping):
+        if len(value) > LONG:
+            return f"<{type(value).__name__} of {len(value)}>"
         return "{" + ", ".join(map(str, value)) + "}"
     if isinstance(value, (list, tuple)) and len(value) > LONG:
         return f"<{type(value).__name__} of {len(value)}>"
     if isinstance(value, float):
         return f"{value:.10g}"
+    if dataclasses.is_dataclass(value) and not isinstance(value, type) \
+            and not getattr(type(value), "_compact_repr", False):
+        return f"<{type(value).__name__}>"  # a nested part without a short repr of its own
     return repr(value)
 
 
@@ -41,4 +46,5 @@ def compact_repr(cls):
         return f"{type(self).__name__}({', '.join(parts)})"
 
     cls.__repr__ = __repr__
+    cls._compact_repr = True
     return cls

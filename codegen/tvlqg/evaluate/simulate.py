@@ -12,6 +12,7 @@ standard normals in run order), so a seed fixes every number.
 
 from __future__ import annotations
 
+import functools
 import sys
 from dataclasses import dataclass
 
@@ -19,8 +20,10 @@ import numpy as np
 
 from tvlqg.common.blas import single_threaded
 from tvlqg.common.numerics import check_finite, quiet
+from tvlqg.common.reprs import summary
 from tvlqg.design.expected_cost import moment_hint
 from tvlqg.design.gains import Gains
+from tvlqg.evaluate.heavy_tail import TailSummary, tail_summary
 from tvlqg.spec.problem import Problem
 
 BLOCK_FLOATS = 1 << 17  # floats of a block's buffers (about 1 MB: they stay in cache)
@@ -47,7 +50,7 @@ def standard_error(samples: np.ndarray) -> float:
     return float((samples / scale).std(ddof=1) * scale / np.sqrt(samples.size))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class MonteCarloResult:
     costs: np.ndarray  # (R,) realized cost of each run
     x: np.ndarray | None  # (R, N+2, n) state trajectories (if kept)
@@ -59,7 +62,29 @@ class MonteCarloResult:
 
     @property
     def stderr(self) -> float:
+        """The sample's standard error of the mean: an error bar only if :attr:`error_bar`."""
         return standard_error(self.costs)
+
+    @functools.cached_property
+    def tail(self) -> TailSummary:
+        """Hill tail index of the costs with its variance verdict, and the median with its
+        interval (:mod:`tvlqg.evaluate.heavy_tail`, what ``tvlqg simulate`` prints)."""
+        return tail_summary(self.costs)
+
+    @property
+    def error_bar(self) -> bool:
+        """True iff :attr:`stderr` is an error bar: the costs show a finite variance (tail index
+        - 2 se > 2). Otherwise ``tvlqg simulate`` prints "not trusted (tail index ...)" in its
+        place, and a mean +- 4 stderr is no test."""
+        return self.tail.error_bar
+
+    def __repr__(self) -> str:
+        t = self.tail.tail
+        spread = (f"stderr={self.stderr:.6g}" if self.error_bar else
+                  f"stderr={self.stderr:.6g} (no error bar: tail index {t.alpha:.3g}, "
+                  f"variance {self.tail.verdict})")
+        paths = "" if self.x is None else f", x={summary(self.x)}, u={summary(self.u)}"
+        return f"MonteCarloResult(runs={self.costs.size}, mean={self.mean:.10g}, {spread}{paths})"
 
 
 def noise_factor(p: Problem, k: int) -> np.ndarray:

@@ -6,8 +6,11 @@ are validated like a spec file (docs/python_api.md; python-control's habits):
 - ``B`` / ``Bbar`` given as one matrix (not a dict keyed by delay) is the input at delay 0, as in
   ``control.dlqr(A, B, Q, R)``; a scalar is 1 x 1; a 1-D array of length n is one column
   (a single input), as scipy.signal reads it;
-- ``name`` defaults to ``"plant"`` and ``x0`` to zeros (a law's gains do not depend on x0; only
-  the exact cost J* does, and it is then the cost from the origin).
+- the defaults of :func:`tvlqg.from_statespace` (one set for every route): ``name`` ``"plant"``,
+  ``horizon`` ``"infinite"`` (as ``dlqr``; ``np.inf`` means the same), ``x0`` zeros (a law's gains
+  do not depend on x0; only the exact cost J* does, and it is then the cost from the origin),
+  ``u_past`` zeros (the inputs before k = 0), ``P_terminal`` = Q (its last step's matrix when Q
+  varies) for a finite horizon.
 
 Spec files get none of this: a file says what it means (docs/spec_format.md).
 """
@@ -68,6 +71,35 @@ def python_api_fields(fields: Mapping[str, Any]) -> dict[str, Any]:
             out[key] = {0: _input_matrix(value, n)}
     if out.get("name") is None:
         out["name"] = DEFAULT_NAME
+    if out.get("horizon") is None:
+        out["horizon"] = "infinite"
     if out.get("x0") is None and n is not None:
         out["x0"] = np.zeros(n)
+    past = _past_inputs(out.get("B"), out.get("Bbar"))
+    if out.get("u_past") is None and past is not None:
+        out["u_past"] = np.zeros(past)
+    infinite = out["horizon"] == "infinite" or out["horizon"] == float("inf")
+    if out.get("P_terminal") is None and not infinite and out.get("Q") is not None:
+        Q = out["Q"]
+        out["P_terminal"] = Q[-1] if sf.depth(Q) == 3 else Q
     return out
+
+
+def _past_inputs(B: Any, Bbar: Any) -> tuple[int, int] | None:
+    """(d, m) of the input matrices keyed by delay, None when they are not readable yet (the
+    validator then names what is wrong) or d = 0 (no past inputs)."""
+    keys, m = [], None
+    for table in (B, Bbar):
+        if not isinstance(table, Mapping):
+            continue
+        for key, value in table.items():
+            try:
+                keys.append(int(key))
+                shape = np.shape(value)
+            except (ValueError, TypeError):
+                return None
+            if len(shape) >= 2:
+                m = int(shape[-1])
+    if not keys or m is None or max(keys) <= 0:
+        return None
+    return max(keys), m

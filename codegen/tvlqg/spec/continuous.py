@@ -154,6 +154,42 @@ def van_loan(A: np.ndarray, W: np.ndarray, dt: float) -> np.ndarray:
     return (Q + Q.T) / 2
 
 
+def delayed_discrete(A, B, dt: float, input_delay=0.0, *, Bbar=None,
+                     field: str = "sys") -> Discretized:
+    """The model of a discrete plant (sample period ``dt``) whose inputs arrive whole samples late:
+    ``x_{k+1} = A x_k + sum_l B_l u_{k-l}``, column j of B in slot l_j = input_delay_j / dt.
+
+    ``input_delay`` is in the units of ``dt`` (seconds, or samples for dt = 1) and must be a whole
+    number of samples: a fraction of a sample needs the continuous model (:func:`c2d`). The same
+    checks and the same :class:`Discretized` as :func:`c2d` (``w_cov`` None: a discrete plant's
+    Cov(w_k) is given as such)."""
+    A = _matrix(A, f"{field}.A", (None, None))
+    n = A.shape[0]
+    if A.shape != (n, n):
+        raise SpecError(f"{field}.A", f"expected a square matrix, got {A.shape[0]}x{A.shape[1]}")
+    B = _matrix(B, f"{field}.B", (n, None))
+    m = B.shape[1]
+    delays = _dead_times(input_delay, f"{field}.input_delay", m)
+    _check_slots(delays, dt, f"{field}.input_delay")
+    split = tuple(split_delay(float(t), dt) for t in delays)
+    fractional = [j for j, (_, f) in enumerate(split) if f > 0.0]
+    if fractional:
+        j = fractional[0]
+        raise SpecError(f"{field}.input_delay",
+                        f"{delays[j]:g} is not a whole number of samples of dt = {dt:g} (a "
+                        "discrete system delays its inputs by whole samples; a fraction of a "
+                        "sample needs the continuous model)")
+
+    def slots(M: np.ndarray) -> dict[int, np.ndarray]:
+        out: dict[int, np.ndarray] = {}
+        for j, (l, _) in enumerate(split):
+            out.setdefault(l, np.zeros((n, m)))[:, j] = M[:, j]
+        return {i: out[i] for i in sorted(out)}
+
+    Bbard = slots(_matrix(Bbar, f"{field}.Bbar", (n, m))) if Bbar is not None else {}
+    return Discretized(A=A, B=slots(B), Bbar=Bbard, w_cov=None, dt=dt, split=split)
+
+
 def _discretize_input(A, B, dt, split) -> dict[int, np.ndarray]:
     n, m = B.shape
     slots: dict[int, np.ndarray] = {}
@@ -236,14 +272,19 @@ def c2d(A, B, dt: float, input_delay=0.0, *, w_intensity=None, Bbar=None,
     return Discretized(A=Ad, B=Bd, Bbar=Bbard, w_cov=W, dt=dt, split=split)
 
 
-DISCRETE_MODEL = "a discrete model is tvlqg.make_problem(A=sys.A, B=sys.B, Q=..., R=..., horizon=...)"
-
-
 def discrete_time(sys) -> bool:
     """A system object with a sample time: python-control's dt > 0 or True (0 or None is
     continuous), scipy.signal's dlti."""
     dt = getattr(sys, "dt", None)
     return dt is True or dt not in (None, 0)
+
+
+def sample_period(sys) -> float | None:
+    """The sample period of a discrete system object (python-control's ``dt = True``, "discrete
+    with an unspecified period", counts as 1: delays are then in samples); None if continuous."""
+    if not discrete_time(sys):
+        return None
+    return 1.0 if sys.dt is True else _seconds(sys.dt, "sys.dt")
 
 
 def state_space_matrices(sys) -> tuple:
@@ -257,9 +298,6 @@ def state_space_matrices(sys) -> tuple:
         if len(sys) != 2:
             raise SpecError("sys", f"expected (A, B), got a sequence of {len(sys)} items")
         return sys[0], sys[1]
-    if discrete_time(sys):
-        raise SpecError("sys", f"expected a continuous-time system, got one with dt = {sys.dt} "
-                               f"({DISCRETE_MODEL})")
     if not hasattr(sys, "A"):
         if hasattr(sys, "to_ss"):  # scipy.signal TransferFunction / ZerosPolesGain
             sys = sys.to_ss()

@@ -138,17 +138,23 @@ def load_spec_document(path: str | Path, allow_sensor: bool = False) -> SpecDocu
                         description=description, sensor=sensor, sensing=sensing)
 
 
-def make_problem(**fields) -> Problem:
+def make_problem(*plant, **fields) -> Problem:
     """Python API: build a :class:`Problem` from numpy arrays, validated like a spec file.
+
+    ``make_problem(A, B, Q, R)`` in ``control.dlqr``'s order is the stationary problem
+    x_{k+1} = A x_k + B u_k; delays are ``B={0: B0, 3: B3}``.
 
     Parameters
     ----------
+    *plant : array_like
+        A, B, Q, R in ``control.dlqr``'s order (or by name): the plant and the stage weights;
+        ``B`` a matrix (delay 0) or a dict delay -> matrix or list of matrices.
     **fields
-        The spec layout flattened: ``name`` (default ``"plant"``), ``horizon`` (N or
-        ``"infinite"``), ``A``, ``Abar``, ``B`` and ``Bbar`` (dicts delay -> matrix or list of
-        matrices; one matrix means delay 0), ``phi2``, ``w_mean``, ``w_cov``, ``rho``, ``Q``,
-        ``R``, ``P_terminal``, ``x0`` (default zeros), ``u_past``, ``allow_indefinite``.
-        Scalars stand for 1 x 1 matrices (:mod:`tvlqg.spec.api_fields`).
+        The rest of the spec layout flattened: ``name`` (default ``"plant"``), ``horizon`` (N,
+        or ``"infinite"`` / ``np.inf``, the default), ``Abar``, ``Bbar``, ``phi2``, ``w_mean``,
+        ``w_cov``, ``rho``, ``P_terminal`` (default Q for a finite horizon), ``x0`` (default
+        zeros), ``u_past`` (default zeros), ``allow_indefinite``. Scalars stand for 1 x 1
+        matrices (:mod:`tvlqg.spec.api_fields`); the defaults are :func:`tvlqg.from_statespace`'s.
 
     Returns
     -------
@@ -160,7 +166,15 @@ def make_problem(**fields) -> Problem:
         Naming the field and the reason; an old keyword (``C``, ``Cbar``, ``D``, ``Dbar``)
         names its new one.
     """
-    return problem_from_flat_fields(fields)
+    order = ("A", "B", "Q", "R")
+    if len(plant) > len(order):
+        raise SpecError("make_problem", f"takes at most {len(order)} arguments by position "
+                                        f"(A, B, Q, R), got {len(plant)}")
+    given = dict(zip(order, plant))
+    for key in given:
+        if key in fields:
+            raise SpecError(key, "given twice (by position and by name)")
+    return problem_from_flat_fields({**given, **fields})
 
 
 def problem_from_flat_fields(fields: Mapping[str, Any]) -> Problem:
@@ -476,6 +490,8 @@ def _check_sizes(n: int, m: int, d: int, horizon: int | None, d_field: str,
 
 
 def _horizon(value: Any) -> int | None:
+    if isinstance(value, float) and value == float("inf"):  # TOML's inf, numpy's np.inf
+        return None
     if isinstance(value, str):
         if value == "infinite":
             return None

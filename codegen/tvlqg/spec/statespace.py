@@ -1,7 +1,9 @@
-"""Python API for plants as users have them: a continuous model with dead time -> :class:`Problem`.
+"""Python API for plants as users have them: a continuous or discrete model with dead time ->
+:class:`Problem`.
 
-``from_statespace(sys, dt=..., input_delay=..., Q=..., R=...)`` discretizes exactly
-(:mod:`tvlqg.spec.continuous`) and builds the same validated Problem a spec file makes.
+``from_statespace(sys, dt=..., input_delay=..., Q=..., R=...)`` discretizes a continuous model
+exactly (:mod:`tvlqg.spec.continuous`), takes a discrete one (python-control ``dt > 0``, scipy's
+``dlti``) at its own sample period, and builds the same validated Problem a spec file makes.
 """
 
 from __future__ import annotations
@@ -12,25 +14,31 @@ import numpy as np
 
 from tvlqg.common.errors import SpecError
 from tvlqg.spec import fields as sf
-from tvlqg.spec.continuous import c2d, state_space_matrices
+from tvlqg.spec.continuous import c2d, delayed_discrete, sample_period, state_space_matrices
 from tvlqg.spec.document import make_problem
 from tvlqg.spec.problem import Problem
 
 
-def from_statespace(sys, *, dt: float, input_delay=0.0, Q, R, horizon="infinite",
+def from_statespace(sys, *, dt: float | None = None, input_delay=0.0, Q, R, horizon="infinite",
                     w_intensity=None, Bbar=None, phi2=0.0, P_terminal=None, x0=None,
                     u_past=None, name: str = "plant", **extra) -> Problem:
-    """The delay-LQG problem of a continuous plant sampled every ``dt`` seconds with a ZOH.
+    """The delay-LQG problem of a continuous plant sampled every ``dt`` seconds with a ZOH, or of
+    a discrete plant at its own sample period.
 
     Parameters
     ----------
-    sys : control.StateSpace, control.TransferFunction, scipy.signal.lti, or (A, B)
-        Continuous-time plant; only its A and B are used (its states are the problem's states).
-    dt : float
-        Sample period in seconds.
+    sys : control.StateSpace, control.TransferFunction, scipy.signal.lti or dlti, or (A, B)
+        The plant; only its A and B are used (its states are the problem's states). A system
+        with a sample time (python-control ``dt > 0`` or ``dt=True``, scipy's ``dlti``) is
+        discrete: its A and B are the problem's, with no discretization; (A, B) is continuous.
+    dt : float, optional
+        Sample period in seconds: required for a continuous plant; a discrete system's own
+        (``dt=True`` counts as 1, delays then in samples); another value is refused (a discrete
+        model is not resampled).
     input_delay : float or (m,) array_like
         Dead time in seconds, one for all inputs or one per input; a fraction of a sample splits
-        the input into two delay slots.
+        the input into two delay slots (continuous plants; a discrete plant's delays are whole
+        samples).
     Q, R : array_like
         Stage weights of the discrete cost, on x_k (n x n) and u_k (m x m); scalars allowed for
         n = 1 or m = 1.
@@ -60,7 +68,21 @@ def from_statespace(sys, *, dt: float, input_delay=0.0, Q, R, horizon="infinite"
             raise SpecError(key, "not an argument of from_statespace: it is computed from "
                                  f"{'w_intensity' if key == 'w_cov' else 'sys'}")
     A, B = state_space_matrices(sys)
-    disc = c2d(A, B, dt, input_delay, w_intensity=w_intensity, Bbar=Bbar, field="sys")
+    period = sample_period(sys)
+    if period is None:
+        if dt is None:
+            raise SpecError("sys.dt", "missing: a continuous plant needs the sample period dt "
+                                      "(seconds) to be discretized")
+        disc = c2d(A, B, dt, input_delay, w_intensity=w_intensity, Bbar=Bbar, field="sys")
+    else:
+        if dt is not None and sf.numeric(dt, "sys.dt", 0) != period:
+            raise SpecError("sys.dt", f"the system is discrete with dt = {period:g}, not "
+                                      f"{dt!r}: a discrete model is not resampled (give the "
+                                      "continuous one, or leave dt out)")
+        if w_intensity is not None:
+            raise SpecError("w_intensity", "a continuous noise intensity; a discrete plant's "
+                                           "noise is w_cov = Cov(w_k)")
+        disc = delayed_discrete(A, B, period, input_delay, Bbar=Bbar, field="sys")
     n, m = disc.A.shape[0], len(disc.split)
     d = max(disc.B)
     fields = dict(name=name, horizon=horizon, A=disc.A, B={str(i): b for i, b in disc.B.items()},

@@ -17,6 +17,7 @@ from tvlqg import __version__
 from tvlqg.c.controller import GeneratedController, render_controller
 from tvlqg.c.render import make_environment
 from tvlqg.common import limits
+from tvlqg.common.reprs import compact_repr
 from tvlqg.common.datafiles import build_sources
 from tvlqg.common.outputs import work_folder, write_bytes_atomic, write_tree_atomic
 from tvlqg.common.status_names import status_counts
@@ -29,6 +30,7 @@ from tvlqg.verify.harness import (HostRunner, Runner, bit_mismatches, parse_repl
                                   replay_input, ulp_distance)
 
 
+@compact_repr
 @dataclass
 class VerifyReport:
     prefix: str
