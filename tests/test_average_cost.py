@@ -18,6 +18,7 @@ from scipy.linalg import solve_discrete_are
 
 from tvlqg.cases.state_feedback import held, window_problem
 from tvlqg.design import expected_cost as ec
+from tvlqg.design import stein as stein_module
 from tvlqg.design.state_feedback import synthesize
 from tvlqg.spec.document import load_spec
 
@@ -66,7 +67,7 @@ def test_iterated_fixed_point_equals_the_direct_solve(tmp_path, monkeypatch):
     p = load_spec(_infinite_example1(tmp_path, phi2=0.05, rho=[0.1]))
     g = synthesize(p)
     direct = ec.average_cost(p, g)
-    monkeypatch.setattr(ec, "DIRECT_SOLVE_MAX", 0)
+    monkeypatch.setattr(stein_module, "DIRECT_SOLVE_MAX", 0)  # the splitting of large loops
     assert ec.average_cost(p, g) == pytest.approx(direct, rel=1e-12)
 
 

@@ -160,7 +160,9 @@ def test_bad_continuous_input_names_the_field(kwargs, field):
     assert err.value.field == field
 
 
-def test_discrete_system_is_refused():
+def test_discrete_system_is_taken_at_its_own_dt_not_resampled():
     sysd = control.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], 0.1)
-    with pytest.raises(SpecError, match="continuous-time"):
-        from_statespace(sysd, dt=0.1, Q=1.0, R=1.0)
+    p = from_statespace(sysd, dt=0.1, Q=1.0, R=1.0)
+    assert p.A[0, 0, 0] == 0.5 and p.B[0, 0, 0, 0] == 1.0  # no exp(A dt) of a discrete A
+    with pytest.raises(SpecError, match="not resampled"):
+        from_statespace(sysd, dt=0.2, Q=1.0, R=1.0)

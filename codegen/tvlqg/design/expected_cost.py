@@ -18,6 +18,7 @@ import numpy as np
 
 from tvlqg.common.numerics import check_finite, quiet
 from tvlqg.design.gains import Gains
+from tvlqg.design.stein import stein
 from tvlqg.spec.problem import Problem
 
 
@@ -89,11 +90,6 @@ def expected_cost(p: Problem, g: Gains, stage: str = "expected cost") -> float:
     return float(J)
 
 
-# largest augmented state for which the stationary second moment is solved directly (a dense
-# (nz^2 x nz^2) system); larger ones iterate the moment map
-DIRECT_SOLVE_MAX = 40
-
-
 @quiet
 def average_cost(p: Problem, g: Gains, stage: str = "average cost") -> float:
     """lim_N E[(1/N) sum_{k<N} x_k'Q x_k + u_k'R u_k] of the stationary law ``g`` (row 0) on the
@@ -102,9 +98,8 @@ def average_cost(p: Problem, g: Gains, stage: str = "average cost") -> float:
         mu = (I - F)^{-1} (f + Wm),   S = F S F' + phi2 Fb S Fb' + C(mu),
 
     C(mu) the terms of S' that do not involve S. The law must be mean-square stable (the
-    stationary synthesis accepts no other), so the fixed point exists and is unique. Solved as
-    one linear system (vec(F S F') = (F kron F) vec(S)) up to ``DIRECT_SOLVE_MAX`` augmented
-    states, else by iterating the map to a relative change below 1e-15."""
+    stationary synthesis accepts no other), so the fixed point exists and is unique; S by
+    :func:`tvlqg.design.stein.stein` (a direct solve, not the map iterated)."""
     n, nz = p.n, p.n + p.d * p.m
     K, kap = g.augmented(0), g.k_off[0]
     F, Fb, f, fb, wm, rh, Eww = _closed_loop_step(p, 0, K, kap)
@@ -114,17 +109,7 @@ def average_cost(p: Problem, g: Gains, stage: str = "average cost") -> float:
     C0 = (np.outer(F @ mu, f) + np.outer(f, F @ mu) + np.outer(f, f)
           + phi2 * (np.outer(Fb @ mu, fb) + np.outer(fb, Fb @ mu) + np.outer(fb, fb))
           + np.outer(a, wm) + np.outer(wm, a) + np.outer(ab, rh) + np.outer(rh, ab) + Eww)
-    if nz <= DIRECT_SOLVE_MAX:
-        L = np.kron(F, F) + phi2 * np.kron(Fb, Fb)
-        S = np.linalg.solve(np.eye(nz * nz) - L, C0.reshape(-1)).reshape(nz, nz)
-    else:
-        S = C0.copy()
-        for _ in range(200_000):
-            S_next = F @ S @ F.T + phi2 * (Fb @ S @ Fb.T) + C0
-            done = np.max(np.abs(S_next - S)) <= 1e-15 * max(1.0, np.max(np.abs(S_next)))
-            S = S_next
-            if done:
-                break
+    S = stein(F, Fb, phi2, C0)
     S = 0.5 * (S + S.T)
     check_finite(stage, "the stationary E[z z']", S)
     Euu = K @ S @ K.T + np.outer(K @ mu, kap) + np.outer(kap, K @ mu) + np.outer(kap, kap)

@@ -35,6 +35,7 @@ from tvlqg.common.numerics import NonFiniteError, quiet
 from tvlqg.design.expected_cost import augmented_system
 from tvlqg.design.gains import Gains
 from tvlqg.design.riccati import coupled_riccati
+from tvlqg.design.stein import stein
 from tvlqg.spec.problem import Problem
 
 MS_MARGIN = 1e-8  # the closed loop's second-moment map must contract by at least this much
@@ -87,32 +88,19 @@ def closed_loop(p: Problem, g: Gains) -> tuple[np.ndarray, np.ndarray]:
     return A - B @ K, Ab - Bb @ K
 
 
-def value_matrix(p: Problem, g: Gains, tol: float = 1e-14, max_rounds: int = 10_000) -> np.ndarray:
+def value_matrix(p: Problem, g: Gains) -> np.ndarray:
     """S on z = [x; u_{k-d..k-1}] of the stationary law ``g``: the fixed point of
 
         S = Q_z + K' R K + F' S F + phi2 Fbar' S Fbar,    Q_z = diag(Q, 0),
 
     (the quadratic part of the cost to go of u = -(K z + k_off); for the optimal law the
-    stationary Riccati solution, ``control.dlqr``'s S when there is no multiplicative noise).
-    Without it one discrete Lyapunov solve; with it, Lyapunov solves on the noise term until S
-    stops changing (it converges as the law is mean-square stable)."""
-    import scipy.linalg  # noqa: PLC0415 (0.3 s, only here)
-
-    n = p.n
+    stationary Riccati solution, ``control.dlqr``'s S when there is no multiplicative noise),
+    by :func:`tvlqg.design.stein.stein` on the transposed loop."""
     K = g.augmented(0)
     F, Fb = closed_loop(p, g)
     Qz = K.T @ p.R[0] @ K
-    Qz[:n, :n] += p.Q[0]
-    phi2 = float(p.phi2[0])
-    S = scipy.linalg.solve_discrete_lyapunov(F.T, Qz)
-    if phi2 and Fb.any():
-        for _ in range(max_rounds):
-            new = scipy.linalg.solve_discrete_lyapunov(F.T, Qz + phi2 * Fb.T @ S @ Fb)
-            done = np.abs(new - S).max() <= tol * np.abs(new).max()
-            S = new
-            if done:
-                break
-    return (S + S.T) / 2
+    Qz[:p.n, :p.n] += p.Q[0]
+    return stein(F.T, Fb.T, float(p.phi2[0]), Qz)
 
 
 @dataclass(frozen=True)
