@@ -400,9 +400,20 @@ def test_python_api_uses_the_same_limit(limit):
 
 
 def test_stationary_rounds_check_themselves(limit):
+    """Multiplicative noise: the stationary law by doubling the horizon, each round checked."""
     p = make_problem(name="inf", horizon="infinite", A=[[0.5]], B={0: [[1.0]]}, Q=[[1.0]],
-                     R=[[1.0]], x0=[1.0])
+                     R=[[1.0]], x0=[1.0], Bbar={0: [[0.1]]}, phi2=0.5)
     limit(limits.stationary_work(1, 1, 0, 64).nbytes - 1)
     with pytest.raises(SpecError) as info:
         stationary_gains(p)
     assert info.value.field == "horizon" and "stationary iteration's round of 64" in info.value.reason
+
+
+def test_the_direct_riccati_solve_checks_itself(limit):
+    """Additive noise: the Riccati equation on z solved directly, its memory checked first."""
+    p = make_problem(A=[[0.5]], B={0: [[1.0]], 40: [[0.5]]}, Q=[[1.0]], R=[[1.0]])
+    limit(limits.dare_work(1, 1, 40).nbytes - 1)
+    with pytest.raises(SpecError) as info:
+        stationary_gains(p)
+    assert info.value.field == "horizon" and "Riccati equation on the plant and its ring" in \
+        info.value.reason and "41 states" in info.value.reason

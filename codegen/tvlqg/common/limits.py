@@ -302,6 +302,13 @@ def stationary_work(n: int, m: int, d: int, H: int) -> Work:
     return Work(stored, _prod(stored) / NP_RATE) + riccati_work(n, m, d, H + 1)
 
 
+def dare_work(n: int, m: int, d: int) -> Work:
+    """The discrete algebraic Riccati equation on z (n + d m states): scipy's generalized Schur
+    form of a (2 nz + m) pencil, a few copies of it, and the cubic work of the QZ step."""
+    size = 2 * (n + d * m) + m
+    return Work(FLOAT * 8 * size * size, _prod(40, size, size, size) / FLOPS)
+
+
 def moments_work(n: int, m: int, d: int, T: int, extra: int = 0) -> Work:
     """Exact moments of a closed loop on the augmented state (n + extra + d m) per step
     (:mod:`tvlqg.design.expected_cost`, :mod:`tvlqg.design.moments`): dense products, not

@@ -250,11 +250,82 @@ def _gains(sol, radius: float | None = None) -> Gains:
                  ms_radius=radius)
 
 
+RESIDUAL_MAX = 1e-10  # relative residual of the Riccati equation a direct solution must reach
+
+
+def _riccati_law(p: Problem) -> Gains | None:
+    """The stationary law of an additive-noise problem (phi2 = 0) from the discrete algebraic
+    Riccati equation of the plant and its ring (scipy.linalg.solve_discrete_are on z), with the
+    affine term of the noise mean, or None where the direct solve does not give a stabilizing
+    solution to ``RESIDUAL_MAX`` (the doubling then decides, and says why if there is no law).
+
+    With G = R + B'SB, K = G^{-1} B'SA, F = A - BK and the noise mean w_z on z, the cost to go
+    z'Sz + 2 s'z + c has s = F'(S w_z + s) and the law u = -(K z + kappa) has
+    kappa = G^{-1} B'(S w_z + s) (the stationary point of eqs. (24)-(26) with their affine terms)."""
+    import scipy.linalg  # noqa: PLC0415 (0.3 s, only a design needs it)
+
+    n, nz = p.n, p.n + p.d * p.m
+    limits.check("horizon", f"the stationary Riccati equation on the plant and its ring "
+                            f"(n = {n}, m = {p.m}, d = {p.d}: {nz} states) needs",
+                 limits.dare_work(n, p.m, p.d))
+    if _undetectable(p):
+        return None  # the stabilizing solution is not the limit of the recursion
+    A, _, B, _ = augmented_system(p, 0)
+    Qz = np.zeros((nz, nz))
+    Qz[:n, :n] = p.Q[0]
+    R = p.R[0]
+    try:
+        S = scipy.linalg.solve_discrete_are(A, B, Qz, R)
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    if not np.all(np.isfinite(S)):
+        return None
+    S = 0.5 * (S + S.T)
+    SB = S @ B
+    G = R + B.T @ SB
+    K = np.linalg.solve(G, SB.T @ A)
+    F = A - B @ K
+    residual = A.T @ S @ A - A.T @ SB @ K + Qz - S
+    if not (np.max(np.abs(residual)) <= RESIDUAL_MAX * max(1.0, np.max(np.abs(S)))
+            and np.max(np.abs(np.linalg.eigvals(F))) < 1.0 - MS_MARGIN):
+        return None
+    wz = np.zeros(nz)
+    wz[:n] = p.w_mean[0]
+    Sw = S @ wz
+    s = np.linalg.solve(np.eye(nz) - F.T, F.T @ Sw)
+    kappa = np.linalg.solve(G, B.T @ (Sw + s))
+    m, d = p.m, p.d
+    Ku = K[:, n:].reshape(m, d, m).transpose(1, 0, 2)  # Ku[j] multiplies u_{k-d+j}
+    return Gains(Kx=K[np.newaxis, :, :n], Ku=Ku[np.newaxis], k_off=kappa[np.newaxis],
+                 omega_min_eig=np.linalg.eigvalsh(G)[:1], J_opt=None)
+
+
+def _undetectable(p: Problem) -> bool:
+    """Some mode of A with |lambda| >= 1 - MS_MARGIN that the cost does not see (PBH: A v =
+    lambda v with Q v = 0). The ring's modes are at 0, so (Q_z, A_z) is detectable iff (Q, A)."""
+    lam, V = np.linalg.eig(p.A[0])
+    Q = p.Q[0]
+    scale = max(1.0, float(np.max(np.abs(Q))))
+    for j in np.flatnonzero(np.abs(lam) >= 1.0 - MS_MARGIN):
+        v = V[:, j]
+        if np.linalg.norm(Q @ v) <= 1e-12 * scale * np.linalg.norm(v):
+            return True
+    return False
+
+
 def stationary_gains(p: Problem, tol: float = 1e-11, max_steps: int = 1 << 16,
                      start: int = 64, progress: bool = False) -> Gains:
     """Stationary law of the time-invariant problem ``p`` (its data at step 0), as Gains with T = 1
-    and ``ms_radius`` set; SynthesisError with the reason if the plant has none (module doc)."""
+    and ``ms_radius`` set; SynthesisError with the reason if the plant has none (module doc).
+    Additive noise: the Riccati equation solved directly (:func:`_riccati_law`); otherwise, or
+    where that gives no stabilizing solution, the doubling of the horizon."""
     base = p if p.steps == 1 else _freeze(p, 0)
+    direct = _riccati_law(base) if float(base.phi2[0]) == 0.0 else None
+    if direct is not None:
+        F, Fb = closed_loop(base, direct)
+        verdict = mean_square_test(F, Fb, 0.0, base.n)
+        if verdict.stable:
+            return replace(direct, ms_radius=verdict.radius)
     try:
         sol, H = _converged_law(base, tol, max_steps, start, progress)
     except _NotConverged as exc:
