@@ -35,7 +35,7 @@ from tvlqg.common.numerics import NonFiniteError, quiet
 from tvlqg.design.expected_cost import augmented_system
 from tvlqg.design.gains import Gains
 from tvlqg.design.riccati import coupled_riccati
-from tvlqg.design.stein import stein
+from tvlqg.design.stein import smith, squares, stein
 from tvlqg.spec.problem import Problem
 
 MS_MARGIN = 1e-8  # the closed loop's second-moment map must contract by at least this much
@@ -135,15 +135,15 @@ def _dense_radius(F: np.ndarray, Fb: np.ndarray, phi2: float) -> float:
 
 def _noise_gain(F: np.ndarray, G: np.ndarray, phi2: float, n: int) -> float:
     """Spectral radius of T(Y) = G X G', X = F X F' + phi2 [Y 0; 0 0] (Y n x n): the noise's
-    loop gain through the deterministic closed loop (needs rho(F) < 1)."""
-    from scipy.linalg import solve_discrete_lyapunov  # scipy.linalg: 0.3 s of start-up that only the design needs
-
+    loop gain through the deterministic closed loop (needs rho(F) < 1); each X by Smith's
+    squaring over the powers of F, formed once (:mod:`tvlqg.design.stein`)."""
     nz = F.shape[0]
+    powers = squares(F)
     T = np.zeros((n * n, n * n))
     for j in range(n * n):
         Y = np.zeros((nz, nz))
         Y[j // n, j % n] = phi2
-        T[:, j] = (G @ solve_discrete_lyapunov(F, Y) @ G.T).ravel()
+        T[:, j] = (G @ smith(powers, Y) @ G.T).ravel()
     return float(np.max(np.abs(np.linalg.eigvals(T))))
 
 
