@@ -29,6 +29,7 @@ from tvlqg.spec.document import make_problem
 from tvlqg.design.state_feedback import synthesis_method, synthesize
 from tvlqg.evaluate.simulate import gains_law, simulate
 from tvlqg.spec.document import load_spec, load_spec_document
+from tvlqg.design import stationary
 from tvlqg.design.stationary import stationary_gains
 import cli_runner
 
@@ -399,10 +400,12 @@ def test_python_api_uses_the_same_limit(limit):
     assert info.value.field == "horizon" and "10000 steps" in info.value.reason
 
 
-def test_stationary_rounds_check_themselves(limit):
-    """Multiplicative noise: the stationary law by doubling the horizon, each round checked."""
+def test_stationary_rounds_check_themselves(limit, monkeypatch):
+    """The stationary law by doubling the horizon (where the direct solve gives none), each
+    round checked."""
+    monkeypatch.setattr(stationary, "_riccati_law", lambda p: None)
     p = make_problem(name="inf", horizon="infinite", A=[[0.5]], B={0: [[1.0]]}, Q=[[1.0]],
-                     R=[[1.0]], x0=[1.0], Bbar={0: [[0.1]]}, phi2=0.5)
+                     R=[[1.0]], x0=[1.0])
     limit(limits.stationary_work(1, 1, 0, 64).nbytes - 1)
     with pytest.raises(SpecError) as info:
         stationary_gains(p)

@@ -251,53 +251,87 @@ def _gains(sol, radius: float | None = None) -> Gains:
 
 
 RESIDUAL_MAX = 1e-10  # relative residual of the Riccati equation a direct solution must reach
+NEWTON_MAX = 60  # Newton steps at most (each one solves one Stein equation)
 
 
 def _riccati_law(p: Problem) -> Gains | None:
-    """The stationary law of an additive-noise problem (phi2 = 0) from the discrete algebraic
-    Riccati equation of the plant and its ring (scipy.linalg.solve_discrete_are on z), with the
-    affine term of the noise mean, or None where the direct solve does not give a stabilizing
-    solution to ``RESIDUAL_MAX`` (the doubling then decides, and says why if there is no law).
+    """The stationary law from the stationary Riccati equation on z = [x; u_{k-d..k-1}],
 
-    With G = R + B'SB, K = G^{-1} B'SA, F = A - BK and the noise mean w_z on z, the cost to go
-    z'Sz + 2 s'z + c has s = F'(S w_z + s) and the law u = -(K z + kappa) has
-    kappa = G^{-1} B'(S w_z + s) (the stationary point of eqs. (24)-(26) with their affine terms)."""
+        S = Q_z + A'SA + phi2 Ab'S Ab - H'G^{-1}H,  G = R + B'SB + phi2 Bb'S Bb,
+        H = B'SA + phi2 Bb'S Ab,  K = G^{-1} H,
+
+    solved directly: scipy.linalg.solve_discrete_are of the noise-free part gives a first law,
+    then Newton's method (Kleinman's iteration: the cost matrix of the current law by one Stein
+    equation, :func:`value_matrix`, then K = G^{-1} H) refines it to the rounding level and adds
+    the multiplicative noise; it converges from a mean-square stabilizing first law. The affine
+    part: the cost to go z'Sz + 2 s'z + c has s = F'(S w_z + s) + Fb' S rho_z and the law
+    u = -(K z + kappa) has kappa = G^{-1} (B'(S w_z + s) + Bb' S rho_z) (w_z, rho_z: the noise
+    mean and E[nu w] on z; F = A - BK, Fb = Ab - Bb K); the stationary point of eqs. (24)-(26)
+    with their affine terms. None where a step fails: a cost that does not see an unstable
+    mode (the stabilizing solution is not the limit of the recursion), no stabilizing solution,
+    a first law that the noise defeats, or a residual above ``RESIDUAL_MAX``; the doubling then
+    decides, and says why if there is no law."""
     import scipy.linalg  # noqa: PLC0415 (0.3 s, only a design needs it)
 
-    n, nz = p.n, p.n + p.d * p.m
+    n, m, d, nz = p.n, p.m, p.d, p.n + p.d * p.m
     limits.check("horizon", f"the stationary Riccati equation on the plant and its ring "
-                            f"(n = {n}, m = {p.m}, d = {p.d}: {nz} states) needs",
-                 limits.dare_work(n, p.m, p.d))
+                            f"(n = {n}, m = {m}, d = {d}: {nz} states) needs",
+                 limits.dare_work(n, m, d))
     if _undetectable(p):
-        return None  # the stabilizing solution is not the limit of the recursion
-    A, _, B, _ = augmented_system(p, 0)
+        return None
+    A, Ab, B, Bb = augmented_system(p, 0)
     Qz = np.zeros((nz, nz))
     Qz[:n, :n] = p.Q[0]
-    R = p.R[0]
+    R, phi2 = p.R[0], float(p.phi2[0])
+    noisy = phi2 != 0.0 and (bool(np.any(Ab)) or bool(np.any(Bb)))
     try:
         S = scipy.linalg.solve_discrete_are(A, B, Qz, R)
     except (np.linalg.LinAlgError, ValueError):
         return None
     if not np.all(np.isfinite(S)):
         return None
-    S = 0.5 * (S + S.T)
-    SB = S @ B
-    G = R + B.T @ SB
-    K = np.linalg.solve(G, SB.T @ A)
-    F = A - B @ K
-    residual = A.T @ S @ A - A.T @ SB @ K + Qz - S
-    if not (np.max(np.abs(residual)) <= RESIDUAL_MAX * max(1.0, np.max(np.abs(S)))
-            and np.max(np.abs(np.linalg.eigvals(F))) < 1.0 - MS_MARGIN):
+
+    def law(S):
+        SB, SBb = S @ B, S @ Bb
+        G = R + B.T @ SB + (phi2 * (Bb.T @ SBb) if noisy else 0.0)
+        H = SB.T @ A + (phi2 * (SBb.T @ Ab) if noisy else 0.0)
+        return G, H, np.linalg.solve(G, H)
+
+    def gains(K):
+        return Gains(Kx=K[np.newaxis, :, :n],
+                     Ku=K[:, n:].reshape(m, d, m).transpose(1, 0, 2)[np.newaxis],
+                     k_off=np.zeros((1, m)), omega_min_eig=np.zeros(1), J_opt=None)
+
+    G, H, K = law(0.5 * (S + S.T))
+    if noisy:
+        F, Fb = A - B @ K, Ab - Bb @ K
+        if not mean_square_test(F, Fb, phi2, n).stable:
+            return None  # the noise-free law is no start for Newton's method here
+    change = np.inf
+    for _ in range(NEWTON_MAX):
+        S = value_matrix(p, gains(K))
+        if not np.all(np.isfinite(S)):
+            return None
+        G, H, K_new = law(S)
+        step = np.max(np.abs(K_new - K)) / max(1.0, np.max(np.abs(K_new)))
+        K = K_new
+        if not (step > 4 * np.finfo(float).eps and step < change):
+            break
+        change = step
+    G, H, K = law(S)
+    residual = Qz + A.T @ S @ A - H.T @ K - S
+    if noisy:
+        residual += phi2 * (Ab.T @ S @ Ab)
+    if not np.max(np.abs(residual)) <= RESIDUAL_MAX * max(1.0, np.max(np.abs(S))):
         return None
-    wz = np.zeros(nz)
-    wz[:n] = p.w_mean[0]
-    Sw = S @ wz
-    s = np.linalg.solve(np.eye(nz) - F.T, F.T @ Sw)
-    kappa = np.linalg.solve(G, B.T @ (Sw + s))
-    m, d = p.m, p.d
-    Ku = K[:, n:].reshape(m, d, m).transpose(1, 0, 2)  # Ku[j] multiplies u_{k-d+j}
-    return Gains(Kx=K[np.newaxis, :, :n], Ku=Ku[np.newaxis], k_off=kappa[np.newaxis],
-                 omega_min_eig=np.linalg.eigvalsh(G)[:1], J_opt=None)
+    F, Fb = A - B @ K, Ab - Bb @ K
+    wz, rz = np.zeros(nz), np.zeros(nz)
+    wz[:n], rz[:n] = p.w_mean[0], p.rho[0]
+    Sw, Sr = S @ wz, S @ rz
+    s = np.linalg.solve(np.eye(nz) - F.T, F.T @ Sw + Fb.T @ Sr)
+    kappa = np.linalg.solve(G, B.T @ (Sw + s) + Bb.T @ Sr)
+    g = gains(K)
+    return replace(g, k_off=kappa[np.newaxis], omega_min_eig=np.linalg.eigvalsh(G)[:1])
 
 
 def _undetectable(p: Problem) -> bool:
@@ -317,13 +351,13 @@ def stationary_gains(p: Problem, tol: float = 1e-11, max_steps: int = 1 << 16,
                      start: int = 64, progress: bool = False) -> Gains:
     """Stationary law of the time-invariant problem ``p`` (its data at step 0), as Gains with T = 1
     and ``ms_radius`` set; SynthesisError with the reason if the plant has none (module doc).
-    Additive noise: the Riccati equation solved directly (:func:`_riccati_law`); otherwise, or
-    where that gives no stabilizing solution, the doubling of the horizon."""
+    The Riccati equation solved directly (:func:`_riccati_law`); where that gives no law, the
+    doubling of the horizon, which also explains a refusal."""
     base = p if p.steps == 1 else _freeze(p, 0)
-    direct = _riccati_law(base) if float(base.phi2[0]) == 0.0 else None
+    direct = _riccati_law(base)
     if direct is not None:
         F, Fb = closed_loop(base, direct)
-        verdict = mean_square_test(F, Fb, 0.0, base.n)
+        verdict = mean_square_test(F, Fb, float(base.phi2[0]), base.n)
         if verdict.stable:
             return replace(direct, ms_radius=verdict.radius)
     try:
