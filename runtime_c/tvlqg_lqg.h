@@ -16,10 +16,10 @@
  *   TVLQG_LQG_CONTROL_FIRST  u_k on xhat_{k|k-1} (seeds' pattern), then the predictor form
  *       xhat_{k+1|k} = A xhat + sum_i B_i u_{k-i} + w_mean + L_k (y - C_s xhat).
  * then u_k is pushed into the ring. A reading of sensor j is *used* at step k when j is on in
- * the schedule at k, its bit of `valid` is set and all its q_j values are finite; a scheduled
- * reading that is not used is *missing* (a NaN/Inf reading counts as missing): not an error, the
- * step succeeds and says so in its info word (TVLQG_LQG_INFO_*). Readings of sensors that are
- * off are never read. Two modes (the tables' `mode`):
+ * the schedule at k, its bit of `valid` is set, all its q_j values are finite and the gate keeps
+ * it; a scheduled reading that is not used is *missing* (a NaN/Inf reading or an outlier counts
+ * as missing): not an error, the step succeeds and says so in its info word (TVLQG_LQG_INFO_*).
+ * Readings of sensors that are off are never read. Two modes (the tables' `mode`):
  *   TVLQG_LQG_PRECOMPUTED  gains K_k (measure first) / L_k (control first) computed offline for
  *       the schedule, stored compactly: only the q_k columns of the sensors on at k (one flat
  *       array K, step k at K[K_off[k]], [n][q_k] row-major, columns in sensor order). A missing
@@ -31,11 +31,31 @@
  *       Pc = P C_r', S = C_r Pc + V_r (LDL', tvlqg_ldl.h);
  *       measure first: K = Pc S^{-1}, P_f = P - K Pc', P' = A P_f A' + W;
  *       control first: G = A Pc, L = G S^{-1}, P' = A P A' + W - L G'.
- * Past the horizon (k >= steps): policy TVLQG_LQG_PAST_ERROR returns TVLQG_ERR_PAST_HORIZON (u
- * zeros, nothing changes; tvlqg_lqg_sensors_next returns 0); TVLQG_LQG_PAST_HOLD uses the data
- * of step steps-1 (schedule included) and sets TVLQG_LQG_INFO_HOLD.
+ * A scheduled, valid, finite reading can still be dropped by the tables' innovation gate (gate
+ * != NULL, threshold gate[j] > 0): its normalized innovation squared
+ *   NIS_j = e_j' S_j^{-1} e_j,   e_j = y_j - C_j xhat,   S_j = C_j P C_j' + V_j
+ * (runtime mode: from the instance's P; precomputed mode: S_j^{-1} of the design stored per step)
+ * above gate[j] (the chi-square quantile with q_j degrees of freedom, computed offline) makes it
+ * an outlier: counted as missing (TVLQG_LQG_INFO_OUTLIER | MISSED [| DEGRADED]).
  *
- * No heap, no globals, no libm (finiteness is (v - v) == 0). Build with -ffp-contract=off.
+ * No latch-up: an estimate that is not finite or beyond the tables' bound (|xhat_i| > x_bound_i)
+ * is never kept. A corrected estimate out of range drops the step's correction (as if no reading
+ * had been used); a prediction out of range, a non-finite covariance or an estimate found out of
+ * range at the step's entry restarts from the prior (xhat = x0, P = P0); each sets
+ * TVLQG_LQG_INFO_RESET. Time never slips: every step on a valid instance advances k and pushes
+ * the input it output into the ring, also when it returns an error: then u_k = 0 (the documented
+ * fallback), the estimate is predicted with u_k = 0 and no reading (P' = A P A' + W) and info has
+ * TVLQG_LQG_INFO_FALLBACK. Only a NULL, never initialised or corrupted instance (magic word, check
+ * word of its pointers, ring head and the tables' modes are verified at the entry) is refused
+ * without any change.
+ *
+ * Past the horizon (k >= steps): policy TVLQG_LQG_PAST_ERROR returns TVLQG_ERR_PAST_HORIZON with
+ * the fallback (u = 0 pushed, k advances, the estimate is not propagated: no plant data;
+ * tvlqg_lqg_sensors_next returns 0); TVLQG_LQG_PAST_HOLD uses the data of step steps-1 (schedule
+ * included) and sets TVLQG_LQG_INFO_HOLD.
+ *
+ * No heap, no globals, no libm; finiteness from the exponent bits (tvlqg_lqg_guard.h, which
+ * refuses -ffast-math / -ffinite-math-only builds). Build with -ffp-contract=off.
  *
  * Table layouts (row-major; T = steps; a table marked "per step" has T copies if its bit is set
  * in `varying`, else one, and step k reads copy min(k, T-1) or 0; q = rows of all sensors):
@@ -49,31 +69,49 @@
  *   precomputed: K_off [T+1] (K_off[k+1] - K_off[k] = n q_k), K [K_off[T]]
  *   runtime:     v_cov: the blocks [q_j][q_j] of the sensors in order (sum q_j^2 values);
  *                W [n][n] per step; P0 [n][n]
+ *   x_bound [n], u_bound [m]: |xhat_i| and |u_past_i| allowed (NULL: finiteness only)
+ *   gate [sensors]: NIS thresholds, 0 = that sensor is not gated (NULL: no gate)
+ *   precomputed with a gate: S_off [T+1], S_inv [S_off[T]]: step k's S_j^{-1} of the gated
+ *                sensors on at k, in sensor order, each the packed lower triangle
+ *                (entry (a, b), a >= b, at a (a + 1) / 2 + b; q_j (q_j + 1) / 2 values)
  *
  * Operation order (mirrored by tvlqg.verify.golden.lqg; every sum starts at 0 and adds terms in
  * increasing index order, one rounding per multiply and per add):
- *   1. t = min(k, T-1); used rows r_0 < r_1 < ... of the used sensors (precomputed: column c_a
- *      of row r_a among the columns of the sensors on at t); e_a = y[r_a] - (sum_j C[r_a][j] xhat_j).
+ *   0. entry: xhat (and P) finite and |xhat_i| <= x_bound_i, else xhat = x0, P = P0 (RESET).
+ *   1. t = min(k, T-1); candidate rows r_0 < r_1 < ... of the sensors on, valid and finite
+ *      (precomputed: column c_a of row r_a among the columns of the sensors on at t);
+ *      e_a = y[r_a] - (sum_j C[r_a][j] xhat_j).
+ *   1b. gate, per candidate sensor j with gate[j] > 0 (rows a of j, local index 0..q_j-1):
+ *      precomputed: NIS = sum_a e_a (sum_b Si_ab e_b) with Si = S_inv's block;
+ *      runtime: Pc_ia = sum_l P_il C[r_a][l]; S_ab = (sum_i C[r_a][i] Pc_ib) + V_j[a][b] (a >= b);
+ *      tvlqg_ldl_factor (failure: TVLQG_ERR_SINGULAR), x = e_j, tvlqg_ldl_solve, NIS = sum_a e_a x_a.
+ *      NIS <= gate[j] keeps the sensor; the kept rows keep their order (and e_a its value).
  *   2. runtime mode with q_r > 0 rows: Pc_ia = sum_j P_ij C[r_a][j]; S_ab = sum_i C[r_a][i] Pc_ib
  *      (a >= b), then S_ab = S_ab + V_j[.][.] where rows a, b belong to the same sensor j;
  *      control first: G_ia = sum_j A_ij Pc_ja; tvlqg_ldl_factor of S; per state i: K_i. =
  *      Pc_i. (measure first) or G_i. (control first), then tvlqg_ldl_solve.
- *   3. measure first: xf_i = xhat_i + (sum_a K_i,a e_a) (xf = xhat if no row is used);
+ *   3. measure first: xf_i = xhat_i + (sum_a K_i,a e_a) (xf = xhat if no row is used); any xf_i
+ *      out of range: xf = xhat and no row is used (RESET);
  *      runtime: Pf_ij = P_ij - (sum_a K_ia Pc_ja) for i >= j, mirrored (Pf = P if none).
  *      control first: xf = xhat.
  *   4. u_i = -(((sum_j Kx[t][i][j] xf_j) + sum_{j,b} Ku[t][j][i][b] ring_j[b]) + k_off[t][i])
  *      (one accumulator; ring_j = physical row (head + j) mod d = u_{k-d+j}; k_off added if
- *      present).
+ *      present). Any u_i not finite: TVLQG_ERR_NONFINITE_RESULT (fallback).
  *   5. bu_i = sum over delays s (increasing), b: B[s][i][b] u_{k-delays[s]}[b] (one
  *      accumulator; delay 0 is u_k, delay i >= 1 the ring row (head + d - i) mod d);
  *      xn_i = ((sum_j A_ij xf_j) + bu_i) [+ w_mean_i] [control first with rows: + sum_a K_ia e_a].
+ *      Control first with rows and any xn_i out of range: xn again without the rows (RESET);
+ *      still (or else) out of range: xn = x0, P' = P0 (RESET), step 6 skipped.
  *   6. runtime: T1_lj = sum_c X_lc A_jc with X = Pf (measure first) or P (control first);
  *      Pn_ij = (sum_l A_il T1_lj) + W_ij, control first with rows: Pn_ij = Pn_ij - sum_a K_ia
- *      G_ja; for i >= j, mirrored.
- *   7. u, xn, Pn finite, else TVLQG_ERR_NONFINITE_RESULT; commit: xhat = xn, P = Pn, u_k over
- *      the ring's oldest row, head = (head + 1) mod d, k += 1 (saturating).
- * Statuses are those of tvlqg_status.h. On an error status nothing changes, u_out is all zeros
- * (once the instance is initialised) and info is 0.
+ *      G_ja; for i >= j, mirrored. Any Pn_ij not finite: xn = x0, Pn = P0 (RESET).
+ *   7. commit: xhat = xn, P = Pn, u_k over the ring's oldest row, head = (head + 1) mod d,
+ *      k += 1 (saturating).
+ *   Fallback (an error status on a valid instance): u = 0; xn from step 5 with xf = xhat, u_k = 0
+ *   and no rows, Pn from step 6 with X = P and no rows (out of range or not finite: x0, P0);
+ *   TVLQG_ERR_SINGULAR restarts from the prior directly (xn = x0, Pn = P0); then step 7.
+ * Statuses are those of tvlqg_status.h. u_out is all zeros on every error status once the
+ * instance's sizes are known (a NULL, never initialised or corrupted instance: not written).
  */
 #ifndef TVLQG_LQG_H
 #define TVLQG_LQG_H
@@ -81,6 +119,7 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "tvlqg_lqg_guard.h"
 #include "tvlqg_status.h"
 
 #ifdef __cplusplus
@@ -88,7 +127,7 @@ extern "C" {
 #endif
 
 /** Interface version; generated code checks it at compile time. */
-#define TVLQG_LQG_API_VERSION 1
+#define TVLQG_LQG_API_VERSION 2
 #define TVLQG_LQG_MAX_SENSORS 32U
 #define TVLQG_LQG_MAX_INPUTS 32U
 
@@ -115,6 +154,14 @@ extern "C" {
 #define TVLQG_LQG_INFO_DEGRADED  (1U << 1) /**< precomputed mode: so its gain columns were skipped */
 #define TVLQG_LQG_INFO_NONFINITE (1U << 2) /**< a scheduled, valid reading had a NaN/Inf value */
 #define TVLQG_LQG_INFO_HOLD      (1U << 3) /**< past the horizon, the last step's data were used */
+#define TVLQG_LQG_INFO_OUTLIER   (1U << 4) /**< the gate dropped a reading (counted as missed) */
+#define TVLQG_LQG_INFO_RESET     (1U << 5) /**< an estimate out of range or not finite was reset
+                                                (correction dropped, or the prior x0, P0) */
+#define TVLQG_LQG_INFO_FALLBACK  (1U << 6) /**< with an error status: u_k = 0 was output and
+                                                pushed, the estimate predicted without readings */
+
+/** Value of the instance's magic word after a successful init (0 after a failed one). */
+#define TVLQG_LQG_MAGIC 0x6C716732UL
 
 /** Work buffer length (scalars) of the step; q = rows of all sensors. */
 #define TVLQG_LQG_WORK_PRECOMPUTED(n, q, m) ((q) + 2U * (n) + (m))
@@ -150,6 +197,11 @@ typedef struct {
     const float *v_cov;          /**< sensor noise blocks (runtime) */
     const float *W;              /**< [n][n] per step (runtime) */
     const float *P0;             /**< [n][n] initial covariance (runtime) */
+    const float *x_bound;        /**< [n] largest |xhat_i| kept (NULL: finiteness only) */
+    const float *u_bound;        /**< [m] largest |u_past_i| accepted by init (NULL: finite) */
+    const float *gate;           /**< [sensors] NIS thresholds, 0 = not gated (NULL: no gate) */
+    const uint32_t *S_off;       /**< [T+1] (precomputed with a gate) */
+    const float *S_inv;          /**< [S_off[T]] packed S_j^{-1} blocks (precomputed, gate) */
 } tvlqg_lqg_tables_f32;
 
 /** Constant tables (double build); fields as in tvlqg_lqg_tables_f32. */
@@ -179,10 +231,16 @@ typedef struct {
     const double *v_cov;
     const double *W;
     const double *P0;
+    const double *x_bound;
+    const double *u_bound;
+    const double *gate;
+    const uint32_t *S_off;
+    const double *S_inv;
 } tvlqg_lqg_tables_f64;
 
 /** Instance (float build), caller-owned, as are its buffers. Do not copy an initialised
- *  instance (its buffers may live in the enclosing generated struct). */
+ *  instance (its buffers may live in the enclosing generated struct; the check word covers the
+ *  pointers). */
 typedef struct {
     const tvlqg_lqg_tables_f32 *tab; /**< NULL until a successful init */
     float *u_hist;                   /**< [d][m] ring (NULL if d = 0) */
@@ -192,6 +250,8 @@ typedef struct {
     uint32_t *idx;                   /**< TVLQG_LQG_INDEX(rows) indices */
     uint32_t head;                   /**< ring row of the oldest input u_{k-d} */
     uint32_t k;                      /**< index of the next step */
+    uint32_t magic;                  /**< TVLQG_LQG_MAGIC after a successful init */
+    uint32_t seal;                   /**< check word of tab and the buffer pointers */
 } tvlqg_lqg_f32;
 
 /** Instance (double build); fields as in tvlqg_lqg_f32. */
@@ -204,22 +264,37 @@ typedef struct {
     uint32_t *idx;
     uint32_t head;
     uint32_t k;
+    uint32_t magic;
+    uint32_t seal;
 } tvlqg_lqg_f64;
 
 /**
- * @brief Initialise: xhat = x0, P = P0 (runtime mode), ring = u_past, k = 0; validates the tables.
- * @param[out] s      instance (its tables pointer is NULL after a failure)
+ * @brief Initialise: xhat = x0, P = P0 (runtime mode), ring = u_past, k = 0; validates the tables
+ *        (sizes, modes, delays, sensor rows, schedule bits, gain and gate offsets; x0, u_past,
+ *        P0, the bounds and the gate thresholds finite, x0 and u_past within their bounds).
+ * @param[out] s      instance (magic 0 and tables pointer NULL after a failure)
  * @param[in]  tab    tables
  * @param[in]  u_hist caller buffer of d*m scalars (may be NULL iff d == 0)
  * @param[in]  xhat   caller buffer of n scalars
  * @param[in]  P      caller buffer of n*n scalars (runtime mode; may be NULL in precomputed)
  * @param[in]  work   caller buffer of TVLQG_LQG_WORK_PRECOMPUTED/RUNTIME(n, rows, m) scalars
- * @param[in]  idx    caller buffer of TVLQG_LQG_INDEX(rows) indices (may be NULL iff rows == 0)
+ * @param[in]  idx    caller buffer of TVLQG_LQG_INDEX(rows) indices
  * @return TVLQG_OK, TVLQG_ERR_NULL or TVLQG_ERR_CONFIG
  */
 tvlqg_status tvlqg_lqg_init_f32(tvlqg_lqg_f32 *s, const tvlqg_lqg_tables_f32 *tab,
                                 float *u_hist, float *xhat, float *P, float *work,
                                 uint32_t *idx);
+
+/**
+ * @brief tvlqg_lqg_init_f32 from another start: the initial estimate x0 [n] and the inputs
+ *        u_past [d][m] (row 0 = u_{-d}) given by the caller (NULL: the tables').
+ * @return as tvlqg_lqg_init_f32, and TVLQG_ERR_NONFINITE_ARG (a NaN or infinite entry of x0 or
+ *         u_past) or TVLQG_ERR_LQG_RANGE (|x0_i| > x_bound_i or |u_past_i| > u_bound_i); after
+ *         any error the instance is not initialised
+ */
+tvlqg_status tvlqg_lqg_init_with_f32(tvlqg_lqg_f32 *s, const tvlqg_lqg_tables_f32 *tab,
+                                     float *u_hist, float *xhat, float *P, float *work,
+                                     uint32_t *idx, const float *x0, const float *u_past);
 
 /**
  * @brief One step k: the used readings into the estimate, u_k, the prediction, the ring push.
@@ -228,10 +303,12 @@ tvlqg_status tvlqg_lqg_init_f32(tvlqg_lqg_f32 *s, const tvlqg_lqg_tables_f32 *ta
  *                       off or not valid are not read; may be NULL if no reading is valid)
  * @param[in]     valid  bit j set = sensor j's reading arrived
  * @param[out]    u_out  [m] u_k; all zeros on an error
- * @param[out]    info   TVLQG_LQG_INFO_* bits of the step (may be NULL); 0 on an error
- * @return TVLQG_OK; TVLQG_ERR_NULL; TVLQG_ERR_NOT_INITIALIZED; TVLQG_ERR_PAST_HORIZON;
- *         TVLQG_ERR_MASK (bits of sensors that do not exist); TVLQG_ERR_SINGULAR (runtime);
- *         TVLQG_ERR_NONFINITE_RESULT. On an error the instance is unchanged.
+ * @param[out]    info   TVLQG_LQG_INFO_* bits of the step (may be NULL)
+ * @return TVLQG_OK; or, with the fallback (u = 0 pushed, k advances, info FALLBACK):
+ *         TVLQG_ERR_NULL (u_out NULL, or y NULL while a reading is valid), TVLQG_ERR_MASK (bits
+ *         of sensors that do not exist), TVLQG_ERR_PAST_HORIZON, TVLQG_ERR_SINGULAR (runtime),
+ *         TVLQG_ERR_NONFINITE_RESULT (u overflowed); or, with no change at all: TVLQG_ERR_NULL
+ *         (s NULL), TVLQG_ERR_NOT_INITIALIZED (magic word), TVLQG_ERR_LQG_CORRUPT.
  */
 tvlqg_status tvlqg_lqg_step_f32(tvlqg_lqg_f32 *s, const float *y, uint32_t valid,
                                 float *u_out, uint32_t *info);
@@ -243,10 +320,19 @@ tvlqg_status tvlqg_lqg_step_f32(tvlqg_lqg_f32 *s, const float *y, uint32_t valid
  */
 uint32_t tvlqg_lqg_sensors_next_f32(const tvlqg_lqg_f32 *s);
 
+/** @brief The index k of the next step (steps taken since init); 0 if s is NULL or not
+ *         initialised. */
+uint32_t tvlqg_lqg_step_index_f32(const tvlqg_lqg_f32 *s);
+
 /** @brief Double build of tvlqg_lqg_init_f32. */
 tvlqg_status tvlqg_lqg_init_f64(tvlqg_lqg_f64 *s, const tvlqg_lqg_tables_f64 *tab,
                                 double *u_hist, double *xhat, double *P, double *work,
                                 uint32_t *idx);
+
+/** @brief Double build of tvlqg_lqg_init_with_f32. */
+tvlqg_status tvlqg_lqg_init_with_f64(tvlqg_lqg_f64 *s, const tvlqg_lqg_tables_f64 *tab,
+                                     double *u_hist, double *xhat, double *P, double *work,
+                                     uint32_t *idx, const double *x0, const double *u_past);
 
 /** @brief Double build of tvlqg_lqg_step_f32. */
 tvlqg_status tvlqg_lqg_step_f64(tvlqg_lqg_f64 *s, const double *y, uint32_t valid,
@@ -254,6 +340,9 @@ tvlqg_status tvlqg_lqg_step_f64(tvlqg_lqg_f64 *s, const double *y, uint32_t vali
 
 /** @brief Double build of tvlqg_lqg_sensors_next_f32. */
 uint32_t tvlqg_lqg_sensors_next_f64(const tvlqg_lqg_f64 *s);
+
+/** @brief Double build of tvlqg_lqg_step_index_f32. */
+uint32_t tvlqg_lqg_step_index_f64(const tvlqg_lqg_f64 *s);
 
 #ifdef __cplusplus
 }

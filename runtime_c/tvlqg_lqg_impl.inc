@@ -1,15 +1,17 @@
 /*
- * tvlqg_lqg_impl.inc: the body of the scheduled LQG runtime (init, step, sensors_next), written
- * once for both scalar builds (see tvlqg_lqg.h for the equations, layouts and the operation
- * order). Included by tvlqg_lqg_f32.c and tvlqg_lqg_f64.c after they define
+ * tvlqg_lqg_impl.inc: the body of the scheduled LQG runtime (init, step, sensors_next,
+ * step_index), written once for both scalar builds (see tvlqg_lqg.h for the equations, layouts,
+ * the operation order and what every status leaves behind). Included by tvlqg_lqg_f32.c and
+ * tvlqg_lqg_f64.c after they define
  *   TVLQG_T           the scalar type (float or double)
  *   TVLQG_FN(x)       the name suffix (x##_f32 or x##_f64)
  *   TVLQG_LQG_TABLES  the tables struct, TVLQG_LQG the instance.
  * The LDL' factorisation and solve are the shared kernel of tvlqg_ldl.h. No libm: finiteness is
- * (v - v) == 0, false exactly for NaN and +-Inf (do not build with -ffast-math).
+ * read from the exponent bits (tvlqg_lqg_finite_f32/_f64 of tvlqg_lqg_guard.h), range checks are
+ * comparisons of finite values only.
  */
 
-#define TVLQG_IS_FINITE(v) (((v) - (v)) == (TVLQG_T)0)
+#define TVLQG_IS_FINITE(v) TVLQG_FN(tvlqg_lqg_finite)(v)
 
 static void TVLQG_FN(tvlqg_lqg_zero)(TVLQG_T *dst, uint32_t count)
 {
@@ -54,9 +56,91 @@ static uint32_t TVLQG_FN(tvlqg_lqg_rows_of)(const TVLQG_LQG_TABLES *tab, uint32_
     return q;
 }
 
+/* Values of a packed lower triangle of order q. */
+static uint32_t TVLQG_FN(tvlqg_lqg_tri)(uint32_t q)
+{
+    return q * (q + 1U) / 2U;
+}
+
+/* The sensors with a gate threshold > 0. */
+static uint32_t TVLQG_FN(tvlqg_lqg_gated)(const TVLQG_LQG_TABLES *tab)
+{
+    uint32_t j, mask = 0U;
+    if (tab->gate == NULL) {
+        return 0U;
+    }
+    for (j = 0U; j < tab->sensors; ++j) {
+        if (tab->gate[j] > (TVLQG_T)0) {
+            mask |= (uint32_t)1U << j;
+        }
+    }
+    return mask;
+}
+
+/* Values of S_inv of the gated sensors in mask (precomputed mode). */
+static uint32_t TVLQG_FN(tvlqg_lqg_gate_values)(const TVLQG_LQG_TABLES *tab, uint32_t mask)
+{
+    uint32_t j, count = 0U;
+    for (j = 0U; j < tab->sensors; ++j) {
+        if (((mask >> j) & 1U) != 0U) {
+            count += TVLQG_FN(tvlqg_lqg_tri)((uint32_t)tab->sensor_row[j + 1U]
+                                             - (uint32_t)tab->sensor_row[j]);
+        }
+    }
+    return count;
+}
+
+/* v finite and, with a bound, -bound <= v <= bound. */
+static int TVLQG_FN(tvlqg_lqg_in_range)(TVLQG_T v, const TVLQG_T *bound, uint32_t i)
+{
+    if (!TVLQG_IS_FINITE(v)) {
+        return 0;
+    }
+    return bound == NULL || (v <= bound[i] && v >= -bound[i]);
+}
+
+static int TVLQG_FN(tvlqg_lqg_vector_ok)(const TVLQG_T *v, uint32_t count, const TVLQG_T *bound)
+{
+    uint32_t i;
+    for (i = 0U; i < count; ++i) {
+        if (!TVLQG_FN(tvlqg_lqg_in_range)(v[i], bound, i)) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* Every entry finite and > 0 (bounds) or >= 0 (gate thresholds); NULL is fine. */
+static int TVLQG_FN(tvlqg_lqg_limits_ok)(const TVLQG_T *v, uint32_t count, int zero_ok)
+{
+    uint32_t i;
+    if (v == NULL) {
+        return 1;
+    }
+    for (i = 0U; i < count; ++i) {
+        if (!TVLQG_IS_FINITE(v[i]) || v[i] < (TVLQG_T)0 || (!zero_ok && !(v[i] > (TVLQG_T)0))) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* A start value: TVLQG_OK, TVLQG_ERR_NONFINITE_ARG or TVLQG_ERR_LQG_RANGE. */
+static tvlqg_status TVLQG_FN(tvlqg_lqg_start_ok)(const TVLQG_T *v, uint32_t count,
+                                                 const TVLQG_T *bound)
+{
+    uint32_t i;
+    for (i = 0U; i < count; ++i) {
+        if (!TVLQG_IS_FINITE(v[i])) {
+            return TVLQG_ERR_NONFINITE_ARG;
+        }
+    }
+    return TVLQG_FN(tvlqg_lqg_vector_ok)(v, count, bound) ? TVLQG_OK : TVLQG_ERR_LQG_RANGE;
+}
+
 static tvlqg_status TVLQG_FN(tvlqg_lqg_check)(const TVLQG_LQG_TABLES *tab)
 {
-    uint32_t i, t;
+    uint32_t i, t, gated;
     if (tab->n == 0U || tab->m == 0U || tab->steps == 0U || tab->sensors == 0U
         || tab->sensors > TVLQG_LQG_MAX_SENSORS || tab->rows == 0U
         || tab->sched == NULL || tab->sensor_row == NULL || tab->Kx == NULL || tab->A == NULL
@@ -87,6 +171,23 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_check)(const TVLQG_LQG_TABLES *tab)
             return TVLQG_ERR_CONFIG;
         }
     }
+    if (!TVLQG_FN(tvlqg_lqg_limits_ok)(tab->x_bound, tab->n, 0)
+        || !TVLQG_FN(tvlqg_lqg_limits_ok)(tab->u_bound, tab->m, 0)
+        || !TVLQG_FN(tvlqg_lqg_limits_ok)(tab->gate, tab->sensors, 1)
+        || TVLQG_FN(tvlqg_lqg_start_ok)(tab->x0, tab->n, tab->x_bound) != TVLQG_OK
+        || (tab->d > 0U && TVLQG_FN(tvlqg_lqg_start_ok)(tab->u_past, tab->d * tab->m,
+                                                        NULL) != TVLQG_OK)) {
+        return TVLQG_ERR_CONFIG;
+    }
+    if (tab->d > 0U && tab->u_bound != NULL) { /* u_past[j][i] within u_bound[i] */
+        for (i = 0U; i < tab->d; ++i) {
+            if (!TVLQG_FN(tvlqg_lqg_vector_ok)(tab->u_past + (size_t)i * tab->m, tab->m,
+                                               tab->u_bound)) {
+                return TVLQG_ERR_CONFIG;
+            }
+        }
+    }
+    gated = TVLQG_FN(tvlqg_lqg_gated)(tab);
     if (tab->mode == TVLQG_LQG_PRECOMPUTED) {
         if (tab->K_off == NULL || tab->K_off[0] != 0U
             || (tab->K == NULL && tab->K_off[tab->steps] != 0U)) {
@@ -99,9 +200,27 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_check)(const TVLQG_LQG_TABLES *tab)
                 return TVLQG_ERR_CONFIG;
             }
         }
+        if (gated != 0U) {
+            if (tab->S_off == NULL || tab->S_off[0] != 0U
+                || (tab->S_inv == NULL && tab->S_off[tab->steps] != 0U)) {
+                return TVLQG_ERR_CONFIG;
+            }
+            for (t = 0U; t < tab->steps; ++t) {
+                const uint32_t c = TVLQG_FN(tvlqg_lqg_gate_values)(
+                    tab, TVLQG_FN(tvlqg_lqg_on)(tab, t) & gated);
+                if (tab->S_off[t + 1U] < tab->S_off[t] || tab->S_off[t + 1U] - tab->S_off[t] != c) {
+                    return TVLQG_ERR_CONFIG;
+                }
+            }
+        }
     } else if (tab->mode == TVLQG_LQG_RUNTIME) {
         if (tab->v_cov == NULL || tab->W == NULL || tab->P0 == NULL) {
             return TVLQG_ERR_CONFIG;
+        }
+        for (i = 0U; i < tab->n * tab->n; ++i) {
+            if (!TVLQG_IS_FINITE(tab->P0[i])) {
+                return TVLQG_ERR_CONFIG;
+            }
         }
     } else {
         return TVLQG_ERR_CONFIG;
@@ -109,9 +228,60 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_check)(const TVLQG_LQG_TABLES *tab)
     return TVLQG_OK;
 }
 
-tvlqg_status TVLQG_FN(tvlqg_lqg_init)(TVLQG_LQG *s, const TVLQG_LQG_TABLES *tab,
-                                      TVLQG_T *u_hist, TVLQG_T *xhat, TVLQG_T *P,
-                                      TVLQG_T *work, uint32_t *idx)
+/* FNV-1a over the bytes of the pointers of s: the check word the step verifies. */
+static uint32_t TVLQG_FN(tvlqg_lqg_mix)(uint32_t h, const void *p, size_t size)
+{
+    const unsigned char *b = (const unsigned char *)p;
+    size_t i;
+    for (i = 0U; i < size; ++i) {
+        h = (uint32_t)((h ^ (uint32_t)b[i]) * 16777619UL);
+    }
+    return h;
+}
+
+static uint32_t TVLQG_FN(tvlqg_lqg_seal)(const TVLQG_LQG *s)
+{
+    uint32_t h = (uint32_t)(2166136261UL ^ TVLQG_LQG_MAGIC);
+    h = TVLQG_FN(tvlqg_lqg_mix)(h, &s->tab, sizeof s->tab);
+    h = TVLQG_FN(tvlqg_lqg_mix)(h, &s->u_hist, sizeof s->u_hist);
+    h = TVLQG_FN(tvlqg_lqg_mix)(h, &s->xhat, sizeof s->xhat);
+    h = TVLQG_FN(tvlqg_lqg_mix)(h, &s->P, sizeof s->P);
+    h = TVLQG_FN(tvlqg_lqg_mix)(h, &s->work, sizeof s->work);
+    h = TVLQG_FN(tvlqg_lqg_mix)(h, &s->idx, sizeof s->idx);
+    return h;
+}
+
+/* Initialised (magic word) and sound: the check word matches, the tables' modes and sizes and
+   the ring head are in range, so no index read from the instance can leave its buffers. */
+static int TVLQG_FN(tvlqg_lqg_live)(const TVLQG_LQG *s)
+{
+    return s != NULL && s->magic == TVLQG_LQG_MAGIC;
+}
+
+static int TVLQG_FN(tvlqg_lqg_sound)(const TVLQG_LQG *s)
+{
+    const TVLQG_LQG_TABLES *tab = s->tab;
+    if (tab == NULL || s->seal != TVLQG_FN(tvlqg_lqg_seal)(s) || s->xhat == NULL
+        || s->work == NULL || s->idx == NULL) {
+        return 0;
+    }
+    if (tab->mode > TVLQG_LQG_RUNTIME || tab->information > TVLQG_LQG_CONTROL_FIRST
+        || tab->past_horizon > TVLQG_LQG_PAST_HOLD || tab->sensors == 0U
+        || tab->sensors > TVLQG_LQG_MAX_SENSORS || tab->n == 0U || tab->m == 0U
+        || tab->steps == 0U) {
+        return 0;
+    }
+    if ((tab->d == 0U) ? (s->head != 0U || s->u_hist != NULL)
+                       : (s->head >= tab->d || s->u_hist == NULL)) {
+        return 0;
+    }
+    return tab->mode != TVLQG_LQG_RUNTIME || s->P != NULL;
+}
+
+tvlqg_status TVLQG_FN(tvlqg_lqg_init_with)(TVLQG_LQG *s, const TVLQG_LQG_TABLES *tab,
+                                           TVLQG_T *u_hist, TVLQG_T *xhat, TVLQG_T *P,
+                                           TVLQG_T *work, uint32_t *idx, const TVLQG_T *x0,
+                                           const TVLQG_T *u_past)
 {
     tvlqg_status status;
     uint32_t i;
@@ -128,6 +298,8 @@ tvlqg_status TVLQG_FN(tvlqg_lqg_init)(TVLQG_LQG *s, const TVLQG_LQG_TABLES *tab,
     s->idx = NULL;
     s->head = 0U;
     s->k = 0U;
+    s->magic = 0U;
+    s->seal = 0U;
     if (tab == NULL || xhat == NULL || work == NULL) {
         return TVLQG_ERR_NULL;
     }
@@ -138,11 +310,30 @@ tvlqg_status TVLQG_FN(tvlqg_lqg_init)(TVLQG_LQG *s, const TVLQG_LQG_TABLES *tab,
     if ((tab->d > 0U && u_hist == NULL) || idx == NULL || (runtime && P == NULL)) {
         return TVLQG_ERR_NULL;
     }
+    if (x0 != NULL) {
+        status = TVLQG_FN(tvlqg_lqg_start_ok)(x0, tab->n, tab->x_bound);
+        if (status != TVLQG_OK) {
+            return status;
+        }
+    } else {
+        x0 = tab->x0;
+    }
+    if (u_past != NULL && tab->d > 0U) {
+        for (i = 0U; i < tab->d; ++i) {
+            status = TVLQG_FN(tvlqg_lqg_start_ok)(u_past + (size_t)i * tab->m, tab->m,
+                                                  tab->u_bound);
+            if (status != TVLQG_OK) {
+                return status;
+            }
+        }
+    } else {
+        u_past = tab->u_past;
+    }
     for (i = 0U; i < tab->n; ++i) {
-        xhat[i] = tab->x0[i];
+        xhat[i] = x0[i];
     }
     for (i = 0U; i < tab->d * tab->m; ++i) {
-        u_hist[i] = tab->u_past[i];
+        u_hist[i] = u_past[i];
     }
     if (runtime) {
         for (i = 0U; i < tab->n * tab->n; ++i) {
@@ -155,13 +346,22 @@ tvlqg_status TVLQG_FN(tvlqg_lqg_init)(TVLQG_LQG *s, const TVLQG_LQG_TABLES *tab,
     s->work = work;
     s->idx = idx;
     s->tab = tab;
+    s->seal = TVLQG_FN(tvlqg_lqg_seal)(s);
+    s->magic = TVLQG_LQG_MAGIC;
     return TVLQG_OK;
+}
+
+tvlqg_status TVLQG_FN(tvlqg_lqg_init)(TVLQG_LQG *s, const TVLQG_LQG_TABLES *tab,
+                                      TVLQG_T *u_hist, TVLQG_T *xhat, TVLQG_T *P,
+                                      TVLQG_T *work, uint32_t *idx)
+{
+    return TVLQG_FN(tvlqg_lqg_init_with)(s, tab, u_hist, xhat, P, work, idx, NULL, NULL);
 }
 
 uint32_t TVLQG_FN(tvlqg_lqg_sensors_next)(const TVLQG_LQG *s)
 {
     const TVLQG_LQG_TABLES *tab;
-    if (s == NULL || s->tab == NULL) {
+    if (!TVLQG_FN(tvlqg_lqg_live)(s) || !TVLQG_FN(tvlqg_lqg_sound)(s)) {
         return 0U;
     }
     tab = s->tab;
@@ -170,6 +370,11 @@ uint32_t TVLQG_FN(tvlqg_lqg_sensors_next)(const TVLQG_LQG *s)
                ? TVLQG_FN(tvlqg_lqg_on)(tab, tab->steps - 1U) : 0U;
     }
     return TVLQG_FN(tvlqg_lqg_on)(tab, s->k);
+}
+
+uint32_t TVLQG_FN(tvlqg_lqg_step_index)(const TVLQG_LQG *s)
+{
+    return TVLQG_FN(tvlqg_lqg_live)(s) ? s->k : 0U;
 }
 
 /* Step 2 of the file doc (runtime mode, q > 0 used rows): Pc, S (factored), G (control first)
@@ -243,22 +448,300 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_gain)(const TVLQG_LQG *s, const TVLQG_T *
     return TVLQG_OK;
 }
 
-/* Steps 1-7 of the file doc; commits into s only on TVLQG_OK (then *flags = the info bits). */
+/* The pieces of one step: the plant data of step t and the work buffer's parts. */
+typedef struct {
+    const TVLQG_T *A, *B, *wm, *W, *Kt;
+    TVLQG_T *e, *xf, *xn, *Pc, *S, *K, *G, *T1, *Pf, *Pn;
+    uint32_t q;   /* rows used */
+    uint32_t col; /* columns of the step's stored gain (precomputed) */
+} TVLQG_FN(tvlqg_lqg_parts);
+
+/* sum_a K_i,a e_a of the used rows: K[i*q + a] (runtime) or Kt[i*col + cols[a]] (precomputed) */
+static TVLQG_T TVLQG_FN(tvlqg_lqg_correction)(const TVLQG_LQG *s,
+                                              const TVLQG_FN(tvlqg_lqg_parts) *c, uint32_t i)
+{
+    const uint32_t *cols = s->idx + s->tab->rows;
+    TVLQG_T acc = (TVLQG_T)0;
+    uint32_t a;
+    for (a = 0U; a < c->q; ++a) {
+        const TVLQG_T g = (s->tab->mode == TVLQG_LQG_RUNTIME)
+                          ? c->K[(size_t)i * c->q + a] : c->Kt[(size_t)i * c->col + cols[a]];
+        acc += g * c->e[a];
+    }
+    return acc;
+}
+
+/* Step 5 into c->xn from the estimate x and u_k = u, with the rows' correction if with_rows;
+   1 if every xn_i is finite and within x_bound. */
+static int TVLQG_FN(tvlqg_lqg_predict)(const TVLQG_LQG *s, const TVLQG_FN(tvlqg_lqg_parts) *c,
+                                       const TVLQG_T *x, const TVLQG_T *u, int with_rows)
+{
+    const TVLQG_LQG_TABLES *tab = s->tab;
+    const uint32_t n = tab->n, m = tab->m, d = tab->d;
+    uint32_t i, j, b, del;
+    for (i = 0U; i < n; ++i) {
+        TVLQG_T ax = (TVLQG_T)0, bu = (TVLQG_T)0, v;
+        for (j = 0U; j < n; ++j) {
+            ax += c->A[(size_t)i * n + j] * x[j];
+        }
+        for (del = 0U; del < tab->n_delays; ++del) {
+            const uint32_t lag = tab->delays[del];
+            const TVLQG_T *Bs = c->B + ((size_t)del * n + i) * m;
+            const TVLQG_T *us = (lag == 0U) ? u
+                                : s->u_hist + (size_t)((s->head + d - lag) % d) * m;
+            for (b = 0U; b < m; ++b) {
+                bu += Bs[b] * us[b];
+            }
+        }
+        v = ax + bu;
+        if (c->wm != NULL) {
+            v = v + c->wm[i];
+        }
+        if (with_rows) {
+            v = v + TVLQG_FN(tvlqg_lqg_correction)(s, c, i);
+        }
+        c->xn[i] = v;
+    }
+    return TVLQG_FN(tvlqg_lqg_vector_ok)(c->xn, n, tab->x_bound);
+}
+
+/* Step 6 into c->Pn from X (Pf or P), minus K G' if with_rows; 1 if every entry is finite. */
+static int TVLQG_FN(tvlqg_lqg_cov_predict)(const TVLQG_LQG *s,
+                                           const TVLQG_FN(tvlqg_lqg_parts) *c, const TVLQG_T *X,
+                                           int with_rows)
+{
+    const uint32_t n = s->tab->n;
+    uint32_t i, j, l, a;
+    int ok = 1;
+    for (i = 0U; i < n; ++i) {
+        for (j = 0U; j < n; ++j) {
+            TVLQG_T acc = (TVLQG_T)0;
+            for (l = 0U; l < n; ++l) {
+                acc += X[(size_t)i * n + l] * c->A[(size_t)j * n + l];
+            }
+            c->T1[(size_t)i * n + j] = acc;
+        }
+    }
+    for (i = 0U; i < n; ++i) {
+        for (j = 0U; j <= i; ++j) {
+            TVLQG_T acc = (TVLQG_T)0, v;
+            for (l = 0U; l < n; ++l) {
+                acc += c->A[(size_t)i * n + l] * c->T1[(size_t)l * n + j];
+            }
+            v = acc + c->W[(size_t)i * n + j];
+            if (with_rows) {
+                TVLQG_T kg = (TVLQG_T)0;
+                for (a = 0U; a < c->q; ++a) {
+                    kg += c->K[(size_t)i * c->q + a] * c->G[(size_t)j * c->q + a];
+                }
+                v = v - kg;
+            }
+            if (!TVLQG_IS_FINITE(v)) {
+                ok = 0;
+            }
+            c->Pn[(size_t)i * n + j] = v;
+            c->Pn[(size_t)j * n + i] = v;
+        }
+    }
+    return ok;
+}
+
+/* The prior: x = x0 and (runtime mode) P = P0. */
+static void TVLQG_FN(tvlqg_lqg_prior)(const TVLQG_LQG *s, TVLQG_T *x, TVLQG_T *P)
+{
+    const TVLQG_LQG_TABLES *tab = s->tab;
+    uint32_t i;
+    for (i = 0U; i < tab->n; ++i) {
+        x[i] = tab->x0[i];
+    }
+    if (tab->mode == TVLQG_LQG_RUNTIME) {
+        for (i = 0U; i < tab->n * tab->n; ++i) {
+            P[i] = tab->P0[i];
+        }
+    }
+}
+
+/* The estimate at the step's entry: xhat in range and (runtime mode) P finite. */
+static int TVLQG_FN(tvlqg_lqg_estimate_ok)(const TVLQG_LQG *s)
+{
+    const TVLQG_LQG_TABLES *tab = s->tab;
+    uint32_t i;
+    if (!TVLQG_FN(tvlqg_lqg_vector_ok)(s->xhat, tab->n, tab->x_bound)) {
+        return 0;
+    }
+    if (tab->mode == TVLQG_LQG_RUNTIME) {
+        for (i = 0U; i < tab->n * tab->n; ++i) {
+            if (!TVLQG_IS_FINITE(s->P[i])) {
+                return 0;
+            }
+        }
+    }
+    return 1;
+}
+
+/* u_k over the ring's oldest row, head and k advance (k saturating). */
+static void TVLQG_FN(tvlqg_lqg_tick)(TVLQG_LQG *s, const TVLQG_T *u)
+{
+    const uint32_t d = s->tab->d, m = s->tab->m;
+    uint32_t i;
+    if (d > 0U) {
+        for (i = 0U; i < m; ++i) {
+            s->u_hist[(size_t)s->head * m + i] = u[i];
+        }
+        s->head = (s->head + 1U == d) ? 0U : s->head + 1U;
+    }
+    if (s->k != UINT32_MAX) {
+        s->k += 1U;
+    }
+}
+
+/* Step 7: xhat = xn, P = Pn, then the tick. */
+static void TVLQG_FN(tvlqg_lqg_commit)(TVLQG_LQG *s, const TVLQG_FN(tvlqg_lqg_parts) *c,
+                                       const TVLQG_T *u)
+{
+    const TVLQG_LQG_TABLES *tab = s->tab;
+    uint32_t i;
+    for (i = 0U; i < tab->n; ++i) {
+        s->xhat[i] = c->xn[i];
+    }
+    if (tab->mode == TVLQG_LQG_RUNTIME) {
+        for (i = 0U; i < tab->n * tab->n; ++i) {
+            s->P[i] = c->Pn[i];
+        }
+    }
+    TVLQG_FN(tvlqg_lqg_tick)(s, u);
+}
+
+/* The fallback of an error status on a valid instance: u = 0 output and pushed, the estimate
+   predicted without readings (TVLQG_ERR_SINGULAR: the prior), k advances. */
+static tvlqg_status TVLQG_FN(tvlqg_lqg_fallback)(TVLQG_LQG *s, TVLQG_FN(tvlqg_lqg_parts) *c,
+                                                 TVLQG_T *u, tvlqg_status status, uint32_t info,
+                                                 uint32_t *flags)
+{
+    const TVLQG_LQG_TABLES *tab = s->tab;
+    int ok = 0;
+    TVLQG_FN(tvlqg_lqg_zero)(u, tab->m);
+    info = TVLQG_LQG_INFO_FALLBACK | (info & (TVLQG_LQG_INFO_HOLD | TVLQG_LQG_INFO_RESET));
+    c->q = 0U;
+    if (status != TVLQG_ERR_SINGULAR) {
+        ok = TVLQG_FN(tvlqg_lqg_predict)(s, c, s->xhat, u, 0);
+        if (ok && tab->mode == TVLQG_LQG_RUNTIME) {
+            ok = TVLQG_FN(tvlqg_lqg_cov_predict)(s, c, s->P, 0);
+        }
+    }
+    if (!ok) {
+        TVLQG_FN(tvlqg_lqg_prior)(s, c->xn, c->Pn);
+        info |= TVLQG_LQG_INFO_RESET;
+    }
+    TVLQG_FN(tvlqg_lqg_commit)(s, c, u);
+    *flags = info;
+    return status;
+}
+
+/* Step 1b: candidate sensors whose NIS exceeds their threshold are dropped (their rows, columns
+   and innovations removed, order kept); TVLQG_ERR_SINGULAR if an S_j is not positive definite. */
+static tvlqg_status TVLQG_FN(tvlqg_lqg_gate)(const TVLQG_LQG *s, TVLQG_FN(tvlqg_lqg_parts) *c,
+                                             uint32_t t, uint32_t on, uint32_t *used,
+                                             uint32_t *info)
+{
+    const TVLQG_LQG_TABLES *tab = s->tab;
+    const uint32_t n = tab->n;
+    const int runtime = (tab->mode == TVLQG_LQG_RUNTIME);
+    uint32_t *rows = s->idx, *cols = s->idx + tab->rows;
+    const TVLQG_T *Si = NULL;
+    uint32_t j, a, b, i, l, at = 0U, out = 0U;
+    size_t voff = 0U;
+
+    if (!runtime && tab->S_inv != NULL && tab->S_off != NULL) {
+        Si = tab->S_inv + tab->S_off[t];
+    }
+    for (j = 0U; j < tab->sensors; ++j) {
+        const uint32_t qj = (uint32_t)tab->sensor_row[j + 1U] - (uint32_t)tab->sensor_row[j];
+        const int gated = tab->gate != NULL && tab->gate[j] > (TVLQG_T)0;
+        if (((on >> j) & 1U) != 0U && ((*used >> j) & 1U) != 0U) {
+            const TVLQG_T *e = c->e + at;
+            TVLQG_T nis = (TVLQG_T)0;
+            if (gated && !runtime) {
+                for (a = 0U; a < qj; ++a) {
+                    TVLQG_T w = (TVLQG_T)0;
+                    for (b = 0U; b < qj; ++b) {
+                        const uint32_t hi = (a > b) ? a : b, lo = (a > b) ? b : a;
+                        w += Si[TVLQG_FN(tvlqg_lqg_tri)(hi) + lo] * e[b];
+                    }
+                    nis += e[a] * w;
+                }
+            } else if (gated) { /* S_j = C_j P C_j' + V_j; Pc, S and K hold Pc_j, S_j, x */
+                const TVLQG_T *V = tab->v_cov + voff;
+                for (i = 0U; i < n; ++i) {
+                    for (a = 0U; a < qj; ++a) {
+                        TVLQG_T acc = (TVLQG_T)0;
+                        for (l = 0U; l < n; ++l) {
+                            acc += s->P[(size_t)i * n + l] * tab->C[(size_t)rows[at + a] * n + l];
+                        }
+                        c->Pc[(size_t)i * qj + a] = acc;
+                    }
+                }
+                for (a = 0U; a < qj; ++a) {
+                    for (b = 0U; b <= a; ++b) {
+                        TVLQG_T acc = (TVLQG_T)0;
+                        for (i = 0U; i < n; ++i) {
+                            acc += tab->C[(size_t)rows[at + a] * n + i] * c->Pc[(size_t)i * qj + b];
+                        }
+                        c->S[(size_t)a * qj + b] = acc + V[(size_t)a * qj + b];
+                    }
+                }
+                if (TVLQG_FN(tvlqg_ldl_factor)(c->S, qj) != TVLQG_OK) {
+                    return TVLQG_ERR_SINGULAR;
+                }
+                for (a = 0U; a < qj; ++a) {
+                    c->K[a] = e[a];
+                }
+                TVLQG_FN(tvlqg_ldl_solve)(c->S, qj, c->K);
+                for (a = 0U; a < qj; ++a) {
+                    nis += e[a] * c->K[a];
+                }
+            }
+            if (gated && !(nis <= tab->gate[j])) { /* an outlier (NaN NIS too) */
+                *used &= ~((uint32_t)1U << j);
+                *info |= TVLQG_LQG_INFO_OUTLIER;
+            } else {
+                for (a = 0U; a < qj; ++a) { /* out <= at: the copy moves rows down */
+                    rows[out + a] = rows[at + a];
+                    cols[out + a] = cols[at + a];
+                    c->e[out + a] = c->e[at + a];
+                }
+                out += qj;
+            }
+            at += qj;
+        }
+        if (gated && ((on >> j) & 1U) != 0U && Si != NULL) {
+            Si += TVLQG_FN(tvlqg_lqg_tri)(qj);
+        }
+        voff += (size_t)qj * qj;
+    }
+    c->q = out;
+    return TVLQG_OK;
+}
+
+/* Steps 0-7 of the file doc (have_out: u_out is not NULL); *flags = the info bits. */
 static tvlqg_status TVLQG_FN(tvlqg_lqg_advance)(TVLQG_LQG *s, const TVLQG_T *y, uint32_t valid,
-                                                TVLQG_T *u, uint32_t *flags)
+                                                int have_out, TVLQG_T *u, uint32_t *flags)
 {
     const TVLQG_LQG_TABLES *tab = s->tab;
     const uint32_t n = tab->n, m = tab->m, d = tab->d, p = tab->rows, vary = tab->varying;
     const int runtime = (tab->mode == TVLQG_LQG_RUNTIME);
     const int control_first = (tab->information == TVLQG_LQG_CONTROL_FIRST);
-    uint32_t t, on, used, info = 0U, q = 0U, col = 0U, i, j, a, b, c;
+    uint32_t t, on, used, info = 0U, q = 0U, col = 0U, i, j, a, b;
     uint32_t *rows = s->idx, *cols = s->idx + p;
-    TVLQG_T *e, *xf, *xn, *Pc = NULL, *S = NULL, *K = NULL, *G = NULL, *T1 = NULL, *Pf = NULL;
-    TVLQG_T *Pn = NULL;
-    const TVLQG_T *A, *B, *wm, *Kt = NULL;
+    tvlqg_status status = TVLQG_OK;
+    TVLQG_FN(tvlqg_lqg_parts) c;
+    int ok;
 
     if (s->k >= tab->steps) {
-        if (tab->past_horizon != TVLQG_LQG_PAST_HOLD) {
+        if (tab->past_horizon != TVLQG_LQG_PAST_HOLD) { /* no plant data: time only */
+            TVLQG_FN(tvlqg_lqg_zero)(u, m);
+            TVLQG_FN(tvlqg_lqg_tick)(s, u);
+            *flags = TVLQG_LQG_INFO_FALLBACK;
             return TVLQG_ERR_PAST_HORIZON;
         }
         t = tab->steps - 1U;
@@ -266,15 +749,49 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_advance)(TVLQG_LQG *s, const TVLQG_T *y, 
     } else {
         t = s->k;
     }
-    if (tab->sensors < 32U && (valid >> tab->sensors) != 0U) {
-        return TVLQG_ERR_MASK;
+    c.e = s->work;
+    c.xf = c.e + p;
+    c.xn = c.xf + n;
+    c.Pc = c.S = c.K = c.G = c.T1 = c.Pf = c.Pn = NULL;
+    c.W = c.Kt = NULL;
+    c.q = 0U;
+    c.col = 0U;
+    if (runtime) {
+        c.Pc = c.xn + n + m;
+        c.S = c.Pc + (size_t)n * p;
+        c.K = c.S + (size_t)p * p;
+        c.G = c.K + (size_t)n * p;
+        c.T1 = c.G + (size_t)n * p;
+        c.Pf = c.T1 + (size_t)n * n;
+        c.Pn = c.Pf + (size_t)n * n;
+        c.W = TVLQG_FN(tvlqg_lqg_at)(tab->W, vary, TVLQG_LQG_TV_W, t, (size_t)n * n);
+    } else {
+        c.Kt = (tab->K != NULL) ? tab->K + tab->K_off[t] : NULL;
+    }
+    c.A = TVLQG_FN(tvlqg_lqg_at)(tab->A, vary, TVLQG_LQG_TV_A, t, (size_t)n * n);
+    c.B = (tab->n_delays > 0U)
+          ? TVLQG_FN(tvlqg_lqg_at)(tab->B, vary, TVLQG_LQG_TV_B, t, (size_t)tab->n_delays * n * m)
+          : NULL;
+    c.wm = (tab->w_mean != NULL)
+           ? TVLQG_FN(tvlqg_lqg_at)(tab->w_mean, vary, TVLQG_LQG_TV_W_MEAN, t, (size_t)n) : NULL;
+
+    if (!TVLQG_FN(tvlqg_lqg_estimate_ok)(s)) { /* 0. never keep a bad estimate */
+        TVLQG_FN(tvlqg_lqg_prior)(s, s->xhat, s->P);
+        info |= TVLQG_LQG_INFO_RESET;
     }
     on = TVLQG_FN(tvlqg_lqg_on)(tab, t);
-    used = on & valid;
-    if (y == NULL && used != 0U) {
-        return TVLQG_ERR_NULL;
+    if (!have_out) {
+        status = TVLQG_ERR_NULL;
+    } else if (tab->sensors < 32U && (valid >> tab->sensors) != 0U) {
+        status = TVLQG_ERR_MASK;
+    } else if (y == NULL && (on & valid) != 0U) {
+        status = TVLQG_ERR_NULL;
     }
-    for (j = 0U; j < tab->sensors; ++j) { /* 1. used sensors and rows (and gain columns) */
+    if (status != TVLQG_OK) {
+        return TVLQG_FN(tvlqg_lqg_fallback)(s, &c, u, status, info, flags);
+    }
+    used = on & valid;
+    for (j = 0U; j < tab->sensors; ++j) { /* 1. candidate sensors and rows (and gain columns) */
         const uint32_t r0 = tab->sensor_row[j], r1 = tab->sensor_row[j + 1U];
         if (((on >> j) & 1U) == 0U) {
             continue;
@@ -297,81 +814,70 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_advance)(TVLQG_LQG *s, const TVLQG_T *y, 
         }
         col += r1 - r0;
     }
+    c.col = col;
+    for (a = 0U; a < q; ++a) { /* innovations */
+        TVLQG_T acc = (TVLQG_T)0;
+        for (j = 0U; j < n; ++j) {
+            acc += tab->C[(size_t)rows[a] * n + j] * s->xhat[j];
+        }
+        c.e[a] = y[rows[a]] - acc;
+    }
+    c.q = q;
+    if (tab->gate != NULL && q > 0U) { /* 1b. the gate */
+        status = TVLQG_FN(tvlqg_lqg_gate)(s, &c, t, on, &used, &info);
+        if (status != TVLQG_OK) {
+            return TVLQG_FN(tvlqg_lqg_fallback)(s, &c, u, status, info, flags);
+        }
+    }
+    if (runtime && c.q > 0U) { /* 2. the gain of the used rows */
+        status = TVLQG_FN(tvlqg_lqg_gain)(s, c.A, used, c.q, c.Pc, c.S, c.G, c.K);
+        if (status != TVLQG_OK) {
+            return TVLQG_FN(tvlqg_lqg_fallback)(s, &c, u, status, info, flags);
+        }
+    }
+    if (!control_first && c.q > 0U) { /* 3. the filtered estimate */
+        for (i = 0U; i < n; ++i) {
+            c.xf[i] = s->xhat[i] + TVLQG_FN(tvlqg_lqg_correction)(s, &c, i);
+        }
+        if (!TVLQG_FN(tvlqg_lqg_vector_ok)(c.xf, n, tab->x_bound)) { /* drop the correction */
+            c.q = 0U;
+            used = 0U;
+            info |= TVLQG_LQG_INFO_RESET;
+        }
+    }
+    if (control_first || c.q == 0U) {
+        for (i = 0U; i < n; ++i) {
+            c.xf[i] = s->xhat[i];
+        }
+    }
     if (used != on) {
         info |= TVLQG_LQG_INFO_MISSED;
         if (!runtime) {
             info |= TVLQG_LQG_INFO_DEGRADED;
         }
     }
-
-    e = s->work;
-    xf = e + p;
-    xn = xf + n;
-    if (runtime) {
-        Pc = xn + n + m;
-        S = Pc + (size_t)n * p;
-        K = S + (size_t)p * p;
-        G = K + (size_t)n * p;
-        T1 = G + (size_t)n * p;
-        Pf = T1 + (size_t)n * n;
-        Pn = Pf + (size_t)n * n;
-    } else {
-        Kt = (tab->K != NULL) ? tab->K + tab->K_off[t] : NULL;
-    }
-    A = TVLQG_FN(tvlqg_lqg_at)(tab->A, vary, TVLQG_LQG_TV_A, t, (size_t)n * n);
-    B = (tab->n_delays > 0U)
-        ? TVLQG_FN(tvlqg_lqg_at)(tab->B, vary, TVLQG_LQG_TV_B, t, (size_t)tab->n_delays * n * m)
-        : NULL;
-    wm = (tab->w_mean != NULL)
-         ? TVLQG_FN(tvlqg_lqg_at)(tab->w_mean, vary, TVLQG_LQG_TV_W_MEAN, t, (size_t)n) : NULL;
-
-    for (a = 0U; a < q; ++a) { /* innovations */
-        TVLQG_T acc = (TVLQG_T)0;
-        for (j = 0U; j < n; ++j) {
-            acc += tab->C[(size_t)rows[a] * n + j] * s->xhat[j];
-        }
-        e[a] = y[rows[a]] - acc;
-    }
-    if (runtime && q > 0U) { /* 2. the gain of the used rows */
-        const tvlqg_status st = TVLQG_FN(tvlqg_lqg_gain)(s, A, used, q, Pc, S, G, K);
-        if (st != TVLQG_OK) {
-            return st;
-        }
-    }
-    /* K_i,a of used row a: K[i*q + a] (runtime) or Kt[i*q_t + cols[a]] (precomputed) */
-    for (i = 0U; i < n; ++i) { /* 3. the filtered estimate */
-        if (!control_first && q > 0U) {
-            TVLQG_T acc = (TVLQG_T)0;
-            for (a = 0U; a < q; ++a) {
-                const TVLQG_T g = runtime ? K[(size_t)i * q + a] : Kt[(size_t)i * col + cols[a]];
-                acc += g * e[a];
-            }
-            xf[i] = s->xhat[i] + acc;
-        } else {
-            xf[i] = s->xhat[i];
-        }
-    }
     if (runtime) {
         for (i = 0U; i < n; ++i) {
             for (j = 0U; j <= i; ++j) {
                 TVLQG_T v = s->P[(size_t)i * n + j];
-                if (!control_first && q > 0U) {
+                if (!control_first && c.q > 0U) {
                     TVLQG_T acc = (TVLQG_T)0;
-                    for (a = 0U; a < q; ++a) {
-                        acc += K[(size_t)i * q + a] * Pc[(size_t)j * q + a];
+                    for (a = 0U; a < c.q; ++a) {
+                        acc += c.K[(size_t)i * c.q + a] * c.Pc[(size_t)j * c.q + a];
                     }
                     v = v - acc;
                 }
-                Pf[(size_t)i * n + j] = v;
-                Pf[(size_t)j * n + i] = v;
+                c.Pf[(size_t)i * n + j] = v;
+                c.Pf[(size_t)j * n + i] = v;
             }
         }
     }
+    ok = 1;
     for (i = 0U; i < m; ++i) { /* 4. the law */
         const TVLQG_T *kx = tab->Kx + ((size_t)t * m + i) * n;
         TVLQG_T acc = (TVLQG_T)0;
         for (j = 0U; j < n; ++j) {
-            acc += kx[j] * xf[j];
+            acc += kx[j] * c.xf[j];
         }
         for (j = 0U; j < d; ++j) {
             const TVLQG_T *ku = tab->Ku + (((size_t)t * d + j) * m + i) * m;
@@ -385,91 +891,29 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_advance)(TVLQG_LQG *s, const TVLQG_T *y, 
         }
         u[i] = -acc;
         if (!TVLQG_IS_FINITE(u[i])) {
-            return TVLQG_ERR_NONFINITE_RESULT;
+            ok = 0;
         }
     }
-    for (i = 0U; i < n; ++i) { /* 5. the prediction */
-        TVLQG_T ax = (TVLQG_T)0, bu = (TVLQG_T)0, v;
-        for (j = 0U; j < n; ++j) {
-            ax += A[(size_t)i * n + j] * xf[j];
-        }
-        for (c = 0U; c < tab->n_delays; ++c) {
-            const uint32_t del = tab->delays[c];
-            const TVLQG_T *Bs = B + ((size_t)c * n + i) * m;
-            const TVLQG_T *us = (del == 0U) ? u : s->u_hist + (size_t)((s->head + d - del) % d) * m;
-            for (b = 0U; b < m; ++b) {
-                bu += Bs[b] * us[b];
-            }
-        }
-        v = ax + bu;
-        if (wm != NULL) {
-            v = v + wm[i];
-        }
-        if (control_first && q > 0U) {
-            TVLQG_T acc = (TVLQG_T)0;
-            for (a = 0U; a < q; ++a) {
-                const TVLQG_T g = runtime ? K[(size_t)i * q + a] : Kt[(size_t)i * col + cols[a]];
-                acc += g * e[a];
-            }
-            v = v + acc;
-        }
-        xn[i] = v;
-        if (!TVLQG_IS_FINITE(v)) {
-            return TVLQG_ERR_NONFINITE_RESULT;
-        }
+    if (!ok) {
+        return TVLQG_FN(tvlqg_lqg_fallback)(s, &c, u, TVLQG_ERR_NONFINITE_RESULT, info, flags);
     }
-    if (runtime) { /* 6. the covariance */
-        const TVLQG_T *W = TVLQG_FN(tvlqg_lqg_at)(tab->W, vary, TVLQG_LQG_TV_W, t, (size_t)n * n);
-        const TVLQG_T *X = control_first ? s->P : Pf;
-        for (i = 0U; i < n; ++i) {
-            for (j = 0U; j < n; ++j) {
-                TVLQG_T acc = (TVLQG_T)0;
-                for (c = 0U; c < n; ++c) {
-                    acc += X[(size_t)i * n + c] * A[(size_t)j * n + c];
-                }
-                T1[(size_t)i * n + j] = acc;
-            }
-        }
-        for (i = 0U; i < n; ++i) {
-            for (j = 0U; j <= i; ++j) {
-                TVLQG_T acc = (TVLQG_T)0, v;
-                for (c = 0U; c < n; ++c) {
-                    acc += A[(size_t)i * n + c] * T1[(size_t)c * n + j];
-                }
-                v = acc + W[(size_t)i * n + j];
-                if (control_first && q > 0U) {
-                    TVLQG_T kg = (TVLQG_T)0;
-                    for (a = 0U; a < q; ++a) {
-                        kg += K[(size_t)i * q + a] * G[(size_t)j * q + a];
-                    }
-                    v = v - kg;
-                }
-                if (!TVLQG_IS_FINITE(v)) {
-                    return TVLQG_ERR_NONFINITE_RESULT;
-                }
-                Pn[(size_t)i * n + j] = v;
-                Pn[(size_t)j * n + i] = v;
-            }
-        }
+    /* 5. the prediction */
+    ok = TVLQG_FN(tvlqg_lqg_predict)(s, &c, c.xf, u, control_first && c.q > 0U);
+    if (!ok && control_first && c.q > 0U) { /* drop the correction */
+        c.q = 0U;
+        info |= TVLQG_LQG_INFO_RESET | TVLQG_LQG_INFO_MISSED
+                | (runtime ? 0U : TVLQG_LQG_INFO_DEGRADED);
+        ok = TVLQG_FN(tvlqg_lqg_predict)(s, &c, c.xf, u, 0);
     }
-    /* 7. commit */
-    for (i = 0U; i < n; ++i) {
-        s->xhat[i] = xn[i];
+    if (ok && runtime) { /* 6. the covariance */
+        ok = TVLQG_FN(tvlqg_lqg_cov_predict)(s, &c, control_first ? s->P : c.Pf,
+                                             control_first && c.q > 0U);
     }
-    if (runtime) {
-        for (i = 0U; i < n * n; ++i) {
-            s->P[i] = Pn[i];
-        }
+    if (!ok) {
+        TVLQG_FN(tvlqg_lqg_prior)(s, c.xn, c.Pn);
+        info |= TVLQG_LQG_INFO_RESET;
     }
-    if (d > 0U) {
-        for (i = 0U; i < m; ++i) {
-            s->u_hist[(size_t)s->head * m + i] = u[i];
-        }
-        s->head = (s->head + 1U == d) ? 0U : s->head + 1U;
-    }
-    if (s->k != UINT32_MAX) {
-        s->k += 1U;
-    }
+    TVLQG_FN(tvlqg_lqg_commit)(s, &c, u); /* 7. */
     *flags = info;
     return TVLQG_OK;
 }
@@ -488,26 +932,24 @@ tvlqg_status TVLQG_FN(tvlqg_lqg_step)(TVLQG_LQG *s, const TVLQG_T *y, uint32_t v
     if (s == NULL) {
         return TVLQG_ERR_NULL;
     }
-    tab = s->tab;
-    if (tab == NULL) {
+    if (!TVLQG_FN(tvlqg_lqg_live)(s)) {
         return TVLQG_ERR_NOT_INITIALIZED; /* sizes unknown: u_out cannot be cleared */
     }
-    if (u_out == NULL) {
-        return TVLQG_ERR_NULL;
+    if (!TVLQG_FN(tvlqg_lqg_sound)(s)) {
+        return TVLQG_ERR_LQG_CORRUPT; /* nothing read from the instance can be trusted */
     }
+    tab = s->tab;
     u = s->work + (size_t)tab->rows + 2U * (size_t)tab->n;
-    status = TVLQG_FN(tvlqg_lqg_advance)(s, y, valid, u, &flags);
-    if (status != TVLQG_OK) {
-        TVLQG_FN(tvlqg_lqg_zero)(u_out, tab->m);
-        return status;
-    }
-    for (i = 0U; i < tab->m; ++i) {
-        u_out[i] = u[i];
+    status = TVLQG_FN(tvlqg_lqg_advance)(s, y, valid, u_out != NULL, u, &flags);
+    if (u_out != NULL) {
+        for (i = 0U; i < tab->m; ++i) {
+            u_out[i] = u[i];
+        }
     }
     if (info != NULL) {
         *info = flags;
     }
-    return TVLQG_OK;
+    return status;
 }
 
 #undef TVLQG_IS_FINITE

@@ -24,6 +24,12 @@ const char *tvlqg_status_name(tvlqg_status status)
         return "controller and estimator do not match";
     case TVLQG_ERR_MASK:
         return "mask names a sensor that does not exist";
+    case TVLQG_ERR_LQG_CORRUPT:
+        return "corrupted instance";
+    case TVLQG_ERR_LQG_RANGE:
+        return "initial value out of range";
+    case TVLQG_ERR_LQG_TABLES_CRC:
+        return "tables CRC mismatch";
     default:
         return "unknown status";
     }

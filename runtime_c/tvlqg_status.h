@@ -34,7 +34,12 @@ typedef enum {
                                         (an LDL' pivot <= rtol times its diagonal entry) */
     TVLQG_ERR_MISMATCH = 8,        /**< estimator: the bound controller's sizes or step counter
                                         differ from the estimator's */
-    TVLQG_ERR_MASK = 9             /**< schedule step: the mask has bits of sensors that do not exist */
+    TVLQG_ERR_MASK = 9,            /**< schedule step: the mask has bits of sensors that do not exist */
+    /* scheduled LQG (tvlqg_lqg.h); from 16 so that codes other runtimes append do not collide */
+    TVLQG_ERR_LQG_CORRUPT = 16,    /**< lqg step: the instance failed its entry checks (check word of
+                                        its pointers, ring head or a table mode out of range) */
+    TVLQG_ERR_LQG_RANGE = 17,      /**< lqg init: an initial estimate or input beyond the tables' bound */
+    TVLQG_ERR_LQG_TABLES_CRC = 18  /**< lqg tables self-test: CRC-32 or descriptor mismatch */
 } tvlqg_status;
 
 /** @brief A short constant English name of a status ("ok", "null pointer", ...). */

@@ -1,9 +1,11 @@
 /* cmocka tests of the scheduled LQG runtime (runtime_c/tvlqg_lqg.h), float and double builds
  * (this file includes itself once per scalar): NULL pointers, bad tables, past the horizon
  * (error and hold), missing and NaN readings (info word, not a status; precomputed: degraded),
- * bad masks, errors that change nothing (overflow, singular). Hand-built tables: n = 2, m = 1,
- * delays 0 and 2 (d = 2), two sensors of one row each, three steps, schedule {pos}, {pos, vel},
- * {}. */
+ * errors that fall back (u = 0 pushed, k advances: bad masks, overflow, singular), a wild reading
+ * that drops its correction, the gate (both modes), init_with, the entry checks (never
+ * initialised, corrupted head, pointer or table mode, bad estimate in RAM), the bit-level
+ * finiteness test and the CRC-32. Hand-built tables: n = 2, m = 1, delays 0 and 2 (d = 2), two
+ * sensors of one row each, three steps, schedule {pos}, {pos, vel}, {}. */
 #ifndef LQG_T
 #include <setjmp.h>
 #include <stdarg.h>
@@ -20,25 +22,52 @@ static const uint8_t sched_bad[3] = {1U, 7U, 0U}; /* bit of a third sensor */
 static const uint16_t sensor_row[3] = {0U, 1U, 2U};
 static const uint32_t delays[2] = {0U, 2U};
 static const uint32_t K_off[4] = {0U, 2U, 6U, 6U};
+static const uint32_t S_off[4] = {0U, 1U, 2U, 2U}; /* pos gated: on at k = 0 and 1 */
 
 #define LQG_T double
 #define SFX(x) x##_f64
 #define TABLES tvlqg_lqg_tables_f64
 #define LQG tvlqg_lqg_f64
 #define BIG 1e308
+#define UBITS uint64_t
+#define TOP_EXPONENT_BIT 0x4000000000000000ULL
 #include "test_lqg.c"
 #undef LQG_T
 #undef SFX
 #undef TABLES
 #undef LQG
 #undef BIG
+#undef UBITS
+#undef TOP_EXPONENT_BIT
 
 #define LQG_T float
 #define SFX(x) x##_f32
 #define TABLES tvlqg_lqg_tables_f32
 #define LQG tvlqg_lqg_f32
 #define BIG 3e38f
+#define UBITS uint32_t
+#define TOP_EXPONENT_BIT 0x40000000UL
 #include "test_lqg.c"
+
+static void test_crc32(void **state)
+{
+    /* the CRC-32/ISO-HDLC check value (zlib.crc32(b"123456789")) */
+    static const uint8_t digits[9] = {'1', '2', '3', '4', '5', '6', '7', '8', '9'};
+    static const uint8_t one_le[4] = {0x00U, 0x00U, 0x80U, 0x3FU}; /* 1.0f, little-endian */
+    static const uint8_t w_le[4] = {0x78U, 0x56U, 0x34U, 0x12U};
+    const float one = 1.0f;
+    const uint32_t w = 0x12345678UL;
+    uint32_t a, b;
+    (void)state;
+    a = tvlqg_lqg_crc32_end(tvlqg_lqg_crc32_u8(tvlqg_lqg_crc32_begin(), digits, 9U));
+    assert_int_equal(a, 0xCBF43926UL);
+    a = tvlqg_lqg_crc32_f32(tvlqg_lqg_crc32_begin(), &one, 1U);
+    b = tvlqg_lqg_crc32_u8(tvlqg_lqg_crc32_begin(), one_le, 4U);
+    assert_int_equal(a, b);
+    a = tvlqg_lqg_crc32_u32(tvlqg_lqg_crc32_begin(), &w, 1U);
+    b = tvlqg_lqg_crc32_u8(tvlqg_lqg_crc32_begin(), w_le, 4U);
+    assert_int_equal(a, b);
+}
 
 #define BOTH(name) cmocka_unit_test(name##_f64), cmocka_unit_test(name##_f32)
 
@@ -50,7 +79,14 @@ int main(void)
         BOTH(test_first_step_by_hand),
         BOTH(test_past_horizon),
         BOTH(test_missing_readings),
-        BOTH(test_errors_change_nothing),
+        BOTH(test_errors_fall_back),
+        BOTH(test_wild_reading_drops_its_correction),
+        BOTH(test_gate),
+        BOTH(test_init_with),
+        BOTH(test_entry_checks),
+        BOTH(test_bad_estimate_in_ram_is_reset),
+        BOTH(test_finite_bits),
+        cmocka_unit_test(test_crc32),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
@@ -70,6 +106,28 @@ static const LQG_T SFX(W)[4] = {0.125, 0, 0, 0.125};
 static const LQG_T SFX(P0)[4] = {1, 0, 0, 1};
 static const LQG_T SFX(zero4)[4] = {0, 0, 0, 0};
 static const LQG_T SFX(big)[2] = {BIG, BIG};
+static const LQG_T SFX(bound)[2] = {100, 100};
+static const LQG_T SFX(ubound)[1] = {10};
+static const LQG_T SFX(zero_bound)[2] = {100, 0};
+static const LQG_T SFX(gate4)[2] = {4, 0};   /* pos gated at NIS 4, vel not gated */
+static const LQG_T SFX(gate3)[2] = {3, 0};
+static const LQG_T SFX(gate_bad)[2] = {4, -1};
+static const LQG_T SFX(S_inv)[2] = {1, 0.5}; /* S_pos^{-1} at k = 0 and k = 1 */
+
+static LQG_T SFX(nan)(void)
+{
+    return (LQG_T)(BIG * BIG) - (LQG_T)(BIG * BIG); /* NaN without libm */
+}
+
+/* v with the top bit of its exponent flipped (0.1 becomes 3.4e37 in float, 1.8e307 in double) */
+static LQG_T SFX(flip)(LQG_T v)
+{
+    UBITS w;
+    memcpy(&w, &v, sizeof w);
+    w ^= (UBITS)TOP_EXPONENT_BIT;
+    memcpy(&v, &w, sizeof v);
+    return v;
+}
 
 static TABLES SFX(tables)(uint32_t mode)
 {
@@ -131,18 +189,29 @@ static void SFX(test_null_pointers)(void **state)
     assert_int_equal(SFX(tvlqg_lqg_init)(&s.core, &t, NULL, s.xhat, NULL, s.work, s.idx), TVLQG_ERR_NULL);
     assert_int_equal(SFX(tvlqg_lqg_init)(&s.core, &t, s.u_hist, s.xhat, NULL, s.work, NULL), TVLQG_ERR_NULL);
     assert_null(s.core.tab);
+    assert_int_equal(s.core.magic, 0U);
     assert_int_equal(SFX(tvlqg_lqg_step)(NULL, y, 3U, u, &info), TVLQG_ERR_NULL);
     assert_int_equal(info, 0U);
     assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, y, 3U, u, &info), TVLQG_ERR_NOT_INITIALIZED);
+    assert_true(u[0] == (LQG_T)7); /* sizes unknown: not written */
     assert_int_equal(SFX(tvlqg_lqg_sensors_next)(NULL), 0U);
     assert_int_equal(SFX(tvlqg_lqg_sensors_next)(&s.core), 0U);
+    assert_int_equal(SFX(tvlqg_lqg_step_index)(NULL), 0U);
+    assert_int_equal(SFX(tvlqg_lqg_step_index)(&s.core), 0U);
     t = SFX(tables)(TVLQG_LQG_RUNTIME);
     assert_int_equal(SFX(tvlqg_lqg_init)(&s.core, &t, s.u_hist, s.xhat, NULL, s.work, s.idx), TVLQG_ERR_NULL);
     assert_int_equal(SFX(init)(&s, &t), TVLQG_OK);
+    /* u_out NULL: the fallback all the same (the actuator gets the documented zero) */
     assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, y, 3U, NULL, &info), TVLQG_ERR_NULL);
-    assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, NULL, 1U, u, &info), TVLQG_ERR_NULL); /* used */
+    assert_int_equal(info, TVLQG_LQG_INFO_FALLBACK);
+    assert_int_equal(SFX(tvlqg_lqg_step_index)(&s.core), 1U);
+    assert_true(s.u_hist[0] == (LQG_T)0 && s.core.head == 1U);
+    /* y NULL while a reading is valid: the fallback */
+    assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, NULL, 1U, u, &info), TVLQG_ERR_NULL);
     assert_true(u[0] == (LQG_T)0);
-    assert_int_equal(s.core.k, 0U);
+    assert_int_equal(info, TVLQG_LQG_INFO_FALLBACK);
+    assert_int_equal(s.core.k, 2U);
+    assert_int_equal(SFX(init)(&s, &t), TVLQG_OK);
     assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, NULL, 0U, u, &info), TVLQG_OK); /* none valid */
     assert_int_equal(info, TVLQG_LQG_INFO_MISSED);
 }
@@ -156,8 +225,12 @@ static void SFX(test_bad_tables)(void **state)
     uint32_t delays_bad[2] = {0U, 3U};
     int c;
     (void)state;
-    for (c = 0; c < 12; ++c) {
-        t = SFX(tables)(c < 6 ? TVLQG_LQG_PRECOMPUTED : TVLQG_LQG_RUNTIME);
+    LQG_T x0_nan[2], P0_nan[4] = {1, 0, 0, 1}, up_big[2] = {0, 11};
+    x0_nan[0] = 0;
+    x0_nan[1] = SFX(nan)();
+    P0_nan[1] = SFX(nan)();
+    for (c = 0; c < 20; ++c) {
+        t = SFX(tables)((c < 6 || c >= 12) ? TVLQG_LQG_PRECOMPUTED : TVLQG_LQG_RUNTIME);
         switch (c) {
         case 0: t.n = 0U; break;
         case 1: t.sensors = 33U; break;
@@ -170,12 +243,26 @@ static void SFX(test_bad_tables)(void **state)
         case 8: t.information = 2U; break;
         case 9: t.past_horizon = 5U; break;
         case 10: t.W = NULL; break;
-        default: t.rows = 3U; break;
+        case 11: t.rows = 3U; break;
+        case 12: t.x_bound = SFX(zero_bound); break;          /* a bound must be > 0 */
+        case 13: t.gate = SFX(gate_bad); break;               /* thresholds >= 0 */
+        case 14: t.gate = SFX(gate4); break;                  /* gated, no S_off */
+        case 15: t.gate = SFX(gate4); t.S_off = K_off; t.S_inv = SFX(S_inv); break;
+        case 16: t.x0 = x0_nan; break;
+        case 17: t.x0 = SFX(big); t.x_bound = SFX(bound); break;
+        case 18: t.u_past = up_big; t.u_bound = SFX(ubound); break;
+        default: t = SFX(tables)(TVLQG_LQG_RUNTIME); t.P0 = P0_nan; break;
         }
         memset(&s, 0xA5, sizeof s);
         assert_int_equal(SFX(init)(&s, &t), TVLQG_ERR_CONFIG);
         assert_null(s.core.tab);
+        assert_int_equal(s.core.magic, 0U);
     }
+    t = SFX(tables)(TVLQG_LQG_PRECOMPUTED); /* the same gate with its offsets is accepted */
+    t.gate = SFX(gate4);
+    t.S_off = S_off;
+    t.S_inv = SFX(S_inv);
+    assert_int_equal(SFX(init)(&s, &t), TVLQG_OK);
 }
 
 static void SFX(test_first_step_by_hand)(void **state)
@@ -194,6 +281,7 @@ static void SFX(test_first_step_by_hand)(void **state)
     assert_true(u[0] == (LQG_T)-4);
     assert_true(s.xhat[0] == (LQG_T)3 && s.xhat[1] == (LQG_T)-2);
     assert_true(s.u_hist[0] == (LQG_T)-4 && s.core.head == 1U && s.core.k == 1U);
+    assert_int_equal(SFX(tvlqg_lqg_step_index)(&s.core), 1U);
     assert_int_equal(SFX(tvlqg_lqg_sensors_next)(&s.core), 3U);
 }
 
@@ -211,9 +299,13 @@ static void SFX(test_past_horizon)(void **state)
     assert_int_equal(SFX(tvlqg_lqg_sensors_next)(&s.core), 0U);
     memcpy(x, s.xhat, sizeof x);
     u[0] = 5;
+    k = s.core.head;
+    assert_true(s.u_hist[k] != (LQG_T)0); /* u_0, about to be replaced by the fallback's 0 */
     assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, y, 3U, u, &info), TVLQG_ERR_PAST_HORIZON);
-    assert_true(u[0] == (LQG_T)0 && info == 0U && s.core.k == 3U);
-    assert_memory_equal(x, s.xhat, sizeof x);
+    assert_true(u[0] == (LQG_T)0 && info == TVLQG_LQG_INFO_FALLBACK && s.core.k == 4U);
+    assert_true(s.u_hist[k] == (LQG_T)0 && s.core.head == (k + 1U) % 2U); /* time advanced */
+    assert_memory_equal(x, s.xhat, sizeof x); /* no plant data to predict with */
+    assert_int_equal(SFX(tvlqg_lqg_step_index)(&s.core), 4U);
     t.past_horizon = TVLQG_LQG_PAST_HOLD;
     t.sched = sched_bits + 0; /* hold: the last step's mask (empty) and gains */
     assert_int_equal(SFX(init)(&s, &t), TVLQG_OK);
@@ -257,32 +349,266 @@ static void SFX(test_missing_readings)(void **state)
     }
 }
 
-static void SFX(test_errors_change_nothing)(void **state)
+static void SFX(test_errors_fall_back)(void **state)
 {
-    SFX(inst) s, copy;
+    SFX(inst) s;
     TABLES t = SFX(tables)(TVLQG_LQG_PRECOMPUTED);
     LQG_T y[2] = {1, 1}, u[1];
     uint32_t info = 0U;
     (void)state;
     assert_int_equal(SFX(init)(&s, &t), TVLQG_OK);
-    memcpy(&copy, &s, sizeof s);
     u[0] = 3;
+    /* a bad mask: u = 0 pushed, xhat predicted with u_0 = 0 and no reading:
+       A x0 + B_0 0 + B_2 u_{-2} = (1 + 0.5 * 2, 2) + 0 + 0 = (2, 2) */
     assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, y, 4U, u, &info), TVLQG_ERR_MASK);
-    assert_true(u[0] == (LQG_T)0 && info == 0U);
-    assert_memory_equal(&copy.xhat, &s.xhat, sizeof s.xhat);
-    assert_int_equal(s.core.k, 0U);
-    t.x0 = SFX(big); /* u = -(BIG + BIG) overflows */
+    assert_true(u[0] == (LQG_T)0 && info == TVLQG_LQG_INFO_FALLBACK);
+    assert_true(s.xhat[0] == (LQG_T)2 && s.xhat[1] == (LQG_T)2);
+    assert_true(s.u_hist[0] == (LQG_T)0 && s.core.head == 1U && s.core.k == 1U);
+    assert_int_equal(SFX(tvlqg_lqg_sensors_next)(&s.core), 3U);
+    /* u = -(BIG + BIG) overflows; the prediction x0_0 + 0.5 x0_1 = 1.5 BIG overflows in float
+       (4.5e38), not in double (1.5e308): then the prior */
+    t.x0 = SFX(big);
     assert_int_equal(SFX(init)(&s, &t), TVLQG_OK);
     assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, y, 0U, u, &info), TVLQG_ERR_NONFINITE_RESULT);
-    assert_true(u[0] == (LQG_T)0 && s.core.k == 0U && s.xhat[0] == BIG && s.core.head == 0U);
+    assert_true(u[0] == (LQG_T)0 && s.core.k == 1U && s.core.head == 1U);
+    if (SFX(tvlqg_lqg_finite)(BIG + BIG * (LQG_T)0.5)) {
+        assert_int_equal(info, TVLQG_LQG_INFO_FALLBACK);
+        assert_true(s.xhat[0] == BIG + BIG * (LQG_T)0.5 && s.xhat[1] == BIG);
+    } else {
+        assert_int_equal(info, TVLQG_LQG_INFO_FALLBACK | TVLQG_LQG_INFO_RESET);
+        assert_true(s.xhat[0] == BIG && s.xhat[1] == BIG);
+    }
     t = SFX(tables)(TVLQG_LQG_RUNTIME); /* P0 = 0 and v_cov = 0: S = 0 is singular */
     t.P0 = SFX(zero4);
     t.v_cov = SFX(zero4);
     assert_int_equal(SFX(init)(&s, &t), TVLQG_OK);
     assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, y, 3U, u, &info), TVLQG_ERR_SINGULAR);
-    assert_int_equal(s.core.k, 0U);
+    assert_int_equal(info, TVLQG_LQG_INFO_FALLBACK | TVLQG_LQG_INFO_RESET);
+    assert_int_equal(s.core.k, 1U);
+    assert_true(s.xhat[0] == (LQG_T)1 && s.xhat[1] == (LQG_T)2 && s.u_hist[0] == (LQG_T)0);
     assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, y, 0U, u, &info), TVLQG_OK); /* no reading */
     assert_int_equal(info, TVLQG_LQG_INFO_MISSED);
+}
+
+/* A finite but wild reading (0.1 with its exponent's top bit flipped) moves the estimate beyond
+   x_bound: its correction is dropped, so the step is the one without the reading, u is finite,
+   and the next normal reading is a normal step. Both modes, both patterns. */
+static void SFX(test_wild_reading_drops_its_correction)(void **state)
+{
+    SFX(inst) a, b;
+    LQG_T wild[2], y[2] = {0.75, -0.25}, ua[1], ub[1];
+    uint32_t ia = 0U, ib = 0U, mode, pattern, k;
+    (void)state;
+    wild[0] = SFX(flip)((LQG_T)0.1);
+    wild[1] = (LQG_T)1;
+    assert_true(wild[0] > (LQG_T)1e30);
+    for (mode = 0U; mode < 2U; ++mode) {
+        for (pattern = 0U; pattern < 2U; ++pattern) {
+            TABLES t = SFX(tables)(mode);
+            const uint32_t degraded = (mode == TVLQG_LQG_PRECOMPUTED) ? TVLQG_LQG_INFO_DEGRADED : 0U;
+            t.information = pattern;
+            t.x_bound = SFX(bound);
+            assert_int_equal(SFX(init)(&a, &t), TVLQG_OK);
+            assert_int_equal(SFX(init)(&b, &t), TVLQG_OK);
+            assert_int_equal(SFX(tvlqg_lqg_step)(&a.core, wild, 3U, ua, &ia), TVLQG_OK);
+            assert_int_equal(SFX(tvlqg_lqg_step)(&b.core, wild, 0U, ub, &ib), TVLQG_OK);
+            assert_int_equal(ia, TVLQG_LQG_INFO_RESET | TVLQG_LQG_INFO_MISSED | degraded);
+            assert_int_equal(ib, TVLQG_LQG_INFO_MISSED | degraded);
+            assert_true(SFX(tvlqg_lqg_finite)(ua[0]));
+            assert_memory_equal(ua, ub, sizeof ua);
+            assert_memory_equal(a.xhat, b.xhat, sizeof a.xhat);
+            if (mode == TVLQG_LQG_RUNTIME) {
+                assert_memory_equal(a.P, b.P, sizeof a.P);
+            }
+            for (k = 1U; k < 3U; ++k) { /* normal readings: normal steps */
+                assert_int_equal(SFX(tvlqg_lqg_step)(&a.core, y, 3U, ua, &ia), TVLQG_OK);
+                assert_int_equal(SFX(tvlqg_lqg_step)(&b.core, y, 3U, ub, &ib), TVLQG_OK);
+                assert_int_equal(ia, 0U);
+                assert_memory_equal(ua, ub, sizeof ua);
+            }
+        }
+    }
+}
+
+static void SFX(test_gate)(void **state)
+{
+    SFX(inst) a, b, w;
+    TABLES tg = SFX(tables)(TVLQG_LQG_PRECOMPUTED), t0 = SFX(tables)(TVLQG_LQG_PRECOMPUTED);
+    LQG_T y[2] = {3, 0}, ua[1], ub[1];
+    uint32_t ia = 0U, ib = 0U;
+    (void)state;
+    tg.gate = SFX(gate4);
+    tg.S_off = S_off;
+    tg.S_inv = SFX(S_inv);
+    assert_int_equal(SFX(init)(&a, &tg), TVLQG_OK);
+    assert_int_equal(SFX(init)(&b, &t0), TVLQG_OK);
+    assert_int_equal(SFX(init)(&w, &tg), TVLQG_OK);
+    /* k = 0: e = 3 - 1 = 2, NIS = 1 * 2 * 2 = 4 <= 4: kept, the ungated step */
+    assert_int_equal(SFX(tvlqg_lqg_step)(&a.core, y, 3U, ua, &ia), TVLQG_OK);
+    assert_int_equal(SFX(tvlqg_lqg_step)(&b.core, y, 3U, ub, &ib), TVLQG_OK);
+    assert_int_equal(ia, 0U);
+    assert_memory_equal(ua, ub, sizeof ua);
+    assert_memory_equal(a.xhat, b.xhat, sizeof a.xhat);
+    /* k = 1: xhat = (3, -2), e = 6 - 3 = 3, NIS = 0.5 * 9 = 4.5 > 4: pos is an outlier, counted
+       as missing (vel, not gated, is used): the step with pos not valid */
+    y[0] = 6;
+    y[1] = 0.5;
+    assert_int_equal(SFX(tvlqg_lqg_step)(&a.core, y, 3U, ua, &ia), TVLQG_OK);
+    assert_int_equal(SFX(tvlqg_lqg_step)(&b.core, y, 2U, ub, &ib), TVLQG_OK);
+    assert_int_equal(ia, TVLQG_LQG_INFO_OUTLIER | TVLQG_LQG_INFO_MISSED | TVLQG_LQG_INFO_DEGRADED);
+    assert_int_equal(ib, TVLQG_LQG_INFO_MISSED | TVLQG_LQG_INFO_DEGRADED);
+    assert_memory_equal(ua, ub, sizeof ua);
+    assert_memory_equal(a.xhat, b.xhat, sizeof a.xhat);
+    /* a reading whose NIS overflows is an outlier, not a reset */
+    y[0] = BIG;
+    assert_int_equal(SFX(tvlqg_lqg_step)(&w.core, y, 3U, ua, &ia), TVLQG_OK);
+    assert_int_equal(ia, TVLQG_LQG_INFO_OUTLIER | TVLQG_LQG_INFO_MISSED | TVLQG_LQG_INFO_DEGRADED);
+    assert_true(w.xhat[0] == (LQG_T)2 && w.xhat[1] == (LQG_T)-1); /* the step without pos */
+    /* runtime mode: S_pos = P0_00 + v = 1 + 0.25, e = 2: NIS = 2 * (2 / 1.25) = 3.2 */
+    tg = SFX(tables)(TVLQG_LQG_RUNTIME);
+    t0 = SFX(tables)(TVLQG_LQG_RUNTIME);
+    tg.gate = SFX(gate3);
+    y[0] = 3;
+    assert_int_equal(SFX(init)(&a, &tg), TVLQG_OK);
+    assert_int_equal(SFX(init)(&b, &t0), TVLQG_OK);
+    assert_int_equal(SFX(tvlqg_lqg_step)(&a.core, y, 3U, ua, &ia), TVLQG_OK);
+    assert_int_equal(SFX(tvlqg_lqg_step)(&b.core, y, 0U, ub, &ib), TVLQG_OK);
+    assert_int_equal(ia, TVLQG_LQG_INFO_OUTLIER | TVLQG_LQG_INFO_MISSED);
+    assert_memory_equal(ua, ub, sizeof ua);
+    assert_memory_equal(a.xhat, b.xhat, sizeof a.xhat);
+    assert_memory_equal(a.P, b.P, sizeof a.P);
+    tg.gate = SFX(gate4); /* 3.2 <= 4: kept */
+    assert_int_equal(SFX(init)(&a, &tg), TVLQG_OK);
+    assert_int_equal(SFX(init)(&b, &t0), TVLQG_OK);
+    assert_int_equal(SFX(tvlqg_lqg_step)(&a.core, y, 3U, ua, &ia), TVLQG_OK);
+    assert_int_equal(SFX(tvlqg_lqg_step)(&b.core, y, 3U, ub, &ib), TVLQG_OK);
+    assert_int_equal(ia, 0U);
+    assert_memory_equal(ua, ub, sizeof ua);
+    assert_memory_equal(a.P, b.P, sizeof a.P);
+}
+
+static void SFX(test_init_with)(void **state)
+{
+    SFX(inst) s;
+    TABLES t = SFX(tables)(TVLQG_LQG_RUNTIME);
+    LQG_T x0[2] = {5, -5}, up[2] = {1, -1}, bad_x[2] = {0, 0}, bad_u[2] = {0, 0}, u[1];
+    uint32_t info = 0U;
+    (void)state;
+    t.x_bound = SFX(bound);
+    t.u_bound = SFX(ubound);
+    assert_int_equal(SFX(tvlqg_lqg_init_with)(&s.core, &t, s.u_hist, s.xhat, s.P, s.work, s.idx,
+                                              x0, up), TVLQG_OK);
+    assert_memory_equal(s.xhat, x0, sizeof x0);
+    assert_memory_equal(s.u_hist, up, sizeof up);
+    assert_int_equal(s.core.magic, TVLQG_LQG_MAGIC);
+    bad_x[1] = SFX(nan)();
+    assert_int_equal(SFX(tvlqg_lqg_init_with)(&s.core, &t, s.u_hist, s.xhat, s.P, s.work, s.idx,
+                                              bad_x, NULL), TVLQG_ERR_NONFINITE_ARG);
+    assert_int_equal(s.core.magic, 0U);
+    assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, x0, 0U, u, &info), TVLQG_ERR_NOT_INITIALIZED);
+    bad_x[1] = (LQG_T)101; /* beyond x_bound */
+    assert_int_equal(SFX(tvlqg_lqg_init_with)(&s.core, &t, s.u_hist, s.xhat, s.P, s.work, s.idx,
+                                              bad_x, NULL), TVLQG_ERR_LQG_RANGE);
+    bad_u[0] = BIG; /* FLT_MAX-like: finite, beyond u_bound */
+    assert_int_equal(SFX(tvlqg_lqg_init_with)(&s.core, &t, s.u_hist, s.xhat, s.P, s.work, s.idx,
+                                              NULL, bad_u), TVLQG_ERR_LQG_RANGE);
+    bad_u[0] = SFX(nan)();
+    assert_int_equal(SFX(tvlqg_lqg_init_with)(&s.core, &t, s.u_hist, s.xhat, s.P, s.work, s.idx,
+                                              NULL, bad_u), TVLQG_ERR_NONFINITE_ARG);
+    assert_null(s.core.tab);
+    t.u_bound = NULL; /* without a bound: finiteness only */
+    bad_u[0] = BIG;
+    assert_int_equal(SFX(tvlqg_lqg_init_with)(&s.core, &t, s.u_hist, s.xhat, s.P, s.work, s.idx,
+                                              NULL, bad_u), TVLQG_OK);
+    assert_int_equal(SFX(tvlqg_lqg_init_with)(&s.core, &t, s.u_hist, s.xhat, s.P, s.work, s.idx,
+                                              NULL, NULL), TVLQG_OK);
+    assert_memory_equal(s.xhat, SFX(x0), sizeof s.xhat);
+    assert_memory_equal(s.u_hist, SFX(u_past), sizeof s.u_hist);
+}
+
+/* A never initialised instance and every corruption the entry checks see: refused, nothing
+   changes (not even u_out). */
+static void SFX(test_entry_checks)(void **state)
+{
+    SFX(inst) s, copy;
+    TABLES t = SFX(tables)(TVLQG_LQG_RUNTIME);
+    LQG_T y[2] = {1, 1}, u[1];
+    uint32_t info = 5U, c;
+    (void)state;
+    memset(&s, 0xA5, sizeof s);
+    u[0] = 7;
+    assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, y, 3U, u, &info), TVLQG_ERR_NOT_INITIALIZED);
+    assert_true(u[0] == (LQG_T)7 && info == 0U);
+    assert_int_equal(SFX(tvlqg_lqg_sensors_next)(&s.core), 0U);
+    assert_int_equal(SFX(tvlqg_lqg_step_index)(&s.core), 0U);
+    s.core.magic = TVLQG_LQG_MAGIC; /* the magic word alone is not enough: the check word */
+    assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, y, 3U, u, &info), TVLQG_ERR_LQG_CORRUPT);
+    assert_int_equal(SFX(tvlqg_lqg_sensors_next)(&s.core), 0U);
+    for (c = 0U; c < 6U; ++c) {
+        assert_int_equal(SFX(init)(&s, &t), TVLQG_OK);
+        assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, y, 3U, u, &info), TVLQG_OK);
+        switch (c) {
+        case 0: s.core.head = 2U; break;            /* d = 2: rows 0 and 1 */
+        case 1: s.core.head = 0xFFFFFFFFUL; break;
+        case 2: s.core.xhat = s.u_hist; break;      /* a pointer word changed */
+        case 3: s.core.tab = &t; t.mode = 9U; break;
+        case 4: t.information = 3U; break;
+        default: s.core.u_hist = NULL; break;
+        }
+        memcpy(&copy, &s, sizeof s);
+        u[0] = 7;
+        assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, y, 3U, u, &info), TVLQG_ERR_LQG_CORRUPT);
+        assert_true(u[0] == (LQG_T)7 && info == 0U);
+        assert_memory_equal(&copy, &s, sizeof s);
+        t = SFX(tables)(TVLQG_LQG_RUNTIME);
+    }
+}
+
+/* An estimate found out of range or not finite at the step's entry (RAM corruption) restarts
+   from the prior: the step equals the first step of a fresh instance. */
+static void SFX(test_bad_estimate_in_ram_is_reset)(void **state)
+{
+    SFX(inst) a, b;
+    TABLES t = SFX(tables)(TVLQG_LQG_RUNTIME);
+    LQG_T y[2] = {0.5, 0.25}, ua[1], ub[1];
+    uint32_t ia = 0U, ib = 0U, c;
+    (void)state;
+    t.x_bound = SFX(bound);
+    for (c = 0U; c < 3U; ++c) {
+        assert_int_equal(SFX(init)(&a, &t), TVLQG_OK);
+        assert_int_equal(SFX(init)(&b, &t), TVLQG_OK);
+        if (c == 0U) {
+            a.xhat[0] = SFX(nan)();
+        } else if (c == 1U) {
+            a.xhat[1] = (LQG_T)1000;
+        } else {
+            a.P[3] = SFX(nan)();
+        }
+        assert_int_equal(SFX(tvlqg_lqg_step)(&a.core, y, 3U, ua, &ia), TVLQG_OK);
+        assert_int_equal(SFX(tvlqg_lqg_step)(&b.core, y, 3U, ub, &ib), TVLQG_OK);
+        assert_int_equal(ia, TVLQG_LQG_INFO_RESET);
+        assert_int_equal(ib, 0U);
+        assert_memory_equal(ua, ub, sizeof ua);
+        assert_memory_equal(a.xhat, b.xhat, sizeof a.xhat);
+        assert_memory_equal(a.P, b.P, sizeof a.P);
+    }
+}
+
+static void SFX(test_finite_bits)(void **state)
+{
+    LQG_T tiny = (LQG_T)1;
+    int i;
+    (void)state;
+    for (i = 0; i < 1100 && tiny / (LQG_T)2 > (LQG_T)0; ++i) {
+        tiny = tiny / (LQG_T)2; /* the smallest subnormal */
+    }
+    assert_true(SFX(tvlqg_lqg_finite)((LQG_T)0) && SFX(tvlqg_lqg_finite)(-(LQG_T)0));
+    assert_true(SFX(tvlqg_lqg_finite)(BIG) && SFX(tvlqg_lqg_finite)(-BIG));
+    assert_true(SFX(tvlqg_lqg_finite)(tiny) && SFX(tvlqg_lqg_finite)(SFX(flip)((LQG_T)0.1)));
+    assert_false(SFX(tvlqg_lqg_finite)(BIG * BIG));
+    assert_false(SFX(tvlqg_lqg_finite)(-(BIG * BIG)));
+    assert_false(SFX(tvlqg_lqg_finite)(SFX(nan)()));
+    assert_false(SFX(tvlqg_lqg_finite)(SFX(flip)((LQG_T)1.5))); /* exponent all ones: NaN */
 }
 
 #endif

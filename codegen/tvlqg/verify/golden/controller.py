@@ -24,6 +24,7 @@ from tvlqg.tables.controller import CTables
 # tvlqg_status (runtime_c/tvlqg_status.h), one set of codes for every runtime and golden model
 (OK, ERR_NULL, ERR_NOT_INITIALIZED, ERR_CONFIG, ERR_NONFINITE_ARG, ERR_NONFINITE_RESULT,
  ERR_PAST_HORIZON, ERR_SINGULAR, ERR_MISMATCH, ERR_MASK) = range(10)
+ERR_LQG_CORRUPT, ERR_LQG_RANGE, ERR_LQG_TABLES_CRC = 16, 17, 18  # the scheduled LQG runtime's
 UINT32_MAX = 2**32 - 1
 
 
