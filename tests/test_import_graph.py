@@ -29,6 +29,8 @@ ALLOWED_INNER = {
     ("tvlqg.evaluate.heavy_tail", "scipy.stats"): "scipy.stats costs 0.8 s of start-up; only the "
                                                   "median's interval of a Monte Carlo table needs it",
     ("tvlqg.c.render", "jinja2"): "only rendering C needs Jinja2, not --help or a refused spec",
+    ("tvlqg.tables.lqg", "scipy.stats"): "scipy.stats costs 0.8 s of start-up; only a sensor "
+                                         "with a gate needs its chi-square quantile",
     ("tvlqg.design.riccati", "scipy.linalg"): SCIPY_LINALG,
     ("tvlqg.design.lifting", "scipy.linalg"): SCIPY_LINALG,
     ("tvlqg.design.stationary", "scipy.linalg"): SCIPY_LINALG,

@@ -3,9 +3,11 @@
 runtime_c/tvlqg_lqg.h (package data, copied into ``runtime/`` with the LDL' kernel and the
 status names).
 
-Files for prefix ``p``: ``p.h`` (sizes, spec hash, the instance type ``p_lqg``, the API
-``p_init``, ``p_step``, ``p_sensors_next``), ``p.c`` (wrappers), ``p_data.c`` (tables and the
-``const tvlqg_lqg_tables_fXX p_tables`` descriptor), ``CMakeLists.txt``, ``p.mk``, ``main.c``,
+Files for prefix ``p``: ``p.h`` (sizes, spec hash, ``P_TABLES_CRC32``, the ``P_SENSOR_<NAME>``
+mask bits, the instance type ``p_lqg``, the API ``p_init``, ``p_init_with``, ``p_step``,
+``p_sensors_next``, ``p_step_index``, ``p_tables_crc32``, ``p_tables_check``), ``p.c``
+(wrappers), ``p_data.c`` (tables, the ``const tvlqg_lqg_tables_fXX p_tables`` descriptor and the
+ROM self-test), ``CMakeLists.txt``, ``p.mk``, ``main.c``,
 ``runtime/`` and, with ``replay``, ``p_replay.c`` (the driver of :mod:`tvlqg.verify.lqg`), from
 ``templates/lqg_*.j2`` through the one environment of :func:`tvlqg.c.render.make_environment`.
 Numbers are the rounded tables printed by :func:`tvlqg.common.literals.c_literal`; empty tables
@@ -23,23 +25,27 @@ from tvlqg.c.firmware_layouts import with_layouts
 from tvlqg.c.render import make_environment
 from tvlqg.common.datafiles import build_sources, runtime_sources
 from tvlqg.common.literals import c_literal
-from tvlqg.common.names import check_prefix
+from tvlqg.common.names import check_prefix, sensor_macro
 from tvlqg.design.gains import Gains
 from tvlqg.design.sensing import ScheduledFilter
 from tvlqg.spec.sensing import SensingProblem
-from tvlqg.tables.lqg import LqgTables, lqg_tables
+from tvlqg.tables.lqg import HEADER, NAMES, LqgTables, lqg_tables
 
 if TYPE_CHECKING:
     import jinja2
 
-LQG_API_VERSION = 1
+LQG_API_VERSION = 2
 RUNTIME_FILES = ("tvlqg_status.h", "tvlqg_status.c", "tvlqg_ldl.h", "tvlqg_ldl_impl.inc",
-                 "tvlqg_ldl_f32.c", "tvlqg_ldl_f64.c", "tvlqg_lqg.h", "tvlqg_lqg_impl.inc",
-                 "tvlqg_lqg_f32.c", "tvlqg_lqg_f64.c")
-DESCRIPTOR = ("sched", "sensor_row", "delays", "Kx", "Ku", "k_off", "A", "B", "w_mean", "C",
-              "x0", "u_past", "K_off", "K", "v_cov", "W", "P0")
+                 "tvlqg_ldl_f32.c", "tvlqg_ldl_f64.c", "tvlqg_lqg.h", "tvlqg_lqg_guard.h",
+                 "tvlqg_lqg_impl.inc", "tvlqg_lqg_f32.c", "tvlqg_lqg_f64.c")
+DESCRIPTOR = NAMES  # the tables in the order of tvlqg_lqg_tables_fXX
 INTEGER_TYPES = {"sched": "uint8_t", "sensor_row": "uint16_t", "delays": "uint32_t",
-                 "K_off": "uint32_t"}
+                 "K_off": "uint32_t", "S_off": "uint32_t"}
+# the CRC-32 update of tvlqg_lqg_guard.h for a table's C type
+CRC_KIND = {"uint8_t": "u8", "uint16_t": "u16", "uint32_t": "u32", "float": "f32",
+            "double": "f64"}
+# the descriptor's uint32 fields (tables.lqg.HEADER) by their C names
+HEADER_FIELDS = tuple(k.removesuffix("_code") for k in HEADER)
 PER_LINE = 4
 DEMO_STEPS = 5
 MODE_DOC = {"precomputed": "gains computed offline for the schedule, only the scheduled columns",
@@ -60,7 +66,8 @@ def _table(name: str, values: np.ndarray, ctype: str) -> dict:
     else:
         items = [c_literal(v, ctype) for v in flat]
     lines = [", ".join(items[i:i + PER_LINE]) for i in range(0, len(items), PER_LINE)]
-    return {"name": name, "ctype": ctype, "count": int(flat.size), "lines": lines}
+    return {"name": name, "ctype": ctype, "count": int(flat.size), "lines": lines,
+            "crc": CRC_KIND[ctype]}
 
 
 def render_lqg(tab: LqgTables, prefix: str, spec_hash: str = "", replay: bool = False,
@@ -74,6 +81,7 @@ def render_lqg(tab: LqgTables, prefix: str, spec_hash: str = "", replay: bool = 
     for key in DESCRIPTOR:
         if key in arrays:
             entry = _table(f"{p}_tab_{key}", arrays[key], INTEGER_TYPES.get(key, sc))
+            entry["key"] = key
             tables.append(entry)
             refs[key] = entry["name"]
         else:
@@ -95,6 +103,11 @@ def render_lqg(tab: LqgTables, prefix: str, spec_hash: str = "", replay: bool = 
         "work": work, "tables": tables, "refs": refs, "n_delays": int(tab.delays.size),
         "varying": tab.varying, "table_bytes": tab.table_bytes(),
         "demo_steps": min(DEMO_STEPS, tab.steps),
+        "crc32": f"0x{tab.crc32():08X}UL", "header_fields": HEADER_FIELDS,
+        "null_keys": [k for k in DESCRIPTOR if refs[k] == "NULL"],
+        "sensor_macros": [(sensor_macro(p, name, f"sensors[{j}].name"), j, name)
+                          for j, name in enumerate(tab.sensor_names)],
+        "gated": [name for j, name in enumerate(tab.sensor_names) if tab.gated() >> j & 1],
     }
 
     def _render(template: str) -> str:

@@ -53,14 +53,19 @@ GENERATED_SUFFIXES = (
     "_tab_MQM", "_tab_Q0", "_tab_R", "_tab_S", "_tab_m0", "_tab_row_sensor", "_tab_sched",
     "_lqg", "_sensors_next", "_tab_sensor_row", "_tab_delays", "_tab_Kx", "_tab_Ku",
     "_tab_k_off", "_tab_w_mean", "_tab_x0", "_tab_u_past", "_tab_K_off", "_tab_K",
-    "_tab_v_cov", "_tab_W", "_tab_P0",
+    "_tab_v_cov", "_tab_W", "_tab_P0", "_tab_x_bound", "_tab_u_bound", "_tab_gate",
+    "_tab_S_off", "_tab_S_inv", "_step_index", "_tables_check", "_tables_crc32",
 )
 GENERATED_MACRO_SUFFIXES = (
     "_H", "_N", "_M", "_D", "_P", "_Q", "_STEPS", "_SENSORS", "_MODE", "_PAST_HORIZON",
     "_SCALAR_IS_DOUBLE", "_SPEC_HASH", "_GENERATOR_VERSION", "_OF_H", "_OF_LAW", "_OF_WORK",
     "_EST_MODE", "_DIR", "_SRCS", "_CPPFLAGS", "_TABLE_ATTR", "_ROWS", "_INFORMATION", "_WORK",
-    "_SAMPLE_PERIOD_S",
+    "_SAMPLE_PERIOD_S", "_TABLES_CRC32",
 )
+# The scheduled LQG header's mask bit of sensor s: P + SENSOR_MACRO_INFIX + s.upper()
+# (:func:`sensor_macro`); the only generated name made from a name other than the prefix.
+SENSOR_MACRO_INFIX = "_SENSOR_"
+MACRO_MAX_LEN = 63  # significant initial characters of a macro name that C99 guarantees (5.2.4.1)
 GENERATED_FILE_SUFFIXES = (".h", ".c", ".mk", "_data.c", "_of.h", "_of.c", "_of_data.c",
                            "_replay.c")
 
@@ -120,11 +125,26 @@ def check_identifier(value: str, field: str) -> str:
     return value
 
 
-def generated_names(prefix: str) -> list[str]:
-    """Every identifier, macro and file name the generator may emit for ``prefix``."""
+def sensor_macro(prefix: str, sensor: Any, field: str) -> str:
+    """``<PREFIX>_SENSOR_<NAME>``, the mask bit macro of a sensor: its name must be a valid
+    lower-case identifier (:func:`check_identifier`, ``field`` names it) and the macro at most
+    :data:`MACRO_MAX_LEN` characters."""
+    name = check_identifier(sensor, field)
+    macro = prefix.upper() + SENSOR_MACRO_INFIX + name.upper()
+    if len(macro) > MACRO_MAX_LEN:
+        raise SpecError(field, f"{name!r} makes the macro {macro} of {len(macro)} characters, "
+                               f"more than the {MACRO_MAX_LEN} C99 guarantees; use a shorter "
+                               "sensor name or prefix")
+    return macro
+
+
+def generated_names(prefix: str, sensors=()) -> list[str]:
+    """Every identifier, macro and file name the generator may emit for ``prefix`` (and the
+    mask bit macros of the sensor names ``sensors``)."""
     upper = prefix.upper()
     return ([prefix + s for s in GENERATED_SUFFIXES]
             + [upper + s for s in GENERATED_MACRO_SUFFIXES]
+            + [upper + SENSOR_MACRO_INFIX + s.upper() for s in sensors]
             + [prefix + s for s in GENERATED_FILE_SUFFIXES])
 
 

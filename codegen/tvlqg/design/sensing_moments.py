@@ -53,6 +53,21 @@ class ClosedLoopCost:
 
 
 @dataclass(frozen=True)
+class StepMoments:
+    """Second moments of step k of the closed loop (``closed_loop_cost(record=...)``): the
+    diagonals of E[x x'], E[xhat xhat'] (the predicted estimate), E[x_used x_used'] and E[u u'],
+    and E[e_y e_y'] of the innovation of the sensors read (rows in sensor order). The entry
+    k = N+1 has the terminal x and xhat only (the others None)."""
+
+    k: int
+    x2: np.ndarray
+    xhat2: np.ndarray
+    x_used2: np.ndarray | None
+    u2: np.ndarray | None
+    innovation: np.ndarray | None
+
+
+@dataclass(frozen=True)
 class Readings:
     """The sensors of one mask: C (q, n), V (q, q), S = E[w v'] (n, q), and per sensor read
     (rows, Cbar_j, g_var_j) for the multiplicative part."""
@@ -189,11 +204,12 @@ def moment_map(sp: SensingProblem, k: int, mask: int, G: np.ndarray, law: Gains)
 
 @quiet
 def closed_loop_cost(sp: SensingProblem, schedule, gains: Sequence[np.ndarray] | GainRule,
-                     law: Gains) -> ClosedLoopCost:
+                     law: Gains, record: list | None = None) -> ClosedLoopCost:
     """E[J] of the closed loop of the module docstring. ``gains[k]`` (n, q_k): K_k (measure
     first) or L_k (control first), columns in sensor order (the layout of
     tvlqg.design.sensing.ScheduledFilter.gains); or a rule gain_at(k, mu, S) choosing it from
-    the moments of xi_k = [x; xhat; r]. ``law``: u_k's gains (row k, the last held)."""
+    the moments of xi_k = [x; xhat; r]. ``law``: u_k's gains (row k, the last held).
+    ``record``: a list that gets the :class:`StepMoments` of k = 0..N+1."""
     p = sp.plant
     n, T = p.n, p.steps
     schedule = np.asarray(schedule, dtype=np.int64)
@@ -225,6 +241,10 @@ def closed_loop_cost(sp: SensingProblem, schedule, gains: Sequence[np.ndarray] |
         for gv, Tj in M.Tg:
             Sc += gv * (Tj @ S @ Tj.T)
         Sc = _sym(Sc)
+        if record is not None:
+            record.append(StepMoments(k, np.diag(S[ix, ix]).copy(), np.diag(S[ih, ih]).copy(),
+                                      np.diag(Sc[ce, ce]).copy(), np.diag(Sc[cu, cu]).copy(),
+                                      Sc[cy, cy].copy()))
         ex = Sc[cx, cx] - Sc[cx, ce] - Sc[ce, cx] + Sc[ce, ce]
         stage[k] = np.trace(p.Q[k] @ Sc[cx, cx]) + np.trace(p.R[k] @ Sc[cu, cu])
         error += float(np.trace(Qe @ ex))
@@ -243,6 +263,9 @@ def closed_loop_cost(sp: SensingProblem, schedule, gains: Sequence[np.ndarray] |
         mu = a + Ew @ wm
         check_finite("closed-loop moments", "E[xi_k xi_k']", S, k + 1)
 
+    if record is not None:
+        record.append(StepMoments(T, np.diag(S[ix, ix]).copy(), np.diag(S[ih, ih]).copy(),
+                                  None, None, None))
     e = S[ix, ix] - S[ix, ih] - S[ih, ix] + S[ih, ih]
     stage[T] = np.trace(p.P_terminal @ S[ix, ix])
     error += float(np.trace(Qet @ e))

@@ -45,6 +45,7 @@ class SensorModel:
     Cbar: np.ndarray | None = None  # (q, n) multiplicative part, None = zero
     g_var: float = 0.0  # E[g^2]
     wv_cov: np.ndarray | None = None  # (n, q) E[w_k v_k'], control first only; None = zero
+    gate: float | None = None  # C runtime's innovation gate: a probability in (0, 1); None = off
 
     @property
     def q(self) -> int:

@@ -9,6 +9,8 @@
     Cbar = [[0.1, 0.0]]              # optional: y = (C + g Cbar) x + v (seed 000: Hbar)
     g_var = 0.01                     # optional: E[g^2] >= 0
     wv_cov = [[0.0], [0.0]]          # optional, control first only: E[w_k v_k'] (n x q)
+    gate = 0.9999                    # optional: the C runtime drops a reading whose NIS exceeds
+                                     # the chi-square quantile (q dof) at this probability
     [initial]  x0_cov                # Cov(x_0), n x n PSD (default 0)
     [cost]     Q_error, Q_error_terminal  # seed 001's eqs. (19)-(20): n x n PSD (default 0)
     [schedule]                       # present: search the schedule
@@ -39,7 +41,7 @@ from tvlqg.spec.sensing import (CONTROL_FIRST, EXACT, GAP, INFORMATION, MEASURE_
 from tvlqg.spec.sensor import Sensor
 
 TOP_KEYS = ("information", "sensors", "schedule")  # top-level keys this module reads
-SENSOR_KEYS = ("name", "C", "v_cov", "cost", "Cbar", "g_var", "wv_cov")
+SENSOR_KEYS = ("name", "C", "v_cov", "cost", "Cbar", "g_var", "wv_cov", "gate")
 SENSOR_REQUIRED = ("name", "C", "v_cov")
 SCHEDULE_KEYS = ("search", "gap", "always_on", "allowed")
 COST_KEYS = ("Q_error", "Q_error_terminal")  # in [cost], with [[sensors]] only
@@ -179,8 +181,20 @@ def _sensor(entry: Any, j: int, problem: Problem, q_before: int, information: st
                                               'E[w_k | y_k]; use information = "control_first" '
                                               "(the seeds' pattern) or leave it out")
         wv_cov = _matrix(tbl["wv_cov"], f"{path}.wv_cov", (n_dim, q_dim), base_dir)
+    gate = _gate(tbl["gate"], f"{path}.gate") if "gate" in tbl else None
     return SensorModel(name=name, C=C, v_cov=v_cov, cost=cost, Cbar=Cbar, g_var=g_var,
-                       wv_cov=wv_cov)
+                       wv_cov=wv_cov, gate=gate)
+
+
+def _gate(value: Any, path: str) -> float:
+    """The innovation gate: a probability strictly between 0 and 1 (the share of the design's
+    readings it keeps)."""
+    out = sf.number(value, path)
+    if not 0 < out < 1:
+        raise SpecError(path, f"expected a probability in (0, 1), e.g. 0.9999 (a reading is "
+                              "dropped when its normalized innovation squared exceeds the "
+                              f"chi-square quantile at that probability), got {out!r}")
+    return out
 
 
 def _check_sizes(problem: Problem, q_before: int, q: int, field: str) -> None:
@@ -338,7 +352,10 @@ def sensing_hash_content(sp: SensingProblem) -> dict:
         "information": sp.information,
         "sensors": [{"name": s.name, "C": _listed(s.C), "v_cov": _listed(s.v_cov),
                      "cost": float(s.cost), "Cbar": _listed(s.Cbar), "g_var": float(s.g_var),
-                     "wv_cov": _listed(s.wv_cov)} for s in sp.sensors],
+                     "wv_cov": _listed(s.wv_cov),
+                     # only when given: the hashes of specs without a gate do not change
+                     **({} if s.gate is None else {"gate": float(s.gate)})}
+                    for s in sp.sensors],
         "x0_cov": _listed(sp.x0_cov),
         "Q_error": _listed(sp.Q_error), "Q_error_terminal": _listed(sp.Q_error_terminal),
         "schedule": None if sched is None else {

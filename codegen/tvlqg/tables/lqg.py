@@ -10,10 +10,20 @@ Only what a step uses is stored: the gain columns of the sensors on at k (precom
 flat array and an offsets table), the B_i of the delays that occur, one copy of a plant table
 that does not change with k, no k_off / w_mean table when it is zero, and in the runtime mode
 the noise model (C_j, the blocks v_cov_j, W, P_0) instead of any gain.
+
+The guards of the runtime (docs/c_runtime_lqg.md): ``x_bound`` and ``u_bound`` are
+:data:`BOUND_SIGMAS` times the largest root mean square of each state (x, the predicted and the
+used estimate) and input over the horizon, from the closed loop's exact second moments
+(:func:`tvlqg.design.sensing_moments.closed_loop_cost`); an estimate beyond x_bound is never kept,
+an initial value beyond its bound is refused. A sensor with ``gate`` (a probability p) gets the
+threshold chi2.ppf(p, q_j) on its normalized innovation squared; in the precomputed mode the
+design's E[e_j e_j'] of every step it is read is stored inverted, as a packed lower triangle
+(q_j (q_j + 1) / 2 values), with an offsets table; the runtime mode forms S_j from its P.
 """
 
 from __future__ import annotations
 
+import zlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,6 +33,7 @@ from tvlqg.common.literals import SCALARS, ScalarBuild
 from tvlqg.common.numerics import check_scalar_range
 from tvlqg.design.gains import Gains
 from tvlqg.design.sensing import ScheduledFilter
+from tvlqg.design.sensing_moments import closed_loop_cost
 from tvlqg.spec.sensing import CONTROL_FIRST, INFORMATION, SensingProblem
 
 MODES = ("precomputed", "runtime")
@@ -31,6 +42,16 @@ MAX_SENSORS = 32
 MAX_ROWS = 65535  # sensor_row is uint16_t
 # the TVLQG_LQG_TV_* bits of tvlqg_lqg.h
 TV_A, TV_B, TV_W_MEAN, TV_W = 1, 2, 4, 8
+# x_bound, u_bound: this many times the design's largest root mean square of each entry (a
+# Gaussian beyond 1000 sigma has probability below 1e-200: such an estimate is a fault)
+BOUND_SIGMAS = 1000.0
+# the descriptor's uint32 fields (tvlqg_lqg_tables_fXX), in order: the first bytes of the CRC
+HEADER = ("n", "m", "d", "sensors", "rows", "steps", "mode_code", "information_code",
+          "past_horizon_code", "n_delays", "varying")
+# the tables in descriptor order
+NAMES = ("sched", "sensor_row", "delays", "Kx", "Ku", "k_off", "A", "B", "w_mean", "C",
+         "x0", "u_past", "K_off", "K", "v_cov", "W", "P0", "x_bound", "u_bound", "gate",
+         "S_off", "S_inv")
 
 
 @dataclass(frozen=True)
@@ -67,13 +88,55 @@ class LqgTables(ScalarBuild):
     v_cov: np.ndarray | None  # (sum q_j^2,) runtime
     W: np.ndarray | None  # (TW, n, n) runtime
     P0: np.ndarray | None  # (n, n) runtime
+    x_bound: np.ndarray | None = None  # (n,) largest |xhat_i| kept
+    u_bound: np.ndarray | None = None  # (m,) largest |u_past_i| accepted by init
+    gate: np.ndarray | None = None  # (sensors,) NIS thresholds, 0 = not gated
+    S_off: np.ndarray | None = None  # (T+1,) uint32, precomputed with a gate
+    S_inv: np.ndarray | None = None  # (S_off[T],) packed S_j^{-1} blocks
+    sensor_names: tuple[str, ...] = ()  # sensor order (the <PREFIX>_SENSOR_<NAME> macros)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The tables that go to flash (C name suffix -> array), in descriptor order."""
-        names = ("sched", "sensor_row", "delays", "Kx", "Ku", "k_off", "A", "B", "w_mean", "C",
-                 "x0", "u_past", "K_off", "K", "v_cov", "W", "P0")
-        return {k: getattr(self, k) for k in names
+        return {k: getattr(self, k) for k in NAMES
                 if getattr(self, k) is not None and getattr(self, k).size}
+
+    @property
+    def mode_code(self) -> int:
+        return MODES.index(self.mode)  # TVLQG_LQG_PRECOMPUTED 0, TVLQG_LQG_RUNTIME 1
+
+    @property
+    def information_code(self) -> int:
+        return INFORMATION.index(self.information)  # MEASURE_FIRST 0, CONTROL_FIRST 1
+
+    @property
+    def past_horizon_code(self) -> int:
+        return PAST_HORIZON_POLICIES.index(self.past_horizon)  # PAST_ERROR 0, PAST_HOLD 1
+
+    @property
+    def n_delays(self) -> int:
+        return int(self.delays.size)
+
+    def header(self) -> np.ndarray:
+        """The descriptor's integer fields (:data:`HEADER`) as uint32."""
+        return np.array([int(getattr(self, k)) for k in HEADER], dtype=np.uint32)
+
+    def image(self) -> bytes:
+        """The bytes the CRC-32 covers: the header, then every stored table in descriptor
+        order, each element little-endian (the C's tvlqg_lqg_crc32_* feed order)."""
+        parts = [self.header().astype("<u4").tobytes()]
+        for a in self.arrays().values():
+            parts.append(np.ascontiguousarray(a).astype(a.dtype.newbyteorder("<")).tobytes())
+        return b"".join(parts)
+
+    def crc32(self) -> int:
+        """CRC-32 (IEEE, zlib.crc32) of :meth:`image`: the generated <PREFIX>_TABLES_CRC32."""
+        return zlib.crc32(self.image()) & 0xFFFFFFFF
+
+    def gated(self) -> int:
+        """The mask of the sensors with a gate."""
+        if self.gate is None:
+            return 0
+        return int(sum(1 << j for j in range(self.sensors) if self.gate[j] > 0))
 
     def table_bytes(self) -> int:
         """Bytes of every table (without the descriptor)."""
@@ -90,6 +153,36 @@ class LqgTables(ScalarBuild):
 
     def on(self, t: int) -> int:
         return int(self.masks[t])
+
+    def gate_block(self, t: int, j: int) -> np.ndarray:
+        """S_j^{-1} of step t (q_j, q_j), unpacked from S_inv (precomputed mode, j gated and
+        on at t)."""
+        qs = np.diff(self.sensor_row.astype(int))
+        at = int(self.S_off[t])
+        for i in range(j):
+            if self.on(t) >> i & 1 and self.gated() >> i & 1:
+                at += int(qs[i] * (qs[i] + 1) // 2)
+        q = int(qs[j])
+        out = np.zeros((q, q), dtype=self.dtype)
+        for a in range(q):
+            for b in range(a + 1):
+                out[a, b] = out[b, a] = self.S_inv[at + a * (a + 1) // 2 + b]
+        return out
+
+
+def gate_threshold(probability: float, q: int) -> float:
+    """The NIS threshold of a gate: the chi-square quantile with q degrees of freedom."""
+    from scipy.stats import chi2
+
+    return float(chi2.ppf(probability, q))
+
+
+def _bounds(second: np.ndarray, scalar: str) -> np.ndarray:
+    """:data:`BOUND_SIGMAS` times the root of the largest second moment of each entry (the
+    scalar's largest value where that is 0 or too large: finiteness only)."""
+    top = float(np.finfo(np.float32 if scalar == "float" else np.float64).max)
+    b = BOUND_SIGMAS * np.sqrt(np.max(second, axis=0))
+    return np.where((b > 0) & (b < top), b, top)
 
 
 def _once_or_per_step(a: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -167,6 +260,19 @@ def lqg_tables(sp: SensingProblem, gains: Gains, schedule, filt: ScheduledFilter
     k_off = gains.k_off if np.any(gains.k_off != 0) else None
     C = np.vstack([s.C for s in sp.sensors])
     K_off = K = v_cov = W = P0 = None
+    record: list = []
+    closed_loop_cost(sp, masks, filt.gains, gains, record=record)
+    x2 = np.array([np.maximum(r.x2, r.xhat2) if r.x_used2 is None else
+                   np.maximum(np.maximum(r.x2, r.xhat2), r.x_used2) for r in record])
+    u2 = np.array([r.u2 for r in record if r.u2 is not None]
+                  + ([np.square(p.u_past).max(axis=0)] if d else []))
+    x_bound, u_bound = _bounds(x2, scalar), _bounds(u2, scalar)
+    gate = S_off = S_inv = None
+    if any(s.gate is not None for s in sp.sensors):
+        gate = np.array([0.0 if s.gate is None else gate_threshold(s.gate, s.q)
+                         for s in sp.sensors])
+        if mode == "precomputed":
+            S_off, S_inv = _gate_blocks(sp, masks, record)
     if mode == "precomputed":
         blocks, offs = [], [0]
         for k in range(T):
@@ -192,7 +298,29 @@ def lqg_tables(sp: SensingProblem, gains: Gains, schedule, filt: ScheduledFilter
         k_off=rounded("k_off", k_off), A=rounded("A", A), B=rounded("B", B),
         w_mean=rounded("w_mean", w_mean), C=rounded("C", C), x0=rounded("x0", p.x0),
         u_past=rounded("u_past", p.u_past) if d else None, K_off=K_off, K=rounded("K", K),
-        v_cov=rounded("v_cov", v_cov), W=rounded("W", W), P0=rounded("P0", P0))
+        v_cov=rounded("v_cov", v_cov), W=rounded("W", W), P0=rounded("P0", P0),
+        x_bound=rounded("x_bound", x_bound), u_bound=rounded("u_bound", u_bound),
+        gate=rounded("gate", gate), S_off=S_off, S_inv=rounded("S_inv", S_inv),
+        sensor_names=tuple(s.name for s in sp.sensors))
+
+
+def _gate_blocks(sp: SensingProblem, masks: np.ndarray, record: list):
+    """(S_off, S_inv): per step, the inverse of E[e_j e_j'] (the design's innovation moment) of
+    every gated sensor read, packed lower triangles in sensor order."""
+    values, offs = [], [0]
+    for k, mask in enumerate(masks):
+        inn, at, count = record[k].innovation, 0, 0
+        for j, s in enumerate(sp.sensors):
+            if not int(mask) >> j & 1:
+                continue
+            if s.gate is not None:
+                Si = np.linalg.inv(inn[at:at + s.q, at:at + s.q])
+                Si = 0.5 * (Si + Si.T)
+                values += [Si[a, b] for a in range(s.q) for b in range(a + 1)]
+                count += s.q * (s.q + 1) // 2
+            at += s.q
+        offs.append(offs[-1] + count)
+    return np.asarray(offs, dtype=np.uint32), (np.asarray(values) if values else None)
 
 
 def is_control_first(tab: LqgTables) -> bool:

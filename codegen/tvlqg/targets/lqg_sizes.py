@@ -3,7 +3,8 @@ arm-none-eabi-gcc and arm-none-eabi-size on the compiled objects (no linking), a
 :mod:`tvlqg.targets.output_feedback_sizes` does for output feedback:
 
 - tables: .rodata + .data of <prefix>_data.o minus the descriptor <prefix>_tables;
-- code: the LQG runtime and the LDL' kernel of the build's scalar, and the API wrappers;
+- code: the LQG runtime and the LDL' kernel of the build's scalar, and the API wrappers (with
+  the ROM self-test <prefix>_tables_crc32/_check of <prefix>_data.o);
 - RAM: sizeof(<prefix>_lqg), the .bss of a probe object holding one instance.
 """
 
@@ -65,4 +66,4 @@ def lqg_target_sizes(folder: Path | str, prefix: str, scalar: str,
         return LqgTargetSizes(target=target.name,
                               tables=fp["data"].rodata + fp["data"].data - desc,
                               descriptor=desc, runtime_code=code("lqg") + code("ldl"),
-                              api_code=code("api"), instance=fp["probe"].bss)
+                              api_code=code("api") + fp["data"].text, instance=fp["probe"].bss)

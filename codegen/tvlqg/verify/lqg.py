@@ -29,7 +29,7 @@ from tvlqg.verify.golden.lqg import INFO_DEGRADED, INFO_HOLD, INFO_MISSED, INFO_
 from tvlqg.verify.harness import HostRunner, Runner
 from tvlqg.verify.schedule import compare_answer_words, word
 
-HEAD = 4  # "S <status> <info> <next>" before the words
+HEAD = 5  # "S <status> <info> <next> <k>" before the words
 PAST = 3  # steps past the horizon per run
 
 
@@ -74,8 +74,9 @@ def replay_script(tab: LqgTables, seed: int = 0) -> list[tuple]:
     return cmds
 
 
-def _line(st: int, info: int, nxt: int, values, dtype) -> str:
-    return " ".join(["S", str(st), str(info), f"{nxt:x}", *(word(v, dtype) for v in values)])
+def _line(st: int, info: int, nxt: int, k: int, values, dtype) -> str:
+    return " ".join(["S", str(st), str(info), f"{nxt:x}", f"{k:x}",
+                     *(word(v, dtype) for v in values)])
 
 
 def golden_lines(tab: LqgTables, cmds) -> list[str]:
@@ -88,7 +89,7 @@ def golden_lines(tab: LqgTables, cmds) -> list[str]:
         else:
             st, info, u = g.step(cmd[2], cmd[1])
         P = [v for row in g.P for v in row] if g.P is not None else []
-        out.append(_line(st, info, g.sensors_next(), [*u, *g.xhat, *P], tab.dtype))
+        out.append(_line(st, info, g.sensors_next(), g.k, [*u, *g.xhat, *P], tab.dtype))
     return out
 
 

@@ -1,11 +1,13 @@
 """Golden model of the scheduled LQG runtime (runtime_c/tvlqg_lqg_impl.inc) in the build's scalar.
 
-The operation order of tvlqg_lqg.h (steps 1-7), one IEEE rounding per multiply and per add in
-the tables' dtype (numpy float32 or float64 scalars), so a float build is mirrored exactly as a
-Cortex-M4F computes it and a double build in float64. The LDL' factor and solve are the shared
-kernel's golden model (:mod:`tvlqg.verify.golden.ldl`). Statuses (the one tvlqg_status enum), the
-info word and the no-change-on-error policy mirror the C code too. In float64 the model is the
-filter of :func:`tvlqg.design.sensing.scheduled_filter` and the law of eq. (27)
+The operation order of tvlqg_lqg.h (steps 0-7, the gate 1b and the fallback), one IEEE rounding
+per multiply and per add in the tables' dtype (numpy float32 or float64 scalars), so a float
+build is mirrored exactly as a Cortex-M4F computes it and a double build in float64. The LDL'
+factor and solve are the shared kernel's golden model (:mod:`tvlqg.verify.golden.ldl`).
+Statuses (the one tvlqg_status enum), the info word, the fallback of an error status (u = 0
+pushed, k advances, the estimate predicted without readings) and the resets of an estimate out
+of range mirror the C code too. In float64 the model is the filter of
+:func:`tvlqg.design.sensing.scheduled_filter` and the law of eq. (27)
 (``tests/test_lqg_codegen.py`` checks both).
 """
 
@@ -16,12 +18,15 @@ import math
 import numpy as np
 
 from tvlqg.tables.lqg import TV_A, TV_B, TV_W, TV_W_MEAN, LqgTables, is_control_first
-from tvlqg.verify.golden.controller import (ERR_MASK, ERR_NONFINITE_RESULT, ERR_NULL,
+from tvlqg.verify.golden.controller import (ERR_LQG_RANGE, ERR_MASK, ERR_NOT_INITIALIZED,
+                                            ERR_NONFINITE_ARG, ERR_NONFINITE_RESULT, ERR_NULL,
                                             ERR_PAST_HORIZON, ERR_SINGULAR, OK)
 from tvlqg.verify.golden.ldl import ldl_factor, ldl_solve
 
 # bits of the info word (TVLQG_LQG_INFO_* of tvlqg_lqg.h)
 INFO_MISSED, INFO_DEGRADED, INFO_NONFINITE, INFO_HOLD = 1, 2, 4, 8
+INFO_OUTLIER, INFO_RESET, INFO_FALLBACK = 16, 32, 64
+K_MAX = 2 ** 32 - 1  # k saturates
 
 
 def _rows(a):
@@ -30,9 +35,24 @@ def _rows(a):
     return list(a) if a.ndim == 1 else [_rows(x) for x in a]
 
 
+def _tri(q: int) -> int:
+    return q * (q + 1) // 2
+
+
+def _in_range(v, bound, i) -> bool:
+    if not math.isfinite(v):
+        return False
+    return bound is None or (v <= bound[i] and v >= -bound[i])
+
+
+def _vector_ok(v, bound) -> bool:
+    return all(_in_range(x, bound, i) for i, x in enumerate(v))
+
+
 class GoldenLqg:
     """One instance: ``init()``, ``step(y, valid) -> (status, info, u)``, ``sensors_next()``;
-    ``xhat``, ``P`` (runtime mode), ``ring`` (rows u_{k-d}..u_{k-1}) and ``k`` are its state."""
+    ``xhat``, ``P`` (runtime mode), ``ring`` (rows u_{k-d}..u_{k-1}) and ``k`` are its state
+    (``k`` is tvlqg_lqg_step_index)."""
 
     def __init__(self, tab: LqgTables):
         self.tab = tab
@@ -54,18 +74,46 @@ class GoldenLqg:
                 self.vblocks.append(_rows(t.v_cov[at:at + q * q].reshape(q, q)))
                 at += q * q
         self.delays = [int(v) for v in t.delays]
+        self.x_bound = None if t.x_bound is None else _rows(t.x_bound)
+        self.u_bound = None if t.u_bound is None else _rows(t.u_bound)
+        self.gate = None if t.gate is None else _rows(t.gate)
+        self.S_inv = None if t.S_inv is None else _rows(t.S_inv)
         self.init()
 
-    def init(self) -> int:
+    def init(self, x0=None, u_past=None) -> int:
+        """tvlqg_lqg_init (x0, u_past None) or tvlqg_lqg_init_with: the start's status; after an
+        error the instance is not initialised (``ready`` False)."""
         t = self.tab
+        self.ready = False
+        x0 = t.x0 if x0 is None else np.asarray(x0, dtype=self.dt).reshape(t.n)
+        if u_past is not None and t.d:
+            u_past = np.asarray(u_past, dtype=self.dt).reshape(t.d, t.m)
+            for row in u_past:
+                st = self._start_ok(row, self.u_bound)
+                if st != OK:
+                    return st
+        else:
+            u_past = t.u_past
+        st = self._start_ok(x0, self.x_bound)
+        if st != OK:
+            return st
         self.k = 0
-        self.xhat = _rows(t.x0)
-        self.ring = [] if not t.d else _rows(t.u_past)  # logical rows, oldest first
+        self.xhat = _rows(x0)
+        self.ring = [] if not t.d else _rows(u_past)  # logical rows, oldest first
         self.P = _rows(t.P0) if t.mode == "runtime" else None
+        self.ready = True
         return OK
+
+    @staticmethod
+    def _start_ok(v, bound) -> int:
+        if not all(math.isfinite(x) for x in v):
+            return ERR_NONFINITE_ARG
+        return OK if _vector_ok(v, bound) else ERR_LQG_RANGE
 
     def sensors_next(self) -> int:
         t = self.tab
+        if not self.ready:
+            return 0
         if self.k >= t.steps:
             return t.on(t.steps - 1) if t.past_horizon == "hold" else 0
         return t.on(self.k)
@@ -74,16 +122,157 @@ class GoldenLqg:
     def _at(table, varying: int, bit: int, t: int):
         return table[t] if varying & bit else table[0]
 
-    def step(self, y, valid: int):
-        """(status, info, u) of one step; y in the build's dtype (or None). On an error the state
-        is unchanged, info is 0 and u is zeros."""
+    def step(self, y, valid: int, have_out: bool = True):
+        """(status, info, u) of one step; y in the build's dtype (or None); ``have_out`` False
+        is a NULL u_out. An error status on an initialised instance is the fallback: u zeros
+        (pushed), k advances, info has INFO_FALLBACK."""
+        if not self.ready:
+            return ERR_NOT_INITIALIZED, 0, [self.zero] * self.tab.m
         with np.errstate(all="ignore"):
-            st, info, u = self._step(y, valid)
-        if st != OK:
-            return st, 0, [self.zero] * self.tab.m
-        return st, info, u
+            return self._step(y, valid, have_out)
 
-    def _step(self, y, valid):
+    # -- the pieces of tvlqg_lqg_impl.inc -----------------------------------------------------
+
+    def _prior(self):
+        t = self.tab
+        return _rows(t.x0), (_rows(t.P0) if t.mode == "runtime" else None)
+
+    def _estimate_ok(self) -> bool:
+        if not _vector_ok(self.xhat, self.x_bound):
+            return False
+        return self.P is None or all(math.isfinite(v) for row in self.P for v in row)
+
+    def _tick(self, u):
+        if self.tab.d:
+            self.ring = self.ring[1:] + [list(u)]
+        self.k = min(self.k + 1, K_MAX)
+
+    def _commit(self, xn, Pn, u):
+        self.xhat = xn
+        if self.tab.mode == "runtime":
+            self.P = Pn
+        self._tick(u)
+
+    def _predict(self, A, B, wm, x, u, corr):
+        """Step 5 from x and u_k = u, + corr(i) if given: (xn, in range)."""
+        tb, z = self.tab, self.zero
+        n, m, d = tb.n, tb.m, tb.d
+        xn = []
+        for i in range(n):
+            ax, bu = z, z
+            for j in range(n):
+                ax = ax + A[i][j] * x[j]
+            for c, de in enumerate(self.delays):
+                us = u if de == 0 else self.ring[d - de]
+                for b in range(m):
+                    bu = bu + B[c][i][b] * us[b]
+            v = ax + bu
+            if wm is not None:
+                v = v + wm[i]
+            if corr is not None:
+                v = v + corr(i)
+            xn.append(v)
+        return xn, _vector_ok(xn, self.x_bound)
+
+    def _cov_predict(self, A, W, X, K, G, q):
+        """Step 6 from X, minus K G' if q: (Pn, finite)."""
+        n, z = self.tab.n, self.zero
+        T1 = [[z] * n for _ in range(n)]
+        for i in range(n):
+            for j in range(n):
+                acc = z
+                for c in range(n):
+                    acc = acc + X[i][c] * A[j][c]
+                T1[i][j] = acc
+        Pn = [[z] * n for _ in range(n)]
+        ok = True
+        for i in range(n):
+            for j in range(i + 1):
+                acc = z
+                for c in range(n):
+                    acc = acc + A[i][c] * T1[c][j]
+                v = acc + W[i][j]
+                if q:
+                    kg = z
+                    for a in range(q):
+                        kg = kg + K[i][a] * G[j][a]
+                    v = v - kg
+                ok = ok and math.isfinite(v)
+                Pn[i][j] = Pn[j][i] = v
+        return Pn, ok
+
+    def _fallback(self, A, W, B, wm, status, info):
+        m = self.tab.m
+        u = [self.zero] * m
+        info = INFO_FALLBACK | (info & (INFO_HOLD | INFO_RESET))
+        ok, Pn = False, None
+        if status != ERR_SINGULAR:
+            xn, ok = self._predict(A, B, wm, self.xhat, u, None)
+            if ok and self.tab.mode == "runtime":
+                Pn, ok = self._cov_predict(A, W, self.P, None, None, 0)
+        if not ok:
+            xn, Pn = self._prior()
+            info |= INFO_RESET
+        self._commit(xn, Pn, u)
+        return status, info, u
+
+    def _gate(self, t, on, used, rows, cols, e, info):
+        """Step 1b: (status, used, rows, cols, e, info) with the outliers dropped."""
+        tb, z = self.tab, self.zero
+        n, C = tb.n, self.C
+        runtime = tb.mode == "runtime"
+        Si = self.S_inv
+        at = int(tb.S_off[t]) if (not runtime and Si is not None and tb.S_off is not None) else 0
+        keep_r, keep_c, keep_e = [], [], []
+        pos = 0
+        for j in range(tb.sensors):
+            qj = self.qs[j]
+            gated = self.gate[j] > 0
+            if on >> j & 1 and used >> j & 1:
+                ej = e[pos:pos + qj]
+                nis = z
+                if gated and not runtime:
+                    for a in range(qj):
+                        w = z
+                        for b in range(qj):
+                            hi, lo = max(a, b), min(a, b)
+                            w = w + Si[at + _tri(hi) + lo] * ej[b]
+                        nis = nis + ej[a] * w
+                elif gated:
+                    P, V = self.P, self.vblocks[j]
+                    Pc = [[z] * qj for _ in range(n)]
+                    for i in range(n):
+                        for a in range(qj):
+                            acc = z
+                            for lc in range(n):
+                                acc = acc + P[i][lc] * C[rows[pos + a]][lc]
+                            Pc[i][a] = acc
+                    S = np.zeros((1, qj, qj), self.dt)
+                    for a in range(qj):
+                        for b in range(a + 1):
+                            acc = z
+                            for i in range(n):
+                                acc = acc + C[rows[pos + a]][i] * Pc[i][b]
+                            S[0, a, b] = acc + V[a][b]
+                    if ldl_factor(S)[0]:
+                        return ERR_SINGULAR, used, rows, cols, e, info
+                    x = np.array([ej], dtype=self.dt).reshape(1, qj)
+                    ldl_solve(S, x)
+                    for a in range(qj):
+                        nis = nis + ej[a] * x[0, a]
+                if gated and not nis <= self.gate[j]:
+                    used &= ~(1 << j)
+                    info |= INFO_OUTLIER
+                else:
+                    keep_r += rows[pos:pos + qj]
+                    keep_c += cols[pos:pos + qj]
+                    keep_e += ej
+                pos += qj
+            if gated and on >> j & 1 and Si is not None:
+                at += _tri(qj)
+        return OK, used, keep_r, keep_c, keep_e, info
+
+    def _step(self, y, valid, have_out):
         tb, z = self.tab, self.zero
         n, m, d = tb.n, tb.m, tb.d
         runtime = tb.mode == "runtime"
@@ -91,19 +280,33 @@ class GoldenLqg:
         info = 0
         if self.k >= tb.steps:
             if tb.past_horizon != "hold":
-                return ERR_PAST_HORIZON, 0, None
+                u = [z] * m
+                self._tick(u)
+                return ERR_PAST_HORIZON, INFO_FALLBACK, u
             t = tb.steps - 1
             info |= INFO_HOLD
         else:
             t = self.k
-        if tb.sensors < 32 and valid >> tb.sensors:
-            return ERR_MASK, 0, None
+        A = self._at(self.A, tb.varying, TV_A, t)
+        B = None if self.B is None else self._at(self.B, tb.varying, TV_B, t)
+        wm = None if self.w_mean is None else self._at(self.w_mean, tb.varying, TV_W_MEAN, t)
+        W = self._at(self.W, tb.varying, TV_W, t) if runtime else None
+        if not self._estimate_ok():  # 0.
+            self.xhat, self.P = self._prior()
+            info |= INFO_RESET
         on = tb.on(t)
+        status = OK
+        if not have_out:
+            status = ERR_NULL
+        elif tb.sensors < 32 and valid >> tb.sensors:
+            status = ERR_MASK
+        elif y is None and on & valid:
+            status = ERR_NULL
+        if status != OK:
+            return self._fallback(A, W, B, wm, status, info)
         used = on & valid
-        if y is None and used:
-            return ERR_NULL, 0, None
         rows, cols, col = [], [], 0
-        for j in range(tb.sensors):
+        for j in range(tb.sensors):  # 1.
             r0, q = self.r0[j], self.qs[j]
             if not on >> j & 1:
                 continue
@@ -114,35 +317,43 @@ class GoldenLqg:
                 rows += list(range(r0, r0 + q))
                 cols += list(range(col, col + q))
             col += q
-        if used != on:
-            info |= INFO_MISSED | (0 if runtime else INFO_DEGRADED)
-        q = len(rows)
-        A = self._at(self.A, tb.varying, TV_A, t)
-        B = None if self.B is None else self._at(self.B, tb.varying, TV_B, t)
-        wm = None if self.w_mean is None else self._at(self.w_mean, tb.varying, TV_W_MEAN, t)
         xh, C = self.xhat, self.C
         e = []
-        for a in range(q):
+        for a in range(len(rows)):
             acc = z
             for j in range(n):
                 acc = acc + C[rows[a]][j] * xh[j]
             e.append(self.dt(y[rows[a]]) - acc)
-        if runtime:
-            if q:
-                st, Pc, G, K = self._gain(A, used, rows, cf)
-                if st != OK:
-                    return st, 0, None
-            gain = (lambda i, a: K[i][a])  # noqa: E731
-        else:
-            Kt = _rows(tb.gain(t)) if q else None
-            gain = (lambda i, a: Kt[i][cols[a]])  # noqa: E731
-        xf = list(xh)
+        if self.gate is not None and rows:  # 1b.
+            st, used, rows, cols, e, info = self._gate(t, on, used, rows, cols, e, info)
+            if st != OK:
+                return self._fallback(A, W, B, wm, st, info)
+        q = len(rows)
+        Pc = G = K = Kt = None
+        if runtime and q:  # 2.
+            st, Pc, G, K = self._gain(A, used, rows, cf)
+            if st != OK:
+                return self._fallback(A, W, B, wm, st, info)
+        if not runtime and q:
+            Kt = _rows(tb.gain(t))
+
+        def corr(i):
+            acc = z
+            for a in range(q):
+                g = K[i][a] if runtime else Kt[i][cols[a]]
+                acc = acc + g * e[a]
+            return acc
+
+        xf = list(xh)  # 3.
         if not cf and q:
-            for i in range(n):
-                acc = z
-                for a in range(q):
-                    acc = acc + gain(i, a) * e[a]
-                xf[i] = xh[i] + acc
+            xf = [xh[i] + corr(i) for i in range(n)]
+            if not _vector_ok(xf, self.x_bound):
+                q, used = 0, 0
+                info |= INFO_RESET
+        if cf or not q:
+            xf = list(xh)
+        if used != on:
+            info |= INFO_MISSED | (0 if runtime else INFO_DEGRADED)
         Pf = None
         if runtime:
             P = self.P
@@ -157,7 +368,7 @@ class GoldenLqg:
                         v = v - acc
                     Pf[i][j] = Pf[j][i] = v
         u = []
-        for i in range(m):
+        for i in range(m):  # 4.
             acc = z
             for j in range(n):
                 acc = acc + self.Kx[t][i][j] * xf[j]
@@ -167,60 +378,20 @@ class GoldenLqg:
             if self.k_off is not None:
                 acc = acc + self.k_off[t][i]
             u.append(-acc)
-            if not math.isfinite(u[i]):
-                return ERR_NONFINITE_RESULT, 0, None
-        xn = []
-        for i in range(n):
-            ax, bu = z, z
-            for j in range(n):
-                ax = ax + A[i][j] * xf[j]
-            for c, de in enumerate(self.delays):
-                us = u if de == 0 else self.ring[d - de]
-                for b in range(m):
-                    bu = bu + B[c][i][b] * us[b]
-            v = ax + bu
-            if wm is not None:
-                v = v + wm[i]
-            if cf and q:
-                acc = z
-                for a in range(q):
-                    acc = acc + gain(i, a) * e[a]
-                v = v + acc
-            xn.append(v)
-            if not math.isfinite(v):
-                return ERR_NONFINITE_RESULT, 0, None
+        if not all(math.isfinite(v) for v in u):
+            return self._fallback(A, W, B, wm, ERR_NONFINITE_RESULT, info)
+        xn, ok = self._predict(A, B, wm, xf, u, corr if cf and q else None)  # 5.
+        if not ok and cf and q:
+            q = 0
+            info |= INFO_RESET | INFO_MISSED | (0 if runtime else INFO_DEGRADED)
+            xn, ok = self._predict(A, B, wm, xf, u, None)
         Pn = None
-        if runtime:
-            W = self._at(self.W, tb.varying, TV_W, t)
-            X = self.P if cf else Pf
-            T1 = [[z] * n for _ in range(n)]
-            for i in range(n):
-                for j in range(n):
-                    acc = z
-                    for c in range(n):
-                        acc = acc + X[i][c] * A[j][c]
-                    T1[i][j] = acc
-            Pn = [[z] * n for _ in range(n)]
-            for i in range(n):
-                for j in range(i + 1):
-                    acc = z
-                    for c in range(n):
-                        acc = acc + A[i][c] * T1[c][j]
-                    v = acc + W[i][j]
-                    if cf and q:
-                        kg = z
-                        for a in range(q):
-                            kg = kg + K[i][a] * G[j][a]
-                        v = v - kg
-                    if not math.isfinite(v):
-                        return ERR_NONFINITE_RESULT, 0, None
-                    Pn[i][j] = Pn[j][i] = v
-        self.xhat = xn
-        if runtime:
-            self.P = Pn
-        if d:
-            self.ring = self.ring[1:] + [list(u)]
-        self.k = min(self.k + 1, 2 ** 32 - 1)
+        if ok and runtime:  # 6.
+            Pn, ok = self._cov_predict(A, W, self.P if cf else Pf, K, G, q if cf else 0)
+        if not ok:
+            xn, Pn = self._prior()
+            info |= INFO_RESET
+        self._commit(xn, Pn, u)  # 7.
         return OK, info, u
 
     def _gain(self, A, used, rows, cf):
