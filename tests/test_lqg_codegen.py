@@ -23,15 +23,17 @@ from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensing import SensingProblem, SensorModel
 from tvlqg.tables.lqg import TV_A, TV_W_MEAN, lqg_tables
 from tvlqg.verify import lqg as verify_lqg_module
-from tvlqg.verify.golden.controller import ERR_MASK, ERR_PAST_HORIZON, OK
+from tvlqg.verify.golden.controller import ERR_MASK, ERR_NULL, ERR_PAST_HORIZON, OK
 from tvlqg.verify.golden.lqg import INFO_DEGRADED, INFO_HOLD, INFO_MISSED, INFO_NONFINITE, GoldenLqg
 from tvlqg.verify.lqg import replay_tables, verify_lqg
 
 SCHEDULE = np.array([3, 1, 2, 0, 3, 1, 1, 2, 3, 0, 1])  # N = 10; bit 0 pos, bit 1 vel
 
 
-def small_problem(information="measure_first", N=10, seed=1, time_varying=True, w_mean=True):
-    """n = 2, m = 1, delays 0 and 2; sensors pos (1 row) and vel (2 rows, correlated noise)."""
+def small_problem(information="measure_first", N=10, seed=1, time_varying=True, w_mean=True,
+                  gate=None):
+    """n = 2, m = 1, delays 0 and 2; sensors pos (1 row) and vel (2 rows, correlated noise);
+    ``gate``: (pos, vel) gate probabilities (None: no gate)."""
     rng = np.random.default_rng(seed)
     n, m, T = 2, 1, N + 1
     A = np.array([[1.0, 0.2], [-0.1, 0.95]]) + (0.05 * rng.standard_normal((T, 2, 2))
@@ -49,9 +51,10 @@ def small_problem(information="measure_first", N=10, seed=1, time_varying=True, 
         rho=np.zeros((T, n)), Q=np.broadcast_to(np.eye(n), (T, n, n)).copy(),
         R=np.broadcast_to(0.5 * np.eye(m), (T, m, m)).copy(), P_terminal=np.eye(n),
         x0=np.array([1.0, -0.5]), u_past=np.array([[0.2], [-0.1]]))
-    sensors = (SensorModel("pos", np.array([[1.0, 0.0]]), np.array([[0.04]]), cost=1.0),
+    gp, gv = gate or (None, None)
+    sensors = (SensorModel("pos", np.array([[1.0, 0.0]]), np.array([[0.04]]), cost=1.0, gate=gp),
                SensorModel("vel", np.array([[0.0, 1.0], [0.5, 0.5]]),
-                           np.array([[0.1, 0.02], [0.02, 0.2]]), cost=0.5))
+                           np.array([[0.1, 0.02], [0.02, 0.2]]), cost=0.5, gate=gv))
     return SensingProblem(plant=plant, sensors=sensors, x0_cov=np.diag([0.5, 0.3]),
                           information=information)
 
@@ -189,10 +192,14 @@ def test_c_is_bit_exact_against_the_golden_model(design, tmp_path, cc, scalar, m
     r = verify_lqg(sp, gains, sched, filt, scalar, mode, "small", cc, seed=2, workdir=tmp_path)
     assert r.ok, "\n".join(r.lines())
     assert r.word_mismatches == 0 and r.status_mismatches == 0 and r.max_ulp == 0
-    assert {OK, ERR_PAST_HORIZON, ERR_MASK} <= set(r.statuses)
-    assert r.statuses[ERR_PAST_HORIZON] == 3 * 3  # PAST per run, three runs
+    assert {OK, ERR_PAST_HORIZON, ERR_MASK, ERR_NULL} <= set(r.statuses)
+    runs, past = verify_lqg_module.RUNS, verify_lqg_module.PAST
+    assert r.statuses[ERR_PAST_HORIZON] == runs * past  # PAST per run
     assert r.info_counts["missed"] > 0 and r.info_counts["nonfinite"] > 0
     assert (r.info_counts["degraded"] > 0) == (mode == "precomputed")
+    # every error status is the fallback (and says so); the flipped exponents reset
+    assert r.info_counts["fallback"] == r.lines_compared - r.statuses[OK]
+    assert r.info_counts["reset"] > 0 and r.info_counts["outlier"] == 0  # no gate here
     per_line = sp.plant.m + sp.plant.n + (sp.plant.n ** 2 if mode == "runtime" else 0)
     assert r.words == r.lines_compared * per_line
     assert r.lines()[-1] == "RESULT: PASS (bit-exact)"
@@ -204,7 +211,8 @@ def test_hold_past_the_horizon_is_bit_exact(design, tmp_path, mode):
     sp, gains, sched, filt = design
     r = verify_lqg(sp, gains, sched, filt, "float", mode, "small", past_horizon="hold",
                    workdir=tmp_path)
-    assert r.ok and 0 < r.info_counts["hold"] <= 3 * 3 and ERR_PAST_HORIZON not in r.statuses
+    assert r.ok and ERR_PAST_HORIZON not in r.statuses
+    assert 0 < r.info_counts["hold"] <= verify_lqg_module.RUNS * verify_lqg_module.PAST
 
 
 @pytest.mark.slow

@@ -1,13 +1,14 @@
 """The scheduled LQG replay (:mod:`tvlqg.verify.lqg`) on a Cortex-M core under QEMU.
 
-One replay format for host and firmware: the host driver's commands (``I`` / ``U <mask> <y>``)
-and lines (``S <status> <info> <next> <words>``). Bare-metal firmware has no stdin, so the
-commands become the compiled-in input table of ``examples/firmware_cortex_m/main.c`` (one path,
-one row per command: kind 0 init / 1 step, the valid mask as the word's integer, y), and a
-generated adapter (``lqg_replay_adapter.c``) calls ``<prefix>_init`` / ``<prefix>_step`` on a
-static instance and writes u, xhat (, P), the info word, ``<prefix>_sensors_next`` and
-``<prefix>_step_index`` (the raw bits of three more words) into the output row. The firmware's rows are turned back into the host
-driver's lines and compared by :func:`tvlqg.verify.lqg.compare_lines`.
+One replay format for host and firmware: the host driver's commands (``I`` / ``U <mask> <y>`` /
+``N <mask> <y>``) and lines (``S <status> <info> <next> <k> <words>``). Bare-metal firmware has
+no stdin, so the commands become the compiled-in input table of
+``examples/firmware_cortex_m/main.c`` (one path, one row per command: kind 0 init / 1 step /
+2 step with u_out NULL, the valid mask as the word's integer, y), and a generated adapter
+(``lqg_replay_adapter.c``) calls ``<prefix>_init`` / ``<prefix>_step`` on a static instance and
+writes u, xhat (, P), the info word, ``<prefix>_sensors_next`` and ``<prefix>_step_index`` (the
+raw bits of three more words) into the output row. The firmware's rows are turned back into the
+host driver's lines and compared by :func:`tvlqg.verify.lqg.compare_lines`.
 """
 
 from __future__ import annotations
@@ -21,9 +22,11 @@ from tvlqg.common.outputs import work_folder, write_tree_atomic
 from tvlqg.tables.lqg import LqgTables
 from tvlqg.targets.boards import Target
 from tvlqg.targets.replay import KIND_INIT, answer_line, command_rows, run_replay_target
+from tvlqg.verify.harness import UINT
 from tvlqg.verify.lqg import LqgReport, compare_lines, golden_lines, replay_script
 
 ADAPTER_NAME = "lqg_replay_adapter.c"
+KIND_STEP_NO_OUT = 2  # the replay's "N" command: a step with u_out NULL
 
 
 def out_width(tab: LqgTables) -> int:
@@ -34,7 +37,12 @@ def out_width(tab: LqgTables) -> int:
 def input_table(tab: LqgTables, cmds) -> np.ndarray:
     """The commands as one path of rows (kind, mask, y), views of the exact words in the
     build's scalar."""
-    return command_rows(tab.dtype, tab.rows, cmds)
+    rows = command_rows(tab.dtype, tab.rows, cmds)
+    words = rows.view(UINT[np.dtype(tab.dtype)])
+    for i, cmd in enumerate(cmds):
+        if cmd[0] == "N":
+            words[0, i, 0] = KIND_STEP_NO_OUT
+    return rows
 
 
 def write_adapter(tab: LqgTables, prefix: str, out_dir: Path) -> Path:
@@ -65,6 +73,12 @@ def write_adapter(tab: LqgTables, prefix: str, out_dir: Path) -> Path:
         "    tvlqg_status st;\n    uint32_t i, info = 0U;\n    (void)k;\n"
         f"    if (replay_word(in[0]) == {KIND_INIT}U) {{\n"
         f"        st = {p}_init(&replay_lqg);\n"
+        f"    }} else if (replay_word(in[0]) == {KIND_STEP_NO_OUT}U) {{\n"
+        f"        st = {p}_step(&replay_lqg, in + 2, (uint32_t)replay_word(in[1]), NULL);\n"
+        "        info = replay_lqg.info;\n"
+        f"        for (i = 0U; i < {P}_M; ++i) {{\n"
+        "            out[i] = (replay_scalar_t)0;\n"
+        "        }\n"
         "    } else {\n"
         f"        st = {p}_step(&replay_lqg, in + 2, (uint32_t)replay_word(in[1]), out);\n"
         "        info = replay_lqg.info;\n"

@@ -2,13 +2,16 @@
 (:mod:`tvlqg.verify.golden.lqg`): render the tables with the replay driver, compile it with the
 strict flags through a :class:`tvlqg.verify.harness.Runner` (host gcc/clang here; QEMU in
 :mod:`tvlqg.targets.lqg_replay`, same commands and lines), replay readings with random valid
-masks, missing, NaN and Inf readings, bad masks and steps past the horizon, and compare every
-status, info word, next-sensor mask and u, xhat (and P) word.
+masks, missing, NaN and Inf readings, bad masks, steps with a NULL u_out, wild readings (the
+top bit of an exponent flipped, readings a thousand times too large: the gate and the resets
+of an estimate out of range) and steps past the horizon, and compare every status, info word,
+next-sensor mask, step index and u, xhat (and P) word.
 
 Replay format (the schedule replay's, :mod:`tvlqg.verify.schedule`): input lines ``I`` (init),
-``U <valid mask hex> <rows words>`` (one step), ``E``; one output line per command
-``S <status> <info> <next mask hex> <u words> <xhat words> [<P words>]``, a float one 8-digit
-hex word of its bits, a double one 16-digit word.
+``U <valid mask hex> <rows words>`` (one step), ``N <valid mask hex> <rows words>`` (one step
+with u_out NULL), ``E``; one output line per command
+``S <status> <info> <next mask hex> <k hex> <u words> <xhat words> [<P words>]``, a float one
+8-digit hex word of its bits, a double one 16-digit word.
 """
 
 from __future__ import annotations
@@ -25,26 +28,38 @@ from tvlqg.design.gains import Gains
 from tvlqg.design.sensing import ScheduledFilter
 from tvlqg.spec.sensing import SensingProblem
 from tvlqg.tables.lqg import LqgTables, lqg_tables
-from tvlqg.verify.golden.lqg import INFO_DEGRADED, INFO_HOLD, INFO_MISSED, INFO_NONFINITE, GoldenLqg
+from tvlqg.verify.golden.lqg import (INFO_DEGRADED, INFO_FALLBACK, INFO_HOLD, INFO_MISSED,
+                                     INFO_NONFINITE, INFO_OUTLIER, INFO_RESET, GoldenLqg)
 from tvlqg.verify.harness import HostRunner, Runner
 from tvlqg.verify.schedule import compare_answer_words, word
 
 HEAD = 5  # "S <status> <info> <next> <k>" before the words
 PAST = 3  # steps past the horizon per run
+RUNS = 4
+TOP_EXPONENT_BIT = {np.dtype(np.float32): 1 << 30, np.dtype(np.float64): 1 << 62}
+
+
+def flip_exponent(v, dtype):
+    """v with the top bit of its exponent flipped (0.1 -> 3.4e37 in float): a one-bit fault."""
+    dt = np.dtype(dtype)
+    ut = np.uint32 if dt.itemsize == 4 else np.uint64
+    w = np.asarray(v, dtype=dt).view(ut) ^ ut(TOP_EXPONENT_BIT[dt])
+    return w.view(dt)[()]
 
 
 def replay_script(tab: LqgTables, seed: int = 0) -> list[tuple]:
-    """Commands of three runs (each an init, then until PAST steps past the horizon): all
+    """Commands of four runs (each an init, then until PAST steps past the horizon): all
     readings valid; a bad mask, a NaN reading of a scheduled sensor, then random valid masks
-    with NaN/+Inf/-Inf readings and bad masks; random valid masks with NaN in the rows of
-    sensors that are off (never read). Readings are random, in the
+    with NaN/+Inf/-Inf readings, bad masks and steps with u_out NULL; random valid masks with
+    NaN in the rows of sensors that are off (never read); random valid masks with wild
+    readings (an exponent bit flipped, a reading times 1000, a NaN). Readings are random, in the
     build's scalar."""
     rng = np.random.default_rng(seed)
     full = (1 << tab.sensors) - 1
     g = GoldenLqg(tab)  # tracks k (errors do not advance it)
     bad = [np.nan, np.inf, -np.inf]
     cmds: list[tuple] = []
-    for run in range(3):
+    for run in range(RUNS):
         cmds.append(("I",))
         g.init()
         past = 0
@@ -65,6 +80,18 @@ def replay_script(tab: LqgTables, seed: int = 0) -> list[tuple]:
                     y[rng.integers(tab.rows)] = bad[int(rng.integers(3))]
                 elif run == 1 and r < 0.3 and tab.sensors < 32:
                     valid |= 1 << tab.sensors
+                elif run == 1 and r < 0.35:
+                    cmds.append(("N", valid, y))
+                    g.step(y, valid, have_out=False)
+                    continue
+                elif run == 3:
+                    i = int(rng.integers(tab.rows))
+                    if r < 0.2:
+                        y[i] = flip_exponent(y[i], tab.dtype)
+                    elif r < 0.35:
+                        y[i] = y[i] * tab.dtype(1000)
+                    elif r < 0.45:
+                        y[i] = np.nan
                 elif run == 2:
                     for j in range(tab.sensors):
                         if not on >> j & 1:
@@ -87,7 +114,7 @@ def golden_lines(tab: LqgTables, cmds) -> list[str]:
         if cmd[0] == "I":
             st, info, u = g.init(), 0, [0.0] * tab.m
         else:
-            st, info, u = g.step(cmd[2], cmd[1])
+            st, info, u = g.step(cmd[2], cmd[1], have_out=cmd[0] == "U")
         P = [v for row in g.P for v in row] if g.P is not None else []
         out.append(_line(st, info, g.sensors_next(), g.k, [*u, *g.xhat, *P], tab.dtype))
     return out
@@ -99,7 +126,7 @@ def replay_text(tab: LqgTables, cmds) -> str:
         if cmd[0] == "I":
             text.append("I")
         else:
-            text.append(f"U {cmd[1]:x} " + " ".join(word(v, tab.dtype) for v in cmd[2]))
+            text.append(f"{cmd[0]} {cmd[1]:x} " + " ".join(word(v, tab.dtype) for v in cmd[2]))
     text.append("E")
     return "\n".join(text) + "\n"
 
@@ -143,11 +170,15 @@ class LqgReport:
 
 
 INFO_NAMES = {"missed": INFO_MISSED, "degraded": INFO_DEGRADED, "nonfinite": INFO_NONFINITE,
-              "hold": INFO_HOLD}
+              "hold": INFO_HOLD, "outlier": INFO_OUTLIER, "reset": INFO_RESET,
+              "fallback": INFO_FALLBACK}
 INFO_WORDS = {"missed": "with a scheduled reading not used",
               "degraded": "with gain columns skipped for it (precomputed estimator)",
               "nonfinite": "with a NaN or infinite reading",
-              "hold": "past the horizon on the last step's data"}
+              "hold": "past the horizon on the last step's data",
+              "outlier": "with a reading the gate dropped",
+              "reset": "with an estimate out of range reset",
+              "fallback": "with an error status and the fallback u = 0"}
 
 
 def compare_lines(got: list[str], want: list[str], tab: LqgTables, runner: str) -> LqgReport:
