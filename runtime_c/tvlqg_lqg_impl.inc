@@ -37,7 +37,7 @@ static uint32_t TVLQG_FN(tvlqg_lqg_on)(const TVLQG_LQG_TABLES *tab, uint32_t t)
     const size_t bytes = ((size_t)tab->sensors + 7U) / 8U;
     uint32_t mask = 0U, j;
     for (j = 0U; j < tab->sensors; ++j) {
-        if (((tab->sched[(size_t)t * bytes + j / 8U] >> (j % 8U)) & 1U) != 0U) {
+        if ((((uint32_t)tab->sched[(size_t)t * bytes + j / 8U] >> (j % 8U)) & 1U) != 0U) {
             mask |= (uint32_t)1U << j;
         }
     }
