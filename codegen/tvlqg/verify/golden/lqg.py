@@ -52,7 +52,8 @@ def _vector_ok(v, bound) -> bool:
 class GoldenLqg:
     """One instance: ``init()``, ``step(y, valid) -> (status, info, u)``, ``sensors_next()``;
     ``xhat``, ``P`` (runtime mode), ``ring`` (rows u_{k-d}..u_{k-1}) and ``k`` are its state
-    (``k`` is tvlqg_lqg_step_index)."""
+    (``k`` is tvlqg_lqg_step_index); ``dropped`` is the mask of the sensors the gate dropped in
+    the last step (the C reports only that one was: TVLQG_LQG_INFO_OUTLIER)."""
 
     def __init__(self, tab: LqgTables):
         self.tab = tab
@@ -78,6 +79,7 @@ class GoldenLqg:
         self.u_bound = None if t.u_bound is None else _rows(t.u_bound)
         self.gate = None if t.gate is None else _rows(t.gate)
         self.S_inv = None if t.S_inv is None else _rows(t.S_inv)
+        self.dropped = 0
         self.init()
 
     def init(self, x0=None, u_past=None) -> int:
@@ -263,6 +265,7 @@ class GoldenLqg:
                 if gated and not nis <= self.gate[j]:
                     used &= ~(1 << j)
                     info |= INFO_OUTLIER
+                    self.dropped |= 1 << j
                 else:
                     keep_r += rows[pos:pos + qj]
                     keep_c += cols[pos:pos + qj]
@@ -278,6 +281,7 @@ class GoldenLqg:
         runtime = tb.mode == "runtime"
         cf = is_control_first(tb)
         info = 0
+        self.dropped = 0
         if self.k >= tb.steps:
             if tb.past_horizon != "hold":
                 u = [z] * m
