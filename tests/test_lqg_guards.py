@@ -29,7 +29,7 @@ from tvlqg.common.errors import SpecError
 from tvlqg.common.outputs import write_tree_atomic
 from tvlqg.design.sensing import scheduled_filter
 from tvlqg.design.state_feedback import synthesize
-from tvlqg.evaluate.lqg_gate import gate_cost
+from tvlqg.verify.lqg_gate import gate_cost
 from tvlqg.spec.document import load_spec_document
 from tvlqg.spec.sensing import CONTROL_FIRST
 from tvlqg.spec.sensors_table import sensing_hash_content

@@ -472,7 +472,8 @@ def test_generated_name_lists_are_complete(tmp_path):
                                               prefix, tmp_path / "c"),
                 lqg_replay.write_adapter(_lqg_tables()[0], prefix, tmp_path / "d")]
     texts = list(files.values()) + [a.read_text() for a in adapters]
-    known = set(cnames.generated_names(prefix)) | {prefix, prefix.upper()}
+    sensors = {name for tab in _lqg_tables() for name in tab.sensor_names}
+    known = set(cnames.generated_names(prefix, sensors)) | {prefix, prefix.upper()}
     found = {tok for text in texts for tok in TOKEN.findall(text)
              if tok.lower().startswith(prefix)}
     found |= {f for text in texts for f in FILE_NAME.findall(text) if f.startswith(prefix)}

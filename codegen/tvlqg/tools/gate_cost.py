@@ -3,7 +3,7 @@
     python -m tvlqg.tools.gate_cost [SPEC] [--runs 2000] [--seed 1] [--scalar double]
 
 For the spec (default examples/wireless_process.toml), each estimator mode and each gate
-probability: the Monte Carlo of :func:`tvlqg.evaluate.lqg_gate.gate_cost` with sound sensors
+probability: the Monte Carlo of :func:`tvlqg.verify.lqg_gate.gate_cost` with sound sensors
 and with 1% of the readings off by 100 noise standard deviations (same draws for every row of a
 seed). Progress goes to stderr, the Markdown table to stdout.
 """
@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from tvlqg.cases.sensors import design_sensing
-from tvlqg.evaluate.lqg_gate import gate_cost
+from tvlqg.verify.lqg_gate import gate_cost
 from tvlqg.spec.document import load_spec_document
 
 EXAMPLE = Path(__file__).resolve().parents[3] / "examples" / "wireless_process.toml"
