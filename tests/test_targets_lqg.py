@@ -93,9 +93,9 @@ def test_the_auv_float_precomputed_build_fits_a_64_kib_part(auv, tmp_path):
     assert (sp.plant.n, [s.q for s in sp.sensors], sched.size) == (8, [2, 6], 121)
     tab = lqg_tables(sp, gains, sched, filt, "float", "precomputed")
     surfacings = int(np.sum(sched >> 1 & 1))
-    # Kx 121 x 4 x 8, gain columns 2 per step + 6 per surfacing, A, B, C, x0, schedule bits,
-    # sensor rows, delays, K offsets
-    values = 121 * 32 + 8 * (2 * 121 + 6 * surfacings) + 64 + 32 + 64 + 8
+    # Kx 121 x 4 x 8, gain columns 2 per step + 6 per surfacing, A, B, C, x0, x_bound, u_bound,
+    # schedule bits, sensor rows, delays, K offsets
+    values = 121 * 32 + 8 * (2 * 121 + 6 * surfacings) + 64 + 32 + 64 + 8 + 8 + 4
     assert tab.table_bytes() == 4 * values + 121 + 2 * 3 + 4 + 4 * 122
     out = write_tree_atomic(render_lqg(tab, "auv_surfacing"), tmp_path / "gen")
     for core in ("cortex-m4", "cortex-m0"):
