@@ -160,6 +160,9 @@ extern "C" {
 #define TVLQG_LQG_INFO_FALLBACK  (1U << 6) /**< with an error status: u_k = 0 was output and
                                                 pushed, the estimate predicted without readings */
 
+/** Initial value (and final XOR) of the CRC-32 register of tvlqg_lqg_crc32_f32/_f64. */
+#define TVLQG_LQG_CRC32_INIT 0xFFFFFFFFUL
+
 /** Value of the instance's magic word after a successful init (0 after a failed one). */
 #define TVLQG_LQG_MAGIC 0x6C716732UL
 
@@ -323,6 +326,18 @@ uint32_t tvlqg_lqg_sensors_next_f32(const tvlqg_lqg_f32 *s);
 /** @brief The index k of the next step (steps taken since init); 0 if s is NULL or not
  *         initialised. */
 uint32_t tvlqg_lqg_step_index_f32(const tvlqg_lqg_f32 *s);
+
+/**
+ * @brief CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320: zlib.crc32's) register update over
+ *        `count` elements of `size` bytes (1, 2, 4 or 8: integers or IEEE-754 scalars), each fed
+ *        least significant byte first whatever the target's byte order: the CRC of the tables'
+ *        little-endian image. Start with TVLQG_LQG_CRC32_INIT, end with ^ TVLQG_LQG_CRC32_INIT.
+ *        Bitwise, no lookup table (no data in flash).
+ */
+uint32_t tvlqg_lqg_crc32_f32(uint32_t crc, const void *data, size_t count, uint32_t size);
+
+/** @brief Double build of tvlqg_lqg_crc32_f32 (the same function: one per runtime object). */
+uint32_t tvlqg_lqg_crc32_f64(uint32_t crc, const void *data, size_t count, uint32_t size);
 
 /** @brief Double build of tvlqg_lqg_init_f32. */
 tvlqg_status tvlqg_lqg_init_f64(tvlqg_lqg_f64 *s, const tvlqg_lqg_tables_f64 *tab,

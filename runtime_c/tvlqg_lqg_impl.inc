@@ -377,6 +377,25 @@ uint32_t TVLQG_FN(tvlqg_lqg_step_index)(const TVLQG_LQG *s)
     return TVLQG_FN(tvlqg_lqg_live)(s) ? s->k : 0U;
 }
 
+uint32_t TVLQG_FN(tvlqg_lqg_crc32)(uint32_t crc, const void *data, size_t count, uint32_t size)
+{
+    const unsigned char *bytes = (const unsigned char *)data;
+    const uint32_t one = 1U;
+    unsigned char low;
+    size_t e;
+    uint32_t i, bit;
+    (void)memcpy(&low, &one, 1U); /* 1 on a little-endian target */
+    for (e = 0U; e < count; ++e) {
+        for (i = 0U; i < size; ++i) {
+            crc ^= (uint32_t)bytes[e * size + ((low == 1U) ? i : size - 1U - i)];
+            for (bit = 0U; bit < 8U; ++bit) {
+                crc = ((crc & 1U) != 0U) ? ((crc >> 1) ^ 0xEDB88320UL) : (crc >> 1);
+            }
+        }
+    }
+    return crc;
+}
+
 /* Step 2 of the file doc (runtime mode, q > 0 used rows): Pc, S (factored), G (control first)
    and the gain K [n][q] (K = Pc S^{-1} or G S^{-1}). */
 static tvlqg_status TVLQG_FN(tvlqg_lqg_gain)(const TVLQG_LQG *s, const TVLQG_T *A,

@@ -51,21 +51,31 @@ static const uint32_t S_off[4] = {0U, 1U, 2U, 2U}; /* pos gated: on at k = 0 and
 
 static void test_crc32(void **state)
 {
-    /* the CRC-32/ISO-HDLC check value (zlib.crc32(b"123456789")) */
+    /* the CRC-32/ISO-HDLC check value (zlib.crc32(b"123456789")), in both builds */
     static const uint8_t digits[9] = {'1', '2', '3', '4', '5', '6', '7', '8', '9'};
     static const uint8_t one_le[4] = {0x00U, 0x00U, 0x80U, 0x3FU}; /* 1.0f, little-endian */
     static const uint8_t w_le[4] = {0x78U, 0x56U, 0x34U, 0x12U};
+    static const uint8_t d_le[8] = {0U, 0U, 0U, 0U, 0U, 0U, 0xF0U, 0x3FU}; /* 1.0 */
     const float one = 1.0f;
+    const double one_d = 1.0;
     const uint32_t w = 0x12345678UL;
+    const uint16_t h[2] = {0x5678U, 0x1234U};
     uint32_t a, b;
     (void)state;
-    a = tvlqg_lqg_crc32_end(tvlqg_lqg_crc32_u8(tvlqg_lqg_crc32_begin(), digits, 9U));
+    a = tvlqg_lqg_crc32_f32(TVLQG_LQG_CRC32_INIT, digits, 9U, 1U) ^ TVLQG_LQG_CRC32_INIT;
     assert_int_equal(a, 0xCBF43926UL);
-    a = tvlqg_lqg_crc32_f32(tvlqg_lqg_crc32_begin(), &one, 1U);
-    b = tvlqg_lqg_crc32_u8(tvlqg_lqg_crc32_begin(), one_le, 4U);
+    a = tvlqg_lqg_crc32_f64(TVLQG_LQG_CRC32_INIT, digits, 9U, 1U) ^ TVLQG_LQG_CRC32_INIT;
+    assert_int_equal(a, 0xCBF43926UL);
+    a = tvlqg_lqg_crc32_f32(TVLQG_LQG_CRC32_INIT, &one, 1U, 4U);
+    b = tvlqg_lqg_crc32_f32(TVLQG_LQG_CRC32_INIT, one_le, 4U, 1U);
     assert_int_equal(a, b);
-    a = tvlqg_lqg_crc32_u32(tvlqg_lqg_crc32_begin(), &w, 1U);
-    b = tvlqg_lqg_crc32_u8(tvlqg_lqg_crc32_begin(), w_le, 4U);
+    a = tvlqg_lqg_crc32_f32(TVLQG_LQG_CRC32_INIT, &w, 1U, 4U);
+    b = tvlqg_lqg_crc32_f32(TVLQG_LQG_CRC32_INIT, w_le, 4U, 1U);
+    assert_int_equal(a, b);
+    a = tvlqg_lqg_crc32_f32(TVLQG_LQG_CRC32_INIT, h, 2U, 2U);
+    assert_int_equal(a, b); /* 0x5678, 0x1234 least significant byte first: 78 56 34 12 */
+    a = tvlqg_lqg_crc32_f64(TVLQG_LQG_CRC32_INIT, &one_d, 1U, 8U);
+    b = tvlqg_lqg_crc32_f64(TVLQG_LQG_CRC32_INIT, d_le, 8U, 1U);
     assert_int_equal(a, b);
 }
 

@@ -41,9 +41,8 @@ RUNTIME_FILES = ("tvlqg_status.h", "tvlqg_status.c", "tvlqg_ldl.h", "tvlqg_ldl_i
 DESCRIPTOR = NAMES  # the tables in the order of tvlqg_lqg_tables_fXX
 INTEGER_TYPES = {"sched": "uint8_t", "sensor_row": "uint16_t", "delays": "uint32_t",
                  "K_off": "uint32_t", "S_off": "uint32_t"}
-# the CRC-32 update of tvlqg_lqg_guard.h for a table's C type
-CRC_KIND = {"uint8_t": "u8", "uint16_t": "u16", "uint32_t": "u32", "float": "f32",
-            "double": "f64"}
+# bytes of an element of a table's C type (the CRC-32 reads each least significant byte first)
+C_SIZE = {"uint8_t": 1, "uint16_t": 2, "uint32_t": 4, "float": 4, "double": 8}
 # the descriptor's uint32 fields (tables.lqg.HEADER) by their C names
 HEADER_FIELDS = tuple(k.removesuffix("_code") for k in HEADER)
 PER_LINE = 4
@@ -67,7 +66,7 @@ def _table(name: str, values: np.ndarray, ctype: str) -> dict:
         items = [c_literal(v, ctype) for v in flat]
     lines = [", ".join(items[i:i + PER_LINE]) for i in range(0, len(items), PER_LINE)]
     return {"name": name, "ctype": ctype, "count": int(flat.size), "lines": lines,
-            "crc": CRC_KIND[ctype]}
+            "size": C_SIZE[ctype]}
 
 
 def render_lqg(tab: LqgTables, prefix: str, spec_hash: str = "", replay: bool = False,
