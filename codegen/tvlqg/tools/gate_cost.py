@@ -42,8 +42,8 @@ def main(argv=None) -> int:
           f"seed {args.seed}, {args.scalar}")
     print()
     print("| estimator | outliers | gate | E[J] no gate (MC) | E[J] gate (MC) | gate - no gate "
-          "(paired) | readings dropped | expected 1 - p |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+          "(paired) | readings dropped | expected 1 - p | resets, errors |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for mode in MODES:
         for rate in OUTLIERS:
             for g in GATES:
@@ -55,7 +55,7 @@ def main(argv=None) -> int:
                 print(f"| {mode} | {rate:.0%} | {g:g} | {r.ungated.mean():.4f} +- "
                       f"{_se(r.ungated):.3f} | {r.gated.mean():.4f} +- {_se(r.gated):.3f} | "
                       f"{dlt.mean():+.4f} +- {_se(dlt):.3f} ({100 * dlt.mean() / des.J:+.2f}%) | "
-                      f"{r.dropped / r.readings:.3%} | {1 - g:.2%} |")
+                      f"{r.dropped / r.readings:.3%} | {1 - g:.2%} | {r.resets}, {r.errors} |")
     return 0
 
 
