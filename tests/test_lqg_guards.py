@@ -35,8 +35,10 @@ from tvlqg.spec.sensing import CONTROL_FIRST
 from tvlqg.spec.sensors_table import sensing_hash_content
 from tvlqg.tables.lqg import BOUND_SIGMAS, lqg_tables
 from tvlqg.verify.golden.controller import OK
-from tvlqg.verify.golden.lqg import INFO_FALLBACK, INFO_NONFINITE, INFO_RESET, GoldenLqg
-from tvlqg.verify.harness import STRICT_CFLAGS
+from tvlqg.verify.golden.lqg import (INFO_FALLBACK, INFO_MISSED, INFO_NONFINITE, INFO_RESET,
+                                     GoldenLqg)
+from tvlqg.verify.harness import STRICT_CFLAGS, HostRunner
+from tvlqg.verify.lqg import replay_script, replay_tables
 
 WIRELESS = REPO / "examples" / "wireless_process.toml"
 PROBE = Path(__file__).resolve().parent / "lqg_probe.c"
@@ -358,3 +360,48 @@ def test_the_gate_is_read_hashed_and_generated(tmp_path, capsys):
     assert "the gate finds an outlier (radio)" in h
     data = (tmp_path / "out" / f"{PREFIX}_data.c").read_text()
     assert f"{PREFIX}_tab_gate" in data and f"{PREFIX}_tab_S_inv" in data
+
+
+# --- the new paths bit for bit ---------------------------------------------------------------
+
+@pytest.mark.slow
+@pytest.mark.parametrize("cc", ["gcc", "clang"])
+@pytest.mark.parametrize("scalar", ["float", "double"])
+@pytest.mark.parametrize("mode", ["precomputed", "runtime"])
+@pytest.mark.parametrize("information", ["measure_first", "control_first"])
+def test_the_gate_is_bit_exact(tmp_path, cc, scalar, mode, information):
+    """Both sensors gated (one and two rows: the packed S^{-1} of a 2 x 2 block, the runtime
+    mode's LDL' of S_j): the replay (wild, NaN and random readings) is 0 ULP and drops
+    readings."""
+    sp = small_problem(information, gate=(0.999, 0.99))
+    tab = lqg_tables(sp, synthesize(sp.plant), SCHEDULE, scheduled_filter(sp, SCHEDULE),
+                     scalar, mode)
+    r = replay_tables(tab, "small", HostRunner(cc), seed=5, workdir=tmp_path)
+    assert r.ok and r.max_ulp == 0, "\n".join(r.lines())
+    assert r.info_counts["outlier"] > 0 and r.info_counts["fallback"] > 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", ["precomputed", "runtime"])
+@pytest.mark.parametrize("information", ["measure_first", "control_first"])
+def test_resets_to_the_prior_are_bit_exact(tmp_path, mode, information):
+    """Tables whose x_bound is a thousandth of the design's (about one sigma): measure first,
+    predictions out of range restart from the prior; control first drops corrections (its
+    prediction without them stays in range here): still 0 ULP."""
+    sp = small_problem(information)
+    tab = lqg_tables(sp, synthesize(sp.plant), SCHEDULE, scheduled_filter(sp, SCHEDULE),
+                     "float", mode)
+    tab = replace(tab, x_bound=(tab.x_bound / np.float32(1000)).astype(np.float32))
+    r = replay_tables(tab, "small", HostRunner("gcc"), seed=6, workdir=tmp_path)
+    assert r.ok and r.max_ulp == 0, "\n".join(r.lines())
+    assert r.info_counts["reset"] > r.lines_compared // 10
+    g, priors, dropped = GoldenLqg(tab), 0, 0
+    for cmd in replay_script(tab, seed=6):
+        if cmd[0] == "I":
+            g.init()
+            continue
+        st, info, _ = g.step(cmd[2], cmd[1], have_out=cmd[0] == "U")
+        if st == OK and info & INFO_RESET:
+            priors += [float(v) for v in g.xhat] == [float(v) for v in tab.x0]
+            dropped += bool(info & INFO_MISSED)
+    assert (priors > 0) if information == "measure_first" else (dropped > 0)

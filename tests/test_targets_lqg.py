@@ -111,3 +111,21 @@ def test_the_auv_replay_is_bit_exact_on_the_m4f(auv, tmp_path):
     got = replay_on_target(tab, "auv_surfacing", get_target("cortex-m4"), seed=1,
                            workdir=tmp_path)
     assert got.ok and got.max_ulp == 0 and got.info_counts["degraded"] > 0, got.lines()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("core,scalar,mode,information", [
+    ("cortex-m4", "float", "precomputed", "control_first"),
+    ("cortex-m0", "double", "runtime", "measure_first")])
+def test_the_gate_and_the_fallbacks_are_bit_exact_on_the_core(tmp_path, core, scalar, mode,
+                                                              information):
+    """Both sensors gated, the replay's wild readings, u_out NULL steps and fallbacks: 0 ULP
+    under QEMU, the host's report."""
+    sp = small_problem(information, gate=(0.999, 0.99))
+    tab = lqg_tables(sp, synthesize(sp.plant), SCHEDULE, scheduled_filter(sp, SCHEDULE),
+                     scalar, mode)
+    got = replay_on_target(tab, "small", get_target(core), seed=5, workdir=tmp_path)
+    assert got.ok and got.max_ulp == 0, "\n".join(got.lines())
+    host = replay_tables(tab, "small", HostRunner("gcc"), seed=5, workdir=tmp_path)
+    assert (got.statuses, got.info_counts) == (host.statuses, host.info_counts)
+    assert got.info_counts["outlier"] > 0 and got.info_counts["fallback"] > 0

@@ -53,7 +53,8 @@ def make_sensing(problem: Problem, sensors, information: str | None = None, x0_c
     sensors : list of dict
         One dict per sensor, the keys of a ``[[sensors]]`` table: ``name``, ``C`` (q x n),
         ``v_cov`` (q x q, positive definite), optional ``cost`` (per reading), ``Cbar``,
-        ``g_var``, ``wv_cov`` (control first only). numpy arrays or nested lists.
+        ``g_var``, ``wv_cov`` (control first only), ``gate`` (the C runtime's innovation
+        gate, a probability in (0, 1)). numpy arrays or nested lists.
     information : {"measure_first", "control_first"}, optional
         u_k uses y_0..y_k (default) or y_0..y_{k-1} (the seeds' pattern).
     x0_cov : array_like, optional
