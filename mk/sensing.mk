@@ -11,7 +11,7 @@ sensing-demo:
 	$(TVLQG) verify examples/wireless_process.toml --scalar float -q
 
 # Scheduled LQG runtime (runtime_c/tvlqg_lqg*, issue 11): cmocka tests with gcc, clang and
-# ASan+UBSan, the runtime compiled with the strict warning set (docs/c_runtime_lqg.md)
+# ASan+UBSan, the runtime compiled with the strict warning set, cppcheck (docs/c_runtime_lqg.md)
 LQG_C_SRCS := runtime_c/tvlqg_lqg_f32.c runtime_c/tvlqg_lqg_f64.c runtime_c/tvlqg_ldl_f32.c runtime_c/tvlqg_ldl_f64.c
 LQG_C_STRICT := -std=c99 -O2 -ffp-contract=off -Wall -Wextra -Wpedantic -Wconversion -Wdouble-promotion -Wshadow -Werror
 C_TEST_TARGETS += c-test-lqg
@@ -25,3 +25,4 @@ c-test-lqg:
 	gcc -std=c99 -O1 -g -fno-omit-frame-pointer -ffp-contract=off -Wall -Wextra -Werror -fsanitize=address,undefined \
 	  -fno-sanitize-recover=all -Iruntime_c -Itests/c tests/c/test_lqg.c $(LQG_C_SRCS) -lcmocka -o $(BUILD)/lqg_c/test_sanitize
 	$(BUILD)/lqg_c/test_sanitize
+	cppcheck --quiet --enable=warning,style,portability --std=c99 --error-exitcode=1 -Iruntime_c runtime_c/tvlqg_lqg_f32.c runtime_c/tvlqg_lqg_f64.c

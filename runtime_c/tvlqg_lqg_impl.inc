@@ -584,11 +584,11 @@ static void TVLQG_FN(tvlqg_lqg_prior)(const TVLQG_LQG *s, TVLQG_T *x, TVLQG_T *P
 static int TVLQG_FN(tvlqg_lqg_estimate_ok)(const TVLQG_LQG *s)
 {
     const TVLQG_LQG_TABLES *tab = s->tab;
-    uint32_t i;
     if (!TVLQG_FN(tvlqg_lqg_vector_ok)(s->xhat, tab->n, tab->x_bound)) {
         return 0;
     }
     if (tab->mode == TVLQG_LQG_RUNTIME) {
+        uint32_t i;
         for (i = 0U; i < tab->n * tab->n; ++i) {
             if (!TVLQG_IS_FINITE(s->P[i])) {
                 return 0;
@@ -602,8 +602,8 @@ static int TVLQG_FN(tvlqg_lqg_estimate_ok)(const TVLQG_LQG *s)
 static void TVLQG_FN(tvlqg_lqg_tick)(TVLQG_LQG *s, const TVLQG_T *u)
 {
     const uint32_t d = s->tab->d, m = s->tab->m;
-    uint32_t i;
     if (d > 0U) {
+        uint32_t i;
         for (i = 0U; i < m; ++i) {
             s->u_hist[(size_t)s->head * m + i] = u[i];
         }
@@ -942,7 +942,7 @@ tvlqg_status TVLQG_FN(tvlqg_lqg_step)(TVLQG_LQG *s, const TVLQG_T *y, uint32_t v
 {
     const TVLQG_LQG_TABLES *tab;
     tvlqg_status status;
-    uint32_t flags = 0U, i;
+    uint32_t flags = 0U;
     TVLQG_T *u;
 
     if (info != NULL) {
@@ -961,6 +961,7 @@ tvlqg_status TVLQG_FN(tvlqg_lqg_step)(TVLQG_LQG *s, const TVLQG_T *y, uint32_t v
     u = s->work + (size_t)tab->rows + 2U * (size_t)tab->n;
     status = TVLQG_FN(tvlqg_lqg_advance)(s, y, valid, u_out != NULL, u, &flags);
     if (u_out != NULL) {
+        uint32_t i;
         for (i = 0U; i < tab->m; ++i) {
             u_out[i] = u[i];
         }
