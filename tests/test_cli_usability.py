@@ -203,7 +203,7 @@ def bad_values(kind):
         out = ["nan", "inf", "-inf", "abc", "", str(kind.low - 0.5)]
         out.append(str(kind.high) if kind.high_open else str(kind.high + 0.5))
         return out
-    return [str(kind.low - 1), "-1", "abc", "2.5", "1e3", ""]
+    return [str(kind.low - 1), "-1", "abc", "2.5", "2.5e0", "1e30", ""]  # 1e3 is 1000
 
 
 def numeric_cases():

@@ -25,6 +25,7 @@ CASE_MODULE = ("a case's module brings the design, C, verify and target layers: 
                "command first needs a case, not for --help")
 ALLOWED_INNER = {
     ("tvlqg.evaluate.figure_io", "matplotlib.figure"): "matplotlib is heavy and only the plots need it",
+    ("tvlqg.evaluate.figure_io", "matplotlib"): "matplotlib is heavy and only the plots need it",
     ("tvlqg", "importlib"): "the lazy top-level API (PEP 562) keeps `tvlqg --version` light",
     ("tvlqg.evaluate.heavy_tail", "scipy.stats"): "scipy.stats costs 0.8 s of start-up; only the "
                                                   "median's interval of a Monte Carlo table needs it",

@@ -27,7 +27,7 @@ import numpy as np
 from tvlqg.c.controller import GeneratedController, render_controller
 from tvlqg.cases.state_feedback import WINDOW, held, window_problem
 from tvlqg.common.errors import SpecError
-from tvlqg.common.outputs import check_folder, write_tree_atomic
+from tvlqg.common.outputs import FIGURE_SUFFIXES, check_folder, check_outputs, write_tree_atomic
 from tvlqg.common.reprs import compact_repr
 from tvlqg.design.expected_cost import average_cost, expected_cost
 from tvlqg.design.gains import Gains
@@ -166,7 +166,7 @@ class Design:
         Parameters
         ----------
         path : path, optional
-            Also write the figure there as PNG (atomically).
+            Also write the figure there (atomically), as PNG, PDF or SVG by its suffix.
         runs : int
             Monte Carlo runs behind the band.
         seed : int
@@ -182,6 +182,8 @@ class Design:
         tvlqg.common.errors.SpecError
             ``path`` cannot be written.
         """
+        if path is not None:
+            check_outputs({"path": path}, suffixes={"path": (FIGURE_SUFFIXES, "a figure")})
         r = self.simulate(runs=runs, seed=seed, keep_paths=True)
         problem = window_problem(self.problem, WINDOW) if self.problem.infinite else self.problem
         return plot_trajectories(problem, [("optimal (Theorem 2)", r)], path)

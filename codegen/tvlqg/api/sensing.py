@@ -22,7 +22,7 @@ import numpy as np
 from tvlqg.c.lqg import generate_lqg
 from tvlqg.cases.sensors import (DEFAULT_ESTIMATOR, DEFAULT_SCALAR, PAST_HORIZON,
                                  GeneratedSensing, SensingDesign, exact_cost, schedule_names)
-from tvlqg.common.outputs import check_folder, write_tree_atomic
+from tvlqg.common.outputs import FIGURE_SUFFIXES, check_folder, check_outputs, write_tree_atomic
 from tvlqg.common.reprs import compact_repr
 from tvlqg.design.gains import Gains
 from tvlqg.evaluate.plots_schedule import plot_sensing_schedule
@@ -233,7 +233,7 @@ class SensingResult:
         Parameters
         ----------
         path : path, optional
-            Also write the figure there as PNG (atomically).
+            Also write the figure there (atomically), as PNG, PDF or SVG by its suffix.
 
         Returns
         -------
@@ -243,8 +243,10 @@ class SensingResult:
         Raises
         ------
         tvlqg.common.errors.SpecError
-            ``path`` cannot be written.
+            ``path`` cannot be written or names another format.
         """
+        if path is not None:
+            check_outputs({"path": path}, suffixes={"path": (FIGURE_SUFFIXES, "a figure")})
         d = self.design
         label = "every sensor" if self.problem.schedule is None else "optimal"
         entries = [(label, d.schedule, d.J)] + [(name, s, J) for name, (s, J) in

@@ -30,7 +30,7 @@ from tvlqg.cli.options import APPLIES
 from tvlqg.cli.types import int_at_least, non_negative_int
 from tvlqg.common import limits
 from tvlqg.common.errors import SpecError
-from tvlqg.common.outputs import check_outputs, write_text_atomic
+from tvlqg.common.outputs import PAGE_SUFFIXES, check_outputs, write_text_atomic
 from tvlqg.evaluate.plots import plot_gains
 from tvlqg.spec.case import case_name
 from tvlqg.spec.document import read_document
@@ -171,7 +171,8 @@ def build_page(args) -> str:
 
 def run(args: argparse.Namespace) -> int:
     limits.apply_max_memory_option(args)
-    check_outputs({"-o": args.output}, inputs=[args.spec])
+    check_outputs({"-o": args.output}, inputs=[args.spec],
+                  suffixes={"-o": (PAGE_SUFFIXES, "the report (one HTML page)")})
     page = build_page(args)
     write_text_atomic(args.output, page, "-o")
     print(f"wrote {args.output}")

@@ -1,4 +1,4 @@
-"""`tvlqg schedule SPEC [--json OUT] [--plot FILE.png]`: the optimal sensor schedule of a spec
+"""`tvlqg schedule SPEC [--json OUT] [--plot FILE.png|pdf|svg]`: the optimal sensor schedule of a spec
 with [[sensors]] and [schedule] (seed 001, and plants with input delays), its cost, the certified gap,
 the baselines' costs and the search statistics."""
 
@@ -11,7 +11,7 @@ from tvlqg.cases.base import Options
 from tvlqg.cli.case_options import add_estimator_argument
 from tvlqg.cli.types import float_in, positive_int
 from tvlqg.common.limits import add_max_memory_argument, apply_max_memory_option
-from tvlqg.common.outputs import check_outputs
+from tvlqg.common.outputs import FIGURE_SUFFIXES, check_outputs
 from tvlqg.schedule.spec import DOMINANCE
 
 DESCRIPTION = """\
@@ -32,9 +32,9 @@ def add_parser(subparsers) -> None:
                               description=DESCRIPTION)
     p.add_argument("spec", help="spec (.toml or .json) with [[sensors]] and a [schedule] table")
     p.add_argument("--json", metavar="OUT", help="also write the result as JSON")
-    p.add_argument("--plot", metavar="FILE.png",
+    p.add_argument("--plot", metavar="FILE.png|pdf|svg",
                    help="also plot the estimation error covariance's trace over time and the "
-                        "sensor readings to a PNG file")
+                        "sensor readings to FILE, as PNG, PDF or SVG by its suffix")
     p.add_argument("--gap", type=float_in(0.0, 1.0, high_open=True),
                    help="stop at a schedule certified within this relative gap of the optimum, "
                         "in [0, 1); 0 proves optimality (default: the spec's [schedule] "
@@ -76,7 +76,8 @@ def add_parser(subparsers) -> None:
 def run(args) -> int:
     apply_max_memory_option(args)
     check_outputs({"--json": args.json, "--plot": args.plot}, {"--emit-c": args.emit_c},
-                  force=args.force, inputs=[args.spec])
+                  force=args.force, inputs=[args.spec],
+                  suffixes={"--plot": (FIGURE_SUFFIXES, "a figure")})
     case, doc = case_for(args.spec, "schedule")
     return case.schedule(doc, Options(
         json=args.json, plot=args.plot, gap=args.gap, dominance=args.dominance,

@@ -1,4 +1,4 @@
-"""`tvlqg simulate SPEC --runs R --seed S [--plot FILE.png]`: Monte Carlo of the closed loop.
+"""`tvlqg simulate SPEC --runs R --seed S [--plot FILE.png|pdf|svg]`: Monte Carlo of the closed loop.
 
 The spec's case (:mod:`tvlqg.cases`) runs it: state feedback (the optimal law and the
 delay-ignoring baseline), output feedback (one control-first `[[sensors]]` entry: the output-feedback laws on
@@ -13,7 +13,7 @@ from tvlqg.cases import case_for
 from tvlqg.cases.base import WINDOW, Options
 from tvlqg.cli.types import int_at_least, non_negative_int, positive_int
 from tvlqg.common import limits
-from tvlqg.common.outputs import check_outputs
+from tvlqg.common.outputs import FIGURE_SUFFIXES, check_outputs
 
 DESCRIPTION = """\
 Run the closed loop of a spec many times with random noise and compare the Monte
@@ -37,15 +37,17 @@ def add_parser(subparsers):
     p.add_argument("--steps", type=positive_int, default=None,
                    help="infinite-horizon specs: simulate the stationary laws over this many "
                         f"steps and report costs per step (default: {WINDOW})")
-    p.add_argument("--plot", metavar="FILE.png",
-                   help="also plot state and input (mean and 10-90%% band) to a PNG file")
+    p.add_argument("--plot", metavar="FILE.png|pdf|svg",
+                   help="also plot state and input (mean and 10-90%% band) to FILE, as PNG, "
+                        "PDF or SVG by its suffix")
     limits.add_max_memory_argument(p)
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
     limits.apply_max_memory_option(args)
-    check_outputs({"--plot": args.plot}, inputs=[args.spec])
+    check_outputs({"--plot": args.plot}, inputs=[args.spec],
+                  suffixes={"--plot": (FIGURE_SUFFIXES, "a figure")})
     case, doc = case_for(args.spec, "simulate")
     return case.simulate(doc, Options(runs=args.runs, seed=args.seed, steps=args.steps,
                                       plot=args.plot))

@@ -11,12 +11,15 @@ import math
 
 
 def int_at_least(low: int):
-    """An argparse type: a decimal integer >= ``low``."""
+    """An argparse type: a decimal integer >= ``low``, also in exponent form when it is a whole
+    number that double precision holds exactly (``--runs 1e5``; not ``2.5e0`` nor ``1e30``)."""
 
     def parse(text: str) -> int:
         try:
             value = int(text, 10)
         except ValueError:
+            value = _whole_number(text)
+        if value is None:
             raise argparse.ArgumentTypeError(f"expected an integer >= {low}, got {text!r}")
         if value < low:
             raise argparse.ArgumentTypeError(f"expected an integer >= {low}, got {text!r}")
@@ -25,6 +28,19 @@ def int_at_least(low: int):
     parse.__name__ = f"integer >= {low}"
     parse.low = low
     return parse
+
+
+def _whole_number(text: str) -> int | None:
+    """``1e5`` -> 100000; None for what is not a whole number below 2^53 written with an exponent."""
+    if "e" not in text.lower():
+        return None
+    try:
+        number = float(text)
+    except ValueError:
+        return None
+    if not (math.isfinite(number) and number.is_integer() and abs(number) <= 2.0 ** 53):
+        return None
+    return int(number)
 
 
 non_negative_int = int_at_least(0)

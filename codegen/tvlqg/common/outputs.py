@@ -23,7 +23,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterable, Iterator, Mapping
 
-from tvlqg.common.errors import TvlqgError
+from tvlqg.common.errors import SpecError, TvlqgError
 
 PART = ".part"  # suffix of the temporaries (never left behind)
 NAME_MAX = 255  # bytes of one path component, when the file system does not say
@@ -164,16 +164,34 @@ def check_folder(path, option: str | None = None, force: bool = False) -> Path:
     return out
 
 
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg")  # what a figure is written as (matplotlib's formats)
+PAGE_SUFFIXES = (".html", ".htm")
+
+
+def check_suffix(path: Path, option: str, suffixes: tuple[str, ...], what: str) -> None:
+    """A regular output file's name ends in one of ``suffixes`` (a device such as /dev/null is
+    written as it is): ``--plot: x.jpg: a figure is written as .png, .pdf or .svg``."""
+    if path.suffix.lower() in suffixes or (path.exists() and not path.is_file()):
+        return
+    choices = ", ".join(suffixes[:-1]) + f" or {suffixes[-1]}" if len(suffixes) > 1 else suffixes[0]
+    raise SpecError(option, f"{path}: {what} is written as {choices} (the name says which)")
+
+
 def check_outputs(files: Mapping[str, object] | None = None,
                   folders: Mapping[str, object] | None = None, *, force: bool = False,
-                  inputs: Iterable[object] = ()) -> None:
+                  inputs: Iterable[object] = (),
+                  suffixes: Mapping[str, tuple[tuple[str, ...], str]] | None = None) -> None:
     """The one validator of a command's output options (option -> path, None when not given):
-    each path as :func:`check_file` / :func:`check_folder`, then no two outputs the same or one
+    each path as :func:`check_file` / :func:`check_folder` (a file option in ``suffixes``, option
+    -> (suffixes, what it is), also as :func:`check_suffix`), then no two outputs the same or one
     inside a folder output, and no output replacing an input (``inputs``: the spec)."""
     given: list[tuple[str, Path, bool]] = []
     for option, path in (files or {}).items():
         if path is not None:
-            given.append((option, _real(check_file(path, option)), False))
+            out = check_file(path, option)
+            if option in (suffixes or {}):
+                check_suffix(out, option, *suffixes[option])
+            given.append((option, _real(out), False))
     for option, path in (folders or {}).items():
         if path is not None:
             given.append((option, _real(check_folder(path, option, force)), True))

@@ -1,12 +1,15 @@
 """Figures without pyplot: the plots build a :class:`matplotlib.figure.Figure` directly, so they
-neither switch the global backend nor keep figures open, and return it; :func:`save_png` writes
-it as a PNG (no timestamp in the metadata) through the one atomic writer."""
+neither switch the global backend nor keep figures open, and return it; :func:`save_figure` writes
+it as PNG, PDF or SVG by the name's suffix (no timestamp or random id: the same figure gives the
+same bytes) through the one atomic writer."""
 
 from __future__ import annotations
 
 import io
 
-from tvlqg.common.outputs import write_bytes_atomic
+from pathlib import Path
+
+from tvlqg.common.outputs import FIGURE_SUFFIXES, write_bytes_atomic
 
 
 def new_figure(figsize: tuple[float, float]):
@@ -16,7 +19,20 @@ def new_figure(figsize: tuple[float, float]):
     return Figure(figsize=figsize)
 
 
-def save_png(fig, path) -> None:
+# per format: metadata that would differ from run to run (or name the software) left out
+_METADATA = {"png": {"Software": None}, "pdf": {"Creator": None, "Producer": None,
+                                                "CreationDate": None},
+             "svg": {"Creator": None, "Date": None}}
+
+
+def save_figure(fig, path) -> None:
+    """Write ``fig`` as the format its suffix names (.png, .pdf, .svg; anything else, e.g. a
+    device, as PNG); callers check the suffix first (``check_suffix``)."""
+    import matplotlib  # noqa: PLC0415 (heavy; a figure exists, so it is loaded already)
+
+    suffix = Path(path).suffix.lower()
+    fmt = suffix[1:] if suffix in FIGURE_SUFFIXES else "png"
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, metadata={"Software": None})
+    with matplotlib.rc_context({"svg.hashsalt": "tvlqg"}):
+        fig.savefig(buf, format=fmt, dpi=110, metadata=_METADATA[fmt])
     write_bytes_atomic(path, buf.getvalue())

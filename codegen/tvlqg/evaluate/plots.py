@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tvlqg.evaluate.figure_io import new_figure, save_png
+from tvlqg.evaluate.figure_io import new_figure, save_figure
 
 
 def plot_trajectories(problem, results, path=None):
@@ -29,7 +29,7 @@ def plot_trajectories(problem, results, path=None):
     fig.suptitle(f"{problem.name}: mean and 10-90% band over {results[0][1].costs.size} runs")
     fig.tight_layout()
     if path is not None:
-        save_png(fig, path)
+        save_figure(fig, path)
     return fig
 
 
@@ -63,5 +63,5 @@ def plot_gains(name: str, Kx: np.ndarray, Ku: np.ndarray, path=None):
     fig.suptitle(f"{name}: gains of u_k = -(Kx x_k + sum_j Ku[j] u_(k-d+j) + k_off)")
     fig.tight_layout()
     if path is not None:
-        save_png(fig, path)
+        save_figure(fig, path)
     return fig

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tvlqg.evaluate.figure_io import new_figure, save_png
+from tvlqg.evaluate.figure_io import new_figure, save_figure
 
 
 def plot_estimate(problem, result, path=None):
@@ -44,5 +44,5 @@ def plot_estimate(problem, result, path=None):
                  f"(error statistics over {runs} runs)", fontsize=10)
     fig.tight_layout()
     if path is not None:
-        save_png(fig, path)
+        save_figure(fig, path)
     return fig

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg.evaluate.figure_io import new_figure, save_png
+from tvlqg.evaluate.figure_io import new_figure, save_figure
 from tvlqg.schedule.riccati import covariance_trajectory, mode_maps
 from tvlqg.design.sensing import scheduled_filter
 from tvlqg.spec.sensing import CONTROL_FIRST
@@ -50,7 +50,7 @@ def plot_schedules(problem, entries, path: str | Path | None = None, title: str 
     ax.set_title(title or f"{problem.name}: sensor schedule")
     fig.tight_layout()
     if path is not None:
-        save_png(fig, path)
+        save_figure(fig, path)
     return fig
 
 
@@ -96,5 +96,5 @@ def plot_sensing_schedule(sp, filt, entries, path: str | Path | None = None):
     bx.grid(alpha=0.3, axis="x")
     fig.tight_layout()
     if path is not None:
-        save_png(fig, path)
+        save_figure(fig, path)
     return fig
