@@ -87,3 +87,49 @@ def test_runs_1e5_reaches_the_command(tmp_path):
     r = run_cli("simulate", str(EXAMPLES / "paper_example1.toml"), "--runs", "1e3", "--seed",
                 "1", "-q")
     assert r.returncode == 0 and "1000 runs" in r.stdout, r.stderr
+
+
+def test_synth_npz_holds_the_json_gains_as_arrays_the_same_bytes_each_run(tmp_path):
+    import json
+
+    import numpy as np
+
+    spec = EXAMPLES / "paper_example1.toml"
+    for name in ("a", "b"):
+        r = run_cli("synth", str(spec), "--npz", str(tmp_path / f"{name}.npz"), "--json",
+                    str(tmp_path / f"{name}.json"))
+        assert r.returncode == 0, r.stderr
+    assert (tmp_path / "a.npz").read_bytes() == (tmp_path / "b.npz").read_bytes()
+    doc = json.loads((tmp_path / "a.json").read_text())
+    with np.load(tmp_path / "a.npz", allow_pickle=False) as z:
+        for key in ("Kx", "Ku", "k_off", "omega_min_eig"):
+            np.testing.assert_array_equal(z[key], np.array(doc[key]))
+        assert float(z["J_opt"]) == doc["J_opt"]
+        design = tvlqg.synthesize(spec)
+        np.testing.assert_array_equal(z["K"], design.K)
+
+
+def test_synth_npz_of_a_stationary_law_has_dlqrs_S_and_E(tmp_path):
+    import numpy as np
+
+    spec = tmp_path / "inf.toml"
+    spec.write_text('name = "p"\nhorizon = "infinite"\n[plant]\nA = [[1.1, 0.2], [0.0, 0.9]]\n'
+                    'B.0 = [[0.0], [1.0]]\nB.2 = [[0.5], [0.0]]\n[cost]\nQ = [[1.0, 0.0], '
+                    '[0.0, 1.0]]\nR = [[0.5]]\n[initial]\nx0 = [1.0, 0.0]\nu_past = [[0.0], [0.0]]\n')
+    assert run_cli("synth", str(spec), "--npz", str(tmp_path / "g.npz")).returncode == 0
+    design = tvlqg.synthesize(spec)
+    with np.load(tmp_path / "g.npz") as z:
+        np.testing.assert_array_equal(z["S"], design.S)
+        np.testing.assert_array_equal(z["E"], design.E)
+        np.testing.assert_array_equal(z["K"][0], design.K)
+        assert float(z["J_avg"]) == design.average_cost
+
+
+@pytest.mark.parametrize("spec,name,says", [
+    ("paper_example1.toml", "g.zip", "written as .npz"),
+    ("output_feedback.toml", "g.npz", "does not apply to an output-feedback spec"),
+])
+def test_synth_npz_is_refused_where_it_does_not_apply(tmp_path, spec, name, says):
+    r = run_cli("synth", str(EXAMPLES / spec), "--npz", str(tmp_path / name))
+    assert r.returncode == 2 and says in r.stderr and r.stderr.count("\n") == 1, r.stderr
+    assert list(tmp_path.iterdir()) == []

@@ -38,6 +38,7 @@ class Options:
     seed: int = 0
     runner: Any = None  # a tvlqg.targets.runner.QemuRunner, or None for the host
     json: str | None = None  # synth: --json OUT
+    npz: str | None = None  # synth (state feedback): --npz OUT
     runs: int = 10_000  # simulate: --runs
     plot: str | None = None  # simulate, schedule: --plot FILE.png
     gap: float | None = None  # schedule: --gap (None: the spec's)

@@ -14,11 +14,13 @@ from tvlqg.c.controller import GeneratedController, render_controller
 from tvlqg.cases.base import WINDOW, Options, codegen_options, write_json
 from tvlqg.common import limits
 from tvlqg.common.errors import SpecError
-from tvlqg.common.outputs import write_tree_atomic
+from tvlqg.common.npz import npz_bytes
+from tvlqg.common.outputs import write_bytes_atomic, write_tree_atomic
 from tvlqg.design.baselines import delay_ignoring
 from tvlqg.design.expected_cost import average_cost, expected_cost
 from tvlqg.design.gains import Gains
 from tvlqg.design.state_feedback import synthesis_method, synthesize
+from tvlqg.design.stationary import closed_loop, value_matrix
 from tvlqg.evaluate.mc_table import table_lines, table_row
 from tvlqg.evaluate.plots import plot_trajectories
 from tvlqg.evaluate.simulate import gains_law, simulate
@@ -47,6 +49,23 @@ def result_document(problem, gains, spec_hash: str | None = None) -> dict:
         "law": "u_k = -(Kx[k] x_k + sum_j Ku[k][j] u_{k-d+j} + k_off[k])",
     }
     return doc
+
+
+def result_arrays(problem, gains) -> dict[str, np.ndarray]:
+    """What ``--npz`` holds: the gains of :func:`result_document` as arrays, K on the plant and
+    its ring z_k = [x_k; u_{k-d}; ...; u_{k-1}] (T x m x (n + d m); u_k = -(K[k] z_k + k_off[k])),
+    J_opt (finite horizon) or J_avg (infinite), and for a stationary law the value matrix S and
+    the closed-loop eigenvalues E (as control.dlqr)."""
+    out = {"Kx": gains.Kx, "Ku": gains.Ku, "k_off": gains.k_off,
+           "omega_min_eig": gains.omega_min_eig,
+           "K": np.stack([gains.augmented(k) for k in range(gains.steps)])}
+    if problem.infinite:
+        F, _ = closed_loop(problem, gains)
+        out.update(J_avg=np.float64(average_cost(problem, gains)),
+                   S=value_matrix(problem, gains), E=np.linalg.eigvals(F))
+    else:
+        out["J_opt"] = np.float64(gains.J_opt)
+    return out
 
 
 def summary_lines(problem, gains) -> list[str]:
@@ -115,6 +134,9 @@ class StateFeedback:
         for line in summary_lines(problem, gains):
             print(line)
         write_json(opts, lambda: result_document(problem, gains, doc.spec_hash))
+        if opts.npz:
+            write_bytes_atomic(opts.npz, npz_bytes(result_arrays(problem, gains)), "--npz")
+            print(f"wrote {opts.npz}")
         return 0
 
     def simulate(self, doc: SpecDocument, opts: Options) -> int:

@@ -1,4 +1,4 @@
-"""`tvlqg synth SPEC [--json OUT]`: optimal gains (Theorem 2), existence check, exact J*.
+"""`tvlqg synth SPEC [--json OUT] [--npz OUT]`: optimal gains (Theorem 2), existence check, exact J*.
 
 The spec's case (:mod:`tvlqg.cases`) designs and prints: state feedback, or output feedback
 (one control-first `[[sensors]]` entry: estimator, Theorem 3) or sensors with a schedule.
@@ -27,12 +27,17 @@ def add_parser(subparsers):
     p.add_argument("spec", help="problem spec (.toml or .json)")
     p.add_argument("--json", metavar="OUT",
                    help="also write the gains as JSON: J_opt, Kx, Ku, k_off, omega_min_eig")
+    p.add_argument("--npz", metavar="OUT.npz",
+                   help="also write the gains as numpy arrays (numpy.load): Kx, Ku, k_off, "
+                        "omega_min_eig, K on the plant and its ring, J_opt or J_avg; a "
+                        "stationary law also S and E")
     add_max_memory_argument(p)
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
     apply_max_memory_option(args)
-    check_outputs({"--json": args.json}, inputs=[args.spec])
+    check_outputs({"--json": args.json, "--npz": args.npz}, inputs=[args.spec],
+                  suffixes={"--npz": ((".npz",), "numpy's archive")})
     case, doc = case_for(args.spec, "synth")
-    return case.synth(doc, Options(json=args.json))
+    return case.synth(doc, Options(json=args.json, npz=args.npz))
