@@ -12,6 +12,7 @@ accept exactly the same data and report errors with the same field paths.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import re
@@ -212,9 +213,17 @@ def as_spec_path(value: Any) -> Path:
 MAX_NESTING = 24  # levels of tables and lists; the deepest field of any spec kind has 6
 
 
+_LAST_READ: dict = {}  # (suffix, digest of the file's bytes) -> its document: the last parsed
+
+
 def read_document(path: Path) -> dict:
     """Parse a spec file into plain dicts/lists; I/O, size, encoding, syntax and nesting errors
-    become SpecError naming the file."""
+    become SpecError naming the file.
+
+    A command asks for its spec's document several times (the option check, the case, the
+    loader); the bytes are read each time but parsed once: the last document is kept with a
+    digest of the bytes it came from (an edited file never gets a stale document, whatever its
+    timestamps say). Callers treat the document as read-only."""
     suffix = path.suffix.lower()
     where = str(path)
     if suffix not in (".toml", ".json"):
@@ -227,14 +236,26 @@ def read_document(path: Path) -> dict:
         size = path.stat().st_size
         limits.check(where, f"reading a spec file of {limits.format_bytes(size)} needs",
                      limits.document_work(size, 0, 0))
-        text = path.read_bytes().decode("utf-8")
-        limits.check(where, f"parsing a spec file of {limits.format_bytes(size)} needs",
-                     limits.document_work(size, text.count("[") + text.count("{"),
-                                          text.count(",")))
+        data = path.read_bytes()
     except OSError as exc:
         raise SpecError(where, f"cannot read spec file: {exc.strerror or exc}") from None
+    key = (suffix, hashlib.blake2b(data, digest_size=20).digest())
+    if key not in _LAST_READ:
+        doc = _parse_document(data, suffix, where)
+        _LAST_READ.clear()
+        _LAST_READ[key] = doc
+    return _LAST_READ[key]
+
+
+def _parse_document(data: bytes, suffix: str, where: str) -> dict:
+    """The document of a spec file's bytes (:func:`read_document` without the memo)."""
+    try:
+        text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise SpecError(where, f"not UTF-8 text (byte {exc.start})") from None
+    limits.check(where, f"parsing a spec file of {limits.format_bytes(len(data))} needs",
+                 limits.document_work(len(data), text.count("[") + text.count("{"),
+                                      text.count(",")))
     try:
         if suffix == ".toml":
             doc = tomllib.loads(text)
