@@ -27,15 +27,15 @@ import resource  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
-import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT / "codegen")]
+sys.path[:0] = [str(ROOT / "codegen"), str(ROOT / "benchmarks")]
 
 import numpy as np  # noqa: E402
 import scipy.linalg  # noqa: E402
 
+from synthesis import best  # noqa: E402 (the same timing as the finite-horizon benchmark)
 from tvlqg.cli import main as tvlqg_main  # noqa: E402
 from tvlqg.design.expected_cost import augmented_system  # noqa: E402
 from tvlqg.spec.document import load_spec  # noqa: E402
@@ -59,15 +59,6 @@ def write_spec(path: Path, n: int, m: int, d: int, kind: str, multiplicative: bo
             "cost": {"Q": np.eye(n).tolist(), "R": np.eye(m).tolist()},
             "initial": {"x0": [1.0] * n, "u_past": rng.standard_normal((d, m)).tolist()}}
     path.write_text(json.dumps(spec))
-
-
-def best(fn, repeat: int) -> float:
-    t_best = float("inf")
-    for _ in range(repeat):
-        t = time.process_time()
-        fn()
-        t_best = min(t_best, time.process_time() - t)
-    return t_best
 
 
 def child_seconds(codegen: Path, args: list[str]) -> float:

@@ -73,6 +73,15 @@ def _matrix(value, field: str, shape: tuple[int | None, int | None]) -> np.ndarr
     return arr
 
 
+def _plant(A, B, field: str) -> tuple[np.ndarray, np.ndarray]:
+    """A (n x n, square) and B (n x m) read by :func:`_matrix`, naming ``<field>.A`` / ``.B``."""
+    A = _matrix(A, f"{field}.A", (None, None))
+    n = A.shape[0]
+    if A.shape != (n, n):
+        raise SpecError(f"{field}.A", f"expected a square matrix, got {A.shape[0]}x{A.shape[1]}")
+    return A, _matrix(B, f"{field}.B", (n, None))
+
+
 def _seconds(value, field: str) -> float:
     """A finite number of seconds (:func:`tvlqg.spec.fields.numeric`)."""
     return float(sf.numeric(value, field, 0))
@@ -163,12 +172,8 @@ def delayed_discrete(A, B, dt: float, input_delay=0.0, *, Bbar=None,
     number of samples: a fraction of a sample needs the continuous model (:func:`c2d`). The same
     checks and the same :class:`Discretized` as :func:`c2d` (``w_cov`` None: a discrete plant's
     Cov(w_k) is given as such)."""
-    A = _matrix(A, f"{field}.A", (None, None))
-    n = A.shape[0]
-    if A.shape != (n, n):
-        raise SpecError(f"{field}.A", f"expected a square matrix, got {A.shape[0]}x{A.shape[1]}")
-    B = _matrix(B, f"{field}.B", (n, None))
-    m = B.shape[1]
+    A, B = _plant(A, B, field)
+    n, m = B.shape
     delays = _dead_times(input_delay, f"{field}.input_delay", m)
     _check_slots(delays, dt, f"{field}.input_delay")
     split = tuple(split_delay(float(t), dt) for t in delays)
@@ -236,12 +241,8 @@ def c2d(A, B, dt: float, input_delay=0.0, *, w_intensity=None, Bbar=None,
         Naming the field and the reason, for bad shapes, non-finite values, dt <= 0,
         negative delays, or a noise intensity that is not symmetric PSD.
     """
-    A = _matrix(A, f"{field}.A", (None, None))
-    n = A.shape[0]
-    if A.shape != (n, n):
-        raise SpecError(f"{field}.A", f"expected a square matrix, got {A.shape[0]}x{A.shape[1]}")
-    B = _matrix(B, f"{field}.B", (n, None))
-    m = B.shape[1]
+    A, B = _plant(A, B, field)
+    n, m = B.shape
     limits.check(f"{field}.A", f"discretizing the plant (n = {n}, m = {m}) needs",
                  limits.c2d_work(n, m, w_intensity is not None))
     dt = _seconds(dt, f"{field}.dt")
