@@ -1,4 +1,5 @@
-/* tvlqg_status.c: names of the status codes of every tvlqg runtime (see tvlqg_status.h). */
+/* tvlqg_status.c: names of the status codes of every tvlqg runtime and the CRC-32 of their ROM
+ * self-tests (see tvlqg_status.h). */
 #include "tvlqg_status.h"
 
 const char *tvlqg_status_name(tvlqg_status status)
@@ -24,7 +25,28 @@ const char *tvlqg_status_name(tvlqg_status status)
         return "controller and estimator do not match";
     case TVLQG_ERR_MASK:
         return "mask names a sensor that does not exist";
+    case TVLQG_ERR_CORRUPT:
+        return "memory corruption detected";
+    case TVLQG_ERR_LIMITS:
+        return "input outside the actuator limits";
     default:
         return "unknown status";
     }
+}
+
+uint32_t tvlqg_crc32(uint32_t crc, const void *data, size_t size)
+{
+    const unsigned char *p = (const unsigned char *)data;
+    size_t i;
+    unsigned bit;
+
+    crc = ~crc;
+    for (i = 0U; i < size; ++i) {
+        crc ^= (uint32_t)p[i];
+        for (bit = 0U; bit < 8U; ++bit) {
+            /* shift right; xor the polynomial when the bit shifted out was 1 (no branch) */
+            crc = (crc >> 1) ^ ((uint32_t)0xEDB88320UL & ((uint32_t)0U - (crc & (uint32_t)1U)));
+        }
+    }
+    return ~crc;
 }

@@ -3,15 +3,22 @@
  * @brief The status codes shared by every tvlqg runtime (controller tvlqg_ctrl.h, estimator
  *        tvlqg_est.h, sensor schedule tvlqg_sched.h), like CMSIS-DSP's arm_status.
  *
- * 0 is success; every other value is an error, and on an error the instance does not change
- * and the outputs (when their sizes are known) are all zeros. A failure of one class has the
- * same code in every runtime: a NaN measurement of the estimator and a NaN reading of the
- * schedule are both TVLQG_ERR_NONFINITE_ARG, as a NaN state of the controller is. Conditions
- * that are not errors (a scheduled reading that did not arrive) are reported apart, in the
- * runtime's own info word (tvlqg_sched.h), never as a status.
+ * 0 is success; every other value is an error. What the instance and the outputs are after an
+ * error is each runtime's contract (its header and docs/c_runtime*.md): the controller
+ * (tvlqg_ctrl.h) still advances its step and outputs its documented fallback input; the
+ * estimator and the schedule leave their instance unchanged and output zeros. A failure of one
+ * class has the same code in every runtime: a NaN measurement of the estimator and a NaN
+ * reading of the schedule are both TVLQG_ERR_NONFINITE_ARG, as a NaN state of the controller
+ * is. Conditions that are not errors (a scheduled reading that did not arrive, an input clamped
+ * to the actuator limits) are reported apart, never as a status.
+ *
+ * Also shared by the family: tvlqg_crc32, the CRC of the ROM self-tests (<prefix>_tables_check).
  */
 #ifndef TVLQG_STATUS_H
 #define TVLQG_STATUS_H
+
+#include <stddef.h>
+#include <stdint.h>
 
 #ifdef __cplusplus
 extern "C" {
@@ -34,11 +41,24 @@ typedef enum {
                                         (an LDL' pivot <= rtol times its diagonal entry) */
     TVLQG_ERR_MISMATCH = 8,        /**< estimator: the bound controller's sizes or step counter
                                         differ from the estimator's */
-    TVLQG_ERR_MASK = 9             /**< schedule step: the mask has bits of sensors that do not exist */
+    TVLQG_ERR_MASK = 9,            /**< schedule step: the mask has bits of sensors that do not exist */
+    TVLQG_ERR_CORRUPT = 10,        /**< memory corruption detected: an index stored in the instance
+                                        is out of range (step), or the tables' CRC differs from the
+                                        generated one (<prefix>_tables_check) */
+    TVLQG_ERR_LIMITS = 11          /**< init: an initial input lies outside the actuator limits */
 } tvlqg_status;
 
 /** @brief A short constant English name of a status ("ok", "null pointer", ...). */
 const char *tvlqg_status_name(tvlqg_status status);
+
+/**
+ * @brief CRC-32 (IEEE 802.3, reflected, polynomial 0xEDB88320) of `size` bytes, continuing `crc`.
+ *
+ * Start with crc = 0; tvlqg_crc32(tvlqg_crc32(0, a, na), b, nb) is the CRC of a followed by b,
+ * the value of Python's zlib.crc32. Bitwise (no lookup table, no data, no libm): a few cycles
+ * per bit, for start-up or background self-tests, not for the control step.
+ */
+uint32_t tvlqg_crc32(uint32_t crc, const void *data, size_t size);
 
 #ifdef __cplusplus
 }

@@ -28,7 +28,9 @@ from tvlqg.spec import fields as sf
 from tvlqg.spec.api_fields import python_api_fields
 from tvlqg.spec.continuous_table import dimension_sources, expand_continuous
 from tvlqg.spec.hashing import content_hash, repeated_along, zero_blocks
-from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, case_name
+from tvlqg.spec.actuator import TABLE as ACTUATOR_TABLE
+from tvlqg.spec.actuator import Actuator, actuator_from_document, refuse_unsupported
+from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, STATE_FEEDBACK, case_name
 from tvlqg.spec.problem import Problem, single_input_delay, synthesis_method_for
 from tvlqg.spec.renamed import refuse_old_keys, refuse_old_keywords
 from tvlqg.spec.sensing import SensingProblem
@@ -42,7 +44,7 @@ from tvlqg.spec.sensors_table import TOP_KEYS as SENSING_TOP_KEYS
 from tvlqg.common.reprs import compact_repr
 
 TOP_KEYS = ("name", "horizon", "description", "plant", "noise", "cost", "initial", "codegen",
-            "version") + SENSING_TOP_KEYS
+            "version", ACTUATOR_TABLE) + SENSING_TOP_KEYS
 PLANT_KEYS = ("A", "Abar", "B", "Bbar")  # and [plant.continuous] (spec/continuous_table.py)
 NOISE_KEYS = ("phi2", "w_mean", "w_cov", "rho")
 COST_KEYS = ("Q", "R", "P_terminal", "allow_indefinite") + SENSING_COST_KEYS
@@ -77,7 +79,8 @@ class SpecDocument:
     """A loaded spec file: the problem, the ``[codegen]`` options (defaults filled in), the
     sha256 of the resolved content (see :func:`spec_hash`), the file path and description, the
     sensing part of a spec with ``[[sensors]]`` (None for state feedback) and, for the
-    output-feedback case (one control-first sensor, no schedule), its :class:`Sensor`."""
+    output-feedback case (one control-first sensor, no schedule), its :class:`Sensor`; the
+    ``[actuator]`` table (:mod:`tvlqg.spec.actuator`; defaults if the spec has none)."""
 
     problem: Problem
     codegen: dict
@@ -86,6 +89,7 @@ class SpecDocument:
     description: str | None = None
     sensor: Sensor | None = None
     sensing: SensingProblem | None = None
+    actuator: Actuator | None = None
 
 
 # --------------------------------------------------------------------------------------------
@@ -131,11 +135,13 @@ def load_spec_document(path: str | Path, allow_sensor: bool = False) -> SpecDocu
     reject_other_spec_kinds(doc)
     sensor = output_feedback_sensor(sensing) if case_name(doc) == OUTPUT_FEEDBACK else None
     codegen = codegen_options(doc.get("codegen"))
+    actuator = actuator_from_document(doc, problem.m)
     description = doc.get("description")  # a string: checked by problem_from_document
     hashed = sensor if sensor is not None else sensing
     return SpecDocument(problem=problem, codegen=codegen,
-                        spec_hash=spec_hash(problem, codegen, hashed), path=path,
-                        description=description, sensor=sensor, sensing=sensing)
+                        spec_hash=spec_hash(problem, codegen, hashed, actuator), path=path,
+                        description=description, sensor=sensor, sensing=sensing,
+                        actuator=actuator)
 
 
 def make_problem(**fields) -> Problem:
@@ -321,6 +327,7 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     is raised as SpecError(field path, reason).
     """
     refuse_old_forms(doc)
+    refuse_unsupported(doc, case_name(doc), (STATE_FEEDBACK,))  # limits a runtime would ignore
     sources = dimension_sources(doc)  # n, m, d of a continuous plant: from its own keys
     doc = expand_continuous(doc)
     sf.check_keys(doc, "", TOP_KEYS, required=("name", "horizon"))
@@ -584,7 +591,8 @@ def _u_past(value: Any, d: sf.Dim, m: sf.Dim, base_dir: Path | None) -> np.ndarr
 
 
 def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None,
-              sensor: Sensor | SensingProblem | None = None) -> str:
+              sensor: Sensor | SensingProblem | None = None,
+              actuator: Actuator | None = None) -> str:
     """sha256 (hex) of the resolved problem, codegen options and sensors
     (:func:`tvlqg.spec.hashing.content_hash`).
 
@@ -601,7 +609,9 @@ def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None,
     hash. The sensing part of a spec (a :class:`SensingProblem`, or the :class:`Sensor` read from
     one: its ``source``) adds every key of :mod:`tvlqg.spec.sensors_table`
     (:func:`sensing_hash_content`); a :class:`Sensor` built in Python (``make_sensor``) adds its
-    arrays under the seed's key strings.
+    arrays under the seed's key strings. A non-default ``[actuator]`` table adds its limits and
+    fallback (:meth:`tvlqg.spec.actuator.Actuator.hash_content`); without one (or with the
+    defaults) the hash is that of a spec without the table.
     """
     content = {
         "format": SPEC_HASH_FORMAT,
@@ -628,4 +638,6 @@ def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None,
     elif sensor is not None:
         content.update({k: np.asarray(v, dtype=np.float64)
                         for k, v in sensor_hash_content(sensor).items()})
+    if actuator is not None:
+        content.update(actuator.hash_content())
     return content_hash(content)

@@ -178,8 +178,9 @@ def c_prefix(value: Any, path: str) -> str:
     return check_prefix(string(value, path), path)
 
 
-def number(value: Any, path: str, entry: str = "") -> float:
-    """A finite real number (TOML/JSON int or float, numpy scalar); booleans are rejected."""
+def number(value: Any, path: str, entry: str = "", allow_infinite: bool = False) -> float:
+    """A finite real number (TOML/JSON int or float, numpy scalar); booleans are rejected.
+    ``allow_infinite``: +-inf is accepted too (a bound that is absent), NaN never."""
     where = f"entry {entry}: " if entry else ""
     if isinstance(value, (bool, np.bool_)):
         raise SpecError(path, f"{where}expected a number, got a boolean")
@@ -192,7 +193,9 @@ def number(value: Any, path: str, entry: str = "") -> float:
         # than 4300 digits raises
         size = int(abs(int(value)).bit_length() * math.log10(2))
         raise SpecError(path, f"{where}number too large for a double (about 10^{size})") from None
-    if not math.isfinite(out):
+    if allow_infinite and math.isnan(out):
+        raise SpecError(path, f"{where}not a number ({out}); a missing bound is inf or -inf")
+    if not allow_infinite and not math.isfinite(out):
         raise SpecError(path, f"{where}not finite ({out})")
     return out
 
