@@ -24,16 +24,26 @@
  *     acc += Ku[j][i][b] * u_{k-d+j}[b] for j = 0..d-1 (oldest input first), b = 0..m-1;
  *     acc += k_off[i]; u[i] = -acc.
  *
- * Policies (see docs/c_runtime.md):
- *   - On every error status the instance is left untouched (k and the ring do not change) and,
- *     when u_out and the sizes are known, u_out is set to all zeros (the "no actuation" input).
- *   - Statuses are the tvlqg_status codes of tvlqg_status.h, shared with the other runtimes:
- *     a NULL pointer gives TVLQG_ERR_NULL; a non-finite entry of x gives
- *     TVLQG_ERR_NONFINITE_ARG; a non-finite computed input (overflow) gives
- *     TVLQG_ERR_NONFINITE_RESULT.
- *   - Past the horizon (k >= steps): TVLQG_PAST_ERROR returns TVLQG_ERR_PAST_HORIZON,
- *     TVLQG_PAST_HOLD reuses the gains of step steps-1, TVLQG_PAST_STATIONARY uses the
- *     stationary tables. The step counter saturates at UINT32_MAX.
+ * Contract (docs/c_runtime.md, "Contract"): time never slips. Every call of step on an
+ * initialised instance whose indices are in range pushes exactly one input into the ring and
+ * advances k by one, whatever its status, and that input is what it wrote to u_out:
+ *   - TVLQG_OK: u_k clamped to [u_min, u_max] (clamp, then push);
+ *   - an error status (TVLQG_ERR_NULL for x or u_out, TVLQG_ERR_NONFINITE_ARG for a NaN/Inf
+ *     entry of x, TVLQG_ERR_NONFINITE_RESULT for an overflowed u_k, TVLQG_ERR_PAST_HORIZON past
+ *     the stored steps under TVLQG_PAST_ERROR): the fallback of the descriptor's on_error,
+ *     zero (TVLQG_ON_ERROR_ZERO) or the last applied input (TVLQG_ON_ERROR_HOLD), clamped to
+ *     the limits (a held value that is not finite is replaced by zero). u is finite and within
+ *     the limits after every call, so the caller may apply u_out unconditionally.
+ * The calls that cannot push are refused and change nothing: a NULL instance (TVLQG_ERR_NULL),
+ * an instance never initialised or whose init failed (TVLQG_ERR_NOT_INITIALIZED: checked by a
+ * magic word, so garbage memory is refused too; u_out not written), an instance whose ring head
+ * is out of range (TVLQG_ERR_CORRUPT: no out-of-bounds access; u_out gets the zero fallback
+ * clamped to the limits; re-initialise). Past the horizon TVLQG_PAST_HOLD reuses the gains of
+ * step steps-1, TVLQG_PAST_STATIONARY the stationary tables. k saturates at UINT32_MAX.
+ * tvlqg_ctrl_applied replaces the input just pushed by what the actuator really applied;
+ * tvlqg_ctrl_track runs a step whose input was chosen outside (manual mode, start-up, bumpless
+ * transfer). Finiteness is read from the bits (no IEEE comparison, no libm); the build must not
+ * use -ffast-math or -ffinite-math-only (refused below).
  */
 #ifndef TVLQG_CTRL_H
 #define TVLQG_CTRL_H
@@ -42,12 +52,25 @@
 
 #include "tvlqg_status.h"
 
+/* The finiteness tests and the clamp rely on IEEE NaN and infinity: a build that assumes there
+   are none would silently remove every check of this runtime. */
+#if defined(__FAST_MATH__)
+#error "tvlqg_ctrl.h: do not build the tvlqg runtime with -ffast-math (it removes the NaN/Inf checks)"
+#endif
+#if defined(__FINITE_MATH_ONLY__) && __FINITE_MATH_ONLY__
+#error "tvlqg_ctrl.h: do not build the tvlqg runtime with -ffinite-math-only (it removes the NaN/Inf checks)"
+#endif
+
 #ifdef __cplusplus
 extern "C" {
 #endif
 
-/** Runtime interface version; generated code checks it at compile time. */
-#define TVLQG_RUNTIME_API_VERSION 2
+/** Runtime interface version; generated code checks it at compile time. 3: actuator limits,
+ *  the fallback input, applied/track/step_index, the magic word and index checks. */
+#define TVLQG_RUNTIME_API_VERSION 3
+
+/** The magic word of an initialised instance (init sets it, a failed init clears it). */
+#define TVLQG_CTRL_MAGIC 0x7C71C7A5UL
 
 /** What the step does once k reaches the number of stored steps (chosen at generation). */
 typedef enum {
@@ -55,6 +78,21 @@ typedef enum {
     TVLQG_PAST_HOLD = 1,       /**< keep using the gains of the last stored step */
     TVLQG_PAST_STATIONARY = 2  /**< use the stationary gains (Kx_inf, Ku_inf, k_off_inf) */
 } tvlqg_past_horizon;
+
+/** The input a failed step outputs and records (the spec's [actuator] on_error). */
+typedef enum {
+    TVLQG_ON_ERROR_ZERO = 0,     /**< zero, clamped to the limits */
+    TVLQG_ON_ERROR_HOLD = 1,     /**< the last applied input (u_{k-1}), clamped to the limits */
+    TVLQG_ON_ERROR_UNCHANGED = 2 /**< API 2's transaction, only for a controller bound to the
+                                      estimator runtime (tvlqg_est.h), which commits or undoes the
+                                      control step itself: an error step outputs zero and changes
+                                      nothing (k does not advance) */
+} tvlqg_on_error;
+
+/** Rows of the caller-owned input history of a controller: d, or 1 when d = 0 and the fallback
+ *  holds the last applied input (the row that holds it), else 0. */
+#define TVLQG_CTRL_HIST_ROWS(d, on_error) \
+    ((d) > 0U ? (d) : ((on_error) == (uint32_t)TVLQG_ON_ERROR_HOLD ? 1U : 0U))
 
 /**
  * Gain tables of one controller (float build). Generated as one `const` object per controller;
@@ -66,6 +104,7 @@ typedef struct {
     uint32_t d;              /**< largest input delay (ring rows) */
     uint32_t steps;          /**< stored time-varying steps T (0 for a purely stationary law) */
     uint32_t past_horizon;   /**< a tvlqg_past_horizon value */
+    uint32_t on_error;       /**< a tvlqg_on_error value */
     const float *Kx;         /**< [steps][m][n], NULL if steps == 0 */
     const float *Ku;         /**< [steps][d][m][m], NULL if steps == 0 or d == 0 */
     const float *k_off;      /**< [steps][m], NULL if steps == 0 */
@@ -73,6 +112,8 @@ typedef struct {
     const float *Ku_inf;     /**< [d][m][m] stationary, NULL unless STATIONARY and d > 0 */
     const float *k_off_inf;  /**< [m] stationary, NULL unless STATIONARY */
     const float *u_past;     /**< [d][m] designed u_{-d}..u_{-1} (row 0 oldest), NULL if d == 0 */
+    const float *u_min;      /**< [m] lower limits (clamp), NULL for none; u_min[i] < u_max[i] */
+    const float *u_max;      /**< [m] upper limits (clamp), NULL for none */
 } tvlqg_gains_f32;
 
 /** Gain tables of one controller (double build); fields as in tvlqg_gains_f32. */
@@ -82,6 +123,7 @@ typedef struct {
     uint32_t d;
     uint32_t steps;
     uint32_t past_horizon;
+    uint32_t on_error;
     const double *Kx;
     const double *Ku;
     const double *k_off;
@@ -89,6 +131,8 @@ typedef struct {
     const double *Ku_inf;
     const double *k_off_inf;
     const double *u_past;
+    const double *u_min;
+    const double *u_max;
 } tvlqg_gains_f64;
 
 /**
@@ -97,9 +141,11 @@ typedef struct {
  */
 typedef struct {
     const tvlqg_gains_f32 *gains; /**< NULL until a successful init */
-    float *u_hist;                /**< ring of d*m inputs, caller-owned; NULL if d == 0 */
-    uint32_t head;                /**< physical ring row holding u_{k-d} */
+    float *u_hist;                /**< ring of TVLQG_CTRL_HIST_ROWS(d, on_error) rows of m inputs,
+                                       caller-owned; NULL when that is 0 */
+    uint32_t head;                /**< physical ring row holding u_{k-d} (0 when d == 0) */
     uint32_t k;                   /**< index of the next step; saturates at UINT32_MAX */
+    uint32_t magic;               /**< TVLQG_CTRL_MAGIC once initialised */
 } tvlqg_ctrl_f32;
 
 /** Controller instance (double build); fields as in tvlqg_ctrl_f32. */
@@ -108,27 +154,55 @@ typedef struct {
     double *u_hist;
     uint32_t head;
     uint32_t k;
+    uint32_t magic;
 } tvlqg_ctrl_f64;
 
 /**
  * @brief Initialise an instance: k = 0, ring filled with u_{-d}..u_{-1}.
- * @param[out] ctrl    instance to initialise (on failure its gains pointer is set to NULL)
- * @param[in]  gains   controller tables, validated here
- * @param[in]  u_hist  caller-owned ring of gains->d * gains->m floats (may be NULL iff d == 0)
- * @param[in]  u_past  [d][m] initial inputs, row 0 = u_{-d} (may be NULL iff d == 0)
- * @return TVLQG_OK, TVLQG_ERR_NULL or TVLQG_ERR_CONFIG
+ * @param[out] ctrl    instance to initialise (on failure it is left not initialised)
+ * @param[in]  gains   controller tables, validated here (sizes, tables, policies, limits)
+ * @param[in]  u_hist  caller-owned ring of TVLQG_CTRL_HIST_ROWS(d, on_error) * m floats (may be
+ *                     NULL iff that is 0); with d = 0 and the hold fallback its one row holds
+ *                     the last applied input, zero (clamped) at init
+ * @param[in]  u_past  [d][m] initial inputs, row 0 = u_{-d} (may be NULL iff d == 0): every
+ *                     entry finite and within the limits
+ * @return TVLQG_OK, TVLQG_ERR_NULL, TVLQG_ERR_CONFIG, TVLQG_ERR_NONFINITE_ARG (a NaN/Inf in
+ *         u_past) or TVLQG_ERR_LIMITS (an entry of u_past outside [u_min, u_max])
  */
 tvlqg_status tvlqg_ctrl_init_f32(tvlqg_ctrl_f32 *ctrl, const tvlqg_gains_f32 *gains,
                                  float *u_hist, const float *u_past);
 
 /**
- * @brief One control step: u_out = u_k, then push u_k into the ring and advance k.
+ * @brief One control step: u_out = u_k clamped, pushed into the ring, k advanced; on an error
+ *        the fallback input instead (see the contract at the top of this file).
  * @param[in,out] ctrl   initialised instance
  * @param[in]     x      [n] state x_k (must not overlap u_out)
- * @param[out]    u_out  [m] input u_k; all zeros on any error (when ctrl is usable)
- * @return TVLQG_OK or an error status; on error the instance is unchanged
+ * @param[out]    u_out  [m] input u_k, or the fallback on an error status
+ * @return TVLQG_OK or an error status
  */
 tvlqg_status tvlqg_ctrl_step_f32(tvlqg_ctrl_f32 *ctrl, const float *x, float *u_out);
+
+/**
+ * @brief The actuator really applied u (after external limits, a rate limiter, ...): it
+ *        replaces the input last pushed (u_{k-1}; after init, u_{-1}). Call it before the next
+ *        step. u is recorded as given, not clamped.
+ * @return TVLQG_OK; TVLQG_ERR_NULL, TVLQG_ERR_NOT_INITIALIZED, TVLQG_ERR_CORRUPT or
+ *         TVLQG_ERR_NONFINITE_ARG (a NaN/Inf entry of u) with the instance unchanged
+ */
+tvlqg_status tvlqg_ctrl_applied_f32(tvlqg_ctrl_f32 *ctrl, const float *u);
+
+/**
+ * @brief A step whose input u was chosen outside the law: u is pushed into the ring (as given,
+ *        not clamped) and k advances, as a step would. x, the state of that step, is not read
+ *        by the state-feedback law (its memory is the ring and k) and may be NULL.
+ * @return TVLQG_OK; TVLQG_ERR_NULL or TVLQG_ERR_NONFINITE_ARG for a NULL or non-finite u (the
+ *         fallback is pushed instead and k still advances); TVLQG_ERR_NULL (NULL instance),
+ *         TVLQG_ERR_NOT_INITIALIZED or TVLQG_ERR_CORRUPT with the instance unchanged
+ */
+tvlqg_status tvlqg_ctrl_track_f32(tvlqg_ctrl_f32 *ctrl, const float *x, const float *u);
+
+/** @brief k, the index of the next step (0 for a NULL or not initialised instance). */
+uint32_t tvlqg_ctrl_step_index_f32(const tvlqg_ctrl_f32 *ctrl);
 
 /** @brief Double build of tvlqg_ctrl_init_f32. */
 tvlqg_status tvlqg_ctrl_init_f64(tvlqg_ctrl_f64 *ctrl, const tvlqg_gains_f64 *gains,
@@ -136,6 +210,15 @@ tvlqg_status tvlqg_ctrl_init_f64(tvlqg_ctrl_f64 *ctrl, const tvlqg_gains_f64 *ga
 
 /** @brief Double build of tvlqg_ctrl_step_f32. */
 tvlqg_status tvlqg_ctrl_step_f64(tvlqg_ctrl_f64 *ctrl, const double *x, double *u_out);
+
+/** @brief Double build of tvlqg_ctrl_applied_f32. */
+tvlqg_status tvlqg_ctrl_applied_f64(tvlqg_ctrl_f64 *ctrl, const double *u);
+
+/** @brief Double build of tvlqg_ctrl_track_f32. */
+tvlqg_status tvlqg_ctrl_track_f64(tvlqg_ctrl_f64 *ctrl, const double *x, const double *u);
+
+/** @brief Double build of tvlqg_ctrl_step_index_f32. */
+uint32_t tvlqg_ctrl_step_index_f64(const tvlqg_ctrl_f64 *ctrl);
 
 #ifdef __cplusplus
 }

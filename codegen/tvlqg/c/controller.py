@@ -12,16 +12,18 @@ from tvlqg.c.render import ControllerSource, ControllerWriter
 from tvlqg.common.names import check_prefix, default_prefix
 from tvlqg.design.gains import Gains
 from tvlqg.spec.document import spec_hash as problem_spec_hash
+from tvlqg.spec.actuator import Actuator
 from tvlqg.spec.problem import Problem
 from tvlqg.common.errors import SpecError
-from tvlqg.tables.controller import DEFAULT_STEP, STEPS, CTables, build_tables
-from tvlqg.tables.memory import DATA_MODELS, MemoryReport, memory_report, struct_size
+from tvlqg.tables.controller import DEFAULT_STEP, ESTIMATOR_BOUND, STEPS, CTables, build_tables
+from tvlqg.tables.memory import (DATA_MODELS, MemoryReport, memory_report,
+                                 specialised_instance_bytes)
 
 
 @dataclass(frozen=True)
 class SpecialisedMemoryReport(MemoryReport):
-    """Sizes of a specialised build: no descriptor; the instance holds k, head, ready and the
-    mirrored input history (2*D*M scalars)."""
+    """Sizes of a specialised build: no descriptor; the instance holds k, head, magic and the
+    mirrored input history (2*D*M scalars; with D = 0 and the hold fallback, the last input)."""
 
     def lines(self, prefix: str) -> list[str]:
         ram = ", ".join(f"{k} {v}" for k, v in self.instance_bytes.items())
@@ -30,15 +32,9 @@ class SpecialisedMemoryReport(MemoryReport):
 
 
 def specialised_memory(tables: CTables) -> SpecialisedMemoryReport:
-    def instance(dm):
-        fields = [(4, 4)] * 3
-        if tables.d:
-            align = dm.double_align if tables.itemsize == 8 else tables.itemsize
-            fields.append((2 * tables.d * tables.m * tables.itemsize, align))
-        return struct_size(fields)
-    return SpecialisedMemoryReport(table_bytes=tables.table_bytes(),
-                                   descriptor_bytes={dm.name: 0 for dm in DATA_MODELS},
-                                   instance_bytes={dm.name: instance(dm) for dm in DATA_MODELS})
+    return SpecialisedMemoryReport(
+        table_bytes=tables.table_bytes(), descriptor_bytes={dm.name: 0 for dm in DATA_MODELS},
+        instance_bytes={dm.name: specialised_instance_bytes(tables, dm) for dm in DATA_MODELS})
 
 
 @dataclass(frozen=True)
@@ -55,7 +51,8 @@ class GeneratedController:
 def render_controller(problem: Problem, gains: Gains, *, scalar: str, past_horizon: str,
                       prefix: str | None = None, spec_hash: str | None = None,
                       sample_period: float | None = None,
-                      step: str = DEFAULT_STEP) -> GeneratedController:
+                      step: str = DEFAULT_STEP, actuator: Actuator | None = None,
+                      on_error: str | None = None) -> GeneratedController:
     """All files of one controller in memory (no disk access except reading templates).
 
     ``sample_period``: the spec's ``[plant.continuous] dt`` in seconds, emitted as
@@ -63,14 +60,20 @@ def render_controller(problem: Problem, gains: Gains, *, scalar: str, past_horiz
     ``step``: ``"specialised"`` (a step emitted for these sizes, tables in its reading order) or
     ``"generic"`` (the shared runtime ``runtime_c/tvlqg_ctrl``); both give the same bits.
     Default: :data:`tvlqg.tables.controller.DEFAULT_STEP` (specialised).
+    ``actuator``: the spec's ``[actuator]`` limits and fallback (None: unbounded, zero);
+    ``on_error`` overrides the fallback: :data:`tvlqg.tables.controller.ESTIMATOR_BOUND` for
+    the controller an output-feedback estimator binds (generic step only).
     """
     if step not in STEPS:
         raise SpecError("--step", f"expected one of {', '.join(STEPS)}, got {step!r}")
     prefix = (check_prefix(default_prefix(problem.name), "name") if prefix is None
               else check_prefix(prefix, "prefix"))
-    tables = build_tables(problem, gains, scalar, past_horizon)
+    tables = build_tables(problem, gains, scalar, past_horizon, actuator, on_error)
+    if tables.on_error == ESTIMATOR_BOUND and step != "generic":
+        raise SpecError("--step", "the estimator binds the generic runtime's controller")
     if spec_hash is None:
-        spec_hash = problem_spec_hash(problem, {"scalar": scalar, "past_horizon": past_horizon})
+        spec_hash = problem_spec_hash(problem, {"scalar": scalar, "past_horizon": past_horizon},
+                                      actuator=actuator)
     src = ControllerSource(tables=tables, prefix=prefix, spec_name=problem.name,
                            spec_hash=spec_hash, x0=problem.x0,
                            sample_period=sample_period, step=step)

@@ -28,7 +28,7 @@ from tvlqg.design.theorem3 import theorem3
 from tvlqg.spec.document import spec_hash
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensor import Sensor
-from tvlqg.tables.controller import CTables
+from tvlqg.tables.controller import ESTIMATOR_BOUND, CTables
 from tvlqg.tables.estimator import MODES, POINTER_FIELDS, TV_BITS, EstTables, build_est_tables
 from tvlqg.tables.memory import (DATA_MODELS, DataModel, descriptor_bytes, instance_bytes,
                                  struct_size)
@@ -131,8 +131,9 @@ def render_output_feedback(p: Problem, s: Sensor, *, scalar: str, past_horizon: 
         raise SpecError("codegen.past_horizon", "output feedback supports 'error' and 'hold' "
                                                 "(the estimator has no stationary form)")
     gains = output_feedback_law(p, s, law)
+    # the estimator binds the generic runtime's controller and commits or undoes its step itself
     inner = render_controller(p, gains, scalar=scalar, past_horizon=past_horizon, prefix=prefix,
-                              spec_hash=spec_hash, step="generic")  # the estimator binds the generic runtime
+                              spec_hash=spec_hash, step="generic", on_error=ESTIMATOR_BOUND)
     ct = inner.tables
     et = estimator_tables(p, s, gains, scalar, estimator)
     pre = inner.source.prefix

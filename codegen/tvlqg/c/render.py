@@ -17,23 +17,29 @@ from tvlqg import __version__
 from tvlqg.common.datafiles import runtime_sources, templates_dir
 from tvlqg.common.literals import c_literal
 from tvlqg.common.numerics import check_scalar_range
-from tvlqg.tables.controller import (BLOCK_ROWS, DEFAULT_STEP, POLICY_C_NAMES, CTables, row_blocks,
-                                     specialised_tables)
+from tvlqg.tables.controller import (BLOCK_ROWS, DEFAULT_STEP, ON_ERROR_C_NAMES, POLICY_C_NAMES,
+                                     CTables, row_blocks, specialised_tables, tables_crc32)
 
 if TYPE_CHECKING:
     import jinja2
 
-RUNTIME_API_VERSION = 2
+RUNTIME_API_VERSION = 3  # runtime_c/tvlqg_ctrl.h, TVLQG_RUNTIME_API_VERSION
 POLICY_DOC = {
     "error": "step returns TVLQG_ERR_PAST_HORIZON and a zero input.",
     "hold": "the gains of step STEPS-1 are held.",
     "stationary": "the stationary gains Kx_inf, Ku_inf, k_off_inf are used.",
 }
-DESCRIPTOR_FIELDS = ("Kx", "Ku", "k_off", "Kx_inf", "Ku_inf", "k_off_inf", "u_past")
+DESCRIPTOR_FIELDS = ("Kx", "Ku", "k_off", "Kx_inf", "Ku_inf", "k_off_inf", "u_past", "u_min", "u_max")
 TABLE_SHAPES = {
     "Kx": "[STEPS][M][N]", "Ku": "[STEPS][D][M][M]", "k_off": "[STEPS][M]",
     "Kx_inf": "[M][N]", "Ku_inf": "[D][M][M]", "k_off_inf": "[M]", "u_past": "[D][M]",
-    "G": "[STEPS][M*(N+D*M+1)]", "G_inf": "[M*(N+D*M+1)]",
+    "G": "[STEPS][M*(N+D*M+1)]", "G_inf": "[M*(N+D*M+1)]", "u_min": "[M]", "u_max": "[M]",
+}
+ON_ERROR_DOC = {
+    "zero": "a failed step outputs and records zero (clamped to the limits)",
+    "hold": "a failed step outputs and records the last applied input (clamped to the limits)",
+    "unchanged": "a failed step outputs zero and changes nothing (the estimator runtime's "
+                 "transaction: tvlqg_est.h)",
 }
 # multiply-adds per loop iteration of the specialised step (at least): the loop's compare, branch
 # and pointer update are shared by that many
@@ -104,9 +110,31 @@ class ControllerWriter:
             "table_bytes": t.table_bytes(),
             "step": src.step, "block_rows": BLOCK_ROWS,
             "spec_tables": list(specialised_tables(t)) if src.step == "specialised" else [],
+            "on_error_c": ON_ERROR_C_NAMES[t.on_error], "hold": t.on_error == "hold",
+            "limits_doc": self._limits_doc(), "contract_doc": ON_ERROR_DOC[t.on_error] + (
+                "; k advances on every step" if t.on_error != "unchanged" else ""),
+            "tables_crc": f"0x{tables_crc32(self.flash_tables()):08X}UL",
+            "clamp_lo": [], "clamp_hi": [],
             "sample_period": (None if src.sample_period is None
                               else c_literal(src.sample_period, "double")),
         }
+
+        if t.bounded:  # rows with a bound (a missing one is stored as the largest scalar)
+            big = np.finfo(t.dtype).max
+            self.context["clamp_lo"] = [int(i) for i in np.flatnonzero(t.u_min > -big)]
+            self.context["clamp_hi"] = [int(i) for i in np.flatnonzero(t.u_max < big)]
+
+    def flash_tables(self) -> dict[str, np.ndarray]:
+        """The const tables of the data file, in emission order (what the CRC covers)."""
+        t = self.src.tables
+        return specialised_tables(t) if self.src.step == "specialised" else t.table_arrays()
+
+    def _limits_doc(self) -> str:
+        t = self.src.tables
+        if not t.bounded:
+            return "inputs unbounded (no [actuator] limits)."
+        return (f"u clamped to [{self.src.prefix}_u_min, {self.src.prefix}_u_max] (the spec's "
+                "limits rounded inward to the scalar; a missing bound is the largest scalar).")
 
     def _render(self, template: str, **extra) -> bytes:
         return self.env.get_template(template).render(**self.context, **extra).encode("ascii")
@@ -117,9 +145,9 @@ class ControllerWriter:
     def source(self) -> bytes:
         if self.src.step == "specialised":
             blocks = self._blocks()
-            return self._render("controller_specialised.c.j2", blocks=blocks, single=len(blocks) == 1,
+            return self._render("controller_specialised.c.j2", blocks=blocks,
                                 full_unroll_macs=FULL_UNROLL_MACS,
-                                needs_j=len(blocks) > 1 or not all(b["full"] for b in blocks))
+                                needs_j=not all(b["full"] for b in blocks))
         return self._render("controller.c.j2")
 
     def _blocks(self) -> list[dict]:
@@ -133,13 +161,12 @@ class ControllerWriter:
 
     def data(self) -> bytes:
         t, p = self.src.tables, self.src.prefix
+        arrays = self.flash_tables()
         if self.src.step == "specialised":
-            arrays = specialised_tables(t)
             tables = [{"name": name, "count": int(a.size), "shape_doc": TABLE_SHAPES[name],
                        "blocks": _blocks("Kx" if name == "G" else name, a, t.scalar)}
                       for name, a in arrays.items()]
             return self._render("controller_specialised_data.c.j2", tables=tables)
-        arrays = t.table_arrays()
         tables = [{"name": name, "count": int(a.size), "shape_doc": TABLE_SHAPES[name],
                    "blocks": _blocks(name, a, t.scalar)} for name, a in arrays.items()]
         fields = [{"name": f, "value": f"{p}_{f}" if f in arrays else "NULL"} for f in DESCRIPTOR_FIELDS]

@@ -160,9 +160,9 @@ class StateFeedback:
         options, gains = options_and_gains(doc, opts)
         gen = render_controller(doc.problem, gains, scalar=options["scalar"],
                                 past_horizon=options["past_horizon"], prefix=opts.prefix,
-                                spec_hash=spec_hash(doc.problem, options),
+                                spec_hash=spec_hash(doc.problem, options, actuator=doc.actuator),
                                 sample_period=sample_period(read_document(doc.path)),
-                                step=opts.step)
+                                step=opts.step, actuator=doc.actuator)
         if out_dir is not None:
             write_tree_atomic(gen.files, out_dir, force=opts.force,
                               spec_hash=gen.source.spec_hash)
@@ -183,7 +183,8 @@ class StateFeedback:
                               past_horizon=options["past_horizon"],
                               runner=opts.runner or HostRunner(opts.cc), steps=opts.steps,
                               paths=opts.paths, seed=opts.seed, prefix=opts.prefix,
-                              spec_hash=spec_hash(doc.problem, options), step=opts.step)
+                              spec_hash=spec_hash(doc.problem, options, actuator=doc.actuator),
+                              step=opts.step, actuator=doc.actuator)
 
     def verified_lines(self, report: VerifyReport):
         yield from report.generated.memory.lines(report.prefix)

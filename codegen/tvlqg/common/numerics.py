@@ -114,3 +114,12 @@ def check_scalar_range(table: str, array, scalar: str, what: str = "table") -> n
                          f"(|x| > {SCALAR_MAX[scalar]:.3g}); use --scalar double or scale the "
                          f"model")
     return out
+
+
+def clamp(u: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """u clamped as the C runtime clamps (``if (u < lo) u = lo; if (u > hi) u = hi;``): exact,
+    in u's dtype, broadcasting lo and hi (m,) over u (..., m); finite u only (a NaN stays)."""
+    dtype = np.asarray(u).dtype
+    lo, hi = np.asarray(lo, dtype), np.asarray(hi, dtype)  # exact: the limits are of u's dtype
+    u = np.where(u < lo, lo, u)
+    return np.where(u > hi, hi, u)

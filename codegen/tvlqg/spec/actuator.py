@@ -109,6 +109,20 @@ def _bound(value: Any, path: str, m: sf.Dim) -> np.ndarray:
     return np.array([sf.number(v, path, str(i), allow_infinite=True) for i, v in enumerate(value)])
 
 
+def check_initial_inputs(u_past: np.ndarray, lo: np.ndarray, hi: np.ndarray, note: str = "") -> None:
+    """The initial inputs u_past (d, m) lie within [lo, hi] (m,), or SpecError naming the first
+    one outside (the runtime's init would refuse it: TVLQG_ERR_LIMITS); ``note`` ends the
+    message (the build scalar, when lo and hi are the rounded limits)."""
+    outside = (u_past < lo) | (u_past > hi)
+    if outside.any():
+        j, i = (int(v) for v in np.argwhere(outside)[0])
+        d = u_past.shape[0]
+        raise SpecError("initial.u_past", f"u_{{-{d - j}}}[{i}] = {float(u_past[j, i])!r} is "
+                                          f"outside the actuator limits [{float(lo[i])!r}, "
+                                          f"{float(hi[i])!r}]{note}; the runtime's init would "
+                                          "refuse it")
+
+
 def refuse_unsupported(doc: Mapping[str, Any], case: str, supported: tuple[str, ...]) -> None:
     """A spec of a case whose runtime does not clamp yet must not carry limits it would ignore."""
     if TABLE in doc and case not in supported:

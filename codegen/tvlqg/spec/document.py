@@ -29,7 +29,8 @@ from tvlqg.spec.api_fields import python_api_fields
 from tvlqg.spec.continuous_table import dimension_sources, expand_continuous
 from tvlqg.spec.hashing import content_hash, repeated_along, zero_blocks
 from tvlqg.spec.actuator import TABLE as ACTUATOR_TABLE
-from tvlqg.spec.actuator import Actuator, actuator_from_document, refuse_unsupported
+from tvlqg.spec.actuator import (Actuator, actuator_from_document, check_initial_inputs,
+                                 refuse_unsupported)
 from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, STATE_FEEDBACK, case_name
 from tvlqg.spec.problem import Problem, single_input_delay, synthesis_method_for
 from tvlqg.spec.renamed import refuse_old_keys, refuse_old_keywords
@@ -136,6 +137,7 @@ def load_spec_document(path: str | Path, allow_sensor: bool = False) -> SpecDocu
     sensor = output_feedback_sensor(sensing) if case_name(doc) == OUTPUT_FEEDBACK else None
     codegen = codegen_options(doc.get("codegen"))
     actuator = actuator_from_document(doc, problem.m)
+    check_initial_inputs(problem.u_past, actuator.u_min, actuator.u_max)
     description = doc.get("description")  # a string: checked by problem_from_document
     hashed = sensor if sensor is not None else sensing
     return SpecDocument(problem=problem, codegen=codegen,

@@ -38,22 +38,34 @@ def _scalar(itemsize: int, dm: DataModel) -> tuple[int, int]:
 
 
 def descriptor_bytes(dm: DataModel) -> int:
-    """sizeof(tvlqg_gains_fXX): 5 uint32_t then 7 pointers."""
-    return struct_size([(4, 4)] * 5 + [(dm.pointer, dm.pointer)] * 7)
+    """sizeof(tvlqg_gains_fXX): 6 uint32_t then 9 pointers."""
+    return struct_size([(4, 4)] * 6 + [(dm.pointer, dm.pointer)] * 9)
 
 
 def core_instance_bytes(dm: DataModel) -> int:
-    """sizeof(tvlqg_ctrl_fXX): 2 pointers then 2 uint32_t."""
-    return struct_size([(dm.pointer, dm.pointer)] * 2 + [(4, 4)] * 2)
+    """sizeof(tvlqg_ctrl_fXX): 2 pointers then 3 uint32_t (head, k, magic)."""
+    return struct_size([(dm.pointer, dm.pointer)] * 2 + [(4, 4)] * 3)
 
 
 def instance_bytes(tables: CTables, dm: DataModel) -> int:
-    """sizeof(<prefix>_ctrl): the runtime core plus the ring of d*m scalars (absent if d = 0)."""
+    """sizeof(<prefix>_ctrl): the runtime core plus the history of hist_rows*m scalars (the ring
+    of d rows; one row when d = 0 under the hold fallback; absent otherwise)."""
     core = core_instance_bytes(dm)
     fields = [(core, dm.pointer)]
-    if tables.d:
+    if tables.hist_rows:
         size, al = _scalar(tables.itemsize, dm)
-        fields.append((size * tables.d * tables.m, al))
+        fields.append((size * tables.hist_rows * tables.m, al))
+    return struct_size(fields)
+
+
+def specialised_instance_bytes(tables: CTables, dm: DataModel) -> int:
+    """sizeof(<prefix>_ctrl) of the specialised step: k, head, magic, then the mirrored history
+    of 2*d*m scalars (d > 0) or the last applied input (m scalars, d = 0 under hold)."""
+    fields = [(4, 4)] * 3
+    rows = 2 * tables.d if tables.d else tables.hist_rows
+    if rows:
+        size, al = _scalar(tables.itemsize, dm)
+        fields.append((size * rows * tables.m, al))
     return struct_size(fields)
 
 

@@ -7,8 +7,9 @@ firmware with the controller's sources (the harness's own driver, ``replay_drive
 out), runs it, and prints its results in the driver's format (``I <status>``, ``S <status>
 <words>``, ``E``). Two formats are understood:
 
-* state feedback, ``tvlqg-replay 1 f32|f64 N M`` then ``R`` / ``X <x words>`` / ``E``: one input
-  row is x_k, one output row is u_k;
+* state feedback, ``tvlqg-replay 1 f32|f64 N M`` then ``R`` / ``X <x words>`` / ``A <x words>
+  <u words>`` / ``T <x words> <u words>`` / ``E``: one input row is the command's kind (the
+  golden model's STEP, STEP_APPLIED, TRACK), x_k and u (zeros for X), one output row is u_k;
 * output feedback, ``tvlqg-est-replay 1 f32|f64 N Q M MODE`` then ``R`` / ``Z <z
   words>`` / ``M`` (missing measurement) / ``E``: one input row is z_k and a flag (1 measured, 0
   missing: ``<prefix>_of_step`` gets NULL), one output row is u_k, x_hat_k and, in the full mode
@@ -26,8 +27,10 @@ from tvlqg.targets.boards import Target, get_target
 from tvlqg.targets.controller import ControllerFiles, write_replay_adapter
 from tvlqg.targets.replay import run_replay_target
 from tvlqg.targets.toolchain import ToolchainError
+from tvlqg.verify.harness import COMMAND_TOKENS, UINT
 
 HOST_DRIVER_NAME = "replay_driver.c"
+STATE_COMMANDS = {token: kind for kind, token in COMMAND_TOKENS.items()}  # "X" -> STEP, ...
 
 
 @dataclass(frozen=True)
@@ -70,14 +73,26 @@ def parse_replay_input(text: str) -> ReplayRequest:
                              "'tvlqg-est-replay 1 ...' header")
     dtype = np.dtype(np.float32 if tok[2] == "f32" else np.float64)
     per = 1 if dtype == np.float32 else 2
-    width = n if kind == "state" else q
+    width = q  # the estimator's measurements
     paths: list[list[np.ndarray]] = []
     while i < len(tok):
         t = tok[i]
         if t == "R":
             paths.append([])
             i += 1
-        elif (kind == "state" and t == "X") or (kind == "estimator" and t in ("Z", "M")):
+        elif kind == "state" and t in STATE_COMMANDS:
+            if not paths:
+                raise ToolchainError("qemu runner: a step before the first init (R)")
+            count = (n + (m if t != "X" else 0)) * per
+            words = [int(w, 16) for w in tok[i + 1:i + 1 + count]]
+            if len(words) != count:
+                raise ToolchainError("qemu runner: short row in replay input")
+            row = np.zeros(1 + n + m, dtype=dtype)
+            row[:1] = np.array([STATE_COMMANDS[t]], dtype=UINT[dtype]).view(dtype)
+            row[1:1 + len(words) // per] = _scalars(words, dtype)
+            paths[-1].append(row)
+            i += 1 + count
+        elif kind == "estimator" and t in ("Z", "M"):
             if not paths:
                 raise ToolchainError("qemu runner: a step before the first init (R)")
             if t == "M":
@@ -87,9 +102,7 @@ def parse_replay_input(text: str) -> ReplayRequest:
                 words = [int(w, 16) for w in tok[i + 1:i + 1 + width * per]]
                 if len(words) != width * per:
                     raise ToolchainError("qemu runner: short row in replay input")
-                row = _scalars(words, dtype)
-                if kind == "estimator":
-                    row = np.concatenate([row, np.ones(1, dtype=dtype)])
+                row = np.concatenate([_scalars(words, dtype), np.ones(1, dtype=dtype)])
                 i += 1 + width * per
             paths[-1].append(row)
         elif t == "E":
@@ -176,7 +189,7 @@ class QemuRunner:
         if req.kind == "state":
             ctrl = ControllerFiles(folder=self._sources[0].parent, prefix=self._prefix,
                                    scalar=scalar, n=req.n, m=req.m)
-            adapter = write_replay_adapter(ctrl, self._workdir)
+            adapter = write_replay_adapter(ctrl, self._workdir, commands=True)
         else:
             adapter = write_estimator_adapter(self._prefix, req.full, self._workdir)
         res = run_replay_target(self.target, [adapter, *self._sources], req.inputs, scalar,

@@ -22,9 +22,11 @@ from tvlqg.common.outputs import work_folder, write_bytes_atomic, write_tree_ato
 from tvlqg.common.status_names import status_counts
 from tvlqg.design.gains import Gains
 from tvlqg.evaluate.plant_states import monte_carlo_states
+from tvlqg.spec.actuator import Actuator
 from tvlqg.spec.problem import Problem
 from tvlqg.tables.controller import DEFAULT_STEP, build_tables
-from tvlqg.verify.golden.controller import OK, golden_init, golden_run, golden_step
+from tvlqg.verify.golden.controller import (OK, STEP, STEP_APPLIED, TRACK, golden_init,
+                                            golden_run, golden_step)
 from tvlqg.verify.harness import (HostRunner, Runner, bit_mismatches, parse_replay_output,
                                   replay_input, ulp_distance)
 
@@ -83,36 +85,62 @@ def write_build_tree(gen: GeneratedController, root: Path) -> tuple[list[Path], 
     return sources, [ctrl, ctrl / "runtime"]
 
 
+WILD = 3.4e37  # a reading with a flipped exponent bit (normal in float and double)
+
+
 def replay_states(problem: Problem, gains: Gains, past_horizon: str, steps: int, paths: int,
-                  seed: int, inject_nonfinite: bool) -> np.ndarray:
-    """float64 states (paths (+1), steps, n): closed loop with the float64 law; one extra path
-    repeats path 0 with NaN and +-Inf samples to exercise the bad-input policy."""
-    t64 = build_tables(problem, gains, "double", past_horizon)
+                  seed: int, inject_nonfinite: bool, actuator: Actuator | None = None,
+                  on_error: str | None = None):
+    """float64 states (paths (+2), steps, n), the replay commands (paths (+2), steps) and their
+    inputs (paths (+2), steps, m): the closed loop with the float64 golden model (the limits of
+    ``actuator`` applied) gives the paths, each replayed as steps. With ``inject_nonfinite``
+    two copies of path 0 are added: one with NaN, +Inf and -Inf samples at k = 1, 2, 3 and a
+    wild reading (:data:`WILD`) at k = 4 (the bad-input policy and the fallback), one whose
+    commands exercise ``track`` (k = 2; a NaN input at k = 3) and ``applied`` (k = 5, 7; an
+    infinite input at k = 6; at k = 7 far outside the limits, recorded as given)."""
+    t64 = build_tables(problem, gains, "double", past_horizon, actuator, on_error)
     state = golden_init(t64, paths)
-    xs, _ = monte_carlo_states(problem, lambda x: golden_step(t64, state, x)[1], steps, paths, seed)
+    xs, us = monte_carlo_states(problem, lambda x: golden_step(t64, state, x)[1], steps, paths,
+                                seed)
+    events = np.full(xs.shape[:2], STEP, dtype=np.int64)
+    given = np.zeros((*xs.shape[:2], problem.m))
     if inject_nonfinite and steps >= 2:
         bad = xs[:1].copy()
-        for k, v in zip((1, 2, 3), (np.nan, np.inf, -np.inf)):
+        for k, v in zip((1, 2, 3, 4), (np.nan, np.inf, -np.inf, WILD)):
             if k < steps - 1:
                 bad[0, k, 0] = v
-        xs = np.concatenate([xs, bad], axis=0)
-    return xs
+        cmds = np.full((1, steps), STEP, dtype=np.int64)
+        inputs = np.zeros((1, steps, problem.m))
+        scale = 3.0 * float(np.abs(us).max(initial=1.0))
+        for k, kind, u in ((2, TRACK, 0.5 * us[0, 2 % steps]), (3, TRACK, np.nan),
+                           (5, STEP_APPLIED, 0.75 * us[0, 5 % steps]), (6, STEP_APPLIED, np.inf),
+                           (7, STEP_APPLIED, scale)):
+            if k < steps - 1:
+                cmds[0, k], inputs[0, k] = kind, u
+        xs = np.concatenate([xs, bad, xs[:1]], axis=0)
+        events = np.concatenate([events, np.full((1, steps), STEP), cmds], axis=0)
+        given = np.concatenate([given, np.zeros((1, steps, problem.m)), inputs], axis=0)
+    return xs, events, given
 
 
 def verify_problem(problem: Problem, gains: Gains, *, scalar: str, past_horizon: str,
                    runner: Runner | None = None, steps: int | None = None, paths: int = 4,
                    seed: int = 0, prefix: str | None = None, spec_hash: str | None = None,
                    inject_nonfinite: bool = True, workdir: Path | None = None,
-                   step: str = DEFAULT_STEP) -> VerifyReport:
+                   step: str = DEFAULT_STEP, actuator: Actuator | None = None) -> VerifyReport:
+    """Generate, build and replay the controller; compare with the golden model (see the module
+    docstring). ``actuator``: the spec's limits and fallback (None: unbounded, zero)."""
     runner = runner or HostRunner("gcc")
     gen = render_controller(problem, gains, scalar=scalar, past_horizon=past_horizon,
-                            prefix=prefix, spec_hash=spec_hash, step=step)
+                            prefix=prefix, spec_hash=spec_hash, step=step, actuator=actuator)
     t = gen.tables
     if steps is None:
         steps = t.steps + 3 if t.steps else 40
-    xs64 = replay_states(problem, gains, t.past_horizon, steps, paths, seed, inject_nonfinite)
+    xs64, events, us64 = replay_states(problem, gains, t.past_horizon, steps, paths, seed,
+                                       inject_nonfinite, actuator)
     with np.errstate(over="ignore"):
         xs = xs64.astype(t.dtype)
+        us = us64.astype(t.dtype)
     B = xs.shape[0]
 
     with work_folder("tvlqg-verify-") as tmp:
@@ -122,14 +150,15 @@ def verify_problem(problem: Problem, gains: Gains, *, scalar: str, past_horizon:
         print(f"compiling {gen.source.prefix} ({t.scalar}) with {runner.name}", file=sys.stderr)
         runner.build(sources, includes, root)
         print(f"replaying {B} x {steps} steps", file=sys.stderr)
-        out = runner.run(replay_input(xs, t.m))
+        out = runner.run(replay_input(xs, t.m, events, us))
     res = parse_replay_output(out, t.dtype, B, steps, t.m)
     init, status_c, u_c = res.init_status, res.status, res.outputs
-    status_g, u_g = golden_run(t, xs)
+    status_g, u_g = golden_run(t, xs, events=events, us=us)
 
-    t64 = build_tables(problem, gains, "double", t.past_horizon)
-    status_64, u_64 = golden_run(t64, xs64)
+    t64 = build_tables(problem, gains, "double", t.past_horizon, actuator)
+    status_64, u_64 = golden_run(t64, xs64, events=events, us=us.astype(np.float64))
     both = (status_c == OK) & (status_64 == OK)
+    both[paths:] = False  # the deviation of the Monte Carlo paths, not of the injected commands
     dev = np.abs(u_c.astype(np.float64) - u_64)[both]
     scale = np.abs(u_64[both]).max() if both.any() else 0.0
     max_dev = float(dev.max()) if dev.size else 0.0
@@ -148,7 +177,7 @@ def verify_problem(problem: Problem, gains: Gains, *, scalar: str, past_horizon:
 
 
 def check_replay(problem: Problem, steps: int | None, paths: int, q: int = 0) -> None:
-    """Refuse a replay of ``paths`` (+1 with non-finite inputs) x ``steps`` steps that needs
+    """Refuse a replay of ``paths`` (+2 with the injected commands) x ``steps`` steps that needs
     more memory than the limit, naming --paths or --steps. With a sensor (q measurements) the
     driver reads q numbers and answers u, xhat and Sigma per step."""
     n, m, d = problem.n, problem.m, problem.d
@@ -158,7 +187,7 @@ def check_replay(problem: Problem, steps: int | None, paths: int, q: int = 0) ->
     per_step = limits.problem_cells(n, m, d, 1)
 
     def work(paths: int, steps: int) -> limits.Work:
-        return limits.replay_work(per_step, steps, paths + 1, words_in, words_out)
+        return limits.replay_work(per_step, steps, paths + 2, words_in, words_out)
 
     what = (f"{paths} paths x {steps} steps (n = {n}, m = {m}, d = {d}"
             f"{f', q = {q}' if q else ''}) need")

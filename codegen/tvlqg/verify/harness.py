@@ -6,16 +6,19 @@ input: a runner only has to turn the replay input text into the replay output te
 
 Replay input (tokens separated by whitespace; see templates/replay_driver.c.j2):
     tvlqg-replay 1 f32|f64 N M
-    R                 init
-    X <x words>       step
-    E                 end
+    R                         init
+    X <x words>               step
+    A <x words> <u words>     step, then applied(u)
+    T <x words> <u words>     track(x, u)
+    E                         end
 A float is one 8-digit hex word of its bits; a double two words, high half first.
 
 Replay output, the one format of the host drivers and the firmware
 (examples/firmware_cortex_m/main.c), read by :func:`parse_replay_output`:
     init <status>                     per path
     <k> <status> <words>              per step k = 0..K-1, one word per scalar (8 hex digits
-                                      for a float, 16 for a double)
+                                      for a float, 16 for a double); k is the controller's
+                                      step index before the command (X, A and T advance it)
     stack <bytes>                     firmware only, optional
     end <paths> <steps>
 """
@@ -32,6 +35,7 @@ from typing import Protocol
 import numpy as np
 
 from tvlqg.common.errors import TvlqgError
+from tvlqg.verify.golden.controller import STEP, STEP_APPLIED, TRACK
 
 STRICT_CFLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic",
                  "-Wconversion", "-Wdouble-promotion", "-Wshadow", "-Werror")
@@ -54,16 +58,23 @@ def _words(values: np.ndarray) -> list[str]:
     return [w for b in bits for w in (f"{int(b) >> 32:08x}", f"{int(b) & 0xFFFFFFFF:08x}")]
 
 
-def replay_input(xs: np.ndarray, m: int) -> str:
-    """Replay text for states xs (B, K, n) in the build dtype (m inputs): init, then K steps,
-    for each path."""
+COMMAND_TOKENS = {STEP: "X", STEP_APPLIED: "A", TRACK: "T"}  # tvlqg.verify.golden.controller's kinds
+
+
+def replay_input(xs: np.ndarray, m: int, events: np.ndarray | None = None,
+                 us: np.ndarray | None = None) -> str:
+    """Replay text for states xs (B, K, n) in the build dtype (m inputs): init, then K commands,
+    for each path: steps, or with ``events`` (B, K) of the golden model's kinds (STEP,
+    STEP_APPLIED, TRACK) the commands X, A and T, the latter two with the inputs ``us`` (B, K, m)."""
     tag = "f32" if xs.dtype == np.float32 else "f64"
     B, K, n = xs.shape
     lines = [f"tvlqg-replay 1 {tag} {n} {m}"]
     for p in range(B):
         lines.append("R")
         for k in range(K):
-            lines.append("X " + " ".join(_words(xs[p, k])))
+            kind = STEP if events is None else int(events[p, k])
+            words = _words(xs[p, k]) + ([] if kind == STEP else _words(us[p, k]))
+            lines.append(COMMAND_TOKENS[kind] + " " + " ".join(words))
     lines.append("E")
     return "\n".join(lines) + "\n"
 

@@ -7,10 +7,13 @@ built with -ffp-contract=off, so a correct C build agrees bit for bit:
     acc += Ku[j][i][b] u_{k-d+j}[b] (j = 0..d-1 oldest first, b = 0..m-1); acc += k_off[i];
     u[i] = -acc                                   (seed 000, Theorem 2, eq. 27)
 
-Every operation is an elementwise numpy op on arrays of the build dtype: rows i and Monte Carlo
-paths are vectorised, but each u[i] is still accumulated term by term in C's order, with one
-rounding per multiply and per add. Statuses and the past-horizon and bad-input policies mirror
-the C code too (docs/c_runtime.md).
+then u is clamped to the limits (a comparison and a copy: exact) and pushed. Every operation is
+an elementwise numpy op on arrays of the build dtype: rows i and Monte Carlo paths are
+vectorised, but each u[i] is still accumulated term by term in C's order, with one rounding per
+multiply and per add. Statuses, the fallback input of a failed step (zero or the last applied
+input, clamped), the push and the advance of k on every step, the past-horizon policies,
+``applied`` and ``track`` mirror the C code too (docs/c_runtime.md, "Contract"); under the
+estimator-bound policy ``unchanged`` a failed step changes nothing (API 2's transaction).
 """
 
 from __future__ import annotations
@@ -19,17 +22,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tvlqg.common.numerics import clamp
 from tvlqg.tables.controller import CTables
 
 # tvlqg_status (runtime_c/tvlqg_status.h), one set of codes for every runtime and golden model
 (OK, ERR_NULL, ERR_NOT_INITIALIZED, ERR_CONFIG, ERR_NONFINITE_ARG, ERR_NONFINITE_RESULT,
- ERR_PAST_HORIZON, ERR_SINGULAR, ERR_MISMATCH, ERR_MASK) = range(10)
+ ERR_PAST_HORIZON, ERR_SINGULAR, ERR_MISMATCH, ERR_MASK, ERR_CORRUPT, ERR_LIMITS) = range(12)
 UINT32_MAX = 2**32 - 1
+# what one replayed command does (the replay driver's X, A and T, tvlqg.verify.harness)
+STEP, STEP_APPLIED, TRACK = 0, 1, 2
 
 
 @dataclass
 class GoldenState:
-    """Per path: k (B,), head (B,) physical ring row of u_{k-d}, ring (B, d, m)."""
+    """Per path: k (B,), head (B,) physical ring row of u_{k-d}, ring (B, rows, m) with rows =
+    :attr:`CTables.hist_rows` (the C instance's u_hist)."""
 
     k: np.ndarray
     head: np.ndarray
@@ -37,9 +44,15 @@ class GoldenState:
 
 
 def golden_init(tables: CTables, paths: int = 1, u_past: np.ndarray | None = None) -> GoldenState:
-    u0 = tables.u_past if u_past is None else np.asarray(u_past, dtype=tables.dtype).reshape(tables.d, tables.m)
+    """The state after init: the ring holds u_past (d > 0), or the zero input clamped as the
+    last applied one (d = 0 under the hold fallback)."""
+    t = tables
+    if t.d:
+        u0 = t.u_past if u_past is None else np.asarray(u_past, dtype=t.dtype).reshape(t.d, t.m)
+    else:
+        u0 = clamp(np.zeros((t.hist_rows, t.m), t.dtype), *t.limits())
     return GoldenState(k=np.zeros(paths, dtype=np.int64), head=np.zeros(paths, dtype=np.int64),
-                       ring=np.repeat(u0[None].astype(tables.dtype), paths, axis=0))
+                       ring=np.repeat(u0[None].astype(t.dtype), paths, axis=0))
 
 
 def _gains_for(tables: CTables, k: np.ndarray):
@@ -62,9 +75,36 @@ def _gains_for(tables: CTables, k: np.ndarray):
     return Kx, Ku, ko, ~inside
 
 
+def _newest(t: CTables, state: GoldenState) -> np.ndarray:
+    """The ring row of the last pushed input, per path (rows > 0)."""
+    return (state.head - 1) % t.d if t.d else np.zeros_like(state.head)
+
+
+def golden_fallback(t: CTables, state: GoldenState) -> np.ndarray:
+    """The input of a failed step (B, m): zero, or the last applied input where it is finite
+    (hold), clamped to the limits."""
+    B = state.k.shape[0]
+    v = np.zeros((B, t.m), t.dtype)
+    if t.on_error == "hold":
+        held = state.ring[np.arange(B), _newest(t, state)]
+        v = np.where(np.isfinite(held), held, t.dtype(0))
+    return clamp(v, *t.limits())
+
+
+def _push(t: CTables, state: GoldenState, u: np.ndarray, mask: np.ndarray) -> None:
+    """u (B, m) becomes the input of this step on the paths of ``mask``; k advances there."""
+    rows = np.flatnonzero(mask)
+    if t.hist_rows and rows.size:
+        state.ring[rows, state.head[rows]] = u[rows]
+    if t.d:
+        state.head[rows] = (state.head[rows] + 1) % t.d
+    state.k[rows] = np.minimum(state.k[rows] + 1, UINT32_MAX)
+
+
 def golden_step(tables: CTables, state: GoldenState, x: np.ndarray):
     """One step for every path. x: (B, n) in the build dtype. Returns (status (B,), u (B, m))
-    and updates ``state`` in place for the paths whose status is OK (as the C code does)."""
+    and updates ``state`` in place: every path pushes its u and advances (only the OK paths
+    under the estimator-bound policy ``unchanged``), as the C code does."""
     t = tables
     x = np.asarray(x)
     if x.dtype != t.dtype:
@@ -88,20 +128,70 @@ def golden_step(tables: CTables, state: GoldenState, x: np.ndarray):
                       np.where(past_err, ERR_PAST_HORIZON,
                                np.where(~finite_u, ERR_NONFINITE_RESULT, OK)))
     ok = status == OK
-    u = np.where(ok[:, None], u, t.dtype(0))
-    if t.d and ok.any():
-        state.ring[rows[ok], state.head[ok]] = u[ok]
-        state.head[ok] = (state.head[ok] + 1) % t.d
-    state.k[ok] = np.minimum(state.k[ok] + 1, UINT32_MAX)
+    lo, hi = t.limits()
+    if t.on_error == "unchanged":
+        u = np.where(ok[:, None], clamp(np.where(ok[:, None], u, t.dtype(0)), lo, hi),
+                     clamp(np.zeros((B, t.m), t.dtype), lo, hi))
+        _push(t, state, u, ok)
+        return status, u
+    u = np.where(ok[:, None], clamp(np.where(ok[:, None], u, t.dtype(0)), lo, hi),
+                 golden_fallback(t, state))
+    _push(t, state, u, np.ones(B, bool))
     return status, u
 
 
-def golden_run(tables: CTables, xs: np.ndarray, u_past: np.ndarray | None = None):
-    """Run the golden model from init on states xs (B, K, n). Returns status (B, K), u (B, K, m)."""
+def golden_applied(tables: CTables, state: GoldenState, u: np.ndarray) -> np.ndarray:
+    """``applied``: u (B, m) replaces the input last pushed where every entry is finite (OK),
+    else nothing changes (ERR_NONFINITE_ARG). Returns the status (B,)."""
+    t = tables
+    u = np.asarray(u, dtype=t.dtype)
+    good = np.isfinite(u).all(axis=1)
+    rows = np.flatnonzero(good)
+    if t.hist_rows and rows.size:
+        state.ring[rows, _newest(t, state)[rows]] = u[rows]
+    return np.where(good, OK, ERR_NONFINITE_ARG)
+
+
+def golden_track(tables: CTables, state: GoldenState, u: np.ndarray) -> np.ndarray:
+    """``track``: a step whose input u (B, m) was chosen outside: pushed as given where finite
+    (OK), else the fallback is pushed (ERR_NONFINITE_ARG; nothing changes under
+    ``unchanged``); k advances. Returns the status (B,)."""
+    t = tables
+    u = np.asarray(u, dtype=t.dtype)
+    good = np.isfinite(u).all(axis=1)
+    if t.on_error == "unchanged":
+        _push(t, state, u, good)
+    else:
+        _push(t, state, np.where(good[:, None], u, golden_fallback(t, state)),
+              np.ones(len(good), bool))
+    return np.where(good, OK, ERR_NONFINITE_ARG)
+
+
+def golden_run(tables: CTables, xs: np.ndarray, u_past: np.ndarray | None = None,
+               events: np.ndarray | None = None, us: np.ndarray | None = None):
+    """Run the golden model from init on states xs (B, K, n). Returns status (B, K), u (B, K, m).
+
+    ``events`` (B, K) picks each command as the replay driver runs it: :data:`STEP` a step,
+    :data:`STEP_APPLIED` a step then ``applied(us[:, k])`` (status: the step's if it failed,
+    else the applied one's; u: the step's output), :data:`TRACK` ``track(us[:, k])`` (u: the
+    input given, which the driver prints back)."""
     B, K, _ = xs.shape
     state = golden_init(tables, B, u_past)
     status = np.zeros((B, K), dtype=np.int64)
     u = np.zeros((B, K, tables.m), dtype=tables.dtype)
+    if events is None:
+        events = np.zeros((B, K), dtype=np.int64)
     for k in range(K):
-        status[:, k], u[:, k] = golden_step(tables, state, xs[:, k])
+        kind = events[:, k]
+        for what in np.unique(kind):
+            on = kind == what
+            sub = GoldenState(state.k[on], state.head[on], state.ring[on])
+            if what == TRACK:
+                st, uk = golden_track(tables, sub, us[on, k]), us[on, k]
+            else:
+                st, uk = golden_step(tables, sub, xs[on, k])
+                if what == STEP_APPLIED:
+                    st = np.where(st == OK, golden_applied(tables, sub, us[on, k]), st)
+            state.k[on], state.head[on], state.ring[on] = sub.k, sub.head, sub.ring
+            status[on, k], u[on, k] = st, uk
     return status, u
