@@ -4,11 +4,13 @@ specialised step (the default: tables G, G_inf, u_past, no descriptor) and the g
 
 import subprocess
 
+import numpy as np
 import pytest
 from codegen_helpers import (compile_objects, nm_sizes, problem_and_gains, section_sizes, tool,
                              write_files)
 
 from tvlqg.c.controller import render_controller
+from tvlqg.spec.actuator import Actuator
 from tvlqg.tables.controller import STEPS, specialised_tables
 
 ARM = "arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16"
@@ -18,6 +20,10 @@ TARGETS = {  # data model -> (compiler, nm, size)
 }
 CASES = [(0, 1, 1, 5, "float", "error"), (1, 3, 2, 0, "double", "hold"),
          (2, 2, 2, 3, "float", "stationary"), (3, 4, 1, 2, "double", "stationary")]
+# [actuator] of each case: limits (tables u_min, u_max) and the fallback; d = 0 with hold keeps
+# the last applied input in the instance (one row)
+ACTUATORS = {0: None, 1: ([-3.0, -np.inf], [3.0, 1.0], "hold"), 2: (-5.0, 5.0, "zero"),
+             3: None}
 
 
 @pytest.mark.parametrize("step", STEPS)
@@ -27,14 +33,19 @@ def test_printed_sizes_match_the_objects(tmp_path, model, seed, n, m, d, scalar,
     cc, nm, size = TARGETS[model]
     tool(cc.split()[0]), tool(nm), tool(size)
     p, g = problem_and_gains(seed, n=n, m=m, d=d, N=5, with_stationary=policy == "stationary")
-    gen = render_controller(p, g, scalar=scalar, past_horizon=policy, prefix="sz", step=step)
+    act = ACTUATORS[seed] and Actuator(*(np.broadcast_to(np.asarray(b, float), (m,)).copy()
+                                         for b in ACTUATORS[seed][:2]), ACTUATORS[seed][2])
+    gen = render_controller(p, g, scalar=scalar, past_horizon=policy, prefix="sz", step=step,
+                            actuator=act)
+    assert gen.tables.bounded == (act is not None)
     write_files(gen.files, tmp_path)
     (tmp_path / "inst.c").write_text('#include "sz.h"\nsz_ctrl sz_instance;\n')
     data_o, inst_o = compile_objects(cc, tmp_path, ["sz_data.c", "inst.c"])
     mem = gen.memory
 
     syms = nm_sizes(nm, data_o)
-    tables = {k: v for k, v in syms.items() if k != "sz_gains"}
+    tables = {k: v for k, v in syms.items() if k not in ("sz_gains", "sz_tables_check")}
+    assert "sz_tables_check" in syms  # the ROM self-test reads the static tables: it lives here
     names = gen.tables.table_arrays() if step == "generic" else specialised_tables(gen.tables)
     assert sorted(tables) == sorted(f"sz_{name}" for name in names)
     assert sum(tables.values()) == mem.table_bytes
@@ -64,14 +75,25 @@ def test_example1_figures():
     f, d = (render_controller(p, g, scalar=sc, past_horizon="error", prefix="e", step="generic").memory
             for sc in ("float", "double"))
     assert (f.table_bytes, d.table_bytes) == (222 * 4, 222 * 8)
-    # core instance: 2 pointers + 2 uint32 (LP64 24, ILP32 16), then the ring of 5 scalars
-    assert f.instance_bytes == {"LP64": 24 + 20 + 4, "ILP32": 16 + 20}
-    assert d.instance_bytes == {"LP64": 24 + 40, "ILP32": 16 + 40}
+    # descriptor: 6 uint32 (n, m, d, steps, past_horizon, on_error), then 9 pointers
+    assert f.descriptor_bytes == {"LP64": 24 + 9 * 8, "ILP32": 24 + 9 * 4}
+    # core instance: 2 pointers + 3 uint32 (head, k, magic): LP64 16 + 12 padded to 32, ILP32
+    # 8 + 12 = 20; then the ring of 5 scalars (the struct padded to 8 on LP64)
+    assert f.instance_bytes == {"LP64": 32 + 20 + 4, "ILP32": 20 + 20}
+    assert d.instance_bytes == {"LP64": 32 + 40, "ILP32": 24 + 40}  # doubles 8-aligned (AAPCS too)
     # specialised (the default): G is 31 steps x (1 + 5 + 1) = 217 values, then u_past's 5;
-    # the instance is k, head, ready (3 uint32) and the mirrored history of 2 x 5 scalars
+    # the instance is k, head, magic (3 uint32) and the mirrored history of 2 x 5 scalars
     f, d = (render_controller(p, g, scalar=sc, past_horizon="error", prefix="e").memory
             for sc in ("float", "double"))
     assert (f.table_bytes, d.table_bytes) == (222 * 4, 222 * 8)
     assert f.descriptor_bytes == {"LP64": 0, "ILP32": 0}
     assert f.instance_bytes == {"LP64": 12 + 40, "ILP32": 12 + 40}
     assert d.instance_bytes == {"LP64": 16 + 80, "ILP32": 16 + 80}  # doubles 8-aligned (AAPCS too)
+    # [actuator] limits add u_min and u_max (m = 1 each); the hold fallback with d = 0 would add
+    # one row of m scalars to the instance (the last applied input), not so with d = 5
+    act = Actuator(np.array([-2.0]), np.array([2.0]), "hold")
+    for step in STEPS:
+        f = render_controller(p, g, scalar="float", past_horizon="error", step=step, actuator=act)
+        assert f.memory.table_bytes == 224 * 4
+        assert f.memory.instance_bytes == ({"LP64": 56, "ILP32": 40} if step == "generic"
+                                           else {"LP64": 52, "ILP32": 52})

@@ -7,7 +7,7 @@ import pytest
 
 from codegen_helpers import problem_and_gains
 from tvlqg.verify.binding import CController, build_shared_library, c_law
-from tvlqg.tables.controller import build_tables
+from tvlqg.tables.controller import ESTIMATOR_BOUND, build_tables
 from tvlqg.c.controller import render_controller
 from tvlqg.verify.golden.controller import (ERR_NONFINITE_ARG, ERR_NONFINITE_RESULT, ERR_PAST_HORIZON, OK, golden_init,
                           golden_run, golden_step)
@@ -68,12 +68,22 @@ def test_golden_policies():
     np.testing.assert_array_equal(u_s[0, :4], u_hold[0, :4])
 
 
-def test_golden_bad_input_leaves_state_untouched():
+def test_golden_bad_input_pushes_the_fallback():
+    """A failed step outputs the fallback and records it: k and the ring advance (the zero
+    fallback here, replacing u_{-3} in the oldest row); under the estimator-bound policy the
+    state is left as it was (API 2's transaction)."""
     p, g = problem_and_gains(42, n=2, m=1, d=3, N=5)
     t = build_tables(p, g, "double", "error")
     st = golden_init(t, 2)
     x = np.array([[0.5, 0.5], [np.nan, 0.5]])
     status, u = golden_step(t, st, x)
+    assert list(status) == [OK, ERR_NONFINITE_ARG] and u[1, 0] == 0.0
+    assert list(st.k) == [1, 1] and list(st.head) == [1, 1]
+    np.testing.assert_array_equal(st.ring[1], [[0.0], *p.u_past[1:]])
+    np.testing.assert_array_equal(st.ring[0], [u[0], *p.u_past[1:]])
+    legacy = build_tables(p, g, "double", "error", on_error=ESTIMATOR_BOUND)
+    st = golden_init(legacy, 2)
+    status, u = golden_step(legacy, st, x)
     assert list(status) == [OK, ERR_NONFINITE_ARG] and u[1, 0] == 0.0
     assert list(st.k) == [1, 0] and list(st.head) == [1, 0]
     np.testing.assert_array_equal(st.ring[1], p.u_past)

@@ -26,7 +26,8 @@ def test_paper_examples_bit_exact(spec, scalar, cc):
     r = verify_spec(EXAMPLES / spec, scalar=scalar, cc=cc)
     assert r.ok and r.max_ulp == 0 and r.bit_mismatches == 0
     assert r.compared == r.paths * r.steps * r.generated.tables.m
-    assert r.statuses.get(0, 0) > 0 and r.statuses.get(4, 0) == 3  # injected NaN, +Inf, -Inf
+    # injected: NaN, +Inf and -Inf states, a NaN input to track and an infinite one to applied
+    assert r.statuses.get(0, 0) > 0 and r.statuses.get(4, 0) == 3 + 2
     if scalar == "double":
         assert r.max_abs_dev_f64 == 0.0  # the double build is the float64 law
     else:
@@ -49,8 +50,8 @@ def test_random_specs_bit_exact(seed, n, m, d, N, scalar, cc, policy):
     r = verify_problem(p, g, scalar=scalar, past_horizon=policy, runner=HostRunner(cc), seed=seed)
     assert r.ok and r.max_ulp == 0, r.lines()
     assert r.steps == N + 4  # default: 3 steps past the horizon
-    if policy == "error":
-        assert r.statuses.get(6, 0) == 3 * (r.paths - 1)
+    if policy == "error":  # every path, the injected ones too: their bad steps advanced k
+        assert r.statuses.get(6, 0) == 3 * r.paths
 
 
 @pytest.mark.parametrize("scalar", ["float", "double"])
@@ -177,8 +178,8 @@ def test_cli_verify_prints_the_result(capsys):
 def test_cli_verify_exits_non_zero_on_mismatch(capsys, monkeypatch):
     real = verify_mod.golden_run
 
-    def off_by_one(tables, xs, u_past=None):
-        status, u = real(tables, xs, u_past)
+    def off_by_one(tables, xs, u_past=None, **commands):
+        status, u = real(tables, xs, u_past, **commands)
         if tables.dtype == np.float32:  # corrupt the build's golden run only
             u = u.copy()
             u[0, 0, 0] = np.nextafter(u[0, 0, 0], np.float32(np.inf))

@@ -90,36 +90,49 @@ WILD = 3.4e37  # a reading with a flipped exponent bit (normal in float and doub
 
 def replay_states(problem: Problem, gains: Gains, past_horizon: str, steps: int, paths: int,
                   seed: int, inject_nonfinite: bool, actuator: Actuator | None = None,
-                  on_error: str | None = None):
-    """float64 states (paths (+2), steps, n), the replay commands (paths (+2), steps) and their
-    inputs (paths (+2), steps, m): the closed loop with the float64 golden model (the limits of
-    ``actuator`` applied) gives the paths, each replayed as steps. With ``inject_nonfinite``
-    two copies of path 0 are added: one with NaN, +Inf and -Inf samples at k = 1, 2, 3 and a
-    wild reading (:data:`WILD`) at k = 4 (the bad-input policy and the fallback), one whose
-    commands exercise ``track`` (k = 2; a NaN input at k = 3) and ``applied`` (k = 5, 7; an
-    infinite input at k = 6; at k = 7 far outside the limits, recorded as given)."""
-    t64 = build_tables(problem, gains, "double", past_horizon, actuator, on_error)
+                  with_inputs: bool = False):
+    """float64 states (paths (+1), steps, n): closed loop with the float64 golden model (the
+    limits of ``actuator`` applied); with ``inject_nonfinite`` one extra path repeats path 0
+    with NaN, +Inf and -Inf samples at k = 1, 2, 3 and a wild reading (:data:`WILD`) at k = 4
+    (the bad-input policy and the fallback). ``with_inputs``: (states, the closed loop's inputs
+    (paths, steps, m)) instead."""
+    t64 = build_tables(problem, gains, "double", past_horizon, actuator)
     state = golden_init(t64, paths)
     xs, us = monte_carlo_states(problem, lambda x: golden_step(t64, state, x)[1], steps, paths,
                                 seed)
-    events = np.full(xs.shape[:2], STEP, dtype=np.int64)
-    given = np.zeros((*xs.shape[:2], problem.m))
     if inject_nonfinite and steps >= 2:
         bad = xs[:1].copy()
         for k, v in zip((1, 2, 3, 4), (np.nan, np.inf, -np.inf, WILD)):
             if k < steps - 1:
                 bad[0, k, 0] = v
+        xs = np.concatenate([xs, bad], axis=0)
+    return (xs, us) if with_inputs else xs
+
+
+def replay_plan(problem: Problem, gains: Gains, past_horizon: str, steps: int, paths: int,
+                seed: int, inject: bool, actuator: Actuator | None = None):
+    """What verify replays: float64 states (B, steps, n), the commands (B, steps) of the golden
+    model's kinds and their inputs (B, steps, m). The paths of :func:`replay_states`, replayed
+    as steps; with ``inject`` one more copy of path 0 whose commands exercise ``track`` (k = 1;
+    a NaN input at k = 2) and ``applied`` (k = 3, 5; an infinite input at k = 4; at k = 5 three
+    times the largest input of the run, outside any limits it met, recorded as given), each
+    where k < steps - 1."""
+    xs, us = replay_states(problem, gains, past_horizon, steps, paths, seed, inject, actuator,
+                           with_inputs=True)
+    events = np.full(xs.shape[:2], STEP, dtype=np.int64)
+    given = np.zeros((*xs.shape[:2], problem.m))
+    if inject and steps >= 2:
         cmds = np.full((1, steps), STEP, dtype=np.int64)
         inputs = np.zeros((1, steps, problem.m))
         scale = 3.0 * float(np.abs(us).max(initial=1.0))
-        for k, kind, u in ((2, TRACK, 0.5 * us[0, 2 % steps]), (3, TRACK, np.nan),
-                           (5, STEP_APPLIED, 0.75 * us[0, 5 % steps]), (6, STEP_APPLIED, np.inf),
-                           (7, STEP_APPLIED, scale)):
+        for k, kind, u in ((1, TRACK, 0.5 * us[0, 1]), (2, TRACK, np.nan),
+                           (3, STEP_APPLIED, 0.75 * us[0, 3 % steps]), (4, STEP_APPLIED, np.inf),
+                           (5, STEP_APPLIED, scale)):
             if k < steps - 1:
                 cmds[0, k], inputs[0, k] = kind, u
-        xs = np.concatenate([xs, bad, xs[:1]], axis=0)
-        events = np.concatenate([events, np.full((1, steps), STEP), cmds], axis=0)
-        given = np.concatenate([given, np.zeros((1, steps, problem.m)), inputs], axis=0)
+        xs = np.concatenate([xs, xs[:1]], axis=0)
+        events = np.concatenate([events, cmds], axis=0)
+        given = np.concatenate([given, inputs], axis=0)
     return xs, events, given
 
 
@@ -136,8 +149,8 @@ def verify_problem(problem: Problem, gains: Gains, *, scalar: str, past_horizon:
     t = gen.tables
     if steps is None:
         steps = t.steps + 3 if t.steps else 40
-    xs64, events, us64 = replay_states(problem, gains, t.past_horizon, steps, paths, seed,
-                                       inject_nonfinite, actuator)
+    xs64, events, us64 = replay_plan(problem, gains, t.past_horizon, steps, paths, seed,
+                                     inject_nonfinite, actuator)
     with np.errstate(over="ignore"):
         xs = xs64.astype(t.dtype)
         us = us64.astype(t.dtype)
