@@ -74,7 +74,8 @@ def test_bad_inputs_the_verify_paths_lack(tmp_path, step, scalar):
     write_tree_atomic(gen.files, tmp_path / "c", force=True)
     res = replay_on_host(ControllerFiles.from_generated(gen, tmp_path / "c"), xs, tmp_path / "b")
     want_status, want_u = golden_run(gen.tables, xs)
-    assert want_status[0].tolist() == [0, 4, 4, 5] + [0] * (T - 1) + [4, 6, 4]
+    # every step advances k (time never slips): steps 0..T-1 = 0..4 inside the horizon, then 5..
+    assert T == 5 and want_status[0].tolist() == [0, 4, 4, 5, 0] + [6] * 3 + [4, 6, 4]
     assert np.array_equal(res.status, want_status)
     word = UINT[np.dtype(dtype)]
     assert np.array_equal(res.outputs.view(word), want_u.view(word))

@@ -21,7 +21,7 @@ from tvlqg.design.gains import Gains
 from tvlqg.design.state_feedback import synthesis_method, synthesize
 from tvlqg.evaluate.mc_table import table_lines, table_row
 from tvlqg.evaluate.plots import plot_trajectories
-from tvlqg.evaluate.simulate import gains_law, simulate
+from tvlqg.evaluate.simulate import clamped_law, gains_law, simulate
 from tvlqg.spec.case import STATE_FEEDBACK
 from tvlqg.spec.continuous_table import sample_period
 from tvlqg.spec.document import SpecDocument, load_spec_document, read_document, spec_hash
@@ -66,6 +66,15 @@ def summary_lines(problem, gains) -> list[str]:
         lines.append(f"average cost per step: {average_cost(problem, gains):.10g}  (exact, of the "
                      "stationary law in steady state)")
     return lines
+
+
+CLAMPED = "optimal, clamped to the limits"  # simulate's row of the [actuator]-limited law
+
+
+def _bounds(values: np.ndarray) -> str:
+    """Limits as the spec may write them: one number for every input, else the list."""
+    text = [f"{v:g}" for v in values]
+    return text[0] if len(set(text)) == 1 else "[" + ", ".join(text) + "]"
 
 
 def held(g: Gains, steps: int) -> Gains:
@@ -124,32 +133,47 @@ class StateFeedback:
             raise SpecError("--steps", "applies to infinite-horizon specs (a finite spec runs "
                                        "over its own horizon)")
         gains = synthesize(spec_problem)
-        laws = [("optimal", gains, gains.J_opt),
-                ("delay-ignoring", delay_ignoring(spec_problem), None)]
+        # (label, gains, exact cost, seed offset)
+        laws = [("optimal", gains, gains.J_opt, 0),
+                ("delay-ignoring", delay_ignoring(spec_problem), None, 1)]
+        act = doc.actuator
+        if act is not None and act.bounded:  # what the runtime runs: the optimal law, clamped,
+            laws.insert(1, (CLAMPED, gains, None, 0))  # on the optimal law's noise
         scale = 1.0
         problem = spec_problem
         if spec_problem.infinite:  # the stationary laws over a window, cost per step
             steps = WINDOW if steps is None else steps
             problem = window_problem(spec_problem, steps)
-            laws = [(label, held(g, steps), None) for label, g, _ in laws]
+            laws = [(label, held(g, steps), None, i) for label, g, _, i in laws]
             scale = 1.0 / steps
         check_runs(problem, opts.runs, keep_paths=bool(opts.plot))
         rows, results = [], []
-        for i, (label, g, exact) in enumerate(laws):
-            exact = expected_cost(problem, g, f"{label}: exact E[J]") if exact is None else exact
+        extra = ("saturated",) if len(laws) > 2 else ()
+        for label, g, exact, i in laws:
+            law = clamped_law(g, act.u_min, act.u_max) if label == CLAMPED else gains_law(g)
+            if label != CLAMPED:  # a clamped law has no closed-form cost
+                exact = expected_cost(problem, g, f"{label}: exact E[J]") if exact is None else exact
             print(f"simulate: {label} ...", file=sys.stderr, flush=True)
-            r = simulate(problem, gains_law(g), opts.runs, opts.seed + i,
+            r = simulate(problem, law, opts.runs, opts.seed + i,
                          keep_paths=bool(opts.plot), progress=True, stage=f"simulate {label}")
-            rows.append(table_row(label, "true state", r.costs, exact * scale, scale=scale))
+            cells = ((f"{law.saturated / law.decisions:.2%} of steps",) if label == CLAMPED
+                     else ("",)) if extra else ()
+            rows.append(table_row(label, "true state", r.costs,
+                                  None if exact is None else exact * scale, cells, scale=scale))
             results.append((label, r))
         print(f"{problem.name}: {opts.runs} runs, seed {opts.seed} (law i uses seed "
-              f"{opts.seed} + i)")
+              f"{opts.seed} + i{'; the clamped law the optimal one' if extra else ''})")
+        if extra:
+            print(f"[actuator] limits u_min = {_bounds(act.u_min)}, u_max = {_bounds(act.u_max)}: "
+                  f"'{CLAMPED}' is the law the generated C runs (u clamped, the clamped input "
+                  "recorded), run on the noise of 'optimal', the unconstrained law with its "
+                  "exact cost; 'saturated': the share of steps with some input clamped")
         if spec_problem.infinite:
             print(f"infinite horizon: the stationary laws over steps 0..{steps - 1} from x_0; "
                   "costs are per step (the table's exact value is the window's, which tends "
                   f"to the steady state's {average_cost(spec_problem, gains):.8g} for the "
                   "optimal law as the window grows)")
-        for line in table_lines(rows):
+        for line in table_lines(rows, extra):
             print(line)
         if opts.plot:
             plot_trajectories(problem, results, opts.plot)

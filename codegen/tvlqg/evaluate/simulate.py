@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tvlqg.common.blas import single_threaded
-from tvlqg.common.numerics import check_finite, quiet
+from tvlqg.common.numerics import check_finite, clamp, quiet
 from tvlqg.design.expected_cost import moment_hint
 from tvlqg.design.gains import Gains
 from tvlqg.spec.problem import Problem
@@ -178,6 +178,24 @@ def gains_law(g: Gains):
         return g.control(min(k, last), x, hist)
 
     law.gains = g  # simulate substitutes the law into the step's product instead of calling it
+    return law
+
+
+def clamped_law(g: Gains, u_min: np.ndarray, u_max: np.ndarray):
+    """The law of ``g`` (as :func:`gains_law`) with u_k clamped to [u_min, u_max] as the C runtime
+    clamps (:func:`tvlqg.common.numerics.clamp`); the plant receives, and the ring records, the
+    clamped input. ``law.saturated`` / ``law.decisions`` count the (run, step) pairs with some
+    input clamped / all of them, over every call (one :func:`simulate`)."""
+    last = g.steps - 1
+
+    def law(k, x, hist):
+        u = g.control(min(k, last), x, hist)
+        c = clamp(u, u_min, u_max)
+        law.saturated += int(np.count_nonzero((c != u).any(axis=-1)))
+        law.decisions += u.shape[0]
+        return c
+
+    law.saturated = law.decisions = 0
     return law
 
 
