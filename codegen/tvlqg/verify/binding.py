@@ -52,6 +52,12 @@ class CController:
         self._init.argtypes, self._init.restype = [ctypes.c_void_p], ctypes.c_int
         self._step = getattr(self._lib, f"{p}_step")
         self._step.argtypes, self._step.restype = [ctypes.c_void_p, scalar_p, scalar_p], ctypes.c_int
+        self._applied = getattr(self._lib, f"{p}_applied")
+        self._applied.argtypes, self._applied.restype = [ctypes.c_void_p, scalar_p], ctypes.c_int
+        self._track = getattr(self._lib, f"{p}_track")
+        self._track.argtypes, self._track.restype = [ctypes.c_void_p, scalar_p, scalar_p], ctypes.c_int
+        self._step_index = getattr(self._lib, f"{p}_step_index")
+        self._step_index.argtypes, self._step_index.restype = [ctypes.c_void_p], ctypes.c_uint32
         self._x = np.zeros(t.n, t.dtype)
         self._u = np.zeros(t.m, t.dtype)
         self._scalar_p = scalar_p
@@ -65,6 +71,22 @@ class CController:
         status = self._step(ctypes.addressof(self._buf), self._x.ctypes.data_as(self._scalar_p),
                             self._u.ctypes.data_as(self._scalar_p))
         return int(status), self._u.copy()
+
+    def applied(self, u) -> int:
+        """Status of ``<prefix>_applied``: u (converted to the build scalar) was applied."""
+        self._u[:] = np.asarray(u, dtype=self.tables.dtype)
+        return int(self._applied(ctypes.addressof(self._buf), self._u.ctypes.data_as(self._scalar_p)))
+
+    def track(self, u, x=None) -> int:
+        """Status of ``<prefix>_track``: a step whose input u was chosen outside (x unused)."""
+        self._u[:] = np.asarray(u, dtype=self.tables.dtype)
+        if x is not None:
+            self._x[:] = np.asarray(x, dtype=self.tables.dtype)
+        return int(self._track(ctypes.addressof(self._buf), self._x.ctypes.data_as(self._scalar_p),
+                               self._u.ctypes.data_as(self._scalar_p)))
+
+    def step_index(self) -> int:
+        return int(self._step_index(ctypes.addressof(self._buf)))
 
 
 def c_law(gen: GeneratedController, library: Path, runs: int):
