@@ -153,7 +153,7 @@ static void test_ring_order_by_hand(void **state)
     static const double Ku[5] = {1.0, 0.0, 0.0, 0.0, 0.0}; /* j = 0 multiplies u_{k-5} */
     static const double k_off[1] = {0.0};
     static const double u_past[5] = {1.0, 2.0, 3.0, 4.0, 5.0};
-    tvlqg_gains_f64 g = {1, 1, 5, 1, TVLQG_PAST_HOLD, Kx, Ku, k_off, NULL, NULL, NULL, u_past};
+    tvlqg_gains_f64 g = {1, 1, 5, 1, TVLQG_PAST_HOLD, TVLQG_ON_ERROR_ZERO, Kx, Ku, k_off, NULL, NULL, NULL, u_past, NULL, NULL};
     double ring[5], x = 0.0, u;
     tvlqg_ctrl_f64 c;
     int k;
@@ -173,7 +173,7 @@ static void test_float_build(void **state)
     static const float Ku[1] = {0.5f};
     static const float k_off[1] = {1.0f};
     static const float u_past[1] = {2.0f};
-    tvlqg_gains_f32 g = {2, 1, 1, 1, TVLQG_PAST_HOLD, Kx, Ku, k_off, NULL, NULL, NULL, u_past};
+    tvlqg_gains_f32 g = {2, 1, 1, 1, TVLQG_PAST_HOLD, TVLQG_ON_ERROR_ZERO, Kx, Ku, k_off, NULL, NULL, NULL, u_past, NULL, NULL};
     tvlqg_ctrl_f32 c;
     float ring[1], x[2] = {4.0f, 8.0f}, u;
     (void)state;
@@ -188,23 +188,21 @@ static void test_past_horizon_error(void **state)
 {
     static fixture64 f;
     double ring[2 * 2], x[2] = {0.5, -0.5}, u[2];
-    tvlqg_ctrl_f64 c, before;
+    tvlqg_ctrl_f64 c;
     int rep;
     (void)state;
     fill64(&f, 2, 2, 2, 3, TVLQG_PAST_ERROR, 5);
     assert_int_equal(tvlqg_ctrl_init_f64(&c, &f.g, ring, f.u_past), TVLQG_OK);
     for (rep = 0; rep < 3; ++rep) assert_int_equal(tvlqg_ctrl_step_f64(&c, x, u), TVLQG_OK);
-    before = c;
     for (rep = 0; rep < 2; ++rep) {
-        double ring_before[4];
-        memcpy(ring_before, ring, sizeof ring);
+        uint32_t head = c.head;
         u[0] = u[1] = 7.0;
         assert_int_equal(tvlqg_ctrl_step_f64(&c, x, u), TVLQG_ERR_PAST_HORIZON);
-        assert_true(u[0] == 0.0 && u[1] == 0.0);
-        assert_memory_equal(&c, &before, sizeof c);
-        assert_memory_equal(ring, ring_before, sizeof ring);
+        assert_true(u[0] == 0.0 && u[1] == 0.0);      /* the zero fallback, */
+        assert_true(ring[head * 2] == 0.0 && ring[head * 2 + 1] == 0.0); /* recorded, */
+        assert_int_equal(c.head, (head + 1U) % 2U);   /* and time moves on */
     }
-    assert_int_equal(c.k, 3);
+    assert_int_equal(c.k, 5);
 }
 
 static void test_past_horizon_hold(void **state)
@@ -246,7 +244,7 @@ static void test_null_pointers(void **state)
 {
     static fixture64 f;
     double ring[4], x[2] = {1.0, 1.0}, u[2];
-    tvlqg_ctrl_f64 c, before;
+    tvlqg_ctrl_f64 c;
     tvlqg_ctrl_f32 cz;
     float xf = 1.0f, uf = 5.0f;
     (void)state;
@@ -259,40 +257,44 @@ static void test_null_pointers(void **state)
     assert_int_equal(tvlqg_ctrl_step_f64(&c, x, u), TVLQG_ERR_NOT_INITIALIZED);
 
     assert_int_equal(tvlqg_ctrl_init_f64(&c, &f.g, ring, f.u_past), TVLQG_OK);
-    before = c;
     assert_int_equal(tvlqg_ctrl_step_f64(NULL, x, u), TVLQG_ERR_NULL);
+    assert_int_equal(tvlqg_ctrl_step_index_f64(NULL), 0);
     u[0] = u[1] = 3.0;
+    /* a NULL x or u_out is a failed step: the zero fallback is recorded and k advances */
     assert_int_equal(tvlqg_ctrl_step_f64(&c, NULL, u), TVLQG_ERR_NULL);
     assert_true(u[0] == 0.0 && u[1] == 0.0);
+    assert_int_equal(tvlqg_ctrl_step_index_f64(&c), 1);
     assert_int_equal(tvlqg_ctrl_step_f64(&c, x, NULL), TVLQG_ERR_NULL);
-    assert_memory_equal(&c, &before, sizeof c);
-    assert_memory_equal(ring, f.u_past, sizeof ring);
+    assert_int_equal(tvlqg_ctrl_step_index_f64(&c), 2);
+    assert_true(ring[0] == 0.0 && ring[1] == 0.0 && ring[2] == 0.0 && ring[3] == 0.0);
+    assert_int_equal(tvlqg_ctrl_applied_f64(&c, NULL), TVLQG_ERR_NULL);
+    assert_int_equal(tvlqg_ctrl_applied_f64(NULL, u), TVLQG_ERR_NULL);
+    assert_int_equal(tvlqg_ctrl_track_f64(NULL, x, u), TVLQG_ERR_NULL);
 
     memset(&cz, 0, sizeof cz); /* a zeroed static instance that was never initialised */
     assert_int_equal(tvlqg_ctrl_step_f32(&cz, &xf, &uf), TVLQG_ERR_NOT_INITIALIZED);
     assert_true(uf == 5.0f); /* m unknown: u_out untouched */
+    assert_int_equal(tvlqg_ctrl_step_index_f32(&cz), 0);
 }
 
 static void check_nonfinite_x(double bad)
 {
     static fixture64 f;
-    double ring[4], ring_before[4], x[2], u[2];
-    tvlqg_ctrl_f64 c, before;
+    double ring[4], x[2], u[2];
+    tvlqg_ctrl_f64 c;
     fill64(&f, 2, 2, 2, 3, TVLQG_PAST_ERROR, 11);
     assert_int_equal(tvlqg_ctrl_init_f64(&c, &f.g, ring, f.u_past), TVLQG_OK);
     x[0] = 0.5; x[1] = 0.5;
     assert_int_equal(tvlqg_ctrl_step_f64(&c, x, u), TVLQG_OK);
-    before = c;
-    memcpy(ring_before, ring, sizeof ring);
     x[1] = bad;
     u[0] = u[1] = 9.0;
     assert_int_equal(tvlqg_ctrl_step_f64(&c, x, u), TVLQG_ERR_NONFINITE_ARG);
     assert_true(u[0] == 0.0 && u[1] == 0.0);
-    assert_memory_equal(&c, &before, sizeof c);
-    assert_memory_equal(ring, ring_before, sizeof ring);
-    x[1] = 0.5; /* a corrected sample continues as if the bad one never came */
+    assert_int_equal(c.k, 2);                         /* the bad sample took its step, */
+    assert_true(ring[2] == 0.0 && ring[3] == 0.0);    /* and its input 0 is u_1 */
+    x[1] = 0.5;
     assert_int_equal(tvlqg_ctrl_step_f64(&c, x, u), TVLQG_OK);
-    assert_int_equal(c.k, 2);
+    assert_int_equal(c.k, 3);
 }
 
 static void test_nonfinite_x(void **state)
@@ -306,9 +308,10 @@ static void test_nonfinite_x(void **state)
 
 static void test_nonfinite_x_float(void **state)
 {
-    static const float Kx[1] = {1.0f};
-    static const float k_off[1] = {0.0f};
-    tvlqg_gains_f32 g = {1, 1, 0, 1, TVLQG_PAST_ERROR, Kx, NULL, k_off, NULL, NULL, NULL, NULL};
+    static const float Kx[2] = {1.0f, 1.0f};
+    static const float k_off[2] = {0.0f, 0.0f};
+    /* two steps: the NaN step takes the first (time never slips) */
+    tvlqg_gains_f32 g = {1, 1, 0, 2, TVLQG_PAST_ERROR, TVLQG_ON_ERROR_ZERO, Kx, NULL, k_off, NULL, NULL, NULL, NULL, NULL, NULL};
     tvlqg_ctrl_f32 c;
     volatile float zero = 0.0f;
     float x, u = 1.0f;
@@ -326,14 +329,14 @@ static void test_nonfinite_u_overflow(void **state)
 {
     static const double Kx[2] = {DBL_MAX, DBL_MAX};
     static const double k_off[1] = {0.0};
-    tvlqg_gains_f64 g = {2, 1, 0, 2, TVLQG_PAST_ERROR, Kx, NULL, k_off, NULL, NULL, NULL, NULL};
+    tvlqg_gains_f64 g = {2, 1, 0, 2, TVLQG_PAST_ERROR, TVLQG_ON_ERROR_ZERO, Kx, NULL, k_off, NULL, NULL, NULL, NULL, NULL, NULL};
     tvlqg_ctrl_f64 c;
     double x[2] = {1.0, 1.0}, u = 4.0;
     (void)state;
     assert_int_equal(tvlqg_ctrl_init_f64(&c, &g, NULL, NULL), TVLQG_OK);
     assert_int_equal(tvlqg_ctrl_step_f64(&c, x, &u), TVLQG_ERR_NONFINITE_RESULT);
     assert_true(u == 0.0);
-    assert_int_equal(c.k, 0);
+    assert_int_equal(c.k, 1);
 }
 
 static void test_init_config_errors(void **state)
@@ -359,6 +362,21 @@ static void test_init_config_errors(void **state)
     g = f.g; g.steps = 0; g.past_horizon = TVLQG_PAST_HOLD; /* nothing to hold */
     assert_int_equal(tvlqg_ctrl_init_f64(&c, &g, ring, f.u_past), TVLQG_ERR_CONFIG);
     assert_null(c.gains);
+    {
+        static const double lo[2] = {-1.0, 1.0}, hi[2] = {1.0, 1.0}; /* entry 1: lo == hi */
+        volatile double zero = 0.0;
+        double nan_hi[2];
+        g = f.g; g.on_error = 3U;
+        assert_int_equal(tvlqg_ctrl_init_f64(&c, &g, ring, f.u_past), TVLQG_ERR_CONFIG);
+        g = f.g; g.u_min = lo; g.u_max = hi;
+        assert_int_equal(tvlqg_ctrl_init_f64(&c, &g, ring, f.u_past), TVLQG_ERR_CONFIG);
+        nan_hi[0] = zero / zero; nan_hi[1] = 2.0;
+        g = f.g; g.u_max = nan_hi; /* a NaN bound */
+        assert_int_equal(tvlqg_ctrl_init_f64(&c, &g, ring, f.u_past), TVLQG_ERR_CONFIG);
+        assert_int_equal(c.magic, 0);
+        g = f.g; g.d = 0; g.Ku = NULL; g.u_past = NULL; g.on_error = TVLQG_ON_ERROR_HOLD;
+        assert_int_equal(tvlqg_ctrl_init_f64(&c, &g, NULL, NULL), TVLQG_ERR_NULL); /* its row */
+    }
 }
 
 static void test_status_names(void **state)
@@ -374,7 +392,133 @@ static void test_status_names(void **state)
     assert_string_equal(tvlqg_status_name(TVLQG_ERR_SINGULAR), "singular innovation covariance");
     assert_string_equal(tvlqg_status_name(TVLQG_ERR_MISMATCH), "controller and estimator do not match");
     assert_string_equal(tvlqg_status_name(TVLQG_ERR_MASK), "mask names a sensor that does not exist");
+    assert_string_equal(tvlqg_status_name(TVLQG_ERR_CORRUPT), "memory corruption detected");
+    assert_string_equal(tvlqg_status_name(TVLQG_ERR_LIMITS), "input outside the actuator limits");
     assert_string_equal(tvlqg_status_name((tvlqg_status)99), "unknown status");
+}
+
+/* u_k = -(x + u_{k-2}) (n = m = 1, d = 2) clamped to [-1, 2]: clamp, then push; the hold
+   fallback repeats the last applied input; applied replaces it; track pushes a given input */
+static tvlqg_gains_f64 clamp_gains(uint32_t on_error)
+{
+    static const double Kx[1] = {1.0}, Ku[2] = {1.0, 0.0}, k_off[1] = {0.0};
+    static const double u_past[2] = {0.5, -0.25}, lo[1] = {-1.0}, hi[1] = {2.0};
+    tvlqg_gains_f64 g = {1, 1, 2, 1, TVLQG_PAST_HOLD, TVLQG_ON_ERROR_ZERO, Kx, Ku, k_off,
+                         NULL, NULL, NULL, u_past, lo, hi};
+    g.on_error = on_error;
+    return g;
+}
+
+static void test_clamp_then_push(void **state)
+{
+    tvlqg_gains_f64 g = clamp_gains(TVLQG_ON_ERROR_ZERO);
+    tvlqg_ctrl_f64 c;
+    double ring[2], x, u;
+    (void)state;
+    assert_int_equal(tvlqg_ctrl_init_f64(&c, &g, ring, g.u_past), TVLQG_OK);
+    x = 3.0;  /* u_0 = -(3 + 0.5) = -3.5 -> -1 */
+    assert_int_equal(tvlqg_ctrl_step_f64(&c, &x, &u), TVLQG_OK);
+    assert_true(u == -1.0 && ring[0] == -1.0);
+    x = -4.0; /* u_1 = -(-4 - 0.25) = 4.25 -> 2 */
+    assert_int_equal(tvlqg_ctrl_step_f64(&c, &x, &u), TVLQG_OK);
+    assert_true(u == 2.0 && ring[1] == 2.0);
+    x = 0.5;  /* u_2 = -(0.5 + u_0) = -(0.5 - 1) = 0.5: the clamped u_0 was recorded */
+    assert_int_equal(tvlqg_ctrl_step_f64(&c, &x, &u), TVLQG_OK);
+    assert_true(u == 0.5);
+}
+
+static void test_hold_applied_track(void **state)
+{
+    tvlqg_gains_f64 g = clamp_gains(TVLQG_ON_ERROR_HOLD);
+    tvlqg_ctrl_f64 c;
+    volatile double zero = 0.0;
+    double ring[2], x, u, v;
+    (void)state;
+    assert_int_equal(tvlqg_ctrl_init_f64(&c, &g, ring, g.u_past), TVLQG_OK);
+    x = zero / zero; /* hold: the last applied input is u_{-1} = -0.25 */
+    assert_int_equal(tvlqg_ctrl_step_f64(&c, &x, &u), TVLQG_ERR_NONFINITE_ARG);
+    assert_true(u == -0.25 && ring[0] == -0.25 && c.k == 1 && c.head == 1);
+    v = 1.5; /* the actuator applied 1.5 instead */
+    assert_int_equal(tvlqg_ctrl_applied_f64(&c, &v), TVLQG_OK);
+    assert_true(ring[0] == 1.5 && c.k == 1);
+    v = 1.0 / zero;
+    assert_int_equal(tvlqg_ctrl_applied_f64(&c, &v), TVLQG_ERR_NONFINITE_ARG);
+    assert_true(ring[0] == 1.5);
+    x = 1.0 / zero; /* hold the applied 1.5 */
+    assert_int_equal(tvlqg_ctrl_step_f64(&c, &x, &u), TVLQG_ERR_NONFINITE_ARG);
+    assert_true(u == 1.5 && ring[1] == 1.5 && c.k == 2);
+    v = 5.0; /* manual mode: 5 reached the plant (outside the limits: recorded as given) */
+    assert_int_equal(tvlqg_ctrl_track_f64(&c, NULL, &v), TVLQG_OK);
+    assert_true(ring[0] == 5.0 && c.k == 3 && c.head == 1);
+    v = zero / zero; /* unknown input: the fallback, the last input 5 clamped to 2 */
+    assert_int_equal(tvlqg_ctrl_track_f64(&c, NULL, &v), TVLQG_ERR_NONFINITE_ARG);
+    assert_true(ring[1] == 2.0 && c.k == 4);
+    assert_int_equal(tvlqg_ctrl_track_f64(&c, NULL, NULL), TVLQG_ERR_NULL);
+    assert_true(ring[0] == 2.0 && c.k == 5 && tvlqg_ctrl_step_index_f64(&c) == 5);
+    x = 0.25; /* u_5 = -(0.25 + u_3) = -2.25 -> -1 */
+    assert_int_equal(tvlqg_ctrl_step_f64(&c, &x, &u), TVLQG_OK);
+    assert_true(u == -1.0);
+}
+
+static void test_init_validates_u_past(void **state)
+{
+    tvlqg_gains_f64 g = clamp_gains(TVLQG_ON_ERROR_ZERO);
+    tvlqg_ctrl_f64 c;
+    volatile double zero = 0.0;
+    double ring[2], past[2] = {0.0, 2.5}, x = 0.0, u = 4.0;
+    (void)state;
+    assert_int_equal(tvlqg_ctrl_init_f64(&c, &g, ring, past), TVLQG_ERR_LIMITS);
+    assert_int_equal(tvlqg_ctrl_step_f64(&c, &x, &u), TVLQG_ERR_NOT_INITIALIZED);
+    assert_true(u == 4.0);
+    past[1] = zero / zero;
+    assert_int_equal(tvlqg_ctrl_init_f64(&c, &g, ring, past), TVLQG_ERR_NONFINITE_ARG);
+    past[1] = 2.0; /* on the limit: fine */
+    assert_int_equal(tvlqg_ctrl_init_f64(&c, &g, ring, past), TVLQG_OK);
+}
+
+static void test_magic_and_head_checks(void **state)
+{
+    tvlqg_gains_f64 g = clamp_gains(TVLQG_ON_ERROR_HOLD);
+    tvlqg_ctrl_f64 c;
+    double ring[2], x = 0.25, u = 9.0;
+    (void)state;
+    memset(&c, 0xA5, sizeof c); /* garbage that was never initialised */
+    assert_int_equal(tvlqg_ctrl_step_f64(&c, &x, &u), TVLQG_ERR_NOT_INITIALIZED);
+    assert_true(u == 9.0);
+    assert_int_equal(tvlqg_ctrl_init_f64(&c, &g, ring, g.u_past), TVLQG_OK);
+    assert_int_equal(c.magic, TVLQG_CTRL_MAGIC);
+    c.head = 2U; /* d = 2: out of range */
+    assert_int_equal(tvlqg_ctrl_step_f64(&c, &x, &u), TVLQG_ERR_CORRUPT);
+    assert_true(u == 0.0 && c.k == 0); /* zero (within [-1, 2]), not advanced */
+    assert_int_equal(tvlqg_ctrl_applied_f64(&c, &x), TVLQG_ERR_CORRUPT);
+    assert_int_equal(tvlqg_ctrl_track_f64(&c, &x, &x), TVLQG_ERR_CORRUPT);
+    c.head = 0U;
+    c.u_hist = NULL;
+    assert_int_equal(tvlqg_ctrl_step_f64(&c, &x, &u), TVLQG_ERR_CORRUPT);
+}
+
+/* API 2's transaction for the estimator-bound controller: nothing changes on a failed step */
+static void test_unchanged_policy_keeps_the_transaction(void **state)
+{
+    static fixture64 f;
+    double ring[4], ring_before[4], x[2] = {0.5, 0.5}, u[2];
+    volatile double zero = 0.0;
+    tvlqg_ctrl_f64 c, before;
+    (void)state;
+    fill64(&f, 2, 2, 2, 3, TVLQG_PAST_ERROR, 13);
+    f.g.on_error = TVLQG_ON_ERROR_UNCHANGED;
+    assert_int_equal(tvlqg_ctrl_init_f64(&c, &f.g, ring, f.u_past), TVLQG_OK);
+    assert_int_equal(tvlqg_ctrl_step_f64(&c, x, u), TVLQG_OK);
+    before = c;
+    memcpy(ring_before, ring, sizeof ring);
+    x[1] = zero / zero;
+    u[0] = u[1] = 9.0;
+    assert_int_equal(tvlqg_ctrl_step_f64(&c, x, u), TVLQG_ERR_NONFINITE_ARG);
+    assert_true(u[0] == 0.0 && u[1] == 0.0);
+    assert_memory_equal(&c, &before, sizeof c);
+    assert_memory_equal(ring, ring_before, sizeof ring);
+    assert_int_equal(tvlqg_ctrl_track_f64(&c, x, &x[1]), TVLQG_ERR_NONFINITE_ARG);
+    assert_memory_equal(&c, &before, sizeof c);
 }
 
 int main(void)
@@ -397,6 +541,11 @@ int main(void)
         cmocka_unit_test(test_nonfinite_u_overflow),
         cmocka_unit_test(test_init_config_errors),
         cmocka_unit_test(test_status_names),
+        cmocka_unit_test(test_clamp_then_push),
+        cmocka_unit_test(test_hold_applied_track),
+        cmocka_unit_test(test_init_validates_u_past),
+        cmocka_unit_test(test_magic_and_head_checks),
+        cmocka_unit_test(test_unchanged_policy_keeps_the_transaction),
     };
     return cmocka_run_group_tests_name("tvlqg runtime", tests, NULL, NULL);
 }

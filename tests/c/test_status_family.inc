@@ -36,8 +36,7 @@ static failure_codes SFX(ctrl_codes)(void)
     u[0] = 5.0;
     c.nonfinite_arg = SFX(tvlqg_ctrl_step)(&ctrl, x, u);
     assert_true(u[0] == (T)0);
-    x[0] = 1.0;
-    assert_int_equal(SFX(tvlqg_ctrl_step)(&ctrl, x, u), TVLQG_OK);
+    x[0] = 1.0; /* the failed step took step 0 (the controller's time never slips) */
     assert_int_equal(SFX(tvlqg_ctrl_step)(&ctrl, x, u), TVLQG_OK);
     u[0] = 5.0;
     c.past_horizon = SFX(tvlqg_ctrl_step)(&ctrl, x, u);
