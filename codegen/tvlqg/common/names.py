@@ -46,6 +46,7 @@ RUNTIME_NAMESPACE = "tvlqg"
 GENERATED_SUFFIXES = (
     "_ctrl", "_scalar", "_gains", "_init", "_init_with", "_step", "_data",
     "_Kx", "_Ku", "_k_off", "_Kx_inf", "_Ku_inf", "_k_off_inf", "_u_past",
+    "_applied", "_track", "_step_index", "_tables_check", "_u_min", "_u_max",
     "_of", "_of_init", "_of_step", "_of_data", "_est_tables", "_est_delays",
     "_est_C", "_est_Cbar", "_est_D", "_est_Dbar", "_est_H", "_est_Hbar", "_est_K", "_est_e_cov",
     "_est_g_var", "_est_phi2", "_est_rho", "_est_w_cov", "_est_w_mean", "_est_x0", "_est_x0_cov",
@@ -59,7 +60,7 @@ GENERATED_MACRO_SUFFIXES = (
     "_H", "_N", "_M", "_D", "_P", "_Q", "_STEPS", "_SENSORS", "_MODE", "_PAST_HORIZON",
     "_SCALAR_IS_DOUBLE", "_SPEC_HASH", "_GENERATOR_VERSION", "_OF_H", "_OF_LAW", "_OF_WORK",
     "_EST_MODE", "_DIR", "_SRCS", "_CPPFLAGS", "_TABLE_ATTR", "_ROWS", "_INFORMATION", "_WORK",
-    "_SAMPLE_PERIOD_S",
+    "_SAMPLE_PERIOD_S", "_BOUNDED", "_HIST_ROWS", "_ON_ERROR", "_TABLES_CRC32",
 )
 GENERATED_FILE_SUFFIXES = (".h", ".c", ".mk", "_data.c", "_of.h", "_of.c", "_of_data.c",
                            "_replay.c")
