@@ -351,3 +351,77 @@ def test_absurd_sample_period_needs_more_than_1023_halvings():
     # ||A dt|| = 1e310 > the largest double: 2^1030 halvings (past 2.0 ** 1024's overflow)
     got = van_loan(np.array([[-1e10]]), np.array([[2e10]]), 1e300)
     assert got[0, 0] == pytest.approx(1.0, rel=1e-15)  # W / (2 |a|)
+
+
+# --------------------------------------------------------------------------------------------
+# [actuator]: the limits and the fallback of the generated C (tvlqg.spec.actuator)
+
+def _actuator_spec(tmp_path, table: str, base: str = "paper_example1", u_past=None) -> Path:
+    """The example with an [actuator] table (and Example 1's u_past replaced by u_past, one
+    value for its five rows)."""
+    text = (EXAMPLES / f"{base}.toml").read_text()
+    if u_past is not None:
+        old = "u_past = [[-0.5], [0.8], [-1.2], [-1.0], [-0.6]]"
+        assert old in text
+        text = text.replace(old, f"u_past = [[{u_past}], [{u_past}], [{u_past}], [{u_past}], [{u_past}]]")
+    path = tmp_path / "act.toml"
+    path.write_text(text + "\n[actuator]\n" + table + "\n")
+    return path
+
+
+@pytest.mark.parametrize("table,field,reason", [
+    ("u_min = nan", "actuator.u_min", "not a number (nan); a missing bound is inf or -inf"),
+    ("u_max = [nan]", "actuator.u_max", "entry 0: not a number (nan)"),
+    ("u_min = [1.0, 2.0]", "actuator.u_min",
+     "expected a number or a list of 1 number (m = 1 from plant.B), got a list of 2"),
+    ("u_min = 1.0\nu_max = 0.5", "actuator.u_max",
+     "must be greater than actuator.u_min (u_min = 1.0, u_max = 0.5)"),
+    ("u_min = 2.0\nu_max = 2.0", "actuator.u_max", "must be greater than actuator.u_min"),
+    ("u_min = inf", "actuator.u_max", "(u_min = inf, u_max = inf)"),
+    ('on_error = "keep"', "actuator.on_error", "expected one of 'zero', 'hold', got 'keep'"),
+    ("rate = 1.0", "actuator.rate", "unknown key; allowed keys here: u_min, u_max, on_error"),
+    ('u_min = "low"', "actuator.u_min", "expected a number, got a string"),
+    ("u_max = true", "actuator.u_max", "expected a number, got a boolean"),
+    ("u_min = [[1.0]]", "actuator.u_min", "expected a number or a list of numbers"),
+    ("u_min = -1.0\nu_max = 1.0", "initial.u_past",
+     "u_{-3}[0] = -1.2 is outside the actuator limits [-1.0, 1.0]; the runtime's init would refuse it"),
+])
+def test_actuator_table_refusals(tmp_path, capsys, table, field, reason):
+    """Each bad [actuator] is refused by every command that reads the spec, naming the field."""
+    spec = _actuator_spec(tmp_path, table)
+    for argv in (["synth", spec], ["generate", spec, "-o", tmp_path / "out"]):
+        code, out, err = run_main(argv, capsys)
+        assert_refused(code, out, err, field)
+        assert reason in err, err
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("table,u_past,field,reason", [
+    ("u_min = 1e39\nu_max = 2e39", "1.5e39", "actuator.u_min",
+     "entry 0 (1e+39) is beyond the range of float"),
+    ("u_min = 1.0\nu_max = 1.00000001", "1.0", "actuator.u_max",
+     "u_min and u_max of entry 0 are equal once rounded to float (1.0); widen them"),
+    ("u_min = -2.0\nu_max = 0.8000000001", None, "initial.u_past",
+     "u_{-4}[0] = 0.800000011920929 is outside the actuator limits [-2.0, 0.7999999523162842] "
+     "(rounded inward to float)"),
+])
+def test_actuator_limits_the_float_build_cannot_hold(tmp_path, capsys, table, u_past, field, reason):
+    """Limits fine in double but not once rounded inward to float: the float build is refused
+    (naming the field), the double one generated."""
+    spec = _actuator_spec(tmp_path, table, u_past=u_past)
+    code, out, err = run_main(["generate", spec, "-o", tmp_path / "f", "--scalar", "float"], capsys)
+    assert_refused(code, out, err, field)
+    assert reason in err, err
+    assert not (tmp_path / "f").exists()
+    code, out, err = run_main(["generate", spec, "-o", tmp_path / "d", "--scalar", "double",
+                               "--quiet"], capsys)
+    assert code == 0, err
+
+
+def test_actuator_is_refused_where_the_runtime_does_not_clamp(tmp_path, capsys):
+    """The sensors runtimes do not clamp yet: a spec with [[sensors]] and [actuator] is refused
+    rather than generated without its limits."""
+    spec = _actuator_spec(tmp_path, "u_min = -1.0", base="output_feedback")
+    code, out, err = run_main(["generate", spec, "-o", tmp_path / "out"], capsys)
+    assert_refused(code, out, err, "actuator")
+    assert "applies to state-feedback specs only for now" in err

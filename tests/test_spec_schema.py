@@ -12,7 +12,7 @@ from pathlib import Path
 import jsonschema
 import pytest
 
-from tvlqg.spec import document, sensors_table
+from tvlqg.spec import actuator, document, sensors_table
 from tvlqg.spec.continuous_table import CONTINUOUS_KEYS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -66,6 +66,9 @@ BAD = [
     (("sensors",), []),
     (("codegen",), {"scalar": "half"}),
     (("cost", "Q"), "identity"),
+    (("actuator",), {"on_error": "keep"}),
+    (("actuator",), {"u_min": "low"}),
+    (("actuator",), {"u_max": 1.0, "rate": 2.0}),
 ]
 
 
@@ -78,7 +81,8 @@ def test_every_key_the_reader_accepts_is_in_the_schema():
     props = SCHEMA["properties"]
     tables = {"plant": document.PLANT_KEYS + ("continuous",), "noise": document.NOISE_KEYS,
               "cost": document.COST_KEYS, "initial": document.INITIAL_KEYS,
-              "codegen": tuple(document.CODEGEN_CHOICES), "schedule": sensors_table.SCHEDULE_KEYS}
+              "codegen": tuple(document.CODEGEN_CHOICES), "schedule": sensors_table.SCHEDULE_KEYS,
+              "actuator": actuator.KEYS}
     assert sorted(props) == sorted(document.TOP_KEYS)
     for table, keys in tables.items():
         assert sorted(props[table]["properties"]) == sorted(keys), table

@@ -190,8 +190,8 @@ def build_tables(problem: Problem, gains: Gains, scalar: str, past_horizon: str,
         k_off_inf = _cast("k_off_inf", stat.k_off[0], scalar)
     else:
         Kx_inf = Ku_inf = k_off_inf = None
-    u_past = _cast("u_past", problem.u_past, scalar).reshape(d, m)
     limits = inward_limits(actuator, scalar)
+    u_past = _cast("u_past", problem.u_past, scalar).reshape(d, m)
     if limits is not None:
         check_initial_inputs(u_past, *limits, note=f" (rounded inward to {scalar})")
     return CTables(
