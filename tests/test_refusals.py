@@ -425,3 +425,13 @@ def test_actuator_is_refused_where_the_runtime_does_not_clamp(tmp_path, capsys):
     code, out, err = run_main(["generate", spec, "-o", tmp_path / "out"], capsys)
     assert_refused(code, out, err, "actuator")
     assert "applies to state-feedback specs only for now" in err
+
+
+@pytest.mark.parametrize("load", [tvlqg.load_spec, tvlqg.load_problem], ids=["load_spec", "load_problem"])
+def test_api_loaders_refuse_limits_they_would_drop(tmp_path, load):
+    """A Problem holds no limits: the API loaders refuse a spec whose [actuator] matters rather
+    than hand back a problem whose generated C would not clamp; the defaults spelled out pass."""
+    with pytest.raises(SpecError) as exc:
+        load(_actuator_spec(tmp_path, "u_min = -2.0\nu_max = 2.0"))
+    assert exc.value.field == "actuator" and "do not carry the [actuator] limits" in exc.value.reason
+    assert load(_actuator_spec(tmp_path, 'on_error = "zero"\nu_max = inf')).n == 1

@@ -29,6 +29,7 @@ from tvlqg.evaluate.plots_schedule import plot_sensing_schedule
 from tvlqg.evaluate.sensing_simulate import simulate_sensing
 from tvlqg.evaluate.simulate import MonteCarloResult
 from tvlqg.spec import fields as sf
+from tvlqg.spec.actuator import actuator_from_document, refuse_in_api
 from tvlqg.spec.document import (CODEGEN_DEFAULTS, as_spec_path, codegen_options,
                                  problem_from_document, read_document, spec_hash)
 from tvlqg.spec.problem import Problem
@@ -101,6 +102,7 @@ def load_problem(path: str | Path) -> Problem | SensingProblem:
     path = as_spec_path(path)
     doc = read_document(path)
     problem = problem_from_document(doc, base_dir=path.parent)
+    refuse_in_api(actuator_from_document(doc, problem.m))  # a Problem has no place for them
     sensing = sensing_from_document(doc, problem, base_dir=path.parent)
     codegen_options(doc.get("codegen"))
     return problem if sensing is None else sensing

@@ -129,3 +129,15 @@ def refuse_unsupported(doc: Mapping[str, Any], case: str, supported: tuple[str, 
         raise SpecError(TABLE, f"applies to state-feedback specs only for now (this spec's "
                                f"case is {case}, whose runtime does not clamp its inputs yet); "
                                "remove the table")
+
+
+API_REFUSAL = ("the Python API's Problem and Design do not carry the [actuator] limits yet (a "
+               "design's C would not clamp); generate and verify this spec with the command "
+               "line or tvlqg.cases.generate_from_spec / verify_spec")
+
+
+def refuse_in_api(actuator: Actuator) -> None:
+    """The API loaders (load_spec, load_problem) return a Problem, which holds no limits: a spec
+    whose ``[actuator]`` table changes anything is refused there rather than silently stripped."""
+    if not actuator.is_default:
+        raise SpecError(TABLE, API_REFUSAL)

@@ -30,7 +30,7 @@ from tvlqg.spec.continuous_table import dimension_sources, expand_continuous
 from tvlqg.spec.hashing import content_hash, repeated_along, zero_blocks
 from tvlqg.spec.actuator import TABLE as ACTUATOR_TABLE
 from tvlqg.spec.actuator import (Actuator, actuator_from_document, check_initial_inputs,
-                                 refuse_unsupported)
+                                 refuse_in_api, refuse_unsupported)
 from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, STATE_FEEDBACK, case_name
 from tvlqg.spec.problem import Problem, single_input_delay, synthesis_method_for
 from tvlqg.spec.renamed import refuse_old_keys, refuse_old_keywords
@@ -115,7 +115,9 @@ def load_spec(path: str | Path) -> Problem:
     tvlqg.common.errors.SpecError
         Naming the field and the reason (shape, definiteness, unknown key, size limit, ...).
     """
-    return load_spec_document(path).problem
+    doc = load_spec_document(path)
+    refuse_in_api(doc.actuator)  # a Problem has no place for the limits
+    return doc.problem
 
 
 def load_spec_document(path: str | Path, allow_sensor: bool = False) -> SpecDocument:
