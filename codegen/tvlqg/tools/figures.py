@@ -50,6 +50,7 @@ from tvlqg.schedule.spec import load_schedule_spec
 from tvlqg.spec.document import load_spec, load_spec_document
 from tvlqg.spec.sensing import CONTROL_FIRST, MEASURE_FIRST
 from tvlqg.targets.boards import TARGETS, get_target
+from tvlqg.tables.controller import DEFAULT_STEP
 from tvlqg.targets.controller import ControllerFiles, replay_on_target, size_report
 from tvlqg.targets.cost import measure_replay_cost, measure_step_cost
 from tvlqg.targets.fit import (Part, largest_states, largest_steps, link_probe, measure_overhead,
@@ -63,7 +64,7 @@ def _log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-def sizes_table(out: Path) -> list[str]:
+def sizes_table(out: Path, step: str = DEFAULT_STEP) -> list[str]:
     rows = ["| controller | scalar | core | tables | descriptor | API code | runtime code | "
             "flash (objects) | linked flash | instance RAM | replay firmware stack |",
             "| --- | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
@@ -71,8 +72,8 @@ def sizes_table(out: Path) -> list[str]:
         problem = load_spec(spec)
         gains = synthesize(problem)
         for scalar in ("float", "double"):
-            folder = out / f"{Path(spec).stem}_{scalar}"
-            gen = generate_from_spec(spec, folder, scalar=scalar, force=True)
+            folder = out / f"{Path(spec).stem}_{scalar}_{step}"
+            gen = generate_from_spec(spec, folder, scalar=scalar, force=True, step=step)
             ctrl = ControllerFiles.from_generated(gen, folder)
             xs = replay_states(problem, gains, gen.tables.past_horizon, gen.tables.steps, 1, 0,
                                False).astype(gen.tables.dtype)
@@ -87,6 +88,11 @@ def sizes_table(out: Path) -> list[str]:
                             f"{rep.flash} | {rep.linked_flash} | {rep.instance} | "
                             f"{run.stack_bytes} |")
     return rows
+
+
+def generic_sizes_table(out: Path) -> list[str]:
+    """:func:`sizes_table` of the generic step (``--step generic``)."""
+    return sizes_table(out, "generic")
 
 
 COST_SIZES = [(1, 1, 0), (1, 1, 5), (2, 2, 3), (4, 2, 3), (8, 4, 5), (12, 6, 4)]
@@ -639,7 +645,7 @@ def main(argv: list[str] | None = None) -> int:
         return docs_figures(kinds, "check" if args.check else "update" if args.update else "")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    for key, fn in (("sizes", sizes_table), ("cost", cost_table),
+    for key, fn in (("sizes", sizes_table), ("sizes", generic_sizes_table), ("cost", cost_table),
                     ("ofcost", output_feedback_cost_table), ("fit", fit_tables)):
         if args.only in (None, key):
             print(f"## {key}\n")
