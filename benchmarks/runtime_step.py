@@ -152,7 +152,8 @@ def build(gen, root: Path, cc: str) -> Path:
     flags = [f for f in STRICT_CFLAGS if f not in ("-Wpedantic", "-Wconversion", "-Werror")]
     subprocess.run([cc, *flags, "-D_POSIX_C_SOURCE=199309L", "-g", f"-I{root}", f"-I{root / 'runtime'}",
                     str(root / "bench_main.c"), str(root / "bench.c"), str(root / "bench_data.c"),
-                    str(root / "runtime" / f"tvlqg_ctrl_{sfx}.c"), "-o", str(exe)], check=True)
+                    str(root / "runtime" / f"tvlqg_ctrl_{sfx}.c"),
+                    str(root / "runtime" / "tvlqg_status.c"), "-o", str(exe)], check=True)
     return exe
 
 
