@@ -6,16 +6,20 @@
  *   FZ_T      its scalar type
  * and FZ_GAINS, the runtime's gains type.
  *
- * An independent reference of the law (seed 000, eq. 27) and of the policies of
- * docs/c_runtime.md is kept next to the instance: inputs in a plain array shifted by one per
- * step (no ring), finiteness from <math.h>. Every call's status, output bits and (on error)
- * untouched instance are checked against it; any difference aborts (a libFuzzer crash).
+ * An independent reference of the law (seed 000, eq. 27) and of the contract of docs/c_runtime.md
+ * (API 3) is kept next to the instance: inputs in a plain array shifted by one per step (no
+ * ring), finiteness from <math.h>, the clamp and the fallback (zero or hold, per the descriptor's
+ * on_error) recomputed here. Every call's status and output bits are checked against it, and
+ * every step of an initialised instance must record its output and advance k; a call on an
+ * instance that is not initialised must change nothing and leave u_out alone. Any difference
+ * aborts (a libFuzzer crash).
  */
 
 typedef struct {
     int initialised;
     uint32_t k;
     FZ_T hist[(FZ_D > 0U) ? FZ_D : 1U][FZ_M]; /* hist[j] = u_{k-d+j}, oldest first */
+    FZ_T last[FZ_M];                           /* the last recorded input (the hold fallback's) */
 } FZ_P(fz_model);
 
 static int FZ_P(fz_all_finite)(const FZ_T *v, uint32_t count)
@@ -29,6 +33,42 @@ static int FZ_P(fz_all_finite)(const FZ_T *v, uint32_t count)
     return 1;
 }
 
+static FZ_T FZ_P(fz_clamp)(uint32_t i, FZ_T v)
+{
+    const FZ_GAINS *g = &FZ_P(gains);
+    if (g->u_min != NULL && v < g->u_min[i]) {
+        v = g->u_min[i];
+    }
+    if (g->u_max != NULL && v > g->u_max[i]) {
+        v = g->u_max[i];
+    }
+    return v;
+}
+
+static FZ_T FZ_P(fz_fallback)(const FZ_P(fz_model) *md, uint32_t i)
+{
+    FZ_T v = (FZ_T)0;
+    if (FZ_P(gains).on_error == TVLQG_ON_ERROR_HOLD && isfinite(md->last[i])) {
+        v = md->last[i];
+    }
+    return FZ_P(fz_clamp)(i, v);
+}
+
+/* The status init_with must return for u_past (entry by entry: finite, then within limits). */
+static tvlqg_status FZ_P(fz_init_status)(const FZ_T *u_past)
+{
+    uint32_t i;
+    for (i = 0U; i < FZ_D * FZ_M; ++i) {
+        if (!isfinite(u_past[i])) {
+            return TVLQG_ERR_NONFINITE_ARG;
+        }
+        if (FZ_P(fz_clamp)(i % FZ_M, u_past[i]) != u_past[i]) {
+            return TVLQG_ERR_LIMITS;
+        }
+    }
+    return TVLQG_OK;
+}
+
 static void FZ_P(fz_model_init)(FZ_P(fz_model) *md, const FZ_T *u_past)
 {
     uint32_t j, b;
@@ -39,18 +79,18 @@ static void FZ_P(fz_model_init)(FZ_P(fz_model) *md, const FZ_T *u_past)
             md->hist[j][b] = u_past[j * FZ_M + b];
         }
     }
+    for (b = 0U; b < FZ_M; ++b) {
+        md->last[b] = (FZ_D > 0U) ? md->hist[FZ_D - 1U][b] : FZ_P(fz_clamp)(b, (FZ_T)0);
+    }
 }
 
-/* Expected status and u for one step; *writes_zeros tells whether an error clears u_out. */
-static tvlqg_status FZ_P(fz_expect)(const FZ_P(fz_model) *md, const FZ_T *x, FZ_T *u,
-                                    int *clears)
+/* Expected status and u (the law's u clamped; the caller substitutes the fallback on error). */
+static tvlqg_status FZ_P(fz_expect)(const FZ_P(fz_model) *md, const FZ_T *x, FZ_T *u)
 {
     const FZ_GAINS *g = &FZ_P(gains);
     const FZ_T *Kx, *Ku, *ko;
     uint32_t i, j, b;
-    *clears = 1;
     if (!md->initialised) {
-        *clears = 0;
         return TVLQG_ERR_NOT_INITIALIZED;
     }
     if (x == NULL) {
@@ -90,9 +130,13 @@ static tvlqg_status FZ_P(fz_expect)(const FZ_P(fz_model) *md, const FZ_T *x, FZ_
     if (!FZ_P(fz_all_finite)(u, FZ_M)) {
         return TVLQG_ERR_NONFINITE_RESULT;
     }
+    for (i = 0U; i < FZ_M; ++i) {
+        u[i] = FZ_P(fz_clamp)(i, u[i]);
+    }
     return TVLQG_OK;
 }
 
+/* u becomes the input of step k; k advances (saturating). */
 static void FZ_P(fz_model_push)(FZ_P(fz_model) *md, const FZ_T *u)
 {
     uint32_t j, b;
@@ -101,10 +145,11 @@ static void FZ_P(fz_model_push)(FZ_P(fz_model) *md, const FZ_T *u)
             md->hist[j][b] = md->hist[j + 1U][b];
         }
     }
-    if (FZ_D > 0U) {
-        for (b = 0U; b < FZ_M; ++b) {
+    for (b = 0U; b < FZ_M; ++b) {
+        if (FZ_D > 0U) {
             md->hist[FZ_D - 1U][b] = u[b];
         }
+        md->last[b] = u[b];
     }
     if (md->k != UINT32_MAX) {
         md->k += 1U;
@@ -117,7 +162,6 @@ static void FZ_P(fz_step)(FZ_P(ctrl) *ctrl, FZ_P(fz_model) *md, const FZ_T *x, i
     FZ_P(ctrl) before;
     FZ_T u[FZ_M], u_ref[FZ_M], sentinel;
     tvlqg_status got, want;
-    int clears;
     uint32_t i;
 
     (void)memset(&sentinel, 0x5a, sizeof sentinel);
@@ -125,27 +169,49 @@ static void FZ_P(fz_step)(FZ_P(ctrl) *ctrl, FZ_P(fz_model) *md, const FZ_T *x, i
         u[i] = sentinel;
     }
     (void)memcpy(&before, ctrl, sizeof before);
-    want = FZ_P(fz_expect)(md, x, u_ref, &clears);
-    if (null_out) {
-        want = md->initialised ? TVLQG_ERR_NULL : TVLQG_ERR_NOT_INITIALIZED;
-        clears = 0;
+    want = FZ_P(fz_expect)(md, x, u_ref);
+    if (null_out && md->initialised) {
+        want = TVLQG_ERR_NULL;
     }
     got = FZ_P(step)(ctrl, x, null_out ? NULL : u);
     FZ_CHECK(got == want);
-    if (got == TVLQG_OK) {
-        FZ_CHECK(memcmp(u, u_ref, sizeof u) == 0);
-        FZ_CHECK(FZ_P(fz_all_finite)(u, FZ_M));
-        FZ_CHECK(ctrl->core.k == md->k + (md->k != UINT32_MAX ? 1U : 0U));
-        FZ_P(fz_model_push)(md, u);
+    if (!md->initialised) { /* refused: nothing changes, u_out untouched */
+        FZ_CHECK(memcmp(&before, ctrl, sizeof before) == 0);
+        FZ_CHECK(memcmp(u, &sentinel, sizeof sentinel) == 0);
         return;
     }
-    FZ_CHECK(memcmp(&before, ctrl, sizeof before) == 0);
-    for (i = 0U; i < FZ_M; ++i) {
-        if (clears) {
-            FZ_CHECK(u[i] == (FZ_T)0 && !signbit(u[i]));
-        } else {
-            FZ_CHECK(memcmp(&u[i], &sentinel, sizeof sentinel) == 0);
+    if (got != TVLQG_OK) {
+        for (i = 0U; i < FZ_M; ++i) {
+            u_ref[i] = FZ_P(fz_fallback)(md, i);
         }
+    }
+    if (!null_out) {
+        FZ_CHECK(memcmp(u, u_ref, sizeof u) == 0);
+        FZ_CHECK(FZ_P(fz_all_finite)(u, FZ_M));
+    }
+    FZ_P(fz_model_push)(md, u_ref); /* time never slips: every step records its output */
+    FZ_CHECK(ctrl->core.k == md->k);
+}
+
+/* applied(u): the input last recorded is replaced if u is finite. */
+static void FZ_P(fz_applied)(FZ_P(ctrl) *ctrl, FZ_P(fz_model) *md, const FZ_T *u)
+{
+    tvlqg_status got = FZ_P(applied)(ctrl, u);
+    uint32_t b;
+    if (!md->initialised) {
+        FZ_CHECK(got == TVLQG_ERR_NOT_INITIALIZED);
+        return;
+    }
+    if (!FZ_P(fz_all_finite)(u, FZ_M)) {
+        FZ_CHECK(got == TVLQG_ERR_NONFINITE_ARG);
+        return;
+    }
+    FZ_CHECK(got == TVLQG_OK);
+    for (b = 0U; b < FZ_M; ++b) {
+        if (FZ_D > 0U) {
+            md->hist[FZ_D - 1U][b] = u[b];
+        }
+        md->last[b] = u[b];
     }
 }
 
@@ -198,13 +264,25 @@ static void FZ_P(fz_op)(FZ_P(ctrl) *ctrl, FZ_P(fz_model) *md, unsigned action, f
         for (i = 0U; i < (uint32_t)(sizeof u_past / sizeof u_past[0]); ++i) {
             u_past[i] = FZ_P(fz_scalar)(r, (int)(i & 1U));
         }
-        FZ_CHECK(FZ_P(init_with)(ctrl, (FZ_D > 0U) ? u_past : NULL) == TVLQG_OK);
-        FZ_P(fz_model_init)(md, u_past);
+        if (FZ_P(init_with)(ctrl, (FZ_D > 0U) ? u_past : NULL) == TVLQG_OK) {
+            FZ_CHECK(FZ_P(fz_init_status)(u_past) == TVLQG_OK);
+            FZ_P(fz_model_init)(md, u_past);
+        } else { /* refused (NaN, Inf or outside the limits): not initialised */
+            FZ_CHECK(FZ_P(fz_init_status)(u_past) != TVLQG_OK);
+            md->initialised = 0;
+        }
         break;
     case 2U: /* a step with raw bit patterns */
     case 3U: /* a step with special values */
         FZ_P(fz_read_x)(r, x, action == 3U);
         FZ_P(fz_step)(ctrl, md, x, 0);
+        if (action == 3U) { /* the actuator applied something else (special values too) */
+            FZ_T ua[FZ_M];
+            for (i = 0U; i < FZ_M; ++i) {
+                ua[i] = FZ_P(fz_scalar)(r, 1);
+            }
+            FZ_P(fz_applied)(ctrl, md, ua);
+        }
         break;
     case 4U: /* NULL pointers */
         FZ_P(fz_read_x)(r, x, 1);
@@ -212,6 +290,17 @@ static void FZ_P(fz_op)(FZ_P(ctrl) *ctrl, FZ_P(fz_model) *md, unsigned action, f
         FZ_CHECK(FZ_P(init)(NULL) == TVLQG_ERR_NULL);
         FZ_P(fz_step)(ctrl, md, NULL, 0);
         FZ_P(fz_step)(ctrl, md, x, 1);
+        if (md->initialised) { /* track without an input: the fallback is recorded */
+            FZ_T fb[FZ_M];
+            for (i = 0U; i < FZ_M; ++i) {
+                fb[i] = FZ_P(fz_fallback)(md, i);
+            }
+            FZ_CHECK(FZ_P(track)(ctrl, x, NULL) == TVLQG_ERR_NULL);
+            FZ_P(fz_model_push)(md, fb);
+            FZ_CHECK(ctrl->core.k == md->k);
+        } else {
+            FZ_CHECK(FZ_P(track)(ctrl, x, x) == TVLQG_ERR_NOT_INITIALIZED);
+        }
         break;
     case 5U: /* a burst of steps on one state: runs past the horizon */
         count = 4U * (uint32_t)fz_byte(r);
