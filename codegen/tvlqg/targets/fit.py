@@ -6,8 +6,10 @@ instance, a call of init and of step, the libgcc/libc routines they pull in). It
 
     overhead_flash + itemsize * (T (m n + d m^2 + m) + S (m n + d m^2 + m) + d m) + descriptor
 
-(T stored time-varying steps, S = 1 if stationary tables are stored) and its RAM is
-``overhead_ram + 16 + itemsize * d * m`` (the ILP32 instance) plus the stack. The overheads are
+(T stored time-varying steps, S = 1 if stationary tables are stored; the ILP32 descriptor,
+:func:`tvlqg.tables.memory.descriptor_bytes`) and its RAM is ``overhead_ram + core +
+itemsize * d * m`` (the ILP32 instance, :func:`tvlqg.tables.memory.core_instance_bytes`) plus
+the stack. The overheads are
 measured by linking one small controller; every limit this module predicts is then confirmed by
 the linker itself: the predicted largest controller links into the part, one step (or one
 state) more does not. The model is the generic step's (``--step generic``: code independent of
@@ -25,12 +27,14 @@ from tvlqg.c.controller import render_controller
 from tvlqg.common.outputs import write_tree_atomic
 from tvlqg.design.gains import Gains
 from tvlqg.spec.problem import Problem
+from tvlqg.tables.memory import ILP32, core_instance_bytes, descriptor_bytes, struct_size
 from tvlqg.targets.boards import Target
 from tvlqg.targets.controller import PROBE_WITH, ControllerFiles
 from tvlqg.targets.sizes import image_footprint
 from tvlqg.targets.toolchain import ToolchainError, cross_build
 
 KIB = 1024
+DESCRIPTOR = descriptor_bytes(ILP32)  # the const tvlqg_gains_fXX in flash (Cortex-M)
 
 
 @dataclass(frozen=True)
@@ -104,7 +108,9 @@ class Overhead:
 
 
 def _instance(itemsize: int, m: int, d: int) -> int:
-    return 16 + itemsize * d * m  # ILP32: 2 pointers + 2 uint32, then the ring
+    # the runtime core, then the ring (doubles 8-aligned on AAPCS), as tvlqg.tables.memory lays it out
+    align = ILP32.double_align if itemsize == 8 else itemsize
+    return struct_size([(core_instance_bytes(ILP32), ILP32.pointer), (itemsize * d * m, align)])
 
 
 def measure_overhead(target: Target, scalar: str, build_dir: Path, part: Part = Part()) -> Overhead:
@@ -116,7 +122,7 @@ def measure_overhead(target: Target, scalar: str, build_dir: Path, part: Part = 
         raise ToolchainError(f"fit: even a 2-state controller does not fit the part ({part})")
     flash, ram = fit
     tables = itemsize * table_words(n, m, d, steps, False)
-    return Overhead(flash=flash - tables - 48,
+    return Overhead(flash=flash - tables - DESCRIPTOR,
                     ram=ram - _instance(itemsize, m, d) - itemsize * (n + m))
 
 
@@ -130,13 +136,13 @@ def largest_steps(over: Overhead, part: Part, scalar: str, n: int, m: int, d: in
     itemsize = 8 if scalar == "double" else 4
     if ram_needed(over, part, itemsize, n, m, d) > part.ram:
         return 0
-    room = part.flash - over.flash - 48 - itemsize * table_words(n, m, d, 0, stationary)
+    room = part.flash - over.flash - DESCRIPTOR - itemsize * table_words(n, m, d, 0, stationary)
     return max(room // (itemsize * (m * n + d * m * m + m)), 0)
 
 
 def largest_states(over: Overhead, part: Part, scalar: str, m: int, d: int) -> int:
     """Largest n of a stationary-gain (infinite-horizon) controller with m inputs, delay d."""
     itemsize = 8 if scalar == "double" else 4
-    flash_room = (part.flash - over.flash - 48) // itemsize - (d * m * m + m + d * m)
+    flash_room = (part.flash - over.flash - DESCRIPTOR) // itemsize - (d * m * m + m + d * m)
     ram_room = (part.ram - ram_needed(over, part, itemsize, 0, m, d)) // itemsize
     return max(min(flash_room // m, ram_room), 0)
