@@ -562,3 +562,21 @@ def test_output_feedback_controller_keeps_the_estimators_transaction(tmp_path):
                  "--quiet"]) == 0
     [h] = [h.read_text() for h in (tmp_path / "o").glob("*.h") if not h.name.endswith("_of.h")]
     assert "_ON_ERROR TVLQG_ON_ERROR_UNCHANGED" in h
+
+
+@pytest.mark.parametrize("on_error", ["hold", "zero"])
+@pytest.mark.parametrize("step", STEPS)
+@pytest.mark.parametrize("scalar", SCALARS)
+def test_replay_without_delay_keeps_the_last_applied_input(step, scalar, on_error):
+    """d = 0: no ring, yet the hold fallback needs the last applied input (one row of m kept by
+    the instance); the zero fallback keeps nothing. Random plant with two inputs, one bounded
+    on one side only; 0 ULP on gcc and clang (the strict flags catch an unused input row)."""
+    from codegen_helpers import problem_and_gains
+
+    p, g = problem_and_gains(seed=31, n=3, m=2, d=0, N=6)
+    act = Actuator(np.array([-0.3, -np.inf]), np.array([0.3, 0.2]), on_error)
+    for cc in ("gcc", "clang"):
+        r = verify_problem(p, g, scalar=scalar, past_horizon="error", runner=HostRunner(cc),
+                           step=step, actuator=act)
+        assert r.ok and r.max_ulp == 0, r.lines()
+        assert r.generated.tables.hist_rows == (1 if on_error == "hold" else 0)
