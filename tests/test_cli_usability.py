@@ -427,7 +427,8 @@ def test_verify_paths_help_matches_the_report(capsys):
     code, out, _ = run_main(["verify", SPECS[STATE], "-q"], capsys)
     assert code == 0
     paths = subparsers()["verify"].get_default("paths")
-    assert f" {paths + 1} paths x " in out  # the help says one more path is added
+    assert f" {paths + 2} paths x " in out  # the help says two more paths for state feedback
+    assert "for state feedback two" in subparsers()["verify"].format_help().replace("\n", " ").replace("  ", " ")
 
 
 # --- status names ---------------------------------------------------------------------------------
@@ -456,7 +457,8 @@ def test_verify_report_names_status_codes(capsys):
     code, out, _ = run_main(["verify", SPECS[STATE], "--paths", "2", "-q"], capsys)
     assert code == 0
     line = next(line for line in out.splitlines() if "(statuses " in line)
-    assert "OK: " in line and "NONFINITE_ARG: 3" in line and "PAST_HORIZON: " in line
+    # the three injected states and the commands path's NaN track and infinite applied inputs
+    assert "OK: " in line and "NONFINITE_ARG: 5" in line and "PAST_HORIZON: " in line
     assert not re.search(r"statuses [0-9]", line)
 
 

@@ -44,8 +44,7 @@ def test_printed_sizes_match_the_objects(tmp_path, model, seed, n, m, d, scalar,
     mem = gen.memory
 
     syms = nm_sizes(nm, data_o)
-    tables = {k: v for k, v in syms.items() if k not in ("sz_gains", "sz_tables_check")}
-    assert "sz_tables_check" in syms  # the ROM self-test reads the static tables: it lives here
+    tables = {k: v for k, v in syms.items() if k != "sz_gains"}
     names = gen.tables.table_arrays() if step == "generic" else specialised_tables(gen.tables)
     assert sorted(tables) == sorted(f"sz_{name}" for name in names)
     assert sum(tables.values()) == mem.table_bytes
@@ -54,8 +53,10 @@ def test_printed_sizes_match_the_objects(tmp_path, model, seed, n, m, d, scalar,
     assert nm_sizes(nm, inst_o)["sz_instance"] == mem.instance_bytes[model]
 
     sections = section_sizes(size, data_o)
-    if model == "ILP32":  # no over-alignment on Arm: .rodata is exactly tables + descriptor
-        assert sections[".rodata"] == mem.table_bytes + mem.descriptor_bytes[model]
+    if model == "ILP32":  # no over-alignment on Arm: .rodata is exactly tables + descriptor,
+        # but for the padding of a double table after the 60-byte descriptor (4 bytes)
+        pad = sections[".rodata"] - (mem.table_bytes + mem.descriptor_bytes[model])
+        assert pad == 0 or (pad == 4 and scalar == "double" and step == "generic")
     else:  # x86-64 aligns large arrays to 32 bytes, and the PIE descriptor sits in .data.rel.ro
         ro = sections[".rodata"] + sections.get(".data.rel.ro.local", 0) + sections.get(".data.rel.ro", 0)
         assert mem.table_bytes + mem.descriptor_bytes[model] <= ro < mem.table_bytes + mem.descriptor_bytes[model] + 32 * 8

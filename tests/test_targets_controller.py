@@ -121,11 +121,12 @@ def test_size_report_agrees_with_toolchain_and_layout(tmp_path, scalar, step):
         funcs = [s.size for s in api if s.kind in "tT"]
         exported = sorted(s.name for s in api if s.kind == "T")
         assert exported == sorted(f"{ctrl.prefix}_{f}" for f in ("init", "init_with", "step",
-                                                                  "applied", "track", "step_index"))
+                                                                  "applied", "track", "step_index",
+                                                                  "tables_check"))
         # section sizes include up to 3 bytes of padding per function (literal pool alignment)
         assert sum(funcs) <= rep.api_code <= sum(funcs) + 3 * len(funcs)
         if step == "generic":
-            assert len(funcs) == 6  # wrappers only
+            assert len(funcs) == 7  # the wrappers and the ROM self-test
             step_fn = f"tvlqg_ctrl_step_{'f64' if scalar == 'double' else 'f32'}"
             runtime = {s.name: s.size for s in symbols(objs[f"tvlqg_ctrl_{step_fn[-3:]}.o"])}
             assert 0 < runtime[step_fn] <= rep.runtime_code

@@ -119,6 +119,9 @@ class ControllerWriter:
                               else c_literal(src.sample_period, "double")),
         }
 
+        crc = [{"name": name, "count": int(a.size)} for name, a in self.flash_tables().items()]
+        self.context.update(crc_tables=crc, crc_names=[c["name"] for c in crc],
+                            descriptor_fields=list(DESCRIPTOR_FIELDS))
         if t.bounded:  # rows with a bound (a missing one is stored as the largest scalar)
             big = np.finfo(t.dtype).max
             self.context["clamp_lo"] = [int(i) for i in np.flatnonzero(t.u_min > -big)]
@@ -170,7 +173,7 @@ class ControllerWriter:
         tables = [{"name": name, "count": int(a.size), "shape_doc": TABLE_SHAPES[name],
                    "blocks": _blocks(name, a, t.scalar)} for name, a in arrays.items()]
         fields = [{"name": f, "value": f"{p}_{f}" if f in arrays else "NULL"} for f in DESCRIPTOR_FIELDS]
-        return self._render("controller_data.c.j2", tables=tables, descriptor_fields=fields)
+        return self._render("controller_data.c.j2", tables=tables, descriptor_values=fields)
 
     def cmake(self) -> bytes:
         return self._render("CMakeLists.txt.j2")

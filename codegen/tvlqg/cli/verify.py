@@ -33,8 +33,10 @@ def add_parser(subparsers):
                    help="steps per path (default: the controlled steps, horizon + 1, and 3 "
                         "more past the horizon; 40 for an infinite horizon)")
     p.add_argument("--paths", type=positive_int, default=4,
-                   help="Monte Carlo paths (default: %(default)s); one more path, a copy of the "
-                        "first with NaN and infinite inputs, is always added")
+                   help="Monte Carlo paths (default: %(default)s); copies of the first are "
+                        "always added: for state feedback two (NaN, infinite and wild states; "
+                        "track and applied commands), for output feedback one (NaN and "
+                        "infinite measurements)")
     p.add_argument("--seed", type=non_negative_int, default=0,
                    help="random seed of the inputs, an integer >= 0 (default: %(default)s)")
     p.add_argument("--past-horizon", choices=PAST_HORIZON_POLICIES,
