@@ -105,6 +105,8 @@ typedef struct {
     uint32_t steps;          /**< stored time-varying steps T (0 for a purely stationary law) */
     uint32_t past_horizon;   /**< a tvlqg_past_horizon value */
     uint32_t on_error;       /**< a tvlqg_on_error value */
+    uint32_t tables_crc32;   /**< CRC-32 of the tables below (tvlqg_ctrl_tables_check_f32);
+                                  not read by init or step */
     const float *Kx;         /**< [steps][m][n], NULL if steps == 0 */
     const float *Ku;         /**< [steps][d][m][m], NULL if steps == 0 or d == 0 */
     const float *k_off;      /**< [steps][m], NULL if steps == 0 */
@@ -124,6 +126,7 @@ typedef struct {
     uint32_t steps;
     uint32_t past_horizon;
     uint32_t on_error;
+    uint32_t tables_crc32;
     const double *Kx;
     const double *Ku;
     const double *k_off;
@@ -204,6 +207,16 @@ tvlqg_status tvlqg_ctrl_track_f32(tvlqg_ctrl_f32 *ctrl, const float *x, const fl
 /** @brief k, the index of the next step (0 for a NULL or not initialised instance). */
 uint32_t tvlqg_ctrl_step_index_f32(const tvlqg_ctrl_f32 *ctrl);
 
+/**
+ * @brief ROM self-test of a descriptor's tables: the CRC-32 (tvlqg_crc32) of the tables it points
+ *        at, in the order of the fields (each present one: Kx, Ku, k_off, Kx_inf, Ku_inf,
+ *        k_off_inf, u_past, u_min, u_max, of the lengths its sizes give), against tables_crc32.
+ *        The sizes are validated as init does but trusted otherwise: a generated
+ *        <prefix>_tables_check compares them with its compile-time sizes first.
+ * @return TVLQG_OK, TVLQG_ERR_NULL, TVLQG_ERR_CONFIG or TVLQG_ERR_CORRUPT (the CRC differs)
+ */
+tvlqg_status tvlqg_ctrl_tables_check_f32(const tvlqg_gains_f32 *gains);
+
 /** @brief Double build of tvlqg_ctrl_init_f32. */
 tvlqg_status tvlqg_ctrl_init_f64(tvlqg_ctrl_f64 *ctrl, const tvlqg_gains_f64 *gains,
                                  double *u_hist, const double *u_past);
@@ -219,6 +232,9 @@ tvlqg_status tvlqg_ctrl_track_f64(tvlqg_ctrl_f64 *ctrl, const double *x, const d
 
 /** @brief Double build of tvlqg_ctrl_step_index_f32. */
 uint32_t tvlqg_ctrl_step_index_f64(const tvlqg_ctrl_f64 *ctrl);
+
+/** @brief Double build of tvlqg_ctrl_tables_check_f32. */
+tvlqg_status tvlqg_ctrl_tables_check_f64(const tvlqg_gains_f64 *gains);
 
 #ifdef __cplusplus
 }

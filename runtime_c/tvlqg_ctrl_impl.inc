@@ -381,3 +381,45 @@ uint32_t TVLQG_FN(tvlqg_ctrl_step_index)(const TVLQG_CTRL *ctrl)
     }
     return ctrl->k;
 }
+
+tvlqg_status TVLQG_FN(tvlqg_ctrl_tables_check)(const TVLQG_GAINS *gains)
+{
+    const size_t z = sizeof(TVLQG_T);
+    size_t mn, dmm;
+    uint32_t crc = 0U;
+    tvlqg_status status;
+
+    if (gains == NULL) {
+        return TVLQG_ERR_NULL;
+    }
+    status = TVLQG_FN(tvlqg_check_gains)(gains);
+    if (status != TVLQG_OK) {
+        return status;
+    }
+    mn = (size_t)gains->m * gains->n;
+    dmm = (size_t)gains->d * gains->m * gains->m;
+    if (gains->steps > 0U) {
+        crc = tvlqg_crc32(crc, gains->Kx, (size_t)gains->steps * mn * z);
+        if (gains->d > 0U) {
+            crc = tvlqg_crc32(crc, gains->Ku, (size_t)gains->steps * dmm * z);
+        }
+        crc = tvlqg_crc32(crc, gains->k_off, (size_t)gains->steps * gains->m * z);
+    }
+    if (gains->past_horizon == TVLQG_PAST_STATIONARY) {
+        crc = tvlqg_crc32(crc, gains->Kx_inf, mn * z);
+        if (gains->d > 0U) {
+            crc = tvlqg_crc32(crc, gains->Ku_inf, dmm * z);
+        }
+        crc = tvlqg_crc32(crc, gains->k_off_inf, (size_t)gains->m * z);
+    }
+    if (gains->d > 0U && gains->u_past != NULL) {
+        crc = tvlqg_crc32(crc, gains->u_past, (size_t)gains->d * gains->m * z);
+    }
+    if (gains->u_min != NULL) {
+        crc = tvlqg_crc32(crc, gains->u_min, (size_t)gains->m * z);
+    }
+    if (gains->u_max != NULL) {
+        crc = tvlqg_crc32(crc, gains->u_max, (size_t)gains->m * z);
+    }
+    return (crc == gains->tables_crc32) ? TVLQG_OK : TVLQG_ERR_CORRUPT;
+}

@@ -53,10 +53,8 @@ def test_printed_sizes_match_the_objects(tmp_path, model, seed, n, m, d, scalar,
     assert nm_sizes(nm, inst_o)["sz_instance"] == mem.instance_bytes[model]
 
     sections = section_sizes(size, data_o)
-    if model == "ILP32":  # no over-alignment on Arm: .rodata is exactly tables + descriptor,
-        # but for the padding of a double table after the 60-byte descriptor (4 bytes)
-        pad = sections[".rodata"] - (mem.table_bytes + mem.descriptor_bytes[model])
-        assert pad == 0 or (pad == 4 and scalar == "double" and step == "generic")
+    if model == "ILP32":  # no over-alignment on Arm: .rodata is exactly tables + descriptor
+        assert sections[".rodata"] == mem.table_bytes + mem.descriptor_bytes[model]
     else:  # x86-64 aligns large arrays to 32 bytes, and the PIE descriptor sits in .data.rel.ro
         ro = sections[".rodata"] + sections.get(".data.rel.ro.local", 0) + sections.get(".data.rel.ro", 0)
         assert mem.table_bytes + mem.descriptor_bytes[model] <= ro < mem.table_bytes + mem.descriptor_bytes[model] + 32 * 8
@@ -76,8 +74,9 @@ def test_example1_figures():
     f, d = (render_controller(p, g, scalar=sc, past_horizon="error", prefix="e", step="generic").memory
             for sc in ("float", "double"))
     assert (f.table_bytes, d.table_bytes) == (222 * 4, 222 * 8)
-    # descriptor: 6 uint32 (n, m, d, steps, past_horizon, on_error), then 9 pointers
-    assert f.descriptor_bytes == {"LP64": 24 + 9 * 8, "ILP32": 24 + 9 * 4}
+    # descriptor: 7 uint32 (n, m, d, steps, past_horizon, on_error, tables_crc32; 28 bytes,
+    # padded to 32 before the pointers on LP64), then 9 pointers
+    assert f.descriptor_bytes == {"LP64": 32 + 9 * 8, "ILP32": 28 + 9 * 4}
     # core instance: 2 pointers + 3 uint32 (head, k, magic): LP64 16 + 12 padded to 32, ILP32
     # 8 + 12 = 20; then the ring of 5 scalars (the struct padded to 8 on LP64)
     assert f.instance_bytes == {"LP64": 32 + 20 + 4, "ILP32": 20 + 20}

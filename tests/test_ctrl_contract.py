@@ -1,4 +1,4 @@
-"""The state-feedback controller in a real control loop (issue 19): actuator limits and the
+"""The state-feedback controller in a real control loop: actuator limits and the
 applied input, time never slips, no latch-up, builds that cannot lie.
 
 C probes on the generated paper Example 1 controller, for both steps (specialised, generic) and

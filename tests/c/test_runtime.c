@@ -153,7 +153,7 @@ static void test_ring_order_by_hand(void **state)
     static const double Ku[5] = {1.0, 0.0, 0.0, 0.0, 0.0}; /* j = 0 multiplies u_{k-5} */
     static const double k_off[1] = {0.0};
     static const double u_past[5] = {1.0, 2.0, 3.0, 4.0, 5.0};
-    tvlqg_gains_f64 g = {1, 1, 5, 1, TVLQG_PAST_HOLD, TVLQG_ON_ERROR_ZERO, Kx, Ku, k_off, NULL, NULL, NULL, u_past, NULL, NULL};
+    tvlqg_gains_f64 g = {1, 1, 5, 1, TVLQG_PAST_HOLD, TVLQG_ON_ERROR_ZERO, 0U, Kx, Ku, k_off, NULL, NULL, NULL, u_past, NULL, NULL};
     double ring[5], x = 0.0, u;
     tvlqg_ctrl_f64 c;
     int k;
@@ -173,7 +173,7 @@ static void test_float_build(void **state)
     static const float Ku[1] = {0.5f};
     static const float k_off[1] = {1.0f};
     static const float u_past[1] = {2.0f};
-    tvlqg_gains_f32 g = {2, 1, 1, 1, TVLQG_PAST_HOLD, TVLQG_ON_ERROR_ZERO, Kx, Ku, k_off, NULL, NULL, NULL, u_past, NULL, NULL};
+    tvlqg_gains_f32 g = {2, 1, 1, 1, TVLQG_PAST_HOLD, TVLQG_ON_ERROR_ZERO, 0U, Kx, Ku, k_off, NULL, NULL, NULL, u_past, NULL, NULL};
     tvlqg_ctrl_f32 c;
     float ring[1], x[2] = {4.0f, 8.0f}, u;
     (void)state;
@@ -311,7 +311,7 @@ static void test_nonfinite_x_float(void **state)
     static const float Kx[2] = {1.0f, 1.0f};
     static const float k_off[2] = {0.0f, 0.0f};
     /* two steps: the NaN step takes the first (time never slips) */
-    tvlqg_gains_f32 g = {1, 1, 0, 2, TVLQG_PAST_ERROR, TVLQG_ON_ERROR_ZERO, Kx, NULL, k_off, NULL, NULL, NULL, NULL, NULL, NULL};
+    tvlqg_gains_f32 g = {1, 1, 0, 2, TVLQG_PAST_ERROR, TVLQG_ON_ERROR_ZERO, 0U, Kx, NULL, k_off, NULL, NULL, NULL, NULL, NULL, NULL};
     tvlqg_ctrl_f32 c;
     volatile float zero = 0.0f;
     float x, u = 1.0f;
@@ -329,7 +329,7 @@ static void test_nonfinite_u_overflow(void **state)
 {
     static const double Kx[2] = {DBL_MAX, DBL_MAX};
     static const double k_off[1] = {0.0};
-    tvlqg_gains_f64 g = {2, 1, 0, 2, TVLQG_PAST_ERROR, TVLQG_ON_ERROR_ZERO, Kx, NULL, k_off, NULL, NULL, NULL, NULL, NULL, NULL};
+    tvlqg_gains_f64 g = {2, 1, 0, 2, TVLQG_PAST_ERROR, TVLQG_ON_ERROR_ZERO, 0U, Kx, NULL, k_off, NULL, NULL, NULL, NULL, NULL, NULL};
     tvlqg_ctrl_f64 c;
     double x[2] = {1.0, 1.0}, u = 4.0;
     (void)state;
@@ -403,7 +403,7 @@ static tvlqg_gains_f64 clamp_gains(uint32_t on_error)
 {
     static const double Kx[1] = {1.0}, Ku[2] = {1.0, 0.0}, k_off[1] = {0.0};
     static const double u_past[2] = {0.5, -0.25}, lo[1] = {-1.0}, hi[1] = {2.0};
-    tvlqg_gains_f64 g = {1, 1, 2, 1, TVLQG_PAST_HOLD, TVLQG_ON_ERROR_ZERO, Kx, Ku, k_off,
+    tvlqg_gains_f64 g = {1, 1, 2, 1, TVLQG_PAST_HOLD, TVLQG_ON_ERROR_ZERO, 0U, Kx, Ku, k_off,
                          NULL, NULL, NULL, u_past, lo, hi};
     g.on_error = on_error;
     return g;
@@ -497,6 +497,31 @@ static void test_magic_and_head_checks(void **state)
     assert_int_equal(tvlqg_ctrl_step_f64(&c, &x, &u), TVLQG_ERR_CORRUPT);
 }
 
+/* the runtime's ROM self-test: the CRC of the tables in field order against tables_crc32 */
+static void test_tables_check(void **state)
+{
+    tvlqg_gains_f64 g = clamp_gains(TVLQG_ON_ERROR_ZERO);
+    uint32_t crc = 0U;
+    (void)state;
+    crc = tvlqg_crc32(crc, g.Kx, 1U * sizeof(double));
+    crc = tvlqg_crc32(crc, g.Ku, 2U * sizeof(double));
+    crc = tvlqg_crc32(crc, g.k_off, 1U * sizeof(double));
+    crc = tvlqg_crc32(crc, g.u_past, 2U * sizeof(double));
+    crc = tvlqg_crc32(crc, g.u_min, sizeof(double));
+    crc = tvlqg_crc32(crc, g.u_max, sizeof(double));
+    assert_int_equal(tvlqg_ctrl_tables_check_f64(&g), TVLQG_ERR_CORRUPT); /* crc word 0 */
+    g.tables_crc32 = crc;
+    assert_int_equal(tvlqg_ctrl_tables_check_f64(&g), TVLQG_OK);
+    g.tables_crc32 = crc ^ 1U;
+    assert_int_equal(tvlqg_ctrl_tables_check_f64(&g), TVLQG_ERR_CORRUPT);
+    g.tables_crc32 = crc;
+    g.u_max = NULL; /* one table fewer: another CRC */
+    assert_int_equal(tvlqg_ctrl_tables_check_f64(&g), TVLQG_ERR_CORRUPT);
+    g.m = 0U;
+    assert_int_equal(tvlqg_ctrl_tables_check_f64(&g), TVLQG_ERR_CONFIG);
+    assert_int_equal(tvlqg_ctrl_tables_check_f64(NULL), TVLQG_ERR_NULL);
+}
+
 /* API 2's transaction for the estimator-bound controller: nothing changes on a failed step */
 static void test_unchanged_policy_keeps_the_transaction(void **state)
 {
@@ -546,6 +571,7 @@ int main(void)
         cmocka_unit_test(test_init_validates_u_past),
         cmocka_unit_test(test_magic_and_head_checks),
         cmocka_unit_test(test_unchanged_policy_keeps_the_transaction),
+        cmocka_unit_test(test_tables_check),
     };
     return cmocka_run_group_tests_name("tvlqg runtime", tests, NULL, NULL);
 }

@@ -38,8 +38,9 @@ def _scalar(itemsize: int, dm: DataModel) -> tuple[int, int]:
 
 
 def descriptor_bytes(dm: DataModel) -> int:
-    """sizeof(tvlqg_gains_fXX): 6 uint32_t then 9 pointers."""
-    return struct_size([(4, 4)] * 6 + [(dm.pointer, dm.pointer)] * 9)
+    """sizeof(tvlqg_gains_fXX): 7 uint32_t (n, m, d, steps, past_horizon, on_error,
+    tables_crc32) then 9 pointers."""
+    return struct_size([(4, 4)] * 7 + [(dm.pointer, dm.pointer)] * 9)
 
 
 def core_instance_bytes(dm: DataModel) -> int:
