@@ -74,7 +74,7 @@ extern "C" {
 
 /** What the step does once k reaches the number of stored steps (chosen at generation). */
 typedef enum {
-    TVLQG_PAST_ERROR = 0,      /**< return TVLQG_ERR_PAST_HORIZON and a zero input */
+    TVLQG_PAST_ERROR = 0,      /**< return TVLQG_ERR_PAST_HORIZON and the fallback input */
     TVLQG_PAST_HOLD = 1,       /**< keep using the gains of the last stored step */
     TVLQG_PAST_STATIONARY = 2  /**< use the stationary gains (Kx_inf, Ku_inf, k_off_inf) */
 } tvlqg_past_horizon;

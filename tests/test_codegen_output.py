@@ -220,8 +220,9 @@ def test_make_fragment_builds(tmp_path):
                                    ("arm-none-eabi-gcc -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16",
                                     "arm-none-eabi-nm")])
 def test_runtime_needs_no_libm_and_no_globals(tmp_path, cc, nm):
-    """The runtime's only external reference may be memset (a zeroing loop); no libm, no stdio,
-    no malloc; and it defines no data (no globals): .data and .bss symbols are absent.
+    """The runtime's only external references may be memset/memcpy (a copy loop) and its own
+    objects (the controller's ROM self-test calls tvlqg_crc32 of tvlqg_status.c); no libm, no
+    stdio, no malloc; and it defines no data (no globals): .data and .bss symbols are absent.
     Soft-float helpers (__aeabi_*) of libgcc appear on the Cortex-M0 (no FPU)."""
     from tvlqg.common.datafiles import runtime_sources
 
@@ -229,10 +230,14 @@ def test_runtime_needs_no_libm_and_no_globals(tmp_path, cc, nm):
     tool(cc.split()[0])
     objs = compile_objects(cc, tmp_path, ["runtime/tvlqg_ctrl_f32.c", "runtime/tvlqg_ctrl_f64.c",
                                           "runtime/tvlqg_status.c"])
-    for obj in objs:
-        out = subprocess.run([tool(nm), str(obj)], capture_output=True, text=True, check=True).stdout
+    listings = [subprocess.run([tool(nm), str(obj)], capture_output=True, text=True,
+                               check=True).stdout for obj in objs]
+    defined = {line.split()[-1] for out in listings for line in out.splitlines()
+               if line.split()[0] != "U"}
+    for out in listings:
         undefined = {line.split()[-1] for line in out.splitlines() if line.split()[0] == "U"}
-        assert all(s == "memset" or s.startswith("__aeabi_") for s in undefined), undefined
+        assert all(s in ("memset", "memcpy") or s.startswith("__aeabi_") or s in defined
+                   for s in undefined), undefined
         kinds = {line.split()[-2] for line in out.splitlines() if len(line.split()) == 3}
         assert not kinds & {"D", "d", "B", "b", "C"}, out
 

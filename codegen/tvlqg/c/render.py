@@ -25,7 +25,7 @@ if TYPE_CHECKING:
 
 RUNTIME_API_VERSION = 3  # runtime_c/tvlqg_ctrl.h, TVLQG_RUNTIME_API_VERSION
 POLICY_DOC = {
-    "error": "step returns TVLQG_ERR_PAST_HORIZON and a zero input.",
+    "error": "step returns TVLQG_ERR_PAST_HORIZON and outputs (and records) the fallback input.",
     "hold": "the gains of step STEPS-1 are held.",
     "stationary": "the stationary gains Kx_inf, Ku_inf, k_off_inf are used.",
 }
@@ -112,7 +112,7 @@ class ControllerWriter:
             "spec_tables": list(specialised_tables(t)) if src.step == "specialised" else [],
             "on_error_c": ON_ERROR_C_NAMES[t.on_error], "hold": t.on_error == "hold",
             "limits_doc": self._limits_doc(), "contract_doc": ON_ERROR_DOC[t.on_error] + (
-                "; k advances on every step" if t.on_error != "unchanged" else ""),
+                ";\n *   k advances on every step" if t.on_error != "unchanged" else "") + ".",
             "tables_crc": f"0x{tables_crc32(self.flash_tables()):08X}UL",
             "clamp_lo": [], "clamp_hi": [],
             "sample_period": (None if src.sample_period is None
