@@ -349,6 +349,7 @@ VARIANTS = [(step, scalar, on_error) for step in STEPS for scalar in SCALARS
             for on_error in ("hold", "zero", None)]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("step,scalar,on_error", VARIANTS)
 def test_probes_on_example1(tmp_path, step, scalar, on_error):
     """Every probe of the module docstring on one build, with gcc and clang; the corrupted head
@@ -368,6 +369,7 @@ def test_probes_on_example1(tmp_path, step, scalar, on_error):
     assert all(int(wild[str(i)]) in (0, 5) for i in (0, 1, 2, 6, 7))
 
 
+@pytest.mark.slow
 def test_probe_corrupt_head_is_a_real_check(tmp_path):
     """The ASan probe can fail: a build whose head check is removed (the instance's range test
     edited out of the generated step) writes out of bounds and ASan reports it."""
@@ -382,6 +384,7 @@ def test_probe_corrupt_head_is_a_real_check(tmp_path):
     assert r.returncode != 0 and ("AddressSanitizer" in r.stderr or "FAIL" in r.stdout)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("step", STEPS)
 @pytest.mark.parametrize("flag", ["-ffast-math", "-ffinite-math-only"])
 def test_fast_math_builds_do_not_compile(tmp_path, step, flag):
@@ -449,6 +452,7 @@ def test_nan_at_k3_costs_of_the_issue():
     assert [round(float(c[0]), 2) for c in (clean, old, new)] == [8.67, 18.21, 8.80]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("step", STEPS)
 @pytest.mark.parametrize("scalar", SCALARS)
 def test_nan_at_k3_closed_loop_with_the_c(tmp_path, step, scalar):
@@ -481,6 +485,7 @@ def test_nan_at_k3_closed_loop_with_the_c(tmp_path, step, scalar):
 
 # --- clamped closed loop: Monte Carlo against the golden model -----------------------------
 
+@pytest.mark.slow
 def test_clamped_closed_loop_matches_the_golden_model_run_by_run(tmp_path):
     """500 runs (seed 3) of Example 1 with u clamped to [-3, 3]: the simulator's clamped law
     (tvlqg simulate's), the float64 golden model and the compiled double C agree run by run
@@ -505,6 +510,7 @@ def test_clamped_closed_loop_matches_the_golden_model_run_by_run(tmp_path):
     assert c_costs.tobytes() == golden.tobytes()
 
 
+@pytest.mark.slow
 def test_simulate_prints_the_clamped_law_and_saturation(tmp_path, capsys):
     """`tvlqg simulate` of a spec with [actuator]: the unconstrained optimal law with its exact
     cost, the clamped one on the same noise with its share of saturated steps (the same share
@@ -527,6 +533,7 @@ def test_simulate_prints_the_clamped_law_and_saturation(tmp_path, capsys):
 
 # --- replay: 0 ULP with limits, applied and track ------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
 @pytest.mark.parametrize("step", STEPS)
 @pytest.mark.parametrize("scalar", SCALARS)
@@ -546,6 +553,7 @@ def test_replay_with_limits_applied_track_is_bit_exact(cc, step, scalar):
     assert {1, 2} <= set(events.ravel().tolist()) and (status[-1] == ERR_NONFINITE_ARG).sum() == 2
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("target,scalar", [("cortex-m4", "float"), ("cortex-m0", "double")])
 @pytest.mark.parametrize("step", STEPS)
 def test_replay_with_limits_is_bit_exact_under_qemu(target, scalar, step):
@@ -555,6 +563,7 @@ def test_replay_with_limits_is_bit_exact_under_qemu(target, scalar, step):
     assert r.ok and r.max_ulp == 0, r.lines()
 
 
+@pytest.mark.slow
 def test_output_feedback_controller_keeps_the_estimators_transaction(tmp_path):
     """The controller an output-feedback estimator binds is generated with
     TVLQG_ON_ERROR_UNCHANGED (the estimator runtime undoes or commits the step itself)."""
@@ -564,6 +573,7 @@ def test_output_feedback_controller_keeps_the_estimators_transaction(tmp_path):
     assert "_ON_ERROR TVLQG_ON_ERROR_UNCHANGED" in h
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("on_error", ["hold", "zero"])
 @pytest.mark.parametrize("step", STEPS)
 @pytest.mark.parametrize("scalar", SCALARS)
@@ -580,3 +590,27 @@ def test_replay_without_delay_keeps_the_last_applied_input(step, scalar, on_erro
                            step=step, actuator=act)
         assert r.ok and r.max_ulp == 0, r.lines()
         assert r.generated.tables.hist_rows == (1 if on_error == "hold" else 0)
+
+
+def test_nan_at_k3_monte_carlo_means():
+    """The same NaN at k = 3 with the spec's noise, 20000 runs (seed 0): the mean cost is 85.7
+    without it, 182.6 with API 2's error step, 114.8 with API 3's (docs/c_runtime.md)."""
+    p, g = example1()
+    t = build_tables(p, g, "double", "error")
+
+    def mean(api2, bad_k):
+        st = golden_init(t, 20000)
+
+        def law(k, x, hist):
+            xx = np.array(x, dtype=np.float64)
+            if k == bad_k:
+                xx[:, 0] = np.nan
+                saved = GoldenState(st.k.copy(), st.head.copy(), st.ring.copy())
+            _, u = golden_step(t, st, xx)
+            if api2 and k == bad_k:
+                st.k[:], st.head[:], st.ring[:] = saved.k, saved.head, saved.ring
+            return u
+
+        return round(float(simulate(p, law, 20000, seed=0).mean), 1)
+
+    assert [mean(False, -1), mean(True, 3), mean(False, 3)] == [85.7, 182.6, 114.8]
