@@ -559,3 +559,14 @@ def test_an_overflow_is_named_an_overflow_whether_numpy_gave_inf_or_nan(bad):
         check_finite("synthesis", "P_k", np.array([[1.0, bad]]), k=7)
     assert (e.value.quantity, e.value.k) == ("P_k", 7)
     check_finite("synthesis", "P_k", np.array([[1.0, F64_MAX]]), k=7)  # finite: no error
+
+
+def test_json_text_puts_each_top_level_key_on_a_line_and_reads_back_exactly():
+    doc = {"name": "x", "Kx": [[[0.1, -2.5e-300]], [[1e308, 3.0]]], "J_opt": None,
+           "nested": {"a": [1, 2], "b": "t"}}
+    text = json_text(doc)
+    assert strict_loads(text) == doc
+    lines = text.splitlines()
+    assert lines[0] == "{" and lines[-1] == "}" and len(lines) == len(doc) + 2
+    assert [line.split(":")[0].strip() for line in lines[1:-1]] == [f'"{k}"' for k in doc]
+    assert json_text([1.0, 2.0]) == json.dumps([1.0, 2.0], indent=1) + "\n"  # not an object

@@ -31,8 +31,16 @@ def _first_non_finite(obj, path: str) -> str | None:
 
 def json_text(doc, indent: int | None = 1) -> str:
     """``doc`` as strict JSON text with a final newline; TvlqgError naming the first non-finite
-    number (e.g. ``Kx[3][0][1]``) instead of writing NaN or Infinity."""
+    number (e.g. ``Kx[3][0][1]``) instead of writing NaN or Infinity.
+
+    A top-level object puts each key on its own line and writes its value on that line (json's
+    C encoder: an indented dump runs the pure-Python one, 20x slower on a gain table); other
+    documents are written with ``indent``."""
     try:
+        if isinstance(doc, dict) and doc and indent is not None:
+            lines = (f"{' ' * indent}{json.dumps(str(k))}: {json.dumps(v, allow_nan=False)}"
+                     for k, v in doc.items())
+            return "{\n" + ",\n".join(lines) + "\n}\n"
         return json.dumps(doc, indent=indent, allow_nan=False) + "\n"
     except ValueError:
         where = _first_non_finite(doc, "") or "a value"
