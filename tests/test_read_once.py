@@ -29,3 +29,28 @@ def test_an_edit_of_the_same_size_is_seen_at_once(tmp_path):
     spec.write_text(text.replace("A = [[0.5]]", "A = [[0.7]]"))  # same size, same instant
     second = tvlqg.load_problem(spec)
     assert first.A[0, 0, 0] == 0.5 and second.A[0, 0, 0] == 0.7
+
+
+def test_a_plain_time_varying_list_is_read_in_one_pass_as_item_by_item():
+    import numpy as np
+    import pytest
+
+    from tvlqg.common.errors import SpecError
+    from tvlqg.spec import fields
+
+    rng = np.random.default_rng(0)
+    for ndim, shape in ((0, ()), (1, (3,)), (2, (2, 3))):
+        value = rng.normal(size=(5, *shape)).tolist()
+        if ndim == 2:
+            value[1][0][2] = 7  # an int among the floats
+        fast = fields.time_varying(value, "f", ndim, 5)
+        slow = tuple(fields.numeric(v, f"f[{k}]", ndim) for k, v in enumerate(value))
+        assert len(fast.items) == 5 and all(np.array_equal(a, b) and a.dtype == b.dtype
+                                            for a, b in zip(fast.items, slow))
+    for bad, where in ((True, "f[3]"), ("1.5", "f[3]"), (float("inf"), "f[3]")):
+        value = [[[1.0, 2.0]]] * 3 + [[[1.0, bad]]] + [[[1.0, 2.0]]]
+        with pytest.raises(SpecError) as exc:
+            fields.time_varying(value, "f", 2, 5)
+        assert exc.value.field == where, exc.value
+    mixed = fields.time_varying([[[1.0, 2.0]], [[1.0]], [[1.0, 2.0]]], "f", 2, 3)
+    assert [a.shape for a in mixed.items] == [(1, 2), (1, 1), (1, 2)]  # shapes checked later

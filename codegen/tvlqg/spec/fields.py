@@ -443,8 +443,43 @@ def time_varying(value: Any, path: str, item_ndim: int, steps: int | None,
     if isinstance(value, np.ndarray) and value.dtype.kind in "iuf":
         arr = _from_ndarray(value, path, item_ndim + 1, time_axis=True)
         return TimeField(path, tuple(arr), True)
+    stacked = _plain_stack(value, item_ndim)
+    if stacked is not None:  # the common case, checked in one pass: as the loop below reads it
+        return TimeField(path, tuple(stacked), True)
     items = tuple(numeric(v, f"{path}[{k}]", item_ndim) for k, v in enumerate(value))
     return TimeField(path, items, True)
+
+
+def _plain_stack(value: Any, item_ndim: int) -> np.ndarray | None:
+    """The (steps, ...) float64 array of a list of items that are Python floats and ints (ndim 0),
+    lists of them (1) or rectangular lists of such rows (2), all of one shape and finite, as
+    :func:`numeric` reads each item; None for anything else, which the item-by-item reader
+    then names."""
+    if type(value) is not list or not value:
+        return None
+    if item_ndim == 0:
+        leaves = value
+    elif item_ndim == 1:
+        if not all(type(v) is list for v in value) or len({len(v) for v in value}) != 1:
+            return None
+        leaves = [x for v in value for x in v]
+    elif item_ndim == 2:
+        if not all(type(v) is list and v and all(type(r) is list for r in v) for v in value):
+            return None
+        if len({(len(v), *map(len, v)) for v in value}) != 1 or len(set(map(len, value[0]))) != 1:
+            return None
+        leaves = [x for v in value for r in v for x in r]
+    else:
+        return None
+    if not leaves or not {type(x) for x in leaves} <= _PLAIN:
+        return None
+    try:
+        out = np.array(value, dtype=np.float64)
+    except (OverflowError, ValueError, TypeError):
+        return None
+    if out.ndim != item_ndim + 1 or out.size == 0 or not np.isfinite(out).all():
+        return None
+    return out
 
 
 def constant(value: Any, path: str, item_ndim: int, base_dir: Path | None = None) -> np.ndarray:
