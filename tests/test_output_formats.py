@@ -133,3 +133,25 @@ def test_synth_npz_is_refused_where_it_does_not_apply(tmp_path, spec, name, says
     r = run_cli("synth", str(EXAMPLES / spec), "--npz", str(tmp_path / name))
     assert r.returncode == 2 and says in r.stderr and r.stderr.count("\n") == 1, r.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_synth_csv_holds_every_gain_exactly_one_row_per_step(tmp_path):
+    import csv
+
+    import numpy as np
+
+    spec = EXAMPLES / "paper_example1.toml"
+    r = run_cli("synth", str(spec), "--csv", str(tmp_path / "g.csv"))
+    assert r.returncode == 0, r.stderr
+    with open(tmp_path / "g.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    design = tvlqg.synthesize(spec)
+    T, m, n = design.Kx.shape
+    d = design.Ku.shape[1]
+    assert len(rows) == T + 1 and rows[0][:2] == ["k", "Kx[0][0]"]
+    assert len(rows[0]) == 1 + m * n + d * m * m + m and rows[0][-1] == f"k_off[{m - 1}]"
+    values = np.array([[float(v) for v in row[1:]] for row in rows[1:]])
+    assert [int(row[0]) for row in rows[1:]] == list(range(T))
+    np.testing.assert_array_equal(values[:, :m * n].reshape(T, m, n), design.Kx)  # %.17g: exact
+    np.testing.assert_array_equal(values[:, m * n:m * n + d * m * m].reshape(T, d, m, m), design.Ku)
+    np.testing.assert_array_equal(values[:, -m:], design.k_off)

@@ -39,6 +39,7 @@ class Options:
     runner: Any = None  # a tvlqg.targets.runner.QemuRunner, or None for the host
     json: str | None = None  # synth: --json OUT
     npz: str | None = None  # synth (state feedback): --npz OUT
+    csv: str | None = None  # synth (state feedback): --csv OUT
     runs: int = 10_000  # simulate: --runs
     plot: str | None = None  # simulate, schedule: --plot FILE.png
     gap: float | None = None  # schedule: --gap (None: the spec's)

@@ -15,7 +15,7 @@ from tvlqg.cases.base import WINDOW, Options, codegen_options, write_json
 from tvlqg.common import limits
 from tvlqg.common.errors import SpecError
 from tvlqg.common.npz import npz_bytes
-from tvlqg.common.outputs import write_bytes_atomic, write_tree_atomic
+from tvlqg.common.outputs import write_bytes_atomic, write_text_atomic, write_tree_atomic
 from tvlqg.design.baselines import delay_ignoring
 from tvlqg.design.expected_cost import average_cost, expected_cost
 from tvlqg.design.gains import Gains
@@ -66,6 +66,21 @@ def result_arrays(problem, gains) -> dict[str, np.ndarray]:
     else:
         out["J_opt"] = np.float64(gains.J_opt)
     return out
+
+
+def gains_csv(gains) -> str:
+    """What ``--csv`` holds: a header ``k,Kx[0][0],...,Ku[j][a][b],...,k_off[i]`` and one row per
+    step k (u_k = -(Kx[k] x_k + sum_j Ku[k][j] u_{k-d+j} + k_off[k])), numbers as %.17g."""
+    T, m, n = gains.Kx.shape
+    d = gains.Ku.shape[1]
+    head = (["k"] + [f"Kx[{i}][{j}]" for i in range(m) for j in range(n)]
+            + [f"Ku[{j}][{a}][{b}]" for j in range(d) for a in range(m) for b in range(m)]
+            + [f"k_off[{i}]" for i in range(m)])
+    rows = np.concatenate([gains.Kx.reshape(T, -1), gains.Ku.reshape(T, -1),
+                           gains.k_off.reshape(T, -1)], axis=1)
+    lines = [",".join(head)] + [",".join([str(k)] + [f"{v:.17g}" for v in row])
+                                for k, row in enumerate(rows.tolist())]
+    return "\n".join(lines) + "\n"
 
 
 def summary_lines(problem, gains) -> list[str]:
@@ -146,6 +161,9 @@ class StateFeedback:
         if opts.npz:
             write_bytes_atomic(opts.npz, npz_bytes(result_arrays(problem, gains)), "--npz")
             print(f"wrote {opts.npz}")
+        if opts.csv:
+            write_text_atomic(opts.csv, gains_csv(gains), "--csv")
+            print(f"wrote {opts.csv}")
         return 0
 
     def simulate(self, doc: SpecDocument, opts: Options) -> int:

@@ -32,7 +32,7 @@ ALL = (STATE, SENSOR, SCHEDULE, SENSORS)
 # command -> (the spec kinds it takes, {option: the kinds it applies to}). An option not listed
 # applies to every kind its command takes.
 APPLIES = {
-    "synth": ((STATE, SENSOR, SENSORS), {"--npz": (STATE,)}),
+    "synth": ((STATE, SENSOR, SENSORS), {"--npz": (STATE,), "--csv": (STATE,)}),
     "simulate": (ALL, {"--plot": (STATE, SENSOR), "--steps": (STATE,)}),
     "generate": (ALL, {
         "--past-horizon": (STATE, SENSOR, SENSORS),

@@ -1,4 +1,4 @@
-"""`tvlqg synth SPEC [--json OUT] [--npz OUT]`: optimal gains (Theorem 2), existence check, exact J*.
+"""`tvlqg synth SPEC [--json OUT] [--npz OUT] [--csv OUT]`: optimal gains (Theorem 2), existence check, exact J*.
 
 The spec's case (:mod:`tvlqg.cases`) designs and prints: state feedback, or output feedback
 (one control-first `[[sensors]]` entry: estimator, Theorem 3) or sensors with a schedule.
@@ -31,13 +31,16 @@ def add_parser(subparsers):
                    help="also write the gains as numpy arrays (numpy.load): Kx, Ku, k_off, "
                         "omega_min_eig, K on the plant and its ring, J_opt or J_avg; a "
                         "stationary law also S and E")
+    p.add_argument("--csv", metavar="OUT.csv",
+                   help="also write the gains as CSV: one row per step k, the columns "
+                        "Kx[i][j], Ku[j][a][b] and k_off[i], every number exact (%%.17g)")
     add_max_memory_argument(p)
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
     apply_max_memory_option(args)
-    check_outputs({"--json": args.json, "--npz": args.npz}, inputs=[args.spec],
-                  suffixes={"--npz": ((".npz",), "numpy's archive")})
+    check_outputs({"--json": args.json, "--npz": args.npz, "--csv": args.csv}, inputs=[args.spec],
+                  suffixes={"--npz": ((".npz",), "numpy's archive"), "--csv": ((".csv",), "a table")})
     case, doc = case_for(args.spec, "synth")
-    return case.synth(doc, Options(json=args.json, npz=args.npz))
+    return case.synth(doc, Options(json=args.json, npz=args.npz, csv=args.csv))
