@@ -11,6 +11,18 @@ FUZZ_CFLAGS := -std=c99 -g -O1 -ffp-contract=off -Wall -Wextra -Wpedantic -Wconv
                -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
 FUZZ_CTRLS := fuzz_stationary fuzz_nodelay fuzz_of
 FUZZ_SMOKE_RUNS ?= 20000
+# The contract target (tests/fuzz/fuzz_contract.c): the default specialised step and the sensors
+# runtime (float precomputed, double runtime estimator), generated from tests/fuzz/contract/.
+# tests/test_fuzz_oracles.py builds the same sources (mutated copies) with the same flags.
+FUZZ_CONTRACT_GEN := $(FUZZ_DIR)/gen
+FUZZ_CONTRACT_CPPFLAGS := -Itests/fuzz -I$(FUZZ_CONTRACT_GEN)/fuzz_spec -I$(FUZZ_CONTRACT_GEN)/fuzz_lqg_pre \
+                          -I$(FUZZ_CONTRACT_GEN)/fuzz_lqg_rt -I$(FUZZ_CONTRACT_GEN)/fuzz_spec/runtime \
+                          -I$(FUZZ_CONTRACT_GEN)/fuzz_lqg_pre/runtime
+FUZZ_CONTRACT_SRCS := $(foreach c,fuzz_spec fuzz_lqg_pre fuzz_lqg_rt,$(FUZZ_CONTRACT_GEN)/$(c)/$(c).c \
+                        $(FUZZ_CONTRACT_GEN)/$(c)/$(c)_data.c) \
+                      $(addprefix $(FUZZ_CONTRACT_GEN)/fuzz_spec/runtime/,tvlqg_status.c tvlqg_ctrl_f32.c) \
+                      $(addprefix $(FUZZ_CONTRACT_GEN)/fuzz_lqg_pre/runtime/,tvlqg_lqg_f32.c tvlqg_lqg_f64.c \
+                        tvlqg_ldl_f32.c tvlqg_ldl_f64.c)
 FUZZ_LONG_SECONDS ?= 600
 
 .PHONY: static-check fuzz-build fuzz-smoke fuzz-long
@@ -36,6 +48,14 @@ fuzz-build:
 	  tvlqg_status.c tvlqg_est_f32.c tvlqg_est_f64.c tvlqg_ldl_f32.c tvlqg_ldl_f64.c) \
 	  $(addprefix $(FUZZ_DIR)/gen/fuzz_schedule/runtime/,tvlqg_sched_f32.c tvlqg_sched_f64.c) \
 	  -lm -o $(FUZZ_DIR)/fuzz_runtime
+	@$(PY) -m tvlqg generate tests/fuzz/contract/fuzz_spec.toml -o $(FUZZ_DIR)/gen/fuzz_spec \
+	  --force --quiet > /dev/null
+	@$(PY) -m tvlqg generate tests/fuzz/contract/fuzz_lqg.toml -o $(FUZZ_DIR)/gen/fuzz_lqg_pre \
+	  --prefix fuzz_lqg_pre --scalar float --estimator precomputed --force --quiet > /dev/null
+	@$(PY) -m tvlqg generate tests/fuzz/contract/fuzz_lqg.toml -o $(FUZZ_DIR)/gen/fuzz_lqg_rt \
+	  --prefix fuzz_lqg_rt --scalar double --estimator runtime --force --quiet > /dev/null
+	$(FUZZ_CC) $(FUZZ_CFLAGS) $(FUZZ_CONTRACT_CPPFLAGS) tests/fuzz/fuzz_contract.c \
+	  $(FUZZ_CONTRACT_SRCS) -lm -o $(FUZZ_DIR)/fuzz_contract
 
 # Bounded and reproducible (fixed seed, fresh corpus): part of `make test`.
 fuzz-smoke: fuzz-build
