@@ -57,20 +57,26 @@ fuzz-build:
 	$(FUZZ_CC) $(FUZZ_CFLAGS) $(FUZZ_CONTRACT_CPPFLAGS) tests/fuzz/fuzz_contract.c \
 	  $(FUZZ_CONTRACT_SRCS) -lm -o $(FUZZ_DIR)/fuzz_contract
 
-# Bounded and reproducible (fixed seed, fresh corpus): part of `make test`.
+# Bounded and reproducible (fixed seed, fresh corpus): part of `make test`. Both targets, each a
+# few seconds (fuzz_contract's runs are cheap: FUZZ_CONTRACT_SMOKE_RUNS of them).
+FUZZ_CONTRACT_SMOKE_RUNS ?= 100000
 fuzz-smoke: fuzz-build
-	@rm -rf $(FUZZ_DIR)/corpus_smoke && mkdir -p $(FUZZ_DIR)/corpus_smoke
-	@$(FUZZ_DIR)/fuzz_runtime -runs=$(FUZZ_SMOKE_RUNS) -seed=1 -max_len=1024 -artifact_prefix=$(FUZZ_DIR)/ \
-	  -print_final_stats=1 $(FUZZ_DIR)/corpus_smoke > $(FUZZ_DIR)/smoke.log 2>&1; \
-	  st=$$?; if [ $$st -ne 0 ]; then tail -n 40 $(FUZZ_DIR)/smoke.log; \
-	  else grep -E "^(Done|stat::number_of_executed_units|stat::peak_rss_mb)" $(FUZZ_DIR)/smoke.log; fi; \
-	  echo "fuzz-smoke: $$( [ $$st -eq 0 ] && echo 'no crash, no sanitizer report' || echo FAILED)"; \
-	  exit $$st
+	@for t in fuzz_runtime fuzz_contract; do \
+	  case $$t in fuzz_contract) runs=$(FUZZ_CONTRACT_SMOKE_RUNS) ;; *) runs=$(FUZZ_SMOKE_RUNS) ;; esac; \
+	  rm -rf $(FUZZ_DIR)/corpus_smoke_$$t && mkdir -p $(FUZZ_DIR)/corpus_smoke_$$t; \
+	  $(FUZZ_DIR)/$$t -runs=$$runs -seed=1 -max_len=1024 -artifact_prefix=$(FUZZ_DIR)/ \
+	    -print_final_stats=1 $(FUZZ_DIR)/corpus_smoke_$$t > $(FUZZ_DIR)/smoke_$$t.log 2>&1; \
+	  st=$$?; if [ $$st -ne 0 ]; then tail -n 40 $(FUZZ_DIR)/smoke_$$t.log; \
+	  else grep -E "^(Done|stat::number_of_executed_units|stat::peak_rss_mb)" $(FUZZ_DIR)/smoke_$$t.log; fi; \
+	  echo "fuzz-smoke $$t: $$( [ $$st -eq 0 ] && echo 'no crash, no sanitizer report' || echo FAILED)"; \
+	  [ $$st -eq 0 ] || exit $$st; done
 
-# Longer run, keeping its corpus between runs (not in `make test`).
+# Longer run, keeping its corpus between runs (not in `make test`): FUZZ_LONG_SECONDS per target.
 fuzz-long: fuzz-build
-	@mkdir -p $(FUZZ_DIR)/corpus
+	@mkdir -p $(FUZZ_DIR)/corpus $(FUZZ_DIR)/corpus_contract
 	$(FUZZ_DIR)/fuzz_runtime -max_total_time=$(FUZZ_LONG_SECONDS) -max_len=4096 -artifact_prefix=$(FUZZ_DIR)/ \
 	  -print_final_stats=1 $(FUZZ_DIR)/corpus
+	$(FUZZ_DIR)/fuzz_contract -max_total_time=$(FUZZ_LONG_SECONDS) -max_len=4096 -artifact_prefix=$(FUZZ_DIR)/ \
+	  -print_final_stats=1 $(FUZZ_DIR)/corpus_contract
 
 C_TEST_TARGETS += static-check fuzz-smoke
