@@ -21,8 +21,9 @@
  *   next     specialised step: a normal x (|x_j| <= 2) on a ring that holds only inputs within
  *            the limits returns OK (so after a wild x, the next normal x is OK); lqg: from an
  *            instance initialised with the spec's x0 and fed normal readings only, a single wild
- *            reading (any bits, NaN, Inf, huge) is OK with finite u and the next normal
- *            reading is OK without RESET or FALLBACK (within one step);
+ *            reading (any bits, NaN, Inf, huge) is OK with finite u, and if it reset (the
+ *            correction dropped) its u is bit for bit that of the same step without readings;
+ *            the next normal reading is OK without RESET or FALLBACK (within one step);
  *   refused  a call on a never initialised (zeroed, 0xA5) or corrupted (ring head out of
  *            range) instance returns NOT_INITIALIZED / CORRUPT and leaves the instance's bytes
  *            unchanged (lqg: apart from info, which is 0); step_index returns 0 there (lqg) or

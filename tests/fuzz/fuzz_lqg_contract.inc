@@ -47,9 +47,10 @@ static FL_T FL_P(fl_scalar)(fc_reader *r, int special)
     return v;
 }
 
-/* One step, checked; y may be NULL, u_out NULL when null_out. Returns the status. */
-static tvlqg_status FL_P(fl_step)(FL_P(lqg) *s, FL_P(fl_model) *md, const FL_T *y,
-                                  uint32_t valid, int null_out)
+/* One step, checked; y may be NULL, u_out NULL when null_out. Returns the status; u_seen (if
+   not NULL) receives u_out. */
+static tvlqg_status FL_P(fl_step_u)(FL_P(lqg) *s, FL_P(fl_model) *md, const FL_T *y,
+                                    uint32_t valid, int null_out, FL_T *u_seen)
 {
     FL_P(lqg) before;
     FL_T u[FL_M];
@@ -59,6 +60,9 @@ static tvlqg_status FL_P(fl_step)(FL_P(lqg) *s, FL_P(fl_model) *md, const FL_T *
     (void)memset(u, 0x5a, sizeof u);
     (void)memcpy(&before, s, sizeof before);
     got = FL_P(step)(s, y, valid, null_out ? NULL : u);
+    if (u_seen != NULL) {
+        (void)memcpy(u_seen, u, sizeof u);
+    }
     FC_CHECK(ORACLE_STATUS, got == TVLQG_OK || got == TVLQG_ERR_NULL
                                 || got == TVLQG_ERR_NOT_INITIALIZED
                                 || got == TVLQG_ERR_NONFINITE_RESULT || got == TVLQG_ERR_PAST_HORIZON
@@ -101,6 +105,12 @@ static tvlqg_status FL_P(fl_step)(FL_P(lqg) *s, FL_P(fl_model) *md, const FL_T *
         FC_CHECK(ORACLE_STATUS, got == TVLQG_ERR_PAST_HORIZON);
     }
     return got;
+}
+
+static tvlqg_status FL_P(fl_step)(FL_P(lqg) *s, FL_P(fl_model) *md, const FL_T *y,
+                                  uint32_t valid, int null_out)
+{
+    return FL_P(fl_step_u)(s, md, y, valid, null_out, NULL);
 }
 
 /* A normal step: y = 0.1 on every row (the plant at rest), the scheduled sensors valid. */
@@ -188,8 +198,19 @@ static void FL_P(fl_op)(FL_P(lqg) *s, FL_P(fl_model) *md, unsigned action, fc_re
             y[i] = FL_P(fl_scalar)(r, (int)(c & 1U));
         }
         if (md->state == FC_LIVE && md->calm && FL_P(step_index)(s) + 1U < FL_STEPS) {
-            got = FL_P(fl_step)(s, md, y, FL_P(sensors_next)(s), 0);
+            /* the step without readings, on the same instance, then its bytes restored (same
+               address: the check word still holds) */
+            FL_P(lqg) saved;
+            FL_T u_none[FL_M], u_wild[FL_M];
+            (void)memcpy(&saved, s, sizeof saved);
+            FC_CHECK(ORACLE_NEXT, FL_P(step)(s, NULL, 0U, u_none) == TVLQG_OK);
+            (void)memcpy(s, &saved, sizeof saved);
+            got = FL_P(fl_step_u)(s, md, y, FL_P(sensors_next)(s), 0, u_wild);
             FC_CHECK(ORACLE_NEXT, got == TVLQG_OK);
+            if ((s->info & TVLQG_LQG_INFO_RESET) != 0U) { /* the correction dropped: as if no
+                                                              reading had been used */
+                FC_CHECK(ORACLE_NEXT, memcmp(u_wild, u_none, sizeof u_wild) == 0);
+            }
             (void)FL_P(fl_normal)(s, md);
         } else {
             (void)FL_P(fl_step)(s, md, y, FL_P(sensors_next)(s), 0);
