@@ -55,6 +55,9 @@ PROGRAMS = {
     # init, 3 normal steps (the schedule reads the gated radio at k = 0..2, the wired sensor
     # from k = 3), one wild reading (FLT_MAX on both rows, the scheduled sensors), a normal one
     "lqg_wild": bytes([op(PRE, INIT), op(PRE, BURST), 3, op(PRE, CORRUPT_OR_WILD), 1, 7, 7]),
+    # the same in the double runtime-estimator build (DBL_MAX); unmutated both steps reset
+    # (info RESET | MISSED, the correction dropped) and u is that of the step without readings
+    "lqg_rt_wild": bytes([op(RT, INIT), op(RT, BURST), 3, op(RT, CORRUPT_OR_WILD), 1, 7, 7]),
 }
 
 # (file of the generated tree, the line as generated, the mutant, the oracle that must fire,
@@ -112,6 +115,10 @@ MUTANTS = {
         "fuzz_lqg_pre/runtime/tvlqg_lqg_impl.inc",
         "if (!TVLQG_FN(tvlqg_lqg_vector_ok)(c.xf, n, tab->x_bound)) { /* drop the correction */",
         "if (0) {", "next", "lqg_wild"),
+    "lqg_rt_wild_correction_kept": (
+        "fuzz_lqg_pre/runtime/tvlqg_lqg_impl.inc",
+        "if (!TVLQG_FN(tvlqg_lqg_vector_ok)(c.xf, n, tab->x_bound)) { /* drop the correction */",
+        "if (0) {", "next", "lqg_rt_wild"),
 }
 
 RUNTIME_SOURCES = [("fuzz_spec", ["tvlqg_status.c", "tvlqg_ctrl_f32.c"]),
