@@ -212,6 +212,7 @@ static void FL_P(fl_op)(FL_P(lqg) *s, FL_P(fl_model) *md, unsigned action, fc_re
                 FC_CHECK(ORACLE_NEXT, memcmp(u_wild, u_none, sizeof u_wild) == 0);
             }
             (void)FL_P(fl_normal)(s, md);
+            md->calm = 0; /* the claim is about one wild reading in a normal loop */
         } else {
             (void)FL_P(fl_step)(s, md, y, FL_P(sensors_next)(s), 0);
             md->calm = 0;
