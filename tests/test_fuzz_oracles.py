@@ -1,8 +1,9 @@
 """The oracles of the contract fuzz target (tests/fuzz/fuzz_contract.c) can fire: each is shown a
 planted mutant of the generated C (one line of a copy of the `tvlqg generate` output changed) and
 a fixed program for the target that reaches the mutated line; the mutant build must crash with
-that oracle's line ("fuzz_contract: oracle <name> failed"), the unmutated build must run every
-program (and a short seeded fuzzing run) without a crash. The mutant builds use
+that oracle's line ("fuzz_contract: oracle <name> failed"), and a seeded fuzzing run from an
+empty corpus (FUZZ_RUNS runs) must find it with the same oracle; the unmutated build must run
+every program and a short seeded fuzzing run without a crash. The mutant builds use
 -fsanitize=fuzzer without ASan/UBSan so that the oracle, not a sanitizer, is what reports (the
 sanitizer build is `make fuzz-smoke`); otherwise the flags of mk/firmware.mk.
 
@@ -54,10 +55,10 @@ PROGRAMS = {
     "lqg_head": bytes([op(PRE, INIT), op(PRE, FORGET_OR_CORRUPT), 0, op(PRE, BURST), 1]),
     # init, 3 normal steps (the schedule reads the gated radio at k = 0..2, the wired sensor
     # from k = 3), one wild reading (FLT_MAX on both rows, the scheduled sensors), a normal one
-    "lqg_wild": bytes([op(PRE, INIT), op(PRE, BURST), 3, op(PRE, CORRUPT_OR_WILD), 1, 7, 7]),
+    "lqg_wild": bytes([op(PRE, INIT), op(PRE, CORRUPT_OR_WILD), 1 | 3 << 1, 7, 7]),
     # the same in the double runtime-estimator build (DBL_MAX); unmutated both steps reset
     # (info RESET | MISSED, the correction dropped) and u is that of the step without readings
-    "lqg_rt_wild": bytes([op(RT, INIT), op(RT, BURST), 3, op(RT, CORRUPT_OR_WILD), 1, 7, 7]),
+    "lqg_rt_wild": bytes([op(RT, INIT), op(RT, CORRUPT_OR_WILD), 1 | 3 << 1, 7, 7]),
 }
 
 # (file of the generated tree, the line as generated, the mutant, the oracle that must fire,
@@ -121,6 +122,7 @@ MUTANTS = {
         "if (0) {", "next", "lqg_rt_wild"),
 }
 
+FUZZ_RUNS = 50000
 RUNTIME_SOURCES = [("fuzz_spec", ["tvlqg_status.c", "tvlqg_ctrl_f32.c"]),
                    ("fuzz_lqg_pre", ["tvlqg_lqg_f32.c", "tvlqg_lqg_f64.c", "tvlqg_ldl_f32.c",
                                      "tvlqg_ldl_f64.c"])]
@@ -191,8 +193,21 @@ def test_each_oracle_catches_its_mutant(generated, tmp_path, mutant):
     exe = build(generated, tmp_path, mutant)
     r = run_program(exe, tmp_path, program)
     assert r.returncode != 0, f"{mutant} survived {program}:\n{r.stderr[-2000:]}"
-    fired = [ln for ln in r.stderr.splitlines() if ln.startswith("fuzz_contract: oracle ")]
-    assert fired and fired[0].startswith(f"fuzz_contract: oracle {oracle} failed"), r.stderr[-2000:]
+    assert first_oracle(r) == oracle, r.stderr[-2000:]
+    # the fuzzer finds it too, from an empty corpus (bounded, seeded: reproducible)
+    corpus = tmp_path / "corpus"
+    corpus.mkdir()
+    r = subprocess.run([str(exe), f"-runs={FUZZ_RUNS}", "-seed=1", "-max_len=1024",
+                        f"-artifact_prefix={tmp_path}/", str(corpus)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode != 0, f"{mutant}: {FUZZ_RUNS} fuzzing runs did not find it"
+    assert first_oracle(r) == oracle, r.stderr[-2000:]
+
+
+def first_oracle(r: subprocess.CompletedProcess) -> str | None:
+    fired = [ln.split()[2] for ln in r.stderr.splitlines()
+             if ln.startswith("fuzz_contract: oracle ")]
+    return fired[0] if fired else None
 
 
 def test_every_oracle_has_a_mutant_and_every_program_is_used():

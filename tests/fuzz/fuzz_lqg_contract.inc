@@ -192,10 +192,13 @@ static void FL_P(fl_op)(FL_P(lqg) *s, FL_P(fl_model) *md, unsigned action, fc_re
             (void)FL_P(fl_normal)(s, md);
         }
         break;
-    case 6U: /* one wild reading on the scheduled sensors, then a normal one */
+    case 6U: /* (c >> 1) % 8 normal steps, one wild reading on the scheduled sensors, a normal one */
         c = fc_byte(r);
         for (i = 0U; i < FL_ROWS; ++i) {
             y[i] = FL_P(fl_scalar)(r, (int)(c & 1U));
+        }
+        for (count = ((uint32_t)c >> 1) % 8U; count > 0U; --count) {
+            (void)FL_P(fl_normal)(s, md);
         }
         if (md->state == FC_LIVE && md->calm && FL_P(step_index)(s) + 1U < FL_STEPS) {
             /* the step without readings, on the same instance, then its bytes restored (same
