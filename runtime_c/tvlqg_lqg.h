@@ -43,14 +43,15 @@
  * had been used); a prediction out of range, a non-finite covariance or an estimate found out of
  * range at the step's entry restarts from the prior (xhat = x0, P = P0); each sets
  * TVLQG_LQG_INFO_RESET. Time never slips: every step on a valid instance advances k and pushes
- * the input it output into the ring, also when it returns an error: then u_k = 0 (the documented
- * fallback), the estimate is predicted with u_k = 0 and no reading (P' = A P A' + W) and info has
+ * the input it output into the ring, also when it returns an error: then u_k is the fallback input
+ * (tables.on_error: zero or the last applied, clamped), the estimate is predicted with it and no
+ * reading (P' = A P A' + W) and info has
  * TVLQG_LQG_INFO_FALLBACK. Only a NULL, never initialised or corrupted instance (magic word, check
  * word of its pointers, ring head and the tables' modes are verified at the entry) is refused
  * without any change.
  *
  * Past the horizon (k >= steps): policy TVLQG_LQG_PAST_ERROR returns TVLQG_ERR_PAST_HORIZON with
- * the fallback (u = 0 pushed, k advances, the estimate is not propagated: no plant data;
+ * the fallback (the fallback input pushed, k advances, the estimate is not propagated: no plant data;
  * tvlqg_lqg_sensors_next returns 0); TVLQG_LQG_PAST_HOLD uses the data of step steps-1 (schedule
  * included) and sets TVLQG_LQG_INFO_HOLD.
  *
@@ -107,11 +108,21 @@
  *      G_ja; for i >= j, mirrored. Any Pn_ij not finite: xn = x0, Pn = P0 (RESET).
  *   7. commit: xhat = xn, P = Pn, u_k over the ring's oldest row, head = (head + 1) mod d,
  *      k += 1 (saturating).
- *   Fallback (an error status on a valid instance): u = 0; xn from step 5 with xf = xhat, u_k = 0
+ *   Fallback (an error status on a valid instance): u = the fallback input; xn from step 5 with
+ *   xf = xhat, that u_k
  *   and no rows, Pn from step 6 with X = P and no rows (out of range or not finite: x0, P0);
  *   TVLQG_ERR_SINGULAR restarts from the prior directly (xn = x0, Pn = P0); then step 7.
- * Statuses are those of tvlqg_status.h. u_out is all zeros on every error status once the
- * instance's sizes are known (a NULL, never initialised or corrupted instance: not written).
+ * Statuses are those of tvlqg_status.h. u_out is the fallback input on every error status once
+ * the instance's sizes are known (a NULL, never initialised or corrupted instance: not written).
+ *
+ * Actuator limits (API 3; tables u_min, u_max, NULL: none, +-Inf: no bound on that side): step
+ * 4b clamps every u_i of the law, u_i = min(max(u_i, u_min_i), u_max_i) (exact: no rounding;
+ * info TVLQG_LQG_INFO_CLAMPED if one moved), before steps 5-7, so the prediction and the ring
+ * use the clamped input. The fallback input (on_error) is zero or the last applied input (the
+ * work buffer keeps it: after init u_{-1}, zero clamped if d = 0), clamped; it is output,
+ * predicted with and pushed. init and init_with refuse u_past outside the limits (tables':
+ * TVLQG_ERR_CONFIG; caller's: TVLQG_ERR_LIMITS). tvlqg_lqg_applied replaces the input just
+ * pushed by the one really applied, tvlqg_lqg_track runs a step with an input chosen outside.
  */
 #ifndef TVLQG_LQG_H
 #define TVLQG_LQG_H
@@ -127,7 +138,7 @@ extern "C" {
 #endif
 
 /** Interface version; generated code checks it at compile time. */
-#define TVLQG_LQG_API_VERSION 2
+#define TVLQG_LQG_API_VERSION 3
 #define TVLQG_LQG_MAX_SENSORS 32U
 #define TVLQG_LQG_MAX_INPUTS 32U
 
@@ -143,6 +154,10 @@ extern "C" {
 #define TVLQG_LQG_PAST_ERROR 0U
 #define TVLQG_LQG_PAST_HOLD 1U
 
+/** The input a failed step outputs and pushes (tables.on_error: the spec's [actuator]). */
+#define TVLQG_LQG_ON_ERROR_ZERO 0U /**< zero, clamped to the limits */
+#define TVLQG_LQG_ON_ERROR_HOLD 1U /**< the last applied input, clamped to the limits */
+
 /** Bits of tables.varying: the table is stored for every step (else once). */
 #define TVLQG_LQG_TV_A      (1U << 0)
 #define TVLQG_LQG_TV_B      (1U << 1)
@@ -157,8 +172,11 @@ extern "C" {
 #define TVLQG_LQG_INFO_OUTLIER   (1U << 4) /**< the gate dropped a reading (counted as missed) */
 #define TVLQG_LQG_INFO_RESET     (1U << 5) /**< an estimate out of range or not finite was reset
                                                 (correction dropped, or the prior x0, P0) */
-#define TVLQG_LQG_INFO_FALLBACK  (1U << 6) /**< with an error status: u_k = 0 was output and
-                                                pushed, the estimate predicted without readings */
+#define TVLQG_LQG_INFO_FALLBACK  (1U << 6) /**< with an error status: the fallback input (zero or
+                                                held, clamped) was output and pushed, the
+                                                estimate predicted without readings */
+#define TVLQG_LQG_INFO_CLAMPED   (1U << 7) /**< an entry of the law's u_k was beyond its limit
+                                                (u_out and the ring hold the clamped value) */
 
 /** Initial value (and final XOR) of the CRC-32 register of tvlqg_lqg_crc32_f32/_f64. */
 #define TVLQG_LQG_CRC32_INIT 0xFFFFFFFFUL
@@ -167,9 +185,9 @@ extern "C" {
 #define TVLQG_LQG_MAGIC 0x6C716732UL
 
 /** Work buffer length (scalars) of the step; q = rows of all sensors. */
-#define TVLQG_LQG_WORK_PRECOMPUTED(n, q, m) ((q) + 2U * (n) + (m))
+#define TVLQG_LQG_WORK_PRECOMPUTED(n, q, m) ((q) + 2U * (n) + 2U * (m))
 #define TVLQG_LQG_WORK_RUNTIME(n, q, m) \
-    ((q) + 3U * (n) * (q) + (q) * (q) + 3U * (n) * (n) + 2U * (n) + (m))
+    ((q) + 3U * (n) * (q) + (q) * (q) + 3U * (n) * (n) + 2U * (n) + 2U * (m))
 /** Index buffer length (uint32_t) of the step: rows and gain columns of the used readings. */
 #define TVLQG_LQG_INDEX(q) (2U * (q))
 
@@ -205,6 +223,9 @@ typedef struct {
     const float *gate;           /**< [sensors] NIS thresholds, 0 = not gated (NULL: no gate) */
     const uint32_t *S_off;       /**< [T+1] (precomputed with a gate) */
     const float *S_inv;          /**< [S_off[T]] packed S_j^{-1} blocks (precomputed, gate) */
+    const float *u_min;          /**< [m] lower input limits (clamp; -Inf: none), NULL: none */
+    const float *u_max;          /**< [m] upper input limits (clamp; +Inf: none), NULL: none */
+    uint32_t on_error;           /**< TVLQG_LQG_ON_ERROR_ZERO or TVLQG_LQG_ON_ERROR_HOLD */
 } tvlqg_lqg_tables_f32;
 
 /** Constant tables (double build); fields as in tvlqg_lqg_tables_f32. */
@@ -239,6 +260,9 @@ typedef struct {
     const double *gate;
     const uint32_t *S_off;
     const double *S_inv;
+    const double *u_min;
+    const double *u_max;
+    uint32_t on_error;
 } tvlqg_lqg_tables_f64;
 
 /** Instance (float build), caller-owned, as are its buffers. Do not copy an initialised
@@ -307,7 +331,7 @@ tvlqg_status tvlqg_lqg_init_with_f32(tvlqg_lqg_f32 *s, const tvlqg_lqg_tables_f3
  * @param[in]     valid  bit j set = sensor j's reading arrived
  * @param[out]    u_out  [m] u_k; all zeros on an error
  * @param[out]    info   TVLQG_LQG_INFO_* bits of the step (may be NULL)
- * @return TVLQG_OK; or, with the fallback (u = 0 pushed, k advances, info FALLBACK):
+ * @return TVLQG_OK; or, with the fallback (the fallback input pushed, k advances, info FALLBACK):
  *         TVLQG_ERR_NULL (u_out NULL, or y NULL while a reading is valid), TVLQG_ERR_MASK (bits
  *         of sensors that do not exist), TVLQG_ERR_PAST_HORIZON, TVLQG_ERR_SINGULAR (runtime),
  *         TVLQG_ERR_NONFINITE_RESULT (u overflowed); or, with no change at all: TVLQG_ERR_NULL
@@ -315,6 +339,29 @@ tvlqg_status tvlqg_lqg_init_with_f32(tvlqg_lqg_f32 *s, const tvlqg_lqg_tables_f3
  */
 tvlqg_status tvlqg_lqg_step_f32(tvlqg_lqg_f32 *s, const float *y, uint32_t valid,
                                 float *u_out, uint32_t *info);
+
+/**
+ * @brief The actuator really applied u (after external limits, a rate limiter, ...): it
+ *        replaces the input last pushed (u_{k-1}; after init, u_{-1}) in the ring and as the
+ *        last applied input (on_error "hold"), recorded as given, not clamped. If the plant has
+ *        a delay-0 input and the last step predicted the estimate with plant data, the
+ *        prediction is corrected: xhat_i = xhat_i + (sum_b B_0[i][b] (u_b - u_pushed_b)) (one
+ *        accumulator, u_b - u_pushed_b rounded once, B_0 of step min(k-1, T-1)); also after a
+ *        reset of that step. Call it before the next step.
+ * @return TVLQG_OK; TVLQG_ERR_NULL, TVLQG_ERR_NOT_INITIALIZED, TVLQG_ERR_LQG_CORRUPT or
+ *         TVLQG_ERR_NONFINITE_ARG (a NaN/Inf entry of u) with the instance unchanged
+ */
+tvlqg_status tvlqg_lqg_applied_f32(tvlqg_lqg_f32 *s, const float *u);
+
+/**
+ * @brief A step whose input u was chosen outside the law (manual mode, start-up, bumpless
+ *        transfer): steps 0-3 with the readings y, valid as tvlqg_lqg_step, then u_k = u (as
+ *        given, not clamped) instead of the law, predicted with and pushed (steps 5-7).
+ * @return as tvlqg_lqg_step; a NULL u (TVLQG_ERR_NULL) or a NaN/Inf entry of u
+ *         (TVLQG_ERR_NONFINITE_ARG) is the fallback (the fallback input pushed, k advances)
+ */
+tvlqg_status tvlqg_lqg_track_f32(tvlqg_lqg_f32 *s, const float *y, uint32_t valid,
+                                 const float *u, uint32_t *info);
 
 /**
  * @brief The mask of the sensors to power up for the next step (the schedule at k).
@@ -352,6 +399,13 @@ tvlqg_status tvlqg_lqg_init_with_f64(tvlqg_lqg_f64 *s, const tvlqg_lqg_tables_f6
 /** @brief Double build of tvlqg_lqg_step_f32. */
 tvlqg_status tvlqg_lqg_step_f64(tvlqg_lqg_f64 *s, const double *y, uint32_t valid,
                                 double *u_out, uint32_t *info);
+
+/** @brief Double build of tvlqg_lqg_applied_f32. */
+tvlqg_status tvlqg_lqg_applied_f64(tvlqg_lqg_f64 *s, const double *u);
+
+/** @brief Double build of tvlqg_lqg_track_f32. */
+tvlqg_status tvlqg_lqg_track_f64(tvlqg_lqg_f64 *s, const double *y, uint32_t valid,
+                                 const double *u, uint32_t *info);
 
 /** @brief Double build of tvlqg_lqg_sensors_next_f32. */
 uint32_t tvlqg_lqg_sensors_next_f64(const tvlqg_lqg_f64 *s);

@@ -13,17 +13,6 @@
 
 #define TVLQG_IS_FINITE(v) TVLQG_FN(tvlqg_lqg_finite)(v)
 
-static void TVLQG_FN(tvlqg_lqg_zero)(TVLQG_T *dst, uint32_t count)
-{
-    uint32_t i;
-    if (dst == NULL) {
-        return;
-    }
-    for (i = 0U; i < count; ++i) {
-        dst[i] = (TVLQG_T)0;
-    }
-}
-
 /* Base of a per-step table at step t (t = 0 if the table is stored once). */
 static const TVLQG_T *TVLQG_FN(tvlqg_lqg_at)(const TVLQG_T *table, uint32_t varying, uint32_t bit,
                                              uint32_t t, size_t size)
@@ -110,6 +99,49 @@ static int TVLQG_FN(tvlqg_lqg_vector_ok)(const TVLQG_T *v, uint32_t count, const
     return 1;
 }
 
+/* v clamped to [u_min[i], u_max[i]] (a NULL table: no bound on that side). Exact: a comparison
+   and a copy, no rounding. */
+static TVLQG_T TVLQG_FN(tvlqg_lqg_clamp)(const TVLQG_LQG_TABLES *tab, uint32_t i, TVLQG_T v)
+{
+    if (tab->u_min != NULL && v < tab->u_min[i]) {
+        v = tab->u_min[i];
+    }
+    if (tab->u_max != NULL && v > tab->u_max[i]) {
+        v = tab->u_max[i];
+    }
+    return v;
+}
+
+/* Every entry of the m inputs v within [u_min, u_max]. */
+static int TVLQG_FN(tvlqg_lqg_within)(const TVLQG_LQG_TABLES *tab, const TVLQG_T *v)
+{
+    uint32_t i;
+    for (i = 0U; i < tab->m; ++i) {
+        if ((tab->u_min != NULL && v[i] < tab->u_min[i])
+            || (tab->u_max != NULL && v[i] > tab->u_max[i])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* The limits: no NaN entry (+-Inf is a missing bound), u_min[i] < u_max[i]. */
+static int TVLQG_FN(tvlqg_lqg_limits_sane)(const TVLQG_LQG_TABLES *tab)
+{
+    uint32_t i;
+    for (i = 0U; i < tab->m; ++i) {
+        if ((tab->u_min != NULL && !(tab->u_min[i] == tab->u_min[i]))
+            || (tab->u_max != NULL && !(tab->u_max[i] == tab->u_max[i]))
+            || (tab->u_min != NULL && tab->u_max != NULL && !(tab->u_min[i] < tab->u_max[i]))
+            || (tab->u_min != NULL && tab->u_min[i] > (TVLQG_T)0 && !TVLQG_IS_FINITE(tab->u_min[i]))
+            || (tab->u_max != NULL && tab->u_max[i] < (TVLQG_T)0
+                && !TVLQG_IS_FINITE(tab->u_max[i]))) {
+            return 0; /* NaN, an empty interval, u_min = +Inf or u_max = -Inf */
+        }
+    }
+    return 1;
+}
+
 /* Every entry finite and > 0 (bounds) or >= 0 (gate thresholds); NULL is fine. */
 static int TVLQG_FN(tvlqg_lqg_limits_ok)(const TVLQG_T *v, uint32_t count, int zero_ok)
 {
@@ -148,7 +180,8 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_check)(const TVLQG_LQG_TABLES *tab)
         || (tab->d > 0U && (tab->Ku == NULL || tab->u_past == NULL))
         || (tab->n_delays > 0U && (tab->delays == NULL || tab->B == NULL))
         || tab->information > TVLQG_LQG_CONTROL_FIRST
-        || tab->past_horizon > TVLQG_LQG_PAST_HOLD) {
+        || tab->past_horizon > TVLQG_LQG_PAST_HOLD || tab->on_error > TVLQG_LQG_ON_ERROR_HOLD
+        || !TVLQG_FN(tvlqg_lqg_limits_sane)(tab)) {
         return TVLQG_ERR_CONFIG;
     }
     for (i = 0U; i < tab->n_delays; ++i) {
@@ -179,12 +212,12 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_check)(const TVLQG_LQG_TABLES *tab)
                                                         NULL) != TVLQG_OK)) {
         return TVLQG_ERR_CONFIG;
     }
-    if (tab->d > 0U && tab->u_bound != NULL) { /* u_past[j][i] within u_bound[i] */
-        for (i = 0U; i < tab->d; ++i) {
-            if (!TVLQG_FN(tvlqg_lqg_vector_ok)(tab->u_past + (size_t)i * tab->m, tab->m,
-                                               tab->u_bound)) {
-                return TVLQG_ERR_CONFIG;
-            }
+    for (i = 0U; i < tab->d; ++i) { /* u_past[j][i] within u_bound[i] and the limits */
+        if ((tab->u_bound != NULL
+             && !TVLQG_FN(tvlqg_lqg_vector_ok)(tab->u_past + (size_t)i * tab->m, tab->m,
+                                               tab->u_bound))
+            || !TVLQG_FN(tvlqg_lqg_within)(tab, tab->u_past + (size_t)i * tab->m)) {
+            return TVLQG_ERR_CONFIG;
         }
     }
     gated = TVLQG_FN(tvlqg_lqg_gated)(tab);
@@ -278,6 +311,17 @@ static int TVLQG_FN(tvlqg_lqg_sound)(const TVLQG_LQG *s)
     return tab->mode != TVLQG_LQG_RUNTIME || s->P != NULL;
 }
 
+/* Offsets in the work buffer: u_k of the step, then the last applied input (kept between steps). */
+static size_t TVLQG_FN(tvlqg_lqg_u_at)(const TVLQG_LQG_TABLES *tab)
+{
+    return (size_t)tab->rows + 2U * (size_t)tab->n;
+}
+
+static size_t TVLQG_FN(tvlqg_lqg_last_at)(const TVLQG_LQG_TABLES *tab)
+{
+    return TVLQG_FN(tvlqg_lqg_u_at)(tab) + (size_t)tab->m;
+}
+
 tvlqg_status TVLQG_FN(tvlqg_lqg_init_with)(TVLQG_LQG *s, const TVLQG_LQG_TABLES *tab,
                                            TVLQG_T *u_hist, TVLQG_T *xhat, TVLQG_T *P,
                                            TVLQG_T *work, uint32_t *idx, const TVLQG_T *x0,
@@ -326,6 +370,11 @@ tvlqg_status TVLQG_FN(tvlqg_lqg_init_with)(TVLQG_LQG *s, const TVLQG_LQG_TABLES 
                 return status;
             }
         }
+        for (i = 0U; i < tab->d; ++i) {
+            if (!TVLQG_FN(tvlqg_lqg_within)(tab, u_past + (size_t)i * tab->m)) {
+                return TVLQG_ERR_LIMITS;
+            }
+        }
     } else {
         u_past = tab->u_past;
     }
@@ -334,6 +383,11 @@ tvlqg_status TVLQG_FN(tvlqg_lqg_init_with)(TVLQG_LQG *s, const TVLQG_LQG_TABLES 
     }
     for (i = 0U; i < tab->d * tab->m; ++i) {
         u_hist[i] = u_past[i];
+    }
+    for (i = 0U; i < tab->m; ++i) { /* the last applied input: u_{-1}, or zero clamped (d = 0) */
+        work[TVLQG_FN(tvlqg_lqg_last_at)(tab) + i] =
+            (tab->d > 0U) ? u_past[(size_t)(tab->d - 1U) * tab->m + i]
+                          : TVLQG_FN(tvlqg_lqg_clamp)(tab, i, (TVLQG_T)0);
     }
     if (runtime) {
         for (i = 0U; i < tab->n * tab->n; ++i) {
@@ -602,8 +656,12 @@ static int TVLQG_FN(tvlqg_lqg_estimate_ok)(const TVLQG_LQG *s)
 static void TVLQG_FN(tvlqg_lqg_tick)(TVLQG_LQG *s, const TVLQG_T *u)
 {
     const uint32_t d = s->tab->d, m = s->tab->m;
+    TVLQG_T *last = s->work + TVLQG_FN(tvlqg_lqg_last_at)(s->tab);
+    uint32_t i;
+    for (i = 0U; i < m; ++i) {
+        last[i] = u[i];
+    }
     if (d > 0U) {
-        uint32_t i;
         for (i = 0U; i < m; ++i) {
             s->u_hist[(size_t)s->head * m + i] = u[i];
         }
@@ -631,15 +689,31 @@ static void TVLQG_FN(tvlqg_lqg_commit)(TVLQG_LQG *s, const TVLQG_FN(tvlqg_lqg_pa
     TVLQG_FN(tvlqg_lqg_tick)(s, u);
 }
 
-/* The fallback of an error status on a valid instance: u = 0 output and pushed, the estimate
-   predicted without readings (TVLQG_ERR_SINGULAR: the prior), k advances. */
+/* The fallback input (tables.on_error): zero, or the last applied input if it is finite, clamped. */
+static void TVLQG_FN(tvlqg_lqg_fallback_input)(const TVLQG_LQG *s, TVLQG_T *u)
+{
+    const TVLQG_LQG_TABLES *tab = s->tab;
+    const TVLQG_T *last = s->work + TVLQG_FN(tvlqg_lqg_last_at)(tab);
+    uint32_t i;
+    for (i = 0U; i < tab->m; ++i) {
+        TVLQG_T v = (TVLQG_T)0;
+        if (tab->on_error == TVLQG_LQG_ON_ERROR_HOLD && TVLQG_IS_FINITE(last[i])) {
+            v = last[i];
+        }
+        u[i] = TVLQG_FN(tvlqg_lqg_clamp)(tab, i, v);
+    }
+}
+
+/* The fallback of an error status on a valid instance: the fallback input output and pushed,
+   the estimate predicted with it and without readings (TVLQG_ERR_SINGULAR: the prior), k
+   advances. */
 static tvlqg_status TVLQG_FN(tvlqg_lqg_fallback)(TVLQG_LQG *s, TVLQG_FN(tvlqg_lqg_parts) *c,
                                                  TVLQG_T *u, tvlqg_status status, uint32_t info,
                                                  uint32_t *flags)
 {
     const TVLQG_LQG_TABLES *tab = s->tab;
     int ok = 0;
-    TVLQG_FN(tvlqg_lqg_zero)(u, tab->m);
+    TVLQG_FN(tvlqg_lqg_fallback_input)(s, u);
     info = TVLQG_LQG_INFO_FALLBACK | (info & (TVLQG_LQG_INFO_HOLD | TVLQG_LQG_INFO_RESET));
     c->q = 0U;
     if (status != TVLQG_ERR_SINGULAR) {
@@ -742,9 +816,11 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_gate)(const TVLQG_LQG *s, TVLQG_FN(tvlqg_
     return TVLQG_OK;
 }
 
-/* Steps 0-7 of the file doc (have_out: u_out is not NULL); *flags = the info bits. */
+/* Steps 0-7 of the file doc (have_out: u_out is not NULL; track: u_k is u_ext, not the law's);
+   *flags = the info bits. */
 static tvlqg_status TVLQG_FN(tvlqg_lqg_advance)(TVLQG_LQG *s, const TVLQG_T *y, uint32_t valid,
-                                                int have_out, TVLQG_T *u, uint32_t *flags)
+                                                int have_out, int track, const TVLQG_T *u_ext,
+                                                TVLQG_T *u, uint32_t *flags)
 {
     const TVLQG_LQG_TABLES *tab = s->tab;
     const uint32_t n = tab->n, m = tab->m, d = tab->d, p = tab->rows, vary = tab->varying;
@@ -758,7 +834,7 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_advance)(TVLQG_LQG *s, const TVLQG_T *y, 
 
     if (s->k >= tab->steps) {
         if (tab->past_horizon != TVLQG_LQG_PAST_HOLD) { /* no plant data: time only */
-            TVLQG_FN(tvlqg_lqg_zero)(u, m);
+            TVLQG_FN(tvlqg_lqg_fallback_input)(s, u);
             TVLQG_FN(tvlqg_lqg_tick)(s, u);
             *flags = TVLQG_LQG_INFO_FALLBACK;
             return TVLQG_ERR_PAST_HORIZON;
@@ -776,7 +852,7 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_advance)(TVLQG_LQG *s, const TVLQG_T *y, 
     c.q = 0U;
     c.col = 0U;
     if (runtime) {
-        c.Pc = c.xn + n + m;
+        c.Pc = c.xn + n + 2U * (size_t)m;
         c.S = c.Pc + (size_t)n * p;
         c.K = c.S + (size_t)p * p;
         c.G = c.K + (size_t)n * p;
@@ -799,8 +875,10 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_advance)(TVLQG_LQG *s, const TVLQG_T *y, 
         info |= TVLQG_LQG_INFO_RESET;
     }
     on = TVLQG_FN(tvlqg_lqg_on)(tab, t);
-    if (!have_out) {
+    if (!have_out || (track && u_ext == NULL)) {
         status = TVLQG_ERR_NULL;
+    } else if (track && !TVLQG_FN(tvlqg_lqg_vector_ok)(u_ext, m, NULL)) {
+        status = TVLQG_ERR_NONFINITE_ARG;
     } else if (tab->sensors < 32U && (valid >> tab->sensors) != 0U) {
         status = TVLQG_ERR_MASK;
     } else if (y == NULL && (on & valid) != 0U) {
@@ -892,7 +970,10 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_advance)(TVLQG_LQG *s, const TVLQG_T *y, 
         }
     }
     ok = 1;
-    for (i = 0U; i < m; ++i) { /* 4. the law */
+    for (i = 0U; i < m && track; ++i) { /* 4. (track) the input chosen outside, as given */
+        u[i] = u_ext[i];
+    }
+    for (i = 0U; i < m && !track; ++i) { /* 4. the law */
         const TVLQG_T *kx = tab->Kx + ((size_t)t * m + i) * n;
         TVLQG_T acc = (TVLQG_T)0;
         for (j = 0U; j < n; ++j) {
@@ -915,6 +996,13 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_advance)(TVLQG_LQG *s, const TVLQG_T *y, 
     }
     if (!ok) {
         return TVLQG_FN(tvlqg_lqg_fallback)(s, &c, u, TVLQG_ERR_NONFINITE_RESULT, info, flags);
+    }
+    for (i = 0U; i < m && !track; ++i) { /* 4b. clamp, then push (and predict) */
+        const TVLQG_T v = TVLQG_FN(tvlqg_lqg_clamp)(tab, i, u[i]);
+        if (v != u[i]) {
+            info |= TVLQG_LQG_INFO_CLAMPED;
+        }
+        u[i] = v;
     }
     /* 5. the prediction */
     ok = TVLQG_FN(tvlqg_lqg_predict)(s, &c, c.xf, u, control_first && c.q > 0U);
@@ -958,8 +1046,8 @@ tvlqg_status TVLQG_FN(tvlqg_lqg_step)(TVLQG_LQG *s, const TVLQG_T *y, uint32_t v
         return TVLQG_ERR_LQG_CORRUPT; /* nothing read from the instance can be trusted */
     }
     tab = s->tab;
-    u = s->work + (size_t)tab->rows + 2U * (size_t)tab->n;
-    status = TVLQG_FN(tvlqg_lqg_advance)(s, y, valid, u_out != NULL, u, &flags);
+    u = s->work + TVLQG_FN(tvlqg_lqg_u_at)(tab);
+    status = TVLQG_FN(tvlqg_lqg_advance)(s, y, valid, u_out != NULL, 0, NULL, u, &flags);
     if (u_out != NULL) {
         uint32_t i;
         for (i = 0U; i < tab->m; ++i) {
@@ -970,6 +1058,84 @@ tvlqg_status TVLQG_FN(tvlqg_lqg_step)(TVLQG_LQG *s, const TVLQG_T *y, uint32_t v
         *info = flags;
     }
     return status;
+}
+
+tvlqg_status TVLQG_FN(tvlqg_lqg_track)(TVLQG_LQG *s, const TVLQG_T *y, uint32_t valid,
+                                       const TVLQG_T *u_in, uint32_t *info)
+{
+    uint32_t flags = 0U;
+    tvlqg_status status;
+
+    if (info != NULL) {
+        *info = 0U;
+    }
+    if (s == NULL) {
+        return TVLQG_ERR_NULL;
+    }
+    if (!TVLQG_FN(tvlqg_lqg_live)(s)) {
+        return TVLQG_ERR_NOT_INITIALIZED;
+    }
+    if (!TVLQG_FN(tvlqg_lqg_sound)(s)) {
+        return TVLQG_ERR_LQG_CORRUPT;
+    }
+    status = TVLQG_FN(tvlqg_lqg_advance)(s, y, valid, 1, 1, u_in,
+                                         s->work + TVLQG_FN(tvlqg_lqg_u_at)(s->tab), &flags);
+    if (info != NULL) {
+        *info = flags;
+    }
+    return status;
+}
+
+tvlqg_status TVLQG_FN(tvlqg_lqg_applied)(TVLQG_LQG *s, const TVLQG_T *u_in)
+{
+    const TVLQG_LQG_TABLES *tab;
+    TVLQG_T *last;
+    uint32_t i, b, m, n;
+
+    if (s == NULL) {
+        return TVLQG_ERR_NULL;
+    }
+    if (!TVLQG_FN(tvlqg_lqg_live)(s)) {
+        return TVLQG_ERR_NOT_INITIALIZED;
+    }
+    if (!TVLQG_FN(tvlqg_lqg_sound)(s)) {
+        return TVLQG_ERR_LQG_CORRUPT;
+    }
+    tab = s->tab;
+    m = tab->m;
+    n = tab->n;
+    if (u_in == NULL) {
+        return TVLQG_ERR_NULL;
+    }
+    if (!TVLQG_FN(tvlqg_lqg_vector_ok)(u_in, m, NULL)) {
+        return TVLQG_ERR_NONFINITE_ARG; /* keep what was recorded (the step's output) */
+    }
+    last = s->work + TVLQG_FN(tvlqg_lqg_last_at)(tab);
+    /* the last step predicted xhat_{k|k-1} with B_0 u_{k-1} (a delay 0 and plant data): correct
+       it by B_0 (u_in - u_pushed) */
+    if (s->k > 0U && tab->n_delays > 0U && tab->delays[0] == 0U
+        && (s->k - 1U < tab->steps || tab->past_horizon == TVLQG_LQG_PAST_HOLD)) {
+        const uint32_t t = (s->k - 1U < tab->steps) ? s->k - 1U : tab->steps - 1U;
+        const TVLQG_T *B0 = TVLQG_FN(tvlqg_lqg_at)(tab->B, tab->varying, TVLQG_LQG_TV_B, t,
+                                                   (size_t)tab->n_delays * n * m);
+        for (i = 0U; i < n; ++i) {
+            TVLQG_T acc = (TVLQG_T)0;
+            for (b = 0U; b < m; ++b) {
+                acc += B0[(size_t)i * m + b] * (u_in[b] - last[b]);
+            }
+            s->xhat[i] = s->xhat[i] + acc;
+        }
+    }
+    for (i = 0U; i < m; ++i) {
+        last[i] = u_in[i];
+    }
+    if (tab->d > 0U) {
+        TVLQG_T *row = s->u_hist + (size_t)((s->head + tab->d - 1U) % tab->d) * m;
+        for (i = 0U; i < m; ++i) {
+            row[i] = u_in[i];
+        }
+    }
+    return TVLQG_OK;
 }
 
 #undef TVLQG_IS_FINITE

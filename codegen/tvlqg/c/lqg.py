@@ -5,6 +5,7 @@ status names).
 
 Files for prefix ``p``: ``p.h`` (sizes, spec hash, ``P_TABLES_CRC32``, the ``P_SENSOR_<NAME>``
 mask bits, the instance type ``p_lqg``, the API ``p_init``, ``p_init_with``, ``p_step``,
+``p_applied``, ``p_track``,
 ``p_sensors_next``, ``p_step_index``, ``p_tables_crc32``, ``p_tables_check``), ``p.c``
 (wrappers), ``p_data.c`` (tables, the ``const tvlqg_lqg_tables_fXX p_tables`` descriptor and the
 ROM self-test), ``CMakeLists.txt``, ``p.mk``, ``main.c``,
@@ -34,7 +35,7 @@ from tvlqg.tables.lqg import HEADER, NAMES, LqgTables, lqg_tables
 if TYPE_CHECKING:
     import jinja2
 
-LQG_API_VERSION = 2
+LQG_API_VERSION = 3
 RUNTIME_FILES = ("tvlqg_status.h", "tvlqg_status.c", "tvlqg_ldl.h", "tvlqg_ldl_impl.inc",
                  "tvlqg_ldl_f32.c", "tvlqg_ldl_f64.c", "tvlqg_lqg.h", "tvlqg_lqg_guard.h",
                  "tvlqg_lqg_impl.inc", "tvlqg_lqg_f32.c", "tvlqg_lqg_f64.c")
@@ -106,6 +107,8 @@ def render_lqg(tab: LqgTables, prefix: str, spec_hash: str = "", replay: bool = 
         "null_keys": [k for k in DESCRIPTOR if refs[k] == "NULL"],
         "sensor_macros": [(sensor_macro(p, name, f"sensors[{j}].name"), j, name)
                           for j, name in enumerate(tab.sensor_names)],
+        "on_error_macro": f"TVLQG_LQG_ON_ERROR_{tab.on_error.upper()}",
+        "limits": tab.u_min is not None, "on_error": tab.on_error,
         "gated": [name for j, name in enumerate(tab.sensor_names) if tab.gated() >> j & 1],
     }
 
@@ -126,9 +129,10 @@ def render_lqg(tab: LqgTables, prefix: str, spec_hash: str = "", replay: bool = 
 def generate_lqg(sp: SensingProblem, gains: Gains, schedule, filt: ScheduledFilter,
                  scalar: str = "float", mode: str = "precomputed", prefix: str = "lqg",
                  spec_hash: str = "", past_horizon: str = "error",
-                 replay: bool = False) -> dict[str, str]:
+                 replay: bool = False, actuator=None) -> dict[str, str]:
     """Every file of the scheduled LQG controller (relative name -> text): the tables of
-    :func:`tvlqg.tables.lqg.lqg_tables` rendered by :func:`render_lqg`."""
+    :func:`tvlqg.tables.lqg.lqg_tables` rendered by :func:`render_lqg` (``actuator``: the
+    spec's limits and fallback, None: unbounded, zero)."""
     tab = lqg_tables(sp, gains, schedule, filt, scalar=scalar, mode=mode,
-                     past_horizon=past_horizon)
+                     past_horizon=past_horizon, actuator=actuator)
     return render_lqg(tab, prefix, spec_hash=spec_hash, replay=replay)

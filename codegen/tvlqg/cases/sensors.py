@@ -446,9 +446,9 @@ class Sensors:
         des, scalar, past, mode, prefix = self._build(doc, opts)
         files = generate_lqg(des.sp, des.gains, des.schedule, des.filter, scalar=scalar,
                              mode=mode, prefix=prefix, spec_hash=doc.spec_hash,
-                             past_horizon=past)
+                             past_horizon=past, actuator=doc.actuator)
         tab = lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar=scalar, mode=mode,
-                         past_horizon=past)
+                         past_horizon=past, actuator=doc.actuator)
         if out_dir is not None:
             write_tree_atomic(files, out_dir, force=opts.force, spec_hash=doc.spec_hash)
         return GeneratedSensing(files, prefix, tab.table_bytes(), mode, scalar)
@@ -460,10 +460,11 @@ class Sensors:
         des, scalar, past, mode, prefix = self._build(doc, opts)
         if opts.runner is not None:
             tab = lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar=scalar,
-                             mode=mode, past_horizon=past)
+                             mode=mode, past_horizon=past, actuator=doc.actuator)
             return replay_on_target(tab, prefix, opts.runner.target, seed=opts.seed)
         return verify_lqg(des.sp, des.gains, des.schedule, des.filter, scalar=scalar, mode=mode,
-                          prefix=prefix, cc=opts.cc, past_horizon=past, seed=opts.seed)
+                          prefix=prefix, cc=opts.cc, past_horizon=past, seed=opts.seed,
+                          actuator=doc.actuator)
 
     def verified_lines(self, report: LqgReport):
         yield from report.lines()

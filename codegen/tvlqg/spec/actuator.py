@@ -12,7 +12,8 @@ synthesis (the law is the unconstrained optimum); ``tvlqg simulate`` reports wha
 
 The table is parsed here, apart from the problem (:class:`tvlqg.spec.problem.Problem` holds
 no actuator), so that every spec kind can read it the same way: today the state-feedback
-case; the sensors runtimes refuse the table until they clamp (:func:`refuse_unsupported`).
+case and the sensors case (tvlqg_lqg); the output-feedback runtimes (tvlqg_est with tvlqg_ctrl)
+refuse the table until they clamp (:func:`refuse_unsupported`).
 """
 
 from __future__ import annotations
@@ -126,9 +127,9 @@ def check_initial_inputs(u_past: np.ndarray, lo: np.ndarray, hi: np.ndarray, not
 def refuse_unsupported(doc: Mapping[str, Any], case: str, supported: tuple[str, ...]) -> None:
     """A spec of a case whose runtime does not clamp yet must not carry limits it would ignore."""
     if TABLE in doc and case not in supported:
-        raise SpecError(TABLE, f"applies to state-feedback specs only for now (this spec's "
-                               f"case is {case}, whose runtime does not clamp its inputs yet); "
-                               "remove the table")
+        raise SpecError(TABLE, f"applies to state-feedback specs and to specs of the sensors "
+                               f"case only for now (this spec's case is {case}, whose runtime "
+                               "does not clamp its inputs yet); remove the table")
 
 
 API_REFUSAL = ("the Python API's Problem and Design do not carry the [actuator] limits yet (a "

@@ -32,7 +32,7 @@ from tvlqg.spec.hashing import content_hash, repeated_along, zero_blocks
 from tvlqg.spec.actuator import TABLE as ACTUATOR_TABLE
 from tvlqg.spec.actuator import (Actuator, actuator_from_document, check_initial_inputs,
                                  refuse_in_api, refuse_unsupported)
-from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, STATE_FEEDBACK, case_name
+from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, SENSORS, STATE_FEEDBACK, case_name
 from tvlqg.spec.problem import Problem, single_input_delay, synthesis_method_for
 from tvlqg.spec.renamed import refuse_old_keys, refuse_old_keywords
 from tvlqg.spec.sensing import SensingProblem
@@ -366,7 +366,7 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     is raised as SpecError(field path, reason).
     """
     refuse_old_forms(doc)
-    refuse_unsupported(doc, case_name(doc), (STATE_FEEDBACK,))  # limits a runtime would ignore
+    refuse_unsupported(doc, case_name(doc), (STATE_FEEDBACK, SENSORS))  # limits a runtime would ignore
     sources = dimension_sources(doc)  # n, m, d of a continuous plant: from its own keys
     doc = expand_continuous(doc)
     sf.check_keys(doc, "", TOP_KEYS, required=("name", "horizon"))

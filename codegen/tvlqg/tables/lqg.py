@@ -29,12 +29,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from tvlqg.common.errors import SpecError
-from tvlqg.common.literals import SCALARS, ScalarBuild
+from tvlqg.common.literals import DTYPES, SCALARS, ScalarBuild
 from tvlqg.common.numerics import check_scalar_range
 from tvlqg.design.gains import Gains
 from tvlqg.design.sensing import ScheduledFilter
 from tvlqg.design.sensing_moments import closed_loop_cost
+from tvlqg.spec.actuator import Actuator, check_initial_inputs, unbounded
 from tvlqg.spec.sensing import CONTROL_FIRST, INFORMATION, SensingProblem
+from tvlqg.tables.controller import inward_limits
 
 MODES = ("precomputed", "runtime")
 PAST_HORIZON_POLICIES = ("error", "hold")
@@ -47,11 +49,12 @@ TV_A, TV_B, TV_W_MEAN, TV_W = 1, 2, 4, 8
 BOUND_SIGMAS = 1000.0
 # the descriptor's uint32 fields (tvlqg_lqg_tables_fXX), in order: the first bytes of the CRC
 HEADER = ("n", "m", "d", "sensors", "rows", "steps", "mode_code", "information_code",
-          "past_horizon_code", "n_delays", "varying")
+          "past_horizon_code", "n_delays", "varying", "on_error_code")
 # the tables in descriptor order
 NAMES = ("sched", "sensor_row", "delays", "Kx", "Ku", "k_off", "A", "B", "w_mean", "C",
          "x0", "u_past", "K_off", "K", "v_cov", "W", "P0", "x_bound", "u_bound", "gate",
-         "S_off", "S_inv")
+         "S_off", "S_inv", "u_min", "u_max")
+ON_ERROR = ("zero", "hold")  # TVLQG_LQG_ON_ERROR_ZERO 0, TVLQG_LQG_ON_ERROR_HOLD 1
 
 
 @dataclass(frozen=True)
@@ -94,6 +97,9 @@ class LqgTables(ScalarBuild):
     S_off: np.ndarray | None = None  # (T+1,) uint32, precomputed with a gate
     S_inv: np.ndarray | None = None  # (S_off[T],) packed S_j^{-1} blocks
     sensor_names: tuple[str, ...] = ()  # sensor order (the <PREFIX>_SENSOR_<NAME> macros)
+    u_min: np.ndarray | None = None  # (m,) lower limits, rounded inward (None: unbounded)
+    u_max: np.ndarray | None = None  # (m,) upper limits, rounded inward
+    on_error: str = "zero"  # the fallback input: zero | hold (both clamped)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The tables that go to flash (C name suffix -> array), in descriptor order."""
@@ -111,6 +117,10 @@ class LqgTables(ScalarBuild):
     @property
     def past_horizon_code(self) -> int:
         return PAST_HORIZON_POLICIES.index(self.past_horizon)  # PAST_ERROR 0, PAST_HOLD 1
+
+    @property
+    def on_error_code(self) -> int:
+        return ON_ERROR.index(self.on_error)
 
     @property
     def n_delays(self) -> int:
@@ -194,9 +204,12 @@ def _once_or_per_step(a: np.ndarray) -> tuple[np.ndarray, bool]:
 
 def lqg_tables(sp: SensingProblem, gains: Gains, schedule, filt: ScheduledFilter,
                scalar: str = "float", mode: str = "precomputed",
-               past_horizon: str = "error") -> LqgTables:
+               past_horizon: str = "error", actuator: Actuator | None = None) -> LqgTables:
     """The tables of ``schedule`` in ``mode``, rounded once to ``scalar``; a
-    :class:`~tvlqg.common.errors.SpecError` naming the argument if the pieces do not fit."""
+    :class:`~tvlqg.common.errors.SpecError` naming the argument if the pieces do not fit.
+    ``actuator``: the spec's ``[actuator]`` limits (rounded inward, as the state-feedback
+    tables: :func:`tvlqg.tables.controller.inward_limits`) and fallback (None: unbounded,
+    zero); ``initial.u_past`` must lie within the rounded limits."""
     if scalar not in SCALARS:
         raise SpecError("scalar", f"must be one of {', '.join(SCALARS)}, got {scalar!r}")
     if mode not in MODES:
@@ -208,6 +221,13 @@ def lqg_tables(sp: SensingProblem, gains: Gains, schedule, filt: ScheduledFilter
         raise SpecError("information", f"must be one of {', '.join(INFORMATION)}")
     p = sp.plant
     T, n, m, d = p.steps, p.n, p.m, p.d
+    actuator = unbounded(m) if actuator is None else actuator
+    if actuator.m != m:
+        raise SpecError("actuator", f"has limits for {actuator.m} inputs, the plant has {m}")
+    limits = inward_limits(actuator, scalar)
+    if limits is not None and d:
+        check_initial_inputs(np.asarray(p.u_past, dtype=DTYPES[scalar]).reshape(d, m), *limits,
+                             note=f" (rounded inward to {scalar})")
     sensors = len(sp.sensors)
     if not 1 <= sensors <= MAX_SENSORS:
         raise SpecError("sensors", f"the C runtime takes 1 to {MAX_SENSORS} sensors, got {sensors}")
@@ -301,7 +321,10 @@ def lqg_tables(sp: SensingProblem, gains: Gains, schedule, filt: ScheduledFilter
         v_cov=rounded("v_cov", v_cov), W=rounded("W", W), P0=rounded("P0", P0),
         x_bound=rounded("x_bound", x_bound), u_bound=rounded("u_bound", u_bound),
         gate=rounded("gate", gate), S_off=S_off, S_inv=rounded("S_inv", S_inv),
-        sensor_names=tuple(s.name for s in sp.sensors))
+        sensor_names=tuple(s.name for s in sp.sensors),
+        u_min=None if limits is None else np.ascontiguousarray(limits[0]),
+        u_max=None if limits is None else np.ascontiguousarray(limits[1]),
+        on_error=actuator.on_error)
 
 
 def _gate_blocks(sp: SensingProblem, masks: np.ndarray, record: list):

@@ -101,7 +101,7 @@ def replay_on_target(tab: LqgTables, prefix: str, target: Target, seed: int = 0,
                      workdir: str | Path | None = None, timeout: float = 120.0) -> LqgReport:
     """Build the replay firmware for ``target``, run it under QEMU and compare every status,
     info, next mask and u, xhat (, P) word with the golden model (the host replay's commands)."""
-    cmds = replay_script(tab, seed)
+    cmds = replay_script(tab, seed, outside=False)  # A and T: host replay only (the row format)
     with work_folder("tvlqg-lqg-", workdir) as tmp:
         gen = write_tree_atomic(render_lqg(tab, prefix, "replay"), tmp / "gen")
         build = tmp / f"qemu_{target.name}"

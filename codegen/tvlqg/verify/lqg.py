@@ -28,7 +28,7 @@ from tvlqg.design.gains import Gains
 from tvlqg.design.sensing import ScheduledFilter
 from tvlqg.spec.sensing import SensingProblem
 from tvlqg.tables.lqg import LqgTables, lqg_tables
-from tvlqg.verify.golden.lqg import (INFO_DEGRADED, INFO_FALLBACK, INFO_HOLD, INFO_MISSED,
+from tvlqg.verify.golden.lqg import (INFO_CLAMPED, INFO_DEGRADED, INFO_FALLBACK, INFO_HOLD, INFO_MISSED,
                                      INFO_NONFINITE, INFO_OUTLIER, INFO_RESET, GoldenLqg)
 from tvlqg.verify.harness import HostRunner, Runner
 from tvlqg.verify.schedule import compare_answer_words, word
@@ -47,13 +47,25 @@ def flip_exponent(v, dtype):
     return w.view(dt)[()]
 
 
-def replay_script(tab: LqgTables, seed: int = 0) -> list[tuple]:
+def _input_scale(tab: LqgTables) -> float:
+    """The size of the inputs the A and T commands give: beyond the limits if there are some."""
+    if tab.u_min is None:
+        return 1.0
+    lim = np.abs(np.concatenate([tab.u_min, tab.u_max]).astype(np.float64))
+    lim = lim[lim < np.finfo(tab.dtype).max]
+    return 2.0 * float(lim.max()) if lim.size else 1.0
+
+
+def replay_script(tab: LqgTables, seed: int = 0, outside: bool = True) -> list[tuple]:
     """Commands of four runs (each an init, then until PAST steps past the horizon): all
     readings valid; a bad mask, a NaN reading of a scheduled sensor, then random valid masks
     with NaN/+Inf/-Inf readings, bad masks and steps with u_out NULL; random valid masks with
     NaN in the rows of sensors that are off (never read); random valid masks with wild
     readings (an exponent bit flipped, a reading times 1000, a NaN). Readings are random, in the
-    build's scalar."""
+    build's scalar. With ``outside`` (the host driver) a fifth run mixes steps, applied inputs
+    (``A``: the actuator applied another u, now and then a NaN one, refused) and tracked steps
+    (``T``: the input chosen outside the law, now and then a NaN one: the fallback), the inputs
+    up to twice the actuator limits."""
     rng = np.random.default_rng(seed)
     full = (1 << tab.sensors) - 1
     g = GoldenLqg(tab)  # tracks k (errors do not advance it)
@@ -98,6 +110,27 @@ def replay_script(tab: LqgTables, seed: int = 0) -> list[tuple]:
                             y[tab.sensor_row[j]:tab.sensor_row[j + 1]] = np.nan
             cmds.append(("U", valid, y))
             g.step(y, valid)
+    if not outside:
+        return cmds
+    scale = _input_scale(tab)
+    cmds.append(("I",))
+    g.init()
+    while g.k < tab.steps + PAST:
+        y = (rng.standard_normal(tab.rows) * 3.0).astype(tab.dtype)
+        valid = int(sum(1 << j for j in range(tab.sensors) if rng.random() < 0.75))
+        u = (rng.standard_normal(tab.m) * scale).astype(tab.dtype)
+        r = rng.random()
+        if r < 0.05:
+            u[rng.integers(tab.m)] = np.nan
+        if r < 0.3:
+            cmds.append(("A", u))
+            g.applied(u)
+        elif r < 0.55:
+            cmds.append(("T", valid, y, u))
+            g.track(y, valid, u)
+            continue
+        cmds.append(("U", valid, y))
+        g.step(y, valid)
     return cmds
 
 
@@ -113,8 +146,15 @@ def golden_lines(tab: LqgTables, cmds) -> list[str]:
     for cmd in cmds:
         if cmd[0] == "I":
             st, info, u = g.init(), 0, [0.0] * tab.m
+        elif cmd[0] == "A":
+            st, info, u = g.applied(cmd[1]), 0, [0.0] * tab.m
+        elif cmd[0] == "T":
+            st, info, _ = g.track(cmd[2], cmd[1], cmd[3])
+            u = [0.0] * tab.m  # the driver prints zeros (the pushed u shows in later lines)
         else:
             st, info, u = g.step(cmd[2], cmd[1], have_out=cmd[0] == "U")
+            if cmd[0] == "N":
+                u = [0.0] * tab.m  # u_out NULL: the driver prints its zeroed buffer
         P = [v for row in g.P for v in row] if g.P is not None else []
         out.append(_line(st, info, g.sensors_next(), g.k, [*u, *g.xhat, *P], tab.dtype))
     return out
@@ -125,6 +165,10 @@ def replay_text(tab: LqgTables, cmds) -> str:
     for cmd in cmds:
         if cmd[0] == "I":
             text.append("I")
+        elif cmd[0] == "A":
+            text.append("A " + " ".join(word(v, tab.dtype) for v in cmd[1]))
+        elif cmd[0] == "T":
+            text.append(f"T {cmd[1]:x} " + " ".join(word(v, tab.dtype) for v in (*cmd[2], *cmd[3])))
         else:
             text.append(f"{cmd[0]} {cmd[1]:x} " + " ".join(word(v, tab.dtype) for v in cmd[2]))
     text.append("E")
@@ -171,14 +215,15 @@ class LqgReport:
 
 INFO_NAMES = {"missed": INFO_MISSED, "degraded": INFO_DEGRADED, "nonfinite": INFO_NONFINITE,
               "hold": INFO_HOLD, "outlier": INFO_OUTLIER, "reset": INFO_RESET,
-              "fallback": INFO_FALLBACK}
+              "fallback": INFO_FALLBACK, "clamped": INFO_CLAMPED}
 INFO_WORDS = {"missed": "with a scheduled reading not used",
               "degraded": "with gain columns skipped for it (precomputed estimator)",
               "nonfinite": "with a NaN or infinite reading",
               "hold": "past the horizon on the last step's data",
               "outlier": "with a reading the gate dropped",
               "reset": "with an estimate out of range reset",
-              "fallback": "with an error status and the fallback u = 0"}
+              "fallback": "with an error status and the fallback input",
+              "clamped": "with u_k clamped to the actuator limits"}
 
 
 def compare_lines(got: list[str], want: list[str], tab: LqgTables, runner: str) -> LqgReport:
@@ -218,9 +263,10 @@ def replay_tables(tab: LqgTables, prefix: str = "lqg", runner: Runner | None = N
 def verify_lqg(sp: SensingProblem, gains: Gains, schedule, filt: ScheduledFilter,
                scalar: str = "float", mode: str = "precomputed", prefix: str = "lqg",
                cc: str = "gcc", past_horizon: str = "error", seed: int = 0,
-               workdir: str | Path | None = None) -> LqgReport:
-    """The design's tables (:func:`tvlqg.tables.lqg.lqg_tables`) replayed on the host compiler
-    ``cc``: a report with ``ok`` and ``lines()``."""
+               workdir: str | Path | None = None, actuator=None) -> LqgReport:
+    """The design's tables (:func:`tvlqg.tables.lqg.lqg_tables`; ``actuator``: the spec's
+    limits and fallback) replayed on the host compiler ``cc``: a report with ``ok`` and
+    ``lines()``."""
     tab = lqg_tables(sp, gains, schedule, filt, scalar=scalar, mode=mode,
-                     past_horizon=past_horizon)
+                     past_horizon=past_horizon, actuator=actuator)
     return replay_tables(tab, prefix, HostRunner(cc), seed=seed, workdir=workdir)

@@ -18,14 +18,15 @@ import math
 import numpy as np
 
 from tvlqg.tables.lqg import TV_A, TV_B, TV_W, TV_W_MEAN, LqgTables, is_control_first
-from tvlqg.verify.golden.controller import (ERR_LQG_RANGE, ERR_MASK, ERR_NOT_INITIALIZED,
+from tvlqg.verify.golden.controller import (ERR_LIMITS, ERR_LQG_RANGE, ERR_MASK,
+                                            ERR_NOT_INITIALIZED,
                                             ERR_NONFINITE_ARG, ERR_NONFINITE_RESULT, ERR_NULL,
                                             ERR_PAST_HORIZON, ERR_SINGULAR, OK)
 from tvlqg.verify.golden.ldl import ldl_factor, ldl_solve
 
 # bits of the info word (TVLQG_LQG_INFO_* of tvlqg_lqg.h)
 INFO_MISSED, INFO_DEGRADED, INFO_NONFINITE, INFO_HOLD = 1, 2, 4, 8
-INFO_OUTLIER, INFO_RESET, INFO_FALLBACK = 16, 32, 64
+INFO_OUTLIER, INFO_RESET, INFO_FALLBACK, INFO_CLAMPED = 16, 32, 64, 128
 K_MAX = 2 ** 32 - 1  # k saturates
 
 
@@ -79,6 +80,8 @@ class GoldenLqg:
         self.u_bound = None if t.u_bound is None else _rows(t.u_bound)
         self.gate = None if t.gate is None else _rows(t.gate)
         self.S_inv = None if t.S_inv is None else _rows(t.S_inv)
+        self.u_min = None if t.u_min is None else _rows(t.u_min)
+        self.u_max = None if t.u_max is None else _rows(t.u_max)
         self.dropped = 0
         self.init()
 
@@ -99,12 +102,70 @@ class GoldenLqg:
         st = self._start_ok(x0, self.x_bound)
         if st != OK:
             return st
+        if t.d and not all(self._within(row) for row in u_past):
+            return ERR_LIMITS
         self.k = 0
         self.xhat = _rows(x0)
         self.ring = [] if not t.d else _rows(u_past)  # logical rows, oldest first
+        # the last applied input: u_{-1}, or zero clamped (d = 0)
+        self.last = list(self.ring[-1]) if t.d else [self._clamp(i, self.zero)
+                                                     for i in range(t.m)]
         self.P = _rows(t.P0) if t.mode == "runtime" else None
         self.ready = True
         return OK
+
+    def _clamp(self, i, v):
+        """tvlqg_lqg_clamp: exact min / max against the limits."""
+        if self.u_min is not None and v < self.u_min[i]:
+            v = self.u_min[i]
+        if self.u_max is not None and v > self.u_max[i]:
+            v = self.u_max[i]
+        return v
+
+    def _within(self, v) -> bool:
+        return all(not ((self.u_min is not None and x < self.u_min[i])
+                        or (self.u_max is not None and x > self.u_max[i]))
+                   for i, x in enumerate(v))
+
+    def _fallback_input(self):
+        hold = self.tab.on_error == "hold"
+        return [self._clamp(i, self.last[i] if hold and math.isfinite(self.last[i]) else self.zero)
+                for i in range(self.tab.m)]
+
+    def applied(self, u) -> int:
+        """tvlqg_lqg_applied: u (as given) replaces the input just pushed; the prediction is
+        corrected by B_0 (u - u_pushed) when the last step predicted with a delay-0 input."""
+        t, z = self.tab, self.zero
+        if not self.ready:
+            return ERR_NOT_INITIALIZED
+        if u is None:
+            return ERR_NULL
+        u = [self.dt(v) for v in u]
+        if not all(math.isfinite(v) for v in u):
+            return ERR_NONFINITE_ARG
+        if (self.k > 0 and self.delays and self.delays[0] == 0
+                and (self.k - 1 < t.steps or t.past_horizon == "hold")):
+            tt = min(self.k - 1, t.steps - 1)
+            B0 = self._at(self.B, t.varying, TV_B, tt)[0]
+            with np.errstate(all="ignore"):
+                for i in range(t.n):
+                    acc = z
+                    for b in range(t.m):
+                        acc = acc + B0[i][b] * (u[b] - self.last[b])
+                    self.xhat[i] = self.xhat[i] + acc
+        self.last = list(u)
+        if t.d:
+            self.ring[-1] = list(u)
+        return OK
+
+    def track(self, y, valid: int, u):
+        """tvlqg_lqg_track: (status, info, u pushed) of a step whose input u was chosen
+        outside the law (None: a NULL u)."""
+        if not self.ready:
+            return ERR_NOT_INITIALIZED, 0, [self.zero] * self.tab.m
+        with np.errstate(all="ignore"):
+            u_ext = None if u is None else [self.dt(v) for v in u]
+            return self._step(y, valid, True, track=True, u_ext=u_ext)
 
     @staticmethod
     def _start_ok(v, bound) -> int:
@@ -145,6 +206,7 @@ class GoldenLqg:
         return self.P is None or all(math.isfinite(v) for row in self.P for v in row)
 
     def _tick(self, u):
+        self.last = list(u)
         if self.tab.d:
             self.ring = self.ring[1:] + [list(u)]
         self.k = min(self.k + 1, K_MAX)
@@ -204,8 +266,7 @@ class GoldenLqg:
         return Pn, ok
 
     def _fallback(self, A, W, B, wm, status, info):
-        m = self.tab.m
-        u = [self.zero] * m
+        u = self._fallback_input()
         info = INFO_FALLBACK | (info & (INFO_HOLD | INFO_RESET))
         ok, Pn = False, None
         if status != ERR_SINGULAR:
@@ -275,7 +336,7 @@ class GoldenLqg:
                 at += _tri(qj)
         return OK, used, keep_r, keep_c, keep_e, info
 
-    def _step(self, y, valid, have_out):
+    def _step(self, y, valid, have_out, track=False, u_ext=None):
         tb, z = self.tab, self.zero
         n, m, d = tb.n, tb.m, tb.d
         runtime = tb.mode == "runtime"
@@ -284,7 +345,7 @@ class GoldenLqg:
         self.dropped = 0
         if self.k >= tb.steps:
             if tb.past_horizon != "hold":
-                u = [z] * m
+                u = self._fallback_input()
                 self._tick(u)
                 return ERR_PAST_HORIZON, INFO_FALLBACK, u
             t = tb.steps - 1
@@ -300,8 +361,10 @@ class GoldenLqg:
             info |= INFO_RESET
         on = tb.on(t)
         status = OK
-        if not have_out:
+        if not have_out or (track and u_ext is None):
             status = ERR_NULL
+        elif track and not all(math.isfinite(v) for v in u_ext):
+            status = ERR_NONFINITE_ARG
         elif tb.sensors < 32 and valid >> tb.sensors:
             status = ERR_MASK
         elif y is None and on & valid:
@@ -371,8 +434,8 @@ class GoldenLqg:
                             acc = acc + K[i][a] * Pc[j][a]
                         v = v - acc
                     Pf[i][j] = Pf[j][i] = v
-        u = []
-        for i in range(m):  # 4.
+        u = list(u_ext) if track else []
+        for i in range(0 if track else m):  # 4.
             acc = z
             for j in range(n):
                 acc = acc + self.Kx[t][i][j] * xf[j]
@@ -384,6 +447,11 @@ class GoldenLqg:
             u.append(-acc)
         if not all(math.isfinite(v) for v in u):
             return self._fallback(A, W, B, wm, ERR_NONFINITE_RESULT, info)
+        if not track:  # 4b. clamp, then push
+            c = [self._clamp(i, v) for i, v in enumerate(u)]
+            if any(a != b for a, b in zip(c, u)):
+                info |= INFO_CLAMPED
+            u = c
         xn, ok = self._predict(A, B, wm, xf, u, corr if cf and q else None)  # 5.
         if not ok and cf and q:
             q = 0
