@@ -417,12 +417,13 @@ def test_actuator_limits_the_float_build_cannot_hold(tmp_path, capsys, table, u_
 
 
 def test_actuator_is_refused_where_the_runtime_does_not_clamp(tmp_path, capsys):
-    """The sensors runtimes do not clamp yet: a spec with [[sensors]] and [actuator] is refused
-    rather than generated without its limits."""
+    """The output-feedback runtimes (tvlqg_est with tvlqg_ctrl) do not clamp yet: such a spec
+    with [actuator] is refused rather than generated without its limits (the sensors case's
+    tvlqg_lqg clamps: tests/test_lqg_actuator.py)."""
     spec = _actuator_spec(tmp_path, "u_min = -1.0", base="output_feedback")
     code, out, err = run_main(["generate", spec, "-o", tmp_path / "out"], capsys)
     assert_refused(code, out, err, "actuator")
-    assert "applies to state-feedback specs only for now" in err
+    assert "applies to state-feedback specs and to specs of the sensors case only for now" in err
 
 
 @pytest.mark.parametrize("load", [tvlqg.load_spec, tvlqg.load_problem], ids=["load_spec", "load_problem"])
