@@ -180,7 +180,7 @@ def test_replay_with_limits_is_bit_exact(tmp_path, cc, scalar, mode, information
                      actuator=doc.actuator)
     cmds = replay_script(tab)
     assert {c[0] for c in cmds} >= {"A", "T", "U", "N", "I"}
-    rep = replay_tables(tab, "act", HostRunner(cc), workdir=tmp_path / "w")
+    rep = replay_tables(tab, "act", HostRunner(cc), workdir=tmp_path)
     assert rep.ok and rep.max_ulp == 0, rep.lines()
     assert rep.info_counts["clamped"] > 0 and rep.statuses.get(ERR_NONFINITE_ARG, 0) > 0
 
