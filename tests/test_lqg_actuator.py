@@ -213,3 +213,16 @@ def test_output_feedback_specs_still_refuse_the_table(tmp_path):
     with pytest.raises(SpecError) as e:
         load_spec_document(path, allow_sensor=True)
     assert e.value.field == "actuator" and "sensors case" in str(e.value)
+
+
+def test_simulate_reports_the_clamped_design_next_to_the_unclamped_one(spec, capsys):
+    assert main(["simulate", str(spec), "--runs", "60"]) == 0
+    out = capsys.readouterr().out
+    rows = [ln for ln in out.splitlines() if ln.startswith("| ")]
+    assert rows[0].split("|")[-2].strip() == "saturated"
+    first, clamped = rows[1].split("|"), rows[2].split("|")
+    assert "clamped to the limits" in clamped[1] and first[1].strip() in clamped[1]
+    assert clamped[5].strip() == ""  # no exact E[J] for the clamped law
+    assert float(clamped[-2].split("%")[0]) > 0  # the limits do bind
+    assert float(clamped[3]) > float(first[3])  # on the same noise, clamping costs
+    assert "[actuator] limits" in out

@@ -64,6 +64,7 @@ from tvlqg.verify.lqg import LqgReport, verify_lqg
 DEFAULT_ESTIMATOR = "precomputed"
 DEFAULT_SCALAR = "double"
 PAST_HORIZON = ("error", "hold")  # the lqg runtime's policies
+CLAMPED_SUFFIX = "clamped to the limits"  # simulate's row of the [actuator]-limited design
 # the J of a design and its independent moment evaluation agree to this (relative) or the
 # design is refused: a bug, not a property of the spec
 AGREE = 1e-8
@@ -415,18 +416,37 @@ class Sensors:
         if other is not None:
             cases.append((f"same schedule, {other.information.replace('_', ' ')}", other,
                           des.schedule))
+        act = doc.actuator
+        clamped = act is not None and act.bounded
+        if clamped:  # what the runtime runs: the design, clamped, on row 0's noise
+            clamped_label = f"{cases[0][0]}, {CLAMPED_SUFFIX}"
+            cases.insert(1, (clamped_label, sp, des.schedule))
         rows = []
         for i, (label, spi, sched) in enumerate(cases):
             filt = estimator_for(spi, sched, des.gains)
-            exact = exact_cost(spi, sched, des.gains, filt)
+            is_clamped = clamped and i == 1
+            exact = None if is_clamped else exact_cost(spi, sched, des.gains, filt)
             print(f"simulate: {label} ...", file=sys.stderr, flush=True)
-            r = simulate_sensing(spi, sched, filt.gains, des.gains, opts.runs, opts.seed + i)
+            sat: list = []
+            lim = (act.u_min, act.u_max) if is_clamped else (None, None)
+            seed = opts.seed + (0 if is_clamped else i - (1 if clamped and i > 1 else 0))
+            r = simulate_sensing(spi, sched, filt.gains, des.gains, opts.runs, seed, *lim,
+                                 saturated=sat)
             estimator = ("Kalman" if additive(spi) else "precomputed gains") + \
                 (", measure first" if spi.information == MEASURE_FIRST else ", control first")
-            rows.append(table_row(label, estimator, r.costs, exact))
+            cells = ((f"{sat[0] / sat[1]:.2%} of steps" if is_clamped and sat[1] else "",)
+                     if clamped else ())
+            rows.append(table_row(label, estimator, r.costs, exact, cells))
         print(f"{sp.plant.name}: {opts.runs} runs, seed {opts.seed} (row i uses seed "
-              f"{opts.seed} + i); full information {des.J_full:.8g}")
-        for line in table_lines(rows):
+              f"{opts.seed} + i{'; the clamped row that of row 0' if clamped else ''}); full "
+              f"information {des.J_full:.8g}")
+        if clamped:
+            print(f"[actuator] limits u_min = {list(map(float, act.u_min))}, u_max = "
+                  f"{list(map(float, act.u_max))}: '{clamped_label}' is the law the generated C runs "
+                  "(u clamped before the estimator's prediction and the ring), on the noise of "
+                  "row 0, the unconstrained design with its exact E[J]; 'saturated': the share "
+                  "of steps with some input clamped")
+        for line in table_lines(rows, ("saturated",) if clamped else ()):
             print(line)
         return 0
 

@@ -35,9 +35,14 @@ def _quad(X: np.ndarray, Q: np.ndarray) -> np.ndarray:
 @quiet
 @single_threaded
 def simulate_sensing(sp: SensingProblem, schedule, gains: Sequence[np.ndarray], law: Gains,
-                     runs: int, seed: int) -> MonteCarloResult:
+                     runs: int, seed: int, u_min: np.ndarray | None = None,
+                     u_max: np.ndarray | None = None, saturated: list | None = None
+                     ) -> MonteCarloResult:
     """``runs`` closed-loop runs of ``schedule`` with estimator gains ``gains[k]`` (n, q_k: K_k
-    measure first, L_k control first) and the law ``law``; returns the realized costs."""
+    measure first, L_k control first) and the law ``law``; returns the realized costs. With
+    ``u_min`` / ``u_max`` (m,) the law's u is clamped, as the generated C does, before the cost,
+    the plant, the estimator's prediction and the ring (the same seed draws the same noise as
+    the unclamped run); ``saturated`` (a list) gets [steps with some input clamped, steps]."""
     rng = np.random.default_rng(seed)
     p = sp.plant
     n, m, d, T = p.n, p.m, p.d, p.steps
@@ -72,6 +77,17 @@ def simulate_sensing(sp: SensingProblem, schedule, gains: Sequence[np.ndarray], 
         G = np.asarray(gains[k], dtype=float).reshape(n, q)
         x_used = xh if control_first else xh + innov @ G.T
         u = law.control(min(k, last), x_used, hist)
+        if u_min is not None or u_max is not None:
+            lo = -np.inf if u_min is None else u_min
+            hi = np.inf if u_max is None else u_max
+            uc = np.clip(u, lo, hi)
+            if saturated is not None:
+                hit = int(np.count_nonzero(np.any(uc != u, axis=1)))
+                if not saturated:
+                    saturated += [0, 0]
+                saturated[0] += hit
+                saturated[1] += runs
+            u = uc
         e = x - x_used
         cost += _quad(x, p.Q[k]) + _quad(u, p.R[k]) + _quad(e, Qe)
         cost += float(cost_of @ ((int(schedule[k]) >> np.arange(sp.p)) & 1))
