@@ -1090,7 +1090,7 @@ tvlqg_status TVLQG_FN(tvlqg_lqg_applied)(TVLQG_LQG *s, const TVLQG_T *u_in)
 {
     const TVLQG_LQG_TABLES *tab;
     TVLQG_T *last;
-    uint32_t i, b, m, n;
+    uint32_t i, m, n;
 
     if (s == NULL) {
         return TVLQG_ERR_NULL;
@@ -1120,6 +1120,7 @@ tvlqg_status TVLQG_FN(tvlqg_lqg_applied)(TVLQG_LQG *s, const TVLQG_T *u_in)
                                                    (size_t)tab->n_delays * n * m);
         for (i = 0U; i < n; ++i) {
             TVLQG_T acc = (TVLQG_T)0;
+            uint32_t b;
             for (b = 0U; b < m; ++b) {
                 acc += B0[(size_t)i * m + b] * (u_in[b] - last[b]);
             }
