@@ -226,3 +226,15 @@ def test_simulate_reports_the_clamped_design_next_to_the_unclamped_one(spec, cap
     assert float(clamped[-2].split("%")[0]) > 0  # the limits do bind
     assert float(clamped[3]) > float(first[3])  # on the same noise, clamping costs
     assert "[actuator] limits" in out
+
+
+@pytest.mark.parametrize("mode", ["precomputed", "runtime"])
+def test_applied_and_track_replay_without_limits(design, tmp_path, mode):
+    """The run of applied and tracked inputs is bit-exact on tables without limits too (zero
+    fallback; the replay adds it only when asked, the default being tables with limits)."""
+    doc, des = design
+    tab = lqg_tables(des.sp, des.gains, des.schedule, des.filter, "float", mode)
+    assert "A" not in {c[0] for c in replay_script(tab)}
+    rep = replay_tables(tab, "act", HostRunner("gcc"), workdir=tmp_path, outside=True)
+    assert rep.ok and rep.max_ulp == 0, rep.lines()
+    assert rep.info_counts["clamped"] == 0 and rep.statuses.get(ERR_NONFINITE_ARG, 0) > 0

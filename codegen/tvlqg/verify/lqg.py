@@ -56,13 +56,14 @@ def _input_scale(tab: LqgTables) -> float:
     return 2.0 * float(lim.max()) if lim.size else 1.0
 
 
-def replay_script(tab: LqgTables, seed: int = 0, outside: bool = True) -> list[tuple]:
+def replay_script(tab: LqgTables, seed: int = 0, outside: bool | None = None) -> list[tuple]:
     """Commands of four runs (each an init, then until PAST steps past the horizon): all
     readings valid; a bad mask, a NaN reading of a scheduled sensor, then random valid masks
     with NaN/+Inf/-Inf readings, bad masks and steps with u_out NULL; random valid masks with
     NaN in the rows of sensors that are off (never read); random valid masks with wild
     readings (an exponent bit flipped, a reading times 1000, a NaN). Readings are random, in the
-    build's scalar. With ``outside`` (the host driver) a fifth run mixes steps, applied inputs
+    build's scalar. With ``outside`` (default: when the tables have actuator limits; the host
+    driver only) a fifth run mixes steps, applied inputs
     (``A``: the actuator applied another u, now and then a NaN one, refused) and tracked steps
     (``T``: the input chosen outside the law, now and then a NaN one: the fallback), the inputs
     up to twice the actuator limits."""
@@ -110,7 +111,7 @@ def replay_script(tab: LqgTables, seed: int = 0, outside: bool = True) -> list[t
                             y[tab.sensor_row[j]:tab.sensor_row[j + 1]] = np.nan
             cmds.append(("U", valid, y))
             g.step(y, valid)
-    if not outside:
+    if not (tab.u_min is not None if outside is None else outside):
         return cmds
     scale = _input_scale(tab)
     cmds.append(("I",))
@@ -246,11 +247,13 @@ def compare_lines(got: list[str], want: list[str], tab: LqgTables, runner: str) 
 
 
 def replay_tables(tab: LqgTables, prefix: str = "lqg", runner: Runner | None = None,
-                  seed: int = 0, workdir: str | Path | None = None) -> LqgReport:
+                  seed: int = 0, workdir: str | Path | None = None,
+                  outside: bool | None = None) -> LqgReport:
     """Compile the replay driver of ``tab`` with ``runner`` (default host gcc), replay
-    :func:`replay_script` and compare with the golden model."""
+    :func:`replay_script` (``outside``: its run of applied and tracked inputs) and compare with
+    the golden model."""
     runner = runner or HostRunner("gcc")
-    cmds = replay_script(tab, seed)
+    cmds = replay_script(tab, seed, outside)
     with work_folder("tvlqg-lqg-", workdir) as tmp:
         out = write_tree_atomic(render_lqg(tab, prefix, "replay", replay=True), tmp / "gen")
         srcs = [out / f"{prefix}_replay.c", out / f"{prefix}.c", out / f"{prefix}_data.c",
