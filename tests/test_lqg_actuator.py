@@ -9,6 +9,7 @@ refused naming the field; output-feedback specs keep refusing the table.
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -238,3 +239,20 @@ def test_applied_and_track_replay_without_limits(design, tmp_path, mode):
     rep = replay_tables(tab, "act", HostRunner("gcc"), workdir=tmp_path, outside=True)
     assert rep.ok and rep.max_ulp == 0, rep.lines()
     assert rep.info_counts["clamped"] == 0 and rep.statuses.get(ERR_NONFINITE_ARG, 0) > 0
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("qemu-system-arm") is None
+                    or shutil.which("arm-none-eabi-gcc") is None,
+                    reason="needs qemu-system-arm and arm-none-eabi-gcc")
+@pytest.mark.parametrize("scalar, mode", [("float", "precomputed"), ("double", "runtime")])
+def test_limits_replay_is_bit_exact_on_the_m4f(design, tmp_path, scalar, mode):
+    """Under QEMU the replay has no A / T commands (its input rows hold no u), but the clamped
+    steps and the hold fallback run on the core bit for bit."""
+    from tvlqg.targets import get_target
+    from tvlqg.targets.lqg_replay import replay_on_target
+
+    tab = tables(design, scalar, mode)
+    got = replay_on_target(tab, "act", get_target("cortex-m4"), workdir=tmp_path)
+    assert got.ok and got.max_ulp == 0, "\n".join(got.lines())
+    assert got.info_counts["clamped"] > 0 and got.info_counts["fallback"] > 0
