@@ -256,3 +256,20 @@ def test_limits_replay_is_bit_exact_on_the_m4f(design, tmp_path, scalar, mode):
     got = replay_on_target(tab, "act", get_target("cortex-m4"), workdir=tmp_path)
     assert got.ok and got.max_ulp == 0, "\n".join(got.lines())
     assert got.info_counts["clamped"] > 0 and got.info_counts["fallback"] > 0
+
+
+def test_every_generated_name_of_a_limited_controller_is_known(design):
+    """The limits' tables (p_tab_u_min, p_tab_u_max) and p_applied / p_track are in the name
+    lists of tvlqg.common.names (the reserved-name checks read them)."""
+    import re
+
+    from tvlqg.c.lqg import render_lqg
+    from tvlqg.common import names as cnames
+
+    tab = tables(design, "float", "precomputed")
+    files = render_lqg(tab, "zqx", replay=True)
+    known = set(cnames.generated_names("zqx", set(tab.sensor_names))) | {"zqx", "ZQX"}
+    found = {t for text in files.values() for t in re.findall(r"\b[A-Za-z_]\w*", text)
+             if t.lower().startswith("zqx")}
+    assert {"zqx_tab_u_min", "zqx_applied", "zqx_track"} <= found
+    assert found - known == set()

@@ -55,7 +55,8 @@ GENERATED_SUFFIXES = (
     "_lqg", "_sensors_next", "_tab_sensor_row", "_tab_delays", "_tab_Kx", "_tab_Ku",
     "_tab_k_off", "_tab_w_mean", "_tab_x0", "_tab_u_past", "_tab_K_off", "_tab_K",
     "_tab_v_cov", "_tab_W", "_tab_P0", "_tab_x_bound", "_tab_u_bound", "_tab_gate",
-    "_tab_S_off", "_tab_S_inv", "_step_index", "_tables_check", "_tables_crc32",
+    "_tab_S_off", "_tab_S_inv", "_tab_u_min", "_tab_u_max", "_step_index", "_tables_check",
+    "_tables_crc32",
 )
 GENERATED_MACRO_SUFFIXES = (
     "_H", "_N", "_M", "_D", "_P", "_Q", "_STEPS", "_SENSORS", "_MODE", "_PAST_HORIZON",
