@@ -96,6 +96,7 @@ int main(void)
         BOTH(test_entry_checks),
         BOTH(test_bad_estimate_in_ram_is_reset),
         BOTH(test_finite_bits),
+        BOTH(test_limits_by_hand),
         cmocka_unit_test(test_crc32),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
@@ -601,6 +602,56 @@ static void SFX(test_bad_estimate_in_ram_is_reset)(void **state)
         assert_memory_equal(ua, ub, sizeof ua);
         assert_memory_equal(a.xhat, b.xhat, sizeof a.xhat);
         assert_memory_equal(a.P, b.P, sizeof a.P);
+    }
+}
+
+/* Actuator limits (API 3): the first step by hand (u = -4) clamped to u_min = -1 and pushed, the
+   prediction with the clamped input; applied(0.5) corrects it by B_0 (0.5 - (-1)); the hold
+   fallback outputs the applied input; track pushes its input as given; bad limits refused. */
+static void SFX(test_limits_by_hand)(void **state)
+{
+    static const LQG_T lo[1] = {-1}, hi[1] = {1}, lo_bad[1] = {1}, lo_half[1] = {0.5};
+    TABLES t = SFX(tables)(TVLQG_LQG_PRECOMPUTED);
+    SFX(inst) s;
+    LQG_T y[2] = {3, 1000}, u[1], ua[1] = {0.5}, ut[1] = {5}, up[2] = {0, 2}, lo_nan[1];
+    uint32_t info = 0U;
+    int c;
+    (void)state;
+    t.u_min = lo;
+    t.u_max = hi;
+    t.on_error = TVLQG_LQG_ON_ERROR_HOLD;
+    assert_int_equal(SFX(init)(&s, &t), TVLQG_OK);
+    assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, y, 3U, u, &info), TVLQG_OK);
+    assert_int_equal(info, TVLQG_LQG_INFO_CLAMPED);
+    assert_true(u[0] == (LQG_T)-1 && s.u_hist[0] == (LQG_T)-1);
+    assert_true(s.xhat[0] == (LQG_T)3 && s.xhat[1] == (LQG_T)1); /* (3, 2) + B_0 (-1) */
+    assert_int_equal(SFX(tvlqg_lqg_applied)(&s.core, ua), TVLQG_OK);
+    assert_true(s.u_hist[0] == (LQG_T)0.5);
+    assert_true(s.xhat[0] == (LQG_T)3 && s.xhat[1] == (LQG_T)2.5); /* + B_0 (0.5 + 1) */
+    ua[0] = SFX(nan)();
+    assert_int_equal(SFX(tvlqg_lqg_applied)(&s.core, ua), TVLQG_ERR_NONFINITE_ARG);
+    assert_true(s.u_hist[0] == (LQG_T)0.5 && s.xhat[1] == (LQG_T)2.5);
+    assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, y, 4U, u, &info), TVLQG_ERR_MASK);
+    assert_true(u[0] == (LQG_T)0.5 && info == TVLQG_LQG_INFO_FALLBACK); /* held, clamped */
+    assert_true(s.u_hist[1] == (LQG_T)0.5 && s.core.k == 2U);
+    assert_int_equal(SFX(tvlqg_lqg_track)(&s.core, y, 0U, ut, &info), TVLQG_OK);
+    assert_true(s.u_hist[0] == (LQG_T)5 && s.core.k == 3U); /* as given, not clamped */
+    /* k = 3 = steps: past the horizon (policy error) first; the held 5, clamped, is pushed */
+    assert_int_equal(SFX(tvlqg_lqg_track)(&s.core, y, 0U, NULL, &info), TVLQG_ERR_PAST_HORIZON);
+    assert_true(s.u_hist[1] == (LQG_T)1 && info == TVLQG_LQG_INFO_FALLBACK);
+    assert_int_equal(SFX(tvlqg_lqg_init_with)(&s.core, &t, s.u_hist, s.xhat, s.P, s.work, s.idx,
+                                              NULL, up), TVLQG_ERR_LIMITS);
+    assert_int_equal(s.core.magic, 0U);
+    lo_nan[0] = SFX(nan)();
+    for (c = 0; c < 4; ++c) {
+        TABLES b = t;
+        switch (c) {
+        case 0: b.u_min = lo_nan; break;
+        case 1: b.u_min = lo_bad; break;                /* u_min >= u_max */
+        case 2: b.on_error = 2U; break;
+        default: b.u_min = lo_half; break;              /* the tables' u_past = 0 below it */
+        }
+        assert_int_equal(SFX(init)(&s, &b), TVLQG_ERR_CONFIG);
     }
 }
 
