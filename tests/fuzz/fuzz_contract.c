@@ -44,31 +44,7 @@
 #include "fuzz_lqg_rt.h"
 #include "fuzz_spec.h"
 
-typedef struct {
-    const uint8_t *p;
-    size_t n;
-} fc_reader;
-
-static uint8_t fc_byte(fc_reader *r)
-{
-    if (r->n == 0U) {
-        return 0U;
-    }
-    r->n -= 1U;
-    return *r->p++;
-}
-
-/* Copy len bytes from the input; zeros once it runs out. */
-static void fc_bytes(fc_reader *r, void *dst, size_t len)
-{
-    size_t take = (len < r->n) ? len : r->n;
-    (void)memset(dst, 0, len);
-    if (take > 0U) {
-        (void)memcpy(dst, r->p, take);
-    }
-    r->p += take;
-    r->n -= take;
-}
+#include "fuzz_reader.h"
 
 static void fc_fail(const char *oracle, const char *what, int line)
 {
@@ -144,7 +120,7 @@ static uint32_t sp_next_k(uint32_t k)
 }
 
 /* Scalars: raw bit patterns, or picks from the special values (the type's own constants). */
-static float sp_scalar(fc_reader *r, int special)
+static float sp_scalar(fz_reader *r, int special)
 {
     float v;
     if (special) {
@@ -152,7 +128,7 @@ static float sp_scalar(fc_reader *r, int special)
             0.0f, -0.0f, 1.0f, -1.0f, 1e-30f, -1e30f, 3.4e37f, FLT_MAX, -FLT_MAX, 1e10f, -1e-10f,
             1.4e-45f, FLT_MIN,
         };
-        uint8_t c = (uint8_t)(fc_byte(r) % 16U);
+        uint8_t c = (uint8_t)(fz_byte(r) % 16U);
         if (c == 13U) {
             return NAN;
         }
@@ -164,16 +140,16 @@ static float sp_scalar(fc_reader *r, int special)
         }
         return table[c];
     }
-    fc_bytes(r, &v, sizeof v);
+    fz_bytes(r, &v, sizeof v);
     return v;
 }
 
 /* A normal x: |x_j| <= 2 (a byte / 64). */
-static void sp_normal_x(fc_reader *r, float *x)
+static void sp_normal_x(fz_reader *r, float *x)
 {
     uint32_t j;
     for (j = 0U; j < SP_N; ++j) {
-        x[j] = (float)(int8_t)fc_byte(r) / 64.0f;
+        x[j] = (float)(int8_t)fz_byte(r) / 64.0f;
     }
 }
 
@@ -295,7 +271,7 @@ static void sp_track(sp_box *b, sp_model *md, const float *x, const float *u)
     md->clean = (md->clean < SP_D) ? md->clean + 1U : SP_D;
 }
 
-static void sp_op(sp_box *b, sp_model *md, unsigned action, fc_reader *r)
+static void sp_op(sp_box *b, sp_model *md, unsigned action, fz_reader *r)
 {
     float x[SP_N], u[SP_M], u_past[SP_D * SP_M];
     tvlqg_status got;
@@ -342,7 +318,7 @@ static void sp_op(sp_box *b, sp_model *md, unsigned action, fc_reader *r)
             x[i] = sp_scalar(r, 1);
         }
         sp_step(b, md, x, 0);
-        c = fc_byte(r);
+        c = fz_byte(r);
         if ((c & 1U) != 0U) {
             for (i = 0U; i < SP_M; ++i) {
                 u[i] = sp_scalar(r, 1);
@@ -364,16 +340,16 @@ static void sp_op(sp_box *b, sp_model *md, unsigned action, fc_reader *r)
         sp_track(b, md, NULL, NULL);
         break;
     case 5U: /* a burst of normal steps */
-        count = (uint32_t)(fc_byte(r) % 32U);
+        count = (uint32_t)(fz_byte(r) % 32U);
         for (i = 0U; i < count; ++i) {
             sp_normal_x(r, x);
             sp_step(b, md, x, 0);
         }
         break;
     case 6U: /* memory corruption: the ring head out of range; or k moved (a caller field) */
-        c = fc_byte(r);
+        c = fz_byte(r);
         if ((c & 1U) != 0U) {
-            fc_bytes(r, &count, sizeof count);
+            fz_bytes(r, &count, sizeof count);
             if (md->state == FC_LIVE) {
                 b->c.k = count;
             }
@@ -383,7 +359,7 @@ static void sp_op(sp_box *b, sp_model *md, unsigned action, fc_reader *r)
         }
         break;
     default: /* forget the instance: zeroed or 0xA5 garbage */
-        (void)memset(&b->c, ((fc_byte(r) & 1U) != 0U) ? 0xA5 : 0, sizeof b->c);
+        (void)memset(&b->c, ((fz_byte(r) & 1U) != 0U) ? 0xA5 : 0, sizeof b->c);
         md->state = FC_NOINIT;
         break;
     }
@@ -427,7 +403,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
-    fc_reader r;
+    fz_reader r;
     sp_box a;
     sp_model ma;
     fuzz_lqg_pre_lqg b;
@@ -444,7 +420,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     (void)memset(&c, 0, sizeof c);
     (void)memset(&mc, 0, sizeof mc);
     while (r.n > 0U) {
-        uint8_t op = fc_byte(&r);
+        uint8_t op = fz_byte(&r);
         unsigned action = ((unsigned)op >> 2) % 8U;
         switch (op & 3U) {
         case 1U:

@@ -23,7 +23,7 @@ static int FL_P(fl_finite)(const FL_T *v, uint32_t count)
     return 1;
 }
 
-static FL_T FL_P(fl_scalar)(fc_reader *r, int special)
+static FL_T FL_P(fl_scalar)(fz_reader *r, int special)
 {
     FL_T v;
     if (special) {
@@ -31,7 +31,7 @@ static FL_T FL_P(fl_scalar)(fc_reader *r, int special)
             (FL_T)0, -(FL_T)0, (FL_T)1, -(FL_T)1, (FL_T)1e-30f, (FL_T)-1e30f, (FL_T)3.4e37f,
             FL_MAX, -FL_MAX, (FL_T)1e10f, (FL_T)1000, (FL_T)-1e4f, (FL_T)FLT_MIN,
         };
-        uint8_t c = (uint8_t)(fc_byte(r) % 16U);
+        uint8_t c = (uint8_t)(fz_byte(r) % 16U);
         if (c == 13U) {
             return (FL_T)NAN;
         }
@@ -43,7 +43,7 @@ static FL_T FL_P(fl_scalar)(fc_reader *r, int special)
         }
         return table[c];
     }
-    fc_bytes(r, &v, sizeof v);
+    fz_bytes(r, &v, sizeof v);
     return v;
 }
 
@@ -130,7 +130,7 @@ static tvlqg_status FL_P(fl_normal)(FL_P(lqg) *s, FL_P(fl_model) *md)
     return got;
 }
 
-static void FL_P(fl_op)(FL_P(lqg) *s, FL_P(fl_model) *md, unsigned action, fc_reader *r)
+static void FL_P(fl_op)(FL_P(lqg) *s, FL_P(fl_model) *md, unsigned action, fz_reader *r)
 {
     FL_T y[FL_ROWS], x0[FL_N], u_past[FL_D * FL_M];
     tvlqg_status got;
@@ -145,7 +145,7 @@ static void FL_P(fl_op)(FL_P(lqg) *s, FL_P(fl_model) *md, unsigned action, fc_re
         md->calm = 1;
         break;
     case 1U: /* init_with: arbitrary x0 and u_past (NaN, Inf, beyond the bound), or NULL */
-        c = fc_byte(r);
+        c = fz_byte(r);
         for (i = 0U; i < FL_N; ++i) {
             x0[i] = FL_P(fl_scalar)(r, (int)(c & 4U));
         }
@@ -167,7 +167,7 @@ static void FL_P(fl_op)(FL_P(lqg) *s, FL_P(fl_model) *md, unsigned action, fc_re
         break;
     case 2U: /* a step with raw bit patterns and a mask (sometimes with bits beyond the sensors) */
     case 3U: /* a step with special values */
-        c = fc_byte(r);
+        c = fz_byte(r);
         for (i = 0U; i < FL_ROWS; ++i) {
             y[i] = FL_P(fl_scalar)(r, action == 3U);
         }
@@ -176,7 +176,7 @@ static void FL_P(fl_op)(FL_P(lqg) *s, FL_P(fl_model) *md, unsigned action, fc_re
         md->calm = 0;
         break;
     case 4U: /* NULL pointers: the fallback on a usable instance */
-        c = fc_byte(r);
+        c = fz_byte(r);
         for (i = 0U; i < FL_ROWS; ++i) {
             y[i] = (FL_T)0.1f;
         }
@@ -187,13 +187,13 @@ static void FL_P(fl_op)(FL_P(lqg) *s, FL_P(fl_model) *md, unsigned action, fc_re
         (void)FL_P(fl_step)(s, md, y, FL_P(sensors_next)(s), 1);
         break;
     case 5U: /* a burst of normal steps (past the horizon too) */
-        count = (uint32_t)(fc_byte(r) % 32U);
+        count = (uint32_t)(fz_byte(r) % 32U);
         for (i = 0U; i < count; ++i) {
             (void)FL_P(fl_normal)(s, md);
         }
         break;
     case 6U: /* (c >> 1) % 8 normal steps, one wild reading on the scheduled sensors, a normal one */
-        c = fc_byte(r);
+        c = fz_byte(r);
         for (i = 0U; i < FL_ROWS; ++i) {
             y[i] = FL_P(fl_scalar)(r, (int)(c & 1U));
         }
@@ -222,7 +222,7 @@ static void FL_P(fl_op)(FL_P(lqg) *s, FL_P(fl_model) *md, unsigned action, fc_re
         }
         break;
     default: /* memory corruption: ring head out of range; or forget (zeroed, 0xA5) */
-        c = fc_byte(r);
+        c = fz_byte(r);
         if ((c & 1U) == 0U) {
             if (md->state == FC_LIVE) {
                 s->core.head = (c >= 0xF0U) ? UINT32_MAX : FL_D + ((uint32_t)c >> 1) % 4U;
