@@ -31,7 +31,7 @@ from tvlqg.common.outputs import FIGURE_SUFFIXES, check_folder, check_outputs, w
 from tvlqg.common.reprs import compact_repr
 from tvlqg.design.expected_cost import average_cost, expected_cost
 from tvlqg.design.gains import Gains
-from tvlqg.design.stationary import closed_loop, value_matrix
+from tvlqg.design.stationary import closed_loop_eigenvalues, value_matrix
 from tvlqg.design.state_feedback import synthesize as synthesize_gains
 from tvlqg.evaluate.plots import plot_trajectories
 from tvlqg.evaluate.simulate import MonteCarloResult, gains_law, simulate as run_monte_carlo
@@ -80,7 +80,7 @@ class Design:
         """The law on the augmented state z_k = [x_k; u_{k-d}; ...; u_{k-1}], u_k = -(K z_k +
         k_off), as ``control.dlqr`` returns it: (m, n + d m) for a stationary design, (T, m,
         n + d m) for a finite horizon (one row block per step)."""
-        stack = np.stack([self.gains.augmented(k) for k in range(self.gains.steps)])
+        stack = self.gains.augmented_all()
         return stack[0] if self.problem.infinite else stack
 
     @property
@@ -94,10 +94,7 @@ class Design:
         """Stationary design: the eigenvalues of the closed loop A_z - B_z K of the plant and its
         ring of delayed inputs (``control.dlqr``'s E; with multiplicative noise the loop is
         judged by its second moments, ``gains.ms_radius``); else None."""
-        if not self.problem.infinite:
-            return None
-        F, _ = closed_loop(self.problem, self.gains)
-        return np.linalg.eigvals(F)
+        return closed_loop_eigenvalues(self.problem, self.gains) if self.problem.infinite else None
 
     @property
     def J_opt(self) -> float | None:

@@ -20,7 +20,7 @@ from tvlqg.design.baselines import delay_ignoring
 from tvlqg.design.expected_cost import average_cost, expected_cost
 from tvlqg.design.gains import Gains
 from tvlqg.design.state_feedback import synthesis_method, synthesize
-from tvlqg.design.stationary import closed_loop, value_matrix
+from tvlqg.design.stationary import closed_loop_eigenvalues, value_matrix
 from tvlqg.evaluate.mc_table import table_lines, table_row
 from tvlqg.evaluate.plots import plot_trajectories
 from tvlqg.evaluate.simulate import clamped_law, gains_law, simulate
@@ -58,11 +58,10 @@ def result_arrays(problem, gains) -> dict[str, np.ndarray]:
     the closed-loop eigenvalues E (as control.dlqr)."""
     out = {"Kx": gains.Kx, "Ku": gains.Ku, "k_off": gains.k_off,
            "omega_min_eig": gains.omega_min_eig,
-           "K": np.stack([gains.augmented(k) for k in range(gains.steps)])}
+           "K": gains.augmented_all()}
     if problem.infinite:
-        F, _ = closed_loop(problem, gains)
         out.update(J_avg=np.float64(average_cost(problem, gains)),
-                   S=value_matrix(problem, gains), E=np.linalg.eigvals(F))
+                   S=value_matrix(problem, gains), E=closed_loop_eigenvalues(problem, gains))
     else:
         out["J_opt"] = np.float64(gains.J_opt)
     return out

@@ -59,7 +59,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--emit-c", metavar="DIR",
                    help="also write the C99 estimator-controller of the schedule (schedule "
                         "bits and gain tables as const data, the tvlqg_sched runtime, or "
-                        "tvlqg_lqg for a plant with input delays) into DIR, in double (tvlqg generate SPEC --scalar float writes the float build)")
+                        "tvlqg_lqg for a plant with input delays) into DIR, in double "
+                        "(tvlqg generate SPEC --scalar float writes the float build)")
     p.add_argument("--force", action="store_true",
                    help="let --emit-c replace an earlier output of tvlqg (a folder with its "
                         "tvlqg-output.txt)")

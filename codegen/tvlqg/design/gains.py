@@ -43,6 +43,10 @@ class Gains:
         m, d = self.Kx.shape[1], self.Ku.shape[1]
         return np.concatenate([self.Kx[k], self.Ku[k].transpose(1, 0, 2).reshape(m, d * m)], axis=1)
 
+    def augmented_all(self) -> np.ndarray:
+        """Every step's :meth:`augmented` law, (T, m, n + d m)."""
+        return np.stack([self.augmented(k) for k in range(self.steps)])
+
     def control(self, k: int, x: np.ndarray, u_hist: np.ndarray) -> np.ndarray:
         """u_k for state x (..., n) and past inputs u_hist (..., d, m) ordered u_{k-d}..u_{k-1}."""
         u = np.einsum("ij,...j->...i", self.Kx[k], x) + self.k_off[k]

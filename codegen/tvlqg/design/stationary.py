@@ -88,6 +88,11 @@ def closed_loop(p: Problem, g: Gains) -> tuple[np.ndarray, np.ndarray]:
     return A - B @ K, Ab - Bb @ K
 
 
+def closed_loop_eigenvalues(p: Problem, g: Gains) -> np.ndarray:
+    """Eigenvalues of F = A - B K of the stationary law ``g`` on z (``control.dlqr``'s E)."""
+    return np.linalg.eigvals(closed_loop(p, g)[0])
+
+
 def value_matrix(p: Problem, g: Gains) -> np.ndarray:
     """S on z = [x; u_{k-d..k-1}] of the stationary law ``g``: the fixed point of
 
@@ -318,7 +323,6 @@ def _riccati_law(p: Problem) -> Gains | None:
         if not (step > 4 * np.finfo(float).eps and step < change):
             break
         change = step
-    G, H, K = law(S)
     residual = Qz + A.T @ S @ A - H.T @ K - S
     if noisy:
         residual += phi2 * (Ab.T @ S @ Ab)
