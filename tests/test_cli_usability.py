@@ -467,5 +467,5 @@ def test_verify_report_names_status_codes(capsys):
 def test_schedule_report_names_status_codes(specs, capsys):
     code, out, _ = run_main(["verify", specs[SCHEDULE], "-q"], capsys)
     assert code == 0
-    line = next(line for line in out.splitlines() if "(statuses " in line)
+    line = next(line for line in out.splitlines() if line.startswith("statuses "))
     assert "PAST_HORIZON: " in line and not re.search(r"[(,] ?[0-9]+: ", line)

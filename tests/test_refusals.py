@@ -416,14 +416,14 @@ def test_actuator_limits_the_float_build_cannot_hold(tmp_path, capsys, table, u_
     assert code == 0, err
 
 
-def test_actuator_is_refused_where_the_runtime_does_not_clamp(tmp_path, capsys):
-    """The output-feedback runtimes (tvlqg_est with tvlqg_ctrl) do not clamp yet: such a spec
-    with [actuator] is refused rather than generated without its limits (the sensors case's
-    tvlqg_lqg clamps: tests/test_lqg_actuator.py)."""
-    spec = _actuator_spec(tmp_path, "u_min = -1.0", base="output_feedback")
+def test_an_output_feedback_spec_keeps_its_actuator_limits_in_c(tmp_path, capsys):
+    """Every spec with sensors has its C in tvlqg_lqg, which clamps: an output-feedback spec with
+    [actuator] is generated with its limits (once refused: tvlqg_est did not clamp)."""
+    spec = _actuator_spec(tmp_path, "u_min = -3.0", base="output_feedback")
     code, out, err = run_main(["generate", spec, "-o", tmp_path / "out"], capsys)
-    assert_refused(code, out, err, "actuator")
-    assert "applies to state-feedback specs and to specs of the sensors case only for now" in err
+    assert code == 0, err
+    data = (tmp_path / "out" / "output_feedback_data.c").read_text()
+    assert "output_feedback_tab_u_min" in data and "-3.0" in data
 
 
 @pytest.mark.parametrize("load", [tvlqg.load_spec, tvlqg.load_problem], ids=["load_spec", "load_problem"])

@@ -15,6 +15,7 @@ from tvlqg.common.outputs import write_text_atomic
 from tvlqg.common.strict_json import json_text
 from tvlqg.tables.controller import DEFAULT_STEP
 
+LAWS = ("ce", "theorem3")  # --law: certainty equivalence (eq. 27) or seed 000's Theorem 3
 WINDOW = 400  # default --steps: the window an infinite-horizon spec is simulated over
 
 

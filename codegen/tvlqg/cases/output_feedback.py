@@ -1,18 +1,23 @@
 """Output feedback (seed 000, section 3): the law sees noisy measurements through an estimator.
 The :class:`tvlqg.cases.base.Case` of a spec with one control-first ``[[sensors]]`` entry and no
-``[schedule]`` (its Sensor: :func:`tvlqg.spec.sensors_table.output_feedback_sensor`)."""
+``[schedule]`` (its Sensor: :func:`tvlqg.spec.sensors_table.output_feedback_sensor`). Its C is
+that of every spec with sensors (the sensors case, tvlqg_lqg), ``--law theorem3`` included."""
 
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from tvlqg.c.output_feedback import OFGenerated, generate_output_feedback
-from tvlqg.cases.base import Options, write_json
+from tvlqg.cases.base import LAWS, Options, write_json
+from tvlqg.cases.sensors import (GeneratedSensing, SensingDesign, Sensors, design_sensing,
+                                 with_gains)
 from tvlqg.cases.state_feedback import result_document, summary_lines
 from tvlqg.common import limits
+from tvlqg.common.errors import SpecError
+from tvlqg.design.theorem3 import theorem3
 from tvlqg.evaluate.mc_table import table_row
 from tvlqg.evaluate.mc_table import table_lines as mc_table_lines
 from tvlqg.evaluate.output_feedback import comparison_rows, design_output_feedback, paired_cell
@@ -20,14 +25,11 @@ from tvlqg.evaluate.plots_output_feedback import plot_estimate
 from tvlqg.evaluate.simulate_output_feedback import CHUNK, simulate_output_feedback
 from tvlqg.spec.case import OUTPUT_FEEDBACK
 from tvlqg.spec.document import SpecDocument, load_spec_document
-from tvlqg.targets.output_feedback_sizes import print_target_sizes
-from tvlqg.verify.controller import check_replay
-from tvlqg.verify.output_feedback import OFVerifyReport, verify_output_feedback_spec
+from tvlqg.verify.lqg import LqgReport
 
 PLOT_RUNS = 2000
-# --estimator (None: the default) -> the estimator runtime's mode (tvlqg_est)
-EST_MODE = {None: "runtime", "runtime": "runtime", "precomputed": "precomputed"}
-LAWS = 4  # rows of the comparison table (tvlqg.evaluate.output_feedback.comparison_rows)
+SENSORS_CASE = Sensors()  # generate and verify: the C of every spec with sensors
+TABLE_LAWS = 4  # rows of the comparison table (tvlqg.evaluate.output_feedback.comparison_rows)
 
 
 def synth_lines(des) -> list[str]:
@@ -89,9 +91,9 @@ def check_runs(problem, sensor, runs: int, plot: bool) -> None:
     """Refuse a Monte Carlo run of the output-feedback laws that needs more memory than the
     limit, naming --runs."""
     n, m, d, T, q = problem.n, problem.m, problem.d, problem.steps, sensor.q
-    limits.check("--runs", f"{runs} runs of {T} steps with {LAWS} laws (n = {n}, m = {m}, "
+    limits.check("--runs", f"{runs} runs of {T} steps with {TABLE_LAWS} laws (n = {n}, m = {m}, "
                            f"d = {d}, q = {q}) need",
-                 limits.output_feedback_simulation_work(n, m, d, q, T, runs, CHUNK, LAWS,
+                 limits.output_feedback_simulation_work(n, m, d, q, T, runs, CHUNK, TABLE_LAWS,
                                                         PLOT_RUNS if plot else 0))
 
 
@@ -113,6 +115,17 @@ def _simulate(opts, spec) -> int:
     return 0
 
 
+def _law_design(doc: SpecDocument, opts: Options) -> SensingDesign | None:
+    """The design the C runs for ``--law``: None (the sensors case's, certainty equivalence)
+    or Theorem 3's law (seed 000 section 3) on the same estimate."""
+    if opts.law == "ce":
+        return None
+    if opts.law not in LAWS:
+        raise SpecError("--law", f"expected one of {', '.join(LAWS)}, got {opts.law!r}")
+    return with_gains(design_sensing(doc.sensing, progress=sys.stderr),
+                      theorem3(doc.problem, doc.sensor).gains)
+
+
 class OutputFeedback:
     name = OUTPUT_FEEDBACK
     commands = ("synth", "simulate", "generate", "verify")
@@ -124,30 +137,21 @@ class OutputFeedback:
         return _synth(opts, doc)
 
     def simulate(self, doc: SpecDocument, opts: Options) -> int:
+        """The four laws of seed 000 section 3; with ``[actuator]`` limits the sensors case's
+        table, whose clamped row is the law the C runs."""
+        if doc.actuator is not None and doc.actuator.bounded:
+            return SENSORS_CASE.simulate(doc, opts)
         return _simulate(opts, doc)
 
-    def generate(self, doc: SpecDocument, out_dir, opts: Options) -> OFGenerated:
-        return generate_output_feedback(doc, out_dir, scalar=opts.scalar,
-                                        past_horizon=opts.past_horizon, prefix=opts.prefix,
-                                        force=opts.force, estimator=EST_MODE[opts.estimator],
-                                        law=opts.law)
+    def generate(self, doc: SpecDocument, out_dir, opts: Options) -> GeneratedSensing:
+        """The C of every spec with sensors (:class:`tvlqg.cases.sensors.Sensors`: tvlqg_lqg)."""
+        return SENSORS_CASE.generate(doc, out_dir, replace(opts, law="ce"), _law_design(doc, opts))
 
-    def generated_lines(self, gen: OFGenerated, args):
-        t, p = gen.tables, gen.source.prefix
-        yield (f"wrote {len(gen.files)} files to {args.output}: controller {p} "
-               f"(n={t.n}, m={t.m}, d={t.d}, steps={t.steps}, {t.scalar}, past horizon "
-               f"{t.past_horizon})")
-        yield from gen.memory.lines(p)
-        print_target_sizes(args, gen)  # estimator and controller on --target
+    def generated_lines(self, gen: GeneratedSensing, args):
+        yield from SENSORS_CASE.generated_lines(gen, args)
 
-    def verify(self, doc: SpecDocument, opts: Options) -> OFVerifyReport:
-        check_replay(doc.problem, opts.steps, opts.paths, doc.sensor.q)
-        return verify_output_feedback_spec(doc, scalar=opts.scalar, cc=opts.cc, steps=opts.steps,
-                                           paths=opts.paths, seed=opts.seed,
-                                           past_horizon=opts.past_horizon, prefix=opts.prefix,
-                                           runner=opts.runner, estimator=EST_MODE[opts.estimator],
-                                           law=opts.law)
+    def verify(self, doc: SpecDocument, opts: Options) -> LqgReport:
+        return SENSORS_CASE.verify(doc, replace(opts, law="ce"), _law_design(doc, opts))
 
-    def verified_lines(self, report: OFVerifyReport):
-        yield from report.generated.memory.lines(report.prefix)
-        yield from report.lines()
+    def verified_lines(self, report: LqgReport):
+        yield from SENSORS_CASE.verified_lines(report)

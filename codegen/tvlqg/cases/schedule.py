@@ -8,15 +8,17 @@ import sys
 from pathlib import Path
 
 from tvlqg.cases.base import Options
-from tvlqg.cases.schedule_command import C_MODE, schedule_command
-from tvlqg.cases.schedule_code import (GeneratedSchedule, ScheduleVerifyReport, generate_schedule,
-                                       verify_schedule)
+from tvlqg.cases.schedule_command import schedule_command
+from tvlqg.cases.sensors import GeneratedSensing, Sensors
 from tvlqg.common.errors import SpecError
 from tvlqg.evaluate.mc_table import table_lines
 from tvlqg.evaluate.schedule import simulate_rows
 from tvlqg.schedule.spec import ScheduleDocument, document_from_dict
 from tvlqg.spec.case import SCHEDULE
 from tvlqg.spec.document import read_document
+from tvlqg.verify.lqg import LqgReport
+
+SENSORS_CASE = Sensors()  # generate and verify: the C of every spec with sensors
 
 
 class Schedule:
@@ -32,6 +34,9 @@ class Schedule:
     def simulate(self, doc: ScheduleDocument, opts: Options) -> int:
         """The closed loop under the optimal schedule and the baselines' schedules (seed 001,
         section IV), in the table of tvlqg.evaluate.mc_table."""
+        sensing = SENSORS_CASE.load(doc.path)
+        if sensing.actuator is not None and sensing.actuator.bounded:
+            return SENSORS_CASE.simulate(sensing, opts)  # its clamped row: the law the C runs
         rows = simulate_rows(doc, opts.runs, opts.seed, progress=sys.stderr)
         print(f"{doc.problem.name}: {opts.runs} runs, seed {opts.seed} (schedule i uses seed "
               f"{opts.seed} + i)")
@@ -42,19 +47,16 @@ class Schedule:
     def schedule(self, doc: ScheduleDocument, opts: Options) -> int:
         return schedule_command(doc, opts)
 
-    def generate(self, doc: ScheduleDocument, out_dir, opts: Options) -> GeneratedSchedule:
-        return generate_schedule(doc, out_dir, c_mode=C_MODE[opts.estimator], prefix=opts.prefix,
-                                 force=opts.force, scalar=opts.scalar,
-                                 past_horizon=opts.past_horizon)
+    def generate(self, doc: ScheduleDocument, out_dir, opts: Options) -> GeneratedSensing:
+        """The C of every spec with sensors (tvlqg_lqg), with the schedule the sensors case
+        finds (the same optimum as seed 001's search: docs/scheduling.md)."""
+        return SENSORS_CASE.generate(SENSORS_CASE.load(doc.path), out_dir, opts)
 
-    def generated_lines(self, gen: GeneratedSchedule, args):
-        yield from gen.lines()
+    def generated_lines(self, gen: GeneratedSensing, args):
+        yield from SENSORS_CASE.generated_lines(gen, args)
 
-    def verify(self, doc: ScheduleDocument, opts: Options) -> ScheduleVerifyReport:
-        return verify_schedule(doc, c_mode=C_MODE[opts.estimator], cc=opts.cc, seed=opts.seed,
-                               prefix=opts.prefix, scalar=opts.scalar,
-                               past_horizon=opts.past_horizon, runner=opts.runner,
-                               steps=opts.steps)
+    def verify(self, doc: ScheduleDocument, opts: Options) -> LqgReport:
+        return SENSORS_CASE.verify(SENSORS_CASE.load(doc.path), opts)
 
-    def verified_lines(self, report: ScheduleVerifyReport):
-        yield from report.lines()
+    def verified_lines(self, report: LqgReport):
+        yield from SENSORS_CASE.verified_lines(report)

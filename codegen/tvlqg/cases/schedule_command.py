@@ -1,6 +1,6 @@
 """``tvlqg schedule`` of seed 001's case (a control-first, delay-free ``[schedule]`` spec): the
 optimal schedule by seed 001's search, its cost terms, the baselines, the search statistics, and
-optionally the tvlqg_sched C (``--emit-c``) and its bit-exact replay (``--verify-c``). Called by
+optionally its C (tvlqg_lqg, as every spec with sensors: ``--emit-c``) and its bit-exact replay (``--verify-c``). Called by
 :meth:`tvlqg.cases.schedule.Schedule.schedule`.
 """
 
@@ -11,19 +11,15 @@ import sys
 import numpy as np
 
 from tvlqg import __version__
-from tvlqg.c.schedule import render
 from tvlqg.cases.base import Options
-from tvlqg.common.outputs import write_text_atomic, write_tree_atomic
-from tvlqg.common.status_names import status_counts
+from tvlqg.cases.sensors import DEFAULT_ESTIMATOR, Sensors, design_with_schedule
+from tvlqg.common.outputs import write_text_atomic
 from tvlqg.common.strict_json import json_text
 from tvlqg.evaluate.plots_schedule import plot_schedules
 from tvlqg.schedule.solve import solve
 from tvlqg.schedule.spec import ScheduleDocument, check_max_nodes, check_max_states
-from tvlqg.tables.schedule import sched_tables
-from tvlqg.verify.schedule import replay
 
-# --estimator (None: the default) -> the schedule runtime's mode (tvlqg_sched)
-C_MODE = {None: "precomputed", "precomputed": "precomputed", "runtime": "runtime"}
+SENSORS_CASE = Sensors()  # --emit-c, --verify-c: the C of every spec with sensors
 
 
 def _search_options(opts, search: dict) -> dict:
@@ -45,23 +41,25 @@ def _schedule_text(problem, schedule) -> str:
     return (f"{default} except " + ", ".join(parts)) if parts else f"{default} at every step"
 
 
-def _c_output(opts, doc, schedule) -> int:
-    c_mode = C_MODE[opts.estimator]
-    word = opts.estimator or "precomputed"
-    tab = sched_tables(doc.problem, schedule, c_mode)
+def _c_output(opts, doc, sol) -> int:
+    """``--emit-c`` / ``--verify-c``: the C of every spec with sensors (tvlqg_lqg, the sensors
+    case) for the schedule just found, and its bit-exact replay."""
+    sensing = SENSORS_CASE.load(doc.path)
+    names = [s.name for s in sensing.sensing.sensors]
+    masks = [sum(1 << names.index(name) for name in sol.problem.modes[int(u)].sensors)
+             for u in sol.result.schedule]
+    des = design_with_schedule(sensing.sensing, masks, sol.result.lower_bound,
+                               "seed 001's search")
+    word = opts.estimator or DEFAULT_ESTIMATOR
     if opts.emit_c:
-        files = render(tab, doc.problem.name, doc.spec_hash, replay=False)
-        out = write_tree_atomic(files, opts.emit_c, force=opts.force, option="--emit-c",
-                                spec_hash=doc.spec_hash)
-        print(f"C ({word} estimator, double): {len(files)} files in {out}: "
-              f"{doc.problem.name}.h, {doc.problem.name}.c, {doc.problem.name}_data.c, "
-              "CMakeLists.txt, a Makefile fragment, main.c and runtime/")
+        gen = SENSORS_CASE.generate(sensing, opts.emit_c, opts, des)
+        print(f"C ({word} estimator, {gen.scalar}): {len(gen.files)} files in {opts.emit_c}: "
+              f"{gen.prefix}.h, {gen.prefix}.c, {gen.prefix}_data.c, CMakeLists.txt, a Makefile "
+              "fragment, main.c and runtime/")
     if opts.verify_c:
-        rep = replay(tab, doc.problem.name, opts.cc)
-        print(f"C replay ({opts.cc}, {word} estimator): {rep.steps} steps, "
-              f"{rep.mismatches} mismatching against the golden model; statuses "
-              + status_counts(rep.statuses) + "; steps with a scheduled reading missing (its gain "
-              f"columns skipped): {rep.degraded}")
+        rep = SENSORS_CASE.verify(sensing, opts, des)
+        for line in rep.lines():
+            print(line)
         if not rep.ok:
             return 1
     return 0
@@ -128,7 +126,7 @@ def schedule_command(doc: ScheduleDocument, opts: Options) -> int:
         write_text_atomic(opts.json, json_text(_json_result(doc, sol, search)), "--json")
     status = 0
     if opts.emit_c or opts.verify_c:
-        status = _c_output(opts, doc, res.schedule)
+        status = _c_output(opts, doc, sol)
     if opts.plot:
         even = next(b for b in sol.baselines if b.name == "evenly_spaced")
         plot_schedules(problem, [("optimal", res.schedule, res.cost),

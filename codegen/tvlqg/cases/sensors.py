@@ -59,6 +59,7 @@ from tvlqg.spec.document import SpecDocument, load_spec_document
 from tvlqg.spec.sensing import CONTROL_FIRST, MEASURE_FIRST, SensingProblem
 from tvlqg.tables.lqg import lqg_tables
 from tvlqg.targets.lqg_replay import replay_on_target
+from tvlqg.targets.lqg_sizes import print_target_sizes
 from tvlqg.verify.lqg import LqgReport, verify_lqg
 
 DEFAULT_ESTIMATOR = "precomputed"
@@ -365,12 +366,34 @@ def _design_noting_shortfall(sp: SensingProblem) -> SensingDesign:
     return des
 
 
+def design_with_schedule(sp: SensingProblem, schedule, J_lower: float, search: str) -> SensingDesign:
+    """The design of ``sp`` under a given schedule (N+1 masks, bit j: sensor j), e.g. seed
+    001's search's: the law of eq. 27, the schedule's estimator and its exact E[J]."""
+    gains = synthesize(sp.plant)
+    schedule = np.asarray(schedule, dtype=np.int64)
+    filt = estimator_for(sp, schedule, gains)
+    J = exact_cost(sp, schedule, gains, filt)
+    J_full = float(gains.J_opt + np.trace(coupled_riccati(sp.plant).P[0] @ sp.x0_cov))
+    return SensingDesign(sp, gains, schedule, filt, J, float(J_lower), J_full, search, {})
+
+
+def with_gains(des: SensingDesign, gains: Gains) -> SensingDesign:
+    """``des`` with another law on its estimate (e.g. seed 000's Theorem 3): the estimator
+    gains and the exact E[J] follow the law."""
+    filt = estimator_for(des.sp, des.schedule, gains)
+    return replace(des, gains=gains, filter=filt, J=exact_cost(des.sp, des.schedule, gains, filt))
+
+
 class Sensors:
+    """Every spec with ``[[sensors]]`` has its C here (tvlqg_lqg): the output-feedback and
+    schedule cases hand their generate and verify to this case, so both doors (CLI and API)
+    write the same files."""
+
     name = SENSORS
     commands = ("synth", "simulate", "generate", "verify", "schedule")
 
     def load(self, path: Path) -> SpecDocument:
-        return load_spec_document(path, allow_sensor=True)
+        return load_spec_document(path, allow_sensor=True, allow_schedule=True)
 
     def synth(self, doc: SpecDocument, opts: Options) -> int:
         des = design_sensing(doc.sensing, progress=sys.stderr)
@@ -450,7 +473,7 @@ class Sensors:
             print(line)
         return 0
 
-    def _build(self, doc: SpecDocument, opts: Options):
+    def _build(self, doc: SpecDocument, opts: Options, des: SensingDesign | None = None):
         options = codegen_options(doc, opts)
         scalar = options.get("scalar") or DEFAULT_SCALAR
         past = options.get("past_horizon") or "error"
@@ -459,11 +482,18 @@ class Sensors:
                                               f"{' or '.join(PAST_HORIZON)}, got {past!r}")
         mode = opts.estimator or DEFAULT_ESTIMATOR
         prefix = opts.prefix or doc.sensing.plant.name
-        des = _design_noting_shortfall(doc.sensing)
+        if des is None:
+            if opts.law != "ce":  # the output-feedback case hands its Theorem 3 design in
+                raise SpecError("--law", "applies to output-feedback specs (one control-first "
+                                         "sensor, no [schedule])")
+            des = _design_noting_shortfall(doc.sensing)
         return des, scalar, past, mode, prefix
 
-    def generate(self, doc: SpecDocument, out_dir, opts: Options) -> GeneratedSensing:
-        des, scalar, past, mode, prefix = self._build(doc, opts)
+    def generate(self, doc: SpecDocument, out_dir, opts: Options,
+                 des: SensingDesign | None = None) -> GeneratedSensing:
+        """The C (tvlqg_lqg) of the spec's design, or of ``des`` (a schedule found elsewhere,
+        :func:`design_with_schedule`; another law, :func:`with_gains`)."""
+        des, scalar, past, mode, prefix = self._build(doc, opts, des)
         files = generate_lqg(des.sp, des.gains, des.schedule, des.filter, scalar=scalar,
                              mode=mode, prefix=prefix, spec_hash=doc.spec_hash,
                              past_horizon=past, actuator=doc.actuator)
@@ -475,9 +505,11 @@ class Sensors:
 
     def generated_lines(self, gen: GeneratedSensing, args):
         yield from gen.lines(args.output)
+        print_target_sizes(args, gen)  # the runtime and tables on --target
 
-    def verify(self, doc: SpecDocument, opts: Options) -> LqgReport:
-        des, scalar, past, mode, prefix = self._build(doc, opts)
+    def verify(self, doc: SpecDocument, opts: Options,
+               des: SensingDesign | None = None) -> LqgReport:
+        des, scalar, past, mode, prefix = self._build(doc, opts, des)
         if opts.runner is not None:
             tab = lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar=scalar,
                              mode=mode, past_horizon=past, actuator=doc.actuator)

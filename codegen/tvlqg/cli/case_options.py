@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import argparse
 
-from tvlqg.c.output_feedback import LAWS
+from tvlqg.cases.base import LAWS
 
 ESTIMATORS = ("precomputed", "runtime")
 OLD_WORDS = {"full": "runtime", "lean": "precomputed", "exact": "runtime"}

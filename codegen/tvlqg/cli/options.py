@@ -35,16 +35,13 @@ APPLIES = {
     "synth": ((STATE, SENSOR, SENSORS), {"--npz": (STATE,), "--csv": (STATE,)}),
     "simulate": (ALL, {"--plot": (STATE, SENSOR), "--steps": (STATE,)}),
     "generate": (ALL, {
-        "--past-horizon": (STATE, SENSOR, SENSORS),
         "--step": (STATE,),
-        "--target": (STATE, SENSOR),
         "--estimator": (SENSOR, SCHEDULE, SENSORS),
         "--law": (SENSOR,),
     }),
     "verify": (ALL, {
-        "--steps": (STATE, SENSOR),
-        "--paths": (STATE, SENSOR),
-        "--past-horizon": (STATE, SENSOR, SENSORS),
+        "--steps": (STATE,),
+        "--paths": (STATE,),
         "--step": (STATE,),
         "--estimator": (SENSOR, SCHEDULE, SENSORS),
         "--law": (SENSOR,),

@@ -11,9 +11,8 @@ value as the input applied (docs/c_runtime.md, "Contract"). The limits do not ch
 synthesis (the law is the unconstrained optimum); ``tvlqg simulate`` reports what they cost.
 
 The table is parsed here, apart from the problem (:class:`tvlqg.spec.problem.Problem` holds
-no actuator), so that every spec kind can read it the same way: today the state-feedback
-case and the sensors case (tvlqg_lqg); the output-feedback runtimes (tvlqg_est with tvlqg_ctrl)
-refuse the table until they clamp (:func:`refuse_unsupported`).
+no actuator), so that every spec kind reads it the same way: state feedback clamps in tvlqg_ctrl,
+every spec with sensors in tvlqg_lqg.
 """
 
 from __future__ import annotations
@@ -122,14 +121,6 @@ def check_initial_inputs(u_past: np.ndarray, lo: np.ndarray, hi: np.ndarray, not
                                           f"outside the actuator limits [{float(lo[i])!r}, "
                                           f"{float(hi[i])!r}]{note}; the runtime's init would "
                                           "refuse it")
-
-
-def refuse_unsupported(doc: Mapping[str, Any], case: str, supported: tuple[str, ...]) -> None:
-    """A spec of a case whose runtime does not clamp yet must not carry limits it would ignore."""
-    if TABLE in doc and case not in supported:
-        raise SpecError(TABLE, f"applies to state-feedback specs and to specs of the sensors "
-                               f"case only for now (this spec's case is {case}, whose runtime "
-                               "does not clamp its inputs yet); remove the table")
 
 
 API_REFUSAL = ("the Python API's Problem and Design do not carry the [actuator] limits yet (a "

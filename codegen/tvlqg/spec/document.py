@@ -31,8 +31,8 @@ from tvlqg.spec.continuous_table import dimension_sources, expand_continuous
 from tvlqg.spec.hashing import content_hash, repeated_along, zero_blocks
 from tvlqg.spec.actuator import TABLE as ACTUATOR_TABLE
 from tvlqg.spec.actuator import (Actuator, actuator_from_document, check_initial_inputs,
-                                 refuse_in_api, refuse_unsupported)
-from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, SENSORS, STATE_FEEDBACK, case_name
+                                 refuse_in_api)
+from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, case_name
 from tvlqg.spec.problem import Problem, single_input_delay, synthesis_method_for
 from tvlqg.spec.renamed import refuse_old_keys, refuse_old_keywords
 from tvlqg.spec.sensing import SensingProblem
@@ -121,12 +121,14 @@ def load_spec(path: str | Path) -> Problem:
     return doc.problem
 
 
-def load_spec_document(path: str | Path, allow_sensor: bool = False) -> SpecDocument:
+def load_spec_document(path: str | Path, allow_sensor: bool = False,
+                       allow_schedule: bool = False) -> SpecDocument:
     """Read and validate a problem spec, including its ``[codegen]`` options and hash.
 
     ``[[sensors]]`` (:mod:`tvlqg.spec.sensors_table`) are refused unless the caller handles them
     (``allow_sensor``), so a state-feedback tool never silently drops them; a schedule spec is
-    refused naming `tvlqg schedule`. ``sensor`` is set for the output-feedback case only.
+    refused naming `tvlqg schedule` unless ``allow_schedule`` (the sensors case's C of any spec
+    with sensors). ``sensor`` is set for the output-feedback case only.
     """
     path = as_spec_path(path)
     doc = read_document(path)
@@ -136,15 +138,15 @@ def load_spec_document(path: str | Path, allow_sensor: bool = False) -> SpecDocu
                                    "(`tvlqg synth`, `simulate`, `generate` and `verify` take them)")
     problem = problem_from_document(doc, base_dir=path.parent)
     sensing = sensing_from_document(doc, problem, base_dir=path.parent)
-    reject_other_spec_kinds(doc)
+    if not allow_schedule:
+        reject_other_spec_kinds(doc)
     sensor = output_feedback_sensor(sensing) if case_name(doc) == OUTPUT_FEEDBACK else None
     codegen = codegen_options(doc.get("codegen"))
     actuator = actuator_from_document(doc, problem.m)
     check_initial_inputs(problem.u_past, actuator.u_min, actuator.u_max)
     description = doc.get("description")  # a string: checked by problem_from_document
-    hashed = sensor if sensor is not None else sensing
     return SpecDocument(problem=problem, codegen=codegen,
-                        spec_hash=spec_hash(problem, codegen, hashed, actuator), path=path,
+                        spec_hash=spec_hash(problem, codegen, sensing, actuator), path=path,
                         description=description, sensor=sensor, sensing=sensing,
                         actuator=actuator)
 
@@ -366,7 +368,6 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     is raised as SpecError(field path, reason).
     """
     refuse_old_forms(doc)
-    refuse_unsupported(doc, case_name(doc), (STATE_FEEDBACK, SENSORS))  # limits a runtime would ignore
     sources = dimension_sources(doc)  # n, m, d of a continuous plant: from its own keys
     doc = expand_continuous(doc)
     sf.check_keys(doc, "", TOP_KEYS, required=("name", "horizon"))

@@ -67,3 +67,11 @@ def lqg_target_sizes(folder: Path | str, prefix: str, scalar: str,
                               tables=fp["data"].rodata + fp["data"].data - desc,
                               descriptor=desc, runtime_code=code("lqg") + code("ldl"),
                               api_code=code("api") + fp["data"].text, instance=fp["probe"].bss)
+
+
+def print_target_sizes(args, gen) -> None:
+    """``tvlqg generate --target`` of a spec with sensors (nothing without --target)."""
+    name = getattr(args, "target", None)
+    if name:
+        for line in lqg_target_sizes(args.output, gen.prefix, gen.scalar, name).lines(gen.prefix):
+            print(line)
