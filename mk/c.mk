@@ -10,7 +10,7 @@ RUNTIME_DIR := runtime_c
 RUNTIME_SRCS := $(RUNTIME_DIR)/tvlqg_ctrl_f32.c $(RUNTIME_DIR)/tvlqg_ctrl_f64.c $(RUNTIME_DIR)/tvlqg_status.c
 RUNTIME_DEPS := $(RUNTIME_SRCS) $(RUNTIME_DIR)/tvlqg_ctrl.h $(RUNTIME_DIR)/tvlqg_ctrl_impl.inc \
                 $(RUNTIME_DIR)/tvlqg_status.h
-# every runtime of the family (controller, estimator, LDL' kernel, schedule, status names)
+# every runtime of the family (state-feedback controller, sensors runtime, LDL' kernel, status names)
 RUNTIME_ALL_SRCS := $(sort $(wildcard $(RUNTIME_DIR)/*.c))
 RUNTIME_ALL_DEPS := $(RUNTIME_ALL_SRCS) $(wildcard $(RUNTIME_DIR)/*.h $(RUNTIME_DIR)/*.inc)
 

@@ -9,7 +9,7 @@ FUZZ_CC ?= clang
 FUZZ_CFLAGS := -std=c99 -g -O1 -ffp-contract=off -Wall -Wextra -Wpedantic -Wconversion \
                -Wdouble-promotion -Wshadow -Werror \
                -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
-FUZZ_CTRLS := fuzz_stationary fuzz_nodelay fuzz_of
+FUZZ_CTRLS := fuzz_stationary fuzz_nodelay
 FUZZ_SMOKE_RUNS ?= 20000
 # The contract target (tests/fuzz/fuzz_contract.c): the default specialised step and the sensors
 # runtime (float precomputed, double runtime estimator), generated from tests/fuzz/contract/.
@@ -35,18 +35,12 @@ static-check:
 fuzz-build:
 	@mkdir -p $(FUZZ_DIR)/gen
 	@for c in $(FUZZ_CTRLS); do \
-	  case $$c in fuzz_of) step= ;; *) step="--step generic" ;; esac; \
-	  $(PY) -m tvlqg generate tests/fuzz/specs/$$c.toml -o $(FUZZ_DIR)/gen/$$c --force $$step \
+	  $(PY) -m tvlqg generate tests/fuzz/specs/$$c.toml -o $(FUZZ_DIR)/gen/$$c --force --step generic \
 	    > /dev/null || exit 1; done
-	@$(PY) -m tvlqg generate tests/fuzz/specs/fuzz_schedule.toml -o $(FUZZ_DIR)/gen/fuzz_schedule \
-	  --scalar float --estimator runtime --force --quiet > /dev/null
-	$(FUZZ_CC) $(FUZZ_CFLAGS) -Itests/fuzz $(foreach c,$(FUZZ_CTRLS) fuzz_schedule,-I$(FUZZ_DIR)/gen/$(c)) \
-	  -I$(FUZZ_DIR)/gen/fuzz_of/runtime -I$(FUZZ_DIR)/gen/fuzz_schedule/runtime tests/fuzz/fuzz_runtime.c \
-	  $(foreach c,$(FUZZ_CTRLS) fuzz_schedule,$(FUZZ_DIR)/gen/$(c)/$(c).c $(FUZZ_DIR)/gen/$(c)/$(c)_data.c) \
-	  $(FUZZ_DIR)/gen/fuzz_of/fuzz_of_of.c $(FUZZ_DIR)/gen/fuzz_of/fuzz_of_of_data.c \
-	  $(addprefix $(FUZZ_DIR)/gen/fuzz_of/runtime/,tvlqg_ctrl_f32.c tvlqg_ctrl_f64.c \
-	  tvlqg_status.c tvlqg_est_f32.c tvlqg_est_f64.c tvlqg_ldl_f32.c tvlqg_ldl_f64.c) \
-	  $(addprefix $(FUZZ_DIR)/gen/fuzz_schedule/runtime/,tvlqg_sched_f32.c tvlqg_sched_f64.c) \
+	$(FUZZ_CC) $(FUZZ_CFLAGS) -Itests/fuzz $(foreach c,$(FUZZ_CTRLS),-I$(FUZZ_DIR)/gen/$(c)) \
+	  -I$(FUZZ_DIR)/gen/fuzz_stationary/runtime tests/fuzz/fuzz_runtime.c \
+	  $(foreach c,$(FUZZ_CTRLS),$(FUZZ_DIR)/gen/$(c)/$(c).c $(FUZZ_DIR)/gen/$(c)/$(c)_data.c) \
+	  $(addprefix $(FUZZ_DIR)/gen/fuzz_stationary/runtime/,tvlqg_ctrl_f32.c tvlqg_ctrl_f64.c tvlqg_status.c) \
 	  -lm -o $(FUZZ_DIR)/fuzz_runtime
 	@$(PY) -m tvlqg generate tests/fuzz/contract/fuzz_spec.toml -o $(FUZZ_DIR)/gen/fuzz_spec \
 	  --force --quiet > /dev/null

@@ -1,4 +1,4 @@
-# Delays and costly sensors in one controller (issue 11): `make sensing-demo` solves the schedule of
+# Every spec with sensors has its C in one runtime (runtime_c/tvlqg_lqg*). `make sensing-demo` solves the schedule of
 # examples/wireless_process.toml (3 steps of actuation delay, a wired and a radio sensor), plots
 # it, writes its float C (runtime_c/tvlqg_lqg*) and replays it bit for bit on the host.
 .PHONY: sensing-demo
@@ -10,7 +10,26 @@ sensing-demo:
 	$(TVLQG) generate examples/wireless_process.toml -o $(BUILD)/wireless_process_c --scalar float --force
 	$(TVLQG) verify examples/wireless_process.toml --scalar float -q
 
-# Scheduled LQG runtime (runtime_c/tvlqg_lqg*, issue 11): cmocka tests with gcc, clang and
+# Output feedback (seed 000 section 3, examples/output_feedback.toml) in the same runtime: every
+# u_k, xhat_k (and P_k) bit-identical to the golden model, both scalars, compilers and laws; the
+# demo compiles its main.c with the strict flags and runs it.
+C_TEST_TARGETS += c-test-verify-of
+DEMO_TARGETS += demo-of
+.PHONY: c-test-verify-of demo-of
+c-test-verify-of:
+	@mkdir -p $(BUILD)/of
+	for cc in gcc clang; do for scalar in float double; do for law in ce theorem3; do \
+	    $(TVLQG) verify examples/output_feedback.toml --scalar $$scalar --cc $$cc --law $$law > $(BUILD)/of/verify.log 2>&1; rc=$$?; \
+	    grep -E "^(verify|bit mismatches|RESULT)" $(BUILD)/of/verify.log; \
+	    if [ $$rc -ne 0 ]; then cat $(BUILD)/of/verify.log; exit 1; fi; \
+	done; done; done
+
+demo-of:
+	@mkdir -p $(BUILD)/of
+	$(TVLQG) generate examples/output_feedback.toml -o $(BUILD)/of/of_f32 --scalar float --force
+	cd $(BUILD)/of/of_f32 && gcc $(C_STRICT) -I. -Iruntime main.c output_feedback.c output_feedback_data.c runtime/tvlqg_lqg_f32.c runtime/tvlqg_ldl_f32.c runtime/tvlqg_status.c -o of_demo && ./of_demo
+
+# The runtime (runtime_c/tvlqg_lqg*): cmocka tests with gcc, clang and
 # ASan+UBSan, the runtime compiled with the strict warning set, cppcheck (docs/c_runtime_lqg.md)
 LQG_C_SRCS := runtime_c/tvlqg_lqg_f32.c runtime_c/tvlqg_lqg_f64.c runtime_c/tvlqg_ldl_f32.c runtime_c/tvlqg_ldl_f64.c
 LQG_C_STRICT := -std=c99 -O2 -ffp-contract=off -Wall -Wextra -Wpedantic -Wconversion -Wdouble-promotion -Wshadow -Werror

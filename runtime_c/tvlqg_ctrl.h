@@ -82,11 +82,7 @@ typedef enum {
 /** The input a failed step outputs and records (the spec's [actuator] on_error). */
 typedef enum {
     TVLQG_ON_ERROR_ZERO = 0,     /**< zero, clamped to the limits */
-    TVLQG_ON_ERROR_HOLD = 1,     /**< the last applied input (u_{k-1}), clamped to the limits */
-    TVLQG_ON_ERROR_UNCHANGED = 2 /**< API 2's transaction, only for a controller bound to the
-                                      estimator runtime (tvlqg_est.h), which commits or undoes the
-                                      control step itself: an error step outputs zero and changes
-                                      nothing (k does not advance) */
+    TVLQG_ON_ERROR_HOLD = 1      /**< the last applied input (u_{k-1}), clamped to the limits */
 } tvlqg_on_error;
 
 /** Rows of the caller-owned input history of a controller: d, or 1 when d = 0 and the fallback

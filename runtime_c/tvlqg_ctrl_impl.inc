@@ -143,7 +143,7 @@ static tvlqg_status TVLQG_FN(tvlqg_check_gains)(const TVLQG_GAINS *g)
     default:
         return TVLQG_ERR_CONFIG;
     }
-    if (g->on_error > (uint32_t)TVLQG_ON_ERROR_UNCHANGED) {
+    if (g->on_error > (uint32_t)TVLQG_ON_ERROR_HOLD) {
         return TVLQG_ERR_CONFIG;
     }
     for (i = 0U; i < g->m; ++i) {
@@ -303,12 +303,6 @@ tvlqg_status TVLQG_FN(tvlqg_ctrl_step)(TVLQG_CTRL *ctrl, const TVLQG_T *x, TVLQG
             u_out[i] = TVLQG_FN(tvlqg_ctrl_clamp)(g, i, u_out[i]);
         }
         TVLQG_FN(tvlqg_ctrl_push)(ctrl, u_out);
-    } else if (g->on_error == (uint32_t)TVLQG_ON_ERROR_UNCHANGED) {
-        if (u_out != NULL) { /* the estimator's transaction: zero out, change nothing */
-            for (i = 0U; i < m; ++i) {
-                u_out[i] = TVLQG_FN(tvlqg_ctrl_clamp)(g, i, (TVLQG_T)0);
-            }
-        }
     } else {
         if (u_out != NULL) {
             for (i = 0U; i < m; ++i) {
@@ -368,7 +362,7 @@ tvlqg_status TVLQG_FN(tvlqg_ctrl_track)(TVLQG_CTRL *ctrl, const TVLQG_T *x, cons
     }
     if (status == TVLQG_OK) {
         TVLQG_FN(tvlqg_ctrl_push)(ctrl, u);
-    } else if (ctrl->gains->on_error != (uint32_t)TVLQG_ON_ERROR_UNCHANGED) {
+    } else {
         TVLQG_FN(tvlqg_ctrl_push)(ctrl, NULL); /* what reached the plant is unknown: the fallback */
     }
     return status;

@@ -1,7 +1,7 @@
 /**
  * @file tvlqg_ldl.h
  * @brief tvlqg runtime: the LDL' factorisation and solve of a small symmetric positive definite
- *        matrix, shared by the estimator (tvlqg_est.h) and the sensor schedule (tvlqg_sched.h).
+ *        matrix, used by the sensors runtime (tvlqg_lqg.h).
  *
  * No pivoting and no square root (so no libm): the innovation covariances it factors are
  * positive definite by construction (a noise covariance is added). Two scalar builds, `_f32` and

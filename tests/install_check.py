@@ -46,7 +46,7 @@ def main(build: str) -> int:
         return 1
     pkg = Path(where).parent
     for sub, name in (("data/templates", "controller.h.j2"), ("data/runtime_c", "tvlqg_ctrl.h"),
-                      ("data/runtime_c", "tvlqg_sched_impl.inc"), ("targets/firmware", "main.c")):
+                      ("data/runtime_c", "tvlqg_lqg_impl.inc"), ("targets/firmware", "main.c")):
         f = pkg / sub / name
         if not f.is_file() or f.is_symlink():
             print(f"install check: package data {f} missing or a symlink", file=sys.stderr)

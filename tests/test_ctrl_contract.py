@@ -564,16 +564,6 @@ def test_replay_with_limits_is_bit_exact_under_qemu(target, scalar, step):
 
 
 @pytest.mark.slow
-def test_output_feedback_controller_keeps_the_estimators_transaction(tmp_path):
-    """The controller an output-feedback estimator binds is generated with
-    TVLQG_ON_ERROR_UNCHANGED (the estimator runtime undoes or commits the step itself)."""
-    assert main(["generate", str(EXAMPLES / "output_feedback.toml"), "-o", str(tmp_path / "o"),
-                 "--quiet"]) == 0
-    [h] = [h.read_text() for h in (tmp_path / "o").glob("*.h") if not h.name.endswith("_of.h")]
-    assert "_ON_ERROR TVLQG_ON_ERROR_UNCHANGED" in h
-
-
-@pytest.mark.slow
 @pytest.mark.parametrize("on_error", ["hold", "zero"])
 @pytest.mark.parametrize("step", STEPS)
 @pytest.mark.parametrize("scalar", SCALARS)

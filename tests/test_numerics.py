@@ -31,7 +31,8 @@ from tvlqg.design import stationary
 from tvlqg.design.baselines import zero_input
 from tvlqg.design.moments import closed_loop_moments
 from tvlqg.common.errors import SynthesisError, TvlqgError
-from tvlqg.tables.estimator import build_est_tables
+from tvlqg.api import synthesize as synthesize_any
+from tvlqg.api.sensing import make_sensing
 from tvlqg.design.estimator import estimator_step
 from tvlqg.design.expected_cost import augmented_system, expected_cost
 from tvlqg.common.numerics import NonFiniteError, check_finite
@@ -139,7 +140,8 @@ CLI_CASES = [
      r"schedule: Qf\(t\) overflows at t = 3 "),
     ("schedule", SCHED_CONTROL_BIG, ["--json", "out.json", "--quiet"],
      r"schedule: Qc\(t\) overflows at t = 7 "),
-    ("generate", SCHED_BIG, ["-o", "out"], r"schedule: Qf\(t\) overflows at t = 3 "),
+    # generate searches with the sensors case (another order of schedules: another first step)
+    ("generate", SCHED_BIG, ["-o", "out"], r"schedule: Qf\(t\) overflows at t = \d+ "),
 ]
 
 
@@ -329,14 +331,15 @@ def test_float_initial_state_overflow_names_x0(tmp_path):
 
 
 def test_float_estimator_table_overflow_names_table_and_index():
-    p = scalar_problem(2.0, 3)
-    p = replace(p, A=p.A.copy())
-    p.A[2, 0, 0] = 1e39
-    s = make_sensor(p, C=[[1.0]], v_cov=[[1.0]])
-    with pytest.raises(TvlqgError, match=r"estimator table C\[2\]\[0\]\[0\] = 1e\+39 overflows "
-                                         r"float"):
-        build_est_tables(p, s, "float", "runtime")
-    build_est_tables(p, s, "double", "runtime")
+    """A table of the sensors runtime that does not fit float is refused naming it and its
+    index, in both estimator modes; the double build takes it."""
+    p = scalar_problem(0.5, 3)
+    sp = make_sensing(p, [dict(name="z", C=[[1e39]], v_cov=[[1.0]])])
+    design = synthesize_any(sp)
+    for mode in ("runtime", "precomputed"):
+        with pytest.raises(TvlqgError, match=r"table C\[0\]\[0\] = 1e\+39 overflows float"):
+            design.generate(scalar="float", estimator=mode)
+    assert design.generate(scalar="double", estimator="runtime").files
 
 
 # ---------------------------------------------------------------------------------------------

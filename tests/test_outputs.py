@@ -28,7 +28,6 @@ from pathlib import Path
 import pytest
 
 from codegen_helpers import problem_and_gains, tool
-from of_factory import random_case
 from test_schedule_spec import TINY
 from tvlqg.common import names as cnames
 from tvlqg.common import outputs
@@ -36,21 +35,16 @@ from tvlqg.common.datafiles import build_sources
 from tvlqg.cli import main
 from tvlqg.common.errors import SpecError, TvlqgError
 from tvlqg.c.controller import render_controller
-from tvlqg.c.output_feedback import render_driver as render_of_driver
-from tvlqg.c.output_feedback import render_output_feedback
 from tvlqg.verify.harness import STRICT_CFLAGS
-from tvlqg.c.schedule import render as render_schedule
-from tvlqg.tables.schedule import sched_tables
-from tvlqg.schedule.solve import solve
-from tvlqg.schedule.spec import document_from_dict, load_schedule_spec
+from tvlqg.schedule.spec import load_schedule_spec
 from tvlqg.spec.document import load_spec_document
 from tvlqg.targets import controller as target_controller
-from tvlqg.targets import lqg_replay, schedule_replay
+from tvlqg.targets import lqg_replay
 from tvlqg.c.lqg import render_lqg, runtime_build_sources
 from tvlqg.cases.sensors import design_sensing
 from tvlqg.spec.sensing import CONTROL_FIRST
 from tvlqg.tables.lqg import lqg_tables
-from tvlqg.targets.runner import write_estimator_adapter
+from tvlqg.targets.cost import write_lqg_cost_adapter
 from tvlqg.verify.controller import render_driver
 import cli_runner
 
@@ -246,7 +240,7 @@ def test_written_outputs_have_the_usual_permissions(work, umask):
 @pytest.mark.slow
 @pytest.mark.parametrize("args", [
     ["verify", "sf.toml", "--paths", "1", "--steps", "4"],
-    ["verify", "of.toml", "--paths", "1", "--steps", "4"],
+    ["verify", "of.toml"],
     ["verify", "sched.json"],
     ["schedule", "sched.json", "--quiet", "--verify-c"],
 ], ids=["verify-sf", "verify-of", "verify-sched", "schedule-verify-c"])
@@ -325,7 +319,7 @@ def _python_c_text(path: Path) -> tuple[str, list[str]]:
 
 C_WRITERS = [ROOT / "codegen" / "tvlqg" / rel for rel in (
     "targets/controller.py", "targets/runner.py", "targets/replay.py", "targets/cost.py",
-    "targets/fit.py", "targets/schedule_replay.py", "targets/output_feedback_sizes.py",
+    "targets/fit.py", "targets/lqg_replay.py", "targets/lqg_sizes.py",
     "verify/binding.py")]
 SYSTEM_HEADERS = "".join(f"#include <{h}>\n" for h in (
     "stdio.h", "stdlib.h", "string.h", "math.h", "stdint.h", "stddef.h"))
@@ -405,7 +399,7 @@ def test_reserved_lists_cover_every_name_next_to_generated_code(source_hits):
     prefix could generate must make that prefix refused (else the list went stale)."""
     missed = {q: hit for q, hit in source_hits.items() if cnames.clash(q) is None}
     assert not missed, f"cnames lets these prefixes through although they hit: {missed}"
-    assert {"read", "write", "replay", "tvlqg", "tvlqg_sched"} <= set(source_hits)
+    assert {"read", "write", "replay", "tvlqg", "tvlqg_lqg"} <= set(source_hits)
 
 
 @functools.lru_cache(maxsize=1)
@@ -420,12 +414,6 @@ def _lqg_tables():
     return out
 
 
-@functools.lru_cache(maxsize=1)
-def _schedule_solution():
-    doc = document_from_dict(copy.deepcopy(TINY), Path("tiny.json"))
-    return doc, solve(doc.problem, gap=0.0, dominance="convex", max_states=1000)
-
-
 def _rendered(prefix: str) -> dict[str, str]:
     """Every file any spec kind emits for ``prefix``, drivers and firmware adapters included."""
     files: dict[str, str] = {}
@@ -435,18 +423,6 @@ def _rendered(prefix: str) -> dict[str, str]:
             gen = render_controller(p, g, scalar=scalar, past_horizon=policy, prefix=prefix)
             files.update({k: v.decode() for k, v in gen.files.items()})
             files["replay_driver.c"] = render_driver(gen).decode()
-    pof, s = random_case(3)
-    for estimator in ("runtime", "precomputed"):
-        for law in ("ce", "theorem3"):
-            og = render_output_feedback(pof, s, scalar="double", past_horizon="hold",
-                                        estimator=estimator, law=law, prefix=prefix)
-            files.update({k + "@of": v.decode() for k, v in og.files.items()})
-            files["est_replay_driver.c"] = render_of_driver(og).decode()
-    doc, sol = _schedule_solution()
-    for mode in ("precomputed", "runtime"):
-        files.update({k: v for k, v in render_schedule(sched_tables(doc.problem, sol.schedule,
-                                                                    mode), prefix, "h" * 64,
-                                                       replay=True).items()})
     for tab in _lqg_tables():
         for replay in (False, True):
             files.update({k + "@lqg": v for k, v in render_lqg(tab, prefix, "h" * 64,
@@ -465,11 +441,8 @@ def test_generated_name_lists_are_complete(tmp_path):
     files = _rendered(prefix)
     ctrl = target_controller.ControllerFiles(folder=tmp_path, prefix=prefix, scalar="double",
                                              n=2, m=1)
-    doc, sol = _schedule_solution()
     adapters = [target_controller.write_replay_adapter(ctrl, tmp_path / "a"),
-                write_estimator_adapter(prefix, True, tmp_path / "b"),
-                schedule_replay.write_adapter(sched_tables(doc.problem, sol.schedule, "precomputed"),
-                                              prefix, tmp_path / "c"),
+                write_lqg_cost_adapter(prefix, tmp_path / "b"),
                 lqg_replay.write_adapter(_lqg_tables()[0], prefix, tmp_path / "d")]
     texts = list(files.values()) + [a.read_text() for a in adapters]
     sensors = {name for tab in _lqg_tables() for name in tab.sensor_names}
@@ -508,7 +481,7 @@ def _spec_with_name(tmp_path, kind, name):
     return path
 
 
-@pytest.mark.parametrize("kind", ["sf", "of", "sched", "sensing"])
+@pytest.mark.parametrize("kind", ["sf", "sensing"])
 def test_every_reserved_name_is_refused_as_a_spec_name(tmp_path, reserved, kind):
     for name in reserved:
         path = _spec_with_name(tmp_path, kind, name)
@@ -520,7 +493,7 @@ def test_every_reserved_name_is_refused_as_a_spec_name(tmp_path, reserved, kind)
         assert err.value.field == "name", (name, str(err.value))
 
 
-@pytest.mark.parametrize("kind", ["sf", "of", "sched", "sensing"])
+@pytest.mark.parametrize("kind", ["sf", "sensing"])
 @pytest.mark.parametrize("cmd", ["generate", "verify"])
 def test_every_reserved_name_is_refused_as_prefix(tmp_path, capsys, reserved, kind, cmd):
     spec = _spec_with_name(tmp_path, kind, "ok_name")
@@ -601,13 +574,11 @@ def _write(files: dict, root: Path) -> Path:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("kind", ["sf", "of", "sched", "sensing"])
+@pytest.mark.parametrize("kind", ["sf", "sensing"])
 def test_names_the_rule_lets_through_compile(tmp_path, kind):
     """For each spec kind, prefixes near the reserved ones build every program the generator
     emits (example main, replay driver) with the strict flags, gcc -Werror."""
     p, g = problem_and_gains(0, with_stationary=True)
-    pof, s = random_case(3)
-    doc, sol = _schedule_solution() if kind == "sched" else (None, None)
     builds = _Builds("gcc", tmp_path / "objects")
     for name in ALLOWED:
         assert cnames.check_prefix(name, "name") == name
@@ -620,27 +591,11 @@ def test_names_the_rule_lets_through_compile(tmp_path, kind):
                    *(f"runtime/{f}" for f in build_sources("controller", "f64"))]
             builds.build(root, ["main.c", *lib], "demo")
             builds.build(root, ["replay_driver.c", *lib], "replay")
-        elif kind == "of":
-            og = render_output_feedback(pof, s, scalar="float", past_horizon="hold",
-                                        estimator="runtime", law="ce", prefix=name)
-            _write({**og.files, "replay_driver.c": render_of_driver(og)}, root)
-            lib = [f"{name}.c", f"{name}_data.c", f"{name}_of.c", f"{name}_of_data.c",
-                   *(f"runtime/{f}" for f in build_sources("estimator", "f32"))]
-            builds.build(root, ["main.c", *lib], "demo")
-            builds.build(root, ["replay_driver.c", *lib], "replay")
-        elif kind == "sensing":
+        else:
             tab = _lqg_tables()[1]  # measure first, runtime mode
             files = render_lqg(tab, name, "h" * 64, replay=True)
             _write(files, root)
             lib = [f"{name}.c", f"{name}_data.c",
                    *(f"runtime/{f}" for f in runtime_build_sources(tab.suffix))]
-            builds.build(root, ["main.c", *lib], "demo")
-            builds.build(root, [f"{name}_replay.c", *lib], "replay")
-        else:
-            files = render_schedule(sched_tables(doc.problem, sol.schedule, "runtime"), name,
-                                    "h" * 64, replay=True)
-            _write(files, root)
-            lib = [f"{name}.c", f"{name}_data.c",
-                   *(f"runtime/{f}" for f in build_sources("schedule", "f64"))]
             builds.build(root, ["main.c", *lib], "demo")
             builds.build(root, [f"{name}_replay.c", *lib], "replay")

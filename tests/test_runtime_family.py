@@ -1,11 +1,11 @@
-"""The C runtime family as a whole (issue 10): every header, hand-written or generated, of every
-kind (controller, output feedback, schedule) and scalar is valid C++ with C linkage; no symbol of
+"""The C runtime family as a whole: every header, hand-written or generated, of every kind
+(state-feedback controller, generic and specialised step; the sensors runtime of every spec with
+sensors, both estimators) and scalar is valid C++ with C linkage; no symbol of
 the runtime or of generated code is named like a libc or libm function; the whole runtime needs
 no libm and defines no data; the golden models' status codes are those of tvlqg_status.h."""
 
 from __future__ import annotations
 
-import json
 import re
 import subprocess
 from pathlib import Path
@@ -13,30 +13,28 @@ from pathlib import Path
 import pytest
 
 from codegen_helpers import REPO, tool
-from test_schedule_generate_verify import TINY
 from tvlqg.verify.golden import controller as golden
 from tvlqg.cli import main
 from tvlqg.common.datafiles import build_sources
-from tvlqg.verify.golden import schedule as sched_golden
+from tvlqg.verify.golden import lqg as lqg_golden
 from tvlqg.common.status_names import parse_status_enum
 
 RUNTIME = REPO / "runtime_c"
 SCALARS = ("float", "double")
 SFX = {"float": "f32", "double": "f64"}
-KINDS = ("controller", "specialised", "estimator", "schedule")  # controller: --step generic
-PREFIX = {"controller": "ctl", "specialised": "spc", "estimator": "ofb", "schedule": "sch"}
+KINDS = ("controller", "specialised", "sensors", "sensors_runtime")  # controller: --step generic
+PREFIX = {"controller": "ctl", "specialised": "spc", "sensors": "ofb", "sensors_runtime": "sch"}
 
 
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory) -> dict[tuple[str, str], Path]:
     """One generated folder per (kind, scalar), written by `tvlqg generate`."""
     root = tmp_path_factory.mktemp("family")
-    tiny = root / "tiny.json"
-    tiny.write_text(json.dumps(TINY))
     specs = {"controller": (REPO / "examples" / "paper_example1.toml", ["--step", "generic"]),
              "specialised": (REPO / "examples" / "paper_example1.toml", []),
-             "estimator": (REPO / "examples" / "output_feedback.toml", []),
-             "schedule": (tiny, ["--estimator", "runtime"])}
+             "sensors": (REPO / "examples" / "output_feedback.toml", []),
+             "sensors_runtime": (REPO / "examples" / "wireless_process.toml",
+                                 ["--estimator", "runtime"])}
     out = {}
     for kind, (spec, extra) in specs.items():
         for scalar in SCALARS:
@@ -85,8 +83,8 @@ def libc_names() -> set[str]:
 
 def test_every_runtime_header_is_cxx():
     headers = sorted(RUNTIME.glob("*.h"))
-    assert {h.name for h in headers} >= {"tvlqg_status.h", "tvlqg_ctrl.h", "tvlqg_est.h",
-                                         "tvlqg_ldl.h", "tvlqg_sched.h"}
+    assert {h.name for h in headers} >= {"tvlqg_status.h", "tvlqg_ctrl.h", "tvlqg_lqg.h",
+                                         "tvlqg_ldl.h"}
     for h in headers:
         text = h.read_text()
         assert '#ifdef __cplusplus\nextern "C" {\n#endif' in text, h.name
@@ -133,28 +131,28 @@ int main() {
     return tvlqg_status_name(TVLQG_OK)[0] == 'o' ? 0 : 4;
 }
 """,
-    "estimator": """#include "ofb_of.h"
+    "sensors": """#include "ofb.h"
 #include "tvlqg_ldl.h"
 int main() {
-    static ofb_of o;
-    ofb_scalar z[OFB_Q] = {}, u[OFB_M], S[1] = {2}, y[1] = {1};
-    if (ofb_of_init(&o) != TVLQG_OK) return 1;
-    if (tvlqg_est_step_SFX(&o.est, z, u) != TVLQG_OK) return 2;
-    if (ofb_of_step(&o, nullptr, u) != TVLQG_OK) return 3;
+    static ofb_lqg s;
+    ofb_scalar y[OFB_ROWS] = {}, u[OFB_M], S[1] = {2}, v[1] = {1};
+    uint32_t info = 9U;
+    if (ofb_init(&s) != TVLQG_OK) return 1;
+    if (tvlqg_lqg_step_SFX(&s.core, y, 1U, u, &info) != TVLQG_OK) return 2;
+    if (ofb_step(&s, nullptr, 0U, u) != TVLQG_OK || ofb_step_index(&s) != 2U) return 3;
     if (tvlqg_ldl_factor_SFX(S, 1U) != TVLQG_OK) return 4;
-    tvlqg_ldl_solve_SFX(S, 1U, y);
-    return (y[0] == (ofb_scalar)0.5 && ofb_est_tables.q == OFB_Q) ? 0 : 5;
+    tvlqg_ldl_solve_SFX(S, 1U, v);
+    return (v[0] == (ofb_scalar)0.5 && ofb_tables.n == OFB_N) ? 0 : 5;
 }
 """,
-    "schedule": """#include "sch.h"
+    "sensors_runtime": """#include "sch.h"
 int main() {
-    static sch_sched s;
-    sch_scalar y[SCH_P] = {}, x[SCH_N], u[SCH_M];
-    uint32_t info = 9U;
-    if (sch_init(&s, u) != TVLQG_OK) return 1;
-    if (tvlqg_sched_step_SFX(&s.core, y, 0xFFU >> (8U - SCH_SENSORS), x, u, &info) != TVLQG_OK) return 2;
-    if (sch_step(&s, y, 0U, x, u, &info) != TVLQG_OK) return 3;
-    (void)tvlqg_sched_is_on_SFX(&sch_tables, 0U, 0U);
+    static sch_lqg s;
+    sch_scalar y[SCH_ROWS] = {}, u[SCH_M];
+    if (sch_init(&s) != TVLQG_OK) return 1;
+    if (sch_step(&s, y, 0xFFU >> (8U - SCH_SENSORS), u) != TVLQG_OK) return 2;
+    if (sch_step(&s, y, 0xFFU, u) != TVLQG_ERR_MASK) return 3;
+    (void)sch_sensors_next(&s);
     return tvlqg_status_name(TVLQG_ERR_MASK)[0] == 'm' ? 0 : 4;
 }
 """,
@@ -168,10 +166,8 @@ def test_cxx_program_links_against_the_c_objects(generated, tmp_path, kind, scal
     folder, p, sfx = generated[kind, scalar], PREFIX[kind], SFX[scalar]
     incs = [folder, folder / "runtime"]
     sources = [folder / f"{p}.c", folder / f"{p}_data.c"]
-    if kind == "estimator":
-        sources += [folder / f"{p}_of.c", folder / f"{p}_of_data.c"]
-    sources += [folder / "runtime" / name
-                for name in build_sources("controller" if kind == "specialised" else kind, sfx)]
+    runtime = "controller" if kind in ("controller", "specialised") else "lqg"
+    sources += [folder / "runtime" / name for name in build_sources(runtime, sfx)]
     objs = [_compile("gcc", s, tmp_path / (s.stem + ".o"), incs, "-std=c99", "-O2",
                      "-ffp-contract=off") for s in sources]
     main_cpp = tmp_path / "main.cpp"
@@ -191,7 +187,7 @@ def test_no_runtime_symbol_shadows_libc(tmp_path, libc_names):
     """Every symbol of every runtime object, static functions included (-O0, no inlining), is
     tvlqg_-prefixed, and none is a libc or libm name."""
     sources = sorted(RUNTIME.glob("*.c"))
-    assert len(sources) >= 9
+    assert len(sources) >= 7  # ctrl, lqg, ldl (f32, f64) and the status names
     for src in sources:
         obj = _compile("gcc", src, tmp_path / (src.stem + ".o"), [RUNTIME], "-std=c99", "-O0",
                        "-fno-inline")
@@ -263,9 +259,10 @@ def test_golden_models_use_the_header_codes():
              parse_status_enum((RUNTIME / "tvlqg_status.h").read_text()).items()}
     for name, code in codes.items():
         assert getattr(golden, name[len("TVLQG_"):]) == code, name
-    # the schedule's golden model speaks the same enum; its info bits are the header's
-    assert sched_golden.ERR_MASK == codes["TVLQG_ERR_MASK"]
-    header = (RUNTIME / "tvlqg_sched.h").read_text()
-    assert "#define TVLQG_SCHED_INFO_MISSED (1U << 0)" in header and sched_golden.INFO_MISSED == 1
-    assert "#define TVLQG_SCHED_INFO_DEGRADED (1U << 1)" in header
-    assert sched_golden.INFO_DEGRADED == 2
+    # the sensors runtime's golden model: its info bits are the header's
+    header = (RUNTIME / "tvlqg_lqg.h").read_text()
+    bits = {name: int(bit) for name, bit in
+            re.findall(r"#define TVLQG_LQG_INFO_(\w+) +\(1U << (\d+)\)", header)}
+    assert len(bits) == 8
+    for name, bit in bits.items():
+        assert getattr(lqg_golden, f"INFO_{name}") == 1 << bit, name

@@ -7,7 +7,8 @@ import pytest
 
 from codegen_helpers import problem_and_gains
 from tvlqg.verify.binding import CController, build_shared_library, c_law
-from tvlqg.tables.controller import ESTIMATOR_BOUND, build_tables
+from tvlqg.common.errors import SpecError
+from tvlqg.tables.controller import build_tables
 from tvlqg.c.controller import render_controller
 from tvlqg.verify.golden.controller import (ERR_NONFINITE_ARG, ERR_NONFINITE_RESULT, ERR_PAST_HORIZON, OK, golden_init,
                           golden_run, golden_step)
@@ -70,8 +71,7 @@ def test_golden_policies():
 
 def test_golden_bad_input_pushes_the_fallback():
     """A failed step outputs the fallback and records it: k and the ring advance (the zero
-    fallback here, replacing u_{-3} in the oldest row); under the estimator-bound policy the
-    state is left as it was (API 2's transaction)."""
+    fallback here, replacing u_{-3} in the oldest row); the only policy: time never slips."""
     p, g = problem_and_gains(42, n=2, m=1, d=3, N=5)
     t = build_tables(p, g, "double", "error")
     st = golden_init(t, 2)
@@ -81,12 +81,8 @@ def test_golden_bad_input_pushes_the_fallback():
     assert list(st.k) == [1, 1] and list(st.head) == [1, 1]
     np.testing.assert_array_equal(st.ring[1], [[0.0], *p.u_past[1:]])
     np.testing.assert_array_equal(st.ring[0], [u[0], *p.u_past[1:]])
-    legacy = build_tables(p, g, "double", "error", on_error=ESTIMATOR_BOUND)
-    st = golden_init(legacy, 2)
-    status, u = golden_step(legacy, st, x)
-    assert list(status) == [OK, ERR_NONFINITE_ARG] and u[1, 0] == 0.0
-    assert list(st.k) == [1, 0] and list(st.head) == [1, 0]
-    np.testing.assert_array_equal(st.ring[1], p.u_past)
+    with pytest.raises(SpecError, match="on_error"):  # API 2's transaction went with tvlqg_est
+        build_tables(p, g, "double", "error", on_error="unchanged")
     big = build_tables(p, g.__class__(Kx=g.Kx * 1e300, Ku=g.Ku, k_off=g.k_off,
                                       omega_min_eig=g.omega_min_eig, J_opt=None), "double", "error")
     status, u = golden_step(big, golden_init(big, 1), np.array([[1e10, 1e10]]))

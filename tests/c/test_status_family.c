@@ -1,9 +1,9 @@
 /* cmocka: one tvlqg_status for every runtime. The same failure class gives the same code from
- * the controller (tvlqg_ctrl.h), the estimator (tvlqg_est.h) and the schedule (tvlqg_sched.h),
- * in both scalar builds: NULL instance, not initialised, inconsistent tables, past the horizon,
- * a NaN or infinite argument, an overflowed result; and the outputs are zeros on each error.
+ * the state-feedback controller (tvlqg_ctrl.h) and the sensors runtime (tvlqg_lqg.h), in both
+ * scalar builds: NULL instance, not initialised, inconsistent tables, past the horizon, a NaN or
+ * infinite argument, an overflowed result; and the outputs are the fallback (zero) on each error.
  * Linked with every runtime object at once (no symbol is defined twice). Tiny hand-built tables:
- * n = m = q = p = 1, two steps, the error policy past the horizon. */
+ * n = m = q = 1, two steps, the error policy past the horizon. */
 #include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
@@ -14,8 +14,7 @@
 #include <cmocka.h>
 
 #include "tvlqg_ctrl.h"
-#include "tvlqg_est.h"
-#include "tvlqg_sched.h"
+#include "tvlqg_lqg.h"
 
 typedef struct {
     tvlqg_status null_instance, not_initialized, config, past_horizon, nonfinite_arg,
@@ -47,16 +46,14 @@ static void assert_expected_codes(const failure_codes *c)
 
 static void test_same_code_for_the_same_failure(void **state)
 {
-    failure_codes all[6];
+    failure_codes all[4];
     unsigned i;
     (void)state;
     all[0] = ctrl_codes_f64();
-    all[1] = est_codes_f64();
-    all[2] = sched_codes_f64();
-    all[3] = ctrl_codes_f32();
-    all[4] = est_codes_f32();
-    all[5] = sched_codes_f32();
-    for (i = 0U; i < 6U; ++i) {
+    all[1] = lqg_codes_f64();
+    all[2] = ctrl_codes_f32();
+    all[3] = lqg_codes_f32();
+    for (i = 0U; i < 4U; ++i) {
         assert_expected_codes(&all[i]);
         assert_memory_equal(&all[i], &all[0], sizeof all[0]);
     }

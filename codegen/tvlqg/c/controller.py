@@ -16,7 +16,7 @@ from tvlqg.spec.document import spec_hash as problem_spec_hash
 from tvlqg.spec.actuator import Actuator
 from tvlqg.spec.problem import Problem
 from tvlqg.common.errors import SpecError
-from tvlqg.tables.controller import DEFAULT_STEP, ESTIMATOR_BOUND, STEPS, CTables, build_tables
+from tvlqg.tables.controller import DEFAULT_STEP, STEPS, CTables, build_tables
 from tvlqg.tables.memory import (DATA_MODELS, MemoryReport, memory_report,
                                  specialised_instance_bytes)
 
@@ -63,16 +63,13 @@ def render_controller(problem: Problem, gains: Gains, *, scalar: str, past_horiz
     ``"generic"`` (the shared runtime ``runtime_c/tvlqg_ctrl``); both give the same bits.
     Default: :data:`tvlqg.tables.controller.DEFAULT_STEP` (specialised).
     ``actuator``: the spec's ``[actuator]`` limits and fallback (None: unbounded, zero);
-    ``on_error`` overrides the fallback: :data:`tvlqg.tables.controller.ESTIMATOR_BOUND` for
-    the controller an output-feedback estimator binds (generic step only).
+    ``on_error`` overrides the fallback.
     """
     if step not in STEPS:
         raise SpecError("--step", f"expected one of {', '.join(STEPS)}, got {step!r}")
     prefix = (check_prefix(default_prefix(problem.name), "name") if prefix is None
               else check_prefix(prefix, "prefix"))
     tables = build_tables(problem, gains, scalar, past_horizon, actuator, on_error)
-    if tables.on_error == ESTIMATOR_BOUND and step != "generic":
-        raise SpecError("--step", "the estimator binds the generic runtime's controller")
     if spec_hash is None:
         spec_hash = problem_spec_hash(problem, {"scalar": scalar, "past_horizon": past_horizon},
                                       actuator=actuator)

@@ -38,8 +38,6 @@ TABLE_SHAPES = {
 ON_ERROR_DOC = {
     "zero": "a failed step outputs and records zero (clamped to the limits)",
     "hold": "a failed step outputs and records the last applied input (clamped to the limits)",
-    "unchanged": "a failed step outputs zero and changes nothing (the estimator runtime's "
-                 "transaction: tvlqg_est.h)",
 }
 # multiply-adds per loop iteration of the specialised step (at least): the loop's compare, branch
 # and pointer update are shared by that many
@@ -111,8 +109,7 @@ class ControllerWriter:
             "step": src.step, "block_rows": BLOCK_ROWS,
             "spec_tables": list(specialised_tables(t)) if src.step == "specialised" else [],
             "on_error_c": ON_ERROR_C_NAMES[t.on_error], "hold": t.on_error == "hold",
-            "limits_doc": self._limits_doc(), "contract_doc": ON_ERROR_DOC[t.on_error] + (
-                ";\n *   k advances on every step" if t.on_error != "unchanged" else "") + ".",
+            "limits_doc": self._limits_doc(), "contract_doc": ON_ERROR_DOC[t.on_error] + ";\n *   k advances on every step.",
             "tables_crc": f"0x{tables_crc32(self.flash_tables()):08X}UL",
             "clamp_lo": [], "clamp_hi": [],
             "sample_period": (None if src.sample_period is None

@@ -58,9 +58,9 @@ def add_parser(subparsers) -> None:
                         "memory limit holds)")
     p.add_argument("--emit-c", metavar="DIR",
                    help="also write the C99 estimator-controller of the schedule (schedule "
-                        "bits and gain tables as const data, the tvlqg_sched runtime, or "
-                        "tvlqg_lqg for a plant with input delays) into DIR, in double "
-                        "(tvlqg generate SPEC --scalar float writes the float build)")
+                        "bits and gain tables as const data, the tvlqg_lqg runtime of every "
+                        "spec with sensors) into DIR, in the spec's scalar (double by default; "
+                        "tvlqg generate SPEC --scalar float writes the float build)")
     p.add_argument("--force", action="store_true",
                    help="let --emit-c replace an earlier output of tvlqg (a folder with its "
                         "tvlqg-output.txt)")

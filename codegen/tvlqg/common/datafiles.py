@@ -12,14 +12,12 @@ from tvlqg.common.errors import TvlqgError
 
 _DATA = Path(__file__).resolve().parents[1] / "data"
 
-# the files of the controller's runtime/ folder (the estimator and the schedule add theirs)
+# the files of the controller's runtime/ folder (the sensors runtime adds its own)
 RUNTIME_FILES = ("tvlqg_status.h", "tvlqg_status.c", "tvlqg_ctrl.h", "tvlqg_ctrl_impl.inc",
                  "tvlqg_ctrl_f32.c", "tvlqg_ctrl_f64.c")
 # the runtime .c files one build compiles, by kind of output; {s} is the scalar suffix f32/f64
 BUILD_SOURCES = {
     "controller": ("tvlqg_ctrl_{s}.c", "tvlqg_status.c"),
-    "estimator": ("tvlqg_ctrl_{s}.c", "tvlqg_est_{s}.c", "tvlqg_ldl_{s}.c", "tvlqg_status.c"),
-    "schedule": ("tvlqg_sched_{s}.c", "tvlqg_ldl_{s}.c", "tvlqg_status.c"),
     "lqg": ("tvlqg_lqg_{s}.c", "tvlqg_ldl_{s}.c", "tvlqg_status.c"),
 }
 

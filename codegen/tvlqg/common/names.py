@@ -47,12 +47,8 @@ GENERATED_SUFFIXES = (
     "_ctrl", "_scalar", "_gains", "_init", "_init_with", "_step", "_data",
     "_Kx", "_Ku", "_k_off", "_Kx_inf", "_Ku_inf", "_k_off_inf", "_u_past",
     "_applied", "_track", "_step_index", "_tables_check", "_u_min", "_u_max",
-    "_of", "_of_init", "_of_step", "_of_data", "_est_tables", "_est_delays",
-    "_est_C", "_est_Cbar", "_est_D", "_est_Dbar", "_est_H", "_est_Hbar", "_est_K", "_est_e_cov",
-    "_est_g_var", "_est_phi2", "_est_rho", "_est_w_cov", "_est_w_mean", "_est_x0", "_est_x0_cov",
-    "_sched", "_tables", "_update", "_tab_A", "_tab_B", "_tab_C", "_tab_Kc", "_tab_Kf",
-    "_tab_MQM", "_tab_Q0", "_tab_R", "_tab_S", "_tab_m0", "_tab_row_sensor", "_tab_sched",
-    "_lqg", "_sensors_next", "_tab_sensor_row", "_tab_delays", "_tab_Kx", "_tab_Ku",
+    "_G", "_G_inf", "_clamp", "_expo", "_fail", "_fallback", "_fallback_step", "_usable",
+    "_tables", "_tab_A", "_tab_B", "_tab_C", "_tab_sched", "_lqg", "_sensors_next", "_tab_sensor_row", "_tab_delays", "_tab_Kx", "_tab_Ku",
     "_tab_k_off", "_tab_w_mean", "_tab_x0", "_tab_u_past", "_tab_K_off", "_tab_K",
     "_tab_v_cov", "_tab_W", "_tab_P0", "_tab_x_bound", "_tab_u_bound", "_tab_gate",
     "_tab_S_off", "_tab_S_inv", "_tab_u_min", "_tab_u_max", "_step_index", "_tables_check",
@@ -60,16 +56,14 @@ GENERATED_SUFFIXES = (
 )
 GENERATED_MACRO_SUFFIXES = (
     "_H", "_N", "_M", "_D", "_P", "_Q", "_STEPS", "_SENSORS", "_MODE", "_PAST_HORIZON",
-    "_SCALAR_IS_DOUBLE", "_SPEC_HASH", "_GENERATOR_VERSION", "_OF_H", "_OF_LAW", "_OF_WORK",
-    "_EST_MODE", "_DIR", "_SRCS", "_CPPFLAGS", "_TABLE_ATTR", "_ROWS", "_INFORMATION", "_WORK",
+    "_SCALAR_IS_DOUBLE", "_SPEC_HASH", "_GENERATOR_VERSION", "_G_STEP", "_DIR", "_SRCS", "_CPPFLAGS", "_TABLE_ATTR", "_ROWS", "_INFORMATION", "_WORK",
     "_SAMPLE_PERIOD_S", "_BOUNDED", "_HIST_ROWS", "_ON_ERROR", "_TABLES_CRC32",
 )
 # The scheduled LQG header's mask bit of sensor s: P + SENSOR_MACRO_INFIX + s.upper()
 # (:func:`sensor_macro`); the only generated name made from a name other than the prefix.
 SENSOR_MACRO_INFIX = "_SENSOR_"
 MACRO_MAX_LEN = 63  # significant initial characters of a macro name that C99 guarantees (5.2.4.1)
-GENERATED_FILE_SUFFIXES = (".h", ".c", ".mk", "_data.c", "_of.h", "_of.c", "_of_data.c",
-                           "_replay.c")
+GENERATED_FILE_SUFFIXES = (".h", ".c", ".mk", "_data.c", "_replay.c")
 
 # Names outside the tvlqg namespace used next to generated code, by who uses them.
 _RESERVED_BY = {
@@ -77,9 +71,7 @@ _RESERVED_BY = {
     "the firmware (examples/firmware_cortex_m/)": (
         "FW_IO_H", "FW_IO_PORT_H", "FW_STARTUP_H", "REPLAY_H", "replay_init", "replay_step"),
     "the firmware replay adapters (tvlqg.targets)": (
-        "REPLAY_CONFIG_H", "probe_ctrl", "replay_ctrl", "replay_of", "replay_sched",
-        "replay_lqg"),
-    "the C runtime (runtime_c/tvlqg_sched.c)": ("exact_update",),
+        "REPLAY_CONFIG_H", "probe_ctrl", "replay_ctrl", "replay_lqg"),
     "CMake": ("CMAKE_CURRENT_SOURCE_DIR",),
 }
 RESERVED_NAMES = {name: who for who, names in _RESERVED_BY.items() for name in names}

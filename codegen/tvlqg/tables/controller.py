@@ -26,11 +26,9 @@ POLICY_C_NAMES = {"error": "TVLQG_PAST_ERROR", "hold": "TVLQG_PAST_HOLD",
                   "stationary": "TVLQG_PAST_STATIONARY"}
 POLICY_CODES = {"error": 0, "hold": 1, "stationary": 2}
 # what a failed step outputs (runtime_c/tvlqg_ctrl.h, tvlqg_on_error): the spec's [actuator]
-# on_error, or "unchanged" (API 2's transaction) for the controller bound to the estimator runtime
-ON_ERROR_POLICIES = ("zero", "hold", "unchanged")
-ON_ERROR_C_NAMES = {"zero": "TVLQG_ON_ERROR_ZERO", "hold": "TVLQG_ON_ERROR_HOLD",
-                    "unchanged": "TVLQG_ON_ERROR_UNCHANGED"}
-ESTIMATOR_BOUND = "unchanged"
+# on_error
+ON_ERROR_POLICIES = ("zero", "hold")
+ON_ERROR_C_NAMES = {"zero": "TVLQG_ON_ERROR_ZERO", "hold": "TVLQG_ON_ERROR_HOLD"}
 
 
 @dataclass(frozen=True)
@@ -158,7 +156,7 @@ def build_tables(problem: Problem, gains: Gains, scalar: str, past_horizon: str,
 
     An infinite-horizon problem stores no time-varying steps and always uses the stationary law.
     ``actuator``: the spec's ``[actuator]`` table (None: unbounded, zero on error);
-    ``on_error`` overrides its fallback (:data:`ESTIMATOR_BOUND` for output feedback).
+    ``on_error`` overrides its fallback.
     """
     if scalar not in SCALARS:
         raise SpecError("codegen.scalar", f"must be one of {', '.join(SCALARS)}, not {scalar!r}")

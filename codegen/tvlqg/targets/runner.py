@@ -5,15 +5,11 @@ The host driver reads its input from stdin; bare-metal firmware has none, so thi
 the replay text into the input table of ``examples/firmware_cortex_m/main.c``, builds that
 firmware with the controller's sources (the harness's own driver, ``replay_driver.c``, is left
 out), runs it, and prints its results in the driver's format (``I <status>``, ``S <status>
-<words>``, ``E``). Two formats are understood:
-
-* state feedback, ``tvlqg-replay 1 f32|f64 N M`` then ``R`` / ``X <x words>`` / ``A <x words>
-  <u words>`` / ``T <x words> <u words>`` / ``E``: one input row is the command's kind (the
-  golden model's STEP, STEP_APPLIED, TRACK), x_k and u (zeros for X), one output row is u_k;
-* output feedback, ``tvlqg-est-replay 1 f32|f64 N Q M MODE`` then ``R`` / ``Z <z
-  words>`` / ``M`` (missing measurement) / ``E``: one input row is z_k and a flag (1 measured, 0
-  missing: ``<prefix>_of_step`` gets NULL), one output row is u_k, x_hat_k and, in the full mode
-  (MODE 0), Sigma_k; MODE 1 is the precomputed-gain estimator.
+<words>``, ``E``). The format is state feedback's, ``tvlqg-replay 1 f32|f64 N M`` then ``R`` /
+``X <x words>`` / ``A <x words> <u words>`` / ``T <x words> <u words>`` / ``E``: one input row
+is the command's kind (the golden model's STEP, STEP_APPLIED, TRACK), x_k and u (zeros for X),
+one output row is u_k. (The sensors runtime has its own replay on the cores:
+:mod:`tvlqg.targets.lqg_replay`.)
 """
 
 from __future__ import annotations
@@ -37,19 +33,14 @@ STATE_COMMANDS = {token: kind for kind, token in COMMAND_TOKENS.items()}  # "X" 
 class ReplayRequest:
     """What a replay text asks for: rows of inputs per path and the output width per step."""
 
-    kind: str  # "state" or "estimator"
     dtype: np.dtype
     n: int
     m: int
-    q: int  # measurements (estimator only)
-    full: bool  # estimator mode 0 (covariance propagated) or 1 (precomputed gains)
-    inputs: np.ndarray  # (B, K, IN): x_k, or z_k and the measured flag
+    inputs: np.ndarray  # (B, K, IN): the command's kind, x_k and u
 
     @property
     def out_per_step(self) -> int:
-        if self.kind == "state":
-            return self.m
-        return self.m + self.n + (self.n * self.n if self.full else 0)
+        return self.m
 
 
 def _scalars(words: list[int], dtype) -> np.ndarray:
@@ -63,24 +54,19 @@ def parse_replay_input(text: str) -> ReplayRequest:
     """The harness's replay text as a rectangular input table (every path must have the same
     number of steps)."""
     tok = text.split()
-    head = tok[0] if tok else ""
-    if head == "tvlqg-replay" and len(tok) >= 5 and tok[1] == "1" and tok[2] in ("f32", "f64"):
-        kind, n, m, q, full, i = "state", int(tok[3]), int(tok[4]), 0, False, 5
-    elif head == "tvlqg-est-replay" and len(tok) >= 7 and tok[1] == "1" and tok[2] in ("f32", "f64"):
-        kind, n, q, m, full, i = "estimator", int(tok[3]), int(tok[4]), int(tok[5]), tok[6] == "0", 7
-    else:
-        raise ToolchainError("qemu runner: replay input has no 'tvlqg-replay 1 ...' or "
-                             "'tvlqg-est-replay 1 ...' header")
+    if not (len(tok) >= 5 and tok[0] == "tvlqg-replay" and tok[1] == "1"
+            and tok[2] in ("f32", "f64")):
+        raise ToolchainError("qemu runner: replay input has no 'tvlqg-replay 1 ...' header")
+    n, m, i = int(tok[3]), int(tok[4]), 5
     dtype = np.dtype(np.float32 if tok[2] == "f32" else np.float64)
     per = 1 if dtype == np.float32 else 2
-    width = q  # the estimator's measurements
     paths: list[list[np.ndarray]] = []
     while i < len(tok):
         t = tok[i]
         if t == "R":
             paths.append([])
             i += 1
-        elif kind == "state" and t in STATE_COMMANDS:
+        elif t in STATE_COMMANDS:
             if not paths:
                 raise ToolchainError("qemu runner: a step before the first init (R)")
             count = (n + (m if t != "X" else 0)) * per
@@ -92,19 +78,6 @@ def parse_replay_input(text: str) -> ReplayRequest:
             row[1:1 + len(words) // per] = _scalars(words, dtype)
             paths[-1].append(row)
             i += 1 + count
-        elif kind == "estimator" and t in ("Z", "M"):
-            if not paths:
-                raise ToolchainError("qemu runner: a step before the first init (R)")
-            if t == "M":
-                row = np.zeros(q + 1, dtype=dtype)
-                i += 1
-            else:
-                words = [int(w, 16) for w in tok[i + 1:i + 1 + width * per]]
-                if len(words) != width * per:
-                    raise ToolchainError("qemu runner: short row in replay input")
-                row = np.concatenate([_scalars(words, dtype), np.ones(1, dtype=dtype)])
-                i += 1 + width * per
-            paths[-1].append(row)
         elif t == "E":
             break
         else:
@@ -112,35 +85,7 @@ def parse_replay_input(text: str) -> ReplayRequest:
     if not paths or len({len(p) for p in paths}) != 1 or not paths[0]:
         raise ToolchainError("qemu runner: every path needs the same, positive number of steps")
     inputs = np.array([np.array(p) for p in paths], dtype=dtype)
-    return ReplayRequest(kind=kind, dtype=dtype, n=n, m=m, q=q, full=full, inputs=inputs)
-
-
-def write_estimator_adapter(prefix: str, full: bool, out_dir: Path) -> Path:
-    """replay_adapter.c over <prefix>_of_init / <prefix>_of_step: the input row is z_k and a
-    measured flag, the output row u_k, x_hat_k (and Sigma_k in the full mode)."""
-    p, P = prefix, prefix.upper()
-    sigma = (f"    for (i = 0U; i < {P}_N * {P}_N; ++i) {{\n"
-             f"        out[{P}_M + {P}_N + i] = replay_of.Sigma[i];\n    }}\n") if full else ""
-    path = Path(out_dir) / "replay_adapter.c"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(
-        f"/* Generated by tvlqg.targets.runner: replay adapter for output feedback {p}. */\n"
-        f'#include <stddef.h>\n\n#include "replay.h"\n#include "{p}_of.h"\n\n'
-        f"#if REPLAY_SCALAR_DOUBLE != {P}_SCALAR_IS_DOUBLE || REPLAY_IN_PER_STEP != {P}_Q + 1U\n"
-        f'#error "replay_config.h does not match {p}_of.h"\n#endif\n\n'
-        f"static {p}_of replay_of;\n\n"
-        "int replay_init(void)\n{\n"
-        f"    return (int){p}_of_init(&replay_of);\n}}\n\n"
-        "int replay_step(uint32_t k, const replay_scalar_t *in, replay_scalar_t *out)\n{\n"
-        "    uint32_t i;\n"
-        f"    int status = (int){p}_of_step(&replay_of, (in[{P}_Q] != (replay_scalar_t)0) ? in"
-        " : NULL, out);\n"
-        "    (void)k;\n"
-        f"    for (i = 0U; i < {P}_N; ++i) {{\n"
-        f"        out[{P}_M + i] = replay_of.xhat[i];\n    }}\n"
-        + sigma +
-        "    return status;\n}\n")
-    return path
+    return ReplayRequest(dtype=dtype, n=n, m=m, inputs=inputs)
 
 
 @dataclass
@@ -167,16 +112,11 @@ class QemuRunner:
         """Remember the controller sources; the firmware is built per run (the input table is
         compiled in). The prefix is read from the ``<prefix>_data.c`` source."""
         srcs = [Path(s) for s in sources if Path(s).name != HOST_DRIVER_NAME]
-        of_data = [s for s in srcs if s.name.endswith("_of_data.c")]
         data = [s for s in srcs if s.name.endswith("_data.c")]
-        if len(of_data) == 1:  # output feedback: <prefix>_data.c and <prefix>_of_data.c
-            self._prefix = of_data[0].name[: -len("_of_data.c")]
-        elif len(data) == 1:
-            self._prefix = data[0].name[: -len("_data.c")]
-        else:
-            raise ToolchainError("qemu runner: expected one <prefix>_data.c (or one "
-                                 f"<prefix>_of_data.c) among the sources, got "
-                                 f"{[s.name for s in srcs]}")
+        if len(data) != 1:
+            raise ToolchainError("qemu runner: expected one <prefix>_data.c among the sources, "
+                                 f"got {[s.name for s in srcs]}")
+        self._prefix = data[0].name[: -len("_data.c")]
         self._sources = srcs
         self._include_dirs = [Path(d) for d in include_dirs]
         self._workdir = Path(workdir) / f"qemu_{self.target.name}"
@@ -186,12 +126,9 @@ class QemuRunner:
             raise ToolchainError("qemu runner: build() was not called")
         req = parse_replay_input(input_text)
         scalar = "float" if req.dtype == np.float32 else "double"
-        if req.kind == "state":
-            ctrl = ControllerFiles(folder=self._sources[0].parent, prefix=self._prefix,
-                                   scalar=scalar, n=req.n, m=req.m)
-            adapter = write_replay_adapter(ctrl, self._workdir, commands=True)
-        else:
-            adapter = write_estimator_adapter(self._prefix, req.full, self._workdir)
+        ctrl = ControllerFiles(folder=self._sources[0].parent, prefix=self._prefix,
+                               scalar=scalar, n=req.n, m=req.m)
+        adapter = write_replay_adapter(ctrl, self._workdir, commands=True)
         res = run_replay_target(self.target, [adapter, *self._sources], req.inputs, scalar,
                                 req.out_per_step, self._workdir,
                                 include_dirs=self._include_dirs, timeout=self.timeout)

@@ -33,11 +33,11 @@ from pathlib import Path
 import numpy as np
 
 from tvlqg.c.controller import render_controller
-from tvlqg.c.output_feedback import render_output_feedback
-from tvlqg.cases import generate_from_spec
+from tvlqg.cases import Options, case_for, generate_from_spec
 from tvlqg.cases.sensors import (design_sensing, estimator_for, exact_cost, readings,
                                  schedule_names)
 from tvlqg.common.datafiles import build_sources
+from tvlqg.common.errors import SpecError
 from tvlqg.common.outputs import write_text_atomic, write_tree_atomic
 from tvlqg.design.baselines import delay_ignoring
 from tvlqg.design.expected_cost import expected_cost
@@ -52,10 +52,9 @@ from tvlqg.spec.sensing import CONTROL_FIRST, MEASURE_FIRST
 from tvlqg.targets.boards import TARGETS, get_target
 from tvlqg.tables.controller import DEFAULT_STEP
 from tvlqg.targets.controller import ControllerFiles, replay_on_target, size_report
-from tvlqg.targets.cost import measure_replay_cost, measure_step_cost
+from tvlqg.targets.cost import measure_replay_cost, measure_step_cost, write_lqg_cost_adapter
 from tvlqg.targets.fit import (Part, largest_states, largest_steps, link_probe, measure_overhead,
                                synthetic_controller)
-from tvlqg.targets.runner import write_estimator_adapter
 from tvlqg.tools.sensing_evidence import PRICES as SWEEP_PRICES
 from tvlqg.verify.controller import replay_states, verify_problem
 
@@ -135,39 +134,44 @@ OF_SPECS = ["examples/output_feedback.toml", "tests/fuzz/specs/fuzz_of.toml"]
 
 
 def output_feedback_cost_table(out: Path) -> list[str]:
-    """Instructions per <prefix>_of_step (estimator + law) with every sample measured."""
+    """Instructions per ``<prefix>_step`` of the sensors runtime (estimator and law) on the
+    output-feedback specs, every reading arrived, mean over 8 steps; a mode the spec's noise
+    does not allow is shown as such."""
     rows = ["| spec | n | q | m | d | estimator | M4F float | M4F double | M0 float | M0 double |",
             "| --- | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: |"]
     for spec in OF_SPECS:
-        doc = load_spec_document(spec, allow_sensor=True)
+        case, doc = case_for(spec, "generate")
+        sp = doc.sensing
+        q, n, m = sum(s.q for s in sp.sensors), sp.plant.n, sp.plant.m
         for mode in ("runtime", "precomputed"):
             cells = []
             for name in ("cortex-m4", "cortex-m0"):
                 for scalar in ("float", "double"):
                     _log(f"cost: output feedback {Path(spec).stem} {mode} {scalar} {name}")
-                    gen = render_output_feedback(doc.problem, doc.sensor, scalar=scalar,
-                                                 past_horizon="hold", estimator=mode, law="ce",
-                                                 spec_hash="cost")
-                    et, pre = gen.est, gen.source.prefix
-                    folder = out / f"ofcost_{pre}_{mode}_{scalar}"
+                    folder = out / f"ofcost_{Path(spec).stem}_{mode}_{scalar}"
                     folder.mkdir(parents=True, exist_ok=True)
-                    write_tree_atomic(gen.files, folder / "ctrl", force=True)
-                    c, rt, sfx = folder / "ctrl", folder / "ctrl" / "runtime", et.suffix
-                    sources = [c / f"{pre}.c", c / f"{pre}_data.c", c / f"{pre}_of.c",
-                               c / f"{pre}_of_data.c",
-                               *(rt / name for name in build_sources("estimator", sfx))]
-                    adapter = write_estimator_adapter(pre, mode == "runtime", folder / name)
+                    try:
+                        gen = case.generate(doc, folder / "ctrl", Options(
+                            scalar=scalar, past_horizon="hold", estimator=mode, force=True))
+                    except SpecError as exc:
+                        cells.append(f"n/a ({exc.field})")
+                        continue
+                    pre, c = gen.prefix, folder / "ctrl"
+                    rt, sfx = c / "runtime", "f64" if scalar == "double" else "f32"
+                    sources = [c / f"{pre}.c", c / f"{pre}_data.c",
+                               *(rt / f for f in build_sources("lqg", sfx))]
+                    adapter = write_lqg_cost_adapter(pre, folder / name)
+                    dtype = np.float64 if scalar == "double" else np.float32
                     rng = np.random.default_rng(2)
-                    z = np.concatenate([0.1 * rng.standard_normal((8, et.q)),
-                                        np.ones((8, 1))], axis=1).astype(et.dtype)
-                    width = et.m + et.n + (et.n * et.n if mode == "runtime" else 0)
+                    y = np.concatenate([0.1 * rng.standard_normal((8, q)), np.ones((8, 1))],
+                                       axis=1).astype(dtype)
                     _, insns, status = measure_replay_cost(get_target(name), adapter, sources,
-                                                           [c, rt], z, scalar, width,
+                                                           [c, rt], y, scalar, m + n,
                                                            folder / name)
                     ok = insns[status == 0]
                     cells.append(f"{ok.mean():.0f}" if ok.size else "n/a")
-            rows.append(f"| {Path(spec).stem} | {et.n} | {et.q} | {et.m} | {gen.tables.d} | "
-                        f"{mode} | " + " | ".join(cells) + " |")
+            rows.append(f"| {Path(spec).stem} | {n} | {q} | {m} | {sp.plant.d} | {mode} | "
+                        + " | ".join(cells) + " |")
     return rows
 
 

@@ -7,7 +7,7 @@ top bit of an exponent flipped, readings a thousand times too large: the gate an
 of an estimate out of range) and steps past the horizon, and compare every status, info word,
 next-sensor mask, step index and u, xhat (and P) word.
 
-Replay format (the schedule replay's, :mod:`tvlqg.verify.schedule`): input lines ``I`` (init),
+Replay format: input lines ``I`` (init),
 ``U <valid mask hex> <rows words>`` (one step), ``N <valid mask hex> <rows words>`` (one step
 with u_out NULL), ``E``; one output line per command
 ``S <status> <info> <next mask hex> <k hex> <u words> <xhat words> [<P words>]``, a float one
@@ -31,7 +31,7 @@ from tvlqg.tables.lqg import LqgTables, lqg_tables
 from tvlqg.verify.golden.lqg import (INFO_CLAMPED, INFO_DEGRADED, INFO_FALLBACK, INFO_HOLD, INFO_MISSED,
                                      INFO_NONFINITE, INFO_OUTLIER, INFO_RESET, GoldenLqg)
 from tvlqg.verify.harness import HostRunner, Runner
-from tvlqg.verify.schedule import compare_answer_words, word
+from tvlqg.verify.words import compare_answer_words, word
 
 HEAD = 5  # "S <status> <info> <next> <k>" before the words
 PAST = 3  # steps past the horizon per run

@@ -12,8 +12,7 @@ an elementwise numpy op on arrays of the build dtype: rows i and Monte Carlo pat
 vectorised, but each u[i] is still accumulated term by term in C's order, with one rounding per
 multiply and per add. Statuses, the fallback input of a failed step (zero or the last applied
 input, clamped), the push and the advance of k on every step, the past-horizon policies,
-``applied`` and ``track`` mirror the C code too (docs/c_runtime.md, "Contract"); under the
-estimator-bound policy ``unchanged`` a failed step changes nothing (API 2's transaction).
+``applied`` and ``track`` mirror the C code too (docs/c_runtime.md, "Contract").
 """
 
 from __future__ import annotations
@@ -104,8 +103,7 @@ def _push(t: CTables, state: GoldenState, u: np.ndarray, mask: np.ndarray) -> No
 
 def golden_step(tables: CTables, state: GoldenState, x: np.ndarray):
     """One step for every path. x: (B, n) in the build dtype. Returns (status (B,), u (B, m))
-    and updates ``state`` in place: every path pushes its u and advances (only the OK paths
-    under the estimator-bound policy ``unchanged``), as the C code does."""
+    and updates ``state`` in place: every path pushes its u and advances, as the C code does."""
     t = tables
     x = np.asarray(x)
     if x.dtype != t.dtype:
@@ -130,11 +128,6 @@ def golden_step(tables: CTables, state: GoldenState, x: np.ndarray):
                                np.where(~finite_u, ERR_NONFINITE_RESULT, OK)))
     ok = status == OK
     lo, hi = t.limits()
-    if t.on_error == "unchanged":
-        u = np.where(ok[:, None], clamp(np.where(ok[:, None], u, t.dtype(0)), lo, hi),
-                     clamp(np.zeros((B, t.m), t.dtype), lo, hi))
-        _push(t, state, u, ok)
-        return status, u
     u = np.where(ok[:, None], clamp(np.where(ok[:, None], u, t.dtype(0)), lo, hi),
                  golden_fallback(t, state))
     _push(t, state, u, np.ones(B, bool))
@@ -155,16 +148,12 @@ def golden_applied(tables: CTables, state: GoldenState, u: np.ndarray) -> np.nda
 
 def golden_track(tables: CTables, state: GoldenState, u: np.ndarray) -> np.ndarray:
     """``track``: a step whose input u (B, m) was chosen outside: pushed as given where finite
-    (OK), else the fallback is pushed (ERR_NONFINITE_ARG; nothing changes under
-    ``unchanged``); k advances. Returns the status (B,)."""
+    (OK), else the fallback is pushed (ERR_NONFINITE_ARG); k advances. Returns the status (B,)."""
     t = tables
     u = np.asarray(u, dtype=t.dtype)
     good = np.isfinite(u).all(axis=1)
-    if t.on_error == "unchanged":
-        _push(t, state, u, good)
-    else:
-        _push(t, state, np.where(good[:, None], u, golden_fallback(t, state)),
-              np.ones(len(good), bool))
+    _push(t, state, np.where(good[:, None], u, golden_fallback(t, state)),
+          np.ones(len(good), bool))
     return np.where(good, OK, ERR_NONFINITE_ARG)
 
 
