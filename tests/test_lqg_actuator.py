@@ -208,14 +208,6 @@ def test_u_past_outside_the_limits_is_refused(tmp_path):
     assert e.value.field == "initial.u_past"
 
 
-def test_output_feedback_specs_still_refuse_the_table(tmp_path):
-    path = tmp_path / "of.toml"
-    path.write_text((REPO / "examples" / "output_feedback.toml").read_text() + ACTUATOR)
-    with pytest.raises(SpecError) as e:
-        load_spec_document(path, allow_sensor=True)
-    assert e.value.field == "actuator" and "sensors case" in str(e.value)
-
-
 def test_simulate_reports_the_clamped_design_next_to_the_unclamped_one(spec, capsys):
     assert main(["simulate", str(spec), "--runs", "60"]) == 0
     out = capsys.readouterr().out

@@ -12,8 +12,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 EX = ROOT / "examples"
 KINDS = [("paper_example1.toml", "example1", ["example1_data.c"]),
-         ("output_feedback.toml", "output_feedback",
-          ["output_feedback_data.c", "output_feedback_of_data.c"]),
+         ("output_feedback.toml", "output_feedback", ["output_feedback_data.c"]),
          ("auv_surfacing.toml", "auv_surfacing", ["auv_surfacing_data.c"])]
 CC = [c for c in ("gcc", "arm-none-eabi-gcc") if shutil.which(c)]
 

@@ -96,5 +96,5 @@ def test_every_runtime_macro_the_headers_name_is_defined():
     # "TVLQG_X_WORK_RUNTIME/OTHER(n, p)" names TVLQG_X_WORK_OTHER as well
     named |= {a + c for a, _, c in re.findall(r"\b(TVLQG_[A-Z0-9_]*_)([A-Z0-9]+)/([A-Z0-9]+)\b",
                                               texts)}
-    assert "TVLQG_SCHED_WORK_RUNTIME" in named
+    assert "TVLQG_LQG_WORK_RUNTIME" in named
     assert not sorted(named - defined), sorted(named - defined)

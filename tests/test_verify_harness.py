@@ -9,7 +9,6 @@ import pytest
 from codegen_helpers import EXAMPLES, infinite_problem, problem_and_gains
 from tvlqg.verify import controller as verify_mod
 from tvlqg.cli import main
-from tvlqg.verify import output_feedback as verify_estimator
 from tvlqg.verify.harness import (UINT, HarnessError, HostRunner, parse_replay_output,
                                   replay_input, ulp_distance)
 from tvlqg.design.state_feedback import synthesize
@@ -200,17 +199,10 @@ def test_cli_verify_bad_steps(capsys):
     assert err.strip() == "tvlqg verify: error: --steps: expected an integer >= 1, got '0'"
 
 
-def test_one_parser_reads_every_host_replay_driver(monkeypatch):
-    """The controller and output-feedback drivers answer in one format (init, k, end lines):
-    one parser, tvlqg.verify.harness.parse_replay_output, reads both, by the number of values."""
+def test_the_host_replay_parser_reads_any_width():
+    """The controller driver answers in init, k, end lines: one parser,
+    tvlqg.verify.harness.parse_replay_output, reads them by the number of values per step."""
     text = "init 0\n0 3 " + _out_words(np.array([1.5, -2.0, 0.25])) + "\nend 1 1\n"
     res = parse_replay_output(text, np.float64, 1, 1, 3)
     assert (res.init_status.tolist(), res.status.tolist(), res.outputs.tolist()) == \
         ([0], [[3]], [[[1.5, -2.0, 0.25]]])
-    _, _, u, xhat, Sigma = verify_estimator.parse_output(text, np.float64, 1, 1, 1, 1, True)
-    assert (u.item(), xhat.item(), Sigma.item()) == (1.5, -2.0, 0.25)
-    calls = []
-    monkeypatch.setattr(verify_estimator, "parse_replay_output",
-                        lambda *a: calls.append(a) or parse_replay_output(*a))
-    verify_estimator.parse_output(text, np.float64, 1, 1, 1, 1, True)
-    assert len(calls) == 1
