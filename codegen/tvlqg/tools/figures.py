@@ -53,6 +53,7 @@ from tvlqg.targets.boards import TARGETS, get_target
 from tvlqg.tables.controller import DEFAULT_STEP
 from tvlqg.targets.controller import ControllerFiles, replay_on_target, size_report
 from tvlqg.targets.cost import measure_replay_cost, measure_step_cost, write_lqg_cost_adapter
+from tvlqg.targets.stack import stack_usage
 from tvlqg.targets.fit import (Part, largest_states, largest_steps, link_probe, measure_overhead,
                                synthetic_controller)
 from tvlqg.tools.sensing_evidence import PRICES as SWEEP_PRICES
@@ -172,6 +173,40 @@ def output_feedback_cost_table(out: Path) -> list[str]:
                     cells.append(f"{ok.mean():.0f}" if ok.size else "n/a")
             rows.append(f"| {Path(spec).stem} | {n} | {q} | {m} | {sp.plant.d} | {mode} | "
                         + " | ".join(cells) + " |")
+    return rows
+
+
+STACK_SPECS = ["paper_example1", "paper_example2", "fopdt_process", "output_feedback",
+               "auv_surfacing", "wireless_process"]
+STACK_API = ("init", "step", "applied", "track", "tables_check")
+
+
+def stack_table(out: Path) -> list[str]:
+    """Worst-case stack (bytes) of each API function of every example's C on the Cortex-M4F,
+    float and double: its frame plus the deepest callee chain (-fcallgraph-info=su,
+    :mod:`tvlqg.targets.stack`); library calls (soft double, memset) not counted."""
+    rows = ["| spec | runtime | scalar | " + " | ".join(f"`_{f}`" for f in STACK_API)
+            + " | library calls of `_step` |",
+            "| --- | --- | --- | " + " | ".join("---:" for _ in STACK_API) + " | --- |"]
+    target = get_target("cortex-m4")
+    for name in STACK_SPECS:
+        case, doc = case_for(EXAMPLES / f"{name}.toml", "generate")
+        for scalar in ("float", "double"):
+            _log(f"stack: {name} {scalar}")
+            folder = out / f"stack_{name}_{scalar}"
+            folder.mkdir(parents=True, exist_ok=True)
+            gen = case.generate(doc, folder / "c", Options(scalar=scalar, force=True))
+            c, sfx = folder / "c", "f64" if scalar == "double" else "f32"
+            prefix = Path(next(k for k in gen.files if k.endswith("_data.c"))).name[:-len("_data.c")]
+            kind = "lqg" if (c / "runtime" / "tvlqg_lqg.h").exists() else "controller"
+            sources = [c / f"{prefix}.c", c / f"{prefix}_data.c",
+                       *(c / "runtime" / f for f in build_sources(kind, sfx))]
+            use = stack_usage(target, sources, [c, c / "runtime"])
+            cells = [str(use[f"{prefix}_{f}"].worst) if f"{prefix}_{f}" in use else "-"
+                     for f in STACK_API]
+            lib = use[f"{prefix}_step"].library_calls
+            rows.append(f"| {name} | {'tvlqg_lqg' if kind == 'lqg' else 'tvlqg_ctrl'} | "
+                        f"{scalar} | " + " | ".join(cells) + f" | {len(lib)} |")
     return rows
 
 
@@ -633,7 +668,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m tvlqg.tools.figures",
                                  description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="build/figures")
-    ap.add_argument("--only", choices=("sizes", "cost", "ofcost", "fit", "docs"))
+    ap.add_argument("--only", choices=("sizes", "cost", "ofcost", "stack", "fit", "docs"))
     how = ap.add_mutually_exclusive_group()
     how.add_argument("--check", action="store_true",
                      help="docs: list the quoted figures that differ; exit status 1 if any")
@@ -650,7 +685,8 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     for key, fn in (("sizes", sizes_table), ("sizes", generic_sizes_table), ("cost", cost_table),
-                    ("ofcost", output_feedback_cost_table), ("fit", fit_tables)):
+                    ("ofcost", output_feedback_cost_table), ("stack", stack_table),
+                    ("fit", fit_tables)):
         if args.only in (None, key):
             print(f"## {key}\n")
             print("\n".join(fn(out)))
