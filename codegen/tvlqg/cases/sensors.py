@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from tvlqg import __version__
-from tvlqg.c.lqg import generate_lqg
+from tvlqg.c.lqg import render_lqg
 from tvlqg.cases.base import Options, codegen_options, write_json
 from tvlqg.cases.state_feedback import result_document, summary_lines
 from tvlqg.common.errors import SpecError, SynthesisError
@@ -494,11 +494,9 @@ class Sensors:
         """The C (tvlqg_lqg) of the spec's design, or of ``des`` (a schedule found elsewhere,
         :func:`design_with_schedule`; another law, :func:`with_gains`)."""
         des, scalar, past, mode, prefix = self._build(doc, opts, des)
-        files = generate_lqg(des.sp, des.gains, des.schedule, des.filter, scalar=scalar,
-                             mode=mode, prefix=prefix, spec_hash=doc.spec_hash,
-                             past_horizon=past, actuator=doc.actuator)
         tab = lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar=scalar, mode=mode,
-                         past_horizon=past, actuator=doc.actuator)
+                         past_horizon=past, actuator=doc.actuator)  # once: C, sizes
+        files = render_lqg(tab, prefix, spec_hash=doc.spec_hash)
         if out_dir is not None:
             write_tree_atomic(files, out_dir, force=opts.force, spec_hash=doc.spec_hash)
         return GeneratedSensing(files, prefix, tab.table_bytes(), mode, scalar)
