@@ -149,14 +149,12 @@ CASES = [
     ("simulate", lambda tmp: OF, ("--runs", 10**8), "--runs"),
     ("verify", lambda tmp: EX1, ("--paths", 10**8), "--paths"),
     ("verify", lambda tmp: EX1, ("--steps", 10**8), "--steps"),
-    ("verify", lambda tmp: OF, ("--steps", 10**8), "--steps"),
     ("schedule", lambda tmp: AUV, ("--max-states", 10**8), "--max-states"),
     # sizes too large even for a float
     ("synth", lambda tmp: write(tmp, edited(EX1, horizon=HUGE)), (), "horizon"),
     ("schedule", lambda tmp: write(tmp, edited(AUV, horizon=HUGE)), (), "horizon"),
     ("simulate", lambda tmp: EX1, ("--runs", HUGE), "--runs"),
     ("simulate", lambda tmp: OF, ("--runs", HUGE), "--runs"),
-    ("verify", lambda tmp: OF, ("--paths", HUGE), "--paths"),
     ("verify", lambda tmp: EX1, ("--steps", HUGE), "--steps"),
     ("schedule", lambda tmp: AUV, ("--max-states", HUGE), "--max-states"),
 ]

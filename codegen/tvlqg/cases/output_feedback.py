@@ -12,8 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from tvlqg.cases.base import LAWS, Options, write_json
-from tvlqg.cases.sensors import (GeneratedSensing, SensingDesign, Sensors, design_sensing,
-                                 with_gains)
+from tvlqg.cases.sensors import GeneratedSensing, SensingDesign, Sensors, designed, with_gains
 from tvlqg.cases.state_feedback import result_document, summary_lines
 from tvlqg.common import limits
 from tvlqg.common.errors import SpecError
@@ -122,8 +121,7 @@ def _law_design(doc: SpecDocument, opts: Options) -> SensingDesign | None:
         return None
     if opts.law not in LAWS:
         raise SpecError("--law", f"expected one of {', '.join(LAWS)}, got {opts.law!r}")
-    return with_gains(design_sensing(doc.sensing, progress=sys.stderr),
-                      theorem3(doc.problem, doc.sensor).gains)
+    return with_gains(designed(doc), theorem3(doc.problem, doc.sensor).gains)
 
 
 class OutputFeedback:

@@ -357,10 +357,27 @@ class GeneratedSensing:
                 f"flash: {self.table_bytes} bytes of tables"]
 
 
-def _design_noting_shortfall(sp: SensingProblem) -> SensingDesign:
+_DESIGNS: dict = {}  # (spec hash, budget) -> design, for the commands one process runs
+_KEEP = 4
+
+
+def designed(doc: SpecDocument, cli: bool = False, **budget) -> SensingDesign:
+    """:func:`design_sensing` of the spec, searched once per process and budget: ``tvlqg
+    report`` runs synth, schedule, simulate, generate and verify on one spec (a search
+    without a time limit is a pure function of the spec and the budget; with one, the first
+    answer is kept, so the page's sections agree)."""
+    key = (doc.spec_hash, tuple(sorted(budget.items())))
+    if key not in _DESIGNS:
+        if len(_DESIGNS) >= _KEEP:
+            _DESIGNS.clear()
+        _DESIGNS[key] = design_sensing(doc.sensing, progress=sys.stderr, cli=cli, **budget)
+    return _DESIGNS[key]
+
+
+def _design_noting_shortfall(doc: SpecDocument) -> SensingDesign:
     """The design, and the shortfall line on stdout when a budget (the default node cap) cut
     the search short of the spec's gap: simulate, generate and verify say so too."""
-    des = design_sensing(sp, progress=sys.stderr)
+    des = designed(doc)
     if des.stopped_by and des.shortfall():
         print(des.shortfall())
     return des
@@ -396,7 +413,7 @@ class Sensors:
         return load_spec_document(path, allow_sensor=True, allow_schedule=True)
 
     def synth(self, doc: SpecDocument, opts: Options) -> int:
-        des = design_sensing(doc.sensing, progress=sys.stderr)
+        des = designed(doc)
         for line in synth_lines(des):
             print(line)
         write_json(opts, lambda: synth_document(des, doc.spec_hash))
@@ -413,7 +430,8 @@ class Sensors:
                                               gap=opts.gap or sp.schedule.gap))
         budget = {"time_limit": opts.time_limit, "max_nodes": opts.max_nodes,
                   "max_states": opts.max_states}
-        des = design_sensing(sp, progress=sys.stderr, cli=True, **budget)
+        des = (designed(doc, cli=True, **budget) if sp is doc.sensing else
+               design_sensing(sp, progress=sys.stderr, cli=True, **budget))
         for line in synth_lines(des)[2:]:
             print(line)
         print("schedule by step: " + " ".join("+".join(n) or "-"
@@ -429,7 +447,7 @@ class Sensors:
     def simulate(self, doc: SpecDocument, opts: Options) -> int:
         """Monte Carlo of the design's closed loop and of the baselines' schedules, and the
         same schedule in the other information pattern, each against its exact E[J]."""
-        des = _design_noting_shortfall(doc.sensing)
+        des = _design_noting_shortfall(doc)
         sp = des.sp
         label = ("every sensor" if sp.schedule is None else "optimal schedule"
                  if _label(des) == "optimal" else "best schedule found")
@@ -486,7 +504,7 @@ class Sensors:
             if opts.law != "ce":  # the output-feedback case hands its Theorem 3 design in
                 raise SpecError("--law", "applies to output-feedback specs (one control-first "
                                          "sensor, no [schedule])")
-            des = _design_noting_shortfall(doc.sensing)
+            des = _design_noting_shortfall(doc)
         return des, scalar, past, mode, prefix
 
     def generate(self, doc: SpecDocument, out_dir, opts: Options,
@@ -511,7 +529,12 @@ class Sensors:
         if opts.runner is not None:
             tab = lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar=scalar,
                              mode=mode, past_horizon=past, actuator=doc.actuator)
+            print(f"building {prefix} ({scalar}, {mode} estimator) for "
+                  f"{opts.runner.target.name} and replaying under QEMU", file=sys.stderr,
+                  flush=True)
             return replay_on_target(tab, prefix, opts.runner.target, seed=opts.seed)
+        print(f"compiling {prefix} ({scalar}, {mode} estimator) with {opts.cc} and replaying",
+              file=sys.stderr, flush=True)
         return verify_lqg(des.sp, des.gains, des.schedule, des.filter, scalar=scalar, mode=mode,
                           prefix=prefix, cc=opts.cc, past_horizon=past, seed=opts.seed,
                           actuator=doc.actuator)
