@@ -8,7 +8,9 @@ single delay d (`tvlqg synth` uses the predictor lifting) or every delay 0..d (t
 recursion). Times are the best of --repeat (1 at n >= 100), one BLAS thread (set before numpy
 loads); process start-up and imports are excluded (about 0.4 s here); CPU seconds
 (time.process_time), which a loaded machine inflates less than wall time. A dense DP too slow to
-finish is timed over --dp-steps steps and scaled to N+1 steps (marked ~). Usage: python
+finish is timed over --dp-steps steps (its matrices built, the spec read before the clock starts)
+and scaled to N+1 steps (marked ~). The dense DP symmetrizes its cost matrix every step, as a
+careful user would (else its gains drift by rounding). Usage: python
 benchmarks/synthesis.py
 """
 
@@ -87,6 +89,7 @@ def dense_dp(p, steps=None):
         L = H[nz:, :nz] + phi2 * Hb[nz:, :nz]
         K = np.linalg.solve(Om, L)
         S = Qz + H[:nz, :nz] + phi2 * Hb[:nz, :nz] - L.T @ K
+        S = 0.5 * (S + S.T)  # rounding makes it drift from symmetric, and then the gains
     return K
 
 
@@ -123,11 +126,11 @@ def main():
             p = load_spec(path) if d < 300 else None
             method = synthesis_method(load_spec(path)) if p is None else synthesis_method(p)
             nz = n + d * m
-            t_step = best(lambda: dense_dp(load_spec(path), steps=args.dp_steps), 1) / args.dp_steps
+            q = load_spec(path)  # read once: the estimate times the DP's steps only
+            t_step = best(lambda: dense_dp(q, steps=args.dp_steps), 1) / args.dp_steps
             if t_step * (N + 1) > args.dp_budget:
                 t_d, mark = t_step * (N + 1), "~"
             else:
-                q = load_spec(path)
                 t_d, mark = best(lambda: dense_dp(q), args.repeat if n < 100 else 1), ""
             print(f"| {n} | {m} | {N} | {d} | {'0..d' if kind == 'all' else 'd'} | {method} | "
                   f"{t_s:.4f} | {mark}{t_d:.3f} | {mark}{t_d / t_s:.0f}x |", flush=True)
