@@ -49,6 +49,7 @@ from tvlqg.design.state_feedback import synthesize
 from tvlqg.evaluate.mc_table import table_lines, table_row
 from tvlqg.evaluate.plots_schedule import plot_sensing_schedule
 from tvlqg.evaluate.sensing_simulate import simulate_sensing
+from tvlqg.schedule import periodic
 from tvlqg.schedule.bounds import DEFAULT_STATES
 from tvlqg.schedule.search import GAP_ROUNDING, TIME_LIMIT, certified_gap, shortfall_text
 from tvlqg.schedule.sensing_search import (check_budget_memory, optimal_schedule_for,
@@ -150,6 +151,55 @@ def exact_cost(sp: SensingProblem, schedule, gains: Gains, filt: ScheduledFilter
     return float(closed_loop_cost(sp, schedule, filt.gains, gains).J)
 
 
+INFINITE_NOT_YET = ('horizon = "infinite" with [[sensors]] is designed by tvlqg synth and tvlqg '
+                    "schedule (a periodic schedule); simulate, generate and verify need a finite "
+                    "horizon until the periodic C runtime exists (issue 20)")
+
+
+def periodic_synth(doc: SpecDocument, opts: Options) -> int:
+    """``tvlqg synth`` for an infinite horizon: the stationary law and the periodic schedule
+    (:func:`tvlqg.schedule.periodic.design_periodic`)."""
+    des = periodic.design_periodic(doc.sensing, progress=sys.stderr)
+    lines = summary_lines(des.sp.plant, des.setup.gains)[:2] + periodic.summary_lines(des)
+    for line in lines:
+        print(line)
+
+    def document():
+        out = result_document(des.sp.plant, des.setup.gains, doc.spec_hash)
+        out["sensing"] = periodic.synth_document_part(des)
+        out["J_avg"] = des.J_avg
+        return out
+
+    write_json(opts, document)
+    return 0
+
+
+def periodic_schedule(doc: SpecDocument, opts: Options) -> int:
+    """``tvlqg schedule`` for an infinite horizon (``--json``:
+    :func:`tvlqg.schedule.periodic.schedule_document`)."""
+    sp = doc.sensing
+    if opts.max_states is not None:
+        raise SpecError("--max-states", 'does not apply with horizon = "infinite" (the '
+                                        "periodic search has no relaxation)")
+    if opts.plot:
+        raise SpecError("--plot", 'not yet for horizon = "infinite"')
+    if opts.gap is not None:
+        if sp.schedule is None:
+            raise SpecError("--gap", NO_SEARCH)
+        sp = replace(sp, schedule=replace(sp.schedule, search="gap" if opts.gap else "exact",
+                                          gap=opts.gap or sp.schedule.gap))
+    if opts.time_limit is not None and sf.number(opts.time_limit, "--time-limit") < 0:
+        raise SpecError("--time-limit", f"expected a number >= 0, got {opts.time_limit!r}")
+    if opts.max_nodes is not None:
+        sf.integer(opts.max_nodes, "--max-nodes", minimum=1)
+    budget = {"time_limit": opts.time_limit, "max_nodes": opts.max_nodes}
+    des = periodic.design_periodic(sp, progress=sys.stderr, **budget)
+    for line in periodic.summary_lines(des):
+        print(line)
+    write_json(opts, lambda: periodic.schedule_document(des, doc.spec_hash, budget))
+    return 0
+
+
 NO_SEARCH = ("does not apply to a spec without a [schedule] table (every sensor is read at "
              "every step: nothing is searched)")
 
@@ -194,9 +244,8 @@ def design_sensing(sp: SensingProblem, progress=None, *, time_limit: float | Non
     (seconds), ``max_nodes`` (per layer), ``max_states`` (relaxation), checked by
     :func:`check_budget` (``cli``: errors name the command-line options)."""
     p = sp.plant
-    if p.infinite:
-        raise SpecError("horizon", "a spec with [[sensors]] needs a finite horizon (the "
-                                   "schedule and the estimator gains are time-varying)")
+    if p.infinite:  # synth and schedule take it (periodic_synth, periodic_schedule)
+        raise SpecError("horizon", INFINITE_NOT_YET)
     check_budget(sp, time_limit=time_limit, max_nodes=max_nodes, max_states=max_states, cli=cli)
     requested, stopped_by, stats = requested_gap(sp), None, {}
     gains = synthesize(p)
@@ -373,6 +422,8 @@ class Sensors:
         return load_spec_document(path, allow_sensor=True)
 
     def synth(self, doc: SpecDocument, opts: Options) -> int:
+        if doc.sensing.plant.infinite:
+            return periodic_synth(doc, opts)
         des = design_sensing(doc.sensing, progress=sys.stderr)
         for line in synth_lines(des):
             print(line)
@@ -382,6 +433,8 @@ class Sensors:
     def schedule(self, doc: SpecDocument, opts: Options) -> int:
         """``tvlqg schedule``: the schedule, J, J_lower and the baselines (the contract of
         ``--json`` has ``schedule`` as N+1 lists of names)."""
+        if doc.sensing.plant.infinite:
+            return periodic_schedule(doc, opts)
         sp = doc.sensing
         if opts.gap is not None:
             if sp.schedule is None:

@@ -16,7 +16,8 @@ from tvlqg.spec.sensing import CONTROL_FIRST, MEASURE_FIRST
 STATE_FEEDBACK = "state feedback"  # no [[sensors]]: the law sees the state (seed 000, Theorem 2)
 OUTPUT_FEEDBACK = "output feedback"  # one sensor, control first, no [schedule] (seed 000, sec. 3)
 SCHEDULE = "schedule"  # sensors switched by a schedule, control first, no delay (seed 001)
-SENSORS = "sensors"  # every other spec with [[sensors]] (delays, measure first, ...)
+SENSORS = "sensors"  # every other spec with [[sensors]] (delays, measure first, an infinite
+# horizon, ...)
 
 CASES = (STATE_FEEDBACK, OUTPUT_FEEDBACK, SCHEDULE, SENSORS)
 TABLE = {OUTPUT_FEEDBACK: "[[sensors]]", SCHEDULE: "[schedule]"}  # the table that makes the case
@@ -33,12 +34,18 @@ def case_name(doc: Mapping[str, Any]) -> str:
         return OUTPUT_FEEDBACK
     if "sensors" not in doc:
         return SCHEDULE if "schedule" in doc else STATE_FEEDBACK
+    if _infinite(doc.get("horizon")):  # the periodic design (issue 20) is the sensors case's
+        return SENSORS
     if doc.get("information", MEASURE_FIRST) != CONTROL_FIRST:
         return SENSORS
     if "schedule" not in doc:
         sensors = doc["sensors"]
         return OUTPUT_FEEDBACK if isinstance(sensors, list) and len(sensors) == 1 else SENSORS
     return SCHEDULE if _delay_free(doc) else SENSORS
+
+
+def _infinite(horizon: Any) -> bool:
+    return horizon == "infinite" or (isinstance(horizon, float) and horizon == float("inf"))
 
 
 def _delay_free(doc: Mapping[str, Any]) -> bool:

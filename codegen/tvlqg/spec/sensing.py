@@ -62,6 +62,7 @@ class SchedulePolicy:
     gap: float = 1e-3  # relative, used when search == GAP
     always_on: tuple[str, ...] = ()
     allowed: tuple[int, ...] | None = None
+    period_max: int = 16  # horizon = "infinite": the longest period searched (1..64)
 
 
 @compact_repr

@@ -18,6 +18,7 @@
     gap = 1e-3                       # relative gap of the certified search (search = "gap")
     always_on = ["speed"]            # sensors read at every step
     allowed = [[], ["gps"]]          # optional: the sensor subsets a step may read
+    period_max = 16                  # horizon = "infinite" only: longest period searched, 1..64
 
 Everything is checked before any computation, sizes with :mod:`tvlqg.common.limits`; every error
 is one SpecError naming the field (``sensors[1].v_cov``). Old forms (``[sensor]``, seed 001's
@@ -43,7 +44,9 @@ from tvlqg.spec.sensor import Sensor
 TOP_KEYS = ("information", "sensors", "schedule")  # top-level keys this module reads
 SENSOR_KEYS = ("name", "C", "v_cov", "cost", "Cbar", "g_var", "wv_cov", "gate")
 SENSOR_REQUIRED = ("name", "C", "v_cov")
-SCHEDULE_KEYS = ("search", "gap", "always_on", "allowed")
+SCHEDULE_KEYS = ("search", "gap", "always_on", "allowed", "period_max")
+PERIOD_MAX = 64  # the longest period [schedule] period_max may ask for
+DEFAULT_PERIOD_MAX = 16
 COST_KEYS = ("Q_error", "Q_error_terminal")  # in [cost], with [[sensors]] only
 INITIAL_KEYS = ("x0_cov",)  # in [initial], with [[sensors]] only
 MAX_SENSORS = 30  # a schedule's masks hold one bit per sensor
@@ -69,9 +72,6 @@ def sensing_from_document(doc: Mapping[str, Any], problem: Problem,
         _refuse_without_sensors(doc, initial, cost)
         return None
     information = sf.choice(doc.get("information", MEASURE_FIRST), "information", INFORMATION)
-    if problem.infinite:
-        raise SpecError("horizon", 'specs with [[sensors]] need a finite horizon N, not '
-                                   '"infinite" (the estimator gain varies with k)')
     entries = doc["sensors"]
     if not isinstance(entries, (list, tuple)) or not entries:
         raise SpecError("sensors", "expected a non-empty array of tables ([[sensors]]), got "
@@ -87,6 +87,8 @@ def sensing_from_document(doc: Mapping[str, Any], problem: Problem,
         sensors.append(_sensor(entry, j, problem, q, information, seen, base_dir))
         q += sensors[-1].q
     _check_joint_noise(problem, sensors)
+    if problem.infinite:
+        _refuse_infinite(problem, sensors, cost)
     x0_cov = np.zeros((problem.n, problem.n))
     if "x0_cov" in initial:
         x0_cov = _psd(initial["x0_cov"], "initial.x0_cov", n_dim, base_dir)
@@ -94,7 +96,7 @@ def sensing_from_document(doc: Mapping[str, Any], problem: Problem,
               for key in COST_KEYS}
     schedule = None
     if "schedule" in doc:
-        schedule = _schedule(doc["schedule"], sensors)
+        schedule = _schedule(doc["schedule"], sensors, problem.infinite)
     for s in sensors:
         for arr in (s.C, s.v_cov, s.Cbar, s.wv_cov):
             if arr is not None:
@@ -104,6 +106,24 @@ def sensing_from_document(doc: Mapping[str, Any], problem: Problem,
             arr.setflags(write=False)
     return SensingProblem(plant=problem, sensors=tuple(sensors), x0_cov=x0_cov,
                           information=information, schedule=schedule, **errors)
+
+
+def _refuse_infinite(problem: Problem, sensors: list[SensorModel], cost) -> None:
+    """What an infinite horizon with [[sensors]] does not take yet (issue 20): multiplicative
+    noise, and the terminal error weight (there is no terminal step)."""
+    if np.any(problem.phi2 != 0):
+        raise SpecError("noise.phi2", 'with horizon = "infinite" and [[sensors]], '
+                                      "multiplicative noise is not yet supported (the periodic "
+                                      "schedule design needs phi2 = 0); use a finite horizon")
+    for j, s in enumerate(sensors):
+        if s.g_var != 0:
+            raise SpecError(f"sensors[{j}].g_var", 'with horizon = "infinite", multiplicative '
+                                                   "sensor noise is not yet supported (the "
+                                                   "periodic schedule design needs g_var = 0); "
+                                                   "use a finite horizon")
+    if isinstance(cost, Mapping) and "Q_error_terminal" in cost:
+        raise SpecError("cost.Q_error_terminal", 'has no terminal step to weigh with horizon = '
+                                                 '"infinite"; leave it out')
 
 
 def _refuse_without_sensors(doc, initial, cost) -> None:
@@ -270,9 +290,18 @@ def _names(value: Any, path: str, index: Mapping[str, int]) -> int:
     return mask
 
 
-def _schedule(value: Any, sensors: list[SensorModel]) -> SchedulePolicy:
+def _schedule(value: Any, sensors: list[SensorModel], infinite: bool) -> SchedulePolicy:
     tbl = sf.table(value, "schedule")
     sf.check_keys(tbl, "schedule", SCHEDULE_KEYS)
+    period_max = DEFAULT_PERIOD_MAX
+    if "period_max" in tbl:
+        if not infinite:
+            raise SpecError("schedule.period_max", 'applies with horizon = "infinite" (a '
+                                                   "finite horizon's schedule is not periodic)")
+        period_max = sf.integer(tbl["period_max"], "schedule.period_max")
+        if not 1 <= period_max <= PERIOD_MAX:
+            raise SpecError("schedule.period_max", f"expected an integer in 1..{PERIOD_MAX}, "
+                                                   f"got {period_max}")
     search = sf.choice(tbl.get("search", EXACT), "schedule.search", SEARCHES)
     gap = DEFAULT_GAP
     if "gap" in tbl:
@@ -305,7 +334,7 @@ def _schedule(value: Any, sensors: list[SensorModel]) -> SchedulePolicy:
             masks.append(mask)
         allowed = tuple(masks)
     return SchedulePolicy(search=search, gap=gap if search == GAP else 0.0,
-                          always_on=always_on, allowed=allowed)
+                          always_on=always_on, allowed=allowed, period_max=period_max)
 
 
 # --------------------------------------------------------------------------------------------
@@ -360,7 +389,9 @@ def sensing_hash_content(sp: SensingProblem) -> dict:
         "Q_error": _listed(sp.Q_error), "Q_error_terminal": _listed(sp.Q_error_terminal),
         "schedule": None if sched is None else {
             "search": sched.search, "gap": float(sched.gap), "always_on": list(sched.always_on),
-            "allowed": None if sched.allowed is None else list(sched.allowed)},
+            "allowed": None if sched.allowed is None else list(sched.allowed),
+            # only with an infinite horizon: the hashes of finite-horizon specs do not change
+            **({"period_max": int(sched.period_max)} if sp.plant.infinite else {})},
     }
 
 
