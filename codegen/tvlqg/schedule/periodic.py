@@ -499,12 +499,12 @@ def window_bound(su: Setup, T: int, incumbent: float, max_nodes: int) -> tuple[f
     K = su.K
 
     def dfs(t: int, X: np.ndarray, acc: float) -> bool:
-        order = sorted(range(K), key=lambda c: su.step_cost(c, X))
-        for c in order:
+        costs = [su.step_cost(c, X) for c in range(K)]
+        for c in sorted(range(K), key=costs.__getitem__):
             nodes[0] += 1
             if nodes[0] > max_nodes:
                 return False
-            v = acc + su.step_cost(c, X)
+            v = acc + costs[c]
             if v + (T - t - 1) * su.b >= best[0]:
                 continue
             if t + 1 == T:
@@ -576,9 +576,10 @@ def greedy(su: Setup, steps: int = 4096) -> tuple[tuple[int, ...] | None, float]
 
 
 def design_periodic(sp: SensingProblem, *, time_limit: float | None = None,
-                    max_nodes: int | None = None, progress=None) -> PeriodicDesign:
+                    max_nodes: int | None = None, progress=None,
+                    certificate_nodes: int = CERTIFICATE_NODES) -> PeriodicDesign:
     """The best periodic schedule of period <= period_max (module docstring), its certificate
-    and its baselines."""
+    (window bounds within ``certificate_nodes`` tree nodes) and its baselines."""
     t0 = time.perf_counter()
     su = setup(sp)
     pol = sp.schedule
@@ -642,7 +643,7 @@ def design_periodic(sp: SensingProblem, *, time_limit: float | None = None,
     for P in range(best[0].period, period_max):  # "each smaller period" than the optimum's
         baselines.pop(f"best of period <= {P}", None)
     stats.periods_done = done
-    lower, stats.window, stats.window_nodes = certificate(su, best[0].J, CERTIFICATE_NODES,
+    lower, stats.window, stats.window_nodes = certificate(su, best[0].J, certificate_nodes,
                                                           budget.deadline)
     if stopped is None and certified_gap(best[0].J, lower) > gap + GAP_ROUNDING:
         stopped = PERIOD_LIMITED

@@ -34,7 +34,7 @@ def case_name(doc: Mapping[str, Any]) -> str:
         return OUTPUT_FEEDBACK
     if "sensors" not in doc:
         return SCHEDULE if "schedule" in doc else STATE_FEEDBACK
-    if _infinite(doc.get("horizon")):  # the periodic design (issue 20) is the sensors case's
+    if infinite_horizon(doc.get("horizon")):  # the periodic design (issue 20) is the sensors case's
         return SENSORS
     if doc.get("information", MEASURE_FIRST) != CONTROL_FIRST:
         return SENSORS
@@ -44,7 +44,8 @@ def case_name(doc: Mapping[str, Any]) -> str:
     return SCHEDULE if _delay_free(doc) else SENSORS
 
 
-def _infinite(horizon: Any) -> bool:
+def infinite_horizon(horizon: Any) -> bool:
+    """A raw document's ``horizon`` says "infinite" (the string, or TOML's inf)."""
     return horizon == "infinite" or (isinstance(horizon, float) and horizon == float("inf"))
 
 
