@@ -169,7 +169,7 @@ BAD = [
     (("information",), "later", "information", "one of"),
     (("initial", "x0_cov"), [[1.0, 0.0], [0.0, -1.0]], "initial.x0_cov", "semidefinite"),
     (("cost", "Q_error"), [[1.0, 0.0, 0.0]], "cost.Q_error", "expected 2x2"),
-    (("horizon",), "infinite", "horizon", "finite horizon"),
+    (("horizon",), "infinite", "cost.Q_error_terminal", "no terminal step"),
     (("name",), "Bad Name", "name", "not a valid name"),
     (("codegen",), {"scalar": "float"}, "codegen", "command line"),
 ]

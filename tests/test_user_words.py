@@ -12,9 +12,15 @@ import pytest
 
 from tvlqg.cases import generate_from_spec
 from tvlqg.cli import COMMANDS, build_parser
+from tvlqg.spec.case import infinite_horizon
+from tvlqg.spec.document import read_document
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = sorted((ROOT / "examples").glob("*.toml"))
+# the examples with generated C: not an infinite horizon with [[sensors]] (a periodic schedule,
+# designed by synth and schedule; its C runtime does not exist yet)
+GENERATED = [p for p in EXAMPLES
+             if not ("sensors" in (doc := read_document(p)) and infinite_horizon(doc["horizon"]))]
 ISSUE = re.compile(r"\bissue[ -]?(?:item )?\d+", re.IGNORECASE)
 
 
@@ -51,7 +57,7 @@ def test_readme_and_docs_name_no_issue_number():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("spec", EXAMPLES, ids=[p.stem for p in EXAMPLES])
+@pytest.mark.parametrize("spec", GENERATED, ids=[p.stem for p in GENERATED])
 def test_generated_c_of_the_examples_names_no_issue_number(spec):
     gen = generate_from_spec(spec, None)
     found = {name: ISSUE.findall(text) for name, text in gen.files.items()

@@ -153,7 +153,7 @@ def exact_cost(sp: SensingProblem, schedule, gains: Gains, filt: ScheduledFilter
 
 INFINITE_NOT_YET = ('horizon = "infinite" with [[sensors]] is designed by tvlqg synth and tvlqg '
                     "schedule (a periodic schedule); simulate, generate and verify need a finite "
-                    "horizon until the periodic C runtime exists (issue 20)")
+                    "horizon until the periodic C runtime exists")
 
 
 def periodic_synth(doc: SpecDocument, opts: Options) -> int:

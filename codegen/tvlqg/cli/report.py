@@ -132,7 +132,7 @@ def build_page(args) -> str:
     if args.kind == SENSORS and infinite_horizon(doc.get("horizon")):
         raise SpecError("horizon", 'a report on horizon = "infinite" with [[sensors]] needs '
                                    "simulate, generate and verify, which need a finite horizon "
-                                   "until the periodic C runtime exists (issue 20); tvlqg synth "
+                                   "until the periodic C runtime exists; tvlqg synth "
                                    "and tvlqg schedule design it")
     parts = [f"<h1>tvlqg report: {html.escape(Path(spec).name)}</h1>",
              f"<p class='meta'>{html.escape(args.kind)} spec; tvlqg {html.escape(__version__)}; "

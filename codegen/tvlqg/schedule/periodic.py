@@ -166,19 +166,19 @@ class Setup:
 
 
 def refuse_unsupported(sp: SensingProblem) -> None:
-    """Multiplicative noise with an infinite horizon is not yet designed (issue 20), nor is a
+    """Multiplicative noise with an infinite horizon is not yet designed, nor is a
     schedule without an infinite horizon here: one SpecError naming the field."""
     if not sp.plant.infinite:
         raise SpecError("horizon", 'the periodic schedule is for horizon = "infinite"')
     if np.any(sp.plant.phi2 != 0):
         raise SpecError("noise.phi2", 'with horizon = "infinite" and [[sensors]], '
                                       "multiplicative noise is not yet supported (the periodic "
-                                      "design needs phi2 = 0; issue 20)")
+                                      "design needs phi2 = 0)")
     for j, s in enumerate(sp.sensors):
         if s.g_var != 0:
             raise SpecError(f"sensors[{j}].g_var", 'with horizon = "infinite", multiplicative '
                                                    "sensor noise is not yet supported (the "
-                                                   "periodic design needs g_var = 0; issue 20)")
+                                                   "periodic design needs g_var = 0)")
     refuse_measure_first_correlation(sp)
 
 
