@@ -15,6 +15,7 @@ import itertools
 import json
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +34,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def instance(seed: int, n: int, p: int, d: int, information: str, correlated: bool = False,
-             period_max: int = 4, q_error: bool = False, allowed=None, always_on=None):
+             period_max: int = 4, q_error: bool = False, allowed=None, always_on=None,
+             cost_scale: float = 1.0):
     rng = np.random.default_rng(seed)
     A = rng.normal(size=(n, n))
     A *= 1.04 / max(abs(np.linalg.eigvals(A)))
@@ -48,7 +50,7 @@ def instance(seed: int, n: int, p: int, d: int, information: str, correlated: bo
     for j in range(p):
         C = rng.normal(size=(1, n))
         s = {"name": f"s{j}", "C": C.tolist(), "v_cov": [[float(rng.uniform(0.05, 0.5))]],
-             "cost": float(rng.uniform(0.05, 0.6))}
+             "cost": float(rng.uniform(0.05, 0.6) * cost_scale)}
         if correlated:
             s["wv_cov"] = (0.3 * np.sqrt(np.diag(W)[:, None] * s["v_cov"][0][0])
                            * rng.uniform(-1, 1, size=(n, 1))).tolist()
@@ -211,24 +213,25 @@ def brute_force(sp, P_max=4):
     return out
 
 
-CASES = [  # seed, n, p, d, information, correlated, q_error, allowed, always_on
-    (1, 2, 2, 0, "measure_first", False, False, None, None),
-    (2, 2, 2, 1, "control_first", False, False, None, None),
-    (3, 3, 2, 2, "measure_first", False, True, None, None),
-    (4, 2, 2, 0, "control_first", True, False, None, None),
+CASES = [  # seed, n, p, d, information, correlated, q_error, allowed, always_on, cost scale
+    # (the scale makes the optimum's period > 1 in all but the last case)
+    (1, 2, 2, 0, "measure_first", False, False, None, None, 3.0),
+    (2, 2, 2, 1, "control_first", False, False, None, None, 3.0),
+    (3, 3, 2, 2, "measure_first", False, True, None, None, 3.0),
+    (4, 2, 2, 0, "control_first", True, False, None, None, 10.0),
     (5, 3, 3, 1, "control_first", False, False, [[], ["s0"], ["s1", "s2"], ["s0", "s1", "s2"]],
-     None),
-    (6, 2, 3, 1, "measure_first", False, False, None, ["s2"]),
-    (7, 3, 2, 0, "measure_first", False, False, None, None),
-    (8, 2, 3, 0, "control_first", True, True, [["s0"], ["s1"], ["s2"], ["s0", "s2"]], None),
+     None, 3.0),
+    (6, 2, 3, 1, "measure_first", False, False, None, ["s2"], 3.0),
+    (7, 3, 2, 0, "measure_first", False, False, None, None, 1.0),
+    (8, 2, 3, 0, "control_first", True, True, [["s0"], ["s1"], ["s2"], ["s0", "s2"]], None, 1.0),
 ]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("case", CASES, ids=[f"seed{c[0]}-{c[4]}-d{c[3]}" for c in CASES])
 def test_search_equals_brute_force_and_bound_below(case):
-    seed, n, p, d, info, corr, qe, allowed, always = case
-    sp = instance(seed, n, p, d, info, corr, 4, qe, allowed, always)
+    seed, n, p, d, info, corr, qe, allowed, always, scale = case
+    sp = instance(seed, n, p, d, info, corr, 4, qe, allowed, always, scale)
     costs = brute_force(sp)
     best_word = min(costs, key=costs.get)
     best = costs[best_word]
@@ -259,17 +262,38 @@ def test_search_equals_brute_force_and_bound_below(case):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("case", [CASES[0], CASES[1], CASES[5]], ids=["mf", "cf-d1", "mf-on"])
+def test_pruned_search_equals_enumeration_to_period_6(case):
+    """The tail bounds (window values) and the leaf bound prune deeper trees: against every
+    rotation class of period <= 6, each by the module's exact evaluation (checked against the
+    independent one above); the gap search stays within its gap."""
+    seed, n, p, d, info, corr, qe, allowed, always, scale = case
+    sp = instance(seed, n, p, d, info, corr, 6, qe, allowed, always, scale)
+    su = pr.setup(sp)
+    words = {pr.canonical(w) for P in range(1, 7) for w in itertools.product(range(su.K), repeat=P)}
+    costs = [r.J for r in (pr.try_evaluate(su, w) for w in words) if r is not None]
+    best = min(costs)
+    des = pr.design_periodic(sp, max_nodes=10**6, certificate_nodes=20_000)
+    assert abs(des.J_avg - best) <= 1e-10 * best
+    assert des.J_avg_lower <= best
+    gap = replace(sp, schedule=replace(sp.schedule, search="gap", gap=0.05))
+    g = pr.design_periodic(gap, max_nodes=10**6, certificate_nodes=20_000)
+    assert best <= g.J_avg <= best / (1 - 0.05) + 1e-12
+
+
+@pytest.mark.slow
 def test_the_cases_are_not_trivial():
-    """Across the cases the optimum has a period > 1 somewhere and reads a sensor less often
-    than every step somewhere (else reading everything would be the answer)."""
-    periods, partial = set(), 0
+    """The cases exercise the search: in all but one the optimum has a period > 1, and in all but
+    one it reads less than the richest allowed subset at some step."""
+    periods, partial = [], 0
     for case in CASES:
-        seed, n, p, d, info, corr, qe, allowed, always = case
-        sp = instance(seed, n, p, d, info, corr, 4, qe, allowed, always)
+        seed, n, p, d, info, corr, qe, allowed, always, scale = case
+        sp = instance(seed, n, p, d, info, corr, 4, qe, allowed, always, scale)
         des = pr.design_periodic(sp, max_nodes=10**6, certificate_nodes=20_000)
-        periods.add(des.period)
+        periods.append(des.period)
         partial += any(m != max(des.setup.masks) for m in des.best.masks)
-    assert max(periods) > 1 and partial >= len(CASES) // 2, (periods, partial)
+    assert sum(P > 1 for P in periods) >= len(CASES) - 1 and partial >= len(CASES) - 1, \
+        (periods, partial)
 
 
 def test_rotations_and_repeats_are_one_schedule():
@@ -314,7 +338,7 @@ def test_an_undetectable_schedule_says_which_mode():
 def test_monte_carlo_within_4_standard_errors():
     """200 independent runs x 1000 steps after a burn-in of 300 (2 x 10^5 steps) of the
     periodic controller with the design's gains; standard error from the runs' means."""
-    sp = instance(3, 3, 2, 2, "measure_first", q_error=False)
+    sp = instance(3, 3, 2, 2, "measure_first", q_error=True, cost_scale=3.0)  # period 2
     des = pr.design_periodic(sp, max_nodes=10**6, certificate_nodes=20_000)
     pl = sp.plant
     n, m, d = pl.n, pl.m, pl.d
@@ -341,7 +365,9 @@ def test_monte_carlo_within_4_standard_errors():
             xf = xhat
         u = -(xf @ Kx.T + ring @ Kr.T)
         if k >= burn:
-            total += np.einsum("ri,ij,rj->r", x, pl.Q[0], x) + pl.R[0][0, 0] * u[:, 0] ** 2 + use
+            e = x - xf
+            total += (np.einsum("ri,ij,rj->r", x, pl.Q[0], x) + pl.R[0][0, 0] * u[:, 0] ** 2
+                      + use + np.einsum("ri,ij,rj->r", e, sp.Q_error, e))
         z = np.hstack([x, ring])
         w = rng.normal(size=(runs, n)) @ Wc.T
         zn = z @ Az.T + u @ Bz.T
@@ -351,7 +377,9 @@ def test_monte_carlo_within_4_standard_errors():
         xhat = zh[:, :n]
     means = total / steps
     se = means.std(ddof=1) / np.sqrt(runs)
+    print(f"Monte Carlo {means.mean():.6f} +- {se:.6f}, J_avg {des.J_avg:.6f}, period {des.period}")
     assert abs(means.mean() - des.J_avg) <= 4 * se, (means.mean(), des.J_avg, se)
+    assert des.period > 1
     assert se < 0.02 * des.J_avg  # the test can fail: the error bar is tight
 
 

@@ -48,12 +48,14 @@ sum_k usage(s_k) + tr(W post_{s_k}(X_k)), X_k the phase-k predicted covariance, 
 first pairs the mask of step k with Sigma_{k+1}). A work budget (``max_nodes`` tree nodes,
 ``time_limit`` seconds) stops the search with the best schedule found.
 
-**The certificate** (:func:`window_bound`): for any schedule, periodic or not, and any window of
-T steps, the window's cost is at least V_T(P_u), the T-step optimum from covariance P_u (the
+**The certificate** (:func:`window_values`): for any schedule, periodic or not, and any window
+of T steps, the window's cost is at least V_T(P_u), the T-step optimum from covariance P_u (the
 covariance at any time k is at least f_union^k(x0_cov) >= f_union^k(0), which increases to P_u,
 and V_T is monotone and continuous), so J_avg >= J_full_avg + V_T(P_u) / T for every schedule.
 P_u itself is an iterate f_union^{2^j}(0), below the limit, so the bound holds as computed.
-J_avg_lower is the largest such bound over T in :data:`WINDOWS` that the budget allows.
+J_avg_lower is the largest such bound over T = 1..max(period_max, 32) (V_T exact as far as the
+budget allows, beyond that V_{a+b} >= V_a + V_b). The same V bounds the steps left after a
+prefix in the search (they start from a covariance >= P_u too): prefix + V_{P-t}.
 """
 
 from __future__ import annotations
@@ -78,12 +80,13 @@ DEFAULT_PERIOD_MAX = 16
 PERIOD_MAX_LIMIT = 64
 DEFAULT_NODES = 200_000  # tree nodes of the schedule search (each one step map and a composition)
 CERTIFICATE_NODES = 100_000  # tree nodes of the window bounds V_T, all windows together
-WINDOWS = (1, 2, 3, 4, 6, 8, 12, 16, 24, 32)  # window lengths T tried for the certificate
+WINDOWS_MAX = 32  # window lengths T = 1..32 (at least period_max) for the certificate
 DOUBLINGS = 80  # doublings of the period map at most (2^80 periods)
 CONVERGED = 1e-14  # relative change of F^{2^j}(0) at which the doubling stops
 ROUNDING_FLOOR = 1e-10  # ... or at which it stops when the change no longer shrinks
 DIVERGED = 1e14  # ... and the growth against the noise's scale at which it gives up
 STABLE_MARGIN = 1e-9  # the periodic filter's monodromy must have spectral radius below 1 - this
+LEAF_PASSES = 2  # periods of the bound's recursion tried on a leaf before its exact evaluation
 PERIOD_LIMITED = "period_max"  # stopped_by when every period up to period_max was searched
 
 
@@ -404,6 +407,7 @@ class SearchStats:
     periods_done: int = 0
     seconds: float = 0.0
     window: int = 0  # the T of J_avg_lower
+    window_exact: int = 0  # V_T exact (up to the incumbent) for T <= this
     window_nodes: int = 0
 
     def as_dict(self) -> dict:
@@ -423,13 +427,13 @@ def canonical(modes) -> tuple[int, ...]:
 
 
 def _search_period(su: Setup, P: int, best: list, budget: Budget, keep: float,
-                   stats: SearchStats) -> bool:
+                   stats: SearchStats, V: np.ndarray) -> bool:
     """Depth-first over the prenecklaces of length P (Cattell et al.'s gen(t, p)), evaluating
     the Lyndon words whose bound is below ``keep`` x the incumbent ``best[0]`` (a Periodic or
-    None). False when the budget stopped it."""
+    None); the P - t steps after a prefix of t cost at least V[P - t] (:func:`window_values`:
+    they start from a covariance >= P_u). False when the budget stopped it."""
     K = su.K
     a = [0] * (P + 1)  # 1-based word
-    comp: list = [None] * (P + 1)  # composite map of a[1..t]
     cov: list = [None] * (P + 2)  # cov[t]: lower bound on the predicted covariance at phase t-1
     lb: list = [0.0] * (P + 2)  # lb[t]: bound on the cost of steps 1..t-1
     cov[1] = su.P_u
@@ -438,14 +442,31 @@ def _search_period(su: Setup, P: int, best: list, budget: Budget, keep: float,
         """The prefix a[1..t] (whose cost is in lb[t+1]) can still beat the incumbent."""
         if best[0] is None:
             return True
-        total = lb[t + 1] + (P - t) * su.b
+        total = lb[t + 1] + V[P - t]
         return su.J_full + total / P < keep * best[0].J
+
+    def leaf_ok() -> bool:
+        """Before the exact evaluation: the period's cost from the covariance after one period
+        from P_u (still below the phase-0 covariance: the maps are monotone), LEAF_PASSES
+        times."""
+        if best[0] is None:
+            return True
+        X = cov[P + 1]
+        for _ in range(LEAF_PASSES):
+            total = 0.0
+            for c in a[1:]:
+                total += su.step_cost(c, X)
+                X = su.maps[c](X)
+            if su.J_full + total / P >= keep * best[0].J:
+                stats.pruned += 1
+                return False
+        return True
 
     def gen(t: int, p: int) -> bool:
         if t > P:
-            if p == P and bound_ok(P):
+            if p == P and bound_ok(P) and leaf_ok():
                 word = tuple(a[1:])
-                r = try_evaluate(su, word, comp[P])
+                r = try_evaluate(su, word)
                 stats.evaluated += 1
                 if r is None:
                     stats.infeasible += 1
@@ -459,7 +480,6 @@ def _search_period(su: Setup, P: int, best: list, budget: Budget, keep: float,
             stats.nodes += 1
             a[t] = j
             f = su.maps[j]
-            comp[t] = f if t == 1 else compose(comp[t - 1], f)
             X = cov[t]
             lb[t + 1] = lb[t] + su.step_cost(j, X)
             cov[t + 1] = f(X)
@@ -487,36 +507,53 @@ def _search_period(su: Setup, P: int, best: list, budget: Budget, keep: float,
     return gen(1, 1)
 
 
-def window_bound(su: Setup, T: int, incumbent: float, max_nodes: int) -> tuple[float | None, int]:
-    """V_T(P_u) / T + J_full (module docstring), or None when ``max_nodes`` did not suffice:
-    branch and bound over the K^T mode sequences of the window from P_u, pruned with the
-    per-step bound b against the best complete window (and against the schedule's
-    ``incumbent`` J_avg: a window no better than that bounds nothing new, so its subtree is
-    cut and the bound stays at most the incumbent -- still a lower bound, since it is the min
-    of the kept values and values >= V_T)."""
-    best = [T * (incumbent - su.J_full)]  # V_T <= T (J* - J_full) is all that matters
-    nodes = [0]
+def window_values(su: Setup, T_max: int, cap: float, max_nodes: int,
+                  deadline: float | None = None) -> tuple[np.ndarray, int, int]:
+    """Lower bounds V[T] <= V_T(P_u), T = 0..T_max (module docstring), and (exact_upto, nodes):
+    V_T for T <= exact_upto by branch and bound over the window's mode sequences from P_u, each
+    prefix pruned with the windows already done (the steps left after t start from a covariance
+    >= P_u, so they cost at least V[T - t - 1]); the rest by superadditivity,
+    V[a + b] >= V[a] + V[b] (the window's second part starts >= P_u too). ``cap``: windows
+    averaging at least ``cap`` (an incumbent J_avg) are cut, so V[T] = min(V_T, T (cap -
+    J_full)) -- still a lower bound, and one that never certifies more than the incumbent.
+    The branch and bound stops when ``max_nodes`` tree nodes (all windows together) or the
+    ``deadline`` run out."""
+    V = np.zeros(T_max + 1)
     K = su.K
+    nodes = [0]
+    per_step = max(cap - su.J_full, 0.0)
 
-    def dfs(t: int, X: np.ndarray, acc: float) -> bool:
-        costs = [su.step_cost(c, X) for c in range(K)]
-        for c in sorted(range(K), key=costs.__getitem__):
-            nodes[0] += 1
-            if nodes[0] > max_nodes:
-                return False
-            v = acc + costs[c]
-            if v + (T - t - 1) * su.b >= best[0]:
-                continue
-            if t + 1 == T:
-                best[0] = v
-                continue
-            if not dfs(t + 1, su.maps[c](X), v):
-                return False
-        return True
+    def window(T: int) -> float | None:
+        best = [T * per_step]
 
-    if not dfs(0, su.P_u, 0.0):
-        return None, nodes[0]
-    return su.J_full + best[0] / T, nodes[0]
+        def dfs(t: int, X: np.ndarray, acc: float) -> bool:
+            costs = [su.step_cost(c, X) for c in range(K)]
+            for c in sorted(range(K), key=costs.__getitem__):
+                nodes[0] += 1
+                if nodes[0] > max_nodes or (deadline is not None and nodes[0] % 256 == 0
+                                            and time.perf_counter() >= deadline):
+                    return False
+                v = acc + costs[c]
+                if v + V[T - t - 1] >= best[0]:
+                    continue
+                if t + 1 == T:
+                    best[0] = v
+                    continue
+                if not dfs(t + 1, su.maps[c](X), v):
+                    return False
+            return True
+
+        return best[0] if dfs(0, su.P_u, 0.0) else None
+
+    exact = 0
+    for T in range(1, T_max + 1):
+        v = window(T)
+        if v is None:
+            break
+        V[T], exact = v, T
+    for T in range(exact + 1, T_max + 1):
+        V[T] = max(V[a] + V[T - a] for a in range(1, T))
+    return V, exact, nodes[0]
 
 
 @dataclass(frozen=True)
@@ -619,12 +656,17 @@ def design_periodic(sp: SensingProblem, *, time_limit: float | None = None,
                                  "average cost")
         stats.seconds = time.perf_counter() - t0
         return PeriodicDesign(su, r, r.J, {}, None, period_max, 0.0, stats.as_dict())
+    # the window bounds, below every baseline's average: the search's tail bounds and the
+    # certificate
+    cap = min((b.J for b in baselines.values() if isinstance(b, Periodic)), default=math.inf)
+    V, stats.window_exact, stats.window_nodes = window_values(
+        su, max(period_max, WINDOWS_MAX), cap, certificate_nodes, budget.deadline)
     # the search finds its own incumbents period by period, so that "best of period <= p" is
     # exact (up to the gap); the baselines are a fallback when the budget cut it short
     best: list = [None]
     done = 0
     for P in range(1, period_max + 1):
-        if not _search_period(su, P, best, budget, keep, stats):
+        if not _search_period(su, P, best, budget, keep, stats, V):
             break
         done = P
         if P < period_max and best[0] is not None:
@@ -643,8 +685,7 @@ def design_periodic(sp: SensingProblem, *, time_limit: float | None = None,
     for P in range(best[0].period, period_max):  # "each smaller period" than the optimum's
         baselines.pop(f"best of period <= {P}", None)
     stats.periods_done = done
-    lower, stats.window, stats.window_nodes = certificate(su, best[0].J, certificate_nodes,
-                                                          budget.deadline)
+    lower, stats.window = certificate(su, V, best[0].J)
     if stopped is None and certified_gap(best[0].J, lower) > gap + GAP_ROUNDING:
         stopped = PERIOD_LIMITED
     stats.seconds = time.perf_counter() - t0
@@ -652,22 +693,12 @@ def design_periodic(sp: SensingProblem, *, time_limit: float | None = None,
                           stats.as_dict())
 
 
-def certificate(su: Setup, incumbent: float, max_nodes: int,
-                deadline: float | None = None) -> tuple[float, int, int]:
-    """(J_avg_lower, its window T, nodes used): the largest J_full + V_T(P_u)/T over
-    :data:`WINDOWS` (T = 1: J_full + b) until the node budget (shared by the windows) or the
-    deadline runs out; at most ``incumbent``."""
-    lower, window, used = su.J_full + su.b, 1, 0
-    for T in WINDOWS[1:]:
-        if deadline is not None and time.perf_counter() >= deadline:
-            break
-        v, n = window_bound(su, T, incumbent, max_nodes - used)
-        used += n
-        if v is None:
-            break
-        if v > lower:
-            lower, window = v, T
-    return min(lower, incumbent), window, used
+def certificate(su: Setup, V: np.ndarray, incumbent: float) -> tuple[float, int]:
+    """(J_avg_lower, its window T): max_T J_full + V[T] / T (:func:`window_values`), at most
+    ``incumbent``."""
+    ratios = [V[T] / T for T in range(1, len(V))]
+    T = int(np.argmax(ratios)) + 1
+    return min(su.J_full + ratios[T - 1], incumbent), T
 
 
 # --------------------------------------------------------------------------------------------
