@@ -456,3 +456,26 @@ def test_period_max_needs_an_infinite_horizon(tmp_path):
     with pytest.raises(SpecError) as exc:
         tvlqg.load_problem(_write(tmp_path, text))
     assert exc.value.field == "schedule.period_max"
+
+
+def test_without_a_schedule_table_every_sensor_is_read():
+    sp = instance(2, 2, 2, 1, "control_first")
+    sp = replace(sp, schedule=None)
+    des = pr.design_periodic(sp)
+    assert des.best.masks == (3,) and des.J_avg_lower == des.J_avg
+    J = closed_loop_average(sp, (3,))
+    assert abs(des.J_avg - J) <= 1e-9 * J
+
+
+def test_control_first_without_delays_is_the_periodic_design(tmp_path):
+    """Seed 001's case (control first, no delay) with an infinite horizon is routed to the
+    sensors case's periodic design, not refused."""
+    text = SPEC.read_text().replace('information = "measure_first"',
+                                    'information = "control_first"').replace("3 = [[0.0], [0.1]]",
+                                                                            "0 = [[0.0], [0.1]]")
+    text = text.replace("u_past = [[0.0], [0.0], [0.0]]    # u_{-3}, u_{-2}, u_{-1}\n", "")
+    out = tmp_path / "s.json"
+    r = _cli("schedule", _write(tmp_path, text), "--json", out)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(out.read_text())
+    assert doc["information"] == "control_first" and doc["J_avg_lower"] <= doc["J_avg"]

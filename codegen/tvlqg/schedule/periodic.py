@@ -769,16 +769,17 @@ def summary_lines(des: PeriodicDesign) -> list[str]:
     st = des.stats
     names = " ".join("+".join(n) or "-" for n in _names(sp, des.best.masks))
     per = ", ".join(f"{k} {v:.6g}" for k, v in readings_per_1000(sp, des.best.masks).items())
+    what = (f"periodic schedule of period <= {des.period_max}" if sp.schedule is not None else
+            "every sensor at every step (no [schedule] table: nothing is searched)")
     lines = [
-        f"information: {sp.information.replace('_', ' ')}; horizon infinite: periodic schedule "
-        f"of period <= {des.period_max}",
+        f"information: {sp.information.replace('_', ' ')}; horizon infinite: {what}",
         f"full information (average cost per step, lower bound on any law): "
         f"{des.setup.J_full:.10g}",
         f"period {des.period}: {names}",
         f"readings per 1000 steps: {per}",
         f"J_avg = {des.J_avg:.10g} (exact average cost per step, usage included); "
-        f"J_avg_lower = {des.J_avg_lower:.10g} (any schedule, window T = {st['window']}); "
-        f"gap {des.gap:.3g}",
+        + (f"J_avg_lower = {des.J_avg_lower:.10g} (any schedule, window T = {st['window']}); "
+           f"gap {des.gap:.3g}" if sp.schedule is not None else "the only schedule"),
     ]
     if des.stopped_by == PERIOD_LIMITED:
         lines.append(f"limited by the period bound: every period <= {des.period_max} searched "
