@@ -479,3 +479,11 @@ def test_control_first_without_delays_is_the_periodic_design(tmp_path):
     assert r.returncode == 0, r.stderr
     doc = json.loads(out.read_text())
     assert doc["information"] == "control_first" and doc["J_avg_lower"] <= doc["J_avg"]
+
+
+def test_a_time_limit_stops_the_search_and_says_so(tmp_path):
+    sp = tvlqg.load_problem(_write(tmp_path, SPEC.read_text().replace("period_max = 8",
+                                                                      "period_max = 16")))
+    des = pr.design_periodic(sp, time_limit=0.5)
+    assert des.stopped_by == pr.TIME_LIMIT and des.stats["periods_done"] < 16
+    assert des.J_avg_lower <= des.J_avg and des.stats["seconds"] < 5

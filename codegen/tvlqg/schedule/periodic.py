@@ -86,6 +86,7 @@ CONVERGED = 1e-14  # relative change of F^{2^j}(0) at which the doubling stops
 ROUNDING_FLOOR = 1e-10  # ... or at which it stops when the change no longer shrinks
 DIVERGED = 1e14  # ... and the growth against the noise's scale at which it gives up
 STABLE_MARGIN = 1e-9  # the periodic filter's monodromy must have spectral radius below 1 - this
+WINDOW_SHARE = 0.4  # of a time limit for the window values (the rest: the schedule search)
 LEAF_PASSES = 2  # periods of the bound's recursion tried on a leaf before its exact evaluation
 PERIOD_LIMITED = "period_max"  # stopped_by when every period up to period_max was searched
 
@@ -659,8 +660,9 @@ def design_periodic(sp: SensingProblem, *, time_limit: float | None = None,
     # the window bounds, below every baseline's average: the search's tail bounds and the
     # certificate
     cap = min((b.J for b in baselines.values() if isinstance(b, Periodic)), default=math.inf)
+    window_deadline = None if time_limit is None else t0 + WINDOW_SHARE * float(time_limit)
     V, stats.window_exact, stats.window_nodes = window_values(
-        su, max(period_max, WINDOWS_MAX), cap, certificate_nodes, budget.deadline)
+        su, max(period_max, WINDOWS_MAX), cap, certificate_nodes, window_deadline)
     # the search finds its own incumbents period by period, so that "best of period <= p" is
     # exact (up to the gap); the baselines are a fallback when the budget cut it short
     best: list = [None]
