@@ -41,12 +41,14 @@ the words that repeat a shorter one. They are generated as prenecklaces (Cattell
 al., J. Algorithms 2000), so a prefix is a node of a tree, and a subtree is pruned when its
 bound reaches (1 - gap) x the incumbent: with P_u the fixed point of the union mode (every
 sensor of every mode read at every step), P_u <= Sigma at every phase of every schedule (the
-maps are monotone and f_union <= f_s), so the prefix's covariances from P_u and, per step still
-to come, b = min_c [usage(c) + tr(W post_c(P_u))] bound the period's cost from below
-(post_c = f_c in control first, upd_c in measure first; the period's sum is regrouped as
-sum_k usage(s_k) + tr(W post_{s_k}(X_k)), X_k the phase-k predicted covariance, which in control
-first pairs the mask of step k with Sigma_{k+1}). A work budget (``max_nodes`` tree nodes,
-``time_limit`` seconds) stops the search with the best schedule found.
+maps are monotone and f_union <= f_s), so the prefix's covariances from P_u and, for the
+P - t steps still to come, the window value V_{P-t}(P_u) below bound the period's cost from
+below (the period's sum is regrouped as sum_k usage(s_k) + tr(W post_{s_k}(X_k)), X_k the
+phase-k predicted covariance, post_c = f_c in control first, which pairs the mask of step k
+with Sigma_{k+1}, and upd_c in measure first). A leaf is bounded once more before its exact
+evaluation: two periods of the same recursion from the covariance after the first. A work
+budget (``max_nodes`` tree nodes, ``time_limit`` seconds, 40% of it for the window values)
+stops the search with the best schedule found.
 
 **The certificate** (:func:`window_values`): for any schedule, periodic or not, and any window
 of T steps, the window's cost is at least V_T(P_u), the T-step optimum from covariance P_u (the
@@ -74,11 +76,10 @@ from tvlqg.design.gains import Gains
 from tvlqg.design.sensing import allowed_masks, refuse_measure_first_correlation, stacked
 from tvlqg.design.stationary import stationary_gains, value_matrix
 from tvlqg.schedule.search import GAP_ROUNDING, NODE_LIMIT, TIME_LIMIT, certified_gap
-from tvlqg.spec.sensing import CONTROL_FIRST, GAP, MEASURE_FIRST, SensingProblem
+from tvlqg.spec.sensing import CONTROL_FIRST, GAP, MEASURE_FIRST, SchedulePolicy, SensingProblem
 
-DEFAULT_PERIOD_MAX = 16
-PERIOD_MAX_LIMIT = 64
-DEFAULT_NODES = 200_000  # tree nodes of the schedule search (each one step map and a composition)
+DEFAULT_PERIOD_MAX = SchedulePolicy.period_max  # without a [schedule] table
+DEFAULT_NODES = 200_000  # tree nodes of the schedule search (each one step map and its cost)
 CERTIFICATE_NODES = 100_000  # tree nodes of the window bounds V_T, all windows together
 WINDOWS_MAX = 32  # window lengths T = 1..32 (at least period_max) for the certificate
 DOUBLINGS = 80  # doublings of the period map at most (2^80 periods)
@@ -134,7 +135,7 @@ def compose(f1: StepMap, f2: StepMap) -> StepMap:
 class Setup:
     """The periodic problem: modes (masks), their step maps and usage, the weight W = Gamma +
     Q_error of Sigma, the stationary law and its full-information average cost, and the union
-    mode's fixed point ``P_u`` with the per-step bound ``b`` (module docstring)."""
+    mode's fixed point ``P_u`` (module docstring)."""
 
     sp: SensingProblem
     gains: Gains
@@ -146,7 +147,6 @@ class Setup:
     Gamma: np.ndarray
     J_full: float
     P_u: np.ndarray  # phase covariance lower bound (predicted), f_union^{2^j}(0)
-    b: float  # min_c usage(c) + tr(W post_c(P_u))
 
     @property
     def control_first(self) -> bool:
@@ -235,9 +235,7 @@ def setup(sp: SensingProblem) -> Setup:
         raise SynthesisError(f"sensors: even reading every allowed sensor at every step, "
                              f"{exc.reason}; no schedule has a finite average cost") from None
     J_full = float(average_cost(p, gains))
-    su = Setup(sp, gains, masks, maps, use, Cs, W, Gamma, J_full, P_u, 0.0)
-    b = min(su.step_cost(c, P_u) for c in range(len(masks)))
-    return Setup(sp, gains, masks, maps, use, Cs, W, Gamma, J_full, P_u, b)
+    return Setup(sp, gains, masks, maps, use, Cs, W, Gamma, J_full, P_u)
 
 
 def _undetected(A: np.ndarray, Cs) -> complex | None:
