@@ -405,8 +405,10 @@ def _cli(*args, cwd=None):
 @pytest.mark.slow
 def test_schedule_command_writes_the_contract(tmp_path):
     out = tmp_path / "s.json"
-    r = _cli("schedule", SPEC, "--max-nodes", "3000", "--json", out)
+    png = tmp_path / "period.png"
+    r = _cli("schedule", SPEC, "--max-nodes", "3000", "--json", out, "--plot", png)
     assert r.returncode == 0, r.stderr
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     doc = json.loads(out.read_text())
     for key in ("period", "schedule", "J_avg", "J_avg_lower", "gap", "baselines", "stopped_by"):
         assert key in doc

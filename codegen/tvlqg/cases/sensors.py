@@ -181,8 +181,6 @@ def periodic_schedule(doc: SpecDocument, opts: Options) -> int:
     if opts.max_states is not None:
         raise SpecError("--max-states", 'does not apply with horizon = "infinite" (the '
                                         "periodic search has no relaxation)")
-    if opts.plot:
-        raise SpecError("--plot", 'not yet for horizon = "infinite"')
     if opts.gap is not None:
         if sp.schedule is None:
             raise SpecError("--gap", NO_SEARCH)
@@ -197,6 +195,9 @@ def periodic_schedule(doc: SpecDocument, opts: Options) -> int:
     for line in periodic.summary_lines(des):
         print(line)
     write_json(opts, lambda: periodic.schedule_document(des, doc.spec_hash, budget))
+    if opts.plot:
+        periodic.plot_periodic(des, opts.plot)
+        print(f"wrote {opts.plot}")
     return 0
 
 
