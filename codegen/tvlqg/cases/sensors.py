@@ -47,7 +47,7 @@ from tvlqg.design.sensing import (ScheduledFilter, evaluate_schedule, precompute
 from tvlqg.design.sensing_moments import closed_loop_cost
 from tvlqg.design.state_feedback import synthesize
 from tvlqg.evaluate.mc_table import table_lines, table_row
-from tvlqg.evaluate.plots_schedule import plot_sensing_schedule
+from tvlqg.evaluate.plots_schedule import plot_periodic_schedule, plot_sensing_schedule
 from tvlqg.evaluate.sensing_simulate import simulate_sensing
 from tvlqg.schedule import periodic
 from tvlqg.schedule.bounds import DEFAULT_STATES
@@ -196,7 +196,7 @@ def periodic_schedule(doc: SpecDocument, opts: Options) -> int:
         print(line)
     write_json(opts, lambda: periodic.schedule_document(des, doc.spec_hash, budget))
     if opts.plot:
-        periodic.plot_periodic(des, opts.plot)
+        plot_periodic_schedule(des, opts.plot)
         print(f"wrote {opts.plot}")
     return 0
 

@@ -75,7 +75,6 @@ from tvlqg.design.expected_cost import augmented_system, average_cost
 from tvlqg.design.gains import Gains
 from tvlqg.design.sensing import allowed_masks, refuse_measure_first_correlation, stacked
 from tvlqg.design.stationary import stationary_gains, value_matrix
-from tvlqg.evaluate.figure_io import new_figure, save_figure
 from tvlqg.schedule.search import GAP_ROUNDING, NODE_LIMIT, TIME_LIMIT, certified_gap
 from tvlqg.spec.sensing import CONTROL_FIRST, GAP, MEASURE_FIRST, SchedulePolicy, SensingProblem
 
@@ -793,46 +792,3 @@ def summary_lines(des: PeriodicDesign) -> list[str]:
         lines.append(f"baseline {name}: {J:.10g} (+{100 * (J - des.J_avg) / des.J_avg:.3g}%)")
     return lines
 
-
-PLOT_PERIODS = 3  # periods of the optimum drawn by :func:`plot_periodic`
-
-
-def plot_periodic(des: PeriodicDesign, path=None):
-    """``tvlqg schedule --plot`` for an infinite horizon: tr(Sigma_k) of the optimum and of the
-    periodic baselines over PLOT_PERIODS periods of the optimum (each schedule repeated, from
-    its periodic steady state), and one row of ticks per schedule and sensor at the steps it is
-    read."""
-    sp = des.sp
-    entries = [("optimal periodic", des.best)] + [
-        (name, b) for name, b in des.baselines.items() if isinstance(b, Periodic)]
-    steps = PLOT_PERIODS * des.period
-    p = sp.p
-    fig = new_figure((9, 3.0 + 0.25 * p * len(entries)))
-    ax, bx = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 0.3 * p * len(entries)]})
-    colors = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown",
-              "tab:pink", "tab:gray", "tab:olive", "tab:cyan"]
-    labels = []
-    k = np.arange(steps)
-    for row, (label, b) in enumerate(entries):
-        color = colors[row % len(colors)]
-        tr = np.trace(b.sigma, axis1=1, axis2=2)[k % b.period]
-        masks = np.array(b.masks, dtype=np.int64)[k % b.period]
-        ax.plot(k, tr, color=color, lw=1.8 if row == 0 else 1.0, marker=".",
-                label=f"{label}: J_avg {b.J:.6g}, period {b.period}")
-        for j, s in enumerate(sp.sensors):
-            y = -(row * (p + 0.5) + j)
-            at = np.flatnonzero((masks >> j) & 1)
-            bx.scatter(at, np.full(len(at), y), marker="|", s=120, color=color)
-            labels.append((y, f"{label[:28]}: {s.name}"))
-    ax.set_ylabel("estimation error, tr(Sigma_k)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="best", framealpha=0.9)
-    ax.set_title(f"{sp.plant.name}: periodic sensor schedule, {PLOT_PERIODS} periods of the "
-                 f"optimum ({'control' if sp.information == CONTROL_FIRST else 'measure'} first)")
-    bx.set_yticks([y for y, _ in labels], [t for _, t in labels], fontsize=6)
-    bx.set_xlabel("k (steady state; readings taken at step k)")
-    bx.grid(alpha=0.3, axis="x")
-    fig.tight_layout()
-    if path is not None:
-        save_figure(fig, path)
-    return fig
