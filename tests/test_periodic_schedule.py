@@ -489,3 +489,13 @@ def test_a_time_limit_stops_the_search_and_says_so(tmp_path):
     des = pr.design_periodic(sp, time_limit=0.5)
     assert des.stopped_by == pr.TIME_LIMIT and des.stats["periods_done"] < 16
     assert des.J_avg_lower <= des.J_avg and des.stats["seconds"] < 5
+
+
+def test_the_python_api_designs_the_periodic_schedule():
+    sp = instance(1, 2, 2, 0, "measure_first", cost_scale=3.0)
+    des = tvlqg.synthesize(sp, max_nodes=10**5)
+    assert isinstance(des, pr.PeriodicDesign) and des.J_avg_lower <= des.J_avg
+    assert des.period == pr.design_periodic(sp).period
+    with pytest.raises(SpecError) as exc:
+        tvlqg.synthesize(sp, max_states=3)
+    assert exc.value.field == "max_states"

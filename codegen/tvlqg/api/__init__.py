@@ -37,6 +37,7 @@ from tvlqg.evaluate.plots import plot_trajectories
 from tvlqg.evaluate.simulate import MonteCarloResult, gains_law, simulate as run_monte_carlo
 from tvlqg.api.sensing import SensingResult, load_problem, make_sensing
 from tvlqg.cases.sensors import design_sensing
+from tvlqg.schedule.periodic import design_periodic
 from tvlqg.spec.document import CODEGEN_DEFAULTS
 from tvlqg.spec import fields as sf
 from tvlqg.spec.problem import Problem
@@ -307,8 +308,11 @@ def synthesize(problem, *, time_limit: float | None = None, max_nodes: int | Non
 
     Returns
     -------
-    Design or SensingResult
-        A :class:`Design` for a Problem, a :class:`SensingResult` for a SensingProblem.
+    Design, SensingResult or PeriodicDesign
+        A :class:`Design` for a Problem, a :class:`SensingResult` for a SensingProblem, a
+        :class:`tvlqg.schedule.periodic.PeriodicDesign` (``J_avg``, ``J_avg_lower``, ``period``,
+        ``best.masks``, ``baselines``, ``stopped_by``) for a SensingProblem with an infinite
+        horizon (the periodic schedule; ``max_nodes`` then counts its search tree's nodes).
 
     Raises
     ------
@@ -318,12 +322,17 @@ def synthesize(problem, *, time_limit: float | None = None, max_nodes: int | Non
         mean-square stable (with the reason).
     tvlqg.common.errors.SpecError
         ``problem`` is none of the above, a bad spec or keyword (named), keywords given with a
-        Problem or a path (they belong to the problem); a problem with sensors and an infinite
-        horizon; a budget for a problem with nothing to search, out of range, or larger than
+        Problem or a path (they belong to the problem); a problem with sensors, an infinite
+        horizon and multiplicative noise; a budget for a problem with nothing to search, out of range, or larger than
         the memory limit (named: ``max_nodes``).
     """
     problem = _as_problem(problem, plant)
     budget = {"time_limit": time_limit, "max_nodes": max_nodes, "max_states": max_states}
+    if isinstance(problem, SensingProblem) and problem.plant.infinite:
+        if max_states is not None:
+            raise SpecError("max_states", "does not apply with an infinite horizon (the "
+                                          "periodic search has no relaxation)")
+        return design_periodic(problem, time_limit=time_limit, max_nodes=max_nodes)
     if isinstance(problem, SensingProblem):
         return SensingResult(problem=problem, design=design_sensing(problem, **budget))
     for name, value in budget.items():
