@@ -499,3 +499,21 @@ def test_the_python_api_designs_the_periodic_schedule():
     with pytest.raises(SpecError) as exc:
         tvlqg.synthesize(sp, max_states=3)
     assert exc.value.field == "max_states"
+
+
+def test_an_unstable_mode_without_process_noise_gets_the_stabilizing_solution():
+    """The limit from zero covariance leaves a noise-free unstable mode at zero error; the
+    covariance from x0_cov > 0 goes to the stabilizing solution, which the design uses: it
+    equals the brute force of the independent loop cost (filter iterated from x0_cov)."""
+    prob = tvlqg.make_problem(name="u", horizon="infinite", A=[[0.5, 0.0], [0.0, 1.2]],
+                              B=[[1.0], [1.0]], Q=np.eye(2), R=1.0, w_cov=np.diag([0.1, 0.0]),
+                              x0=[0.0, 0.0])
+    sp = tvlqg.make_sensing(prob, sensors=[
+        {"name": "a", "C": [[1.0, 0.0]], "v_cov": [[0.1]], "cost": 0.0},
+        {"name": "b", "C": [[0.0, 1.0]], "v_cov": [[0.1]], "cost": 1.0}],
+        schedule={"allowed": [["a"], ["a", "b"]], "period_max": 4}, x0_cov=np.eye(2))
+    costs = brute_force(sp)
+    best = min(costs.values())
+    des = pr.design_periodic(sp, certificate_nodes=20_000)
+    assert abs(des.J_avg - best) <= 1e-9 * best and des.period > 1
+    assert des.J_avg_lower <= best

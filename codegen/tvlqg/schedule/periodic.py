@@ -29,7 +29,10 @@ P-step map F = f_{s_{P-1}} o ... o f_{s_0} is one triple and its fixed point fro
 by doubling (F^{2^j}(0) is the H of F composed with itself j times; the structured doubling
 algorithm, quadratic convergence). Riccati maps are monotone, so F^j(0) increases to the
 smallest fixed point; it is the schedule's periodic covariance when it is stabilizing (the
-monodromy of the periodic filter has spectral radius < 1), which is checked. A schedule whose
+monodromy of the periodic filter has spectral radius < 1), which is checked; where it is not (an
+unstable mode without process noise left at zero error) the doubling runs again from
+x0_cov + s I, reaching the stabilizing solution, as the covariance does from any positive
+definite start. A schedule whose
 periodic pair (A, C_{s_k}) is not detectable (the lifted pair (A^P, [C_{s_0}; C_{s_1} A; ...])
 fails the PBH test at an eigenvalue |lambda| >= 1) has no finite average cost: it is
 infeasible, and :class:`Infeasible` says which mode it leaves unobserved.
@@ -266,10 +269,11 @@ def _fmt(lam: complex) -> str:
     return f"{lam.real:.6g}{lam.imag:+.6g}j"
 
 
-def fixed_point(F: StepMap, Cs, A: np.ndarray) -> np.ndarray:
-    """The smallest fixed point of the period map F (its phase-0 covariance) by doubling from
-    0 (module docstring); Infeasible when the schedule (rows ``Cs`` per step) does not detect an
-    unstable mode of ``A``, or the limit is not the stabilizing solution."""
+def fixed_point(F: StepMap, Cs, A: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
+    """The fixed point of the period map F (its phase-0 covariance) by doubling: the limit of
+    F^{2^j}(start), ``start`` None meaning 0 (the smallest fixed point; module docstring);
+    Infeasible when the schedule (rows ``Cs`` per step) does not detect an unstable mode of
+    ``A`` or the iterates do not converge."""
     lam = _undetected(A, Cs)
     if lam is not None:
         P = len(Cs)
@@ -278,12 +282,12 @@ def fixed_point(F: StepMap, Cs, A: np.ndarray) -> np.ndarray:
                          f"error covariance does not decay (the periodic pair is not "
                          "detectable)")
     scale = max(float(np.max(np.abs(F.H))), np.finfo(float).tiny)
-    X = F.H
+    X = F.H if start is None else F(start)
     cur = F
     last = math.inf
     for _ in range(DOUBLINGS):
         cur = compose(cur, cur)
-        Xn = cur.H
+        Xn = cur.H if start is None else cur(start)
         if not np.all(np.isfinite(Xn)) or np.max(np.abs(Xn)) > DIVERGED * scale:
             raise Infeasible("the error covariance grows without bound")
         change = float(np.max(np.abs(Xn - X)))
@@ -327,8 +331,29 @@ def evaluate(su: Setup, modes, composite: StepMap | None = None) -> Periodic:
             composite = compose(composite, su.maps[c])
     p = su.sp.plant
     A = np.asarray(p.A[0], float)
+    Cs = [su.C[c] for c in modes]
+    phases = _phases(su, modes, fixed_point(composite, Cs, A))
+    if phases[-1] >= 1.0 - STABLE_MARGIN:
+        # the limit from 0 leaves a noise-free unstable mode at zero error: the covariance from
+        # any positive definite start goes to the stabilizing solution instead
+        W, X0 = np.asarray(p.w_cov[0], float), np.asarray(su.sp.x0_cov, float)
+        s = max(float(np.max(np.abs(W))), float(np.max(np.abs(X0))), np.finfo(float).tiny)
+        phases = _phases(su, modes, fixed_point(composite, Cs, A, X0 + s * np.eye(p.n)))
+    pred, sigma, gains, total, rho = phases
+    if rho >= 1.0 - STABLE_MARGIN:
+        raise Infeasible(f"the periodic filter is not stabilizing (spectral radius of its "
+                         f"monodromy {rho:.6g})")
+    P = len(modes)
+    return Periodic(modes, tuple(su.masks[c] for c in modes), su.J_full + total / P, pred,
+                    sigma, tuple(gains))
+
+
+def _phases(su: Setup, modes: tuple[int, ...], X: np.ndarray):
+    """(pred, sigma, gains, the period's cost sum, the filter's monodromy radius) of the
+    schedule from the phase-0 covariance X; Infeasible when X is not periodic."""
+    p = su.sp.plant
+    A = np.asarray(p.A[0], float)
     W = np.asarray(p.w_cov[0], float)
-    X = fixed_point(composite, [su.C[c] for c in modes], A)
     n = p.n
     P = len(modes)
     pred = np.empty((P, n, n))
@@ -354,13 +379,7 @@ def evaluate(su: Setup, modes, composite: StepMap | None = None) -> Periodic:
         X = su.maps[c](X)
     if not np.allclose(X, pred[0], rtol=1e-9, atol=1e-12 * max(1.0, float(np.max(np.abs(W))))):
         raise Infeasible("the periodic error covariance did not close over one period")
-    rho = float(np.max(np.abs(np.linalg.eigvals(mono))))
-    if rho >= 1.0 - STABLE_MARGIN:
-        raise Infeasible(f"the periodic filter from zero covariance is not stabilizing (spectral "
-                         f"radius of its monodromy {rho:.6g}): a mode without process noise; "
-                         "its cost depends on the initial covariance")
-    return Periodic(modes, tuple(su.masks[c] for c in modes), su.J_full + total / P, pred,
-                    sigma, tuple(gains))
+    return pred, sigma, gains, total, float(np.max(np.abs(np.linalg.eigvals(mono))))
 
 
 def try_evaluate(su: Setup, modes, composite: StepMap | None = None) -> Periodic | None:
