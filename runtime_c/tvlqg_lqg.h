@@ -138,7 +138,7 @@ extern "C" {
 #endif
 
 /** Interface version; generated code checks it at compile time. */
-#define TVLQG_LQG_API_VERSION 3
+#define TVLQG_LQG_API_VERSION 4
 #define TVLQG_LQG_MAX_SENSORS 32U
 #define TVLQG_LQG_MAX_INPUTS 32U
 
@@ -163,6 +163,10 @@ extern "C" {
 #define TVLQG_LQG_TV_B      (1U << 1)
 #define TVLQG_LQG_TV_W_MEAN (1U << 2)
 #define TVLQG_LQG_TV_W      (1U << 3)
+#define TVLQG_LQG_TV_ABAR   (1U << 4)
+#define TVLQG_LQG_TV_BBAR   (1U << 5)
+#define TVLQG_LQG_TV_PHI2   (1U << 6)
+#define TVLQG_LQG_TV_RHO    (1U << 7)
 
 /** Bits of the info word of a successful step (not errors: u_out is valid). */
 #define TVLQG_LQG_INFO_MISSED    (1U << 0) /**< a scheduled reading was not used */
@@ -226,6 +230,13 @@ typedef struct {
     const float *u_min;          /**< [m] lower input limits (clamp; -Inf: none), NULL: none */
     const float *u_max;          /**< [m] upper input limits (clamp; +Inf: none), NULL: none */
     uint32_t on_error;           /**< TVLQG_LQG_ON_ERROR_ZERO or TVLQG_LQG_ON_ERROR_HOLD */
+    const float *Abar;           /**< [n][n] per step (runtime, multiplicative; NULL: none) */
+    const float *Bbar;           /**< [n_delays][n][m] per step (with Abar; NULL if no delay) */
+    const float *phi2;           /**< [1] per step: E[nu_k^2] (with Abar) */
+    const float *rho;            /**< [n] per step: Cov(nu_k, w_k) (with Abar; NULL: zero) */
+    const float *Cbar;           /**< [rows][n] sensor multiplicative part (runtime; NULL: none) */
+    const float *g_var;          /**< [sensors] Var g_j (with Cbar) */
+    const float *wv_cov;         /**< [n][rows] Cov(w_k, v_k) (runtime, control first; NULL: 0) */
 } tvlqg_lqg_tables_f32;
 
 /** Constant tables (double build); fields as in tvlqg_lqg_tables_f32. */
@@ -263,6 +274,13 @@ typedef struct {
     const double *u_min;
     const double *u_max;
     uint32_t on_error;
+    const double *Abar;
+    const double *Bbar;
+    const double *phi2;
+    const double *rho;
+    const double *Cbar;
+    const double *g_var;
+    const double *wv_cov;
 } tvlqg_lqg_tables_f64;
 
 /** Instance (float build), caller-owned, as are its buffers. Do not copy an initialised

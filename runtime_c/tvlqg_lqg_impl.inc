@@ -170,6 +170,24 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_start_ok)(const TVLQG_T *v, uint32_t coun
     return TVLQG_FN(tvlqg_lqg_vector_ok)(v, count, bound) ? TVLQG_OK : TVLQG_ERR_LQG_RANGE;
 }
 
+/* The runtime mode's noise tables (API 4): Abar with phi2 (and Bbar if there are delays), rho
+   only with them; Cbar with g_var; phi2 and g_var finite and >= 0; wv_cov only control first. */
+static int TVLQG_FN(tvlqg_lqg_noise_ok)(const TVLQG_LQG_TABLES *tab)
+{
+    const uint32_t copies = ((tab->varying & TVLQG_LQG_TV_PHI2) != 0U) ? tab->steps : 1U;
+    if ((tab->Abar == NULL)
+        ? (tab->phi2 != NULL || tab->Bbar != NULL || tab->rho != NULL)
+        : (tab->phi2 == NULL || (tab->n_delays > 0U) != (tab->Bbar != NULL))) {
+        return 0;
+    }
+    if ((tab->Cbar == NULL) != (tab->g_var == NULL)
+        || (tab->wv_cov != NULL && tab->information != TVLQG_LQG_CONTROL_FIRST)
+        || !TVLQG_FN(tvlqg_lqg_limits_ok)(tab->g_var, tab->sensors, 1)) {
+        return 0;
+    }
+    return tab->phi2 == NULL || TVLQG_FN(tvlqg_lqg_limits_ok)(tab->phi2, copies, 1);
+}
+
 static tvlqg_status TVLQG_FN(tvlqg_lqg_check)(const TVLQG_LQG_TABLES *tab)
 {
     uint32_t i, t, gated;
@@ -246,6 +264,10 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_check)(const TVLQG_LQG_TABLES *tab)
                 }
             }
         }
+        if (tab->Abar != NULL || tab->Bbar != NULL || tab->phi2 != NULL || tab->rho != NULL
+            || tab->Cbar != NULL || tab->g_var != NULL || tab->wv_cov != NULL) {
+            return TVLQG_ERR_CONFIG; /* the noise model is the runtime mode's */
+        }
     } else if (tab->mode == TVLQG_LQG_RUNTIME) {
         if (tab->v_cov == NULL || tab->W == NULL || tab->P0 == NULL) {
             return TVLQG_ERR_CONFIG;
@@ -254,6 +276,9 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_check)(const TVLQG_LQG_TABLES *tab)
             if (!TVLQG_IS_FINITE(tab->P0[i])) {
                 return TVLQG_ERR_CONFIG;
             }
+        }
+        if (!TVLQG_FN(tvlqg_lqg_noise_ok)(tab)) {
+            return TVLQG_ERR_CONFIG;
         }
     } else {
         return TVLQG_ERR_CONFIG;
@@ -450,11 +475,46 @@ uint32_t TVLQG_FN(tvlqg_lqg_crc32)(uint32_t crc, const void *data, size_t count,
     return crc;
 }
 
+/* Xg = P + xhat xhat' [n][n], then Pb = Xg Cbar_r' [n][q] for the q rows r (runtime mode with
+   Cbar: the second moment of x the multiplicative sensor noise scales). */
+static void TVLQG_FN(tvlqg_lqg_moment)(const TVLQG_LQG *s, const uint32_t *r, uint32_t q,
+                                       TVLQG_T *Xg, TVLQG_T *Pb)
+{
+    const uint32_t n = s->tab->n;
+    uint32_t i, l, a;
+    for (i = 0U; i < n; ++i) {
+        for (l = 0U; l < n; ++l) {
+            Xg[(size_t)i * n + l] = s->P[(size_t)i * n + l] + s->xhat[i] * s->xhat[l];
+        }
+    }
+    for (i = 0U; i < n; ++i) {
+        for (a = 0U; a < q; ++a) {
+            TVLQG_T acc = (TVLQG_T)0;
+            for (l = 0U; l < n; ++l) {
+                acc += Xg[(size_t)i * n + l] * s->tab->Cbar[(size_t)r[a] * n + l];
+            }
+            Pb[(size_t)i * q + a] = acc;
+        }
+    }
+}
+
+/* sum_i Cbar[ra][i] Pb[i][b] (Pb of row stride q). */
+static TVLQG_T TVLQG_FN(tvlqg_lqg_cbar_dot)(const TVLQG_LQG_TABLES *tab, uint32_t ra,
+                                            const TVLQG_T *Pb, uint32_t q, uint32_t b)
+{
+    TVLQG_T acc = (TVLQG_T)0;
+    uint32_t i;
+    for (i = 0U; i < tab->n; ++i) {
+        acc += tab->Cbar[(size_t)ra * tab->n + i] * Pb[(size_t)i * q + b];
+    }
+    return acc;
+}
+
 /* Step 2 of the file doc (runtime mode, q > 0 used rows): Pc, S (factored), G (control first)
-   and the gain K [n][q] (K = Pc S^{-1} or G S^{-1}). */
+   and the gain K [n][q] (K = Pc S^{-1} or G S^{-1}); Xg [n][n] is scratch (with Cbar). */
 static tvlqg_status TVLQG_FN(tvlqg_lqg_gain)(const TVLQG_LQG *s, const TVLQG_T *A,
                                              uint32_t used, uint32_t q, TVLQG_T *Pc,
-                                             TVLQG_T *S, TVLQG_T *G, TVLQG_T *K)
+                                             TVLQG_T *S, TVLQG_T *G, TVLQG_T *K, TVLQG_T *Xg)
 {
     const TVLQG_LQG_TABLES *tab = s->tab;
     const uint32_t n = tab->n;
@@ -482,13 +542,21 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_gain)(const TVLQG_LQG *s, const TVLQG_T *
             S[(size_t)a * q + b] = acc;
         }
     }
+    if (tab->Cbar != NULL) { /* Pb = (P + xhat xhat') Cbar_r' in K (free until the solve) */
+        TVLQG_FN(tvlqg_lqg_moment)(s, r, q, Xg, K);
+    }
     for (j = 0U; j < tab->sensors; ++j) { /* + the noise blocks of the used sensors */
         const uint32_t qj = (uint32_t)tab->sensor_row[j + 1U] - (uint32_t)tab->sensor_row[j];
         if (((used >> j) & 1U) != 0U) {
             const TVLQG_T *V = tab->v_cov + voff;
+            const int mult = tab->g_var != NULL && tab->g_var[j] != (TVLQG_T)0;
             for (a = 0U; a < qj; ++a) {
                 for (b = 0U; b <= a; ++b) {
                     TVLQG_T *e = &S[(size_t)(at + a) * q + at + b];
+                    if (mult) { /* + g_var_j Cbar_j (P + xhat xhat') Cbar_j' */
+                        *e = *e + tab->g_var[j]
+                             * TVLQG_FN(tvlqg_lqg_cbar_dot)(tab, r[at + a], K, q, at + b);
+                    }
                     *e = *e + V[(size_t)a * qj + b];
                 }
             }
@@ -496,12 +564,15 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_gain)(const TVLQG_LQG *s, const TVLQG_T *
         }
         voff += (size_t)qj * qj;
     }
-    if (control_first) { /* G = A Pc */
+    if (control_first) { /* G = A Pc (+ M_r: the wv_cov columns of the used rows) */
         for (i = 0U; i < n; ++i) {
             for (a = 0U; a < q; ++a) {
                 TVLQG_T acc = (TVLQG_T)0;
                 for (j = 0U; j < n; ++j) {
                     acc += A[(size_t)i * n + j] * Pc[(size_t)j * q + a];
+                }
+                if (tab->wv_cov != NULL) {
+                    acc = acc + tab->wv_cov[(size_t)i * tab->rows + r[a]];
                 }
                 G[(size_t)i * q + a] = acc;
             }
@@ -524,7 +595,9 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_gain)(const TVLQG_LQG *s, const TVLQG_T *
 /* The pieces of one step: the plant data of step t and the work buffer's parts. */
 typedef struct {
     const TVLQG_T *A, *B, *wm, *W, *Kt;
+    const TVLQG_T *Ab, *Bb, *phi2, *rho; /* multiplicative plant noise (runtime; NULL: none) */
     TVLQG_T *e, *xf, *xn, *Pc, *S, *K, *G, *T1, *Pf, *Pn;
+    TVLQG_T *av; /* a = Abar x + sum_i Bbar_i u_{k-i} of the prediction (over Pc) */
     uint32_t q;   /* rows used */
     uint32_t col; /* columns of the step's stored gain (precomputed) */
 } TVLQG_FN(tvlqg_lqg_parts);
@@ -575,33 +648,78 @@ static int TVLQG_FN(tvlqg_lqg_predict)(const TVLQG_LQG *s, const TVLQG_FN(tvlqg_
         }
         c->xn[i] = v;
     }
+    for (i = 0U; i < n && c->Ab != NULL; ++i) { /* a: the factor of nu_k in x_{k+1} */
+        TVLQG_T ax = (TVLQG_T)0, bu = (TVLQG_T)0;
+        for (j = 0U; j < n; ++j) {
+            ax += c->Ab[(size_t)i * n + j] * x[j];
+        }
+        for (del = 0U; del < tab->n_delays; ++del) {
+            const uint32_t lag = tab->delays[del];
+            const TVLQG_T *Bs = c->Bb + ((size_t)del * n + i) * m;
+            const TVLQG_T *us = (lag == 0U) ? u
+                                : s->u_hist + (size_t)((s->head + d - lag) % d) * m;
+            for (b = 0U; b < m; ++b) {
+                bu += Bs[b] * us[b];
+            }
+        }
+        c->av[i] = ax + bu;
+    }
     return TVLQG_FN(tvlqg_lqg_vector_ok)(c->xn, n, tab->x_bound);
 }
 
-/* Step 6 into c->Pn from X (Pf or P), minus K G' if with_rows; 1 if every entry is finite. */
+/* T1_lj = sum_c X_lc M_jc (T1 = X M'). */
+static void TVLQG_FN(tvlqg_lqg_times_t)(uint32_t n, const TVLQG_T *X, const TVLQG_T *M,
+                                        TVLQG_T *T1)
+{
+    uint32_t i, j, l;
+    for (i = 0U; i < n; ++i) {
+        for (j = 0U; j < n; ++j) {
+            TVLQG_T acc = (TVLQG_T)0;
+            for (l = 0U; l < n; ++l) {
+                acc += X[(size_t)i * n + l] * M[(size_t)j * n + l];
+            }
+            T1[(size_t)i * n + j] = acc;
+        }
+    }
+}
+
+/* Step 6 into c->Pn from X (Pf or P), with the multiplicative terms of c->Ab (and c->av from
+   step 5), minus K G' if with_rows; 1 if every entry is finite. */
 static int TVLQG_FN(tvlqg_lqg_cov_predict)(const TVLQG_LQG *s,
                                            const TVLQG_FN(tvlqg_lqg_parts) *c, const TVLQG_T *X,
                                            int with_rows)
 {
     const uint32_t n = s->tab->n;
+    const int mult = (c->Ab != NULL);
     uint32_t i, j, l, a;
     int ok = 1;
-    for (i = 0U; i < n; ++i) {
-        for (j = 0U; j < n; ++j) {
-            TVLQG_T acc = (TVLQG_T)0;
-            for (l = 0U; l < n; ++l) {
-                acc += X[(size_t)i * n + l] * c->A[(size_t)j * n + l];
-            }
-            c->T1[(size_t)i * n + j] = acc;
-        }
-    }
+    TVLQG_FN(tvlqg_lqg_times_t)(n, X, c->A, c->T1);
     for (i = 0U; i < n; ++i) {
         for (j = 0U; j <= i; ++j) {
-            TVLQG_T acc = (TVLQG_T)0, v;
+            TVLQG_T acc = (TVLQG_T)0;
             for (l = 0U; l < n; ++l) {
                 acc += c->A[(size_t)i * n + l] * c->T1[(size_t)l * n + j];
             }
-            v = acc + c->W[(size_t)i * n + j];
+            c->Pn[(size_t)i * n + j] = acc + c->W[(size_t)i * n + j];
+        }
+    }
+    if (mult) { /* T1 = X Abar' */
+        TVLQG_FN(tvlqg_lqg_times_t)(n, X, c->Ab, c->T1);
+    }
+    for (i = 0U; i < n; ++i) {
+        for (j = 0U; j <= i; ++j) {
+            TVLQG_T v = c->Pn[(size_t)i * n + j];
+            if (mult) { /* + phi2 (Abar X Abar' + a a') + a rho' + rho a' */
+                TVLQG_T ab = (TVLQG_T)0;
+                for (l = 0U; l < n; ++l) {
+                    ab += c->Ab[(size_t)i * n + l] * c->T1[(size_t)l * n + j];
+                }
+                v = v + c->phi2[0] * (ab + c->av[i] * c->av[j]);
+                if (c->rho != NULL) {
+                    v = v + c->av[i] * c->rho[j];
+                    v = v + c->rho[i] * c->av[j];
+                }
+            }
             if (with_rows) {
                 TVLQG_T kg = (TVLQG_T)0;
                 for (a = 0U; a < c->q; ++a) {
@@ -763,8 +881,13 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_gate)(const TVLQG_LQG *s, TVLQG_FN(tvlqg_
                     }
                     nis += e[a] * w;
                 }
-            } else if (gated) { /* S_j = C_j P C_j' + V_j; Pc, S and K hold Pc_j, S_j, x */
+            } else if (gated) { /* S_j = C_j P C_j' [+ g_var_j Cbar_j Xg Cbar_j'] + V_j; Pc, S
+                                   and K hold Pc_j, S_j, x (G: Pb, T1: Xg) */
                 const TVLQG_T *V = tab->v_cov + voff;
+                const int mult = tab->g_var != NULL && tab->g_var[j] != (TVLQG_T)0;
+                if (mult) {
+                    TVLQG_FN(tvlqg_lqg_moment)(s, rows + at, qj, c->T1, c->G);
+                }
                 for (i = 0U; i < n; ++i) {
                     for (a = 0U; a < qj; ++a) {
                         TVLQG_T acc = (TVLQG_T)0;
@@ -779,6 +902,10 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_gate)(const TVLQG_LQG *s, TVLQG_FN(tvlqg_
                         TVLQG_T acc = (TVLQG_T)0;
                         for (i = 0U; i < n; ++i) {
                             acc += tab->C[(size_t)rows[at + a] * n + i] * c->Pc[(size_t)i * qj + b];
+                        }
+                        if (mult) {
+                            acc = acc + tab->g_var[j]
+                                  * TVLQG_FN(tvlqg_lqg_cbar_dot)(tab, rows[at + a], c->G, qj, b);
                         }
                         c->S[(size_t)a * qj + b] = acc + V[(size_t)a * qj + b];
                     }
@@ -849,6 +976,8 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_advance)(TVLQG_LQG *s, const TVLQG_T *y, 
     c.xn = c.xf + n;
     c.Pc = c.S = c.K = c.G = c.T1 = c.Pf = c.Pn = NULL;
     c.W = c.Kt = NULL;
+    c.Ab = c.Bb = c.phi2 = c.rho = NULL;
+    c.av = NULL;
     c.q = 0U;
     c.col = 0U;
     if (runtime) {
@@ -860,6 +989,18 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_advance)(TVLQG_LQG *s, const TVLQG_T *y, 
         c.Pf = c.T1 + (size_t)n * n;
         c.Pn = c.Pf + (size_t)n * n;
         c.W = TVLQG_FN(tvlqg_lqg_at)(tab->W, vary, TVLQG_LQG_TV_W, t, (size_t)n * n);
+        if (tab->Abar != NULL) {
+            c.Ab = TVLQG_FN(tvlqg_lqg_at)(tab->Abar, vary, TVLQG_LQG_TV_ABAR, t, (size_t)n * n);
+            c.Bb = (tab->Bbar != NULL)
+                   ? TVLQG_FN(tvlqg_lqg_at)(tab->Bbar, vary, TVLQG_LQG_TV_BBAR, t,
+                                            (size_t)tab->n_delays * n * m)
+                   : NULL;
+            c.phi2 = TVLQG_FN(tvlqg_lqg_at)(tab->phi2, vary, TVLQG_LQG_TV_PHI2, t, 1U);
+            c.rho = (tab->rho != NULL)
+                    ? TVLQG_FN(tvlqg_lqg_at)(tab->rho, vary, TVLQG_LQG_TV_RHO, t, (size_t)n)
+                    : NULL;
+            c.av = c.Pc; /* n <= n * rows scalars; Pc is dead once the prediction starts */
+        }
     } else {
         c.Kt = (tab->K != NULL) ? tab->K + tab->K_off[t] : NULL;
     }
@@ -927,7 +1068,7 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_advance)(TVLQG_LQG *s, const TVLQG_T *y, 
         }
     }
     if (runtime && c.q > 0U) { /* 2. the gain of the used rows */
-        status = TVLQG_FN(tvlqg_lqg_gain)(s, c.A, used, c.q, c.Pc, c.S, c.G, c.K);
+        status = TVLQG_FN(tvlqg_lqg_gain)(s, c.A, used, c.q, c.Pc, c.S, c.G, c.K, c.T1);
         if (status != TVLQG_OK) {
             return TVLQG_FN(tvlqg_lqg_fallback)(s, &c, u, status, info, flags);
         }

@@ -35,7 +35,7 @@ from tvlqg.tables.lqg import HEADER, NAMES, LqgTables, lqg_tables
 if TYPE_CHECKING:
     import jinja2
 
-LQG_API_VERSION = 3
+LQG_API_VERSION = 4
 RUNTIME_FILES = ("tvlqg_status.h", "tvlqg_status.c", "tvlqg_ldl.h", "tvlqg_ldl_impl.inc",
                  "tvlqg_ldl_f32.c", "tvlqg_ldl_f64.c", "tvlqg_lqg.h", "tvlqg_lqg_guard.h",
                  "tvlqg_lqg_impl.inc", "tvlqg_lqg_f32.c", "tvlqg_lqg_f64.c")

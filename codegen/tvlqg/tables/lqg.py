@@ -44,6 +44,7 @@ MAX_SENSORS = 32
 MAX_ROWS = 65535  # sensor_row is uint16_t
 # the TVLQG_LQG_TV_* bits of tvlqg_lqg.h
 TV_A, TV_B, TV_W_MEAN, TV_W = 1, 2, 4, 8
+TV_ABAR, TV_BBAR, TV_PHI2, TV_RHO = 16, 32, 64, 128  # runtime mode, multiplicative noise
 # x_bound, u_bound: this many times the design's largest root mean square of each entry (a
 # Gaussian beyond 1000 sigma has probability below 1e-200: such an estimate is a fault)
 BOUND_SIGMAS = 1000.0
@@ -53,7 +54,11 @@ HEADER = ("n", "m", "d", "sensors", "rows", "steps", "mode_code", "information_c
 # the tables in descriptor order
 NAMES = ("sched", "sensor_row", "delays", "Kx", "Ku", "k_off", "A", "B", "w_mean", "C",
          "x0", "u_past", "K_off", "K", "v_cov", "W", "P0", "x_bound", "u_bound", "gate",
-         "S_off", "S_inv", "u_min", "u_max")
+         "S_off", "S_inv", "u_min", "u_max", "Abar", "Bbar", "phi2", "rho", "Cbar", "g_var",
+         "wv_cov")
+# the tables of the runtime mode's multiplicative and correlated noise (API 4): stored only
+# when the spec has that noise, so an additive spec's tables (and CRC) are those of API 3
+NOISE = ("Abar", "Bbar", "phi2", "rho", "Cbar", "g_var", "wv_cov")
 ON_ERROR = ("zero", "hold")  # TVLQG_LQG_ON_ERROR_ZERO 0, TVLQG_LQG_ON_ERROR_HOLD 1
 
 
@@ -100,6 +105,16 @@ class LqgTables(ScalarBuild):
     u_min: np.ndarray | None = None  # (m,) lower limits, rounded inward (None: unbounded)
     u_max: np.ndarray | None = None  # (m,) upper limits, rounded inward
     on_error: str = "zero"  # the fallback input: zero | hold (both clamped)
+    # runtime mode, multiplicative plant noise (phi2 or rho nonzero at some step; else None)
+    Abar: np.ndarray | None = None  # (TAb, n, n) per step
+    Bbar: np.ndarray | None = None  # (TBb, n_delays, n, m) per step
+    phi2: np.ndarray | None = None  # (Tp, 1) per step: E[nu_k^2]
+    rho: np.ndarray | None = None  # (Tr, n) per step: Cov(nu_k, w_k) (None: zero)
+    # runtime mode, multiplicative sensor noise (some g_var_j > 0; else None)
+    Cbar: np.ndarray | None = None  # (rows, n), zero rows for a sensor without Cbar
+    g_var: np.ndarray | None = None  # (sensors,) Var g_j
+    # runtime mode, control first: Cov(w_k, v_{j,k}) (some wv_cov_j nonzero; else None)
+    wv_cov: np.ndarray | None = None  # (n, rows): column r = the row r of y
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The tables that go to flash (C name suffix -> array), in descriptor order."""
@@ -247,14 +262,11 @@ def lqg_tables(sp: SensingProblem, gains: Gains, schedule, filt: ScheduledFilter
         raise SpecError("filt.schedule", "the filter was computed for another schedule")
     if gains.steps != T:
         raise SpecError("gains", f"time-varying gains for {T} steps needed, got {gains.steps}")
-    if mode == "runtime":
-        if np.any(p.phi2 != 0) or any(s.g_var != 0 for s in sp.sensors):
-            raise SpecError("noise.phi2", "the runtime mode propagates P' = A P_f A' + W: "
-                            "additive noise only (phi2 = 0, g_var = 0); use precomputed")
+    if mode == "runtime" and sp.information != CONTROL_FIRST:
         for s in sp.sensors:
             if s.wv_cov is not None and np.any(s.wv_cov != 0):
-                raise SpecError(f"sensors.{s.name}.wv_cov", "correlated noise is not in the "
-                                "runtime mode; use precomputed")
+                raise SpecError(f"sensors.{s.name}.wv_cov", "correlated process and sensor "
+                                "noise is expressible in control first only")
 
     def rounded(name, a):
         return None if a is None else np.ascontiguousarray(
@@ -293,6 +305,7 @@ def lqg_tables(sp: SensingProblem, gains: Gains, schedule, filt: ScheduledFilter
                          for s in sp.sensors])
         if mode == "precomputed":
             S_off, S_inv = _gate_blocks(sp, masks, record)
+    noise: dict = {}
     if mode == "precomputed":
         blocks, offs = [], [0]
         for k in range(T):
@@ -310,6 +323,8 @@ def lqg_tables(sp: SensingProblem, gains: Gains, schedule, filt: ScheduledFilter
         W, tv = _once_or_per_step(0.5 * (p.w_cov + p.w_cov.transpose(0, 2, 1)))
         varying |= TV_W if tv else 0
         P0 = 0.5 * (sp.x0_cov + sp.x0_cov.T)
+        noise, tv = _noise_tables(sp)
+        varying |= tv
     return LqgTables(
         scalar=scalar, mode=mode, information=sp.information, past_horizon=past_horizon,
         n=n, m=m, d=d, sensors=sensors, rows=rows, steps=T, delays=delays, varying=varying,
@@ -324,7 +339,37 @@ def lqg_tables(sp: SensingProblem, gains: Gains, schedule, filt: ScheduledFilter
         sensor_names=tuple(s.name for s in sp.sensors),
         u_min=None if limits is None else np.ascontiguousarray(limits[0]),
         u_max=None if limits is None else np.ascontiguousarray(limits[1]),
-        on_error=actuator.on_error)
+        on_error=actuator.on_error,
+        **{k: rounded(k, v) for k, v in noise.items()})
+
+
+def _noise_tables(sp: SensingProblem) -> tuple[dict, int]:
+    """The runtime mode's tables of multiplicative and correlated noise (seed 000, eq. 20 and
+    Lemma 2; docs/c_runtime_lqg.md) and their ``varying`` bits; none for additive noise."""
+    p, out, varying = sp.plant, {}, 0
+    if np.any(p.phi2 != 0) or np.any(p.rho != 0):
+        out["Abar"], tv = _once_or_per_step(p.Abar)
+        varying |= TV_ABAR if tv else 0
+        if len(p.delays):
+            out["Bbar"], tv = _once_or_per_step(
+                np.ascontiguousarray(p.Bbar[list(p.delays)].transpose(1, 0, 2, 3)))
+            varying |= TV_BBAR if tv else 0
+        out["phi2"], tv = _once_or_per_step(np.asarray(p.phi2, dtype=np.float64)[:, None])
+        varying |= TV_PHI2 if tv else 0
+        if np.any(p.rho != 0):
+            out["rho"], tv = _once_or_per_step(p.rho)
+            varying |= TV_RHO if tv else 0
+    n = p.n
+    if any(s.g_var != 0 and s.Cbar is not None for s in sp.sensors):
+        out["Cbar"] = np.vstack([np.zeros((s.q, n)) if s.Cbar is None or s.g_var == 0
+                                 else np.asarray(s.Cbar, dtype=np.float64) for s in sp.sensors])
+        out["g_var"] = np.array([float(s.g_var) if s.Cbar is not None else 0.0
+                                 for s in sp.sensors])
+    if any(s.wv_cov is not None and np.any(s.wv_cov != 0) for s in sp.sensors):
+        out["wv_cov"] = np.hstack([np.zeros((n, s.q)) if s.wv_cov is None
+                                   else np.asarray(s.wv_cov, dtype=np.float64)
+                                   for s in sp.sensors])
+    return out, varying
 
 
 def _gate_blocks(sp: SensingProblem, masks: np.ndarray, record: list):

@@ -8,7 +8,9 @@ Statuses (the one tvlqg_status enum), the info word, the fallback of an error st
 pushed, k advances, the estimate predicted without readings) and the resets of an estimate out
 of range mirror the C code too. In float64 the model is the filter of
 :func:`tvlqg.design.sensing.scheduled_filter` and the law of eq. (27)
-(``tests/test_lqg_codegen.py`` checks both).
+(``tests/test_lqg_codegen.py`` checks both); with multiplicative noise (runtime mode, API 4)
+it is seed 000's Lemma 2 corrected, for several sensors and both patterns
+(``tests/test_lqg_lemma2.py`` checks it against a numpy filter written from the formulas).
 """
 
 from __future__ import annotations
@@ -17,7 +19,8 @@ import math
 
 import numpy as np
 
-from tvlqg.tables.lqg import TV_A, TV_B, TV_W, TV_W_MEAN, LqgTables, is_control_first
+from tvlqg.tables.lqg import (TV_A, TV_ABAR, TV_B, TV_BBAR, TV_PHI2, TV_RHO, TV_W, TV_W_MEAN,
+                              LqgTables, is_control_first)
 from tvlqg.verify.golden.controller import (ERR_LIMITS, ERR_LQG_RANGE, ERR_MASK,
                                             ERR_NOT_INITIALIZED,
                                             ERR_NONFINITE_ARG, ERR_NONFINITE_RESULT, ERR_NULL,
@@ -82,6 +85,13 @@ class GoldenLqg:
         self.S_inv = None if t.S_inv is None else _rows(t.S_inv)
         self.u_min = None if t.u_min is None else _rows(t.u_min)
         self.u_max = None if t.u_max is None else _rows(t.u_max)
+        opt = lambda a: None if a is None else _rows(a)  # noqa: E731
+        self.Abar, self.Bbar, self.phi2, self.rho = opt(t.Abar), opt(t.Bbar), opt(t.phi2), opt(t.rho)
+        self.Cbar, self.g_var, self.wv_cov = opt(t.Cbar), opt(t.g_var), opt(t.wv_cov)
+        self.mp = None  # the step's (Abar, Bbar, phi2, rho) when the plant noise is multiplicative
+        self.av = None  # the a of the last prediction
+        self.gain_used = None  # the last step's runtime gain K / L [n][q] (None: no row used)
+        self.S_used = None  # and its S (lower triangle filled)
         self.dropped = 0
         self.init()
 
@@ -236,34 +246,84 @@ class GoldenLqg:
             if corr is not None:
                 v = v + corr(i)
             xn.append(v)
+        if self.mp is not None:  # a = Abar x + sum_i Bbar_i u_{k-i}
+            Ab, Bb = self.mp[0], self.mp[1]
+            self.av = []
+            for i in range(n):
+                ax, bu = z, z
+                for j in range(n):
+                    ax = ax + Ab[i][j] * x[j]
+                for c, de in enumerate(self.delays):
+                    us = u if de == 0 else self.ring[d - de]
+                    for b in range(m):
+                        bu = bu + Bb[c][i][b] * us[b]
+                self.av.append(ax + bu)
         return xn, _vector_ok(xn, self.x_bound)
 
-    def _cov_predict(self, A, W, X, K, G, q):
-        """Step 6 from X, minus K G' if q: (Pn, finite)."""
-        n, z = self.tab.n, self.zero
+    @staticmethod
+    def _times_t(n, X, M, z):
         T1 = [[z] * n for _ in range(n)]
         for i in range(n):
             for j in range(n):
                 acc = z
                 for c in range(n):
-                    acc = acc + X[i][c] * A[j][c]
+                    acc = acc + X[i][c] * M[j][c]
                 T1[i][j] = acc
+        return T1
+
+    def _cov_predict(self, A, W, X, K, G, q):
+        """Step 6 from X, + the multiplicative terms, minus K G' if q: (Pn, finite)."""
+        n, z = self.tab.n, self.zero
+        T1 = self._times_t(n, X, A, z)
         Pn = [[z] * n for _ in range(n)]
-        ok = True
         for i in range(n):
             for j in range(i + 1):
                 acc = z
                 for c in range(n):
                     acc = acc + A[i][c] * T1[c][j]
-                v = acc + W[i][j]
+                Pn[i][j] = acc + W[i][j]
+        if self.mp is not None:
+            Ab, _, phi2, rho = self.mp
+            T1, a = self._times_t(n, X, Ab, z), self.av
+        ok = True
+        for i in range(n):
+            for j in range(i + 1):
+                v = Pn[i][j]
+                if self.mp is not None:
+                    ab = z
+                    for c in range(n):
+                        ab = ab + Ab[i][c] * T1[c][j]
+                    v = v + phi2[0] * (ab + a[i] * a[j])
+                    if rho is not None:
+                        v = v + a[i] * rho[j]
+                        v = v + rho[i] * a[j]
                 if q:
                     kg = z
-                    for a in range(q):
-                        kg = kg + K[i][a] * G[j][a]
+                    for c in range(q):
+                        kg = kg + K[i][c] * G[j][c]
                     v = v - kg
                 ok = ok and math.isfinite(v)
                 Pn[i][j] = Pn[j][i] = v
         return Pn, ok
+
+    def _moment(self, rows):
+        """Pb = (P + xhat xhat') Cbar_rows' [n][len(rows)]."""
+        n, z, P, xh, Cb = self.tab.n, self.zero, self.P, self.xhat, self.Cbar
+        Xg = [[P[i][c] + xh[i] * xh[c] for c in range(n)] for i in range(n)]
+        Pb = [[z] * len(rows) for _ in range(n)]
+        for i in range(n):
+            for a, r in enumerate(rows):
+                acc = z
+                for c in range(n):
+                    acc = acc + Xg[i][c] * Cb[r][c]
+                Pb[i][a] = acc
+        return Pb
+
+    def _cbar_dot(self, r, Pb, b):
+        acc = self.zero
+        for i in range(self.tab.n):
+            acc = acc + self.Cbar[r][i] * Pb[i][b]
+        return acc
 
     def _fallback(self, A, W, B, wm, status, info):
         u = self._fallback_input()
@@ -303,6 +363,8 @@ class GoldenLqg:
                         nis = nis + ej[a] * w
                 elif gated:
                     P, V = self.P, self.vblocks[j]
+                    mult = self.g_var is not None and self.g_var[j] != 0
+                    Pb = self._moment(rows[pos:pos + qj]) if mult else None
                     Pc = [[z] * qj for _ in range(n)]
                     for i in range(n):
                         for a in range(qj):
@@ -316,6 +378,8 @@ class GoldenLqg:
                             acc = z
                             for i in range(n):
                                 acc = acc + C[rows[pos + a]][i] * Pc[i][b]
+                            if mult:
+                                acc = acc + self.g_var[j] * self._cbar_dot(rows[pos + a], Pb, b)
                             S[0, a, b] = acc + V[a][b]
                     if ldl_factor(S)[0]:
                         return ERR_SINGULAR, used, rows, cols, e, info
@@ -356,6 +420,12 @@ class GoldenLqg:
         B = None if self.B is None else self._at(self.B, tb.varying, TV_B, t)
         wm = None if self.w_mean is None else self._at(self.w_mean, tb.varying, TV_W_MEAN, t)
         W = self._at(self.W, tb.varying, TV_W, t) if runtime else None
+        self.mp = None if self.Abar is None else (
+            self._at(self.Abar, tb.varying, TV_ABAR, t),
+            None if self.Bbar is None else self._at(self.Bbar, tb.varying, TV_BBAR, t),
+            self._at(self.phi2, tb.varying, TV_PHI2, t),
+            None if self.rho is None else self._at(self.rho, tb.varying, TV_RHO, t))
+        self.gain_used = self.S_used = None
         if not self._estimate_ok():  # 0.
             self.xhat, self.P = self._prior()
             info |= INFO_RESET
@@ -483,23 +553,31 @@ class GoldenLqg:
                 for i in range(n):
                     acc = acc + C[rows[a]][i] * Pc[i][b]
                 S[0, a, b] = acc
+        Pb = self._moment(rows) if self.Cbar is not None else None
         at = 0
         for j in range(tb.sensors):
             if used >> j & 1:
                 V, qj = self.vblocks[j], self.qs[j]
+                mult = self.g_var is not None and self.g_var[j] != 0
                 for a in range(qj):
                     for b in range(a + 1):
-                        S[0, at + a, at + b] = S[0, at + a, at + b] + V[a][b]
+                        e = S[0, at + a, at + b]
+                        if mult:  # + g_var_j Cbar_j (P + xhat xhat') Cbar_j'
+                            e = e + self.g_var[j] * self._cbar_dot(rows[at + a], Pb, at + b)
+                        S[0, at + a, at + b] = e + V[a][b]
                 at += qj
         G = None
-        if cf:
+        if cf:  # G = A Pc (+ M_r)
             G = [[z] * q for _ in range(n)]
             for i in range(n):
                 for a in range(q):
                     acc = z
                     for j in range(n):
                         acc = acc + A[i][j] * Pc[j][a]
+                    if self.wv_cov is not None:
+                        acc = acc + self.wv_cov[i][rows[a]]
                     G[i][a] = acc
+        self.S_used = S[0].copy()
         if ldl_factor(S)[0]:
             return ERR_SINGULAR, None, None, None
         K = []
@@ -507,4 +585,5 @@ class GoldenLqg:
             row = np.array([(G if cf else Pc)[i]], dtype=self.dt).reshape(1, q)
             ldl_solve(S, row)
             K.append(list(row[0]))
+        self.gain_used = K
         return OK, Pc, G, K
