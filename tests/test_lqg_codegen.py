@@ -271,8 +271,13 @@ def test_refusals_name_the_argument(design):
                         information="control_first")
     f = scheduled_filter(cf, sched)
     lqg_tables(cf, gains, sched, f, mode="precomputed")  # the design's gains include it
+    assert lqg_tables(cf, gains, sched, f, mode="runtime").wv_cov is not None  # API 4
+    # measure first cannot express it (the law would need E[w_k | y_k]): refused
+    mf = SensingProblem(plant=sp.plant, sensors=sensors, x0_cov=sp.x0_cov,
+                        information="measure_first")
+    f_mf = scheduled_filter(small_problem("measure_first"), sched)
     with pytest.raises(SpecError, match="^sensors.vel.wv_cov:"):
-        lqg_tables(cf, gains, sched, f, mode="runtime")
+        lqg_tables(mf, gains, sched, f_mf, mode="runtime")
 
 
 def test_generated_files_are_deterministic_and_the_example_runs(design, tmp_path):
