@@ -6,7 +6,10 @@
  *        sensor and step), the estimator gains or noise model, the gains of the optimal
  *        delay-compensating law and the plant (A, the B_i of the delays used, w_mean).
  *
- * Plant x_{k+1} = A_k x_k + sum_i B_{i,k} u_{k-i} + w_k, sensor j: y_j = C_j x + v_j. One call
+ * Plant x_{k+1} = (A_k + nu_k Abar_k) x_k + sum_i (B_{i,k} + nu_k Bbar_{i,k}) u_{k-i} + w_k,
+ * sensor j: y_j = (C_j + g_j Cbar_j) x + v_j (E nu = 0, E nu^2 = phi2_k, Cov(nu, w) = rho_k,
+ * Var g_j = g_var_j, Cov(w_k, v_{j,k}) = wv_cov_j; the multiplicative and correlated parts are the
+ * runtime mode's, the precomputed mode's gains hold them). One call
  * per step k: tvlqg_lqg_step_f32(&s, y, valid, u_out, &info). The law on the estimate
  *     u_k = -(Kx_k xhat + sum_{j=0..d-1} Ku_k[j] u_{k-d+j} + k_off_k)
  * uses the estimate of the information pattern chosen by the tables (`information`):
@@ -27,13 +30,19 @@
  *       the joint gain are used as they are (unbiased, not optimal for that step; later steps
  *       use the schedule's gains) and info has TVLQG_LQG_INFO_DEGRADED.
  *   TVLQG_LQG_RUNTIME  the covariance P = P_{k|k-1} propagated at run time with the used rows
- *       only, so a missing reading is handled exactly (additive noise):
- *       Pc = P C_r', S = C_r Pc + V_r (LDL', tvlqg_ldl.h);
- *       measure first: K = Pc S^{-1}, P_f = P - K Pc', P' = A P_f A' + W;
- *       control first: G = A Pc, L = G S^{-1}, P' = A P A' + W - L G'.
+ *       only, so a missing reading is handled exactly (seed 000's Lemma 2, corrected, for several
+ *       sensors and both patterns; additive noise: the Kalman filter):
+ *       Pc = P C_r', S = C_r Pc + V_r + blockdiag_j g_var_j Cbar_j (P + xhat xhat') Cbar_j'
+ *       (LDL', tvlqg_ldl.h; j over the used sensors, xhat = xhat_{k|k-1});
+ *       measure first: K = Pc S^{-1}, P_f = P - K Pc', P' = A P_f A' + W + Q_nu(xf, P_f);
+ *       control first: G = A Pc + M_r, L = G S^{-1}, P' = A P A' + W + Q_nu(xhat, P) - L G';
+ *       Q_nu(x, X) = phi2 (Abar X Abar' + a a') + a rho' + rho a', a = Abar x + sum_i Bbar_i
+ *       u_{k-i} (M_r: the wv_cov columns of the used rows, control first only). Without
+ *       multiplicative or correlated noise those tables are NULL and the terms are not formed.
  * A scheduled, valid, finite reading can still be dropped by the tables' innovation gate (gate
  * != NULL, threshold gate[j] > 0): its normalized innovation squared
- *   NIS_j = e_j' S_j^{-1} e_j,   e_j = y_j - C_j xhat,   S_j = C_j P C_j' + V_j
+ *   NIS_j = e_j' S_j^{-1} e_j,   e_j = y_j - C_j xhat,
+ *   S_j = C_j P C_j' + V_j [+ g_var_j Cbar_j (P + xhat xhat') Cbar_j']
  * (runtime mode: from the instance's P; precomputed mode: S_j^{-1} of the design stored per step)
  * above gate[j] (the chi-square quantile with q_j degrees of freedom, computed offline) makes it
  * an outlier: counted as missing (TVLQG_LQG_INFO_OUTLIER | MISSED [| DEGRADED]).
@@ -45,7 +54,7 @@
  * TVLQG_LQG_INFO_RESET. Time never slips: every step on a valid instance advances k and pushes
  * the input it output into the ring, also when it returns an error: then u_k is the fallback input
  * (tables.on_error: zero or the last applied, clamped), the estimate is predicted with it and no
- * reading (P' = A P A' + W) and info has
+ * reading (P' = A P A' + W [+ Q_nu(xhat, P) with the fallback input in a]) and info has
  * TVLQG_LQG_INFO_FALLBACK. Only a NULL, never initialised or corrupted instance (magic word, check
  * word of its pointers, ring head and the tables' modes are verified at the entry) is refused
  * without any change.
@@ -70,6 +79,13 @@
  *   precomputed: K_off [T+1] (K_off[k+1] - K_off[k] = n q_k), K [K_off[T]]
  *   runtime:     v_cov: the blocks [q_j][q_j] of the sensors in order (sum q_j^2 values);
  *                W [n][n] per step; P0 [n][n]
+ *   runtime, multiplicative plant noise (API 4; all NULL without): Abar [n][n] per step,
+ *                Bbar [n_delays][n][m] per step (entry s multiplies u_{k-delays[s]}; NULL if
+ *                n_delays = 0), phi2 [1] per step, rho [n] per step (NULL: zero)
+ *   runtime, multiplicative sensor noise (both NULL without): Cbar [q][n] (rows of a sensor
+ *                without it zero), g_var [sensors] (0: that sensor's term is not formed)
+ *   runtime, control first, correlated noise (NULL without): wv_cov [n][q], entry [i][r] =
+ *                Cov(w_{k,i}, v_k[r]) (r a row of y)
  *   x_bound [n], u_bound [m]: |xhat_i| and |u_past_i| allowed (NULL: finiteness only)
  *   gate [sensors]: NIS thresholds, 0 = that sensor is not gated (NULL: no gate)
  *   precomputed with a gate: S_off [T+1], S_inv [S_off[T]]: step k's S_j^{-1} of the gated
@@ -84,13 +100,16 @@
  *      e_a = y[r_a] - (sum_j C[r_a][j] xhat_j).
  *   1b. gate, per candidate sensor j with gate[j] > 0 (rows a of j, local index 0..q_j-1):
  *      precomputed: NIS = sum_a e_a (sum_b Si_ab e_b) with Si = S_inv's block;
- *      runtime: Pc_ia = sum_l P_il C[r_a][l]; S_ab = (sum_i C[r_a][i] Pc_ib) + V_j[a][b] (a >= b);
+ *      runtime: Pc_ia = sum_l P_il C[r_a][l]; S_ab = (sum_i C[r_a][i] Pc_ib) [+ g_var_j Sb_ab]
+ *      + V_j[a][b] (a >= b), Sb as in step 2 for the rows of j;
  *      tvlqg_ldl_factor (failure: TVLQG_ERR_SINGULAR), x = e_j, tvlqg_ldl_solve, NIS = sum_a e_a x_a.
  *      NIS <= gate[j] keeps the sensor; the kept rows keep their order (and e_a its value).
  *   2. runtime mode with q_r > 0 rows: Pc_ia = sum_j P_ij C[r_a][j]; S_ab = sum_i C[r_a][i] Pc_ib
- *      (a >= b), then S_ab = S_ab + V_j[.][.] where rows a, b belong to the same sensor j;
- *      control first: G_ia = sum_j A_ij Pc_ja; tvlqg_ldl_factor of S; per state i: K_i. =
- *      Pc_i. (measure first) or G_i. (control first), then tvlqg_ldl_solve.
+ *      (a >= b); with Cbar: Xg_il = P_il + xhat_i xhat_l, Pb_ia = sum_l Xg_il Cbar[r_a][l];
+ *      then where rows a, b belong to the same sensor j: S_ab = S_ab + g_var_j Sb_ab (Cbar and
+ *      g_var_j != 0 only; Sb_ab = sum_i Cbar[r_a][i] Pb_ib), then S_ab = S_ab + V_j[.][.];
+ *      control first: G_ia = sum_j A_ij Pc_ja [then + wv_cov[i][r_a]]; tvlqg_ldl_factor of S;
+ *      per state i: K_i. = Pc_i. (measure first) or G_i. (control first), then tvlqg_ldl_solve.
  *   3. measure first: xf_i = xhat_i + (sum_a K_i,a e_a) (xf = xhat if no row is used); any xf_i
  *      out of range: xf = xhat and no row is used (RESET);
  *      runtime: Pf_ij = P_ij - (sum_a K_ia Pc_ja) for i >= j, mirrored (Pf = P if none).
@@ -101,19 +120,27 @@
  *   5. bu_i = sum over delays s (increasing), b: B[s][i][b] u_{k-delays[s]}[b] (one
  *      accumulator; delay 0 is u_k, delay i >= 1 the ring row (head + d - i) mod d);
  *      xn_i = ((sum_j A_ij xf_j) + bu_i) [+ w_mean_i] [control first with rows: + sum_a K_ia e_a].
+ *      With Abar: a_i = (sum_j Abar_ij xf_j) + bbu_i, bbu_i as bu_i with Bbar (same order).
  *      Control first with rows and any xn_i out of range: xn again without the rows (RESET);
  *      still (or else) out of range: xn = x0, P' = P0 (RESET), step 6 skipped.
  *   6. runtime: T1_lj = sum_c X_lc A_jc with X = Pf (measure first) or P (control first);
- *      Pn_ij = (sum_l A_il T1_lj) + W_ij, control first with rows: Pn_ij = Pn_ij - sum_a K_ia
- *      G_ja; for i >= j, mirrored. Any Pn_ij not finite: xn = x0, Pn = P0 (RESET).
+ *      Pn_ij = (sum_l A_il T1_lj) + W_ij; with Abar (T1 then reused: T1_lj = sum_c X_lc
+ *      Abar_jc): Pn_ij = Pn_ij + phi2 ((sum_l Abar_il T1_lj) + a_i a_j), with rho then
+ *      Pn_ij = Pn_ij + a_i rho_j, Pn_ij = Pn_ij + rho_i a_j; control first with rows:
+ *      Pn_ij = Pn_ij - sum_a K_ia G_ja; for i >= j, mirrored. Any Pn_ij not finite: xn = x0,
+ *      Pn = P0 (RESET).
  *   7. commit: xhat = xn, P = Pn, u_k over the ring's oldest row, head = (head + 1) mod d,
  *      k += 1 (saturating).
- *   Fallback (an error status on a valid instance): u = the fallback input; xn from step 5 with
- *   xf = xhat, that u_k
+ *   Fallback (an error status on a valid instance): u = the fallback input; xn (and a) from
+ *   step 5 with xf = xhat, that u_k
  *   and no rows, Pn from step 6 with X = P and no rows (out of range or not finite: x0, P0);
  *   TVLQG_ERR_SINGULAR restarts from the prior directly (xn = x0, Pn = P0); then step 7.
  * Statuses are those of tvlqg_status.h. u_out is the fallback input on every error status once
  * the instance's sizes are known (a NULL, never initialised or corrupted instance: not written).
+ *
+ * Work buffer (runtime): e [q], xf [n], xn [n], u [m], last [m], Pc [n][q], S [q][q], K [n][q],
+ * G [n][q], T1, Pf, Pn [n][n]; the multiplicative terms reuse them (Xg in T1, Pb in K before the
+ * solve or in G in the gate, a over Pc from step 5 on), so the size is API 3's.
  *
  * Actuator limits (API 3; tables u_min, u_max, NULL: none, +-Inf: no bound on that side): step
  * 4b clamps every u_i of the law, u_i = min(max(u_i, u_min_i), u_max_i) (exact: no rounding;
