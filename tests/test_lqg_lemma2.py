@@ -400,3 +400,22 @@ def test_the_crc_covers_the_new_tables_and_init_checks_them(tmp_path):
     assert lines[0] == "check 0"
     assert lines[1:1 + 2 * len(present)] == [f"{k} 1" for k in present for _ in range(2)]
     assert lines[1 + 2 * len(present):3 + 2 * len(present)] == ["init 3", "init 0"]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("qemu-system-arm") is None
+                    or shutil.which("arm-none-eabi-gcc") is None,
+                    reason="needs qemu-system-arm and arm-none-eabi-gcc")
+@pytest.mark.parametrize("name,scalar", [("example", "float"), ("measure_first", "double")])
+def test_multiplicative_replay_is_bit_exact_on_the_m4f(tmp_path, name, scalar):
+    """Under QEMU on the Cortex-M4F: 0 ULP, the host's report."""
+    from tvlqg.targets import get_target
+    from tvlqg.targets.lqg_replay import replay_on_target
+
+    sp, gains, sched, filt = CASES[name]()
+    tab = lqg_tables(sp, gains, sched, filt, scalar, "runtime")
+    got = replay_on_target(tab, "lm", get_target("cortex-m4"), seed=2, workdir=tmp_path)
+    assert got.ok and got.max_ulp == 0, "\n".join(got.lines())
+    host = replay_tables(tab, "lm", HostRunner("gcc"), seed=2, workdir=tmp_path)
+    assert (got.lines_compared, got.words, got.statuses, got.info_counts) == (
+        host.lines_compared, host.words, host.statuses, host.info_counts)
