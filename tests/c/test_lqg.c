@@ -4,7 +4,8 @@
  * errors that fall back (u = 0 pushed, k advances: bad masks, overflow, singular), a wild reading
  * that drops its correction, the gate (both modes), init_with, the entry checks (never
  * initialised, corrupted head, pointer or table mode, bad estimate in RAM), the bit-level
- * finiteness test and the CRC-32. Hand-built tables: n = 2, m = 1, delays 0 and 2 (d = 2), two
+ * finiteness test, the CRC-32 and a step of the multiplicative / correlated noise of the runtime
+ * mode (API 4) by hand, both patterns, with its gate and table checks. Hand-built tables: n = 2, m = 1, delays 0 and 2 (d = 2), two
  * sensors of one row each, three steps, schedule {pos}, {pos, vel}, {}. */
 #ifndef LQG_T
 #include <setjmp.h>
@@ -97,6 +98,7 @@ int main(void)
         BOTH(test_bad_estimate_in_ram_is_reset),
         BOTH(test_finite_bits),
         BOTH(test_limits_by_hand),
+        BOTH(test_lemma2_by_hand),
         cmocka_unit_test(test_crc32),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
@@ -670,6 +672,94 @@ static void SFX(test_finite_bits)(void **state)
     assert_false(SFX(tvlqg_lqg_finite)(-(BIG * BIG)));
     assert_false(SFX(tvlqg_lqg_finite)(SFX(nan)()));
     assert_false(SFX(tvlqg_lqg_finite)(SFX(flip)((LQG_T)1.5))); /* exponent all ones: NaN */
+}
+
+/* API 4, runtime mode, k = 0 (pos read, y = 3): Cbar_pos = (0.5, 0), g_var = (1.5, 0), Abar =
+   [[0.5, 0], [0, 0]], Bbar_0 = (0.5, 0)', Bbar_2 = 0, phi2 = 0.5, rho = (0.125, 0).
+   S = C P C' + g_var Cbar (P + x x') Cbar' + V = 1 + 1.5 * 0.25 * (1 + 1) + 0.25 = 2, e = 2.
+   Measure first: K = (0.5, 0), xf = (2, 2), u = -4, Pf = diag(0.5, 1), xn = (3, -2),
+   a = Abar xf + Bbar_0 u = (-1, 0), P' = A Pf A' + W + phi2 (Abar Pf Abar' + a a') + a rho' +
+   rho a' = [[0.875 + 0.5625 - 0.25, 0.5], [0.5, 1.125]].
+   Control first with wv_cov = [[0.5, 0], [0, 0]]: u = -3, G = A Pc + M_r = (1.5, 0), L = (0.75,
+   0), xn = A x + B_0 u + L e = (3.5, -1), a = (0.5 - 1.5, 0) = (-1, 0), P' = A P A' + W +
+   phi2 (Abar P Abar' + a a') + a rho' + rho a' - L G' = [[1.375 + 0.625 - 0.25 - 1.125, 0.5],
+   [0.5, 1.125]]. Every value dyadic: exact in float and double. */
+static const LQG_T SFX(Abar)[4] = {0.5, 0, 0, 0};
+static const LQG_T SFX(Bbar)[2 * 2] = {0.5, 0, 0, 0};
+static const LQG_T SFX(phi2)[1] = {0.5};
+static const LQG_T SFX(rho)[2] = {0.125, 0};
+static const LQG_T SFX(Cbar)[2 * 2] = {0.5, 0, 0, 0};
+static const LQG_T SFX(g_var)[2] = {1.5, 0};
+static const LQG_T SFX(g_var_bad)[2] = {1.5, -1};
+static const LQG_T SFX(phi2_bad)[1] = {-0.5};
+static const LQG_T SFX(wv_cov)[2 * 2] = {0.5, 0, 0, 0};
+static const LQG_T SFX(gate2_5)[2] = {2.5, 0}; /* NIS 4 / 2 = 2 kept; without the term 3.2 */
+
+static TABLES SFX(noisy)(uint32_t information)
+{
+    TABLES t = SFX(tables)(TVLQG_LQG_RUNTIME);
+    t.information = information;
+    t.Abar = SFX(Abar);
+    t.Bbar = SFX(Bbar);
+    t.phi2 = SFX(phi2);
+    t.rho = SFX(rho);
+    t.Cbar = SFX(Cbar);
+    t.g_var = SFX(g_var);
+    if (information == TVLQG_LQG_CONTROL_FIRST) {
+        t.wv_cov = SFX(wv_cov);
+    }
+    return t;
+}
+
+static void SFX(test_lemma2_by_hand)(void **state)
+{
+    SFX(inst) s;
+    TABLES t;
+    LQG_T y[2] = {3, 1000}, u[1];
+    uint32_t info = 9U;
+    int c, g;
+    (void)state;
+    for (g = 0; g < 2; ++g) { /* without, then with the gate (the S of the term keeps it) */
+        t = SFX(noisy)(TVLQG_LQG_MEASURE_FIRST);
+        t.gate = (g == 1) ? SFX(gate2_5) : NULL;
+        assert_int_equal(SFX(init)(&s, &t), TVLQG_OK);
+        assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, y, 3U, u, &info), TVLQG_OK);
+        assert_int_equal(info, 0U);
+        assert_true(u[0] == (LQG_T)-4 && s.xhat[0] == (LQG_T)3 && s.xhat[1] == (LQG_T)-2);
+        assert_true(s.P[0] == (LQG_T)1.1875 && s.P[1] == (LQG_T)0.5 && s.P[2] == (LQG_T)0.5
+                    && s.P[3] == (LQG_T)1.125);
+        t = SFX(noisy)(TVLQG_LQG_CONTROL_FIRST);
+        t.gate = (g == 1) ? SFX(gate2_5) : NULL;
+        assert_int_equal(SFX(init)(&s, &t), TVLQG_OK);
+        assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, y, 3U, u, &info), TVLQG_OK);
+        assert_int_equal(info, 0U);
+        assert_true(u[0] == (LQG_T)-3 && s.xhat[0] == (LQG_T)3.5 && s.xhat[1] == (LQG_T)-1);
+        assert_true(s.P[0] == (LQG_T)0.625 && s.P[1] == (LQG_T)0.5 && s.P[2] == (LQG_T)0.5
+                    && s.P[3] == (LQG_T)1.125);
+    }
+    t = SFX(noisy)(TVLQG_LQG_MEASURE_FIRST); /* without the sensor's term the gate drops it */
+    t.gate = SFX(gate2_5);
+    t.Cbar = NULL;
+    t.g_var = NULL;
+    assert_int_equal(SFX(init)(&s, &t), TVLQG_OK);
+    assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, y, 3U, u, &info), TVLQG_OK);
+    assert_int_equal(info, TVLQG_LQG_INFO_OUTLIER | TVLQG_LQG_INFO_MISSED);
+    for (c = 0; c < 8; ++c) { /* inconsistent noise tables */
+        t = SFX(noisy)(TVLQG_LQG_CONTROL_FIRST);
+        switch (c) {
+        case 0: t.phi2 = NULL; break;                                   /* Abar without phi2 */
+        case 1: t.Bbar = NULL; break;                                   /* delays without Bbar */
+        case 2: t.Abar = NULL; t.phi2 = NULL; t.Bbar = NULL; break;     /* rho alone */
+        case 3: t.g_var = NULL; break;                                  /* Cbar without g_var */
+        case 4: t.g_var = SFX(g_var_bad); break;                        /* g_var < 0 */
+        case 5: t.information = TVLQG_LQG_MEASURE_FIRST; break;         /* wv_cov, measure first */
+        case 6: t.phi2 = SFX(phi2_bad); break;                          /* phi2 < 0 */
+        default: t.mode = TVLQG_LQG_PRECOMPUTED; t.K_off = K_off; t.K = SFX(K); break;
+        }
+        memset(&s, 0xA5, sizeof s);
+        assert_int_equal(SFX(init)(&s, &t), TVLQG_ERR_CONFIG);
+        assert_int_equal(s.core.magic, 0U);
+    }
 }
 
 #endif
