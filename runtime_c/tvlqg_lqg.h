@@ -392,7 +392,8 @@ tvlqg_status tvlqg_lqg_step_f32(tvlqg_lqg_f32 *s, const float *y, uint32_t valid
  *        a delay-0 input and the last step predicted the estimate with plant data, the
  *        prediction is corrected: xhat_i = xhat_i + (sum_b B_0[i][b] (u_b - u_pushed_b)) (one
  *        accumulator, u_b - u_pushed_b rounded once, B_0 of step min(k-1, T-1)); also after a
- *        reset of that step. Call it before the next step.
+ *        reset of that step. P is not corrected (with Bbar_0 it keeps the pushed input's
+ *        a-term). Call it before the next step.
  * @return TVLQG_OK; TVLQG_ERR_NULL, TVLQG_ERR_NOT_INITIALIZED, TVLQG_ERR_LQG_CORRUPT or
  *         TVLQG_ERR_NONFINITE_ARG (a NaN/Inf entry of u) with the instance unchanged
  */
