@@ -242,6 +242,20 @@ def test_the_tables_carry_the_noise_only_when_the_spec_has_it(case):
     assert all(getattr(pre, k) is None for k in NOISE)  # the gains hold it there
 
 
+@pytest.mark.parametrize("information", [MEASURE_FIRST, CONTROL_FIRST])
+def test_an_additive_spec_has_none_of_them(information):
+    """Additive noise: the runtime tables are those of API 3 (no new table, so the same image
+    and CRC-32), and the golden model forms no multiplicative term."""
+    sp = random_sensing_problem(4, n=2, m=1, d=1, p=2, N=5, information=information)
+    sp, gains, sched, filt = design_of(sp, np.full(sp.plant.steps, 3))
+    tab = lqg_tables(sp, gains, sched, filt, "float", "runtime")
+    assert all(getattr(tab, k) is None for k in NOISE)
+    assert not set(NOISE) & set(tab.arrays())
+    g = GoldenLqg(tab)
+    g.step(np.zeros(tab.rows, tab.dtype), 3)
+    assert g.mp is None and g.av is None
+
+
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_golden_float64_is_the_lemma2_filter(case, seed):
     """Along closed loops with missing and NaN readings: the golden model's u, xhat_{k+1|k}
