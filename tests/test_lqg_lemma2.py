@@ -29,7 +29,7 @@ from tvlqg.design.sensing import ScheduledFilter, precomputed_gains, scheduled_f
 from tvlqg.design.state_feedback import synthesize
 from tvlqg.spec.actuator import Actuator
 from tvlqg.spec.sensing import CONTROL_FIRST, MEASURE_FIRST
-from tvlqg.tables.lqg import NOISE, lqg_tables
+from tvlqg.tables.lqg import NOISE, TV_ABAR, TV_BBAR, TV_PHI2, TV_RHO, lqg_tables
 from tvlqg.verify.golden.controller import OK
 from tvlqg.verify.golden.lqg import INFO_FALLBACK, INFO_RESET, GoldenLqg
 from tvlqg.verify.harness import STRICT_CFLAGS, HostRunner
@@ -37,6 +37,7 @@ from tvlqg.verify.lqg import replay_tables
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "output_feedback.toml"
+NOISE_BITS = TV_ABAR | TV_BBAR | TV_PHI2 | TV_RHO
 
 
 # -- designs -------------------------------------------------------------------------------------
@@ -62,14 +63,18 @@ def example_design():
 
 
 def multi_design(information, seed=7, correlated=False, gate=None):
-    """Three sensors (q_j 1..2), phi2 = 0.3 with rho, g_var = 0.2 on sensors 0 and 2 (sensor 1
-    additive), delays drawn, a random schedule with an empty step; ``gate``: sensor 0's."""
+    """Three sensors (q_j 1..2), phi2 0.15..0.3 per step with rho, g_var = 0.2 on sensors 0 and
+    2 (sensor 1 additive), delays drawn, a random schedule with an empty step; ``gate``: sensor
+    0's. Abar, Bbar, rho and phi2 vary with k."""
     sp = random_sensing_problem(seed, n=3, m=2, d=2, p=3, N=8, information=information,
                                 phi2=0.3, g_var=0.2, correlated=correlated)
     sensors = list(sp.sensors)
     sensors[1] = dataclasses.replace(sensors[1], Cbar=None, g_var=0.0)
     sensors[0] = dataclasses.replace(sensors[0], gate=gate)
-    sp = dataclasses.replace(sp, sensors=tuple(sensors))
+    # phi2 per step (0.15 to 0.3; the factory's rho has rho' W^-1 rho = 0.075 <= phi2)
+    phi2 = 0.3 * (0.5 + 0.25 * (np.arange(sp.plant.steps) % 3))
+    sp = dataclasses.replace(sp, sensors=tuple(sensors),
+                             plant=dataclasses.replace(sp.plant, phi2=phi2))
     rng = np.random.default_rng(seed + 100)
     schedule = rng.integers(1, 8, sp.plant.steps)
     schedule[3] = 0
@@ -201,8 +206,9 @@ def closed_loop(sp, tab, seed, miss=0.2, nan=0.1):
         st, info, u = g.step(y, valid)
         assert st == OK and not info & (INFO_RESET | INFO_FALLBACK), (k, st, info)
         u = np.array(u, float)
-        x = (p.A[k] + nu * p.Abar[k]) @ x + sum(
-            (p.B[i, k] + nu * p.Bbar[i, k]) @ (u if i == 0 else hist[p.d - i]) for i in p.delays) + w
+        x = (p.A[k] + nu * p.Abar[k]) @ x + w + sum(
+            (p.B[i, k] + nu * p.Bbar[i, k]) @ (u if i == 0 else hist[p.d - i])
+            for i in p.delays)
         hist = np.vstack([hist[1:], u[None]]) if p.d else hist
         for key, val in (("ys", y), ("valid", valid), ("used", used), ("u", u),
                          ("xhat", np.array(g.xhat, float)), ("P", np.array(g.P, float)),
@@ -235,6 +241,11 @@ def test_the_tables_carry_the_noise_only_when_the_spec_has_it(case):
     assert tab.Cbar is not None and tab.g_var is not None
     assert (tab.wv_cov is not None) == (name == "control_first_correlated")
     assert float(tab.phi2[0, 0]) == float(sp.plant.phi2[0])
+    if name != "example":  # every noise table stored per step
+        assert tab.varying & NOISE_BITS == NOISE_BITS
+        assert tab.phi2.shape == (sp.plant.steps, 1)
+    else:
+        assert tab.varying & NOISE_BITS == 0 and tab.phi2.shape == (1, 1)
     if name != "example":  # sensor 1 is additive: g_var 0, zero rows of Cbar
         r = slice(int(tab.sensor_row[1]), int(tab.sensor_row[2]))
         assert tab.g_var[1] == 0 and not np.any(tab.Cbar[r])
@@ -410,7 +421,8 @@ def test_the_crc_covers_the_new_tables_and_init_checks_them(tmp_path):
     exe = tmp_path / "probe"
     subprocess.run(["gcc", *STRICT_CFLAGS, "-I", str(out), "-I", str(out / "runtime"),
                     *map(str, srcs), "-o", str(exe)], check=True)
-    lines = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split("\n")
+    lines = subprocess.run([str(exe)], capture_output=True, text=True,
+                           check=True).stdout.split("\n")
     assert lines[0] == "check 0"
     assert lines[1:1 + 2 * len(present)] == [f"{k} 1" for k in present for _ in range(2)]
     assert lines[1 + 2 * len(present):3 + 2 * len(present)] == ["init 3", "init 0"]

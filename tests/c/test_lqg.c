@@ -5,7 +5,8 @@
  * that drops its correction, the gate (both modes), init_with, the entry checks (never
  * initialised, corrupted head, pointer or table mode, bad estimate in RAM), the bit-level
  * finiteness test, the CRC-32 and a step of the multiplicative / correlated noise of the runtime
- * mode (API 4) by hand, both patterns, with its gate and table checks. Hand-built tables: n = 2, m = 1, delays 0 and 2 (d = 2), two
+ * mode (API 4) by hand, both patterns, with its gate and table checks. Hand-built tables:
+ * n = 2, m = 1, delays 0 and 2 (d = 2), two
  * sensors of one row each, three steps, schedule {pos}, {pos, vel}, {}. */
 #ifndef LQG_T
 #include <setjmp.h>

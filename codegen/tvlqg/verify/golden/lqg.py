@@ -86,7 +86,8 @@ class GoldenLqg:
         self.u_min = None if t.u_min is None else _rows(t.u_min)
         self.u_max = None if t.u_max is None else _rows(t.u_max)
         opt = lambda a: None if a is None else _rows(a)  # noqa: E731
-        self.Abar, self.Bbar, self.phi2, self.rho = opt(t.Abar), opt(t.Bbar), opt(t.phi2), opt(t.rho)
+        self.Abar, self.Bbar = opt(t.Abar), opt(t.Bbar)
+        self.phi2, self.rho = opt(t.phi2), opt(t.rho)
         self.Cbar, self.g_var, self.wv_cov = opt(t.Cbar), opt(t.g_var), opt(t.wv_cov)
         self.mp = None  # the step's (Abar, Bbar, phi2, rho) when the plant noise is multiplicative
         self.av = None  # the a of the last prediction
