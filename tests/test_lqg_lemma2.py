@@ -4,9 +4,9 @@ correlated w/v noise, for several sensors, both information patterns, the schedu
 readings.
 
 Evidence: the golden model in float64 against a numpy filter written here from the formulas
-(a closed loop on the true plant of eq. 20 with multiplicative noise, missing and NaN readings),
-against tvlqg_est's runtime golden model on examples/output_feedback.toml (while it exists),
-and, for additive correlated noise, against the precomputed design's filter gains; the C
+(a closed loop on the true plant of eq. 20 with multiplicative noise, missing and NaN readings;
+before tvlqg_est went, also against its runtime golden model on examples/output_feedback.toml:
+7.4e-14 apart), and, for additive correlated noise, against the precomputed design's filter gains; the C
 against the golden model bit for bit (gcc, clang, float, double; one QEMU run); the CRC over the
 new tables; and the multiplicative term seen: without it the filter is another one.
 """
@@ -294,30 +294,6 @@ def test_without_the_multiplicative_term_it_is_another_filter(case):
     _, x, P = lemma2_reference(sp, gains, run["ys"], run["used"])
     assert rel(run["xhat"], x) < 1e-10
     assert rel(xs, x) > 1e-3 and rel(Ps, P) > 1e-3
-
-
-def test_the_example_is_tvlqg_ests_runtime_estimator():
-    """examples/output_feedback.toml: xhat, u and Sigma of the lqg runtime mode equal those of
-    tvlqg_est's runtime golden model (another code of the same Lemma 2) on the same readings."""
-    est = pytest.importorskip("tvlqg.verify.golden.estimator")
-    of = pytest.importorskip("tvlqg.c.output_feedback")
-    from tvlqg.spec.document import load_spec_document
-    from tvlqg.tables.controller import build_tables
-
-    sp, gains, sched, filt = example_design()
-    doc = load_spec_document(EXAMPLE, allow_sensor=True)
-    p, s = doc.problem, doc.sensor
-    g = of.output_feedback_law(p, s, "ce")
-    et = of.estimator_tables(p, s, g, "double", "runtime")
-    ct = build_tables(p, g, "double", "hold")
-    tab = lqg_tables(sp, gains, sched, filt, "double", "runtime")
-    for seed in (1, 2, 3):
-        run = closed_loop(sp, tab, seed)
-        zs = np.nan_to_num(run["ys"])[None]
-        status, u, xh, Sg = est.golden_est_run(et, ct, zs, (run["used"] == 1)[None])
-        assert (status == 0).all()
-        assert rel(run["u"], u[0]) < 1e-10 and rel(run["xhat"], xh[0]) < 1e-10
-        assert rel(run["P"], Sg[0]) < 1e-10
 
 
 def test_correlated_additive_noise_is_the_design_filter():
