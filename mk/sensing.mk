@@ -31,7 +31,7 @@ demo-of:
 
 # The runtime (runtime_c/tvlqg_lqg*): cmocka tests with gcc, clang and
 # ASan+UBSan, the runtime compiled with the strict warning set, cppcheck (docs/c_runtime_lqg.md)
-LQG_C_SRCS := runtime_c/tvlqg_lqg_f32.c runtime_c/tvlqg_lqg_f64.c runtime_c/tvlqg_ldl_f32.c runtime_c/tvlqg_ldl_f64.c
+LQG_C_SRCS := runtime_c/tvlqg_lqg_f32.c runtime_c/tvlqg_lqg_f64.c runtime_c/tvlqg_ldl_f32.c runtime_c/tvlqg_ldl_f64.c runtime_c/tvlqg_status.c
 LQG_C_STRICT := -std=c99 -O2 -ffp-contract=off -Wall -Wextra -Wpedantic -Wconversion -Wdouble-promotion -Wshadow -Werror
 C_TEST_TARGETS += c-test-lqg
 .PHONY: c-test-lqg

@@ -361,7 +361,7 @@ tvlqg_status tvlqg_lqg_init_f32(tvlqg_lqg_f32 *s, const tvlqg_lqg_tables_f32 *ta
  * @brief tvlqg_lqg_init_f32 from another start: the initial estimate x0 [n] and the inputs
  *        u_past [d][m] (row 0 = u_{-d}) given by the caller (NULL: the tables').
  * @return as tvlqg_lqg_init_f32, and TVLQG_ERR_NONFINITE_ARG (a NaN or infinite entry of x0 or
- *         u_past) or TVLQG_ERR_LQG_RANGE (|x0_i| > x_bound_i or |u_past_i| > u_bound_i); after
+ *         u_past) or TVLQG_ERR_RANGE (|x0_i| > x_bound_i or |u_past_i| > u_bound_i); after
  *         any error the instance is not initialised
  */
 tvlqg_status tvlqg_lqg_init_with_f32(tvlqg_lqg_f32 *s, const tvlqg_lqg_tables_f32 *tab,
@@ -380,7 +380,7 @@ tvlqg_status tvlqg_lqg_init_with_f32(tvlqg_lqg_f32 *s, const tvlqg_lqg_tables_f3
  *         TVLQG_ERR_NULL (u_out NULL, or y NULL while a reading is valid), TVLQG_ERR_MASK (bits
  *         of sensors that do not exist), TVLQG_ERR_PAST_HORIZON, TVLQG_ERR_SINGULAR (runtime),
  *         TVLQG_ERR_NONFINITE_RESULT (u overflowed); or, with no change at all: TVLQG_ERR_NULL
- *         (s NULL), TVLQG_ERR_NOT_INITIALIZED (magic word), TVLQG_ERR_LQG_CORRUPT.
+ *         (s NULL), TVLQG_ERR_NOT_INITIALIZED (magic word), TVLQG_ERR_CORRUPT.
  */
 tvlqg_status tvlqg_lqg_step_f32(tvlqg_lqg_f32 *s, const float *y, uint32_t valid,
                                 float *u_out, uint32_t *info);
@@ -394,7 +394,7 @@ tvlqg_status tvlqg_lqg_step_f32(tvlqg_lqg_f32 *s, const float *y, uint32_t valid
  *        accumulator, u_b - u_pushed_b rounded once, B_0 of step min(k-1, T-1)); also after a
  *        reset of that step. P is not corrected (with Bbar_0 it keeps the pushed input's
  *        a-term). Call it before the next step.
- * @return TVLQG_OK; TVLQG_ERR_NULL, TVLQG_ERR_NOT_INITIALIZED, TVLQG_ERR_LQG_CORRUPT or
+ * @return TVLQG_OK; TVLQG_ERR_NULL, TVLQG_ERR_NOT_INITIALIZED, TVLQG_ERR_CORRUPT or
  *         TVLQG_ERR_NONFINITE_ARG (a NaN/Inf entry of u) with the instance unchanged
  */
 tvlqg_status tvlqg_lqg_applied_f32(tvlqg_lqg_f32 *s, const float *u);
@@ -425,7 +425,8 @@ uint32_t tvlqg_lqg_step_index_f32(const tvlqg_lqg_f32 *s);
  *        `count` elements of `size` bytes (1, 2, 4 or 8: integers or IEEE-754 scalars), each fed
  *        least significant byte first whatever the target's byte order: the CRC of the tables'
  *        little-endian image. Start with TVLQG_LQG_CRC32_INIT, end with ^ TVLQG_LQG_CRC32_INIT.
- *        Bitwise, no lookup table (no data in flash).
+ *        Bitwise, no lookup table (no data in flash): the bytes go through tvlqg_crc32
+ *        (tvlqg_status.h), the family's one CRC routine.
  */
 uint32_t tvlqg_lqg_crc32_f32(uint32_t crc, const void *data, size_t count, uint32_t size);
 

@@ -157,7 +157,7 @@ static int TVLQG_FN(tvlqg_lqg_limits_ok)(const TVLQG_T *v, uint32_t count, int z
     return 1;
 }
 
-/* A start value: TVLQG_OK, TVLQG_ERR_NONFINITE_ARG or TVLQG_ERR_LQG_RANGE. */
+/* A start value: TVLQG_OK, TVLQG_ERR_NONFINITE_ARG or TVLQG_ERR_RANGE. */
 static tvlqg_status TVLQG_FN(tvlqg_lqg_start_ok)(const TVLQG_T *v, uint32_t count,
                                                  const TVLQG_T *bound)
 {
@@ -167,7 +167,7 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_start_ok)(const TVLQG_T *v, uint32_t coun
             return TVLQG_ERR_NONFINITE_ARG;
         }
     }
-    return TVLQG_FN(tvlqg_lqg_vector_ok)(v, count, bound) ? TVLQG_OK : TVLQG_ERR_LQG_RANGE;
+    return TVLQG_FN(tvlqg_lqg_vector_ok)(v, count, bound) ? TVLQG_OK : TVLQG_ERR_RANGE;
 }
 
 /* The runtime mode's noise tables (API 4): Abar with phi2 (and Bbar if there are delays), rho
@@ -453,26 +453,25 @@ uint32_t TVLQG_FN(tvlqg_lqg_sensors_next)(const TVLQG_LQG *s)
 
 uint32_t TVLQG_FN(tvlqg_lqg_step_index)(const TVLQG_LQG *s)
 {
-    return TVLQG_FN(tvlqg_lqg_live)(s) ? s->k : 0U;
+    return (TVLQG_FN(tvlqg_lqg_live)(s) && TVLQG_FN(tvlqg_lqg_sound)(s)) ? s->k : 0U;
 }
 
+/* The register update in the family's one CRC-32 routine (tvlqg_crc32 of tvlqg_status.h, zlib's
+   convention: its value is the register inverted), byte by byte in little-endian order. */
 uint32_t TVLQG_FN(tvlqg_lqg_crc32)(uint32_t crc, const void *data, size_t count, uint32_t size)
 {
     const unsigned char *bytes = (const unsigned char *)data;
     const uint32_t one = 1U;
     unsigned char low;
     size_t e;
-    uint32_t i, bit;
+    uint32_t i, z = crc ^ TVLQG_LQG_CRC32_INIT;
     (void)memcpy(&low, &one, 1U); /* 1 on a little-endian target */
     for (e = 0U; e < count; ++e) {
         for (i = 0U; i < size; ++i) {
-            crc ^= (uint32_t)bytes[e * size + ((low == 1U) ? i : size - 1U - i)];
-            for (bit = 0U; bit < 8U; ++bit) {
-                crc = ((crc & 1U) != 0U) ? ((crc >> 1) ^ 0xEDB88320UL) : (crc >> 1);
-            }
+            z = tvlqg_crc32(z, &bytes[e * size + ((low == 1U) ? i : size - 1U - i)], 1U);
         }
     }
-    return crc;
+    return z ^ TVLQG_LQG_CRC32_INIT;
 }
 
 /* Xg = P + xhat xhat' [n][n], then Pb = Xg Cbar_r' [n][q] for the q rows r (runtime mode with
@@ -1184,7 +1183,7 @@ tvlqg_status TVLQG_FN(tvlqg_lqg_step)(TVLQG_LQG *s, const TVLQG_T *y, uint32_t v
         return TVLQG_ERR_NOT_INITIALIZED; /* sizes unknown: u_out cannot be cleared */
     }
     if (!TVLQG_FN(tvlqg_lqg_sound)(s)) {
-        return TVLQG_ERR_LQG_CORRUPT; /* nothing read from the instance can be trusted */
+        return TVLQG_ERR_CORRUPT; /* nothing read from the instance can be trusted */
     }
     tab = s->tab;
     u = s->work + TVLQG_FN(tvlqg_lqg_u_at)(tab);
@@ -1217,7 +1216,7 @@ tvlqg_status TVLQG_FN(tvlqg_lqg_track)(TVLQG_LQG *s, const TVLQG_T *y, uint32_t 
         return TVLQG_ERR_NOT_INITIALIZED;
     }
     if (!TVLQG_FN(tvlqg_lqg_sound)(s)) {
-        return TVLQG_ERR_LQG_CORRUPT;
+        return TVLQG_ERR_CORRUPT;
     }
     status = TVLQG_FN(tvlqg_lqg_advance)(s, y, valid, 1, 1, u_in,
                                          s->work + TVLQG_FN(tvlqg_lqg_u_at)(s->tab), &flags);
@@ -1240,7 +1239,7 @@ tvlqg_status TVLQG_FN(tvlqg_lqg_applied)(TVLQG_LQG *s, const TVLQG_T *u_in)
         return TVLQG_ERR_NOT_INITIALIZED;
     }
     if (!TVLQG_FN(tvlqg_lqg_sound)(s)) {
-        return TVLQG_ERR_LQG_CORRUPT;
+        return TVLQG_ERR_CORRUPT;
     }
     tab = s->tab;
     m = tab->m;

@@ -21,20 +21,14 @@ const char *tvlqg_status_name(tvlqg_status status)
         return "past the horizon";
     case TVLQG_ERR_SINGULAR:
         return "singular innovation covariance";
-    case TVLQG_ERR_MISMATCH:
-        return "controller and estimator do not match";
     case TVLQG_ERR_MASK:
         return "mask names a sensor that does not exist";
     case TVLQG_ERR_CORRUPT:
         return "memory corruption detected";
     case TVLQG_ERR_LIMITS:
         return "input outside the actuator limits";
-    case TVLQG_ERR_LQG_CORRUPT:
-        return "corrupted instance";
-    case TVLQG_ERR_LQG_RANGE:
+    case TVLQG_ERR_RANGE:
         return "initial value out of range";
-    case TVLQG_ERR_LQG_TABLES_CRC:
-        return "tables CRC mismatch";
     default:
         return "unknown status";
     }

@@ -186,14 +186,14 @@ int main(void)
         memset(up, 0, sizeof up);
         memset(x0, 0, sizeof x0);
         up[0] = (T)HUGE_VALUE;
-        CHECK("huge_u_past", pfx_init_with(&s, NULL, up) == TVLQG_ERR_LQG_RANGE);
+        CHECK("huge_u_past", pfx_init_with(&s, NULL, up) == TVLQG_ERR_RANGE);
         CHECK("refused_step", pfx_step(&s, y, 1U, u) == TVLQG_ERR_NOT_INITIALIZED && u[0] == (T)0);
         up[0] = nan_value();
         CHECK("nan_u_past", pfx_init_with(&s, NULL, up) == TVLQG_ERR_NONFINITE_ARG);
         x0[0] = nan_value();
         CHECK("nan_x0", pfx_init_with(&s, x0, NULL) == TVLQG_ERR_NONFINITE_ARG);
         x0[0] = (T)HUGE_VALUE;
-        CHECK("huge_x0", pfx_init_with(&s, x0, NULL) == TVLQG_ERR_LQG_RANGE);
+        CHECK("huge_x0", pfx_init_with(&s, x0, NULL) == TVLQG_ERR_RANGE);
         up[0] = (T)0.5;
         x0[0] = (T)0.25;
         CHECK("good_start", pfx_init_with(&s, x0, up) == TVLQG_OK && s.xhat[0] == (T)0.25);
@@ -212,7 +212,7 @@ int main(void)
             s.core.head = heads[c];
             memcpy(&copy, &s, sizeof s);
             u[0] = (T)7;
-            CHECK("head_status", pfx_step(&s, y, pfx_sensors_next(&s), u) == TVLQG_ERR_LQG_CORRUPT);
+            CHECK("head_status", pfx_step(&s, y, pfx_sensors_next(&s), u) == TVLQG_ERR_CORRUPT);
             CHECK("head_u", u[0] == (T)0);
             CHECK("head_unchanged", memcmp(&copy, &s, sizeof s) == 0);
         }
@@ -225,7 +225,7 @@ int main(void)
     CHECK("uninit_step", pfx_step(&s, y, 1U, u) == TVLQG_ERR_NOT_INITIALIZED && u[0] == (T)0);
     CHECK("uninit_next", pfx_sensors_next(&s) == 0U && pfx_step_index(&s) == 0U);
     s.core.magic = TVLQG_LQG_MAGIC;
-    CHECK("uninit_magic", pfx_step(&s, y, 1U, u) == TVLQG_ERR_LQG_CORRUPT);
+    CHECK("uninit_magic", pfx_step(&s, y, 1U, u) == TVLQG_ERR_CORRUPT);
     printf("ok uninitialised\n");
 
     /* the ROM self-test: the tables pass; a RAM copy with one bit of Kx flipped, or one size

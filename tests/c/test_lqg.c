@@ -522,10 +522,10 @@ static void SFX(test_init_with)(void **state)
     assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, x0, 0U, u, &info), TVLQG_ERR_NOT_INITIALIZED);
     bad_x[1] = (LQG_T)101; /* beyond x_bound */
     assert_int_equal(SFX(tvlqg_lqg_init_with)(&s.core, &t, s.u_hist, s.xhat, s.P, s.work, s.idx,
-                                              bad_x, NULL), TVLQG_ERR_LQG_RANGE);
+                                              bad_x, NULL), TVLQG_ERR_RANGE);
     bad_u[0] = BIG; /* FLT_MAX-like: finite, beyond u_bound */
     assert_int_equal(SFX(tvlqg_lqg_init_with)(&s.core, &t, s.u_hist, s.xhat, s.P, s.work, s.idx,
-                                              NULL, bad_u), TVLQG_ERR_LQG_RANGE);
+                                              NULL, bad_u), TVLQG_ERR_RANGE);
     bad_u[0] = SFX(nan)();
     assert_int_equal(SFX(tvlqg_lqg_init_with)(&s.core, &t, s.u_hist, s.xhat, s.P, s.work, s.idx,
                                               NULL, bad_u), TVLQG_ERR_NONFINITE_ARG);
@@ -556,7 +556,7 @@ static void SFX(test_entry_checks)(void **state)
     assert_int_equal(SFX(tvlqg_lqg_sensors_next)(&s.core), 0U);
     assert_int_equal(SFX(tvlqg_lqg_step_index)(&s.core), 0U);
     s.core.magic = TVLQG_LQG_MAGIC; /* the magic word alone is not enough: the check word */
-    assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, y, 3U, u, &info), TVLQG_ERR_LQG_CORRUPT);
+    assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, y, 3U, u, &info), TVLQG_ERR_CORRUPT);
     assert_int_equal(SFX(tvlqg_lqg_sensors_next)(&s.core), 0U);
     for (c = 0U; c < 6U; ++c) {
         assert_int_equal(SFX(init)(&s, &t), TVLQG_OK);
@@ -571,9 +571,11 @@ static void SFX(test_entry_checks)(void **state)
         }
         memcpy(&copy, &s, sizeof s);
         u[0] = 7;
-        assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, y, 3U, u, &info), TVLQG_ERR_LQG_CORRUPT);
+        assert_int_equal(SFX(tvlqg_lqg_step)(&s.core, y, 3U, u, &info), TVLQG_ERR_CORRUPT);
         assert_true(u[0] == (LQG_T)7 && info == 0U);
         assert_memory_equal(&copy, &s, sizeof s);
+        assert_int_equal(SFX(tvlqg_lqg_step_index)(&s.core), 0U); /* the same entry checks */
+        assert_int_equal(SFX(tvlqg_lqg_sensors_next)(&s.core), 0U);
         t = SFX(tables)(TVLQG_LQG_RUNTIME);
     }
 }

@@ -390,7 +390,6 @@ static void test_status_names(void **state)
     assert_string_equal(tvlqg_status_name(TVLQG_ERR_NONFINITE_RESULT), "non-finite result");
     assert_string_equal(tvlqg_status_name(TVLQG_ERR_PAST_HORIZON), "past the horizon");
     assert_string_equal(tvlqg_status_name(TVLQG_ERR_SINGULAR), "singular innovation covariance");
-    assert_string_equal(tvlqg_status_name(TVLQG_ERR_MISMATCH), "controller and estimator do not match");
     assert_string_equal(tvlqg_status_name(TVLQG_ERR_MASK), "mask names a sensor that does not exist");
     assert_string_equal(tvlqg_status_name(TVLQG_ERR_CORRUPT), "memory corruption detected");
     assert_string_equal(tvlqg_status_name(TVLQG_ERR_LIMITS), "input outside the actuator limits");
@@ -522,30 +521,6 @@ static void test_tables_check(void **state)
     assert_int_equal(tvlqg_ctrl_tables_check_f64(NULL), TVLQG_ERR_NULL);
 }
 
-/* API 2's transaction for the estimator-bound controller: nothing changes on a failed step */
-static void test_unchanged_policy_keeps_the_transaction(void **state)
-{
-    static fixture64 f;
-    double ring[4], ring_before[4], x[2] = {0.5, 0.5}, u[2];
-    volatile double zero = 0.0;
-    tvlqg_ctrl_f64 c, before;
-    (void)state;
-    fill64(&f, 2, 2, 2, 3, TVLQG_PAST_ERROR, 13);
-    f.g.on_error = TVLQG_ON_ERROR_UNCHANGED;
-    assert_int_equal(tvlqg_ctrl_init_f64(&c, &f.g, ring, f.u_past), TVLQG_OK);
-    assert_int_equal(tvlqg_ctrl_step_f64(&c, x, u), TVLQG_OK);
-    before = c;
-    memcpy(ring_before, ring, sizeof ring);
-    x[1] = zero / zero;
-    u[0] = u[1] = 9.0;
-    assert_int_equal(tvlqg_ctrl_step_f64(&c, x, u), TVLQG_ERR_NONFINITE_ARG);
-    assert_true(u[0] == 0.0 && u[1] == 0.0);
-    assert_memory_equal(&c, &before, sizeof c);
-    assert_memory_equal(ring, ring_before, sizeof ring);
-    assert_int_equal(tvlqg_ctrl_track_f64(&c, x, &x[1]), TVLQG_ERR_NONFINITE_ARG);
-    assert_memory_equal(&c, &before, sizeof c);
-}
-
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -570,7 +545,6 @@ int main(void)
         cmocka_unit_test(test_hold_applied_track),
         cmocka_unit_test(test_init_validates_u_past),
         cmocka_unit_test(test_magic_and_head_checks),
-        cmocka_unit_test(test_unchanged_policy_keeps_the_transaction),
         cmocka_unit_test(test_tables_check),
     };
     return cmocka_run_group_tests_name("tvlqg runtime", tests, NULL, NULL);

@@ -67,7 +67,7 @@ static tvlqg_status FL_P(fl_step_u)(FL_P(lqg) *s, FL_P(fl_model) *md, const FL_T
                                 || got == TVLQG_ERR_NOT_INITIALIZED
                                 || got == TVLQG_ERR_NONFINITE_RESULT || got == TVLQG_ERR_PAST_HORIZON
                                 || got == TVLQG_ERR_SINGULAR || got == TVLQG_ERR_MASK
-                                || got == TVLQG_ERR_LQG_CORRUPT);
+                                || got == TVLQG_ERR_CORRUPT);
     if (!null_out) {
         FC_CHECK(ORACLE_U, FL_P(fl_finite)(u, FL_M));
         if (got != TVLQG_OK) { /* u = 0 on every error (p_step zeros it even when refused) */
@@ -78,15 +78,14 @@ static tvlqg_status FL_P(fl_step_u)(FL_P(lqg) *s, FL_P(fl_model) *md, const FL_T
     }
     if (md->state != FC_LIVE) { /* refused: nothing changes but info, which is 0 */
         FC_CHECK(ORACLE_REFUSED, got == ((md->state == FC_NOINIT) ? TVLQG_ERR_NOT_INITIALIZED
-                                                                  : TVLQG_ERR_LQG_CORRUPT));
+                                                                  : TVLQG_ERR_CORRUPT));
         FC_CHECK(ORACLE_INFO, s->info == 0U);
         before.info = 0U;
         FC_CHECK(ORACLE_REFUSED, memcmp(&before, s, sizeof before) == 0);
         FC_CHECK(ORACLE_REFUSED, FL_P(sensors_next)(s) == 0U);
-        /* docs/c_runtime_lqg.md says step_index makes the entry checks and returns 0; the
-           runtime checks only the magic word, so a corrupted instance reports its k (found by
-           this target; k is never used as an index there). Checked: it does not move. */
-        FC_CHECK(ORACLE_REFUSED, FL_P(step_index)(s) == ((md->state == FC_NOINIT) ? 0U : k0));
+        /* step_index makes the entry checks: a refused instance reads 0 (docs/c_runtime_lqg.md;
+           once it reported the corrupted instance's k, found by this target) */
+        FC_CHECK(ORACLE_REFUSED, FL_P(step_index)(s) == 0U);
         return got;
     }
     FC_CHECK(ORACLE_K, FL_P(step_index)(s) == ((k0 == UINT32_MAX) ? k0 : k0 + 1U));
@@ -154,7 +153,7 @@ static void FL_P(fl_op)(FL_P(lqg) *s, FL_P(fl_model) *md, unsigned action, fz_re
         }
         got = FL_P(init_with)(s, ((c & 1U) != 0U) ? x0 : NULL, ((c & 2U) != 0U) ? u_past : NULL);
         FC_CHECK(ORACLE_STATUS, got == TVLQG_OK || got == TVLQG_ERR_NONFINITE_ARG
-                                    || got == TVLQG_ERR_LQG_RANGE);
+                                    || got == TVLQG_ERR_RANGE);
         if (((c & 1U) != 0U && !FL_P(fl_finite)(x0, FL_N))
             || ((c & 2U) != 0U && !FL_P(fl_finite)(u_past, FL_D * FL_M))) {
             FC_CHECK(ORACLE_STATUS, got != TVLQG_OK);

@@ -26,8 +26,8 @@ from tvlqg.tables.controller import CTables
 
 # tvlqg_status (runtime_c/tvlqg_status.h), one set of codes for every runtime and golden model
 (OK, ERR_NULL, ERR_NOT_INITIALIZED, ERR_CONFIG, ERR_NONFINITE_ARG, ERR_NONFINITE_RESULT,
- ERR_PAST_HORIZON, ERR_SINGULAR, ERR_MISMATCH, ERR_MASK, ERR_CORRUPT, ERR_LIMITS) = range(12)
-ERR_LQG_CORRUPT, ERR_LQG_RANGE, ERR_LQG_TABLES_CRC = 16, 17, 18  # the scheduled LQG runtime's
+ ERR_PAST_HORIZON, ERR_SINGULAR) = range(8)
+ERR_MASK, ERR_CORRUPT, ERR_LIMITS, ERR_RANGE = 9, 10, 11, 12  # 8 retired with tvlqg_est
 UINT32_MAX = 2**32 - 1
 # what one replayed command does (the replay driver's X, A and T, tvlqg.verify.harness)
 STEP, STEP_APPLIED, TRACK = 0, 1, 2

@@ -21,7 +21,7 @@ import numpy as np
 
 from tvlqg.tables.lqg import (TV_A, TV_ABAR, TV_B, TV_BBAR, TV_PHI2, TV_RHO, TV_W, TV_W_MEAN,
                               LqgTables, is_control_first)
-from tvlqg.verify.golden.controller import (ERR_LIMITS, ERR_LQG_RANGE, ERR_MASK,
+from tvlqg.verify.golden.controller import (ERR_LIMITS, ERR_RANGE, ERR_MASK,
                                             ERR_NOT_INITIALIZED,
                                             ERR_NONFINITE_ARG, ERR_NONFINITE_RESULT, ERR_NULL,
                                             ERR_PAST_HORIZON, ERR_SINGULAR, OK)
@@ -182,7 +182,7 @@ class GoldenLqg:
     def _start_ok(v, bound) -> int:
         if not all(math.isfinite(x) for x in v):
             return ERR_NONFINITE_ARG
-        return OK if _vector_ok(v, bound) else ERR_LQG_RANGE
+        return OK if _vector_ok(v, bound) else ERR_RANGE
 
     def sensors_next(self) -> int:
         t = self.tab
