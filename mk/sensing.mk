@@ -11,15 +11,17 @@ sensing-demo:
 	$(TVLQG) verify examples/wireless_process.toml --scalar float -q
 
 # Output feedback (seed 000 section 3, examples/output_feedback.toml) in the same runtime: every
-# u_k, xhat_k (and P_k) bit-identical to the golden model, both scalars, compilers and laws; the
+# u_k, xhat_k (and P_k) bit-identical to the golden model, both scalars and compilers, both
+# estimators (runtime: Lemma 2 with the multiplicative noise) and both laws; the
 # demo compiles its main.c with the strict flags and runs it.
 C_TEST_TARGETS += c-test-verify-of
 DEMO_TARGETS += demo-of
 .PHONY: c-test-verify-of demo-of
 c-test-verify-of:
 	@mkdir -p $(BUILD)/of
-	for cc in gcc clang; do for scalar in float double; do for law in ce theorem3; do \
-	    $(TVLQG) verify examples/output_feedback.toml --scalar $$scalar --cc $$cc --law $$law > $(BUILD)/of/verify.log 2>&1; rc=$$?; \
+	for cc in gcc clang; do for scalar in float double; do for how in "ce runtime" "ce precomputed" "theorem3 precomputed"; do \
+	    set -- $$how; \
+	    $(TVLQG) verify examples/output_feedback.toml --scalar $$scalar --cc $$cc --law $$1 --estimator $$2 > $(BUILD)/of/verify.log 2>&1; rc=$$?; \
 	    grep -E "^(verify|bit mismatches|RESULT)" $(BUILD)/of/verify.log; \
 	    if [ $$rc -ne 0 ]; then cat $(BUILD)/of/verify.log; exit 1; fi; \
 	done; done; done

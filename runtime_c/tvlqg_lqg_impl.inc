@@ -13,6 +13,14 @@
 
 #define TVLQG_IS_FINITE(v) TVLQG_FN(tvlqg_lqg_finite)(v)
 
+/* The light build (-DTVLQG_LQG_ONLY_PRECOMPUTED): the runtime mode's code is dead (the compiler
+   drops it) and init refuses runtime-mode tables with TVLQG_ERR_CONFIG. */
+#ifdef TVLQG_LQG_ONLY_PRECOMPUTED
+#define TVLQG_LQG_IS_RUNTIME(tab) ((void)(tab), 0)
+#else
+#define TVLQG_LQG_IS_RUNTIME(tab) ((tab)->mode == TVLQG_LQG_RUNTIME)
+#endif
+
 /* Base of a per-step table at step t (t = 0 if the table is stored once). */
 static const TVLQG_T *TVLQG_FN(tvlqg_lqg_at)(const TVLQG_T *table, uint32_t varying, uint32_t bit,
                                              uint32_t t, size_t size)
@@ -268,7 +276,7 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_check)(const TVLQG_LQG_TABLES *tab)
             || tab->Cbar != NULL || tab->g_var != NULL || tab->wv_cov != NULL) {
             return TVLQG_ERR_CONFIG; /* the noise model is the runtime mode's */
         }
-    } else if (tab->mode == TVLQG_LQG_RUNTIME) {
+    } else if (TVLQG_LQG_IS_RUNTIME(tab)) {
         if (tab->v_cov == NULL || tab->W == NULL || tab->P0 == NULL) {
             return TVLQG_ERR_CONFIG;
         }
@@ -323,7 +331,8 @@ static int TVLQG_FN(tvlqg_lqg_sound)(const TVLQG_LQG *s)
         || s->work == NULL || s->idx == NULL) {
         return 0;
     }
-    if (tab->mode > TVLQG_LQG_RUNTIME || tab->information > TVLQG_LQG_CONTROL_FIRST
+    if ((tab->mode != TVLQG_LQG_PRECOMPUTED && !TVLQG_LQG_IS_RUNTIME(tab))
+        || tab->information > TVLQG_LQG_CONTROL_FIRST
         || tab->past_horizon > TVLQG_LQG_PAST_HOLD || tab->sensors == 0U
         || tab->sensors > TVLQG_LQG_MAX_SENSORS || tab->n == 0U || tab->m == 0U
         || tab->steps == 0U) {
@@ -333,7 +342,7 @@ static int TVLQG_FN(tvlqg_lqg_sound)(const TVLQG_LQG *s)
                        : (s->head >= tab->d || s->u_hist == NULL)) {
         return 0;
     }
-    return tab->mode != TVLQG_LQG_RUNTIME || s->P != NULL;
+    return !TVLQG_LQG_IS_RUNTIME(tab) || s->P != NULL;
 }
 
 /* Offsets in the work buffer: u_k of the step, then the last applied input (kept between steps). */
@@ -354,7 +363,7 @@ tvlqg_status TVLQG_FN(tvlqg_lqg_init_with)(TVLQG_LQG *s, const TVLQG_LQG_TABLES 
 {
     tvlqg_status status;
     uint32_t i;
-    const int runtime = (tab != NULL && tab->mode == TVLQG_LQG_RUNTIME);
+    const int runtime = (tab != NULL && TVLQG_LQG_IS_RUNTIME(tab));
 
     if (s == NULL) {
         return TVLQG_ERR_NULL;
@@ -609,7 +618,7 @@ static TVLQG_T TVLQG_FN(tvlqg_lqg_correction)(const TVLQG_LQG *s,
     TVLQG_T acc = (TVLQG_T)0;
     uint32_t a;
     for (a = 0U; a < c->q; ++a) {
-        const TVLQG_T g = (s->tab->mode == TVLQG_LQG_RUNTIME)
+        const TVLQG_T g = TVLQG_LQG_IS_RUNTIME(s->tab)
                           ? c->K[(size_t)i * c->q + a] : c->Kt[(size_t)i * c->col + cols[a]];
         acc += g * c->e[a];
     }
@@ -744,7 +753,7 @@ static void TVLQG_FN(tvlqg_lqg_prior)(const TVLQG_LQG *s, TVLQG_T *x, TVLQG_T *P
     for (i = 0U; i < tab->n; ++i) {
         x[i] = tab->x0[i];
     }
-    if (tab->mode == TVLQG_LQG_RUNTIME) {
+    if (TVLQG_LQG_IS_RUNTIME(tab)) {
         for (i = 0U; i < tab->n * tab->n; ++i) {
             P[i] = tab->P0[i];
         }
@@ -758,7 +767,7 @@ static int TVLQG_FN(tvlqg_lqg_estimate_ok)(const TVLQG_LQG *s)
     if (!TVLQG_FN(tvlqg_lqg_vector_ok)(s->xhat, tab->n, tab->x_bound)) {
         return 0;
     }
-    if (tab->mode == TVLQG_LQG_RUNTIME) {
+    if (TVLQG_LQG_IS_RUNTIME(tab)) {
         uint32_t i;
         for (i = 0U; i < tab->n * tab->n; ++i) {
             if (!TVLQG_IS_FINITE(s->P[i])) {
@@ -798,7 +807,7 @@ static void TVLQG_FN(tvlqg_lqg_commit)(TVLQG_LQG *s, const TVLQG_FN(tvlqg_lqg_pa
     for (i = 0U; i < tab->n; ++i) {
         s->xhat[i] = c->xn[i];
     }
-    if (tab->mode == TVLQG_LQG_RUNTIME) {
+    if (TVLQG_LQG_IS_RUNTIME(tab)) {
         for (i = 0U; i < tab->n * tab->n; ++i) {
             s->P[i] = c->Pn[i];
         }
@@ -835,7 +844,7 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_fallback)(TVLQG_LQG *s, TVLQG_FN(tvlqg_lq
     c->q = 0U;
     if (status != TVLQG_ERR_SINGULAR) {
         ok = TVLQG_FN(tvlqg_lqg_predict)(s, c, s->xhat, u, 0);
-        if (ok && tab->mode == TVLQG_LQG_RUNTIME) {
+        if (ok && TVLQG_LQG_IS_RUNTIME(tab)) {
             ok = TVLQG_FN(tvlqg_lqg_cov_predict)(s, c, s->P, 0);
         }
     }
@@ -856,7 +865,7 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_gate)(const TVLQG_LQG *s, TVLQG_FN(tvlqg_
 {
     const TVLQG_LQG_TABLES *tab = s->tab;
     const uint32_t n = tab->n;
-    const int runtime = (tab->mode == TVLQG_LQG_RUNTIME);
+    const int runtime = TVLQG_LQG_IS_RUNTIME(tab);
     uint32_t *rows = s->idx, *cols = s->idx + tab->rows;
     const TVLQG_T *Si = NULL;
     uint32_t j, a, b, i, l, at = 0U, out = 0U;
@@ -950,7 +959,7 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_advance)(TVLQG_LQG *s, const TVLQG_T *y, 
 {
     const TVLQG_LQG_TABLES *tab = s->tab;
     const uint32_t n = tab->n, m = tab->m, d = tab->d, p = tab->rows, vary = tab->varying;
-    const int runtime = (tab->mode == TVLQG_LQG_RUNTIME);
+    const int runtime = TVLQG_LQG_IS_RUNTIME(tab);
     const int control_first = (tab->information == TVLQG_LQG_CONTROL_FIRST);
     uint32_t t, on, used, info = 0U, q = 0U, col = 0U, i, j, a, b;
     uint32_t *rows = s->idx, *cols = s->idx + p;
