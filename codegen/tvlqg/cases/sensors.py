@@ -416,7 +416,7 @@ def designed(doc: SpecDocument, cli: bool = False, **budget) -> SensingDesign:
     report`` runs synth, schedule, simulate, generate and verify on one spec (a search
     without a time limit is a pure function of the spec and the budget; with one, the first
     answer is kept, so the page's sections agree)."""
-    key = (doc.spec_hash, tuple(sorted(budget.items())))
+    key = (doc.spec_hash, tuple(sorted((k, v) for k, v in budget.items() if v is not None)))
     if key not in _DESIGNS:
         if len(_DESIGNS) >= _KEEP:
             _DESIGNS.clear()
