@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 import tvlqg
+import tvlqg.cases.sensors as sensors
 from tvlqg.cases import Options
 from tvlqg.cases.output_feedback import OutputFeedback, _law_design
 from tvlqg.cli import main
@@ -54,3 +55,17 @@ def test_both_laws_keep_their_exact_costs():
     ce = tvlqg.synthesize(tvlqg.load_problem(EXAMPLES / "output_feedback.toml"))
     assert ce.expected_cost() == pytest.approx(ref.precomputed_ce.cost, rel=1e-10)
     assert t3.J > ce.expected_cost() * 1.05  # Theorem 3 is the worse law here (800.6 vs 738.2)
+
+
+@pytest.mark.slow
+def test_report_searches_the_schedule_once(tmp_path, monkeypatch):
+    """tvlqg report runs synth, schedule, simulate, generate and verify on one spec: one search
+    (tvlqg.cases.sensors.designed), shared by every section."""
+    calls = []
+    real = sensors.design_sensing
+    monkeypatch.setattr(sensors, "design_sensing", lambda *a, **k: calls.append(1) or real(*a, **k))
+    monkeypatch.setattr(sensors, "_DESIGNS", {})
+    spec = EXAMPLES / "wireless_process.toml"
+    assert main(["report", str(spec), "-o", str(tmp_path / "r.html"), "--runs", "200",
+                 "-q"]) == 0
+    assert len(calls) == 1
