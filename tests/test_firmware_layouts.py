@@ -340,8 +340,8 @@ def test_zephyr_module_builds_every_case_into_one_image(generated_cases, tmp_pat
     cfg, exe = zephyr_app(tmp_path, folders, (generated_cases["example1"] / "main.c").read_text(), conf)
     libs = re.search(r"ZEPHYR_LIBS=(\S*)", cfg).group(1).split(";")
     assert sorted(libs) == sorted(["tvlqg_zephyr_status", "tvlqg_zephyr_ctrl", "tvlqg_example1",
-                                   "tvlqg_zephyr_est", "tvlqg_zephyr_ldl", "tvlqg_output_feedback",
-                                   "tvlqg_zephyr_sched", "tvlqg_auv_surfacing"])
+                                   "tvlqg_zephyr_lqg", "tvlqg_zephyr_ldl", "tvlqg_output_feedback",
+                                   "tvlqg_auv_surfacing"])
     out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
     assert out == plain_build_output(generated_cases["example1"], tmp_path)
 
