@@ -5,7 +5,7 @@
  *
  * 0 is success; every other value is an error. After an error on a usable instance both
  * runtimes still advance their step and output (and record) their documented fallback input
- * (docs/c_runtime.md, docs/c_runtime_lqg.md); a NULL, never initialised or corrupted instance is
+ * (their headers and the docs); a NULL, never initialised or corrupted instance is
  * refused unchanged. A failure of one class has the same code in both runtimes. Conditions that
  * are not errors (a scheduled reading that did not arrive or was NaN, an outlier, an input
  * clamped to the actuator limits) are reported apart (the sensors runtime's info word), never
