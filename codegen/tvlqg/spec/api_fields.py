@@ -3,6 +3,8 @@ are validated like a spec file (docs/python_api.md; python-control's habits):
 
 - a scalar where a matrix goes (``A``, ``Abar``, ``Q``, ``R``, ``P_terminal``, ``w_cov``) is the
   1 x 1 matrix, a scalar where a vector goes (``x0``, ``w_mean``, ``rho``) the vector of length 1;
+- ``C`` (the output matrix, with ``Q_output``) as a scalar is 1 x 1, a 1-D array one row (one
+  output), as python-control reads it;
 - ``B`` / ``Bbar`` given as one matrix (not a dict keyed by delay) is the input at delay 0, as in
   ``control.dlqr(A, B, Q, R)``; a scalar is 1 x 1; a 1-D array of length n is one column
   (a single input), as scipy.signal reads it;
@@ -23,7 +25,7 @@ import numpy as np
 
 from tvlqg.spec import fields as sf
 
-MATRICES = ("A", "Abar", "Q", "R", "P_terminal", "w_cov")
+MATRICES = ("A", "Abar", "Q", "R", "P_terminal", "w_cov", "Q_output")
 VECTORS = ("x0", "w_mean", "rho")
 INPUTS = ("B", "Bbar")
 DEFAULT_NAME = "plant"
@@ -61,6 +63,9 @@ def python_api_fields(fields: Mapping[str, Any]) -> dict[str, Any]:
         if _is_scalar(out.get(key)):
             out[key] = [out[key]]
     n = _states(out.get("A"))
+    if _is_scalar(out.get("C")) or (isinstance(out.get("C"), (list, tuple, np.ndarray))
+                                    and sf.depth(out["C"]) == 1):
+        out["C"] = np.atleast_2d(np.asarray(out["C"], dtype=float))
     for key in INPUTS:
         value = out.get(key)
         if value is None:
@@ -79,10 +84,24 @@ def python_api_fields(fields: Mapping[str, Any]) -> dict[str, Any]:
     if out.get("u_past") is None and past is not None:
         out["u_past"] = np.zeros(past)
     infinite = out["horizon"] == "infinite" or out["horizon"] == float("inf")
-    if out.get("P_terminal") is None and not infinite and out.get("Q") is not None:
-        Q = out["Q"]
-        out["P_terminal"] = Q[-1] if sf.depth(Q) == 3 else Q
+    if out.get("P_terminal") is None and not infinite:
+        out["P_terminal"] = _terminal_weight(out.get("Q"), out.get("C"), out.get("Q_output"))
     return out
+
+
+def _terminal_weight(Q: Any, C: Any, Q_output: Any) -> Any:
+    """The default P_terminal: the last step's state weight, Q + C' Q_output C (None when the
+    weights are not readable yet: the validator then names what is wrong)."""
+    if Q is not None:
+        Q = Q[-1] if sf.depth(Q) == 3 else Q
+    if C is None or Q_output is None:
+        return Q
+    try:
+        C, Qo = np.asarray(C, dtype=float), np.asarray(Q_output, dtype=float)
+        Qy = C.T @ (0.5 * (Qo + Qo.T)) @ C
+        return Qy if Q is None else np.asarray(Q, dtype=float) + Qy
+    except (ValueError, TypeError):
+        return Q
 
 
 def _past_inputs(B: Any, Bbar: Any) -> tuple[int, int] | None:

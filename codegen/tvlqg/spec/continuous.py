@@ -292,13 +292,26 @@ def state_space_matrices(sys) -> tuple:
     """(A, B) of a python-control StateSpace/TransferFunction, a scipy.signal lti, or (A, B), as
     given (:func:`c2d` checks them).
 
-    The C and D matrices of a system object are not used: tvlqg's states are the model's states
-    (an output matrix belongs to the sensors of an output-feedback spec).
+    tvlqg's states are the model's states; its C is read by :func:`output_matrix` when the
+    cost weighs the outputs (``Q_output``), its D is not used.
     """
     if isinstance(sys, (tuple, list)):
         if len(sys) != 2:
             raise SpecError("sys", f"expected (A, B), got a sequence of {len(sys)} items")
         return sys[0], sys[1]
+    sys = _state_space(sys)
+    return sys.A, sys.B
+
+
+def output_matrix(sys):
+    """C of a system object (y = C x), None for an (A, B) pair."""
+    if isinstance(sys, (tuple, list)):
+        return None
+    return getattr(_state_space(sys), "C", None)
+
+
+def _state_space(sys):
+    """The state-space form of a system object (a transfer function is realized)."""
     if not hasattr(sys, "A"):
         if hasattr(sys, "to_ss"):  # scipy.signal TransferFunction / ZerosPolesGain
             sys = sys.to_ss()
@@ -306,4 +319,4 @@ def state_space_matrices(sys) -> tuple:
             sys = importlib.import_module("control").tf2ss(sys)  # optional extra tvlqg[control]
     if not (hasattr(sys, "A") and hasattr(sys, "B")):
         raise SpecError("sys", f"expected a state-space model or (A, B), got {type(sys).__name__}")
-    return sys.A, sys.B
+    return sys

@@ -47,9 +47,9 @@ from tvlqg.common.reprs import compact_repr
 
 TOP_KEYS = ("name", "horizon", "description", "plant", "noise", "cost", "initial", "codegen",
             "version", ACTUATOR_TABLE) + SENSING_TOP_KEYS
-PLANT_KEYS = ("A", "Abar", "B", "Bbar")  # and [plant.continuous] (spec/continuous_table.py)
+PLANT_KEYS = ("A", "Abar", "B", "Bbar", "C")  # and [plant.continuous] (spec/continuous_table.py)
 NOISE_KEYS = ("phi2", "w_mean", "w_cov", "rho")
-COST_KEYS = ("Q", "R", "P_terminal", "allow_indefinite") + SENSING_COST_KEYS
+COST_KEYS = ("Q", "R", "P_terminal", "allow_indefinite", "Q_output") + SENSING_COST_KEYS
 INITIAL_KEYS = ("x0", "u_past") + SENSING_INITIAL_KEYS  # x0_cov: with [[sensors]] only
 CODEGEN_CHOICES = {"scalar": ("double", "float"), "past_horizon": ("error", "hold", "stationary")}
 CODEGEN_DEFAULTS = {key: options[0] for key, options in CODEGEN_CHOICES.items()}
@@ -62,6 +62,7 @@ FLAT_FIELDS = {
     "rho": ("noise", "rho"),
     "Q": ("cost", "Q"), "R": ("cost", "R"), "P_terminal": ("cost", "P_terminal"),
     "allow_indefinite": ("cost", "allow_indefinite"),
+    "C": ("plant", "C"), "Q_output": ("cost", "Q_output"),
     "x0": ("initial", "x0"), "u_past": ("initial", "u_past"),
 }
 
@@ -383,7 +384,8 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     plant = _optional_table(doc, "plant", PLANT_KEYS, required=("A", "B"))
     noise = _optional_table(doc, "noise", NOISE_KEYS)
     cost = _optional_table(doc, "cost", COST_KEYS,
-                           required=("Q", "R") + (("P_terminal",) if steps is not None else ()))
+                           required=(() if "Q_output" in cost_keys(doc) else ("Q",)) + ("R",)
+                           + (("P_terminal",) if steps is not None else ()))
     initial = _optional_table(doc, "initial", INITIAL_KEYS, required=("x0",))
 
     def tv(tbl: Mapping[str, Any], path: str, key: str, ndim: int) -> sf.TimeField:
@@ -452,14 +454,21 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     # cost
     allow_indefinite = (sf.boolean(cost["allow_indefinite"], "cost.allow_indefinite")
                         if "allow_indefinite" in cost else False)
-    Q = tv(cost, "cost", "Q", 2)
-    Q.check_shape((n_dim, n_dim))
-    Q_a, Q_items = sf.symmetric_field(Q, T)
+    if "Q" in cost:
+        Q = tv(cost, "cost", "Q", 2)
+        Q.check_shape((n_dim, n_dim))
+        Q_a, Q_items = sf.symmetric_field(Q, T)
+        if not allow_indefinite:
+            sf.check_semidefinite(Q, Q_items)
+    else:
+        Q_a = _zeros((T, n, n))
+    Q_y = output_weight(plant, cost, n_dim, base_dir)
+    if Q_y is not None:  # y = C x weighed as lqry does: Q + C' Q_output C
+        Q_a = np.asarray(Q_a) + Q_y
     R = tv(cost, "cost", "R", 2)
     R.check_shape((m_dim, m_dim))
     R_a, R_items = sf.symmetric_field(R, T)
     if not allow_indefinite:
-        sf.check_semidefinite(Q, Q_items)
         sf.check_definite(R, R_items)
     if "P_terminal" in cost:
         P = sf.TimeField("cost.P_terminal",
@@ -533,6 +542,40 @@ def _horizon(value: Any) -> int | None:
         return sf.integer(value, "horizon", minimum=0)
     except SpecError as exc:
         raise SpecError("horizon", f'{exc.reason} (use an integer N >= 0 or "infinite")') from None
+
+
+def cost_keys(doc: Mapping[str, Any]) -> tuple:
+    """The keys of the document's ``[cost]`` table (none if it is not a table: the table check
+    names that)."""
+    cost = doc.get("cost")
+    return tuple(cost) if isinstance(cost, Mapping) else ()
+
+
+def output_weight(plant: Mapping[str, Any], cost: Mapping[str, Any], n_dim: sf.Dim,
+                  base_dir: Path | None) -> np.ndarray | None:
+    """C' Q_output C (n x n) from ``[plant] C`` (p x n: the outputs y = C x, python-control's C)
+    and ``[cost] Q_output`` (p x p, symmetric positive semidefinite: the weight of
+    ``control.lqry``); None without them. Each needs the other; both are constant."""
+    has_c, has_q = "C" in plant, "Q_output" in cost
+    if not has_c and not has_q:
+        return None
+    if not has_q:
+        raise SpecError("plant.C", "the output matrix is only read by cost.Q_output (the weight "
+                                   "of y = C x in the cost); give cost.Q_output or remove plant.C")
+    if not has_c:
+        raise SpecError("cost.Q_output", "weighs the outputs y = C x: needs plant.C (p x n)")
+    C = sf.constant(plant["C"], "plant.C", 2, base_dir)
+    if C.ndim != 2 or C.shape[1] != n_dim.size:
+        raise SpecError("plant.C", f"expected p x {n_dim.size} (n = {n_dim.size} from "
+                                   f"{n_dim.source}), got {sf.shape_text(C.shape)}")
+    p_dim = sf.Dim("p", C.shape[0], "plant.C")
+    Qo = sf.TimeField("cost.Q_output",
+                      (sf.constant(cost["Q_output"], "cost.Q_output", 2, base_dir),), False)
+    Qo.check_shape((p_dim, p_dim))
+    Qo_a = sf.symmetrized(Qo, Qo.items[0][np.newaxis])
+    sf.check_semidefinite(Qo, Qo_a)
+    Qy = C.T @ Qo_a[0] @ C
+    return 0.5 * (Qy + Qy.T)
 
 
 def _optional_table(doc: Mapping[str, Any], key: str, allowed: tuple[str, ...],

@@ -78,19 +78,26 @@ def renamed_reason(table: str, old: str, prefix: str = "") -> str:
     return f"renamed to {prefix}{new} ({why})"
 
 
+def _output_matrix(table: str, key: str, keys) -> bool:
+    """``[plant] C`` next to ``A`` is the output matrix (python-control's), not the old name."""
+    return table == "plant" and key == "C" and "A" in keys
+
+
 def refuse_old_keys(tbl: Mapping[str, Any], table: str, path: str | None = None) -> None:
     """Raise SpecError on the first key of ``tbl`` that is an old name in ``[table]``; ``path``
-    is where ``tbl`` sits (default ``table``; ``sensors[1]`` for an entry of [[sensors]])."""
+    is where ``tbl`` sits (default ``table``; ``sensors[1]`` for an entry of [[sensors]]).
+    ``[plant] C`` without ``A`` is the old name of A; with A it is the output matrix."""
     old = RENAMED[table]
     path = table if path is None else path
     for key in tbl:
-        if key in old:
+        if key in old and not _output_matrix(table, key, tbl):
             raise SpecError(f"{path}.{key}", renamed_reason(table, key, f"{path}."))
 
 
 def refuse_old_keywords(keywords: Iterable[str], function: str) -> None:
-    """Raise SpecError on the first keyword of the Python API that is an old name."""
-    old = RENAMED[KEYWORD_TABLES[function]]
+    """Raise SpecError on the first keyword of the Python API that is an old name (``C`` with
+    ``A``: the output matrix)."""
+    old, keywords = RENAMED[KEYWORD_TABLES[function]], list(keywords)
     for key in keywords:
-        if key in old:
+        if key in old and not _output_matrix(KEYWORD_TABLES[function], key, keywords):
             raise SpecError(key, f"{function}: {renamed_reason(KEYWORD_TABLES[function], key)}")

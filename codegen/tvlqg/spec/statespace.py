@@ -14,14 +14,15 @@ import numpy as np
 
 from tvlqg.common.errors import SpecError
 from tvlqg.spec import fields as sf
-from tvlqg.spec.continuous import c2d, delayed_discrete, sample_period, state_space_matrices
+from tvlqg.spec.continuous import (c2d, delayed_discrete, output_matrix, sample_period,
+                                   state_space_matrices)
 from tvlqg.spec.document import make_problem
 from tvlqg.spec.problem import Problem
 
 
-def from_statespace(sys, *, dt: float | None = None, input_delay=0.0, Q, R, horizon="infinite",
-                    w_intensity=None, Bbar=None, phi2=0.0, P_terminal=None, x0=None,
-                    u_past=None, name: str = "plant", **extra) -> Problem:
+def from_statespace(sys, *, dt: float | None = None, input_delay=0.0, Q=None, R, Q_output=None,
+                    horizon="infinite", w_intensity=None, Bbar=None, phi2=0.0, P_terminal=None,
+                    x0=None, u_past=None, name: str = "plant", **extra) -> Problem:
     """The delay-LQG problem of a continuous plant sampled every ``dt`` seconds with a ZOH, or of
     a discrete plant at its own sample period.
 
@@ -41,7 +42,10 @@ def from_statespace(sys, *, dt: float | None = None, input_delay=0.0, Q, R, hori
         samples).
     Q, R : array_like
         Stage weights of the discrete cost, on x_k (n x n) and u_k (m x m); scalars allowed for
-        n = 1 or m = 1.
+        n = 1 or m = 1. Q may be left out when ``Q_output`` is given.
+    Q_output : array_like, optional
+        Weight of the outputs y_k = C x_k (p x p, as ``control.lqry``; C is the system's, or
+        ``C=`` for an (A, B) pair): the state weight is then Q + C' Q_output C.
     horizon : int or "infinite"
         N, or "infinite" for stationary gains (the default).
     w_intensity : array_like, optional
@@ -51,7 +55,7 @@ def from_statespace(sys, *, dt: float | None = None, input_delay=0.0, Q, R, hori
     phi2, P_terminal, x0, u_past, name, **extra
         As in :func:`tvlqg.spec.document.make_problem` (not ``A``, ``B``, nor ``w_cov`` with
         ``w_intensity``: those are computed); ``x0`` defaults to zeros, ``u_past`` to zeros,
-        ``P_terminal`` to ``Q``.
+        ``P_terminal`` to the state weight (Q + C' Q_output C).
 
     Returns
     -------
@@ -85,9 +89,18 @@ def from_statespace(sys, *, dt: float | None = None, input_delay=0.0, Q, R, hori
         disc = delayed_discrete(A, B, period, input_delay, Bbar=Bbar, field="sys")
     n, m = disc.A.shape[0], len(disc.split)
     d = max(disc.B)
+    if Q is None and Q_output is None:
+        raise SpecError("Q", "missing: the state weight Q, or Q_output for the outputs y = C x")
+    if Q_output is not None:
+        C = extra.pop("C", None)
+        C = output_matrix(sys) if C is None else C
+        if C is None:
+            raise SpecError("C", "missing: Q_output weighs y = C x and an (A, B) pair has no C")
+        extra.update(C=_matrix(C, "plant.C"), Q_output=_matrix(Q_output, "cost.Q_output"))
     fields = dict(name=name, horizon=horizon, A=disc.A, B={str(i): b for i, b in disc.B.items()},
-                  Q=_matrix(Q, "cost.Q"), R=_matrix(R, "cost.R"),
-                  P_terminal=_matrix(Q if P_terminal is None else P_terminal, "cost.P_terminal"),
+                  Q=None if Q is None else _matrix(Q, "cost.Q"), R=_matrix(R, "cost.R"),
+                  P_terminal=None if P_terminal is None else _matrix(P_terminal,
+                                                                     "cost.P_terminal"),
                   phi2=phi2, x0=np.zeros(n) if x0 is None else x0,
                   u_past=np.zeros((d, m)) if u_past is None and d > 0 else u_past, **extra)
     if disc.Bbar:
