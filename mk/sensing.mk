@@ -1,14 +1,15 @@
 # Every spec with sensors has its C in one runtime (runtime_c/tvlqg_lqg*). `make sensing-demo` solves the schedule of
 # examples/wireless_process.toml (3 steps of actuation delay, a wired and a radio sensor), plots
-# it, writes its float C (runtime_c/tvlqg_lqg*) and replays it bit for bit on the host.
+# it, writes its float C (runtime_c/tvlqg_lqg*) and replays it bit for bit on the host, both with the
+# schedule the first command wrote (--schedule: searched once).
 .PHONY: sensing-demo
 DEMO_TARGETS += sensing-demo
 
 sensing-demo:
 	@mkdir -p $(BUILD)
 	$(TVLQG) schedule examples/wireless_process.toml --json $(BUILD)/wireless_process.json --plot $(BUILD)/wireless_process.png
-	$(TVLQG) generate examples/wireless_process.toml -o $(BUILD)/wireless_process_c --scalar float --force
-	$(TVLQG) verify examples/wireless_process.toml --scalar float -q
+	$(TVLQG) generate examples/wireless_process.toml -o $(BUILD)/wireless_process_c --scalar float --force --schedule $(BUILD)/wireless_process.json
+	$(TVLQG) verify examples/wireless_process.toml --scalar float -q --schedule $(BUILD)/wireless_process.json
 
 # Output feedback (seed 000 section 3, examples/output_feedback.toml) in the same runtime: every
 # u_k, xhat_k (and P_k) bit-identical to the golden model, both scalars and compilers, both

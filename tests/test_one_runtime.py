@@ -69,3 +69,32 @@ def test_report_searches_the_schedule_once(tmp_path, monkeypatch):
     assert main(["report", str(spec), "-o", str(tmp_path / "r.html"), "--runs", "200",
                  "-q"]) == 0
     assert len(calls) == 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["auv_surfacing", "wireless_process"])
+def test_generate_takes_the_schedule_of_an_earlier_run(tmp_path, name):
+    """`tvlqg generate SPEC --schedule FILE` (FILE from `tvlqg schedule SPEC --json`, seed 001's
+    search for the AUV, the sensors case's for the wireless spec) writes the files a search
+    would, without searching."""
+    spec = EXAMPLES / f"{name}.toml"
+    assert main(["schedule", str(spec), "--json", str(tmp_path / "s.json"), "--quiet"]) == 0
+    assert main(["generate", str(spec), "-o", str(tmp_path / "a"), "--quiet"]) == 0
+    assert main(["generate", str(spec), "-o", str(tmp_path / "b"), "--quiet", "--schedule",
+                 str(tmp_path / "s.json")]) == 0
+    assert _tree(tmp_path / "a") == _tree(tmp_path / "b")
+
+
+def test_a_schedule_file_of_another_spec_is_refused(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    spec = str(EXAMPLES / "wireless_process.toml")
+    for text, reason in (("{", "cannot read"), ('{"a": 1}', "no 'schedule' list"),
+                         ('{"schedule": [], "spec_hash": "0"}', "written for another spec")):
+        bad.write_text(text)
+        assert main(["generate", spec, "-o", str(tmp_path / "o"), "--schedule", str(bad)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "error: --schedule: " in err and reason in err, err
+        assert not (tmp_path / "o").exists()
+    assert main(["generate", str(EXAMPLES / "paper_example1.toml"), "-o", str(tmp_path / "o"),
+                 "--schedule", str(bad)]) == 2
+    assert "does not apply to a state-feedback spec" in capsys.readouterr().err

@@ -49,6 +49,7 @@ class Options:
     time_limit: float | None = None  # schedule (seed 001's search): --time-limit SECONDS
     max_nodes: int | None = None  # schedule (seed 001's search): --max-nodes per layer
     emit_c: str | None = None  # schedule (seed 001's case): --emit-c DIR
+    schedule_file: str | None = None  # generate, verify (specs with a schedule): --schedule FILE
     verify_c: bool = False  # schedule (seed 001's case): --verify-c
 
 

@@ -27,6 +27,7 @@ Every reported E[J] is also evaluated by the independent moment propagation of [
 
 from __future__ import annotations
 
+import json
 import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -444,6 +445,37 @@ def design_with_schedule(sp: SensingProblem, schedule, J_lower: float, search: s
     return SensingDesign(sp, gains, schedule, filt, J, float(J_lower), J_full, search, {})
 
 
+def design_from_json(doc: SpecDocument, path) -> SensingDesign:
+    """The design under the schedule an earlier ``tvlqg schedule SPEC --json FILE`` wrote for
+    this spec (its ``spec_hash`` must be the spec's; ``schedule``: N+1 lists of sensor names),
+    without searching again: :func:`design_with_schedule`."""
+    sp = doc.sensing
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise SpecError("--schedule", f"cannot read {path}: {exc}") from None
+    if not isinstance(data, dict) or not isinstance(data.get("schedule"), list):
+        raise SpecError("--schedule", f"{path} is not the --json output of tvlqg schedule (no "
+                                      "'schedule' list)")
+    if data.get("spec_hash") != doc.spec_hash:
+        raise SpecError("--schedule", f"{path} was written for another spec (spec_hash "
+                                      f"{str(data.get('spec_hash'))[:12]}..., this spec's "
+                                      f"{doc.spec_hash[:12]}...): run tvlqg schedule on this spec")
+    names = [s.name for s in sp.sensors]
+    rows = data["schedule"]
+    if len(rows) != sp.plant.steps:
+        raise SpecError("--schedule", f"{path} has {len(rows)} steps, the spec {sp.plant.steps}")
+    masks = []
+    for k, row in enumerate(rows):
+        if not isinstance(row, list) or any(name not in names for name in row):
+            raise SpecError("--schedule", f"{path}: step {k} names no sensor list of this spec")
+        masks.append(sum(1 << names.index(name) for name in row))
+    J_lower = data.get("J_lower")
+    if not isinstance(J_lower, (int, float)) or isinstance(J_lower, bool):
+        raise SpecError("--schedule", f"{path} has no number J_lower")
+    return design_with_schedule(sp, masks, float(J_lower), f"read from {Path(path).name}")
+
+
 def with_gains(des: SensingDesign, gains: Gains) -> SensingDesign:
     """``des`` with another law on its estimate (e.g. seed 000's Theorem 3): the estimator
     gains and the exact E[J] follow the law."""
@@ -554,6 +586,8 @@ class Sensors:
                                               f"{' or '.join(PAST_HORIZON)}, got {past!r}")
         mode = opts.estimator or DEFAULT_ESTIMATOR
         prefix = opts.prefix or doc.sensing.plant.name
+        if des is None and opts.schedule_file is not None:
+            des = design_from_json(doc, opts.schedule_file)
         if des is None:
             if opts.law != "ce":  # the output-feedback case hands its Theorem 3 design in
                 raise SpecError("--law", "applies to output-feedback specs (one control-first "

@@ -38,6 +38,14 @@ def add_estimator_argument(parser) -> None:
                              "one control-first sensor, else precomputed)")
 
 
+def add_schedule_file_argument(parser) -> None:
+    """``--schedule FILE`` (specs with a [schedule]): the schedule of an earlier run."""
+    parser.add_argument("--schedule", dest="schedule_file", metavar="FILE",
+                        help="specs with a [schedule]: use the schedule that `tvlqg schedule SPEC "
+                             "--json FILE` wrote for this spec (checked by its spec hash) "
+                             "instead of searching again")
+
+
 def add_law_argument(parser) -> None:
     """``--law ce|theorem3`` (one control-first sensor, seed 000 section 3)."""
     parser.add_argument("--law", choices=LAWS, default="ce",

@@ -6,7 +6,8 @@ import sys
 
 from tvlqg.cases import case_for
 from tvlqg.cases.base import Options
-from tvlqg.cli.case_options import add_estimator_argument, add_law_argument
+from tvlqg.cli.case_options import (add_estimator_argument, add_law_argument,
+                                    add_schedule_file_argument)
 from tvlqg.common.limits import add_max_memory_argument, apply_max_memory_option
 from tvlqg.common.literals import SCALARS
 from tvlqg.common.names import check_prefix
@@ -47,19 +48,22 @@ def add_parser(subparsers):
     add_target_argument(p)  # --target cortex-m4|cortex-m0: also print its sizes (docs/firmware.md)
     add_estimator_argument(p)  # --estimator precomputed|runtime: specs with sensors
     add_law_argument(p)  # --law: one control-first sensor
+    add_schedule_file_argument(p)  # --schedule FILE: specs with a [schedule]
     add_max_memory_argument(p)
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
     apply_max_memory_option(args)
-    check_outputs(folders={"-o": args.output}, force=args.force, inputs=[args.spec])
+    check_outputs(folders={"-o": args.output}, force=args.force,
+                  inputs=[args.spec] + ([args.schedule_file] if args.schedule_file else []))
     if args.prefix is not None:
         check_prefix(args.prefix, "--prefix")
     case, doc = case_for(args.spec, "generate")
     gen = case.generate(doc, args.output, Options(
         scalar=args.scalar, past_horizon=args.past_horizon, prefix=args.prefix, force=args.force,
-        estimator=args.estimator, law=args.law, step=args.step))
+        estimator=args.estimator, law=args.law, step=args.step,
+        schedule_file=args.schedule_file))
     for line in case.generated_lines(gen, args):
         print(line)
     sys.stdout.flush()

@@ -38,6 +38,7 @@ APPLIES = {
         "--step": (STATE,),
         "--estimator": (SENSOR, SCHEDULE, SENSORS),
         "--law": (SENSOR,),
+        "--schedule": (SCHEDULE, SENSORS),
     }),
     "verify": (ALL, {
         "--steps": (STATE,),
@@ -45,6 +46,7 @@ APPLIES = {
         "--step": (STATE,),
         "--estimator": (SENSOR, SCHEDULE, SENSORS),
         "--law": (SENSOR,),
+        "--schedule": (SCHEDULE, SENSORS),
     }),
     "schedule": ((SCHEDULE, SENSORS), {
         "--dominance": (SCHEDULE,), "--time-limit": (SCHEDULE, SENSORS),

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 from tvlqg.cases import case_for
 from tvlqg.cases.base import Options
-from tvlqg.cli.case_options import add_estimator_argument, add_law_argument
+from tvlqg.cli.case_options import (add_estimator_argument, add_law_argument,
+                                    add_schedule_file_argument)
 from tvlqg.cli.types import non_negative_int, positive_int
 from tvlqg.common.limits import add_max_memory_argument, apply_max_memory_option
 from tvlqg.common.literals import SCALARS
@@ -51,6 +52,7 @@ def add_parser(subparsers):
     add_target_argument(p)  # --target cortex-m4|cortex-m0: run under QEMU (docs/firmware.md)
     add_estimator_argument(p)  # --estimator precomputed|runtime: specs with sensors
     add_law_argument(p)  # --law: one control-first sensor
+    add_schedule_file_argument(p)  # --schedule FILE: specs with a [schedule]
     add_max_memory_argument(p)
     p.set_defaults(run=run)
 
@@ -63,7 +65,8 @@ def run(args) -> int:
     report = case.verify(doc, Options(
         scalar=args.scalar, past_horizon=args.past_horizon, prefix=args.prefix, cc=args.cc,
         steps=args.steps, paths=args.paths, seed=args.seed, runner=verify_runner(args),
-        estimator=args.estimator, law=args.law, step=args.step))
+        estimator=args.estimator, law=args.law, step=args.step,
+        schedule_file=args.schedule_file))
     for line in case.verified_lines(report):
         print(line)
     return 0 if report.ok else 1
