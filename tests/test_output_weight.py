@@ -1,8 +1,12 @@
 """Output weighting (python-control's C, MATLAB's lqry): ``[plant] C`` with ``[cost] Q_output``
 makes the state weight Q + C' Q_output C, in files, make_problem and from_statespace; checked
-against control.dlqr on C' Q_output C and against the same spec written with that Q."""
+against control.dlqr on C' Q_output C and against the same spec written with that Q. And the
+sample period (python-control's dt) in the generated C from every door."""
 
 from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +16,7 @@ from cli_runner import run_cli
 from tvlqg.common.errors import SpecError
 
 control = pytest.importorskip("control")
+REPO_EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 A = np.array([[0.9, 0.1], [0.0, 0.8]])
 B = np.array([[0.0], [1.0]])
@@ -105,3 +110,33 @@ def test_c_without_a_is_still_the_old_name_of_a():
     with pytest.raises(SpecError) as e:
         tvlqg.make_problem(C=A, B=B, Q=np.eye(2), R=1.0)
     assert e.value.field == "C" and "renamed to A" in e.value.reason
+
+
+def test_the_sample_period_reaches_the_c_from_every_door(tmp_path):
+    """plant.dt of a discrete spec, a discrete system's dt and a continuous plant's dt become
+    <PREFIX>_SAMPLE_PERIOD_S, in the state-feedback and the sensors header; dt = True (no
+    period) gives none."""
+    spec = _spec(tmp_path, "ctl", "[[1.0, 0.5]]", "Q_output = [[2.0]]")
+    spec.write_text(spec.read_text().replace("[plant]\n", "[plant]\ndt = 0.25\n"))
+    assert tvlqg.load_spec(spec).dt == 0.25
+    r = run_cli("generate", spec, "-o", tmp_path / "o", "-q")
+    assert r.returncode == 0, r.stderr
+    assert "#define CTL_SAMPLE_PERIOD_S 0.25 " in (tmp_path / "o" / "ctl.h").read_text()
+    sd = control.c2d(control.ss(control.tf([2], [5, 1])), 0.5)
+    gen = tvlqg.synthesize(tvlqg.from_statespace(sd, Q=1.0, R=0.1, name="tfd")).generate()
+    assert "#define TFD_SAMPLE_PERIOD_S 0.5 " in gen.files["tfd.h"].decode()
+    unspecified = control.ss(sd.A, sd.B, sd.C, sd.D, True)
+    assert tvlqg.from_statespace(unspecified, Q=1.0, R=0.1).dt is None
+    sensing = tvlqg.load_problem(REPO_EXAMPLES / "wireless_process.toml")
+    with_dt = tvlqg.synthesize(replace(sensing, plant=replace(sensing.plant, dt=0.1)))
+    assert "_SAMPLE_PERIOD_S 0.10000000000000001 " in with_dt.generate().files[
+        "wireless_process.h"]
+
+
+def test_plant_dt_is_checked(tmp_path):
+    for value, reason in (("0.0", "expected seconds > 0"), ('"1s"', "plant.dt")):
+        spec = _spec(tmp_path, "ctl", "[[1.0, 0.5]]", "Q_output = [[2.0]]")
+        spec.write_text(spec.read_text().replace("[plant]\n", f"[plant]\ndt = {value}\n"))
+        r = run_cli("synth", spec)
+        assert r.returncode == 2 and "error: plant.dt: " in r.stderr and reason in r.stderr, \
+            r.stderr

@@ -227,7 +227,8 @@ class Design:
         sf.choice(step, "step", STEPS)
         out = None if out_dir is None else check_folder(out_dir, "out_dir", force)
         gen = render_controller(self.problem, self._gains_for(past), scalar=scalar,
-                                past_horizon=past, prefix=prefix, step=step)
+                                past_horizon=past, prefix=prefix, step=step,
+                                sample_period=self.problem.dt)
         if out is not None:
             write_tree_atomic(gen.files, out, force=force, option="out_dir",
                               spec_hash=gen.source.spec_hash)

@@ -19,7 +19,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from tvlqg.c.lqg import generate_lqg
+from tvlqg.c.lqg import render_lqg
 from tvlqg.cases.sensors import (DEFAULT_ESTIMATOR, DEFAULT_SCALAR, PAST_HORIZON,
                                  GeneratedSensing, SensingDesign, exact_cost, schedule_names)
 from tvlqg.common.outputs import FIGURE_SUFFIXES, check_folder, check_outputs, write_tree_atomic
@@ -306,11 +306,10 @@ class SensingResult:
         out = None if out_dir is None else check_folder(out_dir, "out_dir", force)
         d = self.design
         prefix = prefix or self.problem.plant.name
-        files = generate_lqg(self.problem, d.gains, d.schedule, d.filter, scalar=scalar,
-                             mode=estimator, prefix=prefix, spec_hash=self.spec_hash,
-                             past_horizon=past)
         tab = lqg_tables(self.problem, d.gains, d.schedule, d.filter, scalar=scalar,
-                         mode=estimator, past_horizon=past)
+                         mode=estimator, past_horizon=past)  # once: C, sizes
+        files = render_lqg(tab, prefix, spec_hash=self.spec_hash,
+                           sample_period=self.problem.plant.dt)
         if out is not None:
             write_tree_atomic(files, out, force=force, option="out_dir",
                               spec_hash=self.spec_hash)

@@ -57,8 +57,8 @@ def render_controller(problem: Problem, gains: Gains, *, scalar: str, past_horiz
                       on_error: str | None = None) -> GeneratedController:
     """All files of one controller in memory (no disk access except reading templates).
 
-    ``sample_period``: the spec's ``[plant.continuous] dt`` in seconds, emitted as
-    ``<PREFIX>_SAMPLE_PERIOD_S`` (an exact double literal); None (a discrete-time spec): no macro.
+    ``sample_period``: the problem's dt in seconds (``plant.dt``, ``plant.continuous.dt``, a
+    system's), emitted as ``<PREFIX>_SAMPLE_PERIOD_S`` (an exact double literal); None: no macro.
     ``step``: ``"specialised"`` (a step emitted for these sizes, tables in its reading order) or
     ``"generic"`` (the shared runtime ``runtime_c/tvlqg_ctrl``); both give the same bits.
     Default: :data:`tvlqg.tables.controller.DEFAULT_STEP` (specialised).

@@ -71,8 +71,10 @@ def _table(name: str, values: np.ndarray, ctype: str) -> dict:
 
 
 def render_lqg(tab: LqgTables, prefix: str, spec_hash: str = "", replay: bool = False,
-               env: jinja2.Environment | None = None) -> dict[str, str]:
-    """The files (relative name -> text) of ``tab``; nothing touches disk."""
+               env: jinja2.Environment | None = None,
+               sample_period: float | None = None) -> dict[str, str]:
+    """The files (relative name -> text) of ``tab``; nothing touches disk. ``sample_period``:
+    the plant's dt in seconds, emitted as ``<PREFIX>_SAMPLE_PERIOD_S`` (None: no macro)."""
     check_prefix(prefix, "prefix")
     env = env or make_environment()
     p, P, sc = prefix, prefix.upper(), tab.scalar
@@ -90,7 +92,8 @@ def render_lqg(tab: LqgTables, prefix: str, spec_hash: str = "", replay: bool = 
     work = (f"TVLQG_LQG_WORK_RUNTIME({P}_N, {P}_ROWS, {P}_M)" if runtime
             else f"TVLQG_LQG_WORK_PRECOMPUTED({P}_N, {P}_ROWS, {P}_M)")
     context = {
-        "prefix": p, "PREFIX": P, "spec_hash": spec_hash, "version": __version__,
+        "prefix": p, "PREFIX": P, "spec_hash": spec_hash,
+        "sample_period": None if sample_period is None else c_literal(sample_period, "double"), "version": __version__,
         "api_version": LQG_API_VERSION, "scalar": sc, "sfx": tab.suffix, "n": tab.n, "m": tab.m,
         "d": tab.d, "rows": tab.rows, "sensors": tab.sensors, "steps": tab.steps,
         "mode": tab.mode, "mode_doc": MODE_DOC[tab.mode],

@@ -602,7 +602,8 @@ class Sensors:
         des, scalar, past, mode, prefix = self._build(doc, opts, des)
         tab = lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar=scalar, mode=mode,
                          past_horizon=past, actuator=doc.actuator)  # once: C, sizes
-        files = render_lqg(tab, prefix, spec_hash=doc.spec_hash)
+        files = render_lqg(tab, prefix, spec_hash=doc.spec_hash,
+                           sample_period=des.sp.plant.dt)
         if out_dir is not None:
             write_tree_atomic(files, out_dir, force=opts.force, spec_hash=doc.spec_hash)
         return GeneratedSensing(files, prefix, tab.table_bytes(), mode, scalar)

@@ -25,8 +25,7 @@ from tvlqg.evaluate.mc_table import table_lines, table_row
 from tvlqg.evaluate.plots import plot_trajectories
 from tvlqg.evaluate.simulate import clamped_law, gains_law, simulate
 from tvlqg.spec.case import STATE_FEEDBACK
-from tvlqg.spec.continuous_table import sample_period
-from tvlqg.spec.document import SpecDocument, load_spec_document, read_document, spec_hash
+from tvlqg.spec.document import SpecDocument, load_spec_document, spec_hash
 from tvlqg.targets.cli_hooks import print_target_sizes
 from tvlqg.verify.controller import VerifyReport, check_replay, verify_problem
 from tvlqg.verify.harness import HostRunner
@@ -224,7 +223,7 @@ class StateFeedback:
         gen = render_controller(doc.problem, gains, scalar=options["scalar"],
                                 past_horizon=options["past_horizon"], prefix=opts.prefix,
                                 spec_hash=spec_hash(doc.problem, options, actuator=doc.actuator),
-                                sample_period=sample_period(read_document(doc.path)),
+                                sample_period=doc.problem.dt,
                                 step=opts.step, actuator=doc.actuator)
         if out_dir is not None:
             write_tree_atomic(gen.files, out_dir, force=opts.force,

@@ -27,7 +27,7 @@ from tvlqg.common import limits
 from tvlqg.common.errors import SpecError
 from tvlqg.spec import fields as sf
 from tvlqg.spec.api_fields import python_api_fields
-from tvlqg.spec.continuous_table import dimension_sources, expand_continuous
+from tvlqg.spec.continuous_table import dimension_sources, expand_continuous, sample_period
 from tvlqg.spec.hashing import content_hash, repeated_along, zero_blocks
 from tvlqg.spec.actuator import TABLE as ACTUATOR_TABLE
 from tvlqg.spec.actuator import (Actuator, actuator_from_document, check_initial_inputs,
@@ -47,7 +47,7 @@ from tvlqg.common.reprs import compact_repr
 
 TOP_KEYS = ("name", "horizon", "description", "plant", "noise", "cost", "initial", "codegen",
             "version", ACTUATOR_TABLE) + SENSING_TOP_KEYS
-PLANT_KEYS = ("A", "Abar", "B", "Bbar", "C")  # and [plant.continuous] (spec/continuous_table.py)
+PLANT_KEYS = ("A", "Abar", "B", "Bbar", "C", "dt")  # and [plant.continuous] (spec/continuous_table.py)
 NOISE_KEYS = ("phi2", "w_mean", "w_cov", "rho")
 COST_KEYS = ("Q", "R", "P_terminal", "allow_indefinite", "Q_output") + SENSING_COST_KEYS
 INITIAL_KEYS = ("x0", "u_past") + SENSING_INITIAL_KEYS  # x0_cov: with [[sensors]] only
@@ -62,7 +62,7 @@ FLAT_FIELDS = {
     "rho": ("noise", "rho"),
     "Q": ("cost", "Q"), "R": ("cost", "R"), "P_terminal": ("cost", "P_terminal"),
     "allow_indefinite": ("cost", "allow_indefinite"),
-    "C": ("plant", "C"), "Q_output": ("cost", "Q_output"),
+    "C": ("plant", "C"), "Q_output": ("cost", "Q_output"), "dt": ("plant", "dt"),
     "x0": ("initial", "x0"), "u_past": ("initial", "u_past"),
 }
 
@@ -370,7 +370,8 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     """
     refuse_old_forms(doc)
     sources = dimension_sources(doc)  # n, m, d of a continuous plant: from its own keys
-    doc = expand_continuous(doc)
+    raw, doc = doc, expand_continuous(doc)  # [plant.continuous] validated, then its dt read
+    dt = _sample_period(raw)
     sf.check_keys(doc, "", TOP_KEYS, required=("name", "horizon"))
     sf.spec_version(doc)
     name = sf.c_prefix(doc["name"], "name")
@@ -500,7 +501,7 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     )
     for arr in arrays.values():
         arr.setflags(write=False)
-    return Problem(name=name, horizon=horizon, delays=delays, **arrays)
+    return Problem(name=name, horizon=horizon, delays=delays, dt=dt, **arrays)
 
 
 def _zeros(shape: tuple[int, ...]) -> np.ndarray:
@@ -542,6 +543,21 @@ def _horizon(value: Any) -> int | None:
         return sf.integer(value, "horizon", minimum=0)
     except SpecError as exc:
         raise SpecError("horizon", f'{exc.reason} (use an integer N >= 0 or "infinite")') from None
+
+
+def _sample_period(doc: Mapping[str, Any]) -> float | None:
+    """Seconds between steps: ``plant.dt`` of a discrete plant (a number > 0, python-control's
+    dt) or ``plant.continuous.dt``; None when the spec does not say."""
+    plant = doc.get("plant")
+    if not isinstance(plant, Mapping) or "dt" not in plant:
+        return sample_period(doc)
+    if "continuous" in plant:
+        raise SpecError("plant.dt", "a continuous plant's sample period is plant.continuous.dt; "
+                                    "remove plant.dt")
+    dt = sf.numeric(plant["dt"], "plant.dt", 0)
+    if not dt > 0:
+        raise SpecError("plant.dt", f"expected seconds > 0, got {plant['dt']!r}")
+    return float(dt)
 
 
 def cost_keys(doc: Mapping[str, Any]) -> tuple:

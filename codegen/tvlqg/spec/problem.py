@@ -68,6 +68,9 @@ class Problem:
     P_terminal: np.ndarray  # (n, n)
     x0: np.ndarray  # (n,)
     u_past: np.ndarray  # (d, m): rows u_{-d}, ..., u_{-1}
+    # seconds between steps when known (plant.dt, plant.continuous.dt, a system's dt): the C's
+    # <PREFIX>_SAMPLE_PERIOD_S; not part of the spec hash (the law does not depend on it)
+    dt: float | None = None
 
     @property
     def n(self) -> int:

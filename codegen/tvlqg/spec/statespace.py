@@ -97,7 +97,8 @@ def from_statespace(sys, *, dt: float | None = None, input_delay=0.0, Q=None, R,
         if C is None:
             raise SpecError("C", "missing: Q_output weighs y = C x and an (A, B) pair has no C")
         extra.update(C=_matrix(C, "plant.C"), Q_output=_matrix(Q_output, "cost.Q_output"))
-    fields = dict(name=name, horizon=horizon, A=disc.A, B={str(i): b for i, b in disc.B.items()},
+    seconds = dt if period is None else (None if sys.dt is True else period)
+    fields = dict(name=name, horizon=horizon, dt=seconds, A=disc.A, B={str(i): b for i, b in disc.B.items()},
                   Q=None if Q is None else _matrix(Q, "cost.Q"), R=_matrix(R, "cost.R"),
                   P_terminal=None if P_terminal is None else _matrix(P_terminal,
                                                                      "cost.P_terminal"),
