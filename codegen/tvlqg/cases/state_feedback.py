@@ -19,6 +19,7 @@ from tvlqg.common.outputs import write_bytes_atomic, write_text_atomic, write_tr
 from tvlqg.design.baselines import delay_ignoring
 from tvlqg.design.expected_cost import average_cost, expected_cost
 from tvlqg.design.gains import Gains
+from tvlqg.design.margins import input_margins
 from tvlqg.design.state_feedback import synthesis_method, synthesize
 from tvlqg.design.stationary import closed_loop_eigenvalues, value_matrix
 from tvlqg.evaluate.mc_table import table_lines, table_row
@@ -47,6 +48,12 @@ def result_document(problem, gains, spec_hash: str | None = None) -> dict:
         "omega_min_eig": gains.omega_min_eig.tolist(),
         "law": "u_k = -(Kx[k] x_k + sum_j Ku[k][j] u_{k-d+j} + k_off[k])",
     }
+    if problem.infinite:  # gain, phase and delay margins at each input (design/margins.py)
+        doc["margins"] = [{"input": mg.input, "gain": mg.gain, "gain_low": mg.gain_low,
+                           "gain_frequency": mg.gain_frequency, "phase_deg": mg.phase,
+                           "phase_frequency": mg.phase_frequency, "delay_samples": mg.delay,
+                           "frequency_unit": "rad per sample"}
+                          for mg in input_margins(problem, gains)]
     return doc
 
 
@@ -97,6 +104,9 @@ def summary_lines(problem, gains) -> list[str]:
     if problem.infinite:
         lines.append(f"average cost per step: {average_cost(problem, gains):.10g}  (exact, of the "
                      "stationary law in steady state)")
+        lines += [f"margins at the plant input (loop broken at one input, dead time inside; "
+                  f"w in rad per sample): {mg.text(problem.dt)}"
+                  for mg in input_margins(problem, gains)]
     return lines
 
 
