@@ -142,6 +142,8 @@ def load_spec_document(path: str | Path, allow_sensor: bool = False,
         reject_other_spec_kinds(doc)
     sensor = output_feedback_sensor(sensing) if case_name(doc) == OUTPUT_FEEDBACK else None
     codegen = codegen_options(doc.get("codegen"))
+    if "fixed" in codegen:
+        fixed_ranges(doc["codegen"]["fixed"], problem.n)
     actuator = actuator_from_document(doc, problem.m)
     check_initial_inputs(problem.u_past, actuator.u_min, actuator.u_max)
     description = doc.get("description")  # a string: checked by problem_from_document
@@ -350,11 +352,41 @@ def codegen_options(value: Any) -> dict:
     if value is None:
         return options
     tbl = sf.table(value, "codegen")
-    sf.check_keys(tbl, "codegen", CODEGEN_CHOICES)
+    sf.check_keys(tbl, "codegen", (*CODEGEN_CHOICES, "fixed"))
     for key, choices in CODEGEN_CHOICES.items():
         if key in tbl:
             options[key] = sf.choice(tbl[key], f"codegen.{key}", choices)
+    if "fixed" in tbl:  # hashed only when given: specs without it keep their hash
+        options["fixed"] = fixed_ranges(tbl["fixed"])
     return options
+
+
+FIXED_KEYS = ("x_max",)
+
+
+def fixed_ranges(value: Any, n: int | None = None) -> dict:
+    """``[codegen.fixed]``: the ranges of the fixed-point build (``--scalar q15|q31``):
+    ``x_max``, one positive number for every state or a list of n (|x_k[j]| <= x_max[j]); the
+    input ranges are the ``[actuator]`` limits. SpecError naming the field."""
+    tbl = sf.table(value, "codegen.fixed")
+    sf.check_keys(tbl, "codegen.fixed", FIXED_KEYS, required=FIXED_KEYS)
+    path = "codegen.fixed.x_max"
+    raw = tbl["x_max"]
+    if isinstance(raw, np.ndarray):
+        raw = raw.tolist()
+    if sf.depth(raw) == 0:
+        values = [sf.number(raw, path)]
+    elif sf.depth(raw) == 1:
+        values = [sf.number(v, path, str(i)) for i, v in enumerate(raw)]
+    else:
+        raise SpecError(path, f"expected a number or a list of numbers, got {sf.describe(raw)} of lists")
+    for i, v in enumerate(values):
+        if not v > 0:
+            raise SpecError(path, f"entry {i}: must be positive, got {v!r}")
+    if n is not None and len(values) not in (1, n):
+        raise SpecError(path, f"expected a number or a list of {n} numbers (one per state), "
+                              f"got a list of {len(values)}")
+    return {"x_max": values}
 
 
 # --------------------------------------------------------------------------------------------
