@@ -24,7 +24,7 @@ from tvlqg.tables.controller import build_tables, tables_crc32
 from tvlqg.tables.fixed import FixedTables, build_fixed_tables
 
 FIXED_RUNTIME_SOURCES = ("tvlqg_status.c",)
-SHAPES = {"GQ": "[STEPS][M][L]", "K0": "[STEPS][M]", "GQ_inf": "[M][L]", "K0_inf": "[M]",
+SHAPES = {"GN": "[STEPS][M][L]", "KH": "[STEPS][M]", "GN_inf": "[M][L]", "KH_inf": "[M]",
           "u_past": "[D][M]"}
 
 
@@ -77,7 +77,7 @@ def render_fixed_files(src: FixedSource) -> dict[str, bytes]:
     per = max(1, t.L)
     tables = []
     for name, a in arrays.items():
-        acc = name.startswith("K0")
+        acc = name.startswith("KH")
         tables.append({"name": name, "count": int(a.size), "shape_doc": SHAPES[name],
                        "ctype": t.acc_type if acc else t.data_type,
                        "lines": _lines(a, acc, t.acc_bits, per if not acc else max(1, t.m))})

@@ -11,6 +11,7 @@ import numpy as np
 
 from tvlqg import __version__
 from tvlqg.c.controller import GeneratedController, render_controller
+from tvlqg.c.fixed import GeneratedFixedController, render_fixed_controller
 from tvlqg.cases.base import WINDOW, Options, codegen_options, write_json
 from tvlqg.common import limits
 from tvlqg.common.errors import SpecError
@@ -27,7 +28,12 @@ from tvlqg.evaluate.simulate import clamped_law, gains_law, simulate
 from tvlqg.spec.case import STATE_FEEDBACK
 from tvlqg.spec.continuous_table import sample_period
 from tvlqg.spec.document import SpecDocument, load_spec_document, read_document, spec_hash
+from tvlqg.common.outputs import work_folder
+from tvlqg.tables.fixed import is_fixed
+from tvlqg.targets.boards import get_target
 from tvlqg.targets.cli_hooks import print_target_sizes
+from tvlqg.targets.controller import size_report
+from tvlqg.verify.fixed import FixedVerifyReport, controller_files, verify_fixed
 from tvlqg.verify.controller import VerifyReport, check_replay, verify_problem
 from tvlqg.verify.harness import HostRunner
 
@@ -142,6 +148,16 @@ def options_and_gains(doc: SpecDocument, opts: Options) -> tuple[dict, object]:
     return options, gains
 
 
+def fixed_controller(doc: SpecDocument, options: dict, gains, opts: Options):
+    """The fixed-point (q15, q31) controller of a spec: its ranges are ``[codegen.fixed]
+    x_max`` and the ``[actuator]`` limits (refused naming the field when missing)."""
+    fixed = options.get("fixed")
+    return render_fixed_controller(
+        doc.problem, gains, scalar=options["scalar"], past_horizon=options["past_horizon"],
+        x_max=None if fixed is None else fixed["x_max"], prefix=opts.prefix,
+        spec_hash=spec_hash(doc.problem, options, actuator=doc.actuator), actuator=doc.actuator)
+
+
 class StateFeedback:
     name = STATE_FEEDBACK
     commands = ("synth", "simulate", "generate", "verify")
@@ -221,6 +237,12 @@ class StateFeedback:
 
     def generate(self, doc: SpecDocument, out_dir, opts: Options) -> GeneratedController:
         options, gains = options_and_gains(doc, opts)
+        if is_fixed(options["scalar"]):
+            gen = fixed_controller(doc, options, gains, opts)
+            if out_dir is not None:
+                write_tree_atomic(gen.files, out_dir, force=opts.force,
+                                  spec_hash=gen.source.spec_hash)
+            return gen
         gen = render_controller(doc.problem, gains, scalar=options["scalar"],
                                 past_horizon=options["past_horizon"], prefix=opts.prefix,
                                 spec_hash=spec_hash(doc.problem, options, actuator=doc.actuator),
@@ -233,6 +255,17 @@ class StateFeedback:
 
     def generated_lines(self, gen: GeneratedController, args):
         t, p = gen.tables, gen.source.prefix
+        if isinstance(gen, GeneratedFixedController):
+            yield (f"wrote {len(gen.files)} files to {args.output}: controller {p} "
+                   f"(n={t.n}, m={t.m}, d={t.d}, steps={t.steps}, {t.scalar}, past horizon "
+                   f"{t.past_horizon})")
+            yield from gen.memory.lines(p)
+            yield from t.lines()
+            if getattr(args, "target", None):
+                with work_folder("tvlqg-size-") as tmp:
+                    yield from size_report(controller_files(gen, args.output),
+                                           get_target(args.target), tmp).lines()
+            return
         yield (f"wrote {len(gen.files)} files to {args.output}: controller {p} "
                f"(n={t.n}, m={t.m}, d={t.d}, steps={t.steps}, {t.scalar}, past horizon "
                f"{t.past_horizon})")
@@ -242,6 +275,11 @@ class StateFeedback:
     def verify(self, doc: SpecDocument, opts: Options) -> VerifyReport:
         check_replay(doc.problem, opts.steps, opts.paths)
         options, gains = options_and_gains(doc, opts)
+        if is_fixed(options["scalar"]):
+            gen = fixed_controller(doc, options, gains, opts)
+            runner = opts.runner.target.name if opts.runner is not None else opts.cc
+            return verify_fixed(gen, doc.problem, runner=runner, steps=opts.steps,
+                                paths=opts.paths, seed=opts.seed)
         return verify_problem(doc.problem, gains, scalar=options["scalar"],
                               past_horizon=options["past_horizon"],
                               runner=opts.runner or HostRunner(opts.cc), steps=opts.steps,
@@ -250,5 +288,10 @@ class StateFeedback:
                               step=opts.step, actuator=doc.actuator)
 
     def verified_lines(self, report: VerifyReport):
+        if isinstance(report, FixedVerifyReport):
+            yield from report.generated.memory.lines(report.prefix)
+            yield from report.generated.tables.lines()
+            yield from report.lines()
+            return
         yield from report.generated.memory.lines(report.prefix)
         yield from report.lines()

@@ -10,6 +10,7 @@ from tvlqg.cli.case_options import add_estimator_argument, add_law_argument
 from tvlqg.common.limits import add_max_memory_argument, apply_max_memory_option
 from tvlqg.common.literals import SCALARS
 from tvlqg.common.names import check_prefix
+from tvlqg.tables.fixed import FIXED_SCALARS, check_fixed_case
 from tvlqg.common.outputs import check_outputs
 from tvlqg.tables.controller import DEFAULT_STEP, PAST_HORIZON_POLICIES, STEPS
 from tvlqg.targets.cli_hooks import add_target_argument
@@ -29,8 +30,10 @@ def add_parser(subparsers):
     p.add_argument("-o", "--output", required=True, metavar="DIR",
                    help="output folder (created; it must not exist or be empty, or be an earlier output of tvlqg "
                         "and --force given)")
-    p.add_argument("--scalar", choices=SCALARS,
-                   help="C scalar type (default: the spec's [codegen] scalar, else double)")
+    p.add_argument("--scalar", choices=(*SCALARS, *FIXED_SCALARS),
+                   help="C scalar type; q15 and q31: fixed point for parts without an FPU "
+                        "(state-feedback specs with [codegen.fixed] and [actuator] ranges; "
+                        "docs/firmware.md) (default: the spec's [codegen] scalar, else double)")
     p.add_argument("--prefix",
                    help="prefix of every C identifier and file name (default: the spec's name)")
     p.add_argument("--past-horizon", choices=PAST_HORIZON_POLICIES,
@@ -57,6 +60,7 @@ def run(args) -> int:
     if args.prefix is not None:
         check_prefix(args.prefix, "--prefix")
     case, doc = case_for(args.spec, "generate")
+    check_fixed_case(args.scalar, case.name)
     gen = case.generate(doc, args.output, Options(
         scalar=args.scalar, past_horizon=args.past_horizon, prefix=args.prefix, force=args.force,
         estimator=args.estimator, law=args.law, step=args.step))

@@ -10,6 +10,7 @@ from tvlqg.cli.types import non_negative_int, positive_int
 from tvlqg.common.limits import add_max_memory_argument, apply_max_memory_option
 from tvlqg.common.literals import SCALARS
 from tvlqg.common.names import check_prefix
+from tvlqg.tables.fixed import FIXED_SCALARS, check_fixed_case
 from tvlqg.tables.controller import DEFAULT_STEP, PAST_HORIZON_POLICIES, STEPS
 from tvlqg.targets.cli_hooks import add_target_argument, verify_runner
 
@@ -25,8 +26,10 @@ def add_parser(subparsers):
     p = subparsers.add_parser("verify", help="check the generated C against the golden model",
                               description=DESCRIPTION)
     p.add_argument("spec", help="problem spec (.toml or .json)")
-    p.add_argument("--scalar", choices=SCALARS,
-                   help="C scalar type (default: the spec's [codegen] scalar, else double)")
+    p.add_argument("--scalar", choices=(*SCALARS, *FIXED_SCALARS),
+                   help="C scalar type; q15 and q31: fixed point for parts without an FPU "
+                        "(state-feedback specs with [codegen.fixed] and [actuator] ranges; "
+                        "docs/firmware.md) (default: the spec's [codegen] scalar, else double)")
     p.add_argument("--cc", default="gcc", choices=("gcc", "clang"),
                    help="host C compiler, not with --target (default: %(default)s)")
     p.add_argument("--steps", type=positive_int,
@@ -60,6 +63,7 @@ def run(args) -> int:
     if args.prefix is not None:
         check_prefix(args.prefix, "--prefix")
     case, doc = case_for(args.spec, "verify")
+    check_fixed_case(args.scalar, case.name)
     report = case.verify(doc, Options(
         scalar=args.scalar, past_horizon=args.past_horizon, prefix=args.prefix, cc=args.cc,
         steps=args.steps, paths=args.paths, seed=args.seed, runner=verify_runner(args),

@@ -7,41 +7,45 @@ Representation (two's complement, power-of-two scales chosen offline):
 * word W = 16 (``q15``: ``int16_t`` data, ``int32_t`` accumulator) or 32 (``q31``: ``int32_t``
   data, ``int64_t`` accumulator); A = 2W accumulator bits.
 * state x[j] = X[j] 2^-ex[j], one exponent per state from ``[codegen.fixed] x_max``: the largest
-  ex with round(x_max[j] 2^ex) <= 2^(W-1) - 1 =: XMAX[j]; the step clamps X to [-XMAX, XMAX].
+  ex with XMAX[j] = round(x_max[j] 2^ex) <= 2^(W-1) - 1. The proof below covers every word X
+  can hold, [-2^(W-1), 2^(W-1) - 1] (up to about twice x_max), so the step needs no clamp of x;
+  the bound holds for |x| <= x_max.
 * input u[b] = U[b] 2^-eu[b], one exponent per input from the ``[actuator]`` limits (both
   required, finite): the largest eu with max(|u_min|, |u_max|) 2^eu <= 2^(W-1) - 1; the limits
   rounded inward to UMIN = ceil(u_min 2^eu), UMAX = floor(u_max 2^eu).
-* gains: per row i one accumulator exponent E[i]; the gain of column c of
-  z = [x_k; u_{k-D}; ...; u_{k-1}] is stored as GQ[i][c] = rint(G[i][c] 2^(E[i] - ez[c])) (a W-bit
-  word, |GQ| <= 2^(W-1) - 1) with ez the exponent of z[c], so every product GQ Z has exponent
-  E[i] and the row sums without shifts; k_off[i] as K0[i] = rint(k_off[i] 2^E[i]) in the
-  accumulator type. E[i] is the largest exponent at which every gain of row i (every step and
-  the stationary law) fits its word and the interval proof below passes.
+* gains: per row i one accumulator exponent E[i] and output shift S[i] = E[i] - eu[i] >= 1. The
+  negated law is stored, u = -(G z + k_off): the gain of column c of z = [x_k; u_{k-D}; ...;
+  u_{k-1}] as GN[i][c] = rint(-G[i][c] 2^(E[i] - ez[c])) (a W-bit word, |GN| <= 2^(W-1) - 1;
+  ez[c] the exponent of z[c]), so every product GN Z has exponent E[i] and the row sums without
+  shifts; the offset as KH[i] = rint(-k_off[i] 2^E[i]) + 2^(S[i]-1) in the accumulator type (the
+  half of the final rounding folded in). rint is round half to even (numpy), on exact float64
+  products by powers of two. E[i] is the largest exponent at which every gain of row i (every
+  step and the stationary law) fits its word and the interval proof below passes.
 
 The C step per row i (templates/controller_fixed.c.j2), the operation order the proof follows:
 
-    acc = 0; acc += (acc_t)GQ[i][c] * (acc_t)Z[c]  (c = 0..L-1, x first, oldest input first);
-    acc += K0[i];  r = (HALF[i] - acc) >> S[i];  u[i] = sat(r, UMIN[i], UMAX[i])
+    acc = KH[i]; acc += (acc_t)GN[i][c] * (acc_t)Z[c]  (c = 0..L-1, x first, oldest input first);
+    r = acc >> S[i];  u[i] = sat(r, UMIN[i], UMAX[i])
 
-with S[i] = E[i] - eu[i] >= 1 and HALF[i] = 2^(S[i]-1): round to nearest, ties toward +inf, of
--acc 2^-S (add half, then arithmetic shift right, i.e. floor). ``>>`` of a negative value is
-arithmetic on every supported compiler (gcc, clang: documented); the generated C checks it at
-compile time. Saturation is branch-free (masks from the sign bit, so the step's time does not
-depend on the data).
+i.e. U = floor((-(G z + k_off) 2^E + 2^(S-1)) / 2^S): round to nearest, ties toward +inf (add
+half, then shift right arithmetically). ``>>`` of a negative value is arithmetic on every
+supported compiler (gcc, clang: documented); the generated C checks it at compile time.
+Saturation is branch-free (masks from the sign bit), so the step's time does not depend on the
+data.
 
-Proof: for every row and every step's gains, with X[j] in [-XMAX[j], XMAX[j]] and the ring's
-U[b] in [UMIN[b], UMAX[b]] (the step and init keep it so: applied/track saturate too), the exact
-interval of every product, every prefix sum of the accumulation in C's order, acc + K0,
-HALF - acc, and of the saturation's differences r - UMIN and UMAX - r is computed in Python
-integers and must lie in [-2^(A-1), 2^(A-1) - 1]. The variables are independent, so the
-intervals are exact (attained), not just enclosures.
+Proof: for every row and every step's gains, with X[j] any word and the ring's U[b] in
+[UMIN[b], UMAX[b]] (the step and init keep it so: applied and track saturate too), the exact
+interval of KH, of every product and of every prefix sum of the accumulation in C's order, and of
+the saturation's differences r - UMIN and UMAX - max(r, UMIN), is computed in Python integers and
+must lie in [-2^(A-1), 2^(A-1) - 1]. The variables are independent, so the intervals are exact
+(attained), not just enclosures.
 
 Bound, per input i (exact rational arithmetic, rounded up once): for x real with |x[j]| <=
 x_max[j], X[j] = round(x[j] 2^ex[j]) given to the step, and the ring as recorded,
 
-    |u_q[i] - sat_spec(u_exact[i])| <= max_k [ sum_c |G - GQ 2^-(E-ez)|[c] zmax[c]
-                                            + sum_{c<N} |GQ[c]| 2^-(E-ez[c]) 2^-(ex[c]+1)
-                                            + |k_off - K0 2^-E| ] + 2^-(eu+1) + dlim
+    |u_q[i] - sat_spec(u_exact[i])| <= max_k [ sum_c |G - (-GN) 2^-(E-ez)|[c] zmax[c]
+                                            + sum_{c<N} |GN[c]| 2^-(E-ez[c]) 2^-(ex[c]+1)
+                                            + |k_off + (KH - 2^(S-1)) 2^-E| ] + 2^-(eu+1) + dlim
 
 where u_exact is the float64 design's law on (x, ring), sat_spec the clamp to the spec's
 limits, zmax the range of z[c], 2^-(eu+1) the final rounding and dlim the inward rounding of
@@ -57,6 +61,7 @@ from fractions import Fraction
 import numpy as np
 
 from tvlqg.common.errors import SpecError
+from tvlqg.spec.case import STATE_FEEDBACK
 from tvlqg.tables.controller import CTables
 
 FIXED_SCALARS = ("q15", "q31")
@@ -69,12 +74,20 @@ def is_fixed(scalar: str | None) -> bool:
     return scalar in FIXED_SCALARS
 
 
+def check_fixed_case(scalar: str | None, case: str) -> None:
+    """Fixed point is built for the state-feedback law only (so far): refuse it for the other
+    spec kinds, naming --scalar."""
+    if is_fixed(scalar) and case != STATE_FEEDBACK:
+        raise SpecError("--scalar", f"{scalar} is for state-feedback specs (without [[sensors]]); "
+                                    f"this is a {case} spec: use float or double")
+
+
 @dataclass(frozen=True)
 class FixedTables:
     """The fixed-point controller: scales, integer tables and the proof's results.
 
-    Shapes: ex (n,), eu (m,), E, S (m,), XMAX (n,), UMIN, UMAX (m,); GQ (steps, m, L), K0
-    (steps, m), GQ_inf (m, L), K0_inf (m,) or None; u_past (d, m) integers; bound (m,) floats;
+    Shapes: ex (n,), eu (m,), E, S (m,), XMAX (n,), UMIN, UMAX (m,); GN (steps, m, L), KH
+    (steps, m), GN_inf (m, L), KH_inf (m,) or None; u_past (d, m) integers; bound (m,) floats;
     acc_range (m, 2): the widest interval any intermediate of row i reaches (min lo, max hi)."""
 
     scalar: str
@@ -90,10 +103,10 @@ class FixedTables:
     XMAX: np.ndarray
     UMIN: np.ndarray
     UMAX: np.ndarray
-    GQ: np.ndarray
-    K0: np.ndarray
-    GQ_inf: np.ndarray | None
-    K0_inf: np.ndarray | None
+    GN: np.ndarray
+    KH: np.ndarray
+    GN_inf: np.ndarray | None
+    KH_inf: np.ndarray | None
     u_past: np.ndarray
     bound: np.ndarray
     acc_range: np.ndarray
@@ -141,21 +154,22 @@ class FixedTables:
         return np.int32 if self.scalar == "q15" else np.int64
 
     def z_range(self) -> tuple[list[int], list[int]]:
-        """(lo, hi) of every z[c] the step multiplies (x clamped, ring within the limits)."""
-        lo = [-int(v) for v in self.XMAX] + [int(self.UMIN[b]) for _ in range(self.d) for b in range(self.m)]
-        hi = [int(v) for v in self.XMAX] + [int(self.UMAX[b]) for _ in range(self.d) for b in range(self.m)]
+        """(lo, hi) of every z[c] the step multiplies (x any word, the ring within the limits)."""
+        top = 2 ** (self.word - 1)
+        lo = [-top] * self.n + [int(self.UMIN[b]) for _ in range(self.d) for b in range(self.m)]
+        hi = [top - 1] * self.n + [int(self.UMAX[b]) for _ in range(self.d) for b in range(self.m)]
         return lo, hi
 
     def table_arrays(self) -> dict[str, np.ndarray]:
         """The flash tables by C name suffix, in emission order (data words, then accumulator
-        words): GQ [STEPS][M][L], K0 [STEPS][M], GQ_inf, K0_inf, u_past, u_min, u_max."""
+        words): GN [STEPS][M][L], KH [STEPS][M], GN_inf, KH_inf, u_past, u_min, u_max."""
         out = {}
         if self.steps:
-            out["GQ"] = self.GQ.astype(self.dtype)
-            out["K0"] = self.K0.astype(self.acc_dtype)
+            out["GN"] = self.GN.astype(self.dtype)
+            out["KH"] = self.KH.astype(self.acc_dtype)
         if self.past_horizon == "stationary":
-            out["GQ_inf"] = self.GQ_inf.astype(self.dtype)
-            out["K0_inf"] = self.K0_inf.astype(self.acc_dtype)
+            out["GN_inf"] = self.GN_inf.astype(self.dtype)
+            out["KH_inf"] = self.KH_inf.astype(self.acc_dtype)
         if self.d:
             out["u_past"] = self.u_past.astype(self.dtype)
         return out
@@ -225,38 +239,39 @@ def _quantize(G: np.ndarray, shifts: np.ndarray) -> np.ndarray:
     return np.rint(np.ldexp(G, shifts)).astype(np.int64)
 
 
-def row_intervals(gq: np.ndarray, k0: int, z_lo: list[int], z_hi: list[int], half: int):
-    """The exact intervals of every intermediate of one row's accumulation, in C order: each
-    product, each prefix sum, acc + K0 and HALF - acc (Python integers). Returns a list of
-    (what, lo, hi)."""
-    out = []
-    lo = hi = 0
-    for c, g in enumerate(int(v) for v in gq):
+def row_intervals(gn: np.ndarray, kh: int, z_lo: list[int], z_hi: list[int]):
+    """The exact intervals of every intermediate of one row's accumulation, in C order: KH, each
+    product and each prefix sum (Python integers). Returns a list of (what, lo, hi); the last
+    is the accumulator's final interval."""
+    out = [("KH", int(kh), int(kh))]
+    lo = hi = int(kh)
+    for c, g in enumerate(int(v) for v in gn):
         p = (g * z_lo[c], g * z_hi[c])
         plo, phi = min(p), max(p)
         out.append((f"product {c}", plo, phi))
         lo, hi = lo + plo, hi + phi
         out.append((f"sum {c}", lo, hi))
-    lo, hi = lo + int(k0), hi + int(k0)
-    out.append(("acc + K0", lo, hi))
-    out.append(("HALF - acc", half - hi, half - lo))
     return out
 
 
-def _row_proof(gq_steps, k0_steps, z_lo, z_hi, S: int, umin: int, umax: int, acc_bits: int):
+def saturation_intervals(acc_lo: int, acc_hi: int, S: int, umin: int, umax: int):
+    """The intervals of r = acc >> S and of the saturation's differences r - UMIN and
+    UMAX - max(r, UMIN)."""
+    rlo, rhi = acc_lo >> S, acc_hi >> S
+    r2lo, r2hi = max(rlo, umin), max(rhi, umin)  # after the lower saturation
+    return [("r", rlo, rhi), ("r - UMIN", rlo - umin, rhi - umin),
+            ("UMAX - r", umax - r2hi, umax - r2lo)]
+
+
+def _row_proof(gn_steps, kh_steps, z_lo, z_hi, S: int, umin: int, umax: int, acc_bits: int):
     """(ok, lo, hi): whether every intermediate of the row, for every step's gains, fits the
     accumulator; lo/hi the widest interval reached."""
     amin, amax = -(2 ** (acc_bits - 1)), 2 ** (acc_bits - 1) - 1
-    half = 2 ** (S - 1)
     wlo, whi = 0, 0
-    for gq, k0 in zip(gq_steps, k0_steps):
-        for _, lo, hi in row_intervals(gq, int(k0), z_lo, z_hi, half):
-            wlo, whi = min(wlo, lo), max(whi, hi)
-        # r = (HALF - acc) >> S, then r - UMIN and UMAX - r (the branch-free saturation)
-        top = row_intervals(gq, int(k0), z_lo, z_hi, half)[-1]
-        rlo, rhi = top[1] >> S, top[2] >> S
-        r2lo, r2hi = max(rlo, umin), max(rhi, umin)  # after the lower saturation
-        for lo, hi in ((rlo - umin, rhi - umin), (umax - r2hi, umax - r2lo)):
+    for gn, kh in zip(gn_steps, kh_steps):
+        ivs = row_intervals(gn, int(kh), z_lo, z_hi)
+        ivs += saturation_intervals(ivs[-1][1], ivs[-1][2], S, umin, umax)
+        for _, lo, hi in ivs:
             wlo, whi = min(wlo, lo), max(whi, hi)
     return (amin <= wlo and whi <= amax), wlo, whi
 
@@ -273,7 +288,7 @@ def build_fixed_tables(t64: CTables, scalar: str, x_max: np.ndarray | None,
     top = 2 ** (W - 1) - 1
     if x_max is None:
         raise SpecError(f"{FIXED_TABLE}.x_max", f"missing: --scalar {scalar} needs the range of "
-                                                f"every state ({n} positive numbers)")
+                                                "every state, |x_k[j]| <= x_max[j]")
     x_max = np.asarray(x_max, np.float64).reshape(-1)
     if x_max.shape[0] == 1 and n > 1:
         x_max = np.full(n, x_max[0])
@@ -297,12 +312,12 @@ def build_fixed_tables(t64: CTables, scalar: str, x_max: np.ndarray | None,
         laws.append(cols(t64.Kx_inf, t64.Ku_inf, t64.k_off_inf))
     Gall = np.stack([g for g, _ in laws])  # (laws, m, L)
     Kall = np.stack([k for _, k in laws])  # (laws, m)
-    z_lo = [-int(v) for v in XMAX] + [int(UMIN[b]) for _ in range(d) for b in range(m)]
-    z_hi = [int(v) for v in XMAX] + [int(UMAX[b]) for _ in range(d) for b in range(m)]
+    z_lo = [-top - 1] * n + [int(UMIN[b]) for _ in range(d) for b in range(m)]
+    z_hi = [top] * n + [int(UMAX[b]) for _ in range(d) for b in range(m)]
 
     E = np.zeros(m, np.int64)
-    GQ = np.zeros(Gall.shape, np.int64)
-    K0 = np.zeros(Kall.shape, np.int64)
+    GN = np.zeros(Gall.shape, np.int64)
+    KH = np.zeros(Kall.shape, np.int64)
     acc_range = np.zeros((m, 2), dtype=object)
     for i in range(m):
         gmax = np.abs(Gall[:, i, :]).max(axis=0) if len(laws) else np.zeros(L)
@@ -316,18 +331,18 @@ def build_fixed_tables(t64: CTables, scalar: str, x_max: np.ndarray | None,
                                 f"need an output shift below 1 (x_max {_floats(x_max)}, actuator "
                                 f"[{float(u_min[i])!r}, {float(u_max[i])!r}]); narrow x_max or "
                                 "widen the actuator range, or use q31")
-            g = _quantize(Gall[:, i, :], (e - ez)[None, :])
+            g = _quantize(-Gall[:, i, :], (e - ez)[None, :])
             if np.abs(g).max(initial=0) > top:
                 e -= 1
                 continue
-            kq = _quantize(Kall[:, i], np.int64(e))
+            kq = _quantize(-Kall[:, i], np.int64(e)) + 2 ** (e - int(eu[i]) - 1)
             ok, lo, hi = _row_proof(g, kq, z_lo, z_hi, e - int(eu[i]), int(UMIN[i]), int(UMAX[i]), A)
             if ok:
                 break
             e -= 1
         E[i] = e
-        GQ[:, i, :] = g
-        K0[:, i] = kq
+        GN[:, i, :] = g
+        KH[:, i] = kq
         acc_range[i] = (lo, hi)
 
     u_past = np.zeros((d, m), np.int64)
@@ -339,14 +354,14 @@ def build_fixed_tables(t64: CTables, scalar: str, x_max: np.ndarray | None,
             j, b = (int(v) for v in bad[0])
             raise SpecError("initial.u_past", f"row {j}, input {b} is outside the actuator limits "
                                               f"once scaled to {scalar}")
-    bound = _bound(Gall, Kall, GQ, K0, E, ex, eu, ez, x_max, u_min, u_max, UMIN, UMAX, n, d, m)
+    bound = _bound(Gall, Kall, GN, KH, E, ex, eu, ez, x_max, u_min, u_max, UMIN, UMAX, n, d, m)
     steps = t64.steps
     stat = t64.past_horizon == "stationary"
     return FixedTables(
         scalar=scalar, n=n, m=m, d=d, steps=steps, past_horizon=t64.past_horizon,
         on_error=t64.on_error, ex=ex, eu=eu, E=E, XMAX=XMAX, UMIN=UMIN, UMAX=UMAX,
-        GQ=GQ[:steps], K0=K0[:steps], GQ_inf=GQ[steps] if stat else None,
-        K0_inf=K0[steps] if stat else None, u_past=u_past, bound=bound, acc_range=acc_range,
+        GN=GN[:steps], KH=KH[:steps], GN_inf=GN[steps] if stat else None,
+        KH_inf=KH[steps] if stat else None, u_past=u_past, bound=bound, acc_range=acc_range,
         float_tables=t64, x_max=x_max)
 
 
@@ -354,7 +369,7 @@ def _floats(a) -> str:
     return "[" + ", ".join(f"{float(v):g}" for v in a) + "]"
 
 
-def _bound(Gall, Kall, GQ, K0, E, ex, eu, ez, x_max, u_min, u_max, UMIN, UMAX, n, d, m):
+def _bound(Gall, Kall, GN, KH, E, ex, eu, ez, x_max, u_min, u_max, UMIN, UMAX, n, d, m):
     """The worst-case |u_q - sat_spec(u_exact)| per input (module docstring), in exact rationals
     rounded up once to a float."""
     two = Fraction(2)
@@ -368,11 +383,12 @@ def _bound(Gall, Kall, GQ, K0, E, ex, eu, ez, x_max, u_min, u_max, UMIN, UMAX, n
             s = Fraction(0)
             for c in range(Gall.shape[2]):
                 scale = two ** -(int(E[i]) - int(ez[c]))
-                gq = Fraction(int(GQ[law, i, c])) * scale
+                gq = -Fraction(int(GN[law, i, c])) * scale  # the stored gain of the law G
                 s += abs(Fraction(float(Gall[law, i, c])) - gq) * zmax[c]
                 if c < n:
                     s += abs(gq) * two ** -(int(ex[c]) + 1)
-            s += abs(Fraction(float(Kall[law, i])) - Fraction(int(K0[law, i])) * two ** -int(E[i]))
+            half = 2 ** (int(E[i]) - int(eu[i]) - 1)
+            s += abs(Fraction(float(Kall[law, i])) + Fraction(int(KH[law, i]) - half) * two ** -int(E[i]))
             worst = max(worst, s)
         lsb = two ** -int(eu[i])
         dlim = max(Fraction(int(UMIN[i])) * lsb - Fraction(float(u_min[i])),

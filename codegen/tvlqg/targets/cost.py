@@ -82,14 +82,16 @@ def ticks_per_instruction(target: Target, shift: int) -> float:
 
 def measure_replay_cost(target: Target, adapter: Path, sources: list[Path],
                         include_dirs: list[Path], inputs: np.ndarray, scalar: str,
-                        out_per_step: int, build_dir: Path | str, shift: int = ICOUNT_SHIFT):
+                        out_per_step: int, build_dir: Path | str, shift: int = ICOUNT_SHIFT,
+                        defines: tuple[str, ...] = ()):
     """(calibration, instructions (K,), status (K,)) of each ``replay_step`` of ``adapter``
-    (any replay adapter: state feedback, output feedback) for one path of inputs (K, IN)."""
+    (any replay adapter: state feedback, output feedback, fixed point) for one path of inputs
+    (K, IN); ``defines`` (NAME or NAME=VALUE) for every source."""
     build_dir = Path(build_dir)
     write_replay_sources(build_dir, scalar, inputs, out_per_step)
     build = cross_build(target, [firmware_dir() / "cost_main.c", build_dir / "replay_inputs.c",
                                  adapter, *sources], build_dir,
-                        include_dirs=[build_dir, *include_dirs], name="cost")
+                        include_dirs=[build_dir, *include_dirs], defines=defines, name="cost")
     run = run_firmware(target, build.executable, icount_shift=shift)
     if run.status != 0:
         raise ToolchainError(f"cost firmware on {target.name} exited with {run.status}")

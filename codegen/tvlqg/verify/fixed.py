@@ -205,7 +205,7 @@ class FixedVerifyReport:
     mismatches: int
     status_mismatches: int
     init_failures: int
-    x_saturations: int  # steps whose state was clamped to the range (edge path)
+    x_saturations: int  # steps whose state word was beyond x_max (the edge path)
     u_saturations: int  # inputs clamped to the limits
     max_dev: np.ndarray  # (m,) largest |u - u_exact| over the closed-loop paths' in-range steps
     bound: np.ndarray  # (m,) the proven bound
@@ -225,7 +225,8 @@ class FixedVerifyReport:
             f"{self.steps} steps, {self.compared} inputs compared (statuses {st})",
             f"C vs integer golden model: {self.mismatches} mismatches (0 ULP: integers), "
             f"{self.status_mismatches} status mismatches; saturation events: {self.x_saturations} "
-            f"states clamped to their range, {self.u_saturations} inputs clamped to the limits",
+            f"states beyond x_max (no overflow: the proof covers every word), "
+            f"{self.u_saturations} inputs clamped to the limits",
             f"largest |u - u_exact| on the closed-loop paths vs the proven bound: {dev}",
             "RESULT: PASS (bit-exact, within the bound)" if self.ok else "RESULT: FAIL",
         ]

@@ -1,10 +1,9 @@
 """Golden model of the fixed-point step (templates/controller_fixed.c.j2) in numpy int64.
 
 Integer arithmetic is exact, so the only way the C could differ is an overflow, which the
-interval proof of :mod:`tvlqg.tables.fixed` rules out for every input the step can see (x is
-clamped to [-XMAX, XMAX] first, the ring always holds inputs within [UMIN, UMAX]). The model
-still follows C's order (products summed column by column, then K0, then HALF - acc, the
-arithmetic shift, the saturation), and every intermediate fits int64 (q31: |products| < 2^62,
+interval proof of :mod:`tvlqg.tables.fixed` rules out for every input the step can see (any x
+word; the ring always holds inputs within [UMIN, UMAX]). The model still follows C's order
+(acc = KH, then the products column by column, the arithmetic shift, the saturation), and every intermediate fits int64 (q31: |products| < 2^62,
 sums proved below 2^63). Statuses, fallback, ring and the past-horizon policies as the float
 golden model (:mod:`tvlqg.verify.golden.controller`); ``applied`` and ``track`` saturate the
 input to the limits (the ring never leaves the proof's range).
@@ -40,18 +39,18 @@ def fixed_init(t: FixedTables, paths: int = 1) -> FixedState:
 
 
 def _gains(t: FixedTables, k: np.ndarray):
-    """Per path GQ (B, m, L), K0 (B, m) and the paths past the horizon under 'error'."""
+    """Per path GN (B, m, L), KH (B, m) and the paths past the horizon under 'error'."""
     B = k.shape[0]
     if t.past_horizon == "hold":
         idx = np.minimum(k, t.steps - 1)
-        return t.GQ[idx], t.K0[idx], np.zeros(B, bool)
+        return t.GN[idx], t.KH[idx], np.zeros(B, bool)
     G = np.zeros((B, t.m, t.L), np.int64)
     K = np.zeros((B, t.m), np.int64)
     inside = k < t.steps
     if inside.any():
-        G[inside], K[inside] = t.GQ[k[inside]], t.K0[k[inside]]
+        G[inside], K[inside] = t.GN[k[inside]], t.KH[k[inside]]
     if t.past_horizon == "stationary":
-        G[~inside], K[~inside] = t.GQ_inf, t.K0_inf
+        G[~inside], K[~inside] = t.GN_inf, t.KH_inf
         return G, K, np.zeros(B, bool)
     return G, K, ~inside
 
@@ -77,26 +76,22 @@ def _push(t: FixedTables, st: FixedState, u: np.ndarray) -> None:
 
 
 def z_vector(t: FixedTables, st: FixedState, X: np.ndarray) -> np.ndarray:
-    """z = [x clamped; u_{k-d}; ...; u_{k-1}] (B, L) int64."""
+    """z = [x; u_{k-d}; ...; u_{k-1}] (B, L) int64."""
     B = X.shape[0]
-    xc = np.clip(X.astype(np.int64), -t.XMAX, t.XMAX)
-    parts = [xc] + [st.ring[np.arange(B), (st.head + j) % t.d] for j in range(t.d)]
+    parts = [X.astype(np.int64)] + [st.ring[np.arange(B), (st.head + j) % t.d] for j in range(t.d)]
     return np.concatenate(parts, axis=1)
 
 
 def fixed_step(t: FixedTables, st: FixedState, X: np.ndarray):
     """One step for every path; X (B, n) integers (the C's data words). Returns (status (B,),
-    U (B, m) int64, x saturated (B,) bool) and updates ``st``."""
+    U (B, m) int64, x beyond its range XMAX (B,) bool) and updates ``st``."""
     X = np.asarray(X, np.int64)
-    B = X.shape[0]
     G, K, past = _gains(t, st.k)
     z = z_vector(t, st, X)
-    acc = np.zeros((B, t.m), np.int64)
+    acc = K.copy()
     for c in range(t.L):
         acc = acc + G[:, :, c] * z[:, c:c + 1]
-    acc = acc + K
-    S = t.S.astype(np.int64)
-    r = ((np.int64(1) << (S - 1)) - acc) >> S
+    r = acc >> t.S.astype(np.int64)
     u = np.clip(r, t.UMIN, t.UMAX)
     status = np.where(past, ERR_PAST_HORIZON, OK)
     fixed_step.u_clamped = ((r < t.UMIN) | (r > t.UMAX)) & ~past[:, None]  # (B, m)
