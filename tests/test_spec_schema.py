@@ -81,12 +81,13 @@ def test_every_key_the_reader_accepts_is_in_the_schema():
     props = SCHEMA["properties"]
     tables = {"plant": document.PLANT_KEYS + ("continuous",), "noise": document.NOISE_KEYS,
               "cost": document.COST_KEYS, "initial": document.INITIAL_KEYS,
-              "codegen": tuple(document.CODEGEN_CHOICES), "schedule": sensors_table.SCHEDULE_KEYS,
+              "codegen": document.CODEGEN_KEYS, "schedule": sensors_table.SCHEDULE_KEYS,
               "actuator": actuator.KEYS}
     assert sorted(props) == sorted(document.TOP_KEYS)
     for table, keys in tables.items():
         assert sorted(props[table]["properties"]) == sorted(keys), table
     assert sorted(props["plant"]["properties"]["continuous"]["properties"]) == sorted(CONTINUOUS_KEYS)
+    assert sorted(props["codegen"]["properties"]["fixed"]["properties"]) == sorted(document.FIXED_KEYS)
     sensor = props["sensors"]["items"]
     assert sorted(sensor["properties"]) == sorted(sensors_table.SENSOR_KEYS)
     assert sorted(sensor["required"]) == sorted(sensors_table.SENSOR_REQUIRED)

@@ -33,7 +33,7 @@ from tvlqg.tables.fixed import is_fixed
 from tvlqg.targets.boards import get_target
 from tvlqg.targets.cli_hooks import print_target_sizes
 from tvlqg.targets.controller import size_report
-from tvlqg.verify.fixed import FixedVerifyReport, controller_files, verify_fixed
+from tvlqg.targets.fixed import FixedVerifyReport, controller_files, verify_fixed
 from tvlqg.verify.controller import VerifyReport, check_replay, verify_problem
 from tvlqg.verify.harness import HostRunner
 

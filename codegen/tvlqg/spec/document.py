@@ -53,6 +53,7 @@ COST_KEYS = ("Q", "R", "P_terminal", "allow_indefinite") + SENSING_COST_KEYS
 INITIAL_KEYS = ("x0", "u_past") + SENSING_INITIAL_KEYS  # x0_cov: with [[sensors]] only
 CODEGEN_CHOICES = {"scalar": ("double", "float"), "past_horizon": ("error", "hold", "stationary")}
 CODEGEN_DEFAULTS = {key: options[0] for key, options in CODEGEN_CHOICES.items()}
+CODEGEN_KEYS = (*CODEGEN_CHOICES, "fixed")  # fixed: the ranges of a q15/q31 build (a table)
 
 # make_problem keyword -> (table, key) in the file layout
 FLAT_FIELDS = {
@@ -352,7 +353,7 @@ def codegen_options(value: Any) -> dict:
     if value is None:
         return options
     tbl = sf.table(value, "codegen")
-    sf.check_keys(tbl, "codegen", (*CODEGEN_CHOICES, "fixed"))
+    sf.check_keys(tbl, "codegen", CODEGEN_KEYS)
     for key, choices in CODEGEN_CHOICES.items():
         if key in tbl:
             options[key] = sf.choice(tbl[key], f"codegen.{key}", choices)

@@ -25,7 +25,7 @@ from tvlqg.spec.document import load_spec_document
 from tvlqg.targets.boards import get_target
 from tvlqg.targets.controller import ControllerFiles, size_report
 from tvlqg.targets.cost import measure_replay_cost, measure_step_cost
-from tvlqg.verify.fixed import (closed_loop_states, controller_files, fixed_cost,
+from tvlqg.targets.fixed import (closed_loop_states, controller_files, fixed_cost,
                                 write_cost_adapter)
 from tvlqg.verify.golden.fixed import quantize_state
 
