@@ -1,12 +1,14 @@
 """The numbers of docs/firmware.md "Fixed point", measured here:
 
-    python -m tvlqg.tools.fixed_numbers [SPEC ...] [--target cortex-m0] [--runs 4000] [--seed 0]
+    python -m tvlqg.tools.fixed_numbers [SPEC ...] [--target cortex-m0] [--runs 20000] [--seed 0]
 
 For each spec (default: examples/paper_example1_fixed.toml and examples/fopdt_fixed.toml), the
 float build (soft float on the M0) and the q15 and q31 builds: instructions per step under QEMU
 -icount (min / median / max over the OK steps of one closed-loop path), flash and RAM
 (arm-none-eabi-size), the proven bound on |u - u_exact| and the Monte Carlo cost of the integer
-closed loop against the float design's exact J*. Progress to stderr, Markdown to stdout.
+closed loop (plant in float64, controller the integer golden model) against the float design's
+exact J*, with the float law clamped to the same limits on the same noise (and the paired
+difference, which the noise common to both cancels from). Progress to stderr, Markdown to stdout.
 """
 
 from __future__ import annotations
@@ -84,10 +86,13 @@ def measure(spec: Path, target_name: str, runs: int, seed: int) -> list[str]:
             se = 100.0 * mc.fixed_se / mc.J_opt
             pinc = 100.0 * mc.paired_mean / mc.J_opt
             pse = 100.0 * mc.paired_se / mc.J_opt
+            finc = 100.0 * (mc.float_mean / mc.J_opt - 1.0)
+            fse = 100.0 * mc.float_se / mc.J_opt
             rows.append((p.name, s, _stats(ok), f"{base / np.median(ok):.1f}x", sz.flash,
                          sz.linked_flash, sz.instance,
                          ", ".join(f"{b:.3g}" for b in t.bound),
-                         f"{inc:+.2f} % +- {se:.2f} % (vs float clamped: {pinc:+.4f} % +- {pse:.4f} %)"))
+                         f"{inc:+.2f} % +- {se:.2f} % (float, clamped: {finc:+.2f} % +- "
+                         f"{fse:.2f} %); paired with float: {pinc:+.1e} % +- {pse:.1e} %"))
     return [("| " + " | ".join(str(c) for c in r) + " |") for r in rows]
 
 
@@ -95,12 +100,12 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m tvlqg.tools.fixed_numbers", description=__doc__)
     ap.add_argument("specs", nargs="*", type=Path, default=list(DEFAULT))
     ap.add_argument("--target", default="cortex-m0")
-    ap.add_argument("--runs", type=int, default=4000)
+    ap.add_argument("--runs", type=int, default=20000)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
     print("| spec | build | instructions per step (min / median / max) | fewer than float | "
           "flash (objects) | flash linked | RAM (instance) | proven bound on abs(u - u_exact) | "
-          "cost increase over J* (Monte Carlo, s.e.) |")
+          "E[J] over the float design's exact J* (Monte Carlo +- s.e.) |")
     print("|---|---|---|---|---|---|---|---|---|")
     for spec in args.specs:
         for line in measure(spec, args.target, args.runs, args.seed):
