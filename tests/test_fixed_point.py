@@ -255,3 +255,17 @@ def test_other_spec_kinds_refuse_fixed_point(tmp_path):
                          str(tmp_path / "c"), "--scalar", "q31")
     assert status != 0 and "--scalar: q31 is for state-feedback specs" in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_the_python_api_generates_and_verifies_fixed_point():
+    import tvlqg
+    design = tvlqg.synthesize(tvlqg.load_problem(EXAMPLES / "fopdt_process.toml"))
+    ranges = {"x_max": 10.0, "u_min": -5.0, "u_max": 5.0}
+    gen = design.generate(scalar="q15", ranges=ranges)
+    assert any(name.endswith(".c") for name in gen.files) and gen.tables.bound[0] < 1e-3
+    rep = design.verify(scalar="q31", ranges=ranges, paths=2)
+    assert rep.ok, rep.lines()
+    with pytest.raises(SpecError, match="^codegen.fixed.x_max: missing"):
+        design.generate(scalar="q15")
+    with pytest.raises(SpecError, match="^actuator.u_min: missing"):
+        design.generate(scalar="q15", ranges={"x_max": 1.0})

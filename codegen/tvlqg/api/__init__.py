@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from tvlqg.c.controller import GeneratedController, render_controller
+from tvlqg.c.fixed import render_fixed_controller
 from tvlqg.cases.state_feedback import WINDOW, held, window_problem
 from tvlqg.common.errors import SpecError
 from tvlqg.common.outputs import FIGURE_SUFFIXES, check_folder, check_outputs, write_tree_atomic
@@ -43,7 +44,10 @@ from tvlqg.spec import fields as sf
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensing import SensingProblem
 from tvlqg.spec.statespace import from_statespace
+from tvlqg.spec.actuator import Actuator
 from tvlqg.tables.controller import DEFAULT_STEP, STEPS
+from tvlqg.tables.fixed import is_fixed
+from tvlqg.targets.fixed import verify_fixed
 from tvlqg.verify.controller import VerifyReport, verify_problem
 from tvlqg.verify.harness import HostRunner
 
@@ -192,9 +196,24 @@ class Design:
             return synthesize_gains(self.problem, with_stationary=True)
         return self.gains
 
+    def _fixed(self, scalar: str, past: str, prefix: str | None, ranges: dict | None):
+        """The fixed-point controller: ``ranges`` = {"x_max": ..., "u_min": ..., "u_max": ...}
+        (a number for every entry or a list; the Design carries no [actuator] table)."""
+        r = ranges or {}
+        m = self.problem.m
+        lim = {k: np.broadcast_to(np.asarray(r.get(k, np.nan if k != "x_max" else 0.0),
+                                             np.float64), (m,)).copy()
+               for k in ("u_min", "u_max")}
+        act = Actuator(u_min=np.where(np.isnan(lim["u_min"]), -np.inf, lim["u_min"]),
+                       u_max=np.where(np.isnan(lim["u_max"]), np.inf, lim["u_max"]))
+        return render_fixed_controller(self.problem, self._gains_for(past), scalar=scalar,
+                                       past_horizon=past, x_max=r.get("x_max"), prefix=prefix,
+                                       actuator=act)
+
     def generate(self, out_dir: str | Path | None = None, *, scalar: str = "double",
                  past_horizon: str | None = None, prefix: str | None = None,
-                 step: str = DEFAULT_STEP, force: bool = False) -> GeneratedController:
+                 step: str = DEFAULT_STEP, force: bool = False,
+                 ranges: dict | None = None) -> GeneratedController:
         """The C99 controller (header, const tables, runtime, CMake and make fragments).
 
         Parameters
@@ -202,7 +221,8 @@ class Design:
         out_dir : path, optional
             Write the files there (atomically; a non-empty folder needs ``force``); None keeps
             them in memory (``.files``).
-        scalar : {"double", "float"}
+        scalar : {"double", "float", "q15", "q31"}
+            q15, q31: fixed point (docs/firmware.md), which needs ``ranges``.
         past_horizon : {"error", "hold", "stationary"}, optional
             What the C step does past the horizon (default: the spec default, "error").
         prefix : str, optional
@@ -212,6 +232,10 @@ class Design:
             generic step (for builds with many controllers).
         force : bool
             Replace a non-empty ``out_dir``.
+        ranges : dict, optional
+            Fixed point only: ``{"x_max": ..., "u_min": ..., "u_max": ...}``, the state range
+            and the input limits (a number for every entry, or a list), as ``[codegen.fixed]``
+            and ``[actuator]`` give them in a spec.
 
         Returns
         -------
@@ -226,8 +250,11 @@ class Design:
         past = past_horizon or CODEGEN_DEFAULTS["past_horizon"]
         sf.choice(step, "step", STEPS)
         out = None if out_dir is None else check_folder(out_dir, "out_dir", force)
-        gen = render_controller(self.problem, self._gains_for(past), scalar=scalar,
-                                past_horizon=past, prefix=prefix, step=step)
+        if is_fixed(scalar):
+            gen = self._fixed(scalar, past, prefix, ranges)
+        else:
+            gen = render_controller(self.problem, self._gains_for(past), scalar=scalar,
+                                    past_horizon=past, prefix=prefix, step=step)
         if out is not None:
             write_tree_atomic(gen.files, out, force=force, option="out_dir",
                               spec_hash=gen.source.spec_hash)
@@ -235,15 +262,19 @@ class Design:
 
     def verify(self, *, scalar: str = "double", past_horizon: str | None = None,
                cc: str = "gcc", paths: int = 4, steps: int | None = None,
-               seed: int = 0, step: str = DEFAULT_STEP) -> VerifyReport:
+               seed: int = 0, step: str = DEFAULT_STEP,
+               ranges: dict | None = None) -> VerifyReport:
         """Compile the generated C with the strict flags and replay it against the golden
         model: every u_k and status compared bit for bit.
 
         Parameters
         ----------
-        scalar : {"double", "float"}
+        scalar : {"double", "float", "q15", "q31"}
         past_horizon : {"error", "hold", "stationary"}, optional
             As in :meth:`generate`.
+        ranges : dict, optional
+            Fixed point: as in :meth:`generate` (the report is then the fixed-point one:
+            ``.ok``, ``.max_dev``, ``.bound``, ``.lines()``).
         cc : str
             Host C compiler (gcc or clang).
         paths : int
@@ -271,6 +302,9 @@ class Design:
         sf.choice(step, "step", STEPS)
         sf.string(cc, "cc")
         _counts(paths=(paths, 1), seed=(seed, 0), steps=(1 if steps is None else steps, 1))
+        if is_fixed(scalar):
+            return verify_fixed(self._fixed(scalar, past, None, ranges), self.problem,
+                                runner=cc, steps=steps, paths=paths, seed=seed)
         return verify_problem(self.problem, self._gains_for(past), scalar=scalar,
                               past_horizon=past, runner=HostRunner(cc), steps=steps,
                               paths=paths, seed=seed, step=step)
