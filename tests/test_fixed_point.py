@@ -269,3 +269,19 @@ def test_the_python_api_generates_and_verifies_fixed_point():
         design.generate(scalar="q15")
     with pytest.raises(SpecError, match="^actuator.u_min: missing"):
         design.generate(scalar="q15", ranges={"x_max": 1.0})
+
+
+@pytest.mark.parametrize("n, m, d, on_error", [(2, 1, 0, "hold"), (2, 2, 0, "zero"),
+                                               (20, 8, 2, "hold")])
+def test_c_is_bit_exact_without_delay_and_with_the_looped_step(n, m, d, on_error, tmp_path):
+    """D = 0 (no ring; the hold fallback keeps the last input) and a row block too large to
+    unroll (m L > 256 multiply-adds: the step loops over the columns)."""
+    p = random_problem(np.random.default_rng(9), n=n, m=m, d=d, N=3, name="rnd_loop")
+    gains = synthesize(p)
+    act = Actuator(u_min=np.full(m, -5.0), u_max=np.full(m, 5.0), on_error=on_error)
+    for scalar in SCALARS:
+        gen = render_fixed_controller(p, gains, scalar=scalar, past_horizon="error",
+                                      x_max=[1.0] * n, actuator=act)
+        assert ("for (c = 0U;" in gen.files["rnd_loop.c"].decode()) == (m * (n + d * m) > 256)
+        rep = verify_fixed(gen, p, runner="gcc", paths=2, workdir=tmp_path / scalar)
+        assert rep.ok and rep.compared > 0, rep.lines()

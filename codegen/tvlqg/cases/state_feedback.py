@@ -151,6 +151,9 @@ def options_and_gains(doc: SpecDocument, opts: Options) -> tuple[dict, object]:
 def fixed_controller(doc: SpecDocument, options: dict, gains, opts: Options):
     """The fixed-point (q15, q31) controller of a spec: its ranges are ``[codegen.fixed]
     x_max`` and the ``[actuator]`` limits (refused naming the field when missing)."""
+    if opts.step == "generic":
+        raise SpecError("--step", f"{options['scalar']} has the specialised step only "
+                                  "(the generic runtime is float and double)")
     fixed = options.get("fixed")
     return render_fixed_controller(
         doc.problem, gains, scalar=options["scalar"], past_horizon=options["past_horizon"],

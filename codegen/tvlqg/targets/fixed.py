@@ -233,16 +233,17 @@ class FixedVerifyReport:
 
 
 def deviations(t: FixedTables, xs: np.ndarray, Xs: np.ndarray) -> np.ndarray:
-    """max over paths and the steps with |x| <= x_max of |u_q - u_exact| per input, replaying
-    the golden model on the real states xs (P, K, n) and their words Xs."""
+    """max over paths and the OK steps with |x| <= x_max of |u_q - u_exact| per input,
+    replaying the golden model on the real states xs (P, K, n) and their words Xs."""
     P, K, _ = xs.shape
     st = fixed_init(t, P)
     worst = np.zeros(t.m)
     for k in range(K):
         ue = exact_law(t, st, xs[:, k])
-        _, U, _ = fixed_step(t, st, Xs[:, k])
+        status, U, _ = fixed_step(t, st, Xs[:, k])
         uq = np.ldexp(U.astype(np.float64), -t.eu[None, :])
-        inside = (np.abs(xs[:, k]) <= t.x_max[None, :]).all(axis=1)  # where the bound applies
+        # where the bound applies: x within range, and the law ran (not a past-horizon fallback)
+        inside = (np.abs(xs[:, k]) <= t.x_max[None, :]).all(axis=1) & (status == 0)
         if inside.any():
             worst = np.maximum(worst, np.abs(uq - ue)[inside].max(axis=0))
     return worst
