@@ -73,7 +73,8 @@ def test_the_bound_holds_on_random_inputs_within_range(spec, scalar):
     x = rng.uniform(-1.0, 1.0, size=(B, t.n)) * t.x_max[None, :]
     x[:200] = np.sign(x[:200]) * t.x_max[None, :]  # the range's edges
     ue = exact_law(t, FixedState(st.k.copy(), st.head.copy(), st.ring.copy()), x)
-    _, U, beyond = fixed_step(t, st, quantize_state(t, x))
+    _, U, ev = fixed_step(t, st, quantize_state(t, x))
+    beyond = ev.x_beyond
     dev = np.abs(np.ldexp(U.astype(np.float64), -t.eu[None, :]) - ue).max(axis=0)
     assert not beyond.any()
     assert (dev <= t.bound).all(), (dev, t.bound)
@@ -91,9 +92,9 @@ def test_a_planted_over_range_input_saturates(scalar):
     x = np.array([[10.0], [-10.0], [1e6], [-1e6]]) * t.x_max[None, :]
     X = quantize_state(t, x)
     assert (X[2:, 0] == [top, -top - 1]).all()  # beyond the word: saturated
-    _, U, beyond = fixed_step(t, st, X)
-    assert beyond.all()
-    assert fixed_step.u_clamped.all()
+    _, U, ev = fixed_step(t, st, X)
+    assert ev.x_beyond.all()
+    assert ev.u_clamped.all()
     assert set(U[:, 0].tolist()) <= {int(t.UMIN[0]), int(t.UMAX[0])}
 
 

@@ -26,7 +26,7 @@ from tvlqg.evaluate.plant_states import monte_carlo_states
 from tvlqg.evaluate.simulate import clamped_law, simulate
 from tvlqg.spec.problem import Problem
 from tvlqg.tables.fixed import FixedTables
-from tvlqg.targets.boards import Target, get_target
+from tvlqg.targets.boards import get_target
 from tvlqg.targets.controller import ControllerFiles
 from tvlqg.targets.replay import run_replay_host, run_replay_target
 from tvlqg.verify.golden.controller import STEP, STEP_APPLIED, TRACK

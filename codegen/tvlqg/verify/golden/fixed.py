@@ -20,6 +20,16 @@ from tvlqg.verify.golden.controller import (ERR_PAST_HORIZON, OK, STEP_APPLIED, 
                                             UINT32_MAX)
 
 
+@dataclass(frozen=True)
+class StepEvents:
+    """The saturation events of one step, per path: x_beyond (B,) a state word beyond its range
+    XMAX (no overflow: the proof covers every word; the bound does not apply), u_clamped (B, m)
+    an output the law put beyond the limits (saturated)."""
+
+    x_beyond: np.ndarray
+    u_clamped: np.ndarray
+
+
 @dataclass
 class FixedState:
     """Per path: k (B,), head (B,) ring row of u_{k-d}, ring (B, rows, m) int64."""
@@ -84,7 +94,7 @@ def z_vector(t: FixedTables, st: FixedState, X: np.ndarray) -> np.ndarray:
 
 def fixed_step(t: FixedTables, st: FixedState, X: np.ndarray):
     """One step for every path; X (B, n) integers (the C's data words). Returns (status (B,),
-    U (B, m) int64, x beyond its range XMAX (B,) bool) and updates ``st``."""
+    U (B, m) int64, :class:`StepEvents`) and updates ``st``."""
     X = np.asarray(X, np.int64)
     G, K, past = _gains(t, st.k)
     z = z_vector(t, st, X)
@@ -94,10 +104,10 @@ def fixed_step(t: FixedTables, st: FixedState, X: np.ndarray):
     r = acc >> t.S.astype(np.int64)
     u = np.clip(r, t.UMIN, t.UMAX)
     status = np.where(past, ERR_PAST_HORIZON, OK)
-    fixed_step.u_clamped = ((r < t.UMIN) | (r > t.UMAX)) & ~past[:, None]  # (B, m)
+    clamped = ((r < t.UMIN) | (r > t.UMAX)) & ~past[:, None]
     u = np.where(past[:, None], fixed_fallback(t, st), u)
     _push(t, st, u)
-    return status, u, (np.abs(X) > t.XMAX).any(axis=1)
+    return status, u, StepEvents(x_beyond=(np.abs(X) > t.XMAX).any(axis=1), u_clamped=clamped)
 
 
 def fixed_applied(t: FixedTables, st: FixedState, U: np.ndarray) -> np.ndarray:
@@ -131,8 +141,8 @@ def fixed_run(t: FixedTables, Xs: np.ndarray, events: np.ndarray | None = None,
             if what == TRACK:
                 s, u = fixed_track(t, sub, Us[on, k]), np.asarray(Us[on, k], np.int64)
             else:
-                s, u, x_sat[on, k] = fixed_step(t, sub, Xs[on, k])
-                u_sat[on, k] = fixed_step.u_clamped
+                s, u, ev = fixed_step(t, sub, Xs[on, k])
+                x_sat[on, k], u_sat[on, k] = ev.x_beyond, ev.u_clamped
                 if what == STEP_APPLIED:
                     s = np.where(s == OK, fixed_applied(t, sub, Us[on, k]), s)
             st.k[on], st.head[on], st.ring[on] = sub.k, sub.head, sub.ring
@@ -181,8 +191,8 @@ def fixed_law(t: FixedTables):
     def law(k, x, hist):
         if k == 0 or "st" not in state:
             state["st"] = fixed_init(t, x.shape[0])
-        _, U, sat = fixed_step(t, state["st"], quantize_state(t, x))
-        law.x_saturated += int(np.count_nonzero(sat))
+        _, U, ev = fixed_step(t, state["st"], quantize_state(t, x))
+        law.x_saturated += int(np.count_nonzero(ev.x_beyond))
         return np.ldexp(U.astype(np.float64), -t.eu[None, :])
 
     law.x_saturated = 0
