@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -15,13 +16,14 @@ import pytest
 from cli_runner import run_cli
 from problem_factory import random_problem
 from tvlqg.c.fixed import render_fixed_controller
+from tvlqg.common import names as cnames
 from tvlqg.common.errors import SpecError
 from tvlqg.design.state_feedback import synthesize
 from tvlqg.spec.actuator import Actuator
 from tvlqg.spec.document import load_spec_document
 from tvlqg.tables.controller import build_tables
 from tvlqg.tables.fixed import (build_fixed_tables, row_intervals, saturation_intervals)
-from tvlqg.targets.fixed import verify_fixed
+from tvlqg.targets.fixed import verify_fixed, write_adapter, write_cost_adapter
 from tvlqg.verify.golden.fixed import (FixedState, exact_law, fixed_init, fixed_step,
                                        quantize_state)
 
@@ -286,3 +288,24 @@ def test_c_is_bit_exact_without_delay_and_with_the_looped_step(n, m, d, on_error
         assert ("for (c = 0U;" in gen.files["rnd_loop.c"].decode()) == (m * (n + d * m) > 256)
         rep = verify_fixed(gen, p, runner="gcc", paths=2, workdir=tmp_path / scalar)
         assert rep.ok and rep.compared > 0, rep.lines()
+
+
+TOKEN = re.compile(r"(?<![@\w])[A-Za-z_]\w*(?![@\w])")
+
+
+@pytest.mark.parametrize("scalar", SCALARS)
+def test_every_generated_name_follows_the_one_rule(scalar, tmp_path):
+    """Every name of a fixed-point folder and its adapters that starts with the prefix is in
+    tvlqg.common.names' lists (so the prefix rule keeps it from clashing)."""
+    p = random_problem(np.random.default_rng(9), n=2, m=2, d=1, N=3, name="zqx")
+    act = Actuator(u_min=np.full(2, -9.0), u_max=np.full(2, 9.0), on_error="hold")
+    gen = render_fixed_controller(p, synthesize(p, with_stationary=True), scalar=scalar,
+                                  past_horizon="stationary", x_max=[1.0, 1.0], actuator=act)
+    texts = [v.decode() for k, v in gen.files.items() if not k.startswith("runtime/")]
+    texts += [write_adapter(gen, tmp_path / "a").read_text(),
+              write_cost_adapter(gen, np.zeros((2, 2), np.int64), tmp_path / "b").read_text()]
+    found = {tok for text in texts for tok in TOKEN.findall(text) if tok.lower().startswith("zqx")}
+    found |= {Path(k).name.rsplit(".", 1)[0] for k in gen.files if k.startswith("zqx")}
+    known = set(cnames.generated_names("zqx")) | {"zqx", "ZQX", "zqx_data"}
+    known |= {n.rsplit(".", 1)[0] for n in known}
+    assert found - known == set(), "add these suffixes to tvlqg.common.names"

@@ -131,7 +131,7 @@ static {p}_ctrl replay_ctrl;
 static const {p}_scalar cost_x[{len(X)}][{P}_N] = {{
     {rows}
 }};
-{p}_scalar cost_u[{P}_M];
+static {p}_scalar cost_u[{P}_M];
 
 int replay_init(void)
 {{
