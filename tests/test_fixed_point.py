@@ -23,7 +23,7 @@ from tvlqg.spec.actuator import Actuator
 from tvlqg.spec.document import load_spec_document
 from tvlqg.tables.controller import build_tables
 from tvlqg.tables.fixed import (build_fixed_tables, row_intervals, saturation_intervals)
-from tvlqg.targets.fixed import verify_fixed, write_adapter, write_cost_adapter
+from tvlqg.targets.fixed import fixed_cost, verify_fixed, write_adapter, write_cost_adapter
 from tvlqg.verify.golden.fixed import (FixedState, exact_law, fixed_init, fixed_step,
                                        quantize_state)
 
@@ -309,3 +309,17 @@ def test_every_generated_name_follows_the_one_rule(scalar, tmp_path):
     known = set(cnames.generated_names("zqx")) | {"zqx", "ZQX", "zqx_data"}
     known |= {n.rsplit(".", 1)[0] for n in known}
     assert found - known == set(), "add these suffixes to tvlqg.common.names"
+
+
+def test_the_cost_identity_and_its_worst_case():
+    """E[J] - J* = E[sum_k e_k' Omega_k e_k]: on the FOPDT example (limits never active) the
+    integer loop's excess is positive and below the worst case sum_k b'|Omega_k| b; the float
+    law clamped has none; q31's excess is far below q15's."""
+    costs = {}
+    for scalar in SCALARS:
+        p, gains, gen = _example("fopdt_fixed.toml", scalar)
+        c = fixed_cost(p, gains, gen.tables, runs=300, seed=1)
+        assert c.x_saturated == 0 and c.clamp_excess_mean == 0.0
+        assert 0.0 < c.excess_mean <= c.excess_bound
+        costs[scalar] = c.excess_mean
+    assert costs["q31"] < 1e-6 * costs["q15"]

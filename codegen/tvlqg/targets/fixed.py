@@ -22,6 +22,7 @@ from tvlqg.common.outputs import work_folder, write_tree_atomic
 from tvlqg.common.reprs import compact_repr
 from tvlqg.common.status_names import status_counts
 from tvlqg.design.gains import Gains
+from tvlqg.design.riccati import coupled_riccati
 from tvlqg.evaluate.plant_states import monte_carlo_states
 from tvlqg.evaluate.simulate import clamped_law, simulate
 from tvlqg.spec.problem import Problem
@@ -301,6 +302,11 @@ class FixedCost:
     paired_mean: float  # mean of (fixed - float) per run
     paired_se: float
     x_saturated: int
+    excess_mean: float  # E[sum_k e_k' Omega_k e_k] along the integer loop: E[J] - J* exactly
+    excess_se: float
+    excess_bound: float  # sum_k b' |Omega_k| b: the worst case while |e_k| <= b (in range, unclamped)
+    clamp_excess_mean: float  # the same identity for the float law clamped: the limits' share
+    clamp_excess_se: float
 
     def lines(self) -> list[str]:
         inc = 100.0 * (self.fixed_mean / self.J_opt - 1.0)
@@ -311,21 +317,47 @@ class FixedCost:
                 f"E[J] = {self.fixed_mean:.6g} +- {self.fixed_se:.3g} (s.e.) against the float "
                 f"design's exact J* = {self.J_opt:.6g}: {inc:+.3f} % +- {se:.3f} %",
                 f"paired with the float law (clamped) on the same noise: {self.float_mean:.6g}; "
-                f"the quantization adds {pinc:+.5f} % +- {pse:.5f} % of J*; "
-                f"{self.x_saturated} state readings beyond x_max"]
+                f"the quantization adds {pinc:+.2e} % +- {pse:.2e} % of J*; "
+                f"{self.x_saturated} state readings beyond x_max",
+                f"E[J] - J* = E[sum_k e_k' Omega_k e_k] (e_k = u_k - u*(z_k)) along the integer "
+                f"loop: {self.excess_mean:.3e} +- {self.excess_se:.1e} "
+                f"({100.0 * self.excess_mean / self.J_opt:.2e} % of J*); worst case while the "
+                f"states stay in range and no limit is active: {self.excess_bound:.3e} "
+                f"({100.0 * self.excess_bound / self.J_opt:.2e} % of J*); the float law clamped to "
+                f"the same limits: {self.clamp_excess_mean:.3e} +- {self.clamp_excess_se:.1e}"]
+
+
+def design_omega(problem: Problem) -> np.ndarray:
+    """Omega_k (steps, m, m) of the design: the Hessian in u_k of the expected stage cost plus
+    cost-to-go (the matrix the gains invert)."""
+    return coupled_riccati(problem).Omega
 
 
 def fixed_cost(problem: Problem, gains: Gains, t: FixedTables, runs: int = 4000,
                seed: int = 0) -> FixedCost:
-    law = fixed_law(t)
+    omega = design_omega(problem)
+    law = fixed_law(t, omega)
     rf = simulate(problem, law, runs, seed)
     t64 = t.float_tables
     lo, hi = t64.limits()
-    rg = simulate(problem, clamped_law(gains, lo, hi), runs, seed)
+    last = gains.steps - 1
+    clamp_excess = np.zeros(runs)
+
+    def float_law(k, x, hist):  # the float law clamped, and the excess of its clamping
+        ustar = gains.control(min(k, last), x, hist)
+        e = np.clip(ustar, lo, hi) - ustar
+        clamp_excess[:] += np.einsum("bi,ij,bj->b", e, omega[min(k, len(omega) - 1)], e)
+        return ustar + e
+
+    rg = simulate(problem, float_law, runs, seed)
     diff = rf.costs - rg.costs
     se = lambda a: float(np.std(a, ddof=1) / np.sqrt(len(a)))  # noqa: E731
+    b = t.bound
+    worst = float(sum(b @ np.abs(omega[k]) @ b for k in range(len(omega))))
     return FixedCost(runs=runs, seed=seed, J_opt=float(gains.J_opt),
                      fixed_mean=float(rf.costs.mean()), fixed_se=se(rf.costs),
                      float_mean=float(rg.costs.mean()), float_se=se(rg.costs),
                      paired_mean=float(diff.mean()), paired_se=se(diff),
-                     x_saturated=law.x_saturated)
+                     x_saturated=law.x_saturated, excess_mean=float(law.excess.mean()),
+                     excess_se=se(law.excess), excess_bound=worst,
+                     clamp_excess_mean=float(clamp_excess.mean()), clamp_excess_se=se(clamp_excess))

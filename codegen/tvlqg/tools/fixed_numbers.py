@@ -8,7 +8,11 @@ float build (soft float on the M0) and the q15 and q31 builds: instructions per 
 (arm-none-eabi-size), the proven bound on |u - u_exact| and the Monte Carlo cost of the integer
 closed loop (plant in float64, controller the integer golden model) against the float design's
 exact J*, with the float law clamped to the same limits on the same noise (and the paired
-difference, which the noise common to both cancels from). Progress to stderr, Markdown to stdout.
+difference, which the noise common to both cancels from), and the quantization's share of
+E[J] - J* from the identity E[J] - J* = E[sum_k e_k' Omega_k e_k] (e_k the input's deviation from
+the unconstrained optimum at the realised state; the float law's clamping share subtracted),
+with its worst case sum_k b' |Omega_k| b while the states stay in range and no limit is active.
+Progress to stderr, Markdown to stdout.
 """
 
 from __future__ import annotations
@@ -61,7 +65,7 @@ def measure(spec: Path, target_name: str, runs: int, seed: int) -> list[str]:
         base = np.median(cost.ok_instructions)
         sz = size_report(ctrl, target, tmp / "float" / "size")
         rows.append((p.name, "float", _stats(cost.ok_instructions), "1.0x", sz.flash,
-                     sz.linked_flash, sz.instance, "-", "-"))
+                     sz.linked_flash, sz.instance, "-", "-", "-"))
         for s, g in fixed.items():
             print(f"{p.name}: {s} on {target.name}", file=sys.stderr)
             t = g.tables
@@ -88,11 +92,14 @@ def measure(spec: Path, target_name: str, runs: int, seed: int) -> list[str]:
             pse = 100.0 * mc.paired_se / mc.J_opt
             finc = 100.0 * (mc.float_mean / mc.J_opt - 1.0)
             fse = 100.0 * mc.float_se / mc.J_opt
+            quant = 100.0 * (mc.excess_mean - mc.clamp_excess_mean) / mc.J_opt
+            worst = 100.0 * mc.excess_bound / mc.J_opt
             rows.append((p.name, s, _stats(ok), f"{base / np.median(ok):.1f}x", sz.flash,
                          sz.linked_flash, sz.instance,
                          ", ".join(f"{b:.3g}" for b in t.bound),
                          f"{inc:+.2f} % +- {se:.2f} % (float, clamped: {finc:+.2f} % +- "
-                         f"{fse:.2f} %); paired with float: {pinc:+.1e} % +- {pse:.1e} %"))
+                         f"{fse:.2f} %); paired with float: {pinc:+.1e} % +- {pse:.1e} %",
+                         f"{quant:.1e} % (worst case {worst:.1e} %)"))
     return [("| " + " | ".join(str(c) for c in r) + " |") for r in rows]
 
 
@@ -105,8 +112,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     print("| spec | build | instructions per step (min / median / max) | fewer than float | "
           "flash (objects) | flash linked | RAM (instance) | proven bound on abs(u - u_exact) | "
-          "E[J] over the float design's exact J* (Monte Carlo +- s.e.) |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "E[J] over the float design's exact J* (Monte Carlo +- s.e.) | "
+          "quantization's share of E[J] - J* (identity) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for spec in args.specs:
         for line in measure(spec, args.target, args.runs, args.seed):
             print(line, flush=True)

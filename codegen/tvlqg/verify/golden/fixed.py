@@ -150,9 +150,10 @@ def fixed_run(t: FixedTables, Xs: np.ndarray, events: np.ndarray | None = None,
     return (status, U, x_sat, u_sat) if saturation else (status, U)
 
 
-def exact_law(t: FixedTables, st: FixedState, x: np.ndarray) -> np.ndarray:
+def exact_law(t: FixedTables, st: FixedState, x: np.ndarray, clamped: bool = True) -> np.ndarray:
     """u_exact (B, m): the float64 design's law on the real state x (B, n) and the ring as
-    recorded (U 2^-eu), clamped to the spec's limits (the float build's u)."""
+    recorded (U 2^-eu), clamped to the spec's limits (the float build's u; ``clamped=False``:
+    the unconstrained optimum u*(z_k) at that state)."""
     t64 = t.float_tables
     B = x.shape[0]
     ring = [np.ldexp(st.ring[np.arange(B), (st.head + j) % t.d].astype(np.float64), -t.eu[None, :])
@@ -173,6 +174,8 @@ def exact_law(t: FixedTables, st: FixedState, x: np.ndarray) -> np.ndarray:
     u = -(np.einsum("bij,bj->bi", Kx, x) + ko)
     for j in range(t.d):
         u = u - np.einsum("bij,bj->bi", Ku[:, j], ring[j])
+    if not clamped:
+        return u
     lo, hi = t64.limits()
     return np.clip(u, lo, hi)
 
@@ -183,17 +186,30 @@ def quantize_state(t: FixedTables, x: np.ndarray) -> np.ndarray:
     return np.clip(np.rint(np.ldexp(x, t.ex[None, :])), -top - 1, top).astype(np.int64)
 
 
-def fixed_law(t: FixedTables):
+def fixed_law(t: FixedTables, omega: np.ndarray | None = None):
     """The integer controller as a law of :func:`tvlqg.evaluate.simulate.simulate` (the plant in
-    float64): x quantized, the integer step, u = U 2^-eu. Counts x saturations."""
+    float64): x quantized, the integer step, u = U 2^-eu. Counts x saturations; with ``omega``
+    (steps, m, m), the design's Omega_k, accumulates per run ``law.excess`` = sum_k e_k' Omega_k
+    e_k with e_k = u_k - u*(z_k), the deviation from the unconstrained optimum at the realised
+    state: E[J] - J* = E[excess] exactly (completing the square in the Bellman equation)."""
     state = {}
 
     def law(k, x, hist):
         if k == 0 or "st" not in state:
             state["st"] = fixed_init(t, x.shape[0])
-        _, U, ev = fixed_step(t, state["st"], quantize_state(t, x))
+            law.excess = np.zeros(x.shape[0])
+        st = state["st"]
+        if omega is not None:
+            ustar = exact_law(t, FixedState(st.k.copy(), st.head.copy(), st.ring.copy()), x,
+                              clamped=False)
+        _, U, ev = fixed_step(t, st, quantize_state(t, x))
         law.x_saturated += int(np.count_nonzero(ev.x_beyond))
-        return np.ldexp(U.astype(np.float64), -t.eu[None, :])
+        u = np.ldexp(U.astype(np.float64), -t.eu[None, :])
+        if omega is not None:
+            e = u - ustar
+            law.excess += np.einsum("bi,ij,bj->b", e, omega[min(k, len(omega) - 1)], e)
+        return u
 
     law.x_saturated = 0
+    law.excess = None
     return law
