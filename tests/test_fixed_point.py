@@ -242,6 +242,7 @@ def test_generate_prints_the_bound_and_verify_passes(tmp_path):
                             "--scalar", "q15")
     assert status == 0, err
     assert "proven bound |u[0] - u_exact[0]| <=" in text and "no overflow" in text
+    assert "worst-case cost of the quantization" in text
     assert (out / "fopdt_fixed.h").is_file() and (out / "fopdt_fixed.c").is_file()
     status, text, err = run("verify", str(EXAMPLES / "fopdt_fixed.toml"), "--scalar", "q31",
                             "--cc", "clang" if _has("clang") else "gcc")

@@ -54,6 +54,7 @@ class GeneratedFixedController:
     source: FixedSource
     files: dict
     memory: FixedMemoryReport
+    notes: tuple = ()  # more lines for `tvlqg generate` (the cost's worst case)
 
     @property
     def tables(self) -> FixedTables:

@@ -14,7 +14,7 @@ from tvlqg.c.controller import GeneratedController, render_controller
 from tvlqg.c.fixed import GeneratedFixedController, render_fixed_controller
 from tvlqg.cases.base import WINDOW, Options, codegen_options, write_json
 from tvlqg.common import limits
-from tvlqg.common.errors import SpecError
+from tvlqg.common.errors import SpecError, SynthesisError
 from tvlqg.common.npz import npz_bytes
 from tvlqg.common.outputs import write_bytes_atomic, write_text_atomic, write_tree_atomic
 from tvlqg.design.baselines import delay_ignoring
@@ -33,7 +33,7 @@ from tvlqg.tables.fixed import is_fixed
 from tvlqg.targets.boards import get_target
 from tvlqg.targets.cli_hooks import print_target_sizes
 from tvlqg.targets.controller import size_report
-from tvlqg.targets.fixed import FixedVerifyReport, controller_files, verify_fixed
+from tvlqg.targets.fixed import FixedVerifyReport, controller_files, design_omega, verify_fixed
 from tvlqg.verify.controller import VerifyReport, check_replay, verify_problem
 from tvlqg.verify.harness import HostRunner
 
@@ -155,10 +155,22 @@ def fixed_controller(doc: SpecDocument, options: dict, gains, opts: Options):
         raise SpecError("--step", f"{options['scalar']} has the specialised step only "
                                   "(the generic runtime is float and double)")
     fixed = options.get("fixed")
-    return render_fixed_controller(
+    gen = render_fixed_controller(
         doc.problem, gains, scalar=options["scalar"], past_horizon=options["past_horizon"],
         x_max=None if fixed is None else fixed["x_max"], prefix=opts.prefix,
         spec_hash=spec_hash(doc.problem, options, actuator=doc.actuator), actuator=doc.actuator)
+    if gains.J_opt is None:  # an infinite horizon: no J* to compare with
+        return gen
+    try:
+        omega = design_omega(doc.problem)
+    except SynthesisError:  # the coupled recursion does not run where the lifting did
+        return gen
+    b = gen.tables.bound
+    worst = float(sum(b @ np.abs(om) @ b for om in omega))
+    return replace(gen, notes=(
+        f"worst-case cost of the quantization while the states stay within x_max and no limit "
+        f"is active: E[J] - J* <= {worst:.3e} ({100.0 * worst / gains.J_opt:.2e} % of J* = "
+        f"{gains.J_opt:.6g}; E[J] - J* = sum_k E[e_k' Omega_k e_k], |e_k| <= the bound)",))
 
 
 class StateFeedback:
@@ -264,6 +276,7 @@ class StateFeedback:
                    f"{t.past_horizon})")
             yield from gen.memory.lines(p)
             yield from t.lines()
+            yield from gen.notes
             if getattr(args, "target", None):
                 with work_folder("tvlqg-size-") as tmp:
                     yield from size_report(controller_files(gen, args.output),
