@@ -335,7 +335,11 @@ def build_fixed_tables(t64: CTables, scalar: str, x_max: np.ndarray | None,
             if np.abs(g).max(initial=0) > top:
                 e -= 1
                 continue
-            kq = _quantize(-Kall[:, i], np.int64(e)) + 2 ** (e - int(eu[i]) - 1)
+            kf = np.rint(np.ldexp(-Kall[:, i], np.int64(e)))
+            if np.abs(kf).max(initial=0.0) >= 2.0 ** (A - 2):  # the offset alone would not fit
+                e -= 1
+                continue
+            kq = kf.astype(np.int64) + 2 ** (e - int(eu[i]) - 1)
             ok, lo, hi = _row_proof(g, kq, z_lo, z_hi, e - int(eu[i]), int(UMIN[i]), int(UMAX[i]), A)
             if ok:
                 break
