@@ -11,11 +11,13 @@ import numpy as np
 
 from tvlqg import __version__
 from tvlqg.c.controller import GeneratedController, render_controller
+from tvlqg.c.fixed import GeneratedFixedController, render_fixed_controller
 from tvlqg.cases.base import WINDOW, Options, codegen_options, write_json
 from tvlqg.common import limits
-from tvlqg.common.errors import SpecError
+from tvlqg.common.errors import SpecError, SynthesisError
 from tvlqg.common.npz import npz_bytes
-from tvlqg.common.outputs import write_bytes_atomic, write_text_atomic, write_tree_atomic
+from tvlqg.common.outputs import (work_folder, write_bytes_atomic, write_text_atomic,
+                                  write_tree_atomic)
 from tvlqg.design.baselines import delay_ignoring
 from tvlqg.design.expected_cost import average_cost, expected_cost
 from tvlqg.design.gains import Gains
@@ -27,7 +29,11 @@ from tvlqg.evaluate.plots import plot_trajectories
 from tvlqg.evaluate.simulate import clamped_law, gains_law, simulate
 from tvlqg.spec.case import STATE_FEEDBACK
 from tvlqg.spec.document import SpecDocument, load_spec_document, spec_hash
+from tvlqg.tables.fixed import is_fixed
+from tvlqg.targets.boards import get_target
 from tvlqg.targets.cli_hooks import print_target_sizes
+from tvlqg.targets.controller import size_report
+from tvlqg.targets.fixed import FixedVerifyReport, controller_files, design_omega, verify_fixed
 from tvlqg.verify.controller import VerifyReport, check_replay, verify_problem
 from tvlqg.verify.harness import HostRunner
 
@@ -151,6 +157,31 @@ def options_and_gains(doc: SpecDocument, opts: Options) -> tuple[dict, object]:
     return options, gains
 
 
+def fixed_controller(doc: SpecDocument, options: dict, gains, opts: Options):
+    """The fixed-point (q15, q31) controller of a spec: its ranges are ``[codegen.fixed]
+    x_max`` and the ``[actuator]`` limits (refused naming the field when missing)."""
+    if opts.step == "generic":
+        raise SpecError("--step", f"{options['scalar']} has the specialised step only "
+                                  "(the generic runtime is float and double)")
+    fixed = options.get("fixed")
+    gen = render_fixed_controller(
+        doc.problem, gains, scalar=options["scalar"], past_horizon=options["past_horizon"],
+        x_max=None if fixed is None else fixed["x_max"], prefix=opts.prefix,
+        spec_hash=spec_hash(doc.problem, options, actuator=doc.actuator), actuator=doc.actuator)
+    if gains.J_opt is None:  # an infinite horizon: no J* to compare with
+        return gen
+    try:
+        omega = design_omega(doc.problem)
+    except SynthesisError:  # the coupled recursion does not run where the lifting did
+        return gen
+    b = gen.tables.bound
+    worst = float(sum(b @ np.abs(om) @ b for om in omega))
+    return replace(gen, notes=(
+        f"worst-case cost of the quantization while the states stay within x_max and no limit "
+        f"is active: E[J] - J* <= {worst:.3e} ({100.0 * worst / gains.J_opt:.2e} % of J* = "
+        f"{gains.J_opt:.6g}; E[J] - J* = sum_k E[e_k' Omega_k e_k], |e_k| <= the bound)",))
+
+
 class StateFeedback:
     name = STATE_FEEDBACK
     commands = ("synth", "simulate", "generate", "verify")
@@ -230,6 +261,12 @@ class StateFeedback:
 
     def generate(self, doc: SpecDocument, out_dir, opts: Options) -> GeneratedController:
         options, gains = options_and_gains(doc, opts)
+        if is_fixed(options["scalar"]):
+            gen = fixed_controller(doc, options, gains, opts)
+            if out_dir is not None:
+                write_tree_atomic(gen.files, out_dir, force=opts.force,
+                                  spec_hash=gen.source.spec_hash)
+            return gen
         gen = render_controller(doc.problem, gains, scalar=options["scalar"],
                                 past_horizon=options["past_horizon"], prefix=opts.prefix,
                                 spec_hash=spec_hash(doc.problem, options, actuator=doc.actuator),
@@ -242,6 +279,18 @@ class StateFeedback:
 
     def generated_lines(self, gen: GeneratedController, args):
         t, p = gen.tables, gen.source.prefix
+        if isinstance(gen, GeneratedFixedController):
+            yield (f"wrote {len(gen.files)} files to {args.output}: controller {p} "
+                   f"(n={t.n}, m={t.m}, d={t.d}, steps={t.steps}, {t.scalar}, past horizon "
+                   f"{t.past_horizon})")
+            yield from gen.memory.lines(p)
+            yield from t.lines()
+            yield from gen.notes
+            if getattr(args, "target", None):
+                with work_folder("tvlqg-size-") as tmp:
+                    yield from size_report(controller_files(gen, args.output),
+                                           get_target(args.target), tmp).lines()
+            return
         yield (f"wrote {len(gen.files)} files to {args.output}: controller {p} "
                f"(n={t.n}, m={t.m}, d={t.d}, steps={t.steps}, {t.scalar}, past horizon "
                f"{t.past_horizon})")
@@ -251,6 +300,11 @@ class StateFeedback:
     def verify(self, doc: SpecDocument, opts: Options) -> VerifyReport:
         check_replay(doc.problem, opts.steps, opts.paths)
         options, gains = options_and_gains(doc, opts)
+        if is_fixed(options["scalar"]):
+            gen = fixed_controller(doc, options, gains, opts)
+            runner = opts.runner.target.name if opts.runner is not None else opts.cc
+            return verify_fixed(gen, doc.problem, runner=runner, steps=opts.steps,
+                                paths=opts.paths, seed=opts.seed)
         return verify_problem(doc.problem, gains, scalar=options["scalar"],
                               past_horizon=options["past_horizon"],
                               runner=opts.runner or HostRunner(opts.cc), steps=opts.steps,
@@ -259,5 +313,10 @@ class StateFeedback:
                               step=opts.step, actuator=doc.actuator)
 
     def verified_lines(self, report: VerifyReport):
+        if isinstance(report, FixedVerifyReport):
+            yield from report.generated.memory.lines(report.prefix)
+            yield from report.generated.tables.lines()
+            yield from report.lines()
+            return
         yield from report.generated.memory.lines(report.prefix)
         yield from report.lines()
