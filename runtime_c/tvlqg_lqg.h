@@ -64,6 +64,21 @@
  * tvlqg_lqg_sensors_next returns 0); TVLQG_LQG_PAST_HOLD uses the data of step steps-1 (schedule
  * included) and sets TVLQG_LQG_INFO_HOLD.
  *
+ * Periodic tables (API 5, past_horizon = TVLQG_LQG_PAST_PERIODIC; an infinite-horizon spec): the
+ * tables describe one period of T = steps = P steps of a periodic schedule that runs for ever:
+ * every per-step table (sched, K_off/K, S_off/S_inv, the tables marked per step when their bit
+ * of `varying` is set) has P entries and step k reads entry t = phase, the instance's table index:
+ * phase = 0 after init, phase = (phase + 1) mod P after every step (it wraps, so it stays right
+ * past 2^32 steps while k, the step index, saturates). There is no horizon: the step never
+ * returns TVLQG_ERR_PAST_HORIZON and never sets TVLQG_LQG_INFO_HOLD. The law is the stationary
+ * one, stored once: Kx [1][m][n], Ku [1][d][m][m], k_off [1][m], read at t = 0 whatever the
+ * phase. Precomputed mode: K holds the P-periodic Kalman gains of the schedule's periodic
+ * covariance; runtime mode: P0 [P][n][n] holds the periodic covariance P_{k|k-1} of each phase,
+ * init sets P = P0[0], and a reset to the prior (xhat = x0, P = P0) takes the P0 of the phase
+ * of the step it starts (the entry check: P0[phase]; a reset of the prediction: P0[(phase+1)
+ * mod P]). Every guard of the other policies applies unchanged; the entry also checks
+ * phase < steps (phase = 0 for the other policies).
+ *
  * No heap, no globals, no libm; finiteness from the exponent bits (tvlqg_lqg_guard.h, which
  * refuses -ffast-math / -ffinite-math-only builds). Build with -ffp-contract=off.
  *
@@ -95,7 +110,7 @@
  * Operation order (mirrored by tvlqg.verify.golden.lqg; every sum starts at 0 and adds terms in
  * increasing index order, one rounding per multiply and per add):
  *   0. entry: xhat (and P) finite and |xhat_i| <= x_bound_i, else xhat = x0, P = P0 (RESET).
- *   1. t = min(k, T-1); candidate rows r_0 < r_1 < ... of the sensors on, valid and finite
+ *   1. t = min(k, T-1) (periodic: t = phase; the law's tables at 0); candidate rows r_0 < r_1 < ... of the sensors on, valid and finite
  *      (precomputed: column c_a of row r_a among the columns of the sensors on at t);
  *      e_a = y[r_a] - (sum_j C[r_a][j] xhat_j).
  *   1b. gate, per candidate sensor j with gate[j] > 0 (rows a of j, local index 0..q_j-1):
@@ -130,7 +145,7 @@
  *      Pn_ij = Pn_ij - sum_a K_ia G_ja; for i >= j, mirrored. Any Pn_ij not finite: xn = x0,
  *      Pn = P0 (RESET).
  *   7. commit: xhat = xn, P = Pn, u_k over the ring's oldest row, head = (head + 1) mod d,
- *      k += 1 (saturating).
+ *      k += 1 (saturating), periodic: phase = (phase + 1) mod steps.
  *   Fallback (an error status on a valid instance): u = the fallback input; xn (and a) from
  *   step 5 with xf = xhat, that u_k
  *   and no rows, Pn from step 6 with X = P and no rows (out of range or not finite: x0, P0);
@@ -165,7 +180,7 @@ extern "C" {
 #endif
 
 /** Interface version; generated code checks it at compile time. */
-#define TVLQG_LQG_API_VERSION 4
+#define TVLQG_LQG_API_VERSION 5
 #define TVLQG_LQG_MAX_SENSORS 32U
 #define TVLQG_LQG_MAX_INPUTS 32U
 
@@ -180,6 +195,7 @@ extern "C" {
 /** Past-horizon policies (tables.past_horizon). */
 #define TVLQG_LQG_PAST_ERROR 0U
 #define TVLQG_LQG_PAST_HOLD 1U
+#define TVLQG_LQG_PAST_PERIODIC 2U /**< the tables are one period, looped for ever (API 5) */
 
 /** The input a failed step outputs and pushes (tables.on_error: the spec's [actuator]). */
 #define TVLQG_LQG_ON_ERROR_ZERO 0U /**< zero, clamped to the limits */
@@ -226,10 +242,10 @@ extern "C" {
 typedef struct {
     uint32_t n, m, d;            /**< states, inputs, ring rows (largest delay) */
     uint32_t sensors, rows;      /**< sensors (<= 32), rows of y (all sensors) */
-    uint32_t steps;              /**< stored steps T = N+1 (>= 1) */
+    uint32_t steps;              /**< stored steps T = N+1 (>= 1); periodic: the period P */
     uint32_t mode;               /**< TVLQG_LQG_PRECOMPUTED or TVLQG_LQG_RUNTIME */
     uint32_t information;        /**< TVLQG_LQG_MEASURE_FIRST or TVLQG_LQG_CONTROL_FIRST */
-    uint32_t past_horizon;       /**< TVLQG_LQG_PAST_ERROR or TVLQG_LQG_PAST_HOLD */
+    uint32_t past_horizon;       /**< TVLQG_LQG_PAST_ERROR, _HOLD or _PERIODIC */
     uint32_t n_delays;           /**< entries of delays[] */
     uint32_t varying;            /**< TVLQG_LQG_TV_* bits */
     const uint8_t *sched;        /**< [T][(sensors+7)/8] */
@@ -248,7 +264,7 @@ typedef struct {
     const float *K;              /**< [K_off[T]] gains (precomputed) */
     const float *v_cov;          /**< sensor noise blocks (runtime) */
     const float *W;              /**< [n][n] per step (runtime) */
-    const float *P0;             /**< [n][n] initial covariance (runtime) */
+    const float *P0;             /**< [n][n] initial covariance (runtime; periodic: [T][n][n]) */
     const float *x_bound;        /**< [n] largest |xhat_i| kept (NULL: finiteness only) */
     const float *u_bound;        /**< [m] largest |u_past_i| accepted by init (NULL: finite) */
     const float *gate;           /**< [sensors] NIS thresholds, 0 = not gated (NULL: no gate) */
@@ -321,7 +337,9 @@ typedef struct {
     float *work;                     /**< TVLQG_LQG_WORK_*(n, rows, m) scalars */
     uint32_t *idx;                   /**< TVLQG_LQG_INDEX(rows) indices */
     uint32_t head;                   /**< ring row of the oldest input u_{k-d} */
-    uint32_t k;                      /**< index of the next step */
+    uint32_t k;                      /**< index of the next step (saturates at UINT32_MAX) */
+    uint32_t phase;                  /**< table index of the next step (periodic: k mod T,
+                                          wrapping; else 0) */
     uint32_t magic;                  /**< TVLQG_LQG_MAGIC after a successful init */
     uint32_t seal;                   /**< check word of tab and the buffer pointers */
 } tvlqg_lqg_f32;
@@ -336,6 +354,7 @@ typedef struct {
     uint32_t *idx;
     uint32_t head;
     uint32_t k;
+    uint32_t phase;
     uint32_t magic;
     uint32_t seal;
 } tvlqg_lqg_f64;
@@ -391,7 +410,8 @@ tvlqg_status tvlqg_lqg_step_f32(tvlqg_lqg_f32 *s, const float *y, uint32_t valid
  *        last applied input (on_error "hold"), recorded as given, not clamped. If the plant has
  *        a delay-0 input and the last step predicted the estimate with plant data, the
  *        prediction is corrected: xhat_i = xhat_i + (sum_b B_0[i][b] (u_b - u_pushed_b)) (one
- *        accumulator, u_b - u_pushed_b rounded once, B_0 of step min(k-1, T-1)); also after a
+ *        accumulator, u_b - u_pushed_b rounded once, B_0 of step min(k-1, T-1), periodic: of the
+ *        last step's phase (phase + T - 1) mod T); also after a
  *        reset of that step. P is not corrected (with Bbar_0 it keeps the pushed input's
  *        a-term). Call it before the next step.
  * @return TVLQG_OK; TVLQG_ERR_NULL, TVLQG_ERR_NOT_INITIALIZED, TVLQG_ERR_CORRUPT or
@@ -412,7 +432,8 @@ tvlqg_status tvlqg_lqg_track_f32(tvlqg_lqg_f32 *s, const float *y, uint32_t vali
 /**
  * @brief The mask of the sensors to power up for the next step (the schedule at k).
  * @return the mask; 0 if s is NULL or not initialised, or past the horizon under
- *         TVLQG_LQG_PAST_ERROR (under TVLQG_LQG_PAST_HOLD: the last step's mask)
+ *         TVLQG_LQG_PAST_ERROR (under TVLQG_LQG_PAST_HOLD: the last step's mask; periodic:
+ *         the mask of the phase)
  */
 uint32_t tvlqg_lqg_sensors_next_f32(const tvlqg_lqg_f32 *s);
 

@@ -21,6 +21,9 @@
 #define TVLQG_LQG_IS_RUNTIME(tab) ((tab)->mode == TVLQG_LQG_RUNTIME)
 #endif
 
+/* Periodic tables (API 5): one period looped for ever, the law stored once. */
+#define TVLQG_LQG_IS_PERIODIC(tab) ((tab)->past_horizon == TVLQG_LQG_PAST_PERIODIC)
+
 /* Base of a per-step table at step t (t = 0 if the table is stored once). */
 static const TVLQG_T *TVLQG_FN(tvlqg_lqg_at)(const TVLQG_T *table, uint32_t varying, uint32_t bit,
                                              uint32_t t, size_t size)
@@ -206,7 +209,8 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_check)(const TVLQG_LQG_TABLES *tab)
         || (tab->d > 0U && (tab->Ku == NULL || tab->u_past == NULL))
         || (tab->n_delays > 0U && (tab->delays == NULL || tab->B == NULL))
         || tab->information > TVLQG_LQG_CONTROL_FIRST
-        || tab->past_horizon > TVLQG_LQG_PAST_HOLD || tab->on_error > TVLQG_LQG_ON_ERROR_HOLD
+        || tab->past_horizon > TVLQG_LQG_PAST_PERIODIC
+        || tab->on_error > TVLQG_LQG_ON_ERROR_HOLD
         || !TVLQG_FN(tvlqg_lqg_limits_sane)(tab)) {
         return TVLQG_ERR_CONFIG;
     }
@@ -277,10 +281,11 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_check)(const TVLQG_LQG_TABLES *tab)
             return TVLQG_ERR_CONFIG; /* the noise model is the runtime mode's */
         }
     } else if (TVLQG_LQG_IS_RUNTIME(tab)) {
+        const uint32_t copies = TVLQG_LQG_IS_PERIODIC(tab) ? tab->steps : 1U;
         if (tab->v_cov == NULL || tab->W == NULL || tab->P0 == NULL) {
             return TVLQG_ERR_CONFIG;
         }
-        for (i = 0U; i < tab->n * tab->n; ++i) {
+        for (i = 0U; i < copies * tab->n * tab->n; ++i) {
             if (!TVLQG_IS_FINITE(tab->P0[i])) {
                 return TVLQG_ERR_CONFIG;
             }
@@ -333,10 +338,13 @@ static int TVLQG_FN(tvlqg_lqg_sound)(const TVLQG_LQG *s)
     }
     if ((tab->mode != TVLQG_LQG_PRECOMPUTED && !TVLQG_LQG_IS_RUNTIME(tab))
         || tab->information > TVLQG_LQG_CONTROL_FIRST
-        || tab->past_horizon > TVLQG_LQG_PAST_HOLD || tab->sensors == 0U
+        || tab->past_horizon > TVLQG_LQG_PAST_PERIODIC || tab->sensors == 0U
         || tab->sensors > TVLQG_LQG_MAX_SENSORS || tab->n == 0U || tab->m == 0U
         || tab->steps == 0U) {
         return 0;
+    }
+    if (TVLQG_LQG_IS_PERIODIC(tab) ? s->phase >= tab->steps : s->phase != 0U) {
+        return 0; /* the table index of the next step */
     }
     if ((tab->d == 0U) ? (s->head != 0U || s->u_hist != NULL)
                        : (s->head >= tab->d || s->u_hist == NULL)) {
@@ -376,6 +384,7 @@ tvlqg_status TVLQG_FN(tvlqg_lqg_init_with)(TVLQG_LQG *s, const TVLQG_LQG_TABLES 
     s->idx = NULL;
     s->head = 0U;
     s->k = 0U;
+    s->phase = 0U;
     s->magic = 0U;
     s->seal = 0U;
     if (tab == NULL || xhat == NULL || work == NULL) {
@@ -453,6 +462,9 @@ uint32_t TVLQG_FN(tvlqg_lqg_sensors_next)(const TVLQG_LQG *s)
         return 0U;
     }
     tab = s->tab;
+    if (TVLQG_LQG_IS_PERIODIC(tab)) {
+        return TVLQG_FN(tvlqg_lqg_on)(tab, s->phase);
+    }
     if (s->k >= tab->steps) {
         return (tab->past_horizon == TVLQG_LQG_PAST_HOLD)
                ? TVLQG_FN(tvlqg_lqg_on)(tab, tab->steps - 1U) : 0U;
@@ -745,8 +757,8 @@ static int TVLQG_FN(tvlqg_lqg_cov_predict)(const TVLQG_LQG *s,
     return ok;
 }
 
-/* The prior: x = x0 and (runtime mode) P = P0. */
-static void TVLQG_FN(tvlqg_lqg_prior)(const TVLQG_LQG *s, TVLQG_T *x, TVLQG_T *P)
+/* The prior of a step of table index t: x = x0 and (runtime mode) P = P0 (periodic: P0[t]). */
+static void TVLQG_FN(tvlqg_lqg_prior)(const TVLQG_LQG *s, TVLQG_T *x, TVLQG_T *P, uint32_t t)
 {
     const TVLQG_LQG_TABLES *tab = s->tab;
     uint32_t i;
@@ -754,10 +766,21 @@ static void TVLQG_FN(tvlqg_lqg_prior)(const TVLQG_LQG *s, TVLQG_T *x, TVLQG_T *P
         x[i] = tab->x0[i];
     }
     if (TVLQG_LQG_IS_RUNTIME(tab)) {
-        for (i = 0U; i < tab->n * tab->n; ++i) {
-            P[i] = tab->P0[i];
+        const size_t nn = (size_t)tab->n * tab->n;
+        const TVLQG_T *P0 = tab->P0 + (TVLQG_LQG_IS_PERIODIC(tab) ? (size_t)t * nn : 0U);
+        for (i = 0U; i < nn; ++i) {
+            P[i] = P0[i];
         }
     }
+}
+
+/* The table index of the step after the one of index t (periodic; else 0, unused). */
+static uint32_t TVLQG_FN(tvlqg_lqg_next_phase)(const TVLQG_LQG_TABLES *tab, uint32_t t)
+{
+    if (!TVLQG_LQG_IS_PERIODIC(tab)) {
+        return 0U;
+    }
+    return (t + 1U >= tab->steps) ? 0U : t + 1U;
 }
 
 /* The estimate at the step's entry: xhat in range and (runtime mode) P finite. */
@@ -796,6 +819,7 @@ static void TVLQG_FN(tvlqg_lqg_tick)(TVLQG_LQG *s, const TVLQG_T *u)
     if (s->k != UINT32_MAX) {
         s->k += 1U;
     }
+    s->phase = TVLQG_FN(tvlqg_lqg_next_phase)(s->tab, s->phase); /* wraps: no saturation */
 }
 
 /* Step 7: xhat = xn, P = Pn, then the tick. */
@@ -849,7 +873,7 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_fallback)(TVLQG_LQG *s, TVLQG_FN(tvlqg_lq
         }
     }
     if (!ok) {
-        TVLQG_FN(tvlqg_lqg_prior)(s, c->xn, c->Pn);
+        TVLQG_FN(tvlqg_lqg_prior)(s, c->xn, c->Pn, TVLQG_FN(tvlqg_lqg_next_phase)(tab, s->phase));
         info |= TVLQG_LQG_INFO_RESET;
     }
     TVLQG_FN(tvlqg_lqg_commit)(s, c, u);
@@ -965,9 +989,12 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_advance)(TVLQG_LQG *s, const TVLQG_T *y, 
     uint32_t *rows = s->idx, *cols = s->idx + p;
     tvlqg_status status = TVLQG_OK;
     TVLQG_FN(tvlqg_lqg_parts) c;
+    const TVLQG_T *Kx, *Ku, *k_off;
     int ok;
 
-    if (s->k >= tab->steps) {
+    if (TVLQG_LQG_IS_PERIODIC(tab)) { /* one period for ever: the phase's data, the law once */
+        t = s->phase;
+    } else if (s->k >= tab->steps) {
         if (tab->past_horizon != TVLQG_LQG_PAST_HOLD) { /* no plant data: time only */
             TVLQG_FN(tvlqg_lqg_fallback_input)(s, u);
             TVLQG_FN(tvlqg_lqg_tick)(s, u);
@@ -1019,8 +1046,12 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_advance)(TVLQG_LQG *s, const TVLQG_T *y, 
     c.wm = (tab->w_mean != NULL)
            ? TVLQG_FN(tvlqg_lqg_at)(tab->w_mean, vary, TVLQG_LQG_TV_W_MEAN, t, (size_t)n) : NULL;
 
+    Kx = tab->Kx + (TVLQG_LQG_IS_PERIODIC(tab) ? 0U : (size_t)t * m * n);
+    Ku = (d > 0U) ? tab->Ku + (TVLQG_LQG_IS_PERIODIC(tab) ? 0U : (size_t)t * d * m * m) : NULL;
+    k_off = (tab->k_off != NULL)
+            ? tab->k_off + (TVLQG_LQG_IS_PERIODIC(tab) ? 0U : (size_t)t * m) : NULL;
     if (!TVLQG_FN(tvlqg_lqg_estimate_ok)(s)) { /* 0. never keep a bad estimate */
-        TVLQG_FN(tvlqg_lqg_prior)(s, s->xhat, s->P);
+        TVLQG_FN(tvlqg_lqg_prior)(s, s->xhat, s->P, t);
         info |= TVLQG_LQG_INFO_RESET;
     }
     on = TVLQG_FN(tvlqg_lqg_on)(tab, t);
@@ -1123,20 +1154,20 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_advance)(TVLQG_LQG *s, const TVLQG_T *y, 
         u[i] = u_ext[i];
     }
     for (i = 0U; i < m && !track; ++i) { /* 4. the law */
-        const TVLQG_T *kx = tab->Kx + ((size_t)t * m + i) * n;
+        const TVLQG_T *kx = Kx + (size_t)i * n;
         TVLQG_T acc = (TVLQG_T)0;
         for (j = 0U; j < n; ++j) {
             acc += kx[j] * c.xf[j];
         }
         for (j = 0U; j < d; ++j) {
-            const TVLQG_T *ku = tab->Ku + (((size_t)t * d + j) * m + i) * m;
+            const TVLQG_T *ku = Ku + ((size_t)j * m + i) * m;
             const TVLQG_T *ur = s->u_hist + (size_t)((s->head + j) % d) * m;
             for (b = 0U; b < m; ++b) {
                 acc += ku[b] * ur[b];
             }
         }
-        if (tab->k_off != NULL) {
-            acc = acc + tab->k_off[(size_t)t * m + i];
+        if (k_off != NULL) {
+            acc = acc + k_off[i];
         }
         u[i] = -acc;
         if (!TVLQG_IS_FINITE(u[i])) {
@@ -1166,7 +1197,7 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_advance)(TVLQG_LQG *s, const TVLQG_T *y, 
                                              control_first && c.q > 0U);
     }
     if (!ok) {
-        TVLQG_FN(tvlqg_lqg_prior)(s, c.xn, c.Pn);
+        TVLQG_FN(tvlqg_lqg_prior)(s, c.xn, c.Pn, TVLQG_FN(tvlqg_lqg_next_phase)(tab, t));
         info |= TVLQG_LQG_INFO_RESET;
     }
     TVLQG_FN(tvlqg_lqg_commit)(s, &c, u); /* 7. */
@@ -1263,8 +1294,10 @@ tvlqg_status TVLQG_FN(tvlqg_lqg_applied)(TVLQG_LQG *s, const TVLQG_T *u_in)
     /* the last step predicted xhat_{k|k-1} with B_0 u_{k-1} (a delay 0 and plant data): correct
        it by B_0 (u_in - u_pushed) */
     if (s->k > 0U && tab->n_delays > 0U && tab->delays[0] == 0U
-        && (s->k - 1U < tab->steps || tab->past_horizon == TVLQG_LQG_PAST_HOLD)) {
-        const uint32_t t = (s->k - 1U < tab->steps) ? s->k - 1U : tab->steps - 1U;
+        && (s->k - 1U < tab->steps || tab->past_horizon != TVLQG_LQG_PAST_ERROR)) {
+        const uint32_t t = TVLQG_LQG_IS_PERIODIC(tab)
+                           ? ((s->phase == 0U) ? tab->steps - 1U : s->phase - 1U)
+                           : ((s->k - 1U < tab->steps) ? s->k - 1U : tab->steps - 1U);
         const TVLQG_T *B0 = TVLQG_FN(tvlqg_lqg_at)(tab->B, tab->varying, TVLQG_LQG_TV_B, t,
                                                    (size_t)tab->n_delays * n * m);
         for (i = 0U; i < n; ++i) {

@@ -35,7 +35,7 @@ from tvlqg.tables.lqg import HEADER, NAMES, LqgTables, lqg_tables
 if TYPE_CHECKING:
     import jinja2
 
-LQG_API_VERSION = 4
+LQG_API_VERSION = 5
 RUNTIME_FILES = ("tvlqg_status.h", "tvlqg_status.c", "tvlqg_ldl.h", "tvlqg_ldl_impl.inc",
                  "tvlqg_ldl_f32.c", "tvlqg_ldl_f64.c", "tvlqg_lqg.h", "tvlqg_lqg_guard.h",
                  "tvlqg_lqg_impl.inc", "tvlqg_lqg_f32.c", "tvlqg_lqg_f64.c")
@@ -51,7 +51,12 @@ DEMO_STEPS = 5
 MODE_DOC = {"precomputed": "gains computed offline for the schedule, only the scheduled columns",
             "runtime": "covariance propagated at run time with the readings used"}
 PAST_DOC = {"error": "p_step returns TVLQG_ERR_PAST_HORIZON and u = 0.",
-            "hold": "the data of step STEPS-1 are held (info TVLQG_LQG_INFO_HOLD)."}
+            "hold": "the data of step STEPS-1 are held (info TVLQG_LQG_INFO_HOLD).",
+            "periodic": ("none: the tables are one period of STEPS steps (the periodic "
+                         "schedule and estimator, the stationary law), looped for ever "
+                         "(step k reads phase k mod STEPS).")}
+PAST_MACRO = {"error": "TVLQG_LQG_PAST_ERROR", "hold": "TVLQG_LQG_PAST_HOLD",
+              "periodic": "TVLQG_LQG_PAST_PERIODIC"}
 
 
 def runtime_build_sources(suffix: str) -> list[str]:
@@ -98,7 +103,7 @@ def render_lqg(tab: LqgTables, prefix: str, spec_hash: str = "", replay: bool = 
         "information": tab.information,
         "information_macro": ("TVLQG_LQG_CONTROL_FIRST" if tab.information == "control_first"
                               else "TVLQG_LQG_MEASURE_FIRST"),
-        "past_macro": "TVLQG_LQG_PAST_HOLD" if tab.past_horizon == "hold" else "TVLQG_LQG_PAST_ERROR",
+        "past_macro": PAST_MACRO[tab.past_horizon], "periodic": tab.periodic,
         "past_doc": PAST_DOC[tab.past_horizon].replace("p_step", f"{p}_step"),
         "work": work, "tables": tables, "refs": refs, "n_delays": int(tab.delays.size),
         "varying": tab.varying, "table_bytes": tab.table_bytes(),

@@ -24,7 +24,7 @@ design's E[e_j e_j'] of every step it is read is stored inverted, as a packed lo
 from __future__ import annotations
 
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -39,7 +39,11 @@ from tvlqg.spec.sensing import CONTROL_FIRST, INFORMATION, SensingProblem
 from tvlqg.tables.controller import inward_limits
 
 MODES = ("precomputed", "runtime")
-PAST_HORIZON_POLICIES = ("error", "hold")
+PAST_HORIZON_POLICIES = ("error", "hold", "periodic")  # PAST_ERROR 0, _HOLD 1, _PERIODIC 2
+PERIODIC = "periodic"  # one period of an infinite-horizon design, looped (API 5)
+# periodic tables: the bounds come from the closed loop's moments over this many steps at least
+# (a whole number of periods, from the spec's x0, x0_cov: the transient and the periodic regime)
+BOUND_WINDOW = 400
 MAX_SENSORS = 32
 MAX_ROWS = 65535  # sensor_row is uint16_t
 # the TVLQG_LQG_TV_* bits of tvlqg_lqg.h
@@ -70,7 +74,8 @@ class LqgTables(ScalarBuild):
     scalar: str
     mode: str  # precomputed | runtime
     information: str  # measure_first | control_first
-    past_horizon: str  # error | hold
+    past_horizon: str  # error | hold | periodic (steps = the period; Kx, Ku, k_off stored once;
+    #                    runtime: P0 (P, n, n), the periodic covariance of each phase)
     n: int
     m: int
     d: int
@@ -131,7 +136,11 @@ class LqgTables(ScalarBuild):
 
     @property
     def past_horizon_code(self) -> int:
-        return PAST_HORIZON_POLICIES.index(self.past_horizon)  # PAST_ERROR 0, PAST_HOLD 1
+        return PAST_HORIZON_POLICIES.index(self.past_horizon)  # PAST_ERROR 0, _HOLD 1, _PERIODIC 2
+
+    @property
+    def periodic(self) -> bool:
+        return self.past_horizon == PERIODIC
 
     @property
     def on_error_code(self) -> int:
@@ -219,17 +228,21 @@ def _once_or_per_step(a: np.ndarray) -> tuple[np.ndarray, bool]:
 
 def lqg_tables(sp: SensingProblem, gains: Gains, schedule, filt: ScheduledFilter,
                scalar: str = "float", mode: str = "precomputed",
-               past_horizon: str = "error", actuator: Actuator | None = None) -> LqgTables:
+               past_horizon: str = "error", actuator: Actuator | None = None, *,
+               moments: tuple | None = None) -> LqgTables:
     """The tables of ``schedule`` in ``mode``, rounded once to ``scalar``; a
     :class:`~tvlqg.common.errors.SpecError` naming the argument if the pieces do not fit.
     ``actuator``: the spec's ``[actuator]`` limits (rounded inward, as the state-feedback
     tables: :func:`tvlqg.tables.controller.inward_limits`) and fallback (None: unbounded,
-    zero); ``initial.u_past`` must lie within the rounded limits."""
+    zero); ``initial.u_past`` must lie within the rounded limits. ``moments``: (sp, masks,
+    gains, law, first) of another closed loop to take the bounds and the gate's innovation
+    moments from (its steps first.. for the gate; :func:`periodic_lqg_tables`)."""
     if scalar not in SCALARS:
         raise SpecError("scalar", f"must be one of {', '.join(SCALARS)}, got {scalar!r}")
     if mode not in MODES:
         raise SpecError("mode", f"must be one of {', '.join(MODES)}, got {mode!r}")
-    if past_horizon not in PAST_HORIZON_POLICIES:
+    if past_horizon not in PAST_HORIZON_POLICIES or (past_horizon == PERIODIC
+                                                     and moments is None):
         raise SpecError("past_horizon", f"must be one of {', '.join(PAST_HORIZON_POLICIES)}, "
                         f"got {past_horizon!r}")
     if sp.information not in INFORMATION:
@@ -293,7 +306,12 @@ def lqg_tables(sp: SensingProblem, gains: Gains, schedule, filt: ScheduledFilter
     C = np.vstack([s.C for s in sp.sensors])
     K_off = K = v_cov = W = P0 = None
     record: list = []
-    closed_loop_cost(sp, masks, filt.gains, gains, record=record)
+    if moments is None:
+        closed_loop_cost(sp, masks, filt.gains, gains, record=record)
+        first = 0
+    else:
+        closed_loop_cost(*moments[:4], record=record)
+        first = moments[4]
     x2 = np.array([np.maximum(r.x2, r.xhat2) if r.x_used2 is None else
                    np.maximum(np.maximum(r.x2, r.xhat2), r.x_used2) for r in record])
     u2 = np.array([r.u2 for r in record if r.u2 is not None]
@@ -304,7 +322,7 @@ def lqg_tables(sp: SensingProblem, gains: Gains, schedule, filt: ScheduledFilter
         gate = np.array([0.0 if s.gate is None else gate_threshold(s.gate, s.q)
                          for s in sp.sensors])
         if mode == "precomputed":
-            S_off, S_inv = _gate_blocks(sp, masks, record)
+            S_off, S_inv = _gate_blocks(sp, masks, record[first:first + T])
     noise: dict = {}
     if mode == "precomputed":
         blocks, offs = [], [0]
@@ -393,3 +411,43 @@ def _gate_blocks(sp: SensingProblem, masks: np.ndarray, record: list):
 
 def is_control_first(tab: LqgTables) -> bool:
     return tab.information == CONTROL_FIRST
+
+
+def periodic_lqg_tables(des, scalar: str = "float", mode: str = "precomputed",
+                        actuator: Actuator | None = None) -> LqgTables:
+    """The periodic tables (API 5, past_horizon "periodic") of an infinite-horizon design
+    (:class:`tvlqg.schedule.periodic.PeriodicDesign`): one period of P steps of the best
+    schedule's masks, its P-periodic Kalman gains (precomputed mode) or its periodic covariance
+    of each phase as P0 (runtime mode: P0[t] = P_{t|t-1} of the periodic fixed point, the
+    prior of a reset at phase t; init starts at phase 0 with P0[0]), and the stationary law
+    stored once. The bounds and the gate's innovation moments come from the exact moments of
+    the closed loop the C runs (these gains from the spec's x0, x0_cov) over
+    :data:`BOUND_WINDOW` steps or more, whole periods (the gate: its last period)."""
+    from tvlqg.design.sensing import ScheduledFilter as _Filter
+
+    sp, best, law = des.sp, des.best, des.setup.gains
+    p = sp.plant
+    if not p.infinite:
+        raise SpecError("horizon", 'periodic tables are for horizon = "infinite"')
+    P = best.period
+    masks = np.asarray(best.masks, dtype=np.int64)
+    reps = -(-BOUND_WINDOW // P)
+    L = P * reps
+    sp_w = replace(sp, plant=p.with_horizon(L - 1))
+    sp_p = replace(sp, plant=p.with_horizon(P - 1))
+    rep = lambda a: np.repeat(np.asarray(a), P, axis=0)  # noqa: E731
+    gains_p = Gains(Kx=rep(law.Kx), Ku=rep(law.Ku), k_off=rep(law.k_off),
+                    omega_min_eig=rep(law.omega_min_eig), J_opt=None)
+    n = p.n
+    filt = _Filter(sp.information, masks, np.zeros((0, n, n)), np.zeros((0, n, n)),
+                   tuple(np.asarray(G, dtype=np.float64) for G in best.gains))
+    moments = (sp_w, np.tile(masks, reps), tuple(best.gains[k % P] for k in range(L)), law,
+               L - P)
+    tab = lqg_tables(sp_p, gains_p, masks, filt, scalar=scalar, mode=mode,
+                     past_horizon=PERIODIC, actuator=actuator, moments=moments)
+    P0 = None
+    if mode == "runtime":
+        P0 = np.ascontiguousarray(check_scalar_range(
+            "P0", np.asarray([0.5 * (X + X.T) for X in best.pred], dtype=np.float64), scalar))
+    return replace(tab, Kx=tab.Kx[:1].copy(), Ku=None if tab.Ku is None else tab.Ku[:1].copy(),
+                   k_off=None if tab.k_off is None else tab.k_off[:1].copy(), P0=P0)

@@ -27,6 +27,7 @@ from tvlqg.verify.lqg import LqgReport, compare_lines, golden_lines, replay_scri
 
 ADAPTER_NAME = "lqg_replay_adapter.c"
 KIND_STEP_NO_OUT = 2  # the replay's "N" command: a step with u_out NULL
+KIND_JUMP = 3  # the replay's "J" command (periodic tables): k = the mask word, phase = y[0]'s
 
 
 def out_width(tab: LqgTables) -> int:
@@ -37,11 +38,16 @@ def out_width(tab: LqgTables) -> int:
 def input_table(tab: LqgTables, cmds) -> np.ndarray:
     """The commands as one path of rows (kind, mask, y), views of the exact words in the
     build's scalar."""
-    rows = command_rows(tab.dtype, tab.rows, cmds)
+    plain = [("U", 0, np.zeros(tab.rows, dtype=tab.dtype)) if c[0] == "J" else c for c in cmds]
+    rows = command_rows(tab.dtype, tab.rows, plain)
     words = rows.view(UINT[np.dtype(tab.dtype)])
     for i, cmd in enumerate(cmds):
         if cmd[0] == "N":
             words[0, i, 0] = KIND_STEP_NO_OUT
+        elif cmd[0] == "J":
+            words[0, i, 0] = KIND_JUMP
+            words[0, i, 1] = int(cmd[1])
+            words[0, i, 2] = int(cmd[2])
     return rows
 
 
@@ -73,6 +79,10 @@ def write_adapter(tab: LqgTables, prefix: str, out_dir: Path) -> Path:
         "    tvlqg_status st;\n    uint32_t i, info = 0U;\n    (void)k;\n"
         f"    if (replay_word(in[0]) == {KIND_INIT}U) {{\n"
         f"        st = {p}_init(&replay_lqg);\n"
+        f"    }} else if (replay_word(in[0]) == {KIND_JUMP}U) {{ /* test hook */\n"
+        f"        replay_lqg.core.k = (uint32_t)replay_word(in[1]);\n"
+        f"        replay_lqg.core.phase = (uint32_t)replay_word(in[2]);\n"
+        "        st = TVLQG_OK;\n"
         f"    }} else if (replay_word(in[0]) == {KIND_STEP_NO_OUT}U) {{\n"
         f"        st = {p}_step(&replay_lqg, in + 2, (uint32_t)replay_word(in[1]), NULL);\n"
         "        info = replay_lqg.info;\n"

@@ -9,7 +9,8 @@ next-sensor mask, step index and u, xhat (and P) word.
 
 Replay format: input lines ``I`` (init),
 ``U <valid mask hex> <rows words>`` (one step), ``N <valid mask hex> <rows words>`` (one step
-with u_out NULL), ``E``; one output line per command
+with u_out NULL), ``J <k hex> <phase hex>`` (the test hook of periodic tables: the instance's
+step index and phase set by hand, e.g. next to 2^32, a line as for ``I``), ``E``; one output line per command
 ``S <status> <info> <next mask hex> <k hex> <u words> <xhat words> [<P words>]``, a float one
 8-digit hex word of its bits, a double one 16-digit word.
 """
@@ -36,6 +37,9 @@ from tvlqg.verify.words import compare_answer_words, word
 HEAD = 5  # "S <status> <info> <next> <k>" before the words
 PAST = 3  # steps past the horizon per run
 RUNS = 4
+PERIODS = 4  # periodic tables: each run is this many periods (at least MIN_PERIODIC_STEPS steps)
+MIN_PERIODIC_STEPS = 12
+K_JUMP = 2 ** 32 - 2  # the hook's step index: k saturates two steps later
 TOP_EXPONENT_BIT = {np.dtype(np.float32): 1 << 30, np.dtype(np.float64): 1 << 62}
 
 
@@ -72,12 +76,20 @@ def replay_script(tab: LqgTables, seed: int = 0, outside: bool | None = None) ->
     g = GoldenLqg(tab)  # tracks k (errors do not advance it)
     bad = [np.nan, np.inf, -np.inf]
     cmds: list[tuple] = []
+    # periodic tables have no horizon: runs of several periods, and in runs 0 and 2 the hook
+    # jumps k next to 2^32 half-way (phase P-1: it wraps at once; phase 0)
+    horizon = max(PERIODS * tab.steps, MIN_PERIODIC_STEPS) if tab.periodic else tab.steps
     for run in range(RUNS):
         cmds.append(("I",))
         g.init()
-        past = 0
+        past = taken = 0
         while past < PAST:
-            past += g.k >= tab.steps
+            if tab.periodic and run in (0, 2) and taken == horizon // 2:
+                cmd = ("J", K_JUMP, tab.steps - 1 if run == 0 else 0)
+                cmds.append(cmd)
+                g.jump(cmd[1], cmd[2])
+            taken += 1
+            past += (taken > horizon) if tab.periodic else (g.k >= tab.steps)
             y = (rng.standard_normal(tab.rows) * 3.0).astype(tab.dtype)
             valid = full
             on = g.sensors_next()
@@ -116,7 +128,7 @@ def replay_script(tab: LqgTables, seed: int = 0, outside: bool | None = None) ->
     scale = _input_scale(tab)
     cmds.append(("I",))
     g.init()
-    while g.k < tab.steps + PAST:
+    while g.k < horizon + PAST:
         y = (rng.standard_normal(tab.rows) * 3.0).astype(tab.dtype)
         valid = int(sum(1 << j for j in range(tab.sensors) if rng.random() < 0.75))
         u = (rng.standard_normal(tab.m) * scale).astype(tab.dtype)
@@ -147,6 +159,8 @@ def golden_lines(tab: LqgTables, cmds) -> list[str]:
     for cmd in cmds:
         if cmd[0] == "I":
             st, info, u = g.init(), 0, [0.0] * tab.m
+        elif cmd[0] == "J":
+            st, info, u = g.jump(cmd[1], cmd[2]), 0, [0.0] * tab.m
         elif cmd[0] == "A":
             st, info, u = g.applied(cmd[1]), 0, [0.0] * tab.m
         elif cmd[0] == "T":
@@ -166,6 +180,8 @@ def replay_text(tab: LqgTables, cmds) -> str:
     for cmd in cmds:
         if cmd[0] == "I":
             text.append("I")
+        elif cmd[0] == "J":
+            text.append(f"J {cmd[1]:x} {cmd[2]:x}")
         elif cmd[0] == "A":
             text.append("A " + " ".join(word(v, tab.dtype) for v in cmd[1]))
         elif cmd[0] == "T":

@@ -116,13 +116,19 @@ class GoldenLqg:
         if t.d and not all(self._within(row) for row in u_past):
             return ERR_LIMITS
         self.k = 0
+        self.phase = 0  # the table index of the next step (periodic tables; else 0)
         self.xhat = _rows(x0)
         self.ring = [] if not t.d else _rows(u_past)  # logical rows, oldest first
         # the last applied input: u_{-1}, or zero clamped (d = 0)
         self.last = list(self.ring[-1]) if t.d else [self._clamp(i, self.zero)
                                                      for i in range(t.m)]
-        self.P = _rows(t.P0) if t.mode == "runtime" else None
+        self.P = self._prior(0)[1]
         self.ready = True
+        return OK
+
+    def jump(self, k: int, phase: int) -> int:
+        """The replay's test hook (``J``): the step index and the phase set by hand."""
+        self.k, self.phase = int(k), int(phase)
         return OK
 
     def _clamp(self, i, v):
@@ -155,8 +161,8 @@ class GoldenLqg:
         if not all(math.isfinite(v) for v in u):
             return ERR_NONFINITE_ARG
         if (self.k > 0 and self.delays and self.delays[0] == 0
-                and (self.k - 1 < t.steps or t.past_horizon == "hold")):
-            tt = min(self.k - 1, t.steps - 1)
+                and (self.k - 1 < t.steps or t.past_horizon != "error")):
+            tt = ((self.phase - 1) % t.steps if t.periodic else min(self.k - 1, t.steps - 1))
             B0 = self._at(self.B, t.varying, TV_B, tt)[0]
             with np.errstate(all="ignore"):
                 for i in range(t.n):
@@ -188,6 +194,8 @@ class GoldenLqg:
         t = self.tab
         if not self.ready:
             return 0
+        if t.periodic:
+            return t.on(self.phase)
         if self.k >= t.steps:
             return t.on(t.steps - 1) if t.past_horizon == "hold" else 0
         return t.on(self.k)
@@ -207,9 +215,15 @@ class GoldenLqg:
 
     # -- the pieces of tvlqg_lqg_impl.inc -----------------------------------------------------
 
-    def _prior(self):
+    def _prior(self, t_idx: int):
+        """x0 and (runtime mode) P0 of a step of table index t_idx (periodic: P0[t_idx])."""
         t = self.tab
-        return _rows(t.x0), (_rows(t.P0) if t.mode == "runtime" else None)
+        if t.mode != "runtime":
+            return _rows(t.x0), None
+        return _rows(t.x0), _rows(t.P0[t_idx] if t.periodic else t.P0)
+
+    def _next_phase(self, t_idx: int) -> int:
+        return (t_idx + 1) % self.tab.steps if self.tab.periodic else 0
 
     def _estimate_ok(self) -> bool:
         if not _vector_ok(self.xhat, self.x_bound):
@@ -221,6 +235,7 @@ class GoldenLqg:
         if self.tab.d:
             self.ring = self.ring[1:] + [list(u)]
         self.k = min(self.k + 1, K_MAX)
+        self.phase = self._next_phase(self.phase)  # wraps
 
     def _commit(self, xn, Pn, u):
         self.xhat = xn
@@ -335,7 +350,7 @@ class GoldenLqg:
             if ok and self.tab.mode == "runtime":
                 Pn, ok = self._cov_predict(A, W, self.P, None, None, 0)
         if not ok:
-            xn, Pn = self._prior()
+            xn, Pn = self._prior(self._next_phase(self.phase))
             info |= INFO_RESET
         self._commit(xn, Pn, u)
         return status, info, u
@@ -408,7 +423,9 @@ class GoldenLqg:
         cf = is_control_first(tb)
         info = 0
         self.dropped = 0
-        if self.k >= tb.steps:
+        if tb.periodic:
+            t = self.phase
+        elif self.k >= tb.steps:
             if tb.past_horizon != "hold":
                 u = self._fallback_input()
                 self._tick(u)
@@ -428,7 +445,7 @@ class GoldenLqg:
             None if self.rho is None else self._at(self.rho, tb.varying, TV_RHO, t))
         self.gain_used = self.S_used = None
         if not self._estimate_ok():  # 0.
-            self.xhat, self.P = self._prior()
+            self.xhat, self.P = self._prior(t)
             info |= INFO_RESET
         on = tb.on(t)
         status = OK
@@ -506,15 +523,16 @@ class GoldenLqg:
                         v = v - acc
                     Pf[i][j] = Pf[j][i] = v
         u = list(u_ext) if track else []
+        tl = 0 if tb.periodic else t  # the law's tables: stored once in periodic tables
         for i in range(0 if track else m):  # 4.
             acc = z
             for j in range(n):
-                acc = acc + self.Kx[t][i][j] * xf[j]
+                acc = acc + self.Kx[tl][i][j] * xf[j]
             for j in range(d):
                 for b in range(m):
-                    acc = acc + self.Ku[t][j][i][b] * self.ring[j][b]
+                    acc = acc + self.Ku[tl][j][i][b] * self.ring[j][b]
             if self.k_off is not None:
-                acc = acc + self.k_off[t][i]
+                acc = acc + self.k_off[tl][i]
             u.append(-acc)
         if not all(math.isfinite(v) for v in u):
             return self._fallback(A, W, B, wm, ERR_NONFINITE_RESULT, info)
@@ -532,7 +550,7 @@ class GoldenLqg:
         if ok and runtime:  # 6.
             Pn, ok = self._cov_predict(A, W, self.P if cf else Pf, K, G, q if cf else 0)
         if not ok:
-            xn, Pn = self._prior()
+            xn, Pn = self._prior(self._next_phase(t))
             info |= INFO_RESET
         self._commit(xn, Pn, u)  # 7.
         return OK, info, u
