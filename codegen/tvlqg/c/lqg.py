@@ -107,7 +107,7 @@ def render_lqg(tab: LqgTables, prefix: str, spec_hash: str = "", replay: bool = 
         "past_doc": PAST_DOC[tab.past_horizon].replace("p_step", f"{p}_step"),
         "work": work, "tables": tables, "refs": refs, "n_delays": int(tab.delays.size),
         "varying": tab.varying, "table_bytes": tab.table_bytes(),
-        "demo_steps": min(DEMO_STEPS, tab.steps),
+        "demo_steps": min(max(DEMO_STEPS, 2 * tab.steps + 1), 16) if tab.periodic else min(DEMO_STEPS, tab.steps),
         "crc32": f"0x{tab.crc32():08X}UL", "header_fields": HEADER_FIELDS,
         "null_keys": [k for k in DESCRIPTOR if refs[k] == "NULL"],
         "sensor_macros": [(sensor_macro(p, name, f"sensors[{j}].name"), j, name)

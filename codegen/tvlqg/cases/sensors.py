@@ -35,7 +35,7 @@ import numpy as np
 
 from tvlqg import __version__
 from tvlqg.c.lqg import render_lqg
-from tvlqg.cases.base import Options, codegen_options, write_json
+from tvlqg.cases.base import WINDOW, Options, codegen_options, write_json
 from tvlqg.cases.state_feedback import result_document, summary_lines
 from tvlqg.common.errors import SpecError, SynthesisError
 from tvlqg.common.outputs import write_tree_atomic
@@ -48,7 +48,7 @@ from tvlqg.design.sensing_moments import closed_loop_cost
 from tvlqg.design.state_feedback import synthesize
 from tvlqg.evaluate.mc_table import table_lines, table_row
 from tvlqg.evaluate.plots_schedule import plot_periodic_schedule, plot_sensing_schedule
-from tvlqg.evaluate.sensing_simulate import simulate_sensing
+from tvlqg.evaluate.sensing_simulate import periodic_window, simulate_periodic, simulate_sensing
 from tvlqg.schedule import periodic
 from tvlqg.schedule.bounds import DEFAULT_STATES
 from tvlqg.schedule.search import GAP_ROUNDING, TIME_LIMIT, certified_gap, shortfall_text
@@ -58,10 +58,11 @@ from tvlqg.spec import fields as sf
 from tvlqg.spec.case import SENSORS
 from tvlqg.spec.document import SpecDocument, load_spec_document
 from tvlqg.spec.sensing import CONTROL_FIRST, MEASURE_FIRST, SensingProblem
-from tvlqg.tables.lqg import lqg_tables
+from tvlqg.tables.lqg import LqgTables, lqg_tables, periodic_lqg_tables
 from tvlqg.targets.lqg_replay import replay_on_target
 from tvlqg.targets.lqg_sizes import print_target_sizes
-from tvlqg.verify.lqg import LqgReport, verify_lqg
+from tvlqg.verify.harness import HostRunner
+from tvlqg.verify.lqg import LqgReport, replay_tables, verify_lqg
 
 DEFAULT_ESTIMATOR = "precomputed"
 DEFAULT_SCALAR = "double"
@@ -152,15 +153,29 @@ def exact_cost(sp: SensingProblem, schedule, gains: Gains, filt: ScheduledFilter
     return float(closed_loop_cost(sp, schedule, filt.gains, gains).J)
 
 
-INFINITE_NOT_YET = ('horizon = "infinite" with [[sensors]] is designed by tvlqg synth and tvlqg '
-                    "schedule (a periodic schedule); simulate, generate and verify need a finite "
-                    "horizon until the periodic C runtime exists")
+INFINITE_NOT_HERE = ('horizon = "infinite" with [[sensors]] has the periodic design '
+                     "(tvlqg.schedule.periodic.design_periodic), not a finite-horizon one")
+# an infinite-horizon spec's C has no horizon: these --past-horizon words do not apply to it
+PERIODIC_PAST_REFUSED = ("error", "hold")
+
+_PERIODIC: dict = {}  # spec hash -> PeriodicDesign, for the commands one process runs
+
+
+def designed_periodic(doc: SpecDocument) -> periodic.PeriodicDesign:
+    """:func:`tvlqg.schedule.periodic.design_periodic` of the spec, searched once per process
+    (its default budget is a node count: a pure function of the spec), so ``tvlqg report``'s
+    sections agree."""
+    if doc.spec_hash not in _PERIODIC:
+        if len(_PERIODIC) >= _KEEP:
+            _PERIODIC.clear()
+        _PERIODIC[doc.spec_hash] = periodic.design_periodic(doc.sensing, progress=sys.stderr)
+    return _PERIODIC[doc.spec_hash]
 
 
 def periodic_synth(doc: SpecDocument, opts: Options) -> int:
     """``tvlqg synth`` for an infinite horizon: the stationary law and the periodic schedule
     (:func:`tvlqg.schedule.periodic.design_periodic`)."""
-    des = periodic.design_periodic(doc.sensing, progress=sys.stderr)
+    des = designed_periodic(doc)
     lines = summary_lines(des.sp.plant, des.setup.gains)[:2] + periodic.summary_lines(des)
     for line in lines:
         print(line)
@@ -246,8 +261,8 @@ def design_sensing(sp: SensingProblem, progress=None, *, time_limit: float | Non
     (seconds), ``max_nodes`` (per layer), ``max_states`` (relaxation), checked by
     :func:`check_budget` (``cli``: errors name the command-line options)."""
     p = sp.plant
-    if p.infinite:  # synth and schedule take it (periodic_synth, periodic_schedule)
-        raise SpecError("horizon", INFINITE_NOT_YET)
+    if p.infinite:  # the Sensors case hands it to the periodic design (designed_periodic)
+        raise SpecError("horizon", INFINITE_NOT_HERE)
     check_budget(sp, time_limit=time_limit, max_nodes=max_nodes, max_states=max_states, cli=cli)
     requested, stopped_by, stats = requested_gap(sp), None, {}
     gains = synthesize(p)
@@ -500,7 +515,10 @@ class Sensors:
 
     def simulate(self, doc: SpecDocument, opts: Options) -> int:
         """Monte Carlo of the design's closed loop and of the baselines' schedules, and the
-        same schedule in the other information pattern, each against its exact E[J]."""
+        same schedule in the other information pattern, each against its exact E[J]
+        (infinite horizon: :func:`periodic_simulate`)."""
+        if doc.sensing.plant.infinite:
+            return periodic_simulate(doc, opts)
         des = _design_noting_shortfall(doc)
         sp = des.sp
         label = ("every sensor" if sp.schedule is None else "optimal schedule"
@@ -564,10 +582,14 @@ class Sensors:
     def generate(self, doc: SpecDocument, out_dir, opts: Options,
                  des: SensingDesign | None = None) -> GeneratedSensing:
         """The C (tvlqg_lqg) of the spec's design, or of ``des`` (a schedule found elsewhere,
-        :func:`design_with_schedule`; another law, :func:`with_gains`)."""
-        des, scalar, past, mode, prefix = self._build(doc, opts, des)
-        tab = lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar=scalar, mode=mode,
-                         past_horizon=past, actuator=doc.actuator)  # once: C, sizes
+        :func:`design_with_schedule`; another law, :func:`with_gains`); an infinite horizon:
+        the periodic tables of :func:`periodic_build`."""
+        if doc.sensing.plant.infinite:
+            tab, scalar, mode, prefix = periodic_build(doc, opts, des)
+        else:
+            des, scalar, past, mode, prefix = self._build(doc, opts, des)
+            tab = lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar=scalar,
+                             mode=mode, past_horizon=past, actuator=doc.actuator)  # once
         files = render_lqg(tab, prefix, spec_hash=doc.spec_hash)
         if out_dir is not None:
             write_tree_atomic(files, out_dir, force=opts.force, spec_hash=doc.spec_hash)
@@ -579,6 +601,9 @@ class Sensors:
 
     def verify(self, doc: SpecDocument, opts: Options,
                des: SensingDesign | None = None) -> LqgReport:
+        if doc.sensing.plant.infinite:
+            tab, scalar, mode, prefix = periodic_build(doc, opts, des)
+            return verify_tables(tab, prefix, opts)
         des, scalar, past, mode, prefix = self._build(doc, opts, des)
         if opts.runner is not None:
             tab = lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar=scalar,
@@ -595,3 +620,94 @@ class Sensors:
 
     def verified_lines(self, report: LqgReport):
         yield from report.lines()
+
+
+def periodic_build(doc: SpecDocument, opts: Options, des=None) -> tuple[LqgTables, str, str, str]:
+    """(tables, scalar, mode, prefix) of an infinite-horizon spec's C: the periodic tables
+    (:func:`tvlqg.tables.lqg.periodic_lqg_tables`) of its periodic design. The C has no horizon,
+    so ``--past-horizon error`` or ``hold`` is refused (``stationary``, which it is, is not;
+    the spec's [codegen] past_horizon does not apply)."""
+    if des is not None and not isinstance(des, periodic.PeriodicDesign):
+        raise SpecError("horizon", INFINITE_NOT_HERE)
+    if opts.past_horizon in PERIODIC_PAST_REFUSED:
+        raise SpecError("--past-horizon", 'does not apply with horizon = "infinite": the '
+                                          "scheduled controller has no horizon (its C loops "
+                                          "the periodic schedule for ever)")
+    if opts.law != "ce":
+        raise SpecError("--law", "applies to output-feedback specs (one control-first sensor, "
+                                 "no [schedule], a finite horizon)")
+    options = codegen_options(doc, opts)
+    scalar = options.get("scalar") or DEFAULT_SCALAR
+    mode = opts.estimator or DEFAULT_ESTIMATOR
+    prefix = opts.prefix or doc.sensing.plant.name
+    des = des if des is not None else designed_periodic(doc)
+    return periodic_lqg_tables(des, scalar, mode, doc.actuator), scalar, mode, prefix
+
+
+def verify_tables(tab: LqgTables, prefix: str, opts: Options) -> LqgReport:
+    """The replay of ``tab`` on the host compiler (``opts.cc``) or, with ``opts.runner``,
+    under QEMU."""
+    what = f"{prefix} ({tab.scalar}, {tab.mode} estimator{', periodic' if tab.periodic else ''})"
+    if opts.runner is not None:
+        print(f"building {what} for {opts.runner.target.name} and replaying under QEMU",
+              file=sys.stderr, flush=True)
+        return replay_on_target(tab, prefix, opts.runner.target, seed=opts.seed)
+    print(f"compiling {what} with {opts.cc} and replaying", file=sys.stderr, flush=True)
+    return replay_tables(tab, prefix, HostRunner(opts.cc), seed=opts.seed)
+
+
+def periodic_simulate(doc: SpecDocument, opts: Options) -> int:
+    """``tvlqg simulate`` for an infinite horizon: Monte Carlo of the periodic closed loop (the
+    loop the periodic C runs) over ``--steps`` steps from x_0 (default 400), the average cost
+    per step of the last whole periods against the exact J_avg; the same for the baselines'
+    periodic schedules and for the schedule in the other information pattern; with
+    [actuator] limits the clamped loop too (no exact value: the design ignores the limits)."""
+    des = designed_periodic(doc)
+    sp = des.sp
+    steps = opts.steps or WINDOW
+    label = ("every sensor" if sp.schedule is None else
+             f"optimal periodic schedule (P <= {des.period_max})"
+             if des.stopped_by in (None, periodic.PERIOD_LIMITED) else "best periodic found")
+    law = des.setup.gains
+    cases = [(label, sp, des.best)]
+    cases += [(f"{name}", sp, b) for name, b in des.baselines.items()
+              if isinstance(b, periodic.Periodic)]
+    other = _other_pattern(sp)
+    if other is not None:
+        try:
+            su = periodic.setup(other)
+            cases.append((f"same schedule, {other.information.replace('_', ' ')}", other,
+                          periodic.evaluate(su, [su.masks.index(c) for c in des.best.masks])))
+        except (periodic.Infeasible, SpecError, SynthesisError):
+            pass
+    act = doc.actuator
+    clamped = act is not None and act.bounded
+    if clamped:
+        cases.insert(1, (f"{label}, {CLAMPED_SUFFIX}", sp, des.best))
+    rows = []
+    for i, (name, spi, best) in enumerate(cases):
+        is_clamped = clamped and i == 1
+        print(f"simulate: {name} ...", file=sys.stderr, flush=True)
+        sat: list = []
+        lim = (act.u_min, act.u_max) if is_clamped else (None, None)
+        seed = opts.seed + (0 if is_clamped else i - (1 if clamped and i > 1 else 0))
+        r, _, _ = simulate_periodic(spi, best, law, opts.runs, seed, steps, *lim,
+                                              saturated=sat)
+        estimator = (f"periodic Kalman (P = {best.period}), "
+                     + ("measure first" if spi.information == MEASURE_FIRST else "control first"))
+        cells = ((f"{sat[0] / sat[1]:.2%} of steps" if is_clamped and sat[1] else "",)
+                 if clamped else ())
+        rows.append(table_row(name, estimator, r.costs, None if is_clamped else best.J, cells))
+    burn, measured = periodic_window(steps, des.period)
+    print(f"{sp.plant.name}: {opts.runs} runs, seed {opts.seed} (row i uses seed {opts.seed} + "
+          f"i{'; the clamped row that of row 0' if clamped else ''}); infinite horizon: "
+          f"steps 0..{steps - 1} from x_0, the average cost per step (usage included) of the "
+          f"last whole periods of each schedule (the design's: {measured} steps after a burn-in "
+          f"of {burn}) against its exact J_avg; full information {des.setup.J_full:.8g}")
+    if clamped:
+        print(f"[actuator] limits u_min = {list(map(float, act.u_min))}, u_max = "
+              f"{list(map(float, act.u_max))}: the clamped row is the loop the generated C runs; "
+              "J_avg is the unconstrained design's")
+    for line in table_lines(rows, ("saturated",) if clamped else ()):
+        print(line)
+    return 0

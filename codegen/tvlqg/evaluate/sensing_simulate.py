@@ -36,13 +36,15 @@ def _quad(X: np.ndarray, Q: np.ndarray) -> np.ndarray:
 @single_threaded
 def simulate_sensing(sp: SensingProblem, schedule, gains: Sequence[np.ndarray], law: Gains,
                      runs: int, seed: int, u_min: np.ndarray | None = None,
-                     u_max: np.ndarray | None = None, saturated: list | None = None
-                     ) -> MonteCarloResult:
+                     u_max: np.ndarray | None = None, saturated: list | None = None,
+                     *, burn_in: int = 0, terminal: bool = True) -> MonteCarloResult:
     """``runs`` closed-loop runs of ``schedule`` with estimator gains ``gains[k]`` (n, q_k: K_k
     measure first, L_k control first) and the law ``law``; returns the realized costs. With
     ``u_min`` / ``u_max`` (m,) the law's u is clamped, as the generated C does, before the cost,
     the plant, the estimator's prediction and the ring (the same seed draws the same noise as
-    the unclamped run); ``saturated`` (a list) gets [steps with some input clamped, steps]."""
+    the unclamped run); ``saturated`` (a list) gets [steps with some input clamped, steps].
+    ``burn_in``: the costs of steps k < burn_in are not counted; ``terminal`` False leaves the
+    terminal cost out (an infinite horizon's window: :func:`simulate_periodic`)."""
     rng = np.random.default_rng(seed)
     p = sp.plant
     n, m, d, T = p.n, p.m, p.d, p.steps
@@ -89,8 +91,9 @@ def simulate_sensing(sp: SensingProblem, schedule, gains: Sequence[np.ndarray], 
                 saturated[1] += runs
             u = uc
         e = x - x_used
-        cost += _quad(x, p.Q[k]) + _quad(u, p.R[k]) + _quad(e, Qe)
-        cost += float(cost_of @ ((int(schedule[k]) >> np.arange(sp.p)) & 1))
+        if k >= burn_in:
+            cost += _quad(x, p.Q[k]) + _quad(u, p.R[k]) + _quad(e, Qe)
+            cost += float(cost_of @ ((int(schedule[k]) >> np.arange(sp.p)) & 1))
         drift = x @ p.A[k].T + u @ p.B[0, k].T
         mult = x @ p.Abar[k].T + u @ p.Bbar[0, k].T
         pred = x_used @ p.A[k].T + u @ p.B[0, k].T + p.w_mean[k]
@@ -107,6 +110,37 @@ def simulate_sensing(sp: SensingProblem, schedule, gains: Sequence[np.ndarray], 
         if d:
             hist[:, :-1] = hist[:, 1:]
             hist[:, -1] = u
-    cost += _quad(x, p.P_terminal) + _quad(x - xh, Qet)
+    if terminal:
+        cost += _quad(x, p.P_terminal) + _quad(x - xh, Qet)
     check_finite("simulate", "the cost of a run", cost)
     return MonteCarloResult(cost, None, None)
+
+
+def periodic_window(steps: int, period: int) -> tuple[int, int]:
+    """(burn-in, measured steps) of a window of ``steps`` steps of a P-periodic closed loop: the
+    measured part is the largest whole number of periods in the second half (at least one)."""
+    measured = period * max(1, (steps // 2) // period)
+    return max(0, steps - measured), measured
+
+
+def simulate_periodic(sp: SensingProblem, best, law: Gains, runs: int, seed: int, steps: int,
+                      u_min: np.ndarray | None = None, u_max: np.ndarray | None = None,
+                      saturated: list | None = None) -> tuple[MonteCarloResult, int, int]:
+    """Monte Carlo of the periodic closed loop of an infinite-horizon problem ``sp``: the
+    stationary ``law``, the masks and P-periodic estimator gains of ``best`` (a
+    :class:`tvlqg.schedule.periodic.Periodic`) looped from phase 0, as the periodic C runs them,
+    from the spec's x0, x0_cov over ``steps`` steps; the costs of the last whole periods
+    (:func:`periodic_window`) divided by their number of steps: per run the average cost per
+    step, usage included, an estimate of J_avg (``u_min``, ``u_max``, ``saturated`` as in
+    :func:`simulate_sensing`). Returns (result whose ``costs`` are those averages, burn-in,
+    measured steps)."""
+    from dataclasses import replace
+
+    P = best.period
+    burn, measured = periodic_window(steps, P)
+    sp_w = replace(sp, plant=sp.plant.with_horizon(steps - 1))
+    sched = np.array([best.masks[k % P] for k in range(steps)], dtype=np.int64)
+    gains = [best.gains[k % P] for k in range(steps)]
+    r = simulate_sensing(sp_w, sched, gains, law, runs, seed, u_min, u_max, saturated,
+                         burn_in=burn, terminal=False)
+    return MonteCarloResult(r.costs / measured, None, None), burn, measured
