@@ -35,7 +35,7 @@ from tvlqg.design.stationary import closed_loop_eigenvalues, value_matrix
 from tvlqg.design.state_feedback import synthesize as synthesize_gains
 from tvlqg.evaluate.plots import plot_trajectories
 from tvlqg.evaluate.simulate import MonteCarloResult, gains_law, simulate as run_monte_carlo
-from tvlqg.api.sensing import SensingResult, load_problem, make_sensing
+from tvlqg.api.sensing import PeriodicResult, SensingResult, load_problem, make_sensing
 from tvlqg.cases.sensors import design_sensing
 from tvlqg.schedule.periodic import design_periodic
 from tvlqg.spec.document import CODEGEN_DEFAULTS
@@ -308,11 +308,13 @@ def synthesize(problem, *, time_limit: float | None = None, max_nodes: int | Non
 
     Returns
     -------
-    Design, SensingResult or PeriodicDesign
+    Design, SensingResult or PeriodicResult
         A :class:`Design` for a Problem, a :class:`SensingResult` for a SensingProblem, a
-        :class:`tvlqg.schedule.periodic.PeriodicDesign` (``J_avg``, ``J_avg_lower``, ``period``,
-        ``best.masks``, ``baselines``, ``stopped_by``) for a SensingProblem with an infinite
-        horizon (the periodic schedule; ``max_nodes`` then counts its search tree's nodes).
+        :class:`tvlqg.api.sensing.PeriodicResult` (a
+        :class:`tvlqg.schedule.periodic.PeriodicDesign`: ``J_avg``, ``J_avg_lower``, ``period``,
+        ``best.masks``, ``baselines``, ``stopped_by``; and ``simulate``, ``generate``,
+        ``verify`` of its periodic C) for a SensingProblem with an infinite horizon (the
+        periodic schedule; ``max_nodes`` then counts its search tree's nodes).
 
     Raises
     ------
@@ -332,7 +334,8 @@ def synthesize(problem, *, time_limit: float | None = None, max_nodes: int | Non
         if max_states is not None:
             raise SpecError("max_states", "does not apply with an infinite horizon (the "
                                           "periodic search has no relaxation)")
-        return design_periodic(problem, time_limit=time_limit, max_nodes=max_nodes)
+        return PeriodicResult.of(design_periodic(problem, time_limit=time_limit,
+                                                 max_nodes=max_nodes))
     if isinstance(problem, SensingProblem):
         return SensingResult(problem=problem, design=design_sensing(problem, **budget))
     for name, value in budget.items():

@@ -13,20 +13,20 @@ It calls what ``tvlqg synth/schedule/simulate/generate/verify`` call for such a 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
-from tvlqg.c.lqg import generate_lqg
+from tvlqg.c.lqg import generate_lqg, render_lqg
 from tvlqg.cases.sensors import (DEFAULT_ESTIMATOR, DEFAULT_SCALAR, PAST_HORIZON,
                                  GeneratedSensing, SensingDesign, exact_cost, schedule_names)
 from tvlqg.common.outputs import FIGURE_SUFFIXES, check_folder, check_outputs, write_tree_atomic
 from tvlqg.common.reprs import compact_repr
 from tvlqg.design.gains import Gains
 from tvlqg.evaluate.plots_schedule import plot_sensing_schedule
-from tvlqg.evaluate.sensing_simulate import simulate_sensing
+from tvlqg.evaluate.sensing_simulate import simulate_periodic, simulate_sensing
 from tvlqg.evaluate.simulate import MonteCarloResult
 from tvlqg.spec import fields as sf
 from tvlqg.spec.actuator import actuator_from_document, refuse_in_api
@@ -35,8 +35,10 @@ from tvlqg.spec.document import (CODEGEN_DEFAULTS, as_spec_path, codegen_options
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensing import SensingProblem
 from tvlqg.spec.sensors_table import sensing_from_document, sensing_from_fields
-from tvlqg.tables.lqg import MODES, lqg_tables
-from tvlqg.verify.lqg import LqgReport, verify_lqg
+from tvlqg.schedule.periodic import PeriodicDesign
+from tvlqg.tables.lqg import MODES, lqg_tables, periodic_lqg_tables
+from tvlqg.verify.harness import HostRunner
+from tvlqg.verify.lqg import LqgReport, replay_tables, verify_lqg
 
 
 def make_sensing(problem: Problem, sensors, information: str | None = None, x0_cov=None,
@@ -353,3 +355,56 @@ class SensingResult:
         return verify_lqg(self.problem, d.gains, d.schedule, d.filter, scalar=scalar,
                           mode=estimator, prefix=prefix or self.problem.plant.name, cc=cc,
                           past_horizon=past, seed=seed)
+
+
+@dataclass(frozen=True)
+class PeriodicResult(PeriodicDesign):
+    """The infinite-horizon controller of a problem with sensors (issue 20): a
+    :class:`tvlqg.schedule.periodic.PeriodicDesign` (``J_avg``, ``J_avg_lower``, ``period``,
+    ``best.masks``, ``best.gains``, ``baselines``, ``stopped_by``) with what ``tvlqg simulate``,
+    ``generate`` and ``verify`` do with it: the periodic C (tvlqg_lqg, past_horizon
+    "periodic": the schedule looped for ever) and its Monte Carlo."""
+
+    @classmethod
+    def of(cls, des: PeriodicDesign) -> "PeriodicResult":
+        return cls(**{f.name: getattr(des, f.name) for f in fields(PeriodicDesign)})
+
+    @property
+    def spec_hash(self) -> str:
+        """As :attr:`SensingResult.spec_hash`: that of a spec file without ``[codegen]``."""
+        return spec_hash(self.sp.plant, CODEGEN_DEFAULTS, self.sp)
+
+    def _tables(self, scalar: str, estimator: str):
+        sf.choice(scalar, "scalar", ("double", "float"))
+        sf.choice(estimator, "estimator", MODES)
+        return periodic_lqg_tables(self, scalar, estimator)
+
+    def simulate(self, runs: int = 10_000, seed: int = 0, steps: int = 400) -> MonteCarloResult:
+        """Monte Carlo of the periodic closed loop over ``steps`` steps from x_0: per run the
+        average cost per step (usage included) of the last whole periods
+        (:func:`tvlqg.evaluate.sensing_simulate.simulate_periodic`), to compare with
+        :attr:`J_avg` (``.mean``, ``.stderr``)."""
+        steps = sf.integer(steps, "steps", minimum=1)
+        return simulate_periodic(self.sp, self.best, self.setup.gains, runs, seed, steps)[0]
+
+    def generate(self, out_dir: str | Path | None = None, *, scalar: str = DEFAULT_SCALAR,
+                 estimator: str = DEFAULT_ESTIMATOR, prefix: str | None = None,
+                 force: bool = False) -> GeneratedSensing:
+        """The periodic C99 controller, as ``tvlqg generate`` writes it for the spec
+        (``out_dir``, ``scalar``, ``estimator``, ``prefix``, ``force`` as in
+        :meth:`SensingResult.generate`; no ``past_horizon``: it has no horizon)."""
+        tab = self._tables(scalar, estimator)
+        out = None if out_dir is None else check_folder(out_dir, "out_dir", force)
+        prefix = prefix or self.sp.plant.name
+        files = render_lqg(tab, prefix, spec_hash=self.spec_hash)
+        if out is not None:
+            write_tree_atomic(files, out, force=force, option="out_dir",
+                              spec_hash=self.spec_hash)
+        return GeneratedSensing(files, prefix, tab.table_bytes(), estimator, scalar)
+
+    def verify(self, *, scalar: str = DEFAULT_SCALAR, estimator: str = DEFAULT_ESTIMATOR,
+               prefix: str | None = None, cc: str = "gcc", seed: int = 0) -> LqgReport:
+        """The periodic C compiled with the strict flags and replayed against the golden
+        model over several periods, across the step index's 2^32 (``tvlqg verify``)."""
+        tab = self._tables(scalar, estimator)
+        return replay_tables(tab, prefix or self.sp.plant.name, HostRunner(cc), seed=seed)

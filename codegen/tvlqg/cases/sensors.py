@@ -519,6 +519,9 @@ class Sensors:
         (infinite horizon: :func:`periodic_simulate`)."""
         if doc.sensing.plant.infinite:
             return periodic_simulate(doc, opts)
+        if opts.steps is not None:
+            raise SpecError("--steps", "applies to infinite-horizon specs (a finite spec runs "
+                                       "its N+1 steps)")
         des = _design_noting_shortfall(doc)
         sp = des.sp
         label = ("every sensor" if sp.schedule is None else "optimal schedule"

@@ -32,7 +32,7 @@ from tvlqg.common import limits
 from tvlqg.common.errors import SpecError
 from tvlqg.common.outputs import PAGE_SUFFIXES, check_outputs, write_text_atomic
 from tvlqg.evaluate.plots import plot_gains
-from tvlqg.spec.case import SENSORS, case_name, infinite_horizon
+from tvlqg.spec.case import case_name
 from tvlqg.spec.document import read_document
 
 DESCRIPTION = """\
@@ -129,11 +129,6 @@ def build_page(args) -> str:
     spec = str(args.spec)
     doc = read_document(Path(spec))
     args.kind = case_name(doc)
-    if args.kind == SENSORS and infinite_horizon(doc.get("horizon")):
-        raise SpecError("horizon", 'a report on horizon = "infinite" with [[sensors]] needs '
-                                   "simulate, generate and verify, which need a finite horizon "
-                                   "until the periodic C runtime exists; tvlqg synth "
-                                   "and tvlqg schedule design it")
     parts = [f"<h1>tvlqg report: {html.escape(Path(spec).name)}</h1>",
              f"<p class='meta'>{html.escape(args.kind)} spec; tvlqg {html.escape(__version__)}; "
              f"Monte Carlo {args.runs} runs, seed {args.seed}; compiler {html.escape(args.cc)}"

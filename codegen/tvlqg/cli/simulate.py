@@ -22,7 +22,9 @@ the delay-ignoring baseline (law i uses seed S + i). A spec with one control-fir
 [[sensors]]: the output-feedback laws, all on the same noise, with paired differences. Any other
 spec with [[sensors]]: the closed loop under the optimal sensor schedule and under the baselines'
 schedules. An
-infinite-horizon spec runs its stationary laws over a window (--steps) and reports costs per step.
+infinite-horizon spec runs its stationary laws over a window (--steps) and reports costs per step;
+with [[sensors]], the periodic closed loop (the periodic schedule looped, as its C runs it) from
+x_0, the average cost per step of the window's last whole periods against the exact J_avg.
 """
 
 
