@@ -418,17 +418,7 @@ def test_schedule_command_writes_the_contract(tmp_path):
     assert any(name.startswith("all sensors") for name in doc["baselines"])
 
 
-@pytest.mark.parametrize("command", ["simulate", "generate", "verify", "report"])
-def test_commands_without_a_c_side_refuse_naming_the_horizon(tmp_path, command):
-    argv = [command, SPEC]
-    if command in ("generate",):
-        argv += ["-o", tmp_path / "out"]
-    if command == "report":
-        argv += ["-o", tmp_path / "r.html"]
-    r = _cli(*argv)
-    assert r.returncode == 2, r.stderr
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and "horizon" in lines[0] and "Traceback" not in r.stderr, r.stderr
+# simulate, generate, verify and report of such a spec: tests/test_periodic_runtime.py
 
 
 @pytest.mark.parametrize("edit,field", [

@@ -28,6 +28,7 @@ from tvlqg.verify.lqg import LqgReport, compare_lines, golden_lines, replay_scri
 ADAPTER_NAME = "lqg_replay_adapter.c"
 KIND_STEP_NO_OUT = 2  # the replay's "N" command: a step with u_out NULL
 KIND_JUMP = 3  # the replay's "J" command (periodic tables): k = the mask word, phase = y[0]'s
+KIND_ZAP = 4  # the replay's "Z" command: xhat[0] = NaN in the instance's RAM
 
 
 def out_width(tab: LqgTables) -> int:
@@ -38,7 +39,7 @@ def out_width(tab: LqgTables) -> int:
 def input_table(tab: LqgTables, cmds) -> np.ndarray:
     """The commands as one path of rows (kind, mask, y), views of the exact words in the
     build's scalar."""
-    plain = [("U", 0, np.zeros(tab.rows, dtype=tab.dtype)) if c[0] == "J" else c for c in cmds]
+    plain = [("U", 0, np.zeros(tab.rows, dtype=tab.dtype)) if c[0] in "JZ" else c for c in cmds]
     rows = command_rows(tab.dtype, tab.rows, plain)
     words = rows.view(UINT[np.dtype(tab.dtype)])
     for i, cmd in enumerate(cmds):
@@ -48,12 +49,15 @@ def input_table(tab: LqgTables, cmds) -> np.ndarray:
             words[0, i, 0] = KIND_JUMP
             words[0, i, 1] = int(cmd[1])
             words[0, i, 2] = int(cmd[2])
+        elif cmd[0] == "Z":
+            words[0, i, 0] = KIND_ZAP
     return rows
 
 
 def write_adapter(tab: LqgTables, prefix: str, out_dir: Path) -> Path:
     p, P = prefix, prefix.upper()
     bits = "uint64_t" if tab.scalar == "double" else "uint32_t"
+    nan_bits = "0x7FF8000000000000ULL" if tab.scalar == "double" else "0x7FC00000UL"  # numpy's
     runtime = tab.mode == "runtime"
     nP = f"{P}_N * {P}_N" if runtime else "0U"
     copy_P = (f"    for (i = 0U; i < {P}_N * {P}_N; ++i) {{\n"
@@ -82,6 +86,11 @@ def write_adapter(tab: LqgTables, prefix: str, out_dir: Path) -> Path:
         f"    }} else if (replay_word(in[0]) == {KIND_JUMP}U) {{ /* test hook */\n"
         f"        replay_lqg.core.k = (uint32_t)replay_word(in[1]);\n"
         f"        replay_lqg.core.phase = (uint32_t)replay_word(in[2]);\n"
+        "        st = TVLQG_OK;\n"
+        f"    }} else if (replay_word(in[0]) == {KIND_ZAP}U) {{ /* test hook: xhat[0] = NaN */\n"
+        f"        {{\n            const {bits} quiet_nan = {nan_bits};\n"
+        "            (void)memcpy(&replay_lqg.xhat[0], &quiet_nan, sizeof quiet_nan);\n"
+        "        }\n"
         "        st = TVLQG_OK;\n"
         f"    }} else if (replay_word(in[0]) == {KIND_STEP_NO_OUT}U) {{\n"
         f"        st = {p}_step(&replay_lqg, in + 2, (uint32_t)replay_word(in[1]), NULL);\n"

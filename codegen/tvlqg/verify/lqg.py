@@ -10,7 +10,9 @@ next-sensor mask, step index and u, xhat (and P) word.
 Replay format: input lines ``I`` (init),
 ``U <valid mask hex> <rows words>`` (one step), ``N <valid mask hex> <rows words>`` (one step
 with u_out NULL), ``J <k hex> <phase hex>`` (the test hook of periodic tables: the instance's
-step index and phase set by hand, e.g. next to 2^32, a line as for ``I``), ``E``; one output line per command
+step index and phase set by hand, e.g. next to 2^32, a line as for ``I``), ``Z`` (the other
+hook: a soft error in RAM, xhat[0] = NaN, so the next step resets to the prior of its phase),
+``E``; one output line per command
 ``S <status> <info> <next mask hex> <k hex> <u words> <xhat words> [<P words>]``, a float one
 8-digit hex word of its bits, a double one 16-digit word.
 """
@@ -38,7 +40,7 @@ HEAD = 5  # "S <status> <info> <next> <k>" before the words
 PAST = 3  # steps past the horizon per run
 RUNS = 4
 PERIODS = 4  # periodic tables: each run is this many periods (at least MIN_PERIODIC_STEPS steps)
-MIN_PERIODIC_STEPS = 12
+MIN_PERIODIC_STEPS = 48
 K_JUMP = 2 ** 32 - 2  # the hook's step index: k saturates two steps later
 TOP_EXPONENT_BIT = {np.dtype(np.float32): 1 << 30, np.dtype(np.float64): 1 << 62}
 
@@ -88,6 +90,9 @@ def replay_script(tab: LqgTables, seed: int = 0, outside: bool | None = None) ->
                 cmd = ("J", K_JUMP, tab.steps - 1 if run == 0 else 0)
                 cmds.append(cmd)
                 g.jump(cmd[1], cmd[2])
+            if tab.periodic and run == 1 and taken % 7 == 3:  # resets at every phase in turn
+                cmds.append(("Z",))
+                g.zap()
             taken += 1
             past += (taken > horizon) if tab.periodic else (g.k >= tab.steps)
             y = (rng.standard_normal(tab.rows) * 3.0).astype(tab.dtype)
@@ -161,6 +166,8 @@ def golden_lines(tab: LqgTables, cmds) -> list[str]:
             st, info, u = g.init(), 0, [0.0] * tab.m
         elif cmd[0] == "J":
             st, info, u = g.jump(cmd[1], cmd[2]), 0, [0.0] * tab.m
+        elif cmd[0] == "Z":
+            st, info, u = g.zap(), 0, [0.0] * tab.m
         elif cmd[0] == "A":
             st, info, u = g.applied(cmd[1]), 0, [0.0] * tab.m
         elif cmd[0] == "T":
@@ -182,6 +189,8 @@ def replay_text(tab: LqgTables, cmds) -> str:
             text.append("I")
         elif cmd[0] == "J":
             text.append(f"J {cmd[1]:x} {cmd[2]:x}")
+        elif cmd[0] == "Z":
+            text.append("Z")
         elif cmd[0] == "A":
             text.append("A " + " ".join(word(v, tab.dtype) for v in cmd[1]))
         elif cmd[0] == "T":

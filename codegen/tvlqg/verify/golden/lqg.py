@@ -131,6 +131,11 @@ class GoldenLqg:
         self.k, self.phase = int(k), int(phase)
         return OK
 
+    def zap(self) -> int:
+        """The replay's other hook (``Z``): a soft error in RAM, xhat[0] = NaN."""
+        self.xhat[0] = self.dt(np.nan)
+        return OK
+
     def _clamp(self, i, v):
         """tvlqg_lqg_clamp: exact min / max against the limits."""
         if self.u_min is not None and v < self.u_min[i]:
