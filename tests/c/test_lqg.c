@@ -5,7 +5,8 @@
  * that drops its correction, the gate (both modes), init_with, the entry checks (never
  * initialised, corrupted head, pointer or table mode, bad estimate in RAM), the bit-level
  * finiteness test, the CRC-32 and a step of the multiplicative / correlated noise of the runtime
- * mode (API 4) by hand, both patterns, with its gate and table checks. Hand-built tables:
+ * mode (API 4) by hand, both patterns, with its gate and table checks; periodic tables (API 5:
+ * the phase wraps past 2^32 steps, resets to the phase's P0). Hand-built tables:
  * n = 2, m = 1, delays 0 and 2 (d = 2), two
  * sensors of one row each, three steps, schedule {pos}, {pos, vel}, {}. */
 #ifndef LQG_T
@@ -100,6 +101,7 @@ int main(void)
         BOTH(test_finite_bits),
         BOTH(test_limits_by_hand),
         BOTH(test_lemma2_by_hand),
+        BOTH(test_periodic),
         cmocka_unit_test(test_crc32),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
@@ -762,6 +764,104 @@ static void SFX(test_lemma2_by_hand)(void **state)
         memset(&s, 0xA5, sizeof s);
         assert_int_equal(SFX(init)(&s, &t), TVLQG_ERR_CONFIG);
         assert_int_equal(s.core.magic, 0U);
+    }
+}
+
+/* Periodic tables (API 5): the three steps are one period looped for ever; the phase wraps
+   while k saturates (an instance with k = UINT32_MAX - 1 steps bit for bit as one with a small
+   k at the same phase), a reset takes the P0 of its phase, a phase out of range is corrupt. */
+static void SFX(test_periodic)(void **state)
+{
+    static const LQG_T P0_per[12] = {1, 0, 0, 1, 2, 0, 0, 2, 0.5, 0, 0, 0.5};
+    LQG_T P0_bad[12];
+    uint32_t mode, k, i;
+    (void)state;
+    for (mode = TVLQG_LQG_PRECOMPUTED; mode <= TVLQG_LQG_RUNTIME; ++mode) {
+        TABLES t = SFX(tables)(mode);
+        SFX(inst) a, b;
+        LQG_T y[2] = {0.5, -0.25}, ua[1], ub[1];
+        uint32_t ia, ib;
+        t.past_horizon = TVLQG_LQG_PAST_PERIODIC;
+        if (mode == TVLQG_LQG_RUNTIME) {
+            t.P0 = P0_per;
+        }
+        assert_int_equal(SFX(init)(&a, &t), TVLQG_OK);
+        assert_int_equal(a.core.phase, 0U);
+        for (k = 0U; k < 10U; ++k) { /* never past the horizon */
+            assert_int_equal(SFX(tvlqg_lqg_sensors_next)(&a.core), sched_bits[k % 3U]);
+            assert_int_equal(SFX(tvlqg_lqg_step)(&a.core, y, 3U, ua, &ia), TVLQG_OK);
+            assert_int_equal(ia & TVLQG_LQG_INFO_HOLD, 0U);
+            assert_int_equal(a.core.phase, (k + 1U) % 3U);
+            assert_int_equal(SFX(tvlqg_lqg_step_index)(&a.core), k + 1U);
+        }
+        /* the same phase, k next to 2^32: the same words */
+        assert_int_equal(SFX(init)(&a, &t), TVLQG_OK);
+        assert_int_equal(SFX(init)(&b, &t), TVLQG_OK);
+        for (k = 0U; k < 2U; ++k) {
+            assert_int_equal(SFX(tvlqg_lqg_step)(&a.core, y, 3U, ua, &ia), TVLQG_OK);
+            assert_int_equal(SFX(tvlqg_lqg_step)(&b.core, y, 3U, ub, &ib), TVLQG_OK);
+        }
+        assert_int_equal(b.core.phase, 2U); /* P - 1: it wraps at the next step */
+        b.core.k = UINT32_MAX - 1U;
+        for (k = 0U; k < 7U; ++k) {
+            y[0] = (LQG_T)0.125 * (LQG_T)k;
+            assert_int_equal(SFX(tvlqg_lqg_sensors_next)(&a.core),
+                             SFX(tvlqg_lqg_sensors_next)(&b.core));
+            assert_int_equal(SFX(tvlqg_lqg_step)(&a.core, y, 3U, ua, &ia), TVLQG_OK);
+            assert_int_equal(SFX(tvlqg_lqg_step)(&b.core, y, 3U, ub, &ib), TVLQG_OK);
+            assert_int_equal(ia, ib);
+            assert_memory_equal(ua, ub, sizeof ua);
+            assert_memory_equal(a.xhat, b.xhat, sizeof a.xhat);
+            if (mode == TVLQG_LQG_RUNTIME) {
+                assert_memory_equal(a.P, b.P, sizeof a.P);
+            }
+            assert_int_equal(a.core.phase, b.core.phase);
+            assert_int_equal(b.core.phase, (k + 3U) % 3U);
+        }
+        assert_int_equal(SFX(tvlqg_lqg_step_index)(&b.core), UINT32_MAX); /* saturated */
+        assert_int_equal(SFX(tvlqg_lqg_step_index)(&a.core), 9U);
+        /* applied after the wrap: B_0 of the last step's phase (every copy is the same) */
+        assert_int_equal(SFX(tvlqg_lqg_applied)(&b.core, ub), TVLQG_OK);
+        /* a phase out of range is corrupt: nothing changes */
+        b.core.phase = 3U;
+        assert_int_equal(SFX(tvlqg_lqg_step)(&b.core, y, 3U, ub, &ib), TVLQG_ERR_CORRUPT);
+        assert_int_equal(SFX(tvlqg_lqg_sensors_next)(&b.core), 0U);
+        assert_int_equal(SFX(tvlqg_lqg_step_index)(&b.core), 0U);
+        assert_int_equal(b.core.phase, 3U);
+        /* and a phase != 0 of tables that are not periodic */
+        t.past_horizon = TVLQG_LQG_PAST_HOLD;
+        t.P0 = SFX(P0);
+        assert_int_equal(SFX(init)(&b, &t), TVLQG_OK);
+        b.core.phase = 1U;
+        assert_int_equal(SFX(tvlqg_lqg_step)(&b.core, y, 3U, ub, &ib), TVLQG_ERR_CORRUPT);
+        t.past_horizon = 3U; /* no such policy */
+        assert_int_equal(SFX(init)(&b, &t), TVLQG_ERR_CONFIG);
+    }
+    { /* runtime: a NaN in RAM at phase 2 (no sensor on) restarts from x0, P0[2] */
+        TABLES t = SFX(tables)(TVLQG_LQG_RUNTIME);
+        SFX(inst) a;
+        LQG_T y[2] = {0, 0}, u[1];
+        uint32_t info;
+        t.past_horizon = TVLQG_LQG_PAST_PERIODIC;
+        t.P0 = P0_per;
+        assert_int_equal(SFX(init)(&a, &t), TVLQG_OK);
+        assert_true(a.P[0] == (LQG_T)1 && a.P[3] == (LQG_T)1); /* P0[0] */
+        assert_int_equal(SFX(tvlqg_lqg_step)(&a.core, y, 0U, u, &info), TVLQG_OK);
+        assert_int_equal(SFX(tvlqg_lqg_step)(&a.core, y, 0U, u, &info), TVLQG_OK);
+        a.xhat[0] = SFX(nan)();
+        assert_int_equal(SFX(tvlqg_lqg_step)(&a.core, y, 0U, u, &info), TVLQG_OK);
+        assert_true((info & TVLQG_LQG_INFO_RESET) != 0U);
+        /* P' = A P0[2] A' + W = [[0.75, 0.25], [0.25, 0.625]] (exact) */
+        assert_true(a.P[0] == (LQG_T)0.75 && a.P[1] == (LQG_T)0.25 && a.P[2] == (LQG_T)0.25
+                    && a.P[3] == (LQG_T)0.625);
+        assert_int_equal(a.core.phase, 0U);
+        /* P0 is checked for every phase */
+        for (i = 0U; i < 12U; ++i) {
+            P0_bad[i] = P0_per[i];
+        }
+        P0_bad[9] = SFX(nan)();
+        t.P0 = P0_bad;
+        assert_int_equal(SFX(init)(&a, &t), TVLQG_ERR_CONFIG);
     }
 }
 
