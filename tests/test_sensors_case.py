@@ -179,12 +179,12 @@ def test_options_that_do_not_apply_are_refused(tmp_path, capsys, argv, text):
     assert not (tmp_path / "out").exists()
 
 
-def test_an_infinite_horizon_is_designed_by_synth_and_refused_by_simulate(tmp_path, capsys):
-    """synth designs the periodic schedule (tvlqg.schedule.periodic); simulate has no periodic
-    runtime yet and refuses in one line naming the horizon."""
+def test_an_infinite_horizon_is_designed_by_synth_and_simulated_periodically(tmp_path, capsys):
+    """synth designs the periodic schedule (tvlqg.schedule.periodic); simulate runs its
+    periodic closed loop against J_avg (tests/test_periodic_runtime.py: the C side)."""
     path = _spec(tmp_path, horizon="infinite", schedule__period_max=3)
     status, out, err = _run(["synth", path], capsys)
     assert status == 0, err
     assert "J_avg = " in out and "period" in out
-    status, _, err = _run(["simulate", path, "--runs", "10"], capsys)
-    assert status == 2 and "horizon" in err and len(err.strip().splitlines()) == 1, err
+    status, out, err = _run(["simulate", path, "--runs", "10", "--steps", "30"], capsys)
+    assert status == 0 and "J_avg" in out, err
