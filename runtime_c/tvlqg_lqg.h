@@ -79,6 +79,15 @@
  * mod P]). Every guard of the other policies applies unchanged; the entry also checks
  * phase < steps (phase = 0 for the other policies).
  *
+ * Finite tables with past_horizon = TVLQG_LQG_PAST_STATIONARY (API 5) carry in `stationary` the
+ * periodic tables of the same plant (its last step's data held) and sensors read as an infinite
+ * horizon (the same n, m, d, sensors, sensor rows, mode and pattern: init checks both and
+ * refuses a mismatch with TVLQG_ERR_CONFIG): the step that takes k to steps hands the instance
+ * over to them (its tables pointer becomes `stationary`, phase 0, the check word renewed); from
+ * then on it is an instance of the periodic tables (estimate, covariance, ring, k and the last
+ * applied input carry on), so it never reaches PAST_HORIZON. Init starts again from the finite
+ * tables.
+ *
  * No heap, no globals, no libm; finiteness from the exponent bits (tvlqg_lqg_guard.h, which
  * refuses -ffast-math / -ffinite-math-only builds). Build with -ffp-contract=off.
  *
@@ -196,6 +205,7 @@ extern "C" {
 #define TVLQG_LQG_PAST_ERROR 0U
 #define TVLQG_LQG_PAST_HOLD 1U
 #define TVLQG_LQG_PAST_PERIODIC 2U /**< the tables are one period, looped for ever (API 5) */
+#define TVLQG_LQG_PAST_STATIONARY 3U /**< past the horizon, the periodic tables of `stationary` */
 
 /** The input a failed step outputs and pushes (tables.on_error: the spec's [actuator]). */
 #define TVLQG_LQG_ON_ERROR_ZERO 0U /**< zero, clamped to the limits */
@@ -239,7 +249,7 @@ extern "C" {
 #define TVLQG_LQG_INDEX(q) (2U * (q))
 
 /** Constant tables (float build); layouts in the file doc. Unused or empty tables are NULL. */
-typedef struct {
+typedef struct tvlqg_lqg_tables_f32 {
     uint32_t n, m, d;            /**< states, inputs, ring rows (largest delay) */
     uint32_t sensors, rows;      /**< sensors (<= 32), rows of y (all sensors) */
     uint32_t steps;              /**< stored steps T = N+1 (>= 1); periodic: the period P */
@@ -280,10 +290,12 @@ typedef struct {
     const float *Cbar;           /**< [rows][n] sensor multiplicative part (runtime; NULL: none) */
     const float *g_var;          /**< [sensors] Var g_j (with Cbar) */
     const float *wv_cov;         /**< [n][rows] Cov(w_k, v_k) (runtime, control first; NULL: 0) */
+    const struct tvlqg_lqg_tables_f32 *stationary; /**< TVLQG_LQG_PAST_STATIONARY: the periodic
+                                                        tables past the horizon (else NULL) */
 } tvlqg_lqg_tables_f32;
 
 /** Constant tables (double build); fields as in tvlqg_lqg_tables_f32. */
-typedef struct {
+typedef struct tvlqg_lqg_tables_f64 {
     uint32_t n, m, d;
     uint32_t sensors, rows;
     uint32_t steps;
@@ -324,6 +336,7 @@ typedef struct {
     const double *Cbar;
     const double *g_var;
     const double *wv_cov;
+    const struct tvlqg_lqg_tables_f64 *stationary;
 } tvlqg_lqg_tables_f64;
 
 /** Instance (float build), caller-owned, as are its buffers. Do not copy an initialised

@@ -209,7 +209,8 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_check)(const TVLQG_LQG_TABLES *tab)
         || (tab->d > 0U && (tab->Ku == NULL || tab->u_past == NULL))
         || (tab->n_delays > 0U && (tab->delays == NULL || tab->B == NULL))
         || tab->information > TVLQG_LQG_CONTROL_FIRST
-        || tab->past_horizon > TVLQG_LQG_PAST_PERIODIC
+        || tab->past_horizon > TVLQG_LQG_PAST_STATIONARY
+        || (tab->past_horizon == TVLQG_LQG_PAST_STATIONARY) != (tab->stationary != NULL)
         || tab->on_error > TVLQG_LQG_ON_ERROR_HOLD
         || !TVLQG_FN(tvlqg_lqg_limits_sane)(tab)) {
         return TVLQG_ERR_CONFIG;
@@ -296,6 +297,22 @@ static tvlqg_status TVLQG_FN(tvlqg_lqg_check)(const TVLQG_LQG_TABLES *tab)
     } else {
         return TVLQG_ERR_CONFIG;
     }
+    if (tab->stationary != NULL) { /* the periodic tables past the horizon: one level, the
+                                      same sizes, sensors, mode and pattern */
+        const TVLQG_LQG_TABLES *st = tab->stationary;
+        if (st->past_horizon != TVLQG_LQG_PAST_PERIODIC || st->stationary != NULL
+            || st->n != tab->n || st->m != tab->m || st->d != tab->d
+            || st->sensors != tab->sensors || st->rows != tab->rows || st->mode != tab->mode
+            || st->information != tab->information || st->sensor_row == NULL) {
+            return TVLQG_ERR_CONFIG;
+        }
+        for (i = 0U; i <= tab->sensors; ++i) {
+            if (st->sensor_row[i] != tab->sensor_row[i]) {
+                return TVLQG_ERR_CONFIG;
+            }
+        }
+        return TVLQG_FN(tvlqg_lqg_check)(st);
+    }
     return TVLQG_OK;
 }
 
@@ -338,7 +355,7 @@ static int TVLQG_FN(tvlqg_lqg_sound)(const TVLQG_LQG *s)
     }
     if ((tab->mode != TVLQG_LQG_PRECOMPUTED && !TVLQG_LQG_IS_RUNTIME(tab))
         || tab->information > TVLQG_LQG_CONTROL_FIRST
-        || tab->past_horizon > TVLQG_LQG_PAST_PERIODIC || tab->sensors == 0U
+        || tab->past_horizon > TVLQG_LQG_PAST_STATIONARY || tab->sensors == 0U
         || tab->sensors > TVLQG_LQG_MAX_SENSORS || tab->n == 0U || tab->m == 0U
         || tab->steps == 0U) {
         return 0;
@@ -820,6 +837,11 @@ static void TVLQG_FN(tvlqg_lqg_tick)(TVLQG_LQG *s, const TVLQG_T *u)
         s->k += 1U;
     }
     s->phase = TVLQG_FN(tvlqg_lqg_next_phase)(s->tab, s->phase); /* wraps: no saturation */
+    if (s->tab->past_horizon == TVLQG_LQG_PAST_STATIONARY && s->k >= s->tab->steps) {
+        s->tab = s->tab->stationary; /* the horizon: hand over to the periodic tables */
+        s->phase = 0U;
+        s->seal = TVLQG_FN(tvlqg_lqg_seal)(s);
+    }
 }
 
 /* Step 7: xhat = xn, P = Pn, then the tick. */

@@ -167,8 +167,7 @@ def test_generate_writes_the_firmware_folder(tmp_path, capsys):
     (["schedule", "SPEC", "--dominance", "pairwise"], "--dominance: does not apply to a sensing"),
     (["schedule", "SPEC", "--emit-c", "OUT"], "--emit-c: does not apply to a sensing"),
     (["simulate", "SPEC", "--plot", "OUT"], "--plot: does not apply to a sensing"),
-    (["generate", "SPEC", "-o", "OUT", "--past-horizon", "stationary"],
-     "--past-horizon: the scheduled LQG runtime takes error or hold"),
+    (["simulate", "SPEC", "--steps", "10"], "--steps: applies to infinite-horizon specs"),
 ])
 def test_options_that_do_not_apply_are_refused(tmp_path, capsys, argv, text):
     path = _spec(tmp_path)

@@ -102,6 +102,7 @@ int main(void)
         BOTH(test_limits_by_hand),
         BOTH(test_lemma2_by_hand),
         BOTH(test_periodic),
+        BOTH(test_stationary_handover),
         cmocka_unit_test(test_crc32),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
@@ -834,7 +835,9 @@ static void SFX(test_periodic)(void **state)
         assert_int_equal(SFX(init)(&b, &t), TVLQG_OK);
         b.core.phase = 1U;
         assert_int_equal(SFX(tvlqg_lqg_step)(&b.core, y, 3U, ub, &ib), TVLQG_ERR_CORRUPT);
-        t.past_horizon = 3U; /* no such policy */
+        t.past_horizon = 4U; /* no such policy */
+        assert_int_equal(SFX(init)(&b, &t), TVLQG_ERR_CONFIG);
+        t.past_horizon = TVLQG_LQG_PAST_STATIONARY; /* without its tables */
         assert_int_equal(SFX(init)(&b, &t), TVLQG_ERR_CONFIG);
     }
     { /* runtime: a NaN in RAM at phase 2 (no sensor on) restarts from x0, P0[2] */
@@ -861,6 +864,51 @@ static void SFX(test_periodic)(void **state)
         }
         P0_bad[9] = SFX(nan)();
         t.P0 = P0_bad;
+        assert_int_equal(SFX(init)(&a, &t), TVLQG_ERR_CONFIG);
+    }
+}
+
+/* Finite tables with TVLQG_LQG_PAST_STATIONARY (API 5): the step that takes k to steps hands the
+   instance over to the periodic tables of `stationary` (phase 0), never past the horizon; init
+   starts again from the finite tables; tables that do not fit one instance are refused. */
+static void SFX(test_stationary_handover)(void **state)
+{
+    uint32_t mode, k;
+    (void)state;
+    for (mode = TVLQG_LQG_PRECOMPUTED; mode <= TVLQG_LQG_RUNTIME; ++mode) {
+        TABLES t = SFX(tables)(mode), per = SFX(tables)(mode), bad;
+        SFX(inst) a;
+        LQG_T y[2] = {0.5, -0.25}, u[1];
+        uint32_t info;
+        per.past_horizon = TVLQG_LQG_PAST_PERIODIC;
+        t.past_horizon = TVLQG_LQG_PAST_STATIONARY;
+        t.stationary = &per;
+        assert_int_equal(SFX(init)(&a, &t), TVLQG_OK);
+        for (k = 0U; k < 9U; ++k) {
+            assert_true(a.core.tab == ((k < 3U) ? &t : &per));
+            assert_int_equal(SFX(tvlqg_lqg_sensors_next)(&a.core), sched_bits[k % 3U]);
+            assert_int_equal(SFX(tvlqg_lqg_step)(&a.core, y, 3U, u, &info), TVLQG_OK);
+            assert_int_equal(info & TVLQG_LQG_INFO_HOLD, 0U);
+            assert_int_equal(SFX(tvlqg_lqg_step_index)(&a.core), k + 1U);
+        }
+        assert_true(a.core.tab == &per && a.core.phase == 0U);
+        assert_int_equal(SFX(tvlqg_lqg_applied)(&a.core, u), TVLQG_OK);
+        assert_int_equal(SFX(init)(&a, &t), TVLQG_OK);
+        assert_true(a.core.tab == &t && a.core.phase == 0U);
+        bad = per;
+        bad.n = 3U; /* another size */
+        t.stationary = &bad;
+        assert_int_equal(SFX(init)(&a, &t), TVLQG_ERR_CONFIG);
+        bad = per;
+        bad.past_horizon = TVLQG_LQG_PAST_ERROR; /* not periodic */
+        assert_int_equal(SFX(init)(&a, &t), TVLQG_ERR_CONFIG);
+        bad = per;
+        bad.mode = 1U - mode; /* another estimator */
+        assert_int_equal(SFX(init)(&a, &t), TVLQG_ERR_CONFIG);
+        t.stationary = NULL; /* the policy without its tables */
+        assert_int_equal(SFX(init)(&a, &t), TVLQG_ERR_CONFIG);
+        t.past_horizon = TVLQG_LQG_PAST_HOLD; /* tables for another policy */
+        t.stationary = &per;
         assert_int_equal(SFX(init)(&a, &t), TVLQG_ERR_CONFIG);
     }
 }

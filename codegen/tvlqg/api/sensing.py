@@ -19,9 +19,10 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from tvlqg.c.lqg import generate_lqg, render_lqg
+from tvlqg.c.lqg import render_lqg
 from tvlqg.cases.sensors import (DEFAULT_ESTIMATOR, DEFAULT_SCALAR, PAST_HORIZON,
-                                 GeneratedSensing, SensingDesign, exact_cost, schedule_names)
+                                 GeneratedSensing, SensingDesign, exact_cost, schedule_names,
+                                 sensing_tables)
 from tvlqg.common.outputs import FIGURE_SUFFIXES, check_folder, check_outputs, write_tree_atomic
 from tvlqg.common.reprs import compact_repr
 from tvlqg.design.gains import Gains
@@ -36,7 +37,7 @@ from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensing import SensingProblem
 from tvlqg.spec.sensors_table import sensing_from_document, sensing_from_fields
 from tvlqg.schedule.periodic import PeriodicDesign
-from tvlqg.tables.lqg import MODES, lqg_tables, periodic_lqg_tables
+from tvlqg.tables.lqg import MODES, periodic_lqg_tables
 from tvlqg.verify.harness import HostRunner
 from tvlqg.verify.lqg import LqgReport, replay_tables, verify_lqg
 
@@ -283,8 +284,10 @@ class SensingResult:
         estimator : {"precomputed", "runtime"}
             Estimator gains computed offline into const tables, or the covariance propagated
             at run time.
-        past_horizon : {"error", "hold"}, optional
-            What the C step does past the horizon (default "error").
+        past_horizon : {"error", "hold", "stationary"}, optional
+            What the C step does past the horizon (default "error"; "stationary": it hands
+            over to the periodic schedule, estimator and stationary law of the problem read as
+            an infinite horizon, its last step's data held).
         prefix : str, optional
             C identifier prefix (default: the plant's name).
         force : bool
@@ -308,11 +311,8 @@ class SensingResult:
         out = None if out_dir is None else check_folder(out_dir, "out_dir", force)
         d = self.design
         prefix = prefix or self.problem.plant.name
-        files = generate_lqg(self.problem, d.gains, d.schedule, d.filter, scalar=scalar,
-                             mode=estimator, prefix=prefix, spec_hash=self.spec_hash,
-                             past_horizon=past)
-        tab = lqg_tables(self.problem, d.gains, d.schedule, d.filter, scalar=scalar,
-                         mode=estimator, past_horizon=past)
+        tab = sensing_tables(d, scalar, estimator, past)
+        files = render_lqg(tab, prefix, spec_hash=self.spec_hash)
         if out is not None:
             write_tree_atomic(files, out, force=force, option="out_dir",
                               spec_hash=self.spec_hash)
@@ -329,7 +329,7 @@ class SensingResult:
         scalar : {"double", "float"}
         estimator : {"precomputed", "runtime"}
             As in :meth:`generate`.
-        past_horizon : {"error", "hold"}, optional
+        past_horizon : {"error", "hold", "stationary"}, optional
             As in :meth:`generate`.
         prefix : str, optional
             C identifier prefix (default: the plant's name).
@@ -352,6 +352,9 @@ class SensingResult:
         """
         past = self._options(scalar, estimator, past_horizon)
         d = self.design
+        if past == "stationary":
+            return replay_tables(sensing_tables(d, scalar, estimator, past),
+                                 prefix or self.problem.plant.name, HostRunner(cc), seed=seed)
         return verify_lqg(self.problem, d.gains, d.schedule, d.filter, scalar=scalar,
                           mode=estimator, prefix=prefix or self.problem.plant.name, cc=cc,
                           past_horizon=past, seed=seed)

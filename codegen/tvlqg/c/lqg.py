@@ -54,9 +54,12 @@ PAST_DOC = {"error": "p_step returns TVLQG_ERR_PAST_HORIZON and u = 0.",
             "hold": "the data of step STEPS-1 are held (info TVLQG_LQG_INFO_HOLD).",
             "periodic": ("none: the tables are one period of STEPS steps (the periodic "
                          "schedule and estimator, the stationary law), looped for ever "
-                         "(step k reads phase k mod STEPS).")}
+                         "(step k reads phase k mod STEPS)."),
+            "stationary": ("at k = STEPS p_step hands over to the periodic schedule, "
+                           "estimator and stationary law of the same spec read as an infinite "
+                           "horizon (its last step's data held), looped for ever.")}
 PAST_MACRO = {"error": "TVLQG_LQG_PAST_ERROR", "hold": "TVLQG_LQG_PAST_HOLD",
-              "periodic": "TVLQG_LQG_PAST_PERIODIC"}
+              "periodic": "TVLQG_LQG_PAST_PERIODIC", "stationary": "TVLQG_LQG_PAST_STATIONARY"}
 
 
 def runtime_build_sources(suffix: str) -> list[str]:
@@ -75,22 +78,45 @@ def _table(name: str, values: np.ndarray, ctype: str) -> dict:
             "size": C_SIZE[ctype]}
 
 
+def _tables(tab: LqgTables, base: str, sc: str) -> tuple[list, dict]:
+    """The stored tables of ``tab`` (C name ``base`` + key) and the descriptor's references."""
+    arrays = tab.arrays()
+    tables, refs = [], {}
+    for key in DESCRIPTOR:
+        if key in arrays:
+            entry = _table(f"{base}{key}", arrays[key], INTEGER_TYPES.get(key, sc))
+            entry["key"] = key
+            tables.append(entry)
+            refs[key] = entry["name"]
+        else:
+            refs[key] = "NULL"
+    return tables, refs
+
+
 def render_lqg(tab: LqgTables, prefix: str, spec_hash: str = "", replay: bool = False,
                env: jinja2.Environment | None = None) -> dict[str, str]:
     """The files (relative name -> text) of ``tab``; nothing touches disk."""
     check_prefix(prefix, "prefix")
     env = env or make_environment()
     p, P, sc = prefix, prefix.upper(), tab.scalar
-    arrays = tab.arrays()
-    tables, refs = [], {}
-    for key in DESCRIPTOR:
-        if key in arrays:
-            entry = _table(f"{p}_tab_{key}", arrays[key], INTEGER_TYPES.get(key, sc))
-            entry["key"] = key
-            tables.append(entry)
-            refs[key] = entry["name"]
-        else:
-            refs[key] = "NULL"
+    tables, refs = _tables(tab, f"{p}_tab_", sc)
+    head = {"n": f"{P}_N", "m": f"{P}_M", "d": f"{P}_D", "sensors": f"{P}_SENSORS",
+            "rows": f"{P}_ROWS", "steps": f"{P}_STEPS", "mode": f"{P}_MODE",
+            "information": f"{P}_INFORMATION", "past": f"{P}_PAST_HORIZON",
+            "n_delays": int(tab.delays.size), "varying": tab.varying,
+            "on_error": f"TVLQG_LQG_ON_ERROR_{tab.on_error.upper()}"}
+    st = tab.stationary
+    st_tables, st_refs, st_head = [], {}, None
+    if st is not None:
+        st_tables, st_refs = _tables(st, f"{p}_st_tab_", sc)
+        st_head = {"n": f"{st.n}U", "m": f"{st.m}U", "d": f"{st.d}U",
+                   "sensors": f"{st.sensors}U", "rows": f"{st.rows}U", "steps": f"{st.steps}U",
+                   "mode": "TVLQG_LQG_RUNTIME" if st.mode == "runtime" else "TVLQG_LQG_PRECOMPUTED",
+                   "information": ("TVLQG_LQG_CONTROL_FIRST" if st.information == "control_first"
+                                   else "TVLQG_LQG_MEASURE_FIRST"),
+                   "past": PAST_MACRO[st.past_horizon], "n_delays": int(st.delays.size),
+                   "varying": st.varying,
+                   "on_error": f"TVLQG_LQG_ON_ERROR_{st.on_error.upper()}"}
     runtime = tab.mode == "runtime"
     work = (f"TVLQG_LQG_WORK_RUNTIME({P}_N, {P}_ROWS, {P}_M)" if runtime
             else f"TVLQG_LQG_WORK_PRECOMPUTED({P}_N, {P}_ROWS, {P}_M)")
@@ -110,6 +136,9 @@ def render_lqg(tab: LqgTables, prefix: str, spec_hash: str = "", replay: bool = 
         "demo_steps": min(max(DEMO_STEPS, 2 * tab.steps + 1), 16) if tab.periodic else min(DEMO_STEPS, tab.steps),
         "crc32": f"0x{tab.crc32():08X}UL", "header_fields": HEADER_FIELDS,
         "null_keys": [k for k in DESCRIPTOR if refs[k] == "NULL"],
+        "head": head, "st_tables": st_tables, "st_refs": st_refs, "st_head": st_head,
+        "st_null_keys": [k for k in DESCRIPTOR if st_refs.get(k) == "NULL"],
+        "stationary": st is not None, "st_steps": None if st is None else st.steps,
         "sensor_macros": [(sensor_macro(p, name, f"sensors[{j}].name"), j, name)
                           for j, name in enumerate(tab.sensor_names)],
         "on_error_macro": f"TVLQG_LQG_ON_ERROR_{tab.on_error.upper()}",

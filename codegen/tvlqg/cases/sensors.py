@@ -46,6 +46,7 @@ from tvlqg.design.sensing import (ScheduledFilter, evaluate_schedule, precompute
                                   scheduled_filter, search_by_evaluation, separated_cost, usage)
 from tvlqg.design.sensing_moments import closed_loop_cost
 from tvlqg.design.state_feedback import synthesize
+from tvlqg.design.stationary import appended_problem
 from tvlqg.evaluate.mc_table import table_lines, table_row
 from tvlqg.evaluate.plots_schedule import plot_periodic_schedule, plot_sensing_schedule
 from tvlqg.evaluate.sensing_simulate import periodic_window, simulate_periodic, simulate_sensing
@@ -58,7 +59,7 @@ from tvlqg.spec import fields as sf
 from tvlqg.spec.case import SENSORS
 from tvlqg.spec.document import SpecDocument, load_spec_document
 from tvlqg.spec.sensing import CONTROL_FIRST, MEASURE_FIRST, SensingProblem
-from tvlqg.tables.lqg import LqgTables, lqg_tables, periodic_lqg_tables
+from tvlqg.tables.lqg import LqgTables, lqg_tables, periodic_lqg_tables, with_stationary
 from tvlqg.targets.lqg_replay import replay_on_target
 from tvlqg.targets.lqg_sizes import print_target_sizes
 from tvlqg.verify.harness import HostRunner
@@ -66,7 +67,8 @@ from tvlqg.verify.lqg import LqgReport, replay_tables, verify_lqg
 
 DEFAULT_ESTIMATOR = "precomputed"
 DEFAULT_SCALAR = "double"
-PAST_HORIZON = ("error", "hold")  # the lqg runtime's policies
+PAST_HORIZON = ("error", "hold", "stationary")  # the lqg runtime's policies of a finite spec
+STATIONARY_PERIOD_MAX = 8  # past_horizon "stationary": the periodic schedule's longest period
 CLAMPED_SUFFIX = "clamped to the limits"  # simulate's row of the [actuator]-limited design
 # the J of a design and its independent moment evaluation agree to this (relative) or the
 # design is refused: a bug, not a property of the spec
@@ -591,8 +593,7 @@ class Sensors:
             tab, scalar, mode, prefix = periodic_build(doc, opts, des)
         else:
             des, scalar, past, mode, prefix = self._build(doc, opts, des)
-            tab = lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar=scalar,
-                             mode=mode, past_horizon=past, actuator=doc.actuator)  # once
+            tab = sensing_tables(des, scalar, mode, past, doc.actuator)  # once: C, sizes
         files = render_lqg(tab, prefix, spec_hash=doc.spec_hash)
         if out_dir is not None:
             write_tree_atomic(files, out_dir, force=opts.force, spec_hash=doc.spec_hash)
@@ -608,6 +609,9 @@ class Sensors:
             tab, scalar, mode, prefix = periodic_build(doc, opts, des)
             return verify_tables(tab, prefix, opts)
         des, scalar, past, mode, prefix = self._build(doc, opts, des)
+        if past == "stationary":
+            return verify_tables(sensing_tables(des, scalar, mode, past, doc.actuator), prefix,
+                                 opts)
         if opts.runner is not None:
             tab = lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar=scalar,
                              mode=mode, past_horizon=past, actuator=doc.actuator)
@@ -714,3 +718,45 @@ def periodic_simulate(doc: SpecDocument, opts: Options) -> int:
     for line in table_lines(rows, ("saturated",) if clamped else ()):
         print(line)
     return 0
+
+
+_STATIONARY: dict = {}  # id of a finite problem -> (problem, its stationary periodic design)
+
+
+def stationary_design(sp: SensingProblem) -> periodic.PeriodicDesign:
+    """The periodic design the C of a finite spec hands over to past its horizon
+    (``past_horizon = "stationary"``): the same spec read as an infinite horizon, its last
+    step's data held (:func:`tvlqg.design.stationary.appended_problem`, as state feedback's
+    stationary policy), the schedule searched over periods <= :data:`STATIONARY_PERIOD_MAX`
+    (a finite spec has no ``period_max``). A SpecError naming ``past_horizon`` when that design
+    refuses the spec (multiplicative noise)."""
+    key = id(sp)
+    if key in _STATIONARY and _STATIONARY[key][0] is sp:
+        return _STATIONARY[key][1]
+    pol = sp.schedule
+    if pol is not None:
+        pol = replace(pol, period_max=min(pol.period_max, STATIONARY_PERIOD_MAX))
+    sp_inf = replace(sp, plant=appended_problem(sp.plant), Q_error_terminal=None, schedule=pol)
+    try:
+        des = periodic.design_periodic(sp_inf, progress=sys.stderr)
+    except SpecError as exc:
+        raise SpecError("past_horizon", f'"stationary" hands over to the periodic design of the '
+                                        f"spec read as an infinite horizon, which refuses it: "
+                                        f"{exc.field}: {exc.reason}") from None
+    if len(_STATIONARY) >= _KEEP:
+        _STATIONARY.clear()
+    _STATIONARY[key] = (sp, des)
+    return des
+
+
+def sensing_tables(des: SensingDesign, scalar: str, mode: str, past: str,
+                   actuator=None) -> LqgTables:
+    """The tables of a finite design; ``past`` "stationary": with the periodic tables of
+    :func:`stationary_design` to hand over to (:func:`tvlqg.tables.lqg.with_stationary`)."""
+    if past != "stationary":
+        return lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar=scalar, mode=mode,
+                          past_horizon=past, actuator=actuator)
+    tab = lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar=scalar, mode=mode,
+                     past_horizon="error", actuator=actuator)
+    st = periodic_lqg_tables(stationary_design(des.sp), scalar, mode, actuator)
+    return with_stationary(tab, st)

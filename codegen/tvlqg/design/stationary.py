@@ -386,6 +386,12 @@ def _freeze(p: Problem, k: int) -> Problem:
     )
 
 
+def appended_problem(p: Problem) -> Problem:
+    """The time-invariant problem past the horizon of a finite one: its last step's data held
+    (the ``stationary`` past-horizon policies of the C runtimes)."""
+    return _freeze(p, -1)
+
+
 def appended_stationary(p: Problem, **kw) -> Gains:
     """Stationary law for running past the horizon of a finite problem: the data of its last step
     held constant (used by the C runtime's ``stationary`` past-horizon policy)."""

@@ -10,6 +10,7 @@ uses). A seed fixes every number; BLAS runs on one thread.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Sequence
 
 import numpy as np
@@ -134,8 +135,6 @@ def simulate_periodic(sp: SensingProblem, best, law: Gains, runs: int, seed: int
     step, usage included, an estimate of J_avg (``u_min``, ``u_max``, ``saturated`` as in
     :func:`simulate_sensing`). Returns (result whose ``costs`` are those averages, burn-in,
     measured steps)."""
-    from dataclasses import replace
-
     P = best.period
     burn, measured = periodic_window(steps, P)
     sp_w = replace(sp, plant=sp.plant.with_horizon(steps - 1))

@@ -39,8 +39,9 @@ from tvlqg.spec.sensing import CONTROL_FIRST, INFORMATION, SensingProblem
 from tvlqg.tables.controller import inward_limits
 
 MODES = ("precomputed", "runtime")
-PAST_HORIZON_POLICIES = ("error", "hold", "periodic")  # PAST_ERROR 0, _HOLD 1, _PERIODIC 2
+PAST_HORIZON_POLICIES = ("error", "hold", "periodic", "stationary")  # TVLQG_LQG_PAST_* 0..3
 PERIODIC = "periodic"  # one period of an infinite-horizon design, looped (API 5)
+STATIONARY = "stationary"  # finite tables handing over to periodic ones past the horizon
 # periodic tables: the bounds come from the closed loop's moments over this many steps at least
 # (a whole number of periods, from the spec's x0, x0_cov: the transient and the periodic regime)
 BOUND_WINDOW = 400
@@ -120,6 +121,8 @@ class LqgTables(ScalarBuild):
     g_var: np.ndarray | None = None  # (sensors,) Var g_j
     # runtime mode, control first: Cov(w_k, v_{j,k}) (some wv_cov_j nonzero; else None)
     wv_cov: np.ndarray | None = None  # (n, rows): column r = the row r of y
+    # past_horizon "stationary": the periodic tables the C hands over to at k = steps
+    stationary: "LqgTables | None" = None
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The tables that go to flash (C name suffix -> array), in descriptor order."""
@@ -160,6 +163,8 @@ class LqgTables(ScalarBuild):
         parts = [self.header().astype("<u4").tobytes()]
         for a in self.arrays().values():
             parts.append(np.ascontiguousarray(a).astype(a.dtype.newbyteorder("<")).tobytes())
+        if self.stationary is not None:  # then the periodic tables' image
+            parts.append(self.stationary.image())
         return b"".join(parts)
 
     def crc32(self) -> int:
@@ -173,8 +178,9 @@ class LqgTables(ScalarBuild):
         return int(sum(1 << j for j in range(self.sensors) if self.gate[j] > 0))
 
     def table_bytes(self) -> int:
-        """Bytes of every table (without the descriptor)."""
-        return int(sum(a.nbytes for a in self.arrays().values()))
+        """Bytes of every table (without the descriptor), the stationary ones included."""
+        own = int(sum(a.nbytes for a in self.arrays().values()))
+        return own + (0 if self.stationary is None else self.stationary.table_bytes())
 
     def gain(self, k: int) -> np.ndarray:
         """The stored K_k / L_k of step k, (n, q_k) (precomputed mode)."""
@@ -242,7 +248,8 @@ def lqg_tables(sp: SensingProblem, gains: Gains, schedule, filt: ScheduledFilter
     if mode not in MODES:
         raise SpecError("mode", f"must be one of {', '.join(MODES)}, got {mode!r}")
     if past_horizon not in PAST_HORIZON_POLICIES or (past_horizon == PERIODIC
-                                                     and moments is None):
+                                                     and moments is None) or (
+            past_horizon == STATIONARY):  # with_stationary() makes those
         raise SpecError("past_horizon", f"must be one of {', '.join(PAST_HORIZON_POLICIES)}, "
                         f"got {past_horizon!r}")
     if sp.information not in INFORMATION:
@@ -423,8 +430,6 @@ def periodic_lqg_tables(des, scalar: str = "float", mode: str = "precomputed",
     stored once. The bounds and the gate's innovation moments come from the exact moments of
     the closed loop the C runs (these gains from the spec's x0, x0_cov) over
     :data:`BOUND_WINDOW` steps or more, whole periods (the gate: its last period)."""
-    from tvlqg.design.sensing import ScheduledFilter as _Filter
-
     sp, best, law = des.sp, des.best, des.setup.gains
     p = sp.plant
     if not p.infinite:
@@ -439,7 +444,7 @@ def periodic_lqg_tables(des, scalar: str = "float", mode: str = "precomputed",
     gains_p = Gains(Kx=rep(law.Kx), Ku=rep(law.Ku), k_off=rep(law.k_off),
                     omega_min_eig=rep(law.omega_min_eig), J_opt=None)
     n = p.n
-    filt = _Filter(sp.information, masks, np.zeros((0, n, n)), np.zeros((0, n, n)),
+    filt = ScheduledFilter(sp.information, masks, np.zeros((0, n, n)), np.zeros((0, n, n)),
                    tuple(np.asarray(G, dtype=np.float64) for G in best.gains))
     moments = (sp_w, np.tile(masks, reps), tuple(best.gains[k % P] for k in range(L)), law,
                L - P)
@@ -451,3 +456,20 @@ def periodic_lqg_tables(des, scalar: str = "float", mode: str = "precomputed",
             "P0", np.asarray([0.5 * (X + X.T) for X in best.pred], dtype=np.float64), scalar))
     return replace(tab, Kx=tab.Kx[:1].copy(), Ku=None if tab.Ku is None else tab.Ku[:1].copy(),
                    k_off=None if tab.k_off is None else tab.k_off[:1].copy(), P0=P0)
+
+
+def with_stationary(tab: LqgTables, st: LqgTables) -> LqgTables:
+    """Finite tables ``tab`` that hand over to the periodic tables ``st`` past the horizon
+    (past_horizon "stationary", API 5); a SpecError if they do not fit one instance (sizes,
+    sensors, mode, pattern, scalar: what init checks)."""
+    if tab.periodic or tab.stationary is not None:
+        raise SpecError("past_horizon", "stationary tables hand over from finite ones")
+    if not st.periodic:
+        raise SpecError("stationary", "the tables past the horizon must be periodic")
+    for key in ("scalar", "mode", "information", "n", "m", "d", "sensors", "rows"):
+        if getattr(tab, key) != getattr(st, key):
+            raise SpecError("stationary", f"{key} {getattr(st, key)!r} differs from the finite "
+                            f"tables' {getattr(tab, key)!r}")
+    if not np.array_equal(tab.sensor_row, st.sensor_row):
+        raise SpecError("stationary", "the sensors' rows differ from the finite tables'")
+    return replace(tab, past_horizon=STATIONARY, stationary=st)

@@ -81,6 +81,9 @@ def replay_script(tab: LqgTables, seed: int = 0, outside: bool | None = None) ->
     # periodic tables have no horizon: runs of several periods, and in runs 0 and 2 the hook
     # jumps k next to 2^32 half-way (phase P-1: it wraps at once; phase 0)
     horizon = max(PERIODS * tab.steps, MIN_PERIODIC_STEPS) if tab.periodic else tab.steps
+    looped = tab.periodic or tab.stationary is not None  # no horizon: runs of fixed length
+    if tab.stationary is not None:  # the horizon, then several periods of the stationary tables
+        horizon = tab.steps + max(PERIODS * tab.stationary.steps, MIN_PERIODIC_STEPS)
     for run in range(RUNS):
         cmds.append(("I",))
         g.init()
@@ -90,11 +93,11 @@ def replay_script(tab: LqgTables, seed: int = 0, outside: bool | None = None) ->
                 cmd = ("J", K_JUMP, tab.steps - 1 if run == 0 else 0)
                 cmds.append(cmd)
                 g.jump(cmd[1], cmd[2])
-            if tab.periodic and run == 1 and taken % 7 == 3:  # resets at every phase in turn
+            if looped and run == 1 and taken % 7 == 3:  # resets at every phase in turn
                 cmds.append(("Z",))
                 g.zap()
             taken += 1
-            past += (taken > horizon) if tab.periodic else (g.k >= tab.steps)
+            past += (taken > horizon) if looped else (g.k >= tab.steps)
             y = (rng.standard_normal(tab.rows) * 3.0).astype(tab.dtype)
             valid = full
             on = g.sensors_next()

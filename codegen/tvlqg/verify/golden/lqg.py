@@ -60,6 +60,17 @@ class GoldenLqg:
     the last step (the C reports only that one was: TVLQG_LQG_INFO_OUTLIER)."""
 
     def __init__(self, tab: LqgTables):
+        self.tab0 = tab  # the tables of init (past_horizon "stationary": then tab.stationary)
+        self._load(tab)
+        self.mp = None  # the step's (Abar, Bbar, phi2, rho) when the plant noise is multiplicative
+        self.av = None  # the a of the last prediction
+        self.gain_used = None  # the last step's runtime gain K / L [n][q] (None: no row used)
+        self.S_used = None  # and its S (lower triangle filled)
+        self.dropped = 0
+        self.init()
+
+    def _load(self, tab: LqgTables) -> None:
+        """The instance's tables pointer: its tables as nested lists of scalars."""
         self.tab = tab
         self.dt = tab.dtype
         self.zero = self.dt(0)
@@ -89,16 +100,12 @@ class GoldenLqg:
         self.Abar, self.Bbar = opt(t.Abar), opt(t.Bbar)
         self.phi2, self.rho = opt(t.phi2), opt(t.rho)
         self.Cbar, self.g_var, self.wv_cov = opt(t.Cbar), opt(t.g_var), opt(t.wv_cov)
-        self.mp = None  # the step's (Abar, Bbar, phi2, rho) when the plant noise is multiplicative
-        self.av = None  # the a of the last prediction
-        self.gain_used = None  # the last step's runtime gain K / L [n][q] (None: no row used)
-        self.S_used = None  # and its S (lower triangle filled)
-        self.dropped = 0
-        self.init()
 
     def init(self, x0=None, u_past=None) -> int:
         """tvlqg_lqg_init (x0, u_past None) or tvlqg_lqg_init_with: the start's status; after an
         error the instance is not initialised (``ready`` False)."""
+        if self.tab is not self.tab0:
+            self._load(self.tab0)
         t = self.tab
         self.ready = False
         x0 = t.x0 if x0 is None else np.asarray(x0, dtype=self.dt).reshape(t.n)
@@ -241,6 +248,9 @@ class GoldenLqg:
             self.ring = self.ring[1:] + [list(u)]
         self.k = min(self.k + 1, K_MAX)
         self.phase = self._next_phase(self.phase)  # wraps
+        if self.tab.past_horizon == "stationary" and self.k >= self.tab.steps:
+            self._load(self.tab.stationary)  # the horizon: hand over to the periodic tables
+            self.phase = 0
 
     def _commit(self, xn, Pn, u):
         self.xhat = xn
