@@ -868,6 +868,8 @@ static void SFX(test_periodic)(void **state)
     }
 }
 
+static const LQG_T SFX(P0_per3)[12] = {1, 0, 0, 1, 1, 0, 0, 1, 1, 0, 0, 1};
+
 /* Finite tables with TVLQG_LQG_PAST_STATIONARY (API 5): the step that takes k to steps hands the
    instance over to the periodic tables of `stationary` (phase 0), never past the horizon; init
    starts again from the finite tables; tables that do not fit one instance are refused. */
@@ -881,6 +883,9 @@ static void SFX(test_stationary_handover)(void **state)
         LQG_T y[2] = {0.5, -0.25}, u[1];
         uint32_t info;
         per.past_horizon = TVLQG_LQG_PAST_PERIODIC;
+        if (mode == TVLQG_LQG_RUNTIME) {
+            per.P0 = SFX(P0_per3); /* one per phase */
+        }
         t.past_horizon = TVLQG_LQG_PAST_STATIONARY;
         t.stationary = &per;
         assert_int_equal(SFX(init)(&a, &t), TVLQG_OK);
