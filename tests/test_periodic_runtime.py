@@ -245,3 +245,102 @@ def test_qemu_replay_is_bit_exact(docs, tmp_path, core, scalar, mode, which):
     assert host.ok and (got.lines_compared, got.words, got.statuses, got.info_counts) == (
         host.lines_compared, host.words, host.statuses, host.info_counts)
     assert got.info_counts["reset"] > 0 and ERR_PAST_HORIZON not in got.statuses
+
+
+# ---------------------------------------------------------------------------------------------
+# a finite spec with past_horizon = "stationary": the periodic tables past the horizon
+
+FINITE = ROOT / "examples" / "wireless_process.toml"
+
+
+@pytest.fixture(scope="module")
+def finite():
+    from tvlqg.cases.sensors import designed
+
+    doc = load_spec_document(FINITE, allow_sensor=True, allow_schedule=True)
+    return doc, designed(doc)
+
+
+def test_stationary_tables_hand_over_to_the_periodic_design(finite):
+    from tvlqg.cases.sensors import sensing_tables, stationary_design
+
+    doc, des = finite
+    tab = sensing_tables(des, "double", "precomputed", "stationary", doc.actuator)
+    st = tab.stationary
+    sdes = stationary_design(des.sp)
+    assert tab.past_horizon_code == 3 and st.periodic and st.steps == sdes.period
+    assert [st.on(t) for t in range(st.steps)] == list(sdes.best.masks)
+    for t in range(st.steps):
+        np.testing.assert_allclose(st.gain(t), sdes.best.gains[t], rtol=0, atol=1e-12)
+    # the golden model (which the C matches) is the finite design, then the periodic one
+    g = GoldenLqg(tab)
+    masks = []
+    for _ in range(tab.steps + 3 * st.steps):
+        masks.append(g.sensors_next())
+        st_, _, _ = g.step(np.zeros(tab.rows), (1 << tab.sensors) - 1)
+        assert st_ == OK
+    assert masks == [tab.on(k) for k in range(tab.steps)] + [st.on(k % st.steps)
+                                                             for k in range(3 * st.steps)]
+    assert g.tab is st and g.k == tab.steps + 3 * st.steps
+    g.init()
+    assert g.tab is tab and g.k == 0
+    # the image (CRC) covers both
+    assert tab.image().endswith(st.image()) and tab.crc32() != tab.stationary.crc32()
+
+
+@pytest.mark.parametrize("cc,scalar,mode", [("gcc", "float", "precomputed"),
+                                            ("clang", "double", "runtime"),
+                                            ("clang", "float", "runtime"),
+                                            ("gcc", "double", "precomputed")])
+def test_stationary_host_replay_is_bit_exact_across_the_handover(finite, tmp_path, cc, scalar,
+                                                                  mode):
+    from tvlqg.cases.sensors import sensing_tables
+
+    doc, des = finite
+    tab = sensing_tables(des, scalar, mode, "stationary", doc.actuator)
+    rep = replay_tables(tab, "wp", HostRunner(cc), seed=5, workdir=tmp_path)
+    assert rep.ok and rep.max_ulp == 0, "\n".join(rep.lines())
+    assert ERR_PAST_HORIZON not in rep.statuses and rep.info_counts["hold"] == 0
+    assert rep.info_counts["reset"] > 0 and rep.info_counts["fallback"] > 0
+
+
+def test_stationary_generate_compiles_strict_and_both_doors_agree(tmp_path):
+    r = _cli("generate", FINITE, "-o", tmp_path / "cli", "--past-horizon", "stationary",
+             "--scalar", "float")
+    assert r.returncode == 0, r.stderr
+    out = tmp_path / "cli"
+    h = (out / "wireless_process.h").read_text()
+    assert "TVLQG_LQG_PAST_STATIONARY" in h
+    data = (out / "wireless_process_data.c").read_text()
+    assert "wireless_process_stationary_tables" in data
+    for cc in ("gcc", "clang"):
+        if shutil.which(cc) is None:
+            continue
+        b = subprocess.run([cc, "-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra",
+                            "-Wpedantic", "-Wconversion", "-Wdouble-promotion", "-Wshadow",
+                            "-Werror", "-I.", "-Iruntime", "main.c", "wireless_process.c",
+                            "wireless_process_data.c", "runtime/tvlqg_lqg_f32.c",
+                            "runtime/tvlqg_ldl_f32.c", "runtime/tvlqg_status.c", "-o", "demo"],
+                           cwd=out, capture_output=True, text=True)
+        assert b.returncode == 0, b.stderr
+        run = subprocess.run([str(out / "demo")], capture_output=True, text=True)
+        assert run.returncode == 0, run.stdout
+    res = tvlqg.synthesize(tvlqg.load_problem(FINITE))
+    api = res.generate(tmp_path / "api", scalar="float", past_horizon="stationary")
+    for name, text in api.files.items():
+        assert (out / name).read_text() == text, name
+    rep = res.verify(scalar="double", estimator="runtime", past_horizon="stationary")
+    assert rep.ok and rep.max_ulp == 0
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not QEMU, reason="needs qemu-system-arm and arm-none-eabi-gcc")
+def test_stationary_qemu_replay_is_bit_exact(finite, tmp_path):
+    from tvlqg.cases.sensors import sensing_tables
+    from tvlqg.targets import get_target
+    from tvlqg.targets.lqg_replay import replay_on_target
+
+    doc, des = finite
+    tab = sensing_tables(des, "float", "runtime", "stationary", doc.actuator)
+    got = replay_on_target(tab, "wp", get_target("cortex-m4"), seed=5, workdir=tmp_path)
+    assert got.ok and got.max_ulp == 0, "\n".join(got.lines())
