@@ -30,6 +30,7 @@ from tvlqg.api.sensing import PeriodicResult
 from tvlqg.cases.sensors import designed_periodic
 from tvlqg.common.errors import SpecError
 from tvlqg.evaluate.sensing_simulate import periodic_window, simulate_periodic
+from tvlqg.schedule.periodic import readings_per_1000
 from tvlqg.spec.document import load_spec_document
 from tvlqg.tables.lqg import periodic_lqg_tables
 from tvlqg.verify.golden.controller import ERR_MASK, ERR_PAST_HORIZON, OK
@@ -82,6 +83,13 @@ def test_the_periodic_tables_hold_the_design(docs):
             assert tab.P0.shape == (best.period, tab.n, tab.n) and tab.K is None
             for t in range(tab.steps):
                 np.testing.assert_allclose(tab.P0[t], best.pred[t], rtol=0, atol=1e-12)
+    # radio readings per 1000 steps, read from the C's schedule bits (docs/scheduling.md)
+    tab = periodic_lqg_tables(des, "float", "precomputed", doc.actuator)
+    bits = np.unpackbits(tab.sched, axis=1, bitorder="little")[:, :tab.sensors]
+    per_1000 = dict(zip(tab.sensor_names, 1000.0 * bits.sum(axis=0) / tab.steps))
+    assert per_1000 == pytest.approx(readings_per_1000(des.sp, best.masks))
+    assert per_1000["radio"] == pytest.approx(1000 / 3) and per_1000["wired"] == pytest.approx(
+        2000 / 3)
     # the design's gains are the periodic Kalman gains of the periodic covariance
     sp = des.sp
     from tvlqg.design.sensing import stacked
