@@ -36,7 +36,7 @@ import numpy as np
 
 from tvlqg import __version__
 from tvlqg.c.lqg import render_lqg
-from tvlqg.cases.base import Options, codegen_options, write_json
+from tvlqg.cases.base import WINDOW, Options, codegen_options, write_json
 from tvlqg.cases.state_feedback import result_document, summary_lines
 from tvlqg.common.errors import SpecError, SynthesisError
 from tvlqg.common.outputs import write_tree_atomic
@@ -47,9 +47,10 @@ from tvlqg.design.sensing import (ScheduledFilter, evaluate_schedule, precompute
                                   scheduled_filter, search_by_evaluation, separated_cost, usage)
 from tvlqg.design.sensing_moments import closed_loop_cost
 from tvlqg.design.state_feedback import synthesize
+from tvlqg.design.stationary import appended_problem
 from tvlqg.evaluate.mc_table import table_lines, table_row
 from tvlqg.evaluate.plots_schedule import plot_periodic_schedule, plot_sensing_schedule
-from tvlqg.evaluate.sensing_simulate import simulate_sensing
+from tvlqg.evaluate.sensing_simulate import periodic_window, simulate_periodic, simulate_sensing
 from tvlqg.schedule import periodic
 from tvlqg.schedule.bounds import DEFAULT_STATES
 from tvlqg.schedule.search import GAP_ROUNDING, TIME_LIMIT, certified_gap, shortfall_text
@@ -59,14 +60,16 @@ from tvlqg.spec import fields as sf
 from tvlqg.spec.case import SENSORS
 from tvlqg.spec.document import SpecDocument, load_spec_document
 from tvlqg.spec.sensing import CONTROL_FIRST, MEASURE_FIRST, SensingProblem
-from tvlqg.tables.lqg import lqg_tables
+from tvlqg.tables.lqg import LqgTables, lqg_tables, periodic_lqg_tables, with_stationary
 from tvlqg.targets.lqg_replay import replay_on_target
 from tvlqg.targets.lqg_sizes import print_target_sizes
-from tvlqg.verify.lqg import LqgReport, verify_lqg
+from tvlqg.verify.harness import HostRunner
+from tvlqg.verify.lqg import LqgReport, replay_tables, verify_lqg
 
 DEFAULT_ESTIMATOR = "precomputed"
 DEFAULT_SCALAR = "double"
-PAST_HORIZON = ("error", "hold")  # the lqg runtime's policies
+PAST_HORIZON = ("error", "hold", "stationary")  # the lqg runtime's policies of a finite spec
+STATIONARY_PERIOD_MAX = 8  # past_horizon "stationary": the periodic schedule's longest period
 CLAMPED_SUFFIX = "clamped to the limits"  # simulate's row of the [actuator]-limited design
 # the J of a design and its independent moment evaluation agree to this (relative) or the
 # design is refused: a bug, not a property of the spec
@@ -153,15 +156,29 @@ def exact_cost(sp: SensingProblem, schedule, gains: Gains, filt: ScheduledFilter
     return float(closed_loop_cost(sp, schedule, filt.gains, gains).J)
 
 
-INFINITE_NOT_YET = ('horizon = "infinite" with [[sensors]] is designed by tvlqg synth and tvlqg '
-                    "schedule (a periodic schedule); simulate, generate and verify need a finite "
-                    "horizon until the periodic C runtime exists")
+INFINITE_NOT_HERE = ('horizon = "infinite" with [[sensors]] has the periodic design '
+                     "(tvlqg.schedule.periodic.design_periodic), not a finite-horizon one")
+# an infinite-horizon spec's C has no horizon: these --past-horizon words do not apply to it
+PERIODIC_PAST_REFUSED = ("error", "hold")
+
+_PERIODIC: dict = {}  # spec hash -> PeriodicDesign, for the commands one process runs
+
+
+def designed_periodic(doc: SpecDocument) -> periodic.PeriodicDesign:
+    """:func:`tvlqg.schedule.periodic.design_periodic` of the spec, searched once per process
+    (its default budget is a node count: a pure function of the spec), so ``tvlqg report``'s
+    sections agree."""
+    if doc.spec_hash not in _PERIODIC:
+        if len(_PERIODIC) >= _KEEP:
+            _PERIODIC.clear()
+        _PERIODIC[doc.spec_hash] = periodic.design_periodic(doc.sensing, progress=sys.stderr)
+    return _PERIODIC[doc.spec_hash]
 
 
 def periodic_synth(doc: SpecDocument, opts: Options) -> int:
     """``tvlqg synth`` for an infinite horizon: the stationary law and the periodic schedule
     (:func:`tvlqg.schedule.periodic.design_periodic`)."""
-    des = periodic.design_periodic(doc.sensing, progress=sys.stderr)
+    des = designed_periodic(doc)
     lines = summary_lines(des.sp.plant, des.setup.gains)[:2] + periodic.summary_lines(des)
     for line in lines:
         print(line)
@@ -247,8 +264,8 @@ def design_sensing(sp: SensingProblem, progress=None, *, time_limit: float | Non
     (seconds), ``max_nodes`` (per layer), ``max_states`` (relaxation), checked by
     :func:`check_budget` (``cli``: errors name the command-line options)."""
     p = sp.plant
-    if p.infinite:  # synth and schedule take it (periodic_synth, periodic_schedule)
-        raise SpecError("horizon", INFINITE_NOT_YET)
+    if p.infinite:  # the Sensors case hands it to the periodic design (designed_periodic)
+        raise SpecError("horizon", INFINITE_NOT_HERE)
     check_budget(sp, time_limit=time_limit, max_nodes=max_nodes, max_states=max_states, cli=cli)
     requested, stopped_by, stats = requested_gap(sp), None, {}
     gains = synthesize(p)
@@ -532,7 +549,13 @@ class Sensors:
 
     def simulate(self, doc: SpecDocument, opts: Options) -> int:
         """Monte Carlo of the design's closed loop and of the baselines' schedules, and the
-        same schedule in the other information pattern, each against its exact E[J]."""
+        same schedule in the other information pattern, each against its exact E[J]
+        (infinite horizon: :func:`periodic_simulate`)."""
+        if doc.sensing.plant.infinite:
+            return periodic_simulate(doc, opts)
+        if opts.steps is not None:
+            raise SpecError("--steps", "applies to infinite-horizon specs (a finite spec runs "
+                                       "its N+1 steps)")
         des = _design_noting_shortfall(doc)
         sp = des.sp
         label = ("every sensor" if sp.schedule is None else "optimal schedule"
@@ -598,12 +621,15 @@ class Sensors:
     def generate(self, doc: SpecDocument, out_dir, opts: Options,
                  des: SensingDesign | None = None) -> GeneratedSensing:
         """The C (tvlqg_lqg) of the spec's design, or of ``des`` (a schedule found elsewhere,
-        :func:`design_with_schedule`; another law, :func:`with_gains`)."""
-        des, scalar, past, mode, prefix = self._build(doc, opts, des)
-        tab = lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar=scalar, mode=mode,
-                         past_horizon=past, actuator=doc.actuator)  # once: C, sizes
+        :func:`design_with_schedule`; another law, :func:`with_gains`); an infinite horizon:
+        the periodic tables of :func:`periodic_build`."""
+        if doc.sensing.plant.infinite:
+            tab, scalar, mode, prefix = periodic_build(doc, opts, des)
+        else:
+            des, scalar, past, mode, prefix = self._build(doc, opts, des)
+            tab = sensing_tables(des, scalar, mode, past, doc.actuator)  # once: C, sizes
         files = render_lqg(tab, prefix, spec_hash=doc.spec_hash,
-                           sample_period=des.sp.plant.dt)
+                           sample_period=doc.sensing.plant.dt)
         if out_dir is not None:
             write_tree_atomic(files, out_dir, force=opts.force, spec_hash=doc.spec_hash)
         return GeneratedSensing(files, prefix, tab.table_bytes(), mode, scalar)
@@ -614,7 +640,13 @@ class Sensors:
 
     def verify(self, doc: SpecDocument, opts: Options,
                des: SensingDesign | None = None) -> LqgReport:
+        if doc.sensing.plant.infinite:
+            tab, scalar, mode, prefix = periodic_build(doc, opts, des)
+            return verify_tables(tab, prefix, opts)
         des, scalar, past, mode, prefix = self._build(doc, opts, des)
+        if past == "stationary":
+            return verify_tables(sensing_tables(des, scalar, mode, past, doc.actuator), prefix,
+                                 opts)
         if opts.runner is not None:
             tab = lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar=scalar,
                              mode=mode, past_horizon=past, actuator=doc.actuator)
@@ -630,3 +662,136 @@ class Sensors:
 
     def verified_lines(self, report: LqgReport):
         yield from report.lines()
+
+
+def periodic_build(doc: SpecDocument, opts: Options, des=None) -> tuple[LqgTables, str, str, str]:
+    """(tables, scalar, mode, prefix) of an infinite-horizon spec's C: the periodic tables
+    (:func:`tvlqg.tables.lqg.periodic_lqg_tables`) of its periodic design. The C has no horizon,
+    so ``--past-horizon error`` or ``hold`` is refused (``stationary``, which it is, is not;
+    the spec's [codegen] past_horizon does not apply)."""
+    if des is not None and not isinstance(des, periodic.PeriodicDesign):
+        raise SpecError("horizon", INFINITE_NOT_HERE)
+    if opts.past_horizon in PERIODIC_PAST_REFUSED:
+        raise SpecError("--past-horizon", 'does not apply with horizon = "infinite": the '
+                                          "scheduled controller has no horizon (its C loops "
+                                          "the periodic schedule for ever)")
+    if opts.law != "ce":
+        raise SpecError("--law", "applies to output-feedback specs (one control-first sensor, "
+                                 "no [schedule], a finite horizon)")
+    options = codegen_options(doc, opts)
+    scalar = options.get("scalar") or DEFAULT_SCALAR
+    mode = opts.estimator or DEFAULT_ESTIMATOR
+    prefix = opts.prefix or doc.sensing.plant.name
+    des = des if des is not None else designed_periodic(doc)
+    return periodic_lqg_tables(des, scalar, mode, doc.actuator), scalar, mode, prefix
+
+
+def verify_tables(tab: LqgTables, prefix: str, opts: Options) -> LqgReport:
+    """The replay of ``tab`` on the host compiler (``opts.cc``) or, with ``opts.runner``,
+    under QEMU."""
+    what = f"{prefix} ({tab.scalar}, {tab.mode} estimator{', periodic' if tab.periodic else ''})"
+    if opts.runner is not None:
+        print(f"building {what} for {opts.runner.target.name} and replaying under QEMU",
+              file=sys.stderr, flush=True)
+        return replay_on_target(tab, prefix, opts.runner.target, seed=opts.seed)
+    print(f"compiling {what} with {opts.cc} and replaying", file=sys.stderr, flush=True)
+    return replay_tables(tab, prefix, HostRunner(opts.cc), seed=opts.seed)
+
+
+def periodic_simulate(doc: SpecDocument, opts: Options) -> int:
+    """``tvlqg simulate`` for an infinite horizon: Monte Carlo of the periodic closed loop (the
+    loop the periodic C runs) over ``--steps`` steps from x_0 (default 400), the average cost
+    per step of the last whole periods against the exact J_avg; the same for the baselines'
+    periodic schedules and for the schedule in the other information pattern; with
+    [actuator] limits the clamped loop too (no exact value: the design ignores the limits)."""
+    des = designed_periodic(doc)
+    sp = des.sp
+    steps = opts.steps or WINDOW
+    label = ("every sensor" if sp.schedule is None else
+             f"optimal periodic schedule (P <= {des.period_max})"
+             if des.stopped_by in (None, periodic.PERIOD_LIMITED) else "best periodic found")
+    law = des.setup.gains
+    cases = [(label, sp, des.best)]
+    cases += [(f"{name}", sp, b) for name, b in des.baselines.items()
+              if isinstance(b, periodic.Periodic)]
+    other = _other_pattern(sp)
+    if other is not None:
+        try:
+            su = periodic.setup(other)
+            cases.append((f"same schedule, {other.information.replace('_', ' ')}", other,
+                          periodic.evaluate(su, [su.masks.index(c) for c in des.best.masks])))
+        except (periodic.Infeasible, SpecError, SynthesisError):
+            pass
+    act = doc.actuator
+    clamped = act is not None and act.bounded
+    if clamped:
+        cases.insert(1, (f"{label}, {CLAMPED_SUFFIX}", sp, des.best))
+    rows = []
+    for i, (name, spi, best) in enumerate(cases):
+        is_clamped = clamped and i == 1
+        print(f"simulate: {name} ...", file=sys.stderr, flush=True)
+        sat: list = []
+        lim = (act.u_min, act.u_max) if is_clamped else (None, None)
+        seed = opts.seed + (0 if is_clamped else i - (1 if clamped and i > 1 else 0))
+        r, _, _ = simulate_periodic(spi, best, law, opts.runs, seed, steps, *lim,
+                                              saturated=sat)
+        estimator = (f"periodic Kalman (P = {best.period}), "
+                     + ("measure first" if spi.information == MEASURE_FIRST else "control first"))
+        cells = ((f"{sat[0] / sat[1]:.2%} of steps" if is_clamped and sat[1] else "",)
+                 if clamped else ())
+        rows.append(table_row(name, estimator, r.costs, None if is_clamped else best.J, cells))
+    burn, measured = periodic_window(steps, des.period)
+    print(f"{sp.plant.name}: {opts.runs} runs, seed {opts.seed} (row i uses seed {opts.seed} + "
+          f"i{'; the clamped row that of row 0' if clamped else ''}); infinite horizon: "
+          f"steps 0..{steps - 1} from x_0, the average cost per step (usage included) of the "
+          f"last whole periods of each schedule (the design's: {measured} steps after a burn-in "
+          f"of {burn}) against its exact J_avg; full information {des.setup.J_full:.8g}")
+    if clamped:
+        print(f"[actuator] limits u_min = {list(map(float, act.u_min))}, u_max = "
+              f"{list(map(float, act.u_max))}: the clamped row is the loop the generated C runs; "
+              "J_avg is the unconstrained design's")
+    for line in table_lines(rows, ("saturated",) if clamped else ()):
+        print(line)
+    return 0
+
+
+_STATIONARY: dict = {}  # id of a finite problem -> (problem, its stationary periodic design)
+
+
+def stationary_design(sp: SensingProblem) -> periodic.PeriodicDesign:
+    """The periodic design the C of a finite spec hands over to past its horizon
+    (``past_horizon = "stationary"``): the same spec read as an infinite horizon, its last
+    step's data held (:func:`tvlqg.design.stationary.appended_problem`, as state feedback's
+    stationary policy), the schedule searched over periods <= :data:`STATIONARY_PERIOD_MAX`
+    (a finite spec has no ``period_max``). A SpecError naming ``past_horizon`` when that design
+    refuses the spec (multiplicative noise)."""
+    key = id(sp)
+    if key in _STATIONARY and _STATIONARY[key][0] is sp:
+        return _STATIONARY[key][1]
+    pol = sp.schedule
+    if pol is not None:
+        pol = replace(pol, period_max=min(pol.period_max, STATIONARY_PERIOD_MAX))
+    sp_inf = replace(sp, plant=appended_problem(sp.plant), Q_error_terminal=None, schedule=pol)
+    try:
+        des = periodic.design_periodic(sp_inf, progress=sys.stderr)
+    except SpecError as exc:
+        raise SpecError("past_horizon", f'"stationary" hands over to the periodic design of the '
+                                        f"spec read as an infinite horizon, which refuses it: "
+                                        f"{exc.field}: {exc.reason}") from None
+    if len(_STATIONARY) >= _KEEP:
+        _STATIONARY.clear()
+    _STATIONARY[key] = (sp, des)
+    return des
+
+
+def sensing_tables(des: SensingDesign, scalar: str, mode: str, past: str,
+                   actuator=None) -> LqgTables:
+    """The tables of a finite design; ``past`` "stationary": with the periodic tables of
+    :func:`stationary_design` to hand over to (:func:`tvlqg.tables.lqg.with_stationary`)."""
+    if past != "stationary":
+        return lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar=scalar, mode=mode,
+                          past_horizon=past, actuator=actuator)
+    tab = lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar=scalar, mode=mode,
+                     past_horizon="error", actuator=actuator)
+    st = periodic_lqg_tables(stationary_design(des.sp), scalar, mode, actuator)
+    return with_stationary(tab, st)
