@@ -170,7 +170,7 @@ def test_generate_writes_the_command_lines_folder(small_spec, tmp_path, capsys):
 
 
 @pytest.mark.parametrize("option, value", [("estimator", "online"), ("scalar", "half"),
-                                           ("past_horizon", "stationary")])
+                                           ("past_horizon", "forever")])
 def test_bad_codegen_option_is_named(option, value, small_spec, tmp_path):
     res = tvlqg.synthesize(tvlqg.load_problem(small_spec))
     with pytest.raises(SpecError) as exc:
