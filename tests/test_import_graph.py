@@ -36,6 +36,7 @@ ALLOWED_INNER = {
     ("tvlqg.design.lifting", "scipy.linalg"): SCIPY_LINALG,
     ("tvlqg.design.stationary", "scipy.linalg"): SCIPY_LINALG,
     ("tvlqg.design.theorem3", "scipy.linalg"): SCIPY_LINALG,
+    ("tvlqg.design.margins", "scipy.linalg"): SCIPY_LINALG,
     ("tvlqg.schedule.riccati", "scipy.linalg"): SCIPY_LINALG,
     ("tvlqg.spec.continuous_table", "tvlqg.spec.continuous"): "c2d needs scipy.linalg (0.3 s); "
                                                               "only a continuous plant needs it",
