@@ -49,6 +49,12 @@ typedef enum {
     TVLQG_ERR_RANGE = 12           /**< init: an initial estimate or input beyond the tables' bound */
 } tvlqg_status;
 
+/* The sensors runtime's API-3 names of these codes, kept for source compatibility: the family's
+   codes replaced them (the old values 16, 17 and 18 are not returned any more). */
+#define TVLQG_ERR_LQG_CORRUPT TVLQG_ERR_CORRUPT
+#define TVLQG_ERR_LQG_RANGE TVLQG_ERR_RANGE
+#define TVLQG_ERR_LQG_TABLES_CRC TVLQG_ERR_CORRUPT
+
 /** @brief A short constant English name of a status ("ok", "null pointer", ...). */
 const char *tvlqg_status_name(tvlqg_status status);
 

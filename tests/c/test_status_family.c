@@ -66,6 +66,11 @@ static void test_one_name_function(void **state)
     assert_string_equal(tvlqg_status_name(TVLQG_ERR_NONFINITE_ARG), "non-finite argument");
     assert_string_equal(tvlqg_status_name(TVLQG_ERR_SINGULAR), "singular innovation covariance");
     assert_string_equal(tvlqg_status_name(TVLQG_ERR_MASK), "mask names a sensor that does not exist");
+    /* the sensors runtime's API-3 names still compile and mean the family's codes */
+    assert_int_equal(TVLQG_ERR_LQG_CORRUPT, TVLQG_ERR_CORRUPT);
+    assert_int_equal(TVLQG_ERR_LQG_TABLES_CRC, TVLQG_ERR_CORRUPT);
+    assert_int_equal(TVLQG_ERR_LQG_RANGE, TVLQG_ERR_RANGE);
+    assert_string_equal(tvlqg_status_name(TVLQG_ERR_RANGE), "initial value out of range");
 }
 
 int main(void)
