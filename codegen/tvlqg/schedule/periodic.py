@@ -480,16 +480,19 @@ def _search_period(su: Setup, P: int, best: list, budget: Budget, keep: float,
                 return False
         return True
 
+    def consider(word: tuple[int, ...]) -> None:
+        """The exact periodic cost of ``word``, kept if it beats the incumbent."""
+        r = try_evaluate(su, word)
+        stats.evaluated += 1
+        if r is None:
+            stats.infeasible += 1
+        elif best[0] is None or r.J < best[0].J:
+            best[0] = r
+
     def gen(t: int, p: int) -> bool:
         if t > P:
             if p == P and bound_ok(P) and leaf_ok():
-                word = tuple(a[1:])
-                r = try_evaluate(su, word)
-                stats.evaluated += 1
-                if r is None:
-                    stats.infeasible += 1
-                elif best[0] is None or r.J < best[0].J:
-                    best[0] = r
+                consider(tuple(a[1:]))
             return True
         first = a[t - p]
         for j in range(first, K):
@@ -513,12 +516,7 @@ def _search_period(su: Setup, P: int, best: list, budget: Budget, keep: float,
             if not budget.spend():
                 return False
             stats.nodes += 1
-            r = try_evaluate(su, (j,))
-            stats.evaluated += 1
-            if r is None:
-                stats.infeasible += 1
-            elif best[0] is None or r.J < best[0].J:
-                best[0] = r
+            consider((j,))
         return True
     a[0] = 0
     # gen(1, 1) with a[0] = 0 as the sentinel: a[1] ranges over every mode

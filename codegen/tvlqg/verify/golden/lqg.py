@@ -258,37 +258,32 @@ class GoldenLqg:
             self.P = Pn
         self._tick(u)
 
+    def _affine(self, A, B, x, u, i):
+        """(sum_j A_ij x_j) + (sum over delays s, b: B[s]_ib u_{k-delays[s]}_b), two
+        accumulators in the C's order (delay 0 is u_k, delay i >= 1 the ring row)."""
+        tb, z = self.tab, self.zero
+        ax, bu = z, z
+        for j in range(tb.n):
+            ax = ax + A[i][j] * x[j]
+        for c, de in enumerate(self.delays):
+            us = u if de == 0 else self.ring[tb.d - de]
+            for b in range(tb.m):
+                bu = bu + B[c][i][b] * us[b]
+        return ax + bu
+
     def _predict(self, A, B, wm, x, u, corr):
         """Step 5 from x and u_k = u, + corr(i) if given: (xn, in range)."""
-        tb, z = self.tab, self.zero
-        n, m, d = tb.n, tb.m, tb.d
+        n = self.tab.n
         xn = []
         for i in range(n):
-            ax, bu = z, z
-            for j in range(n):
-                ax = ax + A[i][j] * x[j]
-            for c, de in enumerate(self.delays):
-                us = u if de == 0 else self.ring[d - de]
-                for b in range(m):
-                    bu = bu + B[c][i][b] * us[b]
-            v = ax + bu
+            v = self._affine(A, B, x, u, i)
             if wm is not None:
                 v = v + wm[i]
             if corr is not None:
                 v = v + corr(i)
             xn.append(v)
         if self.mp is not None:  # a = Abar x + sum_i Bbar_i u_{k-i}
-            Ab, Bb = self.mp[0], self.mp[1]
-            self.av = []
-            for i in range(n):
-                ax, bu = z, z
-                for j in range(n):
-                    ax = ax + Ab[i][j] * x[j]
-                for c, de in enumerate(self.delays):
-                    us = u if de == 0 else self.ring[d - de]
-                    for b in range(m):
-                        bu = bu + Bb[c][i][b] * us[b]
-                self.av.append(ax + bu)
+            self.av = [self._affine(self.mp[0], self.mp[1], x, u, i) for i in range(n)]
         return xn, _vector_ok(xn, self.x_bound)
 
     @staticmethod
