@@ -8,6 +8,7 @@ import pytest
 from codegen_helpers import problem_and_gains
 from tvlqg.verify.binding import CController, build_shared_library, c_law
 from tvlqg.common.errors import SpecError
+from tvlqg.spec.actuator import unbounded
 from tvlqg.tables.controller import build_tables
 from tvlqg.c.controller import render_controller
 from tvlqg.verify.golden.controller import (ERR_NONFINITE_ARG, ERR_NONFINITE_RESULT, ERR_PAST_HORIZON, OK, golden_init,
@@ -82,7 +83,7 @@ def test_golden_bad_input_pushes_the_fallback():
     np.testing.assert_array_equal(st.ring[1], [[0.0], *p.u_past[1:]])
     np.testing.assert_array_equal(st.ring[0], [u[0], *p.u_past[1:]])
     with pytest.raises(SpecError, match="on_error"):  # API 2's transaction went with tvlqg_est
-        build_tables(p, g, "double", "error", on_error="unchanged")
+        build_tables(p, g, "double", "error", unbounded(p.m, on_error="unchanged"))
     big = build_tables(p, g.__class__(Kx=g.Kx * 1e300, Ku=g.Ku, k_off=g.k_off,
                                       omega_min_eig=g.omega_min_eig, J_opt=None), "double", "error")
     status, u = golden_step(big, golden_init(big, 1), np.array([[1e10, 1e10]]))

@@ -53,8 +53,8 @@ class GeneratedController:
 def render_controller(problem: Problem, gains: Gains, *, scalar: str, past_horizon: str,
                       prefix: str | None = None, spec_hash: str | None = None,
                       sample_period: float | None = None,
-                      step: str = DEFAULT_STEP, actuator: Actuator | None = None,
-                      on_error: str | None = None) -> GeneratedController:
+                      step: str = DEFAULT_STEP,
+                      actuator: Actuator | None = None) -> GeneratedController:
     """All files of one controller in memory (no disk access except reading templates).
 
     ``sample_period``: the problem's dt in seconds (``plant.dt``, ``plant.continuous.dt``, a
@@ -62,14 +62,13 @@ def render_controller(problem: Problem, gains: Gains, *, scalar: str, past_horiz
     ``step``: ``"specialised"`` (a step emitted for these sizes, tables in its reading order) or
     ``"generic"`` (the shared runtime ``runtime_c/tvlqg_ctrl``); both give the same bits.
     Default: :data:`tvlqg.tables.controller.DEFAULT_STEP` (specialised).
-    ``actuator``: the spec's ``[actuator]`` limits and fallback (None: unbounded, zero);
-    ``on_error`` overrides the fallback.
+    ``actuator``: the spec's ``[actuator]`` limits and fallback (None: unbounded, zero).
     """
     if step not in STEPS:
         raise SpecError("--step", f"expected one of {', '.join(STEPS)}, got {step!r}")
     prefix = (check_prefix(default_prefix(problem.name), "name") if prefix is None
               else check_prefix(prefix, "prefix"))
-    tables = build_tables(problem, gains, scalar, past_horizon, actuator, on_error)
+    tables = build_tables(problem, gains, scalar, past_horizon, actuator)
     if spec_hash is None:
         spec_hash = problem_spec_hash(problem, {"scalar": scalar, "past_horizon": past_horizon},
                                       actuator=actuator)

@@ -121,14 +121,13 @@ def instance_bytes(t: FixedTables) -> int:
 
 def render_fixed_controller(problem: Problem, gains: Gains, *, scalar: str, past_horizon: str,
                             x_max, prefix: str | None = None, spec_hash: str | None = None,
-                            actuator: Actuator | None = None,
-                            on_error: str | None = None) -> GeneratedFixedController:
+                            actuator: Actuator | None = None) -> GeneratedFixedController:
     """All files of one fixed-point controller in memory. ``x_max`` ([codegen.fixed]) and the
     actuator's limits are the ranges (SpecError naming the field when missing or unmet)."""
     prefix = (check_prefix(default_prefix(problem.name), "name") if prefix is None
               else check_prefix(prefix, "prefix"))
     act = unbounded(problem.m) if actuator is None else actuator
-    t64 = build_tables(problem, gains, "double", past_horizon, act, on_error)
+    t64 = build_tables(problem, gains, "double", past_horizon, act)
     t = build_fixed_tables(t64, scalar, x_max, act.u_min, act.u_max)
     if spec_hash is None:
         spec_hash = problem_spec_hash(problem, {"scalar": scalar, "past_horizon": past_horizon},

@@ -151,12 +151,11 @@ def inward_limits(actuator: Actuator, scalar: str) -> tuple[np.ndarray, np.ndarr
 
 
 def build_tables(problem: Problem, gains: Gains, scalar: str, past_horizon: str,
-                 actuator: Actuator | None = None, on_error: str | None = None) -> CTables:
+                 actuator: Actuator | None = None) -> CTables:
     """Round the float64 synthesis to ``scalar`` and resolve the past-horizon policy.
 
     An infinite-horizon problem stores no time-varying steps and always uses the stationary law.
-    ``actuator``: the spec's ``[actuator]`` table (None: unbounded, zero on error);
-    ``on_error`` overrides its fallback.
+    ``actuator``: the spec's ``[actuator]`` table (None: unbounded, zero on error).
     """
     if scalar not in SCALARS:
         raise SpecError("codegen.scalar", f"must be one of {', '.join(SCALARS)}, not {scalar!r}")
@@ -167,7 +166,7 @@ def build_tables(problem: Problem, gains: Gains, scalar: str, past_horizon: str,
     actuator = unbounded(m) if actuator is None else actuator
     if actuator.m != m:
         raise SpecError("actuator", f"has limits for {actuator.m} inputs, the plant has {m}")
-    on_error = actuator.on_error if on_error is None else on_error
+    on_error = actuator.on_error
     if on_error not in ON_ERROR_POLICIES:
         raise SpecError("actuator.on_error", f"must be one of {', '.join(ON_ERROR_POLICIES)}, "
                                              f"not {on_error!r}")
