@@ -189,24 +189,28 @@ def separated_cost(sp: SensingProblem, schedule, sol: RiccatiSolution | None = N
     return SeparatedCost(J, J_full, use, loss, error, filt)
 
 
+def lmmse_gain(sp: SensingProblem, rd, A: np.ndarray, S: np.ndarray) -> np.ndarray:
+    """The estimator gain of :func:`precomputed_gains` for readings ``rd`` (a
+    :class:`~tvlqg.design.sensing_moments.Readings`) from E[xi xi'] = S of
+    xi = [x; xhat; r] (tvlqg.design.sensing_moments), A the step's plant matrix."""
+    n = sp.plant.n
+    if rd.C.shape[0] == 0:
+        return np.zeros((n, 0))
+    Sxx, Sxh, Shh = S[:n, :n], S[:n, n:2 * n], S[n:2 * n, n:2 * n]
+    Pe = _sym(Sxx - Sxh - Sxh.T + Shh)  # E[e e'], e = x_k - xhat_k
+    Sy = rd.C @ Pe @ rd.C.T + rd.V
+    for rows, Cbar, gv in rd.multiplicative:
+        Sy[rows, rows] += gv * (Cbar @ Sxx @ Cbar.T)
+    cross = A @ Pe @ rd.C.T + rd.S if sp.information == CONTROL_FIRST else Pe @ rd.C.T
+    return np.linalg.solve(_sym(Sy), cross.T).T
+
+
 def _lmmse_rule(sp: SensingProblem, schedule: np.ndarray):
     """The gain rule of :func:`precomputed_gains`: gain_at(k, mu, S) from the moments of
     xi_k = [x_k; xhat_k; r_k] (tvlqg.design.sensing_moments)."""
-    n = sp.plant.n
-    control_first = sp.information == CONTROL_FIRST
 
     def gain_at(k: int, mu: np.ndarray, S: np.ndarray) -> np.ndarray:
-        rd = readings(sp, int(schedule[k]))
-        if rd.C.shape[0] == 0:
-            return np.zeros((n, 0))
-        Sxx, Sxh, Shh = S[:n, :n], S[:n, n:2 * n], S[n:2 * n, n:2 * n]
-        Pe = _sym(Sxx - Sxh - Sxh.T + Shh)  # E[e e'], e = x_k - xhat_k
-        Sy = rd.C @ Pe @ rd.C.T + rd.V
-        for rows, Cbar, gv in rd.multiplicative:
-            Sy[rows, rows] += gv * (Cbar @ Sxx @ Cbar.T)
-        A = sp.plant.A[k]
-        cross = A @ Pe @ rd.C.T + rd.S if control_first else Pe @ rd.C.T
-        return np.linalg.solve(_sym(Sy), cross.T).T
+        return lmmse_gain(sp, readings(sp, int(schedule[k])), sp.plant.A[k], S)
 
     return gain_at
 

@@ -192,6 +192,35 @@ def step_matrices(sp: SensingProblem, k: int, rd: Readings, G: np.ndarray,
     return StepMatrices(T0, t0, tuple(Tg), Tv, F0, f0, F1, Ew, (cx, ce, cu, cy))
 
 
+def chi_moments(M: StepMatrices, rd: Readings, mu: np.ndarray,
+                S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Stage 1 of a step (module docstring): E[chi] and E[chi chi'] from E[xi] = mu,
+    E[xi xi'] = S."""
+    mc = M.T0 @ mu + M.t0
+    Sc = _affine_moment(M.T0, M.t0, mu, S) + M.Tv @ rd.V @ M.Tv.T
+    for gv, Tj in M.Tg:
+        Sc += gv * (Tj @ S @ Tj.T)
+    return mc, _sym(Sc)
+
+
+def next_moments(p, k: int, M: StepMatrices, rd: Readings, mc: np.ndarray,
+                 Sc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Stage 2 of step k: E[xi_{k+1}] and E[xi_{k+1} xi_{k+1}'] from the moments of chi
+    (:func:`chi_moments`); ``p`` the plant (its noise of step k)."""
+    cy = M.cols[3]
+    F0, f0, F1, Ew = M.F0, M.f0, M.F1, M.Ew
+    wm, rho = p.w_mean[k], p.rho[k]
+    Chi_w = np.outer(mc, wm)  # E[chi w']
+    Chi_w[cy] += rd.S.T  # Cov(e_y, w) = E[v w']
+    a = F0 @ mc + f0
+    Saa = F0 @ Sc @ F0.T + np.outer(F0 @ mc, f0) + np.outer(f0, F0 @ mc) + np.outer(f0, f0)
+    Aw = (F0 @ Chi_w + np.outer(f0, wm)) @ Ew.T  # E[(F0 chi + f0) (E_w w)']
+    Nw = np.outer(F1 @ mc, rho) @ Ew.T  # E[nu F1 chi (E_w w)']
+    Eww = Ew @ (p.w_cov[k] + np.outer(wm, wm)) @ Ew.T
+    S = _sym(Saa + p.phi2[k] * (F1 @ Sc @ F1.T) + Aw + Aw.T + Nw + Nw.T + Eww)
+    return a + Ew @ wm, S
+
+
 def moment_map(sp: SensingProblem, k: int, mask: int, G: np.ndarray, law: Gains) -> np.ndarray:
     """The linear part of step k's second-moment map, vec(E[xi' xi'']) = L vec(E[xi xi']) + ...:
     L = (F0 kron F0 + phi2 F1 kron F1)(T0 kron T0 + sum_j g_var_j T_j kron T_j). Its spectral
@@ -236,11 +265,7 @@ def closed_loop_cost(sp: SensingProblem, schedule, gains: Sequence[np.ndarray] |
         M = step_matrices(sp, k, rd, G, law)
         cx, ce, cu, cy = M.cols
 
-        mc = M.T0 @ mu + M.t0
-        Sc = _affine_moment(M.T0, M.t0, mu, S) + M.Tv @ rd.V @ M.Tv.T
-        for gv, Tj in M.Tg:
-            Sc += gv * (Tj @ S @ Tj.T)
-        Sc = _sym(Sc)
+        mc, Sc = chi_moments(M, rd, mu, S)
         if record is not None:
             record.append(StepMoments(k, np.diag(S[ix, ix]).copy(), np.diag(S[ih, ih]).copy(),
                                       np.diag(Sc[ce, ce]).copy(), np.diag(Sc[cu, cu]).copy(),
@@ -249,18 +274,7 @@ def closed_loop_cost(sp: SensingProblem, schedule, gains: Sequence[np.ndarray] |
         stage[k] = np.trace(p.Q[k] @ Sc[cx, cx]) + np.trace(p.R[k] @ Sc[cu, cu])
         error += float(np.trace(Qe @ ex))
         usage += float(cost @ ((int(schedule[k]) >> np.arange(sp.p)) & 1))
-
-        F0, f0, F1, Ew = M.F0, M.f0, M.F1, M.Ew
-        wm, rho = p.w_mean[k], p.rho[k]
-        Chi_w = np.outer(mc, wm)  # E[chi w']
-        Chi_w[cy] += rd.S.T  # Cov(e_y, w) = E[v w']
-        a = F0 @ mc + f0
-        Saa = F0 @ Sc @ F0.T + np.outer(F0 @ mc, f0) + np.outer(f0, F0 @ mc) + np.outer(f0, f0)
-        Aw = (F0 @ Chi_w + np.outer(f0, wm)) @ Ew.T  # E[(F0 chi + f0) (E_w w)']
-        Nw = np.outer(F1 @ mc, rho) @ Ew.T  # E[nu F1 chi (E_w w)']
-        Eww = Ew @ (p.w_cov[k] + np.outer(wm, wm)) @ Ew.T
-        S = _sym(Saa + p.phi2[k] * (F1 @ Sc @ F1.T) + Aw + Aw.T + Nw + Nw.T + Eww)
-        mu = a + Ew @ wm
+        mu, S = next_moments(p, k, M, rd, mc, Sc)
         check_finite("closed-loop moments", "E[xi_k xi_k']", S, k + 1)
 
     if record is not None:
