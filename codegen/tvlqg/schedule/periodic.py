@@ -78,6 +78,7 @@ from tvlqg.design.expected_cost import augmented_system, average_cost
 from tvlqg.design.gains import Gains
 from tvlqg.design.sensing import allowed_masks, refuse_measure_first_correlation, stacked
 from tvlqg.design.stationary import stationary_gains, value_matrix
+from tvlqg.schedule.periodic_result import Infeasible, Periodic, refuse_undetectable
 from tvlqg.schedule.search import GAP_ROUNDING, NODE_LIMIT, TIME_LIMIT, certified_gap
 from tvlqg.spec.sensing import CONTROL_FIRST, GAP, MEASURE_FIRST, SchedulePolicy, SensingProblem
 
@@ -93,14 +94,6 @@ STABLE_MARGIN = 1e-9  # the periodic filter's monodromy must have spectral radiu
 WINDOW_SHARE = 0.4  # of a time limit for the window values (the rest: the schedule search)
 LEAF_PASSES = 2  # periods of the bound's recursion tried on a leaf before its exact evaluation
 PERIOD_LIMITED = "period_max"  # stopped_by when every period up to period_max was searched
-
-
-class Infeasible(Exception):
-    """A schedule without a finite average cost; ``reason`` says why (one line)."""
-
-    def __init__(self, reason: str):
-        self.reason = reason
-        super().__init__(reason)
 
 
 def _sym(X: np.ndarray) -> np.ndarray:
@@ -241,46 +234,12 @@ def setup(sp: SensingProblem) -> Setup:
     return Setup(sp, gains, masks, maps, use, Cs, W, Gamma, J_full, P_u)
 
 
-def _undetected(A: np.ndarray, Cs) -> complex | None:
-    """An eigenvalue lambda (|lambda| >= 1) of Phi = A^P that the lifted output
-    [C_0; C_1 A; ...; C_{P-1} A^{P-1}] does not see (PBH), or None."""
-    n = A.shape[0]
-    rows, Ak = [], np.eye(n)
-    for C in Cs:
-        if C.shape[0]:
-            rows.append(C @ Ak)
-        Ak = A @ Ak
-    Phi = Ak
-    O = np.vstack(rows) if rows else np.zeros((0, n))
-    scale = max(1.0, float(np.max(np.abs(Phi))), float(np.max(np.abs(O))) if O.size else 0.0)
-    for lam in sorted(set(np.linalg.eigvals(Phi).tolist()), key=lambda z: -abs(z)):
-        if abs(lam) < 1.0 - STABLE_MARGIN:
-            break
-        M = np.vstack([lam * np.eye(n) - Phi, O.astype(complex)])
-        sv = np.linalg.svd(M, compute_uv=False)
-        if sv[-1] <= 1e-10 * scale:
-            return complex(lam)
-    return None
-
-
-def _fmt(lam: complex) -> str:
-    if abs(lam.imag) <= 1e-12 * max(1.0, abs(lam)):
-        return f"{lam.real:.6g}"
-    return f"{lam.real:.6g}{lam.imag:+.6g}j"
-
-
 def fixed_point(F: StepMap, Cs, A: np.ndarray, start: np.ndarray | None = None) -> np.ndarray:
     """The fixed point of the period map F (its phase-0 covariance) by doubling: the limit of
     F^{2^j}(start), ``start`` None meaning 0 (the smallest fixed point; module docstring);
     Infeasible when the schedule (rows ``Cs`` per step) does not detect an unstable mode of
     ``A`` or the iterates do not converge."""
-    lam = _undetected(A, Cs)
-    if lam is not None:
-        P = len(Cs)
-        raise Infeasible(f"the mode of A^{P} with eigenvalue {_fmt(lam)} (|lambda| = "
-                         f"{abs(lam):.6g}) is not observed by the schedule's sensors, so its "
-                         f"error covariance does not decay (the periodic pair is not "
-                         "detectable)")
+    refuse_undetectable(A, Cs)
     scale = max(float(np.max(np.abs(F.H))), np.finfo(float).tiny)
     X = F.H if start is None else F(start)
     cur = F
@@ -297,25 +256,6 @@ def fixed_point(F: StepMap, Cs, A: np.ndarray, start: np.ndarray | None = None) 
             return X  # converged, or at the rounding floor (quadratic convergence stalls there)
         last = change
     raise Infeasible(f"the periodic error covariance did not converge in 2^{DOUBLINGS} periods")
-
-
-@dataclass(frozen=True)
-class Periodic:
-    """One periodic schedule evaluated: ``modes`` (P mode indices), ``masks``, ``J`` the
-    average cost per step, ``pred`` (P, n, n) = P_{k|k-1} per phase, ``sigma`` the covariance
-    the law uses (P_{k|k} measure first, P_{k|k-1} control first), ``gains`` the periodic
-    estimator gains per phase (K_k measure first, L_k control first, columns in sensor order)."""
-
-    modes: tuple[int, ...]
-    masks: tuple[int, ...]
-    J: float
-    pred: np.ndarray
-    sigma: np.ndarray
-    gains: tuple[np.ndarray, ...]
-
-    @property
-    def period(self) -> int:
-        return len(self.modes)
 
 
 @quiet
