@@ -422,20 +422,12 @@ def test_schedule_command_writes_the_contract(tmp_path):
 
 
 @pytest.mark.parametrize("edit,field", [
-    ('phi2 = 0.01\n', "noise.phi2"),
-    ('g_var\n', "sensors[0].g_var"),
     ('period_max = 0\n', "schedule.period_max"),
     ('period_max = 65\n', "schedule.period_max"),
     ('period_max = 2.5\n', "schedule.period_max"),
 ])
 def test_refusals_name_the_field(tmp_path, edit, field):
-    text = SPEC.read_text()
-    if edit.startswith("phi2"):
-        text = text.replace("[noise]\n", "[noise]\n" + edit)
-    elif edit.startswith("g_var"):
-        text = text.replace('cost = 0.0015\n', 'cost = 0.0015\ng_var = 0.01\nCbar = [[0.1, 0.0]]\n')
-    else:
-        text = text.replace("period_max = 8\n", edit)
+    text = SPEC.read_text().replace("period_max = 8\n", edit)
     path = _write(tmp_path, text)
     with pytest.raises(SpecError) as exc:
         tvlqg.load_problem(path)

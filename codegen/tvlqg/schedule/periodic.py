@@ -74,10 +74,11 @@ import numpy as np
 from tvlqg import __version__
 from tvlqg.common.errors import SpecError, SynthesisError
 from tvlqg.common.numerics import quiet
-from tvlqg.design.expected_cost import augmented_system, average_cost
+from tvlqg.design.expected_cost import average_cost
 from tvlqg.design.gains import Gains
 from tvlqg.design.sensing import allowed_masks, refuse_measure_first_correlation, stacked
-from tvlqg.design.stationary import stationary_gains, value_matrix
+from tvlqg.design.stationary import stationary_gains
+from tvlqg.schedule import periodic_moments as pm
 from tvlqg.schedule.periodic_result import Infeasible, Periodic, refuse_undetectable
 from tvlqg.schedule.search import GAP_ROUNDING, NODE_LIMIT, TIME_LIMIT, certified_gap
 from tvlqg.spec.sensing import CONTROL_FIRST, GAP, MEASURE_FIRST, SchedulePolicy, SensingProblem
@@ -166,19 +167,10 @@ class Setup:
 
 
 def refuse_unsupported(sp: SensingProblem) -> None:
-    """Multiplicative noise with an infinite horizon is not yet designed, nor is a
-    schedule without an infinite horizon here: one SpecError naming the field."""
+    """A schedule without an infinite horizon is not designed here, nor correlated w, v in
+    measure first: one SpecError naming the field."""
     if not sp.plant.infinite:
         raise SpecError("horizon", 'the periodic schedule is for horizon = "infinite"')
-    if np.any(sp.plant.phi2 != 0):
-        raise SpecError("noise.phi2", 'with horizon = "infinite" and [[sensors]], '
-                                      "multiplicative noise is not yet supported (the periodic "
-                                      "design needs phi2 = 0)")
-    for j, s in enumerate(sp.sensors):
-        if s.g_var != 0:
-            raise SpecError(f"sensors[{j}].g_var", 'with horizon = "infinite", multiplicative '
-                                                   "sensor noise is not yet supported (the "
-                                                   "periodic design needs g_var = 0)")
     refuse_measure_first_correlation(sp)
 
 
@@ -196,23 +188,17 @@ def _mode_map(sp: SensingProblem, mask: int) -> tuple[StepMap, np.ndarray]:
     return StepMap(A, G, W), C
 
 
-def stationary_weight(sp: SensingProblem, gains: Gains) -> np.ndarray:
-    """Gamma = Kx' Omega Kx = M' Omega^{-1} M, Omega = R + B_z' S B_z (module docstring)."""
-    p = sp.plant
-    S = value_matrix(p, gains)
-    _, _, B, _ = augmented_system(p, 0)
-    Omega = p.R[0] + B.T @ S @ B
-    Kx = gains.Kx[0]
-    return _sym(Kx.T @ Omega @ Kx)
-
-
 @quiet
 def setup(sp: SensingProblem) -> Setup:
-    """The :class:`Setup` of a validated infinite-horizon spec with additive noise."""
+    """The :class:`Setup` of a validated infinite-horizon spec with additive noise (with
+    multiplicative noise: :func:`tvlqg.schedule.periodic_moments.setup`)."""
     refuse_unsupported(sp)
+    if pm.multiplicative(sp):
+        raise SpecError("noise", "the separated periodic design is for additive noise; "
+                                 "design_periodic takes multiplicative noise by exact evaluation")
     p = sp.plant
     gains = stationary_gains(p)
-    Gamma = stationary_weight(sp, gains)
+    Gamma = pm.stationary_weight(sp, gains)
     n = p.n
     W = Gamma + (np.zeros((n, n)) if sp.Q_error is None else np.asarray(sp.Q_error, float))
     masks = tuple(allowed_masks(sp))
@@ -572,13 +558,17 @@ def design_periodic(sp: SensingProblem, *, time_limit: float | None = None,
                     max_nodes: int | None = None, progress=None,
                     certificate_nodes: int = CERTIFICATE_NODES) -> PeriodicDesign:
     """The best periodic schedule of period <= period_max (module docstring), its certificate
-    (window bounds within ``certificate_nodes`` tree nodes) and its baselines."""
+    (window bounds within ``certificate_nodes`` tree nodes) and its baselines; with
+    multiplicative noise by exact evaluation (:func:`_design_multiplicative`)."""
     t0 = time.perf_counter()
-    su = setup(sp)
+    refuse_unsupported(sp)
     pol = sp.schedule
     period_max = DEFAULT_PERIOD_MAX if pol is None else pol.period_max
     gap = pol.gap if pol is not None and pol.search == GAP else 0.0
     keep = 1.0 - gap
+    if pm.multiplicative(sp):
+        return _design_multiplicative(sp, t0, period_max, gap, time_limit, max_nodes, progress)
+    su = setup(sp)
     budget = Budget(DEFAULT_NODES if max_nodes is None else int(max_nodes),
                     None if time_limit is None else t0 + float(time_limit))
     stats = SearchStats()
@@ -648,6 +638,62 @@ def design_periodic(sp: SensingProblem, *, time_limit: float | None = None,
     stats.seconds = time.perf_counter() - t0
     return PeriodicDesign(su, best[0], lower, baselines, stopped, period_max, gap,
                           stats.as_dict())
+
+
+def _design_multiplicative(sp: SensingProblem, t0: float, period_max: int, gap: float,
+                           time_limit: float | None, max_nodes: int | None,
+                           progress) -> PeriodicDesign:
+    """:func:`design_periodic` with multiplicative noise: every schedule priced exactly by
+    :func:`tvlqg.schedule.periodic_moments.evaluate`, the search and the certificate of that
+    module (J_full + the cheapest usage). Baselines: every sensor at every step, evenly
+    spaced readings, the best of each smaller period (no greedy rule: without separation a
+    step has no cost of its own)."""
+    su = pm.setup(sp)
+    baselines: dict = {}
+    all_on = max(range(su.K), key=lambda c: (bin(su.masks[c]).count("1"), -su.usage[c]))
+    r = pm.try_evaluate(su, (all_on,))
+    if r is not None:
+        baselines["all sensors every step"] = r
+    if sp.schedule is None:  # every sensor at every step: nothing to search
+        if r is None:
+            raise SynthesisError("sensors: reading every sensor at every step has no finite "
+                                 "average cost (the loop is not mean-square stable)")
+        stats = {"nodes": 0, "evaluated": 1, "periods_done": 1, "certificate": "the only schedule",
+                 "seconds": time.perf_counter() - t0}
+        return PeriodicDesign(su, r, r.J, {}, None, period_max, 0.0, stats)
+    cheap = min(range(su.K), key=lambda c: (su.usage[c], su.masks[c]))
+    even, even_mode = None, None
+    for P in range(1, period_max + 1):
+        for c in range(su.K):
+            if c == cheap:
+                continue
+            e = pm.try_evaluate(su, canonical((c,) + (cheap,) * (P - 1)))
+            if e is not None and (even is None or e.J < even.J):
+                even, even_mode = e, c
+    if even is not None:
+        read = "+".join(sp.names_of(su.masks[even_mode]))
+        rest = "+".join(sp.names_of(su.masks[cheap])) or "nothing"
+        baselines[f"evenly spaced ({read} every {even.period} steps, {rest} otherwise)"] = even
+    nodes = pm.DEFAULT_NODES if max_nodes is None else int(max_nodes)
+    deadline = None if time_limit is None else t0 + float(time_limit)
+    best, stopped, stats = pm.search(su, period_max, 1.0 - gap, nodes, deadline, progress)
+    for P, b in stats.pop("by_period").items():
+        if P < period_max:
+            baselines[f"best of period <= {P}"] = b
+    for b in baselines.values():
+        if best is None or b.J < best.J:
+            best = b
+    if best is None:
+        raise SynthesisError("sensors: no periodic schedule found within the budget has a "
+                             "finite average cost (none makes the loop mean-square stable)")
+    for P in range(best.period, period_max):
+        baselines.pop(f"best of period <= {P}", None)
+    lower = min(pm.lower_bound(su), best.J)
+    if stopped is None and certified_gap(best.J, lower) > gap + GAP_ROUNDING:
+        stopped = PERIOD_LIMITED
+    stats["certificate"] = "full information, the cheapest usage and a one-step genie"
+    stats["seconds"] = time.perf_counter() - t0
+    return PeriodicDesign(su, best, lower, baselines, stopped, period_max, gap, stats)
 
 
 def certificate(su: Setup, V: np.ndarray, incumbent: float) -> tuple[float, int]:
@@ -720,6 +766,12 @@ def sp_measure_first(sp: SensingProblem) -> bool:
     return sp.information == MEASURE_FIRST
 
 
+def _bound_text(stats: dict) -> str:
+    if "certificate" in stats:
+        return stats["certificate"]
+    return f"window T = {stats['window']}"
+
+
 def summary_lines(des: PeriodicDesign) -> list[str]:
     """What ``tvlqg schedule`` / ``synth`` print for an infinite horizon."""
     sp = des.sp
@@ -735,7 +787,7 @@ def summary_lines(des: PeriodicDesign) -> list[str]:
         f"period {des.period}: {names}",
         f"readings per 1000 steps: {per}",
         f"J_avg = {des.J_avg:.10g} (exact average cost per step, usage included); "
-        + (f"J_avg_lower = {des.J_avg_lower:.10g} (any schedule, window T = {st['window']}); "
+        + (f"J_avg_lower = {des.J_avg_lower:.10g} (any schedule, {_bound_text(st)}); "
            f"gap {des.gap:.3g}" if sp.schedule is not None else "the only schedule"),
     ]
     if des.stopped_by == PERIOD_LIMITED:

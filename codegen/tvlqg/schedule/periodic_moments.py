@@ -33,16 +33,22 @@ With phi2 = 0 and g_var = 0 these are the periodic Kalman gains and J_avg is the
 cost of :mod:`tvlqg.schedule.periodic` (checked in tests/test_periodic_multiplicative.py).
 
 **The search** enumerates the Lyndon words of each period P <= period_max (one per rotation
-class) as the additive search does, pruning a prefix when even zero estimation loss cannot
-beat the incumbent: every law's average cost is at least the full-information one plus the
-usage (completion of squares with the stationary value function: the loss
-E[(u - u*)' Omega (u - u*)] is >= 0), so a word costs at least
-J_full + (usage of its prefix + (P - t) x the cheapest usage) / P.
+class) as the additive search does, pruning a prefix of t steps when even the per-step bounds
+of the certificate (b_c of :func:`step_bounds`) cannot beat the incumbent: a word costs at
+least J_full + (sum of b over its prefix + (P - t) min_c b_c) / P.
 
-**The certificate**: J_avg_lower = J_full + the cheapest allowed mask's usage, a lower bound
-on the average cost of every causal law with every schedule, periodic or not (the same
-completion of squares). It ignores the estimation loss, so its gap is wide where the loss is
-large; it is what can be proved here without separation.
+**The certificate**: every causal law with every schedule, periodic or not, costs on average
+J_full + E[usage] + E[(u - u*)' Omega (u - u*)] (completion of squares with the stationary
+value function, u* the full-information law; Omega with the multiplicative term), and the last
+term of step k is at least tr(Gamma Cov(x_k | what u_k knows)) (the inputs are known). A genie
+that knows more has a smaller expected covariance (:func:`genie_covariance`: it knows
+everything up to step k-1 and reads what step k reads), so every step costs at least
+b_c = usage(c) + tr((Gamma + Q_error) Sigma_genie(c)) for its mode c, and
+
+    J_avg_lower = J_full + min_c b_c.
+
+It charges only one step of process noise, so its gap is wide where the error builds up
+between readings; it is what can be proved here without separation.
 """
 
 from __future__ import annotations
@@ -54,12 +60,12 @@ import numpy as np
 
 from tvlqg.common.errors import SynthesisError
 from tvlqg.common.numerics import quiet
-from tvlqg.design.expected_cost import average_cost
+from tvlqg.design.expected_cost import augmented_system, average_cost
 from tvlqg.design.gains import Gains
 from tvlqg.design.sensing import allowed_masks, lmmse_gain, refuse_measure_first_correlation
 from tvlqg.design.sensing_moments import (Readings, chi_moments, next_moments, readings,
                                           step_matrices)
-from tvlqg.design.stationary import stationary_gains
+from tvlqg.design.stationary import stationary_gains, value_matrix
 from tvlqg.schedule.periodic_result import Infeasible, Periodic, refuse_undetectable
 from tvlqg.schedule.search import NODE_LIMIT, TIME_LIMIT
 from tvlqg.spec.sensing import CONTROL_FIRST, SensingProblem
@@ -68,6 +74,8 @@ GAIN_TOL = 1e-12  # relative change of the gains at which the fixed-point rounds
 MAX_ROUNDS = 200  # rounds of the gains' fixed point at most
 WARM_PERIODS_MAX = 1 << 8  # periods of the LMMSE rule from x0, x0_cov at most, run until its
 #                            gains stabilize the periodic loop (the fixed-point rounds' start)
+DEFAULT_NODES = 200_000  # the search's budget in tree nodes ...
+EVALUATION_NODES = 200  # ... an exact evaluation spending this many (about its cost in time)
 STABLE_MARGIN = 1e-9  # the period's second-moment map must have spectral radius below 1 - this
 
 
@@ -97,10 +105,6 @@ class MomentSetup:
     @property
     def K(self) -> int:
         return len(self.masks)
-
-    @property
-    def cheapest_usage(self) -> float:
-        return float(np.min(self.usage))
 
 
 @quiet
@@ -294,32 +298,33 @@ def search(su: MomentSetup, period_max: int, keep: float, nodes: int,
            deadline: float | None, progress=None) -> tuple[Periodic | None, str | None, dict]:
     """Every Lyndon word of period 1..period_max (prenecklaces, Cattell et al.'s gen(t, p), as
     :func:`tvlqg.schedule.periodic._search_period`) not pruned by the usage bound of the module
-    docstring, evaluated exactly. Returns (the best, what stopped the search: None, "node
+    docstring (with :func:`step_bounds`), evaluated exactly. Returns (the best, what stopped the search: None, "node
     limit" or "time limit", statistics with ``by_period``: P -> the best of period <= P)."""
     K = su.K
-    use = su.usage
-    cheap = su.cheapest_usage
+    use = step_bounds(su)
+    cheap = float(np.min(use))
     stats: dict = {"nodes": 0, "evaluated": 0, "infeasible": 0, "pruned": 0,
                    "periods_done": 0}
     by_period: dict = {}
     best: list = [None]
     stop: list = [None]
 
-    def spend() -> bool:
+    def spend(cost: int = 1) -> bool:
+        """Count ``cost`` nodes; False (and ``stop`` set) when the budget is spent."""
         if stop[0] is not None:
             return False
-        if stats["nodes"] >= nodes:
+        if stats["nodes"] + cost > nodes:
             stop[0] = NODE_LIMIT
             return False
         if deadline is not None and time.perf_counter() >= deadline:
             stop[0] = TIME_LIMIT
             return False
-        stats["nodes"] += 1
+        stats["nodes"] += cost
         return True
 
     def hopeless(P: int, used: float, t: int) -> bool:
-        """Steps 1..t cost ``used`` in usage: even without estimation loss the word cannot
-        beat ``keep`` x the incumbent."""
+        """Steps 1..t are bounded by ``used`` (:func:`step_bounds`): even at those bounds the
+        word cannot beat ``keep`` x the incumbent."""
         return best[0] is not None and (su.J_full + (used + (P - t) * cheap) / P
                                         >= keep * best[0].J)
 
@@ -329,6 +334,8 @@ def search(su: MomentSetup, period_max: int, keep: float, nodes: int,
         def gen(t: int, p: int, used: float) -> bool:
             if t > P:
                 if p == P:  # a Lyndon word
+                    if not spend(EVALUATION_NODES - 1):
+                        return False
                     r = try_evaluate(su, tuple(a[1:]))
                     stats["evaluated"] += 1
                     if r is None:
@@ -362,6 +369,57 @@ def search(su: MomentSetup, period_max: int, keep: float, nodes: int,
     return best[0], stop[0], stats
 
 
+def stationary_weight(sp: SensingProblem, gains: Gains) -> np.ndarray:
+    """Gamma = Kx' Omega Kx (= M' Omega^{-1} M), Omega = R + B_z' S B_z + phi2 Bbar_z' S Bbar_z
+    (S the stationary value matrix on z = [x; u_{k-d..k-1}], seed 000 eqs. 24-25 at their
+    fixed point): what the law loses per unit of E[e e'] (completion of squares)."""
+    p = sp.plant
+    S = value_matrix(p, gains)
+    _, _, B, Bb = augmented_system(p, 0)
+    Omega = p.R[0] + B.T @ S @ B + float(p.phi2[0]) * (Bb.T @ S @ Bb)
+    Kx = gains.Kx[0]
+    return 0.5 * (Kx.T @ Omega @ Kx + (Kx.T @ Omega @ Kx).T)
+
+
+def genie_covariance(su: MomentSetup, mask: int) -> np.ndarray:
+    """A lower bound on E[Cov(x_k | what u_k knows)] for every law and every schedule that
+    reads ``mask`` at step k (measure first) or at step k-1 (control first): the covariance
+    left to a genie that knows everything up to step k-1 (x_{k-1}, nu_{k-1}, the sensor gains
+    g) and those readings. Then x_k = (known) + w_{k-1} with Cov(w | nu, v) =
+    W - rho rho' / phi2 - S_s V_s^{-1} S_s' (control first: the genie read y_{k-1}; measure
+    first: S_s = 0). Measure first adds y_k: the posterior (I + W_c J)^{-1} W_c of
+    J = C_s' V_s^{-1} C_s + sum_j g_var_j Cbar_j' V_j^{-1} Cbar_j, which is below E_g of the
+    genie's posterior (X -> tr(G (W_c^{-1} + X)^{-1}) is convex: Jensen over g)."""
+    sp, p = su.sp, su.sp.plant
+    n = p.n
+    W = np.asarray(p.w_cov[0], float)
+    phi2 = float(p.phi2[0])
+    if phi2 > 0:
+        W = W - np.outer(p.rho[0], p.rho[0]) / phi2
+    rd = readings(sp, mask)
+    if rd.C.shape[0] == 0:
+        return 0.5 * (W + W.T)
+    if su.control_first:
+        W = W - rd.S @ np.linalg.solve(rd.V, rd.S.T)
+        return 0.5 * (W + W.T)
+    J = rd.C.T @ np.linalg.solve(rd.V, rd.C)
+    for rows, Cbar, gv in rd.multiplicative:
+        J = J + gv * (Cbar.T @ np.linalg.solve(rd.V[rows, rows], Cbar))
+    post = np.linalg.solve(np.eye(n) + W @ J, W)
+    return 0.5 * (post + post.T)
+
+
+def step_bounds(su: MomentSetup) -> np.ndarray:
+    """b_c = usage(c) + tr((Gamma + Q_error) Sigma_genie(c)) per mode c (module docstring):
+    the average cost of a schedule is at least J_full + the mean of b over its steps (control
+    first charges step k's loss to the mode of step k-1: over a period the sum is the same)."""
+    n = su.sp.plant.n
+    Qe = np.zeros((n, n)) if su.sp.Q_error is None else np.asarray(su.sp.Q_error, float)
+    weight = stationary_weight(su.sp, su.gains) + Qe
+    return np.array([su.usage[c] + float(np.sum(weight * genie_covariance(su, su.masks[c])))
+                     for c in range(su.K)])
+
+
 def lower_bound(su: MomentSetup) -> float:
-    """J_avg_lower of the module docstring: J_full + the cheapest allowed usage."""
-    return su.J_full + su.cheapest_usage
+    """J_avg_lower of the module docstring: J_full + min_c b_c (:func:`step_bounds`)."""
+    return su.J_full + float(np.min(step_bounds(su)))

@@ -109,18 +109,8 @@ def sensing_from_document(doc: Mapping[str, Any], problem: Problem,
 
 
 def _refuse_infinite(problem: Problem, sensors: list[SensorModel], cost) -> None:
-    """What an infinite horizon with [[sensors]] does not take yet (issue 20): multiplicative
-    noise, and the terminal error weight (there is no terminal step)."""
-    if np.any(problem.phi2 != 0):
-        raise SpecError("noise.phi2", 'with horizon = "infinite" and [[sensors]], '
-                                      "multiplicative noise is not yet supported (the periodic "
-                                      "schedule design needs phi2 = 0); use a finite horizon")
-    for j, s in enumerate(sensors):
-        if s.g_var != 0:
-            raise SpecError(f"sensors[{j}].g_var", 'with horizon = "infinite", multiplicative '
-                                                   "sensor noise is not yet supported (the "
-                                                   "periodic schedule design needs g_var = 0); "
-                                                   "use a finite horizon")
+    """What an infinite horizon with [[sensors]] does not take: the terminal error weight
+    (there is no terminal step)."""
     if isinstance(cost, Mapping) and "Q_error_terminal" in cost:
         raise SpecError("cost.Q_error_terminal", 'has no terminal step to weigh with horizon = '
                                                  '"infinite"; leave it out')
