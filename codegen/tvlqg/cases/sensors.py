@@ -462,10 +462,10 @@ def design_with_schedule(sp: SensingProblem, schedule, J_lower: float, search: s
     return SensingDesign(sp, gains, schedule, filt, J, float(J_lower), J_full, search, {})
 
 
-def design_from_json(doc: SpecDocument, path) -> SensingDesign:
-    """The design under the schedule an earlier ``tvlqg schedule SPEC --json FILE`` wrote for
-    this spec (its ``spec_hash`` must be the spec's; ``schedule``: N+1 lists of sensor names),
-    without searching again: :func:`design_with_schedule`."""
+def _schedule_from_json(doc: SpecDocument, path, bound: str) -> tuple[dict, list[int]]:
+    """(the document, its masks) of an earlier ``tvlqg schedule SPEC --json FILE`` for this spec
+    (its ``spec_hash`` must be the spec's; ``schedule``: one list of sensor names per step: N+1
+    of them, or one period of an infinite horizon), with the number ``bound`` in it."""
     sp = doc.sensing
     try:
         data = json.loads(Path(path).read_text(encoding="utf-8"))
@@ -480,17 +480,43 @@ def design_from_json(doc: SpecDocument, path) -> SensingDesign:
                                       f"{doc.spec_hash[:12]}...): run tvlqg schedule on this spec")
     names = [s.name for s in sp.sensors]
     rows = data["schedule"]
-    if len(rows) != sp.plant.steps:
+    if sp.plant.infinite:
+        if not rows or len(rows) != data.get("period"):
+            raise SpecError("--schedule", f"{path} has {len(rows)} steps, its period "
+                                          f"{data.get('period')!r}")
+    elif len(rows) != sp.plant.steps:
         raise SpecError("--schedule", f"{path} has {len(rows)} steps, the spec {sp.plant.steps}")
     masks = []
     for k, row in enumerate(rows):
         if not isinstance(row, list) or any(name not in names for name in row):
             raise SpecError("--schedule", f"{path}: step {k} names no sensor list of this spec")
         masks.append(sum(1 << names.index(name) for name in row))
-    J_lower = data.get("J_lower")
-    if not isinstance(J_lower, (int, float)) or isinstance(J_lower, bool):
-        raise SpecError("--schedule", f"{path} has no number J_lower")
-    return design_with_schedule(sp, masks, float(J_lower), f"read from {Path(path).name}")
+    value = data.get(bound)
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        raise SpecError("--schedule", f"{path} has no number {bound}")
+    return data, masks
+
+
+def design_from_json(doc: SpecDocument, path) -> SensingDesign:
+    """The design under the schedule an earlier ``tvlqg schedule SPEC --json FILE`` wrote for
+    this spec (:func:`_schedule_from_json`), without searching again:
+    :func:`design_with_schedule`."""
+    data, masks = _schedule_from_json(doc, path, "J_lower")
+    return design_with_schedule(doc.sensing, masks, float(data["J_lower"]),
+                                f"read from {Path(path).name}")
+
+
+def periodic_design_from_json(doc: SpecDocument, path) -> periodic.PeriodicDesign:
+    """An infinite horizon's periodic design under the period an earlier ``tvlqg schedule SPEC
+    --json FILE`` wrote for this spec, priced again (its gains are recomputed, not read), its
+    certificate J_avg_lower read: :func:`tvlqg.schedule.periodic.design_with_period`."""
+    data, masks = _schedule_from_json(doc, path, "J_avg_lower")
+    try:
+        return periodic.design_with_period(doc.sensing, masks, float(data["J_avg_lower"]),
+                                           data.get("stopped_by"))
+    except periodic.Infeasible as exc:
+        raise SpecError("--schedule", f"{path}: the schedule has no finite average cost: "
+                                      f"{exc.reason}") from None
 
 
 def with_gains(des: SensingDesign, gains: Gains) -> SensingDesign:
@@ -682,6 +708,8 @@ def periodic_build(doc: SpecDocument, opts: Options, des=None) -> tuple[LqgTable
     scalar = options.get("scalar") or DEFAULT_SCALAR
     mode = opts.estimator or DEFAULT_ESTIMATOR
     prefix = opts.prefix or doc.sensing.plant.name
+    if des is None and opts.schedule_file is not None:
+        des = periodic_design_from_json(doc, opts.schedule_file)
     des = des if des is not None else designed_periodic(doc)
     return periodic_lqg_tables(des, scalar, mode, doc.actuator), scalar, mode, prefix
 
@@ -735,7 +763,7 @@ def periodic_simulate(doc: SpecDocument, opts: Options) -> int:
         seed = opts.seed + (0 if is_clamped else i - (1 if clamped and i > 1 else 0))
         r, _, _ = simulate_periodic(spi, best, law, opts.runs, seed, steps, *lim,
                                               saturated=sat)
-        estimator = (f"periodic Kalman (P = {best.period}), "
+        estimator = (f"{periodic.estimator_kind(spi)} (P = {best.period}), "
                      + ("measure first" if spi.information == MEASURE_FIRST else "control first"))
         cells = ((f"{sat[0] / sat[1]:.2%} of steps" if is_clamped and sat[1] else "",)
                  if clamped else ())

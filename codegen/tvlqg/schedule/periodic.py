@@ -696,6 +696,30 @@ def _design_multiplicative(sp: SensingProblem, t0: float, period_max: int, gap: 
     return PeriodicDesign(su, best, lower, baselines, stopped, period_max, gap, stats)
 
 
+def design_with_period(sp: SensingProblem, masks, J_avg_lower: float,
+                       stopped_by: str | None = None) -> PeriodicDesign:
+    """The design of one given periodic schedule (``masks``, one period; e.g. read back from
+    ``tvlqg schedule --json``), priced exactly; ``J_avg_lower`` the certificate found with it
+    (not recomputed). Infeasible when the schedule has no finite average cost; a SpecError
+    naming ``schedule`` when it uses a mask the spec does not allow."""
+    t0 = time.perf_counter()
+    refuse_unsupported(sp)
+    su = pm.setup(sp) if pm.multiplicative(sp) else setup(sp)
+    pol = sp.schedule
+    period_max = DEFAULT_PERIOD_MAX if pol is None else pol.period_max
+    gap = pol.gap if pol is not None and pol.search == GAP else 0.0
+    try:
+        modes = [su.masks.index(int(c)) for c in masks]
+    except ValueError:
+        raise SpecError("schedule", "the periodic schedule reads a sensor set the spec does not "
+                                    "allow") from None
+    best = (pm.evaluate if pm.multiplicative(sp) else evaluate)(su, modes)
+    stats = {"nodes": 0, "evaluated": 1, "periods_done": 0, "window": 0,
+             "certificate": "read with the schedule", "seconds": time.perf_counter() - t0}
+    return PeriodicDesign(su, best, min(float(J_avg_lower), best.J), {}, stopped_by,
+                          period_max, gap, stats)
+
+
 def certificate(su: Setup, V: np.ndarray, incumbent: float) -> tuple[float, int]:
     """(J_avg_lower, its window T): max_T J_full + V[T] / T (:func:`window_values`), at most
     ``incumbent``."""
@@ -755,11 +779,18 @@ def synth_document_part(des: PeriodicDesign) -> dict:
     for key in ("tvlqg_version", "spec_hash", "name", "budget"):
         doc.pop(key)
     doc["estimator_gains"] = [np.asarray(G).tolist() for G in des.best.gains]
-    doc["estimator"] = ("periodic Kalman filter, xhat_{k|k} = xhat_{k|k-1} + K_{k mod P} "
+    kind = estimator_kind(des.sp)
+    doc["estimator"] = (f"{kind} filter, xhat_{{k|k}} = xhat_{{k|k-1}} + K_{{k mod P}} "
                         "(y_s - C_s xhat_{k|k-1})" if sp_measure_first(des.sp) else
-                        "periodic Kalman predictor, xhat_{k+1|k} = A xhat + sum_i B_i u_{k-i} "
+                        f"{kind} predictor, xhat_{{k+1|k}} = A xhat + sum_i B_i u_{{k-i}} "
                         "+ w_mean + L_{k mod P} (y_s - C_s xhat)")
     return doc
+
+
+def estimator_kind(sp: SensingProblem) -> str:
+    """"periodic Kalman" (additive noise) or "periodic LMMSE" (multiplicative noise: the gains
+    are linear minimum-mean-square, not a Kalman filter's; tvlqg.schedule.periodic_moments)."""
+    return "periodic LMMSE" if pm.multiplicative(sp) else "periodic Kalman"
 
 
 def sp_measure_first(sp: SensingProblem) -> bool:
