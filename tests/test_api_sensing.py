@@ -126,15 +126,15 @@ def test_bad_input_is_named_as_in_a_spec(change, field, tmp_path):
     assert str(api.value) == str(spec.value)
 
 
-def test_infinite_horizon_multiplicative_noise_and_not_a_problem_are_refused():
-    """An infinite horizon takes additive noise only (the periodic schedule design)."""
+def test_infinite_horizon_multiplicative_noise_is_designed_and_not_a_problem_is_refused():
+    """An infinite horizon takes multiplicative sensor noise too (priced exactly by the
+    periodic design, tvlqg.schedule.periodic_moments): the API gives its PeriodicResult."""
     inf = tvlqg.make_problem(horizon="infinite", A=0.9, B=1.0, Q=1.0, R=1.0)
-    sp = tvlqg.make_sensing(inf, sensors=[{"name": "y", "C": [[1.0]], "v_cov": [[1.0]]}])
+    sp = tvlqg.make_sensing(inf, sensors=[{"name": "y", "C": [[1.0]], "v_cov": [[1.0]],
+                                           "Cbar": [[0.1]], "g_var": 0.1}])
     assert sp.plant.infinite
-    with pytest.raises(SpecError) as exc:
-        tvlqg.make_sensing(inf, sensors=[{"name": "y", "C": [[1.0]], "v_cov": [[1.0]],
-                                          "Cbar": [[0.1]], "g_var": 0.1}])
-    assert exc.value.field == "sensors[0].g_var"
+    res = tvlqg.synthesize(sp)
+    assert res.period == 1 and res.J_avg >= res.J_avg_lower
     with pytest.raises(SpecError) as exc:
         tvlqg.make_sensing({"A": 1}, sensors=[{"name": "y", "C": [[1.0]], "v_cov": [[1.0]]}])
     assert exc.value.field == "problem"

@@ -295,3 +295,21 @@ def test_schedule_then_generate_and_verify_read_its_period(tmp_path):
     other.write_text(spec.read_text().replace("g_var = 0.01", "g_var = 0.02"))
     r = _cli("verify", other, "--schedule", out)
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "--schedule" in r.stderr
+
+
+@pytest.mark.parametrize("mode", ["precomputed", "runtime"])
+def test_a_finite_multiplicative_spec_hands_over_to_its_periodic_design(tmp_path, mode):
+    """examples/output_feedback.toml (phi2 = 0.1, a sensor with g_var) with past_horizon
+    "stationary": the periodic tables past N are the multiplicative periodic design's, and the
+    replay is bit-exact across the handover."""
+    from tvlqg.cases.sensors import designed, sensing_tables, stationary_design
+
+    doc = load_spec_document(ROOT / "examples" / "output_feedback.toml", allow_sensor=True,
+                             allow_schedule=True)
+    des = designed(doc)
+    st = stationary_design(des.sp)
+    assert pm.multiplicative(st.sp) and isinstance(st.setup, pm.MomentSetup)
+    tab = sensing_tables(des, "double", mode, "stationary", doc.actuator)
+    assert tab.stationary is not None and tab.stationary.steps == st.period
+    rep = replay_tables(tab, "ofs", HostRunner("gcc"), seed=2, workdir=tmp_path)
+    assert rep.ok and rep.max_ulp == 0, "\n".join(rep.lines())

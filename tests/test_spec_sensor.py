@@ -109,8 +109,6 @@ BAD = [
     ({"initial.x0_cov": [[0.2]]}, "initial.x0_cov", "expected 2x2 (n = 2 from plant.A), got 1x1"),
     ({"initial.x0_cov": [[[0.2, 0.0], [0.0, 0.1]]] * 4}, "initial.x0_cov", "not time-varying"),
     ({"initial.x0_cov": [[0.2, 0.1], [0.0, 0.1]]}, "initial.x0_cov", "not symmetric"),
-    ({"horizon": "infinite", "cost.P_terminal": None}, f"{S}.g_var",  # the periodic design
-     'with horizon = "infinite", multiplicative sensor noise is not yet supported'),  # is additive
     ({"sensors": None, "information": None}, "initial.x0_cov", "only used with [[sensors]]"),
     ({"sensors": None, "initial.x0_cov": None, "information": None,
       "cost.Q_error": [[1.0, 0.0], [0.0, 1.0]]},

@@ -792,7 +792,7 @@ def stationary_design(sp: SensingProblem) -> periodic.PeriodicDesign:
     step's data held (:func:`tvlqg.design.stationary.appended_problem`, as state feedback's
     stationary policy), the schedule searched over periods <= :data:`STATIONARY_PERIOD_MAX`
     (a finite spec has no ``period_max``). A SpecError naming ``past_horizon`` when that design
-    refuses the spec (multiplicative noise)."""
+    refuses the spec (e.g. its last step's data are not time-invariant enough to hold)."""
     key = id(sp)
     if key in _STATIONARY and _STATIONARY[key][0] is sp:
         return _STATIONARY[key][1]
