@@ -41,6 +41,7 @@ COMMANDS = {
     "verify": "tvlqg.cli.verify",
     "schedule": "tvlqg.cli.schedule",
     "report": "tvlqg.cli.report",
+    "sweep": "tvlqg.cli.sweep",
 }
 
 EXIT_USAGE = 2

@@ -55,6 +55,7 @@ APPLIES = {
         "--estimator": (SCHEDULE,), "--cc": (SCHEDULE,), "--force": (SCHEDULE,),
     }),
     "report": (ALL, {}),
+    "sweep": (ALL, {}),
 }
 
 # old option -> what replaced it (refused before parsing, naming the new one)

@@ -124,16 +124,19 @@ def load_spec(path: str | Path) -> Problem:
 
 
 def load_spec_document(path: str | Path, allow_sensor: bool = False,
-                       allow_schedule: bool = False) -> SpecDocument:
+                       allow_schedule: bool = False, *,
+                       document: Mapping[str, Any] | None = None) -> SpecDocument:
     """Read and validate a problem spec, including its ``[codegen]`` options and hash.
 
     ``[[sensors]]`` (:mod:`tvlqg.spec.sensors_table`) are refused unless the caller handles them
     (``allow_sensor``), so a state-feedback tool never silently drops them; a schedule spec is
     refused naming `tvlqg schedule` unless ``allow_schedule`` (the sensors case's C of any spec
-    with sensors). ``sensor`` is set for the output-feedback case only.
+    with sensors). ``sensor`` is set for the output-feedback case only. ``document``: the
+    parsed spec itself (e.g. one point of a sweep, :mod:`tvlqg.sweep.points`), validated as if
+    read from ``path``, whose folder resolves its npz references.
     """
     path = as_spec_path(path)
-    doc = read_document(path)
+    doc = read_document(path) if document is None else document
     refuse_old_forms(doc)
     if "sensors" in doc and not allow_sensor:
         raise SpecError("sensors", "output-feedback specs are not supported yet by this command "
