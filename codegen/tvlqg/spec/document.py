@@ -37,6 +37,8 @@ from tvlqg.spec.problem import Problem, single_input_delay, synthesis_method_for
 from tvlqg.spec.renamed import refuse_old_keys, refuse_old_keywords
 from tvlqg.spec.sensing import SensingProblem
 from tvlqg.spec.sensor import Sensor
+from tvlqg.spec.tracking import TABLE as TRACKING_TABLE
+from tvlqg.spec.tracking import Tracking, tracking_from_document
 from tvlqg.spec.sensor_table import sensor_hash_content
 from tvlqg.spec.sensors_table import (output_feedback_sensor, refuse_old_forms,
                                       sensing_from_document, sensing_hash_content)
@@ -46,7 +48,7 @@ from tvlqg.spec.sensors_table import TOP_KEYS as SENSING_TOP_KEYS
 from tvlqg.common.reprs import compact_repr
 
 TOP_KEYS = ("name", "horizon", "description", "plant", "noise", "cost", "initial", "codegen",
-            "version", ACTUATOR_TABLE) + SENSING_TOP_KEYS
+            "version", ACTUATOR_TABLE, TRACKING_TABLE) + SENSING_TOP_KEYS
 PLANT_KEYS = ("A", "Abar", "B", "Bbar", "C", "dt")  # and [plant.continuous] (spec/continuous_table.py)
 NOISE_KEYS = ("phi2", "w_mean", "w_cov", "rho")
 COST_KEYS = ("Q", "R", "P_terminal", "allow_indefinite", "Q_output") + SENSING_COST_KEYS
@@ -94,6 +96,7 @@ class SpecDocument:
     sensor: Sensor | None = None
     sensing: SensingProblem | None = None
     actuator: Actuator | None = None
+    tracking: Tracking | None = None  # [tracking] (spec/tracking.py), state feedback only
 
 
 # --------------------------------------------------------------------------------------------
@@ -120,6 +123,9 @@ def load_spec(path: str | Path) -> Problem:
     """
     doc = load_spec_document(path)
     refuse_in_api(doc.actuator)  # a Problem has no place for the limits
+    if doc.tracking is not None:  # nor for the reference and the integrator
+        raise SpecError("tracking", "a Problem has no reference; use tvlqg synth, simulate, "
+                                    "generate or verify with this spec")
     return doc.problem
 
 
@@ -148,11 +154,14 @@ def load_spec_document(path: str | Path, allow_sensor: bool = False,
         fixed_ranges(doc["codegen"]["fixed"], problem.n)
     actuator = actuator_from_document(doc, problem.m)
     check_initial_inputs(problem.u_past, actuator.u_min, actuator.u_max)
+    tracking = tracking_from_document(doc, problem.n, problem.horizon, base_dir=path.parent)
+    if tracking is not None and sensing is not None:
+        raise SpecError("tracking", "is read by state-feedback specs only (no [[sensors]])")
     description = doc.get("description")  # a string: checked by problem_from_document
     return SpecDocument(problem=problem, codegen=codegen,
-                        spec_hash=spec_hash(problem, codegen, sensing, actuator), path=path,
-                        description=description, sensor=sensor, sensing=sensing,
-                        actuator=actuator)
+                        spec_hash=spec_hash(problem, codegen, sensing, actuator, tracking),
+                        path=path, description=description, sensor=sensor, sensing=sensing,
+                        actuator=actuator, tracking=tracking)
 
 
 def make_problem(*plant, **fields) -> Problem:
@@ -496,7 +505,7 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
             sf.check_semidefinite(Q, Q_items)
     else:
         Q_a = _zeros((T, n, n))
-    Q_y = output_weight(plant, cost, n_dim, base_dir)
+    Q_y = output_weight(plant, cost, n_dim, base_dir, tracked=TRACKING_TABLE in doc)
     if Q_y is not None:  # y = C x weighed as lqry does: Q + C' Q_output C
         Q_a = np.asarray(Q_a) + Q_y
     R = tv(cost, "cost", "R", 2)
@@ -601,12 +610,13 @@ def cost_keys(doc: Mapping[str, Any]) -> tuple:
 
 
 def output_weight(plant: Mapping[str, Any], cost: Mapping[str, Any], n_dim: sf.Dim,
-                  base_dir: Path | None) -> np.ndarray | None:
+                  base_dir: Path | None, tracked: bool = False) -> np.ndarray | None:
     """C' Q_output C (n x n) from ``[plant] C`` (p x n: the outputs y = C x, python-control's C)
     and ``[cost] Q_output`` (p x p, symmetric positive semidefinite: the weight of
-    ``control.lqry``); None without them. Each needs the other; both are constant."""
+    ``control.lqry``); None without them. Each needs the other (``tracked``: a [tracking]
+    table reads plant.C too); both are constant."""
     has_c, has_q = "C" in plant, "Q_output" in cost
-    if not has_c and not has_q:
+    if not has_q and (not has_c or tracked):
         return None
     if not has_q:
         raise SpecError("plant.C", "the output matrix is only read by cost.Q_output (the weight "
@@ -726,7 +736,7 @@ def _u_past(value: Any, d: sf.Dim, m: sf.Dim, base_dir: Path | None) -> np.ndarr
 
 def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None,
               sensor: Sensor | SensingProblem | None = None,
-              actuator: Actuator | None = None) -> str:
+              actuator: Actuator | None = None, tracking: Tracking | None = None) -> str:
     """sha256 (hex) of the resolved problem, codegen options and sensors
     (:func:`tvlqg.spec.hashing.content_hash`).
 
@@ -774,4 +784,6 @@ def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None,
                         for k, v in sensor_hash_content(sensor).items()})
     if actuator is not None:
         content.update(actuator.hash_content())
+    if tracking is not None:  # [tracking] adds its outputs, reference and weight
+        content.update(tracking.hash_content())
     return content_hash(content)
