@@ -1,0 +1,43 @@
+"""The tables of a tracking controller (docs/tracking.md, eq. T3), rounded once to the build
+scalar: the law's :class:`tvlqg.tables.controller.CTables` on [x; z; r] and the tracker's own
+tables, the output matrix C (the integrator's update, eq. T1) and the initial reference. Both
+the C writer and the golden model read them."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from tvlqg.common.numerics import check_scalar_range
+from tvlqg.design.tracking import TrackingDesign, law_problem
+from tvlqg.spec.actuator import Actuator
+from tvlqg.spec.problem import Problem
+from tvlqg.spec.tracking import Tracking
+from tvlqg.tables.controller import CTables, build_tables
+
+
+@dataclass(frozen=True)
+class TrackingTables:
+    """``law``: the law of eq. (T3) (its n is nx + 2 ny); C (ny, nx) and reference (ny,) in
+    the build scalar."""
+
+    law: CTables
+    nx: int
+    ny: int
+    C: np.ndarray
+    reference: np.ndarray
+
+    @property
+    def dtype(self):
+        return self.law.dtype
+
+
+def build_tracking_tables(problem: Problem, tracking: Tracking, design: TrackingDesign,
+                          scalar: str, past_horizon: str,
+                          actuator: Actuator | None = None) -> TrackingTables:
+    """Round the law of ``design`` (a constant reference's) and the tracker's tables."""
+    law = build_tables(law_problem(problem, tracking), design.law, scalar, past_horizon, actuator)
+    C = check_scalar_range("plant.C", tracking.C, scalar, what="C table")
+    r = check_scalar_range("tracking.reference", tracking.reference[0], scalar, what="C table")
+    return TrackingTables(law=law, nx=problem.n, ny=tracking.p, C=C, reference=r)
