@@ -226,3 +226,117 @@ def test_offset_without_integral_action_matches_its_closed_form(example):
     se = e.std(ddof=1) / np.sqrt(RUNS)
     assert abs(e.mean() - y_inf) < 4 * se
     assert abs(y_inf) > 20 * se  # measurably non-zero: the offset integral action removes
+
+
+# ------------------------------------------------------------------------------------------
+# the C: bit for bit against the golden model, with reference changes and the anti-windup rule
+
+from tvlqg.c.tracking import render_tracking  # noqa: E402
+from tvlqg.spec.actuator import Actuator  # noqa: E402
+from tvlqg.targets.boards import get_target  # noqa: E402
+from tvlqg.targets.tracking_replay import (SET_REFERENCE, golden_replay, replay_plan,  # noqa: E402
+                                           verify_tracking)
+from tvlqg.verify.golden.controller import ERR_NONFINITE_ARG, OK  # noqa: E402
+from tvlqg.verify.harness import bit_mismatches  # noqa: E402
+
+from codegen_helpers import tool  # noqa: E402
+
+LIMITS = Actuator(u_min=np.array([-1.0]), u_max=np.array([2.0]))  # met by the set-point steps
+
+
+@pytest.fixture(scope="module")
+def design(example):
+    p, tr = example
+    return track_design(p, tr, with_stationary=True)
+
+
+def generated(example, design, scalar, step, actuator=LIMITS):
+    p, tr = example
+    return render_tracking(p, tr, design, scalar=scalar, past_horizon="stationary", step=step,
+                           actuator=actuator)
+
+
+@pytest.mark.parametrize("runner,scalar,step", [
+    ("gcc", "float", "specialised"), ("gcc", "double", "generic"),
+    ("clang", "float", "generic"), ("clang", "double", "specialised"),
+    ("cortex-m4", "float", "specialised"), ("cortex-m4", "double", "generic"),
+])
+def test_c_tracker_is_bit_exact_with_reference_changes(example, design, runner, scalar, step,
+                                                       tmp_path):
+    tool("arm-none-eabi-gcc" if runner.startswith("cortex") else runner)
+    gen = generated(example, design, scalar, step)
+    rep = verify_tracking(example[0], gen, get_target(runner) if runner.startswith("cortex")
+                          else runner, paths=3, seed=5, workdir=tmp_path)
+    assert rep.ok and rep.max_ulp == 0, rep.lines()
+    assert rep.compared == 4 * (gen.tables.steps + 3) * 2  # u and z of every step of 4 paths
+    assert rep.statuses.get(ERR_NONFINITE_ARG) == 3  # the NaN reference, the NaN and Inf states
+
+
+def test_replay_exercises_set_reference_and_the_conditional_integration(example, design):
+    """The golden run of the replay: the reference changes reach the law (u differs from a run
+    without them), steps at a limit hold z, the refused NaN reference changes nothing, and the
+    comparison fails when the golden model's C table is off by one ULP."""
+    gen = generated(example, design, "float", "specialised")
+    plan = replay_plan(example[0], gen, steps=80, paths=2, seed=3)
+    status, out = golden_replay(gen, plan)
+    u, z = out[..., 0], out[..., 1]
+    lo, hi = gen.tracking.law.limits()
+    at_limit = (status == OK) & ((u == lo[0]) | (u == hi[0]))
+    assert at_limit[:2].sum() >= 5  # the r0 + 3 step saturates the input
+    z_before = np.concatenate([np.zeros((z.shape[0], 1), z.dtype), z[:, :-1]], axis=1)
+    assert np.array_equal(z[at_limit], z_before[at_limit])  # held where the input is at a limit
+    free = (status == OK) & ~at_limit
+    assert np.all(z[free] != z_before[free])  # integrating everywhere else
+    assert plan.kinds[2, 1] == SET_REFERENCE and status[2, 1] == ERR_NONFINITE_ARG
+    assert np.array_equal(out[2, 1], out[0, 1])  # the refused reference changed nothing
+    assert status[2, 2] == ERR_NONFINITE_ARG and z[2, 2] == z[2, 1]  # a NaN state: z holds
+    no_changes = replace(plan, kinds=np.zeros_like(plan.kinds))
+    assert not np.array_equal(golden_replay(gen, no_changes)[1], out)
+    off = replace(gen, tracking=replace(gen.tracking, C=np.nextafter(
+        gen.tracking.C, np.float32(np.inf))))
+    assert bit_mismatches(golden_replay(off, plan)[1], out) > 0
+
+
+PROBE = r"""
+#include <stdio.h>
+#include <string.h>
+#include "fopdt_track_tracking.h"
+int main(void)
+{
+    fopdt_track_tracker s;
+    float r = 1.0f, bad = 0.0f, x = 0.0f, u = 0.0f;
+    unsigned int nan_bits = 0x7FC00000U;
+    memcpy(&bad, &nan_bits, sizeof bad);
+    int st[9];
+    memset(&s, 0, sizeof s);
+    st[0] = (int)fopdt_track_set_reference(&s, &r); /* one call per statement: in order */
+    st[1] = (int)fopdt_track_tracker_step(&s, &x, &u);
+    st[2] = (int)fopdt_track_set_reference(NULL, &r);
+    st[3] = (int)fopdt_track_tracker_init(&s);
+    st[4] = (int)fopdt_track_set_reference(&s, NULL);
+    st[5] = (int)fopdt_track_set_reference(&s, &bad);
+    st[6] = (int)fopdt_track_tracker_step(NULL, &x, &u);
+    st[7] = (int)fopdt_track_tracker_init(NULL);
+    st[8] = s.r[0] == 1.0f;
+    printf("%d %d %d %d %d %d %d %d %d\n", st[0], st[1], st[2], st[3], st[4], st[5], st[6], st[7], st[8]);
+    return 0;
+}
+"""
+
+
+def test_c_tracker_statuses_for_bad_calls(example, design, tmp_path):
+    import subprocess
+    gen = generated(example, design, "float", "specialised", actuator=None)
+    for name, data in gen.files.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_bytes(data)
+    (tmp_path / "probe.c").write_text(PROBE)
+    srcs = ["probe.c", "fopdt_track.c", "fopdt_track_data.c", "fopdt_track_tracking.c",
+            "runtime/tvlqg_status.c"]
+    subprocess.run([tool("gcc"), "-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra",
+                    "-Wpedantic", "-Wconversion", "-Wdouble-promotion", "-Wshadow", "-Werror",
+                    "-I.", "-Iruntime", *srcs, "-o", "probe"], cwd=tmp_path, check=True)
+    out = subprocess.run(["./probe"], cwd=tmp_path, capture_output=True, text=True).stdout.split()
+    # not initialised x2 (TVLQG_ERR_NOT_INITIALIZED = 2), NULL tracker (1); init OK (0), NULL
+    # reference (1), NaN reference (4: TVLQG_ERR_NONFINITE_ARG); NULL tracker x2; r unchanged
+    assert out == ["2", "2", "1", "0", "1", "4", "1", "1", "1"]
