@@ -12,6 +12,7 @@ import numpy as np
 from tvlqg import __version__
 from tvlqg.c.controller import GeneratedController, render_controller
 from tvlqg.c.fixed import GeneratedFixedController, render_fixed_controller
+from tvlqg.cases import tracking
 from tvlqg.cases.base import WINDOW, Options, codegen_options, write_json
 from tvlqg.common import limits
 from tvlqg.common.errors import SpecError, SynthesisError
@@ -192,6 +193,9 @@ class StateFeedback:
         return load_spec_document(path, allow_sensor=True)
 
     def synth(self, doc: SpecDocument, opts: Options) -> int:
+        if doc.tracking is not None:  # the problem on [x; z] (cases/tracking.py)
+            print(tracking.summary_line(doc))
+            doc = tracking.augmented_document(doc)
         problem = doc.problem
         gains = synthesize(problem)
         for line in summary_lines(problem, gains):
@@ -206,6 +210,9 @@ class StateFeedback:
         return 0
 
     def simulate(self, doc: SpecDocument, opts: Options) -> int:
+        if doc.tracking is not None:  # the problem on [x; z] (cases/tracking.py)
+            print(tracking.summary_line(doc))
+            doc = tracking.augmented_document(doc)
         spec_problem = doc.problem
         steps = opts.steps
         if not spec_problem.infinite and steps is not None:
@@ -260,6 +267,8 @@ class StateFeedback:
         return 0
 
     def generate(self, doc: SpecDocument, out_dir, opts: Options) -> GeneratedController:
+        if doc.tracking is not None:
+            return tracking.generate(doc, out_dir, opts)
         options, gains = options_and_gains(doc, opts)
         if is_fixed(options["scalar"]):
             gen = fixed_controller(doc, options, gains, opts)
@@ -278,6 +287,10 @@ class StateFeedback:
         return gen
 
     def generated_lines(self, gen: GeneratedController, args):
+        if isinstance(gen, tracking.GeneratedTracking):
+            yield from tracking.generated_lines(gen, args)
+            print_target_sizes(args, gen.core)
+            return
         t, p = gen.tables, gen.source.prefix
         if isinstance(gen, GeneratedFixedController):
             yield (f"wrote {len(gen.files)} files to {args.output}: controller {p} "
@@ -299,6 +312,8 @@ class StateFeedback:
 
     def verify(self, doc: SpecDocument, opts: Options) -> VerifyReport:
         check_replay(doc.problem, opts.steps, opts.paths)
+        if doc.tracking is not None:
+            return tracking.verify(doc, opts)
         options, gains = options_and_gains(doc, opts)
         if is_fixed(options["scalar"]):
             gen = fixed_controller(doc, options, gains, opts)
@@ -313,6 +328,9 @@ class StateFeedback:
                               step=opts.step, actuator=doc.actuator)
 
     def verified_lines(self, report: VerifyReport):
+        if isinstance(report, tracking.TrackingVerifyReport):
+            yield from report.lines()
+            return
         if isinstance(report, FixedVerifyReport):
             yield from report.generated.memory.lines(report.prefix)
             yield from report.generated.tables.lines()
