@@ -12,7 +12,9 @@ import numpy as np
 from tvlqg import __version__
 from tvlqg.c.controller import GeneratedController, render_controller
 from tvlqg.c.fixed import GeneratedFixedController, render_fixed_controller
-from tvlqg.cases import tracking
+from tvlqg.cases.tracking import (GeneratedTracking, TrackingVerifyReport, augmented_document,
+                                  generated_lines as tracking_lines, summary_line,
+                                  generate as generate_tracking, verify as verify_tracking)
 from tvlqg.cases.base import WINDOW, Options, codegen_options, write_json
 from tvlqg.common import limits
 from tvlqg.common.errors import SpecError, SynthesisError
@@ -194,8 +196,8 @@ class StateFeedback:
 
     def synth(self, doc: SpecDocument, opts: Options) -> int:
         if doc.tracking is not None:  # the problem on [x; z] (cases/tracking.py)
-            print(tracking.summary_line(doc))
-            doc = tracking.augmented_document(doc)
+            print(summary_line(doc))
+            doc = augmented_document(doc)
         problem = doc.problem
         gains = synthesize(problem)
         for line in summary_lines(problem, gains):
@@ -211,8 +213,8 @@ class StateFeedback:
 
     def simulate(self, doc: SpecDocument, opts: Options) -> int:
         if doc.tracking is not None:  # the problem on [x; z] (cases/tracking.py)
-            print(tracking.summary_line(doc))
-            doc = tracking.augmented_document(doc)
+            print(summary_line(doc))
+            doc = augmented_document(doc)
         spec_problem = doc.problem
         steps = opts.steps
         if not spec_problem.infinite and steps is not None:
@@ -268,7 +270,7 @@ class StateFeedback:
 
     def generate(self, doc: SpecDocument, out_dir, opts: Options) -> GeneratedController:
         if doc.tracking is not None:
-            return tracking.generate(doc, out_dir, opts)
+            return generate_tracking(doc, out_dir, opts)
         options, gains = options_and_gains(doc, opts)
         if is_fixed(options["scalar"]):
             gen = fixed_controller(doc, options, gains, opts)
@@ -287,8 +289,8 @@ class StateFeedback:
         return gen
 
     def generated_lines(self, gen: GeneratedController, args):
-        if isinstance(gen, tracking.GeneratedTracking):
-            yield from tracking.generated_lines(gen, args)
+        if isinstance(gen, GeneratedTracking):
+            yield from tracking_lines(gen, args)
             print_target_sizes(args, gen.core)
             return
         t, p = gen.tables, gen.source.prefix
@@ -313,7 +315,7 @@ class StateFeedback:
     def verify(self, doc: SpecDocument, opts: Options) -> VerifyReport:
         check_replay(doc.problem, opts.steps, opts.paths)
         if doc.tracking is not None:
-            return tracking.verify(doc, opts)
+            return verify_tracking(doc, opts)
         options, gains = options_and_gains(doc, opts)
         if is_fixed(options["scalar"]):
             gen = fixed_controller(doc, options, gains, opts)
@@ -328,7 +330,7 @@ class StateFeedback:
                               step=opts.step, actuator=doc.actuator)
 
     def verified_lines(self, report: VerifyReport):
-        if isinstance(report, tracking.TrackingVerifyReport):
+        if isinstance(report, TrackingVerifyReport):
             yield from report.lines()
             return
         if isinstance(report, FixedVerifyReport):
