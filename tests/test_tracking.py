@@ -340,3 +340,57 @@ def test_c_tracker_statuses_for_bad_calls(example, design, tmp_path):
     # not initialised x2 (TVLQG_ERR_NOT_INITIALIZED = 2), NULL tracker (1); init OK (0), NULL
     # reference (1), NaN reference (4: TVLQG_ERR_NONFINITE_ARG); NULL tracker x2; r unchanged
     assert out == ["2", "2", "1", "0", "1", "4", "1", "1", "1"]
+
+
+# ------------------------------------------------------------------------------------------
+# the command line: the commands on a tracking spec, and bad input (one line, status 2)
+
+def spec_text(tracking="reference = 1.0\nQ_integral = [[0.05]]\n", plant_c="C = [[1.0]]\n",
+              extra=""):
+    base = EXAMPLE.read_text()
+    base = base.replace("[plant]\nC = [[1.0]]\n", f"[plant]\n{plant_c}")
+    head, _, tail = base.partition("[tracking]\n")
+    tail = tail[tail.index("[initial]"):]
+    return f"{head}[tracking]\n{tracking}\n{extra}{tail}"
+
+
+def test_synth_prints_the_exact_cost_of_the_augmented_problem(example):
+    status, out, err = run_cli("synth", EXAMPLE)
+    assert status == 0, err
+    J = track_design(*example).gains.J_opt
+    assert f"J* = {J:.10g}" in out and "tracking: 1 output(s)" in out
+
+
+def test_generate_writes_the_tracker(tmp_path):
+    status, out, err = run_cli("generate", EXAMPLE, "-o", tmp_path / "c")
+    assert status == 0, err
+    assert (tmp_path / "c" / "fopdt_track_tracking.h").is_file()
+    assert "fopdt_track_set_reference" in (tmp_path / "c" / "fopdt_track_tracking.h").read_text()
+
+
+@pytest.mark.parametrize("command,tracking,plant_c,message", [
+    ("synth", "reference = 1.0\nQ_integral = [[0.05]]\nintegral = false\n", "C = [[1.0]]\n",
+     "tracking.integral: only integral action is implemented"),
+    ("synth", "reference = 1.0\nQ_integral = [[0.05]]\n", "",
+     "tracking: needs plant.C"),
+    ("synth", "reference = [1.0, 2.0]\nQ_integral = [[0.05]]\n", "C = [[1.0]]\n",
+     "tracking.reference: expected a vector of length 1 (p = 1 from plant.C)"),
+    ("synth", "reference = nan\nQ_integral = [[0.05]]\n", "C = [[1.0]]\n",
+     "tracking.reference: not finite (nan)"),
+    ("synth", "reference = 1.0\nQ_integral = [[-1.0]]\n", "C = [[1.0]]\n",
+     "tracking.Q_integral: not positive semidefinite"),
+    ("synth", "reference = 1.0\n", "C = [[1.0]]\n", "tracking.Q_integral: missing (required)"),
+    ("synth", "reference = 1.0\nQ_integral = [[0.05]]\nz0 = 1\n", "C = [[1.0]]\n",
+     "tracking.z0: unknown key"),
+    ("generate", "reference = [" + ", ".join(["[1.0]"] * 301) + "]\nQ_integral = [[0.05]]\n",
+     "C = [[1.0]]\n", "tracking.reference: the C takes a constant reference"),
+])
+def test_bad_tracking_input_is_one_line_with_status_2(tmp_path, command, tracking, plant_c,
+                                                      message):
+    spec = tmp_path / "spec.toml"
+    spec.write_text(spec_text(tracking, plant_c))
+    args = [command, spec] + (["-o", tmp_path / "out"] if command == "generate" else [])
+    status, out, err = run_cli(*args)
+    assert status == 2, (out, err)
+    assert err.count("\n") == 1 and message in err, err
+    assert "Traceback" not in err and not (tmp_path / "out").exists()
