@@ -394,3 +394,9 @@ def test_bad_tracking_input_is_one_line_with_status_2(tmp_path, command, trackin
     assert status == 2, (out, err)
     assert err.count("\n") == 1 and message in err, err
     assert "Traceback" not in err and not (tmp_path / "out").exists()
+
+
+def test_the_build_files_list_the_tracker(example, design):
+    files = generated(example, design, "float", "generic").files
+    for name in ("fopdt_track.mk", "CMakeLists.txt", "library.json", "zephyr/CMakeLists.txt"):
+        assert b"fopdt_track_tracking.c" in files[name], name

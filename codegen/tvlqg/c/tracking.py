@@ -10,7 +10,9 @@ from dataclasses import dataclass
 
 from tvlqg import __version__
 from tvlqg.c.controller import GeneratedController, render_controller
+from tvlqg.c.firmware_layouts import with_layouts
 from tvlqg.c.render import make_environment
+from tvlqg.common.errors import TvlqgError
 from tvlqg.common.literals import c_literal
 from tvlqg.common.reprs import compact_repr
 from tvlqg.design.tracking import TrackingDesign, law_problem
@@ -71,4 +73,18 @@ def render_tracking(problem: Problem, tracking: Tracking, design: TrackingDesign
     for name, template in ((f"{p}_tracking.h", "tracking.h.j2"),
                            (f"{p}_tracking.c", "tracking.c.j2")):
         files[name] = env.get_template(template).render(**ctx).encode("ascii")
+    files[f"{p}.mk"] = _listed(files[f"{p}.mk"], f"$({p.upper()}_DIR)/{p}_data.c",
+                               f" $({p.upper()}_DIR)/{p}_tracking.c")
+    files["CMakeLists.txt"] = _listed(files["CMakeLists.txt"], f"STATIC {p}.c {p}_data.c",
+                                      f" {p}_tracking.c")
+    files = with_layouts(files, p, "tracking controller", core.source.spec_hash)
     return GeneratedTracking(core=core, tracking=tt, files=files)
+
+
+def _listed(text: bytes, after: str, extra: str) -> bytes:
+    """The law's Makefile fragment or CMakeLists with the tracker's source listed after
+    ``after`` (its list of the law's sources)."""
+    s = text.decode("ascii")
+    if s.count(after) != 1:
+        raise TvlqgError(f"internal: the law's build file does not list {after!r} once")
+    return s.replace(after, after + extra).encode("ascii")
