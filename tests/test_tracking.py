@@ -400,3 +400,40 @@ def test_the_build_files_list_the_tracker(example, design):
     files = generated(example, design, "float", "generic").files
     for name in ("fopdt_track.mk", "CMakeLists.txt", "library.json", "zephyr/CMakeLists.txt"):
         assert b"fopdt_track_tracking.c" in files[name], name
+
+
+def infinite_example(example):
+    p, tr = example
+    return replace(p, horizon=None, **{k: getattr(p, k)[:1] for k in (
+        "A", "Abar", "phi2", "w_mean", "w_cov", "rho", "Q", "R")},
+        B=p.B[:, :1], Bbar=p.Bbar[:, :1]), tr
+
+
+def test_the_stationary_law_is_the_limit_of_the_dp(example):
+    """horizon = "infinite": eq. (T3)'s stationary law (Kr by eq. T4 on the stationary affine
+    terms) equals the first step of the DP on [x; ring; z; r] over a long horizon."""
+    p, tr = infinite_example(example)
+    law = track_design(p, tr).law
+    long = replace(p.with_horizon(600), P_terminal=np.zeros((p.n, p.n)))
+    K, ko, *_ = dp_tracking(long, tr.C, tr.Q_integral)
+    Kx, Ku = split(K, p.n, p.m, p.d, tr.p)
+    close(law.Kx[0], Kx[0], rtol=1e-8)
+    close(law.Ku[0], Ku[0], rtol=1e-8)
+    close(law.k_off[0], ko[0], rtol=1e-8)
+
+
+def test_no_stationary_law_with_more_outputs_than_inputs(tmp_path):
+    spec = tmp_path / "spec.toml"
+    spec.write_text(spec_text("reference = [1.0, 1.0]\nQ_integral = [[0.05, 0.0], [0.0, 0.05]]\n",
+                              "C = [[1.0], [2.0]]\n").replace("horizon = 300", 'horizon = "infinite"')
+                    .replace("P_terminal = [[5.0]]\n", ""))
+    status, out, err = run_cli("synth", spec)
+    assert status == 2 and out == "" and err.count("\n") == 1
+    assert "rank [A - I, B; C, 0] = 2 < n + p = 3" in err
+
+
+def test_tracking_is_refused_where_it_cannot_be_carried(tmp_path):
+    from tvlqg.spec.document import load_spec
+    from tvlqg.common.errors import SpecError
+    with pytest.raises(SpecError, match="tracking: a Problem has no reference"):
+        load_spec(EXAMPLE)

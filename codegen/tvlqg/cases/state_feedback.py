@@ -196,8 +196,8 @@ class StateFeedback:
 
     def synth(self, doc: SpecDocument, opts: Options) -> int:
         if doc.tracking is not None:  # the problem on [x; z] (cases/tracking.py)
-            print(summary_line(doc))
-            doc = augmented_document(doc)
+            doc, line = augmented_document(doc), summary_line(doc)
+            print(line)
         problem = doc.problem
         gains = synthesize(problem)
         for line in summary_lines(problem, gains):
@@ -213,8 +213,8 @@ class StateFeedback:
 
     def simulate(self, doc: SpecDocument, opts: Options) -> int:
         if doc.tracking is not None:  # the problem on [x; z] (cases/tracking.py)
-            print(summary_line(doc))
-            doc = augmented_document(doc)
+            doc, line = augmented_document(doc), summary_line(doc)
+            print(line)
         spec_problem = doc.problem
         steps = opts.steps
         if not spec_problem.infinite and steps is not None:
