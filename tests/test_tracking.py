@@ -130,14 +130,15 @@ def test_profile_and_several_delays_with_both_noises_equal_the_dp(seed):
     close(des.gains.k_off, ko)
     s0 = np.concatenate([p.x0, p.u_past.ravel(), np.zeros(2)])
     close(des.gains.J_opt, s0 @ S @ s0 + 2 * s @ s0 + c)
-    assert des.law is None  # a profile's law is des.gains (the C takes constant set points)
-    # the constant-reference law of eq. (T3) on the same plant: the DP with r a state
-    held = replace(tr, reference=r[:1], profile=False)
+    # the C's law of eqs. (T3), (T5) on [x; z; r; f]: its [Kx | Kz | Kr] and k0 are the held
+    # reference's, against the DP with r a state; f = 1 and r = r_k give the profile's law
     K2, ko2, *_ = dp_tracking(p, C, Qi)
     Kx2, _ = split(K2, p.n, p.m, p.d, 2)
-    law = track_design(p, held).law
-    close(law.Kx, Kx2)
+    law = des.law
+    close(law.Kx[:, :, :-1], Kx2)
     close(law.k_off, ko2)
+    close(law.k_off + np.einsum("kij,kj->ki", law.Kx[:, :, p.n + 2:p.n + 4], r)
+          + law.Kx[:, :, -1], des.gains.k_off)
 
 
 # ------------------------------------------------------------------------------------------
@@ -256,14 +257,26 @@ def generated(example, design, scalar, step, actuator=LIMITS):
                            actuator=actuator)
 
 
-@pytest.mark.parametrize("runner,scalar,step", [
-    ("gcc", "float", "specialised"), ("gcc", "double", "generic"),
-    ("clang", "float", "generic"), ("clang", "double", "specialised"),
-    ("cortex-m4", "float", "specialised"), ("cortex-m4", "double", "generic"),
+def profiled(example):
+    """The example following a profile: 0 for 20 steps, then a ramp to 1 over 40 steps."""
+    p, tr = example
+    r = np.clip((np.arange(p.steps) - 20) / 40.0, 0.0, 1.0)[:, None]
+    return p, replace(tr, reference=r, profile=True)
+
+
+@pytest.mark.parametrize("runner,scalar,step,profile", [
+    ("gcc", "float", "specialised", False), ("gcc", "double", "generic", False),
+    ("clang", "float", "generic", False), ("clang", "double", "specialised", False),
+    ("cortex-m4", "float", "specialised", False), ("cortex-m4", "double", "generic", False),
+    ("gcc", "float", "generic", True), ("clang", "double", "specialised", True),
+    ("cortex-m4", "float", "specialised", True),
 ])
 def test_c_tracker_is_bit_exact_with_reference_changes(example, design, runner, scalar, step,
-                                                       tmp_path):
+                                                       profile, tmp_path):
     tool("arm-none-eabi-gcc" if runner.startswith("cortex") else runner)
+    if profile:
+        example = profiled(example)
+        design = track_design(*example, with_stationary=True)
     gen = generated(example, design, scalar, step)
     rep = verify_tracking(example[0], gen, get_target(runner) if runner.startswith("cortex")
                           else runner, paths=3, seed=5, workdir=tmp_path)
@@ -382,8 +395,8 @@ def test_generate_writes_the_tracker(tmp_path):
     ("synth", "reference = 1.0\n", "C = [[1.0]]\n", "tracking.Q_integral: missing (required)"),
     ("synth", "reference = 1.0\nQ_integral = [[0.05]]\nz0 = 1\n", "C = [[1.0]]\n",
      "tracking.z0: unknown key"),
-    ("generate", "reference = [" + ", ".join(["[1.0]"] * 301) + "]\nQ_integral = [[0.05]]\n",
-     "C = [[1.0]]\n", "tracking.reference: the C takes a constant reference"),
+    ("generate", "reference = [" + ", ".join(["[1.0]"] * 300) + "]\nQ_integral = [[0.05]]\n",
+     "C = [[1.0]]\n", "tracking.reference: expected a vector or a list of 301 vectors"),
 ])
 def test_bad_tracking_input_is_one_line_with_status_2(tmp_path, command, tracking, plant_c,
                                                       message):
@@ -437,3 +450,25 @@ def test_tracking_is_refused_where_it_cannot_be_carried(tmp_path):
     from tvlqg.common.errors import SpecError
     with pytest.raises(SpecError, match="tracking: a Problem has no reference"):
         load_spec(EXAMPLE)
+
+
+def test_following_the_profile_is_the_profile_s_exact_law(example):
+    """Until a reference is set, the tracker's u_k (double build, golden model) is the exact
+    optimal law of the profile, -(Kx[k] [x_k; z_k] + sum_j Ku[k][j] u_{k-d+j} + k_off[k]) of
+    ``TrackingDesign.gains``, evaluated on the same run."""
+    p, tr = profiled(example)
+    des = track_design(p, tr, with_stationary=True)
+    gen = generated((p, tr), des, "double", "generic", actuator=None)
+    plan = replay_plan(p, gen, steps=200, paths=2, seed=4)  # set at k = 50: mid-ramp
+    status, out = golden_replay(gen, plan)
+    first = int(np.flatnonzero(plan.kinds[0] == SET_REFERENCE)[0])
+    assert first == 50 and np.all(status[:2, :first] == OK)
+    g, d = des.gains, p.d
+    for b in range(2):
+        us = np.concatenate([p.u_past[:, 0], out[b, :, 0]])  # u_{-d}, u_{-d+1}, ...
+        z = np.concatenate([[0.0], out[b, :-1, 1]])  # z_0, z_1, ...
+        for k in range(first):
+            s = np.array([plan.xs[b, k, 0], z[k]])
+            u = -(g.Kx[k] @ s + sum(g.Ku[k, j] @ us[k + j:k + j + 1] for j in range(d))
+                  + g.k_off[k])
+            assert abs(out[b, k, 0] - u[0]) <= 1e-12 * max(1.0, abs(u[0]))

@@ -50,7 +50,7 @@ def render_tracking(problem: Problem, tracking: Tracking, design: TrackingDesign
                     past_horizon: str, prefix: str | None = None, spec_hash: str | None = None,
                     sample_period: float | None = None, step: str = DEFAULT_STEP,
                     actuator: Actuator | None = None) -> GeneratedTracking:
-    """All files of a tracking controller (``design.law``: a constant reference's law)."""
+    """All files of a tracking controller (the law ``design.law`` and the tracker)."""
     core = render_controller(law_problem(problem, tracking), design.law, scalar=scalar,
                              past_horizon=past_horizon, prefix=prefix, spec_hash=spec_hash,
                              sample_period=sample_period, step=step, actuator=actuator)
@@ -62,12 +62,19 @@ def render_tracking(problem: Problem, tracking: Tracking, design: TrackingDesign
     ctx = dict(prefix=p, PREFIX=p.upper(), version=__version__, scalar=scalar,
                spec_name=core.source.spec_name, spec_hash=core.source.spec_hash,
                nx=tt.nx, ny=tt.ny, C_rows=[lit(row) for row in tt.C], r_row=lit(tt.reference),
+               profile=tt.profile is not None,
+               profile_rows=[] if tt.profile is None else [lit(row) for row in tt.profile],
+               profile_steps=0 if tt.profile is None else len(tt.profile),
                bounded=core.tables.bounded,
                u_min=f"{p}_gains.u_min" if generic else f"{p}_u_min",
                u_max=f"{p}_gains.u_max" if generic else f"{p}_u_max",
-               reference_doc=("the spec's constant set point after init, changed by "
-                              f"{p}_set_reference (the law's feedforward Kr r is exact for a "
-                              "reference held from then on)"))
+               reference_doc=(
+                   f"the spec's profile r_k (k past its end: the last row) until {p}_set_reference "
+                   "sets one, then that one held (the flag f of [x; z; r; f] is 1 while the profile "
+                   "is followed: its gain Kf carries the rest of the profile's exact feedforward)"
+                   if tt.profile is not None else
+                   f"the spec's constant set point after init, changed by {p}_set_reference (the "
+                   "law's feedforward Kr r is exact for a reference held from then on)"))
     env = make_environment()
     files = dict(core.files)
     for name, template in ((f"{p}_tracking.h", "tracking.h.j2"),

@@ -38,9 +38,6 @@ def _design_and_options(doc: SpecDocument, opts: Options):
     if is_fixed(options["scalar"]):
         raise SpecError("codegen.scalar", f"{options['scalar']} is not available with "
                                           "[tracking]; use float or double")
-    if doc.tracking.profile:
-        raise SpecError("tracking.reference", "the C takes a constant reference (changed at run "
-                                              "time by <prefix>_set_reference), not a profile")
     design = track_design(doc.problem, doc.tracking,
                           with_stationary=options["past_horizon"] == "stationary")
     return options, design

@@ -15,7 +15,13 @@ so for a reference held constant from step k on
     u_k = -( Kx[k] x_k + Kz[k] z_k + Kr[k] r + sum_j Ku[k][j] u_{k-d+j} + k0[k] )      (T3)
     Kr[k][:, j] = k_off[k](r = e_j) - k_off[k](r = 0),   k0[k] = k_off[k](r = 0)     (T4)
 
-which is the law the C runs on [x; z; r] (``<prefix>_set_reference`` changes r). A stationary
+which is the law the C runs on [x; z; r] (``<prefix>_set_reference`` changes r). A profile
+r_0..r_N adds the rest of its exact feedforward as the gain of a flag f (1 while the C follows
+the profile, 0 once a reference is set), on [x; z; r; f]:
+
+    Kf[k] = k_off[k](profile) - k0[k] - Kr[k] r_k                                     (T5)
+
+A stationary
 law exists iff the plant has one and the integrators are stabilizable: rank [A - I, B; C, 0] =
 n + p (:func:`check_integrable`; B = sum_i B_i, the DC gain of the delayed inputs).
 """
@@ -89,21 +95,30 @@ def check_integrable(p: Problem, tr: Tracking) -> None:
 @dataclass(frozen=True)
 class TrackingDesign:
     """``problem``: eq. (T2) with the spec's reference; ``gains``: its optimal law (Kx on [x; z],
-    J_opt exact); ``law``: eq. (T3) on [x; z; r] (Kx (T, m, n+2p), k_off = k0) for a constant
-    reference, with its stationary law when asked, else None (a profile's law is ``gains``)."""
+    J_opt exact); ``law``: the C's law, eq. (T3) on [x; z; r] (Kx (T, m, n+2p), k_off = k0),
+    for a profile on [x; z; r; f] with eq. (T5)'s column, with its stationary law (no f
+    column's weight: Kf = 0) when asked."""
 
     problem: Problem
     gains: Gains
-    law: Gains | None
+    law: Gains
 
 
-def _law(zero: Gains, units: list[Gains]) -> Gains:
-    """Eq. (T4): [Kx | Kr] and k0 from the laws for r = 0 and r = e_j."""
+def _law(zero: Gains, units: list[Gains], profile: Gains | None = None,
+         r: np.ndarray | None = None) -> Gains:
+    """Eq. (T4): [Kx | Kr] and k0 from the laws for r = 0 and r = e_j; with the ``profile``'s
+    law and its reference r (T, p), eq. (T5)'s column Kf last."""
     Kr = np.stack([g.k_off - zero.k_off for g in units], axis=-1)
+    cols = [zero.Kx, Kr]
+    if profile is not None:
+        cols.append((profile.k_off - zero.k_off - np.einsum("kij,kj->ki", Kr, r))[:, :, None])
     stat = None
     if zero.stationary is not None:
         stat = _law(zero.stationary, [g.stationary for g in units])
-    return replace(zero, Kx=np.concatenate([zero.Kx, Kr], axis=2), J_opt=None, stationary=stat)
+        if profile is not None:  # past the horizon the reference is held: no Kf
+            stat = replace(stat, Kx=np.concatenate([stat.Kx, np.zeros_like(stat.Kx[:, :, :1])],
+                                                   axis=2))
+    return replace(zero, Kx=np.concatenate(cols, axis=2), J_opt=None, stationary=stat)
 
 
 def track_design(p: Problem, tr: Tracking, with_stationary: bool = False) -> TrackingDesign:
@@ -112,16 +127,26 @@ def track_design(p: Problem, tr: Tracking, with_stationary: bool = False) -> Tra
         check_integrable(p, tr)
     aug = augmented_problem(p, tr)
     gains = synthesize(aug, with_stationary=with_stationary)
-    law = None
-    if not tr.profile:
-        zero = synthesize(augmented_problem(p, tr, np.zeros(tr.p)), with_stationary=with_stationary)
-        units = [synthesize(augmented_problem(p, tr, np.eye(tr.p)[j]),
-                            with_stationary=with_stationary) for j in range(tr.p)]
-        law = _law(zero, units)
+    zero = synthesize(augmented_problem(p, tr, np.zeros(tr.p)), with_stationary=with_stationary)
+    units = [synthesize(augmented_problem(p, tr, np.eye(tr.p)[j]),
+                        with_stationary=with_stationary) for j in range(tr.p)]
+    law = _law(zero, units, gains if tr.profile else None, tr.reference_at(p.steps))
     return TrackingDesign(problem=aug, gains=gains, law=law)
 
 
 def law_problem(p: Problem, tr: Tracking) -> Problem:
-    """The problem on [x; z; r] whose sizes, initial state [x0; 0; r] and inputs the C's
-    tables of eq. (T3) are built for (an infinite horizon keeps its one stored step)."""
-    return augmented_problem(p, tr, with_reference_state=True)
+    """The problem on [x; z; r] (a profile: [x; z; r; f], f_{k+1} = f_k, f_0 = 1) whose sizes,
+    initial state [x0; 0; r_0 (; 1)] and inputs the C's tables of eqs. (T3), (T5) are built for
+    (an infinite horizon keeps its one stored step)."""
+    q = augmented_problem(p, tr, with_reference_state=True)
+    if not tr.profile:
+        return q
+    T, n = q.steps, q.n
+    grow = lambda X: np.pad(X, [(0, 0)] * (X.ndim - 2) + [(0, 1), (0, 1)])  # noqa: E731
+    A = grow(q.A)
+    A[:, n, n] = 1.0
+    pad = lambda X: np.concatenate([X, np.zeros((*X.shape[:-2], 1, X.shape[-1]))], axis=-2)  # noqa: E731
+    return replace(q, A=A, Abar=grow(q.Abar), B=pad(q.B), Bbar=pad(q.Bbar),
+                   w_mean=np.pad(q.w_mean, [(0, 0), (0, 1)]), w_cov=grow(q.w_cov),
+                   rho=np.pad(q.rho, [(0, 0), (0, 1)]), Q=grow(q.Q),
+                   P_terminal=grow(q.P_terminal[None])[0], x0=np.append(q.x0, 1.0))

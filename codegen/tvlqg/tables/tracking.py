@@ -19,14 +19,16 @@ from tvlqg.tables.controller import CTables, build_tables
 
 @dataclass(frozen=True)
 class TrackingTables:
-    """``law``: the law of eq. (T3) (its n is nx + 2 ny); C (ny, nx) and reference (ny,) in
-    the build scalar."""
+    """``law``: the law of eq. (T3) (its n is nx + 2 ny; with a profile, eq. (T5): nx + 2 ny
+    + 1); C (ny, nx), reference (ny,) (a profile's r_0) and ``profile`` (steps, ny) or None,
+    in the build scalar."""
 
     law: CTables
     nx: int
     ny: int
     C: np.ndarray
     reference: np.ndarray
+    profile: np.ndarray | None = None
 
     @property
     def dtype(self):
@@ -39,5 +41,6 @@ def build_tracking_tables(problem: Problem, tracking: Tracking, design: Tracking
     """Round the law of ``design`` (a constant reference's) and the tracker's tables."""
     law = build_tables(law_problem(problem, tracking), design.law, scalar, past_horizon, actuator)
     C = check_scalar_range("plant.C", tracking.C, scalar, what="C table")
-    r = check_scalar_range("tracking.reference", tracking.reference[0], scalar, what="C table")
-    return TrackingTables(law=law, nx=problem.n, ny=tracking.p, C=C, reference=r)
+    r = check_scalar_range("tracking.reference", tracking.reference, scalar, what="C table")
+    return TrackingTables(law=law, nx=problem.n, ny=tracking.p, C=C, reference=r[0],
+                          profile=r if tracking.profile else None)

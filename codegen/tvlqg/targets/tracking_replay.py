@@ -142,10 +142,7 @@ def golden_replay(gen: GeneratedTracking, plan: ReplayPlan):
     status = np.zeros((B, K), np.int64)
     out = np.zeros((B, K, t.law.m + t.ny), t.dtype)
     for k in range(K):
-        on = plan.kinds[:, k] == SET_REFERENCE
-        r = s.r.copy()
-        r[on] = plan.refs[on, k]
-        ref_st = np.where(on, set_reference(t, s, r), OK)
+        ref_st = set_reference(t, s, plan.refs[:, k], on=plan.kinds[:, k] == SET_REFERENCE)
         st, u = tracker_step(t, s, plan.xs[:, k])
         status[:, k] = np.where(ref_st != OK, ref_st, st)
         out[:, k, :t.law.m], out[:, k, t.law.m:] = u, s.z

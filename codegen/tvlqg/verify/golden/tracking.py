@@ -2,7 +2,9 @@
 (:func:`tvlqg.verify.golden.controller.golden_step`) on [x; z; r], then the integrator of
 docs/tracking.md eq. (T1) in the build scalar and the C's order (per output j: e = 0;
 e += C[j][i] x[i], i = 0..nx-1; e = e - r[j]; z_new = z + e), kept only after a step that
-returned OK with no input at a limit and a finite z_new (conditional integration)."""
+returned OK with no input at a limit and a finite z_new (conditional integration). With a
+profile the step first takes r = r_k (the last row past its end) while it is followed, and the
+law's state is [x; z; r; f] with f = 1 then, 0 once a reference was set."""
 
 from __future__ import annotations
 
@@ -17,30 +19,49 @@ from tvlqg.verify.golden.controller import (ERR_NONFINITE_ARG, OK, GoldenState, 
 
 @dataclass
 class GoldenTracker:
-    """Per path: the law's state, z (B, ny) and r (B, ny) in the build scalar."""
+    """Per path: the law's state, z (B, ny) and r (B, ny) in the build scalar, ``follow`` (B,)
+    whether the profile is followed."""
 
     core: GoldenState
     z: np.ndarray
     r: np.ndarray
+    follow: np.ndarray
 
 
 def tracker_init(t: TrackingTables, paths: int = 1) -> GoldenTracker:
     return GoldenTracker(core=golden_init(t.law, paths), z=np.zeros((paths, t.ny), t.dtype),
-                         r=np.repeat(t.reference[None], paths, axis=0))
+                         r=np.repeat(t.reference[None], paths, axis=0),
+                         follow=np.full(paths, t.profile is not None))
 
 
-def set_reference(t: TrackingTables, s: GoldenTracker, r: np.ndarray) -> np.ndarray:
+def set_reference(t: TrackingTables, s: GoldenTracker, r: np.ndarray,
+                  on: np.ndarray | None = None) -> np.ndarray:
     """r (B, ny) in the build scalar becomes the reference where every entry is finite (OK),
-    else nothing changes (ERR_NONFINITE_ARG). Returns the status (B,)."""
+    else nothing changes (ERR_NONFINITE_ARG), on the paths of ``on`` (default all; the others
+    are OK and unchanged). Returns the status (B,)."""
     r = np.asarray(r, dtype=t.dtype)
     good = np.isfinite(r).all(axis=1)
+    if on is not None:
+        good, r = good & on, np.where(on[:, None], r, t.dtype(0))
+        return np.where(on, _set(s, r, good), OK)
+    return _set(s, r, good)
+
+
+def _set(s: GoldenTracker, r: np.ndarray, good: np.ndarray) -> np.ndarray:
     s.r[good] = r[good]
+    s.follow[good] = False
     return np.where(good, OK, ERR_NONFINITE_ARG)
 
 
 def tracker_step(t: TrackingTables, s: GoldenTracker, x: np.ndarray):
     """One step for every path, x (B, nx) in the build scalar: (status (B,), u (B, m))."""
-    xa = np.concatenate([x, s.z, s.r], axis=1)
+    if t.profile is not None:
+        rows = t.profile[np.minimum(s.core.k, len(t.profile) - 1)]
+        s.r[s.follow] = rows[s.follow]
+    parts = [x, s.z, s.r]
+    if t.profile is not None:
+        parts.append(s.follow.astype(t.dtype)[:, None])
+    xa = np.concatenate(parts, axis=1)
     status, u = golden_step(t.law, s.core, xa)
     lo, hi = t.law.limits()
     free = (status == OK)
