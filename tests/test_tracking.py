@@ -472,3 +472,22 @@ def test_following_the_profile_is_the_profile_s_exact_law(example):
             u = -(g.Kx[k] @ s + sum(g.Ku[k, j] @ us[k + j:k + j + 1] for j in range(d))
                   + g.k_off[k])
             assert abs(out[b, k, 0] - u[0]) <= 1e-12 * max(1.0, abs(u[0]))
+
+
+def test_the_example_main_runs_the_tracker(example, design, tmp_path):
+    import subprocess
+    gen = generated(example, design, "float", "specialised")
+    for name, data in gen.files.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_bytes(data)
+    subprocess.run([tool("clang"), "-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra",
+                    "-Wpedantic", "-Wconversion", "-Wdouble-promotion", "-Wshadow", "-Werror",
+                    "-I.", "-Iruntime", "main.c", "fopdt_track_tracking.c", "fopdt_track.c",
+                    "fopdt_track_data.c", "runtime/tvlqg_status.c", "-o", "demo"],
+                   cwd=tmp_path, check=True)
+    out = subprocess.run(["./demo"], cwd=tmp_path, capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.count("\n") == 5
+    # x0 = 0: the law's u_0 = -Kr r = 2.30 is clamped to u_max = 2, so z holds (0); then
+    # z_2 = -1 (x_1 = 0 - r)
+    lines = out.stdout.splitlines()
+    assert lines[0] == "k=0 u= 2 z= 0" and lines[1].endswith("z= -1")

@@ -77,8 +77,10 @@ def render_tracking(problem: Problem, tracking: Tracking, design: TrackingDesign
                    "law's feedforward Kr r is exact for a reference held from then on)"))
     env = make_environment()
     files = dict(core.files)
+    ctx.update(sfx=core.tables.suffix,
+               x0_literals=", ".join(c_literal(v, scalar) for v in problem.x0))
     for name, template in ((f"{p}_tracking.h", "tracking.h.j2"),
-                           (f"{p}_tracking.c", "tracking.c.j2")):
+                           (f"{p}_tracking.c", "tracking.c.j2"), ("main.c", "tracking_main.c.j2")):
         files[name] = env.get_template(template).render(**ctx).encode("ascii")
     files[f"{p}.mk"] = _listed(files[f"{p}.mk"], f"$({p.upper()}_DIR)/{p}_data.c",
                                f" $({p.upper()}_DIR)/{p}_tracking.c")
