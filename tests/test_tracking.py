@@ -5,18 +5,28 @@ against the golden model."""
 
 from __future__ import annotations
 
+import subprocess
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from tvlqg.c.tracking import render_tracking
+from tvlqg.common.errors import SpecError
 from tvlqg.design.state_feedback import synthesize
-from tvlqg.design.tracking import augmented_problem, track_design
-from tvlqg.spec.document import load_spec_document
+from tvlqg.design.tracking import track_design
+from tvlqg.spec.actuator import Actuator
+from tvlqg.spec.document import load_spec, load_spec_document
 from tvlqg.spec.tracking import Tracking
+from tvlqg.targets.boards import get_target
+from tvlqg.targets.tracking_replay import (SET_REFERENCE, golden_replay, replay_plan,
+                                           verify_tracking)
+from tvlqg.verify.golden.controller import ERR_NONFINITE_ARG, OK
+from tvlqg.verify.harness import bit_mismatches
 
 from cli_runner import run_cli
+from codegen_helpers import tool
 from problem_factory import random_problem
 from reference_dp import augmented_matrices
 
@@ -232,16 +242,6 @@ def test_offset_without_integral_action_matches_its_closed_form(example):
 # ------------------------------------------------------------------------------------------
 # the C: bit for bit against the golden model, with reference changes and the anti-windup rule
 
-from tvlqg.c.tracking import render_tracking  # noqa: E402
-from tvlqg.spec.actuator import Actuator  # noqa: E402
-from tvlqg.targets.boards import get_target  # noqa: E402
-from tvlqg.targets.tracking_replay import (SET_REFERENCE, golden_replay, replay_plan,  # noqa: E402
-                                           verify_tracking)
-from tvlqg.verify.golden.controller import ERR_NONFINITE_ARG, OK  # noqa: E402
-from tvlqg.verify.harness import bit_mismatches  # noqa: E402
-
-from codegen_helpers import tool  # noqa: E402
-
 LIMITS = Actuator(u_min=np.array([-1.0]), u_max=np.array([2.0]))  # met by the set-point steps
 
 
@@ -338,7 +338,6 @@ int main(void)
 
 
 def test_c_tracker_statuses_for_bad_calls(example, design, tmp_path):
-    import subprocess
     gen = generated(example, design, "float", "specialised", actuator=None)
     for name, data in gen.files.items():
         (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
@@ -446,8 +445,6 @@ def test_no_stationary_law_with_more_outputs_than_inputs(tmp_path):
 
 
 def test_tracking_is_refused_where_it_cannot_be_carried(tmp_path):
-    from tvlqg.spec.document import load_spec
-    from tvlqg.common.errors import SpecError
     with pytest.raises(SpecError, match="tracking: a Problem has no reference"):
         load_spec(EXAMPLE)
 
@@ -475,7 +472,6 @@ def test_following_the_profile_is_the_profile_s_exact_law(example):
 
 
 def test_the_example_main_runs_the_tracker(example, design, tmp_path):
-    import subprocess
     gen = generated(example, design, "float", "specialised")
     for name, data in gen.files.items():
         (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
