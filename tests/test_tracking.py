@@ -487,3 +487,10 @@ def test_the_example_main_runs_the_tracker(example, design, tmp_path):
     # z_2 = -1 (x_1 = 0 - r)
     lines = out.stdout.splitlines()
     assert lines[0] == "k=0 u= 2 z= 0" and lines[1].endswith("z= -1")
+
+
+def test_fixed_point_tracker_is_refused(tmp_path):
+    status, out, err = run_cli("generate", EXAMPLE, "-o", tmp_path / "out", "--scalar", "q15")
+    assert status == 2 and err.count("\n") == 1
+    assert "codegen.scalar: q15 is not available with [tracking]" in err
+    assert not (tmp_path / "out").exists()
