@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import tvlqg
 from tvlqg.c.tracking import render_tracking
 from tvlqg.common.errors import SpecError
 from tvlqg.design.state_feedback import synthesize
@@ -494,3 +495,8 @@ def test_fixed_point_tracker_is_refused(tmp_path):
     assert status == 2 and err.count("\n") == 1
     assert "codegen.scalar: q15 is not available with [tracking]" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_the_python_api_refuses_a_tracking_spec():
+    with pytest.raises(SpecError, match="tracking: a Problem has no reference"):
+        tvlqg.synthesize(EXAMPLE)

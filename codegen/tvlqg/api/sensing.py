@@ -23,6 +23,7 @@ from tvlqg.c.lqg import render_lqg
 from tvlqg.cases.sensors import (DEFAULT_ESTIMATOR, DEFAULT_SCALAR, PAST_HORIZON,
                                  GeneratedSensing, SensingDesign, exact_cost, schedule_names,
                                  sensing_tables)
+from tvlqg.common.errors import SpecError
 from tvlqg.common.outputs import FIGURE_SUFFIXES, check_folder, check_outputs, write_tree_atomic
 from tvlqg.common.reprs import compact_repr
 from tvlqg.design.gains import Gains
@@ -36,6 +37,7 @@ from tvlqg.spec.document import (CODEGEN_DEFAULTS, as_spec_path, codegen_options
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.sensing import SensingProblem
 from tvlqg.spec.sensors_table import sensing_from_document, sensing_from_fields
+from tvlqg.spec.tracking import TABLE as TRACKING_TABLE
 from tvlqg.schedule.periodic import PeriodicDesign
 from tvlqg.tables.lqg import MODES, periodic_lqg_tables
 from tvlqg.verify.harness import HostRunner
@@ -107,6 +109,9 @@ def load_problem(path: str | Path) -> Problem | SensingProblem:
     doc = read_document(path)
     problem = problem_from_document(doc, base_dir=path.parent)
     refuse_in_api(actuator_from_document(doc, problem.m))  # a Problem has no place for them
+    if TRACKING_TABLE in doc:  # nor for the reference and the integrator
+        raise SpecError("tracking", "a Problem has no reference; use tvlqg synth, simulate, "
+                                    "generate or verify with this spec")
     sensing = sensing_from_document(doc, problem, base_dir=path.parent)
     codegen_options(doc.get("codegen"))
     return problem if sensing is None else sensing
