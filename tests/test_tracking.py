@@ -21,6 +21,8 @@ from tvlqg.spec.actuator import Actuator
 from tvlqg.spec.document import load_spec, load_spec_document
 from tvlqg.spec.tracking import Tracking
 from tvlqg.targets.boards import get_target
+from tvlqg.tools.tracking_evidence import (DELTA, WINDOW, evidence_rows, mean_outputs,
+                                           table_lines)
 from tvlqg.targets.tracking_replay import (SET_REFERENCE, golden_replay, replay_plan,
                                            verify_tracking)
 from tvlqg.verify.golden.controller import ERR_NONFINITE_ARG, OK
@@ -155,67 +157,23 @@ def test_profile_and_several_delays_with_both_noises_equal_the_dp(seed):
 # ------------------------------------------------------------------------------------------
 # Monte Carlo: a constant input disturbance the design does not know
 
-DELTA = 0.5  # the disturbance, in input units: u_applied = u + DELTA through the uncertain gain
-RUNS, STEPS = 4000, 160
-WINDOW = slice(100, 160)  # settled, and far from the horizon (300), whose last steps relax the integrator
+@pytest.fixture(scope="module")
+def evidence():
+    return evidence_rows()
 
 
-def mean_outputs(p, C, Kx, Ku, ko, integral, r):
-    """E[y_k] of the closed loop, exact: the noise has zero-mean multiplicative parts, so the
-    mean obeys the nominal plant under the (linear) law; (STEPS,)."""
-    d = p.d
-    x, ring, z, ys = p.x0.astype(float), p.u_past.astype(float), np.zeros(C.shape[0]), []
-    for k in range(STEPS):
-        sv = np.concatenate([x, z]) if integral else x
-        u = -(Kx[k] @ sv + sum(Ku[k, j] @ ring[j] for j in range(d)) + ko[k])
-        ys.append(C @ x)
-        allu = np.concatenate([ring, u[None]])  # u_{k-d}..u_k
-        x_next = p.A[k] @ x + sum(p.B[i, k] @ (allu[d - i] + DELTA) for i in range(d + 1)) \
-            + p.w_mean[k]
-        z = z + C @ x - r
-        ring, x = allu[1:], x_next
-    return np.array(ys)[:, 0]
+@pytest.mark.parametrize("row", [0, 1], ids=["r=0", "r=1"])
+def test_no_offset_with_integral_action_under_an_unknown_disturbance(example, evidence, row):
+    _, exact, mean, se = evidence[row]
+    assert abs(exact) < 1e-6  # the exact mean error is gone ...
+    assert abs(mean) < 4 * se  # ... and the simulated one is zero within 4 standard errors
+    p, tr = example  # the exact means of the table are those of the time-varying law
+    r = float(row)
+    g = track_design(p, replace(tr, reference=np.full((1, 1), r))).gains
+    assert np.max(np.abs(mean_outputs(p, tr.C, g.Kx, g.Ku, g.k_off, True, r)[WINDOW] - r)) < 1e-6
 
 
-def monte_carlo_errors(p, C, Kx, Ku, ko, integral, r, seed):
-    """Per run, the mean of y_k - r over WINDOW, (RUNS,): x_{k+1} = (A + nu Abar) x +
-    sum_i (B_i + nu Bbar_i)(u_{k-i} + DELTA) + w, (nu, w) Gaussian with the spec's moments."""
-    assert not np.any(p.rho)  # the FOPDT example: nu and w independent
-    rng = np.random.default_rng(seed)
-    n, m, d = p.n, p.m, p.d
-    x = np.repeat(p.x0[None].astype(float), RUNS, axis=0)
-    ring = np.repeat(p.u_past[None].astype(float), RUNS, axis=0)
-    z = np.zeros((RUNS, C.shape[0]))
-    acc = np.zeros(RUNS)
-    for k in range(STEPS):
-        sv = np.concatenate([x, z], axis=1) if integral else x
-        u = -(sv @ Kx[k].T + np.einsum("jab,rjb->ra", Ku[k], ring) + ko[k])
-        if WINDOW.start <= k < WINDOW.stop:
-            acc += (x @ C.T)[:, 0] - r
-        allu = np.concatenate([ring, u[:, None]], axis=1) + DELTA
-        nu = rng.normal(0.0, np.sqrt(p.phi2[k]), RUNS)
-        w = rng.multivariate_normal(p.w_mean[k], p.w_cov[k], RUNS)
-        x_next = x @ p.A[k].T + nu[:, None] * (x @ p.Abar[k].T) + w
-        for i in range(d + 1):
-            x_next += allu[:, d - i] @ p.B[i, k].T + nu[:, None] * (allu[:, d - i] @ p.Bbar[i, k].T)
-        z = z + x @ C.T - r
-        ring, x = allu[:, 1:] - DELTA, x_next
-    return acc / (WINDOW.stop - WINDOW.start)
-
-
-@pytest.mark.parametrize("r", [0.0, 1.0])
-def test_no_offset_with_integral_action_under_an_unknown_disturbance(example, r):
-    p, tr = example
-    tr = replace(tr, reference=np.full((1, 1), r))
-    g = track_design(p, tr).gains
-    exact = mean_outputs(p, tr.C, g.Kx, g.Ku, g.k_off, True, r)[WINDOW] - r
-    assert np.max(np.abs(exact)) < 1e-6  # the exact mean error is gone ...
-    e = monte_carlo_errors(p, tr.C, g.Kx, g.Ku, g.k_off, True, r, seed=21)
-    se = e.std(ddof=1) / np.sqrt(RUNS)
-    assert abs(e.mean()) < 4 * se  # ... and the simulated one is zero within 4 standard errors
-
-
-def test_offset_without_integral_action_matches_its_closed_form(example):
+def test_offset_without_integral_action_matches_its_closed_form(example, evidence):
     """The spec's own regulator (no [tracking]): the disturbance leaves E[y] at the fixed point
     of the stationary mean dynamics, y_inf = C (I - F)^{-1} b, derived from the stationary law
     on [x; ring] (F = A - B K, b the disturbance and the noise mean); the exact time-varying
@@ -234,10 +192,16 @@ def test_offset_without_integral_action_matches_its_closed_form(example):
     y_inf = (np.linalg.solve(np.eye(n + d * m) - (A - B @ K), b)[:n] @ tr.C.T)[0]
     exact = mean_outputs(p, tr.C, g.Kx, g.Ku, g.k_off, False, 0.0)[WINDOW]
     assert np.max(np.abs(exact - y_inf)) < 1e-6
-    e = monte_carlo_errors(p, tr.C, g.Kx, g.Ku, g.k_off, False, 0.0, seed=22)
-    se = e.std(ddof=1) / np.sqrt(RUNS)
-    assert abs(e.mean() - y_inf) < 4 * se
+    _, exact_mean, mean, se = evidence[2]
+    assert abs(exact_mean - y_inf) < 1e-6
+    assert abs(mean - y_inf) < 4 * se
     assert abs(y_inf) > 20 * se  # measurably non-zero: the offset integral action removes
+
+
+def test_the_docs_quote_the_evidence_table(evidence):
+    text = (ROOT / "docs" / "tracking.md").read_text()
+    for line in table_lines(evidence):
+        assert line in text, line
 
 
 # ------------------------------------------------------------------------------------------
