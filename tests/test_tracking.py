@@ -296,7 +296,8 @@ int main(void)
     st[6] = (int)fopdt_track_tracker_step(NULL, &x, &u);
     st[7] = (int)fopdt_track_tracker_init(NULL);
     st[8] = s.r[0] == 1.0f;
-    printf("%d %d %d %d %d %d %d %d %d\n", st[0], st[1], st[2], st[3], st[4], st[5], st[6], st[7], st[8]);
+    printf("%d %d %d %d %d %d %d %d %d %d\n", st[0], st[1], st[2], st[3], st[4], st[5], st[6], st[7], st[8],
+           (int)fopdt_track_tracking_check());
     return 0;
 }
 """
@@ -310,13 +311,21 @@ def test_c_tracker_statuses_for_bad_calls(example, design, tmp_path):
     (tmp_path / "probe.c").write_text(PROBE)
     srcs = ["probe.c", "fopdt_track.c", "fopdt_track_data.c", "fopdt_track_tracking.c",
             "runtime/tvlqg_status.c"]
-    subprocess.run([tool("gcc"), "-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra",
-                    "-Wpedantic", "-Wconversion", "-Wdouble-promotion", "-Wshadow", "-Werror",
-                    "-I.", "-Iruntime", *srcs, "-o", "probe"], cwd=tmp_path, check=True)
+    cmd = [tool("gcc"), "-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic",
+           "-Wconversion", "-Wdouble-promotion", "-Wshadow", "-Werror", "-I.", "-Iruntime", *srcs,
+           "-o", "probe"]
+    subprocess.run(cmd, cwd=tmp_path, check=True)
     out = subprocess.run(["./probe"], cwd=tmp_path, capture_output=True, text=True).stdout.split()
     # not initialised x2 (TVLQG_ERR_NOT_INITIALIZED = 2), NULL tracker (1); init OK (0), NULL
-    # reference (1), NaN reference (4: TVLQG_ERR_NONFINITE_ARG); NULL tracker x2; r unchanged
-    assert out == ["2", "2", "1", "0", "1", "4", "1", "1", "1"]
+    # reference (1), NaN reference (4: TVLQG_ERR_NONFINITE_ARG); NULL tracker x2; r unchanged;
+    # the ROM self-test of the law's and the tracker's tables passes (0)
+    assert out == ["2", "2", "1", "0", "1", "4", "1", "1", "1", "0"]
+    header = tmp_path / "fopdt_track_tracking.h"  # a CRC that is not the tables' is seen
+    crc = f"0x{gen.tracking.crc32():08X}UL"
+    header.write_text(header.read_text().replace(crc, f"0x{gen.tracking.crc32() ^ 1:08X}UL"))
+    subprocess.run(cmd, cwd=tmp_path, check=True)
+    out = subprocess.run(["./probe"], cwd=tmp_path, capture_output=True, text=True).stdout.split()
+    assert out[-1] == "10"  # TVLQG_ERR_CORRUPT
 
 
 # ------------------------------------------------------------------------------------------

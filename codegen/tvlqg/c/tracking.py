@@ -63,6 +63,8 @@ def render_tracking(problem: Problem, tracking: Tracking, design: TrackingDesign
                spec_name=core.source.spec_name, spec_hash=core.source.spec_hash,
                nx=tt.nx, ny=tt.ny, C_rows=[lit(row) for row in tt.C], r_row=lit(tt.reference),
                profile=tt.profile is not None,
+               tracking_crc=f"0x{tt.crc32():08X}UL",
+               crc_tables=[{"name": k, "count": int(v.size)} for k, v in tt.table_arrays().items()],
                profile_rows=[] if tt.profile is None else [lit(row) for row in tt.profile],
                profile_steps=0 if tt.profile is None else len(tt.profile),
                bounded=core.tables.bounded,

@@ -14,7 +14,7 @@ from tvlqg.design.tracking import TrackingDesign, law_problem
 from tvlqg.spec.actuator import Actuator
 from tvlqg.spec.problem import Problem
 from tvlqg.spec.tracking import Tracking
-from tvlqg.tables.controller import CTables, build_tables
+from tvlqg.tables.controller import CTables, build_tables, tables_crc32
 
 
 @dataclass(frozen=True)
@@ -33,6 +33,17 @@ class TrackingTables:
     @property
     def dtype(self):
         return self.law.dtype
+
+    def table_arrays(self) -> dict[str, np.ndarray]:
+        """The tracker's const tables, by C name suffix, in emission order (the CRC's)."""
+        out = {"tracking_C": self.C, "reference0": self.reference}
+        if self.profile is not None:
+            out["reference_profile"] = self.profile
+        return out
+
+    def crc32(self) -> int:
+        """CRC-32 of :meth:`table_arrays` as the C stores them (``<PREFIX>_TRACKING_CRC32``)."""
+        return tables_crc32(self.table_arrays())
 
 
 def build_tracking_tables(problem: Problem, tracking: Tracking, design: TrackingDesign,
