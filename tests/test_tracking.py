@@ -473,3 +473,16 @@ def test_fixed_point_tracker_is_refused(tmp_path):
 def test_the_python_api_refuses_a_tracking_spec():
     with pytest.raises(SpecError, match="tracking: a Problem has no reference"):
         tvlqg.synthesize(EXAMPLE)
+
+
+def test_the_spec_hash_covers_the_tracking_table(tmp_path):
+    def hashed(text):
+        spec = tmp_path / "spec.toml"
+        spec.write_text(text)
+        return load_spec_document(spec).spec_hash
+
+    base = hashed(spec_text())
+    assert base == load_spec_document(EXAMPLE).spec_hash  # the same content
+    assert hashed(spec_text("reference = 2.0\nQ_integral = [[0.05]]\n")) != base
+    assert hashed(spec_text("reference = 1.0\nQ_integral = [[0.06]]\n")) != base
+    assert hashed(spec_text(plant_c="C = [[2.0]]\n")) != base

@@ -61,6 +61,9 @@ def generated_lines(gen: GeneratedTracking, args):
            f"nx={gen.tracking.nx}, ny={gen.tracking.ny}; its law {p}.h on [x; z; r]: n={t.n}, "
            f"m={t.m}, d={t.d}, steps={t.steps}, {t.scalar}, past horizon {t.past_horizon})")
     yield from gen.memory.lines(p)
+    words = 2 if gen.tracking.profile is not None else 1
+    yield (f"RAM: {p}_tracker adds z and r ({2 * gen.tracking.ny} x {t.itemsize} bytes) and "
+           f"{words} word{'s' if words > 1 else ''} to the instance")
 
 
 def verify(doc: SpecDocument, opts: Options) -> TrackingVerifyReport:
