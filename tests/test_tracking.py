@@ -22,7 +22,7 @@ from tvlqg.spec.document import load_spec, load_spec_document
 from tvlqg.spec.tracking import Tracking
 from tvlqg.targets.boards import get_target
 from tvlqg.tools.tracking_evidence import (DELTA, WINDOW, evidence_rows, mean_outputs,
-                                           table_lines)
+                                           table_lines, windup_lines, windup_rows)
 from tvlqg.targets.tracking_replay import (SET_REFERENCE, golden_replay, replay_plan,
                                            verify_tracking)
 from tvlqg.verify.golden.controller import ERR_NONFINITE_ARG, OK
@@ -198,9 +198,15 @@ def test_offset_without_integral_action_matches_its_closed_form(example, evidenc
     assert abs(y_inf) > 20 * se  # measurably non-zero: the offset integral action removes
 
 
-def test_the_docs_quote_the_evidence_table(evidence):
+def test_conditional_integration_winds_up_less():
+    (_, peak, iae, limited), (_, peak_w, iae_w, limited_w) = windup_rows()
+    assert 0 < limited < limited_w  # both saturate; the wound-up integrator for longer
+    assert peak < 1.1 < 1.4 < peak_w and iae < 0.6 * iae_w
+
+
+def test_the_docs_quote_the_evidence_tables(evidence):
     text = (ROOT / "docs" / "tracking.md").read_text()
-    for line in table_lines(evidence):
+    for line in table_lines(evidence) + windup_lines(windup_rows()):
         assert line in text, line
 
 

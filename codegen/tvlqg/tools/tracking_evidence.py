@@ -9,6 +9,12 @@ the nominal plant's under the linear law: the multiplicative noise has zero mean
 integral action (r = 0 and r = 1) and without it (the spec's regulator, r = 0). Plain numpy on
 the Problem's arrays and the gains: no code of tvlqg.evaluate. tests/test_tracking.py checks
 the table (and that the docs quote it).
+
+The second table: the anti-windup rule on a set-point step from 0 to 1 with the input limited
+to [-0.5, 0.8] (steady state 0.5): the noise-free plant under the golden model of the double
+build, with conditional integration (the C's rule) and with an integrator that also runs at
+the limits (for comparison only), its peak output, the integral of |y - r| and the steps at a
+limit.
 """
 
 from __future__ import annotations
@@ -20,7 +26,11 @@ import numpy as np
 
 from tvlqg.design.state_feedback import synthesize
 from tvlqg.design.tracking import track_design
+from tvlqg.spec.actuator import Actuator
 from tvlqg.spec.document import load_spec_document
+from tvlqg.tables.tracking import build_tracking_tables
+from tvlqg.verify.golden.controller import OK
+from tvlqg.verify.golden.tracking import set_reference, tracker_init, tracker_step
 
 EXAMPLE = Path(__file__).resolve().parents[3] / "examples" / "fopdt_tracking.toml"
 DELTA = 0.5  # the disturbance, in input units: u_applied = u + DELTA through the uncertain gain
@@ -100,8 +110,49 @@ def table_lines(rows) -> list[str]:
     return lines
 
 
+LIMITS = Actuator(u_min=np.array([-0.5]), u_max=np.array([0.8]))
+WINDUP_STEPS = 120
+
+
+def windup_rows() -> list[tuple[str, float, float, int]]:
+    """(rule, peak of y, sum of |y_k - r|, steps with u at a limit) of the set-point step."""
+    doc = load_spec_document(EXAMPLE)
+    p, tr = doc.problem, replace(doc.tracking, reference=np.zeros((1, 1)))
+    t = build_tracking_tables(p, tr, track_design(p, tr, with_stationary=True), "double",
+                              "stationary", LIMITS)
+    lo, hi = LIMITS.u_min[0], LIMITS.u_max[0]
+    out = []
+    for label, conditional in (("conditional integration (the C's rule)", True),
+                               ("integrating at the limits too", False)):
+        s = tracker_init(t, 1)
+        set_reference(t, s, np.ones((1, 1)))
+        x, ring, ys, limited = p.x0.astype(float), list(p.u_past.astype(float)), [], 0
+        for k in range(WINDUP_STEPS):
+            z = s.z.copy()
+            status, u = tracker_step(t, s, x[None])
+            if not conditional and status[0] == OK:
+                s.z = z + (tr.C @ x - s.r[0])[None]
+            ys.append(float(tr.C[0] @ x))
+            limited += int(u[0, 0] in (lo, hi))
+            allu = ring + [u[0]]
+            x = p.A[k] @ x + sum(p.B[i, k] @ allu[p.d - i] for i in range(p.d + 1)) + p.w_mean[k]
+            ring = allu[1:]
+        y = np.array(ys)
+        out.append((label, float(y.max()), float(np.abs(y - 1.0).sum()), limited))
+    return out
+
+
+def windup_lines(rows) -> list[str]:
+    """The anti-windup table of docs/tracking.md."""
+    lines = ["| integrator | peak of y (r = 1) | sum of abs(y - r) | steps at a limit |",
+             "|---|---:|---:|---:|"]
+    lines += [f"| {label} | {peak:.3f} | {iae:.2f} | {limited} |"
+              for label, peak, iae, limited in rows]
+    return lines
+
+
 def main() -> int:
-    for line in table_lines(evidence_rows()):
+    for line in table_lines(evidence_rows()) + [""] + windup_lines(windup_rows()):
         print(line)
     return 0
 
