@@ -215,6 +215,9 @@ class StateFeedback:
         if doc.tracking is not None:  # the problem on [x; z] (cases/tracking.py)
             doc, line = augmented_document(doc), summary_line(doc)
             print(line)
+            if doc.actuator is not None and doc.actuator.bounded:
+                print(f"'{CLAMPED}' integrates at the limits too (z is a state of the simulated "
+                      "plant); the generated C integrates conditionally (docs/tracking.md)")
         spec_problem = doc.problem
         steps = opts.steps
         if not spec_problem.infinite and steps is not None:
