@@ -1,6 +1,6 @@
 """Offset-free tracking by integral action (MATLAB's ``lqi``), with input delays and both kinds
 of noise: the plant of seed 000, eq. (20), augmented with the integral of the output error
-(docs/tracking.md, eqs. T1-T4):
+(docs/tracking.md, eqs. T1-T5):
 
     z_{k+1} = z_k + (C x_k - r_k)                                                    (T1)
     [x; z]_{k+1} = [A + nu Abar, 0; C, I] [x; z]_k + sum_i [B_i + nu Bbar_i; 0] u_{k-i}
