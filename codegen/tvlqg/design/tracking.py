@@ -21,9 +21,9 @@ the profile, 0 once a reference is set), on [x; z; r; f]:
 
     Kf[k] = k_off[k](profile) - k0[k] - Kr[k] r_k                                     (T5)
 
-A stationary law exists iff the plant has one and the integrators are stabilizable:
-rank [A - I, B; C, 0] = n + p (:func:`check_integrable`; B = sum_i B_i, the DC gain of the
-delayed inputs).
+A stationary law needs the integrators to be stabilizable, rank [A - I, B; C, 0] = n + p
+(:func:`check_integrable`; B = sum_i B_i, the DC gain of the delayed inputs), checked first;
+the stationary solver then checks mean-square stability of the augmented loop as for any spec.
 """
 
 from __future__ import annotations
