@@ -10,7 +10,9 @@ With V_{k+1}(z) = z'S z + 2 s'z + c, the generalized Riccati step for multiplica
     s_k = A'(S Wm + s) + Abar'S Rho - L'Omega^{-1} sigma,
     c_k = c + tr(S E[WW']) + 2 s'Wm - sigma'Omega^{-1} sigma,
 
-where W = [w; 0], Wm = E[W], Rho = E[nu W]. J* = z_0'S_0 z_0 + 2 s_0'z_0 + c_0. This shares no code
+where W = [w; 0], Wm = E[W], Rho = E[nu W]. A cross weight 2 x_k'N_k u_k of the stage cost is
+2 z'Nz u with Nz = [N_k; 0], the u-z coefficient of the step's quadratic: L gains Nz'.
+J* = z_0'S_0 z_0 + 2 s_0'z_0 + c_0. This shares no code
 with tvlqg.design.riccati: dense matrices, one plain loop, explicit inverses.
 """
 
@@ -81,6 +83,10 @@ def solve_reference(p) -> ReferenceSolution:
         Qz[:n, :n] = p.Q[k]
         Om = p.R[k] + B.T @ S @ B + phi2 * Bb.T @ S @ Bb
         L = B.T @ S @ A + phi2 * Bb.T @ S @ Ab
+        if getattr(p, "N", None) is not None:
+            Nz = np.zeros((nz, m))
+            Nz[:n] = p.N[k]
+            L = L + Nz.T
         sig = B.T @ (S @ Wm + s) + Bb.T @ S @ Rho
         Oi = np.linalg.inv(Om)
         K = Oi @ L

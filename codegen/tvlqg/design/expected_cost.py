@@ -9,7 +9,8 @@ F = A - B K, Fb = Abar - Bbar K, f = -B kappa, fb = -Bbar kappa; (nu, w) indepen
     S'  = E[(F z + f)(F z + f)'] + phi2 E[(Fb z + fb)(Fb z + fb)']
           + a Wm' + Wm a' + ab Rho' + Rho ab' + E[W W'],
 
-with W = [w; 0], Wm = E[W], Rho = E[nu W]; the stage cost is tr(Q S_xx) + tr(R E[u u']).
+with W = [w; 0], Wm = E[W], Rho = E[nu W]; the stage cost is tr(Q S_xx) + tr(R E[u u'])
++ 2 tr(N' E[x u']) with E[x u'] = -(S_x: K' + mu_x kappa') (N the cross weight, 0 if absent).
 """
 
 from __future__ import annotations
@@ -75,7 +76,7 @@ def expected_cost(p: Problem, g: Gains, stage: str = "expected cost") -> float:
         K = g.augmented(r)
         kap = g.k_off[r]
         Euu = K @ S @ K.T + np.outer(K @ mu, kap) + np.outer(kap, K @ mu) + np.outer(kap, kap)
-        J += np.trace(p.Q[k] @ S[:n, :n]) + np.trace(p.R[k] @ Euu)
+        J += np.trace(p.Q[k] @ S[:n, :n]) + np.trace(p.R[k] @ Euu) + _cross(p, k, S, mu, K, kap)
         F, Fb, f, fb, wm, rh, Eww = _closed_loop_step(p, k, K, kap)
         a = F @ mu + f  # mean of the deterministic part
         ab = Fb @ mu + fb
@@ -113,4 +114,15 @@ def average_cost(p: Problem, g: Gains, stage: str = "average cost") -> float:
     S = 0.5 * (S + S.T)
     check_finite(stage, "the stationary E[z z']", S)
     Euu = K @ S @ K.T + np.outer(K @ mu, kap) + np.outer(kap, K @ mu) + np.outer(kap, kap)
-    return float(np.trace(p.Q[0] @ S[:n, :n]) + np.trace(p.R[0] @ Euu))
+    return float(np.trace(p.Q[0] @ S[:n, :n]) + np.trace(p.R[0] @ Euu)
+                 + _cross(p, 0, S, mu, K, kap))
+
+
+def _cross(p: Problem, k: int, S: np.ndarray, mu: np.ndarray, K: np.ndarray,
+           kap: np.ndarray) -> float:
+    """2 E[x_k'N_k u_k] under u = -(K z + kap), from E[z z'] = S and E[z] = mu."""
+    if p.N is None:
+        return 0.0
+    n = p.n
+    Exu = -(S[:n] @ K.T + np.outer(mu[:n], kap))
+    return 2.0 * float(np.vdot(p.N[k], Exu))

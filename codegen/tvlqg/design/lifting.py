@@ -43,8 +43,10 @@ from tvlqg.spec.problem import Problem, single_input_delay
 
 
 def lifting_applies(p: Problem) -> bool:
-    """True when the lifting is exact: a finite horizon and no input through a delay below d."""
-    return not p.infinite and single_input_delay((p.B[: p.d], p.Bbar[: p.d]))
+    """True when the lifting is exact: a finite horizon, no input through a delay below d and
+    no cross weight (2 x_k'N u_k weighs the x_k that the predictor xi_k = E[x_{k+d}] replaces)."""
+    return (not p.infinite and p.N is None
+            and single_input_delay((p.B[: p.d], p.Bbar[: p.d])))
 
 
 class LiftingFailed(Exception):

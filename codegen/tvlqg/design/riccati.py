@@ -10,6 +10,7 @@ ever enters through Omega^{-1} M = 0):
     M^j_k = sum_{i=0..j} G_{k+i}[i, j-i]     (j = 0..d-1; eq. 25)
     Omega_k = R_k + sum_{i=0..d} G_{k+i}[i, d-i]     (eq. 24)
     M_k = D_0'P_{k+1}C + phi2 Dbar_0'P_{k+1}Cbar + (P^{d-1}_{k+1})'C = (X^d_k)'C + (Xb^d_k)'Cbar   (eq. 9)
+          + N_k'   (the cross term 2 x_k'N_k u_k of the cost, docs/derivation.md)
     P_k = C'P_{k+1}C + phi2 Cbar'P_{k+1}Cbar - M_k'Omega_k^{-1}M_k + Q_k        (eq. 7)
     P^j_k = C'X^j_k + Cbar'Xb^j_k - M_k'Omega_k^{-1}M^j_k                        (eq. 26)
 
@@ -167,13 +168,19 @@ def _check_steps(N, k_last, Mall, M, Sigma, Sol, Pjs, P, Phi, Wd) -> None:
 
 
 def _costs_nonnegative(p: Problem, k: int) -> bool:
-    """R_k > 0 and Q_t (t > k), P_{N+1} >= 0: then every P_t >= 0 and Omega_k >= R_k > 0 in
-    exact arithmetic, so an Omega_k that is not positive definite is rounding."""
+    """R_k > 0 and the stage weights [[Q_t, N_t], [N_t', R_t]] (t > k), P_{N+1} >= 0: then every
+    cost to go is a nonnegative quadratic and Omega_k >= R_k > 0 in exact arithmetic, so an
+    Omega_k that is not positive definite is rounding."""
     def psd(a):
         return a.size == 0 or bool(np.all(np.linalg.eigvalsh(a)[..., 0]
                                           >= -1e-12 * (1.0 + np.max(np.abs(a)))))
 
-    return np.linalg.eigvalsh(p.R[k])[0] > 0.0 and psd(p.Q[k + 1:]) and psd(p.P_terminal)
+    later = p.Q[k + 1:]
+    if p.N is not None:
+        N, R = p.N[k + 1:], p.R[k + 1:]
+        later = np.concatenate([np.concatenate([later, N], axis=2),
+                                np.concatenate([np.swapaxes(N, 1, 2), R], axis=2)], axis=1)
+    return np.linalg.eigvalsh(p.R[k])[0] > 0.0 and psd(later) and psd(p.P_terminal)
 
 
 @quiet
@@ -220,7 +227,9 @@ def coupled_riccati(p: Problem) -> RiccatiSolution:
         if d:
             Mk_all += accM.get(k)  # ... plus row i of G_{k+i}, i = 1..d
         Om = p.R[k] + Mk_all[:, Wd:]
-        Mk = R[: 2 * n, Wd:W].T @ CC[k]  # (X^d)'C + (Xb^d)'Cbar
+        Mk = R[: 2 * n, Wd:W].T @ CC[k]  # (X^d)'C + (Xb^d)'Cbar (+ N_k')
+        if p.N is not None:
+            Mk += p.N[k].T
         g = L[:r3].T @ R[:r3, -1]  # block s: g^s_k
         Sig = g[Wd:] + accS.get(k)[0] if d else g[Wd:]
 

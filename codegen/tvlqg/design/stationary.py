@@ -96,7 +96,8 @@ def closed_loop_eigenvalues(p: Problem, g: Gains) -> np.ndarray:
 def value_matrix(p: Problem, g: Gains) -> np.ndarray:
     """S on z = [x; u_{k-d..k-1}] of the stationary law ``g``: the fixed point of
 
-        S = Q_z + K' R K + F' S F + phi2 Fbar' S Fbar,    Q_z = diag(Q, 0),
+        S = Q_z - N_z K - K'N_z' + K' R K + F' S F + phi2 Fbar' S Fbar,
+        Q_z = diag(Q, 0),  N_z = [N; 0],
 
     (the quadratic part of the cost to go of u = -(K z + k_off); for the optimal law the
     stationary Riccati solution, ``control.dlqr``'s S when there is no multiplicative noise),
@@ -105,6 +106,10 @@ def value_matrix(p: Problem, g: Gains) -> np.ndarray:
     F, Fb = closed_loop(p, g)
     Qz = K.T @ p.R[0] @ K
     Qz[:p.n, :p.n] += p.Q[0]
+    if p.N is not None:
+        NK = p.N[0] @ K
+        Qz[:p.n] -= NK
+        Qz[:, :p.n] -= NK.T
     return stein(F.T, Fb.T, float(p.phi2[0]), Qz)
 
 
@@ -195,7 +200,8 @@ def _uncontrollable_mode(p: Problem) -> complex | None:
 def _stabilized_with_full_weights(p: Problem, tol, max_steps, start) -> bool:
     """Does the same plant with Q = I, R = I (every mode seen by the cost) get a mean-square
     stable law? Then the plant is mean-square stabilizable."""
-    full = replace(p, Q=np.eye(p.n)[None], R=np.eye(p.m)[None], P_terminal=np.zeros((p.n, p.n)))
+    full = replace(p, Q=np.eye(p.n)[None], R=np.eye(p.m)[None], P_terminal=np.zeros((p.n, p.n)),
+                   N=None)
     try:
         sol, _ = _converged_law(full, tol, max_steps, start, False)
     except (_NotConverged, SynthesisError):
@@ -263,7 +269,7 @@ def _riccati_law(p: Problem) -> Gains | None:
     """The stationary law from the stationary Riccati equation on z = [x; u_{k-d..k-1}],
 
         S = Q_z + A'SA + phi2 Ab'S Ab - H'G^{-1}H,  G = R + B'SB + phi2 Bb'S Bb,
-        H = B'SA + phi2 Bb'S Ab,  K = G^{-1} H,
+        H = B'SA + phi2 Bb'S Ab + N_z',  K = G^{-1} H,  N_z = [N; 0] (the cross weight),
 
     solved directly: scipy.linalg.solve_discrete_are of the noise-free part gives a first law,
     then Newton's method (Kleinman's iteration: the cost matrix of the current law by one Stein
@@ -288,9 +294,12 @@ def _riccati_law(p: Problem) -> Gains | None:
     Qz = np.zeros((nz, nz))
     Qz[:n, :n] = p.Q[0]
     R, phi2 = p.R[0], float(p.phi2[0])
+    Nz = np.zeros((nz, m))
+    if p.N is not None:
+        Nz[:n] = p.N[0]
     noisy = phi2 != 0.0 and (bool(np.any(Ab)) or bool(np.any(Bb)))
     try:
-        S = scipy.linalg.solve_discrete_are(A, B, Qz, R)
+        S = scipy.linalg.solve_discrete_are(A, B, Qz, R, s=Nz if p.N is not None else None)
     except (np.linalg.LinAlgError, ValueError):
         return None
     if not np.all(np.isfinite(S)):
@@ -299,7 +308,7 @@ def _riccati_law(p: Problem) -> Gains | None:
     def law(S):
         SB, SBb = S @ B, S @ Bb
         G = R + B.T @ SB + (phi2 * (Bb.T @ SBb) if noisy else 0.0)
-        H = SB.T @ A + (phi2 * (SBb.T @ Ab) if noisy else 0.0)
+        H = SB.T @ A + (phi2 * (SBb.T @ Ab) if noisy else 0.0) + Nz.T
         return G, H, np.linalg.solve(G, H)
 
     def gains(K):
@@ -340,9 +349,20 @@ def _riccati_law(p: Problem) -> Gains | None:
 
 def _undetectable(p: Problem) -> bool:
     """Some mode of A with |lambda| >= 1 - MS_MARGIN that the cost does not see (PBH: A v =
-    lambda v with Q v = 0). The ring's modes are at 0, so (Q_z, A_z) is detectable iff (Q, A)."""
-    lam, V = np.linalg.eig(p.A[0])
-    Q = p.Q[0]
+    lambda v with Q v = 0). The ring's modes are at 0, so (Q_z, A_z) is detectable iff (Q, A).
+    With a cross weight the pair is the one of the cost made cross-free by u = v - R^-1 N_z' z:
+    (Q_z - N_z R^-1 N_z', A_z - B_z R^-1 N_z') on the augmented state."""
+    if p.N is not None:
+        A, _, B, _ = augmented_system(p, 0)
+        Nz = np.zeros((A.shape[0], p.m))
+        Nz[:p.n] = p.N[0]
+        RiN = np.linalg.solve(p.R[0], Nz.T)
+        Q = -Nz @ RiN
+        Q[:p.n, :p.n] += p.Q[0]
+        lam, V = np.linalg.eig(A - B @ RiN)
+    else:
+        lam, V = np.linalg.eig(p.A[0])
+        Q = p.Q[0]
     scale = max(1.0, float(np.max(np.abs(Q))))
     for j in np.flatnonzero(np.abs(lam) >= 1.0 - MS_MARGIN):
         v = V[:, j]
@@ -383,6 +403,7 @@ def _freeze(p: Problem, k: int) -> Problem:
     return replace(
         p, horizon=None, A=p.A[sl], Abar=p.Abar[sl], B=p.B[:, sl], Bbar=p.Bbar[:, sl],
         phi2=p.phi2[sl], w_mean=p.w_mean[sl], w_cov=p.w_cov[sl], rho=p.rho[sl], Q=p.Q[sl], R=p.R[sl],
+        N=None if p.N is None else p.N[sl],
     )
 
 

@@ -26,6 +26,7 @@ def hold_last_step(problem: Problem, steps: int) -> Problem:
         A=problem.A[idx], Abar=problem.Abar[idx], B=problem.B[:, idx], Bbar=problem.Bbar[:, idx],
         phi2=problem.phi2[idx], w_mean=problem.w_mean[idx], w_cov=problem.w_cov[idx],
         rho=problem.rho[idx], Q=problem.Q[idx], R=problem.R[idx],
+        N=None if problem.N is None else problem.N[idx],
     )
 
 

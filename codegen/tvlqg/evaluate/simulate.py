@@ -103,10 +103,11 @@ def _step_rows(p: Problem, k: int, g: Gains | None, pos: int):
     on the run's state column s = [1; x_k; slot 0; ...; slot d-1] (slot (pos + j) mod d holds
     u_{k-d+j}), with the rows of P
 
-        [drift (n); mult (n); x_k (n); u_k (m); Q x_k (n); R u_k (m)]
+        [drift (n); mult (n); x_k (n); u_k (m); Q x_k + N u_k (n); R u_k + N' x_k (m)]
 
     so that x_{k+1} = drift + nu_k mult + (w_k - w_mean) (eq. 20) and the stage cost is the dot
-    product of the rows [x_k; u_k] and [Q x_k; R u_k]. Without gains, u_k enters through Wu;
+    product of the rows [x_k; u_k] and [Q x_k + N u_k; R u_k + N' x_k] (N the cross weight,
+x'Qx + 2 x'N u + u'Ru). Without gains, u_k enters through Wu;
     with gains ``g`` the law u_k = -(Kx x + sum_j Ku[j] u_{k-d+j} + k_off) (eq. 27) is
     substituted (Wu is None), so the whole step is one product. Returns (W, Wu)."""
     n, m, d = p.n, p.m, p.d
@@ -117,6 +118,8 @@ def _step_rows(p: Problem, k: int, g: Gains | None, pos: int):
     W1[:n] = p.w_mean[k]
     Wx[:n], Wx[n:cx], Wx[cx:cu], Wx[cq:cr] = p.A[k], p.Abar[k], np.eye(n), p.Q[k]
     Wu[:n], Wu[n:cx], Wu[cu:cq], Wu[cr:] = p.B[0, k], p.Bbar[0, k], np.eye(m), p.R[k]
+    if p.N is not None:
+        Wx[cr:], Wu[cq:cr] = p.N[k].T, p.N[k]
     if d:  # u_{k-d+j} is multiplied by D_{d-j}
         Wh[:n] = p.B[:0:-1, k].transpose(1, 0, 2)
         Wh[n:cx] = p.Bbar[:0:-1, k].transpose(1, 0, 2)

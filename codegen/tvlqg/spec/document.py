@@ -49,7 +49,7 @@ TOP_KEYS = ("name", "horizon", "description", "plant", "noise", "cost", "initial
             "version", ACTUATOR_TABLE) + SENSING_TOP_KEYS
 PLANT_KEYS = ("A", "Abar", "B", "Bbar", "C", "dt")  # and [plant.continuous] (spec/continuous_table.py)
 NOISE_KEYS = ("phi2", "w_mean", "w_cov", "rho")
-COST_KEYS = ("Q", "R", "P_terminal", "allow_indefinite", "Q_output") + SENSING_COST_KEYS
+COST_KEYS = ("Q", "R", "P_terminal", "allow_indefinite", "Q_output", "N") + SENSING_COST_KEYS
 INITIAL_KEYS = ("x0", "u_past") + SENSING_INITIAL_KEYS  # x0_cov: with [[sensors]] only
 CODEGEN_CHOICES = {"scalar": ("double", "float"), "past_horizon": ("error", "hold", "stationary")}
 CODEGEN_DEFAULTS = {key: options[0] for key, options in CODEGEN_CHOICES.items()}
@@ -64,6 +64,7 @@ FLAT_FIELDS = {
     "Q": ("cost", "Q"), "R": ("cost", "R"), "P_terminal": ("cost", "P_terminal"),
     "allow_indefinite": ("cost", "allow_indefinite"),
     "C": ("plant", "C"), "Q_output": ("cost", "Q_output"), "dt": ("plant", "dt"),
+    "N": ("cost", "N"),
     "x0": ("initial", "x0"), "u_past": ("initial", "u_past"),
 }
 
@@ -158,19 +159,20 @@ def load_spec_document(path: str | Path, allow_sensor: bool = False,
 def make_problem(*plant, **fields) -> Problem:
     """Python API: build a :class:`Problem` from numpy arrays, validated like a spec file.
 
-    ``make_problem(A, B, Q, R)`` in ``control.dlqr``'s order is the stationary problem
+    ``make_problem(A, B, Q, R[, N])`` in ``control.dlqr``'s order is the stationary problem
     x_{k+1} = A x_k + B u_k; delays are ``B={0: B0, 3: B3}``.
 
     Parameters
     ----------
     *plant : array_like
-        A, B, Q, R in ``control.dlqr``'s order (or by name): the plant and the stage weights;
+        A, B, Q, R (and N) in ``control.dlqr``'s order (or by name): the plant and the stage weights;
         ``B`` a matrix (delay 0) or a dict delay -> matrix or list of matrices.
     **fields
         The rest of the spec layout flattened: ``name`` (default ``"plant"``), ``horizon`` (N,
         or ``"infinite"`` / ``np.inf``, the default), ``Abar``, ``Bbar``, ``phi2``, ``w_mean``,
         ``w_cov``, ``rho``, ``P_terminal`` (default Q for a finite horizon), ``x0`` (default
-        zeros), ``u_past`` (default zeros), ``allow_indefinite``. Scalars stand for 1 x 1
+        zeros), ``u_past`` (default zeros), ``N`` (the cross weight 2 x_k'N u_k, n x m, as
+        ``control.dlqr(A, B, Q, R, N)``), ``allow_indefinite``. Scalars stand for 1 x 1
         matrices (:mod:`tvlqg.spec.api_fields`); the defaults are :func:`tvlqg.from_statespace`'s.
 
     Returns
@@ -183,10 +185,10 @@ def make_problem(*plant, **fields) -> Problem:
         Naming the field and the reason; an old keyword (``C``, ``Cbar``, ``D``, ``Dbar``)
         names its new one.
     """
-    order = ("A", "B", "Q", "R")
+    order = ("A", "B", "Q", "R", "N")
     if len(plant) > len(order):
         raise SpecError("make_problem", f"takes at most {len(order)} arguments by position "
-                                        f"(A, B, Q, R), got {len(plant)}")
+                                        f"(A, B, Q, R, N), got {len(plant)}")
     given = dict(zip(order, plant))
     for key in given:
         if key in fields:
@@ -458,6 +460,7 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     # document holds are parsed; npz arrays are checked on their headers)
     single = single_input_delay(item for fields in (D, Dbar) for i, field in fields.items()
                                 if i < d for item in field.items)
+    single = single and "N" not in cost  # a cross weight needs the coupled recursion
     _check_sizes(n, m, d, horizon, d_field, m_dim.source,
                  synthesis_method_for(horizon is None, single), sources.get("n", "plant.A"))
 
@@ -504,6 +507,7 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     R_a, R_items = sf.symmetric_field(R, T)
     if not allow_indefinite:
         sf.check_definite(R, R_items)
+    N_a = cross_weight(cost, n_dim, m_dim, steps, T, Q_a, R_a, allow_indefinite, base_dir)
     if "P_terminal" in cost:
         P = sf.TimeField("cost.P_terminal",
                          (sf.constant(cost["P_terminal"], "cost.P_terminal", 2, base_dir),), False)
@@ -534,7 +538,9 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     )
     for arr in arrays.values():
         arr.setflags(write=False)
-    return Problem(name=name, horizon=horizon, delays=delays, dt=dt, **arrays)
+    if N_a is not None:
+        N_a.setflags(write=False)
+    return Problem(name=name, horizon=horizon, delays=delays, dt=dt, N=N_a, **arrays)
 
 
 def _zeros(shape: tuple[int, ...]) -> np.ndarray:
@@ -625,6 +631,42 @@ def output_weight(plant: Mapping[str, Any], cost: Mapping[str, Any], n_dim: sf.D
     sf.check_semidefinite(Qo, Qo_a)
     Qy = C.T @ Qo_a[0] @ C
     return 0.5 * (Qy + Qy.T)
+
+
+def cross_weight(cost: Mapping[str, Any], n_dim: sf.Dim, m_dim: sf.Dim,
+                 steps: int | None, T: int, Q: np.ndarray, R: np.ndarray,
+                 allow_indefinite: bool, base_dir: Path | None) -> np.ndarray | None:
+    """``[cost] N`` (n x m, a constant or one per step like Q): the cross weight of
+    2 x_k' N_k u_k, as ``control.dlqr(A, B, Q, R, N)``; u_k is the input decided at step k
+    (docs/spec_format.md). Unless ``allow_indefinite``, the joint weight [[Q, N], [N', R]] of
+    every step (Q with C' Q_output C) must be positive semidefinite. None when absent or all
+    zero (the same problem, the same hash)."""
+    if "N" not in cost:
+        return None
+    field = sf.time_varying(cost["N"], "cost.N", 2, steps, base_dir)
+    field.check_shape((n_dim, m_dim))
+    N = field.broadcast(T).astype(float)
+    if not np.any(N):
+        return None
+    if not allow_indefinite:
+        n = n_dim.size
+        varying = field.time_varying or Q.strides[0] != 0 or R.strides[0] != 0
+        rows = T if varying else 1
+        joint = np.zeros((rows, n + m_dim.size, n + m_dim.size))
+        joint[:, :n, :n], joint[:, n:, n:] = Q[:rows], R[:rows]
+        joint[:, :n, n:] = N[:rows]
+        joint[:, n:, :n] = np.swapaxes(N[:rows], 1, 2)
+        lo, scale = sf.min_eigenvalues(joint)
+        bad = np.flatnonzero(lo < -sf.DEFINITENESS_RTOL * scale)
+        if len(bad):
+            k = int(bad[0])
+            raise SpecError(field.at(k) if varying else "cost.N",
+                            f"the joint cost weight [[Q, N], [N', R]] is not positive "
+                            f"semidefinite{f' at step {k}' if varying else ''} (smallest "
+                            f"eigenvalue {lo[k]:.6g}): the cost 2 x'N u can then be made "
+                            f"negative without bound; shrink N (or set "
+                            f"cost.allow_indefinite = true)")
+    return np.ascontiguousarray(N) if field.time_varying else np.broadcast_to(N[:1], N.shape)
 
 
 def _optional_table(doc: Mapping[str, Any], key: str, allowed: tuple[str, ...],
@@ -765,6 +807,11 @@ def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None,
         if repeated_along(content[key], axis):
             content[f"{key}_constant"] = True
             content[key] = content[key][(slice(None),) * axis + (slice(0, 1),)]
+    if problem.N is not None:  # a cross term adds its key; without one the hash is unchanged
+        N = np.asarray(problem.N, dtype=np.float64)
+        if repeated_along(N, 0):
+            content["N_constant"], N = True, N[:1]
+        content["N"] = N
     if isinstance(sensor, Sensor) and sensor.source is not None:
         sensor = sensor.source
     if isinstance(sensor, SensingProblem):

@@ -4,7 +4,10 @@
 
 in the seed's symbols; the attributes use python-control's: ``A`` = C, ``Abar`` = Cbar,
 ``B[i]`` = D_i, ``Bbar[i]`` = Dbar_i (docs/spec_format.md, "Symbols").
-    J = E[ sum_{k=0..N} x_k'Q_k x_k + u_k'R_k u_k + x_{N+1}'P_{N+1} x_{N+1} ]
+    J = E[ sum_{k=0..N} x_k'Q_k x_k + 2 x_k'N_k u_k + u_k'R_k u_k + x_{N+1}'P_{N+1} x_{N+1} ]
+
+(the cross term N_k, python-control's ``dlqr(A, B, Q, R, N)``, couples x_k with the input u_k
+decided at step k, whatever its delay; the seed's cost (2) has N = 0).
 
 Noise convention: E[nu_k] = 0, E[nu_k^2] = phi2[k], E[w_k] = w_mean[k], Cov(w_k) = w_cov[k],
 E[nu_k w_k] = rho[k] (so Cov(nu_k, w_k) = rho[k]), independent across k. The seed's Q_w is the
@@ -71,6 +74,8 @@ class Problem:
     # seconds between steps when known (plant.dt, plant.continuous.dt, a system's dt): the C's
     # <PREFIX>_SAMPLE_PERIOD_S; not part of the spec hash (the law does not depend on it)
     dt: float | None = None
+    # (T, n, m): the state-input cross weight N_k of the cost (cost.N); None when it is zero
+    N: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -109,4 +114,9 @@ class Problem:
             B=np.repeat(self.B, N + 1, axis=1), Bbar=np.repeat(self.Bbar, N + 1, axis=1),
             phi2=rep(self.phi2), w_mean=rep(self.w_mean), w_cov=rep(self.w_cov), rho=rep(self.rho),
             Q=rep(self.Q), R=rep(self.R), P_terminal=self.P_terminal, x0=self.x0, u_past=self.u_past,
+            N=None if self.N is None else rep(self.N),
         )
+
+    def cross(self, k: int) -> np.ndarray:
+        """N_k (n, m), the cross weight of step k (zeros without a cross term)."""
+        return np.zeros((self.n, self.m)) if self.N is None else self.N[k]

@@ -43,6 +43,9 @@ def sensor_from_document(doc: Mapping[str, Any], problem: Problem,
             raise SpecError("initial.x0_cov", "only used with a [sensor] table (without one the "
                                               "controller measures x_0 exactly)")
         return None
+    if problem.N is not None:
+        raise SpecError("cost.N", "the state-input cross weight is not read with sensors (their "
+                                  "laws and costs weigh x and u apart); remove cost.N")
     if problem.infinite:
         raise SpecError("horizon", 'output feedback ([sensor]) needs a finite horizon N, not '
                                    '"infinite" (the estimator gain varies with the estimate)')

@@ -71,6 +71,7 @@ def sensing_from_document(doc: Mapping[str, Any], problem: Problem,
     if "sensors" not in doc:
         _refuse_without_sensors(doc, initial, cost)
         return None
+    refuse_cross_weight(problem)
     information = sf.choice(doc.get("information", MEASURE_FIRST), "information", INFORMATION)
     entries = doc["sensors"]
     if not isinstance(entries, (list, tuple)) or not entries:
@@ -397,6 +398,13 @@ def sensing_hash_content(sp: SensingProblem) -> dict:
 
 # --------------------------------------------------------------------------------------------
 # the Python API
+
+
+def refuse_cross_weight(problem: Problem) -> None:
+    """The laws and costs with sensors weigh x and u apart: a cross weight is refused."""
+    if problem.N is not None:
+        raise SpecError("cost.N", "the state-input cross weight is not read with sensors (their "
+                                  "laws and costs weigh x and u apart); remove cost.N")
 
 
 def sensing_from_fields(problem: Problem, sensors: Any, information: str | None = None,

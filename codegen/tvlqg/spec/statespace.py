@@ -21,7 +21,7 @@ from tvlqg.spec.problem import Problem
 
 
 def from_statespace(sys, *, dt: float | None = None, input_delay=0.0, Q=None, R, Q_output=None,
-                    horizon="infinite", w_intensity=None, Bbar=None, phi2=0.0, P_terminal=None,
+                    N=None, horizon="infinite", w_intensity=None, Bbar=None, phi2=0.0, P_terminal=None,
                     x0=None, u_past=None, name: str = "plant", **extra) -> Problem:
     """The delay-LQG problem of a continuous plant sampled every ``dt`` seconds with a ZOH, or of
     a discrete plant at its own sample period.
@@ -46,6 +46,9 @@ def from_statespace(sys, *, dt: float | None = None, input_delay=0.0, Q=None, R,
     Q_output : array_like, optional
         Weight of the outputs y_k = C x_k (p x p, as ``control.lqry``; C is the system's, or
         ``C=`` for an (A, B) pair): the state weight is then Q + C' Q_output C.
+    N : array_like, optional
+        Cross weight of the discrete cost 2 x_k'N u_k (n x m, as ``control.dlqr(A, B, Q, R,
+        N)``); u_k is the input decided at step k, whatever its dead time.
     horizon : int or "infinite"
         N, or "infinite" for stationary gains (the default).
     w_intensity : array_like, optional
@@ -100,6 +103,7 @@ def from_statespace(sys, *, dt: float | None = None, input_delay=0.0, Q=None, R,
     seconds = dt if period is None else (None if sys.dt is True else period)
     fields = dict(name=name, horizon=horizon, dt=seconds, A=disc.A, B={str(i): b for i, b in disc.B.items()},
                   Q=None if Q is None else _matrix(Q, "cost.Q"), R=_matrix(R, "cost.R"),
+                  N=None if N is None else _matrix(N, "cost.N"),
                   P_terminal=None if P_terminal is None else _matrix(P_terminal,
                                                                      "cost.P_terminal"),
                   phi2=phi2, x0=np.zeros(n) if x0 is None else x0,
