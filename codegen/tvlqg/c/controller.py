@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 from tvlqg.c.firmware_layouts import with_layouts
 from tvlqg.c.render import ControllerSource, ControllerWriter
-from tvlqg.common.names import check_prefix, default_prefix
+from tvlqg.common.names import check_prefix, default_prefix, index_macros
 from tvlqg.common.reprs import compact_repr
 from tvlqg.design.gains import Gains
 from tvlqg.spec.document import spec_hash as problem_spec_hash
@@ -74,7 +74,9 @@ def render_controller(problem: Problem, gains: Gains, *, scalar: str, past_horiz
                                       actuator=actuator)
     src = ControllerSource(tables=tables, prefix=prefix, spec_name=problem.name,
                            spec_hash=spec_hash, x0=problem.x0,
-                           sample_period=sample_period, step=step)
+                           sample_period=sample_period, step=step,
+                           index_macros=tuple(index_macros(prefix, problem.state_names,
+                                                           problem.input_names)))
     files = with_layouts(ControllerWriter(src).files(), prefix, "state-feedback controller", spec_hash)
     return GeneratedController(source=src, files=files,
                                memory=specialised_memory(tables) if step == "specialised"

@@ -14,7 +14,7 @@ import numpy as np
 from tvlqg import __version__
 from tvlqg.c.render import FULL_UNROLL_MACS, make_environment
 from tvlqg.common.datafiles import runtime_sources
-from tvlqg.common.names import check_prefix, default_prefix
+from tvlqg.common.names import check_prefix, default_prefix, index_macros
 from tvlqg.common.reprs import compact_repr
 from tvlqg.design.gains import Gains
 from tvlqg.spec.actuator import Actuator, unbounded
@@ -46,6 +46,7 @@ class FixedSource:
     spec_hash: str
     x_max: tuple
     step: str = "specialised"
+    index_macros: tuple = ()  # (macro, index, doc) of the named states and inputs (common/names.py)
 
 
 @compact_repr
@@ -90,7 +91,7 @@ def render_fixed_files(src: FixedSource) -> dict[str, bytes]:
            "hold": t.on_error == "hold", "tables_crc": f"0x{crc:08X}UL",
            "table_bytes": t.table_bytes(), "x_max": [f"{v:g}" for v in src.x_max],
            "bound": [f"{v:.6g}" for v in t.bound],
-           "full": t.m * t.L <= FULL_UNROLL_MACS}
+           "full": t.m * t.L <= FULL_UNROLL_MACS, "index_macros": list(src.index_macros)}
 
     def render(name: str) -> bytes:
         return env.get_template(name).render(**ctx).encode("ascii")
@@ -135,6 +136,8 @@ def render_fixed_controller(problem: Problem, gains: Gains, *, scalar: str, past
     xm = np.asarray(x_max, np.float64).reshape(-1)
     xm = np.full(t.n, xm[0]) if xm.size == 1 else xm
     src = FixedSource(tables=t, prefix=prefix, spec_name=problem.name, spec_hash=spec_hash,
-                      x_max=tuple(float(v) for v in xm))
+                      x_max=tuple(float(v) for v in xm),
+                      index_macros=tuple(index_macros(prefix, problem.state_names,
+                                                      problem.input_names)))
     return GeneratedFixedController(source=src, files=render_fixed_files(src),
                                     memory=FixedMemoryReport(t.table_bytes(), instance_bytes(t)))

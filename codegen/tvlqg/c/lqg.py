@@ -26,7 +26,7 @@ from tvlqg.c.firmware_layouts import with_layouts
 from tvlqg.c.render import make_environment
 from tvlqg.common.datafiles import build_sources, runtime_sources
 from tvlqg.common.literals import c_literal
-from tvlqg.common.names import check_prefix, sensor_macro
+from tvlqg.common.names import check_prefix, index_macros, sensor_macro
 from tvlqg.design.gains import Gains
 from tvlqg.design.sensing import ScheduledFilter
 from tvlqg.spec.sensing import SensingProblem
@@ -144,6 +144,7 @@ def render_lqg(tab: LqgTables, prefix: str, spec_hash: str = "", replay: bool = 
         "stationary": st is not None, "st_steps": None if st is None else st.steps,
         "sensor_macros": [(sensor_macro(p, name, f"sensors[{j}].name"), j, name)
                           for j, name in enumerate(tab.sensor_names)],
+        "index_macros": index_macros(p, tab.state_names, tab.input_names),
         "on_error_macro": f"TVLQG_LQG_ON_ERROR_{tab.on_error.upper()}",
         "limits": tab.u_min is not None, "on_error": tab.on_error,
         "gated": [name for j, name in enumerate(tab.sensor_names) if tab.gated() >> j & 1],

@@ -91,6 +91,7 @@ class ControllerSource:
     x0: np.ndarray
     sample_period: float | None = None  # seconds ([plant.continuous] dt), None for discrete specs
     step: str = DEFAULT_STEP  # "specialised": the step emitted for these sizes (templates/controller_specialised*)
+    index_macros: tuple = ()  # (macro, index, doc) of the named states and inputs (common/names.py)
 
 
 class ControllerWriter:
@@ -114,6 +115,7 @@ class ControllerWriter:
             "clamp_lo": [], "clamp_hi": [],
             "sample_period": (None if src.sample_period is None
                               else c_literal(src.sample_period, "double")),
+            "index_macros": list(src.index_macros),
         }
 
         crc = [{"name": name, "count": int(a.size)} for name, a in self.flash_tables().items()]

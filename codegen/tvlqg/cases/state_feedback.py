@@ -54,6 +54,9 @@ def result_document(problem, gains, spec_hash: str | None = None) -> dict:
         "omega_min_eig": gains.omega_min_eig.tolist(),
         "law": "u_k = -(Kx[k] x_k + sum_j Ku[k][j] u_{k-d+j} + k_off[k])",
     }
+    for key in ("state_names", "input_names", "output_names"):  # the spec's, when it names them
+        if getattr(problem, key) is not None:
+            doc[key] = list(getattr(problem, key))
     if problem.infinite:  # gain, phase and delay margins at each input (design/margins.py)
         doc["margins"] = [{"input": mg.input, "gain": mg.gain, "gain_low": mg.gain_low,
                            "gain_frequency": mg.gain_frequency, "phase_deg": mg.phase,
@@ -94,11 +97,21 @@ def gains_csv(gains) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _name(names, i: int) -> str | None:
+    return None if names is None else names[i]
+
+
+def _listed(names) -> str:
+    """" (pos, vel)" for named signals, "" else."""
+    return "" if names is None else f" ({', '.join(names)})"
+
+
 def summary_lines(problem, gains) -> list[str]:
     horizon = "infinite (stationary gains)" if problem.infinite else f"N = {problem.horizon}"
     k_min = int(np.argmin(gains.omega_min_eig))
     lines = [
-        f"{problem.name}: n = {problem.n} states, m = {problem.m} inputs, delays "
+        f"{problem.name}: n = {problem.n} states{_listed(problem.state_names)}, m = {problem.m} "
+        f"inputs{_listed(problem.input_names)}, delays "
         f"{', '.join(map(str, problem.delays))} (d = {problem.d}), {horizon}",
         f"Omega_k > 0 at every k: smallest eigenvalue {gains.omega_min_eig[k_min]:.6g} at k = {k_min}",
     ]
@@ -111,7 +124,7 @@ def summary_lines(problem, gains) -> list[str]:
         lines.append(f"average cost per step: {average_cost(problem, gains):.10g}  (exact, of the "
                      "stationary law in steady state)")
         lines += [f"margins at the plant input (loop broken at one input, dead time inside; "
-                  f"w in rad per sample): {mg.text(problem.dt)}"
+                  f"w in rad per sample): {mg.text(problem.dt, _name(problem.input_names, mg.input))}"
                   for mg in input_margins(problem, gains)]
     return lines
 

@@ -122,7 +122,8 @@ def _gains_figure(synth_json: Path):
     if "Kx" not in doc:
         return None
     return plot_gains(doc["name"], np.asarray(doc["Kx"], dtype=float),
-                      np.asarray(doc["Ku"], dtype=float))
+                      np.asarray(doc["Ku"], dtype=float), state_names=doc.get("state_names"),
+                      input_names=doc.get("input_names"))
 
 
 def build_page(args) -> str:

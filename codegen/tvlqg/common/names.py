@@ -62,8 +62,12 @@ GENERATED_MACRO_SUFFIXES = (
     "_L", "_FIXED_BITS", "_MAGIC", "_MUL", "_RUNTIME_SRCS", "_X_FRAC_BITS", "_U_FRAC_BITS",
 )
 # The scheduled LQG header's mask bit of sensor s: P + SENSOR_MACRO_INFIX + s.upper()
-# (:func:`sensor_macro`); the only generated name made from a name other than the prefix.
+# (:func:`sensor_macro`), and the index macros of the named states and inputs,
+# P + INDEX_MACRO_INFIXES[kind] + name.upper() (:func:`index_macro`): the only generated names
+# made from a name other than the prefix.
 SENSOR_MACRO_INFIX = "_SENSOR_"
+INDEX_MACRO_INFIXES = {"state": "_STATE_", "input": "_INPUT_", "output": "_OUTPUT_"}
+SIGNAL_NAME_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
 MACRO_MAX_LEN = 63  # significant initial characters of a macro name that C99 guarantees (5.2.4.1)
 GENERATED_FILE_SUFFIXES = (".h", ".c", ".mk", "_data.c", "_replay.c")
 
@@ -121,26 +125,65 @@ def check_identifier(value: str, field: str) -> str:
     return value
 
 
+def check_signal_name(value: Any, field: str) -> str:
+    """The name of a state, input or output (python-control's labels): a C identifier once
+    upper-cased (a letter first, then letters, digits, _; either case), at most
+    :data:`NAME_MAX_LEN` characters; it becomes the end of a macro name (:func:`index_macro`)."""
+    if not isinstance(value, str) or not SIGNAL_NAME_PATTERN.match(value):
+        raise SpecError(field, f"{value!r} is not a valid name: use [A-Za-z][A-Za-z0-9_]* (a "
+                               "letter first, then letters, digits, _), as it ends a C macro")
+    if len(value) > NAME_MAX_LEN:
+        raise SpecError(field, f"{value!r} is too long ({len(value)} chars, at most "
+                               f"{NAME_MAX_LEN})")
+    return value
+
+
+def _name_macro(prefix: str, infix: str, name: str, field: str, what: str) -> str:
+    macro = prefix.upper() + infix + name.upper()
+    if len(macro) > MACRO_MAX_LEN:
+        raise SpecError(field, f"{name!r} makes the macro {macro} of {len(macro)} characters, "
+                               f"more than the {MACRO_MAX_LEN} C99 guarantees; use a shorter "
+                               f"{what} name or prefix")
+    return macro
+
+
 def sensor_macro(prefix: str, sensor: Any, field: str) -> str:
     """``<PREFIX>_SENSOR_<NAME>``, the mask bit macro of a sensor: its name must be a valid
     lower-case identifier (:func:`check_identifier`, ``field`` names it) and the macro at most
     :data:`MACRO_MAX_LEN` characters."""
-    name = check_identifier(sensor, field)
-    macro = prefix.upper() + SENSOR_MACRO_INFIX + name.upper()
-    if len(macro) > MACRO_MAX_LEN:
-        raise SpecError(field, f"{name!r} makes the macro {macro} of {len(macro)} characters, "
-                               f"more than the {MACRO_MAX_LEN} C99 guarantees; use a shorter "
-                               "sensor name or prefix")
-    return macro
+    return _name_macro(prefix, SENSOR_MACRO_INFIX, check_identifier(sensor, field), field,
+                       "sensor")
 
 
-def generated_names(prefix: str, sensors=()) -> list[str]:
+def index_macro(prefix: str, kind: str, name: Any, field: str) -> str:
+    """``<PREFIX>_STATE_<NAME>`` (``kind`` "state"), ``_INPUT_`` or ``_OUTPUT_``: the index
+    macro of a named signal (:func:`check_signal_name`), at most :data:`MACRO_MAX_LEN`
+    characters."""
+    return _name_macro(prefix, INDEX_MACRO_INFIXES[kind], check_signal_name(name, field), field,
+                       kind)
+
+
+def index_macros(prefix: str, state_names=None, input_names=None) -> list[tuple[str, int, str]]:
+    """(macro, index, what it indexes) of every named state (x[i]) and input (u[j]) of a
+    generated header; none for signals without names."""
+    out = []
+    for kind, names, vec in (("state", state_names, "x"), ("input", input_names, "u")):
+        for i, name in enumerate(names or ()):
+            out.append((index_macro(prefix, kind, name, f"plant.{kind}_names[{i}]"), i,
+                        f"{vec}[{i}], the {kind} {name}"))
+    return out
+
+
+def generated_names(prefix: str, sensors=(), states=(), inputs=()) -> list[str]:
     """Every identifier, macro and file name the generator may emit for ``prefix`` (and the
-    mask bit macros of the sensor names ``sensors``)."""
+    mask bit macros of the sensor names ``sensors``, the index macros of the named ``states``
+    and ``inputs``)."""
     upper = prefix.upper()
     return ([prefix + s for s in GENERATED_SUFFIXES]
             + [upper + s for s in GENERATED_MACRO_SUFFIXES]
             + [upper + SENSOR_MACRO_INFIX + s.upper() for s in sensors]
+            + [upper + INDEX_MACRO_INFIXES["state"] + s.upper() for s in states]
+            + [upper + INDEX_MACRO_INFIXES["input"] + s.upper() for s in inputs]
             + [prefix + s for s in GENERATED_FILE_SUFFIXES])
 
 

@@ -47,7 +47,8 @@ class Margins:
     phase_frequency: float | None
     delay: int  # whole samples of extra input delay tolerated (delays 0..delay all stable)
 
-    def text(self, dt: float | None = None) -> str:
+    def text(self, dt: float | None = None, name: str | None = None) -> str:
+        """One line; ``name`` the input's name (plant.input_names), if it has one."""
         gm = ("inf" if math.isinf(self.gain) else
               f"{self.gain:.4g} ({20 * math.log10(self.gain):.3g} dB) at w = "
               f"{self.gain_frequency:.4g}")
@@ -57,7 +58,8 @@ class Margins:
               f"{self.phase:.4g} deg at w = {self.phase_frequency:.4g}")
         dm = (f">= {MAX_DELAY}" if self.delay >= MAX_DELAY else f"{self.delay}") + \
             " more samples" + (f" ({self.delay * dt:.4g} s)" if dt else "")
-        return f"input {self.input}: gain margin {gm}, phase margin {pm}, delay margin {dm}"
+        which = f"input {self.input}" + ("" if name is None else f" ({name})")
+        return f"{which}: gain margin {gm}, phase margin {pm}, delay margin {dm}"
 
 
 class _Loop:

@@ -6,17 +6,20 @@ from __future__ import annotations
 import numpy as np
 
 from tvlqg.evaluate.figure_io import new_figure, save_figure
+from tvlqg.spec.signal_names import label as signal
 
 
 def plot_trajectories(problem, results, path=None):
-    """State and input of each law over k: mean line and 10-90% band, one panel per component."""
+    """State and input of each law over k: mean line and 10-90% band, one panel per component
+    (named by the problem's state and input names, else x[i], u[j])."""
     n, m = problem.n, problem.m
     fig = new_figure((8, 2.2 * (n + m)))
     axes = fig.subplots(n + m, 1, sharex=True, squeeze=False)
     colors = ["tab:blue", "tab:orange", "tab:green"]
     for (label, r), c in zip(results, colors):
-        for row, (data, name) in enumerate([(r.x[:, :, i], f"x[{i}]") for i in range(n)]
-                                           + [(r.u[:, :, j], f"u[{j}]") for j in range(m)]):
+        for row, (data, name) in enumerate(
+                [(r.x[:, :, i], signal(problem.state_names, "x", i)) for i in range(n)]
+                + [(r.u[:, :, j], signal(problem.input_names, "u", j)) for j in range(m)]):
             ax = axes[row, 0]
             k = np.arange(data.shape[1])
             lo, hi = np.percentile(data, [10, 90], axis=0)
@@ -33,9 +36,17 @@ def plot_trajectories(problem, results, path=None):
     return fig
 
 
-def plot_gains(name: str, Kx: np.ndarray, Ku: np.ndarray, path=None):
+def plot_gains(name: str, Kx: np.ndarray, Ku: np.ndarray, path=None, state_names=None,
+               input_names=None):
     """The law's gains over k: every entry of Kx[k] (m x n) in the top panel, of the ring
-    blocks Ku[k][j] (m x m, j multiplies u_{k-d+j}) in the bottom one (if there is a delay)."""
+    blocks Ku[k][j] (m x m, j multiplies u_{k-d+j}) in the bottom one (if there is a delay);
+    entries named by the state and input names when given, else by index."""
+    def st(b):
+        return str(b) if state_names is None else state_names[b]
+
+    def inp(a):
+        return str(a) if input_names is None else input_names[a]
+
     T, m, n = Kx.shape
     panels = 2 if Ku.size else 1
     fig = new_figure((8, 2.6 * panels))
@@ -43,7 +54,7 @@ def plot_gains(name: str, Kx: np.ndarray, Ku: np.ndarray, path=None):
     k = np.arange(T)
     for a in range(m):
         for b in range(n):
-            axes[0].plot(k, Kx[:, a, b], lw=1.2, label=f"Kx[{a},{b}]" if m * n <= 8 else None)
+            axes[0].plot(k, Kx[:, a, b], lw=1.2, label=f"Kx[{inp(a)},{st(b)}]" if m * n <= 8 else None)
     axes[0].set_ylabel("Kx[k]")
     if m * n <= 8:
         axes[0].legend(loc="best", fontsize=7)
@@ -53,7 +64,8 @@ def plot_gains(name: str, Kx: np.ndarray, Ku: np.ndarray, path=None):
             for a in range(m):
                 for b in range(m):
                     axes[1].plot(k, Ku[:, j, a, b], lw=1.0,
-                                 label=f"Ku[{j}][{a},{b}]" if d * m * m <= 8 else None)
+                                 label=f"Ku[{j}][{inp(a)},{inp(b)}]" if d * m * m <= 8
+                                 else None)
         axes[1].set_ylabel("Ku[k][j]")
         if d * m * m <= 8:
             axes[1].legend(loc="best", fontsize=7)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from tvlqg.evaluate.figure_io import new_figure, save_figure
+from tvlqg.spec.signal_names import label
 
 
 def plot_estimate(problem, result, path=None):
@@ -24,19 +25,19 @@ def plot_estimate(problem, result, path=None):
                         label="xhat +- 2 sqrt(Sigma) (predicted)")
         ax.plot(k, result.x[0, :, i], color="tab:blue", marker=".", label="true state x")
         ax.plot(k, xh, color="tab:orange", marker=".", label="estimate xhat")
-        ax.set_ylabel(f"x[{i}], one path")
+        ax.set_ylabel(f"{label(problem.state_names, 'x', i)}, one path")
         ax.legend(loc="best", fontsize=8)
         ax = axes[2 * i + 1, 0]
         ax.plot(k, np.sqrt(result.err_second[:, i, i]), color="tab:blue",
                 label="empirical RMS of x - xhat")
         ax.plot(k, np.sqrt(result.predicted[:, i, i]), color="tab:orange", linestyle="--",
                 label="sqrt of mean predicted Sigma")
-        ax.set_ylabel(f"error of x[{i}]")
+        ax.set_ylabel(f"error of {label(problem.state_names, 'x', i)}")
         ax.legend(loc="best", fontsize=8)
     for j in range(m):
         ax = axes[2 * n + j, 0]
         ax.plot(k[:-1], result.u[0, :, j], color="tab:green", marker=".")
-        ax.set_ylabel(f"u[{j}], same path")
+        ax.set_ylabel(f"{label(problem.input_names, 'u', j)}, same path")
     for ax in axes[:, 0]:
         ax.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("k")

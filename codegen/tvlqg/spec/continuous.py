@@ -310,6 +310,12 @@ def output_matrix(sys):
     return getattr(_state_space(sys), "C", None)
 
 
+def system_object(sys):
+    """The state-space object of ``sys`` (its labels: :func:`tvlqg.spec.signal_names.
+    system_labels`), None for an (A, B) pair."""
+    return None if isinstance(sys, (tuple, list)) else _state_space(sys)
+
+
 def _state_space(sys):
     """The state-space form of a system object (a transfer function is realized)."""
     if not hasattr(sys, "A"):

@@ -36,6 +36,8 @@ from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, case_name
 from tvlqg.spec.problem import Problem, single_input_delay, synthesis_method_for
 from tvlqg.spec.renamed import refuse_old_keys, refuse_old_keywords
 from tvlqg.spec.sensing import SensingProblem
+from tvlqg.spec.signal_names import KEYS as NAME_KEYS
+from tvlqg.spec.signal_names import plant_names
 from tvlqg.spec.sensor import Sensor
 from tvlqg.spec.sensor_table import sensor_hash_content
 from tvlqg.spec.sensors_table import (output_feedback_sensor, refuse_old_forms,
@@ -47,7 +49,7 @@ from tvlqg.common.reprs import compact_repr
 
 TOP_KEYS = ("name", "horizon", "description", "plant", "noise", "cost", "initial", "codegen",
             "version", ACTUATOR_TABLE) + SENSING_TOP_KEYS
-PLANT_KEYS = ("A", "Abar", "B", "Bbar", "C", "dt")  # and [plant.continuous] (spec/continuous_table.py)
+PLANT_KEYS = ("A", "Abar", "B", "Bbar", "C", "dt") + NAME_KEYS  # and [plant.continuous] (spec/continuous_table.py)
 NOISE_KEYS = ("phi2", "w_mean", "w_cov", "rho")
 COST_KEYS = ("Q", "R", "P_terminal", "allow_indefinite", "Q_output", "N") + SENSING_COST_KEYS
 INITIAL_KEYS = ("x0", "u_past") + SENSING_INITIAL_KEYS  # x0_cov: with [[sensors]] only
@@ -64,7 +66,8 @@ FLAT_FIELDS = {
     "Q": ("cost", "Q"), "R": ("cost", "R"), "P_terminal": ("cost", "P_terminal"),
     "allow_indefinite": ("cost", "allow_indefinite"),
     "C": ("plant", "C"), "Q_output": ("cost", "Q_output"), "dt": ("plant", "dt"),
-    "N": ("cost", "N"),
+    "N": ("cost", "N"), "state_names": ("plant", "state_names"),
+    "input_names": ("plant", "input_names"), "output_names": ("plant", "output_names"),
     "x0": ("initial", "x0"), "u_past": ("initial", "u_past"),
 }
 
@@ -507,6 +510,9 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     R_a, R_items = sf.symmetric_field(R, T)
     if not allow_indefinite:
         sf.check_definite(R, R_items)
+    p_out = (len(sf.constant(plant["C"], "plant.C", 2, base_dir))
+             if "C" in plant and "output_names" in plant else None)
+    names = plant_names(plant, n, m, p_out)
     N_a = cross_weight(cost, n_dim, m_dim, steps, T, Q_a, R_a, allow_indefinite, base_dir)
     if "P_terminal" in cost:
         P = sf.TimeField("cost.P_terminal",
@@ -540,7 +546,7 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
         arr.setflags(write=False)
     if N_a is not None:
         N_a.setflags(write=False)
-    return Problem(name=name, horizon=horizon, delays=delays, dt=dt, N=N_a, **arrays)
+    return Problem(name=name, horizon=horizon, delays=delays, dt=dt, N=N_a, **names, **arrays)
 
 
 def _zeros(shape: tuple[int, ...]) -> np.ndarray:

@@ -76,6 +76,12 @@ class Problem:
     dt: float | None = None
     # (T, n, m): the state-input cross weight N_k of the cost (cost.N); None when it is zero
     N: np.ndarray | None = None
+    # names of the states, inputs, outputs (plant.state_names, ...; python-control's labels),
+    # None when not given: the header's index macros and the labels of text and plots; not part
+    # of the spec hash (the law does not depend on them)
+    state_names: tuple[str, ...] | None = None
+    input_names: tuple[str, ...] | None = None
+    output_names: tuple[str, ...] | None = None
 
     @property
     def n(self) -> int:
@@ -114,7 +120,8 @@ class Problem:
             B=np.repeat(self.B, N + 1, axis=1), Bbar=np.repeat(self.Bbar, N + 1, axis=1),
             phi2=rep(self.phi2), w_mean=rep(self.w_mean), w_cov=rep(self.w_cov), rho=rep(self.rho),
             Q=rep(self.Q), R=rep(self.R), P_terminal=self.P_terminal, x0=self.x0, u_past=self.u_past,
-            N=None if self.N is None else rep(self.N),
+            N=None if self.N is None else rep(self.N), dt=self.dt, state_names=self.state_names,
+            input_names=self.input_names, output_names=self.output_names,
         )
 
     def cross(self, k: int) -> np.ndarray:

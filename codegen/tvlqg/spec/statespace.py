@@ -15,9 +15,10 @@ import numpy as np
 from tvlqg.common.errors import SpecError
 from tvlqg.spec import fields as sf
 from tvlqg.spec.continuous import (c2d, delayed_discrete, output_matrix, sample_period,
-                                   state_space_matrices)
+                                   state_space_matrices, system_object)
 from tvlqg.spec.document import make_problem
 from tvlqg.spec.problem import Problem
+from tvlqg.spec.signal_names import system_labels
 
 
 def from_statespace(sys, *, dt: float | None = None, input_delay=0.0, Q=None, R, Q_output=None,
@@ -29,7 +30,10 @@ def from_statespace(sys, *, dt: float | None = None, input_delay=0.0, Q=None, R,
     Parameters
     ----------
     sys : control.StateSpace, control.TransferFunction, scipy.signal.lti or dlti, or (A, B)
-        The plant; only its A and B are used (its states are the problem's states). A system
+        The plant; its A and B (its states are the problem's states), its C with ``Q_output``,
+        and python-control's labels (``states=``, ``inputs=``, ``outputs=`` of ``control.ss``)
+        as ``state_names``, ``input_names``, ``output_names`` unless they are the defaults
+        x[i], u[i], y[i] or given here (outputs with ``Q_output`` only). A system
         with a sample time (python-control ``dt > 0`` or ``dt=True``, scipy's ``dlti``) is
         discrete: its A and B are the problem's, with no discretization; (A, B) is continuous.
     dt : float, optional
@@ -75,6 +79,11 @@ def from_statespace(sys, *, dt: float | None = None, input_delay=0.0, Q=None, R,
             raise SpecError(key, "not an argument of from_statespace: it is computed from "
                                  f"{'w_intensity' if key == 'w_cov' else 'sys'}")
     A, B = state_space_matrices(sys)
+    labels = system_labels(system_object(sys))
+    if Q_output is None:
+        labels.pop("output_names", None)
+    for key, value in labels.items():
+        extra.setdefault(key, value)
     period = sample_period(sys)
     if period is None:
         if dt is None:

@@ -108,6 +108,8 @@ class LqgTables(ScalarBuild):
     S_off: np.ndarray | None = None  # (T+1,) uint32, precomputed with a gate
     S_inv: np.ndarray | None = None  # (S_off[T],) packed S_j^{-1} blocks
     sensor_names: tuple[str, ...] = ()  # sensor order (the <PREFIX>_SENSOR_<NAME> macros)
+    state_names: tuple[str, ...] | None = None  # the plant's (the <PREFIX>_STATE_<NAME> macros)
+    input_names: tuple[str, ...] | None = None  # (the <PREFIX>_INPUT_<NAME> macros)
     u_min: np.ndarray | None = None  # (m,) lower limits, rounded inward (None: unbounded)
     u_max: np.ndarray | None = None  # (m,) upper limits, rounded inward
     on_error: str = "zero"  # the fallback input: zero | hold (both clamped)
@@ -362,6 +364,7 @@ def lqg_tables(sp: SensingProblem, gains: Gains, schedule, filt: ScheduledFilter
         x_bound=rounded("x_bound", x_bound), u_bound=rounded("u_bound", u_bound),
         gate=rounded("gate", gate), S_off=S_off, S_inv=rounded("S_inv", S_inv),
         sensor_names=tuple(s.name for s in sp.sensors),
+        state_names=p.state_names, input_names=p.input_names,
         u_min=None if limits is None else np.ascontiguousarray(limits[0]),
         u_max=None if limits is None else np.ascontiguousarray(limits[1]),
         on_error=actuator.on_error,
