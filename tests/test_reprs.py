@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import tvlqg
+
 from tvlqg.common.reprs import summary
 from tvlqg.design.state_feedback import synthesize
 from tvlqg.schedule.solve import solve
@@ -34,8 +36,10 @@ def _objects():
 def test_repr_is_short_and_names_every_field(obj):
     text = repr(obj)
     assert text.startswith(type(obj).__name__ + "(")
-    for f in dataclasses.fields(obj):  # a back-reference (Sensor.source) is left out
-        assert (f"{f.name}=" in text) == f.repr
+    for f in dataclasses.fields(obj):  # a back-reference (Sensor.source) is left out, and an
+        # optional field at its default None
+        absent = f.default is None and getattr(obj, f.name) is None
+        assert (f"{f.name}=" in text) == (f.repr and not absent), f.name
     own = text  # nested results print their own short repr
     assert len(own) < 1500, len(own)
 
@@ -53,3 +57,23 @@ def test_summary_rules():
     assert summary({"a": 1, "b": 2}) == "{a, b}"
     assert summary(list(range(10))) == "<list of 10>"
     assert summary(0.1 + 0.2) == "0.3"
+
+
+def test_nested_and_periodic_results_print_short():
+    """A Problem inside a Design or a SensingProblem is one line of its own; the periodic
+    (infinite-horizon, sensors) result prints its costs and schedule, not its search state
+    (it printed 5,933 characters)."""
+    p = tvlqg.make_problem(np.eye(2) * 0.9, {0: [[0.0], [1.0]], 3: [[1.0], [0.0]]}, np.eye(2),
+                           1.0, N=[[0.1], [0.0]], dt=0.1, state_names=["pos", "velocity"],
+                           input_names=["force"])
+    design = tvlqg.synthesize(p)
+    assert "problem=<Problem 'plant': n=2, m=1, delays=(0, 3), infinite>" in repr(design)
+    assert "state_names=('pos', 'velocity')" in repr(p) and "output_names" not in repr(p)
+    periodic = tvlqg.synthesize(tvlqg.load_problem(EX / "wireless_forever.toml"))
+    sensing = tvlqg.load_problem(EX / "wireless_process.toml")
+    for obj in (design, p, periodic, sensing, periodic.generate()):
+        text = repr(obj)
+        assert len(text) < 600 and "\n" not in text, (type(obj).__name__, len(text))
+    text = repr(periodic)
+    assert text.startswith("PeriodicResult(name='wireless_forever', J_avg=")
+    assert f"period={periodic.period}" in text and "masks=" in text

@@ -24,7 +24,7 @@ from tvlqg.cases.sensors import (DEFAULT_ESTIMATOR, DEFAULT_SCALAR, PAST_HORIZON
                                  GeneratedSensing, SensingDesign, exact_cost, schedule_names,
                                  sensing_tables)
 from tvlqg.common.outputs import FIGURE_SUFFIXES, check_folder, check_outputs, write_tree_atomic
-from tvlqg.common.reprs import compact_repr
+from tvlqg.common.reprs import compact_repr, summary
 from tvlqg.design.gains import Gains
 from tvlqg.evaluate.plots_schedule import plot_sensing_schedule
 from tvlqg.evaluate.sensing_simulate import simulate_periodic, simulate_sensing
@@ -368,6 +368,12 @@ class PeriodicResult(PeriodicDesign):
     ``best.masks``, ``best.gains``, ``baselines``, ``stopped_by``) with what ``tvlqg simulate``,
     ``generate`` and ``verify`` do with it: the periodic C (tvlqg_lqg, past_horizon
     "periodic": the schedule looped for ever) and its Monte Carlo."""
+
+    def __repr__(self) -> str:
+        """Short, as :class:`SensingResult`'s: the costs and the schedule found."""
+        return (f"PeriodicResult(name={self.sp.plant.name!r}, J_avg={self.J_avg:.10g}, "
+                f"J_avg_lower={self.J_avg_lower:.10g}, period={self.period}, "
+                f"masks={summary(np.asarray(self.best.masks))}, stopped_by={self.stopped_by!r})")
 
     @classmethod
     def of(cls, des: PeriodicDesign) -> "PeriodicResult":

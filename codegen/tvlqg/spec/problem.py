@@ -124,6 +124,12 @@ class Problem:
             input_names=self.input_names, output_names=self.output_names,
         )
 
+    def nested_repr(self) -> str:
+        """One line for this problem inside another result's repr (its own repr lists fields)."""
+        horizon = "infinite" if self.infinite else f"N={self.horizon}"
+        return (f"<Problem {self.name!r}: n={self.n}, m={self.m}, delays={self.delays}, "
+                f"{horizon}>")
+
     def cross(self, k: int) -> np.ndarray:
         """N_k (n, m), the cross weight of step k (zeros without a cross term)."""
         return np.zeros((self.n, self.m)) if self.N is None else self.N[k]
