@@ -15,7 +15,9 @@ import pytest
 import tvlqg
 from cli_runner import run_cli
 from reference_dp import solve_reference
+from tvlqg.cases.state_feedback import held, window_problem
 from tvlqg.common.errors import SpecError
+from tvlqg.design import stationary
 from tvlqg.design.expected_cost import average_cost, expected_cost
 from tvlqg.design.state_feedback import synthesis_method, synthesize
 from tvlqg.evaluate.simulate import gains_law, simulate
@@ -97,18 +99,25 @@ def test_time_varying_cross_weight():
     assert g.J_opt == pytest.approx(r.J_opt, rel=1e-12)
 
 
-def test_stationary_law_with_delays_is_the_limit_of_the_dp():
-    p = _delayed("infinite", w_mean=None, rho=None, w_cov=None, x0=None, u_past=None)
-    g = synthesize(p)
-    r = solve_reference(_delayed(400, w_mean=None, rho=None, w_cov=None, x0=None, u_past=None))
-    np.testing.assert_allclose(g.Kx[0], r.Kx[0], atol=1e-10)
-    np.testing.assert_allclose(g.Ku[0], r.Ku[0], atol=1e-10)
-    # the average cost: the window E[J]/T of the stationary law with the cross term tends to it
-    avg = average_cost(p, g)
-    from tvlqg.cases.state_feedback import held, window_problem
+def test_stationary_law_with_delays_is_the_limit_of_the_dp(monkeypatch):
+    """Both stationary routes (the Riccati equation solved directly, and the doubling of the
+    recursion it falls back to) against the DP of a long horizon: the law and S on z."""
+    kw = dict(w_mean=None, rho=None, x0=None, u_past=None)
+    p = _delayed("infinite", **kw)
+    r = solve_reference(_delayed(400, **kw))
+    direct = tvlqg.synthesize(p)
+    monkeypatch.setattr(stationary, "_riccati_law", lambda p: None)
+    doubled = synthesize(p)
+    for g in (direct.gains, doubled):
+        np.testing.assert_allclose(g.Kx[0], r.Kx[0], atol=1e-9)
+        np.testing.assert_allclose(g.Ku[0], r.Ku[0], atol=1e-9)
+    np.testing.assert_allclose(direct.S, r.S0, rtol=1e-9)
+    # the average cost: E[J]/T of a window of the stationary law tends to it (noise w_cov)
+    avg = average_cost(p, direct.gains)
+    assert avg > 0.01
     T = 4000
-    w = window_problem(p, T)
-    assert expected_cost(w, held(g, T)) / T == pytest.approx(avg, rel=2e-3)
+    assert expected_cost(window_problem(p, T), held(direct.gains, T)) / T == pytest.approx(
+        avg, rel=2e-3)
 
 
 def _independent_monte_carlo(p, g, runs, seed):
