@@ -651,8 +651,8 @@ def cross_weight(cost: Mapping[str, Any], n_dim: sf.Dim, m_dim: sf.Dim,
         return None
     field = sf.time_varying(cost["N"], "cost.N", 2, steps, base_dir)
     field.check_shape((n_dim, m_dim))
-    N = field.broadcast(T).astype(float)
-    if not np.any(N):
+    N = np.asarray(field.broadcast(T), dtype=float)  # a constant stays a view of its item
+    if not any(np.any(item) for item in field.items):
         return None
     if not allow_indefinite:
         n = n_dim.size
@@ -672,7 +672,7 @@ def cross_weight(cost: Mapping[str, Any], n_dim: sf.Dim, m_dim: sf.Dim,
                             f"eigenvalue {lo[k]:.6g}): the cost 2 x'N u can then be made "
                             f"negative without bound; shrink N (or set "
                             f"cost.allow_indefinite = true)")
-    return np.ascontiguousarray(N) if field.time_varying else np.broadcast_to(N[:1], N.shape)
+    return N
 
 
 def _optional_table(doc: Mapping[str, Any], key: str, allowed: tuple[str, ...],
