@@ -52,6 +52,7 @@ def test_from_statespace_takes_n():
     K, _, _ = control.dlqr(A, B, Q, R, N)
     p = tvlqg.from_statespace(sys, Q=Q, R=R, N=N)
     np.testing.assert_allclose(tvlqg.synthesize(p).K, K, atol=1e-12)
+    np.testing.assert_allclose(tvlqg.synthesize(sys, Q=Q, R=R, N=N).K, K, atol=1e-12)
 
 
 def _delayed(horizon, **kw):
