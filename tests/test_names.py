@@ -6,6 +6,8 @@ header compiles and replays), the labels of plots and of synth's text and JSON, 
 
 from __future__ import annotations
 
+import json
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -14,11 +16,13 @@ import pytest
 
 import tvlqg
 from cli_runner import run_cli
+from tvlqg.common import names as cnames
 from tvlqg.common.errors import SpecError
 from tvlqg.evaluate.plots import plot_gains
 from tvlqg.spec.document import load_spec_document
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+TOKEN = re.compile(r"(?<![@\w])[A-Za-z_]\w*(?![@\w])")  # as tests/test_outputs.py
 
 SPEC = """name = "cart"
 horizon = {horizon}
@@ -54,6 +58,11 @@ def test_header_has_index_macros_and_verifies(tmp_path):
     assert "#define CART_STATE_POS 0U /**< x[0], the state pos */" in h
     assert "#define CART_STATE_VEL 1U /**< x[1], the state vel */" in h
     assert "#define CART_INPUT_FORCE 0U /**< u[0], the input force */" in h
+    known = set(cnames.generated_names("cart", states=("pos", "vel"), inputs=("force",)))
+    for f in (tmp_path / "out").iterdir():  # the name list knows every generated name
+        if f.is_file():
+            found = {t for t in TOKEN.findall(f.read_text()) if t.lower().startswith("cart")}
+            assert found - known - {"cart", "CART"} == set(), f.name
     r = run_cli("verify", spec)  # compiles the header with the warnings as errors, replays
     assert r.returncode == 0, r.stderr + r.stdout
     plain = _spec(tmp_path, names="", file="plain.toml")
@@ -158,7 +167,7 @@ def test_text_json_and_plots_use_the_names(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "n = 2 states (pos, vel), m = 1 inputs (force)" in r.stdout
     assert "input 0 (force): gain margin" in r.stdout
-    doc = __import__("json").loads((tmp_path / "s.json").read_text())
+    doc = json.loads((tmp_path / "s.json").read_text())
     assert doc["state_names"] == ["pos", "vel"] and doc["input_names"] == ["force"]
     plain = run_cli("synth", _spec(tmp_path, names="", horizon='"infinite"', file="p.toml"))
     assert "n = 2 states, m = 1 inputs" in plain.stdout and "input 0: gain" in plain.stdout
