@@ -46,7 +46,7 @@ class FixedSource:
     spec_hash: str
     x_max: tuple
     step: str = "specialised"
-    index_macros: tuple = ()  # (macro, index, doc) of the named states and inputs (common/names.py)
+    index_macros: tuple = ()  # (macro, index, doc) of the named states, inputs (common/names)
 
 
 @compact_repr

@@ -91,7 +91,7 @@ class ControllerSource:
     x0: np.ndarray
     sample_period: float | None = None  # seconds ([plant.continuous] dt), None for discrete specs
     step: str = DEFAULT_STEP  # "specialised": the step emitted for these sizes (templates/controller_specialised*)
-    index_macros: tuple = ()  # (macro, index, doc) of the named states and inputs (common/names.py)
+    index_macros: tuple = ()  # (macro, index, doc) of the named states, inputs (common/names)
 
 
 class ControllerWriter:

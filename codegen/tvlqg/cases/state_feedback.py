@@ -124,7 +124,8 @@ def summary_lines(problem, gains) -> list[str]:
         lines.append(f"average cost per step: {average_cost(problem, gains):.10g}  (exact, of the "
                      "stationary law in steady state)")
         lines += [f"margins at the plant input (loop broken at one input, dead time inside; "
-                  f"w in rad per sample): {mg.text(problem.dt, _name(problem.input_names, mg.input))}"
+                  f"w in rad per sample): "
+                  f"{mg.text(problem.dt, _name(problem.input_names, mg.input))}"
                   for mg in input_margins(problem, gains)]
     return lines
 

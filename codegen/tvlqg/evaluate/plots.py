@@ -54,7 +54,8 @@ def plot_gains(name: str, Kx: np.ndarray, Ku: np.ndarray, path=None, state_names
     k = np.arange(T)
     for a in range(m):
         for b in range(n):
-            axes[0].plot(k, Kx[:, a, b], lw=1.2, label=f"Kx[{inp(a)},{st(b)}]" if m * n <= 8 else None)
+            axes[0].plot(k, Kx[:, a, b], lw=1.2,
+                         label=f"Kx[{inp(a)},{st(b)}]" if m * n <= 8 else None)
     axes[0].set_ylabel("Kx[k]")
     if m * n <= 8:
         axes[0].legend(loc="best", fontsize=7)

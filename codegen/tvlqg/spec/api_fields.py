@@ -1,8 +1,8 @@
 """The Python API's conveniences, applied to :func:`tvlqg.make_problem`'s keywords before they
 are validated like a spec file (docs/python_api.md; python-control's habits):
 
-- a scalar where a matrix goes (``A``, ``Abar``, ``Q``, ``R``, ``N``, ``P_terminal``, ``w_cov``) is the
-  1 x 1 matrix, a scalar where a vector goes (``x0``, ``w_mean``, ``rho``) the vector of length 1;
+- a scalar where a matrix goes (``A``, ``Abar``, ``Q``, ``R``, ``N``, ``P_terminal``,
+  ``w_cov``) is the 1 x 1 matrix, a scalar where a vector goes (``x0``, ``w_mean``, ``rho``) the vector of length 1;
 - ``C`` (the output matrix, with ``Q_output``) as a scalar is 1 x 1, a 1-D array one row (one
   output), as python-control reads it;
 - ``B`` / ``Bbar`` given as one matrix (not a dict keyed by delay) is the input at delay 0, as in

@@ -168,7 +168,8 @@ def make_problem(*plant, **fields) -> Problem:
     Parameters
     ----------
     *plant : array_like
-        A, B, Q, R (and N) in ``control.dlqr``'s order (or by name): the plant and the stage weights;
+        A, B, Q, R (and N) in ``control.dlqr``'s order (or by name): the plant and the stage
+        weights;
         ``B`` a matrix (delay 0) or a dict delay -> matrix or list of matrices.
     **fields
         The rest of the spec layout flattened: ``name`` (default ``"plant"``), ``horizon`` (N,

@@ -22,8 +22,9 @@ from tvlqg.spec.signal_names import system_labels
 
 
 def from_statespace(sys, *, dt: float | None = None, input_delay=0.0, Q=None, R, Q_output=None,
-                    N=None, horizon="infinite", w_intensity=None, Bbar=None, phi2=0.0, P_terminal=None,
-                    x0=None, u_past=None, name: str = "plant", **extra) -> Problem:
+                    N=None, horizon="infinite", w_intensity=None, Bbar=None, phi2=0.0,
+                    P_terminal=None, x0=None, u_past=None, name: str = "plant",
+                    **extra) -> Problem:
     """The delay-LQG problem of a continuous plant sampled every ``dt`` seconds with a ZOH, or of
     a discrete plant at its own sample period.
 
