@@ -223,9 +223,12 @@ def test_indefinite_joint_weight_allowed_on_request(tmp_path):
 def test_sensors_refuse_the_cross_weight(tmp_path):
     extra = ('x0_cov = [[0.1, 0.0], [0.0, 0.1]]\n[[sensors]]\nname = "s"\nC = [[1.0, 0.0]]\n'
              'v_cov = [[0.1]]\n')
-    r = run_cli("synth", _spec(tmp_path, extra=extra))
-    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
-    assert "error: cost.N: " in r.stderr and "not read with sensors" in r.stderr, r.stderr
+    spec = _spec(tmp_path, extra=extra)
+    for command in ("synth", "schedule", "simulate", "generate"):
+        r = run_cli(command, spec, *(("-o", tmp_path / "out") if command == "generate" else ()))
+        assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+        assert "error: cost.N: " in r.stderr and "not read with sensors" in r.stderr, r.stderr
+    assert not (tmp_path / "out").exists()
     p = tvlqg.make_problem(A, B, Q, R, N, horizon=5)
     with pytest.raises(SpecError) as e:
         tvlqg.make_sensing(p, [{"name": "s", "C": [[1.0, 0.0]], "v_cov": [[0.1]]}])
