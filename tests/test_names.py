@@ -91,6 +91,8 @@ def test_fixed_point_and_sensors_headers_have_them(tmp_path):
     assert r.returncode == 0, r.stderr
     h = (tmp_path / "fx" / "fopdt_fixed.h").read_text()
     assert "#define FOPDT_FIXED_STATE_LEVEL 0U" in h and "#define FOPDT_FIXED_INPUT_VALVE 0U" in h
+    r = run_cli("verify", spec, "--scalar", "q15")
+    assert r.returncode == 0 and "RESULT: PASS" in r.stdout, r.stderr + r.stdout
     text = (EXAMPLES / "wireless_process.toml").read_text()
     assert "[plant]\n" in text
     spec = tmp_path / "wireless_process.toml"
@@ -101,6 +103,8 @@ def test_fixed_point_and_sensors_headers_have_them(tmp_path):
     h = (tmp_path / "wl" / "wireless_process.h").read_text()
     assert "#define WIRELESS_PROCESS_STATE_FLOW 1U /**< x[1], the state Flow */" in h
     assert "#define WIRELESS_PROCESS_INPUT_PUMP 0U" in h
+    r = run_cli("verify", spec)
+    assert r.returncode == 0 and "RESULT: PASS" in r.stdout, r.stderr + r.stdout
 
 
 @pytest.mark.parametrize("names,field,reason", [
