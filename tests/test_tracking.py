@@ -427,6 +427,11 @@ def test_no_stationary_law_with_more_outputs_than_inputs(tmp_path):
 def test_tracking_is_refused_where_it_cannot_be_carried(tmp_path):
     with pytest.raises(SpecError, match="tracking: a Problem has no reference"):
         load_spec(EXAMPLE)
+    crossed = tmp_path / "crossed.toml"  # the augmented cost has no cross term
+    crossed.write_text(EXAMPLE.read_text().replace("[cost]\n", "[cost]\nN = [[0.1]]\n", 1))
+    with pytest.raises(SpecError) as exc:
+        load_spec_document(crossed)
+    assert exc.value.field == "cost.N"
 
 
 def test_following_the_profile_is_the_profile_s_exact_law(example):

@@ -161,6 +161,9 @@ def load_spec_document(path: str | Path, allow_sensor: bool = False,
     tracking = tracking_from_document(doc, problem.n, problem.horizon, base_dir=path.parent)
     if tracking is not None and sensing is not None:
         raise SpecError("tracking", "is read by state-feedback specs only (no [[sensors]])")
+    if tracking is not None and problem.N is not None:
+        raise SpecError("cost.N", "is not taken with [tracking] in this version (the "
+                                  "integrator's augmented cost has no cross term); leave it out")
     description = doc.get("description")  # a string: checked by problem_from_document
     return SpecDocument(problem=problem, codegen=codegen,
                         spec_hash=spec_hash(problem, codegen, sensing, actuator, tracking),
