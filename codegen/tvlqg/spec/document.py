@@ -36,7 +36,11 @@ from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, case_name
 from tvlqg.spec.problem import Problem, single_input_delay, synthesis_method_for
 from tvlqg.spec.renamed import refuse_old_keys, refuse_old_keywords
 from tvlqg.spec.sensing import SensingProblem
+from tvlqg.spec.signal_names import KEYS as NAME_KEYS
+from tvlqg.spec.signal_names import plant_names
 from tvlqg.spec.sensor import Sensor
+from tvlqg.spec.tracking import TABLE as TRACKING_TABLE
+from tvlqg.spec.tracking import Tracking, tracking_from_document
 from tvlqg.spec.sensor_table import sensor_hash_content
 from tvlqg.spec.sensors_table import (output_feedback_sensor, refuse_old_forms,
                                       sensing_from_document, sensing_hash_content)
@@ -46,10 +50,10 @@ from tvlqg.spec.sensors_table import TOP_KEYS as SENSING_TOP_KEYS
 from tvlqg.common.reprs import compact_repr
 
 TOP_KEYS = ("name", "horizon", "description", "plant", "noise", "cost", "initial", "codegen",
-            "version", ACTUATOR_TABLE) + SENSING_TOP_KEYS
-PLANT_KEYS = ("A", "Abar", "B", "Bbar", "C", "dt")  # and [plant.continuous] (spec/continuous_table.py)
+            "version", ACTUATOR_TABLE, TRACKING_TABLE) + SENSING_TOP_KEYS
+PLANT_KEYS = ("A", "Abar", "B", "Bbar", "C", "dt") + NAME_KEYS  # and [plant.continuous] (spec/continuous_table.py)
 NOISE_KEYS = ("phi2", "w_mean", "w_cov", "rho")
-COST_KEYS = ("Q", "R", "P_terminal", "allow_indefinite", "Q_output") + SENSING_COST_KEYS
+COST_KEYS = ("Q", "R", "P_terminal", "allow_indefinite", "Q_output", "N") + SENSING_COST_KEYS
 INITIAL_KEYS = ("x0", "u_past") + SENSING_INITIAL_KEYS  # x0_cov: with [[sensors]] only
 CODEGEN_CHOICES = {"scalar": ("double", "float"), "past_horizon": ("error", "hold", "stationary")}
 CODEGEN_DEFAULTS = {key: options[0] for key, options in CODEGEN_CHOICES.items()}
@@ -64,6 +68,8 @@ FLAT_FIELDS = {
     "Q": ("cost", "Q"), "R": ("cost", "R"), "P_terminal": ("cost", "P_terminal"),
     "allow_indefinite": ("cost", "allow_indefinite"),
     "C": ("plant", "C"), "Q_output": ("cost", "Q_output"), "dt": ("plant", "dt"),
+    "N": ("cost", "N"), "state_names": ("plant", "state_names"),
+    "input_names": ("plant", "input_names"), "output_names": ("plant", "output_names"),
     "x0": ("initial", "x0"), "u_past": ("initial", "u_past"),
 }
 
@@ -94,6 +100,7 @@ class SpecDocument:
     sensor: Sensor | None = None
     sensing: SensingProblem | None = None
     actuator: Actuator | None = None
+    tracking: Tracking | None = None  # [tracking] (spec/tracking.py), state feedback only
 
 
 # --------------------------------------------------------------------------------------------
@@ -120,6 +127,9 @@ def load_spec(path: str | Path) -> Problem:
     """
     doc = load_spec_document(path)
     refuse_in_api(doc.actuator)  # a Problem has no place for the limits
+    if doc.tracking is not None:  # nor for the reference and the integrator
+        raise SpecError("tracking", "a Problem has no reference; use tvlqg synth, simulate, "
+                                    "generate or verify with this spec")
     return doc.problem
 
 
@@ -151,29 +161,37 @@ def load_spec_document(path: str | Path, allow_sensor: bool = False,
         fixed_ranges(doc["codegen"]["fixed"], problem.n)
     actuator = actuator_from_document(doc, problem.m)
     check_initial_inputs(problem.u_past, actuator.u_min, actuator.u_max)
+    tracking = tracking_from_document(doc, problem.n, problem.horizon, base_dir=path.parent)
+    if tracking is not None and sensing is not None:
+        raise SpecError("tracking", "is read by state-feedback specs only (no [[sensors]])")
+    if tracking is not None and problem.N is not None:
+        raise SpecError("cost.N", "is not taken with [tracking] in this version (the "
+                                  "integrator's augmented cost has no cross term); leave it out")
     description = doc.get("description")  # a string: checked by problem_from_document
     return SpecDocument(problem=problem, codegen=codegen,
-                        spec_hash=spec_hash(problem, codegen, sensing, actuator), path=path,
-                        description=description, sensor=sensor, sensing=sensing,
-                        actuator=actuator)
+                        spec_hash=spec_hash(problem, codegen, sensing, actuator, tracking),
+                        path=path, description=description, sensor=sensor, sensing=sensing,
+                        actuator=actuator, tracking=tracking)
 
 
 def make_problem(*plant, **fields) -> Problem:
     """Python API: build a :class:`Problem` from numpy arrays, validated like a spec file.
 
-    ``make_problem(A, B, Q, R)`` in ``control.dlqr``'s order is the stationary problem
+    ``make_problem(A, B, Q, R[, N])`` in ``control.dlqr``'s order is the stationary problem
     x_{k+1} = A x_k + B u_k; delays are ``B={0: B0, 3: B3}``.
 
     Parameters
     ----------
     *plant : array_like
-        A, B, Q, R in ``control.dlqr``'s order (or by name): the plant and the stage weights;
+        A, B, Q, R (and N) in ``control.dlqr``'s order (or by name): the plant and the stage
+        weights;
         ``B`` a matrix (delay 0) or a dict delay -> matrix or list of matrices.
     **fields
         The rest of the spec layout flattened: ``name`` (default ``"plant"``), ``horizon`` (N,
         or ``"infinite"`` / ``np.inf``, the default), ``Abar``, ``Bbar``, ``phi2``, ``w_mean``,
         ``w_cov``, ``rho``, ``P_terminal`` (default Q for a finite horizon), ``x0`` (default
-        zeros), ``u_past`` (default zeros), ``allow_indefinite``. Scalars stand for 1 x 1
+        zeros), ``u_past`` (default zeros), ``N`` (the cross weight 2 x_k'N u_k, n x m, as
+        ``control.dlqr(A, B, Q, R, N)``), ``allow_indefinite``. Scalars stand for 1 x 1
         matrices (:mod:`tvlqg.spec.api_fields`); the defaults are :func:`tvlqg.from_statespace`'s.
 
     Returns
@@ -186,10 +204,10 @@ def make_problem(*plant, **fields) -> Problem:
         Naming the field and the reason; an old keyword (``C``, ``Cbar``, ``D``, ``Dbar``)
         names its new one.
     """
-    order = ("A", "B", "Q", "R")
+    order = ("A", "B", "Q", "R", "N")
     if len(plant) > len(order):
         raise SpecError("make_problem", f"takes at most {len(order)} arguments by position "
-                                        f"(A, B, Q, R), got {len(plant)}")
+                                        f"(A, B, Q, R, N), got {len(plant)}")
     given = dict(zip(order, plant))
     for key in given:
         if key in fields:
@@ -461,6 +479,7 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     # document holds are parsed; npz arrays are checked on their headers)
     single = single_input_delay(item for fields in (D, Dbar) for i, field in fields.items()
                                 if i < d for item in field.items)
+    single = single and "N" not in cost  # a cross weight needs the coupled recursion
     _check_sizes(n, m, d, horizon, d_field, m_dim.source,
                  synthesis_method_for(horizon is None, single), sources.get("n", "plant.A"))
 
@@ -499,7 +518,7 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
             sf.check_semidefinite(Q, Q_items)
     else:
         Q_a = _zeros((T, n, n))
-    Q_y = output_weight(plant, cost, n_dim, base_dir)
+    Q_y = output_weight(plant, cost, n_dim, base_dir, tracked=TRACKING_TABLE in doc)
     if Q_y is not None:  # y = C x weighed as lqry does: Q + C' Q_output C
         Q_a = np.asarray(Q_a) + Q_y
     R = tv(cost, "cost", "R", 2)
@@ -507,6 +526,10 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     R_a, R_items = sf.symmetric_field(R, T)
     if not allow_indefinite:
         sf.check_definite(R, R_items)
+    p_out = (len(sf.constant(plant["C"], "plant.C", 2, base_dir))
+             if "C" in plant and "output_names" in plant else None)
+    names = plant_names(plant, n, m, p_out)
+    N_a = cross_weight(cost, n_dim, m_dim, steps, T, Q_a, R_a, allow_indefinite, base_dir)
     if "P_terminal" in cost:
         P = sf.TimeField("cost.P_terminal",
                          (sf.constant(cost["P_terminal"], "cost.P_terminal", 2, base_dir),), False)
@@ -537,7 +560,9 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     )
     for arr in arrays.values():
         arr.setflags(write=False)
-    return Problem(name=name, horizon=horizon, delays=delays, dt=dt, **arrays)
+    if N_a is not None:
+        N_a.setflags(write=False)
+    return Problem(name=name, horizon=horizon, delays=delays, dt=dt, N=N_a, **names, **arrays)
 
 
 def _zeros(shape: tuple[int, ...]) -> np.ndarray:
@@ -604,12 +629,13 @@ def cost_keys(doc: Mapping[str, Any]) -> tuple:
 
 
 def output_weight(plant: Mapping[str, Any], cost: Mapping[str, Any], n_dim: sf.Dim,
-                  base_dir: Path | None) -> np.ndarray | None:
+                  base_dir: Path | None, tracked: bool = False) -> np.ndarray | None:
     """C' Q_output C (n x n) from ``[plant] C`` (p x n: the outputs y = C x, python-control's C)
     and ``[cost] Q_output`` (p x p, symmetric positive semidefinite: the weight of
-    ``control.lqry``); None without them. Each needs the other; both are constant."""
+    ``control.lqry``); None without them. Each needs the other (``tracked``: a [tracking]
+    table reads plant.C too); both are constant."""
     has_c, has_q = "C" in plant, "Q_output" in cost
-    if not has_c and not has_q:
+    if not has_q and (not has_c or tracked):
         return None
     if not has_q:
         raise SpecError("plant.C", "the output matrix is only read by cost.Q_output (the weight "
@@ -628,6 +654,42 @@ def output_weight(plant: Mapping[str, Any], cost: Mapping[str, Any], n_dim: sf.D
     sf.check_semidefinite(Qo, Qo_a)
     Qy = C.T @ Qo_a[0] @ C
     return 0.5 * (Qy + Qy.T)
+
+
+def cross_weight(cost: Mapping[str, Any], n_dim: sf.Dim, m_dim: sf.Dim,
+                 steps: int | None, T: int, Q: np.ndarray, R: np.ndarray,
+                 allow_indefinite: bool, base_dir: Path | None) -> np.ndarray | None:
+    """``[cost] N`` (n x m, a constant or one per step like Q): the cross weight of
+    2 x_k' N_k u_k, as ``control.dlqr(A, B, Q, R, N)``; u_k is the input decided at step k
+    (docs/spec_format.md). Unless ``allow_indefinite``, the joint weight [[Q, N], [N', R]] of
+    every step (Q with C' Q_output C) must be positive semidefinite. None when absent or all
+    zero (the same problem, the same hash)."""
+    if "N" not in cost:
+        return None
+    field = sf.time_varying(cost["N"], "cost.N", 2, steps, base_dir)
+    field.check_shape((n_dim, m_dim))
+    N = np.asarray(field.broadcast(T), dtype=float)  # a constant stays a view of its item
+    if not any(np.any(item) for item in field.items):
+        return None
+    if not allow_indefinite:
+        n = n_dim.size
+        varying = field.time_varying or Q.strides[0] != 0 or R.strides[0] != 0
+        rows = T if varying else 1
+        joint = np.zeros((rows, n + m_dim.size, n + m_dim.size))
+        joint[:, :n, :n], joint[:, n:, n:] = Q[:rows], R[:rows]
+        joint[:, :n, n:] = N[:rows]
+        joint[:, n:, :n] = np.swapaxes(N[:rows], 1, 2)
+        lo, scale = sf.min_eigenvalues(joint)
+        bad = np.flatnonzero(lo < -sf.DEFINITENESS_RTOL * scale)
+        if len(bad):
+            k = int(bad[0])
+            raise SpecError(field.at(k) if varying else "cost.N",
+                            f"the joint cost weight [[Q, N], [N', R]] is not positive "
+                            f"semidefinite{f' at step {k}' if varying else ''} (smallest "
+                            f"eigenvalue {lo[k]:.6g}): the cost 2 x'N u can then be made "
+                            f"negative without bound; shrink N (or set "
+                            f"cost.allow_indefinite = true)")
+    return N
 
 
 def _optional_table(doc: Mapping[str, Any], key: str, allowed: tuple[str, ...],
@@ -729,7 +791,7 @@ def _u_past(value: Any, d: sf.Dim, m: sf.Dim, base_dir: Path | None) -> np.ndarr
 
 def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None,
               sensor: Sensor | SensingProblem | None = None,
-              actuator: Actuator | None = None) -> str:
+              actuator: Actuator | None = None, tracking: Tracking | None = None) -> str:
     """sha256 (hex) of the resolved problem, codegen options and sensors
     (:func:`tvlqg.spec.hashing.content_hash`).
 
@@ -768,6 +830,11 @@ def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None,
         if repeated_along(content[key], axis):
             content[f"{key}_constant"] = True
             content[key] = content[key][(slice(None),) * axis + (slice(0, 1),)]
+    if problem.N is not None:  # a cross term adds its key; without one the hash is unchanged
+        N = np.asarray(problem.N, dtype=np.float64)
+        if repeated_along(N, 0):
+            content["N_constant"], N = True, N[:1]
+        content["N"] = N
     if isinstance(sensor, Sensor) and sensor.source is not None:
         sensor = sensor.source
     if isinstance(sensor, SensingProblem):
@@ -777,4 +844,6 @@ def spec_hash(problem: Problem, codegen: Mapping[str, Any] | None = None,
                         for k, v in sensor_hash_content(sensor).items()})
     if actuator is not None:
         content.update(actuator.hash_content())
+    if tracking is not None:  # [tracking] adds its outputs, reference and weight
+        content.update(tracking.hash_content())
     return content_hash(content)
