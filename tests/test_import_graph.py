@@ -32,6 +32,12 @@ ALLOWED_INNER = {
     ("tvlqg.c.render", "jinja2"): "only rendering C needs Jinja2, not --help or a refused spec",
     ("tvlqg.tables.lqg", "scipy.stats"): "scipy.stats costs 0.8 s of start-up; only a sensor "
                                          "with a gate needs its chi-square quantile",
+    ("tvlqg.sweep.engines", "distributed"): "Dask is optional (the sweep extra) and only a "
+                                            "sweep on a cluster needs it",
+    ("tvlqg.sweep.output", "pyarrow"): "pyarrow is optional (the sweep extra) and only the "
+                                       "sweep's Parquet table needs it",
+    ("tvlqg.sweep.output", "pyarrow.parquet"): "pyarrow is optional (the sweep extra) and only "
+                                               "the sweep's Parquet table needs it",
     ("tvlqg.design.riccati", "scipy.linalg"): SCIPY_LINALG,
     ("tvlqg.design.lifting", "scipy.linalg"): SCIPY_LINALG,
     ("tvlqg.design.stationary", "scipy.linalg"): SCIPY_LINALG,

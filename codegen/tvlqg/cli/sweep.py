@@ -99,7 +99,8 @@ def run(args) -> int:
         rows[i] = row
     ordered = [rows[i] for i in range(total)]
     command = "tvlqg sweep " + " ".join(shlex.quote(a) for a in sys.argv[2:])
-    written = write_outputs(out, doc.get("name", path.stem), sweep, ordered, command)
+    sensors = tuple(s.get("name", "") for s in doc.get("sensors", []) if isinstance(s, dict))
+    written = write_outputs(out, doc.get("name", path.stem), sweep, ordered, command, sensors)
     failed = [r for r in ordered if r.get("status") != "ok"]
     ok = [r for r in ordered if r.get("status") == "ok"]
     print(f"{total} points: {len(ok)} designed, {len(failed)} failed")

@@ -26,18 +26,18 @@ RESULT = ("status", "message", "kind", "J", "J_lower", "gap", "usage", "table_by
           "ram_bytes", "mc_mean", "mc_stderr", "spec_hash")
 
 
-def columns(sweep: Sweep, rows: list[dict]) -> list[str]:
-    """point, the swept fields, the result columns, then the readings (sensor order)."""
-    readings = []
-    for row in rows:
-        for key in row:
-            if key.startswith("readings.") and key not in readings:
-                readings.append(key)
+def columns(sweep: Sweep, rows: list[dict], sensors: tuple[str, ...] = ()) -> list[str]:
+    """point, the swept fields, the result columns, then the readings (in the order of
+    ``sensors``, the spec's; any other after)."""
+    found = {key for row in rows for key in row if key.startswith("readings.")}
+    readings = [f"readings.{s}" for s in sensors if f"readings.{s}" in found]
+    readings += sorted(found - set(readings))
     return [*FIRST, *sweep.fields, *RESULT, *readings]
 
 
-def table(sweep: Sweep, rows: list[dict]) -> tuple[list[str], list[list[Any]]]:
-    cols = columns(sweep, rows)
+def table(sweep: Sweep, rows: list[dict],
+          sensors: tuple[str, ...] = ()) -> tuple[list[str], list[list[Any]]]:
+    cols = columns(sweep, rows, sensors)
     body = []
     for i, row in enumerate(rows):
         full = {"point": i, **dict(zip(sweep.fields, sweep.points[i])), **row}
@@ -140,9 +140,10 @@ td,th{{border:1px solid #ccc;padding:2px 6px;text-align:right}}img{{max-width:10
 """
 
 
-def write_outputs(out_dir, name: str, sweep: Sweep, rows: list[dict], command: str) -> list[str]:
+def write_outputs(out_dir, name: str, sweep: Sweep, rows: list[dict], command: str,
+                  sensors: tuple[str, ...] = ()) -> list[str]:
     """Write the table, the plot and the page into ``out_dir``; the names written."""
-    cols, body = table(sweep, rows)
+    cols, body = table(sweep, rows, sensors)
     write_text_atomic(out_dir / "sweep.csv", csv_text(cols, body))
     written = ["sweep.csv"]
     pq_bytes = parquet_bytes(cols, body)

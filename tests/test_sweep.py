@@ -1,0 +1,233 @@
+"""Design sweeps (codegen/tvlqg/sweep/, `tvlqg sweep`): the points of a [sweep] table, their
+refusals before any work, the same table bit for bit from every engine (this process, two local
+processes, a Dask LocalCluster that loses a worker mid-sweep), resuming, and a failed point
+recorded while the others go on. Each point's numbers are the single-spec commands' own (checked
+against `tvlqg.synthesize` of the same spec)."""
+
+from __future__ import annotations
+
+import json
+import os
+import threading
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import tvlqg
+from tvlqg.common.errors import SpecError
+from tvlqg.sweep import engines
+from tvlqg.sweep.points import read_sweep, set_field, validate_points
+
+from cli_runner import run_cli
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE1 = ROOT / "examples" / "paper_example1.toml"
+WIRELESS = ROOT / "examples" / "wireless_forever.toml"
+
+
+def _spec(tmp: Path, base: Path, sweep: str, name: str = "s.toml", edit=None) -> Path:
+    text = base.read_text()
+    if edit is not None:
+        text = edit(text)
+    path = tmp / name
+    path.write_text(text + "\n" + sweep)
+    return path
+
+
+STATE_SWEEP = """[sweep]
+[sweep.values]
+"cost.R" = [[[0.5]], [[1.0]], [[2.0]]]
+"noise.phi2" = {from = 0.5, to = 1.5, num = 3}
+"""
+
+
+def test_grid_zip_and_ranges():
+    doc = tomllib.loads(EXAMPLE1.read_text() + "\n" + STATE_SWEEP)
+    sw = read_sweep(doc)
+    assert sw.fields == ("cost.R", "noise.phi2") and len(sw.points) == 9
+    assert sw.points[1] == ([[0.5]], 1.0) and sw.points[3] == ([[1.0]], 0.5)
+    doc["sweep"]["combine"] = "zip"
+    z = read_sweep(doc)
+    assert z.points == (([[0.5]], 0.5), ([[1.0]], 1.0), ([[2.0]], 1.5))
+    doc["sweep"]["values"] = {"noise.phi2": {"from": 0.01, "to": 1.0, "num": 3, "scale": "log"}}
+    np.testing.assert_allclose([p[0] for p in read_sweep(doc).points], [0.01, 0.1, 1.0],
+                               rtol=1e-15)
+
+
+@pytest.mark.parametrize("sweep,field", [
+    ({"values": {}}, "sweep.values"),
+    ({"combine": "cross", "values": {"noise.phi2": [0.1]}}, "sweep.combine"),
+    ({"values": {"noise.phi2": []}}, "sweep.values.noise.phi2"),
+    ({"values": {"noise.phi2": {"from": 0, "to": 1}}}, "sweep.values.noise.phi2.num"),
+    ({"values": {"noise.phi2": {"from": 0, "to": 1, "num": 2, "step": 1}}},
+     "sweep.values.noise.phi2.step"),
+    ({"values": {"noise.phi2": {"from": 0, "to": 1, "num": 2, "scale": "log"}}},
+     "sweep.values.noise.phi2"),
+    ({"combine": "zip", "values": {"noise.phi2": [0.1, 0.2], "cost.R": [[[1.0]]]}},
+     "sweep.values"),
+    ({"values": {f"noise.x{i}": list(range(10)) for i in range(7)}}, "sweep.values"),  # 10^7
+    ({"runs": 1, "values": {"noise.phi2": [0.1]}}, "sweep.runs"),
+    ({"jobs": 2, "values": {"noise.phi2": [0.1]}}, "sweep.jobs"),
+])
+def test_bad_sweep_tables_name_the_field(sweep, field):
+    doc = tomllib.loads(EXAMPLE1.read_text())
+    doc["sweep"] = sweep
+    with pytest.raises(SpecError) as exc:
+        read_sweep(doc)
+    assert exc.value.field == field, str(exc.value)
+
+
+def test_field_paths_reach_tables_and_sensors_by_name_or_index():
+    doc = tomllib.loads(WIRELESS.read_text())
+    set_field(doc, "sensors.radio.cost", 0.2)
+    set_field(doc, "sensors.0.v_cov", [[0.3]])
+    set_field(doc, "plant.B.3", [[0.0], [0.2]])
+    set_field(doc, "noise.w_mean", [0.0, 0.1])  # absent leaf: added
+    assert doc["sensors"][1]["cost"] == 0.2 and doc["sensors"][0]["v_cov"] == [[0.3]]
+    assert doc["plant"]["B"]["3"] == [[0.0], [0.2]] and doc["noise"]["w_mean"] == [0.0, 0.1]
+    for path in ("sensors.gps.cost", "plant.continuous.dt", "sweep.runs", "cost..R",
+                 "cost.R.x"):
+        with pytest.raises(SpecError) as exc:
+            set_field(doc, path, 1.0)
+        assert exc.value.field.startswith("sweep"), path
+
+
+def test_a_bad_point_stops_the_sweep_before_any_work(tmp_path):
+    spec = _spec(tmp_path, WIRELESS, """[sweep]
+[sweep.values]
+"sensors.radio.cost" = [0.05, -1.0]
+""")
+    out = tmp_path / "out"
+    r = run_cli("sweep", spec, "-o", out)
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert "point 1 (sensors.radio.cost = -1.0)" in r.stderr and "sensors[1].cost" in r.stderr
+    assert not out.exists()  # nothing left behind
+    r = run_cli("synth", spec)  # a single-spec command names the sweep command
+    assert r.returncode == 2 and "tvlqg sweep" in r.stderr
+
+
+def _rows(out: Path) -> str:
+    return (out / "sweep.csv").read_text()
+
+
+@pytest.fixture(scope="module")
+def state_sweep(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("sweep")
+    spec = _spec(tmp, EXAMPLE1, STATE_SWEEP)
+    serial = tmp / "serial"
+    r = run_cli("sweep", spec, "-o", serial)
+    assert r.returncode == 0, r.stderr
+    return spec, serial, tmp
+
+
+def test_each_point_is_the_single_spec_design(state_sweep):
+    spec, serial, tmp = state_sweep
+    doc = tomllib.loads(spec.read_text())
+    sw = read_sweep(doc)
+    lines = _rows(serial).splitlines()
+    head = lines[0].split(",")
+    assert head[:3] == ["point", "cost.R", "noise.phi2"] and len(lines) == 10
+    assert len(list((serial / "points").iterdir())) == 9
+    for i, (pdoc, sdoc) in enumerate(validate_points(spec, doc, sw)):
+        row = engines.cached_row(serial, sdoc.spec_hash)
+        one = tmp / f"p{i}.json"
+        one.write_text(json.dumps(pdoc))
+        J = tvlqg.synthesize(one).J_opt
+        assert row["status"] == "ok" and row["J"] == J, (i, row, J)  # the same bits
+        assert row["J_lower"] == J and row["table_bytes"] > 0 and row["ram_bytes"] > 0
+
+
+def test_two_processes_give_the_same_table_and_resuming_skips_done_points(state_sweep):
+    spec, serial, tmp = state_sweep
+    par = tmp / "par"
+    r = run_cli("sweep", spec, "-o", par, "--jobs", "2")
+    assert r.returncode == 0, r.stderr
+    assert _rows(par) == _rows(serial)
+    victim = sorted((par / "points").iterdir())[3]
+    victim.unlink()
+    r = run_cli("sweep", spec, "-o", par)
+    assert "8 done before, 1 to run" in r.stderr and _rows(par) == _rows(serial)
+    r = run_cli("sweep", spec, "-o", par, "--restart")
+    assert "0 done before, 9 to run" in r.stderr and _rows(par) == _rows(serial)
+    other = tmp / "other"
+    other.mkdir()
+    (other / "x.txt").write_text("mine")
+    r = run_cli("sweep", spec, "-o", other)
+    assert r.returncode == 2 and "not an earlier sweep" in r.stderr
+
+
+def test_a_failed_point_is_recorded_and_the_others_go_on(tmp_path):
+    # an infinite horizon: phi2 = 40 leaves no mean-square stabilizing law for A = 2
+    spec = _spec(tmp_path, EXAMPLE1, """[sweep]
+[sweep.values]
+"noise.phi2" = [0.5, 40.0, 1.0]
+""", edit=lambda t: t.replace("horizon = 30", 'horizon = "infinite"').replace(
+        "P_terminal = [[1.0]]", ""))
+    out = tmp_path / "out"
+    r = run_cli("sweep", spec, "-o", out)
+    assert r.returncode == 0, r.stderr
+    assert "3 points: 2 designed, 1 failed" in r.stdout
+    rows = [json.loads(p.read_text()) for p in (out / "points").iterdir()]
+    failed = [x for x in rows if x["status"] == "failed"]
+    assert len(failed) == 1 and failed[0]["message"], failed
+    assert (out / "pareto.png").stat().st_size > 0 and (out / "sweep.html").exists()
+
+
+dask = pytest.importorskip("distributed")
+
+
+WIRELESS_SWEEP = """[sweep]
+[sweep.values]
+"sensors.radio.cost" = [0.02, 0.05, 0.1]
+"sensors.wired.v_cov" = [[[0.05]], [[0.2]]]
+"""
+
+
+@pytest.mark.slow
+def test_dask_with_a_worker_lost_mid_sweep_gives_the_serial_table(tmp_path):
+    """A LocalCluster of two worker processes; after the first two rows arrive (of six points
+    of 1-4 s each) one worker is killed (os._exit in the worker: its nanny restarts it). Its
+    task reruns; the rows equal a serial run's, every point once."""
+    from distributed import Client, LocalCluster
+
+    spec = _spec(tmp_path, WIRELESS, WIRELESS_SWEEP,
+                 edit=lambda t: t.replace("period_max = 8", "period_max = 4"))
+    doc = tomllib.loads(spec.read_text())
+    sw = read_sweep(doc)
+    points = validate_points(spec, doc, sw)
+    tasks = [engines.Task(i, s.spec_hash, d, 0, 0) for i, (d, s) in enumerate(points)]
+    serial = tmp_path / "serial"
+    (serial / engines.POINTS).mkdir(parents=True)
+    engines.run_serial(str(spec), tasks, serial, engines.Progress(len(tasks), 0))
+    out = tmp_path / "dask"
+    (out / engines.POINTS).mkdir(parents=True)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        seen = []
+
+        def kill_one():
+            deadline = time.monotonic() + 300
+            while time.monotonic() < deadline:
+                done = len(list((out / engines.POINTS).iterdir()))
+                if done >= 2:
+                    addr = sorted(client.scheduler_info()["workers"])[0]
+                    try:
+                        client.run(os._exit, 1, workers=[addr], wait=False)
+                    except Exception:  # noqa: BLE001 (the worker dies under the call)
+                        pass
+                    seen.append(done)
+                    return
+                time.sleep(0.02)
+
+        t = threading.Thread(target=kill_one)
+        t.start()
+        engines.run_dask(str(spec), tasks, out, engines.Progress(len(tasks), 0),
+                         scheduler=None, jobs=2, client=client)
+        t.join()
+    assert seen and seen[0] < len(tasks)  # killed while points were still running
+    assert len(list((out / engines.POINTS).iterdir())) == len(tasks)
+    for pdoc, sdoc in points:
+        assert engines.cached_row(out, sdoc.spec_hash) == engines.cached_row(serial, sdoc.spec_hash)
