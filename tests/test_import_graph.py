@@ -32,6 +32,10 @@ ALLOWED_INNER = {
     ("tvlqg.c.render", "jinja2"): "only rendering C needs Jinja2, not --help or a refused spec",
     ("tvlqg.tables.lqg", "scipy.stats"): "scipy.stats costs 0.8 s of start-up; only a sensor "
                                          "with a gate needs its chi-square quantile",
+    ("tvlqg.cli.sweep", "tvlqg.sweep.engines"): "the sweep's engines bring the designs of every "
+                                                "case: imported when a sweep runs, not for --help",
+    ("tvlqg.cli.sweep", "tvlqg.sweep.output"): "the sweep's outputs bring the plots: imported "
+                                               "when a sweep runs, not for --help",
     ("tvlqg.sweep.engines", "distributed"): "Dask is optional (the sweep extra) and only a "
                                             "sweep on a cluster needs it",
     ("tvlqg.sweep.output", "pyarrow"): "pyarrow is optional (the sweep extra) and only the "
@@ -159,7 +163,7 @@ def test_folders_depend_one_way():
     assert cycles(folder_graph(graph)) == []
 
 
-LAYERS = ["cli", "api", "tools", "cases", "targets", "verify", "c", "tables", "evaluate", "schedule",
+LAYERS = ["cli", "sweep", "api", "tools", "cases", "targets", "verify", "c", "tables", "evaluate", "schedule",
           "design", "spec", "common"]  # top to bottom, as in docs/architecture.md
 
 

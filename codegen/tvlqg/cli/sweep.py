@@ -11,9 +11,7 @@ from tvlqg.cli.types import positive_int
 from tvlqg.common.errors import TvlqgError
 from tvlqg.common.outputs import MARKER, marker_text, write_text_atomic, written_by_tvlqg
 from tvlqg.spec.document import as_spec_path, read_document
-from tvlqg.sweep import engines
-from tvlqg.sweep.output import write_outputs
-from tvlqg.sweep.points import read_sweep, validate_points
+from tvlqg.sweep.points import POINTS, read_sweep, validate_points
 
 DESCRIPTION = """\
 Design every point of a spec's [sweep] table: the spec with the swept fields set to each
@@ -36,7 +34,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("-o", "--out", required=True, metavar="DIR",
                    help="output folder (new, empty, or an earlier sweep's to resume)")
     p.add_argument("--jobs", type=positive_int, default=1,
-                   help="worker processes, an integer >= 1 (default: 1, this process)")
+                   help="worker processes, an integer >= 1; 1 runs the points in this process "
+                        "(default: 1)")
     engine = p.add_mutually_exclusive_group()
     engine.add_argument("--cluster", choices=["local"],
                         help="run the points on a Dask LocalCluster of --jobs worker processes")
@@ -55,11 +54,11 @@ def _out_folder(text: str) -> Path:
     if out.exists() and not out.is_dir():
         raise TvlqgError(f"-o: {text} exists and is not a folder")
     if out.is_dir() and any(out.iterdir()):
-        if not written_by_tvlqg(out) or not (out / engines.POINTS).is_dir():
+        if not written_by_tvlqg(out) or not (out / POINTS).is_dir():
             raise TvlqgError(f"-o: folder {text} is not empty and is not an earlier sweep's (no "
-                             f"{MARKER} and {engines.POINTS}/); name a new or empty folder")
+                             f"{MARKER} and {POINTS}/); name a new or empty folder")
     try:
-        (out / engines.POINTS).mkdir(parents=True, exist_ok=True)
+        (out / POINTS).mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise TvlqgError(f"-o: cannot make {text}: {exc.strerror or exc}") from None
     if not (out / MARKER).exists():
@@ -68,6 +67,9 @@ def _out_folder(text: str) -> Path:
 
 
 def run(args) -> int:
+    import tvlqg.sweep.engines as engines  # the designs of every case: not for --help
+    from tvlqg.sweep.output import write_outputs  # the plots
+
     if args.jobs > 1 and args.scheduler is not None:
         raise TvlqgError("--jobs: the cluster at --scheduler has its own workers")
     path = as_spec_path(args.spec)
@@ -95,7 +97,7 @@ def run(args) -> int:
     for i, (_, sdoc) in enumerate(points):
         row = engines.cached_row(out, sdoc.spec_hash)
         if row is None:
-            raise TvlqgError(f"sweep: point {i}'s result is missing from {out / engines.POINTS}")
+            raise TvlqgError(f"sweep: point {i}'s result is missing from {out / POINTS}")
         rows[i] = row
     ordered = [rows[i] for i in range(total)]
     command = "tvlqg sweep " + " ".join(shlex.quote(a) for a in sys.argv[2:])

@@ -24,8 +24,7 @@ from pathlib import Path
 from tvlqg.common.errors import TvlqgError
 from tvlqg.common.outputs import write_text_atomic
 from tvlqg.sweep.point import run_point
-
-POINTS = "points"  # the folder of the per-point rows inside the output folder
+from tvlqg.sweep.points import POINTS
 
 
 @dataclass(frozen=True)

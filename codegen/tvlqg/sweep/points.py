@@ -31,6 +31,7 @@ from tvlqg.common.errors import SpecError
 from tvlqg.spec.document import SpecDocument, load_spec_document
 
 SWEEP = "sweep"
+POINTS = "points"  # the folder of the per-point rows inside a sweep's output folder
 GRID, ZIP = "grid", "zip"
 MAX_POINTS = 1_000_000  # points of one sweep at most (checked before any is built)
 MAX_VALUES = 100_000  # values of one field at most
