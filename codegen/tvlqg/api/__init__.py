@@ -359,8 +359,8 @@ def synthesize(problem, *, time_limit: float | None = None, max_nodes: int | Non
         mean-square stable (with the reason).
     tvlqg.common.errors.SpecError
         ``problem`` is none of the above, a bad spec or keyword (named), keywords given with a
-        Problem or a path (they belong to the problem); a problem with sensors, an infinite
-        horizon and multiplicative noise; a budget for a problem with nothing to search, out of range, or larger than
+        Problem or a path (they belong to the problem); a budget for a problem with nothing
+        to search, out of range, or larger than
         the memory limit (named: ``max_nodes``).
     """
     problem = _as_problem(problem, plant)

@@ -23,10 +23,11 @@ multiplicative noise a search by exact evaluation of E[J]. --time-limit and --ma
 anytime: it stops with the best schedule found, its exact cost and the certified gap, and says
 when the requested gap was not reached. Prints the schedule, its cost, the greedy, periodic and
 evenly spaced baselines and the search statistics; optionally writes the C controller for the
-schedule and replays it against the golden model. With horizon = "infinite" (additive noise):
-the best periodic schedule of period <= [schedule] period_max for the average cost per step,
-a certified lower bound on every schedule's average and the gap; --max-nodes then counts the
-search tree's nodes (default 200000).
+schedule and replays it against the golden model. With horizon = "infinite": the best periodic
+schedule of period <= [schedule] period_max for the average cost per step, a certified lower
+bound on every schedule's average and the gap (with multiplicative noise every schedule is
+priced exactly under certainty equivalence); --max-nodes then counts the search tree's nodes
+(default 200000).
 """
 
 
