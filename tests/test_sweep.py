@@ -231,3 +231,59 @@ def test_dask_with_a_worker_lost_mid_sweep_gives_the_serial_table(tmp_path):
     assert len(list((out / engines.POINTS).iterdir())) == len(tasks)
     for pdoc, sdoc in points:
         assert engines.cached_row(out, sdoc.spec_hash) == engines.cached_row(serial, sdoc.spec_hash)
+
+
+# --------------------------------------------------------------------------------------------
+# a point's Monte Carlo in shards
+
+
+def test_the_shard_plan_splits_the_runs_and_spawns_independent_streams():
+    from tvlqg.sweep.monte_carlo import plan
+
+    p = plan(1003, 7, 4)
+    assert [n for n, _ in p] == [251, 251, 251, 250] and len({s for _, s in p}) == 4
+    assert p == plan(1003, 7, 4) and plan(1003, 8, 4) != p and plan(50, 7, 1) == [(50, 7)]
+
+
+def test_pooled_mean_and_standard_error_are_those_of_all_the_runs():
+    from tvlqg.evaluate.simulate import sample_mean, standard_error
+    from tvlqg.sweep.monte_carlo import pool
+
+    rng = np.random.default_rng(3)
+    x = rng.lognormal(size=1001)
+    cuts = np.split(x, [100, 450, 460])
+    mean, se = pool([(c.size, sample_mean(c), standard_error(c)) for c in cuts])
+    assert abs(mean - x.mean()) <= 1e-13 * x.mean()
+    assert abs(se - x.std(ddof=1) / np.sqrt(x.size)) <= 1e-12 * se
+
+
+def test_a_sharded_monte_carlo_is_the_shards_pooled_whatever_the_workers(tmp_path):
+    from tvlqg.sweep.monte_carlo import plan
+
+    spec = _spec(tmp_path, EXAMPLE1, """[sweep]
+runs = 4000
+seed = 5
+shards = 4
+[sweep.values]
+"cost.R" = [[[1.0]], [[2.0]]]
+""")
+    one, two = tmp_path / "one", tmp_path / "two"
+    r = run_cli("sweep", spec, "-o", one)
+    assert r.returncode == 0 and "8 tasks (2 points x 4 shards)" in r.stderr, r.stderr
+    assert run_cli("sweep", spec, "-o", two, "--jobs", "2").returncode == 0
+    assert _rows(one) == _rows(two)
+    doc = tomllib.loads(spec.read_text())
+    sw = read_sweep(doc)
+    pdoc, sdoc = validate_points(spec, doc, sw)[1]
+    path = tmp_path / "p1.json"
+    path.write_text(json.dumps(pdoc))
+    des = tvlqg.synthesize(path)
+    costs = np.concatenate([des.simulate(runs=n, seed=s).costs for n, s in plan(4000, 5, 4)])
+    row = next(line.split(",") for line in _rows(one).splitlines()[1:] if line.startswith("1,"))
+    head = _rows(one).splitlines()[0].split(",")
+    got = dict(zip(head, row))
+    assert int(got["mc_runs"]) == 4000
+    assert abs(float(got["mc_mean"]) - costs.mean()) <= 1e-12 * costs.mean()
+    assert abs(float(got["mc_stderr"]) - costs.std(ddof=1) / np.sqrt(4000)) <= 1e-10
+    # and the Monte Carlo agrees with the exact cost
+    assert abs(float(got["mc_mean"]) - float(got["J"])) < 4 * float(got["mc_stderr"])

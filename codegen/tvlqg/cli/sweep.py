@@ -11,6 +11,7 @@ from tvlqg.cli.types import positive_int
 from tvlqg.common.errors import TvlqgError
 from tvlqg.common.outputs import MARKER, marker_text, write_text_atomic, written_by_tvlqg
 from tvlqg.spec.document import as_spec_path, read_document
+from tvlqg.sweep import monte_carlo
 from tvlqg.sweep.points import POINTS, read_sweep, validate_points
 
 DESCRIPTION = """\
@@ -77,14 +78,17 @@ def run(args) -> int:
     sweep = read_sweep(doc)
     points = validate_points(path, doc, sweep, progress=sys.stderr)
     out = _out_folder(args.out)
+    shards = monte_carlo.plan(sweep.runs, sweep.seed, sweep.shards) if sweep.runs else [(0, 0)]
     tasks, rows = [], {}
     for i, (pdoc, sdoc) in enumerate(points):
-        row = None if args.restart else engines.cached_row(out, sdoc.spec_hash)
-        if row is None:
-            tasks.append(engines.Task(i, sdoc.spec_hash, pdoc, sweep.runs, sweep.seed))
-    total = len(points)
+        for j, (runs, seed) in enumerate(shards):
+            key = engines.task_key(sdoc.spec_hash, j, len(shards))
+            if args.restart or engines.cached_row(out, key) is None:
+                tasks.append(engines.Task(i, sdoc.spec_hash, pdoc, runs, seed, key))
+    total = len(points) * len(shards)
     progress = engines.Progress(total, total - len(tasks))
-    print(f"sweep: {total} points, {total - len(tasks)} done before, {len(tasks)} to run",
+    what = "points" if len(shards) == 1 else f"tasks ({len(points)} points x {len(shards)} shards)"
+    print(f"sweep: {total} {what}, {total - len(tasks)} done before, {len(tasks)} to run",
           file=sys.stderr, flush=True)
     if tasks:
         if args.cluster is not None or args.scheduler is not None:
@@ -95,10 +99,12 @@ def run(args) -> int:
         else:
             engines.run_serial(str(path), tasks, out, progress)
     for i, (_, sdoc) in enumerate(points):
-        row = engines.cached_row(out, sdoc.spec_hash)
-        if row is None:
+        parts = [engines.cached_row(out, engines.task_key(sdoc.spec_hash, j, len(shards)))
+                 for j in range(len(shards))]
+        if any(r is None for r in parts):
             raise TvlqgError(f"sweep: point {i}'s result is missing from {out / POINTS}")
-        rows[i] = row
+        rows[i] = monte_carlo.merged(parts)
+    total = len(points)
     ordered = [rows[i] for i in range(total)]
     command = "tvlqg sweep " + " ".join(shlex.quote(a) for a in sys.argv[2:])
     sensors = tuple(s.get("name", "") for s in doc.get("sensors", []) if isinstance(s, dict))

@@ -29,31 +29,42 @@ from tvlqg.sweep.points import POINTS
 
 @dataclass(frozen=True)
 class Task:
-    """One point to run: its index, spec hash, document, and the sweep's Monte Carlo."""
+    """One point (or one shard of its Monte Carlo) to run: its index, spec hash, document, the
+    shard's runs and seed (:func:`tvlqg.sweep.monte_carlo.plan`), and the task's key."""
 
     index: int
     spec_hash: str
     document: dict
     runs: int
     seed: int
+    key: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.key:
+            object.__setattr__(self, "key", self.spec_hash)
 
 
-def row_path(out_dir: Path, spec_hash: str) -> Path:
-    return out_dir / POINTS / f"{spec_hash}.json"
+def task_key(spec_hash: str, shard: int, shards: int) -> str:
+    """The point's spec hash, and with several shards the shard: ``<hash>.2of8``."""
+    return spec_hash if shards == 1 else f"{spec_hash}.{shard}of{shards}"
 
 
-def cached_row(out_dir: Path, spec_hash: str) -> dict | None:
-    """The row of an earlier run of this point, or None (absent, unreadable, another hash)."""
-    path = row_path(out_dir, spec_hash)
+def row_path(out_dir: Path, key: str) -> Path:
+    return out_dir / POINTS / f"{key}.json"
+
+
+def cached_row(out_dir: Path, key: str) -> dict | None:
+    """The row of an earlier run of this task, or None (absent, unreadable, another key)."""
+    path = row_path(out_dir, key)
     try:
         row = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
-    return row if isinstance(row, dict) and row.get("spec_hash") == spec_hash else None
+    return row if isinstance(row, dict) and row.get("key", row.get("spec_hash")) == key else None
 
 
 def save_row(out_dir: Path, row: dict) -> None:
-    write_text_atomic(row_path(out_dir, row["spec_hash"]),
+    write_text_atomic(row_path(out_dir, row["key"]),
                       json.dumps(row, sort_keys=True, allow_nan=True) + "\n")
 
 
@@ -85,7 +96,8 @@ class Progress:
 
 
 def _call(path: str, task: Task) -> dict:
-    return run_point(path, task.document, task.runs, task.seed)
+    return {**run_point(path, task.document, task.runs, task.seed), "key": task.key,
+            "mc_runs": task.runs}
 
 
 def run_serial(path: str, tasks: list[Task], out_dir: Path, progress: Progress) -> None:
@@ -126,7 +138,7 @@ def run_dask(path: str, tasks: list[Task], out_dir: Path, progress: Progress, *,
                                    dashboard_address=None)
             client = own = Client(cluster)
     try:
-        futures = [client.submit(_call, path, t, key=f"tvlqg-point-{t.spec_hash}", pure=False,
+        futures = [client.submit(_call, path, t, key=f"tvlqg-point-{t.key}", pure=False,
                                  retries=1) for t in tasks]
         for fut in dask_completed(futures):
             row = fut.result()

@@ -23,7 +23,7 @@ from tvlqg.sweep.points import Sweep
 
 FIRST = ("point",)
 RESULT = ("status", "message", "kind", "J", "J_lower", "gap", "usage", "table_bytes",
-          "ram_bytes", "mc_mean", "mc_stderr", "spec_hash")
+          "ram_bytes", "mc_runs", "mc_mean", "mc_stderr", "spec_hash")
 
 
 def columns(sweep: Sweep, rows: list[dict], sensors: tuple[str, ...] = ()) -> list[str]:

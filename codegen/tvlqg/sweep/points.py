@@ -5,6 +5,7 @@ document per point, every one validated before any work.
     combine = "grid"                              # or "zip": the i-th value of every field
     runs = 0                                      # Monte Carlo runs per point (0: none)
     seed = 0
+    shards = 1                                    # tasks each point's Monte Carlo is split into
     [sweep.values]
     "sensors.radio.cost" = [0.01, 0.02, 0.05]     # a list of values
     "noise.phi2" = {from = 0.0, to = 0.2, num = 5}           # num values, evenly spaced
@@ -29,13 +30,14 @@ from typing import Any, Mapping
 
 from tvlqg.common.errors import SpecError
 from tvlqg.spec.document import SpecDocument, load_spec_document
+from tvlqg.sweep.monte_carlo import MAX_SHARDS
 
 SWEEP = "sweep"
 POINTS = "points"  # the folder of the per-point rows inside a sweep's output folder
 GRID, ZIP = "grid", "zip"
 MAX_POINTS = 1_000_000  # points of one sweep at most (checked before any is built)
 MAX_VALUES = 100_000  # values of one field at most
-KEYS = ("combine", "runs", "seed", "values")
+KEYS = ("combine", "runs", "seed", "shards", "values")
 
 
 @dataclass(frozen=True)
@@ -48,6 +50,7 @@ class Sweep:
     runs: int
     seed: int
     combine: str
+    shards: int = 1
 
 
 def _number(value: Any, where: str) -> float:
@@ -110,6 +113,12 @@ def read_sweep(doc: Mapping[str, Any]) -> Sweep:
             raise SpecError(f"sweep.{key}", f"expected an integer >= {low}")
     if runs == 1:
         raise SpecError("sweep.runs", "a Monte Carlo needs at least 2 runs (0: none)")
+    shards = table.get("shards", 1)
+    if isinstance(shards, bool) or not isinstance(shards, int) or not 1 <= shards <= MAX_SHARDS:
+        raise SpecError("sweep.shards", f"expected an integer in 1..{MAX_SHARDS}")
+    if shards > 1 and runs < 2 * shards:
+        raise SpecError("sweep.shards", f"each shard needs at least 2 runs: runs = {runs} "
+                                        f"makes at most {runs // 2} shards")
     values = table.get("values")
     if not isinstance(values, Mapping) or not values:
         raise SpecError("sweep.values", "missing: name at least one spec field and its values")
@@ -126,7 +135,7 @@ def read_sweep(doc: Mapping[str, Any]) -> Sweep:
         if total > MAX_POINTS:
             raise SpecError("sweep.values", f"the grid has {total} points, at most {MAX_POINTS}")
         points = tuple(itertools.product(*lists))
-    return Sweep(fields, points, runs, seed, combine)
+    return Sweep(fields, points, runs, seed, combine, shards)
 
 
 def _step(node: Any, key: str, path: str) -> tuple[Any, Any]:
