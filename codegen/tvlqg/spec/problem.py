@@ -28,7 +28,8 @@ import numpy as np
 from tvlqg.common.reprs import compact_repr
 
 
-METHODS = ("lifting", "coupled", "stationary")  # the synthesis methods, by the structure they need
+# the synthesis methods, by the structure they need (design/state_feedback.synthesis_method)
+METHODS = ("lifting", "chandrasekhar", "shifted", "coupled", "stationary")
 
 
 def single_input_delay(shorter: Iterable[np.ndarray]) -> bool:

@@ -1,0 +1,125 @@
+"""Several input delays, additive noise, a time-invariant plant: the Chandrasekhar-type recursion
+of the augmented Riccati equation (docs/derivation.md, "Several delays: the Chandrasekhar
+recursion"), O((n + d m) (n + m) r) per step with r = 2n, linear in d.
+
+On zt = [1; x; u_{k-d}; ...; u_{k-1}] (size nt = n + 1 + d m) the deterministic part of the value,
+St_k (the affine terms in its first row and column), obeys a Riccati recursion with constant
+At, Bt (the plant rows [wm, A, D_d, ..., D_1] and D_0, the shift of the slots); the noise adds
+only tr(S_xx w_cov) to c, which no gain reads. Its increment dS_k = St_k - St_{k+1} keeps the
+rank of dS_N = Ex (Q - P_{N+1}) Ex' + Ft' Pi Ft (Ft = [wm, A, D_d, ..., D_1],
+Pi = P_{N+1} - P_{N+1} D_0 Omega_N^{-1} D_0' P_{N+1}): with dS_{k+1} = Y Sig Y',
+
+    Omega_k = Omega_{k+1} + (Bt'Y) Sig (Bt'Y)',   L_k = L_{k+1} + (Bt'Y) Sig (At'Y)'     (C1)
+    K_k     = Omega_k^{-1} L_k                                                          (C2)
+    Y  <- (At - Bt K_{k+1})'Y,   Sig <- Sig - Sig (Bt'Y)' Omega_k^{-1} (Bt'Y) Sig          (C3)
+
+((C3) is F(S1) - F(S2) = Ac2'[D - D Bt Omega(S1)^{-1} Bt'D] Ac2 with D = S1 - S2, Ac2 the closed
+loop of the gain of S2, F the Riccati map). J* = zt_0'St_0 zt_0 + sum_k tr(S_xx,k+1 w_cov_k)
+with St_0 = St_{N+1} + sum_k Y_k Sig_k Y_k', the sums taken after the loop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tvlqg.common.blas import single_threaded
+from tvlqg.common.numerics import quiet
+from tvlqg.design.gains import Gains
+from tvlqg.design.shifted import ShiftedFailed, gains_from, multiplicative
+from tvlqg.spec.problem import Problem
+
+
+def applies(p: Problem) -> bool:
+    """A finite horizon, no multiplicative noise, A, D_i, w_mean, Q, R constant over the steps
+    (w_cov may vary), and increments of rank 2n below the d m slots (else the shifted recursion
+    does less)."""
+    if p.infinite or p.steps < 2 or 2 * p.n >= p.d * p.m or multiplicative(p):
+        return False
+    return all(bool((a[1:] == a[0]).all()) for a in (p.A, p.B.swapaxes(0, 1), p.w_mean, p.Q, p.R))
+
+
+def step_work(n: int, m: int, d: int) -> tuple[int, int]:
+    """Multiply-adds and bytes moved (float64, each array read or written once) of one step of
+    (C1)-(C3): At'Y and Bt'Y, the increments of [Omega, L], the solve, Y and Sig updated."""
+    nt, r = n + 1 + d * m, 2 * n
+    macs = (n + 1) * (nt + m) * r + m * r * r + m * r * (nt + m) + m * m * (nt + r) + nt * m * r \
+        + r * m * r
+    cells = 4 * (nt + m) * r + 3 * m * (nt + m + r) + 2 * nt * r + 3 * r * r
+    return int(macs), 8 * int(cells)
+
+
+@quiet
+@single_threaded
+def chandrasekhar_gains(p: Problem) -> Gains:
+    """The optimal gains and J* of a problem of the class (:func:`applies`) by (C1)-(C3).
+
+    Raises :class:`tvlqg.design.shifted.ShiftedFailed` where the coupled recursion must report an
+    error.
+    """
+    from scipy.linalg import lapack  # scipy.linalg: 0.3 s of start-up that only the design needs
+
+    n, m, d, T = p.n, p.m, p.d, p.steps
+    N = T - 1
+    p1 = n + 1
+    nt = p1 + d * m
+    r = 2 * n
+    A, D0, wm, Q, R, Pt = p.A[0], p.B[0, 0], p.w_mean[0], p.Q[0], p.R[0], p.P_terminal
+    Ft = np.empty((n, nt))  # [wm, A, D_d, ..., D_1]
+    Ft[:, 0], Ft[:, 1:p1] = wm, A
+    Ft[:, p1:] = p.B[:0:-1, 0].transpose(1, 0, 2).reshape(n, d * m)
+    Fp = np.zeros((p1, m + nt))  # plant rows of [Bt, At]: Z = Fp'Y[:p1] + shift = [Bt'Y; At'Y]
+    Fp[0, m] = 1.0
+    Fp[1:, :m], Fp[1:, m:] = D0, Ft
+    dpotrf, dpotrs = lapack.dpotrf, lapack.dpotrs
+
+    # step N: Omega_N, L_N = D_0'P Ft, dS_N = Y Sig Y'
+    Bf = np.empty((m, m + nt + r))  # [Omega | L | Sig (Bt'Y)' ... as rows: (Bt'Y) Sig]
+    PD = Pt @ D0
+    Bf[:, :m] = R + D0.T @ PD
+    Bf[:, m:m + nt] = PD.T @ Ft
+    chol, info = dpotrf(Bf[:, :m], lower=1)
+    if info != 0:
+        raise ShiftedFailed(f"Omega at k = {N}")
+    KPi, _ = dpotrs(chol, PD.T, lower=1)  # Omega_N^{-1} D_0'P
+    Y = np.zeros((nt, r))
+    Y[1:p1, :n] = np.eye(n)
+    Y[:, n:] = Ft.T
+    Sig = np.zeros((r, r))
+    Sig[:n, :n] = Q - Pt
+    Sig[n:, n:] = Pt - PD @ KPi
+    K_all = np.empty((T, m, nt))
+    Om_all = np.empty((T, m, m))
+    Kprev, _ = dpotrs(chol, Bf[:, m:m + nt], lower=1)
+    K_all[N], Om_all[N] = Kprev, Bf[:, :m]
+    z0 = np.concatenate([[1.0], p.x0, p.u_past.reshape(-1)])
+    yz = np.empty((T, r))  # zt_0'Y_k and the x rows of Y_k, Sig_k: dS_k = Y_k Sig_k Y_k'
+    Yx = np.empty((T, n, r))
+    Sigs = np.empty((T, r, r))
+    yz[N], Yx[N], Sigs[N] = z0 @ Y, Y[1:p1], Sig
+    Z = np.empty((m + nt, r))
+    BY, AY = Z[:m], Z[m:]
+    BYS = Bf[:, m + nt:]
+    for k in range(N - 1, -1, -1):
+        np.matmul(Fp.T, Y[:p1], out=Z)
+        BY += Y[-m:]  # the last slot u_{k-1} ... moves with u_k's column
+        AY[p1 + m:] += Y[p1:-m]  # slot j of zt_{k+1} is slot j+1 of zt_k
+        np.matmul(BY, Sig, out=BYS)
+        Bf[:, :m + nt] += BYS @ Z.T
+        chol, info = dpotrf(Bf[:, :m], lower=1)
+        if info != 0:
+            raise ShiftedFailed(f"Omega at k = {k}")
+        sol, _ = dpotrs(chol, Bf[:, m:], lower=1)  # [K_k | Omega_k^{-1} (Bt'Y) Sig]
+        K_all[k], Om_all[k] = sol[:, :nt], Bf[:, :m]
+        Y = AY - Kprev.T @ BY
+        Sig = Sig - BYS.T @ sol[:, nt:]
+        np.matmul(z0, Y, out=yz[k])
+        Yx[k], Sigs[k] = Y[1:p1], Sig
+        Kprev = sol[:, :nt]
+    J = float(p.x0 @ Pt @ p.x0 + np.einsum("kr,krs,ks->", yz, Sigs, yz))
+    # tr(S_xx,k+1 w_cov_k): S_xx,k+1 = P + sum_{j > k} dS_j[x, x]
+    dxx = np.einsum("kir,krs,kjs->kij", Yx, Sigs, Yx)
+    Sxx_next = Pt + np.cumsum(dxx[:0:-1], axis=0)[::-1]  # k = 0..N-1
+    J += float(np.einsum("kij,kij->", Sxx_next, p.w_cov[:N]) + np.vdot(Pt, p.w_cov[N]))
+    if not (np.isfinite(J) and np.isfinite(K_all).all() and np.isfinite(Om_all).all()):
+        raise ShiftedFailed("a step")
+    return gains_from(K_all, Om_all, n, m, d, J)
