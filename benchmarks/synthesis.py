@@ -43,13 +43,13 @@ sys.path[:0] = [str(ROOT / "codegen")]
 import numpy as np  # noqa: E402
 
 from tvlqg.cli import main as tvlqg_main  # noqa: E402
-from tvlqg.design.state_feedback import synthesis_method  # noqa: E402
+from tvlqg.design.state_feedback import synthesis_method, synthesize  # noqa: E402
 from tvlqg.spec.document import load_spec  # noqa: E402
 
-try:  # the work model of a step (absent in checkouts before it)
-    from tvlqg.design.delay_methods import step_work  # noqa: E402
+try:  # the work models of a step (absent in checkouts before them)
+    from tvlqg.design import chandrasekhar, shifted  # noqa: E402
 except ImportError:  # pragma: no cover
-    step_work = None
+    chandrasekhar = shifted = None
 
 CASES = (["single:6,2,500,5", "single:6,2,500,50", "single:6,2,500,200",
           "single:10,3,1000,500", "single:500,50,100,1"]
@@ -62,14 +62,13 @@ def write_spec(path, n, m, N, d, kind, seed=0):
     rng = np.random.default_rng(seed)
     delays = [d] if kind == "single" else list(range(d + 1))
     A = 0.9 * np.eye(n) + 0.1 * rng.standard_normal((n, n))
-    B = {i: rng.standard_normal((n, m)) / len(delays) ** 0.5 for i in delays}
+    B = {i: rng.standard_normal((n, m)) for i in delays}
     plant = {"A": A.tolist(), "B": {str(i): b.tolist() for i, b in B.items()}}
     noise = {"w_mean": (0.1 * rng.standard_normal(n)).tolist(), "w_cov": np.eye(n).tolist()}
     cost = {"Q": np.eye(n).tolist(), "R": np.eye(m).tolist(), "P_terminal": np.eye(n).tolist()}
     if kind in ("single", "mult"):
         plant["Abar"] = (0.1 * rng.standard_normal((n, n))).tolist()
-        plant["Bbar"] = {str(i): (0.1 * rng.standard_normal((n, m)) / len(delays) ** 0.5).tolist()
-                         for i in delays}
+        plant["Bbar"] = {str(i): (0.1 * rng.standard_normal((n, m))).tolist() for i in delays}
         noise.update(phi2=0.5, rho=[min(0.1, 0.5 / n ** 0.5)] * n)
     if kind == "addtv":
         T = N + 1
@@ -122,6 +121,16 @@ def dense_dp(p, steps=None):
     return K
 
 
+def dense_dp_work(n, m, d, mult):
+    """Multiply-adds and bytes (float64, each operand read and each result written once) of one
+    step of :func:`dense_dp`."""
+    nz = n + d * m
+    per = nz * nz * (nz + m) + (nz + m) * nz * (nz + m)  # S [A B], [A B]' (S [A B])
+    macs = per * (2 if mult else 1) + m * nz * nz + m * m * nz
+    cells = (nz * nz + 2 * nz * (nz + m) + (nz + m) ** 2) * (2 if mult else 1) + 6 * nz * nz
+    return macs, 8 * cells
+
+
 def best(fn, repeat):
     t_best = float("inf")
     for _ in range(repeat):
@@ -164,6 +173,8 @@ def main():
                 t_d, mark = t_step * (N + 1), "~"
             else:
                 t_d, mark = best(lambda: dense_dp(q), args.repeat if n < 100 else 1), ""
+            dp_macs, dp_bytes = dense_dp_work(n, m, d, bool(np.any(q.phi2)) and (
+                bool(np.any(q.Abar)) or bool(np.any(q.Bbar))))
             row = (f"| {n} | {m} | {N} | {d} | {kind} | {method} | {t_s:.4f} | {mark}{t_d:.3f} | "
                    f"{mark}{t_d / t_s:.1f}x |")
             if args.json:
@@ -171,13 +182,18 @@ def main():
                 t_j = best(lambda: synth(("--json", str(out))), args.repeat if n < 100 else 1)
                 row += f" {t_j / t_s:.2f}x |"
             print(row, flush=True)
-            if step_work is not None and method in ("chandrasekhar", "shifted"):
-                macs, nbytes = step_work(method, n, m, d, bool(np.any(q.phi2)))
-                rate = macs * (N + 1) / t_s
+            if method == "chandrasekhar":
+                macs, nbytes = chandrasekhar.step_work(n, m, d)
+            elif method == "shifted":
+                macs, nbytes = shifted.step_work(n, m, d, shifted.multiplicative(q))
+            if method in ("chandrasekhar", "shifted"):
+                t_m = best(lambda: synthesize(q), args.repeat)
                 work_lines.append(
-                    f"  {kind} d = {d} ({method}): {macs / 1e3:.1f}k multiply-adds and "
-                    f"{nbytes / 1e3:.1f} kB per step; {rate / 1e9:.2f} G multiply-adds/s over "
-                    f"the whole `tvlqg synth`")
+                    f"  {kind} d = {d}: {method} {macs / 1e3:.1f}k multiply-adds, "
+                    f"{nbytes / 1e3:.1f} kB per step, {macs * (N + 1) / t_m / 1e9:.2f} G/s "
+                    f"({t_m / (N + 1) * 1e6:.1f} us per step); dense DP "
+                    f"{dp_macs / 1e3:.0f}k, {dp_bytes / 1e3:.0f} kB, "
+                    f"{dp_macs * (N + 1) / t_d / 1e9:.2f} G/s ({t_d / (N + 1) * 1e6:.1f} us)")
     if work_lines:
         print("\nwork per step (model) and rate reached:")
         print("\n".join(work_lines))

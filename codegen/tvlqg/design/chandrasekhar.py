@@ -31,9 +31,9 @@ from tvlqg.spec.problem import Problem
 
 def applies(p: Problem) -> bool:
     """A finite horizon, no multiplicative noise, A, D_i, w_mean, Q, R constant over the steps
-    (w_cov may vary), and increments of rank 2n below the d m slots (else the shifted recursion
-    does less)."""
-    if p.infinite or p.steps < 2 or 2 * p.n >= p.d * p.m or multiplicative(p):
+    (w_cov may vary), and d m > 4n: increments of rank 2n well below the d m slots (else the
+    shifted recursion does as little, in fewer numpy calls per step)."""
+    if p.infinite or p.steps < 2 or 4 * p.n >= p.d * p.m or multiplicative(p):
         return False
     return all(bool((a[1:] == a[0]).all()) for a in (p.A, p.B.swapaxes(0, 1), p.w_mean, p.Q, p.R))
 

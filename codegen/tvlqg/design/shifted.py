@@ -83,42 +83,50 @@ def step_work(n: int, m: int, d: int, mult: bool) -> tuple[int, int]:
 def shifted_gains(p: Problem) -> Gains:
     """The optimal gains and J* of any finite-horizon problem by (S1)-(S2).
 
-    Raises :class:`ShiftedFailed` where the coupled recursion must report an error.
+    Symmetric matrices are kept by their lower triangles (BLAS dsyr2k for (S1), dsyrk for the
+    Schur complement). A plant constant over the steps (w_cov aside, which only c reads) stops at
+    the step whose St_k equals St_{k+1} bit for bit but for c_k: every earlier step repeats it
+    (the same floating-point operations on the same numbers), and c_k grows by the same amount
+    plus tr(S_xx w_cov_k). Raises :class:`ShiftedFailed` where the coupled recursion must report
+    an error.
     """
-    from scipy.linalg import lapack  # scipy.linalg: 0.3 s of start-up that only the design needs
+    from scipy.linalg import blas, lapack  # scipy.linalg: 0.3 s of start-up that only the design needs
 
     n, m, d, T = p.n, p.m, p.d, p.steps
     p1 = n + 1
     nu = p1 + (d + 1) * m
     nz = nu - m
+    tail = p1 + m
     mult = multiplicative(p)
     r = 2 * n + 1 if mult else p1
-    chunk = max(1, CHUNK_CELLS // (2 * r * nu))
+    constant = T > 1 and all(bool((a[1:] == a[0]).all()) for a in (
+        p.A, p.Abar, p.B.swapaxes(0, 1), p.Bbar.swapaxes(0, 1), p.phi2, p.w_mean, p.rho, p.Q, p.R))
+    chunk = T if constant else max(1, CHUNK_CELLS // (2 * r * nu))
     lo = T  # plant rows of steps lo..lo+chunk-1 held
-    G = np.empty((r, nu))
-    S = np.zeros((nz, nz))
+    S = np.zeros((nz, nz), order="F")  # St_{k+1}, lower triangle
     S[1:p1, 1:p1] = p.P_terminal
     sol_all = np.empty((T, m, nz))  # Omega^{-1} [sigma, L] = [k_off, Kx, Ku]
-    Om_all = np.empty((T, m, m))
-    R, Q, w_cov = p.R, p.Q, p.w_cov
-    dpotrf, dtrtrs = lapack.dpotrf, lapack.dtrtrs
-    tail = p1 + m
-    for k in range(T - 1, -1, -1):
+    Om_all = np.empty((T, m, m))  # lower triangles
+    Wlow = _lower_weight(p.w_cov)  # tr(S_xx w_cov) from S_xx's lower triangle
+    R, Q = p.R, p.Q
+    dpotrf, dtrtrs, dsyr2k, dsyrk, dsymm = (lapack.dpotrf, lapack.dtrtrs, blas.dsyr2k,
+                                            blas.dsyrk, blas.dsymm)
+    G = np.empty((r, nu))
+    k = T - 1
+    while k >= 0:
         if k < lo:
-            lo = max(0, k - chunk + 1)
-            Fs, Gh = plant_rows(p, mult, lo, k + 1)
-        i = k - lo
-        Sp = S[:p1, :p1]
+            lo = 0 if constant else max(0, k - chunk + 1)
+            Fs, Gh = plant_rows(p, mult, lo, k + 1, one=constant)
+        i = 0 if constant else k - lo
+        G[:p1] = dsymm(1.0, S[:p1, :p1], Gh[i, :p1], lower=1)
         if mult:
-            np.matmul(Sp, Gh[i, :p1], out=G[:p1])
-            np.matmul(Sp[1:, 1:], Gh[i, p1:], out=G[p1:])
-        else:
-            np.matmul(Sp, Gh[i], out=G)
-        G[:p1, tail:] += S[:p1, p1:]
-        X = Fs[i].T @ G
-        H = X + X.T
-        H[tail:, tail:] += S[p1:, p1:]
-        H[0, 0] += np.vdot(Sp[1:, 1:], w_cov[k])
+            G[p1:] = dsymm(1.0, S[1:p1, 1:p1], Gh[i, p1:], lower=1)
+        G[:p1, tail:] += S[p1:, :p1].T
+        C = np.zeros((nu, nu), order="F")
+        C[tail:, tail:] = S[p1:, p1:]
+        H = dsyr2k(1.0, Fs[i], G, beta=1.0, c=C, trans=1, lower=1, overwrite_c=1)
+        trace = np.vdot(S[1:p1, 1:p1], Wlow[k])
+        H[0, 0] += trace
         Om = R[k] + H[nz:, nz:]
         chol, info = dpotrf(Om, lower=1)
         if info != 0:
@@ -126,23 +134,48 @@ def shifted_gains(p: Problem) -> Gains:
         Wt, _ = dtrtrs(chol, H[nz:, :nz], lower=1)  # chol^{-1} [sigma, L]
         sol_all[k], _ = dtrtrs(chol, Wt, lower=1, trans=1)
         Om_all[k] = Om
-        Wr = Wt.T
-        S = H[:nz, :nz]
-        S -= Wr @ Wr.T
+        S_prev = S
+        S = dsyrk(-1.0, Wt, beta=1.0, c=H[:nz, :nz], trans=1, lower=1)
         S[1:p1, 1:p1] += Q[k]
+        if constant and k < T - 1 and (sol_all[k] == sol_all[k + 1]).all() and _same(S, S_prev):
+            # St_j = St_k for j < k but c_j = c_k + (k - j) gamma + sum tr(S_xx w_cov)
+            gamma = S[0, 0] - S_prev[0, 0] - trace
+            sol_all[:k], Om_all[:k] = sol_all[k], Om
+            S[0, 0] += k * gamma + np.einsum("ij,kij->", S[1:p1, 1:p1], Wlow[:k])
+            break
+        k -= 1
     z0 = np.concatenate([[1.0], p.x0, p.u_past.reshape(-1)])
-    J = float(z0 @ S @ z0)
+    J = float(z0 @ _from_lower(S) @ z0)
     if not (np.isfinite(J) and np.isfinite(sol_all).all() and np.isfinite(Om_all).all()):
         raise ShiftedFailed("a step")
     return gains_from(sol_all, Om_all, n, m, d, J)
 
 
+def _same(S: np.ndarray, S_prev: np.ndarray) -> bool:
+    """The lower triangles of St_k and St_{k+1} agree bit for bit, c (entry [0, 0]) aside."""
+    a, b = np.tril(S), np.tril(S_prev)
+    a[0, 0] = b[0, 0]
+    return bool((a == b).all())
+
+
+def _lower_weight(W: np.ndarray) -> np.ndarray:
+    """V with sum(S * V) = tr(S W) for symmetric S given by its lower triangle, W symmetric."""
+    return np.tril(2.0 * W) - W * np.eye(W.shape[-1])
+
+
+def _from_lower(a: np.ndarray) -> np.ndarray:
+    return np.tril(a) + np.tril(a, -1).T
+
+
 CHUNK_CELLS = 1 << 20  # float64 cells of plant rows held at once (8 MB)
 
 
-def plant_rows(p: Problem, mult: bool, lo: int, hi: int) -> tuple[np.ndarray, np.ndarray]:
-    """For the steps k = lo..hi-1: Fs_k = [F_k; Fb_k] and Gh_k = [F_k / 2; phi2 Fb_k / 2 + rho e0']
-    (the rows of Fb without its zero first row), on zeta = [1; x; u_{k-d}; ...; u_k]."""
+def plant_rows(p: Problem, mult: bool, lo: int, hi: int,
+               one: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """For the steps k = lo..hi-1 (only k = lo if ``one``): Fs_k = [F_k; Fb_k] and
+    Gh_k = [F_k / 2; phi2 Fb_k / 2 + rho e0'] (the rows of Fb without its zero first row), on
+    zeta = [1; x; u_{k-d}; ...; u_k]."""
+    hi = lo + 1 if one else hi
     n, m, d, T = p.n, p.m, p.d, hi - lo
     ks = slice(lo, hi)
     p1 = n + 1
@@ -168,5 +201,5 @@ def gains_from(sol: np.ndarray, Om: np.ndarray, n: int, m: int, d: int, J: float
     return Gains(Kx=np.ascontiguousarray(sol[:, :, 1:n + 1]),
                  Ku=np.ascontiguousarray(sol[:, :, n + 1:].reshape(T, m, d, m).transpose(0, 2, 1, 3)),
                  k_off=np.ascontiguousarray(sol[:, :, 0]),
-                 omega_min_eig=np.linalg.eigvalsh(0.5 * (Om + Om.transpose(0, 2, 1)))[:, 0],
+                 omega_min_eig=np.linalg.eigvalsh(Om)[:, 0],  # from the lower triangles
                  J_opt=J)

@@ -15,7 +15,7 @@ import math
 import struct
 import zipfile
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -392,6 +392,8 @@ class TimeField:
     path: str
     items: tuple[np.ndarray, ...]
     time_varying: bool
+    # the items stacked (steps, ...) when they came as one array: shapes checked, stacked at once
+    array: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     def at(self, k: int) -> str:
         """The field path of item k: ``path[k]`` if the spec gave a list, else ``path``."""
@@ -399,18 +401,25 @@ class TimeField:
 
     def check_shape(self, shape: tuple[int | Dim, ...]) -> None:
         """Every item has ``shape``; a :class:`Dim` entry names the field it came from."""
+        want = tuple(int(s) for s in shape)
+        if self.array is not None and self.array.shape[1:] == want:
+            return
         for k, item in enumerate(self.items):
-            if not same_shape(shape, item.shape):
+            if item.shape != want:
                 raise SpecError(self.at(k), expected_shape(shape, item.shape))
 
     def stacked(self, steps: int) -> np.ndarray:
         """(steps, *item_shape), broadcasting a constant; shapes must already agree."""
+        if self.array is not None:
+            return self.array.copy()
         if self.time_varying:
             return np.stack(self.items)
         return np.repeat(self.items[0][np.newaxis], steps, axis=0)
 
     def broadcast(self, steps: int) -> np.ndarray:
         """As :meth:`stacked`, a constant as a read-only view of its one item (no copies)."""
+        if self.array is not None:
+            return self.array
         if self.time_varying:
             return np.stack(self.items)
         return np.broadcast_to(self.items[0][np.newaxis], (steps, *self.items[0].shape))
@@ -442,10 +451,10 @@ def time_varying(value: Any, path: str, item_ndim: int, steps: int | None,
                               f"(k = 0..{steps - 1}), got {got}")
     if isinstance(value, np.ndarray) and value.dtype.kind in "iuf":
         arr = _from_ndarray(value, path, item_ndim + 1, time_axis=True)
-        return TimeField(path, tuple(arr), True)
+        return TimeField(path, tuple(arr), True, arr)
     stacked = _plain_stack(value, item_ndim)
     if stacked is not None:  # the common case, checked in one pass: as the loop below reads it
-        return TimeField(path, tuple(stacked), True)
+        return TimeField(path, tuple(stacked), True, stacked)
     items = tuple(numeric(v, f"{path}[{k}]", item_ndim) for k, v in enumerate(value))
     return TimeField(path, items, True)
 
