@@ -34,6 +34,8 @@ ALLOWED_INNER = {
                                          "with a gate needs its chi-square quantile",
     ("tvlqg.design.riccati", "scipy.linalg"): SCIPY_LINALG,
     ("tvlqg.design.lifting", "scipy.linalg"): SCIPY_LINALG,
+    ("tvlqg.design.shifted", "scipy.linalg"): SCIPY_LINALG,
+    ("tvlqg.design.chandrasekhar", "scipy.linalg"): SCIPY_LINALG,
     ("tvlqg.design.stationary", "scipy.linalg"): SCIPY_LINALG,
     ("tvlqg.design.theorem3", "scipy.linalg"): SCIPY_LINALG,
     ("tvlqg.design.margins", "scipy.linalg"): SCIPY_LINALG,

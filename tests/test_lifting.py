@@ -109,17 +109,17 @@ def test_the_picker_chooses_lifting_exactly_when_it_is_exact():
     assert synthesis_method(single) == "lifting"
     assert synthesis_method(random_problem(rng, 2, 1, 0, 15, delays=(0,))) == "lifting"
     several = random_problem(rng, 2, 1, 4, 15, delays=(1, 4))
-    assert synthesis_method(several) == "coupled"
+    assert synthesis_method(several) == "shifted"  # tests/test_delay_methods.py
     # one nonzero entry of a shorter delay's B or Bbar is enough to make the lifting inexact
     for key in ("B", "Bbar"):
         arr = getattr(single, key).copy()
         arr[2, 7, 1, 0] = 1e-3
         q = replace(single, **{key: arr})
-        assert synthesis_method(q) == "coupled"
+        assert synthesis_method(q) == "shifted"
         ref = solve_reference(q)
-        assert rel_err(synthesize(q).Ku, ref.Ku) < REL  # the coupled recursion is exact here
+        assert rel_err(synthesize(q).Ku, ref.Ku) < REL  # the shifted recursion is exact here
         assert rel_err(lifted_gains(q).Ku, ref.Ku) > 1e-6  # the lifting would not be
-    assert synthesis_method(load_spec(EXAMPLES / "paper_example1.toml")) == "coupled"  # delays 0, 5
+    assert synthesis_method(load_spec(EXAMPLES / "paper_example1.toml")) == "shifted"  # delays 0, 5
     inf = load_spec(EXAMPLES / "paper_example1.toml")
     assert synthesis_method(replace(inf, horizon=None, A=inf.A[:1], Abar=inf.Abar[:1],
                                     B=inf.B[:, :1], Bbar=inf.Bbar[:, :1])) == "stationary"
@@ -148,4 +148,4 @@ def test_synth_json_names_the_method(tmp_path):
     spec["plant"]["B"]["0"] = [[0.5]]
     path.write_text(json.dumps(spec))
     assert main(["synth", "-q", str(path), "--json", str(out)]) == 0
-    assert json.loads(out.read_text())["method"] == "coupled"
+    assert json.loads(out.read_text())["method"] == "shifted"

@@ -85,9 +85,9 @@ def shifted_gains(p: Problem) -> Gains:
 
     Symmetric matrices are kept by their lower triangles (BLAS dsyr2k for (S1), dsyrk for the
     Schur complement). A plant constant over the steps (w_cov aside, which only c reads) stops at
-    the step whose St_k equals St_{k+1} bit for bit but for c_k: every earlier step repeats it
-    (the same floating-point operations on the same numbers), and c_k grows by the same amount
-    plus tr(S_xx w_cov_k). Raises :class:`ShiftedFailed` where the coupled recursion must report
+    the step whose St_k equals St_{k+1} (or St_{k+2}: rounding may settle on a 2-cycle) bit for
+    bit but for c_k: every earlier step repeats them (the same floating-point operations on the
+    same numbers), and c grows by the same amounts plus tr(S_xx w_cov_j). Raises :class:`ShiftedFailed` where the coupled recursion must report
     an error.
     """
     from scipy.linalg import blas, lapack  # scipy.linalg: 0.3 s of start-up that only the design needs
@@ -112,6 +112,8 @@ def shifted_gains(p: Problem) -> Gains:
     dpotrf, dtrtrs, dsyr2k, dsyrk, dsymm = (lapack.dpotrf, lapack.dtrtrs, blas.dsyr2k,
                                             blas.dsyrk, blas.dsymm)
     G = np.empty((r, nu))
+    c_at, trace_at = np.empty(T), np.empty(T)  # c_k and tr(S_xx,k+1 w_cov_k), constant plants
+    recent = [S]
     k = T - 1
     while k >= 0:
         if k < lo:
@@ -134,21 +136,53 @@ def shifted_gains(p: Problem) -> Gains:
         Wt, _ = dtrtrs(chol, H[nz:, :nz], lower=1)  # chol^{-1} [sigma, L]
         sol_all[k], _ = dtrtrs(chol, Wt, lower=1, trans=1)
         Om_all[k] = Om
-        S_prev = S
         S = dsyrk(-1.0, Wt, beta=1.0, c=H[:nz, :nz], trans=1, lower=1)
         S[1:p1, 1:p1] += Q[k]
-        if constant and k < T - 1 and (sol_all[k] == sol_all[k + 1]).all() and _same(S, S_prev):
-            # St_j = St_k for j < k but c_j = c_k + (k - j) gamma + sum tr(S_xx w_cov)
-            gamma = S[0, 0] - S_prev[0, 0] - trace
-            sol_all[:k], Om_all[:k] = sol_all[k], Om
-            S[0, 0] += k * gamma + np.einsum("ij,kij->", S[1:p1, 1:p1], Wlow[:k])
-            break
+        if constant:
+            c_at[k], trace_at[k] = S[0, 0], trace
+            recent = [S] + recent[:PERIODS[-1]]  # St_k, St_{k+1}, ...
+            period = _period(k, T, sol_all, recent)
+            if period:
+                S = _repeat(k, period, sol_all, Om_all, recent, c_at, trace_at, Wlow)
+                break
         k -= 1
     z0 = np.concatenate([[1.0], p.x0, p.u_past.reshape(-1)])
     J = float(z0 @ _from_lower(S) @ z0)
     if not (np.isfinite(J) and np.isfinite(sol_all).all() and np.isfinite(Om_all).all()):
         raise ShiftedFailed("a step")
     return gains_from(sol_all, Om_all, n, m, d, J)
+
+
+PERIODS = (1, 2)  # rounding settles a constant plant's St_k on a fixed point or a 2-cycle
+
+
+def _period(k, T, sol, recent) -> int:
+    """The P of :data:`PERIODS` with St_k = St_{k+P} bit for bit (c aside), else 0: then
+    St_j = St_{j+P} for every j < k (each step is the same function of St_{j+1})."""
+    for P in PERIODS:
+        if k + P < T and len(recent) > P and (sol[k] == sol[k + P]).all() \
+                and _same(recent[0], recent[P]):
+            return P
+    return 0
+
+
+def _repeat(k, P, sol, Om, recent, c_at, trace_at, Wlow) -> np.ndarray:
+    """Steps 0..k-1 of a recursion with St_j = St_{j+P}: step j repeats step src(j) of k..k+P-1
+    (gains alike), and c_0 = c_k + sum_{j<k} (gamma_src(j) + tr(S_xx,src(j)+1 w_cov_j)) with
+    gamma_t = c_t - c_{t+1} - tr(S_xx,t+1 w_cov_t), the part of c's step that w_cov_t does not
+    touch. Returns St_0. ``recent`` = [St_k, ..., St_{k+P}]."""
+    if k == 0:
+        return recent[0]
+    n1 = Wlow.shape[1] + 1
+    src = k + (np.arange(k) - k) % P
+    sol[:k], Om[:k] = sol[src], Om[src]
+    t = np.arange(k, k + P)
+    gamma = c_at[t] - c_at[t + 1] - trace_at[t]
+    Sxx = np.stack([recent[i + 1][1:n1, 1:n1] for i in range(P)])  # S_xx of St_{t+1}
+    c0 = c_at[k] + gamma[src - k].sum() + np.einsum("jab,jab->", Sxx[src - k], Wlow[:k])
+    S0 = recent[src[0] - k].copy()
+    S0[0, 0] = c0
+    return S0
 
 
 def _same(S: np.ndarray, S_prev: np.ndarray) -> bool:
