@@ -47,7 +47,7 @@ def result_document(problem, gains, spec_hash: str | None = None) -> dict:
         "name": problem.name,
         "horizon": "infinite" if problem.infinite else problem.horizon,
         "n": problem.n, "m": problem.m, "d": problem.d, "delays": list(problem.delays),
-        "method": synthesis_method(problem),  # lifting, coupled or stationary (design/state_feedback)
+        "method": synthesis_method(problem),  # design/state_feedback.METHODS
         "J_opt": gains.J_opt,
         "J_avg": average_cost(problem, gains) if problem.infinite else None,
         "Kx": gains.Kx.tolist(), "Ku": gains.Ku.tolist(), "k_off": gains.k_off.tolist(),

@@ -41,8 +41,10 @@ def single_input_delay(shorter: Iterable[np.ndarray]) -> bool:
 def synthesis_method_for(infinite: bool, single_delay: bool) -> str:
     """The method of :func:`tvlqg.design.state_feedback.synthesize` (one of :data:`METHODS`):
     ``"stationary"`` for an infinite horizon, ``"lifting"`` for a single input delay (the
-    predictor lifting is exact there), ``"coupled"`` else. The size check of a spec
-    (:mod:`tvlqg.spec.document`) estimates the same method before the arrays exist."""
+    predictor lifting is exact there), ``"coupled"`` else: several delays, which the synthesis
+    refines by the data (the shifted or the Chandrasekhar recursion, both holding less than the
+    coupled one). The size check of a spec (:mod:`tvlqg.spec.document`) estimates this method
+    before the arrays exist."""
     if infinite:
         return "stationary"
     return "lifting" if single_delay else "coupled"
