@@ -573,3 +573,17 @@ def test_json_text_puts_each_top_level_key_on_a_line_and_reads_back_exactly():
     assert lines[0] == "{" and lines[-1] == "}" and len(lines) == len(doc) + 2
     assert [line.split(":")[0].strip() for line in lines[1:-1]] == [f'"{k}"' for k in doc]
     assert json_text([1.0, 2.0]) == json.dumps([1.0, 2.0], indent=1) + "\n"  # not an object
+
+
+@pytest.mark.parametrize("shape", [(1,), (7,), (501, 2, 6), (40, 30, 2, 2), (5000,), (3, 2000)])
+def test_json_text_writes_a_float_array_as_the_text_of_its_lists(shape):
+    # the fast path for float64 arrays (one str.format per block of trailing axes) against
+    # json.dumps of the nested lists, numbers from 1e-300 to 1e300, and the NaN refusal by index
+    rng = np.random.default_rng(len(shape))
+    a = rng.standard_normal(shape) * 10.0 ** rng.integers(-300, 300, size=shape)
+    assert json_text({"Kx": a, "n": 1}) == json_text({"Kx": a.tolist(), "n": 1})
+    a.reshape(-1)[-1] = np.inf
+    where = "".join(f"[{i}]" for i in np.unravel_index(a.size - 1, shape))
+    with pytest.raises(TvlqgError, match=re.escape(f"Kx{where} is not a finite number")):
+        json_text({"Kx": a})
+    assert json_text({"e": np.zeros((3, 0, 2))}) == json_text({"e": [[], [], []]})

@@ -38,10 +38,12 @@ from tvlqg.verify.controller import VerifyReport, check_replay, verify_problem
 from tvlqg.verify.harness import HostRunner
 
 
-def result_document(problem, gains, spec_hash: str | None = None) -> dict:
+def result_document(problem, gains, spec_hash: str | None = None, arrays: bool = False) -> dict:
     """The JSON contract: method, J_opt, Kx (T x m x n), Ku (T x d x m x m, j multiplies u_{k-d+j}),
     k_off (T x m), omega_min_eig (T), plus sizes and provenance (the tvlqg version and the spec
-    hash that generated headers carry too)."""
+    hash that generated headers carry too). With ``arrays`` the gains stay numpy arrays (which
+    :func:`tvlqg.common.strict_json.json_text` writes as the same text, faster)."""
+    listed = (lambda a: a) if arrays else (lambda a: a.tolist())  # noqa: E731
     doc = {
         "tvlqg_version": __version__, "spec_hash": spec_hash,
         "name": problem.name,
@@ -50,8 +52,8 @@ def result_document(problem, gains, spec_hash: str | None = None) -> dict:
         "method": synthesis_method(problem),  # design/state_feedback.METHODS
         "J_opt": gains.J_opt,
         "J_avg": average_cost(problem, gains) if problem.infinite else None,
-        "Kx": gains.Kx.tolist(), "Ku": gains.Ku.tolist(), "k_off": gains.k_off.tolist(),
-        "omega_min_eig": gains.omega_min_eig.tolist(),
+        "Kx": listed(gains.Kx), "Ku": listed(gains.Ku), "k_off": listed(gains.k_off),
+        "omega_min_eig": listed(gains.omega_min_eig),
         "law": "u_k = -(Kx[k] x_k + sum_j Ku[k][j] u_{k-d+j} + k_off[k])",
     }
     if problem.infinite:  # gain, phase and delay margins at each input (design/margins.py)
@@ -196,7 +198,7 @@ class StateFeedback:
         gains = synthesize(problem)
         for line in summary_lines(problem, gains):
             print(line)
-        write_json(opts, lambda: result_document(problem, gains, doc.spec_hash))
+        write_json(opts, lambda: result_document(problem, gains, doc.spec_hash, arrays=True))
         if opts.npz:
             write_bytes_atomic(opts.npz, npz_bytes(result_arrays(problem, gains)), "--npz")
             print(f"wrote {opts.npz}")

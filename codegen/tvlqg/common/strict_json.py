@@ -9,11 +9,19 @@ from __future__ import annotations
 
 import json
 import math
+from math import prod
+
+import numpy as np
 
 from tvlqg.common.errors import TvlqgError
 
+TEMPLATE_SLOTS = 4096  # numbers one str.format call of :func:`_array_text` writes at most
+
 
 def _first_non_finite(obj, path: str) -> str | None:
+    if isinstance(obj, np.ndarray):
+        bad = np.argwhere(~np.isfinite(obj))
+        return path + "".join(f"[{i}]" for i in bad[0]) if len(bad) else None
     if isinstance(obj, float):
         return path if not math.isfinite(obj) else None
     if isinstance(obj, dict):
@@ -38,7 +46,7 @@ def json_text(doc, indent: int | None = 1) -> str:
     documents are written with ``indent``."""
     try:
         if isinstance(doc, dict) and doc and indent is not None:
-            lines = (f"{' ' * indent}{json.dumps(str(k))}: {json.dumps(v, allow_nan=False)}"
+            lines = (f"{' ' * indent}{json.dumps(str(k))}: {_value_text(v)}"
                      for k, v in doc.items())
             return "{\n" + ",\n".join(lines) + "\n}\n"
         return json.dumps(doc, indent=indent, allow_nan=False) + "\n"
@@ -46,3 +54,32 @@ def json_text(doc, indent: int | None = 1) -> str:
         where = _first_non_finite(doc, "") or "a value"
         raise TvlqgError(f"JSON output: {where} is not a finite number; strict JSON has no NaN or "
                          f"Infinity, so nothing was written") from None
+
+
+def _value_text(v) -> str:
+    """json.dumps(v) (strict), a float64 array as json.dumps(v.tolist()) would write it."""
+    if isinstance(v, np.ndarray) and v.dtype == np.float64 and v.size and v.ndim:
+        if not np.isfinite(v).all():
+            raise ValueError("non-finite")
+        return _array_text(v)
+    return json.dumps(v.tolist() if isinstance(v, np.ndarray) else v, allow_nan=False)
+
+
+def _array_text(a: np.ndarray) -> str:
+    """The nested JSON lists of a non-empty float64 array, each number as repr (json's float
+    text): the trailing axes of up to :data:`TEMPLATE_SLOTS` numbers are written by one
+    str.format of a bracket template per leading index, the leading axes joined after."""
+    shape = a.shape
+    j = len(shape)
+    while j > 0 and prod(shape[j - 1:]) <= TEMPLATE_SLOTS:
+        j -= 1
+    j = min(j, len(shape) - 1)
+    template = "{}"
+    for size in reversed(shape[j:]):
+        template = "[" + ", ".join([template] * size) + "]"
+    numbers = list(map(float.__repr__, a.ravel().tolist()))
+    width = prod(shape[j:])
+    parts = [template.format(*numbers[i:i + width]) for i in range(0, len(numbers), width)]
+    for size in reversed(shape[:j]):
+        parts = ["[" + ", ".join(parts[i:i + size]) + "]" for i in range(0, len(parts), size)]
+    return parts[0]
