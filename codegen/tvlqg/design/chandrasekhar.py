@@ -56,7 +56,7 @@ def chandrasekhar_gains(p: Problem) -> Gains:
     Raises :class:`tvlqg.design.shifted.ShiftedFailed` where the coupled recursion must report an
     error.
     """
-    from scipy.linalg import lapack  # scipy.linalg: 0.3 s of start-up that only the design needs
+    from scipy.linalg import blas, lapack  # scipy.linalg: 0.3 s of start-up that only the design needs
 
     n, m, d, T = p.n, p.m, p.d, p.steps
     N = T - 1
@@ -70,10 +70,11 @@ def chandrasekhar_gains(p: Problem) -> Gains:
     Fp = np.zeros((p1, m + nt))  # plant rows of [Bt, At]: Z = Fp'Y[:p1] + shift = [Bt'Y; At'Y]
     Fp[0, m] = 1.0
     Fp[1:, :m], Fp[1:, m:] = D0, Ft
-    dpotrf, dpotrs = lapack.dpotrf, lapack.dpotrs
+    FpT = np.ascontiguousarray(Fp.T)
+    dpotrf, dpotrs, dgemm = lapack.dpotrf, lapack.dpotrs, blas.dgemm
 
     # step N: Omega_N, L_N = D_0'P Ft, dS_N = Y Sig Y'
-    Bf = np.empty((m, m + nt + r))  # [Omega | L | Sig (Bt'Y)' ... as rows: (Bt'Y) Sig]
+    Bf = np.empty((m, m + nt + r), order="F")  # [Omega | L | (Bt'Y) Sig], column blocks
     PD = Pt @ D0
     Bf[:, :m] = R + D0.T @ PD
     Bf[:, m:m + nt] = PD.T @ Ft
@@ -87,34 +88,36 @@ def chandrasekhar_gains(p: Problem) -> Gains:
     Sig = np.zeros((r, r))
     Sig[:n, :n] = Q - Pt
     Sig[n:, n:] = Pt - PD @ KPi
-    K_all = np.empty((T, m, nt))
-    Om_all = np.empty((T, m, m))
+    KO = np.empty((T, m, nt + m))  # [K_k | Omega_k]
     Kprev, _ = dpotrs(chol, Bf[:, m:m + nt], lower=1)
-    K_all[N], Om_all[N] = Kprev, Bf[:, :m]
-    z0 = np.concatenate([[1.0], p.x0, p.u_past.reshape(-1)])
-    yz = np.empty((T, r))  # zt_0'Y_k and the x rows of Y_k, Sig_k: dS_k = Y_k Sig_k Y_k'
-    Yx = np.empty((T, n, r))
+    KO[N, :, :nt], KO[N, :, nt:] = Kprev, Bf[:, :m]
+    Ys = np.empty((T, nt, r))  # dS_k = Y_k Sig_k Y_k'
     Sigs = np.empty((T, r, r))
-    yz[N], Yx[N], Sigs[N] = z0 @ Y, Y[1:p1], Sig
-    Z = np.empty((m + nt, r))
+    Ys[N], Sigs[N] = Y, Sig
+    Z = np.empty((m + nt, r))  # [Bt'Y; At'Y]
     BY, AY = Z[:m], Z[m:]
     BYS = Bf[:, m + nt:]
+    OL = Bf[:, :m + nt]
+    ZT = Z.T  # Fortran-contiguous: the BLAS calls take it without a copy
     for k in range(N - 1, -1, -1):
-        np.matmul(Fp.T, Y[:p1], out=Z)
-        BY += Y[-m:]  # the last slot u_{k-1} ... moves with u_k's column
+        np.matmul(FpT, Y[:p1], out=Z)
+        BY += Y[-m:]  # the last slot of zt_{k+1} is u_k's
         AY[p1 + m:] += Y[p1:-m]  # slot j of zt_{k+1} is slot j+1 of zt_k
         np.matmul(BY, Sig, out=BYS)
-        Bf[:, :m + nt] += BYS @ Z.T
+        dgemm(1.0, BYS, ZT, beta=1.0, c=OL, overwrite_c=1)  # (C1)
         chol, info = dpotrf(Bf[:, :m], lower=1)
         if info != 0:
             raise ShiftedFailed(f"Omega at k = {k}")
         sol, _ = dpotrs(chol, Bf[:, m:], lower=1)  # [K_k | Omega_k^{-1} (Bt'Y) Sig]
-        K_all[k], Om_all[k] = sol[:, :nt], Bf[:, :m]
-        Y = AY - Kprev.T @ BY
-        Sig = Sig - BYS.T @ sol[:, nt:]
-        np.matmul(z0, Y, out=yz[k])
-        Yx[k], Sigs[k] = Y[1:p1], Sig
+        KO[k, :, :nt], KO[k, :, nt:] = sol[:, :nt], Bf[:, :m]
+        Y = dgemm(-1.0, Kprev, BY, beta=1.0, c=AY, trans_a=1)  # (C3)
+        Sig = dgemm(-1.0, BYS, sol[:, nt:], beta=1.0, c=Sig, trans_a=1)
+        Ys[k], Sigs[k] = Y, Sig
         Kprev = sol[:, :nt]
+    z0 = np.concatenate([[1.0], p.x0, p.u_past.reshape(-1)])
+    yz = Ys.transpose(0, 2, 1) @ z0
+    Yx = Ys[:, 1:p1]
+    K_all, Om_all = KO[:, :, :nt], KO[:, :, nt:]
     J = float(p.x0 @ Pt @ p.x0 + np.einsum("kr,krs,ks->", yz, Sigs, yz))
     # tr(S_xx,k+1 w_cov_k): S_xx,k+1 = P + sum_{j > k} dS_j[x, x]
     dxx = np.einsum("kir,krs,kjs->kij", Yx, Sigs, Yx)
