@@ -217,3 +217,31 @@ def test_cli_reports_corrupt_npz_in_one_line(tmp_path):
 def test_legitimate_specs_are_not_too_deep():
     for path in (ROOT / "examples").glob("*.toml"):
         CASES[case_name(read_document(path))].load(path)  # each by its own case's loader
+
+
+def test_an_archive_that_many_fields_name_is_opened_once_and_closed(tmp_path, monkeypatch):
+    T, d = 5, 6
+    rng = np.random.default_rng(0)
+    arrays = {f"B{i}": rng.standard_normal((T, 2, 1)) for i in range(d + 1)}
+    np.savez(tmp_path / "plant.npz", A=0.5 * np.eye(2), **arrays)
+    spec = {"name": "many", "horizon": T - 1,
+            "plant": {"A": {"file": "plant.npz", "key": "A"},
+                      "B": {str(i): {"file": "plant.npz", "key": f"B{i}"} for i in range(d + 1)}},
+            "cost": {"Q": np.eye(2).tolist(), "R": [[1.0]], "P_terminal": np.eye(2).tolist()},
+            "initial": {"x0": [1.0, 0.0], "u_past": [[0.0]] * d}}
+    path = tmp_path / "many.json"
+    path.write_text(json.dumps(spec))
+    opened = []
+
+    class Counted(zipfile.ZipFile):
+        def __init__(self, *a, **kw):
+            super().__init__(*a, **kw)
+            opened.append(self)
+
+    monkeypatch.setattr(zipfile, "ZipFile", Counted)
+    p = load_spec(path)
+    assert len(opened) == 1 and opened[0].fp is None  # one archive, closed after the read
+    for i in range(d + 1):
+        assert np.array_equal(p.B[i], arrays[f"B{i}"])
+    load_spec(path)
+    assert len(opened) == 2  # a second read opens it again (it may have changed)

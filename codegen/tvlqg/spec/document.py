@@ -123,6 +123,7 @@ def load_spec(path: str | Path) -> Problem:
     return doc.problem
 
 
+@sf.reading_archives
 def load_spec_document(path: str | Path, allow_sensor: bool = False,
                        allow_schedule: bool = False) -> SpecDocument:
     """Read and validate a problem spec, including its ``[codegen]`` options and hash.

@@ -11,6 +11,9 @@ relative to the spec's folder.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
+import functools
 import math
 import struct
 import zipfile
@@ -323,18 +326,14 @@ def load_npz_reference(ref: Mapping[str, Any], path: str, base_dir: Path | None)
     if not fpath.is_absolute():
         fpath = (base_dir or Path.cwd()) / fpath
     where = join(path, "file")
+    open_now = _ARCHIVES.get()
     try:
-        if not fpath.is_file():
-            raise SpecError(where, f"cannot read {fname!r}: "
-                                   f"{'not a file' if fpath.exists() else 'no such file'}")
-        if not zipfile.is_zipfile(fpath):
-            with open(fpath, "rb") as fh:
-                if fh.read(6) == b"\x93NUMPY":
-                    raise SpecError(where, f"{fname!r} is not an .npz archive (it is one .npy "
-                                           "array; save arrays with numpy.savez)")
-            raise SpecError(where, f"cannot read {fname!r}: not a NumPy .npz archive (not a "
-                                   "zip file)")
-        with zipfile.ZipFile(fpath) as archive:
+        archive = open_now.get(str(fpath)) if open_now is not None else None
+        if archive is None:
+            archive = _open_archive(fpath, fname, where)
+            if open_now is not None:
+                open_now[str(fpath)] = archive
+        with contextlib.nullcontext(archive) if open_now is not None else archive:
             names = [n[:-4] for n in archive.namelist() if n.endswith(".npy")]
             if key not in names:
                 have = ", ".join(names) or "none"
@@ -349,6 +348,44 @@ def load_npz_reference(ref: Mapping[str, Any], path: str, base_dir: Path | None)
             NotImplementedError, RuntimeError, RecursionError, SyntaxError) as exc:
         raise SpecError(where, f"cannot read {fname!r}: corrupt .npz archive "
                                f"({type(exc).__name__}: {_first_line(exc)})") from None
+
+
+def _open_archive(fpath: Path, fname: str, where: str) -> zipfile.ZipFile:
+    if not fpath.is_file():
+        raise SpecError(where, f"cannot read {fname!r}: "
+                               f"{'not a file' if fpath.exists() else 'no such file'}")
+    if not zipfile.is_zipfile(fpath):
+        with open(fpath, "rb") as fh:
+            if fh.read(6) == b"\x93NUMPY":
+                raise SpecError(where, f"{fname!r} is not an .npz archive (it is one .npy "
+                                       "array; save arrays with numpy.savez)")
+        raise SpecError(where, f"cannot read {fname!r}: not a NumPy .npz archive (not a "
+                               "zip file)")
+    return zipfile.ZipFile(fpath)
+
+
+# the archives open while one document is read (:func:`reading_archives`): a file that many
+# references name is opened, and its directory read, once
+_ARCHIVES: contextvars.ContextVar[dict | None] = contextvars.ContextVar("npz_archives", default=None)
+
+
+def reading_archives(func):
+    """Run ``func`` (a document reader) with every .npz archive it references opened once and
+    closed when it returns."""
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        if _ARCHIVES.get() is not None:
+            return func(*args, **kwargs)
+        token = _ARCHIVES.set({})
+        try:
+            return func(*args, **kwargs)
+        finally:
+            for archive in _ARCHIVES.get().values():
+                archive.close()
+            _ARCHIVES.reset(token)
+
+    return wrapper
 
 
 def _first_line(exc: BaseException) -> str:
