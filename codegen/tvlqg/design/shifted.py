@@ -35,8 +35,9 @@ from tvlqg.spec.problem import Problem
 
 
 class ShiftedFailed(Exception):
-    """Omega not positive definite or a non-finite number: the caller reruns the coupled
-    recursion, which names the quantity and the step."""
+    """Omega not positive definite or a non-finite number (here or in
+    :mod:`tvlqg.design.chandrasekhar`): the caller reruns the coupled recursion, which names the
+    quantity and the step."""
 
 
 # the Problem fields (S1)-(S2) read; a field added later (a cost term, say) that is set routes the
@@ -109,8 +110,10 @@ def shifted_gains(p: Problem) -> Gains:
     Om_all = np.empty((T, m, m))  # lower triangles
     Wlow = _lower_weight(p.w_cov)  # tr(S_xx w_cov) from S_xx's lower triangle
     R, Q = p.R, p.Q
-    dpotrf, dtrtrs, dsyr2k, dsyrk, dsymm = (lapack.dpotrf, lapack.dtrtrs, blas.dsyr2k,
-                                            blas.dsyrk, blas.dsymm)
+    dpotrf, dpotrs, dsyr2k, dgemm, dsymm = (lapack.dpotrf, lapack.dpotrs, blas.dsyr2k,
+                                            blas.dgemm, blas.dsymm)
+    C0 = np.zeros((nu, nu), order="F")  # the part of C that does not change (constant plants)
+    C0[1:p1, 1:p1] = Q[0]
     G = np.empty((r, nu))
     c_at, trace_at = np.empty(T), np.empty(T)  # c_k and tr(S_xx,k+1 w_cov_k), constant plants
     recent = [S]
@@ -124,20 +127,26 @@ def shifted_gains(p: Problem) -> Gains:
         if mult:
             G[p1:] = dsymm(1.0, S[1:p1, 1:p1], Gh[i, p1:], lower=1)
         G[:p1, tail:] += S[p1:, :p1].T
-        C = np.zeros((nu, nu), order="F")
+        # C = E'Stt E + blockdiag(tr(S_xx w_cov), Q_k, 0): Q_k enters St_k as in (S2) (the
+        # Schur complement does not change the x block's weight)
+        if constant:
+            C = C0.copy(order="F")
+        else:
+            C = np.zeros((nu, nu), order="F")
+            C[1:p1, 1:p1] = Q[k]
         C[tail:, tail:] = S[p1:, p1:]
-        H = dsyr2k(1.0, Fs[i], G, beta=1.0, c=C, trans=1, lower=1, overwrite_c=1)
         trace = np.vdot(S[1:p1, 1:p1], Wlow[k])
-        H[0, 0] += trace
+        C[0, 0] = trace
+        H = dsyr2k(1.0, Fs[i], G, beta=1.0, c=C, trans=1, lower=1, overwrite_c=1)
         Om = R[k] + H[nz:, nz:]
         chol, info = dpotrf(Om, lower=1)
         if info != 0:
             raise ShiftedFailed(f"Omega at k = {k}")
-        Wt, _ = dtrtrs(chol, H[nz:, :nz], lower=1)  # chol^{-1} [sigma, L]
-        sol_all[k], _ = dtrtrs(chol, Wt, lower=1, trans=1)
+        Lsig = H[nz:, :nz]  # [sigma, L]
+        sol_all[k], _ = dpotrs(chol, Lsig, lower=1)
         Om_all[k] = Om
-        S = dsyrk(-1.0, Wt, beta=1.0, c=H[:nz, :nz], trans=1, lower=1)
-        S[1:p1, 1:p1] += Q[k]
+        # St_k's lower triangle: H_rest - [sigma, L]' Omega^{-1} [sigma, L]
+        S = dgemm(-1.0, Lsig, sol_all[k], beta=1.0, c=H[:nz, :nz], trans_a=1)
         if constant:
             c_at[k], trace_at[k] = S[0, 0], trace
             recent = [S] + recent[:PERIODS[-1]]  # St_k, St_{k+1}, ...

@@ -42,9 +42,10 @@ def synthesize(p: Problem, with_stationary: bool = False) -> Gains:
 
     An infinite-horizon problem gives its stationary law (T = 1, J_opt None). With
     ``with_stationary`` a finite problem also carries the stationary law of its last step's data
-    in ``Gains.stationary`` (for running past the horizon). Where the lifting meets an Omega_k
-    that is not positive definite or a number past double precision, the coupled recursion is
-    run and reports it (naming the quantity and the step).
+    in ``Gains.stationary`` (for running past the horizon). Where the lifting, the
+    Chandrasekhar or the shifted recursion meets an Omega_k that is not positive definite or a
+    number past double precision, the coupled recursion is run and reports it (naming the
+    quantity and the step).
     """
     method = synthesis_method(p)
     if method == "stationary":
