@@ -5,21 +5,21 @@ O((n + d m)^3).
 
 On zt_k = [1; x_k; u_{k-d}; ...; u_{k-1}] the value is V_k = zt'St_k zt (St_k[0, 0] = c_k, its first
 row and column the affine term s_k). With zeta = [zt_k; u_k], the next state is
-zt_{k+1} = [F_k zeta + nu_k Fb_k zeta + (w_k - wm_k); E zeta], where the n + 1 plant rows are
-F_k = [[1, 0, ...], [wm_k, A_k, D_d(k), ..., D_0(k)]], Fb_k = [0; 0, Abar_k, Dbar_d(k), ..., Dbar_0(k)]
-and E drops 1, x and u_{k-d} (E zeta = [u_{k-d+1}; ...; u_k]). St_{k+1} split into Sp (the n + 1
-plant rows and columns), Spt and Stt:
+zt_{k+1} = [F_k zeta + [0; nu_k Fb_k zeta + (w_k - wm_k)]; E zeta], where the n + 1 plant rows
+are F_k = [[1, 0, ...], [wm_k, A_k, D_d(k), ..., D_0(k)]], the n rows Fb_k = [0, Abar_k, Dbar_d(k),
+..., Dbar_0(k)], and E drops 1, x and u_{k-d} (E zeta = [u_{k-d+1}; ...; u_k]). St_{k+1} split into
+Sp (the n + 1 plant rows and columns, S_xx its x block), Spt and Stt:
 
-    H     = F'Sp F + F'Spt E + E'Stp F + E'Stt E + phi2 Fb'Sp Fb + Fb'Sp rho e0' + e0 rho'Sp Fb
-            + tr(S_xx w_cov) e0 e0'                                                     (S1)
+    H     = F'Sp F + F'Spt E + E'Stp F + E'Stt E + phi2 Fb'S_xx Fb + Fb'S_xx rho e0'
+            + e0 rho'S_xx Fb + tr(S_xx w_cov) e0 e0'                                    (S1)
     Omega = R_k + H_uu,   [sigma, L] = H_u,rest,   Omega^{-1} [sigma, L] = [k_off, Kx, Ku]
     St_k  = H_rest,rest - [sigma, L]'Omega^{-1}[sigma, L] + blockdiag(0, Q_k, 0)            (S2)
 
 which is the dense DP of tests/reference_dp.py (its S, s, c in one matrix) with every product
 taken through the n + 1 plant rows; J* = zt_0'St_0 zt_0 with zt_0 = [1; x_0; u_{-d..-1}]. H is
-formed as X + X' with X = [F; Fb]'[Sp F / 2 + [0, Spt]; Sp (phi2 Fb / 2 + rho e0')] (one product
-of rank n + 1, or 2n + 1 with multiplicative noise), and the Schur complement as W'W with
-W = chol(Omega)^{-1} [sigma, L], so that St_k stays exactly symmetric.
+formed as X + X' with X = [F; Fb]'[Sp F / 2 + [0, Spt]; S_xx (phi2 Fb / 2 + rho e0')] (one product
+of rank n + 1, or 2n + 1 with multiplicative noise) and the Schur complement as one product
+[sigma, L]'(Omega^{-1} [sigma, L]); symmetric matrices are kept by their lower triangles.
 """
 
 from __future__ import annotations
@@ -70,7 +70,7 @@ def multiplicative(p: Problem) -> bool:
 def step_work(n: int, m: int, d: int, mult: bool) -> tuple[int, int]:
     """Multiply-adds and bytes moved (float64, each array read or written once) of one step of
     :func:`shifted_gains`: Sp F (and Sp Fb), the product X, H = X + X', Stt added, the rank-m
-    Schur complement W'W subtracted."""
+    Schur complement [sigma, L]'Omega^{-1}[sigma, L] subtracted."""
     p1, nu = n + 1, n + 1 + (d + 1) * m
     nz = nu - m
     r = 2 * n + 1 if mult else p1
@@ -84,12 +84,12 @@ def step_work(n: int, m: int, d: int, mult: bool) -> tuple[int, int]:
 def shifted_gains(p: Problem) -> Gains:
     """The optimal gains and J* of any finite-horizon problem by (S1)-(S2).
 
-    Symmetric matrices are kept by their lower triangles (BLAS dsyr2k for (S1), dsyrk for the
+    Symmetric matrices are kept by their lower triangles (BLAS dsyr2k for (S1), dgemm for the
     Schur complement). A plant constant over the steps (w_cov aside, which only c reads) stops at
     the step whose St_k equals St_{k+1} (or St_{k+2}: rounding may settle on a 2-cycle) bit for
     bit but for c_k: every earlier step repeats them (the same floating-point operations on the
-    same numbers), and c grows by the same amounts plus tr(S_xx w_cov_j). Raises :class:`ShiftedFailed` where the coupled recursion must report
-    an error.
+    same numbers), and c grows by the same amounts plus tr(S_xx w_cov_j). Raises
+    :class:`ShiftedFailed` where the coupled recursion must report an error.
     """
     from scipy.linalg import blas, lapack  # scipy.linalg: 0.3 s of start-up that only the design needs
 
