@@ -184,3 +184,14 @@ def test_the_work_models_count_the_products():
     assert 7 * nu * nu <= macs <= 1.5 * 7 * nu * nu + 2 * (nu - 2) ** 2 and nbytes > 8 * nu * nu
     macs, _ = chandrasekhar.step_work(6, 2, 200)
     assert macs < shifted.step_work(6, 2, 200, False)[0] / 10  # linear in d, not quadratic
+
+
+@pytest.mark.parametrize("seed, scale", [(2, 1.2), (5, 1.5)])
+def test_both_recursions_stay_exact_over_a_long_horizon_of_an_unstable_plant(seed, scale):
+    # open-loop spectral radius 3.0 and 1.5, 300 steps: the increments of the Chandrasekhar
+    # recursion grow before the closed loop settles, the shifted recursion's value matrix too
+    p = additive(constant(random_problem(np.random.default_rng(seed), 2, 1, 10, 300,
+                                         scale=scale)), "no matrices")
+    assert np.max(np.abs(np.linalg.eigvals(p.A[0]))) > 1.4
+    assert_matches_dp(chandrasekhar.chandrasekhar_gains(p), p)
+    assert_matches_dp(shifted.shifted_gains(p), p)
