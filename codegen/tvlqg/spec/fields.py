@@ -11,11 +11,14 @@ relative to the spec's folder.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
+import functools
 import math
 import struct
 import zipfile
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -323,18 +326,14 @@ def load_npz_reference(ref: Mapping[str, Any], path: str, base_dir: Path | None)
     if not fpath.is_absolute():
         fpath = (base_dir or Path.cwd()) / fpath
     where = join(path, "file")
+    open_now = _ARCHIVES.get()
     try:
-        if not fpath.is_file():
-            raise SpecError(where, f"cannot read {fname!r}: "
-                                   f"{'not a file' if fpath.exists() else 'no such file'}")
-        if not zipfile.is_zipfile(fpath):
-            with open(fpath, "rb") as fh:
-                if fh.read(6) == b"\x93NUMPY":
-                    raise SpecError(where, f"{fname!r} is not an .npz archive (it is one .npy "
-                                           "array; save arrays with numpy.savez)")
-            raise SpecError(where, f"cannot read {fname!r}: not a NumPy .npz archive (not a "
-                                   "zip file)")
-        with zipfile.ZipFile(fpath) as archive:
+        archive = open_now.get(str(fpath)) if open_now is not None else None
+        if archive is None:
+            archive = _open_archive(fpath, fname, where)
+            if open_now is not None:
+                open_now[str(fpath)] = archive
+        with contextlib.nullcontext(archive) if open_now is not None else archive:
             names = [n[:-4] for n in archive.namelist() if n.endswith(".npy")]
             if key not in names:
                 have = ", ".join(names) or "none"
@@ -349,6 +348,44 @@ def load_npz_reference(ref: Mapping[str, Any], path: str, base_dir: Path | None)
             NotImplementedError, RuntimeError, RecursionError, SyntaxError) as exc:
         raise SpecError(where, f"cannot read {fname!r}: corrupt .npz archive "
                                f"({type(exc).__name__}: {_first_line(exc)})") from None
+
+
+def _open_archive(fpath: Path, fname: str, where: str) -> zipfile.ZipFile:
+    if not fpath.is_file():
+        raise SpecError(where, f"cannot read {fname!r}: "
+                               f"{'not a file' if fpath.exists() else 'no such file'}")
+    if not zipfile.is_zipfile(fpath):
+        with open(fpath, "rb") as fh:
+            if fh.read(6) == b"\x93NUMPY":
+                raise SpecError(where, f"{fname!r} is not an .npz archive (it is one .npy "
+                                       "array; save arrays with numpy.savez)")
+        raise SpecError(where, f"cannot read {fname!r}: not a NumPy .npz archive (not a "
+                               "zip file)")
+    return zipfile.ZipFile(fpath)
+
+
+# the archives open while one document is read (:func:`reading_archives`): a file that many
+# references name is opened, and its directory read, once
+_ARCHIVES: contextvars.ContextVar[dict | None] = contextvars.ContextVar("npz_archives", default=None)
+
+
+def reading_archives(func):
+    """Run ``func`` (a document reader) with every .npz archive it references opened once and
+    closed when it returns."""
+
+    @functools.wraps(func)
+    def wrapper(*args, **kwargs):
+        if _ARCHIVES.get() is not None:
+            return func(*args, **kwargs)
+        token = _ARCHIVES.set({})
+        try:
+            return func(*args, **kwargs)
+        finally:
+            for archive in _ARCHIVES.get().values():
+                archive.close()
+            _ARCHIVES.reset(token)
+
+    return wrapper
 
 
 def _first_line(exc: BaseException) -> str:
@@ -392,6 +429,8 @@ class TimeField:
     path: str
     items: tuple[np.ndarray, ...]
     time_varying: bool
+    # the items stacked (steps, ...) when they came as one array: shapes checked, stacked at once
+    array: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     def at(self, k: int) -> str:
         """The field path of item k: ``path[k]`` if the spec gave a list, else ``path``."""
@@ -399,18 +438,25 @@ class TimeField:
 
     def check_shape(self, shape: tuple[int | Dim, ...]) -> None:
         """Every item has ``shape``; a :class:`Dim` entry names the field it came from."""
+        want = tuple(int(s) for s in shape)
+        if self.array is not None and self.array.shape[1:] == want:
+            return
         for k, item in enumerate(self.items):
-            if not same_shape(shape, item.shape):
+            if item.shape != want:
                 raise SpecError(self.at(k), expected_shape(shape, item.shape))
 
     def stacked(self, steps: int) -> np.ndarray:
         """(steps, *item_shape), broadcasting a constant; shapes must already agree."""
+        if self.array is not None:
+            return self.array.copy()
         if self.time_varying:
             return np.stack(self.items)
         return np.repeat(self.items[0][np.newaxis], steps, axis=0)
 
     def broadcast(self, steps: int) -> np.ndarray:
         """As :meth:`stacked`, a constant as a read-only view of its one item (no copies)."""
+        if self.array is not None:
+            return self.array
         if self.time_varying:
             return np.stack(self.items)
         return np.broadcast_to(self.items[0][np.newaxis], (steps, *self.items[0].shape))
@@ -442,10 +488,10 @@ def time_varying(value: Any, path: str, item_ndim: int, steps: int | None,
                               f"(k = 0..{steps - 1}), got {got}")
     if isinstance(value, np.ndarray) and value.dtype.kind in "iuf":
         arr = _from_ndarray(value, path, item_ndim + 1, time_axis=True)
-        return TimeField(path, tuple(arr), True)
+        return TimeField(path, tuple(arr), True, arr)
     stacked = _plain_stack(value, item_ndim)
     if stacked is not None:  # the common case, checked in one pass: as the loop below reads it
-        return TimeField(path, tuple(stacked), True)
+        return TimeField(path, tuple(stacked), True, stacked)
     items = tuple(numeric(v, f"{path}[{k}]", item_ndim) for k, v in enumerate(value))
     return TimeField(path, items, True)
 
