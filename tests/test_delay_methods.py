@@ -8,6 +8,8 @@ import dataclasses
 from dataclasses import replace
 
 import numpy as np
+
+import tvlqg
 import pytest
 
 from problem_factory import random_problem
@@ -195,3 +197,23 @@ def test_both_recursions_stay_exact_over_a_long_horizon_of_an_unstable_plant(see
     assert np.max(np.abs(np.linalg.eigvals(p.A[0]))) > 1.4
     assert_matches_dp(chandrasekhar.chandrasekhar_gains(p), p)
     assert_matches_dp(shifted.shifted_gains(p), p)
+
+
+def test_names_keep_the_fast_methods_and_a_cross_term_routes_to_the_coupled_recursion():
+    """State, input and output names are labels (the law does not read them); a cost cross
+    term N is a field these recursions do not read, so it goes to the coupled recursion."""
+    from dataclasses import replace as _replace
+
+    from tvlqg.design.state_feedback import synthesis_method
+
+    rng = np.random.default_rng(0)
+    p = tvlqg.make_problem(A=0.9 * np.eye(2), B={0: rng.normal(size=(2, 1)),
+                                                 3: rng.normal(size=(2, 1)),
+                                                 7: rng.normal(size=(2, 1))},
+                           Q=np.eye(2), R=1.0, horizon=40, x0=[1.0, 0.0])
+    base = synthesis_method(p)
+    assert base in ("chandrasekhar", "shifted")
+    named = _replace(p, state_names=("pos", "vel"), input_names=("force",))
+    assert synthesis_method(named) == base
+    crossed = _replace(p, N=np.full((p.steps, 2, 1), 0.1))
+    assert synthesis_method(crossed) == "coupled"

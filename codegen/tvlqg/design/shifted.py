@@ -43,7 +43,9 @@ class ShiftedFailed(Exception):
 # the Problem fields (S1)-(S2) read; a field added later (a cost term, say) that is set routes the
 # problem to the coupled recursion instead of being ignored here
 READ = frozenset({"name", "horizon", "delays", "A", "Abar", "B", "Bbar", "phi2", "w_mean", "w_cov",
-                  "rho", "Q", "R", "P_terminal", "x0", "u_past", "dt"})
+                  "rho", "Q", "R", "P_terminal", "x0", "u_past", "dt",
+                  # labels only: the law does not depend on them
+                  "state_names", "input_names", "output_names"})
 
 
 def reads_everything(p: Problem) -> bool:
