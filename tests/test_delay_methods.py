@@ -8,9 +8,9 @@ import dataclasses
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 import tvlqg
-import pytest
 
 from problem_factory import random_problem
 from reference_dp import solve_reference
