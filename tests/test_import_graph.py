@@ -44,6 +44,8 @@ ALLOWED_INNER = {
                                                "the sweep's Parquet table needs it",
     ("tvlqg.design.riccati", "scipy.linalg"): SCIPY_LINALG,
     ("tvlqg.design.lifting", "scipy.linalg"): SCIPY_LINALG,
+    ("tvlqg.design.shifted", "scipy.linalg"): SCIPY_LINALG,
+    ("tvlqg.design.chandrasekhar", "scipy.linalg"): SCIPY_LINALG,
     ("tvlqg.design.stationary", "scipy.linalg"): SCIPY_LINALG,
     ("tvlqg.design.theorem3", "scipy.linalg"): SCIPY_LINALG,
     ("tvlqg.design.margins", "scipy.linalg"): SCIPY_LINALG,

@@ -133,6 +133,7 @@ def load_spec(path: str | Path) -> Problem:
     return doc.problem
 
 
+@sf.reading_archives
 def load_spec_document(path: str | Path, allow_sensor: bool = False,
                        allow_schedule: bool = False, *,
                        document: Mapping[str, Any] | None = None) -> SpecDocument:
