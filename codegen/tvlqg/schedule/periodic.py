@@ -531,8 +531,28 @@ class PeriodicDesign:
         return self.best.period
 
 
-def _cheapest(su: Setup) -> int:
+def _cheapest(su) -> int:
     return min(range(su.K), key=lambda c: (su.usage[c], su.masks[c]))
+
+
+def _evenly_spaced(su, period_max: int, price, baselines: dict) -> None:
+    """The evenly spaced baseline into ``baselines``: one mode every P steps and the cheapest
+    mode otherwise, the best such P <= period_max and mode, priced by ``price`` (the additive
+    or the multiplicative module's ``try_evaluate``)."""
+    sp = su.sp
+    cheap = _cheapest(su)
+    even, even_mode = None, None
+    for P in range(1, period_max + 1):
+        for c in range(su.K):
+            if c == cheap:
+                continue
+            e = price(su, canonical((c,) + (cheap,) * (P - 1)))
+            if e is not None and (even is None or e.J < even.J):
+                even, even_mode = e, c
+    if even is not None:
+        read = "+".join(sp.names_of(su.masks[even_mode]))
+        rest = "+".join(sp.names_of(su.masks[cheap])) or "nothing"
+        baselines[f"evenly spaced ({read} every {even.period} steps, {rest} otherwise)"] = even
 
 
 def greedy(su: Setup, steps: int = 4096) -> tuple[tuple[int, ...] | None, float]:
@@ -583,19 +603,7 @@ def design_periodic(sp: SensingProblem, *, time_limit: float | None = None,
         baselines[f"greedy (period {g.period})"] = g
     elif g_modes is None:
         baselines["greedy (not periodic)"] = (None, g_J)
-    cheap = _cheapest(su)
-    even, even_mode = None, None
-    for P in range(1, period_max + 1):
-        for c in range(su.K):
-            if c == cheap:
-                continue
-            e = try_evaluate(su, canonical((c,) + (cheap,) * (P - 1)))
-            if e is not None and (even is None or e.J < even.J):
-                even, even_mode = e, c
-    if even is not None:
-        read = "+".join(sp.names_of(su.masks[even_mode]))
-        rest = "+".join(sp.names_of(su.masks[cheap])) or "nothing"
-        baselines[f"evenly spaced ({read} every {even.period} steps, {rest} otherwise)"] = even
+    _evenly_spaced(su, period_max, try_evaluate, baselines)
     if sp.schedule is None:  # every sensor at every step: nothing to search
         if r is None:
             raise SynthesisError("sensors: reading every sensor at every step has no finite "
@@ -661,19 +669,7 @@ def _design_multiplicative(sp: SensingProblem, t0: float, period_max: int, gap: 
         stats = {"nodes": 0, "evaluated": 1, "periods_done": 1, "certificate": "the only schedule",
                  "seconds": time.perf_counter() - t0}
         return PeriodicDesign(su, r, r.J, {}, None, period_max, 0.0, stats)
-    cheap = min(range(su.K), key=lambda c: (su.usage[c], su.masks[c]))
-    even, even_mode = None, None
-    for P in range(1, period_max + 1):
-        for c in range(su.K):
-            if c == cheap:
-                continue
-            e = pm.try_evaluate(su, canonical((c,) + (cheap,) * (P - 1)))
-            if e is not None and (even is None or e.J < even.J):
-                even, even_mode = e, c
-    if even is not None:
-        read = "+".join(sp.names_of(su.masks[even_mode]))
-        rest = "+".join(sp.names_of(su.masks[cheap])) or "nothing"
-        baselines[f"evenly spaced ({read} every {even.period} steps, {rest} otherwise)"] = even
+    _evenly_spaced(su, period_max, pm.try_evaluate, baselines)
     nodes = pm.DEFAULT_NODES if max_nodes is None else int(max_nodes)
     deadline = None if time_limit is None else t0 + float(time_limit)
     best, stopped, stats = pm.search(su, period_max, 1.0 - gap, nodes, deadline, progress)
