@@ -222,7 +222,7 @@ def test_a_range_met_at_q31_but_not_at_q15():
     ({"x_max": -1.0}, "codegen.fixed.x_max: entry 0: must be positive"),
     ({"x_max": "big"}, "codegen.fixed.x_max: expected a number"),
     ({"x_max": [1.0, 2.0]}, "codegen.fixed.x_max: expected a number or a list of 1 numbers"),
-    ({"y_max": 1.0}, "codegen.fixed.y_max: unknown key"),
+    ({"x_max": 1.0, "y_max": 1.0}, "codegen.fixed.y_max: applies to specs with [[sensors]]"),
     ({}, "codegen.fixed.x_max: missing (required)"),
 ])
 def test_spec_table_is_validated(tmp_path, value, message):

@@ -145,7 +145,8 @@ def load_spec_document(path: str | Path, allow_sensor: bool = False,
     sensor = output_feedback_sensor(sensing) if case_name(doc) == OUTPUT_FEEDBACK else None
     codegen = codegen_options(doc.get("codegen"))
     if "fixed" in codegen:
-        fixed_ranges(doc["codegen"]["fixed"], problem.n)
+        fixed_ranges(doc["codegen"]["fixed"], problem.n,
+                     0 if sensing is None else sum(s.q for s in sensing.sensors))
     actuator = actuator_from_document(doc, problem.m)
     check_initial_inputs(problem.u_past, actuator.u_min, actuator.u_max)
     description = doc.get("description")  # a string: checked by problem_from_document
@@ -363,17 +364,12 @@ def codegen_options(value: Any) -> dict:
     return options
 
 
-FIXED_KEYS = ("x_max",)
+FIXED_KEYS = ("x_max", "y_max")
 
 
-def fixed_ranges(value: Any, n: int | None = None) -> dict:
-    """``[codegen.fixed]``: the ranges of the fixed-point build (``--scalar q15|q31``):
-    ``x_max``, one positive number for every state or a list of n (|x_k[j]| <= x_max[j]); the
-    input ranges are the ``[actuator]`` limits. SpecError naming the field."""
-    tbl = sf.table(value, "codegen.fixed")
-    sf.check_keys(tbl, "codegen.fixed", FIXED_KEYS, required=FIXED_KEYS)
-    path = "codegen.fixed.x_max"
-    raw = tbl["x_max"]
+def _positive_list(tbl: dict, key: str) -> list[float]:
+    path = f"codegen.fixed.{key}"
+    raw = tbl[key]
     if isinstance(raw, np.ndarray):
         raw = raw.tolist()
     if sf.depth(raw) == 0:
@@ -385,10 +381,33 @@ def fixed_ranges(value: Any, n: int | None = None) -> dict:
     for i, v in enumerate(values):
         if not v > 0:
             raise SpecError(path, f"entry {i}: must be positive, got {v!r}")
+    return values
+
+
+def fixed_ranges(value: Any, n: int | None = None, rows: int | None = None) -> dict:
+    """``[codegen.fixed]``: the ranges of the fixed-point build (``--scalar q15|q31``):
+    ``x_max``, one positive number for every state or a list of n (|x_k[j]| <= x_max[j]; with
+    sensors, the range of the estimate); ``y_max`` (specs with sensors only), one number or a
+    list of one per row of the readings y, sensors in order (|y_r| <= y_max[r]); the input
+    ranges are the ``[actuator]`` limits. ``rows``: the rows of y (0: no sensors; None: not
+    known yet). SpecError naming the field."""
+    tbl = sf.table(value, "codegen.fixed")
+    sf.check_keys(tbl, "codegen.fixed", FIXED_KEYS, required=("x_max",))
+    values = _positive_list(tbl, "x_max")
     if n is not None and len(values) not in (1, n):
-        raise SpecError(path, f"expected a number or a list of {n} numbers (one per state), "
-                              f"got a list of {len(values)}")
-    return {"x_max": values}
+        raise SpecError("codegen.fixed.x_max", f"expected a number or a list of {n} numbers (one "
+                                               f"per state), got a list of {len(values)}")
+    out = {"x_max": values}
+    if "y_max" in tbl:
+        if rows == 0:
+            raise SpecError("codegen.fixed.y_max", "applies to specs with [[sensors]] (the range "
+                                                   "of their readings); remove it")
+        out["y_max"] = _positive_list(tbl, "y_max")
+        if rows is not None and len(out["y_max"]) not in (1, rows):
+            raise SpecError("codegen.fixed.y_max", f"expected a number or a list of {rows} "
+                                                   "numbers (one per row of the readings, sensors "
+                                                   f"in order), got a list of {len(out['y_max'])}")
+    return out
 
 
 # --------------------------------------------------------------------------------------------
