@@ -60,7 +60,11 @@ from tvlqg.spec import fields as sf
 from tvlqg.spec.case import SENSORS
 from tvlqg.spec.document import SpecDocument, load_spec_document
 from tvlqg.spec.sensing import CONTROL_FIRST, MEASURE_FIRST, SensingProblem
+from tvlqg.c.fixed_lqg import GeneratedFixedLqg, render_fixed_lqg
+from tvlqg.tables.fixed import is_fixed
+from tvlqg.tables.fixed_lqg import build_fixed_lqg_tables
 from tvlqg.tables.lqg import LqgTables, lqg_tables, periodic_lqg_tables, with_stationary
+from tvlqg.targets.fixed_lqg import verify_fixed_lqg
 from tvlqg.targets.lqg_replay import replay_on_target
 from tvlqg.targets.lqg_sizes import print_target_sizes
 from tvlqg.verify.harness import HostRunner
@@ -622,7 +626,13 @@ class Sensors:
                  des: SensingDesign | None = None) -> GeneratedSensing:
         """The C (tvlqg_lqg) of the spec's design, or of ``des`` (a schedule found elsewhere,
         :func:`design_with_schedule`; another law, :func:`with_gains`); an infinite horizon:
-        the periodic tables of :func:`periodic_build`."""
+        the periodic tables of :func:`periodic_build`; ``--scalar q15|q31``: the fixed-point
+        step of :func:`fixed_build`."""
+        if is_fixed(opts.scalar):
+            gen = self.fixed_build(doc, opts, des)
+            if out_dir is not None:
+                write_tree_atomic(gen.files, out_dir, force=opts.force, spec_hash=doc.spec_hash)
+            return gen
         if doc.sensing.plant.infinite:
             tab, scalar, mode, prefix = periodic_build(doc, opts, des)
         else:
@@ -636,10 +646,42 @@ class Sensors:
 
     def generated_lines(self, gen: GeneratedSensing, args):
         yield from gen.lines(args.output)
-        print_target_sizes(args, gen)  # the runtime and tables on --target
+        if isinstance(gen, GeneratedSensing):
+            print_target_sizes(args, gen)  # the runtime and tables on --target
+
+    def fixed_build(self, doc: SpecDocument, opts: Options,
+                    des: SensingDesign | None = None) -> GeneratedFixedLqg:
+        """The fixed-point C (``--scalar q15|q31``) of a finite design: the precomputed
+        estimator and the law in integers, with the ranges of ``[codegen.fixed]`` (x_max, y_max)
+        and ``[actuator]`` (:mod:`tvlqg.tables.fixed_lqg`)."""
+        scalar = opts.scalar
+        if doc.sensing.plant.infinite:
+            raise SpecError("--scalar", f"{scalar} with sensors needs a finite horizon (the bound "
+                                        "is proved over it); use float or double")
+        if opts.estimator == "runtime":
+            raise SpecError("--estimator", f"runtime is not built in {scalar} (its gain needs a "
+                                           "division): use --estimator precomputed, or float or "
+                                           "double")
+        des, _, past, mode, prefix = self._build(doc, opts, des)
+        if past != "error":
+            raise SpecError("--past-horizon", f"{scalar} with sensors takes error (the bound is "
+                                              f"proved over the horizon), got {past!r}")
+        tab = lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar="double",
+                         mode="precomputed", past_horizon="error", actuator=doc.actuator)
+        fixed = codegen_options(doc, opts).get("fixed") or {}
+        act = doc.actuator
+        t = build_fixed_lqg_tables(tab, des.sp.plant, scalar, fixed.get("x_max"),
+                                   fixed.get("y_max"), act.u_min, act.u_max)
+        return render_fixed_lqg(t, prefix, spec_name=des.sp.plant.name, spec_hash=doc.spec_hash,
+                                sensor_names=[s.name for s in des.sp.sensors])
 
     def verify(self, doc: SpecDocument, opts: Options,
                des: SensingDesign | None = None) -> LqgReport:
+        if is_fixed(opts.scalar):
+            gen = self.fixed_build(doc, opts, des)
+            runner = opts.cc if opts.runner is None else opts.runner.target.name
+            return verify_fixed_lqg(gen, doc.sensing, runner=runner, paths=opts.paths,
+                                    seed=opts.seed)
         if doc.sensing.plant.infinite:
             tab, scalar, mode, prefix = periodic_build(doc, opts, des)
             return verify_tables(tab, prefix, opts)

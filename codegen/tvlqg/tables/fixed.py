@@ -61,13 +61,14 @@ from fractions import Fraction
 import numpy as np
 
 from tvlqg.common.errors import SpecError
-from tvlqg.spec.case import STATE_FEEDBACK
+from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, SENSORS, STATE_FEEDBACK
 from tvlqg.tables.controller import CTables
 
 FIXED_SCALARS = ("q15", "q31")
 WORD_BITS = {"q15": 16, "q31": 32}
 C_TYPES = {"q15": ("int16_t", "int32_t", "uint32_t"), "q31": ("int32_t", "int64_t", "uint64_t")}
 FIXED_TABLE = "codegen.fixed"
+FIXED_CASES = (STATE_FEEDBACK, OUTPUT_FEEDBACK, SCHEDULE, SENSORS)
 
 
 def is_fixed(scalar: str | None) -> bool:
@@ -75,11 +76,12 @@ def is_fixed(scalar: str | None) -> bool:
 
 
 def check_fixed_case(scalar: str | None, case: str) -> None:
-    """Fixed point is built for the state-feedback law only (so far): refuse it for the other
-    spec kinds, naming --scalar."""
-    if is_fixed(scalar) and case != STATE_FEEDBACK:
-        raise SpecError("--scalar", f"{scalar} is for state-feedback specs (without [[sensors]]); "
-                                    f"this is a {case} spec: use float or double")
+    """Fixed point is built for the state-feedback law and for the sensors runtime (the cases
+    with [[sensors]], :mod:`tvlqg.tables.fixed_lqg`): refuse it for any other spec kind,
+    naming --scalar."""
+    if is_fixed(scalar) and case not in FIXED_CASES:
+        raise SpecError("--scalar", f"{scalar} is for state-feedback specs and specs with "
+                                    f"[[sensors]]; this is a {case} spec: use float or double")
 
 
 @dataclass(frozen=True)
