@@ -253,12 +253,15 @@ def test_generate_prints_the_bound_and_verify_passes(tmp_path):
     assert status != 0 and "codegen.fixed.x_max: missing" in err
 
 
-def test_other_spec_kinds_refuse_fixed_point(tmp_path):
+def test_a_sensors_spec_without_ranges_is_refused(tmp_path):
+    """Specs with [[sensors]] take fixed point too (tests/test_fixed_point_sensors.py); without
+    [codegen.fixed] the refusal names the missing range in one line."""
     run = run_cli
     status, _, err = run("generate", str(EXAMPLES / "auv_surfacing.toml"), "-o",
                          str(tmp_path / "c"), "--scalar", "q31")
-    assert status != 0 and "--scalar: q31 is for state-feedback specs" in err
+    assert status == 2 and "codegen.fixed.x_max: missing" in err
     assert len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "c").exists()
 
 
 def test_the_python_api_generates_and_verifies_fixed_point():

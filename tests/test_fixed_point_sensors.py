@@ -5,6 +5,7 @@ refusals (tvlqg.tables.fixed_lqg, tvlqg.verify.golden.fixed_lqg, templates/lqg_f
 from __future__ import annotations
 
 import itertools
+import re
 import shutil
 from pathlib import Path
 
@@ -15,12 +16,14 @@ from cli_runner import run_cli
 from tvlqg.cases import case_for
 from tvlqg.cases.base import Options
 from tvlqg.cases.sensors import designed
+from tvlqg.common import names as cnames
 from tvlqg.common.errors import SpecError
 from tvlqg.evaluate.sensing_simulate import simulate_sensing
 from tvlqg.tables.fixed_lqg import build_fixed_lqg_tables, innovation_row
 from tvlqg.tables.fixed import row_intervals
 from tvlqg.tables.lqg import lqg_tables
-from tvlqg.targets.fixed_lqg import (fixed_lqg_cost, simulate_fixed_loop, verify_fixed_lqg)
+from tvlqg.targets.fixed_lqg import (fixed_lqg_cost, simulate_fixed_loop, verify_fixed_lqg,
+                                     write_adapter, write_cost_adapter)
 from tvlqg.verify.golden.fixed_lqg import fixed_lqg_init, fixed_lqg_step
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -238,3 +241,24 @@ def test_verify_from_the_command_line(tmp_path):
                                 "q31")
     assert status == 0, err
     assert "RESULT: PASS (bit-exact, within the bound)" in text
+
+
+TOKEN = re.compile(r"(?<![@\w])[A-Za-z_]\w*(?![@\w])")
+
+
+@pytest.mark.parametrize("scalar", SCALARS)
+def test_every_generated_name_follows_the_one_rule(scalar, tmp_path):
+    """Every name of a fixed-point sensors folder and its adapters that starts with the prefix
+    is in tvlqg.common.names' lists (so the prefix rule keeps it from clashing)."""
+    case, doc = case_for(_spec("control_first", tmp_path), "generate")
+    gen = case.generate(doc, None, Options(scalar=scalar, prefix="zqx"))
+    texts = [v.decode() for k, v in gen.files.items() if not k.startswith("runtime/")]
+    texts += [write_adapter(gen, tmp_path / "a").read_text(),
+              write_cost_adapter(gen, np.zeros((2, 1), np.int64), np.zeros(2, np.int64),
+                                 tmp_path / "b").read_text()]
+    found = {tok for text in texts for tok in TOKEN.findall(text) if tok.lower().startswith("zqx")}
+    found |= {Path(k).name.rsplit(".", 1)[0] for k in gen.files if k.startswith("zqx")}
+    sensors = [s.name for s in doc.sensing.sensors]
+    known = set(cnames.generated_names("zqx", sensors)) | {"zqx", "ZQX", "zqx_data"}
+    known |= {n.rsplit(".", 1)[0] for n in known}
+    assert found - known == set(), "add these suffixes to tvlqg.common.names"
