@@ -12,6 +12,7 @@ row [U[0..M-1], info, X[0..N-1]] as int32.
 
 from __future__ import annotations
 
+import subprocess
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +29,8 @@ from tvlqg.spec.sensing import SensingProblem
 from tvlqg.tables.fixed_lqg import FixedLqgTables
 from tvlqg.targets.boards import get_target
 from tvlqg.targets.replay import run_replay_host, run_replay_target
+from tvlqg.targets.sizes import object_footprint
+from tvlqg.targets.toolchain import find_tool
 from tvlqg.verify.golden.fixed_lqg import (INFO_CLAMPED, INFO_SATURATED, ExactFilter,
                                            fixed_lqg_init, fixed_lqg_step, quantize_readings)
 
@@ -375,3 +378,39 @@ def fixed_lqg_cost(sp: SensingProblem, t: FixedLqgTables, J: float, runs: int = 
     return FixedLqgCost(runs=runs, seed=seed, J=float(J), fixed_mean=float(rf.mean()),
                         fixed_se=se(rf), float_mean=float(rg.mean()), float_se=se(rg),
                         paired_mean=float(diff.mean()), paired_se=se(diff))
+
+
+@dataclass(frozen=True)
+class FixedLqgSizes:
+    target: str
+    tables: int  # .rodata + .data of <prefix>_data.o
+    code: int  # .text + .rodata of <prefix>.o and tvlqg_status.o (the CRC of the self-test)
+    instance: int  # sizeof(<prefix>_lqg)
+
+    @property
+    def flash(self) -> int:
+        return self.tables + self.code
+
+
+def fixed_lqg_sizes(gen: GeneratedFixedLqg, folder: Path, target_name: str) -> FixedLqgSizes:
+    """Flash and RAM of a written fixed-point folder on ``target_name``: arm-none-eabi-size of
+    the objects (-O2), as :func:`tvlqg.targets.lqg_sizes.lqg_target_sizes` measures the float
+    runtime."""
+    target = get_target(target_name)
+    folder, p = Path(folder), gen.prefix
+    cc = find_tool("arm-none-eabi-gcc")
+    with work_folder("tvlqg-fixed-lqg-size-") as tmp:
+        probe = Path(tmp) / "probe_lqg.c"
+        probe.write_text(f'#include "{p}.h"\n{p}_lqg probe_lqg_instance;\n')
+        srcs = {"data": folder / f"{p}_data.c", "api": folder / f"{p}.c",
+                "status": folder / "runtime" / "tvlqg_status.c", "probe": probe}
+        fp = {}
+        for key, src in srcs.items():
+            obj = Path(tmp) / f"{key}.o"
+            subprocess.run([cc, *target.cpu_flags, "-std=c99", "-O2", "-ffp-contract=off",
+                            "-fno-common", f"-I{folder}", f"-I{folder / 'runtime'}", "-c",
+                            str(src), "-o", str(obj)], check=True, capture_output=True)
+            fp[key] = object_footprint([obj])
+    return FixedLqgSizes(target=target.name, tables=fp["data"].rodata + fp["data"].data,
+                         code=sum(fp[k].text + fp[k].rodata for k in ("api", "status")),
+                         instance=fp["probe"].bss)

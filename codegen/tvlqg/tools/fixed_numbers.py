@@ -12,6 +12,14 @@ difference, which the noise common to both cancels from), and the quantization's
 E[J] - J* from the identity E[J] - J* = E[sum_k e_k' Omega_k e_k] (e_k the input's deviation from
 the unconstrained optimum at the realised state; the float law's clamping share subtracted),
 with its worst case sum_k b' |Omega_k| b while the states stay in range and no limit is active.
+
+A spec with [[sensors]] (default: examples/wireless_fixed.toml) gets the second table: the
+sensors runtime in float (precomputed estimator, soft float on the M0) against its fixed-point
+step in q15 and q31, on the readings of one closed-loop path (every scheduled reading arrives):
+instructions per step, flash (tables + code, objects) and RAM (instance), the proven bound on
+|u - u_exact| over the horizon, and the Monte Carlo cost of the integer closed loop against the
+float design's exact E[J] (the closed loop's moments), with the float design clamped on the
+same noise and the paired difference.
 Progress to stderr, Markdown to stdout.
 """
 
@@ -24,19 +32,32 @@ from pathlib import Path
 import numpy as np
 
 from tvlqg.c.controller import render_controller
+from tvlqg.cases import Options, case_for
+from tvlqg.cases.sensors import designed
+from tvlqg.common.datafiles import build_sources
 from tvlqg.c.fixed import render_fixed_controller
 from tvlqg.common.outputs import work_folder, write_tree_atomic
 from tvlqg.design.state_feedback import synthesize
 from tvlqg.spec.document import load_spec_document
 from tvlqg.targets.boards import get_target
 from tvlqg.targets.controller import ControllerFiles, size_report
-from tvlqg.targets.cost import measure_replay_cost, measure_step_cost
+from tvlqg.targets.cost import measure_replay_cost, measure_step_cost, write_lqg_cost_adapter
 from tvlqg.targets.fixed import (closed_loop_states, controller_files, fixed_cost,
                                 write_cost_adapter)
+from tvlqg.targets.fixed_lqg import (fixed_lqg_cost, fixed_lqg_sizes, simulate_fixed_loop,
+                                     sources as fixed_lqg_sources)
+from tvlqg.targets.fixed_lqg import write_cost_adapter as write_fixed_lqg_cost_adapter
+from tvlqg.targets.lqg_sizes import lqg_target_sizes
 from tvlqg.verify.golden.fixed import quantize_state
+from tvlqg.verify.golden.fixed_lqg import quantize_readings
 
 EXAMPLES = Path(__file__).resolve().parents[3] / "examples"
-DEFAULT = (EXAMPLES / "paper_example1_fixed.toml", EXAMPLES / "fopdt_fixed.toml")
+DEFAULT = (EXAMPLES / "paper_example1_fixed.toml", EXAMPLES / "fopdt_fixed.toml",
+           EXAMPLES / "wireless_fixed.toml")
+SENSORS_HEADER = ("| spec | build | instructions per step (min / median / max) | fewer than float | "
+                  "flash (tables + code, objects) | RAM (instance) | proven bound on abs(u - u_exact) "
+                  "| E[J] over the float design's exact E[J] (Monte Carlo +- s.e.) |",
+                  "|---|---|---|---|---|---|---|---|")
 
 
 def _stats(a: np.ndarray) -> str:
@@ -103,6 +124,68 @@ def measure(spec: Path, target_name: str, runs: int, seed: int) -> list[str]:
     return [("| " + " | ".join(str(c) for c in r) + " |") for r in rows]
 
 
+def measure_sensors(spec: Path, target_name: str, runs: int, seed: int) -> list[str]:
+    """The rows of the sensors table (module docstring) for one spec with [[sensors]]."""
+    case, doc = case_for(spec, "generate")
+    des = designed(doc)
+    sp = doc.sensing
+    target = get_target(target_name)
+    fixed = {s: case.generate(doc, None, Options(scalar=s)) for s in ("q15", "q31")}
+    rec = simulate_fixed_loop(sp, fixed["q31"].tables, 1, seed)
+    t31 = fixed["q31"].tables
+    y = np.ldexp(rec.Y[0].astype(np.float64), -t31.ey[None, :])  # (K, rows): path 0's readings
+    valid = rec.valid[0]
+    rows = []
+    with work_folder("tvlqg-fixed-numbers-lqg-") as tmp:
+        tmp = Path(tmp)
+        print(f"{des.sp.plant.name}: float on {target.name}", file=sys.stderr)
+        for sub in ("float", "q15", "q31"):
+            (tmp / sub).mkdir()
+        gen = case.generate(doc, tmp / "float" / "c", Options(scalar="float", force=True))
+        c, pre = tmp / "float" / "c", gen.prefix
+        srcs = [c / f"{pre}.c", c / f"{pre}_data.c", *(c / "runtime" / f
+                                                      for f in build_sources("lqg", "f32"))]
+        adapter = write_lqg_cost_adapter(pre, tmp / "float" / "cost")
+        inputs = np.concatenate([y, np.ones((len(y), 1))], axis=1).astype(np.float32)
+        _, insns, status = measure_replay_cost(target, adapter, srcs, [c, c / "runtime"], inputs,
+                                               "float", sp.plant.m + sp.plant.n,
+                                               tmp / "float" / "cost")
+        base_ok = insns[status == 0]
+        base = np.median(base_ok)
+        sz = lqg_target_sizes(c, pre, "float", target.name)
+        rows.append((des.sp.plant.name, "float (precomputed)", _stats(base_ok), "1.0x", sz.flash,
+                     sz.instance, "-", "-"))
+        for s, g in fixed.items():
+            print(f"{des.sp.plant.name}: {s} on {target.name}", file=sys.stderr)
+            t = g.tables
+            folder = write_tree_atomic(g.files, tmp / s / g.prefix, force=True)
+            Y = quantize_readings(t, y)
+            adapter = write_fixed_lqg_cost_adapter(g, Y, valid, tmp / s / "cost")
+            _, insns, status = measure_replay_cost(target, adapter, fixed_lqg_sources(g, folder),
+                                                   [folder, folder / "runtime"],
+                                                   np.zeros((len(Y), 1), np.float32), "float", 1,
+                                                   tmp / s / "cost")
+            ok = insns[status == 0]
+            fz = fixed_lqg_sizes(g, folder, target.name)
+            mc = fixed_lqg_cost(sp, t, des.J, runs=runs, seed=seed)
+            inc = 100.0 * (mc.fixed_mean / mc.J - 1.0)
+            se = 100.0 * mc.fixed_se / mc.J
+            finc = 100.0 * (mc.float_mean / mc.J - 1.0)
+            fse = 100.0 * mc.float_se / mc.J
+            pinc = 100.0 * mc.paired_mean / mc.J
+            pse = 100.0 * mc.paired_se / mc.J
+            rows.append((des.sp.plant.name, s, _stats(ok), f"{base / np.median(ok):.1f}x",
+                         f"{fz.flash} ({fz.tables} + {fz.code})", fz.instance,
+                         ", ".join(f"{b:.3g}" for b in t.bound),
+                         f"{inc:+.2f} % +- {se:.2f} % (float, clamped: {finc:+.2f} % +- "
+                         f"{fse:.2f} %); paired with float: {pinc:+.1e} % +- {pse:.1e} %"))
+    return [("| " + " | ".join(str(c) for c in r) + " |") for r in rows]
+
+
+def _has_sensors(spec: Path) -> bool:
+    return load_spec_document(spec, allow_sensor=True, allow_schedule=True).sensing is not None
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m tvlqg.tools.fixed_numbers", description=__doc__)
     ap.add_argument("specs", nargs="*", type=Path, default=list(DEFAULT))
@@ -110,12 +193,22 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=20000)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
+    plain = [s for s in args.specs if not _has_sensors(s)]
+    with_sensors = [s for s in args.specs if _has_sensors(s)]
+    if with_sensors:
+        print("\n".join(SENSORS_HEADER))
+        for spec in with_sensors:
+            for line in measure_sensors(spec, args.target, args.runs, args.seed):
+                print(line, flush=True)
+        print()
+    if not plain:
+        return 0
     print("| spec | build | instructions per step (min / median / max) | fewer than float | "
           "flash (objects) | flash linked | RAM (instance) | proven bound on abs(u - u_exact) | "
           "E[J] over the float design's exact J* (Monte Carlo +- s.e.) | "
           "quantization's share of E[J] - J* (identity) |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for spec in args.specs:
+    for spec in plain:
         for line in measure(spec, args.target, args.runs, args.seed):
             print(line, flush=True)
     return 0
