@@ -54,7 +54,7 @@ GENERATED_SUFFIXES = (
     "_tab_S_off", "_tab_S_inv", "_tab_u_min", "_tab_u_max", "_step_index", "_tables_check",
     "_tables_crc32",
     "_acc", "_GN", "_KH", "_GN_inf", "_KH_inf", "_sat", "_mul", "_arithmetic_shift_check",
-    "_CN", "_GU", "_KU", "_GX", "_KX", "_sched", "_x0", "_push",
+    "_CN", "_GU", "_KU", "_GX", "_KX", "_sched", "_x0", "_push", "_nonzero", "_differ",
 )
 GENERATED_MACRO_SUFFIXES = (
     "_H", "_N", "_M", "_D", "_P", "_Q", "_STEPS", "_SENSORS", "_MODE", "_PAST_HORIZON",
