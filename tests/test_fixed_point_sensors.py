@@ -262,3 +262,18 @@ def test_every_generated_name_follows_the_one_rule(scalar, tmp_path):
     known = set(cnames.generated_names("zqx", sensors)) | {"zqx", "ZQX", "zqx_data"}
     known |= {n.rsplit(".", 1)[0] for n in known}
     assert found - known == set(), "add these suffixes to tvlqg.common.names"
+
+
+@pytest.mark.parametrize("spec, scalar", [("fopdt_fixed.toml", "q15"),
+                                          ("wireless_fixed.toml", "q31")])
+def test_report_shows_the_fixed_point_bound(spec, scalar, tmp_path):
+    """tvlqg report --scalar q15|q31: the generate section has the proof and the bound, the
+    verify section the bit-exact replay within it (state feedback and sensors)."""
+    page = tmp_path / "r.html"
+    status, _, err = run_cli("report", str(EXAMPLES / spec), "-o", str(page), "--scalar", scalar,
+                             "--runs", "50")
+    assert status == 0, err
+    text = page.read_text()
+    assert f"Generated C in fixed point ({scalar})" in text
+    assert "proven bound |u[0] - u_exact[0]| &lt;=" in text and "no overflow" in text
+    assert "RESULT: PASS (bit-exact, within the bound)" in text

@@ -29,11 +29,13 @@ from tvlqg.cli import main
 from tvlqg.cli.options import APPLIES
 from tvlqg.cli.types import int_at_least, non_negative_int
 from tvlqg.common import limits
+from tvlqg.common.literals import SCALARS
 from tvlqg.common.errors import SpecError
 from tvlqg.common.outputs import PAGE_SUFFIXES, check_outputs, write_text_atomic
 from tvlqg.evaluate.plots import plot_gains
 from tvlqg.spec.case import case_name
 from tvlqg.spec.document import read_document
+from tvlqg.tables.fixed import FIXED_SCALARS, is_fixed
 
 DESCRIPTION = """\
 Write one self-contained HTML page about a spec: the problem and its existence check, the exact
@@ -71,6 +73,9 @@ def add_parser(subparsers):
                    help="random seed of the simulate section (default: %(default)s)")
     p.add_argument("--cc", default="gcc", help="C compiler of the verify section "
                                                "(default: %(default)s)")
+    p.add_argument("--scalar", choices=(*SCALARS, *FIXED_SCALARS), default=None,
+                   help="scalar of the generate and verify sections (default: the spec's); q15 "
+                        "or q31 adds the fixed-point proof and the bound on |u - u_exact|")
     limits.add_max_memory_argument(p)
     p.set_defaults(run=run)
 
@@ -111,6 +116,8 @@ def _section_argv(command: str, spec: str, work: Path, args, plots: dict) -> lis
         argv += ["-o", str(work / "c")]
     elif command == "verify":
         argv += ["--cc", args.cc]
+    if command in ("generate", "verify") and args.scalar is not None:
+        argv += ["--scalar", args.scalar]
     return argv
 
 
@@ -132,7 +139,7 @@ def build_page(args) -> str:
     parts = [f"<h1>tvlqg report: {html.escape(Path(spec).name)}</h1>",
              f"<p class='meta'>{html.escape(args.kind)} spec; tvlqg {html.escape(__version__)}; "
              f"Monte Carlo {args.runs} runs, seed {args.seed}; compiler {html.escape(args.cc)}"
-             "</p>"]
+             + (f"; scalar {html.escape(args.scalar)}" if args.scalar else "") + "</p>"]
     failed = []
     with tempfile.TemporaryDirectory(prefix="tvlqg-report-") as tmp:
         work = Path(tmp)
@@ -143,6 +150,9 @@ def build_page(args) -> str:
             plots: dict[str, Path] = {}
             argv = _section_argv(command, spec, work, args, plots)
             status, out, err = _run_command(argv)
+            if command == "generate" and is_fixed(args.scalar):
+                title = (f"Generated C in fixed point ({args.scalar}): flash, RAM, the "
+                         "no-overflow proof and the bound on |u - u_exact|")
             parts.append(f"<h2>{html.escape(title)}</h2>")
             parts.append(f"<p class='meta'><code>tvlqg {html.escape(' '.join(argv[:1] + ['SPEC'] + argv[2:]).replace(str(work), '…'))}</code></p>")
             text = "\n".join(line for line in out.splitlines()
