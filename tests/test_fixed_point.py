@@ -18,6 +18,8 @@ from problem_factory import random_problem
 from tvlqg.c.fixed import render_fixed_controller
 from tvlqg.common import names as cnames
 from tvlqg.common.errors import SpecError
+from tvlqg.design.expected_cost import expected_cost
+from tvlqg.design.quantized_cost import expected_cost_with_input_noise
 from tvlqg.design.state_feedback import synthesize
 from tvlqg.spec.actuator import Actuator
 from tvlqg.spec.document import load_spec_document
@@ -327,3 +329,25 @@ def test_the_cost_identity_and_its_worst_case():
         assert 0.0 < c.excess_mean <= c.excess_bound
         costs[scalar] = c.excess_mean
     assert costs["q31"] < 1e-6 * costs["q15"]
+
+
+def test_the_rounding_noise_model_against_the_integer_loop():
+    """The expected cost by moment propagation with each rounding as independent uniform noise
+    (tvlqg.design.quantized_cost) against Monte Carlo of the integer loop, on the FOPDT example
+    with a coarse state scale (x_max = 2000 at q15: the quantization's cost is resolved): the
+    model's excess over J* agrees with the paired Monte Carlo difference (integer loop minus the
+    float law, same noise) within 4 standard errors, and the excess is more than 4 of them, so
+    the check can fail. With zero noise the model is the design's own exact cost."""
+    doc = load_spec_document(EXAMPLES / "fopdt_fixed.toml")
+    p = doc.problem
+    gains = synthesize(p)
+    zero = np.zeros((p.steps, p.m, p.m))
+    assert abs(expected_cost_with_input_noise(p, gains, zero) - expected_cost(p, gains)) < 1e-12 * gains.J_opt
+    gen = render_fixed_controller(p, gains, scalar="q15", past_horizon="error", x_max=[2000.0],
+                                  actuator=doc.actuator)
+    c = fixed_cost(p, gains, gen.tables, runs=4000, seed=3)
+    assert c.x_saturated == 0 and c.clamp_excess_mean == 0.0
+    excess = c.model_J - gains.J_opt
+    assert excess > 4 * c.paired_se, (excess, c.paired_se)
+    assert abs(c.paired_mean - excess) <= 4 * c.paired_se, (c.paired_mean, excess, c.paired_se)
+    assert abs(c.fixed_mean - c.model_J) <= 4 * c.fixed_se

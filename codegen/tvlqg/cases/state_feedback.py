@@ -33,7 +33,8 @@ from tvlqg.tables.fixed import is_fixed
 from tvlqg.targets.boards import get_target
 from tvlqg.targets.cli_hooks import print_target_sizes
 from tvlqg.targets.controller import size_report
-from tvlqg.targets.fixed import FixedVerifyReport, controller_files, design_omega, verify_fixed
+from tvlqg.targets.fixed import (FixedVerifyReport, controller_files, design_omega, model_cost,
+                                verify_fixed)
 from tvlqg.verify.controller import VerifyReport, check_replay, verify_problem
 from tvlqg.verify.harness import HostRunner
 
@@ -176,10 +177,14 @@ def fixed_controller(doc: SpecDocument, options: dict, gains, opts: Options):
         return gen
     b = gen.tables.bound
     worst = float(sum(b @ np.abs(om) @ b for om in omega))
+    model = model_cost(doc.problem, gen.tables)
     return replace(gen, notes=(
         f"worst-case cost of the quantization while the states stay within x_max and no limit "
         f"is active: E[J] - J* <= {worst:.3e} ({100.0 * worst / gains.J_opt:.2e} % of J* = "
-        f"{gains.J_opt:.6g}; E[J] - J* = sum_k E[e_k' Omega_k e_k], |e_k| <= the bound)",))
+        f"{gains.J_opt:.6g}; E[J] - J* = sum_k E[e_k' Omega_k e_k], |e_k| <= the bound)",
+        f"expected cost of the quantized controller, each rounding as independent uniform "
+        f"noise (moment propagation, no limit active): E[J] = {model:.8g} "
+        f"({100.0 * (model / gains.J_opt - 1.0):+.2e} % of J*)"))
 
 
 class StateFeedback:

@@ -179,6 +179,24 @@ class FixedTables:
     def table_bytes(self) -> int:
         return sum(a.nbytes for a in self.table_arrays().values())
 
+    def quantized_law(self):
+        """(Kx (T, m, n), Ku (T, d, m, m), k_off (T, m), V (T, m, m)): the law the integer step
+        computes, u = -(Kq z + k_off_q) + eta, with the stored gains and offset in real units, and
+        Cov(eta) of its roundings modelled as independent uniform errors: x's rounding (variance
+        2^-2ex / 12 per state, through the stored gains) and the output's (2^-2eu / 12). The law
+        steps only (no stationary law)."""
+        n, m, d = self.n, self.m, self.d
+        scale = np.ldexp(1.0, -(self.E[None, :, None] - self.ez[None, None, :]))
+        G = -self.GN.astype(np.float64) * scale  # (T, m, L), exact: integers by powers of two
+        half = np.ldexp(1.0, self.S - 1)
+        k_off = -(self.KH.astype(np.float64) - half[None, :]) * np.ldexp(1.0, -self.E)[None, :]
+        Kx = G[:, :, :n]
+        Ku = G[:, :, n:].reshape(self.steps, m, d, m).transpose(0, 2, 1, 3)
+        vx = np.ldexp(1.0, -2 * self.ex) / 12.0
+        vu = np.ldexp(1.0, -2 * self.eu) / 12.0
+        V = np.einsum("kij,j,klj->kil", Kx, vx, Kx) + np.diag(vu)[None]
+        return Kx, Ku, k_off, V
+
     def lines(self) -> list[str]:
         """What `tvlqg generate` prints: the scales and the proven bound."""
         t = self

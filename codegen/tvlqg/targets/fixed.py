@@ -22,6 +22,7 @@ from tvlqg.common.outputs import work_folder, write_tree_atomic
 from tvlqg.common.reprs import compact_repr
 from tvlqg.common.status_names import status_counts
 from tvlqg.design.gains import Gains
+from tvlqg.design.quantized_cost import expected_cost_with_input_noise
 from tvlqg.design.riccati import coupled_riccati
 from tvlqg.evaluate.plant_states import monte_carlo_states
 from tvlqg.evaluate.simulate import clamped_law, simulate
@@ -307,6 +308,7 @@ class FixedCost:
     excess_bound: float  # sum_k b' |Omega_k| b: the worst case while |e_k| <= b (in range, unclamped)
     clamp_excess_mean: float  # the same identity for the float law clamped: the limits' share
     clamp_excess_se: float
+    model_J: float = float("nan")  # E[J] with the roundings as independent uniform noise
 
     def lines(self) -> list[str]:
         inc = 100.0 * (self.fixed_mean / self.J_opt - 1.0)
@@ -324,7 +326,19 @@ class FixedCost:
                 f"({100.0 * self.excess_mean / self.J_opt:.2e} % of J*); worst case while the "
                 f"states stay in range and no limit is active: {self.excess_bound:.3e} "
                 f"({100.0 * self.excess_bound / self.J_opt:.2e} % of J*); the float law clamped to "
-                f"the same limits: {self.clamp_excess_mean:.3e} +- {self.clamp_excess_se:.1e}"]
+                f"the same limits: {self.clamp_excess_mean:.3e} +- {self.clamp_excess_se:.1e}",
+                f"expected cost with each rounding as independent uniform noise (moments, no "
+                f"limit active): {self.model_J:.8g} ({100.0 * (self.model_J / self.J_opt - 1.0):+.2e}"
+                f" % of J*); the Monte Carlo above: {self.fixed_mean:.6g} +- {self.fixed_se:.3g}"]
+
+
+def model_cost(problem: Problem, t: FixedTables) -> float:
+    """E[J] of the integer law with its roundings modelled as independent uniform noise (x's
+    and the output's, :meth:`FixedTables.quantized_law`) and the stored gains and offsets
+    exactly, by moment propagation (:func:`expected_cost_with_input_noise`); no saturation."""
+    Kx, Ku, k_off, V = t.quantized_law()
+    law = Gains(Kx=Kx, Ku=Ku, k_off=k_off, omega_min_eig=np.ones(len(Kx)), J_opt=None)
+    return expected_cost_with_input_noise(problem, law, V)
 
 
 def design_omega(problem: Problem) -> np.ndarray:
@@ -360,4 +374,5 @@ def fixed_cost(problem: Problem, gains: Gains, t: FixedTables, runs: int = 4000,
                      paired_mean=float(diff.mean()), paired_se=se(diff),
                      x_saturated=law.x_saturated, excess_mean=float(law.excess.mean()),
                      excess_se=se(law.excess), excess_bound=worst,
-                     clamp_excess_mean=float(clamp_excess.mean()), clamp_excess_se=se(clamp_excess))
+                     clamp_excess_mean=float(clamp_excess.mean()), clamp_excess_se=se(clamp_excess),
+                     model_J=model_cost(problem, t))
