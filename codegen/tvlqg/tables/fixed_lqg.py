@@ -514,9 +514,10 @@ def _bound(t: FixedLqgTables, C: np.ndarray, off_law, off_pred, u_min, u_max):
     delta, bound_k: every scheduled reading used (the transitions F_k, M_k of the full on-mask):
     |delta_k| <= |Phi(k,0)| delta_0 + sum_{j<k} |Phi(k,j+1)| eta_j with Phi(k,j) = F_{k-1}..F_j,
     and |u_q - sat(u_exact)| <= |M_k Phi(k,0)| delta_0 + sum_j |M_k Phi(k,j+1)| eta_j + local_k
-    + dlim. The products are formed in float64; each entry is widened by 4 (k+2) n 2^-53 times
-    the same product of the absolute values (the rounding error of a product of k+1 matrices of
-    order n), then rounded up. delta_any, bound_any: any reading may be missing, by the
+    + dlim. The products are formed in float64; each entry is widened by (4 (k+3) n 2^-53 +
+    (k+1) 2^-50) times the same product of the absolute values, the factors |F| themselves
+    widened by 2^-50 times |A| + |A K||C| (their own rounding): the rounding error of a product
+    of k+1 rounded matrices of order n; then rounded up. delta_any, bound_any: any reading may be missing, by the
     elementwise recursion b_{k+1} = Fbar_k b_k + eta_k (Fbar_k the largest |F_m| over the
     masks)."""
     tab = t.float_tables
@@ -543,18 +544,23 @@ def _bound(t: FixedLqgTables, C: np.ndarray, off_law, off_pred, u_min, u_max):
         Gu, Gx = t.G_law[k], t.G_pred[k]
         sel = np.array([tab.on(k) >> row_of[r] & 1 for r in range(rows)], np.float64)
         A, Kx = Gx[:, :n], -Gu[:, :n]
-        F = A - (Gx[:, n:n + rows] * sel) @ C
-        M = Kx - (-Gu[:, n:n + rows] * sel) @ C
+        GEx, GEu = Gx[:, n:n + rows] * sel, -Gu[:, n:n + rows] * sel
+        F = A - GEx @ C
+        M = Kx - GEu @ C
+        # |F|, |M| widened by their own rounding (relative to the terms, not to the difference)
+        Fa = np.abs(F) + 2.0 ** -50 * (np.abs(A) + np.abs(GEx) @ np.abs(C))
+        Ma = np.abs(M) + 2.0 ** -50 * (np.abs(Kx) + np.abs(GEu) @ np.abs(C))
         gam = 4.0 * (k + 3) * n * 2.0 ** -53
-        MP = np.abs(np.einsum("ij,sjc->sic", M, Phi)) + gam * np.einsum("ij,sjc->sic", np.abs(M), Pab)
+        MP = (np.abs(np.einsum("ij,sjc->sic", M, Phi)) + gam * np.einsum("ij,sjc->sic", Ma, Pab)
+              + 2.0 ** -50 * np.einsum("ij,sjc->sic", Ma, Pab))
         bound_k[k] = np.einsum("sic,sc->i", MP, src) * (1 + 4 * 2.0 ** -53 * (len(src) + n)) + loc_f[k]
         Phi = np.einsum("ij,sjc->sic", F, Phi)
-        Pab = np.einsum("ij,sjc->sic", np.abs(F), Pab)
+        Pab = np.einsum("ij,sjc->sic", Fa, Pab)
         Phi = np.concatenate([Phi, np.eye(n)[None]])
         Pab = np.concatenate([Pab, np.eye(n)[None]])
         src = np.concatenate([src, eta_f[k][None]])
         gam = 4.0 * (k + 3) * n * 2.0 ** -53
-        PB = np.abs(Phi) + gam * Pab
+        PB = np.abs(Phi) + (gam + 2.0 ** -50 * (k + 1)) * Pab
         delta[k + 1] = np.einsum("sic,sc->i", PB, src) * (1 + 4 * 2.0 ** -53 * (len(src) + n))
     delta = np.nextafter(delta, np.inf)
     bound_k = np.nextafter(bound_k, np.inf)

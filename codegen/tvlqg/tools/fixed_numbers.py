@@ -166,6 +166,14 @@ def measure_sensors(spec: Path, target_name: str, runs: int, seed: int) -> list[
                                                    np.zeros((len(Y), 1), np.float32), "float", 1,
                                                    tmp / s / "cost")
             ok = insns[status == 0]
+            if s == "q31" and not target.float_hw:  # the libgcc product, for comparison
+                _, li, ls = measure_replay_cost(target, adapter, fixed_lqg_sources(g, folder),
+                                                [folder, folder / "runtime"],
+                                                np.zeros((len(Y), 1), np.float32), "float", 1,
+                                                tmp / s / "cost_lmul",
+                                                defines=("TVLQG_FIXED_LIBGCC_MUL",))
+                print(f"{des.sp.plant.name}: q31 with libgcc's __aeabi_lmul: "
+                      f"{_stats(li[ls == 0])} instructions per step", file=sys.stderr)
             fz = fixed_lqg_sizes(g, folder, target.name)
             mc = fixed_lqg_cost(sp, t, des.J, runs=runs, seed=seed)
             inc = 100.0 * (mc.fixed_mean / mc.J - 1.0)
