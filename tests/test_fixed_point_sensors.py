@@ -158,9 +158,10 @@ def test_c_is_bit_exact_under_qemu(target, tmp_path):
 
 def test_golden_model_against_the_float_filter_without_rounding(tmp_path):
     """q31 on the measure-first example: the integer estimate and input stay within 1e-5 of the
-    float64 design's (an independent check of the composite gains: A K, Kx K, the ring's
-    columns), and the loop's cost with the float design on the same noise matches
-    simulate_sensing's within 1e-9 relative (the same noise draws)."""
+    float64 reference built from the composite gains (A K, Kx K, the ring's columns); and that
+    reference, run as the controller, gives the costs of simulate_sensing (which applies the
+    design's K_k and law directly) within 1e-9 relative on the same noise: an independent check
+    of the composition."""
     doc, gen = _build("measure_first", "q31", tmp_path)
     t = gen.tables
     rec = simulate_fixed_loop(doc.sensing, t, 50, 5)
@@ -277,3 +278,15 @@ def test_report_shows_the_fixed_point_bound(spec, scalar, tmp_path):
     assert f"Generated C in fixed point ({scalar})" in text
     assert "proven bound |u[0] - u_exact[0]| &lt;=" in text and "no overflow" in text
     assert "RESULT: PASS (bit-exact, within the bound)" in text
+
+
+def test_generate_with_a_target_prints_the_fixed_point_sizes(tmp_path):
+    if not _has("arm-none-eabi-gcc"):
+        pytest.skip("arm-none-eabi-gcc not installed")
+    status, text, err = run_cli("generate", str(EXAMPLES / "wireless_fixed.toml"), "-o",
+                                str(tmp_path / "c"), "--scalar", "q15", "--target", "cortex-m0")
+    assert status == 0, err
+    line = next(ln for ln in text.splitlines() if ln.startswith("cortex-m0: flash"))
+    flash, tables, code = (int(v) for v in re.findall(r"\d+", line.split(":", 1)[1])[:3])
+    assert flash == tables + code and tables >= 2820  # at least the tables' own bytes
+    assert "cortex-m0: RAM 32 bytes per wireless_fixed_lqg instance" in text

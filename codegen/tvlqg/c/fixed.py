@@ -65,7 +65,8 @@ def _literal(v: int, acc: bool, bits: int) -> str:
     return f"INT{bits}_C({int(v)})" if acc else str(int(v))
 
 
-def _lines(a: np.ndarray, acc: bool, bits: int, per: int) -> list[str]:
+def literal_lines(a: np.ndarray, acc: bool, bits: int, per: int) -> list[str]:
+    """The C initializer lines of a table, ``per`` literals a line (INTnn_C for accumulators)."""
     flat = [_literal(v, acc, bits) + "," for v in np.asarray(a).ravel()]
     return [" ".join(flat[i:i + per]) for i in range(0, len(flat), per)] or []
 
@@ -81,7 +82,7 @@ def render_fixed_files(src: FixedSource) -> dict[str, bytes]:
         acc = name.startswith("KH")
         tables.append({"name": name, "count": int(a.size), "shape_doc": SHAPES[name],
                        "ctype": t.acc_type if acc else t.data_type,
-                       "lines": _lines(a, acc, t.acc_bits, per if not acc else max(1, t.m))})
+                       "lines": literal_lines(a, acc, t.acc_bits, per if not acc else max(1, t.m))})
     rows = [{"i": i, "E": int(t.E[i]), "S": int(t.S[i]), "half": 2 ** (int(t.S[i]) - 1),
              "umin": int(t.UMIN[i]), "umax": int(t.UMAX[i])} for i in range(t.m)]
     ctx = {"prefix": p, "PREFIX": p.upper(), "t": t, "scalar": t.scalar, "version": __version__,

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tvlqg import __version__
-from tvlqg.c.fixed import FIXED_RUNTIME_SOURCES, _lines
+from tvlqg.c.fixed import FIXED_RUNTIME_SOURCES, literal_lines
 from tvlqg.c.render import make_environment
 from tvlqg.common.datafiles import runtime_sources
 from tvlqg.common.names import check_prefix, sensor_macro
@@ -78,7 +78,7 @@ def render_fixed_lqg(t: FixedLqgTables, prefix: str, *, spec_name: str, spec_has
         acc = name in ("KU", "KX")
         ctype = {"sched": "uint32_t"}.get(name, t.acc_type if acc else t.data_type)
         per = max(1, t.m if name == "KU" else t.n if name == "KX" else 8)
-        lines = _lines(a, acc, t.acc_bits, per) if name != "sched" else \
+        lines = literal_lines(a, acc, t.acc_bits, per) if name != "sched" else \
             [" ".join(f"{int(v)}U," for v in a[i:i + 16]) for i in range(0, len(a), 16)]
         tables.append({"name": name, "count": int(a.size), "ctype": ctype, "lines": lines,
                        "shape_doc": ""})

@@ -64,7 +64,7 @@ from tvlqg.c.fixed_lqg import GeneratedFixedLqg, render_fixed_lqg
 from tvlqg.tables.fixed import is_fixed
 from tvlqg.tables.fixed_lqg import build_fixed_lqg_tables
 from tvlqg.tables.lqg import LqgTables, lqg_tables, periodic_lqg_tables, with_stationary
-from tvlqg.targets.fixed_lqg import verify_fixed_lqg
+from tvlqg.targets.fixed_lqg import fixed_lqg_sizes, verify_fixed_lqg
 from tvlqg.targets.lqg_replay import replay_on_target
 from tvlqg.targets.lqg_sizes import print_target_sizes
 from tvlqg.verify.harness import HostRunner
@@ -648,6 +648,11 @@ class Sensors:
         yield from gen.lines(args.output)
         if isinstance(gen, GeneratedSensing):
             print_target_sizes(args, gen)  # the runtime and tables on --target
+        elif getattr(args, "target", None):
+            sz = fixed_lqg_sizes(gen, Path(args.output), args.target)
+            yield (f"{sz.target}: flash {sz.flash} bytes = tables {sz.tables} + code {sz.code} "
+                   "(arm-none-eabi-size of the objects)")
+            yield f"{sz.target}: RAM {sz.instance} bytes per {gen.prefix}_lqg instance"
 
     def fixed_build(self, doc: SpecDocument, opts: Options,
                     des: SensingDesign | None = None) -> GeneratedFixedLqg:

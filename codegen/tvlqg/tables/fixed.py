@@ -220,7 +220,10 @@ def _bits(rng: np.ndarray) -> str:
     return f"{need.bit_length() + 1}"
 
 
-def _state_exponents(x_max: np.ndarray, word: int) -> tuple[np.ndarray, np.ndarray]:
+def state_exponents(x_max: np.ndarray, word: int,
+                    field: str = f"{FIXED_TABLE}.x_max") -> tuple[np.ndarray, np.ndarray]:
+    """(e, round(x_max 2^e)) per entry: the largest e with round(x_max 2^e) <= 2^(W-1) - 1
+    (a range's exponent); SpecError naming ``field`` for a range the word cannot scale."""
     top = 2 ** (word - 1) - 1
     ex, xq = [], []
     for j, v in enumerate(x_max):
@@ -229,13 +232,14 @@ def _state_exponents(x_max: np.ndarray, word: int) -> tuple[np.ndarray, np.ndarr
             e -= 1
         q = round(Fraction(v) * Fraction(2) ** e)
         if q < 1 or e < -200:
-            raise SpecError(f"{FIXED_TABLE}.x_max", f"entry {j} ({v!r}) cannot be scaled to {word} bits")
+            raise SpecError(field, f"entry {j} ({v!r}) cannot be scaled to {word} bits")
         ex.append(e)
         xq.append(q)
     return np.array(ex, np.int64), np.array(xq, np.int64)
 
 
-def _input_scales(u_min: np.ndarray, u_max: np.ndarray, word: int):
+def input_scales(u_min: np.ndarray, u_max: np.ndarray, word: int):
+    """(eu, UMIN, UMAX): each input's exponent from its limits and the limits rounded inward."""
     top = 2 ** (word - 1) - 1
     eu, lo, hi = [], [], []
     for b in range(len(u_min)):
@@ -319,8 +323,8 @@ def build_fixed_tables(t64: CTables, scalar: str, x_max: np.ndarray | None,
         if len(bad):
             raise SpecError(f"actuator.{name}", f"missing for input {int(bad[0])}: --scalar {scalar} "
                                                 "needs finite limits on both sides of every input")
-    ex, XMAX = _state_exponents(x_max, W)
-    eu, UMIN, UMAX = _input_scales(np.asarray(u_min, np.float64), np.asarray(u_max, np.float64), W)
+    ex, XMAX = state_exponents(x_max, W)
+    eu, UMIN, UMAX = input_scales(np.asarray(u_min, np.float64), np.asarray(u_max, np.float64), W)
     ez = np.concatenate([ex, np.tile(eu, d)]).astype(np.int64)
     L = n + d * m
 

@@ -53,8 +53,8 @@ import numpy as np
 
 from tvlqg.common.errors import SpecError
 from tvlqg.spec.sensing import CONTROL_FIRST
-from tvlqg.tables.fixed import (C_TYPES, FIXED_SCALARS, FIXED_TABLE, WORD_BITS, _input_scales,
-                                _state_exponents, row_intervals, saturation_intervals)
+from tvlqg.tables.fixed import (C_TYPES, FIXED_SCALARS, FIXED_TABLE, WORD_BITS, input_scales,
+                                row_intervals, saturation_intervals, state_exponents)
 from tvlqg.tables.lqg import LqgTables
 
 MAX_MASK_ENUM = 10  # sensors on at one step: masks enumerated up to 2^this, else a triangle bound
@@ -348,9 +348,9 @@ def build_fixed_lqg_tables(tab: LqgTables, plant, scalar: str, x_max, y_max,
         if len(bad):
             raise SpecError(f"actuator.{name}", f"missing for input {int(bad[0])}: --scalar {scalar} "
                                                 "needs finite limits on both sides of every input")
-    eu, UMIN, UMAX = _input_scales(np.asarray(u_min, np.float64), np.asarray(u_max, np.float64), W)
-    ey, YMAX = _state_exponents(y_max, W)
-    ex0, _ = _state_exponents(x_max, W)
+    eu, UMIN, UMAX = input_scales(np.asarray(u_min, np.float64), np.asarray(u_max, np.float64), W)
+    ey, YMAX = state_exponents(y_max, W, f"{FIXED_TABLE}.y_max")
+    ex0, _ = state_exponents(x_max, W)
     sensor_of_row = tuple(j for j in range(tab.sensors)
                           for _ in range(int(tab.sensor_row[j + 1]) - int(tab.sensor_row[j])))
     G_law, G_pred, off_law, off_pred = _real_blocks(tab, plant)
