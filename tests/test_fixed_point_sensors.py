@@ -13,12 +13,19 @@ import numpy as np
 import pytest
 
 from cli_runner import run_cli
+from problem_factory import random_problem
+from tvlqg.c.fixed_lqg import render_fixed_lqg
 from tvlqg.cases import case_for
 from tvlqg.cases.base import Options
 from tvlqg.cases.sensors import designed
 from tvlqg.common import names as cnames
 from tvlqg.common.errors import SpecError
+from tvlqg.design.sensing import scheduled_filter
+from tvlqg.design.sensing_moments import closed_loop_cost
+from tvlqg.design.state_feedback import synthesize
 from tvlqg.evaluate.sensing_simulate import simulate_sensing
+from tvlqg.spec.actuator import Actuator
+from tvlqg.spec.sensing import SensingProblem, SensorModel
 from tvlqg.tables.fixed_lqg import build_fixed_lqg_tables, innovation_row
 from tvlqg.tables.fixed import row_intervals
 from tvlqg.tables.lqg import lqg_tables
@@ -290,3 +297,52 @@ def test_generate_with_a_target_prints_the_fixed_point_sizes(tmp_path):
     flash, tables, code = (int(v) for v in re.findall(r"\d+", line.split(":", 1)[1])[:3])
     assert flash == tables + code and tables >= 2820  # at least the tables' own bytes
     assert "cortex-m0: RAM 32 bytes per wireless_fixed_lqg instance" in text
+
+
+def _random_fixed(scalar: str, information: str, seed: int):
+    """A random time-varying plant (n = 3, m = 2, delays 0, 1, 2, w_mean; additive noise: the
+    scheduled filter's),
+    two sensors (q = 2 with a zero entry in C, and q = 1) on a random schedule with empty
+    steps; the ranges are 6 times the closed loop's root mean squares (exact moments), the
+    limits 8 times u's."""
+    rng = np.random.default_rng(seed)
+    plant = random_problem(rng, n=3, m=2, d=2, N=9, phi2=0.0, name="rndfx")
+    sensors = (SensorModel("a", np.array([[1.0, 0.0, 0.5], [0.0, 1.0, -0.3]]),
+                           np.array([[0.05, 0.01], [0.01, 0.08]])),
+               SensorModel("b", np.array([[0.2, -0.7, 1.1]]), np.array([[0.02]])))
+    sp = SensingProblem(plant=plant, sensors=sensors, x0_cov=0.2 * np.eye(3),
+                        information=information)
+    schedule = rng.integers(0, 4, size=plant.steps)
+    schedule[2] = 0
+    gains = synthesize(plant)
+    filt = scheduled_filter(sp, schedule)
+    rec = []
+    closed_loop_cost(sp, schedule, filt.gains, gains, record=rec)
+    x_rms = np.sqrt(np.max([np.maximum(r.x2, r.xhat2) for r in rec], axis=0))
+    u_rms = np.sqrt(np.max([r.u2 for r in rec if r.u2 is not None], axis=0))
+    Cs = np.vstack([s.C for s in sensors])
+    y_rms = np.abs(Cs) @ x_rms + np.sqrt(np.concatenate([np.diag(s.v_cov) for s in sensors]))
+    act = Actuator(u_min=-8 * u_rms, u_max=8 * u_rms)
+    tab = lqg_tables(sp, gains, schedule, filt, scalar="double", actuator=act)
+    t = build_fixed_lqg_tables(tab, plant, scalar, 6 * x_rms, 6 * y_rms, act.u_min, act.u_max)
+    gen = render_fixed_lqg(t, "rndfx", spec_name="rndfx", spec_hash="0" * 64,
+                           sensor_names=("a", "b"))
+    return sp, gen
+
+
+@pytest.mark.parametrize("scalar", SCALARS)
+@pytest.mark.parametrize("pattern", PATTERNS)
+def test_a_random_plant_is_bit_exact_and_within_its_bound(pattern, scalar, tmp_path):
+    """Two inputs, three states, delay 0 among the delays, two rows of one sensor, a random
+    schedule, a time-varying plant: the host C is bit-exact against the golden model and the
+    bound holds on 300 closed-loop runs."""
+    sp, gen = _random_fixed(scalar, pattern, 11)
+    t = gen.tables
+    rep = verify_fixed_lqg(gen, sp, runner="gcc", paths=3, workdir=tmp_path / "v")
+    assert rep.ok and rep.mismatches == 0 and rep.compared > 0, rep.lines()
+    rec = simulate_fixed_loop(sp, t, 300, 4)
+    a = rec.assumed
+    assert a.mean() > 0.9
+    ratio = np.where(a[:, :, None], rec.u_dev, 0.0) / t.bound_k[None]
+    assert ratio.max() <= 1.0 and ratio.max() >= 0.02, ratio.max()
+    assert (np.where(a[:, :, None], rec.x_dev[:, 1:], 0.0) <= t.delta[None, 1:]).all()
