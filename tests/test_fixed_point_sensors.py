@@ -31,7 +31,8 @@ from tvlqg.tables.fixed import row_intervals
 from tvlqg.tables.lqg import lqg_tables
 from tvlqg.targets.fixed_lqg import (fixed_lqg_cost, simulate_fixed_loop, verify_fixed_lqg,
                                      write_adapter, write_cost_adapter)
-from tvlqg.verify.golden.fixed_lqg import fixed_lqg_init, fixed_lqg_step
+from tvlqg.verify.golden.fixed_lqg import (FixedLqgState, fixed_lqg_applied, fixed_lqg_init,
+                                           fixed_lqg_step, quantize_readings)
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
@@ -346,3 +347,42 @@ def test_a_random_plant_is_bit_exact_and_within_its_bound(pattern, scalar, tmp_p
     ratio = np.where(a[:, :, None], rec.u_dev, 0.0) / t.bound_k[None]
     assert ratio.max() <= 1.0 and ratio.max() >= 0.02, ratio.max()
     assert (np.where(a[:, :, None], rec.x_dev[:, 1:], 0.0) <= t.delta[None, 1:]).all()
+
+
+@pytest.mark.parametrize("scalar", SCALARS)
+def test_applied_corrects_the_estimate_by_b0(scalar, tmp_path):
+    """applied on the control-first example (a delay-0 input): the ring's newest input becomes
+    the applied one (saturated), and the estimate moves by B_0 (u_a - u_p) of the plant within
+    its rounding (half an LSB plus B_0's rounding times the difference); the same input leaves
+    it unchanged."""
+    doc, gen = _build("control_first", scalar, tmp_path)
+    t = gen.tables
+    p = doc.sensing.plant
+    B0 = p.B[0, 0][:, 0]  # (n,), time-invariant here
+    st = fixed_lqg_init(t, 200)
+    rng = np.random.default_rng(1)
+    Y = quantize_readings(t, rng.uniform(-1, 1, size=(200, t.rows)) * t.y_max)
+    _, _, U = fixed_lqg_step(t, st, Y, np.full(200, 1))
+    same = FixedLqgState(st.k.copy(), st.xh.copy(), st.ring.copy(), st.last.copy())
+    fixed_lqg_applied(t, same, U)
+    assert (same.xh == st.xh).all()
+    Ua = rng.integers(-2 ** (t.word - 1), 2 ** (t.word - 1), size=(200, t.m))
+    before = st.xh.copy()
+    fixed_lqg_applied(t, st, Ua)
+    Uc = np.clip(Ua, t.UMIN, t.UMAX)
+    assert (st.ring[:, -1] == Uc).all()
+    du = np.ldexp((Uc - U).astype(np.float64), -int(t.eu[0]))[:, 0]
+    moved = np.ldexp((st.xh - before).astype(np.float64), -t.ex[None, :])
+    lsb = np.ldexp(1.0, -t.ex)
+    row = t.pred[0]
+    a = [c for c in row.cols].index(t.Lu)  # the U column of state 0's prediction row
+    b0q = row.GN[0, a] * 2.0 ** -(row.E - int(t.eu[0]))
+    err = np.abs(moved - np.outer(du, B0))
+    # where the corrected estimate stays inside its word (else it saturates, as the C does)
+    word = (2 ** (t.word - 1) - 1) * lsb
+    inside = (np.abs(np.ldexp(before.astype(np.float64), -t.ex[None, :]) + np.outer(du, B0))
+              < word - 1e-6).all(axis=1)
+    assert inside.mean() > 0.5
+    tol = 0.5 * lsb + np.abs(b0q - B0[0]) * np.abs(du)[:, None] + 1e-12
+    assert (err[inside] <= tol[inside]).all()
+    assert np.abs(moved).max() > 10 * lsb.max()  # the correction happened

@@ -18,7 +18,7 @@ from tvlqg.common.datafiles import runtime_sources
 from tvlqg.common.names import check_prefix, sensor_macro
 from tvlqg.common.reprs import compact_repr
 from tvlqg.tables.controller import tables_crc32
-from tvlqg.tables.fixed_lqg import FixedLqgTables
+from tvlqg.tables.fixed_lqg import FixedLqgTables, applied_columns
 
 __all__ = ["FIXED_RUNTIME_SOURCES", "GeneratedFixedLqg", "render_fixed_lqg"]
 
@@ -89,6 +89,13 @@ def render_fixed_lqg(t: FixedLqgTables, prefix: str, *, spec_name: str, spec_has
         at += len(row.cols)
         inn_rows.append({"r": r, "sy": int(row.E - t.ey[r]), "half": int(row.KH[0]), "S": row.S,
                          "terms": terms, "j": t.sensor_of_row[r]})
+    applied_rows = []
+    for j, row in enumerate(t.pred):
+        at = sum(len(r.cols) for r in t.pred[:j])
+        cols = applied_columns(row, t.Lu)
+        if cols:
+            applied_rows.append({"j": j, "S": row.S, "half": 2 ** (row.S - 1),
+                                 "terms": [{"g": at + a, "b": b} for a, b in cols]})
     rows_of = {}
     for r, j in enumerate(t.sensor_of_row):
         rows_of.setdefault(j, []).append(r)
@@ -99,7 +106,7 @@ def render_fixed_lqg(t: FixedLqgTables, prefix: str, *, spec_name: str, spec_has
            "spec_name": spec_name.replace("*/", "* /"), "spec_hash": spec_hash,
            "information": t.information.replace("_", " "),
            "data_t": t.data_type, "acc_t": t.acc_type, "tables": tables,
-           "inn_rows": inn_rows,
+           "inn_rows": inn_rows, "applied_rows": applied_rows, "top": top,
            "law_rows": _rows(t, t.law, t.UMIN, t.UMAX),
            "pred_rows": _rows(t, t.pred, [-top] * t.n, [top - 1] * t.n),
            "gu_step": sum(len(r.cols) for r in t.law), "gx_step": sum(len(r.cols) for r in t.pred),

@@ -433,6 +433,9 @@ def _build(tab, scalar, W, ex, ey, eu, UMIN, UMAX, YMAX, G_law, G_pred, off_law,
                         int(UMAX[i]), W, f"the law's row {i}") for i in range(m))
     pred = tuple(fit_row(G_pred[:, j], off_pred[:, j], ez_x, zx_lo, zx_hi, int(ex[j]), -top - 1,
                          top, W, f"the prediction's row {j}") for j in range(n))
+    Lu = n + rows + d * m
+    for j, row in enumerate(pred):
+        _check_applied(row, Lu, UMIN, UMAX, W, j)
     x0 = np.rint(np.ldexp(np.asarray(tab.x0, np.float64), ex)).astype(np.int64)
     if np.any(np.abs(x0) > top):
         raise SpecError("initial.x0", f"outside the estimate's range once scaled to {scalar}")
@@ -473,6 +476,40 @@ def _row_error(row: FixedRow, Greal: np.ndarray, off: float, t: int, eo_exp: int
     half = 2 ** (row.S - 1)
     s += abs(Fraction(float(off)) - Fraction(int(row.KH[t]) - half) * two ** -row.E)
     return s + two ** -(eo_exp + 1)
+
+
+def applied_columns(row: FixedRow, Lu: int) -> list[tuple[int, int]]:
+    """(position in the row's gains, input b) of the delay-0 input U's columns of a prediction
+    row: the gains of B_0 that ``applied`` multiplies by U_applied - U_pushed."""
+    return [(a, c - Lu) for a, c in enumerate(row.cols) if c >= Lu]
+
+
+def _check_applied(row: FixedRow, Lu: int, UMIN, UMAX, W: int, j: int) -> None:
+    """The proof of ``applied``'s correction of state j (same exponent and shift as the
+    prediction's row): acc = half + sum_b (GX U_a - GX U_p), r = acc >> S, X + r saturated;
+    every intermediate, for X any word and U_a, U_p within the limits, fits 2W bits."""
+    A = 2 * W
+    amin, amax = -(2 ** (A - 1)), 2 ** (A - 1) - 1
+    top = 2 ** (W - 1)
+    cols = applied_columns(row, Lu)
+    if not cols:
+        return
+    half = 2 ** (row.S - 1)
+    for t in range(row.GN.shape[0]):
+        lo = hi = half
+        seen = [half]
+        for sign in (1, -1):
+            for a, b in cols:
+                g = sign * int(row.GN[t, a])
+                p = sorted((g * int(UMIN[b]), g * int(UMAX[b])))
+                lo, hi = lo + p[0], hi + p[1]
+                seen += [p[0], p[1], lo, hi]
+        r = (lo >> row.S, hi >> row.S)
+        v = (-top + r[0], top - 1 + r[1])
+        seen += [*r, *v, v[0] + top, v[1] + top, top - 1 - v[0], top - 1 - v[1]]
+        if min(seen) < amin or max(seen) > amax:
+            raise SpecError(f"{FIXED_TABLE}.x_max", f"the correction of applied inputs overflows "
+                                                    f"state {j}'s accumulator; use q31")
 
 
 def _local_errors(t: FixedLqgTables, C: np.ndarray, off_law, off_pred):

@@ -2,12 +2,14 @@
 compiled with the replay firmware (host gcc or clang, or QEMU on a Cortex-M), against the
 integer golden model bit for bit (u, the info word, the estimate after every step, the
 status), on closed-loop paths and on paths of random words at and beyond the ranges (missing
-readings, a NULL y, a bad mask, the steps past the horizon); the proven bound checked on every
-step of the closed-loop paths; and the Monte Carlo cost of the integer closed loop.
+readings, a NULL y, a bad mask, applied inputs at and beyond the limits, the steps past the
+horizon); the proven bound checked on every step of the closed-loop paths; and the Monte Carlo
+cost of the integer closed loop.
 
 Transport: 32-bit words (the replay firmware's ``float`` build, bit patterns copied, never used
-as numbers). An input row is [kind (0: y given, 1: y NULL), valid, Y[0..ROWS-1]], an output
-row [U[0..M-1], info, X[0..N-1]] as int32.
+as numbers). An input row is [kind (0: y given, 1: y NULL, 2: y given, then ``applied`` with
+U_a), valid, Y[0..ROWS-1], U_a[0..M-1]], an output row [U[0..M-1], info, X[0..N-1]] as int32
+(X after the applied).
 """
 
 from __future__ import annotations
@@ -31,8 +33,10 @@ from tvlqg.targets.boards import get_target
 from tvlqg.targets.replay import run_replay_host, run_replay_target
 from tvlqg.targets.sizes import object_footprint
 from tvlqg.targets.toolchain import find_tool
+from tvlqg.verify.golden.controller import OK
 from tvlqg.verify.golden.fixed_lqg import (INFO_CLAMPED, INFO_SATURATED, ExactFilter,
-                                           fixed_lqg_init, fixed_lqg_step, quantize_readings)
+                                           fixed_lqg_applied, fixed_lqg_init, fixed_lqg_step,
+                                           quantize_readings)
 
 
 def sources(gen: GeneratedFixedLqg, folder: Path) -> list[Path]:
@@ -51,7 +55,7 @@ def write_adapter(gen: GeneratedFixedLqg, out_dir: Path) -> Path:
 #include "replay.h"
 #include "{p}.h"
 
-#if REPLAY_SCALAR_DOUBLE || REPLAY_IN_PER_STEP != 2U + {P}_ROWS || REPLAY_OUT_PER_STEP != {P}_M + 1U + {P}_N
+#if REPLAY_SCALAR_DOUBLE || REPLAY_IN_PER_STEP != 2U + {P}_ROWS + {P}_M || REPLAY_OUT_PER_STEP != {P}_M + 1U + {P}_N
 #error "replay_config.h does not match {p}.h"
 #endif
 
@@ -64,10 +68,11 @@ int replay_init(void)
 
 int replay_step(uint32_t k, const replay_scalar_t *in, replay_scalar_t *out)
 {{
-    int32_t words[2U + {P}_ROWS];
+    int32_t words[2U + {P}_ROWS + {P}_M];
     int32_t o[{P}_M + 1U + {P}_N];
     {p}_scalar y[{P}_ROWS];
     {p}_scalar u[{P}_M];
+    {p}_scalar given[{P}_M];
     uint32_t i;
     int status;
     (void)k;
@@ -77,8 +82,13 @@ int replay_step(uint32_t k, const replay_scalar_t *in, replay_scalar_t *out)
     }}
     for (i = 0U; i < {P}_M; ++i) {{
         u[i] = 0;
+        given[i] = ({p}_scalar)words[2U + {P}_ROWS + i];
     }}
     status = (int){p}_step(&replay_lqg, (words[0] == 1) ? NULL : y, (uint32_t)words[1], u);
+    if (words[0] == 2) {{
+        int applied = (int){p}_applied(&replay_lqg, given);
+        status = (status != 0) ? status : applied;
+    }}
     for (i = 0U; i < {P}_M; ++i) {{
         o[i] = (int32_t)u[i];
     }}
@@ -223,8 +233,9 @@ def simulate_fixed_loop(sp: SensingProblem, t: FixedLqgTables, runs: int, seed: 
 
 def edge_paths(t: FixedLqgTables, paths: int, steps: int, seed: int):
     """Random words over the whole word range (its ends included), random valid masks (some
-    with a bit beyond the sensors), some steps with a NULL y: (kind, valid, Y) (B, K), (B, K),
-    (B, K, rows)."""
+    with a bit beyond the sensors), some steps with a NULL y, some with an applied input (a
+    random word: beyond the limits too): (kind, valid, Y, U) (B, K), (B, K), (B, K, rows),
+    (B, K, m)."""
     rng = np.random.default_rng(seed + 1)
     top = 2 ** (t.word - 1)
     Y = rng.integers(-top, top, size=(paths, steps, t.rows), dtype=np.int64)
@@ -234,23 +245,28 @@ def edge_paths(t: FixedLqgTables, paths: int, steps: int, seed: int):
     bad = rng.random((paths, steps)) < 0.05
     if t.sensors < 31:
         valid = np.where(bad, valid | (1 << t.sensors), valid)
-    kind = (rng.random((paths, steps)) < 0.05).astype(np.int64)
-    return kind, valid, Y
+    draw = rng.random((paths, steps))
+    kind = np.where(draw < 0.05, 1, np.where(draw < 0.2, 2, 0)).astype(np.int64)
+    U = rng.integers(-top, top, size=(paths, steps, t.m), dtype=np.int64)
+    return kind, valid, Y, U
 
 
-def golden_rows(t: FixedLqgTables, kind, valid, Y):
-    """The golden model over (kind, valid, Y) (B, K): status (B, K), outputs (B, K, m + 1 + n)."""
+def golden_rows(t: FixedLqgTables, kind, valid, Y, Ua):
+    """The golden model over (kind, valid, Y, U_a) (B, K): status (B, K), outputs (B, K, m + 1 +
+    n)."""
     B, K = valid.shape
     st = fixed_lqg_init(t, B)
     status = np.zeros((B, K), np.int64)
     out = np.zeros((B, K, t.m + 1 + t.n), np.int64)
     for k in range(K):
-        for null in (0, 1):
-            on = kind[:, k] == null
+        for what in (0, 1, 2):
+            on = kind[:, k] == what
             if not on.any():
                 continue
             sub = st.take(on)
-            s, info, U = fixed_lqg_step(t, sub, None if null else Y[on, k], valid[on, k])
+            s, info, U = fixed_lqg_step(t, sub, None if what == 1 else Y[on, k], valid[on, k])
+            if what == 2:
+                s = np.where(s == OK, fixed_lqg_applied(t, sub, Ua[on, k]), s)
             st.put(on, sub)
             status[on, k] = s
             out[on, k] = np.concatenate([U, info[:, None], sub.xh], axis=1)
@@ -307,12 +323,14 @@ def verify_fixed_lqg(gen: GeneratedFixedLqg, sp: SensingProblem, *, runner: str 
     pad = lambda a, v: np.concatenate([a, np.full((a.shape[0], 3) + a.shape[2:], v, a.dtype)],  # noqa: E731
                                       axis=1)
     kind_c = np.zeros((paths, K), np.int64)
-    kind_e, valid_e, Y_e = edge_paths(t, paths, K, seed)
+    kind_e, valid_e, Y_e, U_e = edge_paths(t, paths, K, seed)
     kind = np.concatenate([kind_c, kind_e])
     valid = np.concatenate([pad(rec.valid, 0), valid_e])
     Y = np.concatenate([pad(rec.Y, 0), Y_e])
-    rows = np.zeros((2 * paths, K, 2 + t.rows), np.int32)
-    rows[:, :, 0], rows[:, :, 1], rows[:, :, 2:] = kind, valid.astype(np.uint32).view(np.int32), Y
+    Ua = np.concatenate([np.zeros((paths, K, t.m), np.int64), U_e])
+    rows = np.zeros((2 * paths, K, 2 + t.rows + t.m), np.int32)
+    rows[:, :, 0], rows[:, :, 1] = kind, valid.astype(np.uint32).view(np.int32)
+    rows[:, :, 2:2 + t.rows], rows[:, :, 2 + t.rows:] = Y, Ua
     inputs = rows.view(np.float32)
     width = t.m + 1 + t.n
     with work_folder("tvlqg-verify-fixed-lqg-") as tmp:
@@ -332,7 +350,7 @@ def verify_fixed_lqg(gen: GeneratedFixedLqg, sp: SensingProblem, *, runner: str 
                                     width, root / "build", include_dirs=inc, timeout=120)
             name = f"qemu {target.name} ({target.machine})"
     out_c = res.outputs.view(np.int32).astype(np.int64)
-    status_g, out_g = golden_rows(t, kind, valid, Y)
+    status_g, out_g = golden_rows(t, kind, valid, Y, Ua)
     info = out_g[:, :, t.m]
     codes, counts = np.unique(res.status, return_counts=True)
     dev = np.where(rec.assumed[:, :, None], rec.u_dev, 0.0).max(axis=(0, 1))

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tvlqg.tables.fixed_lqg import FixedLqgTables
+from tvlqg.tables.fixed_lqg import FixedLqgTables, applied_columns
 from tvlqg.verify.golden.controller import ERR_MASK, ERR_NULL, ERR_PAST_HORIZON, OK, UINT32_MAX
 
 # the info word (<PREFIX>_INFO_* of the generated header; the float runtime's bit values)
@@ -139,6 +139,32 @@ def fixed_lqg_step(t: FixedLqgTables, st: FixedLqgState, Y: np.ndarray | None,
     st.put(live, sub)
     status[live], info[live], U[live] = err, inf, u
     return status, info, U
+
+
+def fixed_lqg_applied(t: FixedLqgTables, st: FixedLqgState, U: np.ndarray) -> np.ndarray:
+    """applied: U (B, m) words, saturated to the limits, replace the input the last step pushed;
+    when that step predicted (0 < k <= STEPS) with a delay-0 input, each state with B_0
+    columns is corrected: acc = half + sum_b GX U_a - sum_b GX U_p, X = sat(X + (acc >> S))."""
+    U = np.clip(np.asarray(U, np.int64), t.UMIN, t.UMAX)
+    top = 2 ** (t.word - 1)
+    Up = st.ring[:, -1].copy() if t.d else st.last.copy()
+    on = (st.k > 0) & (st.k - 1 < t.steps)
+    if on.any():
+        tt = st.k[on] - 1
+        for j, row in enumerate(t.pred):
+            cols = applied_columns(row, t.Lu)
+            if not cols:
+                continue
+            acc = np.full(int(on.sum()), 2 ** (row.S - 1), np.int64)
+            for a, b in cols:
+                acc = acc + row.GN[tt, a] * U[on, b]
+            for a, b in cols:
+                acc = acc - row.GN[tt, a] * Up[on, b]
+            st.xh[on, j] = np.clip(st.xh[on, j] + (acc >> row.S), -top, top - 1)
+    if t.d:
+        st.ring[:, -1] = U
+    st.last = U
+    return np.full(len(st.k), OK, np.int64)
 
 
 def fixed_lqg_run(t: FixedLqgTables, Ys: np.ndarray, valids: np.ndarray):
