@@ -12,6 +12,9 @@ import numpy as np
 from tvlqg import __version__
 from tvlqg.c.controller import GeneratedController, render_controller
 from tvlqg.c.fixed import GeneratedFixedController, render_fixed_controller
+from tvlqg.cases.tracking import (GeneratedTracking, TrackingVerifyReport, augmented_document,
+                                  generated_lines as tracking_lines, summary_line,
+                                  generate as generate_tracking, verify as verify_tracking)
 from tvlqg.cases.base import WINDOW, Options, codegen_options, write_json
 from tvlqg.common import limits
 from tvlqg.common.errors import SpecError, SynthesisError
@@ -55,6 +58,9 @@ def result_document(problem, gains, spec_hash: str | None = None) -> dict:
         "omega_min_eig": gains.omega_min_eig.tolist(),
         "law": "u_k = -(Kx[k] x_k + sum_j Ku[k][j] u_{k-d+j} + k_off[k])",
     }
+    for key in ("state_names", "input_names", "output_names"):  # the spec's, when it names them
+        if getattr(problem, key) is not None:
+            doc[key] = list(getattr(problem, key))
     if problem.infinite:  # gain, phase and delay margins at each input (design/margins.py)
         doc["margins"] = [{"input": mg.input, "gain": mg.gain, "gain_low": mg.gain_low,
                            "gain_frequency": mg.gain_frequency, "phase_deg": mg.phase,
@@ -95,11 +101,21 @@ def gains_csv(gains) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _name(names, i: int) -> str | None:
+    return None if names is None else names[i]
+
+
+def _listed(names) -> str:
+    """" (pos, vel)" for named signals, "" else."""
+    return "" if names is None else f" ({', '.join(names)})"
+
+
 def summary_lines(problem, gains) -> list[str]:
     horizon = "infinite (stationary gains)" if problem.infinite else f"N = {problem.horizon}"
     k_min = int(np.argmin(gains.omega_min_eig))
     lines = [
-        f"{problem.name}: n = {problem.n} states, m = {problem.m} inputs, delays "
+        f"{problem.name}: n = {problem.n} states{_listed(problem.state_names)}, m = {problem.m} "
+        f"inputs{_listed(problem.input_names)}, delays "
         f"{', '.join(map(str, problem.delays))} (d = {problem.d}), {horizon}",
         f"Omega_k > 0 at every k: smallest eigenvalue {gains.omega_min_eig[k_min]:.6g} at k = {k_min}",
     ]
@@ -112,7 +128,8 @@ def summary_lines(problem, gains) -> list[str]:
         lines.append(f"average cost per step: {average_cost(problem, gains):.10g}  (exact, of the "
                      "stationary law in steady state)")
         lines += [f"margins at the plant input (loop broken at one input, dead time inside; "
-                  f"w in rad per sample): {mg.text(problem.dt)}"
+                  f"w in rad per sample): "
+                  f"{mg.text(problem.dt, _name(problem.input_names, mg.input))}"
                   for mg in input_margins(problem, gains)]
     return lines
 
@@ -197,6 +214,9 @@ class StateFeedback:
         return load_spec_document(path, allow_sensor=True)
 
     def synth(self, doc: SpecDocument, opts: Options) -> int:
+        if doc.tracking is not None:  # the problem on [x; z] (cases/tracking.py)
+            doc, line = augmented_document(doc), summary_line(doc)
+            print(line)
         problem = doc.problem
         gains = synthesize(problem)
         for line in summary_lines(problem, gains):
@@ -211,6 +231,12 @@ class StateFeedback:
         return 0
 
     def simulate(self, doc: SpecDocument, opts: Options) -> int:
+        if doc.tracking is not None:  # the problem on [x; z] (cases/tracking.py)
+            doc, line = augmented_document(doc), summary_line(doc)
+            print(line)
+            if doc.actuator is not None and doc.actuator.bounded:
+                print(f"'{CLAMPED}' integrates at the limits too (z is a state of the simulated "
+                      "plant); the generated C integrates conditionally (docs/tracking.md)")
         spec_problem = doc.problem
         steps = opts.steps
         if not spec_problem.infinite and steps is not None:
@@ -265,6 +291,8 @@ class StateFeedback:
         return 0
 
     def generate(self, doc: SpecDocument, out_dir, opts: Options) -> GeneratedController:
+        if doc.tracking is not None:
+            return generate_tracking(doc, out_dir, opts)
         options, gains = options_and_gains(doc, opts)
         if is_fixed(options["scalar"]):
             gen = fixed_controller(doc, options, gains, opts)
@@ -283,6 +311,10 @@ class StateFeedback:
         return gen
 
     def generated_lines(self, gen: GeneratedController, args):
+        if isinstance(gen, GeneratedTracking):
+            yield from tracking_lines(gen, args)
+            print_target_sizes(args, gen.core)
+            return
         t, p = gen.tables, gen.source.prefix
         if isinstance(gen, GeneratedFixedController):
             yield (f"wrote {len(gen.files)} files to {args.output}: controller {p} "
@@ -304,6 +336,8 @@ class StateFeedback:
 
     def verify(self, doc: SpecDocument, opts: Options) -> VerifyReport:
         check_replay(doc.problem, opts.steps, opts.paths)
+        if doc.tracking is not None:
+            return verify_tracking(doc, opts)
         options, gains = options_and_gains(doc, opts)
         if is_fixed(options["scalar"]):
             gen = fixed_controller(doc, options, gains, opts)
@@ -318,6 +352,9 @@ class StateFeedback:
                               step=opts.step, actuator=doc.actuator)
 
     def verified_lines(self, report: VerifyReport):
+        if isinstance(report, TrackingVerifyReport):
+            yield from report.lines()
+            return
         if isinstance(report, FixedVerifyReport):
             yield from report.generated.memory.lines(report.prefix)
             yield from report.generated.tables.lines()

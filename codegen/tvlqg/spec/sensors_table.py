@@ -71,6 +71,7 @@ def sensing_from_document(doc: Mapping[str, Any], problem: Problem,
     if "sensors" not in doc:
         _refuse_without_sensors(doc, initial, cost)
         return None
+    refuse_cross_weight(problem)
     information = sf.choice(doc.get("information", MEASURE_FIRST), "information", INFORMATION)
     entries = doc["sensors"]
     if not isinstance(entries, (list, tuple)) or not entries:
@@ -109,18 +110,8 @@ def sensing_from_document(doc: Mapping[str, Any], problem: Problem,
 
 
 def _refuse_infinite(problem: Problem, sensors: list[SensorModel], cost) -> None:
-    """What an infinite horizon with [[sensors]] does not take yet (issue 20): multiplicative
-    noise, and the terminal error weight (there is no terminal step)."""
-    if np.any(problem.phi2 != 0):
-        raise SpecError("noise.phi2", 'with horizon = "infinite" and [[sensors]], '
-                                      "multiplicative noise is not yet supported (the periodic "
-                                      "schedule design needs phi2 = 0); use a finite horizon")
-    for j, s in enumerate(sensors):
-        if s.g_var != 0:
-            raise SpecError(f"sensors[{j}].g_var", 'with horizon = "infinite", multiplicative '
-                                                   "sensor noise is not yet supported (the "
-                                                   "periodic schedule design needs g_var = 0); "
-                                                   "use a finite horizon")
+    """What an infinite horizon with [[sensors]] does not take: the terminal error weight
+    (there is no terminal step)."""
     if isinstance(cost, Mapping) and "Q_error_terminal" in cost:
         raise SpecError("cost.Q_error_terminal", 'has no terminal step to weigh with horizon = '
                                                  '"infinite"; leave it out')
@@ -397,6 +388,13 @@ def sensing_hash_content(sp: SensingProblem) -> dict:
 
 # --------------------------------------------------------------------------------------------
 # the Python API
+
+
+def refuse_cross_weight(problem: Problem) -> None:
+    """The laws and costs with sensors weigh x and u apart: a cross weight is refused."""
+    if problem.N is not None:
+        raise SpecError("cost.N", "the state-input cross weight is not read with sensors (their "
+                                  "laws and costs weigh x and u apart); remove cost.N")
 
 
 def sensing_from_fields(problem: Problem, sensors: Any, information: str | None = None,

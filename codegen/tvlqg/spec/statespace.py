@@ -15,21 +15,26 @@ import numpy as np
 from tvlqg.common.errors import SpecError
 from tvlqg.spec import fields as sf
 from tvlqg.spec.continuous import (c2d, delayed_discrete, output_matrix, sample_period,
-                                   state_space_matrices)
+                                   state_space_matrices, system_object)
 from tvlqg.spec.document import make_problem
 from tvlqg.spec.problem import Problem
+from tvlqg.spec.signal_names import system_labels
 
 
 def from_statespace(sys, *, dt: float | None = None, input_delay=0.0, Q=None, R, Q_output=None,
-                    horizon="infinite", w_intensity=None, Bbar=None, phi2=0.0, P_terminal=None,
-                    x0=None, u_past=None, name: str = "plant", **extra) -> Problem:
+                    N=None, horizon="infinite", w_intensity=None, Bbar=None, phi2=0.0,
+                    P_terminal=None, x0=None, u_past=None, name: str = "plant",
+                    **extra) -> Problem:
     """The delay-LQG problem of a continuous plant sampled every ``dt`` seconds with a ZOH, or of
     a discrete plant at its own sample period.
 
     Parameters
     ----------
     sys : control.StateSpace, control.TransferFunction, scipy.signal.lti or dlti, or (A, B)
-        The plant; only its A and B are used (its states are the problem's states). A system
+        The plant; its A and B (its states are the problem's states), its C with ``Q_output``,
+        and python-control's labels (``states=``, ``inputs=``, ``outputs=`` of ``control.ss``)
+        as ``state_names``, ``input_names``, ``output_names`` unless they are the defaults
+        x[i], u[i], y[i] or given here (outputs with ``Q_output`` only). A system
         with a sample time (python-control ``dt > 0`` or ``dt=True``, scipy's ``dlti``) is
         discrete: its A and B are the problem's, with no discretization; (A, B) is continuous.
     dt : float, optional
@@ -46,6 +51,9 @@ def from_statespace(sys, *, dt: float | None = None, input_delay=0.0, Q=None, R,
     Q_output : array_like, optional
         Weight of the outputs y_k = C x_k (p x p, as ``control.lqry``; C is the system's, or
         ``C=`` for an (A, B) pair): the state weight is then Q + C' Q_output C.
+    N : array_like, optional
+        Cross weight of the discrete cost 2 x_k'N u_k (n x m, as ``control.dlqr(A, B, Q, R,
+        N)``); u_k is the input decided at step k, whatever its dead time.
     horizon : int or "infinite"
         N, or "infinite" for stationary gains (the default).
     w_intensity : array_like, optional
@@ -72,6 +80,11 @@ def from_statespace(sys, *, dt: float | None = None, input_delay=0.0, Q=None, R,
             raise SpecError(key, "not an argument of from_statespace: it is computed from "
                                  f"{'w_intensity' if key == 'w_cov' else 'sys'}")
     A, B = state_space_matrices(sys)
+    labels = system_labels(system_object(sys))
+    if Q_output is None:
+        labels.pop("output_names", None)
+    for key, value in labels.items():
+        extra.setdefault(key, value)
     period = sample_period(sys)
     if period is None:
         if dt is None:
@@ -100,6 +113,7 @@ def from_statespace(sys, *, dt: float | None = None, input_delay=0.0, Q=None, R,
     seconds = dt if period is None else (None if sys.dt is True else period)
     fields = dict(name=name, horizon=horizon, dt=seconds, A=disc.A, B={str(i): b for i, b in disc.B.items()},
                   Q=None if Q is None else _matrix(Q, "cost.Q"), R=_matrix(R, "cost.R"),
+                  N=None if N is None else _matrix(N, "cost.N"),
                   P_terminal=None if P_terminal is None else _matrix(P_terminal,
                                                                      "cost.P_terminal"),
                   phi2=phi2, x0=np.zeros(n) if x0 is None else x0,
