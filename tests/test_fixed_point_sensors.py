@@ -15,7 +15,7 @@ import pytest
 from cli_runner import run_cli
 from problem_factory import random_problem
 from tvlqg.c.fixed_lqg import render_fixed_lqg
-from tvlqg.cases import case_for
+from tvlqg.cases import case_for, generate_from_spec, verify_spec
 from tvlqg.cases.base import Options
 from tvlqg.cases.sensors import designed
 from tvlqg.common import names as cnames
@@ -386,3 +386,13 @@ def test_applied_corrects_the_estimate_by_b0(scalar, tmp_path):
     tol = 0.5 * lsb + np.abs(b0q - B0[0]) * np.abs(du)[:, None] + 1e-12
     assert (err[inside] <= tol[inside]).all()
     assert np.abs(moved).max() > 10 * lsb.max()  # the correction happened
+
+
+def test_the_python_api_generates_and_verifies_the_sensors_build():
+    gen = generate_from_spec(EXAMPLES / "wireless_fixed.toml", None, scalar="q15")
+    assert "wireless_fixed.c" in gen.files and gen.tables.bound[0] > 0
+    rep = verify_spec(EXAMPLES / "wireless_fixed.toml", scalar="q31", paths=2)
+    assert rep.ok, rep.lines()
+    with pytest.raises(SpecError, match="^--estimator"):
+        generate_from_spec(EXAMPLES / "wireless_fixed.toml", None, scalar="q15",
+                           estimator="runtime")

@@ -79,8 +79,9 @@ def generate_from_spec(spec_path, out_dir, *, scalar=None, past_horizon=None, pr
     out_dir : str or Path or None
         Folder to write atomically; None keeps the files in memory.
     scalar, past_horizon : str, optional
-        Override the spec's ``[codegen]`` (``"double"``/``"float"``; ``"error"``/``"hold"``/
-        ``"stationary"``).
+        Override the spec's ``[codegen]`` (``"double"``/``"float"``, or ``"q15"``/``"q31"``:
+        fixed point with the ranges of ``[codegen.fixed]`` and ``[actuator]``; ``"error"``/
+        ``"hold"``/``"stationary"``).
     prefix : str, optional
         C identifier prefix (default: the spec's name).
     force : bool

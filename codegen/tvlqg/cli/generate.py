@@ -33,8 +33,9 @@ def add_parser(subparsers):
                         "and --force given)")
     p.add_argument("--scalar", choices=(*SCALARS, *FIXED_SCALARS),
                    help="C scalar type; q15 and q31: fixed point for parts without an FPU "
-                        "(state-feedback specs with [codegen.fixed] and [actuator] ranges; "
-                        "docs/firmware.md) (default: the spec's [codegen] scalar, else double)")
+                        "(the ranges in [codegen.fixed] and [actuator]; with [[sensors]], the "
+                        "precomputed estimator; docs/firmware.md) (default: the spec's "
+                        "[codegen] scalar, else double)")
     p.add_argument("--prefix",
                    help="prefix of every C identifier and file name (default: the spec's name)")
     p.add_argument("--past-horizon", choices=PAST_HORIZON_POLICIES,

@@ -29,8 +29,9 @@ def add_parser(subparsers):
     p.add_argument("spec", help="problem spec (.toml or .json)")
     p.add_argument("--scalar", choices=(*SCALARS, *FIXED_SCALARS),
                    help="C scalar type; q15 and q31: fixed point for parts without an FPU "
-                        "(state-feedback specs with [codegen.fixed] and [actuator] ranges; "
-                        "docs/firmware.md) (default: the spec's [codegen] scalar, else double)")
+                        "(the ranges in [codegen.fixed] and [actuator]; with [[sensors]], the "
+                        "precomputed estimator; docs/firmware.md) (default: the spec's "
+                        "[codegen] scalar, else double)")
     p.add_argument("--cc", default="gcc", choices=("gcc", "clang"),
                    help="host C compiler, not with --target (default: %(default)s)")
     p.add_argument("--steps", type=positive_int,
