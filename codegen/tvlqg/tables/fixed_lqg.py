@@ -512,16 +512,26 @@ def _check_applied(row: FixedRow, Lu: int, UMIN, UMAX, W: int, j: int) -> None:
                                                     f"state {j}'s accumulator; use q31")
 
 
-def _local_errors(t: FixedLqgTables, C: np.ndarray, off_law, off_pred):
+def _local_errors(t: FixedLqgTables, C: np.ndarray, off_law, off_pred, xr=None):
     """(local_u (T, m), eta (T, n), delta0 (n,)) as Fractions: the per-step errors of blocks 2
     and 3 at the quantized estimate (gains, offsets, innovations, roundings) and the initial
-    estimate's rounding."""
+    estimate's rounding. ``xr`` (n,): a bound on |xhat_q| to use instead of its word's range
+    (and, through it, on the innovations' words)."""
     two = Fraction(2)
     tab = t.float_tables
     n, m, d, T, rows, W = t.n, t.m, t.d, t.steps, t.rows, t.word
     top = 2 ** (W - 1)
     xw = [Fraction(top) * two ** -int(t.ex[j]) for j in range(n)]
     ew = [Fraction(max(-int(t.E_lo[r]), int(t.E_hi[r]))) * two ** -int(t.ee[r]) for r in range(rows)]
+    if xr is not None:
+        xw = [min(xw[j], xr[j]) for j in range(n)]
+        for r, row in enumerate(t.inn):  # |E| <= |Y| + |Cq| |xhat_q| + the rounding
+            q = {c: abs(Fraction(int(g))) * two ** -(row.E - int(t.ex[c]))
+                 for c, g in zip(row.cols, row.GN[0])}
+            er = (Fraction(int(t.YMAX[r])) * two ** -int(t.ey[r]) + sum(q.get(c, 0) * xw[c]
+                                                                      for c in range(n))
+                  + (two ** -(int(t.ee[r]) + 1) if row.S else 0))
+            ew[r] = min(ew[r], er)
     uw = [max(abs(Fraction(int(t.UMIN[b]))), abs(Fraction(int(t.UMAX[b])))) * two ** -int(t.eu[b])
           for b in range(m)]
     zmax_u = xw + ew + [uw[b] for _ in range(d) for b in range(m)]
@@ -548,26 +558,53 @@ def _local_errors(t: FixedLqgTables, C: np.ndarray, off_law, off_pred):
 def _bound(t: FixedLqgTables, C: np.ndarray, off_law, off_pred, u_min, u_max):
     """(delta (T+1, n), bound_k (T, m), delta_any (T+1, n), bound_any (T, m)).
 
-    delta, bound_k: every scheduled reading used (the transitions F_k, M_k of the full on-mask):
-    |delta_k| <= |Phi(k,0)| delta_0 + sum_{j<k} |Phi(k,j+1)| eta_j with Phi(k,j) = F_{k-1}..F_j,
-    and |u_q - sat(u_exact)| <= |M_k Phi(k,0)| delta_0 + sum_j |M_k Phi(k,j+1)| eta_j + local_k
-    + dlim. The products are formed in float64; each entry is widened by (4 (k+3) n 2^-53 +
-    (k+1) 2^-50) times the same product of the absolute values, the factors |F| themselves
-    widened by 2^-50 times |A| + |A K||C| (their own rounding): the rounding error of a product
-    of k+1 rounded matrices of order n; then rounded up. delta_any, bound_any: any reading may be missing, by the
-    elementwise recursion b_{k+1} = Fbar_k b_k + eta_k (Fbar_k the largest |F_m| over the
-    masks)."""
+    delta, bound_k: every scheduled reading used (:func:`_product_bounds`), in two passes: the
+    first with |xhat_q| bounded by its word's range; the second with |xhat_q| <= x_max + (the
+    first pass's largest delta), valid under the bound's assumption |xhat_exact| <= x_max, and
+    by induction over k (the second pass's errors are smaller, so its delta is too). delta_any,
+    bound_any: any reading may be missing, by the elementwise recursion b_{k+1} = Fbar_k b_k +
+    eta_k (Fbar_k the largest |F_m| over the masks), with the first pass's errors."""
     tab = t.float_tables
-    n, m, T, rows = t.n, t.m, t.steps, t.rows
+    n, m, T = t.n, t.m, t.steps
     cf = t.information == CONTROL_FIRST
-    local_u, eta, delta0 = _local_errors(t, C, off_law, off_pred)
     two = Fraction(2)
     lsb = [two ** -int(t.eu[i]) for i in range(m)]
     dlim = [max(Fraction(int(t.UMIN[i])) * lsb[i] - Fraction(float(u_min[i])),
                 Fraction(float(u_max[i])) - Fraction(int(t.UMAX[i])) * lsb[i]) for i in range(m)]
-    eta_f = np.array([[_up(v) for v in row] for row in eta])  # (T, n)
-    loc_f = np.array([[_up(v + dlim[i]) for i, v in enumerate(row)] for row in local_u])
-    d0 = np.array([_up(v) for v in delta0])
+
+    def errors(xr):
+        local_u, eta, delta0 = _local_errors(t, C, off_law, off_pred, xr)
+        eta_f = np.array([[_up(v) for v in row] for row in eta])  # (T, n)
+        loc_f = np.array([[_up(v + dlim[i]) for i, v in enumerate(row)] for row in local_u])
+        return eta_f, loc_f, np.array([_up(v) for v in delta0])
+
+    eta1, loc1, d0 = errors(None)
+    delta1, _ = _product_bounds(t, C, eta1, loc1, d0)
+    xr = [Fraction(float(t.x_max[j])) + Fraction(float(delta1[:, j].max())) for j in range(n)]
+    eta2, loc2, _ = errors(xr)
+    delta, bound_k = _product_bounds(t, C, eta2, loc2, d0)
+    b = d0.copy()
+    delta_any = np.zeros((T + 1, n))
+    bound_any = np.zeros((T, m))
+    delta_any[0] = b
+    for k in range(T):
+        Fbar, Mbar = _mask_maxima(tab, k, C, t.G_law[k], t.G_pred[k], cf)
+        bound_any[k] = (Mbar @ b) * (1 + 2.0 ** -40) + loc1[k]
+        b = (Fbar @ b) * (1 + 2.0 ** -40) + eta1[k]
+        delta_any[k + 1] = b
+    return delta, bound_k, delta_any, bound_any
+
+
+def _product_bounds(t: FixedLqgTables, C: np.ndarray, eta_f, loc_f, d0):
+    """(delta (T+1, n), bound_k (T, m)) with every scheduled reading used (the transitions F_k,
+    M_k of the full on-mask): |delta_k| <= |Phi(k,0)| delta_0 + sum_{j<k} |Phi(k,j+1)| eta_j with
+    Phi(k,j) = F_{k-1}..F_j, and |u_q - sat(u_exact)| <= |M_k Phi(k,0)| delta_0 + sum_j |M_k
+    Phi(k,j+1)| eta_j + local_k (dlim included). The products are formed in float64; each entry
+    is widened by (4 (k+3) n 2^-53 + (k+1) 2^-50) times the same product of the absolute values,
+    the factors |F| themselves widened by 2^-50 times |A| + |A K||C| (their own rounding): the
+    rounding error of a product of k+1 rounded matrices of order n; then rounded up."""
+    tab = t.float_tables
+    n, m, T, rows = t.n, t.m, t.steps, t.rows
     row_of = [j for j in range(tab.sensors)
               for _ in range(int(tab.sensor_row[j + 1]) - int(tab.sensor_row[j]))]
     # sources: column 0 the initial error (delta_0), column j+1 eta_j
@@ -596,22 +633,9 @@ def _bound(t: FixedLqgTables, C: np.ndarray, off_law, off_pred, u_min, u_max):
         Phi = np.concatenate([Phi, np.eye(n)[None]])
         Pab = np.concatenate([Pab, np.eye(n)[None]])
         src = np.concatenate([src, eta_f[k][None]])
-        gam = 4.0 * (k + 3) * n * 2.0 ** -53
         PB = np.abs(Phi) + (gam + 2.0 ** -50 * (k + 1)) * Pab
         delta[k + 1] = np.einsum("sic,sc->i", PB, src) * (1 + 4 * 2.0 ** -53 * (len(src) + n))
-    delta = np.nextafter(delta, np.inf)
-    bound_k = np.nextafter(bound_k, np.inf)
-    # any reading missing: the elementwise recursion
-    b = d0.copy()
-    delta_any = np.zeros((T + 1, n))
-    bound_any = np.zeros((T, m))
-    delta_any[0] = b
-    for k in range(T):
-        Fbar, Mbar = _mask_maxima(tab, k, C, t.G_law[k], t.G_pred[k], cf)
-        bound_any[k] = (Mbar @ b) * (1 + 2.0 ** -40) + loc_f[k]
-        b = (Fbar @ b) * (1 + 2.0 ** -40) + eta_f[k]
-        delta_any[k + 1] = b
-    return delta, bound_k, delta_any, bound_any
+    return np.nextafter(delta, np.inf), np.nextafter(bound_k, np.inf)
 
 
 def _mask_maxima(tab: LqgTables, k: int, C: np.ndarray, Gu: np.ndarray, Gx: np.ndarray, cf: bool):
