@@ -32,15 +32,20 @@ same used mask and the same applied inputs, started at x0: with delta_k = xhat_e
 xhat_q the estimate's error, per step
 
     |e-word error|  eps_r <= 2^-(ey+1) + sum_c |C - Cq|[r][c] xw[c] + 2^-(ee+1)
-    |delta_{k+1}|   <= Fbar_k |delta_k| + eta_k   (elementwise; Fbar_k = max over the used
-                      masks of |A(I - K_m C_m)| or |A - L_m C_m|; eta_k the gain, offset and
-                      innovation errors of block 3 and its rounding 2^-(ex+1))
-    |u_q - sat(u_exact)| <= Mbar_k |delta_k| + (the same terms of block 2) + 2^-(eu+1) + dlim
+    delta_{k+1}     = F_k delta_k + (a local error, |.| <= eta_k: the gain, offset and
+                      innovation errors of block 3 and its rounding 2^-(ex+1)),
+                      F_k = A (I - K_k C_k) (measure first) or A - L_k C_k
+    |u_q - sat(u_exact)| <= |M_k delta_k| + (the same terms of block 2) + 2^-(eu+1) + dlim,
+                      M_k = Kx (I - K_k C_k) or Kx
 
-(xw the word range of XH, Mbar_k = max over masks of |Kx (I - K_m C_m)| or |Kx|), as long as no
-estimate word saturates: checked for |xhat_exact| <= x_max, i.e. x_max + b_k <= the word
-range at every step k = 0..N (else the estimate's exponent drops a bit for headroom). The bound
-holds over the horizon's N + 1 steps (past them the step refuses: past_horizon "error").
+(xw a bound on |xhat_q|: its word's range, then, in a second pass, x_max + the first pass's
+largest delta), as long as no estimate word saturates: checked for |xhat_exact| <= x_max, i.e.
+x_max + b_k <= the word range at every step k = 0..N (else the estimate's exponent drops a bit
+for headroom). With every scheduled reading used, the recursion is solved through the products
+of the F_k (:func:`_product_bounds`); with readings missing in any pattern, through the
+elementwise recursion with Fbar_k = the largest |F_m| over the masks, Mbar_k likewise (a much
+weaker bound). The bound holds over the horizon's N + 1 steps (past them the step refuses:
+past_horizon "error") and while every input is applied as output.
 """
 
 from __future__ import annotations
