@@ -210,7 +210,8 @@ def test_missing_readings_are_masked_not_branched(tmp_path):
 
 @pytest.mark.parametrize("extra, message", [
     ("x_max = [4.0, 4.0]\n", "codegen.fixed.y_max: missing"),
-    ("x_max = [4.0, 4.0]\ny_max = [1.0, 2.0, 3.0]\n", "codegen.fixed.y_max: expected a number or a list of 2"),
+    ("x_max = [4.0, 4.0]\ny_max = [1.0, 2.0, 3.0]\n",
+     "codegen.fixed.y_max: expected a number or a list of 2"),
     ("x_max = [4.0, 4.0]\ny_max = [4.0, 4.0]\n", None),
 ])
 def test_the_ranges_are_read_and_refused_in_one_line(tmp_path, extra, message):

@@ -331,7 +331,8 @@ def build_fixed_lqg_tables(tab: LqgTables, plant, scalar: str, x_max, y_max,
     double, past_horizon "error") of ``plant`` (the Problem: A, B, w_mean per step). SpecError
     naming the field when a range is missing or cannot be met."""
     if scalar not in FIXED_SCALARS:
-        raise SpecError("--scalar", f"fixed point is one of {', '.join(FIXED_SCALARS)}, not {scalar!r}")
+        raise SpecError("--scalar", f"fixed point is one of {', '.join(FIXED_SCALARS)}, "
+                                    f"not {scalar!r}")
     if tab.mode != "precomputed":
         raise SpecError("--estimator", f"--scalar {scalar} takes the precomputed estimator (the "
                                        "runtime estimator needs a division: use float or double)")
@@ -351,8 +352,9 @@ def build_fixed_lqg_tables(tab: LqgTables, plant, scalar: str, x_max, y_max,
     for name, v in (("u_min", u_min), ("u_max", u_max)):
         bad = np.flatnonzero(~np.isfinite(np.asarray(v, np.float64)))
         if len(bad):
-            raise SpecError(f"actuator.{name}", f"missing for input {int(bad[0])}: --scalar {scalar} "
-                                                "needs finite limits on both sides of every input")
+            raise SpecError(f"actuator.{name}", f"missing for input {int(bad[0])}: --scalar "
+                                                f"{scalar} needs finite limits on both sides of "
+                                                "every input")
     eu, UMIN, UMAX = input_scales(np.asarray(u_min, np.float64), np.asarray(u_max, np.float64), W)
     ey, YMAX = state_exponents(y_max, W, f"{FIXED_TABLE}.y_max")
     ex0, _ = state_exponents(x_max, W)
@@ -458,7 +460,8 @@ def _build(tab, scalar, W, ex, ey, eu, UMIN, UMAX, YMAX, G_law, G_pred, off_law,
         sensor_of_row=sensor_of_row, ex=ex, ey=ey, ee=ee, eu=eu, YMAX=YMAX, UMIN=UMIN, UMAX=UMAX,
         E_lo=np.array(E_lo, np.int64), E_hi=np.array(E_hi, np.int64), inn=tuple(inn), law=law,
         pred=pred, x0=x0, u_past=u_past, delta=np.zeros((T + 1, n)), bound_k=np.zeros((T, m)),
-        bound=np.zeros(m), delta_any=np.zeros((T + 1, n)), bound_any=np.zeros(m), x_max=x_max, y_max=y_max, float_tables=tab, G_law=G_law,
+        bound=np.zeros(m), delta_any=np.zeros((T + 1, n)), bound_any=np.zeros(m), x_max=x_max,
+        y_max=y_max, float_tables=tab, G_law=G_law,
         G_pred=G_pred)
     delta, bound_k, delta_any, bound_any = _bound(out, C, off_law, off_pred, u_min, u_max)
     return replace(out, delta=delta, bound_k=bound_k, bound=bound_k.max(axis=0),
@@ -527,7 +530,8 @@ def _local_errors(t: FixedLqgTables, C: np.ndarray, off_law, off_pred, xr=None):
     n, m, d, T, rows, W = t.n, t.m, t.d, t.steps, t.rows, t.word
     top = 2 ** (W - 1)
     xw = [Fraction(top) * two ** -int(t.ex[j]) for j in range(n)]
-    ew = [Fraction(max(-int(t.E_lo[r]), int(t.E_hi[r]))) * two ** -int(t.ee[r]) for r in range(rows)]
+    ew = [Fraction(max(-int(t.E_lo[r]), int(t.E_hi[r]))) * two ** -int(t.ee[r])
+          for r in range(rows)]
     if xr is not None:
         xw = [min(xw[j], xr[j]) for j in range(n)]
         for r, row in enumerate(t.inn):  # |E| <= |Y| + |Cq| |xhat_q| + the rounding
@@ -544,7 +548,8 @@ def _local_errors(t: FixedLqgTables, C: np.ndarray, off_law, off_pred, xr=None):
     eps = []
     for r, row in enumerate(t.inn):
         s = two ** -(int(t.ey[r]) + 1) + (two ** -(int(t.ee[r]) + 1) if row.S else 0)
-        q = {c: Fraction(int(g)) * two ** -(row.E - int(t.ex[c])) for c, g in zip(row.cols, row.GN[0])}
+        q = {c: Fraction(int(g)) * two ** -(row.E - int(t.ex[c]))
+             for c, g in zip(row.cols, row.GN[0])}
         for c in range(n):
             s += abs(Fraction(float(C[r, c])) + q.get(c, Fraction(0))) * xw[c]  # CN = -C
         eps.append(s)
@@ -632,7 +637,8 @@ def _product_bounds(t: FixedLqgTables, C: np.ndarray, eta_f, loc_f, d0):
         gam = 4.0 * (k + 3) * n * 2.0 ** -53
         MP = (np.abs(np.einsum("ij,sjc->sic", M, Phi)) + gam * np.einsum("ij,sjc->sic", Ma, Pab)
               + 2.0 ** -50 * np.einsum("ij,sjc->sic", Ma, Pab))
-        bound_k[k] = np.einsum("sic,sc->i", MP, src) * (1 + 4 * 2.0 ** -53 * (len(src) + n)) + loc_f[k]
+        bound_k[k] = (np.einsum("sic,sc->i", MP, src) * (1 + 4 * 2.0 ** -53 * (len(src) + n))
+                      + loc_f[k])
         Phi = np.einsum("ij,sjc->sic", F, Phi)
         Pab = np.einsum("ij,sjc->sic", Fa, Pab)
         Phi = np.concatenate([Phi, np.eye(n)[None]])

@@ -320,8 +320,9 @@ def verify_fixed_lqg(gen: GeneratedFixedLqg, sp: SensingProblem, *, runner: str 
     t = gen.tables
     K = t.steps + 3
     rec = simulate_fixed_loop(sp, t, paths, seed)
-    pad = lambda a, v: np.concatenate([a, np.full((a.shape[0], 3) + a.shape[2:], v, a.dtype)],  # noqa: E731
-                                      axis=1)
+    def pad(a, v):  # the three steps past the horizon
+        return np.concatenate([a, np.full((a.shape[0], 3) + a.shape[2:], v, a.dtype)], axis=1)
+
     kind_c = np.zeros((paths, K), np.int64)
     kind_e, valid_e, Y_e, U_e = edge_paths(t, paths, K, seed)
     kind = np.concatenate([kind_c, kind_e])
