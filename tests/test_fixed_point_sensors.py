@@ -301,7 +301,7 @@ def test_generate_with_a_target_prints_the_fixed_point_sizes(tmp_path):
     assert "cortex-m0: RAM 32 bytes per wireless_fixed_lqg instance" in text
 
 
-def _random_fixed(scalar: str, information: str, seed: int):
+def _random_fixed(scalar: str, information: str, seed: int, q_error: bool = False):
     """A random time-varying plant (n = 3, m = 2, delays 0, 1, 2, w_mean; additive noise: the
     scheduled filter's),
     two sensors (q = 2 with a zero entry in C, and q = 1) on a random schedule with empty
@@ -313,7 +313,9 @@ def _random_fixed(scalar: str, information: str, seed: int):
                            np.array([[0.05, 0.01], [0.01, 0.08]])),
                SensorModel("b", np.array([[0.2, -0.7, 1.1]]), np.array([[0.02]])))
     sp = SensingProblem(plant=plant, sensors=sensors, x0_cov=0.2 * np.eye(3),
-                        information=information)
+                        information=information,
+                        Q_error=np.diag([1.0, 0.5, 0.2]) if q_error else None,
+                        Q_error_terminal=np.eye(3) if q_error else None)
     schedule = rng.integers(0, 4, size=plant.steps)
     schedule[2] = 0
     gains = synthesize(plant)
@@ -329,7 +331,22 @@ def _random_fixed(scalar: str, information: str, seed: int):
     t = build_fixed_lqg_tables(tab, plant, scalar, 6 * x_rms, 6 * y_rms, act.u_min, act.u_max)
     gen = render_fixed_lqg(t, "rndfx", spec_name="rndfx", spec_hash="0" * 64,
                            sensor_names=("a", "b"))
-    return sp, gen
+    return sp, gen, schedule, filt, gains, act
+
+
+@pytest.mark.parametrize("pattern", PATTERNS)
+def test_the_loop_with_error_weights_pairs_with_simulate_sensing(pattern):
+    """With Q_error and Q_error_terminal (the estimate the law uses: the prediction, or the
+    filtered estimate in measure first), the loop run with the float design gives
+    simulate_sensing's costs on the same noise within 1e-9 relative, and the q31 integer loop's
+    costs stay within 1e-6 of them."""
+    sp, gen, schedule, filt, gains, act = _random_fixed("q31", pattern, 12, q_error=True)
+    ref = simulate_sensing(sp, schedule, filt.gains, gains, 60, 8, u_min=act.u_min,
+                           u_max=act.u_max).costs
+    mine = simulate_fixed_loop(sp, gen.tables, 60, 8, controller="float").costs
+    assert np.allclose(mine, ref, rtol=1e-9, atol=0)
+    fixed = simulate_fixed_loop(sp, gen.tables, 60, 8).costs
+    assert np.allclose(fixed, ref, rtol=1e-6, atol=0)
 
 
 @pytest.mark.parametrize("scalar", SCALARS)
@@ -338,7 +355,7 @@ def test_a_random_plant_is_bit_exact_and_within_its_bound(pattern, scalar, tmp_p
     """Two inputs, three states, delay 0 among the delays, two rows of one sensor, a random
     schedule, a time-varying plant: the host C is bit-exact against the golden model and the
     bound holds on 300 closed-loop runs."""
-    sp, gen = _random_fixed(scalar, pattern, 11)
+    sp, gen, *_ = _random_fixed(scalar, pattern, 11)
     t = gen.tables
     rep = verify_fixed_lqg(gen, sp, runner="gcc", paths=3, workdir=tmp_path / "v")
     assert rep.ok and rep.mismatches == 0 and rep.compared > 0, rep.lines()
@@ -397,3 +414,19 @@ def test_the_python_api_generates_and_verifies_the_sensors_build():
     with pytest.raises(SpecError, match="^--estimator"):
         generate_from_spec(EXAMPLES / "wireless_fixed.toml", None, scalar="q15",
                            estimator="runtime")
+
+
+def test_the_schedule_case_takes_fixed_point_ranges(tmp_path):
+    """A seed-001 schedule spec (no delay, control first, eight states, four inputs) reads
+    [codegen.fixed] (and only that of [codegen]) and verifies bit-exact within its bound."""
+    text = (EXAMPLES / "auv_surfacing.toml").read_text()
+    spec = tmp_path / "auv.toml"
+    spec.write_text(text + "\n[actuator]\nu_min = -5.0\nu_max = 5.0\n\n[codegen.fixed]\n"
+                           "x_max = 50.0\ny_max = 50.0\n")
+    status, out, err = run_cli("verify", str(spec), "--scalar", "q15")
+    assert status == 0, err
+    assert "RESULT: PASS (bit-exact, within the bound)" in out
+    bad = tmp_path / "auv_bad.toml"
+    bad.write_text(text + '\n[codegen]\nscalar = "float"\n')
+    status, _, err = run_cli("generate", str(bad), "-o", str(tmp_path / "c"), "--scalar", "q15")
+    assert status == 2 and "only [codegen.fixed]" in err

@@ -80,9 +80,12 @@ def document_from_dict(doc: Mapping[str, Any], path: Path | None = None) -> Sche
         raise SpecError("schedule", "not seed 001's problem (control first, no input delay, "
                                     "phi2 = 0): the sensors case takes it (`tvlqg schedule`, "
                                     "`synth`, `generate`, `verify`)")
-    if "codegen" in doc:
+    if "codegen" in doc and (not isinstance(doc["codegen"], Mapping)
+                             or set(doc["codegen"]) - {"fixed"}):
+        # [codegen.fixed] alone: the ranges of a q15/q31 build, read by the sensors runtime's C
         raise SpecError("codegen", "the schedule case takes its C options on the command line "
-                                   "(--scalar, --estimator) in this version")
+                                   "(--scalar, --estimator) in this version; only "
+                                   "[codegen.fixed] (the fixed-point ranges) is read")
     sched = schedule_problem(sensing)
     search = dict(SEARCH_DEFAULTS, gap=sensing.schedule.gap)
     _check_sizes(sched.n, sched.K, sched.m, sched.horizon, search["max_states"],

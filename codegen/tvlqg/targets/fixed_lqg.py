@@ -27,7 +27,7 @@ from tvlqg.common.reprs import compact_repr
 from tvlqg.common.status_names import status_counts
 from tvlqg.design.sensing_moments import readings
 from tvlqg.evaluate.sensing_simulate import _factor, _quad
-from tvlqg.spec.sensing import SensingProblem
+from tvlqg.spec.sensing import CONTROL_FIRST, SensingProblem
 from tvlqg.tables.fixed_lqg import FixedLqgTables
 from tvlqg.targets.boards import get_target
 from tvlqg.targets.replay import run_replay_host, run_replay_target
@@ -36,7 +36,7 @@ from tvlqg.targets.toolchain import find_tool
 from tvlqg.verify.golden.controller import OK
 from tvlqg.verify.golden.fixed_lqg import (INFO_CLAMPED, INFO_SATURATED, ExactFilter,
                                            fixed_lqg_applied, fixed_lqg_init, fixed_lqg_step,
-                                           quantize_readings)
+                                           innovations, quantize_readings)
 
 
 def sources(gen: GeneratedFixedLqg, folder: Path) -> list[Path]:
@@ -160,11 +160,13 @@ def simulate_fixed_loop(sp: SensingProblem, t: FixedLqgTables, runs: int, seed: 
     noise) with the integer controller (``controller`` "fixed": the golden model on
     Y = round(y 2^ey), the exact filter beside it for the deviations) or the float64 design
     clamped ("float"). Every scheduled reading arrives. Cost: x'Qx + u'Ru + usage per step, the
-    terminal x'P x (no Q_error: refused)."""
-    if sp.Q_error is not None or sp.Q_error_terminal is not None:
-        raise ValueError("simulate_fixed_loop: specs with Q_error are not supported")
+    terminal x'P x, and the error weights Q_error on x - (the estimate the law uses: the
+    prediction in control first, prediction + K_k e in measure first, each controller's own) and
+    Q_error_terminal on x - (the last prediction)."""
     rng = np.random.default_rng(seed)
     p = sp.plant
+    Qe = np.zeros((p.n, p.n)) if sp.Q_error is None else sp.Q_error
+    Qet = np.zeros((p.n, p.n)) if sp.Q_error_terminal is None else sp.Q_error_terminal
     n, m, d, T, rows = p.n, p.m, p.d, p.steps, t.rows
     cost_of = np.array([s.cost for s in sp.sensors], dtype=float)
     x = p.x0 + rng.standard_normal((runs, n)) @ _factor(sp.x0_cov).T
@@ -204,8 +206,16 @@ def simulate_fixed_loop(sp: SensingProblem, t: FixedLqgTables, runs: int, seed: 
         ok &= (np.abs(y) <= t.y_max[None, :]).all(axis=1)
         ok &= (np.abs(ex.x) <= t.x_max[None, :]).all(axis=1)
         u_ex = ex.law(k, y, valid)
+        K = _spread_gain(t, k)  # (n, rows): K_k, zero columns for the sensors off
+        cf = t.information == CONTROL_FIRST
+        x_used = ex.x if cf else ex.x + ex.z[:, n:n + rows] @ K.T
         if controller == "fixed":
             Y = quantize_readings(t, y)
+            xq = np.ldexp(st.xh.astype(np.float64), -t.ex[None, :])
+            if not cf:
+                E = innovations(t, st, Y, valid)
+                xq = xq + np.ldexp(E.astype(np.float64), -t.ee[None, :]) @ K.T
+            x_used = xq
             _, _, U = fixed_lqg_step(t, st, Y, valid)
             u = np.ldexp(U.astype(np.float64), -t.eu[None, :])
             Yrec[:, k], vrec[:, k] = Y, valid
@@ -216,7 +226,7 @@ def simulate_fixed_loop(sp: SensingProblem, t: FixedLqgTables, runs: int, seed: 
         ex.predict(u)
         if controller == "fixed":
             x_dev[:, k + 1] = np.abs(np.ldexp(st.xh.astype(np.float64), -t.ex[None, :]) - ex.x)
-        cost += _quad(x, p.Q[k]) + _quad(u, p.R[k])
+        cost += _quad(x, p.Q[k]) + _quad(u, p.R[k]) + _quad(x - x_used, Qe)
         cost += float(cost_of @ ((mask >> np.arange(sp.p)) & 1))
         drift = x @ p.A[k].T + u @ p.B[0, k].T
         mult = x @ p.Abar[k].T + u @ p.Bbar[0, k].T
@@ -227,8 +237,21 @@ def simulate_fixed_loop(sp: SensingProblem, t: FixedLqgTables, runs: int, seed: 
         if d:
             hist[:, :-1] = hist[:, 1:]
             hist[:, -1] = u
-    cost += _quad(x, p.P_terminal)
+    xh = ex.x if controller != "fixed" else np.ldexp(st.xh.astype(np.float64), -t.ex[None, :])
+    cost += _quad(x, p.P_terminal) + _quad(x - xh, Qet)
     return LoopRecord(cost, Yrec, vrec, u_dev, x_dev, assumed)
+
+
+def _spread_gain(t: FixedLqgTables, k: int) -> np.ndarray:
+    """K_k (measure first) or L_k (control first) of the float64 tables over every row of y."""
+    tab = t.float_tables
+    K = np.zeros((t.n, t.rows))
+    mask = tab.on(k)
+    cols = [r for j in range(tab.sensors) if mask >> j & 1
+            for r in range(int(tab.sensor_row[j]), int(tab.sensor_row[j + 1]))]
+    if cols:
+        K[:, cols] = tab.gain(k)
+    return K
 
 
 def edge_paths(t: FixedLqgTables, paths: int, steps: int, seed: int):
