@@ -18,6 +18,8 @@ from problem_factory import random_problem
 from tvlqg.c.fixed import render_fixed_controller
 from tvlqg.common import names as cnames
 from tvlqg.common.errors import SpecError
+from tvlqg.design.expected_cost import expected_cost
+from tvlqg.design.quantized_cost import expected_cost_with_input_noise
 from tvlqg.design.state_feedback import synthesize
 from tvlqg.spec.actuator import Actuator
 from tvlqg.spec.document import load_spec_document
@@ -222,7 +224,7 @@ def test_a_range_met_at_q31_but_not_at_q15():
     ({"x_max": -1.0}, "codegen.fixed.x_max: entry 0: must be positive"),
     ({"x_max": "big"}, "codegen.fixed.x_max: expected a number"),
     ({"x_max": [1.0, 2.0]}, "codegen.fixed.x_max: expected a number or a list of 1 numbers"),
-    ({"y_max": 1.0}, "codegen.fixed.y_max: unknown key"),
+    ({"x_max": 1.0, "y_max": 1.0}, "codegen.fixed.y_max: applies to specs with [[sensors]]"),
     ({}, "codegen.fixed.x_max: missing (required)"),
 ])
 def test_spec_table_is_validated(tmp_path, value, message):
@@ -253,12 +255,15 @@ def test_generate_prints_the_bound_and_verify_passes(tmp_path):
     assert status != 0 and "codegen.fixed.x_max: missing" in err
 
 
-def test_other_spec_kinds_refuse_fixed_point(tmp_path):
+def test_a_sensors_spec_without_ranges_is_refused(tmp_path):
+    """Specs with [[sensors]] take fixed point too (tests/test_fixed_point_sensors.py); without
+    [codegen.fixed] the refusal names the missing range in one line."""
     run = run_cli
     status, _, err = run("generate", str(EXAMPLES / "auv_surfacing.toml"), "-o",
                          str(tmp_path / "c"), "--scalar", "q31")
-    assert status != 0 and "--scalar: q31 is for state-feedback specs" in err
+    assert status == 2 and "codegen.fixed.x_max: missing" in err
     assert len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "c").exists()
 
 
 def test_the_python_api_generates_and_verifies_fixed_point():
@@ -324,3 +329,25 @@ def test_the_cost_identity_and_its_worst_case():
         assert 0.0 < c.excess_mean <= c.excess_bound
         costs[scalar] = c.excess_mean
     assert costs["q31"] < 1e-6 * costs["q15"]
+
+
+def test_the_rounding_noise_model_against_the_integer_loop():
+    """The expected cost by moment propagation with each rounding as independent uniform noise
+    (tvlqg.design.quantized_cost) against Monte Carlo of the integer loop, on the FOPDT example
+    with a coarse state scale (x_max = 2000 at q15: the quantization's cost is resolved): the
+    model's excess over J* agrees with the paired Monte Carlo difference (integer loop minus the
+    float law, same noise) within 4 standard errors, and the excess is more than 4 of them, so
+    the check can fail. With zero noise the model is the design's own exact cost."""
+    doc = load_spec_document(EXAMPLES / "fopdt_fixed.toml")
+    p = doc.problem
+    gains = synthesize(p)
+    zero = np.zeros((p.steps, p.m, p.m))
+    assert abs(expected_cost_with_input_noise(p, gains, zero) - expected_cost(p, gains)) < 1e-12 * gains.J_opt
+    gen = render_fixed_controller(p, gains, scalar="q15", past_horizon="error", x_max=[2000.0],
+                                  actuator=doc.actuator)
+    c = fixed_cost(p, gains, gen.tables, runs=4000, seed=3)
+    assert c.x_saturated == 0 and c.clamp_excess_mean == 0.0
+    excess = c.model_J - gains.J_opt
+    assert excess > 4 * c.paired_se, (excess, c.paired_se)
+    assert abs(c.paired_mean - excess) <= 4 * c.paired_se, (c.paired_mean, excess, c.paired_se)
+    assert abs(c.fixed_mean - c.model_J) <= 4 * c.fixed_se

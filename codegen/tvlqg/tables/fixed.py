@@ -61,13 +61,14 @@ from fractions import Fraction
 import numpy as np
 
 from tvlqg.common.errors import SpecError
-from tvlqg.spec.case import STATE_FEEDBACK
+from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, SENSORS, STATE_FEEDBACK
 from tvlqg.tables.controller import CTables
 
 FIXED_SCALARS = ("q15", "q31")
 WORD_BITS = {"q15": 16, "q31": 32}
 C_TYPES = {"q15": ("int16_t", "int32_t", "uint32_t"), "q31": ("int32_t", "int64_t", "uint64_t")}
 FIXED_TABLE = "codegen.fixed"
+FIXED_CASES = (STATE_FEEDBACK, OUTPUT_FEEDBACK, SCHEDULE, SENSORS)
 
 
 def is_fixed(scalar: str | None) -> bool:
@@ -75,11 +76,12 @@ def is_fixed(scalar: str | None) -> bool:
 
 
 def check_fixed_case(scalar: str | None, case: str) -> None:
-    """Fixed point is built for the state-feedback law only (so far): refuse it for the other
-    spec kinds, naming --scalar."""
-    if is_fixed(scalar) and case != STATE_FEEDBACK:
-        raise SpecError("--scalar", f"{scalar} is for state-feedback specs (without [[sensors]]); "
-                                    f"this is a {case} spec: use float or double")
+    """Fixed point is built for the state-feedback law and for the sensors runtime (the cases
+    with [[sensors]], :mod:`tvlqg.tables.fixed_lqg`): refuse it for any other spec kind,
+    naming --scalar."""
+    if is_fixed(scalar) and case not in FIXED_CASES:
+        raise SpecError("--scalar", f"{scalar} is for state-feedback specs and specs with "
+                                    f"[[sensors]]; this is a {case} spec: use float or double")
 
 
 @dataclass(frozen=True)
@@ -177,6 +179,24 @@ class FixedTables:
     def table_bytes(self) -> int:
         return sum(a.nbytes for a in self.table_arrays().values())
 
+    def quantized_law(self):
+        """(Kx (T, m, n), Ku (T, d, m, m), k_off (T, m), V (T, m, m)): the law the integer step
+        computes, u = -(Kq z + k_off_q) + eta, with the stored gains and offset in real units, and
+        Cov(eta) of its roundings modelled as independent uniform errors: x's rounding (variance
+        2^-2ex / 12 per state, through the stored gains) and the output's (2^-2eu / 12). The law
+        steps only (no stationary law)."""
+        n, m, d = self.n, self.m, self.d
+        scale = np.ldexp(1.0, -(self.E[None, :, None] - self.ez[None, None, :]))
+        G = -self.GN.astype(np.float64) * scale  # (T, m, L), exact: integers by powers of two
+        half = np.ldexp(1.0, self.S - 1)
+        k_off = -(self.KH.astype(np.float64) - half[None, :]) * np.ldexp(1.0, -self.E)[None, :]
+        Kx = G[:, :, :n]
+        Ku = G[:, :, n:].reshape(self.steps, m, d, m).transpose(0, 2, 1, 3)
+        vx = np.ldexp(1.0, -2 * self.ex) / 12.0
+        vu = np.ldexp(1.0, -2 * self.eu) / 12.0
+        V = np.einsum("kij,j,klj->kil", Kx, vx, Kx) + np.diag(vu)[None]
+        return Kx, Ku, k_off, V
+
     def lines(self) -> list[str]:
         """What `tvlqg generate` prints: the scales and the proven bound."""
         t = self
@@ -200,7 +220,10 @@ def _bits(rng: np.ndarray) -> str:
     return f"{need.bit_length() + 1}"
 
 
-def _state_exponents(x_max: np.ndarray, word: int) -> tuple[np.ndarray, np.ndarray]:
+def state_exponents(x_max: np.ndarray, word: int,
+                    field: str = f"{FIXED_TABLE}.x_max") -> tuple[np.ndarray, np.ndarray]:
+    """(e, round(x_max 2^e)) per entry: the largest e with round(x_max 2^e) <= 2^(W-1) - 1
+    (a range's exponent); SpecError naming ``field`` for a range the word cannot scale."""
     top = 2 ** (word - 1) - 1
     ex, xq = [], []
     for j, v in enumerate(x_max):
@@ -209,13 +232,14 @@ def _state_exponents(x_max: np.ndarray, word: int) -> tuple[np.ndarray, np.ndarr
             e -= 1
         q = round(Fraction(v) * Fraction(2) ** e)
         if q < 1 or e < -200:
-            raise SpecError(f"{FIXED_TABLE}.x_max", f"entry {j} ({v!r}) cannot be scaled to {word} bits")
+            raise SpecError(field, f"entry {j} ({v!r}) cannot be scaled to {word} bits")
         ex.append(e)
         xq.append(q)
     return np.array(ex, np.int64), np.array(xq, np.int64)
 
 
-def _input_scales(u_min: np.ndarray, u_max: np.ndarray, word: int):
+def input_scales(u_min: np.ndarray, u_max: np.ndarray, word: int):
+    """(eu, UMIN, UMAX): each input's exponent from its limits and the limits rounded inward."""
     top = 2 ** (word - 1) - 1
     eu, lo, hi = [], [], []
     for b in range(len(u_min)):
@@ -299,8 +323,8 @@ def build_fixed_tables(t64: CTables, scalar: str, x_max: np.ndarray | None,
         if len(bad):
             raise SpecError(f"actuator.{name}", f"missing for input {int(bad[0])}: --scalar {scalar} "
                                                 "needs finite limits on both sides of every input")
-    ex, XMAX = _state_exponents(x_max, W)
-    eu, UMIN, UMAX = _input_scales(np.asarray(u_min, np.float64), np.asarray(u_max, np.float64), W)
+    ex, XMAX = state_exponents(x_max, W)
+    eu, UMIN, UMAX = input_scales(np.asarray(u_min, np.float64), np.asarray(u_max, np.float64), W)
     ez = np.concatenate([ex, np.tile(eu, d)]).astype(np.int64)
     L = n + d * m
 
