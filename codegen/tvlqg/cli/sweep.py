@@ -9,6 +9,7 @@ from pathlib import Path
 
 from tvlqg.cli.types import positive_int
 from tvlqg.common.errors import TvlqgError
+from tvlqg.common.limits import add_max_memory_argument, apply_max_memory_option, memory_limit
 from tvlqg.common.outputs import MARKER, marker_text, write_text_atomic, written_by_tvlqg
 from tvlqg.spec.document import as_spec_path, read_document
 from tvlqg.sweep import monte_carlo
@@ -46,6 +47,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--restart", action="store_true",
                    help="recompute every point, also those an earlier run of this sweep left "
                         "in DIR/points")
+    add_max_memory_argument(p)
     p.set_defaults(run=run)
 
 
@@ -71,6 +73,7 @@ def run(args) -> int:
     import tvlqg.sweep.engines as engines  # the designs of every case: not for --help
     from tvlqg.sweep.output import write_outputs  # the plots
 
+    apply_max_memory_option(args)
     if args.jobs > 1 and args.scheduler is not None:
         raise TvlqgError("--jobs: the cluster at --scheduler has its own workers")
     path = as_spec_path(args.spec)
@@ -84,7 +87,8 @@ def run(args) -> int:
         for j, (runs, seed) in enumerate(shards):
             key = engines.task_key(sdoc.spec_hash, j, len(shards))
             if args.restart or engines.cached_row(out, key) is None:
-                tasks.append(engines.Task(i, sdoc.spec_hash, pdoc, runs, seed, key))
+                tasks.append(engines.Task(i, sdoc.spec_hash, pdoc, runs, seed, key,
+                                          memory_limit()))
     total = len(points) * len(shards)
     progress = engines.Progress(total, total - len(tasks))
     what = "points" if len(shards) == 1 else f"tasks ({len(points)} points x {len(shards)} shards)"

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from tvlqg.common.errors import TvlqgError
+from tvlqg.common.limits import set_memory_limit
 from tvlqg.common.outputs import write_text_atomic
 from tvlqg.sweep.point import run_point
 from tvlqg.sweep.points import POINTS
@@ -38,6 +39,7 @@ class Task:
     runs: int
     seed: int
     key: str = ""
+    memory: int | None = None  # the sweep's memory limit (bytes), set in the worker too
 
     def __post_init__(self) -> None:
         if not self.key:
@@ -96,6 +98,9 @@ class Progress:
 
 
 def _call(path: str, task: Task) -> dict:
+    """The task's row, under the sweep's memory limit: the searches' default budgets follow
+    the limit, so a worker on a machine with other memory must use the submitter's."""
+    set_memory_limit(task.memory)
     return {**run_point(path, task.document, task.runs, task.seed), "key": task.key,
             "mc_runs": task.runs}
 
