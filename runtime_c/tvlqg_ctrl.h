@@ -69,6 +69,9 @@ extern "C" {
  *  the fallback input, applied/track/step_index, the magic word and index checks. */
 #define TVLQG_RUNTIME_API_VERSION 3
 
+/** Defined by a runtime that has tvlqg_ctrl_select (controller families). */
+#define TVLQG_CTRL_HAS_SELECT 1
+
 /** The magic word of an initialised instance (init sets it, a failed init clears it). */
 #define TVLQG_CTRL_MAGIC 0x7C71C7A5UL
 
@@ -200,6 +203,20 @@ tvlqg_status tvlqg_ctrl_applied_f32(tvlqg_ctrl_f32 *ctrl, const float *u);
  */
 tvlqg_status tvlqg_ctrl_track_f32(tvlqg_ctrl_f32 *ctrl, const float *x, const float *u);
 
+/**
+ * @brief Switch an initialised instance to other tables (a member of a controller family) at
+ *        run time: the ring of past inputs, its head and k carry over, so the next step is the
+ *        new law's step k on the inputs the plant really got (no bump). O(1); the tables' CRC is
+ *        not computed here (call tvlqg_ctrl_tables_check_f32 on every member at start-up).
+ * @param[in,out] ctrl   initialised instance
+ * @param[in]     gains  the new tables: valid (as init checks them) and with the instance's n,
+ *                       m, d, steps, past_horizon and on_error (the limits may differ)
+ * @return TVLQG_OK; TVLQG_ERR_NULL (ctrl or gains), TVLQG_ERR_NOT_INITIALIZED,
+ *         TVLQG_ERR_CORRUPT or TVLQG_ERR_CONFIG (invalid tables, other sizes or policies), with
+ *         the instance unchanged
+ */
+tvlqg_status tvlqg_ctrl_select_f32(tvlqg_ctrl_f32 *ctrl, const tvlqg_gains_f32 *gains);
+
 /** @brief k, the index of the next step (0 for a NULL or not initialised instance). */
 uint32_t tvlqg_ctrl_step_index_f32(const tvlqg_ctrl_f32 *ctrl);
 
@@ -225,6 +242,9 @@ tvlqg_status tvlqg_ctrl_applied_f64(tvlqg_ctrl_f64 *ctrl, const double *u);
 
 /** @brief Double build of tvlqg_ctrl_track_f32. */
 tvlqg_status tvlqg_ctrl_track_f64(tvlqg_ctrl_f64 *ctrl, const double *x, const double *u);
+
+/** @brief Double build of tvlqg_ctrl_select_f32. */
+tvlqg_status tvlqg_ctrl_select_f64(tvlqg_ctrl_f64 *ctrl, const tvlqg_gains_f64 *gains);
 
 /** @brief Double build of tvlqg_ctrl_step_index_f32. */
 uint32_t tvlqg_ctrl_step_index_f64(const tvlqg_ctrl_f64 *ctrl);

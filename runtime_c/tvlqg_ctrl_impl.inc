@@ -1,5 +1,5 @@
 /*
- * tvlqg_ctrl_impl.inc: the body of init, step, applied, track and step_index, written once for
+ * tvlqg_ctrl_impl.inc: the body of init, step, applied, track, select and step_index, written once for
  * both scalar builds. Included by tvlqg_ctrl_f32.c and tvlqg_ctrl_f64.c after they define
  *   TVLQG_T         the scalar type (float or double)
  *   TVLQG_BITS      the unsigned integer of its size (uint32_t or uint64_t)
@@ -366,6 +366,31 @@ tvlqg_status TVLQG_FN(tvlqg_ctrl_track)(TVLQG_CTRL *ctrl, const TVLQG_T *x, cons
         TVLQG_FN(tvlqg_ctrl_push)(ctrl, NULL); /* what reached the plant is unknown: the fallback */
     }
     return status;
+}
+
+tvlqg_status TVLQG_FN(tvlqg_ctrl_select)(TVLQG_CTRL *ctrl, const TVLQG_GAINS *gains)
+{
+    const TVLQG_GAINS *g;
+    tvlqg_status status = TVLQG_FN(tvlqg_ctrl_usable)(ctrl);
+
+    if (status != TVLQG_OK) {
+        return status;
+    }
+    if (gains == NULL) {
+        return TVLQG_ERR_NULL;
+    }
+    status = TVLQG_FN(tvlqg_check_gains)(gains);
+    if (status != TVLQG_OK) {
+        return status;
+    }
+    g = ctrl->gains;
+    /* the ring, its head and k carry over: the new tables must read them as the old did */
+    if (gains->n != g->n || gains->m != g->m || gains->d != g->d || gains->steps != g->steps
+        || gains->past_horizon != g->past_horizon || gains->on_error != g->on_error) {
+        return TVLQG_ERR_CONFIG;
+    }
+    ctrl->gains = gains;
+    return TVLQG_OK;
 }
 
 uint32_t TVLQG_FN(tvlqg_ctrl_step_index)(const TVLQG_CTRL *ctrl)

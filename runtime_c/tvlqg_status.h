@@ -46,7 +46,8 @@ typedef enum {
                                         or the tables' CRC-32 or descriptor differs from the
                                         generated one (<prefix>_tables_check) */
     TVLQG_ERR_LIMITS = 11,         /**< init: an initial input lies outside the actuator limits */
-    TVLQG_ERR_RANGE = 12           /**< init: an initial estimate or input beyond the tables' bound */
+    TVLQG_ERR_RANGE = 12           /**< init: an initial estimate or input beyond the tables' bound;
+                                        a family's select: a member index beyond the family */
 } tvlqg_status;
 
 /* The sensors runtime's API-3 names of these codes, kept for source compatibility: the family's

@@ -8,6 +8,7 @@ from tvlqg.cases import case_for
 from tvlqg.cases.base import Options
 from tvlqg.cli.case_options import (add_estimator_argument, add_law_argument,
                                     add_schedule_file_argument)
+from tvlqg.common.errors import SpecError
 from tvlqg.common.limits import add_max_memory_argument, apply_max_memory_option
 from tvlqg.common.literals import SCALARS
 from tvlqg.common.names import check_prefix
@@ -44,10 +45,15 @@ def add_parser(subparsers):
     p.add_argument("--force", action="store_true",
                    help="replace an earlier output of tvlqg (a folder with its tvlqg-output.txt); any "
                         "other non-empty folder is refused")
-    p.add_argument("--step", choices=STEPS, default=DEFAULT_STEP,
+    p.add_argument("--step", choices=STEPS, default=None,
                    help="the C step: specialised (emitted for this spec's sizes, tables in its "
                         "reading order) or generic (the shared runtime: one copy of the step for many "
-                        "controllers); both bit-exact (default: %(default)s)")
+                        "controllers); both bit-exact (default: " + DEFAULT_STEP + "; generic with "
+                        "--family)")
+    p.add_argument("--family", action="store_true",
+                   help="state-feedback specs with a [sweep] table: one controller per point "
+                        "in one folder, sharing the generic runtime, with <prefix>_select to "
+                        "switch members at run time (docs/sweeps.md)")
     add_target_argument(p)  # --target cortex-m4|cortex-m0: also print its sizes (docs/firmware.md)
     add_estimator_argument(p)  # --estimator precomputed|runtime: specs with sensors
     add_law_argument(p)  # --law: one control-first sensor
@@ -62,13 +68,31 @@ def run(args) -> int:
                   inputs=[args.spec] + ([args.schedule_file] if args.schedule_file else []))
     if args.prefix is not None:
         check_prefix(args.prefix, "--prefix")
+    if args.family:
+        return _family(args)
     case, doc = case_for(args.spec, "generate")
     check_fixed_case(args.scalar, case.name)
     gen = case.generate(doc, args.output, Options(
         scalar=args.scalar, past_horizon=args.past_horizon, prefix=args.prefix, force=args.force,
-        estimator=args.estimator, law=args.law, step=args.step,
+        estimator=args.estimator, law=args.law, step=args.step or DEFAULT_STEP,
         schedule_file=args.schedule_file))
     for line in case.generated_lines(gen, args):
+        print(line)
+    sys.stdout.flush()
+    return 0
+
+
+def _family(args) -> int:
+    """``--family``: the points of the spec's [sweep] table as one controller family."""
+    from tvlqg.sweep.family import generate_family, generated_lines  # the design and C layers
+
+    if args.target:
+        raise SpecError("--target", "a family's sizes on a target are not reported yet; "
+                                    "`tvlqg verify SPEC --family --target ...` runs it there")
+    gen = generate_family(args.spec, args.output, Options(
+        scalar=args.scalar, past_horizon=args.past_horizon, prefix=args.prefix, force=args.force,
+        step=args.step or "generic"))
+    for line in generated_lines(gen, args.output):
         print(line)
     sys.stdout.flush()
     return 0

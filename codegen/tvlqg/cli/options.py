@@ -36,6 +36,7 @@ APPLIES = {
     "simulate": (ALL, {"--plot": (STATE, SENSOR), "--steps": (STATE, SENSORS)}),
     "generate": (ALL, {
         "--step": (STATE,),
+        "--family": (STATE,),
         "--estimator": (SENSOR, SCHEDULE, SENSORS),
         "--law": (SENSOR,),
         "--schedule": (SCHEDULE, SENSORS),
@@ -44,6 +45,7 @@ APPLIES = {
         "--steps": (STATE,),
         "--paths": (STATE,),
         "--step": (STATE,),
+        "--family": (STATE,),
         "--estimator": (SENSOR, SCHEDULE, SENSORS),
         "--law": (SENSOR,),
         "--schedule": (SCHEDULE, SENSORS),

@@ -48,10 +48,15 @@ def add_parser(subparsers):
                         "stationary (default: the spec's [codegen] past_horizon, else error)")
     p.add_argument("--prefix",
                    help="prefix of every C identifier and file name (default: the spec's name)")
-    p.add_argument("--step", choices=STEPS, default=DEFAULT_STEP,
+    p.add_argument("--step", choices=STEPS, default=None,
                    help="the C step: specialised (emitted for this spec's sizes, tables in its "
                         "reading order) or generic (the shared runtime: one copy of the step for many "
-                        "controllers); both bit-exact (default: %(default)s)")
+                        "controllers); both bit-exact (default: " + DEFAULT_STEP + "; generic with "
+                        "--family)")
+    p.add_argument("--family", action="store_true",
+                   help="state-feedback specs with a [sweep] table: one controller per point "
+                        "in one folder, sharing the generic runtime, with <prefix>_select to "
+                        "switch members at run time (docs/sweeps.md) and replayed with switches")
     add_target_argument(p)  # --target cortex-m4|cortex-m0: run under QEMU (docs/firmware.md)
     add_estimator_argument(p)  # --estimator precomputed|runtime: specs with sensors
     add_law_argument(p)  # --law: one control-first sensor
@@ -64,13 +69,28 @@ def run(args) -> int:
     apply_max_memory_option(args)
     if args.prefix is not None:
         check_prefix(args.prefix, "--prefix")
+    if args.family:
+        return _family(args)
     case, doc = case_for(args.spec, "verify")
     check_fixed_case(args.scalar, case.name)
     report = case.verify(doc, Options(
         scalar=args.scalar, past_horizon=args.past_horizon, prefix=args.prefix, cc=args.cc,
         steps=args.steps, paths=args.paths, seed=args.seed, runner=verify_runner(args),
-        estimator=args.estimator, law=args.law, step=args.step,
+        estimator=args.estimator, law=args.law, step=args.step or DEFAULT_STEP,
         schedule_file=args.schedule_file))
     for line in case.verified_lines(report):
+        print(line)
+    return 0 if report.ok else 1
+
+
+def _family(args) -> int:
+    """``--family``: the family of the spec's [sweep] points, replayed with switches."""
+    from tvlqg.sweep.family import verified_lines, verify_spec_family  # design, C, verify
+
+    report = verify_spec_family(args.spec, Options(
+        scalar=args.scalar, past_horizon=args.past_horizon, prefix=args.prefix, cc=args.cc,
+        steps=args.steps, paths=args.paths, seed=args.seed, runner=verify_runner(args),
+        step=args.step or "generic"))
+    for line in verified_lines(report):
         print(line)
     return 0 if report.ok else 1

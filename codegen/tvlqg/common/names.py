@@ -54,12 +54,14 @@ GENERATED_SUFFIXES = (
     "_tab_S_off", "_tab_S_inv", "_tab_u_min", "_tab_u_max", "_step_index", "_tables_check",
     "_tables_crc32",
     "_acc", "_GN", "_KH", "_GN_inf", "_KH_inf", "_sat", "_mul", "_arithmetic_shift_check",
+    "_select", "_member", "_members",
 )
 GENERATED_MACRO_SUFFIXES = (
     "_H", "_N", "_M", "_D", "_P", "_Q", "_STEPS", "_SENSORS", "_MODE", "_PAST_HORIZON",
     "_SCALAR_IS_DOUBLE", "_SPEC_HASH", "_GENERATOR_VERSION", "_G_STEP", "_DIR", "_SRCS", "_CPPFLAGS", "_TABLE_ATTR", "_ROWS", "_INFORMATION", "_WORK",
     "_SAMPLE_PERIOD_S", "_BOUNDED", "_HIST_ROWS", "_ON_ERROR", "_TABLES_CRC32",
     "_L", "_FIXED_BITS", "_MAGIC", "_MUL", "_RUNTIME_SRCS", "_X_FRAC_BITS", "_U_FRAC_BITS",
+    "_MEMBERS",
 )
 # The scheduled LQG header's mask bit of sensor s: P + SENSOR_MACRO_INFIX + s.upper()
 # (:func:`sensor_macro`), and the index macros of the named states and inputs,

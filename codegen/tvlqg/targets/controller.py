@@ -27,7 +27,7 @@ from tvlqg.targets.boards import Target
 from tvlqg.targets.replay import ReplayResult, run_replay_host, run_replay_target
 from tvlqg.targets.sizes import Footprint, image_footprint, object_footprint, symbols
 from tvlqg.targets.toolchain import cross_build
-from tvlqg.verify.golden.controller import STEP_APPLIED, TRACK
+from tvlqg.verify.golden.controller import SELECT, STEP_APPLIED, TRACK
 
 
 @dataclass(frozen=True)
@@ -60,31 +60,45 @@ class ControllerFiles:
                    step=gen.source.step)
 
 
-def write_replay_adapter(ctrl: ControllerFiles, out_dir: Path, commands: bool = False) -> Path:
+def write_replay_adapter(ctrl: ControllerFiles, out_dir: Path, commands: bool = False,
+                         family: bool = False) -> Path:
     """replay_adapter.c: replay_init/replay_step over <prefix>_init/<prefix>_step (the plain
     adapter is also what tvlqg.targets.cost times: nothing but the step call).
 
     ``commands``: the input row is [kind, x_k, u] (kind, the golden model's STEP, STEP_APPLIED
     or TRACK, as the integer bits of a scalar word): a step, a step then <prefix>_applied(u)
     (its status if the step's was OK), or <prefix>_track(x, u) (the output row is then u); a
-    command whose <prefix>_step_index is not the firmware's k (time slipped) returns status 99."""
+    command whose <prefix>_step_index is not the firmware's k (time slipped) returns status 99.
+    ``family``: the row is [kind, index, x_k, u], and the kind SELECT is <prefix>_select(index)
+    then a step (select's status if it failed, else the step's)."""
     p, P = ctrl.prefix, ctrl.prefix.upper()
     path = Path(out_dir) / "replay_adapter.c"
     path.parent.mkdir(parents=True, exist_ok=True)
-    width = f"1U + {P}_N + {P}_M" if commands else f"{P}_N"
+    lead = 2 if family else 1
+    width = f"{lead}U + {P}_N + {P}_M" if commands else f"{P}_N"
     if commands:
+        x, u = f"in + {lead}", f"in + {lead} + {P}_N"
+        select = (
+            "    if (kind == (replay_bits_t)" + str(SELECT) + ") {\n"
+            "        replay_bits_t index;\n"
+            "        (void)memcpy(&index, &in[1], sizeof index);\n"
+            f"        chosen = (int){p}_select(&replay_ctrl, (uint32_t)index);\n    }}\n"
+        ) if family else ""
         body = (
             "    replay_bits_t kind;\n    uint32_t i;\n    int status;\n"
+            + ("    int chosen = 0;\n" if family else "") +
             "    if (replay_init_status == 0 && (uint32_t)" + p + "_step_index(&replay_ctrl) != k) {\n"
             "        return 99; /* the step index did not advance once per command */\n    }\n"
             "    (void)memcpy(&kind, &in[0], sizeof kind);\n"
             f"    if (kind == (replay_bits_t){TRACK}) {{\n"
-            f"        status = (int){p}_track(&replay_ctrl, in + 1, in + 1 + {P}_N);\n"
-            f"        for (i = 0U; i < {P}_M; ++i) {{\n            out[i] = in[1U + {P}_N + i];\n        }}\n"
+            f"        status = (int){p}_track(&replay_ctrl, {x}, {u});\n"
+            f"        for (i = 0U; i < {P}_M; ++i) {{\n            out[i] = in[{lead}U + {P}_N + i];\n        }}\n"
             "        return status;\n    }\n"
-            f"    status = (int){p}_step(&replay_ctrl, in + 1, out);\n"
+            + select +
+            f"    status = (int){p}_step(&replay_ctrl, {x}, out);\n"
+            + ("    status = (chosen != 0) ? chosen : status;\n" if family else "") +
             f"    if (kind == (replay_bits_t){STEP_APPLIED}) {{\n"
-            f"        int applied = (int){p}_applied(&replay_ctrl, in + 1 + {P}_N);\n"
+            f"        int applied = (int){p}_applied(&replay_ctrl, {u});\n"
             "        status = (status != 0) ? status : applied;\n    }\n"
             "    return status;\n")
     else:

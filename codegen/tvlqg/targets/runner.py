@@ -8,7 +8,8 @@ out), runs it, and prints its results in the driver's format (``I <status>``, ``
 <words>``, ``E``). The format is state feedback's, ``tvlqg-replay 1 f32|f64 N M`` then ``R`` /
 ``X <x words>`` / ``A <x words> <u words>`` / ``T <x words> <u words>`` / ``E``: one input row
 is the command's kind (the golden model's STEP, STEP_APPLIED, TRACK), x_k and u (zeros for X),
-one output row is u_k. (The sensors runtime has its own replay on the cores:
+one output row is u_k. A family's replay (``tvlqg-family 1 ...``) also has ``S <index> <x words>``
+(select, then step), its rows the kind, the index, x_k and u. (The sensors runtime has its own replay on the cores:
 :mod:`tvlqg.targets.lqg_replay`.)
 """
 
@@ -23,7 +24,8 @@ from tvlqg.targets.boards import Target, get_target
 from tvlqg.targets.controller import ControllerFiles, write_replay_adapter
 from tvlqg.targets.replay import run_replay_target
 from tvlqg.targets.toolchain import ToolchainError
-from tvlqg.verify.harness import COMMAND_TOKENS, UINT
+from tvlqg.verify.golden.controller import SELECT
+from tvlqg.verify.harness import COMMAND_TOKENS, FAMILY_HEADER, REPLAY_HEADER, UINT
 
 HOST_DRIVER_NAME = "replay_driver.c"
 STATE_COMMANDS = {token: kind for kind, token in COMMAND_TOKENS.items()}  # "X" -> STEP, ...
@@ -36,7 +38,8 @@ class ReplayRequest:
     dtype: np.dtype
     n: int
     m: int
-    inputs: np.ndarray  # (B, K, IN): the command's kind, x_k and u
+    inputs: np.ndarray  # (B, K, IN): the command's kind, (a family's: the member index,) x_k, u
+    family: bool = False  # a family's replay (header tvlqg-family): rows carry the index
 
     @property
     def out_per_step(self) -> int:
@@ -54,10 +57,12 @@ def parse_replay_input(text: str) -> ReplayRequest:
     """The harness's replay text as a rectangular input table (every path must have the same
     number of steps)."""
     tok = text.split()
-    if not (len(tok) >= 5 and tok[0] == "tvlqg-replay" and tok[1] == "1"
+    if not (len(tok) >= 5 and tok[0] in (REPLAY_HEADER, FAMILY_HEADER) and tok[1] == "1"
             and tok[2] in ("f32", "f64")):
         raise ToolchainError("qemu runner: replay input has no 'tvlqg-replay 1 ...' header")
     n, m, i = int(tok[3]), int(tok[4]), 5
+    family = tok[0] == FAMILY_HEADER
+    lead = 2 if family else 1  # the kind word (and a family's index word)
     dtype = np.dtype(np.float32 if tok[2] == "f32" else np.float64)
     per = 1 if dtype == np.float32 else 2
     paths: list[list[np.ndarray]] = []
@@ -69,13 +74,19 @@ def parse_replay_input(text: str) -> ReplayRequest:
         elif t in STATE_COMMANDS:
             if not paths:
                 raise ToolchainError("qemu runner: a step before the first init (R)")
-            count = (n + (m if t != "X" else 0)) * per
+            if t == "S" and not family:
+                raise ToolchainError("qemu runner: a select (S) in a replay that is not a family's")
+            index = 0
+            if t == "S":
+                index, i = int(tok[i + 1], 16), i + 1
+            count = (n + (m if t in ("A", "T") else 0)) * per
             words = [int(w, 16) for w in tok[i + 1:i + 1 + count]]
             if len(words) != count:
                 raise ToolchainError("qemu runner: short row in replay input")
-            row = np.zeros(1 + n + m, dtype=dtype)
-            row[:1] = np.array([STATE_COMMANDS[t]], dtype=UINT[dtype]).view(dtype)
-            row[1:1 + len(words) // per] = _scalars(words, dtype)
+            row = np.zeros(lead + n + m, dtype=dtype)
+            row[:lead] = np.array([STATE_COMMANDS[t], index][:lead],
+                                  dtype=UINT[dtype]).view(dtype)
+            row[lead:lead + len(words) // per] = _scalars(words, dtype)
             paths[-1].append(row)
             i += 1 + count
         elif t == "E":
@@ -85,7 +96,7 @@ def parse_replay_input(text: str) -> ReplayRequest:
     if not paths or len({len(p) for p in paths}) != 1 or not paths[0]:
         raise ToolchainError("qemu runner: every path needs the same, positive number of steps")
     inputs = np.array([np.array(p) for p in paths], dtype=dtype)
-    return ReplayRequest(dtype=dtype, n=n, m=m, inputs=inputs)
+    return ReplayRequest(dtype=dtype, n=n, m=m, inputs=inputs, family=family)
 
 
 @dataclass
@@ -128,7 +139,7 @@ class QemuRunner:
         scalar = "float" if req.dtype == np.float32 else "double"
         ctrl = ControllerFiles(folder=self._sources[0].parent, prefix=self._prefix,
                                scalar=scalar, n=req.n, m=req.m)
-        adapter = write_replay_adapter(ctrl, self._workdir, commands=True)
+        adapter = write_replay_adapter(ctrl, self._workdir, commands=True, family=req.family)
         res = run_replay_target(self.target, [adapter, *self._sources], req.inputs, scalar,
                                 req.out_per_step, self._workdir,
                                 include_dirs=self._include_dirs, timeout=self.timeout)

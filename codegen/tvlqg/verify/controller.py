@@ -68,19 +68,23 @@ class VerifyReport:
         ]
 
 
-def render_driver(gen: GeneratedController) -> bytes:
+def render_driver(gen: GeneratedController, family: bool = False) -> bytes:
+    """The host replay driver of ``gen``; ``family``: with the select command ``S``."""
     t, p = gen.tables, gen.source.prefix
     return make_environment().get_template("replay_driver.c.j2").render(
         prefix=p, PREFIX=p.upper(), sfx=t.suffix, scalar=t.scalar, version=__version__,
+        family=family,
     ).encode("ascii")
 
 
-def write_build_tree(gen: GeneratedController, root: Path) -> tuple[list[Path], list[Path]]:
-    """Write controller + driver under root; return (sources, include dirs) for a runner."""
+def write_build_tree(gen: GeneratedController, root: Path,
+                     family: bool = False) -> tuple[list[Path], list[Path]]:
+    """Write controller (or ``family``) + driver under root; return (sources, include dirs)
+    for a runner."""
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     ctrl = write_tree_atomic(gen.files, root / gen.source.prefix, force=True)
-    write_bytes_atomic(root / "replay_driver.c", render_driver(gen))
+    write_bytes_atomic(root / "replay_driver.c", render_driver(gen, family))
     p, sfx = gen.source.prefix, gen.tables.suffix
     sources = [root / "replay_driver.c", ctrl / f"{p}.c", ctrl / f"{p}_data.c",
                *(ctrl / "runtime" / name for name in build_sources("controller", sfx))]

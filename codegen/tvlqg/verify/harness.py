@@ -10,6 +10,7 @@ Replay input (tokens separated by whitespace; see templates/replay_driver.c.j2):
     X <x words>               step
     A <x words> <u words>     step, then applied(u)
     T <x words> <u words>     track(x, u)
+    S <index> <x words>       a family's (header tvlqg-family): select(index), then step
     E                         end
 A float is one 8-digit hex word of its bits; a double two words, high half first.
 
@@ -35,7 +36,7 @@ from typing import Protocol
 import numpy as np
 
 from tvlqg.common.errors import TvlqgError
-from tvlqg.verify.golden.controller import STEP, STEP_APPLIED, TRACK
+from tvlqg.verify.golden.controller import SELECT, STEP, STEP_APPLIED, TRACK
 
 STRICT_CFLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic",
                  "-Wconversion", "-Wdouble-promotion", "-Wshadow", "-Werror")
@@ -58,22 +59,27 @@ def _words(values: np.ndarray) -> list[str]:
     return [w for b in bits for w in (f"{int(b) >> 32:08x}", f"{int(b) & 0xFFFFFFFF:08x}")]
 
 
-COMMAND_TOKENS = {STEP: "X", STEP_APPLIED: "A", TRACK: "T"}  # tvlqg.verify.golden.controller's kinds
+COMMAND_TOKENS = {STEP: "X", STEP_APPLIED: "A", TRACK: "T", SELECT: "S"}  # the golden model's kinds
+REPLAY_HEADER, FAMILY_HEADER = "tvlqg-replay", "tvlqg-family"  # a family's replay takes S too
 
 
 def replay_input(xs: np.ndarray, m: int, events: np.ndarray | None = None,
-                 us: np.ndarray | None = None) -> str:
+                 us: np.ndarray | None = None, index: np.ndarray | None = None) -> str:
     """Replay text for states xs (B, K, n) in the build dtype (m inputs): init, then K commands,
     for each path: steps, or with ``events`` (B, K) of the golden model's kinds (STEP,
-    STEP_APPLIED, TRACK) the commands X, A and T, the latter two with the inputs ``us`` (B, K, m)."""
+    STEP_APPLIED, TRACK) the commands X, A and T, the latter two with the inputs ``us`` (B, K, m).
+    ``index`` (B, K): a family's replay (header ``tvlqg-family``), whose SELECT events are
+    ``S <index word> <x words>`` (select, then step)."""
     tag = "f32" if xs.dtype == np.float32 else "f64"
     B, K, n = xs.shape
-    lines = [f"tvlqg-replay 1 {tag} {n} {m}"]
+    lines = [f"{REPLAY_HEADER if index is None else FAMILY_HEADER} 1 {tag} {n} {m}"]
     for p in range(B):
         lines.append("R")
         for k in range(K):
             kind = STEP if events is None else int(events[p, k])
-            words = _words(xs[p, k]) + ([] if kind == STEP else _words(us[p, k]))
+            words = _words(xs[p, k]) + ([] if kind in (STEP, SELECT) else _words(us[p, k]))
+            if kind == SELECT:
+                words.insert(0, f"{int(index[p, k]):08x}")
             lines.append(COMMAND_TOKENS[kind] + " " + " ".join(words))
     lines.append("E")
     return "\n".join(lines) + "\n"

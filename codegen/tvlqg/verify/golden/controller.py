@@ -12,7 +12,8 @@ an elementwise numpy op on arrays of the build dtype: rows i and Monte Carlo pat
 vectorised, but each u[i] is still accumulated term by term in C's order, with one rounding per
 multiply and per add. Statuses, the fallback input of a failed step (zero or the last applied
 input, clamped), the push and the advance of k on every step, the past-horizon policies,
-``applied`` and ``track`` mirror the C code too (docs/c_runtime.md, "Contract").
+``applied`` and ``track`` mirror the C code too (docs/c_runtime.md, "Contract"); so does a
+family's ``select`` (docs/sweeps.md, "Families in C"): it switches the tables only.
 """
 
 from __future__ import annotations
@@ -29,8 +30,9 @@ from tvlqg.tables.controller import CTables
  ERR_PAST_HORIZON, ERR_SINGULAR) = range(8)
 ERR_MASK, ERR_CORRUPT, ERR_LIMITS, ERR_RANGE = 9, 10, 11, 12  # 8 retired with tvlqg_est
 UINT32_MAX = 2**32 - 1
-# what one replayed command does (the replay driver's X, A and T, tvlqg.verify.harness)
-STEP, STEP_APPLIED, TRACK = 0, 1, 2
+# what one replayed command does (the replay driver's X, A and T, tvlqg.verify.harness); SELECT
+# (a family's S): select a member, then step
+STEP, STEP_APPLIED, TRACK, SELECT = 0, 1, 2, 3
 
 
 @dataclass
@@ -165,23 +167,54 @@ def golden_run(tables: CTables, xs: np.ndarray, u_past: np.ndarray | None = None
     :data:`STEP_APPLIED` a step then ``applied(us[:, k])`` (status: the step's if it failed,
     else the applied one's; u: the step's output), :data:`TRACK` ``track(us[:, k])`` (u: the
     input given, which the driver prints back)."""
+    return golden_run_family((tables,), xs, u_past, events, us)
+
+
+def golden_select(members, active: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """A family's ``select``: the paths whose ``index`` (B,) names a member (0..len-1) switch
+    ``active`` (B,) to it (OK); the others keep theirs (ERR_RANGE). The ring, head and k carry
+    over, so nothing else changes. Returns the status (B,)."""
+    good = (index >= 0) & (index < len(members))
+    active[good] = index[good]
+    return np.where(good, OK, ERR_RANGE)
+
+
+def golden_run_family(members, xs: np.ndarray, u_past: np.ndarray | None = None,
+                      events: np.ndarray | None = None, us: np.ndarray | None = None,
+                      index: np.ndarray | None = None):
+    """:func:`golden_run` of a family (``members``: the CTables of each, member 0 active after
+    init). A :data:`SELECT` event is ``select(index[:, k])`` then a step (status: select's if it
+    failed, else the step's; u: the step's output; the step runs whatever select said, so time
+    never slips). Returns status (B, K), u (B, K, m)."""
+    first = members[0]
     B, K, _ = xs.shape
-    state = golden_init(tables, B, u_past)
+    state = golden_init(first, B, u_past)
+    active = np.zeros(B, dtype=np.int64)
     status = np.zeros((B, K), dtype=np.int64)
-    u = np.zeros((B, K, tables.m), dtype=tables.dtype)
+    u = np.zeros((B, K, first.m), dtype=first.dtype)
     if events is None:
         events = np.zeros((B, K), dtype=np.int64)
     for k in range(K):
         kind = events[:, k]
+        chosen = np.full(B, OK, dtype=np.int64)
+        sel = kind == SELECT
+        if sel.any():
+            sub = active[sel]
+            chosen[sel] = golden_select(members, sub, index[sel, k])
+            active[sel] = sub
         for what in np.unique(kind):
-            on = kind == what
-            sub = GoldenState(state.k[on], state.head[on], state.ring[on])
-            if what == TRACK:
-                st, uk = golden_track(tables, sub, us[on, k]), us[on, k]
-            else:
-                st, uk = golden_step(tables, sub, xs[on, k])
-                if what == STEP_APPLIED:
-                    st = np.where(st == OK, golden_applied(tables, sub, us[on, k]), st)
-            state.k[on], state.head[on], state.ring[on] = sub.k, sub.head, sub.ring
-            status[on, k], u[on, k] = st, uk
+            for member in np.unique(active[kind == what]):
+                on = (kind == what) & (active == member)
+                t = members[member]
+                sub = GoldenState(state.k[on], state.head[on], state.ring[on])
+                if what == TRACK:
+                    st, uk = golden_track(t, sub, us[on, k]), us[on, k]
+                else:
+                    st, uk = golden_step(t, sub, xs[on, k])
+                    if what == STEP_APPLIED:
+                        st = np.where(st == OK, golden_applied(t, sub, us[on, k]), st)
+                    if what == SELECT:
+                        st = np.where(chosen[on] != OK, chosen[on], st)
+                state.k[on], state.head[on], state.ring[on] = sub.k, sub.head, sub.ring
+                status[on, k], u[on, k] = st, uk
     return status, u

@@ -1,0 +1,131 @@
+"""`tvlqg generate SPEC --family` and `tvlqg verify SPEC --family`: the points of a
+state-feedback spec's ``[sweep]`` table (:mod:`tvlqg.sweep.points`) as one C controller family
+(:mod:`tvlqg.c.family`): a member per point, one runtime, ``<prefix>_select`` at run time.
+
+The members share what the ring and the step counter mean: n, m, d, the horizon, the scalar,
+the past-horizon policy and the fallback; a point that differs is refused before any design,
+naming the swept field that changes it.
+"""
+
+from __future__ import annotations
+
+
+from tvlqg.c.family import GeneratedFamily, render_family
+from tvlqg.cases.base import Options, codegen_options
+from tvlqg.cases.state_feedback import options_and_gains
+from tvlqg.common.errors import SpecError
+from tvlqg.common.names import check_prefix, default_prefix
+from tvlqg.common.outputs import write_tree_atomic
+from tvlqg.spec.case import STATE_FEEDBACK, case_name
+from tvlqg.spec.document import SpecDocument, as_spec_path, read_document, spec_hash
+from tvlqg.sweep.points import SWEEP, Sweep, describe, read_sweep, validate_points
+from tvlqg.tables.controller import build_tables
+from tvlqg.tables.fixed import is_fixed
+from tvlqg.verify.controller import check_replay
+from tvlqg.verify.family import FamilyVerifyReport, verify_family
+from tvlqg.verify.harness import HostRunner
+
+FAMILY = "--family"
+# what the members share, (the name in a message, its value in a member)
+SHARED = (
+    ("n (states)", lambda doc, o: doc.problem.n),
+    ("m (inputs)", lambda doc, o: doc.problem.m),
+    ("d (the largest input delay)", lambda doc, o: doc.problem.d),
+    ("the horizon", lambda doc, o: "infinite" if doc.problem.infinite else doc.problem.horizon),
+    ("the scalar", lambda doc, o: o["scalar"]),
+    ("the past-horizon policy",
+     lambda doc, o: "stationary" if doc.problem.infinite else o["past_horizon"]),
+    ("the fallback (actuator.on_error)", lambda doc, o: doc.actuator.on_error),
+)
+
+
+def family_points(spec_path, opts: Options) -> tuple[Sweep, list[SpecDocument], list[dict]]:
+    """The sweep, every point's document and its codegen options, validated as a family."""
+    path = as_spec_path(spec_path)
+    doc = read_document(path)
+    if SWEEP not in doc:
+        raise SpecError(FAMILY, "takes a spec with a [sweep] table (one member per point); "
+                                "this spec has none: generate it without --family")
+    if case_name(doc) != STATE_FEEDBACK:
+        raise SpecError(FAMILY, "builds families of state-feedback controllers only (a spec "
+                                "without [[sensors]]); generate each point of this spec alone")
+    if opts.step != "generic":
+        raise SpecError("--step", f"a family has the generic step only (one runtime step for "
+                                  f"every member), not {opts.step}; leave --step out or give "
+                                  "--step generic")
+    sweep = read_sweep(doc)
+    docs = [sdoc for _, sdoc in validate_points(path, doc, sweep)]
+    if docs[0].tracking is not None:
+        raise SpecError(FAMILY, "a spec with [tracking] is not built as a family in this version")
+    options = [codegen_options(d, opts) for d in docs]
+    if is_fixed(options[0]["scalar"]):
+        raise SpecError("--scalar", f"a family is float or double (the generic runtime), not "
+                                    f"{options[0]['scalar']}")
+    for what, value in SHARED:
+        first = value(docs[0], options[0])
+        for i, (d, o) in enumerate(zip(docs, options)):
+            if value(d, o) != first:
+                field = next((f for f, a, b in zip(sweep.fields, sweep.points[0], sweep.points[i])
+                              if a != b), sweep.fields[0])
+                raise SpecError(f"sweep.values.{field}",
+                                f"{FAMILY}: {describe(sweep, i)} has {what} {value(d, o)!r}, "
+                                f"point 0 has {first!r}; the members of a family share n, m, d, "
+                                "the horizon, the scalar, the past-horizon policy and the "
+                                "fallback (the ring and the step counter carry over a switch)")
+    return sweep, docs, options
+
+
+def _designs(docs: list[SpecDocument], opts: Options):
+    """(problem, gains, tables in the build scalar, tables in double, spec hash) per member."""
+    out = []
+    for d in docs:
+        options, gains = options_and_gains(d, opts)
+        tab = build_tables(d.problem, gains, options["scalar"], options["past_horizon"],
+                           d.actuator)
+        t64 = build_tables(d.problem, gains, "double", tab.past_horizon, d.actuator)
+        out.append((d.problem, gains, tab, t64,
+                    spec_hash(d.problem, options, actuator=d.actuator)))
+    return out
+
+
+def build_family(spec_path, opts: Options):
+    """(the generated family, the members' designs) of the spec at ``spec_path``."""
+    sweep, docs, _ = family_points(spec_path, opts)
+    designs = _designs(docs, opts)
+    name = docs[0].problem.name
+    prefix = (check_prefix(default_prefix(name), "name") if opts.prefix is None
+              else check_prefix(opts.prefix, "--prefix"))
+    gen = render_family([tab for _, _, tab, _, _ in designs], prefix=prefix, spec_name=name,
+                        member_hashes=[h for *_, h in designs],
+                        describe=[describe(sweep, i) for i in range(len(docs))])
+    return gen, designs, docs
+
+
+def generate_family(spec_path, out_dir, opts: Options) -> GeneratedFamily:
+    """``tvlqg generate SPEC --family -o DIR``: the family's files, written atomically."""
+    gen, _, _ = build_family(spec_path, opts)
+    if out_dir is not None:
+        write_tree_atomic(gen.files, out_dir, force=opts.force, spec_hash=gen.spec_hash)
+    return gen
+
+
+def generated_lines(gen: GeneratedFamily, output) -> list[str]:
+    t, p = gen.tables, gen.source.prefix
+    return [f"wrote {len(gen.files)} files to {output}: controller family {p} "
+            f"({len(gen.members)} members, n={t.n}, m={t.m}, d={t.d}, steps={t.steps}, "
+            f"{t.scalar}, past horizon {t.past_horizon}, generic step; "
+            f"{p}_select(&ctrl, index) switches members)", *gen.memory.lines(p)]
+
+
+def verify_spec_family(spec_path, opts: Options) -> FamilyVerifyReport:
+    """``tvlqg verify SPEC --family``: the family built, replayed with switches, compared."""
+    gen, designs, docs = build_family(spec_path, opts)
+    problem, gains = designs[0][0], designs[0][1]
+    check_replay(problem, opts.steps, opts.paths)
+    return verify_family(gen, problem, gains, [t64 for _, _, _, t64, _ in designs],
+                         runner=opts.runner or HostRunner(opts.cc), steps=opts.steps, paths=opts.paths, seed=opts.seed,
+                         actuator=docs[0].actuator)
+
+
+def verified_lines(report: FamilyVerifyReport) -> list[str]:
+    return [*report.generated.memory.lines(report.prefix), *report.lines()]
