@@ -521,6 +521,97 @@ static void test_tables_check(void **state)
     assert_int_equal(tvlqg_ctrl_tables_check_f64(NULL), TVLQG_ERR_NULL);
 }
 
+/* select: the ring, head and k carry over, the next steps are the new tables' law on the inputs
+   already pushed (the naive reference keeps its history and switches its gains); refusals
+   leave the instance as it was */
+static void test_select(void **state)
+{
+    static fixture64 fa, fb, fc;
+    static double ring[MAXD * MAXM];
+    tvlqg_ctrl_f64 c, saved;
+    naive64 r;
+    double x[MAXN], u[MAXM], ur[MAXM];
+    uint32_t k, i, s = 5U, n = 2U, m = 2U, d = 3U, steps = 12U;
+    int differs = 0;
+    (void)state;
+    fill64(&fa, n, m, d, steps, TVLQG_PAST_HOLD, 1U);
+    fill64(&fb, n, m, d, steps, TVLQG_PAST_HOLD, 2U);
+    assert_int_equal(tvlqg_ctrl_init_f64(&c, &fa.g, ring, fa.u_past), TVLQG_OK);
+    memset(&r, 0, sizeof r);
+    memcpy(r.hist, fa.u_past, (size_t)d * m * sizeof(double));
+    for (k = 0; k < steps + 2U; ++k) {
+        const fixture64 *f = (k < 4U || k >= 9U) ? &fa : &fb; /* switch at 4 (ring full) and 9 */
+        if (k == 4U || k == 9U) {
+            assert_int_equal(tvlqg_ctrl_select_f64(&c, &f->g), TVLQG_OK);
+            assert_int_equal(c.k, k); /* time carries over */
+        }
+        for (i = 0; i < n; ++i) x[i] = dyadic(&s);
+        assert_int_equal(tvlqg_ctrl_step_f64(&c, x, u), TVLQG_OK);
+        if (f == &fb) { /* the old tables' step differs: the switch matters */
+            naive64 other = r;
+            double ua[MAXM];
+            naive_step(&fa, &other, x, ua);
+            differs = differs || ua[0] != u[0] || ua[1] != u[1];
+        }
+        naive_step(f, &r, x, ur);
+        for (i = 0; i < m; ++i) assert_true(u[i] == ur[i]);
+    }
+    assert_true(differs);
+    /* refusals, in order, with the instance unchanged */
+    saved = c;
+    assert_int_equal(tvlqg_ctrl_select_f64(NULL, &fb.g), TVLQG_ERR_NULL);
+    assert_int_equal(tvlqg_ctrl_select_f64(&c, NULL), TVLQG_ERR_NULL);
+    fill64(&fc, n, m, d + 1U, steps, TVLQG_PAST_HOLD, 3U); /* another d */
+    assert_int_equal(tvlqg_ctrl_select_f64(&c, &fc.g), TVLQG_ERR_CONFIG);
+    fill64(&fc, n, m, d, steps - 1U, TVLQG_PAST_HOLD, 3U); /* another horizon */
+    assert_int_equal(tvlqg_ctrl_select_f64(&c, &fc.g), TVLQG_ERR_CONFIG);
+    fill64(&fc, n, m, d, steps, TVLQG_PAST_ERROR, 3U); /* another policy */
+    assert_int_equal(tvlqg_ctrl_select_f64(&c, &fc.g), TVLQG_ERR_CONFIG);
+    fill64(&fc, n, m, d, steps, TVLQG_PAST_HOLD, 3U);
+    fc.g.on_error = TVLQG_ON_ERROR_HOLD; /* another fallback */
+    assert_int_equal(tvlqg_ctrl_select_f64(&c, &fc.g), TVLQG_ERR_CONFIG);
+    fc.g.on_error = TVLQG_ON_ERROR_ZERO;
+    fc.g.Kx = NULL; /* invalid tables */
+    assert_int_equal(tvlqg_ctrl_select_f64(&c, &fc.g), TVLQG_ERR_CONFIG);
+    assert_true(memcmp(&c, &saved, sizeof c) == 0);
+    c.head = d; /* corrupted */
+    assert_int_equal(tvlqg_ctrl_select_f64(&c, &fb.g), TVLQG_ERR_CORRUPT);
+    assert_true(c.gains == &fa.g);
+    memset(&c, 0xA5, sizeof c); /* never initialised */
+    assert_int_equal(tvlqg_ctrl_select_f64(&c, &fb.g), TVLQG_ERR_NOT_INITIALIZED);
+    memset(&c, 0, sizeof c);
+    assert_int_equal(tvlqg_ctrl_select_f64(&c, &fb.g), TVLQG_ERR_NOT_INITIALIZED);
+}
+
+/* the float build of select: the same checks on a one-state controller */
+static void test_select_float(void **state)
+{
+    static const float kx_a[2] = {1.0f, 1.0f}, kx_b[2] = {2.0f, 2.0f}, ko[2] = {0.0f, 0.0f};
+    static const float ku[2] = {0.5f, 0.5f}, up[1] = {1.0f};
+    tvlqg_gains_f32 a, b;
+    tvlqg_ctrl_f32 c;
+    float ring[1], x = 1.0f, u;
+    (void)state;
+    memset(&a, 0, sizeof a);
+    a.n = 1U; a.m = 1U; a.d = 1U; a.steps = 2U; a.past_horizon = TVLQG_PAST_HOLD;
+    a.Kx = kx_a; a.Ku = ku; a.k_off = ko; a.u_past = up;
+    b = a;
+    b.Kx = kx_b;
+    assert_int_equal(tvlqg_ctrl_select_f32(NULL, &b), TVLQG_ERR_NULL);
+    memset(&c, 0xA5, sizeof c);
+    assert_int_equal(tvlqg_ctrl_select_f32(&c, &b), TVLQG_ERR_NOT_INITIALIZED);
+    assert_int_equal(tvlqg_ctrl_init_f32(&c, &a, ring, up), TVLQG_OK);
+    assert_int_equal(tvlqg_ctrl_step_f32(&c, &x, &u), TVLQG_OK);
+    assert_true(u == -1.5f); /* -(1*1 + 0.5*1) */
+    assert_int_equal(tvlqg_ctrl_select_f32(&c, &b), TVLQG_OK);
+    assert_int_equal(tvlqg_ctrl_step_f32(&c, &x, &u), TVLQG_OK);
+    assert_true(u == -1.25f); /* -(2*1 + 0.5*(-1.5)): the ring holds the old member's input */
+    assert_int_equal(c.k, 2U);
+    a.d = 2U; /* (b is the active tables now) */
+    assert_int_equal(tvlqg_ctrl_select_f32(&c, &a), TVLQG_ERR_CONFIG);
+    assert_int_equal(tvlqg_ctrl_select_f32(&c, NULL), TVLQG_ERR_NULL);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -546,6 +637,8 @@ int main(void)
         cmocka_unit_test(test_init_validates_u_past),
         cmocka_unit_test(test_magic_and_head_checks),
         cmocka_unit_test(test_tables_check),
+        cmocka_unit_test(test_select),
+        cmocka_unit_test(test_select_float),
     };
     return cmocka_run_group_tests_name("tvlqg runtime", tests, NULL, NULL);
 }
