@@ -573,7 +573,8 @@ static void test_select(void **state)
     fc.g.on_error = TVLQG_ON_ERROR_ZERO;
     fc.g.Kx = NULL; /* invalid tables */
     assert_int_equal(tvlqg_ctrl_select_f64(&c, &fc.g), TVLQG_ERR_CONFIG);
-    assert_true(memcmp(&c, &saved, sizeof c) == 0);
+    assert_true(c.gains == saved.gains && c.u_hist == saved.u_hist && c.head == saved.head
+                && c.k == saved.k && c.magic == saved.magic);
     c.head = d; /* corrupted */
     assert_int_equal(tvlqg_ctrl_select_f64(&c, &fb.g), TVLQG_ERR_CORRUPT);
     assert_true(c.gains == &fa.g);
