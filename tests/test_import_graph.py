@@ -36,6 +36,10 @@ ALLOWED_INNER = {
                                                 "case: imported when a sweep runs, not for --help",
     ("tvlqg.cli.sweep", "tvlqg.sweep.output"): "the sweep's outputs bring the plots: imported "
                                                "when a sweep runs, not for --help",
+    ("tvlqg.cli.generate", "tvlqg.sweep.family"): "a family brings the design and C layers: "
+                                                  "imported when --family is given, not for --help",
+    ("tvlqg.cli.verify", "tvlqg.sweep.family"): "a family brings the design, C and verify layers: "
+                                                "imported when --family is given, not for --help",
     ("tvlqg.sweep.engines", "distributed"): "Dask is optional (the sweep extra) and only a "
                                             "sweep on a cluster needs it",
     ("tvlqg.sweep.output", "pyarrow"): "pyarrow is optional (the sweep extra) and only the "

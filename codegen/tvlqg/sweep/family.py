@@ -9,6 +9,8 @@ naming the swept field that changes it.
 
 from __future__ import annotations
 
+import copy
+
 
 from tvlqg.c.family import GeneratedFamily, render_family
 from tvlqg.cases.base import Options, codegen_options
@@ -17,8 +19,9 @@ from tvlqg.common.errors import SpecError
 from tvlqg.common.names import check_prefix, default_prefix
 from tvlqg.common.outputs import write_tree_atomic
 from tvlqg.spec.case import STATE_FEEDBACK, case_name
-from tvlqg.spec.document import SpecDocument, as_spec_path, read_document, spec_hash
-from tvlqg.sweep.points import SWEEP, Sweep, describe, read_sweep, validate_points
+from tvlqg.spec.document import (SpecDocument, as_spec_path, load_spec_document, read_document,
+                                 spec_hash)
+from tvlqg.sweep.points import SWEEP, Sweep, describe, read_sweep, set_field, validate_points
 from tvlqg.tables.controller import build_tables
 from tvlqg.tables.fixed import is_fixed
 from tvlqg.verify.controller import check_replay
@@ -54,7 +57,8 @@ def family_points(spec_path, opts: Options) -> tuple[Sweep, list[SpecDocument], 
                                   f"every member), not {opts.step}; leave --step out or give "
                                   "--step generic")
     sweep = read_sweep(doc)
-    docs = [sdoc for _, sdoc in validate_points(path, doc, sweep)]
+    points = validate_points(path, doc, sweep)
+    docs = [sdoc for _, sdoc in points]
     if docs[0].tracking is not None:
         raise SpecError(FAMILY, "a spec with [tracking] is not built as a family in this version")
     options = [codegen_options(d, opts) for d in docs]
@@ -65,14 +69,30 @@ def family_points(spec_path, opts: Options) -> tuple[Sweep, list[SpecDocument], 
         first = value(docs[0], options[0])
         for i, (d, o) in enumerate(zip(docs, options)):
             if value(d, o) != first:
-                field = next((f for f, a, b in zip(sweep.fields, sweep.points[0], sweep.points[i])
-                              if a != b), sweep.fields[0])
+                field = _culprit(path, points[0][0], sweep, i, value, first, opts)
                 raise SpecError(f"sweep.values.{field}",
                                 f"{FAMILY}: {describe(sweep, i)} has {what} {value(d, o)!r}, "
                                 f"point 0 has {first!r}; the members of a family share n, m, d, "
                                 "the horizon, the scalar, the past-horizon policy and the "
                                 "fallback (the ring and the step counter carry over a switch)")
     return sweep, docs, options
+
+
+def _culprit(path, doc0: dict, sweep: Sweep, i: int, value, first, opts: Options) -> str:
+    """The swept field that makes point ``i`` differ from point 0 in ``value``: the first one
+    that, set alone on point 0, changes it (else the first field whose value differs)."""
+    differing = [(f, b) for f, a, b in zip(sweep.fields, sweep.points[0], sweep.points[i])
+                 if a != b]
+    for field, v in differing:
+        trial = copy.deepcopy(doc0)
+        set_field(trial, field, copy.deepcopy(v))
+        try:
+            d = load_spec_document(path, allow_sensor=True, document=trial)
+        except SpecError:
+            continue
+        if value(d, codegen_options(d, opts)) != first:
+            return field
+    return (differing or [(sweep.fields[0], None)])[0][0]
 
 
 def _designs(docs: list[SpecDocument], opts: Options):
