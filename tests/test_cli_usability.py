@@ -383,6 +383,7 @@ def filled_later() -> dict[tuple[str, str], str]:
     from tvlqg.cases.state_feedback import WINDOW
     from tvlqg.schedule.spec import SEARCH_DEFAULTS
     from tvlqg.spec.document import CODEGEN_DEFAULTS
+    from tvlqg.tables.controller import DEFAULT_STEP
 
     assert SEARCH_DEFAULTS["max_states"] == DEFAULT_STATES
     out = {}
@@ -390,6 +391,7 @@ def filled_later() -> dict[tuple[str, str], str]:
         out[command, "--scalar"] = CODEGEN_DEFAULTS["scalar"]
         out[command, "--past-horizon"] = CODEGEN_DEFAULTS["past_horizon"]
         out[command, "--estimator"] = "precomputed"
+        out[command, "--step"] = DEFAULT_STEP  # generic with --family
     out["schedule", "--estimator"] = "precomputed"
     out["schedule", "--gap"] = f"{SEARCH_DEFAULTS['gap']:g}"
     out["schedule", "--dominance"] = SEARCH_DEFAULTS["dominance"]
