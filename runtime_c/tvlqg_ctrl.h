@@ -206,8 +206,9 @@ tvlqg_status tvlqg_ctrl_track_f32(tvlqg_ctrl_f32 *ctrl, const float *x, const fl
 /**
  * @brief Switch an initialised instance to other tables (a member of a controller family) at
  *        run time: the ring of past inputs, its head and k carry over, so the next step is the
- *        new law's step k on the inputs the plant really got (no bump). O(1); the tables' CRC is
- *        not computed here (call tvlqg_ctrl_tables_check_f32 on every member at start-up).
+ *        new law's step k on the inputs the plant really got (no bump). It checks the new
+ *        descriptor as init does (O(m), for the limits) but does not compute the tables' CRC
+ *        (call tvlqg_ctrl_tables_check_f32 on every member at start-up).
  * @param[in,out] ctrl   initialised instance
  * @param[in]     gains  the new tables: valid (as init checks them) and with the instance's n,
  *                       m, d, steps, past_horizon and on_error (the limits may differ)
