@@ -227,6 +227,20 @@ def test_members_that_do_not_share_the_ring_are_refused_naming_the_swept_field(
     assert not out.exists()
 
 
+def test_a_delay_that_changes_d_is_refused_naming_the_delay(tmp_path):
+    """d changes with the input delay (and u_past with it, zipped): neither field alone makes a
+    valid point 0, so the message names the first swept field that differs."""
+    spec = tmp_path / "fopdt.toml"
+    spec.write_text((ROOT / "examples" / "fopdt_process.toml").read_text()
+                    + '\n[sweep]\ncombine = "zip"\n[sweep.values]\n'
+                      '"plant.continuous.input_delay" = [2.3, 3.3]\n'
+                      '"initial.u_past" = [[[0.0], [0.0], [0.0]], [[0.0], [0.0], [0.0], [0.0]]]\n')
+    status, _, err = run_cli("generate", spec, "--family", "-o", tmp_path / "out")
+    assert status == 2 and err.startswith("tvlqg generate: error: sweep.values.plant.continuous."
+                                          "input_delay: --family: point 1 ")
+    assert "has d (the largest input delay) 4, point 0 has 3" in err
+
+
 def test_the_other_refusals_are_one_line_naming_the_option(tmp_path):
     spec = _spec(tmp_path)
     plain = tmp_path / "plain.toml"

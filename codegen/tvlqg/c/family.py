@@ -10,10 +10,10 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass
 
+from tvlqg import __version__
 from tvlqg.c.firmware_layouts import with_layouts
 from tvlqg.c.render import (DESCRIPTOR_FIELDS, ON_ERROR_DOC, POLICY_DOC, RUNTIME_API_VERSION,
-                            TABLE_SHAPES, ControllerSource, _blocks, make_environment)
-from tvlqg import __version__
+                            TABLE_SHAPES, ControllerSource, make_environment, table_blocks)
 from tvlqg.common.datafiles import runtime_sources
 from tvlqg.common.reprs import compact_repr
 from tvlqg.tables.controller import ON_ERROR_C_NAMES, POLICY_C_NAMES, CTables, tables_crc32
@@ -97,7 +97,7 @@ def render_family(members: list[CTables], *, prefix: str, spec_name: str,
             at += int(a[name].size)
     tables = [{"name": name, "count": sum(int(a[name].size) for a in arrays),
                "shape_doc": TABLE_SHAPES[name],
-               "parts": [{"index": i, "blocks": _blocks(name, a[name], t.scalar)}
+               "parts": [{"index": i, "blocks": table_blocks(name, a[name], t.scalar)}
                          for i, a in enumerate(arrays)]} for name in names]
     mems = [{"index": i, "crc": crcs[i], "describe": describe[i].replace("*/", "* /"),
              "fields": [{"name": f, "value": (f"{prefix}_{f} + {offsets[f][i]}" if f in names

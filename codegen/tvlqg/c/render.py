@@ -61,7 +61,7 @@ def make_environment() -> jinja2.Environment:
     )
 
 
-def _blocks(name: str, array: np.ndarray, scalar: str) -> list[dict]:
+def table_blocks(name: str, array: np.ndarray, scalar: str) -> list[dict]:
     """Lines of a table: one matrix row per line, a comment before each step (and delay)."""
     lit = lambda row: " ".join(c_literal(v, scalar) + "," for v in row)  # noqa: E731
     if name in ("Kx", "k_off"):  # (T, m, n) / (T, m)
@@ -166,11 +166,11 @@ class ControllerWriter:
         arrays = self.flash_tables()
         if self.src.step == "specialised":
             tables = [{"name": name, "count": int(a.size), "shape_doc": TABLE_SHAPES[name],
-                       "blocks": _blocks("Kx" if name == "G" else name, a, t.scalar)}
+                       "blocks": table_blocks("Kx" if name == "G" else name, a, t.scalar)}
                       for name, a in arrays.items()]
             return self._render("controller_specialised_data.c.j2", tables=tables)
         tables = [{"name": name, "count": int(a.size), "shape_doc": TABLE_SHAPES[name],
-                   "blocks": _blocks(name, a, t.scalar)} for name, a in arrays.items()]
+                   "blocks": table_blocks(name, a, t.scalar)} for name, a in arrays.items()]
         fields = [{"name": f, "value": f"{p}_{f}" if f in arrays else "NULL"} for f in DESCRIPTOR_FIELDS]
         return self._render("controller_data.c.j2", tables=tables, descriptor_values=fields)
 

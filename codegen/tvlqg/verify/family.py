@@ -67,14 +67,15 @@ class FamilyVerifyReport(VerifyReport):
     members: int = 0
     selects: int = 0  # select commands replayed
     refused_selects: int = 0  # of which the C refused (a bad index)
-    switches_past_horizon: int = 0
+    switches_past_horizon: int | None = None  # None: an infinite horizon (no stored steps)
 
     def lines(self) -> list[str]:
         head, *rest = super().lines()
-        return [head.replace("verify ", f"verify family ", 1),
+        where = ("" if self.switches_past_horizon is None else
+                 f", {self.switches_past_horizon} of them at or past the last stored step")
+        return [head.replace("verify ", "verify family ", 1),
                 f"{self.members} members; {self.selects} selects replayed ({self.refused_selects} "
-                f"refused: an index beyond the family), {self.switches_past_horizon} of them at "
-                "or past the last stored step", *rest]
+                f"refused: an index beyond the family){where}", *rest]
 
 
 def verify_family(gen: GeneratedFamily, problem: Problem, gains: Gains, members64: list[CTables],
@@ -127,5 +128,6 @@ def verify_family(gen: GeneratedFamily, problem: Problem, gains: Gains, members6
         statuses={int(c): int(n) for c, n in zip(codes, counts)}, generated=gen,
         members=len(members), selects=int(sel.sum()),
         refused_selects=int(np.count_nonzero(sel & (index >= len(members)))),
-        switches_past_horizon=int(np.count_nonzero(sel & (ks >= max(t.steps - 1, 0)))),
+        switches_past_horizon=(int(np.count_nonzero(sel & (ks >= t.steps - 1))) if t.steps
+                               else None),
     )
