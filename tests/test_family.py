@@ -26,6 +26,7 @@ from tvlqg.design.state_feedback import synthesize
 from tvlqg.spec.document import load_spec_document
 from tvlqg.sweep.family import build_family, verify_spec_family
 from tvlqg.tables.controller import build_tables
+from tvlqg.targets.boards import get_target
 from tvlqg.verify.golden import controller as golden
 from tvlqg.verify.harness import HostRunner, STRICT_CFLAGS
 
@@ -262,3 +263,38 @@ def test_the_other_refusals_are_one_line_naming_the_option(tmp_path):
         status, _, err = run_cli(*argv)
         assert status == 2 and words in err and len(err.strip().splitlines()) == 1, (args, err)
         assert not out.exists()
+
+
+@pytest.mark.parametrize("scalar", ["float", "double"])
+def test_reported_flash_and_ram_are_the_cortex_m_objects(tmp_path, scalar):
+    """ILP32 (Cortex-M4F, arm-none-eabi-gcc -O2): .rodata of the data object is the members'
+    tables plus their descriptors, and sizeof(p_ctrl) is the reported instance."""
+    if shutil.which("arm-none-eabi-gcc") is None:
+        pytest.skip("arm-none-eabi-gcc not installed")
+    gen, _, _ = build_family(_spec(tmp_path), Options(scalar=scalar, step="generic"))
+    folder = tmp_path / "fam"
+    for name, content in gen.files.items():
+        (folder / name).parent.mkdir(parents=True, exist_ok=True)
+        (folder / name).write_bytes(content)
+    (tmp_path / "inst.c").write_text('#include "example1.h"\nexample1_ctrl probe_instance;\n')
+    flags = ["-std=c99", "-O2", "-ffp-contract=off", *get_target("cortex-m4").cpu_flags,
+             f"-I{folder}", f"-I{folder / 'runtime'}", "-c"]
+    sizes = {}
+    for src in (folder / "example1_data.c", tmp_path / "inst.c"):
+        obj = tmp_path / (src.stem + ".o")
+        subprocess.run(["arm-none-eabi-gcc", *flags, str(src), "-o", str(obj)], check=True)
+        text = subprocess.run(["arm-none-eabi-size", "-A", str(obj)], check=True,
+                              capture_output=True, text=True).stdout
+        sizes[src.stem] = {m.group(1): int(m.group(2))
+                           for m in re.finditer(r"^(\.\w+)\s+(\d+)", text, re.M)}
+    mem = gen.memory
+    itemsize = 4 if scalar == "float" else 8
+    assert mem.table_bytes == 3 * 222 * itemsize  # Example 1: 31 + 155 + 31 + 5 values a member
+    assert sizes["example1_data"][".rodata"] == mem.table_bytes + mem.descriptor_bytes["ILP32"]
+    assert _symbol_size(tmp_path / "inst.o", "probe_instance") == mem.instance_bytes["ILP32"]
+
+
+def _symbol_size(obj: Path, name: str) -> int:
+    out = subprocess.run(["arm-none-eabi-nm", "-S", str(obj)], check=True, capture_output=True,
+                         text=True).stdout
+    return int(next(line.split()[1] for line in out.splitlines() if line.endswith(" " + name)), 16)
