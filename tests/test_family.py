@@ -124,6 +124,15 @@ def test_verify_family_is_bit_exact_across_switches_on_the_host(tmp_path, cc, sc
     assert "RESULT: PASS (bit-exact)" in out
 
 
+def test_members_with_other_limits_and_the_hold_fallback_switch_bit_exactly(tmp_path):
+    """The limits may differ between members: after a switch to tighter limits the ring still
+    holds the previous member's (wider) inputs, the new clamp applies from the next step."""
+    sweep = '\n[sweep]\n[sweep.values]\n"actuator.u_max" = [2.0, 1.0, 0.9]\n'
+    spec = _spec(tmp_path, sweep, '\n[actuator]\nu_min = -2.0\nu_max = 2.0\non_error = "hold"\n')
+    status, out, err = run_cli("verify", spec, "--family", "--scalar", "float")
+    assert status == 0 and "RESULT: PASS (bit-exact)" in out, out + err
+
+
 @pytest.mark.parametrize("target,scalar", [("cortex-m4", "float"), ("cortex-m0", "double")])
 def test_verify_family_is_bit_exact_under_qemu(tmp_path, target, scalar):
     if shutil.which("qemu-system-arm") is None or shutil.which("arm-none-eabi-gcc") is None:
