@@ -35,6 +35,7 @@ from tvlqg.common.datafiles import build_sources
 from tvlqg.cli import main
 from tvlqg.common.errors import SpecError, TvlqgError
 from tvlqg.c.controller import render_controller
+from tvlqg.c.family import render_family
 from tvlqg.verify.harness import STRICT_CFLAGS
 from tvlqg.schedule.spec import load_schedule_spec
 from tvlqg.spec.document import load_spec_document
@@ -423,6 +424,10 @@ def _rendered(prefix: str) -> dict[str, str]:
             gen = render_controller(p, g, scalar=scalar, past_horizon=policy, prefix=prefix)
             files.update({k: v.decode() for k, v in gen.files.items()})
             files["replay_driver.c"] = render_driver(gen).decode()
+            fam = render_family([gen.tables, gen.tables], prefix=prefix, spec_name="s",
+                                member_hashes=["h" * 64] * 2, describe=["point 0", "point 1"])
+            files.update({k + "@family": v.decode() for k, v in fam.files.items()})
+            files["replay_driver.c@family"] = render_driver(fam, family=True).decode()
     for tab in _lqg_tables():
         for replay in (False, True):
             files.update({k + "@lqg": v for k, v in render_lqg(tab, prefix, "h" * 64,
@@ -442,6 +447,8 @@ def test_generated_name_lists_are_complete(tmp_path):
     ctrl = target_controller.ControllerFiles(folder=tmp_path, prefix=prefix, scalar="double",
                                              n=2, m=1)
     adapters = [target_controller.write_replay_adapter(ctrl, tmp_path / "a"),
+                target_controller.write_replay_adapter(ctrl, tmp_path / "e", commands=True,
+                                                       family=True),
                 write_lqg_cost_adapter(prefix, tmp_path / "b"),
                 lqg_replay.write_adapter(_lqg_tables()[0], prefix, tmp_path / "d")]
     texts = list(files.values()) + [a.read_text() for a in adapters]
