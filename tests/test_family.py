@@ -265,6 +265,8 @@ def test_the_other_refusals_are_one_line_naming_the_option(tmp_path):
         (["generate", spec, "--family", "--scalar", "q15"], "--scalar: a family is float or double"),
         (["generate", spec, "--family", "--target", "cortex-m4"], "--target: "),
         (["verify", sensors, "--family"], "--family: does not apply to an output-feedback spec"),
+        (["generate", spec], "sweep: a sweep spec: run tvlqg sweep SPEC -o DIR (it designs every "
+                             "point), or generate / verify --family"),
     ]
     for i, (args, words) in enumerate(cases):
         out = tmp_path / f"out{i}"

@@ -150,7 +150,9 @@ def load_spec_document(path: str | Path, allow_sensor: bool = False,
     doc = read_document(path) if document is None else document
     if "sweep" in doc:  # tvlqg.sweep.points makes one spec per point, without the table
         raise SpecError("sweep", "a sweep spec: run tvlqg sweep SPEC -o DIR (it designs every "
-                                 "point); the other commands take one spec without [sweep]")
+                                 "point), or generate / verify --family (a state-feedback one "
+                                 "as one C controller family); the other commands take one "
+                                 "spec without [sweep]")
     refuse_old_forms(doc)
     if "sensors" in doc and not allow_sensor:
         raise SpecError("sensors", "output-feedback specs are not supported yet by this command "
