@@ -177,6 +177,7 @@ int main(void)
     CHECK(example1_step(&c, x, u) == TVLQG_OK);
     CHECK(example1_select(&c, 2U) == TVLQG_OK && example1_member(&c) == 2U);
     CHECK(c.core.gains == &example1_members[2] && example1_step_index(&c) == 1U);
+    CHECK(c.core.magic == TVLQG_CTRL_MAGIC && tvlqg_ctrl_tables_check_f64(c.core.gains) == TVLQG_OK);
     CHECK(example1_select(&c, EXAMPLE1_MEMBERS) == TVLQG_ERR_RANGE);
     CHECK(example1_select(&c, 0xFFFFFFFFUL) == TVLQG_ERR_RANGE);
     CHECK(example1_member(&c) == 2U && c.core.gains == &example1_members[2]);
@@ -216,6 +217,22 @@ def test_select_status_codes_of_the_generated_api(tmp_path, cc):
     assert main.returncode == 0, main.stderr
     demo = subprocess.run([str(tmp_path / "m")], capture_output=True, text=True).stdout
     assert "member 0" in demo and "member 2" in demo
+    # a flipped value in the last member's tables: the family's ROM self-test sees it
+    data = (folder / "example1_data.c").read_text()
+    at = data.index("/* member 2 */", data.index("example1_k_off["))
+    line_end = data.index("\n", data.index(",", at))
+    start = data.rindex(" ", 0, data.index(",", at)) + 1
+    bad = data[:start] + "1.25" + data[data.index(",", at):line_end] + data[line_end:]
+    assert bad != data
+    (folder / "example1_data.c").write_text(bad)
+    (tmp_path / "check.c").write_text('#include "example1.h"\nint main(void) '
+                                      '{ return (int)example1_tables_check(); }\n')
+    subprocess.run([cc, *STRICT_CFLAGS, f"-I{folder}", f"-I{folder / 'runtime'}",
+                    str(tmp_path / "check.c"), str(folder / "example1.c"),
+                    str(folder / "example1_data.c"), str(folder / "runtime" / "tvlqg_ctrl_f64.c"),
+                    str(folder / "runtime" / "tvlqg_status.c"), "-o", str(tmp_path / "chk")],
+                   check=True)
+    assert subprocess.run([str(tmp_path / "chk")]).returncode == golden.ERR_CORRUPT
 
 
 @pytest.mark.parametrize("sweep,extra,field", [
