@@ -274,8 +274,12 @@ def test_the_other_refusals_are_one_line_naming_the_option(tmp_path):
     plain.write_text(BASE)
     sensors = tmp_path / "of.toml"
     sensors.write_text((ROOT / "examples" / "output_feedback.toml").read_text() + R_SWEEP)
+    tracking = tmp_path / "tracking.toml"
+    tracking.write_text((ROOT / "examples" / "fopdt_tracking.toml").read_text()
+                        + '\n[sweep]\n[sweep.values]\n"noise.phi2" = [1.0, 0.5]\n')
     cases = [
         (["generate", plain, "--family"], "--family: takes a spec with a [sweep] table"),
+        (["generate", tracking, "--family"], "--family: a spec with [tracking] is not built"),
         (["generate", sensors, "--family"], "--family: does not apply to an output-feedback spec"),
         (["generate", spec, "--family", "--step", "specialised"], "--step: a family has the "
                                                                    "generic step only"),
