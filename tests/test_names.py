@@ -188,3 +188,21 @@ def test_text_json_and_plots_use_the_names(tmp_path):
         "Kx[force,pos]", "Kx[force,vel]"]
     fig = plot_gains("cart", g.Kx, g.Ku)
     assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()] == ["Kx[0,0]", "Kx[0,1]"]
+
+
+def test_a_design_kept_in_the_process_keeps_its_names(tmp_path, monkeypatch):
+    """Names are not hashed, so the designs the commands of one process share must be found by
+    the names too: the same spec without names, then with them, in one process."""
+    from tvlqg.cases import sensors
+    from tvlqg.cli import main
+
+    monkeypatch.setattr(sensors, "_DESIGNS", {})
+    text = (EXAMPLES / "wireless_process.toml").read_text()
+    plain = tmp_path / "plain.toml"
+    plain.write_text(text)
+    named = tmp_path / "named.toml"
+    named.write_text(text.replace("[plant]\n", '[plant]\nstate_names = ["level", "flow"]\n', 1))
+    assert main(["generate", str(plain), "-o", str(tmp_path / "a"), "-q"]) == 0
+    assert main(["generate", str(named), "-o", str(tmp_path / "b"), "-q"]) == 0
+    assert "_STATE_FLOW" not in (tmp_path / "a" / "wireless_process.h").read_text()
+    assert "#define WIRELESS_PROCESS_STATE_FLOW 1U" in (tmp_path / "b" / "wireless_process.h").read_text()

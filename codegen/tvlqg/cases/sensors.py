@@ -165,18 +165,27 @@ INFINITE_NOT_HERE = ('horizon = "infinite" with [[sensors]] has the periodic des
 # an infinite-horizon spec's C has no horizon: these --past-horizon words do not apply to it
 PERIODIC_PAST_REFUSED = ("error", "hold")
 
-_PERIODIC: dict = {}  # spec hash -> PeriodicDesign, for the commands one process runs
+_PERIODIC: dict = {}  # memo_key -> PeriodicDesign, for the commands one process runs
+
+
+def memo_key(doc: SpecDocument) -> tuple:
+    """What a design kept for the commands of one process is found by: the spec hash and the
+    signal names, which the hash leaves out (they change no number) but the design's problem
+    carries into the headers and plots."""
+    p = doc.sensing.plant if doc.sensing is not None else doc.problem
+    return doc.spec_hash, p.state_names, p.input_names, p.output_names
 
 
 def designed_periodic(doc: SpecDocument) -> periodic.PeriodicDesign:
     """:func:`tvlqg.schedule.periodic.design_periodic` of the spec, searched once per process
     (its default budget is a node count: a pure function of the spec), so ``tvlqg report``'s
     sections agree."""
-    if doc.spec_hash not in _PERIODIC:
+    key = memo_key(doc)
+    if key not in _PERIODIC:
         if len(_PERIODIC) >= _KEEP:
             _PERIODIC.clear()
-        _PERIODIC[doc.spec_hash] = periodic.design_periodic(doc.sensing, progress=sys.stderr)
-    return _PERIODIC[doc.spec_hash]
+        _PERIODIC[key] = periodic.design_periodic(doc.sensing, progress=sys.stderr)
+    return _PERIODIC[key]
 
 
 def periodic_synth(doc: SpecDocument, opts: Options) -> int:
@@ -429,7 +438,7 @@ class GeneratedSensing:
                 f"flash: {self.table_bytes} bytes of tables"]
 
 
-_DESIGNS: dict = {}  # (spec hash, budget) -> design, for the commands one process runs
+_DESIGNS: dict = {}  # (memo_key, budget) -> design, for the commands one process runs
 _KEEP = 4
 
 
@@ -438,7 +447,7 @@ def designed(doc: SpecDocument, cli: bool = False, **budget) -> SensingDesign:
     report`` runs synth, schedule, simulate, generate and verify on one spec (a search
     without a time limit is a pure function of the spec and the budget; with one, the first
     answer is kept, so the page's sections agree)."""
-    key = (doc.spec_hash, tuple(sorted((k, v) for k, v in budget.items() if v is not None)))
+    key = (memo_key(doc), tuple(sorted((k, v) for k, v in budget.items() if v is not None)))
     if key not in _DESIGNS:
         if len(_DESIGNS) >= _KEEP:
             _DESIGNS.clear()
