@@ -213,7 +213,7 @@ def test_infinite_horizon_spec_escaped_gains_table_seconds(tmp_path, capsys):
     empty gain axes); the trajectories' time axis is in seconds (dt = 0.25)."""
     spec = tmp_path / "inf.toml"
     spec.write_text(INFINITE)
-    status, out, _ = _report(tmp_path, spec, capsys)
+    status, out, _ = _report(tmp_path, spec, capsys, "--scalar", "float")
     assert status == 0, _
     text = out.read_text()
     page = _check_structure(text)
@@ -227,8 +227,10 @@ def test_infinite_horizon_spec_escaped_gains_table_seconds(tmp_path, capsys):
     assert [r[0] for r in gains[1:]] == ["Kx[force,pos]", "Kx[force,vel]"]
     np.testing.assert_allclose([float(r[1]) for r in gains[1:]], K[0], rtol=1e-5)
     assert [img["alt"] for img in page.images] == ["simulate"]  # no gains figure
-    names = _data_table(page, "build")
-    assert [r[0] for r in names[1:]] == ["float", "double (this build)"]
+    builds = _data_table(page, "build")
+    assert [r[0] for r in builds[1:]] == ["float (this build)", "double"]  # --scalar float
+    assert any(c.endswith("--scalar float") for c in page.commands if " verify " in c)
+    assert any(p.startswith("verify inf_demo (float,") for p in page.paragraphs)
 
 
 def test_gains_figure_in_seconds_and_integer_steps():
@@ -290,6 +292,17 @@ def test_sensing_page_prints_the_schedule_once(tmp_path, capsys):
     assert "period 3: wired wired radio" in schedule_part
     assert text.count("period 3: wired wired radio") == 1
     assert [r[0] for r in _data_table(page, "baseline")[1:]][0] == "all sensors every step"
+
+
+def test_a_scalar_the_spec_cannot_take_is_refused_first(tmp_path, capsys, monkeypatch):
+    ran = []
+    monkeypatch.setattr(report, "_run_command", lambda argv: ran.append(argv) or (0, "", ""))
+    status, out, captured = _report(tmp_path, EXAMPLES / "wireless_forever.toml", capsys,
+                                    "--scalar", "q15")
+    assert status == 2 and not out.exists()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and "--scalar: q15" in lines[0] and "Traceback" not in captured.err
+    assert ran == []  # refused before any section ran
 
 
 def test_bad_spec_one_line_exit_2_nothing_written(tmp_path, capsys):

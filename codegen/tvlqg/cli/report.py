@@ -43,7 +43,7 @@ from tvlqg.evaluate.report_html import esc, lines_html, mapping_html, table
 from tvlqg.spec.case import STATE_FEEDBACK, case_name
 from tvlqg.spec.continuous_table import sample_period
 from tvlqg.spec.document import read_document
-from tvlqg.tables.fixed import FIXED_SCALARS
+from tvlqg.tables.fixed import FIXED_SCALARS, check_fixed_case
 from tvlqg.targets.toolchain import CROSS_CC
 
 DESCRIPTION = """\
@@ -83,7 +83,7 @@ pre.cmd {{ background: #f4f4f4; padding: 0.5em 0.7em; white-space: pre-wrap;
            overflow-wrap: anywhere; font-size: 0.85em; margin: 0.4em 0; }}
 table {{ border-collapse: collapse; margin: 0.5em 0; font-size: 0.88em; max-width: 100%; }}
 table.data th, table.data td {{ border: 1px solid #ccc; padding: 0.2em 0.45em;
-                               vertical-align: top; overflow-wrap: anywhere; }}
+                               vertical-align: top; overflow-wrap: break-word; }}
 table.data th {{ background: #eee; }}
 td.num {{ text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }}
 table.spec > tbody > tr > th, table.spec > tr > th {{ text-align: left; vertical-align: top;
@@ -316,6 +316,7 @@ def build_page(args) -> str:
     spec = str(args.spec)
     doc = read_document(Path(spec))
     args.kind = case_name(doc)
+    check_fixed_case(args.scalar, args.kind)  # before any section runs
     failed, outputs, ran = [], {}, []
     with tempfile.TemporaryDirectory(prefix="tvlqg-report-") as tmp:
         work = Path(tmp)
