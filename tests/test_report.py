@@ -19,6 +19,9 @@ import pytest
 from codegen_helpers import EXAMPLES
 
 from tvlqg.api import synthesize
+from tvlqg.cases import CASES
+from tvlqg.cases.sensors import designed, estimator_for
+from tvlqg.evaluate.sensing_simulate import simulate_sensing
 from tvlqg.cli import main, report
 from tvlqg.evaluate.plots import plot_gains
 from tvlqg.spec.document import load_spec
@@ -292,6 +295,29 @@ def test_sensing_page_prints_the_schedule_once(tmp_path, capsys):
     assert "period 3: wired wired radio" in schedule_part
     assert text.count("period 3: wired wired radio") == 1
     assert [r[0] for r in _data_table(page, "baseline")[1:]][0] == "all sensors every step"
+    assert [img["alt"] for img in page.images] == ["schedule", "simulate"]  # trajectories too
+
+
+@pytest.mark.slow
+def test_sensing_simulate_plots_trajectories_from_the_same_draws(tmp_path, capsys):
+    """simulate --plot of a finite sensing spec: the kept paths come from the same draws (the
+    same costs to the bit), start at x_0 ~ N(x0, x0_cov), and are drawn as a PNG."""
+    spec = EXAMPLES / "wireless_process.toml"
+    png = tmp_path / "t.png"
+    assert main(["simulate", str(spec), "--runs", "50", "--plot", str(png), "-q"]) == 0
+    assert png.read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
+    assert f"wrote {png}" in capsys.readouterr().out
+    doc = CASES["sensors"].load(spec)
+    des = designed(doc)
+    filt = estimator_for(des.sp, des.schedule, des.gains)
+    plain = simulate_sensing(des.sp, des.schedule, filt.gains, des.gains, 400, 3)
+    kept = simulate_sensing(des.sp, des.schedule, filt.gains, des.gains, 400, 3, keep=True)
+    np.testing.assert_array_equal(plain.costs, kept.costs)
+    p = des.sp.plant
+    assert plain.x is None and kept.x.shape == (400, p.steps + 1, p.n)
+    assert kept.u.shape == (400, p.steps, p.m)
+    se = np.sqrt(np.diag(des.sp.x0_cov) / 400)
+    assert np.all(np.abs(kept.x[:, 0].mean(axis=0) - p.x0) <= 4 * se + 1e-12)
 
 
 def test_a_scalar_the_spec_cannot_take_is_refused_first(tmp_path, capsys, monkeypatch):

@@ -166,7 +166,6 @@ def test_generate_writes_the_firmware_folder(tmp_path, capsys):
 @pytest.mark.parametrize("argv,text", [
     (["schedule", "SPEC", "--dominance", "pairwise"], "--dominance: does not apply to a sensing"),
     (["schedule", "SPEC", "--emit-c", "OUT"], "--emit-c: does not apply to a sensing"),
-    (["simulate", "SPEC", "--plot", "OUT"], "--plot: does not apply to a sensing"),
     (["simulate", "SPEC", "--steps", "10"], "--steps: applies to infinite-horizon specs"),
 ])
 def test_options_that_do_not_apply_are_refused(tmp_path, capsys, argv, text):

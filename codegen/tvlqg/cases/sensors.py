@@ -37,7 +37,7 @@ import numpy as np
 from tvlqg import __version__
 from tvlqg.c.lqg import render_lqg
 from tvlqg.cases.base import WINDOW, Options, codegen_options, write_json
-from tvlqg.cases.state_feedback import result_document, summary_lines
+from tvlqg.cases.state_feedback import check_runs, result_document, summary_lines
 from tvlqg.common.errors import SpecError, SynthesisError
 from tvlqg.common.outputs import write_tree_atomic
 from tvlqg.common.reprs import compact_repr
@@ -49,6 +49,7 @@ from tvlqg.design.sensing_moments import closed_loop_cost
 from tvlqg.design.state_feedback import synthesize
 from tvlqg.design.stationary import appended_problem
 from tvlqg.evaluate.mc_table import table_lines, table_row
+from tvlqg.evaluate.plots import plot_trajectories
 from tvlqg.evaluate.plots_schedule import plot_periodic_schedule, plot_sensing_schedule
 from tvlqg.evaluate.sensing_simulate import periodic_window, simulate_periodic, simulate_sensing
 from tvlqg.schedule import periodic
@@ -425,6 +426,7 @@ class GeneratedSensing:
                 f"flash: {self.table_bytes} bytes of tables"]
 
 
+PLOTTED = 3  # simulate --plot: the trajectories of the first rows (the design's, two baselines)
 _DESIGNS: dict = {}  # (spec hash, budget) -> design, for the commands one process runs
 _KEEP = 4
 
@@ -597,7 +599,9 @@ class Sensors:
         if clamped:  # what the runtime runs: the design, clamped, on row 0's noise
             clamped_label = f"{cases[0][0]}, {CLAMPED_SUFFIX}"
             cases.insert(1, (clamped_label, sp, des.schedule))
-        rows = []
+        if opts.plot:  # the paths of the plotted rows are kept
+            check_runs(sp.plant, opts.runs, keep_paths=True)
+        rows, kept = [], []
         for i, (label, spi, sched) in enumerate(cases):
             filt = estimator_for(spi, sched, des.gains)
             is_clamped = clamped and i == 1
@@ -607,7 +611,9 @@ class Sensors:
             lim = (act.u_min, act.u_max) if is_clamped else (None, None)
             seed = opts.seed + (0 if is_clamped else i - (1 if clamped and i > 1 else 0))
             r = simulate_sensing(spi, sched, filt.gains, des.gains, opts.runs, seed, *lim,
-                                 saturated=sat)
+                                 saturated=sat, keep=bool(opts.plot) and i < PLOTTED)
+            if r.x is not None:
+                kept.append((label, r))
             estimator = ("Kalman" if additive(spi) else "precomputed gains") + \
                 (", measure first" if spi.information == MEASURE_FIRST else ", control first")
             cells = ((f"{sat[0] / sat[1]:.2%} of steps" if is_clamped and sat[1] else "",)
@@ -624,6 +630,9 @@ class Sensors:
                   "of steps with some input clamped")
         for line in table_lines(rows, ("saturated",) if clamped else ()):
             print(line)
+        if opts.plot:
+            plot_trajectories(sp.plant, kept, opts.plot)
+            print(f"wrote {opts.plot}")
         return 0
 
     def _build(self, doc: SpecDocument, opts: Options, des: SensingDesign | None = None):
@@ -754,7 +763,9 @@ def periodic_simulate(doc: SpecDocument, opts: Options) -> int:
     clamped = act is not None and act.bounded
     if clamped:
         cases.insert(1, (f"{label}, {CLAMPED_SUFFIX}", sp, des.best))
-    rows = []
+    if opts.plot:  # the paths of the plotted rows are kept
+        check_runs(sp.plant.with_horizon(steps - 1), opts.runs, keep_paths=True)
+    rows, kept = [], []
     for i, (name, spi, best) in enumerate(cases):
         is_clamped = clamped and i == 1
         print(f"simulate: {name} ...", file=sys.stderr, flush=True)
@@ -762,7 +773,9 @@ def periodic_simulate(doc: SpecDocument, opts: Options) -> int:
         lim = (act.u_min, act.u_max) if is_clamped else (None, None)
         seed = opts.seed + (0 if is_clamped else i - (1 if clamped and i > 1 else 0))
         r, _, _ = simulate_periodic(spi, best, law, opts.runs, seed, steps, *lim,
-                                              saturated=sat)
+                                    saturated=sat, keep=bool(opts.plot) and i < PLOTTED)
+        if r.x is not None:
+            kept.append((name, r))
         estimator = (f"{periodic.estimator_kind(spi)} (P = {best.period}), "
                      + ("measure first" if spi.information == MEASURE_FIRST else "control first"))
         cells = ((f"{sat[0] / sat[1]:.2%} of steps" if is_clamped and sat[1] else "",)
@@ -780,6 +793,9 @@ def periodic_simulate(doc: SpecDocument, opts: Options) -> int:
               "J_avg is the unconstrained design's")
     for line in table_lines(rows, ("saturated",) if clamped else ()):
         print(line)
+    if opts.plot:
+        plot_trajectories(sp.plant, kept, opts.plot)
+        print(f"wrote {opts.plot}")
     return 0
 
 

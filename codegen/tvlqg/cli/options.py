@@ -33,7 +33,7 @@ ALL = (STATE, SENSOR, SCHEDULE, SENSORS)
 # applies to every kind its command takes.
 APPLIES = {
     "synth": ((STATE, SENSOR, SENSORS), {"--npz": (STATE,), "--csv": (STATE,)}),
-    "simulate": (ALL, {"--plot": (STATE, SENSOR), "--steps": (STATE, SENSORS)}),
+    "simulate": (ALL, {"--plot": (STATE, SENSOR, SENSORS), "--steps": (STATE, SENSORS)}),
     "generate": (ALL, {
         "--step": (STATE,),
         "--estimator": (SENSOR, SCHEDULE, SENSORS),

@@ -38,14 +38,17 @@ def _quad(X: np.ndarray, Q: np.ndarray) -> np.ndarray:
 def simulate_sensing(sp: SensingProblem, schedule, gains: Sequence[np.ndarray], law: Gains,
                      runs: int, seed: int, u_min: np.ndarray | None = None,
                      u_max: np.ndarray | None = None, saturated: list | None = None,
-                     *, burn_in: int = 0, terminal: bool = True) -> MonteCarloResult:
+                     *, burn_in: int = 0, terminal: bool = True,
+                     keep: bool = False) -> MonteCarloResult:
     """``runs`` closed-loop runs of ``schedule`` with estimator gains ``gains[k]`` (n, q_k: K_k
     measure first, L_k control first) and the law ``law``; returns the realized costs. With
     ``u_min`` / ``u_max`` (m,) the law's u is clamped, as the generated C does, before the cost,
     the plant, the estimator's prediction and the ring (the same seed draws the same noise as
     the unclamped run); ``saturated`` (a list) gets [steps with some input clamped, steps].
     ``burn_in``: the costs of steps k < burn_in are not counted; ``terminal`` False leaves the
-    terminal cost out (an infinite horizon's window: :func:`simulate_periodic`)."""
+    terminal cost out (an infinite horizon's window: :func:`simulate_periodic`). ``keep``: the
+    result also holds the states x (runs, T+1, n) and inputs u (runs, T, m), for plots (the
+    same draws and costs as without)."""
     rng = np.random.default_rng(seed)
     p = sp.plant
     n, m, d, T = p.n, p.m, p.d, p.steps
@@ -60,6 +63,7 @@ def simulate_sensing(sp: SensingProblem, schedule, gains: Sequence[np.ndarray], 
     Brev, Bbrev = p.B[:0:-1], p.Bbar[:0:-1]  # B_d .. B_1, matching hist order
     cost = np.zeros(runs)
     last = law.steps - 1
+    xs, us = ([x.copy()], []) if keep else (None, None)
     for k in range(T):
         rd = readings(sp, int(schedule[k]))
         q = rd.C.shape[0]
@@ -107,6 +111,9 @@ def simulate_sensing(sp: SensingProblem, schedule, gains: Sequence[np.ndarray], 
             pred += innov @ G.T
         x = drift + nu[:, None] * mult + w
         xh = pred
+        if keep:
+            xs.append(x.copy())
+            us.append(u.copy())
         check_finite("simulate", "x_k", x, k + 1)
         if d:
             hist[:, :-1] = hist[:, 1:]
@@ -114,6 +121,8 @@ def simulate_sensing(sp: SensingProblem, schedule, gains: Sequence[np.ndarray], 
     if terminal:
         cost += _quad(x, p.P_terminal) + _quad(x - xh, Qet)
     check_finite("simulate", "the cost of a run", cost)
+    if keep:
+        return MonteCarloResult(cost, np.stack(xs, axis=1), np.stack(us, axis=1))
     return MonteCarloResult(cost, None, None)
 
 
@@ -126,7 +135,8 @@ def periodic_window(steps: int, period: int) -> tuple[int, int]:
 
 def simulate_periodic(sp: SensingProblem, best, law: Gains, runs: int, seed: int, steps: int,
                       u_min: np.ndarray | None = None, u_max: np.ndarray | None = None,
-                      saturated: list | None = None) -> tuple[MonteCarloResult, int, int]:
+                      saturated: list | None = None,
+                      keep: bool = False) -> tuple[MonteCarloResult, int, int]:
     """Monte Carlo of the periodic closed loop of an infinite-horizon problem ``sp``: the
     stationary ``law``, the masks and P-periodic estimator gains of ``best`` (a
     :class:`tvlqg.schedule.periodic.Periodic`) looped from phase 0, as the periodic C runs them,
@@ -134,12 +144,12 @@ def simulate_periodic(sp: SensingProblem, best, law: Gains, runs: int, seed: int
     (:func:`periodic_window`) divided by their number of steps: per run the average cost per
     step, usage included, an estimate of J_avg (``u_min``, ``u_max``, ``saturated`` as in
     :func:`simulate_sensing`). Returns (result whose ``costs`` are those averages, burn-in,
-    measured steps)."""
+    measured steps); ``keep``: with the whole window's states and inputs."""
     P = best.period
     burn, measured = periodic_window(steps, P)
     sp_w = replace(sp, plant=sp.plant.with_horizon(steps - 1))
     sched = np.array([best.masks[k % P] for k in range(steps)], dtype=np.int64)
     gains = [best.gains[k % P] for k in range(steps)]
     r = simulate_sensing(sp_w, sched, gains, law, runs, seed, u_min, u_max, saturated,
-                         burn_in=burn, terminal=False)
-    return MonteCarloResult(r.costs / measured, None, None), burn, measured
+                         burn_in=burn, terminal=False, keep=keep)
+    return MonteCarloResult(r.costs / measured, r.x, r.u), burn, measured
