@@ -159,7 +159,7 @@ def test_state_feedback_page_reads_as_a_page(tmp_path, capsys):
                   "Generated C: flash and RAM",
                   "Verification: C against the golden model, bit for bit"]
     # the spec at the top: its name, description and matrices as the file has them
-    assert "<h1>example1</h1>" in text
+    assert "<h1>example1</h1>" in text and "C scalar double;" in text
     assert "Seed 000, Example 1: scalar plant, input delays 0 and 5, N = 30" in page.paragraphs
     assert ["-0.5"] in page.tables[[i for i, t in enumerate(page.tables)
                                      if ["0.8"] in t][0]]  # u_past, one entry a row

@@ -301,7 +301,8 @@ def _header(doc: dict, spec: str, args) -> list[str]:
     parts = [f"<h1>{esc(name)}</h1>"]
     if doc.get("description"):
         parts.append(f"<p>{esc(doc['description'])}</p>")
-    scalar = args.scalar or "the spec's (double unless its [codegen] says)"
+    codegen = doc.get("codegen") if isinstance(doc.get("codegen"), dict) else {}
+    scalar = args.scalar or codegen.get("scalar") or "double"
     parts.append(f"<p class='meta'>tvlqg {esc(__version__)} report of {esc(spec)}: a "
                  f"{esc(args.kind)} spec; Monte Carlo {args.runs} runs, seed {args.seed}; C "
                  f"scalar {esc(scalar)}; compiler {esc(args.cc)}. Each section shows the "
