@@ -24,6 +24,7 @@ from tvlqg.cases.sensors import designed, estimator_for
 from tvlqg.evaluate.sensing_simulate import simulate_sensing
 from tvlqg.cli import main, report
 from tvlqg.evaluate.plots import plot_gains
+from tvlqg.evaluate.report_html import lines_html, mapping_html
 from tvlqg.spec.document import load_spec
 
 EXTERNAL = re.compile(r"""(?:src|href)\s*=\s*['"](?!data:)""", re.I)
@@ -234,6 +235,30 @@ def test_infinite_horizon_spec_escaped_gains_table_seconds(tmp_path, capsys):
     assert [r[0] for r in builds[1:]] == ["float (this build)", "double"]  # --scalar float
     assert any(c.endswith("--scalar float") for c in page.commands if " verify " in c)
     assert any(p.startswith("verify inf_demo (float,") for p in page.paragraphs)
+
+
+def test_printed_lines_become_tables_and_paragraphs():
+    lines = ["title <i>", "| law | MC mean |", "|---|---:|", "| a & b | 1.5 |", "| c | 2e-3 |",
+             "baseline greedy (period 6): 0.134 (+5.71%)", "baseline all: 0.15 (+14.4%)",
+             "  indented & more"]
+    page = Page(lines_html(lines))
+    assert page.paragraphs == ["title <i>", "indented & more"] and "i" not in page.tags
+    assert page.tables == [[["law", "MC mean"], ["a & b", "1.5"], ["c", "2e-3"]],
+                           [["baseline", "cost", "against the design"],
+                            ["greedy (period 6)", "0.134", "+5.71%"],
+                            ["all", "0.15", "+14.4%"]]]
+
+
+def test_spec_values_escaped_small_matrices_shown_large_ones_summarized():
+    doc = {"plant": {"A": [[1.0, 2.5], [0.0, -1e-9]], "<x>": "a & <b>"},
+           "big": [[float(i + j) for j in range(13)] for i in range(2)],
+           "sensors": [{"name": "s&1", "C": [[1.0]]}]}
+    page = Page(mapping_html(doc))
+    assert "b" not in page.tags and "x" not in page.tags
+    cells = [c for t in page.tables for row in t for c in row]
+    assert "a & <b>" in cells and "<x>" in cells and "s&1" in cells
+    assert ["1", "2.5"] in [r for t in page.tables for r in t]  # A, a row per matrix row
+    assert "2 x 13 values, from 0 to 13" in cells  # too wide to show entry by entry
 
 
 def test_gains_figure_in_seconds_and_integer_steps():

@@ -75,7 +75,8 @@ FIGURE_WIDTH = 880
 STYLE = f"""
 body {{ font-family: sans-serif; max-width: {FIGURE_WIDTH + 40}px; margin: 1.5em auto;
         padding: 0 1em; color: #222; line-height: 1.4; }}
-h1 {{ font-size: 1.6em; }} h2 {{ font-size: 1.25em; border-bottom: 1px solid #ccc; margin-top: 1.6em; }}
+h1 {{ font-size: 1.6em; }}
+h2 {{ font-size: 1.25em; border-bottom: 1px solid #ccc; margin-top: 1.6em; }}
 h3 {{ font-size: 1.05em; }}
 p {{ margin: 0.35em 0; overflow-wrap: anywhere; }} p.sub {{ margin-left: 1.5em; }}
 .meta {{ color: #555; font-size: 0.9em; }} .fail, .warn {{ color: #a00; }}
@@ -207,7 +208,8 @@ def _gains_html(synth_json: Path, dt: float | None, work: Path) -> str:
         return "\n".join(parts)
     fig = plot_gains(doc["name"], Kx, Ku, state_names=xs, input_names=us, dt=dt)
     save_figure(fig, work / "gains.png")
-    parts.append(f"<img alt='gains over time' src='{_data_uri((work / 'gains.png').read_bytes())}'>")
+    png = (work / "gains.png").read_bytes()
+    parts.append(f"<img alt='gains over time' src='{_data_uri(png)}'>")
     last = f"at k = {Kx.shape[0] - 1}"
     parts.append(table(("gain", "at k = 0", "smallest", "largest", last),
                        [(name, *(f"{x:.6g}" for x in (v[0], v.min(), v.max(), v[-1])))

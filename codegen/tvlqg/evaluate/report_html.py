@@ -11,7 +11,8 @@ from typing import Any, Iterable, Mapping, Sequence
 # a numeric cell: right-aligned (a number, maybe signed, with an exponent or a % sign)
 _NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?%?\Z")
 # "baseline NAME: COST (+PCT)": the schedule's and the sensing search's baselines
-_BASELINE = re.compile(r"baseline (?P<name>.+): (?P<cost>[-+0-9.eE]+|inf)(?: \((?P<rel>[^)]*)\))?\Z")
+_BASELINE = re.compile(r"baseline (?P<name>.+): (?P<cost>[-+0-9.eE]+|inf)"
+                       r"(?: \((?P<rel>[^)]*)\))?\Z")
 # the largest matrix or vector of a spec shown entry by entry; a larger one is summarized
 MAX_SHOWN = 12
 
