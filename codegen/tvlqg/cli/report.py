@@ -86,6 +86,8 @@ table {{ border-collapse: collapse; margin: 0.5em 0; font-size: 0.88em; max-widt
 table.data th, table.data td {{ border: 1px solid #ccc; padding: 0.2em 0.45em;
                                vertical-align: top; overflow-wrap: break-word; }}
 table.data th {{ background: #eee; }}
+@media (max-width: {FIGURE_WIDTH}px) {{ table.data th, table.data td {{ overflow-wrap: anywhere; }}
+                                      td.num {{ white-space: normal; }} }}
 td.num {{ text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }}
 table.spec > tbody > tr > th, table.spec > tr > th {{ text-align: left; vertical-align: top;
                                padding: 0.15em 0.8em 0.15em 0; font-weight: 600; }}
