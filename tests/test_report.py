@@ -279,15 +279,28 @@ def test_gains_figure_in_seconds_and_integer_steps():
     assert len(fig.axes[0].get_legend().get_texts()) == 12  # every line named
 
 
-def test_large_tables_warn_and_name_the_cheaper_build(tmp_path, capsys, monkeypatch):
+@pytest.mark.parametrize("cross", [True, False])
+def test_large_tables_warn_and_name_the_cheaper_build(tmp_path, capsys, monkeypatch, cross):
+    """Without the cross compiler the table and the warning give the tables' bytes only."""
     monkeypatch.setattr(report, "LARGE_TABLES", 1000)  # Example 1's double tables: 1776 B
+    if not cross:
+        monkeypatch.setattr(report, "_has_cross_compiler", lambda: False)
+    elif shutil.which("arm-none-eabi-gcc") is None:
+        pytest.skip("arm-none-eabi-gcc is not installed")
     status, out, _ = _report(tmp_path, EXAMPLES / "paper_example1.toml", capsys)
     assert status == 0
     page = Page(out.read_text())
-    warn = [p for p in page.paragraphs if p.startswith("This build's tables take")]
-    assert len(warn) == 1 and "Cheaper: float" in warn[0], warn
-    builds = {r[0]: r for r in _data_table(page, "build")[1:]}
-    assert f"float {builds['float'][2] or builds['float'][1]} in all" in warn[0]
+    warn = [p for p in page.paragraphs if p.startswith("This build's tables take 1.8 kB")]
+    assert len(warn) == 1 and "Cheaper: float" in warn[0], page.paragraphs
+    assert warn[0].endswith("(generate --scalar).")  # state feedback has no --estimator
+    table = _data_table(page, "build")
+    builds = {r[0]: r for r in table[1:]}
+    if cross:
+        assert f"float {builds['float'][2]} in all" in warn[0]
+        assert builds["float"][3] == "52 B"  # docs/firmware.md's table: instance RAM, float
+    else:
+        assert f"float {builds['float'][1]} of tables" in warn[0]
+        assert "not installed" in table[0][2] and builds["float"][2] == ""
 
 
 @pytest.mark.slow

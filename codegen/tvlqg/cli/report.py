@@ -251,8 +251,8 @@ def _builds(spec: str, args, work: Path) -> list[tuple[str, list[str], str]]:
             opts = ["--scalar", scalar] + ([] if est is None else ["--estimator", est])
             label = scalar if est is None else f"{scalar}, {est} estimator"
             folder = work / f"build-{len(out)}"
-            status, text, err = _run_command(["generate", spec, "-o", str(folder), *opts,
-                                              *target, "-q"])
+            status, text, _err = _run_command(["generate", spec, "-o", str(folder), *opts,
+                                               *target, "-q"])
             out.append((label, opts, text if status == 0 else ""))
     return out
 
@@ -283,8 +283,10 @@ def _sizes_html(spec: str, args, work: Path, generated: str) -> str:
         text = (f"This build's tables take {_kb(mine[0][0])} of flash, more than "
                 f"{_kb(LARGE_TABLES)}.")
         if cheaper:
-            text += " Cheaper: " + "; ".join(f"{label} {_kb(b)} in all" for b, label in cheaper)
-            text += " (generate --scalar, --estimator)."
+            what = "in all" if _has_cross_compiler() else "of tables"
+            options = "--scalar" if args.kind == STATE_FEEDBACK else "--scalar, --estimator"
+            text += " Cheaper: " + "; ".join(f"{label} {_kb(b)} {what}" for b, label in cheaper)
+            text += f" (generate {options})."
         parts.append(f"<p class='warn'>{esc(text)}</p>")
     return "\n".join(parts)
 
