@@ -366,6 +366,7 @@ def test_a_scalar_the_spec_cannot_take_is_refused_first(tmp_path, capsys, monkey
     assert status == 2 and not out.exists()
     lines = captured.err.strip().splitlines()
     assert len(lines) == 1 and "--scalar: q15" in lines[0] and "Traceback" not in captured.err
+    assert "finite horizon" in lines[0]  # fixed point with sensors is proved over a horizon
     assert ran == []  # refused before any section ran
 
 

@@ -62,7 +62,7 @@ from tvlqg.spec.case import SENSORS
 from tvlqg.spec.document import SpecDocument, load_spec_document
 from tvlqg.spec.sensing import CONTROL_FIRST, MEASURE_FIRST, SensingProblem
 from tvlqg.c.fixed_lqg import GeneratedFixedLqg, render_fixed_lqg
-from tvlqg.tables.fixed import is_fixed
+from tvlqg.tables.fixed import check_fixed_case, is_fixed
 from tvlqg.tables.fixed_lqg import build_fixed_lqg_tables
 from tvlqg.tables.lqg import LqgTables, lqg_tables, periodic_lqg_tables, with_stationary
 from tvlqg.targets.fixed_lqg import fixed_lqg_sizes, verify_fixed_lqg
@@ -704,9 +704,7 @@ class Sensors:
         estimator and the law in integers, with the ranges of ``[codegen.fixed]`` (x_max, y_max)
         and ``[actuator]`` (:mod:`tvlqg.tables.fixed_lqg`)."""
         scalar = opts.scalar
-        if doc.sensing.plant.infinite:
-            raise SpecError("--scalar", f"{scalar} with sensors needs a finite horizon (the bound "
-                                        "is proved over it); use float or double")
+        check_fixed_case(scalar, SENSORS, doc.sensing.plant.infinite)
         if opts.estimator == "runtime":
             raise SpecError("--estimator", f"runtime is not built in {scalar} (its gain needs a "
                                            "division): use --estimator precomputed, or float or "

@@ -324,7 +324,7 @@ def build_page(args) -> str:
     spec = str(args.spec)
     doc = read_document(Path(spec))
     args.kind = case_name(doc)
-    check_fixed_case(args.scalar, args.kind)  # before any section runs
+    check_fixed_case(args.scalar, args.kind, doc.get("horizon") == "infinite")  # before any section
     failed, outputs, ran = [], {}, []
     with tempfile.TemporaryDirectory(prefix="tvlqg-report-") as tmp:
         work = Path(tmp)

@@ -75,13 +75,18 @@ def is_fixed(scalar: str | None) -> bool:
     return scalar in FIXED_SCALARS
 
 
-def check_fixed_case(scalar: str | None, case: str) -> None:
+def check_fixed_case(scalar: str | None, case: str, infinite: bool = False) -> None:
     """Fixed point is built for the state-feedback law and for the sensors runtime (the cases
-    with [[sensors]], :mod:`tvlqg.tables.fixed_lqg`): refuse it for any other spec kind,
-    naming --scalar."""
-    if is_fixed(scalar) and case not in FIXED_CASES:
+    with [[sensors]], :mod:`tvlqg.tables.fixed_lqg`) over a finite horizon: refuse it for any
+    other spec kind, and for sensors with ``infinite`` horizon, naming --scalar."""
+    if not is_fixed(scalar):
+        return
+    if case not in FIXED_CASES:
         raise SpecError("--scalar", f"{scalar} is for state-feedback specs and specs with "
                                     f"[[sensors]]; this is a {case} spec: use float or double")
+    if infinite and case != STATE_FEEDBACK:
+        raise SpecError("--scalar", f"{scalar} with sensors needs a finite horizon (the bound "
+                                    "is proved over it); use float or double")
 
 
 @dataclass(frozen=True)
