@@ -206,3 +206,19 @@ def test_a_design_kept_in_the_process_keeps_its_names(tmp_path, monkeypatch):
     assert main(["generate", str(named), "-o", str(tmp_path / "b"), "-q"]) == 0
     assert "_STATE_FLOW" not in (tmp_path / "a" / "wireless_process.h").read_text()
     assert "#define WIRELESS_PROCESS_STATE_FLOW 1U" in (tmp_path / "b" / "wireless_process.h").read_text()
+
+
+def test_the_gains_csv_header_uses_the_names(tmp_path):
+    text = (EXAMPLES / "paper_example1.toml").read_text().replace(
+        "[plant]\n", '[plant]\nstate_names = ["level"]\ninput_names = ["valve"]\n', 1)
+    spec = tmp_path / "named.toml"
+    spec.write_text(text)
+    out = tmp_path / "g.csv"
+    r = run_cli("synth", spec, "--csv", out)
+    assert r.returncode == 0, r.stderr
+    head = out.read_text().splitlines()[0].split(",")
+    assert head[:2] == ["k", "Kx[valve][level]"] and "k_off[valve]" in head
+    assert any(h.startswith("Ku[0][valve][valve]") for h in head)
+    plain = tmp_path / "p.csv"
+    assert run_cli("synth", EXAMPLES / "paper_example1.toml", "--csv", plain).returncode == 0
+    assert plain.read_text().splitlines()[1:] == out.read_text().splitlines()[1:]  # same numbers

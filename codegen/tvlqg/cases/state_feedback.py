@@ -88,14 +88,20 @@ def result_arrays(problem, gains) -> dict[str, np.ndarray]:
     return out
 
 
-def gains_csv(gains) -> str:
+def gains_csv(gains, problem=None) -> str:
     """What ``--csv`` holds: a header ``k,Kx[0][0],...,Ku[j][a][b],...,k_off[i]`` and one row per
-    step k (u_k = -(Kx[k] x_k + sum_j Ku[k][j] u_{k-d+j} + k_off[k])), numbers as %.17g."""
+    step k (u_k = -(Kx[k] x_k + sum_j Ku[k][j] u_{k-d+j} + k_off[k])), numbers as %.17g; the
+    problem's input and state names in place of the indices where it has them
+    (``Kx[force][pos]``; the ring slot j stays an index)."""
     T, m, n = gains.Kx.shape
     d = gains.Ku.shape[1]
-    head = (["k"] + [f"Kx[{i}][{j}]" for i in range(m) for j in range(n)]
-            + [f"Ku[{j}][{a}][{b}]" for j in range(d) for a in range(m) for b in range(m)]
-            + [f"k_off[{i}]" for i in range(m)])
+    u = [str(i) if getattr(problem, "input_names", None) is None else problem.input_names[i]
+         for i in range(m)]
+    x = [str(j) if getattr(problem, "state_names", None) is None else problem.state_names[j]
+         for j in range(n)]
+    head = (["k"] + [f"Kx[{u[i]}][{x[j]}]" for i in range(m) for j in range(n)]
+            + [f"Ku[{j}][{u[a]}][{u[b]}]" for j in range(d) for a in range(m) for b in range(m)]
+            + [f"k_off[{u[i]}]" for i in range(m)])
     rows = np.concatenate([gains.Kx.reshape(T, -1), gains.Ku.reshape(T, -1),
                            gains.k_off.reshape(T, -1)], axis=1)
     lines = [",".join(head)] + [",".join([str(k)] + [f"{v:.17g}" for v in row])
@@ -228,7 +234,7 @@ class StateFeedback:
             write_bytes_atomic(opts.npz, npz_bytes(result_arrays(problem, gains)), "--npz")
             print(f"wrote {opts.npz}")
         if opts.csv:
-            write_text_atomic(opts.csv, gains_csv(gains), "--csv")
+            write_text_atomic(opts.csv, gains_csv(gains, problem), "--csv")
             print(f"wrote {opts.csv}")
         return 0
 
