@@ -383,8 +383,8 @@ def stationary_weight(sp: SensingProblem, gains: Gains) -> np.ndarray:
 
 def genie_covariance(su: MomentSetup, mask: int) -> np.ndarray:
     """A lower bound on E[Cov(x_k | what u_k knows)] for every law and every schedule that
-    reads ``mask`` at step k (measure first) or at step k-1 (control first): the covariance
-    left to a genie that knows everything up to step k-1 (x_{k-1}, nu_{k-1}, the sensor gains
+    reads ``mask`` at step k (measure first) or at step k-1 (control first), the noises
+    jointly Gaussian (as the Monte Carlo draws them): the covariance left to a genie that knows everything up to step k-1 (x_{k-1}, nu_{k-1}, the sensor gains
     g) and those readings. Then x_k = (known) + w_{k-1} with Cov(w | nu, v) =
     W - rho rho' / phi2 - S_s V_s^{-1} S_s' (control first: the genie read y_{k-1}; measure
     first: S_s = 0). Measure first adds y_k: the posterior (I + W_c J)^{-1} W_c of
