@@ -89,8 +89,46 @@ def check_fixed_case(scalar: str | None, case: str, infinite: bool = False) -> N
                                     "is proved over it); use float or double")
 
 
+class FixedWord:
+    """What a fixed-point build's tables derive from their ``scalar`` (q15 or q31), ``d`` and
+    ``on_error``: the word and accumulator widths, their C types and numpy dtypes, and the
+    rows of the input history (the ring of d rows; one under the hold fallback without it)."""
+
+    scalar: str
+    d: int
+    on_error: str
+
+    @property
+    def word(self) -> int:
+        return WORD_BITS[self.scalar]
+
+    @property
+    def acc_bits(self) -> int:
+        return 2 * self.word
+
+    @property
+    def data_type(self) -> str:
+        return C_TYPES[self.scalar][0]
+
+    @property
+    def acc_type(self) -> str:
+        return C_TYPES[self.scalar][1]
+
+    @property
+    def dtype(self):
+        return np.int16 if self.scalar == "q15" else np.int32
+
+    @property
+    def acc_dtype(self):
+        return np.int32 if self.scalar == "q15" else np.int64
+
+    @property
+    def hist_rows(self) -> int:
+        return self.d if self.d else (1 if self.on_error == "hold" else 0)
+
+
 @dataclass(frozen=True)
-class FixedTables:
+class FixedTables(FixedWord):
     """The fixed-point controller: scales, integer tables and the proof's results.
 
     Shapes: ex (n,), eu (m,), E, S (m,), XMAX (n,), UMIN, UMAX (m,); GN (steps, m, L), KH
@@ -121,14 +159,6 @@ class FixedTables:
     x_max: np.ndarray = field(repr=False, compare=False, default=None)  # (n,) the spec's range
 
     @property
-    def word(self) -> int:
-        return WORD_BITS[self.scalar]
-
-    @property
-    def acc_bits(self) -> int:
-        return 2 * self.word
-
-    @property
     def S(self) -> np.ndarray:
         return self.E - self.eu
 
@@ -139,26 +169,6 @@ class FixedTables:
     @property
     def ez(self) -> np.ndarray:
         return np.concatenate([self.ex, np.tile(self.eu, self.d)]).astype(np.int64)
-
-    @property
-    def hist_rows(self) -> int:
-        return self.d if self.d else (1 if self.on_error == "hold" else 0)
-
-    @property
-    def data_type(self) -> str:
-        return C_TYPES[self.scalar][0]
-
-    @property
-    def acc_type(self) -> str:
-        return C_TYPES[self.scalar][1]
-
-    @property
-    def dtype(self):
-        return np.int16 if self.scalar == "q15" else np.int32
-
-    @property
-    def acc_dtype(self):
-        return np.int32 if self.scalar == "q15" else np.int64
 
     def z_range(self) -> tuple[list[int], list[int]]:
         """(lo, hi) of every z[c] the step multiplies (x any word, the ring within the limits)."""

@@ -58,7 +58,7 @@ import numpy as np
 
 from tvlqg.common.errors import SpecError
 from tvlqg.spec.sensing import CONTROL_FIRST
-from tvlqg.tables.fixed import (C_TYPES, FIXED_SCALARS, FIXED_TABLE, WORD_BITS, input_scales,
+from tvlqg.tables.fixed import (FIXED_SCALARS, FIXED_TABLE, WORD_BITS, FixedWord, input_scales,
                                 row_intervals, saturation_intervals, state_exponents)
 from tvlqg.tables.lqg import LqgTables
 
@@ -81,7 +81,7 @@ class FixedRow:
 
 
 @dataclass(frozen=True)
-class FixedLqgTables:
+class FixedLqgTables(FixedWord):
     """The fixed-point sensors controller: scales, the rows of the three blocks, the proof's
     widest intermediates and the bound. Shapes: ex (n,), ey, ee, sy (rows,), eu (m,);
     inn/law/pred: tuples of :class:`FixedRow` (rows, m, n); x0 (n,), u_past (d, m) words;
@@ -122,34 +122,6 @@ class FixedLqgTables:
     float_tables: LqgTables = field(repr=False, compare=False, default=None)
     G_law: np.ndarray = field(repr=False, compare=False, default=None)  # (T, m, Lu) real
     G_pred: np.ndarray = field(repr=False, compare=False, default=None)  # (T, n, Lx) real
-
-    @property
-    def word(self) -> int:
-        return WORD_BITS[self.scalar]
-
-    @property
-    def acc_bits(self) -> int:
-        return 2 * self.word
-
-    @property
-    def data_type(self) -> str:
-        return C_TYPES[self.scalar][0]
-
-    @property
-    def acc_type(self) -> str:
-        return C_TYPES[self.scalar][1]
-
-    @property
-    def dtype(self):
-        return np.int16 if self.scalar == "q15" else np.int32
-
-    @property
-    def acc_dtype(self):
-        return np.int32 if self.scalar == "q15" else np.int64
-
-    @property
-    def hist_rows(self) -> int:
-        return self.d if self.d else (1 if self.on_error == "hold" else 0)
 
     @property
     def Lu(self) -> int:
