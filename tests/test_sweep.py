@@ -287,3 +287,79 @@ shards = 4
     assert abs(float(got["mc_stderr"]) - costs.std(ddof=1) / np.sqrt(4000)) <= 1e-10
     # and the Monte Carlo agrees with the exact cost
     assert abs(float(got["mc_mean"]) - float(got["J"])) < 4 * float(got["mc_stderr"])
+
+
+DELAYS = """[sweep]
+[sweep.values]
+"cost.R" = [[[0.5]], [[2.0]]]
+[sweep.together]
+"plant.B" = [{0 = [[3.0]], 2 = [[2.0]]}, {0 = [[3.0]], 5 = [[2.0]]}, {0 = [[3.0]], 8 = [[2.0]]}]
+"plant.Bbar" = [{0 = [[1.0]], 2 = [[2.0]]}, {0 = [[1.0]], 5 = [[2.0]]}, {0 = [[1.0]], 8 = [[2.0]]}]
+"initial.u_past" = [[[0.1], [0.2]], [[0.1], [0.2], [0.3], [0.4], [0.5]], [[0.0], [0.0], [0.0], [0.0], [0.0], [0.0], [0.0], [0.1]]]
+"""
+
+
+def test_together_moves_fields_as_one_axis_of_the_grid():
+    doc = tomllib.loads(EXAMPLE1.read_text() + "\n" + DELAYS)
+    sw = read_sweep(doc)
+    assert sw.fields == ("cost.R", "plant.B", "plant.Bbar", "initial.u_past")
+    assert len(sw.points) == 6  # 2 values of R x 3 delays, the group varying fastest
+    assert [len(p[3]) for p in sw.points] == [2, 5, 8, 2, 5, 8]
+    assert [p[0] for p in sw.points] == [[[0.5]]] * 3 + [[[2.0]]] * 3
+    assert all(sorted(p[1]) == sorted(p[2]) for p in sw.points)  # zipped, never crossed
+    # several groups: an array of tables, each one axis
+    doc["sweep"]["together"] = [{"noise.phi2": [0.5, 1.0], "noise.rho": [[0.1], [0.2]]},
+                                {"x": [1, 2, 3]}]
+    doc["sweep"]["values"] = {}
+    sw = read_sweep(doc)
+    assert sw.fields == ("noise.phi2", "noise.rho", "x") and len(sw.points) == 6
+    assert sw.points[0] == (0.5, [0.1], 1) and sw.points[5] == (1.0, [0.2], 3)
+
+
+@pytest.mark.parametrize("sweep,field", [
+    ({"combine": "zip", "values": {"noise.phi2": [0.1]}, "together": {"cost.R": [[[1.0]]]}},
+     "sweep.together"),
+    ({"values": {"noise.phi2": [0.1]}, "together": {"noise.phi2": [0.2]}},
+     "sweep.together.noise.phi2"),
+    ({"together": {"noise.phi2": [0.1, 0.2], "noise.rho": [[0.1]]}}, "sweep.together"),
+    ({"together": [{"noise.phi2": [0.1]}, {"noise.phi2": [0.2]}]},
+     "sweep.together[1].noise.phi2"),
+    ({"together": []}, "sweep.together"),
+    ({"together": {"noise.phi2": []}}, "sweep.together.noise.phi2"),
+    ({"together": {"noise.phi2": {"from": 0, "to": 1}}}, "sweep.together.noise.phi2.num"),
+])
+def test_bad_together_groups_name_the_field(sweep, field):
+    doc = tomllib.loads(EXAMPLE1.read_text())
+    doc["sweep"] = sweep
+    with pytest.raises(SpecError) as exc:
+        read_sweep(doc)
+    assert exc.value.field == field, str(exc.value)
+
+
+def test_a_delay_sweep_is_the_single_spec_design_at_each_delay(tmp_path):
+    spec = _spec(tmp_path, EXAMPLE1, DELAYS)
+    out = tmp_path / "out"
+    r = run_cli("sweep", spec, "-o", out, "-q")
+    assert r.returncode == 0, r.stderr
+    doc = tomllib.loads(spec.read_text())
+    sw = read_sweep(doc)
+    lines = _rows(out).splitlines()
+    assert lines[0].split(",")[:5] == ["point", "cost.R", "plant.B", "plant.Bbar",
+                                       "initial.u_past"] and len(lines) == 7
+    Js = []
+    for i, (pdoc, sdoc) in enumerate(validate_points(spec, doc, sw)):
+        row = engines.cached_row(out, sdoc.spec_hash)
+        one = tmp_path / f"p{i}.json"
+        one.write_text(json.dumps(pdoc))
+        res = tvlqg.synthesize(one)
+        assert res.problem.d == len(sw.points[i][3])
+        assert row["status"] == "ok" and row["J"] == res.J_opt, (i, row)
+        Js.append(row["J"])
+    assert len(set(Js)) == 6  # the delay and R change the design at every point
+    # a delay whose initial inputs do not fit is refused, naming the point and the field
+    bad = _spec(tmp_path, EXAMPLE1, DELAYS.replace("[[0.1], [0.2]], [[0.1]", "[[0.1]], [[0.1]"),
+                name="bad.toml")
+    r = run_cli("sweep", bad, "-o", tmp_path / "bad")
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+    assert "point 0 (" in r.stderr and "initial.u_past" in r.stderr, r.stderr
+    assert not (tmp_path / "bad").exists()

@@ -10,6 +10,13 @@ document per point, every one validated before any work.
     "sensors.radio.cost" = [0.01, 0.02, 0.05]     # a list of values
     "noise.phi2" = {from = 0.0, to = 0.2, num = 5}           # num values, evenly spaced
     "sensors.wired.v_cov" = {from = 0.01, to = 1.0, num = 3, scale = "log"}
+    [sweep.together]                              # grid only: fields that move together,
+    "plant.B" = [{1 = [[0.1]]}, {2 = [[0.1]]}]    # one axis of the grid (the last one)
+    "initial.u_past" = [[[0.0]], [[0.0], [0.0]]]
+
+``together`` is one group (a table) or several (an array of tables, ``[[sweep.together]]``);
+each group's fields take the i-th value of each other and the group is one axis of the grid,
+after the axes of ``values`` (so it varies fastest): a delay and the initial inputs it needs.
 
 A field is named by its path in the spec: tables by their keys (``plant.B.3``, ``noise.phi2``,
 ``cost.R``), a ``[[sensors]]`` entry by its name or its index (``sensors.radio.cost``,
@@ -37,7 +44,8 @@ POINTS = "points"  # the folder of the per-point rows inside a sweep's output fo
 GRID, ZIP = "grid", "zip"
 MAX_POINTS = 1_000_000  # points of one sweep at most (checked before any is built)
 MAX_VALUES = 100_000  # values of one field at most
-KEYS = ("combine", "runs", "seed", "shards", "values")
+KEYS = ("combine", "runs", "seed", "shards", "values", "together")
+TOGETHER = "together"
 
 
 @dataclass(frozen=True)
@@ -61,9 +69,9 @@ def _number(value: Any, where: str) -> float:
     return float(value)
 
 
-def _values(field: str, spec: Any) -> list[Any]:
-    """The values of one swept field: a non-empty list, or a range table."""
-    where = f"sweep.values.{field}"
+def _values(field: str, spec: Any, table: str = "sweep.values") -> list[Any]:
+    """The values of one swept field of ``table``: a non-empty list, or a range table."""
+    where = f"{table}.{field}"
     if isinstance(spec, list):
         if not spec:
             raise SpecError(where, "an empty list sweeps nothing")
@@ -119,23 +127,57 @@ def read_sweep(doc: Mapping[str, Any]) -> Sweep:
     if shards > 1 and runs < 2 * shards:
         raise SpecError("sweep.shards", f"each shard needs at least 2 runs: runs = {runs} "
                                         f"makes at most {runs // 2} shards")
-    values = table.get("values")
-    if not isinstance(values, Mapping) or not values:
+    values = table.get("values", {} if TOGETHER in table and combine == GRID else None)
+    if not isinstance(values, Mapping) or not (values or TOGETHER in table):
         raise SpecError("sweep.values", "missing: name at least one spec field and its values")
     fields = tuple(values)
     lists = [_values(f, values[f]) for f in fields]
     if combine == ZIP:
-        sizes = {len(v) for v in lists}
-        if len(sizes) != 1:
-            raise SpecError("sweep.values", f"zip needs as many values in every field, got "
-                                            f"{', '.join(str(len(v)) for v in lists)}")
-        points = tuple(zip(*lists))
-    else:
-        total = math.prod(len(v) for v in lists)
-        if total > MAX_POINTS:
-            raise SpecError("sweep.values", f"the grid has {total} points, at most {MAX_POINTS}")
-        points = tuple(itertools.product(*lists))
+        if TOGETHER in table:
+            raise SpecError("sweep.together", 'only with combine = "grid": with "zip" every '
+                                              "field of sweep.values already moves together")
+        points = tuple(zip(*_zipped("sweep.values", lists)))
+        return Sweep(fields, points, runs, seed, combine, shards)
+    groups = _together(table.get(TOGETHER), fields)
+    axes = [[(v,) for v in values_] for values_ in lists] + [g[1] for g in groups]
+    total = math.prod(len(a) for a in axes)
+    if total > MAX_POINTS:
+        raise SpecError("sweep.values", f"the grid has {total} points, at most {MAX_POINTS}")
+    fields += tuple(f for g in groups for f in g[0])
+    points = tuple(sum(combo, ()) for combo in itertools.product(*axes))
     return Sweep(fields, points, runs, seed, combine, shards)
+
+
+def _zipped(where: str, lists: list[list[Any]]) -> list[list[Any]]:
+    """``lists`` when all have the same length (SpecError naming ``where`` otherwise)."""
+    if len({len(v) for v in lists}) != 1:
+        raise SpecError(where, f"zip needs as many values in every field, got "
+                               f"{', '.join(str(len(v)) for v in lists)}")
+    return lists
+
+
+def _together(spec: Any, taken: tuple[str, ...]) -> list[tuple[tuple[str, ...], list[tuple]]]:
+    """The groups of ``[sweep.together]`` (module doc): (their fields, their zipped values)."""
+    if spec is None:
+        return []
+    many = isinstance(spec, list)
+    tables = spec if many else [spec]
+    if not tables:
+        raise SpecError("sweep.together", "an empty list sweeps nothing")
+    seen = set(taken)
+    out = []
+    for i, group in enumerate(tables):
+        where = f"sweep.together[{i}]" if many else "sweep.together"
+        if not isinstance(group, Mapping) or not group:
+            raise SpecError(where, "expected a table of fields and their values")
+        for field in group:
+            if field in seen:
+                raise SpecError(f"{where}.{field}", "swept twice (in sweep.values or another "
+                                                    "group)")
+            seen.add(field)
+        lists = _zipped(where, [_values(f, group[f], where) for f in group])
+        out.append((tuple(group), list(zip(*lists))))
+    return out
 
 
 def _step(node: Any, key: str, path: str) -> tuple[Any, Any]:
