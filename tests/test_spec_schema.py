@@ -14,10 +14,11 @@ import pytest
 
 from tvlqg.spec import actuator, document, sensors_table
 from tvlqg.spec.continuous_table import CONTINUOUS_KEYS
+from tvlqg.sweep.points import KEYS as SWEEP_KEYS, SWEEP
 
 ROOT = Path(__file__).resolve().parents[1]
 SCHEMA = json.loads((ROOT / "docs" / "spec.schema.json").read_text())
-SPECS = sorted((ROOT / "examples").glob("*.toml")) + sorted((ROOT / "tests" / "fuzz" / "specs").glob("*.toml"))
+SPECS = sorted((ROOT / "examples").glob("*.toml")) + sorted((ROOT / "examples" / "sweeps").glob("*.toml")) + sorted((ROOT / "tests" / "fuzz" / "specs").glob("*.toml"))
 VALIDATOR = jsonschema.Draft202012Validator(SCHEMA)
 
 
@@ -69,6 +70,11 @@ BAD = [
     (("actuator",), {"on_error": "keep"}),
     (("actuator",), {"u_min": "low"}),
     (("actuator",), {"u_max": 1.0, "rate": 2.0}),
+    (("sweep",), {"combine": "cross", "values": {"noise.phi2": [0.1]}}),
+    (("sweep",), {"values": {"noise.phi2": []}}),
+    (("sweep",), {"values": {"noise.phi2": {"from": 0.0, "to": 1.0}}}),
+    (("sweep",), {"runs": 1, "values": {"noise.phi2": [0.1]}}),
+    (("sweep",), {"together": [], "values": {"noise.phi2": [0.1]}}),
 ]
 
 
@@ -83,7 +89,8 @@ def test_every_key_the_reader_accepts_is_in_the_schema():
               "cost": document.COST_KEYS, "initial": document.INITIAL_KEYS,
               "codegen": document.CODEGEN_KEYS, "schedule": sensors_table.SCHEDULE_KEYS,
               "actuator": actuator.KEYS}
-    assert sorted(props) == sorted(document.TOP_KEYS)
+    assert sorted(props) == sorted(document.TOP_KEYS + (SWEEP,))  # [sweep]: tvlqg sweep's
+    assert sorted(props[SWEEP]["properties"]) == sorted(SWEEP_KEYS)
     for table, keys in tables.items():
         assert sorted(props[table]["properties"]) == sorted(keys), table
     assert sorted(props["plant"]["properties"]["continuous"]["properties"]) == sorted(CONTINUOUS_KEYS)
