@@ -644,3 +644,41 @@ def _mask_maxima(tab: LqgTables, k: int, C: np.ndarray, Gu: np.ndarray, Gx: np.n
             Mb = np.maximum(Mb, np.abs(Kx - (GE_u * sel) @ C))
     # the float64 products carry rounding: widen each entry by a relative 1e-12 (far above it)
     return Fb * (1 + 1e-12) + 1e-300, Mb * (1 + 1e-12) + 1e-300
+
+
+def column_exponents(t: FixedLqgTables) -> tuple[np.ndarray, np.ndarray]:
+    """(ez_u (Lu,), ez_x (Lx,)): the exponents of the law's z = [X; E; ring] and the
+    prediction's z' = [z; U] (a word w of column c is the real w 2^-ez[c])."""
+    ez_u = np.concatenate([t.ex, t.ee, np.tile(t.eu, t.d)]).astype(np.int64)
+    return ez_u, np.concatenate([ez_u, t.eu]).astype(np.int64)
+
+
+def stored_blocks(t: FixedLqgTables):
+    """The step the integers compute, in real units (exact: integers times powers of two):
+    (C (rows, n), Gu (T, m, Lu), ou (T, m), Gx (T, n, Lx), ox (T, n)) with e = y - C xhat,
+    u = Gu z + ou and xhat' = Gx z' + ox before their roundings (the offsets without the
+    rounding half)."""
+    ez_u, ez_x = column_exponents(t)
+    C = np.zeros((t.rows, t.n))
+    for r, row in enumerate(t.inn):
+        C[r, list(row.cols)] = -np.ldexp(row.GN[0].astype(np.float64),
+                                         -(row.E - t.ex[list(row.cols)]))
+
+    def block(rows, ez, width):
+        G = np.zeros((t.steps, len(rows), width))
+        off = np.zeros((t.steps, len(rows)))
+        for i, row in enumerate(rows):
+            cols = list(row.cols)
+            G[:, i, cols] = np.ldexp(row.GN.astype(np.float64), -(row.E - ez[cols])[None, :])
+            off[:, i] = np.ldexp((row.KH - 2 ** (row.S - 1)).astype(np.float64), -row.E)
+        return G, off
+
+    Gu, ou = block(t.law, ez_u, t.Lu)
+    Gx, ox = block(t.pred, ez_x, t.Lx)
+    return C, Gu, ou, Gx, ox
+
+
+def real_blocks(tab: LqgTables):
+    """(G_law, G_pred, off_law, off_pred): the float64 composite gains and offsets the fixed
+    point is rounded from (:func:`_real_blocks`)."""
+    return _real_blocks(tab, None)

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -25,10 +25,11 @@ from tvlqg.c.fixed_lqg import FIXED_RUNTIME_SOURCES, GeneratedFixedLqg
 from tvlqg.common.outputs import work_folder, write_tree_atomic
 from tvlqg.common.reprs import compact_repr
 from tvlqg.common.status_names import status_counts
+from tvlqg.design.quantized_sensors_cost import SensorsStep, quantized_sensors_cost
 from tvlqg.design.sensing_moments import readings
 from tvlqg.evaluate.sensing_simulate import _factor, _quad
 from tvlqg.spec.sensing import CONTROL_FIRST, SensingProblem
-from tvlqg.tables.fixed_lqg import FixedLqgTables
+from tvlqg.tables.fixed_lqg import FixedLqgTables, real_blocks, stored_blocks
 from tvlqg.targets.boards import get_target
 from tvlqg.targets.replay import run_replay_host, run_replay_target
 from tvlqg.targets.sizes import object_footprint
@@ -252,6 +253,69 @@ def _spread_gain(t: FixedLqgTables, k: int) -> np.ndarray:
     if cols:
         K[:, cols] = tab.gain(k)
     return K
+
+
+def model_step(t: FixedLqgTables, stored: bool = True) -> SensorsStep:
+    """The step of ``t`` in real numbers for :func:`quantized_sensors_cost`: ``stored`` the
+    gains, offsets and starts the C holds and each rounding's variance q^2 / 12 (q = 2^-e of
+    its word: y's Y, the innovation's E where its shift is not 0, U, X); else the float64
+    design's unrounded gains without noise (its own E[J])."""
+    tab = t.float_tables
+    n, T = t.n, t.steps
+    K = np.zeros((T, n, t.rows))
+    if t.information != CONTROL_FIRST:
+        K = np.stack([_spread_gain(t, k) for k in range(T)])
+    row0 = tuple(int(v) for v in tab.sensor_row)
+    if not stored:
+        Gu, Gx, ou, ox = real_blocks(tab)
+        u_past = np.zeros((t.d, t.m)) if tab.u_past is None else tab.u_past
+        return SensorsStep(np.asarray(tab.C, np.float64), Gu, ou, Gx, ox, K,
+                           np.asarray(tab.x0, np.float64),
+                           np.asarray(u_past, np.float64).reshape(t.d, t.m), row0,
+                           np.zeros(t.rows), np.zeros(t.m), np.zeros(n))
+    C, Gu, ou, Gx, ox = stored_blocks(t)
+    var_e = np.ldexp(1.0, -2 * t.ey) / 12.0 + np.array(
+        [np.ldexp(1.0, -2 * int(e)) / 12.0 if row.S else 0.0 for e, row in zip(t.ee, t.inn)])
+    return SensorsStep(C, Gu, ou, Gx, ox, K, np.ldexp(t.x0.astype(np.float64), -t.ex),
+                       np.ldexp(t.u_past.astype(np.float64), -t.eu[None, :]), row0, var_e,
+                       np.ldexp(1.0, -2 * t.eu) / 12.0, np.ldexp(1.0, -2 * t.ex) / 12.0)
+
+
+@dataclass(frozen=True)
+class ModelCost:
+    """The integer loop's E[J] with its roundings as independent uniform noise (moments, no
+    saturation): ``J`` = ``J_float`` + ``gains`` + ``noise``; ``J_float`` the float design's
+    E[J] by the same propagation, ``gains`` the stored (rounded) gains' and offsets' share,
+    ``noise`` the roundings' (their response alone, without cancellation)."""
+
+    J: float
+    J_float: float
+    gains: float
+    noise: float
+
+    @property
+    def excess(self) -> float:
+        return self.gains + self.noise
+
+    def line(self, J_design: float) -> str:
+        """What `tvlqg generate` prints, against the design's exact E[J]."""
+        pct = 100.0 / J_design
+        return (f"expected cost of the quantized controller, each rounding as independent uniform "
+                f"noise (moment propagation, no limit active): E[J] = {self.J:.8g} "
+                f"({pct * self.excess:+.2e} % of the float design's E[J] = {J_design:.8g}: the "
+                f"stored gains {pct * self.gains:+.2e} %, the roundings {pct * self.noise:+.2e} %)")
+
+
+def model_cost(sp: SensingProblem, t: FixedLqgTables) -> ModelCost:
+    """:class:`ModelCost` of ``t`` by moment propagation (:func:`model_step`,
+    :func:`quantized_sensors_cost`)."""
+    step = model_step(t)
+    J_float = quantized_sensors_cost(sp, t.masks, model_step(t, stored=False)).J
+    J_gains = quantized_sensors_cost(sp, t.masks, replace(
+        step, var_e=np.zeros_like(step.var_e), var_u=np.zeros_like(step.var_u),
+        var_x=np.zeros_like(step.var_x))).J
+    noise = quantized_sensors_cost(sp, t.masks, step, noise_only=True).J
+    return ModelCost(J=J_gains + noise, J_float=J_float, gains=J_gains - J_float, noise=noise)
 
 
 def edge_paths(t: FixedLqgTables, paths: int, steps: int, seed: int):
