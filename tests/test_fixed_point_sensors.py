@@ -277,8 +277,9 @@ def test_every_generated_name_follows_the_one_rule(scalar, tmp_path):
 @pytest.mark.parametrize("spec, scalar", [("fopdt_fixed.toml", "q15"),
                                           ("wireless_fixed.toml", "q31")])
 def test_report_shows_the_fixed_point_bound(spec, scalar, tmp_path):
-    """tvlqg report --scalar q15|q31: the generate section has the proof and the bound, the
-    verify section the bit-exact replay within it (state feedback and sensors)."""
+    """tvlqg report --scalar q15|q31: the generate section has the proof, the bound and the
+    quantized loop's expected cost, the verify section the bit-exact replay within the bound
+    (state feedback and sensors)."""
     page = tmp_path / "r.html"
     status, _, err = run_cli("report", str(EXAMPLES / spec), "-o", str(page), "--scalar", scalar,
                              "--runs", "50")
@@ -287,6 +288,7 @@ def test_report_shows_the_fixed_point_bound(spec, scalar, tmp_path):
     assert f"Generated C in fixed point ({scalar})" in text
     assert "proven bound |u[0] - u_exact[0]| &lt;=" in text and "no overflow" in text
     assert "RESULT: PASS (bit-exact, within the bound)" in text
+    assert "expected cost of the quantized controller, each rounding as independent" in text
 
 
 def test_generate_with_a_target_prints_the_fixed_point_sizes(tmp_path):

@@ -4,12 +4,14 @@ independent uniform noise (tvlqg.design.quantized_sensors_cost, tvlqg.targets.fi
 
 from __future__ import annotations
 
+import re
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from cli_runner import run_cli
 from test_fixed_point_sensors import CONTROL_FIRST_RANGES, _random_fixed
 from tvlqg.cases import case_for
 from tvlqg.cases.base import Options
@@ -137,3 +139,30 @@ def test_a_controller_ring_other_than_the_plant_history_is_modelled():
     se = float(np.std(d, ddof=1) / np.sqrt(len(d)))
     assert abs(J1 - J0) > 4 * se, (J1 - J0, se)
     assert abs(d.mean() - (J1 - J0)) <= 4 * se, (d.mean(), J1 - J0, se)
+
+
+@pytest.mark.parametrize("scalar", ("q15", "q31"))
+def test_generate_prints_the_model_cost(scalar, tmp_path):
+    """`tvlqg generate --scalar q15|q31` on the sensors example prints one line with the
+    model's E[J], the float design's E[J] and the shares (q15: both resolved, summing to the
+    excess; q31: the gains' share below float64's resolution, said so), the numbers of
+    model_cost."""
+    doc, des, t = _wireless(scalar)
+    mc = model_cost(doc.sensing, t)
+    status, out, err = run_cli("generate", str(WIRELESS), "-o", str(tmp_path / "c"), "--scalar",
+                               scalar)
+    assert status == 0, err
+    lines = [ln for ln in out.splitlines() if ln.startswith("expected cost of the quantized")]
+    assert len(lines) == 1, out
+    line = lines[0]
+    assert ("each rounding as independent uniform noise (moment propagation, no limit "
+            "active)") in line
+    assert f"E[J] = {mc.J:.8g} " in line and f"E[J] = {des.J:.8g}" in line
+    pcts = [float(v) for v in re.findall(r"([+-]\d\.\d\de[+-]\d\d) %", line)]
+    pct = 100.0 / des.J
+    if scalar == "q15":
+        assert pcts == pytest.approx([pct * mc.excess, pct * mc.gains, pct * mc.noise], rel=1e-2)
+        assert mc.gains > 0 and mc.noise > 0
+    else:
+        assert "below float64's resolution" in line
+        assert pcts == pytest.approx([pct * mc.noise], rel=1e-2)

@@ -31,13 +31,15 @@ class GeneratedFixedLqg:
     spec_hash: str
     files: dict
     instance_bytes: int
+    notes: tuple = ()  # more lines for `tvlqg generate` (the quantized loop's expected cost)
 
     def lines(self, out) -> list[str]:
         t = self.tables
         return [f"wrote {len(self.files)} files to {out}: scheduled LQG controller {self.prefix} "
                 f"({t.scalar}, precomputed estimator)",
                 f"flash: {t.table_bytes()} bytes of fixed-point tables (specialised step)",
-                f"RAM: {self.prefix}_lqg instance {self.instance_bytes} bytes", *t.lines()]
+                f"RAM: {self.prefix}_lqg instance {self.instance_bytes} bytes", *t.lines(),
+                *self.notes]
 
 
 def _operand(t: FixedLqgTables, c: int) -> str:

@@ -65,7 +65,7 @@ from tvlqg.c.fixed_lqg import GeneratedFixedLqg, render_fixed_lqg
 from tvlqg.tables.fixed import check_fixed_case, is_fixed
 from tvlqg.tables.fixed_lqg import build_fixed_lqg_tables
 from tvlqg.tables.lqg import LqgTables, lqg_tables, periodic_lqg_tables, with_stationary
-from tvlqg.targets.fixed_lqg import fixed_lqg_sizes, verify_fixed_lqg
+from tvlqg.targets.fixed_lqg import fixed_lqg_sizes, model_cost, verify_fixed_lqg
 from tvlqg.targets.lqg_replay import replay_on_target
 from tvlqg.targets.lqg_sizes import print_target_sizes
 from tvlqg.verify.harness import HostRunner
@@ -719,8 +719,9 @@ class Sensors:
         act = doc.actuator
         t = build_fixed_lqg_tables(tab, des.sp.plant, scalar, fixed.get("x_max"),
                                    fixed.get("y_max"), act.u_min, act.u_max)
-        return render_fixed_lqg(t, prefix, spec_name=des.sp.plant.name, spec_hash=doc.spec_hash,
-                                sensor_names=[s.name for s in des.sp.sensors])
+        gen = render_fixed_lqg(t, prefix, spec_name=des.sp.plant.name, spec_hash=doc.spec_hash,
+                               sensor_names=[s.name for s in des.sp.sensors])
+        return replace(gen, notes=(model_cost(des.sp, t).line(des.J),))
 
     def verify(self, doc: SpecDocument, opts: Options,
                des: SensingDesign | None = None) -> LqgReport:

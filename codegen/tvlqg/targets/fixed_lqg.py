@@ -281,6 +281,11 @@ def model_step(t: FixedLqgTables, stored: bool = True) -> SensorsStep:
                        np.ldexp(1.0, -2 * t.eu) / 12.0, np.ldexp(1.0, -2 * t.ex) / 12.0)
 
 
+# the relative resolution of a difference of two propagated E[J] (float64 rounding; the
+# float design's propagated here and in closed_loop_cost agree to about 1e-15)
+RESOLUTION = 1e-13
+
+
 @dataclass(frozen=True)
 class ModelCost:
     """The integer loop's E[J] with its roundings as independent uniform noise (moments, no
@@ -298,12 +303,18 @@ class ModelCost:
         return self.gains + self.noise
 
     def line(self, J_design: float) -> str:
-        """What `tvlqg generate` prints, against the design's exact E[J]."""
+        """What `tvlqg generate` prints, against the design's exact E[J]; a gains' share below
+        :data:`RESOLUTION` of J is float64 rounding of the difference, and is said so."""
         pct = 100.0 / J_design
-        return (f"expected cost of the quantized controller, each rounding as independent uniform "
-                f"noise (moment propagation, no limit active): E[J] = {self.J:.8g} "
-                f"({pct * self.excess:+.2e} % of the float design's E[J] = {J_design:.8g}: the "
-                f"stored gains {pct * self.gains:+.2e} %, the roundings {pct * self.noise:+.2e} %)")
+        head = (f"expected cost of the quantized controller, each rounding as independent "
+                f"uniform noise (moment propagation, no limit active): E[J] = {self.J:.8g} ")
+        if abs(self.gains) <= RESOLUTION * abs(self.J_float):
+            return head + (f"(the float design's E[J] = {J_design:.8g}, plus the roundings' "
+                           f"{pct * self.noise:+.2e} %; the stored gains' share is below "
+                           f"float64's resolution, {100.0 * RESOLUTION:.0e} %)")
+        return head + (f"({pct * self.excess:+.2e} % of the float design's E[J] = "
+                       f"{J_design:.8g}: the stored gains {pct * self.gains:+.2e} %, the "
+                       f"roundings {pct * self.noise:+.2e} %)")
 
 
 def model_cost(sp: SensingProblem, t: FixedLqgTables) -> ModelCost:
@@ -463,16 +474,20 @@ class FixedLqgCost:
     float_se: float
     paired_mean: float
     paired_se: float
+    model: ModelCost | None = None  # the moment propagation with the roundings as noise
 
     def lines(self) -> list[str]:
         inc = 100.0 * (self.fixed_mean / self.J - 1.0)
         se = 100.0 * self.fixed_se / self.J
-        return [f"Monte Carlo of the integer closed loop ({self.runs} runs, seed {self.seed}): "
-                f"E[J] = {self.fixed_mean:.6g} +- {self.fixed_se:.3g} (s.e.) against the float "
-                f"design's exact J = {self.J:.6g}: {inc:+.3f} % +- {se:.3f} %",
-                f"paired with the float design (clamped) on the same noise: {self.float_mean:.6g}; "
-                f"the quantization adds {100.0 * self.paired_mean / self.J:+.2e} % +- "
-                f"{100.0 * self.paired_se / self.J:.2e} % of J"]
+        out = [f"Monte Carlo of the integer closed loop ({self.runs} runs, seed {self.seed}): "
+               f"E[J] = {self.fixed_mean:.6g} +- {self.fixed_se:.3g} (s.e.) against the float "
+               f"design's exact J = {self.J:.6g}: {inc:+.3f} % +- {se:.3f} %",
+               f"paired with the float design (clamped) on the same noise: {self.float_mean:.6g}; "
+               f"the quantization adds {100.0 * self.paired_mean / self.J:+.2e} % +- "
+               f"{100.0 * self.paired_se / self.J:.2e} % of J"]
+        if self.model is not None:
+            out.append(self.model.line(self.J))
+        return out
 
 
 def fixed_lqg_cost(sp: SensingProblem, t: FixedLqgTables, J: float, runs: int = 4000,
@@ -483,7 +498,8 @@ def fixed_lqg_cost(sp: SensingProblem, t: FixedLqgTables, J: float, runs: int = 
     diff = rf - rg
     return FixedLqgCost(runs=runs, seed=seed, J=float(J), fixed_mean=float(rf.mean()),
                         fixed_se=se(rf), float_mean=float(rg.mean()), float_se=se(rg),
-                        paired_mean=float(diff.mean()), paired_se=se(diff))
+                        paired_mean=float(diff.mean()), paired_se=se(diff),
+                        model=model_cost(sp, t))
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,9 @@ step in q15 and q31, on the readings of one closed-loop path (every scheduled re
 instructions per step, flash (tables + code, objects) and RAM (instance), the proven bound on
 |u - u_exact| over the horizon, and the Monte Carlo cost of the integer closed loop against the
 float design's exact E[J] (the closed loop's moments), with the float design clamped on the
-same noise and the paired difference.
+same noise and the paired difference; and the same excess by moment propagation with each
+rounding as independent uniform noise (tvlqg.design.quantized_sensors_cost), split into the
+stored gains' share and the roundings'.
 Progress to stderr, Markdown to stdout.
 """
 
@@ -44,8 +46,8 @@ from tvlqg.targets.controller import ControllerFiles, size_report
 from tvlqg.targets.cost import measure_replay_cost, measure_step_cost, write_lqg_cost_adapter
 from tvlqg.targets.fixed import (closed_loop_states, controller_files, fixed_cost,
                                 write_cost_adapter)
-from tvlqg.targets.fixed_lqg import (fixed_lqg_cost, fixed_lqg_sizes, simulate_fixed_loop,
-                                     sources as fixed_lqg_sources)
+from tvlqg.targets.fixed_lqg import (RESOLUTION, ModelCost, fixed_lqg_cost, fixed_lqg_sizes,
+                                     simulate_fixed_loop, sources as fixed_lqg_sources)
 from tvlqg.targets.fixed_lqg import write_cost_adapter as write_fixed_lqg_cost_adapter
 from tvlqg.targets.lqg_sizes import lqg_target_sizes
 from tvlqg.verify.golden.fixed import quantize_state
@@ -56,8 +58,10 @@ DEFAULT = (EXAMPLES / "paper_example1_fixed.toml", EXAMPLES / "fopdt_fixed.toml"
            EXAMPLES / "wireless_fixed.toml")
 SENSORS_HEADER = ("| spec | build | instructions per step (min / median / max) | fewer than float | "
                   "flash (tables + code, objects) | RAM (instance) | proven bound on abs(u - u_exact) "
-                  "| E[J] over the float design's exact E[J] (Monte Carlo +- s.e.) |",
-                  "|---|---|---|---|---|---|---|---|")
+                  "| E[J] over the float design's exact E[J] (Monte Carlo +- s.e.) "
+                  "| E[J] over the float design's exact E[J] by moment propagation (the stored "
+                  "gains' share + the roundings' as noise) |",
+                  "|---|---|---|---|---|---|---|---|---|")
 
 
 def _stats(a: np.ndarray) -> str:
@@ -167,7 +171,7 @@ def measure_sensors(spec: Path, target_name: str, runs: int, seed: int) -> list[
         base = np.median(base_ok)
         sz = lqg_target_sizes(c, pre, "float", target.name)
         rows.append((des.sp.plant.name, "float (precomputed)", _stats(base_ok), "1.0x", sz.flash,
-                     sz.instance, "-", "-"))
+                     sz.instance, "-", "-", "-"))
         for s, g in fixed.items():
             print(f"{des.sp.plant.name}: {s} on {target.name}", file=sys.stderr)
             t = g.tables
@@ -212,8 +216,20 @@ def measure_sensors(spec: Path, target_name: str, runs: int, seed: int) -> list[
                          f"{fz.flash} ({fz.tables} + {fz.code})", fz.instance,
                          ", ".join(f"{b:.3g}" for b in t.bound),
                          f"{inc:+.2f} % +- {se:.2f} % (float, clamped: {finc:+.2f} % +- "
-                         f"{fse:.2f} %); paired with float: {pinc:+.1e} % +- {pse:.1e} %"))
+                         f"{fse:.2f} %); paired with float: {pinc:+.1e} % +- {pse:.1e} %",
+                         _model_cell(mc.model, mc.J)))
     return [("| " + " | ".join(str(c) for c in r) + " |") for r in rows]
+
+
+def _model_cell(m: ModelCost, J: float) -> str:
+    """The moment-propagation column: the excess over J in %, split into its two shares (the
+    gains' share said to be unresolved where float64 cannot resolve it)."""
+    pct = 100.0 / J
+    if abs(m.gains) <= RESOLUTION * abs(m.J_float):
+        return (f"{pct * m.noise:+.2e} % (the roundings; the stored gains' share below "
+                f"{100.0 * RESOLUTION:.0e} %, float64's resolution)")
+    return (f"{pct * m.excess:+.2e} % (gains {pct * m.gains:+.2e} %, roundings "
+            f"{pct * m.noise:+.2e} %)")
 
 
 def _has_sensors(spec: Path) -> bool:
