@@ -21,6 +21,7 @@ from tvlqg.design.sensing_moments import closed_loop_cost
 from tvlqg.tables.fixed_lqg import build_fixed_lqg_tables
 from tvlqg.tables.lqg import lqg_tables
 from tvlqg.targets.fixed_lqg import fixed_lqg_cost, model_cost, model_step, simulate_fixed_loop
+from tvlqg.verify.golden.fixed_lqg import INFO_CLAMPED, INFO_SATURATED, fixed_lqg_run
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 WIRELESS = EXAMPLES / "wireless_fixed.toml"
@@ -88,21 +89,32 @@ def test_the_integer_loop_monte_carlo_agrees_with_the_model(scalar):
     """examples/wireless_fixed.toml: Monte Carlo of the integer golden model in closed loop
     (plant in float64, 20,000 runs, seed 4) agrees with the model's E[J] within 4 standard
     errors, and the paired difference (integer loop minus the float design, clamped, on the
-    same noise) with the model's excess over the float design's E[J] within 4 of its own."""
+    same noise) with the model's excess over the float design's E[J] within 4 of its own; the
+    model's assumption held on the runs (no saturation)."""
     doc, des, t = _wireless(scalar)
     mc = model_cost(doc.sensing, t)
     c = fixed_lqg_cost(doc.sensing, t, des.J, runs=20000, seed=4)
     assert abs(c.fixed_mean - mc.J) <= 4 * c.fixed_se, (c.fixed_mean, mc.J, c.fixed_se)
     assert abs(c.paired_mean - mc.excess) <= 4 * c.paired_se, (c.paired_mean, mc.excess,
                                                                 c.paired_se)
+    _assert_nothing_saturated(doc.sensing, t, 20000, 4)
+
+
+def _assert_nothing_saturated(sp, t, runs: int, seed: int) -> None:
+    """The model's assumption on the Monte Carlo's runs (the same noise): the integer loop
+    clamped no input, saturated no estimate word and got no reading at its word's end."""
+    rec = simulate_fixed_loop(sp, t, runs, seed)
+    _, info, _, _ = fixed_lqg_run(t, rec.Y, rec.valid)
+    assert not np.any(info & (INFO_CLAMPED | INFO_SATURATED))
+    assert np.abs(rec.Y).max() < 2 ** (t.word - 1) - 1
 
 
 def test_where_the_paired_monte_carlo_resolves_it_it_agrees():
     """wireless_fixed's design at q15 with ranges 128 (x_max, y_max; 5 bits coarser scales than
     the example's 4): the model's excess over the float design's E[J] is more than 4 standard
     errors of the paired Monte Carlo (4,000 runs, seed 3), so the check can fail, and the
-    paired difference agrees with it within 4; no input reached a limit, no estimate word
-    saturated (the model's assumption)."""
+    paired difference agrees with it within 4; the model's assumption held on the runs (no
+    input clamped, no estimate word saturated, no reading at its word's end)."""
     case, doc = case_for(WIRELESS, "generate")
     des, act = designed(doc), doc.actuator
     tab = lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar="double",
@@ -117,6 +129,7 @@ def test_where_the_paired_monte_carlo_resolves_it_it_agrees():
                                                                 c.paired_se)
     # the noise share alone does not explain it: the stored gains' share is resolved too
     assert abs(c.paired_mean - mc.noise) > abs(c.paired_mean - mc.excess)
+    _assert_nothing_saturated(doc.sensing, t, 4000, 3)
 
 
 def test_a_controller_ring_other_than_the_plant_history_is_modelled():
