@@ -3,8 +3,9 @@ compiled with the replay firmware (host gcc or clang, or QEMU on a Cortex-M), ag
 integer golden model bit for bit (u, the info word, the estimate after every step, the
 status), on closed-loop paths and on paths of random words at and beyond the ranges (missing
 readings, a NULL y, a bad mask, applied inputs at and beyond the limits, the steps past the
-horizon); the proven bound checked on every step of the closed-loop paths; and the Monte Carlo
-cost of the integer closed loop.
+horizon); the proven bound checked on every step of the closed-loop paths; the Monte Carlo
+cost of the integer closed loop; and its expected cost by moment propagation with the roundings
+as noise (:func:`model_cost`).
 
 Transport: 32-bit words (the replay firmware's ``float`` build, bit patterns copied, never used
 as numbers). An input row is [kind (0: y given, 1: y NULL, 2: y given, then ``applied`` with
@@ -302,13 +303,18 @@ class ModelCost:
     def excess(self) -> float:
         return self.gains + self.noise
 
+    @property
+    def gains_resolved(self) -> bool:
+        """The gains' share is above :data:`RESOLUTION` of J (else float64 rounding)."""
+        return abs(self.gains) > RESOLUTION * abs(self.J_float)
+
     def line(self, J_design: float) -> str:
         """What `tvlqg generate` prints, against the design's exact E[J]; a gains' share below
         :data:`RESOLUTION` of J is float64 rounding of the difference, and is said so."""
         pct = 100.0 / J_design
         head = (f"expected cost of the quantized controller, each rounding as independent "
                 f"uniform noise (moment propagation, no limit active): E[J] = {self.J:.8g} ")
-        if abs(self.gains) <= RESOLUTION * abs(self.J_float):
+        if not self.gains_resolved:
             return head + (f"(the float design's E[J] = {J_design:.8g}, plus the roundings' "
                            f"{pct * self.noise:+.2e} %; the stored gains' share is below "
                            f"float64's resolution, {100.0 * RESOLUTION:.0e} %)")

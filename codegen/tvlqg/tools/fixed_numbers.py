@@ -212,7 +212,7 @@ def _model_cell(m: ModelCost, J: float) -> str:
     """The moment-propagation column: the excess over J in %, split into its two shares (the
     gains' share said to be unresolved where float64 cannot resolve it)."""
     pct = 100.0 / J
-    if abs(m.gains) <= RESOLUTION * abs(m.J_float):
+    if not m.gains_resolved:
         return (f"{pct * m.noise:+.2e} % (the roundings; the stored gains' share below "
                 f"{100.0 * RESOLUTION:.0e} %, float64's resolution)")
     return (f"{pct * m.excess:+.2e} % (gains {pct * m.gains:+.2e} %, roundings "
