@@ -179,3 +179,25 @@ def test_generate_prints_the_model_cost(scalar, tmp_path):
     else:
         assert "below float64's resolution" in line
         assert pcts == pytest.approx([pct * mc.noise], rel=1e-2)
+
+
+@pytest.mark.parametrize("pattern", ("measure_first", "control_first"))
+def test_a_random_plant_in_both_patterns_where_resolved(pattern):
+    """The random plant of test_fixed_point_sensors (three states, two inputs, delays 0..2,
+    w_mean, two sensors on a random schedule with empty steps, error weights) at q15 with
+    ranges 64 times its own (6 bits coarser): the model's excess is more than 4 standard errors
+    of the paired Monte Carlo (4,000 runs, seed 3) and agrees with it within 4; no saturation
+    on the runs."""
+    sp, gen, schedule, filt, gains, act = _random_fixed("q15", pattern, 11, q_error=True)
+    tab = lqg_tables(sp, gains, schedule, filt, scalar="double", actuator=act)
+    t0 = gen.tables
+    t = build_fixed_lqg_tables(tab, sp.plant, "q15", 64 * t0.x_max, 64 * t0.y_max, act.u_min,
+                               act.u_max)
+    mc = model_cost(sp, t)
+    J = closed_loop_cost(sp, schedule, filt.gains, gains).J
+    assert abs(mc.J_float - J) <= 1e-10 * J
+    c = fixed_lqg_cost(sp, t, J, runs=4000, seed=3)
+    assert mc.excess > 4 * c.paired_se, (mc.excess, c.paired_se)
+    assert abs(c.paired_mean - mc.excess) <= 4 * c.paired_se, (c.paired_mean, mc.excess,
+                                                                c.paired_se)
+    _assert_nothing_saturated(sp, t, 4000, 3)
