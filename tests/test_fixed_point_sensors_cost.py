@@ -197,6 +197,8 @@ def test_a_random_plant_in_both_patterns_where_resolved(pattern):
     J = closed_loop_cost(sp, schedule, filt.gains, gains).J
     assert abs(mc.J_float - J) <= 1e-10 * J
     c = fixed_lqg_cost(sp, t, J, runs=4000, seed=3)
+    print(f"{pattern}: model excess {mc.excess:.4g}, paired {c.paired_mean:.4g} +- "
+          f"{c.paired_se:.2g}")  # docs/firmware.md quotes these (pytest -s)
     assert mc.excess > 4 * c.paired_se, (mc.excess, c.paired_se)
     assert abs(c.paired_mean - mc.excess) <= 4 * c.paired_se, (c.paired_mean, mc.excess,
                                                                 c.paired_se)
