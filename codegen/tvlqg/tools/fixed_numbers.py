@@ -98,18 +98,16 @@ def measure(spec: Path, target_name: str, runs: int, seed: int) -> list[str]:
                                                    np.zeros((len(X), 1), np.float32), "float",
                                                    1, tmp / s / "cost")
             ok = insns[status == 0]
-            # the same step on random words (the words' ends, saturation) and random masks: the
-            # time does not depend on the data
+            # the same step on random state words (the words' ends, saturation): the time does
+            # not depend on the data
             rng = np.random.default_rng(seed + 7)
             top = 2 ** (t.word - 1)
-            Yr = rng.integers(-top, top, size=Y.shape, dtype=np.int64)
-            vr = rng.integers(0, 1 << t.sensors, size=len(Y)).astype(np.int64)
-            adapter_r = write_fixed_lqg_cost_adapter(g, Yr, vr, tmp / s / "cost_random")
-            _, ri, rs = measure_replay_cost(target, adapter_r, fixed_lqg_sources(g, folder),
-                                            [folder, folder / "runtime"],
-                                            np.zeros((len(Y), 1), np.float32), "float", 1,
+            Xr = rng.integers(-top, top, size=X.shape, dtype=np.int64)
+            adapter_r = write_cost_adapter(g, Xr, tmp / s / "cost_random")
+            _, ri, rs = measure_replay_cost(target, adapter_r, fc.sources, fc.include_dirs,
+                                            np.zeros((len(X), 1), np.float32), "float", 1,
                                             tmp / s / "cost_random")
-            print(f"{des.sp.plant.name}: {s} on random words and masks: {_stats(ri[rs == 0])} "
+            print(f"{p.name}: {s} on random state words: {_stats(ri[rs == 0])} "
                   "instructions per step", file=sys.stderr)
             if s == "q31" and not target.float_hw:  # the libgcc product, for comparison
                 _, li, ls = measure_replay_cost(target, adapter, fc.sources, fc.include_dirs,
