@@ -53,7 +53,8 @@ GENERATED_SUFFIXES = (
     "_tab_v_cov", "_tab_W", "_tab_P0", "_tab_x_bound", "_tab_u_bound", "_tab_gate",
     "_tab_S_off", "_tab_S_inv", "_tab_u_min", "_tab_u_max", "_step_index", "_tables_check",
     "_tables_crc32",
-    "_acc", "_GN", "_KH", "_GN_inf", "_KH_inf", "_sat", "_mul", "_arithmetic_shift_check",
+    "_acc", "_GN", "_KH", "_GN_inf", "_KH_inf", "_sat", "_mul", "_mac_g", "_mac_z", "_mac_t", "_mac_u", "_mac_v",
+    "_arithmetic_shift_check",
     "_CN", "_GU", "_KU", "_GX", "_KX", "_sched", "_x0", "_push", "_nonzero", "_differ",
     "_select", "_member", "_members",
 )
@@ -61,7 +62,7 @@ GENERATED_MACRO_SUFFIXES = (
     "_H", "_N", "_M", "_D", "_P", "_Q", "_STEPS", "_SENSORS", "_MODE", "_PAST_HORIZON",
     "_SCALAR_IS_DOUBLE", "_SPEC_HASH", "_GENERATOR_VERSION", "_G_STEP", "_DIR", "_SRCS", "_CPPFLAGS", "_TABLE_ATTR", "_ROWS", "_INFORMATION", "_WORK",
     "_SAMPLE_PERIOD_S", "_BOUNDED", "_HIST_ROWS", "_ON_ERROR", "_TABLES_CRC32",
-    "_L", "_FIXED_BITS", "_MAGIC", "_MUL", "_RUNTIME_SRCS", "_X_FRAC_BITS", "_U_FRAC_BITS",
+    "_L", "_FIXED_BITS", "_MAGIC", "_MAC", "_RUNTIME_SRCS", "_X_FRAC_BITS", "_U_FRAC_BITS",
     "_Y_FRAC_BITS", "_GU_STEP", "_GX_STEP", "_INFO_MISSED", "_INFO_DEGRADED", "_INFO_SATURATED",
     "_INFO_FALLBACK", "_INFO_CLAMPED", "_MEMBERS",
 )
