@@ -54,6 +54,9 @@ from tvlqg.verify.golden.fixed_lqg import quantize_readings
 EXAMPLES = Path(__file__).resolve().parents[3] / "examples"
 DEFAULT = (EXAMPLES / "paper_example1_fixed.toml", EXAMPLES / "fopdt_fixed.toml",
            EXAMPLES / "wireless_fixed.toml")
+# the other q31 products on a core without SMULL, timed for comparison (templates/fixed_mac.c.j2)
+MUL_VARIANTS = (("TVLQG_FIXED_LIBGCC_MUL", "libgcc's __aeabi_lmul"),
+                ("TVLQG_FIXED_C_MUL", "the four-MULS product in C"))
 SENSORS_HEADER = ("| spec | build | instructions per step (min / median / max) | fewer than float | "
                   "flash (tables + code, objects) | RAM (instance) | proven bound on abs(u - u_exact) "
                   "| E[J] over the float design's exact E[J] (Monte Carlo +- s.e.) |",
@@ -109,12 +112,12 @@ def measure(spec: Path, target_name: str, runs: int, seed: int) -> list[str]:
                                             tmp / s / "cost_random")
             print(f"{p.name}: {s} on random state words: {_stats(ri[rs == 0])} "
                   "instructions per step", file=sys.stderr)
-            if s == "q31" and not target.float_hw:  # the libgcc product, for comparison
+            for define, what in (MUL_VARIANTS if s == "q31" and not target.float_hw else ()):
                 _, li, ls = measure_replay_cost(target, adapter, fc.sources, fc.include_dirs,
                                                 np.zeros((len(X), 1), np.float32), "float", 1,
-                                                tmp / s / "cost_lmul",
-                                                defines=("TVLQG_FIXED_LIBGCC_MUL",))
-                print(f"{p.name}: q31 with libgcc's __aeabi_lmul: {_stats(li[ls == 0])} "
+                                                tmp / s / f"cost_{define.lower()}",
+                                                defines=(define,))
+                print(f"{p.name}: q31 with {what}: {_stats(li[ls == 0])} "
                       "instructions per step", file=sys.stderr)
             sz = size_report(fc, target, tmp / s / "size")
             mc = fixed_cost(p, gains, t, runs=runs, seed=seed)
@@ -190,13 +193,13 @@ def measure_sensors(spec: Path, target_name: str, runs: int, seed: int) -> list[
                                             tmp / s / "cost_random")
             print(f"{des.sp.plant.name}: {s} on random words and masks: {_stats(ri[rs == 0])} "
                   "instructions per step", file=sys.stderr)
-            if s == "q31" and not target.float_hw:  # the libgcc product, for comparison
+            for define, what in (MUL_VARIANTS if s == "q31" and not target.float_hw else ()):
                 _, li, ls = measure_replay_cost(target, adapter, fixed_lqg_sources(g, folder),
                                                 [folder, folder / "runtime"],
                                                 np.zeros((len(Y), 1), np.float32), "float", 1,
-                                                tmp / s / "cost_lmul",
-                                                defines=("TVLQG_FIXED_LIBGCC_MUL",))
-                print(f"{des.sp.plant.name}: q31 with libgcc's __aeabi_lmul: "
+                                                tmp / s / f"cost_{define.lower()}",
+                                                defines=(define,))
+                print(f"{des.sp.plant.name}: q31 with {what}: "
                       f"{_stats(li[ls == 0])} instructions per step", file=sys.stderr)
             fz = fixed_lqg_sizes(g, folder, target.name)
             mc = fixed_lqg_cost(sp, t, des.J, runs=runs, seed=seed)
