@@ -125,7 +125,8 @@ def test_intervals_are_exact_against_brute_force():
                 vals.append((f"sum {c}", acc))
             r = acc >> S
             r2 = max(r, umin)
-            vals += [("r", r), ("r - UMIN", r - umin), ("UMAX - r", umax - r2)]
+            vals += [("r", r), ("r - UMIN", r - umin), ("UMAX - max(r, UMIN)", umax - r2),
+                     ("UMAX - r", umax - r)]
             for what, v in vals:
                 lo, hi = seen.get(what, (v, v))
                 seen[what] = (min(lo, v), max(hi, v))

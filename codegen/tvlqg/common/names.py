@@ -55,7 +55,7 @@ GENERATED_SUFFIXES = (
     "_tables_crc32",
     "_acc", "_GN", "_KH", "_GN_inf", "_KH_inf", "_sat", "_mul", "_mac_g", "_mac_z", "_mac_t", "_mac_u", "_mac_v",
     "_arithmetic_shift_check",
-    "_CN", "_GU", "_KU", "_GX", "_KX", "_sched", "_x0", "_push", "_nonzero", "_differ",
+    "_CN", "_GU", "_KU", "_GX", "_KX", "_sched", "_x0", "_push", "_nonzero", "_differ", "_sat_flag",
     "_select", "_member", "_members",
 )
 GENERATED_MACRO_SUFFIXES = (

@@ -294,12 +294,13 @@ def row_intervals(gn: np.ndarray, kh: int, z_lo: list[int], z_hi: list[int]):
 
 
 def saturation_intervals(acc_lo: int, acc_hi: int, S: int, umin: int, umax: int):
-    """The intervals of r = acc >> S and of the saturation's differences r - UMIN and
-    UMAX - max(r, UMIN)."""
+    """The intervals of r = acc >> S and of the saturation's differences: r - UMIN and
+    UMAX - max(r, UMIN) (the saturation in two passes), and UMAX - r (the one pass of the q31
+    sensors step, both masks from r)."""
     rlo, rhi = acc_lo >> S, acc_hi >> S
     r2lo, r2hi = max(rlo, umin), max(rhi, umin)  # after the lower saturation
     return [("r", rlo, rhi), ("r - UMIN", rlo - umin, rhi - umin),
-            ("UMAX - r", umax - r2hi, umax - r2lo)]
+            ("UMAX - max(r, UMIN)", umax - r2hi, umax - r2lo), ("UMAX - r", umax - rhi, umax - rlo)]
 
 
 def _row_proof(gn_steps, kh_steps, z_lo, z_hi, S: int, umin: int, umax: int, acc_bits: int):
