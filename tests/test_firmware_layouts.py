@@ -350,3 +350,94 @@ def test_zephyr_module_without_its_symbol_adds_nothing(generated_cases, tmp_path
     cfg, exe = zephyr_app(tmp_path, [generated_cases["example1"]], "int main(void) { return 0; }\n", [])
     assert re.search(r"ZEPHYR_LIBS=(\S*)", cfg).group(1) == ""
     assert subprocess.run([str(exe)]).returncode == 0
+
+
+# --- fixed-point folders ----------------------------------------------------------------------
+# q15/q31 folders get the same layouts: CMakeLists.txt, library.json and the Zephyr module,
+# with only the status runtime (the fixed-point step has no float runtime).
+
+FIXED_CASES = [("paper_example1_fixed.toml", "example1_fixed", "q15", "ctrl"),
+               ("wireless_fixed.toml", "wireless_fixed", "q31", "lqg")]
+
+
+def fixed_main(prefix, scalar, kind):
+    """A main that checks the tables, inits and runs three steps on fixed words, printing u."""
+    P, word = prefix.upper(), "int16_t" if scalar == "q15" else "int32_t"
+    if kind == "ctrl":
+        inst, call = f"{prefix}_ctrl", f"{prefix}_step(&c, x, u)"
+        data = f"{word} x[{P}_N]; for (j = 0U; j < {P}_N; ++j) {{ x[j] = ({word})(100 * (k + 1) - 37 * (int)j); }}"
+    else:
+        inst, call = f"{prefix}_lqg", f"{prefix}_step(&c, x, {prefix}_sensors_next(&c), u)"
+        data = f"{word} x[{P}_ROWS]; for (j = 0U; j < {P}_ROWS; ++j) {{ x[j] = ({word})(50 * (k + 1) + 11 * (int)j); }}"
+    return f"""#include <stdio.h>
+#include "{prefix}.h"
+int main(void)
+{{
+    {inst} c;
+    {word} u[{P}_M];
+    int k;
+    uint32_t j;
+    if ({prefix}_tables_check() != TVLQG_OK || {prefix}_init(&c) != TVLQG_OK) {{
+        return 1;
+    }}
+    for (k = 0; k < 3; ++k) {{
+        {data}
+        tvlqg_status st = {call};
+        printf("%d %ld\\n", (int)st, (long)u[0]);
+    }}
+    return 0;
+}}
+"""
+
+
+@pytest.fixture(scope="module")
+def fixed_folders(generated):
+    return {prefix: generated(spec, "--scalar", scalar) for spec, prefix, scalar, _ in FIXED_CASES}
+
+
+@pytest.mark.parametrize("spec,prefix,scalar,kind", FIXED_CASES)
+def test_fixed_folders_have_the_layouts_and_only_the_status_runtime(fixed_folders, tmp_path,
+                                                                   spec, prefix, scalar, kind):
+    folder = fixed_folders[prefix]
+    assert sorted(p.name for p in (folder / "runtime").iterdir()) == ["tvlqg_status.c",
+                                                                     "tvlqg_status.h"]
+    man = check_library_json(folder)
+    built = pio_matched_sources(folder, man)
+    assert built == sorted([f"{prefix}.c", f"{prefix}_data.c", "runtime/tvlqg_status.c"])
+    cmake = (folder / "CMakeLists.txt").read_text()
+    assert set(re.findall(r"([\w/]+\.c)\b", cmake)) == set(built)
+    # the plain build of the manifest's sources against the CMake build of the folder
+    (tmp_path / "main.c").write_text(fixed_main(prefix, scalar, kind))
+    exe = tmp_path / "plain"
+    subprocess.run([tool("gcc"), *STRICT_CFLAGS, f"-I{folder}", f"-I{folder / 'runtime'}",
+                    str(tmp_path / "main.c"), *(str(folder / s) for s in built), "-o", str(exe)],
+                   check=True)
+    plain = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
+    assert len(plain.splitlines()) == 3 and all(l.startswith("0 ") for l in plain.splitlines())
+    proj = tmp_path / "proj"
+    proj.mkdir()
+    (proj / "CMakeLists.txt").write_text(
+        "cmake_minimum_required(VERSION 3.13)\nproject(app LANGUAGES C)\n"
+        f'add_subdirectory("{folder}" gen)\nadd_executable(app main.c)\n'
+        f"target_link_libraries(app PRIVATE {prefix})\n")
+    (proj / "main.c").write_text(fixed_main(prefix, scalar, kind))
+    build = tmp_path / "build"
+    subprocess.run([tool("cmake"), "-S", str(proj), "-B", str(build)], check=True,
+                   capture_output=True)
+    subprocess.run([tool("cmake"), "--build", str(build)], check=True, capture_output=True)
+    out = subprocess.run([str(build / "app")], check=True, capture_output=True, text=True).stdout
+    assert out == plain
+
+
+def test_zephyr_image_with_fixed_and_float_modules(fixed_folders, generated_cases, tmp_path):
+    """Both fixed-point folders and a float one in one image: the status runtime built once."""
+    folders = [fixed_folders["example1_fixed"], fixed_folders["wireless_fixed"],
+               generated_cases["example1"]]
+    conf = ["CONFIG_TVLQG_EXAMPLE1_FIXED=y", "CONFIG_TVLQG_WIRELESS_FIXED=y",
+            "CONFIG_TVLQG_EXAMPLE1=y"]
+    cfg, exe = zephyr_app(tmp_path, folders, fixed_main("example1_fixed", "q15", "ctrl"), conf)
+    libs = re.search(r"ZEPHYR_LIBS=(\S*)", cfg).group(1).split(";")
+    assert sorted(libs) == sorted(["tvlqg_zephyr_status", "tvlqg_example1_fixed",
+                                   "tvlqg_wireless_fixed", "tvlqg_zephyr_ctrl", "tvlqg_example1"])
+    out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
+    assert len(out.splitlines()) == 3

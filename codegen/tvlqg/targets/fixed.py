@@ -17,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg.c.fixed import FIXED_RUNTIME_SOURCES, GeneratedFixedController
+from tvlqg.c.fixed import GeneratedFixedController
+from tvlqg.c.fixed_folder import FIXED_RUNTIME_SOURCES
 from tvlqg.common.outputs import work_folder, write_tree_atomic
 from tvlqg.common.reprs import compact_repr
 from tvlqg.common.status_names import status_counts

@@ -22,7 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg.c.fixed_lqg import FIXED_RUNTIME_SOURCES, GeneratedFixedLqg
+from tvlqg.c.fixed_folder import FIXED_RUNTIME_SOURCES
+from tvlqg.c.fixed_lqg import GeneratedFixedLqg
 from tvlqg.common.outputs import work_folder, write_tree_atomic
 from tvlqg.common.reprs import compact_repr
 from tvlqg.common.status_names import status_counts
