@@ -24,6 +24,7 @@ import numpy as np
 
 from tvlqg.common.blas import single_threaded
 from tvlqg.common.numerics import quiet
+from tvlqg.design import kernel
 from tvlqg.design.gains import Gains
 from tvlqg.design.shifted import ShiftedFailed, gains_from, multiplicative
 from tvlqg.spec.problem import Problem
@@ -48,10 +49,59 @@ def step_work(n: int, m: int, d: int) -> tuple[int, int]:
     return int(macs), 8 * int(cells)
 
 
+def chandrasekhar_gains(p: Problem, compiled: bool | None = None) -> Gains:
+    """The optimal gains and J* of a problem of the class (:func:`applies`) by (C1)-(C3): in the
+    compiled kernel (:mod:`tvlqg.design.kernel`) when it loads, else (or with
+    ``compiled=False``) in numpy (:func:`numpy_chandrasekhar_gains`); ``compiled=True`` requires
+    the kernel (RuntimeError if it does not load). Raises
+    :class:`tvlqg.design.shifted.ShiftedFailed` where the coupled recursion must report an error.
+    """
+    lib = None if compiled is False else kernel.library()
+    if lib is None:
+        if compiled:
+            raise RuntimeError("the compiled kernel did not load")
+        return numpy_chandrasekhar_gains(p)
+    return _kernel_gains(lib, p)
+
+
+def _plant_row(p: Problem) -> np.ndarray:
+    """Ft = [w_mean, A, D_d, ..., D_1] (n x nt) of step 0."""
+    n, m, d = p.n, p.m, p.d
+    Ft = np.empty((n, n + 1 + d * m))
+    Ft[:, 0], Ft[:, 1:n + 1] = p.w_mean[0], p.A[0]
+    Ft[:, n + 1:] = p.B[:0:-1, 0].transpose(1, 0, 2).reshape(n, d * m)
+    return Ft
+
+
+@quiet
+def _kernel_gains(lib, p: Problem) -> Gains:
+    """(C1)-(C3) and J* in one call of ``tvlqg_k_chandrasekhar``."""
+    n, m, d, T = p.n, p.m, p.d, p.steps
+    nt = n + 1 + d * m
+    c = np.ascontiguousarray
+    z0 = np.concatenate([[1.0], p.x0, p.u_past.reshape(-1)])
+    arrays = [c(a, dtype=np.float64) for a in (_plant_row(p), p.B[0, 0], p.R[0], p.Q[0],
+                                               p.P_terminal, p.w_cov, z0)]
+    K_all = np.empty((T, m, nt))
+    Om_all = np.empty((T, m, m))
+    J = np.empty(1)
+    work = np.empty(lib.tvlqg_k_chandrasekhar_work(n, m, d))
+    info = kernel.longs(1)
+    status = lib.tvlqg_k_chandrasekhar(n, m, d, T, *map(kernel.address,
+                                                        arrays + [K_all, Om_all, work, J, info]))
+    if status != 0:
+        raise ShiftedFailed(f"Omega at k = {int(info[0])}")
+    Jf = float(J[0])
+    if not (np.isfinite(Jf) and np.isfinite(K_all).all() and np.isfinite(Om_all).all()):
+        raise ShiftedFailed("a step")
+    return gains_from(K_all, Om_all, n, m, d, Jf)
+
+
 @quiet
 @single_threaded
-def chandrasekhar_gains(p: Problem) -> Gains:
-    """The optimal gains and J* of a problem of the class (:func:`applies`) by (C1)-(C3).
+def numpy_chandrasekhar_gains(p: Problem) -> Gains:
+    """The optimal gains and J* of a problem of the class (:func:`applies`) by (C1)-(C3), in
+    numpy.
 
     Raises :class:`tvlqg.design.shifted.ShiftedFailed` where the coupled recursion must report an
     error.
@@ -64,9 +114,7 @@ def chandrasekhar_gains(p: Problem) -> Gains:
     nt = p1 + d * m
     r = 2 * n
     A, D0, wm, Q, R, Pt = p.A[0], p.B[0, 0], p.w_mean[0], p.Q[0], p.R[0], p.P_terminal
-    Ft = np.empty((n, nt))  # [wm, A, D_d, ..., D_1]
-    Ft[:, 0], Ft[:, 1:p1] = wm, A
-    Ft[:, p1:] = p.B[:0:-1, 0].transpose(1, 0, 2).reshape(n, d * m)
+    Ft = _plant_row(p)  # [wm, A, D_d, ..., D_1]
     Fp = np.zeros((p1, m + nt))  # plant rows of [Bt, At]: Z = Fp'Y[:p1] + shift = [Bt'Y; At'Y]
     Fp[0, m] = 1.0
     Fp[1:, :m], Fp[1:, m:] = D0, Ft

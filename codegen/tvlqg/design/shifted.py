@@ -30,6 +30,7 @@ import numpy as np
 
 from tvlqg.common.blas import single_threaded
 from tvlqg.common.numerics import quiet
+from tvlqg.design import kernel
 from tvlqg.design.gains import Gains
 from tvlqg.spec.problem import Problem
 
@@ -81,10 +82,63 @@ def step_work(n: int, m: int, d: int, mult: bool) -> tuple[int, int]:
     return int(macs), 8 * int(cells)
 
 
+def shifted_gains(p: Problem, compiled: bool | None = None) -> Gains:
+    """The optimal gains and J* of any finite-horizon problem by (S1)-(S2): in the compiled
+    kernel (:mod:`tvlqg.design.kernel`) when it loads, else (or with ``compiled=False``) in
+    numpy (:func:`numpy_shifted_gains`). ``compiled=True`` requires the kernel (RuntimeError if
+    it does not load). Raises :class:`ShiftedFailed` where the coupled recursion must report an
+    error."""
+    lib = None if compiled is False else kernel.library()
+    if lib is None:
+        if compiled:
+            raise RuntimeError("the compiled kernel did not load")
+        return numpy_shifted_gains(p)
+    return _kernel_gains(lib, p)
+
+
+def _constant(p: Problem) -> bool:
+    return p.steps > 1 and all(bool((a[1:] == a[0]).all()) for a in (
+        p.A, p.Abar, p.B.swapaxes(0, 1), p.Bbar.swapaxes(0, 1), p.phi2, p.w_mean, p.rho, p.Q, p.R))
+
+
+@quiet
+def _kernel_gains(lib, p: Problem) -> Gains:
+    """(S1)-(S2) in one call of ``tvlqg_k_shifted`` (the fixed point or 2-cycle of a constant
+    plant found there too, the steps before it filled in by :func:`_repeat`)."""
+    n, m, d, T = p.n, p.m, p.d, p.steps
+    nz = n + 1 + d * m
+    mult = multiplicative(p)
+    constant = _constant(p)
+    c = np.ascontiguousarray
+    arrays = [c(a, dtype=np.float64) for a in (p.A, p.Abar, p.B, p.Bbar, p.phi2, p.w_mean,
+                                               p.w_cov, p.rho, p.Q, p.R, p.P_terminal)]
+    sol = np.empty((T, m, nz))
+    Om = np.empty((T, m, m))
+    ring = np.empty((3, nz, nz))
+    c_at, trace_at = np.empty(T), np.empty(T)
+    work = np.empty(lib.tvlqg_k_shifted_work(n, m, d, int(mult)))
+    info = kernel.longs(2)
+    status = lib.tvlqg_k_shifted(n, m, d, T, int(mult), int(constant),
+                                 *map(kernel.address, arrays + [sol, Om, ring, c_at, trace_at,
+                                                                work, info]))
+    if status != 0:
+        raise ShiftedFailed(f"Omega at k = {int(info[0])}")
+    k, period = int(info[0]), int(info[1])
+    S = ring[0]
+    if period:
+        Wlow = _lower_weight(p.w_cov)
+        S = _repeat(k, period, sol, Om, list(ring[:period + 1]), c_at, trace_at, Wlow)
+    z0 = np.concatenate([[1.0], p.x0, p.u_past.reshape(-1)])
+    J = float(z0 @ _from_lower(S) @ z0)
+    if not (np.isfinite(J) and np.isfinite(sol).all() and np.isfinite(Om).all()):
+        raise ShiftedFailed("a step")
+    return gains_from(sol, Om, n, m, d, J)
+
+
 @quiet
 @single_threaded
-def shifted_gains(p: Problem) -> Gains:
-    """The optimal gains and J* of any finite-horizon problem by (S1)-(S2).
+def numpy_shifted_gains(p: Problem) -> Gains:
+    """The optimal gains and J* of any finite-horizon problem by (S1)-(S2), in numpy.
 
     Symmetric matrices are kept by their lower triangles (BLAS dsyr2k for (S1), dgemm for the
     Schur complement). A plant constant over the steps (w_cov aside, which only c reads) stops at
@@ -102,8 +156,7 @@ def shifted_gains(p: Problem) -> Gains:
     tail = p1 + m
     mult = multiplicative(p)
     r = 2 * n + 1 if mult else p1
-    constant = T > 1 and all(bool((a[1:] == a[0]).all()) for a in (
-        p.A, p.Abar, p.B.swapaxes(0, 1), p.Bbar.swapaxes(0, 1), p.phi2, p.w_mean, p.rho, p.Q, p.R))
+    constant = _constant(p)
     chunk = T if constant else max(1, CHUNK_CELLS // (2 * r * nu))
     lo = T  # plant rows of steps lo..lo+chunk-1 held
     S = np.zeros((nz, nz), order="F")  # St_{k+1}, lower triangle

@@ -1,0 +1,594 @@
+/* The backward recursions of tvlqg.design.shifted (S1)-(S2) and tvlqg.design.chandrasekhar
+ * (C1)-(C3) as one compiled loop each (docs/derivation.md, "The compiled kernel"). Host code,
+ * double precision, C99 and libc only (no libm: Omega is factored as L D L', without square
+ * roots). The caller owns every buffer (the work areas too: tvlqg_k_*_work gives their sizes);
+ * every array is row-major and contiguous. Each entry point returns TVLQG_K_OK or
+ * TVLQG_K_OMEGA (Omega_k not positive definite, k in info[0]); a non-finite number is left to
+ * the caller's check. Built by tvlqg.design.kernel with -ffp-contract=off: the same operations
+ * in the same order on every machine, so the same bits whatever vector unit the compiler uses.
+ */
+#include <stddef.h>
+#include <string.h>
+
+#define TVLQG_K_OK 0
+#define TVLQG_K_OMEGA 1
+
+long tvlqg_k_version(void);
+long tvlqg_k_shifted_work(long n, long m, long d, long mult);
+long tvlqg_k_chandrasekhar_work(long n, long m, long d);
+int tvlqg_k_shifted(long n, long m, long d, long steps, long mult, long constant,
+                    const double *a, const double *abar, const double *b, const double *bbar,
+                    const double *phi2, const double *wm, const double *wcov, const double *rho,
+                    const double *q, const double *r, const double *pt,
+                    double *sol, double *om, double *ring, double *c_at, double *trace_at,
+                    double *work, long *info);
+int tvlqg_k_chandrasekhar(long n, long m, long d, long steps,
+                          const double *ft, const double *d0, const double *r, const double *q,
+                          const double *pt, const double *wcov, const double *z0,
+                          double *kgain, double *om, double *work, double *jout, long *info);
+
+long tvlqg_k_version(void) { return 1L; }
+
+/* L D L' of the symmetric m x m matrix s (its lower triangle read): l unit lower, dg the
+ * pivots. Nonzero if a pivot is not positive (or not a number): s is not positive definite. */
+static int ldl(size_t m, const double *s, double *l, double *dg)
+{
+    size_t i, j, t;
+    for (j = 0; j < m; j++) {
+        double v = s[j * m + j];
+        for (t = 0; t < j; t++) {
+            v -= l[j * m + t] * l[j * m + t] * dg[t];
+        }
+        if (!(v > 0.0)) {
+            return 1;
+        }
+        dg[j] = v;
+        l[j * m + j] = 1.0;
+        for (i = j + 1; i < m; i++) {
+            double w = s[i * m + j];
+            for (t = 0; t < j; t++) {
+                w -= l[i * m + t] * l[j * m + t] * dg[t];
+            }
+            l[i * m + j] = w / v;
+        }
+    }
+    return 0;
+}
+
+/* x <- s^{-1} x for the m rows of x (each ncol long, ld apart), s = l diag(dg) l'. */
+static void ldl_solve(size_t m, const double *l, const double *dg, double *x, size_t ncol,
+                      size_t ld)
+{
+    size_t i, t, j;
+    for (i = 0; i < m; i++) {
+        double *xi = x + i * ld;
+        for (t = 0; t < i; t++) {
+            const double c = l[i * m + t];
+            const double *xt = x + t * ld;
+            for (j = 0; j < ncol; j++) {
+                xi[j] -= c * xt[j];
+            }
+        }
+    }
+    for (i = 0; i < m; i++) {
+        const double c = dg[i];
+        double *xi = x + i * ld;
+        for (j = 0; j < ncol; j++) {
+            xi[j] /= c;
+        }
+    }
+    for (i = m; i-- > 0;) {
+        double *xi = x + i * ld;
+        for (t = i + 1; t < m; t++) {
+            const double c = l[t * m + i];
+            const double *xt = x + t * ld;
+            for (j = 0; j < ncol; j++) {
+                xi[j] -= c * xt[j];
+            }
+        }
+    }
+}
+
+/* ---------------------------------------------------------------- the shifted recursion */
+
+long tvlqg_k_shifted_work(long n, long m, long d, long mult)
+{
+    const long p1 = n + 1, nu = p1 + (d + 1) * m, nz = nu - m;
+    const long r = mult ? 2 * n + 1 : p1;
+    return 3 * nz * nz + nu * nu + 3 * r * nu + 2 * m * m + m;
+}
+
+/* Fs_k = [F_k; Fb_k] and Gh_k = [F_k / 2; phi2 Fb_k / 2 + rho e0'] on zeta = [1; x; u_{k-d};
+ * ...; u_k] (tvlqg.design.shifted.plant_rows), r x nu each. */
+static void plant_rows(size_t n, size_t m, size_t d, size_t steps, size_t k, int mult,
+                       const double *a, const double *abar, const double *b, const double *bbar,
+                       const double *phi2, const double *wm, const double *rho,
+                       double *fs, double *gh)
+{
+    const size_t p1 = n + 1, nu = p1 + (d + 1) * m, r = mult ? 2 * n + 1 : p1;
+    size_t row, j, c, i;
+    memset(fs, 0, r * nu * sizeof(double));
+    fs[0] = 1.0;
+    for (row = 0; row < n; row++) {
+        double *f = fs + (1 + row) * nu;
+        f[0] = wm[k * n + row];
+        for (j = 0; j < n; j++) {
+            f[1 + j] = a[(k * n + row) * n + j];
+        }
+        for (i = 0; i <= d; i++) { /* slot i is u_{k-d+i}, weighted by D_{d-i} */
+            const double *bi = b + (((d - i) * steps + k) * n + row) * m;
+            for (c = 0; c < m; c++) {
+                f[p1 + i * m + c] = bi[c];
+            }
+        }
+        if (mult) {
+            double *g = fs + (p1 + row) * nu;
+            for (j = 0; j < n; j++) {
+                g[1 + j] = abar[(k * n + row) * n + j];
+            }
+            for (i = 0; i <= d; i++) {
+                const double *bi = bbar + (((d - i) * steps + k) * n + row) * m;
+                for (c = 0; c < m; c++) {
+                    g[p1 + i * m + c] = bi[c];
+                }
+            }
+        }
+    }
+    for (j = 0; j < p1 * nu; j++) {
+        gh[j] = 0.5 * fs[j];
+    }
+    if (mult) {
+        const double h = 0.5 * phi2[k];
+        for (row = 0; row < n; row++) {
+            const double *f = fs + (p1 + row) * nu;
+            double *g = gh + (p1 + row) * nu;
+            for (j = 0; j < nu; j++) {
+                g[j] = h * f[j];
+            }
+            g[0] = rho[k * n + row];
+        }
+    }
+}
+
+/* Entry (i, j) of a symmetric matrix held by its lower triangle (row-major, ld columns). */
+static double sym(const double *s, size_t ld, size_t i, size_t j)
+{
+    return i >= j ? s[i * ld + j] : s[j * ld + i];
+}
+
+/* The lower triangles of St_k and St_{k+P} agree bit for bit but for entry [0, 0]. */
+static int same_lower(const double *s, const double *t, size_t nz)
+{
+    size_t i, j;
+    for (i = 1; i < nz; i++) {
+        for (j = 0; j <= i; j++) {
+            if (s[i * nz + j] != t[i * nz + j]) {
+                return 0;
+            }
+        }
+    }
+    return 1;
+}
+
+/* (S1)-(S2) for k = steps-1 down to 0. sol: steps x m x nz (Omega^{-1} [sigma, L]); om: steps x
+ * m x m (Omega_k, both triangles). With `constant` (every step's data alike but w_cov), c_at and
+ * trace_at get c_k and tr(S_xx,k+1 w_cov_k), and the loop stops at the first k whose St_k and
+ * gains equal those of step k+1 (period 1) or k+2 (period 2) bit for bit but for c: info[0] = k,
+ * info[1] = the period (0 if it ran to k = 0), ring = St_k, St_{k+1}, St_{k+2} (lower
+ * triangles, nz x nz each; ring[0] = St_0 when it ran to the end). */
+int tvlqg_k_shifted(long n_, long m_, long d_, long steps_, long mult_, long constant_,
+                    const double *a, const double *abar, const double *b, const double *bbar,
+                    const double *phi2, const double *wm, const double *wcov, const double *rho,
+                    const double *q, const double *r_, const double *pt,
+                    double *sol, double *om, double *ring, double *c_at, double *trace_at,
+                    double *work, long *info)
+{
+    const size_t n = (size_t)n_, m = (size_t)m_, d = (size_t)d_, steps = (size_t)steps_;
+    const int mult = mult_ != 0, constant = constant_ != 0;
+    const size_t p1 = n + 1, nu = p1 + (d + 1) * m, nz = nu - m, tail = p1 + m;
+    const size_t r = mult ? 2 * n + 1 : p1;
+    double *sbuf = work;                 /* 3 x nz x nz: St_{k+2}, St_{k+1}, St_k in turn */
+    double *h = sbuf + 3 * nz * nz;      /* nu x nu, lower triangle */
+    double *fs = h + nu * nu;            /* r x nu */
+    double *gh = fs + r * nu;            /* r x nu */
+    double *g = gh + r * nu;             /* r x nu */
+    double *lf = g + r * nu;             /* m x m */
+    double *dg = lf + m * m;             /* m */
+    double *omk = dg + m;                /* m x m */
+    double *s_next = sbuf, *s_new = sbuf + nz * nz, *s_prev2 = sbuf + 2 * nz * nz;
+    size_t i, j, l, c, kk, idx;
+    long done = 0;
+    info[0] = -1;
+    info[1] = 0;
+    memset(s_next, 0, nz * nz * sizeof(double));
+    for (i = 0; i < n; i++) {
+        for (j = 0; j <= i; j++) {
+            s_next[(1 + i) * nz + 1 + j] = pt[i * n + j];
+        }
+    }
+    for (kk = steps; kk-- > 0;) {
+        const size_t k = kk;
+        double *solk = sol + k * m * nz;
+        double trace = 0.0;
+        if (!constant || k == steps - 1) {
+            plant_rows(n, m, d, steps, k, mult, a, abar, b, bbar, phi2, wm, rho, fs, gh);
+        }
+        /* G = [Sp Gh_p; S_xx Gh_b] + [0, Spt] */
+        for (l = 0; l < p1; l++) {
+            double *gl = g + l * nu;
+            memset(gl, 0, nu * sizeof(double));
+            for (i = 0; i < p1; i++) {
+                const double s = sym(s_next, nz, l, i);
+                const double *gi = gh + i * nu;
+                for (j = 0; j < nu; j++) {
+                    gl[j] += s * gi[j];
+                }
+            }
+            for (j = tail; j < nu; j++) {
+                gl[j] += s_next[(p1 + j - tail) * nz + l];
+            }
+        }
+        for (l = 0; mult && l < n; l++) {
+            double *gl = g + (p1 + l) * nu;
+            memset(gl, 0, nu * sizeof(double));
+            for (i = 0; i < n; i++) {
+                const double s = sym(s_next, nz, 1 + l, 1 + i);
+                const double *gi = gh + (p1 + i) * nu;
+                for (j = 0; j < nu; j++) {
+                    gl[j] += s * gi[j];
+                }
+            }
+        }
+        /* tr(S_xx w_cov_k) */
+        for (i = 0; i < n; i++) {
+            const double *w = wcov + (k * n + i) * n;
+            const double *s = s_next + (1 + i) * nz + 1;
+            for (j = 0; j < i; j++) {
+                trace += s[j] * (2.0 * w[j]);
+            }
+            trace += s[i] * w[i];
+        }
+        /* H = C + F'G + G'F, lower triangle, the last m rows first (Omega and [sigma, L]) */
+        for (idx = 0; idx < nu; idx++) {
+            const size_t row = (idx + nz) % nu; /* nz..nu-1, then 0..nz-1 */
+            double *hr = h + row * nu;
+            const size_t len = row + 1;
+            memset(hr, 0, len * sizeof(double));
+            if (row >= tail) {
+                const double *s = s_next + (row - m) * nz - m;
+                for (j = tail; j < len; j++) {
+                    hr[j] = s[j];
+                }
+            } else if (row >= 1 && row < p1) {
+                for (j = 1; j < len; j++) {
+                    hr[j] = q[(k * n + row - 1) * n + j - 1];
+                }
+            } else if (row == 0) {
+                hr[0] = trace;
+            }
+            for (l = 0; l < r; l++) {
+                const double x = g[l * nu + row], y = fs[l * nu + row];
+                const double *fl = fs + l * nu, *gl = g + l * nu;
+                for (j = 0; j < len; j++) {
+                    hr[j] += fl[j] * x + gl[j] * y;
+                }
+            }
+            if (row == nu - 1) {
+                /* Omega = R_k + H_uu, [sigma, L] = H_u,rest; sol = Omega^{-1} [sigma, L] */
+                for (i = 0; i < m; i++) {
+                    for (j = 0; j <= i; j++) {
+                        const double v = r_[(k * m + i) * m + j] + h[(nz + i) * nu + nz + j];
+                        omk[i * m + j] = v;
+                        omk[j * m + i] = v;
+                    }
+                }
+                if (ldl(m, omk, lf, dg)) {
+                    info[0] = (long)k;
+                    return TVLQG_K_OMEGA;
+                }
+                memcpy(om + k * m * m, omk, m * m * sizeof(double));
+                for (c = 0; c < m; c++) {
+                    memcpy(solk + c * nz, h + (nz + c) * nu, nz * sizeof(double));
+                }
+                ldl_solve(m, lf, dg, solk, nz, nz);
+            }
+            if (row < nz) {
+                /* St_k = H_rest,rest - [sigma, L]' Omega^{-1} [sigma, L] */
+                double *sr = s_new + row * nz;
+                for (j = 0; j < len; j++) {
+                    sr[j] = hr[j];
+                }
+                for (c = 0; c < m; c++) {
+                    const double x = h[(nz + c) * nu + row];
+                    const double *sc = solk + c * nz;
+                    for (j = 0; j < len; j++) {
+                        sr[j] -= x * sc[j];
+                    }
+                }
+            }
+        }
+        if (constant) {
+            size_t period;
+            c_at[k] = s_new[0];
+            trace_at[k] = trace;
+            for (period = 1; period <= 2 && !done; period++) {
+                const double *older = period == 1 ? s_next : s_prev2;
+                if (k + period < steps && same_lower(s_new, older, nz)) {
+                    size_t t;
+                    int equal = 1;
+                    for (t = 0; t < m * nz; t++) {
+                        if (solk[t] != sol[(k + period) * m * nz + t]) {
+                            equal = 0;
+                            break;
+                        }
+                    }
+                    if (equal) {
+                        info[0] = (long)k;
+                        info[1] = (long)period;
+                        done = 1;
+                    }
+                }
+            }
+        }
+        {   /* rotate: St_{k+2} <- St_{k+1} <- St_k */
+            double *t = s_prev2;
+            s_prev2 = s_next;
+            s_next = s_new;
+            s_new = t;
+        }
+        if (done) {
+            break;
+        }
+    }
+    /* ring = St_k, St_{k+1}, St_{k+2} (the last three computed; St_0 first if it ran out) */
+    memcpy(ring, s_next, nz * nz * sizeof(double));
+    memcpy(ring + nz * nz, s_prev2, nz * nz * sizeof(double));
+    memcpy(ring + 2 * nz * nz, s_new, nz * nz * sizeof(double));
+    if (!done) {
+        info[0] = 0;
+    }
+    return TVLQG_K_OK;
+}
+
+/* ------------------------------------------------------------ the Chandrasekhar recursion */
+
+long tvlqg_k_chandrasekhar_work(long n, long m, long d)
+{
+    const long nt = n + 1 + d * m, r = 2 * n;
+    return r * nt + r * (m + nt) + r * r + m * r + m * (m + nt) + m * (nt + r) + m * m + m
+           + n * m + n * n + n * r + r;
+}
+
+/* (C1)-(C3) for k = steps-1 down to 0 on zt = [1; x; u_{k-d}; ...; u_{k-1}] (nt = n + 1 + d m):
+ * ft = [w_mean, A, D_d, ..., D_1] (n x nt), d0 = D_0 (n x m), r, q, pt the constant weights,
+ * wcov steps x n x n, z0 = zt_0. kgain: steps x m x nt (K_k), om: steps x m x m (Omega_k),
+ * jout[0] = J* = zt_0'St_0 zt_0 + sum_k tr(S_xx,k+1 w_cov_k). The increments dS_k = Y Sig Y' are
+ * kept transposed (yt = Y', r x nt) so that every long loop runs over nt. */
+int tvlqg_k_chandrasekhar(long n_, long m_, long d_, long steps_,
+                          const double *ft, const double *d0, const double *r_, const double *q,
+                          const double *pt, const double *wcov, const double *z0,
+                          double *kgain, double *om, double *work, double *jout, long *info)
+{
+    const size_t n = (size_t)n_, m = (size_t)m_, d = (size_t)d_, steps = (size_t)steps_;
+    const size_t p1 = n + 1, nt = p1 + d * m, r = 2 * n, mt = m + nt;
+    double *yt = work;                /* r x nt: Y' */
+    double *zt = yt + r * nt;         /* r x (m + nt): [Bt'Y; At'Y]' */
+    double *sig = zt + r * mt;        /* r x r */
+    double *bys = sig + r * r;        /* m x r: (Bt'Y) Sig */
+    double *ol = bys + m * r;         /* m x (m + nt): [Omega | L] */
+    double *x = ol + m * mt;          /* m x (nt + r): Omega^{-1} [L | (Bt'Y) Sig] */
+    double *lf = x + m * (nt + r);    /* m x m */
+    double *dg = lf + m * m;          /* m */
+    double *pd = dg + m;              /* n x m: P D_0 */
+    double *sxx = pd + n * m;         /* n x n: S_xx,k+1 */
+    double *ys = sxx + n * n;         /* n x r: Yx Sig */
+    double *yz = ys + n * r;          /* r: Y'z0 */
+    double jz = 0.0, jw = 0.0;
+    size_t i, j, c, s, t, kk;
+    const size_t last = steps - 1;
+    info[0] = -1;
+    /* step N: Omega_N = R + D0'P D0, L_N = D0'P Ft, Sig = blockdiag(Q - P, P - PD Omega^{-1} PD') */
+    for (i = 0; i < n; i++) {
+        for (c = 0; c < m; c++) {
+            double v = 0.0;
+            for (t = 0; t < n; t++) {
+                v += pt[i * n + t] * d0[t * m + c];
+            }
+            pd[i * m + c] = v;
+        }
+    }
+    for (i = 0; i < m; i++) {
+        for (j = 0; j < m; j++) {
+            double v = 0.0;
+            for (t = 0; t < n; t++) {
+                v += d0[t * m + i] * pd[t * m + j];
+            }
+            ol[i * mt + j] = r_[i * m + j] + v;
+        }
+        for (j = 0; j < nt; j++) {
+            double v = 0.0;
+            for (t = 0; t < n; t++) {
+                v += pd[t * m + i] * ft[t * nt + j];
+            }
+            ol[i * mt + m + j] = v;
+        }
+    }
+    for (i = 0; i < m; i++) {
+        for (j = 0; j < m; j++) {
+            om[(last * m + i) * m + j] = ol[i * mt + j];
+            lf[i * m + j] = ol[i * mt + j];
+        }
+    }
+    if (ldl(m, lf, lf, dg)) {
+        info[0] = (long)last;
+        return TVLQG_K_OMEGA;
+    }
+    for (c = 0; c < m; c++) { /* x = Omega_N^{-1} [L_N | D0'P] */
+        memcpy(x + c * (nt + r), ol + c * mt + m, nt * sizeof(double));
+        for (t = 0; t < n; t++) {
+            x[c * (nt + r) + nt + t] = pd[t * m + c];
+        }
+    }
+    ldl_solve(m, lf, dg, x, nt + n, nt + r);
+    for (c = 0; c < m; c++) {
+        memcpy(kgain + (last * m + c) * nt, x + c * (nt + r), nt * sizeof(double));
+    }
+    memset(yt, 0, r * nt * sizeof(double));
+    memset(sig, 0, r * r * sizeof(double));
+    for (s = 0; s < n; s++) {
+        yt[s * nt + 1 + s] = 1.0;
+        memcpy(yt + (n + s) * nt, ft + s * nt, nt * sizeof(double));
+        for (t = 0; t < n; t++) {
+            double v = 0.0;
+            for (c = 0; c < m; c++) {
+                v += pd[s * m + c] * x[c * (nt + r) + nt + t];
+            }
+            sig[s * r + t] = q[s * n + t] - pt[s * n + t];
+            sig[(n + s) * r + n + t] = pt[s * n + t] - v;
+        }
+    }
+    for (i = 0; i < n * n; i++) {
+        sxx[i] = pt[i];
+    }
+    for (kk = steps; kk-- > 0;) {
+        const size_t k = kk;
+        const double *kprev = kgain + (k + 1) * m * nt;
+        if (k < last) {
+            /* tr(S_xx,k+1 w_cov_k), S_xx,k+1 = P + sum_{j > k} dS_j[x, x] */
+            for (i = 0; i < n * n; i++) {
+                jw += sxx[i] * wcov[k * n * n + i];
+            }
+            /* Z' = (Fp'Y[:p1])' plus the shift: [Bt'Y; At'Y]' */
+            for (s = 0; s < r; s++) {
+                const double *y = yt + s * nt;
+                double *zs = zt + s * mt;
+                for (c = 0; c < m; c++) {
+                    zs[c] = y[nt - m + c];
+                }
+                zs[m] = y[0];
+                for (j = m + 1; j < mt; j++) {
+                    zs[j] = 0.0;
+                }
+                for (t = 0; t < n; t++) {
+                    const double yv = y[1 + t];
+                    const double *f = ft + t * nt;
+                    const double *dz = d0 + t * m;
+                    for (c = 0; c < m; c++) {
+                        zs[c] += dz[c] * yv;
+                    }
+                    for (j = 0; j < nt; j++) {
+                        zs[m + j] += f[j] * yv;
+                    }
+                }
+                for (j = 0; j + p1 + m < nt; j++) {
+                    zs[m + p1 + m + j] += y[p1 + j];
+                }
+            }
+            /* (C1): [Omega | L] += (Bt'Y) Sig Z' */
+            for (c = 0; c < m; c++) {
+                for (t = 0; t < r; t++) {
+                    double v = 0.0;
+                    for (s = 0; s < r; s++) {
+                        v += zt[s * mt + c] * sig[s * r + t];
+                    }
+                    bys[c * r + t] = v;
+                }
+                for (s = 0; s < r; s++) {
+                    const double v = bys[c * r + s];
+                    const double *zs = zt + s * mt;
+                    double *o = ol + c * mt;
+                    for (j = 0; j < mt; j++) {
+                        o[j] += v * zs[j];
+                    }
+                }
+            }
+            for (i = 0; i < m; i++) {
+                for (j = 0; j < m; j++) {
+                    om[(k * m + i) * m + j] = ol[i * mt + j];
+                }
+            }
+            if (ldl(m, om + k * m * m, lf, dg)) {
+                info[0] = (long)k;
+                return TVLQG_K_OMEGA;
+            }
+            /* (C2): x = Omega_k^{-1} [L_k | (Bt'Y) Sig] */
+            for (c = 0; c < m; c++) {
+                memcpy(x + c * (nt + r), ol + c * mt + m, nt * sizeof(double));
+                memcpy(x + c * (nt + r) + nt, bys + c * r, r * sizeof(double));
+            }
+            ldl_solve(m, lf, dg, x, nt + r, nt + r);
+            /* (C3): Y <- At'Y - K_{k+1}'(Bt'Y), Sig <- Sig - ((Bt'Y) Sig)' Omega^{-1} (Bt'Y) Sig */
+            for (s = 0; s < r; s++) {
+                double *y = yt + s * nt;
+                const double *zs = zt + s * mt;
+                for (j = 0; j < nt; j++) {
+                    y[j] = zs[m + j];
+                }
+                for (c = 0; c < m; c++) {
+                    const double v = zs[c];
+                    const double *kc = kprev + c * nt;
+                    for (j = 0; j < nt; j++) {
+                        y[j] -= kc[j] * v;
+                    }
+                }
+                for (t = 0; t < r; t++) {
+                    double v = 0.0;
+                    for (c = 0; c < m; c++) {
+                        v += bys[c * r + s] * x[c * (nt + r) + nt + t];
+                    }
+                    sig[s * r + t] -= v;
+                }
+            }
+            for (c = 0; c < m; c++) {
+                memcpy(kgain + (k * m + c) * nt, x + c * (nt + r), nt * sizeof(double));
+            }
+        }
+        /* J: zt_0' dS_k zt_0 = (Y'z0)' Sig (Y'z0); dS_k[x, x] = Yx Sig Yx' into S_xx */
+        for (s = 0; s < r; s++) {
+            double v = 0.0;
+            const double *y = yt + s * nt;
+            for (j = 0; j < nt; j++) {
+                v += y[j] * z0[j];
+            }
+            yz[s] = v;
+        }
+        for (s = 0; s < r; s++) {
+            double v = 0.0;
+            for (t = 0; t < r; t++) {
+                v += sig[s * r + t] * yz[t];
+            }
+            jz += yz[s] * v;
+        }
+        if (k > 0) {
+            for (i = 0; i < n; i++) {
+                for (t = 0; t < r; t++) {
+                    double v = 0.0;
+                    for (s = 0; s < r; s++) {
+                        v += yt[s * nt + 1 + i] * sig[s * r + t];
+                    }
+                    ys[i * r + t] = v;
+                }
+            }
+            for (i = 0; i < n; i++) {
+                for (j = 0; j < n; j++) {
+                    double v = 0.0;
+                    for (t = 0; t < r; t++) {
+                        v += ys[i * r + t] * yt[t * nt + 1 + j];
+                    }
+                    sxx[i * n + j] += v;
+                }
+            }
+        }
+    }
+    {   /* x0'P x0 + tr(P w_cov_N) */
+        double v = 0.0;
+        for (i = 0; i < n; i++) {
+            for (j = 0; j < n; j++) {
+                v += z0[1 + i] * pt[i * n + j] * z0[1 + j];
+                jw += pt[i * n + j] * wcov[last * n * n + i * n + j];
+            }
+        }
+        jout[0] = v + jz + jw;
+    }
+    return TVLQG_K_OK;
+}
