@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 SOURCE = Path(__file__).with_name("kernels") / "riccati.c"
-FLAGS = ("-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared")
+FLAGS = ("-std=c99", "-O3", "-ffp-contract=off", "-fPIC", "-shared")
 COMPILE_SECONDS = 120
 
 _loaded: dict[tuple, ctypes.CDLL | None] = {}  # environment -> the loaded library (or None)

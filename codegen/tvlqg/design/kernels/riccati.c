@@ -89,13 +89,111 @@ static void ldl_solve(size_t m, const double *l, const double *dg, double *x, si
     }
 }
 
+/* out[j] += sum_l coef[l] rows[l ld + j] for j < len: the columns in blocks of JB held in
+ * registers over the nl rows (l inner), then the rest one by one. With gcc or clang a block is
+ * two vectors of 4 doubles (the compiler's vector extension: the plain loop would be
+ * vectorized over l instead, in order, which is slower); the operations and their order are
+ * the same either way: each out[j] is its own sum, taken over l. */
+#define JB 8
+#if defined(__GNUC__)
+#if defined(__AVX__)
+#define VW 4
+#else
+#define VW 2
+#endif
+#define NV (JB / VW)
+typedef double tvlqg_vd __attribute__((vector_size(VW * sizeof(double))));
+#define VLOAD(v, p) memcpy(&(v), (p), sizeof(tvlqg_vd))
+#define VSTORE(p, v) memcpy((p), &(v), sizeof(tvlqg_vd))
+
+static tvlqg_vd vsplat(double c)
+{
+    tvlqg_vd v;
+    size_t t;
+    for (t = 0; t < VW; t++) {
+        v[t] = c;
+    }
+    return v;
+}
+#endif
+
+static void combo(size_t len, size_t nl, const double *coef, const double *rows, size_t ld,
+                  double *out)
+{
+    size_t j = 0, l, v;
+#if defined(__GNUC__)
+    for (; j + JB <= len; j += JB) {
+        tvlqg_vd a[NV], r[NV];
+        for (v = 0; v < NV; v++) {
+            VLOAD(a[v], out + j + v * VW);
+        }
+        for (l = 0; l < nl; l++) {
+            const tvlqg_vd cv = vsplat(coef[l]);
+            for (v = 0; v < NV; v++) {
+                VLOAD(r[v], rows + l * ld + j + v * VW);
+                a[v] += cv * r[v];
+            }
+        }
+        for (v = 0; v < NV; v++) {
+            VSTORE(out + j + v * VW, a[v]);
+        }
+    }
+#endif
+    (void)v;
+    for (; j < len; j++) {
+        double a = out[j];
+        for (l = 0; l < nl; l++) {
+            a += coef[l] * rows[l * ld + j];
+        }
+        out[j] = a;
+    }
+}
+
+/* combo for two output rows sharing the rows read (coef0, coef1: nl each). */
+static void combo2(size_t len, size_t nl, const double *coef0, const double *coef1,
+                   const double *rows, size_t ld, double *out0, double *out1)
+{
+    size_t j = 0, l, v;
+#if defined(__GNUC__)
+    for (; j + JB <= len; j += JB) {
+        tvlqg_vd a[NV], b[NV], r[NV];
+        for (v = 0; v < NV; v++) {
+            VLOAD(a[v], out0 + j + v * VW);
+            VLOAD(b[v], out1 + j + v * VW);
+        }
+        for (l = 0; l < nl; l++) {
+            const tvlqg_vd cv0 = vsplat(coef0[l]), cv1 = vsplat(coef1[l]);
+            for (v = 0; v < NV; v++) {
+                VLOAD(r[v], rows + l * ld + j + v * VW);
+                a[v] += cv0 * r[v];
+                b[v] += cv1 * r[v];
+            }
+        }
+        for (v = 0; v < NV; v++) {
+            VSTORE(out0 + j + v * VW, a[v]);
+            VSTORE(out1 + j + v * VW, b[v]);
+        }
+    }
+#endif
+    (void)v;
+    for (; j < len; j++) {
+        double a = out0[j], b = out1[j];
+        for (l = 0; l < nl; l++) {
+            a += coef0[l] * rows[l * ld + j];
+            b += coef1[l] * rows[l * ld + j];
+        }
+        out0[j] = a;
+        out1[j] = b;
+    }
+}
+
 /* ---------------------------------------------------------------- the shifted recursion */
 
 long tvlqg_k_shifted_work(long n, long m, long d, long mult)
 {
     const long p1 = n + 1, nu = p1 + (d + 1) * m, nz = nu - m;
     const long r = mult ? 2 * n + 1 : p1;
-    return 3 * nz * nz + nu * nu + 3 * r * nu + 2 * m * m + m;
+    return 3 * nz * nz + m * nu + 3 * r * nu + 2 * (2 * r + m) + 2 * m * m + m;
 }
 
 /* Fs_k = [F_k; Fb_k] and Gh_k = [F_k / 2; phi2 Fb_k / 2 + rho e0'] on zeta = [1; x; u_{k-d};
@@ -170,6 +268,36 @@ static int same_lower(const double *s, const double *t, size_t nz)
     return 1;
 }
 
+/* Row `row` (columns 0..row) of C = blockdiag(tr(S_xx w_cov), Q_k, 0) + E'Stt E. */
+static void init_row(size_t row, size_t n, size_t m, size_t nz, size_t tail,
+                     const double *s_next, const double *qk, double trace, double *out)
+{
+    size_t j;
+    memset(out, 0, (row + 1) * sizeof(double));
+    if (row >= tail) {
+        const double *sr = s_next + (row - m) * nz;
+        for (j = tail; j <= row; j++) {
+            out[j] = sr[j - m];
+        }
+    } else if (row >= 1 && row <= n) {
+        for (j = 1; j <= row; j++) {
+            out[j] = qk[(row - 1) * n + j - 1];
+        }
+    } else if (row == 0) {
+        out[0] = trace;
+    }
+}
+
+/* The coefficients X[:, col] of a row of F'G + G'F = X'Y (X = [F; G], Y = [G; F]). */
+static void xcol(size_t col, size_t r, size_t nu, const double *g, const double *fs, double *x)
+{
+    size_t l;
+    for (l = 0; l < r; l++) {
+        x[l] = fs[l * nu + col];
+        x[r + l] = g[l * nu + col];
+    }
+}
+
 /* (S1)-(S2) for k = steps-1 down to 0. sol: steps x m x nz (Omega^{-1} [sigma, L]); om: steps x
  * m x m (Omega_k, both triangles). With `constant` (every step's data alike but w_cov), c_at and
  * trace_at get c_k and tr(S_xx,k+1 w_cov_k), and the loop stops at the first k whose St_k and
@@ -186,17 +314,19 @@ int tvlqg_k_shifted(long n_, long m_, long d_, long steps_, long mult_, long con
     const size_t n = (size_t)n_, m = (size_t)m_, d = (size_t)d_, steps = (size_t)steps_;
     const int mult = mult_ != 0, constant = constant_ != 0;
     const size_t p1 = n + 1, nu = p1 + (d + 1) * m, nz = nu - m, tail = p1 + m;
-    const size_t r = mult ? 2 * n + 1 : p1;
+    const size_t r = mult ? 2 * n + 1 : p1, r2 = 2 * r;
     double *sbuf = work;                 /* 3 x nz x nz: St_{k+2}, St_{k+1}, St_k in turn */
-    double *h = sbuf + 3 * nz * nz;      /* nu x nu, lower triangle */
-    double *fs = h + nu * nu;            /* r x nu */
+    double *hl = sbuf + 3 * nz * nz;     /* m x nu: the last m rows of H */
+    double *g = hl + m * nu;             /* 2r x nu: [G; F] */
+    double *fs = g + r * nu;
     double *gh = fs + r * nu;            /* r x nu */
-    double *g = gh + r * nu;             /* r x nu */
-    double *lf = g + r * nu;             /* m x m */
+    double *x0 = gh + r * nu;            /* 2r + m: a row's coefficients */
+    double *x1 = x0 + r2 + m;
+    double *lf = x1 + r2 + m;            /* m x m */
     double *dg = lf + m * m;             /* m */
     double *omk = dg + m;                /* m x m */
     double *s_next = sbuf, *s_new = sbuf + nz * nz, *s_prev2 = sbuf + 2 * nz * nz;
-    size_t i, j, l, c, kk, idx;
+    size_t i, j, l, c, kk;
     long done = 0;
     info[0] = -1;
     info[1] = 0;
@@ -209,6 +339,7 @@ int tvlqg_k_shifted(long n_, long m_, long d_, long steps_, long mult_, long con
     for (kk = steps; kk-- > 0;) {
         const size_t k = kk;
         double *solk = sol + k * m * nz;
+        const double *qk = q + k * n * n;
         double trace = 0.0;
         if (!constant || k == steps - 1) {
             plant_rows(n, m, d, steps, k, mult, a, abar, b, bbar, phi2, wm, rho, fs, gh);
@@ -216,95 +347,80 @@ int tvlqg_k_shifted(long n_, long m_, long d_, long steps_, long mult_, long con
         /* G = [Sp Gh_p; S_xx Gh_b] + [0, Spt] */
         for (l = 0; l < p1; l++) {
             double *gl = g + l * nu;
-            memset(gl, 0, nu * sizeof(double));
             for (i = 0; i < p1; i++) {
-                const double s = sym(s_next, nz, l, i);
-                const double *gi = gh + i * nu;
-                for (j = 0; j < nu; j++) {
-                    gl[j] += s * gi[j];
-                }
+                x0[i] = sym(s_next, nz, l, i);
             }
+            memset(gl, 0, nu * sizeof(double));
+            combo(nu, p1, x0, gh, nu, gl);
             for (j = tail; j < nu; j++) {
                 gl[j] += s_next[(p1 + j - tail) * nz + l];
             }
         }
         for (l = 0; mult && l < n; l++) {
             double *gl = g + (p1 + l) * nu;
-            memset(gl, 0, nu * sizeof(double));
             for (i = 0; i < n; i++) {
-                const double s = sym(s_next, nz, 1 + l, 1 + i);
-                const double *gi = gh + (p1 + i) * nu;
-                for (j = 0; j < nu; j++) {
-                    gl[j] += s * gi[j];
-                }
+                x0[i] = sym(s_next, nz, 1 + l, 1 + i);
             }
+            memset(gl, 0, nu * sizeof(double));
+            combo(nu, n, x0, gh + p1 * nu, nu, gl);
         }
         /* tr(S_xx w_cov_k) */
         for (i = 0; i < n; i++) {
             const double *w = wcov + (k * n + i) * n;
-            const double *s = s_next + (1 + i) * nz + 1;
+            const double *sx = s_next + (1 + i) * nz + 1;
             for (j = 0; j < i; j++) {
-                trace += s[j] * (2.0 * w[j]);
+                trace += sx[j] * (2.0 * w[j]);
             }
-            trace += s[i] * w[i];
+            trace += sx[i] * w[i];
         }
-        /* H = C + F'G + G'F, lower triangle, the last m rows first (Omega and [sigma, L]) */
-        for (idx = 0; idx < nu; idx++) {
-            const size_t row = (idx + nz) % nu; /* nz..nu-1, then 0..nz-1 */
-            double *hr = h + row * nu;
-            const size_t len = row + 1;
-            memset(hr, 0, len * sizeof(double));
-            if (row >= tail) {
-                const double *s = s_next + (row - m) * nz - m;
-                for (j = tail; j < len; j++) {
-                    hr[j] = s[j];
-                }
-            } else if (row >= 1 && row < p1) {
-                for (j = 1; j < len; j++) {
-                    hr[j] = q[(k * n + row - 1) * n + j - 1];
-                }
-            } else if (row == 0) {
-                hr[0] = trace;
+        /* H = C + F'G + G'F (lower triangle): the last m rows, then Omega and
+         * Omega^{-1} [sigma, L]; a row of H is sum_l X[l][row] Y[l][:] with Y = [G; F],
+         * X = [F; G] */
+        for (c = 0; c < m; c++) {
+            const size_t row = nz + c;
+            double *hr = hl + c * nu;
+            init_row(row, n, m, nz, tail, s_next, qk, trace, hr);
+            xcol(row, r, nu, g, fs, x0);
+            combo(row + 1, r2, x0, g, nu, hr);
+        }
+        for (i = 0; i < m; i++) {
+            for (j = 0; j <= i; j++) {
+                const double v = r_[(k * m + i) * m + j] + hl[i * nu + nz + j];
+                omk[i * m + j] = v;
+                omk[j * m + i] = v;
             }
-            for (l = 0; l < r; l++) {
-                const double x = g[l * nu + row], y = fs[l * nu + row];
-                const double *fl = fs + l * nu, *gl = g + l * nu;
-                for (j = 0; j < len; j++) {
-                    hr[j] += fl[j] * x + gl[j] * y;
-                }
+        }
+        if (ldl(m, omk, lf, dg)) {
+            info[0] = (long)k;
+            return TVLQG_K_OMEGA;
+        }
+        memcpy(om + k * m * m, omk, m * m * sizeof(double));
+        for (c = 0; c < m; c++) {
+            memcpy(solk + c * nz, hl + c * nu, nz * sizeof(double));
+        }
+        ldl_solve(m, lf, dg, solk, nz, nz);
+        /* St_k = H_rest,rest - [sigma, L]' Omega^{-1} [sigma, L], two rows at a time */
+        for (i = 0; i < nz; i += 2) {
+            double *o0 = s_new + i * nz;
+            init_row(i, n, m, nz, tail, s_next, qk, trace, o0);
+            xcol(i, r, nu, g, fs, x0);
+            for (c = 0; c < m; c++) {
+                x0[r2 + c] = -hl[c * nu + i];
             }
-            if (row == nu - 1) {
-                /* Omega = R_k + H_uu, [sigma, L] = H_u,rest; sol = Omega^{-1} [sigma, L] */
-                for (i = 0; i < m; i++) {
-                    for (j = 0; j <= i; j++) {
-                        const double v = r_[(k * m + i) * m + j] + h[(nz + i) * nu + nz + j];
-                        omk[i * m + j] = v;
-                        omk[j * m + i] = v;
-                    }
-                }
-                if (ldl(m, omk, lf, dg)) {
-                    info[0] = (long)k;
-                    return TVLQG_K_OMEGA;
-                }
-                memcpy(om + k * m * m, omk, m * m * sizeof(double));
+            if (i + 1 < nz) {
+                double *o1 = o0 + nz;
+                init_row(i + 1, n, m, nz, tail, s_next, qk, trace, o1);
+                xcol(i + 1, r, nu, g, fs, x1);
                 for (c = 0; c < m; c++) {
-                    memcpy(solk + c * nz, h + (nz + c) * nu, nz * sizeof(double));
+                    x1[r2 + c] = -hl[c * nu + i + 1];
                 }
-                ldl_solve(m, lf, dg, solk, nz, nz);
-            }
-            if (row < nz) {
-                /* St_k = H_rest,rest - [sigma, L]' Omega^{-1} [sigma, L] */
-                double *sr = s_new + row * nz;
-                for (j = 0; j < len; j++) {
-                    sr[j] = hr[j];
-                }
-                for (c = 0; c < m; c++) {
-                    const double x = h[(nz + c) * nu + row];
-                    const double *sc = solk + c * nz;
-                    for (j = 0; j < len; j++) {
-                        sr[j] -= x * sc[j];
-                    }
-                }
+                combo2(i + 1, r2, x0, x1, g, nu, o0, o1);
+                combo2(i + 1, m, x0 + r2, x1 + r2, solk, nz, o0, o1);
+                combo(1, r2, x1, g + i + 1, nu, o1 + i + 1);
+                combo(1, m, x1 + r2, solk + i + 1, nz, o1 + i + 1);
+            } else {
+                combo(i + 1, r2, x0, g, nu, o0);
+                combo(i + 1, m, x0 + r2, solk, nz, o0);
             }
         }
         if (constant) {
@@ -356,7 +472,7 @@ long tvlqg_k_chandrasekhar_work(long n, long m, long d)
 {
     const long nt = n + 1 + d * m, r = 2 * n;
     return r * nt + r * (m + nt) + r * r + m * r + m * (m + nt) + m * (nt + r) + m * m + m
-           + n * m + n * n + n * r + r;
+           + n * m + n * n + n * r + r + m;
 }
 
 /* (C1)-(C3) for k = steps-1 down to 0 on zt = [1; x; u_{k-d}; ...; u_{k-1}] (nt = n + 1 + d m):
@@ -383,6 +499,7 @@ int tvlqg_k_chandrasekhar(long n_, long m_, long d_, long steps_,
     double *sxx = pd + n * m;         /* n x n: S_xx,k+1 */
     double *ys = sxx + n * n;         /* n x r: Yx Sig */
     double *yz = ys + n * r;          /* r: Y'z0 */
+    double *neg = yz + r;             /* m: -(Bt'Y)[:, s] */
     double jz = 0.0, jw = 0.0;
     size_t i, j, c, s, t, kk;
     const size_t last = steps - 1;
@@ -469,17 +586,8 @@ int tvlqg_k_chandrasekhar(long n_, long m_, long d_, long steps_,
                 for (j = m + 1; j < mt; j++) {
                     zs[j] = 0.0;
                 }
-                for (t = 0; t < n; t++) {
-                    const double yv = y[1 + t];
-                    const double *f = ft + t * nt;
-                    const double *dz = d0 + t * m;
-                    for (c = 0; c < m; c++) {
-                        zs[c] += dz[c] * yv;
-                    }
-                    for (j = 0; j < nt; j++) {
-                        zs[m + j] += f[j] * yv;
-                    }
-                }
+                combo(m, n, y + 1, d0, m, zs);
+                combo(nt, n, y + 1, ft, nt, zs + m);
                 for (j = 0; j + p1 + m < nt; j++) {
                     zs[m + p1 + m + j] += y[p1 + j];
                 }
@@ -493,14 +601,7 @@ int tvlqg_k_chandrasekhar(long n_, long m_, long d_, long steps_,
                     }
                     bys[c * r + t] = v;
                 }
-                for (s = 0; s < r; s++) {
-                    const double v = bys[c * r + s];
-                    const double *zs = zt + s * mt;
-                    double *o = ol + c * mt;
-                    for (j = 0; j < mt; j++) {
-                        o[j] += v * zs[j];
-                    }
-                }
+                combo(mt, r, bys + c * r, zt, mt, ol + c * mt);
             }
             for (i = 0; i < m; i++) {
                 for (j = 0; j < m; j++) {
@@ -525,12 +626,9 @@ int tvlqg_k_chandrasekhar(long n_, long m_, long d_, long steps_,
                     y[j] = zs[m + j];
                 }
                 for (c = 0; c < m; c++) {
-                    const double v = zs[c];
-                    const double *kc = kprev + c * nt;
-                    for (j = 0; j < nt; j++) {
-                        y[j] -= kc[j] * v;
-                    }
+                    neg[c] = -zs[c];
                 }
+                combo(nt, m, neg, kprev, nt, y);
                 for (t = 0; t < r; t++) {
                     double v = 0.0;
                     for (c = 0; c < m; c++) {
