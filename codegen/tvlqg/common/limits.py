@@ -16,6 +16,7 @@ for Python objects and about 1 GFLOP/s, so they only give the order of magnitude
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import re
@@ -67,8 +68,10 @@ def parse_size(text: str, field: str) -> int:
     return nbytes
 
 
+@functools.lru_cache(maxsize=1)
 def machine_memory() -> int | None:
-    """Physical memory, or the cgroup (v2) memory limit if smaller; None if unknown."""
+    """Physical memory, or the cgroup (v2) memory limit if smaller; None if unknown (read once
+    per process: every array of a spec is checked against the limit)."""
     sizes = []
     try:
         sizes.append(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))

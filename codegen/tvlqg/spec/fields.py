@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import functools
+import io
 import math
 import struct
 import zipfile
@@ -242,7 +243,7 @@ def _from_ndarray(arr: np.ndarray, path: str, ndim: int, time_axis: bool) -> np.
         raise SpecError(path, f"empty array (shape {arr.shape})")
     with np.errstate(over="ignore"):
         out = np.array(arr, dtype=np.float64)
-    bad = np.argwhere(~np.isfinite(out))
+    bad = np.argwhere(~np.isfinite(out)) if not np.isfinite(out).all() else ()
     if len(bad):
         index = tuple(int(i) for i in bad[0])
         where = path
@@ -322,19 +323,20 @@ def load_npz_reference(ref: Mapping[str, Any], path: str, base_dir: Path | None)
     check_keys(ref, path, ("file", "key"), required=("file", "key"))
     fname = string(ref["file"], join(path, "file"))
     key = string(ref["key"], join(path, "key"))
-    fpath = Path(fname)
-    if not fpath.is_absolute():
-        fpath = (base_dir or Path.cwd()) / fpath
     where = join(path, "file")
     open_now = _ARCHIVES.get()
     try:
-        archive = open_now.get(str(fpath)) if open_now is not None else None
-        if archive is None:
+        held = open_now.get((base_dir, fname)) if open_now is not None else None
+        if held is None:
+            fpath = Path(fname)
+            if not fpath.is_absolute():
+                fpath = (base_dir or Path.cwd()) / fpath
             archive = _open_archive(fpath, fname, where)
+            held = archive, [n[:-4] for n in archive.namelist() if n.endswith(".npy")]
             if open_now is not None:
-                open_now[str(fpath)] = archive
+                open_now[(base_dir, fname)] = held
+        archive, names = held
         with contextlib.nullcontext(archive) if open_now is not None else archive:
-            names = [n[:-4] for n in archive.namelist() if n.endswith(".npy")]
             if key not in names:
                 have = ", ".join(names) or "none"
                 raise SpecError(join(path, "key"), f"no array {key!r} in {fname!r} (it has: {have})")
@@ -381,7 +383,7 @@ def reading_archives(func):
         try:
             return func(*args, **kwargs)
         finally:
-            for archive in _ARCHIVES.get().values():
+            for archive, _ in _ARCHIVES.get().values():
                 archive.close()
             _ARCHIVES.reset(token)
 
@@ -393,14 +395,33 @@ def _first_line(exc: BaseException) -> str:
     return text[0][:120] if text else "no details"
 
 
+_HEADERS: dict[bytes, tuple] = {}  # .npy header text -> (shape, fortran, dtype)
+
+
+def _npy_header(member, version: tuple[int, int]) -> tuple:
+    """numpy's parse of a format 1.0 or 2.0 header (a Python literal), once per distinct header:
+    the delay blocks of a spec share one, and the parse costs more than reading the data."""
+    size = 2 if version == (1, 0) else 4
+    raw = member.read(size)
+    header = member.read(int.from_bytes(raw, "little")) if len(raw) == size else b""
+    key = bytes(version) + header
+    parsed = _HEADERS.get(key)
+    if parsed is None:
+        reader = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                  else np.lib.format.read_array_header_2_0)
+        parsed = reader(io.BytesIO(raw + header))
+        if len(_HEADERS) > 256:
+            _HEADERS.clear()
+        _HEADERS[key] = parsed
+    return parsed
+
+
 def _read_npy(member, path: str, what: str, where: str) -> np.ndarray:
     """One ``.npy`` member: header checked before any data are read. Errors about the array
     name ``path``, corruption of the archive ``where`` (the reference's ``file``)."""
     version = np.lib.format.read_magic(member)
-    if version == (1, 0):
-        shape, fortran, dtype = np.lib.format.read_array_header_1_0(member)
-    elif version == (2, 0):
-        shape, fortran, dtype = np.lib.format.read_array_header_2_0(member)
+    if version in ((1, 0), (2, 0)):
+        shape, fortran, dtype = _npy_header(member, version)
     else:
         raise SpecError(where, f"{what}: .npy format version {version[0]}.{version[1]} is not "
                                "supported (numeric arrays are written as 1.0 or 2.0)")
@@ -427,7 +448,9 @@ class TimeField:
     """A parsed time-varying field: one item per step, or one item if given as a constant."""
 
     path: str
-    items: tuple[np.ndarray, ...]
+    # one array per step (a tuple), or the stacked array itself when it came as one (indexing
+    # and iterating it give the same items, without a view object per step made up front)
+    items: Sequence[np.ndarray] = field(compare=False)
     time_varying: bool
     # the items stacked (steps, ...) when they came as one array: shapes checked, stacked at once
     array: np.ndarray | None = field(default=None, compare=False, repr=False)
@@ -488,10 +511,10 @@ def time_varying(value: Any, path: str, item_ndim: int, steps: int | None,
                               f"(k = 0..{steps - 1}), got {got}")
     if isinstance(value, np.ndarray) and value.dtype.kind in "iuf":
         arr = _from_ndarray(value, path, item_ndim + 1, time_axis=True)
-        return TimeField(path, tuple(arr), True, arr)
+        return TimeField(path, arr, True, arr)
     stacked = _plain_stack(value, item_ndim)
     if stacked is not None:  # the common case, checked in one pass: as the loop below reads it
-        return TimeField(path, tuple(stacked), True, stacked)
+        return TimeField(path, stacked, True, stacked)
     items = tuple(numeric(v, f"{path}[{k}]", item_ndim) for k, v in enumerate(value))
     return TimeField(path, items, True)
 
@@ -581,7 +604,7 @@ def symmetric_field(field: TimeField, steps: int) -> tuple[np.ndarray, np.ndarra
     the items symmetrized (:func:`symmetrized`), a constant's stack a read-only view of its one
     item, so a constant is symmetrized, checked (:func:`check_semidefinite` on the items) and
     stored once, not per step."""
-    items = symmetrized(field, np.stack(field.items))
+    items = symmetrized(field, field.array if field.array is not None else np.stack(field.items))
     if field.time_varying:
         return items, items
     return np.broadcast_to(items, (steps, *items.shape[1:])), items
