@@ -1,6 +1,8 @@
-"""The several-delay methods (tvlqg.design.chandrasekhar, tvlqg.design.shifted) against the dense
-DP on the augmented state (tests/reference_dp.py), on random specs of each method's class; the
-picker (design.state_feedback.synthesis_method) and its fallbacks to the coupled recursion."""
+"""The several-delay methods (tvlqg.design.chandrasekhar, tvlqg.design.shifted), each in both
+implementations (the compiled kernel of tvlqg.design.kernel and the numpy loops), against the
+dense DP on the augmented state (tests/reference_dp.py), on the same random specs of each method's
+class; the picker (design.state_feedback.synthesis_method) and its fallbacks to the coupled
+recursion."""
 
 from __future__ import annotations
 
@@ -15,11 +17,30 @@ import tvlqg
 from problem_factory import random_problem
 from reference_dp import solve_reference
 from tvlqg.common.errors import SynthesisError
-from tvlqg.design import chandrasekhar, shifted
+from tvlqg.design import chandrasekhar, kernel, shifted
 from tvlqg.design.state_feedback import synthesis_method, synthesize
 from tvlqg.spec.problem import Problem
 
 TOL = 1e-10
+IMPLEMENTATIONS = ["kernel", "numpy"]
+
+
+def compiled(impl: str) -> bool:
+    """The ``compiled`` argument of the methods for ``impl``; the kernel's runs are skipped when
+    TVLQG_NO_KERNEL is set (the numpy runs then cover the fallback) or no C compiler is
+    installed, and must load otherwise."""
+    if impl == "numpy":
+        return False
+    if kernel.disabled() or kernel.compiler() is None:
+        pytest.skip("no compiled kernel: TVLQG_NO_KERNEL set or no C compiler")
+    assert kernel.library() is not None, "the kernel did not build or load"
+    return True
+
+
+def method(name: str, impl: str):
+    fn = {"chandrasekhar": chandrasekhar.chandrasekhar_gains, "shifted": shifted.shifted_gains}[name]
+    flag = compiled(impl)
+    return lambda p: fn(p, compiled=flag)
 
 
 def rel(a, b):
@@ -59,23 +80,27 @@ def additive(p: Problem, how: str) -> Problem:
     return replace(p, Abar=Abar, Bbar=Bbar, phi2=phi2, rho=rho)
 
 
+@pytest.mark.parametrize("impl", IMPLEMENTATIONS)
 @pytest.mark.parametrize("seed", range(4))
 @pytest.mark.parametrize("how", ["no matrices", "no noise"])
-def test_chandrasekhar_matches_the_dense_dp(seed, how):
+def test_chandrasekhar_matches_the_dense_dp(seed, how, impl):
     rng = np.random.default_rng(100 + seed)
     n, m, d = [(2, 2, 5), (1, 1, 7), (3, 2, 7), (2, 1, 9)][seed]
     delays = None if seed % 2 else tuple(sorted({0, 2, d}))
     p = additive(constant(random_problem(rng, n, m, d, 25 + 5 * seed, delays=delays)), how)
     assert chandrasekhar.applies(p) and synthesis_method(p) == "chandrasekhar"
-    assert_matches_dp(synthesize(p), p)
+    assert_matches_dp(method("chandrasekhar", impl)(p), p)
+    assert_matches_dp(method("shifted", impl)(p), p)  # the other method on the same spec
 
 
+@pytest.mark.parametrize("impl", IMPLEMENTATIONS)
 @pytest.mark.parametrize("d", [1, 2, 3])
-def test_chandrasekhar_is_exact_below_its_size_rule_too(d):
+def test_chandrasekhar_is_exact_below_its_size_rule_too(d, impl):
     # the picker sends these to the shifted recursion (d m <= 4 n), the recursion is still exact
     p = additive(constant(random_problem(np.random.default_rng(d), 3, 2, d, 20)), "no matrices")
     assert not chandrasekhar.applies(p) and synthesis_method(p) == "shifted"
-    assert_matches_dp(chandrasekhar.chandrasekhar_gains(p), p)
+    assert_matches_dp(method("chandrasekhar", impl)(p), p)
+    assert_matches_dp(method("shifted", impl)(p), p)
 
 
 def test_chandrasekhar_needs_constant_data():
@@ -92,8 +117,9 @@ def test_chandrasekhar_needs_constant_data():
     assert chandrasekhar.applies(replace(p, w_cov=2.0 * p.w_cov))  # only c reads w_cov
 
 
+@pytest.mark.parametrize("impl", IMPLEMENTATIONS)
 @pytest.mark.parametrize("seed", range(6))
-def test_shifted_matches_the_dense_dp_time_varying(seed):
+def test_shifted_matches_the_dense_dp_time_varying(seed, impl):
     rng = np.random.default_rng(200 + seed)
     n, m, d = [(3, 2, 4), (2, 1, 6), (1, 2, 3), (4, 1, 2), (2, 3, 5), (3, 1, 1)][seed]
     delays = None if seed % 3 else (0, d)
@@ -104,23 +130,26 @@ def test_shifted_matches_the_dense_dp_time_varying(seed):
     else:
         assert shifted.multiplicative(p)
     assert synthesis_method(p) == "shifted"
-    assert_matches_dp(synthesize(p), p)
+    assert_matches_dp(method("shifted", impl)(p), p)
 
 
 def test_shifted_in_chunks_of_steps(monkeypatch):
     p = random_problem(np.random.default_rng(7), 2, 2, 3, 30)
-    whole = shifted.shifted_gains(p)
+    whole = shifted.shifted_gains(p, compiled=False)
     monkeypatch.setattr(shifted, "CHUNK_CELLS", 1)  # one step of plant rows at a time
-    g = shifted.shifted_gains(p)
+    g = shifted.shifted_gains(p, compiled=False)
     assert_matches_dp(g, p)
     assert rel(g.Ku, whole.Ku) == 0.0  # the same operations on the same numbers
 
 
-# (seed, n, d, multiplicative noise, the period rounding settles on), found by running them
-@pytest.mark.parametrize("seed, n, d, mult, period", [
-    (0, 1, 1, False, 1), (1, 2, 2, True, 1), (5, 3, 2, False, 1), (11, 2, 3, False, 2),
-    (12, 2, 3, True, 2)])
-def test_shifted_stops_at_its_fixed_point_or_2_cycle(monkeypatch, seed, n, d, mult, period):
+# (implementation, seed, n, d, multiplicative noise, the period rounding settles on), found by
+# running them: the two implementations round differently, so they settle differently
+@pytest.mark.parametrize("impl, seed, n, d, mult, period", [
+    ("numpy", 0, 1, 1, False, 1), ("numpy", 1, 2, 2, True, 1), ("numpy", 5, 3, 2, False, 1),
+    ("numpy", 11, 2, 3, False, 2), ("numpy", 12, 2, 3, True, 2),
+    ("kernel", 0, 1, 1, False, 1), ("kernel", 16, 2, 3, True, 1), ("kernel", 1, 2, 2, True, 2),
+    ("kernel", 5, 3, 2, False, 2), ("kernel", 11, 2, 3, False, 2)])
+def test_shifted_stops_at_its_fixed_point_or_2_cycle(monkeypatch, impl, seed, n, d, mult, period):
     rng = np.random.default_rng(seed)
     p = constant(random_problem(rng, n, 1, d, 400 if seed > 10 else 300), shrink=0.4)
     if not mult:
@@ -128,7 +157,7 @@ def test_shifted_stops_at_its_fixed_point_or_2_cycle(monkeypatch, seed, n, d, mu
     seen = []
     repeat = shifted._repeat
     monkeypatch.setattr(shifted, "_repeat", lambda k, P, *a: seen.append((k, P)) or repeat(k, P, *a))
-    g = shifted.shifted_gains(p)
+    g = method("shifted", impl)(p)
     assert len(seen) == 1 and seen[0][1] == period and seen[0][0] > 10
     assert_matches_dp(g, p)
 
@@ -162,8 +191,9 @@ def test_a_field_the_methods_do_not_read_routes_to_the_coupled_recursion():
     assert synthesis_method(_WithCrossTerm(**fields, cross=np.ones((11, 2, 2)))) == "coupled"
 
 
+@pytest.mark.parametrize("impl", IMPLEMENTATIONS)
 @pytest.mark.parametrize("kind", ["chandrasekhar", "shifted"])
-def test_omega_not_positive_definite_is_reported_by_the_coupled_recursion(kind):
+def test_omega_not_positive_definite_is_reported_by_the_coupled_recursion(kind, impl):
     rng = np.random.default_rng(6)
     p = random_problem(rng, 2, 2, 6, 10)
     if kind == "chandrasekhar":
@@ -172,8 +202,8 @@ def test_omega_not_positive_definite_is_reported_by_the_coupled_recursion(kind):
     R[:] = -50.0 * np.eye(2)  # constant, so the Chandrasekhar class keeps it
     q = replace(p, R=R)
     assert synthesis_method(q) == kind
-    with pytest.raises(shifted.ShiftedFailed):
-        (chandrasekhar.chandrasekhar_gains if kind == "chandrasekhar" else shifted.shifted_gains)(q)
+    with pytest.raises(shifted.ShiftedFailed, match="Omega at k = 10"):
+        method(kind, impl)(q)
     with pytest.raises(SynthesisError) as info:
         synthesize(q)
     assert "Omega_10 is not positive definite" in str(info.value)
@@ -188,15 +218,16 @@ def test_the_work_models_count_the_products():
     assert macs < shifted.step_work(6, 2, 200, False)[0] / 10  # linear in d, not quadratic
 
 
+@pytest.mark.parametrize("impl", IMPLEMENTATIONS)
 @pytest.mark.parametrize("seed, scale", [(2, 1.2), (5, 1.5)])
-def test_both_recursions_stay_exact_over_a_long_horizon_of_an_unstable_plant(seed, scale):
+def test_both_recursions_stay_exact_over_a_long_horizon_of_an_unstable_plant(seed, scale, impl):
     # open-loop spectral radius 3.0 and 1.5, 300 steps: the increments of the Chandrasekhar
     # recursion grow before the closed loop settles, the shifted recursion's value matrix too
     p = additive(constant(random_problem(np.random.default_rng(seed), 2, 1, 10, 300,
                                          scale=scale)), "no matrices")
     assert np.max(np.abs(np.linalg.eigvals(p.A[0]))) > 1.4
-    assert_matches_dp(chandrasekhar.chandrasekhar_gains(p), p)
-    assert_matches_dp(shifted.shifted_gains(p), p)
+    assert_matches_dp(method("chandrasekhar", impl)(p), p)
+    assert_matches_dp(method("shifted", impl)(p), p)
 
 
 def test_names_keep_the_fast_methods_and_a_cross_term_routes_to_the_coupled_recursion():
