@@ -1,5 +1,5 @@
 """The several-delay methods (tvlqg.design.chandrasekhar, tvlqg.design.shifted), each in both
-implementations (the compiled kernel of tvlqg.design.kernel and the numpy loops), against the
+implementations (the compiled kernel of tvlqg.common.kernel and the numpy loops), against the
 dense DP on the augmented state (tests/reference_dp.py), on the same random specs of each method's
 class; the picker (design.state_feedback.synthesis_method) and its fallbacks to the coupled
 recursion."""
@@ -17,7 +17,8 @@ import tvlqg
 from problem_factory import random_problem
 from reference_dp import solve_reference
 from tvlqg.common.errors import SynthesisError
-from tvlqg.design import chandrasekhar, kernel, shifted
+from tvlqg.common import kernel
+from tvlqg.design import chandrasekhar, shifted
 from tvlqg.design.state_feedback import synthesis_method, synthesize
 from tvlqg.spec.problem import Problem
 

@@ -1,4 +1,4 @@
-"""The compiled kernel's loader (tvlqg.design.kernel): the cache (keyed, written by one rename,
+"""The compiled kernel's loader (tvlqg.common.kernel): the cache (keyed, written by one rename,
 shared by processes), the silent fallback to the numpy loops (TVLQG_NO_KERNEL, no compiler, a
 cache folder that cannot be written, a failed build), the source clean under the strict warnings
 on gcc and clang, and a deterministic result. Its numbers are checked against the dense DP in
@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 from problem_factory import random_problem
-from tvlqg.design import chandrasekhar, kernel, shifted
+from tvlqg.common import kernel
+from tvlqg.design import chandrasekhar, shifted
 from tvlqg.design.state_feedback import synthesize
 
 CODEGEN = Path(__file__).resolve().parents[1] / "codegen"
@@ -54,7 +55,7 @@ def test_built_once_into_the_cache_and_reused(fresh):
     assert len(files) == 1 and files[0].startswith("riccati-") and files[0].endswith(".so")
     stamp = (fresh / files[0]).stat().st_mtime_ns
     assert kernel.library() is lib  # this process: loaded once
-    code = ("import tvlqg.design.kernel as k; import sys; "
+    code = ("import tvlqg.common.kernel as k; import sys; "
             "sys.exit(0 if k.library() is not None else 1)")
     env = {**os.environ, "PYTHONPATH": str(CODEGEN)}
     subprocess.run([sys.executable, "-c", code], env=env, check=True)
@@ -65,7 +66,7 @@ def test_built_once_into_the_cache_and_reused(fresh):
 @pytest.mark.slow
 @needs_compiler
 def test_two_processes_building_at_once_both_load_one_whole_library(fresh):
-    code = ("import tvlqg.design.kernel as k; import sys; "
+    code = ("import tvlqg.common.kernel as k; import sys; "
             "sys.exit(0 if k.library() is not None else 1)")
     env = {**os.environ, "PYTHONPATH": str(CODEGEN)}
     procs = [subprocess.Popen([sys.executable, "-c", code], env=env) for _ in range(3)]
@@ -87,8 +88,8 @@ def test_the_key_follows_the_source_the_flags_and_the_compiler(fresh, monkeypatc
     assert kernel.library_path([str(other)]) != base
     kernel._source_bytes.cache_clear()
     source = tmp_path / "riccati.c"
-    source.write_bytes(kernel.SOURCE.read_bytes() + b"\n")
-    monkeypatch.setattr(kernel, "SOURCE", source)
+    source.write_bytes(kernel.SOURCES[0].read_bytes() + b"\n")
+    monkeypatch.setattr(kernel, "SOURCES", (source, *kernel.SOURCES[1:]))
     try:
         assert kernel.library_path(cc) != base
     finally:
@@ -138,6 +139,37 @@ def test_the_source_is_clean_under_the_strict_warnings(cc, tmp_path):
         pytest.skip(f"{cc} not installed")
     wide = [["-O3", "-mavx2"]] if platform.machine() in ("x86_64", "AMD64") else []
     for extra in [[], ["-O3"], *wide]:  # -mavx2: the 4-wide vector path
-        res = subprocess.run([cc, *STRICT, *extra, str(kernel.SOURCE), "-o",
+        res = subprocess.run([cc, *STRICT, *extra, *map(str, kernel.SOURCES), "-o",
                               str(tmp_path / "k.so")], capture_output=True, text=True)
         assert res.returncode == 0, res.stderr
+
+
+def grid_of_doubles():
+    """Doubles of every kind: random bit patterns (every exponent, subnormals), normals at
+    several scales, integers, powers of two (the boundary case of the rounding interval), the
+    extremes."""
+    rng = np.random.default_rng(0)
+    bits = rng.integers(0, 2 ** 63 - 1, size=200_000, dtype=np.int64).view(np.float64)
+    parts = [bits[np.isfinite(bits)], rng.standard_normal(100_000),
+             1e-6 * rng.standard_normal(50_000), np.arange(1.0, 5000.0),
+             np.ldexp(1.0, np.arange(-1074, 1024)),
+             np.array([0.1, 1e16, 1e15, 1e-4, 1e-5, 123.456, 5e-324, 2.2250738585072014e-308,
+                       1.7976931348623157e308, 2.0 ** 53 + 2, 1 / 3])]
+    x = np.concatenate(parts)
+    return np.concatenate([x, -x, [0.0, -0.0]])
+
+
+@needs_compiler
+def test_the_json_numbers_read_back_exactly_and_are_repr_but_for_few(monkeypatch):
+    monkeypatch.delenv("TVLQG_NO_KERNEL", raising=False)
+    import json
+    x = grid_of_doubles()
+    text = kernel.json_array(x)
+    back = np.array(json.loads(text))
+    assert np.array_equal(back.view(np.int64), x.view(np.int64))  # -0.0 included
+    ours, theirs = text[1:-1].split(", "), list(map(repr, x.tolist()))
+    differ = [(p, q) for p, q in zip(ours, theirs) if p != q]
+    assert len(differ) < 0.002 * x.size  # Grisu2: the shortest digits for about 99.9% of doubles
+    assert all(len(p) >= len(q) for p, q in differ)  # where not, only longer (never wrong)
+    nested = kernel.json_array(x[:24].reshape(2, 3, 4))
+    assert json.loads(nested) == x[:24].reshape(2, 3, 4).tolist()

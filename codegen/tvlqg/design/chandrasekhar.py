@@ -24,7 +24,7 @@ import numpy as np
 
 from tvlqg.common.blas import single_threaded
 from tvlqg.common.numerics import quiet
-from tvlqg.design import kernel
+from tvlqg.common import kernel
 from tvlqg.design.gains import Gains
 from tvlqg.design.shifted import ShiftedFailed, gains_from, multiplicative
 from tvlqg.spec.problem import Problem
@@ -51,7 +51,7 @@ def step_work(n: int, m: int, d: int) -> tuple[int, int]:
 
 def chandrasekhar_gains(p: Problem, compiled: bool | None = None) -> Gains:
     """The optimal gains and J* of a problem of the class (:func:`applies`) by (C1)-(C3): in the
-    compiled kernel (:mod:`tvlqg.design.kernel`) when it loads, else (or with
+    compiled kernel (:mod:`tvlqg.common.kernel`) when it loads, else (or with
     ``compiled=False``) in numpy (:func:`numpy_chandrasekhar_gains`); ``compiled=True`` requires
     the kernel (RuntimeError if it does not load). Raises
     :class:`tvlqg.design.shifted.ShiftedFailed` where the coupled recursion must report an error.

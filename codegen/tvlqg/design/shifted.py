@@ -30,7 +30,7 @@ import numpy as np
 
 from tvlqg.common.blas import single_threaded
 from tvlqg.common.numerics import quiet
-from tvlqg.design import kernel
+from tvlqg.common import kernel
 from tvlqg.design.gains import Gains
 from tvlqg.spec.problem import Problem
 
@@ -84,7 +84,7 @@ def step_work(n: int, m: int, d: int, mult: bool) -> tuple[int, int]:
 
 def shifted_gains(p: Problem, compiled: bool | None = None) -> Gains:
     """The optimal gains and J* of any finite-horizon problem by (S1)-(S2): in the compiled
-    kernel (:mod:`tvlqg.design.kernel`) when it loads, else (or with ``compiled=False``) in
+    kernel (:mod:`tvlqg.common.kernel`) when it loads, else (or with ``compiled=False``) in
     numpy (:func:`numpy_shifted_gains`). ``compiled=True`` requires the kernel (RuntimeError if
     it does not load). Raises :class:`ShiftedFailed` where the coupled recursion must report an
     error."""

@@ -4,7 +4,7 @@
  * roots). The caller owns every buffer (the work areas too: tvlqg_k_*_work gives their sizes);
  * every array is row-major and contiguous. Each entry point returns TVLQG_K_OK or
  * TVLQG_K_OMEGA (Omega_k not positive definite, k in info[0]); a non-finite number is left to
- * the caller's check. Built by tvlqg.design.kernel with -ffp-contract=off: the same operations
+ * the caller's check. Built by tvlqg.common.kernel with -ffp-contract=off: the same operations
  * in the same order on every machine, so the same bits whatever vector unit the compiler uses.
  */
 #include <stddef.h>
