@@ -27,6 +27,7 @@ from tvlqg.common.numerics import quiet
 from tvlqg.common import kernel
 from tvlqg.design.gains import Gains
 from tvlqg.design.shifted import ShiftedFailed, gains_from, multiplicative
+from tvlqg.spec.hashing import repeated_along
 from tvlqg.spec.problem import Problem
 
 
@@ -36,7 +37,8 @@ def applies(p: Problem) -> bool:
     shifted recursion does as little, in fewer numpy calls per step)."""
     if p.infinite or p.steps < 2 or 4 * p.n >= p.d * p.m or multiplicative(p):
         return False
-    return all(bool((a[1:] == a[0]).all()) for a in (p.A, p.B.swapaxes(0, 1), p.w_mean, p.Q, p.R))
+    return all(repeated_along(a, axis) for a, axis in (
+        (p.A, 0), (p.B, 1), (p.w_mean, 0), (p.Q, 0), (p.R, 0)))
 
 
 def step_work(n: int, m: int, d: int) -> tuple[int, int]:

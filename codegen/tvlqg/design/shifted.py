@@ -32,6 +32,7 @@ from tvlqg.common.blas import single_threaded
 from tvlqg.common.numerics import quiet
 from tvlqg.common import kernel
 from tvlqg.design.gains import Gains
+from tvlqg.spec.hashing import repeated_along
 from tvlqg.spec.problem import Problem
 
 
@@ -64,9 +65,10 @@ def reads_everything(p: Problem) -> bool:
 def multiplicative(p: Problem) -> bool:
     """True when the multiplicative noise enters some step: phi2_k != 0 or rho_k != 0 with Abar_k
     or a Dbar_i(k) nonzero (the terms of (S1) in Fb)."""
-    mats = np.any(p.Abar.reshape(p.steps, -1) != 0, axis=1)
-    mats |= np.any(np.moveaxis(p.Bbar, 1, 0).reshape(p.steps, -1) != 0, axis=1)
     noise = (p.phi2 != 0) | np.any(p.rho != 0, axis=1)
+    if not noise.any():  # the matrices are not read (no copy, no scan of the (d+1, T) blocks)
+        return False
+    mats = np.any(p.Abar != 0, axis=(1, 2)) | np.any(p.Bbar != 0, axis=(0, 2, 3))
     return bool(np.any(mats & noise))
 
 
@@ -97,8 +99,11 @@ def shifted_gains(p: Problem, compiled: bool | None = None) -> Gains:
 
 
 def _constant(p: Problem) -> bool:
-    return p.steps > 1 and all(bool((a[1:] == a[0]).all()) for a in (
-        p.A, p.Abar, p.B.swapaxes(0, 1), p.Bbar.swapaxes(0, 1), p.phi2, p.w_mean, p.rho, p.Q, p.R))
+    """Every step's data alike but w_cov (:func:`tvlqg.spec.hashing.repeated_along`: the same
+    bytes, a constant given once seen from its zero stride)."""
+    return p.steps > 1 and all(repeated_along(a, axis) for a, axis in (
+        (p.A, 0), (p.Abar, 0), (p.B, 1), (p.Bbar, 1), (p.phi2, 0), (p.w_mean, 0), (p.rho, 0),
+        (p.Q, 0), (p.R, 0)))
 
 
 @quiet
@@ -110,8 +115,10 @@ def _kernel_gains(lib, p: Problem) -> Gains:
     mult = multiplicative(p)
     constant = _constant(p)
     c = np.ascontiguousarray
-    arrays = [c(a, dtype=np.float64) for a in (p.A, p.Abar, p.B, p.Bbar, p.phi2, p.w_mean,
-                                               p.w_cov, p.rho, p.Q, p.R, p.P_terminal)]
+    none = np.zeros(1)  # Abar and Bbar are not read without multiplicative noise
+    arrays = [c(a, dtype=np.float64) for a in (
+        p.A, p.Abar if mult else none, p.B, p.Bbar if mult else none, p.phi2, p.w_mean, p.w_cov,
+        p.rho, p.Q, p.R, p.P_terminal)]
     sol = np.empty((T, m, nz))
     Om = np.empty((T, m, m))
     ring = np.empty((3, nz, nz))

@@ -575,9 +575,9 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     D_a = np.zeros((d + 1, T, n, m))
     Dbar_a = np.zeros((d + 1, T, n, m))
     for i, field in D.items():
-        D_a[i] = field.stacked(T)
+        D_a[i] = field.broadcast(T)  # a constant written from its one item, not a stacked copy
     for i, field in Dbar.items():
-        Dbar_a[i] = field.stacked(T)
+        Dbar_a[i] = field.broadcast(T)
     arrays = dict(
         A=C.broadcast(T), Abar=_zeros((T, n, n)) if Cbar is None else Cbar.broadcast(T),
         B=D_a, Bbar=Dbar_a, phi2=phi2_a, w_mean=w_mean_a, w_cov=w_cov_a, rho=rho_a,
