@@ -187,6 +187,35 @@ static void combo2(size_t len, size_t nl, const double *coef0, const double *coe
     }
 }
 
+/* out[s] = sum_j rows[s ld + j] x[j] (j < len, in order) for s < nr: four sums at a time, so
+ * that each is its own chain of additions in its own order and the four overlap. */
+static void dots(size_t nr, size_t len, const double *rows, size_t ld, const double *x,
+                 double *out)
+{
+    size_t s = 0, j;
+    for (; s + 4 <= nr; s += 4) {
+        const double *r0 = rows + s * ld, *r1 = r0 + ld, *r2 = r1 + ld, *r3 = r2 + ld;
+        double a0 = 0.0, a1 = 0.0, a2 = 0.0, a3 = 0.0;
+        for (j = 0; j < len; j++) {
+            a0 += r0[j] * x[j];
+            a1 += r1[j] * x[j];
+            a2 += r2[j] * x[j];
+            a3 += r3[j] * x[j];
+        }
+        out[s] = a0;
+        out[s + 1] = a1;
+        out[s + 2] = a2;
+        out[s + 3] = a3;
+    }
+    for (; s < nr; s++) {
+        double a = 0.0;
+        for (j = 0; j < len; j++) {
+            a += rows[s * ld + j] * x[j];
+        }
+        out[s] = a;
+    }
+}
+
 /* ---------------------------------------------------------------- the shifted recursion */
 
 long tvlqg_k_shifted_work(long n, long m, long d, long mult)
@@ -472,7 +501,7 @@ long tvlqg_k_chandrasekhar_work(long n, long m, long d)
 {
     const long nt = n + 1 + d * m, r = 2 * n;
     return r * nt + r * (m + nt) + r * r + m * r + m * (m + nt) + m * (nt + r) + m * m + m
-           + n * m + n * n + n * r + r + m;
+           + n * m + n * n + n * r + r + m + r + n;
 }
 
 /* (C1)-(C3) for k = steps-1 down to 0 on zt = [1; x; u_{k-d}; ...; u_{k-1}] (nt = n + 1 + d m):
@@ -500,6 +529,8 @@ int tvlqg_k_chandrasekhar(long n_, long m_, long d_, long steps_,
     double *ys = sxx + n * n;         /* n x r: Yx Sig */
     double *yz = ys + n * r;          /* r: Y'z0 */
     double *neg = yz + r;             /* m: -(Bt'Y)[:, s] */
+    double *col = neg + m;            /* r: a column */
+    double *dxx = col + r;            /* n: a row of dS[x, x] */
     double jz = 0.0, jw = 0.0;
     size_t i, j, c, s, t, kk;
     const size_t last = steps - 1;
@@ -594,13 +625,11 @@ int tvlqg_k_chandrasekhar(long n_, long m_, long d_, long steps_,
             }
             /* (C1): [Omega | L] += (Bt'Y) Sig Z' */
             for (c = 0; c < m; c++) {
-                for (t = 0; t < r; t++) {
-                    double v = 0.0;
-                    for (s = 0; s < r; s++) {
-                        v += zt[s * mt + c] * sig[s * r + t];
-                    }
-                    bys[c * r + t] = v;
+                for (s = 0; s < r; s++) {
+                    col[s] = zt[s * mt + c];
                 }
+                memset(bys + c * r, 0, r * sizeof(double));
+                combo(r, r, col, sig, r, bys + c * r);
                 combo(mt, r, bys + c * r, zt, mt, ol + c * mt);
             }
             for (i = 0; i < m; i++) {
@@ -629,27 +658,17 @@ int tvlqg_k_chandrasekhar(long n_, long m_, long d_, long steps_,
                     neg[c] = -zs[c];
                 }
                 combo(nt, m, neg, kprev, nt, y);
-                for (t = 0; t < r; t++) {
-                    double v = 0.0;
-                    for (c = 0; c < m; c++) {
-                        v += bys[c * r + s] * x[c * (nt + r) + nt + t];
-                    }
-                    sig[s * r + t] -= v;
+                for (c = 0; c < m; c++) {
+                    neg[c] = -bys[c * r + s];
                 }
+                combo(r, m, neg, x + nt, nt + r, sig + s * r);
             }
             for (c = 0; c < m; c++) {
                 memcpy(kgain + (k * m + c) * nt, x + c * (nt + r), nt * sizeof(double));
             }
         }
         /* J: zt_0' dS_k zt_0 = (Y'z0)' Sig (Y'z0); dS_k[x, x] = Yx Sig Yx' into S_xx */
-        for (s = 0; s < r; s++) {
-            double v = 0.0;
-            const double *y = yt + s * nt;
-            for (j = 0; j < nt; j++) {
-                v += y[j] * z0[j];
-            }
-            yz[s] = v;
-        }
+        dots(r, nt, yt, nt, z0, yz);
         for (s = 0; s < r; s++) {
             double v = 0.0;
             for (t = 0; t < r; t++) {
@@ -659,21 +678,16 @@ int tvlqg_k_chandrasekhar(long n_, long m_, long d_, long steps_,
         }
         if (k > 0) {
             for (i = 0; i < n; i++) {
-                for (t = 0; t < r; t++) {
-                    double v = 0.0;
-                    for (s = 0; s < r; s++) {
-                        v += yt[s * nt + 1 + i] * sig[s * r + t];
-                    }
-                    ys[i * r + t] = v;
+                double *yr = ys + i * r;
+                for (s = 0; s < r; s++) {
+                    col[s] = yt[s * nt + 1 + i];
                 }
-            }
-            for (i = 0; i < n; i++) {
+                memset(yr, 0, r * sizeof(double));
+                combo(r, r, col, sig, r, yr);
+                memset(dxx, 0, n * sizeof(double));
+                combo(n, r, yr, yt + 1, nt, dxx);
                 for (j = 0; j < n; j++) {
-                    double v = 0.0;
-                    for (t = 0; t < r; t++) {
-                        v += ys[i * r + t] * yt[t * nt + 1 + j];
-                    }
-                    sxx[i * n + j] += v;
+                    sxx[i * n + j] += dxx[j];
                 }
             }
         }
