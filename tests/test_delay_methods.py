@@ -97,8 +97,9 @@ def test_chandrasekhar_matches_the_dense_dp(seed, how, impl):
 @pytest.mark.parametrize("impl", IMPLEMENTATIONS)
 @pytest.mark.parametrize("d", [1, 2, 3])
 def test_chandrasekhar_is_exact_below_its_size_rule_too(d, impl):
-    # the picker sends these to the shifted recursion (d m <= 4 n), the recursion is still exact
-    p = additive(constant(random_problem(np.random.default_rng(d), 3, 2, d, 20)), "no matrices")
+    # the picker sends these to the shifted recursion (d m <= 1.5 n with the kernel, d m <= 4 n
+    # without), the recursion is still exact
+    p = additive(constant(random_problem(np.random.default_rng(d), 6, 2, d, 20)), "no matrices")
     assert not chandrasekhar.applies(p) and synthesis_method(p) == "shifted"
     assert_matches_dp(method("chandrasekhar", impl)(p), p)
     assert_matches_dp(method("shifted", impl)(p), p)
@@ -208,6 +209,17 @@ def test_omega_not_positive_definite_is_reported_by_the_coupled_recursion(kind, 
     with pytest.raises(SynthesisError) as info:
         synthesize(q)
     assert "Omega_10 is not positive definite" in str(info.value)
+
+
+def test_the_size_rule_follows_the_implementation(monkeypatch):
+    p = additive(constant(random_problem(np.random.default_rng(8), 6, 2, 6, 20)), "no matrices")
+    monkeypatch.setenv("TVLQG_NO_KERNEL", "1")
+    assert synthesis_method(p) == "shifted"  # numpy: d m = 12 <= 4 n
+    monkeypatch.delenv("TVLQG_NO_KERNEL")
+    if kernel.library() is None:
+        pytest.skip("no compiled kernel")
+    assert synthesis_method(p) == "chandrasekhar"  # kernel: d m = 12 > 1.5 n
+    assert chandrasekhar.wide(6, 2, 5) and not chandrasekhar.wide(6, 2, 4)
 
 
 def test_the_work_models_count_the_products():

@@ -33,12 +33,18 @@ from tvlqg.spec.problem import Problem
 
 def applies(p: Problem) -> bool:
     """A finite horizon, no multiplicative noise, A, D_i, w_mean, Q, R constant over the steps
-    (w_cov may vary), and d m > 4n: increments of rank 2n well below the d m slots (else the
-    shifted recursion does as little, in fewer numpy calls per step)."""
-    if p.infinite or p.steps < 2 or 4 * p.n >= p.d * p.m or multiplicative(p):
+    (w_cov may vary), and enough slots for the increments of rank 2n to pay (:func:`wide`)."""
+    if p.infinite or p.steps < 2 or not wide(p.n, p.m, p.d) or multiplicative(p):
         return False
     return all(repeated_along(a, axis) for a, axis in (
         (p.A, 0), (p.B, 1), (p.w_mean, 0), (p.Q, 0), (p.R, 0)))
+
+
+def wide(n: int, m: int, d: int) -> bool:
+    """d m > 1.5 n with the compiled kernel, whose cost is its arithmetic (the two recursions
+    cross near d = 5 at n = 6, m = 2: benchmarks/README.md); d m > 4 n for the numpy loops, whose
+    cost is per call and the shifted step makes fewer calls."""
+    return 2 * d * m > 3 * n if kernel.library() is not None else d * m > 4 * n
 
 
 def step_work(n: int, m: int, d: int) -> tuple[int, int]:
