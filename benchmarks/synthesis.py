@@ -149,7 +149,13 @@ def main():
     ap.add_argument("--cases", nargs="*", default=CASES, help="kind:n,m,N,d")
     ap.add_argument("--json", action="store_true", help="also time `tvlqg synth --json`")
     args = ap.parse_args()
-    print(f"best of {args.repeat}; OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}")
+    try:  # the compiled kernel (absent in checkouts before it)
+        from tvlqg.common import kernel
+        compiled = "on" if kernel.library() is not None else "off (numpy loops)"
+    except ImportError:  # pragma: no cover
+        compiled = "absent"
+    print(f"best of {args.repeat}; OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}; "
+          f"compiled kernel {compiled}")
     print("| n | m | N | d | kind | method | `tvlqg synth` [s] | dense DP [s] | ratio |"
           + (" --json / synth |" if args.json else ""))
     print("|---:|---:|---:|---:|---|---|---:|---:|---:|" + ("---:|" if args.json else ""))
