@@ -572,12 +572,7 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     u_past = _u_past(initial.get("u_past"), sf.Dim("d", d, d_field), m_dim, base_dir)
 
     # dense storage
-    D_a = np.zeros((d + 1, T, n, m))
-    Dbar_a = np.zeros((d + 1, T, n, m))
-    for i, field in D.items():
-        D_a[i] = field.broadcast(T)  # a constant written from its one item, not a stacked copy
-    for i, field in Dbar.items():
-        Dbar_a[i] = field.broadcast(T)
+    D_a, Dbar_a = _delay_blocks(D, d, T, n, m), _delay_blocks(Dbar, d, T, n, m)
     arrays = dict(
         A=C.broadcast(T), Abar=_zeros((T, n, n)) if Cbar is None else Cbar.broadcast(T),
         B=D_a, Bbar=Dbar_a, phi2=phi2_a, w_mean=w_mean_a, w_cov=w_cov_a, rho=rho_a,
@@ -588,6 +583,24 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     if N_a is not None:
         N_a.setflags(write=False)
     return Problem(name=name, horizon=horizon, delays=delays, dt=dt, N=N_a, **names, **arrays)
+
+
+def _delay_blocks(fields: Mapping[int, sf.TimeField], d: int, T: int, n: int,
+                  m: int) -> np.ndarray:
+    """The (d+1, T, n, m) blocks of a delay table: dense when some field varies over the steps,
+    else the d+1 items viewed at every step (one item per delay held, as a constant field's
+    stack is), zeros of one number when the table is empty."""
+    if not fields:
+        return _zeros((d + 1, T, n, m))
+    if not any(field.time_varying for field in fields.values()):
+        items = np.zeros((d + 1, 1, n, m))
+        for i, field in fields.items():
+            items[i, 0] = field.items[0]
+        return np.broadcast_to(items, (d + 1, T, n, m))
+    out = np.zeros((d + 1, T, n, m))
+    for i, field in fields.items():
+        out[i] = field.broadcast(T)
+    return out
 
 
 def _zeros(shape: tuple[int, ...]) -> np.ndarray:

@@ -51,9 +51,12 @@ def zero_blocks(a: np.ndarray) -> list[int]:
     """Indices i of the leading axis of ``a`` whose item a[i] is all zero bytes (+0.0 only; a
     -0.0 is not zero here), so that dropping those items and listing their indices keeps every
     byte of ``a``. The scan costs little next to the hash (a read of untouched, zero pages)."""
-    a = np.ascontiguousarray(a)
     if a.ndim == 0 or a.shape[0] == 0:
         return []
+    if a.ndim > 1 and 0 in a.strides[1:]:  # a view repeating an item along an axis: scan one
+        a = a[(slice(None),) + tuple(slice(0, 1) if st == 0 else slice(None)
+                                     for st in a.strides[1:])]
+    a = np.ascontiguousarray(a)
     rows = a.reshape(a.shape[0], -1)
     words = rows.view(np.uint8) if a.itemsize not in (1, 2, 4, 8) else rows.view(f"u{a.itemsize}")
     return np.flatnonzero(~words.any(axis=1)).tolist()

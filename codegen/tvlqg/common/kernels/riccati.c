@@ -501,7 +501,7 @@ long tvlqg_k_chandrasekhar_work(long n, long m, long d)
 {
     const long nt = n + 1 + d * m, r = 2 * n;
     return r * nt + r * (m + nt) + r * r + m * r + m * (m + nt) + m * (nt + r) + m * m + m
-           + n * m + n * n + n * r + r + m + r + n;
+           + n * m + n * n + n * r + r + 2 * m + r + n;
 }
 
 /* (C1)-(C3) for k = steps-1 down to 0 on zt = [1; x; u_{k-d}; ...; u_{k-1}] (nt = n + 1 + d m):
@@ -529,7 +529,8 @@ int tvlqg_k_chandrasekhar(long n_, long m_, long d_, long steps_,
     double *ys = sxx + n * n;         /* n x r: Yx Sig */
     double *yz = ys + n * r;          /* r: Y'z0 */
     double *neg = yz + r;             /* m: -(Bt'Y)[:, s] */
-    double *col = neg + m;            /* r: a column */
+    double *neg2 = neg + m;           /* m: the same for row s + 1 */
+    double *col = neg2 + m;           /* r: a column */
     double *dxx = col + r;            /* n: a row of dS[x, x] */
     double jz = 0.0, jw = 0.0;
     size_t i, j, c, s, t, kk;
@@ -618,7 +619,14 @@ int tvlqg_k_chandrasekhar(long n_, long m_, long d_, long steps_,
                     zs[j] = 0.0;
                 }
                 combo(m, n, y + 1, d0, m, zs);
-                combo(nt, n, y + 1, ft, nt, zs + m);
+            }
+            for (s = 0; s < r; s += 2) { /* r = 2n: in pairs of rows sharing the reads of Ft */
+                combo2(nt, n, yt + s * nt + 1, yt + (s + 1) * nt + 1, ft, nt, zt + s * mt + m,
+                       zt + (s + 1) * mt + m);
+            }
+            for (s = 0; s < r; s++) {
+                const double *y = yt + s * nt;
+                double *zs = zt + s * mt;
                 for (j = 0; j + p1 + m < nt; j++) {
                     zs[m + p1 + m + j] += y[p1 + j];
                 }
@@ -648,16 +656,18 @@ int tvlqg_k_chandrasekhar(long n_, long m_, long d_, long steps_,
             }
             ldl_solve(m, lf, dg, x, nt + r, nt + r);
             /* (C3): Y <- At'Y - K_{k+1}'(Bt'Y), Sig <- Sig - ((Bt'Y) Sig)' Omega^{-1} (Bt'Y) Sig */
-            for (s = 0; s < r; s++) {
+            for (s = 0; s < r; s += 2) { /* pairs of rows sharing the reads of K_{k+1} */
                 double *y = yt + s * nt;
                 const double *zs = zt + s * mt;
-                for (j = 0; j < nt; j++) {
-                    y[j] = zs[m + j];
-                }
+                memcpy(y, zs + m, nt * sizeof(double));
+                memcpy(y + nt, zs + mt + m, nt * sizeof(double));
                 for (c = 0; c < m; c++) {
                     neg[c] = -zs[c];
+                    neg2[c] = -zs[mt + c];
                 }
-                combo(nt, m, neg, kprev, nt, y);
+                combo2(nt, m, neg, neg2, kprev, nt, y, y + nt);
+            }
+            for (s = 0; s < r; s++) {
                 for (c = 0; c < m; c++) {
                     neg[c] = -bys[c * r + s];
                 }
