@@ -241,8 +241,11 @@ def _from_ndarray(arr: np.ndarray, path: str, ndim: int, time_axis: bool) -> np.
         raise SpecError(path, f"expected an array with {ndim} dimensions, got shape {arr.shape}")
     if arr.size == 0:
         raise SpecError(path, f"empty array (shape {arr.shape})")
-    with np.errstate(over="ignore"):
-        out = np.array(arr, dtype=np.float64)
+    if arr.dtype == np.float64 and not arr.flags.writeable:
+        out = arr  # an .npz member's data (read-only, owned by the read): no second copy
+    else:
+        with np.errstate(over="ignore"):
+            out = np.array(arr, dtype=np.float64)
     bad = np.argwhere(~np.isfinite(out)) if not np.isfinite(out).all() else ()
     if len(bad):
         index = tuple(int(i) for i in bad[0])
