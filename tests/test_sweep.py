@@ -159,6 +159,31 @@ def test_two_processes_give_the_same_table_and_resuming_skips_done_points(state_
     assert r.returncode == 2 and "not an earlier sweep" in r.stderr
 
 
+def test_several_delays_additive_noise_serial_and_two_processes_agree(tmp_path):
+    # Example 1 without its multiplicative noise: several delays (0 and 5), additive noise, a
+    # time-invariant plant, the Chandrasekhar recursion (the compiled kernel when it loads) at
+    # every point; the local processes give the serial table bit for bit, and each point's J is
+    # the in-process synthesis of that point
+    from tvlqg.design.state_feedback import synthesis_method
+    spec = _spec(tmp_path, EXAMPLE1, """[sweep]
+[sweep.values]
+"cost.R" = [[[0.5]], [[1.0]], [[2.0]]]
+"noise.w_mean" = [[0.2], [0.0]]
+""", edit=lambda t: t.replace("phi2 = 1.0", "phi2 = 0.0").replace("rho = [0.6]", "rho = [0.0]"))
+    serial, par = tmp_path / "serial", tmp_path / "par"
+    assert run_cli("sweep", spec, "-o", serial).returncode == 0
+    r = run_cli("sweep", spec, "-o", par, "--jobs", "2")
+    assert r.returncode == 0, r.stderr
+    assert _rows(par) == _rows(serial)
+    doc = tomllib.loads(spec.read_text())
+    for i, (pdoc, sdoc) in enumerate(validate_points(spec, doc, read_sweep(doc))):
+        one = tmp_path / f"p{i}.json"
+        one.write_text(json.dumps(pdoc))
+        assert synthesis_method(tvlqg.load_problem(one)) == "chandrasekhar"
+        row = engines.cached_row(serial, sdoc.spec_hash)
+        assert row["status"] == "ok" and row["J"] == tvlqg.synthesize(one).J_opt, (i, row)
+
+
 def test_a_failed_point_is_recorded_and_the_others_go_on(tmp_path):
     # an infinite horizon: phi2 = 40 leaves no mean-square stabilizing law for A = 2
     spec = _spec(tmp_path, EXAMPLE1, """[sweep]
@@ -288,27 +313,3 @@ shards = 4
     # and the Monte Carlo agrees with the exact cost
     assert abs(float(got["mc_mean"]) - float(got["J"])) < 4 * float(got["mc_stderr"])
 
-
-def test_several_delays_additive_noise_serial_and_two_processes_agree(tmp_path):
-    # Example 1 without its multiplicative noise: several delays (0 and 5), additive noise, a
-    # time-invariant plant, the Chandrasekhar recursion (the compiled kernel when it loads) at
-    # every point; the local processes give the serial table bit for bit, and each point's J is
-    # the in-process synthesis of that point
-    from tvlqg.design.state_feedback import synthesis_method
-    spec = _spec(tmp_path, EXAMPLE1, """[sweep]
-[sweep.values]
-"cost.R" = [[[0.5]], [[1.0]], [[2.0]]]
-"noise.w_mean" = [[0.2], [0.0]]
-""", edit=lambda t: t.replace("phi2 = 1.0", "phi2 = 0.0").replace("rho = [0.6]", "rho = [0.0]"))
-    serial, par = tmp_path / "serial", tmp_path / "par"
-    assert run_cli("sweep", spec, "-o", serial).returncode == 0
-    r = run_cli("sweep", spec, "-o", par, "--jobs", "2")
-    assert r.returncode == 0, r.stderr
-    assert _rows(par) == _rows(serial)
-    doc = tomllib.loads(spec.read_text())
-    for i, (pdoc, sdoc) in enumerate(validate_points(spec, doc, read_sweep(doc))):
-        one = tmp_path / f"p{i}.json"
-        one.write_text(json.dumps(pdoc))
-        assert synthesis_method(tvlqg.load_problem(one)) == "chandrasekhar"
-        row = engines.cached_row(serial, sdoc.spec_hash)
-        assert row["status"] == "ok" and row["J"] == tvlqg.synthesize(one).J_opt, (i, row)
