@@ -312,4 +312,3 @@ shards = 4
     assert abs(float(got["mc_stderr"]) - costs.std(ddof=1) / np.sqrt(4000)) <= 1e-10
     # and the Monte Carlo agrees with the exact cost
     assert abs(float(got["mc_mean"]) - float(got["J"])) < 4 * float(got["mc_stderr"])
-
