@@ -222,10 +222,50 @@ static int grisu2(double v, char *buf, int *k)
     p2 = Wp.f & (one.f - 1);
     kappa = count_digits(p1);
     while (kappa > 0) {
-        const uint32_t div = (uint32_t)pow10u[kappa - 1];
-        const uint32_t d = p1 / div;
+        uint32_t d;
         uint64_t tmp;
-        p1 %= div;
+        switch (kappa) { /* constant divisors: multiplications, not divisions */
+        case 10:
+            d = p1 / 1000000000u;
+            p1 %= 1000000000u;
+            break;
+        case 9:
+            d = p1 / 100000000u;
+            p1 %= 100000000u;
+            break;
+        case 8:
+            d = p1 / 10000000u;
+            p1 %= 10000000u;
+            break;
+        case 7:
+            d = p1 / 1000000u;
+            p1 %= 1000000u;
+            break;
+        case 6:
+            d = p1 / 100000u;
+            p1 %= 100000u;
+            break;
+        case 5:
+            d = p1 / 10000u;
+            p1 %= 10000u;
+            break;
+        case 4:
+            d = p1 / 1000u;
+            p1 %= 1000u;
+            break;
+        case 3:
+            d = p1 / 100u;
+            p1 %= 100u;
+            break;
+        case 2:
+            d = p1 / 10u;
+            p1 %= 10u;
+            break;
+        default:
+            d = p1;
+            p1 = 0;
+            break;
+        }
         if (d || len) {
             buf[len++] = (char)('0' + d);
         }
