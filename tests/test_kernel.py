@@ -157,19 +157,3 @@ def grid_of_doubles():
                        1.7976931348623157e308, 2.0 ** 53 + 2, 1 / 3])]
     x = np.concatenate(parts)
     return np.concatenate([x, -x, [0.0, -0.0]])
-
-
-@needs_compiler
-def test_the_json_numbers_read_back_exactly_and_are_repr_but_for_few(monkeypatch):
-    monkeypatch.delenv("TVLQG_NO_KERNEL", raising=False)
-    import json
-    x = grid_of_doubles()
-    text = kernel.json_array(x)
-    back = np.array(json.loads(text))
-    assert np.array_equal(back.view(np.int64), x.view(np.int64))  # -0.0 included
-    ours, theirs = text[1:-1].split(", "), list(map(repr, x.tolist()))
-    differ = [(p, q) for p, q in zip(ours, theirs) if p != q]
-    assert len(differ) < 0.002 * x.size  # Grisu2: the shortest digits for about 99.9% of doubles
-    assert all(len(p) >= len(q) for p, q in differ)  # where not, only longer (never wrong)
-    nested = kernel.json_array(x[:24].reshape(2, 3, 4))
-    assert json.loads(nested) == x[:24].reshape(2, 3, 4).tolist()

@@ -575,31 +575,13 @@ def test_json_text_puts_each_top_level_key_on_a_line_and_reads_back_exactly():
     assert json_text([1.0, 2.0]) == json.dumps([1.0, 2.0], indent=1) + "\n"  # not an object
 
 
-@pytest.mark.parametrize("compiled", [True, False])
 @pytest.mark.parametrize("shape", [(1,), (7,), (501, 2, 6), (40, 30, 2, 2), (5000,), (3, 2000)])
-def test_json_text_writes_a_float_array_as_the_text_of_its_lists(shape, compiled, monkeypatch):
-    # the fast paths for float64 arrays (the compiled kernel; one str.format per block of
-    # trailing axes) against json.dumps of the nested lists, numbers from 1e-300 to 1e300, and
-    # the NaN refusal by index. The numpy path writes json's text; the kernel's digits read back
-    # as the same doubles, its layout is json's, and its numbers are repr's but for the few
-    # (about 0.1%) where its digits are not the shortest
-    from tvlqg.common import kernel
-    if not compiled:
-        monkeypatch.setenv("TVLQG_NO_KERNEL", "1")
-    elif kernel.disabled() or kernel.library() is None:
-        pytest.skip("no compiled kernel")
+def test_json_text_writes_a_float_array_as_the_text_of_its_lists(shape):
+    # the fast path for float64 arrays (one str.format per block of trailing axes) against
+    # json.dumps of the nested lists, numbers from 1e-300 to 1e300, and the NaN refusal by index
     rng = np.random.default_rng(len(shape))
     a = rng.standard_normal(shape) * 10.0 ** rng.integers(-300, 300, size=shape)
-    text, want = json_text({"Kx": a, "n": 1}), json_text({"Kx": a.tolist(), "n": 1})
-    if not compiled:
-        assert text == want
-    else:
-        back = np.array(strict_loads(text)["Kx"])
-        assert back.shape == a.shape and np.array_equal(back.view(np.int64), a.view(np.int64))
-        number = re.compile(r"-?[0-9][0-9.e+-]*")
-        assert number.sub("x", text) == number.sub("x", want)
-        mine, theirs = number.findall(text), number.findall(want)
-        assert sum(p != q for p, q in zip(mine, theirs)) <= 0.01 * a.size + 1
+    assert json_text({"Kx": a, "n": 1}) == json_text({"Kx": a.tolist(), "n": 1})
     a.reshape(-1)[-1] = np.inf
     where = "".join(f"[{i}]" for i in np.unravel_index(a.size - 1, shape))
     with pytest.raises(TvlqgError, match=re.escape(f"Kx{where} is not a finite number")):

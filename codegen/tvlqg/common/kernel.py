@@ -1,7 +1,6 @@
 """The compiled kernel: the loops of the several-delay recursions (``kernels/riccati.c``,
-docs/derivation.md, "The compiled kernel") and the exact decimal text of doubles for the JSON
-outputs (``kernels/numbers.c``), built on first use with the system C compiler as one shared
-library, cached, loaded by ctypes.
+docs/derivation.md, "The compiled kernel"), built on first use with the system C compiler as one
+shared library, cached, loaded by ctypes.
 
 The library is cached in ``$TVLQG_KERNEL_CACHE``, else ``$XDG_CACHE_HOME/tvlqg``, else
 ``~/.cache/tvlqg``, under a name keyed by the sha256 of the source, the flags and the compiler
@@ -10,7 +9,6 @@ to a temporary name in that folder and renamed into place, so another process se
 library or a whole one. :func:`library` returns None, and the callers run their numpy loops,
 when ``TVLQG_NO_KERNEL=1``, when there is no compiler (``$CC``, else ``cc``, ``gcc``), when the
 cache folder cannot be created or written, or when the build or the load fails; it never raises.
-The key hashes both sources.
 """
 
 from __future__ import annotations
@@ -28,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-SOURCES = tuple(Path(__file__).with_name("kernels") / name for name in ("riccati.c", "numbers.c"))
+SOURCES = (Path(__file__).with_name("kernels") / "riccati.c",)
 FLAGS = ("-std=c99", "-O3", "-ffp-contract=off", "-fPIC", "-shared")
 COMPILE_SECONDS = 120
 
@@ -43,7 +41,6 @@ SIGNATURES = {
     "tvlqg_k_chandrasekhar_work": ([_L] * 3, _L),
     "tvlqg_k_shifted": ([_L] * 6 + [_D] * 18, ctypes.c_int),
     "tvlqg_k_chandrasekhar": ([_L] * 4 + [_D] * 12, ctypes.c_int),
-    "tvlqg_k_json_array": ([_D, _L, _D, _D, _L], _L),
 }
 VERSION = 1  # tvlqg_k_version() of the source this module calls
 
@@ -149,18 +146,3 @@ def address(a: np.ndarray) -> int:
 def longs(size: int) -> np.ndarray:
     """``size`` zeros of C's long (the kernel's info array)."""
     return np.zeros(size, dtype=f"i{ctypes.sizeof(ctypes.c_long)}")
-
-
-def json_array(a: np.ndarray) -> str | None:
-    """The nested JSON lists of a non-empty float64 array with finite entries, each number the
-    kernel's exact text (``tvlqg_k_number``: digits that read back as the same double, laid out
-    as repr lays them out); None without the kernel."""
-    lib = library()
-    if lib is None:
-        return None
-    a = np.ascontiguousarray(a, dtype=np.float64)
-    shape = np.array(a.shape, dtype=longs(0).dtype)
-    cap = a.size * (26 + 2 * a.ndim) + 32 + 3 * a.ndim
-    out = np.empty(cap, dtype=np.uint8)
-    size = lib.tvlqg_k_json_array(address(a), a.ndim, address(shape), address(out), cap)
-    return out[:size].tobytes().decode("ascii") if size >= 0 else None

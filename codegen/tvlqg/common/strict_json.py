@@ -13,7 +13,6 @@ from math import prod
 
 import numpy as np
 
-from tvlqg.common import kernel
 from tvlqg.common.errors import TvlqgError
 
 TEMPLATE_SLOTS = 4096  # numbers one str.format call of :func:`_array_text` writes at most
@@ -67,14 +66,9 @@ def _value_text(v) -> str:
 
 
 def _array_text(a: np.ndarray) -> str:
-    """The nested JSON lists of a non-empty float64 array: by the compiled kernel
-    (:func:`tvlqg.common.kernel.json_array`: each number exact, as repr lays it out, shortest
-    for all but about 0.1% of them) when it loads, else with each number as repr (json's float
+    """The nested JSON lists of a non-empty float64 array, each number as repr (json's float
     text): the trailing axes of up to :data:`TEMPLATE_SLOTS` numbers are written by one
     str.format of a bracket template per leading index, the leading axes joined after."""
-    text = kernel.json_array(a)
-    if text is not None:
-        return text
     shape = a.shape
     j = len(shape)
     while j > 0 and prod(shape[j - 1:]) <= TEMPLATE_SLOTS:
