@@ -46,6 +46,12 @@ UNROLL_MACS = 16
 # offset from the step's table row, with no loop counter or pointer update (about 12 bytes of
 # Thumb-2 code per multiply-add on an FPU core)
 FULL_UNROLL_MACS = 256
+# the asm path of a float step on an FPv4 core (templates/controller_specialised.c.j2): one vldmia
+# reads the gains of a group of columns (at most VLDM_GAINS, into s16..s31) and one their z values
+# (at most VLDM_COLS, below s16); a looped block runs at least VLDM_LOOP_MACS multiply-adds per iteration
+VLDM_GAINS = 16
+VLDM_COLS = 8
+VLDM_LOOP_MACS = 64
 
 
 def make_environment() -> jinja2.Environment:
@@ -147,17 +153,23 @@ class ControllerWriter:
     def source(self) -> bytes:
         if self.src.step == "specialised":
             blocks = self._blocks()
+            t = self.src.tables
+            vldm = t.scalar == "float"
+            loops = [b["cols"] * b["iter_groups"] for b in blocks if not b["full"]]
             return self._render("controller_specialised.c.j2", blocks=blocks,
-                                full_unroll_macs=FULL_UNROLL_MACS,
-                                needs_j=not all(b["full"] for b in blocks))
+                                full_unroll_macs=FULL_UNROLL_MACS, vldm=vldm,
+                                needs_j=not all(b["full"] for b in blocks),
+                                vldm_needs_j=any(c >= 2 * per for per in loops for c in (t.n, t.d * t.m)))
         return self._render("controller.c.j2")
 
     def _blocks(self) -> list[dict]:
         """Row blocks of the specialised step: first row, rows, offset in a step's G, unroll."""
         t, out, offset = self.src.tables, [], 0
         for r0, rows in row_blocks(t.m):
+            cols = min(VLDM_COLS, VLDM_GAINS // rows)
             out.append({"r0": r0, "rows": rows, "offset": offset, "unroll": max(1, UNROLL_MACS // rows),
-                        "full": rows * (t.n + t.d * t.m) <= FULL_UNROLL_MACS})
+                        "full": rows * (t.n + t.d * t.m) <= FULL_UNROLL_MACS,
+                        "cols": cols, "iter_groups": max(1, VLDM_LOOP_MACS // (cols * rows))})
             offset += rows * (t.n + t.d * t.m + 1)
         return out
 
