@@ -33,8 +33,9 @@ from tvlqg.verify.harness import STRICT_CFLAGS  # noqa: E402
 from tvlqg.spec.problem import Problem  # noqa: E402
 from tvlqg.common.outputs import write_tree_atomic  # noqa: E402
 from tvlqg.targets.boards import get_target  # noqa: E402
-from tvlqg.targets.controller import ControllerFiles  # noqa: E402
-from tvlqg.targets.cost import measure_step_cost  # noqa: E402
+from tvlqg.targets.controller import ControllerFiles, write_replay_adapter  # noqa: E402
+from tvlqg.targets.cost import measure_replay_cost  # noqa: E402
+from tvlqg.targets.toolchain import ToolchainError  # noqa: E402
 from tvlqg.targets.sizes import object_footprint  # noqa: E402
 
 SIZES = [(1, 1, 5), (4, 2, 3), (8, 4, 10), (16, 8, 20)]  # (n, m, d)
@@ -119,27 +120,57 @@ def random_controller(n, m, d, scalar, seed=0, step="generic"):
                              step=step)
 
 
-def m4_cost_and_flash(n, m, d, step, root: Path):
-    """(mean instructions per OK step on the M4F, flash bytes) of a float controller."""
-    gen = random_controller(n, m, d, "float", step=step)
+def m4_cost_and_flash(n, m, d, step, root: Path, target="cortex-m4", scalar="float", defines=()):
+    """(mean instructions per OK step, flash bytes) of a controller on ``target`` (default the
+    M4F, float); ``defines`` (NAME) for every source, e.g. BENCH_NO_VLDM for the portable C."""
+    gen = random_controller(n, m, d, scalar, step=step)
     root.mkdir(parents=True, exist_ok=True)
     write_tree_atomic(gen.files, root / "ctrl", force=True)
     ctrl = ControllerFiles.from_generated(gen, root / "ctrl")
-    xs = np.random.default_rng(1).standard_normal((16, n)).astype(np.float32) * np.float32(0.01)
-    target = get_target("cortex-m4")
-    cost = measure_step_cost(ctrl, target, xs, d, root / "m4")
+    xs = (np.random.default_rng(1).standard_normal((16, n)) * 0.01).astype(gen.tables.dtype)
+    target = get_target(target)
+    adapter = write_replay_adapter(ctrl, root / "m4")
+    _, insns, status = measure_replay_cost(target, adapter, ctrl.sources, ctrl.include_dirs, xs,
+                                           scalar, m, root / "m4", defines=tuple(defines))
+    assert (status == 0).all(), status  # 16 OK steps
     srcs = [ctrl.folder / "bench.c", ctrl.folder / "bench_data.c"]
     if step == "generic":
-        srcs.append(ctrl.folder / "runtime" / "tvlqg_ctrl_f32.c")
+        srcs.append(ctrl.folder / "runtime" / f"tvlqg_ctrl_{gen.tables.suffix}.c")
     (root / "obj").mkdir(exist_ok=True)
     objs = []
     for src in srcs:
         obj = root / "obj" / (src.stem + ".o")
         subprocess.run(["arm-none-eabi-gcc", *target.cpu_flags, "-std=c99", "-O2", "-ffp-contract=off",
-                        f"-I{ctrl.folder}", f"-I{ctrl.folder / 'runtime'}", "-c", str(src), "-o", str(obj)],
-                       check=True)
+                        *(f"-D{x}" for x in defines), f"-I{ctrl.folder}", f"-I{ctrl.folder / 'runtime'}",
+                        "-c", str(src), "-o", str(obj)], check=True)
         objs.append(obj)
-    return float(cost.ok_instructions.mean()), object_footprint(objs).flash
+    return float(insns.mean()), object_footprint(objs).flash
+
+
+def portable_table() -> None:
+    """The specialised step's vldmia path (the default on the M4F, float) against its portable C
+    on the same core (-DBENCH_NO_VLDM, the baseline of this table, same run), and the builds that
+    only have the portable C: M4F double, M0 float and double."""
+    print("\nSpecialised step, instructions per step (mean over 16 OK steps; call and return included):"
+          " M4F float vldmia path vs its portable C (-DBENCH_NO_VLDM); M4F double, M0 float, M0 double")
+    print(f"{'n':>3} {'m':>3} {'d':>3} {'MACs':>5} {'vldm':>7} {'portable':>8} {'ratio':>6} {'vldm/MAC':>8} "
+          f"{'vldm flash':>10} {'port. flash':>11} {'M4F double':>10} {'M0 float':>9} {'M0 double':>9}")
+    with tempfile.TemporaryDirectory(prefix="tvlqg-bench-port-") as tmp:
+        for n, m, d in SIZES:
+            print(f"portable n={n} m={m} d={d}", file=sys.stderr)
+            base = Path(tmp) / f"{n}_{m}_{d}"
+            v_ir, v_fl = m4_cost_and_flash(n, m, d, "specialised", base / "v")
+            p_ir, p_fl = m4_cost_and_flash(n, m, d, "specialised", base / "p", defines=("BENCH_NO_VLDM",))
+            others = []
+            for t, sc in (("cortex-m4", "double"), ("cortex-m0", "float"), ("cortex-m0", "double")):
+                try:
+                    others.append(f"{m4_cost_and_flash(n, m, d, 'specialised', base / f'{t}_{sc}', target=t, scalar=sc)[0]:.1f}")
+                except ToolchainError as e:  # the micro:bit's 256 KiB flash cannot hold (16, 8, 20)
+                    print(f"  {t} {sc}: {e}", file=sys.stderr)
+                    others.append("no fit")
+            macs = m * n + d * m * m
+            print(f"{n:3d} {m:3d} {d:3d} {macs:5d} {v_ir:7.1f} {p_ir:8.1f} {p_ir / v_ir:6.2f} {v_ir / macs:8.3f} "
+                  f"{v_fl:10d} {p_fl:11d} {others[0]:>10} {others[1]:>9} {others[2]:>9}")
 
 
 def build(gen, root: Path, cc: str) -> Path:
@@ -174,6 +205,9 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="fewer repetitions")
     ap.add_argument("--cc", default="gcc")
     ap.add_argument("--m4-only", action="store_true", help="only the Cortex-M4F table (QEMU)")
+    ap.add_argument("--portable", action="store_true",
+                    help="also the specialised step's portable C on the M4F (baseline of the vldmia "
+                         "path), M4F double and M0 (QEMU)")
     args = ap.parse_args()
     reps = 20000 if args.quick else 200000
     have_valgrind = shutil.which("valgrind") is not None and shutil.which("callgrind_annotate") is not None
@@ -199,6 +233,8 @@ def main() -> int:
     for step, pts in points.items():
         a, b = fit_line(pts)
         print(f"  {step}: a = {a:.1f}, b = {b:.3f}")
+    if args.portable:
+        portable_table()
     return 0
 
 

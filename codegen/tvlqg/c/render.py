@@ -157,7 +157,7 @@ class ControllerWriter:
             vldm = t.scalar == "float"
             loops = [b["cols"] * b["iter_groups"] for b in blocks if not b["full"]]
             return self._render("controller_specialised.c.j2", blocks=blocks,
-                                full_unroll_macs=FULL_UNROLL_MACS, vldm=vldm,
+                                full_unroll_macs=FULL_UNROLL_MACS, vldm_path=vldm,
                                 needs_j=not all(b["full"] for b in blocks),
                                 vldm_needs_j=any(c >= 2 * per for per in loops for c in (t.n, t.d * t.m)))
         return self._render("controller.c.j2")

@@ -106,6 +106,7 @@ class QemuRunner:
     target: Target | str
     timeout: float = 60.0
     stack_bytes: int | None = None  # stack high-water mark of the last run
+    defines: tuple[str, ...] = ()  # NAME or NAME=VALUE for every source (e.g. <PREFIX>_NO_VLDM)
     _sources: list[Path] = field(default_factory=list)
     _include_dirs: list[Path] = field(default_factory=list)
     _workdir: Path | None = None
@@ -142,6 +143,7 @@ class QemuRunner:
         adapter = write_replay_adapter(ctrl, self._workdir, commands=True, family=req.family)
         res = run_replay_target(self.target, [adapter, *self._sources], req.inputs, scalar,
                                 req.out_per_step, self._workdir,
-                                include_dirs=self._include_dirs, timeout=self.timeout)
+                                include_dirs=self._include_dirs, defines=self.defines,
+                                timeout=self.timeout)
         self.stack_bytes = res.stack_bytes
         return res.stdout  # already the replay output format, checked by run_replay_target
