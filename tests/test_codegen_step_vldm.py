@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import re
 import subprocess
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -69,7 +70,9 @@ def test_cases_cover_the_shapes():
 @pytest.mark.slow
 @pytest.mark.parametrize("n,m,d,policy,on_error", CASES)
 def test_vldm_step_is_bit_exact_on_the_m4f(n, m, d, policy, on_error):
-    p, g = problem_and_gains(seed=n + m + d, n=n, m=m, d=d, N=5, with_stationary=True)
+    p, g = problem_and_gains(seed=n + m + d, n=n, m=m, d=d, N=5, with_stationary=policy == "stationary")
+    if on_error is not None:  # the past inputs inside the limits
+        p = replace(p, u_past=np.clip(p.u_past, -0.04, 0.04))
     r = verify_problem(p, g, scalar="float", past_horizon=policy, step="specialised",
                        runner=QemuRunner("cortex-m4"), actuator=_actuator(m, on_error))
     assert r.ok, list(r.lines())
@@ -138,7 +141,9 @@ def test_the_m4f_step_reads_by_vldmia(tmp_path):
     assert sum(1 for o, a in ops if o == "vldmia" and a.endswith("{s12-s15}")) == 12
     assert sum(1 for o, a in ops if o == "vldmia" and a.endswith("{s16-s19}")) == 1  # k_off
     assert sum(1 for o, a in ops if o == "vstmia" and a.endswith("{s16-s19}")) == 3
-    assert names.count("vmul.f32") == 192 and names.count("vldr") <= 1  # the constant 0
+    # 192 products and the flag's (a0 - a0) * a1 * a2 * a3; one vldr: the constant 0
+    assert names.count("vmul.f32") == 192 + 3 and names.count("vsub.f32") == 1
+    assert names.count("vldr") <= 1
     # without the fake dependence of each z load on the accumulators, gcc's first scheduling pass
     # hoists the loads and copies z out of the way (26 vmov here); the allocator may still copy one
     assert names.count("vmov.f32") <= 2 and not any(o in ("bl", "blx") for o in names)
