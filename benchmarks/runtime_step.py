@@ -8,7 +8,11 @@ Baseline, measured in the same run and the same binary: a plain dot product of e
 many multiply-adds over contiguous arrays (no ring, no table selection). The ratio step/baseline
 is the overhead of the runtime's bookkeeping (status checks, finiteness tests, ring indexing).
 
-    python3 benchmarks/runtime_step.py [--quick]
+    python3 benchmarks/runtime_step.py [--quick] [--m4-only] [--portable]
+
+--portable adds the specialised step's vldmia path (the default on the M4F, float) against its
+portable C on the same core (-DBENCH_NO_VLDM, measured in the same run: the baseline of that
+table), and the builds with only the portable C (M4F double, M0 float and double).
 
 Progress goes to stderr; the table to stdout.
 """
