@@ -80,6 +80,17 @@ def test_vldm_step_is_bit_exact_on_the_m4f(n, m, d, policy, on_error):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("opt", ["-O0", "-Os"])
+def test_vldm_step_is_bit_exact_at_other_levels(opt):
+    """Firmware is often built with -Os, debug builds with -O0: the register variables are asm
+    operands at every level, the bits stay the golden model's."""
+    p, g = problem_and_gains(seed=11, n=3, m=9, d=4, N=5)
+    r = verify_problem(p, g, scalar="float", past_horizon="hold", step="specialised",
+                       runner=QemuRunner("cortex-m4", opt=opt))
+    assert r.ok, list(r.lines())
+
+
+@pytest.mark.slow
 def test_portable_c_on_the_m4f_gives_the_same_bits():
     """-D<PREFIX>_NO_VLDM: the portable C on the same core, bit exact too (the baseline of the
     benchmark's comparison)."""

@@ -101,12 +101,14 @@ def _replay_sources(gen_dir: Path, adapter_sources: Iterable[Path | str]) -> lis
 def run_replay_target(target: Target, adapter_sources: Iterable[Path | str], inputs: np.ndarray,
                       scalar: str, out_per_step: int, build_dir: Path | str,
                       include_dirs: Iterable[Path | str] = (), defines: Iterable[str] = (),
-                      timeout: float = 30.0) -> ReplayResult:
-    """Build the replay firmware with ``adapter_sources`` for ``target``, run it under QEMU."""
+                      timeout: float = 30.0, opt: str = "-O2") -> ReplayResult:
+    """Build the replay firmware with ``adapter_sources`` for ``target`` (``opt``: the
+    optimisation flag), run it under QEMU."""
     build_dir = Path(build_dir)
     write_replay_sources(build_dir, scalar, inputs, out_per_step)
     build = cross_build(target, _replay_sources(build_dir, adapter_sources), build_dir,
-                        include_dirs=[build_dir, *include_dirs], defines=defines, name="replay")
+                        include_dirs=[build_dir, *include_dirs], defines=defines, opt=opt,
+                        name="replay")
     run = run_firmware(target, build.executable, timeout=timeout)
     if run.status not in (0, 1):
         last = (run.stdout.strip().splitlines() or ["no output"])[-1]

@@ -107,6 +107,7 @@ class QemuRunner:
     timeout: float = 60.0
     stack_bytes: int | None = None  # stack high-water mark of the last run
     defines: tuple[str, ...] = ()  # NAME or NAME=VALUE for every source (e.g. <PREFIX>_NO_VLDM)
+    opt: str = "-O2"  # the optimisation flag of the firmware build
     _sources: list[Path] = field(default_factory=list)
     _include_dirs: list[Path] = field(default_factory=list)
     _workdir: Path | None = None
@@ -144,6 +145,6 @@ class QemuRunner:
         res = run_replay_target(self.target, [adapter, *self._sources], req.inputs, scalar,
                                 req.out_per_step, self._workdir,
                                 include_dirs=self._include_dirs, defines=self.defines,
-                                timeout=self.timeout)
+                                timeout=self.timeout, opt=self.opt)
         self.stack_bytes = res.stack_bytes
         return res.stdout  # already the replay output format, checked by run_replay_target
