@@ -295,6 +295,9 @@ def test_estimates_scale_with_the_sizes():
 
 
 def _traced_peak(fn) -> int:
+    """The peak of ``fn``'s second call: the first one pays the lazy imports and caches of the
+    modules it reaches (run alone, the test saw them as 6 MB of "work")."""
+    fn()
     tracemalloc.start()
     try:
         fn()
