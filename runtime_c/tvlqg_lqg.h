@@ -494,6 +494,25 @@ uint32_t tvlqg_lqg_sensors_next_f64(const tvlqg_lqg_f64 *s);
 /** @brief Double build of tvlqg_lqg_step_index_f32. */
 uint32_t tvlqg_lqg_step_index_f64(const tvlqg_lqg_f64 *s);
 
+/**
+ * @brief Switch s to the tables tab (a member of a controller family, docs/sweeps.md): xhat,
+ *        the ring and its head, k, the phase, the last applied input (and P, runtime mode) are
+ *        kept; the next step is tab's step k on them. tab must read them as s's tables do: the
+ *        same n, m, d, sensors, sensor rows, steps, mode, information pattern, past-horizon
+ *        policy and on_error (a PAST_STATIONARY instance handed over to its periodic tables
+ *        reads those: finite tables are then refused). tab is checked as init checks it.
+ * @return TVLQG_OK; refused with the instance unchanged, checked in this order: TVLQG_ERR_NULL
+ *         (s), TVLQG_ERR_NOT_INITIALIZED, TVLQG_ERR_CORRUPT, TVLQG_ERR_NULL (tab),
+ *         TVLQG_ERR_CONFIG (tab not valid, or not compatible with the instance)
+ */
+tvlqg_status tvlqg_lqg_select_f32(tvlqg_lqg_f32 *s, const tvlqg_lqg_tables_f32 *tab);
+
+/** @brief Double build of tvlqg_lqg_select_f32. */
+tvlqg_status tvlqg_lqg_select_f64(tvlqg_lqg_f64 *s, const tvlqg_lqg_tables_f64 *tab);
+
+/** tvlqg_lqg_select_f32/_f64 exist (controller families of specs with sensors). */
+#define TVLQG_LQG_HAS_SELECT 1
+
 #ifdef __cplusplus
 }
 #endif

@@ -1343,4 +1343,46 @@ tvlqg_status TVLQG_FN(tvlqg_lqg_applied)(TVLQG_LQG *s, const TVLQG_T *u_in)
     return TVLQG_OK;
 }
 
+/* Switch the instance to other tables (a controller family's members): every quantity of the
+   instance keeps its meaning, so nothing but the tables pointer (and the check word) changes. */
+tvlqg_status TVLQG_FN(tvlqg_lqg_select)(TVLQG_LQG *s, const TVLQG_LQG_TABLES *tab)
+{
+    const TVLQG_LQG_TABLES *old;
+    tvlqg_status status;
+    uint32_t i;
+
+    if (s == NULL) {
+        return TVLQG_ERR_NULL;
+    }
+    if (!TVLQG_FN(tvlqg_lqg_live)(s)) {
+        return TVLQG_ERR_NOT_INITIALIZED;
+    }
+    if (!TVLQG_FN(tvlqg_lqg_sound)(s)) {
+        return TVLQG_ERR_CORRUPT;
+    }
+    if (tab == NULL) {
+        return TVLQG_ERR_NULL;
+    }
+    status = TVLQG_FN(tvlqg_lqg_check)(tab);
+    if (status != TVLQG_OK) {
+        return status;
+    }
+    old = s->tab;
+    /* the ring, xhat (P), k, the phase and the last applied input must read as they did */
+    if (tab->n != old->n || tab->m != old->m || tab->d != old->d || tab->sensors != old->sensors
+        || tab->rows != old->rows || tab->steps != old->steps || tab->mode != old->mode
+        || tab->information != old->information || tab->past_horizon != old->past_horizon
+        || tab->on_error != old->on_error) {
+        return TVLQG_ERR_CONFIG;
+    }
+    for (i = 0U; i <= tab->sensors; ++i) {
+        if (tab->sensor_row[i] != old->sensor_row[i]) {
+            return TVLQG_ERR_CONFIG;
+        }
+    }
+    s->tab = tab;
+    s->seal = TVLQG_FN(tvlqg_lqg_seal)(s);
+    return TVLQG_OK;
+}
+
 #undef TVLQG_IS_FINITE

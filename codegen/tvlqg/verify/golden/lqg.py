@@ -21,7 +21,7 @@ import numpy as np
 
 from tvlqg.tables.lqg import (TV_A, TV_ABAR, TV_B, TV_BBAR, TV_PHI2, TV_RHO, TV_W, TV_W_MEAN,
                               LqgTables, is_control_first)
-from tvlqg.verify.golden.controller import (ERR_LIMITS, ERR_RANGE, ERR_MASK,
+from tvlqg.verify.golden.controller import (ERR_CONFIG, ERR_LIMITS, ERR_RANGE, ERR_MASK,
                                             ERR_NOT_INITIALIZED,
                                             ERR_NONFINITE_ARG, ERR_NONFINITE_RESULT, ERR_NULL,
                                             ERR_PAST_HORIZON, ERR_SINGULAR, OK)
@@ -31,6 +31,9 @@ from tvlqg.verify.golden.ldl import ldl_factor, ldl_solve
 INFO_MISSED, INFO_DEGRADED, INFO_NONFINITE, INFO_HOLD = 1, 2, 4, 8
 INFO_OUTLIER, INFO_RESET, INFO_FALLBACK, INFO_CLAMPED = 16, 32, 64, 128
 K_MAX = 2 ** 32 - 1  # k saturates
+# what tvlqg_lqg_select compares (with the sensor rows): the meaning of the instance's state
+SELECT_SHARED = ("n", "m", "d", "sensors", "rows", "steps", "mode", "information",
+                 "past_horizon", "on_error")
 
 
 def _rows(a):
@@ -136,6 +139,20 @@ class GoldenLqg:
     def jump(self, k: int, phase: int) -> int:
         """The replay's test hook (``J``): the step index and the phase set by hand."""
         self.k, self.phase = int(k), int(phase)
+        return OK
+
+    def select(self, tab: LqgTables | None) -> int:
+        """tvlqg_lqg_select: the instance reads ``tab`` from its next step on, everything else
+        kept; ERR_CONFIG (unchanged) unless ``tab`` reads the instance as its tables do."""
+        if not self.ready:
+            return ERR_NOT_INITIALIZED
+        if tab is None:
+            return ERR_NULL
+        t = self.tab
+        if (any(getattr(tab, f) != getattr(t, f) for f in SELECT_SHARED)
+                or not np.array_equal(tab.sensor_row, t.sensor_row)):
+            return ERR_CONFIG
+        self._load(tab)
         return OK
 
     def zap(self) -> int:
