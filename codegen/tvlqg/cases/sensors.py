@@ -893,3 +893,10 @@ def sensing_tables(des: SensingDesign, scalar: str, mode: str, past: str,
                      past_horizon="error", actuator=actuator)
     st = periodic_lqg_tables(stationary_design(des.sp), scalar, mode, actuator)
     return with_stationary(tab, st)
+
+
+def finite_build(doc: SpecDocument, opts: Options) -> tuple[SensingDesign, LqgTables, str]:
+    """(design, tables, prefix) of a finite spec's float or double C as generate builds them
+    (the members of a family, :mod:`tvlqg.sweep.family_sensors`)."""
+    des, scalar, past, mode, prefix = Sensors()._build(doc, opts)
+    return des, sensing_tables(des, scalar, mode, past, doc.actuator), prefix

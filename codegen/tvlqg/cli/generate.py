@@ -52,8 +52,9 @@ def add_parser(subparsers):
                         "controllers); both bit-exact (default: " + DEFAULT_STEP + "; generic with "
                         "--family)")
     p.add_argument("--family", action="store_true",
-                   help="state-feedback specs with a [sweep] table: one controller per point "
-                        "in one folder, sharing the generic runtime, with <prefix>_select to "
+                   help="specs with a [sweep] table (state feedback, or [[sensors]] with a finite "
+                        "horizon): one controller per point "
+                        "in one folder, sharing one runtime, with <prefix>_select to "
                         "switch members at run time (docs/sweeps.md)")
     add_target_argument(p)  # --target cortex-m4|cortex-m0: also print its sizes (docs/firmware.md)
     add_estimator_argument(p)  # --estimator precomputed|runtime: specs with sensors
@@ -92,7 +93,7 @@ def _family(args) -> int:
                                     "`tvlqg verify SPEC --family --target ...` runs it there")
     gen = generate_family(args.spec, args.output, Options(
         scalar=args.scalar, past_horizon=args.past_horizon, prefix=args.prefix, force=args.force,
-        step=args.step or "generic"))
+        step=args.step or "generic", estimator=args.estimator, schedule_file=args.schedule_file))
     for line in generated_lines(gen, args.output):
         print(line)
     sys.stdout.flush()

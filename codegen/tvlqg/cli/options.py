@@ -36,7 +36,7 @@ APPLIES = {
     "simulate": (ALL, {"--plot": (STATE, SENSOR, SENSORS), "--steps": (STATE, SENSORS)}),
     "generate": (ALL, {
         "--step": (STATE,),
-        "--family": (STATE,),
+        "--family": (STATE, SENSORS),
         "--estimator": (SENSOR, SCHEDULE, SENSORS),
         "--law": (SENSOR,),
         "--schedule": (SCHEDULE, SENSORS),
@@ -45,7 +45,7 @@ APPLIES = {
         "--steps": (STATE,),
         "--paths": (STATE,),
         "--step": (STATE,),
-        "--family": (STATE,),
+        "--family": (STATE, SENSORS),
         "--estimator": (SENSOR, SCHEDULE, SENSORS),
         "--law": (SENSOR,),
         "--schedule": (SCHEDULE, SENSORS),

@@ -55,8 +55,9 @@ def add_parser(subparsers):
                         "controllers); both bit-exact (default: " + DEFAULT_STEP + "; generic with "
                         "--family)")
     p.add_argument("--family", action="store_true",
-                   help="state-feedback specs with a [sweep] table: one controller per point "
-                        "in one folder, sharing the generic runtime, with <prefix>_select to "
+                   help="specs with a [sweep] table (state feedback, or [[sensors]] with a finite "
+                        "horizon): one controller per point "
+                        "in one folder, sharing one runtime, with <prefix>_select to "
                         "switch members at run time (docs/sweeps.md) and replayed with switches")
     add_target_argument(p)  # --target cortex-m4|cortex-m0: run under QEMU (docs/firmware.md)
     add_estimator_argument(p)  # --estimator precomputed|runtime: specs with sensors
@@ -91,7 +92,7 @@ def _family(args) -> int:
     report = verify_spec_family(args.spec, Options(
         scalar=args.scalar, past_horizon=args.past_horizon, prefix=args.prefix, cc=args.cc,
         steps=args.steps, paths=args.paths, seed=args.seed, runner=verify_runner(args),
-        step=args.step or "generic"))
+        step=args.step or "generic", estimator=args.estimator, schedule_file=args.schedule_file))
     for line in verified_lines(report):
         print(line)
     return 0 if report.ok else 1

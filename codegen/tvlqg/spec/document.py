@@ -150,7 +150,7 @@ def load_spec_document(path: str | Path, allow_sensor: bool = False,
     doc = read_document(path) if document is None else document
     if "sweep" in doc:  # tvlqg.sweep.points makes one spec per point, without the table
         raise SpecError("sweep", "a sweep spec: run tvlqg sweep SPEC -o DIR (it designs every "
-                                 "point), or generate / verify --family (a state-feedback one "
+                                 "point), or generate / verify --family (its points "
                                  "as one C controller family); the other commands take one "
                                  "spec without [sweep]")
     refuse_old_forms(doc)

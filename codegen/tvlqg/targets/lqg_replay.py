@@ -29,6 +29,7 @@ ADAPTER_NAME = "lqg_replay_adapter.c"
 KIND_STEP_NO_OUT = 2  # the replay's "N" command: a step with u_out NULL
 KIND_JUMP = 3  # the replay's "J" command (periodic tables): k = the mask word, phase = y[0]'s
 KIND_ZAP = 4  # the replay's "Z" command: xhat[0] = NaN in the instance's RAM
+KIND_SELECT = 5  # a family's "X" command: <prefix>_select(index), the index in the mask word
 
 
 def out_width(tab: LqgTables) -> int:
@@ -39,7 +40,7 @@ def out_width(tab: LqgTables) -> int:
 def input_table(tab: LqgTables, cmds) -> np.ndarray:
     """The commands as one path of rows (kind, mask, y), views of the exact words in the
     build's scalar."""
-    plain = [("U", 0, np.zeros(tab.rows, dtype=tab.dtype)) if c[0] in "JZ" else c for c in cmds]
+    plain = [("U", 0, np.zeros(tab.rows, dtype=tab.dtype)) if c[0] in "JZX" else c for c in cmds]
     rows = command_rows(tab.dtype, tab.rows, plain)
     words = rows.view(UINT[np.dtype(tab.dtype)])
     for i, cmd in enumerate(cmds):
@@ -51,11 +52,18 @@ def input_table(tab: LqgTables, cmds) -> np.ndarray:
             words[0, i, 2] = int(cmd[2])
         elif cmd[0] == "Z":
             words[0, i, 0] = KIND_ZAP
+        elif cmd[0] == "X":
+            words[0, i, 0] = KIND_SELECT
+            words[0, i, 1] = int(cmd[1])
     return rows
 
 
-def write_adapter(tab: LqgTables, prefix: str, out_dir: Path) -> Path:
+def write_adapter(tab: LqgTables, prefix: str, out_dir: Path, family: bool = False) -> Path:
+    """The adapter of ``prefix``'s replay firmware (``family``: with the select command)."""
     p, P = prefix, prefix.upper()
+    select = (f"    }} else if (replay_word(in[0]) == {KIND_SELECT}U) {{ /* the family's select */\n"
+              f"        st = {p}_select(&replay_lqg, (uint32_t)replay_word(in[1]));\n"
+              if family else "")
     bits = "uint64_t" if tab.scalar == "double" else "uint32_t"
     nan_bits = "0x7FF8000000000000ULL" if tab.scalar == "double" else "0x7FC00000UL"  # numpy's
     runtime = tab.mode == "runtime"
@@ -92,6 +100,7 @@ def write_adapter(tab: LqgTables, prefix: str, out_dir: Path) -> Path:
         "            (void)memcpy(&replay_lqg.xhat[0], &quiet_nan, sizeof quiet_nan);\n"
         "        }\n"
         "        st = TVLQG_OK;\n"
+        + select +
         f"    }} else if (replay_word(in[0]) == {KIND_STEP_NO_OUT}U) {{\n"
         f"        st = {p}_step(&replay_lqg, in + 2, (uint32_t)replay_word(in[1]), NULL);\n"
         "        info = replay_lqg.info;\n"
@@ -132,4 +141,24 @@ def replay_on_target(tab: LqgTables, prefix: str, target: Target, seed: int = 0,
                                 timeout=timeout)
     got = [_line(int(res.status[0, k]), res.outputs[0, k]) for k in range(len(cmds))]
     return compare_lines(got, golden_lines(tab, cmds), tab,
+                         f"qemu {target.name} ({target.machine})")
+
+
+def replay_family_on_target(gen, cmds, target: Target, workdir: str | Path | None = None,
+                            timeout: float = 120.0) -> LqgReport:
+    """A family's replay (:mod:`tvlqg.verify.lqg_family`: ``cmds`` with selects; ``gen`` a
+    :class:`tvlqg.c.lqg_family.GeneratedLqgFamily` rendered with ``replay``) on ``target``
+    under QEMU, compared with the golden model of the family line by line."""
+    tab, prefix = gen.tables, gen.prefix
+    with work_folder("tvlqg-lqg-family-", workdir) as tmp:
+        out = write_tree_atomic(gen.files, tmp / "gen")
+        build = tmp / f"qemu_{target.name}"
+        adapter = write_adapter(tab, prefix, build, family=True)
+        sources = [adapter, out / f"{prefix}.c", out / f"{prefix}_data.c",
+                   *(out / "runtime" / name for name in runtime_build_sources(tab.suffix))]
+        res = run_replay_target(target, sources, input_table(tab, cmds), tab.scalar,
+                                out_width(tab), build, include_dirs=[out, out / "runtime"],
+                                timeout=timeout)
+    got = [_line(int(res.status[0, k]), res.outputs[0, k]) for k in range(len(cmds))]
+    return compare_lines(got, golden_lines(tab, cmds, list(gen.members)), tab,
                          f"qemu {target.name} ({target.machine})")

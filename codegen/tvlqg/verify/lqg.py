@@ -31,6 +31,7 @@ from tvlqg.design.gains import Gains
 from tvlqg.design.sensing import ScheduledFilter
 from tvlqg.spec.sensing import SensingProblem
 from tvlqg.tables.lqg import LqgTables, lqg_tables
+from tvlqg.verify.golden.controller import ERR_NULL, ERR_RANGE
 from tvlqg.verify.golden.lqg import (INFO_CLAMPED, INFO_DEGRADED, INFO_FALLBACK, INFO_HOLD, INFO_MISSED,
                                      INFO_NONFINITE, INFO_OUTLIER, INFO_RESET, GoldenLqg)
 from tvlqg.verify.harness import HostRunner, Runner
@@ -160,13 +161,18 @@ def _line(st: int, info: int, nxt: int, k: int, values, dtype) -> str:
                      *(word(v, dtype) for v in values)])
 
 
-def golden_lines(tab: LqgTables, cmds) -> list[str]:
-    """The driver's lines as the golden model predicts them."""
+def golden_lines(tab: LqgTables, cmds, members: list[LqgTables] | None = None) -> list[str]:
+    """The driver's lines as the golden model predicts them; ``members``: a family's tables
+    (member 0 is ``tab``), for its select command ``X``."""
     g = GoldenLqg(tab)
     out = []
     for cmd in cmds:
         if cmd[0] == "I":
             st, info, u = g.init(), 0, [0.0] * tab.m
+        elif cmd[0] == "X":  # <prefix>_select: an index beyond the family is TVLQG_ERR_RANGE
+            st = g.select(members[cmd[1]] if cmd[1] < len(members) else None)
+            st = ERR_RANGE if st == ERR_NULL and cmd[1] >= len(members) else st
+            info, u = 0, [0.0] * tab.m
         elif cmd[0] == "J":
             st, info, u = g.jump(cmd[1], cmd[2]), 0, [0.0] * tab.m
         elif cmd[0] == "Z":
@@ -194,6 +200,8 @@ def replay_text(tab: LqgTables, cmds) -> str:
             text.append(f"J {cmd[1]:x} {cmd[2]:x}")
         elif cmd[0] == "Z":
             text.append("Z")
+        elif cmd[0] == "X":
+            text.append(f"X {cmd[1]:x}")
         elif cmd[0] == "A":
             text.append("A " + " ".join(word(v, tab.dtype) for v in cmd[1]))
         elif cmd[0] == "T":
