@@ -72,7 +72,7 @@ def verify_sensors_family(gen: GeneratedLqgFamily, opts: Options) -> LqgFamilyRe
     ``opts.cc`` or, with ``opts.runner`` (``--target``), under QEMU (no applied and tracked
     inputs there: the firmware's row format)."""
     on_target = opts.runner is not None
-    cmds = family_script(list(gen.members), opts.seed, outside=False if on_target else None)
+    cmds = family_script(list(gen.members), opts.seed, outside=not on_target)
     t = gen.tables
     what = f"family {gen.prefix} ({t.scalar}, {t.mode} estimator, {len(gen.members)} members)"
     if on_target:
