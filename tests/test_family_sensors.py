@@ -47,9 +47,15 @@ def _spec(tmp_path: Path, text: str = BASE + SWEEP, name: str = "fam.toml") -> P
     return path
 
 
-def _point(tmp_path: Path, cost: float) -> Path:
+def _base(pattern: str = "measure_first") -> str:
+    assert BASE.count('\ninformation = "measure_first"\n') == 1
+    return BASE.replace('\ninformation = "measure_first"\n', f'\ninformation = "{pattern}"\n')
+
+
+def _point(tmp_path: Path, cost: float, pattern: str = "measure_first") -> Path:
     assert BASE.count("cost = 0.05") == 1  # the radio's
-    return _spec(tmp_path, BASE.replace("cost = 0.05", f"cost = {cost}"), f"point_{cost}.toml")
+    return _spec(tmp_path, _base(pattern).replace("cost = 0.05", f"cost = {cost}"),
+                 f"point_{cost}.toml")
 
 
 def _family(tmp_path, scalar, estimator="precomputed", replay=False):
@@ -194,10 +200,11 @@ def _build_run(folder: Path, main_c: str, exe: Path, sfx: str, stdin: str = "") 
                           text=True).stdout
 
 
-@pytest.mark.parametrize("scalar,estimator,k0,index", [("float", "precomputed", 4, 2),
-                                                      ("double", "runtime", 2, 1)])
+@pytest.mark.parametrize("scalar,estimator,k0,index,pattern", [
+    ("float", "precomputed", 4, 2, "measure_first"), ("double", "runtime", 2, 1, "measure_first"),
+    ("float", "runtime", 3, 2, "control_first")])
 def test_after_a_select_the_outputs_are_the_new_members_own_build_from_the_carried_state(
-        tmp_path, scalar, estimator, k0, index):
+        tmp_path, scalar, estimator, k0, index, pattern):
     """The family runs member 0 for k0 steps, selects ``index`` and goes on; the point of
     ``index`` generated alone (`tvlqg generate`, no family), started with init_with from the
     xhat and ring the family carried (its k set to k0, P copied), gives the same status, info,
@@ -212,8 +219,8 @@ def test_after_a_select_the_outputs_are_the_new_members_own_build_from_the_carri
     valid = rng.integers(0, 4, K)  # readings missing at random, also scheduled ones
     ys[6, 1] = np.nan  # a NaN reading
     fam = tmp_path / "fam"
-    s, _, e = run_cli("generate", _spec(tmp_path), "--family", "-o", fam, "--scalar", scalar,
-                      "--estimator", estimator)
+    s, _, e = run_cli("generate", _spec(tmp_path, _base(pattern) + SWEEP), "--family", "-o",
+                      fam, "--scalar", scalar, "--estimator", estimator)
     assert s == 0, e
     lines = _build_run(fam, _family_c(scalar, ys, valid, k0, index, runtime),
                        tmp_path / "fam_probe", sfx).splitlines()
@@ -223,8 +230,8 @@ def test_after_a_select_the_outputs_are_the_new_members_own_build_from_the_carri
     outputs = {}
     for i in (index, 0):
         single = tmp_path / f"single_{i}"
-        s, _, e = run_cli("generate", _point(tmp_path, COSTS[i]), "-o", single, "--scalar",
-                          scalar, "--estimator", estimator)
+        s, _, e = run_cli("generate", _point(tmp_path, COSTS[i], pattern), "-o", single,
+                          "--scalar", scalar, "--estimator", estimator)
         assert s == 0, e
         outputs[i] = _build_run(single, _single_c(scalar, ys, valid, runtime),
                                 tmp_path / f"single_probe_{i}", sfx,
@@ -310,13 +317,15 @@ def test_the_replay_selects_matter(tmp_path):
     assert sum(a != b for a, b in zip(steps, blind)) >= 20
 
 
-@pytest.mark.parametrize("cc,scalar,estimator", [("gcc", "float", "precomputed"),
-                                                 ("clang", "double", "runtime")])
-def test_verify_family_is_bit_exact_across_switches_on_the_host(tmp_path, cc, scalar, estimator):
+@pytest.mark.parametrize("cc,scalar,estimator,pattern", [
+    ("gcc", "float", "precomputed", "measure_first"), ("clang", "double", "runtime", "measure_first"),
+    ("gcc", "float", "runtime", "control_first")])
+def test_verify_family_is_bit_exact_across_switches_on_the_host(tmp_path, cc, scalar, estimator,
+                                                                pattern):
     if shutil.which(cc) is None:
         pytest.skip(f"{cc} not installed")
-    status, out, err = run_cli("verify", _spec(tmp_path), "--family", "--cc", cc, "--scalar",
-                               scalar, "--estimator", estimator)
+    status, out, err = run_cli("verify", _spec(tmp_path, _base(pattern) + SWEEP), "--family",
+                               "--cc", cc, "--scalar", scalar, "--estimator", estimator)
     assert status == 0, out + err
     assert "bit mismatches: 0; status mismatches: 0; mismatching lines: 0; largest ULP distance: 0" in out
     sel = re.search(r"3 members; (\d+) selects replayed \((\d+) refused", out)
