@@ -73,8 +73,10 @@ def test_generate_writes_members_that_are_the_points_generated_alone(tmp_path):
     data = (folder / f"{P}_data.c").read_text()
     crcs = re.findall(r"(0x[0-9A-F]{8})UL, /\* member (\d) \*/", data)
     assert [int(i) for _, i in crcs] == [0, 1, 2]
-    scheds = re.findall(rf"{P}_m\d_sched\[11\] \w+ = {{\n(.*?)}};", data, re.S)
-    assert len(set(scheds)) == 3  # three schedules: the members differ
+    body = re.search(rf"{P}_tab_sched\[33\] \w+ = {{\n(.*?)}};", data, re.S).group(1)
+    scheds = [re.findall(r"\d+U", part) for part in body.split("/* member ")[1:]]
+    assert len(scheds) == 3 and all(len(m) == 11 for m in scheds)
+    assert len({tuple(m) for m in scheds}) == 3  # three schedules: the members differ
     for (crc, i), cost in zip(crcs, COSTS):
         single = tmp_path / f"single_{i}"
         s, _, e = run_cli("generate", _point(tmp_path, cost), "-o", single, "--scalar", "float")

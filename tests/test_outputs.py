@@ -36,6 +36,7 @@ from tvlqg.cli import main
 from tvlqg.common.errors import SpecError, TvlqgError
 from tvlqg.c.controller import render_controller
 from tvlqg.c.family import render_family
+from tvlqg.c.lqg_family import render_lqg_family
 from tvlqg.verify.harness import STRICT_CFLAGS
 from tvlqg.schedule.spec import load_schedule_spec
 from tvlqg.spec.document import load_spec_document
@@ -432,6 +433,11 @@ def _rendered(prefix: str) -> dict[str, str]:
         for replay in (False, True):
             files.update({k + "@lqg": v for k, v in render_lqg(tab, prefix, "h" * 64,
                                                                replay=replay).items()})
+            if tab.past_horizon in ("error", "hold"):  # a family of sensors controllers
+                fam = render_lqg_family([tab, tab], prefix=prefix, spec_name="s",
+                                        member_hashes=["h" * 64] * 2,
+                                        describe=["point 0", "point 1"], replay=replay)
+                files.update({k + "@lqg_family": v for k, v in fam.files.items()})
     fmt = {"p": prefix, "P": prefix.upper()}
     for text in (target_controller.PROBE_WITH, target_controller.PROBE_WITHOUT,
                  target_controller.PROBE_INSTANCE):
@@ -450,7 +456,8 @@ def test_generated_name_lists_are_complete(tmp_path):
                 target_controller.write_replay_adapter(ctrl, tmp_path / "e", commands=True,
                                                        family=True),
                 write_lqg_cost_adapter(prefix, tmp_path / "b"),
-                lqg_replay.write_adapter(_lqg_tables()[0], prefix, tmp_path / "d")]
+                lqg_replay.write_adapter(_lqg_tables()[0], prefix, tmp_path / "d"),
+                lqg_replay.write_adapter(_lqg_tables()[0], prefix, tmp_path / "f", family=True)]
     texts = list(files.values()) + [a.read_text() for a in adapters]
     sensors = {name for tab in _lqg_tables() for name in tab.sensor_names}
     known = set(cnames.generated_names(prefix, sensors)) | {prefix, prefix.upper()}

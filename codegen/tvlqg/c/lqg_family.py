@@ -6,7 +6,8 @@ runtime shared, and ``<prefix>_select`` that switches the active member at run t
 ``tvlqg_lqg_select`` (xhat, the ring, k and P carry over). Writing the folder is the caller's
 job (:mod:`tvlqg.sweep.family_sensors`).
 
-Files for prefix ``p``: ``p.h``, ``p.c`` (the API over the runtime), ``p_data.c`` (the tables,
+Files for prefix ``p``: ``p.h``, ``p.c`` (the API over the runtime), ``p_data.c`` (one array
+``p_tab_<key>`` per kind of table, member after member, as the state-feedback family's;
 ``p_members``, ``p_tables_crc32``, ``p_tables_check``), ``CMakeLists.txt``, ``p.mk``,
 ``main.c``, ``runtime/`` and, with ``replay``, ``p_replay.c`` (the driver of
 :mod:`tvlqg.verify.lqg_family`, with the select command ``X``).
@@ -19,8 +20,8 @@ from dataclasses import dataclass
 from tvlqg import __version__
 from tvlqg.c.family import family_hash
 from tvlqg.c.firmware_layouts import with_layouts
-from tvlqg.c.lqg import (HEADER_FIELDS, LQG_API_VERSION, MODE_DOC, PAST_MACRO, RUNTIME_FILES,
-                         _tables)
+from tvlqg.c.lqg import (DESCRIPTOR, HEADER_FIELDS, INTEGER_TYPES, LQG_API_VERSION, MODE_DOC,
+                         PAST_MACRO, RUNTIME_FILES, _table)
 from tvlqg.c.render import make_environment
 from tvlqg.common.datafiles import runtime_sources
 from tvlqg.common.literals import c_literal
@@ -51,16 +52,39 @@ class GeneratedLqgFamily:
         return sum(t.table_bytes() for t in self.members)
 
 
-def _member(tab: LqgTables, i: int, p: str, P: str, describe: str) -> dict:
-    tables, refs = _tables(tab, f"{p}_m{i}_", tab.scalar)
-    head = {"n": f"{P}_N", "m": f"{P}_M", "d": f"{P}_D", "sensors": f"{P}_SENSORS",
-            "rows": f"{P}_ROWS", "steps": f"{P}_STEPS", "mode": f"{P}_MODE",
-            "information": f"{P}_INFORMATION", "past": f"{P}_PAST_HORIZON",
-            "n_delays": int(tab.delays.size), "varying": tab.varying, "on_error": f"{P}_ON_ERROR"}
-    return {"index": i, "describe": describe.replace("*/", "* /"), "tables": tables,
-            "refs": refs, "head": head, "crc": f"0x{tab.crc32():08X}UL",
-            "null_keys": [k for k, v in refs.items() if v == "NULL"],
-            "table_bytes": tab.table_bytes()}
+def _members(members: list[LqgTables], describe: list[str], p: str, P: str) -> tuple[list, list]:
+    """(the tables: one array ``p_tab_<key>`` per kind, member after member; the members: their
+    descriptor's header and references, the parts of the arrays they own, their CRC-32)."""
+    arrays = [t.arrays() for t in members]
+    sc = members[0].scalar
+    tables, mems = [], []
+    for i, (tab, text) in enumerate(zip(members, describe)):
+        mems.append({"index": i, "describe": text.replace("*/", "* /"), "refs": {}, "own": [],
+                     "null_keys": [], "crc": f"0x{tab.crc32():08X}UL",
+                     "table_bytes": tab.table_bytes(),
+                     "head": {"n": f"{P}_N", "m": f"{P}_M", "d": f"{P}_D",
+                              "sensors": f"{P}_SENSORS", "rows": f"{P}_ROWS",
+                              "steps": f"{P}_STEPS", "mode": f"{P}_MODE",
+                              "information": f"{P}_INFORMATION", "past": f"{P}_PAST_HORIZON",
+                              "n_delays": int(tab.delays.size), "varying": tab.varying,
+                              "on_error": f"{P}_ON_ERROR"}})
+    for key in DESCRIPTOR:
+        name, at, parts = f"{p}_tab_{key}", 0, []
+        for mem, a in zip(mems, arrays):
+            if key not in a:
+                mem["refs"][key] = "NULL"
+                mem["null_keys"].append(key)
+                continue
+            part = _table(name, a[key], INTEGER_TYPES.get(key, sc))
+            mem["refs"][key] = f"{name} + {at}"
+            mem["own"].append({"key": key, "count": part["count"], "size": part["size"],
+                               "at": at})
+            parts.append({"index": mem["index"], "lines": part["lines"]})
+            at += part["count"]
+            ctype = part["ctype"]
+        if parts:
+            tables.append({"name": name, "ctype": ctype, "count": at, "parts": parts})
+    return tables, mems
 
 
 def render_lqg_family(members: list[LqgTables], *, prefix: str, spec_name: str,
@@ -73,6 +97,7 @@ def render_lqg_family(members: list[LqgTables], *, prefix: str, spec_name: str,
     t = members[0]
     p, P = prefix, prefix.upper()
     runtime = t.mode == "runtime"
+    tables, mems = _members(members, describe, p, P)
     context = {
         "prefix": p, "PREFIX": P, "version": __version__, "api_version": LQG_API_VERSION,
         "spec_name": spec_name.replace("*/", "* /"), "spec_hash": family_hash(member_hashes),
@@ -91,7 +116,7 @@ def render_lqg_family(members: list[LqgTables], *, prefix: str, spec_name: str,
         "sensor_macros": [(sensor_macro(p, name, f"sensors[{j}].name"), j, name)
                           for j, name in enumerate(t.sensor_names)],
         "index_macros": index_macros(p, t.state_names, t.input_names),
-        "members": [_member(tab, i, p, P, describe[i]) for i, tab in enumerate(members)],
+        "tables": tables, "members": mems,
         "table_bytes": sum(tab.table_bytes() for tab in members),
         "header_fields": HEADER_FIELDS, "demo_steps": min(DEMO_STEPS, t.steps),
         "periodic": False, "family": True,
