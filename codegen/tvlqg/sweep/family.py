@@ -30,8 +30,8 @@ from tvlqg.tables.controller import build_tables
 from tvlqg.tables.fixed import is_fixed
 from tvlqg.verify.controller import check_replay
 from tvlqg.verify.family import FamilyVerifyReport, verify_family
-from tvlqg.verify.lqg_family import LqgFamilyReport
 from tvlqg.verify.harness import HostRunner
+from tvlqg.verify.lqg_family import LqgFamilyReport
 
 FAMILY = "--family"
 # what the members share, (the name in a message, its value in a member)
@@ -83,8 +83,8 @@ def family_points(spec_path, opts: Options) -> tuple[Sweep, list[SpecDocument], 
         raise SpecError(FAMILY, "a spec with [tracking] is not built as a family in this version")
     options = [codegen_options(d, opts) for d in docs]
     if is_fixed(options[0]["scalar"]):
-        raise SpecError("--scalar", f"a family is float or double (the generic runtime), not "
-                                    f"{options[0]['scalar']}")
+        raise SpecError("--scalar", f"a family is float or double (one runtime for every "
+                                    f"member), not {options[0]['scalar']}")
     shared, text = (SENSORS_SHARED, SENSORS_SHARED_TEXT) if sensing else (SHARED, SHARED_TEXT)
     for what, value in shared:
         first = value(docs[0], options[0])

@@ -44,15 +44,15 @@ def check_sensors_family(doc: SpecDocument, options: dict, opts: Options) -> Non
 def build_sensors_family(sweep: Sweep, docs: list[SpecDocument], opts: Options,
                          replay: bool = False) -> GeneratedLqgFamily:
     """The family of the validated points ``docs`` (``replay``: with the replay driver)."""
-    tables, hashes = [], []
+    tables, prefixes = [], []
     for i, doc in enumerate(docs):
         print(f"family: designing {describe(sweep, i)}", file=sys.stderr, flush=True)
         _, tab, prefix = finite_build(doc, opts)
         tables.append(tab)
-        hashes.append(doc.spec_hash)
-    prefix = check_prefix(prefix, "--prefix" if opts.prefix is not None else "name")
+        prefixes.append(prefix)
+    prefix = check_prefix(prefixes[0], "--prefix" if opts.prefix is not None else "name")
     return render_lqg_family(tables, prefix=prefix, spec_name=docs[0].sensing.plant.name,
-                             member_hashes=hashes,
+                             member_hashes=[doc.spec_hash for doc in docs],
                              describe=[describe(sweep, i) for i in range(len(docs))],
                              replay=replay, sample_period=docs[0].sensing.plant.dt)
 
