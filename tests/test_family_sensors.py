@@ -102,6 +102,37 @@ def test_generate_writes_members_that_are_the_points_generated_alone(tmp_path):
         assert "k=2 member 0" in demo and "k=3 member 2" in demo
 
 
+def test_tables_equal_in_several_members_are_stored_once_and_the_sizes_are_the_objects(tmp_path):
+    """The flash the family reports is the sum of the distinct tables of each kind (counted
+    here from the members' arrays), less than the members alone; on Cortex-M4F (-O2) the
+    ``p_tab_*`` objects of p_data.o have that size and ``p_members`` is 3 descriptors."""
+    gen = _family(tmp_path, "float")
+    distinct = {}
+    for tab in gen.members:
+        for key, a in tab.arrays().items():
+            distinct.setdefault(key, set()).add(np.ascontiguousarray(a).tobytes())
+    stored = sum(len(b) for kinds in distinct.values() for b in kinds)
+    assert gen.stored_bytes == stored < gen.table_bytes() == sum(t.table_bytes()
+                                                                  for t in gen.members)
+    if shutil.which("arm-none-eabi-gcc") is None:
+        pytest.skip("arm-none-eabi-gcc not installed")
+    from tvlqg.targets.boards import get_target
+    folder = tmp_path / "fam"
+    for name, content in gen.files.items():
+        (folder / name).parent.mkdir(parents=True, exist_ok=True)
+        (folder / name).write_text(content)
+    obj = tmp_path / "data.o"
+    subprocess.run(["arm-none-eabi-gcc", "-std=c99", "-O2", "-ffp-contract=off",
+                    *get_target("cortex-m4").cpu_flags, f"-I{folder}", f"-I{folder / 'runtime'}",
+                    "-c", str(folder / f"{P}_data.c"), "-o", str(obj)], check=True)
+    nm = subprocess.run(["arm-none-eabi-nm", "-S", str(obj)], check=True, capture_output=True,
+                        text=True).stdout
+    sizes = {f[3]: int(f[1], 16) for f in (line.split() for line in nm.splitlines())
+             if len(f) == 4}
+    assert sum(v for k, v in sizes.items() if k.startswith(f"{P}_tab_")) == stored
+    assert sizes[f"{P}_members"] == 3 * 176  # 12 uint32_t and 32 pointers of ILP32 each
+
+
 # ---- after a select: the new member's own build, started from the carried state ------------
 
 def _words(values, scalar) -> str:

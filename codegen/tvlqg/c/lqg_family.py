@@ -17,6 +17,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from tvlqg import __version__
 from tvlqg.c.family import family_hash
 from tvlqg.c.firmware_layouts import with_layouts
@@ -37,24 +39,28 @@ PAST_DOC = {"error": "p_step returns TVLQG_ERR_PAST_HORIZON and the fallback inp
 @compact_repr
 @dataclass(frozen=True)
 class GeneratedLqgFamily:
-    """A sensors family's files (relative path -> text), its members' tables, its hash."""
+    """A sensors family's files (relative path -> text), its members' tables, its hash, the
+    bytes of tables it stores."""
 
     files: dict
     prefix: str
     members: tuple[LqgTables, ...]
     spec_hash: str
+    stored_bytes: int  # bytes of the tables in flash (a table equal in two members: once)
 
     @property
     def tables(self) -> LqgTables:
         return self.members[0]
 
     def table_bytes(self) -> int:
+        """The members' tables as each one's single build stores them (their sum)."""
         return sum(t.table_bytes() for t in self.members)
 
 
 def _members(members: list[LqgTables], describe: list[str], p: str, P: str) -> tuple[list, list]:
-    """(the tables: one array ``p_tab_<key>`` per kind, member after member; the members: their
-    descriptor's header and references, the parts of the arrays they own, their CRC-32)."""
+    """(the tables: one array ``p_tab_<key>`` per kind, member after member, a table equal to an
+    earlier member's stored once; the members: their descriptor's header and references, the
+    parts of the arrays they read, their CRC-32)."""
     arrays = [t.arrays() for t in members]
     sc = members[0].scalar
     tables, mems = [], []
@@ -69,21 +75,29 @@ def _members(members: list[LqgTables], describe: list[str], p: str, P: str) -> t
                               "n_delays": int(tab.delays.size), "varying": tab.varying,
                               "on_error": f"{P}_ON_ERROR"}})
     for key in DESCRIPTOR:
-        name, at, parts = f"{p}_tab_{key}", 0, []
+        name, at, parts, seen = f"{p}_tab_{key}", 0, [], {}
         for mem, a in zip(mems, arrays):
             if key not in a:
                 mem["refs"][key] = "NULL"
                 mem["null_keys"].append(key)
                 continue
             part = _table(name, a[key], INTEGER_TYPES.get(key, sc))
-            mem["refs"][key] = f"{name} + {at}"
+            value = np.ascontiguousarray(a[key])
+            sig = (value.dtype.str, value.shape, value.tobytes())
+            if sig in seen:  # the same table as an earlier member's: stored once
+                off = parts[seen[sig]]["at"]
+                parts[seen[sig]]["members"].append(mem["index"])
+            else:
+                off, seen[sig] = at, len(parts)
+                parts.append({"members": [mem["index"]], "lines": part["lines"], "at": at})
+                at += part["count"]
+            mem["refs"][key] = f"{name} + {off}"
             mem["own"].append({"key": key, "count": part["count"], "size": part["size"],
-                               "at": at})
-            parts.append({"index": mem["index"], "lines": part["lines"]})
-            at += part["count"]
-            ctype = part["ctype"]
+                               "at": off})
+            ctype, size = part["ctype"], part["size"]
         if parts:
-            tables.append({"name": name, "ctype": ctype, "count": at, "parts": parts})
+            tables.append({"name": name, "ctype": ctype, "count": at, "parts": parts,
+                           "bytes": at * size})
     return tables, mems
 
 
@@ -117,7 +131,7 @@ def render_lqg_family(members: list[LqgTables], *, prefix: str, spec_name: str,
                           for j, name in enumerate(t.sensor_names)],
         "index_macros": index_macros(p, t.state_names, t.input_names),
         "tables": tables, "members": mems,
-        "table_bytes": sum(tab.table_bytes() for tab in members),
+        "table_bytes": sum(tab["bytes"] for tab in tables),
         "header_fields": HEADER_FIELDS, "demo_steps": min(DEMO_STEPS, t.steps),
         "periodic": False, "family": True,
     }
@@ -136,4 +150,4 @@ def render_lqg_family(members: list[LqgTables], *, prefix: str, spec_name: str,
     else:
         files = with_layouts(files, p, "scheduled LQG controller family", context["spec_hash"])
     return GeneratedLqgFamily(files=files, prefix=p, members=tuple(members),
-                              spec_hash=context["spec_hash"])
+                              spec_hash=context["spec_hash"], stored_bytes=context["table_bytes"])

@@ -63,8 +63,9 @@ def sensors_family_lines(gen: GeneratedLqgFamily, output) -> list[str]:
             f"({len(gen.members)} members, n={t.n}, m={t.m}, d={t.d}, {t.sensors} sensors, "
             f"steps={t.steps}, {t.scalar}, {t.mode} estimator, past horizon {t.past_horizon}; "
             f"{p}_select(&s, index) switches members)",
-            f"flash: {gen.table_bytes()} bytes of tables of {len(gen.members)} members "
-            + "(" + ", ".join(str(m.table_bytes()) for m in gen.members) + ")"]
+            f"flash: {gen.stored_bytes} bytes of tables of {len(gen.members)} members (alone "
+            + ", ".join(str(m.table_bytes()) for m in gen.members)
+            + f" = {gen.table_bytes()}; the tables equal in several members stored once)"]
 
 
 def verify_sensors_family(gen: GeneratedLqgFamily, opts: Options) -> LqgFamilyReport:

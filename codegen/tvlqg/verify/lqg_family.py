@@ -54,11 +54,12 @@ class LqgFamilyReport(LqgReport):
     members: int = 0
     selects: int = 0
     refused_selects: int = 0  # an index beyond the family (TVLQG_ERR_RANGE)
-    table_bytes: int = 0
+    table_bytes: int = 0  # stored in flash
 
     def lines(self) -> list[str]:
         head, *rest = super().lines()
-        return [f"flash: {self.table_bytes} bytes of tables of {self.members} members",
+        return [f"flash: {self.table_bytes} bytes of tables of {self.members} members (the "
+                "tables equal in several members stored once)",
                 head.replace("verify scheduled LQG", f"verify scheduled LQG family {self.prefix}", 1),
                 f"{self.members} members; {self.selects} selects replayed ({self.refused_selects} "
                 "refused: an index beyond the family)", *rest]
@@ -69,7 +70,7 @@ def family_report(rep: LqgReport, gen: GeneratedLqgFamily, cmds) -> LqgFamilyRep
     return LqgFamilyReport(**rep.__dict__, prefix=gen.prefix, members=len(gen.members),
                            selects=len(sel),
                            refused_selects=sum(c[1] >= len(gen.members) for c in sel),
-                           table_bytes=gen.table_bytes())
+                           table_bytes=gen.stored_bytes)
 
 
 def replay_family(gen: GeneratedLqgFamily, cmds, runner: Runner | None = None,
