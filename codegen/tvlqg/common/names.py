@@ -55,7 +55,8 @@ GENERATED_SUFFIXES = (
     "_tables_crc32",
     "_acc", "_GN", "_KH", "_GN_inf", "_KH_inf", "_sat", "_mul", "_arithmetic_shift_check",
     "_CN", "_GU", "_KU", "_GX", "_KX", "_sched", "_x0", "_push", "_nonzero", "_differ",
-    "_select", "_member", "_members", "_members_crc32",
+    "_select", "_member", "_members",
+    "_members_crc32",
 )
 GENERATED_MACRO_SUFFIXES = (
     "_H", "_N", "_M", "_D", "_P", "_Q", "_STEPS", "_SENSORS", "_MODE", "_PAST_HORIZON",
