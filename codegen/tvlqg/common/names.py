@@ -57,6 +57,7 @@ GENERATED_SUFFIXES = (
     "_arithmetic_shift_check",
     "_CN", "_GU", "_KU", "_GX", "_KX", "_sched", "_x0", "_push", "_nonzero", "_differ", "_sat_flag",
     "_select", "_member", "_members",
+    "_members_crc32",
 )
 GENERATED_MACRO_SUFFIXES = (
     "_H", "_N", "_M", "_D", "_P", "_Q", "_STEPS", "_SENSORS", "_MODE", "_PAST_HORIZON",
