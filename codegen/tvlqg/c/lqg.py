@@ -29,8 +29,10 @@ from tvlqg.common.literals import c_literal
 from tvlqg.common.names import check_prefix, index_macros, sensor_macro
 from tvlqg.design.gains import Gains
 from tvlqg.design.sensing import ScheduledFilter
+from tvlqg.common.errors import SpecError
 from tvlqg.spec.sensing import SensingProblem
-from tvlqg.tables.lqg import HEADER, NAMES, LqgTables, lqg_tables
+from tvlqg.tables.controller import STEPS
+from tvlqg.tables.lqg import HEADER, NAMES, TV_A, TV_B, TV_W_MEAN, LqgTables, lqg_tables
 
 if TYPE_CHECKING:
     import jinja2
@@ -60,6 +62,33 @@ PAST_DOC = {"error": "p_step returns TVLQG_ERR_PAST_HORIZON and u = 0.",
                            "horizon (its last step's data held), looped for ever.")}
 PAST_MACRO = {"error": "TVLQG_LQG_PAST_ERROR", "hold": "TVLQG_LQG_PAST_HOLD",
               "periodic": "TVLQG_LQG_PAST_PERIODIC", "stationary": "TVLQG_LQG_PAST_STATIONARY"}
+
+
+def specialised_refusal(tab: LqgTables) -> str | None:
+    """Why the specialised step (templates/lqg_specialised.c.j2) does not take ``tab``; None if
+    it does (the precomputed estimator, no gate, a finite horizon with the error or hold
+    policy)."""
+    if tab.mode != "precomputed":
+        return "the runtime estimator has the generic step only (use --estimator precomputed)"
+    if tab.gated():
+        return ("the innovation gate (a sensor's gate) has the generic step only (its S_j^-1 "
+                "blocks are not specialised)")
+    if tab.past_horizon not in ("error", "hold"):
+        return (f'past_horizon "{tab.past_horizon}" has the generic step only (the specialised '
+                "step takes error or hold)")
+    return None
+
+
+def lqg_step(tab: LqgTables, step: str | None) -> str:
+    """The step of a build: ``step`` as asked ("specialised" refused, naming ``--step``, where
+    :func:`specialised_refusal` gives a reason); None: specialised where it applies, else
+    generic."""
+    if step is not None and step not in STEPS:
+        raise SpecError("--step", f"expected one of {', '.join(STEPS)}, got {step!r}")
+    why = specialised_refusal(tab)
+    if step == "specialised" and why is not None:
+        raise SpecError("--step", f"specialised: {why}")
+    return step or ("generic" if why else "specialised")
 
 
 def runtime_build_sources(suffix: str) -> list[str]:
@@ -93,12 +122,38 @@ def _tables(tab: LqgTables, base: str, sc: str) -> tuple[list, dict]:
     return tables, refs
 
 
+def _specialised_context(tab: LqgTables) -> dict:
+    """What templates/lqg_specialised.c.j2 needs beyond the common context: the sensors and
+    their rows, the delays, which tables are stored per step or at all, the bounded inputs."""
+    rows = tab.sensor_row.astype(int)
+    arrays = tab.arrays()
+    big = np.finfo(tab.dtype).max
+    return {
+        "sensor_list": [{"j": j, "r0": int(rows[j]), "q": int(rows[j + 1] - rows[j]),
+                         "name": name} for j, name in enumerate(tab.sensor_names)],
+        "sensor_rows": [f"{int(rows[j])}..{int(rows[j + 1]) - 1}" for j in range(tab.sensors)],
+        "delays": [int(v) for v in tab.delays], "past": tab.past_horizon,
+        "tv_A": bool(tab.varying & TV_A), "tv_B": bool(tab.varying & TV_B),
+        "tv_w_mean": bool(tab.varying & TV_W_MEAN),
+        "w_mean": "w_mean" in arrays, "k_off": "k_off" in arrays, "has_K": "K" in arrays,
+        "x_bound": "x_bound" in arrays, "sched_bytes": (tab.sensors + 7) // 8,
+        "full_mask": f"0x{(1 << tab.sensors) - 1:X}UL",
+        "clamp_lo": ([] if tab.u_min is None
+                     else [int(i) for i in np.flatnonzero(np.isfinite(tab.u_min) & (tab.u_min > -big))]),
+        "clamp_hi": ([] if tab.u_max is None
+                     else [int(i) for i in np.flatnonzero(np.isfinite(tab.u_max) & (tab.u_max < big))]),
+    }
+
+
 def render_lqg(tab: LqgTables, prefix: str, spec_hash: str = "", replay: bool = False,
                env: jinja2.Environment | None = None,
-               sample_period: float | None = None) -> dict[str, str]:
+               sample_period: float | None = None, step: str | None = None) -> dict[str, str]:
     """The files (relative name -> text) of ``tab``; nothing touches disk. ``sample_period``:
-    the plant's dt in seconds, emitted as ``<PREFIX>_SAMPLE_PERIOD_S`` (None: no macro)."""
+    the plant's dt in seconds, emitted as ``<PREFIX>_SAMPLE_PERIOD_S`` (None: no macro).
+    ``step``: the C step of ``<prefix>.c`` (:func:`lqg_step`; None: specialised where it
+    applies)."""
     check_prefix(prefix, "prefix")
+    step = lqg_step(tab, step)
     env = env or make_environment()
     p, P, sc = prefix, prefix.upper(), tab.scalar
     tables, refs = _tables(tab, f"{p}_tab_", sc)
@@ -148,12 +203,16 @@ def render_lqg(tab: LqgTables, prefix: str, spec_hash: str = "", replay: bool = 
         "on_error_macro": f"TVLQG_LQG_ON_ERROR_{tab.on_error.upper()}",
         "limits": tab.u_min is not None, "on_error": tab.on_error,
         "gated": [name for j, name in enumerate(tab.sensor_names) if tab.gated() >> j & 1],
+        "step": step,
     }
+    if step == "specialised":
+        context.update(_specialised_context(tab))
 
     def _render(template: str) -> str:
         return env.get_template(template).render(**context)
 
-    files = {f"{p}.h": _render("lqg_header.h.j2"), f"{p}.c": _render("lqg_source.c.j2"),
+    source = "lqg_specialised.c.j2" if step == "specialised" else "lqg_source.c.j2"
+    files = {f"{p}.h": _render("lqg_header.h.j2"), f"{p}.c": _render(source),
              f"{p}_data.c": _render("lqg_data.c.j2"),
              "CMakeLists.txt": _render("lqg_CMakeLists.txt.j2"),
              f"{p}.mk": _render("lqg.mk.j2"), "main.c": _render("lqg_main.c.j2")}
@@ -167,10 +226,10 @@ def render_lqg(tab: LqgTables, prefix: str, spec_hash: str = "", replay: bool = 
 def generate_lqg(sp: SensingProblem, gains: Gains, schedule, filt: ScheduledFilter,
                  scalar: str = "float", mode: str = "precomputed", prefix: str = "lqg",
                  spec_hash: str = "", past_horizon: str = "error",
-                 replay: bool = False, actuator=None) -> dict[str, str]:
+                 replay: bool = False, actuator=None, step: str | None = None) -> dict[str, str]:
     """Every file of the scheduled LQG controller (relative name -> text): the tables of
     :func:`tvlqg.tables.lqg.lqg_tables` rendered by :func:`render_lqg` (``actuator``: the
     spec's limits and fallback, None: unbounded, zero)."""
     tab = lqg_tables(sp, gains, schedule, filt, scalar=scalar, mode=mode,
                      past_horizon=past_horizon, actuator=actuator)
-    return render_lqg(tab, prefix, spec_hash=spec_hash, replay=replay)
+    return render_lqg(tab, prefix, spec_hash=spec_hash, replay=replay, step=step)

@@ -22,7 +22,6 @@ from tvlqg.cases.base import Case, Options
 from tvlqg.common.errors import SpecError
 from tvlqg.spec.case import OUTPUT_FEEDBACK, SCHEDULE, SENSORS, STATE_FEEDBACK, case_name
 from tvlqg.spec.document import as_spec_path, read_document, reject_other_spec_kinds
-from tvlqg.tables.controller import DEFAULT_STEP
 
 __all__ = ["CASES", "Case", "Options", "case_for", "generate_from_spec", "verify_spec"]
 
@@ -69,7 +68,7 @@ def case_for(spec_path, command: str) -> tuple[Case, object]:
 
 
 def generate_from_spec(spec_path, out_dir, *, scalar=None, past_horizon=None, prefix=None,
-                       force=False, estimator=None, law="ce", step=DEFAULT_STEP):
+                       force=False, estimator=None, law="ce", step=None):
     """Load, design, render and write one spec's C.
 
     Parameters
@@ -90,8 +89,9 @@ def generate_from_spec(spec_path, out_dir, *, scalar=None, past_horizon=None, pr
         The estimator in C of a spec with sensors (default: the case's).
     law : {"ce", "theorem3"}
         The law of one control-first sensor (seed 000 section 3).
-    step : {"specialised", "generic"}
-        The C step of a state-feedback spec (``tvlqg generate --step``).
+    step : {"specialised", "generic"}, optional
+        The C step (``tvlqg generate --step``; default: specialised for state feedback, for a
+        spec with sensors specialised where it applies, docs/c_runtime_lqg.md).
 
     Returns
     -------

@@ -13,7 +13,6 @@ from typing import Any, Callable, Iterator, Protocol
 
 from tvlqg.common.outputs import write_text_atomic
 from tvlqg.common.strict_json import json_text
-from tvlqg.tables.controller import DEFAULT_STEP
 
 LAWS = ("ce", "theorem3")  # --law: certainty equivalence (eq. 27) or seed 000's Theorem 3
 WINDOW = 400  # default --steps: the window an infinite-horizon spec is simulated over
@@ -32,7 +31,8 @@ class Options:
     force: bool = False
     estimator: str | None = None  # precomputed | runtime (None: the case's default)
     law: str = "ce"  # output feedback: ce or theorem3
-    step: str = DEFAULT_STEP  # state feedback: specialised or generic C step
+    step: str | None = None  # the C step, specialised or generic (None: the case's default;
+    # state feedback tables.controller.DEFAULT_STEP, sensors specialised where it applies: tvlqg.c.lqg.lqg_step)
     cc: str = "gcc"
     steps: int | None = None
     paths: int = 4

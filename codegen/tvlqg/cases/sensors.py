@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from tvlqg import __version__
-from tvlqg.c.lqg import render_lqg
+from tvlqg.c.lqg import lqg_step, render_lqg
 from tvlqg.cases.base import WINDOW, Options, codegen_options, write_json
 from tvlqg.cases.state_feedback import check_runs, result_document, summary_lines
 from tvlqg.common.errors import SpecError, SynthesisError
@@ -69,7 +69,7 @@ from tvlqg.targets.fixed_lqg import fixed_lqg_sizes, verify_fixed_lqg
 from tvlqg.targets.lqg_replay import replay_on_target
 from tvlqg.targets.lqg_sizes import print_target_sizes
 from tvlqg.verify.harness import HostRunner
-from tvlqg.verify.lqg import LqgReport, replay_tables, verify_lqg
+from tvlqg.verify.lqg import LqgReport, replay_tables
 
 DEFAULT_ESTIMATOR = "precomputed"
 DEFAULT_SCALAR = "double"
@@ -432,10 +432,11 @@ class GeneratedSensing:
     table_bytes: int
     mode: str
     scalar: str
+    step: str = "generic"  # the C step of <prefix>.c (tvlqg.c.lqg.lqg_step)
 
     def lines(self, out) -> list[str]:
         return [f"wrote {len(self.files)} files to {out}: scheduled LQG controller {self.prefix} "
-                f"({self.scalar}, {self.mode} estimator)",
+                f"({self.scalar}, {self.mode} estimator, {self.step} step)",
                 f"flash: {self.table_bytes} bytes of tables"]
 
 
@@ -682,11 +683,12 @@ class Sensors:
         else:
             des, scalar, past, mode, prefix = self._build(doc, opts, des)
             tab = sensing_tables(des, scalar, mode, past, doc.actuator)  # once: C, sizes
+        step = lqg_step(tab, opts.step)
         files = render_lqg(tab, prefix, spec_hash=doc.spec_hash,
-                           sample_period=doc.sensing.plant.dt)
+                           sample_period=doc.sensing.plant.dt, step=step)
         if out_dir is not None:
             write_tree_atomic(files, out_dir, force=opts.force, spec_hash=doc.spec_hash)
-        return GeneratedSensing(files, prefix, tab.table_bytes(), mode, scalar)
+        return GeneratedSensing(files, prefix, tab.table_bytes(), mode, scalar, step)
 
     def generated_lines(self, gen: GeneratedSensing, args):
         yield from gen.lines(args.output)
@@ -705,6 +707,9 @@ class Sensors:
         and ``[actuator]`` (:mod:`tvlqg.tables.fixed_lqg`)."""
         scalar = opts.scalar
         check_fixed_case(scalar, SENSORS, doc.sensing.plant.infinite)
+        if opts.step == "generic":
+            raise SpecError("--step", f"{scalar} has the specialised step only (the generic "
+                                      "runtime is float and double)")
         if opts.estimator == "runtime":
             raise SpecError("--estimator", f"runtime is not built in {scalar} (its gain needs a "
                                            "division): use --estimator precomputed, or float or "
@@ -736,18 +741,17 @@ class Sensors:
         if past == "stationary":
             return verify_tables(sensing_tables(des, scalar, mode, past, doc.actuator), prefix,
                                  opts)
+        tab = lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar=scalar,
+                         mode=mode, past_horizon=past, actuator=doc.actuator)
+        step = lqg_step(tab, opts.step)
         if opts.runner is not None:
-            tab = lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar=scalar,
-                             mode=mode, past_horizon=past, actuator=doc.actuator)
-            print(f"building {prefix} ({scalar}, {mode} estimator) for "
+            print(f"building {prefix} ({scalar}, {mode} estimator, {step} step) for "
                   f"{opts.runner.target.name} and replaying under QEMU", file=sys.stderr,
                   flush=True)
-            return replay_on_target(tab, prefix, opts.runner.target, seed=opts.seed)
-        print(f"compiling {prefix} ({scalar}, {mode} estimator) with {opts.cc} and replaying",
-              file=sys.stderr, flush=True)
-        return verify_lqg(des.sp, des.gains, des.schedule, des.filter, scalar=scalar, mode=mode,
-                          prefix=prefix, cc=opts.cc, past_horizon=past, seed=opts.seed,
-                          actuator=doc.actuator)
+            return replay_on_target(tab, prefix, opts.runner.target, seed=opts.seed, step=step)
+        print(f"compiling {prefix} ({scalar}, {mode} estimator, {step} step) with {opts.cc} and "
+              "replaying", file=sys.stderr, flush=True)
+        return replay_tables(tab, prefix, HostRunner(opts.cc), seed=opts.seed, step=step)
 
     def verified_lines(self, report: LqgReport):
         yield from report.lines()
@@ -780,13 +784,15 @@ def periodic_build(doc: SpecDocument, opts: Options, des=None) -> tuple[LqgTable
 def verify_tables(tab: LqgTables, prefix: str, opts: Options) -> LqgReport:
     """The replay of ``tab`` on the host compiler (``opts.cc``) or, with ``opts.runner``,
     under QEMU."""
-    what = f"{prefix} ({tab.scalar}, {tab.mode} estimator{', periodic' if tab.periodic else ''})"
+    step = lqg_step(tab, opts.step)
+    what = (f"{prefix} ({tab.scalar}, {tab.mode} estimator{', periodic' if tab.periodic else ''}"
+            f", {step} step)")
     if opts.runner is not None:
         print(f"building {what} for {opts.runner.target.name} and replaying under QEMU",
               file=sys.stderr, flush=True)
-        return replay_on_target(tab, prefix, opts.runner.target, seed=opts.seed)
+        return replay_on_target(tab, prefix, opts.runner.target, seed=opts.seed, step=step)
     print(f"compiling {what} with {opts.cc} and replaying", file=sys.stderr, flush=True)
-    return replay_tables(tab, prefix, HostRunner(opts.cc), seed=opts.seed)
+    return replay_tables(tab, prefix, HostRunner(opts.cc), seed=opts.seed, step=step)
 
 
 def periodic_simulate(doc: SpecDocument, opts: Options) -> int:

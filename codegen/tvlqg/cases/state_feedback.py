@@ -32,6 +32,7 @@ from tvlqg.evaluate.plots import plot_trajectories
 from tvlqg.evaluate.simulate import clamped_law, gains_law, simulate
 from tvlqg.spec.case import STATE_FEEDBACK
 from tvlqg.spec.document import SpecDocument, load_spec_document, spec_hash
+from tvlqg.tables.controller import DEFAULT_STEP
 from tvlqg.tables.fixed import is_fixed
 from tvlqg.targets.boards import get_target
 from tvlqg.targets.cli_hooks import print_target_sizes
@@ -312,7 +313,7 @@ class StateFeedback:
                                 past_horizon=options["past_horizon"], prefix=opts.prefix,
                                 spec_hash=spec_hash(doc.problem, options, actuator=doc.actuator),
                                 sample_period=doc.problem.dt,
-                                step=opts.step, actuator=doc.actuator)
+                                step=opts.step or DEFAULT_STEP, actuator=doc.actuator)
         if out_dir is not None:
             write_tree_atomic(gen.files, out_dir, force=opts.force,
                               spec_hash=gen.source.spec_hash)
@@ -357,7 +358,7 @@ class StateFeedback:
                               runner=opts.runner or HostRunner(opts.cc), steps=opts.steps,
                               paths=opts.paths, seed=opts.seed, prefix=opts.prefix,
                               spec_hash=spec_hash(doc.problem, options, actuator=doc.actuator),
-                              step=opts.step, actuator=doc.actuator)
+                              step=opts.step or DEFAULT_STEP, actuator=doc.actuator)
 
     def verified_lines(self, report: VerifyReport):
         if isinstance(report, TrackingVerifyReport):

@@ -13,6 +13,7 @@ from tvlqg.common.errors import SpecError
 from tvlqg.common.outputs import write_tree_atomic
 from tvlqg.design.tracking import augmented_problem, check_integrable, track_design
 from tvlqg.spec.document import SpecDocument, spec_hash
+from tvlqg.tables.controller import DEFAULT_STEP
 from tvlqg.tables.fixed import is_fixed
 from tvlqg.targets.tracking_replay import TrackingVerifyReport, verify_tracking
 
@@ -49,7 +50,7 @@ def generate(doc: SpecDocument, out_dir, opts: Options) -> GeneratedTracking:
                           past_horizon=options["past_horizon"], prefix=opts.prefix,
                           spec_hash=spec_hash(doc.problem, options, actuator=doc.actuator,
                                               tracking=doc.tracking),
-                          sample_period=doc.problem.dt, step=opts.step, actuator=doc.actuator)
+                          sample_period=doc.problem.dt, step=opts.step or DEFAULT_STEP, actuator=doc.actuator)
     if out_dir is not None:
         write_tree_atomic(gen.files, out_dir, force=opts.force, spec_hash=gen.source.spec_hash)
     return gen

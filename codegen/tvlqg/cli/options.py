@@ -35,7 +35,6 @@ APPLIES = {
     "synth": ((STATE, SENSOR, SENSORS), {"--npz": (STATE,), "--csv": (STATE,)}),
     "simulate": (ALL, {"--plot": (STATE, SENSOR, SENSORS), "--steps": (STATE, SENSORS)}),
     "generate": (ALL, {
-        "--step": (STATE,),
         "--family": (STATE,),
         "--estimator": (SENSOR, SCHEDULE, SENSORS),
         "--law": (SENSOR,),
@@ -44,7 +43,6 @@ APPLIES = {
     "verify": (ALL, {
         "--steps": (STATE,),
         "--paths": (STATE,),
-        "--step": (STATE,),
         "--family": (STATE,),
         "--estimator": (SENSOR, SCHEDULE, SENSORS),
         "--law": (SENSOR,),

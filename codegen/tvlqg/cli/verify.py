@@ -53,7 +53,8 @@ def add_parser(subparsers):
                    help="the C step: specialised (emitted for this spec's sizes, tables in its "
                         "reading order) or generic (the shared runtime: one copy of the step for many "
                         "controllers); both bit-exact (default: " + DEFAULT_STEP + "; generic with "
-                        "--family)")
+                        "--family; a spec with sensors: specialised for the precomputed "
+                        "estimator without a gate and past horizon error or hold, else generic)")
     p.add_argument("--family", action="store_true",
                    help="state-feedback specs with a [sweep] table: one controller per point "
                         "in one folder, sharing the generic runtime, with <prefix>_select to "
@@ -77,7 +78,7 @@ def run(args) -> int:
     report = case.verify(doc, Options(
         scalar=args.scalar, past_horizon=args.past_horizon, prefix=args.prefix, cc=args.cc,
         steps=args.steps, paths=args.paths, seed=args.seed, runner=verify_runner(args),
-        estimator=args.estimator, law=args.law, step=args.step or DEFAULT_STEP,
+        estimator=args.estimator, law=args.law, step=args.step,
         schedule_file=args.schedule_file))
     for line in case.verified_lines(report):
         print(line)

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg.c.lqg import render_lqg, runtime_build_sources
+from tvlqg.c.lqg import lqg_step, render_lqg, runtime_build_sources
 from tvlqg.common.outputs import work_folder, write_tree_atomic
 from tvlqg.tables.lqg import LqgTables
 from tvlqg.targets.boards import Target
@@ -117,12 +117,15 @@ def _line(status: int, row: np.ndarray) -> str:
 
 
 def replay_on_target(tab: LqgTables, prefix: str, target: Target, seed: int = 0,
-                     workdir: str | Path | None = None, timeout: float = 120.0) -> LqgReport:
+                     workdir: str | Path | None = None, timeout: float = 120.0,
+                     step: str | None = None) -> LqgReport:
     """Build the replay firmware for ``target``, run it under QEMU and compare every status,
-    info, next mask and u, xhat (, P) word with the golden model (the host replay's commands)."""
+    info, next mask and u, xhat (, P) word with the golden model (the host replay's commands);
+    ``step``: the C step (:func:`tvlqg.c.lqg.lqg_step`)."""
+    step = lqg_step(tab, step)
     cmds = replay_script(tab, seed, outside=False)  # A and T: host replay only (the row format)
     with work_folder("tvlqg-lqg-", workdir) as tmp:
-        gen = write_tree_atomic(render_lqg(tab, prefix, "replay"), tmp / "gen")
+        gen = write_tree_atomic(render_lqg(tab, prefix, "replay", step=step), tmp / "gen")
         build = tmp / f"qemu_{target.name}"
         adapter = write_adapter(tab, prefix, build)
         sources = [adapter, gen / f"{prefix}.c", gen / f"{prefix}_data.c",
@@ -132,4 +135,4 @@ def replay_on_target(tab: LqgTables, prefix: str, target: Target, seed: int = 0,
                                 timeout=timeout)
     got = [_line(int(res.status[0, k]), res.outputs[0, k]) for k in range(len(cmds))]
     return compare_lines(got, golden_lines(tab, cmds), tab,
-                         f"qemu {target.name} ({target.machine})")
+                         f"qemu {target.name} ({target.machine})", step)

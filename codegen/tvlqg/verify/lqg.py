@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg.c.lqg import render_lqg, runtime_build_sources
+from tvlqg.c.lqg import lqg_step, render_lqg, runtime_build_sources
 from tvlqg.common.outputs import work_folder, write_tree_atomic
 from tvlqg.common.status_names import status_counts
 from tvlqg.design.gains import Gains
@@ -220,6 +220,7 @@ class LqgReport:
     max_ulp: int
     statuses: dict = field(default_factory=dict)  # golden status -> lines
     info_counts: dict = field(default_factory=dict)  # info bit name -> successful steps
+    step: str = "generic"  # the C step replayed (tvlqg.c.lqg.lqg_step)
 
     @property
     def ok(self) -> bool:
@@ -230,7 +231,7 @@ class LqgReport:
         inf = "; ".join(f"{INFO_WORDS[k]}: {v}" for k, v in self.info_counts.items())
         return [
             f"verify scheduled LQG ({self.scalar}, {self.mode} estimator, "
-            f"{self.information.replace('_', ' ')}) on "
+            f"{self.information.replace('_', ' ')}, {self.step} step) on "
             f"{self.runner}: {self.lines_compared} replayed calls, {self.words} output values "
             "compared",
             f"statuses {st}",
@@ -255,7 +256,8 @@ INFO_WORDS = {"missed": "with a scheduled reading not used",
               "clamped": "with u_k clamped to the actuator limits"}
 
 
-def compare_lines(got: list[str], want: list[str], tab: LqgTables, runner: str) -> LqgReport:
+def compare_lines(got: list[str], want: list[str], tab: LqgTables, runner: str,
+                  step: str = "generic") -> LqgReport:
     """The driver's lines against the golden model's (host and QEMU replays)."""
     mismatches = sum(a != b for a, b in zip(got, want)) + abs(len(got) - len(want))
     statuses: dict = {}
@@ -271,33 +273,37 @@ def compare_lines(got: list[str], want: list[str], tab: LqgTables, runner: str) 
                      information=tab.information, lines_compared=len(want),
                      mismatches=mismatches, status_mismatches=status_bad, words=words,
                      word_mismatches=word_bad, max_ulp=max_ulp, statuses=statuses,
-                     info_counts=infos)
+                     info_counts=infos, step=step)
 
 
 def replay_tables(tab: LqgTables, prefix: str = "lqg", runner: Runner | None = None,
                   seed: int = 0, workdir: str | Path | None = None,
-                  outside: bool | None = None) -> LqgReport:
+                  outside: bool | None = None, step: str | None = None) -> LqgReport:
     """Compile the replay driver of ``tab`` with ``runner`` (default host gcc), replay
     :func:`replay_script` (``outside``: its run of applied and tracked inputs) and compare with
-    the golden model."""
+    the golden model; ``step``: the C step (:func:`tvlqg.c.lqg.lqg_step`)."""
     runner = runner or HostRunner("gcc")
+    step = lqg_step(tab, step)
     cmds = replay_script(tab, seed, outside)
     with work_folder("tvlqg-lqg-", workdir) as tmp:
-        out = write_tree_atomic(render_lqg(tab, prefix, "replay", replay=True), tmp / "gen")
+        out = write_tree_atomic(render_lqg(tab, prefix, "replay", replay=True, step=step),
+                                tmp / "gen")
         srcs = [out / f"{prefix}_replay.c", out / f"{prefix}.c", out / f"{prefix}_data.c",
                 *(out / "runtime" / name for name in runtime_build_sources(tab.suffix))]
         runner.build(srcs, [out, out / "runtime"], tmp)
         text = runner.run(replay_text(tab, cmds))
-    return compare_lines(text.strip().splitlines(), golden_lines(tab, cmds), tab, runner.name)
+    return compare_lines(text.strip().splitlines(), golden_lines(tab, cmds), tab, runner.name,
+                         step)
 
 
 def verify_lqg(sp: SensingProblem, gains: Gains, schedule, filt: ScheduledFilter,
                scalar: str = "float", mode: str = "precomputed", prefix: str = "lqg",
                cc: str = "gcc", past_horizon: str = "error", seed: int = 0,
-               workdir: str | Path | None = None, actuator=None) -> LqgReport:
+               workdir: str | Path | None = None, actuator=None,
+               step: str | None = None) -> LqgReport:
     """The design's tables (:func:`tvlqg.tables.lqg.lqg_tables`; ``actuator``: the spec's
     limits and fallback) replayed on the host compiler ``cc``: a report with ``ok`` and
     ``lines()``."""
     tab = lqg_tables(sp, gains, schedule, filt, scalar=scalar, mode=mode,
                      past_horizon=past_horizon, actuator=actuator)
-    return replay_tables(tab, prefix, HostRunner(cc), seed=seed, workdir=workdir)
+    return replay_tables(tab, prefix, HostRunner(cc), seed=seed, workdir=workdir, step=step)
