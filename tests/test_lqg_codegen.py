@@ -2,8 +2,10 @@
 float64 against an independent numpy filter and law written from the design's formulas (the
 Kalman filter of design/sensing.py on the readings actually used, eq. 27 on the estimate), the
 C against the golden model bit for bit (gcc and clang, float and double, both modes and both
-information patterns, random valid masks, NaN/Inf readings, bad masks, past the horizon), the
-tables' compaction, and refusals of pieces that do not fit.
+information patterns, random valid masks, NaN/Inf readings, bad masks, past the horizon; the
+precomputed mode in both steps, specialised and generic, issue 24), the specialised build's
+output lines equal to the generic build's word for word on the same fault-injecting replays,
+which step a build gets, the tables' compaction, and refusals of pieces that do not fit.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from tvlqg.c.lqg import generate_lqg
+from tvlqg.c.lqg import generate_lqg, lqg_step, render_lqg
 from tvlqg.common.errors import SpecError
 from tvlqg.common.outputs import write_tree_atomic
 from tvlqg.design.sensing import scheduled_filter, stacked
@@ -24,8 +26,10 @@ from tvlqg.spec.sensing import SensingProblem, SensorModel
 from tvlqg.tables.lqg import TV_A, TV_W_MEAN, lqg_tables
 from tvlqg.verify import lqg as verify_lqg_module
 from tvlqg.verify.golden.controller import ERR_MASK, ERR_NULL, ERR_PAST_HORIZON, OK
-from tvlqg.verify.golden.lqg import INFO_DEGRADED, INFO_HOLD, INFO_MISSED, INFO_NONFINITE, GoldenLqg
-from tvlqg.verify.lqg import replay_tables, verify_lqg
+from tvlqg.verify.golden.lqg import (INFO_DEGRADED, INFO_FALLBACK, INFO_HOLD, INFO_MISSED,
+                                     INFO_NONFINITE, INFO_RESET, GoldenLqg)
+from tvlqg.verify.harness import HostRunner
+from tvlqg.verify.lqg import replay_lines, replay_script, replay_tables, verify_lqg
 
 SCHEDULE = np.array([3, 1, 2, 0, 3, 1, 1, 2, 3, 0, 1])  # N = 10; bit 0 pos, bit 1 vel
 
@@ -184,13 +188,16 @@ def test_a_nan_reading_is_the_same_step_as_an_invalid_one(design):
 @pytest.mark.slow
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
 @pytest.mark.parametrize("scalar", ["float", "double"])
-@pytest.mark.parametrize("mode", ["precomputed", "runtime"])
-def test_c_is_bit_exact_against_the_golden_model(design, tmp_path, cc, scalar, mode):
+@pytest.mark.parametrize("mode,step", [("precomputed", "specialised"), ("precomputed", "generic"),
+                                       ("runtime", "generic")])
+def test_c_is_bit_exact_against_the_golden_model(design, tmp_path, cc, scalar, mode, step):
     if shutil.which(cc) is None:
         pytest.skip(f"{cc} not installed")
     sp, gains, sched, filt = design
-    r = verify_lqg(sp, gains, sched, filt, scalar, mode, "small", cc, seed=2, workdir=tmp_path)
+    r = verify_lqg(sp, gains, sched, filt, scalar, mode, "small", cc, seed=2, workdir=tmp_path,
+                   step=step)
     assert r.ok, "\n".join(r.lines())
+    assert r.step == step and f", {step} step)" in r.lines()[0]
     assert r.word_mismatches == 0 and r.status_mismatches == 0 and r.max_ulp == 0
     assert {OK, ERR_PAST_HORIZON, ERR_MASK, ERR_NULL} <= set(r.statuses)
     runs, past = verify_lqg_module.RUNS, verify_lqg_module.PAST
@@ -213,6 +220,54 @@ def test_hold_past_the_horizon_is_bit_exact(design, tmp_path, mode):
                    workdir=tmp_path)
     assert r.ok and ERR_PAST_HORIZON not in r.statuses
     assert 0 < r.info_counts["hold"] <= verify_lqg_module.RUNS * verify_lqg_module.PAST
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scalar", ["float", "double"])
+@pytest.mark.parametrize("past", ["error", "hold"])
+def test_the_specialised_step_outputs_the_generic_builds_words(design, tmp_path, scalar, past):
+    """One fault-injecting replay (bad masks, NaN/Inf readings of sensors on and off, steps with
+    u_out NULL, wild readings and the resets they cause, applied and tracked inputs, NaN ones
+    refused, steps past the horizon) through both builds of the precomputed tables: every line
+    (status, info, next mask, k, u, xhat words) of the specialised build is the generic one's."""
+    sp, gains, sched, filt = design
+    tab = lqg_tables(sp, gains, sched, filt, scalar, "precomputed", past_horizon=past)
+    cmds = replay_script(tab, seed=7, outside=True)
+    assert {c[0] for c in cmds} == {"I", "U", "N", "A", "T"}
+    got = {step: replay_lines(tab, cmds, "small", HostRunner("gcc"), tmp_path, step)
+           for step in ("specialised", "generic")}
+    assert len(got["generic"]) == len(cmds)
+    assert got["specialised"] == got["generic"]
+    statuses = {int(line.split()[1]) for line in got["generic"]}
+    infos = [int(line.split()[2]) for line in got["generic"]]
+    assert OK in statuses and ERR_MASK in statuses and ERR_NULL in statuses
+    assert (ERR_PAST_HORIZON in statuses) == (past == "error")
+    assert any(i & INFO_DEGRADED for i in infos) and any(i & INFO_NONFINITE for i in infos)
+    assert any(i & INFO_HOLD for i in infos) == (past == "hold")
+    assert any(i & INFO_RESET for i in infos) and any(i & INFO_FALLBACK for i in infos)
+
+
+def test_which_step_a_build_gets(design):
+    """Specialised where it applies (precomputed, no gate, error or hold), else generic; an
+    explicit specialised step that cannot be is refused naming --step; the specialised source
+    runs no generic step."""
+    sp, gains, sched, filt = design
+    pre = lqg_tables(sp, gains, sched, filt, "float", "precomputed", past_horizon="hold")
+    rt = lqg_tables(sp, gains, sched, filt, "float", "runtime")
+    gp = small_problem(sp.information, gate=(0.99, None))
+    gated = lqg_tables(gp, gains, sched, scheduled_filter(gp, sched), "float", "precomputed")
+    assert lqg_step(pre, None) == "specialised" and lqg_step(pre, "generic") == "generic"
+    for tab, why in ((rt, "runtime estimator"), (gated, "gate")):
+        assert lqg_step(tab, None) == "generic" and lqg_step(tab, "generic") == "generic"
+        with pytest.raises(SpecError, match=f"^--step: specialised: .*{why}"):
+            lqg_step(tab, "specialised")
+    with pytest.raises(SpecError, match="^--step: expected one of"):
+        lqg_step(pre, "fast")
+    spec = render_lqg(pre, "small")["small.c"]
+    gen = render_lqg(pre, "small", step="generic")["small.c"]
+    assert "tvlqg_lqg_step_f32(" not in spec and "tvlqg_lqg_track_f32(" not in spec
+    assert "tvlqg_lqg_step_f32(" in gen and "small_advance(" in spec
+    assert render_lqg(rt, "small")["small.c"] == render_lqg(rt, "small", step="generic")["small.c"]
 
 
 @pytest.mark.slow

@@ -285,15 +285,22 @@ def replay_tables(tab: LqgTables, prefix: str = "lqg", runner: Runner | None = N
     runner = runner or HostRunner("gcc")
     step = lqg_step(tab, step)
     cmds = replay_script(tab, seed, outside)
+    got = replay_lines(tab, cmds, prefix, runner, workdir, step)
+    return compare_lines(got, golden_lines(tab, cmds), tab, runner.name, step)
+
+
+def replay_lines(tab: LqgTables, cmds, prefix: str = "lqg", runner: Runner | None = None,
+                 workdir: str | Path | None = None, step: str | None = None) -> list[str]:
+    """The replay driver's output lines for ``cmds`` (:func:`replay_script`) of the build of
+    ``tab`` with ``step``, compiled by ``runner`` (default host gcc)."""
+    runner = runner or HostRunner("gcc")
     with work_folder("tvlqg-lqg-", workdir) as tmp:
         out = write_tree_atomic(render_lqg(tab, prefix, "replay", replay=True, step=step),
                                 tmp / "gen")
         srcs = [out / f"{prefix}_replay.c", out / f"{prefix}.c", out / f"{prefix}_data.c",
                 *(out / "runtime" / name for name in runtime_build_sources(tab.suffix))]
         runner.build(srcs, [out, out / "runtime"], tmp)
-        text = runner.run(replay_text(tab, cmds))
-    return compare_lines(text.strip().splitlines(), golden_lines(tab, cmds), tab, runner.name,
-                         step)
+        return runner.run(replay_text(tab, cmds)).strip().splitlines()
 
 
 def verify_lqg(sp: SensingProblem, gains: Gains, schedule, filt: ScheduledFilter,
