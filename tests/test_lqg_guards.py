@@ -69,10 +69,11 @@ def generated(tmp_path_factory):
     root = tmp_path_factory.mktemp("wireless")
     out = {}
     for scalar in ("float", "double"):
-        for mode in ("precomputed", "runtime"):
+        for mode in ("precomputed", "runtime", "precomputed-generic"):
             folder = root / f"{scalar}_{mode}"
+            step = ["--step", "generic"] if mode.endswith("-generic") else []
             assert main(["generate", str(WIRELESS), "-o", str(folder), "--scalar", scalar,
-                         "--estimator", mode, "--quiet"]) == 0
+                         "--estimator", mode.removesuffix("-generic"), "--quiet", *step]) == 0
             out[scalar, mode] = folder
     return out
 
@@ -104,13 +105,13 @@ def probe_lines(exe: Path) -> dict[str, list[str]]:
 
 @pytest.mark.slow
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
-@pytest.mark.parametrize("mode", ["precomputed", "runtime"])
+@pytest.mark.parametrize("mode", ["precomputed", "precomputed-generic", "runtime"])
 @pytest.mark.parametrize("scalar", ["float", "double"])
 def test_probe_of_the_generated_controller(generated, tmp_path, cc, scalar, mode):
     got = probe_lines(build_probe(generated[scalar, mode], scalar, cc, tmp_path))
     assert tuple(got) == PROBE_CHECKS
     # the CRC the C computes over its tables is zlib.crc32 of the tables' image
-    tab = wireless_tables(scalar, mode)
+    tab = wireless_tables(scalar, mode.removesuffix("-generic"))
     assert int(got["tables_crc"][0], 16) == zlib.crc32(tab.image()) == tab.crc32()
     # 0.1 with the top exponent bit flipped is the reading the issue measured
     want = 3.40282372e37 if scalar == "float" else 1.797693134862316e307
@@ -121,7 +122,24 @@ def test_probe_of_the_generated_controller(generated, tmp_path, cc, scalar, mode
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("mode", ["precomputed", "runtime"])
+@pytest.mark.parametrize("scalar", ["float", "double"])
+def test_the_probe_sees_the_same_controller_in_both_steps(generated, tmp_path, scalar):
+    """`tvlqg generate` of the precomputed example: the default (specialised) step and
+    --step generic print the same probe lines (wild and NaN readings, a refused start, corrupted
+    heads, an uninitialised instance, the CRC), value for value; only the source differs."""
+    spec, gen = generated[scalar, "precomputed"], generated[scalar, "precomputed-generic"]
+    assert (spec / f"{PREFIX}.c").read_text() != (gen / f"{PREFIX}.c").read_text()
+    assert (f"tvlqg_lqg_step_{SFX[scalar]}(" in (gen / f"{PREFIX}.c").read_text()
+            and f"tvlqg_lqg_step_{SFX[scalar]}(" not in (spec / f"{PREFIX}.c").read_text())
+    got = {}
+    for key, folder in (("spec", spec), ("gen", gen)):
+        (tmp_path / key).mkdir()
+        got[key] = probe_lines(build_probe(folder, scalar, "gcc", tmp_path / key))
+    assert tuple(got["spec"]) == PROBE_CHECKS and got["spec"] == got["gen"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", ["precomputed", "precomputed-generic", "runtime"])
 @pytest.mark.parametrize("scalar", ["float", "double"])
 def test_probe_under_asan_and_ubsan(generated, tmp_path, scalar, mode):
     """The corrupted ring head (D, 1000, 0xFFFFFFFF) of a static instance is refused before any

@@ -1,6 +1,7 @@
 """The scheduled LQG C (issue 11) on the firmware targets: the host replay's commands (random
 valid masks, missing, NaN and Inf readings, bad masks, past the horizon) compiled into the replay
-firmware and run under QEMU on the Cortex-M4F and the Cortex-M0, float and double, both modes;
+firmware and run under QEMU on the Cortex-M4F and the Cortex-M0, float and double, both modes
+(the precomputed one in both C steps, specialised and generic);
 every status, info, next-mask and u, xhat (, P) word must equal the golden model's and the report
 must equal the host replay's. And the AUV example of seed 001 (n = 8, sensors of 2 and 6 rows,
 N = 120) with its optimal schedule: the float precomputed build fits a 64 KiB part.
@@ -41,17 +42,19 @@ pytestmark = pytest.mark.skipif(shutil.which("qemu-system-arm") is None
 @pytest.mark.slow
 @pytest.mark.parametrize("core", ["cortex-m4", "cortex-m0"])
 @pytest.mark.parametrize("scalar", ["float", "double"])
-@pytest.mark.parametrize("mode,information", [("precomputed", "measure_first"),
-                                              ("runtime", "control_first"),
-                                              ("runtime", "measure_first")])
-def test_lqg_replay_is_bit_exact_on_the_core(tmp_path, core, scalar, mode, information):
+@pytest.mark.parametrize("mode,information,step", [
+    ("precomputed", "measure_first", "generic"), ("precomputed", "measure_first", "specialised"),
+    ("precomputed", "control_first", "specialised"), ("runtime", "control_first", "generic"),
+    ("runtime", "measure_first", "generic")])
+def test_lqg_replay_is_bit_exact_on_the_core(tmp_path, core, scalar, mode, information, step):
     sp = small_problem(information)
     tab = lqg_tables(sp, synthesize(sp.plant), SCHEDULE, scheduled_filter(sp, SCHEDULE),
                      scalar, mode)
-    got = replay_on_target(tab, "small", get_target(core), seed=4, workdir=tmp_path)
+    got = replay_on_target(tab, "small", get_target(core), seed=4, workdir=tmp_path, step=step)
     assert got.ok, "\n".join(got.lines())
+    assert got.step == step
     assert got.max_ulp == 0 and got.word_mismatches == 0 and got.status_mismatches == 0
-    host = replay_tables(tab, "small", HostRunner("gcc"), seed=4, workdir=tmp_path)
+    host = replay_tables(tab, "small", HostRunner("gcc"), seed=4, workdir=tmp_path, step=step)
     assert host.ok and (got.lines_compared, got.words, got.statuses, got.info_counts) == (
         host.lines_compared, host.words, host.statuses, host.info_counts)
     assert {OK, ERR_PAST_HORIZON, ERR_MASK} <= set(got.statuses)

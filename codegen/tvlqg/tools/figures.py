@@ -53,6 +53,7 @@ from tvlqg.targets.boards import TARGETS, get_target
 from tvlqg.tables.controller import DEFAULT_STEP
 from tvlqg.targets.controller import ControllerFiles, replay_on_target, size_report
 from tvlqg.targets.cost import measure_replay_cost, measure_step_cost, write_lqg_cost_adapter
+from tvlqg.targets.sizes import elf_footprint
 from tvlqg.targets.stack import stack_usage
 from tvlqg.targets.fit import (Part, largest_states, largest_steps, link_probe, measure_overhead,
                                synthetic_controller)
@@ -131,29 +132,36 @@ def cost_table(out: Path) -> list[str]:
     return rows
 
 
-OF_SPECS = ["examples/output_feedback.toml", "tests/fuzz/specs/fuzz_of.toml"]
+OF_SPECS = ["examples/output_feedback.toml", "tests/fuzz/specs/fuzz_of.toml",
+            "examples/wireless_process.toml"]
+# (estimator, C step) of each row: the runtime estimator has the generic step only
+OF_BUILDS = (("runtime", "generic"), ("precomputed", "generic"), ("precomputed", "specialised"))
 
 
 def output_feedback_cost_table(out: Path) -> list[str]:
     """Instructions per ``<prefix>_step`` of the sensors runtime (estimator and law) on the
-    output-feedback specs, every reading arrived, mean over 8 steps; a mode the spec's noise
-    does not allow is shown as such."""
-    rows = ["| spec | n | q | m | d | estimator | M4F float | M4F double | M0 float | M0 double |",
-            "| --- | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: | ---: |"]
+    output-feedback specs, every reading arrived, mean over 8 steps, for each estimator and C
+    step; and the controller's flash in the linked M4F float cost firmware (its code, tables
+    and descriptor after --gc-sections). A mode the spec's noise does not allow is shown as
+    such."""
+    rows = ["| spec | n | q | m | d | estimator | step | M4F float | M4F double | M0 float | "
+            "M0 double | flash (M4F float) |",
+            "| --- | ---: | ---: | ---: | ---: | --- | --- | ---: | ---: | ---: | ---: | ---: |"]
     for spec in OF_SPECS:
         case, doc = case_for(spec, "generate")
         sp = doc.sensing
         q, n, m = sum(s.q for s in sp.sensors), sp.plant.n, sp.plant.m
-        for mode in ("runtime", "precomputed"):
-            cells = []
+        for mode, step in OF_BUILDS:
+            cells, flash = [], "n/a"
             for name in ("cortex-m4", "cortex-m0"):
                 for scalar in ("float", "double"):
-                    _log(f"cost: output feedback {Path(spec).stem} {mode} {scalar} {name}")
-                    folder = out / f"ofcost_{Path(spec).stem}_{mode}_{scalar}"
+                    _log(f"cost: output feedback {Path(spec).stem} {mode} {step} {scalar} {name}")
+                    folder = out / f"ofcost_{Path(spec).stem}_{mode}_{step}_{scalar}"
                     folder.mkdir(parents=True, exist_ok=True)
                     try:
                         gen = case.generate(doc, folder / "ctrl", Options(
-                            scalar=scalar, past_horizon="hold", estimator=mode, force=True))
+                            scalar=scalar, past_horizon="hold", estimator=mode, force=True,
+                            step=step))
                     except SpecError as exc:
                         cells.append(f"n/a ({exc.field})")
                         continue
@@ -171,9 +179,19 @@ def output_feedback_cost_table(out: Path) -> list[str]:
                                                            folder / name)
                     ok = insns[status == 0]
                     cells.append(f"{ok.mean():.0f}" if ok.size else "n/a")
+                    if (name, scalar) == ("cortex-m4", "float"):
+                        flash = f"{linked_flash(folder / name, sources)} B"
             rows.append(f"| {Path(spec).stem} | {n} | {q} | {m} | {sp.plant.d} | {mode} | "
-                        + " | ".join(cells) + " |")
+                        f"{step} | " + " | ".join(cells) + f" | {flash} |")
     return rows
+
+
+def linked_flash(build_dir: Path, sources: list[Path]) -> int:
+    """Flash of ``sources``' symbols in the cost firmware linked in ``build_dir`` (code, tables,
+    descriptor; what --gc-sections kept)."""
+    stems = {s.stem for s in sources}
+    objects = [o for o in build_dir.glob("*.o") if o.stem.split("_", 1)[1] in stems]
+    return elf_footprint(build_dir / "cost.elf", objects).flash
 
 
 STACK_SPECS = ["paper_example1", "paper_example2", "fopdt_process", "output_feedback",
