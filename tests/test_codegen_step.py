@@ -113,7 +113,11 @@ def test_generate_step_option(tmp_path, capsys):
         assert ("tvlqg_ctrl_step" in c) == ("example1_gains" in h) == (name == "g")
     assert all((tmp_path / "s" / f).read_bytes() == (tmp_path / "s2" / f).read_bytes()
                for f in ("example1.c", "example1.h", "example1_data.c"))
+    # a spec with sensors takes --step too (issue 24), but the runtime estimator has the
+    # generic step only: the specialised one asked for is refused, nothing written
     assert main(["generate", str(EXAMPLES / "output_feedback.toml"), "-o", str(tmp_path / "o"),
-                 "--step", "specialised"]) == 2
-    assert "--step: does not apply to an output-feedback spec" in capsys.readouterr().err
+                 "--estimator", "runtime", "--step", "specialised"]) == 2
+    err = capsys.readouterr().err
+    assert "--step: specialised: the runtime estimator has the generic step only" in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert not (tmp_path / "o").exists()
