@@ -16,7 +16,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from tvlqg.c.lqg import generate_lqg, lqg_step, render_lqg
+from tvlqg.c.lqg import generate_lqg, lqg_step_for, render_lqg
 from tvlqg.common.errors import SpecError
 from tvlqg.common.outputs import write_tree_atomic
 from tvlqg.design.sensing import scheduled_filter, stacked
@@ -256,13 +256,13 @@ def test_which_step_a_build_gets(design):
     rt = lqg_tables(sp, gains, sched, filt, "float", "runtime")
     gp = small_problem(sp.information, gate=(0.99, None))
     gated = lqg_tables(gp, gains, sched, scheduled_filter(gp, sched), "float", "precomputed")
-    assert lqg_step(pre, None) == "specialised" and lqg_step(pre, "generic") == "generic"
+    assert lqg_step_for(pre, None) == "specialised" and lqg_step_for(pre, "generic") == "generic"
     for tab, why in ((rt, "runtime estimator"), (gated, "gate")):
-        assert lqg_step(tab, None) == "generic" and lqg_step(tab, "generic") == "generic"
+        assert lqg_step_for(tab, None) == "generic" and lqg_step_for(tab, "generic") == "generic"
         with pytest.raises(SpecError, match=f"^--step: specialised: .*{why}"):
-            lqg_step(tab, "specialised")
+            lqg_step_for(tab, "specialised")
     with pytest.raises(SpecError, match="^--step: expected one of"):
-        lqg_step(pre, "fast")
+        lqg_step_for(pre, "fast")
     spec = render_lqg(pre, "small")["small.c"]
     gen = render_lqg(pre, "small", step="generic")["small.c"]
     assert "tvlqg_lqg_step_f32(" not in spec and "tvlqg_lqg_track_f32(" not in spec

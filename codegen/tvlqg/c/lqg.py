@@ -79,7 +79,7 @@ def specialised_refusal(tab: LqgTables) -> str | None:
     return None
 
 
-def lqg_step(tab: LqgTables, step: str | None) -> str:
+def lqg_step_for(tab: LqgTables, step: str | None) -> str:
     """The step of a build: ``step`` as asked ("specialised" refused, naming ``--step``, where
     :func:`specialised_refusal` gives a reason); None: specialised where it applies, else
     generic."""
@@ -150,10 +150,10 @@ def render_lqg(tab: LqgTables, prefix: str, spec_hash: str = "", replay: bool = 
                sample_period: float | None = None, step: str | None = None) -> dict[str, str]:
     """The files (relative name -> text) of ``tab``; nothing touches disk. ``sample_period``:
     the plant's dt in seconds, emitted as ``<PREFIX>_SAMPLE_PERIOD_S`` (None: no macro).
-    ``step``: the C step of ``<prefix>.c`` (:func:`lqg_step`; None: specialised where it
+    ``step``: the C step of ``<prefix>.c`` (:func:`lqg_step_for`; None: specialised where it
     applies)."""
     check_prefix(prefix, "prefix")
-    step = lqg_step(tab, step)
+    step = lqg_step_for(tab, step)
     env = env or make_environment()
     p, P, sc = prefix, prefix.upper(), tab.scalar
     tables, refs = _tables(tab, f"{p}_tab_", sc)

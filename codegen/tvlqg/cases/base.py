@@ -32,7 +32,7 @@ class Options:
     estimator: str | None = None  # precomputed | runtime (None: the case's default)
     law: str = "ce"  # output feedback: ce or theorem3
     step: str | None = None  # the C step, specialised or generic (None: the case's default;
-    # state feedback tables.controller.DEFAULT_STEP, sensors specialised where it applies: tvlqg.c.lqg.lqg_step)
+    # state feedback tables.controller.DEFAULT_STEP, sensors specialised where it applies: tvlqg.c.lqg.lqg_step_for)
     cc: str = "gcc"
     steps: int | None = None
     paths: int = 4

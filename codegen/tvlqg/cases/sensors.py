@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from tvlqg import __version__
-from tvlqg.c.lqg import lqg_step, render_lqg
+from tvlqg.c.lqg import lqg_step_for, render_lqg
 from tvlqg.cases.base import WINDOW, Options, codegen_options, write_json
 from tvlqg.cases.state_feedback import check_runs, result_document, summary_lines
 from tvlqg.common.errors import SpecError, SynthesisError
@@ -432,7 +432,7 @@ class GeneratedSensing:
     table_bytes: int
     mode: str
     scalar: str
-    step: str = "generic"  # the C step of <prefix>.c (tvlqg.c.lqg.lqg_step)
+    step: str = "generic"  # the C step of <prefix>.c (tvlqg.c.lqg.lqg_step_for)
 
     def lines(self, out) -> list[str]:
         return [f"wrote {len(self.files)} files to {out}: scheduled LQG controller {self.prefix} "
@@ -683,7 +683,7 @@ class Sensors:
         else:
             des, scalar, past, mode, prefix = self._build(doc, opts, des)
             tab = sensing_tables(des, scalar, mode, past, doc.actuator)  # once: C, sizes
-        step = lqg_step(tab, opts.step)
+        step = lqg_step_for(tab, opts.step)
         files = render_lqg(tab, prefix, spec_hash=doc.spec_hash,
                            sample_period=doc.sensing.plant.dt, step=step)
         if out_dir is not None:
@@ -743,7 +743,7 @@ class Sensors:
                                  opts)
         tab = lqg_tables(des.sp, des.gains, des.schedule, des.filter, scalar=scalar,
                          mode=mode, past_horizon=past, actuator=doc.actuator)
-        step = lqg_step(tab, opts.step)
+        step = lqg_step_for(tab, opts.step)
         if opts.runner is not None:
             print(f"building {prefix} ({scalar}, {mode} estimator, {step} step) for "
                   f"{opts.runner.target.name} and replaying under QEMU", file=sys.stderr,
@@ -784,7 +784,7 @@ def periodic_build(doc: SpecDocument, opts: Options, des=None) -> tuple[LqgTable
 def verify_tables(tab: LqgTables, prefix: str, opts: Options) -> LqgReport:
     """The replay of ``tab`` on the host compiler (``opts.cc``) or, with ``opts.runner``,
     under QEMU."""
-    step = lqg_step(tab, opts.step)
+    step = lqg_step_for(tab, opts.step)
     what = (f"{prefix} ({tab.scalar}, {tab.mode} estimator{', periodic' if tab.periodic else ''}"
             f", {step} step)")
     if opts.runner is not None:

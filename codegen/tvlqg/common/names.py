@@ -56,6 +56,9 @@ GENERATED_SUFFIXES = (
     "_acc", "_GN", "_KH", "_GN_inf", "_KH_inf", "_sat", "_mul", "_arithmetic_shift_check",
     "_CN", "_GU", "_KU", "_GX", "_KX", "_sched", "_x0", "_push", "_nonzero", "_differ",
     "_select", "_member", "_members",
+    # the sensors runtime's specialised step (templates/lqg_specialised.c.j2)
+    "_rowsel", "_mix", "_seal", "_in_range", "_ring", "_correction", "_predict",
+    "_fallback_input", "_tick", "_commit", "_prior", "_advance",
 )
 GENERATED_MACRO_SUFFIXES = (
     "_H", "_N", "_M", "_D", "_P", "_Q", "_STEPS", "_SENSORS", "_MODE", "_PAST_HORIZON",
@@ -64,6 +67,7 @@ GENERATED_MACRO_SUFFIXES = (
     "_L", "_FIXED_BITS", "_MAGIC", "_MUL", "_RUNTIME_SRCS", "_X_FRAC_BITS", "_U_FRAC_BITS",
     "_Y_FRAC_BITS", "_GU_STEP", "_GX_STEP", "_INFO_MISSED", "_INFO_DEGRADED", "_INFO_SATURATED",
     "_INFO_FALLBACK", "_INFO_CLAMPED", "_MEMBERS",
+    "_XF_AT", "_XN_AT", "_U_AT", "_LAST_AT",  # the specialised sensors step's work offsets
 )
 # The scheduled LQG header's mask bit of sensor s: P + SENSOR_MACRO_INFIX + s.upper()
 # (:func:`sensor_macro`), and the index macros of the named states and inputs,

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg.c.lqg import lqg_step, render_lqg, runtime_build_sources
+from tvlqg.c.lqg import lqg_step_for, render_lqg, runtime_build_sources
 from tvlqg.common.outputs import work_folder, write_tree_atomic
 from tvlqg.tables.lqg import LqgTables
 from tvlqg.targets.boards import Target
@@ -121,8 +121,8 @@ def replay_on_target(tab: LqgTables, prefix: str, target: Target, seed: int = 0,
                      step: str | None = None) -> LqgReport:
     """Build the replay firmware for ``target``, run it under QEMU and compare every status,
     info, next mask and u, xhat (, P) word with the golden model (the host replay's commands);
-    ``step``: the C step (:func:`tvlqg.c.lqg.lqg_step`)."""
-    step = lqg_step(tab, step)
+    ``step``: the C step (:func:`tvlqg.c.lqg.lqg_step_for`)."""
+    step = lqg_step_for(tab, step)
     cmds = replay_script(tab, seed, outside=False)  # A and T: host replay only (the row format)
     with work_folder("tvlqg-lqg-", workdir) as tmp:
         gen = write_tree_atomic(render_lqg(tab, prefix, "replay", step=step), tmp / "gen")

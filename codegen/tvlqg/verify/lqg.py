@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tvlqg.c.lqg import lqg_step, render_lqg, runtime_build_sources
+from tvlqg.c.lqg import lqg_step_for, render_lqg, runtime_build_sources
 from tvlqg.common.outputs import work_folder, write_tree_atomic
 from tvlqg.common.status_names import status_counts
 from tvlqg.design.gains import Gains
@@ -220,7 +220,7 @@ class LqgReport:
     max_ulp: int
     statuses: dict = field(default_factory=dict)  # golden status -> lines
     info_counts: dict = field(default_factory=dict)  # info bit name -> successful steps
-    step: str = "generic"  # the C step replayed (tvlqg.c.lqg.lqg_step)
+    step: str = "generic"  # the C step replayed (tvlqg.c.lqg.lqg_step_for)
 
     @property
     def ok(self) -> bool:
@@ -281,9 +281,9 @@ def replay_tables(tab: LqgTables, prefix: str = "lqg", runner: Runner | None = N
                   outside: bool | None = None, step: str | None = None) -> LqgReport:
     """Compile the replay driver of ``tab`` with ``runner`` (default host gcc), replay
     :func:`replay_script` (``outside``: its run of applied and tracked inputs) and compare with
-    the golden model; ``step``: the C step (:func:`tvlqg.c.lqg.lqg_step`)."""
+    the golden model; ``step``: the C step (:func:`tvlqg.c.lqg.lqg_step_for`)."""
     runner = runner or HostRunner("gcc")
-    step = lqg_step(tab, step)
+    step = lqg_step_for(tab, step)
     cmds = replay_script(tab, seed, outside)
     got = replay_lines(tab, cmds, prefix, runner, workdir, step)
     return compare_lines(got, golden_lines(tab, cmds), tab, runner.name, step)
