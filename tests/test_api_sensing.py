@@ -167,6 +167,14 @@ def test_generate_writes_the_command_lines_folder(small_spec, tmp_path, capsys):
         res.generate(out)
     res.generate(out, force=True)
     assert res.generate(None).files.keys() == gen.files.keys()
+    # the precomputed default: the specialised step from both doors, the same files
+    pre = res.generate(None, scalar="float")
+    assert gen.step == "generic" and pre.step == "specialised"
+    assert main(["generate", str(small_spec), "-o", str(tmp_path / "pre"), "--scalar", "float",
+                 "-q"]) == 0
+    assert "specialised step" in capsys.readouterr().out
+    for name, text in pre.files.items():
+        assert (tmp_path / "pre" / name).read_text() == text, name
 
 
 @pytest.mark.parametrize("option, value", [("estimator", "online"), ("scalar", "half"),

@@ -19,7 +19,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from tvlqg.c.lqg import render_lqg
+from tvlqg.c.lqg import lqg_step_for, render_lqg
 from tvlqg.cases.sensors import (DEFAULT_ESTIMATOR, DEFAULT_SCALAR, PAST_HORIZON,
                                  GeneratedSensing, SensingDesign, exact_cost, schedule_names,
                                  sensing_tables)
@@ -322,7 +322,8 @@ class SensingResult:
         if out is not None:
             write_tree_atomic(files, out, force=force, option="out_dir",
                               spec_hash=self.spec_hash)
-        return GeneratedSensing(files, prefix, tab.table_bytes(), estimator, scalar)
+        return GeneratedSensing(files, prefix, tab.table_bytes(), estimator, scalar,
+                                lqg_step_for(tab, None))
 
     def verify(self, *, scalar: str = DEFAULT_SCALAR, estimator: str = DEFAULT_ESTIMATOR,
                past_horizon: str | None = None, prefix: str | None = None, cc: str = "gcc",
@@ -415,7 +416,8 @@ class PeriodicResult(PeriodicDesign):
         if out is not None:
             write_tree_atomic(files, out, force=force, option="out_dir",
                               spec_hash=self.spec_hash)
-        return GeneratedSensing(files, prefix, tab.table_bytes(), estimator, scalar)
+        return GeneratedSensing(files, prefix, tab.table_bytes(), estimator, scalar,
+                                lqg_step_for(tab, None))
 
     def verify(self, *, scalar: str = DEFAULT_SCALAR, estimator: str = DEFAULT_ESTIMATOR,
                prefix: str | None = None, cc: str = "gcc", seed: int = 0) -> LqgReport:
