@@ -7,7 +7,9 @@ Files for prefix ``p``: ``p.h`` (sizes, spec hash, ``P_TABLES_CRC32``, the ``P_S
 mask bits, the instance type ``p_lqg``, the API ``p_init``, ``p_init_with``, ``p_step``,
 ``p_applied``, ``p_track``,
 ``p_sensors_next``, ``p_step_index``, ``p_tables_crc32``, ``p_tables_check``), ``p.c``
-(wrappers), ``p_data.c`` (tables, the ``const tvlqg_lqg_tables_fXX p_tables`` descriptor and the
+(wrappers over the runtime; or, the specialised step of :func:`lqg_step_for`, ``p_step`` and
+``p_track`` emitted for the tables' sizes, ``templates/lqg_specialised.c.j2``, the same bits),
+``p_data.c`` (tables, the ``const tvlqg_lqg_tables_fXX p_tables`` descriptor and the
 ROM self-test), ``CMakeLists.txt``, ``p.mk``, ``main.c``,
 ``runtime/`` and, with ``replay``, ``p_replay.c`` (the driver of :mod:`tvlqg.verify.lqg`), from
 ``templates/lqg_*.j2`` through the one environment of :func:`tvlqg.c.render.make_environment`.
