@@ -57,7 +57,13 @@ GENERATED_SUFFIXES = (
     "_arithmetic_shift_check",
     "_CN", "_GU", "_KU", "_GX", "_KX", "_sched", "_x0", "_push", "_nonzero", "_differ", "_sat_flag",
     "_select", "_member", "_members",
+<<<<<<< HEAD
     "_members_crc32",
+=======
+    # the sensors runtime's specialised step (templates/lqg_specialised.c.j2)
+    "_rowsel", "_mix", "_seal", "_in_range", "_ring", "_correction", "_predict",
+    "_fallback_input", "_tick", "_commit", "_prior", "_advance",
+>>>>>>> i24-lqg-specialised
 )
 GENERATED_MACRO_SUFFIXES = (
     "_H", "_N", "_M", "_D", "_P", "_Q", "_STEPS", "_SENSORS", "_MODE", "_PAST_HORIZON",
@@ -66,6 +72,7 @@ GENERATED_MACRO_SUFFIXES = (
     "_L", "_FIXED_BITS", "_MAGIC", "_MAC", "_RUNTIME_SRCS", "_X_FRAC_BITS", "_U_FRAC_BITS",
     "_Y_FRAC_BITS", "_GU_STEP", "_GX_STEP", "_INFO_MISSED", "_INFO_DEGRADED", "_INFO_SATURATED",
     "_INFO_FALLBACK", "_INFO_CLAMPED", "_MEMBERS",
+    "_XF_AT", "_XN_AT", "_U_AT", "_LAST_AT",  # the specialised sensors step's work offsets
 )
 # The scheduled LQG header's mask bit of sensor s: P + SENSOR_MACRO_INFIX + s.upper()
 # (:func:`sensor_macro`), and the index macros of the named states and inputs,
