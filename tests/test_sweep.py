@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import threading
 import time
 import tomllib
@@ -388,3 +389,56 @@ def test_a_delay_sweep_is_the_single_spec_design_at_each_delay(tmp_path):
     assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
     assert "point 0 (" in r.stderr and "initial.u_past" in r.stderr, r.stderr
     assert not (tmp_path / "bad").exists()
+
+
+def _workers(parent: int) -> set[int]:
+    """The pool workers among ``parent``'s children (multiprocessing's spawn_main, not its
+    resource tracker), from /proc."""
+    found = set()
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            cmd = (entry / "cmdline").read_bytes().decode(errors="replace")
+        except OSError:
+            continue
+        ppid = int(stat.rsplit(")", 1)[1].split()[1])
+        if ppid == parent and "spawn_main" in cmd and "resource_tracker" not in cmd:
+            found.add(int(entry.name))
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+def test_workers_leave_when_the_sweep_is_killed(tmp_path):
+    """SIGKILL of `tvlqg sweep --jobs 2` (no chance to stop its pool): the workers notice
+    within a second and exit instead of computing on for no one."""
+    import signal
+    import subprocess as sp
+
+    from cli_runner import cli_env
+
+    spec = _spec(tmp_path, WIRELESS, """[sweep]
+[sweep.values]
+"sensors.radio.cost" = {from = 0.01, to = 0.2, num = 40, scale = "log"}
+""")
+    proc = sp.Popen([sys.executable, "-m", "tvlqg", "sweep", str(spec), "-o",
+                     str(tmp_path / "out"), "--jobs", "2", "-q"], env=cli_env(None, ()),
+                    stdout=sp.DEVNULL, stderr=sp.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while len(workers := _workers(proc.pid)) < 2:
+            assert proc.poll() is None and time.monotonic() < deadline, "no workers started"
+            time.sleep(0.2)
+        assert not (tmp_path / "out" / "sweep.csv").exists()  # still working
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        deadline = time.monotonic() + 20
+        while any(Path(f"/proc/{w}").exists() for w in workers) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        alive = [w for w in workers if Path(f"/proc/{w}").exists()
+                 and "Z" not in Path(f"/proc/{w}/stat").read_text().rsplit(")", 1)[1].split()[0]]
+        assert not alive, alive
+    finally:
+        if proc.poll() is None:
+            proc.kill()

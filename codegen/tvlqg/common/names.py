@@ -57,13 +57,10 @@ GENERATED_SUFFIXES = (
     "_arithmetic_shift_check",
     "_CN", "_GU", "_KU", "_GX", "_KX", "_sched", "_x0", "_push", "_nonzero", "_differ", "_sat_flag",
     "_select", "_member", "_members",
-<<<<<<< HEAD
     "_members_crc32",
-=======
     # the sensors runtime's specialised step (templates/lqg_specialised.c.j2)
     "_rowsel", "_mix", "_seal", "_in_range", "_ring", "_correction", "_predict",
     "_fallback_input", "_tick", "_commit", "_prior", "_advance",
->>>>>>> i24-lqg-specialised
 )
 GENERATED_MACRO_SUFFIXES = (
     "_H", "_N", "_M", "_D", "_P", "_Q", "_STEPS", "_SENSORS", "_MODE", "_PAST_HORIZON",

@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import json
 import multiprocessing
+import os
 import sys
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -112,11 +114,28 @@ def run_serial(path: str, tasks: list[Task], out_dir: Path, progress: Progress) 
         progress.tick(row)
 
 
+ORPHAN_POLL_SECONDS = 0.5
+
+
+def _exit_with_parent(parent: int) -> None:
+    """A worker's initializer: exit as soon as the sweep that started it is gone (killed with
+    SIGKILL, or stopped where the pool cannot say goodbye), instead of computing on for no one
+    on a shared machine. A daemon thread polls the parent's pid."""
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(ORPHAN_POLL_SECONDS)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="tvlqg-orphan-guard", daemon=True).start()
+
+
 def run_processes(path: str, tasks: list[Task], out_dir: Path, progress: Progress,
                   jobs: int) -> None:
-    """``jobs`` local worker processes (spawned: a fresh interpreter, no inherited threads)."""
-    with ProcessPoolExecutor(max_workers=jobs,
-                             mp_context=multiprocessing.get_context("spawn")) as pool:
+    """``jobs`` local worker processes (spawned: a fresh interpreter, no inherited threads),
+    each leaving when this process is gone (:func:`_exit_with_parent`)."""
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
+                             initializer=_exit_with_parent,
+                             initargs=(os.getpid(),)) as pool:
         futures = [pool.submit(_call, path, t) for t in tasks]
         for fut in as_completed(futures):
             row = fut.result()

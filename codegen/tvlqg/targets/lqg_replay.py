@@ -144,8 +144,7 @@ def replay_on_target(tab: LqgTables, prefix: str, target: Target, seed: int = 0,
                                 timeout=timeout)
     got = [_line(int(res.status[0, k]), res.outputs[0, k]) for k in range(len(cmds))]
     return compare_lines(got, golden_lines(tab, cmds), tab,
-<<<<<<< HEAD
-                         f"qemu {target.name} ({target.machine})")
+                         f"qemu {target.name} ({target.machine})", step)
 
 
 def replay_family_on_target(gen, cmds, target: Target, workdir: str | Path | None = None,
@@ -166,6 +165,3 @@ def replay_family_on_target(gen, cmds, target: Target, workdir: str | Path | Non
     got = [_line(int(res.status[0, k]), res.outputs[0, k]) for k in range(len(cmds))]
     return compare_lines(got, golden_lines(tab, cmds, list(gen.members)), tab,
                          f"qemu {target.name} ({target.machine})")
-=======
-                         f"qemu {target.name} ({target.machine})", step)
->>>>>>> i24-lqg-specialised
