@@ -146,3 +146,14 @@ def address(a: np.ndarray) -> int:
 def longs(size: int) -> np.ndarray:
     """``size`` zeros of C's long (the kernel's info array)."""
     return np.zeros(size, dtype=f"i{ctypes.sizeof(ctypes.c_long)}")
+
+
+def compiled_or_numpy(compiled: bool | None, with_kernel, with_numpy, *args):
+    """``with_kernel(library(), *args)`` when the kernel loads (and ``compiled`` is not False),
+    else ``with_numpy(*args)``; ``compiled=True`` requires the kernel (RuntimeError without)."""
+    lib = None if compiled is False else library()
+    if lib is None:
+        if compiled:
+            raise RuntimeError("the compiled kernel did not load")
+        return with_numpy(*args)
+    return with_kernel(lib, *args)

@@ -64,12 +64,7 @@ def chandrasekhar_gains(p: Problem, compiled: bool | None = None) -> Gains:
     the kernel (RuntimeError if it does not load). Raises
     :class:`tvlqg.design.shifted.ShiftedFailed` where the coupled recursion must report an error.
     """
-    lib = None if compiled is False else kernel.library()
-    if lib is None:
-        if compiled:
-            raise RuntimeError("the compiled kernel did not load")
-        return numpy_chandrasekhar_gains(p)
-    return _kernel_gains(lib, p)
+    return kernel.compiled_or_numpy(compiled, _kernel_gains, numpy_chandrasekhar_gains, p)
 
 
 def _plant_row(p: Problem) -> np.ndarray:

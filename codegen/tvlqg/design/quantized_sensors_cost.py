@@ -33,7 +33,7 @@ import numpy as np
 
 from tvlqg.common.numerics import check_finite, quiet
 from tvlqg.design.sensing_moments import (ClosedLoopCost, Readings, StepMatrices, chi_moments,
-                                          next_moments, readings)
+                                          closing_cost, next_moments, readings)
 from tvlqg.spec.sensing import CONTROL_FIRST, SensingProblem
 
 
@@ -175,10 +175,4 @@ def quantized_sensors_cost(sp: SensingProblem, schedule, s: SensorsStep,
         if d:
             dr = np.concatenate([dr[m:], np.zeros(m)])
         check_finite("quantized closed-loop moments", "E[xi_k xi_k']", S, k + 1)
-    e = S[ix, ix] - S[ix, ih] - S[ih, ix] + S[ih, ih]
-    stage[T] = np.trace(p.P_terminal @ S[ix, ix])
-    error += float(np.trace(Qet @ e))
-    control = float(stage.sum())
-    J = control + usage + error
-    check_finite("quantized closed-loop moments", "E[J]", J)
-    return ClosedLoopCost(J, control, usage, error, stage, ())
+    return closing_cost(p, S, ix, ih, Qet, stage, usage, error, "quantized closed-loop moments")

@@ -280,10 +280,17 @@ def closed_loop_cost(sp: SensingProblem, schedule, gains: Sequence[np.ndarray] |
     if record is not None:
         record.append(StepMoments(T, np.diag(S[ix, ix]).copy(), np.diag(S[ih, ih]).copy(),
                                   None, None, None))
+    return closing_cost(p, S, ix, ih, Qet, stage, usage, error, "closed-loop moments",
+                        tuple(used))
+
+
+def closing_cost(p, S, ix, ih, Qet, stage, usage, error, what: str, used=()) -> ClosedLoopCost:
+    """The last step of a closed-loop moment propagation: the terminal weights on E[x x'] and on
+    the error x - xhat (eqs. 19-20) added to the stages, the usage and the error costs."""
     e = S[ix, ix] - S[ix, ih] - S[ih, ix] + S[ih, ih]
-    stage[T] = np.trace(p.P_terminal @ S[ix, ix])
+    stage[-1] = np.trace(p.P_terminal @ S[ix, ix])
     error += float(np.trace(Qet @ e))
     control = float(stage.sum())
     J = control + usage + error
-    check_finite("closed-loop moments", "E[J]", J)
-    return ClosedLoopCost(J, control, usage, error, stage, tuple(used))
+    check_finite(what, "E[J]", J)
+    return ClosedLoopCost(J, control, usage, error, stage, used)

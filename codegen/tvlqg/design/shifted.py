@@ -90,12 +90,7 @@ def shifted_gains(p: Problem, compiled: bool | None = None) -> Gains:
     numpy (:func:`numpy_shifted_gains`). ``compiled=True`` requires the kernel (RuntimeError if
     it does not load). Raises :class:`ShiftedFailed` where the coupled recursion must report an
     error."""
-    lib = None if compiled is False else kernel.library()
-    if lib is None:
-        if compiled:
-            raise RuntimeError("the compiled kernel did not load")
-        return numpy_shifted_gains(p)
-    return _kernel_gains(lib, p)
+    return kernel.compiled_or_numpy(compiled, _kernel_gains, numpy_shifted_gains, p)
 
 
 def _constant(p: Problem) -> bool:
