@@ -66,7 +66,7 @@ PROGRAMS = {
 MUTANTS = {
     "spec_fallback_keeps_k": (
         "fuzz_spec/fuzz_spec.c",
-        "    if (ctrl->k != UINT32_MAX) {\n        ctrl->k += 1U;\n    }\nreturn status;",
+        "    ctrl->k += (ctrl->k != UINT32_MAX) ? 1U : 0U; /* saturating */\nreturn status;",
         "return status;", "k", "spec_nan"),
     "spec_no_clamp": (
         "fuzz_spec/fuzz_spec.c", "fuzz_spec_clamp(u); /* clamp, then record */", "", "u",

@@ -52,14 +52,15 @@ def _compile(cc: str, src: Path, obj: Path, incs: list[Path], *flags: str) -> Pa
     return obj
 
 
-def _defined_symbols(obj: Path) -> set[str]:
-    """Every symbol the object defines, global or file-local (functions, data, rodata)."""
+def _defined_symbols(obj: Path, kinds: str = "TtDdBbRrWVC") -> set[str]:
+    """Every symbol the object defines of nm's ``kinds`` (default: global or file-local
+    functions, data, rodata)."""
     out = subprocess.run([tool("nm"), "--defined-only", str(obj)], capture_output=True,
                          text=True, check=True).stdout
     names = set()
     for line in out.splitlines():
         parts = line.split()
-        if len(parts) == 3 and parts[1] in "TtDdBbRrWVC" and not parts[2].startswith("."):
+        if len(parts) == 3 and parts[1] in kinds and not parts[2].startswith("."):
             names.add(parts[2])
     return names
 
@@ -220,7 +221,11 @@ def test_no_generated_symbol_shadows_libc(generated, tmp_path, libc_names, kind,
         obj = _compile("gcc", src, tmp_path / (src.stem + ".o"), [folder, folder / "runtime"],
                        "-std=c99", "-O0", "-fno-inline")
         names = _defined_symbols(obj)
-        assert names and all(n.startswith(p + "_") for n in names), (src.name, sorted(names))
+        # the prefix, or a file-local copy of a runtime header's static inline helper (tvlqg_,
+        # `t`: no other object sees it; the specialised sensors step uses tvlqg_lqg_guard.h's)
+        local = _defined_symbols(obj, kinds="t")
+        assert names and all(n.startswith(p + "_") or (n.startswith("tvlqg_") and n in local)
+                             for n in names), (src.name, sorted(names))
         assert not names & libc_names
 
 
