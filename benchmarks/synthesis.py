@@ -58,6 +58,13 @@ CASES = (["single:6,2,500,5", "single:6,2,500,50", "single:6,2,500,200",
          + [f"mult:6,2,500,{d}" for d in (1, 5, 20, 50, 100, 200)])
 
 
+def parse_case(case: str) -> tuple[str, int, int, int, int]:
+    """``kind:n,m,N,d`` -> (kind, n, m, N, d)."""
+    kind, sizes = case.split(":")
+    n, m, N, d = (int(v) for v in sizes.split(","))
+    return kind, n, m, N, d
+
+
 def write_spec(path, n, m, N, d, kind, seed=0):
     rng = np.random.default_rng(seed)
     delays = [d] if kind == "single" else list(range(d + 1))
@@ -162,8 +169,7 @@ def main():
     work_lines = []
     with tempfile.TemporaryDirectory() as tmp:
         for case in args.cases:
-            kind, sizes = case.split(":")
-            n, m, N, d = (int(v) for v in sizes.split(","))
+            kind, n, m, N, d = parse_case(case)
             path = Path(tmp) / f"{kind}_{n}_{m}_{N}_{d}.json"
             write_spec(path, n, m, N, d, kind)
 

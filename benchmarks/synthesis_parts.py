@@ -19,7 +19,7 @@ from pathlib import Path  # noqa: E402
 
 sys.path[:0] = [str(Path(__file__).resolve().parent)]
 
-from synthesis import best, write_spec  # noqa: E402
+from synthesis import best, parse_case, write_spec  # noqa: E402
 from tvlqg.cases.state_feedback import result_document  # noqa: E402
 from tvlqg.cli import main as tvlqg_main  # noqa: E402
 from tvlqg.common.strict_json import json_text  # noqa: E402
@@ -34,8 +34,7 @@ def main():
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         for case in args.cases:
-            kind, sizes = case.split(":")
-            n, m, N, d = (int(v) for v in sizes.split(","))
+            kind, n, m, N, d = parse_case(case)
             path = Path(tmp) / f"{kind}.json"
             write_spec(path, n, m, N, d, kind)
             doc = load_spec_document(path)
