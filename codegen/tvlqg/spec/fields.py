@@ -16,6 +16,7 @@ import contextvars
 import functools
 import io
 import math
+import os
 import struct
 import zipfile
 import zlib
@@ -343,8 +344,12 @@ def load_npz_reference(ref: Mapping[str, Any], path: str, base_dir: Path | None)
             if key not in names:
                 have = ", ".join(names) or "none"
                 raise SpecError(join(path, "key"), f"no array {key!r} in {fname!r} (it has: {have})")
+            what = f"array {key!r} in {fname!r}"
+            fast = _read_stored(archive, archive.getinfo(f"{key}.npy"))
+            if fast is not None:
+                return fast
             with archive.open(f"{key}.npy") as member:
-                return _read_npy(member, path, f"array {key!r} in {fname!r}", where)
+                return _read_npy(member, path, what, where)
     except SpecError:
         raise
     except OSError as exc:
@@ -402,11 +407,17 @@ _HEADERS: dict[bytes, tuple] = {}  # .npy header text -> (shape, fortran, dtype)
 
 
 def _npy_header(member, version: tuple[int, int]) -> tuple:
-    """numpy's parse of a format 1.0 or 2.0 header (a Python literal), once per distinct header:
-    the delay blocks of a spec share one, and the parse costs more than reading the data."""
+    """numpy's parse of a format 1.0 or 2.0 header read from ``member`` (:func:`_parse_header`)."""
     size = 2 if version == (1, 0) else 4
     raw = member.read(size)
     header = member.read(int.from_bytes(raw, "little")) if len(raw) == size else b""
+    return _parse_header(version, raw, header)
+
+
+def _parse_header(version: tuple[int, int], raw: bytes, header: bytes) -> tuple:
+    """numpy's parse of a format 1.0 or 2.0 header (``raw``: its length field; a Python
+    literal), once per distinct header: the delay blocks of a spec share one, and the parse
+    costs more than reading the data."""
     key = bytes(version) + header
     parsed = _HEADERS.get(key)
     if parsed is None:
@@ -417,6 +428,72 @@ def _npy_header(member, version: tuple[int, int]) -> tuple:
             _HEADERS.clear()
         _HEADERS[key] = parsed
     return parsed
+
+
+_LOCAL_HEADER = struct.Struct("<4s22xHH")  # a zip member's local header: signature, name and
+# extra-field lengths (30 bytes)
+_ZIPFILE_PATH = 0x1 | 0x20 | 0x40  # encrypted or patched members: zipfile names their fault
+_HEAD_BYTES = 1024  # read first: the local header, the member's name and the .npy header
+
+
+def _read_stored(archive: zipfile.ZipFile, info: zipfile.ZipInfo) -> np.ndarray | None:
+    """A STORED member read with two ``pread``s (its head, then its data) and one CRC: the array,
+    a read-only view of the bytes read; None for anything else (compressed, encrypted, a header
+    not in the head, truncated or longer data, a bad CRC or local header, over the memory
+    limit), which :func:`_read_npy` then reads through zipfile to name the fault as before.
+    Only the head is read before the .npy header is parsed and the memory limit checked."""
+    pread = getattr(os, "pread", None)
+    if (pread is None or info.compress_type != zipfile.ZIP_STORED
+            or info.flag_bits & _ZIPFILE_PATH or info.file_size != info.compress_size):
+        return None
+    fd, size, start = archive.fp.fileno(), info.compress_size, info.header_offset
+    head = pread(fd, _HEAD_BYTES, start)
+    if len(head) < _LOCAL_HEADER.size:
+        return None
+    signature, name_len, extra_len = _LOCAL_HEADER.unpack_from(head)
+    begin = _LOCAL_HEADER.size + name_len + extra_len  # the member's first byte in ``head``
+    name = head[_LOCAL_HEADER.size:_LOCAL_HEADER.size + name_len]
+    encoding = "utf-8" if info.flag_bits & 0x800 else (
+        getattr(archive, "metadata_encoding", None) or "cp437")
+    if (signature != b"PK\x03\x04" or name.decode(encoding, "replace") != info.orig_filename
+            or head[begin:begin + 6] != b"\x93NUMPY" or begin + 12 > len(head)):
+        return None
+    end_offset = getattr(info, "_end_offset", None)  # zipfile's overlap check (newer Pythons)
+    if end_offset is not None and start + begin + size > end_offset:
+        return None
+    version = (head[begin + 6], head[begin + 7])
+    if version not in ((1, 0), (2, 0)):
+        return None
+    field = begin + 8
+    length = 2 if version == (1, 0) else 4
+    header_len = int.from_bytes(head[field:field + length], "little")
+    data_at = field + length + header_len  # in ``head``
+    if data_at > len(head) or data_at - begin > size:
+        return None
+    try:
+        shape, fortran, dtype = _parse_header(version, head[field:field + length],
+                                              head[field + length:data_at])
+    except Exception:  # noqa: BLE001 -- zipfile's read raises it again, as before
+        return None
+    if dtype.hasobject or any(s < 0 for s in shape):
+        return None
+    count = math.prod(shape)
+    nbytes = count * dtype.itemsize
+    if data_at - begin + nbytes != size or not limits.fits(
+            limits.npz_member_work(shape, dtype.itemsize)):
+        return None
+    if data_at + nbytes <= len(head):
+        data = head[data_at:data_at + nbytes]
+    else:
+        data = pread(fd, nbytes, start + data_at)
+        if len(data) != nbytes:
+            return None
+    if zlib.crc32(data, zlib.crc32(head[begin:data_at])) != info.CRC:
+        return None
+    if count == 0 or dtype.itemsize == 0:
+        return np.zeros(shape, dtype=dtype)
+    return np.frombuffer(data, dtype=dtype, count=count).reshape(shape,
+                                                                 order="F" if fortran else "C")
 
 
 def _read_npy(member, path: str, what: str, where: str) -> np.ndarray:
