@@ -69,6 +69,9 @@ def repeated_along(a: np.ndarray, axis: int) -> bool:
         return False
     if a.strides[axis] == 0:  # a view of one item (a constant, broadcast)
         return True
+    lead = (slice(None),) * axis
+    if a[lead + (1,)].tobytes() != a[lead + (0,)].tobytes():  # a time-varying field: at once
+        return False
     a = np.ascontiguousarray(a)
     if a.itemsize not in (1, 2, 4, 8):
         return False
