@@ -19,7 +19,7 @@ import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -502,8 +502,8 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     d = delays[-1]
     # sizes before any array of length N+1 or d+1 is built (so far only the items the
     # document holds are parsed; npz arrays are checked on their headers)
-    single = single_input_delay(item for fields in (D, Dbar) for i, field in fields.items()
-                                if i < d for item in field.items)
+    single = single_input_delay(block for fields in (D, Dbar) for i, field in fields.items()
+                                if i < d for block in _blocks(field))
     single = single and "N" not in cost  # a cross weight needs the coupled recursion
     _check_sizes(n, m, d, horizon, d_field, m_dim.source,
                  synthesis_method_for(horizon is None, single), sources.get("n", "plant.A"))
@@ -601,6 +601,11 @@ def _delay_blocks(fields: Mapping[int, sf.TimeField], d: int, T: int, n: int,
     for i, field in fields.items():
         out[i] = field.broadcast(T)
     return out
+
+
+def _blocks(field: sf.TimeField) -> tuple[np.ndarray, ...] | Sequence[np.ndarray]:
+    """A field's data as few arrays as it came: the stacked array, else its items."""
+    return field.items if field.array is None else (field.array,)
 
 
 def _zeros(shape: tuple[int, ...]) -> np.ndarray:

@@ -336,12 +336,13 @@ def load_npz_reference(ref: Mapping[str, Any], path: str, base_dir: Path | None)
             if not fpath.is_absolute():
                 fpath = (base_dir or Path.cwd()) / fpath
             archive = _open_archive(fpath, fname, where)
-            held = archive, [n[:-4] for n in archive.namelist() if n.endswith(".npy")]
+            names = [n[:-4] for n in archive.namelist() if n.endswith(".npy")]
+            held = archive, names, frozenset(names)
             if open_now is not None:
                 open_now[(base_dir, fname)] = held
-        archive, names = held
+        archive, names, known = held
         with contextlib.nullcontext(archive) if open_now is not None else archive:
-            if key not in names:
+            if key not in known:
                 have = ", ".join(names) or "none"
                 raise SpecError(join(path, "key"), f"no array {key!r} in {fname!r} (it has: {have})")
             what = f"array {key!r} in {fname!r}"
@@ -391,7 +392,7 @@ def reading_archives(func):
         try:
             return func(*args, **kwargs)
         finally:
-            for archive, _ in _ARCHIVES.get().values():
+            for archive, *_ in _ARCHIVES.get().values():
                 archive.close()
             _ARCHIVES.reset(token)
 
@@ -430,8 +431,8 @@ def _parse_header(version: tuple[int, int], raw: bytes, header: bytes) -> tuple:
     return parsed
 
 
-_LOCAL_HEADER = struct.Struct("<4s22xHH")  # a zip member's local header: signature, name and
-# extra-field lengths (30 bytes)
+_LOCAL_HEADER = struct.Struct("<4s2xH18xHH")  # a zip member's local header (30 bytes): its
+# signature, flags, name and extra-field lengths
 _ZIPFILE_PATH = 0x1 | 0x20 | 0x40  # encrypted or patched members: zipfile names their fault
 _HEAD_BYTES = 1024  # read first: the local header, the member's name and the .npy header
 
@@ -450,12 +451,15 @@ def _read_stored(archive: zipfile.ZipFile, info: zipfile.ZipInfo) -> np.ndarray 
     head = pread(fd, _HEAD_BYTES, start)
     if len(head) < _LOCAL_HEADER.size:
         return None
-    signature, name_len, extra_len = _LOCAL_HEADER.unpack_from(head)
+    signature, flags, name_len, extra_len = _LOCAL_HEADER.unpack_from(head)
     begin = _LOCAL_HEADER.size + name_len + extra_len  # the member's first byte in ``head``
-    name = head[_LOCAL_HEADER.size:_LOCAL_HEADER.size + name_len]
-    encoding = "utf-8" if info.flag_bits & 0x800 else (
+    encoding = "utf-8" if flags & 0x800 else (
         getattr(archive, "metadata_encoding", None) or "cp437")
-    if (signature != b"PK\x03\x04" or name.decode(encoding, "replace") != info.orig_filename
+    try:
+        name = head[_LOCAL_HEADER.size:_LOCAL_HEADER.size + name_len].decode(encoding)
+    except UnicodeDecodeError:
+        return None
+    if (signature != b"PK\x03\x04" or name != info.orig_filename
             or head[begin:begin + 6] != b"\x93NUMPY" or begin + 12 > len(head)):
         return None
     end_offset = getattr(info, "_end_offset", None)  # zipfile's overlap check (newer Pythons)
