@@ -345,12 +345,12 @@ def load_npz_reference(ref: Mapping[str, Any], path: str, base_dir: Path | None)
             if key not in known:
                 have = ", ".join(names) or "none"
                 raise SpecError(join(path, "key"), f"no array {key!r} in {fname!r} (it has: {have})")
-            what = f"array {key!r} in {fname!r}"
-            fast = _read_stored(archive, archive.getinfo(f"{key}.npy"))
+            info = archive.getinfo(f"{key}.npy")
+            fast = _read_stored(archive, info)
             if fast is not None:
                 return fast
             with archive.open(f"{key}.npy") as member:
-                return _read_npy(member, path, what, where)
+                return _read_npy(member, path, f"array {key!r} in {fname!r}", where)
     except SpecError:
         raise
     except OSError as exc:
@@ -479,7 +479,7 @@ def _read_stored(archive: zipfile.ZipFile, info: zipfile.ZipInfo) -> np.ndarray 
                                               head[field + length:data_at])
     except Exception:  # noqa: BLE001 -- zipfile's read raises it again, as before
         return None
-    if dtype.hasobject or any(s < 0 for s in shape):
+    if dtype.hasobject or min(shape, default=0) < 0:
         return None
     count = math.prod(shape)
     nbytes = count * dtype.itemsize
