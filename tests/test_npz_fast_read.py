@@ -48,7 +48,7 @@ def read(folder: Path, fname: str, key: str) -> np.ndarray:
 @pytest.fixture
 def zipfile_only(monkeypatch):
     """Every member read through zipfile, as before the fast read."""
-    monkeypatch.setattr(sf, "_read_stored", lambda archive, info: None)
+    monkeypatch.setattr(sf, "_read_stored", lambda *args: None)
 
 
 @pytest.fixture
@@ -116,7 +116,7 @@ def test_stored_members_read_fast_as_numpy_load_reads_them(tmp_path, fast_only):
 def test_fast_and_zipfile_reads_give_the_same_arrays(tmp_path, monkeypatch, save):
     save(tmp_path / "a.npz", **ARRAYS)
     fast = {key: read(tmp_path, "a.npz", key) for key in ARRAYS}
-    monkeypatch.setattr(sf, "_read_stored", lambda archive, info: None)
+    monkeypatch.setattr(sf, "_read_stored", lambda *args: None)
     for key in ARRAYS:
         same_array(fast[key], read(tmp_path, "a.npz", key))
 
@@ -203,7 +203,7 @@ def test_spec_hash_is_that_of_the_lists_and_of_the_zipfile_read(tmp_path, monkey
     save, convert = VARIANTS[variant]
     spec = tv_spec(tmp_path, saved(tmp_path, save, convert))
     fast = load_spec_document(spec)
-    monkeypatch.setattr(sf, "_read_stored", lambda archive, info: None)
+    monkeypatch.setattr(sf, "_read_stored", lambda *args: None)
     slow = load_spec_document(spec)
     assert fast.spec_hash == slow.spec_hash == lists.spec_hash
     for name in ("A", "B", "Q", "R", "w_cov"):
@@ -318,7 +318,7 @@ def test_corrupt_archives_are_refused_word_for_word_as_before(tmp_path, monkeypa
     make(tmp_path / "data.npz")
     spec = spec_with_C(tmp_path)
     fast = refusal(spec)
-    monkeypatch.setattr(sf, "_read_stored", lambda archive, info: None)
+    monkeypatch.setattr(sf, "_read_stored", lambda *args: None)
     assert refusal(spec) == fast
     field, reason = CORRUPT[make]
     assert fast[0] == field
@@ -371,3 +371,101 @@ def test_memory_limit_is_checked_on_the_header_before_the_data_are_read(tmp_path
     sizes.clear()
     assert read(tmp_path, "data.npz", "C").shape == (100, 100)  # within the limit: read fast
     assert max(sizes) == big.nbytes
+
+
+# --------------------------------------------------------------------------------------------
+# delay blocks read straight into the (d+1, N+1, n, m) table
+
+
+def delay_spec(tmp_path: Path, blocks: dict, save=np.savez) -> Path:
+    """Two states, one input, 6 steps; ``blocks``: delay -> its (6, 2, 1) array (any dtype or
+    order), all in one archive."""
+    save(tmp_path / "d.npz", A=0.9 * np.eye(2), **{f"B{i}": b for i, b in blocks.items()})
+    d = max(blocks)
+    doc = {"name": "blocks", "horizon": 5,
+           "plant": {"A": {"file": "d.npz", "key": "A"},
+                     "B": {str(i): {"file": "d.npz", "key": f"B{i}"} for i in blocks}},
+           "cost": {"Q": np.eye(2).tolist(), "R": [[1.0]], "P_terminal": np.eye(2).tolist()},
+           "initial": {"x0": [1.0, 0.0], "u_past": [[0.0]] * d}}
+    path = tmp_path / "blocks.json"
+    path.write_text(json.dumps(doc))
+    return path
+
+
+@pytest.fixture
+def read_into(monkeypatch):
+    """The delays whose data were read straight into the table (their member's offset)."""
+    calls = []
+    real = sf._read_into
+
+    def counted(into, fd, offset, npy_header, crc):
+        calls.append(offset)
+        return real(into, fd, offset, npy_header, crc)
+
+    monkeypatch.setattr(sf, "_read_into", counted)
+    return calls
+
+
+def blocks_of(rng, delays, T=6):
+    return {i: rng.standard_normal((T, 2, 1)) for i in delays}
+
+
+def test_delays_after_the_first_are_read_into_the_table(tmp_path, monkeypatch, read_into):
+    blocks = blocks_of(np.random.default_rng(5), (0, 1, 3, 4))  # delay 2 absent: zero
+    doc = load_spec_document(delay_spec(tmp_path, blocks))
+    assert len(read_into) == 3  # B1, B3, B4: B0 gives the shape
+    want = np.zeros((5, 6, 2, 1))
+    for i, b in blocks.items():
+        want[i] = b
+    assert np.array_equal(doc.problem.B, want) and not doc.problem.B.flags.writeable
+    monkeypatch.setattr(sf, "_read_stored", lambda *args: None)
+    slow = load_spec_document(delay_spec(tmp_path, blocks))
+    assert slow.spec_hash == doc.spec_hash and len(read_into) == 3
+
+
+def test_blocks_of_another_dtype_or_order_are_copied_in(tmp_path, monkeypatch, read_into):
+    rng = np.random.default_rng(6)
+    blocks = blocks_of(rng, (0, 1, 2, 3))
+    blocks[1] = blocks[1].astype(np.float32)
+    blocks[2] = np.asfortranarray(blocks[2])
+    blocks[3] = blocks[3].astype(">f8")
+    doc = load_spec_document(delay_spec(tmp_path, blocks))
+    assert read_into == []  # none matches the table's float64 C order
+    for i, b in blocks.items():
+        assert np.array_equal(doc.problem.B[i], b.astype(np.float64))
+    monkeypatch.setattr(sf, "_read_stored", lambda *args: None)
+    assert load_spec_document(delay_spec(tmp_path, blocks)).spec_hash == doc.spec_hash
+
+
+def test_a_bad_crc_in_a_block_read_into_the_table(tmp_path, monkeypatch, read_into):
+    blocks = blocks_of(np.random.default_rng(7), (0, 1, 2))
+    spec = delay_spec(tmp_path, blocks)
+    raw = bytearray((tmp_path / "d.npz").read_bytes())
+    raw[data_offset(tmp_path / "d.npz", "B2.npy", blocks[2].nbytes) + 17] ^= 0x01
+    (tmp_path / "d.npz").write_bytes(bytes(raw))
+    fast = refusal(spec)
+    assert len(read_into) == 2  # B1, then B2 read, its CRC refused
+    assert fast == ("plant.B.2.file", "cannot read 'd.npz': corrupt .npz archive (BadZipFile: "
+                                      "Bad CRC-32 for file 'B2.npy')")
+    monkeypatch.setattr(sf, "_read_stored", lambda *args: None)
+    assert refusal(spec) == fast
+
+
+def test_no_table_is_made_before_a_problem_too_big_is_refused(tmp_path, monkeypatch, read_into):
+    """Each member fits the limit, the problem does not: the size check refuses it as before,
+    and no block was read into a table (it is made only when that check will pass)."""
+    monkeypatch.delenv(limits.ENV_VAR, raising=False)
+    spec = delay_spec(tmp_path, blocks_of(np.random.default_rng(8), (0, 1, 2)))
+    work = {method: limits.delay_lqg_work(2, 1, 2, 6, method).nbytes
+            for method in ("lifting", "coupled")}
+    assert work["lifting"] < 20_000 < work["coupled"]  # the three delays take the coupled one
+    limits.set_memory_limit(20_000)
+    try:
+        fast = refusal(spec)
+        monkeypatch.setattr(sf, "_read_stored", lambda *args: None)
+        slow = refusal(spec)
+    finally:
+        limits.set_memory_limit(None)
+    assert read_into == [] and fast == slow
+    assert fast == ("plant.A", "2 states (n = 2, m = 1, d = 2, N = 5) need about 35 kB (limit "
+                               "20 kB; raise it with --max-memory or TVLQG_MAX_MEMORY)")

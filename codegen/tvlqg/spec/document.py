@@ -488,8 +488,14 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     Cbar = tv(plant, "plant", "Abar", 2) if "Abar" in plant else None
     if Cbar is not None:
         Cbar.check_shape((n_dim, n_dim))
-    D = _delay_table(plant["B"], D_keys, "plant.B", steps, base_dir)
-    Dbar = _delay_table(plant["Bbar"], Dbar_keys, "plant.Bbar", steps, base_dir) if Dbar_keys else {}
+
+    def fits(m: int) -> bool:  # the size check below passes, whichever method the data pick
+        return all(limits.fits(limits.delay_lqg_work(n, m, d_max, T, method))
+                   for method in ("lifting", "coupled"))
+
+    D, D_rows = _delay_table(plant["B"], D_keys, "plant.B", steps, base_dir, d_max, n, fits)
+    Dbar, Dbar_rows = (_delay_table(plant["Bbar"], Dbar_keys, "plant.Bbar", steps, base_dir,
+                                    d_max, n, fits) if Dbar_keys else ({}, None))
     first = D[min(D)]  # m is read from its columns, once its rows agree with n
     if first.items[0].shape[0] != n:
         raise SpecError(first.at(0), f"expected {n} x m ({n_dim}), got "
@@ -572,7 +578,8 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
     u_past = _u_past(initial.get("u_past"), sf.Dim("d", d, d_field), m_dim, base_dir)
 
     # dense storage
-    D_a, Dbar_a = _delay_blocks(D, d, T, n, m), _delay_blocks(Dbar, d, T, n, m)
+    D_a = _delay_blocks(D, d, T, n, m, D_rows)
+    Dbar_a = _delay_blocks(Dbar, d, T, n, m, Dbar_rows)
     arrays = dict(
         A=C.broadcast(T), Abar=_zeros((T, n, n)) if Cbar is None else Cbar.broadcast(T),
         B=D_a, Bbar=Dbar_a, phi2=phi2_a, w_mean=w_mean_a, w_cov=w_cov_a, rho=rho_a,
@@ -586,10 +593,17 @@ def problem_from_document(doc: Mapping[str, Any], base_dir: Path | None) -> Prob
 
 
 def _delay_blocks(fields: Mapping[int, sf.TimeField], d: int, T: int, n: int,
-                  m: int) -> np.ndarray:
+                  m: int, rows: np.ndarray | None = None) -> np.ndarray:
     """The (d+1, T, n, m) blocks of a delay table: dense when some field varies over the steps,
     else the d+1 items viewed at every step (one item per delay held, as a constant field's
-    stack is), zeros of one number when the table is empty."""
+    stack is), zeros of one number when the table is empty. ``rows``: the dense blocks that
+    :func:`_delay_table` read some fields into, filled with the others."""
+    if rows is not None:
+        for i, field in fields.items():
+            held = field.array is not None and field.array.base is rows
+            if not held or field.array.ctypes.data != rows[i].ctypes.data:
+                rows[i] = field.broadcast(T)
+        return rows
     if not fields:
         return _zeros((d + 1, T, n, m))
     if not any(field.time_varying for field in fields.values()):
@@ -768,9 +782,23 @@ def _delay_keys(value: Any, path: str) -> dict[int, Any]:
 
 
 def _delay_table(value: Any, keys: Mapping[int, Any], path: str, steps: int | None,
-                 base_dir: Path | None) -> dict[int, sf.TimeField]:
-    return {i: sf.time_varying(value[key], f"{path}.{i}", 2, steps, base_dir)
-            for i, key in keys.items()}
+                 base_dir: Path | None, d: int, n: int,
+                 fits) -> tuple[dict[int, sf.TimeField], np.ndarray | None]:
+    """The parsed fields of a ``[plant.B]``-like table, and the dense (d+1, N+1, n, m) blocks
+    that the fields after the first were read into (None if none was made): once the first
+    field is time-varying with n rows and ``fits(m)`` (the problem's size check will pass), a
+    .npz member of the same shape is read straight into its row, without a copy of its own."""
+    fields: dict[int, sf.TimeField] = {}
+    rows = None
+    for i, key in keys.items():
+        field = sf.time_varying(value[key], f"{path}.{i}", 2, steps, base_dir,
+                                into=None if rows is None else rows[i])
+        fields[i] = field
+        first = field.array
+        if (rows is None and first is not None and first.ndim == 3 and first.shape[1] == n
+                and fits(first.shape[2])):
+            rows = np.zeros((d + 1, *first.shape))
+    return fields, rows
 
 
 def _check_joint_moments(phi2: np.ndarray, rho: np.ndarray, w_cov: np.ndarray,

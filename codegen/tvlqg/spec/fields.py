@@ -318,12 +318,15 @@ def _plain_numbers(value: Any, ndim: int) -> np.ndarray | None:
     return out if np.isfinite(out).all() else None
 
 
-def load_npz_reference(ref: Mapping[str, Any], path: str, base_dir: Path | None) -> np.ndarray:
+def load_npz_reference(ref: Mapping[str, Any], path: str, base_dir: Path | None,
+                       into: np.ndarray | None = None) -> np.ndarray:
     """Resolve ``{file = "data.npz", key = "A"}`` (file relative to ``base_dir``).
 
     The archive is read member by member: the ``.npy`` header is checked (format 1.0 or 2.0,
     no object arrays, shape x itemsize within the memory limit) before the data are read, and
-    any corruption (bad zip, bad CRC, truncated data, bad header) names the field's ``file``."""
+    any corruption (bad zip, bad CRC, truncated data, bad header) names the field's ``file``.
+    ``into``: a writeable C-ordered array that a stored member of its shape and dtype is read
+    into (and returned, read-only); other members are read into arrays of their own."""
     check_keys(ref, path, ("file", "key"), required=("file", "key"))
     fname = string(ref["file"], join(path, "file"))
     key = string(ref["key"], join(path, "key"))
@@ -346,7 +349,7 @@ def load_npz_reference(ref: Mapping[str, Any], path: str, base_dir: Path | None)
                 have = ", ".join(names) or "none"
                 raise SpecError(join(path, "key"), f"no array {key!r} in {fname!r} (it has: {have})")
             info = archive.getinfo(f"{key}.npy")
-            fast = _read_stored(archive, info)
+            fast = _read_stored(archive, info, into)
             if fast is not None:
                 return fast
             with archive.open(f"{key}.npy") as member:
@@ -437,12 +440,14 @@ _ZIPFILE_PATH = 0x1 | 0x20 | 0x40  # encrypted or patched members: zipfile names
 _HEAD_BYTES = 1024  # read first: the local header, the member's name and the .npy header
 
 
-def _read_stored(archive: zipfile.ZipFile, info: zipfile.ZipInfo) -> np.ndarray | None:
+def _read_stored(archive: zipfile.ZipFile, info: zipfile.ZipInfo,
+                 into: np.ndarray | None = None) -> np.ndarray | None:
     """A STORED member read with two ``pread``s (its head, then its data) and one CRC: the array,
     a read-only view of the bytes read; None for anything else (compressed, encrypted, a header
     not in the head, truncated or longer data, a bad CRC or local header, over the memory
     limit), which :func:`_read_npy` then reads through zipfile to name the fault as before.
-    Only the head is read before the .npy header is parsed and the memory limit checked."""
+    Only the head is read before the .npy header is parsed and the memory limit checked.
+    ``into`` (see :func:`load_npz_reference`) receives the data when shape and dtype agree."""
     pread = getattr(os, "pread", None)
     if (pread is None or info.compress_type != zipfile.ZIP_STORED
             or info.flag_bits & _ZIPFILE_PATH or info.file_size != info.compress_size):
@@ -486,6 +491,9 @@ def _read_stored(archive: zipfile.ZipFile, info: zipfile.ZipInfo) -> np.ndarray 
     if data_at - begin + nbytes != size or not limits.fits(
             limits.npz_member_work(shape, dtype.itemsize)):
         return None
+    if (into is not None and into.shape == shape and into.dtype == dtype and not fortran
+            and count and hasattr(os, "preadv")):
+        return _read_into(into, fd, start + data_at, head[begin:data_at], info.CRC)
     if data_at + nbytes <= len(head):
         data = head[data_at:data_at + nbytes]
     else:
@@ -498,6 +506,20 @@ def _read_stored(archive: zipfile.ZipFile, info: zipfile.ZipInfo) -> np.ndarray 
         return np.zeros(shape, dtype=dtype)
     return np.frombuffer(data, dtype=dtype, count=count).reshape(shape,
                                                                  order="F" if fortran else "C")
+
+
+def _read_into(into: np.ndarray, fd: int, offset: int, npy_header: bytes,
+               crc: int) -> np.ndarray | None:
+    """The data of a stored member read at ``offset`` straight into ``into`` (C-ordered, of the
+    member's shape and dtype) and returned read-only; None if short or the CRC (over the
+    member's ``npy_header`` and data) differs."""
+    view = memoryview(into).cast("B")
+    if os.preadv(fd, [view], offset) != len(view):
+        return None
+    if zlib.crc32(view, zlib.crc32(npy_header)) != crc:
+        return None
+    into.setflags(write=False)
+    return into
 
 
 def _read_npy(member, path: str, what: str, where: str) -> np.ndarray:
@@ -570,12 +592,13 @@ class TimeField:
 
 
 def time_varying(value: Any, path: str, item_ndim: int, steps: int | None,
-                 base_dir: Path | None = None) -> TimeField:
+                 base_dir: Path | None = None, into: np.ndarray | None = None) -> TimeField:
     """Parse an item or a list of ``steps`` items; ``steps=None`` (infinite horizon) allows
-    only a constant. ``value`` may be an npz reference holding either form."""
+    only a constant. ``value`` may be an npz reference holding either form (``into``: the
+    float64 (steps, ...) array its data may be read into, :func:`load_npz_reference`)."""
     word, words = _ITEM_WORDS[item_ndim]
     if isinstance(value, Mapping):
-        value = load_npz_reference(value, path, base_dir)
+        value = load_npz_reference(value, path, base_dir, into)
     levels = depth(value)
     if levels == item_ndim:
         return TimeField(path, (numeric(value, path, item_ndim),), False)
