@@ -469,3 +469,31 @@ def test_no_table_is_made_before_a_problem_too_big_is_refused(tmp_path, monkeypa
     assert read_into == [] and fast == slow
     assert fast == ("plant.A", "2 states (n = 2, m = 1, d = 2, N = 5) need about 35 kB (limit "
                                "20 kB; raise it with --max-memory or TVLQG_MAX_MEMORY)")
+
+
+# --------------------------------------------------------------------------------------------
+# the scans of the spec hash, against their definitions
+
+
+def test_zero_blocks_and_repeated_along_follow_their_definitions():
+    from tvlqg.spec.hashing import repeated_along, zero_blocks
+    rng = np.random.default_rng(9)
+    cases = [np.zeros((4, 0, 2)), np.zeros(3), np.array([0.0, -0.0, 1.0]),
+             np.broadcast_to(np.zeros((3, 1, 2)), (3, 5, 2)),
+             np.broadcast_to(np.arange(4.0), (6, 4))]
+    for _ in range(200):
+        shape = tuple(int(s) for s in rng.integers(1, 5, size=rng.integers(1, 4)))
+        a = rng.integers(0, 3, size=shape).astype(rng.choice(["<f8", ">f8", "f4", "i2", "u1"]))
+        a[rng.random(shape) < 0.6] = 0
+        if rng.random() < 0.2:
+            a[...] = a[:1]  # every item the first
+        if rng.random() < 0.2 and a.dtype.kind == "f":
+            a[tuple(rng.integers(0, s) for s in shape)] = -0.0  # zero, but not zero bytes
+        cases.append(a)
+    for a in cases:
+        items = [np.ascontiguousarray(a[i]).tobytes() for i in range(len(a))]
+        assert zero_blocks(a) == [i for i, b in enumerate(items) if not b.strip(b"\0")]
+        for axis in range(a.ndim):
+            moved = [np.ascontiguousarray(np.take(a, k, axis)).tobytes()
+                     for k in range(a.shape[axis])]
+            assert repeated_along(a, axis) == (len(moved) > 1 and len(set(moved)) == 1)

@@ -59,7 +59,10 @@ def zero_blocks(a: np.ndarray) -> list[int]:
     a = np.ascontiguousarray(a)
     rows = a.reshape(a.shape[0], -1)
     words = rows.view(np.uint8) if a.itemsize not in (1, 2, 4, 8) else rows.view(f"u{a.itemsize}")
-    return np.flatnonzero(~words.any(axis=1)).tolist()
+    if not words.shape[1]:
+        return list(range(len(words)))
+    maybe = np.flatnonzero(words[:, 0] == 0)  # an item whose first word is not zero is not zero
+    return maybe[~words[maybe].any(axis=1)].tolist()
 
 
 def repeated_along(a: np.ndarray, axis: int) -> bool:
