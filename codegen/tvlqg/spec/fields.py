@@ -492,7 +492,8 @@ def _read_stored(archive: zipfile.ZipFile, info: zipfile.ZipInfo,
             limits.npz_member_work(shape, dtype.itemsize)):
         return None
     if (into is not None and into.shape == shape and into.dtype == dtype and not fortran
-            and count and hasattr(os, "preadv")):
+            and count and into.flags.c_contiguous and into.flags.writeable
+            and hasattr(os, "preadv")):
         return _read_into(into, fd, start + data_at, head[begin:data_at], info.CRC)
     if data_at + nbytes <= len(head):
         data = head[data_at:data_at + nbytes]
