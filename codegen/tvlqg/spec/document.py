@@ -19,7 +19,7 @@ import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -600,8 +600,7 @@ def _delay_blocks(fields: Mapping[int, sf.TimeField], d: int, T: int, n: int,
     :func:`_delay_table` read some fields into, filled with the others."""
     if rows is not None:
         for i, field in fields.items():
-            held = field.array is not None and field.array.base is rows
-            if not held or field.array.ctypes.data != rows[i].ctypes.data:
+            if field.array is None or field.array.base is not rows:  # not read into rows[i]
                 rows[i] = field.broadcast(T)
         return rows
     if not fields:
@@ -617,7 +616,7 @@ def _delay_blocks(fields: Mapping[int, sf.TimeField], d: int, T: int, n: int,
     return out
 
 
-def _blocks(field: sf.TimeField) -> tuple[np.ndarray, ...] | Sequence[np.ndarray]:
+def _blocks(field: sf.TimeField) -> Sequence[np.ndarray]:
     """A field's data as few arrays as it came: the stacked array, else its items."""
     return field.items if field.array is None else (field.array,)
 
@@ -783,7 +782,7 @@ def _delay_keys(value: Any, path: str) -> dict[int, Any]:
 
 def _delay_table(value: Any, keys: Mapping[int, Any], path: str, steps: int | None,
                  base_dir: Path | None, d: int, n: int,
-                 fits) -> tuple[dict[int, sf.TimeField], np.ndarray | None]:
+                 fits: Callable[[int], bool]) -> tuple[dict[int, sf.TimeField], np.ndarray | None]:
     """The parsed fields of a ``[plant.B]``-like table, and the dense (d+1, N+1, n, m) blocks
     that the fields after the first were read into (None if none was made): once the first
     field is time-varying with n rows and ``fits(m)`` (the problem's size check will pass), a
