@@ -139,6 +139,31 @@ def test_an_extra_field_in_the_local_header(tmp_path, fast_only):
     same_array(read(tmp_path, "x.npz", "A"), ARRAYS["steps"])
 
 
+class _Stream(io.RawIOBase):
+    """A file that cannot seek: zipfile then writes each member's sizes after its data."""
+
+    def __init__(self):
+        self.data = bytearray()
+
+    def writable(self):
+        return True
+
+    def write(self, b):
+        self.data += b
+        return len(b)
+
+
+def test_a_member_with_a_data_descriptor(tmp_path, fast_only):
+    stream = _Stream()
+    with zipfile.ZipFile(stream, "w", zipfile.ZIP_STORED) as z:
+        with z.open("A.npy", "w") as member:
+            np.lib.format.write_array(member, ARRAYS["steps"])
+    (tmp_path / "s.npz").write_bytes(bytes(stream.data))
+    with zipfile.ZipFile(tmp_path / "s.npz") as z:
+        assert z.getinfo("A.npy").flag_bits & 0x8  # local header sizes zero, a descriptor after
+    same_array(read(tmp_path, "s.npz", "A"), ARRAYS["steps"])
+
+
 def test_a_header_beyond_the_first_read_falls_back_to_zipfile(tmp_path, monkeypatch):
     extra = struct.pack("<HH", 0xCAFE, 1500) + b"\0" * 1500  # the .npy header past 1024 bytes
     stored_zip(tmp_path / "x.npz", {"A.npy": npy_bytes(ARRAYS["steps"])}, extra)
