@@ -16,6 +16,7 @@ import contextvars
 import functools
 import io
 import math
+import os
 import struct
 import zipfile
 import zlib
@@ -317,12 +318,15 @@ def _plain_numbers(value: Any, ndim: int) -> np.ndarray | None:
     return out if np.isfinite(out).all() else None
 
 
-def load_npz_reference(ref: Mapping[str, Any], path: str, base_dir: Path | None) -> np.ndarray:
+def load_npz_reference(ref: Mapping[str, Any], path: str, base_dir: Path | None,
+                       into: np.ndarray | None = None) -> np.ndarray:
     """Resolve ``{file = "data.npz", key = "A"}`` (file relative to ``base_dir``).
 
     The archive is read member by member: the ``.npy`` header is checked (format 1.0 or 2.0,
     no object arrays, shape x itemsize within the memory limit) before the data are read, and
-    any corruption (bad zip, bad CRC, truncated data, bad header) names the field's ``file``."""
+    any corruption (bad zip, bad CRC, truncated data, bad header) names the field's ``file``.
+    ``into``: a writeable C-ordered array that a stored member of its shape and dtype is read
+    into (and returned, read-only); other members are read into arrays of their own."""
     check_keys(ref, path, ("file", "key"), required=("file", "key"))
     fname = string(ref["file"], join(path, "file"))
     key = string(ref["key"], join(path, "key"))
@@ -335,14 +339,19 @@ def load_npz_reference(ref: Mapping[str, Any], path: str, base_dir: Path | None)
             if not fpath.is_absolute():
                 fpath = (base_dir or Path.cwd()) / fpath
             archive = _open_archive(fpath, fname, where)
-            held = archive, [n[:-4] for n in archive.namelist() if n.endswith(".npy")]
+            names = [n[:-4] for n in archive.namelist() if n.endswith(".npy")]
+            held = archive, names, frozenset(names)
             if open_now is not None:
                 open_now[(base_dir, fname)] = held
-        archive, names = held
+        archive, names, known = held
         with contextlib.nullcontext(archive) if open_now is not None else archive:
-            if key not in names:
+            if key not in known:
                 have = ", ".join(names) or "none"
                 raise SpecError(join(path, "key"), f"no array {key!r} in {fname!r} (it has: {have})")
+            info = archive.getinfo(f"{key}.npy")
+            fast = _read_stored(archive, info, into)
+            if fast is not None:
+                return fast
             with archive.open(f"{key}.npy") as member:
                 return _read_npy(member, path, f"array {key!r} in {fname!r}", where)
     except SpecError:
@@ -386,7 +395,7 @@ def reading_archives(func):
         try:
             return func(*args, **kwargs)
         finally:
-            for archive, _ in _ARCHIVES.get().values():
+            for archive, *_ in _ARCHIVES.get().values():
                 archive.close()
             _ARCHIVES.reset(token)
 
@@ -402,11 +411,17 @@ _HEADERS: dict[bytes, tuple] = {}  # .npy header text -> (shape, fortran, dtype)
 
 
 def _npy_header(member, version: tuple[int, int]) -> tuple:
-    """numpy's parse of a format 1.0 or 2.0 header (a Python literal), once per distinct header:
-    the delay blocks of a spec share one, and the parse costs more than reading the data."""
+    """numpy's parse of a format 1.0 or 2.0 header read from ``member`` (:func:`_parse_header`)."""
     size = 2 if version == (1, 0) else 4
     raw = member.read(size)
     header = member.read(int.from_bytes(raw, "little")) if len(raw) == size else b""
+    return _parse_header(version, raw, header)
+
+
+def _parse_header(version: tuple[int, int], raw: bytes, header: bytes) -> tuple:
+    """numpy's parse of a format 1.0 or 2.0 header (``raw``: its length field; a Python
+    literal), once per distinct header: the delay blocks of a spec share one, and the parse
+    costs more than reading the data."""
     key = bytes(version) + header
     parsed = _HEADERS.get(key)
     if parsed is None:
@@ -417,6 +432,95 @@ def _npy_header(member, version: tuple[int, int]) -> tuple:
             _HEADERS.clear()
         _HEADERS[key] = parsed
     return parsed
+
+
+_LOCAL_HEADER = struct.Struct("<4s2xH18xHH")  # a zip member's local header (30 bytes): its
+# signature, flags, name and extra-field lengths
+_ZIPFILE_PATH = 0x1 | 0x20 | 0x40  # encrypted or patched members: zipfile names their fault
+_HEAD_BYTES = 1024  # read first: the local header, the member's name and the .npy header
+
+
+def _read_stored(archive: zipfile.ZipFile, info: zipfile.ZipInfo,
+                 into: np.ndarray | None = None) -> np.ndarray | None:
+    """A STORED member read with two ``pread``s (its head, then its data) and one CRC: the array,
+    a read-only view of the bytes read; None for anything else (compressed, encrypted, a header
+    not in the head, truncated or longer data, a bad CRC or local header, over the memory
+    limit), which :func:`_read_npy` then reads through zipfile to name the fault as before.
+    Only the head is read before the .npy header is parsed and the memory limit checked.
+    ``into`` (see :func:`load_npz_reference`) receives the data when shape and dtype agree."""
+    pread = getattr(os, "pread", None)
+    if (pread is None or info.compress_type != zipfile.ZIP_STORED
+            or info.flag_bits & _ZIPFILE_PATH or info.file_size != info.compress_size):
+        return None
+    fd, size, start = archive.fp.fileno(), info.compress_size, info.header_offset
+    head = pread(fd, _HEAD_BYTES, start)
+    if len(head) < _LOCAL_HEADER.size:
+        return None
+    signature, flags, name_len, extra_len = _LOCAL_HEADER.unpack_from(head)
+    begin = _LOCAL_HEADER.size + name_len + extra_len  # the member's first byte in ``head``
+    encoding = "utf-8" if flags & 0x800 else (
+        getattr(archive, "metadata_encoding", None) or "cp437")
+    try:
+        name = head[_LOCAL_HEADER.size:_LOCAL_HEADER.size + name_len].decode(encoding)
+    except UnicodeDecodeError:
+        return None
+    if (signature != b"PK\x03\x04" or name != info.orig_filename
+            or head[begin:begin + 6] != b"\x93NUMPY" or begin + 12 > len(head)):
+        return None
+    end_offset = getattr(info, "_end_offset", None)  # zipfile's overlap check (newer Pythons)
+    if end_offset is not None and start + begin + size > end_offset:
+        return None
+    version = (head[begin + 6], head[begin + 7])
+    if version not in ((1, 0), (2, 0)):
+        return None
+    field = begin + 8
+    length = 2 if version == (1, 0) else 4
+    header_len = int.from_bytes(head[field:field + length], "little")
+    data_at = field + length + header_len  # in ``head``
+    if data_at > len(head) or data_at - begin > size:
+        return None
+    try:
+        shape, fortran, dtype = _parse_header(version, head[field:field + length],
+                                              head[field + length:data_at])
+    except Exception:  # noqa: BLE001 -- zipfile's read raises it again, as before
+        return None
+    if dtype.hasobject or min(shape, default=0) < 0:
+        return None
+    count = math.prod(shape)
+    nbytes = count * dtype.itemsize
+    if data_at - begin + nbytes != size or not limits.fits(
+            limits.npz_member_work(shape, dtype.itemsize)):
+        return None
+    if (into is not None and into.shape == shape and into.dtype == dtype and not fortran
+            and count and into.flags.c_contiguous and into.flags.writeable
+            and hasattr(os, "preadv")):
+        return _read_into(into, fd, start + data_at, head[begin:data_at], info.CRC)
+    if data_at + nbytes <= len(head):
+        data = head[data_at:data_at + nbytes]
+    else:
+        data = pread(fd, nbytes, start + data_at)
+        if len(data) != nbytes:
+            return None
+    if zlib.crc32(data, zlib.crc32(head[begin:data_at])) != info.CRC:
+        return None
+    if count == 0 or dtype.itemsize == 0:
+        return np.zeros(shape, dtype=dtype)
+    return np.frombuffer(data, dtype=dtype, count=count).reshape(shape,
+                                                                 order="F" if fortran else "C")
+
+
+def _read_into(into: np.ndarray, fd: int, offset: int, npy_header: bytes,
+               crc: int) -> np.ndarray | None:
+    """The data of a stored member read at ``offset`` straight into ``into`` (C-ordered, of the
+    member's shape and dtype) and returned read-only; None if short or the CRC (over the
+    member's ``npy_header`` and data) differs."""
+    view = memoryview(into).cast("B")
+    if os.preadv(fd, [view], offset) != len(view):
+        return None
+    if zlib.crc32(view, zlib.crc32(npy_header)) != crc:
+        return None
+    into.setflags(write=False)
+    return into
 
 
 def _read_npy(member, path: str, what: str, where: str) -> np.ndarray:
@@ -489,12 +593,13 @@ class TimeField:
 
 
 def time_varying(value: Any, path: str, item_ndim: int, steps: int | None,
-                 base_dir: Path | None = None) -> TimeField:
+                 base_dir: Path | None = None, into: np.ndarray | None = None) -> TimeField:
     """Parse an item or a list of ``steps`` items; ``steps=None`` (infinite horizon) allows
-    only a constant. ``value`` may be an npz reference holding either form."""
+    only a constant. ``value`` may be an npz reference holding either form (``into``: the
+    float64 (steps, ...) array its data may be read into, :func:`load_npz_reference`)."""
     word, words = _ITEM_WORDS[item_ndim]
     if isinstance(value, Mapping):
-        value = load_npz_reference(value, path, base_dir)
+        value = load_npz_reference(value, path, base_dir, into)
     levels = depth(value)
     if levels == item_ndim:
         return TimeField(path, (numeric(value, path, item_ndim),), False)
