@@ -1,5 +1,6 @@
 """The compiled kernel: the loops of the several-delay recursions (``kernels/riccati.c``,
-docs/derivation.md, "The compiled kernel"), built on first use with the system C compiler as one
+docs/derivation.md, "The compiled kernel") and the JSON text of float64 arrays
+(``kernels/json_numbers.c`` with its table ``kernels/pow10_table.c``), built on first use with the system C compiler as one
 shared library, cached, loaded by ctypes.
 
 The library is cached in ``$TVLQG_KERNEL_CACHE``, else ``$XDG_CACHE_HOME/tvlqg``, else
@@ -26,7 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-SOURCES = (Path(__file__).with_name("kernels") / "riccati.c",)
+SOURCES = tuple(Path(__file__).with_name("kernels") / name
+                for name in ("riccati.c", "json_numbers.c", "pow10_table.c"))
 FLAGS = ("-std=c99", "-O3", "-ffp-contract=off", "-fPIC", "-shared")
 COMPILE_SECONDS = 120
 
@@ -41,6 +43,9 @@ SIGNATURES = {
     "tvlqg_k_chandrasekhar_work": ([_L] * 3, _L),
     "tvlqg_k_shifted": ([_L] * 6 + [_D] * 18, ctypes.c_int),
     "tvlqg_k_chandrasekhar": ([_L] * 4 + [_D] * 12, ctypes.c_int),
+    "tvlqg_k_json_bound": ([_L, _D], _L),
+    "tvlqg_k_json_array": ([_L, _D, _D, _D, _L], _L),
+    "tvlqg_k_json_number": ([ctypes.c_double, _D], _L),
 }
 VERSION = 1  # tvlqg_k_version() of the source this module calls
 

@@ -2,7 +2,8 @@
 
 Every JSON output of the CLI (synth --json, schedule --json) goes through :func:`json_text`. The
 synthesis checks its numbers where they appear (:mod:`tvlqg.common.numerics`); this is the last
-guard.
+guard. A float64 array is written by the compiled kernel's number writer when the kernel loads
+(:mod:`tvlqg.common.kernel`), else by Python: the same bytes, repr's text of every number.
 """
 
 from __future__ import annotations
@@ -13,9 +14,11 @@ from math import prod
 
 import numpy as np
 
+from tvlqg.common import kernel
 from tvlqg.common.errors import TvlqgError
 
-TEMPLATE_SLOTS = 4096  # numbers one str.format call of :func:`_array_text` writes at most
+TEMPLATE_SLOTS = 4096  # numbers one str.format call of :func:`python_array_text` writes at most
+MAX_DIMS = 32  # the compiled writer's most axes (kernels/json_numbers.c)
 
 
 def _first_non_finite(obj, path: str) -> str | None:
@@ -66,6 +69,29 @@ def _value_text(v) -> str:
 
 
 def _array_text(a: np.ndarray) -> str:
+    """The nested JSON lists of a non-empty finite float64 array: :func:`compiled_array_text`
+    when the kernel loads, else :func:`python_array_text` (the same text)."""
+    lib = kernel.library()
+    if lib is not None and a.ndim <= MAX_DIMS:
+        return compiled_array_text(lib, a)
+    return python_array_text(a)
+
+
+def compiled_array_text(lib, a: np.ndarray) -> str:
+    """The text of :func:`python_array_text`, written by the kernel's tvlqg_k_json_array."""
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    shape = kernel.longs(a.ndim)
+    shape[:] = a.shape
+    cap = lib.tvlqg_k_json_bound(a.ndim, kernel.address(shape))
+    buf = np.empty(cap, dtype=np.uint8)
+    size = lib.tvlqg_k_json_array(a.ndim, kernel.address(shape), kernel.address(a),
+                                  kernel.address(buf), cap)
+    if size < 0:
+        raise ValueError("non-finite")
+    return str(memoryview(buf)[:size], "ascii")
+
+
+def python_array_text(a: np.ndarray) -> str:
     """The nested JSON lists of a non-empty float64 array, each number as repr (json's float
     text): the trailing axes of up to :data:`TEMPLATE_SLOTS` numbers are written by one
     str.format of a bracket template per leading index, the leading axes joined after."""
