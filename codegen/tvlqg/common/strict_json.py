@@ -49,9 +49,11 @@ def json_text(doc, indent: int | None = 1) -> str:
     documents are written with ``indent``."""
     try:
         if isinstance(doc, dict) and doc and indent is not None:
-            lines = (f"{' ' * indent}{json.dumps(str(k))}: {_value_text(v)}"
-                     for k, v in doc.items())
-            return "{\n" + ",\n".join(lines) + "\n}\n"
+            parts = ["{\n"]  # one join: a gain table's text is copied once
+            for k, v in doc.items():
+                parts += [" " * indent, json.dumps(str(k)), ": ", _value_text(v), ",\n"]
+            parts[-1] = "\n}\n"
+            return "".join(parts)
         return json.dumps(doc, indent=indent, allow_nan=False) + "\n"
     except ValueError:
         where = _first_non_finite(doc, "") or "a value"
