@@ -49,11 +49,11 @@ def json_text(doc, indent: int | None = 1) -> str:
     documents are written with ``indent``."""
     try:
         if isinstance(doc, dict) and doc and indent is not None:
-            parts = ["{\n"]  # one join: a gain table's text is copied once
+            parts = ["{\n"]
             for k, v in doc.items():
-                parts += [" " * indent, json.dumps(str(k)), ": ", _value_text(v), ",\n"]
+                parts += [" " * indent, json.dumps(str(k)), ": ", _value(v), ",\n"]
             parts[-1] = "\n}\n"
-            return "".join(parts)
+            return _joined(parts)
         return json.dumps(doc, indent=indent, allow_nan=False) + "\n"
     except ValueError:
         where = _first_non_finite(doc, "") or "a value"
@@ -61,36 +61,59 @@ def json_text(doc, indent: int | None = 1) -> str:
                          f"Infinity, so nothing was written") from None
 
 
-def _value_text(v) -> str:
-    """json.dumps(v) (strict), a float64 array as json.dumps(v.tolist()) would write it."""
+def _value(v):
+    """json.dumps(v) (strict), or ``v`` itself if it is a non-empty finite float64 array (which
+    :func:`_joined` writes as json.dumps(v.tolist()) would)."""
     if isinstance(v, np.ndarray) and v.dtype == np.float64 and v.size and v.ndim:
         if not np.isfinite(v).all():
             raise ValueError("non-finite")
-        return _array_text(v)
+        return v
     return json.dumps(v.tolist() if isinstance(v, np.ndarray) else v, allow_nan=False)
 
 
-def _array_text(a: np.ndarray) -> str:
-    """The nested JSON lists of a non-empty finite float64 array: :func:`compiled_array_text`
-    when the kernel loads, else :func:`python_array_text` (the same text)."""
+def _joined(parts: list) -> str:
+    """The text of ``parts`` (strings, and arrays of :func:`_value`): :func:`compiled_join` when
+    the kernel loads, else each array by :func:`python_array_text` (the same text)."""
     lib = kernel.library()
-    if lib is not None and a.ndim <= MAX_DIMS:
-        return compiled_array_text(lib, a)
-    return python_array_text(a)
+    if lib is None or any(isinstance(p, np.ndarray) and p.ndim > MAX_DIMS for p in parts):
+        return "".join(p if isinstance(p, str) else python_array_text(p) for p in parts)
+    return compiled_join(lib, parts)
 
 
 def compiled_array_text(lib, a: np.ndarray) -> str:
-    """The text of :func:`python_array_text`, written by the kernel's tvlqg_k_json_array."""
-    a = np.ascontiguousarray(a, dtype=np.float64)
-    shape = kernel.longs(a.ndim)
-    shape[:] = a.shape
-    cap = lib.tvlqg_k_json_bound(a.ndim, kernel.address(shape))
-    buf = np.empty(cap, dtype=np.uint8)
-    size = lib.tvlqg_k_json_array(a.ndim, kernel.address(shape), kernel.address(a),
-                                  kernel.address(buf), cap)
-    if size < 0:
-        raise ValueError("non-finite")
-    return str(memoryview(buf)[:size], "ascii")
+    """The text of :func:`python_array_text`, written by the kernel."""
+    return compiled_join(lib, [a])
+
+
+def compiled_join(lib, parts: list) -> str:
+    """The strings and finite float64 arrays of ``parts`` joined into one buffer, each array
+    written there by the kernel's tvlqg_k_json_array, decoded once (no other copy of a gain
+    table's text: fresh memory costs about as much as writing the numbers)."""
+    arrays, total = {}, 0
+    for i, p in enumerate(parts):
+        if isinstance(p, str):
+            total += len(p.encode())
+            continue
+        a = np.ascontiguousarray(p, dtype=np.float64)
+        shape = kernel.longs(a.ndim)
+        shape[:] = a.shape
+        arrays[i] = (a, shape)
+        total += lib.tvlqg_k_json_bound(a.ndim, kernel.address(shape))
+    buf = np.empty(total, dtype=np.uint8)
+    at = 0
+    for i, p in enumerate(parts):
+        if i in arrays:
+            a, shape = arrays[i]
+            size = lib.tvlqg_k_json_array(a.ndim, kernel.address(shape), kernel.address(a),
+                                          kernel.address(buf) + at, total - at)
+            if size < 0:
+                raise ValueError("non-finite")
+        else:
+            data = p.encode()
+            size = len(data)
+            buf[at:at + size] = np.frombuffer(data, dtype=np.uint8)
+        at += size
+    return str(memoryview(buf)[:at], "utf-8")
 
 
 def python_array_text(a: np.ndarray) -> str:
