@@ -144,6 +144,35 @@ def test_the_source_is_clean_under_the_strict_warnings(cc, tmp_path):
         assert res.returncode == 0, res.stderr
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("cc", ["gcc", "clang"])
+def test_the_number_writer_without_128_bit_integers_is_clean_under_the_strict_warnings(cc, tmp_path):
+    if shutil.which(cc) is None:
+        pytest.skip(f"{cc} not installed")
+    writer = [str(p) for p in kernel.SOURCES if p.name in ("json_numbers.c", "pow10_table.c")]
+    assert len(writer) == 2
+    res = subprocess.run([cc, *STRICT, "-O3", "-DTVLQG_J_PORTABLE", *writer, "-o",
+                          str(tmp_path / "k.so")], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+
+
+def test_the_key_follows_the_number_writer_and_its_table(fresh, monkeypatch, tmp_path):
+    cc = kernel.compiler() or [shutil.which("true") or "/bin/true"]
+    base = kernel.library_path(cc)
+    for i, path in enumerate(kernel.SOURCES[1:], 1):
+        copy = tmp_path / path.name
+        copy.write_bytes(path.read_bytes() + b"\n")
+        kernel._source_bytes.cache_clear()
+        monkeypatch.setattr(kernel, "SOURCES", (*kernel.SOURCES[:i], copy, *kernel.SOURCES[i + 1:]))
+        try:
+            assert kernel.library_path(cc) != base
+        finally:
+            monkeypatch.undo()
+            kernel._source_bytes.cache_clear()
+        monkeypatch.setenv("TVLQG_KERNEL_CACHE", str(fresh))
+    assert [p.name for p in kernel.SOURCES] == ["riccati.c", "json_numbers.c", "pow10_table.c"]
+
+
 def grid_of_doubles():
     """Doubles of every kind: random bit patterns (every exponent, subnormals), normals at
     several scales, integers, powers of two (the boundary case of the rounding interval), the
