@@ -110,7 +110,8 @@ def test_subnormals_extremes_integers_and_repr_boundaries_are_written_as_repr(li
 def test_numbers_of_every_decade_and_length_are_written_as_repr(lib):
     rng = np.random.default_rng(7)
     x = rng.random(200_000) * 10.0 ** rng.integers(-330, 308, 200_000)
-    rounded = np.array([float(f"{v:.{p}g}") for v, p in zip(x[:50_000], rng.integers(1, 18, 50_000))])
+    digits = rng.integers(1, 18, 50_000)
+    rounded = np.array([float(f"{v:.{p}g}") for v, p in zip(x[:50_000], digits)])
     assert mismatches(lib, np.concatenate([x, rounded, rng.standard_normal(100_000)])) == []
 
 
@@ -194,7 +195,7 @@ def test_the_power_of_ten_table_is_what_the_script_generates():
     assert f"tvlqg_j_floor_lin(-k, {m}L, {b}L, {s})" in writer
 
 
-def build(tmp_path: Path, name: str, source: str, flags=(), table: str | None = None) -> ctypes.CDLL:
+def build(tmp_path: Path, name: str, source: str, flags=(), table: str | None = None):
     """The writer and the table (source texts) compiled as the kernel is, loaded."""
     cc = kernel.compiler()
     if cc is None:

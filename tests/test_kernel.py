@@ -146,7 +146,7 @@ def test_the_source_is_clean_under_the_strict_warnings(cc, tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
-def test_the_number_writer_without_128_bit_integers_is_clean_under_the_strict_warnings(cc, tmp_path):
+def test_the_number_writer_without_int128_is_clean_under_the_strict_warnings(cc, tmp_path):
     if shutil.which(cc) is None:
         pytest.skip(f"{cc} not installed")
     writer = [str(p) for p in kernel.SOURCES if p.name in ("json_numbers.c", "pow10_table.c")]

@@ -1,7 +1,7 @@
 """The compiled kernel: the loops of the several-delay recursions (``kernels/riccati.c``,
 docs/derivation.md, "The compiled kernel") and the JSON text of float64 arrays
-(``kernels/json_numbers.c`` with its table ``kernels/pow10_table.c``), built on first use with the system C compiler as one
-shared library, cached, loaded by ctypes.
+(``kernels/json_numbers.c`` with its table ``kernels/pow10_table.c``), built on first use with
+the system C compiler as one shared library, cached, loaded by ctypes.
 
 The library is cached in ``$TVLQG_KERNEL_CACHE``, else ``$XDG_CACHE_HOME/tvlqg``, else
 ``~/.cache/tvlqg``, under a name keyed by the sha256 of the source, the flags and the compiler

@@ -89,10 +89,11 @@ def compiled_join(lib, parts: list) -> str:
     """The strings and finite float64 arrays of ``parts`` joined into one buffer, each array
     written there by the kernel's tvlqg_k_json_array, decoded once (no other copy of a gain
     table's text: fresh memory costs about as much as writing the numbers)."""
-    arrays, total = {}, 0
+    arrays, texts, total = {}, {}, 0
     for i, p in enumerate(parts):
         if isinstance(p, str):
-            total += len(p.encode())
+            texts[i] = np.frombuffer(p.encode(), dtype=np.uint8)
+            total += texts[i].size
             continue
         a = np.ascontiguousarray(p, dtype=np.float64)
         shape = kernel.longs(a.ndim)
@@ -109,9 +110,8 @@ def compiled_join(lib, parts: list) -> str:
             if size < 0:
                 raise ValueError("non-finite")
         else:
-            data = p.encode()
-            size = len(data)
-            buf[at:at + size] = np.frombuffer(data, dtype=np.uint8)
+            size = texts[i].size
+            buf[at:at + size] = texts[i]
         at += size
     return str(memoryview(buf)[:at], "utf-8")
 

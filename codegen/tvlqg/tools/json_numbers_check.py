@@ -70,7 +70,8 @@ def main(argv: list[str] | None = None) -> int:
     if lib is None:
         print("the compiled kernel did not load", file=sys.stderr)
         return 2
-    bad = check(lib, random_chunks(args.random, args.seed), f"random bit patterns (seed {args.seed})")
+    bad = check(lib, random_chunks(args.random, args.seed),
+                f"random bit patterns (seed {args.seed})")
     for label, first in STARTS.items():
         bad += check(lib, run_chunks(first, args.run), f"{args.run} consecutive {label}")
     return 1 if bad else 0
