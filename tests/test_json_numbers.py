@@ -41,8 +41,11 @@ def lib():
 def mismatches(lib, x) -> list[tuple[str, str]]:
     """(repr, the writer's text) of the numbers of x where they differ."""
     x = np.ascontiguousarray(np.asarray(x, dtype=np.float64).ravel())
-    text = compiled_array_text(lib, x)
     want = json.dumps(x.tolist())
+    try:
+        text = compiled_array_text(lib, x)
+    except UnicodeDecodeError as exc:  # a broken writer's bytes
+        return [(want[:80], str(exc))]
     if text == want:
         return []
     got = text[1:-1].split(", ")
