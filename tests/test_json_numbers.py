@@ -253,3 +253,19 @@ def test_a_mutated_writer_is_caught_by_the_comparison(tmp_path, mutant):
         source = source.replace(old, new)
     lib = build(tmp_path, "mutant", source, table=table)
     assert mismatches(lib, evidence()) != []
+
+
+def test_a_document_without_arrays_does_not_ask_for_the_kernel(monkeypatch):
+    def refuse():
+        raise AssertionError("the kernel was asked for")
+    monkeypatch.setattr(kernel, "library", refuse)
+    doc = {"period": [1.0, 2.5], "name": "x", "cost": 0.1}
+    assert json_text(doc) == '{\n "period": [1.0, 2.5],\n "name": "x",\n "cost": 0.1\n}\n'
+
+
+def test_an_array_of_more_axes_than_the_writer_takes_is_written_by_python(lib):
+    try:
+        a = np.array([1.0, 2.5]).reshape((2,) + (1,) * strict_json.MAX_DIMS)
+    except ValueError:
+        pytest.skip("this numpy takes at most 32 axes")
+    assert json_text({"a": a}) == '{\n "a": ' + json.dumps(a.tolist()) + "\n}\n"

@@ -73,9 +73,11 @@ def _value(v):
 
 def _joined(parts: list) -> str:
     """The text of ``parts`` (strings, and arrays of :func:`_value`): :func:`compiled_join` when
-    the kernel loads, else each array by :func:`python_array_text` (the same text)."""
-    lib = kernel.library()
-    if lib is None or any(isinstance(p, np.ndarray) and p.ndim > MAX_DIMS for p in parts):
+    there is an array and the kernel loads, else each array by :func:`python_array_text` (the
+    same text). Without an array the kernel is not asked for (nor built)."""
+    arrays = [p for p in parts if isinstance(p, np.ndarray)]
+    lib = kernel.library() if arrays else None
+    if lib is None or any(a.ndim > MAX_DIMS for a in arrays):
         return "".join(p if isinstance(p, str) else python_array_text(p) for p in parts)
     return compiled_join(lib, parts)
 
