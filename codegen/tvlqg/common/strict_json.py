@@ -90,7 +90,7 @@ def compiled_array_text(lib, a: np.ndarray) -> str:
 def compiled_join(lib, parts: list) -> str:
     """The strings and finite float64 arrays of ``parts`` joined into one buffer, each array
     written there by the kernel's tvlqg_k_json_array, decoded once (no other copy of a gain
-    table's text: fresh memory costs about 0.8 ms a MB here, a third of the writing)."""
+    table's text: fresh memory costs about 0.8 ms a MB here)."""
     arrays, texts, total = {}, {}, 0
     for i, p in enumerate(parts):
         if isinstance(p, str):
