@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from tvlqg.common import kernel, strict_json
-from tvlqg.common.strict_json import compiled_array_text, json_text, python_array_text
+from tvlqg.common.strict_json import compiled_array_text, json_bytes, json_text, python_array_text
 from tvlqg.tools import pow10_table
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -139,9 +139,12 @@ def test_json_text_is_the_same_bytes_with_and_without_the_kernel(lib, monkeypatc
            "omega": rng.standard_normal(50)[::2], "J_opt": 1.25}
     monkeypatch.delenv("TVLQG_NO_KERNEL", raising=False)
     with_kernel = json_text(doc)
+    assert bytes(json_bytes(doc)) == with_kernel.encode()  # what --json writes
     monkeypatch.setenv("TVLQG_NO_KERNEL", "1")
     assert kernel.library() is None
     assert json_text(doc) == with_kernel
+    assert bytes(json_bytes(doc)) == with_kernel.encode()
+    assert bytes(json_bytes([1.5, "\u00e9"])) == json_text([1.5, "\u00e9"]).encode()
     assert json.loads(with_kernel)["omega"] == doc["omega"].tolist()
 
 

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterator, Protocol
 
-from tvlqg.common.outputs import write_text_atomic
-from tvlqg.common.strict_json import json_text
+from tvlqg.common.outputs import write_bytes_atomic
+from tvlqg.common.strict_json import json_bytes
 
 LAWS = ("ce", "theorem3")  # --law: certainty equivalence (eq. 27) or seed 000's Theorem 3
 WINDOW = 400  # default --steps: the window an infinite-horizon spec is simulated over
@@ -99,5 +99,5 @@ def write_json(opts: Options, document: Callable[[], dict]) -> None:
     """``--json OUT``: the command's result document (built only when asked for), written
     atomically as strict JSON, and the line that says so."""
     if opts.json:
-        write_text_atomic(opts.json, json_text(document()), "--json")
+        write_bytes_atomic(opts.json, json_bytes(document()), "--json")
         print(f"wrote {opts.json}")

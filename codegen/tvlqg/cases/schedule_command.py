@@ -13,8 +13,8 @@ import numpy as np
 from tvlqg import __version__
 from tvlqg.cases.base import Options
 from tvlqg.cases.sensors import DEFAULT_ESTIMATOR, Sensors, design_with_schedule
-from tvlqg.common.outputs import write_text_atomic
-from tvlqg.common.strict_json import json_text
+from tvlqg.common.outputs import write_bytes_atomic
+from tvlqg.common.strict_json import json_bytes
 from tvlqg.evaluate.plots_schedule import plot_schedules
 from tvlqg.schedule.solve import solve
 from tvlqg.schedule.spec import ScheduleDocument, check_max_nodes, check_max_states
@@ -123,7 +123,7 @@ def schedule_command(doc: ScheduleDocument, opts: Options) -> int:
                                    f"nodes dropped, at most {st.max_nodes} per layer"
                                    if res.stopped_by else ""))
     if opts.json:
-        write_text_atomic(opts.json, json_text(_json_result(doc, sol, search)), "--json")
+        write_bytes_atomic(opts.json, json_bytes(_json_result(doc, sol, search)), "--json")
     status = 0
     if opts.emit_c or opts.verify_c:
         status = _c_output(opts, doc, sol)

@@ -229,7 +229,7 @@ def _remove(path: Path) -> None:
         pass
 
 
-def write_bytes_atomic(path, data: bytes, option: str | None = None) -> None:
+def write_bytes_atomic(path, data: bytes | memoryview, option: str | None = None) -> None:
     """Replace ``path`` by ``data`` in one rename (a device or pipe is written in place)."""
     out = check_file(path, option)
     tmp = _sibling(out)

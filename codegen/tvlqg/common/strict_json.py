@@ -41,8 +41,15 @@ def _first_non_finite(obj, path: str) -> str | None:
 
 
 def json_text(doc, indent: int | None = 1) -> str:
-    """``doc`` as strict JSON text with a final newline; TvlqgError naming the first non-finite
-    number (e.g. ``Kx[3][0][1]``) instead of writing NaN or Infinity.
+    """:func:`json_bytes` as a str."""
+    return str(json_bytes(doc, indent), "utf-8")
+
+
+def json_bytes(doc, indent: int | None = 1):
+    """``doc`` as strict JSON text (UTF-8 bytes, or a memoryview of them) with a final newline;
+    TvlqgError naming the first non-finite number (e.g. ``Kx[3][0][1]``) instead of writing NaN
+    or Infinity. The files are written from these bytes (no str of a gain table made and
+    encoded again).
 
     A top-level object puts each key on its own line and writes its value on that line (json's
     C encoder: an indented dump runs the pure-Python one, 20x slower on a gain table); other
@@ -54,7 +61,7 @@ def json_text(doc, indent: int | None = 1) -> str:
                 parts += [" " * indent, json.dumps(str(k)), ": ", _value(v), ",\n"]
             parts[-1] = "\n}\n"
             return _joined(parts)
-        return json.dumps(doc, indent=indent, allow_nan=False) + "\n"
+        return (json.dumps(doc, indent=indent, allow_nan=False) + "\n").encode("utf-8")
     except ValueError:
         where = _first_non_finite(doc, "") or "a value"
         raise TvlqgError(f"JSON output: {where} is not a finite number; strict JSON has no NaN or "
@@ -71,26 +78,26 @@ def _value(v):
     return json.dumps(v.tolist() if isinstance(v, np.ndarray) else v, allow_nan=False)
 
 
-def _joined(parts: list) -> str:
-    """The text of ``parts`` (strings, and arrays of :func:`_value`): :func:`compiled_join` when
+def _joined(parts: list):
+    """The UTF-8 bytes of ``parts`` (strings, and arrays of :func:`_value`): :func:`compiled_join` when
     there is an array and the kernel loads, else each array by :func:`python_array_text` (the
     same text). Without an array the kernel is not asked for (nor built)."""
     arrays = [p for p in parts if isinstance(p, np.ndarray)]
     lib = kernel.library() if arrays else None
     if lib is None or any(a.ndim > MAX_DIMS for a in arrays):
-        return "".join(p if isinstance(p, str) else python_array_text(p) for p in parts)
+        return "".join(p if isinstance(p, str) else python_array_text(p) for p in parts).encode()
     return compiled_join(lib, parts)
 
 
 def compiled_array_text(lib, a: np.ndarray) -> str:
     """The text of :func:`python_array_text`, written by the kernel."""
-    return compiled_join(lib, [a])
+    return str(compiled_join(lib, [a]), "utf-8")
 
 
-def compiled_join(lib, parts: list) -> str:
+def compiled_join(lib, parts: list) -> memoryview:
     """The strings and finite float64 arrays of ``parts`` joined into one buffer, each array
-    written there by the kernel's tvlqg_k_json_array, decoded once (no other copy of a gain
-    table's text: fresh memory costs about 0.8 ms a MB here)."""
+    written there by the kernel's tvlqg_k_json_array: a memoryview of its UTF-8 bytes (no other
+    copy of a gain table's text: fresh memory costs about 0.8 ms a MB here)."""
     arrays, texts, total = {}, {}, 0
     for i, p in enumerate(parts):
         if isinstance(p, str):
@@ -115,7 +122,7 @@ def compiled_join(lib, parts: list) -> str:
             size = texts[i].size
             buf[at:at + size] = texts[i]
         at += size
-    return str(memoryview(buf)[:at], "utf-8")
+    return memoryview(buf)[:at]
 
 
 def python_array_text(a: np.ndarray) -> str:
