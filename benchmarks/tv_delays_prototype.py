@@ -156,7 +156,7 @@ def rel_error(K, Kref):
 CASES = [  # (n, m, d, T, unstable)
     (1, 1, 1, 30, False), (2, 1, 1, 40, True), (3, 2, 1, 25, True), (2, 2, 3, 30, False),
     (4, 1, 5, 40, True), (3, 2, 7, 12, True), (6, 2, 12, 60, False), (5, 3, 9, 50, True),
-    (2, 1, 20, 15, True), (6, 2, 50, 120, False), (6, 2, 50, 120, True)]
+    (2, 1, 20, 15, True), (6, 2, 50, 120, False), (6, 2, 50, 120, True), (6, 2, 50, 501, True)]
 
 
 def check(cases, seed=1):
@@ -210,6 +210,25 @@ def check_leading(n=3, m=2, d=6, T=20, seed=2):
     return out
 
 
+def check_product(h=4, eps=1e-4, seed=4):
+    """The reduction of docs/tv_delays_research.md: n = m = 1, A_k = 0, Q = R = P = 1, d = 2h,
+    D_{t-c}(t) = eps X[t-h, c] for rows t in [h, 2h) and inputs c in [0, h), every other D_i(t)
+    zero. Then K_k's entry on the pending u_s (s < k < h) is eps^2 (X'X)[k, s] + O(eps^4): X'X
+    read off the gains, its relative deviation O(eps^2)."""
+    rng = np.random.default_rng(seed)
+    d, T = 2 * h, 2 * h + 1
+    X = rng.standard_normal((h, h))
+    B = np.zeros((d + 1, T, 1, 1))
+    for t in range(h, 2 * h):
+        for c in range(h):
+            B[t - c, t, 0, 0] = eps * X[t - h, c]
+    one = np.ones((T, 1, 1))
+    K, _ = pair_gains(np.zeros((T, 1, 1)), B, one, one, np.ones((1, 1)))
+    G = X.T @ X
+    dev = max(abs(K[k, 0, 1 + s - k + d] / eps ** 2 - G[k, s]) for k in range(h) for s in range(k))
+    return dev / np.abs(G).max()
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="the small cases only")
@@ -227,6 +246,8 @@ def main():
           "R^{-1} C, relative; max |Kx|")
     for eps, dev, kx in check_leading():
         print(f"  eps={eps:.0e}  {dev:.1e}  {kx:.1e}")
+    print(f"a 4 x 4 product X'X read off the gains (eps = 1e-4): relative deviation "
+          f"{check_product():.1e}")
     n, m = 6, 2
     print(f"\nmultiply-adds per step at n={n}, m={m} (model):")
     print("| d | pending-pair (R1)-(R6) | of which (R1) | window sums (W) alone | shifted "
