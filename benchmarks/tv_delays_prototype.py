@@ -56,10 +56,11 @@ def dense_all(A, B, Q, R, P):
     return K, Om
 
 
-def pair_gains(A, B, Q, R, P):
+def pair_gains(A, B, Q, R, P, symmetric_omega=True):
     """Every K_k and Omega_k by (R1)-(R6): P_{k+1}, the n x m blocks W_{k+1} of S_{k+1}, and the
     row of U_{k+1} that meets u_k summed from the factors (F, Y, L) of the last d steps; U_{k+1}
-    itself is never formed. Slot j of z_k holds u_{k-d+j}."""
+    itself is never formed. Slot j of z_k holds u_{k-d+j}. ``symmetric_omega=False`` leaves
+    Omega_k's rounding asymmetry in (the check shows what it does)."""
     T, n = A.shape[:2]
     d, m = B.shape[0] - 1, B.shape[3]
     K, Om = np.zeros((T, m, n + d * m)), np.empty((T, m, m))
@@ -84,6 +85,10 @@ def pair_gains(A, B, Q, R, P):
         U[1:] = r[:-1]
         a = Pn @ D[0] + y0  # (R2)
         Om[k] = R[k] + D[0].T @ a + y0.T @ D[0] + (r[-1] if d else 0.0)
+        # its antisymmetric rounding would return through -Ku'L, amplified by Ku, at the next d
+        # steps and grow exponentially; the dense DP symmetrizes S for the same reason
+        if symmetric_omega:
+            Om[k] = 0.5 * (Om[k] + Om[k].T)
         Lx = a.T @ A[k]
         L = np.einsum("am,jab->jmb", a, F) + np.einsum("am,jab->jmb", D[0], Y) + U
         sol = np.linalg.solve(Om[k], np.concatenate([Lx, *L], axis=1))  # (R3)
@@ -156,16 +161,21 @@ def rel_error(K, Kref):
 CASES = [  # (n, m, d, T, unstable)
     (1, 1, 1, 30, False), (2, 1, 1, 40, True), (3, 2, 1, 25, True), (2, 2, 3, 30, False),
     (4, 1, 5, 40, True), (3, 2, 7, 12, True), (6, 2, 12, 60, False), (5, 3, 9, 50, True),
-    (2, 1, 20, 15, True), (6, 2, 50, 120, False), (6, 2, 50, 120, True), (6, 2, 50, 501, True)]
+    (2, 1, 20, 15, True), (6, 2, 50, 120, False), (6, 2, 50, 120, True), (6, 2, 5, 501, True),
+    (6, 2, 20, 501, True), (6, 2, 50, 501, True)]
 
 
-def check(cases, seed=1):
-    """Max relative error of the gains and of Omega, (R1)-(R6) against the dense DP."""
+def check(cases, seed=1, symmetric_omega=True):
+    """Max relative error of the gains and of Omega, (R1)-(R6) against the dense DP, on the
+    problems of :data:`CASES` that ``cases`` lists."""
     rng = np.random.default_rng(seed)
     worst = 0.0
-    for n, m, d, T, unstable in cases:
+    for case in CASES:  # the same problems whichever cases are checked
+        n, m, d, T, unstable = case
         A, B, Q, R, P = random_problem(rng, n, m, d, T, unstable)
-        K1, O1 = pair_gains(A, B, Q, R, P)
+        if case not in cases:
+            continue
+        K1, O1 = pair_gains(A, B, Q, R, P, symmetric_omega)
         K0, O0 = dense_all(A, B, Q, R, P)
         eK, eO = rel_error(K1, K0), rel_error(O1, O0)
         rho = max(abs(np.linalg.eigvals(a)).max() for a in A)
@@ -175,7 +185,7 @@ def check(cases, seed=1):
     return worst
 
 
-def check_spec(n=6, m=2, N=60, d=8):
+def check_spec(n=6, m=2, N=500, d=50):
     """(R1)-(R6) on an `addtv` spec of benchmarks/synthesis.py against tvlqg's own gains
     (`synthesize`: the shifted recursion there)."""
     from synthesis import write_spec
@@ -240,8 +250,13 @@ def main():
     print("(R1)-(R6) against the dense DP (every K_k, relative Frobenius error per step, max):")
     worst = check(cases)
     print(f"  worst {worst:.1e}")
-    method, e = check_spec()
-    print(f"addtv spec n=6 m=2 N=60 d=8 against `synthesize` ({method}): gains {e:.1e}")
+    if not args.quick:
+        print("the same without symmetrizing Omega_k, the T = 501 cases:")
+        check([c for c in CASES if c[3] > 500], symmetric_omega=False)
+    N, d = (60, 8) if args.quick else (500, 50)
+    method, e = check_spec(N=N, d=d)
+    print(f"addtv spec n=6 m=2 N={N} d={d} (benchmarks/synthesis.py) against `synthesize` "
+          f"({method}): gains {e:.1e}")
     print("leading term (W), A_k = 0, D scaled by eps: max deviation of K_u / eps^2 from "
           "R^{-1} C, relative; max |Kx|")
     for eps, dev, kx in check_leading():
