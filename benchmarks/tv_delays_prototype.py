@@ -186,8 +186,8 @@ def check(cases, seed=1, symmetric_omega=True):
 
 
 def check_spec(n=6, m=2, N=500, d=50):
-    """(R1)-(R6) on an `addtv` spec of benchmarks/synthesis.py against tvlqg's own gains
-    (`synthesize`: the shifted recursion there)."""
+    """(R1)-(R6) on [1; x] for an `addtv` spec of benchmarks/synthesis.py (w_mean nonzero)
+    against tvlqg's own gains k_off, Kx, Ku (`synthesize`: the shifted recursion there)."""
     from synthesis import write_spec
     from tvlqg.design.state_feedback import synthesis_method, synthesize
     from tvlqg.spec.document import load_spec
@@ -197,9 +197,21 @@ def check_spec(n=6, m=2, N=500, d=50):
         write_spec(path, n, m, N, d, "addtv", seed=3)
         p = load_spec(path)
         g = synthesize(p)
-        K, _ = pair_gains(p.A, p.B, p.Q, p.R, p.P_terminal)
-    Ku = g.Ku.transpose(0, 2, 1, 3).reshape(p.steps, m, d * m)
-    Kref = np.concatenate([g.Kx, Ku], axis=2)
+    # on [1; x]: A -> [[1, 0], [w_mean, A]], D_i -> [0; D_i], Q -> diag(0, Q): the gain on the 1
+    # is k_off (tr(S_xx w_cov) would enter only the [0, 0] entry, which no gain reads)
+    T = p.steps
+    A1 = np.zeros((T, n + 1, n + 1))
+    A1[:, 0, 0] = 1.0
+    A1[:, 1:, 0] = p.w_mean
+    A1[:, 1:, 1:] = p.A
+    B1 = np.concatenate([np.zeros((d + 1, T, 1, m)), p.B], axis=2)
+    Q1 = np.zeros((T, n + 1, n + 1))
+    Q1[:, 1:, 1:] = p.Q
+    P1 = np.zeros((n + 1, n + 1))
+    P1[1:, 1:] = p.P_terminal
+    K, _ = pair_gains(A1, B1, Q1, p.R, P1)
+    Ku = g.Ku.transpose(0, 2, 1, 3).reshape(T, m, d * m)
+    Kref = np.concatenate([g.k_off[:, :, None], g.Kx, Ku], axis=2)
     return synthesis_method(p), rel_error(K, Kref)
 
 
@@ -255,8 +267,8 @@ def main():
         check([c for c in CASES if c[3] > 500], symmetric_omega=False)
     N, d = (60, 8) if args.quick else (500, 50)
     method, e = check_spec(N=N, d=d)
-    print(f"addtv spec n=6 m=2 N={N} d={d} (benchmarks/synthesis.py) against `synthesize` "
-          f"({method}): gains {e:.1e}")
+    print(f"addtv spec n=6 m=2 N={N} d={d} (benchmarks/synthesis.py) on [1; x] against "
+          f"`synthesize` ({method}): k_off, Kx, Ku {e:.1e}")
     print("leading term (W), A_k = 0, D scaled by eps: max deviation of K_u / eps^2 from "
           "R^{-1} C, relative; max |Kx|")
     for eps, dev, kx in check_leading():
@@ -264,14 +276,15 @@ def main():
     print(f"a 4 x 4 product X'X read off the gains (eps = 1e-4): relative deviation "
           f"{check_product():.1e}")
     n, m = 6, 2
-    print(f"\nmultiply-adds per step at n={n}, m={m} (model):")
-    print("| d | pending-pair (R1)-(R6) | of which (R1) | window sums (W) alone | shifted "
-          "| dense DP | d n^3 |")
-    print("|---:|---:|---:|---:|---:|---:|---:|")
+    print(f"\nmultiply-adds per step at n={n}, m={m} (model; shifted: shifted.step_work, on "
+          f"[1; x; ...] with the affine terms; dense DP: synthesis.dense_dp_work, gains only):")
+    print("| d | pending-pair (R1)-(R6) | of which (R1) | the same on [1; x] (affine terms) "
+          "| window sums (W) alone | shifted | dense DP | d n^3 |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|")
     for d in (5, 20, 50, 100, 200):
         r1 = d * (d + 1) // 2 * (2 * n * m * m + m ** 3)
         ws = d * (d + 1) // 2 * n * m * m
-        print(f"| {d} | {pair_work(n, m, d)} | {r1} | {ws} | "
+        print(f"| {d} | {pair_work(n, m, d)} | {r1} | {pair_work(n + 1, m, d)} | {ws} | "
               f"{shifted.step_work(n, m, d, False)[0]} | {dense_dp_work(n, m, d, False)[0]} | "
               f"{d * n ** 3} |")
 
