@@ -187,8 +187,9 @@ def check(cases, seed=1, symmetric_omega=True):
 
 def check_spec(n=6, m=2, N=500, d=50):
     """(R1)-(R6) on [1; x] for an `addtv` spec of benchmarks/synthesis.py (w_mean nonzero)
-    against tvlqg's own gains k_off, Kx, Ku (`synthesize`: the shifted recursion there)."""
-    from synthesis import write_spec
+    against tvlqg's own gains k_off, Kx, Ku (`synthesize`: the shifted recursion there); and
+    whether :func:`dense_all`'s K_0 is synthesis.dense_dp's, bit for bit."""
+    from synthesis import dense_dp, write_spec
     from tvlqg.design.state_feedback import synthesis_method, synthesize
     from tvlqg.spec.document import load_spec
 
@@ -197,6 +198,7 @@ def check_spec(n=6, m=2, N=500, d=50):
         write_spec(path, n, m, N, d, "addtv", seed=3)
         p = load_spec(path)
         g = synthesize(p)
+    same = bool((dense_all(p.A, p.B, p.Q, p.R, p.P_terminal)[0][0] == dense_dp(p)).all())
     # on [1; x]: A -> [[1, 0], [w_mean, A]], D_i -> [0; D_i], Q -> diag(0, Q): the gain on the 1
     # is k_off (tr(S_xx w_cov) would enter only the [0, 0] entry, which no gain reads)
     T = p.steps
@@ -212,7 +214,7 @@ def check_spec(n=6, m=2, N=500, d=50):
     K, _ = pair_gains(A1, B1, Q1, p.R, P1)
     Ku = g.Ku.transpose(0, 2, 1, 3).reshape(T, m, d * m)
     Kref = np.concatenate([g.k_off[:, :, None], g.Kx, Ku], axis=2)
-    return synthesis_method(p), rel_error(K, Kref)
+    return synthesis_method(p), rel_error(K, Kref), same
 
 
 def check_leading(n=3, m=2, d=6, T=20, seed=2):
@@ -266,9 +268,10 @@ def main():
         print("the same without symmetrizing Omega_k, the T = 501 cases:")
         check([c for c in CASES if c[3] > 500], symmetric_omega=False)
     N, d = (60, 8) if args.quick else (500, 50)
-    method, e = check_spec(N=N, d=d)
+    method, e, same = check_spec(N=N, d=d)
     print(f"addtv spec n=6 m=2 N={N} d={d} (benchmarks/synthesis.py) on [1; x] against "
-          f"`synthesize` ({method}): k_off, Kx, Ku {e:.1e}")
+          f"`synthesize` ({method}): k_off, Kx, Ku {e:.1e}; dense_all's K_0 is dense_dp's bit "
+          f"for bit: {same}")
     print("leading term (W), A_k = 0, D scaled by eps: max deviation of K_u / eps^2 from "
           "R^{-1} C, relative; max |Kx|")
     for eps, dev, kx in check_leading():
