@@ -28,9 +28,10 @@ sys.path[:0] = [str(ROOT / "codegen"), str(ROOT / "benchmarks")]
 import numpy as np  # noqa: E402
 
 
-def dense_all(A, B, Q, R, P):
+def dense_all(A, B, Q, R, P, symmetrize=True):
     """Every K_k (T, m, n + d m) and Omega_k of the dense DP on z, the recursion of
-    synthesis.dense_dp (the same products, the same symmetrization), steps kept."""
+    synthesis.dense_dp (the same products, the same symmetrization unless ``symmetrize`` is
+    False), steps kept."""
     T, n = A.shape[:2]
     d, m = B.shape[0] - 1, B.shape[3]
     nz = n + d * m
@@ -52,7 +53,8 @@ def dense_all(A, B, Q, R, P):
         L = H[nz:, :nz]
         K[k] = np.linalg.solve(Om[k], L)
         S = Qz + H[:nz, :nz] - L.T @ K[k]
-        S = 0.5 * (S + S.T)
+        if symmetrize:
+            S = 0.5 * (S + S.T)
     return K, Om
 
 
@@ -165,6 +167,22 @@ CASES = [  # (n, m, d, T, unstable)
     (6, 2, 20, 501, True), (6, 2, 50, 501, True)]
 
 
+def check_unsymmetrized_dp(seed=1):
+    """The dense DP without its symmetrization against with it, on the last problem of
+    :data:`CASES`: the number of steps back from the horizon after which the relative error of
+    K_k first exceeds 1e-6, and the error at k = 0 (nan: it overflowed)."""
+    rng = np.random.default_rng(seed)
+    for case in CASES:
+        problem = random_problem(rng, *case)
+    with np.errstate(all="ignore"):
+        K1, _ = dense_all(*problem, symmetrize=False)
+        K0 = dense_all(*problem)[0]
+        err = np.linalg.norm(K1 - K0, axis=(1, 2)) / np.linalg.norm(K0, axis=(1, 2))
+    T = len(err)
+    bad = np.nonzero(~(err <= 1e-6))[0]
+    return case, (T - 1 - bad.max()) if bad.size else None, float(err[0])
+
+
 def check(cases, seed=1, symmetric_omega=True):
     """Max relative error of the gains and of Omega, (R1)-(R6) against the dense DP, on the
     problems of :data:`CASES` that ``cases`` lists."""
@@ -267,6 +285,10 @@ def main():
     if not args.quick:
         print("the same without symmetrizing Omega_k, the T = 501 cases:")
         check([c for c in CASES if c[3] > 500], symmetric_omega=False)
+        case, steps, e0 = check_unsymmetrized_dp()
+        print(f"the dense DP without symmetrizing S, n={case[0]} m={case[1]} d={case[2]} "
+              f"T={case[3]}: gain error above 1e-6 {steps} steps back from the horizon; "
+              f"at k = 0 {e0:.1e}")
     N, d = (60, 8) if args.quick else (500, 50)
     method, e, same = check_spec(N=N, d=d)
     print(f"addtv spec n=6 m=2 N={N} d={d} (benchmarks/synthesis.py) on [1; x] against "
