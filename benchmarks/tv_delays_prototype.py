@@ -88,7 +88,7 @@ def pair_gains(A, B, Q, R, P, symmetric_omega=True):
         a = Pn @ D[0] + y0  # (R2)
         Om[k] = R[k] + D[0].T @ a + y0.T @ D[0] + (r[-1] if d else 0.0)
         # its antisymmetric rounding would return through -Ku'L, amplified by Ku, at the next d
-        # steps and grow exponentially; the dense DP symmetrizes S for the same reason
+        # steps and grow exponentially (the dense DP symmetrizes S against a similar growth)
         if symmetric_omega:
             Om[k] = 0.5 * (Om[k] + Om[k].T)
         Lx = a.T @ A[k]
