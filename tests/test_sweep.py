@@ -74,6 +74,11 @@ def test_grid_zip_and_ranges():
     ({"jobs": 2, "values": {"noise.phi2": [0.1]}}, "sweep.jobs"),
 ])
 def test_bad_sweep_tables_name_the_field(sweep, field):
+    _assert_refused_naming(sweep, field)
+
+
+def _assert_refused_naming(sweep, field):
+    """Example 1 with this [sweep] table is refused naming ``field``."""
     doc = tomllib.loads(EXAMPLE1.read_text())
     doc["sweep"] = sweep
     with pytest.raises(SpecError) as exc:
@@ -355,11 +360,7 @@ def test_together_moves_fields_as_one_axis_of_the_grid():
     ({"together": {"noise.phi2": {"from": 0, "to": 1}}}, "sweep.together.noise.phi2.num"),
 ])
 def test_bad_together_groups_name_the_field(sweep, field):
-    doc = tomllib.loads(EXAMPLE1.read_text())
-    doc["sweep"] = sweep
-    with pytest.raises(SpecError) as exc:
-        read_sweep(doc)
-    assert exc.value.field == field, str(exc.value)
+    _assert_refused_naming(sweep, field)
 
 
 def test_a_delay_sweep_is_the_single_spec_design_at_each_delay(tmp_path):
